@@ -1,0 +1,63 @@
+//! Zero-order-hold discretisation.
+//!
+//! For `ẋ = A_c x + B_c u` with `u` held constant over each sampling period `T_s`,
+//!
+//! $$\exp\!\Big(\begin{bmatrix} A_c & B_c \\ 0 & 0 \end{bmatrix} T_s\Big) = \begin{bmatrix} Φ & Γ \\ 0 & I \end{bmatrix},
+//!   \qquad Φ = e^{A_c T_s},\quad Γ = \int_0^{T_s} e^{A_c τ} dτ\, B_c$$
+//!
+//! (Van Loan, *Computing integrals involving the matrix exponential*, IEEE TAC 23, 1978). The exponential is
+//! nalgebra's scaling-and-squaring Padé approximant (Higham, SIAM J. Matrix Anal. Appl. 26, 2005).
+
+use nalgebra::DMatrix;
+
+use crate::error::{Error, Result};
+use crate::validate;
+
+/// `(Φ, Γ)` of the zero-order-hold equivalent of `(A_c, B_c)` at sampling period `ts`.
+///
+/// # Errors
+/// Shapes and finiteness of `Ac`, `Bc`; [`Error::Parameter`] when `Ts` is not a positive finite number;
+/// [`Error::Numerical`] when the exponential overflows.
+pub fn c2d(ac: &DMatrix<f64>, bc: &DMatrix<f64>, ts: f64) -> Result<(DMatrix<f64>, DMatrix<f64>)> {
+    let n = validate::square("Ac", ac)?;
+    let m = validate::with_rows("Bc", bc, n, "Ac")?;
+    if !(ts.is_finite() && ts > 0.0) {
+        return Err(Error::parameter("Ts", format!("the sampling period must be a positive finite number, got {ts}")));
+    }
+    let mut big = DMatrix::zeros(n + m, n + m);
+    big.view_mut((0, 0), (n, n)).copy_from(&(ac * ts));
+    big.view_mut((0, n), (n, m)).copy_from(&(bc * ts));
+    // nalgebra's exp unwraps an LU solve that cannot fail for finite input; guard against overflow anyway.
+    let e = std::panic::catch_unwind(|| big.exp()).map_err(|_| Error::Numerical {
+        detail: "the matrix exponential of [Ac Bc; 0 0]·Ts failed".to_string(),
+    })?;
+    if !e.iter().all(|v| v.is_finite()) {
+        return Err(Error::Numerical {
+            detail: format!("exp(Ac·Ts) overflows (‖Ac·Ts‖_F = {:.3e}); choose a shorter Ts", (ac * ts).norm()),
+        });
+    }
+    Ok((e.view((0, 0), (n, n)).into_owned(), e.view((0, n), (n, m)).into_owned()))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn double_integrator_is_exact() {
+        let ac = DMatrix::from_row_slice(2, 2, &[0.0, 1.0, 0.0, 0.0]);
+        let bc = DMatrix::from_row_slice(2, 1, &[0.0, 1.0]);
+        let (a, b) = c2d(&ac, &bc, 0.1).unwrap();
+        assert!((a - DMatrix::from_row_slice(2, 2, &[1.0, 0.1, 0.0, 1.0])).norm() < 1e-15);
+        assert!((b - DMatrix::from_row_slice(2, 1, &[0.005, 0.1])).norm() < 1e-15);
+    }
+
+    #[test]
+    fn bad_sampling_period() {
+        let ac = DMatrix::identity(1, 1);
+        for ts in [0.0, -1.0, f64::NAN] {
+            let e = c2d(&ac, &ac, ts).unwrap_err();
+            assert!(e.to_string().starts_with("Ts:"), "{e}");
+        }
+    }
+}

@@ -1,0 +1,185 @@
+//! The equivalent matrices of Sections 3.3–3.4, Theorem 1, and Conditions 1 and 2.
+//!
+//! $$A_s = \Big(I - \frac{B G}{G B}\Big) A \quad (3.11), \qquad
+//!   A_{eq} = A - \frac{B G}{G B}(A - γ I) = A_s + γ \frac{B G}{G B} \quad (3.12), \qquad γ = 1 - K/φ.$$
+//!
+//! `A_s` governs the tracking error during sliding (`s = 0`); `A_eq` governs it inside the boundary layer
+//! (`|s| ≤ φ`), where the control law (3.3) is linear. **Theorem 1**: `A_s` has a zero eigenvalue, and
+//! `eig(A_eq) = {γ} ∪ (eig(A_s) without that zero)`.
+//!
+//! **Condition 1** (Furuta): the matrix `A - BG/(GB)(A - I)` is `A_eq` at `γ = 1`, so by Theorem 1 one of its
+//! eigenvalues is exactly 1 whatever `G` is; read literally the condition could never hold. We read it, as its
+//! use in Section 3.1 requires, as: *its other `n-1` eigenvalues* (those of `A_s` without the zero) lie inside
+//! the unit circle. **Condition 2**: every eigenvalue of `A_eq` lies inside the unit circle (this adds
+//! `|γ| < 1`, that is `0 < K < 2φ`). Theorem 2 (Condition 1 implies Condition 2 when `|γ| < 1`) follows.
+
+use nalgebra::{Complex, DMatrix, DVector};
+
+use crate::eig;
+use crate::error::{Error, Result};
+use crate::validate;
+
+/// `|G B| / (‖G‖ ‖B‖)` at or below which the surface is rejected (the law (3.3) divides by `G B`).
+pub const SURFACE_TOL: f64 = 1e-12;
+/// Tolerance, relative to `max(1, ‖A_eq‖_F)`, for the Theorem 1 eigenvalue check.
+pub const THEOREM1_TOL: f64 = 1e-7;
+
+fn validate_surface(a: &DMatrix<f64>, b: &DVector<f64>, g: &DVector<f64>) -> Result<(usize, f64)> {
+    let n = validate::square("A", a)?;
+    validate::vec_len("B", b, n, "the order of A")?;
+    validate::vec_len("G", g, n, "the order of A")?;
+    let gb = g.dot(b);
+    if !(gb.abs() > SURFACE_TOL * g.norm() * b.norm()) {
+        return Err(Error::Surface {
+            detail: format!(
+                "G B = {gb:.6e} is zero to working precision (|G B| / (‖G‖ ‖B‖) <= {SURFACE_TOL:.0e}); the \
+                 control law (3.3) divides by G B"
+            ),
+        });
+    }
+    Ok((n, gb))
+}
+
+/// `A_s = (I - B G / (G B)) A`, equation (3.11).
+pub fn sliding_matrix(a: &DMatrix<f64>, b: &DVector<f64>, g: &DVector<f64>) -> Result<DMatrix<f64>> {
+    let (_, gb) = validate_surface(a, b, g)?;
+    // (I - b gᵀ/gb) A = A - b (gᵀ A) / gb
+    let ga = a.tr_mul(g); // Aᵀ g = (gᵀ A)ᵀ
+    Ok(a - b * (ga.transpose() / gb))
+}
+
+/// `A_eq = A - B G / (G B) (A - γ I)`, equation (3.12).
+pub fn equivalent_matrix(a: &DMatrix<f64>, b: &DVector<f64>, g: &DVector<f64>, gamma: f64) -> Result<DMatrix<f64>> {
+    if !gamma.is_finite() {
+        return Err(Error::parameter("gamma", format!("must be finite, got {gamma}")));
+    }
+    let (_, gb) = validate_surface(a, b, g)?;
+    // gᵀ (A - γ I) = gᵀ A - γ gᵀ
+    let row = a.tr_mul(g) - g * gamma;
+    Ok(a - b * (row.transpose() / gb))
+}
+
+/// What Theorem 1 and Conditions 1–2 say about a surface `G` and `γ`.
+#[derive(Clone, Debug)]
+pub struct DesignReport {
+    /// `γ = 1 - K/φ`.
+    pub gamma: f64,
+    /// Eigenvalues of `A_s` (sorted).
+    pub eig_as: Vec<Complex<f64>>,
+    /// Eigenvalues of `A_eq` (sorted).
+    pub eig_aeq: Vec<Complex<f64>>,
+    /// Theorem 1's prediction: `{γ} ∪ eig(A_s)` without its eigenvalue nearest zero (sorted).
+    pub predicted_eig_aeq: Vec<Complex<f64>>,
+    /// The eigenvalue of `A_s` that Theorem 1 says is zero (the one of smallest modulus).
+    pub as_zero_eigenvalue: Complex<f64>,
+    /// Largest distance between `eig(A_eq)` and the prediction under the best pairing.
+    pub theorem1_error: f64,
+    /// `theorem1_error <= THEOREM1_TOL · max(1, ‖A_eq‖_F)`.
+    pub theorem1_holds: bool,
+    /// Hypothesis of Theorem 1: `A_eq` is nonsingular (no eigenvalue of modulus below `1e-10·max(1,‖A_eq‖)`).
+    pub aeq_nonsingular: bool,
+    /// Number of distinct eigenvalues of `A_eq` (clustered within `1e-6·max(1,‖A_eq‖)`); the theorem assumes ≥ n-1.
+    pub aeq_distinct: usize,
+    /// Spectral radius over the `n-1` eigenvalues of `A - BG/(GB)(A - I)` other than its eigenvalue 1.
+    pub condition1_radius: f64,
+    /// Condition 1 (read as in the module docs).
+    pub condition1: bool,
+    /// Spectral radius of `A_eq`.
+    pub condition2_radius: f64,
+    /// Condition 2: `ρ(A_eq) < 1`.
+    pub condition2: bool,
+}
+
+fn remove_nearest(ev: &[Complex<f64>], target: Complex<f64>) -> (Vec<Complex<f64>>, Complex<f64>) {
+    let idx = (0..ev.len())
+        .min_by(|&i, &j| (ev[i] - target).norm().total_cmp(&(ev[j] - target).norm()))
+        .unwrap_or(0);
+    let mut rest = ev.to_vec();
+    let removed = rest.remove(idx);
+    (rest, removed)
+}
+
+/// Builds the [`DesignReport`] for `(A, B, G, γ)`.
+pub fn design_report(a: &DMatrix<f64>, b: &DVector<f64>, g: &DVector<f64>, gamma: f64) -> Result<DesignReport> {
+    let a_s = sliding_matrix(a, b, g)?;
+    let a_eq = equivalent_matrix(a, b, g, gamma)?;
+    let a_c1 = equivalent_matrix(a, b, g, 1.0)?;
+    let eig_as = eig::eigenvalues(&a_s)?;
+    let eig_aeq = eig::eigenvalues(&a_eq)?;
+    let eig_c1 = eig::eigenvalues(&a_c1)?;
+    let (mut predicted, zero) = remove_nearest(&eig_as, Complex::new(0.0, 0.0));
+    predicted.push(Complex::new(gamma, 0.0));
+    eig::sort(&mut predicted);
+    let scale = a_eq.norm().max(1.0);
+    let theorem1_error = eig::match_distance(&eig_aeq, &predicted);
+    let (c1_rest, _) = remove_nearest(&eig_c1, Complex::new(1.0, 0.0));
+    let condition1_radius = c1_rest.iter().map(|z| z.norm()).fold(0.0, f64::max);
+    let condition2_radius = eig_aeq.iter().map(|z| z.norm()).fold(0.0, f64::max);
+    let mut distinct: Vec<Complex<f64>> = Vec::new();
+    for z in &eig_aeq {
+        if distinct.iter().all(|w| (z - w).norm() > 1e-6 * scale) {
+            distinct.push(*z);
+        }
+    }
+    Ok(DesignReport {
+        gamma,
+        aeq_nonsingular: eig_aeq.iter().all(|z| z.norm() > 1e-10 * scale),
+        aeq_distinct: distinct.len(),
+        eig_as,
+        eig_aeq,
+        predicted_eig_aeq: predicted,
+        as_zero_eigenvalue: zero,
+        theorem1_error,
+        theorem1_holds: theorem1_error <= THEOREM1_TOL * scale,
+        condition1_radius,
+        condition1: condition1_radius < 1.0,
+        condition2_radius,
+        condition2: condition2_radius < 1.0,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn theorem1_on_seeded_random_surfaces() {
+        let mut seed = 2024u64;
+        let mut rnd = || {
+            seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            ((seed >> 11) as f64 / (1u64 << 53) as f64) * 2.0 - 1.0
+        };
+        for n in 1..=8 {
+            for _ in 0..5 {
+                let a = DMatrix::from_fn(n, n, |_, _| rnd());
+                let b = DVector::from_fn(n, |_, _| rnd());
+                let g = DVector::from_fn(n, |_, _| rnd());
+                let gamma = rnd();
+                let r = design_report(&a, &b, &g, gamma).unwrap();
+                assert!(r.theorem1_holds, "n={n}: error {}", r.theorem1_error);
+                assert!(r.as_zero_eigenvalue.norm() < 1e-8 * (1.0 + a.norm()));
+            }
+        }
+    }
+
+    #[test]
+    fn g_orthogonal_to_b_is_rejected() {
+        let a = DMatrix::identity(2, 2);
+        let b = DVector::from_column_slice(&[1.0, 0.0]);
+        let g = DVector::from_column_slice(&[0.0, 1.0]);
+        let e = sliding_matrix(&a, &b, &g).unwrap_err();
+        assert!(e.to_string().contains("G B = 0.000000e0"), "{e}");
+    }
+
+    #[test]
+    fn the_two_forms_of_3_12_agree() {
+        let a = DMatrix::from_row_slice(3, 3, &[1.0, 2.0, 3.0, 4.0, 5.0, 6.0, 9.0, 8.0, 7.0]);
+        let b = DVector::from_column_slice(&[1.0, 2.0, 3.0]);
+        let g = DVector::from_column_slice(&[3.42, 0.995, -1.47]);
+        let gb = g.dot(&b);
+        let bg = &b * g.transpose() / gb;
+        let lhs = equivalent_matrix(&a, &b, &g, 0.75).unwrap();
+        let rhs = sliding_matrix(&a, &b, &g).unwrap() + bg * 0.75;
+        assert!((lhs - rhs).norm() < 1e-12);
+    }
+}

@@ -1,0 +1,9 @@
+//! Chapter 3: the design of the sliding hyperplane and of the observer.
+
+pub mod acker;
+pub mod c2d;
+pub mod canonical;
+pub mod equivalent;
+pub mod observer;
+pub mod riccati;
+pub mod surface;

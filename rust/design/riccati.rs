@@ -1,0 +1,325 @@
+//! The discrete algebraic Riccati equation and the discrete LQ regulator.
+//!
+//! $$P = A^{\mathsf T} P A - A^{\mathsf T} P B (R + B^{\mathsf T} P B)^{-1} B^{\mathsf T} P A + Q,$$
+//!
+//! solved for the *stabilising* `P` (every eigenvalue of `A - B K` inside the unit circle), with
+//! `K = (R + BᵀPB)⁻¹ BᵀPA` and `u = -K x` (MATLAB's `dlqr` convention).
+//!
+//! **Method.** The structure-preserving doubling algorithm (SDA; Chu, Fan, Lin & Wang, *Structure-preserving
+//! algorithms for periodic discrete-time algebraic Riccati equations*, Int. J. Control 77, 2004; Lin & Xu,
+//! SIAM J. Matrix Anal. Appl. 28, 2006): with `A₀ = A`, `G₀ = B R⁻¹ Bᵀ`, `H₀ = Q`,
+//!
+//! $$W_k = I + G_k H_k,\quad A_{k+1} = A_k W_k^{-1} A_k,\quad G_{k+1} = G_k + A_k W_k^{-1} G_k A_k^{\mathsf T},\quad
+//!   H_{k+1} = H_k + A_k^{\mathsf T} H_k W_k^{-1} A_k,$$
+//!
+//! `H_k → P` quadratically, and `A_k → 0` like `(A - BK)^{2^k}`: a vanishing `A_k` certifies that the limit is the
+//! stabilising solution. It needs only small LU solves, which suits the millions of 3x3 and 4x4 problems a sweep
+//! of `lqsmc` designs poses. Where `(Q, A)` has undetectable modes off the unit circle the doubling can settle
+//! on a non-stabilising solution (`A_k` does not vanish); then the stabilising one, if it exists, is reached by
+//! Newton–Hewer iteration (Hewer, IEEE TAC 16, 1971) started from the gain of the regularised problem
+//! `Q + ‖Q‖ I`, each Stein equation solved by Smith's doubling. The result is always checked: finite,
+//! residual below [`RESIDUAL_TOL`] relative to `‖P‖`, and `ρ(A - BK) < 1`.
+
+use nalgebra::{Cholesky, Complex, DMatrix, LU};
+
+use crate::eig;
+use crate::error::{Error, Result};
+use crate::validate;
+
+/// Relative residual `‖R(P)‖_F / max(‖P‖_F, ‖Q‖_F)` above which a solution is rejected.
+pub const RESIDUAL_TOL: f64 = 1e-8;
+const MAX_DOUBLING: usize = 80;
+const MAX_NEWTON: usize = 60;
+
+/// A solution of the DARE with its quality measures.
+#[derive(Clone, Debug)]
+pub struct DareSolution {
+    /// The stabilising solution `P` (symmetric positive semidefinite).
+    pub p: DMatrix<f64>,
+    /// The gain `K = (R + BᵀPB)⁻¹ BᵀPA` (`m x n`).
+    pub k: DMatrix<f64>,
+    /// Relative residual of the equation at `P`.
+    pub residual: f64,
+    /// Doubling (plus Newton) iterations used.
+    pub iterations: usize,
+}
+
+/// The discrete LQ regulator.
+#[derive(Clone, Debug)]
+pub struct Lqr {
+    /// Gain `K` (`m x n`), `u = -K x`.
+    pub k: DMatrix<f64>,
+    /// Riccati solution `P`.
+    pub p: DMatrix<f64>,
+    /// Closed-loop eigenvalues `eig(A - B K)`, sorted.
+    pub poles: Vec<Complex<f64>>,
+}
+
+fn validate_dare(
+    a: &DMatrix<f64>,
+    b: &DMatrix<f64>,
+    q: &DMatrix<f64>,
+    r: &DMatrix<f64>,
+) -> Result<(DMatrix<f64>, DMatrix<f64>)> {
+    let n = validate::square("A", a)?;
+    let m = validate::with_rows("B", b, n, "A")?;
+    let q = validate::psd("Q", q, n, "the order of A")?;
+    let r = validate::pd("R", r, m, "the number of columns of B")?;
+    Ok((q, r))
+}
+
+/// Solves the DARE for its stabilising solution. See the module docs for the method.
+///
+/// # Errors
+/// Shapes and finiteness; [`Error::Weight`] when `Q` is not symmetric positive semidefinite or `R` not
+/// symmetric positive definite; [`Error::Riccati`] when no stabilising solution exists (for instance `(A, B)`
+/// not stabilisable, or `(Q, A)` with an unobservable mode on the unit circle).
+pub fn dare(a: &DMatrix<f64>, b: &DMatrix<f64>, q: &DMatrix<f64>, r: &DMatrix<f64>) -> Result<DareSolution> {
+    let (q, r) = validate_dare(a, b, q, r)?;
+    dare_unchecked(a, b, &q, &r)
+}
+
+/// [`dare`] followed by the closed-loop poles.
+pub fn dlqr(a: &DMatrix<f64>, b: &DMatrix<f64>, q: &DMatrix<f64>, r: &DMatrix<f64>) -> Result<Lqr> {
+    let s = dare(a, b, q, r)?;
+    let poles = eig::eigenvalues(&(a - b * &s.k))?;
+    Ok(Lqr { k: s.k, p: s.p, poles })
+}
+
+/// The gain and residual at a given `P`.
+fn gain_and_residual(
+    a: &DMatrix<f64>,
+    b: &DMatrix<f64>,
+    q: &DMatrix<f64>,
+    r: &DMatrix<f64>,
+    p: &DMatrix<f64>,
+) -> Option<(DMatrix<f64>, f64)> {
+    let pb = p * b;
+    let pa = p * a;
+    let s = r + b.tr_mul(&pb);
+    let bpa = b.tr_mul(&pa);
+    let k = Cholesky::new(s)?.solve(&bpa);
+    // R(P) = AᵀPA - P - AᵀPB K + Q
+    let res = a.tr_mul(&pa) - p - a.tr_mul(&pb) * &k + q;
+    let scale = p.norm().max(q.norm()).max(f64::MIN_POSITIVE);
+    Some((k, res.norm() / scale))
+}
+
+/// SDA from `(A, G = B R⁻¹ Bᵀ, H = Q)`. Returns `(P, iterations, ‖A_k‖ / ‖A‖)`.
+fn doubling(a: &DMatrix<f64>, g: &DMatrix<f64>, q: &DMatrix<f64>) -> Option<(DMatrix<f64>, usize, f64)> {
+    let n = a.nrows();
+    let anorm = a.norm().max(f64::MIN_POSITIVE);
+    let (mut ak, mut gk, mut hk) = (a.clone(), g.clone(), q.clone());
+    let id = DMatrix::<f64>::identity(n, n);
+    // Iterations in a row with H settled; a settled H whose A_k does not vanish is not the stabilising P.
+    let mut settled = 0;
+    for it in 1..=MAX_DOUBLING {
+        let w = &id + &gk * &hk;
+        let lu = LU::new(w);
+        let x1 = lu.solve(&ak)?;
+        let x2 = lu.solve(&gk)?;
+        let a_next = &ak * &x1;
+        let g_next = &gk + &ak * x2 * ak.transpose();
+        let h_next = &hk + ak.tr_mul(&hk) * &x1;
+        let all_finite = |m: &DMatrix<f64>| m.iter().all(|v| v.is_finite());
+        if !all_finite(&a_next) || !all_finite(&g_next) || !all_finite(&h_next) {
+            return None;
+        }
+        let diff = (&h_next - &hk).norm();
+        ak = a_next;
+        gk = (&g_next + g_next.transpose()) * 0.5;
+        hk = (&h_next + h_next.transpose()) * 0.5;
+        let decay = ak.norm() / anorm;
+        settled = if diff <= 1e-14 * hk.norm() { settled + 1 } else { 0 };
+        if settled >= 1 && decay < 1e-6 || settled >= 4 {
+            return Some((hk, it, decay));
+        }
+    }
+    None
+}
+
+/// Smith's doubling for the Stein equation `X = Fᵀ X F + M` with `ρ(F) < 1`.
+fn stein(f: &DMatrix<f64>, m: &DMatrix<f64>) -> Option<DMatrix<f64>> {
+    let (mut fk, mut x) = (f.clone(), m.clone());
+    for _ in 0..MAX_DOUBLING {
+        let x_next = &x + fk.tr_mul(&x) * &fk;
+        let diff = (&x_next - &x).norm();
+        x = x_next;
+        fk = &fk * &fk;
+        if !x.iter().all(|v| v.is_finite()) {
+            return None;
+        }
+        if diff <= 1e-15 * x.norm().max(f64::MIN_POSITIVE) || fk.norm() == 0.0 {
+            return Some((&x + x.transpose()) * 0.5);
+        }
+    }
+    None
+}
+
+/// Newton–Hewer iteration from a stabilising gain `k0`.
+fn newton(
+    a: &DMatrix<f64>,
+    b: &DMatrix<f64>,
+    q: &DMatrix<f64>,
+    r: &DMatrix<f64>,
+    mut k: DMatrix<f64>,
+) -> Option<(DMatrix<f64>, usize)> {
+    let mut p_prev: Option<DMatrix<f64>> = None;
+    for it in 1..=MAX_NEWTON {
+        let f = a - b * &k;
+        if eig::spectral_radius(&f).ok()? >= 1.0 {
+            return None;
+        }
+        let m = q + k.transpose() * r * &k;
+        let p = stein(&f, &m)?;
+        let s = r + b.tr_mul(&(&p * b));
+        k = Cholesky::new(s)?.solve(&b.tr_mul(&(&p * a)));
+        if let Some(pp) = &p_prev {
+            if (&p - pp).norm() <= 1e-13 * p.norm().max(f64::MIN_POSITIVE) {
+                return Some((p, it));
+            }
+        }
+        p_prev = Some(p);
+    }
+    None
+}
+
+fn no_solution(detail: String) -> Error {
+    Error::Riccati { detail }
+}
+
+/// [`dare`] on already validated (symmetrised) weights.
+pub(crate) fn dare_unchecked(
+    a: &DMatrix<f64>,
+    b: &DMatrix<f64>,
+    q: &DMatrix<f64>,
+    r: &DMatrix<f64>,
+) -> Result<DareSolution> {
+    let n = a.nrows();
+    let chol = Cholesky::new(r.clone())
+        .ok_or_else(|| Error::weight("R", "must be positive definite (Cholesky factorisation failed)"))?;
+    // G = B R⁻¹ Bᵀ = Yᵀ Y with Y = L⁻¹ Bᵀ.
+    let y = chol.l().solve_lower_triangular(&b.transpose()).ok_or_else(|| {
+        Error::weight("R", "must be positive definite (singular Cholesky factor)")
+    })?;
+    let g = y.tr_mul(&y);
+    let mut iterations = 0;
+    let mut candidate: Option<DMatrix<f64>> = None;
+    if let Some((p, it, decay)) = doubling(a, &g, q) {
+        iterations = it;
+        if decay < 1e-6 {
+            candidate = Some(p);
+        }
+    }
+    if candidate.is_none() {
+        // Stabilising gain of the regularised problem, then Newton–Hewer on the real one.
+        let qreg = q + DMatrix::identity(n, n) * q.norm().max(1.0);
+        let (preg, it, decay) = doubling(a, &g, &qreg).ok_or_else(|| {
+            no_solution(
+                "no stabilising solution: the doubling iteration diverged even with Q regularised, so (A, B) \
+                 is not stabilisable"
+                    .to_string(),
+            )
+        })?;
+        iterations += it;
+        if decay >= 1e-6 {
+            return Err(no_solution(format!(
+                "no stabilising solution: (A, B) is not stabilisable (the doubling iterate ‖A_k‖/‖A‖ = {decay:.3e} \
+                 does not vanish even with Q regularised)"
+            )));
+        }
+        let (k0, _) = gain_and_residual(a, b, &qreg, r, &preg)
+            .ok_or_else(|| no_solution("R + BᵀPB is not positive definite".to_string()))?;
+        let (p, it) = newton(a, b, q, r, k0).ok_or_else(|| {
+            no_solution(
+                "no stabilising solution: Newton's iteration did not converge to a stabilising P; (Q, A) probably \
+                 has an unobservable mode on the unit circle"
+                    .to_string(),
+            )
+        })?;
+        iterations += it;
+        candidate = Some(p);
+    }
+    let p = candidate.expect("set above");
+    let (k, residual) = gain_and_residual(a, b, q, r, &p)
+        .ok_or_else(|| no_solution("R + BᵀPB is not positive definite at the computed P".to_string()))?;
+    if !(residual <= RESIDUAL_TOL) {
+        return Err(no_solution(format!(
+            "the computed solution has relative residual {residual:.3e} > {RESIDUAL_TOL:.0e}"
+        )));
+    }
+    let rho = eig::spectral_radius(&(a - b * &k))?;
+    if !(rho < 1.0) {
+        return Err(no_solution(format!(
+            "no stabilising solution: the closed loop A - BK has spectral radius {rho:.12} >= 1"
+        )));
+    }
+    Ok(DareSolution { p, k, residual, iterations })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn m(r: usize, c: usize, v: &[f64]) -> DMatrix<f64> {
+        DMatrix::from_row_slice(r, c, v)
+    }
+
+    #[test]
+    fn scalar_unstable_with_zero_q_needs_newton() {
+        // P = 4P - 4P²/(1+P) has roots 0 and 3; only P = 3 stabilises (A - BK = 0.5).
+        let s = dare(&m(1, 1, &[2.0]), &m(1, 1, &[1.0]), &m(1, 1, &[0.0]), &m(1, 1, &[1.0])).unwrap();
+        assert!((s.p[(0, 0)] - 3.0).abs() < 1e-12, "{}", s.p);
+        assert!((s.k[(0, 0)] - 1.5).abs() < 1e-12);
+    }
+
+    #[test]
+    fn double_integrator_residual_vanishes() {
+        let a = m(2, 2, &[1.0, 0.1, 0.0, 1.0]);
+        let b = m(2, 1, &[0.005, 0.1]);
+        let s = dare(&a, &b, &DMatrix::identity(2, 2), &m(1, 1, &[1.0])).unwrap();
+        assert!(s.residual < 1e-13, "{}", s.residual);
+        assert!(eig::spectral_radius(&(&a - &b * &s.k)).unwrap() < 1.0);
+    }
+
+    #[test]
+    fn multi_input_seeded() {
+        let mut seed = 99u64;
+        let mut rnd = || {
+            seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            ((seed >> 11) as f64 / (1u64 << 53) as f64) * 2.0 - 1.0
+        };
+        for n in [1usize, 2, 3, 5, 8] {
+            for mm in [1usize, 2] {
+                let a = DMatrix::from_fn(n, n, |_, _| 1.5 * rnd());
+                let b = DMatrix::from_fn(n, mm, |_, _| rnd());
+                let s = dare(&a, &b, &DMatrix::identity(n, n), &DMatrix::identity(mm, mm)).unwrap();
+                assert!(s.residual < 1e-10, "n={n} m={mm}: {}", s.residual);
+            }
+        }
+    }
+
+    #[test]
+    fn unstabilisable_is_an_error() {
+        // The second mode (eigenvalue 2) is unreachable.
+        let a = m(2, 2, &[0.5, 0.0, 0.0, 2.0]);
+        let b = m(2, 1, &[1.0, 0.0]);
+        let e = dare(&a, &b, &DMatrix::identity(2, 2), &m(1, 1, &[1.0])).unwrap_err();
+        assert!(matches!(e, Error::Riccati { .. }), "{e}");
+    }
+
+    #[test]
+    fn unit_circle_unobservable_mode_is_an_error() {
+        // A rotation with Q = 0: the only candidate P = 0 leaves the loop on the unit circle.
+        let a = m(2, 2, &[0.0, -1.0, 1.0, 0.0]);
+        let b = m(2, 1, &[0.0, 1.0]);
+        let e = dare(&a, &b, &DMatrix::zeros(2, 2), &m(1, 1, &[1.0])).unwrap_err();
+        assert!(matches!(e, Error::Riccati { .. }), "{e}");
+    }
+
+    #[test]
+    fn r_not_positive_definite_is_named() {
+        let e = dare(&m(1, 1, &[0.5]), &m(1, 1, &[1.0]), &m(1, 1, &[1.0]), &m(1, 1, &[0.0])).unwrap_err();
+        assert!(e.to_string().starts_with("R: must be positive definite"), "{e}");
+    }
+}

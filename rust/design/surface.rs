@@ -1,0 +1,168 @@
+//! The two sliding-hyperplane designs of Section 3.5: `place_g` (3.5.1) and `lqsmc` (3.5.2).
+//!
+//! Both work in the controller-canonical coordinates `x = T w` of [`CanonicalForm`], where the sliding motion
+//! `s = G T w = 0` of the first `n-1` states is the state-feedback system
+//!
+//! $$w_1(k+1) = A_{11} w_1(k) + A_{12} w_2(k), \qquad w_2 = -F w_1,$$
+//!
+//! with the normalisation `G T = [F | 1]`, so `G = [F | 1] T⁻¹`. By Theorem 1 the eigenvalues of `A₁₁ - A₁₂F`
+//! are those of `A_s` (3.11) other than its zero, and `A_eq` (3.12) adds `γ = 1 - K/φ`.
+//!
+//! - `place_g`: `F = acker(A₁₁, A₁₂, poles)` — the `n-1` eigenvalues of `A_s` are placed where asked.
+//! - `lqsmc`: with `T'QT = [[Q₁₁, Q₁₂], [Q₂₁, Q₂₂]]`, `Q̂ = Q₁₁ - Q₁₂Q₂₂⁻¹Q₂₁`, `Â = A₁₁ - A₁₂Q₂₂⁻¹Q₂₁`, the LQ
+//!   gain `K_lq = dlqr(Â, A₁₂, Q̂, Q₂₂)` and `F = K_lq + Q₂₂⁻¹Q₂₁` minimise `Σ x̃ᵀ Q x̃` over the sliding motion.
+//!
+//! These are the appendix routines `place_g.m` and `lqsmc.m` step for step, with `inv(T)` replaced by a solve.
+
+use nalgebra::{Complex, DMatrix, DVector};
+
+use crate::design::acker::acker_unchecked;
+use crate::design::canonical::CanonicalForm;
+use crate::design::riccati;
+use crate::error::{Error, Result};
+use crate::poly;
+use crate::validate;
+
+/// Relative size `Q₂₂ / ‖T'QT‖_F` at or below which `lqsmc` rejects the weight.
+pub const Q22_TOL: f64 = 1e-12;
+
+/// Eigenvalue-assignment surface (Section 3.5.1, appendix `place_g.m`).
+///
+/// `poles` are the `n-1` desired eigenvalues of `A_s` (and of `A_eq` besides `γ`); complex ones need their
+/// conjugates. Returns `G` (length `n`) with `G T = [F | 1]`.
+///
+/// # Errors
+/// Shapes and finiteness; [`Error::Poles`] for a count other than `n-1` or a lonely complex pole;
+/// [`Error::NotControllable`].
+pub fn place_g(a: &DMatrix<f64>, b: &DVector<f64>, poles: &[Complex<f64>]) -> Result<DVector<f64>> {
+    let n = crate::design::canonical::validate_pair(a, b)?;
+    if poles.len() + 1 != n {
+        return Err(Error::poles(
+            "poles",
+            format!(
+                "place_g needs n - 1 = {} poles (the eigenvalues of A_s other than its zero; the last eigenvalue \
+                 of A_eq is γ = 1 - K/φ), got {}",
+                n - 1,
+                poles.len()
+            ),
+        ));
+    }
+    let c = poly::from_roots("poles", poles)?;
+    let cf = CanonicalForm::new(a, b)?;
+    place_g_canonical(&cf, &c)
+}
+
+/// `place_g` on a computed canonical form and desired polynomial coefficients (`n-1` of them).
+pub fn place_g_canonical(cf: &CanonicalForm, c: &[f64]) -> Result<DVector<f64>> {
+    let n = cf.n();
+    let f = if n == 1 { DVector::zeros(0) } else { acker_unchecked(&cf.a11(), &cf.a12(), c)? };
+    cf.surface_from_f(&f)
+}
+
+/// LQ-optimal surface (Section 3.5.2, appendix `lqsmc.m`).
+///
+/// # Errors
+/// Shapes and finiteness; [`Error::Weight`] when `Q` is not symmetric positive semidefinite or its transformed
+/// corner `Q₂₂ = (TᵀQT)_{nn}` is not positive; [`Error::NotControllable`]; [`Error::Riccati`] when the reduced
+/// LQ problem has no stabilising solution.
+pub fn lqsmc(a: &DMatrix<f64>, b: &DVector<f64>, q: &DMatrix<f64>) -> Result<DVector<f64>> {
+    let n = crate::design::canonical::validate_pair(a, b)?;
+    let q = validate::psd("Q", q, n, "the order of A")?;
+    let cf = CanonicalForm::new(a, b)?;
+    lqsmc_canonical(&cf, &q)
+}
+
+/// `lqsmc` on a computed canonical form and a validated, symmetric `Q`.
+pub fn lqsmc_canonical(cf: &CanonicalForm, q: &DMatrix<f64>) -> Result<DVector<f64>> {
+    let n = cf.n();
+    let qw = cf.t.tr_mul(&(q * &cf.t));
+    let qw = (&qw + qw.transpose()) * 0.5;
+    let q22 = qw[(n - 1, n - 1)];
+    if !(q22 > Q22_TOL * qw.norm()) {
+        return Err(Error::weight(
+            "Q",
+            format!(
+                "the transformed weight T'QT must have a positive last diagonal entry Q22 (it weights the state \
+                 the surface normalises to 1), got Q22 = {q22:.6e}"
+            ),
+        ));
+    }
+    if n == 1 {
+        return cf.surface_from_f(&DVector::zeros(0));
+    }
+    let m = n - 1;
+    let q11 = qw.view((0, 0), (m, m)).into_owned();
+    let q12 = qw.view((0, m), (m, 1)).into_owned(); // (n-1) x 1
+    let q21_over = q12.transpose() / q22; // Q₂₂⁻¹ Q₂₁, 1 x (n-1)
+    let qhat = &q11 - &q12 * &q21_over;
+    let qhat = (&qhat + qhat.transpose()) * 0.5;
+    let a12 = DMatrix::from_column_slice(m, 1, cf.a12().as_slice());
+    let ahat = cf.a11() - &a12 * &q21_over;
+    let r = DMatrix::from_element(1, 1, q22);
+    let sol = riccati::dare_unchecked(&ahat, &a12, &qhat, &r)?;
+    let f = (sol.k + q21_over).transpose();
+    cf.surface_from_f(&DVector::from_column_slice(f.as_slice()))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::design::equivalent;
+    use crate::eig;
+
+    fn thesis() -> (DMatrix<f64>, DVector<f64>) {
+        (
+            DMatrix::from_row_slice(3, 3, &[1.0, 2.0, 3.0, 4.0, 5.0, 6.0, 9.0, 8.0, 7.0]),
+            DVector::from_column_slice(&[1.0, 2.0, 3.0]),
+        )
+    }
+
+    fn round4(v: &DVector<f64>) -> Vec<f64> {
+        v.iter().map(|x| (x * 1e4).round() / 1e4).collect()
+    }
+
+    #[test]
+    fn section_3_5_1_example() {
+        let (a, b) = thesis();
+        let g = place_g(&a, &b, &[Complex::new(0.1, 0.0), Complex::new(0.8, 0.0)]).unwrap();
+        assert_eq!(round4(&g), vec![3.42, 0.995, -1.47]);
+        let aeq = equivalent::equivalent_matrix(&a, &b, &g, 0.75).unwrap();
+        let ev = eig::eigenvalues(&aeq).unwrap();
+        let want = [Complex::new(0.1, 0.0), Complex::new(0.75, 0.0), Complex::new(0.8, 0.0)];
+        assert!(eig::match_distance(&ev, &want) < 1e-10, "{ev:?}");
+    }
+
+    #[test]
+    fn section_3_5_2_example() {
+        let (a, b) = thesis();
+        let q = DMatrix::from_diagonal(&DVector::from_column_slice(&[1.0, 10.0, 100.0]));
+        let g = lqsmc(&a, &b, &q).unwrap();
+        assert_eq!(round4(&g), vec![2.3035, 0.6859, -0.8917]);
+        let ev = eig::eigenvalues(&equivalent::equivalent_matrix(&a, &b, &g, 0.75).unwrap()).unwrap();
+        let printed: Vec<f64> = ev.iter().map(|z| (z.re * 1e4).round() / 1e4).collect();
+        assert_eq!(printed, vec![-0.3846, 0.2081, 0.75]);
+    }
+
+    #[test]
+    fn normalisation_g_t_is_f_one() {
+        let (a, b) = thesis();
+        let g = place_g(&a, &b, &[Complex::new(0.2, 0.3), Complex::new(0.2, -0.3)]).unwrap();
+        let cf = CanonicalForm::new(&a, &b).unwrap();
+        let gt = cf.t.tr_mul(&g);
+        assert!((gt[2] - 1.0).abs() < 1e-12, "{gt}");
+    }
+
+    #[test]
+    fn q22_not_positive_is_rejected() {
+        let (a, b) = thesis();
+        let e = lqsmc(&a, &b, &DMatrix::zeros(3, 3)).unwrap_err();
+        assert!(e.to_string().contains("Q22"), "{e}");
+    }
+
+    #[test]
+    fn wrong_count_for_place_g() {
+        let (a, b) = thesis();
+        let e = place_g(&a, &b, &[Complex::new(0.1, 0.0); 3]).unwrap_err();
+        assert!(e.to_string().contains("n - 1 = 2 poles"), "{e}");
+    }
+}

@@ -1,0 +1,27 @@
+//! # obdsmc — observer-based discrete sliding mode control
+//!
+//! The numerical core of the `obdsmc` Python package, free of Python: `cargo test` and the Rust benches run
+//! without an interpreter. The layout follows the thesis *Hyperplane design in observer-based discrete sliding
+//! mode control*: [`design`] is its Chapter 3. The PyO3 bindings live in `python/` behind the `python` feature.
+//!
+//! Conventions: single-input vectors `B`, `C`, `G`, `H` are `DVector`s; a row vector such as `G` is stored as a
+//! column and means `G = gᵀ`. State feedback is `u = -K x` (closed loop `A - B K`).
+
+pub mod design;
+pub mod eig;
+pub mod error;
+pub mod poly;
+pub mod validate;
+
+#[cfg(feature = "python")]
+mod python;
+
+pub use design::acker::acker;
+pub use design::c2d::c2d;
+pub use design::canonical::{ctrb, CanonicalForm};
+pub use design::equivalent::{design_report, equivalent_matrix, sliding_matrix, DesignReport};
+pub use design::observer::{kalman_gain, observer_gain};
+pub use design::riccati::{dare, dlqr, DareSolution, Lqr};
+pub use design::surface::{lqsmc, place_g};
+pub use error::{Error, Result};
+pub use nalgebra::Complex;

@@ -1,0 +1,186 @@
+//! Input checks shared by every routine: shapes, finiteness, symmetry and definiteness.
+//!
+//! Each check names the argument it rejects, so the message that reaches the user (in Rust or, through the
+//! bindings, in Python) says which matrix is wrong and how. Symmetry is tested within a tolerance scaled by the
+//! matrix norm (as scipy's `_are_validate_args` does); round-off asymmetry is removed, not rejected.
+
+use nalgebra::{Cholesky, DMatrix, DVector, SymmetricEigen};
+
+use crate::error::{Error, Result};
+
+/// Relative asymmetry `‖M - Mᵀ‖_F / ‖M‖_F` above which a weight is rejected rather than symmetrised.
+pub const SYMMETRY_TOL: f64 = 1e-10;
+/// Relative negative eigenvalue `λ_min / ‖M‖_F` tolerated as round-off in a positive semidefinite weight.
+pub const PSD_TOL: f64 = 1e-12;
+
+/// Rejects NaN and ±inf entries.
+pub fn finite(arg: &str, m: &DMatrix<f64>) -> Result<()> {
+    for c in 0..m.ncols() {
+        for r in 0..m.nrows() {
+            let v = m[(r, c)];
+            if !v.is_finite() {
+                return Err(Error::NonFinite { arg: arg.to_string(), row: r, col: c, value: v });
+            }
+        }
+    }
+    Ok(())
+}
+
+/// Rejects NaN and ±inf entries of a vector.
+pub fn finite_vec(arg: &str, v: &DVector<f64>) -> Result<()> {
+    for (i, x) in v.iter().enumerate() {
+        if !x.is_finite() {
+            return Err(Error::NonFinite { arg: arg.to_string(), row: i, col: 0, value: *x });
+        }
+    }
+    Ok(())
+}
+
+/// A finite, non-empty square matrix; returns its order.
+pub fn square(arg: &str, m: &DMatrix<f64>) -> Result<usize> {
+    if m.nrows() == 0 || m.ncols() == 0 {
+        return Err(Error::shape(arg, format!("is empty ({}x{})", m.nrows(), m.ncols())));
+    }
+    if m.nrows() != m.ncols() {
+        return Err(Error::shape(arg, format!("must be square, got {}x{}", m.nrows(), m.ncols())));
+    }
+    finite(arg, m)?;
+    Ok(m.nrows())
+}
+
+/// A finite matrix with `rows` rows and at least one column; returns its number of columns.
+pub fn with_rows(arg: &str, m: &DMatrix<f64>, rows: usize, other: &str) -> Result<usize> {
+    if m.ncols() == 0 {
+        return Err(Error::shape(arg, format!("is empty ({}x{})", m.nrows(), m.ncols())));
+    }
+    if m.nrows() != rows {
+        return Err(Error::shape(
+            arg,
+            format!("must have {rows} rows to match {other}, got {}x{}", m.nrows(), m.ncols()),
+        ));
+    }
+    finite(arg, m)?;
+    Ok(m.ncols())
+}
+
+/// A finite matrix of exactly `rows x cols`.
+pub fn exact(arg: &str, m: &DMatrix<f64>, rows: usize, cols: usize, why: &str) -> Result<()> {
+    if m.nrows() != rows || m.ncols() != cols {
+        return Err(Error::shape(
+            arg,
+            format!("must be {rows}x{cols} ({why}), got {}x{}", m.nrows(), m.ncols()),
+        ));
+    }
+    finite(arg, m)
+}
+
+/// A finite vector of length `n`.
+pub fn vec_len(arg: &str, v: &DVector<f64>, n: usize, other: &str) -> Result<()> {
+    if v.len() != n {
+        return Err(Error::shape(arg, format!("must have length {n} to match {other}, got {}", v.len())));
+    }
+    finite_vec(arg, v)
+}
+
+/// Checks symmetry within [`SYMMETRY_TOL`] (relative to the Frobenius norm) and returns `(M + Mᵀ)/2`.
+pub fn symmetrised(arg: &str, m: &DMatrix<f64>) -> Result<DMatrix<f64>> {
+    let norm = m.norm();
+    let asym = (m - m.transpose()).norm();
+    if asym > SYMMETRY_TOL * norm {
+        return Err(Error::weight(
+            arg,
+            format!(
+                "must be symmetric: ‖{arg} - {arg}ᵀ‖_F / ‖{arg}‖_F = {:.3e} exceeds {SYMMETRY_TOL:.0e}",
+                asym / norm
+            ),
+        ));
+    }
+    Ok((m + m.transpose()) * 0.5)
+}
+
+fn min_eigenvalue(m: &DMatrix<f64>) -> f64 {
+    match SymmetricEigen::try_new(m.clone(), f64::EPSILON, 10_000) {
+        Some(e) => e.eigenvalues.iter().cloned().fold(f64::INFINITY, f64::min),
+        None => f64::NAN,
+    }
+}
+
+/// A symmetric positive semidefinite `n x n` weight; returns it symmetrised.
+///
+/// The test is a Cholesky factorisation of `M + τ‖M‖_F I` with `τ =` [`PSD_TOL`], so eigenvalues that are
+/// negative only by round-off pass; the minimum eigenvalue is computed only for the error message.
+pub fn psd(arg: &str, m: &DMatrix<f64>, n: usize, why: &str) -> Result<DMatrix<f64>> {
+    exact(arg, m, n, n, why)?;
+    let s = symmetrised(arg, m)?;
+    let norm = s.norm();
+    let shifted = &s + DMatrix::identity(n, n) * (PSD_TOL * norm).max(f64::MIN_POSITIVE);
+    if Cholesky::new(shifted).is_none() {
+        return Err(Error::weight(
+            arg,
+            format!("must be positive semidefinite, but its smallest eigenvalue is {:.6e}", min_eigenvalue(&s)),
+        ));
+    }
+    Ok(s)
+}
+
+/// A symmetric positive definite `m x m` weight; returns it symmetrised.
+pub fn pd(arg: &str, m: &DMatrix<f64>, size: usize, why: &str) -> Result<DMatrix<f64>> {
+    exact(arg, m, size, size, why)?;
+    let s = symmetrised(arg, m)?;
+    let lmin = if size == 1 { s[(0, 0)] } else { min_eigenvalue(&s) };
+    // Definiteness relative to the norm: a smallest eigenvalue below n·eps·‖M‖ is numerically singular.
+    if !(lmin > (size as f64) * f64::EPSILON * s.norm()) || Cholesky::new(s.clone()).is_none() {
+        return Err(Error::weight(
+            arg,
+            format!("must be positive definite, but its smallest eigenvalue is {lmin:.6e}"),
+        ));
+    }
+    Ok(s)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn round_off_asymmetry_is_symmetrised() {
+        let m = DMatrix::from_row_slice(2, 2, &[2.0, 1.0, 1.0 + 1e-14, 3.0]);
+        let s = psd("Q", &m, 2, "test").unwrap();
+        assert_eq!(s[(0, 1)], s[(1, 0)]);
+    }
+
+    #[test]
+    fn real_asymmetry_is_rejected() {
+        let m = DMatrix::from_row_slice(2, 2, &[2.0, 1.0, 0.0, 3.0]);
+        let e = psd("Q", &m, 2, "test").unwrap_err();
+        assert!(e.to_string().contains("must be symmetric"), "{e}");
+    }
+
+    #[test]
+    fn indefinite_is_rejected_with_its_eigenvalue() {
+        let m = DMatrix::from_row_slice(2, 2, &[1.0, 0.0, 0.0, -1.0]);
+        let e = psd("Q", &m, 2, "test").unwrap_err();
+        assert!(e.to_string().contains("-1.000000e0"), "{e}");
+        let z = DMatrix::from_row_slice(2, 2, &[1.0, 0.0, 0.0, 0.0]);
+        assert!(psd("Q", &z, 2, "test").is_ok());
+        assert!(pd("R", &z, 2, "test").is_err());
+    }
+
+    #[test]
+    fn non_finite_names_the_entry() {
+        let m = DMatrix::from_row_slice(2, 2, &[1.0, f64::NAN, 0.0, 1.0]);
+        match square("A", &m).unwrap_err() {
+            Error::NonFinite { arg, row, col, value } => {
+                assert_eq!((arg.as_str(), row, col), ("A", 0, 1));
+                assert!(value.is_nan());
+            }
+            e => panic!("wrong error {e:?}"),
+        }
+    }
+
+    #[test]
+    fn empty_and_non_square_are_rejected() {
+        assert!(square("A", &DMatrix::zeros(0, 0)).unwrap_err().to_string().contains("empty"));
+        assert!(square("A", &DMatrix::zeros(2, 3)).unwrap_err().to_string().contains("square"));
+    }
+}
