@@ -1,0 +1,683 @@
+"""Chapter 3 of the thesis: sliding-hyperplane and observer design.
+
+Every function validates its input (see :mod:`obdsmc._validate`), makes one call into the Rust core
+(:mod:`obdsmc._core`) and returns float64 NumPy arrays. Sign conventions follow MATLAB: state feedback is
+``u = -K x`` with closed loop ``A - B K``; the observer (3.2) is ``xh(k) = (A - H C) xh(k-1) + B u(k-1) + H y(k-1)``;
+the sliding variable is ``s = G (xd - xh)``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from obdsmc import _core
+from obdsmc import _validate as v
+from obdsmc._core import ParameterError
+
+__all__ = [
+    "CanonicalForm",
+    "DesignReport",
+    "acker",
+    "c2d",
+    "canonical_form",
+    "ctrb",
+    "dare",
+    "design_report",
+    "dlqr",
+    "equivalent_matrix",
+    "kalman_gain",
+    "lqsmc",
+    "observer_gain",
+    "place_g",
+    "sliding_matrix",
+]
+
+
+def ctrb(A, B) -> np.ndarray:
+    """Controllability matrix ``[B, AB, ..., A^(n-1) B]``.
+
+    Parameters
+    ----------
+    A : array_like, shape (n, n)
+        State matrix.
+    B : array_like, shape (n,) or (n, m)
+        Input matrix; a 1-D array is one input.
+
+    Returns
+    -------
+    ndarray, shape (n, n*m)
+
+    Raises
+    ------
+    ShapeError
+        ``A`` not square or empty, ``B`` with a number of rows other than ``n``.
+    NonFiniteError
+        NaN or infinity in ``A`` or ``B``.
+
+    Examples
+    --------
+    >>> import numpy as np, obdsmc
+    >>> obdsmc.ctrb([[1.0, 1.0], [0.0, 1.0]], [0.0, 1.0])
+    array([[0., 1.],
+           [1., 1.]])
+    """
+    a = v.matrix(A, "A")
+    b = v._array(B, "B")
+    if b.ndim == 1:
+        b = b.reshape(-1, 1)
+    return _core.ctrb(a, v.matrix(b, "B"))
+
+
+@dataclass(frozen=True)
+class CanonicalForm:
+    """The controller-canonical form of Section 3.5.1: ``x = T w``.
+
+    Attributes
+    ----------
+    T : ndarray, shape (n, n)
+        The transform, with ``T^-1 B = e_n`` and ``T^-1 A T = A`` (the companion form below).
+    A : ndarray, shape (n, n)
+        ``T^-1 A T``: ones on the superdiagonal, last row ``-[a_0, ..., a_(n-1)]``.
+    B : ndarray, shape (n,)
+        ``T^-1 B = e_n``.
+    A11, A12, A21, A22 : ndarray
+        The partition of ``A`` after its first ``n-1`` rows and columns (``A12`` and ``A21`` as 1-D arrays,
+        ``A22`` a float).
+    coefficients : ndarray, shape (n+1,)
+        The characteristic polynomial of the original ``A`` in MATLAB's ``poly`` order ``[1, a_(n-1), ..., a_0]``.
+    cond : float
+        1-norm condition number of ``T``: about how many digits computations in these coordinates lose.
+    staircase : float
+        ``min |h_(i+1,i)| / ||A||_F`` of the controller-Hessenberg form, the distance-to-uncontrollability
+        measure the controllability test uses.
+    """
+
+    T: np.ndarray
+    A: np.ndarray
+    B: np.ndarray
+    A11: np.ndarray
+    A12: np.ndarray
+    A21: np.ndarray
+    A22: float
+    coefficients: np.ndarray
+    cond: float
+    staircase: float
+
+
+def canonical_form(A, B) -> CanonicalForm:
+    """Controller-canonical transform of a single-input pair (Section 3.5.1).
+
+    ``T`` equals ``ctrb(A, B) @ inv(ctrb(Aw, Bw))`` of the appendix routines; it is built column by column from
+    ``A T = T Aw``, ``T e_n = B`` (``t_n = B``, ``t_(j-1) = A t_j + a_(j-1) B``), so no inverse is formed.
+
+    Parameters
+    ----------
+    A : array_like, shape (n, n)
+    B : array_like, shape (n,) or (n, 1)
+
+    Returns
+    -------
+    CanonicalForm
+
+    Raises
+    ------
+    ShapeError, NonFiniteError
+        Bad shapes or entries.
+    NotControllableError
+        The staircase test fails (the pair is uncontrollable to working precision), or ``cond(T) > 1e12``
+        (numerically near-uncontrollable); the message names the test and the measured value.
+
+    Examples
+    --------
+    >>> import numpy as np, obdsmc
+    >>> A = np.array([[1.0, 2, 3], [4, 5, 6], [9, 8, 7]]); B = np.array([1.0, 2, 3])
+    >>> cf = obdsmc.canonical_form(A, B)
+    >>> bool(np.allclose(np.linalg.solve(cf.T, A @ cf.T), cf.A) and np.allclose(np.linalg.solve(cf.T, B), [0, 0, 1]))
+    True
+    """
+    a = v.matrix(A, "A")
+    b = v.column(B, "B")
+    t, aw, c, cond, stair = _core.canonical_form(a, b)
+    n = a.shape[0]
+    return CanonicalForm(
+        T=t,
+        A=aw,
+        B=np.eye(n)[:, n - 1],
+        A11=aw[: n - 1, : n - 1],
+        A12=aw[: n - 1, n - 1],
+        A21=aw[n - 1, : n - 1],
+        A22=float(aw[n - 1, n - 1]),
+        coefficients=np.concatenate(([1.0], c[::-1])),
+        cond=cond,
+        staircase=stair,
+    )
+
+
+def acker(A, B, poles) -> np.ndarray:
+    """Pole placement by Ackermann's formula (single input).
+
+    Returns the gain ``k`` with ``eig(A - B k) = poles``: ``k = e_n^T ctrb(A, B)^-1 p(A)``, ``p`` the desired
+    characteristic polynomial.
+
+    Parameters
+    ----------
+    A : array_like, shape (n, n)
+    B : array_like, shape (n,) or (n, 1)
+    poles : array_like, shape (n,)
+        Desired closed-loop eigenvalues; complex ones in conjugate pairs.
+
+    Returns
+    -------
+    ndarray, shape (n,)
+        The gain ``k`` (a row vector), ``u = -k x``.
+
+    Raises
+    ------
+    PoleError
+        Not ``n`` poles, or a complex pole without its conjugate.
+    NotControllableError
+        ``(A, B)`` fails the controllability test.
+    ShapeError, NonFiniteError
+        Bad shapes or entries.
+
+    Examples
+    --------
+    >>> import numpy as np, obdsmc
+    >>> k = obdsmc.acker([[0.0, 1.0], [0.0, 0.0]], [0.0, 1.0], [-1, -1])
+    >>> k
+    array([1., 2.])
+    """
+    return _core.acker(v.matrix(A, "A"), v.column(B, "B"), v.poles(poles))
+
+
+def dare(A, B, Q, R) -> np.ndarray:
+    """Stabilising solution of the discrete algebraic Riccati equation.
+
+    ``P = A' P A - A' P B (R + B' P B)^-1 B' P A + Q``, with every eigenvalue of ``A - B K`` inside the unit
+    circle for ``K = (R + B' P B)^-1 B' P A``. Solved by the structure-preserving doubling algorithm (Chu et al.
+    2004), with a Newton-Hewer fallback; the result is checked (relative residual below 1e-8, closed loop stable).
+
+    Parameters
+    ----------
+    A : array_like, shape (n, n)
+    B : array_like, shape (n,) or (n, m)
+    Q : array_like, shape (n, n)
+        Symmetric positive semidefinite (asymmetry up to 1e-10 relative is symmetrised).
+    R : float or array_like, shape (m, m)
+        Symmetric positive definite.
+
+    Returns
+    -------
+    P : ndarray, shape (n, n)
+
+    Raises
+    ------
+    WeightError
+        ``Q`` not symmetric positive semidefinite, ``R`` not symmetric positive definite.
+    RiccatiError
+        No stabilising solution (``(A, B)`` not stabilisable, or ``(Q, A)`` with an unobservable mode on the unit
+        circle).
+    ShapeError, NonFiniteError
+        Bad shapes or entries.
+
+    Examples
+    --------
+    >>> import numpy as np, obdsmc
+    >>> A = np.array([[1.0, 0.1], [0.0, 1.0]]); B = np.array([[0.005], [0.1]]); Q = np.eye(2); R = 1.0
+    >>> P = obdsmc.dare(A, B, Q, R)
+    >>> res = A.T @ P @ A - P - A.T @ P @ B @ np.linalg.solve(R + B.T @ P @ B, B.T @ P @ A) + Q
+    >>> bool(np.linalg.norm(res) < 1e-10 * np.linalg.norm(P))
+    True
+    """
+    a, b, q, r = _lq_args(A, B, Q, R)
+    p, _residual, _iterations = _core.dare(a, b, q, r)
+    return p
+
+
+def _lq_args(A, B, Q, R):
+    a = v.matrix(A, "A")
+    b = v._array(B, "B")
+    if b.ndim == 1:
+        b = b.reshape(-1, 1)
+    return a, v.matrix(b, "B"), v.matrix(Q, "Q"), v.weight(R, "R")
+
+
+def dlqr(A, B, Q, R):
+    """Discrete linear-quadratic regulator (MATLAB's ``dlqr``).
+
+    Minimises ``sum x' Q x + u' R u`` subject to ``x(k+1) = A x(k) + B u(k)`` with ``u = -K x``.
+
+    Parameters
+    ----------
+    A : array_like, shape (n, n)
+    B : array_like, shape (n,) or (n, m)
+    Q : array_like, shape (n, n)
+        Symmetric positive semidefinite.
+    R : float or array_like, shape (m, m)
+        Symmetric positive definite.
+
+    Returns
+    -------
+    K : ndarray, shape (m, n)
+        ``K = (R + B' P B)^-1 B' P A``.
+    P : ndarray, shape (n, n)
+        The stabilising Riccati solution (see :func:`dare`).
+    poles : ndarray of complex, shape (n,)
+        ``eig(A - B K)``, sorted by real then imaginary part.
+
+    Raises
+    ------
+    WeightError, RiccatiError, ShapeError, NonFiniteError
+        As :func:`dare`.
+
+    Examples
+    --------
+    >>> import numpy as np, obdsmc
+    >>> K, P, poles = obdsmc.dlqr([[1.0, 0.1], [0.0, 1.0]], [0.005, 0.1], np.eye(2), 1.0)
+    >>> bool(np.all(np.abs(poles) < 1))
+    True
+    """
+    a, b, q, r = _lq_args(A, B, Q, R)
+    return _core.dlqr(a, b, q, r)
+
+
+def place_g(A, B, poles) -> np.ndarray:
+    """Sliding surface by eigenvalue assignment (Section 3.5.1, appendix ``place_g.m``).
+
+    In controller-canonical coordinates ``x = T w``, ``F = acker(A11, A12, poles)`` places the eigenvalues of
+    ``A11 - A12 F`` and ``G = [F | 1] T^-1`` (normalised so that ``G T = [F | 1]``). By Theorem 1,
+    ``eig(A_eq) = poles + [gamma]`` with ``gamma = 1 - K/phi``.
+
+    Parameters
+    ----------
+    A : array_like, shape (n, n)
+    B : array_like, shape (n,) or (n, 1)
+    poles : array_like, shape (n-1,)
+        Desired eigenvalues of ``A_s`` other than its zero (the ``n-1`` assignable eigenvalues of ``A_eq``).
+
+    Returns
+    -------
+    G : ndarray, shape (n,)
+        The hyperplane row vector, ``s = G (xd - xh)``.
+
+    Raises
+    ------
+    PoleError
+        Not ``n-1`` poles, or a complex pole without its conjugate.
+    NotControllableError
+        ``(A, B)`` uncontrollable or numerically near it.
+    ShapeError, NonFiniteError
+        Bad shapes or entries.
+
+    Examples
+    --------
+    The Section 3.5.1 example:
+
+    >>> import numpy as np, obdsmc
+    >>> A = np.array([[1.0, 2, 3], [4, 5, 6], [9, 8, 7]]); B = np.array([1.0, 2, 3])
+    >>> G = obdsmc.place_g(A, B, [0.1, 0.8])
+    >>> G.round(4)
+    array([ 3.42 ,  0.995, -1.47 ])
+    >>> np.sort(np.linalg.eigvals(obdsmc.equivalent_matrix(A, B, G, 1 - 0.25 / 1))).round(4)
+    array([0.1 , 0.75, 0.8 ])
+    """
+    return _core.place_g(v.matrix(A, "A"), v.column(B, "B"), v.poles(poles))
+
+
+def lqsmc(A, B, Q) -> np.ndarray:
+    """LQ-optimal sliding surface (Section 3.5.2, appendix ``lqsmc.m``).
+
+    Minimises ``J = sum_(k >= k_s) xt' Q xt`` over the sliding motion. With ``T'QT`` partitioned like the
+    canonical form, ``Qhat = Q11 - Q12 Q22^-1 Q21``, ``Ahat = A11 - A12 Q22^-1 Q21``,
+    ``Klq = dlqr(Ahat, A12, Qhat, Q22)``, ``F = Klq + Q22^-1 Q21`` and ``G = [F | 1] T^-1``.
+
+    Parameters
+    ----------
+    A : array_like, shape (n, n)
+    B : array_like, shape (n,) or (n, 1)
+    Q : array_like, shape (n, n)
+        Symmetric positive semidefinite weight on the tracking error, with ``(T'QT)[n-1, n-1] > 0``.
+
+    Returns
+    -------
+    G : ndarray, shape (n,)
+
+    Raises
+    ------
+    WeightError
+        ``Q`` not symmetric positive semidefinite, or its transformed corner ``Q22 <= 0``.
+    NotControllableError
+        ``(A, B)`` uncontrollable or numerically near it.
+    RiccatiError
+        The reduced LQ problem has no stabilising solution.
+    ShapeError, NonFiniteError
+        Bad shapes or entries.
+
+    Examples
+    --------
+    The Section 3.5.2 example:
+
+    >>> import numpy as np, obdsmc
+    >>> A = np.array([[1.0, 2, 3], [4, 5, 6], [9, 8, 7]]); B = np.array([1.0, 2, 3])
+    >>> G = obdsmc.lqsmc(A, B, np.diag([1.0, 10, 100]))
+    >>> G.round(4)
+    array([ 2.3035,  0.6859, -0.8917])
+    >>> np.sort(np.linalg.eigvals(obdsmc.equivalent_matrix(A, B, G, 0.75)).real).round(4)
+    array([-0.3846,  0.2081,  0.75  ])
+    """
+    return _core.lqsmc(v.matrix(A, "A"), v.column(B, "B"), v.matrix(Q, "Q"))
+
+
+def sliding_matrix(A, B, G) -> np.ndarray:
+    """``A_s = (I - B G / (G B)) A``, equation (3.11): the tracking-error matrix during sliding (``s = 0``).
+
+    Parameters
+    ----------
+    A : array_like, shape (n, n)
+    B : array_like, shape (n,) or (n, 1)
+    G : array_like, shape (n,) or (1, n)
+
+    Returns
+    -------
+    ndarray, shape (n, n)
+
+    Raises
+    ------
+    SurfaceError
+        ``G B = 0`` to working precision.
+    ShapeError, NonFiniteError
+        Bad shapes or entries.
+
+    Examples
+    --------
+    >>> import numpy as np, obdsmc
+    >>> As = obdsmc.sliding_matrix([[1.0, 2], [3, 4]], [0.0, 1], [1.0, 1])
+    >>> bool(abs(np.linalg.det(As)) < 1e-12)   # Theorem 1, part 1
+    True
+    """
+    return _core.sliding_matrix(v.matrix(A, "A"), v.column(B, "B"), v.row(G, "G"))
+
+
+def equivalent_matrix(A, B, G, gamma) -> np.ndarray:
+    """``A_eq = A - B G / (G B) (A - gamma I)``, equation (3.12): the tracking-error matrix in the boundary layer.
+
+    Parameters
+    ----------
+    A : array_like, shape (n, n)
+    B : array_like, shape (n,) or (n, 1)
+    G : array_like, shape (n,) or (1, n)
+    gamma : float
+        ``1 - K/phi`` (the eigenvalue of Theorem 1; not the disturbance bound of (3.4)).
+
+    Returns
+    -------
+    ndarray, shape (n, n)
+
+    Raises
+    ------
+    SurfaceError
+        ``G B = 0`` to working precision.
+    ParameterError
+        ``gamma`` not finite.
+    ShapeError, NonFiniteError
+        Bad shapes or entries.
+
+    Examples
+    --------
+    >>> import numpy as np, obdsmc
+    >>> Aeq = obdsmc.equivalent_matrix([[1.0, 2], [3, 4]], [0.0, 1], [1.0, 1], 0.5)
+    >>> bool(np.any(np.isclose(np.linalg.eigvals(Aeq), 0.5)))   # Theorem 1, part 2
+    True
+    """
+    g = v.scalar(gamma, "gamma")
+    return _core.equivalent_matrix(v.matrix(A, "A"), v.column(B, "B"), v.row(G, "G"), g)
+
+
+def observer_gain(A, C, poles) -> np.ndarray:
+    """Observer gain by pole placement on the dual system: ``eig(A - H C) = poles``.
+
+    ``H' = acker(A', C', poles)``; the gain of the prediction observer (3.2).
+
+    Parameters
+    ----------
+    A : array_like, shape (n, n)
+    C : array_like, shape (n,) or (1, n)
+    poles : array_like, shape (n,)
+        Desired observer eigenvalues; complex ones in conjugate pairs.
+
+    Returns
+    -------
+    H : ndarray, shape (n,)
+
+    Raises
+    ------
+    PoleError
+        Not ``n`` poles, or a complex pole without its conjugate.
+    NotObservableError
+        ``(A, C)`` unobservable or numerically near it.
+    ShapeError, NonFiniteError
+        Bad shapes or entries.
+
+    Examples
+    --------
+    The reduced beam model of Section 4.3.1:
+
+    >>> import numpy as np, obdsmc
+    >>> A = np.array([[1.0, 0], [0.02, 1]]); C = np.array([0.0, 1.12133])
+    >>> H = obdsmc.observer_gain(A, C, [0.506 + 0.739j, 0.506 - 0.739j])
+    >>> np.sort_complex(np.linalg.eigvals(A - np.outer(H, C))).round(3)
+    array([0.506-0.739j, 0.506+0.739j])
+    """
+    return _core.observer_gain(v.matrix(A, "A"), v.row(C, "C"), v.poles(poles))
+
+
+def kalman_gain(A, C, Qn, Rn) -> np.ndarray:
+    """Steady-state Kalman gain in the prediction form of the observer (3.2).
+
+    For ``x(k+1) = A x(k) + B u(k) + w(k)``, ``y(k) = C x(k) + v(k)``, ``cov w = Qn``, ``cov v = Rn``:
+    ``H = A P C' (C P C' + Rn)^-1`` with ``P`` the stabilising solution of
+    ``P = A P A' - A P C' (C P C' + Rn)^-1 C P A' + Qn``. MATLAB's ``dlqe`` returns the filter gain
+    ``L = P C' (C P C' + Rn)^-1``; this is ``A L``.
+
+    Parameters
+    ----------
+    A : array_like, shape (n, n)
+    C : array_like, shape (n,) or (1, n)
+    Qn : array_like, shape (n, n)
+        Process-noise covariance, symmetric positive semidefinite.
+    Rn : float or array_like, shape (1, 1)
+        Measurement-noise variance, positive.
+
+    Returns
+    -------
+    H : ndarray, shape (n,)
+
+    Raises
+    ------
+    WeightError
+        ``Qn`` not symmetric positive semidefinite or ``Rn`` not positive.
+    RiccatiError
+        No stabilising solution (``(A, C)`` not detectable, or a unit-circle mode that ``Qn`` does not excite).
+    ShapeError, NonFiniteError
+        Bad shapes or entries.
+
+    Examples
+    --------
+    >>> import numpy as np, obdsmc
+    >>> A = np.array([[1.0, 0.1], [0.0, 1.0]]); C = np.array([1.0, 0.0])
+    >>> H = obdsmc.kalman_gain(A, C, np.eye(2), 0.5)
+    >>> bool(np.max(np.abs(np.linalg.eigvals(A - np.outer(H, C)))) < 1)
+    True
+    """
+    c = v.row(C, "C").reshape(1, -1)
+    h = _core.kalman_gain(v.matrix(A, "A"), c, v.matrix(Qn, "Qn"), v.weight(Rn, "Rn"))
+    return h[:, 0]
+
+
+def c2d(Ac, Bc, Ts):
+    """Zero-order-hold discretisation of ``dx/dt = Ac x + Bc u`` at sampling period ``Ts``.
+
+    ``expm([[Ac, Bc], [0, 0]] Ts) = [[A, B], [0, I]]`` (Van Loan 1978).
+
+    Parameters
+    ----------
+    Ac : array_like, shape (n, n)
+    Bc : array_like, shape (n,) or (n, m)
+    Ts : float
+        Sampling period in seconds, positive.
+
+    Returns
+    -------
+    A : ndarray, shape (n, n)
+    B : ndarray, shape (n,) or (n, m)
+        With the layout ``Bc`` was given in.
+
+    Raises
+    ------
+    ParameterError
+        ``Ts`` not positive and finite.
+    NumericalError
+        The exponential overflows.
+    ShapeError, NonFiniteError
+        Bad shapes or entries.
+
+    Examples
+    --------
+    >>> import numpy as np, obdsmc
+    >>> A, B = obdsmc.c2d([[0.0, 1.0], [0.0, 0.0]], [0.0, 1.0], 0.1)
+    >>> bool(np.allclose(A, [[1, 0.1], [0, 1]]) and np.allclose(B, [0.005, 0.1]))
+    True
+    """
+    ac = v.matrix(Ac, "Ac")
+    bc = v._array(Bc, "Bc")
+    one_d = bc.ndim == 1
+    ts = v.scalar(Ts, "Ts")
+    a, b = _core.c2d(ac, v.matrix(bc.reshape(-1, 1) if one_d else bc, "Bc"), ts)
+    return a, (b[:, 0] if one_d else b)
+
+
+@dataclass(frozen=True)
+class DesignReport:
+    """Theorem 1 and Conditions 1-2 for a surface ``G`` and ``gamma = 1 - K/phi``.
+
+    Attributes
+    ----------
+    gamma : float
+    eig_As, eig_Aeq : ndarray of complex
+        Eigenvalues of ``A_s`` (3.11) and ``A_eq`` (3.12), sorted.
+    predicted_eig_Aeq : ndarray of complex
+        Theorem 1's prediction: ``gamma`` and the eigenvalues of ``A_s`` without its zero.
+    As_zero_eigenvalue : complex
+        The eigenvalue of ``A_s`` that Theorem 1 says is zero (its smallest in modulus).
+    theorem1_error : float
+        Largest distance between ``eig(A_eq)`` and the prediction.
+    theorem1_holds : bool
+        ``theorem1_error <= 1e-7 * max(1, ||A_eq||_F)``.
+    hypotheses_hold : bool
+        Theorem 1's hypotheses: ``A_eq`` nonsingular with at least ``n-1`` distinct eigenvalues.
+    condition1, condition1_radius : bool, float
+        Condition 1, read as: the ``n-1`` eigenvalues of ``A - BG/(GB)(A - I)`` other than its eigenvalue 1
+        (present for every ``G``, by Theorem 1) lie inside the unit circle; the radius is their largest modulus.
+    condition2, condition2_radius : bool, float
+        Condition 2: ``rho(A_eq) < 1``.
+    """
+
+    gamma: float
+    eig_As: np.ndarray
+    eig_Aeq: np.ndarray
+    predicted_eig_Aeq: np.ndarray
+    As_zero_eigenvalue: complex
+    theorem1_error: float
+    theorem1_holds: bool
+    hypotheses_hold: bool
+    condition1: bool
+    condition1_radius: float
+    condition2: bool
+    condition2_radius: float
+
+    def __str__(self) -> str:
+        def fmt(z):
+            return ", ".join(f"{c.real:.4f}" if abs(c.imag) < 5e-5 else f"{c.real:.4f}{c.imag:+.4f}i" for c in z)
+
+        return "\n".join(
+            [
+                f"gamma = 1 - K/phi       {self.gamma:.4f}",
+                f"eig(A_s)                {fmt(self.eig_As)}",
+                f"eig(A_eq)               {fmt(self.eig_Aeq)}",
+                f"Theorem 1               {'holds' if self.theorem1_holds else 'FAILS'} "
+                f"(error {self.theorem1_error:.1e}; hypotheses {'met' if self.hypotheses_hold else 'not met'})",
+                f"Condition 1             {'met' if self.condition1 else 'not met'} (radius {self.condition1_radius:.4f})",
+                f"Condition 2             {'met' if self.condition2 else 'not met'} (radius {self.condition2_radius:.4f})",
+            ]
+        )
+
+
+def design_report(A, B, G, gamma=None, *, K=None, phi=None) -> DesignReport:
+    """Check Theorem 1 and Conditions 1-2 for a sliding surface.
+
+    Give either ``gamma`` or both ``K`` and ``phi`` (then ``gamma = 1 - K/phi``).
+
+    Parameters
+    ----------
+    A : array_like, shape (n, n)
+    B : array_like, shape (n,) or (n, 1)
+    G : array_like, shape (n,) or (1, n)
+    gamma : float, optional
+        The eigenvalue ``1 - K/phi`` of ``A_eq``.
+    K : float, optional
+        Sliding gain of (3.3).
+    phi : float, optional
+        Boundary-layer thickness of (3.6), positive.
+
+    Returns
+    -------
+    DesignReport
+
+    Raises
+    ------
+    ParameterError
+        Neither or both of ``gamma`` and ``(K, phi)`` given, or ``phi <= 0``.
+    SurfaceError
+        ``G B = 0``.
+    ShapeError, NonFiniteError
+        Bad shapes or entries.
+
+    Examples
+    --------
+    >>> import numpy as np, obdsmc
+    >>> A = np.array([[1.0, 2, 3], [4, 5, 6], [9, 8, 7]]); B = np.array([1.0, 2, 3])
+    >>> r = obdsmc.design_report(A, B, obdsmc.place_g(A, B, [0.1, 0.8]), K=0.25, phi=1.0)
+    >>> r.theorem1_holds, r.condition2
+    (True, True)
+    """
+    if gamma is None:
+        if K is None or phi is None:
+            raise ParameterError("gamma: give either gamma or both K and phi")
+        k = v.scalar(K, "K")
+        p = v.scalar(phi, "phi")
+        if p <= 0:
+            raise ParameterError(f"phi: the boundary-layer thickness must be positive, got {p}")
+        g = 1.0 - k / p
+    else:
+        if K is not None or phi is not None:
+            raise ParameterError("gamma: give either gamma or K and phi, not both")
+        g = v.scalar(gamma, "gamma")
+    a = v.matrix(A, "A")
+    d = _core.design_report(a, v.column(B, "B"), v.row(G, "G"), g)
+    n = a.shape[0]
+    return DesignReport(
+        gamma=d["gamma"],
+        eig_As=d["eig_As"],
+        eig_Aeq=d["eig_Aeq"],
+        predicted_eig_Aeq=d["predicted_eig_Aeq"],
+        As_zero_eigenvalue=complex(*d["As_zero_eigenvalue"]),
+        theorem1_error=d["theorem1_error"],
+        theorem1_holds=d["theorem1_holds"],
+        hypotheses_hold=bool(d["Aeq_nonsingular"] and d["Aeq_distinct"] >= n - 1),
+        condition1=d["condition1"],
+        condition1_radius=d["condition1_radius"],
+        condition2=d["condition2"],
+        condition2_radius=d["condition2_radius"],
+    )

@@ -1,0 +1,99 @@
+"""The plants of the thesis's Chapter 4, as matrices.
+
+- The slender flexible beam of Section 4.1 (after Franklin, Powell & Workman, *Digital Control of Dynamic
+  Systems*, p. 597): a rigid body with a poorly damped mode at about 6 Hz. The OCR of the thesis duplicated
+  rows of its continuous matrices; :func:`flexible_beam_continuous` is the reading whose zero-order-hold
+  discretisation reproduces the printed ``Phi`` and ``Gamma`` (see ``shared/seed/READING-NOTES.md``).
+- The double-integrator design model of Section 4.3.
+
+The thesis prints the damping entry of the beam's ``A[3, 3]`` as ``+2 zeta w_rp``, which puts the resonant pair
+slightly outside the unit circle (|lambda| ~ 1.0015 at 50 Hz sampling); a physically damped beam has
+``-2 zeta w_rp``. The printed sign is the default, ``damping="physical"`` gives the damped beam.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+__all__ = [
+    "BEAM_PARAMETERS",
+    "PRINTED_GAMMA",
+    "PRINTED_PHI",
+    "flexible_beam_continuous",
+    "reduced_beam_matrices",
+]
+
+#: Section 4.1: pole and zero resonance frequencies (Hz), damping ratio, gain, sampling period (s).
+BEAM_PARAMETERS = {"f_rp": 5.8, "f_rz": 6.0, "zeta": 0.002, "a": 1.2, "Ts": 0.02}
+
+#: The discrete beam exactly as printed in Section 4.1 (its digits look truncated; ``Phi[1, 3]`` is printed
+#: 0.00005 where the zero-order hold of the continuous model gives 0.00046, a transcription slip).
+PRINTED_PHI = np.array(
+    [
+        [1.0, 0.02, 0.0, 0.0],
+        [0.0, 1.0, 0.0012, 0.00005],
+        [0.0, 0.0, 0.7457, 0.6669],
+        [0.0, 0.0, -0.667, 0.7484],
+    ]
+)
+#: ``Gamma`` as printed in Section 4.1.
+PRINTED_GAMMA = np.array([0.0002, 0.0225, 0.3052, 0.8003])
+
+
+def flexible_beam_continuous(*, f_rp=5.8, f_rz=6.0, zeta=0.002, a=1.2, damping="printed"):
+    """Continuous-time beam of Section 4.1: ``(A_true, B_true, C_true)``.
+
+    With ``r = w_rp / w_rz`` and ``w = 2 pi f``::
+
+        A = [[0, 1, 0,       0                ],
+             [0, 0, 1 - r^2, 2 zeta (r - r^2) ],
+             [0, 0, 0,       w_rp             ],
+             [0, 0, -w_rp,   +/- 2 zeta w_rp  ]]
+        B = [0, a r^2, 0, a w_rp],   C = [1, 0, 0, 0]
+
+    Parameters
+    ----------
+    f_rp, f_rz : float
+        Pole and zero resonance frequencies in Hz.
+    zeta : float
+        Damping ratio of the resonance.
+    a : float
+        Input gain.
+    damping : {"printed", "physical"}
+        ``"printed"``: ``A[3, 3] = +2 zeta w_rp`` as the thesis prints it (a slightly unstable resonance);
+        ``"physical"``: ``-2 zeta w_rp``.
+
+    Returns
+    -------
+    A : ndarray, shape (4, 4)
+    B : ndarray, shape (4,)
+    C : ndarray, shape (4,)
+    """
+    if damping not in ("printed", "physical"):
+        raise ValueError(f"damping: must be 'printed' or 'physical', got {damping!r}")
+    wp, wz = 2 * np.pi * f_rp, 2 * np.pi * f_rz
+    r = wp / wz
+    sign = 1.0 if damping == "printed" else -1.0
+    A = np.array(
+        [
+            [0.0, 1.0, 0.0, 0.0],
+            [0.0, 0.0, 1.0 - r**2, 2 * zeta * (r - r**2)],
+            [0.0, 0.0, 0.0, wp],
+            [0.0, 0.0, -wp, sign * 2 * zeta * wp],
+        ]
+    )
+    B = np.array([0.0, a * r**2, 0.0, a * wp])
+    C = np.array([1.0, 0.0, 0.0, 0.0])
+    return A, B, C
+
+
+def reduced_beam_matrices():
+    """The double-integrator design model of Section 4.3: ``(Phi2, Gamma2, C2)``.
+
+    State ``[velocity, position]``; ``C2 = [0, a r^2] = [0, 1.12133]``.
+    """
+    return (
+        np.array([[1.0, 0.0], [0.02, 1.0]]),
+        np.array([0.02, 0.0002]),
+        np.array([0.0, 1.12133]),
+    )

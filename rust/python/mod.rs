@@ -1,0 +1,287 @@
+//! The Python bindings: the only PyO3 code in the crate (feature `python`).
+//!
+//! Each function converts NumPy arrays to nalgebra matrices, calls the core, converts the result back, and maps
+//! [`Error`] variants to the exception classes below. The Python package (`python/obdsmc`) coerces user input
+//! (1-D or 2-D vectors, scalar weights, complex poles) before calling in, so these functions take float64
+//! arrays of fixed rank. A panic inside the core (a bug) is caught and raised as `RuntimeError`, never as a
+//! crash. The design routines take microseconds, less than releasing the GIL costs, so they keep it.
+
+use std::panic::{catch_unwind, AssertUnwindSafe};
+
+use nalgebra::{DMatrix, DVector};
+use numpy::ndarray::Array2;
+use numpy::{Complex64, IntoPyArray, PyArray1, PyArray2, PyReadonlyArray1, PyReadonlyArray2};
+use pyo3::exceptions::{PyRuntimeError, PyValueError};
+use pyo3::prelude::*;
+use pyo3::types::PyDict;
+
+use crate::error::Error;
+
+pyo3::create_exception!(obdsmc, ObdsmcError, PyValueError, "Base class of every error obdsmc raises (a ValueError).");
+pyo3::create_exception!(obdsmc, ShapeError, ObdsmcError, "An argument has the wrong shape, is empty, or does not match another.");
+pyo3::create_exception!(obdsmc, NonFiniteError, ObdsmcError, "An argument holds NaN or infinity.");
+pyo3::create_exception!(obdsmc, ParameterError, ObdsmcError, "A scalar parameter is outside its domain.");
+pyo3::create_exception!(obdsmc, PoleError, ObdsmcError, "Desired poles: wrong number, or a complex pole without its conjugate.");
+pyo3::create_exception!(obdsmc, NotControllableError, ObdsmcError, "(A, B) is not controllable, or numerically too close to it.");
+pyo3::create_exception!(obdsmc, NotObservableError, ObdsmcError, "(A, C) is not observable, or numerically too close to it.");
+pyo3::create_exception!(obdsmc, WeightError, ObdsmcError, "A weight or covariance is not symmetric, not (semi)definite, or has a bad partition.");
+pyo3::create_exception!(obdsmc, RiccatiError, ObdsmcError, "The Riccati equation has no stabilising solution.");
+pyo3::create_exception!(obdsmc, SurfaceError, ObdsmcError, "The sliding surface is unusable (G B = 0).");
+pyo3::create_exception!(obdsmc, NumericalError, ObdsmcError, "A numerical routine failed to converge or overflowed.");
+
+fn to_py(e: Error) -> PyErr {
+    let msg = e.to_string();
+    match e {
+        Error::Shape { .. } => ShapeError::new_err(msg),
+        Error::NonFinite { .. } => NonFiniteError::new_err(msg),
+        Error::Parameter { .. } => ParameterError::new_err(msg),
+        Error::Poles { .. } => PoleError::new_err(msg),
+        Error::NotControllable { .. } => NotControllableError::new_err(msg),
+        Error::NotObservable { .. } => NotObservableError::new_err(msg),
+        Error::Weight { .. } => WeightError::new_err(msg),
+        Error::Riccati { .. } => RiccatiError::new_err(msg),
+        Error::Surface { .. } => SurfaceError::new_err(msg),
+        Error::Numerical { .. } => NumericalError::new_err(msg),
+    }
+}
+
+/// Runs a core call, mapping its error and catching any panic.
+fn run<T>(f: impl FnOnce() -> crate::Result<T>) -> PyResult<T> {
+    match catch_unwind(AssertUnwindSafe(f)) {
+        Ok(r) => r.map_err(to_py),
+        Err(p) => {
+            let what = p
+                .downcast_ref::<&str>()
+                .map(|s| s.to_string())
+                .or_else(|| p.downcast_ref::<String>().cloned())
+                .unwrap_or_else(|| "unknown panic".to_string());
+            Err(PyRuntimeError::new_err(format!("obdsmc internal error (please report): {what}")))
+        }
+    }
+}
+
+fn mat(a: &PyReadonlyArray2<'_, f64>) -> DMatrix<f64> {
+    let v = a.as_array();
+    DMatrix::from_fn(v.nrows(), v.ncols(), |i, j| v[[i, j]])
+}
+
+fn vec1(a: &PyReadonlyArray1<'_, f64>) -> DVector<f64> {
+    let v = a.as_array();
+    DVector::from_iterator(v.len(), v.iter().cloned())
+}
+
+fn cvec(a: &PyReadonlyArray1<'_, Complex64>) -> Vec<Complex64> {
+    a.as_array().iter().cloned().collect()
+}
+
+fn out_mat<'py>(py: Python<'py>, m: &DMatrix<f64>) -> Bound<'py, PyArray2<f64>> {
+    Array2::from_shape_fn((m.nrows(), m.ncols()), |(i, j)| m[(i, j)]).into_pyarray(py)
+}
+
+fn out_vec<'py>(py: Python<'py>, v: &DVector<f64>) -> Bound<'py, PyArray1<f64>> {
+    PyArray1::from_slice(py, v.as_slice())
+}
+
+fn out_cvec<'py>(py: Python<'py>, v: &[Complex64]) -> Bound<'py, PyArray1<Complex64>> {
+    PyArray1::from_slice(py, v)
+}
+
+#[pyfunction]
+fn ctrb<'py>(py: Python<'py>, a: PyReadonlyArray2<'py, f64>, b: PyReadonlyArray2<'py, f64>) -> PyResult<Bound<'py, PyArray2<f64>>> {
+    let m = run(|| crate::ctrb(&mat(&a), &mat(&b)))?;
+    Ok(out_mat(py, &m))
+}
+
+#[pyfunction]
+fn charpoly<'py>(py: Python<'py>, a: PyReadonlyArray2<'py, f64>) -> PyResult<Bound<'py, PyArray1<f64>>> {
+    let a = mat(&a);
+    run(|| crate::validate::square("A", &a))?;
+    let c = crate::poly::charpoly(&a);
+    Ok(PyArray1::from_vec(py, c))
+}
+
+/// Returns `(T, Aw, coefficients lowest first, cond(T), staircase measure)`.
+#[pyfunction]
+#[allow(clippy::type_complexity)]
+fn canonical_form<'py>(
+    py: Python<'py>,
+    a: PyReadonlyArray2<'py, f64>,
+    b: PyReadonlyArray1<'py, f64>,
+) -> PyResult<(Bound<'py, PyArray2<f64>>, Bound<'py, PyArray2<f64>>, Bound<'py, PyArray1<f64>>, f64, f64)> {
+    let cf = run(|| crate::CanonicalForm::new(&mat(&a), &vec1(&b)))?;
+    Ok((out_mat(py, &cf.t), out_mat(py, &cf.aw), PyArray1::from_slice(py, &cf.coeffs), cf.cond, cf.staircase))
+}
+
+#[pyfunction]
+fn acker<'py>(
+    py: Python<'py>,
+    a: PyReadonlyArray2<'py, f64>,
+    b: PyReadonlyArray1<'py, f64>,
+    poles: PyReadonlyArray1<'py, Complex64>,
+) -> PyResult<Bound<'py, PyArray1<f64>>> {
+    let k = run(|| crate::acker(&mat(&a), &vec1(&b), &cvec(&poles)))?;
+    Ok(out_vec(py, &k))
+}
+
+#[pyfunction]
+fn dare<'py>(
+    py: Python<'py>,
+    a: PyReadonlyArray2<'py, f64>,
+    b: PyReadonlyArray2<'py, f64>,
+    q: PyReadonlyArray2<'py, f64>,
+    r: PyReadonlyArray2<'py, f64>,
+) -> PyResult<(Bound<'py, PyArray2<f64>>, f64, usize)> {
+    let s = run(|| crate::dare(&mat(&a), &mat(&b), &mat(&q), &mat(&r)))?;
+    Ok((out_mat(py, &s.p), s.residual, s.iterations))
+}
+
+#[pyfunction]
+#[allow(clippy::type_complexity)]
+fn dlqr<'py>(
+    py: Python<'py>,
+    a: PyReadonlyArray2<'py, f64>,
+    b: PyReadonlyArray2<'py, f64>,
+    q: PyReadonlyArray2<'py, f64>,
+    r: PyReadonlyArray2<'py, f64>,
+) -> PyResult<(Bound<'py, PyArray2<f64>>, Bound<'py, PyArray2<f64>>, Bound<'py, PyArray1<Complex64>>)> {
+    let l = run(|| crate::dlqr(&mat(&a), &mat(&b), &mat(&q), &mat(&r)))?;
+    Ok((out_mat(py, &l.k), out_mat(py, &l.p), out_cvec(py, &l.poles)))
+}
+
+#[pyfunction]
+fn place_g<'py>(
+    py: Python<'py>,
+    a: PyReadonlyArray2<'py, f64>,
+    b: PyReadonlyArray1<'py, f64>,
+    poles: PyReadonlyArray1<'py, Complex64>,
+) -> PyResult<Bound<'py, PyArray1<f64>>> {
+    let g = run(|| crate::place_g(&mat(&a), &vec1(&b), &cvec(&poles)))?;
+    Ok(out_vec(py, &g))
+}
+
+#[pyfunction]
+fn lqsmc<'py>(
+    py: Python<'py>,
+    a: PyReadonlyArray2<'py, f64>,
+    b: PyReadonlyArray1<'py, f64>,
+    q: PyReadonlyArray2<'py, f64>,
+) -> PyResult<Bound<'py, PyArray1<f64>>> {
+    let g = run(|| crate::lqsmc(&mat(&a), &vec1(&b), &mat(&q)))?;
+    Ok(out_vec(py, &g))
+}
+
+#[pyfunction]
+fn sliding_matrix<'py>(
+    py: Python<'py>,
+    a: PyReadonlyArray2<'py, f64>,
+    b: PyReadonlyArray1<'py, f64>,
+    g: PyReadonlyArray1<'py, f64>,
+) -> PyResult<Bound<'py, PyArray2<f64>>> {
+    let m = run(|| crate::sliding_matrix(&mat(&a), &vec1(&b), &vec1(&g)))?;
+    Ok(out_mat(py, &m))
+}
+
+#[pyfunction]
+fn equivalent_matrix<'py>(
+    py: Python<'py>,
+    a: PyReadonlyArray2<'py, f64>,
+    b: PyReadonlyArray1<'py, f64>,
+    g: PyReadonlyArray1<'py, f64>,
+    gamma: f64,
+) -> PyResult<Bound<'py, PyArray2<f64>>> {
+    let m = run(|| crate::equivalent_matrix(&mat(&a), &vec1(&b), &vec1(&g), gamma))?;
+    Ok(out_mat(py, &m))
+}
+
+#[pyfunction]
+fn design_report<'py>(
+    py: Python<'py>,
+    a: PyReadonlyArray2<'py, f64>,
+    b: PyReadonlyArray1<'py, f64>,
+    g: PyReadonlyArray1<'py, f64>,
+    gamma: f64,
+) -> PyResult<Bound<'py, PyDict>> {
+    let r = run(|| crate::design_report(&mat(&a), &vec1(&b), &vec1(&g), gamma))?;
+    let d = PyDict::new(py);
+    d.set_item("gamma", r.gamma)?;
+    d.set_item("eig_As", out_cvec(py, &r.eig_as))?;
+    d.set_item("eig_Aeq", out_cvec(py, &r.eig_aeq))?;
+    d.set_item("predicted_eig_Aeq", out_cvec(py, &r.predicted_eig_aeq))?;
+    d.set_item("As_zero_eigenvalue", (r.as_zero_eigenvalue.re, r.as_zero_eigenvalue.im))?;
+    d.set_item("theorem1_error", r.theorem1_error)?;
+    d.set_item("theorem1_holds", r.theorem1_holds)?;
+    d.set_item("Aeq_nonsingular", r.aeq_nonsingular)?;
+    d.set_item("Aeq_distinct", r.aeq_distinct)?;
+    d.set_item("condition1_radius", r.condition1_radius)?;
+    d.set_item("condition1", r.condition1)?;
+    d.set_item("condition2_radius", r.condition2_radius)?;
+    d.set_item("condition2", r.condition2)?;
+    Ok(d)
+}
+
+#[pyfunction]
+fn observer_gain<'py>(
+    py: Python<'py>,
+    a: PyReadonlyArray2<'py, f64>,
+    c: PyReadonlyArray1<'py, f64>,
+    poles: PyReadonlyArray1<'py, Complex64>,
+) -> PyResult<Bound<'py, PyArray1<f64>>> {
+    let h = run(|| crate::observer_gain(&mat(&a), &vec1(&c), &cvec(&poles)))?;
+    Ok(out_vec(py, &h))
+}
+
+#[pyfunction]
+fn kalman_gain<'py>(
+    py: Python<'py>,
+    a: PyReadonlyArray2<'py, f64>,
+    c: PyReadonlyArray2<'py, f64>,
+    qn: PyReadonlyArray2<'py, f64>,
+    rn: PyReadonlyArray2<'py, f64>,
+) -> PyResult<Bound<'py, PyArray2<f64>>> {
+    let h = run(|| crate::kalman_gain(&mat(&a), &mat(&c), &mat(&qn), &mat(&rn)))?;
+    Ok(out_mat(py, &h))
+}
+
+#[pyfunction]
+#[pyo3(name = "c2d")]
+fn c2d_py<'py>(
+    py: Python<'py>,
+    ac: PyReadonlyArray2<'py, f64>,
+    bc: PyReadonlyArray2<'py, f64>,
+    ts: f64,
+) -> PyResult<(Bound<'py, PyArray2<f64>>, Bound<'py, PyArray2<f64>>)> {
+    let (a, b) = run(|| crate::c2d(&mat(&ac), &mat(&bc), ts))?;
+    Ok((out_mat(py, &a), out_mat(py, &b)))
+}
+
+#[pymodule]
+fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    let py = m.py();
+    m.add("ObdsmcError", py.get_type::<ObdsmcError>())?;
+    m.add("ShapeError", py.get_type::<ShapeError>())?;
+    m.add("NonFiniteError", py.get_type::<NonFiniteError>())?;
+    m.add("ParameterError", py.get_type::<ParameterError>())?;
+    m.add("PoleError", py.get_type::<PoleError>())?;
+    m.add("NotControllableError", py.get_type::<NotControllableError>())?;
+    m.add("NotObservableError", py.get_type::<NotObservableError>())?;
+    m.add("WeightError", py.get_type::<WeightError>())?;
+    m.add("RiccatiError", py.get_type::<RiccatiError>())?;
+    m.add("SurfaceError", py.get_type::<SurfaceError>())?;
+    m.add("NumericalError", py.get_type::<NumericalError>())?;
+    m.add_function(wrap_pyfunction!(ctrb, m)?)?;
+    m.add_function(wrap_pyfunction!(charpoly, m)?)?;
+    m.add_function(wrap_pyfunction!(canonical_form, m)?)?;
+    m.add_function(wrap_pyfunction!(acker, m)?)?;
+    m.add_function(wrap_pyfunction!(dare, m)?)?;
+    m.add_function(wrap_pyfunction!(dlqr, m)?)?;
+    m.add_function(wrap_pyfunction!(place_g, m)?)?;
+    m.add_function(wrap_pyfunction!(lqsmc, m)?)?;
+    m.add_function(wrap_pyfunction!(sliding_matrix, m)?)?;
+    m.add_function(wrap_pyfunction!(equivalent_matrix, m)?)?;
+    m.add_function(wrap_pyfunction!(design_report, m)?)?;
+    m.add_function(wrap_pyfunction!(observer_gain, m)?)?;
+    m.add_function(wrap_pyfunction!(kalman_gain, m)?)?;
+    m.add_function(wrap_pyfunction!(c2d_py, m)?)?;
+    m.add("__version__", env!("CARGO_PKG_VERSION"))?;
+    Ok(())
+}
