@@ -14,6 +14,11 @@ pub fn eigenvalues(m: &DMatrix<f64>) -> Result<Vec<Complex<f64>>> {
     if n == 0 {
         return Ok(Vec::new());
     }
+    if !m.iter().all(|v| v.is_finite()) {
+        return Err(Error::Numerical {
+            detail: format!("a {n}x{n} matrix whose eigenvalues were needed overflowed to non-finite entries"),
+        });
+    }
     if n == 1 {
         return Ok(vec![Complex::new(m[(0, 0)], 0.0)]);
     }
@@ -48,10 +53,12 @@ pub fn match_distance(a: &[Complex<f64>], b: &[Complex<f64>]) -> f64 {
     let nearest = |z: Complex<f64>| b.iter().map(|w| (z - w).norm()).fold(f64::INFINITY, f64::min);
     order.sort_by(|&i, &j| nearest(a[i]).total_cmp(&nearest(a[j])));
     for i in order {
+        // NaN distances count as infinite, so an unused partner is always found.
         let mut best = (f64::INFINITY, usize::MAX);
         for (j, w) in b.iter().enumerate() {
             let d = (a[i] - w).norm();
-            if !used[j] && d < best.0 {
+            let d = if d.is_nan() { f64::INFINITY } else { d };
+            if !used[j] && (best.1 == usize::MAX || d < best.0) {
                 best = (d, j);
             }
         }

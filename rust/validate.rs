@@ -36,6 +36,18 @@ pub fn finite_vec(arg: &str, v: &DVector<f64>) -> Result<()> {
     Ok(())
 }
 
+/// Rejects a non-finite *result*: the computation overflowed (the data are badly scaled), which must be an
+/// error rather than a silent inf or NaN.
+pub fn finite_output<'a>(what: &str, values: impl IntoIterator<Item = &'a f64>) -> Result<()> {
+    if values.into_iter().all(|v| v.is_finite()) {
+        Ok(())
+    } else {
+        Err(Error::Numerical {
+            detail: format!("{what} overflowed to a non-finite value; rescale the data (states, inputs or time)"),
+        })
+    }
+}
+
 /// A finite, non-empty square matrix; returns its order.
 pub fn square(arg: &str, m: &DMatrix<f64>) -> Result<usize> {
     if m.nrows() == 0 || m.ncols() == 0 {

@@ -13,6 +13,7 @@ use nalgebra::{Complex, DMatrix, DVector, LU};
 use crate::design::canonical::{self, validate_pair};
 use crate::error::{Error, Result};
 use crate::poly;
+use crate::validate;
 
 /// Ackermann's formula. `poles` must hold `n` values, complex ones with their conjugates.
 ///
@@ -29,7 +30,9 @@ pub fn acker(a: &DMatrix<f64>, b: &DVector<f64>, poles: &[Complex<f64>]) -> Resu
     }
     let c = poly::from_roots("poles", poles)?;
     canonical::require_controllable(a, b, false)?;
-    Ok(acker_unchecked(a, b, &c)?)
+    let k = acker_unchecked(a, b, &c)?;
+    validate::finite_output("the gain k", k.iter())?;
+    Ok(k)
 }
 
 /// Ackermann's formula for the monic polynomial with coefficients `c` (lowest first, leading 1 omitted), on a

@@ -13,6 +13,9 @@ use nalgebra::DMatrix;
 use crate::error::{Error, Result};
 use crate::validate;
 
+/// Largest `‖[A_c B_c]·T_s‖₁` accepted.
+pub const MAX_NORM: f64 = 1e15;
+
 /// `(Φ, Γ)` of the zero-order-hold equivalent of `(A_c, B_c)` at sampling period `ts`.
 ///
 /// # Errors
@@ -23,6 +26,16 @@ pub fn c2d(ac: &DMatrix<f64>, bc: &DMatrix<f64>, ts: f64) -> Result<(DMatrix<f64
     let m = validate::with_rows("Bc", bc, n, "Ac")?;
     if !(ts.is_finite() && ts > 0.0) {
         return Err(Error::parameter("Ts", format!("the sampling period must be a positive finite number, got {ts}")));
+    }
+    // nalgebra's exp picks its number of squarings from norms of powers of the matrix; past about 1e30 those
+    // overflow and the squaring count saturates (it would loop for ever). No physical Ac·Ts comes near.
+    let norm1 = (0..n).map(|j| (ac.column(j) * ts).lp_norm(1)).fold(0.0, f64::max)
+        + (0..m).map(|j| (bc.column(j) * ts).lp_norm(1)).fold(0.0, f64::max);
+    if !(norm1 <= MAX_NORM) {
+        return Err(Error::parameter(
+            "Ts",
+            format!("‖[Ac Bc]·Ts‖₁ = {norm1:.3e} exceeds {MAX_NORM:.0e}; rescale the model's time or units"),
+        ));
     }
     let mut big = DMatrix::zeros(n + m, n + m);
     big.view_mut((0, 0), (n, n)).copy_from(&(ac * ts));
@@ -50,6 +63,13 @@ mod tests {
         let (a, b) = c2d(&ac, &bc, 0.1).unwrap();
         assert!((a - DMatrix::from_row_slice(2, 2, &[1.0, 0.1, 0.0, 1.0])).norm() < 1e-15);
         assert!((b - DMatrix::from_row_slice(2, 1, &[0.005, 0.1])).norm() < 1e-15);
+    }
+
+    #[test]
+    fn huge_norm_is_rejected_not_looped_on() {
+        let ac = DMatrix::from_element(2, 2, 1e280);
+        let e = c2d(&ac, &DMatrix::from_element(2, 1, 1.0), 0.5).unwrap_err();
+        assert!(e.to_string().contains("rescale"), "{e}");
     }
 
     #[test]

@@ -155,6 +155,7 @@ impl CanonicalForm {
             let col = a * t.column(j) + b * coeffs[j];
             t.set_column(j - 1, &col);
         }
+        validate::finite_output("the canonical transform T", t.iter().chain(coeffs.iter()))?;
         let lu_t = LU::new(t.transpose());
         let cond = cond1(&t, &lu_t);
         if !(cond < COND_T_TOL) {

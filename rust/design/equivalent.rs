@@ -45,7 +45,9 @@ pub fn sliding_matrix(a: &DMatrix<f64>, b: &DVector<f64>, g: &DVector<f64>) -> R
     let (_, gb) = validate_surface(a, b, g)?;
     // (I - b gᵀ/gb) A = A - b (gᵀ A) / gb
     let ga = a.tr_mul(g); // Aᵀ g = (gᵀ A)ᵀ
-    Ok(a - b * (ga.transpose() / gb))
+    let m = a - b * (ga.transpose() / gb);
+    validate::finite_output("A_s", m.iter())?;
+    Ok(m)
 }
 
 /// `A_eq = A - B G / (G B) (A - γ I)`, equation (3.12).
@@ -56,7 +58,9 @@ pub fn equivalent_matrix(a: &DMatrix<f64>, b: &DVector<f64>, g: &DVector<f64>, g
     let (_, gb) = validate_surface(a, b, g)?;
     // gᵀ (A - γ I) = gᵀ A - γ gᵀ
     let row = a.tr_mul(g) - g * gamma;
-    Ok(a - b * (row.transpose() / gb))
+    let m = a - b * (row.transpose() / gb);
+    validate::finite_output("A_eq", m.iter())?;
+    Ok(m)
 }
 
 /// What Theorem 1 and Conditions 1–2 say about a surface `G` and `γ`.

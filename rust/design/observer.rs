@@ -39,7 +39,9 @@ pub fn observer_gain(a: &DMatrix<f64>, c: &DVector<f64>, poles: &[Complex<f64>])
     let coeffs = poly::from_roots("poles", poles)?;
     let at = a.transpose();
     require_controllable(&at, c, true)?;
-    acker_unchecked(&at, c, &coeffs)
+    let h = acker_unchecked(&at, c, &coeffs)?;
+    validate::finite_output("the observer gain H", h.iter())?;
+    Ok(h)
 }
 
 /// Steady-state Kalman gain in prediction form, `H = A P Cᵀ (C P Cᵀ + R_n)⁻¹` (`n x p`).

@@ -241,8 +241,10 @@ pub(crate) fn dare_unchecked(
         candidate = Some(p);
     }
     let p = candidate.expect("set above");
+    validate::finite_output("the Riccati solution P", p.iter())?;
     let (k, residual) = gain_and_residual(a, b, q, r, &p)
         .ok_or_else(|| no_solution("R + BᵀPB is not positive definite at the computed P".to_string()))?;
+    validate::finite_output("the gain K", k.iter())?;
     if !(residual <= RESIDUAL_TOL) {
         return Err(no_solution(format!(
             "the computed solution has relative residual {residual:.3e} > {RESIDUAL_TOL:.0e}"

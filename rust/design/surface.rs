@@ -49,7 +49,9 @@ pub fn place_g(a: &DMatrix<f64>, b: &DVector<f64>, poles: &[Complex<f64>]) -> Re
     }
     let c = poly::from_roots("poles", poles)?;
     let cf = CanonicalForm::new(a, b)?;
-    place_g_canonical(&cf, &c)
+    let g = place_g_canonical(&cf, &c)?;
+    validate::finite_output("the surface G", g.iter())?;
+    Ok(g)
 }
 
 /// `place_g` on a computed canonical form and desired polynomial coefficients (`n-1` of them).
@@ -69,7 +71,9 @@ pub fn lqsmc(a: &DMatrix<f64>, b: &DVector<f64>, q: &DMatrix<f64>) -> Result<DVe
     let n = crate::design::canonical::validate_pair(a, b)?;
     let q = validate::psd("Q", q, n, "the order of A")?;
     let cf = CanonicalForm::new(a, b)?;
-    lqsmc_canonical(&cf, &q)
+    let g = lqsmc_canonical(&cf, &q)?;
+    validate::finite_output("the surface G", g.iter())?;
+    Ok(g)
 }
 
 /// `lqsmc` on a computed canonical form and a validated, symmetric `Q`.

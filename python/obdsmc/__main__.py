@@ -1,0 +1,5 @@
+import sys
+
+from obdsmc.cli import main
+
+sys.exit(main())
