@@ -19,7 +19,7 @@ use crate::error::{Error, Result};
 pub const CONJUGATE_TOL: f64 = 1e-8;
 
 /// Multiplies the monic polynomial `c` (lowest degree first, leading 1 omitted) by `λ² + p λ + q` or `λ + p`.
-fn mul_monic(c: &mut Vec<f64>, factor: &[f64]) {
+pub(crate) fn mul_monic(c: &mut Vec<f64>, factor: &[f64]) {
     // Full coefficient vector with the leading one.
     let mut full: Vec<f64> = c.clone();
     full.push(1.0);

@@ -572,11 +572,20 @@ class DesignReport:
     As_zero_eigenvalue : complex
         The eigenvalue of ``A_s`` that Theorem 1 says is zero (its smallest in modulus).
     theorem1_error : float
-        Largest distance between ``eig(A_eq)`` and the prediction.
+        Theorem 1 checked where it is well conditioned, on characteristic polynomials: the largest difference
+        between the coefficients of ``det(lambda I - A_eq)`` and of ``(lambda - gamma) det(lambda I - A_s) / lambda``,
+        relative to ``1 + max |coefficient|``.
     theorem1_holds : bool
-        ``theorem1_error <= 1e-7 * max(1, ||A_eq||_F)``.
+        ``theorem1_error <= 1e-9 * n``.
+    eigenvalue_error : float
+        Largest distance between ``eig(A_eq)`` and ``predicted_eig_Aeq`` (a diagnostic: a multiple eigenvalue is
+        computed only to about ``eps**(1/k)``).
+    As_det : float
+        ``|det(A_s)| / max(1, ||A_s||_F)**n`` (Theorem 1, part 1: zero).
     hypotheses_hold : bool
-        Theorem 1's hypotheses: ``A_eq`` nonsingular with at least ``n-1`` distinct eigenvalues.
+        Theorem 1's hypotheses: ``A_eq`` nonsingular (``sigma_min > 1e-10 sigma_max``) with at least ``n-1``
+        distinct eigenvalues (told apart to ``max(1e-6, eps**(1/n)) * max(1, ||A_eq||_F)``). The theorem's
+        conclusion holds without them (the polynomial identity is exact); they are what its proof uses.
     condition1, condition1_radius : bool, float
         Condition 1, read as: the ``n-1`` eigenvalues of ``A - BG/(GB)(A - I)`` other than its eigenvalue 1
         (present for every ``G``, by Theorem 1) lie inside the unit circle; the radius is their largest modulus.
@@ -591,6 +600,8 @@ class DesignReport:
     As_zero_eigenvalue: complex
     theorem1_error: float
     theorem1_holds: bool
+    eigenvalue_error: float
+    As_det: float
     hypotheses_hold: bool
     condition1: bool
     condition1_radius: float
@@ -675,6 +686,8 @@ def design_report(A, B, G, gamma=None, *, K=None, phi=None) -> DesignReport:
         As_zero_eigenvalue=complex(*d["As_zero_eigenvalue"]),
         theorem1_error=d["theorem1_error"],
         theorem1_holds=d["theorem1_holds"],
+        eigenvalue_error=d["eigenvalue_error"],
+        As_det=d["As_det"],
         hypotheses_hold=bool(d["Aeq_nonsingular"] and d["Aeq_distinct"] >= n - 1),
         condition1=d["condition1"],
         condition1_radius=d["condition1_radius"],

@@ -7,6 +7,14 @@
 //! (`|s| ≤ φ`), where the control law (3.3) is linear. **Theorem 1**: `A_s` has a zero eigenvalue, and
 //! `eig(A_eq) = {γ} ∪ (eig(A_s) without that zero)`.
 //!
+//! The hypotheses the thesis states (`A_eq` nonsingular with at least `n-1` distinct eigenvalues) are needed by
+//! its proof, not by the result: with `P = B G/(G B)` (a projector onto `span B` along `ker G`) one has
+//! `P A_eq = γ P` and `P A_s = 0`, so in the splitting `ℝⁿ = ker G ⊕ span B` both matrices are block upper
+//! triangular with the same block `M = (I - P) A` on `ker G` and the corner `γ`, resp. `0`. Hence
+//! `det(λI - A_eq) = (λ - γ) det(λI - M)` and `det(λI - A_s) = λ det(λI - M)` for every `G` with `G B ≠ 0`.
+//! [`design_report`] checks this identity on characteristic polynomials (well conditioned even for multiple
+//! eigenvalues) and reports the hypotheses separately.
+//!
 //! **Condition 1** (Furuta): the matrix `A - BG/(GB)(A - I)` is `A_eq` at `γ = 1`, so by Theorem 1 one of its
 //! eigenvalues is exactly 1 whatever `G` is; read literally the condition could never hold. We read it, as its
 //! use in Section 3.1 requires, as: *its other `n-1` eigenvalues* (those of `A_s` without the zero) lie inside
@@ -17,12 +25,13 @@ use nalgebra::{Complex, DMatrix, DVector};
 
 use crate::eig;
 use crate::error::{Error, Result};
+use crate::poly;
 use crate::validate;
 
 /// `|G B| / (‖G‖ ‖B‖)` at or below which the surface is rejected (the law (3.3) divides by `G B`).
 pub const SURFACE_TOL: f64 = 1e-12;
-/// Tolerance, relative to `max(1, ‖A_eq‖_F)`, for the Theorem 1 eigenvalue check.
-pub const THEOREM1_TOL: f64 = 1e-7;
+/// Tolerance of the Theorem 1 check, relative to the size of the characteristic-polynomial coefficients.
+pub const THEOREM1_TOL: f64 = 1e-9;
 
 fn validate_surface(a: &DMatrix<f64>, b: &DVector<f64>, g: &DVector<f64>) -> Result<(usize, f64)> {
     let n = validate::square("A", a)?;
@@ -76,13 +85,21 @@ pub struct DesignReport {
     pub predicted_eig_aeq: Vec<Complex<f64>>,
     /// The eigenvalue of `A_s` that Theorem 1 says is zero (the one of smallest modulus).
     pub as_zero_eigenvalue: Complex<f64>,
-    /// Largest distance between `eig(A_eq)` and the prediction under the best pairing.
+    /// Largest distance between `eig(A_eq)` and the prediction under the best pairing (a diagnostic: for a
+    /// multiple eigenvalue it is of the order `eps^(1/k)` even when the theorem holds exactly).
+    pub eigenvalue_error: f64,
+    /// Theorem 1 compared where it is well conditioned, on characteristic polynomials:
+    /// `max_i |coef_i(det(λI - A_eq)) - coef_i((λ - γ) det(λI - A_s)/λ)|` divided by `1 + max_i |coef_i|`.
     pub theorem1_error: f64,
-    /// `theorem1_error <= THEOREM1_TOL · max(1, ‖A_eq‖_F)`.
+    /// `theorem1_error <= THEOREM1_TOL · n`.
     pub theorem1_holds: bool,
-    /// Hypothesis of Theorem 1: `A_eq` is nonsingular (no eigenvalue of modulus below `1e-10·max(1,‖A_eq‖)`).
+    /// Theorem 1 part 1: `|det(A_s)|`, relative to `max(1, ‖A_s‖_F)ⁿ` (zero when `A_s` is singular).
+    pub as_det: f64,
+    /// Hypothesis of Theorem 1: `A_eq` is nonsingular, `σ_min(A_eq) > 1e-10 σ_max(A_eq)`.
     pub aeq_nonsingular: bool,
-    /// Number of distinct eigenvalues of `A_eq` (clustered within `1e-6·max(1,‖A_eq‖)`); the theorem assumes ≥ n-1.
+    /// Number of distinct eigenvalues of `A_eq`, clustered within `max(1e-6, eps^(1/n))·max(1, ‖A_eq‖_F)` (the
+    /// resolution at which computed eigenvalues of a defective matrix can be told apart); the theorem assumes
+    /// at least `n-1`.
     pub aeq_distinct: usize,
     /// Spectral radius over the `n-1` eigenvalues of `A - BG/(GB)(A - I)` other than its eigenvalue 1.
     pub condition1_radius: f64,
@@ -114,27 +131,42 @@ pub fn design_report(a: &DMatrix<f64>, b: &DVector<f64>, g: &DVector<f64>, gamma
     let (mut predicted, zero) = remove_nearest(&eig_as, Complex::new(0.0, 0.0));
     predicted.push(Complex::new(gamma, 0.0));
     eig::sort(&mut predicted);
+    let n = a.nrows();
     let scale = a_eq.norm().max(1.0);
-    let theorem1_error = eig::match_distance(&eig_aeq, &predicted);
+    let eigenvalue_error = eig::match_distance(&eig_aeq, &predicted);
+    // Characteristic polynomials: det(λI - A_s) = λ ḡ(λ) + c₀ with c₀ = ±det(A_s) ≈ 0.
+    let c_s = poly::charpoly(&a_s);
+    let mut pred = c_s[1..].to_vec();
+    poly::mul_monic(&mut pred, &[-gamma]);
+    let c_eq = poly::charpoly(&a_eq);
+    let coef_scale = 1.0 + c_eq.iter().chain(pred.iter()).fold(0.0f64, |m, c| m.max(c.abs()));
+    let theorem1_error =
+        c_eq.iter().zip(&pred).fold(0.0f64, |m, (x, y)| m.max((x - y).abs())) / coef_scale;
+    let as_det = c_s[0].abs() / a_s.norm().max(1.0).powi(n as i32);
+    let sv = a_eq.clone().singular_values();
+    let (smin, smax) = sv.iter().fold((f64::INFINITY, 0.0f64), |(lo, hi), s| (lo.min(*s), hi.max(*s)));
+    let cluster = 1e-6f64.max(f64::EPSILON.powf(1.0 / n as f64)) * scale;
     let (c1_rest, _) = remove_nearest(&eig_c1, Complex::new(1.0, 0.0));
     let condition1_radius = c1_rest.iter().map(|z| z.norm()).fold(0.0, f64::max);
     let condition2_radius = eig_aeq.iter().map(|z| z.norm()).fold(0.0, f64::max);
     let mut distinct: Vec<Complex<f64>> = Vec::new();
     for z in &eig_aeq {
-        if distinct.iter().all(|w| (z - w).norm() > 1e-6 * scale) {
+        if distinct.iter().all(|w| (z - w).norm() > cluster) {
             distinct.push(*z);
         }
     }
     Ok(DesignReport {
         gamma,
-        aeq_nonsingular: eig_aeq.iter().all(|z| z.norm() > 1e-10 * scale),
+        aeq_nonsingular: smin > 1e-10 * smax,
         aeq_distinct: distinct.len(),
         eig_as,
         eig_aeq,
         predicted_eig_aeq: predicted,
         as_zero_eigenvalue: zero,
+        eigenvalue_error,
         theorem1_error,
-        theorem1_holds: theorem1_error <= THEOREM1_TOL * scale,
+        theorem1_holds: theorem1_error <= THEOREM1_TOL * n as f64,
+        as_det,
         condition1_radius,
         condition1: condition1_radius < 1.0,
         condition2_radius,
@@ -164,6 +196,19 @@ mod tests {
                 assert!(r.as_zero_eigenvalue.norm() < 1e-8 * (1.0 + a.norm()));
             }
         }
+    }
+
+    #[test]
+    fn theorem1_holds_for_a_deadbeat_surface_whose_hypotheses_fail() {
+        // All of A_s's assignable eigenvalues at 0 and γ = 0: A_eq is nilpotent (singular, one distinct
+        // eigenvalue). Its computed eigenvalues scatter by eps^(1/n), the polynomial check does not.
+        let a = DMatrix::from_row_slice(4, 4, &[1.0, 2.0, 0.0, 1.0, 0.0, 1.0, 3.0, 0.0, 1.0, 0.0, 1.0, 2.0, 0.5, 1.0, 0.0, 1.0]);
+        let b = DVector::from_column_slice(&[0.0, 0.0, 1.0, 1.0]);
+        let g = crate::place_g(&a, &b, &[Complex::new(0.0, 0.0); 3]).unwrap();
+        let r = design_report(&a, &b, &g, 0.0).unwrap();
+        assert!(r.theorem1_holds, "{}", r.theorem1_error);
+        assert!(!r.aeq_nonsingular);
+        assert!(r.aeq_distinct < 3, "{}", r.aeq_distinct);
     }
 
     #[test]

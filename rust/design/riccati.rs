@@ -17,7 +17,9 @@
 //! of `lqsmc` designs poses. Where `(Q, A)` has undetectable modes off the unit circle the doubling can settle
 //! on a non-stabilising solution (`A_k` does not vanish); then the stabilising one, if it exists, is reached by
 //! Newton–Hewer iteration (Hewer, IEEE TAC 16, 1971) started from the gain of the regularised problem
-//! `Q + ‖Q‖ I`, each Stein equation solved by Smith's doubling. The result is always checked: finite,
+//! `Q + ‖Q‖ I`, each Stein equation solved by Smith's doubling. When the doubling result's residual is not at
+//! round-off level (cheap control, `‖B R⁻¹ Bᵀ‖` large), Newton steps in defect-correction form refine it.
+//! The result is always checked: finite,
 //! residual below [`RESIDUAL_TOL`] relative to `‖P‖`, and `ρ(A - BK) < 1`.
 
 use nalgebra::{Cholesky, Complex, DMatrix, LU};
@@ -30,6 +32,8 @@ use crate::validate;
 pub const RESIDUAL_TOL: f64 = 1e-8;
 const MAX_DOUBLING: usize = 80;
 const MAX_NEWTON: usize = 60;
+/// Relative residual below which no Newton refinement is attempted.
+const REFINE_BELOW: f64 = 1e-14;
 
 /// A solution of the DARE with its quality measures.
 #[derive(Clone, Debug)]
@@ -86,23 +90,52 @@ pub fn dlqr(a: &DMatrix<f64>, b: &DMatrix<f64>, q: &DMatrix<f64>, r: &DMatrix<f6
     Ok(Lqr { k: s.k, p: s.p, poles })
 }
 
-/// The gain and residual at a given `P`.
+/// The gain `K`, the residual matrix `R(P) = AᵀPA - P - AᵀPB K + Q` and its relative size at a given `P`.
 fn gain_and_residual(
     a: &DMatrix<f64>,
     b: &DMatrix<f64>,
     q: &DMatrix<f64>,
     r: &DMatrix<f64>,
     p: &DMatrix<f64>,
-) -> Option<(DMatrix<f64>, f64)> {
+) -> Option<(DMatrix<f64>, DMatrix<f64>, f64)> {
     let pb = p * b;
     let pa = p * a;
     let s = r + b.tr_mul(&pb);
     let bpa = b.tr_mul(&pa);
     let k = Cholesky::new(s)?.solve(&bpa);
-    // R(P) = AᵀPA - P - AᵀPB K + Q
     let res = a.tr_mul(&pa) - p - a.tr_mul(&pb) * &k + q;
+    let res = (&res + res.transpose()) * 0.5;
     let scale = p.norm().max(q.norm()).max(f64::MIN_POSITIVE);
-    Some((k, res.norm() / scale))
+    let rel = res.norm() / scale;
+    Some((k, res, rel))
+}
+
+/// Newton steps in defect-correction form: with `K = K(P)` and `F = A - B K`, the Newton update `X` solves
+/// the Stein equation `X - Fᵀ X F = R(P)`. Doubling loses accuracy like `eps·‖B R⁻¹ Bᵀ‖` when control is cheap
+/// (small `R` or large `B`); a step or two of this restores it to the conditioning of the equation.
+/// Keeps the iterate with the smallest residual.
+fn refine(
+    a: &DMatrix<f64>,
+    b: &DMatrix<f64>,
+    q: &DMatrix<f64>,
+    r: &DMatrix<f64>,
+    mut p: DMatrix<f64>,
+) -> Option<(DMatrix<f64>, DMatrix<f64>, f64)> {
+    let (mut k, mut res, mut rel) = gain_and_residual(a, b, q, r, &p)?;
+    for _ in 0..4 {
+        if rel <= REFINE_BELOW {
+            break;
+        }
+        let f = a - b * &k;
+        let Some(x) = stein(&f, &res) else { break };
+        let p_new = &p + x;
+        let Some((k_new, res_new, rel_new)) = gain_and_residual(a, b, q, r, &p_new) else { break };
+        if !(rel_new < 0.5 * rel) {
+            break;
+        }
+        (p, k, res, rel) = (p_new, k_new, res_new, rel_new);
+    }
+    Some((p, k, rel))
 }
 
 /// SDA from `(A, G = B R⁻¹ Bᵀ, H = Q)`. Returns `(P, iterations, ‖A_k‖ / ‖A‖)`.
@@ -228,7 +261,7 @@ pub(crate) fn dare_unchecked(
                  does not vanish even with Q regularised)"
             )));
         }
-        let (k0, _) = gain_and_residual(a, b, &qreg, r, &preg)
+        let (k0, _, _) = gain_and_residual(a, b, &qreg, r, &preg)
             .ok_or_else(|| no_solution("R + BᵀPB is not positive definite".to_string()))?;
         let (p, it) = newton(a, b, q, r, k0).ok_or_else(|| {
             no_solution(
@@ -242,7 +275,7 @@ pub(crate) fn dare_unchecked(
     }
     let p = candidate.expect("set above");
     validate::finite_output("the Riccati solution P", p.iter())?;
-    let (k, residual) = gain_and_residual(a, b, q, r, &p)
+    let (p, k, residual) = refine(a, b, q, r, p)
         .ok_or_else(|| no_solution("R + BᵀPB is not positive definite at the computed P".to_string()))?;
     validate::finite_output("the gain K", k.iter())?;
     if !(residual <= RESIDUAL_TOL) {
@@ -298,6 +331,18 @@ mod tests {
                 let s = dare(&a, &b, &DMatrix::identity(n, n), &DMatrix::identity(mm, mm)).unwrap();
                 assert!(s.residual < 1e-10, "n={n} m={mm}: {}", s.residual);
             }
+        }
+    }
+
+    #[test]
+    fn cheap_control_loses_no_accuracy() {
+        // Regression: with R = 1e-12 the doubling alone left a relative residual of ~1e-5 (and raised); the
+        // defect-correction Newton steps bring it back to round-off.
+        let a = m(3, 3, &[0.3, 1.0, -0.2, 0.0, 0.9, 0.5, 0.4, -0.6, 0.7]);
+        let b = m(3, 1, &[1.0, 0.5, -0.3]);
+        for r in [1e-6, 1e-10, 1e-12] {
+            let s = dare(&a, &b, &DMatrix::identity(3, 3), &m(1, 1, &[r])).unwrap();
+            assert!(s.residual < 1e-13, "R = {r}: residual {}", s.residual);
         }
     }
 

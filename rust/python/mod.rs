@@ -209,6 +209,8 @@ fn design_report<'py>(
     d.set_item("predicted_eig_Aeq", out_cvec(py, &r.predicted_eig_aeq))?;
     d.set_item("As_zero_eigenvalue", (r.as_zero_eigenvalue.re, r.as_zero_eigenvalue.im))?;
     d.set_item("theorem1_error", r.theorem1_error)?;
+    d.set_item("eigenvalue_error", r.eigenvalue_error)?;
+    d.set_item("As_det", r.as_det)?;
     d.set_item("theorem1_holds", r.theorem1_holds)?;
     d.set_item("Aeq_nonsingular", r.aeq_nonsingular)?;
     d.set_item("Aeq_distinct", r.aeq_distinct)?;
