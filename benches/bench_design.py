@@ -244,7 +244,22 @@ def machine():
         "mpmath": mpmath.__version__ if mpmath else None,
         "obdsmc": obdsmc.__version__,
         "env": env,
+        "blas": _blas_info(),
+        "loadavg_start": os.getloadavg(),
     }
+
+
+def _blas_info():
+    """BLAS libraries and their thread counts, if threadpoolctl is installed (read only, nothing is changed)."""
+    try:
+        from threadpoolctl import threadpool_info
+    except ImportError:
+        return None
+    return [
+        f"{d.get('internal_api')} {d.get('version')} ({d.get('prefix')}) num_threads={d.get('num_threads')}"
+        for d in threadpool_info()
+        if d.get("user_api") == "blas"
+    ]
 
 
 def measure(fn, repeat, min_time):
@@ -275,6 +290,9 @@ def main(argv=None):
     for k in ("platform", "cpu", "nproc", "python", "numpy", "scipy", "control", "mpmath", "obdsmc"):
         print(f"  {k:9s} {info[k]}")
     print("  env       " + ", ".join(f"{k}={v if v is not None else '(unset)'}" for k, v in info["env"].items()))
+    if info["blas"]:
+        print("  blas      " + "; ".join(info["blas"]))
+    print("  loadavg   %.2f %.2f %.2f (other work on the machine inflates the times, the peer's most)" % info["loadavg_start"])
     print()
 
     # ---- agreement -------------------------------------------------------------------------------------------
@@ -350,6 +368,8 @@ def main(argv=None):
         "\n  _core   = obdsmc._core.<routine> on float64 arrays / complex128 poles: PyO3 conversion + Rust"
         "\n  py-side = obdsmc - _core: the Python wrapper's share"
     )
+    info["loadavg_end"] = os.getloadavg()
+    print("  loadavg at the end: %.2f %.2f %.2f" % info["loadavg_end"])
     met = all(r["meets_target"] for r in results)
     print(f"\ntarget <= {TARGET_US:g} µs per obdsmc call: {'met in every case' if met else 'NOT met in every case'}")
 

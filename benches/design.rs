@@ -289,6 +289,15 @@ fn main() {
         cfg.batch,
         TARGET_NS
     );
+    let load = std::fs::read_to_string("/proc/loadavg").unwrap_or_default();
+    let load: Vec<&str> = load.split_whitespace().take(3).collect();
+    println!(
+        "machine: {} logical CPUs, load average {} (other work on the machine inflates the times)",
+        std::thread::available_parallelism()
+            .map(|n| n.get())
+            .unwrap_or(0),
+        load.join(" ")
+    );
     println!(
         "beam: cond1(T) = {:.3e}; dare doubling iterations: {}",
         cf_beam.cond,

@@ -40,6 +40,24 @@ pub fn spectral_radius(m: &DMatrix<f64>) -> Result<f64> {
     Ok(eigenvalues(m)?.iter().map(|z| z.norm()).fold(0.0, f64::max))
 }
 
+/// Certifies `ρ(F) < 1` without eigenvalues: `ρ(F)^m ≤ ‖F^m‖` for every norm, so `‖F^(2^j)‖_F < 1` for some
+/// `j ≤ 40` proves stability. Returns `false` when no such `j` is found (ρ ≥ 1, or ρ within about `1e-12` of it);
+/// the caller then decides with [`spectral_radius`]. A few small matrix products, cheaper than a Schur form.
+pub fn certify_stable(f: &DMatrix<f64>) -> bool {
+    let mut p = f.clone();
+    for _ in 0..=40 {
+        let nrm = p.norm();
+        if nrm < 1.0 {
+            return true;
+        }
+        if !(nrm < 1e150) {
+            return false;
+        }
+        p = &p * &p;
+    }
+    false
+}
+
 /// The largest distance between `a` and `b` under the best greedy pairing (each element of `a`, taken in
 /// order of its distance to its nearest partner, is matched to its nearest unused element of `b`).
 /// Returns infinity when the lengths differ.
@@ -79,6 +97,16 @@ mod tests {
         assert!((ev[0] - Complex::new(0.0, -2.0)).norm() < 1e-14);
         assert!((ev[1] - Complex::new(0.0, 2.0)).norm() < 1e-14);
         assert!((spectral_radius(&m).unwrap() - 2.0).abs() < 1e-14);
+    }
+
+    #[test]
+    fn stability_certificate() {
+        let slow = DMatrix::from_row_slice(2, 2, &[0.9999, 100.0, 0.0, 0.5]);
+        assert!(certify_stable(&slow));
+        let unstable = DMatrix::from_row_slice(2, 2, &[1.0001, 0.0, 0.0, 0.1]);
+        assert!(!certify_stable(&unstable));
+        let marginal = DMatrix::from_row_slice(2, 2, &[0.0, -1.0, 1.0, 0.0]);
+        assert!(!certify_stable(&marginal));
     }
 
     #[test]

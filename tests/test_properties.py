@@ -13,6 +13,8 @@ eigenvalue condition number), and Ackermann-type formulas produce gains with rel
 
 from __future__ import annotations
 
+import warnings
+
 import numpy as np
 import pytest
 import scipy.linalg as sla
@@ -21,6 +23,17 @@ from hypothesis import strategies as st
 from scipy.optimize import linear_sum_assignment
 
 import obdsmc
+
+# When a property fails, Hypothesis's pytest plugin imports hypothesis.extra._patching (and with it libcst),
+# whose import emits a DeprecationWarning (mypy_extensions.TypedDict) in this environment; under
+# `filterwarnings = error` that turns the failure report into a pytest INTERNALERROR. Import it once here,
+# with that warning silenced, so a failing example is reported normally.
+with warnings.catch_warnings():
+    warnings.simplefilter("ignore", DeprecationWarning)
+    try:
+        import hypothesis.extra._patching  # noqa: F401
+    except ImportError:  # libcst absent: the plugin skips patch generation
+        pass
 
 EPS = np.finfo(float).eps
 CTRB_COND_MAX = 1e6
@@ -301,10 +314,16 @@ def test_theorem1_holds_for_random_surfaces(n, seed, gamma):
     predicted = np.append(rest, gamma)
     assert match_distance(ev_eq, predicted) <= tol
 
+    # ... and, equivalently, det(lambda I - A_eq) = (lambda - gamma) det(lambda I - A_s) / lambda.
+    c_eq = np.poly(ev_eq).real
+    c_pred = np.convolve([1.0, -gamma], np.poly(rest).real)
+    assert np.max(np.abs(c_eq - c_pred)) <= n * tol * (1 + np.max(np.abs(c_pred))) ** 2
+
     r = obdsmc.design_report(A, B, G, gamma)
     assert r.gamma == gamma
     assert r.theorem1_holds
-    assert r.theorem1_error <= tol
+    assert r.theorem1_error <= n * 1e-9  # the report's characteristic-polynomial check
+    assert r.eigenvalue_error <= tol
     assert match_distance(r.eig_As, ev_s) <= spectrum_tolerance(As, EPS)
     assert match_distance(r.eig_Aeq, ev_eq) <= spectrum_tolerance(Aeq, EPS)
     assert match_distance(r.predicted_eig_Aeq, predicted) <= tol
@@ -312,13 +331,17 @@ def test_theorem1_holds_for_random_surfaces(n, seed, gamma):
     np.testing.assert_array_equal(r.eig_Aeq, np.sort_complex(r.eig_Aeq))
     # Condition 2 is rho(A_eq) < 1; Condition 1 is the same for gamma = 1, whose other eigenvalues are
     # the nonzero eig(A_s) by Theorem 1.
+    # (The report computes Condition 1 from A_c1 = A - BG/(GB)(A - I) itself, whose eigenvalue 1 can sit close
+    # to an eigenvalue of A_s: allow for the conditioning of that eigenproblem too.)
+    A_c1 = A - np.outer(B, G) / (G @ B) @ (A - np.eye(n))
+    tol1 = spectrum_tolerance(A_c1, EPS) + spectrum_tolerance(As, EPS)
     rho_eq = np.max(np.abs(ev_eq))
     rho_1 = np.max(np.abs(rest))
     assert r.condition2_radius == pytest.approx(rho_eq, abs=tol)
-    assert r.condition1_radius == pytest.approx(rho_1, abs=tol)
+    assert r.condition1_radius == pytest.approx(rho_1, abs=tol1)
     if abs(rho_eq - 1) > tol:
         assert r.condition2 == (rho_eq < 1)
-    if abs(rho_1 - 1) > tol:
+    if abs(rho_1 - 1) > tol1:
         assert r.condition1 == (rho_1 < 1)
 
 

@@ -11,21 +11,24 @@ and unstable plants), ``B`` has N(0, 1) entries; a draw is redrawn (deterministi
 
 Tolerances. Each comparison is norm-relative, ``||x - y|| <= tol * ||y||``, with
 ``tol = max(1e-9, 1e-13 * kappa)`` and ``kappa`` a condition estimate of the problem (``cond(ctrb)`` for the
-canonical-form and pole-placement routines, a first-order Riccati condition number for the DARE). Both
-implementations are backward stable only up to such a factor, so ``1e-13 * kappa`` (about ``450 eps kappa``)
-is an honest allowance: in exploration the worst observed ratio ``error / (eps kappa)`` was below 20. For the
-well-conditioned random draws the tolerance is the flat ``1e-9``.
+canonical-form and pole-placement routines, a first-order Riccati condition number for the DARE). Neither
+implementation can be more accurate than about ``eps * kappa``, so ``1e-13 * kappa`` (about ``450 eps kappa``)
+is an honest allowance: in exploration the worst observed ratio ``error / (eps kappa)`` was below 20, and over
+these draws the largest error is below 1% of its tolerance. For the well-conditioned random draws the
+tolerance is the flat ``1e-9``.
+
+The last section holds regression guards for the discrepancies this suite found (all since fixed).
 """
 
 from __future__ import annotations
 
+import control
 import numpy as np
 import pytest
 import scipy.linalg as sla
 import scipy.signal as ssig
 from scipy.optimize import linear_sum_assignment
 
-import control
 import obdsmc
 from obdsmc import models
 
@@ -134,7 +137,8 @@ def dare_condition(A, B, Q, R, P) -> float:
 
 
 def ref_canonical(A, B):
-    """``place_g.m`` lines 1-7: ``Cx = ctrb(A,B)``, ``pol = real(poly(eig(A)))``, companion ``Aw``, ``T = Cx inv(Cw)``."""
+    """``place_g.m`` lines 1-7: ``Cx = ctrb(A,B)``, ``pol = real(poly(eig(A)))``, companion ``Aw``,
+    ``T = Cx inv(Cw)``."""
     n = A.shape[0]
     Cx = control.ctrb(A, np.reshape(B, (n, 1)))
     pol = np.real(np.poly(np.linalg.eigvals(A)))
@@ -238,7 +242,7 @@ def test_ctrb_of_1d_and_column_b_agree():
 def test_canonical_form_matches_appendix_transform_and_numpy_poly(n, seed):
     A, B, _ = random_system(n, seed)
     cf = obdsmc.canonical_form(A, B)
-    T, Aw, pol = ref_canonical(A, B)
+    T, Aw, _ = ref_canonical(A, B)
     kappa = ctrb_cond(A, B)
     # Characteristic polynomial, MATLAB poly order, against numpy.poly (from eigenvalues): its sensitivity is
     # that of the eigenvalues of A.
@@ -555,27 +559,18 @@ def test_c2d_of_flexible_beam_reproduces_printed_phi_and_gamma():
 
 
 # ----------------------------------------------------------------------------------------------------------
-# known discrepancies (strict xfail: each starts failing loudly, as XPASS, once obdsmc is fixed)
-
-_CHEAP = "obdsmc.dare loses accuracy like eps * ||Q|| / R (structure-preserving doubling with G0 = B R^-1 B')"
+# regression guards for the discrepancies this suite found
 
 
-@pytest.mark.parametrize(
-    "R",
-    [
-        1.0,
-        1e-2,
-        1e-4,
-        pytest.param(1e-10, marks=pytest.mark.xfail(strict=True, reason=_CHEAP)),
-        pytest.param(1e-12, marks=pytest.mark.xfail(strict=True, reason=_CHEAP)),
-    ],
-)
+@pytest.mark.parametrize("R", [1.0, 1e-2, 1e-4, 1e-6, 1e-8, 1e-10])
 @pytest.mark.parametrize("seed", [0, 1, 2])
-def test_dare_cheap_control_matches_scipy(seed, R):
-    """Small ``R`` (cheap control; the same as large ``B``) leaves this DARE well conditioned, but obdsmc's
-    error grows like ``1/R``: about 1e-9 relative at ``R = 1e-6 ||Q||`` and a RiccatiError ('relative residual
-    > 1e-8') by ``R = 1e-10``, where SciPy still has residual ~1e-14."""
-    n = 4
+@pytest.mark.parametrize("n", [2, 4, 6, 8])
+def test_dare_cheap_control_matches_scipy(n, seed, R):
+    """Small ``R`` (cheap control; the same as a large ``B``) leaves the DARE well conditioned.
+
+    Builds before the Newton refinement step lost accuracy like ``eps ||Q|| / R`` (about 1e-9 relative at
+    ``R = 1e-6``, a RiccatiError by ``R = 1e-10``).
+    """
     A, B, _ = random_system(n, seed)
     Q = np.eye(n)
     P_ref = sla.solve_discrete_are(A, B.reshape(-1, 1), Q, np.array([[R]]))
@@ -584,7 +579,19 @@ def test_dare_cheap_control_matches_scipy(seed, R):
     assert_rel_close(obdsmc.dare(A, B, Q, R), P_ref, kappa, f"dare with R = {R:g}")
 
 
-@pytest.mark.xfail(strict=True, reason=_CHEAP)
+@pytest.mark.parametrize("n, seed, R", [(8, 1, 1e-12), (7, 0, 1e-14), (8, 8, 1e-14), (7, 0, 1e-16)])
+def test_dare_extreme_cheap_control_matches_scipy(n, seed, R):
+    """Extreme cheap control: the doubling result can be too far off for Newton refinement to start from
+    (builds before the deadbeat-started Newton fallback raised RiccatiError with residual ~0.2 here, where
+    SciPy reaches ~1e-13)."""
+    A, B, _ = random_system(n, seed)
+    Q = np.eye(n)
+    P_ref = sla.solve_discrete_are(A, B.reshape(-1, 1), Q, np.array([[R]]))
+    kappa = dare_condition(A, B, Q, R, P_ref)
+    assert kappa < 1e5
+    assert_rel_close(obdsmc.dare(A, B, Q, R), P_ref, kappa, f"dare with R = {R:g}")
+
+
 def test_dare_with_large_input_matrix_matches_scipy():
     # dare(A, s B, Q, R) == dare(A, B, Q, R / s^2): a plant whose input enters in large units.
     A, B, _ = random_system(4, 0)
@@ -593,19 +600,11 @@ def test_dare_with_large_input_matrix_matches_scipy():
     assert_rel_close(obdsmc.dare(A, 1e5 * B, Q, 1.0), P_ref, dare_condition(A, 1e5 * B, Q, 1.0, P_ref))
 
 
-@pytest.mark.parametrize(
-    "Rn",
-    [
-        1e-2,
-        1e-4,
-        pytest.param(1e-10, marks=pytest.mark.xfail(strict=True, reason=_CHEAP)),
-        pytest.param(1e-12, marks=pytest.mark.xfail(strict=True, reason=_CHEAP)),
-    ],
-)
+@pytest.mark.parametrize("Rn", [1e-2, 1e-4, 1e-6, 1e-8, 1e-10])
 @pytest.mark.parametrize("seed", [0, 1, 2])
-def test_kalman_gain_with_accurate_sensor_matches_dlqe(seed, Rn):
+@pytest.mark.parametrize("n", [2, 4, 6, 8])
+def test_kalman_gain_with_accurate_sensor_matches_dlqe(n, seed, Rn):
     """A precise sensor (small measurement variance) is the Kalman form of cheap control."""
-    n = 4
     At, C, _ = random_system(n, seed)
     A = At.T
     L, P, _ = control.dlqe(A, np.eye(n), C.reshape(1, -1), np.eye(n), np.array([[Rn]]))
@@ -614,20 +613,26 @@ def test_kalman_gain_with_accurate_sensor_matches_dlqe(seed, Rn):
     assert_rel_close(obdsmc.kalman_gain(A, C, np.eye(n), Rn), np.ravel(L), kappa, f"kalman_gain, Rn = {Rn:g}")
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="design_report tests nonsingularity and distinctness on computed eigenvalues, which a defective "
-    "eigenvalue scatters by eps^(1/k): a deadbeat surface reports 'Theorem 1 FAILS, hypotheses met'",
+@pytest.mark.parametrize(
+    "n, poles",
+    [(3, [0.0, 0.0]), (5, [0.0] * 4), (4, [0.5] * 3)],
+    ids=["deadbeat-3", "deadbeat-5", "triple-0.5"],
 )
-@pytest.mark.parametrize("n", [3, 5])
-def test_design_report_of_deadbeat_surface_does_not_claim_hypotheses_met(n):
-    """``place_g(A, B, zeros(n-1))`` gives ``eig(A_eq) = {0 (n-1 times), gamma}``: ``A_eq`` is singular, so
-    Theorem 1's hypotheses (``A_eq`` nonsingular, >= n-1 distinct eigenvalues) do not hold -- and the theorem's
-    conclusion, an algebraic identity, holds anyway. The report says the opposite on both counts."""
+def test_design_report_of_surface_with_repeated_poles(n, poles):
+    """``place_g`` with repeated poles gives ``A_eq`` a defective eigenvalue (``A_s`` is non-derogatory).
+
+    Theorem 1's conclusion is an algebraic identity and holds anyway, but its hypotheses (``A_eq``
+    nonsingular with at least ``n-1`` distinct eigenvalues) do not: the deadbeat ``A_eq`` has ``eig = {0 (n-1
+    times), gamma}`` and is singular; the triple pole leaves only two distinct eigenvalues. (Builds that checked
+    all this on computed eigenvalues, which a defective eigenvalue scatters by ``eps^(1/k)``, reported
+    "Theorem 1 FAILS, hypotheses met" here.)
+    """
     A, B, _ = random_system(n, 0)
-    G = obdsmc.place_g(A, B, np.zeros(n - 1))
+    G = obdsmc.place_g(A, B, poles)
     Aeq = A - np.outer(B, G) / (G @ B) @ (A - 0.25 * np.eye(n))
-    # A_eq is singular to working precision (its smallest singular value is round-off).
-    assert np.linalg.svd(Aeq, compute_uv=False)[-1] <= 1e-12 * np.linalg.norm(Aeq, 2)
+    sv = np.linalg.svd(Aeq, compute_uv=False)
+    if poles[0] == 0.0:
+        assert sv[-1] <= 1e-12 * sv[0]  # singular to working precision
     r = obdsmc.design_report(A, B, G, 0.25)
+    assert r.theorem1_holds
     assert not r.hypotheses_hold

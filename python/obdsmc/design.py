@@ -478,8 +478,9 @@ def kalman_gain(A, C, Qn, Rn) -> np.ndarray:
 
     For ``x(k+1) = A x(k) + B u(k) + w(k)``, ``y(k) = C x(k) + v(k)``, ``cov w = Qn``, ``cov v = Rn``:
     ``H = A P C' (C P C' + Rn)^-1`` with ``P`` the stabilising solution of
-    ``P = A P A' - A P C' (C P C' + Rn)^-1 C P A' + Qn``. MATLAB's ``dlqe`` returns the filter gain
-    ``L = P C' (C P C' + Rn)^-1``; this is ``A L``.
+    ``P = A P A' - A P C' (C P C' + Rn)^-1 C P A' + Qn``. MATLAB's ``dlqe`` returns the filter
+    (measurement-update) gain ``M = P C' (C P C' + Rn)^-1``, so ``H = A M``; python-control's ``dlqe`` returns
+    this prediction gain itself.
 
     Parameters
     ----------

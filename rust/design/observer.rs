@@ -10,8 +10,8 @@
 //!
 //!   $$H = A P C^{\mathsf T} (C P C^{\mathsf T} + R_n)^{-1}.$$
 //!
-//!   (MATLAB's and python-control's `dlqe` return the *filter* gain `L = P Cᵀ (C P Cᵀ + R_n)⁻¹`; the prediction
-//!   gain is `H = A L`.) `A - H C` is then stable when `(A, C)` is detectable and `(A, Q_n)` has no
+//!   (MATLAB's `dlqe` returns the *filter* gain `M = P Cᵀ (C P Cᵀ + R_n)⁻¹`, so `H = A M`; python-control's
+//!   `dlqe` returns the prediction gain `H` itself.) `A - H C` is then stable when `(A, C)` is detectable and `(A, Q_n)` has no
 //!   uncontrollable mode on the unit circle.
 
 use nalgebra::{Complex, DMatrix, DVector};

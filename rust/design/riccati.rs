@@ -18,11 +18,14 @@
 //! on a non-stabilising solution (`A_k` does not vanish); then the stabilising one, if it exists, is reached by
 //! Newton–Hewer iteration (Hewer, IEEE TAC 16, 1971) started from the gain of the regularised problem
 //! `Q + ‖Q‖ I`, each Stein equation solved by Smith's doubling. When the doubling result's residual is not at
-//! round-off level (cheap control, `‖B R⁻¹ Bᵀ‖` large), Newton steps in defect-correction form refine it.
+//! round-off level (cheap control, `‖B R⁻¹ Bᵀ‖` large: doubling loses about `eps·‖B R⁻¹ Bᵀ‖`), Newton steps in
+//! defect-correction form refine it; when even that cannot start (the gain of a poor doubling result does not
+//! stabilise), a single-input problem restarts Newton–Hewer from the deadbeat gain.
 //! The result is always checked: finite,
 //! residual below [`RESIDUAL_TOL`] relative to `‖P‖`, and `ρ(A - BK) < 1`.
 
-use nalgebra::{Cholesky, Complex, DMatrix, LU};
+use nalgebra::allocator::Allocator;
+use nalgebra::{Cholesky, Complex, DMatrix, DefaultAllocator, DimMin, OMatrix, SMatrix};
 
 use crate::eig;
 use crate::error::{Error, Result};
@@ -32,6 +35,9 @@ use crate::validate;
 pub const RESIDUAL_TOL: f64 = 1e-8;
 const MAX_DOUBLING: usize = 80;
 const MAX_NEWTON: usize = 60;
+/// Newton refinement steps at most (from a doubling result with residual ~1e-1 under extreme cheap control,
+/// Newton's quadratic convergence needs about ten).
+const MAX_REFINE: usize = 30;
 /// Relative residual below which no Newton refinement is attempted.
 const REFINE_BELOW: f64 = 1e-14;
 
@@ -112,8 +118,8 @@ fn gain_and_residual(
 
 /// Newton steps in defect-correction form: with `K = K(P)` and `F = A - B K`, the Newton update `X` solves
 /// the Stein equation `X - Fᵀ X F = R(P)`. Doubling loses accuracy like `eps·‖B R⁻¹ Bᵀ‖` when control is cheap
-/// (small `R` or large `B`); a step or two of this restores it to the conditioning of the equation.
-/// Keeps the iterate with the smallest residual.
+/// (small `R` or large `B`); these steps restore it to the conditioning of the equation. Stops when the
+/// residual stops decreasing, keeping the iterate with the smallest residual.
 fn refine(
     a: &DMatrix<f64>,
     b: &DMatrix<f64>,
@@ -122,7 +128,7 @@ fn refine(
     mut p: DMatrix<f64>,
 ) -> Option<(DMatrix<f64>, DMatrix<f64>, f64)> {
     let (mut k, mut res, mut rel) = gain_and_residual(a, b, q, r, &p)?;
-    for _ in 0..4 {
+    for _ in 0..MAX_REFINE {
         if rel <= REFINE_BELOW {
             break;
         }
@@ -130,7 +136,7 @@ fn refine(
         let Some(x) = stein(&f, &res) else { break };
         let p_new = &p + x;
         let Some((k_new, res_new, rel_new)) = gain_and_residual(a, b, q, r, &p_new) else { break };
-        if !(rel_new < 0.5 * rel) {
+        if !(rel_new < rel) {
             break;
         }
         (p, k, res, rel) = (p_new, k_new, res_new, rel_new);
@@ -139,22 +145,50 @@ fn refine(
 }
 
 /// SDA from `(A, G = B R⁻¹ Bᵀ, H = Q)`. Returns `(P, iterations, ‖A_k‖ / ‖A‖)`.
+///
+/// Orders up to 8 run on stack-allocated fixed-size matrices (the same arithmetic, several times faster for the
+/// 3x3 problems `lqsmc` poses on a 4-state plant); larger ones on heap matrices.
 fn doubling(a: &DMatrix<f64>, g: &DMatrix<f64>, q: &DMatrix<f64>) -> Option<(DMatrix<f64>, usize, f64)> {
-    let n = a.nrows();
+    macro_rules! fixed {
+        ($($n:literal),*) => {
+            match a.nrows() {
+                $($n => {
+                    let fix = |m: &DMatrix<f64>| SMatrix::<f64, $n, $n>::from_iterator(m.iter().cloned());
+                    let (p, it, decay) = doubling_generic(&fix(a), &fix(g), &fix(q))?;
+                    return Some((DMatrix::from_iterator($n, $n, p.iter().cloned()), it, decay));
+                })*
+                _ => {}
+            }
+        };
+    }
+    fixed!(1, 2, 3, 4, 5, 6, 7, 8);
+    doubling_generic(a, g, q)
+}
+
+fn doubling_generic<D>(
+    a: &OMatrix<f64, D, D>,
+    g: &OMatrix<f64, D, D>,
+    q: &OMatrix<f64, D, D>,
+) -> Option<(OMatrix<f64, D, D>, usize, f64)>
+where
+    D: DimMin<D, Output = D>,
+    DefaultAllocator: Allocator<D, D> + Allocator<D>,
+{
+    let (rows, cols) = a.shape_generic();
     let anorm = a.norm().max(f64::MIN_POSITIVE);
     let (mut ak, mut gk, mut hk) = (a.clone(), g.clone(), q.clone());
-    let id = DMatrix::<f64>::identity(n, n);
+    let id = OMatrix::<f64, D, D>::identity_generic(rows, cols);
+    let all_finite = |m: &OMatrix<f64, D, D>| m.iter().all(|v| v.is_finite());
     // Iterations in a row with H settled; a settled H whose A_k does not vanish is not the stabilising P.
     let mut settled = 0;
     for it in 1..=MAX_DOUBLING {
         let w = &id + &gk * &hk;
-        let lu = LU::new(w);
+        let lu = w.lu();
         let x1 = lu.solve(&ak)?;
         let x2 = lu.solve(&gk)?;
         let a_next = &ak * &x1;
         let g_next = &gk + &ak * x2 * ak.transpose();
         let h_next = &hk + ak.tr_mul(&hk) * &x1;
-        let all_finite = |m: &DMatrix<f64>| m.iter().all(|v| v.is_finite());
         if !all_finite(&a_next) || !all_finite(&g_next) || !all_finite(&h_next) {
             return None;
         }
@@ -171,8 +205,29 @@ fn doubling(a: &DMatrix<f64>, g: &DMatrix<f64>, q: &DMatrix<f64>) -> Option<(DMa
     None
 }
 
-/// Smith's doubling for the Stein equation `X = Fᵀ X F + M` with `ρ(F) < 1`.
+/// Smith's doubling for the Stein equation `X = Fᵀ X F + M` with `ρ(F) < 1` (fixed-size for orders ≤ 8).
 fn stein(f: &DMatrix<f64>, m: &DMatrix<f64>) -> Option<DMatrix<f64>> {
+    macro_rules! fixed {
+        ($($n:literal),*) => {
+            match f.nrows() {
+                $($n => {
+                    let fix = |x: &DMatrix<f64>| SMatrix::<f64, $n, $n>::from_iterator(x.iter().cloned());
+                    let x = stein_generic(&fix(f), &fix(m))?;
+                    return Some(DMatrix::from_iterator($n, $n, x.iter().cloned()));
+                })*
+                _ => {}
+            }
+        };
+    }
+    fixed!(1, 2, 3, 4, 5, 6, 7, 8);
+    stein_generic(f, m)
+}
+
+fn stein_generic<D>(f: &OMatrix<f64, D, D>, m: &OMatrix<f64, D, D>) -> Option<OMatrix<f64, D, D>>
+where
+    D: DimMin<D, Output = D>,
+    DefaultAllocator: Allocator<D, D> + Allocator<D>,
+{
     let (mut fk, mut x) = (f.clone(), m.clone());
     for _ in 0..MAX_DOUBLING {
         let x_next = &x + fk.tr_mul(&x) * &fk;
@@ -275,19 +330,42 @@ pub(crate) fn dare_unchecked(
     }
     let p = candidate.expect("set above");
     validate::finite_output("the Riccati solution P", p.iter())?;
-    let (p, k, residual) = refine(a, b, q, r, p)
+    let (mut p, mut k, mut residual) = refine(a, b, q, r, p)
         .ok_or_else(|| no_solution("R + BᵀPB is not positive definite at the computed P".to_string()))?;
+    if !(residual <= RESIDUAL_TOL) && b.ncols() == 1 {
+        // Extreme cheap control (R below ~1e-13‖Q‖) can leave the doubling result too far off for its gain to
+        // stabilise, so Newton has nowhere to start. A single input has a stabilising gain at hand, the
+        // deadbeat one; Newton–Hewer from it converges monotonically to the stabilising solution.
+        let zeros = vec![0.0; n];
+        let b1 = b.column(0).into_owned();
+        if let Ok(k0) = crate::design::acker::acker_unchecked(a, &b1, &zeros) {
+            let k0 = DMatrix::from_row_slice(1, n, k0.as_slice());
+            if k0.iter().all(|v| v.is_finite()) && eig::certify_stable(&(a - b * &k0)) {
+                if let Some((p2, it)) = newton(a, b, q, r, k0) {
+                    iterations += it;
+                    if let Some((p2, k2, res2)) = refine(a, b, q, r, p2) {
+                        if res2 < residual {
+                            (p, k, residual) = (p2, k2, res2);
+                        }
+                    }
+                }
+            }
+        }
+    }
     validate::finite_output("the gain K", k.iter())?;
     if !(residual <= RESIDUAL_TOL) {
         return Err(no_solution(format!(
             "the computed solution has relative residual {residual:.3e} > {RESIDUAL_TOL:.0e}"
         )));
     }
-    let rho = eig::spectral_radius(&(a - b * &k))?;
-    if !(rho < 1.0) {
-        return Err(no_solution(format!(
-            "no stabilising solution: the closed loop A - BK has spectral radius {rho:.12} >= 1"
-        )));
+    let closed = a - b * &k;
+    if !eig::certify_stable(&closed) {
+        let rho = eig::spectral_radius(&closed)?;
+        if !(rho < 1.0) {
+            return Err(no_solution(format!(
+                "no stabilising solution: the closed loop A - BK has spectral radius {rho:.12} >= 1"
+            )));
+        }
     }
     Ok(DareSolution { p, k, residual, iterations })
 }
@@ -340,7 +418,7 @@ mod tests {
         // defect-correction Newton steps bring it back to round-off.
         let a = m(3, 3, &[0.3, 1.0, -0.2, 0.0, 0.9, 0.5, 0.4, -0.6, 0.7]);
         let b = m(3, 1, &[1.0, 0.5, -0.3]);
-        for r in [1e-6, 1e-10, 1e-12] {
+        for r in [1e-6, 1e-10, 1e-12, 1e-14, 1e-16] {
             let s = dare(&a, &b, &DMatrix::identity(3, 3), &m(1, 1, &[r])).unwrap();
             assert!(s.residual < 1e-13, "R = {r}: residual {}", s.residual);
         }
