@@ -18,7 +18,7 @@ exits with status 1. If mpmath is installed, both are also compared with a 60-di
 formulas (on the same float64 inputs), which shows which side any disagreement comes from.
 
 Timing: ``timeit`` with an auto-ranged ``number`` (the smallest 1, 2, 5, 10, ... whose loop takes >= 0.2 s, 0.02 s
-with ``--quick``), ``repeat`` 7 (3 with ``--quick``). The table reports the MINIMUM over the repeats of the time per
+with ``--quick``), ``repeat`` 7 (3 with ``--quick``), the repeats of obdsmc, _core and the peer interleaved. The table reports the MINIMUM over the repeats of the time per
 call (the usual timeit convention: the least-disturbed run); the median is written to ``--json`` as well.
 Besides the public functions, the extension entry points ``obdsmc._core.place_g`` / ``obdsmc._core.lqsmc`` are
 timed on pre-converted arrays, so the Python-side cost (argument validation in ``obdsmc._validate``) can be told
@@ -54,7 +54,7 @@ except ImportError:
 
 #: Agreement required between obdsmc and the peer, ‖G_obdsmc - G_peer‖₂ / ‖G_peer‖₂. The beam with Q = I is the
 #: hardest case: cond₁(T) ≈ 4.5e4 and the reduced LQ loop has poles at 0.983 ± 0.0098i; there the two disagree by
-#: about 8e-9 (each is 3e-9 to 6e-9 from the 60-digit value), so the bound is a little above 1e-8.
+#: several 1e-9 (the peer is about 5e-9 from the 60-digit value), so the bound is a little above 1e-8.
 RTOL = 5e-8
 #: The latency target for one obdsmc call (µs).
 TARGET_US = 10.0
@@ -262,16 +262,27 @@ def _blas_info():
     ]
 
 
-def measure(fn, repeat, min_time):
-    """Auto-ranged timeit; returns (number, per-call seconds of each repeat)."""
-    timer = timeit.Timer(fn)
+def autorange(timer, min_time):
+    """The smallest ``number`` in 1, 2, 5, 10, 20, ... whose loop takes at least ``min_time`` (Timer.autorange's rule)."""
     number = 1
-    while True:  # as Timer.autorange, but with a configurable threshold
+    while True:
         for mult in (1, 2, 5):
-            n = number * mult
-            if timer.timeit(n) >= min_time:
-                return n, [t / n for t in timer.repeat(repeat, n)]
+            if timer.timeit(number * mult) >= min_time:
+                return number * mult
         number *= 10
+
+
+def measure(fns, repeat, min_time):
+    """timeit each callable of ``fns`` (a dict) with its own auto-ranged ``number``, ``repeat`` times, the repeats
+    interleaved (a, b, c, a, b, c, ...) so that a burst of other load hits all of them alike.
+    Returns ``{key: (number, [seconds per call of each repeat])}``."""
+    timers = {k: timeit.Timer(f) for k, f in fns.items()}
+    numbers = {k: autorange(t, min_time) for k, t in timers.items()}
+    per = {k: [] for k in fns}
+    for _ in range(repeat):
+        for k, t in timers.items():
+            per[k].append(t.timeit(numbers[k]) / numbers[k])
+    return {k: (numbers[k], per[k]) for k in fns}
 
 
 def relerr(x, ref):
@@ -330,7 +341,7 @@ def main(argv=None):
     # ---- timing ------------------------------------------------------------------------------------------------
     print(
         f"timing: timeit, auto-ranged number (loop >= {min_time} s), repeat {repeat}; "
-        f"µs per call, MINIMUM over the repeats"
+        f"repeats interleaved; µs per call, MINIMUM over the repeats"
     )
     hdr = (
         f"  {'routine':8s} {'case':32s} {'obdsmc':>8s} {'peer':>9s} {'peer/obdsmc':>11s} "
@@ -342,14 +353,15 @@ def main(argv=None):
     for row, routine, A, B, arg, core_arg in rows:
         pub, core_fn = getattr(obdsmc, routine), getattr(_core, routine)
         peer_fn = peer_place_g if routine == "place_g" else peer_lqsmc
-        t = {}
-        for key, fn in (
-            ("obdsmc", lambda: pub(A, B, arg)),
-            ("core", lambda: core_fn(A, B, core_arg)),
-            ("peer", lambda: peer_fn(A, B, arg)),
-        ):
-            number, per = measure(fn, repeat, min_time)
-            t[key] = {"number": number, "repeat": repeat, "min_us": min(per) * 1e6, "median_us": float(np.median(per)) * 1e6}
+        fns = {
+            "obdsmc": lambda: pub(A, B, arg),
+            "core": lambda: core_fn(A, B, core_arg),
+            "peer": lambda: peer_fn(A, B, arg),
+        }
+        t = {
+            k: {"number": number, "repeat": repeat, "min_us": min(per) * 1e6, "median_us": float(np.median(per)) * 1e6}
+            for k, (number, per) in measure(fns, repeat, min_time).items()
+        }
         ob, pe, co = t["obdsmc"]["min_us"], t["peer"]["min_us"], t["core"]["min_us"]
         row.update(
             timings=t,

@@ -2,8 +2,8 @@
 //! or `-- WORD` to run only the benchmarks whose name contains WORD).
 //!
 //! A std-only harness (no criterion, so `cargo test` does not compile a benchmarking framework): each benchmark
-//! is warmed up, its batch size is calibrated so that one batch takes about 10 ms (2 ms with `--quick`), and it
-//! is timed over 15 batches (5 with `--quick`). Reported: the MEDIAN over the batches of the time per call, the
+//! is warmed up, its batch size is calibrated so that one batch takes about 5 ms (2 ms with `--quick`), and it
+//! is timed over 25 batches (5 with `--quick`). Reported: the MEDIAN over the batches of the time per call, the
 //! fastest batch, and calls per second at the median. Inputs go through `std::hint::black_box` so nothing is
 //! computed at compile time, and every result is checked before timing: the surfaces against values from an
 //! independent NumPy/python-control transcription of the thesis's appendix routines (see `bench_design.py`).
@@ -188,8 +188,8 @@ fn main() {
     } else {
         Config {
             warmup: Duration::from_millis(200),
-            batch: Duration::from_millis(10),
-            batches: 15,
+            batch: Duration::from_millis(5),
+            batches: 25,
             filter,
         }
     };
