@@ -37,3 +37,27 @@ def test_every_parameter_is_documented(func):
 def test_all_is_complete():
     exported = {n for n in dir(obdsmc) if not n.startswith("_")} - {"design", "models", "reproduce", "cli"}
     assert exported <= set(obdsmc.__all__) | {"annotations"}
+
+
+def test_core_stubs_match_the_extension():
+    """``_core.pyi`` declares exactly what ``_core`` exports (functions and exception classes)."""
+    import ast
+    from pathlib import Path
+
+    from obdsmc import _core
+
+    tree = ast.parse((Path(obdsmc.__file__).parent / "_core.pyi").read_text(encoding="utf-8"))
+    stub_funcs = {n.name for n in tree.body if isinstance(n, ast.FunctionDef)}
+    stub_classes = {n.name for n in tree.body if isinstance(n, ast.ClassDef)}
+    core_funcs = {n for n in dir(_core) if callable(getattr(_core, n)) and not isinstance(getattr(_core, n), type)
+                  and not n.startswith("_")}
+    core_classes = {n for n in dir(_core) if isinstance(getattr(_core, n), type)}
+    assert stub_funcs == core_funcs
+    assert stub_classes == core_classes
+    for name in stub_funcs:
+        stub = next(n for n in tree.body if isinstance(n, ast.FunctionDef) and n.name == name)
+        import inspect
+
+        sig = inspect.signature(getattr(_core, name))
+        assert [a.arg for a in stub.args.args] == list(sig.parameters), name
+    assert (Path(obdsmc.__file__).parent / "py.typed").exists()

@@ -13,27 +13,15 @@ eigenvalue condition number), and Ackermann-type formulas produce gains with rel
 
 from __future__ import annotations
 
-import warnings
 
 import numpy as np
 import pytest
 import scipy.linalg as sla
 from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
-from scipy.optimize import linear_sum_assignment
 
 import obdsmc
-
-# When a property fails, Hypothesis's pytest plugin imports hypothesis.extra._patching (and with it libcst),
-# whose import emits a DeprecationWarning (mypy_extensions.TypedDict) in this environment; under
-# `filterwarnings = error` that turns the failure report into a pytest INTERNALERROR. Import it once here,
-# with that warning silenced, so a failing example is reported normally.
-with warnings.catch_warnings():
-    warnings.simplefilter("ignore", DeprecationWarning)
-    try:
-        import hypothesis.extra._patching  # noqa: F401
-    except ImportError:  # libcst absent: the plugin skips patch generation
-        pass
+from numerics import dare_condition, eig_condition, match_distance, rtol_for
 
 EPS = np.finfo(float).eps
 CTRB_COND_MAX = 1e6
@@ -92,22 +80,6 @@ def draw_psd(rng, n, definite=True):
     return L @ L.T + (0.1 * np.eye(n) if definite else 0.0)
 
 
-def match_distance(a, b) -> float:
-    a = np.asarray(a, dtype=complex).ravel()
-    b = np.asarray(b, dtype=complex).ravel()
-    assert a.shape == b.shape
-    d = np.abs(a[:, None] - b[None, :])
-    r, c = linear_sum_assignment(d)
-    return float(d[r, c].max())
-
-
-def eig_condition(M) -> float:
-    """Largest eigenvalue condition number (``inf`` for a defective matrix)."""
-    _, vl, vr = sla.eig(M, left=True, right=True)
-    with np.errstate(divide="ignore"):
-        return float(np.max(1.0 / np.abs(np.sum(vl.conj() * vr, axis=0))))
-
-
 def spectrum_tolerance(M, data_rel_error) -> float:
     """Allowance for ``eig(M)`` when ``M`` is known to relative accuracy ``data_rel_error`` (100x first order)."""
     return 100 * eig_condition(M) * max(1.0, np.linalg.norm(M, 2)) * max(EPS, data_rel_error)
@@ -122,18 +94,6 @@ def riccati_residual(A, B, Q, R, P):
     B = np.reshape(B, (n, -1))
     R = np.atleast_2d(R)
     return A.T @ P @ A - P - A.T @ P @ B @ np.linalg.solve(R + B.T @ P @ B, B.T @ P @ A) + Q
-
-
-def dare_condition(A, B, Q, R, P) -> float:
-    """First-order DARE condition estimate (Stein operator of the closed loop), as in test_reference."""
-    n = A.shape[0]
-    B = np.reshape(B, (n, -1))
-    R = np.atleast_2d(R)
-    K = np.linalg.solve(R + B.T @ P @ B, B.T @ P @ A)
-    Acl = A - B @ K
-    sep_inv = 1.0 / np.linalg.svd(np.eye(n * n) - np.kron(Acl.T, Acl.T), compute_uv=False)[-1]
-    nrm = np.linalg.norm
-    return float(sep_inv * (nrm(Q) + 2 * nrm(A) * nrm(P) * nrm(Acl)) / nrm(P))
 
 
 def draw_dare_condition(A, B, Q, R) -> float:
@@ -168,10 +128,6 @@ def lqsmc_condition(A, B, Q) -> float:
     kappa = cf.cond + dare_condition(ahat, a12, qhat, q22, P)
     assume(kappa <= 1e8)
     return kappa
-
-
-def rtol_for(kappa) -> float:
-    return max(1e-9, 1e-13 * float(kappa))
 
 
 def antisymmetric(rng, n):

@@ -27,9 +27,9 @@ import numpy as np
 import pytest
 import scipy.linalg as sla
 import scipy.signal as ssig
-from scipy.optimize import linear_sum_assignment
 
 import obdsmc
+from numerics import dare_condition, eig_condition, match_distance, rtol_for
 from obdsmc import models
 
 EPS = np.finfo(float).eps
@@ -45,11 +45,6 @@ THESIS_B = np.array([1.0, 2, 3])
 # helpers
 
 
-def rtol_for(kappa: float) -> float:
-    """The relative tolerance for a problem with condition estimate ``kappa`` (see the module docstring)."""
-    return max(1e-9, 1e-13 * float(kappa))
-
-
 def assert_rel_close(actual, expected, kappa=1.0, what=""):
     actual = np.asarray(actual, dtype=complex if np.iscomplexobj(actual) else float)
     expected = np.asarray(expected)
@@ -60,22 +55,6 @@ def assert_rel_close(actual, expected, kappa=1.0, what=""):
     assert err <= tol * scale, (
         f"{what}: ||x - y|| / ||y|| = {err / scale:.3e} exceeds {tol:.1e} (condition estimate {kappa:.2e})"
     )
-
-
-def match_distance(a, b) -> float:
-    """Largest distance under the optimal one-to-one pairing of two lists of eigenvalues."""
-    a = np.asarray(a, dtype=complex).ravel()
-    b = np.asarray(b, dtype=complex).ravel()
-    assert a.shape == b.shape
-    d = np.abs(a[:, None] - b[None, :])
-    r, c = linear_sum_assignment(d)
-    return float(d[r, c].max())
-
-
-def eig_condition(M) -> float:
-    """Largest eigenvalue condition number ``1 / |y_i^H x_i|`` (unit left and right eigenvectors)."""
-    _, vl, vr = sla.eig(M, left=True, right=True)
-    return float(np.max(1.0 / np.abs(np.sum(vl.conj() * vr, axis=0))))
 
 
 def random_system(n: int, seed: int, m: int = 1, salt: int = 0):
@@ -112,24 +91,6 @@ def random_poles(rng, k: int, radius: float = 0.95):
 
 def ctrb_cond(A, B) -> float:
     return float(np.linalg.cond(control.ctrb(A, np.reshape(B, (A.shape[0], -1)))))
-
-
-def dare_condition(A, B, Q, R, P) -> float:
-    """First-order normwise condition estimate of the DARE at its solution ``P``.
-
-    The Frechet derivative of the Riccati map in ``P`` is the Stein operator ``X -> X - Acl' X Acl``
-    (``Acl = A - B K``); perturbations of ``Q`` and ``A`` of relative size ``eps`` move ``P`` by about
-    ``||Stein^-1|| (||Q|| + 2 ||A|| ||P|| ||Acl||) eps``.
-    """
-    n = A.shape[0]
-    B = np.reshape(B, (n, -1))
-    R = np.atleast_2d(R)
-    K = np.linalg.solve(R + B.T @ P @ B, B.T @ P @ A)
-    Acl = A - B @ K
-    stein = np.eye(n * n) - np.kron(Acl.T, Acl.T)
-    sep_inv = 1.0 / np.linalg.svd(stein, compute_uv=False)[-1]
-    nrm = np.linalg.norm
-    return float(sep_inv * (nrm(Q) + 2 * nrm(A) * nrm(P) * nrm(Acl)) / nrm(P))
 
 
 # ----------------------------------------------------------------------------------------------------------

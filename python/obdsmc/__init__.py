@@ -5,6 +5,7 @@ discretisation, after the thesis *Hyperplane design in observer-based discrete s
 The numerical work is done by the Rust core in :mod:`obdsmc._core`.
 """
 
+from obdsmc import design as _design
 from obdsmc._core import (
     NonFiniteError,
     NotControllableError,
@@ -19,27 +20,9 @@ from obdsmc._core import (
     WeightError,
     __version__,
 )
-from obdsmc.design import (
-    CanonicalForm,
-    DesignReport,
-    acker,
-    c2d,
-    canonical_form,
-    ctrb,
-    dare,
-    design_report,
-    dlqr,
-    equivalent_matrix,
-    kalman_gain,
-    lqsmc,
-    observer_gain,
-    place_g,
-    sliding_matrix,
-)
+from obdsmc.design import *  # noqa: F403  (the names in obdsmc.design.__all__)
 
-__all__ = [
-    "CanonicalForm",
-    "DesignReport",
+_ERRORS = [
     "NonFiniteError",
     "NotControllableError",
     "NotObservableError",
@@ -51,18 +34,6 @@ __all__ = [
     "ShapeError",
     "SurfaceError",
     "WeightError",
-    "__version__",
-    "acker",
-    "c2d",
-    "canonical_form",
-    "ctrb",
-    "dare",
-    "design_report",
-    "dlqr",
-    "equivalent_matrix",
-    "kalman_gain",
-    "lqsmc",
-    "observer_gain",
-    "place_g",
-    "sliding_matrix",
 ]
+
+__all__ = sorted(_ERRORS + _design.__all__) + ["__version__"]

@@ -15,6 +15,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from obdsmc._core import ParameterError
+
 __all__ = [
     "BEAM_PARAMETERS",
     "PRINTED_GAMMA",
@@ -68,9 +70,14 @@ def flexible_beam_continuous(*, f_rp=5.8, f_rz=6.0, zeta=0.002, a=1.2, damping="
     A : ndarray, shape (4, 4)
     B : ndarray, shape (4,)
     C : ndarray, shape (4,)
+
+    Raises
+    ------
+    ParameterError
+        ``damping`` not one of the two readings.
     """
     if damping not in ("printed", "physical"):
-        raise ValueError(f"damping: must be 'printed' or 'physical', got {damping!r}")
+        raise ParameterError(f"damping: must be 'printed' or 'physical', got {damping!r}")
     wp, wz = 2 * np.pi * f_rp, 2 * np.pi * f_rz
     r = wp / wz
     sign = 1.0 if damping == "printed" else -1.0

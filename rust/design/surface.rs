@@ -170,3 +170,68 @@ mod tests {
         assert!(e.to_string().contains("n - 1 = 2 poles"), "{e}");
     }
 }
+
+#[cfg(test)]
+mod properties {
+    //! Property tests on random systems: the designed spectra are where Theorem 1 says, for both designs.
+    use super::*;
+    use crate::design::equivalent;
+    use crate::eig;
+    use proptest::prelude::*;
+
+    /// A random pair `(A, b)` of order 2 to 6 with entries in [-1, 1].
+    fn system() -> impl Strategy<Value = (DMatrix<f64>, DVector<f64>)> {
+        (2usize..=6).prop_flat_map(|n| {
+            (prop::collection::vec(-1.0f64..1.0, n * n), prop::collection::vec(-1.0f64..1.0, n))
+                .prop_map(move |(a, b)| (DMatrix::from_row_slice(n, n, &a), DVector::from_column_slice(&b)))
+        })
+    }
+
+    fn well_conditioned(a: &DMatrix<f64>, b: &DVector<f64>) -> bool {
+        CanonicalForm::new(a, b).map(|cf| cf.cond < 1e6).unwrap_or(false)
+    }
+
+    proptest! {
+        // A fixed seed: CI runs the same 300 cases every time (and `failure_persistence` stays off).
+        #![proptest_config(ProptestConfig {
+            cases: 300,
+            rng_seed: proptest::test_runner::RngSeed::Fixed(20261212),
+            failure_persistence: None,
+            ..ProptestConfig::default()
+        })]
+
+        #[test]
+        fn place_g_gives_a_eq_the_characteristic_polynomial_of_poles_and_gamma(
+            (a, b) in system(),
+            gamma in -0.9f64..0.9,
+        ) {
+            prop_assume!(well_conditioned(&a, &b));
+            let n = a.nrows();
+            let mut want: Vec<Complex<f64>> =
+                (0..n - 1).map(|i| Complex::new(-0.8 + 1.5 * i as f64 / n as f64, 0.0)).collect();
+            let g = place_g(&a, &b, &want).unwrap();
+            want.push(Complex::new(gamma, 0.0));
+            // Compared on coefficients: eigenvalues of the non-normal A_eq amplify round-off by their own
+            // condition numbers, the coefficients only by κ(T).
+            let got = poly::charpoly(&equivalent::equivalent_matrix(&a, &b, &g, gamma).unwrap());
+            let expect = poly::from_roots("poles", &want).unwrap();
+            let cond = CanonicalForm::new(&a, &b).unwrap().cond;
+            let err = got.iter().zip(&expect).fold(0.0f64, |m, (x, y)| m.max((x - y).abs()));
+            prop_assert!(err < 1e-13 * cond * (1.0 + a.norm()).powi(n as i32), "err {err:e} cond {cond:e}");
+        }
+
+        #[test]
+        fn lqsmc_sliding_motion_is_stable_and_normalised((a, b) in system(), d in prop::collection::vec(0.1f64..10.0, 6)) {
+            prop_assume!(well_conditioned(&a, &b));
+            let n = a.nrows();
+            let q = DMatrix::from_diagonal(&DVector::from_column_slice(&d[..n]));
+            let g = lqsmc(&a, &b, &q).unwrap();
+            let cf = CanonicalForm::new(&a, &b).unwrap();
+            prop_assert!((cf.t.tr_mul(&g)[n - 1] - 1.0).abs() < 1e-9);
+            let report = equivalent::design_report(&a, &b, &g, 0.5).unwrap();
+            prop_assert!(report.theorem1_holds);
+            // The n-1 eigenvalues of A_s besides its zero are the LQ-optimal closed loop: inside the unit circle.
+            prop_assert!(report.condition1_radius < 1.0, "radius {}", report.condition1_radius);
+        }
+    }
+}
