@@ -12,15 +12,28 @@ pub enum Error {
     /// An argument has the wrong shape, is empty, or does not match another argument.
     Shape { arg: String, detail: String },
     /// An argument holds NaN or ±inf.
-    NonFinite { arg: String, row: usize, col: usize, value: f64 },
+    NonFinite {
+        arg: String,
+        row: usize,
+        col: usize,
+        value: f64,
+    },
     /// A scalar parameter is out of its domain (for example a sampling period that is not positive).
     Parameter { arg: String, detail: String },
     /// A list of desired poles is wrong: its length, or a complex pole without its conjugate.
     Poles { arg: String, detail: String },
     /// The pair (A, B) is not controllable, or numerically too close to it for the computation to be trusted.
-    NotControllable { test: &'static str, measure: f64, tolerance: f64 },
+    NotControllable {
+        test: &'static str,
+        measure: f64,
+        tolerance: f64,
+    },
     /// The pair (A, C) is not observable, or numerically too close to it.
-    NotObservable { test: &'static str, measure: f64, tolerance: f64 },
+    NotObservable {
+        test: &'static str,
+        measure: f64,
+        tolerance: f64,
+    },
     /// A weighting matrix is unusable: not symmetric, not positive (semi)definite, or a partition is not positive.
     Weight { arg: String, detail: String },
     /// The discrete algebraic Riccati equation has no stabilising solution, or the solver could not find it.
@@ -33,16 +46,28 @@ pub enum Error {
 
 impl Error {
     pub(crate) fn shape(arg: &str, detail: impl Into<String>) -> Self {
-        Error::Shape { arg: arg.to_string(), detail: detail.into() }
+        Error::Shape {
+            arg: arg.to_string(),
+            detail: detail.into(),
+        }
     }
     pub(crate) fn parameter(arg: &str, detail: impl Into<String>) -> Self {
-        Error::Parameter { arg: arg.to_string(), detail: detail.into() }
+        Error::Parameter {
+            arg: arg.to_string(),
+            detail: detail.into(),
+        }
     }
     pub(crate) fn poles(arg: &str, detail: impl Into<String>) -> Self {
-        Error::Poles { arg: arg.to_string(), detail: detail.into() }
+        Error::Poles {
+            arg: arg.to_string(),
+            detail: detail.into(),
+        }
     }
     pub(crate) fn weight(arg: &str, detail: impl Into<String>) -> Self {
-        Error::Weight { arg: arg.to_string(), detail: detail.into() }
+        Error::Weight {
+            arg: arg.to_string(),
+            detail: detail.into(),
+        }
     }
 }
 

@@ -7,6 +7,9 @@
 //! Conventions: single-input vectors `B`, `C`, `G`, `H` are `DVector`s; a row vector such as `G` is stored as a
 //! column and means `G = gᵀ`. State feedback is `u = -K x` (closed loop `A - B K`).
 
+// `!(x < tol)` is deliberate throughout: it is true for NaN, so a NaN measure fails a check instead of passing.
+#![allow(clippy::neg_cmp_op_on_partial_ord)]
+
 pub mod design;
 pub mod eig;
 pub mod error;

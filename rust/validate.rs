@@ -19,7 +19,12 @@ pub fn finite(arg: &str, m: &DMatrix<f64>) -> Result<()> {
         for r in 0..m.nrows() {
             let v = m[(r, c)];
             if !v.is_finite() {
-                return Err(Error::NonFinite { arg: arg.to_string(), row: r, col: c, value: v });
+                return Err(Error::NonFinite {
+                    arg: arg.to_string(),
+                    row: r,
+                    col: c,
+                    value: v,
+                });
             }
         }
     }
@@ -30,7 +35,12 @@ pub fn finite(arg: &str, m: &DMatrix<f64>) -> Result<()> {
 pub fn finite_vec(arg: &str, v: &DVector<f64>) -> Result<()> {
     for (i, x) in v.iter().enumerate() {
         if !x.is_finite() {
-            return Err(Error::NonFinite { arg: arg.to_string(), row: i, col: 0, value: *x });
+            return Err(Error::NonFinite {
+                arg: arg.to_string(),
+                row: i,
+                col: 0,
+                value: *x,
+            });
         }
     }
     Ok(())
@@ -51,10 +61,16 @@ pub fn finite_output<'a>(what: &str, values: impl IntoIterator<Item = &'a f64>) 
 /// A finite, non-empty square matrix; returns its order.
 pub fn square(arg: &str, m: &DMatrix<f64>) -> Result<usize> {
     if m.nrows() == 0 || m.ncols() == 0 {
-        return Err(Error::shape(arg, format!("is empty ({}x{})", m.nrows(), m.ncols())));
+        return Err(Error::shape(
+            arg,
+            format!("is empty ({}x{})", m.nrows(), m.ncols()),
+        ));
     }
     if m.nrows() != m.ncols() {
-        return Err(Error::shape(arg, format!("must be square, got {}x{}", m.nrows(), m.ncols())));
+        return Err(Error::shape(
+            arg,
+            format!("must be square, got {}x{}", m.nrows(), m.ncols()),
+        ));
     }
     finite(arg, m)?;
     Ok(m.nrows())
@@ -63,12 +79,19 @@ pub fn square(arg: &str, m: &DMatrix<f64>) -> Result<usize> {
 /// A finite matrix with `rows` rows and at least one column; returns its number of columns.
 pub fn with_rows(arg: &str, m: &DMatrix<f64>, rows: usize, other: &str) -> Result<usize> {
     if m.ncols() == 0 {
-        return Err(Error::shape(arg, format!("is empty ({}x{})", m.nrows(), m.ncols())));
+        return Err(Error::shape(
+            arg,
+            format!("is empty ({}x{})", m.nrows(), m.ncols()),
+        ));
     }
     if m.nrows() != rows {
         return Err(Error::shape(
             arg,
-            format!("must have {rows} rows to match {other}, got {}x{}", m.nrows(), m.ncols()),
+            format!(
+                "must have {rows} rows to match {other}, got {}x{}",
+                m.nrows(),
+                m.ncols()
+            ),
         ));
     }
     finite(arg, m)?;
@@ -80,7 +103,11 @@ pub fn exact(arg: &str, m: &DMatrix<f64>, rows: usize, cols: usize, why: &str) -
     if m.nrows() != rows || m.ncols() != cols {
         return Err(Error::shape(
             arg,
-            format!("must be {rows}x{cols} ({why}), got {}x{}", m.nrows(), m.ncols()),
+            format!(
+                "must be {rows}x{cols} ({why}), got {}x{}",
+                m.nrows(),
+                m.ncols()
+            ),
         ));
     }
     finite(arg, m)
@@ -89,7 +116,10 @@ pub fn exact(arg: &str, m: &DMatrix<f64>, rows: usize, cols: usize, why: &str) -
 /// A finite vector of length `n`.
 pub fn vec_len(arg: &str, v: &DVector<f64>, n: usize, other: &str) -> Result<()> {
     if v.len() != n {
-        return Err(Error::shape(arg, format!("must have length {n} to match {other}, got {}", v.len())));
+        return Err(Error::shape(
+            arg,
+            format!("must have length {n} to match {other}, got {}", v.len()),
+        ));
     }
     finite_vec(arg, v)
 }
@@ -129,7 +159,10 @@ pub fn psd(arg: &str, m: &DMatrix<f64>, n: usize, why: &str) -> Result<DMatrix<f
     if Cholesky::new(shifted).is_none() {
         return Err(Error::weight(
             arg,
-            format!("must be positive semidefinite, but its smallest eigenvalue is {:.6e}", min_eigenvalue(&s)),
+            format!(
+                "must be positive semidefinite, but its smallest eigenvalue is {:.6e}",
+                min_eigenvalue(&s)
+            ),
         ));
     }
     Ok(s)
@@ -139,7 +172,11 @@ pub fn psd(arg: &str, m: &DMatrix<f64>, n: usize, why: &str) -> Result<DMatrix<f
 pub fn pd(arg: &str, m: &DMatrix<f64>, size: usize, why: &str) -> Result<DMatrix<f64>> {
     exact(arg, m, size, size, why)?;
     let s = symmetrised(arg, m)?;
-    let lmin = if size == 1 { s[(0, 0)] } else { min_eigenvalue(&s) };
+    let lmin = if size == 1 {
+        s[(0, 0)]
+    } else {
+        min_eigenvalue(&s)
+    };
     // Definiteness relative to the norm: a smallest eigenvalue below n·eps·‖M‖ is numerically singular.
     if !(lmin > (size as f64) * f64::EPSILON * s.norm()) || Cholesky::new(s.clone()).is_none() {
         return Err(Error::weight(
@@ -182,7 +219,12 @@ mod tests {
     fn non_finite_names_the_entry() {
         let m = DMatrix::from_row_slice(2, 2, &[1.0, f64::NAN, 0.0, 1.0]);
         match square("A", &m).unwrap_err() {
-            Error::NonFinite { arg, row, col, value } => {
+            Error::NonFinite {
+                arg,
+                row,
+                col,
+                value,
+            } => {
                 assert_eq!((arg.as_str(), row, col), ("A", 0, 1));
                 assert!(value.is_nan());
             }
@@ -192,7 +234,13 @@ mod tests {
 
     #[test]
     fn empty_and_non_square_are_rejected() {
-        assert!(square("A", &DMatrix::zeros(0, 0)).unwrap_err().to_string().contains("empty"));
-        assert!(square("A", &DMatrix::zeros(2, 3)).unwrap_err().to_string().contains("square"));
+        assert!(square("A", &DMatrix::zeros(0, 0))
+            .unwrap_err()
+            .to_string()
+            .contains("empty"));
+        assert!(square("A", &DMatrix::zeros(2, 3))
+            .unwrap_err()
+            .to_string()
+            .contains("square"));
     }
 }

@@ -25,12 +25,19 @@ pub fn c2d(ac: &DMatrix<f64>, bc: &DMatrix<f64>, ts: f64) -> Result<(DMatrix<f64
     let n = validate::square("Ac", ac)?;
     let m = validate::with_rows("Bc", bc, n, "Ac")?;
     if !(ts.is_finite() && ts > 0.0) {
-        return Err(Error::parameter("Ts", format!("the sampling period must be a positive finite number, got {ts}")));
+        return Err(Error::parameter(
+            "Ts",
+            format!("the sampling period must be a positive finite number, got {ts}"),
+        ));
     }
     // nalgebra's exp picks its number of squarings from norms of powers of the matrix; past about 1e30 those
     // overflow and the squaring count saturates (it would loop for ever). No physical Ac·Ts comes near.
-    let norm1 = (0..n).map(|j| (ac.column(j) * ts).lp_norm(1)).fold(0.0, f64::max)
-        + (0..m).map(|j| (bc.column(j) * ts).lp_norm(1)).fold(0.0, f64::max);
+    let norm1 = (0..n)
+        .map(|j| (ac.column(j) * ts).lp_norm(1))
+        .fold(0.0, f64::max)
+        + (0..m)
+            .map(|j| (bc.column(j) * ts).lp_norm(1))
+            .fold(0.0, f64::max);
     if !(norm1 <= MAX_NORM) {
         return Err(Error::parameter(
             "Ts",
@@ -46,10 +53,16 @@ pub fn c2d(ac: &DMatrix<f64>, bc: &DMatrix<f64>, ts: f64) -> Result<(DMatrix<f64
     })?;
     if !e.iter().all(|v| v.is_finite()) {
         return Err(Error::Numerical {
-            detail: format!("exp(Ac·Ts) overflows (‖Ac·Ts‖_F = {:.3e}); choose a shorter Ts", (ac * ts).norm()),
+            detail: format!(
+                "exp(Ac·Ts) overflows (‖Ac·Ts‖_F = {:.3e}); choose a shorter Ts",
+                (ac * ts).norm()
+            ),
         });
     }
-    Ok((e.view((0, 0), (n, n)).into_owned(), e.view((0, n), (n, m)).into_owned()))
+    Ok((
+        e.view((0, 0), (n, n)).into_owned(),
+        e.view((0, n), (n, m)).into_owned(),
+    ))
 }
 
 #[cfg(test)]

@@ -50,7 +50,11 @@ fn validate_surface(a: &DMatrix<f64>, b: &DVector<f64>, g: &DVector<f64>) -> Res
 }
 
 /// `A_s = (I - B G / (G B)) A`, equation (3.11).
-pub fn sliding_matrix(a: &DMatrix<f64>, b: &DVector<f64>, g: &DVector<f64>) -> Result<DMatrix<f64>> {
+pub fn sliding_matrix(
+    a: &DMatrix<f64>,
+    b: &DVector<f64>,
+    g: &DVector<f64>,
+) -> Result<DMatrix<f64>> {
     let (_, gb) = validate_surface(a, b, g)?;
     // (I - b gᵀ/gb) A = A - b (gᵀ A) / gb
     let ga = a.tr_mul(g); // Aᵀ g = (gᵀ A)ᵀ
@@ -60,9 +64,17 @@ pub fn sliding_matrix(a: &DMatrix<f64>, b: &DVector<f64>, g: &DVector<f64>) -> R
 }
 
 /// `A_eq = A - B G / (G B) (A - γ I)`, equation (3.12).
-pub fn equivalent_matrix(a: &DMatrix<f64>, b: &DVector<f64>, g: &DVector<f64>, gamma: f64) -> Result<DMatrix<f64>> {
+pub fn equivalent_matrix(
+    a: &DMatrix<f64>,
+    b: &DVector<f64>,
+    g: &DVector<f64>,
+    gamma: f64,
+) -> Result<DMatrix<f64>> {
     if !gamma.is_finite() {
-        return Err(Error::parameter("gamma", format!("must be finite, got {gamma}")));
+        return Err(Error::parameter(
+            "gamma",
+            format!("must be finite, got {gamma}"),
+        ));
     }
     let (_, gb) = validate_surface(a, b, g)?;
     // gᵀ (A - γ I) = gᵀ A - γ gᵀ
@@ -121,7 +133,12 @@ fn remove_nearest(ev: &[Complex<f64>], target: Complex<f64>) -> (Vec<Complex<f64
 }
 
 /// Builds the [`DesignReport`] for `(A, B, G, γ)`.
-pub fn design_report(a: &DMatrix<f64>, b: &DVector<f64>, g: &DVector<f64>, gamma: f64) -> Result<DesignReport> {
+pub fn design_report(
+    a: &DMatrix<f64>,
+    b: &DVector<f64>,
+    g: &DVector<f64>,
+    gamma: f64,
+) -> Result<DesignReport> {
     let a_s = sliding_matrix(a, b, g)?;
     let a_eq = equivalent_matrix(a, b, g, gamma)?;
     let a_c1 = equivalent_matrix(a, b, g, 1.0)?;
@@ -139,12 +156,21 @@ pub fn design_report(a: &DMatrix<f64>, b: &DVector<f64>, g: &DVector<f64>, gamma
     let mut pred = c_s[1..].to_vec();
     poly::mul_monic(&mut pred, &[-gamma]);
     let c_eq = poly::charpoly(&a_eq);
-    let coef_scale = 1.0 + c_eq.iter().chain(pred.iter()).fold(0.0f64, |m, c| m.max(c.abs()));
-    let theorem1_error =
-        c_eq.iter().zip(&pred).fold(0.0f64, |m, (x, y)| m.max((x - y).abs())) / coef_scale;
+    let coef_scale = 1.0
+        + c_eq
+            .iter()
+            .chain(pred.iter())
+            .fold(0.0f64, |m, c| m.max(c.abs()));
+    let theorem1_error = c_eq
+        .iter()
+        .zip(&pred)
+        .fold(0.0f64, |m, (x, y)| m.max((x - y).abs()))
+        / coef_scale;
     let as_det = c_s[0].abs() / a_s.norm().max(1.0).powi(n as i32);
     let sv = a_eq.clone().singular_values();
-    let (smin, smax) = sv.iter().fold((f64::INFINITY, 0.0f64), |(lo, hi), s| (lo.min(*s), hi.max(*s)));
+    let (smin, smax) = sv.iter().fold((f64::INFINITY, 0.0f64), |(lo, hi), s| {
+        (lo.min(*s), hi.max(*s))
+    });
     let cluster = 1e-6f64.max(f64::EPSILON.powf(1.0 / n as f64)) * scale;
     let (c1_rest, _) = remove_nearest(&eig_c1, Complex::new(1.0, 0.0));
     let condition1_radius = c1_rest.iter().map(|z| z.norm()).fold(0.0, f64::max);
@@ -182,7 +208,9 @@ mod tests {
     fn theorem1_on_seeded_random_surfaces() {
         let mut seed = 2024u64;
         let mut rnd = || {
-            seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            seed = seed
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
             ((seed >> 11) as f64 / (1u64 << 53) as f64) * 2.0 - 1.0
         };
         for n in 1..=8 {
@@ -202,7 +230,13 @@ mod tests {
     fn theorem1_holds_for_a_deadbeat_surface_whose_hypotheses_fail() {
         // All of A_s's assignable eigenvalues at 0 and γ = 0: A_eq is nilpotent (singular, one distinct
         // eigenvalue). Its computed eigenvalues scatter by eps^(1/n), the polynomial check does not.
-        let a = DMatrix::from_row_slice(4, 4, &[1.0, 2.0, 0.0, 1.0, 0.0, 1.0, 3.0, 0.0, 1.0, 0.0, 1.0, 2.0, 0.5, 1.0, 0.0, 1.0]);
+        let a = DMatrix::from_row_slice(
+            4,
+            4,
+            &[
+                1.0, 2.0, 0.0, 1.0, 0.0, 1.0, 3.0, 0.0, 1.0, 0.0, 1.0, 2.0, 0.5, 1.0, 0.0, 1.0,
+            ],
+        );
         let b = DVector::from_column_slice(&[0.0, 0.0, 1.0, 1.0]);
         let g = crate::place_g(&a, &b, &[Complex::new(0.0, 0.0); 3]).unwrap();
         let r = design_report(&a, &b, &g, 0.0).unwrap();

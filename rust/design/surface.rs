@@ -57,7 +57,11 @@ pub fn place_g(a: &DMatrix<f64>, b: &DVector<f64>, poles: &[Complex<f64>]) -> Re
 /// `place_g` on a computed canonical form and desired polynomial coefficients (`n-1` of them).
 pub fn place_g_canonical(cf: &CanonicalForm, c: &[f64]) -> Result<DVector<f64>> {
     let n = cf.n();
-    let f = if n == 1 { DVector::zeros(0) } else { acker_unchecked(&cf.a11(), &cf.a12(), c)? };
+    let f = if n == 1 {
+        DVector::zeros(0)
+    } else {
+        acker_unchecked(&cf.a11(), &cf.a12(), c)?
+    };
     cf.surface_from_f(&f)
 }
 
@@ -132,7 +136,11 @@ mod tests {
         assert_eq!(round4(&g), vec![3.42, 0.995, -1.47]);
         let aeq = equivalent::equivalent_matrix(&a, &b, &g, 0.75).unwrap();
         let ev = eig::eigenvalues(&aeq).unwrap();
-        let want = [Complex::new(0.1, 0.0), Complex::new(0.75, 0.0), Complex::new(0.8, 0.0)];
+        let want = [
+            Complex::new(0.1, 0.0),
+            Complex::new(0.75, 0.0),
+            Complex::new(0.8, 0.0),
+        ];
         assert!(eig::match_distance(&ev, &want) < 1e-10, "{ev:?}");
     }
 
@@ -142,7 +150,8 @@ mod tests {
         let q = DMatrix::from_diagonal(&DVector::from_column_slice(&[1.0, 10.0, 100.0]));
         let g = lqsmc(&a, &b, &q).unwrap();
         assert_eq!(round4(&g), vec![2.3035, 0.6859, -0.8917]);
-        let ev = eig::eigenvalues(&equivalent::equivalent_matrix(&a, &b, &g, 0.75).unwrap()).unwrap();
+        let ev =
+            eig::eigenvalues(&equivalent::equivalent_matrix(&a, &b, &g, 0.75).unwrap()).unwrap();
         let printed: Vec<f64> = ev.iter().map(|z| (z.re * 1e4).round() / 1e4).collect();
         assert_eq!(printed, vec![-0.3846, 0.2081, 0.75]);
     }
@@ -176,19 +185,28 @@ mod properties {
     //! Property tests on random systems: the designed spectra are where Theorem 1 says, for both designs.
     use super::*;
     use crate::design::equivalent;
-    use crate::eig;
     use proptest::prelude::*;
 
     /// A random pair `(A, b)` of order 2 to 6 with entries in [-1, 1].
     fn system() -> impl Strategy<Value = (DMatrix<f64>, DVector<f64>)> {
         (2usize..=6).prop_flat_map(|n| {
-            (prop::collection::vec(-1.0f64..1.0, n * n), prop::collection::vec(-1.0f64..1.0, n))
-                .prop_map(move |(a, b)| (DMatrix::from_row_slice(n, n, &a), DVector::from_column_slice(&b)))
+            (
+                prop::collection::vec(-1.0f64..1.0, n * n),
+                prop::collection::vec(-1.0f64..1.0, n),
+            )
+                .prop_map(move |(a, b)| {
+                    (
+                        DMatrix::from_row_slice(n, n, &a),
+                        DVector::from_column_slice(&b),
+                    )
+                })
         })
     }
 
     fn well_conditioned(a: &DMatrix<f64>, b: &DVector<f64>) -> bool {
-        CanonicalForm::new(a, b).map(|cf| cf.cond < 1e6).unwrap_or(false)
+        CanonicalForm::new(a, b)
+            .map(|cf| cf.cond < 1e6)
+            .unwrap_or(false)
     }
 
     proptest! {

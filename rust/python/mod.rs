@@ -17,17 +17,72 @@ use pyo3::types::PyDict;
 
 use crate::error::Error;
 
-pyo3::create_exception!(obdsmc, ObdsmcError, PyValueError, "Base class of every error obdsmc raises (a ValueError).");
-pyo3::create_exception!(obdsmc, ShapeError, ObdsmcError, "An argument has the wrong shape, is empty, or does not match another.");
-pyo3::create_exception!(obdsmc, NonFiniteError, ObdsmcError, "An argument holds NaN or infinity.");
-pyo3::create_exception!(obdsmc, ParameterError, ObdsmcError, "A scalar parameter is outside its domain.");
-pyo3::create_exception!(obdsmc, PoleError, ObdsmcError, "Desired poles: wrong number, or a complex pole without its conjugate.");
-pyo3::create_exception!(obdsmc, NotControllableError, ObdsmcError, "(A, B) is not controllable, or numerically too close to it.");
-pyo3::create_exception!(obdsmc, NotObservableError, ObdsmcError, "(A, C) is not observable, or numerically too close to it.");
-pyo3::create_exception!(obdsmc, WeightError, ObdsmcError, "A weight or covariance is not symmetric, not (semi)definite, or has a bad partition.");
-pyo3::create_exception!(obdsmc, RiccatiError, ObdsmcError, "The Riccati equation has no stabilising solution.");
-pyo3::create_exception!(obdsmc, SurfaceError, ObdsmcError, "The sliding surface is unusable (G B = 0).");
-pyo3::create_exception!(obdsmc, NumericalError, ObdsmcError, "A numerical routine failed to converge or overflowed.");
+pyo3::create_exception!(
+    obdsmc,
+    ObdsmcError,
+    PyValueError,
+    "Base class of every error obdsmc raises (a ValueError)."
+);
+pyo3::create_exception!(
+    obdsmc,
+    ShapeError,
+    ObdsmcError,
+    "An argument has the wrong shape, is empty, or does not match another."
+);
+pyo3::create_exception!(
+    obdsmc,
+    NonFiniteError,
+    ObdsmcError,
+    "An argument holds NaN or infinity."
+);
+pyo3::create_exception!(
+    obdsmc,
+    ParameterError,
+    ObdsmcError,
+    "A scalar parameter is outside its domain."
+);
+pyo3::create_exception!(
+    obdsmc,
+    PoleError,
+    ObdsmcError,
+    "Desired poles: wrong number, or a complex pole without its conjugate."
+);
+pyo3::create_exception!(
+    obdsmc,
+    NotControllableError,
+    ObdsmcError,
+    "(A, B) is not controllable, or numerically too close to it."
+);
+pyo3::create_exception!(
+    obdsmc,
+    NotObservableError,
+    ObdsmcError,
+    "(A, C) is not observable, or numerically too close to it."
+);
+pyo3::create_exception!(
+    obdsmc,
+    WeightError,
+    ObdsmcError,
+    "A weight or covariance is not symmetric, not (semi)definite, or has a bad partition."
+);
+pyo3::create_exception!(
+    obdsmc,
+    RiccatiError,
+    ObdsmcError,
+    "The Riccati equation has no stabilising solution."
+);
+pyo3::create_exception!(
+    obdsmc,
+    SurfaceError,
+    ObdsmcError,
+    "The sliding surface is unusable (G B = 0)."
+);
+pyo3::create_exception!(
+    obdsmc,
+    NumericalError,
+    ObdsmcError,
+    "A numerical routine failed to converge or overflowed."
+);
 
 fn to_py(e: Error) -> PyErr {
     let msg = e.to_string();
@@ -55,7 +110,9 @@ fn run<T>(f: impl FnOnce() -> crate::Result<T>) -> PyResult<T> {
                 .map(|s| s.to_string())
                 .or_else(|| p.downcast_ref::<String>().cloned())
                 .unwrap_or_else(|| "unknown panic".to_string());
-            Err(PyRuntimeError::new_err(format!("obdsmc internal error (please report): {what}")))
+            Err(PyRuntimeError::new_err(format!(
+                "obdsmc internal error (please report): {what}"
+            )))
         }
     }
 }
@@ -87,13 +144,20 @@ fn out_cvec<'py>(py: Python<'py>, v: &[Complex64]) -> Bound<'py, PyArray1<Comple
 }
 
 #[pyfunction]
-fn ctrb<'py>(py: Python<'py>, a: PyReadonlyArray2<'py, f64>, b: PyReadonlyArray2<'py, f64>) -> PyResult<Bound<'py, PyArray2<f64>>> {
+fn ctrb<'py>(
+    py: Python<'py>,
+    a: PyReadonlyArray2<'py, f64>,
+    b: PyReadonlyArray2<'py, f64>,
+) -> PyResult<Bound<'py, PyArray2<f64>>> {
     let m = run(|| crate::ctrb(&mat(&a), &mat(&b)))?;
     Ok(out_mat(py, &m))
 }
 
 #[pyfunction]
-fn charpoly<'py>(py: Python<'py>, a: PyReadonlyArray2<'py, f64>) -> PyResult<Bound<'py, PyArray1<f64>>> {
+fn charpoly<'py>(
+    py: Python<'py>,
+    a: PyReadonlyArray2<'py, f64>,
+) -> PyResult<Bound<'py, PyArray1<f64>>> {
     let a = mat(&a);
     run(|| crate::validate::square("A", &a))?;
     let c = crate::poly::charpoly(&a);
@@ -107,9 +171,21 @@ fn canonical_form<'py>(
     py: Python<'py>,
     a: PyReadonlyArray2<'py, f64>,
     b: PyReadonlyArray1<'py, f64>,
-) -> PyResult<(Bound<'py, PyArray2<f64>>, Bound<'py, PyArray2<f64>>, Bound<'py, PyArray1<f64>>, f64, f64)> {
+) -> PyResult<(
+    Bound<'py, PyArray2<f64>>,
+    Bound<'py, PyArray2<f64>>,
+    Bound<'py, PyArray1<f64>>,
+    f64,
+    f64,
+)> {
     let cf = run(|| crate::CanonicalForm::new(&mat(&a), &vec1(&b)))?;
-    Ok((out_mat(py, &cf.t), out_mat(py, &cf.aw), PyArray1::from_slice(py, &cf.coeffs), cf.cond, cf.staircase))
+    Ok((
+        out_mat(py, &cf.t),
+        out_mat(py, &cf.aw),
+        PyArray1::from_slice(py, &cf.coeffs),
+        cf.cond,
+        cf.staircase,
+    ))
 }
 
 #[pyfunction]
@@ -143,7 +219,11 @@ fn dlqr<'py>(
     b: PyReadonlyArray2<'py, f64>,
     q: PyReadonlyArray2<'py, f64>,
     r: PyReadonlyArray2<'py, f64>,
-) -> PyResult<(Bound<'py, PyArray2<f64>>, Bound<'py, PyArray2<f64>>, Bound<'py, PyArray1<Complex64>>)> {
+) -> PyResult<(
+    Bound<'py, PyArray2<f64>>,
+    Bound<'py, PyArray2<f64>>,
+    Bound<'py, PyArray1<Complex64>>,
+)> {
     let l = run(|| crate::dlqr(&mat(&a), &mat(&b), &mat(&q), &mat(&r)))?;
     Ok((out_mat(py, &l.k), out_mat(py, &l.p), out_cvec(py, &l.poles)))
 }
@@ -207,7 +287,10 @@ fn design_report<'py>(
     d.set_item("eig_As", out_cvec(py, &r.eig_as))?;
     d.set_item("eig_Aeq", out_cvec(py, &r.eig_aeq))?;
     d.set_item("predicted_eig_Aeq", out_cvec(py, &r.predicted_eig_aeq))?;
-    d.set_item("As_zero_eigenvalue", (r.as_zero_eigenvalue.re, r.as_zero_eigenvalue.im))?;
+    d.set_item(
+        "As_zero_eigenvalue",
+        (r.as_zero_eigenvalue.re, r.as_zero_eigenvalue.im),
+    )?;
     d.set_item("theorem1_error", r.theorem1_error)?;
     d.set_item("eigenvalue_error", r.eigenvalue_error)?;
     d.set_item("As_det", r.as_det)?;
@@ -246,6 +329,7 @@ fn kalman_gain<'py>(
 
 #[pyfunction]
 #[pyo3(name = "c2d")]
+#[allow(clippy::type_complexity)]
 fn c2d_py<'py>(
     py: Python<'py>,
     ac: PyReadonlyArray2<'py, f64>,
@@ -264,7 +348,10 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("NonFiniteError", py.get_type::<NonFiniteError>())?;
     m.add("ParameterError", py.get_type::<ParameterError>())?;
     m.add("PoleError", py.get_type::<PoleError>())?;
-    m.add("NotControllableError", py.get_type::<NotControllableError>())?;
+    m.add(
+        "NotControllableError",
+        py.get_type::<NotControllableError>(),
+    )?;
     m.add("NotObservableError", py.get_type::<NotObservableError>())?;
     m.add("WeightError", py.get_type::<WeightError>())?;
     m.add("RiccatiError", py.get_type::<RiccatiError>())?;
