@@ -2,7 +2,7 @@
 //!
 //! The numerical core of the `obdsmc` Python package, free of Python: `cargo test` and the Rust benches run
 //! without an interpreter. The layout follows the thesis *Hyperplane design in observer-based discrete sliding
-//! mode control*: [`design`] is its Chapter 3. The PyO3 bindings live in `python/` behind the `python` feature.
+//! mode control*: [`design`] is its Chapter 3, [`sim`] its Chapter 4. The PyO3 bindings live in `python/` behind the `python` feature.
 //!
 //! Conventions: single-input vectors `B`, `C`, `G`, `H` are `DVector`s; a row vector such as `G` is stored as a
 //! column and means `G = gᵀ`. State feedback is `u = -K x` (closed loop `A - B K`).
@@ -14,6 +14,7 @@ pub mod design;
 pub mod eig;
 pub mod error;
 pub mod poly;
+pub mod sim;
 pub mod validate;
 
 #[cfg(feature = "python")]
@@ -28,3 +29,5 @@ pub use design::riccati::{dare, dlqr, DareSolution, Lqr};
 pub use design::surface::{lqsmc, place_g};
 pub use error::{Error, Result};
 pub use nalgebra::Complex;
+pub use sim::step::{Design, Loop, Options, Plant, Sample, State};
+pub use sim::trajectory::{simulate, Signal, Trajectory};

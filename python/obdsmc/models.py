@@ -21,7 +21,9 @@ __all__ = [
     "BEAM_PARAMETERS",
     "PRINTED_GAMMA",
     "PRINTED_PHI",
+    "flexible_beam",
     "flexible_beam_continuous",
+    "reduced_beam",
     "reduced_beam_matrices",
 ]
 
@@ -104,3 +106,66 @@ def reduced_beam_matrices():
         np.array([0.02, 0.0002]),
         np.array([0.0, 1.12133]),
     )
+
+
+def flexible_beam(Ts=0.02, *, damping="printed", printed=False, **parameters):
+    """The Section 4.1 beam as a discrete :class:`~obdsmc.Model`.
+
+    Parameters
+    ----------
+    Ts : float, optional
+        Sampling period (default 0.02 s, as in the thesis).
+    damping : {"printed", "physical"}, optional
+        Sign of the damping entry, see :func:`flexible_beam_continuous`.
+    printed : bool, optional
+        Return the thesis's printed ``Phi`` and ``Gamma`` exactly instead of the zero-order hold of the continuous
+        model (only at ``Ts = 0.02`` with the printed damping sign).
+    **parameters
+        ``f_rp``, ``f_rz``, ``zeta``, ``a`` of :func:`flexible_beam_continuous`.
+
+    Returns
+    -------
+    Model
+        With the continuous matrices kept as ``Ac``, ``Bc``.
+
+    Raises
+    ------
+    ParameterError
+        ``printed=True`` with another ``Ts``, damping or parameters.
+    """
+    from obdsmc.control import Model
+    from obdsmc.design import c2d
+
+    Ac, Bc, C = flexible_beam_continuous(damping=damping, **parameters)
+    if printed:
+        if Ts != 0.02 or damping != "printed" or parameters:
+            raise ParameterError("printed: the printed matrices exist only for Ts = 0.02 with the thesis's parameters")
+        return Model(PRINTED_PHI, PRINTED_GAMMA, C, 0.02, name="flexible beam (printed Φ, Γ)", Ac=Ac, Bc=Bc)
+    A, B = c2d(Ac, Bc, Ts)
+    return Model(A, B, C, Ts, name=f"flexible beam ({damping} damping)", Ac=Ac, Bc=Bc)
+
+
+def reduced_beam(Ts=0.02):
+    """The Section 4.3 double-integrator design model as a :class:`~obdsmc.Model` (``Ts`` is its label; the
+    printed matrices are those of 0.02 s).
+
+    Parameters
+    ----------
+    Ts : float, optional
+        Must be 0.02, the sampling period the printed matrices belong to.
+
+    Returns
+    -------
+    Model
+
+    Raises
+    ------
+    ParameterError
+        Another ``Ts``.
+    """
+    from obdsmc.control import Model
+
+    if Ts != 0.02:
+        raise ParameterError("Ts: the reduced model of Section 4.3 is printed for Ts = 0.02 only")
+    A, B, C = reduced_beam_matrices()
+    return Model(A, B, C, Ts, name="double integrator (Section 4.3)")

@@ -340,6 +340,110 @@ fn c2d_py<'py>(
     Ok((out_mat(py, &a), out_mat(py, &b)))
 }
 
+fn signal(arr: &Option<Vec<f64>>, std: Option<f64>, seed: u64) -> crate::Signal<'_> {
+    match (arr, std) {
+        (Some(a), _) => crate::Signal::Array(a),
+        (None, Some(s)) => crate::Signal::White { std: s, seed },
+        (None, None) => crate::Signal::Zero,
+    }
+}
+
+/// One closed-loop simulation; releases the GIL while it runs. Returns a dict of arrays and `diverged_at`.
+#[pyfunction]
+#[pyo3(signature = (a, b, c, h, g, k, phi, ap, bp, cp, xd, x0, xh0, observer_delay, input_delay, u_max,
+                    divergence_bound, disturbance, disturbance_std, noise, noise_std, seed))]
+#[allow(clippy::too_many_arguments)]
+fn simulate<'py>(
+    py: Python<'py>,
+    a: PyReadonlyArray2<'py, f64>,
+    b: PyReadonlyArray1<'py, f64>,
+    c: PyReadonlyArray1<'py, f64>,
+    h: PyReadonlyArray1<'py, f64>,
+    g: PyReadonlyArray1<'py, f64>,
+    k: f64,
+    phi: f64,
+    ap: PyReadonlyArray2<'py, f64>,
+    bp: PyReadonlyArray1<'py, f64>,
+    cp: PyReadonlyArray1<'py, f64>,
+    xd: PyReadonlyArray2<'py, f64>,
+    x0: PyReadonlyArray1<'py, f64>,
+    xh0: PyReadonlyArray1<'py, f64>,
+    observer_delay: usize,
+    input_delay: usize,
+    u_max: Option<f64>,
+    divergence_bound: f64,
+    disturbance: Option<PyReadonlyArray1<'py, f64>>,
+    disturbance_std: Option<f64>,
+    noise: Option<PyReadonlyArray1<'py, f64>>,
+    noise_std: Option<f64>,
+    seed: u64,
+) -> PyResult<Bound<'py, PyDict>> {
+    let design = crate::Design {
+        a: mat(&a),
+        b: vec1(&b),
+        c: vec1(&c),
+        h: vec1(&h),
+        g: vec1(&g),
+        k,
+        phi,
+    };
+    let plant = crate::Plant {
+        a: mat(&ap),
+        b: vec1(&bp),
+        c: vec1(&cp),
+    };
+    let opts = crate::Options {
+        observer_delay,
+        input_delay,
+        u_max,
+        divergence_bound,
+    };
+    let xd_view = xd.as_array();
+    let n_cols = xd_view.ncols();
+    if n_cols != design.a.nrows() {
+        return Err(ShapeError::new_err(format!(
+            "xd: must have one column per state of the design model ({}), got {}",
+            design.a.nrows(),
+            n_cols
+        )));
+    }
+    let xd_rows: Vec<f64> = xd_view.iter().cloned().collect(); // row-major (C order iteration)
+    let (x0, xh0) = (vec1(&x0), vec1(&xh0));
+    let w: Option<Vec<f64>> = disturbance.map(|d| d.as_array().iter().cloned().collect());
+    let v: Option<Vec<f64>> = noise.map(|d| d.as_array().iter().cloned().collect());
+    let tr = py.detach(|| {
+        run(|| {
+            let lp = crate::Loop::new(&design, &plant, opts)?;
+            crate::simulate(
+                &lp,
+                &xd_rows,
+                &x0,
+                &xh0,
+                signal(&w, disturbance_std, seed),
+                signal(&v, noise_std, seed),
+            )
+        })
+    })?;
+    let (n, np) = (design.a.nrows(), plant.a.nrows());
+    let d = PyDict::new(py);
+    let rows = |v: Vec<f64>, cols: usize| {
+        Array2::from_shape_vec((tr.len, cols), v).map(|arr| arr.into_pyarray(py))
+    };
+    d.set_item(
+        "x",
+        rows(tr.x.clone(), np).map_err(|e| PyRuntimeError::new_err(e.to_string()))?,
+    )?;
+    d.set_item(
+        "xh",
+        rows(tr.xh.clone(), n).map_err(|e| PyRuntimeError::new_err(e.to_string()))?,
+    )?;
+    d.set_item("u", PyArray1::from_slice(py, &tr.u))?;
+    d.set_item("s", PyArray1::from_slice(py, &tr.s))?;
+    d.set_item("y", PyArray1::from_slice(py, &tr.y))?;
+    d.set_item("diverged_at", tr.diverged_at)?;
+    Ok(d)
+}
+
 #[pymodule]
 fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     let py = m.py();
@@ -371,6 +475,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(observer_gain, m)?)?;
     m.add_function(wrap_pyfunction!(kalman_gain, m)?)?;
     m.add_function(wrap_pyfunction!(c2d_py, m)?)?;
+    m.add_function(wrap_pyfunction!(simulate, m)?)?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     Ok(())
 }

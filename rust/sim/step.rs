@@ -1,0 +1,292 @@
+//! One sample of the OBDSMC loop, (3.2)–(3.6), with delay lines, a true plant and disturbances.
+//!
+//! At sample `k`, in this order:
+//!
+//! 1. measurement `y(k) = C_p x(k) + v(k)`;
+//! 2. observer (3.2), for `k ≥ 1`: `x̂(k) = (A - H C) x̂(k-1) + B u_o + H y_o` with, for an observer-input delay of
+//!    `d` samples, `u_o = u(k-1-d)`, `y_o = y(k-1-d)` (zero before `k = 0`); `x̂(0) = x̂₀`;
+//! 3. sliding variable `s(k) = G (x_d(k) - x̂(k))` and the law (3.3)
+//!    `u(k) = (G B)⁻¹ [G((I - A) x̂(k) + Δx_d(k)) + K sat(s(k)/φ)]`, `Δx_d(k) = x_d(k+1) - x_d(k)`, `sat` of (3.6);
+//!    with an actuator limit, `u(k)` is clipped to `[-u_max, u_max]` (the clipped value is what the plant and the
+//!    observer receive);
+//! 4. true plant `x(k+1) = A_p x(k) + B_p (u_a(k) + w(k))`, `u_a(k) = u(k - d_in)` for a plant-input delay of
+//!    `d_in` samples (zero before `k = 0`).
+//!
+//! The design model `(A, B, C)` of the observer and the law may differ from the plant `(A_p, B_p, C_p)`, in
+//! order too. Nothing is allocated per step: the state holds its buffers, matrix–vector products go through
+//! `gemv` into them, and the delay lines are rings.
+
+use nalgebra::{DMatrix, DVector};
+
+use crate::error::{Error, Result};
+use crate::validate;
+
+/// The design: model, observer gain, surface and sliding law.
+#[derive(Clone, Debug)]
+pub struct Design {
+    /// Model state matrix `A` (`n x n`).
+    pub a: DMatrix<f64>,
+    /// Model input vector `B` (`n`).
+    pub b: DVector<f64>,
+    /// Model output row `C` (`n`).
+    pub c: DVector<f64>,
+    /// Observer gain `H` (`n`).
+    pub h: DVector<f64>,
+    /// Sliding surface `G` (`n`).
+    pub g: DVector<f64>,
+    /// Sliding gain `K ≥ 0`.
+    pub k: f64,
+    /// Boundary-layer thickness `φ > 0`.
+    pub phi: f64,
+}
+
+/// The true plant `(A_p, B_p, C_p)` (order `n_p`).
+#[derive(Clone, Debug)]
+pub struct Plant {
+    /// `A_p` (`n_p x n_p`).
+    pub a: DMatrix<f64>,
+    /// `B_p` (`n_p`).
+    pub b: DVector<f64>,
+    /// `C_p` (`n_p`).
+    pub c: DVector<f64>,
+}
+
+/// Loop options.
+#[derive(Clone, Copy, Debug)]
+pub struct Options {
+    /// Observer-input delay `d` in samples.
+    pub observer_delay: usize,
+    /// Plant-input delay `d_in` in samples.
+    pub input_delay: usize,
+    /// Actuator limit `|u| ≤ u_max`, if any.
+    pub u_max: Option<f64>,
+    /// A simulation whose plant or observer state exceeds this (∞-norm), or becomes non-finite, has diverged.
+    pub divergence_bound: f64,
+}
+
+impl Default for Options {
+    fn default() -> Self {
+        Options {
+            observer_delay: 0,
+            input_delay: 0,
+            u_max: None,
+            divergence_bound: 1e6,
+        }
+    }
+}
+
+/// The loop's fixed quantities, precomputed once.
+#[derive(Clone, Debug)]
+pub struct Loop {
+    n: usize,
+    np: usize,
+    f: DMatrix<f64>,
+    b: DVector<f64>,
+    h: DVector<f64>,
+    g: DVector<f64>,
+    ga: DVector<f64>,
+    gb: f64,
+    k: f64,
+    phi: f64,
+    ap: DMatrix<f64>,
+    bp: DVector<f64>,
+    cp: DVector<f64>,
+    opts: Options,
+}
+
+/// The evolving part of one simulation: plant and observer states and the delay lines.
+#[derive(Clone, Debug)]
+pub struct State {
+    /// Sample index `k` of the next step.
+    pub k: usize,
+    /// Plant state `x(k)`.
+    pub x: DVector<f64>,
+    /// Observer state `x̂(k-1)` before the step, `x̂(k)` after the observer update.
+    pub xh: DVector<f64>,
+    tmp_x: DVector<f64>,
+    tmp_xh: DVector<f64>,
+    // Rings of the last d+1 values u(k-1), …, u(k-1-d) and y(k-1), …, y(k-1-d); `obs_head` is the oldest.
+    u_obs: Vec<f64>,
+    y_obs: Vec<f64>,
+    obs_head: usize,
+    // Ring of the last d_in+1 controls for the plant input.
+    u_in: Vec<f64>,
+    in_head: usize,
+}
+
+/// What one step produced.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Sample {
+    /// Measurement `y(k)`.
+    pub y: f64,
+    /// Control `u(k)` (after the actuator limit).
+    pub u: f64,
+    /// Sliding variable `s(k)`.
+    pub s: f64,
+    /// `false` once the state has left the divergence bound or become non-finite (`x(k+1)` or `x̂(k)`).
+    pub ok: bool,
+}
+
+/// `sat(z)` of (3.6).
+#[inline]
+pub fn sat(z: f64) -> f64 {
+    z.clamp(-1.0, 1.0)
+}
+
+impl Loop {
+    /// Validates the design, plant and options and precomputes `A - HC`, `Aᵀ G` and `G B`.
+    ///
+    /// # Errors
+    /// Shapes and finiteness naming the matrix; [`Error::Parameter`] for `φ ≤ 0`, `K < 0`, `u_max ≤ 0` or a
+    /// non-positive divergence bound; [`Error::Surface`] for `G B = 0`.
+    pub fn new(d: &Design, p: &Plant, opts: Options) -> Result<Self> {
+        let n = validate::square("A", &d.a)?;
+        validate::vec_len("B", &d.b, n, "the order of A")?;
+        validate::vec_len("C", &d.c, n, "the order of A")?;
+        validate::vec_len("H", &d.h, n, "the order of A")?;
+        validate::vec_len("G", &d.g, n, "the order of A")?;
+        let np = validate::square("plant A", &p.a)?;
+        validate::vec_len("plant B", &p.b, np, "the order of the plant's A")?;
+        validate::vec_len("plant C", &p.c, np, "the order of the plant's A")?;
+        if !(d.phi.is_finite() && d.phi > 0.0) {
+            return Err(Error::parameter(
+                "phi",
+                format!(
+                    "the boundary-layer thickness must be positive, got {}",
+                    d.phi
+                ),
+            ));
+        }
+        if !(d.k.is_finite() && d.k >= 0.0) {
+            return Err(Error::parameter(
+                "K",
+                format!(
+                    "the sliding gain must be non-negative and finite, got {}",
+                    d.k
+                ),
+            ));
+        }
+        if let Some(m) = opts.u_max {
+            if !(m > 0.0) {
+                return Err(Error::parameter(
+                    "u_max",
+                    format!("the actuator limit must be positive, got {m}"),
+                ));
+            }
+        }
+        if !(opts.divergence_bound > 0.0) {
+            return Err(Error::parameter(
+                "divergence_bound",
+                format!("must be positive, got {}", opts.divergence_bound),
+            ));
+        }
+        let gb = d.g.dot(&d.b);
+        if !(gb.abs() > crate::design::equivalent::SURFACE_TOL * d.g.norm() * d.b.norm()) {
+            return Err(Error::Surface {
+                detail: format!("G B = {gb:.6e} is zero to working precision; the control law (3.3) divides by it"),
+            });
+        }
+        let f = &d.a - &d.h * d.c.transpose();
+        Ok(Loop {
+            n,
+            np,
+            f,
+            b: d.b.clone(),
+            h: d.h.clone(),
+            g: d.g.clone(),
+            ga: d.a.tr_mul(&d.g),
+            gb,
+            k: d.k,
+            phi: d.phi,
+            ap: p.a.clone(),
+            bp: p.b.clone(),
+            cp: p.c.clone(),
+            opts,
+        })
+    }
+
+    /// Model order `n`.
+    pub fn n(&self) -> usize {
+        self.n
+    }
+
+    /// Plant order `n_p`.
+    pub fn plant_order(&self) -> usize {
+        self.np
+    }
+
+    /// The options.
+    pub fn options(&self) -> &Options {
+        &self.opts
+    }
+
+    /// A fresh state at `k = 0` with plant state `x0` and observer state `xh0`.
+    ///
+    /// # Errors
+    /// Wrong lengths or non-finite entries of `x0`, `xh0`.
+    pub fn state(&self, x0: &DVector<f64>, xh0: &DVector<f64>) -> Result<State> {
+        validate::vec_len("x0", x0, self.np, "the order of the plant")?;
+        validate::vec_len("xh0", xh0, self.n, "the order of the design model")?;
+        Ok(State {
+            k: 0,
+            x: x0.clone(),
+            xh: xh0.clone(),
+            tmp_x: DVector::zeros(self.np),
+            tmp_xh: DVector::zeros(self.n),
+            u_obs: vec![0.0; self.opts.observer_delay + 1],
+            y_obs: vec![0.0; self.opts.observer_delay + 1],
+            obs_head: 0,
+            u_in: vec![0.0; self.opts.input_delay + 1],
+            in_head: 0,
+        })
+    }
+
+    /// One sample `k = st.k`, advancing `st` to `k + 1`. `xd_k` and `xd_k1` are `x_d(k)` and `x_d(k+1)`; `w` and
+    /// `v` the disturbance and measurement noise at `k`.
+    #[inline]
+    pub fn step(&self, st: &mut State, xd_k: &[f64], xd_k1: &[f64], w: f64, v: f64) -> Sample {
+        // 1. measurement
+        let y = self.cp.dot(&st.x) + v;
+        // 2. observer (3.2) for k ≥ 1, from the oldest entries of the observer delay line
+        if st.k >= 1 {
+            let u_o = st.u_obs[st.obs_head];
+            let y_o = st.y_obs[st.obs_head];
+            st.tmp_xh.gemv(1.0, &self.f, &st.xh, 0.0);
+            st.tmp_xh.axpy(u_o, &self.b, 1.0);
+            st.tmp_xh.axpy(y_o, &self.h, 1.0);
+            std::mem::swap(&mut st.xh, &mut st.tmp_xh);
+        }
+        // 3. sliding variable and law (3.3)
+        let mut g_xd = 0.0;
+        let mut g_dxd = 0.0;
+        for i in 0..self.n {
+            g_xd += self.g[i] * xd_k[i];
+            g_dxd += self.g[i] * (xd_k1[i] - xd_k[i]);
+        }
+        let g_xh = self.g.dot(&st.xh);
+        let ga_xh = self.ga.dot(&st.xh);
+        let s = g_xd - g_xh;
+        let mut u = (g_xh - ga_xh + g_dxd + self.k * sat(s / self.phi)) / self.gb;
+        if let Some(m) = self.opts.u_max {
+            u = u.clamp(-m, m);
+        }
+        // delay lines: replace the oldest observer entries by u(k), y(k)
+        st.u_obs[st.obs_head] = u;
+        st.y_obs[st.obs_head] = y;
+        st.obs_head = (st.obs_head + 1) % st.u_obs.len();
+        st.u_in[st.in_head] = u;
+        st.in_head = (st.in_head + 1) % st.u_in.len();
+        // the entry just past the newest is the oldest: u(k - d_in)
+        let u_a = st.u_in[st.in_head % st.u_in.len()];
+        // 4. plant
+        st.tmp_x.gemv(1.0, &self.ap, &st.x, 0.0);
+        st.tmp_x.axpy(u_a + w, &self.bp, 1.0);
+        std::mem::swap(&mut st.x, &mut st.tmp_x);
+        st.k += 1;
+        let bound = self.opts.divergence_bound;
+        let ok = u.is_finite()
+            && st.x.iter().all(|v| v.is_finite() && v.abs() <= bound)
+            && st.xh.iter().all(|v| v.is_finite() && v.abs() <= bound);
+        Sample { y, u, s, ok }
+    }
+}
