@@ -200,11 +200,8 @@ def sliding_gains(disturbance_bound, Ts, epsilon):
     return g + 2 * ts * eps, g + ts * eps
 
 
-def _settling_time(y, Ts, band=0.02):
-    """2 % settling time of a step response that ends at ``y[-1]`` (``inf`` if it never settles)."""
-    final = y[-1]
-    if final == 0:
-        return np.inf
+def _settling_time(y, Ts, final=1.0, band=0.02):
+    """2 % settling time of a step response towards ``final`` (the time after which it stays in the band)."""
     outside = np.flatnonzero(np.abs(y - final) > band * abs(final))
     return 0.0 if outside.size == 0 else (outside[-1] + 1) * Ts
 
@@ -252,6 +249,16 @@ def xd_lqr(model, steps, *, settling_time=1.0, rho=None, reference=1.0):
     ------
     ParameterError
         ``steps < 1``, a non-positive ``settling_time`` or ``rho``, or a settling time no weight reaches.
+
+    Examples
+    --------
+    >>> import numpy as np, obdsmc
+    >>> m = obdsmc.models.flexible_beam()
+    >>> xd = obdsmc.xd_lqr(m, 250)
+    >>> y = xd @ m.C
+    >>> settled = int(np.flatnonzero(np.abs(y - 1) > 0.02)[-1] + 1)   # first sample after which |y - 1| <= 2 %
+    >>> xd.shape, settled * m.Ts
+    ((251, 4), 1.0)
     """
     if not isinstance(model, Model):
         raise ParameterError(f"model: must be an obdsmc.Model, got {type(model).__name__}")
