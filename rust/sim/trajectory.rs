@@ -160,3 +160,214 @@ pub fn simulate(
     }
     Ok(tr)
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::sim::step::{sat, Design, Options, Plant};
+    use nalgebra::DMatrix;
+
+    fn rnd(seed: &mut u64) -> f64 {
+        *seed = seed
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
+        ((*seed >> 11) as f64 / (1u64 << 53) as f64) * 2.0 - 1.0
+    }
+
+    /// The loop written from the equations with full histories instead of rings.
+    fn direct(
+        d: &Design,
+        p: &Plant,
+        o: &Options,
+        xd: &[f64],
+        w: &[f64],
+        v: &[f64],
+        x0: &[f64],
+        xh0: &[f64],
+    ) -> Vec<f64> {
+        let n = d.a.nrows();
+        let steps = xd.len() / n - 1;
+        let f = &d.a - &d.h * d.c.transpose();
+        let mut x = DVector::from_column_slice(x0);
+        let mut xh = DVector::from_column_slice(xh0);
+        let (mut us, mut ys) = (vec![], vec![]);
+        let gb = d.g.dot(&d.b);
+        for k in 0..steps {
+            let y = p.c.dot(&x) + v[k];
+            if k >= 1 {
+                let j = k as isize - 1 - o.observer_delay as isize;
+                let (uo, yo) = if j >= 0 {
+                    (us[j as usize], ys[j as usize])
+                } else {
+                    (0.0, 0.0)
+                };
+                xh = &f * &xh + &d.b * uo + &d.h * yo;
+            }
+            let xdk = DVector::from_column_slice(&xd[k * n..(k + 1) * n]);
+            let xdk1 = DVector::from_column_slice(&xd[(k + 1) * n..(k + 2) * n]);
+            let s = d.g.dot(&(&xdk - &xh));
+            let inner = (DMatrix::identity(n, n) - &d.a) * &xh + (&xdk1 - &xdk);
+            let mut u = (d.g.dot(&inner) + d.k * sat(s / d.phi)) / gb;
+            if let Some(m) = o.u_max {
+                u = u.clamp(-m, m);
+            }
+            us.push(u);
+            ys.push(y);
+            let j = k as isize - o.input_delay as isize;
+            let ua = if j >= 0 { us[j as usize] } else { 0.0 };
+            x = &p.a * &x + &p.b * (ua + w[k]);
+        }
+        us
+    }
+
+    #[test]
+    fn rings_match_the_equations_with_histories() {
+        let mut seed = 5u64;
+        for &(n, np, od, id, umax) in &[
+            (2, 2, 0, 0, None),
+            (3, 3, 1, 0, None),
+            (3, 5, 2, 3, None),
+            (4, 4, 0, 2, Some(0.3)),
+            (1, 3, 3, 1, None),
+        ] {
+            let a = DMatrix::from_fn(n, n, |_, _| 0.5 * rnd(&mut seed) / n as f64);
+            let d = Design {
+                a: a.clone(),
+                b: DVector::from_fn(n, |_, _| rnd(&mut seed)),
+                c: DVector::from_fn(n, |_, _| rnd(&mut seed)),
+                h: DVector::from_fn(n, |_, _| 0.3 * rnd(&mut seed)),
+                g: DVector::from_fn(n, |_, _| 1.0 + rnd(&mut seed).abs()),
+                k: 0.25,
+                phi: 0.5,
+            };
+            let p = Plant {
+                a: DMatrix::from_fn(np, np, |_, _| 0.4 * rnd(&mut seed)),
+                b: DVector::from_fn(np, |_, _| rnd(&mut seed)),
+                c: DVector::from_fn(np, |_, _| rnd(&mut seed)),
+            };
+            let o = Options {
+                observer_delay: od,
+                input_delay: id,
+                u_max: umax,
+                divergence_bound: 1e300,
+            };
+            let steps = 60;
+            let xd: Vec<f64> = (0..(steps + 1) * n).map(|_| rnd(&mut seed)).collect();
+            let w: Vec<f64> = (0..steps).map(|_| 0.1 * rnd(&mut seed)).collect();
+            let v: Vec<f64> = (0..steps).map(|_| 0.1 * rnd(&mut seed)).collect();
+            let x0: Vec<f64> = (0..np).map(|_| rnd(&mut seed)).collect();
+            let xh0: Vec<f64> = (0..n).map(|_| rnd(&mut seed)).collect();
+            let lp = Loop::new(&d, &p, o).unwrap();
+            let tr = simulate(
+                &lp,
+                &xd,
+                &DVector::from_column_slice(&x0),
+                &DVector::from_column_slice(&xh0),
+                Signal::Array(&w),
+                Signal::Array(&v),
+            )
+            .unwrap();
+            assert_eq!(tr.diverged_at, None, "n={n} np={np}");
+            let want = direct(&d, &p, &o, &xd, &w, &v, &x0, &xh0);
+            let err =
+                tr.u.iter()
+                    .zip(&want)
+                    .fold(0.0f64, |m, (a, b)| m.max((a - b).abs()));
+            let scale = want.iter().fold(1.0f64, |m, b| m.max(b.abs()));
+            assert!(
+                err <= 1e-12 * scale,
+                "n={n} np={np} d={od} din={id}: {err:e}"
+            );
+        }
+    }
+
+    #[test]
+    fn divergence_is_flagged_with_the_step() {
+        // An unstable plant with no feedback worth the name: the state runs away.
+        let d = Design {
+            a: DMatrix::from_element(1, 1, 1.0),
+            b: DVector::from_element(1, 1.0),
+            c: DVector::from_element(1, 1.0),
+            h: DVector::from_element(1, 0.0),
+            g: DVector::from_element(1, 1.0),
+            k: 0.0,
+            phi: 1.0,
+        };
+        let p = Plant {
+            a: DMatrix::from_element(1, 1, 3.0),
+            b: DVector::from_element(1, 1.0),
+            c: DVector::from_element(1, 1.0),
+        };
+        let lp = Loop::new(
+            &d,
+            &p,
+            Options {
+                divergence_bound: 1e3,
+                ..Options::default()
+            },
+        )
+        .unwrap();
+        let xd = vec![0.0; 101];
+        let one = DVector::from_element(1, 1.0);
+        let tr = simulate(
+            &lp,
+            &xd,
+            &one,
+            &DVector::zeros(1),
+            Signal::Zero,
+            Signal::Zero,
+        )
+        .unwrap();
+        // x(k) = 3^k exceeds 1e3 at k = 7, produced by the step of sample 6.
+        assert_eq!(tr.diverged_at, Some(6));
+        assert_eq!(tr.len, 6);
+        assert!(tr.x.iter().all(|v| v.abs() <= 1e3));
+    }
+
+    #[test]
+    fn bad_signals_are_named() {
+        let d = Design {
+            a: DMatrix::from_element(1, 1, 0.5),
+            b: DVector::from_element(1, 1.0),
+            c: DVector::from_element(1, 1.0),
+            h: DVector::from_element(1, 0.1),
+            g: DVector::from_element(1, 1.0),
+            k: 0.1,
+            phi: 1.0,
+        };
+        let p = Plant {
+            a: d.a.clone(),
+            b: d.b.clone(),
+            c: d.c.clone(),
+        };
+        let lp = Loop::new(&d, &p, Options::default()).unwrap();
+        let z = DVector::zeros(1);
+        let xd = vec![0.0; 11];
+        let e = simulate(&lp, &xd, &z, &z, Signal::Array(&[0.0; 3]), Signal::Zero).unwrap_err();
+        assert!(
+            e.to_string()
+                .starts_with("disturbance: must have one value per sample (10)"),
+            "{e}"
+        );
+        let e = simulate(
+            &lp,
+            &xd,
+            &z,
+            &z,
+            Signal::Zero,
+            Signal::White { std: -1.0, seed: 0 },
+        )
+        .unwrap_err();
+        assert!(e.to_string().starts_with("noise:"), "{e}");
+        let e = simulate(&lp, &[0.0], &z, &z, Signal::Zero, Signal::Zero).unwrap_err();
+        assert!(e.to_string().starts_with("xd:"), "{e}");
+        let bad = Design {
+            phi: 0.0,
+            ..d.clone()
+        };
+        assert!(Loop::new(&bad, &p, Options::default())
+            .unwrap_err()
+            .to_string()
+            .starts_with("phi:"));
+    }
+}
