@@ -10,6 +10,7 @@
 // `!(x < tol)` is deliberate throughout: it is true for NaN, so a NaN measure fails a check instead of passing.
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
 
+pub mod analysis;
 pub mod design;
 pub mod eig;
 pub mod error;
@@ -20,6 +21,8 @@ pub mod validate;
 #[cfg(feature = "python")]
 mod python;
 
+pub use analysis::loop_matrix::{loop_matrix, Layout, LoopMatrix};
+pub use analysis::stability::{delay_margin, delay_rhos, stability, DelayKind, Part, Stability};
 pub use design::acker::acker;
 pub use design::c2d::c2d;
 pub use design::canonical::{ctrb, CanonicalForm};

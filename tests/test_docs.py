@@ -7,6 +7,7 @@ import re
 import pytest
 
 import obdsmc
+import obdsmc.analysis
 import obdsmc.control
 import obdsmc.design
 import obdsmc.models
@@ -14,7 +15,7 @@ import obdsmc.models
 PUBLIC_FUNCTIONS = [getattr(obdsmc, n) for n in obdsmc.__all__ if inspect.isfunction(getattr(obdsmc, n))]
 
 
-@pytest.mark.parametrize("module", [obdsmc.design, obdsmc.models, obdsmc.control])
+@pytest.mark.parametrize("module", [obdsmc.design, obdsmc.models, obdsmc.control, obdsmc.analysis])
 def test_docstring_examples_run(module):
     result = doctest.testmod(module, optionflags=doctest.NORMALIZE_WHITESPACE)
     assert result.failed == 0
@@ -36,7 +37,7 @@ def test_every_parameter_is_documented(func):
 
 
 def test_all_is_complete():
-    exported = {n for n in dir(obdsmc) if not n.startswith("_")} - {"design", "control", "reproduce", "cli", "plots"}
+    exported = {n for n in dir(obdsmc) if not n.startswith("_")} - {"design", "control", "analysis", "reproduce", "cli", "plots"}
     assert exported <= set(obdsmc.__all__) | {"annotations"}
 
 

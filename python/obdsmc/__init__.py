@@ -5,6 +5,7 @@ discretisation, after the thesis *Hyperplane design in observer-based discrete s
 The numerical work is done by the Rust core in :mod:`obdsmc._core`.
 """
 
+from obdsmc import analysis as _analysis
 from obdsmc import control as _control
 from obdsmc import design as _design
 from obdsmc import models
@@ -22,6 +23,7 @@ from obdsmc._core import (
     WeightError,
     __version__,
 )
+from obdsmc.analysis import *  # noqa: F403  (the names in obdsmc.analysis.__all__)
 from obdsmc.control import *  # noqa: F403  (the names in obdsmc.control.__all__)
 from obdsmc.design import *  # noqa: F403  (the names in obdsmc.design.__all__)
 
@@ -39,4 +41,4 @@ _ERRORS = [
     "WeightError",
 ]
 
-__all__ = sorted(_ERRORS + _design.__all__ + _control.__all__) + ["__version__", "models"]
+__all__ = sorted(_ERRORS + _design.__all__ + _control.__all__ + _analysis.__all__) + ["__version__", "models"]

@@ -43,3 +43,15 @@ def simulate(
     xh0: F64, observer_delay: int, input_delay: int, u_max: float | None, divergence_bound: float,
     disturbance: F64 | None, disturbance_std: float | None, noise: F64 | None, noise_std: float | None, seed: int,
 ) -> dict[str, object]: ...
+def loop_matrix(
+    a: F64, b: F64, c: F64, h: F64, g: F64, k: float, phi: float, ap: F64, bp: F64, cp: F64,
+    observer_delay: int, input_delay: int,
+) -> tuple[F64, list[tuple[int, int]]]: ...
+def loop_stability(
+    a: F64, b: F64, c: F64, h: F64, g: F64, k: float, phi: float, ap: F64, bp: F64, cp: F64,
+    observer_delay: int, input_delay: int,
+) -> tuple[C128, float, tuple[float, float], str, float]: ...
+def delay_rhos(
+    a: F64, b: F64, c: F64, h: F64, g: F64, k: float, phi: float, ap: F64, bp: F64, cp: F64,
+    kind: str, max_delay: int, other: int,
+) -> F64: ...

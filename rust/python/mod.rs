@@ -444,6 +444,135 @@ fn simulate<'py>(
     Ok(d)
 }
 
+#[allow(clippy::too_many_arguments)]
+fn design_plant(
+    a: &PyReadonlyArray2<'_, f64>,
+    b: &PyReadonlyArray1<'_, f64>,
+    c: &PyReadonlyArray1<'_, f64>,
+    h: &PyReadonlyArray1<'_, f64>,
+    g: &PyReadonlyArray1<'_, f64>,
+    k: f64,
+    phi: f64,
+    ap: &PyReadonlyArray2<'_, f64>,
+    bp: &PyReadonlyArray1<'_, f64>,
+    cp: &PyReadonlyArray1<'_, f64>,
+) -> (crate::Design, crate::Plant) {
+    (
+        crate::Design {
+            a: mat(a),
+            b: vec1(b),
+            c: vec1(c),
+            h: vec1(h),
+            g: vec1(g),
+            k,
+            phi,
+        },
+        crate::Plant {
+            a: mat(ap),
+            b: vec1(bp),
+            c: vec1(cp),
+        },
+    )
+}
+
+/// The boundary-layer loop matrix and its layout `(plant, estimate, u_line, y_line)` as `(start, stop)` pairs.
+#[pyfunction]
+#[allow(clippy::too_many_arguments, clippy::type_complexity)]
+fn loop_matrix<'py>(
+    py: Python<'py>,
+    a: PyReadonlyArray2<'py, f64>,
+    b: PyReadonlyArray1<'py, f64>,
+    c: PyReadonlyArray1<'py, f64>,
+    h: PyReadonlyArray1<'py, f64>,
+    g: PyReadonlyArray1<'py, f64>,
+    k: f64,
+    phi: f64,
+    ap: PyReadonlyArray2<'py, f64>,
+    bp: PyReadonlyArray1<'py, f64>,
+    cp: PyReadonlyArray1<'py, f64>,
+    observer_delay: usize,
+    input_delay: usize,
+) -> PyResult<(Bound<'py, PyArray2<f64>>, Vec<(usize, usize)>)> {
+    let (d, p) = design_plant(&a, &b, &c, &h, &g, k, phi, &ap, &bp, &cp);
+    let lm = run(|| crate::loop_matrix(&d, &p, observer_delay, input_delay))?;
+    let l = &lm.layout;
+    let layout = vec![
+        (l.plant.start, l.plant.end),
+        (l.estimate.start, l.estimate.end),
+        (l.u_line.start, l.u_line.end),
+        (l.y_line.start, l.y_line.end),
+    ];
+    Ok((out_mat(py, &lm.m), layout))
+}
+
+/// Eigenvalues (by decreasing modulus), ρ, the dominant eigenvalue, its part's name and nominal distance.
+#[pyfunction]
+#[allow(clippy::too_many_arguments, clippy::type_complexity)]
+fn loop_stability<'py>(
+    py: Python<'py>,
+    a: PyReadonlyArray2<'py, f64>,
+    b: PyReadonlyArray1<'py, f64>,
+    c: PyReadonlyArray1<'py, f64>,
+    h: PyReadonlyArray1<'py, f64>,
+    g: PyReadonlyArray1<'py, f64>,
+    k: f64,
+    phi: f64,
+    ap: PyReadonlyArray2<'py, f64>,
+    bp: PyReadonlyArray1<'py, f64>,
+    cp: PyReadonlyArray1<'py, f64>,
+    observer_delay: usize,
+    input_delay: usize,
+) -> PyResult<(
+    Bound<'py, PyArray1<Complex64>>,
+    f64,
+    (f64, f64),
+    &'static str,
+    f64,
+)> {
+    let (d, p) = design_plant(&a, &b, &c, &h, &g, k, phi, &ap, &bp, &cp);
+    let s = run(|| crate::stability(&d, &p, observer_delay, input_delay))?;
+    Ok((
+        out_cvec(py, &s.eigenvalues),
+        s.rho,
+        (s.dominant.re, s.dominant.im),
+        s.dominant_part.name(),
+        s.nominal_distance,
+    ))
+}
+
+/// ρ of the loop for the varied delay 0..=max_delay ("observer" or "input"), the other delay held at `other`.
+#[pyfunction]
+#[allow(clippy::too_many_arguments)]
+fn delay_rhos<'py>(
+    py: Python<'py>,
+    a: PyReadonlyArray2<'py, f64>,
+    b: PyReadonlyArray1<'py, f64>,
+    c: PyReadonlyArray1<'py, f64>,
+    h: PyReadonlyArray1<'py, f64>,
+    g: PyReadonlyArray1<'py, f64>,
+    k: f64,
+    phi: f64,
+    ap: PyReadonlyArray2<'py, f64>,
+    bp: PyReadonlyArray1<'py, f64>,
+    cp: PyReadonlyArray1<'py, f64>,
+    kind: &str,
+    max_delay: usize,
+    other: usize,
+) -> PyResult<Bound<'py, PyArray1<f64>>> {
+    let kind = match kind {
+        "observer" => crate::DelayKind::Observer,
+        "input" => crate::DelayKind::Input,
+        other => {
+            return Err(ParameterError::new_err(format!(
+                "kind: must be 'observer' or 'input', got {other:?}"
+            )))
+        }
+    };
+    let (d, p) = design_plant(&a, &b, &c, &h, &g, k, phi, &ap, &bp, &cp);
+    let r = py.detach(|| run(|| crate::delay_rhos(&d, &p, kind, max_delay, other)))?;
+    Ok(PyArray1::from_vec(py, r))
+}
+
 #[pymodule]
 fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     let py = m.py();
@@ -476,6 +605,9 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(kalman_gain, m)?)?;
     m.add_function(wrap_pyfunction!(c2d_py, m)?)?;
     m.add_function(wrap_pyfunction!(simulate, m)?)?;
+    m.add_function(wrap_pyfunction!(loop_matrix, m)?)?;
+    m.add_function(wrap_pyfunction!(loop_stability, m)?)?;
+    m.add_function(wrap_pyfunction!(delay_rhos, m)?)?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     Ok(())
 }

@@ -1,0 +1,286 @@
+//! The closed loop inside the boundary layer as one linear map.
+//!
+//! In regulation (`x_d = 0`) and inside the boundary layer (`|s| ≤ φ`, so `sat(s/φ) = s/φ`), the law (3.3)
+//! is linear in the estimate: with `γ = 1 - K/φ`,
+//!
+//! $$u(k) = L\,\hat x(k), \qquad L = \frac{G(γ I - A)}{G B}.$$
+//!
+//! With an observer-input delay of `d` samples and a plant-input delay of `d_in`, the loop of
+//! [`crate::sim::step`] is then `ζ(k+1) = M ζ(k)` for the augmented state
+//!
+//! $$ζ(k) = \big[\,x(k);\ \hat x(k);\ u(k-1), …, u(k-D_u);\ y(k-1), …, y(k-d)\,\big], \qquad D_u = \max(d, d_{in}),$$
+//!
+//! (plant state, estimate after the observer update, then the delay lines, newest first), where
+//!
+//! - `x(k+1) = A_p x(k) + B_p u(k - d_in)` with `u(k) = L x̂(k)` when `d_in = 0`;
+//! - `x̂(k+1) = (A - HC) x̂(k) + B u(k - d) + H y(k - d)`, `y(k) = C_p x(k)`, so for `d = 0` this is
+//!   `(A - HC + B L) x̂(k) + H C_p x(k)`;
+//! - the delay lines shift, taking in `u(k) = L x̂(k)` and `y(k) = C_p x(k)`.
+//!
+//! The order is `n_p + n + D_u + d`. Its spectral radius decides local stability exactly: a small-signal run
+//! inside the layer grows like `ρ(M)^k`. Without delay and with the plant equal to the model, the coordinates
+//! `(x - x̂, x̂)` make `M` block triangular, and `eig(M) = eig(A_eq) ∪ eig(A - HC)` (Theorem 1's `A_eq`
+//! and the observer (3.7)), which [`crate::design::equivalent`] and the thesis's Conditions describe; with delay
+//! or mismatch they no longer do (the thesis's Chapter 5 remark).
+
+use nalgebra::{DMatrix, DVector};
+
+use crate::error::{Error, Result};
+use crate::sim::step::{Design, Plant};
+use crate::validate;
+
+/// Where each part of the augmented state sits: half-open index ranges.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct Layout {
+    /// Plant state `x(k)`.
+    pub plant: std::ops::Range<usize>,
+    /// Estimate `x̂(k)`.
+    pub estimate: std::ops::Range<usize>,
+    /// Control delay line `u(k-1), …, u(k-D_u)`.
+    pub u_line: std::ops::Range<usize>,
+    /// Measurement delay line `y(k-1), …, y(k-d)`.
+    pub y_line: std::ops::Range<usize>,
+}
+
+/// The augmented boundary-layer transition matrix and its layout.
+#[derive(Clone, Debug)]
+pub struct LoopMatrix {
+    /// `M`.
+    pub m: DMatrix<f64>,
+    /// The state layout.
+    pub layout: Layout,
+}
+
+/// The linear law inside the layer: `L = G (γ I - A) / (G B)`, as a vector.
+pub fn layer_gain(d: &Design) -> Result<DVector<f64>> {
+    let gb = d.g.dot(&d.b);
+    if !(gb.abs() > crate::design::equivalent::SURFACE_TOL * d.g.norm() * d.b.norm()) {
+        return Err(Error::Surface {
+            detail: format!("G B = {gb:.6e} is zero to working precision"),
+        });
+    }
+    let gamma = 1.0 - d.k / d.phi;
+    Ok((&d.g * gamma - d.a.tr_mul(&d.g)) / gb)
+}
+
+/// Builds `M` for the design, the true plant and the two delays (module docs).
+///
+/// # Errors
+/// Shapes and finiteness naming the matrix; [`Error::Parameter`] for `φ ≤ 0` or `K < 0`; [`Error::Surface`].
+pub fn loop_matrix(
+    d: &Design,
+    p: &Plant,
+    observer_delay: usize,
+    input_delay: usize,
+) -> Result<LoopMatrix> {
+    let n = validate::square("A", &d.a)?;
+    for (arg, v) in [("B", &d.b), ("C", &d.c), ("H", &d.h), ("G", &d.g)] {
+        validate::vec_len(arg, v, n, "the order of A")?;
+    }
+    let np = validate::square("plant A", &p.a)?;
+    validate::vec_len("plant B", &p.b, np, "the order of the plant's A")?;
+    validate::vec_len("plant C", &p.c, np, "the order of the plant's A")?;
+    if !(d.phi.is_finite() && d.phi > 0.0) {
+        return Err(Error::parameter(
+            "phi",
+            format!(
+                "the boundary-layer thickness must be positive, got {}",
+                d.phi
+            ),
+        ));
+    }
+    if !(d.k.is_finite() && d.k >= 0.0) {
+        return Err(Error::parameter(
+            "K",
+            format!(
+                "the sliding gain must be non-negative and finite, got {}",
+                d.k
+            ),
+        ));
+    }
+    let l = layer_gain(d)?;
+    let (dd, di) = (observer_delay, input_delay);
+    let du = dd.max(di);
+    let (ix, ie, iu, iy) = (0, np, np + n, np + n + du);
+    let dim = np + n + du + dd;
+    let mut m = DMatrix::zeros(dim, dim);
+    // plant: x' = Ap x + Bp u(k - d_in)
+    m.view_mut((ix, ix), (np, np)).copy_from(&p.a);
+    if di == 0 {
+        m.view_mut((ix, ie), (np, n))
+            .copy_from(&(&p.b * l.transpose()));
+    } else {
+        m.view_mut((ix, iu + di - 1), (np, 1)).copy_from(&p.b);
+    }
+    // estimate: x̂' = (A - HC) x̂ + B u(k - d) + H y(k - d)
+    let f = &d.a - &d.h * d.c.transpose();
+    m.view_mut((ie, ie), (n, n)).copy_from(&f);
+    if dd == 0 {
+        let extra = &d.b * l.transpose();
+        let mut blk = m.view_mut((ie, ie), (n, n));
+        blk += extra;
+        m.view_mut((ie, ix), (n, np))
+            .copy_from(&(&d.h * p.c.transpose()));
+    } else {
+        m.view_mut((ie, iu + dd - 1), (n, 1)).copy_from(&d.b);
+        m.view_mut((ie, iy + dd - 1), (n, 1)).copy_from(&d.h);
+    }
+    // control line: u(k) = L x̂(k) enters, the rest shifts
+    if du > 0 {
+        for j in 0..n {
+            m[(iu, ie + j)] = l[j];
+        }
+        for i in 1..du {
+            m[(iu + i, iu + i - 1)] = 1.0;
+        }
+    }
+    // measurement line: y(k) = Cp x(k) enters, the rest shifts
+    if dd > 0 {
+        for j in 0..np {
+            m[(iy, ix + j)] = p.c[j];
+        }
+        for i in 1..dd {
+            m[(iy + i, iy + i - 1)] = 1.0;
+        }
+    }
+    Ok(LoopMatrix {
+        m,
+        layout: Layout {
+            plant: ix..ie,
+            estimate: ie..iu,
+            u_line: iu..iy,
+            y_line: iy..dim,
+        },
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::design::equivalent::equivalent_matrix;
+    use crate::eig;
+    use crate::sim::step::{Loop, Options};
+    use crate::sim::trajectory::{simulate, Signal};
+
+    fn rnd(seed: &mut u64) -> f64 {
+        *seed = seed
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
+        ((*seed >> 11) as f64 / (1u64 << 53) as f64) * 2.0 - 1.0
+    }
+
+    fn random_design(n: usize, seed: &mut u64) -> Design {
+        let a = DMatrix::from_fn(n, n, |_, _| rnd(seed) / n as f64);
+        let b = DVector::from_fn(n, |_, _| rnd(seed));
+        let c = DVector::from_fn(n, |_, _| rnd(seed));
+        let poles: Vec<_> = (0..n - 1)
+            .map(|i| nalgebra::Complex::new(0.1 * i as f64, 0.0))
+            .collect();
+        let g = crate::place_g(&a, &b, &poles).unwrap();
+        let opoles: Vec<_> = (0..n)
+            .map(|i| nalgebra::Complex::new(0.2 - 0.1 * i as f64, 0.0))
+            .collect();
+        let h = crate::observer_gain(&a, &c, &opoles).unwrap();
+        Design {
+            a,
+            b,
+            c,
+            h,
+            g,
+            k: 0.25,
+            phi: 1.0,
+        }
+    }
+
+    #[test]
+    fn without_delay_or_mismatch_the_spectrum_separates() {
+        let mut seed = 11u64;
+        for n in 2..=5 {
+            let d = random_design(n, &mut seed);
+            let p = Plant {
+                a: d.a.clone(),
+                b: d.b.clone(),
+                c: d.c.clone(),
+            };
+            let lm = loop_matrix(&d, &p, 0, 0).unwrap();
+            assert_eq!(lm.m.nrows(), 2 * n);
+            let got = eig::eigenvalues(&lm.m).unwrap();
+            let mut want =
+                eig::eigenvalues(&equivalent_matrix(&d.a, &d.b, &d.g, 0.75).unwrap()).unwrap();
+            want.extend(eig::eigenvalues(&(&d.a - &d.h * d.c.transpose())).unwrap());
+            assert!(
+                eig::match_distance(&got, &want) < 1e-6,
+                "n={n}: {got:?} vs {want:?}"
+            );
+        }
+    }
+
+    #[test]
+    fn small_signal_simulation_follows_the_matrix_exactly() {
+        let mut seed = 3u64;
+        for &(n, np, od, id) in &[
+            (2, 2, 0, 0),
+            (3, 3, 1, 0),
+            (3, 3, 0, 2),
+            (2, 4, 2, 1),
+            (3, 5, 3, 3),
+        ] {
+            // A wide layer (same γ = 0.75): the linear regime holds however the loop grows.
+            let d = Design {
+                k: 0.25e9,
+                phi: 1e9,
+                ..random_design(n, &mut seed)
+            };
+            let p = if np == n {
+                Plant {
+                    a: &d.a * 1.05,
+                    b: d.b.clone(),
+                    c: d.c.clone(),
+                }
+            } else {
+                Plant {
+                    a: DMatrix::from_fn(np, np, |_, _| rnd(&mut seed) / np as f64),
+                    b: DVector::from_fn(np, |_, _| rnd(&mut seed)),
+                    c: DVector::from_fn(np, |_, _| rnd(&mut seed)),
+                }
+            };
+            let lm = loop_matrix(&d, &p, od, id).unwrap();
+            // Tiny initial state: |s| stays far inside the layer φ = 1.
+            let x0 = DVector::from_fn(np, |_, _| 1e-6 * rnd(&mut seed));
+            let xh0 = DVector::from_fn(n, |_, _| 1e-6 * rnd(&mut seed));
+            let steps = 40;
+            let opts = Options {
+                observer_delay: od,
+                input_delay: id,
+                u_max: None,
+                divergence_bound: 1e300,
+            };
+            let lp = Loop::new(&d, &p, opts).unwrap();
+            let tr = simulate(
+                &lp,
+                &vec![0.0; (steps + 1) * n],
+                &x0,
+                &xh0,
+                Signal::Zero,
+                Signal::Zero,
+            )
+            .unwrap();
+            assert!(tr.s.iter().all(|s| s.abs() < d.phi));
+            let mut z = DVector::zeros(lm.m.nrows());
+            z.rows_mut(0, np).copy_from(&x0);
+            z.rows_mut(np, n).copy_from(&xh0);
+            let mut worst: f64 = 0.0;
+            for k in 0..steps {
+                let scale = z.amax().max(1e-300);
+                for i in 0..np {
+                    worst = worst.max((z[i] - tr.x[k * np + i]).abs() / scale);
+                }
+                for i in 0..n {
+                    worst = worst.max((z[np + i] - tr.xh[k * n + i]).abs() / scale);
+                }
+                z = &lm.m * z;
+            }
+            assert!(worst < 1e-12, "n={n} np={np} d={od} din={id}: {worst:e}");
+        }
+    }
+}
