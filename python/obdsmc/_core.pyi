@@ -55,3 +55,7 @@ def delay_rhos(
     a: F64, b: F64, c: F64, h: F64, g: F64, k: float, phi: float, ap: F64, bp: F64, cp: F64,
     kind: str, max_delay: int, other: int,
 ) -> F64: ...
+def robust_search(
+    a: F64, b: F64, c: F64, h: F64, phi: float, ap: F64, bp: F64, cp: F64, observer_delay: int, input_delay: int,
+    xd: F64 | None, family: str, bounds: list[tuple[float, float]], samples: int, rounds: int, seed: int,
+) -> tuple[F64, F64, F64, int, F64]: ...

@@ -22,7 +22,17 @@ from obdsmc import _core
 from obdsmc._core import ParameterError
 from obdsmc.control import Controller, Model, _delay
 
-__all__ = ["DelayMargin", "LoopMatrix", "Stability", "delay_margin", "loop_matrix", "stability"]
+__all__ = [
+    "DelayMargin",
+    "LoopMatrix",
+    "RobustDesign",
+    "Stability",
+    "delay_margin",
+    "loop_matrix",
+    "robust_lqsmc",
+    "robust_place_g",
+    "stability",
+]
 
 
 def _args(controller, plant):
@@ -216,3 +226,149 @@ def delay_margin(controller, *, plant=None, kind="observer", max_delay=20, other
     unstable = np.flatnonzero(~(rhos < 1.0))
     first = int(unstable[0]) if unstable.size else len(rhos)
     return DelayMargin(kind, first - 1 if first > 0 else None, rhos)
+
+
+@dataclass(frozen=True)
+class RobustDesign:
+    """The result of :func:`robust_lqsmc` or :func:`robust_place_g`.
+
+    Attributes
+    ----------
+    controller : Controller
+        The best design found (``K = phi (1 - gamma)``).
+    rho : float
+        Its spectral radius on the delayed loop.
+    stable : bool
+        ``rho < 1``: whether any stable design was found in the searched family.
+    cost : float
+        Its tracking cost (ISE of the output error on ``xd``; ``inf`` without ``xd``).
+    params : ndarray
+        Its parameters: ``log10`` of the diagonal of ``Q`` (or the ``n-1`` poles) and then ``gamma``.
+    candidates_params, candidates_rho, candidates_cost : ndarray
+        Every candidate evaluated (``rho = inf`` where the design failed): the evidence.
+    """
+
+    controller: Controller
+    rho: float
+    stable: bool
+    cost: float
+    params: np.ndarray
+    candidates_params: np.ndarray
+    candidates_rho: np.ndarray
+    candidates_cost: np.ndarray
+
+
+def _robust(family, model, H, plant, observer_delay, input_delay, phi, xd, bounds, samples, rounds, seed):
+    from obdsmc import _validate as v
+
+    if not isinstance(model, Model):
+        raise ParameterError(f"model: must be an obdsmc.Model, got {type(model).__name__}")
+    p = model if plant is None else plant
+    if not isinstance(p, Model):
+        raise ParameterError(f"plant: must be an obdsmc.Model, got {type(p).__name__}")
+    H = np.ascontiguousarray(v.column(H, "H"), dtype=float)
+    if H.shape != (model.n,):
+        raise _core.ShapeError(f"H: must have length {model.n}, got shape {H.shape}")
+    phi = v.scalar(phi, "phi")
+    od, idl = _delay(observer_delay, "observer_delay"), _delay(input_delay, "input_delay")
+    for name, val in (("samples", samples), ("rounds", rounds), ("seed", seed)):
+        _delay(val, name)
+    if xd is not None:
+        xd = np.ascontiguousarray(v.matrix(xd, "xd"))
+    params, rho, cost, best, G = _core.robust_search(
+        model.A, model.B, model.C, H, phi, p.A, p.B, p.C, od, idl, xd, family, bounds, int(samples), int(rounds),
+        int(seed))
+    gamma = float(params[best, -1])
+    if not np.isfinite(rho[best]):
+        raise _core.NumericalError("no candidate design in the searched box could be computed")
+    ctl = Controller(model, G, H, phi * (1.0 - gamma), phi)
+    return RobustDesign(ctl, float(rho[best]), bool(rho[best] < 1.0), float(cost[best]), params[best].copy(),
+                        params, rho, cost)
+
+
+def robust_lqsmc(model, H, *, plant=None, observer_delay=0, input_delay=0, phi=1.0, xd=None,
+                 q_range=(1e-2, 1e5), gamma_range=(0.0, 0.95), samples=1000, rounds=4, seed=0) -> RobustDesign:
+    """Search the LQ weights and ``gamma`` for the ``lqsmc`` surface that minimises ``rho`` of the delayed loop.
+
+    The parameters are ``log10 Q_ii`` (every diagonal entry, in ``q_range``) and ``gamma = 1 - K/phi`` (in
+    ``gamma_range``). The objective is the exact spectral radius of :func:`loop_matrix`; candidates within
+    1e-4 of the smallest are ranked by the tracking cost (ISE of ``y - C xd`` in a simulation of the delayed loop)
+    when ``xd`` is given. A seeded cross-entropy search: ``samples`` uniform draws, then ``rounds - 1`` rounds
+    drawn around the best tenth so far. Runs in Rust with the GIL released (tens of thousands of candidates a
+    second for the beam).
+
+    Parameters
+    ----------
+    model : Model
+        The design model.
+    H : array_like, shape (n,)
+        The observer gain (kept fixed).
+    plant : Model, optional
+        The true plant (default: the model).
+    observer_delay, input_delay : int, optional
+        The delays the design must tolerate.
+    phi : float, optional
+        Boundary-layer thickness (``K = phi (1 - gamma)``).
+    xd : array_like, shape (N + 1, n), optional
+        Desired states for the tracking-cost tie-break.
+    q_range : (float, float), optional
+        Range of every ``Q_ii`` (searched on a log scale).
+    gamma_range : (float, float), optional
+        Range of ``gamma``.
+    samples : int, optional
+        Candidates per round.
+    rounds : int, optional
+        Rounds.
+    seed : int, optional
+        Seed of the search (the result is a deterministic function of it).
+
+    Returns
+    -------
+    RobustDesign
+        ``.stable`` says whether a stable design exists in the searched family (as far as the search found).
+
+    Raises
+    ------
+    ParameterError
+        Bad delays, ranges, counts or ``phi``.
+    ShapeError
+        ``H`` or ``xd`` of the wrong shape.
+    """
+    lo, hi = (float(q) for q in q_range)
+    if not (0 < lo <= hi):
+        raise ParameterError(f"q_range: must be 0 < lo <= hi, got {q_range!r}")
+    bounds = [(np.log10(lo), np.log10(hi))] * model.n + [tuple(float(g) for g in gamma_range)]
+    return _robust("lqsmc", model, H, plant, observer_delay, input_delay, phi, xd, bounds, samples, rounds, seed)
+
+
+def robust_place_g(model, H, *, plant=None, observer_delay=0, input_delay=0, phi=1.0, xd=None,
+                   pole_range=(-0.95, 0.95), gamma_range=(0.0, 0.95), samples=1000, rounds=4,
+                   seed=0) -> RobustDesign:
+    """Search real ``place_g`` poles and ``gamma`` for the surface that minimises ``rho`` of the delayed loop.
+
+    As :func:`robust_lqsmc`, with the ``n-1`` eigenvalues of ``A_s`` (real, in ``pole_range``) as parameters.
+
+    Parameters
+    ----------
+    model : Model
+    H : array_like, shape (n,)
+    plant : Model, optional
+    observer_delay, input_delay : int, optional
+    phi : float, optional
+    xd : array_like, shape (N + 1, n), optional
+    pole_range : (float, float), optional
+        Range of every pole.
+    gamma_range : (float, float), optional
+    samples, rounds, seed : int, optional
+
+    Returns
+    -------
+    RobustDesign
+
+    Raises
+    ------
+    ParameterError, ShapeError
+        As :func:`robust_lqsmc`.
+    """
+    bounds = [tuple(float(x) for x in pole_range)] * (model.n - 1) + [tuple(float(g) for g in gamma_range)]
+    return _robust("place_g", model, H, plant, observer_delay, input_delay, phi, xd, bounds, samples, rounds, seed)

@@ -573,6 +573,91 @@ fn delay_rhos<'py>(
     Ok(PyArray1::from_vec(py, r))
 }
 
+/// The robust search of `analysis::robust`: returns `(params (M x p), rho (M), cost (M), best index, G of best)`.
+#[pyfunction]
+#[allow(clippy::too_many_arguments, clippy::type_complexity)]
+fn robust_search<'py>(
+    py: Python<'py>,
+    a: PyReadonlyArray2<'py, f64>,
+    b: PyReadonlyArray1<'py, f64>,
+    c: PyReadonlyArray1<'py, f64>,
+    h: PyReadonlyArray1<'py, f64>,
+    phi: f64,
+    ap: PyReadonlyArray2<'py, f64>,
+    bp: PyReadonlyArray1<'py, f64>,
+    cp: PyReadonlyArray1<'py, f64>,
+    observer_delay: usize,
+    input_delay: usize,
+    xd: Option<PyReadonlyArray2<'py, f64>>,
+    family: &str,
+    bounds: Vec<(f64, f64)>,
+    samples: usize,
+    rounds: usize,
+    seed: u64,
+) -> PyResult<(
+    Bound<'py, PyArray2<f64>>,
+    Bound<'py, PyArray1<f64>>,
+    Bound<'py, PyArray1<f64>>,
+    usize,
+    Bound<'py, PyArray1<f64>>,
+)> {
+    use crate::analysis::robust::{search, Family, Problem};
+    let family = match family {
+        "lqsmc" => Family::Lqsmc,
+        "place_g" => Family::PlaceG,
+        other => {
+            return Err(ParameterError::new_err(format!(
+                "family: must be 'lqsmc' or 'place_g', got {other:?}"
+            )))
+        }
+    };
+    let n = a.as_array().nrows();
+    // A placeholder surface: the search replaces G (and K = φ(1 - γ)) for every candidate.
+    let g0 = DVector::from_element(n, 1.0);
+    let design = crate::Design {
+        a: mat(&a),
+        b: vec1(&b),
+        c: vec1(&c),
+        h: vec1(&h),
+        g: g0,
+        k: 0.0,
+        phi,
+    };
+    let plant = crate::Plant {
+        a: mat(&ap),
+        b: vec1(&bp),
+        c: vec1(&cp),
+    };
+    let xd_rows: Option<Vec<f64>> = xd.map(|x| x.as_array().iter().cloned().collect());
+    let (all, best) = py.detach(|| {
+        run(|| {
+            if !(phi.is_finite() && phi > 0.0) {
+                return Err(Error::parameter(
+                    "phi",
+                    format!("the boundary-layer thickness must be positive, got {phi}"),
+                ));
+            }
+            let prob = Problem {
+                design,
+                plant,
+                observer_delay,
+                input_delay,
+                xd: xd_rows.as_deref(),
+                bounds,
+                family,
+            };
+            search(&prob, samples, rounds, seed)
+        })
+    })?;
+    let dim = all.first().map(|c| c.params.len()).unwrap_or(0);
+    let params =
+        Array2::from_shape_fn((all.len(), dim), |(i, j)| all[i].params[j]).into_pyarray(py);
+    let rho = PyArray1::from_vec(py, all.iter().map(|c| c.rho).collect());
+    let cost = PyArray1::from_vec(py, all.iter().map(|c| c.cost).collect());
+    let g = PyArray1::from_slice(py, &all[best].g);
+    Ok((params, rho, cost, best, g))
+}
+
 #[pymodule]
 fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     let py = m.py();
@@ -608,6 +693,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(loop_matrix, m)?)?;
     m.add_function(wrap_pyfunction!(loop_stability, m)?)?;
     m.add_function(wrap_pyfunction!(delay_rhos, m)?)?;
+    m.add_function(wrap_pyfunction!(robust_search, m)?)?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     Ok(())
 }

@@ -34,7 +34,7 @@ impl Gaussian {
     }
 
     /// Uniform on (0, 1]: 53 random bits, never zero.
-    fn uniform(&mut self) -> f64 {
+    pub fn uniform(&mut self) -> f64 {
         ((self.next_u64() >> 11) as f64 + 1.0) * (1.0 / (1u64 << 53) as f64)
     }
 

@@ -1,0 +1,247 @@
+//! Robust surface design: search the design parameters for the smallest spectral radius of the delayed loop.
+//!
+//! The objective is `ρ(M)` of [`crate::analysis::loop_matrix`] — exact local stability of the loop with its
+//! delays and true plant — which Theorem 1 and Conditions 1–2 do not see. Many designs can share the same
+//! `ρ` (for instance when a slow observer pole dominates, which no surface moves), so candidates within
+//! [`RHO_TIE`] of the best are ranked by a tracking cost: the ISE of the output error of a simulated step
+//! response of the delayed loop.
+//!
+//! The search is a seeded cross-entropy method on a box: a first round of uniform samples, then rounds drawn
+//! from a Gaussian (per coordinate, clipped to the box) fitted to the best tenth of everything seen so far.
+//! The parameters are, for `lqsmc`, `log₁₀` of the diagonal of `Q` and `γ = 1 - K/φ`; for `place_g`, the
+//! `n-1` real eigenvalues of `A_s` and `γ`.
+
+use nalgebra::{Complex, DMatrix, DVector};
+
+use crate::analysis::loop_matrix::loop_matrix;
+use crate::design::surface;
+use crate::eig;
+use crate::error::{Error, Result};
+use crate::sim::noise::Gaussian;
+use crate::sim::step::{Design, Loop, Options, Plant};
+use crate::sim::trajectory::validate_xd;
+
+/// Candidates whose `ρ` is within this of the smallest are ranked by tracking cost.
+pub const RHO_TIE: f64 = 1e-4;
+
+/// Which surface family is searched.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Family {
+    /// `lqsmc` with a diagonal `Q`: parameters `log₁₀ Q_ii` and `γ`.
+    Lqsmc,
+    /// `place_g` with real poles: parameters the `n-1` poles and `γ`.
+    PlaceG,
+}
+
+/// The search problem.
+#[derive(Clone, Debug)]
+pub struct Problem<'a> {
+    /// The design model, its observer gain and the boundary layer `φ` (`K = φ(1 - γ)`).
+    pub design: Design,
+    /// The true plant.
+    pub plant: Plant,
+    /// Delays.
+    pub observer_delay: usize,
+    /// Plant-input delay.
+    pub input_delay: usize,
+    /// Desired states for the tracking cost (`N + 1` rows of `n`, row-major), if any.
+    pub xd: Option<&'a [f64]>,
+    /// Box for each parameter: `(lo, hi)`; the last one is `γ`.
+    pub bounds: Vec<(f64, f64)>,
+    /// Family.
+    pub family: Family,
+}
+
+/// One evaluated candidate.
+#[derive(Clone, Debug)]
+pub struct Candidate {
+    /// Its parameters.
+    pub params: Vec<f64>,
+    /// `ρ(M)`, infinite when the design failed.
+    pub rho: f64,
+    /// Tracking cost (ISE), infinite when unavailable or diverged.
+    pub cost: f64,
+    /// The surface `G`, empty when the design failed.
+    pub g: Vec<f64>,
+}
+
+fn surface_of(p: &Problem<'_>, theta: &[f64]) -> Result<DVector<f64>> {
+    let n = p.design.a.nrows();
+    match p.family {
+        Family::Lqsmc => {
+            let q = DMatrix::from_diagonal(&DVector::from_iterator(
+                n,
+                theta[..n].iter().map(|l| 10f64.powf(*l)),
+            ));
+            surface::lqsmc(&p.design.a, &p.design.b, &q)
+        }
+        Family::PlaceG => {
+            let poles: Vec<Complex<f64>> = theta[..n - 1]
+                .iter()
+                .map(|r| Complex::new(*r, 0.0))
+                .collect();
+            surface::place_g(&p.design.a, &p.design.b, &poles)
+        }
+    }
+}
+
+/// ISE of `y - C x_d` over a simulated run, or infinity if it diverges.
+fn tracking_cost(d: &Design, p: &Plant, od: usize, id: usize, xd: &[f64]) -> f64 {
+    let n = d.a.nrows();
+    let Ok(lp) = Loop::new(
+        d,
+        p,
+        Options {
+            observer_delay: od,
+            input_delay: id,
+            ..Options::default()
+        },
+    ) else {
+        return f64::INFINITY;
+    };
+    let Ok(mut st) = lp.state(&DVector::zeros(p.a.nrows()), &DVector::zeros(n)) else {
+        return f64::INFINITY;
+    };
+    let steps = xd.len() / n - 1;
+    let mut ise = 0.0;
+    for k in 0..steps {
+        let xk = &xd[k * n..(k + 1) * n];
+        let smp = lp.step(&mut st, xk, &xd[(k + 1) * n..(k + 2) * n], 0.0, 0.0);
+        if !smp.ok {
+            return f64::INFINITY;
+        }
+        let yd: f64 = d.c.iter().zip(xk).map(|(c, x)| c * x).sum();
+        ise += (smp.y - yd).powi(2);
+    }
+    ise
+}
+
+/// Evaluates one parameter vector.
+pub fn evaluate(p: &Problem<'_>, theta: &[f64]) -> Candidate {
+    let gamma = theta[theta.len() - 1];
+    let fail = Candidate {
+        params: theta.to_vec(),
+        rho: f64::INFINITY,
+        cost: f64::INFINITY,
+        g: Vec::new(),
+    };
+    let Ok(g) = surface_of(p, theta) else {
+        return fail;
+    };
+    let d = Design {
+        g: g.clone(),
+        k: p.design.phi * (1.0 - gamma),
+        ..p.design.clone()
+    };
+    let rho = match loop_matrix(&d, &p.plant, p.observer_delay, p.input_delay)
+        .and_then(|lm| eig::spectral_radius(&lm.m))
+    {
+        Ok(r) if r.is_finite() => r,
+        _ => return fail,
+    };
+    let cost = match p.xd {
+        Some(xd) => tracking_cost(&d, &p.plant, p.observer_delay, p.input_delay, xd),
+        None => f64::INFINITY,
+    };
+    Candidate {
+        params: theta.to_vec(),
+        rho,
+        cost,
+        g: g.iter().cloned().collect(),
+    }
+}
+
+/// A total order for ranking: the candidates within [`RHO_TIE`] of the smallest `ρ` come first, by tracking
+/// cost then `ρ`; the rest follow by `ρ` then cost.
+fn rank_key(c: &Candidate, rho_min: f64) -> (u8, f64, f64) {
+    if c.rho <= rho_min + RHO_TIE {
+        (0, c.cost, c.rho)
+    } else {
+        (1, c.rho, c.cost)
+    }
+}
+
+fn ranked(all: &[Candidate]) -> Vec<usize> {
+    let rho_min = all.iter().map(|c| c.rho).fold(f64::INFINITY, f64::min);
+    let mut idx: Vec<usize> = (0..all.len()).collect();
+    idx.sort_by(|&i, &j| {
+        let (a, b) = (rank_key(&all[i], rho_min), rank_key(&all[j], rho_min));
+        a.0.cmp(&b.0)
+            .then(a.1.total_cmp(&b.1))
+            .then(a.2.total_cmp(&b.2))
+            .then(i.cmp(&j))
+    });
+    idx
+}
+
+/// Runs the search: `samples` candidates per round, `rounds` rounds. Returns every candidate evaluated and
+/// the index of the best.
+///
+/// # Errors
+/// Bad bounds, sizes, or `xd`; the search itself never fails (failed designs count as `ρ = ∞`).
+pub fn search(
+    p: &Problem<'_>,
+    samples: usize,
+    rounds: usize,
+    seed: u64,
+) -> Result<(Vec<Candidate>, usize)> {
+    let n = p.design.a.nrows();
+    let dim = match p.family {
+        Family::Lqsmc => n + 1,
+        Family::PlaceG => n,
+    };
+    if p.bounds.len() != dim {
+        return Err(Error::shape(
+            "bounds",
+            format!("must give {dim} (lo, hi) pairs, got {}", p.bounds.len()),
+        ));
+    }
+    for (i, (lo, hi)) in p.bounds.iter().enumerate() {
+        if !(lo.is_finite() && hi.is_finite() && lo <= hi) {
+            return Err(Error::parameter(
+                "bounds",
+                format!("pair {i} = ({lo}, {hi}) is not a finite interval"),
+            ));
+        }
+    }
+    if samples == 0 || rounds == 0 {
+        return Err(Error::parameter(
+            "samples",
+            "samples and rounds must be positive",
+        ));
+    }
+    if let Some(xd) = p.xd {
+        validate_xd(xd, n)?;
+    }
+    let mut rng = Gaussian::new(seed, 7);
+    let mut all: Vec<Candidate> = Vec::with_capacity(samples * rounds);
+    let mut mean: Vec<f64> = p.bounds.iter().map(|(lo, hi)| 0.5 * (lo + hi)).collect();
+    let mut sd: Vec<f64> = p.bounds.iter().map(|(lo, hi)| (hi - lo) / 2.0).collect();
+    for round in 0..rounds {
+        for _ in 0..samples {
+            let theta: Vec<f64> = (0..dim)
+                .map(|i| {
+                    let (lo, hi) = p.bounds[i];
+                    if round == 0 {
+                        lo + (hi - lo) * rng.uniform()
+                    } else {
+                        (mean[i] + sd[i] * rng.next()).clamp(lo, hi)
+                    }
+                })
+                .collect();
+            all.push(evaluate(p, &theta));
+        }
+        // Refit to the elite of everything so far.
+        let idx = ranked(&all);
+        let elite = &idx[..(all.len() / 10).max(2).min(all.len())];
+        for i in 0..dim {
+            let vals: Vec<f64> = elite.iter().map(|&j| all[j].params[i]).collect();
+            let m = vals.iter().sum::<f64>() / vals.len() as f64;
+            let v = vals.iter().map(|x| (x - m).powi(2)).sum::<f64>() / vals.len() as f64;
+            mean[i] = m;
+            sd[i] = v.sqrt().max(1e-3 * (p.bounds[i].1 - p.bounds[i].0));
+        }
+    }
+    let best = ranked(&all)[0];
+    Ok((all, best))
+}
