@@ -197,7 +197,11 @@ def sliding_gains(disturbance_bound, Ts, epsilon):
         raise ParameterError(f"Ts: the sampling period must be positive, got {ts}")
     if eps <= 0:
         raise ParameterError(f"epsilon: must be positive, got {eps}")
-    return g + 2 * ts * eps, g + ts * eps
+    K, phi = g + 2 * ts * eps, g + ts * eps
+    if not (np.isfinite(K) and np.isfinite(phi) and phi > 0):
+        raise ParameterError(f"epsilon: K = {K} and phi = {phi} are not usable (phi must be positive and finite; "
+                             "the product Ts * epsilon underflowed or overflowed)")
+    return K, phi
 
 
 def _settling_time(y, Ts, final=1.0, band=0.02):
@@ -275,6 +279,9 @@ def xd_lqr(model, steps, *, settling_time=1.0, rho=None, reference=1.0):
         raise ParameterError(f"settling_time: must be positive, got {ts_req}")
     # Settle over a horizon long enough to see the final value, then bisect on log(rho).
     horizon = max(int(steps), int(np.ceil(4 * ts_req / model.Ts)) + 10)
+    if horizon > 20_000:
+        raise ParameterError(f"settling_time: {ts_req} s is {ts_req / model.Ts:.0f} samples; at most 5000 samples "
+                             "are supported")
 
     def settle(log_rho):
         x = _lqr_step(model, horizon, 10.0**log_rho, 1.0)
@@ -284,8 +291,8 @@ def xd_lqr(model, steps, *, settling_time=1.0, rho=None, reference=1.0):
     t_lo, t_hi = settle(lo), settle(hi)
     if not (t_hi <= ts_req <= t_lo):
         raise ParameterError(
-            f"settling_time: {ts_req} s is outside what the LQ weight reaches on this model "
-            f"({t_hi:.3g} s to {t_lo:.3g} s)"
+            f"settling_time: {ts_req} s is not reached by any output weight rho in [1e-8, 1e14] on this model "
+            f"(settling times from {t_hi:.3g} s to {t_lo:.3g} s over a {horizon * model.Ts:.3g} s horizon)"
         )
     for _ in range(60):
         mid = 0.5 * (lo + hi)
@@ -373,9 +380,15 @@ def _signal(x, name, steps):
     return arr, None
 
 
+#: The longest delay accepted, in samples (the Rust core's limit).
+MAX_DELAY = 100_000
+
+
 def _delay(x, name):
     if isinstance(x, bool) or not isinstance(x, (int, np.integer)) or x < 0:
         raise ParameterError(f"{name}: must be a non-negative whole number of samples, got {x!r}")
+    if x > MAX_DELAY:
+        raise ParameterError(f"{name}: must be at most {MAX_DELAY} samples, got {x}")
     return int(x)
 
 
@@ -441,6 +454,8 @@ def simulate(controller, xd, *, plant=None, observer_delay=0, input_delay=0, x0=
     p = m if plant is None else plant
     if not isinstance(p, Model):
         raise ParameterError(f"plant: must be an obdsmc.Model, got {type(p).__name__}")
+    if not np.isclose(p.Ts, m.Ts, rtol=1e-12, atol=0):
+        raise ParameterError(f"plant: its sampling period {p.Ts} differs from the design model's {m.Ts}")
     xd = np.ascontiguousarray(v.matrix(xd, "xd"))
     if xd.shape[1] != m.n:
         raise ShapeError(f"xd: must have one column per state of the design model ({m.n}), got shape {xd.shape}")

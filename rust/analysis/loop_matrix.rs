@@ -29,6 +29,9 @@ use crate::error::{Error, Result};
 use crate::sim::step::{Design, Plant};
 use crate::validate;
 
+/// The largest delay [`loop_matrix`] accepts (the matrix grows with it).
+pub const MAX_LOOP_DELAY: usize = 2_000;
+
 /// Where each part of the augmented state sits: half-open index ranges.
 #[derive(Clone, Debug, PartialEq, Eq)]
 pub struct Layout {
@@ -97,6 +100,14 @@ pub fn loop_matrix(
                 d.k
             ),
         ));
+    }
+    for (arg, dl) in [
+        ("observer_delay", observer_delay),
+        ("input_delay", input_delay),
+    ] {
+        if dl > MAX_LOOP_DELAY {
+            return Err(Error::parameter(arg, format!("the loop matrix is built for at most {MAX_LOOP_DELAY} samples of delay, got {dl}")));
+        }
     }
     let l = layer_gain(d)?;
     let (dd, di) = (observer_delay, input_delay);

@@ -39,6 +39,7 @@ impl Gaussian {
     }
 
     /// The next standard normal variate.
+    #[allow(clippy::should_implement_trait)]
     pub fn next(&mut self) -> f64 {
         if let Some(z) = self.spare.take() {
             return z;

@@ -64,6 +64,10 @@ pub struct Options {
     pub divergence_bound: f64,
 }
 
+/// The longest delay line accepted, in samples (a delay of `N` or more samples already acts like `N` in a run of
+/// `N` samples; this bound keeps a typo from allocating gigabytes).
+pub const MAX_DELAY: usize = 100_000;
+
 impl Default for Options {
     fn default() -> Self {
         Options {
@@ -165,6 +169,17 @@ impl Loop {
                     d.k
                 ),
             ));
+        }
+        for (arg, dl) in [
+            ("observer_delay", opts.observer_delay),
+            ("input_delay", opts.input_delay),
+        ] {
+            if dl > MAX_DELAY {
+                return Err(Error::parameter(
+                    arg,
+                    format!("must be at most {MAX_DELAY} samples, got {dl}"),
+                ));
+            }
         }
         if let Some(m) = opts.u_max {
             if !(m > 0.0) {

@@ -89,7 +89,7 @@ pub struct Trajectory {
 
 /// Checks a desired trajectory of `N + 1` rows of `n` values (row-major); returns `N`.
 pub(crate) fn validate_xd(xd: &[f64], n: usize) -> Result<usize> {
-    if n == 0 || xd.len() % n != 0 || xd.len() / n < 2 {
+    if n == 0 || !xd.len().is_multiple_of(n) || xd.len() / n < 2 {
         return Err(Error::shape(
             "xd",
             format!(
@@ -137,6 +137,11 @@ pub fn simulate(
         y: Vec::with_capacity(steps),
         diverged_at: None,
     };
+    let bound = lp.options().divergence_bound;
+    if st.x.iter().chain(st.xh.iter()).any(|v| !(v.abs() <= bound)) {
+        tr.diverged_at = Some(0);
+        return Ok(tr);
+    }
     for k in 0..steps {
         tr.x.extend(st.x.iter().cloned()); // x(k), before the step moves it to x(k+1)
         let (wk, vk) = (w.value(k), v.value(k));
