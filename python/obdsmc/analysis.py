@@ -333,6 +333,17 @@ def robust_lqsmc(model, H, *, plant=None, observer_delay=0, input_delay=0, phi=1
         Bad delays, ranges, counts or ``phi``.
     ShapeError
         ``H`` or ``xd`` of the wrong shape.
+
+    Examples
+    --------
+    The thesis's LQ designs fail at two samples of observer-input delay; the search finds a surface that holds:
+
+    >>> import obdsmc
+    >>> m = obdsmc.models.flexible_beam()
+    >>> H = obdsmc.observer_gain(m.A, m.C, [0.744 + 0.667j, 0.744 - 0.667j, 0.985 + 0.015j, 0.985 - 0.015j])
+    >>> r = obdsmc.robust_lqsmc(m, H, observer_delay=2, samples=300, rounds=3, seed=1)
+    >>> r.stable, round(r.rho, 4) == round(obdsmc.stability(r.controller, observer_delay=2).rho, 4)
+    (True, True)
     """
     lo, hi = (float(q) for q in q_range)
     if not (0 < lo <= hi):
@@ -369,6 +380,15 @@ def robust_place_g(model, H, *, plant=None, observer_delay=0, input_delay=0, phi
     ------
     ParameterError, ShapeError
         As :func:`robust_lqsmc`.
+
+    Examples
+    --------
+    >>> import obdsmc
+    >>> m = obdsmc.models.flexible_beam()
+    >>> H = obdsmc.observer_gain(m.A, m.C, [0.744 + 0.667j, 0.744 - 0.667j, 0.985 + 0.015j, 0.985 - 0.015j])
+    >>> r = obdsmc.robust_place_g(m, H, observer_delay=3, samples=300, rounds=3, seed=1)
+    >>> r.stable                       # no real-pole place_g surface holds three samples
+    False
     """
     bounds = [tuple(float(x) for x in pole_range)] * (model.n - 1) + [tuple(float(g) for g in gamma_range)]
     return _robust("place_g", model, H, plant, observer_delay, input_delay, phi, xd, bounds, samples, rounds, seed)

@@ -21,14 +21,16 @@ __all__ = ["Controller", "Model", "Trajectory", "simulate", "sliding_gains", "xd
 
 
 def _vec(x, name, n):
-    out = np.ascontiguousarray(v._array(x, name).reshape(-1) if np.ndim(x) == 2 and 1 in np.shape(x) else
-                               v._array(x, name))
-    if out.ndim != 1 or out.shape[0] != n:
+    """A finite float64 vector of length ``n`` from a 1-D array or a row/column 2-D one."""
+    arr = v._array(x, name)
+    if arr.ndim == 2 and 1 in arr.shape:
+        arr = arr.reshape(-1)
+    if arr.ndim != 1 or arr.shape[0] != n:
         raise ShapeError(f"{name}: must be a vector of length {n}, got shape {np.shape(x)}")
-    if not np.all(np.isfinite(out)):
-        i = int(np.flatnonzero(~np.isfinite(out))[0])
-        raise _core.NonFiniteError(f"{name}: entry ({i}, 0) is {out[i]}; all entries must be finite")
-    return out
+    if not np.all(np.isfinite(arr)):
+        i = int(np.flatnonzero(~np.isfinite(arr))[0])
+        raise _core.NonFiniteError(f"{name}: entry ({i}, 0) is {arr[i]}; all entries must be finite")
+    return np.ascontiguousarray(arr)
 
 
 class Model:
@@ -71,6 +73,8 @@ class Model:
         self.A = a
         self.B = _vec(v.column(B, "B"), "B", n)
         self.C = _vec(v.row(C, "C"), "C", n)
+        if not np.any(self.B):
+            raise ShapeError("B: is zero; the input reaches no state")
         ts = v.scalar(Ts, "Ts")
         if ts <= 0:
             raise ParameterError(f"Ts: the sampling period must be positive, got {ts}")
