@@ -96,18 +96,3 @@ def test_appendix_normalisation_g_t_equals_f_one(thesis_pair):
     cf = obdsmc.canonical_form(A, B)
     for G in (obdsmc.place_g(A, B, [0.1, 0.8]), obdsmc.lqsmc(A, B, np.diag([1.0, 10, 100]))):
         assert (G @ cf.T)[-1] == pytest.approx(1.0, abs=1e-12)
-
-
-def test_reproduce_writes_the_tables(tmp_path):
-    from obdsmc.cli import main
-
-    lines = []
-    import obdsmc.reproduce as rep
-
-    files = rep.reproduce(tmp_path / "out", echo=lines.append)
-    for f in files:
-        assert f.exists() and f.stat().st_size > 0
-    text = (tmp_path / "out" / "designs.md").read_text(encoding="utf-8")
-    assert "[3.4200, 0.9950, -1.4700]" in text and "0.9144" in text
-    assert main(["reproduce", "--out", str(tmp_path / "cli")]) == 0
-    assert (tmp_path / "cli" / "designs.csv").stat().st_size > 0

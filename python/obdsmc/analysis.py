@@ -35,13 +35,35 @@ __all__ = [
 ]
 
 
+#: The largest delay the loop matrix is built for (its order grows with the delay).
+MAX_LOOP_DELAY = 2000
+#: The most candidates one robust search evaluates (samples x rounds; about a minute), and per round / rounds.
+MAX_CANDIDATES = 1_000_000
+MAX_SAMPLES = 100_000
+MAX_ROUNDS = 100
+
+
+def _loop_delay(x, name):
+    d = _delay(x, name)
+    if d > MAX_LOOP_DELAY:
+        raise ParameterError(f"{name}: the loop matrix is built for at most {MAX_LOOP_DELAY} samples, got {d}")
+    return d
+
+
+def _plant(model, plant):
+    p = model if plant is None else plant
+    if not isinstance(p, Model):
+        raise ParameterError(f"plant: must be an obdsmc.Model, got {type(p).__name__}")
+    if not np.isclose(p.Ts, model.Ts, rtol=1e-12, atol=0):
+        raise ParameterError(f"plant: its sampling period {p.Ts} differs from the design model's {model.Ts}")
+    return p
+
+
 def _args(controller, plant):
     if not isinstance(controller, Controller):
         raise ParameterError(f"controller: must be an obdsmc.Controller, got {type(controller).__name__}")
     m = controller.model
-    p = m if plant is None else plant
-    if not isinstance(p, Model):
-        raise ParameterError(f"plant: must be an obdsmc.Model, got {type(p).__name__}")
+    p = _plant(m, plant)
     return (m.A, m.B, m.C, controller.H, controller.G, controller.K, controller.phi, p.A, p.B, p.C)
 
 
@@ -98,7 +120,7 @@ def loop_matrix(controller, *, plant=None, observer_delay=0, input_delay=0) -> L
     >>> lm.matrix.shape, lm.layout["u_line"]
     ((6, 6), slice(4, 5, None))
     """
-    od, idl = _delay(observer_delay, "observer_delay"), _delay(input_delay, "input_delay")
+    od, idl = _loop_delay(observer_delay, "observer_delay"), _loop_delay(input_delay, "input_delay")
     mat, layout = _core.loop_matrix(*_args(controller, plant), od, idl)
     names = ("plant", "estimate", "u_line", "y_line")
     return LoopMatrix(mat, {k: slice(a, b) for k, (a, b) in zip(names, layout)}, od, idl)
@@ -162,7 +184,7 @@ def stability(controller, *, plant=None, observer_delay=0, input_delay=0) -> Sta
     >>> round(s.rho, 4), s.dominant_part          # eig(A_eq) = 0.9144, 0.75; |observer| = 0.896
     (0.9144, 'A_eq')
     """
-    od, idl = _delay(observer_delay, "observer_delay"), _delay(input_delay, "input_delay")
+    od, idl = _loop_delay(observer_delay, "observer_delay"), _loop_delay(input_delay, "input_delay")
     ev, rho, dom, part, dist = _core.loop_stability(*_args(controller, plant), od, idl)
     return Stability(ev, rho, rho < 1.0, complex(*dom), part, dist)
 
@@ -220,8 +242,8 @@ def delay_margin(controller, *, plant=None, kind="observer", max_delay=20, other
     """
     if kind not in ("observer", "input"):
         raise ParameterError(f"kind: must be 'observer' or 'input', got {kind!r}")
-    md = _delay(max_delay, "max_delay")
-    other = _delay(other_delay, "other_delay")
+    md = _loop_delay(max_delay, "max_delay")
+    other = _loop_delay(other_delay, "other_delay")
     rhos = _core.delay_rhos(*_args(controller, plant), kind, md, other)
     unstable = np.flatnonzero(~(rhos < 1.0))
     first = int(unstable[0]) if unstable.size else len(rhos)
@@ -258,21 +280,44 @@ class RobustDesign:
     candidates_cost: np.ndarray
 
 
+def _range(x, name, lo=-np.inf, hi=np.inf):
+    """A ``(lo, hi)`` pair of finite numbers with ``lo <= hi`` inside ``[lo, hi]``."""
+    try:
+        a, b = (float(t) for t in x)
+    except (TypeError, ValueError):
+        raise ParameterError(f"{name}: must be a pair (lo, hi) of numbers, got {x!r}") from None
+    if not (np.isfinite(a) and np.isfinite(b) and a <= b):
+        raise ParameterError(f"{name}: must be a finite interval lo <= hi, got ({a}, {b})")
+    if a < lo or b > hi:
+        raise ParameterError(f"{name}: must lie within [{lo}, {hi}], got ({a}, {b})")
+    return a, b
+
+
+def _model(model):
+    if not isinstance(model, Model):
+        raise ParameterError(f"model: must be an obdsmc.Model, got {type(model).__name__}")
+    return model
+
+
 def _robust(family, model, H, plant, observer_delay, input_delay, phi, xd, bounds, samples, rounds, seed):
     from obdsmc import _validate as v
 
-    if not isinstance(model, Model):
-        raise ParameterError(f"model: must be an obdsmc.Model, got {type(model).__name__}")
-    p = model if plant is None else plant
-    if not isinstance(p, Model):
-        raise ParameterError(f"plant: must be an obdsmc.Model, got {type(p).__name__}")
+    p = _plant(model, plant)
     H = np.ascontiguousarray(v.column(H, "H"), dtype=float)
     if H.shape != (model.n,):
         raise _core.ShapeError(f"H: must have length {model.n}, got shape {H.shape}")
     phi = v.scalar(phi, "phi")
-    od, idl = _delay(observer_delay, "observer_delay"), _delay(input_delay, "input_delay")
-    for name, val in (("samples", samples), ("rounds", rounds), ("seed", seed)):
-        _delay(val, name)
+    if phi <= 0:
+        raise ParameterError(f"phi: the boundary-layer thickness must be positive, got {phi}")
+    od, idl = _loop_delay(observer_delay, "observer_delay"), _loop_delay(input_delay, "input_delay")
+    for name, val, top in (("samples", samples, MAX_SAMPLES), ("rounds", rounds, MAX_ROUNDS)):
+        if isinstance(val, bool) or not isinstance(val, (int, np.integer)) or not 1 <= val <= top:
+            raise ParameterError(f"{name}: must be an integer from 1 to {top}, got {val!r}")
+    if int(samples) * int(rounds) > MAX_CANDIDATES:
+        raise ParameterError(f"samples: samples x rounds = {int(samples) * int(rounds)} exceeds {MAX_CANDIDATES} "
+                             "candidates")
+    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or not 0 <= seed < 2**64:
+        raise ParameterError(f"seed: must be an integer in [0, 2**64), got {seed!r}")
     if xd is not None:
         xd = np.ascontiguousarray(v.matrix(xd, "xd"))
     params, rho, cost, best, G = _core.robust_search(
@@ -345,10 +390,12 @@ def robust_lqsmc(model, H, *, plant=None, observer_delay=0, input_delay=0, phi=1
     >>> r.stable, round(r.rho, 4) == round(obdsmc.stability(r.controller, observer_delay=2).rho, 4)
     (True, True)
     """
-    lo, hi = (float(q) for q in q_range)
-    if not (0 < lo <= hi):
-        raise ParameterError(f"q_range: must be 0 < lo <= hi, got {q_range!r}")
-    bounds = [(np.log10(lo), np.log10(hi))] * model.n + [tuple(float(g) for g in gamma_range)]
+    _model(model)
+    lo, hi = _range(q_range, "q_range")
+    if not lo > 0:
+        raise ParameterError(f"q_range: the weights must be positive, got ({lo}, {hi})")
+    # gamma <= 1 keeps K = phi (1 - gamma) >= 0.
+    bounds = [(np.log10(lo), np.log10(hi))] * model.n + [_range(gamma_range, "gamma_range", -1.0, 1.0)]
     return _robust("lqsmc", model, H, plant, observer_delay, input_delay, phi, xd, bounds, samples, rounds, seed)
 
 
@@ -390,5 +437,6 @@ def robust_place_g(model, H, *, plant=None, observer_delay=0, input_delay=0, phi
     >>> r.stable                       # no real-pole place_g surface holds three samples
     False
     """
-    bounds = [tuple(float(x) for x in pole_range)] * (model.n - 1) + [tuple(float(g) for g in gamma_range)]
+    _model(model)
+    bounds = [_range(pole_range, "pole_range")] * (model.n - 1) + [_range(gamma_range, "gamma_range", -1.0, 1.0)]
     return _robust("place_g", model, H, plant, observer_delay, input_delay, phi, xd, bounds, samples, rounds, seed)

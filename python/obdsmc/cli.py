@@ -1,21 +1,463 @@
-"""The ``obdsmc`` command line."""
+"""The ``obdsmc`` command line.
+
+``obdsmc reproduce [--out DIR]``
+    Recompute the thesis's designs, simulations and figures (see :mod:`obdsmc.reproduce`).
+
+``obdsmc simulate CONFIG [--out DIR]``
+    Design an OBDSMC loop for a plant of your own, described in a TOML file, simulate it and write
+    ``DIR/<config name>.csv`` (one row per sample) and ``DIR/<config name>.png`` (the figure of
+    :func:`obdsmc.plots.plot_trajectory`). A bad config is reported with the key at fault and exit code 2.
+
+Config format
+-------------
+Five tables; ``[plant]`` is optional, every other table is required. Numbers may be integers or floats;
+complex poles are strings such as ``"0.744+0.667j"`` (or ``"0.744+0.667i"``).
+
+[model]  the design model (observer, surface and Xd-generator use it). Either a built-in model::
+
+    builtin = "flexible_beam"   # Section 4.1 beam; options: Ts (0.02), damping ("printed" | "physical"),
+                                # printed (true: the thesis's printed Phi, Gamma), f_rp, f_rz, zeta, a
+    builtin = "reduced_beam"    # Section 4.3 double integrator; no options
+
+or your own matrices (single input, single output)::
+
+    A = [[1.0, 0.02], [0.0, 1.0]]   # n x n
+    B = [0.0002, 0.02]              # n entries
+    C = [1.0, 0.0]                  # n entries
+    Ts = 0.02                       # sampling period, s
+    name = "cart"                   # optional label
+
+``model = "flexible_beam"`` (a string instead of a table) is short for ``[model] builtin = "flexible_beam"``.
+
+[design]  the sliding surface and the law (3.3); exactly one of poles, Q, Q_diag, G::
+
+    poles = [0.5, 0.6, 0.7]     # place_g: the n - 1 eigenvalues of A_s besides its zero
+    Q = [[...]]                 # lqsmc with this n x n weight
+    Q_diag = [7000, 250, 1, 1]  # lqsmc with diag(Q_diag)
+    G = [...]                   # a surface of your own, n entries
+    K = 0.25                    # sliding gain, >= 0 (required)
+    phi = 1.0                   # boundary-layer thickness, > 0 (required)
+
+[observer]  the prediction observer (3.2); exactly one of::
+
+    poles = ["0.744+0.667j", "0.744-0.667j", "0.985+0.015j", "0.985-0.015j"]   # eig(A - H C), n entries
+    H = [...]                                                                   # the gain itself, n entries
+
+[simulation]::
+
+    steps = 250             # samples (required)
+    observer_delay = 1      # samples of delay at the observer input (default 0)
+    input_delay = 0         # samples of delay at the plant input (default 0)
+    settling_time = 1.0     # Xd-generator: 2 % settling time of the desired output, s (default 1)
+    rho = 100.0             # ... or its LQ output weight directly (instead of settling_time)
+    reference = 1.0         # step amplitude (default 1)
+    x0 = [...]              # initial plant state (default 0), one entry per plant state
+    xh0 = [...]             # initial estimate (default 0), n entries
+    u_max = 50.0            # actuator limit (default none)
+    disturbance = 0.0       # standard deviation of a white input disturbance (default none)
+    noise = 0.0             # standard deviation of white measurement noise (default none)
+    seed = 0                # seed of disturbance and noise
+    divergence_bound = 1e6  # a state beyond this ends the run as diverged
+
+[plant]  optional: the true plant, if it is not the design model; the keys of [model]; it may have another order.
+    Its Ts must equal the model's.
+
+The CSV has the columns ``k, t, y, y_desired, y_estimate, e, u, s``, then the plant state ``x1..``, the estimate
+``xh1..`` and the desired state ``xd1..``; ``e = y - C xd``. An example config ships with the package as
+``obdsmc/examples/beam.toml``.
+"""
 
 from __future__ import annotations
 
 import argparse
+import csv
+import difflib
 import sys
+from contextlib import contextmanager
+from pathlib import Path
+
+try:
+    import tomllib
+except ModuleNotFoundError:  # Python < 3.11
+    import tomli as tomllib
+
+import numpy as np
+
+__all__ = ["ConfigError", "load_config", "main", "run_config"]
+
+CONFIG_FORMAT = __doc__[__doc__.index("Config format"):]
+EXIT_CONFIG = 2
+
+
+class ConfigError(ValueError):
+    """A problem with a ``simulate`` config; ``key`` names the entry at fault (``[table] key``; empty when the
+    file itself cannot be read or parsed)."""
+
+    def __init__(self, key: str, problem: str):
+        super().__init__(f"{key}: {problem}" if key else problem)
+        self.key = key
+        self.problem = problem
+
+
+_TABLES = {
+    "model": "required",
+    "design": "required",
+    "observer": "required",
+    "simulation": "required",
+    "plant": "optional",
+}
+_MATRIX_KEYS = {"A", "B", "C", "Ts", "name"}
+_BUILTINS = {
+    "flexible_beam": {"Ts", "damping", "printed", "f_rp", "f_rz", "zeta", "a"},
+    "reduced_beam": set(),
+}
+_DESIGN_SURFACES = ("poles", "Q", "Q_diag", "G")
+_DESIGN_KEYS = set(_DESIGN_SURFACES) | {"K", "phi"}
+_OBSERVER_KEYS = {"poles", "H"}
+_SIM_KEYS = {"steps", "observer_delay", "input_delay", "settling_time", "rho", "reference", "x0", "xh0", "u_max",
+             "disturbance", "noise", "seed", "divergence_bound"}
+
+
+def _where(table, key=None):
+    return f"[{table}]" if key is None else f"[{table}] {key}"
+
+
+def _type_name(x):
+    return {bool: "a boolean", int: "an integer", float: "a number", str: "a string", list: "an array",
+            dict: "a table"}.get(type(x), type(x).__name__)
+
+
+def _check_keys(tbl: dict, allowed, table: str):
+    for key in tbl:
+        if key not in allowed:
+            close = difflib.get_close_matches(key, sorted(allowed), n=1)
+            hint = f" (did you mean '{close[0]}'?)" if close else ""
+            raise ConfigError(_where(table, key), f"unknown key{hint}; allowed here: {', '.join(sorted(allowed))}")
+
+
+def _number(tbl, key, table, *, required=False, default=None, integer=False, minimum=None, strict=False):
+    if key not in tbl:
+        if required:
+            raise ConfigError(_where(table, key), "missing key (required)")
+        return default
+    x = tbl[key]
+    if isinstance(x, bool) or not isinstance(x, (int, float)) or (integer and not isinstance(x, int)):
+        want = "an integer" if integer else "a number"
+        raise ConfigError(_where(table, key), f"must be {want}, got {_type_name(x)} ({x!r})")
+    if not np.isfinite(x):
+        raise ConfigError(_where(table, key), f"must be finite, got {x!r}")
+    if minimum is not None and (x <= minimum if strict else x < minimum):
+        raise ConfigError(_where(table, key), f"must be {'>' if strict else '>='} {minimum}, got {x!r}")
+    return x
+
+
+def _vector(x, key, table, n=None, what=""):
+    if not isinstance(x, list):
+        raise ConfigError(_where(table, key), f"must be an array of numbers, got {_type_name(x)} ({x!r})")
+    for i, v in enumerate(x):
+        if isinstance(v, bool) or not isinstance(v, (int, float)):
+            raise ConfigError(_where(table, key), f"entry {i} must be a number, got {_type_name(v)} ({v!r})")
+    if n is not None and len(x) != n:
+        raise ConfigError(_where(table, key), f"must have {n} entries{what}, got {len(x)}")
+    if not len(x):
+        raise ConfigError(_where(table, key), "must not be empty")
+    return np.array(x, dtype=float)
+
+
+def _matrix(x, key, table, shape=None, what=""):
+    if not isinstance(x, list) or not x or not all(isinstance(r, list) for r in x):
+        raise ConfigError(_where(table, key), f"must be an array of rows (arrays of numbers), got {_type_name(x)}")
+    widths = {len(r) for r in x}
+    if len(widths) != 1:
+        raise ConfigError(_where(table, key), f"rows must all have the same length, got lengths {sorted(widths)}")
+    for i, r in enumerate(x):
+        for j, v in enumerate(r):
+            if isinstance(v, bool) or not isinstance(v, (int, float)):
+                raise ConfigError(_where(table, key), f"entry ({i}, {j}) must be a number, got {_type_name(v)} "
+                                                      f"({v!r})")
+    m = np.array(x, dtype=float)
+    if shape is not None and m.shape != shape:
+        raise ConfigError(_where(table, key), f"must have shape {shape[0]} x {shape[1]}{what}, got "
+                                              f"{m.shape[0]} x {m.shape[1]}")
+    return m
+
+
+def _poles(x, key, table, n, what=""):
+    if not isinstance(x, list):
+        raise ConfigError(_where(table, key), f"must be an array of poles, got {_type_name(x)} ({x!r})")
+    out = []
+    for i, v in enumerate(x):
+        if isinstance(v, bool):
+            raise ConfigError(_where(table, key), f"entry {i} must be a number or a string like \"0.5+0.2j\", "
+                                                  "got a boolean")
+        if isinstance(v, (int, float)):
+            out.append(complex(v))
+        elif isinstance(v, str):
+            text = v.replace(" ", "")
+            if text.endswith("i"):
+                text = text[:-1] + "j"
+            try:
+                out.append(complex(text))
+            except ValueError:
+                raise ConfigError(_where(table, key), f"entry {i} ({v!r}) is not a complex number; write it "
+                                                      "like \"0.744+0.667j\"") from None
+        else:
+            raise ConfigError(_where(table, key), f"entry {i} must be a number or a string like \"0.5+0.2j\", got "
+                                                  f"{_type_name(v)}")
+    if len(out) != n:
+        raise ConfigError(_where(table, key), f"must have {n} entries{what}, got {len(out)}")
+    return out
+
+
+@contextmanager
+def _at(key):
+    """Report a library error raised while using the config entry ``key`` as a ConfigError on that key."""
+    from obdsmc import ObdsmcError
+
+    try:
+        yield
+    except ObdsmcError as exc:
+        msg, name = str(exc), key.split()[-1]
+        if msg.startswith(name + ": "):  # the library names the argument too: say it once
+            msg = msg[len(name) + 2:]
+        raise ConfigError(key, msg) from None
+
+
+def _model(spec, table):
+    from obdsmc import Model, models
+
+    if isinstance(spec, str):
+        spec = {"builtin": spec}
+    if not isinstance(spec, dict):
+        raise ConfigError(_where(table), f"must be a table or the name of a built-in model, got {_type_name(spec)}")
+    if "builtin" in spec:
+        name = spec["builtin"]
+        if not isinstance(name, str) or name not in _BUILTINS:
+            raise ConfigError(_where(table, "builtin"), f"must be one of {', '.join(map(repr, _BUILTINS))}, got "
+                                                        f"{name!r}")
+        _check_keys(spec, _BUILTINS[name] | {"builtin"}, table)
+        opts = {k: v for k, v in spec.items() if k != "builtin"}
+        for k, v in opts.items():
+            if k == "damping":
+                if v not in ("printed", "physical"):
+                    raise ConfigError(_where(table, k), f"must be \"printed\" or \"physical\", got {v!r}")
+            elif k == "printed":
+                if not isinstance(v, bool):
+                    raise ConfigError(_where(table, k), f"must be true or false, got {_type_name(v)} ({v!r})")
+            else:
+                _number(spec, k, table, minimum=0, strict=k != "zeta")
+        with _at(_where(table)):
+            return models.flexible_beam(**opts) if name == "flexible_beam" else models.reduced_beam()
+    _check_keys(spec, _MATRIX_KEYS | {"builtin"}, table)
+    for key in ("A", "B", "C", "Ts"):
+        if key not in spec:
+            raise ConfigError(_where(table, key), "missing key: give A, B, C and Ts, or builtin = "
+                                                  "\"flexible_beam\" / \"reduced_beam\"")
+    A = _matrix(spec["A"], "A", table)
+    n = A.shape[0]
+    if A.shape != (n, n):
+        raise ConfigError(_where(table, "A"), f"must be square, got {A.shape[0]} x {A.shape[1]}")
+    B = _vector(spec["B"], "B", table, n, f" (one per row of A, n = {n})")
+    C = _vector(spec["C"], "C", table, n, f" (one per column of A, n = {n})")
+    Ts = _number(spec, "Ts", table, minimum=0, strict=True)
+    name = spec.get("name", "")
+    if not isinstance(name, str):
+        raise ConfigError(_where(table, "name"), f"must be a string, got {_type_name(name)}")
+    with _at(_where(table)):
+        return Model(A, B, C, Ts, name=name or f"{table} from config")
+
+
+def load_config(path) -> dict:
+    """Read and check a ``simulate`` config; returns the built objects.
+
+    Returns
+    -------
+    dict
+        ``model``, ``plant`` (``Model``), ``controller`` (``Controller``), ``xd`` (ndarray) and ``sim`` (the
+        keyword arguments of :func:`obdsmc.simulate`).
+
+    Raises
+    ------
+    ConfigError
+        The file is unreadable or not TOML, or an entry is unknown, missing, of the wrong type or shape, or
+        rejected by the design routines (the message names the key).
+    """
+    from obdsmc import Controller, lqsmc, observer_gain, place_g, xd_lqr
+
+    path = Path(path)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except OSError as exc:
+        raise ConfigError("", f"cannot read the config ({exc.strerror or exc})") from None
+    try:
+        cfg = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise ConfigError("", f"not valid TOML: {exc}") from None
+    _check_keys(cfg, _TABLES, "top level")
+    for table, need in _TABLES.items():
+        if need == "required" and table not in cfg:
+            raise ConfigError(_where(table), "missing table (required)")
+    for table in ("design", "observer", "simulation"):
+        if not isinstance(cfg[table], dict):
+            raise ConfigError(_where(table), f"must be a table, got {_type_name(cfg[table])}")
+    model = _model(cfg["model"], "model")
+    plant = _model(cfg["plant"], "plant") if "plant" in cfg else model
+    if plant.Ts != model.Ts:
+        raise ConfigError(_where("plant", "Ts"), f"must equal the design model's sampling period {model.Ts}, got "
+                                                 f"{plant.Ts}")
+    n = model.n
+    per = f" (one per state of the {n}-state design model)"
+
+    des = cfg["design"]
+    _check_keys(des, _DESIGN_KEYS, "design")
+    given = [k for k in _DESIGN_SURFACES if k in des]
+    if not given:
+        raise ConfigError(_where("design"), "missing key: give one of poles (place_g), Q or Q_diag (lqsmc), G")
+    if len(given) > 1:
+        raise ConfigError(_where("design", given[1]), f"give only one of poles, Q, Q_diag, G (found {given})")
+    K = _number(des, "K", "design", required=True, minimum=0)
+    phi = _number(des, "phi", "design", required=True, minimum=0, strict=True)
+    key = given[0]
+    with _at(_where("design", key)):
+        if key == "poles":
+            G = place_g(model.A, model.B, _poles(des[key], key, "design", n - 1,
+                                                 f" (n - 1 for the {n}-state design model)"))
+        elif key == "Q":
+            G = lqsmc(model.A, model.B, _matrix(des[key], key, "design", (n, n), per))
+        elif key == "Q_diag":
+            G = lqsmc(model.A, model.B, np.diag(_vector(des[key], key, "design", n, per)))
+        else:
+            G = _vector(des[key], key, "design", n, per)
+
+    obs = cfg["observer"]
+    _check_keys(obs, _OBSERVER_KEYS, "observer")
+    given = [k for k in ("poles", "H") if k in obs]
+    if len(given) != 1:
+        raise ConfigError(_where("observer", given[1] if given else None),
+                          "give exactly one of poles, H" + ("" if given else " (missing key)"))
+    with _at(_where("observer", given[0])):
+        if given[0] == "poles":
+            H = observer_gain(model.A, model.C, _poles(obs["poles"], "poles", "observer", n, per))
+        else:
+            H = _vector(obs["H"], "H", "observer", n, per)
+    with _at(_where("design")):
+        controller = Controller(model, G, H, K, phi)
+
+    sim = cfg["simulation"]
+    _check_keys(sim, _SIM_KEYS, "simulation")
+    steps = _number(sim, "steps", "simulation", required=True, integer=True, minimum=1)
+    if "rho" in sim and "settling_time" in sim:
+        raise ConfigError(_where("simulation", "rho"), "give settling_time or rho, not both")
+    rho = _number(sim, "rho", "simulation", minimum=0, strict=True)
+    settling = _number(sim, "settling_time", "simulation", default=1.0, minimum=0, strict=True)
+    reference = _number(sim, "reference", "simulation", default=1.0)
+    with _at(_where("simulation", "rho" if rho is not None else "settling_time")):
+        xd = xd_lqr(model, steps, settling_time=settling, rho=rho, reference=reference)
+    kw = {
+        "plant": plant,
+        "observer_delay": _number(sim, "observer_delay", "simulation", default=0, integer=True, minimum=0),
+        "input_delay": _number(sim, "input_delay", "simulation", default=0, integer=True, minimum=0),
+        "u_max": _number(sim, "u_max", "simulation", minimum=0, strict=True),
+        "disturbance": _number(sim, "disturbance", "simulation", minimum=0),
+        "noise": _number(sim, "noise", "simulation", minimum=0),
+        "seed": _number(sim, "seed", "simulation", default=0, integer=True, minimum=0),
+        "divergence_bound": _number(sim, "divergence_bound", "simulation", default=1e6, minimum=0, strict=True),
+    }
+    if "x0" in sim:
+        kw["x0"] = _vector(sim["x0"], "x0", "simulation", plant.n, f" (one per state of the {plant.n}-state plant)")
+    if "xh0" in sim:
+        kw["xh0"] = _vector(sim["xh0"], "xh0", "simulation", n, per)
+    return {"model": model, "plant": plant, "controller": controller, "xd": xd, "sim": kw}
+
+
+def _write_trajectory_csv(tr, path: Path):
+    m = tr.controller.model
+    head = ["k", "t", "y", "y_desired", "y_estimate", "e", "u", "s"]
+    head += [f"x{i + 1}" for i in range(tr.plant.n)] + [f"xh{i + 1}" for i in range(m.n)]
+    head += [f"xd{i + 1}" for i in range(m.n)]
+    cols = [np.arange(len(tr.t)), tr.t, tr.y, tr.y_desired, tr.y_estimate, tr.y - tr.y_desired, tr.u, tr.s]
+    data = np.column_stack(cols + [tr.x, tr.xh, tr.xd])
+    with path.open("w", newline="", encoding="utf-8") as f:
+        w = csv.writer(f)
+        w.writerow(head)
+        for row in data:
+            w.writerow([int(row[0])] + [f"{v:.12g}" for v in row[1:]])
+
+
+def run_config(config, out, *, echo=print) -> list[Path]:
+    """``obdsmc simulate``: load ``config``, simulate, write ``<stem>.csv`` and ``<stem>.png`` into ``out``."""
+    from obdsmc import simulate
+
+    config = Path(config)
+    built = load_config(config)
+    ctl, model = built["controller"], built["model"]
+    with _at("[simulation]"):
+        tr = simulate(ctl, built["xd"], **built["sim"])
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    csv_path, png_path = out / f"{config.stem}.csv", out / f"{config.stem}.png"
+    _write_trajectory_csv(tr, csv_path)
+    title = f"{config.name}: {model.name}" + ("" if tr.plant is model else f" → plant: {tr.plant.name}")
+    fig = tr.plot(title=title)
+    fig.savefig(png_path, dpi=110)
+
+    def fmt(z):
+        return ", ".join(f"{c.real:.4f}" if abs(c.imag) < 5e-9 else f"{c.real:.4f}{c.imag:+.4f}i"
+                         for c in np.sort_complex(np.asarray(z)))
+
+    e = tr.y - tr.y_desired
+    status = (f"DIVERGED at step {tr.diverged_at} (t = {tr.diverged_at * model.Ts:.2f} s)" if tr.diverged
+              else "bounded")
+    echo(f"design model   {model.name} (n = {model.n}, Ts = {model.Ts} s)")
+    if tr.plant is not model:
+        echo(f"plant          {tr.plant.name} (n = {tr.plant.n})")
+    echo(f"G              [{', '.join(f'{g:.6g}' for g in ctl.G)}]")
+    echo(f"eig(A_eq)      {fmt(np.linalg.eigvals(ctl.equivalent_matrix()))}")
+    echo(f"eig(A - HC)    {fmt(ctl.observer_eigenvalues())}")
+    echo(f"run            {status}; {len(tr.t)} samples")
+    echo(f"ISE            {model.Ts * np.sum(e**2):.6g}   (e = y - C xd, ISE = Ts sum e^2)")
+    echo(f"max |e|        {np.max(np.abs(e)):.6g}")
+    echo(f"max |u|        {np.max(np.abs(tr.u)):.6g}")
+    echo(f"wrote {csv_path}")
+    echo(f"wrote {png_path}")
+    return [csv_path, png_path]
+
+
+def _example_path() -> str:
+    try:
+        from importlib.resources import files
+
+        return str(files("obdsmc") / "examples" / "beam.toml")
+    except Exception:  # pragma: no cover - importlib.resources without files() (Python < 3.9)
+        return "obdsmc/examples/beam.toml"
 
 
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(prog="obdsmc", description="Observer-based discrete sliding mode control.")
     sub = parser.add_subparsers(dest="command", required=True)
-    rep = sub.add_parser("reproduce", help="recompute the thesis's designs and write tables to a folder")
-    rep.add_argument("--out", default="obdsmc-results", help="output folder (default: ./obdsmc-results)")
+    rep = sub.add_parser("reproduce", help="recompute the thesis's designs, simulations and figures into a folder")
+    rep.add_argument("--out", default="obdsmc-results", metavar="DIR", help="output folder (default: ./obdsmc-results)")
+    simp = sub.add_parser(
+        "simulate", help="design and simulate a loop described by a TOML config",
+        description="Design an OBDSMC loop from a TOML config, simulate it, and write DIR/<config name>.csv "
+                    "and DIR/<config name>.png. A bad config exits with code 2 and a message naming the key.",
+        epilog=CONFIG_FORMAT.replace("``", "").replace("::", ":")
+        + f"\nThe example installed with this package: {_example_path()}\n",
+        formatter_class=argparse.RawDescriptionHelpFormatter)
+    simp.add_argument("config", help="the TOML config (format below)")
+    simp.add_argument("--out", default="obdsmc-simulate", metavar="DIR",
+                      help="output folder (default: ./obdsmc-simulate)")
     args = parser.parse_args(argv)
     if args.command == "reproduce":
         from obdsmc.reproduce import reproduce
 
         reproduce(args.out)
+    elif args.command == "simulate":
+        try:
+            run_config(args.config, args.out)
+        except ConfigError as exc:
+            print(f"obdsmc simulate: {args.config}: {exc}", file=sys.stderr)
+            return EXIT_CONFIG
     return 0
 
 

@@ -359,11 +359,9 @@ class Trajectory:
         """The output estimate ``C xh(k)``."""
         return self.xh @ self.controller.model.C
 
-    def plot(self, ax=None, title=None):
-        """Desired and actual states, control input and output estimate (needs matplotlib).
-
-        Returns the matplotlib ``Figure``.
-        """
+    def plot(self, title=None):
+        """Desired and actual states, output, control input and sliding variable (the counterpart of the
+        thesis's Figures 4.3-4.7); returns the matplotlib ``Figure`` (see :func:`obdsmc.plots.plot_trajectory`)."""
         from obdsmc.plots import plot_trajectory
 
         return plot_trajectory(self, title=title)

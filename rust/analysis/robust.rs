@@ -13,13 +13,16 @@
 
 use nalgebra::{Complex, DMatrix, DVector};
 
-use crate::analysis::loop_matrix::loop_matrix;
+use crate::analysis::loop_matrix::{loop_matrix, MAX_LOOP_DELAY};
 use crate::design::surface;
 use crate::eig;
 use crate::error::{Error, Result};
 use crate::sim::noise::Gaussian;
 use crate::sim::step::{Design, Loop, Options, Plant};
 use crate::sim::trajectory::validate_xd;
+
+/// The most candidates one search evaluates (`samples × rounds`).
+pub const MAX_CANDIDATES: usize = 1_000_000;
 
 /// Candidates whose `ρ` is within this of the smallest are ranked by tracking cost.
 pub const RHO_TIE: f64 = 1e-4;
@@ -209,6 +212,33 @@ pub fn search(
             "samples",
             "samples and rounds must be positive",
         ));
+    }
+    if samples.saturating_mul(rounds) > MAX_CANDIDATES {
+        return Err(Error::parameter(
+            "samples",
+            format!(
+                "samples x rounds = {} exceeds {MAX_CANDIDATES} candidates",
+                samples.saturating_mul(rounds)
+            ),
+        ));
+    }
+    for (arg, dl) in [
+        ("observer_delay", p.observer_delay),
+        ("input_delay", p.input_delay),
+    ] {
+        if dl > MAX_LOOP_DELAY {
+            return Err(Error::parameter(
+                arg,
+                format!("must be at most {MAX_LOOP_DELAY} samples, got {dl}"),
+            ));
+        }
+    }
+    let np = crate::validate::square("plant A", &p.plant.a)?;
+    crate::validate::vec_len("plant B", &p.plant.b, np, "the order of the plant's A")?;
+    crate::validate::vec_len("plant C", &p.plant.c, np, "the order of the plant's A")?;
+    crate::validate::square("A", &p.design.a)?;
+    for (arg, v) in [("B", &p.design.b), ("C", &p.design.c), ("H", &p.design.h)] {
+        crate::validate::vec_len(arg, v, n, "the order of A")?;
     }
     if let Some(xd) = p.xd {
         validate_xd(xd, n)?;

@@ -3,7 +3,7 @@
 
 use nalgebra::Complex;
 
-use crate::analysis::loop_matrix::loop_matrix;
+use crate::analysis::loop_matrix::{loop_matrix, MAX_LOOP_DELAY};
 use crate::design::equivalent::equivalent_matrix;
 use crate::eig;
 use crate::error::{Error, Result};
@@ -109,10 +109,16 @@ pub fn delay_rhos(
     max_delay: usize,
     other: usize,
 ) -> Result<Vec<f64>> {
-    if max_delay > 10_000 {
+    if max_delay > MAX_LOOP_DELAY {
         return Err(Error::parameter(
             "max_delay",
-            format!("must be at most 10000 samples, got {max_delay}"),
+            format!("must be at most {MAX_LOOP_DELAY} samples, got {max_delay}"),
+        ));
+    }
+    if other > MAX_LOOP_DELAY {
+        return Err(Error::parameter(
+            "other_delay",
+            format!("must be at most {MAX_LOOP_DELAY} samples, got {other}"),
         ));
     }
     (0..=max_delay)

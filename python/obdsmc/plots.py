@@ -1,0 +1,209 @@
+"""Figures of the thesis's Chapter 4, drawn with matplotlib.
+
+- :func:`plot_trajectory` — the layout of Figures 4.3–4.7: every desired state beside the actual (or, for a
+  plant of another order than the design model, the estimated) state, the output, the control input and the
+  sliding variable with its boundary layer.
+- :func:`plot_beam_frequency_response` — Figure 4.1, the magnitude of the continuous beam of Section 4.1.
+
+The functions build a :class:`matplotlib.figure.Figure` directly, without :mod:`matplotlib.pyplot`: nothing
+is shown, no global figure list grows (there is nothing to close), and ``fig.savefig("x.png")`` renders with
+the Agg backend. In a notebook the returned figure displays itself.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+__all__ = ["beam_frequency_response", "plot_beam_frequency_response", "plot_trajectory", "state_names"]
+
+# State names of the built-in models, keyed by the start of Model.name (see obdsmc.models).
+_STATE_NAMES = {
+    "flexible beam": ["x1: position", "x2: velocity", "x3: flexible mode", "x4: flexible mode"],
+    "double integrator": ["x1: velocity", "x2: position"],
+}
+
+_DESIRED = dict(color="black", lw=1.6, ls="--", label="desired $x_d$")
+_ACTUAL = dict(color="tab:blue", lw=1.2, label="plant $x$")
+_ESTIMATE = dict(color="tab:orange", lw=1.0, alpha=0.9, label=r"estimate $\hat{x}$")
+
+
+def _figure(**kw):
+    from matplotlib.figure import Figure
+
+    return Figure(**kw)
+
+
+def state_names(model) -> list[str]:
+    """Labels of the states of ``model``: its ``state_names`` attribute if it has one, the names of the
+    built-in models of :mod:`obdsmc.models`, else ``x1, ..., xn``."""
+    names = getattr(model, "state_names", None)
+    if names is not None and len(names) == model.n:
+        return list(names)
+    for prefix, known in _STATE_NAMES.items():
+        if model.name.startswith(prefix) and len(known) == model.n:
+            return list(known)
+    return [f"x{i + 1}" for i in range(model.n)]
+
+
+def _mark_divergence(ax, tr):
+    if tr.diverged:
+        t_div = (tr.diverged_at if tr.diverged_at is not None else len(tr.t)) * tr.controller.model.Ts
+        ax.axvline(t_div, color="red", lw=1.0, ls=":")
+
+
+def plot_trajectory(tr, title=None):
+    """Figures 4.3–4.7 for one simulated run.
+
+    Top rows: one panel per state of the design model with the desired state ``xd`` (dashed), the estimate
+    ``xh`` and, when the plant has the design model's order, the plant state ``x``. Bottom row: the plant
+    output ``y`` with the desired output ``C xd`` and the output estimate ``C xh``; the output error
+    ``e = y - C xd``; the control input ``u``; the sliding variable ``s`` with the boundary layer ``±phi``. A
+    diverged run is marked by a red dotted line at the sample that left the divergence bound, and by the title.
+
+    Parameters
+    ----------
+    tr : Trajectory
+        From :func:`obdsmc.simulate`.
+    title : str, optional
+        Figure title (default: the design model and plant names).
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
+    m = tr.controller.model
+    n = m.n
+    same_order = tr.plant.n == n
+    names = state_names(m)
+    ncol_states = min(n, 4)
+    nrow_states = -(-n // ncol_states)
+    fig = _figure(figsize=(max(13.0, 3.2 * ncol_states), 2.9 * (nrow_states + 1)), layout="constrained")
+    outer = fig.add_gridspec(2, 1, height_ratios=[nrow_states, 1])
+    top = outer[0].subgridspec(nrow_states, ncol_states)
+    low = outer[1].subgridspec(1, 4)
+    t = tr.t
+    for i in range(n):
+        r, c = divmod(i, ncol_states)
+        ax = fig.add_subplot(top[r, c])
+        ax.plot(t, tr.xd[:, i], **_DESIRED)
+        if same_order:
+            ax.plot(t, tr.x[:, i], **_ACTUAL)
+        ax.plot(t, tr.xh[:, i], **({**_ESTIMATE, "ls": ":"} if same_order else _ESTIMATE))
+        ax.set_title(names[i], fontsize=10)
+        ax.set_xlabel("t (s)")
+        ax.grid(alpha=0.3)
+        _mark_divergence(ax, tr)
+        if i == 0:
+            ax.legend(fontsize=8, loc="best")
+    ax = fig.add_subplot(low[0])
+    ax.plot(t, tr.y_desired, color="black", lw=1.6, ls="--", label="desired $C x_d$")
+    ax.plot(t, tr.y, color="tab:blue", lw=1.2, label="plant output $y$")
+    ax.plot(t, tr.y_estimate, color="tab:orange", lw=1.0, ls=":", label=r"estimate $C\hat{x}$")
+    ax.set_title("output", fontsize=10)
+    ax.set_xlabel("t (s)")
+    ax.legend(fontsize=8, loc="best")
+    ax.grid(alpha=0.3)
+    _mark_divergence(ax, tr)
+    ax = fig.add_subplot(low[1])
+    ax.plot(t, tr.y - tr.y_desired, color="tab:red", lw=1.0)
+    ax.set_title("output error $e = y - C x_d$", fontsize=10)
+    ax.set_xlabel("t (s)")
+    ax.grid(alpha=0.3)
+    _mark_divergence(ax, tr)
+    ax = fig.add_subplot(low[2])
+    ax.plot(t, tr.u, color="tab:green", lw=1.0)
+    ax.set_title("control input u", fontsize=10)
+    ax.set_xlabel("t (s)")
+    ax.grid(alpha=0.3)
+    _mark_divergence(ax, tr)
+    ax = fig.add_subplot(low[3])
+    phi = tr.controller.phi
+    ax.plot(t, tr.s, color="tab:purple", lw=1.0, label="s")
+    ax.axhspan(-phi, phi, color="tab:purple", alpha=0.12, label=f"boundary layer ±φ = ±{phi:g}")
+    ax.set_title(r"sliding variable $s = G(x_d - \hat{x})$", fontsize=10)
+    ax.set_xlabel("t (s)")
+    ax.legend(fontsize=8, loc="best")
+    ax.grid(alpha=0.3)
+    _mark_divergence(ax, tr)
+    if title is None:
+        title = m.name or "design model"
+        if tr.plant is not m:
+            title += f" → plant: {tr.plant.name or 'unnamed'}"
+    status = (f"DIVERGED at step {tr.diverged_at} (t = {tr.diverged_at * m.Ts:.2f} s)" if tr.diverged
+              else "bounded")
+    if not same_order:
+        status += f"; plant of order {tr.plant.n}, design model of order {n}: states compared with the estimate"
+    fig.suptitle(f"{title}\n{status}", fontsize=11, color="red" if tr.diverged else "black")
+    return fig
+
+
+def beam_frequency_response(f_hz, *, damping="printed"):
+    """``|C (j w I - A_c)^-1 B_c|`` in dB of the continuous beam of Section 4.1 at the frequencies ``f_hz`` (Hz).
+
+    Parameters
+    ----------
+    f_hz : array_like
+        Frequencies in Hz, positive.
+    damping : {"printed", "physical"}
+        Sign of the damping entry, see :func:`obdsmc.models.flexible_beam_continuous`.
+
+    Returns
+    -------
+    ndarray
+        Magnitudes in dB, one per frequency.
+    """
+    from obdsmc import models
+
+    Ac, Bc, C = models.flexible_beam_continuous(damping=damping)
+    f = np.asarray(f_hz, dtype=float).reshape(-1)
+    eye = np.eye(Ac.shape[0])
+    g = np.array([C @ np.linalg.solve(2j * np.pi * fk * eye - Ac, Bc) for fk in f])
+    return 20 * np.log10(np.abs(g))
+
+
+def plot_beam_frequency_response(f_hz=None, *, title=None):
+    """Figure 4.1: the continuous beam's magnitude ``|C (j w I - A_c)^-1 B_c|`` in dB against frequency in Hz.
+
+    Both damping signs are drawn (they differ only within a few hundredths of a hertz of the resonance); the
+    pole pair at ``f_rp`` = 5.8 Hz and the zero pair at ``f_rz`` = 6 Hz are marked.
+
+    Parameters
+    ----------
+    f_hz : array_like, optional
+        Frequencies in Hz (default: 0.1 to 100 Hz, log spaced, dense near the resonance).
+    title : str, optional
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
+    from obdsmc import models
+
+    p = models.BEAM_PARAMETERS
+    if f_hz is None:
+        f_hz = np.unique(np.concatenate([
+            np.logspace(-1, 2, 1200),
+            np.linspace(p["f_rp"] - 0.3, p["f_rz"] + 0.3, 4000),
+        ]))
+    f = np.asarray(f_hz, dtype=float)
+    fig = _figure(figsize=(8, 4.5), layout="constrained")
+    ax = fig.add_subplot()
+    mag = beam_frequency_response(f, damping="printed")
+    ax.semilogx(f, mag, color="tab:blue", lw=1.4, label="printed damping sign (+2ζω)")
+    ax.semilogx(f, beam_frequency_response(f, damping="physical"), color="tab:orange", lw=1.0, ls="--",
+                label="physical damping sign (−2ζω)")
+    near = (f > 0.9 * p["f_rp"]) & (f < 1.1 * p["f_rz"])
+    if near.any():
+        fn, mn = f[near], mag[near]
+        i, j = np.argmax(mn), np.argmin(mn)
+        ax.annotate(f"resonant poles, {p['f_rp']:g} Hz", (fn[i], mn[i]), xytext=(-110, 20),
+                    textcoords="offset points", fontsize=8, arrowprops=dict(arrowstyle="->", lw=0.8))
+        ax.annotate(f"zeros, {p['f_rz']:g} Hz", (fn[j], mn[j]), xytext=(30, -10), textcoords="offset points",
+                    fontsize=8, arrowprops=dict(arrowstyle="->", lw=0.8))
+    ax.set_xlim(f.min(), f.max())
+    ax.set_xlabel("frequency (Hz)")
+    ax.set_ylabel(r"$|C(j\omega I - A_c)^{-1}B_c|$ (dB)")
+    ax.set_title(title or f"Figure 4.1: slender beam with a flexible mode (ζ = {p['zeta']:g}), output x1")
+    ax.grid(which="both", alpha=0.3)
+    ax.legend(fontsize=8)
+    return fig

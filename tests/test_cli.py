@@ -1,0 +1,201 @@
+"""``obdsmc simulate CONFIG``: the shipped example, user matrices, and bad configs named by key (exit code 2)."""
+
+import csv
+import subprocess
+import sys
+from importlib.resources import files
+
+import numpy as np
+import pytest
+
+import obdsmc
+from obdsmc import models
+from obdsmc.cli import CONFIG_FORMAT, ConfigError, load_config, main
+
+EXAMPLE = files("obdsmc") / "examples" / "beam.toml"
+
+OWN = """
+[model]
+A = [[1.0, 0.02], [0.0, 1.0]]
+B = [0.0002, 0.02]
+C = [1.0, 0.0]
+Ts = 0.02
+name = "cart"
+
+[design]
+poles = [0.8]
+K = 0.25
+phi = 1.0
+
+[observer]
+poles = ["0.5+0.2i", "0.5-0.2i"]
+
+[simulation]
+steps = 100
+observer_delay = 0
+settling_time = 1.0
+"""
+
+REDUCED_ON_BEAM = """
+model = "reduced_beam"
+
+[design]
+Q_diag = [5, 100]
+K = 0.25
+phi = 1
+
+[observer]
+poles = ["0.506+0.739j", "0.506-0.739j"]
+
+[simulation]
+steps = 120
+observer_delay = 1
+
+[plant]
+builtin = "flexible_beam"
+printed = true
+"""
+
+
+def _write(tmp_path, text, name="cfg.toml"):
+    p = tmp_path / name
+    p.write_text(text, encoding="utf-8")
+    return p
+
+
+def _read_csv(path):
+    with path.open(encoding="utf-8", newline="") as f:
+        return list(csv.DictReader(f))
+
+
+def test_example_config_ships_with_the_package():
+    assert EXAMPLE.is_file()
+    assert "[design]" in EXAMPLE.read_text(encoding="utf-8")
+
+
+def test_simulate_the_example_writes_csv_and_figure(tmp_path, capsys):
+    assert main(["simulate", str(EXAMPLE), "--out", str(tmp_path)]) == 0
+    rows = _read_csv(tmp_path / "beam.csv")
+    png = tmp_path / "beam.png"
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert list(rows[0])[:8] == ["k", "t", "y", "y_desired", "y_estimate", "e", "u", "s"]
+    assert {"x4", "xh4", "xd4"} <= set(rows[0])
+    # The CSV is the simulator's run of the configured loop.
+    m = models.flexible_beam()
+    ctl = obdsmc.Controller(m, obdsmc.lqsmc(m.A, m.B, np.diag([7000.0, 250, 1, 1])),
+                            obdsmc.observer_gain(m.A, m.C, [0.744 + 0.667j, 0.744 - 0.667j, 0.985 + 0.015j,
+                                                            0.985 - 0.015j]), 0.25, 1.0)
+    tr = obdsmc.simulate(ctl, obdsmc.xd_lqr(m, 250), plant=models.flexible_beam(damping="physical"), observer_delay=1)
+    assert len(rows) == len(tr.t)
+    np.testing.assert_allclose([float(r["e"]) for r in rows], tr.y - tr.y_desired, rtol=1e-9, atol=1e-12)
+    out = capsys.readouterr().out
+    assert "bounded" in out and "wrote" in out
+
+
+def test_simulate_own_matrices(tmp_path):
+    cfg = _write(tmp_path, OWN, "own.toml")
+    assert main(["simulate", str(cfg), "--out", str(tmp_path / "o")]) == 0
+    rows = _read_csv(tmp_path / "o" / "own.csv")
+    assert len(rows) == 100 and "x2" in rows[0] and "x3" not in rows[0]
+    built = load_config(cfg)
+    np.testing.assert_allclose(np.sort_complex(built["controller"].observer_eigenvalues()), [0.5 - 0.2j, 0.5 + 0.2j])
+    assert built["model"].name == "cart"
+
+
+def test_simulate_reduced_design_on_the_beam(tmp_path):
+    cfg = _write(tmp_path, REDUCED_ON_BEAM, "reduced.toml")
+    assert main(["simulate", str(cfg), "--out", str(tmp_path)]) == 0
+    head = list(_read_csv(tmp_path / "reduced.csv")[0])
+    assert "x4" in head and "xh2" in head and "xh3" not in head
+    built = load_config(cfg)
+    assert built["plant"].n == 4 and built["model"].n == 2 and built["sim"]["observer_delay"] == 1
+
+
+def _replace(text, old, new):
+    assert old in text, old
+    return text.replace(old, new)
+
+
+BASE = EXAMPLE.read_text(encoding="utf-8")
+
+BAD = [
+    # (what, config text, key named, problem named)
+    ("unknown key", _replace(BASE, "Q_diag =", "Qdiag ="), "[design] Qdiag", "did you mean 'Q_diag'"),
+    ("unknown table", _replace(BASE, "[simulation]", "[simulations]"), "simulations", "unknown key"),
+    ("missing table", _replace(_replace(BASE, "[observer]", "#"), "poles = [", "#"), "[observer]", "missing table"),
+    ("missing key", _replace(BASE, "steps = 250", ""), "[simulation] steps", "missing key"),
+    ("missing K", _replace(BASE, "K = 0.25", ""), "[design] K", "missing key"),
+    ("missing surface", _replace(BASE, "Q_diag = [7000, 250, 1, 1]", ""), "[design]", "one of poles"),
+    ("two surfaces", _replace(BASE, "K = 0.25", "K = 0.25\npoles = [0.5, 0.6, 0.7]"), "[design]", "only one"),
+    ("wrong type", _replace(BASE, "K = 0.25", 'K = "0.25"'), "[design] K", "must be a number, got a string"),
+    ("bool as number", _replace(BASE, "phi = 1.0", "phi = true"), "[design] phi", "got a boolean"),
+    ("negative K", _replace(BASE, "K = 0.25", "K = -1"), "[design] K", ">= 0"),
+    ("non-integer steps", _replace(BASE, "steps = 250", "steps = 2.5"), "[simulation] steps", "integer"),
+    ("negative delay", _replace(BASE, "observer_delay = 1", "observer_delay = -1"), "[simulation] observer_delay",
+     ">= 0"),
+    ("wrong shape", _replace(BASE, "[7000, 250, 1, 1]", "[7000, 250, 1]"), "[design] Q_diag", "must have 4 entries"),
+    ("Q not square", _replace(BASE, "Q_diag = [7000, 250, 1, 1]", "Q = [[1, 0], [0, 1]]"), "[design] Q",
+     "shape 4 x 4"),
+    ("ragged Q", _replace(BASE, "Q_diag = [7000, 250, 1, 1]", "Q = [[1, 0], [0]]"), "[design] Q", "same length"),
+    ("place_g pole count", _replace(BASE, "Q_diag = [7000, 250, 1, 1]", "poles = [0.5, 0.6]"), "[design] poles",
+     "must have 3 entries"),
+    ("observer pole count", _replace(BASE, ', "0.985+0.015j", "0.985-0.015j"]', "]"), "[observer] poles",
+     "must have 4 entries"),
+    ("bad complex", _replace(BASE, '"0.744+0.667j"', '"0.744+-0.667q"'), "[observer] poles", "not a complex number"),
+    ("unpaired complex pole", _replace(BASE, '"0.744-0.667j"', '"0.744-0.6j"'), "[observer] poles", "conjugate"),
+    ("unknown builtin", _replace(BASE, 'builtin = "flexible_beam"   ', 'builtin = "flexible_bean"'),
+     "[model] builtin", "flexible_beam"),
+    ("builtin option", _replace(BASE, 'damping = "printed"', 'damping = "none"'), "[model] damping", "physical"),
+    ("builtin unknown option", _replace(BASE, 'damping = "printed"', "order = 4"), "[model] order", "unknown key"),
+    ("x0 length", _replace(BASE, "steps = 250", "steps = 250\nx0 = [0, 0]"), "[simulation] x0", "4 entries"),
+    ("not TOML", BASE + "\nthis is not toml\n", "cfg.toml", "not valid TOML"),
+]
+
+
+@pytest.mark.parametrize("what, text, key, problem", BAD, ids=[b[0] for b in BAD])
+def test_bad_config_names_the_key_and_exits_2(tmp_path, capsys, what, text, key, problem):
+    cfg = _write(tmp_path, text)
+    assert main(["simulate", str(cfg), "--out", str(tmp_path / "out")]) == 2
+    err = capsys.readouterr().err
+    assert key in err and problem in err, err
+    assert "Traceback" not in err
+    assert not (tmp_path / "out" / "cfg.csv").exists()
+
+
+@pytest.mark.parametrize("text, key, problem", [
+    (_replace(OWN, "A = [[1.0, 0.02], [0.0, 1.0]]", "A = [[1.0, 0.02]]"), "[model] A", "square"),
+    (_replace(OWN, "B = [0.0002, 0.02]", "B = [0.0002]"), "[model] B", "2 entries"),
+    (_replace(OWN, "C = [1.0, 0.0]\n", ""), "[model] C", "missing key"),
+    (_replace(OWN, "Ts = 0.02", "Ts = 0"), "[model] Ts", "> 0"),
+    (OWN + '\n[plant]\nA = [[1.0]]\nB = [1.0]\nC = [1.0]\nTs = 0.01\n', "[plant] Ts", "sampling period"),
+    (_replace(OWN, "B = [0.0002, 0.02]", "B = [0.0, 0.0]"), "[model]", "B"),
+])
+def test_bad_own_matrices(tmp_path, capsys, text, key, problem):
+    cfg = _write(tmp_path, text)
+    assert main(["simulate", str(cfg)]) == 2
+    err = capsys.readouterr().err
+    assert key in err and problem in err, err
+
+
+def test_missing_file(tmp_path, capsys):
+    assert main(["simulate", str(tmp_path / "nope.toml")]) == 2
+    assert "cannot read" in capsys.readouterr().err
+
+
+def test_config_error_carries_the_key(tmp_path):
+    with pytest.raises(ConfigError) as info:
+        load_config(_write(tmp_path, _replace(BASE, "K = 0.25", "K = [1]")))
+    assert info.value.key == "[design] K" and isinstance(info.value, ValueError)
+
+
+def test_console_entry_point_exit_code_and_help(tmp_path):
+    cfg = _write(tmp_path, _replace(BASE, "steps = 250", "steps = true"))
+    run = subprocess.run([sys.executable, "-m", "obdsmc", "simulate", str(cfg)], capture_output=True, text=True,
+                         cwd=tmp_path)
+    assert run.returncode == 2
+    assert "[simulation] steps" in run.stderr and "Traceback" not in run.stderr
+    run = subprocess.run([sys.executable, "-m", "obdsmc", "simulate", "--help"], capture_output=True, text=True)
+    assert run.returncode == 0
+    for word in ("Config format", "Q_diag", "observer_delay", "[plant]", "beam.toml"):
+        assert word in run.stdout
+    assert CONFIG_FORMAT.splitlines()[0] in run.stdout and "``" not in run.stdout

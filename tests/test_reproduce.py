@@ -1,0 +1,201 @@
+"""``obdsmc reproduce``: every promised file, the Chapter 4 results as computed, the figures."""
+
+import contextlib
+import csv
+import io
+
+import numpy as np
+import pytest
+
+import obdsmc
+from obdsmc import models, plots
+from obdsmc import reproduce as rep
+from obdsmc.cli import main
+
+
+@pytest.fixture(scope="module")
+def reproduced(tmp_path_factory):
+    """One run of the command line, shared by the tests below (it is the slow part: about 10 s)."""
+    out = tmp_path_factory.mktemp("reproduce")
+    buf = io.StringIO()
+    with contextlib.redirect_stdout(buf):
+        code = main(["reproduce", "--out", str(out)])
+    return out, code, buf.getvalue()
+
+
+@pytest.fixture(scope="module")
+def results(reproduced):
+    out, _, _ = reproduced
+    with (out / "results.csv").open(encoding="utf-8", newline="") as f:
+        return list(csv.DictReader(f))
+
+
+def test_reproduce_writes_the_tables(reproduced):
+    out, code, printed = reproduced
+    assert code == 0
+    wrote = [line.removeprefix("wrote ") for line in printed.splitlines() if line.startswith("wrote ")]
+    assert wrote
+    for f in wrote:
+        p = out / f.rsplit("/", 1)[-1]
+        assert p.exists() and p.stat().st_size > 0
+    text = (out / "designs.md").read_text(encoding="utf-8")
+    assert "[3.4200, 0.9950, -1.4700]" in text and "0.9144" in text
+    assert (out / "designs.csv").stat().st_size > 0
+
+
+def test_every_promised_file_is_written_and_non_empty(reproduced):
+    out, _, printed = reproduced
+    for name in rep.FILES:
+        p = out / name
+        assert p.exists() and p.stat().st_size > 0, name
+        assert f"wrote {p}" in printed
+        if name.endswith(".png"):
+            assert p.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n", name
+    # The beyond-the-thesis analysis section is part of the run too.
+    for name in ("analysis.md", "analysis.csv"):
+        assert (out / name).stat().st_size > 0
+
+
+def test_results_csv_has_one_row_per_design_plant_and_delay(results):
+    assert list(results[0]) == list(rep.RESULT_COLUMNS)
+    keys = [(r["section"], r["plant"], r["observer_delay"]) for r in results]
+    assert len(keys) == len(set((r["design"], r["plant"], r["observer_delay"]) for r in results))
+    s42 = [r for r in results if r["section"].startswith("4.2")]
+    s43 = [r for r in results if r["section"].startswith("4.3")]
+    assert len(s42) == 3 * 2 and len(s43) == 3 * 2
+    assert {r["plant"] for r in s43} == {label for label, _ in rep.section_4_3_plants()}
+    assert {r["observer_delay"] for r in results} == {"0", "1"}
+    for r in results:
+        assert float(r["ISE"]) >= 0 and float(r["max_abs_u"]) > 0
+        assert r["status"] in ("bounded", "diverged")
+        assert (r["diverged_at"] != "") == (r["status"] == "diverged")
+
+
+def test_section_4_2_claims_as_computed(results):
+    """The thesis: every design tracks without delay; with the delay the manual design goes unstable although its
+    eigenvalues are inside the unit circle, and both LQ designs stay bounded."""
+    s42 = [r for r in results if r["section"].startswith("4.2")]
+    for r in s42:
+        if r["observer_delay"] == "0":
+            assert r["status"] == "bounded" and float(r["max_abs_e"]) < 1e-9, r["design"]
+    (manual,) = [r for r in s42 if r["design"].startswith("manual") and r["observer_delay"] == "1"]
+    assert manual["status"] == "diverged" or float(manual["loop_radius"]) > 1
+    eig = [complex(z) for z in manual["eig_Aeq"].split() + manual["observer_eig"].split()]
+    assert np.all(np.abs(eig) < 1)
+    lq = [r for r in s42 if r["design"].startswith("LQ") and r["observer_delay"] == "1"]
+    assert len(lq) == 2
+    for r in lq:
+        assert r["status"] == "bounded" and float(r["loop_radius"]) < 1
+
+
+def test_results_csv_agrees_with_a_direct_simulation(results):
+    """The table is the simulator's output, not a copy of the thesis."""
+    m = models.flexible_beam()
+    H = obdsmc.observer_gain(m.A, m.C, rep.BEAM_OBSERVER_POLES)
+    ctl = obdsmc.Controller(m, obdsmc.place_g(m.A, m.B, [0.5, 0.6, 0.7]), H, 0.3, 1.0)
+    tr = obdsmc.simulate(ctl, obdsmc.xd_lqr(m, rep.HORIZON), observer_delay=1)
+    row = next(r for r in results if r["design"].startswith("manual") and r["observer_delay"] == "1")
+    assert row["diverged_at"] == ("" if tr.diverged_at is None else str(tr.diverged_at))
+    e = tr.y - tr.y_desired
+    assert float(row["ISE"]) == pytest.approx(m.Ts * np.sum(e**2), rel=1e-8)
+
+
+def test_residual_vibration_text_is_generated_from_the_numbers(reproduced):
+    out, _, _ = reproduced
+    text = (out / "results.md").read_text(encoding="utf-8")
+    vib = rep.residual_vibration()
+    assert len(vib) == 6
+    for v in vib:
+        assert f"| {v.plant_label} | {v.observer_delay} | {v.envelope[0]:.3g} | {v.envelope[4]:.3g} | " in text
+        assert f"{v.growth_per_s:.4f}" in text
+        assert v.prediction() in text
+    # The analysis explains the runs: where the resonant modulus is above 1 at every amplitude the vibration grows,
+    # where it is below 1 at every amplitude it dies out, and a stable crossing is a limit cycle of about that size.
+    for v in vib:
+        if not v.crossings and v.moduli.min() > 1:
+            assert v.growth_per_s > 1
+        elif not v.crossings and v.moduli.max() < 1:
+            assert v.roundoff_at is not None or v.growth_per_s < 1
+        else:
+            stable = [x.amplitude for x in v.crossings if x.stable]
+            assert stable and min(abs(v.s_amplitude / a - 1) for a in stable) < 0.15
+
+
+def test_effective_gamma_loop_matrix_is_the_controllers_at_its_own_gamma():
+    case = rep.section_4_3_case(2)
+    plant = models.flexible_beam()
+    for delay in (0, 1):
+        np.testing.assert_allclose(rep._loop(case.controller, plant, delay, case.controller.gamma),
+                                   rep._loop(case.controller, plant, delay), atol=1e-12)
+
+
+@pytest.mark.parametrize("amplitude", [1.0, 1.3, 2.0, 5.0, 25.0])
+def test_sat_describing_function_is_the_first_harmonic(amplitude):
+    phi = 1.0
+    th = np.linspace(0, 2 * np.pi, 20001)[:-1]
+    first = 2 * np.mean(np.clip(amplitude * np.sin(th) / phi, -1, 1) * np.sin(th))
+    assert rep._sat_describing_function(amplitude, phi) == pytest.approx(first / (amplitude / phi), abs=1e-6)
+    if amplitude > phi:
+        n = rep._sat_describing_function(amplitude, phi)
+        assert rep._amplitude_for_gain(n, phi) == pytest.approx(amplitude, rel=1e-9)
+
+
+def test_no_pyplot_figure_is_left_open(reproduced):
+    import sys
+
+    if "matplotlib.pyplot" in sys.modules:
+        assert sys.modules["matplotlib.pyplot"].get_fignums() == []
+
+
+# --------------------------------------------------------------------------------------------------------------
+# plots
+# --------------------------------------------------------------------------------------------------------------
+
+def _reduced_controller():
+    m = models.reduced_beam()
+    return obdsmc.Controller(m, obdsmc.lqsmc(m.A, m.B, np.diag([5.0, 100])),
+                             obdsmc.observer_gain(m.A, m.C, rep.REDUCED_OBSERVER_POLES), 0.25, 1.0)
+
+
+def test_plot_trajectory_same_order_shows_plant_states():
+    case = rep.section_4_2_cases(60)[2]
+    fig = obdsmc.simulate(case.controller, case.xd).plot(title="LQ")
+    titles = [ax.get_title() for ax in fig.axes]
+    assert titles[:4] == plots.state_names(case.controller.model)
+    assert any("output error" in t for t in titles) and any("control" in t for t in titles)
+    labels = [line.get_label() for line in fig.axes[0].get_lines()]
+    assert any("plant" in lab for lab in labels) and any("desired" in lab for lab in labels)
+    assert "LQ" in fig._suptitle.get_text() and "bounded" in fig._suptitle.get_text()
+    assert all(ax.get_xlabel() == "t (s)" for ax in fig.axes)
+
+
+def test_plot_trajectory_other_order_compares_with_the_estimate():
+    ctl = _reduced_controller()
+    tr = obdsmc.simulate(ctl, obdsmc.xd_lqr(ctl.model, 60), plant=models.flexible_beam(printed=True))
+    fig = plots.plot_trajectory(tr)
+    assert len(fig.axes) == ctl.model.n + 4
+    labels = [line.get_label() for line in fig.axes[0].get_lines()]
+    assert not any("plant" in lab for lab in labels) and any("estimate" in lab for lab in labels)
+    assert "order 4" in fig._suptitle.get_text()
+
+
+def test_plot_trajectory_marks_divergence():
+    case = rep.section_4_2_cases()[0]
+    tr = obdsmc.simulate(case.controller, case.xd, observer_delay=1)
+    assert tr.diverged
+    fig = plots.plot_trajectory(tr)
+    assert "DIVERGED" in fig._suptitle.get_text()
+    t_div = tr.diverged_at * tr.controller.model.Ts
+    assert any(np.allclose(line.get_xdata(), t_div) for line in fig.axes[0].get_lines())
+
+
+def test_beam_frequency_response_has_the_pole_and_zero_of_section_4_1():
+    f = np.linspace(5.5, 6.3, 16001)
+    mag = plots.beam_frequency_response(f)
+    assert f[np.argmax(mag)] == pytest.approx(5.8, abs=0.01)
+    assert f[np.argmin(mag)] == pytest.approx(6.0, abs=0.01)
+    # Rigid body: -40 dB per decade well below the resonance.
+    lo = plots.beam_frequency_response([0.1, 1.0])
+    assert lo[0] - lo[1] == pytest.approx(40, abs=0.5)
+    fig = plots.plot_beam_frequency_response()
+    assert fig.axes[0].get_xscale() == "log" and "Hz" in fig.axes[0].get_xlabel()
