@@ -114,10 +114,7 @@ fn check(what: &str, g: &DVector<f64>, want: &[f64]) {
 /// The continuous beam of Section 4.1 with the printed `+2ζω_rp` damping entry.
 fn beam_continuous() -> (DMatrix<f64>, DMatrix<f64>) {
     let (f_rp, f_rz, zeta, a) = (5.8, 6.0, 0.002, 1.2);
-    let (wp, wz) = (
-        2.0 * std::f64::consts::PI * f_rp,
-        2.0 * std::f64::consts::PI * f_rz,
-    );
+    let (wp, wz) = (2.0 * std::f64::consts::PI * f_rp, 2.0 * std::f64::consts::PI * f_rz);
     let r = wp / wz;
     #[rustfmt::skip]
     let ac = DMatrix::from_row_slice(4, 4, &[
@@ -135,10 +132,7 @@ fn real_poles(p: &[f64]) -> Vec<Complex<f64>> {
 }
 
 /// `(Â, A₁₂, Q̂, Q₂₂)`: the reduced LQ problem of `lqsmc.m`, formed as the appendix does.
-fn reduced_lq(
-    cf: &CanonicalForm,
-    q: &DMatrix<f64>,
-) -> (DMatrix<f64>, DMatrix<f64>, DMatrix<f64>, DMatrix<f64>) {
+fn reduced_lq(cf: &CanonicalForm, q: &DMatrix<f64>) -> (DMatrix<f64>, DMatrix<f64>, DMatrix<f64>, DMatrix<f64>) {
     let n = cf.n();
     let m = n - 1;
     let qw = cf.t.transpose() * q * &cf.t;
@@ -254,28 +248,18 @@ fn main() {
     assert!(
         rel(
             &place_g_canonical(&cf_beam, &c_beam).unwrap(),
-            obdsmc::place_g(&phi, &gamma, &beam_poles)
-                .unwrap()
-                .as_slice()
+            obdsmc::place_g(&phi, &gamma, &beam_poles).unwrap().as_slice()
         ) < 1e-14,
         "place_g_canonical with the desired coefficients must reproduce place_g"
     );
     let red_eye = reduced_lq(&cf_beam, &q_eye);
     let red_diag = reduced_lq(&cf_beam, &q_diag);
     let p_beam = obdsmc::dare(&phi, &gam, &q_eye, &r1).unwrap();
-    assert!(
-        p_beam.residual < 1e-10,
-        "dare beam residual {}",
-        p_beam.residual
-    );
+    assert!(p_beam.residual < 1e-10, "dare beam residual {}", p_beam.residual);
     let mut iterations = vec![format!("beam n=4 {}", p_beam.iterations)];
     for (name, (ah, a12, qh, q22)) in [("Q=I", &red_eye), ("Q=diag", &red_diag)] {
         let s = obdsmc::dare(ah, a12, qh, q22).unwrap();
-        assert!(
-            s.residual < 1e-10,
-            "reduced dare {name}: residual {}",
-            s.residual
-        );
+        assert!(s.residual < 1e-10, "reduced dare {name}: residual {}", s.residual);
         iterations.push(format!("reduced {name} {}", s.iterations));
     }
     // The closed loop A - BK whose spectral radius dare checks after the doubling (reduced problem, Q = I).
@@ -284,7 +268,15 @@ fn main() {
 
     println!(
         "obdsmc design core, {} (median of {} batches of ~{:?} each; target <= {} ns for place_g / lqsmc)",
-        if bench_mode { if quick { "quick run" } else { "full run" } } else { "smoke run (no --bench)" },
+        if bench_mode {
+            if quick {
+                "quick run"
+            } else {
+                "full run"
+            }
+        } else {
+            "smoke run (no --bench)"
+        },
         cfg.batches,
         cfg.batch,
         TARGET_NS
@@ -293,9 +285,7 @@ fn main() {
     let load: Vec<&str> = load.split_whitespace().take(3).collect();
     println!(
         "machine: {} logical CPUs, load average {} (other work on the machine inflates the times)",
-        std::thread::available_parallelism()
-            .map(|n| n.get())
-            .unwrap_or(0),
+        std::thread::available_parallelism().map(|n| n.get()).unwrap_or(0),
         load.join(" ")
     );
     println!(
@@ -309,24 +299,18 @@ fn main() {
     );
     println!("{}", "-".repeat(46 + 11 * 2 + 13 + 10 + 8));
 
-    report(
-        &cfg,
-        "place_g   beam n=4, poles [0.5,0.6,0.7]",
-        true,
-        || obdsmc::place_g(black_box(&phi), black_box(&gamma), black_box(&beam_poles)),
-    );
+    report(&cfg, "place_g   beam n=4, poles [0.5,0.6,0.7]", true, || {
+        obdsmc::place_g(black_box(&phi), black_box(&gamma), black_box(&beam_poles))
+    });
     report(&cfg, "place_g   3x3, poles [0.1,0.8]", true, || {
         obdsmc::place_g(black_box(&a3), black_box(&b3), black_box(&p3))
     });
     report(&cfg, "lqsmc     beam n=4, Q=I", true, || {
         obdsmc::lqsmc(black_box(&phi), black_box(&gamma), black_box(&q_eye))
     });
-    report(
-        &cfg,
-        "lqsmc     beam n=4, Q=diag(7000,250,1,1)",
-        true,
-        || obdsmc::lqsmc(black_box(&phi), black_box(&gamma), black_box(&q_diag)),
-    );
+    report(&cfg, "lqsmc     beam n=4, Q=diag(7000,250,1,1)", true, || {
+        obdsmc::lqsmc(black_box(&phi), black_box(&gamma), black_box(&q_diag))
+    });
     report(&cfg, "lqsmc     3x3, Q=diag(1,10,100)", true, || {
         obdsmc::lqsmc(black_box(&a3), black_box(&b3), black_box(&q3))
     });
@@ -336,47 +320,27 @@ fn main() {
     report(&cfg, "CanonicalForm::new   3x3", false, || {
         CanonicalForm::new(black_box(&a3), black_box(&b3))
     });
-    report(
-        &cfg,
-        "place_g_canonical    beam (acker + G=[F 1]T^-1)",
-        false,
-        || place_g_canonical(black_box(&cf_beam), black_box(&c_beam)),
-    );
+    report(&cfg, "place_g_canonical    beam (acker + G=[F 1]T^-1)", false, || {
+        place_g_canonical(black_box(&cf_beam), black_box(&c_beam))
+    });
     report(&cfg, "lqsmc_canonical      beam, Q=I", false, || {
         lqsmc_canonical(black_box(&cf_beam), black_box(&q_eye))
     });
-    report(
-        &cfg,
-        "lqsmc_canonical      beam, Q=diag(7000,250,1,1)",
-        false,
-        || lqsmc_canonical(black_box(&cf_beam), black_box(&q_diag)),
-    );
-    let (ah, a12, qh, q22) = &red_eye;
-    report(
-        &cfg,
-        "dare      reduced 3x3 of lqsmc beam, Q=I",
-        false,
-        || obdsmc::dare(black_box(ah), black_box(a12), black_box(qh), black_box(q22)),
-    );
-    let (ah, a12, qh, q22) = &red_diag;
-    report(
-        &cfg,
-        "dare      reduced 3x3 of lqsmc beam, Q=diag",
-        false,
-        || obdsmc::dare(black_box(ah), black_box(a12), black_box(qh), black_box(q22)),
-    );
-    report(&cfg, "dare      beam n=4 (Phi, Gamma, I, 1)", false, || {
-        obdsmc::dare(
-            black_box(&phi),
-            black_box(&gam),
-            black_box(&q_eye),
-            black_box(&r1),
-        )
+    report(&cfg, "lqsmc_canonical      beam, Q=diag(7000,250,1,1)", false, || {
+        lqsmc_canonical(black_box(&cf_beam), black_box(&q_diag))
     });
-    report(
-        &cfg,
-        "eig::spectral_radius 3x3 (dare's final check)",
-        false,
-        || obdsmc::eig::spectral_radius(black_box(&closed_eye)),
-    );
+    let (ah, a12, qh, q22) = &red_eye;
+    report(&cfg, "dare      reduced 3x3 of lqsmc beam, Q=I", false, || {
+        obdsmc::dare(black_box(ah), black_box(a12), black_box(qh), black_box(q22))
+    });
+    let (ah, a12, qh, q22) = &red_diag;
+    report(&cfg, "dare      reduced 3x3 of lqsmc beam, Q=diag", false, || {
+        obdsmc::dare(black_box(ah), black_box(a12), black_box(qh), black_box(q22))
+    });
+    report(&cfg, "dare      beam n=4 (Phi, Gamma, I, 1)", false, || {
+        obdsmc::dare(black_box(&phi), black_box(&gam), black_box(&q_eye), black_box(&r1))
+    });
+    report(&cfg, "eig::spectral_radius 3x3 (dare's final check)", false, || {
+        obdsmc::eig::spectral_radius(black_box(&closed_eye))
+    });
 }

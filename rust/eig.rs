@@ -16,20 +16,15 @@ pub fn eigenvalues(m: &DMatrix<f64>) -> Result<Vec<Complex<f64>>> {
     }
     if !m.iter().all(|v| v.is_finite()) {
         return Err(Error::Numerical {
-            detail: format!(
-                "a {n}x{n} matrix whose eigenvalues were needed overflowed to non-finite entries"
-            ),
+            detail: format!("a {n}x{n} matrix whose eigenvalues were needed overflowed to non-finite entries"),
         });
     }
     if n == 1 {
         return Ok(vec![Complex::new(m[(0, 0)], 0.0)]);
     }
-    let schur =
-        Schur::try_new(m.clone(), f64::EPSILON, 200 * n).ok_or_else(|| Error::Numerical {
-            detail: format!(
-                "the Schur iteration for the eigenvalues of a {n}x{n} matrix did not converge"
-            ),
-        })?;
+    let schur = Schur::try_new(m.clone(), f64::EPSILON, 200 * n).ok_or_else(|| Error::Numerical {
+        detail: format!("the Schur iteration for the eigenvalues of a {n}x{n} matrix did not converge"),
+    })?;
     let mut ev: Vec<Complex<f64>> = schur.complex_eigenvalues().iter().cloned().collect();
     sort(&mut ev);
     Ok(ev)
@@ -73,11 +68,7 @@ pub fn match_distance(a: &[Complex<f64>], b: &[Complex<f64>]) -> f64 {
     let mut used = vec![false; b.len()];
     let mut worst: f64 = 0.0;
     let mut order: Vec<usize> = (0..a.len()).collect();
-    let nearest = |z: Complex<f64>| {
-        b.iter()
-            .map(|w| (z - w).norm())
-            .fold(f64::INFINITY, f64::min)
-    };
+    let nearest = |z: Complex<f64>| b.iter().map(|w| (z - w).norm()).fold(f64::INFINITY, f64::min);
     order.sort_by(|&i, &j| nearest(a[i]).total_cmp(&nearest(a[j])));
     for i in order {
         // NaN distances count as infinite, so an unused partner is always found.

@@ -80,11 +80,19 @@ impl fmt::Display for Error {
             }
             Error::Parameter { arg, detail } => write!(f, "{arg}: {detail}"),
             Error::Poles { arg, detail } => write!(f, "{arg}: {detail}"),
-            Error::NotControllable { test, measure, tolerance } => write!(
+            Error::NotControllable {
+                test,
+                measure,
+                tolerance,
+            } => write!(
                 f,
                 "(A, B) is not controllable: {test} = {measure:.3e} fails the tolerance {tolerance:.3e}"
             ),
-            Error::NotObservable { test, measure, tolerance } => write!(
+            Error::NotObservable {
+                test,
+                measure,
+                tolerance,
+            } => write!(
                 f,
                 "(A, C) is not observable: {test} = {measure:.3e} fails the tolerance {tolerance:.3e}"
             ),

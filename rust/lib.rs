@@ -18,6 +18,9 @@ pub mod poly;
 pub mod sim;
 pub mod validate;
 
+#[cfg(test)]
+mod testutil;
+
 #[cfg(feature = "python")]
 mod python;
 

@@ -42,10 +42,7 @@ pub(crate) fn mul_monic(c: &mut Vec<f64>, factor: &[f64]) {
 pub fn from_roots(arg: &str, roots: &[Complex<f64>]) -> Result<Vec<f64>> {
     for (i, z) in roots.iter().enumerate() {
         if !z.re.is_finite() || !z.im.is_finite() {
-            return Err(Error::poles(
-                arg,
-                format!("pole {i} is {z}; poles must be finite"),
-            ));
+            return Err(Error::poles(arg, format!("pole {i} is {z}; poles must be finite")));
         }
     }
     let mut used = vec![false; roots.len()];
@@ -149,20 +146,13 @@ mod tests {
     use super::*;
 
     fn close(a: &[f64], b: &[f64], tol: f64) -> bool {
-        a.len() == b.len()
-            && a.iter()
-                .zip(b)
-                .all(|(x, y)| (x - y).abs() <= tol * (1.0 + y.abs()))
+        a.len() == b.len() && a.iter().zip(b).all(|(x, y)| (x - y).abs() <= tol * (1.0 + y.abs()))
     }
 
     #[test]
     fn roots_real_and_complex() {
         // (λ - 0.5)(λ² - 2·0.1λ + 0.1² + 0.2²)
-        let r = [
-            Complex::new(0.5, 0.0),
-            Complex::new(0.1, 0.2),
-            Complex::new(0.1, -0.2),
-        ];
+        let r = [Complex::new(0.5, 0.0), Complex::new(0.1, 0.2), Complex::new(0.1, -0.2)];
         let c = from_roots("poles", &r).unwrap();
         let expect = [-0.5 * 0.05, 0.05 + 0.1, -0.2 - 0.5];
         assert!(close(&c, &expect, 1e-15), "{c:?}");
@@ -180,21 +170,13 @@ mod tests {
         // A of Section 3.5: trace 13, det 0, principal 2x2 minors sum to -36, so det(λI - A) = λ³ - 13λ² - 36λ.
         let a = DMatrix::from_row_slice(3, 3, &[1.0, 2.0, 3.0, 4.0, 5.0, 6.0, 9.0, 8.0, 7.0]);
         let c = charpoly(&a);
-        assert!(
-            c[0].abs() < 1e-12 && close(&c[1..], &[-36.0, -13.0], 1e-13),
-            "{c:?}"
-        );
+        assert!(c[0].abs() < 1e-12 && close(&c[1..], &[-36.0, -13.0], 1e-13), "{c:?}");
     }
 
     #[test]
     fn cayley_hamilton_on_seeded_matrices() {
         let mut seed = 12345u64;
-        let mut rnd = || {
-            seed = seed
-                .wrapping_mul(6364136223846793005)
-                .wrapping_add(1442695040888963407);
-            ((seed >> 11) as f64 / (1u64 << 53) as f64) * 2.0 - 1.0
-        };
+        let mut rnd = || crate::testutil::rnd(&mut seed);
         for n in 1..=8 {
             let a = DMatrix::from_fn(n, n, |_, _| rnd());
             let c = charpoly(&a);

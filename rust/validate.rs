@@ -61,10 +61,7 @@ pub fn finite_output<'a>(what: &str, values: impl IntoIterator<Item = &'a f64>) 
 /// A finite, non-empty square matrix; returns its order.
 pub fn square(arg: &str, m: &DMatrix<f64>) -> Result<usize> {
     if m.nrows() == 0 || m.ncols() == 0 {
-        return Err(Error::shape(
-            arg,
-            format!("is empty ({}x{})", m.nrows(), m.ncols()),
-        ));
+        return Err(Error::shape(arg, format!("is empty ({}x{})", m.nrows(), m.ncols())));
     }
     if m.nrows() != m.ncols() {
         return Err(Error::shape(
@@ -79,10 +76,7 @@ pub fn square(arg: &str, m: &DMatrix<f64>) -> Result<usize> {
 /// A finite matrix with `rows` rows and at least one column; returns its number of columns.
 pub fn with_rows(arg: &str, m: &DMatrix<f64>, rows: usize, other: &str) -> Result<usize> {
     if m.ncols() == 0 {
-        return Err(Error::shape(
-            arg,
-            format!("is empty ({}x{})", m.nrows(), m.ncols()),
-        ));
+        return Err(Error::shape(arg, format!("is empty ({}x{})", m.nrows(), m.ncols())));
     }
     if m.nrows() != rows {
         return Err(Error::shape(
@@ -103,11 +97,7 @@ pub fn exact(arg: &str, m: &DMatrix<f64>, rows: usize, cols: usize, why: &str) -
     if m.nrows() != rows || m.ncols() != cols {
         return Err(Error::shape(
             arg,
-            format!(
-                "must be {rows}x{cols} ({why}), got {}x{}",
-                m.nrows(),
-                m.ncols()
-            ),
+            format!("must be {rows}x{cols} ({why}), got {}x{}", m.nrows(), m.ncols()),
         ));
     }
     finite(arg, m)
@@ -172,11 +162,7 @@ pub fn psd(arg: &str, m: &DMatrix<f64>, n: usize, why: &str) -> Result<DMatrix<f
 pub fn pd(arg: &str, m: &DMatrix<f64>, size: usize, why: &str) -> Result<DMatrix<f64>> {
     exact(arg, m, size, size, why)?;
     let s = symmetrised(arg, m)?;
-    let lmin = if size == 1 {
-        s[(0, 0)]
-    } else {
-        min_eigenvalue(&s)
-    };
+    let lmin = if size == 1 { s[(0, 0)] } else { min_eigenvalue(&s) };
     // Definiteness relative to the norm: a smallest eigenvalue below n·eps·‖M‖ is numerically singular.
     if !(lmin > (size as f64) * f64::EPSILON * s.norm()) || Cholesky::new(s.clone()).is_none() {
         return Err(Error::weight(
@@ -219,12 +205,7 @@ mod tests {
     fn non_finite_names_the_entry() {
         let m = DMatrix::from_row_slice(2, 2, &[1.0, f64::NAN, 0.0, 1.0]);
         match square("A", &m).unwrap_err() {
-            Error::NonFinite {
-                arg,
-                row,
-                col,
-                value,
-            } => {
+            Error::NonFinite { arg, row, col, value } => {
                 assert_eq!((arg.as_str(), row, col), ("A", 0, 1));
                 assert!(value.is_nan());
             }

@@ -20,7 +20,7 @@ import numpy as np
 
 from obdsmc import _core
 from obdsmc._core import ParameterError
-from obdsmc.control import Controller, Model, _delay
+from obdsmc.control import Controller, Model, _delay, _seed
 
 __all__ = [
     "DelayMargin",
@@ -316,8 +316,7 @@ def _robust(family, model, H, plant, observer_delay, input_delay, phi, xd, bound
     if int(samples) * int(rounds) > MAX_CANDIDATES:
         raise ParameterError(f"samples: samples x rounds = {int(samples) * int(rounds)} exceeds {MAX_CANDIDATES} "
                              "candidates")
-    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or not 0 <= seed < 2**64:
-        raise ParameterError(f"seed: must be an integer in [0, 2**64), got {seed!r}")
+    seed = _seed(seed)
     if xd is not None:
         xd = np.ascontiguousarray(v.matrix(xd, "xd"))
     params, rho, cost, best, G = _core.robust_search(

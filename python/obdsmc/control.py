@@ -382,6 +382,12 @@ def _signal(x, name, steps):
     return arr, None
 
 
+def _seed(seed) -> int:
+    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or not 0 <= seed < 2**64:
+        raise ParameterError(f"seed: must be an integer in [0, 2**64), got {seed!r}")
+    return int(seed)
+
+
 #: The longest delay accepted, in samples (the Rust core's limit).
 MAX_DELAY = 100_000
 
@@ -472,10 +478,9 @@ def simulate(controller, xd, *, plant=None, observer_delay=0, input_delay=0, x0=
     nz, nz_std = _signal(noise, "noise", steps)
     umax = None if u_max is None else v.scalar(u_max, "u_max")
     bound = v.scalar(divergence_bound, "divergence_bound")
-    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or not 0 <= seed < 2**64:
-        raise ParameterError(f"seed: must be an integer in [0, 2**64), got {seed!r}")
+    seed = _seed(seed)
     out = _core.simulate(m.A, m.B, m.C, controller.H, controller.G, controller.K, controller.phi,
-                         p.A, p.B, p.C, xd, x0, xh0, od, idl, umax, bound, w, w_std, nz, nz_std, int(seed))
+                         p.A, p.B, p.C, xd, x0, xh0, od, idl, umax, bound, w, w_std, nz, nz_std, seed)
     length = out["u"].shape[0]
     return Trajectory(
         t=np.arange(length) * m.Ts,

@@ -27,7 +27,6 @@ use nalgebra::{DMatrix, DVector};
 
 use crate::error::{Error, Result};
 use crate::sim::step::{Design, Plant};
-use crate::validate;
 
 /// The largest delay [`loop_matrix`] accepts (the matrix grows with it).
 pub const MAX_LOOP_DELAY: usize = 2_000;
@@ -70,43 +69,15 @@ pub fn layer_gain(d: &Design) -> Result<DVector<f64>> {
 ///
 /// # Errors
 /// Shapes and finiteness naming the matrix; [`Error::Parameter`] for `φ ≤ 0` or `K < 0`; [`Error::Surface`].
-pub fn loop_matrix(
-    d: &Design,
-    p: &Plant,
-    observer_delay: usize,
-    input_delay: usize,
-) -> Result<LoopMatrix> {
-    let n = validate::square("A", &d.a)?;
-    for (arg, v) in [("B", &d.b), ("C", &d.c), ("H", &d.h), ("G", &d.g)] {
-        validate::vec_len(arg, v, n, "the order of A")?;
-    }
-    let np = validate::square("plant A", &p.a)?;
-    validate::vec_len("plant B", &p.b, np, "the order of the plant's A")?;
-    validate::vec_len("plant C", &p.c, np, "the order of the plant's A")?;
-    if !(d.phi.is_finite() && d.phi > 0.0) {
-        return Err(Error::parameter(
-            "phi",
-            format!(
-                "the boundary-layer thickness must be positive, got {}",
-                d.phi
-            ),
-        ));
-    }
-    if !(d.k.is_finite() && d.k >= 0.0) {
-        return Err(Error::parameter(
-            "K",
-            format!(
-                "the sliding gain must be non-negative and finite, got {}",
-                d.k
-            ),
-        ));
-    }
-    for (arg, dl) in [
-        ("observer_delay", observer_delay),
-        ("input_delay", input_delay),
-    ] {
+pub fn loop_matrix(d: &Design, p: &Plant, observer_delay: usize, input_delay: usize) -> Result<LoopMatrix> {
+    let n = d.validate()?;
+    let np = p.validate()?;
+    for (arg, dl) in [("observer_delay", observer_delay), ("input_delay", input_delay)] {
         if dl > MAX_LOOP_DELAY {
-            return Err(Error::parameter(arg, format!("the loop matrix is built for at most {MAX_LOOP_DELAY} samples of delay, got {dl}")));
+            return Err(Error::parameter(
+                arg,
+                format!("the loop matrix is built for at most {MAX_LOOP_DELAY} samples of delay, got {dl}"),
+            ));
         }
     }
     let l = layer_gain(d)?;
@@ -118,8 +89,7 @@ pub fn loop_matrix(
     // plant: x' = Ap x + Bp u(k - d_in)
     m.view_mut((ix, ix), (np, np)).copy_from(&p.a);
     if di == 0 {
-        m.view_mut((ix, ie), (np, n))
-            .copy_from(&(&p.b * l.transpose()));
+        m.view_mut((ix, ie), (np, n)).copy_from(&(&p.b * l.transpose()));
     } else {
         m.view_mut((ix, iu + di - 1), (np, 1)).copy_from(&p.b);
     }
@@ -130,8 +100,7 @@ pub fn loop_matrix(
         let extra = &d.b * l.transpose();
         let mut blk = m.view_mut((ie, ie), (n, n));
         blk += extra;
-        m.view_mut((ie, ix), (n, np))
-            .copy_from(&(&d.h * p.c.transpose()));
+        m.view_mut((ie, ix), (n, np)).copy_from(&(&d.h * p.c.transpose()));
     } else {
         m.view_mut((ie, iu + dd - 1), (n, 1)).copy_from(&d.b);
         m.view_mut((ie, iy + dd - 1), (n, 1)).copy_from(&d.h);
@@ -173,12 +142,7 @@ mod tests {
     use crate::sim::step::{Loop, Options};
     use crate::sim::trajectory::{simulate, Signal};
 
-    fn rnd(seed: &mut u64) -> f64 {
-        *seed = seed
-            .wrapping_mul(6364136223846793005)
-            .wrapping_add(1442695040888963407);
-        ((*seed >> 11) as f64 / (1u64 << 53) as f64) * 2.0 - 1.0
-    }
+    use crate::testutil::rnd;
 
     fn random_design(n: usize, seed: &mut u64) -> Design {
         let a = DMatrix::from_fn(n, n, |_, _| rnd(seed) / n as f64);
@@ -216,26 +180,16 @@ mod tests {
             let lm = loop_matrix(&d, &p, 0, 0).unwrap();
             assert_eq!(lm.m.nrows(), 2 * n);
             let got = eig::eigenvalues(&lm.m).unwrap();
-            let mut want =
-                eig::eigenvalues(&equivalent_matrix(&d.a, &d.b, &d.g, 0.75).unwrap()).unwrap();
+            let mut want = eig::eigenvalues(&equivalent_matrix(&d.a, &d.b, &d.g, 0.75).unwrap()).unwrap();
             want.extend(eig::eigenvalues(&(&d.a - &d.h * d.c.transpose())).unwrap());
-            assert!(
-                eig::match_distance(&got, &want) < 1e-6,
-                "n={n}: {got:?} vs {want:?}"
-            );
+            assert!(eig::match_distance(&got, &want) < 1e-6, "n={n}: {got:?} vs {want:?}");
         }
     }
 
     #[test]
     fn small_signal_simulation_follows_the_matrix_exactly() {
         let mut seed = 3u64;
-        for &(n, np, od, id) in &[
-            (2, 2, 0, 0),
-            (3, 3, 1, 0),
-            (3, 3, 0, 2),
-            (2, 4, 2, 1),
-            (3, 5, 3, 3),
-        ] {
+        for &(n, np, od, id) in &[(2, 2, 0, 0), (3, 3, 1, 0), (3, 3, 0, 2), (2, 4, 2, 1), (3, 5, 3, 3)] {
             // A wide layer (same γ = 0.75): the linear regime holds however the loop grows.
             let d = Design {
                 k: 0.25e9,
@@ -267,15 +221,7 @@ mod tests {
                 divergence_bound: 1e300,
             };
             let lp = Loop::new(&d, &p, opts).unwrap();
-            let tr = simulate(
-                &lp,
-                &vec![0.0; (steps + 1) * n],
-                &x0,
-                &xh0,
-                Signal::Zero,
-                Signal::Zero,
-            )
-            .unwrap();
+            let tr = simulate(&lp, &vec![0.0; (steps + 1) * n], &x0, &xh0, Signal::Zero, Signal::Zero).unwrap();
             assert!(tr.s.iter().all(|s| s.abs() < d.phi));
             let mut z = DVector::zeros(lm.m.nrows());
             z.rows_mut(0, np).copy_from(&x0);

@@ -72,17 +72,11 @@ fn surface_of(p: &Problem<'_>, theta: &[f64]) -> Result<DVector<f64>> {
     let n = p.design.a.nrows();
     match p.family {
         Family::Lqsmc => {
-            let q = DMatrix::from_diagonal(&DVector::from_iterator(
-                n,
-                theta[..n].iter().map(|l| 10f64.powf(*l)),
-            ));
+            let q = DMatrix::from_diagonal(&DVector::from_iterator(n, theta[..n].iter().map(|l| 10f64.powf(*l))));
             surface::lqsmc(&p.design.a, &p.design.b, &q)
         }
         Family::PlaceG => {
-            let poles: Vec<Complex<f64>> = theta[..n - 1]
-                .iter()
-                .map(|r| Complex::new(*r, 0.0))
-                .collect();
+            let poles: Vec<Complex<f64>> = theta[..n - 1].iter().map(|r| Complex::new(*r, 0.0)).collect();
             surface::place_g(&p.design.a, &p.design.b, &poles)
         }
     }
@@ -136,12 +130,11 @@ pub fn evaluate(p: &Problem<'_>, theta: &[f64]) -> Candidate {
         k: p.design.phi * (1.0 - gamma),
         ..p.design.clone()
     };
-    let rho = match loop_matrix(&d, &p.plant, p.observer_delay, p.input_delay)
-        .and_then(|lm| eig::spectral_radius(&lm.m))
-    {
-        Ok(r) if r.is_finite() => r,
-        _ => return fail,
-    };
+    let rho =
+        match loop_matrix(&d, &p.plant, p.observer_delay, p.input_delay).and_then(|lm| eig::spectral_radius(&lm.m)) {
+            Ok(r) if r.is_finite() => r,
+            _ => return fail,
+        };
     let cost = match p.xd {
         Some(xd) => tracking_cost(&d, &p.plant, p.observer_delay, p.input_delay, xd),
         None => f64::INFINITY,
@@ -182,12 +175,7 @@ fn ranked(all: &[Candidate]) -> Vec<usize> {
 ///
 /// # Errors
 /// Bad bounds, sizes, or `xd`; the search itself never fails (failed designs count as `ρ = ∞`).
-pub fn search(
-    p: &Problem<'_>,
-    samples: usize,
-    rounds: usize,
-    seed: u64,
-) -> Result<(Vec<Candidate>, usize)> {
+pub fn search(p: &Problem<'_>, samples: usize, rounds: usize, seed: u64) -> Result<(Vec<Candidate>, usize)> {
     let n = p.design.a.nrows();
     let dim = match p.family {
         Family::Lqsmc => n + 1,
@@ -208,10 +196,7 @@ pub fn search(
         }
     }
     if samples == 0 || rounds == 0 {
-        return Err(Error::parameter(
-            "samples",
-            "samples and rounds must be positive",
-        ));
+        return Err(Error::parameter("samples", "samples and rounds must be positive"));
     }
     if samples.saturating_mul(rounds) > MAX_CANDIDATES {
         return Err(Error::parameter(
@@ -222,10 +207,7 @@ pub fn search(
             ),
         ));
     }
-    for (arg, dl) in [
-        ("observer_delay", p.observer_delay),
-        ("input_delay", p.input_delay),
-    ] {
+    for (arg, dl) in [("observer_delay", p.observer_delay), ("input_delay", p.input_delay)] {
         if dl > MAX_LOOP_DELAY {
             return Err(Error::parameter(
                 arg,
@@ -233,13 +215,8 @@ pub fn search(
             ));
         }
     }
-    let np = crate::validate::square("plant A", &p.plant.a)?;
-    crate::validate::vec_len("plant B", &p.plant.b, np, "the order of the plant's A")?;
-    crate::validate::vec_len("plant C", &p.plant.c, np, "the order of the plant's A")?;
-    crate::validate::square("A", &p.design.a)?;
-    for (arg, v) in [("B", &p.design.b), ("C", &p.design.c), ("H", &p.design.h)] {
-        crate::validate::vec_len(arg, v, n, "the order of A")?;
-    }
+    p.plant.validate()?;
+    p.design.validate()?;
     if let Some(xd) = p.xd {
         validate_xd(xd, n)?;
     }

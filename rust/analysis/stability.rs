@@ -51,12 +51,7 @@ pub struct Stability {
 pub const NOMINAL_TOL: f64 = 1e-6;
 
 /// Eigenvalues, ρ and the dominant part of the loop with the given delays.
-pub fn stability(
-    d: &Design,
-    p: &Plant,
-    observer_delay: usize,
-    input_delay: usize,
-) -> Result<Stability> {
+pub fn stability(d: &Design, p: &Plant, observer_delay: usize, input_delay: usize) -> Result<Stability> {
     let lm = loop_matrix(d, p, observer_delay, input_delay)?;
     let mut ev = eig::eigenvalues(&lm.m)?;
     ev.sort_by(|a, b| {
@@ -69,11 +64,7 @@ pub fn stability(
     let gamma = 1.0 - d.k / d.phi;
     let aeq = eig::eigenvalues(&equivalent_matrix(&d.a, &d.b, &d.g, gamma)?)?;
     let obs = eig::eigenvalues(&(&d.a - &d.h * d.c.transpose()))?;
-    let nearest = |set: &[Complex<f64>]| {
-        set.iter()
-            .map(|z| (z - dominant).norm())
-            .fold(f64::INFINITY, f64::min)
-    };
+    let nearest = |set: &[Complex<f64>]| set.iter().map(|z| (z - dominant).norm()).fold(f64::INFINITY, f64::min);
     let (da, dobs) = (nearest(&aeq), nearest(&obs));
     let tol = NOMINAL_TOL * dominant.norm().max(1.0);
     let dominant_part = if da <= tol && da <= dobs {
@@ -102,13 +93,7 @@ pub enum DelayKind {
 }
 
 /// `ρ(M)` for the varied delay `0, 1, …, max_delay` (the other held at `other`).
-pub fn delay_rhos(
-    d: &Design,
-    p: &Plant,
-    kind: DelayKind,
-    max_delay: usize,
-    other: usize,
-) -> Result<Vec<f64>> {
+pub fn delay_rhos(d: &Design, p: &Plant, kind: DelayKind, max_delay: usize, other: usize) -> Result<Vec<f64>> {
     if max_delay > MAX_LOOP_DELAY {
         return Err(Error::parameter(
             "max_delay",
@@ -175,10 +160,7 @@ mod tests {
             h: DVector::from_element(1, 0.6),
             ..d.clone()
         }; // observer pole 0.3
-        assert_eq!(
-            stability(&slow_obs, &p, 0, 0).unwrap().dominant_part,
-            Part::Aeq
-        );
+        assert_eq!(stability(&slow_obs, &p, 0, 0).unwrap().dominant_part, Part::Aeq);
         let delayed = stability(&d, &p, 3, 0).unwrap();
         assert_eq!(delayed.eigenvalues.len(), 2 + 3 + 3);
     }

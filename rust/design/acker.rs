@@ -25,10 +25,7 @@ pub fn acker(a: &DMatrix<f64>, b: &DVector<f64>, poles: &[Complex<f64>]) -> Resu
     if poles.len() != n {
         return Err(Error::poles(
             "poles",
-            format!(
-                "acker needs n = {n} poles (one per state), got {}",
-                poles.len()
-            ),
+            format!("acker needs n = {n} poles (one per state), got {}", poles.len()),
         ));
     }
     let c = poly::from_roots("poles", poles)?;
@@ -40,11 +37,7 @@ pub fn acker(a: &DMatrix<f64>, b: &DVector<f64>, poles: &[Complex<f64>]) -> Resu
 
 /// Ackermann's formula for the monic polynomial with coefficients `c` (lowest first, leading 1 omitted), on a
 /// pair already known to be controllable.
-pub(crate) fn acker_unchecked(
-    a: &DMatrix<f64>,
-    b: &DVector<f64>,
-    c: &[f64],
-) -> Result<DVector<f64>> {
+pub(crate) fn acker_unchecked(a: &DMatrix<f64>, b: &DVector<f64>, c: &[f64]) -> Result<DVector<f64>> {
     let n = a.nrows();
     let mut cx = DMatrix::zeros(n, n);
     let mut col = b.clone();
@@ -56,13 +49,11 @@ pub(crate) fn acker_unchecked(
     }
     let mut en = DVector::zeros(n);
     en[n - 1] = 1.0;
-    let v = LU::new(cx.transpose())
-        .solve(&en)
-        .ok_or(Error::NotControllable {
-            test: "the LU factorisation of the controllability matrix (exactly singular)",
-            measure: 0.0,
-            tolerance: 0.0,
-        })?;
+    let v = LU::new(cx.transpose()).solve(&en).ok_or(Error::NotControllable {
+        test: "the LU factorisation of the controllability matrix (exactly singular)",
+        measure: 0.0,
+        tolerance: 0.0,
+    })?;
     // k = Σ_{i=0}^{n} c_i vᵀ Aⁱ with c_n = 1, by Horner on row vectors: k = ((vᵀ A + c_{n-1} vᵀ) A + …) + c₀ vᵀ.
     let vt = v.transpose();
     let mut k = vt.clone();
@@ -90,18 +81,11 @@ mod tests {
     #[test]
     fn places_seeded_random_systems() {
         let mut seed = 7u64;
-        let mut rnd = || {
-            seed = seed
-                .wrapping_mul(6364136223846793005)
-                .wrapping_add(1442695040888963407);
-            ((seed >> 11) as f64 / (1u64 << 53) as f64) * 2.0 - 1.0
-        };
+        let mut rnd = || crate::testutil::rnd(&mut seed);
         for n in 1..=6 {
             let a = DMatrix::from_fn(n, n, |_, _| rnd());
             let b = DVector::from_fn(n, |_, _| rnd());
-            let mut poles: Vec<Complex<f64>> = (0..n)
-                .map(|i| Complex::new(0.1 * i as f64 - 0.2, 0.0))
-                .collect();
+            let mut poles: Vec<Complex<f64>> = (0..n).map(|i| Complex::new(0.1 * i as f64 - 0.2, 0.0)).collect();
             if n >= 2 {
                 poles[0] = Complex::new(0.3, 0.4);
                 poles[1] = Complex::new(0.3, -0.4);

@@ -32,12 +32,8 @@ pub fn c2d(ac: &DMatrix<f64>, bc: &DMatrix<f64>, ts: f64) -> Result<(DMatrix<f64
     }
     // nalgebra's exp picks its number of squarings from norms of powers of the matrix; past about 1e30 those
     // overflow and the squaring count saturates (it would loop for ever). No physical Ac·Ts comes near.
-    let norm1 = (0..n)
-        .map(|j| (ac.column(j) * ts).lp_norm(1))
-        .fold(0.0, f64::max)
-        + (0..m)
-            .map(|j| (bc.column(j) * ts).lp_norm(1))
-            .fold(0.0, f64::max);
+    let norm1 = (0..n).map(|j| (ac.column(j) * ts).lp_norm(1)).fold(0.0, f64::max)
+        + (0..m).map(|j| (bc.column(j) * ts).lp_norm(1)).fold(0.0, f64::max);
     if !(norm1 <= MAX_NORM) {
         return Err(Error::parameter(
             "Ts",
@@ -59,10 +55,7 @@ pub fn c2d(ac: &DMatrix<f64>, bc: &DMatrix<f64>, ts: f64) -> Result<(DMatrix<f64
             ),
         });
     }
-    Ok((
-        e.view((0, 0), (n, n)).into_owned(),
-        e.view((0, n), (n, m)).into_owned(),
-    ))
+    Ok((e.view((0, 0), (n, n)).into_owned(), e.view((0, n), (n, m)).into_owned()))
 }
 
 #[cfg(test)]

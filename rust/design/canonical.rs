@@ -74,11 +74,7 @@ pub fn staircase(a: &DMatrix<f64>, b: &DVector<f64>) -> (f64, DMatrix<f64>) {
     a1 -= &v * (w.transpose() * (2.0 / vv)); // P A = A - 2 v (vᵀ A) / vᵀv
     let z = &a1 * &v;
     a1 -= (&z * v.transpose()) * (2.0 / vv); // (P A) P
-    let h = if n > 2 {
-        Hessenberg::new(a1).unpack_h()
-    } else {
-        a1
-    };
+    let h = if n > 2 { Hessenberg::new(a1).unpack_h() } else { a1 };
     let mut min_sub = f64::INFINITY;
     for i in 0..n - 1 {
         min_sub = min_sub.min(h[(i + 1, i)].abs());
@@ -89,11 +85,7 @@ pub fn staircase(a: &DMatrix<f64>, b: &DVector<f64>) -> (f64, DMatrix<f64>) {
 /// Condition number in the 1-norm from a matrix and the LU factors of its transpose.
 fn cond1(t: &DMatrix<f64>, lu_t: &LU<f64, nalgebra::Dyn, nalgebra::Dyn>) -> f64 {
     let n = t.nrows();
-    let norm1 = |m: &DMatrix<f64>| {
-        (0..m.ncols())
-            .map(|j| m.column(j).lp_norm(1))
-            .fold(0.0, f64::max)
-    };
+    let norm1 = |m: &DMatrix<f64>| (0..m.ncols()).map(|j| m.column(j).lp_norm(1)).fold(0.0, f64::max);
     match lu_t.solve(&DMatrix::identity(n, n)) {
         // (Tᵀ)⁻¹ = (T⁻¹)ᵀ, whose ∞-norm is the 1-norm of T⁻¹.
         Some(inv_t) => {
@@ -128,11 +120,7 @@ pub fn validate_pair(a: &DMatrix<f64>, b: &DVector<f64>) -> Result<usize> {
 }
 
 /// Runs the staircase test; `observer` selects the wording for the dual pair `(Aᵀ, Cᵀ)`.
-pub fn require_controllable(
-    a: &DMatrix<f64>,
-    b: &DVector<f64>,
-    observer: bool,
-) -> Result<(f64, DMatrix<f64>)> {
+pub fn require_controllable(a: &DMatrix<f64>, b: &DVector<f64>, observer: bool) -> Result<(f64, DMatrix<f64>)> {
     let (mu, h) = staircase(a, b);
     if !(mu > STAIRCASE_TOL) {
         let test = if b.norm() == 0.0 {
@@ -260,10 +248,7 @@ mod tests {
         assert!((c.t.column(n - 1) - &b).norm() < 1e-14);
         // T⁻¹ A T = Aw  ⇔  A T = T Aw
         assert!((&a * &c.t - &c.t * &c.aw).norm() < 1e-12 * a.norm() * c.t.norm());
-        assert_eq!(
-            c.a11(),
-            DMatrix::from_row_slice(2, 2, &[0.0, 1.0, 0.0, 0.0])
-        );
+        assert_eq!(c.a11(), DMatrix::from_row_slice(2, 2, &[0.0, 1.0, 0.0, 0.0]));
         assert_eq!(c.a12(), DVector::from_column_slice(&[0.0, 1.0]));
     }
 
@@ -292,11 +277,7 @@ mod tests {
     #[test]
     fn near_uncontrollable_pair_is_rejected_by_conditioning() {
         // Two modes 1e-7 apart, both reachable: the staircase passes, T is hopelessly ill-conditioned.
-        let a = DMatrix::from_row_slice(
-            3,
-            3,
-            &[0.5, 0.0, 0.0, 0.0, 0.5 + 1e-7, 0.0, 0.0, 0.0, 0.5 + 2e-7],
-        );
+        let a = DMatrix::from_row_slice(3, 3, &[0.5, 0.0, 0.0, 0.0, 0.5 + 1e-7, 0.0, 0.0, 0.0, 0.5 + 2e-7]);
         let b = DVector::from_column_slice(&[1.0, 1.0, 1.0]);
         let e = CanonicalForm::new(&a, &b).unwrap_err();
         assert!(matches!(e, Error::NotControllable { .. }), "{e}");

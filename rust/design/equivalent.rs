@@ -50,11 +50,7 @@ fn validate_surface(a: &DMatrix<f64>, b: &DVector<f64>, g: &DVector<f64>) -> Res
 }
 
 /// `A_s = (I - B G / (G B)) A`, equation (3.11).
-pub fn sliding_matrix(
-    a: &DMatrix<f64>,
-    b: &DVector<f64>,
-    g: &DVector<f64>,
-) -> Result<DMatrix<f64>> {
+pub fn sliding_matrix(a: &DMatrix<f64>, b: &DVector<f64>, g: &DVector<f64>) -> Result<DMatrix<f64>> {
     let (_, gb) = validate_surface(a, b, g)?;
     // (I - b gᵀ/gb) A = A - b (gᵀ A) / gb
     let ga = a.tr_mul(g); // Aᵀ g = (gᵀ A)ᵀ
@@ -64,17 +60,9 @@ pub fn sliding_matrix(
 }
 
 /// `A_eq = A - B G / (G B) (A - γ I)`, equation (3.12).
-pub fn equivalent_matrix(
-    a: &DMatrix<f64>,
-    b: &DVector<f64>,
-    g: &DVector<f64>,
-    gamma: f64,
-) -> Result<DMatrix<f64>> {
+pub fn equivalent_matrix(a: &DMatrix<f64>, b: &DVector<f64>, g: &DVector<f64>, gamma: f64) -> Result<DMatrix<f64>> {
     if !gamma.is_finite() {
-        return Err(Error::parameter(
-            "gamma",
-            format!("must be finite, got {gamma}"),
-        ));
+        return Err(Error::parameter("gamma", format!("must be finite, got {gamma}")));
     }
     let (_, gb) = validate_surface(a, b, g)?;
     // gᵀ (A - γ I) = gᵀ A - γ gᵀ
@@ -133,12 +121,7 @@ fn remove_nearest(ev: &[Complex<f64>], target: Complex<f64>) -> (Vec<Complex<f64
 }
 
 /// Builds the [`DesignReport`] for `(A, B, G, γ)`.
-pub fn design_report(
-    a: &DMatrix<f64>,
-    b: &DVector<f64>,
-    g: &DVector<f64>,
-    gamma: f64,
-) -> Result<DesignReport> {
+pub fn design_report(a: &DMatrix<f64>, b: &DVector<f64>, g: &DVector<f64>, gamma: f64) -> Result<DesignReport> {
     let a_s = sliding_matrix(a, b, g)?;
     let a_eq = equivalent_matrix(a, b, g, gamma)?;
     let a_c1 = equivalent_matrix(a, b, g, 1.0)?;
@@ -156,21 +139,13 @@ pub fn design_report(
     let mut pred = c_s[1..].to_vec();
     poly::mul_monic(&mut pred, &[-gamma]);
     let c_eq = poly::charpoly(&a_eq);
-    let coef_scale = 1.0
-        + c_eq
-            .iter()
-            .chain(pred.iter())
-            .fold(0.0f64, |m, c| m.max(c.abs()));
-    let theorem1_error = c_eq
-        .iter()
-        .zip(&pred)
-        .fold(0.0f64, |m, (x, y)| m.max((x - y).abs()))
-        / coef_scale;
+    let coef_scale = 1.0 + c_eq.iter().chain(pred.iter()).fold(0.0f64, |m, c| m.max(c.abs()));
+    let theorem1_error = c_eq.iter().zip(&pred).fold(0.0f64, |m, (x, y)| m.max((x - y).abs())) / coef_scale;
     let as_det = c_s[0].abs() / a_s.norm().max(1.0).powi(n as i32);
     let sv = a_eq.clone().singular_values();
-    let (smin, smax) = sv.iter().fold((f64::INFINITY, 0.0f64), |(lo, hi), s| {
-        (lo.min(*s), hi.max(*s))
-    });
+    let (smin, smax) = sv
+        .iter()
+        .fold((f64::INFINITY, 0.0f64), |(lo, hi), s| (lo.min(*s), hi.max(*s)));
     let cluster = 1e-6f64.max(f64::EPSILON.powf(1.0 / n as f64)) * scale;
     let (c1_rest, _) = remove_nearest(&eig_c1, Complex::new(1.0, 0.0));
     let condition1_radius = c1_rest.iter().map(|z| z.norm()).fold(0.0, f64::max);
@@ -207,12 +182,7 @@ mod tests {
     #[test]
     fn theorem1_on_seeded_random_surfaces() {
         let mut seed = 2024u64;
-        let mut rnd = || {
-            seed = seed
-                .wrapping_mul(6364136223846793005)
-                .wrapping_add(1442695040888963407);
-            ((seed >> 11) as f64 / (1u64 << 53) as f64) * 2.0 - 1.0
-        };
+        let mut rnd = || crate::testutil::rnd(&mut seed);
         for n in 1..=8 {
             for _ in 0..5 {
                 let a = DMatrix::from_fn(n, n, |_, _| rnd());

@@ -27,11 +27,7 @@ use crate::validate;
 ///
 /// # Errors
 /// Shapes and finiteness; [`Error::Poles`]; [`Error::NotObservable`] when `(A, C)` fails the staircase test.
-pub fn observer_gain(
-    a: &DMatrix<f64>,
-    c: &DVector<f64>,
-    poles: &[Complex<f64>],
-) -> Result<DVector<f64>> {
+pub fn observer_gain(a: &DMatrix<f64>, c: &DVector<f64>, poles: &[Complex<f64>]) -> Result<DVector<f64>> {
     let n = validate::square("A", a)?;
     validate::vec_len("C", c, n, "the order of A")?;
     if poles.len() != n {
@@ -56,36 +52,24 @@ pub fn observer_gain(
 /// # Errors
 /// Shapes and finiteness; [`Error::Weight`] naming `Qn` (not symmetric PSD) or `Rn` (not symmetric PD);
 /// [`Error::Riccati`] when the filter Riccati equation has no stabilising solution.
-pub fn kalman_gain(
-    a: &DMatrix<f64>,
-    c: &DMatrix<f64>,
-    qn: &DMatrix<f64>,
-    rn: &DMatrix<f64>,
-) -> Result<DMatrix<f64>> {
+pub fn kalman_gain(a: &DMatrix<f64>, c: &DMatrix<f64>, qn: &DMatrix<f64>, rn: &DMatrix<f64>) -> Result<DMatrix<f64>> {
     let n = validate::square("A", a)?;
     if c.ncols() != n || c.nrows() == 0 {
         return Err(Error::shape(
             "C",
-            format!(
-                "must have {n} columns to match A, got {}x{}",
-                c.nrows(),
-                c.ncols()
-            ),
+            format!("must have {n} columns to match A, got {}x{}", c.nrows(), c.ncols()),
         ));
     }
     validate::finite("C", c)?;
     let p_out = c.nrows();
     let qn = validate::psd("Qn", qn, n, "the order of A")?;
     let rn = validate::pd("Rn", rn, p_out, "the number of outputs, rows of C")?;
-    let sol =
-        riccati::dare_unchecked(&a.transpose(), &c.transpose(), &qn, &rn).map_err(|e| match e {
-            Error::Riccati { detail } => Error::Riccati {
-                detail: format!(
-                    "{detail} (filter equation of the dual pair (Aᵀ, Cᵀ): is (A, C) detectable?)"
-                ),
-            },
-            other => other,
-        })?;
+    let sol = riccati::dare_unchecked(&a.transpose(), &c.transpose(), &qn, &rn).map_err(|e| match e {
+        Error::Riccati { detail } => Error::Riccati {
+            detail: format!("{detail} (filter equation of the dual pair (Aᵀ, Cᵀ): is (A, C) detectable?)"),
+        },
+        other => other,
+    })?;
     // dare on the dual gives K = (Rn + C P Cᵀ)⁻¹ C P Aᵀ = Hᵀ.
     Ok(sol.k.transpose())
 }
@@ -109,13 +93,7 @@ mod tests {
     fn kalman_observer_is_stable_and_satisfies_riccati() {
         let a = DMatrix::from_row_slice(2, 2, &[1.0, 0.1, 0.0, 1.0]);
         let c = DMatrix::from_row_slice(1, 2, &[1.0, 0.0]);
-        let h = kalman_gain(
-            &a,
-            &c,
-            &DMatrix::identity(2, 2),
-            &DMatrix::from_element(1, 1, 0.5),
-        )
-        .unwrap();
+        let h = kalman_gain(&a, &c, &DMatrix::identity(2, 2), &DMatrix::from_element(1, 1, 0.5)).unwrap();
         assert!(eig::spectral_radius(&(&a - &h * &c)).unwrap() < 1.0);
     }
 
@@ -123,8 +101,7 @@ mod tests {
     fn unobservable_is_named() {
         let a = DMatrix::from_row_slice(2, 2, &[0.5, 0.0, 0.0, 0.9]);
         let c = DVector::from_column_slice(&[1.0, 0.0]);
-        let e =
-            observer_gain(&a, &c, &[Complex::new(0.1, 0.0), Complex::new(0.2, 0.0)]).unwrap_err();
+        let e = observer_gain(&a, &c, &[Complex::new(0.1, 0.0), Complex::new(0.2, 0.0)]).unwrap_err();
         assert!(e.to_string().starts_with("(A, C) is not observable"), "{e}");
     }
 }

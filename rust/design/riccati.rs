@@ -84,12 +84,7 @@ fn validate_dare(
 /// Shapes and finiteness; [`Error::Weight`] when `Q` is not symmetric positive semidefinite or `R` not
 /// symmetric positive definite; [`Error::Riccati`] when no stabilising solution exists (for instance `(A, B)`
 /// not stabilisable, or `(Q, A)` with an unobservable mode on the unit circle).
-pub fn dare(
-    a: &DMatrix<f64>,
-    b: &DMatrix<f64>,
-    q: &DMatrix<f64>,
-    r: &DMatrix<f64>,
-) -> Result<DareSolution> {
+pub fn dare(a: &DMatrix<f64>, b: &DMatrix<f64>, q: &DMatrix<f64>, r: &DMatrix<f64>) -> Result<DareSolution> {
     let (q, r) = validate_dare(a, b, q, r)?;
     dare_unchecked(a, b, &q, &r)
 }
@@ -98,11 +93,7 @@ pub fn dare(
 pub fn dlqr(a: &DMatrix<f64>, b: &DMatrix<f64>, q: &DMatrix<f64>, r: &DMatrix<f64>) -> Result<Lqr> {
     let s = dare(a, b, q, r)?;
     let poles = eig::eigenvalues(&(a - b * &s.k))?;
-    Ok(Lqr {
-        k: s.k,
-        p: s.p,
-        poles,
-    })
+    Ok(Lqr { k: s.k, p: s.p, poles })
 }
 
 /// The gain `K`, the residual matrix `R(P) = AᵀPA - P - AᵀPB K + Q` and its relative size at a given `P`.
@@ -159,11 +150,7 @@ fn refine(
 ///
 /// Orders up to 8 run on stack-allocated fixed-size matrices (the same arithmetic, several times faster for the
 /// 3x3 problems `lqsmc` poses on a 4-state plant); larger ones on heap matrices.
-fn doubling(
-    a: &DMatrix<f64>,
-    g: &DMatrix<f64>,
-    q: &DMatrix<f64>,
-) -> Option<(DMatrix<f64>, usize, f64)> {
+fn doubling(a: &DMatrix<f64>, g: &DMatrix<f64>, q: &DMatrix<f64>) -> Option<(DMatrix<f64>, usize, f64)> {
     macro_rules! fixed {
         ($($n:literal),*) => {
             match a.nrows() {
@@ -212,11 +199,7 @@ where
         gk = (&g_next + g_next.transpose()) * 0.5;
         hk = (&h_next + h_next.transpose()) * 0.5;
         let decay = ak.norm() / anorm;
-        settled = if diff <= 1e-14 * hk.norm() {
-            settled + 1
-        } else {
-            0
-        };
+        settled = if diff <= 1e-14 * hk.norm() { settled + 1 } else { 0 };
         if settled >= 1 && decay < 1e-6 || settled >= 4 {
             return Some((hk, it, decay));
         }
@@ -303,19 +286,13 @@ pub(crate) fn dare_unchecked(
     r: &DMatrix<f64>,
 ) -> Result<DareSolution> {
     let n = a.nrows();
-    let chol = Cholesky::new(r.clone()).ok_or_else(|| {
-        Error::weight(
-            "R",
-            "must be positive definite (Cholesky factorisation failed)",
-        )
-    })?;
+    let chol = Cholesky::new(r.clone())
+        .ok_or_else(|| Error::weight("R", "must be positive definite (Cholesky factorisation failed)"))?;
     // G = B R⁻¹ Bᵀ = Yᵀ Y with Y = L⁻¹ Bᵀ.
     let y = chol
         .l()
         .solve_lower_triangular(&b.transpose())
-        .ok_or_else(|| {
-            Error::weight("R", "must be positive definite (singular Cholesky factor)")
-        })?;
+        .ok_or_else(|| Error::weight("R", "must be positive definite (singular Cholesky factor)"))?;
     let g = y.tr_mul(&y);
     let mut iterations = 0;
     let mut candidate: Option<DMatrix<f64>> = None;
@@ -356,9 +333,8 @@ pub(crate) fn dare_unchecked(
     }
     let p = candidate.expect("set above");
     validate::finite_output("the Riccati solution P", p.iter())?;
-    let (mut p, mut k, mut residual) = refine(a, b, q, r, p).ok_or_else(|| {
-        no_solution("R + BᵀPB is not positive definite at the computed P".to_string())
-    })?;
+    let (mut p, mut k, mut residual) = refine(a, b, q, r, p)
+        .ok_or_else(|| no_solution("R + BᵀPB is not positive definite at the computed P".to_string()))?;
     if !(residual <= RESIDUAL_TOL) && b.ncols() == 1 {
         // Extreme cheap control (R below ~1e-13‖Q‖) can leave the doubling result too far off for its gain to
         // stabilise, so Newton has nowhere to start. A single input has a stabilising gain at hand, the
@@ -413,13 +389,7 @@ mod tests {
     #[test]
     fn scalar_unstable_with_zero_q_needs_newton() {
         // P = 4P - 4P²/(1+P) has roots 0 and 3; only P = 3 stabilises (A - BK = 0.5).
-        let s = dare(
-            &m(1, 1, &[2.0]),
-            &m(1, 1, &[1.0]),
-            &m(1, 1, &[0.0]),
-            &m(1, 1, &[1.0]),
-        )
-        .unwrap();
+        let s = dare(&m(1, 1, &[2.0]), &m(1, 1, &[1.0]), &m(1, 1, &[0.0]), &m(1, 1, &[1.0])).unwrap();
         assert!((s.p[(0, 0)] - 3.0).abs() < 1e-12, "{}", s.p);
         assert!((s.k[(0, 0)] - 1.5).abs() < 1e-12);
     }
@@ -436,12 +406,7 @@ mod tests {
     #[test]
     fn multi_input_seeded() {
         let mut seed = 99u64;
-        let mut rnd = || {
-            seed = seed
-                .wrapping_mul(6364136223846793005)
-                .wrapping_add(1442695040888963407);
-            ((seed >> 11) as f64 / (1u64 << 53) as f64) * 2.0 - 1.0
-        };
+        let mut rnd = || crate::testutil::rnd(&mut seed);
         for n in [1usize, 2, 3, 5, 8] {
             for mm in [1usize, 2] {
                 let a = DMatrix::from_fn(n, n, |_, _| 1.5 * rnd());
@@ -484,16 +449,7 @@ mod tests {
 
     #[test]
     fn r_not_positive_definite_is_named() {
-        let e = dare(
-            &m(1, 1, &[0.5]),
-            &m(1, 1, &[1.0]),
-            &m(1, 1, &[1.0]),
-            &m(1, 1, &[0.0]),
-        )
-        .unwrap_err();
-        assert!(
-            e.to_string().starts_with("R: must be positive definite"),
-            "{e}"
-        );
+        let e = dare(&m(1, 1, &[0.5]), &m(1, 1, &[1.0]), &m(1, 1, &[1.0]), &m(1, 1, &[0.0])).unwrap_err();
+        assert!(e.to_string().starts_with("R: must be positive definite"), "{e}");
     }
 }

@@ -136,11 +136,7 @@ mod tests {
         assert_eq!(round4(&g), vec![3.42, 0.995, -1.47]);
         let aeq = equivalent::equivalent_matrix(&a, &b, &g, 0.75).unwrap();
         let ev = eig::eigenvalues(&aeq).unwrap();
-        let want = [
-            Complex::new(0.1, 0.0),
-            Complex::new(0.75, 0.0),
-            Complex::new(0.8, 0.0),
-        ];
+        let want = [Complex::new(0.1, 0.0), Complex::new(0.75, 0.0), Complex::new(0.8, 0.0)];
         assert!(eig::match_distance(&ev, &want) < 1e-10, "{ev:?}");
     }
 
@@ -150,8 +146,7 @@ mod tests {
         let q = DMatrix::from_diagonal(&DVector::from_column_slice(&[1.0, 10.0, 100.0]));
         let g = lqsmc(&a, &b, &q).unwrap();
         assert_eq!(round4(&g), vec![2.3035, 0.6859, -0.8917]);
-        let ev =
-            eig::eigenvalues(&equivalent::equivalent_matrix(&a, &b, &g, 0.75).unwrap()).unwrap();
+        let ev = eig::eigenvalues(&equivalent::equivalent_matrix(&a, &b, &g, 0.75).unwrap()).unwrap();
         let printed: Vec<f64> = ev.iter().map(|z| (z.re * 1e4).round() / 1e4).collect();
         assert_eq!(printed, vec![-0.3846, 0.2081, 0.75]);
     }
@@ -194,19 +189,12 @@ mod properties {
                 prop::collection::vec(-1.0f64..1.0, n * n),
                 prop::collection::vec(-1.0f64..1.0, n),
             )
-                .prop_map(move |(a, b)| {
-                    (
-                        DMatrix::from_row_slice(n, n, &a),
-                        DVector::from_column_slice(&b),
-                    )
-                })
+                .prop_map(move |(a, b)| (DMatrix::from_row_slice(n, n, &a), DVector::from_column_slice(&b)))
         })
     }
 
     fn well_conditioned(a: &DMatrix<f64>, b: &DVector<f64>) -> bool {
-        CanonicalForm::new(a, b)
-            .map(|cf| cf.cond < 1e6)
-            .unwrap_or(false)
+        CanonicalForm::new(a, b).map(|cf| cf.cond < 1e6).unwrap_or(false)
     }
 
     proptest! {

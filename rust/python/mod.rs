@@ -154,10 +154,7 @@ fn ctrb<'py>(
 }
 
 #[pyfunction]
-fn charpoly<'py>(
-    py: Python<'py>,
-    a: PyReadonlyArray2<'py, f64>,
-) -> PyResult<Bound<'py, PyArray1<f64>>> {
+fn charpoly<'py>(py: Python<'py>, a: PyReadonlyArray2<'py, f64>) -> PyResult<Bound<'py, PyArray1<f64>>> {
     let a = mat(&a);
     run(|| crate::validate::square("A", &a))?;
     let c = crate::poly::charpoly(&a);
@@ -287,10 +284,7 @@ fn design_report<'py>(
     d.set_item("eig_As", out_cvec(py, &r.eig_as))?;
     d.set_item("eig_Aeq", out_cvec(py, &r.eig_aeq))?;
     d.set_item("predicted_eig_Aeq", out_cvec(py, &r.predicted_eig_aeq))?;
-    d.set_item(
-        "As_zero_eigenvalue",
-        (r.as_zero_eigenvalue.re, r.as_zero_eigenvalue.im),
-    )?;
+    d.set_item("As_zero_eigenvalue", (r.as_zero_eigenvalue.re, r.as_zero_eigenvalue.im))?;
     d.set_item("theorem1_error", r.theorem1_error)?;
     d.set_item("eigenvalue_error", r.eigenvalue_error)?;
     d.set_item("As_det", r.as_det)?;
@@ -426,9 +420,7 @@ fn simulate<'py>(
     })?;
     let (n, np) = (design.a.nrows(), plant.a.nrows());
     let d = PyDict::new(py);
-    let rows = |v: Vec<f64>, cols: usize| {
-        Array2::from_shape_vec((tr.len, cols), v).map(|arr| arr.into_pyarray(py))
-    };
+    let rows = |v: Vec<f64>, cols: usize| Array2::from_shape_vec((tr.len, cols), v).map(|arr| arr.into_pyarray(py));
     d.set_item(
         "x",
         rows(tr.x.clone(), np).map_err(|e| PyRuntimeError::new_err(e.to_string()))?,
@@ -522,13 +514,7 @@ fn loop_stability<'py>(
     cp: PyReadonlyArray1<'py, f64>,
     observer_delay: usize,
     input_delay: usize,
-) -> PyResult<(
-    Bound<'py, PyArray1<Complex64>>,
-    f64,
-    (f64, f64),
-    &'static str,
-    f64,
-)> {
+) -> PyResult<(Bound<'py, PyArray1<Complex64>>, f64, (f64, f64), &'static str, f64)> {
     let (d, p) = design_plant(&a, &b, &c, &h, &g, k, phi, &ap, &bp, &cp);
     let s = run(|| crate::stability(&d, &p, observer_delay, input_delay))?;
     Ok((
@@ -650,8 +636,7 @@ fn robust_search<'py>(
         })
     })?;
     let dim = all.first().map(|c| c.params.len()).unwrap_or(0);
-    let params =
-        Array2::from_shape_fn((all.len(), dim), |(i, j)| all[i].params[j]).into_pyarray(py);
+    let params = Array2::from_shape_fn((all.len(), dim), |(i, j)| all[i].params[j]).into_pyarray(py);
     let rho = PyArray1::from_vec(py, all.iter().map(|c| c.rho).collect());
     let cost = PyArray1::from_vec(py, all.iter().map(|c| c.cost).collect());
     let g = PyArray1::from_slice(py, &all[best].g);
@@ -666,10 +651,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("NonFiniteError", py.get_type::<NonFiniteError>())?;
     m.add("ParameterError", py.get_type::<ParameterError>())?;
     m.add("PoleError", py.get_type::<PoleError>())?;
-    m.add(
-        "NotControllableError",
-        py.get_type::<NotControllableError>(),
-    )?;
+    m.add("NotControllableError", py.get_type::<NotControllableError>())?;
     m.add("NotObservableError", py.get_type::<NotObservableError>())?;
     m.add("WeightError", py.get_type::<WeightError>())?;
     m.add("RiccatiError", py.get_type::<RiccatiError>())?;

@@ -40,6 +40,29 @@ pub struct Design {
     pub phi: f64,
 }
 
+impl Design {
+    /// Checks shapes and finiteness (naming the matrix), `φ > 0` and `K ≥ 0`; returns the order `n`.
+    pub fn validate(&self) -> Result<usize> {
+        let n = validate::square("A", &self.a)?;
+        for (arg, v) in [("B", &self.b), ("C", &self.c), ("H", &self.h), ("G", &self.g)] {
+            validate::vec_len(arg, v, n, "the order of A")?;
+        }
+        if !(self.phi.is_finite() && self.phi > 0.0) {
+            return Err(Error::parameter(
+                "phi",
+                format!("the boundary-layer thickness must be positive, got {}", self.phi),
+            ));
+        }
+        if !(self.k.is_finite() && self.k >= 0.0) {
+            return Err(Error::parameter(
+                "K",
+                format!("the sliding gain must be non-negative and finite, got {}", self.k),
+            ));
+        }
+        Ok(n)
+    }
+}
+
 /// The true plant `(A_p, B_p, C_p)` (order `n_p`).
 #[derive(Clone, Debug)]
 pub struct Plant {
@@ -49,6 +72,16 @@ pub struct Plant {
     pub b: DVector<f64>,
     /// `C_p` (`n_p`).
     pub c: DVector<f64>,
+}
+
+impl Plant {
+    /// Checks shapes and finiteness (naming the plant's matrix); returns the order `n_p`.
+    pub fn validate(&self) -> Result<usize> {
+        let np = validate::square("plant A", &self.a)?;
+        validate::vec_len("plant B", &self.b, np, "the order of the plant's A")?;
+        validate::vec_len("plant C", &self.c, np, "the order of the plant's A")?;
+        Ok(np)
+    }
 }
 
 /// Loop options.
@@ -144,32 +177,8 @@ impl Loop {
     /// Shapes and finiteness naming the matrix; [`Error::Parameter`] for `φ ≤ 0`, `K < 0`, `u_max ≤ 0` or a
     /// non-positive divergence bound; [`Error::Surface`] for `G B = 0`.
     pub fn new(d: &Design, p: &Plant, opts: Options) -> Result<Self> {
-        let n = validate::square("A", &d.a)?;
-        validate::vec_len("B", &d.b, n, "the order of A")?;
-        validate::vec_len("C", &d.c, n, "the order of A")?;
-        validate::vec_len("H", &d.h, n, "the order of A")?;
-        validate::vec_len("G", &d.g, n, "the order of A")?;
-        let np = validate::square("plant A", &p.a)?;
-        validate::vec_len("plant B", &p.b, np, "the order of the plant's A")?;
-        validate::vec_len("plant C", &p.c, np, "the order of the plant's A")?;
-        if !(d.phi.is_finite() && d.phi > 0.0) {
-            return Err(Error::parameter(
-                "phi",
-                format!(
-                    "the boundary-layer thickness must be positive, got {}",
-                    d.phi
-                ),
-            ));
-        }
-        if !(d.k.is_finite() && d.k >= 0.0) {
-            return Err(Error::parameter(
-                "K",
-                format!(
-                    "the sliding gain must be non-negative and finite, got {}",
-                    d.k
-                ),
-            ));
-        }
+        let n = d.validate()?;
+        let np = p.validate()?;
         for (arg, dl) in [
             ("observer_delay", opts.observer_delay),
             ("input_delay", opts.input_delay),

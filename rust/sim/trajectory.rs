@@ -145,13 +145,7 @@ pub fn simulate(
     for k in 0..steps {
         tr.x.extend(st.x.iter().cloned()); // x(k), before the step moves it to x(k+1)
         let (wk, vk) = (w.value(k), v.value(k));
-        let smp = lp.step(
-            &mut st,
-            &xd[k * n..(k + 1) * n],
-            &xd[(k + 1) * n..(k + 2) * n],
-            wk,
-            vk,
-        );
+        let smp = lp.step(&mut st, &xd[k * n..(k + 1) * n], &xd[(k + 1) * n..(k + 2) * n], wk, vk);
         if !smp.ok {
             tr.x.truncate(k * np);
             tr.diverged_at = Some(k);
@@ -172,14 +166,10 @@ mod tests {
     use crate::sim::step::{sat, Design, Options, Plant};
     use nalgebra::DMatrix;
 
-    fn rnd(seed: &mut u64) -> f64 {
-        *seed = seed
-            .wrapping_mul(6364136223846793005)
-            .wrapping_add(1442695040888963407);
-        ((*seed >> 11) as f64 / (1u64 << 53) as f64) * 2.0 - 1.0
-    }
+    use crate::testutil::rnd;
 
     /// The loop written from the equations with full histories instead of rings.
+    #[allow(clippy::too_many_arguments)]
     fn direct(
         d: &Design,
         p: &Plant,
@@ -274,15 +264,9 @@ mod tests {
             .unwrap();
             assert_eq!(tr.diverged_at, None, "n={n} np={np}");
             let want = direct(&d, &p, &o, &xd, &w, &v, &x0, &xh0);
-            let err =
-                tr.u.iter()
-                    .zip(&want)
-                    .fold(0.0f64, |m, (a, b)| m.max((a - b).abs()));
+            let err = tr.u.iter().zip(&want).fold(0.0f64, |m, (a, b)| m.max((a - b).abs()));
             let scale = want.iter().fold(1.0f64, |m, b| m.max(b.abs()));
-            assert!(
-                err <= 1e-12 * scale,
-                "n={n} np={np} d={od} din={id}: {err:e}"
-            );
+            assert!(err <= 1e-12 * scale, "n={n} np={np} d={od} din={id}: {err:e}");
         }
     }
 
@@ -314,15 +298,7 @@ mod tests {
         .unwrap();
         let xd = vec![0.0; 101];
         let one = DVector::from_element(1, 1.0);
-        let tr = simulate(
-            &lp,
-            &xd,
-            &one,
-            &DVector::zeros(1),
-            Signal::Zero,
-            Signal::Zero,
-        )
-        .unwrap();
+        let tr = simulate(&lp, &xd, &one, &DVector::zeros(1), Signal::Zero, Signal::Zero).unwrap();
         // x(k) = 3^k exceeds 1e3 at k = 7, produced by the step of sample 6.
         assert_eq!(tr.diverged_at, Some(6));
         assert_eq!(tr.len, 6);
@@ -354,22 +330,11 @@ mod tests {
                 .starts_with("disturbance: must have one value per sample (10)"),
             "{e}"
         );
-        let e = simulate(
-            &lp,
-            &xd,
-            &z,
-            &z,
-            Signal::Zero,
-            Signal::White { std: -1.0, seed: 0 },
-        )
-        .unwrap_err();
+        let e = simulate(&lp, &xd, &z, &z, Signal::Zero, Signal::White { std: -1.0, seed: 0 }).unwrap_err();
         assert!(e.to_string().starts_with("noise:"), "{e}");
         let e = simulate(&lp, &[0.0], &z, &z, Signal::Zero, Signal::Zero).unwrap_err();
         assert!(e.to_string().starts_with("xd:"), "{e}");
-        let bad = Design {
-            phi: 0.0,
-            ..d.clone()
-        };
+        let bad = Design { phi: 0.0, ..d.clone() };
         assert!(Loop::new(&bad, &p, Options::default())
             .unwrap_err()
             .to_string()
