@@ -97,7 +97,7 @@ def test_results_csv_agrees_with_a_direct_simulation(results):
     row = next(r for r in results if r["design"].startswith("manual") and r["observer_delay"] == "1")
     assert row["diverged_at"] == ("" if tr.diverged_at is None else str(tr.diverged_at))
     e = tr.y - tr.y_desired
-    assert float(row["ISE"]) == pytest.approx(m.Ts * np.sum(e**2), rel=1e-8)
+    assert float(row["ISE"]) == pytest.approx(np.sum(e**2), rel=1e-8)
 
 
 def test_residual_vibration_text_is_generated_from_the_numbers(reproduced):

@@ -415,7 +415,7 @@ def run_config(config, out, *, echo=print) -> list[Path]:
     echo(f"eig(A_eq)      {fmt(np.linalg.eigvals(ctl.equivalent_matrix()))}")
     echo(f"eig(A - HC)    {fmt(ctl.observer_eigenvalues())}")
     echo(f"run            {status}; {len(tr.t)} samples")
-    echo(f"ISE            {model.Ts * np.sum(e**2):.6g}   (e = y - C xd, ISE = Ts sum e^2)")
+    echo(f"ISE            {np.sum(e**2):.6g}   (e = y - C xd, ISE = sum over the samples of e^2)")
     echo(f"max |e|        {np.max(np.abs(e)):.6g}")
     echo(f"max |u|        {np.max(np.abs(tr.u)):.6g}")
     echo(f"wrote {csv_path}")

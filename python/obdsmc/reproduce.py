@@ -320,8 +320,7 @@ def run(case: Case, plant_label: str, plant: control.Model, observer_delay: int)
     """Simulate ``case`` against ``plant`` and measure it."""
     tr = control.simulate(case.controller, case.xd, plant=plant, observer_delay=observer_delay)
     e = tr.y - tr.y_desired
-    ts = case.controller.model.Ts
-    return Run(case, plant_label, observer_delay, tr, float(ts * np.sum(e**2)), float(np.max(np.abs(e))),
+    return Run(case, plant_label, observer_delay, tr, float(np.sum(e**2)), float(np.max(np.abs(e))),
                float(np.max(np.abs(tr.u))), _radius(_loop(case.controller, plant, observer_delay)))
 
 
@@ -491,7 +490,7 @@ def _results_md(runs: list[Run], vib: list[VibrationRow]) -> list[str]:
           f"Each run lasts {HORIZON} samples ({HORIZON * ts:g} s; the thesis does not print its horizon), starts "
           "from zero plant state and estimate, and tracks the Xd-generator of its design model "
           "(`xd_lqr`, 2 % settling in 1 s). `e = y - C xd` is the plant output minus the desired output; "
-          "ISE = Ts Σ e². The delay is the thesis's one sample at the observer input. *Loop ρ* is the spectral "
+          "ISE = Σ e² over the samples (the sweep metric `ise`; multiply by Ts = 0.02 s for the time integral). The delay is the thesis's one sample at the observer input. *Loop ρ* is the spectral "
           "radius of the whole loop (plant, observer, delay line, law) inside the boundary layer "
           "(`obdsmc.loop_matrix`): the run is linear there, so ρ < 1 is exact local stability. *Run* is "
           "\"bounded\" when the states stayed below the divergence bound (1e6) over the run, else the step that "
