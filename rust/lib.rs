@@ -27,6 +27,7 @@ mod python;
 pub use analysis::loop_matrix::{loop_matrix, Layout, LoopMatrix};
 pub use analysis::stability::{delay_margin, delay_rhos, stability, DelayKind, Part, Stability};
 pub use design::acker::acker;
+pub use design::batch::{lqsmc_batch, place_g_batch};
 pub use design::c2d::c2d;
 pub use design::canonical::{ctrb, CanonicalForm};
 pub use design::equivalent::{design_report, equivalent_matrix, sliding_matrix, DesignReport};

@@ -14,9 +14,10 @@ import numpy as np
 
 from obdsmc import _core
 from obdsmc import _validate as v
-from obdsmc._core import ParameterError
+from obdsmc._core import ObdsmcError, ParameterError, ShapeError
 
 __all__ = [
+    "BatchDesignError",
     "CanonicalForm",
     "DesignReport",
     "acker",
@@ -29,8 +30,10 @@ __all__ = [
     "equivalent_matrix",
     "kalman_gain",
     "lqsmc",
+    "lqsmc_batch",
     "observer_gain",
     "place_g",
+    "place_g_batch",
     "sliding_matrix",
 ]
 
@@ -695,3 +698,121 @@ def design_report(A, B, G, gamma=None, *, K=None, phi=None) -> DesignReport:
         condition2=d["condition2"],
         condition2_radius=d["condition2_radius"],
     )
+
+
+class BatchDesignError(ObdsmcError):
+    """Some rows of a batched design failed.
+
+    Attributes
+    ----------
+    G : ndarray, shape (M, n)
+        Every row's surface, NaN where the row failed.
+    reasons : list of str
+        Why each row failed (``""`` where it did not).
+    failed : ndarray of int
+        The failed rows.
+    """
+
+    def __init__(self, G, reasons):
+        self.G = G
+        self.reasons = reasons
+        self.failed = np.array([i for i, r in enumerate(reasons) if r], dtype=int)
+        i = int(self.failed[0])
+        super().__init__(f"row {i} of {len(reasons)} failed ({len(self.failed)} in all): {reasons[i]}")
+
+
+def _batch_result(G, reasons, on_error):
+    if on_error not in ("raise", "nan"):
+        raise ParameterError(f"on_error: must be 'raise' or 'nan', got {on_error!r}")
+    if on_error == "raise" and any(reasons):
+        raise BatchDesignError(G, reasons)
+    return G
+
+
+def lqsmc_batch(A, B, Qs, *, on_error="raise") -> np.ndarray:
+    """:func:`lqsmc` for many weights on one plant, in parallel in Rust (the GIL is released).
+
+    The canonical form of ``(A, B)`` is computed once; each row then solves only its reduced LQ problem. The
+    rows are independent, and the result does not depend on the number of threads.
+
+    Parameters
+    ----------
+    A : array_like, shape (n, n)
+    B : array_like, shape (n,) or (n, 1)
+    Qs : array_like, shape (M, n, n) or (M, n)
+        The weights, or their diagonals.
+    on_error : {"raise", "nan"}, optional
+        What a failed row does. ``"raise"`` (default): raise :class:`BatchDesignError` naming the first failed
+        row, with every row's result (NaN where failed) and every reason attached. ``"nan"``: return the
+        result with NaN rows; call again with ``"raise"`` (or catch it) for the reasons.
+
+    Returns
+    -------
+    G : ndarray, shape (M, n)
+
+    Raises
+    ------
+    BatchDesignError
+        A row failed and ``on_error="raise"``.
+    NotControllableError, ShapeError, NonFiniteError
+        Problems with ``A`` and ``B`` (shared by every row), or ``Qs`` of the wrong shape.
+    ParameterError
+        A bad ``on_error``.
+
+    Examples
+    --------
+    >>> import numpy as np, obdsmc
+    >>> A = np.array([[1.0, 2, 3], [4, 5, 6], [9, 8, 7]]); B = np.array([1.0, 2, 3])
+    >>> G = obdsmc.lqsmc_batch(A, B, [[1.0, 10, 100], [1.0, 1, 1]])
+    >>> bool(np.allclose(G[0], obdsmc.lqsmc(A, B, np.diag([1.0, 10, 100])), rtol=0, atol=0))
+    True
+    """
+    a = v.matrix(A, "A")
+    q = v._array(Qs, "Qs")
+    n = a.shape[0] if a.ndim == 2 else 0
+    if q.ndim == 2:
+        q = q[:, :, None] * np.eye(q.shape[1])[None, :, :]
+    if q.ndim != 3 or q.shape[1:] != (n, n):
+        raise ShapeError(f"Qs: must have shape (M, {n}, {n}) or (M, {n}), got {np.shape(Qs)}")
+    G, reasons = _core.lqsmc_batch(a, v.column(B, "B"), np.ascontiguousarray(q))
+    return _batch_result(G, reasons, on_error)
+
+
+def place_g_batch(A, B, poles, *, on_error="raise") -> np.ndarray:
+    """:func:`place_g` for many pole sets on one plant, in parallel in Rust (the GIL is released).
+
+    Parameters
+    ----------
+    A : array_like, shape (n, n)
+    B : array_like, shape (n,) or (n, 1)
+    poles : array_like, shape (M, n-1)
+        One set of desired eigenvalues of ``A_s`` per row; complex ones in conjugate pairs.
+    on_error : {"raise", "nan"}, optional
+        As :func:`lqsmc_batch`.
+
+    Returns
+    -------
+    G : ndarray, shape (M, n)
+
+    Raises
+    ------
+    BatchDesignError
+        A row failed and ``on_error="raise"``.
+    NotControllableError, ShapeError, NonFiniteError
+        Problems with ``A`` and ``B``, or ``poles`` not 2-D.
+    ParameterError
+        A bad ``on_error``.
+
+    Examples
+    --------
+    >>> import numpy as np, obdsmc
+    >>> A = np.array([[1.0, 2, 3], [4, 5, 6], [9, 8, 7]]); B = np.array([1.0, 2, 3])
+    >>> obdsmc.place_g_batch(A, B, [[0.1, 0.8], [0.2 + 0.3j, 0.2 - 0.3j]]).shape
+    (2, 3)
+    """
+    p = np.asarray(poles)
+    if p.ndim != 2 or p.dtype.kind not in "biufc":
+        raise ShapeError(f"poles: must be a 2-D array of numbers (one row of n-1 poles per design), got shape "
+                         f"{p.shape}")
+    G, reasons = _core.place_g_batch(v.matrix(A, "A"), v.column(B, "B"), np.ascontiguousarray(p, dtype=complex))
+    return _batch_result(G, reasons, on_error)

@@ -643,6 +643,56 @@ fn robust_search<'py>(
     Ok((params, rho, cost, best, g))
 }
 
+fn batch_out<'py>(
+    py: Python<'py>,
+    n: usize,
+    rows: crate::design::batch::Rows,
+) -> (Bound<'py, PyArray2<f64>>, Vec<String>) {
+    let g = Array2::from_shape_fn((rows.len(), n), |(i, j)| match &rows[i] {
+        Ok(v) => v[j],
+        Err(_) => f64::NAN,
+    });
+    let reasons = rows
+        .iter()
+        .map(|r| r.as_ref().err().map(|e| e.to_string()).unwrap_or_default())
+        .collect();
+    (g.into_pyarray(py), reasons)
+}
+
+/// `lqsmc` for each `Qs[i]` (an `M x n x n` array): `(G (M x n), reasons)` with NaN rows and a reason where a
+/// row failed. Releases the GIL.
+#[pyfunction]
+fn lqsmc_batch<'py>(
+    py: Python<'py>,
+    a: PyReadonlyArray2<'py, f64>,
+    b: PyReadonlyArray1<'py, f64>,
+    qs: numpy::PyReadonlyArray3<'py, f64>,
+) -> PyResult<(Bound<'py, PyArray2<f64>>, Vec<String>)> {
+    let (a, b) = (mat(&a), vec1(&b));
+    let view = qs.as_array();
+    let (m, r, c) = view.dim();
+    let qs: Vec<DMatrix<f64>> = (0..m).map(|i| DMatrix::from_fn(r, c, |j, k| view[[i, j, k]])).collect();
+    let n = a.nrows();
+    let rows = py.detach(|| run(|| crate::lqsmc_batch(&a, &b, &qs)))?;
+    Ok(batch_out(py, n, rows))
+}
+
+/// `place_g` for each row of `poles` (`M x (n-1)` complex): `(G (M x n), reasons)`. Releases the GIL.
+#[pyfunction]
+fn place_g_batch<'py>(
+    py: Python<'py>,
+    a: PyReadonlyArray2<'py, f64>,
+    b: PyReadonlyArray1<'py, f64>,
+    poles: PyReadonlyArray2<'py, Complex64>,
+) -> PyResult<(Bound<'py, PyArray2<f64>>, Vec<String>)> {
+    let (a, b) = (mat(&a), vec1(&b));
+    let view = poles.as_array();
+    let rows_p: Vec<Vec<Complex64>> = view.rows().into_iter().map(|r| r.iter().cloned().collect()).collect();
+    let n = a.nrows();
+    let rows = py.detach(|| run(|| crate::place_g_batch(&a, &b, &rows_p)))?;
+    Ok(batch_out(py, n, rows))
+}
+
 #[pymodule]
 fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     let py = m.py();
@@ -676,6 +726,8 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(loop_stability, m)?)?;
     m.add_function(wrap_pyfunction!(delay_rhos, m)?)?;
     m.add_function(wrap_pyfunction!(robust_search, m)?)?;
+    m.add_function(wrap_pyfunction!(lqsmc_batch, m)?)?;
+    m.add_function(wrap_pyfunction!(place_g_batch, m)?)?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     Ok(())
 }

@@ -1,0 +1,82 @@
+"""Batched designs: every row equals the single design, bit for bit; failed rows are reported, not hidden."""
+
+import numpy as np
+import pytest
+
+import obdsmc
+
+A3 = np.array([[1.0, 2, 3], [4, 5, 6], [9, 8, 7]])
+B3 = np.array([1.0, 2, 3])
+
+
+@pytest.fixture(scope="module")
+def beam():
+    return obdsmc.models.flexible_beam()
+
+
+def test_lqsmc_batch_rows_equal_single_calls(beam):
+    rng = np.random.default_rng(1)
+    diag = 10 ** rng.uniform(-2, 4, size=(50, 4))
+    G = obdsmc.lqsmc_batch(beam.A, beam.B, diag)
+    full = obdsmc.lqsmc_batch(beam.A, beam.B, diag[:, :, None] * np.eye(4))
+    np.testing.assert_array_equal(G, full)
+    for i in (0, 17, 49):
+        np.testing.assert_array_equal(G[i], obdsmc.lqsmc(beam.A, beam.B, np.diag(diag[i])))
+
+
+def test_place_g_batch_rows_equal_single_calls(beam):
+    rng = np.random.default_rng(2)
+    P = rng.uniform(-0.9, 0.9, size=(40, 3)).astype(complex)
+    P[::4, 0] = 0.3 + 0.2j
+    P[::4, 1] = 0.3 - 0.2j
+    G = obdsmc.place_g_batch(beam.A, beam.B, P)
+    for i in (0, 4, 39):
+        np.testing.assert_array_equal(G[i], obdsmc.place_g(beam.A, beam.B, P[i]))
+
+
+def test_failed_rows_are_named_and_spoil_nothing_else():
+    Qs = [np.eye(3), np.diag([1.0, -1.0, 1.0]), np.diag([1.0, 10, 100])]
+    with pytest.raises(obdsmc.BatchDesignError, match=r"^row 1 of 3 failed \(1 in all\): Q: must be positive semi"):
+        obdsmc.lqsmc_batch(A3, B3, Qs)
+    try:
+        obdsmc.lqsmc_batch(A3, B3, Qs)
+    except obdsmc.BatchDesignError as e:
+        assert isinstance(e, ValueError)
+        assert list(e.failed) == [1] and e.reasons[0] == "" and "positive semidefinite" in e.reasons[1]
+        assert np.all(np.isnan(e.G[1])) and np.all(np.isfinite(e.G[[0, 2]]))
+        np.testing.assert_array_equal(e.G[2], obdsmc.lqsmc(A3, B3, Qs[2]))
+    G = obdsmc.lqsmc_batch(A3, B3, Qs, on_error="nan")
+    assert np.all(np.isnan(G[1])) and G[2].round(4).tolist() == [2.3035, 0.6859, -0.8917]
+
+
+def test_place_g_batch_lonely_complex_pole_row():
+    P = np.array([[0.1, 0.8], [0.2 + 0.3j, 0.5]])
+    with pytest.raises(obdsmc.BatchDesignError, match=r"^row 1 of 2 failed .*no conjugate"):
+        obdsmc.place_g_batch(A3, B3, P)
+
+
+def test_shared_errors_are_raised_once():
+    with pytest.raises(obdsmc.NotControllableError):
+        obdsmc.lqsmc_batch(np.diag([0.5, 0.9, 0.3]), [1.0, 0.0, 1.0], [np.eye(3)])
+    with pytest.raises(obdsmc.ShapeError, match=r"^Qs: must have shape \(M, 3, 3\) or \(M, 3\)"):
+        obdsmc.lqsmc_batch(A3, B3, np.ones((2, 4)))
+    with pytest.raises(obdsmc.ShapeError, match=r"^poles: must be a 2-D array"):
+        obdsmc.place_g_batch(A3, B3, [0.1, 0.8])
+    with pytest.raises(obdsmc.ParameterError, match=r"^on_error: must be 'raise' or 'nan'"):
+        obdsmc.lqsmc_batch(A3, B3, [np.eye(3)], on_error="ignore")
+
+
+def test_thread_count_does_not_change_the_result(tmp_path):
+    import subprocess
+    import sys
+
+    code = ("import numpy as np, obdsmc; m = obdsmc.models.flexible_beam(); "
+            "d = 10 ** np.random.default_rng(3).uniform(-2, 4, size=(3000, 4)); "
+            "np.save(r'%s', obdsmc.lqsmc_batch(m.A, m.B, d))")
+    out = {}
+    for threads in ("1", "2"):
+        path = tmp_path / f"g{threads}.npy"
+        subprocess.run([sys.executable, "-c", code % path], check=True,
+                       env={**__import__("os").environ, "RAYON_NUM_THREADS": threads})
+        out[threads] = np.load(path)
+    np.testing.assert_array_equal(out["1"], out["2"])
