@@ -66,12 +66,7 @@ pub fn place_g_batch(a: &DMatrix<f64>, b: &DVector<f64>, poles: &[Vec<Complex<f6
 mod tests {
     use super::*;
 
-    fn thesis() -> (DMatrix<f64>, DVector<f64>) {
-        (
-            DMatrix::from_row_slice(3, 3, &[1.0, 2.0, 3.0, 4.0, 5.0, 6.0, 9.0, 8.0, 7.0]),
-            DVector::from_column_slice(&[1.0, 2.0, 3.0]),
-        )
-    }
+    use crate::testutil::thesis;
 
     #[test]
     fn rows_equal_single_designs_and_failures_stay_in_their_row() {

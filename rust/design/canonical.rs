@@ -232,12 +232,7 @@ impl CanonicalForm {
 mod tests {
     use super::*;
 
-    fn thesis() -> (DMatrix<f64>, DVector<f64>) {
-        (
-            DMatrix::from_row_slice(3, 3, &[1.0, 2.0, 3.0, 4.0, 5.0, 6.0, 9.0, 8.0, 7.0]),
-            DVector::from_column_slice(&[1.0, 2.0, 3.0]),
-        )
-    }
+    use crate::testutil::thesis;
 
     #[test]
     fn defining_identities_hold() {

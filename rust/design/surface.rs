@@ -118,12 +118,7 @@ mod tests {
     use crate::design::equivalent;
     use crate::eig;
 
-    fn thesis() -> (DMatrix<f64>, DVector<f64>) {
-        (
-            DMatrix::from_row_slice(3, 3, &[1.0, 2.0, 3.0, 4.0, 5.0, 6.0, 9.0, 8.0, 7.0]),
-            DVector::from_column_slice(&[1.0, 2.0, 3.0]),
-        )
-    }
+    use crate::testutil::thesis;
 
     fn round4(v: &DVector<f64>) -> Vec<f64> {
         v.iter().map(|x| (x * 1e4).round() / 1e4).collect()
