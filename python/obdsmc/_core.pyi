@@ -38,22 +38,22 @@ def design_report(a: F64, b: F64, g: F64, gamma: float) -> dict[str, object]: ..
 def observer_gain(a: F64, c: F64, poles: C128) -> F64: ...
 def kalman_gain(a: F64, c: F64, qn: F64, rn: F64) -> F64: ...
 def c2d(ac: F64, bc: F64, ts: float) -> tuple[F64, F64]: ...
+Design = tuple[F64, F64, F64, F64, F64, float, float]  # (A, B, C, H, G, K, phi)
+Plant = tuple[F64, F64, F64]  # (A, B, C)
+
 def simulate(
-    a: F64, b: F64, c: F64, h: F64, g: F64, k: float, phi: float, ap: F64, bp: F64, cp: F64, xd: F64, x0: F64,
+    design: Design, plant: Plant, xd: F64, x0: F64,
     xh0: F64, observer_delay: int, input_delay: int, u_max: float | None, divergence_bound: float,
     disturbance: F64 | None, disturbance_std: float | None, noise: F64 | None, noise_std: float | None, seed: int,
 ) -> dict[str, object]: ...
 def loop_matrix(
-    a: F64, b: F64, c: F64, h: F64, g: F64, k: float, phi: float, ap: F64, bp: F64, cp: F64,
-    observer_delay: int, input_delay: int,
+    design: Design, plant: Plant, observer_delay: int, input_delay: int,
 ) -> tuple[F64, list[tuple[int, int]]]: ...
 def loop_stability(
-    a: F64, b: F64, c: F64, h: F64, g: F64, k: float, phi: float, ap: F64, bp: F64, cp: F64,
-    observer_delay: int, input_delay: int,
+    design: Design, plant: Plant, observer_delay: int, input_delay: int,
 ) -> tuple[C128, float, tuple[float, float], str, float]: ...
 def delay_rhos(
-    a: F64, b: F64, c: F64, h: F64, g: F64, k: float, phi: float, ap: F64, bp: F64, cp: F64,
-    kind: str, max_delay: int, other: int,
+    design: Design, plant: Plant, kind: str, max_delay: int, other: int,
 ) -> F64: ...
 def robust_search(
     a: F64, b: F64, c: F64, h: F64, phi: float, ap: F64, bp: F64, cp: F64, observer_delay: int, input_delay: int,

@@ -62,9 +62,8 @@ def _plant(model, plant):
 def _args(controller, plant):
     if not isinstance(controller, Controller):
         raise ParameterError(f"controller: must be an obdsmc.Controller, got {type(controller).__name__}")
-    m = controller.model
-    p = _plant(m, plant)
-    return (m.A, m.B, m.C, controller.H, controller.G, controller.K, controller.phi, p.A, p.B, p.C)
+    p = _plant(controller.model, plant)
+    return controller._core_design(), (p.A, p.B, p.C)
 
 
 @dataclass(frozen=True)

@@ -147,6 +147,11 @@ class Controller:
         object.__setattr__(self, "phi", phi)
         object.__setattr__(self, "gamma", 1.0 - k / phi)
 
+    def _core_design(self):
+        """The tuple ``(A, B, C, H, G, K, phi)`` the Rust loop functions take."""
+        m = self.model
+        return (m.A, m.B, m.C, self.H, self.G, self.K, self.phi)
+
     def equivalent_matrix(self) -> np.ndarray:
         """``A_eq`` (3.12) of this design."""
         return d.equivalent_matrix(self.model.A, self.model.B, self.G, self.gamma)
@@ -479,8 +484,8 @@ def simulate(controller, xd, *, plant=None, observer_delay=0, input_delay=0, x0=
     umax = None if u_max is None else v.scalar(u_max, "u_max")
     bound = v.scalar(divergence_bound, "divergence_bound")
     seed = _seed(seed)
-    out = _core.simulate(m.A, m.B, m.C, controller.H, controller.G, controller.K, controller.phi,
-                         p.A, p.B, p.C, xd, x0, xh0, od, idl, umax, bound, w, w_std, nz, nz_std, seed)
+    out = _core.simulate(controller._core_design(), (p.A, p.B, p.C), xd, x0, xh0, od, idl, umax, bound, w, w_std,
+                         nz, nz_std, seed)
     length = out["u"].shape[0]
     return Trajectory(
         t=np.arange(length) * m.Ts,

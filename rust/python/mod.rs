@@ -344,21 +344,13 @@ fn signal(arr: &Option<Vec<f64>>, std: Option<f64>, seed: u64) -> crate::Signal<
 
 /// One closed-loop simulation; releases the GIL while it runs. Returns a dict of arrays and `diverged_at`.
 #[pyfunction]
-#[pyo3(signature = (a, b, c, h, g, k, phi, ap, bp, cp, xd, x0, xh0, observer_delay, input_delay, u_max,
-                    divergence_bound, disturbance, disturbance_std, noise, noise_std, seed))]
+#[pyo3(signature = (design, plant, xd, x0, xh0, observer_delay, input_delay, u_max, divergence_bound, disturbance,
+                    disturbance_std, noise, noise_std, seed))]
 #[allow(clippy::too_many_arguments)]
 fn simulate<'py>(
     py: Python<'py>,
-    a: PyReadonlyArray2<'py, f64>,
-    b: PyReadonlyArray1<'py, f64>,
-    c: PyReadonlyArray1<'py, f64>,
-    h: PyReadonlyArray1<'py, f64>,
-    g: PyReadonlyArray1<'py, f64>,
-    k: f64,
-    phi: f64,
-    ap: PyReadonlyArray2<'py, f64>,
-    bp: PyReadonlyArray1<'py, f64>,
-    cp: PyReadonlyArray1<'py, f64>,
+    design: DesignArg<'py>,
+    plant: PlantArg<'py>,
     xd: PyReadonlyArray2<'py, f64>,
     x0: PyReadonlyArray1<'py, f64>,
     xh0: PyReadonlyArray1<'py, f64>,
@@ -372,20 +364,7 @@ fn simulate<'py>(
     noise_std: Option<f64>,
     seed: u64,
 ) -> PyResult<Bound<'py, PyDict>> {
-    let design = crate::Design {
-        a: mat(&a),
-        b: vec1(&b),
-        c: vec1(&c),
-        h: vec1(&h),
-        g: vec1(&g),
-        k,
-        phi,
-    };
-    let plant = crate::Plant {
-        a: mat(&ap),
-        b: vec1(&bp),
-        c: vec1(&cp),
-    };
+    let (design, plant) = (design.core(), plant.core());
     let opts = crate::Options {
         observer_delay,
         input_delay,
@@ -436,56 +415,61 @@ fn simulate<'py>(
     Ok(d)
 }
 
-#[allow(clippy::too_many_arguments)]
-fn design_plant(
-    a: &PyReadonlyArray2<'_, f64>,
-    b: &PyReadonlyArray1<'_, f64>,
-    c: &PyReadonlyArray1<'_, f64>,
-    h: &PyReadonlyArray1<'_, f64>,
-    g: &PyReadonlyArray1<'_, f64>,
-    k: f64,
-    phi: f64,
-    ap: &PyReadonlyArray2<'_, f64>,
-    bp: &PyReadonlyArray1<'_, f64>,
-    cp: &PyReadonlyArray1<'_, f64>,
-) -> (crate::Design, crate::Plant) {
-    (
+/// A design from Python: the tuple `(A, B, C, H, G, K, phi)`.
+#[derive(FromPyObject)]
+struct DesignArg<'py>(
+    PyReadonlyArray2<'py, f64>,
+    PyReadonlyArray1<'py, f64>,
+    PyReadonlyArray1<'py, f64>,
+    PyReadonlyArray1<'py, f64>,
+    PyReadonlyArray1<'py, f64>,
+    f64,
+    f64,
+);
+
+impl DesignArg<'_> {
+    fn core(&self) -> crate::Design {
         crate::Design {
-            a: mat(a),
-            b: vec1(b),
-            c: vec1(c),
-            h: vec1(h),
-            g: vec1(g),
-            k,
-            phi,
-        },
+            a: mat(&self.0),
+            b: vec1(&self.1),
+            c: vec1(&self.2),
+            h: vec1(&self.3),
+            g: vec1(&self.4),
+            k: self.5,
+            phi: self.6,
+        }
+    }
+}
+
+/// A plant from Python: the tuple `(A, B, C)`.
+#[derive(FromPyObject)]
+struct PlantArg<'py>(
+    PyReadonlyArray2<'py, f64>,
+    PyReadonlyArray1<'py, f64>,
+    PyReadonlyArray1<'py, f64>,
+);
+
+impl PlantArg<'_> {
+    fn core(&self) -> crate::Plant {
         crate::Plant {
-            a: mat(ap),
-            b: vec1(bp),
-            c: vec1(cp),
-        },
-    )
+            a: mat(&self.0),
+            b: vec1(&self.1),
+            c: vec1(&self.2),
+        }
+    }
 }
 
 /// The boundary-layer loop matrix and its layout `(plant, estimate, u_line, y_line)` as `(start, stop)` pairs.
 #[pyfunction]
-#[allow(clippy::too_many_arguments, clippy::type_complexity)]
+#[allow(clippy::type_complexity)]
 fn loop_matrix<'py>(
     py: Python<'py>,
-    a: PyReadonlyArray2<'py, f64>,
-    b: PyReadonlyArray1<'py, f64>,
-    c: PyReadonlyArray1<'py, f64>,
-    h: PyReadonlyArray1<'py, f64>,
-    g: PyReadonlyArray1<'py, f64>,
-    k: f64,
-    phi: f64,
-    ap: PyReadonlyArray2<'py, f64>,
-    bp: PyReadonlyArray1<'py, f64>,
-    cp: PyReadonlyArray1<'py, f64>,
+    design: DesignArg<'py>,
+    plant: PlantArg<'py>,
     observer_delay: usize,
     input_delay: usize,
 ) -> PyResult<(Bound<'py, PyArray2<f64>>, Vec<(usize, usize)>)> {
-    let (d, p) = design_plant(&a, &b, &c, &h, &g, k, phi, &ap, &bp, &cp);
+    let (d, p) = (design.core(), plant.core());
     let lm = run(|| crate::loop_matrix(&d, &p, observer_delay, input_delay))?;
     let l = &lm.layout;
     let layout = vec![
@@ -499,23 +483,15 @@ fn loop_matrix<'py>(
 
 /// Eigenvalues (by decreasing modulus), ρ, the dominant eigenvalue, its part's name and nominal distance.
 #[pyfunction]
-#[allow(clippy::too_many_arguments, clippy::type_complexity)]
+#[allow(clippy::type_complexity)]
 fn loop_stability<'py>(
     py: Python<'py>,
-    a: PyReadonlyArray2<'py, f64>,
-    b: PyReadonlyArray1<'py, f64>,
-    c: PyReadonlyArray1<'py, f64>,
-    h: PyReadonlyArray1<'py, f64>,
-    g: PyReadonlyArray1<'py, f64>,
-    k: f64,
-    phi: f64,
-    ap: PyReadonlyArray2<'py, f64>,
-    bp: PyReadonlyArray1<'py, f64>,
-    cp: PyReadonlyArray1<'py, f64>,
+    design: DesignArg<'py>,
+    plant: PlantArg<'py>,
     observer_delay: usize,
     input_delay: usize,
 ) -> PyResult<(Bound<'py, PyArray1<Complex64>>, f64, (f64, f64), &'static str, f64)> {
-    let (d, p) = design_plant(&a, &b, &c, &h, &g, k, phi, &ap, &bp, &cp);
+    let (d, p) = (design.core(), plant.core());
     let s = run(|| crate::stability(&d, &p, observer_delay, input_delay))?;
     Ok((
         out_cvec(py, &s.eigenvalues),
@@ -528,19 +504,10 @@ fn loop_stability<'py>(
 
 /// ρ of the loop for the varied delay 0..=max_delay ("observer" or "input"), the other delay held at `other`.
 #[pyfunction]
-#[allow(clippy::too_many_arguments)]
 fn delay_rhos<'py>(
     py: Python<'py>,
-    a: PyReadonlyArray2<'py, f64>,
-    b: PyReadonlyArray1<'py, f64>,
-    c: PyReadonlyArray1<'py, f64>,
-    h: PyReadonlyArray1<'py, f64>,
-    g: PyReadonlyArray1<'py, f64>,
-    k: f64,
-    phi: f64,
-    ap: PyReadonlyArray2<'py, f64>,
-    bp: PyReadonlyArray1<'py, f64>,
-    cp: PyReadonlyArray1<'py, f64>,
+    design: DesignArg<'py>,
+    plant: PlantArg<'py>,
     kind: &str,
     max_delay: usize,
     other: usize,
@@ -554,7 +521,7 @@ fn delay_rhos<'py>(
             )))
         }
     };
-    let (d, p) = design_plant(&a, &b, &c, &h, &g, k, phi, &ap, &bp, &cp);
+    let (d, p) = (design.core(), plant.core());
     let r = py.detach(|| run(|| crate::delay_rhos(&d, &p, kind, max_delay, other)))?;
     Ok(PyArray1::from_vec(py, r))
 }
