@@ -46,3 +46,21 @@ def dare_condition(A, B, Q, R, P) -> float:
     sep_inv = 1.0 / np.linalg.svd(np.eye(n * n) - np.kron(Acl.T, Acl.T), compute_uv=False)[-1]
     nrm = np.linalg.norm
     return float(sep_inv * (nrm(Q) + 2 * nrm(A) * nrm(P) * nrm(Acl)) / nrm(P))
+
+
+def conjugate_poles(rng, k: int, radius: float = 0.95) -> np.ndarray:
+    """``k`` eigenvalues inside the unit circle, complex ones in conjugate pairs (not checked for separation)."""
+    out: list[complex] = []
+    while len(out) < k:
+        if k - len(out) >= 2 and rng.random() < 0.5:
+            z = rng.uniform(0.1, radius) * np.exp(1j * rng.uniform(0.1, np.pi - 0.1))
+            out += [z, np.conj(z)]
+        else:
+            out.append(complex(rng.uniform(-radius, radius)))
+    return np.array(out)
+
+
+def min_separation(p) -> float:
+    """The smallest distance between two of the eigenvalues ``p`` (infinite for fewer than two)."""
+    k = len(p)
+    return float(np.min(np.abs(p[:, None] - p[None, :]) + 9 * np.eye(k))) if k >= 2 else np.inf

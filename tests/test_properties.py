@@ -21,7 +21,8 @@ from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 
 import obdsmc
-from numerics import dare_condition, eig_condition, match_distance, rtol_for
+from numerics import (conjugate_poles, dare_condition, eig_condition, match_distance, min_separation,
+                      rtol_for)
 
 EPS = np.finfo(float).eps
 CTRB_COND_MAX = 1e6
@@ -62,16 +63,8 @@ def draw_system(n, seed, m=1):
 
 def draw_poles(rng, k, radius=0.95):
     """``k`` eigenvalues inside the unit circle, complex ones in conjugate pairs, pairwise >= 0.05 apart."""
-    out: list[complex] = []
-    while len(out) < k:
-        if k - len(out) >= 2 and rng.random() < 0.5:
-            z = rng.uniform(0.1, radius) * np.exp(1j * rng.uniform(0.1, np.pi - 0.1))
-            out += [z, np.conj(z)]
-        else:
-            out.append(complex(rng.uniform(-radius, radius)))
-    p = np.array(out)
-    if k >= 2:
-        assume(np.min(np.abs(p[:, None] - p[None, :]) + 9 * np.eye(k)) >= 0.05)
+    p = conjugate_poles(rng, k, radius)
+    assume(min_separation(p) >= 0.05)
     return p
 
 

@@ -29,7 +29,8 @@ import scipy.linalg as sla
 import scipy.signal as ssig
 
 import obdsmc
-from numerics import dare_condition, eig_condition, match_distance, rtol_for
+from numerics import (conjugate_poles, dare_condition, eig_condition, match_distance, min_separation,
+                      rtol_for)
 from obdsmc import models
 
 EPS = np.finfo(float).eps
@@ -76,15 +77,8 @@ def random_psd(rng, n: int, rank: int | None = None):
 def random_poles(rng, k: int, radius: float = 0.95):
     """``k`` desired eigenvalues inside the unit circle, complex ones in conjugate pairs, pairwise >= 0.05 apart."""
     for _ in range(1000):
-        out: list[complex] = []
-        while len(out) < k:
-            if k - len(out) >= 2 and rng.random() < 0.5:
-                z = rng.uniform(0.1, radius) * np.exp(1j * rng.uniform(0.1, np.pi - 0.1))
-                out += [z, np.conj(z)]
-            else:
-                out.append(complex(rng.uniform(-radius, radius)))
-        p = np.array(out)
-        if k < 2 or np.min(np.abs(p[:, None] - p[None, :]) + 9 * np.eye(k)) >= 0.05:
+        p = conjugate_poles(rng, k, radius)
+        if min_separation(p) >= 0.05:
             return p
     raise AssertionError("no separated poles")  # pragma: no cover
 
