@@ -23,6 +23,9 @@ use nalgebra::{Complex, DMatrix, DVector};
 use obdsmc::design::surface::{lqsmc_canonical, place_g_canonical};
 use obdsmc::CanonicalForm;
 
+mod common;
+use common::beam_continuous;
+
 /// Relative agreement required with the independent transcription (as in `bench_design.py`).
 const RTOL: f64 = 5e-8;
 /// The latency target of one design call, in ns.
@@ -109,22 +112,6 @@ fn check(what: &str, g: &DVector<f64>, want: &[f64]) {
         e <= RTOL,
         "{what}: G = {g:?} differs from the independent transcription {want:?} by {e:.3e}"
     );
-}
-
-/// The continuous beam of Section 4.1 with the printed `+2ζω_rp` damping entry.
-fn beam_continuous() -> (DMatrix<f64>, DMatrix<f64>) {
-    let (f_rp, f_rz, zeta, a) = (5.8, 6.0, 0.002, 1.2);
-    let (wp, wz) = (2.0 * std::f64::consts::PI * f_rp, 2.0 * std::f64::consts::PI * f_rz);
-    let r = wp / wz;
-    #[rustfmt::skip]
-    let ac = DMatrix::from_row_slice(4, 4, &[
-        0.0, 1.0, 0.0,         0.0,
-        0.0, 0.0, 1.0 - r * r, 2.0 * zeta * (r - r * r),
-        0.0, 0.0, 0.0,         wp,
-        0.0, 0.0, -wp,         2.0 * zeta * wp,
-    ]);
-    let bc = DMatrix::from_column_slice(4, 1, &[0.0, a * r * r, 0.0, a * wp]);
-    (ac, bc)
 }
 
 fn real_poles(p: &[f64]) -> Vec<Complex<f64>> {

@@ -63,6 +63,21 @@ impl Error {
             detail: detail.into(),
         }
     }
+    /// The same error with `ctx` in front of the argument's name (`grid["plant"][2] plant A: …`).
+    pub(crate) fn within(self, ctx: &str) -> Self {
+        let re = |arg: String| format!("{ctx} {arg}");
+        match self {
+            Error::Shape { arg, detail } => Error::Shape { arg: re(arg), detail },
+            Error::NonFinite { arg, row, col, value } => Error::NonFinite {
+                arg: re(arg),
+                row,
+                col,
+                value,
+            },
+            Error::Parameter { arg, detail } => Error::Parameter { arg: re(arg), detail },
+            other => other,
+        }
+    }
     pub(crate) fn weight(arg: &str, detail: impl Into<String>) -> Self {
         Error::Weight {
             arg: arg.to_string(),

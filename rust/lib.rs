@@ -36,5 +36,8 @@ pub use design::riccati::{dare, dlqr, DareSolution, Lqr};
 pub use design::surface::{lqsmc, place_g};
 pub use error::{Error, Result};
 pub use nalgebra::Complex;
+pub use sim::batch::{simd_level, Isa, LANES};
+pub use sim::metrics::{trajectory_metrics, Metric, MetricSet, Reference};
 pub use sim::step::{Design, Loop, Options, Plant, Sample, State};
+pub use sim::sweep::{Base, BaseSignal, Plan, Values};
 pub use sim::trajectory::{simulate, Signal, Trajectory};

@@ -9,6 +9,7 @@ from obdsmc import analysis as _analysis
 from obdsmc import control as _control
 from obdsmc import design as _design
 from obdsmc import models
+from obdsmc import sweep as _sweep
 from obdsmc._core import (
     NonFiniteError,
     NotControllableError,
@@ -26,6 +27,7 @@ from obdsmc._core import (
 from obdsmc.analysis import *  # noqa: F403  (the names in obdsmc.analysis.__all__)
 from obdsmc.control import *  # noqa: F403  (the names in obdsmc.control.__all__)
 from obdsmc.design import *  # noqa: F403  (the names in obdsmc.design.__all__)
+from obdsmc.sweep import *  # noqa: F403  (the names in obdsmc.sweep.__all__)
 
 _ERRORS = [
     "NonFiniteError",
@@ -41,4 +43,4 @@ _ERRORS = [
     "WeightError",
 ]
 
-__all__ = sorted(_ERRORS + _design.__all__ + _control.__all__ + _analysis.__all__) + ["__version__", "models"]
+__all__ = sorted(_ERRORS + _design.__all__ + _control.__all__ + _analysis.__all__ + _sweep.__all__) + ["__version__", "models"]

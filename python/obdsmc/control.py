@@ -340,6 +340,9 @@ class Trajectory:
         The sample whose step did so; the arrays hold the samples before it.
     controller : Controller
     plant : Model
+    xd_full : ndarray, shape (N + 1, n)
+        The desired states as given (``xd`` holds the recorded samples only; ``xd_full[N]`` is the final desired
+        state that :func:`obdsmc.metrics` measures settling and overshoot against).
     """
 
     t: np.ndarray
@@ -353,6 +356,7 @@ class Trajectory:
     diverged_at: int | None
     controller: Controller
     plant: Model
+    xd_full: np.ndarray
 
     @property
     def y_desired(self) -> np.ndarray:
@@ -499,4 +503,5 @@ def simulate(controller, xd, *, plant=None, observer_delay=0, input_delay=0, x0=
         diverged_at=out["diverged_at"],
         controller=controller,
         plant=p,
+        xd_full=xd,
     )

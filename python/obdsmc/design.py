@@ -767,15 +767,19 @@ def lqsmc_batch(A, B, Qs, *, on_error="raise") -> np.ndarray:
     >>> bool(np.allclose(G[0], obdsmc.lqsmc(A, B, np.diag([1.0, 10, 100])), rtol=0, atol=0))
     True
     """
+    return _batch_result(*_lqsmc_rows(A, B, Qs), on_error)
+
+
+def _lqsmc_rows(A, B, Qs, name="Qs"):
+    """``(G, reasons)`` of :func:`lqsmc_batch`."""
     a = v.matrix(A, "A")
-    q = v._array(Qs, "Qs")
+    q = v._array(Qs, name)
     n = a.shape[0] if a.ndim == 2 else 0
     if q.ndim == 2:
         q = q[:, :, None] * np.eye(q.shape[1])[None, :, :]
     if q.ndim != 3 or q.shape[1:] != (n, n):
-        raise ShapeError(f"Qs: must have shape (M, {n}, {n}) or (M, {n}), got {np.shape(Qs)}")
-    G, reasons = _core.lqsmc_batch(a, v.column(B, "B"), np.ascontiguousarray(q))
-    return _batch_result(G, reasons, on_error)
+        raise ShapeError(f"{name}: must have shape (M, {n}, {n}) or (M, {n}), got {np.shape(Qs)}")
+    return _core.lqsmc_batch(a, v.column(B, "B"), np.ascontiguousarray(q))
 
 
 def place_g_batch(A, B, poles, *, on_error="raise") -> np.ndarray:
@@ -810,9 +814,13 @@ def place_g_batch(A, B, poles, *, on_error="raise") -> np.ndarray:
     >>> obdsmc.place_g_batch(A, B, [[0.1, 0.8], [0.2 + 0.3j, 0.2 - 0.3j]]).shape
     (2, 3)
     """
+    return _batch_result(*_place_g_rows(A, B, poles), on_error)
+
+
+def _place_g_rows(A, B, poles, name="poles"):
+    """``(G, reasons)`` of :func:`place_g_batch`."""
     p = np.asarray(poles)
     if p.ndim != 2 or p.dtype.kind not in "biufc":
-        raise ShapeError(f"poles: must be a 2-D array of numbers (one row of n-1 poles per design), got shape "
+        raise ShapeError(f"{name}: must be a 2-D array of numbers (one row of n-1 poles per design), got shape "
                          f"{p.shape}")
-    G, reasons = _core.place_g_batch(v.matrix(A, "A"), v.column(B, "B"), np.ascontiguousarray(p, dtype=complex))
-    return _batch_result(G, reasons, on_error)
+    return _core.place_g_batch(v.matrix(A, "A"), v.column(B, "B"), np.ascontiguousarray(p, dtype=complex))

@@ -660,6 +660,243 @@ fn place_g_batch<'py>(
     Ok(batch_out(py, n, rows))
 }
 
+fn base_signal(arr: Option<PyReadonlyArray1<'_, f64>>, std: Option<f64>) -> crate::BaseSignal {
+    match (arr, std) {
+        (Some(a), _) => crate::BaseSignal::Array(a.as_array().iter().cloned().collect()),
+        (None, Some(s)) => crate::BaseSignal::White(s),
+        (None, None) => crate::BaseSignal::None,
+    }
+}
+
+/// One grid axis from Python: `(key, values)`.
+fn axis_values(key: &str, v: &Bound<'_, PyAny>) -> PyResult<crate::Values> {
+    let f1 = |v: &Bound<'_, PyAny>| -> PyResult<Vec<f64>> {
+        Ok(v.extract::<PyReadonlyArray1<'_, f64>>()?
+            .as_array()
+            .iter()
+            .cloned()
+            .collect())
+    };
+    let u1 = |v: &Bound<'_, PyAny>| -> PyResult<Vec<usize>> {
+        Ok(v.extract::<PyReadonlyArray1<'_, u64>>()?
+            .as_array()
+            .iter()
+            .map(|&d| d as usize)
+            .collect())
+    };
+    Ok(match key {
+        "G" => {
+            let g = v.extract::<PyReadonlyArray2<'_, f64>>()?;
+            crate::Values::G(
+                g.as_array()
+                    .rows()
+                    .into_iter()
+                    .map(|r| DVector::from_iterator(r.len(), r.iter().cloned()))
+                    .collect(),
+            )
+        }
+        "K" => crate::Values::K(f1(v)?),
+        "phi" => crate::Values::Phi(f1(v)?),
+        "observer_delay" => crate::Values::ObserverDelay(u1(v)?),
+        "input_delay" => crate::Values::InputDelay(u1(v)?),
+        "input_gain" => crate::Values::InputGain(f1(v)?),
+        "disturbance" => crate::Values::Disturbance(f1(v)?),
+        "noise" => crate::Values::Noise(f1(v)?),
+        "seed" => crate::Values::Seed(v.extract::<PyReadonlyArray1<'_, u64>>()?.as_array().to_vec()),
+        "plant" => {
+            let (a, b, c) = v.extract::<(
+                numpy::PyReadonlyArray3<'_, f64>,
+                PyReadonlyArray2<'_, f64>,
+                PyReadonlyArray2<'_, f64>,
+            )>()?;
+            let (a, b, c) = (a.as_array(), b.as_array(), c.as_array());
+            let (m, np, _) = a.dim();
+            crate::Values::Plant(
+                (0..m)
+                    .map(|i| crate::Plant {
+                        a: DMatrix::from_fn(np, np, |j, k| a[[i, j, k]]),
+                        b: DVector::from_iterator(b.ncols(), b.row(i).iter().cloned()),
+                        c: DVector::from_iterator(c.ncols(), c.row(i).iter().cloned()),
+                    })
+                    .collect(),
+            )
+        }
+        other => return Err(ParameterError::new_err(format!("grid: unknown key {other:?}"))),
+    })
+}
+
+/// A validated sweep (see `rust/sim/sweep.rs`); `run` simulates a range of its points with the GIL released.
+#[pyclass(module = "obdsmc._core", frozen)]
+struct SweepPlan {
+    plan: crate::Plan,
+    pool: Option<rayon::ThreadPool>,
+}
+
+#[pymethods]
+impl SweepPlan {
+    #[new]
+    #[pyo3(signature = (design, plant, xd, ts, x0, xh0, observer_delay, input_delay, u_max, divergence_bound,
+                        disturbance, disturbance_std, noise, noise_std, seed, metrics, groups, threads))]
+    #[allow(clippy::too_many_arguments)]
+    fn new<'py>(
+        design: DesignArg<'py>,
+        plant: PlantArg<'py>,
+        xd: PyReadonlyArray2<'py, f64>,
+        ts: f64,
+        x0: PyReadonlyArray1<'py, f64>,
+        xh0: PyReadonlyArray1<'py, f64>,
+        observer_delay: usize,
+        input_delay: usize,
+        u_max: Option<f64>,
+        divergence_bound: f64,
+        disturbance: Option<PyReadonlyArray1<'py, f64>>,
+        disturbance_std: Option<f64>,
+        noise: Option<PyReadonlyArray1<'py, f64>>,
+        noise_std: Option<f64>,
+        seed: u64,
+        metrics: Vec<String>,
+        groups: Vec<Vec<(String, Bound<'py, PyAny>)>>,
+        threads: Option<usize>,
+    ) -> PyResult<Self> {
+        let design = design.core();
+        let xd_view = xd.as_array();
+        if xd_view.ncols() != design.a.nrows() {
+            return Err(ShapeError::new_err(format!(
+                "xd: must have one column per state of the design model ({}), got {}",
+                design.a.nrows(),
+                xd_view.ncols()
+            )));
+        }
+        let base = crate::Base {
+            design,
+            plant: plant.core(),
+            ts,
+            xd: xd_view.iter().cloned().collect(),
+            x0: x0.as_array().to_vec(),
+            xh0: xh0.as_array().to_vec(),
+            observer_delay,
+            input_delay,
+            u_max,
+            divergence_bound,
+            disturbance: base_signal(disturbance, disturbance_std),
+            noise: base_signal(noise, noise_std),
+            seed,
+        };
+        let groups = groups
+            .iter()
+            .map(|g| g.iter().map(|(k, v)| axis_values(k, v)).collect::<PyResult<Vec<_>>>())
+            .collect::<PyResult<Vec<_>>>()?;
+        let list = run(|| {
+            metrics
+                .iter()
+                .map(|m| crate::Metric::from_name(m))
+                .collect::<crate::Result<Vec<_>>>()
+        })?;
+        let set = run(|| crate::MetricSet::new(&list))?;
+        let plan = run(|| crate::Plan::new(base, groups, set))?;
+        let pool = match threads {
+            None => None,
+            Some(0) => return Err(ParameterError::new_err("threads: must be at least 1, got 0")),
+            Some(t) => Some(
+                rayon::ThreadPoolBuilder::new()
+                    .num_threads(t)
+                    .build()
+                    .map_err(|e| PyRuntimeError::new_err(format!("threads: cannot start {t} threads: {e}")))?,
+            ),
+        };
+        Ok(SweepPlan { plan, pool })
+    }
+
+    /// Number of points.
+    fn __len__(&self) -> usize {
+        self.plan.len()
+    }
+
+    /// The group lengths.
+    #[getter]
+    fn shape(&self) -> Vec<usize> {
+        self.plan.shape().to_vec()
+    }
+
+    /// The metric names, in the column order of `run`'s output.
+    #[getter]
+    fn metrics(&self) -> Vec<&'static str> {
+        self.plan.metrics().list().iter().map(|m| m.name()).collect()
+    }
+
+    /// The unusable surfaces as `(row of the G axis, reason)`.
+    #[getter]
+    fn failures(&self) -> Vec<(usize, String)> {
+        self.plan.failures()
+    }
+
+    /// Simulates points `start .. start + len(div)` into `out` (`len(div) x len(metrics)`) and `div`
+    /// (`diverged_at`, -1 if not diverged, -2 if the surface is unusable). Releases the GIL.
+    #[pyo3(signature = (start, out, div, baseline=false))]
+    fn run<'py>(
+        &self,
+        py: Python<'py>,
+        start: usize,
+        mut out: numpy::PyReadwriteArray2<'py, f64>,
+        mut div: numpy::PyReadwriteArray1<'py, i64>,
+        baseline: bool,
+    ) -> PyResult<()> {
+        let out = out
+            .as_slice_mut()
+            .map_err(|_| ShapeError::new_err("out: must be a C-contiguous float64 array"))?;
+        let div = div
+            .as_slice_mut()
+            .map_err(|_| ShapeError::new_err("div: must be a C-contiguous int64 array"))?;
+        let isa = if baseline {
+            crate::Isa::Baseline
+        } else {
+            crate::Isa::Auto
+        };
+        let plan = &self.plan;
+        let pool = self.pool.as_ref();
+        py.detach(|| {
+            run(|| match pool {
+                Some(p) => p.install(|| plan.run(start, out, div, isa)),
+                None => plan.run(start, out, div, isa),
+            })
+        })
+    }
+}
+
+/// The metrics of a recorded run, the same bits as a sweep's (see `rust/sim/metrics.rs`).
+#[pyfunction]
+#[allow(clippy::too_many_arguments)]
+fn trajectory_metrics(
+    metrics: Vec<String>,
+    c: PyReadonlyArray1<'_, f64>,
+    xd: PyReadonlyArray2<'_, f64>,
+    ts: f64,
+    y: PyReadonlyArray1<'_, f64>,
+    u: PyReadonlyArray1<'_, f64>,
+    s: PyReadonlyArray1<'_, f64>,
+    phi: f64,
+    diverged: bool,
+) -> PyResult<Vec<f64>> {
+    let xd: Vec<f64> = xd.as_array().iter().cloned().collect();
+    let c = c.as_array().to_vec();
+    let (y, u, s) = (y.as_array().to_vec(), u.as_array().to_vec(), s.as_array().to_vec());
+    run(|| {
+        let list = metrics
+            .iter()
+            .map(|m| crate::Metric::from_name(m))
+            .collect::<crate::Result<Vec<_>>>()?;
+        let set = crate::MetricSet::new(&list)?;
+        let rf = crate::Reference::new(&c, &xd, ts);
+        crate::trajectory_metrics(&set, &rf, &y, &u, &s, phi, diverged)
+    })
+}
+
+/// The vector unit the sweep kernel uses on this CPU, and the lanes per batch.
+#[pyfunction]
+fn simd_level() -> (&'static str, usize) {
+    (crate::simd_level(), crate::LANES)
+}
+
 #[pymodule]
 fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     let py = m.py();
@@ -695,6 +932,9 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(robust_search, m)?)?;
     m.add_function(wrap_pyfunction!(lqsmc_batch, m)?)?;
     m.add_function(wrap_pyfunction!(place_g_batch, m)?)?;
+    m.add_function(wrap_pyfunction!(trajectory_metrics, m)?)?;
+    m.add_function(wrap_pyfunction!(simd_level, m)?)?;
+    m.add_class::<SweepPlan>()?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     Ok(())
 }

@@ -1,5 +1,8 @@
-//! Chapter 4: the closed loop, sample by sample.
+//! Chapter 4: the closed loop, sample by sample, one simulation at a time or millions side by side.
 
+pub mod batch;
+pub mod metrics;
 pub mod noise;
 pub mod step;
+pub mod sweep;
 pub mod trajectory;

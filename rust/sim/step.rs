@@ -13,8 +13,12 @@
 //!    `d_in` samples (zero before `k = 0`).
 //!
 //! The design model `(A, B, C)` of the observer and the law may differ from the plant `(A_p, B_p, C_p)`, in
-//! order too. Nothing is allocated per step: the state holds its buffers, matrix–vector products go through
-//! `gemv` into them, and the delay lines are rings.
+//! order too. Nothing is allocated per step: the state holds its buffers and the delay lines are rings.
+//!
+//! The arithmetic is fixed, so that the batched kernel ([`crate::sim::batch`]) reproduces it bit for bit: every
+//! product `M v` is a left-to-right [`dot`] per row, the observer row is `((F x̂)_i + b_i u_o) + h_i y_o` with
+//! `F = A - H C`, the law is [`law`] with `G Δx_d = G x_d(k+1) - G x_d(k)`, and the plant row is
+//! `(A_p x)_i + b_i (u_a + w)`. No operation is fused (Rust never contracts `a * b + c`).
 
 use nalgebra::{DMatrix, DVector};
 
@@ -112,22 +116,22 @@ impl Default for Options {
     }
 }
 
-/// The loop's fixed quantities, precomputed once.
+/// The loop's fixed quantities, precomputed once. Matrices are row-major.
 #[derive(Clone, Debug)]
 pub struct Loop {
     n: usize,
     np: usize,
-    f: DMatrix<f64>,
-    b: DVector<f64>,
-    h: DVector<f64>,
-    g: DVector<f64>,
-    ga: DVector<f64>,
+    f: Vec<f64>,
+    b: Vec<f64>,
+    h: Vec<f64>,
+    g: Vec<f64>,
+    gm: Vec<f64>,
     gb: f64,
     k: f64,
     phi: f64,
-    ap: DMatrix<f64>,
-    bp: DVector<f64>,
-    cp: DVector<f64>,
+    ap: Vec<f64>,
+    bp: Vec<f64>,
+    cp: Vec<f64>,
     opts: Options,
 }
 
@@ -170,6 +174,49 @@ pub fn sat(z: f64) -> f64 {
     z.clamp(-1.0, 1.0)
 }
 
+/// `Σ aᵢ bᵢ` summed left to right from `a₀ b₀`: the one dot product of the loop, so that the batched kernel
+/// ([`crate::sim::batch`]), which repeats these operations lane by lane, gives the same bits.
+#[inline(always)]
+pub(crate) fn dot(a: &[f64], b: &[f64]) -> f64 {
+    debug_assert_eq!(a.len(), b.len());
+    let mut acc = a[0] * b[0];
+    for i in 1..a.len() {
+        acc += a[i] * b[i];
+    }
+    acc
+}
+
+/// `u = ((G(I - A) x̂ + G Δx_d) + K sat(s/φ)) / (G B)`, the law (3.3), given `G(I - A) x̂` and `G Δx_d`.
+#[inline(always)]
+pub(crate) fn law(gm_xh: f64, g_dxd: f64, k: f64, s: f64, phi: f64, gb: f64) -> f64 {
+    ((gm_xh + g_dxd) + k * sat(s / phi)) / gb
+}
+
+/// `A - H C`, row-major.
+pub(crate) fn observer_matrix(a: &DMatrix<f64>, h: &DVector<f64>, c: &DVector<f64>) -> Vec<f64> {
+    let n = a.nrows();
+    (0..n * n)
+        .map(|ij| a[(ij / n, ij % n)] - h[ij / n] * c[ij % n])
+        .collect()
+}
+
+/// The row `G (I - A)`: entry `j` is `g_j - Σ_i g_i a_ij` (summed left to right).
+pub(crate) fn law_row(a: &DMatrix<f64>, g: &[f64]) -> Vec<f64> {
+    let n = a.nrows();
+    (0..n)
+        .map(|j| {
+            let col: Vec<f64> = (0..n).map(|i| a[(i, j)]).collect();
+            g[j] - dot(g, &col)
+        })
+        .collect()
+}
+
+/// A matrix as a row-major vector.
+pub(crate) fn row_major(a: &DMatrix<f64>) -> Vec<f64> {
+    let (r, c) = a.shape();
+    (0..r * c).map(|ij| a[(ij / c, ij % c)]).collect()
+}
+
 impl Loop {
     /// Validates the design, plant and options and precomputes `A - HC`, `Aᵀ G` and `G B`.
     ///
@@ -204,27 +251,27 @@ impl Loop {
                 format!("must be positive, got {}", opts.divergence_bound),
             ));
         }
-        let gb = d.g.dot(&d.b);
+        let (g, b) = (d.g.as_slice(), d.b.as_slice());
+        let gb = dot(g, b);
         if !(gb.abs() > crate::design::equivalent::SURFACE_TOL * d.g.norm() * d.b.norm()) {
             return Err(Error::Surface {
                 detail: format!("G B = {gb:.6e} is zero to working precision; the control law (3.3) divides by it"),
             });
         }
-        let f = &d.a - &d.h * d.c.transpose();
         Ok(Loop {
             n,
             np,
-            f,
-            b: d.b.clone(),
-            h: d.h.clone(),
-            g: d.g.clone(),
-            ga: d.a.tr_mul(&d.g),
+            f: observer_matrix(&d.a, &d.h, &d.c),
+            b: b.to_vec(),
+            h: d.h.as_slice().to_vec(),
+            g: g.to_vec(),
+            gm: law_row(&d.a, g),
             gb,
             k: d.k,
             phi: d.phi,
-            ap: p.a.clone(),
-            bp: p.b.clone(),
-            cp: p.c.clone(),
+            ap: row_major(&p.a),
+            bp: p.b.as_slice().to_vec(),
+            cp: p.c.as_slice().to_vec(),
             opts,
         })
     }
@@ -269,28 +316,24 @@ impl Loop {
     /// `v` the disturbance and measurement noise at `k`.
     #[inline]
     pub fn step(&self, st: &mut State, xd_k: &[f64], xd_k1: &[f64], w: f64, v: f64) -> Sample {
+        let n = self.n;
         // 1. measurement
-        let y = self.cp.dot(&st.x) + v;
+        let y = dot(&self.cp, st.x.as_slice()) + v;
         // 2. observer (3.2) for k ≥ 1, from the oldest entries of the observer delay line
         if st.k >= 1 {
             let u_o = st.u_obs[st.obs_head];
             let y_o = st.y_obs[st.obs_head];
-            st.tmp_xh.gemv(1.0, &self.f, &st.xh, 0.0);
-            st.tmp_xh.axpy(u_o, &self.b, 1.0);
-            st.tmp_xh.axpy(y_o, &self.h, 1.0);
+            let xh = st.xh.as_slice();
+            for (i, t) in st.tmp_xh.iter_mut().enumerate() {
+                *t = (dot(&self.f[i * n..(i + 1) * n], xh) + self.b[i] * u_o) + self.h[i] * y_o;
+            }
             std::mem::swap(&mut st.xh, &mut st.tmp_xh);
         }
         // 3. sliding variable and law (3.3)
-        let mut g_xd = 0.0;
-        let mut g_dxd = 0.0;
-        for i in 0..self.n {
-            g_xd += self.g[i] * xd_k[i];
-            g_dxd += self.g[i] * (xd_k1[i] - xd_k[i]);
-        }
-        let g_xh = self.g.dot(&st.xh);
-        let ga_xh = self.ga.dot(&st.xh);
-        let s = g_xd - g_xh;
-        let mut u = (g_xh - ga_xh + g_dxd + self.k * sat(s / self.phi)) / self.gb;
+        let xh = st.xh.as_slice();
+        let (g_xd0, g_xd1) = (dot(&self.g, xd_k), dot(&self.g, xd_k1));
+        let s = g_xd0 - dot(&self.g, xh);
+        let mut u = law(dot(&self.gm, xh), g_xd1 - g_xd0, self.k, s, self.phi, self.gb);
         if let Some(m) = self.opts.u_max {
             u = u.clamp(-m, m);
         }
@@ -303,8 +346,11 @@ impl Loop {
         // the entry just past the newest is the oldest: u(k - d_in)
         let u_a = st.u_in[st.in_head % st.u_in.len()];
         // 4. plant
-        st.tmp_x.gemv(1.0, &self.ap, &st.x, 0.0);
-        st.tmp_x.axpy(u_a + w, &self.bp, 1.0);
+        let (x, np) = (st.x.as_slice(), self.np);
+        let drive = u_a + w;
+        for (i, t) in st.tmp_x.iter_mut().enumerate() {
+            *t = dot(&self.ap[i * np..(i + 1) * np], x) + self.bp[i] * drive;
+        }
         std::mem::swap(&mut st.x, &mut st.tmp_x);
         st.k += 1;
         let bound = self.opts.divergence_bound;

@@ -1,0 +1,184 @@
+//! Throughput of the sweep kernel, without Python: `cargo bench --bench sweep` (add `-- --quick` for a short
+//! run, `-- --threads N` to fix the thread count).
+//!
+//! The standard workload of the README, built in Rust: the Section 4.1 beam (printed-sign damping, zero-order
+//! hold at `Ts = 0.02`), the observer of Section 4.2.1 (eigenvalues `0.744 ± 0.667i`, `0.985 ± 0.015i`), surfaces
+//! `G = lqsmc(Φ, Γ, I)` scaled element-wise by `1 + 0.01 ξ` (ξ from a fixed seed), `K = 0.25`, `φ = 1`, one sample
+//! of observer-input delay, 250 samples, metrics `ise` and `max_abs_u`. The desired states here come from a
+//! fixed LQ tracker (`Q = 10⁴ C'C + 10⁻⁵ I`, `R = 1`) rather than the Python `xd_lqr` search, which changes
+//! nothing of the kernel's work. Reported: sample-steps per second (simulations × samples / wall time), best of
+//! the repeats, for the model orders 4 (the beam) and 2, 8, 12 (lightly damped modes in rotation blocks, `G = Bᵀ`;
+//! see `model`), each with the dispatched vector unit and with the baseline path, and one or all threads.
+//!
+//! Run without `--bench` (as `cargo test --benches` does) it only checks that a small sweep runs and agrees
+//! between the two paths.
+
+use std::time::Instant;
+
+use nalgebra::{Complex, DMatrix, DVector};
+use obdsmc::{Base, BaseSignal, Design, Isa, Metric, MetricSet, Plan, Plant, Values};
+
+mod common;
+
+/// Uniform in [-1, 1) from a seeded LCG, then a sum of 12 for a rough standard normal.
+fn normal(seed: &mut u64) -> f64 {
+    let mut s = 0.0;
+    for _ in 0..12 {
+        *seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+        s += (*seed >> 11) as f64 / (1u64 << 53) as f64;
+    }
+    s - 6.0
+}
+
+/// The beam for `n = 4`; otherwise `n/2` lightly damped modes `0.97 e^{±iθ_k}`, `θ_k = 0.1 + 0.5 k/(n/2)`, in
+/// 2x2 rotation blocks, with `B = C = (1, …, 1)`.
+fn model(n: usize) -> (DMatrix<f64>, DVector<f64>, DVector<f64>) {
+    if n == 4 {
+        let (ac, bc) = common::beam_continuous();
+        let (phi, gam) = obdsmc::c2d(&ac, &bc, 0.02).expect("c2d of the beam");
+        let mut c = DVector::zeros(4);
+        c[0] = 1.0;
+        return (phi, DVector::from_column_slice(gam.as_slice()), c);
+    }
+    let mut a = DMatrix::zeros(n, n);
+    for k in 0..n / 2 {
+        let t = 0.1 + 0.5 * k as f64 / (n / 2) as f64;
+        let (c, s) = (0.97 * t.cos(), 0.97 * t.sin());
+        a.view_mut((2 * k, 2 * k), (2, 2))
+            .copy_from(&DMatrix::from_row_slice(2, 2, &[c, -s, s, c]));
+    }
+    (a, DVector::from_element(n, 1.0), DVector::from_element(n, 1.0))
+}
+
+fn workload(n: usize, sims: usize) -> Plan {
+    let (a, b, c) = model(n);
+    let poles: Vec<Complex<f64>> = match n {
+        4 => vec![
+            Complex::new(0.744, 0.667),
+            Complex::new(0.744, -0.667),
+            Complex::new(0.985, 0.015),
+            Complex::new(0.985, -0.015),
+        ],
+        _ => (0..n)
+            .map(|i| Complex::new(0.5 + 0.3 * i as f64 / n as f64, 0.0))
+            .collect(),
+    };
+    let h = obdsmc::observer_gain(&a, &c, &poles).expect("observer");
+    // lqsmc on the beam; G = Bᵀ on the rotation models (their canonical forms are too ill-conditioned for the
+    // reduced Riccati equation at n = 12, and G = Bᵀ keeps Conditions 1-2).
+    let g0 = if n == 4 {
+        obdsmc::lqsmc(&a, &b, &DMatrix::identity(n, n)).expect("lqsmc")
+    } else {
+        b.clone()
+    };
+    let steps = 250;
+    let q = &c * c.transpose() * 1e4 + DMatrix::identity(n, n) * 1e-5;
+    let lq = obdsmc::dlqr(
+        &a,
+        &DMatrix::from_column_slice(n, 1, b.as_slice()),
+        &q,
+        &DMatrix::identity(1, 1),
+    )
+    .expect("dlqr");
+    let kx = DVector::from_iterator(n, lq.k.iter().cloned());
+    let acl = &a - &b * kx.transpose();
+    let dc = (c.transpose() * (DMatrix::identity(n, n) - &acl).lu().solve(&b).expect("dc gain"))[0];
+    let mut x = DVector::zeros(n);
+    let mut xd = Vec::with_capacity((steps + 1) * n);
+    for _ in 0..=steps {
+        xd.extend(x.iter());
+        x = &acl * &x + &b * (1.0 / dc);
+    }
+    let mut seed = 20261212u64;
+    let gs: Vec<DVector<f64>> = (0..sims)
+        .map(|_| g0.map(|g| g * (1.0 + 0.01 * normal(&mut seed))))
+        .collect();
+    let base = Base {
+        design: Design {
+            a: a.clone(),
+            b: b.clone(),
+            c: c.clone(),
+            h,
+            g: g0,
+            k: 0.25,
+            phi: 1.0,
+        },
+        plant: Plant { a, b, c },
+        ts: 0.02,
+        xd,
+        x0: vec![0.0; n],
+        xh0: vec![0.0; n],
+        observer_delay: 1,
+        input_delay: 0,
+        u_max: None,
+        divergence_bound: 1e6,
+        disturbance: BaseSignal::None,
+        noise: BaseSignal::None,
+        seed: 0,
+    };
+    let metrics = MetricSet::new(&[Metric::Ise, Metric::MaxAbsU]).expect("metrics");
+    Plan::new(base, vec![vec![Values::G(gs)]], metrics).expect("plan")
+}
+
+fn throughput(plan: &Plan, isa: Isa, repeats: usize) -> (f64, Vec<f64>, Vec<i64>) {
+    let sims = plan.len();
+    let mut out = vec![0.0; sims * 2];
+    let mut div = vec![0; sims];
+    let mut best = f64::INFINITY;
+    for _ in 0..repeats {
+        let t0 = Instant::now();
+        plan.run(0, &mut out, &mut div, isa).expect("run");
+        best = best.min(t0.elapsed().as_secs_f64());
+    }
+    (sims as f64 * 250.0 / best, out, div)
+}
+
+fn main() {
+    let args: Vec<String> = std::env::args().skip(1).collect();
+    let bench_mode = args.iter().any(|a| a == "--bench");
+    let quick = args.iter().any(|a| a == "--quick");
+    let threads = args
+        .iter()
+        .position(|a| a == "--threads")
+        .and_then(|i| args.get(i + 1))
+        .map(|t| t.parse::<usize>().expect("--threads N"));
+    let all = std::thread::available_parallelism().map_or(1, |n| n.get());
+    if !bench_mode {
+        let plan = workload(4, 100);
+        let (_, a, da) = throughput(&plan, Isa::Auto, 1);
+        let (_, b, db) = throughput(&plan, Isa::Baseline, 1);
+        assert!(a.iter().zip(&b).all(|(x, y)| x.to_bits() == y.to_bits()) && da == db);
+        assert!(da.iter().all(|&d| d == -1), "the standard workload should not diverge");
+        println!("sweep bench: check only (run `cargo bench --bench sweep` to time)");
+        return;
+    }
+    let sims = if quick { 20_000 } else { 200_000 };
+    let repeats = if quick { 2 } else { 5 };
+    println!(
+        "sweep kernel: {} simulations x 250 samples, best of {repeats}; vector unit {}, {} lanes; {} cores",
+        sims,
+        obdsmc::simd_level(),
+        obdsmc::LANES,
+        all
+    );
+    let thread_counts: Vec<usize> = match threads {
+        Some(t) => vec![t],
+        None => vec![1, all],
+    };
+    for n in [2, 4, 8, 12] {
+        let plan = workload(n, sims);
+        for &t in &thread_counts {
+            let pool = rayon::ThreadPoolBuilder::new().num_threads(t).build().expect("pool");
+            let (auto, a, _) = pool.install(|| throughput(&plan, Isa::Auto, repeats));
+            let (base, b, _) = pool.install(|| throughput(&plan, Isa::Baseline, repeats));
+            let same = a.iter().zip(&b).all(|(x, y)| x.to_bits() == y.to_bits());
+            println!(
+                "n = {n:2}, {t} thread(s): {:8.1} M sample-steps/s ({}), {:8.1} M baseline; bit-identical: {same}",
+                auto / 1e6,
+                obdsmc::simd_level(),
+                base / 1e6
+            );
+            assert!(same, "the vector and baseline paths differ");
+        }
+    }
+}

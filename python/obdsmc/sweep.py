@@ -1,0 +1,711 @@
+"""Parameter-grid sweeps: the loop of :func:`obdsmc.simulate` run over a grid of designs, plants and conditions.
+
+The thesis designs by trial and error (Chapter 4 tries surfaces, weights and delays one at a time); a sweep runs
+every combination at once and keeps only the metrics. The Rust core lays simulations side by side, runs them on
+the machine's vector units and on every core, computes the metrics on the fly (no trajectory is stored), and
+releases the GIL. Each point is computed on its own from its index: results are identical to
+:func:`obdsmc.simulate` followed by :func:`obdsmc.metrics` for the same point, whatever the number of threads, the
+chunk size or the executor.
+"""
+
+from __future__ import annotations
+
+import concurrent.futures as cf
+import math
+import os
+import sys
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from obdsmc import _core
+from obdsmc import _validate as v
+from obdsmc import control as c
+from obdsmc import design as d
+from obdsmc._core import NonFiniteError, ParameterError, ShapeError, SurfaceError
+
+__all__ = ["METRICS", "SweepResult", "metrics", "sweep"]
+
+#: Every metric a sweep can compute (see :func:`metrics` for the definitions).
+METRICS = ("ise", "iae", "max_abs_e", "final_abs_e", "settling_time", "overshoot", "max_abs_u", "effort",
+           "chattering", "reaching_step", "in_layer")
+
+_FLAGS = ("diverged", "diverged_at")
+
+#: The grid keys, in the order they are documented.
+KEYS = ("G", "Q", "poles", "K", "phi", "observer_delay", "input_delay", "plant", "input_gain", "disturbance",
+        "noise", "seed")
+
+_FAILED = -2
+#: Wall time aimed at by one call into the core, so that Ctrl-C and the progress bar react within it.
+_BLOCK_SECONDS = 0.2
+
+
+def _metric_names(names) -> list[str]:
+    if isinstance(names, str):
+        names = [names]
+    try:
+        names = list(names)
+    except TypeError:
+        raise ParameterError(f"metrics: must be a metric name or a sequence of names, got {names!r}") from None
+    out = []
+    for m in names:
+        if not isinstance(m, str) or m not in METRICS + _FLAGS:
+            raise ParameterError(f"metrics: unknown metric {m!r}; known: {', '.join(METRICS + _FLAGS)}")
+        if m in out:
+            raise ParameterError(f"metrics: {m!r} is listed twice")
+        out.append(m)
+    computed = [m for m in out if m in METRICS]
+    return computed
+
+
+def metrics(trajectory, names=METRICS) -> dict[str, float]:
+    """The metrics of a simulated run, exactly as a sweep computes them for the same point.
+
+    With ``e(k) = y(k) - C xd(k)`` (``y`` the measurement, noise included; ``C`` the design model's), over the
+    samples ``k = 0 .. N-1``:
+
+    - ``ise`` = sum of ``e(k)**2``; ``iae`` = sum of ``|e(k)|``; ``max_abs_e``; ``final_abs_e`` = ``|e(N-1)|``;
+    - ``settling_time``: ``(k_s + 1) Ts`` with ``k_s`` the last sample where ``|y(k) - r_f| > 0.02 |r_f - r(0)|``,
+      ``r(k) = C xd(k)``, ``r_f = C xd(N)``; 0 if always inside, ``inf`` if still outside at the last sample;
+    - ``overshoot`` = ``max(0, max sign(r_f - r(0)) (y(k) - r_f)) / |r_f - r(0)|`` (a fraction of the step);
+    - ``max_abs_u``; ``effort`` = sum of ``u(k)**2``; ``chattering`` = sum over ``k >= 1`` of ``|u(k) - u(k-1)|``;
+    - ``reaching_step``: the first ``k`` with ``|s(k)| <= phi`` (``inf`` if none); ``in_layer``: the fraction of
+      samples with ``|s(k)| <= phi``.
+
+    ``settling_time`` and ``overshoot`` need a reference with a step (``r_f != r(0)``). A diverged run reports
+    every metric as ``inf``.
+
+    Parameters
+    ----------
+    trajectory : Trajectory
+        From :func:`obdsmc.simulate`.
+    names : str or sequence of str, optional
+        The metrics wanted (default all of :data:`METRICS`).
+
+    Returns
+    -------
+    dict of str to float
+
+    Raises
+    ------
+    ParameterError
+        An unknown metric, or ``settling_time`` / ``overshoot`` of a reference without a step.
+
+    Examples
+    --------
+    >>> import numpy as np, obdsmc
+    >>> m = obdsmc.models.reduced_beam()
+    >>> ctl = obdsmc.Controller(m, obdsmc.lqsmc(m.A, m.B, np.diag([5.0, 100])),
+    ...                         obdsmc.observer_gain(m.A, m.C, [0.506 + 0.739j, 0.506 - 0.739j]), 0.25, 1.0)
+    >>> tr = obdsmc.simulate(ctl, obdsmc.xd_lqr(m, 100))
+    >>> r = obdsmc.metrics(tr, ["ise", "settling_time"])
+    >>> bool(r["ise"] < 1e-18), round(r["settling_time"], 2)
+    (True, 1.0)
+    """
+    if not isinstance(trajectory, c.Trajectory):
+        raise ParameterError(f"trajectory: must be an obdsmc.Trajectory, got {type(trajectory).__name__}")
+    wanted = _metric_names(names)
+    tr = trajectory
+    ctl = tr.controller
+    vals = _core.trajectory_metrics(wanted, ctl.model.C, tr.xd_full, ctl.model.Ts, tr.y, tr.u, tr.s, ctl.phi,
+                                    tr.diverged)
+    return dict(zip(wanted, vals))
+
+
+# ---------------------------------------------------------------------------------------------------------------
+# The grid
+
+
+def _vector_axis(x, key, n):
+    arr = v._array(x, f"grid[{key!r}]")
+    if arr.ndim != 2 or arr.shape[1] != n:
+        raise ShapeError(f"grid[{key!r}]: must have shape (M, {n}), one row per value, got shape {arr.shape}")
+    return np.ascontiguousarray(arr)
+
+
+def _scalar_axis(x, key, *, nonneg=False, positive=False):
+    arr = v._array(x, f"grid[{key!r}]")
+    if arr.ndim != 1:
+        raise ShapeError(f"grid[{key!r}]: must be a 1-D sequence of values, got shape {arr.shape}")
+    bad = ~np.isfinite(arr) | ((arr < 0) if nonneg else False) | ((arr <= 0) if positive else False)
+    if np.any(bad):
+        i = int(np.flatnonzero(bad)[0])
+        what = "positive and finite" if positive else ("non-negative and finite" if nonneg else "finite")
+        raise ParameterError(f"grid[{key!r}][{i}]: must be {what}, got {arr[i]}")
+    return np.ascontiguousarray(arr)
+
+
+def _int_axis(x, key, check):
+    arr = np.asarray(x)
+    if arr.ndim != 1:
+        raise ShapeError(f"grid[{key!r}]: must be a 1-D sequence of values, got shape {arr.shape}")
+    return np.array([check(val, f"grid[{key!r}][{i}]") for i, val in enumerate(arr.tolist())], dtype=np.uint64)
+
+
+def _plants(x, model):
+    try:
+        plants = list(x)
+    except TypeError:
+        raise ParameterError("grid['plant']: must be a sequence of obdsmc.Model") from None
+    if not plants:
+        raise ShapeError("grid['plant']: has no values")
+    for i, p in enumerate(plants):
+        if not isinstance(p, c.Model):
+            raise ParameterError(f"grid['plant'][{i}]: must be an obdsmc.Model, got {type(p).__name__}")
+        if p.n != plants[0].n:
+            raise ShapeError(f"grid['plant'][{i}]: has order {p.n}; every plant of the grid must have the order of "
+                             f"the first, {plants[0].n}")
+        if not np.isclose(p.Ts, model.Ts, rtol=1e-12, atol=0):
+            raise ParameterError(f"grid['plant'][{i}]: its sampling period {p.Ts} differs from the design "
+                                 f"model's {model.Ts}")
+    return plants
+
+
+@dataclass(frozen=True)
+class _Axis:
+    key: str
+    values: object  # what the user gave, normalised (coordinates)
+    core: object  # what the core takes
+    length: int
+    reasons: tuple = ()  # why each designed surface failed ("" where it did not)
+
+
+def _axis(key, x, ctl, on_error, base_signals):
+    m = ctl.model
+    if key == "G":
+        arr = _vector_axis(x, "G", m.n)
+        if not np.all(np.isfinite(arr)):
+            i, j = np.argwhere(~np.isfinite(arr))[0]
+            raise NonFiniteError(f"grid['G']: entry ({i}, {j}) is {arr[i, j]}; all entries must be finite")
+        return _Axis("G", arr, arr, arr.shape[0])
+    if key in ("Q", "poles"):
+        rows = d._lqsmc_rows if key == "Q" else d._place_g_rows
+        G, reasons = rows(m.A, m.B, x, f"grid[{key!r}]")
+        G = d._batch_result(G, reasons, on_error)
+        return _Axis(key, np.asarray(x), np.ascontiguousarray(G), G.shape[0], tuple(reasons))
+    if key in ("K", "phi"):
+        arr = _scalar_axis(x, key, nonneg=key == "K", positive=key == "phi")
+        return _Axis(key, arr, arr, arr.shape[0])
+    if key in ("observer_delay", "input_delay"):
+        arr = _int_axis(x, key, c._delay)
+        return _Axis(key, arr.astype(np.int64), arr, arr.shape[0])
+    if key == "seed":
+        arr = _int_axis(x, key, lambda s, name: _seed_named(s, name))
+        return _Axis(key, arr, arr, arr.shape[0])
+    if key == "plant":
+        plants = _plants(x, m)
+        core = (np.ascontiguousarray(np.stack([p.A for p in plants])), np.ascontiguousarray(np.stack([p.B for p in plants])),
+                np.ascontiguousarray(np.stack([p.C for p in plants])))
+        return _Axis(key, plants, core, len(plants))
+    if key == "input_gain":
+        arr = _scalar_axis(x, key)
+        return _Axis(key, arr, arr, arr.shape[0])
+    if key in ("disturbance", "noise"):
+        if base_signals[key] == "white":
+            raise ParameterError(f"grid[{key!r}]: the keyword {key}= already sets a white-noise level; give the level "
+                                 "either as the keyword or as a grid key, not both")
+        arr = _scalar_axis(x, key, nonneg=True)
+        return _Axis(key, arr, arr, arr.shape[0])
+    raise ParameterError(f"grid: unknown key {key!r}; known: {', '.join(KEYS)}")
+
+
+def _seed_named(s, name):
+    try:
+        return c._seed(s)
+    except ParameterError:
+        raise ParameterError(f"{name}: must be an integer in [0, 2**64), got {s!r}") from None
+
+
+def _groups(grid, zip_):
+    """The keys of each group, in grid order (a zipped group sits where its first key is)."""
+    keys = list(grid)
+    if zip_ is None or zip_ is False:
+        return [[k] for k in keys]
+    if zip_ is True:
+        return [keys] if keys else []
+    try:
+        zgroups = [list(g) for g in zip_]
+    except TypeError:
+        raise ParameterError(f"zip: must be True or a sequence of sequences of grid keys, got {zip_!r}") from None
+    where = {}
+    for gi, g in enumerate(zgroups):
+        if len(g) < 2:
+            raise ParameterError(f"zip: each zipped group needs at least two keys, got {g!r}")
+        for k in g:
+            if k not in grid:
+                raise ParameterError(f"zip: {k!r} is not a key of the grid")
+            if k in where:
+                raise ParameterError(f"zip: {k!r} is in two groups")
+            where[k] = gi
+    out, placed = [], set()
+    for k in keys:
+        if k not in where:
+            out.append([k])
+        elif where[k] not in placed:
+            placed.add(where[k])
+            out.append([kk for kk in keys if where.get(kk) == where[k]])
+    return out
+
+
+# ---------------------------------------------------------------------------------------------------------------
+# Running
+
+
+class _Progress:
+    """A one-line progress bar on stderr: fraction, rate and time left."""
+
+    def __init__(self, total, enabled, steps):
+        self.total, self.enabled, self.steps = total, enabled, steps
+        self.t0 = time.perf_counter()
+        self.last = 0.0
+
+    def update(self, done, final=False):
+        if not self.enabled:
+            return
+        now = time.perf_counter()
+        if not final and now - self.last < 0.2:
+            return
+        self.last = now
+        dt = max(now - self.t0, 1e-9)
+        rate = done / dt
+        left = (self.total - done) / rate if rate > 0 else math.inf
+        width = 30
+        fill = int(width * done / self.total) if self.total else width
+        eta = "--" if not math.isfinite(left) else f"{left:.0f} s"
+        sys.stderr.write(f"\rsweep [{'#' * fill}{'.' * (width - fill)}] {100 * done / self.total:5.1f}% "
+                         f"{done}/{self.total} sims, {rate:.3g} sims/s ({rate * self.steps:.3g} steps/s), "
+                         f"{'done in ' + f'{dt:.1f} s' if final else 'ETA ' + eta}   ")
+        if final:
+            sys.stderr.write("\n")
+        sys.stderr.flush()
+
+
+def _run_range(args, start, stop, baseline=False):
+    """Simulates points ``start .. stop`` of the plan ``args`` (in a worker of an executor, or locally)."""
+    plan = _core.SweepPlan(*args)
+    out = np.empty((stop - start, len(plan.metrics)), dtype=np.float64)
+    div = np.empty(stop - start, dtype=np.int64)
+    plan.run(start, out, div, baseline)
+    return start, out, div
+
+
+def _run_local(plan, total, out, div, chunk_size, progress):
+    start = 0
+    size = chunk_size or 2048
+    while start < total:
+        stop = min(total, start + size)
+        t0 = time.perf_counter()
+        plan.run(start, out[start:stop], div[start:stop])
+        dt = time.perf_counter() - t0
+        start = stop
+        progress.update(start)
+        if chunk_size is None:
+            # Aim at _BLOCK_SECONDS per call: Ctrl-C (handled between calls) then acts within about that.
+            size = int(size * min(8.0, max(0.5, _BLOCK_SECONDS / max(dt, 1e-6))))
+            size = max(size, 256)
+
+
+def _workers(executor):
+    for attr in ("_max_workers",):
+        w = getattr(executor, attr, None)
+        if isinstance(w, int) and w > 0:
+            return w
+    client = getattr(executor, "_client", None)
+    if client is not None:
+        try:
+            return max(1, sum(client.nthreads().values()))
+        except Exception:  # pragma: no cover - a client without workers yet
+            pass
+    return os.cpu_count() or 1
+
+
+def _run_executor(executor, args, total, out, div, chunk_size, progress):
+    if chunk_size is None:
+        # A few chunks per worker so that the work balances, none so large that one worker holds up the end.
+        chunk_size = max(1, min(5_000_000, math.ceil(total / (4 * _workers(executor)))))
+    futures = [executor.submit(_run_range, args, s, min(total, s + chunk_size)) for s in range(0, total, chunk_size)]
+    done = 0
+    try:
+        for fut in cf.as_completed(futures):
+            s, o, dv = fut.result()
+            out[s:s + len(dv)] = o
+            div[s:s + len(dv)] = dv
+            done += len(dv)
+            progress.update(done)
+    except BaseException:
+        for fut in futures:
+            fut.cancel()
+        raise
+
+
+@dataclass(frozen=True, eq=False)
+class SweepResult:
+    """The metrics of every point of a sweep, shaped by its grid.
+
+    ``result["ise"]`` is that metric's array, of shape :attr:`shape` (one axis per group of grid keys: each key,
+    or each zipped group, in grid order). ``result["diverged"]`` and ``result["diverged_at"]`` are always there.
+
+    Attributes
+    ----------
+    dims : tuple of str
+        The name of each axis: the key, or the zipped keys joined by ``"+"``.
+    shape : tuple of int
+    coords : dict
+        Each grid key's values, as given (for ``"plant"``, the list of models).
+    surfaces : ndarray, shape (M, n) or None
+        The surfaces of the ``"G"``, ``"Q"`` or ``"poles"`` axis (designed in Rust for ``Q`` and ``poles``).
+    metrics : dict of str to ndarray
+        Each metric's array. ``inf`` where the point diverged; NaN where its surface was unusable (see
+        :attr:`failed`).
+    diverged : ndarray of bool
+    diverged_at : ndarray of int
+        The sample whose step left the divergence bound, -1 where the point did not diverge.
+    failed : ndarray of bool
+        Points whose surface could not be used (a failed design with ``on_error="nan"``, or ``G B = 0``).
+    reasons : dict of int to str
+        Why, for each failed row of the surface axis.
+    elapsed : float
+        Wall time of the sweep in seconds.
+    """
+
+    dims: tuple
+    shape: tuple
+    coords: dict
+    surfaces: np.ndarray | None
+    metrics: dict
+    diverged: np.ndarray
+    diverged_at: np.ndarray
+    failed: np.ndarray
+    reasons: dict
+    elapsed: float
+    _groups: tuple
+    _spec: dict
+
+    def __getitem__(self, name):
+        if name == "diverged":
+            return self.diverged
+        if name == "diverged_at":
+            return self.diverged_at
+        if name == "failed":
+            return self.failed
+        try:
+            return self.metrics[name]
+        except KeyError:
+            raise KeyError(f"{name!r} is not a metric of this sweep; it has {', '.join(self.metrics)}") from None
+
+    def __len__(self):
+        return int(np.prod(self.shape, dtype=np.int64))
+
+    def __repr__(self):
+        dims = ", ".join(f"{n}: {s}" for n, s in zip(self.dims, self.shape))
+        return (f"SweepResult({len(self)} points ({dims}); metrics {', '.join(self.metrics)}; "
+                f"{int(self.diverged.sum())} diverged, {int(self.failed.sum())} failed)")
+
+    def _index(self, index):
+        if isinstance(index, (int, np.integer)) and len(self.shape) != 1:
+            index = np.unravel_index(int(index), self.shape)
+        if not isinstance(index, tuple):
+            index = (index,)
+        if len(index) != len(self.shape):
+            raise ParameterError(f"index: needs {len(self.shape)} entries (one per axis {self.dims}), got {index!r}")
+        out = []
+        for i, (j, n) in enumerate(zip(index, self.shape)):
+            if isinstance(j, bool) or not isinstance(j, (int, np.integer)) or not -n <= j < n:
+                raise ParameterError(f"index: entry {i} must be an integer in [0, {n}), got {j!r}")
+            out.append(int(j) % n)
+        return tuple(out)
+
+    def point(self, index) -> dict:
+        """The parameters of one point: ``{key: value}`` for every grid key (``"G"`` is added for ``Q`` and
+        ``poles``)."""
+        idx = self._index(index)
+        out = {}
+        for keys, i in zip(self._groups, idx):
+            for k in keys:
+                out[k] = self.coords[k][i]
+                if k in ("Q", "poles"):
+                    out["G"] = self.surfaces[i]
+        return out
+
+    def simulate(self, index):
+        """Runs point ``index`` again with :func:`obdsmc.simulate`, for its whole trajectory.
+
+        The trajectory's :func:`obdsmc.metrics` are the sweep's numbers for that point, bit for bit.
+        """
+        spec = self._spec
+        pt = self.point(index)
+        ctl = spec["controller"]
+        G = pt.get("G", ctl.G)
+        ctl = c.Controller(ctl.model, G, ctl.H, float(pt.get("K", ctl.K)), float(pt.get("phi", ctl.phi)))
+        plant = pt.get("plant", spec["plant"])
+        if "input_gain" in pt:
+            plant = c.Model(plant.A, pt["input_gain"] * plant.B, plant.C, plant.Ts, name=plant.name)
+
+        def signal(key):
+            base, level = spec[key], pt.get(key)
+            if level is None:
+                return base
+            return level * base if isinstance(base, np.ndarray) else float(level)
+
+        tr = c.simulate(ctl, spec["xd"], plant=plant, observer_delay=int(pt.get("observer_delay", spec["od"])),
+                        input_delay=int(pt.get("input_delay", spec["id"])), x0=spec["x0"], xh0=spec["xh0"],
+                        disturbance=signal("disturbance"), noise=signal("noise"), u_max=spec["u_max"],
+                        seed=int(pt.get("seed", spec["seed"])), divergence_bound=spec["bound"])
+        return tr
+
+    def argmin(self, metric="ise"):
+        """The index of the point with the smallest ``metric`` (diverged and failed points excluded)."""
+        vals = np.where(self.diverged | self.failed, np.inf, self[metric])
+        if not np.any(np.isfinite(vals)):
+            raise ParameterError(f"metric: no point of the sweep has a finite {metric}")
+        return tuple(int(i) for i in np.unravel_index(int(np.nanargmin(vals)), self.shape))
+
+    def _columns(self):
+        cols = {}
+        for gi, keys in enumerate(self._groups):
+            grid_index = np.indices(self.shape)[gi].reshape(-1)
+            for k in keys:
+                vals = self.coords[k]
+                if k in ("G", "Q", "poles", "plant"):
+                    cols[k] = grid_index  # the row of that axis
+                else:
+                    cols[k] = np.asarray(vals)[grid_index]
+        for name, arr in self.metrics.items():
+            cols[name] = arr.reshape(-1)
+        cols["diverged"] = self.diverged.reshape(-1)
+        cols["diverged_at"] = self.diverged_at.reshape(-1)
+        cols["failed"] = self.failed.reshape(-1)
+        return cols
+
+    def to_pandas(self):
+        """One row per point: the grid keys (vector-valued ones as the row of their axis) and the metrics."""
+        try:
+            import pandas as pd
+        except ImportError:
+            raise ImportError("to_pandas needs pandas (pip install pandas)") from None
+        return pd.DataFrame(self._columns())
+
+    def to_xarray(self):
+        """An ``xarray.Dataset``: one variable per metric on the grid's dimensions, with the keys as coordinates
+        (vector-valued ones as ``<key>_value`` with an extra dimension)."""
+        try:
+            import xarray as xr
+        except ImportError:
+            raise ImportError("to_xarray needs xarray (pip install xarray)") from None
+        coords = {}
+        for dim, keys in zip(self.dims, self._groups):
+            coords[dim] = np.arange(self.shape[self.dims.index(dim)])
+            for k in keys:
+                vals = self.coords[k]
+                if k == "plant":
+                    continue
+                arr = np.asarray(vals)
+                if arr.ndim == 1:
+                    coords[k if k != dim else dim] = (dim, arr) if k != dim else arr
+                else:
+                    coords[f"{k}_value"] = ((dim,) + tuple(f"{k}_{j}" for j in range(1, arr.ndim)), arr)
+        data = {name: (self.dims, arr) for name, arr in self.metrics.items()}
+        data["diverged"] = (self.dims, self.diverged)
+        data["diverged_at"] = (self.dims, self.diverged_at)
+        data["failed"] = (self.dims, self.failed)
+        return xr.Dataset(data, coords=coords)
+
+
+def sweep(controller, xd, *, grid, zip=None, plant=None, observer_delay=0, input_delay=0, x0=None, xh0=None,
+          disturbance=None, noise=None, u_max=None, seed=0, divergence_bound=1e6, metrics=None, threads=None,
+          executor=None, chunk_size=None, progress=False, on_error="raise") -> SweepResult:
+    """Simulate every point of a parameter grid and return its metrics.
+
+    Each point is the run :func:`obdsmc.simulate` would make with the controller, plant and options below,
+    changed by the point's grid values; only its metrics (see :func:`metrics`) are kept. The grid keys:
+
+    ========================  ======================================================================================
+    ``"G"``                   surfaces, shape ``(M, n)``
+    ``"Q"``                   LQ weights ``(M, n, n)`` or their diagonals ``(M, n)``; surfaces by :func:`lqsmc`
+    ``"poles"``               desired eigenvalues of ``A_s``, ``(M, n-1)``; surfaces by :func:`place_g`
+    ``"K"``, ``"phi"``        sliding gains and boundary layers
+    ``"observer_delay"``,     delays in samples
+    ``"input_delay"``
+    ``"plant"``               true plants, a sequence of :class:`Model` of one order
+    ``"input_gain"``          factors multiplying the plant's input vector ``B``
+    ``"disturbance"``,        levels: a factor of the ``disturbance=`` / ``noise=`` samples if those are given,
+    ``"noise"``               otherwise the standard deviation of white Gaussian noise
+    ``"seed"``                seeds of the generated noise
+    ========================  ======================================================================================
+
+    Keys combine as a Cartesian product in grid order (the last fastest); ``zip`` ties keys of equal length
+    together instead. The surfaces of ``Q`` and ``poles`` are designed in Rust (:func:`lqsmc_batch`,
+    :func:`place_g_batch`), once per value.
+
+    Parameters
+    ----------
+    controller : Controller
+        The design model, observer gain and the default ``G``, ``K``, ``phi``.
+    xd : array_like, shape (N + 1, n)
+        Desired states (for instance from :func:`xd_lqr`).
+    grid : dict
+        Grid key to values (see above). An empty grid is one point.
+    zip : True or sequence of sequences of str, optional
+        ``True`` zips every key; ``[("K", "phi")]`` zips those keys and leaves the others Cartesian.
+    plant : Model, optional
+        The true plant when ``"plant"`` is not a key (default the design model).
+    observer_delay, input_delay : int, optional
+        Delays when they are not keys.
+    x0, xh0 : array_like, optional
+        Initial plant state and estimate (default zero).
+    disturbance, noise : float or array_like, shape (N,), optional
+        As for :func:`simulate`.
+    u_max : float, optional
+        Actuator limit.
+    seed : int, optional
+        The seed when ``"seed"`` is not a key.
+    divergence_bound : float, optional
+        A point whose state exceeds this is flagged ``diverged`` and reports ``inf`` metrics.
+    metrics : str or sequence of str, optional
+        Which metrics to compute; fewer is faster. Default: all of :data:`METRICS`, less ``settling_time`` and
+        ``overshoot`` when the reference has no step (``C xd(N) == C xd(0)``).
+    threads : int, optional
+        Threads to use (default: all cores). Results do not depend on it.
+    executor : concurrent.futures.Executor, optional
+        Run the grid in chunks on this executor (a ``ProcessPoolExecutor``, a Dask ``Client.get_executor()``);
+        every worker needs obdsmc installed. The result is identical to the local run.
+    chunk_size : int, optional
+        Points per call into the core (local) or per task (executor). By default local calls take about 0.2 s,
+        so Ctrl-C stops a sweep within about that, and executor tasks are a quarter of the grid per worker.
+    progress : bool, optional
+        Show a progress bar (rate, time left) on stderr.
+    on_error : {"raise", "nan"}, optional
+        A surface that cannot be designed or used (``G B = 0``): ``"raise"`` (default) raises naming its row;
+        ``"nan"`` gives its points NaN metrics, flags them in ``failed`` and explains in ``reasons``.
+
+    Returns
+    -------
+    SweepResult
+
+    Raises
+    ------
+    ParameterError, ShapeError, NonFiniteError
+        Unknown or repeated keys, values out of their domain (named ``grid['K'][3]`` and so on), keys zipped with
+        different lengths, and the errors of :func:`simulate`.
+    BatchDesignError, SurfaceError
+        A surface failed and ``on_error="raise"``.
+
+    Examples
+    --------
+    >>> import numpy as np, obdsmc
+    >>> m = obdsmc.models.reduced_beam()
+    >>> H = obdsmc.observer_gain(m.A, m.C, [0.506 + 0.739j, 0.506 - 0.739j])
+    >>> ctl = obdsmc.Controller(m, obdsmc.lqsmc(m.A, m.B, np.diag([5.0, 100])), H, 0.25, 1.0)
+    >>> res = obdsmc.sweep(ctl, obdsmc.xd_lqr(m, 100), grid={"Q": [[5.0, 100], [1, 1]], "observer_delay": [0, 1, 2]},
+    ...                    metrics=["ise", "max_abs_u"])
+    >>> res.shape, res.dims, res["ise"].shape
+    ((2, 3), ('Q', 'observer_delay'), (2, 3))
+    >>> float(res["ise"][0, 0]) == obdsmc.metrics(res.simulate((0, 0)), "ise")["ise"]
+    True
+    """
+    t_start = time.perf_counter()
+    if not isinstance(controller, c.Controller):
+        raise ParameterError(f"controller: must be an obdsmc.Controller, got {type(controller).__name__}")
+    if not isinstance(grid, dict):
+        raise ParameterError(f"grid: must be a dict of parameter name to values, got {type(grid).__name__}")
+    if on_error not in ("raise", "nan"):
+        raise ParameterError(f"on_error: must be 'raise' or 'nan', got {on_error!r}")
+    names = _metric_names(METRICS if metrics is None else metrics)
+    if not names:
+        raise ParameterError("metrics: at least one metric besides the divergence flags is needed")
+    for k in grid:
+        if k not in KEYS:
+            raise ParameterError(f"grid: unknown key {k!r}; known: {', '.join(KEYS)}")
+    surface_keys = [k for k in ("G", "Q", "poles") if k in grid]
+    if len(surface_keys) > 1:
+        raise ParameterError(f"grid: give one of 'G', 'Q' and 'poles', got {', '.join(map(repr, surface_keys))}")
+    m = controller.model
+    p = m if plant is None else plant
+    if not isinstance(p, c.Model):
+        raise ParameterError(f"plant: must be an obdsmc.Model, got {type(p).__name__}")
+    if not np.isclose(p.Ts, m.Ts, rtol=1e-12, atol=0):
+        raise ParameterError(f"plant: its sampling period {p.Ts} differs from the design model's {m.Ts}")
+    xd = np.ascontiguousarray(v.matrix(xd, "xd"))
+    if xd.shape[1] != m.n or xd.shape[0] < 2:
+        raise ShapeError(f"xd: must have N + 1 >= 2 rows of {m.n} values (the design model's order), got shape "
+                         f"{xd.shape}")
+    steps = xd.shape[0] - 1
+    if metrics is None and not float(xd[-1] @ m.C) != float(xd[0] @ m.C):
+        names = [n for n in names if n not in ("settling_time", "overshoot")]
+    od = c._delay(observer_delay, "observer_delay")
+    idl = c._delay(input_delay, "input_delay")
+    np_ = _plants(grid["plant"], m)[0].n if "plant" in grid else p.n
+    x0 = np.zeros(np_) if x0 is None else c._vec(x0, "x0", np_)
+    xh0 = np.zeros(m.n) if xh0 is None else c._vec(xh0, "xh0", m.n)
+    w, w_std = c._signal(disturbance, "disturbance", steps)
+    nz, nz_std = c._signal(noise, "noise", steps)
+    base_signals = {"disturbance": "white" if w_std is not None else None,
+                    "noise": "white" if nz_std is not None else None}
+    umax = None if u_max is None else v.scalar(u_max, "u_max")
+    bound = v.scalar(divergence_bound, "divergence_bound")
+    seed = c._seed(seed)
+    if threads is not None and (isinstance(threads, bool) or not isinstance(threads, (int, np.integer)) or threads < 1):
+        raise ParameterError(f"threads: must be a positive integer, got {threads!r}")
+    if chunk_size is not None and (isinstance(chunk_size, bool) or not isinstance(chunk_size, (int, np.integer))
+                                   or chunk_size < 1):
+        raise ParameterError(f"chunk_size: must be a positive integer, got {chunk_size!r}")
+    if executor is not None and not isinstance(executor, cf.Executor) and not hasattr(executor, "submit"):
+        raise ParameterError(f"executor: must be a concurrent.futures.Executor, got {type(executor).__name__}")
+
+    axes = {k: _axis(k, val, controller, on_error, base_signals) for k, val in grid.items()}
+    groups = _groups(grid, zip)
+    for keys in groups:
+        lengths = {k: axes[k].length for k in keys}
+        if len(set(lengths.values())) > 1:
+            raise ShapeError("grid: zipped keys differ in length: "
+                             + ", ".join(f"{k!r} has {n} values" for k, n in lengths.items()))
+        for k in keys:
+            if axes[k].length == 0:
+                raise ShapeError(f"grid[{k!r}]: has no values")
+    core_groups = [[("G" if k in ("Q", "poles") else k, axes[k].core) for k in keys] for keys in groups]
+    args = (controller._core_design(), (p.A, p.B, p.C), xd, m.Ts, x0, xh0, od, idl, umax, bound, w, w_std, nz, nz_std,
+            seed, names, core_groups, None if threads is None else int(threads))
+    plan = _core.SweepPlan(*args)
+    failures = dict(plan.failures)
+    surf_key = surface_keys[0] if surface_keys else None
+    if failures and on_error == "raise":
+        row, why = next(iter(failures.items()))
+        raise SurfaceError(f"grid[{surf_key!r}][{row}]: {why}")
+    if surf_key in ("Q", "poles"):
+        # Say why a design failed rather than that its surface is NaN.
+        for row in failures:
+            if axes[surf_key].reasons[row]:
+                failures[row] = axes[surf_key].reasons[row]
+
+    shape = tuple(plan.shape)
+    total = len(plan)
+    out = np.empty((total, len(names)), dtype=np.float64)
+    div = np.empty(total, dtype=np.int64)
+    bar = _Progress(total, progress, steps)
+    if executor is None:
+        _run_local(plan, total, out, div, None if chunk_size is None else int(chunk_size), bar)
+    else:
+        _run_executor(executor, args, total, out, div, None if chunk_size is None else int(chunk_size), bar)
+    bar.update(total, final=True)
+
+    failed = div == _FAILED
+    result_metrics = {name: np.ascontiguousarray(out[:, j]).reshape(shape) for j, name in enumerate(names)}
+    diverged_at = np.where(div >= 0, div, -1).reshape(shape)
+    return SweepResult(
+        dims=tuple("+".join(keys) for keys in groups),
+        shape=shape,
+        coords={k: axes[k].values for k in grid},
+        surfaces=None if surf_key is None else axes[surf_key].core,
+        metrics=result_metrics,
+        diverged=(div >= 0).reshape(shape),
+        diverged_at=diverged_at,
+        failed=failed.reshape(shape),
+        reasons=failures,
+        elapsed=time.perf_counter() - t_start,
+        _groups=tuple(tuple(keys) for keys in groups),
+        _spec={"controller": controller, "plant": p, "xd": xd, "x0": x0, "xh0": xh0, "od": od, "id": idl,
+               "disturbance": w if w is not None else w_std, "noise": nz if nz is not None else nz_std,
+               "u_max": umax, "bound": bound, "seed": seed},
+    )

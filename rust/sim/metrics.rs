@@ -1,0 +1,496 @@
+//! Performance metrics of one simulation, accumulated sample by sample in constant memory.
+//!
+//! With `e(k) = y(k) - r(k)`, `r(k) = C x_d(k)` the desired output of the design model and `y(k)` the
+//! measurement (noise included), over the samples `k = 0, …, N-1`:
+//!
+//! | metric | definition |
+//! |---|---|
+//! | `ise` | `Σ e(k)²` |
+//! | `iae` | `Σ |e(k)|` |
+//! | `max_abs_e` | `max |e(k)|` |
+//! | `final_abs_e` | `|e(N-1)|` |
+//! | `settling_time` | `(k_s + 1) Ts`, `k_s` the last sample with `|y(k) - r_f| > 0.02 Δ`; 0 if none, ∞ if `k_s = N-1` |
+//! | `overshoot` | `max(0, max σ (y(k) - r_f)) / |r_f - r(0)|` (a fraction of the step) |
+//! | `max_abs_u` | `max |u(k)|` |
+//! | `effort` | `Σ u(k)²` |
+//! | `chattering` | `Σ_{k ≥ 1} |u(k) - u(k-1)|` |
+//! | `reaching_step` | the first `k` with `|s(k)| ≤ φ`, ∞ if none |
+//! | `in_layer` | the fraction of samples with `|s(k)| ≤ φ` |
+//!
+//! `r_f = r(N) = C x_d(N)` is the final desired output and `σ` the sign of the step `r_f - r(0)`; the settling
+//! band is 2 % of the step `Δ = |r_f - r(0)|`. `settling_time` and `overshoot` need a step (`Δ > 0`): for a
+//! regulation problem there is no scale to measure them against, and asking for them is an error. A diverged
+//! simulation reports every metric as ∞.
+//!
+//! The accumulator works on `L` simulations side by side, lane by lane with the same operations, so one lane
+//! of the batched kernel and [`trajectory_metrics`] of a recorded run give the same bits.
+
+// Lane loops index several arrays in step (`for l in 0..LANES`): the form the compiler vectorises.
+#![allow(clippy::needless_range_loop)]
+
+use crate::error::{Error, Result};
+
+/// A metric of [`trajectory_metrics`] and of sweeps.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum Metric {
+    /// `Σ e²`.
+    Ise,
+    /// `Σ |e|`.
+    Iae,
+    /// `max |e|`.
+    MaxAbsE,
+    /// `|e(N-1)|`.
+    FinalAbsE,
+    /// 2 % settling time in seconds.
+    SettlingTime,
+    /// Overshoot beyond the final desired output, a fraction of the step.
+    Overshoot,
+    /// `max |u|`.
+    MaxAbsU,
+    /// `Σ u²`.
+    Effort,
+    /// `Σ |Δu|`.
+    Chattering,
+    /// First sample inside the boundary layer.
+    ReachingStep,
+    /// Fraction of samples inside the boundary layer.
+    InLayer,
+}
+
+impl Metric {
+    /// Every metric, in the order of the table above.
+    pub const ALL: [Metric; 11] = [
+        Metric::Ise,
+        Metric::Iae,
+        Metric::MaxAbsE,
+        Metric::FinalAbsE,
+        Metric::SettlingTime,
+        Metric::Overshoot,
+        Metric::MaxAbsU,
+        Metric::Effort,
+        Metric::Chattering,
+        Metric::ReachingStep,
+        Metric::InLayer,
+    ];
+
+    /// The name used by the Python API.
+    pub fn name(self) -> &'static str {
+        match self {
+            Metric::Ise => "ise",
+            Metric::Iae => "iae",
+            Metric::MaxAbsE => "max_abs_e",
+            Metric::FinalAbsE => "final_abs_e",
+            Metric::SettlingTime => "settling_time",
+            Metric::Overshoot => "overshoot",
+            Metric::MaxAbsU => "max_abs_u",
+            Metric::Effort => "effort",
+            Metric::Chattering => "chattering",
+            Metric::ReachingStep => "reaching_step",
+            Metric::InLayer => "in_layer",
+        }
+    }
+
+    /// The metric called `name`.
+    ///
+    /// # Errors
+    /// [`Error::Parameter`] naming `metrics` and listing the known names.
+    pub fn from_name(name: &str) -> Result<Metric> {
+        Metric::ALL.iter().copied().find(|m| m.name() == name).ok_or_else(|| {
+            let known: Vec<&str> = Metric::ALL.iter().map(|m| m.name()).collect();
+            Error::parameter(
+                "metrics",
+                format!("unknown metric {name:?}; known: {}", known.join(", ")),
+            )
+        })
+    }
+
+    fn bit(self) -> u32 {
+        1 << (self as u32)
+    }
+}
+
+/// The metrics asked for, in the caller's order.
+#[derive(Clone, Debug)]
+pub struct MetricSet {
+    list: Vec<Metric>,
+    mask: u32,
+}
+
+impl MetricSet {
+    /// The set of `list`, kept in order.
+    ///
+    /// # Errors
+    /// [`Error::Parameter`] for an empty list or a repeated metric.
+    pub fn new(list: &[Metric]) -> Result<Self> {
+        if list.is_empty() {
+            return Err(Error::parameter("metrics", "at least one metric is needed"));
+        }
+        let mut mask = 0;
+        for m in list {
+            if mask & m.bit() != 0 {
+                return Err(Error::parameter("metrics", format!("{:?} is listed twice", m.name())));
+            }
+            mask |= m.bit();
+        }
+        Ok(MetricSet {
+            list: list.to_vec(),
+            mask,
+        })
+    }
+
+    /// The metrics, in order.
+    pub fn list(&self) -> &[Metric] {
+        &self.list
+    }
+
+    /// Number of metrics.
+    pub fn len(&self) -> usize {
+        self.list.len()
+    }
+
+    /// Always `false`: a set holds at least one metric.
+    pub fn is_empty(&self) -> bool {
+        self.list.is_empty()
+    }
+
+    #[inline(always)]
+    fn has(&self, m: Metric) -> bool {
+        self.mask & m.bit() != 0
+    }
+}
+
+/// What the metrics need to know of the reference: `r(k) = C x_d(k)` for `k = 0, …, N`, and `Ts`.
+#[derive(Clone, Debug)]
+pub struct Reference {
+    /// `r(k)`, `N + 1` values.
+    pub r: Vec<f64>,
+    /// Sampling period (for `settling_time`).
+    pub ts: f64,
+}
+
+impl Reference {
+    /// `r(k) = C x_d(k)` from the row-major `x_d` (`N + 1` rows of `n`), summed left to right.
+    pub fn new(c: &[f64], xd: &[f64], ts: f64) -> Self {
+        let n = c.len();
+        let r = xd.chunks_exact(n).map(|row| crate::sim::step::dot(c, row)).collect();
+        Reference { r, ts }
+    }
+
+    /// Number of samples `N`.
+    pub fn steps(&self) -> usize {
+        self.r.len() - 1
+    }
+
+    fn final_value(&self) -> f64 {
+        self.r[self.r.len() - 1]
+    }
+
+    fn step_size(&self) -> f64 {
+        self.final_value() - self.r[0]
+    }
+
+    /// Checks that the metrics can be computed for this reference.
+    ///
+    /// # Errors
+    /// [`Error::Parameter`] for `settling_time` or `overshoot` of a reference without a step, or a non-positive
+    /// `Ts` with `settling_time`.
+    pub fn check(&self, set: &MetricSet) -> Result<()> {
+        for m in [Metric::SettlingTime, Metric::Overshoot] {
+            if set.has(m) && !(self.step_size() != 0.0) {
+                return Err(Error::parameter(
+                    "metrics",
+                    format!("{} needs a reference with a step: C xd(N) equals C xd(0)", m.name()),
+                ));
+            }
+        }
+        if set.has(Metric::SettlingTime) && !(self.ts.is_finite() && self.ts > 0.0) {
+            return Err(Error::parameter(
+                "Ts",
+                format!("settling_time needs a positive sampling period, got {}", self.ts),
+            ));
+        }
+        Ok(())
+    }
+}
+
+/// Running metrics of `L` simulations side by side.
+#[derive(Clone, Debug)]
+pub(crate) struct Acc<const L: usize> {
+    ise: [f64; L],
+    iae: [f64; L],
+    max_e: [f64; L],
+    final_e: [f64; L],
+    last_out: [f64; L],
+    over: [f64; L],
+    max_u: [f64; L],
+    effort: [f64; L],
+    chatter: [f64; L],
+    u_prev: [f64; L],
+    reach: [f64; L],
+    in_layer: [f64; L],
+    rf: f64,
+    sigma: f64,
+    step_band: f64,
+}
+
+impl<const L: usize> Acc<L> {
+    pub(crate) fn new(rf: &Reference) -> Self {
+        let z = [0.0; L];
+        let delta = rf.step_size();
+        Acc {
+            ise: z,
+            iae: z,
+            max_e: z,
+            final_e: z,
+            last_out: [-1.0; L],
+            over: z,
+            max_u: z,
+            effort: z,
+            chatter: z,
+            u_prev: z,
+            reach: [f64::INFINITY; L],
+            in_layer: z,
+            rf: rf.final_value(),
+            sigma: if delta < 0.0 { -1.0 } else { 1.0 },
+            step_band: 0.02 * delta.abs(),
+        }
+    }
+
+    /// Adds sample `k` (`r_k = r(k)`) of every lane.
+    #[inline(always)]
+    #[allow(clippy::too_many_arguments)]
+    pub(crate) fn push(
+        &mut self,
+        set: &MetricSet,
+        k: usize,
+        last: bool,
+        r_k: f64,
+        y: &[f64; L],
+        u: &[f64; L],
+        s: &[f64; L],
+        phi: &[f64; L],
+    ) {
+        let mut e = [0.0; L];
+        for l in 0..L {
+            e[l] = y[l] - r_k;
+        }
+        if set.has(Metric::Ise) {
+            for l in 0..L {
+                self.ise[l] += e[l] * e[l];
+            }
+        }
+        if set.has(Metric::Iae) {
+            for l in 0..L {
+                self.iae[l] += e[l].abs();
+            }
+        }
+        if set.has(Metric::MaxAbsE) {
+            for l in 0..L {
+                self.max_e[l] = self.max_e[l].max(e[l].abs());
+            }
+        }
+        if set.has(Metric::FinalAbsE) && last {
+            for l in 0..L {
+                self.final_e[l] = e[l].abs();
+            }
+        }
+        if set.has(Metric::SettlingTime) {
+            let kf = k as f64;
+            for l in 0..L {
+                if (y[l] - self.rf).abs() > self.step_band {
+                    self.last_out[l] = kf;
+                }
+            }
+        }
+        if set.has(Metric::Overshoot) {
+            for l in 0..L {
+                self.over[l] = self.over[l].max(self.sigma * (y[l] - self.rf));
+            }
+        }
+        if set.has(Metric::MaxAbsU) {
+            for l in 0..L {
+                self.max_u[l] = self.max_u[l].max(u[l].abs());
+            }
+        }
+        if set.has(Metric::Effort) {
+            for l in 0..L {
+                self.effort[l] += u[l] * u[l];
+            }
+        }
+        if set.has(Metric::Chattering) {
+            if k >= 1 {
+                for l in 0..L {
+                    self.chatter[l] += (u[l] - self.u_prev[l]).abs();
+                }
+            }
+            self.u_prev = *u;
+        }
+        if set.has(Metric::ReachingStep) {
+            let kf = k as f64;
+            for l in 0..L {
+                if s[l].abs() <= phi[l] && self.reach[l] == f64::INFINITY {
+                    self.reach[l] = kf;
+                }
+            }
+        }
+        if set.has(Metric::InLayer) {
+            for l in 0..L {
+                if s[l].abs() <= phi[l] {
+                    self.in_layer[l] += 1.0;
+                }
+            }
+        }
+    }
+
+    /// The metrics of lane `l` after `steps` samples, into `out` (in the set's order); ∞ if it diverged.
+    pub(crate) fn finish(&self, set: &MetricSet, rf: &Reference, l: usize, diverged: bool, out: &mut [f64]) {
+        let steps = rf.steps();
+        for (o, m) in out.iter_mut().zip(set.list()) {
+            *o = if diverged {
+                f64::INFINITY
+            } else {
+                match m {
+                    Metric::Ise => self.ise[l],
+                    Metric::Iae => self.iae[l],
+                    Metric::MaxAbsE => self.max_e[l],
+                    Metric::FinalAbsE => self.final_e[l],
+                    Metric::SettlingTime => {
+                        if self.last_out[l] == (steps - 1) as f64 {
+                            f64::INFINITY
+                        } else {
+                            (self.last_out[l] + 1.0) * rf.ts
+                        }
+                    }
+                    Metric::Overshoot => self.over[l] / rf.step_size().abs(),
+                    Metric::MaxAbsU => self.max_u[l],
+                    Metric::Effort => self.effort[l],
+                    Metric::Chattering => self.chatter[l],
+                    Metric::ReachingStep => self.reach[l],
+                    Metric::InLayer => self.in_layer[l] / steps as f64,
+                }
+            };
+        }
+    }
+}
+
+/// The metrics of a recorded run (`y`, `u`, `s` of its `len` samples) against `rf`, in the set's order: the
+/// same numbers, bit for bit, as a sweep computes for the same simulation.
+///
+/// # Errors
+/// [`Error::Shape`] if the signals differ in length or are longer than the reference; those of
+/// [`Reference::check`].
+pub fn trajectory_metrics(
+    set: &MetricSet,
+    rf: &Reference,
+    y: &[f64],
+    u: &[f64],
+    s: &[f64],
+    phi: f64,
+    diverged: bool,
+) -> Result<Vec<f64>> {
+    rf.check(set)?;
+    let steps = rf.steps();
+    if y.len() != u.len() || s.len() != u.len() {
+        return Err(Error::shape(
+            "trajectory",
+            format!("y, u and s differ in length ({}, {}, {})", y.len(), u.len(), s.len()),
+        ));
+    }
+    if (!diverged && u.len() != steps) || u.len() > steps {
+        return Err(Error::shape(
+            "trajectory",
+            format!("has {} samples; the reference has {steps}", u.len()),
+        ));
+    }
+    let mut acc = Acc::<1>::new(rf);
+    for k in 0..u.len() {
+        acc.push(set, k, k + 1 == steps, rf.r[k], &[y[k]], &[u[k]], &[s[k]], &[phi]);
+    }
+    let mut out = vec![0.0; set.len()];
+    acc.finish(set, rf, 0, diverged, &mut out);
+    Ok(out)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn all() -> MetricSet {
+        MetricSet::new(&Metric::ALL).unwrap()
+    }
+
+    #[test]
+    fn definitions_on_a_hand_made_run() {
+        // r = 0, 0.5, 1, 1 (N = 3); y = 0, 0.8, 1.1; u = 1, -1, 0.5; s = 3, 0.5, -0.2; phi = 1.
+        let rf = Reference {
+            r: vec![0.0, 0.5, 1.0, 1.0],
+            ts: 0.1,
+        };
+        let m = trajectory_metrics(
+            &all(),
+            &rf,
+            &[0.0, 0.8, 1.1],
+            &[1.0, -1.0, 0.5],
+            &[3.0, 0.5, -0.2],
+            1.0,
+            false,
+        )
+        .unwrap();
+        let e: [f64; 3] = [0.0, 0.3, 0.1];
+        let want = [
+            e.iter().map(|v| v * v).sum::<f64>(),
+            0.4,
+            0.3,
+            0.1,
+            f64::INFINITY, // |y(2) - 1| = 0.1 > 0.02: still outside the band at the last sample
+            0.1,
+            1.0,
+            2.25,
+            3.5,
+            1.0,
+            2.0 / 3.0,
+        ];
+        for (i, (got, w)) in m.iter().zip(want).enumerate() {
+            assert!(
+                *got == w || (got - w).abs() < 1e-15,
+                "{}: {got} vs {w}",
+                Metric::ALL[i].name()
+            );
+        }
+        // Settled from sample 2 on when y(2) is inside the band.
+        let m = trajectory_metrics(&all(), &rf, &[0.0, 0.8, 1.01], &[0.0; 3], &[0.0; 3], 1.0, false).unwrap();
+        assert!((m[4] - 0.2).abs() < 1e-15, "{}", m[4]);
+    }
+
+    #[test]
+    fn settling_and_overshoot_need_a_step() {
+        let rf = Reference {
+            r: vec![0.0; 5],
+            ts: 1.0,
+        };
+        for m in [Metric::SettlingTime, Metric::Overshoot] {
+            let set = MetricSet::new(&[m]).unwrap();
+            let e = trajectory_metrics(&set, &rf, &[0.0; 4], &[0.0; 4], &[0.0; 4], 1.0, false).unwrap_err();
+            assert!(
+                e.to_string()
+                    .starts_with(&format!("metrics: {} needs a reference with a step", m.name())),
+                "{e}"
+            );
+        }
+    }
+
+    #[test]
+    fn diverged_runs_report_infinity_and_names_are_checked() {
+        let rf = Reference {
+            r: vec![0.0, 1.0, 1.0],
+            ts: 1.0,
+        };
+        let m = trajectory_metrics(&all(), &rf, &[0.0], &[1.0], &[0.0], 1.0, true).unwrap();
+        assert!(m.iter().all(|v| *v == f64::INFINITY));
+        assert!(Metric::from_name("ise").is_ok());
+        let e = Metric::from_name("ISE").unwrap_err().to_string();
+        assert!(e.starts_with("metrics: unknown metric \"ISE\"; known: ise, iae"), "{e}");
+        assert!(MetricSet::new(&[Metric::Ise, Metric::Ise]).is_err());
+        assert!(MetricSet::new(&[]).is_err());
+    }
+}

@@ -1,0 +1,1011 @@
+//! Parameter-grid sweeps: millions of simulations of one controller with parameters varied over a grid.
+//!
+//! A grid is a list of *groups*; each group holds one or more *axes* (parameter name and values) of one length
+//! that vary together (zipped), and the groups combine as a Cartesian product, the last group fastest (C order).
+//! Point `p` of a grid of group lengths `L_0, …, L_{g-1}` takes value `i_j` of every axis of group `j`, where
+//! `p = ((i_0 L_1 + i_1) L_2 + i_2) …`. A parameter on no axis keeps its base value.
+//!
+//! [`Plan::run`] simulates any range of points, in parallel over [`SUB_CHUNK`]-point pieces on the current rayon
+//! pool, and writes only the metrics: memory is the result arrays plus a few kilobytes per thread. Every point is
+//! computed on its own from its index, so the results do not depend on the thread count, on how the range is
+//! split or on which machine runs which range. Within a piece, points with the same delays go through the
+//! batched kernel ([`crate::sim::batch`]) together, [`LANES`] at a time.
+
+use nalgebra::DVector;
+use rayon::prelude::*;
+
+use crate::error::{Error, Result};
+use crate::sim::batch::{run_batch, Batch, Common, Exo, Isa, Workspace, LANES};
+use crate::sim::metrics::{MetricSet, Reference};
+use crate::sim::step::{dot, law_row, observer_matrix, row_major, Design, Plant, MAX_DELAY};
+use crate::sim::trajectory::validate_xd;
+use crate::validate;
+
+/// Points per parallel task.
+pub const SUB_CHUNK: usize = 8 * LANES;
+
+/// `diverged_at` of a point whose surface is unusable (no simulation ran; its metrics are NaN).
+pub const FAILED: i64 = -2;
+
+/// The values of one axis.
+#[derive(Clone, Debug)]
+pub enum Values {
+    /// Surfaces `G`, one row of `n` each.
+    G(Vec<DVector<f64>>),
+    /// Sliding gains `K ≥ 0`.
+    K(Vec<f64>),
+    /// Boundary layers `φ > 0`.
+    Phi(Vec<f64>),
+    /// Observer-input delays in samples.
+    ObserverDelay(Vec<usize>),
+    /// Plant-input delays in samples.
+    InputDelay(Vec<usize>),
+    /// True plants, all of one order.
+    Plant(Vec<Plant>),
+    /// Factors multiplying the plant's input vector `B_p`.
+    InputGain(Vec<f64>),
+    /// Disturbance levels: the factor of the base disturbance signal, or the standard deviation of white noise.
+    Disturbance(Vec<f64>),
+    /// Measurement-noise levels, likewise.
+    Noise(Vec<f64>),
+    /// Seeds of the generated noise.
+    Seed(Vec<u64>),
+}
+
+impl Values {
+    fn len(&self) -> usize {
+        match self {
+            Values::G(v) => v.len(),
+            Values::K(v) | Values::Phi(v) | Values::InputGain(v) | Values::Disturbance(v) | Values::Noise(v) => v.len(),
+            Values::ObserverDelay(v) | Values::InputDelay(v) => v.len(),
+            Values::Plant(v) => v.len(),
+            Values::Seed(v) => v.len(),
+        }
+    }
+
+    fn key(&self) -> &'static str {
+        match self {
+            Values::G(_) => "G",
+            Values::K(_) => "K",
+            Values::Phi(_) => "phi",
+            Values::ObserverDelay(_) => "observer_delay",
+            Values::InputDelay(_) => "input_delay",
+            Values::Plant(_) => "plant",
+            Values::InputGain(_) => "input_gain",
+            Values::Disturbance(_) => "disturbance",
+            Values::Noise(_) => "noise",
+            Values::Seed(_) => "seed",
+        }
+    }
+}
+
+/// A signal's base: none, given samples (an axis then scales them), or white noise of a standard deviation.
+#[derive(Clone, Debug)]
+pub enum BaseSignal {
+    /// No signal (an axis then sets the standard deviation of white noise).
+    None,
+    /// One value per sample.
+    Array(Vec<f64>),
+    /// White Gaussian noise of this standard deviation.
+    White(f64),
+}
+
+/// What every point starts from: the controller, the true plant, the reference and the loop options.
+#[derive(Clone, Debug)]
+pub struct Base {
+    /// The controller (design model, `H`, `G`, `K`, `φ`).
+    pub design: Design,
+    /// The true plant.
+    pub plant: Plant,
+    /// Sampling period (for `settling_time`).
+    pub ts: f64,
+    /// Desired states, `N + 1` rows of `n`, row-major.
+    pub xd: Vec<f64>,
+    /// Initial plant state.
+    pub x0: Vec<f64>,
+    /// Initial estimate.
+    pub xh0: Vec<f64>,
+    /// Observer-input delay.
+    pub observer_delay: usize,
+    /// Plant-input delay.
+    pub input_delay: usize,
+    /// Actuator limit.
+    pub u_max: Option<f64>,
+    /// Divergence bound.
+    pub divergence_bound: f64,
+    /// Input disturbance.
+    pub disturbance: BaseSignal,
+    /// Measurement noise.
+    pub noise: BaseSignal,
+    /// Seed of the generated noise.
+    pub seed: u64,
+}
+
+/// One point's parameters (indices into the plan's tables).
+#[derive(Clone, Copy, Debug)]
+struct Point {
+    g: usize,
+    k: f64,
+    phi: f64,
+    od: usize,
+    id: usize,
+    plant: usize,
+    gain: f64,
+    w: f64,
+    v: f64,
+    seed: u64,
+}
+
+/// A surface with what the law needs of it, or why it cannot be used.
+#[derive(Clone, Debug)]
+struct Surface {
+    g: Vec<f64>,
+    gm: Vec<f64>,
+    gb: f64,
+    failure: Option<String>,
+}
+
+/// A plant, row-major.
+#[derive(Clone, Debug)]
+struct PlantRows {
+    a: Vec<f64>,
+    b: Vec<f64>,
+    c: Vec<f64>,
+}
+
+/// A validated sweep, ready to run any range of its points.
+#[derive(Clone, Debug)]
+pub struct Plan {
+    n: usize,
+    np: usize,
+    groups: Vec<Vec<Values>>,
+    shape: Vec<usize>,
+    len: usize,
+    base: Point,
+    surfaces: Vec<Surface>,
+    plants: Vec<PlantRows>,
+    f: Vec<f64>,
+    b: Vec<f64>,
+    h: Vec<f64>,
+    xd: Vec<f64>,
+    reference: Reference,
+    x0: Vec<f64>,
+    xh0: Vec<f64>,
+    u_max: Option<f64>,
+    bound: f64,
+    w: Option<Vec<f64>>,
+    w_white: bool,
+    v: Option<Vec<f64>>,
+    v_white: bool,
+    metrics: MetricSet,
+    has_gain: bool,
+}
+
+fn axis_name(key: &str, i: usize) -> String {
+    format!("grid[{key:?}][{i}]")
+}
+
+fn check_delay(arg: &str, d: usize) -> Result<()> {
+    if d > MAX_DELAY {
+        return Err(Error::parameter(
+            arg,
+            format!("must be at most {MAX_DELAY} samples, got {d}"),
+        ));
+    }
+    Ok(())
+}
+
+fn check_level(arg: &str, x: f64) -> Result<()> {
+    if !(x.is_finite() && x >= 0.0) {
+        return Err(Error::parameter(
+            arg,
+            format!("a level must be non-negative and finite, got {x}"),
+        ));
+    }
+    Ok(())
+}
+
+impl Plan {
+    /// Validates the base and the grid; computes `A - H C`, `r(k) = C x_d(k)` and, for every surface,
+    /// `G (I - A)` and `G B`.
+    ///
+    /// A surface that is not finite or has `G B = 0` is not an error: the points that use it are reported
+    /// [`FAILED`] (see [`Plan::failures`]).
+    ///
+    /// # Errors
+    /// Bad shapes and values of the base (as [`crate::Loop::new`] and [`crate::simulate`] report them); a group
+    /// whose axes differ in length or are empty, a parameter on two axes, values outside their domain (named
+    /// `grid["K"][3]` and so on), plants of different orders, a level axis together with a white-noise base, a
+    /// grid of more than `2⁶²` points; [`Reference::check`].
+    pub fn new(base: Base, groups: Vec<Vec<Values>>, metrics: MetricSet) -> Result<Self> {
+        let d = &base.design;
+        let n = d.validate()?;
+        base.plant.validate()?;
+        let steps = validate_xd(&base.xd, n)?;
+        check_delay("observer_delay", base.observer_delay)?;
+        check_delay("input_delay", base.input_delay)?;
+        if let Some(m) = base.u_max {
+            if !(m > 0.0) {
+                return Err(Error::parameter(
+                    "u_max",
+                    format!("the actuator limit must be positive, got {m}"),
+                ));
+            }
+        }
+        if !(base.divergence_bound > 0.0) {
+            return Err(Error::parameter(
+                "divergence_bound",
+                format!("must be positive, got {}", base.divergence_bound),
+            ));
+        }
+        let reference = Reference::new(d.c.as_slice(), &base.xd, base.ts);
+        reference.check(&metrics)?;
+        let mut seen: Vec<&'static str> = Vec::new();
+        let mut shape = Vec::with_capacity(groups.len());
+        let mut len: usize = 1;
+        let mut surfaces = None;
+        let mut plants = None;
+        for grp in &groups {
+            let Some(first) = grp.first() else {
+                return Err(Error::parameter("grid", "a zipped group has no keys"));
+            };
+            let l = first.len();
+            for ax in grp {
+                let key = ax.key();
+                if seen.contains(&key) {
+                    return Err(Error::parameter("grid", format!("{key:?} is given twice")));
+                }
+                seen.push(key);
+                if ax.len() != l {
+                    return Err(Error::shape(
+                        "grid",
+                        format!(
+                            "zipped keys differ in length: {:?} has {l} values, {key:?} has {}",
+                            first.key(),
+                            ax.len()
+                        ),
+                    ));
+                }
+                if l == 0 {
+                    return Err(Error::shape(&format!("grid[{key:?}]"), "has no values"));
+                }
+                match ax {
+                    Values::G(gs) => {
+                        let mut rows = Vec::with_capacity(gs.len());
+                        for (i, g) in gs.iter().enumerate() {
+                            if g.len() != n {
+                                return Err(Error::shape(
+                                    &axis_name("G", i),
+                                    format!("must have {n} entries (the model order), got {}", g.len()),
+                                ));
+                            }
+                            rows.push(Self::surface(d, g.as_slice()));
+                        }
+                        surfaces = Some(rows);
+                    }
+                    Values::K(ks) => {
+                        for (i, &k) in ks.iter().enumerate() {
+                            if !(k.is_finite() && k >= 0.0) {
+                                return Err(Error::parameter(
+                                    &axis_name("K", i),
+                                    format!("the sliding gain must be non-negative and finite, got {k}"),
+                                ));
+                            }
+                        }
+                    }
+                    Values::Phi(ps) => {
+                        for (i, &p) in ps.iter().enumerate() {
+                            if !(p.is_finite() && p > 0.0) {
+                                return Err(Error::parameter(
+                                    &axis_name("phi", i),
+                                    format!("the boundary-layer thickness must be positive, got {p}"),
+                                ));
+                            }
+                        }
+                    }
+                    Values::ObserverDelay(ds) | Values::InputDelay(ds) => {
+                        for (i, &dl) in ds.iter().enumerate() {
+                            check_delay(&axis_name(key, i), dl)?;
+                        }
+                    }
+                    Values::Plant(ps) => {
+                        let np0 = ps[0].a.nrows();
+                        let mut rows = Vec::with_capacity(ps.len());
+                        for (i, p) in ps.iter().enumerate() {
+                            let np = p.validate().map_err(|e| e.within(&axis_name("plant", i)))?;
+                            if np != np0 {
+                                return Err(Error::shape(
+                                    &axis_name("plant", i),
+                                    format!("has order {np}; every plant of the grid must have the order of the first, {np0}"),
+                                ));
+                            }
+                            rows.push(Self::plant_rows(p));
+                        }
+                        plants = Some(rows);
+                    }
+                    Values::InputGain(gs) => {
+                        for (i, &gn) in gs.iter().enumerate() {
+                            if !gn.is_finite() {
+                                return Err(Error::parameter(
+                                    &axis_name(key, i),
+                                    format!("must be finite, got {gn}"),
+                                ));
+                            }
+                        }
+                    }
+                    Values::Disturbance(ls) | Values::Noise(ls) => {
+                        let white_base = matches!(
+                            (ax, &base.disturbance, &base.noise),
+                            (Values::Disturbance(_), BaseSignal::White(_), _)
+                                | (Values::Noise(_), _, BaseSignal::White(_))
+                        );
+                        if white_base {
+                            return Err(Error::parameter(
+                                key,
+                                "give the noise level either as the keyword or as a grid key, not both",
+                            ));
+                        }
+                        for (i, &x) in ls.iter().enumerate() {
+                            check_level(&axis_name(key, i), x)?;
+                        }
+                    }
+                    Values::Seed(_) => {}
+                }
+            }
+            shape.push(l);
+            len = len
+                .checked_mul(l)
+                .filter(|&m| m <= 1 << 62)
+                .ok_or_else(|| Error::parameter("grid", "has more than 2^62 points"))?;
+        }
+        let surfaces = surfaces.unwrap_or_else(|| vec![Self::surface(d, d.g.as_slice())]);
+        if surfaces.len() == 1 && !seen.contains(&"G") {
+            if let Some(why) = &surfaces[0].failure {
+                return Err(Error::Surface { detail: why.clone() });
+            }
+        }
+        let plants = plants.unwrap_or_else(|| vec![Self::plant_rows(&base.plant)]);
+        let np = plants[0].b.len();
+        validate::vec_len(
+            "x0",
+            &DVector::from_column_slice(&base.x0),
+            np,
+            "the order of the plant",
+        )?;
+        validate::vec_len(
+            "xh0",
+            &DVector::from_column_slice(&base.xh0),
+            n,
+            "the order of the design model",
+        )?;
+        let (w, w_white, w_level) = Self::signal("disturbance", &base.disturbance, steps)?;
+        let (v, v_white, v_level) = Self::signal("noise", &base.noise, steps)?;
+        let has = |k: &str| seen.contains(&k);
+        // With a level axis and no base signal, the level is the standard deviation of white noise.
+        let w_white = w_white || (has("disturbance") && w.is_none());
+        let v_white = v_white || (has("noise") && v.is_none());
+        Ok(Plan {
+            n,
+            np,
+            shape,
+            len,
+            base: Point {
+                g: 0,
+                k: d.k,
+                phi: d.phi,
+                od: base.observer_delay,
+                id: base.input_delay,
+                plant: 0,
+                gain: 1.0,
+                w: w_level,
+                v: v_level,
+                seed: base.seed,
+            },
+            groups,
+            surfaces,
+            plants,
+            f: observer_matrix(&d.a, &d.h, &d.c),
+            b: d.b.as_slice().to_vec(),
+            h: d.h.as_slice().to_vec(),
+            xd: base.xd,
+            reference,
+            x0: base.x0,
+            xh0: base.xh0,
+            u_max: base.u_max,
+            bound: base.divergence_bound,
+            w,
+            w_white,
+            v,
+            v_white,
+            metrics,
+            has_gain: has("input_gain"),
+        })
+    }
+
+    fn surface(d: &Design, g: &[f64]) -> Surface {
+        let gb = if g.iter().all(|v| v.is_finite()) {
+            dot(g, d.b.as_slice())
+        } else {
+            f64::NAN
+        };
+        let gn = g.iter().map(|v| v * v).sum::<f64>().sqrt();
+        let failure = if !gb.is_finite() {
+            Some("the surface has non-finite entries (its design failed)".to_string())
+        } else if !(gb.abs() > crate::design::equivalent::SURFACE_TOL * gn * d.b.norm()) {
+            Some(format!(
+                "G B = {gb:.6e} is zero to working precision; the control law (3.3) divides by it"
+            ))
+        } else {
+            None
+        };
+        Surface {
+            g: g.to_vec(),
+            gm: if failure.is_none() {
+                law_row(&d.a, g)
+            } else {
+                vec![f64::NAN; g.len()]
+            },
+            gb,
+            failure,
+        }
+    }
+
+    fn plant_rows(p: &Plant) -> PlantRows {
+        PlantRows {
+            a: row_major(&p.a),
+            b: p.b.as_slice().to_vec(),
+            c: p.c.as_slice().to_vec(),
+        }
+    }
+
+    /// `(samples, white, level)` of a base signal.
+    fn signal(arg: &str, s: &BaseSignal, steps: usize) -> Result<(Option<Vec<f64>>, bool, f64)> {
+        Ok(match s {
+            BaseSignal::None => (None, false, 0.0),
+            BaseSignal::Array(a) => {
+                if a.len() != steps {
+                    return Err(Error::shape(
+                        arg,
+                        format!("must have one value per sample ({steps}), got {}", a.len()),
+                    ));
+                }
+                if let Some(i) = a.iter().position(|v| !v.is_finite()) {
+                    return Err(Error::NonFinite {
+                        arg: arg.to_string(),
+                        row: i,
+                        col: 0,
+                        value: a[i],
+                    });
+                }
+                (Some(a.clone()), false, 1.0)
+            }
+            BaseSignal::White(std) => {
+                check_level(arg, *std)?;
+                (None, true, *std)
+            }
+        })
+    }
+
+    /// Number of points.
+    pub fn len(&self) -> usize {
+        self.len
+    }
+
+    /// `false`: a grid has at least one point.
+    pub fn is_empty(&self) -> bool {
+        self.len == 0
+    }
+
+    /// The group lengths.
+    pub fn shape(&self) -> &[usize] {
+        &self.shape
+    }
+
+    /// The metrics computed, in output order.
+    pub fn metrics(&self) -> &MetricSet {
+        &self.metrics
+    }
+
+    /// The surfaces that cannot be used, as `(row of the G axis, reason)`.
+    pub fn failures(&self) -> Vec<(usize, String)> {
+        self.surfaces
+            .iter()
+            .enumerate()
+            .filter_map(|(i, s)| s.failure.clone().map(|f| (i, f)))
+            .collect()
+    }
+
+    fn point(&self, p: usize) -> Point {
+        let mut pt = self.base;
+        let mut rem = p;
+        for (grp, &l) in self.groups.iter().zip(&self.shape).rev() {
+            let i = rem % l;
+            rem /= l;
+            for ax in grp {
+                match ax {
+                    Values::G(_) => pt.g = i,
+                    Values::K(v) => pt.k = v[i],
+                    Values::Phi(v) => pt.phi = v[i],
+                    Values::ObserverDelay(v) => pt.od = v[i],
+                    Values::InputDelay(v) => pt.id = v[i],
+                    Values::Plant(_) => pt.plant = i,
+                    Values::InputGain(v) => pt.gain = v[i],
+                    Values::Disturbance(v) => pt.w = v[i],
+                    Values::Noise(v) => pt.v = v[i],
+                    Values::Seed(v) => pt.seed = v[i],
+                }
+            }
+        }
+        pt
+    }
+
+    /// Simulates points `start .. start + div.len()`: point `start + i` writes its metrics (in the order of
+    /// [`Plan::metrics`]) to `out[i * m .. (i + 1) * m]` and to `div[i]` the sample at which it diverged, -1 if it
+    /// did not, or [`FAILED`] (metrics NaN) if its surface is unusable. Runs on the current rayon pool.
+    ///
+    /// # Errors
+    /// [`Error::Shape`] if the range leaves the grid or `out` does not hold `m` values per point.
+    pub fn run(&self, start: usize, out: &mut [f64], div: &mut [i64], isa: Isa) -> Result<()> {
+        let m = self.metrics.len();
+        let count = div.len();
+        if out.len() != count * m {
+            return Err(Error::shape(
+                "out",
+                format!("must hold {m} values for each of the {count} points, got {}", out.len()),
+            ));
+        }
+        if start.checked_add(count).is_none_or(|e| e > self.len) {
+            return Err(Error::shape(
+                "start",
+                format!(
+                    "points {start}..{} leave the grid of {} points",
+                    start.saturating_add(count),
+                    self.len
+                ),
+            ));
+        }
+        out.par_chunks_mut(SUB_CHUNK * m)
+            .zip(div.par_chunks_mut(SUB_CHUNK))
+            .enumerate()
+            .for_each(|(ci, (o, d))| self.run_piece(start + ci * SUB_CHUNK, o, d, isa));
+        Ok(())
+    }
+
+    fn common(&self) -> Common<'_> {
+        Common {
+            n: self.n,
+            np: self.np,
+            f: &self.f,
+            b: &self.b,
+            h: &self.h,
+            xd: &self.xd,
+            reference: &self.reference,
+            x0: &self.x0,
+            xh0: &self.xh0,
+            u_max: self.u_max,
+            bound: self.bound,
+            w: match (&self.w, self.w_white) {
+                (Some(a), _) => Exo::Array(a),
+                (None, true) => Exo::White,
+                (None, false) => Exo::Zero,
+            },
+            v: match (&self.v, self.v_white) {
+                (Some(a), _) => Exo::Array(a),
+                (None, true) => Exo::White,
+                (None, false) => Exo::Zero,
+            },
+            metrics: &self.metrics,
+            plant: if self.plants.len() == 1 && !self.has_gain {
+                let p = &self.plants[0];
+                Some((&p.a, &p.b, &p.c))
+            } else {
+                None
+            },
+        }
+    }
+
+    /// One piece, serially: points sorted (stably) by their delays, then batches of [`LANES`].
+    fn run_piece(&self, first: usize, out: &mut [f64], div: &mut [i64], isa: Isa) {
+        let m = self.metrics.len();
+        let pts: Vec<Point> = (0..div.len()).map(|i| self.point(first + i)).collect();
+        let mut order: Vec<usize> = Vec::with_capacity(pts.len());
+        for (i, p) in pts.iter().enumerate() {
+            if self.surfaces[p.g].failure.is_some() {
+                div[i] = FAILED;
+                out[i * m..(i + 1) * m].fill(f64::NAN);
+            } else {
+                order.push(i);
+            }
+        }
+        order.sort_by_key(|&i| (pts[i].od, pts[i].id));
+        let common = self.common();
+        let mut bt = Batch::new(self.n, self.np);
+        let mut ws = Workspace::default();
+        let mut bout = vec![0.0; LANES * m];
+        let mut bdiv = [0i64; LANES];
+        let mut rest = &order[..];
+        while !rest.is_empty() {
+            let (od, id) = (pts[rest[0]].od, pts[rest[0]].id);
+            let same = rest
+                .iter()
+                .take(LANES)
+                .take_while(|&&i| (pts[i].od, pts[i].id) == (od, id))
+                .count();
+            let (lanes, tail) = rest.split_at(same);
+            rest = tail;
+            bt.od = od;
+            bt.id = id;
+            for l in 0..LANES {
+                // Unused lanes repeat the first point; their results are dropped.
+                self.fill_lane(&mut bt, l, &pts[lanes[if l < lanes.len() { l } else { 0 }]]);
+            }
+            run_batch(isa, &common, &bt, &mut ws, &mut bout, &mut bdiv);
+            for (l, &i) in lanes.iter().enumerate() {
+                out[i * m..(i + 1) * m].copy_from_slice(&bout[l * m..(l + 1) * m]);
+                div[i] = bdiv[l];
+            }
+        }
+    }
+
+    fn fill_lane(&self, bt: &mut Batch, l: usize, p: &Point) {
+        let s = &self.surfaces[p.g];
+        for i in 0..self.n {
+            bt.g[i][l] = s.g[i];
+            bt.gm[i][l] = s.gm[i];
+        }
+        bt.gb[l] = s.gb;
+        bt.k[l] = p.k;
+        bt.phi[l] = p.phi;
+        let pl = &self.plants[p.plant];
+        for (dst, &src) in bt.ap.iter_mut().zip(&pl.a) {
+            dst[l] = src;
+        }
+        for i in 0..self.np {
+            bt.bp[i][l] = p.gain * pl.b[i];
+            bt.cp[i][l] = pl.c[i];
+        }
+        bt.w_level[l] = p.w;
+        bt.v_level[l] = p.v;
+        bt.seed[l] = p.seed;
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::sim::metrics::{trajectory_metrics, Metric};
+    use crate::sim::step::{Loop, Options};
+    use crate::sim::trajectory::{simulate, Signal};
+    use crate::testutil::rnd;
+    use nalgebra::DMatrix;
+
+    fn all() -> MetricSet {
+        MetricSet::new(&Metric::ALL).unwrap()
+    }
+
+    fn random_base(seed: &mut u64, n: usize, np: usize, steps: usize) -> Base {
+        let a = DMatrix::from_fn(n, n, |_, _| 0.6 * rnd(seed) / n as f64);
+        let b = DVector::from_fn(n, |_, _| rnd(seed));
+        let c = DVector::from_fn(n, |_, _| rnd(seed));
+        let g = DVector::from_fn(n, |_, _| rnd(seed));
+        let g = if g.dot(&b) < 0.0 { -g } else { g };
+        let xd: Vec<f64> = (0..=steps)
+            .flat_map(|k| {
+                let ramp = (k as f64 / 10.0).min(1.0);
+                (0..n).map(move |i| ramp * (1.0 + 0.1 * i as f64)).collect::<Vec<_>>()
+            })
+            .collect();
+        Base {
+            design: Design {
+                a,
+                b,
+                c,
+                h: DVector::from_fn(n, |_, _| 0.2 * rnd(seed)),
+                g,
+                k: 0.25,
+                phi: 0.5,
+            },
+            plant: Plant {
+                a: DMatrix::from_fn(np, np, |_, _| 0.6 * rnd(seed) / np as f64),
+                b: DVector::from_fn(np, |_, _| rnd(seed)),
+                c: DVector::from_fn(np, |_, _| rnd(seed)),
+            },
+            ts: 0.02,
+            xd,
+            x0: (0..np).map(|_| 0.1 * rnd(seed)).collect(),
+            xh0: vec![0.0; n],
+            observer_delay: 1,
+            input_delay: 0,
+            u_max: None,
+            divergence_bound: 1e6,
+            disturbance: BaseSignal::None,
+            noise: BaseSignal::None,
+            seed: 7,
+        }
+    }
+
+    /// Point `p` of the plan run through `simulate` and `trajectory_metrics`.
+    fn reference_point(plan: &Plan, base: &Base, p: usize) -> (Vec<f64>, i64) {
+        let pt = plan.point(p);
+        let s = &plan.surfaces[pt.g];
+        if s.failure.is_some() {
+            return (vec![f64::NAN; plan.metrics.len()], FAILED);
+        }
+        let d = Design {
+            g: DVector::from_column_slice(&s.g),
+            k: pt.k,
+            phi: pt.phi,
+            ..base.design.clone()
+        };
+        let pl = &plan.plants[pt.plant];
+        let np = pl.b.len();
+        let plant = Plant {
+            a: DMatrix::from_row_slice(np, np, &pl.a),
+            b: DVector::from_iterator(np, pl.b.iter().map(|b| pt.gain * b)),
+            c: DVector::from_column_slice(&pl.c),
+        };
+        let lp = Loop::new(
+            &d,
+            &plant,
+            Options {
+                observer_delay: pt.od,
+                input_delay: pt.id,
+                u_max: base.u_max,
+                divergence_bound: base.divergence_bound,
+            },
+        )
+        .unwrap();
+        let steps = plan.reference.steps();
+        let scaled =
+            |a: &Option<Vec<f64>>, level: f64| a.as_ref().map(|a| a.iter().map(|v| level * v).collect::<Vec<_>>());
+        let (wa, va) = (scaled(&plan.w, pt.w), scaled(&plan.v, pt.v));
+        fn sig(arr: &Option<Vec<f64>>, white: bool, level: f64, seed: u64) -> Signal<'_> {
+            match arr {
+                Some(a) => Signal::Array(a),
+                None if white => Signal::White { std: level, seed },
+                None => Signal::Zero,
+            }
+        }
+        let tr = simulate(
+            &lp,
+            &base.xd,
+            &DVector::from_column_slice(&base.x0),
+            &DVector::from_column_slice(&base.xh0),
+            sig(&wa, plan.w_white, pt.w, pt.seed),
+            sig(&va, plan.v_white, pt.v, pt.seed),
+        )
+        .unwrap();
+        assert_eq!(tr.u.len(), tr.diverged_at.unwrap_or(steps));
+        let m = trajectory_metrics(
+            &plan.metrics,
+            &plan.reference,
+            &tr.y,
+            &tr.u,
+            &tr.s,
+            pt.phi,
+            tr.diverged_at.is_some(),
+        )
+        .unwrap();
+        (m, tr.diverged_at.map_or(-1, |k| k as i64))
+    }
+
+    fn run_all(plan: &Plan, isa: Isa) -> (Vec<f64>, Vec<i64>) {
+        let mut out = vec![0.0; plan.len() * plan.metrics.len()];
+        let mut div = vec![0; plan.len()];
+        plan.run(0, &mut out, &mut div, isa).unwrap();
+        (out, div)
+    }
+
+    fn assert_bits(a: &[f64], b: &[f64], what: &str) {
+        assert_eq!(a.len(), b.len());
+        for (i, (x, y)) in a.iter().zip(b).enumerate() {
+            assert!(
+                x.to_bits() == y.to_bits() || (x.is_nan() && y.is_nan()),
+                "{what}[{i}]: {x:e} vs {y:e}"
+            );
+        }
+    }
+
+    fn check_against_simulate(plan: &Plan, base: &Base) -> usize {
+        let m = plan.metrics.len();
+        let (out, div) = run_all(plan, Isa::Auto);
+        let (out_b, div_b) = run_all(plan, Isa::Baseline);
+        assert_bits(&out, &out_b, "auto vs baseline");
+        assert_eq!(div, div_b);
+        let mut settled = 0;
+        for p in 0..plan.len() {
+            let (want, want_div) = reference_point(plan, base, p);
+            assert_eq!(div[p], want_div, "diverged_at of point {p}");
+            assert_bits(&out[p * m..(p + 1) * m], &want, &format!("point {p}"));
+            settled += usize::from(want_div == -1);
+        }
+        settled
+    }
+
+    #[test]
+    fn every_point_equals_simulate_bit_for_bit() {
+        let mut seed = 11u64;
+        // Fixed orders (2, 4) and run-time ones, plant order equal to or different from the model's.
+        for &(n, np) in &[(2, 2), (4, 4), (3, 3), (2, 4), (5, 3), (1, 1)] {
+            let base = random_base(&mut seed, n, np, 60);
+            let gs: Vec<DVector<f64>> = (0..37)
+                .map(|i| &base.design.g * (1.0 + 0.3 * rnd(&mut seed)) + DVector::from_fn(n, |_, _| 0.02 * i as f64))
+                .collect();
+            let plants: Vec<Plant> = (0..2)
+                .map(|_| Plant {
+                    a: DMatrix::from_fn(np, np, |_, _| 0.6 * rnd(&mut seed) / np as f64),
+                    ..base.plant.clone()
+                })
+                .collect();
+            let groups = vec![
+                vec![Values::G(gs)],
+                vec![Values::ObserverDelay(vec![0, 2, 1]), Values::K(vec![0.0, 0.25, 0.5])],
+                vec![Values::Plant(plants)],
+                vec![Values::InputGain(vec![1.0, 1.3])],
+                vec![Values::InputDelay(vec![0, 1])],
+            ];
+            let plan = Plan::new(base.clone(), groups, all()).unwrap();
+            assert_eq!(plan.shape(), &[37, 3, 2, 2, 2]);
+            let settled = check_against_simulate(&plan, &base);
+            assert!(
+                settled > 0,
+                "n={n}: every point diverged; the test would not check the metrics"
+            );
+        }
+    }
+
+    #[test]
+    fn noise_disturbance_limits_and_divergence_match_simulate() {
+        let mut seed = 3u64;
+        let mut base = random_base(&mut seed, 4, 4, 80);
+        // The plant is the design model and the surface an LQ one, so that the nominal points settle.
+        base.design.g =
+            crate::design::surface::lqsmc(&base.design.a, &base.design.b, &DMatrix::identity(4, 4)).unwrap();
+        base.plant = Plant {
+            a: base.design.a.clone(),
+            b: base.design.b.clone(),
+            c: base.design.c.clone(),
+        };
+        base.divergence_bound = 50.0;
+        base.disturbance = BaseSignal::Array((0..80).map(|k| (k as f64 * 0.3).sin()).collect());
+        let phis = vec![0.1, 1.0, 1e-3];
+        let groups = vec![
+            vec![Values::Disturbance(vec![0.0, 0.5]), Values::Seed(vec![1, 2])],
+            vec![Values::Noise(vec![0.0, 0.01, 0.3])],
+            vec![Values::Phi(phis)],
+            vec![Values::InputGain(vec![1.0, -3.0, 40.0])],
+            vec![Values::Plant(vec![
+                base.plant.clone(),
+                Plant {
+                    a: DMatrix::identity(4, 4) * 1.5,
+                    ..base.plant.clone()
+                },
+            ])],
+        ];
+        let plan = Plan::new(base.clone(), groups, all()).unwrap();
+        let (_, div) = run_all(&plan, Isa::Auto);
+        assert!(div.iter().any(|&d| d >= 0), "some points should diverge");
+        assert!(check_against_simulate(&plan, &base) > 0);
+        // White disturbance from the keyword, with a noise axis, and an actuator limit.
+        base.disturbance = BaseSignal::White(0.05);
+        base.u_max = Some(0.8);
+        let plan = Plan::new(
+            base.clone(),
+            vec![vec![Values::Noise(vec![0.0, 0.2])], vec![Values::Seed(vec![5, 6, 7])]],
+            all(),
+        )
+        .unwrap();
+        check_against_simulate(&plan, &base);
+    }
+
+    #[test]
+    fn results_do_not_depend_on_threads_or_ranges() {
+        let mut seed = 5u64;
+        let base = random_base(&mut seed, 4, 4, 50);
+        let gs: Vec<DVector<f64>> = (0..701)
+            .map(|_| &base.design.g * (1.0 + 0.05 * rnd(&mut seed)))
+            .collect();
+        let groups = vec![vec![Values::G(gs)], vec![Values::ObserverDelay(vec![1, 0, 1])]];
+        let plan = Plan::new(base, groups, MetricSet::new(&[Metric::Ise, Metric::MaxAbsU]).unwrap()).unwrap();
+        let pool = |t| rayon::ThreadPoolBuilder::new().num_threads(t).build().unwrap();
+        let (one, d1) = pool(1).install(|| run_all(&plan, Isa::Auto));
+        let (two, d2) = pool(2).install(|| run_all(&plan, Isa::Auto));
+        assert_bits(&one, &two, "1 vs 2 threads");
+        assert_eq!(d1, d2);
+        // Odd ranges.
+        let m = 2;
+        let mut start = 0;
+        for len in [1usize, 7, 300, 13, 999, 2000].iter().cycle() {
+            if start == plan.len() {
+                break;
+            }
+            let len = (*len).min(plan.len() - start);
+            let mut out = vec![0.0; len * m];
+            let mut div = vec![0; len];
+            plan.run(start, &mut out, &mut div, Isa::Auto).unwrap();
+            assert_bits(&out, &one[start * m..(start + len) * m], "ranges");
+            assert_eq!(div, d1[start..start + len]);
+            start += len;
+        }
+        let mut out = vec![0.0; 4];
+        let e = plan.run(plan.len() - 1, &mut out, &mut [0, 0], Isa::Auto).unwrap_err();
+        assert!(
+            e.to_string()
+                .starts_with("start: points 2102..2104 leave the grid of 2103 points"),
+            "{e}"
+        );
+    }
+
+    #[test]
+    fn unusable_surfaces_fail_alone() {
+        let mut seed = 9u64;
+        let base = random_base(&mut seed, 3, 3, 30);
+        let b = base.design.b.clone();
+        // A row orthogonal to B and a NaN row among good ones.
+        let orth = DVector::from_column_slice(&[b[1], -b[0], 0.0]);
+        let gs = vec![
+            base.design.g.clone(),
+            orth,
+            DVector::from_element(3, f64::NAN),
+            base.design.g.clone() * 2.0,
+        ];
+        let plan = Plan::new(
+            base.clone(),
+            vec![vec![Values::G(gs)], vec![Values::K(vec![0.1, 0.2])]],
+            all(),
+        )
+        .unwrap();
+        let fails = plan.failures();
+        assert_eq!(fails.iter().map(|f| f.0).collect::<Vec<_>>(), vec![1, 2]);
+        assert!(fails[0].1.starts_with("G B = "), "{}", fails[0].1);
+        let (out, div) = run_all(&plan, Isa::Auto);
+        assert_eq!(&div[2..6], &[FAILED; 4]);
+        assert!(out[2 * 11..6 * 11].iter().all(|v| v.is_nan()));
+        assert!(out[..2 * 11].iter().chain(&out[6 * 11..]).all(|v| !v.is_nan()));
+        check_against_simulate(&plan, &base);
+    }
+
+    #[test]
+    fn bad_grids_are_named() {
+        let mut seed = 1u64;
+        let base = random_base(&mut seed, 2, 2, 10);
+        let err = |groups: Vec<Vec<Values>>| Plan::new(base.clone(), groups, all()).unwrap_err().to_string();
+        let e = err(vec![vec![Values::K(vec![0.1, -1.0])]]);
+        assert!(
+            e.starts_with("grid[\"K\"][1]: the sliding gain must be non-negative"),
+            "{e}"
+        );
+        let e = err(vec![vec![Values::K(vec![0.1, 0.2]), Values::Phi(vec![1.0])]]);
+        assert!(
+            e.starts_with("grid: zipped keys differ in length: \"K\" has 2 values, \"phi\" has 1"),
+            "{e}"
+        );
+        let e = err(vec![vec![Values::K(vec![0.1])], vec![Values::K(vec![0.2])]]);
+        assert!(e.starts_with("grid: \"K\" is given twice"), "{e}");
+        let e = err(vec![vec![Values::Phi(vec![0.0])]]);
+        assert!(
+            e.starts_with("grid[\"phi\"][0]: the boundary-layer thickness must be positive"),
+            "{e}"
+        );
+        let e = err(vec![vec![Values::ObserverDelay(vec![MAX_DELAY + 1])]]);
+        assert!(e.starts_with("grid[\"observer_delay\"][0]: must be at most"), "{e}");
+        let e = err(vec![vec![Values::G(vec![DVector::zeros(3)])]]);
+        assert!(e.starts_with("grid[\"G\"][0]: must have 2 entries"), "{e}");
+        let e = err(vec![vec![Values::Noise(vec![-1.0])]]);
+        assert!(e.starts_with("grid[\"noise\"][0]: a level must be non-negative"), "{e}");
+        let e = err(vec![vec![Values::K(vec![])]]);
+        assert!(e.starts_with("grid[\"K\"]: has no values"), "{e}");
+        let p3 = Plant {
+            a: DMatrix::zeros(3, 3),
+            b: DVector::zeros(3),
+            c: DVector::zeros(3),
+        };
+        let e = err(vec![vec![Values::Plant(vec![base.plant.clone(), p3])]]);
+        assert!(e.starts_with("grid[\"plant\"][1]: has order 3"), "{e}");
+        let big = vec![
+            vec![Values::Seed(vec![0; 1 << 31])],
+            vec![Values::Seed(vec![0; 1 << 31])],
+        ];
+        assert!(Plan::new(base.clone(), big, all()).is_err());
+    }
+}

@@ -1,0 +1,288 @@
+"""Parameter-grid sweeps: every point equals simulate + metrics bit for bit, whatever the threads, chunks or
+executor; grids, zips, failures, errors, interruption and the progress bar."""
+
+import _thread
+import concurrent.futures as cf
+import threading
+import time
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+import obdsmc
+from obdsmc.reproduce import BEAM_OBSERVER_POLES, REDUCED_OBSERVER_POLES
+
+
+@pytest.fixture(scope="module")
+def reduced():
+    m = obdsmc.models.reduced_beam()
+    H = obdsmc.observer_gain(m.A, m.C, REDUCED_OBSERVER_POLES)
+    ctl = obdsmc.Controller(m, obdsmc.lqsmc(m.A, m.B, np.diag([5.0, 100])), H, 0.25, 1.0)
+    return ctl, obdsmc.xd_lqr(m, 120)
+
+
+@pytest.fixture(scope="module")
+def beam():
+    m = obdsmc.models.flexible_beam()
+    H = obdsmc.observer_gain(m.A, m.C, BEAM_OBSERVER_POLES)
+    ctl = obdsmc.Controller(m, obdsmc.lqsmc(m.A, m.B, np.eye(4)), H, 0.25, 1.0)
+    return ctl, obdsmc.xd_lqr(m, 150)
+
+
+def same(a, b):
+    """Equal bit for bit (NaN equal to NaN)."""
+    a, b = np.asarray(a), np.asarray(b)
+    return a.shape == b.shape and np.array_equal(a.view(np.int64) if a.dtype == float else a,
+                                                 b.view(np.int64) if b.dtype == float else b)
+
+
+def check_points(res, indices):
+    """Each point's metrics equal obdsmc.metrics of the same point run through obdsmc.simulate."""
+    names = list(res.metrics)
+    for idx in indices:
+        tr = res.simulate(idx)
+        want = obdsmc.metrics(tr, names)
+        got = {k: res[k][idx] for k in names}
+        for k in names:
+            assert same(got[k], want[k]), (idx, k, got[k], want[k])
+        assert bool(res.diverged[idx]) == tr.diverged
+        assert int(res.diverged_at[idx]) == (-1 if tr.diverged_at is None else tr.diverged_at)
+
+
+def all_indices(res):
+    return [tuple(int(i) for i in ix) for ix in np.ndindex(*res.shape)]
+
+
+def test_every_point_equals_simulate_bit_for_bit(beam):
+    ctl, xd = beam
+    rng = np.random.default_rng(1)
+    Gs = ctl.G * (1 + 0.02 * rng.standard_normal((5, 4)))
+    other = obdsmc.models.flexible_beam(damping="physical")
+    res = obdsmc.sweep(ctl, xd, grid={"G": Gs, "observer_delay": [0, 1, 3], "K": [0.0, 0.25], "phi": [0.5, 1.0],
+                                      "plant": [ctl.model, other]})
+    assert res.shape == (5, 3, 2, 2, 2)
+    assert res.diverged.any() and not res.diverged.all()
+    assert np.all(np.isinf(res["ise"][res.diverged]))
+    check_points(res, all_indices(res))
+
+
+def test_noise_disturbance_gain_seed_and_input_delay(reduced):
+    ctl, xd = reduced
+    steps = xd.shape[0] - 1
+    shape = np.sin(0.1 * np.arange(steps))
+    res = obdsmc.sweep(ctl, xd, grid={"disturbance": [0.0, 0.3], "noise": [0.0, 0.01], "seed": [0, 5],
+                                      "input_gain": [1.0, 0.7], "input_delay": [0, 1]},
+                       disturbance=shape, u_max=3.0)
+    check_points(res, all_indices(res))
+    # White disturbance from the keyword, noise levels on the grid.
+    res = obdsmc.sweep(ctl, xd, grid={"noise": [0.0, 0.05], "seed": [1, 2, 3]}, disturbance=0.1)
+    check_points(res, all_indices(res))
+    assert not same(res["ise"][1, 0], res["ise"][1, 1]), "different seeds give different noise"
+
+
+def test_q_and_poles_are_designed_in_rust(beam, reduced):
+    ctl, xd = beam
+    Qs = np.array([[1.0, 1, 1, 1], [7000, 250, 1, 1]])
+    res = obdsmc.sweep(ctl, xd, grid={"Q": Qs, "observer_delay": [0, 1]}, metrics=["ise", "max_abs_u"])
+    assert same(res.surfaces, obdsmc.lqsmc_batch(ctl.model.A, ctl.model.B, Qs))
+    assert same(res.surfaces[1], obdsmc.lqsmc(ctl.model.A, ctl.model.B, np.diag(Qs[1])))
+    check_points(res, all_indices(res))
+    ctl2, xd2 = reduced
+    res = obdsmc.sweep(ctl2, xd2, grid={"poles": [[0.5], [0.9], [0.99]]}, metrics="ise")
+    assert same(res.surfaces[1], obdsmc.place_g(ctl2.model.A, ctl2.model.B, [0.9]))
+    assert res.point(2)["G"].shape == (2,)
+    check_points(res, all_indices(res))
+
+
+def test_threads_and_chunks_do_not_change_a_bit(beam):
+    ctl, xd = beam
+    Gs = ctl.G * (1 + 0.01 * np.random.default_rng(2).standard_normal((301, 4)))
+    grid = {"G": Gs, "observer_delay": [1, 0]}
+    ref = obdsmc.sweep(ctl, xd, grid=grid, threads=1)
+    for kw in ({"threads": 2}, {"chunk_size": 1, "threads": 2}, {"chunk_size": 7}, {"chunk_size": 1000}):
+        got = obdsmc.sweep(ctl, xd, grid=grid, **kw)
+        for k in ref.metrics:
+            assert same(got[k], ref[k]), (kw, k)
+        assert same(got.diverged_at, ref.diverged_at)
+
+
+def test_zip_and_dims(reduced):
+    ctl, xd = reduced
+    res = obdsmc.sweep(ctl, xd, grid={"K": [0.1, 0.2, 0.3], "observer_delay": [0, 1], "phi": [1.0, 2.0, 3.0]},
+                       zip=[("K", "phi")], metrics="ise")
+    assert res.shape == (3, 2) and res.dims == ("K+phi", "observer_delay")
+    assert res.point((2, 1)) == {"K": 0.3, "phi": 3.0, "observer_delay": 1}
+    check_points(res, all_indices(res))
+    res = obdsmc.sweep(ctl, xd, grid={"K": [0.1, 0.2], "phi": [1.0, 2.0]}, zip=True, metrics="ise")
+    assert res.shape == (2,) and res.dims == ("K+phi",)
+    single = obdsmc.sweep(ctl, xd, grid={}, metrics="ise")
+    assert single.shape == () and same(single["ise"], obdsmc.metrics(obdsmc.simulate(ctl, xd), "ise")["ise"])
+    with pytest.raises(obdsmc.ShapeError, match=r"^grid: zipped keys differ in length: 'K' has 3 values, 'phi' has 2"):
+        obdsmc.sweep(ctl, xd, grid={"K": [0.1, 0.2, 0.3], "phi": [1.0, 2.0]}, zip=True)
+
+
+def test_metric_definitions_against_numpy(beam):
+    ctl, xd = beam
+    res = obdsmc.sweep(ctl, xd, grid={"observer_delay": [0, 1]})
+    for i in range(2):
+        tr = res.simulate(i)
+        r = xd @ ctl.model.C
+        e = tr.y - r[:-1]
+        rf, step = r[-1], r[-1] - r[0]
+        outside = np.flatnonzero(np.abs(tr.y - rf) > 0.02 * abs(step))
+        settling = 0.0 if outside.size == 0 else (np.inf if outside[-1] == len(e) - 1 else (outside[-1] + 1) * 0.02)
+        inside = np.abs(tr.s) <= ctl.phi
+        want = {
+            "ise": np.sum(e**2), "iae": np.sum(np.abs(e)), "max_abs_e": np.max(np.abs(e)),
+            "final_abs_e": abs(e[-1]), "settling_time": settling,
+            "overshoot": max(0.0, np.max(np.sign(step) * (tr.y - rf))) / abs(step),
+            "max_abs_u": np.max(np.abs(tr.u)), "effort": np.sum(tr.u**2),
+            "chattering": np.sum(np.abs(np.diff(tr.u))),
+            "reaching_step": float(np.argmax(inside)) if inside.any() else np.inf,
+            "in_layer": inside.mean(),
+        }
+        for k, w in want.items():
+            np.testing.assert_allclose(res[k][i], w, rtol=1e-12, atol=1e-300, err_msg=k)
+    assert 0.9 < res["settling_time"][0] < 1.5
+
+
+def test_divergence_is_a_result(reduced):
+    ctl, xd = reduced
+    res = obdsmc.sweep(ctl, xd, grid={"input_gain": [1.0, -1.0]}, divergence_bound=100.0)
+    assert res.diverged.tolist() == [False, True] and res.diverged_at[0] == -1 and res.diverged_at[1] > 0
+    assert all(np.isinf(res[k][1]) for k in res.metrics)
+    assert res.argmin("ise") == (0,)
+    check_points(res, [(0,), (1,)])
+
+
+def test_failed_designs_are_flagged_or_raised(reduced):
+    ctl, xd = reduced
+    Qs = [[5.0, 100.0], [-1.0, 1.0], [1.0, 1.0]]  # row 1 is not a weight
+    with pytest.raises(obdsmc.BatchDesignError, match=r"^row 1 of 3 failed"):
+        obdsmc.sweep(ctl, xd, grid={"Q": Qs})
+    res = obdsmc.sweep(ctl, xd, grid={"Q": Qs, "K": [0.1, 0.2]}, on_error="nan", metrics=["ise"])
+    assert res.failed.tolist() == [[False, False], [True, True], [False, False]]
+    assert np.isnan(res["ise"][1]).all() and np.isfinite(res["ise"][[0, 2]]).all()
+    assert list(res.reasons) == [1] and "Q" in res.reasons[1]
+    assert not res.diverged[1].any()
+    B = ctl.model.B
+    Gs = [ctl.G, [B[1], -B[0]]]  # the second has G B = 0
+    with pytest.raises(obdsmc.SurfaceError, match=r"^grid\['G'\]\[1\]: G B = "):
+        obdsmc.sweep(ctl, xd, grid={"G": Gs})
+    res = obdsmc.sweep(ctl, xd, grid={"G": Gs}, on_error="nan", metrics="ise")
+    assert res.failed.tolist() == [False, True] and res.reasons[1].startswith("G B = ")
+
+
+@pytest.mark.parametrize(
+    "kwargs, exc, match",
+    [
+        ({"grid": {"Kp": [1.0]}}, obdsmc.ParameterError, r"^grid: unknown key 'Kp'; known: G, Q, poles"),
+        ({"grid": {"G": [[1.0, 1.0]], "Q": [[1.0, 1.0]]}}, obdsmc.ParameterError, r"^grid: give one of 'G', 'Q'"),
+        ({"grid": {"K": [0.1, -1.0]}}, obdsmc.ParameterError, r"^grid\['K'\]\[1\]: must be non-negative"),
+        ({"grid": {"phi": [0.0]}}, obdsmc.ParameterError, r"^grid\['phi'\]\[0\]: must be positive"),
+        ({"grid": {"observer_delay": [0, -1]}}, obdsmc.ParameterError, r"^grid\['observer_delay'\]\[1\]: must be"),
+        ({"grid": {"observer_delay": [0.5]}}, obdsmc.ParameterError, r"^grid\['observer_delay'\]\[0\]: must be"),
+        ({"grid": {"seed": [-1]}}, obdsmc.ParameterError, r"^grid\['seed'\]\[0\]: must be an integer"),
+        ({"grid": {"G": [[1.0, 2.0, 3.0]]}}, obdsmc.ShapeError, r"^grid\['G'\]: must have shape \(M, 2\)"),
+        ({"grid": {"G": [[np.nan, 1.0]]}}, obdsmc.NonFiniteError, r"^grid\['G'\]: entry \(0, 0\) is nan"),
+        ({"grid": {"K": []}}, obdsmc.ShapeError, r"^grid\['K'\]: has no values"),
+        ({"grid": {"K": [[0.1]]}}, obdsmc.ShapeError, r"^grid\['K'\]: must be a 1-D sequence"),
+        ({"grid": {"plant": [1.0]}}, obdsmc.ParameterError, r"^grid\['plant'\]\[0\]: must be an obdsmc.Model"),
+        ({"grid": {"noise": [0.1]}, "noise": 0.1}, obdsmc.ParameterError, r"^grid\['noise'\]: the keyword noise="),
+        ({"grid": {}, "metrics": ["ise", "ISE"]}, obdsmc.ParameterError, r"^metrics: unknown metric 'ISE'"),
+        ({"grid": {}, "metrics": ["diverged"]}, obdsmc.ParameterError, r"^metrics: at least one metric"),
+        ({"grid": {}, "threads": 0}, obdsmc.ParameterError, r"^threads: must be a positive integer"),
+        ({"grid": {}, "chunk_size": 0}, obdsmc.ParameterError, r"^chunk_size: must be a positive integer"),
+        ({"grid": {}, "on_error": "skip"}, obdsmc.ParameterError, r"^on_error: must be 'raise' or 'nan'"),
+        ({"grid": {"K": [1.0]}, "zip": [("K",)]}, obdsmc.ParameterError, r"^zip: each zipped group needs"),
+        ({"grid": {"K": [1.0]}, "zip": [("K", "phi")]}, obdsmc.ParameterError, r"^zip: 'phi' is not a key"),
+        ({"grid": [1.0]}, obdsmc.ParameterError, r"^grid: must be a dict"),
+        ({"grid": {}, "executor": 3}, obdsmc.ParameterError, r"^executor: must be a concurrent.futures.Executor"),
+    ],
+)
+def test_bad_arguments_are_named(reduced, kwargs, exc, match):
+    ctl, xd = reduced
+    with pytest.raises(exc, match=match):
+        obdsmc.sweep(ctl, xd, **kwargs)
+
+
+@pytest.mark.parametrize("metric", ["overshoot", "settling_time"])
+def test_step_metrics_need_a_step(reduced, metric):
+    ctl, _ = reduced
+    with pytest.raises(obdsmc.ParameterError, match=rf"^metrics: {metric} needs a reference with a step"):
+        obdsmc.sweep(ctl, np.zeros((20, 2)), grid={}, x0=[0.0, 0.1], metrics=metric)
+    res = obdsmc.sweep(ctl, np.zeros((200, 2)), grid={}, x0=[0.0, 0.1], metrics=["ise", "max_abs_e"])
+    assert 0 < float(res["ise"]) < 1
+
+
+def test_result_views(reduced):
+    ctl, xd = reduced
+    res = obdsmc.sweep(ctl, xd, grid={"Q": [[5.0, 100], [1, 1]], "K": [0.1, 0.2, 0.3]}, metrics=["ise", "iae"])
+    assert "6 points" in repr(res) and len(res) == 6
+    with pytest.raises(KeyError, match="'effort' is not a metric of this sweep"):
+        res["effort"]
+    with pytest.raises(obdsmc.ParameterError, match=r"^index: needs 2 entries"):
+        res.point((1,))
+    pd = pytest.importorskip("pandas")
+    df = res.to_pandas()
+    assert isinstance(df, pd.DataFrame) and len(df) == 6
+    assert df["K"].tolist() == [0.1, 0.2, 0.3] * 2 and df["Q"].tolist() == [0, 0, 0, 1, 1, 1]
+    assert same(df["ise"].to_numpy(), res["ise"].reshape(-1))
+    xr = pytest.importorskip("xarray")
+    ds = res.to_xarray()
+    assert isinstance(ds, xr.Dataset) and ds["ise"].dims == ("Q", "K")
+    assert same(ds["ise"].values, res["ise"]) and ds["Q_value"].shape == (2, 2)
+
+
+def test_process_pool_matches_local(reduced):
+    ctl, xd = reduced
+    grid = {"K": np.linspace(0.0, 0.5, 7), "observer_delay": [0, 1, 2], "seed": [0, 1]}
+    local = obdsmc.sweep(ctl, xd, grid=grid, noise=None, disturbance=None)
+    with cf.ProcessPoolExecutor(2) as ex:
+        remote = obdsmc.sweep(ctl, xd, grid=grid, executor=ex, chunk_size=5)
+    for k in local.metrics:
+        assert same(remote[k], local[k]), k
+
+
+def test_dask_local_cluster_matches_local(reduced):
+    distributed = pytest.importorskip("distributed")
+    ctl, xd = reduced
+    grid = {"K": np.linspace(0.0, 0.5, 5), "observer_delay": [0, 1], "noise": [0.0, 0.01]}
+    local = obdsmc.sweep(ctl, xd, grid=grid, metrics=["ise", "max_abs_u"])
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None,
+                                  silence_logs=50) as cluster, distributed.Client(cluster) as client:
+        remote = obdsmc.sweep(ctl, xd, grid=grid, metrics=["ise", "max_abs_u"], executor=client.get_executor(),
+                              chunk_size=3)
+    for k in local.metrics:
+        assert same(remote[k], local[k]), k
+
+
+def test_ctrl_c_stops_a_long_sweep(beam):
+    ctl, xd = beam
+    # About 10^7 simulations: tens of seconds; the interrupt comes after 0.3 s.
+    Gs = ctl.G * (1 + 0.01 * np.random.default_rng(3).standard_normal((10_000, 4)))
+    timer = threading.Timer(0.3, _thread.interrupt_main)
+    t0 = time.perf_counter()
+    timer.start()
+    with pytest.raises(KeyboardInterrupt):
+        obdsmc.sweep(ctl, xd, grid={"G": Gs, "K": np.linspace(0.1, 0.5, 1000)}, metrics="ise")
+    assert time.perf_counter() - t0 < 5.0
+
+
+def test_progress_bar(reduced, capsys):
+    ctl, xd = reduced
+    obdsmc.sweep(ctl, xd, grid={"K": [0.1, 0.2]}, progress=True, metrics="ise")
+    err = capsys.readouterr().err
+    assert "sweep [" in err and "sims/s" in err and "100.0%" in err and "done in" in err
+
+
+@settings(max_examples=30, deadline=None)
+@given(k=st.floats(0.0, 2.0), phi=st.floats(0.05, 5.0), od=st.integers(0, 4), gain=st.floats(0.5, 1.5),
+       seed=st.integers(0, 2**64 - 1), level=st.floats(0.0, 0.2))
+def test_random_points_equal_simulate(reduced, k, phi, od, gain, seed, level):
+    ctl, xd = reduced
+    res = obdsmc.sweep(ctl, xd, grid={"K": [k], "phi": [phi], "observer_delay": [od], "input_gain": [gain],
+                                      "seed": [seed], "noise": [level]})
+    check_points(res, [(0, 0, 0, 0, 0, 0)])
