@@ -54,14 +54,31 @@ pub fn simd_level() -> &'static str {
 
 /// A model and plant order, known at compile time ([`Fixed`]) or not ([`Dynamic`]).
 pub(crate) trait Order: Copy {
+    /// `n` values per lane: a local array when `n` is known at compile time (so that the state can live in
+    /// registers), a vector otherwise.
+    type Sn: AsRef<[V]> + AsMut<[V]>;
+    /// `n_p` values per lane.
+    type Snp: AsRef<[V]> + AsMut<[V]>;
     fn n(self) -> usize;
     fn np(self) -> usize;
+    fn sn(self) -> Self::Sn;
+    fn snp(self) -> Self::Snp;
 }
 
 #[derive(Clone, Copy)]
 pub(crate) struct Fixed<const N: usize, const NP: usize>;
 
 impl<const N: usize, const NP: usize> Order for Fixed<N, NP> {
+    type Sn = [V; N];
+    type Snp = [V; NP];
+    #[inline(always)]
+    fn sn(self) -> [V; N] {
+        [[0.0; LANES]; N]
+    }
+    #[inline(always)]
+    fn snp(self) -> [V; NP] {
+        [[0.0; LANES]; NP]
+    }
     #[inline(always)]
     fn n(self) -> usize {
         N
@@ -79,6 +96,16 @@ pub(crate) struct Dynamic {
 }
 
 impl Order for Dynamic {
+    type Sn = Vec<V>;
+    type Snp = Vec<V>;
+    #[inline(always)]
+    fn sn(self) -> Vec<V> {
+        vec![[0.0; LANES]; self.n]
+    }
+    #[inline(always)]
+    fn snp(self) -> Vec<V> {
+        vec![[0.0; LANES]; self.np]
+    }
     #[inline(always)]
     fn n(self) -> usize {
         self.n
@@ -164,13 +191,9 @@ impl Batch {
     }
 }
 
-/// Scratch space of the kernel, reused from batch to batch.
+/// Scratch space of the kernel (the delay lines), reused from batch to batch.
 #[derive(Default)]
 pub(crate) struct Workspace {
-    x: Vec<V>,
-    xt: Vec<V>,
-    xh: Vec<V>,
-    xht: Vec<V>,
     ring_u: Vec<V>,
     ring_y: Vec<V>,
     ring_in: Vec<V>,
@@ -272,14 +295,6 @@ fn kernel<O: Order>(o: O, c: &Common, bt: &Batch, ws: &mut Workspace, out: &mut 
     let (g, gm) = (&bt.g[..n], &bt.gm[..n]);
     let (ap, bp, cp) = (&bt.ap[..np * np], &bt.bp[..np], &bt.cp[..np]);
     let z = [0.0; LANES];
-    for buf in [&mut ws.x, &mut ws.xt] {
-        buf.clear();
-        buf.resize(np, z);
-    }
-    for buf in [&mut ws.xh, &mut ws.xht] {
-        buf.clear();
-        buf.resize(n, z);
-    }
     for (buf, len) in [
         (&mut ws.ring_u, bt.od + 1),
         (&mut ws.ring_y, bt.od + 1),
@@ -288,8 +303,9 @@ fn kernel<O: Order>(o: O, c: &Common, bt: &Batch, ws: &mut Workspace, out: &mut 
         buf.clear();
         buf.resize(len, z);
     }
-    let (x, xt) = (&mut ws.x[..np], &mut ws.xt[..np]);
-    let (xh, xht) = (&mut ws.xh[..n], &mut ws.xht[..n]);
+    let (mut x_s, mut xt_s, mut xh_s, mut xht_s) = (o.snp(), o.snp(), o.sn(), o.sn());
+    let (x, xt) = (&mut x_s.as_mut()[..np], &mut xt_s.as_mut()[..np]);
+    let (xh, xht) = (&mut xh_s.as_mut()[..n], &mut xht_s.as_mut()[..n]);
     let (ring_u, ring_y, ring_in) = (&mut ws.ring_u[..], &mut ws.ring_y[..], &mut ws.ring_in[..]);
     let (ro, ri) = (ring_u.len(), ring_in.len());
     for i in 0..np {
