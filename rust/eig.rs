@@ -4,7 +4,8 @@
 //! iterations, so that a pathological input returns an error instead of looping. Complex eigenvalues of a real
 //! matrix come out as exact conjugate pairs (from its 2x2 Schur blocks).
 
-use nalgebra::{Complex, DMatrix, Schur};
+use nalgebra::allocator::Allocator;
+use nalgebra::{Complex, DMatrix, DefaultAllocator, Dim, OMatrix, Schur};
 
 use crate::error::{Error, Result};
 
@@ -43,7 +44,10 @@ pub fn spectral_radius(m: &DMatrix<f64>) -> Result<f64> {
 /// Certifies `ρ(F) < 1` without eigenvalues: `ρ(F)^m ≤ ‖F^m‖` for every norm, so `‖F^(2^j)‖_F < 1` for some
 /// `j ≤ 40` proves stability. Returns `false` when no such `j` is found (ρ ≥ 1, or ρ within about `1e-12` of it);
 /// the caller then decides with [`spectral_radius`]. A few small matrix products, cheaper than a Schur form.
-pub fn certify_stable(f: &DMatrix<f64>) -> bool {
+pub fn certify_stable<D: Dim>(f: &OMatrix<f64, D, D>) -> bool
+where
+    DefaultAllocator: Allocator<D, D>,
+{
     let mut p = f.clone();
     for _ in 0..=40 {
         let nrm = p.norm();

@@ -213,18 +213,31 @@ impl CanonicalForm {
 
     /// Maps a row vector from canonical to original coordinates: returns `g` with `g T = w`, i.e. `g = w T⁻¹`.
     pub fn row_to_original(&self, w: &DVector<f64>) -> Result<DVector<f64>> {
-        self.lu_t.solve(w).ok_or_else(|| Error::Numerical {
-            detail: "the canonical transform T is singular".to_string(),
-        })
+        let mut g = w.clone();
+        self.solve_in_place(&mut g)?;
+        Ok(g)
     }
 
-    /// `[F | 1] T⁻¹`: the surface whose canonical coordinates are normalised to `G T = [F | 1]`.
-    pub fn surface_from_f(&self, f: &DVector<f64>) -> Result<DVector<f64>> {
+    /// Overwrites `w` with `w T⁻¹` (the LU solve with `Tᵀ`, in place).
+    fn solve_in_place(&self, w: &mut DVector<f64>) -> Result<()> {
+        if self.lu_t.solve_mut(w) {
+            Ok(())
+        } else {
+            Err(Error::Numerical {
+                detail: "the canonical transform T is singular".to_string(),
+            })
+        }
+    }
+
+    /// `[F | 1] T⁻¹` for `F` of length `n-1`: the surface whose canonical coordinates are normalised to
+    /// `G T = [F | 1]`.
+    pub fn surface_from_f(&self, f: &[f64]) -> Result<DVector<f64>> {
         let n = self.n();
         let mut w = DVector::zeros(n);
-        w.rows_mut(0, n - 1).copy_from(f);
+        w.rows_mut(0, n - 1).copy_from_slice(f);
         w[n - 1] = 1.0;
-        self.row_to_original(&w)
+        self.solve_in_place(&mut w)?;
+        Ok(w)
     }
 }
 

@@ -25,7 +25,7 @@
 //! residual below [`RESIDUAL_TOL`] relative to `‖P‖`, and `ρ(A - BK) < 1`.
 
 use nalgebra::allocator::Allocator;
-use nalgebra::{Cholesky, Complex, DMatrix, DefaultAllocator, DimMin, OMatrix, SMatrix};
+use nalgebra::{Cholesky, Complex, DMatrix, DVector, DefaultAllocator, Dim, DimMin, OMatrix, SMatrix};
 
 use crate::eig;
 use crate::error::{Error, Result};
@@ -96,14 +96,33 @@ pub fn dlqr(a: &DMatrix<f64>, b: &DMatrix<f64>, q: &DMatrix<f64>, r: &DMatrix<f6
     Ok(Lqr { k: s.k, p: s.p, poles })
 }
 
+/// Converts a matrix of any storage to a heap matrix (for the rare paths that need [`eig`] or
+/// [`acker_unchecked`](crate::design::acker::acker_unchecked), and for the returned [`DareSolution`]).
+fn to_dyn<R: Dim, C: Dim>(m: &OMatrix<f64, R, C>) -> DMatrix<f64>
+where
+    DefaultAllocator: Allocator<R, C>,
+{
+    DMatrix::from_iterator(m.nrows(), m.ncols(), m.iter().cloned())
+}
+
+/// `(K, R(P), ‖R(P)‖_F / max(‖P‖_F, ‖Q‖_F))` at some `P`.
+type GainResidual<D, M> = (OMatrix<f64, M, D>, OMatrix<f64, D, D>, f64);
+/// `(P, K, relative residual)` of a refined solution.
+type Refined<D, M> = (OMatrix<f64, D, D>, OMatrix<f64, M, D>, f64);
+
 /// The gain `K`, the residual matrix `R(P) = AᵀPA - P - AᵀPB K + Q` and its relative size at a given `P`.
-fn gain_and_residual(
-    a: &DMatrix<f64>,
-    b: &DMatrix<f64>,
-    q: &DMatrix<f64>,
-    r: &DMatrix<f64>,
-    p: &DMatrix<f64>,
-) -> Option<(DMatrix<f64>, DMatrix<f64>, f64)> {
+fn gain_and_residual<D, M>(
+    a: &OMatrix<f64, D, D>,
+    b: &OMatrix<f64, D, M>,
+    q: &OMatrix<f64, D, D>,
+    r: &OMatrix<f64, M, M>,
+    p: &OMatrix<f64, D, D>,
+) -> Option<GainResidual<D, M>>
+where
+    D: DimMin<D, Output = D>,
+    M: DimMin<M, Output = M>,
+    DefaultAllocator: Allocator<D, D> + Allocator<D, M> + Allocator<M, D> + Allocator<M, M> + Allocator<D> + Allocator<M>,
+{
     let pb = p * b;
     let pa = p * a;
     let s = r + b.tr_mul(&pb);
@@ -120,13 +139,18 @@ fn gain_and_residual(
 /// the Stein equation `X - Fᵀ X F = R(P)`. Doubling loses accuracy like `eps·‖B R⁻¹ Bᵀ‖` when control is cheap
 /// (small `R` or large `B`); these steps restore it to the conditioning of the equation. Stops when the
 /// residual stops decreasing, keeping the iterate with the smallest residual.
-fn refine(
-    a: &DMatrix<f64>,
-    b: &DMatrix<f64>,
-    q: &DMatrix<f64>,
-    r: &DMatrix<f64>,
-    mut p: DMatrix<f64>,
-) -> Option<(DMatrix<f64>, DMatrix<f64>, f64)> {
+fn refine<D, M>(
+    a: &OMatrix<f64, D, D>,
+    b: &OMatrix<f64, D, M>,
+    q: &OMatrix<f64, D, D>,
+    r: &OMatrix<f64, M, M>,
+    mut p: OMatrix<f64, D, D>,
+) -> Option<Refined<D, M>>
+where
+    D: DimMin<D, Output = D>,
+    M: DimMin<M, Output = M>,
+    DefaultAllocator: Allocator<D, D> + Allocator<D, M> + Allocator<M, D> + Allocator<M, M> + Allocator<D> + Allocator<M>,
+{
     let (mut k, mut res, mut rel) = gain_and_residual(a, b, q, r, &p)?;
     for _ in 0..MAX_REFINE {
         if rel <= REFINE_BELOW {
@@ -147,27 +171,7 @@ fn refine(
 }
 
 /// SDA from `(A, G = B R⁻¹ Bᵀ, H = Q)`. Returns `(P, iterations, ‖A_k‖ / ‖A‖)`.
-///
-/// Orders up to 8 run on stack-allocated fixed-size matrices (the same arithmetic, several times faster for the
-/// 3x3 problems `lqsmc` poses on a 4-state plant); larger ones on heap matrices.
-fn doubling(a: &DMatrix<f64>, g: &DMatrix<f64>, q: &DMatrix<f64>) -> Option<(DMatrix<f64>, usize, f64)> {
-    macro_rules! fixed {
-        ($($n:literal),*) => {
-            match a.nrows() {
-                $($n => {
-                    let fix = |m: &DMatrix<f64>| SMatrix::<f64, $n, $n>::from_iterator(m.iter().cloned());
-                    let (p, it, decay) = doubling_generic(&fix(a), &fix(g), &fix(q))?;
-                    return Some((DMatrix::from_iterator($n, $n, p.iter().cloned()), it, decay));
-                })*
-                _ => {}
-            }
-        };
-    }
-    fixed!(1, 2, 3, 4, 5, 6, 7, 8);
-    doubling_generic(a, g, q)
-}
-
-fn doubling_generic<D>(
+fn doubling<D>(
     a: &OMatrix<f64, D, D>,
     g: &OMatrix<f64, D, D>,
     q: &OMatrix<f64, D, D>,
@@ -207,28 +211,11 @@ where
     None
 }
 
-/// Smith's doubling for the Stein equation `X = Fᵀ X F + M` with `ρ(F) < 1` (fixed-size for orders ≤ 8).
-fn stein(f: &DMatrix<f64>, m: &DMatrix<f64>) -> Option<DMatrix<f64>> {
-    macro_rules! fixed {
-        ($($n:literal),*) => {
-            match f.nrows() {
-                $($n => {
-                    let fix = |x: &DMatrix<f64>| SMatrix::<f64, $n, $n>::from_iterator(x.iter().cloned());
-                    let x = stein_generic(&fix(f), &fix(m))?;
-                    return Some(DMatrix::from_iterator($n, $n, x.iter().cloned()));
-                })*
-                _ => {}
-            }
-        };
-    }
-    fixed!(1, 2, 3, 4, 5, 6, 7, 8);
-    stein_generic(f, m)
-}
-
-fn stein_generic<D>(f: &OMatrix<f64, D, D>, m: &OMatrix<f64, D, D>) -> Option<OMatrix<f64, D, D>>
+/// Smith's doubling for the Stein equation `X = Fᵀ X F + M` with `ρ(F) < 1`.
+fn stein<D>(f: &OMatrix<f64, D, D>, m: &OMatrix<f64, D, D>) -> Option<OMatrix<f64, D, D>>
 where
-    D: DimMin<D, Output = D>,
-    DefaultAllocator: Allocator<D, D> + Allocator<D>,
+    D: Dim,
+    DefaultAllocator: Allocator<D, D>,
 {
     let (mut fk, mut x) = (f.clone(), m.clone());
     for _ in 0..MAX_DOUBLING {
@@ -247,17 +234,22 @@ where
 }
 
 /// Newton–Hewer iteration from a stabilising gain `k0`.
-fn newton(
-    a: &DMatrix<f64>,
-    b: &DMatrix<f64>,
-    q: &DMatrix<f64>,
-    r: &DMatrix<f64>,
-    mut k: DMatrix<f64>,
-) -> Option<(DMatrix<f64>, usize)> {
-    let mut p_prev: Option<DMatrix<f64>> = None;
+fn newton<D, M>(
+    a: &OMatrix<f64, D, D>,
+    b: &OMatrix<f64, D, M>,
+    q: &OMatrix<f64, D, D>,
+    r: &OMatrix<f64, M, M>,
+    mut k: OMatrix<f64, M, D>,
+) -> Option<(OMatrix<f64, D, D>, usize)>
+where
+    D: DimMin<D, Output = D>,
+    M: DimMin<M, Output = M>,
+    DefaultAllocator: Allocator<D, D> + Allocator<D, M> + Allocator<M, D> + Allocator<M, M> + Allocator<D> + Allocator<M>,
+{
+    let mut p_prev: Option<OMatrix<f64, D, D>> = None;
     for it in 1..=MAX_NEWTON {
         let f = a - b * &k;
-        if eig::spectral_radius(&f).ok()? >= 1.0 {
+        if eig::spectral_radius(&to_dyn(&f)).ok()? >= 1.0 {
             return None;
         }
         let m = q + k.transpose() * r * &k;
@@ -278,13 +270,75 @@ fn no_solution(detail: String) -> Error {
     Error::Riccati { detail }
 }
 
+/// A solution from [`dare_generic`]: `P` (`D x D`), `K` (`M x D`), the relative residual and the iterations.
+pub(crate) struct Solution<D: Dim, M: Dim>
+where
+    DefaultAllocator: Allocator<D, D> + Allocator<M, D>,
+{
+    pub p: OMatrix<f64, D, D>,
+    pub k: OMatrix<f64, M, D>,
+    pub residual: f64,
+    pub iterations: usize,
+}
+
 /// [`dare`] on already validated (symmetrised) weights.
+///
+/// Single-input problems of order up to 8 (the `(n-1)`-state problems of `lqsmc`, the observer's dual) run
+/// on stack-allocated fixed-size matrices; the rest on heap matrices. Both are [`dare_generic`], the same
+/// arithmetic.
 pub(crate) fn dare_unchecked(
     a: &DMatrix<f64>,
     b: &DMatrix<f64>,
     q: &DMatrix<f64>,
     r: &DMatrix<f64>,
 ) -> Result<DareSolution> {
+    macro_rules! fixed {
+        ($($n:literal),*) => {
+            if b.ncols() == 1 {
+                match a.nrows() {
+                    $($n => {
+                        let fix = |m: &DMatrix<f64>| SMatrix::<f64, $n, $n>::from_iterator(m.iter().cloned());
+                        let b = SMatrix::<f64, $n, 1>::from_iterator(b.iter().cloned());
+                        let r = SMatrix::<f64, 1, 1>::new(r[(0, 0)]);
+                        return dare_generic(&fix(a), &b, &fix(q), &r).map(Into::into);
+                    })*
+                    _ => {}
+                }
+            }
+        };
+    }
+    fixed!(1, 2, 3, 4, 5, 6, 7, 8);
+    dare_generic(a, b, q, r).map(Into::into)
+}
+
+impl<D: Dim, M: Dim> From<Solution<D, M>> for DareSolution
+where
+    DefaultAllocator: Allocator<D, D> + Allocator<M, D>,
+{
+    fn from(s: Solution<D, M>) -> Self {
+        DareSolution {
+            p: to_dyn(&s.p),
+            k: to_dyn(&s.k),
+            residual: s.residual,
+            iterations: s.iterations,
+        }
+    }
+}
+
+/// The solver of the module docs for `A` (`D x D`), `B` (`D x M`), validated symmetric `Q` and `R`, with `D`
+/// and `M` fixed (`Const<N>`, stack matrices) or dynamic (`Dyn`).
+pub(crate) fn dare_generic<D, M>(
+    a: &OMatrix<f64, D, D>,
+    b: &OMatrix<f64, D, M>,
+    q: &OMatrix<f64, D, D>,
+    r: &OMatrix<f64, M, M>,
+) -> Result<Solution<D, M>>
+where
+    D: DimMin<D, Output = D>,
+    M: DimMin<M, Output = M>,
+    DefaultAllocator: Allocator<D, D> + Allocator<D, M> + Allocator<M, D> + Allocator<M, M> + Allocator<D> + Allocator<M>,
+{
+    let (nd, _) = a.shape_generic();
     let n = a.nrows();
     let chol = Cholesky::new(r.clone())
         .ok_or_else(|| Error::weight("R", "must be positive definite (Cholesky factorisation failed)"))?;
@@ -295,7 +349,7 @@ pub(crate) fn dare_unchecked(
         .ok_or_else(|| Error::weight("R", "must be positive definite (singular Cholesky factor)"))?;
     let g = y.tr_mul(&y);
     let mut iterations = 0;
-    let mut candidate: Option<DMatrix<f64>> = None;
+    let mut candidate: Option<OMatrix<f64, D, D>> = None;
     if let Some((p, it, decay)) = doubling(a, &g, q) {
         iterations = it;
         if decay < 1e-6 {
@@ -304,7 +358,7 @@ pub(crate) fn dare_unchecked(
     }
     if candidate.is_none() {
         // Stabilising gain of the regularised problem, then Newton–Hewer on the real one.
-        let qreg = q + DMatrix::identity(n, n) * q.norm().max(1.0);
+        let qreg = q + OMatrix::<f64, D, D>::identity_generic(nd, nd) * q.norm().max(1.0);
         let (preg, it, decay) = doubling(a, &g, &qreg).ok_or_else(|| {
             no_solution(
                 "no stabilising solution: the doubling iteration diverged even with Q regularised, so (A, B) \
@@ -340,9 +394,10 @@ pub(crate) fn dare_unchecked(
         // stabilise, so Newton has nowhere to start. A single input has a stabilising gain at hand, the
         // deadbeat one; Newton–Hewer from it converges monotonically to the stabilising solution.
         let zeros = vec![0.0; n];
-        let b1 = b.column(0).into_owned();
-        if let Ok(k0) = crate::design::acker::acker_unchecked(a, &b1, &zeros) {
-            let k0 = DMatrix::from_row_slice(1, n, k0.as_slice());
+        let b1 = DVector::from_iterator(n, b.iter().cloned());
+        if let Ok(k0) = crate::design::acker::acker_unchecked(&to_dyn(a), &b1, &zeros) {
+            let (md, _) = b.transpose().shape_generic();
+            let k0 = OMatrix::<f64, M, D>::from_iterator_generic(md, nd, k0.iter().cloned());
             if k0.iter().all(|v| v.is_finite()) && eig::certify_stable(&(a - b * &k0)) {
                 if let Some((p2, it)) = newton(a, b, q, r, k0) {
                     iterations += it;
@@ -363,14 +418,14 @@ pub(crate) fn dare_unchecked(
     }
     let closed = a - b * &k;
     if !eig::certify_stable(&closed) {
-        let rho = eig::spectral_radius(&closed)?;
+        let rho = eig::spectral_radius(&to_dyn(&closed))?;
         if !(rho < 1.0) {
             return Err(no_solution(format!(
                 "no stabilising solution: the closed loop A - BK has spectral radius {rho:.12} >= 1"
             )));
         }
     }
-    Ok(DareSolution {
+    Ok(Solution {
         p,
         k,
         residual,

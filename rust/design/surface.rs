@@ -14,7 +14,8 @@
 //!
 //! These are the appendix routines `place_g.m` and `lqsmc.m` step for step, with `inv(T)` replaced by a solve.
 
-use nalgebra::{Complex, DMatrix, DVector};
+use nalgebra::allocator::Allocator;
+use nalgebra::{Complex, Const, DMatrix, DVector, DefaultAllocator, Dim, DimMin, Dyn, OMatrix, SMatrix, U1};
 
 use crate::design::acker::acker_unchecked;
 use crate::design::canonical::CanonicalForm;
@@ -62,7 +63,7 @@ pub fn place_g_canonical(cf: &CanonicalForm, c: &[f64]) -> Result<DVector<f64>> 
     } else {
         acker_unchecked(&cf.a11(), &cf.a12(), c)?
     };
-    cf.surface_from_f(&f)
+    cf.surface_from_f(f.as_slice())
 }
 
 /// LQ-optimal surface (Section 3.5.2, appendix `lqsmc.m`).
@@ -81,9 +82,47 @@ pub fn lqsmc(a: &DMatrix<f64>, b: &DVector<f64>, q: &DMatrix<f64>) -> Result<DVe
 }
 
 /// `lqsmc` on a computed canonical form and a validated, symmetric `Q`.
+///
+/// Orders 2 to 9 (reduced problems of order 1 to 8) run on stack-allocated fixed-size matrices, the rest on
+/// heap matrices; both are [`lqsmc_generic`], the same arithmetic.
 pub fn lqsmc_canonical(cf: &CanonicalForm, q: &DMatrix<f64>) -> Result<DVector<f64>> {
-    let n = cf.n();
-    let qw = cf.t.tr_mul(&(q * &cf.t));
+    macro_rules! fixed {
+        ($(($n:literal, $m:literal)),*) => {
+            match cf.n() {
+                $($n => {
+                    let fix = |x: &DMatrix<f64>| SMatrix::<f64, $n, $n>::from_iterator(x.iter().cloned());
+                    return lqsmc_generic(cf, &fix(&cf.t), &fix(&cf.aw), &fix(q), Const::<$m>);
+                })*
+                _ => {}
+            }
+        };
+    }
+    fixed!((2, 1), (3, 2), (4, 3), (5, 4), (6, 5), (7, 6), (8, 7), (9, 8));
+    let m = Dyn(cf.n().saturating_sub(1));
+    lqsmc_generic(cf, &cf.t, &cf.aw, q, m)
+}
+
+/// The steps of [`lqsmc_canonical`] for `T`, `A_w` and `Q` of order `D`, with `m = n - 1` of dimension `M`.
+fn lqsmc_generic<D, M>(
+    cf: &CanonicalForm,
+    t: &OMatrix<f64, D, D>,
+    aw: &OMatrix<f64, D, D>,
+    q: &OMatrix<f64, D, D>,
+    m: M,
+) -> Result<DVector<f64>>
+where
+    D: Dim,
+    M: DimMin<M, Output = M>,
+    DefaultAllocator: Allocator<D, D>
+        + Allocator<M, M>
+        + Allocator<M, U1>
+        + Allocator<U1, M>
+        + Allocator<M>
+        + Allocator<U1, U1>
+        + Allocator<U1>,
+{
+    let n = t.nrows();
+    let qw = t.tr_mul(&(q * t));
     let qw = (&qw + qw.transpose()) * 0.5;
     let q22 = qw[(n - 1, n - 1)];
     if !(q22 > Q22_TOL * qw.norm()) {
@@ -96,20 +135,21 @@ pub fn lqsmc_canonical(cf: &CanonicalForm, q: &DMatrix<f64>) -> Result<DVector<f
         ));
     }
     if n == 1 {
-        return cf.surface_from_f(&DVector::zeros(0));
+        return cf.surface_from_f(&[]);
     }
-    let m = n - 1;
-    let q11 = qw.view((0, 0), (m, m)).into_owned();
-    let q12 = qw.view((0, m), (m, 1)).into_owned(); // (n-1) x 1
+    let mm = m.value();
+    let q11: OMatrix<f64, M, M> = qw.generic_view((0, 0), (m, m)).into_owned();
+    let q12: OMatrix<f64, M, U1> = qw.generic_view((0, mm), (m, U1)).into_owned(); // (n-1) x 1
     let q21_over = q12.transpose() / q22; // Q₂₂⁻¹ Q₂₁, 1 x (n-1)
     let qhat = &q11 - &q12 * &q21_over;
     let qhat = (&qhat + qhat.transpose()) * 0.5;
-    let a12 = DMatrix::from_column_slice(m, 1, cf.a12().as_slice());
-    let ahat = cf.a11() - &a12 * &q21_over;
-    let r = DMatrix::from_element(1, 1, q22);
-    let sol = riccati::dare_unchecked(&ahat, &a12, &qhat, &r)?;
-    let f = (sol.k + q21_over).transpose();
-    cf.surface_from_f(&DVector::from_column_slice(f.as_slice()))
+    let a11: OMatrix<f64, M, M> = aw.generic_view((0, 0), (m, m)).into_owned();
+    let a12: OMatrix<f64, M, U1> = aw.generic_view((0, mm), (m, U1)).into_owned();
+    let ahat = a11 - &a12 * &q21_over;
+    let r = OMatrix::<f64, U1, U1>::new(q22);
+    let sol = riccati::dare_generic(&ahat, &a12, &qhat, &r)?;
+    let f = sol.k + q21_over;
+    cf.surface_from_f(f.as_slice())
 }
 
 #[cfg(test)]
