@@ -25,7 +25,7 @@
 //! residual below [`RESIDUAL_TOL`] relative to `‖P‖`, and `ρ(A - BK) < 1`.
 
 use nalgebra::allocator::Allocator;
-use nalgebra::{Cholesky, Complex, DMatrix, DVector, DefaultAllocator, Dim, DimMin, OMatrix, SMatrix};
+use nalgebra::{Cholesky, Complex, Const, DMatrix, DVector, DefaultAllocator, Dim, DimMin, OMatrix, SMatrix};
 
 use crate::eig;
 use crate::error::{Error, Result};
@@ -171,7 +171,39 @@ where
 }
 
 /// SDA from `(A, G = B R⁻¹ Bᵀ, H = Q)`. Returns `(P, iterations, ‖A_k‖ / ‖A‖)`.
+///
+/// Heap matrices of order up to 8 (the multi-input problems, which [`dare_unchecked`] leaves on the heap) are
+/// doubled on fixed-size copies: only `A`, `G` and `H` take part, so the number of inputs does not matter here.
 fn doubling<D>(
+    a: &OMatrix<f64, D, D>,
+    g: &OMatrix<f64, D, D>,
+    q: &OMatrix<f64, D, D>,
+) -> Option<(OMatrix<f64, D, D>, usize, f64)>
+where
+    D: DimMin<D, Output = D>,
+    DefaultAllocator: Allocator<D, D> + Allocator<D>,
+{
+    macro_rules! fixed {
+        ($($n:literal),*) => {
+            match a.nrows() {
+                $($n => {
+                    let fix = |m: &OMatrix<f64, D, D>| SMatrix::<f64, $n, $n>::from_iterator(m.iter().cloned());
+                    let (p, it, decay) = doubling_kernel::<Const<$n>>(&fix(a), &fix(g), &fix(q))?;
+                    let (rows, cols) = a.shape_generic();
+                    return Some((OMatrix::from_iterator_generic(rows, cols, p.iter().cloned()), it, decay));
+                })*
+                _ => {}
+            }
+        };
+    }
+    if D::try_to_usize().is_none() {
+        fixed!(1, 2, 3, 4, 5, 6, 7, 8);
+    }
+    doubling_kernel(a, g, q)
+}
+
+/// The doubling steps of [`doubling`].
+fn doubling_kernel<D>(
     a: &OMatrix<f64, D, D>,
     g: &OMatrix<f64, D, D>,
     q: &OMatrix<f64, D, D>,
