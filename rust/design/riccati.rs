@@ -121,7 +121,8 @@ fn gain_and_residual<D, M>(
 where
     D: DimMin<D, Output = D>,
     M: DimMin<M, Output = M>,
-    DefaultAllocator: Allocator<D, D> + Allocator<D, M> + Allocator<M, D> + Allocator<M, M> + Allocator<D> + Allocator<M>,
+    DefaultAllocator:
+        Allocator<D, D> + Allocator<D, M> + Allocator<M, D> + Allocator<M, M> + Allocator<D> + Allocator<M>,
 {
     let pb = p * b;
     let pa = p * a;
@@ -149,7 +150,8 @@ fn refine<D, M>(
 where
     D: DimMin<D, Output = D>,
     M: DimMin<M, Output = M>,
-    DefaultAllocator: Allocator<D, D> + Allocator<D, M> + Allocator<M, D> + Allocator<M, M> + Allocator<D> + Allocator<M>,
+    DefaultAllocator:
+        Allocator<D, D> + Allocator<D, M> + Allocator<M, D> + Allocator<M, M> + Allocator<D> + Allocator<M>,
 {
     let (mut k, mut res, mut rel) = gain_and_residual(a, b, q, r, &p)?;
     for _ in 0..MAX_REFINE {
@@ -276,7 +278,8 @@ fn newton<D, M>(
 where
     D: DimMin<D, Output = D>,
     M: DimMin<M, Output = M>,
-    DefaultAllocator: Allocator<D, D> + Allocator<D, M> + Allocator<M, D> + Allocator<M, M> + Allocator<D> + Allocator<M>,
+    DefaultAllocator:
+        Allocator<D, D> + Allocator<D, M> + Allocator<M, D> + Allocator<M, M> + Allocator<D> + Allocator<M>,
 {
     let mut p_prev: Option<OMatrix<f64, D, D>> = None;
     for it in 1..=MAX_NEWTON {
@@ -368,7 +371,8 @@ pub(crate) fn dare_generic<D, M>(
 where
     D: DimMin<D, Output = D>,
     M: DimMin<M, Output = M>,
-    DefaultAllocator: Allocator<D, D> + Allocator<D, M> + Allocator<M, D> + Allocator<M, M> + Allocator<D> + Allocator<M>,
+    DefaultAllocator:
+        Allocator<D, D> + Allocator<D, M> + Allocator<M, D> + Allocator<M, M> + Allocator<D> + Allocator<M>,
 {
     let (nd, _) = a.shape_generic();
     let n = a.nrows();
