@@ -496,9 +496,10 @@ mod tests {
 
     #[test]
     fn multi_input_seeded() {
+        // Orders on either side of the fixed-size limit 8, single- and multi-input.
         let mut seed = 99u64;
         let mut rnd = || crate::testutil::rnd(&mut seed);
-        for n in [1usize, 2, 3, 5, 8] {
+        for n in [1usize, 2, 3, 5, 8, 9] {
             for mm in [1usize, 2] {
                 let a = DMatrix::from_fn(n, n, |_, _| 1.5 * rnd());
                 let b = DMatrix::from_fn(n, mm, |_, _| rnd());

@@ -203,6 +203,38 @@ mod tests {
     }
 
     #[test]
+    fn fixed_size_and_heap_paths_agree_on_either_side_of_the_boundary() {
+        // `lqsmc_canonical` runs orders 2 to 9 on fixed-size matrices and larger ones on the heap. On the fixed
+        // orders the heap path gives the same surface up to round-off; on orders 9 and 10 (either side of the
+        // boundary) both paths design a stable sliding motion normalised to `G T = [F | 1]`.
+        let mut seed = 11u64;
+        let mut rnd = || crate::testutil::rnd(&mut seed);
+        for n in [2usize, 3, 4, 8, 9, 10] {
+            let (a, b, cf) = loop {
+                let a = DMatrix::from_fn(n, n, |_, _| rnd() / (n as f64).sqrt());
+                let b = DVector::from_fn(n, |_, _| rnd());
+                if let Ok(cf) = CanonicalForm::new(&a, &b) {
+                    if cf.cond < 1e5 {
+                        break (a, b, cf);
+                    }
+                }
+            };
+            let q = DMatrix::from_diagonal(&DVector::from_fn(n, |i, _| 1.0 + i as f64));
+            let g = lqsmc_canonical(&cf, &q).unwrap();
+            let heap = lqsmc_generic(&cf, &cf.t, &cf.aw, &q, Dyn(n - 1)).unwrap();
+            let diff = (&g - &heap).norm() / g.norm();
+            assert!(diff < 1e-13 * cf.cond, "n = {n}: the paths differ by {diff:e}");
+            assert!((cf.t.tr_mul(&g)[n - 1] - 1.0).abs() < 1e-9, "n = {n}");
+            let report = equivalent::design_report(&a, &b, &g, 0.5).unwrap();
+            assert!(
+                report.condition1_radius < 1.0,
+                "n = {n}: radius {}",
+                report.condition1_radius
+            );
+        }
+    }
+
+    #[test]
     fn wrong_count_for_place_g() {
         let (a, b) = thesis();
         let e = place_g(&a, &b, &[Complex::new(0.1, 0.0); 3]).unwrap_err();
