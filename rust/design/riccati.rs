@@ -172,6 +172,15 @@ where
     Some((p, k, rel))
 }
 
+/// Whether every entry is finite. Without the early exit of `Iterator::all`, so that the check, made on every
+/// doubling step, compiles to straight-line code for the small fixed sizes.
+fn all_finite<D: Dim>(m: &OMatrix<f64, D, D>) -> bool
+where
+    DefaultAllocator: Allocator<D, D>,
+{
+    m.iter().fold(true, |ok, v| ok & v.is_finite())
+}
+
 /// SDA from `(A, G = B R⁻¹ Bᵀ, H = Q)`. Returns `(P, iterations, ‖A_k‖ / ‖A‖)`.
 ///
 /// Heap matrices of order up to 8 (the multi-input problems, which [`dare_unchecked`] leaves on the heap) are
@@ -218,7 +227,6 @@ where
     let anorm = a.norm().max(f64::MIN_POSITIVE);
     let (mut ak, mut gk, mut hk) = (a.clone(), g.clone(), q.clone());
     let id = OMatrix::<f64, D, D>::identity_generic(rows, cols);
-    let all_finite = |m: &OMatrix<f64, D, D>| m.iter().all(|v| v.is_finite());
     // Iterations in a row with H settled; a settled H whose A_k does not vanish is not the stabilising P.
     let mut settled = 0;
     for it in 1..=MAX_DOUBLING {
@@ -229,7 +237,7 @@ where
         let a_next = &ak * &x1;
         let g_next = &gk + &ak * x2 * ak.transpose();
         let h_next = &hk + ak.tr_mul(&hk) * &x1;
-        if !all_finite(&a_next) || !all_finite(&g_next) || !all_finite(&h_next) {
+        if !(all_finite(&a_next) & all_finite(&g_next) & all_finite(&h_next)) {
             return None;
         }
         let diff = (&h_next - &hk).norm();
@@ -257,7 +265,7 @@ where
         let diff = (&x_next - &x).norm();
         x = x_next;
         fk = &fk * &fk;
-        if !x.iter().all(|v| v.is_finite()) {
+        if !all_finite(&x) {
             return None;
         }
         if diff <= 1e-15 * x.norm().max(f64::MIN_POSITIVE) || fk.norm() == 0.0 {
