@@ -90,8 +90,8 @@ fn workload(n: usize, sims: usize) -> Plan {
         x = &acl * &x + &b * (1.0 / dc);
     }
     let mut seed = 20261212u64;
-    let gs: Vec<DVector<f64>> = (0..sims)
-        .map(|_| g0.map(|g| g * (1.0 + 0.01 * normal(&mut seed))))
+    let rows: Vec<f64> = (0..sims * n)
+        .map(|i| g0[i % n] * (1.0 + 0.01 * normal(&mut seed)))
         .collect();
     let base = Base {
         design: Design {
@@ -117,7 +117,7 @@ fn workload(n: usize, sims: usize) -> Plan {
         seed: 0,
     };
     let metrics = MetricSet::new(&[Metric::Ise, Metric::MaxAbsU]).expect("metrics");
-    Plan::new(base, vec![vec![Values::G(gs)]], metrics).expect("plan")
+    Plan::new(base, vec![vec![Values::G { n, rows }]], metrics).expect("plan")
 }
 
 fn throughput(plan: &Plan, isa: Isa, repeats: usize) -> (f64, Vec<f64>, Vec<i64>) {

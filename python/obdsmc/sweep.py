@@ -293,7 +293,7 @@ def _run_range(args, start, stop, baseline=False):
 
 def _run_local(plan, total, out, div, chunk_size, progress):
     start = 0
-    size = chunk_size or 2048
+    size = chunk_size or 16384
     while start < total:
         stop = min(total, start + size)
         t0 = time.perf_counter()

@@ -687,13 +687,11 @@ fn axis_values(key: &str, v: &Bound<'_, PyAny>) -> PyResult<crate::Values> {
     Ok(match key {
         "G" => {
             let g = v.extract::<PyReadonlyArray2<'_, f64>>()?;
-            crate::Values::G(
-                g.as_array()
-                    .rows()
-                    .into_iter()
-                    .map(|r| DVector::from_iterator(r.len(), r.iter().cloned()))
-                    .collect(),
-            )
+            let view = g.as_array();
+            crate::Values::G {
+                n: view.ncols(),
+                rows: view.iter().cloned().collect(),
+            }
         }
         "K" => crate::Values::K(f1(v)?),
         "phi" => crate::Values::Phi(f1(v)?),

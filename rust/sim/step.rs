@@ -202,13 +202,20 @@ pub(crate) fn observer_matrix(a: &DMatrix<f64>, h: &DVector<f64>, c: &DVector<f6
 
 /// The row `G (I - A)`: entry `j` is `g_j - Σ_i g_i a_ij` (summed left to right).
 pub(crate) fn law_row(a: &DMatrix<f64>, g: &[f64]) -> Vec<f64> {
-    let n = a.nrows();
-    (0..n)
-        .map(|j| {
-            let col: Vec<f64> = (0..n).map(|i| a[(i, j)]).collect();
-            g[j] - dot(g, &col)
-        })
-        .collect()
+    let mut out = vec![0.0; g.len()];
+    law_row_into(a, g, &mut out);
+    out
+}
+
+/// [`law_row`] into `out`.
+pub(crate) fn law_row_into(a: &DMatrix<f64>, g: &[f64], out: &mut [f64]) {
+    for (j, o) in out.iter_mut().enumerate() {
+        let mut acc = g[0] * a[(0, j)];
+        for (i, gi) in g.iter().enumerate().skip(1) {
+            acc += gi * a[(i, j)];
+        }
+        *o = g[j] - acc;
+    }
 }
 
 /// A matrix as a row-major vector.

@@ -17,7 +17,7 @@ use rayon::prelude::*;
 use crate::error::{Error, Result};
 use crate::sim::batch::{run_batch, Batch, Common, Exo, Isa, Workspace, LANES};
 use crate::sim::metrics::{MetricSet, Reference};
-use crate::sim::step::{dot, law_row, observer_matrix, row_major, Design, Plant, MAX_DELAY};
+use crate::sim::step::{dot, law_row_into, observer_matrix, row_major, Design, Plant, MAX_DELAY};
 use crate::sim::trajectory::validate_xd;
 use crate::validate;
 
@@ -30,8 +30,8 @@ pub const FAILED: i64 = -2;
 /// The values of one axis.
 #[derive(Clone, Debug)]
 pub enum Values {
-    /// Surfaces `G`, one row of `n` each.
-    G(Vec<DVector<f64>>),
+    /// Surfaces `G`: `rows` holds them one after the other, `n` values each (row-major `M x n`).
+    G { n: usize, rows: Vec<f64> },
     /// Sliding gains `K ≥ 0`.
     K(Vec<f64>),
     /// Boundary layers `φ > 0`.
@@ -55,7 +55,7 @@ pub enum Values {
 impl Values {
     fn len(&self) -> usize {
         match self {
-            Values::G(v) => v.len(),
+            Values::G { n, rows } => rows.len() / (*n).max(1),
             Values::K(v) | Values::Phi(v) | Values::InputGain(v) | Values::Disturbance(v) | Values::Noise(v) => v.len(),
             Values::ObserverDelay(v) | Values::InputDelay(v) => v.len(),
             Values::Plant(v) => v.len(),
@@ -65,7 +65,7 @@ impl Values {
 
     fn key(&self) -> &'static str {
         match self {
-            Values::G(_) => "G",
+            Values::G { .. } => "G",
             Values::K(_) => "K",
             Values::Phi(_) => "phi",
             Values::ObserverDelay(_) => "observer_delay",
@@ -136,13 +136,60 @@ struct Point {
     seed: u64,
 }
 
-/// A surface with what the law needs of it, or why it cannot be used.
-#[derive(Clone, Debug)]
-struct Surface {
+/// The surfaces with what the law needs of them (`G`, `G (I - A)`, `G B`), or why one cannot be used. Flat
+/// arrays, `n` values per surface: a million surfaces cost no allocation each.
+#[derive(Clone, Debug, Default)]
+struct Surfaces {
+    n: usize,
     g: Vec<f64>,
     gm: Vec<f64>,
-    gb: f64,
-    failure: Option<String>,
+    gb: Vec<f64>,
+    failure: Vec<Option<String>>,
+}
+
+impl Surfaces {
+    fn new(d: &Design, rows: &[f64]) -> Self {
+        let n = d.a.nrows();
+        let m = rows.len() / n;
+        let mut s = Surfaces {
+            n,
+            g: rows.to_vec(),
+            gm: vec![f64::NAN; rows.len()],
+            gb: vec![f64::NAN; m],
+            failure: vec![None; m],
+        };
+        let bn = d.b.norm();
+        for i in 0..m {
+            let g = &rows[i * n..(i + 1) * n];
+            if !g.iter().all(|v| v.is_finite()) {
+                s.failure[i] = Some("the surface has non-finite entries (its design failed)".to_string());
+                continue;
+            }
+            let gb = dot(g, d.b.as_slice());
+            let gn = g.iter().map(|v| v * v).sum::<f64>().sqrt();
+            if !(gb.abs() > crate::design::equivalent::SURFACE_TOL * gn * bn) {
+                s.failure[i] = Some(format!(
+                    "G B = {gb:.6e} is zero to working precision; the control law (3.3) divides by it"
+                ));
+                continue;
+            }
+            s.gb[i] = gb;
+            law_row_into(&d.a, g, &mut s.gm[i * n..(i + 1) * n]);
+        }
+        s
+    }
+
+    fn len(&self) -> usize {
+        self.gb.len()
+    }
+
+    fn g(&self, i: usize) -> &[f64] {
+        &self.g[i * self.n..(i + 1) * self.n]
+    }
+
+    fn gm(&self, i: usize) -> &[f64] {
+        &self.gm[i * self.n..(i + 1) * self.n]
+    }
 }
 
 /// A plant, row-major.
@@ -162,7 +209,7 @@ pub struct Plan {
     shape: Vec<usize>,
     len: usize,
     base: Point,
-    surfaces: Vec<Surface>,
+    surfaces: Surfaces,
     plants: Vec<PlantRows>,
     f: Vec<f64>,
     b: Vec<f64>,
@@ -270,18 +317,14 @@ impl Plan {
                     return Err(Error::shape(&format!("grid[{key:?}]"), "has no values"));
                 }
                 match ax {
-                    Values::G(gs) => {
-                        let mut rows = Vec::with_capacity(gs.len());
-                        for (i, g) in gs.iter().enumerate() {
-                            if g.len() != n {
-                                return Err(Error::shape(
-                                    &axis_name("G", i),
-                                    format!("must have {n} entries (the model order), got {}", g.len()),
-                                ));
-                            }
-                            rows.push(Self::surface(d, g.as_slice()));
+                    Values::G { n: gn, rows } => {
+                        if *gn != n || rows.len() % n != 0 {
+                            return Err(Error::shape(
+                                "grid[\"G\"]",
+                                format!("surfaces must have {n} entries (the model order), got rows of {gn}"),
+                            ));
                         }
-                        surfaces = Some(rows);
+                        surfaces = Some(Surfaces::new(d, rows));
                     }
                     Values::K(ks) => {
                         for (i, &k) in ks.iter().enumerate() {
@@ -358,9 +401,9 @@ impl Plan {
                 .filter(|&m| m <= 1 << 62)
                 .ok_or_else(|| Error::parameter("grid", "has more than 2^62 points"))?;
         }
-        let surfaces = surfaces.unwrap_or_else(|| vec![Self::surface(d, d.g.as_slice())]);
+        let surfaces = surfaces.unwrap_or_else(|| Surfaces::new(d, d.g.as_slice()));
         if surfaces.len() == 1 && !seen.contains(&"G") {
-            if let Some(why) = &surfaces[0].failure {
+            if let Some(why) = &surfaces.failure[0] {
                 return Err(Error::Surface { detail: why.clone() });
             }
         }
@@ -422,34 +465,6 @@ impl Plan {
         })
     }
 
-    fn surface(d: &Design, g: &[f64]) -> Surface {
-        let gb = if g.iter().all(|v| v.is_finite()) {
-            dot(g, d.b.as_slice())
-        } else {
-            f64::NAN
-        };
-        let gn = g.iter().map(|v| v * v).sum::<f64>().sqrt();
-        let failure = if !gb.is_finite() {
-            Some("the surface has non-finite entries (its design failed)".to_string())
-        } else if !(gb.abs() > crate::design::equivalent::SURFACE_TOL * gn * d.b.norm()) {
-            Some(format!(
-                "G B = {gb:.6e} is zero to working precision; the control law (3.3) divides by it"
-            ))
-        } else {
-            None
-        };
-        Surface {
-            g: g.to_vec(),
-            gm: if failure.is_none() {
-                law_row(&d.a, g)
-            } else {
-                vec![f64::NAN; g.len()]
-            },
-            gb,
-            failure,
-        }
-    }
-
     fn plant_rows(p: &Plant) -> PlantRows {
         PlantRows {
             a: row_major(&p.a),
@@ -509,9 +524,10 @@ impl Plan {
     /// The surfaces that cannot be used, as `(row of the G axis, reason)`.
     pub fn failures(&self) -> Vec<(usize, String)> {
         self.surfaces
+            .failure
             .iter()
             .enumerate()
-            .filter_map(|(i, s)| s.failure.clone().map(|f| (i, f)))
+            .filter_map(|(i, f)| f.clone().map(|f| (i, f)))
             .collect()
     }
 
@@ -523,7 +539,7 @@ impl Plan {
             rem /= l;
             for ax in grp {
                 match ax {
-                    Values::G(_) => pt.g = i,
+                    Values::G { .. } => pt.g = i,
                     Values::K(v) => pt.k = v[i],
                     Values::Phi(v) => pt.phi = v[i],
                     Values::ObserverDelay(v) => pt.od = v[i],
@@ -610,7 +626,7 @@ impl Plan {
         let pts: Vec<Point> = (0..div.len()).map(|i| self.point(first + i)).collect();
         let mut order: Vec<usize> = Vec::with_capacity(pts.len());
         for (i, p) in pts.iter().enumerate() {
-            if self.surfaces[p.g].failure.is_some() {
+            if self.surfaces.failure[p.g].is_some() {
                 div[i] = FAILED;
                 out[i * m..(i + 1) * m].fill(f64::NAN);
             } else {
@@ -648,12 +664,12 @@ impl Plan {
     }
 
     fn fill_lane(&self, bt: &mut Batch, l: usize, p: &Point) {
-        let s = &self.surfaces[p.g];
+        let (g, gm) = (self.surfaces.g(p.g), self.surfaces.gm(p.g));
         for i in 0..self.n {
-            bt.g[i][l] = s.g[i];
-            bt.gm[i][l] = s.gm[i];
+            bt.g[i][l] = g[i];
+            bt.gm[i][l] = gm[i];
         }
-        bt.gb[l] = s.gb;
+        bt.gb[l] = self.surfaces.gb[p.g];
         bt.k[l] = p.k;
         bt.phi[l] = p.phi;
         let pl = &self.plants[p.plant];
@@ -681,6 +697,13 @@ mod tests {
 
     fn all() -> MetricSet {
         MetricSet::new(&Metric::ALL).unwrap()
+    }
+
+    fn surfaces(gs: &[DVector<f64>]) -> Values {
+        Values::G {
+            n: gs[0].len(),
+            rows: gs.iter().flat_map(|g| g.iter().cloned()).collect(),
+        }
     }
 
     fn random_base(seed: &mut u64, n: usize, np: usize, steps: usize) -> Base {
@@ -727,12 +750,11 @@ mod tests {
     /// Point `p` of the plan run through `simulate` and `trajectory_metrics`.
     fn reference_point(plan: &Plan, base: &Base, p: usize) -> (Vec<f64>, i64) {
         let pt = plan.point(p);
-        let s = &plan.surfaces[pt.g];
-        if s.failure.is_some() {
+        if plan.surfaces.failure[pt.g].is_some() {
             return (vec![f64::NAN; plan.metrics.len()], FAILED);
         }
         let d = Design {
-            g: DVector::from_column_slice(&s.g),
+            g: DVector::from_column_slice(plan.surfaces.g(pt.g)),
             k: pt.k,
             phi: pt.phi,
             ..base.design.clone()
@@ -838,7 +860,7 @@ mod tests {
                 })
                 .collect();
             let groups = vec![
-                vec![Values::G(gs)],
+                vec![surfaces(&gs)],
                 vec![Values::ObserverDelay(vec![0, 2, 1]), Values::K(vec![0.0, 0.25, 0.5])],
                 vec![Values::Plant(plants)],
                 vec![Values::InputGain(vec![1.0, 1.3])],
@@ -905,7 +927,7 @@ mod tests {
         let gs: Vec<DVector<f64>> = (0..701)
             .map(|_| &base.design.g * (1.0 + 0.05 * rnd(&mut seed)))
             .collect();
-        let groups = vec![vec![Values::G(gs)], vec![Values::ObserverDelay(vec![1, 0, 1])]];
+        let groups = vec![vec![surfaces(&gs)], vec![Values::ObserverDelay(vec![1, 0, 1])]];
         let plan = Plan::new(base, groups, MetricSet::new(&[Metric::Ise, Metric::MaxAbsU]).unwrap()).unwrap();
         let pool = |t| rayon::ThreadPoolBuilder::new().num_threads(t).build().unwrap();
         let (one, d1) = pool(1).install(|| run_all(&plan, Isa::Auto));
@@ -951,7 +973,7 @@ mod tests {
         ];
         let plan = Plan::new(
             base.clone(),
-            vec![vec![Values::G(gs)], vec![Values::K(vec![0.1, 0.2])]],
+            vec![vec![surfaces(&gs)], vec![Values::K(vec![0.1, 0.2])]],
             all(),
         )
         .unwrap();
@@ -989,8 +1011,8 @@ mod tests {
         );
         let e = err(vec![vec![Values::ObserverDelay(vec![MAX_DELAY + 1])]]);
         assert!(e.starts_with("grid[\"observer_delay\"][0]: must be at most"), "{e}");
-        let e = err(vec![vec![Values::G(vec![DVector::zeros(3)])]]);
-        assert!(e.starts_with("grid[\"G\"][0]: must have 2 entries"), "{e}");
+        let e = err(vec![vec![surfaces(&[DVector::zeros(3)])]]);
+        assert!(e.starts_with("grid[\"G\"]: surfaces must have 2 entries"), "{e}");
         let e = err(vec![vec![Values::Noise(vec![-1.0])]]);
         assert!(e.starts_with("grid[\"noise\"][0]: a level must be non-negative"), "{e}");
         let e = err(vec![vec![Values::K(vec![])]]);
