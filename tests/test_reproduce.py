@@ -51,9 +51,33 @@ def test_every_promised_file_is_written_and_non_empty(reproduced):
         assert f"wrote {p}" in printed
         if name.endswith(".png"):
             assert p.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n", name
-    # The beyond-the-thesis analysis section is part of the run too.
-    for name in ("analysis.md", "analysis.csv"):
+    # The beyond-the-thesis analysis and sweep sections are part of the run too.
+    for name in ("analysis.md", "analysis.csv", "sweep.md", "sweep.csv", "fig_sweep_ise.png"):
         assert (out / name).stat().st_size > 0
+        assert f"wrote {out / name}" in printed
+
+
+def test_sweep_csv_points_equal_simulate(reproduced):
+    """Every one of the 61 x 61 x 3 rows is there, and sampled rows are exactly what simulate + metrics give."""
+    from obdsmc.reproduce_analysis import BEAM_OBSERVER_POLES
+    from obdsmc.reproduce_sweep import METRICS
+
+    out, _, _ = reproduced
+    with (out / "sweep.csv").open(encoding="utf-8", newline="") as f:
+        rows = list(csv.DictReader(f))
+    assert len(rows) == 61 * 61 * 3
+    beam = models.flexible_beam()
+    H = obdsmc.observer_gain(beam.A, beam.C, BEAM_OBSERVER_POLES)
+    xd = obdsmc.xd_lqr(beam, 250)
+    for r in rows[::997]:
+        q = np.diag([float(r["q0"]), float(r["q1"]), 1.0, 1.0])
+        c = obdsmc.Controller(beam, obdsmc.lqsmc(beam.A, beam.B, q), H, 0.25, 1.0)
+        tr = obdsmc.simulate(c, xd, observer_delay=int(r["observer_delay"]))
+        want = obdsmc.metrics(tr, METRICS)
+        for m in METRICS:
+            assert float(r[m]) == want[m], (r, m)  # full precision in the file, bit for bit
+    text = (out / "sweep.md").read_text(encoding="utf-8")
+    assert "| 1 |" in text and "rank of diag(7000, 250)" in text
 
 
 def test_results_csv_has_one_row_per_design_plant_and_delay(results):

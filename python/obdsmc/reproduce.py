@@ -703,6 +703,10 @@ def reproduce(out: str | Path = "obdsmc-results", *, echo=print) -> list[Path]:
 
     written += reproduce_analysis(out, echo=echo)
     echo("")
+    from obdsmc.reproduce_sweep import reproduce_sweep
+
+    written += reproduce_sweep(out, echo=echo)
+    echo("")
     for p in written:
         echo(f"wrote {p}")
     return written
