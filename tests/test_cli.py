@@ -199,3 +199,43 @@ def test_console_entry_point_exit_code_and_help(tmp_path):
     for word in ("Config format", "Q_diag", "observer_delay", "[plant]", "beam.toml"):
         assert word in run.stdout
     assert CONFIG_FORMAT.splitlines()[0] in run.stdout and "``" not in run.stdout
+
+
+def test_sweep_the_example_writes_one_row_per_point(tmp_path, capsys):
+    assert main(["sweep", str(EXAMPLE), "--out", str(tmp_path)]) == 0
+    printed = capsys.readouterr().out
+    assert "swept          27 points (Q x3, observer_delay x3, K x3)" in printed and "best ise" in printed
+    with (tmp_path / "beam-sweep.csv").open(encoding="utf-8", newline="") as f:
+        rows = list(csv.DictReader(f))
+    assert len(rows) == 27
+    assert list(rows[0]) == ["Q", "observer_delay", "K", "ise", "max_abs_e", "max_abs_u", "settling_time",
+                             "diverged_at", "failed"]
+    # The rows are the library's sweep of the same config, to the last bit.
+    built = load_config(EXAMPLE)
+    res = obdsmc.sweep(built["controller"], built["xd"], **built["sim"], metrics=["ise", "max_abs_u"],
+                       grid={"Q": [[1.0, 1, 1, 1], [7000, 250, 1, 1], [3000, 9000, 1, 1]],
+                             "observer_delay": [0, 1, 2], "K": [0.1, 0.25, 0.5]})
+    for row, idx in zip(rows, np.ndindex(*res.shape)):
+        assert float(row["ise"]) == res["ise"][idx] and int(row["diverged_at"]) == res.diverged_at[idx]
+        assert row["K"] == repr(float(res.point(idx)["K"]))
+
+
+@pytest.mark.parametrize(
+    "grid, key, problem",
+    [
+        ("", "[grid]", "missing table: obdsmc sweep needs a [grid]"),
+        ("[grid]\nKp = [0.1]\n", "[grid] Kp", "unknown key (did you mean 'K'?)"),
+        ("[grid]\nK = 0.1\n", "[grid] K", "must be a non-empty array of values, got a number"),
+        ("[grid]\nK = [0.1, -1.0]\n", "[grid]", "grid['K'][1]: must be non-negative and finite, got -1.0"),
+        ("[grid]\nQ_diag = [[1, 1]]\n", "[grid] Q_diag", "must have 4 entries"),
+        ("[grid]\nK = [0.1]\nmetrics = ['ISE']\n", "[grid]", "metrics: unknown metric 'ISE'"),
+    ],
+)
+def test_bad_sweep_config_names_the_key(tmp_path, capsys, grid, key, problem):
+    text = EXAMPLE.read_text(encoding="utf-8")
+    text = text[:text.rindex("[grid]")] + grid
+    cfg = tmp_path / "bad.toml"
+    cfg.write_text(text, encoding="utf-8")
+    assert main(["sweep", str(cfg), "--out", str(tmp_path)]) == 2
+    err = capsys.readouterr().err
+    assert f"obdsmc sweep: {cfg}: {key}: " in err and problem in err, err

@@ -43,4 +43,5 @@ _ERRORS = [
     "WeightError",
 ]
 
-__all__ = sorted(_ERRORS + _design.__all__ + _control.__all__ + _analysis.__all__ + _sweep.__all__) + ["__version__", "models"]
+__all__ = (sorted(_ERRORS + _design.__all__ + _control.__all__ + _analysis.__all__ + _sweep.__all__)
+           + ["__version__", "models"])

@@ -8,6 +8,11 @@
     ``DIR/<config name>.csv`` (one row per sample) and ``DIR/<config name>.png`` (the figure of
     :func:`obdsmc.plots.plot_trajectory`). A bad config is reported with the key at fault and exit code 2.
 
+``obdsmc sweep CONFIG [--out DIR] [--threads N] [--progress]``
+    The same config with a ``[grid]`` table: every combination of the grid's values around the config's design
+    is simulated by :func:`obdsmc.sweep`, and ``DIR/<config name>-sweep.csv`` gets one row per point (the grid
+    values, the metrics, ``diverged_at``, ``failed``). Prints the best point by the first metric.
+
 Config format
 -------------
 Five tables; ``[plant]`` is optional, every other table is required. Numbers may be integers or floats;
@@ -62,6 +67,20 @@ or your own matrices (single input, single output)::
 [plant]  optional: the true plant, if it is not the design model; the keys of [model]; it may have another order.
     Its Ts must equal the model's.
 
+[grid]  optional, for ``obdsmc sweep`` (``obdsmc simulate`` runs the config's own design and ignores it). Each key
+    is a list of values; the keys combine as a Cartesian product in file order::
+
+    K = [0.1, 0.25, 0.5]                # sliding gains
+    phi = [0.5, 1.0, 2.0]               # boundary layers
+    Q_diag = [[1, 1, 1, 1], [7000, 250, 1, 1]]   # lqsmc weights (diagonals); or Q = [[[...]]], poles = [[...]], G
+    observer_delay = [0, 1, 2]          # also input_delay
+    input_gain = [0.8, 1.0, 1.2]        # factors of the plant's B
+    disturbance = [0.0, 0.1]            # white-noise levels (or factors of [simulation] disturbance: give one)
+    noise = [0.0, 0.01]
+    seed = [0, 1, 2]
+    zip = [["K", "phi"]]                # optional: keys that vary together (or zip = true for all)
+    metrics = ["ise", "max_abs_u"]      # optional: default every metric of obdsmc.METRICS
+
 The CSV has the columns ``k, t, y, y_desired, y_estimate, e, u, s``, then the plant state ``x1..``, the estimate
 ``xh1..`` and the desired state ``xd1..``; ``e = y - C xd``. An example config ships with the package as
 ``obdsmc/examples/beam.toml``.
@@ -83,7 +102,7 @@ except ModuleNotFoundError:  # Python < 3.11
 
 import numpy as np
 
-__all__ = ["ConfigError", "load_config", "main", "run_config"]
+__all__ = ["ConfigError", "load_config", "main", "run_config", "run_sweep_config"]
 
 CONFIG_FORMAT = __doc__[__doc__.index("Config format"):]
 EXIT_CONFIG = 2
@@ -105,6 +124,7 @@ _TABLES = {
     "observer": "required",
     "simulation": "required",
     "plant": "optional",
+    "grid": "optional",
 }
 _MATRIX_KEYS = {"A", "B", "C", "Ts", "name"}
 _BUILTINS = {
@@ -367,7 +387,81 @@ def load_config(path) -> dict:
         kw["x0"] = _vector(sim["x0"], "x0", "simulation", plant.n, f" (one per state of the {plant.n}-state plant)")
     if "xh0" in sim:
         kw["xh0"] = _vector(sim["xh0"], "xh0", "simulation", n, per)
-    return {"model": model, "plant": plant, "controller": controller, "xd": xd, "sim": kw}
+    grid = cfg.get("grid")
+    if grid is not None and not isinstance(grid, dict):
+        raise ConfigError(_where("grid"), f"must be a table, got {_type_name(grid)}")
+    return {"model": model, "plant": plant, "controller": controller, "xd": xd, "sim": kw, "grid": grid}
+
+
+_GRID_KEYS = {"G", "Q", "Q_diag", "poles", "K", "phi", "observer_delay", "input_delay", "input_gain", "disturbance",
+              "noise", "seed", "zip", "metrics"}
+
+
+def _grid_values(grid, n):
+    """The ``grid`` and the ``zip``/``metrics`` options of :func:`obdsmc.sweep` from a ``[grid]`` table."""
+    _check_keys(grid, _GRID_KEYS, "grid")
+    values, opts = {}, {}
+    for key, val in grid.items():
+        if key in ("zip", "metrics"):
+            opts[key] = val
+            continue
+        if not isinstance(val, list) or not val:
+            raise ConfigError(_where("grid", key), f"must be a non-empty array of values, got {_type_name(val)}")
+        if key == "poles":
+            values[key] = [_poles(row, key, "grid", n - 1, f" (n - 1 for the {n}-state design model)")
+                           for row in val]
+        elif key == "Q_diag":
+            values["Q"] = [_vector(row, key, "grid", n, f" (one per state of the {n}-state design model)")
+                           for row in val]
+        else:
+            values[key] = val
+    return values, opts
+
+
+def _cell(v):
+    arr = np.asarray(v)
+    if arr.ndim == 0:
+        return repr(arr.item())
+    return " ".join(repr(complex(x)) if np.iscomplexobj(arr) else repr(float(x)) for x in arr.ravel())
+
+
+def run_sweep_config(config, out, *, threads=None, progress=False, echo=print) -> list[Path]:
+    """``obdsmc sweep``: load ``config``, sweep its ``[grid]``, write ``<stem>-sweep.csv`` into ``out``."""
+    from obdsmc import sweep
+
+    config = Path(config)
+    built = load_config(config)
+    if not built["grid"]:
+        raise ConfigError(_where("grid"), "missing table: obdsmc sweep needs a [grid] of values to sweep")
+    ctl = built["controller"]
+    grid, opts = _grid_values(built["grid"], ctl.model.n)
+    sim = dict(built["sim"])
+    with _at("[grid]"):
+        res = sweep(ctl, built["xd"], grid=grid, zip=opts.get("zip"), metrics=opts.get("metrics"), threads=threads,
+                    progress=progress, **sim)
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    path = out / f"{config.stem}-sweep.csv"
+    keys = [k for keys in res._groups for k in keys]
+    with path.open("w", newline="", encoding="utf-8") as f:
+        w = csv.writer(f)
+        w.writerow(keys + list(res.metrics) + ["diverged_at", "failed"])
+        for idx in np.ndindex(*res.shape):
+            point = res.point(idx)
+            w.writerow([_cell(point[k]) for k in keys] + [repr(float(res[m][idx])) for m in res.metrics]
+                       + [int(res.diverged_at[idx]), int(res.failed[idx])])
+    first = next(iter(res.metrics))
+    echo(f"swept          {len(res):,} points ({', '.join(f'{d} x{s}' for d, s in zip(res.dims, res.shape))}) "
+         f"in {res.elapsed:.2f} s; {int(res.diverged.sum()):,} diverged, {int(res.failed.sum()):,} failed")
+    try:
+        best = res.argmin(first)
+    except ValueError:
+        echo(f"best           none: no point has a finite {first}")
+    else:
+        desc = ", ".join(f"{k} = {_cell(v)}" for k, v in res.point(best).items() if k != "G" or "G" in grid)
+        echo(f"best {first:<10}{float(res[first][best]):.6g} at {desc}")
+    echo(f"wrote {path}")
+    return [path]
 
 
 def _write_trajectory_csv(tr, path: Path):
@@ -447,6 +541,17 @@ def main(argv=None) -> int:
     simp.add_argument("config", help="the TOML config (format below)")
     simp.add_argument("--out", default="obdsmc-simulate", metavar="DIR",
                       help="output folder (default: ./obdsmc-simulate)")
+    swp = sub.add_parser(
+        "sweep", help="simulate every combination of a config's [grid] values and tabulate the metrics",
+        description="Sweep the [grid] table of a TOML config (the config's design is the base point) with "
+                    "obdsmc.sweep and write DIR/<config name>-sweep.csv, one row per point. A bad config exits "
+                    "with code 2 and a message naming the key.",
+        epilog=CONFIG_FORMAT.replace("``", "").replace("::", ":"),
+        formatter_class=argparse.RawDescriptionHelpFormatter)
+    swp.add_argument("config", help="the TOML config with a [grid] table")
+    swp.add_argument("--out", default="obdsmc-sweep", metavar="DIR", help="output folder (default: ./obdsmc-sweep)")
+    swp.add_argument("--threads", type=int, default=None, metavar="N", help="threads (default: all cores)")
+    swp.add_argument("--progress", action="store_true", help="show a progress bar on stderr")
     args = parser.parse_args(argv)
     if args.command == "reproduce":
         from obdsmc.reproduce import reproduce
@@ -457,6 +562,12 @@ def main(argv=None) -> int:
             run_config(args.config, args.out)
         except ConfigError as exc:
             print(f"obdsmc simulate: {args.config}: {exc}", file=sys.stderr)
+            return EXIT_CONFIG
+    elif args.command == "sweep":
+        try:
+            run_sweep_config(args.config, args.out, threads=args.threads, progress=args.progress)
+        except ConfigError as exc:
+            print(f"obdsmc sweep: {args.config}: {exc}", file=sys.stderr)
             return EXIT_CONFIG
     return 0
 

@@ -192,12 +192,11 @@ def _axis(key, x, ctl, on_error, base_signals):
         arr = _int_axis(x, key, c._delay)
         return _Axis(key, arr.astype(np.int64), arr, arr.shape[0])
     if key == "seed":
-        arr = _int_axis(x, key, lambda s, name: _seed_named(s, name))
+        arr = _int_axis(x, key, _seed_named)
         return _Axis(key, arr, arr, arr.shape[0])
     if key == "plant":
         plants = _plants(x, m)
-        core = (np.ascontiguousarray(np.stack([p.A for p in plants])), np.ascontiguousarray(np.stack([p.B for p in plants])),
-                np.ascontiguousarray(np.stack([p.C for p in plants])))
+        core = tuple(np.ascontiguousarray(np.stack([getattr(p, name) for p in plants])) for name in "ABC")
         return _Axis(key, plants, core, len(plants))
     if key == "input_gain":
         arr = _scalar_axis(x, key)
