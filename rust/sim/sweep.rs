@@ -151,32 +151,38 @@ impl Surfaces {
     fn new(d: &Design, rows: &[f64]) -> Self {
         let n = d.a.nrows();
         let m = rows.len() / n;
-        let mut s = Surfaces {
+        let bn = d.b.norm();
+        let mut gm = vec![f64::NAN; rows.len()];
+        // In parallel: a million surfaces are a noticeable part of a short sweep otherwise.
+        let (gb, failure): (Vec<f64>, Vec<Option<String>>) = rows
+            .par_chunks(n)
+            .zip(gm.par_chunks_mut(n))
+            .map(|(g, gm)| {
+                if !g.iter().all(|v| v.is_finite()) {
+                    return (
+                        f64::NAN,
+                        Some("the surface has non-finite entries (its design failed)".to_string()),
+                    );
+                }
+                let gb = dot(g, d.b.as_slice());
+                let gn = g.iter().map(|v| v * v).sum::<f64>().sqrt();
+                if !(gb.abs() > crate::design::equivalent::SURFACE_TOL * gn * bn) {
+                    let why =
+                        format!("G B = {gb:.6e} is zero to working precision; the control law (3.3) divides by it");
+                    return (f64::NAN, Some(why));
+                }
+                law_row_into(&d.a, g, gm);
+                (gb, None)
+            })
+            .unzip();
+        debug_assert_eq!(gb.len(), m);
+        Surfaces {
             n,
             g: rows.to_vec(),
-            gm: vec![f64::NAN; rows.len()],
-            gb: vec![f64::NAN; m],
-            failure: vec![None; m],
-        };
-        let bn = d.b.norm();
-        for i in 0..m {
-            let g = &rows[i * n..(i + 1) * n];
-            if !g.iter().all(|v| v.is_finite()) {
-                s.failure[i] = Some("the surface has non-finite entries (its design failed)".to_string());
-                continue;
-            }
-            let gb = dot(g, d.b.as_slice());
-            let gn = g.iter().map(|v| v * v).sum::<f64>().sqrt();
-            if !(gb.abs() > crate::design::equivalent::SURFACE_TOL * gn * bn) {
-                s.failure[i] = Some(format!(
-                    "G B = {gb:.6e} is zero to working precision; the control law (3.3) divides by it"
-                ));
-                continue;
-            }
-            s.gb[i] = gb;
-            law_row_into(&d.a, g, &mut s.gm[i * n..(i + 1) * n]);
+            gm,
+            gb,
+            failure,
         }
-        s
     }
 
     fn len(&self) -> usize {
