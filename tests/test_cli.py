@@ -239,3 +239,29 @@ def test_bad_sweep_config_names_the_key(tmp_path, capsys, grid, key, problem):
     assert main(["sweep", str(cfg), "--out", str(tmp_path)]) == 2
     err = capsys.readouterr().err
     assert f"obdsmc sweep: {cfg}: {key}: " in err and problem in err, err
+
+
+@pytest.mark.parametrize(
+    "grid, key, problem",
+    [
+        ("[grid]\nK = []\n", "[grid] K", "must be a non-empty array of values, got an empty array"),
+        ("[grid]\nzip = true\n", "[grid]", "has no key to sweep"),
+        ("[grid]\nnoise = [0.1]\n", "[grid] noise", "[simulation] noise already sets a white-noise level"),
+    ],
+)
+def test_more_bad_sweep_configs(tmp_path, capsys, grid, key, problem):
+    text = EXAMPLE.read_text(encoding="utf-8")
+    text = text[:text.rindex("[grid]")] + grid
+    if "noise" in grid:
+        text = text.replace("[simulation]\n", "[simulation]\nnoise = 0.01\n")
+    cfg = tmp_path / "bad.toml"
+    cfg.write_text(text, encoding="utf-8")
+    assert main(["sweep", str(cfg), "--out", str(tmp_path)]) == 2
+    err = capsys.readouterr().err
+    assert f"obdsmc sweep: {cfg}: {key}: " in err and problem in err, err
+
+
+def test_sweep_threads_must_be_positive(tmp_path, capsys):
+    with pytest.raises(SystemExit):
+        main(["sweep", str(EXAMPLE), "--threads", "0"])
+    assert "--threads: must be a positive integer, got '0'" in capsys.readouterr().err

@@ -37,7 +37,7 @@ def test_every_parameter_is_documented(func):
 
 
 def test_all_is_complete():
-    exported = {n for n in dir(obdsmc) if not n.startswith("_")} - {"design", "control", "analysis", "reproduce", "cli", "plots"}
+    exported = {n for n in dir(obdsmc) if not n.startswith("_")} - {"design", "control", "analysis", "sweeps", "reproduce", "cli", "plots"}
     assert exported <= set(obdsmc.__all__) | {"annotations"}
 
 

@@ -286,3 +286,79 @@ def test_random_points_equal_simulate(reduced, k, phi, od, gain, seed, level):
     res = obdsmc.sweep(ctl, xd, grid={"K": [k], "phi": [phi], "observer_delay": [od], "input_gain": [gain],
                                       "seed": [seed], "noise": [level]})
     check_points(res, [(0, 0, 0, 0, 0, 0)])
+
+
+def test_fork_started_process_pool_with_parallel_work(beam):
+    """Regression: a forked worker inherited rayon's global pool without its threads and waited forever once a
+    task had more than one piece or the grid several surfaces; each plan now has a pool of its own."""
+    import multiprocessing as mp
+
+    ctl, xd = beam
+    obdsmc.lqsmc_batch(ctl.model.A, ctl.model.B, [[1.0, 1, 1, 1]] * 64)  # start the global pool in the parent
+    grid = {"G": ctl.G * (1 + 0.01 * np.random.default_rng(4).standard_normal((700, 4))), "K": [0.1, 0.25]}
+    local = obdsmc.sweep(ctl, xd, grid=grid, metrics="ise")
+    with cf.ProcessPoolExecutor(2, mp_context=mp.get_context("fork")) as ex:
+        fut = ex.submit(obdsmc.sweep, ctl, xd, grid=grid, metrics="ise")  # a whole sweep inside a worker
+        remote = obdsmc.sweep(ctl, xd, grid=grid, metrics="ise", executor=ex)  # and one split over the workers
+        inside = fut.result(timeout=120)
+    assert same(remote["ise"], local["ise"]) and same(inside["ise"], local["ise"])
+
+
+def test_seeds_up_to_2_64_in_a_list(reduced):
+    ctl, xd = reduced
+    res = obdsmc.sweep(ctl, xd, grid={"seed": [1, 2**64 - 1], "noise": [0.01]}, metrics="ise")
+    assert res.coords["seed"].tolist() == [1, 2**64 - 1]
+    check_points(res, [(0, 0), (1, 0)])
+
+
+def test_a_non_finite_measurement_is_divergence(reduced):
+    ctl, xd = reduced
+    p = obdsmc.Model(2 * np.eye(2), ctl.model.B, [1e300, -1e300], ctl.model.Ts)
+    res = obdsmc.sweep(ctl, xd[:61], grid={"K": [0.25]}, plant=p, x0=[1.0, 1.0], observer_delay=3,
+                       divergence_bound=1.7e308, metrics=["ise", "settling_time"])
+    assert res.diverged.all() and np.isinf(res["ise"]).all() and np.isinf(res["settling_time"]).all()
+    check_points(res, [(0,)])
+
+
+@pytest.mark.parametrize(
+    "kwargs, exc, match",
+    [
+        ({"grid": {"K": [0.1]}, "threads": 10**6}, obdsmc.ParameterError, r"^threads: at most \d+ \(4 per CPU core"),
+        ({"grid": {"K": [0.1], "phi": [1.0]}, "zip": "yes"}, obdsmc.ParameterError, r"^zip: must be True, a group"),
+        ({"grid": {"K": [0.1], "phi": [1.0]}, "zip": [(["K"], "phi")]}, obdsmc.ParameterError, r"^zip: must be True"),
+        ({"grid": {"K": [0.1], "phi": [1.0]}, "zip": [("K", "K")]}, obdsmc.ParameterError, r"^zip: 'K' is listed twice"),
+        ({"grid": {}, "executor": cf.ThreadPoolExecutor}, obdsmc.ParameterError,
+         r"^executor: must be a concurrent.futures.Executor instance, got the class ThreadPoolExecutor"),
+        ({"grid": {}, "metrics": {"ise", "iae"}}, obdsmc.ParameterError, r"^metrics: must be a metric name or a list"),
+        ({"grid": {"K": [True, False]}}, obdsmc.ParameterError, r"^grid\['K'\]: must hold numbers, got booleans"),
+        ({"grid": {}, "progress": "yes"}, obdsmc.ParameterError, r"^progress: must be True or False"),
+        ({"grid": {"seed": [[1, 2]]}}, obdsmc.ShapeError, r"^grid\['seed'\]: must be a 1-D sequence"),
+    ],
+)
+def test_more_bad_arguments_are_named(reduced, kwargs, exc, match):
+    ctl, xd = reduced
+    with pytest.raises(exc, match=match):
+        obdsmc.sweep(ctl, xd, **kwargs)
+
+
+def test_zip_given_as_one_group(reduced):
+    ctl, xd = reduced
+    res = obdsmc.sweep(ctl, xd, grid={"K": [0.1, 0.2], "phi": [1.0, 2.0]}, zip=("K", "phi"), metrics="ise")
+    assert res.shape == (2,) and res.dims == ("K+phi",)
+
+
+def test_indices_and_failed_points(reduced):
+    ctl, xd = reduced
+    res = obdsmc.sweep(ctl, xd, grid={"Q": [[5.0, 100.0], [-1.0, 1.0]], "K": [0.1, 0.2, 0.3]}, on_error="nan",
+                       metrics="ise")
+    with pytest.raises(obdsmc.ParameterError, match=r"^index: a flat index must be in \[0, 6\), got 6"):
+        res.point(6)
+    assert res.point(4)["K"] == res.point((1, 1))["K"] == 0.2 and same(res.point(4)["Q"], res.point((1, 1))["Q"])
+    with pytest.raises(obdsmc.ParameterError, match=r"^index: point \(1, 0\) has no simulation: its surface failed"):
+        res.simulate((1, 0))
+
+
+def test_module_and_function_names():
+    import obdsmc.sweeps
+
+    assert obdsmc.sweep is obdsmc.sweeps.sweep and obdsmc.SweepResult is obdsmc.sweeps.SweepResult

@@ -9,7 +9,7 @@ from obdsmc import analysis as _analysis
 from obdsmc import control as _control
 from obdsmc import design as _design
 from obdsmc import models
-from obdsmc import sweep as _sweep
+from obdsmc import sweeps as _sweeps
 from obdsmc._core import (
     NonFiniteError,
     NotControllableError,
@@ -27,7 +27,7 @@ from obdsmc._core import (
 from obdsmc.analysis import *  # noqa: F403  (the names in obdsmc.analysis.__all__)
 from obdsmc.control import *  # noqa: F403  (the names in obdsmc.control.__all__)
 from obdsmc.design import *  # noqa: F403  (the names in obdsmc.design.__all__)
-from obdsmc.sweep import *  # noqa: F403  (the names in obdsmc.sweep.__all__)
+from obdsmc.sweeps import *  # noqa: F403  (the names in obdsmc.sweeps.__all__)
 
 _ERRORS = [
     "NonFiniteError",
@@ -43,5 +43,5 @@ _ERRORS = [
     "WeightError",
 ]
 
-__all__ = (sorted(_ERRORS + _design.__all__ + _control.__all__ + _analysis.__all__ + _sweep.__all__)
+__all__ = (sorted(_ERRORS + _design.__all__ + _control.__all__ + _analysis.__all__ + _sweeps.__all__)
            + ["__version__", "models"])

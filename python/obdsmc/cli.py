@@ -75,8 +75,8 @@ or your own matrices (single input, single output)::
     Q_diag = [[1, 1, 1, 1], [7000, 250, 1, 1]]   # lqsmc weights (diagonals); or Q = [[[...]]], poles = [[...]], G
     observer_delay = [0, 1, 2]          # also input_delay
     input_gain = [0.8, 1.0, 1.2]        # factors of the plant's B
-    disturbance = [0.0, 0.1]            # white-noise levels (or factors of [simulation] disturbance: give one)
-    noise = [0.0, 0.01]
+    disturbance = [0.0, 0.1]            # white-noise standard deviations (then leave [simulation] disturbance out)
+    noise = [0.0, 0.01]                 # likewise for the measurement noise
     seed = [0, 1, 2]
     zip = [["K", "phi"]]                # optional: keys that vary together (or zip = true for all)
     metrics = ["ise", "max_abs_u"]      # optional: default every metric of obdsmc.METRICS
@@ -406,7 +406,8 @@ def _grid_values(grid, n):
             opts[key] = val
             continue
         if not isinstance(val, list) or not val:
-            raise ConfigError(_where("grid", key), f"must be a non-empty array of values, got {_type_name(val)}")
+            got = "an empty array" if isinstance(val, list) else _type_name(val)
+            raise ConfigError(_where("grid", key), f"must be a non-empty array of values, got {got}")
         if key == "poles":
             values[key] = [_poles(row, key, "grid", n - 1, f" (n - 1 for the {n}-state design model)")
                            for row in val]
@@ -415,6 +416,8 @@ def _grid_values(grid, n):
                            for row in val]
         else:
             values[key] = val
+    if not values:
+        raise ConfigError(_where("grid"), "has no key to sweep (zip and metrics are options of the other keys)")
     return values, opts
 
 
@@ -436,6 +439,10 @@ def run_sweep_config(config, out, *, threads=None, progress=False, echo=print) -
     ctl = built["controller"]
     grid, opts = _grid_values(built["grid"], ctl.model.n)
     sim = dict(built["sim"])
+    for key in ("disturbance", "noise"):
+        if key in grid and sim.get(key) is not None:
+            raise ConfigError(_where("grid", key), f"[simulation] {key} already sets a white-noise level; give the "
+                                                   "level in one place")
     with _at("[grid]"):
         res = sweep(ctl, built["xd"], grid=grid, zip=opts.get("zip"), metrics=opts.get("metrics"), threads=threads,
                     progress=progress, **sim)
@@ -517,6 +524,16 @@ def run_config(config, out, *, echo=print) -> list[Path]:
     return [csv_path, png_path]
 
 
+def _positive_int(text):
+    try:
+        value = int(text)
+    except ValueError:
+        value = 0
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"must be a positive integer, got {text!r}")
+    return value
+
+
 def _example_path() -> str:
     try:
         from importlib.resources import files
@@ -550,7 +567,7 @@ def main(argv=None) -> int:
         formatter_class=argparse.RawDescriptionHelpFormatter)
     swp.add_argument("config", help="the TOML config with a [grid] table")
     swp.add_argument("--out", default="obdsmc-sweep", metavar="DIR", help="output folder (default: ./obdsmc-sweep)")
-    swp.add_argument("--threads", type=int, default=None, metavar="N", help="threads (default: all cores)")
+    swp.add_argument("--threads", type=_positive_int, default=None, metavar="N", help="threads (default: all cores)")
     swp.add_argument("--progress", action="store_true", help="show a progress bar on stderr")
     args = parser.parse_args(argv)
     if args.command == "reproduce":

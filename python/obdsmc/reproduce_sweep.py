@@ -20,7 +20,7 @@ from obdsmc import control as ctl
 from obdsmc import design as d
 from obdsmc import models
 from obdsmc.reproduce_analysis import BEAM_OBSERVER_POLES
-from obdsmc.sweep import sweep
+from obdsmc.sweeps import sweep
 
 DELAYS = (0, 1, 2)
 N_GRID = 61

@@ -727,7 +727,7 @@ fn axis_values(key: &str, v: &Bound<'_, PyAny>) -> PyResult<crate::Values> {
 #[pyclass(module = "obdsmc._core", frozen)]
 struct SweepPlan {
     plan: crate::Plan,
-    pool: Option<rayon::ThreadPool>,
+    pool: rayon::ThreadPool,
 }
 
 #[pymethods]
@@ -791,17 +791,17 @@ impl SweepPlan {
                 .collect::<crate::Result<Vec<_>>>()
         })?;
         let set = run(|| crate::MetricSet::new(&list))?;
-        let plan = run(|| crate::Plan::new(base, groups, set))?;
+        // A pool of its own, never rayon's global one: a process forked after the global pool started (a
+        // ProcessPoolExecutor worker on Linux) inherits it without its threads, and any parallel work there would
+        // wait forever. Built fresh, in the forked worker too, it has its threads.
         let pool = match threads {
-            None => None,
             Some(0) => return Err(ParameterError::new_err("threads: must be at least 1, got 0")),
-            Some(t) => Some(
-                rayon::ThreadPoolBuilder::new()
-                    .num_threads(t)
-                    .build()
-                    .map_err(|e| PyRuntimeError::new_err(format!("threads: cannot start {t} threads: {e}")))?,
-            ),
+            t => rayon::ThreadPoolBuilder::new()
+                .num_threads(t.unwrap_or(0))
+                .build()
+                .map_err(|e| PyRuntimeError::new_err(format!("threads: cannot start the thread pool: {e}")))?,
         };
+        let plan = pool.install(|| run(|| crate::Plan::new(base, groups, set)))?;
         Ok(SweepPlan { plan, pool })
     }
 
@@ -850,14 +850,8 @@ impl SweepPlan {
         } else {
             crate::Isa::Auto
         };
-        let plan = &self.plan;
-        let pool = self.pool.as_ref();
-        py.detach(|| {
-            run(|| match pool {
-                Some(p) => p.install(|| plan.run(start, out, div, isa)),
-                None => plan.run(start, out, div, isa),
-            })
-        })
+        let (plan, pool) = (&self.plan, &self.pool);
+        py.detach(|| pool.install(|| run(|| plan.run(start, out, div, isa))))
     }
 }
 

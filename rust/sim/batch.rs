@@ -432,7 +432,7 @@ fn kernel<O: Order>(o: O, c: &Common, bt: &Batch, ws: &mut Workspace, out: &mut 
         // divergence
         let mut ok = [false; LANES];
         for l in 0..LANES {
-            ok[l] = u[l].is_finite();
+            ok[l] = u[l].is_finite() & y[l].is_finite();
         }
         for xi in x.iter().chain(xh.iter()) {
             for l in 0..LANES {

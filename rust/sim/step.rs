@@ -164,7 +164,8 @@ pub struct Sample {
     pub u: f64,
     /// Sliding variable `s(k)`.
     pub s: f64,
-    /// `false` once the state has left the divergence bound or become non-finite (`x(k+1)` or `x̂(k)`).
+    /// `false` once the state has left the divergence bound or become non-finite (`x(k+1)` or `x̂(k)`), or the
+    /// measurement or the control is not finite.
     pub ok: bool,
 }
 
@@ -361,7 +362,8 @@ impl Loop {
         std::mem::swap(&mut st.x, &mut st.tmp_x);
         st.k += 1;
         let bound = self.opts.divergence_bound;
-        let ok = u.is_finite()
+        let ok = y.is_finite()
+            && u.is_finite()
             && st.x.iter().all(|v| v.is_finite() && v.abs() <= bound)
             && st.xh.iter().all(|v| v.is_finite() && v.abs() <= bound);
         Sample { y, u, s, ok }

@@ -1030,10 +1030,13 @@ mod tests {
         };
         let e = err(vec![vec![Values::Plant(vec![base.plant.clone(), p3])]]);
         assert!(e.starts_with("grid[\"plant\"][1]: has order 3"), "{e}");
+        // 2^21 values on each of three axes: 2^63 points, more than the 2^62 allowed.
         let big = vec![
-            vec![Values::Seed(vec![0; 1 << 31])],
-            vec![Values::Seed(vec![0; 1 << 31])],
+            vec![Values::Seed(vec![0; 1 << 21])],
+            vec![Values::K(vec![0.1; 1 << 21])],
+            vec![Values::Phi(vec![1.0; 1 << 21])],
         ];
-        assert!(Plan::new(base.clone(), big, all()).is_err());
+        let e = Plan::new(base.clone(), big, all()).unwrap_err().to_string();
+        assert_eq!(e, "grid: has more than 2^62 points");
     }
 }

@@ -38,6 +38,8 @@ KEYS = ("G", "Q", "poles", "K", "phi", "observer_delay", "input_delay", "plant",
         "noise", "seed")
 
 _FAILED = -2
+#: The most threads a sweep may ask for: 4 per core (more only costs time to start them).
+MAX_THREADS = 4 * (os.cpu_count() or 1)
 #: Wall time aimed at by one call into the core, so that Ctrl-C and the progress bar react within it.
 _BLOCK_SECONDS = 0.2
 
@@ -45,10 +47,11 @@ _BLOCK_SECONDS = 0.2
 def _metric_names(names) -> list[str]:
     if isinstance(names, str):
         names = [names]
-    try:
-        names = list(names)
-    except TypeError:
-        raise ParameterError(f"metrics: must be a metric name or a sequence of names, got {names!r}") from None
+    if not isinstance(names, (list, tuple, np.ndarray)):
+        # A set or a dict would make the column order depend on hashing.
+        raise ParameterError(f"metrics: must be a metric name or a list or tuple of names, got "
+                             f"{type(names).__name__}")
+    names = list(names)
     out = []
     for m in names:
         if not isinstance(m, str) or m not in METRICS + _FLAGS:
@@ -60,7 +63,7 @@ def _metric_names(names) -> list[str]:
     return computed
 
 
-def metrics(trajectory, names=METRICS) -> dict[str, float]:
+def metrics(trajectory, names=None) -> dict[str, float]:
     """The metrics of a simulated run, exactly as a sweep computes them for the same point.
 
     With ``e(k) = y(k) - C xd(k)`` (``y`` the measurement, noise included; ``C`` the design model's), over the
@@ -82,7 +85,8 @@ def metrics(trajectory, names=METRICS) -> dict[str, float]:
     trajectory : Trajectory
         From :func:`obdsmc.simulate`.
     names : str or sequence of str, optional
-        The metrics wanted (default all of :data:`METRICS`).
+        The metrics wanted. Default: all of :data:`METRICS`, less ``settling_time`` and ``overshoot`` when the
+        reference has no step (as :func:`sweep` does).
 
     Returns
     -------
@@ -106,12 +110,28 @@ def metrics(trajectory, names=METRICS) -> dict[str, float]:
     """
     if not isinstance(trajectory, c.Trajectory):
         raise ParameterError(f"trajectory: must be an obdsmc.Trajectory, got {type(trajectory).__name__}")
-    wanted = _metric_names(names)
     tr = trajectory
     ctl = tr.controller
+    wanted = _default_metrics(tr.xd_full, ctl.model.C) if names is None else _metric_names(names)
     vals = _core.trajectory_metrics(wanted, ctl.model.C, tr.xd_full, ctl.model.Ts, tr.y, tr.u, tr.s, ctl.phi,
                                     tr.diverged)
     return dict(zip(wanted, vals))
+
+
+def _has_step(xd, C) -> bool:
+    """``C xd(N) != C xd(0)``, summed left to right as the core does (so both sides agree to the last bit)."""
+    def r(row):
+        acc = float(C[0]) * float(row[0])
+        for c, x in zip(C[1:], row[1:]):
+            acc += float(c) * float(x)
+        return acc
+
+    return r(xd[-1]) != r(xd[0])
+
+
+def _default_metrics(xd, C) -> list[str]:
+    """Every metric, less the two that need a step when the reference has none."""
+    return [m for m in METRICS if _has_step(xd, C) or m not in ("settling_time", "overshoot")]
 
 
 # ---------------------------------------------------------------------------------------------------------------
@@ -126,6 +146,8 @@ def _vector_axis(x, key, n):
 
 
 def _scalar_axis(x, key, *, nonneg=False, positive=False):
+    if np.asarray(x).dtype == bool:
+        raise ParameterError(f"grid[{key!r}]: must hold numbers, got booleans")
     arr = v._array(x, f"grid[{key!r}]")
     if arr.ndim != 1:
         raise ShapeError(f"grid[{key!r}]: must be a 1-D sequence of values, got shape {arr.shape}")
@@ -138,10 +160,20 @@ def _scalar_axis(x, key, *, nonneg=False, positive=False):
 
 
 def _int_axis(x, key, check):
-    arr = np.asarray(x)
-    if arr.ndim != 1:
-        raise ShapeError(f"grid[{key!r}]: must be a 1-D sequence of values, got shape {arr.shape}")
-    return np.array([check(val, f"grid[{key!r}][{i}]") for i, val in enumerate(arr.tolist())], dtype=np.uint64)
+    # Python integers are checked as given: np.asarray would turn a list that mixes values >= 2**63 with small
+    # ones into float64.
+    if isinstance(x, np.ndarray):
+        if x.ndim != 1:
+            raise ShapeError(f"grid[{key!r}]: must be a 1-D sequence of values, got shape {x.shape}")
+        items = x.tolist()
+    else:
+        try:
+            items = list(x)
+        except TypeError:
+            raise ShapeError(f"grid[{key!r}]: must be a 1-D sequence of values, got {type(x).__name__}") from None
+        if any(np.ndim(val) != 0 for val in items):
+            raise ShapeError(f"grid[{key!r}]: must be a 1-D sequence of values, got nested sequences")
+    return np.array([check(val, f"grid[{key!r}][{i}]") for i, val in enumerate(items)], dtype=np.uint64)
 
 
 def _plants(x, model):
@@ -224,19 +256,23 @@ def _groups(grid, zip_):
         return [[k] for k in keys]
     if zip_ is True:
         return [keys] if keys else []
-    try:
-        zgroups = [list(g) for g in zip_]
-    except TypeError:
-        raise ParameterError(f"zip: must be True or a sequence of sequences of grid keys, got {zip_!r}") from None
+    bad = ParameterError(f"zip: must be True, a group of grid keys such as ('K', 'phi'), or a list of such groups, "
+                         f"got {zip_!r}")
+    if isinstance(zip_, str) or not isinstance(zip_, (list, tuple)):
+        raise bad
+    # ("K", "phi") is one group; [("K", "phi"), ("Q", "seed")] are two.
+    zgroups = [list(zip_)] if all(isinstance(k, str) for k in zip_) else zip_
+    if not all(isinstance(g, (list, tuple)) and all(isinstance(k, str) for k in g) for g in zgroups):
+        raise bad
     where = {}
     for gi, g in enumerate(zgroups):
         if len(g) < 2:
-            raise ParameterError(f"zip: each zipped group needs at least two keys, got {g!r}")
+            raise ParameterError(f"zip: each zipped group needs at least two keys, got {list(g)!r}")
         for k in g:
             if k not in grid:
                 raise ParameterError(f"zip: {k!r} is not a key of the grid")
             if k in where:
-                raise ParameterError(f"zip: {k!r} is in two groups")
+                raise ParameterError(f"zip: {k!r} is listed twice" if where[k] == gi else f"zip: {k!r} is in two groups")
             where[k] = gi
     out, placed = [], set()
     for k in keys:
@@ -325,6 +361,9 @@ def _run_executor(executor, args, total, out, div, chunk_size, progress):
         # A few chunks per worker so that the work balances, none so large that one worker holds up the end.
         chunk_size = max(1, min(5_000_000, math.ceil(total / (4 * _workers(executor)))))
     futures = [executor.submit(_run_range, args, s, min(total, s + chunk_size)) for s in range(0, total, chunk_size)]
+    if not all(isinstance(f, cf.Future) for f in futures):
+        raise ParameterError(f"executor: submit() must return concurrent.futures.Future objects, got "
+                             f"{type(next(f for f in futures if not isinstance(f, cf.Future))).__name__}")
     done = 0
     try:
         for fut in cf.as_completed(futures):
@@ -403,7 +442,9 @@ class SweepResult:
                 f"{int(self.diverged.sum())} diverged, {int(self.failed.sum())} failed)")
 
     def _index(self, index):
-        if isinstance(index, (int, np.integer)) and len(self.shape) != 1:
+        if isinstance(index, (int, np.integer)) and not isinstance(index, bool) and len(self.shape) != 1:
+            if not 0 <= index < len(self):
+                raise ParameterError(f"index: a flat index must be in [0, {len(self)}), got {index}")
             index = np.unravel_index(int(index), self.shape)
         if not isinstance(index, tuple):
             index = (index,)
@@ -434,7 +475,11 @@ class SweepResult:
         The trajectory's :func:`obdsmc.metrics` are the sweep's numbers for that point, bit for bit.
         """
         spec = self._spec
-        pt = self.point(index)
+        idx = self._index(index)
+        if self.failed[idx]:
+            raise ParameterError(f"index: point {idx} has no simulation: its surface failed "
+                                 f"({next(iter(self.reasons.values()), '')})")
+        pt = self.point(idx)
         ctl = spec["controller"]
         G = pt.get("G", ctl.G)
         ctl = c.Controller(ctl.model, G, ctl.H, float(pt.get("K", ctl.K)), float(pt.get("phi", ctl.phi)))
@@ -566,13 +611,14 @@ def sweep(controller, xd, *, grid, zip=None, plant=None, observer_delay=0, input
         Which metrics to compute; fewer is faster. Default: all of :data:`METRICS`, less ``settling_time`` and
         ``overshoot`` when the reference has no step (``C xd(N) == C xd(0)``).
     threads : int, optional
-        Threads to use (default: all cores). Results do not depend on it.
+        Threads to use (default: all cores; at most :data:`MAX_THREADS`). Results do not depend on it.
     executor : concurrent.futures.Executor, optional
         Run the grid in chunks on this executor (a ``ProcessPoolExecutor``, a Dask ``Client.get_executor()``);
         every worker needs obdsmc installed. The result is identical to the local run.
     chunk_size : int, optional
         Points per call into the core (local) or per task (executor). By default local calls take about 0.2 s,
-        so Ctrl-C stops a sweep within about that, and executor tasks are a quarter of the grid per worker.
+        so Ctrl-C stops a sweep within about that, and the grid is cut into four tasks per worker (at most
+        5,000,000 points each).
     progress : bool, optional
         Show a progress bar (rate, time left) on stderr.
     on_error : {"raise", "nan"}, optional
@@ -631,8 +677,8 @@ def sweep(controller, xd, *, grid, zip=None, plant=None, observer_delay=0, input
         raise ShapeError(f"xd: must have N + 1 >= 2 rows of {m.n} values (the design model's order), got shape "
                          f"{xd.shape}")
     steps = xd.shape[0] - 1
-    if metrics is None and not float(xd[-1] @ m.C) != float(xd[0] @ m.C):
-        names = [n for n in names if n not in ("settling_time", "overshoot")]
+    if metrics is None:
+        names = _default_metrics(xd, m.C)
     od = c._delay(observer_delay, "observer_delay")
     idl = c._delay(input_delay, "input_delay")
     np_ = _plants(grid["plant"], m)[0].n if "plant" in grid else p.n
@@ -647,11 +693,16 @@ def sweep(controller, xd, *, grid, zip=None, plant=None, observer_delay=0, input
     seed = c._seed(seed)
     if threads is not None and (isinstance(threads, bool) or not isinstance(threads, (int, np.integer)) or threads < 1):
         raise ParameterError(f"threads: must be a positive integer, got {threads!r}")
+    if threads is not None and threads > MAX_THREADS:
+        raise ParameterError(f"threads: at most {MAX_THREADS} (4 per CPU core of this machine), got {threads}")
+    if not isinstance(progress, bool):
+        raise ParameterError(f"progress: must be True or False, got {progress!r}")
     if chunk_size is not None and (isinstance(chunk_size, bool) or not isinstance(chunk_size, (int, np.integer))
                                    or chunk_size < 1):
         raise ParameterError(f"chunk_size: must be a positive integer, got {chunk_size!r}")
-    if executor is not None and not isinstance(executor, cf.Executor) and not hasattr(executor, "submit"):
-        raise ParameterError(f"executor: must be a concurrent.futures.Executor, got {type(executor).__name__}")
+    if executor is not None and (isinstance(executor, type) or not callable(getattr(executor, "submit", None))):
+        what = f"the class {executor.__name__}" if isinstance(executor, type) else type(executor).__name__
+        raise ParameterError(f"executor: must be a concurrent.futures.Executor instance, got {what}")
 
     axes = {k: _axis(k, val, controller, on_error, base_signals) for k, val in grid.items()}
     groups = _groups(grid, zip)
