@@ -80,3 +80,19 @@ def test_thread_count_does_not_change_the_result(tmp_path):
                        env={**__import__("os").environ, "RAYON_NUM_THREADS": threads})
         out[threads] = np.load(path)
     np.testing.assert_array_equal(out["1"], out["2"])
+
+
+def test_batches_work_in_a_fork_started_worker():
+    """Regression: a forked worker inherited rayon's global pool without its threads and waited forever; each
+    batched call now runs on a pool of its own."""
+    import concurrent.futures as cf
+    import multiprocessing as mp
+
+    A = np.array([[1.0, 2, 3], [4, 5, 6], [9, 8, 7]])
+    B = np.array([1.0, 2, 3])
+    Qs = np.abs(np.random.default_rng(0).standard_normal((3000, 3))) + 0.1
+    local = obdsmc.lqsmc_batch(A, B, Qs)  # the parent's threads are running
+    with cf.ProcessPoolExecutor(1, mp_context=mp.get_context("fork")) as ex:
+        remote = ex.submit(obdsmc.lqsmc_batch, A, B, Qs).result(timeout=120)
+        poles = ex.submit(obdsmc.place_g_batch, A, B, [[0.1, 0.8]] * 3000).result(timeout=120)
+    assert np.array_equal(remote, local) and poles.shape == (3000, 3)

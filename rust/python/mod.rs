@@ -610,6 +610,15 @@ fn robust_search<'py>(
     Ok((params, rho, cost, best, g))
 }
 
+/// A thread pool for one call, never rayon's global one: a process forked after the global pool started (a
+/// `ProcessPoolExecutor` worker on Linux) inherits it without its threads, and parallel work there would wait
+/// forever. Starting the threads costs some tens of microseconds, against milliseconds of work.
+fn fresh_pool() -> PyResult<rayon::ThreadPool> {
+    rayon::ThreadPoolBuilder::new()
+        .build()
+        .map_err(|e| PyRuntimeError::new_err(format!("cannot start the thread pool: {e}")))
+}
+
 fn batch_out<'py>(
     py: Python<'py>,
     n: usize,
@@ -640,7 +649,8 @@ fn lqsmc_batch<'py>(
     let (m, r, c) = view.dim();
     let qs: Vec<DMatrix<f64>> = (0..m).map(|i| DMatrix::from_fn(r, c, |j, k| view[[i, j, k]])).collect();
     let n = a.nrows();
-    let rows = py.detach(|| run(|| crate::lqsmc_batch(&a, &b, &qs)))?;
+    let pool = fresh_pool()?;
+    let rows = py.detach(|| pool.install(|| run(|| crate::lqsmc_batch(&a, &b, &qs))))?;
     Ok(batch_out(py, n, rows))
 }
 
@@ -656,7 +666,8 @@ fn place_g_batch<'py>(
     let view = poles.as_array();
     let rows_p: Vec<Vec<Complex64>> = view.rows().into_iter().map(|r| r.iter().cloned().collect()).collect();
     let n = a.nrows();
-    let rows = py.detach(|| run(|| crate::place_g_batch(&a, &b, &rows_p)))?;
+    let pool = fresh_pool()?;
+    let rows = py.detach(|| pool.install(|| run(|| crate::place_g_batch(&a, &b, &rows_p))))?;
     Ok(batch_out(py, n, rows))
 }
 
@@ -796,10 +807,11 @@ impl SweepPlan {
         // wait forever. Built fresh, in the forked worker too, it has its threads.
         let pool = match threads {
             Some(0) => return Err(ParameterError::new_err("threads: must be at least 1, got 0")),
-            t => rayon::ThreadPoolBuilder::new()
-                .num_threads(t.unwrap_or(0))
+            None => fresh_pool()?,
+            Some(t) => rayon::ThreadPoolBuilder::new()
+                .num_threads(t)
                 .build()
-                .map_err(|e| PyRuntimeError::new_err(format!("threads: cannot start the thread pool: {e}")))?,
+                .map_err(|e| PyRuntimeError::new_err(format!("threads: cannot start {t} threads: {e}")))?,
         };
         let plan = pool.install(|| run(|| crate::Plan::new(base, groups, set)))?;
         Ok(SweepPlan { plan, pool })
