@@ -748,6 +748,7 @@ impl SweepPlan {
                         disturbance, disturbance_std, noise, noise_std, seed, metrics, groups, threads))]
     #[allow(clippy::too_many_arguments)]
     fn new<'py>(
+        py: Python<'py>,
         design: DesignArg<'py>,
         plant: PlantArg<'py>,
         xd: PyReadonlyArray2<'py, f64>,
@@ -813,7 +814,7 @@ impl SweepPlan {
                 .build()
                 .map_err(|e| PyRuntimeError::new_err(format!("threads: cannot start {t} threads: {e}")))?,
         };
-        let plan = pool.install(|| run(|| crate::Plan::new(base, groups, set)))?;
+        let plan = py.detach(|| pool.install(|| run(|| crate::Plan::new(base, groups, set))))?;
         Ok(SweepPlan { plan, pool })
     }
 
