@@ -4,7 +4,6 @@ executor; grids, zips, failures, errors, interruption and the progress bar."""
 import _thread
 import concurrent.futures as cf
 import threading
-import time
 
 import numpy as np
 import pytest
@@ -259,16 +258,22 @@ def test_dask_local_cluster_matches_local(reduced):
         assert same(remote[k], local[k]), k
 
 
-def test_ctrl_c_stops_a_long_sweep(beam):
+def test_ctrl_c_stops_a_long_sweep(beam, monkeypatch):
+    """An interrupt stops the sweep between two calls into the core, long before the end (measured by the work
+    done, not by the clock)."""
     ctl, xd = beam
-    # About 10^7 simulations: tens of seconds; the interrupt comes after 0.3 s.
+    # 10^7 simulations, tens of seconds of work; the interrupt comes after 0.3 s.
     Gs = ctl.G * (1 + 0.01 * np.random.default_rng(3).standard_normal((10_000, 4)))
+    done = []
+    update = obdsmc.sweeps._Progress.update
+    monkeypatch.setattr(obdsmc.sweeps._Progress, "update",
+                        lambda self, n, final=False: (done.append(n), update(self, n, final))[1])
     timer = threading.Timer(0.3, _thread.interrupt_main)
-    t0 = time.perf_counter()
     timer.start()
     with pytest.raises(KeyboardInterrupt):
         obdsmc.sweep(ctl, xd, grid={"G": Gs, "K": np.linspace(0.1, 0.5, 1000)}, metrics="ise")
-    assert time.perf_counter() - t0 < 5.0
+    timer.join()
+    assert done and max(done) < 10**7 // 4, f"the sweep went on to {max(done)} of 10^7 points"
 
 
 def test_progress_bar(reduced, capsys):

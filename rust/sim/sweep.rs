@@ -18,7 +18,7 @@ use crate::error::{Error, Result};
 use crate::sim::batch::{run_batch, Batch, Common, Exo, Isa, Workspace, LANES};
 use crate::sim::metrics::{MetricSet, Reference};
 use crate::sim::step::{dot, law_row_into, observer_matrix, row_major, Design, Plant, MAX_DELAY};
-use crate::sim::trajectory::validate_xd;
+use crate::sim::trajectory::{check_level, check_samples, validate_xd};
 use crate::validate;
 
 /// Points per parallel task.
@@ -243,16 +243,6 @@ fn check_delay(arg: &str, d: usize) -> Result<()> {
         return Err(Error::parameter(
             arg,
             format!("must be at most {MAX_DELAY} samples, got {d}"),
-        ));
-    }
-    Ok(())
-}
-
-fn check_level(arg: &str, x: f64) -> Result<()> {
-    if !(x.is_finite() && x >= 0.0) {
-        return Err(Error::parameter(
-            arg,
-            format!("a level must be non-negative and finite, got {x}"),
         ));
     }
     Ok(())
@@ -484,20 +474,7 @@ impl Plan {
         Ok(match s {
             BaseSignal::None => (None, false, 0.0),
             BaseSignal::Array(a) => {
-                if a.len() != steps {
-                    return Err(Error::shape(
-                        arg,
-                        format!("must have one value per sample ({steps}), got {}", a.len()),
-                    ));
-                }
-                if let Some(i) = a.iter().position(|v| !v.is_finite()) {
-                    return Err(Error::NonFinite {
-                        arg: arg.to_string(),
-                        row: i,
-                        col: 0,
-                        value: a[i],
-                    });
-                }
+                check_samples(arg, a, steps)?;
                 (Some(a.clone()), false, 1.0)
             }
             BaseSignal::White(std) => {
@@ -1020,7 +997,7 @@ mod tests {
         let e = err(vec![vec![surfaces(&[DVector::zeros(3)])]]);
         assert!(e.starts_with("grid[\"G\"]: surfaces must have 2 entries"), "{e}");
         let e = err(vec![vec![Values::Noise(vec![-1.0])]]);
-        assert!(e.starts_with("grid[\"noise\"][0]: a level must be non-negative"), "{e}");
+        assert!(e.starts_with("grid[\"noise\"][0]: the noise level must be non-negative"), "{e}");
         let e = err(vec![vec![Values::K(vec![])]]);
         assert!(e.starts_with("grid[\"K\"]: has no values"), "{e}");
         let p3 = Plant {

@@ -17,6 +17,36 @@ pub enum Signal<'a> {
     White { std: f64, seed: u64 },
 }
 
+/// Checks a signal given sample by sample: one finite value per sample.
+pub(crate) fn check_samples(arg: &str, a: &[f64], steps: usize) -> Result<()> {
+    if a.len() != steps {
+        return Err(Error::shape(
+            arg,
+            format!("must have one value per sample ({steps}), got {}", a.len()),
+        ));
+    }
+    if let Some(i) = a.iter().position(|v| !v.is_finite()) {
+        return Err(Error::NonFinite {
+            arg: arg.to_string(),
+            row: i,
+            col: 0,
+            value: a[i],
+        });
+    }
+    Ok(())
+}
+
+/// Checks a noise level: non-negative and finite.
+pub(crate) fn check_level(arg: &str, level: f64) -> Result<()> {
+    if !(level.is_finite() && level >= 0.0) {
+        return Err(Error::parameter(
+            arg,
+            format!("the noise level must be non-negative and finite, got {level}"),
+        ));
+    }
+    Ok(())
+}
+
 /// Draws a [`Signal`] sample by sample.
 pub(crate) enum Source<'a> {
     Zero,
@@ -29,29 +59,11 @@ impl<'a> Source<'a> {
         Ok(match sig {
             Signal::Zero => Source::Zero,
             Signal::Array(a) => {
-                if a.len() != steps {
-                    return Err(Error::shape(
-                        arg,
-                        format!("must have one value per sample ({steps}), got {}", a.len()),
-                    ));
-                }
-                if let Some(i) = a.iter().position(|v| !v.is_finite()) {
-                    return Err(Error::NonFinite {
-                        arg: arg.to_string(),
-                        row: i,
-                        col: 0,
-                        value: a[i],
-                    });
-                }
+                check_samples(arg, a, steps)?;
                 Source::Array(a)
             }
             Signal::White { std, seed } => {
-                if !(std.is_finite() && std >= 0.0) {
-                    return Err(Error::parameter(
-                        arg,
-                        format!("the noise level must be non-negative and finite, got {std}"),
-                    ));
-                }
+                check_level(arg, std)?;
                 Source::White(std, Gaussian::new(seed, stream))
             }
         })
