@@ -221,39 +221,23 @@ def test_sweep_the_example_writes_one_row_per_point(tmp_path, capsys):
 
 
 @pytest.mark.parametrize(
-    "grid, key, problem",
+    "grid, simulation, key, problem",
     [
-        ("", "[grid]", "missing table: obdsmc sweep needs a [grid]"),
-        ("[grid]\nKp = [0.1]\n", "[grid] Kp", "unknown key (did you mean 'K'?)"),
-        ("[grid]\nK = 0.1\n", "[grid] K", "must be a non-empty array of values, got a number"),
-        ("[grid]\nK = [0.1, -1.0]\n", "[grid]", "grid['K'][1]: must be non-negative and finite, got -1.0"),
-        ("[grid]\nQ_diag = [[1, 1]]\n", "[grid] Q_diag", "must have 4 entries"),
-        ("[grid]\nK = [0.1]\nmetrics = ['ISE']\n", "[grid]", "metrics: unknown metric 'ISE'"),
+        ("", "", "[grid]", "missing table: obdsmc sweep needs a [grid]"),
+        ("[grid]\nKp = [0.1]\n", "", "[grid] Kp", "unknown key (did you mean 'K'?)"),
+        ("[grid]\nK = 0.1\n", "", "[grid] K", "must be a non-empty array of values, got a number"),
+        ("[grid]\nK = []\n", "", "[grid] K", "must be a non-empty array of values, got an empty array"),
+        ("[grid]\nK = [0.1, -1.0]\n", "", "[grid]", "grid['K'][1]: must be non-negative and finite, got -1.0"),
+        ("[grid]\nQ_diag = [[1, 1]]\n", "", "[grid] Q_diag", "must have 4 entries"),
+        ("[grid]\nK = [0.1]\nmetrics = ['ISE']\n", "", "[grid]", "metrics: unknown metric 'ISE'"),
+        ("[grid]\nzip = true\n", "", "[grid]", "has no key to sweep"),
+        ("[grid]\nnoise = [0.1]\n", "noise = 0.01\n", "[grid] noise",
+         "[simulation] noise already sets a white-noise level"),
     ],
 )
-def test_bad_sweep_config_names_the_key(tmp_path, capsys, grid, key, problem):
+def test_bad_sweep_config_names_the_key(tmp_path, capsys, grid, simulation, key, problem):
     text = EXAMPLE.read_text(encoding="utf-8")
-    text = text[:text.rindex("[grid]")] + grid
-    cfg = tmp_path / "bad.toml"
-    cfg.write_text(text, encoding="utf-8")
-    assert main(["sweep", str(cfg), "--out", str(tmp_path)]) == 2
-    err = capsys.readouterr().err
-    assert f"obdsmc sweep: {cfg}: {key}: " in err and problem in err, err
-
-
-@pytest.mark.parametrize(
-    "grid, key, problem",
-    [
-        ("[grid]\nK = []\n", "[grid] K", "must be a non-empty array of values, got an empty array"),
-        ("[grid]\nzip = true\n", "[grid]", "has no key to sweep"),
-        ("[grid]\nnoise = [0.1]\n", "[grid] noise", "[simulation] noise already sets a white-noise level"),
-    ],
-)
-def test_more_bad_sweep_configs(tmp_path, capsys, grid, key, problem):
-    text = EXAMPLE.read_text(encoding="utf-8")
-    text = text[:text.rindex("[grid]")] + grid
-    if "noise" in grid:
-        text = text.replace("[simulation]\n", "[simulation]\nnoise = 0.01\n")
+    text = text[:text.rindex("[grid]")].replace("[simulation]\n", "[simulation]\n" + simulation) + grid
     cfg = tmp_path / "bad.toml"
     cfg.write_text(text, encoding="utf-8")
     assert main(["sweep", str(cfg), "--out", str(tmp_path)]) == 2

@@ -131,7 +131,8 @@ def _has_step(xd, C) -> bool:
 
 def _default_metrics(xd, C) -> list[str]:
     """Every metric, less the two that need a step when the reference has none."""
-    return [m for m in METRICS if _has_step(xd, C) or m not in ("settling_time", "overshoot")]
+    step = _has_step(xd, C)
+    return [m for m in METRICS if step or m not in ("settling_time", "overshoot")]
 
 
 # ---------------------------------------------------------------------------------------------------------------
@@ -681,9 +682,6 @@ def sweep(controller, xd, *, grid, zip=None, plant=None, observer_delay=0, input
         names = _default_metrics(xd, m.C)
     od = c._delay(observer_delay, "observer_delay")
     idl = c._delay(input_delay, "input_delay")
-    np_ = _plants(grid["plant"], m)[0].n if "plant" in grid else p.n
-    x0 = np.zeros(np_) if x0 is None else c._vec(x0, "x0", np_)
-    xh0 = np.zeros(m.n) if xh0 is None else c._vec(xh0, "xh0", m.n)
     w, w_std = c._signal(disturbance, "disturbance", steps)
     nz, nz_std = c._signal(noise, "noise", steps)
     base_signals = {"disturbance": "white" if w_std is not None else None,
@@ -705,6 +703,9 @@ def sweep(controller, xd, *, grid, zip=None, plant=None, observer_delay=0, input
         raise ParameterError(f"executor: must be a concurrent.futures.Executor instance, got {what}")
 
     axes = {k: _axis(k, val, controller, on_error, base_signals) for k, val in grid.items()}
+    np_ = axes["plant"].values[0].n if "plant" in axes else p.n
+    x0 = np.zeros(np_) if x0 is None else c._vec(x0, "x0", np_)
+    xh0 = np.zeros(m.n) if xh0 is None else c._vec(xh0, "xh0", m.n)
     groups = _groups(grid, zip)
     for keys in groups:
         lengths = {k: axes[k].length for k in keys}
