@@ -1,5 +1,6 @@
 //! Throughput of the sweep kernel, without Python: `cargo bench --bench sweep` (add `-- --quick` for a short
-//! run, `-- --threads N` to fix the thread count).
+//! run, `-- --threads N` to fix the thread count,
+//! `-- --n N` for one model order, `-- --only-auto` to time the dispatched path alone).
 //!
 //! The standard workload of the README, built in Rust: the Section 4.1 beam (printed-sign damping, zero-order
 //! hold at `Ts = 0.02`), the observer of Section 4.2.1 (eigenvalues `0.744 ± 0.667i`, `0.985 ± 0.015i`), surfaces
@@ -8,7 +9,8 @@
 //! fixed LQ tracker (`Q = 10⁴ C'C + 10⁻⁵ I`, `R = 1`) rather than the Python `xd_lqr` search, which changes
 //! nothing of the kernel's work. Reported: sample-steps per second (simulations × samples / wall time), best of
 //! the repeats, for the model orders 4 (the beam) and 2, 8, 12 (lightly damped modes in rotation blocks, `G = Bᵀ`;
-//! see `model`), each with the dispatched vector unit and with the baseline path, and one or all threads.
+//! see `model`; `--n N` for one order), each with the dispatched vector unit, the AVX2 path and the baseline path
+//! (on a tenth of the points), and one or all threads.
 //!
 //! Run without `--bench` (as `cargo test --benches` does) it only checks that a small sweep runs and agrees
 //! between the two paths.
@@ -142,7 +144,13 @@ fn main() {
         .position(|a| a == "--threads")
         .and_then(|i| args.get(i + 1))
         .map(|t| t.parse::<usize>().expect("--threads N"));
+    let orders: Vec<usize> = match args.iter().position(|a| a == "--n").and_then(|i| args.get(i + 1)) {
+        Some(n) => vec![n.parse().expect("--n N")],
+        None => vec![2, 4, 8, 12],
+    };
     let all = std::thread::available_parallelism().map_or(1, |n| n.get());
+    // `--only-auto`: time the dispatched path alone (for profilers and `perf stat`).
+    let only_auto = args.iter().any(|a| a == "--only-auto");
     if !bench_mode {
         let plan = workload(4, 100);
         let (_, a, da) = throughput(&plan, Isa::Auto, 1);
@@ -165,17 +173,37 @@ fn main() {
         Some(t) => vec![t],
         None => vec![1, all],
     };
-    for n in [2, 4, 8, 12] {
+    for &n in &orders {
         let plan = workload(n, sims);
         for &t in &thread_counts {
             let pool = rayon::ThreadPoolBuilder::new().num_threads(t).build().expect("pool");
             let (auto, a, _) = pool.install(|| throughput(&plan, Isa::Auto, repeats));
-            let (base, b, _) = pool.install(|| throughput(&plan, Isa::Baseline, repeats));
-            let same = a.iter().zip(&b).all(|(x, y)| x.to_bits() == y.to_bits());
+            if only_auto {
+                println!(
+                    "n = {n:2}, {t} thread(s): {:8.1} M sample-steps/s ({})",
+                    auto / 1e6,
+                    obdsmc::simd_level()
+                );
+                continue;
+            }
+            let (avx2, b2, _) = pool.install(|| throughput(&plan, Isa::Avx2, repeats));
+            // The baseline path (one lane at a time, software FMA where the CPU has none) is slow: a tenth of the
+            // points, checked against the same points of the vector run.
+            let part = plan.len() / 10;
+            let mut b = vec![0.0; part * 2];
+            let mut db = vec![0; part];
+            let t0 = Instant::now();
+            pool.install(|| plan.run(0, &mut b, &mut db, Isa::Baseline))
+                .expect("run");
+            let base = part as f64 * 250.0 / t0.elapsed().as_secs_f64();
+            let same = a.iter().zip(&b2).all(|(x, y)| x.to_bits() == y.to_bits())
+                && a.iter().zip(&b).all(|(x, y)| x.to_bits() == y.to_bits());
             println!(
-                "n = {n:2}, {t} thread(s): {:8.1} M sample-steps/s ({}), {:8.1} M baseline; bit-identical: {same}",
+                "n = {n:2}, {t} thread(s): {:8.1} M sample-steps/s ({}), {:8.1} M avx2, {:8.1} M baseline; \
+                 bit-identical: {same}",
                 auto / 1e6,
                 obdsmc::simd_level(),
+                avx2 / 1e6,
                 base / 1e6
             );
             assert!(same, "the vector and baseline paths differ");

@@ -16,6 +16,7 @@ pub mod eig;
 pub mod error;
 pub mod poly;
 pub mod sim;
+pub mod system;
 pub mod validate;
 
 #[cfg(test)]
@@ -36,8 +37,9 @@ pub use design::riccati::{dare, dlqr, DareSolution, Lqr};
 pub use design::surface::{lqsmc, place_g};
 pub use error::{Error, Result};
 pub use nalgebra::Complex;
-pub use sim::batch::{simd_level, Isa, LANES};
+pub use sim::kernel::{simd_level, Isa, LANES};
 pub use sim::metrics::{trajectory_metrics, Metric, MetricSet, Reference};
-pub use sim::step::{Design, Loop, Options, Plant, Sample, State};
+pub use sim::step::{Loop, Sample, State};
 pub use sim::sweep::{Base, BaseSignal, Plan, Values};
 pub use sim::trajectory::{simulate, Signal, Trajectory};
+pub use system::{Design, Options, Plant};

@@ -173,6 +173,155 @@ pub fn pd(arg: &str, m: &DMatrix<f64>, size: usize, why: &str) -> Result<DMatrix
     Ok(s)
 }
 
+// ---------------------------------------------------------------------------------------------------------------
+// The loop's checks: every entry point (simulate, sweeps, the loop matrix, the robust search) calls these, so a
+// value is refused with the same words whichever layer sees it first.
+
+/// `|G B| / (‖G‖ ‖B‖)` at or below which a surface is rejected (the law (3.3) divides by `G B`).
+pub const SURFACE_TOL: f64 = 1e-12;
+
+/// The longest delay line accepted, in samples (a delay of `N` or more samples already acts like `N` in a run of
+/// `N` samples; this bound keeps a typo from allocating gigabytes).
+pub const MAX_DELAY: usize = 100_000;
+
+/// `G B` of a surface, refused when it is zero to working precision or not finite.
+pub fn surface_gb(g: &[f64], b: &[f64]) -> Result<f64> {
+    if let Some(i) = g.iter().position(|v| !v.is_finite()) {
+        return Err(Error::NonFinite {
+            arg: "G".to_string(),
+            row: 0,
+            col: i,
+            value: g[i],
+        });
+    }
+    let gb = crate::sim::step::dot(g, b);
+    let norm = |v: &[f64]| v.iter().map(|x| x * x).sum::<f64>().sqrt();
+    if !(gb.abs() > SURFACE_TOL * norm(g) * norm(b)) {
+        return Err(Error::Surface {
+            detail: format!(
+                "G B = {gb:.6e} is zero to working precision (|G B| / (‖G‖ ‖B‖) <= {SURFACE_TOL:.0e}); the \
+                 control law (3.3) divides by G B"
+            ),
+        });
+    }
+    Ok(gb)
+}
+
+/// A sliding gain `K ≥ 0`, finite.
+pub fn sliding_gain(arg: &str, k: f64) -> Result<f64> {
+    if !(k.is_finite() && k >= 0.0) {
+        return Err(Error::parameter(
+            arg,
+            format!("the sliding gain must be non-negative and finite, got {k}"),
+        ));
+    }
+    Ok(k)
+}
+
+/// A boundary-layer thickness `φ > 0`, finite, whose reciprocal is finite too (the law multiplies by `1/φ`).
+pub fn boundary_layer(arg: &str, phi: f64) -> Result<f64> {
+    if !(phi.is_finite() && phi > 0.0) {
+        return Err(Error::parameter(
+            arg,
+            format!("the boundary-layer thickness must be positive, got {phi}"),
+        ));
+    }
+    if !(1.0 / phi).is_finite() {
+        return Err(Error::parameter(
+            arg,
+            format!("the boundary-layer thickness {phi:e} is too small: its reciprocal overflows"),
+        ));
+    }
+    Ok(phi)
+}
+
+/// A delay of at most [`MAX_DELAY`] samples.
+pub fn delay(arg: &str, d: usize) -> Result<usize> {
+    if d > MAX_DELAY {
+        return Err(Error::parameter(
+            arg,
+            format!("must be at most {MAX_DELAY} samples, got {d}"),
+        ));
+    }
+    Ok(d)
+}
+
+/// An actuator limit `u_max > 0` (∞ means none).
+pub fn actuator_limit(u_max: Option<f64>) -> Result<Option<f64>> {
+    if let Some(m) = u_max {
+        if !(m > 0.0) {
+            return Err(Error::parameter(
+                "u_max",
+                format!("the actuator limit must be positive, got {m}"),
+            ));
+        }
+    }
+    Ok(u_max)
+}
+
+/// A divergence bound `> 0` (∞ allowed).
+pub fn divergence_bound(bound: f64) -> Result<f64> {
+    if !(bound > 0.0) {
+        return Err(Error::parameter(
+            "divergence_bound",
+            format!("must be positive, got {bound}"),
+        ));
+    }
+    Ok(bound)
+}
+
+/// A signal given sample by sample: one finite value per sample.
+pub fn samples(arg: &str, a: &[f64], steps: usize) -> Result<()> {
+    if a.len() != steps {
+        return Err(Error::shape(
+            arg,
+            format!("must have one value per sample ({steps}), got {}", a.len()),
+        ));
+    }
+    if let Some(i) = a.iter().position(|v| !v.is_finite()) {
+        return Err(Error::NonFinite {
+            arg: arg.to_string(),
+            row: i,
+            col: 0,
+            value: a[i],
+        });
+    }
+    Ok(())
+}
+
+/// A noise level: non-negative and finite.
+pub fn level(arg: &str, level: f64) -> Result<f64> {
+    if !(level.is_finite() && level >= 0.0) {
+        return Err(Error::parameter(
+            arg,
+            format!("the noise level must be non-negative and finite, got {level}"),
+        ));
+    }
+    Ok(level)
+}
+
+/// A desired trajectory of `N + 1` rows of `n` values (row-major), finite; returns `N`.
+pub fn desired_states(xd: &[f64], n: usize) -> Result<usize> {
+    if n == 0 || !xd.len().is_multiple_of(n) || xd.len() / n < 2 {
+        return Err(Error::shape(
+            "xd",
+            format!(
+                "must have at least 2 rows of {n} values (N + 1 rows for N samples), got {} values",
+                xd.len()
+            ),
+        ));
+    }
+    if let Some(i) = xd.iter().position(|v| !v.is_finite()) {
+        return Err(Error::NonFinite {
+            arg: "xd".to_string(),
+            row: i / n,
+            col: i % n,
+            value: xd[i],
+        });
+    }
+    Ok(xd.len() / n - 1)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -19,7 +19,6 @@ use crate::eig;
 use crate::error::{Error, Result};
 use crate::sim::noise::Gaussian;
 use crate::sim::step::{Design, Loop, Options, Plant};
-use crate::sim::trajectory::validate_xd;
 
 /// The most candidates one search evaluates (`samples × rounds`).
 pub const MAX_CANDIDATES: usize = 1_000_000;
@@ -218,7 +217,7 @@ pub fn search(p: &Problem<'_>, samples: usize, rounds: usize, seed: u64) -> Resu
     p.plant.validate()?;
     p.design.validate()?;
     if let Some(xd) = p.xd {
-        validate_xd(xd, n)?;
+        crate::validate::desired_states(xd, n)?;
     }
     let mut rng = Gaussian::new(seed, 7);
     let mut all: Vec<Candidate> = Vec::with_capacity(samples * rounds);

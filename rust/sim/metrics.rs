@@ -22,13 +22,11 @@
 //! regulation problem there is no scale to measure them against, and asking for them is an error. A diverged
 //! simulation reports every metric as ∞.
 //!
-//! The accumulator works on `L` simulations side by side, lane by lane with the same operations, so one lane
+//! The accumulator works on several simulations side by side, lane by lane with the same operations, so one lane
 //! of the batched kernel and [`trajectory_metrics`] of a recorded run give the same bits.
 
-// Lane loops index several arrays in step (`for l in 0..LANES`): the form the compiler vectorises.
-#![allow(clippy::needless_range_loop)]
-
 use crate::error::{Error, Result};
+use crate::sim::lanes::Lanes;
 
 /// A metric of [`trajectory_metrics`] and of sweeps.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
@@ -213,42 +211,45 @@ impl Reference {
     }
 }
 
-/// Running metrics of `L` simulations side by side.
-#[derive(Clone, Debug)]
-pub(crate) struct Acc<const L: usize> {
-    ise: [f64; L],
-    iae: [f64; L],
-    max_e: [f64; L],
-    final_e: [f64; L],
-    last_out: [f64; L],
-    over: [f64; L],
-    max_u: [f64; L],
-    effort: [f64; L],
-    chatter: [f64; L],
-    u_prev: [f64; L],
-    reach: [f64; L],
-    in_layer: [f64; L],
+/// Running metrics of [`Lanes::W`] simulations side by side (one with `f64`), with the same operations on
+/// every lane type, so one lane of a sweep's vector and [`trajectory_metrics`] of a recorded run give the same
+/// bits. Sums of squares are fused (`fma(e, e, Σ)`); maxima use [`Lanes::max`].
+#[derive(Clone, Copy)]
+pub(crate) struct Acc<V> {
+    ise: V,
+    iae: V,
+    max_e: V,
+    final_e: V,
+    last_out: V,
+    over: V,
+    max_u: V,
+    effort: V,
+    chatter: V,
+    u_prev: V,
+    reach: V,
+    in_layer: V,
     rf: f64,
     sigma: f64,
     step_band: f64,
 }
 
-impl<const L: usize> Acc<L> {
+impl<V: Lanes> Acc<V> {
+    #[inline(always)]
     pub(crate) fn new(rf: &Reference) -> Self {
-        let z = [0.0; L];
+        let z = V::splat(0.0);
         let delta = rf.step_size();
         Acc {
             ise: z,
             iae: z,
             max_e: z,
             final_e: z,
-            last_out: [-1.0; L],
+            last_out: V::splat(-1.0),
             over: z,
             max_u: z,
             effort: z,
             chatter: z,
             u_prev: z,
-            reach: [f64::INFINITY; L],
+            reach: V::splat(f64::INFINITY),
             in_layer: z,
             rf: rf.final_value(),
             sigma: if delta < 0.0 { -1.0 } else { 1.0 },
@@ -259,116 +260,103 @@ impl<const L: usize> Acc<L> {
     /// Adds sample `k` (`r_k = r(k)`) of every lane.
     #[inline(always)]
     #[allow(clippy::too_many_arguments)]
-    pub(crate) fn push(
-        &mut self,
-        set: &MetricSet,
-        k: usize,
-        last: bool,
-        r_k: f64,
-        y: &[f64; L],
-        u: &[f64; L],
-        s: &[f64; L],
-        phi: &[f64; L],
-    ) {
-        let mut e = [0.0; L];
-        for l in 0..L {
-            e[l] = y[l] - r_k;
-        }
+    pub(crate) fn push(&mut self, set: &MetricSet, k: usize, last: bool, r_k: f64, y: V, u: V, s: V, phi: V) {
+        let e = y.sub(V::splat(r_k));
         if set.has(Metric::Ise) {
-            for l in 0..L {
-                self.ise[l] += e[l] * e[l];
-            }
+            self.ise = e.fma(e, self.ise);
         }
         if set.has(Metric::Iae) {
-            for l in 0..L {
-                self.iae[l] += e[l].abs();
-            }
+            self.iae = self.iae.add(e.abs());
         }
         if set.has(Metric::MaxAbsE) {
-            for l in 0..L {
-                self.max_e[l] = self.max_e[l].max(e[l].abs());
-            }
+            self.max_e = e.abs().max(self.max_e);
         }
         if set.has(Metric::FinalAbsE) && last {
-            for l in 0..L {
-                self.final_e[l] = e[l].abs();
-            }
+            self.final_e = e.abs();
         }
         if set.has(Metric::SettlingTime) {
-            let kf = k as f64;
-            for l in 0..L {
-                if (y[l] - self.rf).abs() > self.step_band {
-                    self.last_out[l] = kf;
-                }
-            }
+            let out = y.sub(V::splat(self.rf)).abs().gt(V::splat(self.step_band));
+            self.last_out = V::select(out, V::splat(k as f64), self.last_out);
         }
         if set.has(Metric::Overshoot) {
-            for l in 0..L {
-                self.over[l] = self.over[l].max(self.sigma * (y[l] - self.rf));
-            }
+            self.over = V::splat(self.sigma).mul(y.sub(V::splat(self.rf))).max(self.over);
         }
         if set.has(Metric::MaxAbsU) {
-            for l in 0..L {
-                self.max_u[l] = self.max_u[l].max(u[l].abs());
-            }
+            self.max_u = u.abs().max(self.max_u);
         }
         if set.has(Metric::Effort) {
-            for l in 0..L {
-                self.effort[l] += u[l] * u[l];
-            }
+            self.effort = u.fma(u, self.effort);
         }
         if set.has(Metric::Chattering) {
             if k >= 1 {
-                for l in 0..L {
-                    self.chatter[l] += (u[l] - self.u_prev[l]).abs();
-                }
+                self.chatter = self.chatter.add(u.sub(self.u_prev).abs());
             }
-            self.u_prev = *u;
+            self.u_prev = u;
         }
-        if set.has(Metric::ReachingStep) {
-            let kf = k as f64;
-            for l in 0..L {
-                if s[l].abs() <= phi[l] && self.reach[l] == f64::INFINITY {
-                    self.reach[l] = kf;
-                }
+        if set.has(Metric::ReachingStep) || set.has(Metric::InLayer) {
+            let inside = s.abs().le(phi);
+            if set.has(Metric::ReachingStep) {
+                let first = V::and(inside, self.reach.gt(V::splat(f64::MAX)));
+                self.reach = V::select(first, V::splat(k as f64), self.reach);
             }
-        }
-        if set.has(Metric::InLayer) {
-            for l in 0..L {
-                if s[l].abs() <= phi[l] {
-                    self.in_layer[l] += 1.0;
-                }
+            if set.has(Metric::InLayer) {
+                self.in_layer = self.in_layer.add(V::select(inside, V::splat(1.0), V::splat(0.0)));
             }
         }
     }
 
-    /// The metrics of lane `l` after `steps` samples, into `out` (in the set's order); ∞ if it diverged.
-    pub(crate) fn finish(&self, set: &MetricSet, rf: &Reference, l: usize, diverged: bool, out: &mut [f64]) {
+    /// The metrics of every lane after `steps` samples: lane `l` into `out[l * m .. (l + 1) * m]` (`m` metrics,
+    /// in the set's order), ∞ where `diverged` has bit `l` set.
+    pub(crate) fn finish(&self, set: &MetricSet, rf: &Reference, diverged: u32, out: &mut [f64]) {
+        let w = V::W;
+        let lanes = |v: V| {
+            let mut a = [0.0; 16];
+            v.store(&mut a[..w]);
+            a
+        };
+        let fields = [
+            lanes(self.ise),
+            lanes(self.iae),
+            lanes(self.max_e),
+            lanes(self.final_e),
+            lanes(self.last_out),
+            lanes(self.over),
+            lanes(self.max_u),
+            lanes(self.effort),
+            lanes(self.chatter),
+            lanes(self.reach),
+            lanes(self.in_layer),
+        ];
+        let [ise, iae, max_e, final_e, last_out, over, max_u, effort, chatter, reach, in_layer] = fields;
         let steps = rf.steps();
-        for (o, m) in out.iter_mut().zip(set.list()) {
-            *o = if diverged {
-                f64::INFINITY
-            } else {
-                match m {
-                    Metric::Ise => self.ise[l],
-                    Metric::Iae => self.iae[l],
-                    Metric::MaxAbsE => self.max_e[l],
-                    Metric::FinalAbsE => self.final_e[l],
-                    Metric::SettlingTime => {
-                        if self.last_out[l] == (steps - 1) as f64 {
-                            f64::INFINITY
-                        } else {
-                            (self.last_out[l] + 1.0) * rf.ts
+        let m = set.len();
+        for l in 0..w {
+            let lane_out = &mut out[l * m..(l + 1) * m];
+            for (o, metric) in lane_out.iter_mut().zip(set.list()) {
+                *o = if diverged >> l & 1 == 1 {
+                    f64::INFINITY
+                } else {
+                    match metric {
+                        Metric::Ise => ise[l],
+                        Metric::Iae => iae[l],
+                        Metric::MaxAbsE => max_e[l],
+                        Metric::FinalAbsE => final_e[l],
+                        Metric::SettlingTime => {
+                            if last_out[l] == (steps - 1) as f64 {
+                                f64::INFINITY
+                            } else {
+                                (last_out[l] + 1.0) * rf.ts
+                            }
                         }
+                        Metric::Overshoot => over[l] / rf.step_size().abs(),
+                        Metric::MaxAbsU => max_u[l],
+                        Metric::Effort => effort[l],
+                        Metric::Chattering => chatter[l],
+                        Metric::ReachingStep => reach[l],
+                        Metric::InLayer => in_layer[l] / steps as f64,
                     }
-                    Metric::Overshoot => self.over[l] / rf.step_size().abs(),
-                    Metric::MaxAbsU => self.max_u[l],
-                    Metric::Effort => self.effort[l],
-                    Metric::Chattering => self.chatter[l],
-                    Metric::ReachingStep => self.reach[l],
-                    Metric::InLayer => self.in_layer[l] / steps as f64,
-                }
-            };
+                };
+            }
         }
     }
 }
@@ -402,12 +390,12 @@ pub fn trajectory_metrics(
             format!("has {} samples; the reference has {steps}", u.len()),
         ));
     }
-    let mut acc = Acc::<1>::new(rf);
+    let mut acc = Acc::<f64>::new(rf);
     for k in 0..u.len() {
-        acc.push(set, k, k + 1 == steps, rf.r[k], &[y[k]], &[u[k]], &[s[k]], &[phi]);
+        acc.push(set, k, k + 1 == steps, rf.r[k], y[k], u[k], s[k], phi);
     }
     let mut out = vec![0.0; set.len()];
-    acc.finish(set, rf, 0, diverged, &mut out);
+    acc.finish(set, rf, diverged as u32, &mut out);
     Ok(out)
 }
 

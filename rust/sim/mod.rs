@@ -1,6 +1,7 @@
 //! Chapter 4: the closed loop, sample by sample, one simulation at a time or millions side by side.
 
-pub mod batch;
+pub mod kernel;
+pub(crate) mod lanes;
 pub mod metrics;
 pub mod noise;
 pub mod step;

@@ -1,4 +1,6 @@
-//! One sample of the OBDSMC loop, (3.2)–(3.6), with delay lines, a true plant and disturbances.
+//! One sample of the OBDSMC loop, (3.2)–(3.6), with delay lines, a true plant and disturbances — written once,
+//! for one simulation ([`Loop::step`], [`crate::simulate`]) and for many side by side (the sweep kernel,
+//! [`crate::sim::kernel`]), so that the two cannot disagree.
 //!
 //! At sample `k`, in this order:
 //!
@@ -15,112 +17,326 @@
 //! The design model `(A, B, C)` of the observer and the law may differ from the plant `(A_p, B_p, C_p)`, in
 //! order too. Nothing is allocated per step: the state holds its buffers and the delay lines are rings.
 //!
-//! The arithmetic is fixed, so that the batched kernel ([`crate::sim::batch`]) reproduces it bit for bit: every
-//! product `M v` is a left-to-right [`dot`] per row, the observer row is `((F x̂)_i + b_i u_o) + h_i y_o` with
-//! `F = A - H C`, the law is [`law`] with `G Δx_d = G x_d(k+1) - G x_d(k)`, and the plant row is
-//! `(A_p x)_i + b_i (u_a + w)`. No operation is fused (Rust never contracts `a * b + c`).
+//! # The arithmetic, fixed
+//!
+//! [`step`] is generic over the lane type ([`Lanes`]: `f64` or a SIMD vector) and every lane performs the same
+//! IEEE operations in the same order, so a sweep point and its `simulate` run agree bit for bit. With
+//! `fma(a, b, c) = a·b + c` rounded once and `dot(a, x) = fma(a_{n-1}, x_{n-1}, … fma(a_1, x_1, a_0 x_0))`:
+//!
+//! * `y = dot(C_p, x)`, then `y + v` when the scenario has measurement noise;
+//! * observer row `i`: `fma(F_{i,n-1}, x̂_{n-1}, … fma(F_{i,0}, x̂_0, fma(h_i, y_o, b_i u_o)))` with `F = A - H C`
+//!   (the delayed inputs first: they are known before `x̂(k-1)` is);
+//! * `s = G x_d(k) - dot(G, x̂)` with `G x_d(k)` carried from the previous sample;
+//! * `u = fma(K, sat(s · (1/φ)), dot(G(I - A), x̂) + (G x_d(k+1) - G x_d(k))) · (1/(G B))`, with
+//!   `sat(z) = min(max(z, -1), 1)` (x86 `maxpd`/`minpd` rules) and, with a limit, `min(max(u, -u_max), u_max)`;
+//! * plant row `i`: `fma(b_{p,i}, u_a + w, dot(A_{p,i}, x))` (`u_a` alone without a disturbance).
+//!
+//! The reciprocals `1/φ` and `1/(G B)` are computed once per design; multiplying by them instead of dividing
+//! keeps the divider off the loop's critical path. This order differs from the obdsmc 0.1 step (no FMA, two
+//! divisions) by a few units in the last place per sample; the tests bound the difference on their cases.
 
 use nalgebra::{DMatrix, DVector};
 
-use crate::error::{Error, Result};
+use crate::error::Result;
+use crate::sim::lanes::Lanes;
+pub use crate::system::{Design, Options, Plant};
 use crate::validate;
+pub use crate::validate::MAX_DELAY;
 
-/// The design: model, observer gain, surface and sliding law.
-#[derive(Clone, Debug)]
-pub struct Design {
-    /// Model state matrix `A` (`n x n`).
-    pub a: DMatrix<f64>,
-    /// Model input vector `B` (`n`).
-    pub b: DVector<f64>,
-    /// Model output row `C` (`n`).
-    pub c: DVector<f64>,
-    /// Observer gain `H` (`n`).
-    pub h: DVector<f64>,
-    /// Sliding surface `G` (`n`).
-    pub g: DVector<f64>,
-    /// Sliding gain `K ≥ 0`.
-    pub k: f64,
-    /// Boundary-layer thickness `φ > 0`.
-    pub phi: f64,
+/// `sat(z)` of (3.6), the plain clamp (the reference implementations of the tests use it).
+#[inline]
+pub fn sat(z: f64) -> f64 {
+    z.clamp(-1.0, 1.0)
 }
 
-impl Design {
-    /// Checks shapes and finiteness (naming the matrix), `φ > 0` and `K ≥ 0`; returns the order `n`.
-    pub fn validate(&self) -> Result<usize> {
-        let n = validate::square("A", &self.a)?;
-        for (arg, v) in [("B", &self.b), ("C", &self.c), ("H", &self.h), ("G", &self.g)] {
-            validate::vec_len(arg, v, n, "the order of A")?;
+/// `Σ aᵢ bᵢ` summed left to right from `a₀ b₀`, unfused: the reference `r(k) = C x_d(k)` and `G B`.
+#[inline(always)]
+pub(crate) fn dot(a: &[f64], b: &[f64]) -> f64 {
+    debug_assert_eq!(a.len(), b.len());
+    let mut acc = a[0] * b[0];
+    for i in 1..a.len() {
+        acc += a[i] * b[i];
+    }
+    acc
+}
+
+/// `A - H C`, row-major.
+pub(crate) fn observer_matrix(a: &DMatrix<f64>, h: &DVector<f64>, c: &DVector<f64>) -> Vec<f64> {
+    let n = a.nrows();
+    (0..n * n)
+        .map(|ij| a[(ij / n, ij % n)] - h[ij / n] * c[ij % n])
+        .collect()
+}
+
+/// The row `G (I - A)` into `out`: entry `j` is `g_j - Σ_i g_i a_ij` (summed left to right).
+pub(crate) fn law_row_into(a: &DMatrix<f64>, g: &[f64], out: &mut [f64]) {
+    for (j, o) in out.iter_mut().enumerate() {
+        let mut acc = g[0] * a[(0, j)];
+        for (i, gi) in g.iter().enumerate().skip(1) {
+            acc += gi * a[(i, j)];
         }
-        if !(self.phi.is_finite() && self.phi > 0.0) {
-            return Err(Error::parameter(
-                "phi",
-                format!("the boundary-layer thickness must be positive, got {}", self.phi),
-            ));
-        }
-        if !(self.k.is_finite() && self.k >= 0.0) {
-            return Err(Error::parameter(
-                "K",
-                format!("the sliding gain must be non-negative and finite, got {}", self.k),
-            ));
-        }
-        Ok(n)
+        *o = g[j] - acc;
     }
 }
 
-/// The true plant `(A_p, B_p, C_p)` (order `n_p`).
-#[derive(Clone, Debug)]
-pub struct Plant {
+/// A matrix as a row-major vector.
+pub(crate) fn row_major(a: &DMatrix<f64>) -> Vec<f64> {
+    let (r, c) = a.shape();
+    (0..r * c).map(|ij| a[(ij / c, ij % c)]).collect()
+}
+
+// ---------------------------------------------------------------------------------------------------------------
+// The one step
+
+/// A model and plant order, known at compile time ([`Fixed`]) or not ([`Dynamic`]): with [`Fixed`] every loop
+/// over a row is unrolled and the temporaries are local arrays (registers).
+pub(crate) trait Order: Copy {
+    /// `n` values.
+    type Sn<V: Lanes>: AsRef<[V]> + AsMut<[V]>;
+    /// `n_p` values.
+    type Snp<V: Lanes>: AsRef<[V]> + AsMut<[V]>;
+    fn n(self) -> usize;
+    fn np(self) -> usize;
+    fn sn<V: Lanes>(self) -> Self::Sn<V>;
+    fn snp<V: Lanes>(self) -> Self::Snp<V>;
+}
+
+/// Orders `N` (model) and `NP` (plant) fixed at compile time.
+#[derive(Clone, Copy)]
+pub(crate) struct Fixed<const N: usize, const NP: usize>;
+
+impl<const N: usize, const NP: usize> Order for Fixed<N, NP> {
+    type Sn<V: Lanes> = [V; N];
+    type Snp<V: Lanes> = [V; NP];
+    #[inline(always)]
+    fn n(self) -> usize {
+        N
+    }
+    #[inline(always)]
+    fn np(self) -> usize {
+        NP
+    }
+    #[inline(always)]
+    fn sn<V: Lanes>(self) -> [V; N] {
+        [V::splat(0.0); N]
+    }
+    #[inline(always)]
+    fn snp<V: Lanes>(self) -> [V; NP] {
+        [V::splat(0.0); NP]
+    }
+}
+
+/// Orders known at run time.
+#[derive(Clone, Copy)]
+pub(crate) struct Dynamic {
+    pub n: usize,
+    pub np: usize,
+}
+
+impl Order for Dynamic {
+    type Sn<V: Lanes> = Vec<V>;
+    type Snp<V: Lanes> = Vec<V>;
+    #[inline(always)]
+    fn n(self) -> usize {
+        self.n
+    }
+    #[inline(always)]
+    fn np(self) -> usize {
+        self.np
+    }
+    #[inline(always)]
+    fn sn<V: Lanes>(self) -> Vec<V> {
+        vec![V::splat(0.0); self.n]
+    }
+    #[inline(always)]
+    fn snp<V: Lanes>(self) -> Vec<V> {
+        vec![V::splat(0.0); self.np]
+    }
+}
+
+/// What the step needs of the design and the plant, one value per lane. Matrices are row-major.
+#[derive(Clone, Copy)]
+pub(crate) struct Coefs<'a, V> {
+    /// `A - H C` (`n x n`).
+    pub f: &'a [V],
+    pub b: &'a [V],
+    pub h: &'a [V],
+    pub g: &'a [V],
+    /// `G (I - A)`.
+    pub gm: &'a [V],
+    /// `1 / (G B)`.
+    pub inv_gb: V,
+    pub k: V,
+    /// `1 / φ`.
+    pub inv_phi: V,
     /// `A_p` (`n_p x n_p`).
-    pub a: DMatrix<f64>,
-    /// `B_p` (`n_p`).
-    pub b: DVector<f64>,
-    /// `C_p` (`n_p`).
-    pub c: DVector<f64>,
-}
-
-impl Plant {
-    /// Checks shapes and finiteness (naming the plant's matrix); returns the order `n_p`.
-    pub fn validate(&self) -> Result<usize> {
-        let np = validate::square("plant A", &self.a)?;
-        validate::vec_len("plant B", &self.b, np, "the order of the plant's A")?;
-        validate::vec_len("plant C", &self.c, np, "the order of the plant's A")?;
-        Ok(np)
-    }
-}
-
-/// Loop options.
-#[derive(Clone, Copy, Debug)]
-pub struct Options {
-    /// Observer-input delay `d` in samples.
-    pub observer_delay: usize,
-    /// Plant-input delay `d_in` in samples.
-    pub input_delay: usize,
-    /// Actuator limit `|u| ≤ u_max`, if any.
+    pub ap: &'a [V],
+    pub bp: &'a [V],
+    pub cp: &'a [V],
     pub u_max: Option<f64>,
-    /// A simulation whose plant or observer state exceeds this (∞-norm), or becomes non-finite, has diverged.
-    pub divergence_bound: f64,
+    /// Whether `w` and `v` are added (a scenario without them skips the additions).
+    pub disturbed: bool,
+    pub noisy: bool,
 }
 
-/// The longest delay line accepted, in samples (a delay of `N` or more samples already acts like `N` in a run of
-/// `N` samples; this bound keeps a typo from allocating gigabytes).
-pub const MAX_DELAY: usize = 100_000;
+/// The delay lines of a group of lanes: `u_obs`, `y_obs` hold the last `d + 1` values `u(k-1) … u(k-1-d)`
+/// (`head` is the oldest), `u_in` the last `d_in + 1` controls.
+pub(crate) struct Rings<'a, V> {
+    pub u_obs: &'a mut [V],
+    pub y_obs: &'a mut [V],
+    pub u_in: &'a mut [V],
+    pub obs_head: usize,
+    pub in_head: usize,
+}
 
-impl Default for Options {
-    fn default() -> Self {
-        Options {
-            observer_delay: 0,
-            input_delay: 0,
-            u_max: None,
-            divergence_bound: 1e6,
+impl<'a, V: Lanes> Rings<'a, V> {
+    /// Zeroed lines (the loop's inputs before `k = 0`).
+    pub(crate) fn new(u_obs: &'a mut [V], y_obs: &'a mut [V], u_in: &'a mut [V]) -> Self {
+        for r in [&mut *u_obs, &mut *y_obs, &mut *u_in] {
+            r.fill(V::splat(0.0));
+        }
+        Rings {
+            u_obs,
+            y_obs,
+            u_in,
+            obs_head: 0,
+            in_head: 0,
         }
     }
 }
 
-/// The loop's fixed quantities, precomputed once. Matrices are row-major.
+/// What one step produced, per lane.
+#[derive(Clone, Copy)]
+pub(crate) struct Out<V> {
+    pub y: V,
+    pub u: V,
+    pub s: V,
+}
+
+/// `dot(a, x)` of the module docs, one lane vector per entry.
+#[inline(always)]
+fn dot_lanes<V: Lanes>(a: &[V], x: &[V]) -> V {
+    let mut acc = a[0].mul(x[0]);
+    for j in 1..a.len() {
+        acc = a[j].fma(x[j], acc);
+    }
+    acc
+}
+
+/// `dot(a, x)` with `x` shared by the lanes.
+#[inline(always)]
+fn dot_shared<V: Lanes>(a: &[V], x: &[f64]) -> V {
+    let mut acc = a[0].mul(V::splat(x[0]));
+    for j in 1..a.len() {
+        acc = a[j].fma(V::splat(x[j]), acc);
+    }
+    acc
+}
+
+/// `G x_d` of a desired state, as the step carries it from sample to sample.
+#[inline(always)]
+pub(crate) fn g_xd<V: Lanes>(g: &[V], xd: &[f64]) -> V {
+    dot_shared(g, xd)
+}
+
+/// Sample `k` of the loop (module docs) on every lane: `x` is `x(k)` on entry and `x(k+1)` on return, `xh`
+/// `x̂(k-1)` on entry and `x̂(k)` on return, `gxd` holds `G x_d(k)` on entry and `G x_d(k+1)` on return; `xd1` is
+/// `x_d(k+1)`, `w` and `v` the disturbance and the measurement noise at `k`.
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+pub(crate) fn step<V: Lanes, O: Order>(
+    o: O,
+    c: &Coefs<'_, V>,
+    x: &mut [V],
+    xh: &mut [V],
+    gxd: &mut V,
+    rings: &mut Rings<'_, V>,
+    k: usize,
+    xd1: &[f64],
+    w: V,
+    v: V,
+) -> Out<V> {
+    let (n, np) = (o.n(), o.np());
+    let (x, xh) = (&mut x[..np], &mut xh[..n]);
+    let (f, b, h, g, gm) = (&c.f[..n * n], &c.b[..n], &c.h[..n], &c.g[..n], &c.gm[..n]);
+    let (ap, bp, cp) = (&c.ap[..np * np], &c.bp[..np], &c.cp[..np]);
+    // 1. measurement
+    let mut y = dot_lanes(cp, x);
+    if c.noisy {
+        y = y.add(v);
+    }
+    // 2. observer (3.2) for k ≥ 1, from the oldest entries of the observer delay line
+    if k >= 1 {
+        let (u_o, y_o) = (rings.u_obs[rings.obs_head], rings.y_obs[rings.obs_head]);
+        let mut t = o.sn::<V>();
+        for (i, ti) in t.as_mut().iter_mut().enumerate() {
+            let mut acc = h[i].fma(y_o, b[i].mul(u_o));
+            for j in 0..n {
+                acc = f[i * n + j].fma(xh[j], acc);
+            }
+            *ti = acc;
+        }
+        xh.copy_from_slice(t.as_ref());
+    }
+    // 3. sliding variable and law (3.3)
+    let gxd1 = dot_shared(g, xd1);
+    let s = gxd.sub(dot_lanes(g, xh));
+    let z = s.mul(c.inv_phi).max(V::splat(-1.0)).min(V::splat(1.0));
+    let mut u = c.k.fma(z, dot_lanes(gm, xh).add(gxd1.sub(*gxd))).mul(c.inv_gb);
+    if let Some(m) = c.u_max {
+        u = u.max(V::splat(-m)).min(V::splat(m));
+    }
+    *gxd = gxd1;
+    // delay lines: replace the oldest observer entries by u(k), y(k)
+    rings.u_obs[rings.obs_head] = u;
+    rings.y_obs[rings.obs_head] = y;
+    rings.obs_head += 1;
+    if rings.obs_head == rings.u_obs.len() {
+        rings.obs_head = 0;
+    }
+    rings.u_in[rings.in_head] = u;
+    rings.in_head += 1;
+    if rings.in_head == rings.u_in.len() {
+        rings.in_head = 0;
+    }
+    // the entry just past the newest is the oldest: u(k - d_in)
+    let mut drive = rings.u_in[rings.in_head];
+    if c.disturbed {
+        drive = drive.add(w);
+    }
+    // 4. plant
+    let mut t = o.snp::<V>();
+    for (i, ti) in t.as_mut().iter_mut().enumerate() {
+        *ti = bp[i].fma(drive, dot_lanes(&ap[i * np..(i + 1) * np], x));
+    }
+    x.copy_from_slice(t.as_ref());
+    Out { y, u, s }
+}
+
+/// The divergence test of one step on every lane, exactly: `y` and `u` finite and every entry of `x(k+1)` and
+/// `x̂(k)` finite and within `bound` (`bound_ok = min(bound, f64::MAX)`, so ∞ is refused even with an infinite
+/// bound).
+#[inline(always)]
+pub(crate) fn ok_mask<V: Lanes>(x: &[V], xh: &[V], out: &Out<V>, bound_ok: f64) -> V::Mask {
+    let (bound, max) = (V::splat(bound_ok), V::splat(f64::MAX));
+    let mut ok = V::and(out.y.abs().le(max), out.u.abs().le(max));
+    for v in x {
+        ok = V::and(ok, v.abs().le(bound));
+    }
+    for v in xh {
+        ok = V::and(ok, v.abs().le(bound));
+    }
+    ok
+}
+
+// ---------------------------------------------------------------------------------------------------------------
+// One simulation
+
+/// The loop's fixed quantities for one simulation, precomputed once. Matrices are row-major.
 #[derive(Clone, Debug)]
 pub struct Loop {
     n: usize,
-    np: usize,
+    plant_order: usize,
     f: Vec<f64>,
     b: Vec<f64>,
     h: Vec<f64>,
@@ -144,14 +360,12 @@ pub struct State {
     pub x: DVector<f64>,
     /// Observer state `x̂(k-1)` before the step, `x̂(k)` after the observer update.
     pub xh: DVector<f64>,
-    tmp_x: DVector<f64>,
-    tmp_xh: DVector<f64>,
-    // Rings of the last d+1 values u(k-1), …, u(k-1-d) and y(k-1), …, y(k-1-d); `obs_head` is the oldest.
+    // `G x_d(k)`, carried from step to step (NaN before the first).
+    gxd: f64,
     u_obs: Vec<f64>,
     y_obs: Vec<f64>,
-    obs_head: usize,
-    // Ring of the last d_in+1 controls for the plant input.
     u_in: Vec<f64>,
+    obs_head: usize,
     in_head: usize,
 }
 
@@ -169,111 +383,28 @@ pub struct Sample {
     pub ok: bool,
 }
 
-/// `sat(z)` of (3.6).
-#[inline]
-pub fn sat(z: f64) -> f64 {
-    z.clamp(-1.0, 1.0)
-}
-
-/// `Σ aᵢ bᵢ` summed left to right from `a₀ b₀`: the one dot product of the loop, so that the batched kernel
-/// ([`crate::sim::batch`]), which repeats these operations lane by lane, gives the same bits.
-#[inline(always)]
-pub(crate) fn dot(a: &[f64], b: &[f64]) -> f64 {
-    debug_assert_eq!(a.len(), b.len());
-    let mut acc = a[0] * b[0];
-    for i in 1..a.len() {
-        acc += a[i] * b[i];
-    }
-    acc
-}
-
-/// `u = ((G(I - A) x̂ + G Δx_d) + K sat(s/φ)) / (G B)`, the law (3.3), given `G(I - A) x̂` and `G Δx_d`.
-#[inline(always)]
-pub(crate) fn law(gm_xh: f64, g_dxd: f64, k: f64, s: f64, phi: f64, gb: f64) -> f64 {
-    ((gm_xh + g_dxd) + k * sat(s / phi)) / gb
-}
-
-/// `A - H C`, row-major.
-pub(crate) fn observer_matrix(a: &DMatrix<f64>, h: &DVector<f64>, c: &DVector<f64>) -> Vec<f64> {
-    let n = a.nrows();
-    (0..n * n)
-        .map(|ij| a[(ij / n, ij % n)] - h[ij / n] * c[ij % n])
-        .collect()
-}
-
-/// The row `G (I - A)`: entry `j` is `g_j - Σ_i g_i a_ij` (summed left to right).
-pub(crate) fn law_row(a: &DMatrix<f64>, g: &[f64]) -> Vec<f64> {
-    let mut out = vec![0.0; g.len()];
-    law_row_into(a, g, &mut out);
-    out
-}
-
-/// [`law_row`] into `out`.
-pub(crate) fn law_row_into(a: &DMatrix<f64>, g: &[f64], out: &mut [f64]) {
-    for (j, o) in out.iter_mut().enumerate() {
-        let mut acc = g[0] * a[(0, j)];
-        for (i, gi) in g.iter().enumerate().skip(1) {
-            acc += gi * a[(i, j)];
-        }
-        *o = g[j] - acc;
-    }
-}
-
-/// A matrix as a row-major vector.
-pub(crate) fn row_major(a: &DMatrix<f64>) -> Vec<f64> {
-    let (r, c) = a.shape();
-    (0..r * c).map(|ij| a[(ij / c, ij % c)]).collect()
-}
-
 impl Loop {
-    /// Validates the design, plant and options and precomputes `A - HC`, `Aᵀ G` and `G B`.
+    /// Validates the design, plant and options and precomputes `A - HC`, `G (I - A)` and `G B`.
     ///
     /// # Errors
-    /// Shapes and finiteness naming the matrix; [`Error::Parameter`] for `φ ≤ 0`, `K < 0`, `u_max ≤ 0` or a
-    /// non-positive divergence bound; [`Error::Surface`] for `G B = 0`.
+    /// Shapes and finiteness naming the matrix; [`crate::Error::Parameter`] for `φ ≤ 0`, `K < 0`, `u_max ≤ 0`,
+    /// a non-positive divergence bound or a delay over [`MAX_DELAY`]; [`crate::Error::Surface`] for `G B = 0`.
     pub fn new(d: &Design, p: &Plant, opts: Options) -> Result<Self> {
         let n = d.validate()?;
-        let np = p.validate()?;
-        for (arg, dl) in [
-            ("observer_delay", opts.observer_delay),
-            ("input_delay", opts.input_delay),
-        ] {
-            if dl > MAX_DELAY {
-                return Err(Error::parameter(
-                    arg,
-                    format!("must be at most {MAX_DELAY} samples, got {dl}"),
-                ));
-            }
-        }
-        if let Some(m) = opts.u_max {
-            if !(m > 0.0) {
-                return Err(Error::parameter(
-                    "u_max",
-                    format!("the actuator limit must be positive, got {m}"),
-                ));
-            }
-        }
-        if !(opts.divergence_bound > 0.0) {
-            return Err(Error::parameter(
-                "divergence_bound",
-                format!("must be positive, got {}", opts.divergence_bound),
-            ));
-        }
+        let plant_order = p.validate()?;
+        opts.validate()?;
         let (g, b) = (d.g.as_slice(), d.b.as_slice());
-        let gb = dot(g, b);
-        if !(gb.abs() > crate::design::equivalent::SURFACE_TOL * d.g.norm() * d.b.norm()) {
-            return Err(Error::Surface {
-                detail: format!("G B = {gb:.6e} is zero to working precision; the control law (3.3) divides by it"),
-            });
-        }
+        let gb = validate::surface_gb(g, b)?;
+        let mut gm = vec![0.0; n];
+        law_row_into(&d.a, g, &mut gm);
         Ok(Loop {
             n,
-            np,
+            plant_order,
             f: observer_matrix(&d.a, &d.h, &d.c),
             b: b.to_vec(),
             h: d.h.as_slice().to_vec(),
             g: g.to_vec(),
-            gm: law_row(&d.a, g),
+            gm,
             gb,
             k: d.k,
             phi: d.phi,
@@ -291,7 +422,7 @@ impl Loop {
 
     /// Plant order `n_p`.
     pub fn plant_order(&self) -> usize {
-        self.np
+        self.plant_order
     }
 
     /// The options.
@@ -299,73 +430,103 @@ impl Loop {
         &self.opts
     }
 
+    pub(crate) fn coefs(&self, disturbed: bool, noisy: bool) -> Coefs<'_, f64> {
+        Coefs {
+            f: &self.f,
+            b: &self.b,
+            h: &self.h,
+            g: &self.g,
+            gm: &self.gm,
+            inv_gb: 1.0 / self.gb,
+            k: self.k,
+            inv_phi: 1.0 / self.phi,
+            ap: &self.ap,
+            bp: &self.bp,
+            cp: &self.cp,
+            u_max: self.opts.u_max,
+            disturbed,
+            noisy,
+        }
+    }
+
     /// A fresh state at `k = 0` with plant state `x0` and observer state `xh0`.
     ///
     /// # Errors
     /// Wrong lengths or non-finite entries of `x0`, `xh0`.
     pub fn state(&self, x0: &DVector<f64>, xh0: &DVector<f64>) -> Result<State> {
-        validate::vec_len("x0", x0, self.np, "the order of the plant")?;
+        validate::vec_len("x0", x0, self.plant_order, "the order of the plant")?;
         validate::vec_len("xh0", xh0, self.n, "the order of the design model")?;
         Ok(State {
             k: 0,
             x: x0.clone(),
             xh: xh0.clone(),
-            tmp_x: DVector::zeros(self.np),
-            tmp_xh: DVector::zeros(self.n),
+            gxd: f64::NAN,
             u_obs: vec![0.0; self.opts.observer_delay + 1],
             y_obs: vec![0.0; self.opts.observer_delay + 1],
-            obs_head: 0,
             u_in: vec![0.0; self.opts.input_delay + 1],
+            obs_head: 0,
             in_head: 0,
         })
     }
 
     /// One sample `k = st.k`, advancing `st` to `k + 1`. `xd_k` and `xd_k1` are `x_d(k)` and `x_d(k+1)`; `w` and
-    /// `v` the disturbance and measurement noise at `k`.
+    /// `v` the disturbance and measurement noise at `k` (always added; [`crate::simulate`] skips the additions
+    /// of a scenario without them, as sweeps do).
     #[inline]
     pub fn step(&self, st: &mut State, xd_k: &[f64], xd_k1: &[f64], w: f64, v: f64) -> Sample {
-        let n = self.n;
-        // 1. measurement
-        let y = dot(&self.cp, st.x.as_slice()) + v;
-        // 2. observer (3.2) for k ≥ 1, from the oldest entries of the observer delay line
-        if st.k >= 1 {
-            let u_o = st.u_obs[st.obs_head];
-            let y_o = st.y_obs[st.obs_head];
-            let xh = st.xh.as_slice();
-            for (i, t) in st.tmp_xh.iter_mut().enumerate() {
-                *t = (dot(&self.f[i * n..(i + 1) * n], xh) + self.b[i] * u_o) + self.h[i] * y_o;
-            }
-            std::mem::swap(&mut st.xh, &mut st.tmp_xh);
+        self.step_with(st, xd_k, xd_k1, w, v, true, true)
+    }
+
+    #[allow(clippy::too_many_arguments)]
+    #[inline]
+    pub(crate) fn step_with(
+        &self,
+        st: &mut State,
+        xd_k: &[f64],
+        xd_k1: &[f64],
+        w: f64,
+        v: f64,
+        disturbed: bool,
+        noisy: bool,
+    ) -> Sample {
+        let c = self.coefs(disturbed, noisy);
+        if st.k == 0 {
+            st.gxd = g_xd(c.g, xd_k);
         }
-        // 3. sliding variable and law (3.3)
-        let xh = st.xh.as_slice();
-        let (g_xd0, g_xd1) = (dot(&self.g, xd_k), dot(&self.g, xd_k1));
-        let s = g_xd0 - dot(&self.g, xh);
-        let mut u = law(dot(&self.gm, xh), g_xd1 - g_xd0, self.k, s, self.phi, self.gb);
-        if let Some(m) = self.opts.u_max {
-            u = u.clamp(-m, m);
-        }
-        // delay lines: replace the oldest observer entries by u(k), y(k)
-        st.u_obs[st.obs_head] = u;
-        st.y_obs[st.obs_head] = y;
-        st.obs_head = (st.obs_head + 1) % st.u_obs.len();
-        st.u_in[st.in_head] = u;
-        st.in_head = (st.in_head + 1) % st.u_in.len();
-        // the entry just past the newest is the oldest: u(k - d_in)
-        let u_a = st.u_in[st.in_head % st.u_in.len()];
-        // 4. plant
-        let (x, np) = (st.x.as_slice(), self.np);
-        let drive = u_a + w;
-        for (i, t) in st.tmp_x.iter_mut().enumerate() {
-            *t = dot(&self.ap[i * np..(i + 1) * np], x) + self.bp[i] * drive;
-        }
-        std::mem::swap(&mut st.x, &mut st.tmp_x);
+        let mut rings = Rings {
+            u_obs: &mut st.u_obs,
+            y_obs: &mut st.y_obs,
+            u_in: &mut st.u_in,
+            obs_head: st.obs_head,
+            in_head: st.in_head,
+        };
+        let o = Dynamic {
+            n: self.n,
+            np: self.plant_order,
+        };
+        let out = step(
+            o,
+            &c,
+            st.x.as_mut_slice(),
+            st.xh.as_mut_slice(),
+            &mut st.gxd,
+            &mut rings,
+            st.k,
+            xd_k1,
+            w,
+            v,
+        );
+        let (oh, ih) = (rings.obs_head, rings.in_head);
+        st.obs_head = oh;
+        st.in_head = ih;
         st.k += 1;
-        let bound = self.opts.divergence_bound;
-        let ok = y.is_finite()
-            && u.is_finite()
-            && st.x.iter().all(|v| v.is_finite() && v.abs() <= bound)
-            && st.xh.iter().all(|v| v.is_finite() && v.abs() <= bound);
-        Sample { y, u, s, ok }
+        let bound_ok = self.opts.divergence_bound.min(f64::MAX);
+        let ok = ok_mask(st.x.as_slice(), st.xh.as_slice(), &out, bound_ok);
+        Sample {
+            y: out.y,
+            u: out.u,
+            s: out.s,
+            ok,
+        }
     }
 }

@@ -15,10 +15,10 @@ use nalgebra::DVector;
 use rayon::prelude::*;
 
 use crate::error::{Error, Result};
-use crate::sim::batch::{run_batch, Batch, Common, Exo, Isa, Workspace, LANES};
+use crate::sim::kernel::{run_batch, Batch, Common, Exo, Isa, LANES};
 use crate::sim::metrics::{MetricSet, Reference};
-use crate::sim::step::{dot, law_row_into, observer_matrix, row_major, Design, Plant, MAX_DELAY};
-use crate::sim::trajectory::{check_level, check_samples, validate_xd};
+use crate::sim::step::{law_row_into, observer_matrix, row_major, Design, Plant};
+use crate::system::Options;
 use crate::validate;
 
 /// Points per parallel task.
@@ -151,7 +151,6 @@ impl Surfaces {
     fn new(d: &Design, rows: &[f64]) -> Self {
         let n = d.a.nrows();
         let m = rows.len() / n;
-        let bn = d.b.norm();
         let mut gm = vec![f64::NAN; rows.len()];
         // In parallel: a million surfaces are a noticeable part of a short sweep otherwise.
         let (gb, failure): (Vec<f64>, Vec<Option<String>>) = rows
@@ -164,13 +163,11 @@ impl Surfaces {
                         Some("the surface has non-finite entries (its design failed)".to_string()),
                     );
                 }
-                let gb = dot(g, d.b.as_slice());
-                let gn = g.iter().map(|v| v * v).sum::<f64>().sqrt();
-                if !(gb.abs() > crate::design::equivalent::SURFACE_TOL * gn * bn) {
-                    let why =
-                        format!("G B = {gb:.6e} is zero to working precision; the control law (3.3) divides by it");
-                    return (f64::NAN, Some(why));
-                }
+                let gb = match validate::surface_gb(g, d.b.as_slice()) {
+                    Ok(gb) => gb,
+                    Err(Error::Surface { detail }) => return (f64::NAN, Some(detail)),
+                    Err(e) => return (f64::NAN, Some(e.to_string())),
+                };
                 law_row_into(&d.a, g, gm);
                 (gb, None)
             })
@@ -231,21 +228,10 @@ pub struct Plan {
     v: Option<Vec<f64>>,
     v_white: bool,
     metrics: MetricSet,
-    has_gain: bool,
 }
 
 fn axis_name(key: &str, i: usize) -> String {
     format!("grid[{key:?}][{i}]")
-}
-
-fn check_delay(arg: &str, d: usize) -> Result<()> {
-    if d > MAX_DELAY {
-        return Err(Error::parameter(
-            arg,
-            format!("must be at most {MAX_DELAY} samples, got {d}"),
-        ));
-    }
-    Ok(())
 }
 
 impl Plan {
@@ -264,23 +250,14 @@ impl Plan {
         let d = &base.design;
         let n = d.validate()?;
         base.plant.validate()?;
-        let steps = validate_xd(&base.xd, n)?;
-        check_delay("observer_delay", base.observer_delay)?;
-        check_delay("input_delay", base.input_delay)?;
-        if let Some(m) = base.u_max {
-            if !(m > 0.0) {
-                return Err(Error::parameter(
-                    "u_max",
-                    format!("the actuator limit must be positive, got {m}"),
-                ));
-            }
+        let steps = validate::desired_states(&base.xd, n)?;
+        Options {
+            observer_delay: base.observer_delay,
+            input_delay: base.input_delay,
+            u_max: base.u_max,
+            divergence_bound: base.divergence_bound,
         }
-        if !(base.divergence_bound > 0.0) {
-            return Err(Error::parameter(
-                "divergence_bound",
-                format!("must be positive, got {}", base.divergence_bound),
-            ));
-        }
+        .validate()?;
         let reference = Reference::new(d.c.as_slice(), &base.xd, base.ts);
         reference.check(&metrics)?;
         let mut seen: Vec<&'static str> = Vec::new();
@@ -324,27 +301,17 @@ impl Plan {
                     }
                     Values::K(ks) => {
                         for (i, &k) in ks.iter().enumerate() {
-                            if !(k.is_finite() && k >= 0.0) {
-                                return Err(Error::parameter(
-                                    &axis_name("K", i),
-                                    format!("the sliding gain must be non-negative and finite, got {k}"),
-                                ));
-                            }
+                            validate::sliding_gain(&axis_name("K", i), k)?;
                         }
                     }
                     Values::Phi(ps) => {
                         for (i, &p) in ps.iter().enumerate() {
-                            if !(p.is_finite() && p > 0.0) {
-                                return Err(Error::parameter(
-                                    &axis_name("phi", i),
-                                    format!("the boundary-layer thickness must be positive, got {p}"),
-                                ));
-                            }
+                            validate::boundary_layer(&axis_name("phi", i), p)?;
                         }
                     }
                     Values::ObserverDelay(ds) | Values::InputDelay(ds) => {
                         for (i, &dl) in ds.iter().enumerate() {
-                            check_delay(&axis_name(key, i), dl)?;
+                            validate::delay(&axis_name(key, i), dl)?;
                         }
                     }
                     Values::Plant(ps) => {
@@ -385,7 +352,7 @@ impl Plan {
                             ));
                         }
                         for (i, &x) in ls.iter().enumerate() {
-                            check_level(&axis_name(key, i), x)?;
+                            validate::level(&axis_name(key, i), x)?;
                         }
                     }
                     Values::Seed(_) => {}
@@ -457,7 +424,6 @@ impl Plan {
             v,
             v_white,
             metrics,
-            has_gain: has("input_gain"),
         })
     }
 
@@ -474,11 +440,11 @@ impl Plan {
         Ok(match s {
             BaseSignal::None => (None, false, 0.0),
             BaseSignal::Array(a) => {
-                check_samples(arg, a, steps)?;
+                validate::samples(arg, a, steps)?;
                 (Some(a.clone()), false, 1.0)
             }
             BaseSignal::White(std) => {
-                check_level(arg, *std)?;
+                validate::level(arg, *std)?;
                 (None, true, *std)
             }
         })
@@ -594,12 +560,6 @@ impl Plan {
                 (None, false) => Exo::Zero,
             },
             metrics: &self.metrics,
-            plant: if self.plants.len() == 1 && !self.has_gain {
-                let p = &self.plants[0];
-                Some((&p.a, &p.b, &p.c))
-            } else {
-                None
-            },
         }
     }
 
@@ -619,7 +579,6 @@ impl Plan {
         order.sort_by_key(|&i| (pts[i].od, pts[i].id));
         let common = self.common();
         let mut bt = Batch::new(self.n, self.np);
-        let mut ws = Workspace::default();
         let mut bout = vec![0.0; LANES * m];
         let mut bdiv = [0i64; LANES];
         let mut rest = &order[..];
@@ -632,13 +591,13 @@ impl Plan {
                 .count();
             let (lanes, tail) = rest.split_at(same);
             rest = tail;
-            bt.od = od;
-            bt.id = id;
+            bt.observer_delay = od;
+            bt.input_delay = id;
             for l in 0..LANES {
                 // Unused lanes repeat the first point; their results are dropped.
                 self.fill_lane(&mut bt, l, &pts[lanes[if l < lanes.len() { l } else { 0 }]]);
             }
-            run_batch(isa, &common, &bt, &mut ws, &mut bout, &mut bdiv);
+            run_batch(isa, &common, &bt, &mut bout, &mut bdiv);
             for (l, &i) in lanes.iter().enumerate() {
                 out[i * m..(i + 1) * m].copy_from_slice(&bout[l * m..(l + 1) * m]);
                 div[i] = bdiv[l];
@@ -652,9 +611,10 @@ impl Plan {
             bt.g[i][l] = g[i];
             bt.gm[i][l] = gm[i];
         }
-        bt.gb[l] = self.surfaces.gb[p.g];
+        bt.inv_gb[l] = 1.0 / self.surfaces.gb[p.g];
         bt.k[l] = p.k;
         bt.phi[l] = p.phi;
+        bt.inv_phi[l] = 1.0 / p.phi;
         let pl = &self.plants[p.plant];
         for (dst, &src) in bt.ap.iter_mut().zip(&pl.a) {
             dst[l] = src;
@@ -992,12 +952,15 @@ mod tests {
             e.starts_with("grid[\"phi\"][0]: the boundary-layer thickness must be positive"),
             "{e}"
         );
-        let e = err(vec![vec![Values::ObserverDelay(vec![MAX_DELAY + 1])]]);
+        let e = err(vec![vec![Values::ObserverDelay(vec![crate::validate::MAX_DELAY + 1])]]);
         assert!(e.starts_with("grid[\"observer_delay\"][0]: must be at most"), "{e}");
         let e = err(vec![vec![surfaces(&[DVector::zeros(3)])]]);
         assert!(e.starts_with("grid[\"G\"]: surfaces must have 2 entries"), "{e}");
         let e = err(vec![vec![Values::Noise(vec![-1.0])]]);
-        assert!(e.starts_with("grid[\"noise\"][0]: the noise level must be non-negative"), "{e}");
+        assert!(
+            e.starts_with("grid[\"noise\"][0]: the noise level must be non-negative"),
+            "{e}"
+        );
         let e = err(vec![vec![Values::K(vec![])]]);
         assert!(e.starts_with("grid[\"K\"]: has no values"), "{e}");
         let p3 = Plant {

@@ -2,9 +2,10 @@
 
 use nalgebra::DVector;
 
-use crate::error::{Error, Result};
+use crate::error::Result;
 use crate::sim::noise::{Gaussian, DISTURBANCE_STREAM, NOISE_STREAM};
 use crate::sim::step::Loop;
+use crate::validate;
 
 /// An exogenous signal: none, given samples, or white Gaussian noise from a seed.
 #[derive(Clone, Copy, Debug)]
@@ -15,36 +16,6 @@ pub enum Signal<'a> {
     Array(&'a [f64]),
     /// `std · N(0, 1)` from [`Gaussian`] stream `(seed, stream)`.
     White { std: f64, seed: u64 },
-}
-
-/// Checks a signal given sample by sample: one finite value per sample.
-pub(crate) fn check_samples(arg: &str, a: &[f64], steps: usize) -> Result<()> {
-    if a.len() != steps {
-        return Err(Error::shape(
-            arg,
-            format!("must have one value per sample ({steps}), got {}", a.len()),
-        ));
-    }
-    if let Some(i) = a.iter().position(|v| !v.is_finite()) {
-        return Err(Error::NonFinite {
-            arg: arg.to_string(),
-            row: i,
-            col: 0,
-            value: a[i],
-        });
-    }
-    Ok(())
-}
-
-/// Checks a noise level: non-negative and finite.
-pub(crate) fn check_level(arg: &str, level: f64) -> Result<()> {
-    if !(level.is_finite() && level >= 0.0) {
-        return Err(Error::parameter(
-            arg,
-            format!("the noise level must be non-negative and finite, got {level}"),
-        ));
-    }
-    Ok(())
 }
 
 /// Draws a [`Signal`] sample by sample.
@@ -59,11 +30,11 @@ impl<'a> Source<'a> {
         Ok(match sig {
             Signal::Zero => Source::Zero,
             Signal::Array(a) => {
-                check_samples(arg, a, steps)?;
+                validate::samples(arg, a, steps)?;
                 Source::Array(a)
             }
             Signal::White { std, seed } => {
-                check_level(arg, std)?;
+                validate::level(arg, std)?;
                 Source::White(std, Gaussian::new(seed, stream))
             }
         })
@@ -99,28 +70,6 @@ pub struct Trajectory {
     pub diverged_at: Option<usize>,
 }
 
-/// Checks a desired trajectory of `N + 1` rows of `n` values (row-major); returns `N`.
-pub(crate) fn validate_xd(xd: &[f64], n: usize) -> Result<usize> {
-    if n == 0 || !xd.len().is_multiple_of(n) || xd.len() / n < 2 {
-        return Err(Error::shape(
-            "xd",
-            format!(
-                "must have at least 2 rows of {n} values (N + 1 rows for N samples), got {} values",
-                xd.len()
-            ),
-        ));
-    }
-    if let Some(i) = xd.iter().position(|v| !v.is_finite()) {
-        return Err(Error::NonFinite {
-            arg: "xd".to_string(),
-            row: i / n,
-            col: i % n,
-            value: xd[i],
-        });
-    }
-    Ok(xd.len() / n - 1)
-}
-
 /// Simulates `N = rows(xd) - 1` samples. `w` is the input disturbance, `v` the measurement noise.
 ///
 /// # Errors
@@ -136,10 +85,11 @@ pub fn simulate(
 ) -> Result<Trajectory> {
     let n = lp.n();
     let np = lp.plant_order();
-    let steps = validate_xd(xd, n)?;
+    let steps = validate::desired_states(xd, n)?;
     let mut w = Source::new(w, "disturbance", steps, DISTURBANCE_STREAM)?;
     let mut v = Source::new(v, "noise", steps, NOISE_STREAM)?;
     let mut st = lp.state(x0, xh0)?;
+    let (disturbed, noisy) = (!matches!(w, Source::Zero), !matches!(v, Source::Zero));
     let mut tr = Trajectory {
         len: 0,
         x: Vec::with_capacity(steps * np),
@@ -157,7 +107,15 @@ pub fn simulate(
     for k in 0..steps {
         tr.x.extend(st.x.iter().cloned()); // x(k), before the step moves it to x(k+1)
         let (wk, vk) = (w.value(k), v.value(k));
-        let smp = lp.step(&mut st, &xd[k * n..(k + 1) * n], &xd[(k + 1) * n..(k + 2) * n], wk, vk);
+        let smp = lp.step_with(
+            &mut st,
+            &xd[k * n..(k + 1) * n],
+            &xd[(k + 1) * n..(k + 2) * n],
+            wk,
+            vk,
+            disturbed,
+            noisy,
+        );
         if !smp.ok {
             tr.x.truncate(k * np);
             tr.diverged_at = Some(k);

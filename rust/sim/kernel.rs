@@ -1,0 +1,355 @@
+//! Many simulations side by side: the one step of [`crate::sim::step`] run on SIMD vectors of simulations.
+//!
+//! A sweep hands the kernel [`LANES`] points at a time (a [`Batch`]); the kernel runs them as groups of
+//! [`Lanes::W`] lanes — one AVX-512 vector of 8, one AVX2 vector of 4, or one `f64` at a time on the baseline
+//! target — with the state of a group in registers for the whole run: model and plant orders up to 8 (and the
+//! (2, 4) pair of the thesis's reduced design) are fixed at compile time, other orders run the same code with
+//! run-time sizes. The kernel is compiled for each vector unit and the widest the CPU has is picked at run time
+//! ([`simd_level`]), so one binary runs everywhere.
+//!
+//! **Divergence, deferred.** Testing every state entry against the bound at every sample costs as much as a
+//! third of the step. The kernel instead accumulates, per lane, `Σ_k (‖x(k+1)‖² + ‖x̂(k)‖² + u(k)² + y(k)²)`
+//! (two short chains of fused multiply-adds per sample, one addition carried over, no branch) and tests it once, at the end: a lane whose sum is at most
+//! `T = (1 - 10⁻⁶) min(bound², f64::MAX)` has every entry within the bound and every value finite at every
+//! sample (the sum of non-negative terms is at least each term, and a NaN or ∞ makes it fail), so it did not
+//! diverge. A group with any other lane is run again from the start with the exact per-sample test of
+//! [`crate::sim::step::ok_mask`]; the arithmetic is the same, so its results are the same bits, and
+//! `diverged_at` is exact. A group whose every lane has failed the sum stops early (tested every 32 samples).
+//!
+//! **Bit for bit.** Each lane performs exactly the operations of [`crate::sim::step::step`] and the metrics of
+//! [`crate::sim::metrics`] as `simulate` does on one `f64`; tests compare every vector path with the scalar one.
+//!
+//! The lanes of one batch share the design model, the observer gain, the reference and the delays; each lane has
+//! its own surface, `K`, `φ`, plant, disturbance and noise levels and seed.
+
+// Lane loops index several arrays in step (`for l in 0..LANES`).
+#![allow(clippy::needless_range_loop)]
+
+use crate::sim::lanes::Lanes;
+#[cfg(target_arch = "x86_64")]
+use crate::sim::lanes::{F64x4, F64x8};
+use crate::sim::metrics::{Acc, MetricSet, Reference};
+use crate::sim::noise::{Gaussian, DISTURBANCE_STREAM, NOISE_STREAM};
+use crate::sim::step::{g_xd, ok_mask, step, Coefs, Dynamic, Fixed, Order, Rings};
+
+/// Points per batch of the sweep plans: a multiple of every vector width.
+pub const LANES: usize = 32;
+
+/// One value per point of a batch.
+pub(crate) type Row = [f64; LANES];
+
+/// Which code path runs the kernel.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Isa {
+    /// The widest vector unit the CPU has (AVX-512, AVX2 with FMA, or the baseline).
+    Auto,
+    /// AVX2 with FMA even where AVX-512 exists (falls back to the baseline without AVX2), for checking paths.
+    Avx2,
+    /// The baseline target only (one lane at a time), for checking the other paths against.
+    Baseline,
+}
+
+/// The vector unit [`Isa::Auto`] uses on this CPU: `"avx512f"`, `"avx2"` or `"baseline"`.
+pub fn simd_level() -> &'static str {
+    #[cfg(target_arch = "x86_64")]
+    {
+        if std::is_x86_feature_detected!("avx512f") {
+            return "avx512f";
+        }
+        if has_avx2_fma() {
+            return "avx2";
+        }
+    }
+    "baseline"
+}
+
+#[cfg(target_arch = "x86_64")]
+fn has_avx2_fma() -> bool {
+    std::is_x86_feature_detected!("avx2") && std::is_x86_feature_detected!("fma")
+}
+
+/// How an exogenous signal is produced; its level is per lane.
+#[derive(Clone, Copy, Debug)]
+pub(crate) enum Exo<'a> {
+    /// Identically zero (the step skips the addition).
+    Zero,
+    /// `level · a[k]`.
+    Array(&'a [f64]),
+    /// `level · N(0, 1)` from the lane's seed.
+    White,
+}
+
+/// What every simulation of a batch shares. Matrices are row-major.
+pub(crate) struct Common<'a> {
+    pub n: usize,
+    pub np: usize,
+    /// `A - H C` (`n x n`).
+    pub f: &'a [f64],
+    pub b: &'a [f64],
+    pub h: &'a [f64],
+    /// `N + 1` rows of `n`.
+    pub xd: &'a [f64],
+    pub reference: &'a Reference,
+    pub x0: &'a [f64],
+    pub xh0: &'a [f64],
+    pub u_max: Option<f64>,
+    pub bound: f64,
+    pub w: Exo<'a>,
+    pub v: Exo<'a>,
+    pub metrics: &'a MetricSet,
+}
+
+/// The per-point parameters of one batch. All points have the delays `observer_delay`, `input_delay`.
+#[derive(Clone, Debug)]
+pub(crate) struct Batch {
+    pub g: Vec<Row>,
+    /// `G (I - A)`.
+    pub gm: Vec<Row>,
+    /// `1 / (G B)`.
+    pub inv_gb: Row,
+    pub k: Row,
+    pub phi: Row,
+    /// `1 / φ`.
+    pub inv_phi: Row,
+    /// `A_p`, row-major `np x np`.
+    pub ap: Vec<Row>,
+    pub bp: Vec<Row>,
+    pub cp: Vec<Row>,
+    pub w_level: Row,
+    pub v_level: Row,
+    pub seed: [u64; LANES],
+    pub observer_delay: usize,
+    pub input_delay: usize,
+}
+
+impl Batch {
+    pub(crate) fn new(n: usize, np: usize) -> Self {
+        let z = [0.0; LANES];
+        Batch {
+            g: vec![z; n],
+            gm: vec![z; n],
+            inv_gb: z,
+            k: z,
+            phi: z,
+            inv_phi: z,
+            ap: vec![z; np * np],
+            bp: vec![z; np],
+            cp: vec![z; np],
+            w_level: z,
+            v_level: z,
+            seed: [0; LANES],
+            observer_delay: 0,
+            input_delay: 0,
+        }
+    }
+}
+
+/// Runs one batch: the metrics of point `l` go to `out[l * m .. (l + 1) * m]` (`m` metrics, in the set's
+/// order), the sample at which it diverged (or -1) to `div[l]`.
+pub(crate) fn run_batch(isa: Isa, c: &Common, bt: &Batch, out: &mut [f64], div: &mut [i64]) {
+    macro_rules! orders {
+        ($(($n:literal, $np:literal)),*) => {
+            match (c.n, c.np) {
+                $(($n, $np) => dispatch(isa, Fixed::<$n, $np>, c, bt, out, div),)*
+                (n, np) => dispatch(isa, Dynamic { n, np }, c, bt, out, div),
+            }
+        };
+    }
+    orders!((1, 1), (2, 2), (3, 3), (4, 4), (5, 5), (6, 6), (7, 7), (8, 8), (2, 4))
+}
+
+fn dispatch<O: Order>(isa: Isa, o: O, c: &Common, bt: &Batch, out: &mut [f64], div: &mut [i64]) {
+    #[cfg(target_arch = "x86_64")]
+    {
+        if isa == Isa::Auto && std::is_x86_feature_detected!("avx512f") {
+            // SAFETY: the CPU has AVX-512F, the only feature the function enables.
+            unsafe { kernel_avx512(o, c, bt, out, div) };
+            return;
+        }
+        if isa != Isa::Baseline && has_avx2_fma() {
+            // SAFETY: the CPU has AVX2 and FMA, the features the function enables.
+            unsafe { kernel_avx2(o, c, bt, out, div) };
+            return;
+        }
+    }
+    let _ = isa;
+    kernel::<f64, O>(o, c, bt, out, div);
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f,fma")]
+unsafe fn kernel_avx512<O: Order>(o: O, c: &Common, bt: &Batch, out: &mut [f64], div: &mut [i64]) {
+    kernel::<F64x8, O>(o, c, bt, out, div);
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+unsafe fn kernel_avx2<O: Order>(o: O, c: &Common, bt: &Batch, out: &mut [f64], div: &mut [i64]) {
+    kernel::<F64x4, O>(o, c, bt, out, div);
+}
+
+/// The batch as groups of `V::W` lanes.
+#[inline(always)]
+fn kernel<V: Lanes, O: Order>(o: O, c: &Common, bt: &Batch, out: &mut [f64], div: &mut [i64]) {
+    let m = c.metrics.len();
+    let w = V::W;
+    for first in (0..LANES).step_by(w) {
+        let (o_grp, d_grp) = (&mut out[first * m..(first + w) * m], &mut div[first..first + w]);
+        let tripped = group::<V, O, false>(o, c, bt, first, o_grp, d_grp);
+        if tripped {
+            group::<V, O, true>(o, c, bt, first, o_grp, d_grp);
+        }
+    }
+}
+
+/// Shared values, splatted.
+#[inline(always)]
+fn splat<V: Lanes>(s: &[f64]) -> Vec<V> {
+    s.iter().map(|&v| V::splat(v)).collect()
+}
+
+/// Per-lane rows, loaded from lane `first`.
+#[inline(always)]
+fn load<V: Lanes>(rows: &[Row], first: usize) -> Vec<V> {
+    rows.iter().map(|r| lanes::<V>(r, first)).collect()
+}
+
+/// An exogenous signal's value at sample `k`.
+#[inline(always)]
+fn exo<V: Lanes>(sig: Exo, k: usize, level: V, gens: &mut [Gaussian], draws: &mut [f64; 16]) -> V {
+    match sig {
+        Exo::Zero => V::splat(0.0),
+        Exo::Array(a) => level.mul(V::splat(a[k])),
+        Exo::White => {
+            for (d, gen) in draws.iter_mut().zip(gens.iter_mut()) {
+                *d = gen.next();
+            }
+            level.mul(V::load(&draws[..]))
+        }
+    }
+}
+
+/// `V::W` lanes of row `r`, from lane `first`.
+#[inline(always)]
+fn lanes<V: Lanes>(r: &Row, first: usize) -> V {
+    V::load(&r[first..])
+}
+
+/// Runs lanes `first .. first + W` of the batch. With `CHECKED`, the exact per-sample divergence test of
+/// `simulate`; without, the deferred test of the module docs, returning whether the group must be run again
+/// checked (its outputs are then not written).
+#[inline(always)]
+fn group<V: Lanes, O: Order, const CHECKED: bool>(
+    o: O,
+    c: &Common,
+    bt: &Batch,
+    first: usize,
+    out: &mut [f64],
+    div: &mut [i64],
+) -> bool {
+    let (n, np) = (o.n(), o.np());
+    let w = V::W;
+    let rf = c.reference;
+    let set = c.metrics;
+    let steps = rf.steps();
+    let bound_ok = c.bound.min(f64::MAX);
+    div.fill(-1);
+    // The initial state beyond the bound: every lane diverged at sample 0, as `simulate` reports it.
+    if c.x0.iter().chain(c.xh0).any(|v| !(v.abs() <= c.bound)) {
+        div.fill(0);
+        Acc::<V>::new(rf).finish(set, rf, u32::MAX, out);
+        return false;
+    }
+    // The coefficients as lane vectors: shared ones splatted, per-lane ones loaded.
+    let (f, b, h) = (splat::<V>(&c.f[..n * n]), splat::<V>(&c.b[..n]), splat::<V>(&c.h[..n]));
+    let (g, gm) = (load::<V>(&bt.g[..n], first), load::<V>(&bt.gm[..n], first));
+    let (ap, bp, cp) = (
+        load::<V>(&bt.ap[..np * np], first),
+        load::<V>(&bt.bp[..np], first),
+        load::<V>(&bt.cp[..np], first),
+    );
+    let coefs = Coefs {
+        f: &f,
+        b: &b,
+        h: &h,
+        g: &g,
+        gm: &gm,
+        inv_gb: lanes(&bt.inv_gb, first),
+        k: lanes(&bt.k, first),
+        inv_phi: lanes(&bt.inv_phi, first),
+        ap: &ap,
+        bp: &bp,
+        cp: &cp,
+        u_max: c.u_max,
+        disturbed: !matches!(c.w, Exo::Zero),
+        noisy: !matches!(c.v, Exo::Zero),
+    };
+    let phi = lanes::<V>(&bt.phi, first);
+    let zero = V::splat(0.0);
+    let mut ring = vec![zero; 2 * (bt.observer_delay + 1) + bt.input_delay + 1];
+    let (u_obs, rest) = ring.split_at_mut(bt.observer_delay + 1);
+    let (y_obs, u_in) = rest.split_at_mut(bt.observer_delay + 1);
+    let mut rings = Rings::new(u_obs, y_obs, u_in);
+    let (mut x, mut xh) = (o.snp::<V>(), o.sn::<V>());
+    for (xi, &v) in x.as_mut().iter_mut().zip(c.x0) {
+        *xi = V::splat(v);
+    }
+    for (xi, &v) in xh.as_mut().iter_mut().zip(c.xh0) {
+        *xi = V::splat(v);
+    }
+    let mut gen_w: Vec<Gaussian> = (0..w)
+        .map(|l| Gaussian::new(bt.seed[first + l], DISTURBANCE_STREAM))
+        .collect();
+    let mut gen_v: Vec<Gaussian> = (0..w)
+        .map(|l| Gaussian::new(bt.seed[first + l], NOISE_STREAM))
+        .collect();
+    let (w_level, v_level) = (lanes::<V>(&bt.w_level, first), lanes::<V>(&bt.v_level, first));
+    let mut gxd = g_xd(coefs.g, &c.xd[..n]);
+    let mut acc = Acc::<V>::new(rf);
+    let all = if w == 32 { u32::MAX } else { (1u32 << w) - 1 };
+    let (mut alive, mut sum) = (all, zero);
+    let limit = V::splat((1.0 - 1e-6) * (bound_ok * bound_ok).min(f64::MAX));
+    let mut draws = [0.0; 16];
+    for k in 0..steps {
+        let wk = exo(c.w, k, w_level, &mut gen_w, &mut draws);
+        let vk = exo(c.v, k, v_level, &mut gen_v, &mut draws);
+        let xd1 = &c.xd[(k + 1) * n..(k + 2) * n];
+        let s = step(o, &coefs, x.as_mut(), xh.as_mut(), &mut gxd, &mut rings, k, xd1, wk, vk);
+        acc.push(set, k, k + 1 == steps, rf.r[k], s.y, s.u, s.s, phi);
+        if CHECKED {
+            let ok = V::bits(ok_mask(&x.as_ref()[..np], &xh.as_ref()[..n], &s, bound_ok));
+            let newly = alive & !ok;
+            if newly != 0 {
+                for l in 0..w {
+                    if newly >> l & 1 == 1 {
+                        div[l] = k as i64;
+                    }
+                }
+                alive &= ok;
+                if alive == 0 {
+                    break;
+                }
+            }
+        } else {
+            // Two short chains per sample and one addition carried from sample to sample.
+            let (xs, xhs) = (&x.as_ref()[..np], &xh.as_ref()[..n]);
+            let mut p = s.y.fma(s.y, s.u.mul(s.u));
+            for i in 0..np {
+                p = xs[i].fma(xs[i], p);
+            }
+            let mut q = xhs[0].mul(xhs[0]);
+            for i in 1..n {
+                q = xhs[i].fma(xhs[i], q);
+            }
+            sum = sum.add(p.add(q));
+            if k % 32 == 31 && V::bits(sum.le(limit)) == 0 {
+                return true;
+            }
+        }
+    }
+    if !CHECKED && V::bits(sum.le(limit)) != all {
+        return true;
+    }
+    acc.finish(set, rf, all & !alive, out);
+    false
+}

@@ -1,0 +1,280 @@
+//! The arithmetic of the loop on `W` simulations at once: one lane (`f64`, for [`crate::simulate`]) or a SIMD
+//! vector of 4 (AVX2 + FMA) or 8 (AVX-512) lanes (for sweeps).
+//!
+//! The step of [`crate::sim::step`] is written once, generic over [`Lanes`]; every implementation computes each
+//! operation exactly as IEEE 754 defines it for one `f64`, lane by lane, so one lane of a vector and the scalar
+//! type give the same bits. In particular:
+//!
+//! * [`Lanes::fma`] is the fused multiply-add `a·b + c` with one rounding (`f64::mul_add`, which is correctly
+//!   rounded on every target; the vector types use the FMA instructions);
+//! * [`Lanes::max`] and [`Lanes::min`] have the semantics of the x86 `maxpd`/`minpd` instructions,
+//!   `max(a, b) = if a > b { a } else { b }` and `min(a, b) = if a < b { a } else { b }` (so a NaN first operand
+//!   gives the second), written out the same way for the scalar type.
+//!
+//! The vector types are only ever used inside functions compiled with the matching target features (see
+//! [`crate::sim::kernel`]); their methods are `#[inline(always)]` so that the intrinsics inline there.
+
+/// `W` values of `f64` and the operations the loop needs.
+pub(crate) trait Lanes: Copy {
+    /// Number of lanes.
+    const W: usize;
+    /// A per-lane truth value.
+    type Mask: Copy;
+    fn splat(v: f64) -> Self;
+    /// The first `W` values of `s`.
+    fn load(s: &[f64]) -> Self;
+    /// Into the first `W` values of `s`.
+    fn store(self, s: &mut [f64]);
+    fn add(self, o: Self) -> Self;
+    fn sub(self, o: Self) -> Self;
+    fn mul(self, o: Self) -> Self;
+    /// `self · b + c`, rounded once.
+    fn fma(self, b: Self, c: Self) -> Self;
+    /// `if self > o { self } else { o }`.
+    fn max(self, o: Self) -> Self;
+    /// `if self < o { self } else { o }`.
+    fn min(self, o: Self) -> Self;
+    fn abs(self) -> Self;
+    /// `self <= o` (false for NaN).
+    fn le(self, o: Self) -> Self::Mask;
+    /// `self > o` (false for NaN).
+    fn gt(self, o: Self) -> Self::Mask;
+    fn and(a: Self::Mask, b: Self::Mask) -> Self::Mask;
+    /// `if m { a } else { b }`, lane by lane.
+    fn select(m: Self::Mask, a: Self, b: Self) -> Self;
+    /// Bit `l` set where lane `l` of `m` is true.
+    fn bits(m: Self::Mask) -> u32;
+}
+
+impl Lanes for f64 {
+    const W: usize = 1;
+    type Mask = bool;
+    #[inline(always)]
+    fn splat(v: f64) -> Self {
+        v
+    }
+    #[inline(always)]
+    fn load(s: &[f64]) -> Self {
+        s[0]
+    }
+    #[inline(always)]
+    fn store(self, s: &mut [f64]) {
+        s[0] = self;
+    }
+    #[inline(always)]
+    fn add(self, o: Self) -> Self {
+        self + o
+    }
+    #[inline(always)]
+    fn sub(self, o: Self) -> Self {
+        self - o
+    }
+    #[inline(always)]
+    fn mul(self, o: Self) -> Self {
+        self * o
+    }
+    #[inline(always)]
+    fn fma(self, b: Self, c: Self) -> Self {
+        self.mul_add(b, c)
+    }
+    #[inline(always)]
+    fn max(self, o: Self) -> Self {
+        if self > o {
+            self
+        } else {
+            o
+        }
+    }
+    #[inline(always)]
+    fn min(self, o: Self) -> Self {
+        if self < o {
+            self
+        } else {
+            o
+        }
+    }
+    #[inline(always)]
+    fn abs(self) -> Self {
+        f64::abs(self)
+    }
+    #[inline(always)]
+    fn le(self, o: Self) -> bool {
+        self <= o
+    }
+    #[inline(always)]
+    fn gt(self, o: Self) -> bool {
+        self > o
+    }
+    #[inline(always)]
+    fn and(a: bool, b: bool) -> bool {
+        a & b
+    }
+    #[inline(always)]
+    fn select(m: bool, a: Self, b: Self) -> Self {
+        if m {
+            a
+        } else {
+            b
+        }
+    }
+    #[inline(always)]
+    fn bits(m: bool) -> u32 {
+        m as u32
+    }
+}
+
+#[cfg(target_arch = "x86_64")]
+pub(crate) use x86::{F64x4, F64x8};
+
+#[cfg(target_arch = "x86_64")]
+mod x86 {
+    // SAFETY (every `unsafe` block of this module): the intrinsics need AVX2 + FMA (F64x4) or AVX-512F (F64x8);
+    // these types are only constructed inside functions compiled with those target features, which are only
+    // called after `is_x86_feature_detected!` confirmed them (crate::sim::kernel). Loads and stores check the
+    // slice length first.
+    use super::Lanes;
+    use std::arch::x86_64::*;
+
+    /// Four lanes in an AVX register.
+    #[derive(Clone, Copy)]
+    pub(crate) struct F64x4(__m256d);
+
+    impl Lanes for F64x4 {
+        const W: usize = 4;
+        type Mask = __m256d;
+        #[inline(always)]
+        fn splat(v: f64) -> Self {
+            unsafe { F64x4(_mm256_set1_pd(v)) }
+        }
+        #[inline(always)]
+        fn load(s: &[f64]) -> Self {
+            assert!(s.len() >= 4);
+            unsafe { F64x4(_mm256_loadu_pd(s.as_ptr())) }
+        }
+        #[inline(always)]
+        fn store(self, s: &mut [f64]) {
+            assert!(s.len() >= 4);
+            unsafe { _mm256_storeu_pd(s.as_mut_ptr(), self.0) }
+        }
+        #[inline(always)]
+        fn add(self, o: Self) -> Self {
+            unsafe { F64x4(_mm256_add_pd(self.0, o.0)) }
+        }
+        #[inline(always)]
+        fn sub(self, o: Self) -> Self {
+            unsafe { F64x4(_mm256_sub_pd(self.0, o.0)) }
+        }
+        #[inline(always)]
+        fn mul(self, o: Self) -> Self {
+            unsafe { F64x4(_mm256_mul_pd(self.0, o.0)) }
+        }
+        #[inline(always)]
+        fn fma(self, b: Self, c: Self) -> Self {
+            unsafe { F64x4(_mm256_fmadd_pd(self.0, b.0, c.0)) }
+        }
+        #[inline(always)]
+        fn max(self, o: Self) -> Self {
+            unsafe { F64x4(_mm256_max_pd(self.0, o.0)) }
+        }
+        #[inline(always)]
+        fn min(self, o: Self) -> Self {
+            unsafe { F64x4(_mm256_min_pd(self.0, o.0)) }
+        }
+        #[inline(always)]
+        fn abs(self) -> Self {
+            unsafe { F64x4(_mm256_andnot_pd(_mm256_set1_pd(-0.0), self.0)) }
+        }
+        #[inline(always)]
+        fn le(self, o: Self) -> __m256d {
+            unsafe { _mm256_cmp_pd::<_CMP_LE_OQ>(self.0, o.0) }
+        }
+        #[inline(always)]
+        fn gt(self, o: Self) -> __m256d {
+            unsafe { _mm256_cmp_pd::<_CMP_GT_OQ>(self.0, o.0) }
+        }
+        #[inline(always)]
+        fn and(a: __m256d, b: __m256d) -> __m256d {
+            unsafe { _mm256_and_pd(a, b) }
+        }
+        #[inline(always)]
+        fn select(m: __m256d, a: Self, b: Self) -> Self {
+            unsafe { F64x4(_mm256_blendv_pd(b.0, a.0, m)) }
+        }
+        #[inline(always)]
+        fn bits(m: __m256d) -> u32 {
+            unsafe { _mm256_movemask_pd(m) as u32 }
+        }
+    }
+
+    /// Eight lanes in an AVX-512 register.
+    #[derive(Clone, Copy)]
+    pub(crate) struct F64x8(__m512d);
+
+    impl Lanes for F64x8 {
+        const W: usize = 8;
+        type Mask = __mmask8;
+        #[inline(always)]
+        fn splat(v: f64) -> Self {
+            unsafe { F64x8(_mm512_set1_pd(v)) }
+        }
+        #[inline(always)]
+        fn load(s: &[f64]) -> Self {
+            assert!(s.len() >= 8);
+            unsafe { F64x8(_mm512_loadu_pd(s.as_ptr())) }
+        }
+        #[inline(always)]
+        fn store(self, s: &mut [f64]) {
+            assert!(s.len() >= 8);
+            unsafe { _mm512_storeu_pd(s.as_mut_ptr(), self.0) }
+        }
+        #[inline(always)]
+        fn add(self, o: Self) -> Self {
+            unsafe { F64x8(_mm512_add_pd(self.0, o.0)) }
+        }
+        #[inline(always)]
+        fn sub(self, o: Self) -> Self {
+            unsafe { F64x8(_mm512_sub_pd(self.0, o.0)) }
+        }
+        #[inline(always)]
+        fn mul(self, o: Self) -> Self {
+            unsafe { F64x8(_mm512_mul_pd(self.0, o.0)) }
+        }
+        #[inline(always)]
+        fn fma(self, b: Self, c: Self) -> Self {
+            unsafe { F64x8(_mm512_fmadd_pd(self.0, b.0, c.0)) }
+        }
+        #[inline(always)]
+        fn max(self, o: Self) -> Self {
+            // vmaxpd: `a > b ? a : b`, the second operand for a NaN or for two zeros (tested in kernel.rs).
+            unsafe { F64x8(_mm512_max_pd(self.0, o.0)) }
+        }
+        #[inline(always)]
+        fn min(self, o: Self) -> Self {
+            unsafe { F64x8(_mm512_min_pd(self.0, o.0)) }
+        }
+        #[inline(always)]
+        fn abs(self) -> Self {
+            unsafe { F64x8(_mm512_abs_pd(self.0)) }
+        }
+        #[inline(always)]
+        fn le(self, o: Self) -> __mmask8 {
+            unsafe { _mm512_cmp_pd_mask::<_CMP_LE_OQ>(self.0, o.0) }
+        }
+        #[inline(always)]
+        fn gt(self, o: Self) -> __mmask8 {
+            unsafe { _mm512_cmp_pd_mask::<_CMP_GT_OQ>(self.0, o.0) }
+        }
+        #[inline(always)]
+        fn and(a: __mmask8, b: __mmask8) -> __mmask8 {
+            a & b
+        }
+        #[inline(always)]
+        fn select(m: __mmask8, a: Self, b: Self) -> Self {
+            unsafe { F64x8(_mm512_mask_blend_pd(m, b.0, a.0)) }
+        }
+        #[inline(always)]
+        fn bits(m: __mmask8) -> u32 {
+            m as u32
+        }
+    }
+}
