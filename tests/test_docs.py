@@ -42,15 +42,19 @@ def test_all_is_complete():
 
 
 def test_core_stubs_match_the_extension():
-    """``_core.pyi`` declares exactly what ``_core`` exports (functions and exception classes)."""
+    """``_core.pyi`` declares exactly what ``_core`` exports: functions with their parameters, classes, the
+    exception classes of ``_core.ERRORS`` (name, parent and docstring, in table order) and the constants."""
     import ast
+    import inspect
     from pathlib import Path
 
     from obdsmc import _core
 
     tree = ast.parse((Path(obdsmc.__file__).parent / "_core.pyi").read_text(encoding="utf-8"))
     stub_funcs = {n.name for n in tree.body if isinstance(n, ast.FunctionDef)}
-    stub_classes = {n.name for n in tree.body if isinstance(n, ast.ClassDef)}
+    classes = [n for n in tree.body if isinstance(n, ast.ClassDef)]
+    # TypedDicts (the scenario) describe arguments; they are not exported.
+    stub_classes = {n.name for n in classes if not any(ast.unparse(b) == "TypedDict" for b in n.bases)}
     core_funcs = {n for n in dir(_core) if callable(getattr(_core, n)) and not isinstance(getattr(_core, n), type)
                   and not n.startswith("_")}
     core_classes = {n for n in dir(_core) if isinstance(getattr(_core, n), type)}
@@ -58,8 +62,20 @@ def test_core_stubs_match_the_extension():
     assert stub_classes == core_classes
     for name in stub_funcs:
         stub = next(n for n in tree.body if isinstance(n, ast.FunctionDef) and n.name == name)
-        import inspect
-
         sig = inspect.signature(getattr(_core, name))
         assert [a.arg for a in stub.args.args] == list(sig.parameters), name
+
+    errors = [(n.name, ast.unparse(n.bases[0]), ast.get_docstring(n)) for n in classes
+              if n.name in {row[0] for row in _core.ERRORS}]
+    assert errors == [tuple(row) for row in _core.ERRORS]
+    assert errors[0][:2] == ("ObdsmcError", "ValueError")
+    assert all(parent == "ObdsmcError" for _, parent, _ in errors[1:])
+    for name, parent, doc in _core.ERRORS:
+        cls = getattr(_core, name)
+        assert cls.__mro__[1].__name__ == parent and cls.__doc__ == doc and getattr(obdsmc, name) is cls
+
+    stub_consts = {n.target.id for n in tree.body if isinstance(n, ast.AnnAssign) and isinstance(n.target, ast.Name)}
+    core_consts = {n for n in dir(_core) if not n.startswith("_") and not callable(getattr(_core, n))
+                   and not inspect.ismodule(getattr(_core, n))}
+    assert stub_consts == core_consts | {"__version__"}
     assert (Path(obdsmc.__file__).parent / "py.typed").exists()

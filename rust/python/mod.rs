@@ -1,121 +1,22 @@
 //! The Python bindings: the only PyO3 code in the crate (feature `python`).
 //!
 //! Each function converts NumPy arrays to nalgebra matrices, calls the core, converts the result back, and maps
-//! [`Error`] variants to the exception classes below. The Python package (`python/obdsmc`) coerces user input
-//! (1-D or 2-D vectors, scalar weights, complex poles) before calling in, so these functions take float64
-//! arrays of fixed rank. A panic inside the core (a bug) is caught and raised as `RuntimeError`, never as a
+//! [`Error`] variants to the exception classes of [`errors`] (one table). The Python package (`python/obdsmc`)
+//! coerces user input (1-D or 2-D vectors, scalar weights, complex poles) before calling in, so these functions
+//! take float64 arrays of fixed rank. A panic inside the core (a bug) is caught and raised as `RuntimeError`, never as a
 //! crash. The design routines take microseconds, less than releasing the GIL costs, so they keep it.
 
-use std::panic::{catch_unwind, AssertUnwindSafe};
+mod errors;
 
 use nalgebra::{DMatrix, DVector};
 use numpy::ndarray::Array2;
 use numpy::{Complex64, IntoPyArray, PyArray1, PyArray2, PyReadonlyArray1, PyReadonlyArray2};
-use pyo3::exceptions::{PyRuntimeError, PyValueError};
+use pyo3::exceptions::PyRuntimeError;
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
 use crate::error::Error;
-
-pyo3::create_exception!(
-    obdsmc,
-    ObdsmcError,
-    PyValueError,
-    "Base class of every error obdsmc raises (a ValueError)."
-);
-pyo3::create_exception!(
-    obdsmc,
-    ShapeError,
-    ObdsmcError,
-    "An argument has the wrong shape, is empty, or does not match another."
-);
-pyo3::create_exception!(
-    obdsmc,
-    NonFiniteError,
-    ObdsmcError,
-    "An argument holds NaN or infinity."
-);
-pyo3::create_exception!(
-    obdsmc,
-    ParameterError,
-    ObdsmcError,
-    "A scalar parameter is outside its domain."
-);
-pyo3::create_exception!(
-    obdsmc,
-    PoleError,
-    ObdsmcError,
-    "Desired poles: wrong number, or a complex pole without its conjugate."
-);
-pyo3::create_exception!(
-    obdsmc,
-    NotControllableError,
-    ObdsmcError,
-    "(A, B) is not controllable, or numerically too close to it."
-);
-pyo3::create_exception!(
-    obdsmc,
-    NotObservableError,
-    ObdsmcError,
-    "(A, C) is not observable, or numerically too close to it."
-);
-pyo3::create_exception!(
-    obdsmc,
-    WeightError,
-    ObdsmcError,
-    "A weight or covariance is not symmetric, not (semi)definite, or has a bad partition."
-);
-pyo3::create_exception!(
-    obdsmc,
-    RiccatiError,
-    ObdsmcError,
-    "The Riccati equation has no stabilising solution."
-);
-pyo3::create_exception!(
-    obdsmc,
-    SurfaceError,
-    ObdsmcError,
-    "The sliding surface is unusable (G B = 0)."
-);
-pyo3::create_exception!(
-    obdsmc,
-    NumericalError,
-    ObdsmcError,
-    "A numerical routine failed to converge or overflowed."
-);
-
-fn to_py(e: Error) -> PyErr {
-    let msg = e.to_string();
-    match e {
-        Error::Shape { .. } => ShapeError::new_err(msg),
-        Error::NonFinite { .. } => NonFiniteError::new_err(msg),
-        Error::Parameter { .. } => ParameterError::new_err(msg),
-        Error::Poles { .. } => PoleError::new_err(msg),
-        Error::NotControllable { .. } => NotControllableError::new_err(msg),
-        Error::NotObservable { .. } => NotObservableError::new_err(msg),
-        Error::Weight { .. } => WeightError::new_err(msg),
-        Error::Riccati { .. } => RiccatiError::new_err(msg),
-        Error::Surface { .. } => SurfaceError::new_err(msg),
-        Error::Numerical { .. } => NumericalError::new_err(msg),
-    }
-}
-
-/// Runs a core call, mapping its error and catching any panic.
-fn run<T>(f: impl FnOnce() -> crate::Result<T>) -> PyResult<T> {
-    match catch_unwind(AssertUnwindSafe(f)) {
-        Ok(r) => r.map_err(to_py),
-        Err(p) => {
-            let what = p
-                .downcast_ref::<&str>()
-                .map(|s| s.to_string())
-                .or_else(|| p.downcast_ref::<String>().cloned())
-                .unwrap_or_else(|| "unknown panic".to_string());
-            Err(PyRuntimeError::new_err(format!(
-                "obdsmc internal error (please report): {what}"
-            )))
-        }
-    }
-}
+use errors::{run, ParameterError, ShapeError};
 
 fn mat(a: &PyReadonlyArray2<'_, f64>) -> DMatrix<f64> {
     let v = a.as_array();
@@ -904,18 +805,7 @@ fn simd_level() -> (&'static str, usize) {
 
 #[pymodule]
 fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
-    let py = m.py();
-    m.add("ObdsmcError", py.get_type::<ObdsmcError>())?;
-    m.add("ShapeError", py.get_type::<ShapeError>())?;
-    m.add("NonFiniteError", py.get_type::<NonFiniteError>())?;
-    m.add("ParameterError", py.get_type::<ParameterError>())?;
-    m.add("PoleError", py.get_type::<PoleError>())?;
-    m.add("NotControllableError", py.get_type::<NotControllableError>())?;
-    m.add("NotObservableError", py.get_type::<NotObservableError>())?;
-    m.add("WeightError", py.get_type::<WeightError>())?;
-    m.add("RiccatiError", py.get_type::<RiccatiError>())?;
-    m.add("SurfaceError", py.get_type::<SurfaceError>())?;
-    m.add("NumericalError", py.get_type::<NumericalError>())?;
+    errors::register(m)?;
     m.add_function(wrap_pyfunction!(ctrb, m)?)?;
     m.add_function(wrap_pyfunction!(charpoly, m)?)?;
     m.add_function(wrap_pyfunction!(canonical_form, m)?)?;
