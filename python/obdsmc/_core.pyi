@@ -4,8 +4,11 @@ These functions take float64 arrays of fixed rank (the Python wrappers in :mod:`
 input first) and raise the exception classes below.
 """
 
+from typing import TypedDict
+
 import numpy as np
 import numpy.typing as npt
+from typing_extensions import Required
 
 __version__: str
 
@@ -49,8 +52,35 @@ class NumericalError(ObdsmcError):
 
 ERRORS: tuple[tuple[str, str, str], ...]
 
+class Scenario(TypedDict, total=False):
+    """One run (the scenario contract of issue 9). A missing key or ``None`` takes the default; unknown keys are
+    a ``ParameterError``."""
+
+    A: Required[F64]  # (n, n) design model
+    B: Required[F64]  # (n,)
+    C: Required[F64]  # (n,)
+    H: Required[F64]  # (n,) observer gain
+    G: Required[F64]  # (n,) surface (robust_search: a placeholder)
+    K: Required[float]
+    phi: Required[float]
+    plant_A: F64 | None  # (np, np); the true plant defaults to the design model
+    plant_B: F64 | None  # (np,)
+    plant_C: F64 | None  # (np,)
+    xd: F64 | None  # (N + 1, n); required by simulate, SweepPlan and trajectory_metrics
+    ts: float | None  # 1.0
+    x0: F64 | None  # (np,), zeros
+    xh0: F64 | None  # (n,), zeros
+    observer_delay: int | None  # 0
+    input_delay: int | None  # 0
+    u_max: float | None
+    divergence_bound: float | None  # 1e6
+    disturbance: F64 | None  # (N,) samples
+    disturbance_std: float | None  # white noise (exclusive with the samples)
+    noise: F64 | None  # (N,) samples
+    noise_std: float | None
+    seed: int | None  # [0, 2**64), 0
+
 def ctrb(a: F64, b: F64) -> F64: ...
-def charpoly(a: F64) -> F64: ...
 def canonical_form(a: F64, b: F64) -> tuple[F64, F64, F64, float, float]: ...
 def acker(a: F64, b: F64, poles: C128) -> F64: ...
 def dare(a: F64, b: F64, q: F64, r: F64) -> tuple[F64, float, int]: ...
@@ -63,31 +93,17 @@ def design_report(a: F64, b: F64, g: F64, gamma: float) -> dict[str, object]: ..
 def observer_gain(a: F64, c: F64, poles: C128) -> F64: ...
 def kalman_gain(a: F64, c: F64, qn: F64, rn: F64) -> F64: ...
 def c2d(ac: F64, bc: F64, ts: float) -> tuple[F64, F64]: ...
-Design = tuple[F64, F64, F64, F64, F64, float, float]  # (A, B, C, H, G, K, phi)
-Plant = tuple[F64, F64, F64]  # (A, B, C)
-
-def simulate(
-    design: Design, plant: Plant, xd: F64, x0: F64,
-    xh0: F64, observer_delay: int, input_delay: int, u_max: float | None, divergence_bound: float,
-    disturbance: F64 | None, disturbance_std: float | None, noise: F64 | None, noise_std: float | None, seed: int,
-) -> dict[str, object]: ...
-def loop_matrix(
-    design: Design, plant: Plant, observer_delay: int, input_delay: int,
-) -> tuple[F64, list[tuple[int, int]]]: ...
-def loop_stability(
-    design: Design, plant: Plant, observer_delay: int, input_delay: int,
-) -> tuple[C128, float, tuple[float, float], str, float]: ...
-def delay_rhos(
-    design: Design, plant: Plant, kind: str, max_delay: int, other: int,
-) -> F64: ...
+def simulate(scenario: Scenario) -> dict[str, object]: ...
+def loop_matrix(scenario: Scenario) -> tuple[F64, list[tuple[int, int]]]: ...
+def loop_stability(scenario: Scenario) -> tuple[C128, float, tuple[float, float], str, float]: ...
+def delay_rhos(scenario: Scenario, kind: str, max_delay: int) -> F64: ...
 def robust_search(
-    a: F64, b: F64, c: F64, h: F64, phi: float, ap: F64, bp: F64, cp: F64, observer_delay: int, input_delay: int,
-    xd: F64 | None, family: str, bounds: list[tuple[float, float]], samples: int, rounds: int, seed: int,
+    scenario: Scenario, family: str, bounds: list[tuple[float, float]], samples: int, rounds: int, search_seed: int,
 ) -> tuple[F64, F64, F64, int, F64]: ...
 def lqsmc_batch(a: F64, b: F64, qs: F64) -> tuple[F64, list[str]]: ...
 def place_g_batch(a: F64, b: F64, poles: C128) -> tuple[F64, list[str]]: ...
 def trajectory_metrics(
-    metrics: list[str], c: F64, xd: F64, ts: float, y: F64, u: F64, s: F64, phi: float, diverged: bool,
+    metrics: list[str], scenario: Scenario, y: F64, u: F64, s: F64, diverged: bool,
 ) -> list[float]: ...
 def simd_level() -> tuple[str, int]: ...
 
@@ -95,10 +111,7 @@ class SweepPlan:
     """A validated sweep; ``run`` simulates a range of its points with the GIL released."""
 
     def __init__(
-        self, design: Design, plant: Plant, xd: F64, ts: float, x0: F64, xh0: F64, observer_delay: int,
-        input_delay: int, u_max: float | None, divergence_bound: float, disturbance: F64 | None,
-        disturbance_std: float | None, noise: F64 | None, noise_std: float | None, seed: int, metrics: list[str],
-        groups: list[list[tuple[str, object]]], threads: int | None,
+        self, scenario: Scenario, metrics: list[str], groups: list[list[tuple[str, object]]], threads: int | None,
     ) -> None: ...
     def __len__(self) -> int: ...
     @property

@@ -20,7 +20,7 @@ import numpy as np
 
 from obdsmc import _core
 from obdsmc._core import ParameterError
-from obdsmc.control import Controller, Model, _delay, _seed
+from obdsmc.control import Controller, Model, _delay, _scenario, _seed
 
 __all__ = [
     "DelayMargin",
@@ -120,7 +120,7 @@ def loop_matrix(controller, *, plant=None, observer_delay=0, input_delay=0) -> L
     ((6, 6), slice(4, 5, None))
     """
     od, idl = _loop_delay(observer_delay, "observer_delay"), _loop_delay(input_delay, "input_delay")
-    mat, layout = _core.loop_matrix(*_args(controller, plant), od, idl)
+    mat, layout = _core.loop_matrix(_scenario(*_args(controller, plant), observer_delay=od, input_delay=idl))
     names = ("plant", "estimate", "u_line", "y_line")
     return LoopMatrix(mat, {k: slice(a, b) for k, (a, b) in zip(names, layout)}, od, idl)
 
@@ -184,7 +184,8 @@ def stability(controller, *, plant=None, observer_delay=0, input_delay=0) -> Sta
     (0.9144, 'A_eq')
     """
     od, idl = _loop_delay(observer_delay, "observer_delay"), _loop_delay(input_delay, "input_delay")
-    ev, rho, dom, part, dist = _core.loop_stability(*_args(controller, plant), od, idl)
+    ev, rho, dom, part, dist = _core.loop_stability(_scenario(*_args(controller, plant), observer_delay=od,
+                                                              input_delay=idl))
     return Stability(ev, rho, rho < 1.0, complex(*dom), part, dist)
 
 
@@ -243,7 +244,8 @@ def delay_margin(controller, *, plant=None, kind="observer", max_delay=20, other
         raise ParameterError(f"kind: must be 'observer' or 'input', got {kind!r}")
     md = _loop_delay(max_delay, "max_delay")
     other = _loop_delay(other_delay, "other_delay")
-    rhos = _core.delay_rhos(*_args(controller, plant), kind, md, other)
+    held = "input_delay" if kind == "observer" else "observer_delay"
+    rhos = _core.delay_rhos(_scenario(*_args(controller, plant), **{held: other}), kind, md)
     unstable = np.flatnonzero(~(rhos < 1.0))
     first = int(unstable[0]) if unstable.size else len(rhos)
     return DelayMargin(kind, first - 1 if first > 0 else None, rhos)
@@ -319,8 +321,8 @@ def _robust(family, model, H, plant, observer_delay, input_delay, phi, xd, bound
     if xd is not None:
         xd = np.ascontiguousarray(v.matrix(xd, "xd"))
     params, rho, cost, best, G = _core.robust_search(
-        model.A, model.B, model.C, H, phi, p.A, p.B, p.C, od, idl, xd, family, bounds, int(samples), int(rounds),
-        int(seed))
+        _scenario((model.A, model.B, model.C, H, np.ones(model.n), 0.0, phi), (p.A, p.B, p.C), observer_delay=od,
+                  input_delay=idl, xd=xd), family, bounds, int(samples), int(rounds), int(seed))
     gamma = float(params[best, -1])
     if not np.isfinite(rho[best]):
         raise _core.NumericalError("no candidate design in the searched box could be computed")

@@ -409,6 +409,15 @@ def _delay(x, name):
     return int(x)
 
 
+def _scenario(design, plant=None, **keys):
+    """The scenario dict of ``_core`` (issue 9's contract) from the tuples ``(A, B, C, H, G, K, phi)`` and, if the
+    true plant is not the design model, ``(A, B, C)``."""
+    scenario = dict(zip(("A", "B", "C", "H", "G", "K", "phi"), design))
+    if plant is not None:
+        scenario.update(zip(("plant_A", "plant_B", "plant_C"), plant))
+    return {**scenario, **keys}
+
+
 def simulate(controller, xd, *, plant=None, observer_delay=0, input_delay=0, x0=None, xh0=None,
              disturbance=None, noise=None, u_max=None, seed=0, divergence_bound=1e6) -> Trajectory:
     """Run the OBDSMC loop for ``N = len(xd) - 1`` samples.
@@ -488,8 +497,9 @@ def simulate(controller, xd, *, plant=None, observer_delay=0, input_delay=0, x0=
     umax = None if u_max is None else v.scalar(u_max, "u_max")
     bound = v.scalar(divergence_bound, "divergence_bound")
     seed = _seed(seed)
-    out = _core.simulate(controller._core_design(), (p.A, p.B, p.C), xd, x0, xh0, od, idl, umax, bound, w, w_std,
-                         nz, nz_std, seed)
+    out = _core.simulate(_scenario(controller._core_design(), (p.A, p.B, p.C), xd=xd, x0=x0, xh0=xh0,
+                                   observer_delay=od, input_delay=idl, u_max=umax, divergence_bound=bound,
+                                   disturbance=w, disturbance_std=w_std, noise=nz, noise_std=nz_std, seed=seed))
     length = out["u"].shape[0]
     return Trajectory(
         t=np.arange(length) * m.Ts,

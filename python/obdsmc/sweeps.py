@@ -113,8 +113,8 @@ def metrics(trajectory, names=None) -> dict[str, float]:
     tr = trajectory
     ctl = tr.controller
     wanted = _default_metrics(tr.xd_full, ctl.model.C) if names is None else _metric_names(names)
-    vals = _core.trajectory_metrics(wanted, ctl.model.C, tr.xd_full, ctl.model.Ts, tr.y, tr.u, tr.s, ctl.phi,
-                                    tr.diverged)
+    vals = _core.trajectory_metrics(wanted, c._scenario(ctl._core_design(), xd=tr.xd_full, ts=ctl.model.Ts),
+                                    tr.y, tr.u, tr.s, tr.diverged)
     return dict(zip(wanted, vals))
 
 
@@ -716,8 +716,10 @@ def sweep(controller, xd, *, grid, zip=None, plant=None, observer_delay=0, input
             if axes[k].length == 0:
                 raise ShapeError(f"grid[{k!r}]: has no values")
     core_groups = [[("G" if k in ("Q", "poles") else k, axes[k].core) for k in keys] for keys in groups]
-    args = (controller._core_design(), (p.A, p.B, p.C), xd, m.Ts, x0, xh0, od, idl, umax, bound, w, w_std, nz, nz_std,
-            seed, names, core_groups, None if threads is None else int(threads))
+    args = (c._scenario(controller._core_design(), (p.A, p.B, p.C), xd=xd, ts=m.Ts, x0=x0, xh0=xh0, observer_delay=od,
+                        input_delay=idl, u_max=umax, divergence_bound=bound, disturbance=w, disturbance_std=w_std,
+                        noise=nz, noise_std=nz_std, seed=seed),
+            names, core_groups, None if threads is None else int(threads))
     plan = _core.SweepPlan(*args)
     failures = dict(plan.failures)
     surf_key = surface_keys[0] if surface_keys else None

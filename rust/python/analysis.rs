@@ -1,0 +1,119 @@
+//! Chapter 5: the boundary-layer loop matrix of a [`Scenario`], its stability, ρ over a delay range, and the
+//! seeded search for the surface of smallest ρ. The delay scans and the search release the GIL.
+
+use numpy::ndarray::Array2;
+use numpy::{IntoPyArray, PyArray1};
+use pyo3::prelude::*;
+
+use super::convert::{out_cvec, out_mat, C128s1, F64s1, F64s2, Scenario};
+use super::errors::{run, ParameterError};
+use crate::error::Error;
+
+/// The boundary-layer loop matrix and its layout `(plant, estimate, u_line, y_line)` as `(start, stop)` pairs.
+#[pyfunction]
+pub(super) fn loop_matrix<'py>(py: Python<'py>, scenario: Scenario) -> PyResult<(F64s2<'py>, Vec<(usize, usize)>)> {
+    let (d, p, o) = (&scenario.design, &scenario.plant, &scenario.options);
+    let lm = run(|| crate::loop_matrix(d, p, o.observer_delay, o.input_delay))?;
+    let l = &lm.layout;
+    let layout = vec![
+        (l.plant.start, l.plant.end),
+        (l.estimate.start, l.estimate.end),
+        (l.u_line.start, l.u_line.end),
+        (l.y_line.start, l.y_line.end),
+    ];
+    Ok((out_mat(py, &lm.m), layout))
+}
+
+/// `(eigenvalues, ρ, (re, im) of the dominant one, its part's name, nominal distance)`.
+type StabilityOut<'py> = (C128s1<'py>, f64, (f64, f64), &'static str, f64);
+
+/// Eigenvalues (by decreasing modulus), ρ, the dominant eigenvalue, its part's name and nominal distance.
+#[pyfunction]
+pub(super) fn loop_stability<'py>(py: Python<'py>, scenario: Scenario) -> PyResult<StabilityOut<'py>> {
+    let (d, p, o) = (&scenario.design, &scenario.plant, &scenario.options);
+    let s = run(|| crate::stability(d, p, o.observer_delay, o.input_delay))?;
+    Ok((
+        out_cvec(py, &s.eigenvalues),
+        s.rho,
+        (s.dominant.re, s.dominant.im),
+        s.dominant_part.name(),
+        s.nominal_distance,
+    ))
+}
+
+/// ρ of the loop for the varied delay 0..=max_delay (`kind` "observer" or "input"), the other delay held at the
+/// scenario's.
+#[pyfunction]
+pub(super) fn delay_rhos<'py>(
+    py: Python<'py>,
+    scenario: Scenario,
+    kind: &str,
+    max_delay: usize,
+) -> PyResult<F64s1<'py>> {
+    let o = &scenario.options;
+    let (kind, other) = match kind {
+        "observer" => (crate::DelayKind::Observer, o.input_delay),
+        "input" => (crate::DelayKind::Input, o.observer_delay),
+        other => {
+            return Err(ParameterError::new_err(format!(
+                "kind: must be 'observer' or 'input', got {other:?}"
+            )))
+        }
+    };
+    let (d, p) = (&scenario.design, &scenario.plant);
+    let r = py.detach(|| run(|| crate::delay_rhos(d, p, kind, max_delay, other)))?;
+    Ok(PyArray1::from_vec(py, r))
+}
+
+/// The robust search of `analysis::robust` over the surfaces of `family` for the scenario's model, `H`, `φ`,
+/// plant, delays and (optional) `xd` (its `G` and `K` are placeholders: each candidate sets them). Returns
+/// `(params (M x p), rho (M), cost (M), best index, G of best)`.
+#[pyfunction]
+pub(super) fn robust_search<'py>(
+    py: Python<'py>,
+    scenario: Scenario,
+    family: &str,
+    bounds: Vec<(f64, f64)>,
+    samples: usize,
+    rounds: usize,
+    search_seed: u64,
+) -> PyResult<(F64s2<'py>, F64s1<'py>, F64s1<'py>, usize, F64s1<'py>)> {
+    use crate::analysis::robust::{search, Family, Problem};
+    let family = match family {
+        "lqsmc" => Family::Lqsmc,
+        "place_g" => Family::PlaceG,
+        other => {
+            return Err(ParameterError::new_err(format!(
+                "family: must be 'lqsmc' or 'place_g', got {other:?}"
+            )))
+        }
+    };
+    let sc = &scenario;
+    let (all, best) = py.detach(|| {
+        run(|| {
+            let phi = sc.design.phi;
+            if !(phi.is_finite() && phi > 0.0) {
+                return Err(Error::parameter(
+                    "phi",
+                    format!("the boundary-layer thickness must be positive, got {phi}"),
+                ));
+            }
+            let prob = Problem {
+                design: sc.design.clone(),
+                plant: sc.plant.clone(),
+                observer_delay: sc.options.observer_delay,
+                input_delay: sc.options.input_delay,
+                xd: sc.xd_if_any(),
+                bounds,
+                family,
+            };
+            search(&prob, samples, rounds, search_seed)
+        })
+    })?;
+    let dim = all.first().map(|c| c.params.len()).unwrap_or(0);
+    let params = Array2::from_shape_fn((all.len(), dim), |(i, j)| all[i].params[j]).into_pyarray(py);
+    let rho = PyArray1::from_vec(py, all.iter().map(|c| c.rho).collect());
+    let cost = PyArray1::from_vec(py, all.iter().map(|c| c.cost).collect());
+    let g = PyArray1::from_slice(py, &all[best].g);
+    Ok((params, rho, cost, best, g))
+}

@@ -1,0 +1,341 @@
+//! Conversions across the boundary: NumPy arrays to nalgebra and back, and [`Scenario`], one run described by
+//! one Python `dict` (the contract of issue 9, `/work/contract.md`).
+//!
+//! The scenario's conversion checks only what Python types can get wrong: unknown keys (`ParameterError`, so that
+//! a typo is not ignored), missing required keys (`ParameterError`), the rank (`ShapeError`) and the type or dtype
+//! (`TypeError`) of each value, naming the key. The values themselves (shapes against each other, finiteness,
+//! domains, delay limits) are checked by the core, which names the argument.
+
+use nalgebra::{DMatrix, DVector};
+use numpy::ndarray::{Array2, Dimension};
+use numpy::{
+    Complex64, IntoPyArray, PyArray1, PyArray2, PyArrayDescrMethods, PyReadonlyArray, PyReadonlyArray1,
+    PyReadonlyArray2, PyUntypedArray, PyUntypedArrayMethods,
+};
+use pyo3::exceptions::{PyOverflowError, PyTypeError};
+use pyo3::prelude::*;
+use pyo3::types::{PyBool, PyDict};
+
+use super::errors::{ParameterError, ShapeError};
+
+/// A float64 array returned to Python.
+pub(super) type F64s1<'py> = Bound<'py, PyArray1<f64>>;
+/// A float64 matrix returned to Python.
+pub(super) type F64s2<'py> = Bound<'py, PyArray2<f64>>;
+/// A complex128 array returned to Python.
+pub(super) type C128s1<'py> = Bound<'py, PyArray1<Complex64>>;
+
+pub(super) fn mat(a: &PyReadonlyArray2<'_, f64>) -> DMatrix<f64> {
+    let v = a.as_array();
+    DMatrix::from_fn(v.nrows(), v.ncols(), |i, j| v[[i, j]])
+}
+
+pub(super) fn vec1(a: &PyReadonlyArray1<'_, f64>) -> DVector<f64> {
+    let v = a.as_array();
+    DVector::from_iterator(v.len(), v.iter().cloned())
+}
+
+pub(super) fn cvec(a: &PyReadonlyArray1<'_, Complex64>) -> Vec<Complex64> {
+    a.as_array().iter().cloned().collect()
+}
+
+pub(super) fn out_mat<'py>(py: Python<'py>, m: &DMatrix<f64>) -> F64s2<'py> {
+    Array2::from_shape_fn((m.nrows(), m.ncols()), |(i, j)| m[(i, j)]).into_pyarray(py)
+}
+
+pub(super) fn out_vec<'py>(py: Python<'py>, v: &DVector<f64>) -> F64s1<'py> {
+    PyArray1::from_slice(py, v.as_slice())
+}
+
+pub(super) fn out_cvec<'py>(py: Python<'py>, v: &[Complex64]) -> C128s1<'py> {
+    PyArray1::from_slice(py, v)
+}
+
+/// The keys a scenario may hold, in the contract's order.
+const KEYS: [&str; 23] = [
+    "A",
+    "B",
+    "C",
+    "H",
+    "G",
+    "K",
+    "phi",
+    "plant_A",
+    "plant_B",
+    "plant_C",
+    "xd",
+    "ts",
+    "x0",
+    "xh0",
+    "observer_delay",
+    "input_delay",
+    "u_max",
+    "divergence_bound",
+    "disturbance",
+    "disturbance_std",
+    "noise",
+    "noise_std",
+    "seed",
+];
+
+/// Desired states as given: `rows` row-major, `cols` values each.
+struct Xd {
+    cols: usize,
+    rows: Vec<f64>,
+}
+
+/// One run, converted from its Python dict into the core's types. A missing key, or a value of `None`, takes
+/// the default: the true plant is the design model, the initial states are zero, the loop options are
+/// [`crate::Options::default`], no exogenous signal, seed 0, `ts = 1`.
+pub(super) struct Scenario {
+    /// The controller: design model, `H`, `G`, `K`, `φ`.
+    pub design: crate::Design,
+    /// The true plant.
+    pub plant: crate::Plant,
+    /// Delays, actuator limit, divergence bound.
+    pub options: crate::Options,
+    /// Sampling period (for `settling_time`).
+    pub ts: f64,
+    /// Input disturbance: given samples or the standard deviation of white noise.
+    pub disturbance: crate::BaseSignal,
+    /// Measurement noise, likewise.
+    pub noise: crate::BaseSignal,
+    /// Seed of the generated noise.
+    pub seed: u64,
+    xd: Option<Xd>,
+    x0: Option<Vec<f64>>,
+    xh0: Option<Vec<f64>>,
+}
+
+impl Scenario {
+    /// The desired states, row-major; required, one column per state of the design model.
+    pub(super) fn xd(&self) -> PyResult<&[f64]> {
+        let xd = self.xd.as_ref().ok_or_else(|| missing("xd"))?;
+        let n = self.design.a.nrows();
+        if xd.cols != n {
+            return Err(ShapeError::new_err(format!(
+                "xd: must have one column per state of the design model ({n}), got {}",
+                xd.cols
+            )));
+        }
+        Ok(&xd.rows)
+    }
+
+    /// The desired states as given (row-major), if any, unchecked: the robust search checks them itself.
+    pub(super) fn xd_if_any(&self) -> Option<&[f64]> {
+        self.xd.as_ref().map(|x| x.rows.as_slice())
+    }
+
+    /// The initial plant state; zeros of order `np` by default.
+    pub(super) fn x0(&self, np: usize) -> Vec<f64> {
+        self.x0.clone().unwrap_or_else(|| vec![0.0; np])
+    }
+
+    /// The initial estimate; zeros of the design model's order by default.
+    pub(super) fn xh0(&self) -> Vec<f64> {
+        self.xh0.clone().unwrap_or_else(|| vec![0.0; self.design.a.nrows()])
+    }
+}
+
+/// The exogenous signal of a run, as the core's per-run [`crate::Signal`]: zero, the given samples, or white
+/// noise from `seed`.
+pub(super) fn signal(base: &crate::BaseSignal, seed: u64) -> crate::Signal<'_> {
+    match base {
+        crate::BaseSignal::None => crate::Signal::Zero,
+        crate::BaseSignal::Array(a) => crate::Signal::Array(a),
+        crate::BaseSignal::White(std) => crate::Signal::White { std: *std, seed },
+    }
+}
+
+fn name(key: &str) -> String {
+    format!("scenario['{key}']")
+}
+
+fn missing(key: &str) -> PyErr {
+    ParameterError::new_err(format!("scenario: missing key '{key}'"))
+}
+
+/// The value of a required key.
+fn req<T>(v: Option<T>, key: &str) -> PyResult<T> {
+    v.ok_or_else(|| missing(key))
+}
+
+fn type_name(v: &Bound<'_, PyAny>) -> String {
+    v.get_type()
+        .name()
+        .map(|n| n.to_string())
+        .unwrap_or_else(|_| "?".to_string())
+}
+
+/// The scenario dict, read key by key.
+struct Keys<'a, 'py>(&'a Bound<'py, PyDict>);
+
+impl<'py> Keys<'_, 'py> {
+    /// The value of `key`, or `None` if it is missing or `None`.
+    fn get(&self, key: &str) -> PyResult<Option<Bound<'py, PyAny>>> {
+        Ok(self.0.get_item(key)?.filter(|v| !v.is_none()))
+    }
+
+    /// A float64 array of rank `D`.
+    fn array<D: Dimension>(&self, key: &str) -> PyResult<Option<PyReadonlyArray<'py, f64, D>>> {
+        let Some(v) = self.get(key)? else {
+            return Ok(None);
+        };
+        let err = match v.extract::<PyReadonlyArray<'py, f64, D>>() {
+            Ok(a) => return Ok(Some(a)),
+            Err(e) => e,
+        };
+        let rank = D::NDIM.unwrap_or(0);
+        Err(match v.cast::<PyUntypedArray>() {
+            Ok(a) if a.ndim() != rank => {
+                let dims: Vec<String> = a.shape().iter().map(|d| d.to_string()).collect();
+                let shape = if dims.len() == 1 {
+                    format!("({},)", dims[0])
+                } else {
+                    format!("({})", dims.join(", "))
+                };
+                ShapeError::new_err(format!("{}: must be a {rank}-D array, got shape {shape}", name(key)))
+            }
+            Ok(a) if !a.dtype().is_equiv_to(&numpy::dtype::<f64>(v.py())) => PyTypeError::new_err(format!(
+                "{}: must be a float64 array, got dtype {}",
+                name(key),
+                a.dtype()
+            )),
+            Ok(_) => err, // the right array, but borrowed mutably elsewhere
+            Err(_) => PyTypeError::new_err(format!(
+                "{}: must be a float64 NumPy array, got {}",
+                name(key),
+                type_name(&v)
+            )),
+        })
+    }
+
+    fn vector(&self, key: &str) -> PyResult<Option<DVector<f64>>> {
+        Ok(self.array(key)?.map(|a| vec1(&a)))
+    }
+
+    fn matrix(&self, key: &str) -> PyResult<Option<DMatrix<f64>>> {
+        Ok(self.array(key)?.map(|a| mat(&a)))
+    }
+
+    fn float(&self, key: &str) -> PyResult<Option<f64>> {
+        let Some(v) = self.get(key)? else {
+            return Ok(None);
+        };
+        match v.extract::<f64>() {
+            Ok(x) if !v.is_instance_of::<PyBool>() => Ok(Some(x)),
+            _ => Err(PyTypeError::new_err(format!(
+                "{}: must be a float, got {}",
+                name(key),
+                type_name(&v)
+            ))),
+        }
+    }
+
+    fn uint(&self, key: &str) -> PyResult<Option<u64>> {
+        let Some(v) = self.get(key)? else {
+            return Ok(None);
+        };
+        if v.is_instance_of::<PyBool>() {
+            return Err(PyTypeError::new_err(format!(
+                "{}: must be an integer, got bool",
+                name(key)
+            )));
+        }
+        match v.extract::<u64>() {
+            Ok(x) => Ok(Some(x)),
+            Err(e) if e.is_instance_of::<PyOverflowError>(v.py()) => Err(ParameterError::new_err(format!(
+                "{}: must be a non-negative integer below 2**64, got {}",
+                name(key),
+                v.repr()?
+            ))),
+            Err(_) => Err(PyTypeError::new_err(format!(
+                "{}: must be an integer, got {}",
+                name(key),
+                type_name(&v)
+            ))),
+        }
+    }
+
+    fn delay(&self, key: &str, default: usize) -> PyResult<usize> {
+        // usize is 64 bits wide on every platform the wheels are built for; the core bounds delays far lower.
+        Ok(self
+            .uint(key)?
+            .map_or(default, |d| usize::try_from(d).unwrap_or(usize::MAX)))
+    }
+
+    /// Given samples (`key`) or a white-noise level (`std_key`), which exclude each other.
+    fn exogenous(&self, key: &str, std_key: &str) -> PyResult<crate::BaseSignal> {
+        let samples = self.array::<numpy::Ix1>(key)?;
+        Ok(match (samples, self.float(std_key)?) {
+            (Some(_), Some(_)) => {
+                return Err(ParameterError::new_err(format!(
+                    "scenario: '{key}' (samples) and '{std_key}' (white noise) exclude each other"
+                )))
+            }
+            (Some(a), None) => crate::BaseSignal::Array(a.as_array().iter().cloned().collect()),
+            (None, Some(std)) => crate::BaseSignal::White(std),
+            (None, None) => crate::BaseSignal::None,
+        })
+    }
+}
+
+impl<'a, 'py> FromPyObject<'a, 'py> for Scenario {
+    type Error = PyErr;
+
+    fn extract(obj: Borrowed<'a, 'py, PyAny>) -> PyResult<Self> {
+        let dict = obj
+            .cast::<PyDict>()
+            .map_err(|_| PyTypeError::new_err(format!("scenario: must be a dict, got {}", type_name(&obj))))?;
+        for key in dict.keys() {
+            let known = key.extract::<&str>().is_ok_and(|k| KEYS.contains(&k));
+            if !known {
+                return Err(ParameterError::new_err(format!(
+                    "scenario: unknown key {}",
+                    key.repr()?
+                )));
+            }
+        }
+        let d = Keys(&dict);
+        let design = crate::Design {
+            a: req(d.matrix("A")?, "A")?,
+            b: req(d.vector("B")?, "B")?,
+            c: req(d.vector("C")?, "C")?,
+            h: req(d.vector("H")?, "H")?,
+            g: req(d.vector("G")?, "G")?,
+            k: req(d.float("K")?, "K")?,
+            phi: req(d.float("phi")?, "phi")?,
+        };
+        let plant = crate::Plant {
+            a: d.matrix("plant_A")?.unwrap_or_else(|| design.a.clone()),
+            b: d.vector("plant_B")?.unwrap_or_else(|| design.b.clone()),
+            c: d.vector("plant_C")?.unwrap_or_else(|| design.c.clone()),
+        };
+        let xd = d.array::<numpy::Ix2>("xd")?.map(|x| {
+            let v = x.as_array();
+            Xd {
+                cols: v.ncols(),
+                rows: v.iter().cloned().collect(), // row-major (C order iteration)
+            }
+        });
+        let default = crate::Options::default();
+        let options = crate::Options {
+            observer_delay: d.delay("observer_delay", default.observer_delay)?,
+            input_delay: d.delay("input_delay", default.input_delay)?,
+            u_max: d.float("u_max")?,
+            divergence_bound: d.float("divergence_bound")?.unwrap_or(default.divergence_bound),
+        };
+        Ok(Scenario {
+            design,
+            plant,
+            options,
+            ts: d.float("ts")?.unwrap_or(1.0),
+            disturbance: d.exogenous("disturbance", "disturbance_std")?,
+            noise: d.exogenous("noise", "noise_std")?,
+            seed: d.uint("seed")?.unwrap_or(0),
+            xd,
+            x0: d.vector("x0")?.map(|v| v.as_slice().to_vec()),
+            xh0: d.vector("xh0")?.map(|v| v.as_slice().to_vec()),
+        })
+    }
+}

@@ -1,0 +1,232 @@
+//! Chapter 3's design routines, one binding each, with the signatures of `_core.pyi`, and the batched designs.
+//!
+//! A single design takes microseconds, less than releasing the GIL costs, so these keep it; the batches release
+//! it and run on a pool of their own (see [`super::pool`]).
+
+use nalgebra::DMatrix;
+use numpy::ndarray::Array2;
+use numpy::{Complex64, IntoPyArray, PyArray1, PyReadonlyArray1, PyReadonlyArray2, PyReadonlyArray3};
+use pyo3::prelude::*;
+use pyo3::types::PyDict;
+
+use super::convert::{cvec, mat, out_cvec, out_mat, out_vec, vec1, C128s1, F64s1, F64s2};
+use super::errors::run;
+use super::pool::fresh_pool;
+
+#[pyfunction]
+pub(super) fn ctrb<'py>(
+    py: Python<'py>,
+    a: PyReadonlyArray2<'py, f64>,
+    b: PyReadonlyArray2<'py, f64>,
+) -> PyResult<F64s2<'py>> {
+    let m = run(|| crate::ctrb(&mat(&a), &mat(&b)))?;
+    Ok(out_mat(py, &m))
+}
+
+/// Returns `(T, Aw, coefficients lowest first, cond(T), staircase measure)`.
+#[pyfunction]
+pub(super) fn canonical_form<'py>(
+    py: Python<'py>,
+    a: PyReadonlyArray2<'py, f64>,
+    b: PyReadonlyArray1<'py, f64>,
+) -> PyResult<(F64s2<'py>, F64s2<'py>, F64s1<'py>, f64, f64)> {
+    let cf = run(|| crate::CanonicalForm::new(&mat(&a), &vec1(&b)))?;
+    Ok((
+        out_mat(py, &cf.t),
+        out_mat(py, &cf.aw),
+        PyArray1::from_slice(py, &cf.coeffs),
+        cf.cond,
+        cf.staircase,
+    ))
+}
+
+#[pyfunction]
+pub(super) fn acker<'py>(
+    py: Python<'py>,
+    a: PyReadonlyArray2<'py, f64>,
+    b: PyReadonlyArray1<'py, f64>,
+    poles: PyReadonlyArray1<'py, Complex64>,
+) -> PyResult<F64s1<'py>> {
+    let k = run(|| crate::acker(&mat(&a), &vec1(&b), &cvec(&poles)))?;
+    Ok(out_vec(py, &k))
+}
+
+#[pyfunction]
+pub(super) fn dare<'py>(
+    py: Python<'py>,
+    a: PyReadonlyArray2<'py, f64>,
+    b: PyReadonlyArray2<'py, f64>,
+    q: PyReadonlyArray2<'py, f64>,
+    r: PyReadonlyArray2<'py, f64>,
+) -> PyResult<(F64s2<'py>, f64, usize)> {
+    let s = run(|| crate::dare(&mat(&a), &mat(&b), &mat(&q), &mat(&r)))?;
+    Ok((out_mat(py, &s.p), s.residual, s.iterations))
+}
+
+#[pyfunction]
+pub(super) fn dlqr<'py>(
+    py: Python<'py>,
+    a: PyReadonlyArray2<'py, f64>,
+    b: PyReadonlyArray2<'py, f64>,
+    q: PyReadonlyArray2<'py, f64>,
+    r: PyReadonlyArray2<'py, f64>,
+) -> PyResult<(F64s2<'py>, F64s2<'py>, C128s1<'py>)> {
+    let l = run(|| crate::dlqr(&mat(&a), &mat(&b), &mat(&q), &mat(&r)))?;
+    Ok((out_mat(py, &l.k), out_mat(py, &l.p), out_cvec(py, &l.poles)))
+}
+
+#[pyfunction]
+pub(super) fn place_g<'py>(
+    py: Python<'py>,
+    a: PyReadonlyArray2<'py, f64>,
+    b: PyReadonlyArray1<'py, f64>,
+    poles: PyReadonlyArray1<'py, Complex64>,
+) -> PyResult<F64s1<'py>> {
+    let g = run(|| crate::place_g(&mat(&a), &vec1(&b), &cvec(&poles)))?;
+    Ok(out_vec(py, &g))
+}
+
+#[pyfunction]
+pub(super) fn lqsmc<'py>(
+    py: Python<'py>,
+    a: PyReadonlyArray2<'py, f64>,
+    b: PyReadonlyArray1<'py, f64>,
+    q: PyReadonlyArray2<'py, f64>,
+) -> PyResult<F64s1<'py>> {
+    let g = run(|| crate::lqsmc(&mat(&a), &vec1(&b), &mat(&q)))?;
+    Ok(out_vec(py, &g))
+}
+
+#[pyfunction]
+pub(super) fn sliding_matrix<'py>(
+    py: Python<'py>,
+    a: PyReadonlyArray2<'py, f64>,
+    b: PyReadonlyArray1<'py, f64>,
+    g: PyReadonlyArray1<'py, f64>,
+) -> PyResult<F64s2<'py>> {
+    let m = run(|| crate::sliding_matrix(&mat(&a), &vec1(&b), &vec1(&g)))?;
+    Ok(out_mat(py, &m))
+}
+
+#[pyfunction]
+pub(super) fn equivalent_matrix<'py>(
+    py: Python<'py>,
+    a: PyReadonlyArray2<'py, f64>,
+    b: PyReadonlyArray1<'py, f64>,
+    g: PyReadonlyArray1<'py, f64>,
+    gamma: f64,
+) -> PyResult<F64s2<'py>> {
+    let m = run(|| crate::equivalent_matrix(&mat(&a), &vec1(&b), &vec1(&g), gamma))?;
+    Ok(out_mat(py, &m))
+}
+
+#[pyfunction]
+pub(super) fn design_report<'py>(
+    py: Python<'py>,
+    a: PyReadonlyArray2<'py, f64>,
+    b: PyReadonlyArray1<'py, f64>,
+    g: PyReadonlyArray1<'py, f64>,
+    gamma: f64,
+) -> PyResult<Bound<'py, PyDict>> {
+    let r = run(|| crate::design_report(&mat(&a), &vec1(&b), &vec1(&g), gamma))?;
+    let d = PyDict::new(py);
+    d.set_item("gamma", r.gamma)?;
+    d.set_item("eig_As", out_cvec(py, &r.eig_as))?;
+    d.set_item("eig_Aeq", out_cvec(py, &r.eig_aeq))?;
+    d.set_item("predicted_eig_Aeq", out_cvec(py, &r.predicted_eig_aeq))?;
+    d.set_item("As_zero_eigenvalue", (r.as_zero_eigenvalue.re, r.as_zero_eigenvalue.im))?;
+    d.set_item("theorem1_error", r.theorem1_error)?;
+    d.set_item("eigenvalue_error", r.eigenvalue_error)?;
+    d.set_item("As_det", r.as_det)?;
+    d.set_item("theorem1_holds", r.theorem1_holds)?;
+    d.set_item("Aeq_nonsingular", r.aeq_nonsingular)?;
+    d.set_item("Aeq_distinct", r.aeq_distinct)?;
+    d.set_item("condition1_radius", r.condition1_radius)?;
+    d.set_item("condition1", r.condition1)?;
+    d.set_item("condition2_radius", r.condition2_radius)?;
+    d.set_item("condition2", r.condition2)?;
+    Ok(d)
+}
+
+#[pyfunction]
+pub(super) fn observer_gain<'py>(
+    py: Python<'py>,
+    a: PyReadonlyArray2<'py, f64>,
+    c: PyReadonlyArray1<'py, f64>,
+    poles: PyReadonlyArray1<'py, Complex64>,
+) -> PyResult<F64s1<'py>> {
+    let h = run(|| crate::observer_gain(&mat(&a), &vec1(&c), &cvec(&poles)))?;
+    Ok(out_vec(py, &h))
+}
+
+#[pyfunction]
+pub(super) fn kalman_gain<'py>(
+    py: Python<'py>,
+    a: PyReadonlyArray2<'py, f64>,
+    c: PyReadonlyArray2<'py, f64>,
+    qn: PyReadonlyArray2<'py, f64>,
+    rn: PyReadonlyArray2<'py, f64>,
+) -> PyResult<F64s2<'py>> {
+    let h = run(|| crate::kalman_gain(&mat(&a), &mat(&c), &mat(&qn), &mat(&rn)))?;
+    Ok(out_mat(py, &h))
+}
+
+#[pyfunction]
+#[pyo3(name = "c2d")]
+pub(super) fn c2d_py<'py>(
+    py: Python<'py>,
+    ac: PyReadonlyArray2<'py, f64>,
+    bc: PyReadonlyArray2<'py, f64>,
+    ts: f64,
+) -> PyResult<(F64s2<'py>, F64s2<'py>)> {
+    let (a, b) = run(|| crate::c2d(&mat(&ac), &mat(&bc), ts))?;
+    Ok((out_mat(py, &a), out_mat(py, &b)))
+}
+
+fn batch_out<'py>(py: Python<'py>, n: usize, rows: crate::design::batch::Rows) -> (F64s2<'py>, Vec<String>) {
+    let g = Array2::from_shape_fn((rows.len(), n), |(i, j)| match &rows[i] {
+        Ok(v) => v[j],
+        Err(_) => f64::NAN,
+    });
+    let reasons = rows
+        .iter()
+        .map(|r| r.as_ref().err().map(|e| e.to_string()).unwrap_or_default())
+        .collect();
+    (g.into_pyarray(py), reasons)
+}
+
+/// `lqsmc` for each `Qs[i]` (an `M x n x n` array): `(G (M x n), reasons)` with NaN rows and a reason where a
+/// row failed. Releases the GIL.
+#[pyfunction]
+pub(super) fn lqsmc_batch<'py>(
+    py: Python<'py>,
+    a: PyReadonlyArray2<'py, f64>,
+    b: PyReadonlyArray1<'py, f64>,
+    qs: PyReadonlyArray3<'py, f64>,
+) -> PyResult<(F64s2<'py>, Vec<String>)> {
+    let (a, b) = (mat(&a), vec1(&b));
+    let view = qs.as_array();
+    let (m, r, c) = view.dim();
+    let qs: Vec<DMatrix<f64>> = (0..m).map(|i| DMatrix::from_fn(r, c, |j, k| view[[i, j, k]])).collect();
+    let n = a.nrows();
+    let pool = fresh_pool(None)?;
+    let rows = py.detach(|| pool.install(|| run(|| crate::lqsmc_batch(&a, &b, &qs))))?;
+    Ok(batch_out(py, n, rows))
+}
+
+/// `place_g` for each row of `poles` (`M x (n-1)` complex): `(G (M x n), reasons)`. Releases the GIL.
+#[pyfunction]
+pub(super) fn place_g_batch<'py>(
+    py: Python<'py>,
+    a: PyReadonlyArray2<'py, f64>,
+    b: PyReadonlyArray1<'py, f64>,
+    poles: PyReadonlyArray2<'py, Complex64>,
+) -> PyResult<(F64s2<'py>, Vec<String>)> {
+    let (a, b) = (mat(&a), vec1(&b));
+    let view = poles.as_array();
+    let rows_p: Vec<Vec<Complex64>> = view.rows().into_iter().map(|r| r.iter().cloned().collect()).collect();
+    let n = a.nrows();
+    let pool = fresh_pool(None)?;
+    let rows = py.detach(|| pool.install(|| run(|| crate::place_g_batch(&a, &b, &rows_p))))?;
+    Ok(batch_out(py, n, rows))
+}

@@ -1,0 +1,186 @@
+//! Sweeps: a validated [`crate::Plan`] built once from a scenario and the grid, then asked for ranges of points
+//! (which lets the Python side chunk the work for Ctrl-C, progress and executors without changing a bit).
+
+use nalgebra::{DMatrix, DVector};
+use numpy::{PyReadonlyArray1, PyReadonlyArray2, PyReadonlyArray3, PyReadwriteArray1, PyReadwriteArray2};
+use pyo3::prelude::*;
+
+use super::convert::Scenario;
+use super::errors::{run, ParameterError, ShapeError};
+use super::pool::fresh_pool;
+
+/// One grid axis from Python: `(key, values)`.
+fn axis_values(key: &str, v: &Bound<'_, PyAny>) -> PyResult<crate::Values> {
+    let f1 = |v: &Bound<'_, PyAny>| -> PyResult<Vec<f64>> {
+        Ok(v.extract::<PyReadonlyArray1<'_, f64>>()?
+            .as_array()
+            .iter()
+            .cloned()
+            .collect())
+    };
+    let u1 = |v: &Bound<'_, PyAny>| -> PyResult<Vec<usize>> {
+        Ok(v.extract::<PyReadonlyArray1<'_, u64>>()?
+            .as_array()
+            .iter()
+            .map(|&d| d as usize)
+            .collect())
+    };
+    Ok(match key {
+        "G" => {
+            let g = v.extract::<PyReadonlyArray2<'_, f64>>()?;
+            let view = g.as_array();
+            crate::Values::G {
+                n: view.ncols(),
+                rows: view.iter().cloned().collect(),
+            }
+        }
+        "K" => crate::Values::K(f1(v)?),
+        "phi" => crate::Values::Phi(f1(v)?),
+        "observer_delay" => crate::Values::ObserverDelay(u1(v)?),
+        "input_delay" => crate::Values::InputDelay(u1(v)?),
+        "input_gain" => crate::Values::InputGain(f1(v)?),
+        "disturbance" => crate::Values::Disturbance(f1(v)?),
+        "noise" => crate::Values::Noise(f1(v)?),
+        "seed" => crate::Values::Seed(v.extract::<PyReadonlyArray1<'_, u64>>()?.as_array().to_vec()),
+        "plant" => {
+            let (a, b, c) = v.extract::<(
+                PyReadonlyArray3<'_, f64>,
+                PyReadonlyArray2<'_, f64>,
+                PyReadonlyArray2<'_, f64>,
+            )>()?;
+            let (a, b, c) = (a.as_array(), b.as_array(), c.as_array());
+            let (m, np, _) = a.dim();
+            crate::Values::Plant(
+                (0..m)
+                    .map(|i| crate::Plant {
+                        a: DMatrix::from_fn(np, np, |j, k| a[[i, j, k]]),
+                        b: DVector::from_iterator(b.ncols(), b.row(i).iter().cloned()),
+                        c: DVector::from_iterator(c.ncols(), c.row(i).iter().cloned()),
+                    })
+                    .collect(),
+            )
+        }
+        other => return Err(ParameterError::new_err(format!("grid: unknown key {other:?}"))),
+    })
+}
+
+/// A validated sweep (see `rust/sim/sweep.rs`); `run` simulates a range of its points with the GIL released.
+#[pyclass(module = "obdsmc._core", frozen)]
+pub(super) struct SweepPlan {
+    plan: crate::Plan,
+    pool: rayon::ThreadPool,
+}
+
+#[pymethods]
+impl SweepPlan {
+    /// The plan of `scenario` (`xd` required) over `groups` (lists of zipped `(key, values)` axes), computing
+    /// `metrics`, on `threads` threads (one per CPU for `None`). Prepares the plan with the GIL released.
+    #[new]
+    fn new<'py>(
+        py: Python<'py>,
+        scenario: Scenario,
+        metrics: Vec<String>,
+        groups: Vec<Vec<(String, Bound<'py, PyAny>)>>,
+        threads: Option<usize>,
+    ) -> PyResult<Self> {
+        let xd = scenario.xd()?.to_vec();
+        let groups = groups
+            .iter()
+            .map(|g| g.iter().map(|(k, v)| axis_values(k, v)).collect::<PyResult<Vec<_>>>())
+            .collect::<PyResult<Vec<_>>>()?;
+        // x0 takes its default order from the plant axis, if there is one.
+        let np = groups
+            .iter()
+            .flatten()
+            .find_map(|v| match v {
+                crate::Values::Plant(p) => p.first().map(|p| p.a.nrows()),
+                _ => None,
+            })
+            .unwrap_or(scenario.plant.a.nrows());
+        let (x0, xh0) = (scenario.x0(np), scenario.xh0());
+        let Scenario {
+            design,
+            plant,
+            options,
+            ts,
+            disturbance,
+            noise,
+            seed,
+            ..
+        } = scenario;
+        let base = crate::Base {
+            design,
+            plant,
+            ts,
+            xd,
+            x0,
+            xh0,
+            observer_delay: options.observer_delay,
+            input_delay: options.input_delay,
+            u_max: options.u_max,
+            divergence_bound: options.divergence_bound,
+            disturbance,
+            noise,
+            seed,
+        };
+        let list = run(|| {
+            metrics
+                .iter()
+                .map(|m| crate::Metric::from_name(m))
+                .collect::<crate::Result<Vec<_>>>()
+        })?;
+        let set = run(|| crate::MetricSet::new(&list))?;
+        let pool = fresh_pool(threads)?;
+        let plan = py.detach(|| pool.install(|| run(|| crate::Plan::new(base, groups, set))))?;
+        Ok(SweepPlan { plan, pool })
+    }
+
+    /// Number of points.
+    fn __len__(&self) -> usize {
+        self.plan.len()
+    }
+
+    /// The group lengths.
+    #[getter]
+    fn shape(&self) -> Vec<usize> {
+        self.plan.shape().to_vec()
+    }
+
+    /// The metric names, in the column order of `run`'s output.
+    #[getter]
+    fn metrics(&self) -> Vec<&'static str> {
+        self.plan.metrics().list().iter().map(|m| m.name()).collect()
+    }
+
+    /// The unusable surfaces as `(row of the G axis, reason)`.
+    #[getter]
+    fn failures(&self) -> Vec<(usize, String)> {
+        self.plan.failures()
+    }
+
+    /// Simulates points `start .. start + len(div)` into `out` (`len(div) x len(metrics)`) and `div`
+    /// (`diverged_at`, -1 if not diverged, -2 if the surface is unusable). Releases the GIL.
+    #[pyo3(signature = (start, out, div, baseline=false))]
+    fn run<'py>(
+        &self,
+        py: Python<'py>,
+        start: usize,
+        mut out: PyReadwriteArray2<'py, f64>,
+        mut div: PyReadwriteArray1<'py, i64>,
+        baseline: bool,
+    ) -> PyResult<()> {
+        let out = out
+            .as_slice_mut()
+            .map_err(|_| ShapeError::new_err("out: must be a C-contiguous float64 array"))?;
+        let div = div
+            .as_slice_mut()
+            .map_err(|_| ShapeError::new_err("div: must be a C-contiguous int64 array"))?;
+        let isa = if baseline {
+            crate::Isa::Baseline
+        } else {
+            crate::Isa::Auto
+        };
+        let (plan, pool) = (&self.plan, &self.pool);
+        py.detach(|| pool.install(|| run(|| plan.run(start, out, div, isa))))
+    }
+}
