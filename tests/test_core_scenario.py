@@ -58,3 +58,7 @@ def test_delay_rhos_holds_the_other_delay_of_the_scenario():
         ev = _core.loop_stability({**BASE, "observer_delay": j, "input_delay": 2})[1]
         assert rho == ev
 
+
+def test_the_core_limits_are_exported():
+    assert _core.MAX_DELAY == 100_000 and _core.SURFACE_TOL == 1e-12
+    assert _core.METRICS[:2] == ("ise", "iae") and len(set(_core.METRICS)) == len(_core.METRICS) == 11

@@ -51,6 +51,9 @@ class NumericalError(ObdsmcError):
     """A numerical routine failed to converge or overflowed."""
 
 ERRORS: tuple[tuple[str, str, str], ...]
+MAX_DELAY: int  # the longest delay line of a simulation or sweep, in samples
+SURFACE_TOL: float  # a surface with |G B| / (||G|| ||B||) at or below this is unusable
+METRICS: tuple[str, ...]  # the metric names, in the core's order
 
 class Scenario(TypedDict, total=False):
     """One run (the scenario contract of issue 9). A missing key or ``None`` takes the default; unknown keys are

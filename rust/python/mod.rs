@@ -8,7 +8,8 @@
 //! Each entry point converts its arguments, calls the core (releasing the GIL for long work), converts the result
 //! back and maps errors. The Python package coerces user input (1-D or 2-D vectors, scalar weights, complex poles,
 //! `Model` and `Controller` objects) first, so these take float64 arrays of fixed rank. This module only
-//! registers: the functions, the class and the exceptions.
+//! registers: the functions, the class, the exceptions and the core's limits (`MAX_DELAY`, `SURFACE_TOL`,
+//! `METRICS`), so that Python need not copy them.
 
 mod analysis;
 mod convert;
@@ -19,6 +20,7 @@ mod sim;
 mod sweep;
 
 use pyo3::prelude::*;
+use pyo3::types::PyTuple;
 
 #[pymodule]
 fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
@@ -46,6 +48,10 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(analysis::loop_stability, m)?)?;
     m.add_function(wrap_pyfunction!(analysis::delay_rhos, m)?)?;
     m.add_function(wrap_pyfunction!(analysis::robust_search, m)?)?;
+    m.add("MAX_DELAY", crate::sim::step::MAX_DELAY)?;
+    m.add("SURFACE_TOL", crate::design::equivalent::SURFACE_TOL)?;
+    let metrics = crate::Metric::ALL.iter().map(|m| m.name());
+    m.add("METRICS", PyTuple::new(m.py(), metrics)?)?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     Ok(())
 }
