@@ -48,8 +48,8 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(analysis::loop_stability, m)?)?;
     m.add_function(wrap_pyfunction!(analysis::delay_rhos, m)?)?;
     m.add_function(wrap_pyfunction!(analysis::robust_search, m)?)?;
-    m.add("MAX_DELAY", crate::sim::step::MAX_DELAY)?;
-    m.add("SURFACE_TOL", crate::design::equivalent::SURFACE_TOL)?;
+    m.add("MAX_DELAY", crate::validate::MAX_DELAY)?;
+    m.add("SURFACE_TOL", crate::validate::SURFACE_TOL)?;
     let metrics = crate::Metric::ALL.iter().map(|m| m.name());
     m.add("METRICS", PyTuple::new(m.py(), metrics)?)?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
