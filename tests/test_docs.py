@@ -37,7 +37,10 @@ def test_every_parameter_is_documented(func):
 
 
 def test_all_is_complete():
-    exported = {n for n in dir(obdsmc) if not n.startswith("_")} - {"design", "control", "analysis", "sweeps", "reproduce", "cli", "plots"}
+    # The package's submodules (attributes of obdsmc once imported) other than models are not part of __all__.
+    modules = {"design", "control", "analysis", "sweeps", "reproduce", "reproduce_analysis", "reproduce_sweep", "cli",
+               "plots", "system"}
+    exported = {n for n in dir(obdsmc) if not n.startswith("_")} - modules
     assert exported <= set(obdsmc.__all__) | {"annotations"}
 
 

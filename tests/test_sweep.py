@@ -265,8 +265,8 @@ def test_ctrl_c_stops_a_long_sweep(beam, monkeypatch):
     # 10^7 simulations, tens of seconds of work; the interrupt comes after 0.3 s.
     Gs = ctl.G * (1 + 0.01 * np.random.default_rng(3).standard_normal((10_000, 4)))
     done = []
-    update = obdsmc.sweeps._Progress.update
-    monkeypatch.setattr(obdsmc.sweeps._Progress, "update",
+    update = obdsmc._executor.Progress.update
+    monkeypatch.setattr(obdsmc._executor.Progress, "update",
                         lambda self, n, final=False: (done.append(n), update(self, n, final))[1])
     timer = threading.Timer(0.3, _thread.interrupt_main)
     timer.start()

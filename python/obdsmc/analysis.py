@@ -18,9 +18,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from obdsmc import _core
+from obdsmc import _core, _scenario
+from obdsmc import _validate as v
 from obdsmc._core import ParameterError
-from obdsmc.control import Controller, Model, _delay, _seed
+from obdsmc.control import Controller, require_controller
+from obdsmc.system import require_model
 
 __all__ = [
     "DelayMargin",
@@ -35,35 +37,19 @@ __all__ = [
 ]
 
 
-#: The largest delay the loop matrix is built for (its order grows with the delay).
-MAX_LOOP_DELAY = 2000
 #: The most candidates one robust search evaluates (samples x rounds; about a minute), and per round / rounds.
 MAX_CANDIDATES = 1_000_000
 MAX_SAMPLES = 100_000
 MAX_ROUNDS = 100
 
 
-def _loop_delay(x, name):
-    d = _delay(x, name)
-    if d > MAX_LOOP_DELAY:
-        raise ParameterError(f"{name}: the loop matrix is built for at most {MAX_LOOP_DELAY} samples, got {d}")
-    return d
+def _loop(controller, plant, observer_delay=0, input_delay=0) -> dict:
+    """The scenario of the boundary-layer loop of ``controller`` (no reference: the loop is in regulation).
 
-
-def _plant(model, plant):
-    p = model if plant is None else plant
-    if not isinstance(p, Model):
-        raise ParameterError(f"plant: must be an obdsmc.Model, got {type(p).__name__}")
-    if not np.isclose(p.Ts, model.Ts, rtol=1e-12, atol=0):
-        raise ParameterError(f"plant: its sampling period {p.Ts} differs from the design model's {model.Ts}")
-    return p
-
-
-def _args(controller, plant):
-    if not isinstance(controller, Controller):
-        raise ParameterError(f"controller: must be an obdsmc.Controller, got {type(controller).__name__}")
-    p = _plant(controller.model, plant)
-    return controller._core_design(), (p.A, p.B, p.C)
+    The delays' limit for a loop matrix (2000 samples) is the core's check, which names the delay.
+    """
+    return _scenario.from_controller(require_controller(controller), require_xd=False, plant=plant,
+                                     observer_delay=observer_delay, input_delay=input_delay)
 
 
 @dataclass(frozen=True)
@@ -119,10 +105,11 @@ def loop_matrix(controller, *, plant=None, observer_delay=0, input_delay=0) -> L
     >>> lm.matrix.shape, lm.layout["u_line"]
     ((6, 6), slice(4, 5, None))
     """
-    od, idl = _loop_delay(observer_delay, "observer_delay"), _loop_delay(input_delay, "input_delay")
-    mat, layout = _core.loop_matrix(*_args(controller, plant), od, idl)
+    scenario = _loop(controller, plant, observer_delay, input_delay)
+    mat, layout = _scenario._legacy_call("loop_matrix", scenario)
     names = ("plant", "estimate", "u_line", "y_line")
-    return LoopMatrix(mat, {k: slice(a, b) for k, (a, b) in zip(names, layout)}, od, idl)
+    return LoopMatrix(mat, {k: slice(a, b) for k, (a, b) in zip(names, layout)}, scenario["observer_delay"],
+                      scenario["input_delay"])
 
 
 @dataclass(frozen=True)
@@ -183,8 +170,8 @@ def stability(controller, *, plant=None, observer_delay=0, input_delay=0) -> Sta
     >>> round(s.rho, 4), s.dominant_part          # eig(A_eq) = 0.9144, 0.75; |observer| = 0.896
     (0.9144, 'A_eq')
     """
-    od, idl = _loop_delay(observer_delay, "observer_delay"), _loop_delay(input_delay, "input_delay")
-    ev, rho, dom, part, dist = _core.loop_stability(*_args(controller, plant), od, idl)
+    scenario = _loop(controller, plant, observer_delay, input_delay)
+    ev, rho, dom, part, dist = _scenario._legacy_call("loop_stability", scenario)
     return Stability(ev, rho, rho < 1.0, complex(*dom), part, dist)
 
 
@@ -241,9 +228,11 @@ def delay_margin(controller, *, plant=None, kind="observer", max_delay=20, other
     """
     if kind not in ("observer", "input"):
         raise ParameterError(f"kind: must be 'observer' or 'input', got {kind!r}")
-    md = _loop_delay(max_delay, "max_delay")
-    other = _loop_delay(other_delay, "other_delay")
-    rhos = _core.delay_rhos(*_args(controller, plant), kind, md, other)
+    max_delay = v.delay(max_delay, "max_delay")
+    other = v.delay(other_delay, "other_delay")
+    # The core refuses a max_delay or other_delay beyond the loop matrix's limit up front, naming it.
+    scenario = _loop(controller, plant, *((0, other) if kind == "observer" else (other, 0)))
+    rhos = _scenario._legacy_call("delay_rhos", scenario, kind, max_delay)
     unstable = np.flatnonzero(~(rhos < 1.0))
     first = int(unstable[0]) if unstable.size else len(rhos)
     return DelayMargin(kind, first - 1 if first > 0 else None, rhos)
@@ -292,38 +281,25 @@ def _range(x, name, lo=-np.inf, hi=np.inf):
     return a, b
 
 
-def _model(model):
-    if not isinstance(model, Model):
-        raise ParameterError(f"model: must be an obdsmc.Model, got {type(model).__name__}")
-    return model
-
-
 def _robust(family, model, H, plant, observer_delay, input_delay, phi, xd, bounds, samples, rounds, seed):
-    from obdsmc import _validate as v
-
-    p = _plant(model, plant)
-    H = np.ascontiguousarray(v.column(H, "H"), dtype=float)
-    if H.shape != (model.n,):
-        raise _core.ShapeError(f"H: must have length {model.n}, got shape {H.shape}")
-    phi = v.scalar(phi, "phi")
-    if phi <= 0:
-        raise ParameterError(f"phi: the boundary-layer thickness must be positive, got {phi}")
-    od, idl = _loop_delay(observer_delay, "observer_delay"), _loop_delay(input_delay, "input_delay")
+    H = v.vector(v.column(H, "H"), "H", model.n)
     for name, val, top in (("samples", samples, MAX_SAMPLES), ("rounds", rounds, MAX_ROUNDS)):
-        if isinstance(val, bool) or not isinstance(val, (int, np.integer)) or not 1 <= val <= top:
+        if not (v.whole(val) and 1 <= val <= top):
             raise ParameterError(f"{name}: must be an integer from 1 to {top}, got {val!r}")
     if int(samples) * int(rounds) > MAX_CANDIDATES:
         raise ParameterError(f"samples: samples x rounds = {int(samples) * int(rounds)} exceeds {MAX_CANDIDATES} "
                              "candidates")
-    seed = _seed(seed)
-    if xd is not None:
-        xd = np.ascontiguousarray(v.matrix(xd, "xd"))
-    params, rho, cost, best, G = _core.robust_search(
-        model.A, model.B, model.C, H, phi, p.A, p.B, p.C, od, idl, xd, family, bounds, int(samples), int(rounds),
-        int(seed))
+    search_seed = v.seed(seed)
+    # The search replaces the surface and K = phi (1 - gamma) of every candidate: G and K are placeholders. The
+    # core checks phi > 0 and the delays' limit, naming them.
+    scenario = _scenario.build(model, H=H, G=np.ones(model.n), K=0.0, phi=phi, xd=xd, require_xd=False,
+                               plant=plant, observer_delay=observer_delay, input_delay=input_delay)
+    params, rho, cost, best, G = _scenario._legacy_call("robust_search", scenario, family, bounds, int(samples),
+                                                        int(rounds), search_seed)
     gamma = float(params[best, -1])
     if not np.isfinite(rho[best]):
         raise _core.NumericalError("no candidate design in the searched box could be computed")
+    phi = scenario["phi"]
     ctl = Controller(model, G, H, phi * (1.0 - gamma), phi)
     return RobustDesign(ctl, float(rho[best]), bool(rho[best] < 1.0), float(cost[best]), params[best].copy(),
                         params, rho, cost)
@@ -388,7 +364,7 @@ def robust_lqsmc(model, H, *, plant=None, observer_delay=0, input_delay=0, phi=1
     >>> r.stable, round(r.rho, 4) == round(obdsmc.stability(r.controller, observer_delay=2).rho, 4)
     (True, True)
     """
-    _model(model)
+    require_model(model)
     lo, hi = _range(q_range, "q_range")
     if not lo > 0:
         raise ParameterError(f"q_range: the weights must be positive, got ({lo}, {hi})")
@@ -435,6 +411,6 @@ def robust_place_g(model, H, *, plant=None, observer_delay=0, input_delay=0, phi
     >>> r.stable                       # no real-pole place_g surface holds three samples
     False
     """
-    _model(model)
+    require_model(model)
     bounds = [_range(pole_range, "pole_range")] * (model.n - 1) + [_range(gamma_range, "gamma_range", -1.0, 1.0)]
     return _robust("place_g", model, H, plant, observer_delay, input_delay, phi, xd, bounds, samples, rounds, seed)

@@ -102,6 +102,9 @@ except ModuleNotFoundError:  # Python < 3.11
 
 import numpy as np
 
+from obdsmc import Controller, Model, ObdsmcError, lqsmc, models, observer_gain, place_g, simulate, sweep, xd_lqr
+from obdsmc.reproduce import reproduce
+
 __all__ = ["ConfigError", "load_config", "main", "run_config", "run_sweep_config"]
 
 CONFIG_FORMAT = __doc__[__doc__.index("Config format"):]
@@ -232,8 +235,6 @@ def _poles(x, key, table, n, what=""):
 @contextmanager
 def _at(key):
     """Report a library error raised while using the config entry ``key`` as a ConfigError on that key."""
-    from obdsmc import ObdsmcError
-
     try:
         yield
     except ObdsmcError as exc:
@@ -244,8 +245,6 @@ def _at(key):
 
 
 def _model(spec, table):
-    from obdsmc import Model, models
-
     if isinstance(spec, str):
         spec = {"builtin": spec}
     if not isinstance(spec, dict):
@@ -302,8 +301,6 @@ def load_config(path) -> dict:
         The file is unreadable or not TOML, or an entry is unknown, missing, of the wrong type or shape, or
         rejected by the design routines (the message names the key).
     """
-    from obdsmc import Controller, lqsmc, observer_gain, place_g, xd_lqr
-
     path = Path(path)
     try:
         text = path.read_text(encoding="utf-8")
@@ -430,8 +427,6 @@ def _cell(v):
 
 def run_sweep_config(config, out, *, threads=None, progress=False, echo=print) -> list[Path]:
     """``obdsmc sweep``: load ``config``, sweep its ``[grid]``, write ``<stem>-sweep.csv`` into ``out``."""
-    from obdsmc import sweep
-
     config = Path(config)
     built = load_config(config)
     if not built["grid"]:
@@ -449,7 +444,7 @@ def run_sweep_config(config, out, *, threads=None, progress=False, echo=print) -
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     path = out / f"{config.stem}-sweep.csv"
-    keys = [k for keys in res._groups for k in keys]
+    keys = [k for dim in res.dims for k in dim.split("+")]  # each axis is a key or zipped keys joined by "+"
     with path.open("w", newline="", encoding="utf-8") as f:
         w = csv.writer(f)
         w.writerow(keys + list(res.metrics) + ["diverged_at", "failed"])
@@ -487,8 +482,6 @@ def _write_trajectory_csv(tr, path: Path):
 
 def run_config(config, out, *, echo=print) -> list[Path]:
     """``obdsmc simulate``: load ``config``, simulate, write ``<stem>.csv`` and ``<stem>.png`` into ``out``."""
-    from obdsmc import simulate
-
     config = Path(config)
     built = load_config(config)
     ctl, model = built["controller"], built["model"]
@@ -571,8 +564,6 @@ def main(argv=None) -> int:
     swp.add_argument("--progress", action="store_true", help="show a progress bar on stderr")
     args = parser.parse_args(argv)
     if args.command == "reproduce":
-        from obdsmc.reproduce import reproduce
-
         reproduce(args.out)
     elif args.command == "simulate":
         try:

@@ -12,80 +12,15 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from obdsmc import _core
+from obdsmc import _core, _scenario
 from obdsmc import _validate as v
 from obdsmc import design as d
-from obdsmc._core import ParameterError, ShapeError, SurfaceError
+from obdsmc._core import ParameterError
+from obdsmc._validate import MAX_DELAY  # noqa: F401  (obdsmc.control.MAX_DELAY, as before)
+from obdsmc.plots import plot_trajectory
+from obdsmc.system import Model, require_model, true_plant
 
 __all__ = ["Controller", "Model", "Trajectory", "simulate", "sliding_gains", "xd_lqr"]
-
-
-def _vec(x, name, n):
-    """A finite float64 vector of length ``n`` from a 1-D array or a row/column 2-D one."""
-    arr = v._array(x, name)
-    if arr.ndim == 2 and 1 in arr.shape:
-        arr = arr.reshape(-1)
-    if arr.ndim != 1 or arr.shape[0] != n:
-        raise ShapeError(f"{name}: must be a vector of length {n}, got shape {np.shape(x)}")
-    if not np.all(np.isfinite(arr)):
-        i = int(np.flatnonzero(~np.isfinite(arr))[0])
-        raise _core.NonFiniteError(f"{name}: entry ({i}, 0) is {arr[i]}; all entries must be finite")
-    return np.ascontiguousarray(arr)
-
-
-class Model:
-    """A discrete single-input/single-output plant ``x(k+1) = A x(k) + B u(k)``, ``y(k) = C x(k)``.
-
-    Parameters
-    ----------
-    A : array_like, shape (n, n)
-    B : array_like, shape (n,) or (n, 1)
-    C : array_like, shape (n,) or (1, n)
-    Ts : float
-        Sampling period in seconds, positive.
-    name : str, optional
-        A label for tables and plots.
-
-    Attributes
-    ----------
-    A, B, C : ndarray
-        ``B`` and ``C`` 1-D.
-    Ts : float
-    n : int
-        The order.
-    Ac, Bc : ndarray or None
-        The continuous-time matrices the model was discretised from, when known.
-
-    Raises
-    ------
-    ShapeError, NonFiniteError, ParameterError
-        Bad shapes, entries or sampling period.
-    """
-
-    def __init__(self, A, B, C, Ts, *, name: str = "", Ac=None, Bc=None):
-        a = np.ascontiguousarray(v.matrix(A, "A"))
-        if a.shape[0] != a.shape[1] or a.size == 0:
-            raise ShapeError(f"A: must be square and non-empty, got shape {a.shape}")
-        n = a.shape[0]
-        if not np.all(np.isfinite(a)):
-            i, j = np.argwhere(~np.isfinite(a))[0]
-            raise _core.NonFiniteError(f"A: entry ({i}, {j}) is {a[i, j]}; all entries must be finite")
-        self.A = a
-        self.B = _vec(v.column(B, "B"), "B", n)
-        self.C = _vec(v.row(C, "C"), "C", n)
-        if not np.any(self.B):
-            raise ShapeError("B: is zero; the input reaches no state")
-        ts = v.scalar(Ts, "Ts")
-        if ts <= 0:
-            raise ParameterError(f"Ts: the sampling period must be positive, got {ts}")
-        self.Ts = ts
-        self.n = n
-        self.name = name
-        self.Ac = None if Ac is None else np.asarray(Ac, dtype=float)
-        self.Bc = None if Bc is None else np.asarray(Bc, dtype=float)
-
-    def __repr__(self) -> str:
-        return f"Model({self.name or 'unnamed'}, n={self.n}, Ts={self.Ts})"
 
 
 @dataclass(frozen=True)
@@ -128,29 +63,20 @@ class Controller:
     gamma: float = field(init=False)
 
     def __post_init__(self):
-        if not isinstance(self.model, Model):
-            raise ParameterError(f"model: must be an obdsmc.Model, got {type(self.model).__name__}")
-        n = self.model.n
-        object.__setattr__(self, "G", _vec(v.row(self.G, "G"), "G", n))
-        object.__setattr__(self, "H", _vec(v.column(self.H, "H"), "H", n))
+        m = require_model(self.model)
+        object.__setattr__(self, "G", v.vector(v.row(self.G, "G"), "G", m.n))
+        object.__setattr__(self, "H", v.vector(v.column(self.H, "H"), "H", m.n))
         k = v.scalar(self.K, "K")
         phi = v.scalar(self.phi, "phi")
         if phi <= 0:
             raise ParameterError(f"phi: the boundary-layer thickness must be positive, got {phi}")
         if k < 0:
             raise ParameterError(f"K: the sliding gain must be non-negative, got {k}")
-        gb = float(self.G @ self.model.B)
-        if not abs(gb) > 1e-12 * np.linalg.norm(self.G) * np.linalg.norm(self.model.B):
-            raise SurfaceError(f"sliding surface G: G B = {gb:.6e} is zero to working precision; the control law "
-                               "(3.3) divides by G B")
+        # G B != 0 is the core's check (SurfaceError "sliding surface G: G B = ... is zero to working precision").
+        _core.sliding_matrix(m.A, m.B, self.G)
         object.__setattr__(self, "K", k)
         object.__setattr__(self, "phi", phi)
         object.__setattr__(self, "gamma", 1.0 - k / phi)
-
-    def _core_design(self):
-        """The tuple ``(A, B, C, H, G, K, phi)`` the Rust loop functions take."""
-        m = self.model
-        return (m.A, m.B, m.C, self.H, self.G, self.K, self.phi)
 
     def equivalent_matrix(self) -> np.ndarray:
         """``A_eq`` (3.12) of this design."""
@@ -273,8 +199,7 @@ def xd_lqr(model, steps, *, settling_time=1.0, rho=None, reference=1.0):
     >>> xd.shape, settled * m.Ts
     ((251, 4), 1.0)
     """
-    if not isinstance(model, Model):
-        raise ParameterError(f"model: must be an obdsmc.Model, got {type(model).__name__}")
+    require_model(model)
     if isinstance(steps, bool) or not isinstance(steps, (int, np.integer)) or steps < 1:
         raise ParameterError(f"steps: must be a positive integer, got {steps!r}")
     r = v.scalar(reference, "reference")
@@ -371,42 +296,14 @@ class Trajectory:
     def plot(self, title=None):
         """Desired and actual states, output, control input and sliding variable (the counterpart of the
         thesis's Figures 4.3-4.7); returns the matplotlib ``Figure`` (see :func:`obdsmc.plots.plot_trajectory`)."""
-        from obdsmc.plots import plot_trajectory
-
         return plot_trajectory(self, title=title)
 
 
-def _signal(x, name, steps):
-    """An exogenous signal: None, a number (white-noise standard deviation) or one value per sample."""
-    if x is None:
-        return None, None
-    if np.ndim(x) == 0:
-        std = v.scalar(x, name)
-        if std < 0:
-            raise ParameterError(f"{name}: a noise level must be non-negative, got {std}")
-        return None, std
-    arr = np.ascontiguousarray(v._array(x, name))
-    if arr.ndim != 1 or arr.shape[0] != steps:
-        raise ShapeError(f"{name}: must have one value per sample ({steps}), got shape {arr.shape}")
-    return arr, None
-
-
-def _seed(seed) -> int:
-    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or not 0 <= seed < 2**64:
-        raise ParameterError(f"seed: must be an integer in [0, 2**64), got {seed!r}")
-    return int(seed)
-
-
-#: The longest delay accepted, in samples (the Rust core's limit).
-MAX_DELAY = 100_000
-
-
-def _delay(x, name):
-    if isinstance(x, bool) or not isinstance(x, (int, np.integer)) or x < 0:
-        raise ParameterError(f"{name}: must be a non-negative whole number of samples, got {x!r}")
-    if x > MAX_DELAY:
-        raise ParameterError(f"{name}: must be at most {MAX_DELAY} samples, got {x}")
-    return int(x)
+def require_controller(x, name: str = "controller") -> Controller:
+    """``x`` itself if it is a :class:`Controller`; otherwise a ``ParameterError`` naming ``name``."""
+    if not isinstance(x, Controller):
+        raise ParameterError(f"{name}: must be an obdsmc.Controller, got {type(x).__name__}")
+    return x
 
 
 def simulate(controller, xd, *, plant=None, observer_delay=0, input_delay=0, x0=None, xh0=None,
@@ -465,31 +362,13 @@ def simulate(controller, xd, *, plant=None, observer_delay=0, input_delay=0, x0=
     >>> bool(np.max(np.abs(tr.y - tr.y_desired)) < 1e-9), tr.diverged
     (True, False)
     """
-    if not isinstance(controller, Controller):
-        raise ParameterError(f"controller: must be an obdsmc.Controller, got {type(controller).__name__}")
-    m = controller.model
-    p = m if plant is None else plant
-    if not isinstance(p, Model):
-        raise ParameterError(f"plant: must be an obdsmc.Model, got {type(p).__name__}")
-    if not np.isclose(p.Ts, m.Ts, rtol=1e-12, atol=0):
-        raise ParameterError(f"plant: its sampling period {p.Ts} differs from the design model's {m.Ts}")
-    xd = np.ascontiguousarray(v.matrix(xd, "xd"))
-    if xd.shape[1] != m.n:
-        raise ShapeError(f"xd: must have one column per state of the design model ({m.n}), got shape {xd.shape}")
-    if xd.shape[0] < 2:
-        raise ShapeError(f"xd: needs at least 2 rows (N + 1 rows for N samples), got {xd.shape[0]}")
-    steps = xd.shape[0] - 1
-    od = _delay(observer_delay, "observer_delay")
-    idl = _delay(input_delay, "input_delay")
-    x0 = np.zeros(p.n) if x0 is None else _vec(x0, "x0", p.n)
-    xh0 = np.zeros(m.n) if xh0 is None else _vec(xh0, "xh0", m.n)
-    w, w_std = _signal(disturbance, "disturbance", steps)
-    nz, nz_std = _signal(noise, "noise", steps)
-    umax = None if u_max is None else v.scalar(u_max, "u_max")
-    bound = v.scalar(divergence_bound, "divergence_bound")
-    seed = _seed(seed)
-    out = _core.simulate(controller._core_design(), (p.A, p.B, p.C), xd, x0, xh0, od, idl, umax, bound, w, w_std,
-                         nz, nz_std, seed)
+    m = require_controller(controller).model
+    p = true_plant(m, plant)
+    scenario = _scenario.from_controller(
+        controller, xd=xd, plant=p, observer_delay=observer_delay, input_delay=input_delay, x0=x0, xh0=xh0,
+        disturbance=disturbance, noise=noise, u_max=u_max, seed=seed, divergence_bound=divergence_bound)
+    out = _scenario._legacy_call("simulate", scenario)
+    xd = scenario["xd"]
     length = out["u"].shape[0]
     return Trajectory(
         t=np.arange(length) * m.Ts,

@@ -67,7 +67,7 @@ def ctrb(A, B) -> np.ndarray:
            [1., 1.]])
     """
     a = v.matrix(A, "A")
-    b = v._array(B, "B")
+    b = v.array(B, "B")
     if b.ndim == 1:
         b = b.reshape(-1, 1)
     return _core.ctrb(a, v.matrix(b, "B"))
@@ -241,7 +241,7 @@ def dare(A, B, Q, R) -> np.ndarray:
 
 def _lq_args(A, B, Q, R):
     a = v.matrix(A, "A")
-    b = v._array(B, "B")
+    b = v.array(B, "B")
     if b.ndim == 1:
         b = b.reshape(-1, 1)
     return a, v.matrix(b, "B"), v.matrix(Q, "Q"), v.weight(R, "R")
@@ -555,7 +555,7 @@ def c2d(Ac, Bc, Ts):
     True
     """
     ac = v.matrix(Ac, "Ac")
-    bc = v._array(Bc, "Bc")
+    bc = v.array(Bc, "Bc")
     one_d = bc.ndim == 1
     ts = v.scalar(Ts, "Ts")
     a, b = _core.c2d(ac, v.matrix(bc.reshape(-1, 1) if one_d else bc, "Bc"), ts)
@@ -721,7 +721,8 @@ class BatchDesignError(ObdsmcError):
         super().__init__(f"row {i} of {len(reasons)} failed ({len(self.failed)} in all): {reasons[i]}")
 
 
-def _batch_result(G, reasons, on_error):
+def batch_result(G, reasons, on_error):
+    """``G`` of a batched design, or :class:`BatchDesignError` when a row failed and ``on_error="raise"``."""
     if on_error not in ("raise", "nan"):
         raise ParameterError(f"on_error: must be 'raise' or 'nan', got {on_error!r}")
     if on_error == "raise" and any(reasons):
@@ -767,13 +768,13 @@ def lqsmc_batch(A, B, Qs, *, on_error="raise") -> np.ndarray:
     >>> bool(np.allclose(G[0], obdsmc.lqsmc(A, B, np.diag([1.0, 10, 100])), rtol=0, atol=0))
     True
     """
-    return _batch_result(*_lqsmc_rows(A, B, Qs), on_error)
+    return batch_result(*lqsmc_rows(A, B, Qs), on_error)
 
 
-def _lqsmc_rows(A, B, Qs, name="Qs"):
-    """``(G, reasons)`` of :func:`lqsmc_batch`."""
+def lqsmc_rows(A, B, Qs, name="Qs"):
+    """``(G, reasons)`` of :func:`lqsmc_batch`, the weights named ``name`` in errors (sweeps use it too)."""
     a = v.matrix(A, "A")
-    q = v._array(Qs, name)
+    q = v.array(Qs, name)
     n = a.shape[0] if a.ndim == 2 else 0
     if q.ndim == 2:
         q = q[:, :, None] * np.eye(q.shape[1])[None, :, :]
@@ -814,11 +815,11 @@ def place_g_batch(A, B, poles, *, on_error="raise") -> np.ndarray:
     >>> obdsmc.place_g_batch(A, B, [[0.1, 0.8], [0.2 + 0.3j, 0.2 - 0.3j]]).shape
     (2, 3)
     """
-    return _batch_result(*_place_g_rows(A, B, poles), on_error)
+    return batch_result(*place_g_rows(A, B, poles), on_error)
 
 
-def _place_g_rows(A, B, poles, name="poles"):
-    """``(G, reasons)`` of :func:`place_g_batch`."""
+def place_g_rows(A, B, poles, name="poles"):
+    """``(G, reasons)`` of :func:`place_g_batch`, the poles named ``name`` in errors (sweeps use it too)."""
     p = np.asarray(poles)
     if p.ndim != 2 or p.dtype.kind not in "biufc":
         raise ShapeError(f"{name}: must be a 2-D array of numbers (one row of n-1 poles per design), got shape "

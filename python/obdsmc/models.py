@@ -16,6 +16,8 @@ from __future__ import annotations
 import numpy as np
 
 from obdsmc._core import ParameterError
+from obdsmc.design import c2d
+from obdsmc.system import Model
 
 __all__ = [
     "BEAM_PARAMETERS",
@@ -133,9 +135,6 @@ def flexible_beam(Ts=0.02, *, damping="printed", printed=False, **parameters):
     ParameterError
         ``printed=True`` with another ``Ts``, damping or parameters.
     """
-    from obdsmc.control import Model
-    from obdsmc.design import c2d
-
     Ac, Bc, C = flexible_beam_continuous(damping=damping, **parameters)
     if printed:
         if Ts != 0.02 or damping != "printed" or parameters:
@@ -163,8 +162,6 @@ def reduced_beam(Ts=0.02):
     ParameterError
         Another ``Ts``.
     """
-    from obdsmc.control import Model
-
     if Ts != 0.02:
         raise ParameterError("Ts: the reduced model of Section 4.3 is printed for Ts = 0.02 only")
     A, B, C = reduced_beam_matrices()

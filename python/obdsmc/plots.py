@@ -14,6 +14,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from obdsmc import models
+
 __all__ = ["beam_frequency_response", "plot_beam_frequency_response", "plot_trajectory", "state_names"]
 
 # State names of the built-in models, keyed by the start of Model.name (see obdsmc.models).
@@ -27,7 +29,8 @@ _ACTUAL = dict(color="tab:blue", lw=1.2, label="plant $x$")
 _ESTIMATE = dict(color="tab:orange", lw=1.0, alpha=0.9, label=r"estimate $\hat{x}$")
 
 
-def _figure(**kw):
+def figure(**kw):
+    """A matplotlib ``Figure`` not attached to pyplot (matplotlib is imported only when a figure is made)."""
     from matplotlib.figure import Figure
 
     return Figure(**kw)
@@ -77,7 +80,7 @@ def plot_trajectory(tr, title=None):
     names = state_names(m)
     ncol_states = min(n, 4)
     nrow_states = -(-n // ncol_states)
-    fig = _figure(figsize=(max(13.0, 3.2 * ncol_states), 2.9 * (nrow_states + 1)), layout="constrained")
+    fig = figure(figsize=(max(13.0, 3.2 * ncol_states), 2.9 * (nrow_states + 1)), layout="constrained")
     outer = fig.add_gridspec(2, 1, height_ratios=[nrow_states, 1])
     top = outer[0].subgridspec(nrow_states, ncol_states)
     low = outer[1].subgridspec(1, 4)
@@ -152,8 +155,6 @@ def beam_frequency_response(f_hz, *, damping="printed"):
     ndarray
         Magnitudes in dB, one per frequency.
     """
-    from obdsmc import models
-
     Ac, Bc, C = models.flexible_beam_continuous(damping=damping)
     f = np.asarray(f_hz, dtype=float).reshape(-1)
     eye = np.eye(Ac.shape[0])
@@ -177,8 +178,6 @@ def plot_beam_frequency_response(f_hz=None, *, title=None):
     -------
     matplotlib.figure.Figure
     """
-    from obdsmc import models
-
     p = models.BEAM_PARAMETERS
     if f_hz is None:
         f_hz = np.unique(np.concatenate([
@@ -186,7 +185,7 @@ def plot_beam_frequency_response(f_hz=None, *, title=None):
             np.linspace(p["f_rp"] - 0.3, p["f_rz"] + 0.3, 4000),
         ]))
     f = np.asarray(f_hz, dtype=float)
-    fig = _figure(figsize=(8, 4.5), layout="constrained")
+    fig = figure(figsize=(8, 4.5), layout="constrained")
     ax = fig.add_subplot()
     mag = beam_frequency_response(f, damping="printed")
     ax.semilogx(f, mag, color="tab:blue", lw=1.4, label="printed damping sign (+2ζω)")

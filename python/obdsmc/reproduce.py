@@ -31,7 +31,9 @@ import numpy as np
 
 from obdsmc import analysis, control
 from obdsmc import design as d
-from obdsmc import models
+from obdsmc import models, plots
+from obdsmc.reproduce_analysis import reproduce_analysis
+from obdsmc.reproduce_sweep import reproduce_sweep
 
 __all__ = [
     "FILES",
@@ -628,10 +630,8 @@ def _write_vibration_csv(path: Path, vib: list[VibrationRow]):
 
 
 def _vibration_figure(steps: int = VIBRATION_HORIZON):
-    from obdsmc.plots import _figure
-
     case = section_4_3_case(steps)
-    fig = _figure(figsize=(12, 7), layout="constrained")
+    fig = plots.figure(figsize=(12, 7), layout="constrained")
     axes = fig.subplots(2, 2, sharex=True)
     win = 10  # 0.2 s, about one period of the 5.5-5.8 Hz vibration
     colors = ("tab:blue", "tab:red", "tab:green")
@@ -664,8 +664,6 @@ def _save(fig, path: Path) -> Path:
 
 def reproduce(out: str | Path = "obdsmc-results", *, echo=print) -> list[Path]:
     """Write the design tables, the Chapter 4 results and figures to ``out``; return the files written."""
-    from obdsmc import plots
-
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     written, designs_md = _write_designs(out)
@@ -699,12 +697,8 @@ def reproduce(out: str | Path = "obdsmc-results", *, echo=print) -> list[Path]:
     written.append(_save(_vibration_figure(), out / "fig_residual_vibration.png"))
     echo("\n".join(designs_md + [""] + md))
     echo("")
-    from obdsmc.reproduce_analysis import reproduce_analysis
-
     written += reproduce_analysis(out, echo=echo)
     echo("")
-    from obdsmc.reproduce_sweep import reproduce_sweep
-
     written += reproduce_sweep(out, echo=echo)
     echo("")
     for p in written:

@@ -10,26 +10,27 @@ chunk size or the executor.
 
 from __future__ import annotations
 
-import concurrent.futures as cf
-import math
+import functools
 import os
-import sys
 import time
 from dataclasses import dataclass
 
 import numpy as np
 
-from obdsmc import _core
+from obdsmc import _core, _executor, _scenario
 from obdsmc import _validate as v
-from obdsmc import control as c
 from obdsmc import design as d
 from obdsmc._core import NonFiniteError, ParameterError, ShapeError, SurfaceError
+from obdsmc.control import Controller, Trajectory, require_controller
+from obdsmc.control import simulate as simulate_one
+from obdsmc.system import Model, require_model, true_plant
 
 __all__ = ["METRICS", "SweepResult", "metrics", "sweep"]
 
-#: Every metric a sweep can compute (see :func:`metrics` for the definitions).
-METRICS = ("ise", "iae", "max_abs_e", "final_abs_e", "settling_time", "overshoot", "max_abs_u", "effort",
-           "chattering", "reaching_step", "in_layer")
+#: Every metric a sweep can compute (see :func:`metrics` for the definitions), as the core names them.
+METRICS = tuple(getattr(_core, "METRICS", (  # fallback dropped when _core exports METRICS (issue 9)
+    "ise", "iae", "max_abs_e", "final_abs_e", "settling_time", "overshoot", "max_abs_u", "effort", "chattering",
+    "reaching_step", "in_layer")))
 
 _FLAGS = ("diverged", "diverged_at")
 
@@ -40,8 +41,6 @@ KEYS = ("G", "Q", "poles", "K", "phi", "observer_delay", "input_delay", "plant",
 _FAILED = -2
 #: The most threads a sweep may ask for: 4 per core (more only costs time to start them).
 MAX_THREADS = 4 * (os.cpu_count() or 1)
-#: Wall time aimed at by one call into the core, so that Ctrl-C and the progress bar react within it.
-_BLOCK_SECONDS = 0.2
 
 
 def _metric_names(names) -> list[str]:
@@ -108,7 +107,7 @@ def metrics(trajectory, names=None) -> dict[str, float]:
     >>> bool(r["ise"] < 1e-18), round(r["settling_time"], 2)
     (True, 1.0)
     """
-    if not isinstance(trajectory, c.Trajectory):
+    if not isinstance(trajectory, Trajectory):
         raise ParameterError(f"trajectory: must be an obdsmc.Trajectory, got {type(trajectory).__name__}")
     tr = trajectory
     ctl = tr.controller
@@ -119,14 +118,15 @@ def metrics(trajectory, names=None) -> dict[str, float]:
 
 
 def _has_step(xd, C) -> bool:
-    """``C xd(N) != C xd(0)``, summed left to right as the core does (so both sides agree to the last bit)."""
-    def r(row):
-        acc = float(C[0]) * float(row[0])
-        for c, x in zip(C[1:], row[1:]):
-            acc += float(c) * float(x)
-        return acc
-
-    return r(xd[-1]) != r(xd[0])
+    """``C xd(N) != C xd(0)``, as the core decides it: the core is asked for the overshoot of a one-sample run
+    from ``xd(0)`` to ``xd(N)``, which it refuses exactly when the reference has no step."""
+    zero = np.zeros(1)
+    try:
+        _core.trajectory_metrics(["overshoot"], C, np.ascontiguousarray(xd[[0, -1]]), 1.0, zero, zero, zero, 1.0,
+                                 False)
+    except ParameterError:
+        return False
+    return True
 
 
 def _default_metrics(xd, C) -> list[str]:
@@ -140,7 +140,7 @@ def _default_metrics(xd, C) -> list[str]:
 
 
 def _vector_axis(x, key, n):
-    arr = v._array(x, f"grid[{key!r}]")
+    arr = v.array(x, f"grid[{key!r}]")
     if arr.ndim != 2 or arr.shape[1] != n:
         raise ShapeError(f"grid[{key!r}]: must have shape (M, {n}), one row per value, got shape {arr.shape}")
     return np.ascontiguousarray(arr)
@@ -149,7 +149,7 @@ def _vector_axis(x, key, n):
 def _scalar_axis(x, key, *, nonneg=False, positive=False):
     if np.asarray(x).dtype == bool:
         raise ParameterError(f"grid[{key!r}]: must hold numbers, got booleans")
-    arr = v._array(x, f"grid[{key!r}]")
+    arr = v.array(x, f"grid[{key!r}]")
     if arr.ndim != 1:
         raise ShapeError(f"grid[{key!r}]: must be a 1-D sequence of values, got shape {arr.shape}")
     bad = ~np.isfinite(arr) | ((arr < 0) if nonneg else False) | ((arr <= 0) if positive else False)
@@ -178,6 +178,7 @@ def _int_axis(x, key, check):
 
 
 def _plants(x, model):
+    """The ``"plant"`` axis: a non-empty sequence of :class:`Model` of one order, sampled as ``model``."""
     try:
         plants = list(x)
     except TypeError:
@@ -185,14 +186,12 @@ def _plants(x, model):
     if not plants:
         raise ShapeError("grid['plant']: has no values")
     for i, p in enumerate(plants):
-        if not isinstance(p, c.Model):
-            raise ParameterError(f"grid['plant'][{i}]: must be an obdsmc.Model, got {type(p).__name__}")
+        name = f"grid['plant'][{i}]"
+        require_model(p, name)
         if p.n != plants[0].n:
-            raise ShapeError(f"grid['plant'][{i}]: has order {p.n}; every plant of the grid must have the order of "
-                             f"the first, {plants[0].n}")
-        if not np.isclose(p.Ts, model.Ts, rtol=1e-12, atol=0):
-            raise ParameterError(f"grid['plant'][{i}]: its sampling period {p.Ts} differs from the design "
-                                 f"model's {model.Ts}")
+            raise ShapeError(f"{name}: has order {p.n}; every plant of the grid must have the order of the first, "
+                             f"{plants[0].n}")
+        true_plant(model, p, name)
     return plants
 
 
@@ -205,7 +204,9 @@ class _Axis:
     reasons: tuple = ()  # why each designed surface failed ("" where it did not)
 
 
-def _axis(key, x, ctl, on_error, base_signals):
+def _axis(key, x, ctl, on_error, scenario):
+    """The axis of grid key ``key`` with values ``x``, checked (and its surfaces designed, for ``Q`` and
+    ``poles``)."""
     m = ctl.model
     if key == "G":
         arr = _vector_axis(x, "G", m.n)
@@ -214,18 +215,18 @@ def _axis(key, x, ctl, on_error, base_signals):
             raise NonFiniteError(f"grid['G']: entry ({i}, {j}) is {arr[i, j]}; all entries must be finite")
         return _Axis("G", arr, arr, arr.shape[0])
     if key in ("Q", "poles"):
-        rows = d._lqsmc_rows if key == "Q" else d._place_g_rows
+        rows = d.lqsmc_rows if key == "Q" else d.place_g_rows
         G, reasons = rows(m.A, m.B, x, f"grid[{key!r}]")
-        G = d._batch_result(G, reasons, on_error)
+        G = d.batch_result(G, reasons, on_error)
         return _Axis(key, np.asarray(x), np.ascontiguousarray(G), G.shape[0], tuple(reasons))
     if key in ("K", "phi"):
         arr = _scalar_axis(x, key, nonneg=key == "K", positive=key == "phi")
         return _Axis(key, arr, arr, arr.shape[0])
     if key in ("observer_delay", "input_delay"):
-        arr = _int_axis(x, key, c._delay)
+        arr = _int_axis(x, key, v.delay)
         return _Axis(key, arr.astype(np.int64), arr, arr.shape[0])
     if key == "seed":
-        arr = _int_axis(x, key, _seed_named)
+        arr = _int_axis(x, key, v.seed)
         return _Axis(key, arr, arr, arr.shape[0])
     if key == "plant":
         plants = _plants(x, m)
@@ -235,19 +236,12 @@ def _axis(key, x, ctl, on_error, base_signals):
         arr = _scalar_axis(x, key)
         return _Axis(key, arr, arr, arr.shape[0])
     if key in ("disturbance", "noise"):
-        if base_signals[key] == "white":
+        if scenario[f"{key}_std"] is not None:
             raise ParameterError(f"grid[{key!r}]: the keyword {key}= already sets a white-noise level; give the level "
                                  "either as the keyword or as a grid key, not both")
         arr = _scalar_axis(x, key, nonneg=True)
         return _Axis(key, arr, arr, arr.shape[0])
     raise ParameterError(f"grid: unknown key {key!r}; known: {', '.join(KEYS)}")
-
-
-def _seed_named(s, name):
-    try:
-        return c._seed(s)
-    except ParameterError:
-        raise ParameterError(f"{name}: must be an integer in [0, 2**64), got {s!r}") from None
 
 
 def _groups(grid, zip_):
@@ -287,96 +281,6 @@ def _groups(grid, zip_):
 
 # ---------------------------------------------------------------------------------------------------------------
 # Running
-
-
-class _Progress:
-    """A one-line progress bar on stderr: fraction, rate and time left."""
-
-    def __init__(self, total, enabled, steps):
-        self.total, self.enabled, self.steps = total, enabled, steps
-        self.t0 = time.perf_counter()
-        self.last = 0.0
-
-    def update(self, done, final=False):
-        if not self.enabled:
-            return
-        now = time.perf_counter()
-        if not final and now - self.last < 0.2:
-            return
-        self.last = now
-        dt = max(now - self.t0, 1e-9)
-        rate = done / dt
-        left = (self.total - done) / rate if rate > 0 else math.inf
-        width = 30
-        fill = int(width * done / self.total) if self.total else width
-        eta = "--" if not math.isfinite(left) else f"{left:.0f} s"
-        sys.stderr.write(f"\rsweep [{'#' * fill}{'.' * (width - fill)}] {100 * done / self.total:5.1f}% "
-                         f"{done}/{self.total} sims, {rate:.3g} sims/s ({rate * self.steps:.3g} steps/s), "
-                         f"{'done in ' + f'{dt:.1f} s' if final else 'ETA ' + eta}   ")
-        if final:
-            sys.stderr.write("\n")
-        sys.stderr.flush()
-
-
-def _run_range(args, start, stop, baseline=False):
-    """Simulates points ``start .. stop`` of the plan ``args`` (in a worker of an executor, or locally)."""
-    plan = _core.SweepPlan(*args)
-    out = np.empty((stop - start, len(plan.metrics)), dtype=np.float64)
-    div = np.empty(stop - start, dtype=np.int64)
-    plan.run(start, out, div, baseline)
-    return start, out, div
-
-
-def _run_local(plan, total, out, div, chunk_size, progress):
-    start = 0
-    size = chunk_size or 16384
-    while start < total:
-        stop = min(total, start + size)
-        t0 = time.perf_counter()
-        plan.run(start, out[start:stop], div[start:stop])
-        dt = time.perf_counter() - t0
-        start = stop
-        progress.update(start)
-        if chunk_size is None:
-            # Aim at _BLOCK_SECONDS per call: Ctrl-C (handled between calls) then acts within about that.
-            size = int(size * min(8.0, max(0.5, _BLOCK_SECONDS / max(dt, 1e-6))))
-            size = max(size, 256)
-
-
-def _workers(executor):
-    for attr in ("_max_workers",):
-        w = getattr(executor, attr, None)
-        if isinstance(w, int) and w > 0:
-            return w
-    client = getattr(executor, "_client", None)
-    if client is not None:
-        try:
-            return max(1, sum(client.nthreads().values()))
-        except Exception:  # pragma: no cover - a client without workers yet
-            pass
-    return os.cpu_count() or 1
-
-
-def _run_executor(executor, args, total, out, div, chunk_size, progress):
-    if chunk_size is None:
-        # A few chunks per worker so that the work balances, none so large that one worker holds up the end.
-        chunk_size = max(1, min(5_000_000, math.ceil(total / (4 * _workers(executor)))))
-    futures = [executor.submit(_run_range, args, s, min(total, s + chunk_size)) for s in range(0, total, chunk_size)]
-    if not all(isinstance(f, cf.Future) for f in futures):
-        raise ParameterError(f"executor: submit() must return concurrent.futures.Future objects, got "
-                             f"{type(next(f for f in futures if not isinstance(f, cf.Future))).__name__}")
-    done = 0
-    try:
-        for fut in cf.as_completed(futures):
-            s, o, dv = fut.result()
-            out[s:s + len(dv)] = o
-            div[s:s + len(dv)] = dv
-            done += len(dv)
-            progress.update(done)
-    except BaseException:
-        for fut in futures:
-            fut.cancel()
-        raise
 
 
 @dataclass(frozen=True, eq=False)
@@ -481,24 +385,26 @@ class SweepResult:
             raise ParameterError(f"index: point {idx} has no simulation: its surface failed "
                                  f"({next(iter(self.reasons.values()), '')})")
         pt = self.point(idx)
-        ctl = spec["controller"]
+        ctl, scenario = spec["controller"], spec["scenario"]
         G = pt.get("G", ctl.G)
-        ctl = c.Controller(ctl.model, G, ctl.H, float(pt.get("K", ctl.K)), float(pt.get("phi", ctl.phi)))
+        ctl = Controller(ctl.model, G, ctl.H, float(pt.get("K", ctl.K)), float(pt.get("phi", ctl.phi)))
         plant = pt.get("plant", spec["plant"])
         if "input_gain" in pt:
-            plant = c.Model(plant.A, pt["input_gain"] * plant.B, plant.C, plant.Ts, name=plant.name)
+            plant = Model(plant.A, pt["input_gain"] * plant.B, plant.C, plant.Ts, name=plant.name)
 
         def signal(key):
-            base, level = spec[key], pt.get(key)
+            base = scenario[key] if scenario[key] is not None else scenario[f"{key}_std"]
+            level = pt.get(key)
             if level is None:
                 return base
             return level * base if isinstance(base, np.ndarray) else float(level)
 
-        tr = c.simulate(ctl, spec["xd"], plant=plant, observer_delay=int(pt.get("observer_delay", spec["od"])),
-                        input_delay=int(pt.get("input_delay", spec["id"])), x0=spec["x0"], xh0=spec["xh0"],
-                        disturbance=signal("disturbance"), noise=signal("noise"), u_max=spec["u_max"],
-                        seed=int(pt.get("seed", spec["seed"])), divergence_bound=spec["bound"])
-        return tr
+        return simulate_one(
+            ctl, scenario["xd"], plant=plant,
+            observer_delay=int(pt.get("observer_delay", scenario["observer_delay"])),
+            input_delay=int(pt.get("input_delay", scenario["input_delay"])), x0=scenario["x0"], xh0=scenario["xh0"],
+            disturbance=signal("disturbance"), noise=signal("noise"), u_max=scenario["u_max"],
+            seed=int(pt.get("seed", scenario["seed"])), divergence_bound=scenario["divergence_bound"])
 
     def argmin(self, metric="ise"):
         """The index of the point with the smallest ``metric`` (diverged and failed points excluded)."""
@@ -652,8 +558,24 @@ def sweep(controller, xd, *, grid, zip=None, plant=None, observer_delay=0, input
     True
     """
     t_start = time.perf_counter()
-    if not isinstance(controller, c.Controller):
-        raise ParameterError(f"controller: must be an obdsmc.Controller, got {type(controller).__name__}")
+    require_controller(controller)
+    names = _check_run(grid, metrics, threads, executor, chunk_size, progress, on_error)
+    base_plant = true_plant(controller.model, plant)
+    plants = _plants(grid["plant"], controller.model) if "plant" in grid else None
+    scenario = _scenario.from_controller(
+        controller, xd=xd, plant=base_plant, plant_order=None if plants is None else plants[0].n,
+        observer_delay=observer_delay, input_delay=input_delay, x0=x0, xh0=xh0, disturbance=disturbance, noise=noise,
+        u_max=u_max, seed=seed, divergence_bound=divergence_bound)
+    if metrics is None:
+        names = _default_metrics(scenario["xd"], controller.model.C)
+    axes, groups = _grid(grid, zip, controller, on_error, scenario)
+    plan, make_plan, failures = _plan(scenario, names, axes, groups, threads, on_error)
+    out, div = _run(plan, make_plan, executor, chunk_size, progress, steps=scenario["xd"].shape[0] - 1)
+    return _result(controller, base_plant, scenario, names, axes, groups, plan, failures, out, div, t_start)
+
+
+def _check_run(grid, metrics, threads, executor, chunk_size, progress, on_error) -> list[str]:
+    """The types of :func:`sweep`'s options and the grid's keys; returns the metric names asked for."""
     if not isinstance(grid, dict):
         raise ParameterError(f"grid: must be a dict of parameter name to values, got {type(grid).__name__}")
     if on_error not in ("raise", "nan"):
@@ -667,46 +589,30 @@ def sweep(controller, xd, *, grid, zip=None, plant=None, observer_delay=0, input
     surface_keys = [k for k in ("G", "Q", "poles") if k in grid]
     if len(surface_keys) > 1:
         raise ParameterError(f"grid: give one of 'G', 'Q' and 'poles', got {', '.join(map(repr, surface_keys))}")
-    m = controller.model
-    p = m if plant is None else plant
-    if not isinstance(p, c.Model):
-        raise ParameterError(f"plant: must be an obdsmc.Model, got {type(p).__name__}")
-    if not np.isclose(p.Ts, m.Ts, rtol=1e-12, atol=0):
-        raise ParameterError(f"plant: its sampling period {p.Ts} differs from the design model's {m.Ts}")
-    xd = np.ascontiguousarray(v.matrix(xd, "xd"))
-    if xd.shape[1] != m.n or xd.shape[0] < 2:
-        raise ShapeError(f"xd: must have N + 1 >= 2 rows of {m.n} values (the design model's order), got shape "
-                         f"{xd.shape}")
-    steps = xd.shape[0] - 1
-    if metrics is None:
-        names = _default_metrics(xd, m.C)
-    od = c._delay(observer_delay, "observer_delay")
-    idl = c._delay(input_delay, "input_delay")
-    w, w_std = c._signal(disturbance, "disturbance", steps)
-    nz, nz_std = c._signal(noise, "noise", steps)
-    base_signals = {"disturbance": "white" if w_std is not None else None,
-                    "noise": "white" if nz_std is not None else None}
-    umax = None if u_max is None else v.scalar(u_max, "u_max")
-    bound = v.scalar(divergence_bound, "divergence_bound")
-    seed = c._seed(seed)
-    if threads is not None and (isinstance(threads, bool) or not isinstance(threads, (int, np.integer)) or threads < 1):
+    if threads is not None and not (v.whole(threads) and threads >= 1):
         raise ParameterError(f"threads: must be a positive integer, got {threads!r}")
     if threads is not None and threads > MAX_THREADS:
         raise ParameterError(f"threads: at most {MAX_THREADS} (4 per CPU core of this machine), got {threads}")
     if not isinstance(progress, bool):
         raise ParameterError(f"progress: must be True or False, got {progress!r}")
-    if chunk_size is not None and (isinstance(chunk_size, bool) or not isinstance(chunk_size, (int, np.integer))
-                                   or chunk_size < 1):
+    if chunk_size is not None and not (v.whole(chunk_size) and chunk_size >= 1):
         raise ParameterError(f"chunk_size: must be a positive integer, got {chunk_size!r}")
-    if executor is not None and (isinstance(executor, type) or not callable(getattr(executor, "submit", None))):
-        what = f"the class {executor.__name__}" if isinstance(executor, type) else type(executor).__name__
-        raise ParameterError(f"executor: must be a concurrent.futures.Executor instance, got {what}")
+    _executor.check_executor(executor)
+    return names
 
-    axes = {k: _axis(k, val, controller, on_error, base_signals) for k, val in grid.items()}
-    np_ = axes["plant"].values[0].n if "plant" in axes else p.n
-    x0 = np.zeros(np_) if x0 is None else c._vec(x0, "x0", np_)
-    xh0 = np.zeros(m.n) if xh0 is None else c._vec(xh0, "xh0", m.n)
-    groups = _groups(grid, zip)
+
+def _surface_key(grid):
+    return next((k for k in ("G", "Q", "poles") if k in grid), None)
+
+
+# ---------------------------------------------------------------------------------------------------------------
+# The grid, the plan and the run of a sweep
+
+
+def _grid(grid, zip_, controller, on_error, scenario):
+    """The grid's axes (surfaces of ``Q`` and ``poles`` designed) and its groups of keys, lengths checked."""
+    axes = {k: _axis(k, val, controller, on_error, scenario) for k, val in grid.items()}
+    groups = _groups(grid, zip_)
     for keys in groups:
         lengths = {k: axes[k].length for k in keys}
         if len(set(lengths.values())) > 1:
@@ -715,12 +621,18 @@ def sweep(controller, xd, *, grid, zip=None, plant=None, observer_delay=0, input
         for k in keys:
             if axes[k].length == 0:
                 raise ShapeError(f"grid[{k!r}]: has no values")
+    return axes, groups
+
+
+def _plan(scenario, names, axes, groups, threads, on_error):
+    """The core's plan of the sweep, a picklable callable that builds it again (for executor tasks), and the
+    unusable surfaces as ``{row: reason}`` (raised for ``on_error="raise"``)."""
     core_groups = [[("G" if k in ("Q", "poles") else k, axes[k].core) for k in keys] for keys in groups]
-    args = (controller._core_design(), (p.A, p.B, p.C), xd, m.Ts, x0, xh0, od, idl, umax, bound, w, w_std, nz, nz_std,
-            seed, names, core_groups, None if threads is None else int(threads))
-    plan = _core.SweepPlan(*args)
+    make_plan = functools.partial(_scenario._legacy_call, "SweepPlan", scenario, names, core_groups,
+                                  None if threads is None else int(threads))
+    plan = make_plan()
     failures = dict(plan.failures)
-    surf_key = surface_keys[0] if surface_keys else None
+    surf_key = _surface_key(axes)
     if failures and on_error == "raise":
         row, why = next(iter(failures.items()))
         raise SurfaceError(f"grid[{surf_key!r}][{row}]: {why}")
@@ -729,34 +641,40 @@ def sweep(controller, xd, *, grid, zip=None, plant=None, observer_delay=0, input
         for row in failures:
             if axes[surf_key].reasons[row]:
                 failures[row] = axes[surf_key].reasons[row]
+    return plan, make_plan, failures
 
-    shape = tuple(plan.shape)
+
+def _run(plan, make_plan, executor, chunk_size, progress, *, steps):
+    """Every point of ``plan``: the metrics ``(points, metrics)`` and ``diverged_at`` (-2 where it failed)."""
     total = len(plan)
-    out = np.empty((total, len(names)), dtype=np.float64)
+    out = np.empty((total, len(plan.metrics)), dtype=np.float64)
     div = np.empty(total, dtype=np.int64)
-    bar = _Progress(total, progress, steps)
+    bar = _executor.Progress(total, progress, steps)
+    chunk = None if chunk_size is None else int(chunk_size)
     if executor is None:
-        _run_local(plan, total, out, div, None if chunk_size is None else int(chunk_size), bar)
+        _executor.run_local(plan, total, out, div, chunk, bar)
     else:
-        _run_executor(executor, args, total, out, div, None if chunk_size is None else int(chunk_size), bar)
+        _executor.run_executor(executor, make_plan, total, out, div, chunk, bar)
     bar.update(total, final=True)
+    return out, div
 
+
+def _result(controller, plant, scenario, names, axes, groups, plan, failures, out, div, t_start) -> SweepResult:
+    """The :class:`SweepResult` of a run: the rows of ``out`` and ``div`` shaped by the grid."""
+    shape = tuple(plan.shape)
     failed = div == _FAILED
-    result_metrics = {name: np.ascontiguousarray(out[:, j]).reshape(shape) for j, name in enumerate(names)}
-    diverged_at = np.where(div >= 0, div, -1).reshape(shape)
+    surf_key = _surface_key(axes)
     return SweepResult(
         dims=tuple("+".join(keys) for keys in groups),
         shape=shape,
-        coords={k: axes[k].values for k in grid},
+        coords={k: axis.values for k, axis in axes.items()},
         surfaces=None if surf_key is None else axes[surf_key].core,
-        metrics=result_metrics,
+        metrics={name: np.ascontiguousarray(out[:, j]).reshape(shape) for j, name in enumerate(names)},
         diverged=(div >= 0).reshape(shape),
-        diverged_at=diverged_at,
+        diverged_at=np.where(div >= 0, div, -1).reshape(shape),
         failed=failed.reshape(shape),
         reasons=failures,
         elapsed=time.perf_counter() - t_start,
         _groups=tuple(tuple(keys) for keys in groups),
-        _spec={"controller": controller, "plant": p, "xd": xd, "x0": x0, "xh0": xh0, "od": od, "id": idl,
-               "disturbance": w if w is not None else w_std, "noise": nz if nz is not None else nz_std,
-               "u_max": umax, "bound": bound, "seed": seed},
+        _spec={"controller": controller, "plant": plant, "scenario": scenario},
     )

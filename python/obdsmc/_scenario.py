@@ -1,0 +1,108 @@
+"""The one builder of a run's scenario: the dict every loop entry point of ``_core`` takes.
+
+:func:`simulate <obdsmc.simulate>`, :func:`sweep <obdsmc.sweep>` and the loop analysis (``loop_matrix``,
+``stability``, ``delay_margin``, the robust search) all describe their run with :func:`build`. The keys, their
+types and defaults are those of the scenario contract of issue 9: float64 C-contiguous arrays, Python floats and
+ints, ``None`` for a default. Python checks only types and ranks here (and converts 1-D/2-D vectors, scalars and
+``Model`` objects); the core validates the values (shapes against each other, finiteness, ``phi > 0``,
+``K >= 0``, ``G B != 0``, delay limits, ``u_max > 0``, ...) and names the argument.
+
+A new loop option is one keyword of :func:`build` and one key of the dict.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from obdsmc import _core
+from obdsmc import _validate as v
+from obdsmc._core import ShapeError
+from obdsmc.system import Model, true_plant
+
+
+def build(model: Model, *, H, G, K, phi, xd=None, require_xd=True, plant=None, plant_order=None, observer_delay=0,
+          input_delay=0, x0=None, xh0=None, disturbance=None, noise=None, u_max=None, seed=0,
+          divergence_bound=1e6) -> dict:
+    """The scenario of one run on the design ``(model, G, H, K, phi)``.
+
+    ``model`` is a :class:`~obdsmc.Model` (the caller names a wrong type as its own argument); ``H``, ``G`` are
+    length-``n`` vectors and ``K``, ``phi`` numbers, as a ``Controller`` holds them. ``xd`` may be ``None`` only
+    with ``require_xd=False``, where the entry point does not need a reference (the loop matrix, the robust
+    search). ``disturbance`` and
+    ``noise`` are samples (one per sample of ``xd``) or a standard deviation. ``plant_order`` is the order the
+    initial plant state ``x0`` must have when it is not ``plant``'s (a sweep over plants of another order).
+    """
+    p = true_plant(model, plant)
+    if xd is not None or require_xd:
+        xd = np.ascontiguousarray(v.matrix(xd, "xd"))
+        # Kept in Python: the core says "got 3" where this names the shape, and counts values, not rows.
+        if xd.shape[1] != model.n:
+            raise ShapeError(f"xd: must have one column per state of the design model ({model.n}), got shape "
+                             f"{xd.shape}")
+        if xd.shape[0] < 2:
+            raise ShapeError(f"xd: needs at least 2 rows (N + 1 rows for N samples), got {xd.shape[0]}")
+    steps = None if xd is None else xd.shape[0] - 1
+    delays = v.delay(observer_delay, "observer_delay"), v.delay(input_delay, "input_delay")
+    order = p.n if plant_order is None else plant_order
+    x0 = None if x0 is None else v.vector(x0, "x0", order)
+    xh0 = None if xh0 is None else v.vector(xh0, "xh0", model.n)
+    w, w_std = v.signal(disturbance, "disturbance", steps)
+    nz, nz_std = v.signal(noise, "noise", steps)
+    return {
+        "A": model.A, "B": model.B, "C": model.C,
+        "H": np.ascontiguousarray(H, dtype=np.float64), "G": np.ascontiguousarray(G, dtype=np.float64),
+        "K": v.scalar(K, "K"), "phi": v.scalar(phi, "phi"),
+        "plant_A": p.A, "plant_B": p.B, "plant_C": p.C,
+        "xd": xd,
+        "ts": model.Ts,
+        "x0": x0, "xh0": xh0,
+        "observer_delay": delays[0], "input_delay": delays[1],
+        "u_max": None if u_max is None else v.scalar(u_max, "u_max"),
+        "divergence_bound": v.scalar(divergence_bound, "divergence_bound"),
+        "disturbance": w, "disturbance_std": w_std,
+        "noise": nz, "noise_std": nz_std,
+        "seed": v.seed(seed),
+    }
+
+
+def from_controller(controller, **options) -> dict:
+    """:func:`build` for the design a ``Controller`` holds (the caller has checked its type)."""
+    c = controller
+    return build(c.model, H=c.H, G=c.G, K=c.K, phi=c.phi, **options)
+
+
+def plant_order(scenario: dict) -> int:
+    """The order of the scenario's true plant."""
+    return scenario["plant_A"].shape[0]
+
+
+# Removed when _core takes the scenario dict (issue 9).
+def _legacy_call(name: str, scenario: dict, *extra):
+    """Calls ``_core.<name>`` with today's positional arguments unpacked from ``scenario``, then ``extra``.
+
+    ``name`` is one of ``simulate``, ``SweepPlan`` (extra: metrics, groups, threads), ``loop_matrix``,
+    ``loop_stability``, ``delay_rhos`` (extra: kind, max_delay; the other delay is the scenario's) and
+    ``robust_search`` (extra: family, bounds, samples, rounds, search_seed).
+    """
+    s = scenario
+    n, order = s["A"].shape[0], plant_order(s)
+    design = (s["A"], s["B"], s["C"], s["H"], s["G"], s["K"], s["phi"])
+    plant = (s["plant_A"], s["plant_B"], s["plant_C"])
+    x0 = np.zeros(order) if s["x0"] is None else s["x0"]
+    xh0 = np.zeros(n) if s["xh0"] is None else s["xh0"]
+    delays = (s["observer_delay"], s["input_delay"])
+    run = (s["u_max"], s["divergence_bound"], s["disturbance"], s["disturbance_std"], s["noise"], s["noise_std"],
+           s["seed"])
+    if name == "simulate":
+        return _core.simulate(design, plant, s["xd"], x0, xh0, *delays, *run)
+    if name == "SweepPlan":
+        return _core.SweepPlan(design, plant, s["xd"], s["ts"], x0, xh0, *delays, *run, *extra)
+    if name in ("loop_matrix", "loop_stability"):
+        return getattr(_core, name)(design, plant, *delays)
+    if name == "delay_rhos":
+        kind, max_delay = extra
+        other = s["input_delay"] if kind == "observer" else s["observer_delay"]
+        return _core.delay_rhos(design, plant, kind, max_delay, other)
+    if name == "robust_search":
+        return _core.robust_search(s["A"], s["B"], s["C"], s["H"], s["phi"], *plant, *delays, s["xd"], *extra)
+    raise ValueError(f"_legacy_call: no entry point {name!r}")
