@@ -1,6 +1,6 @@
 //! Throughput of the sweep kernel, without Python: `cargo bench --bench sweep` (add `-- --quick` for a short
 //! run, `-- --threads N` to fix the thread count,
-//! `-- --n N` for one model order, `-- --only-auto` to time the dispatched path alone).
+//! `-- --n N` for one model order, `-- --only-auto` to time the dispatched path alone, `-- --only-avx2` the AVX2 path alone).
 //!
 //! The standard workload of the README, built in Rust: the Section 4.1 beam (printed-sign damping, zero-order
 //! hold at `Ts = 0.02`), the observer of Section 4.2.1 (eigenvalues `0.744 ± 0.667i`, `0.985 ± 0.015i`), surfaces
@@ -122,17 +122,34 @@ fn workload(n: usize, sims: usize) -> Plan {
     Plan::new(base, vec![vec![Values::G { n, rows }]], metrics).expect("plan")
 }
 
-fn throughput(plan: &Plan, isa: Isa, repeats: usize) -> (f64, Vec<f64>, Vec<i64>) {
+/// CPU time of every thread of this process so far, in seconds (Linux: `/proc/self/task/*/schedstat`), or
+/// `None` elsewhere. Other load on a shared machine disturbs it much less than the wall clock.
+fn cpu_seconds() -> Option<f64> {
+    let mut ns = 0u64;
+    for task in std::fs::read_dir("/proc/self/task").ok()? {
+        let stat = std::fs::read_to_string(task.ok()?.path().join("schedstat")).ok()?;
+        ns += stat.split_whitespace().next()?.parse::<u64>().ok()?;
+    }
+    Some(ns as f64 * 1e-9)
+}
+
+/// Sample-steps per second of wall time (best of the repeats) and per CPU-second (of the same repeat).
+fn throughput(plan: &Plan, isa: Isa, repeats: usize) -> ((f64, Option<f64>), Vec<f64>, Vec<i64>) {
     let sims = plan.len();
     let mut out = vec![0.0; sims * 2];
     let mut div = vec![0; sims];
-    let mut best = f64::INFINITY;
+    let (mut best, mut best_cpu) = (f64::INFINITY, f64::INFINITY);
     for _ in 0..repeats {
+        let c0 = cpu_seconds();
         let t0 = Instant::now();
         plan.run(0, &mut out, &mut div, isa).expect("run");
         best = best.min(t0.elapsed().as_secs_f64());
+        if let (Some(a), Some(b)) = (c0, cpu_seconds()) {
+            best_cpu = best_cpu.min(b - a);
+        }
     }
-    (sims as f64 * 250.0 / best, out, div)
+    let steps = sims as f64 * 250.0;
+    ((steps / best, best_cpu.is_finite().then(|| steps / best_cpu)), out, div)
 }
 
 fn main() {
@@ -151,6 +168,7 @@ fn main() {
     let all = std::thread::available_parallelism().map_or(1, |n| n.get());
     // `--only-auto`: time the dispatched path alone (for profilers and `perf stat`).
     let only_auto = args.iter().any(|a| a == "--only-auto");
+    let only_avx2 = args.iter().any(|a| a == "--only-avx2");
     if !bench_mode {
         let plan = workload(4, 100);
         let (_, a, da) = throughput(&plan, Isa::Auto, 1);
@@ -177,11 +195,15 @@ fn main() {
         let plan = workload(n, sims);
         for &t in &thread_counts {
             let pool = rayon::ThreadPoolBuilder::new().num_threads(t).build().expect("pool");
-            let (auto, a, _) = pool.install(|| throughput(&plan, Isa::Auto, repeats));
-            if only_auto {
+            let isa = if only_avx2 { Isa::Avx2 } else { Isa::Auto };
+            let (auto, a, _) = pool.install(|| throughput(&plan, isa, repeats));
+            let per_cpu = auto
+                .1
+                .map_or(String::new(), |c| format!(", {:8.1} M per CPU-second", c / 1e6));
+            if only_auto || only_avx2 {
                 println!(
-                    "n = {n:2}, {t} thread(s): {:8.1} M sample-steps/s ({})",
-                    auto / 1e6,
+                    "n = {n:2}, {t} thread(s): {:8.1} M sample-steps/s ({}){per_cpu}",
+                    auto.0 / 1e6,
                     obdsmc::simd_level()
                 );
                 continue;
@@ -199,11 +221,11 @@ fn main() {
             let same = a.iter().zip(&b2).all(|(x, y)| x.to_bits() == y.to_bits())
                 && a.iter().zip(&b).all(|(x, y)| x.to_bits() == y.to_bits());
             println!(
-                "n = {n:2}, {t} thread(s): {:8.1} M sample-steps/s ({}), {:8.1} M avx2, {:8.1} M baseline; \
-                 bit-identical: {same}",
-                auto / 1e6,
+                "n = {n:2}, {t} thread(s): {:8.1} M sample-steps/s ({}){per_cpu}, {:8.1} M avx2, {:8.1} M \
+                 baseline; bit-identical: {same}",
+                auto.0 / 1e6,
                 obdsmc::simd_level(),
-                avx2 / 1e6,
+                avx2.0 / 1e6,
                 base / 1e6
             );
             assert!(same, "the vector and baseline paths differ");

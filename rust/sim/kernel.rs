@@ -16,6 +16,9 @@
 //! [`crate::sim::step::ok_mask`]; the arithmetic is the same, so its results are the same bits, and
 //! `diverged_at` is exact. A group whose every lane has failed the sum stops early (tested every 32 samples).
 //!
+//! **Metrics, blocked.** The step loop stores `y`, `u`, `s` of 32 samples; [`Acc::push`] then adds them one
+//! metric at a time, so the loop carries only the state in registers and tests the metric set once a block.
+//!
 //! **Bit for bit.** Each lane performs exactly the operations of [`crate::sim::step::step`] and the metrics of
 //! [`crate::sim::metrics`] as `simulate` does on one `f64`; tests compare every vector path with the scalar one.
 //!
@@ -25,15 +28,21 @@
 // Lane loops index several arrays in step (`for l in 0..LANES`).
 #![allow(clippy::needless_range_loop)]
 
-use crate::sim::lanes::Lanes;
 #[cfg(target_arch = "x86_64")]
 use crate::sim::lanes::{F64x4, F64x8};
+use crate::sim::lanes::{Lanes, X2};
 use crate::sim::metrics::{Acc, MetricSet, Reference};
 use crate::sim::noise::{Gaussian, DISTURBANCE_STREAM, NOISE_STREAM};
-use crate::sim::step::{g_xd, ok_mask, step, Coefs, Dynamic, Fixed, Order, Rings};
+use crate::sim::step::{g_xd, ok_mask, step, Coefs, Dynamic, Fixed, Order, PlantCoefs, Rings};
 
 /// Points per batch of the sweep plans: a multiple of every vector width.
 pub const LANES: usize = 32;
+
+/// Samples per block of the metrics (see [`Acc::push`]).
+const BLOCK: usize = 32;
+
+/// The widest lane type's width.
+const MAX_W: usize = 16;
 
 /// One value per point of a batch.
 pub(crate) type Row = [f64; LANES];
@@ -97,6 +106,9 @@ pub(crate) struct Common<'a> {
     pub w: Exo<'a>,
     pub v: Exo<'a>,
     pub metrics: &'a MetricSet,
+    /// The plant `(A_p, B_p, C_p)` (row-major) when every point has the same one: the kernel then broadcasts its
+    /// entries instead of loading one vector per lane (the same arithmetic, fewer loads).
+    pub plant: Option<(&'a [f64], &'a [f64], &'a [f64])>,
 }
 
 /// The per-point parameters of one batch. All points have the delays `observer_delay`, `input_delay`.
@@ -179,13 +191,13 @@ fn dispatch<O: Order>(isa: Isa, o: O, c: &Common, bt: &Batch, out: &mut [f64], d
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx512f,fma")]
 unsafe fn kernel_avx512<O: Order>(o: O, c: &Common, bt: &Batch, out: &mut [f64], div: &mut [i64]) {
-    kernel::<F64x8, O>(o, c, bt, out, div);
+    kernel::<X2<F64x8>, O>(o, c, bt, out, div);
 }
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2,fma")]
 unsafe fn kernel_avx2<O: Order>(o: O, c: &Common, bt: &Batch, out: &mut [f64], div: &mut [i64]) {
-    kernel::<F64x4, O>(o, c, bt, out, div);
+    kernel::<X2<F64x4>, O>(o, c, bt, out, div);
 }
 
 /// The batch as groups of `V::W` lanes.
@@ -193,30 +205,30 @@ unsafe fn kernel_avx2<O: Order>(o: O, c: &Common, bt: &Batch, out: &mut [f64], d
 fn kernel<V: Lanes, O: Order>(o: O, c: &Common, bt: &Batch, out: &mut [f64], div: &mut [i64]) {
     let m = c.metrics.len();
     let w = V::W;
+    let (n, np) = (o.n(), o.np());
+    // One scratch buffer for the coefficients and the delay lines of every group of the batch.
+    let len = 2 * n + np * np + 2 * np + 2 * (bt.observer_delay + 1) + bt.input_delay + 1;
+    let mut scratch = vec![V::splat(0.0); len];
     for first in (0..LANES).step_by(w) {
         let (o_grp, d_grp) = (&mut out[first * m..(first + w) * m], &mut div[first..first + w]);
-        let tripped = group::<V, O, false>(o, c, bt, first, o_grp, d_grp);
+        let tripped = group::<V, O, false>(o, c, bt, first, &mut scratch, o_grp, d_grp);
         if tripped {
-            group::<V, O, true>(o, c, bt, first, o_grp, d_grp);
+            group::<V, O, true>(o, c, bt, first, &mut scratch, o_grp, d_grp);
         }
     }
 }
 
-/// Shared values, splatted.
+/// Per-lane rows, loaded from lane `first` into `dst`.
 #[inline(always)]
-fn splat<V: Lanes>(s: &[f64]) -> Vec<V> {
-    s.iter().map(|&v| V::splat(v)).collect()
-}
-
-/// Per-lane rows, loaded from lane `first`.
-#[inline(always)]
-fn load<V: Lanes>(rows: &[Row], first: usize) -> Vec<V> {
-    rows.iter().map(|r| lanes::<V>(r, first)).collect()
+fn load<V: Lanes>(dst: &mut [V], rows: &[Row], first: usize) {
+    for (d, r) in dst.iter_mut().zip(rows) {
+        *d = lanes::<V>(r, first);
+    }
 }
 
 /// An exogenous signal's value at sample `k`.
 #[inline(always)]
-fn exo<V: Lanes>(sig: Exo, k: usize, level: V, gens: &mut [Gaussian], draws: &mut [f64; 16]) -> V {
+fn exo<V: Lanes>(sig: Exo, k: usize, level: V, gens: &mut [Gaussian], draws: &mut [f64; MAX_W]) -> V {
     match sig {
         Exo::Zero => V::splat(0.0),
         Exo::Array(a) => level.mul(V::splat(a[k])),
@@ -244,6 +256,7 @@ fn group<V: Lanes, O: Order, const CHECKED: bool>(
     c: &Common,
     bt: &Batch,
     first: usize,
+    scratch: &mut [V],
     out: &mut [f64],
     div: &mut [i64],
 ) -> bool {
@@ -261,34 +274,39 @@ fn group<V: Lanes, O: Order, const CHECKED: bool>(
         return false;
     }
     // The coefficients as lane vectors: shared ones splatted, per-lane ones loaded.
-    let (f, b, h) = (splat::<V>(&c.f[..n * n]), splat::<V>(&c.b[..n]), splat::<V>(&c.h[..n]));
-    let (g, gm) = (load::<V>(&bt.g[..n], first), load::<V>(&bt.gm[..n], first));
-    let (ap, bp, cp) = (
-        load::<V>(&bt.ap[..np * np], first),
-        load::<V>(&bt.bp[..np], first),
-        load::<V>(&bt.cp[..np], first),
-    );
+    let (g, rest) = scratch.split_at_mut(n);
+    let (gm, rest) = rest.split_at_mut(n);
+    let (ap, rest) = rest.split_at_mut(np * np);
+    let (bp, rest) = rest.split_at_mut(np);
+    let (cp, rest) = rest.split_at_mut(np);
+    let (u_obs, rest) = rest.split_at_mut(bt.observer_delay + 1);
+    let (y_obs, u_in) = rest.split_at_mut(bt.observer_delay + 1);
+    load(g, &bt.g[..n], first);
+    load(gm, &bt.gm[..n], first);
+    if c.plant.is_none() {
+        load(ap, &bt.ap[..np * np], first);
+        load(bp, &bt.bp[..np], first);
+        load(cp, &bt.cp[..np], first);
+    }
     let coefs = Coefs {
-        f: &f,
-        b: &b,
-        h: &h,
-        g: &g,
-        gm: &gm,
+        f: c.f,
+        b: c.b,
+        h: c.h,
+        g,
+        gm,
         inv_gb: lanes(&bt.inv_gb, first),
         k: lanes(&bt.k, first),
         inv_phi: lanes(&bt.inv_phi, first),
-        ap: &ap,
-        bp: &bp,
-        cp: &cp,
+        plant: match c.plant {
+            Some((a, b, c)) => PlantCoefs::Shared { a, b, c },
+            None => PlantCoefs::Lanes { a: ap, b: bp, c: cp },
+        },
         u_max: c.u_max,
         disturbed: !matches!(c.w, Exo::Zero),
         noisy: !matches!(c.v, Exo::Zero),
     };
     let phi = lanes::<V>(&bt.phi, first);
     let zero = V::splat(0.0);
-    let mut ring = vec![zero; 2 * (bt.observer_delay + 1) + bt.input_delay + 1];
-    let (u_obs, rest) = ring.split_at_mut(bt.observer_delay + 1);
-    let (y_obs, u_in) = rest.split_at_mut(bt.observer_delay + 1);
     let mut rings = Rings::new(u_obs, y_obs, u_in);
     let (mut x, mut xh) = (o.snp::<V>(), o.sn::<V>());
     for (xi, &v) in x.as_mut().iter_mut().zip(c.x0) {
@@ -297,25 +315,26 @@ fn group<V: Lanes, O: Order, const CHECKED: bool>(
     for (xi, &v) in xh.as_mut().iter_mut().zip(c.xh0) {
         *xi = V::splat(v);
     }
-    let mut gen_w: Vec<Gaussian> = (0..w)
-        .map(|l| Gaussian::new(bt.seed[first + l], DISTURBANCE_STREAM))
-        .collect();
-    let mut gen_v: Vec<Gaussian> = (0..w)
-        .map(|l| Gaussian::new(bt.seed[first + l], NOISE_STREAM))
-        .collect();
+    let seed = |l: usize| bt.seed[first + l.min(w - 1)];
+    let mut gen_w: [Gaussian; MAX_W] = std::array::from_fn(|l| Gaussian::new(seed(l), DISTURBANCE_STREAM));
+    let mut gen_v: [Gaussian; MAX_W] = std::array::from_fn(|l| Gaussian::new(seed(l), NOISE_STREAM));
     let (w_level, v_level) = (lanes::<V>(&bt.w_level, first), lanes::<V>(&bt.v_level, first));
     let mut gxd = g_xd(coefs.g, &c.xd[..n]);
     let mut acc = Acc::<V>::new(rf);
     let all = if w == 32 { u32::MAX } else { (1u32 << w) - 1 };
     let (mut alive, mut sum) = (all, zero);
     let limit = V::splat((1.0 - 1e-6) * (bound_ok * bound_ok).min(f64::MAX));
-    let mut draws = [0.0; 16];
+    let mut draws = [0.0; MAX_W];
+    // y, u, s of the last samples, handed to the metrics a block at a time.
+    let (mut buf_y, mut buf_u, mut buf_s) = ([zero; BLOCK], [zero; BLOCK], [zero; BLOCK]);
+    let mut k0 = 0;
     for k in 0..steps {
-        let wk = exo(c.w, k, w_level, &mut gen_w, &mut draws);
-        let vk = exo(c.v, k, v_level, &mut gen_v, &mut draws);
+        let wk = exo(c.w, k, w_level, &mut gen_w[..w], &mut draws);
+        let vk = exo(c.v, k, v_level, &mut gen_v[..w], &mut draws);
         let xd1 = &c.xd[(k + 1) * n..(k + 2) * n];
         let s = step(o, &coefs, x.as_mut(), xh.as_mut(), &mut gxd, &mut rings, k, xd1, wk, vk);
-        acc.push(set, k, k + 1 == steps, rf.r[k], s.y, s.u, s.s, phi);
+        let j = k - k0;
+        (buf_y[j], buf_u[j], buf_s[j]) = (s.y, s.u, s.s);
         if CHECKED {
             let ok = V::bits(ok_mask(&x.as_ref()[..np], &xh.as_ref()[..n], &s, bound_ok));
             let newly = alive & !ok;
@@ -326,9 +345,6 @@ fn group<V: Lanes, O: Order, const CHECKED: bool>(
                     }
                 }
                 alive &= ok;
-                if alive == 0 {
-                    break;
-                }
             }
         } else {
             // Two short chains per sample and one addition carried from sample to sample.
@@ -342,7 +358,14 @@ fn group<V: Lanes, O: Order, const CHECKED: bool>(
                 q = xhs[i].fma(xhs[i], q);
             }
             sum = sum.add(p.add(q));
-            if k % 32 == 31 && V::bits(sum.le(limit)) == 0 {
+        }
+        if j + 1 == BLOCK || k + 1 == steps {
+            acc.push(set, k0, &rf.r[k0..], &buf_y[..=j], &buf_u[..=j], &buf_s[..=j], phi);
+            k0 = k + 1;
+            if CHECKED && alive == 0 {
+                break;
+            }
+            if !CHECKED && V::bits(sum.le(limit)) == 0 {
                 return true;
             }
         }

@@ -278,3 +278,74 @@ mod x86 {
         }
     }
 }
+
+/// Two lane vectors side by side: `2 W` lanes whose two halves are independent chains of the same operations, so
+/// that the CPU overlaps them and the loop's latency is hidden.
+#[derive(Clone, Copy)]
+pub(crate) struct X2<V>(V, V);
+
+impl<V: Lanes> Lanes for X2<V> {
+    const W: usize = 2 * V::W;
+    type Mask = (V::Mask, V::Mask);
+    #[inline(always)]
+    fn splat(v: f64) -> Self {
+        X2(V::splat(v), V::splat(v))
+    }
+    #[inline(always)]
+    fn load(s: &[f64]) -> Self {
+        X2(V::load(s), V::load(&s[V::W..]))
+    }
+    #[inline(always)]
+    fn store(self, s: &mut [f64]) {
+        self.0.store(s);
+        self.1.store(&mut s[V::W..]);
+    }
+    #[inline(always)]
+    fn add(self, o: Self) -> Self {
+        X2(self.0.add(o.0), self.1.add(o.1))
+    }
+    #[inline(always)]
+    fn sub(self, o: Self) -> Self {
+        X2(self.0.sub(o.0), self.1.sub(o.1))
+    }
+    #[inline(always)]
+    fn mul(self, o: Self) -> Self {
+        X2(self.0.mul(o.0), self.1.mul(o.1))
+    }
+    #[inline(always)]
+    fn fma(self, b: Self, c: Self) -> Self {
+        X2(self.0.fma(b.0, c.0), self.1.fma(b.1, c.1))
+    }
+    #[inline(always)]
+    fn max(self, o: Self) -> Self {
+        X2(self.0.max(o.0), self.1.max(o.1))
+    }
+    #[inline(always)]
+    fn min(self, o: Self) -> Self {
+        X2(self.0.min(o.0), self.1.min(o.1))
+    }
+    #[inline(always)]
+    fn abs(self) -> Self {
+        X2(self.0.abs(), self.1.abs())
+    }
+    #[inline(always)]
+    fn le(self, o: Self) -> Self::Mask {
+        (self.0.le(o.0), self.1.le(o.1))
+    }
+    #[inline(always)]
+    fn gt(self, o: Self) -> Self::Mask {
+        (self.0.gt(o.0), self.1.gt(o.1))
+    }
+    #[inline(always)]
+    fn and(a: Self::Mask, b: Self::Mask) -> Self::Mask {
+        (V::and(a.0, b.0), V::and(a.1, b.1))
+    }
+    #[inline(always)]
+    fn select(m: Self::Mask, a: Self, b: Self) -> Self {
+        X2(V::select(m.0, a.0, b.0), V::select(m.1, a.1, b.1))
+    }
+    #[inline(always)]
+    fn bits(m: Self::Mask) -> u32 {
+        V::bits(m.0) | V::bits(m.1) << V::W
+    }
+}

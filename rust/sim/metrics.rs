@@ -25,6 +25,9 @@
 //! The accumulator works on several simulations side by side, lane by lane with the same operations, so one lane
 //! of the batched kernel and [`trajectory_metrics`] of a recorded run give the same bits.
 
+// The block loops index several arrays by sample (`for j in 0..len`), as the step loop writes them.
+#![allow(clippy::needless_range_loop)]
+
 use crate::error::{Error, Result};
 use crate::sim::lanes::Lanes;
 
@@ -231,6 +234,7 @@ pub(crate) struct Acc<V> {
     rf: f64,
     sigma: f64,
     step_band: f64,
+    steps: usize,
 }
 
 impl<V: Lanes> Acc<V> {
@@ -254,52 +258,76 @@ impl<V: Lanes> Acc<V> {
             rf: rf.final_value(),
             sigma: if delta < 0.0 { -1.0 } else { 1.0 },
             step_band: 0.02 * delta.abs(),
+            steps: rf.steps(),
         }
     }
 
-    /// Adds sample `k` (`r_k = r(k)`) of every lane.
+    /// Adds the samples `k0, k0 + 1, …` (as many as `y` holds; `r[j] = r(k0 + j)`) of every lane, one metric at
+    /// a time: the step loop only stores `y`, `u`, `s`, and the branches on the metric set are taken once per
+    /// block, not once per sample.
     #[inline(always)]
     #[allow(clippy::too_many_arguments)]
-    pub(crate) fn push(&mut self, set: &MetricSet, k: usize, last: bool, r_k: f64, y: V, u: V, s: V, phi: V) {
-        let e = y.sub(V::splat(r_k));
+    pub(crate) fn push(&mut self, set: &MetricSet, k0: usize, r: &[f64], y: &[V], u: &[V], s: &[V], phi: V) {
+        let len = y.len();
+        let (r, u, s) = (&r[..len], &u[..len], &s[..len]);
+        let e = |j: usize| y[j].sub(V::splat(r[j]));
         if set.has(Metric::Ise) {
-            self.ise = e.fma(e, self.ise);
+            for j in 0..len {
+                let ej = e(j);
+                self.ise = ej.fma(ej, self.ise);
+            }
         }
         if set.has(Metric::Iae) {
-            self.iae = self.iae.add(e.abs());
+            for j in 0..len {
+                self.iae = self.iae.add(e(j).abs());
+            }
         }
         if set.has(Metric::MaxAbsE) {
-            self.max_e = e.abs().max(self.max_e);
+            for j in 0..len {
+                self.max_e = e(j).abs().max(self.max_e);
+            }
         }
-        if set.has(Metric::FinalAbsE) && last {
-            self.final_e = e.abs();
+        if set.has(Metric::FinalAbsE) && k0 + len == self.steps {
+            self.final_e = e(len - 1).abs();
         }
         if set.has(Metric::SettlingTime) {
-            let out = y.sub(V::splat(self.rf)).abs().gt(V::splat(self.step_band));
-            self.last_out = V::select(out, V::splat(k as f64), self.last_out);
+            for j in 0..len {
+                let out = y[j].sub(V::splat(self.rf)).abs().gt(V::splat(self.step_band));
+                self.last_out = V::select(out, V::splat((k0 + j) as f64), self.last_out);
+            }
         }
         if set.has(Metric::Overshoot) {
-            self.over = V::splat(self.sigma).mul(y.sub(V::splat(self.rf))).max(self.over);
+            for j in 0..len {
+                self.over = V::splat(self.sigma).mul(y[j].sub(V::splat(self.rf))).max(self.over);
+            }
         }
         if set.has(Metric::MaxAbsU) {
-            self.max_u = u.abs().max(self.max_u);
+            for j in 0..len {
+                self.max_u = u[j].abs().max(self.max_u);
+            }
         }
         if set.has(Metric::Effort) {
-            self.effort = u.fma(u, self.effort);
+            for j in 0..len {
+                self.effort = u[j].fma(u[j], self.effort);
+            }
         }
         if set.has(Metric::Chattering) {
-            if k >= 1 {
-                self.chatter = self.chatter.add(u.sub(self.u_prev).abs());
+            for j in 0..len {
+                if k0 + j >= 1 {
+                    self.chatter = self.chatter.add(u[j].sub(self.u_prev).abs());
+                }
+                self.u_prev = u[j];
             }
-            self.u_prev = u;
         }
-        if set.has(Metric::ReachingStep) || set.has(Metric::InLayer) {
-            let inside = s.abs().le(phi);
-            if set.has(Metric::ReachingStep) {
-                let first = V::and(inside, self.reach.gt(V::splat(f64::MAX)));
-                self.reach = V::select(first, V::splat(k as f64), self.reach);
+        if set.has(Metric::ReachingStep) {
+            for j in 0..len {
+                let first = V::and(s[j].abs().le(phi), self.reach.gt(V::splat(f64::MAX)));
+                self.reach = V::select(first, V::splat((k0 + j) as f64), self.reach);
             }
-            if set.has(Metric::InLayer) {
+        }
+        if set.has(Metric::InLayer) {
+            for j in 0..len {
+                let inside = s[j].abs().le(phi);
                 self.in_layer = self.in_layer.add(V::select(inside, V::splat(1.0), V::splat(0.0)));
             }
         }
@@ -310,7 +338,7 @@ impl<V: Lanes> Acc<V> {
     pub(crate) fn finish(&self, set: &MetricSet, rf: &Reference, diverged: u32, out: &mut [f64]) {
         let w = V::W;
         let lanes = |v: V| {
-            let mut a = [0.0; 16];
+            let mut a = [0.0; crate::sim::kernel::LANES];
             v.store(&mut a[..w]);
             a
         };
@@ -391,9 +419,7 @@ pub fn trajectory_metrics(
         ));
     }
     let mut acc = Acc::<f64>::new(rf);
-    for k in 0..u.len() {
-        acc.push(set, k, k + 1 == steps, rf.r[k], y[k], u[k], s[k], phi);
-    }
+    acc.push(set, 0, &rf.r, y, u, s, phi);
     let mut out = vec![0.0; set.len()];
     acc.finish(set, rf, diverged as u32, &mut out);
     Ok(out)

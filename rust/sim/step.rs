@@ -35,6 +35,10 @@
 //! keeps the divider off the loop's critical path. This order differs from the obdsmc 0.1 step (no FMA, two
 //! divisions) by a few units in the last place per sample; the tests bound the difference on their cases.
 
+// Row loops index a coefficient array and the state by the same index (`for j in 0..n`), written out so that
+// every product keeps its place in the fixed order of the module docs.
+#![allow(clippy::needless_range_loop)]
+
 use nalgebra::{DMatrix, DVector};
 
 use crate::error::Result;
@@ -157,10 +161,10 @@ impl Order for Dynamic {
 /// What the step needs of the design and the plant, one value per lane. Matrices are row-major.
 #[derive(Clone, Copy)]
 pub(crate) struct Coefs<'a, V> {
-    /// `A - H C` (`n x n`).
-    pub f: &'a [V],
-    pub b: &'a [V],
-    pub h: &'a [V],
+    /// `A - H C` (`n x n`), shared by the lanes (a scalar broadcast at its use can serve several vectors).
+    pub f: &'a [f64],
+    pub b: &'a [f64],
+    pub h: &'a [f64],
     pub g: &'a [V],
     /// `G (I - A)`.
     pub gm: &'a [V],
@@ -169,14 +173,72 @@ pub(crate) struct Coefs<'a, V> {
     pub k: V,
     /// `1 / φ`.
     pub inv_phi: V,
-    /// `A_p` (`n_p x n_p`).
-    pub ap: &'a [V],
-    pub bp: &'a [V],
-    pub cp: &'a [V],
+    /// The true plant.
+    pub plant: PlantCoefs<'a, V>,
     pub u_max: Option<f64>,
     /// Whether `w` and `v` are added (a scenario without them skips the additions).
     pub disturbed: bool,
     pub noisy: bool,
+}
+
+/// The true plant `(A_p, B_p, C_p)` (row-major): the same for every lane (broadcast at its use, one load for
+/// several vectors) or one per lane.
+#[derive(Clone, Copy)]
+pub(crate) enum PlantCoefs<'a, V> {
+    Shared { a: &'a [f64], b: &'a [f64], c: &'a [f64] },
+    Lanes { a: &'a [V], b: &'a [V], c: &'a [V] },
+}
+
+/// Entry `i` of a coefficient array as a lane vector.
+trait Entries<V>: Copy {
+    fn at(self, i: usize) -> V;
+}
+
+/// Entries shared by the lanes.
+#[derive(Clone, Copy)]
+struct Shared<'a>(&'a [f64]);
+
+/// One vector of entries per coefficient.
+#[derive(Clone, Copy)]
+struct PerLane<'a, V>(&'a [V]);
+
+impl<V: Lanes> Entries<V> for Shared<'_> {
+    #[inline(always)]
+    fn at(self, i: usize) -> V {
+        V::splat(self.0[i])
+    }
+}
+
+impl<V: Lanes> Entries<V> for PerLane<'_, V> {
+    #[inline(always)]
+    fn at(self, i: usize) -> V {
+        self.0[i]
+    }
+}
+
+/// `dot(C_p, x)`.
+#[inline(always)]
+fn output<V: Lanes, E: Entries<V>>(c: E, x: &[V]) -> V {
+    let mut acc = c.at(0).mul(x[0]);
+    for j in 1..x.len() {
+        acc = c.at(j).fma(x[j], acc);
+    }
+    acc
+}
+
+/// `x ← A_p x + B_p drive`, row `i` as `fma(b_i, drive, dot(A_{p,i}, x))`.
+#[inline(always)]
+fn advance<V: Lanes, O: Order, E: Entries<V>>(o: O, a: E, b: E, x: &mut [V], drive: V) {
+    let np = x.len();
+    let mut t = o.snp::<V>();
+    for (i, ti) in t.as_mut().iter_mut().enumerate() {
+        let mut acc = a.at(i * np).mul(x[0]);
+        for j in 1..np {
+            acc = a.at(i * np + j).fma(x[j], acc);
+        }
+        *ti = b.at(i).fma(drive, acc);
+    }
+    x.copy_from_slice(t.as_ref());
 }
 
 /// The delay lines of a group of lanes: `u_obs`, `y_obs` hold the last `d + 1` values `u(k-1) … u(k-1-d)`
@@ -259,9 +321,11 @@ pub(crate) fn step<V: Lanes, O: Order>(
     let (n, np) = (o.n(), o.np());
     let (x, xh) = (&mut x[..np], &mut xh[..n]);
     let (f, b, h, g, gm) = (&c.f[..n * n], &c.b[..n], &c.h[..n], &c.g[..n], &c.gm[..n]);
-    let (ap, bp, cp) = (&c.ap[..np * np], &c.bp[..np], &c.cp[..np]);
     // 1. measurement
-    let mut y = dot_lanes(cp, x);
+    let mut y = match c.plant {
+        PlantCoefs::Shared { c: cp, .. } => output(Shared(&cp[..np]), x),
+        PlantCoefs::Lanes { c: cp, .. } => output(PerLane(&cp[..np]), x),
+    };
     if c.noisy {
         y = y.add(v);
     }
@@ -270,9 +334,9 @@ pub(crate) fn step<V: Lanes, O: Order>(
         let (u_o, y_o) = (rings.u_obs[rings.obs_head], rings.y_obs[rings.obs_head]);
         let mut t = o.sn::<V>();
         for (i, ti) in t.as_mut().iter_mut().enumerate() {
-            let mut acc = h[i].fma(y_o, b[i].mul(u_o));
+            let mut acc = V::splat(h[i]).fma(y_o, V::splat(b[i]).mul(u_o));
             for j in 0..n {
-                acc = f[i * n + j].fma(xh[j], acc);
+                acc = V::splat(f[i * n + j]).fma(xh[j], acc);
             }
             *ti = acc;
         }
@@ -305,11 +369,10 @@ pub(crate) fn step<V: Lanes, O: Order>(
         drive = drive.add(w);
     }
     // 4. plant
-    let mut t = o.snp::<V>();
-    for (i, ti) in t.as_mut().iter_mut().enumerate() {
-        *ti = bp[i].fma(drive, dot_lanes(&ap[i * np..(i + 1) * np], x));
+    match c.plant {
+        PlantCoefs::Shared { a, b, .. } => advance(o, Shared(&a[..np * np]), Shared(&b[..np]), x, drive),
+        PlantCoefs::Lanes { a, b, .. } => advance(o, PerLane(&a[..np * np]), PerLane(&b[..np]), x, drive),
     }
-    x.copy_from_slice(t.as_ref());
     Out { y, u, s }
 }
 
@@ -440,9 +503,11 @@ impl Loop {
             inv_gb: 1.0 / self.gb,
             k: self.k,
             inv_phi: 1.0 / self.phi,
-            ap: &self.ap,
-            bp: &self.bp,
-            cp: &self.cp,
+            plant: PlantCoefs::Shared {
+                a: &self.ap,
+                b: &self.bp,
+                c: &self.cp,
+            },
             u_max: self.opts.u_max,
             disturbed,
             noisy,

@@ -228,6 +228,7 @@ pub struct Plan {
     v: Option<Vec<f64>>,
     v_white: bool,
     metrics: MetricSet,
+    has_gain: bool,
 }
 
 fn axis_name(key: &str, i: usize) -> String {
@@ -424,6 +425,7 @@ impl Plan {
             v,
             v_white,
             metrics,
+            has_gain: has("input_gain"),
         })
     }
 
@@ -560,6 +562,12 @@ impl Plan {
                 (None, false) => Exo::Zero,
             },
             metrics: &self.metrics,
+            plant: if self.plants.len() == 1 && !self.has_gain {
+                let p = &self.plants[0];
+                Some((&p.a, &p.b, &p.c))
+            } else {
+                None
+            },
         }
     }
 
