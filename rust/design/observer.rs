@@ -62,8 +62,14 @@ pub fn kalman_gain(a: &DMatrix<f64>, c: &DMatrix<f64>, qn: &DMatrix<f64>, rn: &D
     }
     validate::finite("C", c)?;
     let p_out = c.nrows();
-    let qn = validate::psd("Qn", qn, n, "the order of A")?;
-    let rn = validate::pd("Rn", rn, p_out, "the number of outputs, rows of C")?;
+    let qn = riccati::weight("Qn", qn, n, "the order of A", riccati::Definiteness::Semidefinite)?;
+    let rn = riccati::weight(
+        "Rn",
+        rn,
+        p_out,
+        "the number of outputs, rows of C",
+        riccati::Definiteness::Positive,
+    )?;
     let sol = riccati::dare_unchecked(&a.transpose(), &c.transpose(), &qn, &rn).map_err(|e| match e {
         Error::Riccati { detail } => Error::Riccati {
             detail: format!("{detail} (filter equation of the dual pair (Aᵀ, Cᵀ): is (A, C) detectable?)"),

@@ -25,7 +25,7 @@
 //! residual below [`RESIDUAL_TOL`] relative to `‖P‖`, and `ρ(A - BK) < 1`.
 
 use nalgebra::allocator::Allocator;
-use nalgebra::{Cholesky, Complex, Const, DMatrix, DVector, DefaultAllocator, Dim, DimMin, OMatrix, SMatrix};
+use nalgebra::{Cholesky, Complex, Const, DMatrix, DefaultAllocator, Dim, DimMin, OMatrix, SMatrix};
 
 use crate::eig;
 use crate::error::{Error, Result};
@@ -73,17 +73,92 @@ fn validate_dare(
 ) -> Result<(DMatrix<f64>, DMatrix<f64>)> {
     let n = validate::square("A", a)?;
     let m = validate::with_rows("B", b, n, "A")?;
-    let q = validate::psd("Q", q, n, "the order of A")?;
-    let r = validate::pd("R", r, m, "the number of columns of B")?;
+    let q = weight("Q", q, n, "the order of A", Definiteness::Symmetric)?;
+    let r = weight("R", r, m, "the number of columns of B", Definiteness::Positive)?;
     Ok((q, r))
+}
+
+/// What a weight must be besides symmetric.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub(crate) enum Definiteness {
+    /// Any symmetric matrix (the state weight of [`dare`]: indefinite `Q` is allowed).
+    Symmetric,
+    /// Positive semidefinite, within [`validate::PSD_TOL`] relative to its norm.
+    Semidefinite,
+    /// Positive definite: its Cholesky factorisation exists in floating point (condition numbers up to about
+    /// `1/eps` pass; the solver never inverts it where that would lose the accuracy).
+    Positive,
+}
+
+/// `2^e` for an exponent in the normal range of `f64` (clamped to it).
+pub(crate) fn pow2(e: i32) -> f64 {
+    f64::from_bits(((e.clamp(-1022, 1023) + 1023) as u64) << 52)
+}
+
+/// The exponent `e` with `2^e <= x < 2^(e+1)` for a finite `x > 0`; `None` for zero.
+pub(crate) fn exponent(x: f64) -> Option<i32> {
+    (x > 0.0).then(|| x.log2().floor() as i32)
+}
+
+/// `m · 2^e`, exact unless the result leaves the range of `f64` (in two steps for `|e| > 1022`).
+pub(crate) fn ldexp<R: Dim, C: Dim>(m: &OMatrix<f64, R, C>, e: i32) -> OMatrix<f64, R, C>
+where
+    DefaultAllocator: Allocator<R, C>,
+{
+    let (e1, e2) = (e / 2, e - e / 2);
+    let (f1, f2) = (pow2(e1), pow2(e2));
+    m.map(|v| v * f1 * f2)
+}
+
+/// A symmetric weight of order `n`, checked for `kind`, returned symmetrised.
+///
+/// The checks run on the weight scaled by a power of two to unit size (exact), so that neither `1e300·Q` nor
+/// `1e-300·Q` over- or underflows in them; eigenvalues in messages are of the weight as given.
+pub(crate) fn weight(arg: &str, m: &DMatrix<f64>, n: usize, why: &str, kind: Definiteness) -> Result<DMatrix<f64>> {
+    validate::exact(arg, m, n, n, why)?;
+    let e = exponent(m.amax()).unwrap_or(0);
+    let ms = validate::symmetrised(arg, &ldexp(m, -e))?;
+    let lmin = |s: &DMatrix<f64>| {
+        let ev = nalgebra::SymmetricEigen::try_new(s.clone(), f64::EPSILON, 10_000);
+        ev.map(|ev| ev.eigenvalues.min()).unwrap_or(f64::NAN) * pow2(e / 2) * pow2(e - e / 2)
+    };
+    match kind {
+        Definiteness::Symmetric => {}
+        Definiteness::Semidefinite => {
+            let shifted = &ms + DMatrix::identity(n, n) * (validate::PSD_TOL * ms.norm()).max(f64::MIN_POSITIVE);
+            if Cholesky::new(shifted).is_none() {
+                return Err(Error::weight(
+                    arg,
+                    format!(
+                        "must be positive semidefinite, but its smallest eigenvalue is {:.6e}",
+                        lmin(&ms)
+                    ),
+                ));
+            }
+        }
+        Definiteness::Positive => {
+            let ok = Cholesky::new(ms.clone()).is_some_and(|c| c.l().diagonal().iter().all(|d| *d > 0.0));
+            if !ok {
+                return Err(Error::weight(
+                    arg,
+                    format!(
+                        "must be positive definite, but its smallest eigenvalue is {:.6e}",
+                        lmin(&ms)
+                    ),
+                ));
+            }
+        }
+    }
+    Ok(ldexp(&ms, e))
 }
 
 /// Solves the DARE for its stabilising solution. See the module docs for the method.
 ///
 /// # Errors
-/// Shapes and finiteness; [`Error::Weight`] when `Q` is not symmetric positive semidefinite or `R` not
-/// symmetric positive definite; [`Error::Riccati`] when no stabilising solution exists (for instance `(A, B)`
-/// not stabilisable, or `(Q, A)` with an unobservable mode on the unit circle).
+/// Shapes and finiteness; [`Error::Weight`] when `Q` is not symmetric or `R` not symmetric positive definite;
+/// [`Error::Riccati`] when no stabilising solution exists (`(A, B)` not stabilisable, naming the unreachable
+/// mode, or a mode on the unit circle that the cost does not see); [`Error::Numerical`] when the data are so
+/// badly scaled that the solution or its iteration overflows.
 pub fn dare(a: &DMatrix<f64>, b: &DMatrix<f64>, q: &DMatrix<f64>, r: &DMatrix<f64>) -> Result<DareSolution> {
     let (q, r) = validate_dare(a, b, q, r)?;
     dare_unchecked(a, b, &q, &r)
@@ -128,12 +203,26 @@ where
     let pa = p * a;
     let s = r + b.tr_mul(&pb);
     let bpa = b.tr_mul(&pa);
-    let k = Cholesky::new(s)?.solve(&bpa);
+    let k = gain_solve(s, &bpa)?;
     let res = a.tr_mul(&pa) - p - a.tr_mul(&pb) * &k + q;
     let res = (&res + res.transpose()) * 0.5;
     let scale = p.norm().max(q.norm()).max(f64::MIN_POSITIVE);
     let rel = res.norm() / scale;
     Some((k, res, rel))
+}
+
+/// `S⁻¹ X` for the symmetric `S = R + BᵀPB`: by Cholesky when `S` is positive definite (always for `Q ⪰ 0`), by
+/// LU otherwise (an indefinite `Q` can make it indefinite but invertible).
+fn gain_solve<M, D>(s: OMatrix<f64, M, M>, x: &OMatrix<f64, M, D>) -> Option<OMatrix<f64, M, D>>
+where
+    M: DimMin<M, Output = M>,
+    D: Dim,
+    DefaultAllocator: Allocator<M, M> + Allocator<M, D> + Allocator<M>,
+{
+    match Cholesky::new(s.clone()) {
+        Some(c) => Some(c.solve(x)),
+        None => s.lu().solve(x),
+    }
 }
 
 /// Newton steps in defect-correction form: with `K = K(P)` and `F = A - B K`, the Newton update `X` solves
@@ -229,6 +318,7 @@ where
     let id = OMatrix::<f64, D, D>::identity_generic(rows, cols);
     // Iterations in a row with H settled; a settled H whose A_k does not vanish is not the stabilising P.
     let mut settled = 0;
+    let mut decay_prev = f64::INFINITY;
     for it in 1..=MAX_DOUBLING {
         let w = &id + &gk * &hk;
         let lu = w.lu();
@@ -246,9 +336,12 @@ where
         hk = (&h_next + h_next.transpose()) * 0.5;
         let decay = ak.norm() / anorm;
         settled = if diff <= 1e-14 * hk.norm() { settled + 1 } else { 0 };
-        if settled >= 1 && decay < 1e-6 || settled >= 4 {
+        // A settled H whose A_k still shrinks may yet be the stabilising P (a closed loop near the unit
+        // circle: A_k ~ (A - BK)^(2^k) vanishes late); one whose A_k has stopped shrinking is not.
+        if settled >= 1 && decay < 1e-6 || settled >= 4 && !(decay < decay_prev) {
             return Some((hk, it, decay));
         }
+        decay_prev = decay;
     }
     None
 }
@@ -275,38 +368,182 @@ where
     None
 }
 
-/// Newton–Hewer iteration from a stabilising gain `k0`.
+/// Whether `ρ(F) < 1`: the cheap certificate first, the eigenvalues when it does not decide.
+fn is_stable<D: Dim>(f: &OMatrix<f64, D, D>) -> bool
+where
+    DefaultAllocator: Allocator<D, D>,
+{
+    eig::certify_stable(f) || eig::spectral_radius(&to_dyn(f)).is_ok_and(|rho| rho < 1.0)
+}
+
+/// Newton–Hewer iteration (Hewer, IEEE TAC 16, 1971) from a stabilising gain `k`: with `F = A - B K`, solve the
+/// Stein equation `P = Fᵀ P F + Q + Kᵀ R K`, then `K ← (R + BᵀPB)⁻¹ BᵀPA`. For `Q ⪰ 0` every gain stays
+/// stabilising and `P` decreases monotonically to the stabilising solution, quadratically at the end, however
+/// cheap the control or ill-conditioned `R` (nothing here inverts `R`). Returns the iterate with the smallest
+/// residual, `(P, K(P), relative residual, iterations)`, or `None` if no iterate was stabilising.
 fn newton<D, M>(
     a: &OMatrix<f64, D, D>,
     b: &OMatrix<f64, D, M>,
     q: &OMatrix<f64, D, D>,
     r: &OMatrix<f64, M, M>,
     mut k: OMatrix<f64, M, D>,
-) -> Option<(OMatrix<f64, D, D>, usize)>
+) -> Option<(Refined<D, M>, usize)>
 where
     D: DimMin<D, Output = D>,
     M: DimMin<M, Output = M>,
     DefaultAllocator:
         Allocator<D, D> + Allocator<D, M> + Allocator<M, D> + Allocator<M, M> + Allocator<D> + Allocator<M>,
 {
+    let mut best: Option<Refined<D, M>> = None;
     let mut p_prev: Option<OMatrix<f64, D, D>> = None;
+    let mut stalled = 0;
+    let mut its = 0;
     for it in 1..=MAX_NEWTON {
+        its = it;
         let f = a - b * &k;
-        if eig::spectral_radius(&to_dyn(&f)).ok()? >= 1.0 {
-            return None;
+        if !is_stable(&f) {
+            break;
         }
         let m = q + k.transpose() * r * &k;
-        let p = stein(&f, &m)?;
-        let s = r + b.tr_mul(&(&p * b));
-        k = Cholesky::new(s)?.solve(&b.tr_mul(&(&p * a)));
-        if let Some(pp) = &p_prev {
-            if (&p - pp).norm() <= 1e-13 * p.norm().max(f64::MIN_POSITIVE) {
-                return Some((p, it));
+        let Some(p) = stein(&f, &m) else { break };
+        let Some((k_new, _, rel)) = gain_and_residual(a, b, q, r, &p) else {
+            break;
+        };
+        let improved = best.as_ref().is_none_or(|(_, _, r0)| rel < *r0);
+        let settled = p_prev
+            .as_ref()
+            .is_some_and(|pp| (&p - pp).norm() <= 1e-15 * p.norm().max(f64::MIN_POSITIVE));
+        stalled = if improved { 0 } else { stalled + 1 };
+        p_prev = Some(p.clone());
+        k = k_new.clone();
+        if improved {
+            best = Some((p, k_new, rel));
+        }
+        if settled || rel <= REFINE_BELOW * 1e-2 || stalled >= 3 {
+            break;
+        }
+    }
+    best.map(|b| (b, its))
+}
+
+/// `σ_min(M) / ‖M‖_F` for a complex matrix `M = X + iY` (zero for a zero matrix), from the real SVD of
+/// `[[X, -Y], [Y, X]]`, whose singular values are those of `M`, each twice.
+fn relative_smin(m: &DMatrix<Complex<f64>>) -> f64 {
+    let (r, c) = m.shape();
+    let mut e = DMatrix::<f64>::zeros(2 * r, 2 * c);
+    for i in 0..r {
+        for j in 0..c {
+            let z = m[(i, j)];
+            e[(i, j)] = z.re;
+            e[(i + r, j + c)] = z.re;
+            e[(i, j + c)] = -z.im;
+            e[(i + r, j)] = z.im;
+        }
+    }
+    let nrm = e.norm();
+    if nrm == 0.0 || !nrm.is_finite() {
+        return 0.0;
+    }
+    let sv = match e.try_svd(false, false, f64::EPSILON, 10_000) {
+        Some(svd) => svd.singular_values,
+        None => return 0.0,
+    };
+    sv.iter().cloned().fold(f64::INFINITY, f64::min) * std::f64::consts::SQRT_2 / nrm
+}
+
+/// Relative PBH measure below which a mode counts as unreachable (or unseen) in a diagnosis.
+const PBH_TOL: f64 = 1e-10;
+
+/// Why no stabilising solution was found, measured: an unreachable mode `|λ| ≥ 1` of `(A, B)` (PBH:
+/// `σ_min([A - λI, B])`), for `Q ⪰ 0` a mode on the unit circle unseen by `Q` (`σ_min([A - λI; Q])`), else the
+/// closed loop the iteration reached; an iteration that `overflow`ed on a pair with neither defect is reported
+/// as bad scaling. Each block of a PBH matrix is scaled to unit size first, so the measures do not depend on
+/// the scales of `A`, `B` and `Q`.
+fn diagnose(a: &DMatrix<f64>, b: &DMatrix<f64>, q: &DMatrix<f64>, reached: Option<f64>, overflow: bool) -> Error {
+    let n = a.nrows();
+    let ev = match eig::eigenvalues(a) {
+        Ok(ev) => ev,
+        Err(e) => return e,
+    };
+    let c = |m: &DMatrix<f64>| m.map(|v| Complex::new(v, 0.0));
+    let unit = |m: DMatrix<Complex<f64>>| {
+        let s = m.iter().fold(0.0f64, |s, z| s.max(z.norm()));
+        if s > 0.0 {
+            m.map(|z| z / s)
+        } else {
+            m
+        }
+    };
+    let (ac, bc, qc) = (c(a), unit(c(b)), unit(c(q)));
+    let id = DMatrix::<Complex<f64>>::identity(n, n);
+    let fmt = |z: &Complex<f64>| {
+        if z.im == 0.0 {
+            format!("{:.6e}", z.re)
+        } else {
+            format!(
+                "{:.6e} {} {:.6e}i",
+                z.re,
+                if z.im < 0.0 { "-" } else { "+" },
+                z.im.abs()
+            )
+        }
+    };
+    for z in ev.iter().filter(|z| z.norm() >= 1.0 - 1e-10) {
+        let shifted = &ac - &id * *z;
+        let mut pbh = DMatrix::<Complex<f64>>::zeros(n, n + b.ncols());
+        pbh.view_mut((0, 0), (n, n)).copy_from(&unit(shifted));
+        pbh.view_mut((0, n), (n, b.ncols())).copy_from(&bc);
+        let mu = relative_smin(&pbh);
+        if mu < PBH_TOL {
+            return no_solution(format!(
+                "no stabilising solution: (A, B) is not stabilisable, the mode λ = {} (|λ| = {:.6e}) is \
+                 unreachable (σ_min([A - λI, B]) / ‖[A - λI, B]‖_F = {mu:.3e} < {PBH_TOL:.0e})",
+                fmt(z),
+                z.norm()
+            ));
+        }
+    }
+    let q_psd = nalgebra::SymmetricEigen::try_new(q.clone(), f64::EPSILON, 10_000)
+        .is_some_and(|e| e.eigenvalues.min() >= -validate::PSD_TOL * q.norm());
+    if q_psd {
+        for z in ev.iter().filter(|z| (z.norm() - 1.0).abs() < 1e-6) {
+            let mut pbh = DMatrix::<Complex<f64>>::zeros(2 * n, n);
+            pbh.view_mut((0, 0), (n, n)).copy_from(&unit(&ac - &id * *z));
+            pbh.view_mut((n, 0), (n, n)).copy_from(&qc);
+            let mu = relative_smin(&pbh);
+            if mu < 1e-8 {
+                return no_solution(format!(
+                    "no stabilising solution: the mode λ = {} of A on the unit circle is not seen by Q \
+                     (σ_min([A - λI; Q]) / ‖[A - λI; Q]‖_F = {mu:.3e}), so no feedback that is optimal for this \
+                     cost moves it",
+                    fmt(z)
+                ));
             }
         }
-        p_prev = Some(p);
     }
-    None
+    if overflow {
+        return Error::Numerical {
+            detail: format!(
+                "the Riccati iteration overflowed although (A, B) has no unreachable unstable mode: the data are \
+                 too badly scaled (‖A‖_F = {:.3e}, ‖B‖_F = {:.3e}, ‖Q‖_F = {:.3e}); rescale the states, inputs or \
+                 time",
+                a.norm(),
+                b.norm(),
+                q.norm()
+            ),
+        };
+    }
+    no_solution(match reached {
+        Some(rho) => format!(
+            "no stabilising solution: (A, B) is stabilisable, but the iteration from a stabilising gain ended \
+             with the closed loop at spectral radius {rho:.12} (the symplectic pencil has eigenvalues on or \
+             numerically at the unit circle)"
+        ),
+        None => "no stabilising solution: (A, B) is stabilisable, but Newton's iteration from a stabilising gain \
+                 lost stability at its first step (the symplectic pencil has eigenvalues on or numerically at the \
+                 unit circle, or Q is so indefinite that R + BᵀPB is singular)"
+            .to_string(),
+    })
 }
 
 fn no_solution(detail: String) -> Error {
@@ -370,6 +607,11 @@ where
 
 /// The solver of the module docs for `A` (`D x D`), `B` (`D x M`), validated symmetric `Q` and `R`, with `D`
 /// and `M` fixed (`Const<N>`, stack matrices) or dynamic (`Dyn`).
+///
+/// The equation is first scaled exactly: `B ← B/2^b` and `R ← R/4^b` leave `P` unchanged and divide `K` by
+/// `2^b`; then `Q ← Q/2^s`, `R ← R/2^s` divide `P` by `2^s`. With `2^b ≈ ‖B‖` and `2^s ≈ max(‖Q‖, ‖R‖/4^b)` the
+/// scaled problem has unit-sized data, so `c·Q`, `c·R`, `c·B` give the same answer (exactly, for powers of two)
+/// from `c = 1e-300` to `1e300`, and problems the scaling does not change are computed as before, bit for bit.
 pub(crate) fn dare_generic<D, M>(
     a: &OMatrix<f64, D, D>,
     b: &OMatrix<f64, D, M>,
@@ -382,8 +624,81 @@ where
     DefaultAllocator:
         Allocator<D, D> + Allocator<D, M> + Allocator<M, D> + Allocator<M, M> + Allocator<D> + Allocator<M>,
 {
+    let eb = exponent(b.amax()).unwrap_or(0);
+    let er = exponent(r.amax()).ok_or_else(|| Error::weight("R", "must be positive definite, but it is zero"))?;
+    let es = match exponent(q.amax()) {
+        Some(eq) => eq.max(er - 2 * eb),
+        None => er - 2 * eb,
+    };
+    let (bs, qs, rs) = (ldexp(b, -eb), ldexp(q, -es), ldexp(r, -2 * eb - es));
+    let top = rs.amax().max(qs.amax());
+    if !(1.0..4.0).contains(&top) || !all_finite(&rs) {
+        return Err(Error::Numerical {
+            detail: format!(
+                "the Riccati equation is too badly scaled to solve in floating point: ‖R‖ / ‖B‖² = 2^{} and ‖Q‖ \
+                 = {:.3e} (rescale the inputs or the states)",
+                er - 2 * eb,
+                q.amax()
+            ),
+        });
+    }
+    let s = dare_scaled(a, &bs, &qs, &rs)?;
+    let p = ldexp(&s.p, es);
+    let k = ldexp(&s.k, -eb);
+    validate::finite_output("the Riccati solution P", p.iter())?;
+    validate::finite_output("the gain K", k.iter())?;
+    Ok(Solution { p, k, ..s })
+}
+
+/// Whether `ρ(F) < 1 - margin`: by the norms of `F^(2^j)` (`ρ ≤ ‖F^(2^j)‖^(2^-j)`, a few products and
+/// conclusive for the loops a well-posed design gives), else by the eigenvalues.
+fn stable_with_margin<D: Dim>(f: &OMatrix<f64, D, D>, margin: f64) -> bool
+where
+    DefaultAllocator: Allocator<D, D>,
+{
+    let mut p = f.clone();
+    let mut e = 1.0f64;
+    for _ in 0..=6 {
+        let nrm = p.norm();
+        if nrm.powf(e) < 1.0 - margin {
+            return true;
+        }
+        if !(nrm < 1e150) {
+            break;
+        }
+        p = &p * &p;
+        e *= 0.5;
+    }
+    eig::spectral_radius(&to_dyn(f)).is_ok_and(|rho| rho < 1.0 - margin)
+}
+
+/// Accepts `(P, K)` with relative residual `res`: small (`res <=` [`RESIDUAL_TOL`]) and stabilising with a
+/// margin, `ρ(A - BK) < 1 - 100·res`, so that the residual cannot hide a loop on the unit circle (an iteration
+/// that creeps towards a solution that does not exist leaves a residual of the size of its distance to it).
+fn accept<D, M>(a: &OMatrix<f64, D, D>, b: &OMatrix<f64, D, M>, k: &OMatrix<f64, M, D>, res: f64) -> bool
+where
+    D: Dim,
+    M: Dim,
+    DefaultAllocator: Allocator<D, D> + Allocator<D, M> + Allocator<M, D>,
+{
+    res <= RESIDUAL_TOL && all_finite(&(a - b * k)) && stable_with_margin(&(a - b * k), 100.0 * res)
+}
+
+/// The solver on scaled data (see [`dare_generic`]).
+fn dare_scaled<D, M>(
+    a: &OMatrix<f64, D, D>,
+    b: &OMatrix<f64, D, M>,
+    q: &OMatrix<f64, D, D>,
+    r: &OMatrix<f64, M, M>,
+) -> Result<Solution<D, M>>
+where
+    D: DimMin<D, Output = D>,
+    M: DimMin<M, Output = M>,
+    DefaultAllocator:
+        Allocator<D, D> + Allocator<D, M> + Allocator<M, D> + Allocator<M, M> + Allocator<D> + Allocator<M>,
+{
     let (nd, _) = a.shape_generic();
-    let n = a.nrows();
+    let (md, _) = r.shape_generic();
     let chol = Cholesky::new(r.clone())
         .ok_or_else(|| Error::weight("R", "must be positive definite (Cholesky factorisation failed)"))?;
     // G = B R⁻¹ Bᵀ = Yᵀ Y with Y = L⁻¹ Bᵀ.
@@ -393,88 +708,67 @@ where
         .ok_or_else(|| Error::weight("R", "must be positive definite (singular Cholesky factor)"))?;
     let g = y.tr_mul(&y);
     let mut iterations = 0;
-    let mut candidate: Option<OMatrix<f64, D, D>> = None;
-    if let Some((p, it, decay)) = doubling(a, &g, q) {
-        iterations = it;
-        if decay < 1e-6 {
-            candidate = Some(p);
-        }
-    }
-    if candidate.is_none() {
-        // Stabilising gain of the regularised problem, then Newton–Hewer on the real one.
-        let qreg = q + OMatrix::<f64, D, D>::identity_generic(nd, nd) * q.norm().max(1.0);
-        let (preg, it, decay) = doubling(a, &g, &qreg).ok_or_else(|| {
-            no_solution(
-                "no stabilising solution: the doubling iteration diverged even with Q regularised, so (A, B) \
-                 is not stabilisable"
-                    .to_string(),
-            )
-        })?;
-        iterations += it;
-        if decay >= 1e-6 {
-            return Err(no_solution(format!(
-                "no stabilising solution: (A, B) is not stabilisable (the doubling iterate ‖A_k‖/‖A‖ = {decay:.3e} \
-                 does not vanish even with Q regularised)"
-            )));
-        }
-        let (k0, _, _) = gain_and_residual(a, b, &qreg, r, &preg)
-            .ok_or_else(|| no_solution("R + BᵀPB is not positive definite".to_string()))?;
-        let (p, it) = newton(a, b, q, r, k0).ok_or_else(|| {
-            no_solution(
-                "no stabilising solution: Newton's iteration did not converge to a stabilising P; (Q, A) probably \
-                 has an unobservable mode on the unit circle"
-                    .to_string(),
-            )
-        })?;
-        iterations += it;
-        candidate = Some(p);
-    }
-    let p = candidate.expect("set above");
-    validate::finite_output("the Riccati solution P", p.iter())?;
-    let (mut p, mut k, mut residual) = refine(a, b, q, r, p)
-        .ok_or_else(|| no_solution("R + BᵀPB is not positive definite at the computed P".to_string()))?;
-    if !(residual <= RESIDUAL_TOL) && b.ncols() == 1 {
-        // Extreme cheap control (R below ~1e-13‖Q‖) can leave the doubling result too far off for its gain to
-        // stabilise, so Newton has nowhere to start. A single input has a stabilising gain at hand, the
-        // deadbeat one; Newton–Hewer from it converges monotonically to the stabilising solution.
-        let zeros = vec![0.0; n];
-        let b1 = DVector::from_iterator(n, b.iter().cloned());
-        if let Ok(k0) = crate::design::acker::acker_unchecked(&to_dyn(a), &b1, &zeros) {
-            let (md, _) = b.transpose().shape_generic();
-            let k0 = OMatrix::<f64, M, D>::from_iterator_generic(md, nd, k0.iter().cloned());
-            if k0.iter().all(|v| v.is_finite()) && eig::certify_stable(&(a - b * &k0)) {
-                if let Some((p2, it)) = newton(a, b, q, r, k0) {
-                    iterations += it;
-                    if let Some((p2, k2, res2)) = refine(a, b, q, r, p2) {
-                        if res2 < residual {
-                            (p, k, residual) = (p2, k2, res2);
-                        }
+    // Stage 1: doubling, refined by Newton steps in defect-correction form.
+    match doubling(a, &g, q) {
+        Some((p, it, decay)) => {
+            iterations = it;
+            if decay < 1e-6 && all_finite(&p) {
+                if let Some((p, k, residual)) = refine(a, b, q, r, p) {
+                    if accept(a, b, &k, residual) {
+                        return Ok(Solution {
+                            p,
+                            k,
+                            residual,
+                            iterations,
+                        });
                     }
                 }
             }
         }
+        None => {}
     }
-    validate::finite_output("the gain K", k.iter())?;
-    if !(residual <= RESIDUAL_TOL) {
+    // Stage 2: Newton–Hewer from the gain of the auxiliary problem (A, B, I, I), which has a stabilising
+    // solution exactly when (A, B) is stabilisable (its cost sees every mode). It covers what doubling cannot:
+    // a stabilising solution beside other solutions (undetectable modes of (Q, A) off the unit circle),
+    // indefinite Q, cheap control and ill-conditioned R (G = B R⁻¹ Bᵀ huge), loops near the unit circle.
+    let id = OMatrix::<f64, D, D>::identity_generic(nd, nd);
+    let rid = OMatrix::<f64, M, M>::identity_generic(md, md);
+    let aux = doubling(a, &(b * b.transpose()), &id);
+    let overflow = aux.is_none();
+    let k0 = aux
+        .filter(|(_, _, decay)| *decay < 1e-6)
+        .and_then(|(p0, it, _)| {
+            iterations += it;
+            gain_and_residual(a, b, &id, &rid, &p0).map(|g| g.0)
+        })
+        .filter(|k0| k0.iter().all(|v| v.is_finite()) && is_stable(&(a - b * k0)));
+    let fail = |reached: Option<f64>, overflow: bool| diagnose(&to_dyn(a), &to_dyn(b), &to_dyn(q), reached, overflow);
+    let Some(k0) = k0 else {
+        return Err(fail(None, overflow));
+    };
+    let Some(((p, k, res), it)) = newton(a, b, q, r, k0) else {
+        return Err(fail(None, false));
+    };
+    iterations += it;
+    let (p, k, residual) = match refine(a, b, q, r, p.clone()) {
+        Some((p2, k2, r2)) if r2 < res => (p2, k2, r2),
+        _ => (p, k, res),
+    };
+    if accept(a, b, &k, residual) {
+        return Ok(Solution {
+            p,
+            k,
+            residual,
+            iterations,
+        });
+    }
+    let rho = eig::spectral_radius(&to_dyn(&(a - b * &k))).ok();
+    if rho.is_some_and(|rho| rho < 1.0 - 100.0 * residual) {
         return Err(no_solution(format!(
             "the computed solution has relative residual {residual:.3e} > {RESIDUAL_TOL:.0e}"
         )));
     }
-    let closed = a - b * &k;
-    if !eig::certify_stable(&closed) {
-        let rho = eig::spectral_radius(&to_dyn(&closed))?;
-        if !(rho < 1.0) {
-            return Err(no_solution(format!(
-                "no stabilising solution: the closed loop A - BK has spectral radius {rho:.12} >= 1"
-            )));
-        }
-    }
-    Ok(Solution {
-        p,
-        k,
-        residual,
-        iterations,
-    })
+    Err(fail(rho, false))
 }
 
 #[cfg(test)]
@@ -551,5 +845,159 @@ mod tests {
     fn r_not_positive_definite_is_named() {
         let e = dare(&m(1, 1, &[0.5]), &m(1, 1, &[1.0]), &m(1, 1, &[1.0]), &m(1, 1, &[0.0])).unwrap_err();
         assert!(e.to_string().starts_with("R: must be positive definite"), "{e}");
+    }
+
+    /// Residual `‖AᵀPA - P - AᵀPB(R + BᵀPB)⁻¹BᵀPA + Q‖_F / max(‖P‖_F, ‖Q‖_F)` recomputed from scratch, and
+    /// `ρ(A - BK)`.
+    fn check(a: &DMatrix<f64>, b: &DMatrix<f64>, q: &DMatrix<f64>, r: &DMatrix<f64>, s: &DareSolution) -> (f64, f64) {
+        let p = &s.p;
+        let bpa = b.transpose() * p * a;
+        let k = (r + b.transpose() * p * b).lu().solve(&bpa).unwrap();
+        let res = a.transpose() * p * a - p - a.transpose() * p * b * &k + q;
+        let rho = eig::spectral_radius(&(a - b * &s.k)).unwrap();
+        (res.norm() / p.norm().max(q.norm()), rho)
+    }
+
+    #[test]
+    fn indefinite_q_python_control_cases() {
+        // python-control's mateqn_test.py::test_dare, both with indefinite Q (det Q = -1).
+        let cases = [
+            (
+                m(2, 2, &[-0.6, 0.0, -0.1, -0.4]),
+                m(2, 2, &[2.0, 1.0, 0.0, 1.0]),
+                m(2, 2, &[2.0, 1.0, 1.0, 0.0]),
+                DMatrix::identity(2, 2),
+            ),
+            (
+                m(2, 2, &[1.0, 0.0, -1.0, 1.0]),
+                m(2, 1, &[1.0, 0.0]),
+                m(2, 2, &[0.0, 1.0, 1.0, 1.0]),
+                m(1, 1, &[2.0]),
+            ),
+        ];
+        for (a, b, q, r) in cases {
+            let s = dare(&a, &b, &q, &r).unwrap();
+            let (res, rho) = check(&a, &b, &q, &r, &s);
+            assert!(res < 1e-14 && rho < 1.0, "residual {res:e}, ρ = {rho}");
+        }
+    }
+
+    #[test]
+    fn barely_unstable_scalar_with_zero_q() {
+        // P = a²P - a²P²/(1 + P) with a = 1 + δ: P = a² - 1, K = aP/(1 + P) and A - BK = 1/a. Was refused as
+        // "an unobservable mode on the unit circle".
+        for delta in [1e-4, 1e-8, 1e-11] {
+            let a = 1.0 + delta;
+            let s = dare(&m(1, 1, &[a]), &m(1, 1, &[1.0]), &m(1, 1, &[0.0]), &m(1, 1, &[1.0])).unwrap();
+            let p = (a - 1.0) * (a + 1.0);
+            assert!(
+                (s.p[(0, 0)] - p).abs() < 1e-14 * p / delta,
+                "δ = {delta}: P = {} vs {p}",
+                s.p[(0, 0)]
+            );
+            assert!((a - s.k[(0, 0)] - 1.0 / a).abs() < 1e-15, "δ = {delta}");
+        }
+        // And barely stable: P = 0 is the stabilising solution.
+        let s = dare(
+            &m(1, 1, &[1.0 - 1e-8]),
+            &m(1, 1, &[1.0]),
+            &m(1, 1, &[0.0]),
+            &m(1, 1, &[1.0]),
+        )
+        .unwrap();
+        assert_eq!(s.p[(0, 0)], 0.0);
+    }
+
+    #[test]
+    fn r_with_condition_number_near_1e17() {
+        let a = m(3, 3, &[0.3, 1.0, -0.2, 0.0, 0.9, 0.5, 0.4, -0.6, 1.1]);
+        let b = m(3, 2, &[1.0, 0.0, 0.5, 1.0, -0.3, 0.2]);
+        // λ_min ≈ 1e-17, λ_max ≈ 1, exactly representable and positive definite.
+        for r in [
+            m(2, 2, &[1.0, 0.0, 0.0, 1e-17]),
+            m(2, 2, &[1.0, 1e-9, 1e-9, 1.1e-17]),
+            m(2, 2, &[1e-17, 0.0, 0.0, 1.0]),
+        ] {
+            let s = dare(&a, &b, &DMatrix::identity(3, 3), &r).unwrap();
+            let (res, rho) = check(&a, &b, &DMatrix::identity(3, 3), &r, &s);
+            assert!(res < 1e-12 && rho < 1.0, "R = {r}: residual {res:e}, ρ = {rho}");
+        }
+    }
+
+    #[test]
+    fn multi_input_cheap_control() {
+        let mut seed = 5u64;
+        let mut rnd = || crate::testutil::rnd(&mut seed);
+        for n in [2usize, 3, 5, 8, 9] {
+            for mm in [2usize, 3] {
+                let a = DMatrix::from_fn(n, n, |_, _| 1.2 * rnd());
+                let b = DMatrix::from_fn(n, mm, |_, _| rnd());
+                let q = DMatrix::identity(n, n) * 3.0;
+                for rr in [1e-14, 1e-15, 1e-16, 1e-17] {
+                    let r = DMatrix::identity(mm, mm) * (rr * 3.0);
+                    let s = dare(&a, &b, &q, &r).unwrap_or_else(|e| panic!("n={n} m={mm} R={rr}: {e}"));
+                    let (res, rho) = check(&a, &b, &q, &r, &s);
+                    assert!(
+                        res < 1e-10 && rho < 1.0,
+                        "n={n} m={mm} R={rr}: residual {res:e}, ρ = {rho}"
+                    );
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn scale_invariance_of_p_and_k() {
+        // P(A, cB, Q, c²R) = P and K = K/c; P(A, B, cQ, cR) = cP; exact for powers of two, to rounding otherwise.
+        let a = m(3, 3, &[0.3, 1.0, -0.2, 0.0, 0.9, 0.5, 0.4, -0.6, 1.1]);
+        let b = m(3, 1, &[1.0, 0.5, -0.3]);
+        let q = DMatrix::from_diagonal(&nalgebra::DVector::from_column_slice(&[1.0, 2.0, 0.5]));
+        let r = m(1, 1, &[0.7]);
+        let s0 = dare(&a, &b, &q, &r).unwrap();
+        for c in [1e-300, 1e-170, 3e-50, 1.0 / 3.0, 7.0, 1e100, 1e150] {
+            let s = dare(&a, &b, &(&q * c), &(&r * c)).unwrap_or_else(|e| panic!("c = {c}: {e}"));
+            assert!((&s.p / c - &s0.p).norm() < 1e-13 * s0.p.norm(), "c = {c}");
+            assert!((&s.k - &s0.k).norm() < 1e-13 * s0.k.norm(), "c = {c}");
+        }
+        for c in [1e-150, 1e-100, 1e-3, 1e100, 1e150] {
+            let s = dare(&a, &(&b * c), &q, &(&r * (c * c))).unwrap_or_else(|e| panic!("c = {c}: {e}"));
+            assert!((&s.p - &s0.p).norm() < 1e-13 * s0.p.norm(), "c = {c}");
+        }
+        let s = dare(&a, &(&b * 0.25), &(&q * 1024.0), &(&r * 1024.0 / 16.0)).unwrap();
+        assert_eq!(s.p, &s0.p * 1024.0);
+        assert_eq!(s.k, &s0.k * 4.0);
+    }
+
+    #[test]
+    fn unstabilisable_names_the_mode_and_overflow_is_not_called_unstabilisable() {
+        let a = m(2, 2, &[0.5, 0.0, 0.0, 2.0]);
+        let b = m(2, 1, &[1.0, 0.0]);
+        let e = dare(&a, &b, &DMatrix::identity(2, 2), &m(1, 1, &[1.0])).unwrap_err();
+        assert!(
+            e.to_string().contains("not stabilisable, the mode λ = 2.000000e0"),
+            "{e}"
+        );
+        // A controllable pair whose solution does not fit in a double.
+        let a = m(2, 2, &[0.5e200, 1e200, 0.0, 2e200]);
+        let b = m(2, 1, &[0.0, 1.0]);
+        let e = dare(&a, &b, &DMatrix::identity(2, 2), &m(1, 1, &[1.0])).unwrap_err();
+        assert!(
+            matches!(e, Error::Numerical { .. }) && !e.to_string().contains("stabilisable"),
+            "{e}"
+        );
+    }
+
+    #[test]
+    fn unit_circle_modes_unseen_by_q_are_refused_with_the_mode() {
+        // A rotation, a double integrator and a Jordan block at -1, each with Q = 0: every candidate P leaves
+        // a mode on the unit circle.
+        for (a, b) in [
+            (m(2, 2, &[0.0, -1.0, 1.0, 0.0]), m(2, 1, &[0.0, 1.0])),
+            (m(2, 2, &[1.0, 1.0, 0.0, 1.0]), m(2, 1, &[0.0, 1.0])),
+            (m(2, 2, &[-1.0, 1.0, 0.0, -1.0]), m(2, 1, &[0.0, 1.0])),
+        ] {
+            let e = dare(&a, &b, &DMatrix::zeros(2, 2), &m(1, 1, &[1.0])).unwrap_err();
+            assert!(e.to_string().contains("unit circle"), "{a}: {e}");
+        }
     }
 }
