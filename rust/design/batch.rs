@@ -30,7 +30,13 @@ pub fn lqsmc_batch(a: &DMatrix<f64>, b: &DVector<f64>, qs: &[DMatrix<f64>]) -> R
     Ok(qs
         .par_iter()
         .map(|q| {
-            let q = validate::psd("Q", q, n, "the order of A")?;
+            let q = crate::design::riccati::weight(
+                "Q",
+                q,
+                n,
+                "the order of A",
+                crate::design::riccati::Definiteness::Semidefinite,
+            )?;
             let g = lqsmc_canonical(&cf, &q)?;
             validate::finite_output("the surface G", g.iter())?;
             Ok(g)

@@ -23,6 +23,7 @@
 
 use nalgebra::{DMatrix, DVector, Hessenberg, LU};
 
+use crate::design::riccati;
 use crate::error::{Error, Result};
 use crate::poly;
 use crate::validate;
@@ -52,17 +53,20 @@ pub fn ctrb(a: &DMatrix<f64>, b: &DMatrix<f64>) -> Result<DMatrix<f64>> {
 /// when `b ≠ 0`. Also returns the Hessenberg matrix `H` (similar to `A`).
 pub fn staircase(a: &DMatrix<f64>, b: &DVector<f64>) -> (f64, DMatrix<f64>) {
     let n = a.nrows();
-    let bn = b.norm();
-    if bn == 0.0 {
+    let (Some(eb), ea) = (riccati::exponent(b.amax()), riccati::exponent(a.amax())) else {
         return (0.0, a.clone());
-    }
+    };
     if n == 1 {
         return (1.0, a.clone());
     }
-    let anorm = a.norm();
-    if anorm == 0.0 {
+    let Some(ea) = ea else {
         return (0.0, a.clone());
-    }
+    };
+    // The measure does not depend on the scales of A and b: compute it on A / 2^ea and b / 2^eb, of unit size
+    // (exact), so that 1e-300·b is not taken for zero nor 1e300·A overflow; H is scaled back exactly.
+    let (a, b) = (&riccati::ldexp(a, -ea), &riccati::ldexp(b, -eb));
+    let bn = b.norm();
+    let anorm = a.norm();
     // Householder reflector P = I - 2 v vᵀ / vᵀv with P b = ∓‖b‖ e₁.
     let mut v = b.clone();
     let alpha = if b[0] >= 0.0 { bn } else { -bn };
@@ -79,7 +83,7 @@ pub fn staircase(a: &DMatrix<f64>, b: &DVector<f64>) -> (f64, DMatrix<f64>) {
     for i in 0..n - 1 {
         min_sub = min_sub.min(h[(i + 1, i)].abs());
     }
-    (min_sub / anorm, h)
+    (min_sub / anorm, riccati::ldexp(&h, ea))
 }
 
 /// Condition number in the 1-norm from a matrix and the LU factors of its transpose.
@@ -123,7 +127,7 @@ pub fn validate_pair(a: &DMatrix<f64>, b: &DVector<f64>) -> Result<usize> {
 pub fn require_controllable(a: &DMatrix<f64>, b: &DVector<f64>, observer: bool) -> Result<(f64, DMatrix<f64>)> {
     let (mu, h) = staircase(a, b);
     if !(mu > STAIRCASE_TOL) {
-        let test = if b.norm() == 0.0 {
+        let test = if b.amax() == 0.0 {
             if observer {
                 "‖C‖ (C is zero)"
             } else {
@@ -171,6 +175,21 @@ impl CanonicalForm {
         let lu_t = LU::new(t.transpose());
         let cond = cond1(&t, &lu_t);
         if !(cond < COND_T_TOL) {
+            // The columns t_j grow like ‖A‖^(n-j): a large κ₁(T) that equilibrating the columns removes comes
+            // from the scale of A, not from nearly lost controllability (the staircase test passed).
+            let d: Vec<f64> = (0..n).map(|j| t.column(j).amax()).collect();
+            let te = DMatrix::from_fn(n, n, |i, j| t[(i, j)] / d[j]);
+            let cond_eq = cond1(&te, &LU::new(te.transpose()));
+            if cond_eq < COND_T_TOL {
+                return Err(Error::Numerical {
+                    detail: format!(
+                        "(A, B) is controllable (staircase measure {mu:.3e}), but A is too badly scaled for the \
+                         canonical transform: κ₁(T) = {cond:.3e}, of which the column scaling alone accounts for \
+                         all but {cond_eq:.3e} (‖A‖_F = {:.3e}); rescale the states or the time unit",
+                        a.norm()
+                    ),
+                });
+            }
             return Err(Error::NotControllable {
                 test: "the condition number κ₁(T) of the canonical transform",
                 measure: cond,

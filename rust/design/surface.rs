@@ -74,7 +74,7 @@ pub fn place_g_canonical(cf: &CanonicalForm, c: &[f64]) -> Result<DVector<f64>> 
 /// LQ problem has no stabilising solution.
 pub fn lqsmc(a: &DMatrix<f64>, b: &DVector<f64>, q: &DMatrix<f64>) -> Result<DVector<f64>> {
     let n = crate::design::canonical::validate_pair(a, b)?;
-    let q = validate::psd("Q", q, n, "the order of A")?;
+    let q = riccati::weight("Q", q, n, "the order of A", riccati::Definiteness::Semidefinite)?;
     let cf = CanonicalForm::new(a, b)?;
     let g = lqsmc_canonical(&cf, &q)?;
     validate::finite_output("the surface G", g.iter())?;
@@ -122,7 +122,10 @@ where
         + Allocator<U1>,
 {
     let n = t.nrows();
-    let qw = t.tr_mul(&(q * t));
+    // The surface does not depend on the scale of Q: work with Q / 2^e of unit size (exact), so that neither
+    // 1e-170·Q nor 1e170·Q under- or overflows in T'QT and its norms.
+    let q = riccati::ldexp(q, -riccati::exponent(q.amax()).unwrap_or(0));
+    let qw = t.tr_mul(&(&q * t));
     let qw = (&qw + qw.transpose()) * 0.5;
     let q22 = qw[(n - 1, n - 1)];
     if !(q22 > Q22_TOL * qw.norm()) {
