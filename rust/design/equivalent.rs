@@ -89,9 +89,12 @@ pub struct DesignReport {
     /// multiple eigenvalue it is of the order `eps^(1/k)` even when the theorem holds exactly).
     pub eigenvalue_error: f64,
     /// Theorem 1 compared where it is well conditioned, on characteristic polynomials:
-    /// `max_i |coef_i(det(λI - A_eq)) - coef_i((λ - γ) det(λI - A_s)/λ)|` divided by `1 + max_i |coef_i|`.
+    /// `max_j |coef_j(det(λI - A_eq)) - coef_j((λ - γ) det(λI - A_s)/λ)| / (binom(n, j) ν^(n-j))` with
+    /// `ν = max(1, ‖A_eq‖_F, ‖A_s‖_F, |γ|)`, the units in which coefficient `j` is computed (so the measure does
+    /// not grow with the scale of `A`).
     pub theorem1_error: f64,
-    /// `theorem1_error <= THEOREM1_TOL · n`.
+    /// `theorem1_error <= THEOREM1_TOL · n · κ` with `κ = max(1, ‖B‖‖G‖/|G B|)`, the amplification of rounding
+    /// by the projector `B G / (G B)` that both matrices contain.
     pub theorem1_holds: bool,
     /// Theorem 1 part 1: `|det(A_s)|`, relative to `max(1, ‖A_s‖_F)ⁿ` (zero when `A_s` is singular).
     pub as_det: f64,
@@ -109,6 +112,11 @@ pub struct DesignReport {
     pub condition2_radius: f64,
     /// Condition 2: `ρ(A_eq) < 1`.
     pub condition2: bool,
+}
+
+/// `binom(n, j)` as a float.
+fn binomial(n: usize, j: usize) -> f64 {
+    (0..j.min(n - j)).fold(1.0, |acc, i| acc * (n - i) as f64 / (i + 1) as f64)
 }
 
 fn remove_nearest(ev: &[Complex<f64>], target: Complex<f64>) -> (Vec<Complex<f64>>, Complex<f64>) {
@@ -139,8 +147,15 @@ pub fn design_report(a: &DMatrix<f64>, b: &DVector<f64>, g: &DVector<f64>, gamma
     let mut pred = c_s[1..].to_vec();
     poly::mul_monic(&mut pred, &[-gamma]);
     let c_eq = poly::charpoly(&a_eq);
-    let coef_scale = 1.0 + c_eq.iter().chain(pred.iter()).fold(0.0f64, |m, c| m.max(c.abs()));
-    let theorem1_error = c_eq.iter().zip(&pred).fold(0.0f64, |m, (x, y)| m.max((x - y).abs())) / coef_scale;
+    // Coefficient j of a characteristic polynomial is a sum of binom(n, j) principal minors of order n - j, so
+    // it scales like binom(n, j) ν^(n-j) with ν the size of the matrix; compared in those units the check reads
+    // the same for A and for 1e5·A (as if made on the matrices divided by ν).
+    let nu = a_eq.norm().max(a_s.norm()).max(gamma.abs()).max(1.0);
+    let theorem1_error = c_eq.iter().zip(&pred).enumerate().fold(0.0f64, |m, (j, (x, y))| {
+        m.max((x - y).abs() / (binomial(n, j) * nu.powi((n - j) as i32)))
+    });
+    // A_eq and A_s carry the rounding of the projector B G / (G B), amplified by ‖B‖‖G‖/|G B|.
+    let kappa = (b.norm() * g.norm() / g.dot(b).abs()).max(1.0);
     let as_det = c_s[0].abs() / a_s.norm().max(1.0).powi(n as i32);
     let sv = a_eq.clone().singular_values();
     let (smin, smax) = sv
@@ -166,7 +181,7 @@ pub fn design_report(a: &DMatrix<f64>, b: &DVector<f64>, g: &DVector<f64>, gamma
         as_zero_eigenvalue: zero,
         eigenvalue_error,
         theorem1_error,
-        theorem1_holds: theorem1_error <= THEOREM1_TOL * n as f64,
+        theorem1_holds: theorem1_error <= THEOREM1_TOL * n as f64 * kappa,
         as_det,
         condition1_radius,
         condition1: condition1_radius < 1.0,
@@ -234,5 +249,22 @@ mod tests {
         let lhs = equivalent_matrix(&a, &b, &g, 0.75).unwrap();
         let rhs = sliding_matrix(&a, &b, &g).unwrap() + bg * 0.75;
         assert!((lhs - rhs).norm() < 1e-12);
+    }
+
+    #[test]
+    fn theorem1_check_does_not_fail_on_scale() {
+        // Regression: with ‖A‖ ≈ 7e4 the absolute-size tolerance reported Theorem 1 as failing on a well-posed
+        // design. The check must hold for c·A for every c (the theorem is exact), designed with place_g.
+        let mut seed = 77u64;
+        let mut rnd = || crate::testutil::rnd(&mut seed);
+        for n in 2..=7 {
+            for c in [1e-6, 1.0, 7e4, 1e8, 1e12] {
+                let a = DMatrix::from_fn(n, n, |_, _| rnd() * c);
+                let b = DVector::from_fn(n, |_, _| rnd());
+                let g = DVector::from_fn(n, |_, _| rnd());
+                let r = design_report(&a, &b, &g, 0.5).unwrap();
+                assert!(r.theorem1_holds, "n={n} c={c}: error {:e}", r.theorem1_error);
+            }
+        }
     }
 }
