@@ -316,9 +316,8 @@ where
     let anorm = a.norm().max(f64::MIN_POSITIVE);
     let (mut ak, mut gk, mut hk) = (a.clone(), g.clone(), q.clone());
     let id = OMatrix::<f64, D, D>::identity_generic(rows, cols);
-    // Iterations in a row with H settled; a settled H whose A_k does not vanish is not the stabilising P.
+    // Iterations in a row with H settled.
     let mut settled = 0;
-    let mut decay_prev = f64::INFINITY;
     for it in 1..=MAX_DOUBLING {
         let w = &id + &gk * &hk;
         let lu = w.lu();
@@ -336,12 +335,12 @@ where
         hk = (&h_next + h_next.transpose()) * 0.5;
         let decay = ak.norm() / anorm;
         settled = if diff <= 1e-14 * hk.norm() { settled + 1 } else { 0 };
-        // A settled H whose A_k still shrinks may yet be the stabilising P (a closed loop near the unit
-        // circle: A_k ~ (A - BK)^(2^k) vanishes late); one whose A_k has stopped shrinking is not.
-        if settled >= 1 && decay < 1e-6 || settled >= 4 && !(decay < decay_prev) {
+        // A settled H is the stabilising P once A_k ~ (A - BK)^(2^k) has vanished; that can take long after H
+        // settles (a loop near the unit circle, or a non-normal one whose powers first grow), so a settled H
+        // whose A_k does not vanish is kept iterating; if it never does, it is not the stabilising P.
+        if settled >= 1 && decay < 1e-6 {
             return Some((hk, it, decay));
         }
-        decay_prev = decay;
     }
     None
 }
