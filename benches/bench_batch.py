@@ -31,7 +31,8 @@ def main(argv=None) -> int:
     print(f"{os.cpu_count()} CPUs, RAYON_NUM_THREADS={os.environ.get('RAYON_NUM_THREADS', '(unset)')}, "
           f"loadavg {os.getloadavg()[0]:.2f}, {args.rows} rows")
     for name, f, single, data in [
-        ("lqsmc_batch", obdsmc.lqsmc_batch, lambda r: obdsmc.lqsmc(m.A, m.B, np.diag(r)), Q),
+        ("lqsmc_batch", lambda A, B, d: obdsmc.lqsmc_batch(A, B, diagonals=d),
+         lambda r: obdsmc.lqsmc(m.A, m.B, np.diag(r)), Q),
         ("place_g_batch", obdsmc.place_g_batch, lambda r: obdsmc.place_g(m.A, m.B, r), P),
     ]:
         f(m.A, m.B, data[:1000])  # warm up the thread pool

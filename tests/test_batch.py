@@ -17,7 +17,7 @@ def beam():
 def test_lqsmc_batch_rows_equal_single_calls(beam):
     rng = np.random.default_rng(1)
     diag = 10 ** rng.uniform(-2, 4, size=(50, 4))
-    G = obdsmc.lqsmc_batch(beam.A, beam.B, diag)
+    G = obdsmc.lqsmc_batch(beam.A, beam.B, diagonals=diag)
     full = obdsmc.lqsmc_batch(beam.A, beam.B, diag[:, :, None] * np.eye(4))
     np.testing.assert_array_equal(G, full)
     for i in (0, 17, 49):
@@ -58,8 +58,10 @@ def test_place_g_batch_lonely_complex_pole_row():
 def test_shared_errors_are_raised_once():
     with pytest.raises(obdsmc.NotControllableError):
         obdsmc.lqsmc_batch(np.diag([0.5, 0.9, 0.3]), [1.0, 0.0, 1.0], [np.eye(3)])
-    with pytest.raises(obdsmc.ShapeError, match=r"^Qs: must have shape \(M, 3, 3\) or \(M, 3\)"):
+    with pytest.raises(obdsmc.ShapeError, match=r"^Qs: must be a stack of shape \(M, 3, 3\)"):
         obdsmc.lqsmc_batch(A3, B3, np.ones((2, 4)))
+    with pytest.raises(obdsmc.ShapeError, match=r"^diagonals: must have shape \(M, 3\)"):
+        obdsmc.lqsmc_batch(A3, B3, diagonals=np.ones((2, 4)))
     with pytest.raises(obdsmc.ShapeError, match=r"^poles: must be a 2-D array"):
         obdsmc.place_g_batch(A3, B3, [0.1, 0.8])
     with pytest.raises(obdsmc.ParameterError, match=r"^on_error: must be 'raise' or 'nan'"):
@@ -72,7 +74,7 @@ def test_thread_count_does_not_change_the_result(tmp_path):
 
     code = ("import numpy as np, obdsmc; m = obdsmc.models.flexible_beam(); "
             "d = 10 ** np.random.default_rng(3).uniform(-2, 4, size=(3000, 4)); "
-            "np.save(r'%s', obdsmc.lqsmc_batch(m.A, m.B, d))")
+            "np.save(r'%s', obdsmc.lqsmc_batch(m.A, m.B, diagonals=d))")
     out = {}
     for threads in ("1", "2"):
         path = tmp_path / f"g{threads}.npy"
@@ -91,8 +93,25 @@ def test_batches_work_in_a_fork_started_worker():
     A = np.array([[1.0, 2, 3], [4, 5, 6], [9, 8, 7]])
     B = np.array([1.0, 2, 3])
     Qs = np.abs(np.random.default_rng(0).standard_normal((3000, 3))) + 0.1
-    local = obdsmc.lqsmc_batch(A, B, Qs)  # the parent's threads are running
+    local = obdsmc.lqsmc_batch(A, B, diagonals=Qs)  # the parent's threads are running
     with cf.ProcessPoolExecutor(1, mp_context=mp.get_context("fork")) as ex:
-        remote = ex.submit(obdsmc.lqsmc_batch, A, B, Qs).result(timeout=120)
+        remote = ex.submit(obdsmc.lqsmc_batch, A, B, diagonals=Qs).result(timeout=120)
         poles = ex.submit(obdsmc.place_g_batch, A, B, [[0.1, 0.8]] * 3000).result(timeout=120)
     assert np.array_equal(remote, local) and poles.shape == (3000, 3)
+
+
+def test_one_weight_matrix_is_not_read_as_diagonals():
+    """Regression: an (n, n) weight passed as Qs used to come back as n surfaces, its rows read as diagonals. A
+    shape that means two things is refused, and the message says how to pass either meaning."""
+    Q = np.diag([1.0, 10, 100])
+    with pytest.raises(obdsmc.ShapeError, match=r"^Qs: must be a stack .* got one 3x3 matrix; pass Qs=\[Q\]"):
+        obdsmc.lqsmc_batch(A3, B3, Q)
+    np.testing.assert_array_equal(obdsmc.lqsmc_batch(A3, B3, [Q])[0], obdsmc.lqsmc(A3, B3, Q))
+    rows = obdsmc.lqsmc_batch(A3, B3, diagonals=Q, on_error="nan")  # three diagonal weights
+    np.testing.assert_array_equal(rows[2], obdsmc.lqsmc(A3, B3, np.diag(Q[2])))
+    with pytest.raises(obdsmc.ShapeError, match=r"^Qs, diagonals: give exactly one of them.*not both"):
+        obdsmc.lqsmc_batch(A3, B3, [Q], diagonals=[[1.0, 1, 1]])
+    with pytest.raises(obdsmc.ShapeError, match=r"^Qs, diagonals: give exactly one of them"):
+        obdsmc.lqsmc_batch(A3, B3)
+    with pytest.raises(obdsmc.ShapeError, match=r"^diagonals: .*full weight matrices go in Qs"):
+        obdsmc.lqsmc_batch(A3, B3, diagonals=[Q])

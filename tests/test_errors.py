@@ -2,6 +2,7 @@
 
 import numpy as np
 import pytest
+import scipy.linalg
 
 import obdsmc
 from obdsmc import _core
@@ -192,8 +193,15 @@ def test_q_round_off_asymmetry_is_symmetrised(thesis_pair):
 def test_q_not_positive_semidefinite():
     with raises(obdsmc.WeightError, r"^Q: must be positive semidefinite, but its smallest eigenvalue is -1"):
         obdsmc.lqsmc(A3, B3, np.diag([1.0, -1.0, 1.0]))
-    with raises(obdsmc.WeightError, r"^Q: must be positive semidefinite"):
-        obdsmc.dare(A3, B3, np.diag([1.0, -1.0, 1.0]), 1.0)
+    # dare's domain is symmetric Q, indefinite included (issue 14: python-control's indefinite cases were
+    # refused); this one has a stabilising solution, scipy's to 1e-12, and an asymmetric Q is still refused.
+    P = obdsmc.dare(A3, B3, np.diag([1.0, -1.0, 1.0]), 1.0)
+    K, _, poles = obdsmc.dlqr(A3, B3, np.diag([1.0, -1.0, 1.0]), 1.0)
+    assert np.all(np.abs(poles) < 1)
+    np.testing.assert_allclose(P, scipy.linalg.solve_discrete_are(A3, B3[:, None], np.diag([1.0, -1.0, 1.0]),
+                                                                  np.eye(1)), rtol=1e-12)
+    with raises(obdsmc.WeightError, r"^Q: must be symmetric"):
+        obdsmc.dare(A3, B3, np.triu(np.ones((3, 3))), 1.0)
 
 
 def test_q22_not_positive():

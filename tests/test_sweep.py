@@ -85,7 +85,7 @@ def test_q_and_poles_are_designed_in_rust(beam, reduced):
     ctl, xd = beam
     Qs = np.array([[1.0, 1, 1, 1], [7000, 250, 1, 1]])
     res = obdsmc.sweep(ctl, xd, grid={"Q": Qs, "observer_delay": [0, 1]}, metrics=["ise", "max_abs_u"])
-    assert same(res.surfaces, obdsmc.lqsmc_batch(ctl.model.A, ctl.model.B, Qs))
+    assert same(res.surfaces, obdsmc.lqsmc_batch(ctl.model.A, ctl.model.B, diagonals=Qs))
     assert same(res.surfaces[1], obdsmc.lqsmc(ctl.model.A, ctl.model.B, np.diag(Qs[1])))
     check_points(res, all_indices(res))
     ctl2, xd2 = reduced
@@ -299,7 +299,7 @@ def test_fork_started_process_pool_with_parallel_work(beam):
     import multiprocessing as mp
 
     ctl, xd = beam
-    obdsmc.lqsmc_batch(ctl.model.A, ctl.model.B, [[1.0, 1, 1, 1]] * 64)  # start the global pool in the parent
+    obdsmc.lqsmc_batch(ctl.model.A, ctl.model.B, diagonals=[[1.0, 1, 1, 1]] * 64)  # start the global pool in the parent
     grid = {"G": ctl.G * (1 + 0.01 * np.random.default_rng(4).standard_normal((700, 4))), "K": [0.1, 0.25]}
     local = obdsmc.sweep(ctl, xd, grid=grid, metrics="ise")
     with cf.ProcessPoolExecutor(2, mp_context=mp.get_context("fork")) as ex:

@@ -200,14 +200,23 @@ def dare(A, B, Q, R) -> np.ndarray:
 
     ``P = A' P A - A' P B (R + B' P B)^-1 B' P A + Q``, with every eigenvalue of ``A - B K`` inside the unit
     circle for ``K = (R + B' P B)^-1 B' P A``. Solved by the structure-preserving doubling algorithm (Chu et al.
-    2004), with a Newton-Hewer fallback; the result is checked (relative residual below 1e-8, closed loop stable).
+    2004) after an exact power-of-two scaling of ``B``, ``Q`` and ``R``; where doubling does not certify its
+    result, by Newton-Hewer iteration from the gain of the auxiliary problem ``(A, B, I, I)``.
+
+    **Domain.** Every problem with ``R`` symmetric positive definite (its Cholesky factorisation exists in
+    floating point: condition numbers up to about 1e17 pass), ``Q`` symmetric (indefinite allowed), and a
+    stabilising solution ``P`` for which ``R + B' P B`` is invertible. The result is accepted only if its
+    relative residual ``||res||_F / max(||P||_F, ||Q||_F)`` is below 1e-8 and the closed loop is stable with a
+    margin, ``rho(A - B K) < 1 - 100 * residual``; otherwise, and when no stabilising solution exists, it
+    raises, naming the unreachable unstable mode of ``(A, B)``, the unit-circle mode that ``Q`` does not see,
+    or the overflow of badly scaled data.
 
     Parameters
     ----------
     A : array_like, shape (n, n)
     B : array_like, shape (n,) or (n, m)
     Q : array_like, shape (n, n)
-        Symmetric positive semidefinite (asymmetry up to 1e-10 relative is symmetrised).
+        Symmetric, possibly indefinite (asymmetry up to 1e-10 relative is symmetrised).
     R : float or array_like, shape (m, m)
         Symmetric positive definite.
 
@@ -218,10 +227,12 @@ def dare(A, B, Q, R) -> np.ndarray:
     Raises
     ------
     WeightError
-        ``Q`` not symmetric positive semidefinite, ``R`` not symmetric positive definite.
+        ``Q`` not symmetric, ``R`` not symmetric positive definite.
     RiccatiError
-        No stabilising solution (``(A, B)`` not stabilisable, or ``(Q, A)`` with an unobservable mode on the unit
-        circle).
+        No stabilising solution (``(A, B)`` not stabilisable, or a mode on the unit circle that the cost does not
+        see, as an unobservable mode of ``(Q, A)`` for ``Q >= 0``).
+    NumericalError
+        The data are too badly scaled for the solution or its iteration to fit in floating point.
     ShapeError, NonFiniteError
         Bad shapes or entries.
 
@@ -257,7 +268,7 @@ def dlqr(A, B, Q, R):
     A : array_like, shape (n, n)
     B : array_like, shape (n,) or (n, m)
     Q : array_like, shape (n, n)
-        Symmetric positive semidefinite.
+        Symmetric (positive semidefinite for the usual LQ cost; indefinite is allowed, see :func:`dare`).
     R : float or array_like, shape (m, m)
         Symmetric positive definite.
 
@@ -272,7 +283,7 @@ def dlqr(A, B, Q, R):
 
     Raises
     ------
-    WeightError, RiccatiError, ShapeError, NonFiniteError
+    WeightError, RiccatiError, NumericalError, ShapeError, NonFiniteError
         As :func:`dare`.
 
     Examples
@@ -578,9 +589,11 @@ class DesignReport:
     theorem1_error : float
         Theorem 1 checked where it is well conditioned, on characteristic polynomials: the largest difference
         between the coefficients of ``det(lambda I - A_eq)`` and of ``(lambda - gamma) det(lambda I - A_s) / lambda``,
-        relative to ``1 + max |coefficient|``.
+        coefficient ``j`` in its own units ``binom(n, j) * nu**(n - j)`` with
+        ``nu = max(1, ||A_eq||_F, ||A_s||_F, |gamma|)`` (so the measure does not grow with the scale of ``A``).
     theorem1_holds : bool
-        ``theorem1_error <= 1e-9 * n``.
+        ``theorem1_error <= 1e-9 * n * kappa`` with ``kappa = max(1, ||B|| ||G|| / |G B|)``, the amplification of
+        rounding by the projector ``B G / (G B)`` in ``A_s`` and ``A_eq``.
     eigenvalue_error : float
         Largest distance between ``eig(A_eq)`` and ``predicted_eig_Aeq`` (a diagnostic: a multiple eigenvalue is
         computed only to about ``eps**(1/k)``).
@@ -729,18 +742,24 @@ def _batch_result(G, reasons, on_error):
     return G
 
 
-def lqsmc_batch(A, B, Qs, *, on_error="raise") -> np.ndarray:
+def lqsmc_batch(A, B, Qs=None, *, diagonals=None, on_error="raise") -> np.ndarray:
     """:func:`lqsmc` for many weights on one plant, in parallel in Rust (the GIL is released).
 
     The canonical form of ``(A, B)`` is computed once; each row then solves only its reduced LQ problem. The
     rows are independent, and the result does not depend on the number of threads.
 
+    The weights are given in exactly one of two forms, by argument and never guessed from the shape (an
+    ``(n, n)`` array could be one weight matrix or ``n`` diagonals): ``Qs``, a stack of full matrices, or
+    ``diagonals``, one diagonal per row.
+
     Parameters
     ----------
     A : array_like, shape (n, n)
     B : array_like, shape (n,) or (n, 1)
-    Qs : array_like, shape (M, n, n) or (M, n)
-        The weights, or their diagonals.
+    Qs : array_like, shape (M, n, n), optional
+        Full weight matrices, one per design. One matrix ``Q`` is passed as ``[Q]``.
+    diagonals : array_like, shape (M, n), keyword-only, optional
+        The diagonals of diagonal weights, one per design (row ``i`` means ``Q = np.diag(diagonals[i])``).
     on_error : {"raise", "nan"}, optional
         What a failed row does. ``"raise"`` (default): raise :class:`BatchDesignError` naming the first failed
         row, with every row's result (NaN where failed) and every reason attached. ``"nan"``: return the
@@ -755,7 +774,9 @@ def lqsmc_batch(A, B, Qs, *, on_error="raise") -> np.ndarray:
     BatchDesignError
         A row failed and ``on_error="raise"``.
     NotControllableError, ShapeError, NonFiniteError
-        Problems with ``A`` and ``B`` (shared by every row), or ``Qs`` of the wrong shape.
+        Problems with ``A`` and ``B`` (shared by every row); ``Qs`` not of shape ``(M, n, n)`` (a single
+        ``(n, n)`` matrix included: the message says how to pass it) or ``diagonals`` not of shape ``(M, n)``;
+        both or neither of them given.
     ParameterError
         A bad ``on_error``.
 
@@ -763,23 +784,56 @@ def lqsmc_batch(A, B, Qs, *, on_error="raise") -> np.ndarray:
     --------
     >>> import numpy as np, obdsmc
     >>> A = np.array([[1.0, 2, 3], [4, 5, 6], [9, 8, 7]]); B = np.array([1.0, 2, 3])
-    >>> G = obdsmc.lqsmc_batch(A, B, [[1.0, 10, 100], [1.0, 1, 1]])
-    >>> bool(np.allclose(G[0], obdsmc.lqsmc(A, B, np.diag([1.0, 10, 100])), rtol=0, atol=0))
+    >>> G = obdsmc.lqsmc_batch(A, B, diagonals=[[1.0, 10, 100], [1.0, 1, 1]])
+    >>> bool(np.array_equal(G[0], obdsmc.lqsmc(A, B, np.diag([1.0, 10, 100]))))
+    True
+    >>> bool(np.array_equal(obdsmc.lqsmc_batch(A, B, [np.diag([1.0, 10, 100])])[0], G[0]))
     True
     """
-    return _batch_result(*_lqsmc_rows(A, B, Qs), on_error)
+    if (Qs is None) == (diagonals is None):
+        raise ShapeError("Qs, diagonals: give exactly one of them: Qs=(M, n, n) full weight matrices or "
+                         "diagonals=(M, n) diagonals of diagonal weights"
+                         + (", not both" if Qs is not None else ""))
+    if Qs is not None:
+        return _batch_result(*_lqsmc_full_rows(A, B, Qs), on_error)
+    return _batch_result(*_lqsmc_diagonal_rows(A, B, diagonals), on_error)
 
 
-def _lqsmc_rows(A, B, Qs, name="Qs"):
-    """``(G, reasons)`` of :func:`lqsmc_batch`."""
+def _lqsmc_full_rows(A, B, Qs, name="Qs"):
+    """``(G, reasons)`` of :func:`lqsmc_batch` for a stack ``(M, n, n)`` of full weights."""
     a = v.matrix(A, "A")
     q = v._array(Qs, name)
     n = a.shape[0] if a.ndim == 2 else 0
-    if q.ndim == 2:
-        q = q[:, :, None] * np.eye(q.shape[1])[None, :, :]
+    if q.ndim == 2 and q.shape == (n, n):
+        raise ShapeError(f"{name}: must be a stack of shape (M, {n}, {n}) of full weight matrices, got one "
+                         f"{n}x{n} matrix; pass {name}=[Q] for a single weight matrix, or diagonals=... for rows "
+                         f"that are diagonals")
     if q.ndim != 3 or q.shape[1:] != (n, n):
-        raise ShapeError(f"{name}: must have shape (M, {n}, {n}) or (M, {n}), got {np.shape(Qs)}")
+        raise ShapeError(f"{name}: must be a stack of shape (M, {n}, {n}) of full weight matrices, got shape "
+                         f"{np.shape(Qs)}" + ("; for rows that are diagonals pass diagonals=..." if q.ndim == 2
+                                              else ""))
     return _core.lqsmc_batch(a, v.column(B, "B"), np.ascontiguousarray(q))
+
+
+def _lqsmc_diagonal_rows(A, B, diagonals, name="diagonals"):
+    """``(G, reasons)`` of :func:`lqsmc_batch` for rows ``(M, n)`` of diagonals."""
+    a = v.matrix(A, "A")
+    d = v._array(diagonals, name)
+    n = a.shape[0] if a.ndim == 2 else 0
+    if d.ndim != 2 or d.shape[1] != n:
+        raise ShapeError(f"{name}: must have shape (M, {n}), one diagonal per design, got shape "
+                         f"{np.shape(diagonals)}" + ("; full weight matrices go in Qs" if d.ndim == 3 else ""))
+    q = d[:, :, None] * np.eye(n)[None, :, :]
+    return _core.lqsmc_batch(a, v.column(B, "B"), np.ascontiguousarray(q))
+
+
+def _lqsmc_rows(A, B, Qs, name="Qs"):
+    """``(G, reasons)`` for the sweep grid key ``"Q"`` (:mod:`obdsmc.sweeps`), which still takes ``(M, n, n)``
+    weights or ``(M, n)`` diagonals by shape."""
+    q = v._array(Qs, name)
+    if q.ndim == 2:
+        return _lqsmc_diagonal_rows(A, B, q, name)
+    return _lqsmc_full_rows(A, B, q, name)
 
 
 def place_g_batch(A, B, poles, *, on_error="raise") -> np.ndarray:
