@@ -97,7 +97,14 @@ pub(crate) fn pow2(e: i32) -> f64 {
 
 /// The exponent `e` with `2^e <= x < 2^(e+1)` for a finite `x > 0`; `None` for zero.
 pub(crate) fn exponent(x: f64) -> Option<i32> {
-    (x > 0.0).then(|| x.log2().floor() as i32)
+    let biased = ((x.to_bits() >> 52) & 0x7ff) as i32;
+    if !(x > 0.0) {
+        None
+    } else if biased == 0 {
+        Some(x.log2().floor() as i32) // subnormal
+    } else {
+        Some(biased - 1023)
+    }
 }
 
 /// `m · 2^e`, exact unless the result leaves the range of `f64` (in two steps for `|e| > 1022`).
@@ -656,17 +663,18 @@ where
     DefaultAllocator: Allocator<D, D>,
 {
     let mut p = f.clone();
-    let mut e = 1.0f64;
-    for _ in 0..=6 {
+    // ‖F^(2^j)‖ < (1 - margin)^(2^j) proves ρ(F) < 1 - margin.
+    let mut bound = 1.0 - margin;
+    for _ in 0..=40 {
         let nrm = p.norm();
-        if nrm.powf(e) < 1.0 - margin {
+        if nrm < bound {
             return true;
         }
-        if !(nrm < 1e150) {
+        if !(nrm < 1e150) || bound == 0.0 {
             break;
         }
         p = &p * &p;
-        e *= 0.5;
+        bound *= bound;
     }
     eig::spectral_radius(&to_dyn(f)).is_ok_and(|rho| rho < 1.0 - margin)
 }
