@@ -175,6 +175,28 @@ def stability(controller, *, plant=None, observer_delay=0, input_delay=0) -> Sta
     return Stability(ev, rho, rho < 1.0, complex(*dom), part, dist)
 
 
+#: The largest order of a loop matrix whose eigenvalues the analysis computes (the core's limit): their cost grows
+#: like the cube of the order, about 0.1 s at 300 (observer delays up to about 145 samples on the 4-state beam).
+MAX_EIGEN_ORDER = 300
+
+#: The work of one piece of a delay-margin scan, in seconds at about 1e9 flop/s: Ctrl-C is seen between pieces.
+SCAN_PIECE_SECONDS = 0.2
+
+
+def _scan_pieces(scenario, kind, max_delay, other):
+    """``(start, stop)`` pieces of the delays ``0 ... max_delay``, each about :data:`SCAN_PIECE_SECONDS` of
+    eigenvalue work (``~10 N³`` flops for a loop of order ``N``)."""
+    n, n_p = scenario["A"].shape[0], _scenario.plant_order(scenario)
+    pieces, start, work = [], 0, 0.0
+    for j in range(max_delay + 1):
+        od, idl = (j, other) if kind == "observer" else (other, j)
+        work += 10.0 * (n_p + n + max(od, idl) + od) ** 3 / 1e9
+        if work >= SCAN_PIECE_SECONDS or j == max_delay:
+            pieces.append((start, j + 1))
+            start, work = j + 1, 0.0
+    return pieces
+
+
 @dataclass(frozen=True)
 class DelayMargin:
     """How much delay the loop tolerates.
@@ -204,7 +226,9 @@ def delay_margin(controller, *, plant=None, kind="observer", max_delay=20, other
     kind : {"observer", "input"}, optional
         Which delay to vary.
     max_delay : int, optional
-        The largest delay examined (default 20).
+        The largest delay examined (default 20). Every loop of the scan must have an order
+        ``n_p + n + max(d, d_in) + d`` of at most :data:`MAX_EIGEN_ORDER` (300): one eigenvalue problem per delay,
+        the whole scan about ``N⁴/8`` flops (a few seconds at the limit), run in pieces that Ctrl-C interrupts.
     other_delay : int, optional
         The other delay, held fixed (default 0).
 
@@ -215,7 +239,8 @@ def delay_margin(controller, *, plant=None, kind="observer", max_delay=20, other
     Raises
     ------
     ParameterError
-        A bad ``kind`` or delay.
+        A bad ``kind`` or delay, or a scan whose largest loop is over the order limit (naming ``max_delay``, or
+        ``other_delay`` when that alone is).
 
     Examples
     --------
@@ -230,9 +255,12 @@ def delay_margin(controller, *, plant=None, kind="observer", max_delay=20, other
         raise ParameterError(f"kind: must be 'observer' or 'input', got {kind!r}")
     max_delay = v.delay(max_delay, "max_delay")
     other = v.delay(other_delay, "other_delay")
-    # The core refuses a max_delay or other_delay beyond the loop matrix's limit up front, naming it.
+    # The core refuses a max_delay or other_delay beyond the loop's limits up front, naming it (its check covers
+    # the whole scan, whatever the piece asked for). The scan runs in pieces of about SCAN_PIECE_SECONDS, with
+    # the GIL released, so Ctrl-C stops it between two pieces.
     scenario = _loop(controller, plant, *((0, other) if kind == "observer" else (other, 0)))
-    rhos = _core.delay_rhos(scenario, kind, max_delay)
+    rhos = np.concatenate([_core.delay_rhos(scenario, kind, max_delay, start, stop)
+                           for start, stop in _scan_pieces(scenario, kind, max_delay, other)])
     unstable = np.flatnonzero(~(rhos < 1.0))
     first = int(unstable[0]) if unstable.size else len(rhos)
     return DelayMargin(kind, first - 1 if first > 0 else None, rhos)
@@ -290,6 +318,7 @@ def _robust(family, model, H, plant, observer_delay, input_delay, phi, xd, bound
         raise ParameterError(f"samples: samples x rounds = {int(samples) * int(rounds)} exceeds {MAX_CANDIDATES} "
                              "candidates")
     search_seed = v.seed(seed)
+    phi = v.boundary_layer(phi)  # the check every entry point of phi uses (the core's, word for word)
     # The search replaces the surface and K = phi (1 - gamma) of every candidate: G and K are placeholders. The
     # core checks phi > 0 and the delays' limit, naming them.
     scenario = _scenario.build(model, H=H, G=np.ones(model.n), K=0.0, phi=phi, xd=xd, require_xd=False,

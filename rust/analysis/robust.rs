@@ -214,6 +214,8 @@ pub fn search(p: &Problem<'_>, samples: usize, rounds: usize, seed: u64) -> Resu
             ));
         }
     }
+    // Every candidate's ρ is one eigenvalue problem of the loop's order: bounded as for `stability`.
+    crate::analysis::stability::check_loop_order(n, p.plant.a.nrows(), p.observer_delay, p.input_delay)?;
     p.plant.validate()?;
     p.design.validate()?;
     if let Some(xd) = p.xd {

@@ -50,8 +50,83 @@ pub struct Stability {
 /// Tolerance (relative to `max(1, |λ|)`) for a mode to count as a nominal `A_eq` or observer mode.
 pub const NOMINAL_TOL: f64 = 1e-6;
 
+/// The largest loop order whose eigenvalues [`stability`], [`delay_rhos`] and the robust search compute.
+///
+/// The loop matrix is dense and its eigenvalues (a Schur form) cost `O(N³)` for order
+/// `N = n_p + n + max(d, d_in) + d`: about 0.1 s at `N = 300` and 40 s at `N = 2000` on one core, and
+/// [`delay_rhos`] computes one per delay, about `N⁴/8` in all. One call of [`stability`] is not interruptible, so
+/// the order is bounded where a call still returns in a fraction of a second (observer delays up to about 145
+/// samples on the 4-state beam). [`loop_matrix`] alone builds matrices up to [`MAX_LOOP_DELAY`] samples.
+pub const MAX_EIGEN_ORDER: usize = 300;
+
+/// The order `n_p + n + max(d, d_in) + d` of the loop matrix.
+pub fn loop_order(n: usize, np: usize, observer_delay: usize, input_delay: usize) -> usize {
+    np.saturating_add(n)
+        .saturating_add(observer_delay.max(input_delay))
+        .saturating_add(observer_delay)
+}
+
+/// Refuses, naming `arg`, a loop whose order exceeds [`MAX_EIGEN_ORDER`]; `largest` is the largest value of
+/// `arg` that would be accepted, for the message.
+fn eigen_order(arg: &str, n: usize, np: usize, od: usize, id: usize, largest: Option<usize>) -> Result<()> {
+    let order = loop_order(n, np, od, id);
+    if order <= MAX_EIGEN_ORDER {
+        return Ok(());
+    }
+    let most = match largest {
+        Some(v) => format!("; at most {v} samples here"),
+        None => String::new(),
+    };
+    Err(Error::parameter(
+        arg,
+        format!(
+            "with observer_delay = {od} and input_delay = {id} the loop matrix has order {order} \
+             (n_p + n + max(d, d_in) + d); its eigenvalues are computed up to order {MAX_EIGEN_ORDER} (their cost \
+             grows like the cube of the order){most}"
+        ),
+    ))
+}
+
+/// The largest delay `j` of the kind `vary` (the other held at `other`) whose loop order is within
+/// [`MAX_EIGEN_ORDER`], if any.
+fn largest_delay(n: usize, np: usize, vary: DelayKind, other: usize) -> Option<usize> {
+    let order = |j: usize| match vary {
+        DelayKind::Observer => loop_order(n, np, j, other),
+        DelayKind::Input => loop_order(n, np, other, j),
+    };
+    (0..=MAX_EIGEN_ORDER)
+        .take_while(|&j| order(j) <= MAX_EIGEN_ORDER)
+        .last()
+}
+
+/// Refuses delays whose loop (design order `n`, plant order `np`) exceeds [`MAX_EIGEN_ORDER`], naming the larger
+/// delay and its largest accepted value. Delays beyond [`MAX_LOOP_DELAY`] are left to [`loop_matrix`]'s message.
+pub(crate) fn check_loop_order(n: usize, np: usize, observer_delay: usize, input_delay: usize) -> Result<()> {
+    if observer_delay > MAX_LOOP_DELAY || input_delay > MAX_LOOP_DELAY {
+        return Ok(());
+    }
+    let (arg, vary, other) = if observer_delay >= input_delay {
+        ("observer_delay", DelayKind::Observer, input_delay)
+    } else {
+        ("input_delay", DelayKind::Input, observer_delay)
+    };
+    eigen_order(
+        arg,
+        n,
+        np,
+        observer_delay,
+        input_delay,
+        largest_delay(n, np, vary, other),
+    )
+}
+
 /// Eigenvalues, ρ and the dominant part of the loop with the given delays.
+///
+/// # Errors
+/// Those of [`loop_matrix`], and [`Error::Parameter`] for a loop of order above [`MAX_EIGEN_ORDER`], naming the
+/// larger delay.
 pub fn stability(d: &Design, p: &Plant, observer_delay: usize, input_delay: usize) -> Result<Stability> {
+    check_loop_order(d.a.nrows(), p.a.nrows(), observer_delay, input_delay)?;
     let lm = loop_matrix(d, p, observer_delay, input_delay)?;
     let mut ev = eig::eigenvalues(&lm.m)?;
     ev.sort_by(|a, b| {
@@ -94,6 +169,24 @@ pub enum DelayKind {
 
 /// `ρ(M)` for the varied delay `0, 1, …, max_delay` (the other held at `other`).
 pub fn delay_rhos(d: &Design, p: &Plant, kind: DelayKind, max_delay: usize, other: usize) -> Result<Vec<f64>> {
+    delay_rhos_in(d, p, kind, max_delay, other, 0..max_delay.saturating_add(1))
+}
+
+/// `ρ(M)` for the varied delays of `range` (within `0..=max_delay`), the other held at `other`: one piece of
+/// [`delay_rhos`], so that a caller can scan a long range in pieces (and stop between them). `max_delay` and
+/// `other` are checked whole, whatever the piece, so a scan that cannot finish is refused before it starts.
+///
+/// # Errors
+/// [`Error::Parameter`] naming `max_delay` or `other_delay` when a loop of the scan exceeds [`MAX_LOOP_DELAY`]
+/// or [`MAX_EIGEN_ORDER`], or `range` when it leaves `0..=max_delay`; those of [`loop_matrix`].
+pub fn delay_rhos_in(
+    d: &Design,
+    p: &Plant,
+    kind: DelayKind,
+    max_delay: usize,
+    other: usize,
+    range: std::ops::Range<usize>,
+) -> Result<Vec<f64>> {
     if max_delay > MAX_LOOP_DELAY {
         return Err(Error::parameter(
             "max_delay",
@@ -106,12 +199,24 @@ pub fn delay_rhos(d: &Design, p: &Plant, kind: DelayKind, max_delay: usize, othe
             format!("must be at most {MAX_LOOP_DELAY} samples, got {other}"),
         ));
     }
-    (0..=max_delay)
+    let (n, np) = (d.a.nrows(), p.a.nrows());
+    let delays = |j: usize| match kind {
+        DelayKind::Observer => (j, other),
+        DelayKind::Input => (other, j),
+    };
+    let (od0, id0) = delays(0);
+    eigen_order("other_delay", n, np, od0, id0, None)?;
+    let (od, id) = delays(max_delay);
+    eigen_order("max_delay", n, np, od, id, largest_delay(n, np, kind, other))?;
+    if range.start > range.end || range.end > max_delay.saturating_add(1) {
+        return Err(Error::parameter(
+            "range",
+            format!("{}..{} is not within 0..={max_delay}", range.start, range.end),
+        ));
+    }
+    range
         .map(|j| {
-            let (od, id) = match kind {
-                DelayKind::Observer => (j, other),
-                DelayKind::Input => (other, j),
-            };
+            let (od, id) = delays(j);
             eig::spectral_radius(&loop_matrix(d, p, od, id)?.m)
         })
         .collect()

@@ -7,7 +7,6 @@ use pyo3::prelude::*;
 
 use super::convert::{out_cvec, out_mat, C128s1, F64s1, F64s2, Scenario};
 use super::errors::{run, ParameterError};
-use crate::error::Error;
 
 /// The boundary-layer loop matrix and its layout `(plant, estimate, u_line, y_line)` as `(start, stop)` pairs.
 #[pyfunction]
@@ -42,13 +41,17 @@ pub(super) fn loop_stability<'py>(py: Python<'py>, scenario: Scenario) -> PyResu
 }
 
 /// ρ of the loop for the varied delay 0..=max_delay (`kind` "observer" or "input"), the other delay held at the
-/// scenario's.
+/// scenario's; with `start`, `stop`, only the delays `start..stop` of that scan (the whole scan is checked
+/// against the limits first), so that Python can scan in pieces and see Ctrl-C between them.
 #[pyfunction]
+#[pyo3(signature = (scenario, kind, max_delay, start = None, stop = None))]
 pub(super) fn delay_rhos<'py>(
     py: Python<'py>,
     scenario: Scenario,
     kind: &str,
     max_delay: usize,
+    start: Option<usize>,
+    stop: Option<usize>,
 ) -> PyResult<F64s1<'py>> {
     let o = &scenario.options;
     let (kind, other) = match kind {
@@ -61,7 +64,8 @@ pub(super) fn delay_rhos<'py>(
         }
     };
     let (d, p) = (&scenario.design, &scenario.plant);
-    let r = py.detach(|| run(|| crate::delay_rhos(d, p, kind, max_delay, other)))?;
+    let range = start.unwrap_or(0)..stop.unwrap_or(max_delay.saturating_add(1));
+    let r = py.detach(|| run(|| crate::analysis::stability::delay_rhos_in(d, p, kind, max_delay, other, range)))?;
     Ok(PyArray1::from_vec(py, r))
 }
 
@@ -89,21 +93,17 @@ pub(super) fn robust_search<'py>(
         }
     };
     let sc = &scenario;
+    let xd = sc.xd_if_any()?;
     let (all, best) = py.detach(|| {
         run(|| {
-            let phi = sc.design.phi;
-            if !(phi.is_finite() && phi > 0.0) {
-                return Err(Error::parameter(
-                    "phi",
-                    format!("the boundary-layer thickness must be positive, got {phi}"),
-                ));
-            }
+            // The one check of φ every entry point uses (positive, finite, with a finite reciprocal).
+            crate::validate::boundary_layer("phi", sc.design.phi)?;
             let prob = Problem {
                 design: sc.design.clone(),
                 plant: sc.plant.clone(),
                 observer_delay: sc.options.observer_delay,
                 input_delay: sc.options.input_delay,
-                xd: sc.xd_if_any(),
+                xd,
                 bounds,
                 family,
             };

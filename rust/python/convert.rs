@@ -114,16 +114,21 @@ impl Scenario {
         let n = self.design.a.nrows();
         if xd.cols != n {
             return Err(ShapeError::new_err(format!(
-                "xd: must have one column per state of the design model ({n}), got {}",
+                "xd: must have one column per state of the design model ({n}), got shape ({}, {})",
+                xd.rows.len().checked_div(xd.cols).unwrap_or(0),
                 xd.cols
             )));
         }
         Ok(&xd.rows)
     }
 
-    /// The desired states as given (row-major), if any, unchecked: the robust search checks them itself.
-    pub(super) fn xd_if_any(&self) -> Option<&[f64]> {
-        self.xd.as_ref().map(|x| x.rows.as_slice())
+    /// The desired states (row-major), if any, with one column per state of the design model like [`Self::xd`]
+    /// (a buffer of another width is refused, never read as rows of `n` values); the robust search checks the rest.
+    pub(super) fn xd_if_any(&self) -> PyResult<Option<&[f64]>> {
+        match self.xd {
+            Some(_) => self.xd().map(Some),
+            None => Ok(None),
+        }
     }
 
     /// The initial plant state; zeros of order `np` by default.
