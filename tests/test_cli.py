@@ -227,7 +227,7 @@ def test_sweep_the_example_writes_one_row_per_point(tmp_path, capsys):
         ("[grid]\nKp = [0.1]\n", "", "[grid] Kp", "unknown key (did you mean 'K'?)"),
         ("[grid]\nK = 0.1\n", "", "[grid] K", "must be a non-empty array of values, got a number"),
         ("[grid]\nK = []\n", "", "[grid] K", "must be a non-empty array of values, got an empty array"),
-        ("[grid]\nK = [0.1, -1.0]\n", "", "[grid]", "grid['K'][1]: must be non-negative and finite, got -1.0"),
+        ("[grid]\nK = [0.1, -1.0]\n", "", "[grid]", "grid['K'][1]: the sliding gain must be non-negative and finite, got -1"),
         ("[grid]\nQ_diag = [[1, 1]]\n", "", "[grid] Q_diag", "must have 4 entries"),
         ("[grid]\nK = [0.1]\nmetrics = ['ISE']\n", "", "[grid]", "metrics: unknown metric 'ISE'"),
         ("[grid]\nzip = true\n", "", "[grid]", "has no key to sweep"),

@@ -282,8 +282,9 @@ def test_controller_k_must_be_non_negative(K):
         obdsmc.Controller(models.reduced_beam(), [1.0, 2.0], [0.3, 0.4], K, 1.0)
 
 
-@pytest.mark.parametrize("arg,K,phi,match", [("K", np.inf, 1.0, "must be finite"), ("K", np.nan, 1.0, "must be finite"),
-                                             ("phi", 0.1, np.nan, "must be finite"),
+@pytest.mark.parametrize("arg,K,phi,match", [("K", np.inf, 1.0, "the sliding gain must be non-negative and finite, got inf"),
+                                             ("K", np.nan, 1.0, "the sliding gain must be non-negative and finite, got NaN"),
+                                             ("phi", 0.1, np.nan, "the boundary-layer thickness must be positive, got NaN"),
                                              ("K", "0.1", 1.0, "must be a real number"),
                                              ("phi", 0.1, None, "must be a real number")])
 def test_controller_scalars_must_be_finite_numbers(arg, K, phi, match):

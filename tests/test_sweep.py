@@ -179,8 +179,8 @@ def test_failed_designs_are_flagged_or_raised(reduced):
     [
         ({"grid": {"Kp": [1.0]}}, obdsmc.ParameterError, r"^grid: unknown key 'Kp'; known: G, Q, poles"),
         ({"grid": {"G": [[1.0, 1.0]], "Q": [[1.0, 1.0]]}}, obdsmc.ParameterError, r"^grid: give one of 'G', 'Q'"),
-        ({"grid": {"K": [0.1, -1.0]}}, obdsmc.ParameterError, r"^grid\['K'\]\[1\]: must be non-negative"),
-        ({"grid": {"phi": [0.0]}}, obdsmc.ParameterError, r"^grid\['phi'\]\[0\]: must be positive"),
+        ({"grid": {"K": [0.1, -1.0]}}, obdsmc.ParameterError, r"^grid\['K'\]\[1\]: the sliding gain must be non-negative"),
+        ({"grid": {"phi": [0.0]}}, obdsmc.ParameterError, r"^grid\['phi'\]\[0\]: the boundary-layer thickness must be positive"),
         ({"grid": {"observer_delay": [0, -1]}}, obdsmc.ParameterError, r"^grid\['observer_delay'\]\[1\]: must be"),
         ({"grid": {"observer_delay": [0.5]}}, obdsmc.ParameterError, r"^grid\['observer_delay'\]\[0\]: must be"),
         ({"grid": {"seed": [-1]}}, obdsmc.ParameterError, r"^grid\['seed'\]\[0\]: must be an integer"),

@@ -10,6 +10,7 @@ use it.
 from __future__ import annotations
 
 import numbers
+import os
 
 import numpy as np
 
@@ -23,10 +24,39 @@ _F64 = np.dtype(np.float64)
 MAX_DELAY = _core.MAX_DELAY
 
 
+def _masked_inside(x) -> bool:
+    """A (nested) list or tuple holds a ``numpy.ma`` array or the ``numpy.ma.masked`` constant."""
+    for item in x:
+        if isinstance(item, np.ma.MaskedArray) or (isinstance(item, (list, tuple)) and _masked_inside(item)):
+            return True
+    return False
+
+
+def unmasked(x, name: str):
+    """``x`` itself, or the data of a ``numpy.ma`` array none of whose entries is masked.
+
+    A masked entry is missing data: it is refused naming the argument and the entry, never read as a number
+    (``np.asarray`` would silently return the value hidden under the mask).
+    """
+    if isinstance(x, np.ma.MaskedArray):  # also the constant numpy.ma.masked
+        mask = np.ma.getmaskarray(x)
+        if mask.any():
+            where = ", ".join(str(int(i)) for i in np.argwhere(mask)[0]) if mask.ndim else ""
+            raise NonFiniteError(f"{name}: entry ({where}) is masked; masked entries are missing data, not "
+                                 "numbers (fill them, e.g. with .filled(value), or leave them out)")
+        return np.ma.getdata(x)
+    if isinstance(x, (list, tuple)) and _masked_inside(x):
+        raise NonFiniteError(f"{name}: holds numpy.ma masked values; masked entries are missing data, not numbers "
+                             "(fill them, e.g. with .filled(value), or leave them out)")
+    return x
+
+
 def array(x, name: str) -> np.ndarray:
-    """A float64 array of any rank (integers and booleans converted; complex and non-numeric data refused)."""
+    """A float64 array of any rank (integers and booleans converted; complex and non-numeric data refused;
+    masked arrays only when nothing is masked, see :func:`unmasked`)."""
     if type(x) is np.ndarray and x.dtype == _F64:
         return x
+    x = unmasked(x, name)
     try:
         arr = np.asarray(x)
     except Exception as exc:  # ragged lists and the like
@@ -80,6 +110,7 @@ def weight(x, name: str) -> np.ndarray:
 
 def poles(x, name: str = "poles") -> np.ndarray:
     """Desired eigenvalues as a 1-D complex128 array (real lists are fine)."""
+    x = unmasked(x, name)
     try:
         arr = np.asarray(x)
     except Exception as exc:
@@ -95,6 +126,7 @@ def poles(x, name: str = "poles") -> np.ndarray:
 
 def scalar(x, name: str) -> float:
     """A finite real number."""
+    x = unmasked(x, name)
     if isinstance(x, np.ndarray) and x.size == 1:
         x = x.reshape(()).item()
     if isinstance(x, bool) or not isinstance(x, numbers.Real):
@@ -157,3 +189,104 @@ def signal(x, name: str, steps: int):
         raise ShapeError(f"{name}: must have one value per sample ({steps}), got shape {arr.shape}")
     return arr, None
 
+
+
+# ---------------------------------------------------------------------------------------------------------------
+# The domains of the law (3.3): one check for every entry point, in the core's words.
+
+
+def _core_float(x: float) -> str:
+    """``x`` as the core's messages print an ``f64`` (Rust's ``{}``: shortest round-trip digits, positional)."""
+    if np.isnan(x):
+        return "NaN"
+    if np.isinf(x):
+        return "inf" if x > 0 else "-inf"
+    return np.format_float_positional(x, unique=True, trim="-")
+
+
+def _core_exp(x: float) -> str:
+    """``x`` as Rust's ``{:e}`` prints it (shortest round-trip digits, exponent without ``+``)."""
+    return np.format_float_scientific(x, unique=True, trim="-", exp_digits=1).replace("e+", "e")
+
+
+def sliding_gain(x, name: str = "K") -> float:
+    """A sliding gain ``K >= 0``, finite: the check of the core's ``validate::sliding_gain``, word for word."""
+    x = unmasked(x, name)
+    if isinstance(x, np.ndarray) and x.size == 1:
+        x = x.reshape(()).item()
+    if isinstance(x, bool) or not isinstance(x, numbers.Real):
+        raise ParameterError(f"{name}: must be a real number, got {x!r}")
+    k = float(x)
+    if not (np.isfinite(k) and k >= 0.0):
+        raise ParameterError(f"{name}: the sliding gain must be non-negative and finite, got {_core_float(k)}")
+    return k
+
+
+def boundary_layer(x, name: str = "phi") -> float:
+    """A boundary-layer thickness ``phi > 0``, finite, whose reciprocal is finite (the law multiplies by
+    ``1/phi``): the check of the core's ``validate::boundary_layer``, word for word."""
+    x = unmasked(x, name)
+    if isinstance(x, np.ndarray) and x.size == 1:
+        x = x.reshape(()).item()
+    if isinstance(x, bool) or not isinstance(x, numbers.Real):
+        raise ParameterError(f"{name}: must be a real number, got {x!r}")
+    phi = float(x)
+    if not (np.isfinite(phi) and phi > 0.0):
+        raise ParameterError(f"{name}: the boundary-layer thickness must be positive, got {_core_float(phi)}")
+    with np.errstate(over="ignore", divide="ignore"):
+        if not np.isfinite(1.0 / phi):
+            raise ParameterError(f"{name}: the boundary-layer thickness {_core_exp(phi)} is too small: its "
+                                 "reciprocal overflows")
+    return phi
+
+
+def gains(K, phi, k_name: str = "K", phi_name: str = "phi") -> tuple[float, float, float]:
+    """``(K, phi, gamma)`` with ``gamma = 1 - K/phi`` (Theorem 1's eigenvalue), each checked: ``K`` by
+    :func:`sliding_gain`, ``phi`` by :func:`boundary_layer`, and ``gamma`` finite (``K/phi`` overflowing is bad
+    scaling, refused rather than carried as ``-inf``)."""
+    k, phi = sliding_gain(K, k_name), boundary_layer(phi, phi_name)
+    with np.errstate(over="ignore"):
+        gamma = 1.0 - k / phi
+    if not np.isfinite(gamma):
+        raise ParameterError(f"{k_name}: K / phi = {k:g} / {phi:g} overflows, so gamma = 1 - K/phi is not finite; "
+                             "the gains are badly scaled")
+    return k, phi, gamma
+
+
+# ---------------------------------------------------------------------------------------------------------------
+# Memory: work whose result must be held is estimated before it is allocated.
+
+_GIB = 2.0**30
+
+
+def _physical_memory() -> int | None:
+    try:
+        return int(os.sysconf("SC_PAGE_SIZE")) * int(os.sysconf("SC_PHYS_PAGES"))
+    except (AttributeError, ValueError, OSError):  # not POSIX, or not reported
+        return None
+
+
+#: The most memory one call may allocate for its results, in bytes: half of this machine's physical memory
+#: (16 GiB where the operating system does not report it). A call over it is refused before allocating.
+MEMORY_LIMIT = (_physical_memory() or 2 * 16 * 2**30) // 2
+
+
+def allocation(nbytes, name: str, what: str) -> None:
+    """Refuse, naming the argument ``name``, work whose results (``what``) need more than :data:`MEMORY_LIMIT`
+    bytes. ``nbytes`` may be a Python integer of any size."""
+    if nbytes > MEMORY_LIMIT:
+        size = nbytes / _GIB
+        text = f"{size:,.1f} GiB" if size < 1e6 else f"{size:.3g} GiB"
+        raise ParameterError(f"{name}: {what} would need about {text}, more than the limit of "
+                             f"{MEMORY_LIMIT / _GIB:,.1f} GiB (half of this machine's physical memory)")
+
+
+def surface_scale(G: np.ndarray, B: np.ndarray, name: str = "G") -> None:
+    """``G B`` and ``‖G‖ ‖B‖`` finite: the test ``|G B| > tol ‖G‖ ‖B‖`` that refuses a zero ``G B`` would
+    otherwise call an overflowing surface "zero". Refused as bad scaling, naming ``name``."""
+    with np.errstate(over="ignore", invalid="ignore"):
+        gb = float(np.dot(G, B))
+        scale = float(np.linalg.norm(G)) * float(np.linalg.norm(B))
+    if not (np.isfinite(gb) and np.isfinite(scale)):
+        raise _core.NumericalError(f"{name}: G B = {gb:g} with ‖G‖ ‖B‖ = {scale:g} overflows; the surface (or B) is "
+                                   "badly scaled: rescale G")

@@ -66,17 +66,14 @@ class Controller:
         m = require_model(self.model)
         object.__setattr__(self, "G", v.vector(v.row(self.G, "G"), "G", m.n))
         object.__setattr__(self, "H", v.vector(v.column(self.H, "H"), "H", m.n))
-        k = v.scalar(self.K, "K")
-        phi = v.scalar(self.phi, "phi")
-        if phi <= 0:
-            raise ParameterError(f"phi: the boundary-layer thickness must be positive, got {phi}")
-        if k < 0:
-            raise ParameterError(f"K: the sliding gain must be non-negative, got {k}")
+        # K >= 0, phi > 0 with a finite reciprocal, gamma finite: the one check of every entry point (the core's).
+        k, phi, gamma = v.gains(self.K, self.phi)
+        v.surface_scale(self.G, m.B)
         # G B != 0 is the core's check (SurfaceError "sliding surface G: G B = ... is zero to working precision").
         _core.sliding_matrix(m.A, m.B, self.G)
         object.__setattr__(self, "K", k)
         object.__setattr__(self, "phi", phi)
-        object.__setattr__(self, "gamma", 1.0 - k / phi)
+        object.__setattr__(self, "gamma", gamma)
 
     def equivalent_matrix(self) -> np.ndarray:
         """``A_eq`` (3.12) of this design."""
@@ -133,10 +130,17 @@ def sliding_gains(disturbance_bound, Ts, epsilon):
     if eps <= 0:
         raise ParameterError(f"epsilon: must be positive, got {eps}")
     K, phi = g + 2 * ts * eps, g + ts * eps
-    if not (np.isfinite(K) and np.isfinite(phi) and phi > 0):
-        raise ParameterError(f"epsilon: K = {K} and phi = {phi} are not usable (phi must be positive and finite; "
-                             "the product Ts * epsilon underflowed or overflowed)")
+    try:  # the check every entry point of (K, phi) uses
+        v.gains(K, phi)
+    except ParameterError as exc:
+        raise ParameterError(f"epsilon: K = {K} and phi = {phi} are not usable (the product Ts * epsilon or the sum "
+                             f"underflowed or overflowed): {exc}") from None
     return K, phi
+
+
+#: The longest horizon, in samples, of the settling-time search of :func:`xd_lqr` (60 bisection steps, each a
+#: simulation of the Xd-generator in Python: about 2 s at the limit).
+MAX_SETTLING_HORIZON = 20_000
 
 
 def _settling_time(y, Ts, final=1.0, band=0.02):
@@ -202,6 +206,7 @@ def xd_lqr(model, steps, *, settling_time=1.0, rho=None, reference=1.0):
     require_model(model)
     if isinstance(steps, bool) or not isinstance(steps, (int, np.integer)) or steps < 1:
         raise ParameterError(f"steps: must be a positive integer, got {steps!r}")
+    v.allocation(8 * (int(steps) + 1) * model.n, "steps", f"{int(steps) + 1:,} x {model.n} desired states")
     r = v.scalar(reference, "reference")
     if rho is not None:
         rho = v.scalar(rho, "rho")
@@ -211,11 +216,15 @@ def xd_lqr(model, steps, *, settling_time=1.0, rho=None, reference=1.0):
     ts_req = v.scalar(settling_time, "settling_time")
     if ts_req <= 0:
         raise ParameterError(f"settling_time: must be positive, got {ts_req}")
-    # Settle over a horizon long enough to see the final value, then bisect on log(rho).
-    horizon = max(int(steps), int(np.ceil(4 * ts_req / model.Ts)) + 10)
-    if horizon > 20_000:
-        raise ParameterError(f"settling_time: {ts_req} s is {ts_req / model.Ts:.0f} samples; at most 5000 samples "
-                             "are supported")
+    # Settle over a horizon long enough to see the final value (four settling times; the run's own length, up to
+    # MAX_SETTLING_HORIZON samples), then bisect on log(rho).
+    needed = int(np.ceil(4 * ts_req / model.Ts)) + 10
+    if needed > MAX_SETTLING_HORIZON:
+        raise ParameterError(f"settling_time: {ts_req} s is {ts_req / model.Ts:.0f} samples; the search for its "
+                             f"weight simulates four settling times, at most {MAX_SETTLING_HORIZON} samples (a "
+                             f"settling time up to {(MAX_SETTLING_HORIZON - 10) * model.Ts / 4:g} s here); give rho= "
+                             "to set the weight directly")
+    horizon = max(min(int(steps), MAX_SETTLING_HORIZON), needed)
 
     def settle(log_rho):
         x = _lqr_step(model, horizon, 10.0**log_rho, 1.0)
@@ -367,6 +376,9 @@ def simulate(controller, xd, *, plant=None, observer_delay=0, input_delay=0, x0=
     scenario = _scenario.from_controller(
         controller, xd=xd, plant=p, observer_delay=observer_delay, input_delay=input_delay, x0=x0, xh0=xh0,
         disturbance=disturbance, noise=noise, u_max=u_max, seed=seed, divergence_bound=divergence_bound)
+    rows = scenario["xd"].shape[0]
+    # The trajectory's arrays: x, xh, u, s, y, one row per sample.
+    v.allocation(8 * rows * (p.n + m.n + 3), "xd", f"the trajectory of {rows - 1:,} samples")
     out = _core.simulate(scenario)
     xd = scenario["xd"]
     length = out["u"].shape[0]

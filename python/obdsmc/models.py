@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from obdsmc import _validate as v
 from obdsmc._core import ParameterError
 from obdsmc.design import c2d
 from obdsmc.system import Model
@@ -44,6 +45,14 @@ PRINTED_PHI = np.array(
 )
 #: ``Gamma`` as printed in Section 4.1.
 PRINTED_GAMMA = np.array([0.0002, 0.0225, 0.3052, 0.8003])
+
+
+def _parameter(x, name, domain):
+    """A finite real model parameter in its domain (``"positive"``, ``"non-negative"`` or ``"non-zero"``)."""
+    val = v.scalar(x, name)
+    if not {"positive": val > 0, "non-negative": val >= 0, "non-zero": val != 0}[domain]:
+        raise ParameterError(f"{name}: must be {domain}, got {val}")
+    return val
 
 
 def flexible_beam_continuous(*, f_rp=5.8, f_rz=6.0, zeta=0.002, a=1.2, damping="printed"):
@@ -80,8 +89,10 @@ def flexible_beam_continuous(*, f_rp=5.8, f_rz=6.0, zeta=0.002, a=1.2, damping="
     ParameterError
         ``damping`` not one of the two readings.
     """
-    if damping not in ("printed", "physical"):
+    if not isinstance(damping, str) or damping not in ("printed", "physical"):
         raise ParameterError(f"damping: must be 'printed' or 'physical', got {damping!r}")
+    f_rp, f_rz = _parameter(f_rp, "f_rp", "positive"), _parameter(f_rz, "f_rz", "positive")
+    zeta, a = _parameter(zeta, "zeta", "non-negative"), _parameter(a, "a", "non-zero")
     wp, wz = 2 * np.pi * f_rp, 2 * np.pi * f_rz
     r = wp / wz
     sign = 1.0 if damping == "printed" else -1.0
@@ -135,6 +146,12 @@ def flexible_beam(Ts=0.02, *, damping="printed", printed=False, **parameters):
     ParameterError
         ``printed=True`` with another ``Ts``, damping or parameters.
     """
+    unknown = sorted(set(parameters) - {"f_rp", "f_rz", "zeta", "a"})
+    if unknown:
+        raise ParameterError(f"{unknown[0]}: not a parameter of the beam; give Ts, damping, printed and "
+                             "f_rp, f_rz, zeta, a")
+    if not isinstance(printed, (bool, np.bool_)):
+        raise ParameterError(f"printed: must be True or False, got {printed!r}")
     Ac, Bc, C = flexible_beam_continuous(damping=damping, **parameters)
     if printed:
         if Ts != 0.02 or damping != "printed" or parameters:

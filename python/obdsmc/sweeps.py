@@ -145,7 +145,7 @@ def _vector_axis(x, key, n):
 
 
 def _scalar_axis(x, key, *, nonneg=False, positive=False):
-    if np.asarray(x).dtype == bool:
+    if np.asarray(v.unmasked(x, f"grid[{key!r}]")).dtype == bool:
         raise ParameterError(f"grid[{key!r}]: must hold numbers, got booleans")
     arr = v.array(x, f"grid[{key!r}]")
     if arr.ndim != 1:
@@ -158,9 +158,26 @@ def _scalar_axis(x, key, *, nonneg=False, positive=False):
     return np.ascontiguousarray(arr)
 
 
+def _gain_axis(x, key):
+    """The ``"K"`` or ``"phi"`` axis, each value refused by the check every entry point uses (the core's words),
+    naming ``grid['K'][i]``."""
+    if np.asarray(v.unmasked(x, f"grid[{key!r}]")).dtype == bool:
+        raise ParameterError(f"grid[{key!r}]: must hold numbers, got booleans")
+    arr = v.array(x, f"grid[{key!r}]")
+    if arr.ndim != 1:
+        raise ShapeError(f"grid[{key!r}]: must be a 1-D sequence of values, got shape {arr.shape}")
+    with np.errstate(divide="ignore", over="ignore", invalid="ignore"):
+        ok = (np.isfinite(arr) & (arr >= 0)) if key == "K" else ((arr > 0) & np.isfinite(arr) & np.isfinite(1 / arr))
+    if not np.all(ok):
+        i = int(np.flatnonzero(~ok)[0])
+        (v.sliding_gain if key == "K" else v.boundary_layer)(float(arr[i]), f"grid[{key!r}][{i}]")
+    return np.ascontiguousarray(arr)
+
+
 def _int_axis(x, key, check):
     # Python integers are checked as given: np.asarray would turn a list that mixes values >= 2**63 with small
     # ones into float64.
+    x = v.unmasked(x, f"grid[{key!r}]")
     if isinstance(x, np.ndarray):
         if x.ndim != 1:
             raise ShapeError(f"grid[{key!r}]: must be a 1-D sequence of values, got shape {x.shape}")
@@ -218,7 +235,7 @@ def _axis(key, x, ctl, on_error, scenario):
         G = d.batch_result(G, reasons, on_error)
         return _Axis(key, np.asarray(x), np.ascontiguousarray(G), G.shape[0], tuple(reasons))
     if key in ("K", "phi"):
-        arr = _scalar_axis(x, key, nonneg=key == "K", positive=key == "phi")
+        arr = _gain_axis(x, key)
         return _Axis(key, arr, arr, arr.shape[0])
     if key in ("observer_delay", "input_delay"):
         arr = _int_axis(x, key, v.delay)
@@ -567,6 +584,7 @@ def sweep(controller, xd, *, grid, zip=None, plant=None, observer_delay=0, input
     if metrics is None:
         names = _default_metrics(scenario)
     axes, groups = _grid(grid, zip, controller, on_error, scenario)
+    _check_memory(axes, groups, names)
     plan, make_plan, failures = _plan(scenario, names, axes, groups, threads, on_error)
     out, div = _run(plan, make_plan, executor, chunk_size, progress, steps=scenario["xd"].shape[0] - 1)
     return _result(controller, base_plant, scenario, names, axes, groups, plan, failures, out, div, t_start)
@@ -597,6 +615,21 @@ def _check_run(grid, metrics, threads, executor, chunk_size, progress, on_error)
         raise ParameterError(f"chunk_size: must be a positive integer, got {chunk_size!r}")
     _executor.check_executor(executor)
     return names
+
+
+#: Bytes per point and metric held at the peak of a sweep (the points-by-metrics array the core fills and the
+#: per-metric arrays of the result), and per point for ``diverged_at`` (two int64 arrays) and the two flags.
+_BYTES_PER_METRIC, _BYTES_PER_POINT = 16, 18
+
+
+def _check_memory(axes, groups, names):
+    """Refuse, before anything is allocated, a grid whose results would not fit in :data:`MEMORY_LIMIT
+    <obdsmc._validate.MEMORY_LIMIT>` (the size in GiB named)."""
+    points = 1
+    for keys in groups:
+        points *= axes[keys[0]].length  # Python integers: no overflow
+    nbytes = points * (_BYTES_PER_METRIC * len(names) + _BYTES_PER_POINT)
+    v.allocation(nbytes, "grid", f"{points:,} points x {len(names)} metrics")
 
 
 def _surface_key(grid):

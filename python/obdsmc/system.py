@@ -60,14 +60,27 @@ class Model:
         ts = v.scalar(Ts, "Ts")
         if ts <= 0:
             raise ParameterError(f"Ts: the sampling period must be positive, got {ts}")
+        if not isinstance(name, str):
+            raise ParameterError(f"name: must be a string, got {type(name).__name__}")
         self.Ts = ts
         self.n = n
         self.name = name
-        self.Ac = None if Ac is None else np.asarray(Ac, dtype=float)
-        self.Bc = None if Bc is None else np.asarray(Bc, dtype=float)
+        self.Ac = None if Ac is None else _continuous_matrix(Ac, n)
+        self.Bc = None if Bc is None else v.vector(v.column(Bc, "Bc"), "Bc", n)
 
     def __repr__(self) -> str:
         return f"Model({self.name or 'unnamed'}, n={self.n}, Ts={self.Ts})"
+
+
+def _continuous_matrix(Ac, n: int) -> np.ndarray:
+    """``Ac``: the finite ``n x n`` continuous-time matrix a model of order ``n`` was discretised from."""
+    a = np.ascontiguousarray(v.matrix(Ac, "Ac"))
+    if a.shape != (n, n):
+        raise ShapeError(f"Ac: must be {n} x {n} like A, got shape {a.shape}")
+    if not np.all(np.isfinite(a)):
+        i, j = np.argwhere(~np.isfinite(a))[0]
+        raise NonFiniteError(f"Ac: entry ({i}, {j}) is {a[i, j]}; all entries must be finite")
+    return a
 
 
 def require_model(x, name: str = "model") -> Model:
