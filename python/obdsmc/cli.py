@@ -91,7 +91,9 @@ from __future__ import annotations
 import argparse
 import csv
 import difflib
+import os
 import sys
+import tempfile
 from contextlib import contextmanager
 from pathlib import Path
 
@@ -158,7 +160,14 @@ def _check_keys(tbl: dict, allowed, table: str):
             raise ConfigError(_where(table, key), f"unknown key{hint}; allowed here: {', '.join(sorted(allowed))}")
 
 
-def _number(tbl, key, table, *, required=False, default=None, integer=False, minimum=None, strict=False):
+def _short(x) -> str:
+    """``repr(x)``, cut to one short line (a config value may be a huge integer or a long array)."""
+    text = repr(x).replace("\n", " ")
+    return text if len(text) <= 60 else text[:57] + "..."
+
+
+def _number(tbl, key, table, *, required=False, default=None, integer=False, minimum=None, strict=False,
+            maximum=None):
     if key not in tbl:
         if required:
             raise ConfigError(_where(table, key), "missing key (required)")
@@ -166,9 +175,16 @@ def _number(tbl, key, table, *, required=False, default=None, integer=False, min
     x = tbl[key]
     if isinstance(x, bool) or not isinstance(x, (int, float)) or (integer and not isinstance(x, int)):
         want = "an integer" if integer else "a number"
-        raise ConfigError(_where(table, key), f"must be {want}, got {_type_name(x)} ({x!r})")
-    if not np.isfinite(x):
+        raise ConfigError(_where(table, key), f"must be {want}, got {_type_name(x)} ({_short(x)})")
+    if isinstance(x, int) and not integer:
+        try:  # TOML integers are unbounded here; a number must fit a float
+            x = float(x)
+        except OverflowError:
+            raise ConfigError(_where(table, key), f"must be a number within the float range, got {_short(x)}") from None
+    if isinstance(x, float) and not np.isfinite(x):
         raise ConfigError(_where(table, key), f"must be finite, got {x!r}")
+    if maximum is not None and x > maximum:
+        raise ConfigError(_where(table, key), f"must be at most {maximum}, got {_short(x)}")
     if minimum is not None and (x <= minimum if strict else x < minimum):
         raise ConfigError(_where(table, key), f"must be {'>' if strict else '>='} {minimum}, got {x!r}")
     return x
@@ -233,12 +249,18 @@ def _poles(x, key, table, n, what=""):
 
 
 @contextmanager
-def _at(key):
-    """Report a library error raised while using the config entry ``key`` as a ConfigError on that key."""
+def _at(key, **arguments):
+    """Report a library error raised while using the config entry ``key`` as a ConfigError on that key, or on
+    ``arguments[name]`` when the library names another argument ``name`` that comes from another key."""
     try:
         yield
     except ObdsmcError as exc:
-        msg, name = str(exc), key.split()[-1]
+        msg = str(exc)
+        for name, where in arguments.items():
+            if msg.startswith(name + ": "):
+                key = where
+                break
+        name = key.split()[-1]
         if msg.startswith(name + ": "):  # the library names the argument too: say it once
             msg = msg[len(name) + 2:]
         raise ConfigError(key, msg) from None
@@ -306,10 +328,12 @@ def load_config(path) -> dict:
         text = path.read_text(encoding="utf-8")
     except OSError as exc:
         raise ConfigError("", f"cannot read the config ({exc.strerror or exc})") from None
+    except UnicodeDecodeError as exc:
+        raise ConfigError("", f"not a text file: not valid UTF-8 at byte {exc.start}") from None
     try:
         cfg = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
-        raise ConfigError("", f"not valid TOML: {exc}") from None
+        raise ConfigError("", f"not valid TOML: {' '.join(str(exc).split())}") from None
     _check_keys(cfg, _TABLES, "top level")
     for table, need in _TABLES.items():
         if need == "required" and table not in cfg:
@@ -368,7 +392,8 @@ def load_config(path) -> dict:
     rho = _number(sim, "rho", "simulation", minimum=0, strict=True)
     settling = _number(sim, "settling_time", "simulation", default=1.0, minimum=0, strict=True)
     reference = _number(sim, "reference", "simulation", default=1.0)
-    with _at(_where("simulation", "rho" if rho is not None else "settling_time")):
+    with _at(_where("simulation", "rho" if rho is not None else "settling_time"), steps=_where("simulation", "steps"),
+             reference=_where("simulation", "reference")):
         xd = xd_lqr(model, steps, settling_time=settling, rho=rho, reference=reference)
     kw = {
         "plant": plant,
@@ -377,7 +402,7 @@ def load_config(path) -> dict:
         "u_max": _number(sim, "u_max", "simulation", minimum=0, strict=True),
         "disturbance": _number(sim, "disturbance", "simulation", minimum=0),
         "noise": _number(sim, "noise", "simulation", minimum=0),
-        "seed": _number(sim, "seed", "simulation", default=0, integer=True, minimum=0),
+        "seed": _number(sim, "seed", "simulation", default=0, integer=True, minimum=0, maximum=2**64 - 1),
         "divergence_bound": _number(sim, "divergence_bound", "simulation", default=1e6, minimum=0, strict=True),
     }
     if "x0" in sim:
@@ -438,12 +463,10 @@ def run_sweep_config(config, out, *, threads=None, progress=False, echo=print) -
         if key in grid and sim.get(key) is not None:
             raise ConfigError(_where("grid", key), f"[simulation] {key} already sets a white-noise level; give the "
                                                    "level in one place")
-    with _at("[grid]"):
+    path, = _output_paths(out, [f"{config.stem}-sweep.csv"])
+    with _at("[grid]", **_SIM_ARGUMENTS):
         res = sweep(ctl, built["xd"], grid=grid, zip=opts.get("zip"), metrics=opts.get("metrics"), threads=threads,
                     progress=progress, **sim)
-    out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
-    path = out / f"{config.stem}-sweep.csv"
     keys = [k for dim in res.dims for k in dim.split("+")]  # each axis is a key or zipped keys joined by "+"
     with path.open("w", newline="", encoding="utf-8") as f:
         w = csv.writer(f)
@@ -466,6 +489,36 @@ def run_sweep_config(config, out, *, threads=None, progress=False, echo=print) -
     return [path]
 
 
+#: Arguments of obdsmc.simulate / obdsmc.sweep that come from keys of [simulation]: a library error naming one is
+#: reported on its key.
+_SIM_ARGUMENTS = {k: _where("simulation", k) for k in ("observer_delay", "input_delay", "x0", "xh0", "u_max",
+                                                       "disturbance", "noise", "seed", "divergence_bound")}
+
+
+def _output_paths(out, names) -> list[Path]:
+    """The files ``out/name``, checked before any work: ``out`` is (or can be made) a writable folder and no file
+    to write is a folder. Problems are ConfigErrors on ``--out``."""
+    out = Path(out)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except FileExistsError:
+        raise ConfigError("--out", f"{out} exists and is not a folder") from None
+    except OSError as exc:
+        raise ConfigError("--out", f"cannot create the folder {out} ({exc.strerror or exc})") from None
+    try:  # a file made and removed at once: the folder takes new files (os.access says yes to root everywhere)
+        with tempfile.TemporaryFile(dir=out):
+            pass
+    except OSError as exc:
+        raise ConfigError("--out", f"cannot write into the folder {out} ({exc.strerror or exc})") from None
+    paths = [out / name for name in names]
+    for path in paths:
+        if path.is_dir():
+            raise ConfigError("--out", f"{path} is a folder; it cannot be written as a file")
+        if path.exists() and not os.access(path, os.W_OK):
+            raise ConfigError("--out", f"{path} exists and is not writable")
+    return paths
+
+
 def _write_trajectory_csv(tr, path: Path):
     m = tr.controller.model
     head = ["k", "t", "y", "y_desired", "y_estimate", "e", "u", "s"]
@@ -485,11 +538,9 @@ def run_config(config, out, *, echo=print) -> list[Path]:
     config = Path(config)
     built = load_config(config)
     ctl, model = built["controller"], built["model"]
-    with _at("[simulation]"):
+    csv_path, png_path = _output_paths(out, [f"{config.stem}.csv", f"{config.stem}.png"])
+    with _at("[simulation]", **_SIM_ARGUMENTS):
         tr = simulate(ctl, built["xd"], **built["sim"])
-    out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
-    csv_path, png_path = out / f"{config.stem}.csv", out / f"{config.stem}.png"
     _write_trajectory_csv(tr, csv_path)
     title = f"{config.name}: {model.name}" + ("" if tr.plant is model else f" → plant: {tr.plant.name}")
     fig = tr.plot(title=title)
@@ -510,8 +561,9 @@ def run_config(config, out, *, echo=print) -> list[Path]:
     echo(f"eig(A - HC)    {fmt(ctl.observer_eigenvalues())}")
     echo(f"run            {status}; {len(tr.t)} samples")
     echo(f"ISE            {np.sum(e**2):.6g}   (e = y - C xd, ISE = sum over the samples of e^2)")
-    echo(f"max |e|        {np.max(np.abs(e)):.6g}")
-    echo(f"max |u|        {np.max(np.abs(tr.u)):.6g}")
+    # A run that diverges at sample 0 records no sample: its maxima are undefined, not an error.
+    echo(f"max |e|        {np.max(np.abs(e)):.6g}" if e.size else "max |e|        none (no sample recorded)")
+    echo(f"max |u|        {np.max(np.abs(tr.u)):.6g}" if tr.u.size else "max |u|        none (no sample recorded)")
     echo(f"wrote {csv_path}")
     echo(f"wrote {png_path}")
     return [csv_path, png_path]
@@ -564,20 +616,38 @@ def main(argv=None) -> int:
     swp.add_argument("--progress", action="store_true", help="show a progress bar on stderr")
     args = parser.parse_args(argv)
     if args.command == "reproduce":
-        reproduce(args.out)
+        where = f"obdsmc reproduce: --out {args.out}"
+        work = lambda: (_output_paths(args.out, []), reproduce(args.out))  # noqa: E731
     elif args.command == "simulate":
-        try:
-            run_config(args.config, args.out)
-        except ConfigError as exc:
-            print(f"obdsmc simulate: {args.config}: {exc}", file=sys.stderr)
-            return EXIT_CONFIG
-    elif args.command == "sweep":
-        try:
-            run_sweep_config(args.config, args.out, threads=args.threads, progress=args.progress)
-        except ConfigError as exc:
-            print(f"obdsmc sweep: {args.config}: {exc}", file=sys.stderr)
-            return EXIT_CONFIG
+        where = f"obdsmc simulate: {args.config}"
+        work = lambda: run_config(args.config, args.out)  # noqa: E731
+    else:
+        where = f"obdsmc sweep: {args.config}"
+        work = lambda: run_sweep_config(args.config, args.out, threads=args.threads, progress=args.progress)  # noqa: E731
+    # Never a traceback: every failure is one line on stderr and exit code 2.
+    try:
+        work()
+    except KeyboardInterrupt:
+        print(f"{where}: interrupted", file=sys.stderr)
+        return 130
+    except (ConfigError, ObdsmcError) as exc:
+        print(f"{where}: {_one_line(exc)}", file=sys.stderr)
+        return EXIT_CONFIG
+    except OSError as exc:  # writing the results
+        print(f"{where}: cannot write the results: {_one_line(exc)}", file=sys.stderr)
+        return EXIT_CONFIG
+    except MemoryError:
+        print(f"{where}: out of memory", file=sys.stderr)
+        return EXIT_CONFIG
+    except Exception as exc:  # a bug: still one line, with what to report
+        print(f"{where}: unexpected error (please report it): {type(exc).__name__}: {_one_line(exc)}",
+              file=sys.stderr)
+        return EXIT_CONFIG
     return 0
+
+
+def _one_line(exc) -> str:
+    return " ".join(str(exc).split())
 
 
 if __name__ == "__main__":
