@@ -241,6 +241,52 @@ mod tests {
         assert_eq!(delay_margin(&[0.5, 0.6]), Some(1));
     }
 
+    fn scalar_loop() -> (Design, Plant) {
+        let d = Design {
+            a: DMatrix::from_element(1, 1, 0.5),
+            b: DVector::from_element(1, 1.0),
+            c: DVector::from_element(1, 1.0),
+            h: DVector::from_element(1, 0.2),
+            g: DVector::from_element(1, 1.0),
+            k: 0.6,
+            phi: 1.0,
+        };
+        let p = Plant {
+            a: d.a.clone(),
+            b: d.b.clone(),
+            c: d.c.clone(),
+        };
+        (d, p)
+    }
+
+    #[test]
+    fn loops_over_the_eigen_order_are_refused_naming_the_delay() {
+        let (d, p) = scalar_loop();
+        // order 1 + 1 + 2 d: d = 149 is the largest within 300.
+        assert_eq!(stability(&d, &p, 149, 0).unwrap().eigenvalues.len(), 300);
+        let e = stability(&d, &p, 150, 0).unwrap_err().to_string();
+        assert!(
+            e.starts_with("observer_delay: ") && e.contains("at most 149 samples"),
+            "{e}"
+        );
+        let e = stability(&d, &p, 3, 299).unwrap_err().to_string();
+        assert!(e.starts_with("input_delay: "), "{e}");
+        let e = delay_rhos(&d, &p, DelayKind::Observer, 150, 0).unwrap_err().to_string();
+        assert!(e.starts_with("max_delay: "), "{e}");
+        let e = delay_rhos(&d, &p, DelayKind::Input, 0, 150).unwrap_err().to_string();
+        assert!(e.starts_with("other_delay: "), "{e}");
+    }
+
+    #[test]
+    fn a_scan_in_pieces_is_the_whole_scan() {
+        let (d, p) = scalar_loop();
+        let whole = delay_rhos(&d, &p, DelayKind::Input, 12, 2).unwrap();
+        let mut pieces = delay_rhos_in(&d, &p, DelayKind::Input, 12, 2, 0..5).unwrap();
+        pieces.extend(delay_rhos_in(&d, &p, DelayKind::Input, 12, 2, 5..13).unwrap());
+        assert_eq!(whole, pieces);
+        assert!(delay_rhos_in(&d, &p, DelayKind::Input, 12, 2, 5..14).is_err());
+    }
+
     #[test]
     fn nominal_loop_is_labelled_by_its_parts() {
         // Scalar plant: A_eq = γ, observer eigenvalue a - h c.
