@@ -326,10 +326,10 @@ def load_config(path) -> dict:
     path = Path(path)
     try:
         text = path.read_text(encoding="utf-8")
-    except OSError as exc:
-        raise ConfigError("", f"cannot read the config ({exc.strerror or exc})") from None
-    except UnicodeDecodeError as exc:
-        raise ConfigError("", f"not a text file: not valid UTF-8 at byte {exc.start}") from None
+    except (OSError, ValueError) as exc:  # ValueError: a NUL byte in the path
+        if isinstance(exc, UnicodeDecodeError):
+            raise ConfigError("", f"not a text file: not valid UTF-8 at byte {exc.start}") from None
+        raise ConfigError("", f"cannot read the config ({getattr(exc, 'strerror', None) or exc})") from None
     try:
         cfg = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
@@ -503,8 +503,8 @@ def _output_paths(out, names) -> list[Path]:
         out.mkdir(parents=True, exist_ok=True)
     except FileExistsError:
         raise ConfigError("--out", f"{out} exists and is not a folder") from None
-    except OSError as exc:
-        raise ConfigError("--out", f"cannot create the folder {out} ({exc.strerror or exc})") from None
+    except (OSError, ValueError) as exc:  # ValueError: a NUL byte in the path
+        raise ConfigError("--out", f"cannot create the folder {out} ({getattr(exc, 'strerror', None) or exc})") from None
     try:  # a file made and removed at once: the folder takes new files (os.access says yes to root everywhere)
         with tempfile.TemporaryFile(dir=out):
             pass

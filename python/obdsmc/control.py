@@ -373,6 +373,11 @@ def simulate(controller, xd, *, plant=None, observer_delay=0, input_delay=0, x0=
     """
     m = require_controller(controller).model
     p = true_plant(m, plant)
+    if isinstance(xd, np.ndarray) and xd.ndim == 2:
+        # Before the scenario copies xd (a broadcast view takes no memory until it does): the copy and the
+        # trajectory's arrays x, xh, u, s, y, one row per sample.
+        v.allocation(8 * xd.shape[0] * (xd.shape[1] + p.n + m.n + 3), "xd",
+                     f"the trajectory of {xd.shape[0] - 1:,} samples")
     scenario = _scenario.from_controller(
         controller, xd=xd, plant=p, observer_delay=observer_delay, input_delay=input_delay, x0=x0, xh0=xh0,
         disturbance=disturbance, noise=noise, u_max=u_max, seed=seed, divergence_bound=divergence_bound)

@@ -231,7 +231,7 @@ def _axis(key, x, ctl, on_error, scenario):
         return _Axis("G", arr, arr, arr.shape[0])
     if key in ("Q", "poles"):
         rows = d.lqsmc_rows if key == "Q" else d.place_g_rows
-        G, reasons = rows(m.A, m.B, x, f"grid[{key!r}]")
+        G, reasons = rows(m.A, m.B, v.unmasked(x, f"grid[{key!r}]"), f"grid[{key!r}]")
         G = d.batch_result(G, reasons, on_error)
         return _Axis(key, np.asarray(x), np.ascontiguousarray(G), G.shape[0], tuple(reasons))
     if key in ("K", "phi"):
