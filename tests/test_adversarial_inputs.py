@@ -67,7 +67,7 @@ def design_calls():
         ("observer_gain", obdsmc.observer_gain, dict(A=A3, C=C3, poles=[0.1, 0.2, 0.3])),
         ("kalman_gain", obdsmc.kalman_gain, dict(A=A3 / 20, C=C3, Qn=np.eye(3), Rn=np.array([[1.0]]))),
         ("c2d", obdsmc.c2d, dict(Ac=-np.eye(3), Bc=B3, Ts=0.1)),
-        ("lqsmc_batch", obdsmc.lqsmc_batch, dict(A=A3, B=B3, Qs=np.array([[1.0, 10, 100], [1, 1, 1]]))),
+        ("lqsmc_batch", obdsmc.lqsmc_batch, dict(A=A3, B=B3, Qs=np.array([np.diag([1.0, 10, 100]), np.eye(3)]))),
         ("place_g_batch", obdsmc.place_g_batch, dict(A=A3, B=B3, poles=np.array([[0.1, 0.8], [0.2, 0.3]]))),
     ]
 
@@ -82,13 +82,7 @@ def masked_first(x, keep=False):
 
 DESIGN_CASES = [pytest.param(label, fn, kw, arg, id=f"{label}-{arg}") for label, fn, kw in design_calls()
                 for arg in kw if not np.isscalar(kw[arg]) or arg in ("gamma", "Ts")]
-# place_g_rows (python/obdsmc/design.py, another engineer's file) reads its poles with np.asarray instead of
-# _validate: it should call np.asarray(v.unmasked(poles, name)).
-UNFIXED = {"place_g_batch-poles"}
-REFUSE_CASES = [c if c.id not in UNFIXED else
-                pytest.param(*c.values, id=c.id,
-                             marks=pytest.mark.xfail(strict=True, reason="design.py reads these poles unchecked"))
-                for c in DESIGN_CASES]
+REFUSE_CASES = DESIGN_CASES
 
 
 @pytest.mark.parametrize("label, fn, kw, arg", REFUSE_CASES)
@@ -213,8 +207,6 @@ def test_every_entry_point_refuses_a_bad_phi_with_the_core_words(red, phi):
     assert str(info.value) == want
 
 
-@pytest.mark.xfail(strict=True, reason="design_report (python/obdsmc/design.py, another engineer's file) still "
-                                       "checks K and phi itself: it should call _validate.gains(K, phi)")
 def test_design_report_refuses_a_negative_K():
     with pytest.raises(obdsmc.ParameterError, match="^K: the sliding gain must be non-negative"):
         obdsmc.design_report(A3, B3, G3, K=-1.0, phi=1.0)

@@ -257,7 +257,7 @@ def test_design_report_parameters():
         obdsmc.design_report(A3, B3, G)
     with raises(obdsmc.ParameterError, r"not both"):
         obdsmc.design_report(A3, B3, G, 0.5, K=0.25, phi=1.0)
-    with raises(obdsmc.ParameterError, r"^phi: the boundary-layer thickness must be positive, got 0.0"):
+    with raises(obdsmc.ParameterError, r"^phi: the boundary-layer thickness must be positive, got 0$"):
         obdsmc.design_report(A3, B3, G, K=0.25, phi=0.0)
 
 

@@ -683,11 +683,7 @@ def design_report(A, B, G, gamma=None, *, K=None, phi=None) -> DesignReport:
     if gamma is None:
         if K is None or phi is None:
             raise ParameterError("gamma: give either gamma or both K and phi")
-        k = v.scalar(K, "K")
-        p = v.scalar(phi, "phi")
-        if p <= 0:
-            raise ParameterError(f"phi: the boundary-layer thickness must be positive, got {p}")
-        g = 1.0 - k / p
+        g = v.gains(K, phi)[2]
     else:
         if K is not None or phi is not None:
             raise ParameterError("gamma: give either gamma or K and phi, not both")
@@ -875,7 +871,7 @@ def place_g_batch(A, B, poles, *, on_error="raise") -> np.ndarray:
 
 def place_g_rows(A, B, poles, name="poles"):
     """``(G, reasons)`` of :func:`place_g_batch`, the poles named ``name`` in errors (sweeps use it too)."""
-    p = np.asarray(poles)
+    p = np.asarray(v.unmasked(poles, name))
     if p.ndim != 2 or p.dtype.kind not in "biufc":
         raise ShapeError(f"{name}: must be a 2-D array of numbers (one row of n-1 poles per design), got shape "
                          f"{p.shape}")
