@@ -18,7 +18,7 @@
 use std::time::Instant;
 
 use nalgebra::{Complex, DMatrix, DVector};
-use obdsmc::{Base, BaseSignal, Design, Isa, Metric, MetricSet, Plan, Plant, Values};
+use obdsmc::{Design, Isa, Metric, MetricSet, Options, Plan, Scenario, Values};
 
 mod common;
 
@@ -95,31 +95,25 @@ fn workload(n: usize, sims: usize) -> Plan {
     let rows: Vec<f64> = (0..sims * n)
         .map(|i| g0[i % n] * (1.0 + 0.01 * normal(&mut seed)))
         .collect();
-    let base = Base {
-        design: Design {
-            a: a.clone(),
-            b: b.clone(),
-            c: c.clone(),
+    let base = Scenario {
+        ts: 0.02,
+        xd: Some(xd),
+        options: Options {
+            observer_delay: 1,
+            ..Options::default()
+        },
+        ..Scenario::new(Design {
+            a,
+            b,
+            c,
             h,
             g: g0,
             k: 0.25,
             phi: 1.0,
-        },
-        plant: Plant { a, b, c },
-        ts: 0.02,
-        xd,
-        x0: vec![0.0; n],
-        xh0: vec![0.0; n],
-        observer_delay: 1,
-        input_delay: 0,
-        u_max: None,
-        divergence_bound: 1e6,
-        disturbance: BaseSignal::None,
-        noise: BaseSignal::None,
-        seed: 0,
+        })
     };
     let metrics = MetricSet::new(&[Metric::Ise, Metric::MaxAbsU]).expect("metrics");
-    Plan::new(base, vec![vec![Values::G { n, rows }]], metrics).expect("plan")
+    Plan::new(&base, vec![vec![Values::G { n, rows }]], metrics).expect("plan")
 }
 
 /// CPU time of every thread of this process so far, in seconds (Linux: `/proc/self/task/*/schedstat`), or

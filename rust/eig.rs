@@ -275,13 +275,13 @@ fn hqr(h: &mut DMatrix<f64>) -> Option<Vec<Complex<f64>>> {
             kdefl += 1;
             // The shifts: the eigenvalues of the trailing 2x2 block, or an exceptional pair.
             let (h11, h12, h21, h22);
-            if kdefl % (2 * KEXSH) == 0 {
+            if kdefl.is_multiple_of(2 * KEXSH) {
                 let s = h[(iu, iu - 1)].abs() + h[(iu - 1, iu - 2)].abs();
                 h11 = DAT1 * s + h[(iu, iu)];
                 h12 = DAT2 * s;
                 h21 = s;
                 h22 = h11;
-            } else if kdefl % KEXSH == 0 {
+            } else if kdefl.is_multiple_of(KEXSH) {
                 let s = h[(l + 1, l)].abs() + h[(l + 2, l + 1)].abs();
                 h11 = DAT1 * s + h[(l, l)];
                 h12 = DAT2 * s;

@@ -25,6 +25,22 @@ pub struct Design {
     pub phi: f64,
 }
 
+impl Default for Design {
+    /// An empty design (order 0), refused by every check: the start of a [`crate::Scenario`] built field by
+    /// field.
+    fn default() -> Self {
+        Design {
+            a: DMatrix::zeros(0, 0),
+            b: DVector::zeros(0),
+            c: DVector::zeros(0),
+            h: DVector::zeros(0),
+            g: DVector::zeros(0),
+            k: 0.0,
+            phi: 1.0,
+        }
+    }
+}
+
 impl Design {
     /// Checks shapes and finiteness (naming the matrix), `φ > 0` and `K ≥ 0`; returns the order `n`.
     pub fn validate(&self) -> Result<usize> {

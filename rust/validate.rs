@@ -105,13 +105,26 @@ pub fn exact(arg: &str, m: &DMatrix<f64>, rows: usize, cols: usize, why: &str) -
 
 /// A finite vector of length `n`.
 pub fn vec_len(arg: &str, v: &DVector<f64>, n: usize, other: &str) -> Result<()> {
+    slice_len(arg, v.as_slice(), n, other)
+}
+
+/// [`vec_len`] of a slice.
+pub fn slice_len(arg: &str, v: &[f64], n: usize, other: &str) -> Result<()> {
     if v.len() != n {
         return Err(Error::shape(
             arg,
             format!("must have length {n} to match {other}, got {}", v.len()),
         ));
     }
-    finite_vec(arg, v)
+    if let Some(i) = v.iter().position(|x| !x.is_finite()) {
+        return Err(Error::NonFinite {
+            arg: arg.to_string(),
+            row: i,
+            col: 0,
+            value: v[i],
+        });
+    }
+    Ok(())
 }
 
 /// Checks symmetry within [`SYMMETRY_TOL`] (relative to the Frobenius norm) and returns `(M + Mᵀ)/2`.

@@ -29,7 +29,7 @@ def test_missing_keys_and_none_take_the_defaults():
 @pytest.mark.parametrize("change, error, message", [
     ({"foo": 1}, obdsmc.ParameterError, "scenario: unknown key 'foo'"),
     ({"A": None}, obdsmc.ParameterError, "scenario: missing key 'A'"),
-    ({"xd": None}, obdsmc.ParameterError, "scenario: missing key 'xd'"),
+    ({"xd": None}, obdsmc.ParameterError, "xd: the desired states are needed"),
     ({"B": B[:, None]}, obdsmc.ShapeError, r"scenario\['B'\]: must be a 1-D array, got shape \(2, 1\)"),
     ({"xd": np.zeros(3)}, obdsmc.ShapeError, r"scenario\['xd'\]: must be a 2-D array"),
     ({"B": np.array([1, 2])}, TypeError, r"scenario\['B'\]: must be a float64 array, got dtype int64"),

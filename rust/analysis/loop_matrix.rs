@@ -139,8 +139,9 @@ mod tests {
     use super::*;
     use crate::design::equivalent::equivalent_matrix;
     use crate::eig;
-    use crate::sim::step::{Loop, Options};
-    use crate::sim::trajectory::{simulate, Signal};
+    use crate::sim::scenario::Scenario;
+    use crate::sim::trajectory::simulate;
+    use crate::system::Options;
 
     use crate::testutil::rnd;
 
@@ -220,8 +221,15 @@ mod tests {
                 u_max: None,
                 divergence_bound: 1e300,
             };
-            let lp = Loop::new(&d, &p, opts).unwrap();
-            let tr = simulate(&lp, &vec![0.0; (steps + 1) * n], &x0, &xh0, Signal::Zero, Signal::Zero).unwrap();
+            let sc = Scenario {
+                plant: p.clone(),
+                options: opts,
+                xd: Some(vec![0.0; (steps + 1) * n]),
+                x0: Some(x0.as_slice().to_vec()),
+                xh0: Some(xh0.as_slice().to_vec()),
+                ..Scenario::new(d.clone())
+            };
+            let tr = simulate(&sc).unwrap();
             assert!(tr.s.iter().all(|s| s.abs() < d.phi));
             let mut z = DVector::zeros(lm.m.nrows());
             z.rows_mut(0, np).copy_from(&x0);

@@ -716,23 +716,20 @@ where
     let g = y.tr_mul(&y);
     let mut iterations = 0;
     // Stage 1: doubling, refined by Newton steps in defect-correction form.
-    match doubling(a, &g, q) {
-        Some((p, it, decay)) => {
-            iterations = it;
-            if decay < 1e-6 && all_finite(&p) {
-                if let Some((p, k, residual)) = refine(a, b, q, r, p) {
-                    if accept(a, b, &k, residual) {
-                        return Ok(Solution {
-                            p,
-                            k,
-                            residual,
-                            iterations,
-                        });
-                    }
+    if let Some((p, it, decay)) = doubling(a, &g, q) {
+        iterations = it;
+        if decay < 1e-6 && all_finite(&p) {
+            if let Some((p, k, residual)) = refine(a, b, q, r, p) {
+                if accept(a, b, &k, residual) {
+                    return Ok(Solution {
+                        p,
+                        k,
+                        residual,
+                        iterations,
+                    });
                 }
             }
         }
-        None => {}
     }
     // Stage 2: Newton–Hewer from the gain of the auxiliary problem (A, B, I, I), which has a stabilising
     // solution exactly when (A, B) is stabilisable (its cost sees every mode). It covers what doubling cannot:

@@ -93,7 +93,7 @@ pub(super) fn robust_search<'py>(
         }
     };
     let sc = &scenario;
-    let xd = sc.xd_if_any()?;
+    let xd = sc.xd.as_deref();
     let (all, best) = py.detach(|| {
         run(|| {
             // The one check of φ every entry point uses (positive, finite, with a finite reciprocal).

@@ -78,77 +78,17 @@ const KEYS: [&str; 23] = [
     "seed",
 ];
 
-/// Desired states as given: `rows` row-major, `cols` values each.
-struct Xd {
-    cols: usize,
-    rows: Vec<f64>,
-}
+/// One run, converted from its Python dict into the core's [`crate::Scenario`]. A missing key, or a value of
+/// `None`, takes the default: the true plant is the design model, the initial states are zero, the loop options
+/// are [`crate::Options::default`], no exogenous signal, seed 0, `ts = 1`. Values are checked by the core when it
+/// prepares the run; only a desired-state array of the wrong width is refused here (its buffer is never read as
+/// rows of another length).
+pub(super) struct Scenario(pub crate::Scenario);
 
-/// One run, converted from its Python dict into the core's types. A missing key, or a value of `None`, takes
-/// the default: the true plant is the design model, the initial states are zero, the loop options are
-/// [`crate::Options::default`], no exogenous signal, seed 0, `ts = 1`.
-pub(super) struct Scenario {
-    /// The controller: design model, `H`, `G`, `K`, `φ`.
-    pub design: crate::Design,
-    /// The true plant.
-    pub plant: crate::Plant,
-    /// Delays, actuator limit, divergence bound.
-    pub options: crate::Options,
-    /// Sampling period (for `settling_time`).
-    pub ts: f64,
-    /// Input disturbance: given samples or the standard deviation of white noise.
-    pub disturbance: crate::BaseSignal,
-    /// Measurement noise, likewise.
-    pub noise: crate::BaseSignal,
-    /// Seed of the generated noise.
-    pub seed: u64,
-    xd: Option<Xd>,
-    x0: Option<Vec<f64>>,
-    xh0: Option<Vec<f64>>,
-}
-
-impl Scenario {
-    /// The desired states, row-major; required, one column per state of the design model.
-    pub(super) fn xd(&self) -> PyResult<&[f64]> {
-        let xd = self.xd.as_ref().ok_or_else(|| missing("xd"))?;
-        let n = self.design.a.nrows();
-        if xd.cols != n {
-            return Err(ShapeError::new_err(format!(
-                "xd: must have one column per state of the design model ({n}), got shape ({}, {})",
-                xd.rows.len().checked_div(xd.cols).unwrap_or(0),
-                xd.cols
-            )));
-        }
-        Ok(&xd.rows)
-    }
-
-    /// The desired states (row-major), if any, with one column per state of the design model like [`Self::xd`]
-    /// (a buffer of another width is refused, never read as rows of `n` values); the robust search checks the rest.
-    pub(super) fn xd_if_any(&self) -> PyResult<Option<&[f64]>> {
-        match self.xd {
-            Some(_) => self.xd().map(Some),
-            None => Ok(None),
-        }
-    }
-
-    /// The initial plant state; zeros of order `np` by default.
-    pub(super) fn x0(&self, np: usize) -> Vec<f64> {
-        self.x0.clone().unwrap_or_else(|| vec![0.0; np])
-    }
-
-    /// The initial estimate; zeros of the design model's order by default.
-    pub(super) fn xh0(&self) -> Vec<f64> {
-        self.xh0.clone().unwrap_or_else(|| vec![0.0; self.design.a.nrows()])
-    }
-}
-
-/// The exogenous signal of a run, as the core's per-run [`crate::Signal`]: zero, the given samples, or white
-/// noise from `seed`.
-pub(super) fn signal(base: &crate::BaseSignal, seed: u64) -> crate::Signal<'_> {
-    match base {
-        crate::BaseSignal::None => crate::Signal::Zero,
-        crate::BaseSignal::Array(a) => crate::Signal::Array(a),
-        crate::BaseSignal::White(std) => crate::Signal::White { std: *std, seed },
+impl std::ops::Deref for Scenario {
+    type Target = crate::Scenario;
+    fn deref(&self) -> &crate::Scenario {
+        &self.0
     }
 }
 
@@ -270,7 +210,7 @@ impl<'py> Keys<'_, 'py> {
     }
 
     /// Given samples (`key`) or a white-noise level (`std_key`), which exclude each other.
-    fn exogenous(&self, key: &str, std_key: &str) -> PyResult<crate::BaseSignal> {
+    fn exogenous(&self, key: &str, std_key: &str) -> PyResult<crate::Exogenous> {
         let samples = self.array::<numpy::Ix1>(key)?;
         Ok(match (samples, self.float(std_key)?) {
             (Some(_), Some(_)) => {
@@ -278,9 +218,9 @@ impl<'py> Keys<'_, 'py> {
                     "scenario: '{key}' (samples) and '{std_key}' (white noise) exclude each other"
                 )))
             }
-            (Some(a), None) => crate::BaseSignal::Array(a.as_array().iter().cloned().collect()),
-            (None, Some(std)) => crate::BaseSignal::White(std),
-            (None, None) => crate::BaseSignal::None,
+            (Some(a), None) => crate::Exogenous::Samples(a.as_array().iter().cloned().collect()),
+            (None, Some(std)) => crate::Exogenous::White(std),
+            (None, None) => crate::Exogenous::None,
         })
     }
 }
@@ -316,13 +256,21 @@ impl<'a, 'py> FromPyObject<'a, 'py> for Scenario {
             b: d.vector("plant_B")?.unwrap_or_else(|| design.b.clone()),
             c: d.vector("plant_C")?.unwrap_or_else(|| design.c.clone()),
         };
-        let xd = d.array::<numpy::Ix2>("xd")?.map(|x| {
-            let v = x.as_array();
-            Xd {
-                cols: v.ncols(),
-                rows: v.iter().cloned().collect(), // row-major (C order iteration)
+        let n = design.a.nrows();
+        let xd = match d.array::<numpy::Ix2>("xd")? {
+            None => None,
+            Some(x) => {
+                let v = x.as_array();
+                if v.ncols() != n {
+                    return Err(ShapeError::new_err(format!(
+                        "xd: must have one column per state of the design model ({n}), got shape ({}, {})",
+                        v.nrows(),
+                        v.ncols()
+                    )));
+                }
+                Some(v.iter().cloned().collect()) // row-major (C order iteration)
             }
-        });
+        };
         let default = crate::Options::default();
         let options = crate::Options {
             observer_delay: d.delay("observer_delay", default.observer_delay)?,
@@ -330,17 +278,17 @@ impl<'a, 'py> FromPyObject<'a, 'py> for Scenario {
             u_max: d.float("u_max")?,
             divergence_bound: d.float("divergence_bound")?.unwrap_or(default.divergence_bound),
         };
-        Ok(Scenario {
+        Ok(Scenario(crate::Scenario {
             design,
             plant,
             options,
             ts: d.float("ts")?.unwrap_or(1.0),
-            disturbance: d.exogenous("disturbance", "disturbance_std")?,
-            noise: d.exogenous("noise", "noise_std")?,
-            seed: d.uint("seed")?.unwrap_or(0),
             xd,
             x0: d.vector("x0")?.map(|v| v.as_slice().to_vec()),
             xh0: d.vector("xh0")?.map(|v| v.as_slice().to_vec()),
-        })
+            disturbance: d.exogenous("disturbance", "disturbance_std")?,
+            noise: d.exogenous("noise", "noise_std")?,
+            seed: d.uint("seed")?.unwrap_or(0),
+        }))
     }
 }

@@ -7,33 +7,16 @@ use pyo3::exceptions::PyRuntimeError;
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
-use nalgebra::DVector;
-
-use super::convert::{signal, Scenario};
+use super::convert::Scenario;
 use super::errors::run;
 
 /// One closed-loop simulation of `scenario` (`xd` required); releases the GIL while it runs. Returns a dict of
 /// arrays `x`, `xh`, `u`, `s`, `y` and `diverged_at`.
 #[pyfunction]
 pub(super) fn simulate<'py>(py: Python<'py>, scenario: Scenario) -> PyResult<Bound<'py, PyDict>> {
-    let sc = &scenario;
-    let xd = sc.xd()?;
+    let sc = &scenario.0;
     let (n, np) = (sc.design.a.nrows(), sc.plant.a.nrows());
-    let x0 = DVector::from_vec(sc.x0(np));
-    let xh0 = DVector::from_vec(sc.xh0());
-    let tr = py.detach(|| {
-        run(|| {
-            let lp = crate::Loop::new(&sc.design, &sc.plant, sc.options)?;
-            crate::simulate(
-                &lp,
-                xd,
-                &x0,
-                &xh0,
-                signal(&sc.disturbance, sc.seed),
-                signal(&sc.noise, sc.seed),
-            )
-        })
-    })?;
+    let tr = py.detach(|| run(|| crate::simulate(sc)))?;
     let len = tr.len;
     let rows = |v: Vec<f64>, cols: usize| {
         Array2::from_shape_vec((len, cols), v)
@@ -61,10 +44,10 @@ pub(super) fn trajectory_metrics(
     s: PyReadonlyArray1<'_, f64>,
     diverged: bool,
 ) -> PyResult<Vec<f64>> {
-    let xd = scenario.xd()?;
     let c = scenario.design.c.as_slice();
     let (y, u, s) = (y.as_array().to_vec(), u.as_array().to_vec(), s.as_array().to_vec());
     run(|| {
+        let (xd, _) = scenario.desired_states()?;
         let list = metrics
             .iter()
             .map(|m| crate::Metric::from_name(m))

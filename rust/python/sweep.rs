@@ -83,46 +83,10 @@ impl SweepPlan {
         groups: Vec<Vec<(String, Bound<'py, PyAny>)>>,
         threads: Option<usize>,
     ) -> PyResult<Self> {
-        let xd = scenario.xd()?.to_vec();
         let groups = groups
             .iter()
             .map(|g| g.iter().map(|(k, v)| axis_values(k, v)).collect::<PyResult<Vec<_>>>())
             .collect::<PyResult<Vec<_>>>()?;
-        // x0 takes its default order from the plant axis, if there is one.
-        let np = groups
-            .iter()
-            .flatten()
-            .find_map(|v| match v {
-                crate::Values::Plant(p) => p.first().map(|p| p.a.nrows()),
-                _ => None,
-            })
-            .unwrap_or(scenario.plant.a.nrows());
-        let (x0, xh0) = (scenario.x0(np), scenario.xh0());
-        let Scenario {
-            design,
-            plant,
-            options,
-            ts,
-            disturbance,
-            noise,
-            seed,
-            ..
-        } = scenario;
-        let base = crate::Base {
-            design,
-            plant,
-            ts,
-            xd,
-            x0,
-            xh0,
-            observer_delay: options.observer_delay,
-            input_delay: options.input_delay,
-            u_max: options.u_max,
-            divergence_bound: options.divergence_bound,
-            disturbance,
-            noise,
-            seed,
-        };
         let list = run(|| {
             metrics
                 .iter()
@@ -131,7 +95,7 @@ impl SweepPlan {
         })?;
         let set = run(|| crate::MetricSet::new(&list))?;
         let pool = fresh_pool(threads)?;
-        let plan = py.detach(|| pool.install(|| run(|| crate::Plan::new(base, groups, set))))?;
+        let plan = py.detach(|| pool.install(|| run(|| crate::Plan::new(&scenario.0, groups, set))))?;
         Ok(SweepPlan { plan, pool })
     }
 

@@ -521,17 +521,22 @@ impl Loop {
     pub fn state(&self, x0: &DVector<f64>, xh0: &DVector<f64>) -> Result<State> {
         validate::vec_len("x0", x0, self.plant_order, "the order of the plant")?;
         validate::vec_len("xh0", xh0, self.n, "the order of the design model")?;
-        Ok(State {
+        Ok(self.fresh_state(x0.as_slice(), xh0.as_slice()))
+    }
+
+    /// A fresh state from checked initial states.
+    pub(crate) fn fresh_state(&self, x0: &[f64], xh0: &[f64]) -> State {
+        State {
             k: 0,
-            x: x0.clone(),
-            xh: xh0.clone(),
+            x: DVector::from_column_slice(x0),
+            xh: DVector::from_column_slice(xh0),
             gxd: f64::NAN,
             u_obs: vec![0.0; self.opts.observer_delay + 1],
             y_obs: vec![0.0; self.opts.observer_delay + 1],
             u_in: vec![0.0; self.opts.input_delay + 1],
             obs_head: 0,
             in_head: 0,
-        })
+        }
     }
 
     /// One sample `k = st.k`, advancing `st` to `k + 1`. `xd_k` and `xd_k1` are `x_d(k)` and `x_d(k+1)`; `w` and

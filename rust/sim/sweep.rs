@@ -11,14 +11,13 @@
 //! split or on which machine runs which range. Within a piece, points with the same delays go through the
 //! batched kernel ([`crate::sim::batch`]) together, [`LANES`] at a time.
 
-use nalgebra::DVector;
 use rayon::prelude::*;
 
 use crate::error::{Error, Result};
 use crate::sim::kernel::{run_batch, Batch, Common, Exo, Isa, LANES};
 use crate::sim::metrics::{MetricSet, Reference};
+use crate::sim::scenario::{Exogenous, Scenario};
 use crate::sim::step::{law_row_into, observer_matrix, row_major, Design, Plant};
-use crate::system::Options;
 use crate::validate;
 
 /// Points per parallel task.
@@ -77,48 +76,6 @@ impl Values {
             Values::Seed(_) => "seed",
         }
     }
-}
-
-/// A signal's base: none, given samples (an axis then scales them), or white noise of a standard deviation.
-#[derive(Clone, Debug)]
-pub enum BaseSignal {
-    /// No signal (an axis then sets the standard deviation of white noise).
-    None,
-    /// One value per sample.
-    Array(Vec<f64>),
-    /// White Gaussian noise of this standard deviation.
-    White(f64),
-}
-
-/// What every point starts from: the controller, the true plant, the reference and the loop options.
-#[derive(Clone, Debug)]
-pub struct Base {
-    /// The controller (design model, `H`, `G`, `K`, `φ`).
-    pub design: Design,
-    /// The true plant.
-    pub plant: Plant,
-    /// Sampling period (for `settling_time`).
-    pub ts: f64,
-    /// Desired states, `N + 1` rows of `n`, row-major.
-    pub xd: Vec<f64>,
-    /// Initial plant state.
-    pub x0: Vec<f64>,
-    /// Initial estimate.
-    pub xh0: Vec<f64>,
-    /// Observer-input delay.
-    pub observer_delay: usize,
-    /// Plant-input delay.
-    pub input_delay: usize,
-    /// Actuator limit.
-    pub u_max: Option<f64>,
-    /// Divergence bound.
-    pub divergence_bound: f64,
-    /// Input disturbance.
-    pub disturbance: BaseSignal,
-    /// Measurement noise.
-    pub noise: BaseSignal,
-    /// Seed of the generated noise.
-    pub seed: u64,
 }
 
 /// One point's parameters (indices into the plan's tables).
@@ -247,19 +204,13 @@ impl Plan {
     /// whose axes differ in length or are empty, a parameter on two axes, values outside their domain (named
     /// `grid["K"][3]` and so on), plants of different orders, a level axis together with a white-noise base, a
     /// grid of more than `2⁶²` points; [`Reference::check`].
-    pub fn new(base: Base, groups: Vec<Vec<Values>>, metrics: MetricSet) -> Result<Self> {
-        let d = &base.design;
+    pub fn new(sc: &Scenario, groups: Vec<Vec<Values>>, metrics: MetricSet) -> Result<Self> {
+        let d = &sc.design;
         let n = d.validate()?;
-        base.plant.validate()?;
-        let steps = validate::desired_states(&base.xd, n)?;
-        Options {
-            observer_delay: base.observer_delay,
-            input_delay: base.input_delay,
-            u_max: base.u_max,
-            divergence_bound: base.divergence_bound,
-        }
-        .validate()?;
-        let reference = Reference::new(d.c.as_slice(), &base.xd, base.ts);
+        sc.plant.validate()?;
+        let (xd, steps) = sc.desired_states()?;
+        sc.options.validate()?;
+        let reference = Reference::new(d.c.as_slice(), xd, sc.ts);
         reference.check(&metrics)?;
         let mut seen: Vec<&'static str> = Vec::new();
         let mut shape = Vec::with_capacity(groups.len());
@@ -342,9 +293,9 @@ impl Plan {
                     }
                     Values::Disturbance(ls) | Values::Noise(ls) => {
                         let white_base = matches!(
-                            (ax, &base.disturbance, &base.noise),
-                            (Values::Disturbance(_), BaseSignal::White(_), _)
-                                | (Values::Noise(_), _, BaseSignal::White(_))
+                            (ax, &sc.disturbance, &sc.noise),
+                            (Values::Disturbance(_), Exogenous::White(_), _)
+                                | (Values::Noise(_), _, Exogenous::White(_))
                         );
                         if white_base {
                             return Err(Error::parameter(
@@ -371,22 +322,12 @@ impl Plan {
                 return Err(Error::Surface { detail: why.clone() });
             }
         }
-        let plants = plants.unwrap_or_else(|| vec![Self::plant_rows(&base.plant)]);
+        let plants = plants.unwrap_or_else(|| vec![Self::plant_rows(&sc.plant)]);
         let np = plants[0].b.len();
-        validate::vec_len(
-            "x0",
-            &DVector::from_column_slice(&base.x0),
-            np,
-            "the order of the plant",
-        )?;
-        validate::vec_len(
-            "xh0",
-            &DVector::from_column_slice(&base.xh0),
-            n,
-            "the order of the design model",
-        )?;
-        let (w, w_white, w_level) = Self::signal("disturbance", &base.disturbance, steps)?;
-        let (v, v_white, v_level) = Self::signal("noise", &base.noise, steps)?;
+        // x0 takes its order from the plant axis, if there is one.
+        let (x0, xh0) = sc.initial_states(np)?;
+        let (w, w_white, w_level) = Self::signal("disturbance", &sc.disturbance, steps)?;
+        let (v, v_white, v_level) = Self::signal("noise", &sc.noise, steps)?;
         let has = |k: &str| seen.contains(&k);
         // With a level axis and no base signal, the level is the standard deviation of white noise.
         let w_white = w_white || (has("disturbance") && w.is_none());
@@ -400,13 +341,13 @@ impl Plan {
                 g: 0,
                 k: d.k,
                 phi: d.phi,
-                od: base.observer_delay,
-                id: base.input_delay,
+                od: sc.options.observer_delay,
+                id: sc.options.input_delay,
                 plant: 0,
                 gain: 1.0,
                 w: w_level,
                 v: v_level,
-                seed: base.seed,
+                seed: sc.seed,
             },
             groups,
             surfaces,
@@ -414,12 +355,12 @@ impl Plan {
             f: observer_matrix(&d.a, &d.h, &d.c),
             b: d.b.as_slice().to_vec(),
             h: d.h.as_slice().to_vec(),
-            xd: base.xd,
+            xd: xd.to_vec(),
             reference,
-            x0: base.x0,
-            xh0: base.xh0,
-            u_max: base.u_max,
-            bound: base.divergence_bound,
+            x0,
+            xh0,
+            u_max: sc.options.u_max,
+            bound: sc.options.divergence_bound,
             w,
             w_white,
             v,
@@ -438,14 +379,14 @@ impl Plan {
     }
 
     /// `(samples, white, level)` of a base signal.
-    fn signal(arg: &str, s: &BaseSignal, steps: usize) -> Result<(Option<Vec<f64>>, bool, f64)> {
+    fn signal(arg: &str, s: &Exogenous, steps: usize) -> Result<(Option<Vec<f64>>, bool, f64)> {
         Ok(match s {
-            BaseSignal::None => (None, false, 0.0),
-            BaseSignal::Array(a) => {
+            Exogenous::None => (None, false, 0.0),
+            Exogenous::Samples(a) => {
                 validate::samples(arg, a, steps)?;
                 (Some(a.clone()), false, 1.0)
             }
-            BaseSignal::White(std) => {
+            Exogenous::White(std) => {
                 validate::level(arg, *std)?;
                 (None, true, *std)
             }
@@ -641,10 +582,10 @@ impl Plan {
 mod tests {
     use super::*;
     use crate::sim::metrics::{trajectory_metrics, Metric};
-    use crate::sim::step::{Loop, Options};
-    use crate::sim::trajectory::{simulate, Signal};
+    use crate::sim::trajectory::simulate;
+    use crate::system::Options;
     use crate::testutil::rnd;
-    use nalgebra::DMatrix;
+    use nalgebra::{DMatrix, DVector};
 
     fn all() -> MetricSet {
         MetricSet::new(&Metric::ALL).unwrap()
@@ -657,7 +598,7 @@ mod tests {
         }
     }
 
-    fn random_base(seed: &mut u64, n: usize, np: usize, steps: usize) -> Base {
+    fn random_base(seed: &mut u64, n: usize, np: usize, steps: usize) -> Scenario {
         let a = DMatrix::from_fn(n, n, |_, _| 0.6 * rnd(seed) / n as f64);
         let b = DVector::from_fn(n, |_, _| rnd(seed));
         let c = DVector::from_fn(n, |_, _| rnd(seed));
@@ -669,7 +610,7 @@ mod tests {
                 (0..n).map(move |i| ramp * (1.0 + 0.1 * i as f64)).collect::<Vec<_>>()
             })
             .collect();
-        Base {
+        Scenario {
             design: Design {
                 a,
                 b,
@@ -685,69 +626,56 @@ mod tests {
                 c: DVector::from_fn(np, |_, _| rnd(seed)),
             },
             ts: 0.02,
-            xd,
-            x0: (0..np).map(|_| 0.1 * rnd(seed)).collect(),
-            xh0: vec![0.0; n],
-            observer_delay: 1,
-            input_delay: 0,
-            u_max: None,
-            divergence_bound: 1e6,
-            disturbance: BaseSignal::None,
-            noise: BaseSignal::None,
+            xd: Some(xd),
+            x0: Some((0..np).map(|_| 0.1 * rnd(seed)).collect()),
+            xh0: Some(vec![0.0; n]),
+            options: Options {
+                observer_delay: 1,
+                ..Options::default()
+            },
+            disturbance: Exogenous::None,
+            noise: Exogenous::None,
             seed: 7,
         }
     }
 
     /// Point `p` of the plan run through `simulate` and `trajectory_metrics`.
-    fn reference_point(plan: &Plan, base: &Base, p: usize) -> (Vec<f64>, i64) {
+    fn reference_point(plan: &Plan, base: &Scenario, p: usize) -> (Vec<f64>, i64) {
         let pt = plan.point(p);
         if plan.surfaces.failure[pt.g].is_some() {
             return (vec![f64::NAN; plan.metrics.len()], FAILED);
         }
-        let d = Design {
-            g: DVector::from_column_slice(plan.surfaces.g(pt.g)),
-            k: pt.k,
-            phi: pt.phi,
-            ..base.design.clone()
-        };
         let pl = &plan.plants[pt.plant];
         let np = pl.b.len();
-        let plant = Plant {
-            a: DMatrix::from_row_slice(np, np, &pl.a),
-            b: DVector::from_iterator(np, pl.b.iter().map(|b| pt.gain * b)),
-            c: DVector::from_column_slice(&pl.c),
+        let steps = plan.reference.steps();
+        let signal = |a: &Option<Vec<f64>>, white: bool, level: f64| match a {
+            Some(a) => Exogenous::Samples(a.iter().map(|v| level * v).collect()),
+            None if white => Exogenous::White(level),
+            None => Exogenous::None,
         };
-        let lp = Loop::new(
-            &d,
-            &plant,
-            Options {
+        let sc = Scenario {
+            design: Design {
+                g: DVector::from_column_slice(plan.surfaces.g(pt.g)),
+                k: pt.k,
+                phi: pt.phi,
+                ..base.design.clone()
+            },
+            plant: Plant {
+                a: DMatrix::from_row_slice(np, np, &pl.a),
+                b: DVector::from_iterator(np, pl.b.iter().map(|b| pt.gain * b)),
+                c: DVector::from_column_slice(&pl.c),
+            },
+            options: Options {
                 observer_delay: pt.od,
                 input_delay: pt.id,
-                u_max: base.u_max,
-                divergence_bound: base.divergence_bound,
+                ..base.options
             },
-        )
-        .unwrap();
-        let steps = plan.reference.steps();
-        let scaled =
-            |a: &Option<Vec<f64>>, level: f64| a.as_ref().map(|a| a.iter().map(|v| level * v).collect::<Vec<_>>());
-        let (wa, va) = (scaled(&plan.w, pt.w), scaled(&plan.v, pt.v));
-        fn sig(arr: &Option<Vec<f64>>, white: bool, level: f64, seed: u64) -> Signal<'_> {
-            match arr {
-                Some(a) => Signal::Array(a),
-                None if white => Signal::White { std: level, seed },
-                None => Signal::Zero,
-            }
-        }
-        let tr = simulate(
-            &lp,
-            &base.xd,
-            &DVector::from_column_slice(&base.x0),
-            &DVector::from_column_slice(&base.xh0),
-            sig(&wa, plan.w_white, pt.w, pt.seed),
-            sig(&va, plan.v_white, pt.v, pt.seed),
-        )
-        .unwrap();
+            disturbance: signal(&plan.w, plan.w_white, pt.w),
+            noise: signal(&plan.v, plan.v_white, pt.v),
+            seed: pt.seed,
+            ..base.clone()
+        };
+        let tr = simulate(&sc).unwrap();
         assert_eq!(tr.u.len(), tr.diverged_at.unwrap_or(steps));
         let m = trajectory_metrics(
             &plan.metrics,
@@ -779,12 +707,15 @@ mod tests {
         }
     }
 
-    fn check_against_simulate(plan: &Plan, base: &Base) -> usize {
+    fn check_against_simulate(plan: &Plan, base: &Scenario) -> usize {
         let m = plan.metrics.len();
         let (out, div) = run_all(plan, Isa::Auto);
-        let (out_b, div_b) = run_all(plan, Isa::Baseline);
-        assert_bits(&out, &out_b, "auto vs baseline");
-        assert_eq!(div, div_b);
+        // Every vector path this CPU has, against the one-lane baseline.
+        for isa in [Isa::Avx2, Isa::Baseline] {
+            let (out_b, div_b) = run_all(plan, isa);
+            assert_bits(&out, &out_b, &format!("auto vs {isa:?}"));
+            assert_eq!(div, div_b);
+        }
         let mut settled = 0;
         for p in 0..plan.len() {
             let (want, want_div) = reference_point(plan, base, p);
@@ -817,7 +748,7 @@ mod tests {
                 vec![Values::InputGain(vec![1.0, 1.3])],
                 vec![Values::InputDelay(vec![0, 1])],
             ];
-            let plan = Plan::new(base.clone(), groups, all()).unwrap();
+            let plan = Plan::new(&base, groups, all()).unwrap();
             assert_eq!(plan.shape(), &[37, 3, 2, 2, 2]);
             let settled = check_against_simulate(&plan, &base);
             assert!(
@@ -839,8 +770,8 @@ mod tests {
             b: base.design.b.clone(),
             c: base.design.c.clone(),
         };
-        base.divergence_bound = 50.0;
-        base.disturbance = BaseSignal::Array((0..80).map(|k| (k as f64 * 0.3).sin()).collect());
+        base.options.divergence_bound = 50.0;
+        base.disturbance = Exogenous::Samples((0..80).map(|k| (k as f64 * 0.3).sin()).collect());
         let phis = vec![0.1, 1.0, 1e-3];
         let groups = vec![
             vec![Values::Disturbance(vec![0.0, 0.5]), Values::Seed(vec![1, 2])],
@@ -855,15 +786,15 @@ mod tests {
                 },
             ])],
         ];
-        let plan = Plan::new(base.clone(), groups, all()).unwrap();
+        let plan = Plan::new(&base, groups, all()).unwrap();
         let (_, div) = run_all(&plan, Isa::Auto);
         assert!(div.iter().any(|&d| d >= 0), "some points should diverge");
         assert!(check_against_simulate(&plan, &base) > 0);
         // White disturbance from the keyword, with a noise axis, and an actuator limit.
-        base.disturbance = BaseSignal::White(0.05);
-        base.u_max = Some(0.8);
+        base.disturbance = Exogenous::White(0.05);
+        base.options.u_max = Some(0.8);
         let plan = Plan::new(
-            base.clone(),
+            &base,
             vec![vec![Values::Noise(vec![0.0, 0.2])], vec![Values::Seed(vec![5, 6, 7])]],
             all(),
         )
@@ -879,7 +810,7 @@ mod tests {
             .map(|_| &base.design.g * (1.0 + 0.05 * rnd(&mut seed)))
             .collect();
         let groups = vec![vec![surfaces(&gs)], vec![Values::ObserverDelay(vec![1, 0, 1])]];
-        let plan = Plan::new(base, groups, MetricSet::new(&[Metric::Ise, Metric::MaxAbsU]).unwrap()).unwrap();
+        let plan = Plan::new(&base, groups, MetricSet::new(&[Metric::Ise, Metric::MaxAbsU]).unwrap()).unwrap();
         let pool = |t| rayon::ThreadPoolBuilder::new().num_threads(t).build().unwrap();
         let (one, d1) = pool(1).install(|| run_all(&plan, Isa::Auto));
         let (two, d2) = pool(2).install(|| run_all(&plan, Isa::Auto));
@@ -922,12 +853,7 @@ mod tests {
             DVector::from_element(3, f64::NAN),
             base.design.g.clone() * 2.0,
         ];
-        let plan = Plan::new(
-            base.clone(),
-            vec![vec![surfaces(&gs)], vec![Values::K(vec![0.1, 0.2])]],
-            all(),
-        )
-        .unwrap();
+        let plan = Plan::new(&base, vec![vec![surfaces(&gs)], vec![Values::K(vec![0.1, 0.2])]], all()).unwrap();
         let fails = plan.failures();
         assert_eq!(fails.iter().map(|f| f.0).collect::<Vec<_>>(), vec![1, 2]);
         assert!(fails[0].1.starts_with("G B = "), "{}", fails[0].1);
@@ -942,7 +868,7 @@ mod tests {
     fn bad_grids_are_named() {
         let mut seed = 1u64;
         let base = random_base(&mut seed, 2, 2, 10);
-        let err = |groups: Vec<Vec<Values>>| Plan::new(base.clone(), groups, all()).unwrap_err().to_string();
+        let err = |groups: Vec<Vec<Values>>| Plan::new(&base, groups, all()).unwrap_err().to_string();
         let e = err(vec![vec![Values::K(vec![0.1, -1.0])]]);
         assert!(
             e.starts_with("grid[\"K\"][1]: the sliding gain must be non-negative"),
@@ -984,7 +910,7 @@ mod tests {
             vec![Values::K(vec![0.1; 1 << 21])],
             vec![Values::Phi(vec![1.0; 1 << 21])],
         ];
-        let e = Plan::new(base.clone(), big, all()).unwrap_err().to_string();
+        let e = Plan::new(&base, big, all()).unwrap_err().to_string();
         assert_eq!(e, "grid: has more than 2^62 points");
     }
 }

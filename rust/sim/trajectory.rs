@@ -1,51 +1,22 @@
 //! One simulation with every signal recorded, for plots and inspection.
 
-use nalgebra::DVector;
-
 use crate::error::Result;
 use crate::sim::noise::{Gaussian, DISTURBANCE_STREAM, NOISE_STREAM};
-use crate::sim::step::Loop;
-use crate::validate;
+use crate::sim::scenario::{Exogenous, Prepared, Scenario};
 
-/// An exogenous signal: none, given samples, or white Gaussian noise from a seed.
-#[derive(Clone, Copy, Debug)]
-pub enum Signal<'a> {
-    /// Identically zero.
-    Zero,
-    /// One value per sample.
-    Array(&'a [f64]),
-    /// `std · N(0, 1)` from [`Gaussian`] stream `(seed, stream)`.
-    White { std: f64, seed: u64 },
+/// Draws an [`Exogenous`] signal sample by sample (its own stream of the scenario's seed).
+struct Draw<'a> {
+    signal: &'a Exogenous,
+    gen: Gaussian,
 }
 
-/// Draws a [`Signal`] sample by sample.
-pub(crate) enum Source<'a> {
-    Zero,
-    Array(&'a [f64]),
-    White(f64, Gaussian),
-}
-
-impl<'a> Source<'a> {
-    pub(crate) fn new(sig: Signal<'a>, arg: &str, steps: usize, stream: u64) -> Result<Self> {
-        Ok(match sig {
-            Signal::Zero => Source::Zero,
-            Signal::Array(a) => {
-                validate::samples(arg, a, steps)?;
-                Source::Array(a)
-            }
-            Signal::White { std, seed } => {
-                validate::level(arg, std)?;
-                Source::White(std, Gaussian::new(seed, stream))
-            }
-        })
-    }
-
+impl Draw<'_> {
     #[inline]
-    pub(crate) fn value(&mut self, k: usize) -> f64 {
-        match self {
-            Source::Zero => 0.0,
-            Source::Array(a) => a[k],
-            Source::White(std, g) => *std * g.next(),
+    fn value(&mut self, k: usize) -> f64 {
+        match self.signal {
+            Exogenous::None => 0.0,
+            Exogenous::Samples(a) => a[k],
+            Exogenous::White(std) => *std * self.gen.next(),
         }
     }
 }
@@ -70,71 +41,86 @@ pub struct Trajectory {
     pub diverged_at: Option<usize>,
 }
 
-/// Simulates `N = rows(xd) - 1` samples. `w` is the input disturbance, `v` the measurement noise.
+/// Simulates the scenario's `N = rows(xd) - 1` samples.
 ///
 /// # Errors
-/// Bad `xd`, `x0`, `xh0`, or signal lengths / levels. Divergence is not an error: see
-/// [`Trajectory::diverged_at`].
-pub fn simulate(
-    lp: &Loop,
-    xd: &[f64],
-    x0: &DVector<f64>,
-    xh0: &DVector<f64>,
-    w: Signal<'_>,
-    v: Signal<'_>,
-) -> Result<Trajectory> {
-    let n = lp.n();
-    let np = lp.plant_order();
-    let steps = validate::desired_states(xd, n)?;
-    let mut w = Source::new(w, "disturbance", steps, DISTURBANCE_STREAM)?;
-    let mut v = Source::new(v, "noise", steps, NOISE_STREAM)?;
-    let mut st = lp.state(x0, xh0)?;
-    let (disturbed, noisy) = (!matches!(w, Source::Zero), !matches!(v, Source::Zero));
-    let mut tr = Trajectory {
-        len: 0,
-        x: Vec::with_capacity(steps * np),
-        xh: Vec::with_capacity(steps * n),
-        u: Vec::with_capacity(steps),
-        s: Vec::with_capacity(steps),
-        y: Vec::with_capacity(steps),
-        diverged_at: None,
-    };
-    let bound = lp.options().divergence_bound;
-    if st.x.iter().chain(st.xh.iter()).any(|v| !(v.abs() <= bound)) {
-        tr.diverged_at = Some(0);
-        return Ok(tr);
-    }
-    for k in 0..steps {
-        tr.x.extend(st.x.iter().cloned()); // x(k), before the step moves it to x(k+1)
-        let (wk, vk) = (w.value(k), v.value(k));
-        let smp = lp.step_with(
-            &mut st,
-            &xd[k * n..(k + 1) * n],
-            &xd[(k + 1) * n..(k + 2) * n],
-            wk,
-            vk,
-            disturbed,
-            noisy,
-        );
-        if !smp.ok {
-            tr.x.truncate(k * np);
-            tr.diverged_at = Some(k);
-            break;
+/// Everything [`Scenario::prepare`] refuses. Divergence is not an error: see [`Trajectory::diverged_at`].
+pub fn simulate(scenario: &Scenario) -> Result<Trajectory> {
+    Ok(scenario.prepare()?.simulate())
+}
+
+impl Prepared<'_> {
+    /// Runs the prepared scenario, recording every signal.
+    pub fn simulate(&self) -> Trajectory {
+        #[cfg(target_arch = "x86_64")]
+        if std::is_x86_feature_detected!("fma") {
+            // SAFETY: the CPU has FMA, the only feature the function enables.
+            return unsafe { self.simulate_fma() };
         }
-        tr.xh.extend(st.xh.iter().cloned());
-        tr.u.push(smp.u);
-        tr.s.push(smp.s);
-        tr.y.push(smp.y);
-        tr.len += 1;
+        self.simulate_any()
     }
-    Ok(tr)
+
+    /// [`Prepared::simulate_any`] compiled with FMA instructions: the same operations (a fused multiply-add is
+    /// correctly rounded either way), without a call per `mul_add`.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "fma")]
+    unsafe fn simulate_fma(&self) -> Trajectory {
+        self.simulate_any()
+    }
+
+    #[inline(always)]
+    fn simulate_any(&self) -> Trajectory {
+        let (lp, sc, xd) = (&self.lp, self.scenario, self.xd);
+        let (n, np, steps) = (lp.n(), lp.plant_order(), self.steps);
+        let mut w = Draw {
+            signal: &sc.disturbance,
+            gen: Gaussian::new(sc.seed, DISTURBANCE_STREAM),
+        };
+        let mut v = Draw {
+            signal: &sc.noise,
+            gen: Gaussian::new(sc.seed, NOISE_STREAM),
+        };
+        let (disturbed, noisy) = (sc.disturbance != Exogenous::None, sc.noise != Exogenous::None);
+        let mut st = lp.fresh_state(&self.x0, &self.xh0);
+        let mut tr = Trajectory {
+            len: 0,
+            x: Vec::with_capacity(steps * np),
+            xh: Vec::with_capacity(steps * n),
+            u: Vec::with_capacity(steps),
+            s: Vec::with_capacity(steps),
+            y: Vec::with_capacity(steps),
+            diverged_at: None,
+        };
+        let bound = lp.options().divergence_bound;
+        if st.x.iter().chain(st.xh.iter()).any(|v| !(v.abs() <= bound)) {
+            tr.diverged_at = Some(0);
+            return tr;
+        }
+        for k in 0..steps {
+            tr.x.extend(st.x.iter().cloned()); // x(k), before the step moves it to x(k+1)
+            let (wk, vk) = (w.value(k), v.value(k));
+            let (xd_k, xd_k1) = (&xd[k * n..(k + 1) * n], &xd[(k + 1) * n..(k + 2) * n]);
+            let smp = lp.step_with(&mut st, xd_k, xd_k1, wk, vk, disturbed, noisy);
+            if !smp.ok {
+                tr.x.truncate(k * np);
+                tr.diverged_at = Some(k);
+                break;
+            }
+            tr.xh.extend(st.xh.iter().cloned());
+            tr.u.push(smp.u);
+            tr.s.push(smp.s);
+            tr.y.push(smp.y);
+            tr.len += 1;
+        }
+        tr
+    }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
     use crate::sim::step::{sat, Design, Options, Plant};
-    use nalgebra::DMatrix;
+    use nalgebra::{DMatrix, DVector};
 
     use crate::testutil::rnd;
 
@@ -222,16 +208,17 @@ mod tests {
             let v: Vec<f64> = (0..steps).map(|_| 0.1 * rnd(&mut seed)).collect();
             let x0: Vec<f64> = (0..np).map(|_| rnd(&mut seed)).collect();
             let xh0: Vec<f64> = (0..n).map(|_| rnd(&mut seed)).collect();
-            let lp = Loop::new(&d, &p, o).unwrap();
-            let tr = simulate(
-                &lp,
-                &xd,
-                &DVector::from_column_slice(&x0),
-                &DVector::from_column_slice(&xh0),
-                Signal::Array(&w),
-                Signal::Array(&v),
-            )
-            .unwrap();
+            let sc = Scenario {
+                options: o,
+                xd: Some(xd.clone()),
+                x0: Some(x0.clone()),
+                xh0: Some(xh0.clone()),
+                disturbance: Exogenous::Samples(w.clone()),
+                noise: Exogenous::Samples(v.clone()),
+                plant: p.clone(),
+                ..Scenario::new(d.clone())
+            };
+            let tr = simulate(&sc).unwrap();
             assert_eq!(tr.diverged_at, None, "n={n} np={np}");
             let want = direct(&d, &p, &o, &xd, &w, &v, &x0, &xh0);
             let err = tr.u.iter().zip(&want).fold(0.0f64, |m, (a, b)| m.max((a - b).abs()));
@@ -257,18 +244,17 @@ mod tests {
             b: DVector::from_element(1, 1.0),
             c: DVector::from_element(1, 1.0),
         };
-        let lp = Loop::new(
-            &d,
-            &p,
-            Options {
+        let sc = Scenario {
+            plant: p,
+            options: Options {
                 divergence_bound: 1e3,
                 ..Options::default()
             },
-        )
-        .unwrap();
-        let xd = vec![0.0; 101];
-        let one = DVector::from_element(1, 1.0);
-        let tr = simulate(&lp, &xd, &one, &DVector::zeros(1), Signal::Zero, Signal::Zero).unwrap();
+            xd: Some(vec![0.0; 101]),
+            x0: Some(vec![1.0]),
+            ..Scenario::new(d)
+        };
+        let tr = simulate(&sc).unwrap();
         // x(k) = 3^k exceeds 1e3 at k = 7, produced by the step of sample 6.
         assert_eq!(tr.diverged_at, Some(6));
         assert_eq!(tr.len, 6);
@@ -291,21 +277,37 @@ mod tests {
             b: d.b.clone(),
             c: d.c.clone(),
         };
-        let lp = Loop::new(&d, &p, Options::default()).unwrap();
-        let z = DVector::zeros(1);
-        let xd = vec![0.0; 11];
-        let e = simulate(&lp, &xd, &z, &z, Signal::Array(&[0.0; 3]), Signal::Zero).unwrap_err();
+        let base = Scenario {
+            plant: p.clone(),
+            xd: Some(vec![0.0; 11]),
+            ..Scenario::new(d.clone())
+        };
+        let short = Scenario {
+            disturbance: Exogenous::Samples(vec![0.0; 3]),
+            ..base.clone()
+        };
+        let e = simulate(&short).unwrap_err();
         assert!(
             e.to_string()
                 .starts_with("disturbance: must have one value per sample (10)"),
             "{e}"
         );
-        let e = simulate(&lp, &xd, &z, &z, Signal::Zero, Signal::White { std: -1.0, seed: 0 }).unwrap_err();
+        let negative = Scenario {
+            noise: Exogenous::White(-1.0),
+            ..base.clone()
+        };
+        let e = simulate(&negative).unwrap_err();
         assert!(e.to_string().starts_with("noise:"), "{e}");
-        let e = simulate(&lp, &[0.0], &z, &z, Signal::Zero, Signal::Zero).unwrap_err();
+        let e = simulate(&Scenario {
+            xd: Some(vec![0.0]),
+            ..base.clone()
+        })
+        .unwrap_err();
+        assert!(e.to_string().starts_with("xd:"), "{e}");
+        let e = simulate(&Scenario { xd: None, ..base }).unwrap_err();
         assert!(e.to_string().starts_with("xd:"), "{e}");
         let bad = Design { phi: 0.0, ..d.clone() };
-        assert!(Loop::new(&bad, &p, Options::default())
+        assert!(crate::Loop::new(&bad, &p, Options::default())
             .unwrap_err()
             .to_string()
             .starts_with("phi:"));
