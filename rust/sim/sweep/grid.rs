@@ -1,0 +1,243 @@
+//! The grid of a sweep: its axes, their zipped groups, and the decoding of a point index into parameters.
+
+use crate::error::{Error, Result};
+use crate::sim::scenario::{Exogenous, Scenario};
+use crate::system::Plant;
+use crate::validate;
+
+/// The values of one axis.
+#[derive(Clone, Debug)]
+pub enum Values {
+    /// Surfaces `G`: `rows` holds them one after the other, `n` values each (row-major `M x n`).
+    G { n: usize, rows: Vec<f64> },
+    /// Sliding gains `K ≥ 0`.
+    K(Vec<f64>),
+    /// Boundary layers `φ > 0`.
+    Phi(Vec<f64>),
+    /// Observer-input delays in samples.
+    ObserverDelay(Vec<usize>),
+    /// Plant-input delays in samples.
+    InputDelay(Vec<usize>),
+    /// True plants, all of one order.
+    Plant(Vec<Plant>),
+    /// Factors multiplying the plant's input vector `B_p`.
+    InputGain(Vec<f64>),
+    /// Disturbance levels: the factor of the base disturbance signal, or the standard deviation of white noise.
+    Disturbance(Vec<f64>),
+    /// Measurement-noise levels, likewise.
+    Noise(Vec<f64>),
+    /// Seeds of the generated noise.
+    Seed(Vec<u64>),
+}
+
+impl Values {
+    pub(super) fn len(&self) -> usize {
+        match self {
+            Values::G { n, rows } => rows.len() / (*n).max(1),
+            Values::K(v) | Values::Phi(v) | Values::InputGain(v) | Values::Disturbance(v) | Values::Noise(v) => v.len(),
+            Values::ObserverDelay(v) | Values::InputDelay(v) => v.len(),
+            Values::Plant(v) => v.len(),
+            Values::Seed(v) => v.len(),
+        }
+    }
+
+    pub(super) fn key(&self) -> &'static str {
+        match self {
+            Values::G { .. } => "G",
+            Values::K(_) => "K",
+            Values::Phi(_) => "phi",
+            Values::ObserverDelay(_) => "observer_delay",
+            Values::InputDelay(_) => "input_delay",
+            Values::Plant(_) => "plant",
+            Values::InputGain(_) => "input_gain",
+            Values::Disturbance(_) => "disturbance",
+            Values::Noise(_) => "noise",
+            Values::Seed(_) => "seed",
+        }
+    }
+}
+
+/// `grid["key"][i]`, the name of one value in errors.
+pub(super) fn axis_name(key: &str, i: usize) -> String {
+    format!("grid[{key:?}][{i}]")
+}
+
+/// One point's parameters (indices into the plan's tables).
+#[derive(Clone, Copy, Debug)]
+pub(super) struct Point {
+    pub g: usize,
+    pub k: f64,
+    pub phi: f64,
+    pub od: usize,
+    pub id: usize,
+    pub plant: usize,
+    pub gain: f64,
+    pub w: f64,
+    pub v: f64,
+    pub seed: u64,
+}
+
+/// Validated axes in groups: their lengths, the number of points and the keys present.
+#[derive(Clone, Debug)]
+pub(super) struct Grid {
+    pub groups: Vec<Vec<Values>>,
+    pub shape: Vec<usize>,
+    pub len: usize,
+    keys: Vec<&'static str>,
+}
+
+impl Grid {
+    /// Checks the groups (none empty, zipped axes of one length, no key twice, at most `2⁶²` points) and every
+    /// axis's values ([`Values::check`]) for a design model of order `n` and the base scenario `sc`.
+    pub(super) fn new(groups: Vec<Vec<Values>>, n: usize, sc: &Scenario) -> Result<Self> {
+        let mut keys: Vec<&'static str> = Vec::new();
+        let mut shape = Vec::with_capacity(groups.len());
+        let mut len: usize = 1;
+        for grp in &groups {
+            let Some(first) = grp.first() else {
+                return Err(Error::parameter("grid", "a zipped group has no keys"));
+            };
+            let l = first.len();
+            for ax in grp {
+                let key = ax.key();
+                if keys.contains(&key) {
+                    return Err(Error::parameter("grid", format!("{key:?} is given twice")));
+                }
+                keys.push(key);
+                if ax.len() != l {
+                    return Err(Error::shape(
+                        "grid",
+                        format!(
+                            "zipped keys differ in length: {:?} has {l} values, {key:?} has {}",
+                            first.key(),
+                            ax.len()
+                        ),
+                    ));
+                }
+                if l == 0 {
+                    return Err(Error::shape(&format!("grid[{key:?}]"), "has no values"));
+                }
+                ax.check(n, sc)?;
+            }
+            shape.push(l);
+            len = len
+                .checked_mul(l)
+                .filter(|&m| m <= 1 << 62)
+                .ok_or_else(|| Error::parameter("grid", "has more than 2^62 points"))?;
+        }
+        Ok(Grid {
+            groups,
+            shape,
+            len,
+            keys,
+        })
+    }
+
+    /// Whether an axis varies `key`.
+    pub(super) fn has(&self, key: &str) -> bool {
+        self.keys.contains(&key)
+    }
+
+    /// The axis of `key`, if any.
+    pub(super) fn axis(&self, key: &str) -> Option<&Values> {
+        self.groups.iter().flatten().find(|ax| ax.key() == key)
+    }
+
+    /// Point `p`: `base` with the values of its index on every axis.
+    pub(super) fn point(&self, base: Point, p: usize) -> Point {
+        let mut pt = base;
+        let mut rem = p;
+        for (grp, &l) in self.groups.iter().zip(&self.shape).rev() {
+            let i = rem % l;
+            rem /= l;
+            for ax in grp {
+                match ax {
+                    Values::G { .. } => pt.g = i,
+                    Values::K(v) => pt.k = v[i],
+                    Values::Phi(v) => pt.phi = v[i],
+                    Values::ObserverDelay(v) => pt.od = v[i],
+                    Values::InputDelay(v) => pt.id = v[i],
+                    Values::Plant(_) => pt.plant = i,
+                    Values::InputGain(v) => pt.gain = v[i],
+                    Values::Disturbance(v) => pt.w = v[i],
+                    Values::Noise(v) => pt.v = v[i],
+                    Values::Seed(v) => pt.seed = v[i],
+                }
+            }
+        }
+        pt
+    }
+}
+
+impl Values {
+    /// The values' domains: surfaces of `n` entries, `K ≥ 0`, `φ > 0`, delays within the limit, plants of one
+    /// order, finite input gains, noise levels (and a level axis not beside a white-noise keyword of `sc`).
+    fn check(&self, n: usize, sc: &Scenario) -> Result<()> {
+        let key = self.key();
+        let ax = self;
+        match ax {
+            Values::G { n: gn, rows } => {
+                if *gn != n || rows.len() % n != 0 {
+                    return Err(Error::shape(
+                        "grid[\"G\"]",
+                        format!("surfaces must have {n} entries (the model order), got rows of {gn}"),
+                    ));
+                }
+            }
+            Values::K(ks) => {
+                for (i, &k) in ks.iter().enumerate() {
+                    validate::sliding_gain(&axis_name("K", i), k)?;
+                }
+            }
+            Values::Phi(ps) => {
+                for (i, &p) in ps.iter().enumerate() {
+                    validate::boundary_layer(&axis_name("phi", i), p)?;
+                }
+            }
+            Values::ObserverDelay(ds) | Values::InputDelay(ds) => {
+                for (i, &dl) in ds.iter().enumerate() {
+                    validate::delay(&axis_name(key, i), dl)?;
+                }
+            }
+            Values::Plant(ps) => {
+                let np0 = ps[0].a.nrows();
+                for (i, p) in ps.iter().enumerate() {
+                    let np = p.validate().map_err(|e| e.within(&axis_name("plant", i)))?;
+                    if np != np0 {
+                        return Err(Error::shape(
+                            &axis_name("plant", i),
+                            format!("has order {np}; every plant of the grid must have the order of the first, {np0}"),
+                        ));
+                    }
+                }
+            }
+            Values::InputGain(gs) => {
+                for (i, &gn) in gs.iter().enumerate() {
+                    if !gn.is_finite() {
+                        return Err(Error::parameter(
+                            &axis_name(key, i),
+                            format!("must be finite, got {gn}"),
+                        ));
+                    }
+                }
+            }
+            Values::Disturbance(ls) | Values::Noise(ls) => {
+                let white_base = matches!(
+                    (ax, &sc.disturbance, &sc.noise),
+                    (Values::Disturbance(_), Exogenous::White(_), _) | (Values::Noise(_), _, Exogenous::White(_))
+                );
+                if white_base {
+                    return Err(Error::parameter(
+                        key,
+                        "give the noise level either as the keyword or as a grid key, not both",
+                    ));
+                }
+                for (i, &x) in ls.iter().enumerate() {
+                    validate::level(&axis_name(key, i), x)?;
+                }
+            }
+            Values::Seed(_) => {}
+        }
+        Ok(())
+    }
+}

@@ -1,0 +1,372 @@
+//! Parameter-grid sweeps: millions of simulations of one controller with parameters varied over a grid.
+//!
+//! A grid is a list of *groups*; each group holds one or more *axes* (parameter name and values) of one length
+//! that vary together (zipped), and the groups combine as a Cartesian product, the last group fastest (C order).
+//! Point `p` of a grid of group lengths `L_0, …, L_{g-1}` takes value `i_j` of every axis of group `j`, where
+//! `p = ((i_0 L_1 + i_1) L_2 + i_2) …`. A parameter on no axis keeps its base value.
+//!
+//! [`Plan::run`] simulates any range of points, in parallel over [`SUB_CHUNK`]-point pieces on the current rayon
+//! pool, and writes only the metrics: memory is the result arrays plus a few kilobytes per thread. Every point is
+//! computed on its own from its index, so the results do not depend on the thread count, on how the range is
+//! split or on which machine runs which range. Within a piece, points with the same delays go through the
+//! batched kernel ([`crate::sim::kernel`]) together, [`LANES`] at a time.
+
+//!
+//! The module is in three parts: [`grid`] (axes, zipped groups, a point's parameters), [`plan`] (the base scenario
+//! validated once, surfaces and plants prepared: [`Plan::new`]) and [`run`] (any range of points, in parallel).
+
+mod grid;
+mod plan;
+mod run;
+
+pub use grid::Values;
+pub use plan::Plan;
+
+use crate::sim::kernel::LANES;
+
+/// Points per parallel task.
+pub const SUB_CHUNK: usize = 8 * LANES;
+
+/// `diverged_at` of a point whose surface is unusable (no simulation ran; its metrics are NaN).
+pub const FAILED: i64 = -2;
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::sim::kernel::Isa;
+    use crate::sim::metrics::MetricSet;
+    use crate::sim::metrics::{trajectory_metrics, Metric};
+    use crate::sim::scenario::{Exogenous, Scenario};
+    use crate::sim::trajectory::simulate;
+    use crate::system::Options;
+    use crate::system::{Design, Plant};
+    use crate::testutil::rnd;
+    use nalgebra::{DMatrix, DVector};
+
+    fn all() -> MetricSet {
+        MetricSet::new(&Metric::ALL).unwrap()
+    }
+
+    fn surfaces(gs: &[DVector<f64>]) -> Values {
+        Values::G {
+            n: gs[0].len(),
+            rows: gs.iter().flat_map(|g| g.iter().cloned()).collect(),
+        }
+    }
+
+    fn random_base(seed: &mut u64, n: usize, np: usize, steps: usize) -> Scenario {
+        let a = DMatrix::from_fn(n, n, |_, _| 0.6 * rnd(seed) / n as f64);
+        let b = DVector::from_fn(n, |_, _| rnd(seed));
+        let c = DVector::from_fn(n, |_, _| rnd(seed));
+        let g = DVector::from_fn(n, |_, _| rnd(seed));
+        let g = if g.dot(&b) < 0.0 { -g } else { g };
+        let xd: Vec<f64> = (0..=steps)
+            .flat_map(|k| {
+                let ramp = (k as f64 / 10.0).min(1.0);
+                (0..n).map(move |i| ramp * (1.0 + 0.1 * i as f64)).collect::<Vec<_>>()
+            })
+            .collect();
+        Scenario {
+            design: Design {
+                a,
+                b,
+                c,
+                h: DVector::from_fn(n, |_, _| 0.2 * rnd(seed)),
+                g,
+                k: 0.25,
+                phi: 0.5,
+            },
+            plant: Plant {
+                a: DMatrix::from_fn(np, np, |_, _| 0.6 * rnd(seed) / np as f64),
+                b: DVector::from_fn(np, |_, _| rnd(seed)),
+                c: DVector::from_fn(np, |_, _| rnd(seed)),
+            },
+            ts: 0.02,
+            xd: Some(xd),
+            x0: Some((0..np).map(|_| 0.1 * rnd(seed)).collect()),
+            xh0: Some(vec![0.0; n]),
+            options: Options {
+                observer_delay: 1,
+                ..Options::default()
+            },
+            disturbance: Exogenous::None,
+            noise: Exogenous::None,
+            seed: 7,
+        }
+    }
+
+    /// Point `p` of the plan run through `simulate` and `trajectory_metrics`.
+    fn reference_point(plan: &Plan, base: &Scenario, p: usize) -> (Vec<f64>, i64) {
+        let pt = plan.point(p);
+        if plan.surfaces.failure[pt.g].is_some() {
+            return (vec![f64::NAN; plan.metrics.len()], FAILED);
+        }
+        let pl = &plan.plants[pt.plant];
+        let np = pl.b.len();
+        let steps = plan.reference.steps();
+        let signal = |a: &Option<Vec<f64>>, white: bool, level: f64| match a {
+            Some(a) => Exogenous::Samples(a.iter().map(|v| level * v).collect()),
+            None if white => Exogenous::White(level),
+            None => Exogenous::None,
+        };
+        let sc = Scenario {
+            design: Design {
+                g: DVector::from_column_slice(plan.surfaces.g(pt.g)),
+                k: pt.k,
+                phi: pt.phi,
+                ..base.design.clone()
+            },
+            plant: Plant {
+                a: DMatrix::from_row_slice(np, np, &pl.a),
+                b: DVector::from_iterator(np, pl.b.iter().map(|b| pt.gain * b)),
+                c: DVector::from_column_slice(&pl.c),
+            },
+            options: Options {
+                observer_delay: pt.od,
+                input_delay: pt.id,
+                ..base.options
+            },
+            disturbance: signal(&plan.w, plan.w_white, pt.w),
+            noise: signal(&plan.v, plan.v_white, pt.v),
+            seed: pt.seed,
+            ..base.clone()
+        };
+        let tr = simulate(&sc).unwrap();
+        assert_eq!(tr.u.len(), tr.diverged_at.unwrap_or(steps));
+        let m = trajectory_metrics(
+            &plan.metrics,
+            &plan.reference,
+            &tr.y,
+            &tr.u,
+            &tr.s,
+            pt.phi,
+            tr.diverged_at.is_some(),
+        )
+        .unwrap();
+        (m, tr.diverged_at.map_or(-1, |k| k as i64))
+    }
+
+    fn run_all(plan: &Plan, isa: Isa) -> (Vec<f64>, Vec<i64>) {
+        let mut out = vec![0.0; plan.len() * plan.metrics.len()];
+        let mut div = vec![0; plan.len()];
+        plan.run(0, &mut out, &mut div, isa).unwrap();
+        (out, div)
+    }
+
+    fn assert_bits(a: &[f64], b: &[f64], what: &str) {
+        assert_eq!(a.len(), b.len());
+        for (i, (x, y)) in a.iter().zip(b).enumerate() {
+            assert!(
+                x.to_bits() == y.to_bits() || (x.is_nan() && y.is_nan()),
+                "{what}[{i}]: {x:e} vs {y:e}"
+            );
+        }
+    }
+
+    fn check_against_simulate(plan: &Plan, base: &Scenario) -> usize {
+        let m = plan.metrics.len();
+        let (out, div) = run_all(plan, Isa::Auto);
+        // Every vector path this CPU has, against the one-lane baseline.
+        for isa in [Isa::Avx2, Isa::Baseline] {
+            let (out_b, div_b) = run_all(plan, isa);
+            assert_bits(&out, &out_b, &format!("auto vs {isa:?}"));
+            assert_eq!(div, div_b);
+        }
+        let mut settled = 0;
+        for p in 0..plan.len() {
+            let (want, want_div) = reference_point(plan, base, p);
+            assert_eq!(div[p], want_div, "diverged_at of point {p}");
+            assert_bits(&out[p * m..(p + 1) * m], &want, &format!("point {p}"));
+            settled += usize::from(want_div == -1);
+        }
+        settled
+    }
+
+    #[test]
+    fn every_point_equals_simulate_bit_for_bit() {
+        let mut seed = 11u64;
+        // Fixed orders (2, 4) and run-time ones, plant order equal to or different from the model's.
+        for &(n, np) in &[(2, 2), (4, 4), (3, 3), (2, 4), (5, 3), (1, 1)] {
+            let base = random_base(&mut seed, n, np, 60);
+            let gs: Vec<DVector<f64>> = (0..37)
+                .map(|i| &base.design.g * (1.0 + 0.3 * rnd(&mut seed)) + DVector::from_fn(n, |_, _| 0.02 * i as f64))
+                .collect();
+            let plants: Vec<Plant> = (0..2)
+                .map(|_| Plant {
+                    a: DMatrix::from_fn(np, np, |_, _| 0.6 * rnd(&mut seed) / np as f64),
+                    ..base.plant.clone()
+                })
+                .collect();
+            let groups = vec![
+                vec![surfaces(&gs)],
+                vec![Values::ObserverDelay(vec![0, 2, 1]), Values::K(vec![0.0, 0.25, 0.5])],
+                vec![Values::Plant(plants)],
+                vec![Values::InputGain(vec![1.0, 1.3])],
+                vec![Values::InputDelay(vec![0, 1])],
+            ];
+            let plan = Plan::new(&base, groups, all()).unwrap();
+            assert_eq!(plan.shape(), &[37, 3, 2, 2, 2]);
+            let settled = check_against_simulate(&plan, &base);
+            assert!(
+                settled > 0,
+                "n={n}: every point diverged; the test would not check the metrics"
+            );
+        }
+    }
+
+    #[test]
+    fn noise_disturbance_limits_and_divergence_match_simulate() {
+        let mut seed = 3u64;
+        let mut base = random_base(&mut seed, 4, 4, 80);
+        // The plant is the design model and the surface an LQ one, so that the nominal points settle.
+        base.design.g =
+            crate::design::surface::lqsmc(&base.design.a, &base.design.b, &DMatrix::identity(4, 4)).unwrap();
+        base.plant = Plant {
+            a: base.design.a.clone(),
+            b: base.design.b.clone(),
+            c: base.design.c.clone(),
+        };
+        base.options.divergence_bound = 50.0;
+        base.disturbance = Exogenous::Samples((0..80).map(|k| (k as f64 * 0.3).sin()).collect());
+        let phis = vec![0.1, 1.0, 1e-3];
+        let groups = vec![
+            vec![Values::Disturbance(vec![0.0, 0.5]), Values::Seed(vec![1, 2])],
+            vec![Values::Noise(vec![0.0, 0.01, 0.3])],
+            vec![Values::Phi(phis)],
+            vec![Values::InputGain(vec![1.0, -3.0, 40.0])],
+            vec![Values::Plant(vec![
+                base.plant.clone(),
+                Plant {
+                    a: DMatrix::identity(4, 4) * 1.5,
+                    ..base.plant.clone()
+                },
+            ])],
+        ];
+        let plan = Plan::new(&base, groups, all()).unwrap();
+        let (_, div) = run_all(&plan, Isa::Auto);
+        assert!(div.iter().any(|&d| d >= 0), "some points should diverge");
+        assert!(check_against_simulate(&plan, &base) > 0);
+        // White disturbance from the keyword, with a noise axis, and an actuator limit.
+        base.disturbance = Exogenous::White(0.05);
+        base.options.u_max = Some(0.8);
+        let plan = Plan::new(
+            &base,
+            vec![vec![Values::Noise(vec![0.0, 0.2])], vec![Values::Seed(vec![5, 6, 7])]],
+            all(),
+        )
+        .unwrap();
+        check_against_simulate(&plan, &base);
+    }
+
+    #[test]
+    fn results_do_not_depend_on_threads_or_ranges() {
+        let mut seed = 5u64;
+        let base = random_base(&mut seed, 4, 4, 50);
+        let gs: Vec<DVector<f64>> = (0..701)
+            .map(|_| &base.design.g * (1.0 + 0.05 * rnd(&mut seed)))
+            .collect();
+        let groups = vec![vec![surfaces(&gs)], vec![Values::ObserverDelay(vec![1, 0, 1])]];
+        let plan = Plan::new(&base, groups, MetricSet::new(&[Metric::Ise, Metric::MaxAbsU]).unwrap()).unwrap();
+        let pool = |t| rayon::ThreadPoolBuilder::new().num_threads(t).build().unwrap();
+        let (one, d1) = pool(1).install(|| run_all(&plan, Isa::Auto));
+        let (two, d2) = pool(2).install(|| run_all(&plan, Isa::Auto));
+        assert_bits(&one, &two, "1 vs 2 threads");
+        assert_eq!(d1, d2);
+        // Odd ranges.
+        let m = 2;
+        let mut start = 0;
+        for len in [1usize, 7, 300, 13, 999, 2000].iter().cycle() {
+            if start == plan.len() {
+                break;
+            }
+            let len = (*len).min(plan.len() - start);
+            let mut out = vec![0.0; len * m];
+            let mut div = vec![0; len];
+            plan.run(start, &mut out, &mut div, Isa::Auto).unwrap();
+            assert_bits(&out, &one[start * m..(start + len) * m], "ranges");
+            assert_eq!(div, d1[start..start + len]);
+            start += len;
+        }
+        let mut out = vec![0.0; 4];
+        let e = plan.run(plan.len() - 1, &mut out, &mut [0, 0], Isa::Auto).unwrap_err();
+        assert!(
+            e.to_string()
+                .starts_with("start: points 2102..2104 leave the grid of 2103 points"),
+            "{e}"
+        );
+    }
+
+    #[test]
+    fn unusable_surfaces_fail_alone() {
+        let mut seed = 9u64;
+        let base = random_base(&mut seed, 3, 3, 30);
+        let b = base.design.b.clone();
+        // A row orthogonal to B and a NaN row among good ones.
+        let orth = DVector::from_column_slice(&[b[1], -b[0], 0.0]);
+        let gs = vec![
+            base.design.g.clone(),
+            orth,
+            DVector::from_element(3, f64::NAN),
+            base.design.g.clone() * 2.0,
+        ];
+        let plan = Plan::new(&base, vec![vec![surfaces(&gs)], vec![Values::K(vec![0.1, 0.2])]], all()).unwrap();
+        let fails = plan.failures();
+        assert_eq!(fails.iter().map(|f| f.0).collect::<Vec<_>>(), vec![1, 2]);
+        assert!(fails[0].1.starts_with("G B = "), "{}", fails[0].1);
+        let (out, div) = run_all(&plan, Isa::Auto);
+        assert_eq!(&div[2..6], &[FAILED; 4]);
+        assert!(out[2 * 11..6 * 11].iter().all(|v| v.is_nan()));
+        assert!(out[..2 * 11].iter().chain(&out[6 * 11..]).all(|v| !v.is_nan()));
+        check_against_simulate(&plan, &base);
+    }
+
+    #[test]
+    fn bad_grids_are_named() {
+        let mut seed = 1u64;
+        let base = random_base(&mut seed, 2, 2, 10);
+        let err = |groups: Vec<Vec<Values>>| Plan::new(&base, groups, all()).unwrap_err().to_string();
+        let e = err(vec![vec![Values::K(vec![0.1, -1.0])]]);
+        assert!(
+            e.starts_with("grid[\"K\"][1]: the sliding gain must be non-negative"),
+            "{e}"
+        );
+        let e = err(vec![vec![Values::K(vec![0.1, 0.2]), Values::Phi(vec![1.0])]]);
+        assert!(
+            e.starts_with("grid: zipped keys differ in length: \"K\" has 2 values, \"phi\" has 1"),
+            "{e}"
+        );
+        let e = err(vec![vec![Values::K(vec![0.1])], vec![Values::K(vec![0.2])]]);
+        assert!(e.starts_with("grid: \"K\" is given twice"), "{e}");
+        let e = err(vec![vec![Values::Phi(vec![0.0])]]);
+        assert!(
+            e.starts_with("grid[\"phi\"][0]: the boundary-layer thickness must be positive"),
+            "{e}"
+        );
+        let e = err(vec![vec![Values::ObserverDelay(vec![crate::validate::MAX_DELAY + 1])]]);
+        assert!(e.starts_with("grid[\"observer_delay\"][0]: must be at most"), "{e}");
+        let e = err(vec![vec![surfaces(&[DVector::zeros(3)])]]);
+        assert!(e.starts_with("grid[\"G\"]: surfaces must have 2 entries"), "{e}");
+        let e = err(vec![vec![Values::Noise(vec![-1.0])]]);
+        assert!(
+            e.starts_with("grid[\"noise\"][0]: the noise level must be non-negative"),
+            "{e}"
+        );
+        let e = err(vec![vec![Values::K(vec![])]]);
+        assert!(e.starts_with("grid[\"K\"]: has no values"), "{e}");
+        let p3 = Plant {
+            a: DMatrix::zeros(3, 3),
+            b: DVector::zeros(3),
+            c: DVector::zeros(3),
+        };
+        let e = err(vec![vec![Values::Plant(vec![base.plant.clone(), p3])]]);
+        assert!(e.starts_with("grid[\"plant\"][1]: has order 3"), "{e}");
+        // 2^21 values on each of three axes: 2^63 points, more than the 2^62 allowed.
+        let big = vec![
+            vec![Values::Seed(vec![0; 1 << 21])],
+            vec![Values::K(vec![0.1; 1 << 21])],
+            vec![Values::Phi(vec![1.0; 1 << 21])],
+        ];
+        let e = Plan::new(&base, big, all()).unwrap_err().to_string();
+        assert_eq!(e, "grid: has more than 2^62 points");
+    }
+}
