@@ -364,7 +364,7 @@ def robust_lqsmc(model, H, *, plant=None, observer_delay=0, input_delay=0, phi=1
     >>> r.stable, round(r.rho, 4) == round(obdsmc.stability(r.controller, observer_delay=2).rho, 4)
     (True, True)
     """
-    require_model(model)
+    model = require_model(model)
     lo, hi = _range(q_range, "q_range")
     if not lo > 0:
         raise ParameterError(f"q_range: the weights must be positive, got ({lo}, {hi})")
@@ -411,6 +411,6 @@ def robust_place_g(model, H, *, plant=None, observer_delay=0, input_delay=0, phi
     >>> r.stable                       # no real-pole place_g surface holds three samples
     False
     """
-    require_model(model)
+    model = require_model(model)
     bounds = [_range(pole_range, "pole_range")] * (model.n - 1) + [_range(gamma_range, "gamma_range", -1.0, 1.0)]
     return _robust("place_g", model, H, plant, observer_delay, input_delay, phi, xd, bounds, samples, rounds, seed)

@@ -30,7 +30,8 @@ class Controller:
     Parameters
     ----------
     model : Model
-        The design model (used by the observer and the law).
+        The design model (used by the observer and the law); a discrete python-control ``StateSpace`` or
+        scipy.signal system is converted (see :meth:`Model.from_statespace`).
     G : array_like, shape (n,)
         Sliding surface, ``s = G (xd - xh)``.
     H : array_like, shape (n,)
@@ -64,6 +65,7 @@ class Controller:
 
     def __post_init__(self):
         m = require_model(self.model)
+        object.__setattr__(self, "model", m)  # a python-control / scipy.signal system becomes its Model
         object.__setattr__(self, "G", v.vector(v.row(self.G, "G"), "G", m.n))
         object.__setattr__(self, "H", v.vector(v.column(self.H, "H"), "H", m.n))
         k = v.scalar(self.K, "K")
@@ -199,7 +201,7 @@ def xd_lqr(model, steps, *, settling_time=1.0, rho=None, reference=1.0):
     >>> xd.shape, settled * m.Ts
     ((251, 4), 1.0)
     """
-    require_model(model)
+    model = require_model(model)
     if isinstance(steps, bool) or not isinstance(steps, (int, np.integer)) or steps < 1:
         raise ParameterError(f"steps: must be a positive integer, got {steps!r}")
     r = v.scalar(reference, "reference")

@@ -8,6 +8,7 @@ the sliding variable is ``s = G (xd - xh)``.
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
 import numpy as np
@@ -15,6 +16,7 @@ import numpy as np
 from obdsmc import _core
 from obdsmc import _validate as v
 from obdsmc._core import ObdsmcError, ParameterError, ShapeError
+from obdsmc.system import Model, design_pair, is_system, system_arrays, system_names
 
 __all__ = [
     "BatchDesignError",
@@ -30,6 +32,7 @@ __all__ = [
     "equivalent_matrix",
     "kalman_gain",
     "lqsmc",
+    "obsv",
     "lqsmc_batch",
     "observer_gain",
     "place_g",
@@ -38,8 +41,30 @@ __all__ = [
 ]
 
 
+def _takes_system(which: str, *, discrete: bool = True):
+    """Lets a function of ``(A, B, ...)`` (``which="B"``) or ``(A, C, ...)`` (``which="C"``) take a system in
+    place of its first two arguments: an :class:`~obdsmc.Model`, a python-control ``StateSpace`` or a
+    :mod:`scipy.signal` system, ``f(sys, ...)`` being ``f(sys.A, sys.B, ...)``. A continuous-time system is refused
+    with a pointer to :func:`c2d` when the design is a discrete one (``discrete``)."""
+
+    def decorate(fn):
+        @functools.wraps(fn)
+        def wrapper(*args, **kwargs):
+            if args and (isinstance(args[0], Model) or is_system(args[0])):
+                args = design_pair(args[0], which, "sys", discrete=discrete) + args[1:]
+            return fn(*args, **kwargs)
+
+        return wrapper
+
+    return decorate
+
+
+@_takes_system("B", discrete=False)
 def ctrb(A, B) -> np.ndarray:
     """Controllability matrix ``[B, AB, ..., A^(n-1) B]``.
+
+    ``ctrb(sys)`` takes the ``A`` and ``B`` of a :class:`Model`, python-control or scipy.signal system (continuous
+    or discrete).
 
     Parameters
     ----------
@@ -71,6 +96,49 @@ def ctrb(A, B) -> np.ndarray:
     if b.ndim == 1:
         b = b.reshape(-1, 1)
     return _core.ctrb(a, v.matrix(b, "B"))
+
+
+@_takes_system("C", discrete=False)
+def obsv(A, C) -> np.ndarray:
+    """Observability matrix ``[C; C A; ...; C A^(n-1)]``, the dual of :func:`ctrb`.
+
+    ``obsv(sys)`` takes the ``A`` and ``C`` of a :class:`Model`, python-control or scipy.signal system.
+
+    Parameters
+    ----------
+    A : array_like, shape (n, n)
+        State matrix.
+    C : array_like, shape (n,) or (p, n)
+        Output matrix; a 1-D array is one output.
+
+    Returns
+    -------
+    ndarray, shape (n*p, n)
+        Block row ``i`` is ``C A^i``.
+
+    Raises
+    ------
+    ShapeError
+        ``A`` not square or empty, ``C`` with a number of columns other than ``n``.
+    NonFiniteError
+        NaN or infinity in ``A`` or ``C``.
+
+    Examples
+    --------
+    >>> import numpy as np, obdsmc
+    >>> obdsmc.obsv([[1.0, 1.0], [0.0, 1.0]], [1.0, 0.0])
+    array([[1., 0.],
+           [1., 1.]])
+    """
+    a = v.matrix(A, "A")
+    c = v.array(C, "C")
+    if c.ndim == 1:
+        c = c.reshape(1, -1)
+    c = v.matrix(c, "C")
+    if a.ndim == 2 and c.shape[1] != a.shape[0]:
+        raise ShapeError(f"C: must have {a.shape[0]} columns (one per state), got shape {c.shape}")
+    # (A^T)^i C^T = (C A^i)^T: the transposed controllability matrix of the dual pair (A^T, C^T).
+    return np.ascontiguousarray(_core.ctrb(np.ascontiguousarray(a.T), np.ascontiguousarray(c.T)).T)
 
 
 @dataclass(frozen=True)
@@ -109,6 +177,7 @@ class CanonicalForm:
     staircase: float
 
 
+@_takes_system("B")
 def canonical_form(A, B) -> CanonicalForm:
     """Controller-canonical transform of a single-input pair (Section 3.5.1).
 
@@ -158,6 +227,7 @@ def canonical_form(A, B) -> CanonicalForm:
     )
 
 
+@_takes_system("B")
 def acker(A, B, poles) -> np.ndarray:
     """Pole placement by Ackermann's formula (single input).
 
@@ -195,6 +265,7 @@ def acker(A, B, poles) -> np.ndarray:
     return _core.acker(v.matrix(A, "A"), v.column(B, "B"), v.poles(poles))
 
 
+@_takes_system("B")
 def dare(A, B, Q, R) -> np.ndarray:
     """Stabilising solution of the discrete algebraic Riccati equation.
 
@@ -247,6 +318,7 @@ def _lq_args(A, B, Q, R):
     return a, v.matrix(b, "B"), v.matrix(Q, "Q"), v.weight(R, "R")
 
 
+@_takes_system("B")
 def dlqr(A, B, Q, R):
     """Discrete linear-quadratic regulator (MATLAB's ``dlqr``).
 
@@ -286,6 +358,7 @@ def dlqr(A, B, Q, R):
     return _core.dlqr(a, b, q, r)
 
 
+@_takes_system("B")
 def place_g(A, B, poles) -> np.ndarray:
     """Sliding surface by eigenvalue assignment (Section 3.5.1, appendix ``place_g.m``).
 
@@ -329,6 +402,7 @@ def place_g(A, B, poles) -> np.ndarray:
     return _core.place_g(v.matrix(A, "A"), v.column(B, "B"), v.poles(poles))
 
 
+@_takes_system("B")
 def lqsmc(A, B, Q) -> np.ndarray:
     """LQ-optimal sliding surface (Section 3.5.2, appendix ``lqsmc.m``).
 
@@ -373,6 +447,7 @@ def lqsmc(A, B, Q) -> np.ndarray:
     return _core.lqsmc(v.matrix(A, "A"), v.column(B, "B"), v.matrix(Q, "Q"))
 
 
+@_takes_system("B")
 def sliding_matrix(A, B, G) -> np.ndarray:
     """``A_s = (I - B G / (G B)) A``, equation (3.11): the tracking-error matrix during sliding (``s = 0``).
 
@@ -403,6 +478,7 @@ def sliding_matrix(A, B, G) -> np.ndarray:
     return _core.sliding_matrix(v.matrix(A, "A"), v.column(B, "B"), v.row(G, "G"))
 
 
+@_takes_system("B")
 def equivalent_matrix(A, B, G, gamma) -> np.ndarray:
     """``A_eq = A - B G / (G B) (A - gamma I)``, equation (3.12): the tracking-error matrix in the boundary layer.
 
@@ -438,6 +514,7 @@ def equivalent_matrix(A, B, G, gamma) -> np.ndarray:
     return _core.equivalent_matrix(v.matrix(A, "A"), v.column(B, "B"), v.row(G, "G"), g)
 
 
+@_takes_system("C")
 def observer_gain(A, C, poles) -> np.ndarray:
     """Observer gain by pole placement on the dual system: ``eig(A - H C) = poles``.
 
@@ -476,6 +553,7 @@ def observer_gain(A, C, poles) -> np.ndarray:
     return _core.observer_gain(v.matrix(A, "A"), v.row(C, "C"), v.poles(poles))
 
 
+@_takes_system("C")
 def kalman_gain(A, C, Qn, Rn) -> np.ndarray:
     """Steady-state Kalman gain in the prediction form of the observer (3.2).
 
@@ -520,28 +598,55 @@ def kalman_gain(A, C, Qn, Rn) -> np.ndarray:
     return h[:, 0]
 
 
-def c2d(Ac, Bc, Ts):
-    """Zero-order-hold discretisation of ``dx/dt = Ac x + Bc u`` at sampling period ``Ts``.
+#: The discretisation methods of :func:`c2d` (``"bilinear"`` is ``"tustin"``).
+C2D_METHODS = ("zoh", "foh", "tustin", "bilinear", "impulse")
 
-    ``expm([[Ac, Bc], [0, 0]] Ts) = [[A, B], [0, I]]`` (Van Loan 1978).
+
+def c2d(Ac, Bc=None, Ts=None, *, method="zoh"):
+    """Discretise ``dx/dt = Ac x + Bc u`` (``y = Cc x + Dc u``) at sampling period ``Ts``.
+
+    Called as ``c2d(Ac, Bc, Ts)`` (returns ``(A, B)``), ``c2d((Ac, Bc), Ts)`` (the same), ``c2d((Ac, Bc, Cc, Dc),
+    Ts)`` (returns ``(A, B, C, D)``) or ``c2d(sys, Ts)`` with a continuous python-control ``StateSpace`` or
+    scipy.signal ``lti`` system (returns a :class:`Model`, which keeps ``Ac``, ``Bc`` and the system's names).
+    Each method agrees with :func:`scipy.signal.cont2discrete` (the tests compare):
+
+    - ``"zoh"`` (zero-order hold, the thesis's Section 4.1): ``expm([[Ac, Bc], [0, 0]] Ts) = [[A, B], [0, I]]``
+      (Van Loan 1978), computed by the Rust core (scaling and squaring); ``C = Cc``, ``D = Dc``.
+    - ``"foh"`` (first-order hold, triangle): from ``expm([[Ac Ts, Bc Ts, 0], [0, 0, I], [0, 0, 0]])``
+      ``= [[Φ, Γ1, Γ2], ...]``: ``A = Φ``, ``B = Γ1 - Γ2 + Φ Γ2``, ``C = Cc``, ``D = Dc + Cc Γ2``.
+    - ``"tustin"`` / ``"bilinear"``: ``A = (I - Ac Ts/2)^-1 (I + Ac Ts/2)``, ``B = (I - Ac Ts/2)^-1 Bc Ts``,
+      ``C = Cc (I - Ac Ts/2)^-1``, ``D = Dc + C B / 2``.
+    - ``"impulse"`` (impulse invariance, strictly proper systems only): ``A = expm(Ac Ts)``, ``B = A Bc Ts``,
+      ``C = Cc``, ``D = Cc Bc Ts``.
+
+    ``"foh"``, ``"tustin"`` and ``"impulse"`` are computed in Python with :func:`scipy.linalg.expm` and
+    :func:`scipy.linalg.solve`, by the formulas of :func:`scipy.signal.cont2discrete`. They change the output
+    equation and give a feedthrough ``D != 0`` even for a strictly proper plant, so the form ``c2d(Ac, Bc, Ts)``
+    returns only their ``(A, B)``, and ``c2d(sys, Ts)`` (a :class:`Model`, strictly proper) accepts them only
+    when the discrete ``D`` is zero; ``c2d((Ac, Bc, Cc, Dc), Ts, method=...)`` gives every matrix.
 
     Parameters
     ----------
-    Ac : array_like, shape (n, n)
-    Bc : array_like, shape (n,) or (n, m)
+    Ac : array_like, shape (n, n), or tuple, or system
+        The continuous state matrix; or the tuple ``(Ac, Bc)`` / ``(Ac, Bc, Cc, Dc)``; or a continuous
+        python-control / scipy.signal system.
+    Bc : array_like, shape (n,) or (n, m), optional
+        The input matrix, when ``Ac`` is a matrix.
     Ts : float
-        Sampling period in seconds, positive.
+        Sampling period in seconds, positive. (``c2d(sys, Ts)``: the second positional argument.)
+    method : {"zoh", "foh", "tustin", "bilinear", "impulse"}, optional
+        The discretisation (default ``"zoh"``).
 
     Returns
     -------
-    A : ndarray, shape (n, n)
-    B : ndarray, shape (n,) or (n, m)
-        With the layout ``Bc`` was given in.
+    (A, B) or (A, B, C, D) or Model
+        ``B`` (and ``C``, ``D``) with the layout they were given in (a 1-D ``Bc`` gives a 1-D ``B``).
 
     Raises
     ------
     ParameterError
-        ``Ts`` not positive and finite.
+        ``Ts`` not positive and finite, an unknown method, a discrete system, ``"impulse"`` with ``Dc != 0``, or a
+        system whose discretisation has a feedthrough.
     NumericalError
         The exponential overflows.
     ShapeError, NonFiniteError
@@ -553,13 +658,113 @@ def c2d(Ac, Bc, Ts):
     >>> A, B = obdsmc.c2d([[0.0, 1.0], [0.0, 0.0]], [0.0, 1.0], 0.1)
     >>> bool(np.allclose(A, [[1, 0.1], [0, 1]]) and np.allclose(B, [0.005, 0.1]))
     True
+    >>> A, B, C, D = obdsmc.c2d(([[0.0, 1.0], [0.0, 0.0]], [[0.0], [1.0]], [[1.0, 0.0]], [[0.0]]), 0.1,
+    ...                         method="tustin")
+    >>> round(float(D[0, 0]), 12)         # the bilinear transform has a feedthrough: C B / 2
+    0.0025
     """
+    if method not in C2D_METHODS:
+        raise ParameterError(f"method: must be one of {', '.join(map(repr, C2D_METHODS))}, got {method!r}")
+    if is_system(Ac) or isinstance(Ac, Model):
+        return _c2d_system(Ac, Bc if Ts is None else Ts, method, extra=None if Ts is None else Bc)
+    if isinstance(Ac, tuple):
+        if Ts is not None or len(Ac) not in (2, 4):
+            raise ParameterError("Ac: give c2d(Ac, Bc, Ts), c2d((Ac, Bc), Ts) or c2d((Ac, Bc, Cc, Dc), Ts)")
+        if len(Ac) == 2:
+            return c2d(Ac[0], Ac[1], Bc, method=method)
+        return _c2d_matrices(*Ac, Bc, method)
+    if Bc is None or Ts is None:
+        raise ParameterError(f"{'Bc' if Bc is None else 'Ts'}: missing; call c2d(Ac, Bc, Ts), "
+                             "c2d((Ac, Bc, Cc, Dc), Ts) or c2d(sys, Ts)")
+    A, B, _C, _D = _c2d_matrices(Ac, Bc, None, None, Ts, method)
+    return A, B
+
+
+def _c2d_matrices(Ac, Bc, Cc, Dc, Ts, method):
+    """``(A, B, C, D)`` of :func:`c2d` (``C``, ``D`` are ``None`` when ``Cc`` is)."""
     ac = v.matrix(Ac, "Ac")
     bc = v.array(Bc, "Bc")
     one_d = bc.ndim == 1
+    b2 = v.matrix(bc.reshape(-1, 1) if one_d else bc, "Bc")
     ts = v.scalar(Ts, "Ts")
-    a, b = _core.c2d(ac, v.matrix(bc.reshape(-1, 1) if one_d else bc, "Bc"), ts)
-    return a, (b[:, 0] if one_d else b)
+    with_output = Cc is not None
+    if with_output:
+        cc = v.array(Cc, "Cc")
+        c_one_d = cc.ndim == 1
+        c2 = v.matrix(cc.reshape(1, -1) if c_one_d else cc, "Cc")
+        dc = v.array(0.0 if Dc is None else Dc, "Dc")
+        d2 = np.full((c2.shape[0], b2.shape[1]), float(dc)) if dc.ndim == 0 else v.matrix(dc, "Dc")
+        if c2.shape[1] != ac.shape[0] or d2.shape != (c2.shape[0], b2.shape[1]):
+            raise ShapeError(f"Cc, Dc: must have shapes (p, {ac.shape[0]}) and (p, {b2.shape[1]}), got {c2.shape} "
+                             f"and {d2.shape}")
+    if method == "zoh":
+        a, b = _core.c2d(ac, b2, ts)
+        c, d = (c2, d2) if with_output else (None, None)
+    else:
+        if ts <= 0:
+            raise ParameterError(f"Ts: the sampling period must be positive, got {ts}")
+        if ac.shape[0] != ac.shape[1] or b2.shape[0] != ac.shape[0]:
+            raise ShapeError(f"Ac, Bc: must have shapes (n, n) and (n, m), got {ac.shape} and {b2.shape}")
+        for name, x in (("Ac", ac), ("Bc", b2)):
+            if not np.all(np.isfinite(x)):
+                raise _core.NonFiniteError(f"{name}: has a non-finite entry; all entries must be finite")
+        cz = c2 if with_output else np.zeros((1, ac.shape[0]))
+        dz = d2 if with_output else np.zeros((1, b2.shape[1]))
+        a, b, c, d = _c2d_scipy_formulas(ac, b2, cz, dz, ts, method)
+        if not all(np.all(np.isfinite(x)) for x in (a, b, c, d)):
+            raise _core.NumericalError(f"c2d: the {method} discretisation at Ts = {ts} overflows")
+        if not with_output:
+            c, d = None, None
+    b = b[:, 0] if one_d else b
+    if with_output and c_one_d:
+        c = c[0]
+    return a, b, c, d
+
+
+def _c2d_scipy_formulas(a, b, c, d, dt, method):
+    """The ``"foh"``, ``"tustin"`` and ``"impulse"`` formulas of :func:`scipy.signal.cont2discrete`."""
+    from scipy import linalg
+
+    n, m = b.shape
+    if method in ("tustin", "bilinear"):
+        ima = np.eye(n) - 0.5 * dt * a
+        ad = linalg.solve(ima, np.eye(n) + 0.5 * dt * a)
+        bd = linalg.solve(ima, dt * b)
+        cd = linalg.solve(ima.transpose(), c.transpose()).transpose()
+        return ad, bd, cd, d + 0.5 * (c @ bd)
+    if method == "foh":
+        em_upper = linalg.block_diag(np.block([a, b]) * dt, np.eye(m))
+        em = np.block([[em_upper], [np.zeros((m, n + 2 * m))]])
+        ms = linalg.expm(em)
+        ms11, ms12, ms13 = ms[:n, :n], ms[:n, n:n + m], ms[:n, n + m:]
+        return ms11, ms12 - ms13 + ms11 @ ms13, c, d + c @ ms13
+    # impulse
+    if np.any(d != 0):
+        raise ParameterError("Dc: the impulse-invariant discretisation needs a strictly proper system (Dc = 0)")
+    ad = linalg.expm(a * dt)
+    return ad, ad @ b * dt, c, c @ b * dt
+
+
+def _c2d_system(sys, Ts, method, extra):
+    """:func:`c2d` of a continuous python-control / scipy.signal system: its discrete :class:`Model`."""
+    if extra is not None:
+        raise ParameterError("Ts: give c2d(sys, Ts), without Bc")
+    if isinstance(sys, Model):
+        raise ParameterError("sys: is an obdsmc.Model, already discrete (sampled at Ts = "
+                             f"{sys.Ts}); c2d discretises continuous systems")
+    Ac, Bc, Cc, Dc, dt = system_arrays(sys)
+    if dt != 0:
+        raise ParameterError(f"sys: is already discrete (dt = {dt}); c2d discretises continuous systems")
+    if Ts is None:
+        raise ParameterError("Ts: missing; call c2d(sys, Ts)")
+    A, B, C, D = _c2d_matrices(Ac, Bc, Cc, Dc, Ts, method)
+    if np.any(D != 0):
+        raise ParameterError(f"method: {method!r} gives this system a feedthrough D = {np.asarray(D).tolist()}; an "
+                             "obdsmc.Model is strictly proper (y = C x): use method='zoh' for a strictly proper "
+                             "plant, or c2d((Ac, Bc, Cc, Dc), Ts, method=...) for the matrices")
+    # The model keeps the continuous matrices and the system's names, as Model(sys) does for a discrete one.
+    return Model(A, B, C, v.scalar(Ts, "Ts"), Ac=Ac, Bc=Bc[:, 0] if Bc.shape[1] == 1 else Bc,
+                 **system_names(sys))
 
 
 @dataclass(frozen=True)
@@ -629,6 +834,7 @@ class DesignReport:
         )
 
 
+@_takes_system("B")
 def design_report(A, B, G, gamma=None, *, K=None, phi=None) -> DesignReport:
     """Check Theorem 1 and Conditions 1-2 for a sliding surface.
 
@@ -730,6 +936,7 @@ def batch_result(G, reasons, on_error):
     return G
 
 
+@_takes_system("B")
 def lqsmc_batch(A, B, Qs, *, on_error="raise") -> np.ndarray:
     """:func:`lqsmc` for many weights on one plant, in parallel in Rust (the GIL is released).
 
@@ -783,6 +990,7 @@ def lqsmc_rows(A, B, Qs, name="Qs"):
     return _core.lqsmc_batch(a, v.column(B, "B"), np.ascontiguousarray(q))
 
 
+@_takes_system("B")
 def place_g_batch(A, B, poles, *, on_error="raise") -> np.ndarray:
     """:func:`place_g` for many pole sets on one plant, in parallel in Rust (the GIL is released).
 

@@ -185,7 +185,7 @@ def _plants(x, model):
         raise ShapeError("grid['plant']: has no values")
     for i, p in enumerate(plants):
         name = f"grid['plant'][{i}]"
-        require_model(p, name)
+        p = plants[i] = require_model(p, name)
         if p.n != plants[0].n:
             raise ShapeError(f"{name}: has order {p.n}; every plant of the grid must have the order of the first, "
                              f"{plants[0].n}")

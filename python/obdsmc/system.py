@@ -7,6 +7,8 @@ package takes one, so this module imports nothing of the package but :mod:`obdsm
 
 from __future__ import annotations
 
+import re
+
 import numpy as np
 
 from obdsmc import _validate as v
@@ -44,7 +46,23 @@ class Model:
         Bad shapes, entries or sampling period.
     """
 
-    def __init__(self, A, B, C, Ts, *, name: str = "", Ac=None, Bc=None):
+    def __init__(self, A, B=None, C=None, Ts=None, *, name: str = "", Ac=None, Bc=None, state_names=None,
+                 input_name=None, output_name=None, state_units=None, input_unit=None, output_unit=None):
+        if is_system(A):
+            if B is not None or C is not None:
+                raise ParameterError("B: give either a system (python-control or scipy.signal) or the matrices A, "
+                                     "B, C, not both")
+            A, B, C, Ts, meta = _from_system(A, Ts)
+            name = name or meta["name"]
+            state_names = meta["state_names"] if state_names is None else state_names
+            input_name = meta["input_name"] if input_name is None else input_name
+            output_name = meta["output_name"] if output_name is None else output_name
+        if B is None or C is None:
+            raise ParameterError(f"{'B' if B is None else 'C'}: missing; a Model is A, B, C and Ts, or a "
+                                 "python-control / scipy.signal discrete state-space system")
+        if Ts is None:
+            raise ParameterError("Ts: missing; a Model is a discrete plant and needs its sampling period (for a "
+                                 "continuous one, discretise it first: obdsmc.c2d(Ac, Bc, Ts) or c2d(sys, Ts))")
         a = np.ascontiguousarray(v.matrix(A, "A"))
         if a.shape[0] != a.shape[1] or a.size == 0:
             raise ShapeError(f"A: must be square and non-empty, got shape {a.shape}")
@@ -58,6 +76,10 @@ class Model:
         if not np.any(self.B):
             raise ShapeError("B: is zero; the input reaches no state")
         ts = v.scalar(Ts, "Ts")
+        if ts == 0:
+            raise ParameterError("Ts: the sampling period must be positive, got 0.0 (Ts = 0 is continuous time; "
+                                 "obdsmc designs discrete loops: discretise first with obdsmc.c2d(Ac, Bc, Ts) or "
+                                 "c2d(sys, Ts))")
         if ts <= 0:
             raise ParameterError(f"Ts: the sampling period must be positive, got {ts}")
         self.Ts = ts
@@ -65,13 +87,119 @@ class Model:
         self.name = name
         self.Ac = None if Ac is None else np.asarray(Ac, dtype=float)
         self.Bc = None if Bc is None else np.asarray(Bc, dtype=float)
+        self.state_names = _labels(state_names, "state_names", n)
+        self.state_units = _labels(state_units, "state_units", n)
+        self.input_name = _label(input_name, "input_name")
+        self.output_name = _label(output_name, "output_name")
+        self.input_unit = _label(input_unit, "input_unit")
+        self.output_unit = _label(output_unit, "output_unit")
+
+    @classmethod
+    def from_statespace(cls, sys, *, Ts=None, name: str = "") -> "Model":
+        """The model of a discrete state-space system of python-control or :mod:`scipy.signal`.
+
+        Accepted: a python-control ``StateSpace`` (or another python-control LTI system, realised with
+        ``control.ss``) with a sampling period ``dt > 0``, and a :mod:`scipy.signal` discrete system (``dlti``:
+        ``StateSpace``, ``TransferFunction`` or ``ZerosPolesGain`` with ``dt``). The system must have one input,
+        one output and no feedthrough (``D = 0``: the loop (3.3) assumes ``y = C x``). Its state, input and
+        output names (python-control's labels, when they are not the defaults ``x[i]``, ``u[0]``, ``y[0]``) and
+        its name are kept. ``Model(sys)`` is the same.
+
+        Parameters
+        ----------
+        sys : control.StateSpace or scipy.signal.dlti
+            The discrete system.
+        Ts : float, optional
+            The sampling period, for a system whose time base has none (python-control's ``dt=True``); when the
+            system has one, it must agree.
+        name : str, optional
+            The model's name (default: the system's, if it has one).
+
+        Returns
+        -------
+        Model
+
+        Raises
+        ------
+        ParameterError
+            A continuous-time system (``dt = 0``: discretise it first with :func:`obdsmc.c2d`), a nonzero ``D``,
+            no sampling period, or an object that is not a system.
+        ShapeError
+            More than one input or output.
+
+        Examples
+        --------
+        >>> import control, obdsmc
+        >>> sys = control.c2d(control.ss([[0, 1], [0, 0]], [[0], [1]], [[1, 0]], 0), 0.1)
+        >>> m = obdsmc.Model.from_statespace(sys)
+        >>> m.n, m.Ts
+        (2, 0.1)
+        """
+        if not is_system(sys):
+            raise ParameterError(f"sys: must be a python-control or scipy.signal state-space system, got "
+                                 f"{type(sys).__name__}")
+        return cls(sys, Ts=Ts, name=name)
+
+    def to_statespace(self):
+        """This model as a discrete python-control ``StateSpace`` (``D = 0``, ``dt = Ts``), with its state,
+        input and output names as labels and its name.
+
+        python-control is imported only here: it is an optional dependency of obdsmc.
+
+        Returns
+        -------
+        control.StateSpace
+
+        Raises
+        ------
+        ImportError
+            python-control is not installed.
+
+        Examples
+        --------
+        >>> import obdsmc
+        >>> sys = obdsmc.models.reduced_beam().to_statespace()
+        >>> sys.dt, sys.nstates
+        (0.02, 2)
+        """
+        try:
+            import control
+        except ImportError:
+            raise ImportError("Model.to_statespace needs python-control (pip install control); "
+                              "Model.to_scipy() needs only SciPy") from None
+        labels = {}
+        if self.state_names is not None:
+            labels["states"] = list(self.state_names)
+        if self.input_name is not None:
+            labels["inputs"] = [self.input_name]
+        if self.output_name is not None:
+            labels["outputs"] = [self.output_name]
+        if self.name:
+            labels["name"] = self.name
+        return control.ss(self.A, self.B.reshape(-1, 1), self.C.reshape(1, -1), np.zeros((1, 1)), self.Ts,
+                          **labels)
+
+    def to_scipy(self):
+        """This model as a discrete :class:`scipy.signal.StateSpace` (``D = 0``, ``dt = Ts``).
+
+        Returns
+        -------
+        scipy.signal.StateSpace
+        """
+        from scipy import signal
+
+        return signal.StateSpace(self.A, self.B.reshape(-1, 1), self.C.reshape(1, -1), np.zeros((1, 1)),
+                                 dt=self.Ts)
 
     def __repr__(self) -> str:
         return f"Model({self.name or 'unnamed'}, n={self.n}, Ts={self.Ts})"
 
 
 def require_model(x, name: str = "model") -> Model:
-    """``x`` itself if it is a :class:`Model`; otherwise a ``ParameterError`` naming ``name``."""
+    """``x`` itself if it is a :class:`Model`, the :class:`Model` of a python-control or scipy.signal system;
+    otherwise a ``ParameterError`` naming ``name``."""
+    if not isinstance(x, Model) and is_system(x):
+        return Model(x)  # a python-control / scipy.signal system, wherever a Model is accepted
     if not isinstance(x, Model):
         raise ParameterError(f"{name}: must be an obdsmc.Model, got {type(x).__name__}")
     return x
@@ -84,3 +212,131 @@ def true_plant(model: Model, plant, name: str = "plant") -> Model:
     if not np.isclose(p.Ts, model.Ts, rtol=1e-12, atol=0):
         raise ParameterError(f"{name}: its sampling period {p.Ts} differs from the design model's {model.Ts}")
     return p
+
+
+# ---------------------------------------------------------------------------------------------------------------
+# Other libraries' systems: python-control and scipy.signal
+
+
+def _library(x) -> str | None:
+    """``"control"`` or ``"scipy"`` for a system of those libraries (by the module of its class, so that neither
+    is imported to find out), else ``None``."""
+    for cls in type(x).__mro__:
+        top = cls.__module__.split(".")[0]
+        if top == "control" and cls.__name__ in ("LTI", "StateSpace", "TransferFunction", "InputOutputSystem"):
+            return "control"
+        if top == "scipy" and cls.__name__ in ("lti", "dlti", "LinearTimeInvariant"):
+            return "scipy"
+    return None
+
+
+def is_system(x) -> bool:
+    """``x`` is a python-control LTI system or a :mod:`scipy.signal` ``lti`` / ``dlti`` system."""
+    return _library(x) is not None
+
+
+_DEFAULT_LABEL = re.compile(r"[xuy]\[\d+\]")
+_DEFAULT_NAME = re.compile(r"sys\[\d+\](\$\w+)*")
+
+
+def system_arrays(sys, what: str = "sys"):
+    """``(A, B, C, D, dt)`` of a python-control or scipy.signal system as float64 2-D arrays; ``dt`` is
+    ``0.0`` for a continuous system, ``None`` for a discrete one without a period, else the period."""
+    lib = _library(sys)
+    if lib == "control":
+        import control
+
+        ss = sys if isinstance(sys, control.StateSpace) else control.ss(sys)
+        mats = ss.A, ss.B, ss.C, ss.D
+        dt = ss.dt
+        dt = None if dt is True or dt is None else float(dt)
+    elif lib == "scipy":
+        ss = sys.to_ss()
+        mats = ss.A, ss.B, ss.C, ss.D
+        dt = 0.0 if ss.dt is None else (None if ss.dt is True else float(ss.dt))
+    else:
+        raise ParameterError(f"{what}: must be a python-control or scipy.signal system, got {type(sys).__name__}")
+    A, B, C, D = (np.atleast_2d(np.asarray(m, dtype=float)) for m in mats)
+    n = A.shape[0]
+    return A, B.reshape(n, -1), C.reshape(-1, n), D.reshape(C.shape[0] if C.size else 1, -1), dt
+
+
+def _from_system(sys, Ts):
+    """``(A, B, C, Ts, meta)`` of a discrete SISO system without feedthrough, for :class:`Model`."""
+    A, B, C, D, dt = system_arrays(sys)
+    require_discrete(dt, "sys")
+    if dt is None:
+        if Ts is None:
+            raise ParameterError("Ts: the system is discrete without a sampling period (dt=True); give Ts=")
+    elif Ts is not None and not np.isclose(v.scalar(Ts, "Ts"), dt, rtol=1e-12, atol=0):
+        raise ParameterError(f"Ts: {Ts} differs from the system's sampling period dt = {dt}")
+    else:
+        Ts = dt
+    if B.shape[1] != 1 or C.shape[0] != 1:
+        raise ShapeError(f"sys: has {B.shape[1]} inputs and {C.shape[0]} outputs; an obdsmc.Model is "
+                         "single-input single-output")
+    if np.any(D != 0):
+        raise ParameterError(f"sys: its feedthrough D = {D.tolist()} is not zero; obdsmc's loop (3.3) measures "
+                             "y = C x, so only strictly proper plants (D = 0) are accepted")
+    meta = {"name": "", "state_names": None, "input_name": None, "output_name": None}
+    meta.update(system_names(sys))
+    return A, B, C, Ts, meta
+
+
+def system_names(sys) -> dict:
+    """The names a python-control system carries, as :class:`Model` keywords (``name``, ``state_names``,
+    ``input_name``, ``output_name``); python-control's defaults (``sys[3]``, ``x[0]``, ``u[0]``, ``y[0]``) and
+    scipy.signal systems (which have none) give nothing."""
+    out: dict = {}
+    if _library(sys) != "control":
+        return out
+    name = getattr(sys, "name", "") or ""
+    if name and not _DEFAULT_NAME.fullmatch(name):
+        out["name"] = name
+    states = list(getattr(sys, "state_labels", None) or [])
+    if states and not all(_DEFAULT_LABEL.fullmatch(x) for x in states):
+        out["state_names"] = states
+    for key in ("input", "output"):
+        labels = list(getattr(sys, f"{key}_labels", None) or [])
+        if labels and not _DEFAULT_LABEL.fullmatch(labels[0]):
+            out[f"{key}_name"] = labels[0]
+    return out
+
+
+def require_discrete(dt, what: str = "sys") -> None:
+    """A ``ParameterError`` pointing to :func:`obdsmc.c2d` when ``dt`` (from :func:`system_arrays`) says
+    continuous time."""
+    if dt == 0:
+        raise ParameterError(f"{what}: is a continuous-time system (dt = 0); obdsmc designs discrete loops: "
+                             "discretise it first with obdsmc.c2d(sys, Ts) (or control.c2d / "
+                             "scipy.signal.cont2discrete)")
+
+
+def design_pair(x, which: str, what: str, *, discrete: bool = True):
+    """``(A, B)`` (``which="B"``) or ``(A, C)`` (``which="C"``) of a :class:`Model` or of a python-control /
+    scipy.signal system, for the design functions; a continuous system is refused when ``discrete``."""
+    if isinstance(x, Model):
+        return x.A, (x.B if which == "B" else x.C)
+    A, B, C, D, dt = system_arrays(x, what)
+    if discrete:
+        require_discrete(dt, what)
+    if np.any(D != 0):
+        raise ParameterError(f"{what}: its feedthrough D = {D.tolist()} is not zero; obdsmc designs for strictly "
+                             "proper plants (D = 0)")
+    return A, (B if which == "B" else C)
+
+
+def _labels(x, name: str, n: int):
+    """``None``, or a tuple of ``n`` strings."""
+    if x is None:
+        return None
+    items = [x] if isinstance(x, str) else list(x)
+    if len(items) != n or not all(isinstance(t, str) for t in items):
+        raise ShapeError(f"{name}: must be {n} strings, one per state, got {x!r}")
+    return tuple(items)
+
+
+def _label(x, name: str):
+    if x is not None and not isinstance(x, str):
+        raise ParameterError(f"{name}: must be a string, got {x!r}")
+    return x
