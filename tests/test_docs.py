@@ -11,11 +11,14 @@ import obdsmc.analysis
 import obdsmc.control
 import obdsmc.design
 import obdsmc.models
+import obdsmc.reference
+import obdsmc.system
 
 PUBLIC_FUNCTIONS = [getattr(obdsmc, n) for n in obdsmc.__all__ if inspect.isfunction(getattr(obdsmc, n))]
 
 
-@pytest.mark.parametrize("module", [obdsmc.design, obdsmc.models, obdsmc.control, obdsmc.analysis])
+@pytest.mark.parametrize("module", [obdsmc.design, obdsmc.models, obdsmc.control, obdsmc.analysis, obdsmc.reference,
+                                    obdsmc.system])
 def test_docstring_examples_run(module):
     result = doctest.testmod(module, optionflags=doctest.NORMALIZE_WHITESPACE)
     assert result.failed == 0
@@ -39,7 +42,7 @@ def test_every_parameter_is_documented(func):
 def test_all_is_complete():
     # The package's submodules (attributes of obdsmc once imported) other than models are not part of __all__.
     modules = {"design", "control", "analysis", "sweeps", "reproduce", "reproduce_analysis", "reproduce_sweep", "cli",
-               "plots", "system"}
+               "plots", "system", "reference"}
     exported = {n for n in dir(obdsmc) if not n.startswith("_")} - modules
     assert exported <= set(obdsmc.__all__) | {"annotations"}
 

@@ -188,6 +188,9 @@ def test_reduced_design_against_the_beam_matches_reference(reduced):
             assert tr.x.shape == (250, 4) and tr.xh.shape == (250, 2)
 
 
+# The loop's arithmetic is checked on arbitrary desired-state signals (random walks, ramps in every state), on
+# purpose not trajectories of the model: the reference check's warning is expected and not the subject here.
+@pytest.mark.filterwarnings("ignore::obdsmc.ReferenceWarning")
 @pytest.mark.parametrize("seed", range(6))
 def test_random_systems_match_reference(seed):
     rng = np.random.default_rng(1000 + seed)
@@ -207,7 +210,9 @@ def test_random_systems_match_reference(seed):
         noise=0.05 * rng.standard_normal(N), u_max=(None, 0.5)[seed % 2], divergence_bound=1e200)
     assert not tr.diverged and tr.u.shape == (N,)
 
-
+# The loop's arithmetic is checked on arbitrary desired-state signals (random walks, ramps in every state), on
+# purpose not trajectories of the model: the reference check's warning is expected and not the subject here.
+@pytest.mark.filterwarnings("ignore::obdsmc.ReferenceWarning")
 def test_random_three_state_design_against_five_state_plant():
     rng = np.random.default_rng(7)
     m, G, H = random_design(rng, 3)
@@ -468,7 +473,9 @@ def test_generated_noise_is_reproducible_and_seeded():
     # The seed does not matter without generated noise.
     np.testing.assert_array_equal(obdsmc.simulate(ctl, xd, seed=1).x, obdsmc.simulate(ctl, xd, seed=2).x)
 
-
+# The loop's arithmetic is checked on arbitrary desired-state signals (random walks, ramps in every state), on
+# purpose not trajectories of the model: the reference check's warning is expected and not the subject here.
+@pytest.mark.filterwarnings("ignore::obdsmc.ReferenceWarning")
 def test_generated_noise_replays_as_an_array():
     """The generated w and v, read back off the trajectory and fed in as arrays, give the same run."""
     ctl = noise_probe()

@@ -18,6 +18,10 @@ from obdsmc import models
 
 N = 10
 
+# The errors are checked with the desired-state ramp of the fixture below, which on purpose is not a trajectory of
+# the model (it needs no design): the reference check's warning is expected and not the subject of this module.
+pytestmark = pytest.mark.filterwarnings("ignore::obdsmc.ReferenceWarning")
+
 
 @pytest.fixture(scope="module")
 def ctl():

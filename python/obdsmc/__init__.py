@@ -9,17 +9,20 @@ from obdsmc import analysis as _analysis
 from obdsmc import control as _control
 from obdsmc import design as _design
 from obdsmc import models
+from obdsmc import reference as _reference
 from obdsmc import sweeps as _sweeps
 from obdsmc import _core
 from obdsmc._core import __version__
 from obdsmc.analysis import *  # noqa: F403  (the names in obdsmc.analysis.__all__)
 from obdsmc.control import *  # noqa: F403  (the names in obdsmc.control.__all__)
 from obdsmc.design import *  # noqa: F403  (the names in obdsmc.design.__all__)
+from obdsmc.reference import *  # noqa: F403  (the names in obdsmc.reference.__all__)
 from obdsmc.sweeps import *  # noqa: F403  (the names in obdsmc.sweeps.__all__)
 
 # The exception classes, from the extension's one table (rust/python/errors.rs).
 _ERRORS = [name for name, _parent, _doc in _core.ERRORS]
 globals().update({name: getattr(_core, name) for name in _ERRORS})
 
-__all__ = (sorted(_ERRORS + _design.__all__ + _control.__all__ + _analysis.__all__ + _sweeps.__all__)
+__all__ = (sorted(_ERRORS + _design.__all__ + _control.__all__ + _analysis.__all__ + _sweeps.__all__
+                 + _reference.__all__)
            + ["__version__", "models"])

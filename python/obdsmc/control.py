@@ -13,6 +13,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from obdsmc import _core, _scenario
+from obdsmc import reference as _reference
 from obdsmc import _validate as v
 from obdsmc import design as d
 from obdsmc._core import ParameterError
@@ -369,6 +370,7 @@ def simulate(controller, xd, *, plant=None, observer_delay=0, input_delay=0, x0=
     scenario = _scenario.from_controller(
         controller, xd=xd, plant=p, observer_delay=observer_delay, input_delay=input_delay, x0=x0, xh0=xh0,
         disturbance=disturbance, noise=noise, u_max=u_max, seed=seed, divergence_bound=divergence_bound)
+    _reference.check_reference(m, scenario["xd"])
     out = _core.simulate(scenario)
     xd = scenario["xd"]
     length = out["u"].shape[0]

@@ -18,6 +18,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from obdsmc import _core, _executor, _scenario
+from obdsmc import reference as _reference
 from obdsmc import _validate as v
 from obdsmc import design as d
 from obdsmc._core import NonFiniteError, ParameterError, ShapeError, SurfaceError
@@ -564,6 +565,7 @@ def sweep(controller, xd, *, grid, zip=None, plant=None, observer_delay=0, input
         controller, xd=xd, plant=base_plant, plant_order=None if plants is None else plants[0].n,
         observer_delay=observer_delay, input_delay=input_delay, x0=x0, xh0=xh0, disturbance=disturbance, noise=noise,
         u_max=u_max, seed=seed, divergence_bound=divergence_bound)
+    _reference.check_reference(controller.model, scenario["xd"])
     if metrics is None:
         names = _default_metrics(scenario)
     axes, groups = _grid(grid, zip, controller, on_error, scenario)

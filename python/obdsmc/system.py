@@ -175,7 +175,7 @@ class Model:
         if self.output_name is not None:
             labels["outputs"] = [self.output_name]
         if self.name:
-            labels["name"] = self.name
+            labels["name"] = self.name.replace(".", "_")  # python-control reserves "." in names
         return control.ss(self.A, self.B.reshape(-1, 1), self.C.reshape(1, -1), np.zeros((1, 1)), self.Ts,
                           **labels)
 

@@ -1,0 +1,315 @@
+"""Desired-state trajectories for any output reference, and the check that a trajectory is one of the model.
+
+The loop (3.3) drives ``s = G (x_d - xh)`` to zero. That makes the output follow ``C x_d`` only when ``x_d`` is a
+trajectory of the design model, ``x_d(k+1) = A x_d(k) + B u_d(k)`` for some input ``u_d``: otherwise the part of
+``x_d(k+1) - A x_d(k)`` outside the range of ``B`` is a tracking error no input can remove, and the sliding
+variable may stay small while the output error does not. :func:`xd_lqr` (Sections 4.2.2 and 4.3.2) makes such
+trajectories for steps; :func:`xd_from_reference` makes them for any output reference ``r(k)`` — ramps, sinusoids,
+recorded signals; :func:`reference_residual` measures how far a given ``x_d`` is from being one, and
+:func:`obdsmc.simulate` and :func:`obdsmc.sweep` warn (:class:`ReferenceWarning`) when it is beyond round-off.
+"""
+
+from __future__ import annotations
+
+import warnings
+
+import numpy as np
+
+from obdsmc import _validate as v
+from obdsmc import design as d
+from obdsmc._core import NonFiniteError, ParameterError, ShapeError
+from obdsmc.system import require_model
+
+__all__ = ["REFERENCE_TOL", "ObdsmcWarning", "ReferenceWarning", "reference_residual", "settling_weight",
+           "xd_from_reference"]
+
+#: Relative tolerance of the reference check: ``x_d`` is a trajectory of the model when, at every step,
+#: ``||P (x_d(k+1) - A x_d(k))|| <= REFERENCE_TOL (||x_d(k+1)|| + ||A||_F ||x_d(k)||)``, ``P`` the orthogonal
+#: projection onto the complement of the range of ``B``. Round-off in computing a trajectory is about
+#: ``n eps`` of that scale (1e-15); a trajectory written with 12 significant digits is within 1e-12.
+REFERENCE_TOL = 1e-9
+
+
+class ObdsmcWarning(UserWarning):
+    """Base class of obdsmc's warnings."""
+
+
+class ReferenceWarning(ObdsmcWarning):
+    """The desired states ``x_d`` are not a trajectory of the design model (see :func:`reference_residual`)."""
+
+
+def reference_residual(model, xd) -> np.ndarray:
+    """How far each step of ``x_d`` is from the design model's dynamics: the relative residual
+
+    ``rho_k = ||P (x_d(k+1) - A x_d(k))|| / (||x_d(k+1)|| + ||A||_F ||x_d(k)||)``  (0 where the scale is 0),
+
+    ``P = I - B B' / (B' B)`` the projection onto the complement of the range of ``B``: ``rho_k = 0`` exactly when
+    some input ``u_d(k)`` takes ``x_d(k)`` to ``x_d(k+1)``.
+
+    Parameters
+    ----------
+    model : Model
+        The design model (a python-control or scipy.signal system is converted).
+    xd : array_like, shape (N + 1, n)
+        Desired states.
+
+    Returns
+    -------
+    ndarray, shape (N,)
+        ``rho_k`` for ``k = 0 .. N-1``; the loop's check warns when one exceeds :data:`REFERENCE_TOL`.
+
+    Raises
+    ------
+    ShapeError
+        ``xd`` not of shape ``(N + 1, n)`` with ``N >= 1``.
+
+    Examples
+    --------
+    >>> import numpy as np, obdsmc
+    >>> m = obdsmc.models.flexible_beam()
+    >>> bool(obdsmc.reference_residual(m, obdsmc.xd_lqr(m, 100)).max() < 1e-14)
+    True
+    >>> bool(obdsmc.reference_residual(m, np.ones((101, 4))).max() > 1e-3)   # a constant state is not one
+    True
+    """
+    m = require_model(model)
+    x = v.matrix(xd, "xd")
+    if x.shape[1] != m.n or x.shape[0] < 2:
+        raise ShapeError(f"xd: must have shape (N + 1, {m.n}) with N >= 1, got {x.shape}")
+    return _residual(m, x)
+
+
+def _residual(m, x: np.ndarray) -> np.ndarray:
+    step = x[1:] - x[:-1] @ m.A.T
+    b = m.B
+    off = step - np.outer(step @ b, b / (b @ b))
+    err = np.sqrt(np.einsum("ij,ij->i", off, off))
+    norms = np.sqrt(np.einsum("ij,ij->i", x, x))
+    scale = norms[1:] + np.linalg.norm(m.A) * norms[:-1]
+    return np.divide(err, scale, out=np.zeros_like(err), where=scale > 0)
+
+
+#: The last reference checked: ``(A, B, xd)`` as bytes and the warning's message ("" when it passed), so that a
+#: loop of simulate calls on one reference checks it once (about 3 us instead of 20 for 250 samples).
+_last_check: list = [None, ""]
+
+
+def check_reference(model, xd: np.ndarray, *, stacklevel: int = 3) -> None:
+    """Warn (:class:`ReferenceWarning`) when ``xd`` (validated, ``(N + 1, n)``) leaves the model's dynamics by
+    more than :data:`REFERENCE_TOL`; used by :func:`obdsmc.simulate` and :func:`obdsmc.sweep`."""
+    key = (model.A.tobytes(), model.B.tobytes(), xd.shape, xd.tobytes())
+    if key != _last_check[0]:
+        _last_check[:] = [key, _message(model, xd)]
+    if _last_check[1]:
+        warnings.warn(_last_check[1], ReferenceWarning, stacklevel=stacklevel)
+
+
+def _message(model, xd: np.ndarray) -> str:
+    if not np.all(np.isfinite(xd)):
+        return ""  # the core refuses it, naming the entry
+    rho = _residual(model, xd)
+    bad = np.flatnonzero(rho > REFERENCE_TOL)
+    if not bad.size:
+        return ""
+    k = int(bad[0])
+    return (f"xd: is not a trajectory of the design model: x_d({k + 1}) - A x_d({k}) leaves the range of B by "
+            f"{rho[k]:.3g} of its scale (tolerance {REFERENCE_TOL:g}; {bad.size} of {rho.size} steps); the output "
+            "cannot follow C x_d there. Build x_d with obdsmc.xd_from_reference(model, r) or obdsmc.xd_lqr")
+
+
+def _lq_gain(m, rho):
+    """The Xd-generator's state feedback of :func:`obdsmc.xd_lqr`: ``Q = rho C'C + 1e-9 rho I``, ``R = 1``."""
+    Q = rho * np.outer(m.C, m.C) + 1e-9 * rho * np.eye(m.n)
+    K, _, _ = d.dlqr(m.A, m.B, Q, 1.0)
+    return K[0]
+
+
+def _lq_step(m, steps, rho, reference):
+    """The Xd-generator of :func:`obdsmc.xd_lqr` for a step of ``reference``, ``steps + 1`` rows (the same
+    arithmetic, so that the weights and trajectories agree bit for bit)."""
+    K = _lq_gain(m, rho)
+    Acl = m.A - np.outer(m.B, K)
+    dc = m.C @ np.linalg.solve(np.eye(m.n) - Acl, m.B)
+    Nr = reference / dc
+    x = np.zeros((steps + 1, m.n))
+    for k in range(steps):
+        x[k + 1] = Acl @ x[k] + m.B * Nr
+    return x
+
+
+def _settling_time(y, Ts, final=1.0, band=0.02):
+    outside = np.flatnonzero(np.abs(y - final) > band * abs(final))
+    return 0.0 if outside.size == 0 else (outside[-1] + 1) * Ts
+
+
+def settling_weight(model, settling_time, steps):
+    """The output weight ``rho`` of the Xd-generator whose unit step settles to 2 % in ``settling_time``: the
+    bisection on ``log10 rho`` that :func:`obdsmc.xd_lqr` makes for ``steps`` samples (over the horizon
+    ``max(steps, 4 settling_time / Ts + 10)``), bit for bit.
+
+    Parameters
+    ----------
+    model : Model
+        The design model.
+    settling_time : float
+        Seconds, positive.
+    steps : int
+        The number of samples of the trajectory it is for.
+
+    Returns
+    -------
+    float
+
+    Raises
+    ------
+    ParameterError
+        A settling time no weight in ``[1e-8, 1e14]`` reaches, or longer than 5000 samples.
+
+    Examples
+    --------
+    >>> import obdsmc
+    >>> rho = obdsmc.settling_weight(obdsmc.models.flexible_beam(), 1.0, 250)
+    >>> round(rho)
+    900
+    """
+    m = require_model(model)
+    ts = v.scalar(settling_time, "settling_time")
+    if ts <= 0:
+        raise ParameterError(f"settling_time: must be positive, got {ts}")
+    horizon = max(int(steps), int(np.ceil(4 * ts / m.Ts)) + 10)
+    if horizon > 20_000:
+        raise ParameterError(f"settling_time: {ts} s is {ts / m.Ts:.0f} samples; at most 5000 samples are "
+                             "supported")
+
+    def settle(log_rho):
+        return _settling_time(_lq_step(m, horizon, 10.0**log_rho, 1.0) @ m.C, m.Ts)
+
+    lo, hi = -8.0, 14.0
+    t_lo, t_hi = settle(lo), settle(hi)
+    if not (t_hi <= ts <= t_lo):
+        raise ParameterError(f"settling_time: {ts} s is not reached by any output weight rho in [1e-8, 1e14] on "
+                             f"this model (settling times from {t_hi:.3g} s to {t_lo:.3g} s over a "
+                             f"{horizon * m.Ts:.3g} s horizon)")
+    for _ in range(60):
+        mid = 0.5 * (lo + hi)
+        if settle(mid) > ts:
+            lo = mid
+        else:
+            hi = mid
+        if hi - lo < 1e-6:
+            break
+    return 10.0**hi
+
+
+def xd_from_reference(model, r, *, method="preview", settling_time=1.0, rho=None, x0=None) -> np.ndarray:
+    """Desired states for an output reference ``r(k)``: a trajectory of the design model whose output follows ``r``.
+
+    The result is the design model driven by an input ``u_d``, ``x_d(k+1) = A x_d(k) + B u_d(k)`` from
+    ``x_d(0) = x0``, so it passes the loop's reference check exactly (to round-off); its output ``C x_d(k)``
+    follows ``r(k)`` with an error set by the method and the weight:
+
+    - ``"preview"`` (default): the finite-horizon LQ tracker with the whole reference known in advance
+      (noncausal, as a desired trajectory may be): ``u_d`` minimises
+      ``sum_k rho (C x_d(k) - r(k))**2 + sum_k u_d(k)**2`` over ``k = 0 .. N``, solved by the backward Riccati
+      recursion ``P_k = rho C'C + A' P_(k+1) (A - B K_k)`` with the feed-forward ``v_k = (A - B K_k)' v_(k+1) +
+      rho C' r(k)``, ``u_d(k) = -K_k x_d(k) + (1 + B' P_(k+1) B)^-1 B' v_(k+1)``. It anticipates the reference
+      and does not invert zeros (a non-minimum-phase model is tracked with a bounded error, not an unbounded
+      input). Its error falls as ``rho`` grows: on the beam of Section 4.1 with the default weight (``rho`` = 900
+      for 250-500 samples), away from the first and last second, a unit 0.5 Hz sinusoid is followed to 0.07 and
+      a unit-slope ramp to 0.0033; with ``100 rho``, to 0.0044 and 0.0012 (the beam's lightly damped zeros keep a
+      floor of about 0.003); on the reduced model of Section 4.3, ``100 rho`` gives 0.0009 and 5e-5.
+    - ``"causal"``: the Xd-generator of :func:`xd_lqr` fed with ``r(k)``: ``u_d(k) = -K x_d(k) + N r(k)``, the
+      stationary LQ gain and ``N`` for unit DC gain. For a step it is :func:`xd_lqr` exactly; for other references
+      the output lags ``r`` by the closed loop's dynamics (a ramp by a constant offset, a sinusoid by the closed
+      loop's gain and phase at its frequency: on the beam, with the default weight, 0.25 for the unit ramp and
+      0.79 for the 0.5 Hz sinusoid).
+
+    Both use the weight ``rho`` on the output (``R = 1``); by default the one :func:`xd_lqr` finds for
+    ``settling_time`` (the step response of the causal generator settles to 2 % in that time), so the two
+    generators have the bandwidth of the thesis's. A larger ``rho`` tracks more closely with a livelier ``u_d``.
+
+    Parameters
+    ----------
+    model : Model
+        The design model (a python-control or scipy.signal system is converted).
+    r : array_like, shape (N + 1,)
+        The output reference at samples ``k = 0 .. N`` (one value per row of the result).
+    method : {"preview", "causal"}, optional
+        The generator (see above).
+    settling_time : float, optional
+        Sets the default weight (default 1.0 s); ignored when ``rho`` is given.
+    rho : float, optional
+        The output weight, positive.
+    x0 : array_like, shape (n,), optional
+        ``x_d(0)`` (default zero; the loop starts with ``x = xh = 0``).
+
+    Returns
+    -------
+    ndarray, shape (N + 1, n)
+
+    Raises
+    ------
+    ParameterError
+        A bad method, a non-positive ``rho`` or ``settling_time``, or a settling time no weight reaches.
+    ShapeError, NonFiniteError
+        ``r`` not 1-D with at least 2 values, non-finite entries, ``x0`` of the wrong length.
+
+    Examples
+    --------
+    >>> import numpy as np, obdsmc
+    >>> m = obdsmc.models.flexible_beam()
+    >>> t = np.arange(501) * m.Ts
+    >>> xd = obdsmc.xd_from_reference(m, np.sin(2 * np.pi * 0.5 * t))
+    >>> e = xd @ m.C - np.sin(2 * np.pi * 0.5 * t)
+    >>> xd.shape, bool(np.max(np.abs(e[50:-50])) < 0.08), bool(obdsmc.reference_residual(m, xd).max() < 1e-14)
+    ((501, 4), True, True)
+    >>> step = obdsmc.xd_from_reference(m, np.ones(251), method="causal")
+    >>> bool(np.array_equal(step, obdsmc.xd_lqr(m, 250)))
+    True
+    """
+    m = require_model(model)
+    ref = v.array(r, "r")
+    if ref.ndim != 1 or ref.shape[0] < 2:
+        raise ShapeError(f"r: must be a 1-D reference of N + 1 >= 2 values, got shape {ref.shape}")
+    if not np.all(np.isfinite(ref)):
+        i = int(np.flatnonzero(~np.isfinite(ref))[0])
+        raise NonFiniteError(f"r: entry {i} is {ref[i]}; all entries must be finite")
+    if method not in ("preview", "causal"):
+        raise ParameterError(f"method: must be 'preview' or 'causal', got {method!r}")
+    if rho is None:
+        weight = settling_weight(m, settling_time, ref.shape[0] - 1)
+    else:
+        weight = v.scalar(rho, "rho")
+        if weight <= 0:
+            raise ParameterError(f"rho: must be positive, got {weight}")
+    x = np.zeros((ref.shape[0], m.n))
+    if x0 is not None:
+        x[0] = v.vector(x0, "x0", m.n)
+    A, B, C = m.A, m.B, m.C
+    if method == "causal":
+        K = _lq_gain(m, weight)
+        Acl = A - np.outer(B, K)
+        dc = C @ np.linalg.solve(np.eye(m.n) - Acl, B)
+        for k in range(ref.shape[0] - 1):
+            x[k + 1] = Acl @ x[k] + B * (ref[k] / dc)
+        return x
+    # The preview tracker: backward recursion for the gains, then the model run forward.
+    N = ref.shape[0] - 1
+    Q = weight * np.outer(C, C)
+    P = Q.copy()
+    vv = weight * C * ref[N]
+    gains = np.empty((N, m.n))
+    feed = np.empty(N)
+    for k in range(N - 1, -1, -1):
+        PB = P @ B
+        s = 1.0 + B @ PB
+        Kk = (PB @ A) / s
+        gains[k] = Kk
+        feed[k] = (B @ vv) / s
+        Acl = A - np.outer(B, Kk)
+        P = Q + A.T @ P @ Acl
+        P = 0.5 * (P + P.T)
+        vv = Acl.T @ vv + weight * C * ref[k]
+    for k in range(N):
+        x[k + 1] = A @ x[k] + B * (feed[k] - gains[k] @ x[k])
+    return x
