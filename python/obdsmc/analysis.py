@@ -70,6 +70,11 @@ class LoopMatrix:
     observer_delay: int
     input_delay: int
 
+    def __repr__(self) -> str:
+        size = self.matrix.shape[0]
+        return (f"LoopMatrix({size}x{size}, observer_delay={self.observer_delay}, input_delay={self.input_delay}; "
+                + ", ".join(f"{k} {s.start}:{s.stop}" for k, s in self.layout.items()) + ")")
+
 
 def loop_matrix(controller, *, plant=None, observer_delay=0, input_delay=0) -> LoopMatrix:
     """The closed loop inside the boundary layer, in regulation, as one matrix (see the module docstring).
@@ -140,6 +145,10 @@ class Stability:
     dominant_part: str
     nominal_distance: float
 
+    def __repr__(self) -> str:
+        return (f"Stability(rho={self.rho:.6g}, {'stable' if self.stable else 'UNSTABLE'}; dominant "
+                f"{self.dominant:.4g} ({self.dominant_part}); {len(self.eigenvalues)} eigenvalues)")
+
 
 def stability(controller, *, plant=None, observer_delay=0, input_delay=0) -> Stability:
     """Eigenvalues and spectral radius of :func:`loop_matrix`, and which part of the loop dominates.
@@ -192,6 +201,11 @@ class DelayMargin:
     kind: str
     margin: int | None
     rho: np.ndarray
+
+    def __repr__(self) -> str:
+        margin = "unstable without delay" if self.margin is None else f"margin {self.margin}"
+        return (f"DelayMargin({self.kind} delay: {margin}; rho for 0 .. {len(self.rho) - 1} = "
+                f"{np.array2string(self.rho, precision=4, threshold=8)})")
 
 
 def delay_margin(controller, *, plant=None, kind="observer", max_delay=20, other_delay=0) -> DelayMargin:
@@ -266,6 +280,12 @@ class RobustDesign:
     candidates_params: np.ndarray
     candidates_rho: np.ndarray
     candidates_cost: np.ndarray
+
+    def __repr__(self) -> str:
+        c = self.controller
+        return (f"RobustDesign(rho={self.rho:.6g}, {'stable' if self.stable else 'not stable'}, cost={self.cost:.4g}; "
+                f"G={np.array2string(c.G, precision=4, threshold=12)}, K={c.K:.4g}, phi={c.phi:.4g}; "
+                f"{len(self.candidates_rho)} candidates)")
 
 
 def _range(x, name, lo=-np.inf, hi=np.inf):

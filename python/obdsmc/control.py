@@ -296,10 +296,121 @@ class Trajectory:
         """The output estimate ``C xh(k)``."""
         return self.xh @ self.controller.model.C
 
-    def plot(self, title=None):
+    def plot(self, title=None, *, fig=None):
         """Desired and actual states, output, control input and sliding variable (the counterpart of the
-        thesis's Figures 4.3-4.7); returns the matplotlib ``Figure`` (see :func:`obdsmc.plots.plot_trajectory`)."""
-        return plot_trajectory(self, title=title)
+        thesis's Figures 4.3-4.7); returns the matplotlib ``Figure`` (see :func:`obdsmc.plots.plot_trajectory`;
+        ``fig`` draws into a given figure or subfigure)."""
+        return plot_trajectory(self, title=title, fig=fig)
+
+    def __repr__(self) -> str:
+        m = self.controller.model
+        status = f"diverged at step {self.diverged_at}" if self.diverged else "bounded"
+        plant = "" if self.plant is m else f", plant {self.plant.name or 'unnamed'} (n={self.plant.n})"
+        return (f"Trajectory({len(self.t)} samples, t = 0 .. {self.t[-1] if len(self.t) else 0:g} s, "
+                f"model {m.name or 'unnamed'} (n={m.n}){plant}; {status}; "
+                f"max |e| {np.max(np.abs(self.y - self.y_desired), initial=0.0):.3g}, "
+                f"max |u| {np.max(np.abs(self.u), initial=0.0):.3g})")
+
+    def _columns(self) -> dict:
+        """The columns of :meth:`to_pandas` and :meth:`to_csv`, and the unit of each (``""`` when unknown)."""
+        m, p = self.controller.model, self.plant
+        cols = {"t": self.t, "y": self.y, "y_desired": self.y_desired, "y_estimate": self.y_estimate,
+                "e": self.y - self.y_desired, "u": self.u, "s": self.s}
+        units = {"t": "s", "y": m.output_unit, "y_desired": m.output_unit, "y_estimate": m.output_unit,
+                 "e": m.output_unit, "u": m.input_unit, "s": None}
+
+        def labels(model, prefix):
+            if model.state_names is None:
+                return [f"{prefix}{i + 1}" for i in range(model.n)]
+            return [f"{prefix}[{name}]" for name in model.state_names]
+
+        for prefix, model, arr in (("x", p, self.x), ("xh", m, self.xh), ("xd", m, self.xd)):
+            for i, name in enumerate(labels(model, prefix)):
+                cols[name] = arr[:, i]
+                units[name] = None if model.state_units is None else model.state_units[i]
+        return cols, {k: u or "" for k, u in units.items()}
+
+    def to_pandas(self):
+        """The run as a ``pandas.DataFrame``, one row per sample ``k = 0 .. N-1`` (the index, named ``k``).
+
+        Columns: ``t`` (s), ``y``, ``y_desired`` (``C xd``), ``y_estimate`` (``C xh``), ``e`` (``y - C xd``),
+        ``u``, ``s``, then the plant state ``x1 .. x_np``, the estimate ``xh1 ..`` and the desired state
+        ``xd1 ..`` — named ``x[name]``, ``xh[name]``, ``xd[name]`` when the model has ``state_names``. The units
+        the models carry are in ``df.attrs["units"]``.
+
+        The rows are the samples at which the loop measured and acted: ``x(k), y(k), u(k)`` for ``k < N``.
+        The state ``x(N)`` the last control leads to is not held (python-control's ``forced_response`` returns
+        ``N + 1`` samples, with ``x(N)``); ``xd_full`` holds ``xd(N)``. A diverged run ends at the sample before
+        ``diverged_at``.
+
+        Returns
+        -------
+        pandas.DataFrame
+
+        Raises
+        ------
+        ImportError
+            pandas is not installed.
+        """
+        try:
+            import pandas as pd
+        except ImportError:
+            raise ImportError("to_pandas needs pandas (pip install pandas)") from None
+        cols, units = self._columns()
+        df = pd.DataFrame(cols, index=pd.RangeIndex(len(self.t), name="k"))
+        df.attrs["units"] = units
+        return df
+
+    def to_xarray(self):
+        """The run as an ``xarray.Dataset`` on the dimension ``t`` (seconds, with ``k`` beside it): ``y``,
+        ``y_desired``, ``y_estimate``, ``e``, ``u``, ``s`` on ``t``; ``x`` on ``(t, plant_state)``, ``xh`` and
+        ``xd`` on ``(t, state)``, the states named by the models' ``state_names`` (or ``x1 ..``); units in each
+        variable's ``attrs["units"]`` when the model has them. The samples are those of :meth:`to_pandas`.
+
+        Returns
+        -------
+        xarray.Dataset
+
+        Raises
+        ------
+        ImportError
+            xarray is not installed.
+        """
+        try:
+            import xarray as xr
+        except ImportError:
+            raise ImportError("to_xarray needs xarray (pip install xarray)") from None
+        m, p = self.controller.model, self.plant
+        names = lambda model: list(model.state_names or [f"x{i + 1}" for i in range(model.n)])  # noqa: E731
+        out_units = {"units": m.output_unit} if m.output_unit else {}
+        data = {key: ("t", getattr(self, key), out_units) for key in ("y", "y_desired", "y_estimate")}
+        data["e"] = ("t", self.y - self.y_desired, out_units)
+        data["u"] = ("t", self.u, {"units": m.input_unit} if m.input_unit else {})
+        data["s"] = ("t", self.s)
+        data["x"] = (("t", "plant_state"), self.x, {"units": list(p.state_units)} if p.state_units else {})
+        for key in ("xh", "xd"):
+            data[key] = (("t", "state"), getattr(self, key), {"units": list(m.state_units)} if m.state_units else {})
+        coords = {"t": ("t", self.t, {"units": "s"}), "k": ("t", np.arange(len(self.t))),
+                  "state": names(m), "plant_state": names(p)}
+        return xr.Dataset(data, coords=coords, attrs={"model": m.name, "plant": p.name, "Ts": m.Ts,
+                                                       "diverged_at": -1 if self.diverged_at is None
+                                                       else self.diverged_at})
+
+    def to_csv(self, path) -> None:
+        """Write :meth:`to_pandas`'s table to ``path`` as CSV without pandas: a header ``k, t, y, ...`` and one
+        line per sample, floats to 17 significant digits (they read back to the same doubles).
+
+        Parameters
+        ----------
+        path : str or os.PathLike
+            The file to write.
+        """
+        cols, _units = self._columns()
+        data = np.column_stack(list(cols.values())) if len(self.t) else np.zeros((0, len(cols)))
+        with open(path, "w", encoding="utf-8", newline="") as f:
+            f.write(",".join(["k", *cols]) + "\n")
+            np.savetxt(f, np.column_stack([np.arange(len(self.t)), data]), delimiter=",",
+                       fmt=["%d"] + ["%.17g"] * data.shape[1])
 
 
 def require_controller(x, name: str = "controller") -> Controller:

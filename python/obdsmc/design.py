@@ -176,6 +176,10 @@ class CanonicalForm:
     cond: float
     staircase: float
 
+    def __repr__(self) -> str:
+        return (f"CanonicalForm(n={self.T.shape[0]}, cond(T)={self.cond:.3g}, staircase={self.staircase:.3g}, "
+                f"coefficients={np.array2string(self.coefficients, precision=4, threshold=12)})")
+
 
 @_takes_system("B")
 def canonical_form(A, B) -> CanonicalForm:
@@ -816,6 +820,11 @@ class DesignReport:
     condition1_radius: float
     condition2: bool
     condition2_radius: float
+
+    def __repr__(self) -> str:
+        return (f"DesignReport(gamma={self.gamma:.4g}; Theorem 1 {'holds' if self.theorem1_holds else 'FAILS'}; "
+                f"Condition 1 {'met' if self.condition1 else 'not met'} ({self.condition1_radius:.4f}); "
+                f"Condition 2 {'met' if self.condition2 else 'not met'} ({self.condition2_radius:.4f}))")
 
     def __str__(self) -> str:
         def fmt(z):

@@ -54,7 +54,11 @@ def _mark_divergence(ax, tr):
         ax.axvline(t_div, color="red", lw=1.0, ls=":")
 
 
-def plot_trajectory(tr, title=None):
+def _unit(text, unit):
+    return f"{text} ({unit})" if unit else text
+
+
+def plot_trajectory(tr, title=None, *, fig=None):
     """Figures 4.3–4.7 for one simulated run.
 
     Top rows: one panel per state of the design model with the desired state ``xd`` (dashed), the estimate
@@ -69,10 +73,14 @@ def plot_trajectory(tr, title=None):
         From :func:`obdsmc.simulate`.
     title : str, optional
         Figure title (default: the design model and plant names).
+    fig : matplotlib.figure.Figure or SubFigure, optional
+        Draw into this (empty) figure or subfigure, for instance one of ``Figure.subfigures`` beside other
+        plots; by default a new figure. The model's units, when it has them, label the panels.
 
     Returns
     -------
     matplotlib.figure.Figure
+        ``fig`` when given.
     """
     m = tr.controller.model
     n = m.n
@@ -80,7 +88,9 @@ def plot_trajectory(tr, title=None):
     names = state_names(m)
     ncol_states = min(n, 4)
     nrow_states = -(-n // ncol_states)
-    fig = figure(figsize=(max(13.0, 3.2 * ncol_states), 2.9 * (nrow_states + 1)), layout="constrained")
+    if fig is None:
+        fig = figure(figsize=(max(13.0, 3.2 * ncol_states), 2.9 * (nrow_states + 1)), layout="constrained")
+    units = getattr(m, "state_units", None) or [None] * n
     outer = fig.add_gridspec(2, 1, height_ratios=[nrow_states, 1])
     top = outer[0].subgridspec(nrow_states, ncol_states)
     low = outer[1].subgridspec(1, 4)
@@ -92,7 +102,7 @@ def plot_trajectory(tr, title=None):
         if same_order:
             ax.plot(t, tr.x[:, i], **_ACTUAL)
         ax.plot(t, tr.xh[:, i], **({**_ESTIMATE, "ls": ":"} if same_order else _ESTIMATE))
-        ax.set_title(names[i], fontsize=10)
+        ax.set_title(_unit(names[i], units[i]), fontsize=10)
         ax.set_xlabel("t (s)")
         ax.grid(alpha=0.3)
         _mark_divergence(ax, tr)
@@ -102,20 +112,21 @@ def plot_trajectory(tr, title=None):
     ax.plot(t, tr.y_desired, color="black", lw=1.6, ls="--", label="desired $C x_d$")
     ax.plot(t, tr.y, color="tab:blue", lw=1.2, label="plant output $y$")
     ax.plot(t, tr.y_estimate, color="tab:orange", lw=1.0, ls=":", label=r"estimate $C\hat{x}$")
-    ax.set_title("output", fontsize=10)
+    ax.set_title(_unit(getattr(m, "output_name", None) or "output", getattr(m, "output_unit", None)), fontsize=10)
     ax.set_xlabel("t (s)")
     ax.legend(fontsize=8, loc="best")
     ax.grid(alpha=0.3)
     _mark_divergence(ax, tr)
     ax = fig.add_subplot(low[1])
     ax.plot(t, tr.y - tr.y_desired, color="tab:red", lw=1.0)
-    ax.set_title("output error $e = y - C x_d$", fontsize=10)
+    ax.set_title(_unit("output error $e = y - C x_d$", getattr(m, "output_unit", None)), fontsize=10)
     ax.set_xlabel("t (s)")
     ax.grid(alpha=0.3)
     _mark_divergence(ax, tr)
     ax = fig.add_subplot(low[2])
     ax.plot(t, tr.u, color="tab:green", lw=1.0)
-    ax.set_title("control input u", fontsize=10)
+    ax.set_title(_unit(f"control input {getattr(m, 'input_name', None) or 'u'}", getattr(m, "input_unit", None)),
+                 fontsize=10)
     ax.set_xlabel("t (s)")
     ax.grid(alpha=0.3)
     _mark_divergence(ax, tr)
@@ -162,7 +173,7 @@ def beam_frequency_response(f_hz, *, damping="printed"):
     return 20 * np.log10(np.abs(g))
 
 
-def plot_beam_frequency_response(f_hz=None, *, title=None):
+def plot_beam_frequency_response(f_hz=None, *, title=None, ax=None):
     """Figure 4.1: the continuous beam's magnitude ``|C (j w I - A_c)^-1 B_c|`` in dB against frequency in Hz.
 
     Both damping signs are drawn (they differ only within a few hundredths of a hertz of the resonance); the
@@ -173,10 +184,13 @@ def plot_beam_frequency_response(f_hz=None, *, title=None):
     f_hz : array_like, optional
         Frequencies in Hz (default: 0.1 to 100 Hz, log spaced, dense near the resonance).
     title : str, optional
+    ax : matplotlib.axes.Axes, optional
+        Draw into these axes (default: a new figure's).
 
     Returns
     -------
     matplotlib.figure.Figure
+        The figure of ``ax`` when given.
     """
     p = models.BEAM_PARAMETERS
     if f_hz is None:
@@ -185,8 +199,11 @@ def plot_beam_frequency_response(f_hz=None, *, title=None):
             np.linspace(p["f_rp"] - 0.3, p["f_rz"] + 0.3, 4000),
         ]))
     f = np.asarray(f_hz, dtype=float)
-    fig = figure(figsize=(8, 4.5), layout="constrained")
-    ax = fig.add_subplot()
+    if ax is None:
+        fig = figure(figsize=(8, 4.5), layout="constrained")
+        ax = fig.add_subplot()
+    else:
+        fig = ax.figure
     mag = beam_frequency_response(f, damping="printed")
     ax.semilogx(f, mag, color="tab:blue", lw=1.4, label="printed damping sign (+2ζω)")
     ax.semilogx(f, beam_frequency_response(f, damping="physical"), color="tab:orange", lw=1.0, ls="--",

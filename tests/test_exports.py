@@ -1,0 +1,132 @@
+"""Results out: trajectories and sweeps to pandas, xarray and CSV; short reprs; plots into given axes."""
+
+import numpy as np
+import pytest
+
+import obdsmc
+
+pd = pytest.importorskip("pandas")
+BEAM_OBSERVER = [0.744 + 0.667j, 0.744 - 0.667j, 0.985 + 0.015j, 0.985 - 0.015j]
+REDUCED_OBSERVER = [0.506 + 0.739j, 0.506 - 0.739j]
+
+
+@pytest.fixture(scope="module")
+def named():
+    """The reduced beam with names and units, as a user would give them."""
+    m = obdsmc.models.reduced_beam()
+    m = obdsmc.Model(m.A, m.B, m.C, m.Ts, name="servo", state_names=["speed", "angle"], state_units=["rad/s", "rad"],
+                     input_name="voltage", input_unit="V", output_name="angle", output_unit="rad")
+    return obdsmc.Controller(m, obdsmc.lqsmc(m, np.diag([5.0, 100])), obdsmc.observer_gain(m, REDUCED_OBSERVER),
+                             0.25, 1.0)
+
+
+@pytest.fixture(scope="module")
+def run(named):
+    return obdsmc.simulate(named, obdsmc.xd_lqr(named.model, 100), observer_delay=1, noise=0.01, seed=3)
+
+
+def test_trajectory_to_pandas(run):
+    df = run.to_pandas()
+    assert len(df) == 100 and df.index.name == "k" and list(df.index) == list(range(100))
+    assert list(df.columns) == ["t", "y", "y_desired", "y_estimate", "e", "u", "s", "x[speed]", "x[angle]",
+                                "xh[speed]", "xh[angle]", "xd[speed]", "xd[angle]"]
+    assert np.array_equal(df["u"], run.u) and np.array_equal(df["x[angle]"], run.x[:, 1])
+    assert np.array_equal(df["e"], run.y - run.y_desired) and np.array_equal(df["xd[speed]"], run.xd[:, 0])
+    assert df.attrs["units"]["u"] == "V" and df.attrs["units"]["x[speed]"] == "rad/s" and df.attrs["units"]["t"] == "s"
+
+
+def test_trajectory_without_names_uses_numbered_columns():
+    m = obdsmc.models.reduced_beam()
+    ctl = obdsmc.Controller(m, obdsmc.lqsmc(m, np.diag([5.0, 100])), obdsmc.observer_gain(m, REDUCED_OBSERVER),
+                            0.25, 1.0)
+    df = obdsmc.simulate(ctl, obdsmc.xd_lqr(m, 20)).to_pandas()
+    assert list(df.columns)[7:] == ["x1", "x2", "xh1", "xh2", "xd1", "xd2"]
+
+
+def test_trajectory_to_csv_reads_back_exactly(run, tmp_path):
+    path = tmp_path / "run.csv"
+    run.to_csv(path)
+    back = pd.read_csv(path, index_col="k")
+    df = run.to_pandas()
+    assert list(back.columns) == list(df.columns)
+    assert np.array_equal(back.to_numpy(), df.to_numpy())
+
+
+def test_trajectory_to_xarray(run):
+    xr = pytest.importorskip("xarray")
+    ds = run.to_xarray()
+    assert isinstance(ds, xr.Dataset) and ds["x"].dims == ("t", "plant_state") and ds["xh"].dims == ("t", "state")
+    assert list(ds["state"].values) == ["speed", "angle"] and ds["u"].attrs["units"] == "V"
+    assert np.array_equal(ds["t"].values, run.t) and np.array_equal(ds["k"].values, np.arange(100))
+    assert np.array_equal(ds["xd"].sel(state="angle").values, run.xd[:, 1]) and ds.attrs["diverged_at"] == -1
+
+
+def test_sweep_to_pandas_puts_the_values_in_columns(named):
+    xd = obdsmc.xd_lqr(named.model, 60)
+    res = obdsmc.sweep(named, xd, grid={"Q": [[5.0, 100], [1, 2]], "K": [0.1, 0.3], "observer_delay": [0, 1]},
+                       metrics=["ise"])
+    df = res.to_pandas()
+    assert list(df.columns) == ["Q", "Q[0,0]", "Q[1,1]", "G[0]", "G[1]", "K", "observer_delay", "ise", "diverged",
+                                "diverged_at", "failed"]
+    assert df["Q"].tolist() == [0] * 4 + [1] * 4 and df["Q[1,1]"].tolist() == [100.0] * 4 + [2.0] * 4
+    assert np.array_equal(df[["G[0]", "G[1]"]].to_numpy()[::4], res.surfaces)
+    for i, row in df.iterrows():
+        pt = res.point(i)
+        assert row["K"] == pt["K"] and row["observer_delay"] == pt["observer_delay"]
+        assert [row["Q[0,0]"], row["Q[1,1]"]] == list(pt["Q"]) and [row["G[0]"], row["G[1]"]] == list(pt["G"])
+    full = obdsmc.sweep(named, xd, grid={"Q": [[[5.0, 1], [1, 100]]]}, metrics=["ise"]).to_pandas()
+    assert [c for c in full.columns if c.startswith("Q[")] == ["Q[0,0]", "Q[0,1]", "Q[1,0]", "Q[1,1]"]
+    poles = obdsmc.sweep(named, xd, grid={"poles": [[0.5], [0.7]]}, metrics=["ise"]).to_pandas()
+    assert poles["poles[0]"].tolist() == [0.5 + 0j, 0.7 + 0j] and "G[1]" in poles
+    other = obdsmc.Model(named.model.A, 1.1 * named.model.B, named.model.C, named.model.Ts, name="heavier")
+    plants = obdsmc.sweep(named, xd, grid={"plant": [named.model, other]}, metrics=["ise"]).to_pandas()
+    assert plants["plant_name"].tolist() == ["servo", "heavier"] and plants["plant"].tolist() == [0, 1]
+
+
+def test_sweep_to_csv_is_to_pandas(named, tmp_path):
+    xd = obdsmc.xd_lqr(named.model, 60)
+    other = obdsmc.Model(named.model.A, 1.1 * named.model.B, named.model.C, named.model.Ts, name="a, quoted \"one\"")
+    res = obdsmc.sweep(named, xd, grid={"G": [[47.9, 214.0], [1.0, 2.0]], "plant": [named.model, other],
+                                        "phi": [0.5, 1.0], "seed": [1, 2]},
+                       metrics=["ise", "settling_time"], noise=0.01)
+    path = tmp_path / "sweep.csv"
+    res.to_csv(path)
+    back = pd.read_csv(path)
+    df = res.to_pandas()
+    assert list(back.columns) == list(df.columns) and len(back) == len(res) == 16
+    for c in df.columns:
+        if df[c].dtype == bool:
+            assert back[c].tolist() == df[c].astype(int).tolist(), c
+        elif df[c].dtype.kind == "f":
+            assert np.array_equal(back[c].to_numpy(), df[c].to_numpy(), equal_nan=True), c
+        else:
+            assert back[c].tolist() == df[c].tolist(), c
+
+
+def test_reprs_are_short(named, run):
+    m = obdsmc.models.flexible_beam()
+    H = obdsmc.observer_gain(m, BEAM_OBSERVER)
+    robust = obdsmc.robust_lqsmc(m, H, observer_delay=1, samples=200, rounds=2, seed=1)
+    ctl = robust.controller
+    objects = [robust, run, obdsmc.stability(ctl, observer_delay=1), obdsmc.delay_margin(ctl),
+               obdsmc.loop_matrix(ctl, observer_delay=3), obdsmc.canonical_form(m), ctl.report(),
+               obdsmc.sweep(named, obdsmc.xd_lqr(named.model, 20), grid={"K": np.linspace(0, 1, 500)}, metrics="ise")]
+    for obj in objects:
+        text = repr(obj)
+        assert len(text) < 300 and "\n" not in text, text
+        assert text.startswith(type(obj).__name__ + "(")
+    assert "400 candidates" in repr(robust) and "stable" in repr(robust)
+
+
+def test_plots_draw_into_given_axes(run):
+    pytest.importorskip("matplotlib")
+    from matplotlib.figure import Figure
+
+    fig = Figure()
+    left, right = fig.subfigures(1, 2)
+    assert run.plot(fig=left) is left
+    assert any("(rad/s)" in ax.get_title() for ax in left.axes)
+    assert any(ax.get_title() == "control input voltage (V)" for ax in left.axes)
+    ax = right.add_subplot()
+    assert obdsmc.plots.plot_beam_frequency_response(ax=ax) is right
+    assert ax.get_xlabel() == "frequency (Hz)"
