@@ -288,7 +288,9 @@ impl<'a, 'py> FromPyObject<'a, 'py> for Scenario {
             .cast::<PyDict>()
             .map_err(|_| PyTypeError::new_err(format!("scenario: must be a dict, got {}", type_name(&obj))))?;
         for key in dict.keys() {
-            let known = key.extract::<&str>().is_ok_and(|k| KEYS.contains(&k));
+            // `String`, not `&str`: borrowing a str's UTF-8 needs PyUnicode_AsUTF8AndSize, outside the limited
+            // API (abi3) before Python 3.10.
+            let known = key.extract::<String>().is_ok_and(|k| KEYS.contains(&k.as_str()));
             if !known {
                 return Err(ParameterError::new_err(format!(
                     "scenario: unknown key {}",
