@@ -229,3 +229,18 @@ def test_c2d_bad_arguments(beam):
         obdsmc.c2d(beam.Ac, beam.Bc)
     with pytest.raises(obdsmc.ParameterError, match="^Dc: the impulse-invariant"):
         obdsmc.c2d((beam.Ac, beam.Bc, beam.C, 1.0), 0.02, method="impulse")
+
+
+def test_a_python_control_users_script_runs_without_raw_arrays():
+    """The issue's 'done when': their StateSpace, c2d, a sinusoidal reference, results to pandas (the README's
+    example)."""
+    pytest.importorskip("pandas")
+    servo = control.ss([[0, 1], [0, -2]], [[0], [5]], [[1, 0]], 0, states=["angle", "speed"], name="servo")
+    for sysd in (control.c2d(servo, 0.01), obdsmc.c2d(servo, 0.01)):
+        ctl = obdsmc.Controller(sysd, obdsmc.lqsmc(sysd, np.eye(2)), obdsmc.observer_gain(sysd, [0.6, 0.7]), 0.25,
+                                1.0)
+        r = np.sin(2 * np.pi * 0.5 * np.arange(1001) * 0.01)
+        df = obdsmc.simulate(ctl, obdsmc.xd_from_reference(sysd, r)).to_pandas()
+        assert "x[angle]" in df and df["e"].abs().max() < 1e-12
+        # The preview generator's error with the default (1 s settling) weight, away from the ends: 0.10.
+        assert np.max(np.abs(df["y_desired"] - r[:-1])[100:-100]) < 0.11
