@@ -7,7 +7,11 @@
 //! Householder reflections (a similarity, so the polynomial is unchanged) and running the Hyman / La Budde
 //! recurrence on `H` (Wilkinson, *The Algebraic Eigenvalue Problem*, §7.11): with `p₀ = 1`,
 //!
-//! $$p_i(λ) = (λ - h_{ii}) p_{i-1}(λ) - \sum_{m=1}^{i-1} h_{i-m,i} \Big(\prod_{j=i-m+1}^{i} h_{j,j-1}\Big) p_{i-m-1}(λ).$$
+//! ```text
+//!                                  i−1               i
+//! p_i(λ) = (λ − h_ii) p_{i−1}(λ) −  Σ   h_{i−m,i} (  ∏       h_{j,j−1} ) p_{i−m−1}(λ).
+//!                                  m=1           j=i−m+1
+//! ```
 //!
 //! This costs O(n³), needs no eigenvalue iteration, and is exact for companion and triangular matrices.
 

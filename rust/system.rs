@@ -1,5 +1,5 @@
 //! The domain types every part of the loop shares: the design (Chapter 3's output), the true plant, and the
-//! loop's options. They are plain data; [`crate::sim::Scenario`] validates them together.
+//! loop's options. They are plain data; [`crate::Scenario`] validates them together.
 
 use nalgebra::{DMatrix, DVector};
 

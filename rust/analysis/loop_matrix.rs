@@ -3,12 +3,16 @@
 //! In regulation (`x_d = 0`) and inside the boundary layer (`|s| ≤ φ`, so `sat(s/φ) = s/φ`), the law (3.3)
 //! is linear in the estimate: with `γ = 1 - K/φ`,
 //!
-//! $$u(k) = L\,\hat x(k), \qquad L = \frac{G(γ I - A)}{G B}.$$
+//! ```text
+//! u(k) = L x̂(k),    L = G (γ I − A) / (G B).
+//! ```
 //!
 //! With an observer-input delay of `d` samples and a plant-input delay of `d_in`, the loop of
 //! [`crate::sim::step`] is then `ζ(k+1) = M ζ(k)` for the augmented state
 //!
-//! $$ζ(k) = \big[\,x(k);\ \hat x(k);\ u(k-1), …, u(k-D_u);\ y(k-1), …, y(k-d)\,\big], \qquad D_u = \max(d, d_{in}),$$
+//! ```text
+//! ζ(k) = [x(k); x̂(k); u(k−1), …, u(k−D_u); y(k−1), …, y(k−d)],    D_u = max(d, d_in),
+//! ```
 //!
 //! (plant state, estimate after the observer update, then the delay lines, newest first), where
 //!

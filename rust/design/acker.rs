@@ -3,7 +3,9 @@
 //! For a controllable pair `(A, b)` and a desired characteristic polynomial `p(λ) = ∏(λ - pᵢ)`, the unique
 //! gain `k` (a row vector) with `eig(A - b k) = {pᵢ}` is (Ackermann 1972; Kailath, *Linear Systems*, §3.2)
 //!
-//! $$k = e_n^{\mathsf T}\, \mathcal{C}^{-1} p(A), \qquad \mathcal{C} = [\,b,\; A b,\; …,\; A^{n-1} b\,].$$
+//! ```text
+//! k = e_nᵀ 𝒞⁻¹ p(A),    𝒞 = [b, A b, …, Aⁿ⁻¹ b].
+//! ```
 //!
 //! `e_nᵀ 𝒞⁻¹` is found by one LU solve `𝒞ᵀ v = e_n`, and `vᵀ p(A)` by Horner's rule on row vectors, so neither
 //! the inverse nor the matrix `p(A)` is formed. Sign convention: `u = -k x`, closed loop `A - b k`.

@@ -2,8 +2,11 @@
 //!
 //! For `ẋ = A_c x + B_c u` with `u` held constant over each sampling period `T_s`,
 //!
-//! $$\exp\!\Big(\begin{bmatrix} A_c & B_c \\ 0 & 0 \end{bmatrix} T_s\Big) = \begin{bmatrix} Φ & Γ \\ 0 & I \end{bmatrix},
-//!   \qquad Φ = e^{A_c T_s},\quad Γ = \int_0^{T_s} e^{A_c τ} dτ\, B_c$$
+//! ```text
+//!     ⎛⎡A_c  B_c⎤    ⎞   ⎡Φ  Γ⎤
+//! exp ⎜⎣ 0    0 ⎦ T_s⎟ = ⎣0  I⎦ ,    Φ = e^(A_c T_s),   Γ = ∫₀^T_s e^(A_c τ) dτ B_c
+//!     ⎝              ⎠
+//! ```
 //!
 //! (Van Loan, *Computing integrals involving the matrix exponential*, IEEE TAC 23, 1978). The exponential is
 //! nalgebra's scaling-and-squaring Padé approximant (Higham, SIAM J. Matrix Anal. Appl. 26, 2005).

@@ -3,13 +3,17 @@
 //! For a controllable single-input pair `(A, b)` with characteristic polynomial
 //! `λⁿ + a_{n-1} λ^{n-1} + … + a₀`, the transform `T` satisfies
 //!
-//! $$T^{-1} b = e_n, \qquad T^{-1} A T = A_w = \begin{bmatrix} 0 & I_{n-1} \\ -a_0 & -a_1 \;\cdots\; -a_{n-1} \end{bmatrix}
-//!   = \begin{bmatrix} A_{11} & A_{12} \\ A_{21} & A_{22} \end{bmatrix},$$
+//! ```text
+//!                            ⎡  0        I_{n−1}        ⎤   ⎡A₁₁  A₁₂⎤
+//! T⁻¹ b = e_n,   T⁻¹ A T = A_w = ⎣ −a₀   −a₁  ⋯  −a_{n−1} ⎦ = ⎣A₂₁  A₂₂⎦ ,
+//! ```
 //!
 //! the companion matrix the appendix routines build as `Aw` (`T = ctrb(A,B) * inv(ctrb(Aw,Bw))`). Here `T` is
 //! formed column by column from `A T = T A_w`, `T e_n = b`:
 //!
-//! $$t_n = b, \qquad t_{j-1} = A t_j + a_{j-1} b \quad (j = n, …, 2),$$
+//! ```text
+//! t_n = b,    t_{j−1} = A t_j + a_{j−1} b    (j = n, …, 2),
+//! ```
 //!
 //! which is `ctrb(A,B) · ctrb(Aw,Bw)⁻¹` without forming either inverse. Row vectors are mapped back to the
 //! original coordinates, `G = [F | 1] T⁻¹`, by an LU solve with `Tᵀ`.

@@ -1,7 +1,9 @@
 //! The equivalent matrices of Sections 3.3–3.4, Theorem 1, and Conditions 1 and 2.
 //!
-//! $$A_s = \Big(I - \frac{B G}{G B}\Big) A \quad (3.11), \qquad
-//!   A_{eq} = A - \frac{B G}{G B}(A - γ I) = A_s + γ \frac{B G}{G B} \quad (3.12), \qquad γ = 1 - K/φ.$$
+//! ```text
+//! A_s  = (I − B G / (G B)) A                                  (3.11)
+//! A_eq = A − B G (A − γ I) / (G B) = A_s + γ B G / (G B)      (3.12),    γ = 1 − K/φ.
+//! ```
 //!
 //! `A_s` governs the tracking error during sliding (`s = 0`); `A_eq` governs it inside the boundary layer
 //! (`|s| ≤ φ`), where the control law (3.3) is linear. **Theorem 1**: `A_s` has a zero eigenvalue, and

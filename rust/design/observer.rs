@@ -1,6 +1,8 @@
 //! Observer gains for the prediction observer (3.2):
 //!
-//! $$\hat x(k) = (A - H C)\hat x(k-1) + B u(k-1) + H y(k-1).$$
+//! ```text
+//! x̂(k) = (A − H C) x̂(k−1) + B u(k−1) + H y(k−1).
+//! ```
 //!
 //! - **Pole placement** on the dual pair: `eig(A - H C) = eig(Aᵀ - Cᵀ Hᵀ)`, so `Hᵀ = acker(Aᵀ, Cᵀ, poles)`.
 //! - **Steady-state Kalman gain** in the same (one-step prediction) form. For
@@ -8,7 +10,7 @@
 //!   error covariance `P` solves the filter Riccati equation, the dual of the control one,
 //!   `P = A P Aᵀ - A P Cᵀ (C P Cᵀ + R_n)⁻¹ C P Aᵀ + Q_n`, and
 //!
-//!   $$H = A P C^{\mathsf T} (C P C^{\mathsf T} + R_n)^{-1}.$$
+//!   `H = A P Cᵀ (C P Cᵀ + R_n)⁻¹`.
 //!
 //!   (MATLAB's `dlqe` returns the *filter* gain `M = P Cᵀ (C P Cᵀ + R_n)⁻¹`, so `H = A M`; python-control's
 //!   `dlqe` returns the prediction gain `H` itself.) `A - H C` is then stable when `(A, C)` is detectable and `(A, Q_n)` has no

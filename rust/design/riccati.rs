@@ -1,6 +1,8 @@
 //! The discrete algebraic Riccati equation and the discrete LQ regulator.
 //!
-//! $$P = A^{\mathsf T} P A - A^{\mathsf T} P B (R + B^{\mathsf T} P B)^{-1} B^{\mathsf T} P A + Q,$$
+//! ```text
+//! P = Aᵀ P A − Aᵀ P B (R + Bᵀ P B)⁻¹ Bᵀ P A + Q,
+//! ```
 //!
 //! solved for the *stabilising* `P` (every eigenvalue of `A - B K` inside the unit circle), with
 //! `K = (R + BᵀPB)⁻¹ BᵀPA` and `u = -K x` (MATLAB's `dlqr` convention).
@@ -9,8 +11,10 @@
 //! algorithms for periodic discrete-time algebraic Riccati equations*, Int. J. Control 77, 2004; Lin & Xu,
 //! SIAM J. Matrix Anal. Appl. 28, 2006): with `A₀ = A`, `G₀ = B R⁻¹ Bᵀ`, `H₀ = Q`,
 //!
-//! $$W_k = I + G_k H_k,\quad A_{k+1} = A_k W_k^{-1} A_k,\quad G_{k+1} = G_k + A_k W_k^{-1} G_k A_k^{\mathsf T},\quad
-//!   H_{k+1} = H_k + A_k^{\mathsf T} H_k W_k^{-1} A_k,$$
+//! ```text
+//! W_k = I + G_k H_k,   A_{k+1} = A_k W_k⁻¹ A_k,   G_{k+1} = G_k + A_k W_k⁻¹ G_k A_kᵀ,
+//! H_{k+1} = H_k + A_kᵀ H_k W_k⁻¹ A_k,
+//! ```
 //!
 //! `H_k → P` quadratically, and `A_k → 0` like `(A - BK)^{2^k}`: a vanishing `A_k` certifies that the limit is the
 //! stabilising solution. It needs only small LU solves, which suits the millions of 3x3 and 4x4 problems a sweep

@@ -3,7 +3,9 @@
 //! Both work in the controller-canonical coordinates `x = T w` of [`CanonicalForm`], where the sliding motion
 //! `s = G T w = 0` of the first `n-1` states is the state-feedback system
 //!
-//! $$w_1(k+1) = A_{11} w_1(k) + A_{12} w_2(k), \qquad w_2 = -F w_1,$$
+//! ```text
+//! w₁(k+1) = A₁₁ w₁(k) + A₁₂ w₂(k),    w₂ = −F w₁,
+//! ```
 //!
 //! with the normalisation `G T = [F | 1]`, so `G = [F | 1] T⁻¹`. By Theorem 1 the eigenvalues of `A₁₁ - A₁₂F`
 //! are those of `A_s` (3.11) other than its zero, and `A_eq` (3.12) adds `γ = 1 - K/φ`.
@@ -84,7 +86,7 @@ pub fn lqsmc(a: &DMatrix<f64>, b: &DVector<f64>, q: &DMatrix<f64>) -> Result<DVe
 /// `lqsmc` on a computed canonical form and a validated, symmetric `Q`.
 ///
 /// Orders 2 to 9 (reduced problems of order 1 to 8) run on stack-allocated fixed-size matrices, the rest on
-/// heap matrices; both are [`lqsmc_generic`], the same arithmetic.
+/// heap matrices; both are `lqsmc_generic`, the same arithmetic.
 pub fn lqsmc_canonical(cf: &CanonicalForm, q: &DMatrix<f64>) -> Result<DVector<f64>> {
     macro_rules! fixed {
         ($(($n:literal, $m:literal)),*) => {

@@ -1,7 +1,7 @@
 //! Many simulations side by side: the one step of [`crate::sim::step`] run on SIMD vectors of simulations.
 //!
-//! A sweep hands the kernel [`LANES`] points at a time (a [`Batch`]); the kernel runs them as groups of
-//! [`Lanes::W`] lanes — one AVX-512 vector of 8, one AVX2 vector of 4, or one `f64` at a time on the baseline
+//! A sweep hands the kernel [`LANES`] points at a time (a `Batch`); the kernel runs them as groups of
+//! `W` lanes — one AVX-512 vector of 8, one AVX2 vector of 4, or one `f64` at a time on the baseline
 //! target — with the state of a group in registers for the whole run: model and plant orders up to 8 (and the
 //! (2, 4) pair of the thesis's reduced design) are fixed at compile time, other orders run the same code with
 //! run-time sizes. The kernel is compiled for each vector unit and the widest the CPU has is picked at run time
@@ -13,13 +13,13 @@
 //! `T = (1 - 10⁻⁶) min(bound², f64::MAX)` has every entry within the bound and every value finite at every
 //! sample (the sum of non-negative terms is at least each term, and a NaN or ∞ makes it fail), so it did not
 //! diverge. A group with any other lane is run again from the start with the exact per-sample test of
-//! [`crate::sim::step::ok_mask`]; the arithmetic is the same, so its results are the same bits, and
+//! `ok_mask` of [`crate::sim::step`]; the arithmetic is the same, so its results are the same bits, and
 //! `diverged_at` is exact. A group whose every lane has failed the sum stops early (tested every 32 samples).
 //!
-//! **Metrics, blocked.** The step loop stores `y`, `u`, `s` of 32 samples; [`Acc::push`] then adds them one
+//! **Metrics, blocked.** The step loop stores `y`, `u`, `s` of 32 samples; the metrics (`Acc::push`) then adds them one
 //! metric at a time, so the loop carries only the state in registers and tests the metric set once a block.
 //!
-//! **Bit for bit.** Each lane performs exactly the operations of [`crate::sim::step::step`] and the metrics of
+//! **Bit for bit.** Each lane performs exactly the operations of the step of [`crate::sim::step`] and the metrics of
 //! [`crate::sim::metrics`] as `simulate` does on one `f64`; tests compare every vector path with the scalar one.
 //!
 //! The lanes of one batch share the design model, the observer gain, the reference and the delays; each lane has

@@ -19,7 +19,7 @@
 //!
 //! # The arithmetic, fixed
 //!
-//! [`step`] is generic over the lane type ([`Lanes`]: `f64` or a SIMD vector) and every lane performs the same
+//! The step is generic over the lane type (`Lanes`: `f64` or a SIMD vector) and every lane performs the same
 //! IEEE operations in the same order, so a sweep point and its `simulate` run agree bit for bit. With
 //! `fma(a, b, c) = a·b + c` rounded once and `dot(a, x) = fma(a_{n-1}, x_{n-1}, … fma(a_1, x_1, a_0 x_0))`:
 //!

@@ -12,8 +12,8 @@
 //! batched kernel ([`crate::sim::kernel`]) together, [`LANES`] at a time.
 
 //!
-//! The module is in three parts: [`grid`] (axes, zipped groups, a point's parameters), [`plan`] (the base scenario
-//! validated once, surfaces and plants prepared: [`Plan::new`]) and [`run`] (any range of points, in parallel).
+//! The module is in three parts: `grid` (axes, zipped groups, a point's parameters), `plan` (the base scenario
+//! validated once, surfaces and plants prepared: [`Plan::new`]) and `run` (any range of points, in parallel).
 
 mod grid;
 mod plan;

@@ -107,7 +107,7 @@ impl Plan {
     /// `G (I - A)` and `G B`.
     ///
     /// A surface that is not finite or has `G B = 0` is not an error: the points that use it are reported
-    /// [`FAILED`] (see [`Plan::failures`]).
+    /// [`super::FAILED`] (see [`Plan::failures`]).
     ///
     /// # Errors
     /// Bad shapes and values of the base (as [`crate::Loop::new`] and [`crate::simulate`] report them); a group
