@@ -15,6 +15,7 @@ pub mod design;
 pub mod eig;
 pub mod error;
 pub mod poly;
+pub mod rng;
 pub mod sim;
 pub mod system;
 pub mod validate;

@@ -14,10 +14,11 @@
 use nalgebra::{Complex, DMatrix, DVector};
 
 use crate::analysis::loop_matrix::{loop_matrix, MAX_LOOP_DELAY};
-use crate::design::surface;
+use crate::design::canonical::CanonicalForm;
+use crate::design::{riccati, surface};
 use crate::eig;
 use crate::error::{Error, Result};
-use crate::sim::noise::Gaussian;
+use crate::rng::Gaussian;
 use crate::sim::step::{Design, Loop, Options, Plant};
 
 /// The most candidates one search evaluates (`samples × rounds`).
@@ -67,18 +68,26 @@ pub struct Candidate {
     pub g: Vec<f64>,
 }
 
-fn surface_of(p: &Problem<'_>, theta: &[f64]) -> Result<DVector<f64>> {
+/// The stream of the search's generator (the loop's signals use 1 and 2).
+const SEARCH_STREAM: u64 = 7;
+
+/// The candidate's surface, from the model's canonical form `cf` (computed once per search): the same
+/// arithmetic, and bits, as `lqsmc` / `place_g` on the model.
+fn surface_of(p: &Problem<'_>, cf: &CanonicalForm, theta: &[f64]) -> Result<DVector<f64>> {
     let n = p.design.a.nrows();
-    match p.family {
+    let g = match p.family {
         Family::Lqsmc => {
             let q = DMatrix::from_diagonal(&DVector::from_iterator(n, theta[..n].iter().map(|l| 10f64.powf(*l))));
-            surface::lqsmc(&p.design.a, &p.design.b, &q)
+            let q = riccati::weight("Q", &q, n, "the order of A", riccati::Definiteness::Semidefinite)?;
+            surface::lqsmc_canonical(cf, &q)?
         }
         Family::PlaceG => {
             let poles: Vec<Complex<f64>> = theta[..n - 1].iter().map(|r| Complex::new(*r, 0.0)).collect();
-            surface::place_g(&p.design.a, &p.design.b, &poles)
+            surface::place_g_canonical(cf, &crate::poly::from_roots("poles", &poles)?)?
         }
-    }
+    };
+    crate::validate::finite_output("the surface G", g.iter())?;
+    Ok(g)
 }
 
 /// ISE of `y - C x_d` over a simulated run, or infinity if it diverges.
@@ -113,7 +122,7 @@ fn tracking_cost(d: &Design, p: &Plant, od: usize, id: usize, xd: &[f64]) -> f64
 }
 
 /// Evaluates one parameter vector.
-pub fn evaluate(p: &Problem<'_>, theta: &[f64]) -> Candidate {
+pub fn evaluate(p: &Problem<'_>, cf: &CanonicalForm, theta: &[f64]) -> Candidate {
     let gamma = theta[theta.len() - 1];
     let fail = Candidate {
         params: theta.to_vec(),
@@ -121,7 +130,7 @@ pub fn evaluate(p: &Problem<'_>, theta: &[f64]) -> Candidate {
         cost: f64::INFINITY,
         g: Vec::new(),
     };
-    let Ok(g) = surface_of(p, theta) else {
+    let Ok(g) = surface_of(p, cf, theta) else {
         return fail;
     };
     let d = Design {
@@ -221,7 +230,8 @@ pub fn search(p: &Problem<'_>, samples: usize, rounds: usize, seed: u64) -> Resu
     if let Some(xd) = p.xd {
         crate::validate::desired_states(xd, n)?;
     }
-    let mut rng = Gaussian::new(seed, 7);
+    let cf = CanonicalForm::new(&p.design.a, &p.design.b)?;
+    let mut rng = Gaussian::new(seed, SEARCH_STREAM);
     let mut all: Vec<Candidate> = Vec::with_capacity(samples * rounds);
     let mut mean: Vec<f64> = p.bounds.iter().map(|(lo, hi)| 0.5 * (lo + hi)).collect();
     let mut sd: Vec<f64> = p.bounds.iter().map(|(lo, hi)| (hi - lo) / 2.0).collect();
@@ -237,7 +247,7 @@ pub fn search(p: &Problem<'_>, samples: usize, rounds: usize, seed: u64) -> Resu
                     }
                 })
                 .collect();
-            all.push(evaluate(p, &theta));
+            all.push(evaluate(p, &cf, &theta));
         }
         // Refit to the elite of everything so far.
         let idx = ranked(&all);
