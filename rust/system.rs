@@ -50,6 +50,7 @@ impl Design {
         }
         validate::boundary_layer("phi", self.phi)?;
         validate::sliding_gain("K", self.k)?;
+        validate::gamma(self.k, self.phi)?;
         Ok(n)
     }
 }

@@ -198,6 +198,9 @@ pub const SURFACE_TOL: f64 = 1e-12;
 pub const MAX_DELAY: usize = 100_000;
 
 /// `G B` of a surface, refused when it is zero to working precision or not finite.
+///
+/// The test `|G B| > tol ‖G‖ ‖B‖` is made on `G` and `B` scaled by their largest entries, so that a surface
+/// whose norms overflow is not called "zero"; a `G B` that overflows is refused as bad scaling.
 pub fn surface_gb(g: &[f64], b: &[f64]) -> Result<f64> {
     if let Some(i) = g.iter().position(|v| !v.is_finite()) {
         return Err(Error::NonFinite {
@@ -208,8 +211,20 @@ pub fn surface_gb(g: &[f64], b: &[f64]) -> Result<f64> {
         });
     }
     let gb = crate::sim::step::dot(g, b);
+    if !gb.is_finite() {
+        return Err(Error::Numerical {
+            detail: format!(
+                "G B overflows ({gb}): the surface and the model's B are badly scaled; rescale the states or the input"
+            ),
+        });
+    }
+    let top = |v: &[f64]| v.iter().fold(0.0f64, |m, x| m.max(x.abs()));
+    let (sg, sb) = (top(g), top(b));
+    let scaled = |v: &[f64], s: f64| -> Vec<f64> { v.iter().map(|x| if s > 0.0 { x / s } else { 0.0 }).collect() };
+    let (gs, bs) = (scaled(g, sg), scaled(b, sb));
     let norm = |v: &[f64]| v.iter().map(|x| x * x).sum::<f64>().sqrt();
-    if !(gb.abs() > SURFACE_TOL * norm(g) * norm(b)) {
+    let gbs = crate::sim::step::dot(&gs, &bs);
+    if !(gbs.abs() > SURFACE_TOL * norm(&gs) * norm(&bs)) {
         return Err(Error::Surface {
             detail: format!(
                 "G B = {gb:.6e} is zero to working precision (|G B| / (‖G‖ ‖B‖) <= {SURFACE_TOL:.0e}); the \
@@ -218,6 +233,20 @@ pub fn surface_gb(g: &[f64], b: &[f64]) -> Result<f64> {
         });
     }
     Ok(gb)
+}
+
+/// `γ = 1 - K/φ` (Theorem 1's eigenvalue), refused when `K/φ` overflows (bad scaling, named `K`).
+pub fn gamma(k: f64, phi: f64) -> Result<f64> {
+    let gamma = 1.0 - k / phi;
+    if !gamma.is_finite() {
+        return Err(Error::parameter(
+            "K",
+            format!(
+                "K / phi = {k:e} / {phi:e} overflows, so gamma = 1 - K/phi is not finite; the gains are badly scaled"
+            ),
+        ));
+    }
+    Ok(gamma)
 }
 
 /// A sliding gain `K ≥ 0`, finite.
@@ -385,5 +414,27 @@ mod tests {
             .unwrap_err()
             .to_string()
             .contains("square"));
+    }
+
+    #[test]
+    fn surface_check_scales_before_it_tests() {
+        // ‖G‖² ‖B‖² overflows (the unscaled test squares them), G B does not: a good surface, not "zero".
+        let (g, b) = ([1e200, 1e200], [1e100, -0.5e100]);
+        assert_eq!(surface_gb(&g, &b).unwrap(), 5e299);
+        let (g, b) = ([1e200, 0.0], [1e-250, 1e-250]);
+        assert_eq!(surface_gb(&g, &b).unwrap(), 1e-50);
+        let (g, b) = ([1e300, 1e300], [1e300, 0.0]);
+        let e = surface_gb(&g, &b).unwrap_err().to_string();
+        assert!(e.contains("badly scaled"), "{e}");
+        let e = surface_gb(&[1.0, -1.0], &[1.0, 1.0]).unwrap_err().to_string();
+        assert!(e.contains("zero to working precision"), "{e}");
+        assert!(surface_gb(&[1e-300, 0.0], &[1e-300, 0.0]).is_ok());
+    }
+
+    #[test]
+    fn gamma_must_be_finite() {
+        assert_eq!(gamma(0.25, 1.0).unwrap(), 0.75);
+        let e = gamma(1e308, 1e-300).unwrap_err().to_string();
+        assert!(e.starts_with("K: K / phi"), "{e}");
     }
 }

@@ -34,7 +34,10 @@ def build(model: Model, *, H, G, K, phi, xd=None, require_xd=True, plant=None, p
     """
     p = true_plant(model, plant)
     if xd is not None or require_xd:
-        xd = np.ascontiguousarray(v.matrix(xd, "xd"))
+        xd = v.matrix(xd, "xd")
+        # A broadcast view takes no memory until it is copied: estimate the copy first.
+        v.allocation(8 * int(np.size(xd)), "xd", f"{np.size(xd):,} desired-state values")
+        xd = np.ascontiguousarray(xd)
         # Kept in Python: the core says "got 3" where this names the shape, and counts values, not rows.
         if xd.shape[1] != model.n:
             raise ShapeError(f"xd: must have one column per state of the design model ({model.n}), got shape "

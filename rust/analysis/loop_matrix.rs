@@ -59,13 +59,8 @@ pub struct LoopMatrix {
 
 /// The linear law inside the layer: `L = G (γ I - A) / (G B)`, as a vector.
 pub fn layer_gain(d: &Design) -> Result<DVector<f64>> {
-    let gb = d.g.dot(&d.b);
-    if !(gb.abs() > crate::design::equivalent::SURFACE_TOL * d.g.norm() * d.b.norm()) {
-        return Err(Error::Surface {
-            detail: format!("G B = {gb:.6e} is zero to working precision"),
-        });
-    }
-    let gamma = 1.0 - d.k / d.phi;
+    let gb = crate::validate::surface_gb(d.g.as_slice(), d.b.as_slice())?;
+    let gamma = crate::validate::gamma(d.k, d.phi)?;
     Ok((&d.g * gamma - d.a.tr_mul(&d.g)) / gb)
 }
 

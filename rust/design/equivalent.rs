@@ -30,8 +30,7 @@ use crate::error::{Error, Result};
 use crate::poly;
 use crate::validate;
 
-/// `|G B| / (‖G‖ ‖B‖)` at or below which the surface is rejected (the law (3.3) divides by `G B`).
-pub const SURFACE_TOL: f64 = 1e-12;
+pub use crate::validate::SURFACE_TOL;
 /// Tolerance of the Theorem 1 check, relative to the size of the characteristic-polynomial coefficients.
 pub const THEOREM1_TOL: f64 = 1e-9;
 
@@ -39,15 +38,7 @@ fn validate_surface(a: &DMatrix<f64>, b: &DVector<f64>, g: &DVector<f64>) -> Res
     let n = validate::square("A", a)?;
     validate::vec_len("B", b, n, "the order of A")?;
     validate::vec_len("G", g, n, "the order of A")?;
-    let gb = g.dot(b);
-    if !(gb.abs() > SURFACE_TOL * g.norm() * b.norm()) {
-        return Err(Error::Surface {
-            detail: format!(
-                "G B = {gb:.6e} is zero to working precision (|G B| / (‖G‖ ‖B‖) <= {SURFACE_TOL:.0e}); the \
-                 control law (3.3) divides by G B"
-            ),
-        });
-    }
+    let gb = validate::surface_gb(g.as_slice(), b.as_slice())?;
     Ok((n, gb))
 }
 
