@@ -220,11 +220,17 @@ pub fn surface_gb(g: &[f64], b: &[f64]) -> Result<f64> {
     }
     let top = |v: &[f64]| v.iter().fold(0.0f64, |m, x| m.max(x.abs()));
     let (sg, sb) = (top(g), top(b));
-    let scaled = |v: &[f64], s: f64| -> Vec<f64> { v.iter().map(|x| if s > 0.0 { x / s } else { 0.0 }).collect() };
-    let (gs, bs) = (scaled(g, sg), scaled(b, sb));
-    let norm = |v: &[f64]| v.iter().map(|x| x * x).sum::<f64>().sqrt();
-    let gbs = crate::sim::step::dot(&gs, &bs);
-    if !(gbs.abs() > SURFACE_TOL * norm(&gs) * norm(&bs)) {
+    // On the scaled vectors (entries at most 1 in magnitude, even for subnormal scales), without allocating: a
+    // sweep checks a million surfaces this way.
+    let (mut gbs, mut gg, mut bb) = (0.0, 0.0, 0.0);
+    for (x, y) in g.iter().zip(b) {
+        let xs = if sg > 0.0 { x / sg } else { 0.0 };
+        let ys = if sb > 0.0 { y / sb } else { 0.0 };
+        gbs += xs * ys;
+        gg += xs * xs;
+        bb += ys * ys;
+    }
+    if !(gbs.abs() > SURFACE_TOL * gg.sqrt() * bb.sqrt()) {
         return Err(Error::Surface {
             detail: format!(
                 "G B = {gb:.6e} is zero to working precision (|G B| / (‖G‖ ‖B‖) <= {SURFACE_TOL:.0e}); the \

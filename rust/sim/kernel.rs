@@ -327,47 +327,50 @@ fn group<V: Lanes, O: Order, const CHECKED: bool>(
     let mut draws = [0.0; MAX_W];
     // y, u, s of the last samples, handed to the metrics a block at a time.
     let (mut buf_y, mut buf_u, mut buf_s) = ([zero; BLOCK], [zero; BLOCK], [zero; BLOCK]);
+    // Blocks of samples: the inner loop carries only the state (the accumulators are not touched in it, so the
+    // register allocator keeps the state, not them, in registers), then the block's metrics.
     let mut k0 = 0;
-    for k in 0..steps {
-        let wk = exo(c.w, k, w_level, &mut gen_w[..w], &mut draws);
-        let vk = exo(c.v, k, v_level, &mut gen_v[..w], &mut draws);
-        let xd1 = &c.xd[(k + 1) * n..(k + 2) * n];
-        let s = step(o, &coefs, x.as_mut(), xh.as_mut(), &mut gxd, &mut rings, k, xd1, wk, vk);
-        let j = k - k0;
-        (buf_y[j], buf_u[j], buf_s[j]) = (s.y, s.u, s.s);
-        if CHECKED {
-            let ok = V::bits(ok_mask(&x.as_ref()[..np], &xh.as_ref()[..n], &s, bound_ok));
-            let newly = alive & !ok;
-            if newly != 0 {
-                for l in 0..w {
-                    if newly >> l & 1 == 1 {
-                        div[l] = k as i64;
+    while k0 < steps {
+        let len = BLOCK.min(steps - k0);
+        for j in 0..len {
+            let k = k0 + j;
+            let wk = exo(c.w, k, w_level, &mut gen_w[..w], &mut draws);
+            let vk = exo(c.v, k, v_level, &mut gen_v[..w], &mut draws);
+            let xd1 = &c.xd[(k + 1) * n..(k + 2) * n];
+            let s = step(o, &coefs, x.as_mut(), xh.as_mut(), &mut gxd, &mut rings, k, xd1, wk, vk);
+            (buf_y[j], buf_u[j], buf_s[j]) = (s.y, s.u, s.s);
+            if CHECKED {
+                let ok = V::bits(ok_mask(&x.as_ref()[..np], &xh.as_ref()[..n], &s, bound_ok));
+                let newly = alive & !ok;
+                if newly != 0 {
+                    for l in 0..w {
+                        if newly >> l & 1 == 1 {
+                            div[l] = k as i64;
+                        }
                     }
+                    alive &= ok;
                 }
-                alive &= ok;
+            } else {
+                // Two short chains per sample and one addition carried from sample to sample.
+                let (xs, xhs) = (&x.as_ref()[..np], &xh.as_ref()[..n]);
+                let mut p = s.y.fma(s.y, s.u.mul(s.u));
+                for i in 0..np {
+                    p = xs[i].fma(xs[i], p);
+                }
+                let mut q = xhs[0].mul(xhs[0]);
+                for i in 1..n {
+                    q = xhs[i].fma(xhs[i], q);
+                }
+                sum = sum.add(p.add(q));
             }
-        } else {
-            // Two short chains per sample and one addition carried from sample to sample.
-            let (xs, xhs) = (&x.as_ref()[..np], &xh.as_ref()[..n]);
-            let mut p = s.y.fma(s.y, s.u.mul(s.u));
-            for i in 0..np {
-                p = xs[i].fma(xs[i], p);
-            }
-            let mut q = xhs[0].mul(xhs[0]);
-            for i in 1..n {
-                q = xhs[i].fma(xhs[i], q);
-            }
-            sum = sum.add(p.add(q));
         }
-        if j + 1 == BLOCK || k + 1 == steps {
-            acc.push(set, k0, &rf.r[k0..], &buf_y[..=j], &buf_u[..=j], &buf_s[..=j], phi);
-            k0 = k + 1;
-            if CHECKED && alive == 0 {
-                break;
-            }
-            if !CHECKED && V::bits(sum.le(limit)) == 0 {
-                return true;
-            }
+        acc.push(set, k0, &rf.r[k0..], &buf_y[..len], &buf_u[..len], &buf_s[..len], phi);
+        k0 += len;
+        if CHECKED && alive == 0 {
+            break;
+        }
+        if !CHECKED && V::bits(sum.le(limit)) == 0 {
+            return true;
         }
     }
     if !CHECKED && V::bits(sum.le(limit)) != all {

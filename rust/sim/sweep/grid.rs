@@ -133,6 +133,15 @@ impl Grid {
         })
     }
 
+    /// The surfaces of the `G` axis, moved out of it (the axis keeps its place and length in the grid; only the
+    /// plan reads its rows, so they are not copied).
+    pub(super) fn take_surfaces(&mut self) -> Option<Vec<f64>> {
+        self.groups.iter_mut().flatten().find_map(|ax| match ax {
+            Values::G { rows, .. } => Some(std::mem::take(rows)),
+            _ => None,
+        })
+    }
+
     /// Whether an axis varies `key`.
     pub(super) fn has(&self, key: &str) -> bool {
         self.keys.contains(&key)

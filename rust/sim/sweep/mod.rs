@@ -98,7 +98,7 @@ mod tests {
     /// Point `p` of the plan run through `simulate` and `trajectory_metrics`.
     fn reference_point(plan: &Plan, base: &Scenario, p: usize) -> (Vec<f64>, i64) {
         let pt = plan.point(p);
-        if plan.surfaces.failure[pt.g].is_some() {
+        if plan.surfaces.gb[pt.g].is_nan() {
             return (vec![f64::NAN; plan.metrics.len()], FAILED);
         }
         let pl = &plan.plants[pt.plant];

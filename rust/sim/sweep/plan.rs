@@ -10,48 +10,58 @@ use crate::sim::step::{law_row_into, observer_matrix, row_major, Design, Plant};
 use crate::validate;
 
 /// The surfaces with what the law needs of them (`G`, `G (I - A)`, `G B`), or why one cannot be used. Flat
-/// arrays, `n` values per surface: a million surfaces cost no allocation each.
+/// arrays, `n` values per surface (a million surfaces cost no allocation each); an unusable surface has a NaN
+/// `G B` and its reason in the sparse list `failures`.
 #[derive(Clone, Debug, Default)]
 pub(super) struct Surfaces {
     pub n: usize,
     pub g: Vec<f64>,
     pub gm: Vec<f64>,
     pub gb: Vec<f64>,
-    pub failure: Vec<Option<String>>,
+    pub failures: Vec<(usize, String)>,
 }
 
 impl Surfaces {
-    fn new(d: &Design, rows: &[f64]) -> Self {
+    /// The surfaces `rows` (taken over: the grid's copy is the plan's).
+    fn new(d: &Design, rows: Vec<f64>) -> Self {
         let n = d.a.nrows();
         let m = rows.len() / n;
         let mut gm = vec![f64::NAN; rows.len()];
         // In parallel: a million surfaces are a noticeable part of a short sweep otherwise.
-        let (gb, failure): (Vec<f64>, Vec<Option<String>>) = rows
+        let checked: Vec<std::result::Result<f64, String>> = rows
             .par_chunks(n)
             .zip(gm.par_chunks_mut(n))
             .map(|(g, gm)| {
                 if !g.iter().all(|v| v.is_finite()) {
-                    return (
-                        f64::NAN,
-                        Some("the surface has non-finite entries (its design failed)".to_string()),
-                    );
+                    return Err("the surface has non-finite entries (its design failed)".to_string());
                 }
                 let gb = match validate::surface_gb(g, d.b.as_slice()) {
                     Ok(gb) => gb,
-                    Err(Error::Surface { detail }) => return (f64::NAN, Some(detail)),
-                    Err(e) => return (f64::NAN, Some(e.to_string())),
+                    Err(Error::Surface { detail }) => return Err(detail),
+                    Err(e) => return Err(e.to_string()),
                 };
                 law_row_into(&d.a, g, gm);
-                (gb, None)
+                Ok(gb)
             })
-            .unzip();
-        debug_assert_eq!(gb.len(), m);
+            .collect();
+        debug_assert_eq!(checked.len(), m);
+        let mut failures = Vec::new();
+        let gb = checked
+            .into_iter()
+            .enumerate()
+            .map(|(i, r)| {
+                r.unwrap_or_else(|why| {
+                    failures.push((i, why));
+                    f64::NAN
+                })
+            })
+            .collect();
         Surfaces {
             n,
-            g: rows.to_vec(),
+            g: rows,
             gm,
             gb,
-            failure,
+            failures,
         }
     }
 
@@ -122,17 +132,17 @@ impl Plan {
         sc.options.validate()?;
         let reference = Reference::new(d.c.as_slice(), xd, sc.ts);
         reference.check(&metrics)?;
-        let grid = Grid::new(groups, n, sc)?;
-        let surfaces = match grid.axis("G") {
-            Some(Values::G { rows, .. }) => Surfaces::new(d, rows),
-            _ => Surfaces::new(d, d.g.as_slice()),
+        let mut grid = Grid::new(groups, n, sc)?;
+        let surfaces = match grid.take_surfaces() {
+            Some(rows) => Surfaces::new(d, rows),
+            None => Surfaces::new(d, d.g.as_slice().to_vec()),
         };
         let plants: Vec<PlantRows> = match grid.axis("plant") {
             Some(Values::Plant(ps)) => ps.iter().map(Self::plant_rows).collect(),
             _ => vec![Self::plant_rows(&sc.plant)],
         };
         if surfaces.len() == 1 && !grid.has("G") {
-            if let Some(why) = &surfaces.failure[0] {
+            if let Some((_, why)) = surfaces.failures.first() {
                 return Err(Error::Surface { detail: why.clone() });
             }
         }
@@ -226,12 +236,7 @@ impl Plan {
 
     /// The surfaces that cannot be used, as `(row of the G axis, reason)`.
     pub fn failures(&self) -> Vec<(usize, String)> {
-        self.surfaces
-            .failure
-            .iter()
-            .enumerate()
-            .filter_map(|(i, f)| f.clone().map(|f| (i, f)))
-            .collect()
+        self.surfaces.failures.clone()
     }
 
     /// Point `p`'s parameters.

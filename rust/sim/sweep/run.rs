@@ -80,7 +80,7 @@ impl Plan {
         let pts: Vec<Point> = (0..div.len()).map(|i| self.point(first + i)).collect();
         let mut order: Vec<usize> = Vec::with_capacity(pts.len());
         for (i, p) in pts.iter().enumerate() {
-            if self.surfaces.failure[p.g].is_some() {
+            if self.surfaces.gb[p.g].is_nan() {
                 div[i] = FAILED;
                 out[i * m..(i + 1) * m].fill(f64::NAN);
             } else {
