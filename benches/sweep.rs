@@ -116,15 +116,16 @@ fn workload(n: usize, sims: usize) -> Plan {
     Plan::new(&base, vec![vec![Values::G { n, rows }]], metrics).expect("plan")
 }
 
-/// CPU time of every thread of this process so far, in seconds (Linux: `/proc/self/task/*/schedstat`), or
-/// `None` elsewhere. Other load on a shared machine disturbs it much less than the wall clock.
+/// CPU time of this process so far (every thread, finished ones too), in seconds: `utime + stime` of
+/// `/proc/self/stat` in clock ticks of 1/100 s (Linux's `USER_HZ` on x86), or `None` elsewhere. Other load on a
+/// shared machine disturbs it much less than the wall clock.
 fn cpu_seconds() -> Option<f64> {
-    let mut ns = 0u64;
-    for task in std::fs::read_dir("/proc/self/task").ok()? {
-        let stat = std::fs::read_to_string(task.ok()?.path().join("schedstat")).ok()?;
-        ns += stat.split_whitespace().next()?.parse::<u64>().ok()?;
-    }
-    Some(ns as f64 * 1e-9)
+    let stat = std::fs::read_to_string("/proc/self/stat").ok()?;
+    // The fields after the command name, which is in parentheses and may hold spaces.
+    let rest = &stat[stat.rfind(')')? + 2..];
+    let fields: Vec<&str> = rest.split_whitespace().collect();
+    let ticks = fields.get(11)?.parse::<u64>().ok()? + fields.get(12)?.parse::<u64>().ok()?;
+    Some(ticks as f64 / 100.0)
 }
 
 /// Sample-steps per second of wall time (best of the repeats) and per CPU-second (of the same repeat).
