@@ -5,6 +5,8 @@ discretisation, after the thesis *Hyperplane design in observer-based discrete s
 The numerical work is done by the Rust core in :mod:`obdsmc._core`.
 """
 
+from typing import TYPE_CHECKING as _TYPE_CHECKING
+
 from obdsmc import analysis as _analysis
 from obdsmc import control as _control
 from obdsmc import design as _design
@@ -22,6 +24,23 @@ from obdsmc.sweeps import *  # noqa: F403  (the names in obdsmc.sweeps.__all__)
 # The exception classes, from the extension's one table (rust/python/errors.rs).
 _ERRORS = [name for name, _parent, _doc in _core.ERRORS]
 globals().update({name: getattr(_core, name) for name in _ERRORS})
+
+if _TYPE_CHECKING:
+    # What the line above creates, spelled out for type checkers (tests/test_docs.py checks that the stub's classes
+    # are _core.ERRORS's; tests/test_typing.py that these names are the same list).
+    from obdsmc._core import (
+        NonFiniteError as NonFiniteError,
+        NotControllableError as NotControllableError,
+        NotObservableError as NotObservableError,
+        NumericalError as NumericalError,
+        ObdsmcError as ObdsmcError,
+        ParameterError as ParameterError,
+        PoleError as PoleError,
+        RiccatiError as RiccatiError,
+        ShapeError as ShapeError,
+        SurfaceError as SurfaceError,
+        WeightError as WeightError,
+    )
 
 __all__ = (sorted(_ERRORS + _design.__all__ + _control.__all__ + _analysis.__all__ + _sweeps.__all__
                  + _reference.__all__)

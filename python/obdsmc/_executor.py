@@ -13,16 +13,18 @@ import math
 import os
 import sys
 import time
+from typing import Any, Callable
 
 import numpy as np
 
+from obdsmc import _core
 from obdsmc._core import ParameterError
 
 #: Wall time aimed at by one call into the core, so that Ctrl-C and the progress bar react within it.
 BLOCK_SECONDS = 0.2
 
 
-def check_executor(executor):
+def check_executor(executor: Any) -> Any:
     """``executor`` if it is ``None`` or an executor instance (something with a ``submit`` method)."""
     if executor is not None and (isinstance(executor, type) or not callable(getattr(executor, "submit", None))):
         what = f"the class {executor.__name__}" if isinstance(executor, type) else type(executor).__name__
@@ -33,12 +35,12 @@ def check_executor(executor):
 class Progress:
     """A one-line progress bar on stderr: fraction, rate and time left."""
 
-    def __init__(self, total, enabled, steps):
+    def __init__(self, total: int, enabled: bool, steps: int) -> None:
         self.total, self.enabled, self.steps = total, enabled, steps
         self.t0 = time.perf_counter()
         self.last = 0.0
 
-    def update(self, done, final=False):
+    def update(self, done: int, final: bool = False) -> None:
         if not self.enabled:
             return
         now = time.perf_counter()
@@ -59,7 +61,8 @@ class Progress:
         sys.stderr.flush()
 
 
-def _run_range(make_plan, start, stop, baseline=False):
+def _run_range(make_plan: Callable[[], _core.SweepPlan], start: int, stop: int,
+               baseline: bool = False) -> tuple[int, np.ndarray, np.ndarray]:
     """Simulates points ``start .. stop`` of the plan ``make_plan()`` builds (in a worker of an executor)."""
     plan = make_plan()
     out = np.empty((stop - start, len(plan.metrics)), dtype=np.float64)
@@ -68,7 +71,8 @@ def _run_range(make_plan, start, stop, baseline=False):
     return start, out, div
 
 
-def run_local(plan, total, out, div, chunk_size, progress):
+def run_local(plan: _core.SweepPlan, total: int, out: np.ndarray, div: np.ndarray, chunk_size: int | None,
+              progress: Progress) -> None:
     """Runs the whole ``plan`` into ``out`` and ``div`` in calls of ``chunk_size`` points, or by default of about
     :data:`BLOCK_SECONDS` each, so that Ctrl-C (handled between calls) and the progress bar act within that."""
     start = 0
@@ -86,7 +90,7 @@ def run_local(plan, total, out, div, chunk_size, progress):
             size = max(size, 256)
 
 
-def workers(executor):
+def workers(executor: Any) -> int:
     """The number of workers of an executor (a pool, a Dask executor), or of CPU cores when it does not say."""
     for attr in ("_max_workers",):
         w = getattr(executor, attr, None)
@@ -95,13 +99,14 @@ def workers(executor):
     client = getattr(executor, "_client", None)
     if client is not None:
         try:
-            return max(1, sum(client.nthreads().values()))
+            return max(1, int(sum(client.nthreads().values())))
         except Exception:  # pragma: no cover - a client without workers yet
             pass
     return os.cpu_count() or 1
 
 
-def run_executor(executor, make_plan, total, out, div, chunk_size, progress):
+def run_executor(executor: Any, make_plan: Callable[[], _core.SweepPlan], total: int, out: np.ndarray,
+                 div: np.ndarray, chunk_size: int | None, progress: Progress) -> None:
     """Runs the plan in chunks on ``executor``; each task builds its plan with ``make_plan`` (a picklable
     callable, so that process pools can ship it) and returns its rows, which land in ``out`` and ``div``."""
     if chunk_size is None:

@@ -12,6 +12,8 @@ A new loop option is one keyword of :func:`build` and one key of the dict.
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING, Any
+
 import numpy as np
 
 from obdsmc import _core
@@ -19,10 +21,14 @@ from obdsmc import _validate as v
 from obdsmc._core import ShapeError
 from obdsmc.system import Model, true_plant
 
+if TYPE_CHECKING:
+    from obdsmc._core import Scenario
 
-def build(model: Model, *, H, G, K, phi, xd=None, require_xd=True, plant=None, plant_order=None, observer_delay=0,
-          input_delay=0, x0=None, xh0=None, disturbance=None, noise=None, u_max=None, seed=0,
-          divergence_bound=1e6) -> dict:
+
+def build(model: Model, *, H: Any, G: Any, K: Any, phi: Any, xd: Any = None, require_xd: bool = True,
+          plant: Any = None, plant_order: int | None = None, observer_delay: Any = 0,
+          input_delay: Any = 0, x0: Any = None, xh0: Any = None, disturbance: Any = None, noise: Any = None,
+          u_max: Any = None, seed: Any = 0, divergence_bound: Any = 1e6) -> Scenario:
     """The scenario of one run on the design ``(model, G, H, K, phi)``.
 
     ``model`` is a :class:`~obdsmc.Model` (the caller names a wrong type as its own argument); ``H``, ``G`` are
@@ -65,12 +71,12 @@ def build(model: Model, *, H, G, K, phi, xd=None, require_xd=True, plant=None, p
     }
 
 
-def from_controller(controller, **options) -> dict:
+def from_controller(controller: Any, **options: Any) -> Scenario:  # a Controller (control imports this module)
     """:func:`build` for the design a ``Controller`` holds (the caller has checked its type)."""
     c = controller
     return build(c.model, H=c.H, G=c.G, K=c.K, phi=c.phi, **options)
 
 
-def plant_order(scenario: dict) -> int:
+def plant_order(scenario: Scenario) -> int:
     """The order of the scenario's true plant."""
-    return scenario["plant_A"].shape[0]
+    return int(scenario["plant_A"].shape[0])  # type: ignore[union-attr]  # build always sets it

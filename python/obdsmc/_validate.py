@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import numbers
 import os
+from typing import Any, cast
 
 import numpy as np
 
@@ -24,7 +25,7 @@ _F64 = np.dtype(np.float64)
 MAX_DELAY = _core.MAX_DELAY
 
 
-def _masked_inside(x) -> bool:
+def _masked_inside(x: Any) -> bool:
     """A (nested) list or tuple holds a ``numpy.ma`` array or the ``numpy.ma.masked`` constant."""
     for item in x:
         if isinstance(item, np.ma.MaskedArray) or (isinstance(item, (list, tuple)) and _masked_inside(item)):
@@ -32,7 +33,7 @@ def _masked_inside(x) -> bool:
     return False
 
 
-def unmasked(x, name: str):
+def unmasked(x: Any, name: str) -> Any:
     """``x`` itself, or the data of a ``numpy.ma`` array none of whose entries is masked.
 
     A masked entry is missing data: it is refused naming the argument and the entry, never read as a number
@@ -51,7 +52,7 @@ def unmasked(x, name: str):
     return x
 
 
-def array(x, name: str) -> np.ndarray:
+def array(x: Any, name: str) -> np.ndarray:
     """A float64 array of any rank (integers and booleans converted; complex and non-numeric data refused;
     masked arrays only when nothing is masked, see :func:`unmasked`)."""
     if type(x) is np.ndarray and x.dtype == _F64:
@@ -68,7 +69,7 @@ def array(x, name: str) -> np.ndarray:
     return arr.astype(_F64, copy=False)
 
 
-def matrix(x, name: str) -> np.ndarray:
+def matrix(x: Any, name: str) -> np.ndarray:
     """A 2-D float64 array."""
     arr = array(x, name)
     if arr.ndim != 2:
@@ -76,7 +77,7 @@ def matrix(x, name: str) -> np.ndarray:
     return arr
 
 
-def column(x, name: str) -> np.ndarray:
+def column(x: Any, name: str) -> np.ndarray:
     """A single-input column vector (``B``): shape ``(n,)`` or ``(n, 1)``; returns ``(n,)``."""
     arr = array(x, name)
     if arr.ndim == 1:
@@ -88,17 +89,17 @@ def column(x, name: str) -> np.ndarray:
     )
 
 
-def row(x, name: str) -> np.ndarray:
+def row(x: Any, name: str) -> np.ndarray:
     """A single-output row vector (``C``, ``G``): shape ``(n,)`` or ``(1, n)``; returns ``(n,)``."""
     arr = array(x, name)
     if arr.ndim == 1:
         return arr
     if arr.ndim == 2 and arr.shape[0] == 1:
-        return arr[0]
+        return cast(np.ndarray, arr[0])
     raise ShapeError(f"{name}: must be a vector of shape (n,) or (1, n), got shape {arr.shape}")
 
 
-def weight(x, name: str) -> np.ndarray:
+def weight(x: Any, name: str) -> np.ndarray:
     """A weight or covariance: a number (taken as 1x1) or a 2-D array."""
     arr = array(x, name)
     if arr.ndim == 0:
@@ -108,7 +109,7 @@ def weight(x, name: str) -> np.ndarray:
     return arr
 
 
-def poles(x, name: str = "poles") -> np.ndarray:
+def poles(x: Any, name: str = "poles") -> np.ndarray:
     """Desired eigenvalues as a 1-D complex128 array (real lists are fine)."""
     x = unmasked(x, name)
     try:
@@ -124,7 +125,7 @@ def poles(x, name: str = "poles") -> np.ndarray:
     return arr.astype(np.complex128, copy=False)
 
 
-def scalar(x, name: str) -> float:
+def scalar(x: Any, name: str) -> float:
     """A finite real number."""
     x = unmasked(x, name)
     if isinstance(x, np.ndarray) and x.size == 1:
@@ -137,7 +138,7 @@ def scalar(x, name: str) -> float:
     return v
 
 
-def vector(x, name: str, n: int) -> np.ndarray:
+def vector(x: Any, name: str, n: int) -> np.ndarray:
     """A finite, C-contiguous float64 vector of length ``n`` from a 1-D array or a row/column 2-D one."""
     arr = array(x, name)
     if arr.ndim == 2 and 1 in arr.shape:
@@ -150,19 +151,19 @@ def vector(x, name: str, n: int) -> np.ndarray:
     return np.ascontiguousarray(arr)
 
 
-def whole(x) -> bool:
+def whole(x: Any) -> bool:
     """``x`` is a Python or NumPy integer (not a bool)."""
     return not isinstance(x, bool) and isinstance(x, (int, np.integer))
 
 
-def seed(x, name: str = "seed") -> int:
+def seed(x: Any, name: str = "seed") -> int:
     """A seed of the core's noise generator: an integer in ``[0, 2**64)``."""
     if not whole(x) or not 0 <= x < 2**64:
         raise ParameterError(f"{name}: must be an integer in [0, 2**64), got {x!r}")
     return int(x)
 
 
-def delay(x, name: str) -> int:
+def delay(x: Any, name: str) -> int:
     """A delay in samples: a non-negative integer, at most :data:`MAX_DELAY` (so that it fits the core's
     unsigned integers; the core checks the same limit)."""
     if not whole(x) or x < 0:
@@ -172,7 +173,7 @@ def delay(x, name: str) -> int:
     return int(x)
 
 
-def signal(x, name: str, steps: int):
+def signal(x: Any, name: str, steps: int | None) -> tuple[np.ndarray | None, float | None]:
     """An exogenous signal: ``None``, a number (a white-noise standard deviation) or one value per sample.
 
     Returns ``(samples, std)``, at most one of them not ``None``.
@@ -209,7 +210,7 @@ def _core_exp(x: float) -> str:
     return np.format_float_scientific(x, unique=True, trim="-", exp_digits=1).replace("e+", "e")
 
 
-def sliding_gain(x, name: str = "K") -> float:
+def sliding_gain(x: Any, name: str = "K") -> float:
     """A sliding gain ``K >= 0``, finite: the check of the core's ``validate::sliding_gain``, word for word."""
     x = unmasked(x, name)
     if isinstance(x, np.ndarray) and x.size == 1:
@@ -222,7 +223,7 @@ def sliding_gain(x, name: str = "K") -> float:
     return k
 
 
-def boundary_layer(x, name: str = "phi") -> float:
+def boundary_layer(x: Any, name: str = "phi") -> float:
     """A boundary-layer thickness ``phi > 0``, finite, whose reciprocal is finite (the law multiplies by
     ``1/phi``): the check of the core's ``validate::boundary_layer``, word for word."""
     x = unmasked(x, name)
@@ -240,7 +241,7 @@ def boundary_layer(x, name: str = "phi") -> float:
     return phi
 
 
-def gains(K, phi, k_name: str = "K", phi_name: str = "phi") -> tuple[float, float, float]:
+def gains(K: Any, phi: Any, k_name: str = "K", phi_name: str = "phi") -> tuple[float, float, float]:
     """``(K, phi, gamma)`` with ``gamma = 1 - K/phi`` (Theorem 1's eigenvalue), each checked: ``K`` by
     :func:`sliding_gain`, ``phi`` by :func:`boundary_layer`, and ``gamma`` finite (``K/phi`` overflowing is bad
     scaling, refused rather than carried as ``-inf``)."""
@@ -271,7 +272,7 @@ def _physical_memory() -> int | None:
 MEMORY_LIMIT = (_physical_memory() or 2 * 16 * 2**30) // 2
 
 
-def allocation(nbytes, name: str, what: str) -> None:
+def allocation(nbytes: float, name: str, what: str) -> None:
     """Refuse, naming the argument ``name``, work whose results (``what``) need more than :data:`MEMORY_LIMIT`
     bytes. ``nbytes`` may be a Python integer of any size."""
     if nbytes > MEMORY_LIMIT:

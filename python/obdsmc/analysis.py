@@ -15,14 +15,20 @@ exactly (``rust/analysis/loop_matrix.rs`` has the blocks). Without delay or mism
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any, Literal
 
 import numpy as np
+import numpy.typing as npt
 
 from obdsmc import _core, _scenario
 from obdsmc import _validate as v
 from obdsmc._core import ParameterError
 from obdsmc.control import Controller, require_controller
-from obdsmc.system import require_model
+from obdsmc._typing import C128, F64
+from obdsmc.system import Model, ModelLike, require_model
+
+if TYPE_CHECKING:
+    from obdsmc._core import Scenario
 
 __all__ = [
     "DelayMargin",
@@ -43,7 +49,8 @@ MAX_SAMPLES = 100_000
 MAX_ROUNDS = 100
 
 
-def _loop(controller, plant, observer_delay=0, input_delay=0) -> dict:
+def _loop(controller: Controller, plant: ModelLike | None, observer_delay: int = 0,
+          input_delay: int = 0) -> Scenario:
     """The scenario of the boundary-layer loop of ``controller`` (no reference: the loop is in regulation).
 
     The delays' limit for a loop matrix (2000 samples) is the core's check, which names the delay.
@@ -65,8 +72,8 @@ class LoopMatrix:
     observer_delay, input_delay : int
     """
 
-    matrix: np.ndarray
-    layout: dict
+    matrix: F64
+    layout: dict[str, slice]
     observer_delay: int
     input_delay: int
 
@@ -76,7 +83,8 @@ class LoopMatrix:
                 + ", ".join(f"{k} {s.start}:{s.stop}" for k, s in self.layout.items()) + ")")
 
 
-def loop_matrix(controller, *, plant=None, observer_delay=0, input_delay=0) -> LoopMatrix:
+def loop_matrix(controller: Controller, *, plant: ModelLike | None = None, observer_delay: int = 0,
+                input_delay: int = 0) -> LoopMatrix:
     """The closed loop inside the boundary layer, in regulation, as one matrix (see the module docstring).
 
     Parameters
@@ -113,8 +121,9 @@ def loop_matrix(controller, *, plant=None, observer_delay=0, input_delay=0) -> L
     scenario = _loop(controller, plant, observer_delay, input_delay)
     mat, layout = _core.loop_matrix(scenario)
     names = ("plant", "estimate", "u_line", "y_line")
-    return LoopMatrix(mat, {k: slice(a, b) for k, (a, b) in zip(names, layout)}, scenario["observer_delay"],
-                      scenario["input_delay"])
+    # build() has set both delays to validated integers.
+    return LoopMatrix(mat, {k: slice(a, b) for k, (a, b) in zip(names, layout)},
+                      scenario["observer_delay"], scenario["input_delay"])  # type: ignore[arg-type]
 
 
 @dataclass(frozen=True)
@@ -138,7 +147,7 @@ class Stability:
         Distance from the dominant eigenvalue to the nearest of ``eig(A_eq) ∪ eig(A - HC)``.
     """
 
-    eigenvalues: np.ndarray
+    eigenvalues: C128
     rho: float
     stable: bool
     dominant: complex
@@ -150,7 +159,8 @@ class Stability:
                 f"{self.dominant:.4g} ({self.dominant_part}); {len(self.eigenvalues)} eigenvalues)")
 
 
-def stability(controller, *, plant=None, observer_delay=0, input_delay=0) -> Stability:
+def stability(controller: Controller, *, plant: ModelLike | None = None, observer_delay: int = 0,
+              input_delay: int = 0) -> Stability:
     """Eigenvalues and spectral radius of :func:`loop_matrix`, and which part of the loop dominates.
 
     Parameters
@@ -192,7 +202,7 @@ MAX_EIGEN_ORDER = 300
 SCAN_PIECE_SECONDS = 0.2
 
 
-def _scan_pieces(scenario, kind, max_delay, other):
+def _scan_pieces(scenario: Scenario, kind: str, max_delay: int, other: int) -> list[tuple[int, int]]:
     """``(start, stop)`` pieces of the delays ``0 ... max_delay``, each about :data:`SCAN_PIECE_SECONDS` of
     eigenvalue work (``~10 N³`` flops for a loop of order ``N``)."""
     n, n_p = scenario["A"].shape[0], _scenario.plant_order(scenario)
@@ -222,7 +232,7 @@ class DelayMargin:
 
     kind: str
     margin: int | None
-    rho: np.ndarray
+    rho: F64
 
     def __repr__(self) -> str:
         margin = "unstable without delay" if self.margin is None else f"margin {self.margin}"
@@ -230,7 +240,9 @@ class DelayMargin:
                 f"{np.array2string(self.rho, precision=4, threshold=8)})")
 
 
-def delay_margin(controller, *, plant=None, kind="observer", max_delay=20, other_delay=0) -> DelayMargin:
+def delay_margin(controller: Controller, *, plant: ModelLike | None = None,
+                 kind: Literal["observer", "input"] = "observer", max_delay: int = 20,
+                 other_delay: int = 0) -> DelayMargin:
     """The largest delay, in samples, for which the boundary-layer loop stays stable.
 
     Parameters
@@ -304,10 +316,10 @@ class RobustDesign:
     rho: float
     stable: bool
     cost: float
-    params: np.ndarray
-    candidates_params: np.ndarray
-    candidates_rho: np.ndarray
-    candidates_cost: np.ndarray
+    params: F64
+    candidates_params: F64
+    candidates_rho: F64
+    candidates_cost: F64
 
     def __repr__(self) -> str:
         c = self.controller
@@ -316,7 +328,7 @@ class RobustDesign:
                 f"{len(self.candidates_rho)} candidates)")
 
 
-def _range(x, name, lo=-np.inf, hi=np.inf):
+def _range(x: Any, name: str, lo: float = -np.inf, hi: float = np.inf) -> tuple[float, float]:
     """A ``(lo, hi)`` pair of finite numbers with ``lo <= hi`` inside ``[lo, hi]``."""
     try:
         a, b = (float(t) for t in x)
@@ -329,7 +341,9 @@ def _range(x, name, lo=-np.inf, hi=np.inf):
     return a, b
 
 
-def _robust(family, model, H, plant, observer_delay, input_delay, phi, xd, bounds, samples, rounds, seed):
+def _robust(family: str, model: Model, H: npt.ArrayLike, plant: ModelLike | None, observer_delay: int,
+            input_delay: int, phi: float, xd: npt.ArrayLike | None, bounds: list[tuple[float, float]], samples: int,
+            rounds: int, seed: int) -> RobustDesign:
     H = v.vector(v.column(H, "H"), "H", model.n)
     for name, val, top in (("samples", samples, MAX_SAMPLES), ("rounds", rounds, MAX_ROUNDS)):
         if not (v.whole(val) and 1 <= val <= top):
@@ -354,8 +368,10 @@ def _robust(family, model, H, plant, observer_delay, input_delay, phi, xd, bound
                         params, rho, cost)
 
 
-def robust_lqsmc(model, H, *, plant=None, observer_delay=0, input_delay=0, phi=1.0, xd=None,
-                 q_range=(1e-2, 1e5), gamma_range=(0.0, 0.95), samples=1000, rounds=4, seed=0) -> RobustDesign:
+def robust_lqsmc(model: ModelLike, H: npt.ArrayLike, *, plant: ModelLike | None = None, observer_delay: int = 0,
+                 input_delay: int = 0, phi: float = 1.0, xd: npt.ArrayLike | None = None,
+                 q_range: tuple[float, float] = (1e-2, 1e5), gamma_range: tuple[float, float] = (0.0, 0.95),
+                 samples: int = 1000, rounds: int = 4, seed: int = 0) -> RobustDesign:
     """Search the LQ weights and ``gamma`` for the ``lqsmc`` surface that minimises ``rho`` of the delayed loop.
 
     The parameters are ``log10 Q_ii`` (every diagonal entry, in ``q_range``) and ``gamma = 1 - K/phi`` (in
@@ -422,9 +438,10 @@ def robust_lqsmc(model, H, *, plant=None, observer_delay=0, input_delay=0, phi=1
     return _robust("lqsmc", model, H, plant, observer_delay, input_delay, phi, xd, bounds, samples, rounds, seed)
 
 
-def robust_place_g(model, H, *, plant=None, observer_delay=0, input_delay=0, phi=1.0, xd=None,
-                   pole_range=(-0.95, 0.95), gamma_range=(0.0, 0.95), samples=1000, rounds=4,
-                   seed=0) -> RobustDesign:
+def robust_place_g(model: ModelLike, H: npt.ArrayLike, *, plant: ModelLike | None = None, observer_delay: int = 0,
+                   input_delay: int = 0, phi: float = 1.0, xd: npt.ArrayLike | None = None,
+                   pole_range: tuple[float, float] = (-0.95, 0.95), gamma_range: tuple[float, float] = (0.0, 0.95),
+                   samples: int = 1000, rounds: int = 4, seed: int = 0) -> RobustDesign:
     """Search real ``place_g`` poles and ``gamma`` for the surface that minimises ``rho`` of the delayed loop.
 
     As :func:`robust_lqsmc`, with the ``n-1`` eigenvalues of ``A_s`` (real, in ``pole_range``) as parameters.

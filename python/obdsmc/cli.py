@@ -94,17 +94,20 @@ import difflib
 import os
 import sys
 import tempfile
+from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
+from typing import Any, Callable
 
 try:
     import tomllib
 except ModuleNotFoundError:  # Python < 3.11
-    import tomli as tomllib
+    import tomli as tomllib  # type: ignore[no-redef]  # the same API
 
 import numpy as np
 
 from obdsmc import Controller, Model, ObdsmcError, lqsmc, models, observer_gain, place_g, simulate, sweep, xd_lqr
+from obdsmc.control import Trajectory
 from obdsmc.reproduce import reproduce
 
 __all__ = ["ConfigError", "load_config", "main", "run_config", "run_sweep_config"]
@@ -117,7 +120,7 @@ class ConfigError(ValueError):
     """A problem with a ``simulate`` config; ``key`` names the entry at fault (``[table] key``; empty when the
     file itself cannot be read or parsed)."""
 
-    def __init__(self, key: str, problem: str):
+    def __init__(self, key: str, problem: str) -> None:
         super().__init__(f"{key}: {problem}" if key else problem)
         self.key = key
         self.problem = problem
@@ -143,16 +146,16 @@ _SIM_KEYS = {"steps", "observer_delay", "input_delay", "settling_time", "rho", "
              "disturbance", "noise", "seed", "divergence_bound"}
 
 
-def _where(table, key=None):
+def _where(table: str, key: str | None = None) -> str:
     return f"[{table}]" if key is None else f"[{table}] {key}"
 
 
-def _type_name(x):
+def _type_name(x: Any) -> str:
     return {bool: "a boolean", int: "an integer", float: "a number", str: "a string", list: "an array",
             dict: "a table"}.get(type(x), type(x).__name__)
 
 
-def _check_keys(tbl: dict, allowed, table: str):
+def _check_keys(tbl: dict[str, Any], allowed: Any, table: str) -> None:
     for key in tbl:
         if key not in allowed:
             close = difflib.get_close_matches(key, sorted(allowed), n=1)
@@ -160,14 +163,15 @@ def _check_keys(tbl: dict, allowed, table: str):
             raise ConfigError(_where(table, key), f"unknown key{hint}; allowed here: {', '.join(sorted(allowed))}")
 
 
-def _short(x) -> str:
+def _short(x: Any) -> str:
     """``repr(x)``, cut to one short line (a config value may be a huge integer or a long array)."""
     text = repr(x).replace("\n", " ")
     return text if len(text) <= 60 else text[:57] + "..."
 
 
-def _number(tbl, key, table, *, required=False, default=None, integer=False, minimum=None, strict=False,
-            maximum=None):
+def _number(tbl: dict[str, Any], key: str, table: str, *, required: bool = False, default: Any = None,
+            integer: bool = False, minimum: float | None = None, strict: bool = False,
+            maximum: float | None = None) -> Any:  # the number (int or float), or default
     if key not in tbl:
         if required:
             raise ConfigError(_where(table, key), "missing key (required)")
@@ -190,7 +194,7 @@ def _number(tbl, key, table, *, required=False, default=None, integer=False, min
     return x
 
 
-def _vector(x, key, table, n=None, what=""):
+def _vector(x: Any, key: str, table: str, n: int | None = None, what: str = "") -> np.ndarray:
     if not isinstance(x, list):
         raise ConfigError(_where(table, key), f"must be an array of numbers, got {_type_name(x)} ({x!r})")
     for i, v in enumerate(x):
@@ -203,7 +207,7 @@ def _vector(x, key, table, n=None, what=""):
     return np.array(x, dtype=float)
 
 
-def _matrix(x, key, table, shape=None, what=""):
+def _matrix(x: Any, key: str, table: str, shape: tuple[int, int] | None = None, what: str = "") -> np.ndarray:
     if not isinstance(x, list) or not x or not all(isinstance(r, list) for r in x):
         raise ConfigError(_where(table, key), f"must be an array of rows (arrays of numbers), got {_type_name(x)}")
     widths = {len(r) for r in x}
@@ -221,7 +225,7 @@ def _matrix(x, key, table, shape=None, what=""):
     return m
 
 
-def _poles(x, key, table, n, what=""):
+def _poles(x: Any, key: str, table: str, n: int, what: str = "") -> list[complex]:
     if not isinstance(x, list):
         raise ConfigError(_where(table, key), f"must be an array of poles, got {_type_name(x)} ({x!r})")
     out = []
@@ -249,7 +253,7 @@ def _poles(x, key, table, n, what=""):
 
 
 @contextmanager
-def _at(key, **arguments):
+def _at(key: str, **arguments: str) -> Iterator[None]:
     """Report a library error raised while using the config entry ``key`` as a ConfigError on that key, or on
     ``arguments[name]`` when the library names another argument ``name`` that comes from another key."""
     try:
@@ -266,7 +270,7 @@ def _at(key, **arguments):
         raise ConfigError(key, msg) from None
 
 
-def _model(spec, table):
+def _model(spec: Any, table: str) -> Model:
     if isinstance(spec, str):
         spec = {"builtin": spec}
     if not isinstance(spec, dict):
@@ -308,7 +312,7 @@ def _model(spec, table):
         return Model(A, B, C, Ts, name=name or f"{table} from config")
 
 
-def load_config(path) -> dict:
+def load_config(path: str | os.PathLike[str]) -> dict[str, Any]:
     """Read and check a ``simulate`` config; returns the built objects.
 
     Returns
@@ -419,10 +423,11 @@ _GRID_KEYS = {"G", "Q", "Q_diag", "poles", "K", "phi", "observer_delay", "input_
               "noise", "seed", "zip", "metrics"}
 
 
-def _grid_values(grid, n):
+def _grid_values(grid: dict[str, Any], n: int) -> tuple[dict[str, Any], dict[str, Any]]:
     """The ``grid`` and the ``zip``/``metrics`` options of :func:`obdsmc.sweep` from a ``[grid]`` table."""
     _check_keys(grid, _GRID_KEYS, "grid")
-    values, opts = {}, {}
+    values: dict[str, Any] = {}
+    opts: dict[str, Any] = {}
     for key, val in grid.items():
         if key in ("zip", "metrics"):
             opts[key] = val
@@ -443,14 +448,15 @@ def _grid_values(grid, n):
     return values, opts
 
 
-def _cell(v):
+def _cell(v: Any) -> str:
     arr = np.asarray(v)
     if arr.ndim == 0:
         return repr(arr.item())
     return " ".join(repr(complex(x)) if np.iscomplexobj(arr) else repr(float(x)) for x in arr.ravel())
 
 
-def run_sweep_config(config, out, *, threads=None, progress=False, echo=print) -> list[Path]:
+def run_sweep_config(config: str | os.PathLike[str], out: str | os.PathLike[str], *, threads: int | None = None,
+                     progress: bool = False, echo: Callable[[str], object] = print) -> list[Path]:
     """``obdsmc sweep``: load ``config``, sweep its ``[grid]``, write ``<stem>-sweep.csv`` into ``out``."""
     config = Path(config)
     built = load_config(config)
@@ -495,7 +501,7 @@ _SIM_ARGUMENTS = {k: _where("simulation", k) for k in ("observer_delay", "input_
                                                        "disturbance", "noise", "seed", "divergence_bound")}
 
 
-def _output_paths(out, names) -> list[Path]:
+def _output_paths(out: str | os.PathLike[str], names: list[str]) -> list[Path]:
     """The files ``out/name``, checked before any work: ``out`` is (or can be made) a writable folder and no file
     to write is a folder. Problems are ConfigErrors on ``--out``."""
     out = Path(out)
@@ -519,7 +525,7 @@ def _output_paths(out, names) -> list[Path]:
     return paths
 
 
-def _write_trajectory_csv(tr, path: Path):
+def _write_trajectory_csv(tr: Trajectory, path: Path) -> None:
     m = tr.controller.model
     head = ["k", "t", "y", "y_desired", "y_estimate", "e", "u", "s"]
     head += [f"x{i + 1}" for i in range(tr.plant.n)] + [f"xh{i + 1}" for i in range(m.n)]
@@ -533,7 +539,8 @@ def _write_trajectory_csv(tr, path: Path):
             w.writerow([int(row[0])] + [f"{v:.12g}" for v in row[1:]])
 
 
-def run_config(config, out, *, echo=print) -> list[Path]:
+def run_config(config: str | os.PathLike[str], out: str | os.PathLike[str], *,
+               echo: Callable[[str], object] = print) -> list[Path]:
     """``obdsmc simulate``: load ``config``, simulate, write ``<stem>.csv`` and ``<stem>.png`` into ``out``."""
     config = Path(config)
     built = load_config(config)
@@ -546,7 +553,7 @@ def run_config(config, out, *, echo=print) -> list[Path]:
     fig = tr.plot(title=title)
     fig.savefig(png_path, dpi=110)
 
-    def fmt(z):
+    def fmt(z: Any) -> str:
         return ", ".join(f"{c.real:.4f}" if abs(c.imag) < 5e-9 else f"{c.real:.4f}{c.imag:+.4f}i"
                          for c in np.sort_complex(np.asarray(z)))
 
@@ -569,7 +576,7 @@ def run_config(config, out, *, echo=print) -> list[Path]:
     return [csv_path, png_path]
 
 
-def _positive_int(text):
+def _positive_int(text: str) -> int:
     try:
         value = int(text)
     except ValueError:
@@ -588,7 +595,7 @@ def _example_path() -> str:
         return "obdsmc/examples/beam.toml"
 
 
-def main(argv=None) -> int:
+def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="obdsmc", description="Observer-based discrete sliding mode control.")
     sub = parser.add_subparsers(dest="command", required=True)
     rep = sub.add_parser("reproduce", help="recompute the thesis's designs, simulations and figures into a folder")
@@ -617,7 +624,7 @@ def main(argv=None) -> int:
     args = parser.parse_args(argv)
     if args.command == "reproduce":
         where = f"obdsmc reproduce: --out {args.out}"
-        work = lambda: (_output_paths(args.out, []), reproduce(args.out))  # noqa: E731
+        work: Callable[[], object] = lambda: (_output_paths(args.out, []), reproduce(args.out))  # noqa: E731
     elif args.command == "simulate":
         where = f"obdsmc simulate: {args.config}"
         work = lambda: run_config(args.config, args.out)  # noqa: E731
@@ -646,7 +653,7 @@ def main(argv=None) -> int:
     return 0
 
 
-def _one_line(exc) -> str:
+def _one_line(exc: BaseException) -> str:
     return " ".join(str(exc).split())
 
 

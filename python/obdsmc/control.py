@@ -9,8 +9,10 @@ exact order of operations) against a true plant that may differ from the design 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING, Any, Callable, cast
 
 import numpy as np
+import numpy.typing as npt
 
 from obdsmc import _core, _scenario
 from obdsmc import reference as _reference
@@ -19,7 +21,13 @@ from obdsmc import design as d
 from obdsmc._core import ParameterError
 from obdsmc._validate import MAX_DELAY  # noqa: F401  (obdsmc.control.MAX_DELAY, as before)
 from obdsmc.plots import plot_trajectory
-from obdsmc.system import Model, require_model, true_plant
+from obdsmc._typing import C128, F64
+from obdsmc.system import Model, ModelLike, require_model, true_plant
+
+if TYPE_CHECKING:
+    import os
+
+    from matplotlib.figure import Figure
 
 __all__ = ["Controller", "Model", "Trajectory", "simulate", "sliding_gains", "xd_lqr"]
 
@@ -57,14 +65,14 @@ class Controller:
         ``G B = 0``.
     """
 
-    model: Model
-    G: np.ndarray
-    H: np.ndarray
+    model: Model  # a discrete python-control / scipy.signal system is converted to its Model
+    G: F64
+    H: F64
     K: float
     phi: float
     gamma: float = field(init=False)
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         m = require_model(self.model)
         object.__setattr__(self, "model", m)  # a python-control / scipy.signal system becomes its Model
         object.__setattr__(self, "G", v.vector(v.row(self.G, "G"), "G", m.n))
@@ -78,7 +86,7 @@ class Controller:
         object.__setattr__(self, "phi", phi)
         object.__setattr__(self, "gamma", gamma)
 
-    def equivalent_matrix(self) -> np.ndarray:
+    def equivalent_matrix(self) -> F64:
         """``A_eq`` (3.12) of this design."""
         return d.equivalent_matrix(self.model.A, self.model.B, self.G, self.gamma)
 
@@ -86,13 +94,13 @@ class Controller:
         """Theorem 1 and Conditions 1-2 for this design (see :func:`obdsmc.design_report`)."""
         return d.design_report(self.model.A, self.model.B, self.G, self.gamma)
 
-    def observer_eigenvalues(self) -> np.ndarray:
+    def observer_eigenvalues(self) -> C128:
         """``eig(A - H C)``, sorted."""
         m = self.model
-        return np.sort_complex(np.linalg.eigvals(m.A - np.outer(self.H, m.C)))
+        return cast(C128, np.sort_complex(np.linalg.eigvals(m.A - np.outer(self.H, m.C))))
 
 
-def sliding_gains(disturbance_bound, Ts, epsilon):
+def sliding_gains(disturbance_bound: float, Ts: float, epsilon: float) -> tuple[float, float]:
     """Sliding gain and the thinnest boundary layer from a disturbance bound, (3.4)-(3.5).
 
     ``K = gamma_d + 2 Ts epsilon`` and ``phi = gamma_d + Ts epsilon`` (the smallest ``phi`` (3.5) allows), where
@@ -146,13 +154,13 @@ def sliding_gains(disturbance_bound, Ts, epsilon):
 MAX_SETTLING_HORIZON = 20_000
 
 
-def _settling_time(y, Ts, final=1.0, band=0.02):
+def _settling_time(y: np.ndarray, Ts: float, final: float = 1.0, band: float = 0.02) -> float:
     """2 % settling time of a step response towards ``final`` (the time after which it stays in the band)."""
     outside = np.flatnonzero(np.abs(y - final) > band * abs(final))
     return 0.0 if outside.size == 0 else (outside[-1] + 1) * Ts
 
 
-def _lqr_step(model, steps, rho, reference):
+def _lqr_step(model: Model, steps: int, rho: float, reference: float) -> F64:
     Q = rho * np.outer(model.C, model.C) + 1e-9 * rho * np.eye(model.n)
     K, _, _ = d.dlqr(model.A, model.B, Q, 1.0)
     K = K[0]
@@ -165,7 +173,8 @@ def _lqr_step(model, steps, rho, reference):
     return x
 
 
-def xd_lqr(model, steps, *, settling_time=1.0, rho=None, reference=1.0):
+def xd_lqr(model: ModelLike, steps: int, *, settling_time: float = 1.0, rho: float | None = None,
+           reference: float = 1.0) -> F64:
     """Desired states from the Xd-generator of Sections 4.2.2 and 4.3.2.
 
     The design model under discrete LQ state feedback ``u = -K x + N r`` driven by a step ``r``: the thesis says
@@ -229,7 +238,7 @@ def xd_lqr(model, steps, *, settling_time=1.0, rho=None, reference=1.0):
                              "to set the weight directly")
     horizon = max(min(int(steps), MAX_SETTLING_HORIZON), needed)
 
-    def settle(log_rho):
+    def settle(log_rho: float) -> float:
         x = _lqr_step(model, horizon, 10.0**log_rho, 1.0)
         return _settling_time(x @ model.C, model.Ts)
 
@@ -282,30 +291,30 @@ class Trajectory:
         state that :func:`obdsmc.metrics` measures settling and overshoot against).
     """
 
-    t: np.ndarray
-    x: np.ndarray
-    xh: np.ndarray
-    xd: np.ndarray
-    u: np.ndarray
-    s: np.ndarray
-    y: np.ndarray
+    t: F64
+    x: F64
+    xh: F64
+    xd: F64
+    u: F64
+    s: F64
+    y: F64
     diverged: bool
     diverged_at: int | None
     controller: Controller
     plant: Model
-    xd_full: np.ndarray
+    xd_full: F64
 
     @property
-    def y_desired(self) -> np.ndarray:
+    def y_desired(self) -> F64:
         """The desired output ``C xd(k)`` of the design model."""
         return self.xd @ self.controller.model.C
 
     @property
-    def y_estimate(self) -> np.ndarray:
+    def y_estimate(self) -> F64:
         """The output estimate ``C xh(k)``."""
         return self.xh @ self.controller.model.C
 
-    def plot(self, title=None, *, fig=None):
+    def plot(self, title: str | None = None, *, fig: Figure | None = None) -> Figure:
         """Desired and actual states, output, control input and sliding variable (the counterpart of the
         thesis's Figures 4.3-4.7); returns the matplotlib ``Figure`` (see :func:`obdsmc.plots.plot_trajectory`;
         ``fig`` draws into a given figure or subfigure)."""
@@ -320,7 +329,7 @@ class Trajectory:
                 f"max |e| {np.max(np.abs(self.y - self.y_desired), initial=0.0):.3g}, "
                 f"max |u| {np.max(np.abs(self.u), initial=0.0):.3g})")
 
-    def _columns(self) -> dict:
+    def _columns(self) -> tuple[dict[str, F64], dict[str, str]]:
         """The columns of :meth:`to_pandas` and :meth:`to_csv`, and the unit of each (``""`` when unknown)."""
         m, p = self.controller.model, self.plant
         cols = {"t": self.t, "y": self.y, "y_desired": self.y_desired, "y_estimate": self.y_estimate,
@@ -328,7 +337,7 @@ class Trajectory:
         units = {"t": "s", "y": m.output_unit, "y_desired": m.output_unit, "y_estimate": m.output_unit,
                  "e": m.output_unit, "u": m.input_unit, "s": None}
 
-        def labels(model, prefix):
+        def labels(model: Model, prefix: str) -> list[str]:
             if model.state_names is None:
                 return [f"{prefix}{i + 1}" for i in range(model.n)]
             return [f"{prefix}[{name}]" for name in model.state_names]
@@ -339,7 +348,7 @@ class Trajectory:
                 units[name] = None if model.state_units is None else model.state_units[i]
         return cols, {k: u or "" for k, u in units.items()}
 
-    def to_pandas(self):
+    def to_pandas(self) -> Any:  # a pandas.DataFrame (pandas is optional and ships no type information)
         """The run as a ``pandas.DataFrame``, one row per sample ``k = 0 .. N-1`` (the index, named ``k``).
 
         Columns: ``t`` (s), ``y``, ``y_desired`` (``C xd``), ``y_estimate`` (``C xh``), ``e`` (``y - C xd``),
@@ -370,7 +379,7 @@ class Trajectory:
         df.attrs["units"] = units
         return df
 
-    def to_xarray(self):
+    def to_xarray(self) -> Any:  # an xarray.Dataset (xarray is optional)
         """The run as an ``xarray.Dataset`` on the dimension ``t`` (seconds, with ``k`` beside it): ``y``,
         ``y_desired``, ``y_estimate``, ``e``, ``u``, ``s`` on ``t``; ``x`` on ``(t, plant_state)``, ``xh`` and
         ``xd`` on ``(t, state)``, the states named by the models' ``state_names`` (or ``x1 ..``); units in each
@@ -390,9 +399,10 @@ class Trajectory:
         except ImportError:
             raise ImportError("to_xarray needs xarray (pip install xarray)") from None
         m, p = self.controller.model, self.plant
-        names = lambda model: list(model.state_names or [f"x{i + 1}" for i in range(model.n)])  # noqa: E731
+        names: Callable[[Model], list[str]] = lambda model: list(model.state_names or [f"x{i + 1}" for i in range(model.n)])  # noqa: E731
         out_units = {"units": m.output_unit} if m.output_unit else {}
-        data = {key: ("t", getattr(self, key), out_units) for key in ("y", "y_desired", "y_estimate")}
+        data: dict[str, tuple[Any, ...]] = {key: ("t", getattr(self, key), out_units)
+                                            for key in ("y", "y_desired", "y_estimate")}
         data["e"] = ("t", self.y - self.y_desired, out_units)
         data["u"] = ("t", self.u, {"units": m.input_unit} if m.input_unit else {})
         data["s"] = ("t", self.s)
@@ -405,7 +415,7 @@ class Trajectory:
                                                        "diverged_at": -1 if self.diverged_at is None
                                                        else self.diverged_at})
 
-    def to_csv(self, path) -> None:
+    def to_csv(self, path: str | os.PathLike[str]) -> None:
         """Write :meth:`to_pandas`'s table to ``path`` as CSV without pandas: a header ``k, t, y, ...`` and one
         line per sample, floats to 17 significant digits (they read back to the same doubles).
 
@@ -422,15 +432,17 @@ class Trajectory:
                        fmt=["%d"] + ["%.17g"] * data.shape[1])
 
 
-def require_controller(x, name: str = "controller") -> Controller:
+def require_controller(x: Any, name: str = "controller") -> Controller:
     """``x`` itself if it is a :class:`Controller`; otherwise a ``ParameterError`` naming ``name``."""
     if not isinstance(x, Controller):
         raise ParameterError(f"{name}: must be an obdsmc.Controller, got {type(x).__name__}")
     return x
 
 
-def simulate(controller, xd, *, plant=None, observer_delay=0, input_delay=0, x0=None, xh0=None,
-             disturbance=None, noise=None, u_max=None, seed=0, divergence_bound=1e6) -> Trajectory:
+def simulate(controller: Controller, xd: npt.ArrayLike, *, plant: ModelLike | None = None, observer_delay: int = 0,
+             input_delay: int = 0, x0: npt.ArrayLike | None = None, xh0: npt.ArrayLike | None = None,
+             disturbance: npt.ArrayLike | float | None = None, noise: npt.ArrayLike | float | None = None,
+             u_max: float | None = None, seed: int = 0, divergence_bound: float = 1e6) -> Trajectory:
     """Run the OBDSMC loop for ``N = len(xd) - 1`` samples.
 
     At each sample: measurement ``y = Cp x + v``; the observer (3.2) fed with ``u`` and ``y`` delayed by
@@ -495,12 +507,12 @@ def simulate(controller, xd, *, plant=None, observer_delay=0, input_delay=0, x0=
     scenario = _scenario.from_controller(
         controller, xd=xd, plant=p, observer_delay=observer_delay, input_delay=input_delay, x0=x0, xh0=xh0,
         disturbance=disturbance, noise=noise, u_max=u_max, seed=seed, divergence_bound=divergence_bound)
-    rows = scenario["xd"].shape[0]
+    rows = cast(F64, scenario["xd"]).shape[0]  # build() sets xd: require_xd
     # The trajectory's arrays: x, xh, u, s, y, one row per sample.
     v.allocation(8 * rows * (p.n + m.n + 3), "xd", f"the trajectory of {rows - 1:,} samples")
-    _reference.check_reference(m, scenario["xd"])
+    _reference.check_reference(m, cast(F64, scenario["xd"]))
     out = _core.simulate(scenario)
-    xd = scenario["xd"]
+    xd = cast(F64, scenario["xd"])
     length = out["u"].shape[0]
     return Trajectory(
         t=np.arange(length) * m.Ts,

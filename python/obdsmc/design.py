@@ -10,13 +10,36 @@ from __future__ import annotations
 
 import functools
 from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any, Callable, Literal, TypeVar, cast, overload
 
 import numpy as np
+import numpy.typing as npt
 
 from obdsmc import _core
 from obdsmc import _validate as v
 from obdsmc._core import ObdsmcError, ParameterError, ShapeError
-from obdsmc.system import Model, design_pair, is_system, system_arrays, system_names
+from obdsmc._typing import C128, F64
+from obdsmc.system import Model, StateSpaceLike, design_pair, is_system, system_arrays, system_names
+
+if TYPE_CHECKING:
+    from typing import Concatenate, ParamSpec, Protocol
+
+    _P = ParamSpec("_P")
+    _R = TypeVar("_R", covariant=True)
+
+    class _TakesSystem(Protocol[_P, _R]):
+        """A design function ``f(A, B, ...)`` that also takes ``f(sys, ...)`` (see :func:`_takes_system`)."""
+
+        @overload
+        def __call__(self, A: npt.ArrayLike, B: npt.ArrayLike, /, *args: _P.args, **kwargs: _P.kwargs) -> _R: ...
+
+        @overload
+        def __call__(self, sys: Model | StateSpaceLike, /, *args: _P.args, **kwargs: _P.kwargs) -> _R: ...
+
+#: The discretisation methods :func:`c2d` takes.
+C2DMethod = Literal["zoh", "foh", "tustin", "bilinear", "impulse"]
+#: What a batched design does with a row that fails.
+OnError = Literal["raise", "nan"]
 
 __all__ = [
     "BatchDesignError",
@@ -41,26 +64,28 @@ __all__ = [
 ]
 
 
-def _takes_system(which: str, *, discrete: bool = True):
+def _takes_system(
+    which: str, *, discrete: bool = True
+) -> Callable[[Callable[Concatenate[Any, Any, _P], _R]], _TakesSystem[_P, _R]]:
     """Lets a function of ``(A, B, ...)`` (``which="B"``) or ``(A, C, ...)`` (``which="C"``) take a system in
     place of its first two arguments: an :class:`~obdsmc.Model`, a python-control ``StateSpace`` or a
     :mod:`scipy.signal` system, ``f(sys, ...)`` being ``f(sys.A, sys.B, ...)``. A continuous-time system is refused
     with a pointer to :func:`c2d` when the design is a discrete one (``discrete``)."""
 
-    def decorate(fn):
+    def decorate(fn: Callable[Concatenate[Any, Any, _P], _R]) -> _TakesSystem[_P, _R]:
         @functools.wraps(fn)
-        def wrapper(*args, **kwargs):
+        def wrapper(*args: Any, **kwargs: Any) -> Any:
             if args and (isinstance(args[0], Model) or is_system(args[0])):
                 args = design_pair(args[0], which, "sys", discrete=discrete) + args[1:]
             return fn(*args, **kwargs)
 
-        return wrapper
+        return cast("_TakesSystem[_P, _R]", wrapper)
 
     return decorate
 
 
 @_takes_system("B", discrete=False)
-def ctrb(A, B) -> np.ndarray:
+def ctrb(A: npt.ArrayLike, B: npt.ArrayLike) -> F64:
     """Controllability matrix ``[B, AB, ..., A^(n-1) B]``.
 
     ``ctrb(sys)`` takes the ``A`` and ``B`` of a :class:`Model`, python-control or scipy.signal system (continuous
@@ -99,7 +124,7 @@ def ctrb(A, B) -> np.ndarray:
 
 
 @_takes_system("C", discrete=False)
-def obsv(A, C) -> np.ndarray:
+def obsv(A: npt.ArrayLike, C: npt.ArrayLike) -> F64:
     """Observability matrix ``[C; C A; ...; C A^(n-1)]``, the dual of :func:`ctrb`.
 
     ``obsv(sys)`` takes the ``A`` and ``C`` of a :class:`Model`, python-control or scipy.signal system.
@@ -165,14 +190,14 @@ class CanonicalForm:
         measure the controllability test uses.
     """
 
-    T: np.ndarray
-    A: np.ndarray
-    B: np.ndarray
-    A11: np.ndarray
-    A12: np.ndarray
-    A21: np.ndarray
+    T: F64
+    A: F64
+    B: F64
+    A11: F64
+    A12: F64
+    A21: F64
     A22: float
-    coefficients: np.ndarray
+    coefficients: F64
     cond: float
     staircase: float
 
@@ -182,7 +207,7 @@ class CanonicalForm:
 
 
 @_takes_system("B")
-def canonical_form(A, B) -> CanonicalForm:
+def canonical_form(A: npt.ArrayLike, B: npt.ArrayLike) -> CanonicalForm:
     """Controller-canonical transform of a single-input pair (Section 3.5.1).
 
     ``T`` equals ``ctrb(A, B) @ inv(ctrb(Aw, Bw))`` of the appendix routines; it is built column by column from
@@ -232,7 +257,7 @@ def canonical_form(A, B) -> CanonicalForm:
 
 
 @_takes_system("B")
-def acker(A, B, poles) -> np.ndarray:
+def acker(A: npt.ArrayLike, B: npt.ArrayLike, poles: npt.ArrayLike) -> F64:
     """Pole placement by Ackermann's formula (single input).
 
     Returns the gain ``k`` with ``eig(A - B k) = poles``: ``k = e_n^T ctrb(A, B)^-1 p(A)``, ``p`` the desired
@@ -270,7 +295,7 @@ def acker(A, B, poles) -> np.ndarray:
 
 
 @_takes_system("B")
-def dare(A, B, Q, R) -> np.ndarray:
+def dare(A: npt.ArrayLike, B: npt.ArrayLike, Q: npt.ArrayLike, R: npt.ArrayLike) -> F64:
     """Stabilising solution of the discrete algebraic Riccati equation.
 
     ``P = A' P A - A' P B (R + B' P B)^-1 B' P A + Q``, with every eigenvalue of ``A - B K`` inside the unit
@@ -325,7 +350,7 @@ def dare(A, B, Q, R) -> np.ndarray:
     return p
 
 
-def _lq_args(A, B, Q, R):
+def _lq_args(A: Any, B: Any, Q: Any, R: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     a = v.matrix(A, "A")
     b = v.array(B, "B")
     if b.ndim == 1:
@@ -334,7 +359,7 @@ def _lq_args(A, B, Q, R):
 
 
 @_takes_system("B")
-def dlqr(A, B, Q, R):
+def dlqr(A: npt.ArrayLike, B: npt.ArrayLike, Q: npt.ArrayLike, R: npt.ArrayLike) -> tuple[F64, F64, C128]:
     """Discrete linear-quadratic regulator (MATLAB's ``dlqr``).
 
     Minimises ``sum x' Q x + u' R u`` subject to ``x(k+1) = A x(k) + B u(k)`` with ``u = -K x``.
@@ -374,7 +399,7 @@ def dlqr(A, B, Q, R):
 
 
 @_takes_system("B")
-def place_g(A, B, poles) -> np.ndarray:
+def place_g(A: npt.ArrayLike, B: npt.ArrayLike, poles: npt.ArrayLike) -> F64:
     """Sliding surface by eigenvalue assignment (Section 3.5.1, appendix ``place_g.m``).
 
     In controller-canonical coordinates ``x = T w``, ``F = acker(A11, A12, poles)`` places the eigenvalues of
@@ -418,7 +443,7 @@ def place_g(A, B, poles) -> np.ndarray:
 
 
 @_takes_system("B")
-def lqsmc(A, B, Q) -> np.ndarray:
+def lqsmc(A: npt.ArrayLike, B: npt.ArrayLike, Q: npt.ArrayLike) -> F64:
     """LQ-optimal sliding surface (Section 3.5.2, appendix ``lqsmc.m``).
 
     Minimises ``J = sum_(k >= k_s) xt' Q xt`` over the sliding motion. With ``T'QT`` partitioned like the
@@ -463,7 +488,7 @@ def lqsmc(A, B, Q) -> np.ndarray:
 
 
 @_takes_system("B")
-def sliding_matrix(A, B, G) -> np.ndarray:
+def sliding_matrix(A: npt.ArrayLike, B: npt.ArrayLike, G: npt.ArrayLike) -> F64:
     """``A_s = (I - B G / (G B)) A``, equation (3.11): the tracking-error matrix during sliding (``s = 0``).
 
     Parameters
@@ -494,7 +519,7 @@ def sliding_matrix(A, B, G) -> np.ndarray:
 
 
 @_takes_system("B")
-def equivalent_matrix(A, B, G, gamma) -> np.ndarray:
+def equivalent_matrix(A: npt.ArrayLike, B: npt.ArrayLike, G: npt.ArrayLike, gamma: float) -> F64:
     """``A_eq = A - B G / (G B) (A - gamma I)``, equation (3.12): the tracking-error matrix in the boundary layer.
 
     Parameters
@@ -530,7 +555,7 @@ def equivalent_matrix(A, B, G, gamma) -> np.ndarray:
 
 
 @_takes_system("C")
-def observer_gain(A, C, poles) -> np.ndarray:
+def observer_gain(A: npt.ArrayLike, C: npt.ArrayLike, poles: npt.ArrayLike) -> F64:
     """Observer gain by pole placement on the dual system: ``eig(A - H C) = poles``.
 
     ``H' = acker(A', C', poles)``; the gain of the prediction observer (3.2).
@@ -569,7 +594,7 @@ def observer_gain(A, C, poles) -> np.ndarray:
 
 
 @_takes_system("C")
-def kalman_gain(A, C, Qn, Rn) -> np.ndarray:
+def kalman_gain(A: npt.ArrayLike, C: npt.ArrayLike, Qn: npt.ArrayLike, Rn: npt.ArrayLike) -> F64:
     """Steady-state Kalman gain in the prediction form of the observer (3.2).
 
     For ``x(k+1) = A x(k) + B u(k) + w(k)``, ``y(k) = C x(k) + v(k)``, ``cov w = Qn``, ``cov v = Rn``:
@@ -617,7 +642,17 @@ def kalman_gain(A, C, Qn, Rn) -> np.ndarray:
 C2D_METHODS = ("zoh", "foh", "tustin", "bilinear", "impulse")
 
 
-def c2d(Ac, Bc=None, Ts=None, *, method="zoh"):
+@overload
+def c2d(Ac: npt.ArrayLike, Bc: npt.ArrayLike, Ts: float, *, method: C2DMethod = ...) -> tuple[F64, F64]: ...
+@overload
+def c2d(Ac: tuple[npt.ArrayLike, npt.ArrayLike], Bc: float, Ts: None = ..., *,
+        method: C2DMethod = ...) -> tuple[F64, F64]: ...
+@overload
+def c2d(Ac: tuple[npt.ArrayLike, npt.ArrayLike, npt.ArrayLike, npt.ArrayLike], Bc: float, Ts: None = ..., *,
+        method: C2DMethod = ...) -> tuple[F64, F64, F64, F64]: ...
+@overload
+def c2d(Ac: StateSpaceLike, Bc: float, Ts: None = ..., *, method: C2DMethod = ...) -> Model: ...
+def c2d(Ac: Any, Bc: Any = None, Ts: Any = None, *, method: C2DMethod = "zoh") -> Any:
     """Discretise ``dx/dt = Ac x + Bc u`` (``y = Cc x + Dc u``) at sampling period ``Ts``.
 
     Called as ``c2d(Ac, Bc, Ts)`` (returns ``(A, B)``), ``c2d((Ac, Bc), Ts)`` (the same), ``c2d((Ac, Bc, Cc, Dc),
@@ -687,7 +722,7 @@ def c2d(Ac, Bc=None, Ts=None, *, method="zoh"):
             raise ParameterError("Ac: give c2d(Ac, Bc, Ts), c2d((Ac, Bc), Ts) or c2d((Ac, Bc, Cc, Dc), Ts)")
         if len(Ac) == 2:
             return c2d(Ac[0], Ac[1], Bc, method=method)
-        return _c2d_matrices(*Ac, Bc, method)
+        return _c2d_matrices(*Ac, Bc, method)  # type: ignore[call-arg]  # len(Ac) == 4 here
     if Bc is None or Ts is None:
         raise ParameterError(f"{'Bc' if Bc is None else 'Ts'}: missing; call c2d(Ac, Bc, Ts), "
                              "c2d((Ac, Bc, Cc, Dc), Ts) or c2d(sys, Ts)")
@@ -695,7 +730,7 @@ def c2d(Ac, Bc=None, Ts=None, *, method="zoh"):
     return A, B
 
 
-def _c2d_matrices(Ac, Bc, Cc, Dc, Ts, method):
+def _c2d_matrices(Ac: Any, Bc: Any, Cc: Any, Dc: Any, Ts: Any, method: str) -> tuple[Any, Any, Any, Any]:
     """``(A, B, C, D)`` of :func:`c2d` (``C``, ``D`` are ``None`` when ``Cc`` is)."""
     ac = v.matrix(Ac, "Ac")
     bc = v.array(Bc, "Bc")
@@ -732,11 +767,12 @@ def _c2d_matrices(Ac, Bc, Cc, Dc, Ts, method):
             c, d = None, None
     b = b[:, 0] if one_d else b
     if with_output and c_one_d:
-        c = c[0]
+        c = c[0]  # type: ignore[index]  # with_output: c is an array
     return a, b, c, d
 
 
-def _c2d_scipy_formulas(a, b, c, d, dt, method):
+def _c2d_scipy_formulas(a: np.ndarray, b: np.ndarray, c: np.ndarray, d: np.ndarray, dt: float,
+                        method: str) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """The ``"foh"``, ``"tustin"`` and ``"impulse"`` formulas of :func:`scipy.signal.cont2discrete`."""
     from scipy import linalg
 
@@ -760,7 +796,7 @@ def _c2d_scipy_formulas(a, b, c, d, dt, method):
     return ad, ad @ b * dt, c, c @ b * dt
 
 
-def _c2d_system(sys, Ts, method, extra):
+def _c2d_system(sys: Any, Ts: Any, method: str, extra: Any) -> Model:
     """:func:`c2d` of a continuous python-control / scipy.signal system: its discrete :class:`Model`."""
     if extra is not None:
         raise ParameterError("Ts: give c2d(sys, Ts), without Bc")
@@ -820,9 +856,9 @@ class DesignReport:
     """
 
     gamma: float
-    eig_As: np.ndarray
-    eig_Aeq: np.ndarray
-    predicted_eig_Aeq: np.ndarray
+    eig_As: C128
+    eig_Aeq: C128
+    predicted_eig_Aeq: C128
     As_zero_eigenvalue: complex
     theorem1_error: float
     theorem1_holds: bool
@@ -840,7 +876,7 @@ class DesignReport:
                 f"Condition 2 {'met' if self.condition2 else 'not met'} ({self.condition2_radius:.4f}))")
 
     def __str__(self) -> str:
-        def fmt(z):
+        def fmt(z: C128) -> str:
             return ", ".join(f"{c.real:.4f}" if abs(c.imag) < 5e-5 else f"{c.real:.4f}{c.imag:+.4f}i" for c in z)
 
         return "\n".join(
@@ -857,7 +893,8 @@ class DesignReport:
 
 
 @_takes_system("B")
-def design_report(A, B, G, gamma=None, *, K=None, phi=None) -> DesignReport:
+def design_report(A: npt.ArrayLike, B: npt.ArrayLike, G: npt.ArrayLike, gamma: float | None = None, *,
+                  K: float | None = None, phi: float | None = None) -> DesignReport:
     """Check Theorem 1 and Conditions 1-2 for a sliding surface.
 
     Give either ``gamma`` or both ``K`` and ``phi`` (then ``gamma = 1 - K/phi``).
@@ -937,7 +974,7 @@ class BatchDesignError(ObdsmcError):
         The failed rows.
     """
 
-    def __init__(self, G, reasons):
+    def __init__(self, G: F64, reasons: list[str]) -> None:
         self.G = G
         self.reasons = reasons
         self.failed = np.array([i for i, r in enumerate(reasons) if r], dtype=int)
@@ -945,7 +982,7 @@ class BatchDesignError(ObdsmcError):
         super().__init__(f"row {i} of {len(reasons)} failed ({len(self.failed)} in all): {reasons[i]}")
 
 
-def batch_result(G, reasons, on_error):
+def batch_result(G: F64, reasons: list[str], on_error: str) -> F64:
     """``G`` of a batched design, or :class:`BatchDesignError` when a row failed and ``on_error="raise"``."""
     if on_error not in ("raise", "nan"):
         raise ParameterError(f"on_error: must be 'raise' or 'nan', got {on_error!r}")
@@ -955,7 +992,8 @@ def batch_result(G, reasons, on_error):
 
 
 @_takes_system("B")
-def lqsmc_batch(A, B, Qs=None, *, diagonals=None, on_error="raise") -> np.ndarray:
+def lqsmc_batch(A: npt.ArrayLike, B: npt.ArrayLike, Qs: npt.ArrayLike | None = None, *,
+                diagonals: npt.ArrayLike | None = None, on_error: OnError = "raise") -> F64:
     """:func:`lqsmc` for many weights on one plant, in parallel in Rust (the GIL is released).
 
     The canonical form of ``(A, B)`` is computed once; each row then solves only its reduced LQ problem. The
@@ -1012,7 +1050,7 @@ def lqsmc_batch(A, B, Qs=None, *, diagonals=None, on_error="raise") -> np.ndarra
     return batch_result(*_lqsmc_diagonal_rows(A, B, diagonals), on_error)
 
 
-def _lqsmc_full_rows(A, B, Qs, name="Qs"):
+def _lqsmc_full_rows(A: Any, B: Any, Qs: Any, name: str = "Qs") -> tuple[F64, list[str]]:
     """``(G, reasons)`` of :func:`lqsmc_batch` for a stack ``(M, n, n)`` of full weights."""
     a = v.matrix(A, "A")
     q = v.array(Qs, name)
@@ -1028,7 +1066,7 @@ def _lqsmc_full_rows(A, B, Qs, name="Qs"):
     return _core.lqsmc_batch(a, v.column(B, "B"), np.ascontiguousarray(q))
 
 
-def _lqsmc_diagonal_rows(A, B, diagonals, name="diagonals"):
+def _lqsmc_diagonal_rows(A: Any, B: Any, diagonals: Any, name: str = "diagonals") -> tuple[F64, list[str]]:
     """``(G, reasons)`` of :func:`lqsmc_batch` for rows ``(M, n)`` of diagonals."""
     a = v.matrix(A, "A")
     d = v.array(diagonals, name)
@@ -1040,7 +1078,7 @@ def _lqsmc_diagonal_rows(A, B, diagonals, name="diagonals"):
     return _core.lqsmc_batch(a, v.column(B, "B"), np.ascontiguousarray(q))
 
 
-def lqsmc_rows(A, B, Qs, name="Qs"):
+def lqsmc_rows(A: Any, B: Any, Qs: Any, name: str = "Qs") -> tuple[F64, list[str]]:
     """``(G, reasons)`` for the sweep grid key ``"Q"`` (:mod:`obdsmc.sweeps`): a grid axis always holds ``M``
     values, so its rank says what they are — ``(M, n, n)`` full weights or ``(M, n)`` diagonals; nothing is guessed
     from the shape of one matrix."""
@@ -1051,7 +1089,7 @@ def lqsmc_rows(A, B, Qs, name="Qs"):
 
 
 @_takes_system("B")
-def place_g_batch(A, B, poles, *, on_error="raise") -> np.ndarray:
+def place_g_batch(A: npt.ArrayLike, B: npt.ArrayLike, poles: npt.ArrayLike, *, on_error: OnError = "raise") -> F64:
     """:func:`place_g` for many pole sets on one plant, in parallel in Rust (the GIL is released).
 
     Parameters
@@ -1086,7 +1124,7 @@ def place_g_batch(A, B, poles, *, on_error="raise") -> np.ndarray:
     return batch_result(*place_g_rows(A, B, poles), on_error)
 
 
-def place_g_rows(A, B, poles, name="poles"):
+def place_g_rows(A: Any, B: Any, poles: Any, name: str = "poles") -> tuple[F64, list[str]]:
     """``(G, reasons)`` of :func:`place_g_batch`, the poles named ``name`` in errors (sweeps use it too)."""
     p = np.asarray(v.unmasked(poles, name))
     if p.ndim != 2 or p.dtype.kind not in "biufc":

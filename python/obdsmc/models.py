@@ -13,10 +13,13 @@ slightly outside the unit circle (|lambda| ~ 1.0015 at 50 Hz sampling); a physic
 
 from __future__ import annotations
 
+from typing import Any, Literal
+
 import numpy as np
 
 from obdsmc import _validate as v
 from obdsmc._core import ParameterError
+from obdsmc._typing import F64
 from obdsmc.design import c2d
 from obdsmc.system import Model
 
@@ -47,7 +50,7 @@ PRINTED_PHI = np.array(
 PRINTED_GAMMA = np.array([0.0002, 0.0225, 0.3052, 0.8003])
 
 
-def _parameter(x, name, domain):
+def _parameter(x: Any, name: str, domain: str) -> float:
     """A finite real model parameter in its domain (``"positive"``, ``"non-negative"`` or ``"non-zero"``)."""
     val = v.scalar(x, name)
     if not {"positive": val > 0, "non-negative": val >= 0, "non-zero": val != 0}[domain]:
@@ -55,7 +58,8 @@ def _parameter(x, name, domain):
     return val
 
 
-def flexible_beam_continuous(*, f_rp=5.8, f_rz=6.0, zeta=0.002, a=1.2, damping="printed"):
+def flexible_beam_continuous(*, f_rp: float = 5.8, f_rz: float = 6.0, zeta: float = 0.002, a: float = 1.2,
+                             damping: Literal["printed", "physical"] = "printed") -> tuple[F64, F64, F64]:
     """Continuous-time beam of Section 4.1: ``(A_true, B_true, C_true)``.
 
     With ``r = w_rp / w_rz`` and ``w = 2 pi f``::
@@ -109,7 +113,7 @@ def flexible_beam_continuous(*, f_rp=5.8, f_rz=6.0, zeta=0.002, a=1.2, damping="
     return A, B, C
 
 
-def reduced_beam_matrices():
+def reduced_beam_matrices() -> tuple[F64, F64, F64]:
     """The double-integrator design model of Section 4.3: ``(Phi2, Gamma2, C2)``.
 
     State ``[velocity, position]``; ``C2 = [0, a r^2] = [0, 1.12133]``.
@@ -121,7 +125,8 @@ def reduced_beam_matrices():
     )
 
 
-def flexible_beam(Ts=0.02, *, damping="printed", printed=False, **parameters):
+def flexible_beam(Ts: float = 0.02, *, damping: Literal["printed", "physical"] = "printed", printed: bool = False,
+                  **parameters: float) -> Model:
     """The Section 4.1 beam as a discrete :class:`~obdsmc.Model`.
 
     Parameters
@@ -161,7 +166,7 @@ def flexible_beam(Ts=0.02, *, damping="printed", printed=False, **parameters):
     return Model(A, B, C, Ts, name=f"flexible beam ({damping} damping)", Ac=Ac, Bc=Bc)
 
 
-def reduced_beam(Ts=0.02):
+def reduced_beam(Ts: float = 0.02) -> Model:
     """The Section 4.3 double-integrator design model as a :class:`~obdsmc.Model` (``Ts`` is its label; the
     printed matrices are those of 0.02 s).
 

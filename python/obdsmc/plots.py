@@ -12,9 +12,17 @@ the Agg backend. In a notebook the returned figure displays itself.
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING, Any, Literal, cast
+
 import numpy as np
+import numpy.typing as npt
 
 from obdsmc import models
+from obdsmc._typing import F64
+
+if TYPE_CHECKING:
+    from matplotlib.axes import Axes
+    from matplotlib.figure import Figure
 
 __all__ = ["beam_frequency_response", "plot_beam_frequency_response", "plot_trajectory", "state_names"]
 
@@ -24,19 +32,19 @@ _STATE_NAMES = {
     "double integrator": ["x1: velocity", "x2: position"],
 }
 
-_DESIRED = dict(color="black", lw=1.6, ls="--", label="desired $x_d$")
-_ACTUAL = dict(color="tab:blue", lw=1.2, label="plant $x$")
-_ESTIMATE = dict(color="tab:orange", lw=1.0, alpha=0.9, label=r"estimate $\hat{x}$")
+_DESIRED: dict[str, Any] = dict(color="black", lw=1.6, ls="--", label="desired $x_d$")
+_ACTUAL: dict[str, Any] = dict(color="tab:blue", lw=1.2, label="plant $x$")
+_ESTIMATE: dict[str, Any] = dict(color="tab:orange", lw=1.0, alpha=0.9, label=r"estimate $\hat{x}$")
 
 
-def figure(**kw):
+def figure(**kw: Any) -> Figure:
     """A matplotlib ``Figure`` not attached to pyplot (matplotlib is imported only when a figure is made)."""
     from matplotlib.figure import Figure
 
     return Figure(**kw)
 
 
-def state_names(model) -> list[str]:
+def state_names(model: Any) -> list[str]:  # a Model, or anything with n, name (and state_names)
     """Labels of the states of ``model``: its ``state_names`` attribute if it has one, the names of the
     built-in models of :mod:`obdsmc.models`, else ``x1, ..., xn``."""
     names = getattr(model, "state_names", None)
@@ -48,17 +56,18 @@ def state_names(model) -> list[str]:
     return [f"x{i + 1}" for i in range(model.n)]
 
 
-def _mark_divergence(ax, tr):
+def _mark_divergence(ax: Axes, tr: Any) -> None:
     if tr.diverged:
         t_div = (tr.diverged_at if tr.diverged_at is not None else len(tr.t)) * tr.controller.model.Ts
         ax.axvline(t_div, color="red", lw=1.0, ls=":")
 
 
-def _unit(text, unit):
+def _unit(text: str, unit: str | None) -> str:
     return f"{text} ({unit})" if unit else text
 
 
-def plot_trajectory(tr, title=None, *, fig=None):
+# tr is an obdsmc.Trajectory, not named in the annotation: plots is a layer below control, which imports it.
+def plot_trajectory(tr: Any, title: str | None = None, *, fig: Figure | None = None) -> Figure:
     """Figures 4.3–4.7 for one simulated run.
 
     Top rows: one panel per state of the design model with the desired state ``xd`` (dashed), the estimate
@@ -151,7 +160,7 @@ def plot_trajectory(tr, title=None, *, fig=None):
     return fig
 
 
-def beam_frequency_response(f_hz, *, damping="printed"):
+def beam_frequency_response(f_hz: npt.ArrayLike, *, damping: Literal["printed", "physical"] = "printed") -> F64:
     """``|C (j w I - A_c)^-1 B_c|`` in dB of the continuous beam of Section 4.1 at the frequencies ``f_hz`` (Hz).
 
     Parameters
@@ -170,10 +179,11 @@ def beam_frequency_response(f_hz, *, damping="printed"):
     f = np.asarray(f_hz, dtype=float).reshape(-1)
     eye = np.eye(Ac.shape[0])
     g = np.array([C @ np.linalg.solve(2j * np.pi * fk * eye - Ac, Bc) for fk in f])
-    return 20 * np.log10(np.abs(g))
+    return cast(F64, 20 * np.log10(np.abs(g)))
 
 
-def plot_beam_frequency_response(f_hz=None, *, title=None, ax=None):
+def plot_beam_frequency_response(f_hz: npt.ArrayLike | None = None, *, title: str | None = None,
+                                 ax: Axes | None = None) -> Figure:
     """Figure 4.1: the continuous beam's magnitude ``|C (j w I - A_c)^-1 B_c|`` in dB against frequency in Hz.
 
     Both damping signs are drawn (they differ only within a few hundredths of a hertz of the resonance); the
@@ -203,7 +213,7 @@ def plot_beam_frequency_response(f_hz=None, *, title=None, ax=None):
         fig = figure(figsize=(8, 4.5), layout="constrained")
         ax = fig.add_subplot()
     else:
-        fig = ax.figure
+        fig = cast("Figure", ax.figure)  # a Figure for axes of a figure (a SubFigure only inside one)
     mag = beam_frequency_response(f, damping="printed")
     ax.semilogx(f, mag, color="tab:blue", lw=1.4, label="printed damping sign (+2ζω)")
     ax.semilogx(f, beam_frequency_response(f, damping="physical"), color="tab:orange", lw=1.0, ls="--",

@@ -12,13 +12,16 @@ recorded signals; :func:`reference_residual` measures how far a given ``x_d`` is
 from __future__ import annotations
 
 import warnings
+from typing import Any, Literal, cast
 
 import numpy as np
+import numpy.typing as npt
 
 from obdsmc import _validate as v
 from obdsmc import design as d
 from obdsmc._core import NonFiniteError, ParameterError, ShapeError
-from obdsmc.system import require_model
+from obdsmc._typing import F64
+from obdsmc.system import Model, ModelLike, require_model
 
 __all__ = ["REFERENCE_TOL", "ObdsmcWarning", "ReferenceWarning", "reference_residual", "settling_weight",
            "xd_from_reference"]
@@ -38,7 +41,7 @@ class ReferenceWarning(ObdsmcWarning):
     """The desired states ``x_d`` are not a trajectory of the design model (see :func:`reference_residual`)."""
 
 
-def reference_residual(model, xd) -> np.ndarray:
+def reference_residual(model: ModelLike, xd: npt.ArrayLike) -> F64:
     """How far each step of ``x_d`` is from the design model's dynamics: the relative residual
 
     ``rho_k = ||P (x_d(k+1) - A x_d(k))|| / (||x_d(k+1)|| + ||A||_F ||x_d(k)||)``  (0 where the scale is 0),
@@ -79,22 +82,22 @@ def reference_residual(model, xd) -> np.ndarray:
     return _residual(m, x)
 
 
-def _residual(m, x: np.ndarray) -> np.ndarray:
+def _residual(m: Model, x: np.ndarray) -> F64:
     step = x[1:] - x[:-1] @ m.A.T
     b = m.B
     off = step - np.outer(step @ b, b / (b @ b))
     err = np.sqrt(np.einsum("ij,ij->i", off, off))
     norms = np.sqrt(np.einsum("ij,ij->i", x, x))
     scale = norms[1:] + np.linalg.norm(m.A) * norms[:-1]
-    return np.divide(err, scale, out=np.zeros_like(err), where=scale > 0)
+    return cast(F64, np.divide(err, scale, out=np.zeros_like(err), where=scale > 0))
 
 
 #: The last reference checked: ``(A, B, xd)`` as bytes and the warning's message ("" when it passed), so that a
 #: loop of simulate calls on one reference checks it once (about 3 us instead of 20 for 250 samples).
-_last_check: list = [None, ""]
+_last_check: list[Any] = [None, ""]
 
 
-def check_reference(model, xd: np.ndarray, *, stacklevel: int = 3) -> None:
+def check_reference(model: Model, xd: np.ndarray, *, stacklevel: int = 3) -> None:
     """Warn (:class:`ReferenceWarning`) when ``xd`` (validated, ``(N + 1, n)``) leaves the model's dynamics by
     more than :data:`REFERENCE_TOL`; used by :func:`obdsmc.simulate` and :func:`obdsmc.sweep`."""
     key = (model.A.tobytes(), model.B.tobytes(), xd.shape, xd.tobytes())
@@ -104,7 +107,7 @@ def check_reference(model, xd: np.ndarray, *, stacklevel: int = 3) -> None:
         warnings.warn(_last_check[1], ReferenceWarning, stacklevel=stacklevel)
 
 
-def _message(model, xd: np.ndarray) -> str:
+def _message(model: Model, xd: np.ndarray) -> str:
     if not np.all(np.isfinite(xd)):
         return ""  # the core refuses it, naming the entry
     rho = _residual(model, xd)
@@ -117,14 +120,14 @@ def _message(model, xd: np.ndarray) -> str:
             "cannot follow C x_d there. Build x_d with obdsmc.xd_from_reference(model, r) or obdsmc.xd_lqr")
 
 
-def _lq_gain(m, rho):
+def _lq_gain(m: Model, rho: float) -> F64:
     """The Xd-generator's state feedback of :func:`obdsmc.xd_lqr`: ``Q = rho C'C + 1e-9 rho I``, ``R = 1``."""
     Q = rho * np.outer(m.C, m.C) + 1e-9 * rho * np.eye(m.n)
     K, _, _ = d.dlqr(m.A, m.B, Q, 1.0)
-    return K[0]
+    return cast(F64, K[0])
 
 
-def _lq_step(m, steps, rho, reference):
+def _lq_step(m: Model, steps: int, rho: float, reference: float) -> F64:
     """The Xd-generator of :func:`obdsmc.xd_lqr` for a step of ``reference``, ``steps + 1`` rows (the same
     arithmetic, so that the weights and trajectories agree bit for bit)."""
     K = _lq_gain(m, rho)
@@ -137,12 +140,12 @@ def _lq_step(m, steps, rho, reference):
     return x
 
 
-def _settling_time(y, Ts, final=1.0, band=0.02):
+def _settling_time(y: np.ndarray, Ts: float, final: float = 1.0, band: float = 0.02) -> float:
     outside = np.flatnonzero(np.abs(y - final) > band * abs(final))
     return 0.0 if outside.size == 0 else (outside[-1] + 1) * Ts
 
 
-def settling_weight(model, settling_time, steps):
+def settling_weight(model: ModelLike, settling_time: float, steps: int) -> float:
     """The output weight ``rho`` of the Xd-generator whose unit step settles to 2 % in ``settling_time``: the
     bisection on ``log10 rho`` that :func:`obdsmc.xd_lqr` makes for ``steps`` samples (over the horizon
     ``max(steps, 4 settling_time / Ts + 10)``), bit for bit.
@@ -181,7 +184,7 @@ def settling_weight(model, settling_time, steps):
         raise ParameterError(f"settling_time: {ts} s is {ts / m.Ts:.0f} samples; at most 5000 samples are "
                              "supported")
 
-    def settle(log_rho):
+    def settle(log_rho: float) -> float:
         return _settling_time(_lq_step(m, horizon, 10.0**log_rho, 1.0) @ m.C, m.Ts)
 
     lo, hi = -8.0, 14.0
@@ -198,10 +201,11 @@ def settling_weight(model, settling_time, steps):
             hi = mid
         if hi - lo < 1e-6:
             break
-    return 10.0**hi
+    return cast(float, 10.0**hi)
 
 
-def xd_from_reference(model, r, *, method="preview", settling_time=1.0, rho=None, x0=None) -> np.ndarray:
+def xd_from_reference(model: ModelLike, r: npt.ArrayLike, *, method: Literal["preview", "causal"] = "preview",
+                      settling_time: float = 1.0, rho: float | None = None, x0: npt.ArrayLike | None = None) -> F64:
     """Desired states for an output reference ``r(k)``: a trajectory of the design model whose output follows ``r``.
 
     The result is the design model driven by an input ``u_d``, ``x_d(k+1) = A x_d(k) + B u_d(k)`` from

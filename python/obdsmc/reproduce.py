@@ -26,6 +26,7 @@ from __future__ import annotations
 import csv
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING, Any, Callable
 
 import numpy as np
 
@@ -34,6 +35,9 @@ from obdsmc import design as d
 from obdsmc import models, plots
 from obdsmc.reproduce_analysis import reproduce_analysis
 from obdsmc.reproduce_sweep import reproduce_sweep
+
+if TYPE_CHECKING:
+    from matplotlib.figure import Figure
 
 __all__ = [
     "FILES",
@@ -68,7 +72,7 @@ class DesignRow:
     printed: str
 
 
-def _fmt_eig(z) -> str:
+def _fmt_eig(z: Any) -> str:
     z = np.sort_complex(np.asarray(z))
     out = []
     for c in z:
@@ -79,7 +83,7 @@ def _fmt_eig(z) -> str:
     return ", ".join(out)
 
 
-def beam_matrices():
+def beam_matrices() -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The Section 4.1 beam discretised by :func:`obdsmc.c2d` (printed damping sign)."""
     Ac, Bc, C = models.flexible_beam_continuous()
     A, B = d.c2d(Ac, Bc, models.BEAM_PARAMETERS["Ts"])
@@ -90,7 +94,8 @@ def design_rows() -> list[DesignRow]:
     """Recompute every printed design number."""
     rows = []
 
-    def add(section, name, A, B, G, K, phi, printed):
+    def add(section: str, name: str, A: np.ndarray, B: np.ndarray, G: np.ndarray, K: float, phi: float,
+            printed: str) -> None:
         r = d.design_report(A, B, G, K=K, phi=phi)
         rows.append(DesignRow(section, name, G, r.eig_Aeq, r.theorem1_holds, printed))
 
@@ -112,7 +117,7 @@ def design_rows() -> list[DesignRow]:
     return rows
 
 
-def observer_rows():
+def observer_rows() -> list[tuple[str, str, np.ndarray, np.ndarray, str]]:
     """The observers of Sections 4.2.1 and 4.3.1 (gains by pole placement at the printed eigenvalues)."""
     Phi, _, C = beam_matrices()
     P2, _, C2 = models.reduced_beam_matrices()
@@ -126,7 +131,7 @@ def observer_rows():
     return out
 
 
-def discretisation_rows():
+def discretisation_rows() -> list[tuple[str, float, float]]:
     """Section 4.1: c2d of the continuous beam against the printed Φ and Γ."""
     Phi, Gam, _ = beam_matrices()
     rows = []
@@ -138,7 +143,7 @@ def discretisation_rows():
     return rows
 
 
-def _vec(x) -> str:
+def _vec(x: Any) -> str:
     return "[" + ", ".join(f"{v:.4f}" for v in x) + "]"
 
 
@@ -158,8 +163,8 @@ def _write_designs(out: Path) -> tuple[list[Path], list[str]]:
         md.append(f"| {section} | {name} | {_vec(H)} | {_fmt_eig(ev)} | {printed} |")
     md += ["", "## Section 4.1: zero-order hold of the continuous beam against the printed Φ, Γ", "",
            "| entry | c2d | printed | difference |", "|---|---|---|---|"]
-    for name, got, printed in discretisation_rows():
-        md.append(f"| {name} | {got:.6f} | {printed:.5f} | {got - printed:+.1e} |")
+    for name, got, printed in discretisation_rows():  # type: ignore[assignment]  # printed: a number here
+        md.append(f"| {name} | {got:.6f} | {printed:.5f} | {got - printed:+.1e} |")  # type: ignore[operator]
     md += ["", "Φ[1,3] is printed 0.00005 where the zero-order hold gives 0.00046 (a transcription slip); every "
            "other entry agrees within 1e-4 (the printed digits look truncated)."]
     p = out / "designs.md"
@@ -269,7 +274,8 @@ def section_4_3_plants() -> list[tuple[str, control.Model]]:
     ]
 
 
-def _loop(controller: control.Controller, plant: control.Model, observer_delay: int, gamma: float | None = None):
+def _loop(controller: control.Controller, plant: control.Model, observer_delay: int,
+          gamma: float | None = None) -> np.ndarray:
     """The boundary-layer loop matrix of :func:`obdsmc.analysis.loop_matrix`, at the controller's ``gamma`` or at
     an effective one.
 
@@ -286,18 +292,18 @@ def _loop(controller: control.Controller, plant: control.Model, observer_delay: 
     return analysis.loop_matrix(controller, plant=plant, observer_delay=observer_delay).matrix
 
 
-def _radius(M) -> float:
+def _radius(M: np.ndarray) -> float:
     return float(np.max(np.abs(np.linalg.eigvals(M))))
 
 
-def _resonant(M, Ts, f_hz) -> complex:
+def _resonant(M: np.ndarray, Ts: float, f_hz: float) -> complex:
     """The eigenvalue of ``M`` (upper half plane) nearest in frequency to ``f_hz``."""
     ev = np.linalg.eigvals(M)
     ev = ev[ev.imag > 0]
     return complex(ev[np.argmin(np.abs(np.angle(ev) / (2 * np.pi * Ts) - f_hz))])
 
 
-def _sat_describing_function(amplitude, phi) -> float:
+def _sat_describing_function(amplitude: float, phi: float) -> float:
     """Gain of ``sat(s/phi)`` on ``s = A sin(wt)`` relative to its slope ``1/phi``: 1 for ``A <= phi``, else
     ``(2/pi) (asin(r) + r sqrt(1 - r^2))`` with ``r = phi/A``."""
     if amplitude <= phi:
@@ -306,7 +312,7 @@ def _sat_describing_function(amplitude, phi) -> float:
     return float(2 / np.pi * (np.arcsin(r) + r * np.sqrt(1 - r * r)))
 
 
-def _amplitude_for_gain(n, phi) -> float:
+def _amplitude_for_gain(n: float, phi: float) -> float:
     """The amplitude ``A`` at which :func:`_sat_describing_function` equals ``n`` in (0, 1)."""
     lo, hi = 0.0, 1.0  # r = phi / A
     for _ in range(80):
@@ -376,11 +382,11 @@ class VibrationRow:
     roundoff_at: int | None
     gammas: np.ndarray
     moduli: np.ndarray
-    crossings: tuple
+    crossings: tuple[Crossing, ...]
     Ts: float
     phi: float
 
-    def per_second(self, modulus) -> float:
+    def per_second(self, modulus: float) -> float:
         return float(modulus ** (1.0 / self.Ts))
 
     def prediction(self) -> str:
@@ -410,7 +416,8 @@ def _trend(g: float) -> str:
     return "stays within 1 % per second of constant"
 
 
-def _modulus_curve(controller, plant, delay, points=201):
+def _modulus_curve(controller: control.Controller, plant: control.Model, delay: int,
+                   points: int = 201) -> tuple[np.ndarray, np.ndarray, tuple[Crossing, ...]]:
     gammas = np.linspace(controller.gamma, 1.0, points)
     f_rp = models.BEAM_PARAMETERS["f_rp"]
     ts = controller.model.Ts
@@ -451,7 +458,7 @@ def residual_vibration(steps: int = VIBRATION_HORIZON) -> list[VibrationRow]:
     return rows
 
 
-def _attribution(delay):
+def _attribution(delay: int) -> tuple[float, float]:
     """Resonant loop moduli (inside the layer, saturated) of the 4.3 design on the printed Φ with only Φ[1,3]
     corrected to its c2d value."""
     case = section_4_3_case(2)
@@ -467,22 +474,22 @@ def _attribution(delay):
 # Writing
 # --------------------------------------------------------------------------------------------------------------
 
-def _csv_complex(z) -> str:
+def _csv_complex(z: Any) -> str:
     return " ".join(f"{complex(v).real:.10g}{complex(v).imag:+.10g}j" for v in np.sort_complex(np.asarray(z)))
 
 
-def _eig_aeq(ctl):
+def _eig_aeq(ctl: control.Controller) -> np.ndarray:
     return np.linalg.eigvals(ctl.equivalent_matrix())
 
 
-def _delay_text(dl):
+def _delay_text(dl: int) -> str:
     return "no delay" if dl == 0 else f"{dl}-sample observer delay"
 
 
 def _status_text(r: Run) -> str:
     tr = r.trajectory
     if tr.diverged:
-        return f"diverged at step {tr.diverged_at} (t = {tr.diverged_at * tr.controller.model.Ts:.2f} s)"
+        return f"diverged at step {tr.diverged_at} (t = {tr.diverged_at * tr.controller.model.Ts:.2f} s)"  # type: ignore[operator]
     return "bounded"
 
 
@@ -574,7 +581,7 @@ def _results_md(runs: list[Run], vib: list[VibrationRow]) -> list[str]:
     for dl in (0, 1):
         p, e = vb[(labels[0], dl)], vb[(labels[1], dl)]
 
-        def summary(v):
+        def summary(v: VibrationRow) -> str:
             if v.diverged_at is not None:
                 return f"grows until the run diverges at {v.diverged_at * v.Ts:.1f} s"
             if v.roundoff_at is not None:
@@ -600,7 +607,7 @@ def _results_md(runs: list[Run], vib: list[VibrationRow]) -> list[str]:
     return md
 
 
-def _write_results_csv(path: Path, runs: list[Run]):
+def _write_results_csv(path: Path, runs: list[Run]) -> None:
     with path.open("w", newline="", encoding="utf-8") as f:
         w = csv.writer(f)
         w.writerow(RESULT_COLUMNS)
@@ -613,7 +620,7 @@ def _write_results_csv(path: Path, runs: list[Run]):
                         "" if r.trajectory.diverged_at is None else r.trajectory.diverged_at])
 
 
-def _write_vibration_csv(path: Path, vib: list[VibrationRow]):
+def _write_vibration_csv(path: Path, vib: list[VibrationRow]) -> None:
     with path.open("w", newline="", encoding="utf-8") as f:
         w = csv.writer(f)
         nwin = max(len(v.envelope) for v in vib)
@@ -629,7 +636,7 @@ def _write_vibration_csv(path: Path, vib: list[VibrationRow]):
                        + [f"{x:.6g}" for x in v.envelope] + [""] * (nwin - len(v.envelope)))
 
 
-def _vibration_figure(steps: int = VIBRATION_HORIZON):
+def _vibration_figure(steps: int = VIBRATION_HORIZON) -> Figure:
     case = section_4_3_case(steps)
     fig = plots.figure(figsize=(12, 7), layout="constrained")
     axes = fig.subplots(2, 2, sharex=True)
@@ -641,7 +648,7 @@ def _vibration_figure(steps: int = VIBRATION_HORIZON):
             for row, sig in enumerate((np.abs(tr.y - tr.y_desired), np.abs(tr.s))):
                 env = np.maximum.reduceat(sig, np.arange(0, len(sig), win))
                 t = tr.t[::win][:len(env)]
-                text = label + (f" (diverged at {tr.diverged_at * tr.controller.model.Ts:.1f} s)"
+                text = label + (f" (diverged at {tr.diverged_at * tr.controller.model.Ts:.1f} s)"  # type: ignore[operator]
                                 if tr.diverged else "")
                 axes[row, col].semilogy(t, np.maximum(env, 1e-16), color=color, lw=1.1, label=text)
         axes[0, col].set_title(f"Section 4.3 design, {_delay_text(dl)}", fontsize=10)
@@ -657,12 +664,12 @@ def _vibration_figure(steps: int = VIBRATION_HORIZON):
     return fig
 
 
-def _save(fig, path: Path) -> Path:
+def _save(fig: Figure, path: Path) -> Path:
     fig.savefig(path, dpi=110)
     return path
 
 
-def reproduce(out: str | Path = "obdsmc-results", *, echo=print) -> list[Path]:
+def reproduce(out: str | Path = "obdsmc-results", *, echo: Callable[[str], object] = print) -> list[Path]:
     """Write the design tables, the Chapter 4 results and figures to ``out``; return the files written."""
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)

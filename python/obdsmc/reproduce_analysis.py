@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import csv
 from pathlib import Path
+from typing import Any, Callable
 
 import numpy as np
 
@@ -18,13 +19,14 @@ from obdsmc import analysis as an
 from obdsmc import control as ctl
 from obdsmc import design as d
 from obdsmc import models
+from obdsmc.system import Model
 
 BEAM_OBSERVER_POLES = [0.744 + 0.667j, 0.744 - 0.667j, 0.985 + 0.015j, 0.985 - 0.015j]
 REDUCED_OBSERVER_POLES = [0.506 + 0.739j, 0.506 - 0.739j]
 DELAYS = (0, 1, 2, 3)
 
 
-def chapter4_designs():
+def chapter4_designs() -> tuple[list[tuple[str, ctl.Controller, Model]], Model, np.ndarray]:
     """``(name, controller, plant)`` for each Chapter 4 design (beam plants as in Sections 4.2 and 4.3)."""
     beam = models.flexible_beam()
     H = d.observer_gain(beam.A, beam.C, BEAM_OBSERVER_POLES)
@@ -42,7 +44,7 @@ def chapter4_designs():
     return out, beam, H
 
 
-def _rho_rows(designs):
+def _rho_rows(designs: list[tuple[str, ctl.Controller, Model]]) -> list[Any]:  # a dict per row
     rows = []
     for name, c, plant in designs:
         for kind in ("observer", "input"):
@@ -53,7 +55,8 @@ def _rho_rows(designs):
     return rows
 
 
-def _heatmaps(path, beam, H, delays=(1, 2), n_grid=41):
+def _heatmaps(path: Path, beam: Model, H: np.ndarray, delays: tuple[int, ...] = (1, 2),
+              n_grid: int = 41) -> tuple[np.ndarray, dict[int, Any]]:  # rho arrays
     import matplotlib
 
     matplotlib.use("Agg")
@@ -88,7 +91,7 @@ def _heatmaps(path, beam, H, delays=(1, 2), n_grid=41):
     return q, grids
 
 
-def reproduce_analysis(out: Path, *, echo=print) -> list[Path]:
+def reproduce_analysis(out: Path, *, echo: Callable[[str], object] = print) -> list[Path]:
     """Write the analysis tables and figures to ``out``; return the files written."""
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)

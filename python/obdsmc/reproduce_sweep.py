@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import csv
 from pathlib import Path
+from typing import Callable
 
 import numpy as np
 
@@ -20,14 +21,15 @@ from obdsmc import control as ctl
 from obdsmc import design as d
 from obdsmc import models
 from obdsmc.reproduce_analysis import BEAM_OBSERVER_POLES
-from obdsmc.sweeps import sweep
+from obdsmc.sweeps import SweepResult, sweep
+from obdsmc.system import Model
 
 DELAYS = (0, 1, 2)
 N_GRID = 61
 METRICS = ["ise", "max_abs_e", "max_abs_u", "settling_time", "chattering"]
 
 
-def beam_sweep(n_grid: int = N_GRID, steps: int = 250):
+def beam_sweep(n_grid: int = N_GRID, steps: int = 250) -> tuple[np.ndarray, SweepResult]:
     """``(q, result)``: the sweep over ``Q = diag(q0, q1, 1, 1)``, ``q`` the grid of each weight."""
     beam = models.flexible_beam()
     H = d.observer_gain(beam.A, beam.C, BEAM_OBSERVER_POLES)
@@ -40,7 +42,7 @@ def beam_sweep(n_grid: int = N_GRID, steps: int = 250):
     return q, res
 
 
-def _thesis_points(beam, H, xd):
+def _thesis_points(beam: Model, H: np.ndarray, xd: np.ndarray) -> dict[str, SweepResult]:
     out = {}
     for label, Q in (("Q = I", np.eye(4)), ("Q = diag(7000, 250, 1, 1)", np.diag([7000.0, 250, 1, 1]))):
         c = ctl.Controller(beam, d.lqsmc(beam.A, beam.B, Q), H, 0.25, 1.0)
@@ -49,7 +51,7 @@ def _thesis_points(beam, H, xd):
     return out
 
 
-def reproduce_sweep(out: Path, *, echo=print) -> list[Path]:
+def reproduce_sweep(out: Path, *, echo: Callable[[str], object] = print) -> list[Path]:
     """Write ``sweep.md``, ``sweep.csv`` and ``fig_sweep_ise.png`` to ``out``; return the files written."""
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
@@ -107,7 +109,7 @@ def reproduce_sweep(out: Path, *, echo=print) -> list[Path]:
     return written
 
 
-def _figure(path, q, res, n):
+def _figure(path: Path, q: np.ndarray, res: SweepResult, n: int) -> None:
     import matplotlib
 
     matplotlib.use("Agg")

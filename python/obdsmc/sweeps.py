@@ -13,9 +13,12 @@ from __future__ import annotations
 import functools
 import os
 import time
+from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any, Callable, Literal, Union, cast
 
 import numpy as np
+import numpy.typing as npt
 
 from obdsmc import _core, _executor, _scenario
 from obdsmc import reference as _reference
@@ -24,7 +27,16 @@ from obdsmc import design as d
 from obdsmc._core import NonFiniteError, ParameterError, ShapeError, SurfaceError
 from obdsmc.control import Controller, Trajectory, require_controller
 from obdsmc.control import simulate as simulate_one
-from obdsmc.system import Model, require_model, true_plant
+from obdsmc._typing import F64
+from obdsmc.system import Model, ModelLike, require_model, true_plant
+
+if TYPE_CHECKING:
+    import os
+
+    from obdsmc._core import Scenario
+
+#: The index of one point of a sweep: a tuple of one integer per axis (or a flat integer).
+Index = Union[int, np.integer[Any], tuple[Union[int, np.integer[Any]], ...]]
 
 __all__ = ["METRICS", "SweepResult", "metrics", "sweep"]
 
@@ -42,7 +54,7 @@ _FAILED = -2
 MAX_THREADS = 4 * (os.cpu_count() or 1)
 
 
-def _metric_names(names) -> list[str]:
+def _metric_names(names: Any) -> list[str]:
     if isinstance(names, str):
         names = [names]
     if not isinstance(names, (list, tuple, np.ndarray)):
@@ -61,7 +73,7 @@ def _metric_names(names) -> list[str]:
     return computed
 
 
-def metrics(trajectory, names=None) -> dict[str, float]:
+def metrics(trajectory: Trajectory, names: str | Sequence[str] | None = None) -> dict[str, float]:
     """The metrics of a simulated run, exactly as a sweep computes them for the same point.
 
     With ``e(k) = y(k) - C xd(k)`` (``y`` the measurement, noise included; ``C`` the design model's), over the
@@ -116,11 +128,11 @@ def metrics(trajectory, names=None) -> dict[str, float]:
     return dict(zip(wanted, vals))
 
 
-def _has_step(scenario) -> bool:
+def _has_step(scenario: Scenario) -> bool:
     """``C xd(N) != C xd(0)``, as the core decides it: the core is asked for the overshoot of a one-sample run
     from ``xd(0)`` to ``xd(N)``, which it refuses exactly when the reference has no step."""
     zero = np.zeros(1)
-    ends = dict(scenario, xd=np.ascontiguousarray(scenario["xd"][[0, -1]]))
+    ends = cast("Scenario", dict(scenario, xd=np.ascontiguousarray(scenario["xd"][[0, -1]])))  # type: ignore[index]
     try:
         _core.trajectory_metrics(["overshoot"], ends, zero, zero, zero, False)
     except ParameterError:
@@ -128,7 +140,7 @@ def _has_step(scenario) -> bool:
     return True
 
 
-def _default_metrics(scenario) -> list[str]:
+def _default_metrics(scenario: Scenario) -> list[str]:
     """Every metric, less the two that need a step when the reference has none."""
     step = _has_step(scenario)
     return [m for m in METRICS if step or m not in ("settling_time", "overshoot")]
@@ -138,14 +150,14 @@ def _default_metrics(scenario) -> list[str]:
 # The grid
 
 
-def _vector_axis(x, key, n):
+def _vector_axis(x: Any, key: str, n: int) -> np.ndarray:
     arr = v.array(x, f"grid[{key!r}]")
     if arr.ndim != 2 or arr.shape[1] != n:
         raise ShapeError(f"grid[{key!r}]: must have shape (M, {n}), one row per value, got shape {arr.shape}")
     return np.ascontiguousarray(arr)
 
 
-def _scalar_axis(x, key, *, nonneg=False, positive=False):
+def _scalar_axis(x: Any, key: str, *, nonneg: bool = False, positive: bool = False) -> np.ndarray:
     if np.asarray(v.unmasked(x, f"grid[{key!r}]")).dtype == bool:
         raise ParameterError(f"grid[{key!r}]: must hold numbers, got booleans")
     arr = v.array(x, f"grid[{key!r}]")
@@ -159,7 +171,7 @@ def _scalar_axis(x, key, *, nonneg=False, positive=False):
     return np.ascontiguousarray(arr)
 
 
-def _gain_axis(x, key):
+def _gain_axis(x: Any, key: str) -> np.ndarray:
     """The ``"K"`` or ``"phi"`` axis, each value refused by the check every entry point uses (the core's words),
     naming ``grid['K'][i]``."""
     if np.asarray(v.unmasked(x, f"grid[{key!r}]")).dtype == bool:
@@ -175,7 +187,7 @@ def _gain_axis(x, key):
     return np.ascontiguousarray(arr)
 
 
-def _int_axis(x, key, check):
+def _int_axis(x: Any, key: str, check: Callable[[Any, str], int]) -> np.ndarray:
     # Python integers are checked as given: np.asarray would turn a list that mixes values >= 2**63 with small
     # ones into float64.
     x = v.unmasked(x, f"grid[{key!r}]")
@@ -193,7 +205,7 @@ def _int_axis(x, key, check):
     return np.array([check(val, f"grid[{key!r}][{i}]") for i, val in enumerate(items)], dtype=np.uint64)
 
 
-def _plants(x, model):
+def _plants(x: Any, model: Model) -> list[Model]:
     """The ``"plant"`` axis: a non-empty sequence of :class:`Model` of one order, sampled as ``model``."""
     try:
         plants = list(x)
@@ -214,13 +226,13 @@ def _plants(x, model):
 @dataclass(frozen=True)
 class _Axis:
     key: str
-    values: object  # what the user gave, normalised (coordinates)
-    core: object  # what the core takes
+    values: Any  # what the user gave, normalised (coordinates)
+    core: Any  # what the core takes
     length: int
-    reasons: tuple = ()  # why each designed surface failed ("" where it did not)
+    reasons: tuple[str, ...] = ()  # why each designed surface failed ("" where it did not)
 
 
-def _axis(key, x, ctl, on_error, scenario):
+def _axis(key: str, x: Any, ctl: Controller, on_error: str, scenario: Any) -> _Axis:  # scenario: a Scenario
     """The axis of grid key ``key`` with values ``x``, checked (and its surfaces designed, for ``Q`` and
     ``poles``)."""
     m = ctl.model
@@ -260,7 +272,7 @@ def _axis(key, x, ctl, on_error, scenario):
     raise ParameterError(f"grid: unknown key {key!r}; known: {', '.join(KEYS)}")
 
 
-def _groups(grid, zip_):
+def _groups(grid: dict[str, Any], zip_: Any) -> list[list[str]]:
     """The keys of each group, in grid order (a zipped group sits where its first key is)."""
     keys = list(grid)
     if zip_ is None or zip_ is False:
@@ -275,7 +287,7 @@ def _groups(grid, zip_):
     zgroups = [list(zip_)] if all(isinstance(k, str) for k in zip_) else zip_
     if not all(isinstance(g, (list, tuple)) and all(isinstance(k, str) for k in g) for g in zgroups):
         raise bad
-    where = {}
+    where: dict[str, int] = {}
     for gi, g in enumerate(zgroups):
         if len(g) < 2:
             raise ParameterError(f"zip: each zipped group needs at least two keys, got {list(g)!r}")
@@ -329,20 +341,20 @@ class SweepResult:
         Wall time of the sweep in seconds.
     """
 
-    dims: tuple
-    shape: tuple
-    coords: dict
-    surfaces: np.ndarray | None
-    metrics: dict
-    diverged: np.ndarray
-    diverged_at: np.ndarray
-    failed: np.ndarray
-    reasons: dict
+    dims: tuple[str, ...]
+    shape: tuple[int, ...]
+    coords: dict[str, Any]  # per key: its values as given, normalised (arrays, or a list of Models)
+    surfaces: F64 | None
+    metrics: dict[str, F64]
+    diverged: npt.NDArray[np.bool_]
+    diverged_at: npt.NDArray[np.int64]
+    failed: npt.NDArray[np.bool_]
+    reasons: dict[int, str]
     elapsed: float
-    _groups: tuple
-    _spec: dict
+    _groups: tuple[tuple[str, ...], ...]
+    _spec: dict[str, Any]
 
-    def __getitem__(self, name):
+    def __getitem__(self, name: str) -> npt.NDArray[Any]:
         if name == "diverged":
             return self.diverged
         if name == "diverged_at":
@@ -354,15 +366,15 @@ class SweepResult:
         except KeyError:
             raise KeyError(f"{name!r} is not a metric of this sweep; it has {', '.join(self.metrics)}") from None
 
-    def __len__(self):
+    def __len__(self) -> int:
         return int(np.prod(self.shape, dtype=np.int64))
 
-    def __repr__(self):
+    def __repr__(self) -> str:
         dims = ", ".join(f"{n}: {s}" for n, s in zip(self.dims, self.shape))
         return (f"SweepResult({len(self)} points ({dims}); metrics {', '.join(self.metrics)}; "
                 f"{int(self.diverged.sum())} diverged, {int(self.failed.sum())} failed)")
 
-    def _index(self, index):
+    def _index(self, index: Any) -> tuple[int, ...]:
         if isinstance(index, (int, np.integer)) and not isinstance(index, bool) and len(self.shape) != 1:
             if not 0 <= index < len(self):
                 raise ParameterError(f"index: a flat index must be in [0, {len(self)}), got {index}")
@@ -378,7 +390,7 @@ class SweepResult:
             out.append(int(j) % n)
         return tuple(out)
 
-    def point(self, index) -> dict:
+    def point(self, index: Index) -> dict[str, Any]:
         """The parameters of one point: ``{key: value}`` for every grid key (``"G"`` is added for ``Q`` and
         ``poles``)."""
         idx = self._index(index)
@@ -387,10 +399,10 @@ class SweepResult:
             for k in keys:
                 out[k] = self.coords[k][i]
                 if k in ("Q", "poles"):
-                    out["G"] = self.surfaces[i]
+                    out["G"] = self.surfaces[i]  # type: ignore[index]  # designed for Q and poles
         return out
 
-    def simulate(self, index):
+    def simulate(self, index: Index) -> Trajectory:
         """Runs point ``index`` again with :func:`obdsmc.simulate`, for its whole trajectory.
 
         The trajectory's :func:`obdsmc.metrics` are the sweep's numbers for that point, bit for bit.
@@ -408,7 +420,7 @@ class SweepResult:
         if "input_gain" in pt:
             plant = Model(plant.A, pt["input_gain"] * plant.B, plant.C, plant.Ts, name=plant.name)
 
-        def signal(key):
+        def signal(key: str) -> Any:
             base = scenario[key] if scenario[key] is not None else scenario[f"{key}_std"]
             level = pt.get(key)
             if level is None:
@@ -422,14 +434,14 @@ class SweepResult:
             disturbance=signal("disturbance"), noise=signal("noise"), u_max=scenario["u_max"],
             seed=int(pt.get("seed", scenario["seed"])), divergence_bound=scenario["divergence_bound"])
 
-    def argmin(self, metric="ise"):
+    def argmin(self, metric: str = "ise") -> tuple[int, ...]:
         """The index of the point with the smallest ``metric`` (diverged and failed points excluded)."""
         vals = np.where(self.diverged | self.failed, np.inf, self[metric])
         if not np.any(np.isfinite(vals)):
             raise ParameterError(f"metric: no point of the sweep has a finite {metric}")
         return tuple(int(i) for i in np.unravel_index(int(np.nanargmin(vals)), self.shape))
 
-    def _columns(self):
+    def _columns(self) -> dict[str, np.ndarray]:
         cols = {}
         for gi, keys in enumerate(self._groups):
             grid_index = np.indices(self.shape)[gi].reshape(-1)
@@ -446,15 +458,15 @@ class SweepResult:
         cols["failed"] = self.failed.reshape(-1)
         return cols
 
-    def _value_columns(self) -> dict:
+    def _value_columns(self) -> dict[str, np.ndarray]:
         """The columns of :meth:`to_pandas`, materialised (see :meth:`_column_parts`)."""
         return {name: base if rows is None else base[rows] for name, (base, rows) in self._column_parts().items()}
 
-    def _column_parts(self) -> dict:
+    def _column_parts(self) -> dict[str, tuple[np.ndarray, np.ndarray | None]]:
         """Each column of :meth:`to_pandas` as ``(base, rows)``: the column is ``base[rows]`` (a grid key: its
         values per row of its axis, and each point's row) or ``base`` itself (``rows`` is ``None``)."""
         index = np.indices(self.shape).reshape(len(self.shape), -1)
-        cols: dict = {}
+        cols: dict[str, tuple[np.ndarray, np.ndarray | None]] = {}
         for gi, keys in enumerate(self._groups):
             rows = index[gi]
             for k in keys:
@@ -479,8 +491,9 @@ class SweepResult:
                         for j in range(arr.shape[1]):
                             cols[f"{k}[{j}]"] = (np.ascontiguousarray(arr[:, j]), rows)
                     if k != "G":
-                        for j in range(self.surfaces.shape[1]):
-                            cols[f"G[{j}]"] = (np.ascontiguousarray(self.surfaces[:, j]), rows)
+                        surfaces = cast(F64, self.surfaces)  # designed for Q and poles
+                        for j in range(surfaces.shape[1]):
+                            cols[f"G[{j}]"] = (np.ascontiguousarray(surfaces[:, j]), rows)
                 else:
                     cols[k] = (np.asarray(vals), rows)
         for name, arr in self.metrics.items():
@@ -490,7 +503,7 @@ class SweepResult:
         cols["failed"] = (self.failed.reshape(-1), None)
         return cols
 
-    def to_pandas(self):
+    def to_pandas(self) -> Any:  # a pandas.DataFrame (pandas is optional and ships no type information)
         """One row per point (the grid in C order): the grid's values and the metrics.
 
         Scalar keys (``K``, ``phi``, delays, ...) are columns of their values. A vector-valued key keeps a column
@@ -515,7 +528,7 @@ class SweepResult:
             raise ImportError("to_pandas needs pandas (pip install pandas)") from None
         return pd.DataFrame(self._value_columns())
 
-    def to_csv(self, path) -> None:
+    def to_csv(self, path: str | os.PathLike[str]) -> None:
         """Write :meth:`to_pandas`'s table to ``path`` as CSV, without pandas: a header, then one line per point.
 
         Floats are written as Python's ``repr`` (the shortest text that reads back to the same double, ``inf``
@@ -538,14 +551,14 @@ class SweepResult:
                 f.write("\n".join(map(",".join, zip(*text))))
                 f.write("\n")
 
-    def to_xarray(self):
+    def to_xarray(self) -> Any:  # an xarray.Dataset (xarray is optional)
         """An ``xarray.Dataset``: one variable per metric on the grid's dimensions, with the keys as coordinates
         (vector-valued ones as ``<key>_value`` with an extra dimension)."""
         try:
             import xarray as xr
         except ImportError:
             raise ImportError("to_xarray needs xarray (pip install xarray)") from None
-        coords = {}
+        coords: dict[str, Any] = {}
         for dim, keys in zip(self.dims, self._groups):
             coords[dim] = np.arange(self.shape[self.dims.index(dim)])
             for k in keys:
@@ -557,18 +570,19 @@ class SweepResult:
                     coords[k if k != dim else dim] = (dim, arr) if k != dim else arr
                 else:
                     coords[f"{k}_value"] = ((dim,) + tuple(f"{k}_{j}" for j in range(1, arr.ndim)), arr)
-        data = {name: (self.dims, arr) for name, arr in self.metrics.items()}
+        data: dict[str, tuple[tuple[str, ...], np.ndarray]] = {name: (self.dims, arr)
+                                                               for name, arr in self.metrics.items()}
         data["diverged"] = (self.dims, self.diverged)
         data["diverged_at"] = (self.dims, self.diverged_at)
         data["failed"] = (self.dims, self.failed)
         return xr.Dataset(data, coords=coords)
 
 
-def _csv_cells(arr: np.ndarray) -> list:
+def _csv_cells(arr: np.ndarray) -> list[str]:
     """The CSV text of every value of a column: ``repr`` of floats and complex numbers, integers, booleans as
     0/1, strings quoted when they hold a comma, quote or newline."""
     if arr.dtype.kind == "b":
-        return np.where(arr, "1", "0").tolist()
+        return cast("list[str]", np.where(arr, "1", "0").tolist())
     if arr.dtype.kind in "iu":
         return list(map(str, arr.tolist()))
     if arr.dtype.kind in "fc":
@@ -576,9 +590,14 @@ def _csv_cells(arr: np.ndarray) -> list:
     return ['"' + str(x).replace('"', '""') + '"' if any(c in str(x) for c in ',"\n') else str(x) for x in arr]
 
 
-def sweep(controller, xd, *, grid, zip=None, plant=None, observer_delay=0, input_delay=0, x0=None, xh0=None,
-          disturbance=None, noise=None, u_max=None, seed=0, divergence_bound=1e6, metrics=None, threads=None,
-          executor=None, chunk_size=None, progress=False, on_error="raise") -> SweepResult:
+def sweep(controller: Controller, xd: npt.ArrayLike, *, grid: dict[str, Any],
+          zip: bool | Sequence[str] | Sequence[Sequence[str]] | None = None, plant: ModelLike | None = None,
+          observer_delay: int = 0, input_delay: int = 0, x0: npt.ArrayLike | None = None,
+          xh0: npt.ArrayLike | None = None, disturbance: npt.ArrayLike | float | None = None,
+          noise: npt.ArrayLike | float | None = None, u_max: float | None = None, seed: int = 0,
+          divergence_bound: float = 1e6, metrics: str | Sequence[str] | None = None, threads: int | None = None,
+          executor: Any = None, chunk_size: int | None = None, progress: bool = False,
+          on_error: Literal["raise", "nan"] = "raise") -> SweepResult:
     """Simulate every point of a parameter grid and return its metrics.
 
     Each point is the run :func:`obdsmc.simulate` would make with the controller, plant and options below,
@@ -678,17 +697,18 @@ def sweep(controller, xd, *, grid, zip=None, plant=None, observer_delay=0, input
         controller, xd=xd, plant=base_plant, plant_order=None if plants is None else plants[0].n,
         observer_delay=observer_delay, input_delay=input_delay, x0=x0, xh0=xh0, disturbance=disturbance, noise=noise,
         u_max=u_max, seed=seed, divergence_bound=divergence_bound)
-    _reference.check_reference(controller.model, scenario["xd"])
+    _reference.check_reference(controller.model, cast(F64, scenario["xd"]))  # build() sets xd: require_xd
     if metrics is None:
         names = _default_metrics(scenario)
     axes, groups = _grid(grid, zip, controller, on_error, scenario)
     _check_memory(axes, groups, names)
     plan, make_plan, failures = _plan(scenario, names, axes, groups, threads, on_error)
-    out, div = _run(plan, make_plan, executor, chunk_size, progress, steps=scenario["xd"].shape[0] - 1)
+    out, div = _run(plan, make_plan, executor, chunk_size, progress, steps=cast(F64, scenario["xd"]).shape[0] - 1)
     return _result(controller, base_plant, scenario, names, axes, groups, plan, failures, out, div, t_start)
 
 
-def _check_run(grid, metrics, threads, executor, chunk_size, progress, on_error) -> list[str]:
+def _check_run(grid: Any, metrics: Any, threads: Any, executor: Any, chunk_size: Any, progress: Any,
+               on_error: Any) -> list[str]:
     """The types of :func:`sweep`'s options and the grid's keys; returns the metric names asked for."""
     if not isinstance(grid, dict):
         raise ParameterError(f"grid: must be a dict of parameter name to values, got {type(grid).__name__}")
@@ -720,7 +740,7 @@ def _check_run(grid, metrics, threads, executor, chunk_size, progress, on_error)
 _BYTES_PER_METRIC, _BYTES_PER_POINT = 16, 18
 
 
-def _check_memory(axes, groups, names):
+def _check_memory(axes: dict[str, _Axis], groups: list[list[str]], names: list[str]) -> None:
     """Refuse, before anything is allocated, a grid whose results would not fit in :data:`MEMORY_LIMIT
     <obdsmc._validate.MEMORY_LIMIT>` (the size in GiB named)."""
     points = 1
@@ -730,7 +750,7 @@ def _check_memory(axes, groups, names):
     v.allocation(nbytes, "grid", f"{points:,} points x {len(names)} metrics")
 
 
-def _surface_key(grid):
+def _surface_key(grid: Any) -> str | None:
     return next((k for k in ("G", "Q", "poles") if k in grid), None)
 
 
@@ -738,7 +758,8 @@ def _surface_key(grid):
 # The grid, the plan and the run of a sweep
 
 
-def _grid(grid, zip_, controller, on_error, scenario):
+def _grid(grid: dict[str, Any], zip_: Any, controller: Controller, on_error: str,
+          scenario: Scenario) -> tuple[dict[str, _Axis], list[list[str]]]:
     """The grid's axes (surfaces of ``Q`` and ``poles`` designed) and its groups of keys, lengths checked."""
     axes = {k: _axis(k, val, controller, on_error, scenario) for k, val in grid.items()}
     groups = _groups(grid, zip_)
@@ -753,7 +774,8 @@ def _grid(grid, zip_, controller, on_error, scenario):
     return axes, groups
 
 
-def _plan(scenario, names, axes, groups, threads, on_error):
+def _plan(scenario: Scenario, names: list[str], axes: dict[str, _Axis], groups: list[list[str]], threads: Any,
+          on_error: str) -> tuple[_core.SweepPlan, Callable[[], _core.SweepPlan], dict[int, str]]:
     """The core's plan of the sweep, a picklable callable that builds it again (for executor tasks), and the
     unusable surfaces as ``{row: reason}`` (raised for ``on_error="raise"``)."""
     core_groups = [[("G" if k in ("Q", "poles") else k, axes[k].core) for k in keys] for keys in groups]
@@ -773,7 +795,8 @@ def _plan(scenario, names, axes, groups, threads, on_error):
     return plan, make_plan, failures
 
 
-def _run(plan, make_plan, executor, chunk_size, progress, *, steps):
+def _run(plan: _core.SweepPlan, make_plan: Callable[[], _core.SweepPlan], executor: Any, chunk_size: Any,
+         progress: bool, *, steps: int) -> tuple[F64, npt.NDArray[np.int64]]:
     """Every point of ``plan``: the metrics ``(points, metrics)`` and ``diverged_at`` (-2 where it failed)."""
     total = len(plan)
     out = np.empty((total, len(plan.metrics)), dtype=np.float64)
@@ -788,7 +811,9 @@ def _run(plan, make_plan, executor, chunk_size, progress, *, steps):
     return out, div
 
 
-def _result(controller, plant, scenario, names, axes, groups, plan, failures, out, div, t_start) -> SweepResult:
+def _result(controller: Controller, plant: Model, scenario: Scenario, names: list[str], axes: dict[str, _Axis],
+            groups: list[list[str]], plan: _core.SweepPlan, failures: dict[int, str], out: F64,
+            div: npt.NDArray[np.int64], t_start: float) -> SweepResult:
     """The :class:`SweepResult` of a run: the rows of ``out`` and ``div`` shaped by the grid."""
     shape = tuple(plan.shape)
     failed = div == _FAILED

@@ -8,13 +8,40 @@ package takes one, so this module imports nothing of the package but :mod:`obdsm
 from __future__ import annotations
 
 import re
+from collections.abc import Sequence
+from typing import TYPE_CHECKING, Any, Optional, Protocol, Union
 
 import numpy as np
+import numpy.typing as npt
 
 from obdsmc import _validate as v
 from obdsmc._core import NonFiniteError, ParameterError, ShapeError
 
+if TYPE_CHECKING:
+    from obdsmc._core import F64  # the alias of obdsmc._typing (this bottom layer imports no other module)
+
 __all__ = ["Model"]
+
+
+class StateSpaceLike(Protocol):
+    """A python-control ``StateSpace`` or a :mod:`scipy.signal` state-space system (``dlti``/``lti``): what
+    :class:`Model` and the design functions read from one. Both libraries are optional and untyped, so this is
+    structural: anything with ``A``, ``B``, ``C``, ``D`` and ``dt``."""
+
+    @property
+    def A(self) -> Any: ...
+
+    @property
+    def B(self) -> Any: ...
+
+    @property
+    def C(self) -> Any: ...
+
+    @property
+    def D(self) -> Any: ...
+
+    @property
+    def dt(self) -> Any: ...
 
 
 class Model:
@@ -46,8 +73,27 @@ class Model:
         Bad shapes, entries or sampling period.
     """
 
-    def __init__(self, A, B=None, C=None, Ts=None, *, name: str = "", Ac=None, Bc=None, state_names=None,
-                 input_name=None, output_name=None, state_units=None, input_unit=None, output_unit=None):
+    A: F64
+    B: F64
+    C: F64
+    Ts: float
+    n: int
+    name: str
+    Ac: Optional[F64]
+    Bc: Optional[F64]
+    state_names: Optional[tuple[str, ...]]
+    state_units: Optional[tuple[str, ...]]
+    input_name: Optional[str]
+    output_name: Optional[str]
+    input_unit: Optional[str]
+    output_unit: Optional[str]
+
+    def __init__(self, A: npt.ArrayLike | StateSpaceLike, B: npt.ArrayLike | None = None,
+                 C: npt.ArrayLike | None = None, Ts: float | None = None, *, name: str = "",
+                 Ac: npt.ArrayLike | None = None, Bc: npt.ArrayLike | None = None,
+                 state_names: str | Sequence[str] | None = None, input_name: str | None = None,
+                 output_name: str | None = None, state_units: str | Sequence[str] | None = None,
+                 input_unit: str | None = None, output_unit: str | None = None) -> None:
         if is_system(A):
             if B is not None or C is not None:
                 raise ParameterError("B: give either a system (python-control or scipy.signal) or the matrices A, "
@@ -97,7 +143,7 @@ class Model:
         self.output_unit = _label(output_unit, "output_unit")
 
     @classmethod
-    def from_statespace(cls, sys, *, Ts=None, name: str = "") -> "Model":
+    def from_statespace(cls, sys: StateSpaceLike, *, Ts: float | None = None, name: str = "") -> "Model":
         """The model of a discrete state-space system of python-control or :mod:`scipy.signal`.
 
         Accepted: a python-control ``StateSpace`` (or another python-control LTI system, realised with
@@ -142,7 +188,7 @@ class Model:
                                  f"{type(sys).__name__}")
         return cls(sys, Ts=Ts, name=name)
 
-    def to_statespace(self):
+    def to_statespace(self) -> Any:  # a control.StateSpace (python-control is optional and untyped)
         """This model as a discrete python-control ``StateSpace`` (``D = 0``, ``dt = Ts``), with its state,
         input and output names as labels and its name.
 
@@ -169,7 +215,7 @@ class Model:
         except ImportError:
             raise ImportError("Model.to_statespace needs python-control (pip install control); "
                               "Model.to_scipy() needs only SciPy") from None
-        labels = {}
+        labels: dict[str, Any] = {}
         if self.state_names is not None:
             labels["states"] = list(self.state_names)
         if self.input_name is not None:
@@ -181,7 +227,7 @@ class Model:
         return control.ss(self.A, self.B.reshape(-1, 1), self.C.reshape(1, -1), np.zeros((1, 1)), self.Ts,
                           **labels)
 
-    def to_scipy(self):
+    def to_scipy(self) -> Any:  # a scipy.signal.StateSpace (SciPy ships no type information)
         """This model as a discrete :class:`scipy.signal.StateSpace` (``D = 0``, ``dt = Ts``).
 
         Returns
@@ -197,7 +243,13 @@ class Model:
         return f"Model({self.name or 'unnamed'}, n={self.n}, Ts={self.Ts})"
 
 
-def _continuous_matrix(Ac, n: int) -> np.ndarray:
+
+#: What the functions that take a plant accept: a :class:`Model`, or a discrete python-control / scipy.signal
+#: system (converted by ``Model(sys)``).
+ModelLike = Union[Model, StateSpaceLike]
+
+
+def _continuous_matrix(Ac: Any, n: int) -> np.ndarray:
     """``Ac``: the finite ``n x n`` continuous-time matrix a model of order ``n`` was discretised from."""
     a = np.ascontiguousarray(v.matrix(Ac, "Ac"))
     if a.shape != (n, n):
@@ -208,7 +260,7 @@ def _continuous_matrix(Ac, n: int) -> np.ndarray:
     return a
 
 
-def require_model(x, name: str = "model") -> Model:
+def require_model(x: Any, name: str = "model") -> Model:
     """``x`` itself if it is a :class:`Model`, the :class:`Model` of a python-control or scipy.signal system;
     otherwise a ``ParameterError`` naming ``name``."""
     if not isinstance(x, Model) and is_system(x):
@@ -218,7 +270,7 @@ def require_model(x, name: str = "model") -> Model:
     return x
 
 
-def true_plant(model: Model, plant, name: str = "plant") -> Model:
+def true_plant(model: Model, plant: Any, name: str = "plant") -> Model:
     """The plant a loop runs on: ``plant``, or ``model`` when it is ``None``; a :class:`Model` sampled as
     ``model`` is (a loop of two systems at different rates describes no sampled loop)."""
     p = require_model(model if plant is None else plant, name)
@@ -231,7 +283,7 @@ def true_plant(model: Model, plant, name: str = "plant") -> Model:
 # Other libraries' systems: python-control and scipy.signal
 
 
-def _library(x) -> str | None:
+def _library(x: Any) -> str | None:
     """``"control"`` or ``"scipy"`` for a system of those libraries (by the module of its class, so that neither
     is imported to find out), else ``None``."""
     for cls in type(x).__mro__:
@@ -243,7 +295,7 @@ def _library(x) -> str | None:
     return None
 
 
-def is_system(x) -> bool:
+def is_system(x: Any) -> bool:
     """``x`` is a python-control LTI system or a :mod:`scipy.signal` ``lti`` / ``dlti`` system."""
     return _library(x) is not None
 
@@ -252,7 +304,7 @@ _DEFAULT_LABEL = re.compile(r"[xuy]\[\d+\]")
 _DEFAULT_NAME = re.compile(r"sys\[\d+\](\$\w+)*")
 
 
-def system_arrays(sys, what: str = "sys"):
+def system_arrays(sys: Any, what: str = "sys") -> tuple[F64, F64, F64, F64, float | None]:
     """``(A, B, C, D, dt)`` of a python-control or scipy.signal system as float64 2-D arrays; ``dt`` is
     ``0.0`` for a continuous system, ``None`` for a discrete one without a period, else the period."""
     lib = _library(sys)
@@ -274,7 +326,7 @@ def system_arrays(sys, what: str = "sys"):
     return A, B.reshape(n, -1), C.reshape(-1, n), D.reshape(C.shape[0] if C.size else 1, -1), dt
 
 
-def _from_system(sys, Ts):
+def _from_system(sys: Any, Ts: Any) -> tuple[F64, F64, F64, Any, dict[str, Any]]:
     """``(A, B, C, Ts, meta)`` of a discrete SISO system without feedthrough, for :class:`Model`."""
     A, B, C, D, dt = system_arrays(sys)
     require_discrete(dt, "sys")
@@ -291,16 +343,16 @@ def _from_system(sys, Ts):
     if np.any(D != 0):
         raise ParameterError(f"sys: its feedthrough D = {D.tolist()} is not zero; obdsmc's loop (3.3) measures "
                              "y = C x, so only strictly proper plants (D = 0) are accepted")
-    meta = {"name": "", "state_names": None, "input_name": None, "output_name": None}
+    meta: dict[str, Any] = {"name": "", "state_names": None, "input_name": None, "output_name": None}
     meta.update(system_names(sys))
     return A, B, C, Ts, meta
 
 
-def system_names(sys) -> dict:
+def system_names(sys: Any) -> dict[str, Any]:
     """The names a python-control system carries, as :class:`Model` keywords (``name``, ``state_names``,
     ``input_name``, ``output_name``); python-control's defaults (``sys[3]``, ``x[0]``, ``u[0]``, ``y[0]``) and
     scipy.signal systems (which have none) give nothing."""
-    out: dict = {}
+    out: dict[str, Any] = {}
     if _library(sys) != "control":
         return out
     name = getattr(sys, "name", "") or ""
@@ -316,7 +368,7 @@ def system_names(sys) -> dict:
     return out
 
 
-def require_discrete(dt, what: str = "sys") -> None:
+def require_discrete(dt: float | None, what: str = "sys") -> None:
     """A ``ParameterError`` pointing to :func:`obdsmc.c2d` when ``dt`` (from :func:`system_arrays`) says
     continuous time."""
     if dt == 0:
@@ -325,7 +377,7 @@ def require_discrete(dt, what: str = "sys") -> None:
                              "scipy.signal.cont2discrete)")
 
 
-def design_pair(x, which: str, what: str, *, discrete: bool = True):
+def design_pair(x: Any, which: str, what: str, *, discrete: bool = True) -> tuple[np.ndarray, np.ndarray]:
     """``(A, B)`` (``which="B"``) or ``(A, C)`` (``which="C"``) of a :class:`Model` or of a python-control /
     scipy.signal system, for the design functions; a continuous system is refused when ``discrete``."""
     if isinstance(x, Model):
@@ -339,7 +391,7 @@ def design_pair(x, which: str, what: str, *, discrete: bool = True):
     return A, (B if which == "B" else C)
 
 
-def _labels(x, name: str, n: int):
+def _labels(x: Any, name: str, n: int) -> tuple[str, ...] | None:
     """``None``, or a tuple of ``n`` strings."""
     if x is None:
         return None
@@ -349,7 +401,7 @@ def _labels(x, name: str, n: int):
     return tuple(items)
 
 
-def _label(x, name: str):
+def _label(x: Any, name: str) -> str | None:
     if x is not None and not isinstance(x, str):
         raise ParameterError(f"{name}: must be a string, got {x!r}")
     return x
