@@ -249,3 +249,98 @@ def test_sweep_threads_must_be_positive(tmp_path, capsys):
     with pytest.raises(SystemExit):
         main(["sweep", str(EXAMPLE), "--threads", "0"])
     assert "--threads: must be a positive integer, got '0'" in capsys.readouterr().err
+
+
+# ---------------------------------------------------------------------------------------------------------------
+# reproduce --quiet
+
+
+def test_reproduce_quiet_prints_nothing(tmp_path, capsys, monkeypatch):
+    """``--quiet`` hands reproduce an echo that prints nothing; without it the tables are printed. (reproduce
+    itself prints only through ``echo``; test_reproduce.py runs the real one.)"""
+    import obdsmc.cli as cli
+
+    def fake_reproduce(out, *, echo=print):
+        (tmp_path / "res").mkdir(exist_ok=True)
+        echo("| design | G |")
+        echo(f"wrote {out}/designs.md")
+        return []
+
+    monkeypatch.setattr(cli, "reproduce", fake_reproduce)
+    assert main(["reproduce", "--out", str(tmp_path / "res"), "--quiet"]) == 0
+    assert capsys.readouterr() == ("", "")
+    assert main(["reproduce", "--out", str(tmp_path / "res")]) == 0
+    assert "wrote" in capsys.readouterr().out
+
+
+def test_reproduce_quiet_still_reports_errors(tmp_path, capsys):
+    blocker = tmp_path / "a-file"
+    blocker.write_text("", encoding="utf-8")
+    assert main(["reproduce", "--quiet", "--out", str(blocker)]) == 2
+    out, err = capsys.readouterr()
+    assert out == "" and f"obdsmc reproduce: --out {blocker}: --out: {blocker} exists and is not a folder" in err
+    assert "Traceback" not in err
+
+
+def test_reproduce_help_documents_quiet():
+    run = subprocess.run([sys.executable, "-m", "obdsmc", "reproduce", "--help"], capture_output=True, text=True)
+    assert run.returncode == 0 and "--quiet" in run.stdout and "errors" in run.stdout
+
+
+# ---------------------------------------------------------------------------------------------------------------
+# A continuous model in the config: Ac, Bc, Cc and Ts, discretised by obdsmc.c2d (zero-order hold)
+
+CONTINUOUS = _replace(_replace(_replace(OWN, "A = [[1.0, 0.02], [0.0, 1.0]]", "Ac = [[0.0, 1.0], [0.0, 0.0]]"),
+                               "B = [0.0002, 0.02]", "Bc = [0.0, 1.0]"), "C = [1.0, 0.0]", "Cc = [1.0, 0.0]")
+
+
+def test_continuous_model_is_discretised_with_c2d(tmp_path):
+    cfg = _write(tmp_path, CONTINUOUS, "cont.toml")
+    built = load_config(cfg)
+    m = built["model"]
+    A, B = obdsmc.c2d([[0.0, 1.0], [0.0, 0.0]], [0.0, 1.0], 0.02)
+    assert np.array_equal(m.A, A) and np.array_equal(m.B, B) and np.array_equal(m.C, [1.0, 0.0])
+    assert np.array_equal(m.Ac, [[0.0, 1.0], [0.0, 0.0]]) and np.array_equal(m.Bc, [0.0, 1.0])
+    assert m.Ts == 0.02 and m.name == "cart"
+    # The double integrator's zero-order hold is the discrete model of the OWN config, to round-off.
+    own = load_config(_write(tmp_path, OWN, "own.toml"))["model"]
+    np.testing.assert_allclose(m.A, own.A, atol=1e-15)
+    np.testing.assert_allclose(m.B, own.B, rtol=1e-12)
+    assert main(["simulate", str(cfg), "--out", str(tmp_path / "o")]) == 0
+    assert len(_read_csv(tmp_path / "o" / "cont.csv")) == 100
+
+
+def test_continuous_true_plant_and_C_for_Cc(tmp_path):
+    text = OWN + "\n[plant]\nAc = [[0.0, 1.0], [0.0, -0.5]]\nBc = [0.0, 1.0]\nC = [1.0, 0.0]\nTs = 0.02\n"
+    built = load_config(_write(tmp_path, text))
+    A, B = obdsmc.c2d([[0.0, 1.0], [0.0, -0.5]], [0.0, 1.0], 0.02)
+    assert np.array_equal(built["plant"].A, A) and np.array_equal(built["plant"].B, B)
+    assert built["plant"].name == "plant from config" and built["model"].Ac is None
+
+
+@pytest.mark.parametrize("text, key, problem", [
+    (CONTINUOUS.replace("Ac = [[0.0, 1.0], [0.0, 0.0]]", "Ac = [[0.0, 1.0], [0.0, 0.0]]\nA = [[1.0, 0.0], [0.0, 1.0]]"),
+     "[model] A", "not both"),
+    (CONTINUOUS.replace("Cc = [1.0, 0.0]", "Cc = [1.0, 0.0]\nC = [1.0, 0.0]"), "[model] C", "not both"),
+    (CONTINUOUS.replace("Bc = [0.0, 1.0]\n", ""), "[model] Bc", "missing key"),
+    (CONTINUOUS.replace("Cc = [1.0, 0.0]\n", ""), "[model] Cc", "missing key"),
+    (CONTINUOUS.replace("Ts = 0.02", "# no Ts"), "[model] Ts", "missing key"),
+    (CONTINUOUS.replace("Ac = [[0.0, 1.0], [0.0, 0.0]]", "Ac = [[0.0, 1.0]]"), "[model] Ac", "square"),
+    (CONTINUOUS.replace("Bc = [0.0, 1.0]", "Bc = [1.0]"), "[model] Bc", "2 entries"),
+    (CONTINUOUS.replace("Ts = 0.02", "Ts = -0.02"), "[model] Ts", "> 0"),
+    (CONTINUOUS.replace("Ac = [[0.0, 1.0], [0.0, 0.0]]", 'Ac = [[0.0, 1.0], [0.0, "x"]]'), "[model] Ac",
+     "entry (1, 1) must be a number"),
+    (CONTINUOUS.replace("Ac = [[0.0, 1.0], [0.0, 0.0]]", "Ac = [[0.0, 1.0], [0.0, 1e308]]"), "[model] Ts",
+     "exceeds 1e15; rescale"),
+    (CONTINUOUS.replace("Bc = [0.0, 1.0]", "Bc = [0.0, 0.0]"), "[model]", "B: is zero"),
+])
+def test_bad_continuous_model_names_the_key(tmp_path, capsys, text, key, problem):
+    cfg = _write(tmp_path, text)
+    assert main(["simulate", str(cfg), "--out", str(tmp_path / "out")]) == 2
+    err = capsys.readouterr().err
+    assert f"{key}" in err and problem in err and "Traceback" not in err, err
+    assert not (tmp_path / "out" / "cfg.csv").exists()
+
+
+def test_help_documents_the_continuous_model():
+    assert "Ac = [[" in CONFIG_FORMAT and "Cc = [" in CONFIG_FORMAT and "obdsmc.c2d" in CONFIG_FORMAT

@@ -69,7 +69,7 @@ class RunPython(SphinxDirective):
 
 
 def _reproduce(app: Sphinx) -> Path:
-    """``obdsmc reproduce --quiet`` into the build tree, once per build."""
+    """What ``obdsmc reproduce --quiet --out <build>/reproduce`` does, once per build."""
     out = Path(app.outdir) / "reproduce"
     if getattr(app, "_obdsmc_reproduced", False):
         return out

@@ -1,7 +1,8 @@
 """The ``obdsmc`` command line.
 
-``obdsmc reproduce [--out DIR]``
-    Recompute the thesis's designs, simulations and figures (see :mod:`obdsmc.reproduce`).
+``obdsmc reproduce [--out DIR] [--quiet]``
+    Recompute the thesis's designs, simulations and figures (see :mod:`obdsmc.reproduce`). ``--quiet`` prints
+    nothing but errors (on stderr).
 
 ``obdsmc simulate CONFIG [--out DIR]``
     Design an OBDSMC loop for a plant of your own, described in a TOML file, simulate it and write
@@ -31,6 +32,13 @@ or your own matrices (single input, single output)::
     C = [1.0, 0.0]                  # n entries
     Ts = 0.02                       # sampling period, s
     name = "cart"                   # optional label
+
+or a continuous model, discretised at Ts with a zero-order hold (obdsmc.c2d), instead of A, B, C::
+
+    Ac = [[0.0, 1.0], [0.0, 0.0]]   # n x n, dx/dt = Ac x + Bc u
+    Bc = [0.0, 1.0]                 # n entries
+    Cc = [1.0, 0.0]                 # n entries, y = Cc x (C is the same under a zero-order hold)
+    Ts = 0.02
 
 ``model = "flexible_beam"`` (a string instead of a table) is short for ``[model] builtin = "flexible_beam"``.
 
@@ -106,7 +114,8 @@ except ModuleNotFoundError:  # Python < 3.11
 
 import numpy as np
 
-from obdsmc import Controller, Model, ObdsmcError, lqsmc, models, observer_gain, place_g, simulate, sweep, xd_lqr
+from obdsmc import (Controller, Model, ObdsmcError, c2d, lqsmc, models, observer_gain, place_g, simulate, sweep,
+                    xd_lqr)
 from obdsmc.control import Trajectory
 from obdsmc.reproduce import reproduce
 
@@ -135,6 +144,7 @@ _TABLES = {
     "grid": "optional",
 }
 _MATRIX_KEYS = {"A", "B", "C", "Ts", "name"}
+_CONTINUOUS_KEYS = {"Ac", "Bc", "Cc"}
 _BUILTINS = {
     "flexible_beam": {"Ts", "damping", "printed", "f_rp", "f_rz", "zeta", "a"},
     "reduced_beam": set(),
@@ -293,11 +303,13 @@ def _model(spec: Any, table: str) -> Model:
                 _number(spec, k, table, minimum=0, strict=k != "zeta")
         with _at(_where(table)):
             return models.flexible_beam(**opts) if name == "flexible_beam" else models.reduced_beam()
-    _check_keys(spec, _MATRIX_KEYS | {"builtin"}, table)
+    _check_keys(spec, _MATRIX_KEYS | _CONTINUOUS_KEYS | {"builtin"}, table)
+    if any(k in spec for k in _CONTINUOUS_KEYS):
+        return _continuous_model(spec, table)
     for key in ("A", "B", "C", "Ts"):
         if key not in spec:
-            raise ConfigError(_where(table, key), "missing key: give A, B, C and Ts, or builtin = "
-                                                  "\"flexible_beam\" / \"reduced_beam\"")
+            raise ConfigError(_where(table, key), "missing key: give A, B, C and Ts, or Ac, Bc, Cc and Ts, or "
+                                                  "builtin = \"flexible_beam\" / \"reduced_beam\"")
     A = _matrix(spec["A"], "A", table)
     n = A.shape[0]
     if A.shape != (n, n):
@@ -310,6 +322,36 @@ def _model(spec: Any, table: str) -> Model:
         raise ConfigError(_where(table, "name"), f"must be a string, got {_type_name(name)}")
     with _at(_where(table)):
         return Model(A, B, C, Ts, name=name or f"{table} from config")
+
+
+def _continuous_model(spec: dict[str, Any], table: str) -> Model:
+    """``[model]`` / ``[plant]`` given as ``Ac``, ``Bc``, ``Cc`` (or ``C``) and ``Ts``: the zero-order hold of
+    :func:`obdsmc.c2d`; the model keeps ``Ac`` and ``Bc``."""
+    discrete = sorted(k for k in ("A", "B") if k in spec)
+    if discrete:
+        raise ConfigError(_where(table, discrete[0]), "give either A, B, C (discrete) or Ac, Bc, Cc (continuous, "
+                                                      "discretised at Ts), not both")
+    if "C" in spec and "Cc" in spec:
+        raise ConfigError(_where(table, "C"), "give Cc or C (the same matrix under a zero-order hold), not both")
+    out_key = "C" if "C" in spec else "Cc"
+    for key in ("Ac", "Bc", out_key, "Ts"):
+        if key not in spec:
+            raise ConfigError(_where(table, key), "missing key: a continuous model is Ac, Bc, Cc and Ts (the "
+                                                  "sampling period of its zero-order hold)")
+    Ac = _matrix(spec["Ac"], "Ac", table)
+    n = Ac.shape[0]
+    if Ac.shape != (n, n):
+        raise ConfigError(_where(table, "Ac"), f"must be square, got {Ac.shape[0]} x {Ac.shape[1]}")
+    Bc = _vector(spec["Bc"], "Bc", table, n, f" (one per row of Ac, n = {n})")
+    C = _vector(spec[out_key], out_key, table, n, f" (one per column of Ac, n = {n})")
+    Ts = _number(spec, "Ts", table, minimum=0, strict=True)
+    name = spec.get("name", "")
+    if not isinstance(name, str):
+        raise ConfigError(_where(table, "name"), f"must be a string, got {_type_name(name)}")
+    with _at(_where(table, "Ac"), Bc=_where(table, "Bc"), Ts=_where(table, "Ts")):
+        A, B = c2d(Ac, Bc, Ts)
+    with _at(_where(table)):
+        return Model(A, B, C, Ts, name=name or f"{table} from config", Ac=Ac, Bc=Bc)
 
 
 def load_config(path: str | os.PathLike[str]) -> dict[str, Any]:
@@ -473,6 +515,9 @@ def run_sweep_config(config: str | os.PathLike[str], out: str | os.PathLike[str]
     with _at("[grid]", **_SIM_ARGUMENTS):
         res = sweep(ctl, built["xd"], grid=grid, zip=opts.get("zip"), metrics=opts.get("metrics"), threads=threads,
                     progress=progress, **sim)
+    # This writer, not SweepResult.to_csv: its format (one column per grid key, a vector value as its entries
+    # joined by spaces, no "diverged" column) is the CLI's, pinned by tests/test_cli.py; to_csv writes the row of a
+    # vector axis and one column per component (Q[i,i], G[j]) instead.
     keys = [k for dim in res.dims for k in dim.split("+")]  # each axis is a key or zipped keys joined by "+"
     with path.open("w", newline="", encoding="utf-8") as f:
         w = csv.writer(f)
@@ -600,6 +645,7 @@ def main(argv: list[str] | None = None) -> int:
     sub = parser.add_subparsers(dest="command", required=True)
     rep = sub.add_parser("reproduce", help="recompute the thesis's designs, simulations and figures into a folder")
     rep.add_argument("--out", default="obdsmc-results", metavar="DIR", help="output folder (default: ./obdsmc-results)")
+    rep.add_argument("--quiet", action="store_true", help="print nothing but errors (on stderr)")
     simp = sub.add_parser(
         "simulate", help="design and simulate a loop described by a TOML config",
         description="Design an OBDSMC loop from a TOML config, simulate it, and write DIR/<config name>.csv "
@@ -624,7 +670,8 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     if args.command == "reproduce":
         where = f"obdsmc reproduce: --out {args.out}"
-        work: Callable[[], object] = lambda: (_output_paths(args.out, []), reproduce(args.out))  # noqa: E731
+        echo = _silent if args.quiet else print
+        work: Callable[[], object] = lambda: (_output_paths(args.out, []), reproduce(args.out, echo=echo))  # noqa: E731
     elif args.command == "simulate":
         where = f"obdsmc simulate: {args.config}"
         work = lambda: run_config(args.config, args.out)  # noqa: E731
@@ -651,6 +698,10 @@ def main(argv: list[str] | None = None) -> int:
               file=sys.stderr)
         return EXIT_CONFIG
     return 0
+
+
+def _silent(text: str) -> None:
+    """The ``echo`` of ``reproduce --quiet``: the tables and the list of files are not printed."""
 
 
 def _one_line(exc: BaseException) -> str:
