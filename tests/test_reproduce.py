@@ -223,3 +223,29 @@ def test_beam_frequency_response_has_the_pole_and_zero_of_section_4_1():
     assert lo[0] - lo[1] == pytest.approx(40, abs=0.5)
     fig = plots.plot_beam_frequency_response()
     assert fig.axes[0].get_xscale() == "log" and "Hz" in fig.axes[0].get_xlabel()
+
+
+def test_plot_of_a_diverged_run_is_symlog_and_keeps_the_boundary_layer_visible():
+    """Figure 4.4 grows to 1e5-1e6: on linear axes its first seconds were flat. A diverged run's panels are
+    symmetric-log, linear within the run's own scale: the sliding variable within the boundary layer ±phi."""
+    case = rep.section_4_2_cases()[0]
+    tr = obdsmc.simulate(case.controller, case.xd, observer_delay=1)
+    fig = plots.plot_trajectory(tr)
+    assert all(ax.get_yscale() == "symlog" for ax in fig.axes)
+    s_ax = fig.axes[-1]
+    assert s_ax.yaxis.get_transform().linthresh == case.controller.phi
+    bounded = plots.plot_trajectory(obdsmc.simulate(case.controller, case.xd))
+    assert all(ax.get_yscale() == "linear" for ax in bounded.axes)
+
+
+def test_round_off_error_panel_says_so_without_an_offset_label():
+    """Figure 4.3's error is round-off (1e-15): the panel says so, and its ticks carry their exponents instead of
+    an offset label "1e-15" above the axis, which collided with the panel's title."""
+    case = rep.section_4_2_cases()[0]
+    fig = plots.plot_trajectory(obdsmc.simulate(case.controller, case.xd))
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+
+    FigureCanvasAgg(fig).draw()  # the offset label is made when the figure is drawn
+    e_ax = next(ax for ax in fig.axes if ax.get_title().startswith("output error"))
+    assert e_ax.get_title().endswith(": round-off")
+    assert e_ax.yaxis.get_offset_text().get_text() == ""

@@ -62,6 +62,35 @@ def _mark_divergence(ax: Axes, tr: Any) -> None:
         ax.axvline(t_div, color="red", lw=1.0, ls=":")
 
 
+def _symlog_if_diverged(ax: Axes, tr: Any, values: Any, linthresh: float) -> None:
+    """A diverged run grows by orders of magnitude before it stops, so that on a linear axis its first seconds
+    are a flat line: its panels get a symmetric-log axis, linear within ``±linthresh`` (the scale of the run
+    before it grew: the desired signal, the boundary layer, ...) and logarithmic beyond."""
+    v = np.abs(np.asarray(values, dtype=float))
+    v = v[np.isfinite(v)]
+    if not tr.diverged or not v.size or not (np.isfinite(linthresh) and linthresh > 0) or v.max() <= 10 * linthresh:
+        return
+    from matplotlib.ticker import FixedLocator, NullLocator
+
+    ax.set_yscale("symlog", linthresh=linthresh, linscale=1.5)
+    # Ticks at 0 and at decades beyond the linear part only (matplotlib's would crowd it), at most 4 a side.
+    lo, hi = int(np.ceil(np.log10(linthresh))), int(np.ceil(np.log10(v.max())))
+    decades = 10.0 ** np.arange(lo, hi + 1, max(1, -(-(hi - lo + 1) // 4)))
+    ax.yaxis.set_major_locator(FixedLocator(np.concatenate([-decades[::-1], [0.0], decades]).tolist()))
+    ax.yaxis.set_minor_locator(NullLocator())
+    ax.set_ylabel(f"symlog: linear within ±{linthresh:.2g}", fontsize=8)
+
+
+def _early_scale(x: Any, fraction: float = 0.2) -> float:
+    """The largest magnitude over the first ``fraction`` of the samples (at least one sample), 0 for none."""
+    x = np.abs(np.asarray(x, dtype=float))
+    if not x.size:
+        return 0.0
+    head = x[:max(1, int(fraction * len(x)))]
+    head = head[np.isfinite(head)]
+    return float(head.max()) if head.size else 0.0
+
+
 def _unit(text: str, unit: str | None) -> str:
     return f"{text} ({unit})" if unit else text
 
@@ -115,6 +144,8 @@ def plot_trajectory(tr: Any, title: str | None = None, *, fig: Figure | None = N
         ax.set_xlabel("t (s)")
         ax.grid(alpha=0.3)
         _mark_divergence(ax, tr)
+        _symlog_if_diverged(ax, tr, np.concatenate([tr.x[:, i] if same_order else tr.xh[:, i], tr.xh[:, i]]),
+                            float(np.max(np.abs(tr.xd_full[:, i]), initial=0.0)) or _early_scale(tr.xh[:, i]))
         if i == 0:
             ax.legend(fontsize=8, loc="best")
     ax = fig.add_subplot(low[0])
@@ -126,12 +157,25 @@ def plot_trajectory(tr: Any, title: str | None = None, *, fig: Figure | None = N
     ax.legend(fontsize=8, loc="best")
     ax.grid(alpha=0.3)
     _mark_divergence(ax, tr)
+    r_full = tr.xd_full @ m.C
+    step = abs(float(r_full[-1] - r_full[0])) if len(r_full) else 0.0
+    _symlog_if_diverged(ax, tr, tr.y, float(np.max(np.abs(r_full), initial=0.0)) or _early_scale(tr.y))
     ax = fig.add_subplot(low[1])
-    ax.plot(t, tr.y - tr.y_desired, color="tab:red", lw=1.0)
-    ax.set_title(_unit("output error $e = y - C x_d$", getattr(m, "output_unit", None)), fontsize=10)
+    e = tr.y - tr.y_desired
+    ax.plot(t, e, color="tab:red", lw=1.0)
+    e_title = _unit("output error $e = y - C x_d$", getattr(m, "output_unit", None))
+    e_max = float(np.max(np.abs(e), initial=0.0))
+    if not tr.diverged and np.isfinite(e_max) and e_max <= 1e-9 * max(step, float(np.max(np.abs(r_full), initial=0.0)), 1e-300):
+        # Round-off: tick labels carry their own exponents (a "1e-15" offset above the axis collides with the title).
+        from matplotlib.ticker import FuncFormatter
+
+        ax.yaxis.set_major_formatter(FuncFormatter(lambda val, _pos: "0" if val == 0 else f"{val:.0e}"))
+        e_title += ": round-off"
+    ax.set_title(e_title, fontsize=10)
     ax.set_xlabel("t (s)")
     ax.grid(alpha=0.3)
     _mark_divergence(ax, tr)
+    _symlog_if_diverged(ax, tr, e, 0.02 * step or _early_scale(e))
     ax = fig.add_subplot(low[2])
     ax.plot(t, tr.u, color="tab:green", lw=1.0)
     ax.set_title(_unit(f"control input {getattr(m, 'input_name', None) or 'u'}", getattr(m, "input_unit", None)),
@@ -139,6 +183,7 @@ def plot_trajectory(tr: Any, title: str | None = None, *, fig: Figure | None = N
     ax.set_xlabel("t (s)")
     ax.grid(alpha=0.3)
     _mark_divergence(ax, tr)
+    _symlog_if_diverged(ax, tr, tr.u, _early_scale(tr.u))
     ax = fig.add_subplot(low[3])
     phi = tr.controller.phi
     ax.plot(t, tr.s, color="tab:purple", lw=1.0, label="s")
@@ -148,6 +193,8 @@ def plot_trajectory(tr: Any, title: str | None = None, *, fig: Figure | None = N
     ax.legend(fontsize=8, loc="best")
     ax.grid(alpha=0.3)
     _mark_divergence(ax, tr)
+    # Linear within the boundary layer, where the law (3.3) is linear: the layer stays visible.
+    _symlog_if_diverged(ax, tr, tr.s, phi)
     if title is None:
         title = m.name or "design model"
         if tr.plant is not m:

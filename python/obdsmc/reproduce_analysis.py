@@ -61,9 +61,13 @@ def _heatmaps(path: Path, beam: Model, H: np.ndarray, delays: tuple[int, ...] = 
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-    from matplotlib.colors import TwoSlopeNorm
+    from matplotlib.colors import ListedColormap, TwoSlopeNorm
 
     q = np.logspace(-2, 5, n_grid)
+    # Stable (rho < 1) in blues, darker the more stable; unstable in yellow to red: no stable point looks like
+    # danger, and the two halves of the colour bar meet at rho = 1.
+    cmap = ListedColormap(np.vstack([plt.get_cmap("Blues")(np.linspace(0.95, 0.35, 128)),
+                                     plt.get_cmap("YlOrRd")(np.linspace(0.15, 0.95, 128))]), name="rho")
     fig, axes = plt.subplots(1, len(delays), figsize=(6.2 * len(delays), 5), constrained_layout=True)
     grids = {}
     for ax, delay in zip(np.atleast_1d(axes), delays):
@@ -74,8 +78,9 @@ def _heatmaps(path: Path, beam: Model, H: np.ndarray, delays: tuple[int, ...] = 
                 rho[i, j] = an.stability(ctl.Controller(beam, G, H, 0.25, 1.0), observer_delay=delay).rho
         grids[delay] = rho
         lo, hi = float(rho.min()), float(rho.max())
-        norm = TwoSlopeNorm(vmin=min(lo, 0.999), vcenter=1.0, vmax=max(hi, 1.001))
-        mesh = ax.pcolormesh(q, q, rho, cmap="RdYlGn_r", norm=norm, shading="nearest")
+        vmin, vmax = min(lo, 0.999), max(hi, 1.001)
+        norm = TwoSlopeNorm(vmin=vmin, vcenter=1.0, vmax=vmax)
+        mesh = ax.pcolormesh(q, q, rho, cmap=cmap, norm=norm, shading="nearest")
         ax.contour(q, q, rho, levels=[1.0], colors="k", linewidths=1.5)
         ax.set_xscale("log")
         ax.set_yscale("log")
@@ -85,7 +90,14 @@ def _heatmaps(path: Path, beam: Model, H: np.ndarray, delays: tuple[int, ...] = 
         ax.plot([1], [1], "o", mfc="white", mec="k", ms=9, label="thesis Q = I")
         ax.plot([7000], [250], "s", mfc="white", mec="k", ms=9, label="thesis Q = diag(7000, 250, 1, 1)")
         ax.legend(loc="lower left", fontsize=8)
-        fig.colorbar(mesh, ax=ax, label="spectral radius ρ")
+        cb = fig.colorbar(mesh, ax=ax, label="spectral radius ρ")
+        # Ticks on both halves (the stable one spans only ~1e-3 of ρ, so it gets its own).
+        cb.set_ticks(np.concatenate([np.linspace(vmin, 1.0, 3)[:-1], np.linspace(1.0, vmax, 4)]).tolist())
+        cb.ax.set_yticklabels([f"{x:.4f}" for x in cb.get_ticks()])
+        cb.ax.text(-0.6, 0.25, "stable", rotation=90, va="center", ha="center", transform=cb.ax.transAxes,
+                   fontsize=8)
+        cb.ax.text(-0.6, 0.75, "unstable", rotation=90, va="center", ha="center", transform=cb.ax.transAxes,
+                   fontsize=8)
     fig.savefig(path, dpi=110)
     plt.close(fig)
     return q, grids

@@ -126,7 +126,14 @@ def _figure(path: Path, q: np.ndarray, res: SweepResult, n: int) -> None:
         ax.set_yscale("log")
         ax.set_xlabel("q0 (weight on position error)")
         ax.set_ylabel("q1 (weight on velocity error)")
-        ax.set_title(f"log10 ISE, {delay}-sample observer delay\n(grey: diverged)", fontsize=10)
+        ise = res["ise"][:, j][~res.diverged[:, j]]
+        if ise.size and float(ise.max()) < 1e-12:
+            # Every point tracks the unit step exactly (a real tracking error has an ISE of 1e-3 and more): the
+            # colours are round-off, not a ranking.
+            ax.set_title(f"log10 ISE, {delay}-sample observer delay: round-off only\n(every point tracks exactly, "
+                         f"ISE ≤ {float(ise.max()):.0e})", fontsize=10)
+        else:
+            ax.set_title(f"log10 ISE, {delay}-sample observer delay\n(grey: diverged)", fontsize=10)
         ax.plot([1], [1], "o", mfc="white", mec="k", ms=8, label="thesis Q = I")
         ax.plot([7000], [250], "s", mfc="white", mec="k", ms=8, label="thesis diag(7000, 250, 1, 1)")
         ax.legend(loc="lower left", fontsize=8)
