@@ -1,7 +1,8 @@
 """The ``obdsmc`` command line.
 
-``obdsmc reproduce [--out DIR]``
-    Recompute the thesis's designs, simulations and figures (see :mod:`obdsmc.reproduce`).
+``obdsmc reproduce [--out DIR] [--quiet]``
+    Recompute the thesis's designs, simulations and figures (see :mod:`obdsmc.reproduce`). ``--quiet`` prints
+    nothing but errors (on stderr).
 
 ``obdsmc simulate CONFIG [--out DIR]``
     Design an OBDSMC loop for a plant of your own, described in a TOML file, simulate it and write
@@ -31,6 +32,13 @@ or your own matrices (single input, single output)::
     C = [1.0, 0.0]                  # n entries
     Ts = 0.02                       # sampling period, s
     name = "cart"                   # optional label
+
+or a continuous model, discretised at Ts with a zero-order hold (obdsmc.c2d), instead of A, B, C::
+
+    Ac = [[0.0, 1.0], [0.0, 0.0]]   # n x n, dx/dt = Ac x + Bc u
+    Bc = [0.0, 1.0]                 # n entries
+    Cc = [1.0, 0.0]                 # n entries, y = Cc x (C is the same under a zero-order hold)
+    Ts = 0.02
 
 ``model = "flexible_beam"`` (a string instead of a table) is short for ``[model] builtin = "flexible_beam"``.
 
@@ -94,17 +102,21 @@ import difflib
 import os
 import sys
 import tempfile
+from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
+from typing import Any, Callable
 
 try:
     import tomllib
 except ModuleNotFoundError:  # Python < 3.11
-    import tomli as tomllib
+    import tomli as tomllib  # type: ignore[no-redef]  # the same API
 
 import numpy as np
 
-from obdsmc import Controller, Model, ObdsmcError, lqsmc, models, observer_gain, place_g, simulate, sweep, xd_lqr
+from obdsmc import (Controller, Model, ObdsmcError, c2d, lqsmc, models, observer_gain, place_g, simulate, sweep,
+                    xd_lqr)
+from obdsmc.control import Trajectory
 from obdsmc.reproduce import reproduce
 
 __all__ = ["ConfigError", "load_config", "main", "run_config", "run_sweep_config"]
@@ -117,7 +129,7 @@ class ConfigError(ValueError):
     """A problem with a ``simulate`` config; ``key`` names the entry at fault (``[table] key``; empty when the
     file itself cannot be read or parsed)."""
 
-    def __init__(self, key: str, problem: str):
+    def __init__(self, key: str, problem: str) -> None:
         super().__init__(f"{key}: {problem}" if key else problem)
         self.key = key
         self.problem = problem
@@ -132,6 +144,7 @@ _TABLES = {
     "grid": "optional",
 }
 _MATRIX_KEYS = {"A", "B", "C", "Ts", "name"}
+_CONTINUOUS_KEYS = {"Ac", "Bc", "Cc"}
 _BUILTINS = {
     "flexible_beam": {"Ts", "damping", "printed", "f_rp", "f_rz", "zeta", "a"},
     "reduced_beam": set(),
@@ -143,16 +156,16 @@ _SIM_KEYS = {"steps", "observer_delay", "input_delay", "settling_time", "rho", "
              "disturbance", "noise", "seed", "divergence_bound"}
 
 
-def _where(table, key=None):
+def _where(table: str, key: str | None = None) -> str:
     return f"[{table}]" if key is None else f"[{table}] {key}"
 
 
-def _type_name(x):
+def _type_name(x: Any) -> str:
     return {bool: "a boolean", int: "an integer", float: "a number", str: "a string", list: "an array",
             dict: "a table"}.get(type(x), type(x).__name__)
 
 
-def _check_keys(tbl: dict, allowed, table: str):
+def _check_keys(tbl: dict[str, Any], allowed: Any, table: str) -> None:
     for key in tbl:
         if key not in allowed:
             close = difflib.get_close_matches(key, sorted(allowed), n=1)
@@ -160,14 +173,15 @@ def _check_keys(tbl: dict, allowed, table: str):
             raise ConfigError(_where(table, key), f"unknown key{hint}; allowed here: {', '.join(sorted(allowed))}")
 
 
-def _short(x) -> str:
+def _short(x: Any) -> str:
     """``repr(x)``, cut to one short line (a config value may be a huge integer or a long array)."""
     text = repr(x).replace("\n", " ")
     return text if len(text) <= 60 else text[:57] + "..."
 
 
-def _number(tbl, key, table, *, required=False, default=None, integer=False, minimum=None, strict=False,
-            maximum=None):
+def _number(tbl: dict[str, Any], key: str, table: str, *, required: bool = False, default: Any = None,
+            integer: bool = False, minimum: float | None = None, strict: bool = False,
+            maximum: float | None = None) -> Any:  # the number (int or float), or default
     if key not in tbl:
         if required:
             raise ConfigError(_where(table, key), "missing key (required)")
@@ -190,7 +204,7 @@ def _number(tbl, key, table, *, required=False, default=None, integer=False, min
     return x
 
 
-def _vector(x, key, table, n=None, what=""):
+def _vector(x: Any, key: str, table: str, n: int | None = None, what: str = "") -> np.ndarray:
     if not isinstance(x, list):
         raise ConfigError(_where(table, key), f"must be an array of numbers, got {_type_name(x)} ({x!r})")
     for i, v in enumerate(x):
@@ -203,7 +217,7 @@ def _vector(x, key, table, n=None, what=""):
     return np.array(x, dtype=float)
 
 
-def _matrix(x, key, table, shape=None, what=""):
+def _matrix(x: Any, key: str, table: str, shape: tuple[int, int] | None = None, what: str = "") -> np.ndarray:
     if not isinstance(x, list) or not x or not all(isinstance(r, list) for r in x):
         raise ConfigError(_where(table, key), f"must be an array of rows (arrays of numbers), got {_type_name(x)}")
     widths = {len(r) for r in x}
@@ -221,7 +235,7 @@ def _matrix(x, key, table, shape=None, what=""):
     return m
 
 
-def _poles(x, key, table, n, what=""):
+def _poles(x: Any, key: str, table: str, n: int, what: str = "") -> list[complex]:
     if not isinstance(x, list):
         raise ConfigError(_where(table, key), f"must be an array of poles, got {_type_name(x)} ({x!r})")
     out = []
@@ -249,7 +263,7 @@ def _poles(x, key, table, n, what=""):
 
 
 @contextmanager
-def _at(key, **arguments):
+def _at(key: str, **arguments: str) -> Iterator[None]:
     """Report a library error raised while using the config entry ``key`` as a ConfigError on that key, or on
     ``arguments[name]`` when the library names another argument ``name`` that comes from another key."""
     try:
@@ -266,7 +280,7 @@ def _at(key, **arguments):
         raise ConfigError(key, msg) from None
 
 
-def _model(spec, table):
+def _model(spec: Any, table: str) -> Model:
     if isinstance(spec, str):
         spec = {"builtin": spec}
     if not isinstance(spec, dict):
@@ -289,11 +303,13 @@ def _model(spec, table):
                 _number(spec, k, table, minimum=0, strict=k != "zeta")
         with _at(_where(table)):
             return models.flexible_beam(**opts) if name == "flexible_beam" else models.reduced_beam()
-    _check_keys(spec, _MATRIX_KEYS | {"builtin"}, table)
+    _check_keys(spec, _MATRIX_KEYS | _CONTINUOUS_KEYS | {"builtin"}, table)
+    if any(k in spec for k in _CONTINUOUS_KEYS):
+        return _continuous_model(spec, table)
     for key in ("A", "B", "C", "Ts"):
         if key not in spec:
-            raise ConfigError(_where(table, key), "missing key: give A, B, C and Ts, or builtin = "
-                                                  "\"flexible_beam\" / \"reduced_beam\"")
+            raise ConfigError(_where(table, key), "missing key: give A, B, C and Ts, or Ac, Bc, Cc and Ts, or "
+                                                  "builtin = \"flexible_beam\" / \"reduced_beam\"")
     A = _matrix(spec["A"], "A", table)
     n = A.shape[0]
     if A.shape != (n, n):
@@ -308,7 +324,37 @@ def _model(spec, table):
         return Model(A, B, C, Ts, name=name or f"{table} from config")
 
 
-def load_config(path) -> dict:
+def _continuous_model(spec: dict[str, Any], table: str) -> Model:
+    """``[model]`` / ``[plant]`` given as ``Ac``, ``Bc``, ``Cc`` (or ``C``) and ``Ts``: the zero-order hold of
+    :func:`obdsmc.c2d`; the model keeps ``Ac`` and ``Bc``."""
+    discrete = sorted(k for k in ("A", "B") if k in spec)
+    if discrete:
+        raise ConfigError(_where(table, discrete[0]), "give either A, B, C (discrete) or Ac, Bc, Cc (continuous, "
+                                                      "discretised at Ts), not both")
+    if "C" in spec and "Cc" in spec:
+        raise ConfigError(_where(table, "C"), "give Cc or C (the same matrix under a zero-order hold), not both")
+    out_key = "C" if "C" in spec else "Cc"
+    for key in ("Ac", "Bc", out_key, "Ts"):
+        if key not in spec:
+            raise ConfigError(_where(table, key), "missing key: a continuous model is Ac, Bc, Cc and Ts (the "
+                                                  "sampling period of its zero-order hold)")
+    Ac = _matrix(spec["Ac"], "Ac", table)
+    n = Ac.shape[0]
+    if Ac.shape != (n, n):
+        raise ConfigError(_where(table, "Ac"), f"must be square, got {Ac.shape[0]} x {Ac.shape[1]}")
+    Bc = _vector(spec["Bc"], "Bc", table, n, f" (one per row of Ac, n = {n})")
+    C = _vector(spec[out_key], out_key, table, n, f" (one per column of Ac, n = {n})")
+    Ts = _number(spec, "Ts", table, minimum=0, strict=True)
+    name = spec.get("name", "")
+    if not isinstance(name, str):
+        raise ConfigError(_where(table, "name"), f"must be a string, got {_type_name(name)}")
+    with _at(_where(table, "Ac"), Bc=_where(table, "Bc"), Ts=_where(table, "Ts")):
+        A, B = c2d(Ac, Bc, Ts)
+    with _at(_where(table)):
+        return Model(A, B, C, Ts, name=name or f"{table} from config", Ac=Ac, Bc=Bc)
+
+
+def load_config(path: str | os.PathLike[str]) -> dict[str, Any]:
     """Read and check a ``simulate`` config; returns the built objects.
 
     Returns
@@ -419,10 +465,11 @@ _GRID_KEYS = {"G", "Q", "Q_diag", "poles", "K", "phi", "observer_delay", "input_
               "noise", "seed", "zip", "metrics"}
 
 
-def _grid_values(grid, n):
+def _grid_values(grid: dict[str, Any], n: int) -> tuple[dict[str, Any], dict[str, Any]]:
     """The ``grid`` and the ``zip``/``metrics`` options of :func:`obdsmc.sweep` from a ``[grid]`` table."""
     _check_keys(grid, _GRID_KEYS, "grid")
-    values, opts = {}, {}
+    values: dict[str, Any] = {}
+    opts: dict[str, Any] = {}
     for key, val in grid.items():
         if key in ("zip", "metrics"):
             opts[key] = val
@@ -443,14 +490,15 @@ def _grid_values(grid, n):
     return values, opts
 
 
-def _cell(v):
+def _cell(v: Any) -> str:
     arr = np.asarray(v)
     if arr.ndim == 0:
         return repr(arr.item())
     return " ".join(repr(complex(x)) if np.iscomplexobj(arr) else repr(float(x)) for x in arr.ravel())
 
 
-def run_sweep_config(config, out, *, threads=None, progress=False, echo=print) -> list[Path]:
+def run_sweep_config(config: str | os.PathLike[str], out: str | os.PathLike[str], *, threads: int | None = None,
+                     progress: bool = False, echo: Callable[[str], object] = print) -> list[Path]:
     """``obdsmc sweep``: load ``config``, sweep its ``[grid]``, write ``<stem>-sweep.csv`` into ``out``."""
     config = Path(config)
     built = load_config(config)
@@ -467,6 +515,9 @@ def run_sweep_config(config, out, *, threads=None, progress=False, echo=print) -
     with _at("[grid]", **_SIM_ARGUMENTS):
         res = sweep(ctl, built["xd"], grid=grid, zip=opts.get("zip"), metrics=opts.get("metrics"), threads=threads,
                     progress=progress, **sim)
+    # This writer, not SweepResult.to_csv: its format (one column per grid key, a vector value as its entries
+    # joined by spaces, no "diverged" column) is the CLI's, pinned by tests/test_cli.py; to_csv writes the row of a
+    # vector axis and one column per component (Q[i,i], G[j]) instead.
     keys = [k for dim in res.dims for k in dim.split("+")]  # each axis is a key or zipped keys joined by "+"
     with path.open("w", newline="", encoding="utf-8") as f:
         w = csv.writer(f)
@@ -495,7 +546,7 @@ _SIM_ARGUMENTS = {k: _where("simulation", k) for k in ("observer_delay", "input_
                                                        "disturbance", "noise", "seed", "divergence_bound")}
 
 
-def _output_paths(out, names) -> list[Path]:
+def _output_paths(out: str | os.PathLike[str], names: list[str]) -> list[Path]:
     """The files ``out/name``, checked before any work: ``out`` is (or can be made) a writable folder and no file
     to write is a folder. Problems are ConfigErrors on ``--out``."""
     out = Path(out)
@@ -519,7 +570,7 @@ def _output_paths(out, names) -> list[Path]:
     return paths
 
 
-def _write_trajectory_csv(tr, path: Path):
+def _write_trajectory_csv(tr: Trajectory, path: Path) -> None:
     m = tr.controller.model
     head = ["k", "t", "y", "y_desired", "y_estimate", "e", "u", "s"]
     head += [f"x{i + 1}" for i in range(tr.plant.n)] + [f"xh{i + 1}" for i in range(m.n)]
@@ -533,7 +584,8 @@ def _write_trajectory_csv(tr, path: Path):
             w.writerow([int(row[0])] + [f"{v:.12g}" for v in row[1:]])
 
 
-def run_config(config, out, *, echo=print) -> list[Path]:
+def run_config(config: str | os.PathLike[str], out: str | os.PathLike[str], *,
+               echo: Callable[[str], object] = print) -> list[Path]:
     """``obdsmc simulate``: load ``config``, simulate, write ``<stem>.csv`` and ``<stem>.png`` into ``out``."""
     config = Path(config)
     built = load_config(config)
@@ -546,7 +598,7 @@ def run_config(config, out, *, echo=print) -> list[Path]:
     fig = tr.plot(title=title)
     fig.savefig(png_path, dpi=110)
 
-    def fmt(z):
+    def fmt(z: Any) -> str:
         return ", ".join(f"{c.real:.4f}" if abs(c.imag) < 5e-9 else f"{c.real:.4f}{c.imag:+.4f}i"
                          for c in np.sort_complex(np.asarray(z)))
 
@@ -569,7 +621,7 @@ def run_config(config, out, *, echo=print) -> list[Path]:
     return [csv_path, png_path]
 
 
-def _positive_int(text):
+def _positive_int(text: str) -> int:
     try:
         value = int(text)
     except ValueError:
@@ -588,11 +640,12 @@ def _example_path() -> str:
         return "obdsmc/examples/beam.toml"
 
 
-def main(argv=None) -> int:
+def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="obdsmc", description="Observer-based discrete sliding mode control.")
     sub = parser.add_subparsers(dest="command", required=True)
     rep = sub.add_parser("reproduce", help="recompute the thesis's designs, simulations and figures into a folder")
     rep.add_argument("--out", default="obdsmc-results", metavar="DIR", help="output folder (default: ./obdsmc-results)")
+    rep.add_argument("--quiet", action="store_true", help="print nothing but errors (on stderr)")
     simp = sub.add_parser(
         "simulate", help="design and simulate a loop described by a TOML config",
         description="Design an OBDSMC loop from a TOML config, simulate it, and write DIR/<config name>.csv "
@@ -617,7 +670,8 @@ def main(argv=None) -> int:
     args = parser.parse_args(argv)
     if args.command == "reproduce":
         where = f"obdsmc reproduce: --out {args.out}"
-        work = lambda: (_output_paths(args.out, []), reproduce(args.out))  # noqa: E731
+        echo = _silent if args.quiet else print
+        work: Callable[[], object] = lambda: (_output_paths(args.out, []), reproduce(args.out, echo=echo))  # noqa: E731
     elif args.command == "simulate":
         where = f"obdsmc simulate: {args.config}"
         work = lambda: run_config(args.config, args.out)  # noqa: E731
@@ -646,7 +700,11 @@ def main(argv=None) -> int:
     return 0
 
 
-def _one_line(exc) -> str:
+def _silent(text: str) -> None:
+    """The ``echo`` of ``reproduce --quiet``: the tables and the list of files are not printed."""
+
+
+def _one_line(exc: BaseException) -> str:
     return " ".join(str(exc).split())
 
 

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import csv
 from pathlib import Path
+from typing import Any, Callable
 
 import numpy as np
 
@@ -18,13 +19,14 @@ from obdsmc import analysis as an
 from obdsmc import control as ctl
 from obdsmc import design as d
 from obdsmc import models
+from obdsmc.system import Model
 
 BEAM_OBSERVER_POLES = [0.744 + 0.667j, 0.744 - 0.667j, 0.985 + 0.015j, 0.985 - 0.015j]
 REDUCED_OBSERVER_POLES = [0.506 + 0.739j, 0.506 - 0.739j]
 DELAYS = (0, 1, 2, 3)
 
 
-def chapter4_designs():
+def chapter4_designs() -> tuple[list[tuple[str, ctl.Controller, Model]], Model, np.ndarray]:
     """``(name, controller, plant)`` for each Chapter 4 design (beam plants as in Sections 4.2 and 4.3)."""
     beam = models.flexible_beam()
     H = d.observer_gain(beam.A, beam.C, BEAM_OBSERVER_POLES)
@@ -42,7 +44,7 @@ def chapter4_designs():
     return out, beam, H
 
 
-def _rho_rows(designs):
+def _rho_rows(designs: list[tuple[str, ctl.Controller, Model]]) -> list[Any]:  # a dict per row
     rows = []
     for name, c, plant in designs:
         for kind in ("observer", "input"):
@@ -53,14 +55,19 @@ def _rho_rows(designs):
     return rows
 
 
-def _heatmaps(path, beam, H, delays=(1, 2), n_grid=41):
+def _heatmaps(path: Path, beam: Model, H: np.ndarray, delays: tuple[int, ...] = (1, 2),
+              n_grid: int = 41) -> tuple[np.ndarray, dict[int, Any]]:  # rho arrays
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-    from matplotlib.colors import TwoSlopeNorm
+    from matplotlib.colors import ListedColormap, TwoSlopeNorm
 
     q = np.logspace(-2, 5, n_grid)
+    # Stable (rho < 1) in blues, darker the more stable; unstable in yellow to red: no stable point looks like
+    # danger, and the two halves of the colour bar meet at rho = 1.
+    cmap = ListedColormap(np.vstack([plt.get_cmap("Blues")(np.linspace(0.95, 0.35, 128)),
+                                     plt.get_cmap("YlOrRd")(np.linspace(0.15, 0.95, 128))]), name="rho")
     fig, axes = plt.subplots(1, len(delays), figsize=(6.2 * len(delays), 5), constrained_layout=True)
     grids = {}
     for ax, delay in zip(np.atleast_1d(axes), delays):
@@ -71,8 +78,9 @@ def _heatmaps(path, beam, H, delays=(1, 2), n_grid=41):
                 rho[i, j] = an.stability(ctl.Controller(beam, G, H, 0.25, 1.0), observer_delay=delay).rho
         grids[delay] = rho
         lo, hi = float(rho.min()), float(rho.max())
-        norm = TwoSlopeNorm(vmin=min(lo, 0.999), vcenter=1.0, vmax=max(hi, 1.001))
-        mesh = ax.pcolormesh(q, q, rho, cmap="RdYlGn_r", norm=norm, shading="nearest")
+        vmin, vmax = min(lo, 0.999), max(hi, 1.001)
+        norm = TwoSlopeNorm(vmin=vmin, vcenter=1.0, vmax=vmax)
+        mesh = ax.pcolormesh(q, q, rho, cmap=cmap, norm=norm, shading="nearest")
         ax.contour(q, q, rho, levels=[1.0], colors="k", linewidths=1.5)
         ax.set_xscale("log")
         ax.set_yscale("log")
@@ -82,13 +90,20 @@ def _heatmaps(path, beam, H, delays=(1, 2), n_grid=41):
         ax.plot([1], [1], "o", mfc="white", mec="k", ms=9, label="thesis Q = I")
         ax.plot([7000], [250], "s", mfc="white", mec="k", ms=9, label="thesis Q = diag(7000, 250, 1, 1)")
         ax.legend(loc="lower left", fontsize=8)
-        fig.colorbar(mesh, ax=ax, label="spectral radius ρ")
+        cb = fig.colorbar(mesh, ax=ax, label="spectral radius ρ")
+        # Ticks on both halves (the stable one spans only ~1e-3 of ρ, so it gets its own).
+        cb.set_ticks(np.concatenate([np.linspace(vmin, 1.0, 3)[:-1], np.linspace(1.0, vmax, 4)]).tolist())
+        cb.ax.set_yticklabels([f"{x:.4f}" for x in cb.get_ticks()])
+        cb.ax.text(-0.6, 0.25, "stable", rotation=90, va="center", ha="center", transform=cb.ax.transAxes,
+                   fontsize=8)
+        cb.ax.text(-0.6, 0.75, "unstable", rotation=90, va="center", ha="center", transform=cb.ax.transAxes,
+                   fontsize=8)
     fig.savefig(path, dpi=110)
     plt.close(fig)
     return q, grids
 
 
-def reproduce_analysis(out: Path, *, echo=print) -> list[Path]:
+def reproduce_analysis(out: Path, *, echo: Callable[[str], object] = print) -> list[Path]:
     """Write the analysis tables and figures to ``out``; return the files written."""
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
