@@ -9,6 +9,7 @@ use it.
 
 from __future__ import annotations
 
+import importlib
 import numbers
 import os
 from typing import Any, cast
@@ -291,3 +292,12 @@ def surface_scale(G: np.ndarray, B: np.ndarray, name: str = "G") -> None:
     if not (np.isfinite(gb) and np.isfinite(scale)):
         raise _core.NumericalError(f"{name}: G B = {gb:g} with ‖G‖ ‖B‖ = {scale:g} overflows; the surface (or B) is "
                                    "badly scaled: rescale G")
+
+
+def optional(module: str, feature: str) -> Any:
+    """The optional dependency ``module`` (imported only when ``feature`` is used), or an ``ImportError`` saying
+    which feature needs it and how to install it."""
+    try:
+        return importlib.import_module(module)
+    except ImportError:
+        raise ImportError(f"{feature} needs {module} (pip install {module})") from None

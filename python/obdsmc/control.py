@@ -370,10 +370,7 @@ class Trajectory:
         ImportError
             pandas is not installed.
         """
-        try:
-            import pandas as pd
-        except ImportError:
-            raise ImportError("to_pandas needs pandas (pip install pandas)") from None
+        pd = v.optional("pandas", "to_pandas")
         cols, units = self._columns()
         df = pd.DataFrame(cols, index=pd.RangeIndex(len(self.t), name="k"))
         df.attrs["units"] = units
@@ -394,10 +391,7 @@ class Trajectory:
         ImportError
             xarray is not installed.
         """
-        try:
-            import xarray as xr
-        except ImportError:
-            raise ImportError("to_xarray needs xarray (pip install xarray)") from None
+        xr = v.optional("xarray", "to_xarray")
         m, p = self.controller.model, self.plant
         names: Callable[[Model], list[str]] = lambda model: list(model.state_names or [f"x{i + 1}" for i in range(model.n)])  # noqa: E731
         out_units = {"units": m.output_unit} if m.output_unit else {}

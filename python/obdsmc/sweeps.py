@@ -522,10 +522,7 @@ class SweepResult:
         ImportError
             pandas is not installed.
         """
-        try:
-            import pandas as pd
-        except ImportError:
-            raise ImportError("to_pandas needs pandas (pip install pandas)") from None
+        pd = v.optional("pandas", "to_pandas")
         return pd.DataFrame(self._value_columns())
 
     def to_csv(self, path: str | os.PathLike[str]) -> None:
@@ -554,10 +551,7 @@ class SweepResult:
     def to_xarray(self) -> Any:  # an xarray.Dataset (xarray is optional)
         """An ``xarray.Dataset``: one variable per metric on the grid's dimensions, with the keys as coordinates
         (vector-valued ones as ``<key>_value`` with an extra dimension)."""
-        try:
-            import xarray as xr
-        except ImportError:
-            raise ImportError("to_xarray needs xarray (pip install xarray)") from None
+        xr = v.optional("xarray", "to_xarray")
         coords: dict[str, Any] = {}
         for dim, keys in zip(self.dims, self._groups):
             coords[dim] = np.arange(self.shape[self.dims.index(dim)])
