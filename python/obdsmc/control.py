@@ -20,6 +20,7 @@ from obdsmc import _validate as v
 from obdsmc import design as d
 from obdsmc._core import ParameterError
 from obdsmc._validate import MAX_DELAY  # noqa: F401  (obdsmc.control.MAX_DELAY, as before)
+from obdsmc.reference import MAX_SETTLING_HORIZON  # noqa: F401  (obdsmc.control.MAX_SETTLING_HORIZON)
 from obdsmc.plots import plot_trajectory
 from obdsmc._typing import C128, F64
 from obdsmc.system import Model, ModelLike, require_model, true_plant
@@ -149,30 +150,6 @@ def sliding_gains(disturbance_bound: float, Ts: float, epsilon: float) -> tuple[
     return K, phi
 
 
-#: The longest horizon, in samples, of the settling-time search of :func:`xd_lqr` (60 bisection steps, each a
-#: simulation of the Xd-generator in Python: about 2 s at the limit).
-MAX_SETTLING_HORIZON = 20_000
-
-
-def _settling_time(y: np.ndarray, Ts: float, final: float = 1.0, band: float = 0.02) -> float:
-    """2 % settling time of a step response towards ``final`` (the time after which it stays in the band)."""
-    outside = np.flatnonzero(np.abs(y - final) > band * abs(final))
-    return 0.0 if outside.size == 0 else (outside[-1] + 1) * Ts
-
-
-def _lqr_step(model: Model, steps: int, rho: float, reference: float) -> F64:
-    Q = rho * np.outer(model.C, model.C) + 1e-9 * rho * np.eye(model.n)
-    K, _, _ = d.dlqr(model.A, model.B, Q, 1.0)
-    K = K[0]
-    Acl = model.A - np.outer(model.B, K)
-    dc = model.C @ np.linalg.solve(np.eye(model.n) - Acl, model.B)
-    Nr = reference / dc
-    x = np.zeros((steps + 1, model.n))
-    for k in range(steps):
-        x[k + 1] = Acl @ x[k] + model.B * Nr
-    return x
-
-
 def xd_lqr(model: ModelLike, steps: int, *, settling_time: float = 1.0, rho: float | None = None,
            reference: float = 1.0) -> F64:
     """Desired states from the Xd-generator of Sections 4.2.2 and 4.3.2.
@@ -224,40 +201,8 @@ def xd_lqr(model: ModelLike, steps: int, *, settling_time: float = 1.0, rho: flo
         rho = v.scalar(rho, "rho")
         if rho <= 0:
             raise ParameterError(f"rho: must be positive, got {rho}")
-        return _lqr_step(model, int(steps), rho, r)
-    ts_req = v.scalar(settling_time, "settling_time")
-    if ts_req <= 0:
-        raise ParameterError(f"settling_time: must be positive, got {ts_req}")
-    # Settle over a horizon long enough to see the final value (four settling times; the run's own length, up to
-    # MAX_SETTLING_HORIZON samples), then bisect on log(rho).
-    needed = int(np.ceil(4 * ts_req / model.Ts)) + 10
-    if needed > MAX_SETTLING_HORIZON:
-        raise ParameterError(f"settling_time: {ts_req} s is {ts_req / model.Ts:.0f} samples; the search for its "
-                             f"weight simulates four settling times, at most {MAX_SETTLING_HORIZON} samples (a "
-                             f"settling time up to {(MAX_SETTLING_HORIZON - 10) * model.Ts / 4:g} s here); give rho= "
-                             "to set the weight directly")
-    horizon = max(min(int(steps), MAX_SETTLING_HORIZON), needed)
-
-    def settle(log_rho: float) -> float:
-        x = _lqr_step(model, horizon, 10.0**log_rho, 1.0)
-        return _settling_time(x @ model.C, model.Ts)
-
-    lo, hi = -8.0, 14.0
-    t_lo, t_hi = settle(lo), settle(hi)
-    if not (t_hi <= ts_req <= t_lo):
-        raise ParameterError(
-            f"settling_time: {ts_req} s is not reached by any output weight rho in [1e-8, 1e14] on this model "
-            f"(settling times from {t_hi:.3g} s to {t_lo:.3g} s over a {horizon * model.Ts:.3g} s horizon)"
-        )
-    for _ in range(60):
-        mid = 0.5 * (lo + hi)
-        if settle(mid) > ts_req:
-            lo = mid
-        else:
-            hi = mid
-        if hi - lo < 1e-6:
-            break
-    return _lqr_step(model, int(steps), 10.0**hi, r)
+        return _reference.lq_step(model, int(steps), rho, r)
+    return _reference.lq_step(model, int(steps), _reference.settling_weight(model, settling_time, int(steps)), r)
 
 
 @dataclass(frozen=True)

@@ -127,9 +127,16 @@ def _lq_gain(m: Model, rho: float) -> F64:
     return cast(F64, K[0])
 
 
-def _lq_step(m: Model, steps: int, rho: float, reference: float) -> F64:
-    """The Xd-generator of :func:`obdsmc.xd_lqr` for a step of ``reference``, ``steps + 1`` rows (the same
-    arithmetic, so that the weights and trajectories agree bit for bit)."""
+#: The longest horizon, in samples, of the settling-time search of :func:`settling_weight` and
+#: :func:`obdsmc.xd_lqr` (60 bisection steps, each a simulation of the Xd-generator in Python: about 2 s at the
+#: limit).
+MAX_SETTLING_HORIZON = 20_000
+
+
+def lq_step(m: Model, steps: int, rho: float, reference: float) -> F64:
+    """The Xd-generator of Section 4.2.2 (the model under LQR with output weight ``rho``) for a step of
+    ``reference``: ``steps + 1`` rows, from zero. :func:`obdsmc.xd_lqr` is this with the weight of
+    :func:`settling_weight`."""
     K = _lq_gain(m, rho)
     Acl = m.A - np.outer(m.B, K)
     dc = m.C @ np.linalg.solve(np.eye(m.n) - Acl, m.B)
@@ -141,14 +148,16 @@ def _lq_step(m: Model, steps: int, rho: float, reference: float) -> F64:
 
 
 def _settling_time(y: np.ndarray, Ts: float, final: float = 1.0, band: float = 0.02) -> float:
+    """2 % settling time of a step response towards ``final`` (the time after which it stays in the band)."""
     outside = np.flatnonzero(np.abs(y - final) > band * abs(final))
     return 0.0 if outside.size == 0 else (outside[-1] + 1) * Ts
 
 
 def settling_weight(model: ModelLike, settling_time: float, steps: int) -> float:
     """The output weight ``rho`` of the Xd-generator whose unit step settles to 2 % in ``settling_time``: the
-    bisection on ``log10 rho`` that :func:`obdsmc.xd_lqr` makes for ``steps`` samples (over the horizon
-    ``max(steps, 4 settling_time / Ts + 10)``), bit for bit.
+    bisection on ``log10 rho`` that :func:`obdsmc.xd_lqr` makes for ``steps`` samples, over the horizon
+    ``max(min(steps, MAX_SETTLING_HORIZON), 4 settling_time / Ts + 10)`` (four settling times, to see the final
+    value; the run's own length up to the limit).
 
     Parameters
     ----------
@@ -166,7 +175,8 @@ def settling_weight(model: ModelLike, settling_time: float, steps: int) -> float
     Raises
     ------
     ParameterError
-        A settling time no weight in ``[1e-8, 1e14]`` reaches, or longer than 5000 samples.
+        A settling time no weight in ``[1e-8, 1e14]`` reaches, or one whose four settling times exceed
+        :data:`MAX_SETTLING_HORIZON` samples.
 
     Examples
     --------
@@ -179,13 +189,16 @@ def settling_weight(model: ModelLike, settling_time: float, steps: int) -> float
     ts = v.scalar(settling_time, "settling_time")
     if ts <= 0:
         raise ParameterError(f"settling_time: must be positive, got {ts}")
-    horizon = max(int(steps), int(np.ceil(4 * ts / m.Ts)) + 10)
-    if horizon > 20_000:
-        raise ParameterError(f"settling_time: {ts} s is {ts / m.Ts:.0f} samples; at most 5000 samples are "
-                             "supported")
+    needed = int(np.ceil(4 * ts / m.Ts)) + 10
+    if needed > MAX_SETTLING_HORIZON:
+        raise ParameterError(f"settling_time: {ts} s is {ts / m.Ts:.0f} samples; the search for its "
+                             f"weight simulates four settling times, at most {MAX_SETTLING_HORIZON} samples (a "
+                             f"settling time up to {(MAX_SETTLING_HORIZON - 10) * m.Ts / 4:g} s here); give rho= "
+                             "to set the weight directly")
+    horizon = max(min(int(steps), MAX_SETTLING_HORIZON), needed)
 
     def settle(log_rho: float) -> float:
-        return _settling_time(_lq_step(m, horizon, 10.0**log_rho, 1.0) @ m.C, m.Ts)
+        return _settling_time(lq_step(m, horizon, 10.0**log_rho, 1.0) @ m.C, m.Ts)
 
     lo, hi = -8.0, 14.0
     t_lo, t_hi = settle(lo), settle(hi)
