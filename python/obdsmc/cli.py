@@ -518,14 +518,22 @@ def run_sweep_config(config: str | os.PathLike[str], out: str | os.PathLike[str]
     # This writer, not SweepResult.to_csv: its format (one column per grid key, a vector value as its entries
     # joined by spaces, no "diverged" column) is the CLI's, pinned by tests/test_cli.py; to_csv writes the row of a
     # vector axis and one column per component (Q[i,i], G[j]) instead.
+    # Column by column: a key's cell depends only on the point's index along its axis, so each axis value is
+    # formatted once and the column is gathered by index (the same text as formatting every point).
     keys = [k for dim in res.dims for k in dim.split("+")]  # each axis is a key or zipped keys joined by "+"
+    along = np.unravel_index(np.arange(len(res)), res.shape)
+    columns: list[Any] = []
+    for a, (dim, length) in enumerate(zip(res.dims, res.shape)):
+        for k in dim.split("+"):
+            cells = np.array([_cell(res.point(tuple(i if b == a else 0 for b in range(len(res.shape))))[k])
+                              for i in range(length)], dtype=object)
+            columns.append(cells[along[a]])
+    columns += [[repr(x) for x in np.asarray(res[m], dtype=float).ravel().tolist()] for m in res.metrics]
+    columns += [np.asarray(res.diverged_at).ravel().tolist(), np.asarray(res.failed).astype(int).ravel().tolist()]
     with path.open("w", newline="", encoding="utf-8") as f:
         w = csv.writer(f)
         w.writerow(keys + list(res.metrics) + ["diverged_at", "failed"])
-        for idx in np.ndindex(*res.shape):
-            point = res.point(idx)
-            w.writerow([_cell(point[k]) for k in keys] + [repr(float(res[m][idx])) for m in res.metrics]
-                       + [int(res.diverged_at[idx]), int(res.failed[idx])])
+        w.writerows(zip(*columns))
     first = next(iter(res.metrics))
     echo(f"swept          {len(res):,} points ({', '.join(f'{d} x{s}' for d, s in zip(res.dims, res.shape))}) "
          f"in {res.elapsed:.2f} s; {int(res.diverged.sum()):,} diverged, {int(res.failed.sum()):,} failed")
