@@ -218,17 +218,24 @@ pub fn surface_gb(g: &[f64], b: &[f64]) -> Result<f64> {
             ),
         });
     }
-    let top = |v: &[f64]| v.iter().fold(0.0f64, |m, x| m.max(x.abs()));
-    let (sg, sb) = (top(g), top(b));
-    // On the scaled vectors (entries at most 1 in magnitude, even for subnormal scales), without allocating: a
-    // sweep checks a million surfaces this way.
-    let (mut gbs, mut gg, mut bb) = (0.0, 0.0, 0.0);
-    for (x, y) in g.iter().zip(b) {
-        let xs = if sg > 0.0 { x / sg } else { 0.0 };
-        let ys = if sb > 0.0 { y / sb } else { 0.0 };
-        gbs += xs * ys;
-        gg += xs * xs;
-        bb += ys * ys;
+    // The norms directly when their squares are comfortably inside the range of f64 (the usual case: no
+    // division), else on the vectors scaled by their largest entries (entries at most 1 in magnitude, even for
+    // subnormal scales), without allocating either way: a sweep checks a million surfaces this way.
+    let sq = |v: &[f64]| v.iter().map(|x| x * x).sum::<f64>();
+    let (mut gg, mut bb) = (sq(g), sq(b));
+    let mut gbs = gb;
+    let comfortable = |q: f64| q > 1e-290 && q < 1e290;
+    if !(comfortable(gg) && comfortable(bb)) {
+        let top = |v: &[f64]| v.iter().fold(0.0f64, |m, x| m.max(x.abs()));
+        let (sg, sb) = (top(g), top(b));
+        (gbs, gg, bb) = (0.0, 0.0, 0.0);
+        for (x, y) in g.iter().zip(b) {
+            let xs = if sg > 0.0 { x / sg } else { 0.0 };
+            let ys = if sb > 0.0 { y / sb } else { 0.0 };
+            gbs += xs * ys;
+            gg += xs * xs;
+            bb += ys * ys;
+        }
     }
     if !(gbs.abs() > SURFACE_TOL * gg.sqrt() * bb.sqrt()) {
         return Err(Error::Surface {
