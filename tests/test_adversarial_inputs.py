@@ -14,6 +14,7 @@ import signal
 import subprocess
 import sys
 import time
+import tracemalloc
 
 import numpy as np
 import pytest
@@ -270,12 +271,17 @@ def test_vectors_of_other_lengths_are_refused(red):
 
 
 def quick(fn, *a, **kw):
-    t = time.perf_counter()
+    """The refusal of ``fn(*a, **kw)``, which must come before the work: the peak of the memory allocated meanwhile
+    (NumPy arrays included; tracemalloc) stays far below what the refused work would need."""
+    tracemalloc.start()
     try:
         fn(*a, **kw)
     except obdsmc.ObdsmcError as exc:
-        assert time.perf_counter() - t < 2.0, "refused, but only after the work"
+        peak = tracemalloc.get_traced_memory()[1]
+        assert peak < 64 * 2**20, f"refused, but only after allocating {peak / 2**20:.0f} MiB"
         return str(exc)
+    finally:
+        tracemalloc.stop()
     pytest.fail("accepted")
 
 
@@ -313,7 +319,9 @@ import time, obdsmc, numpy as np
 m = obdsmc.models.reduced_beam()
 H = obdsmc.observer_gain(m.A, m.C, [0.506 + 0.739j, 0.506 - 0.739j])
 ctl = obdsmc.Controller(m, obdsmc.lqsmc(m.A, m.B, np.diag([5.0, 100])), H, 0.25, 1.0)
-print("start", flush=True)
+t = time.perf_counter()
+obdsmc.delay_margin(ctl, max_delay=148)
+print("full", time.perf_counter() - t, flush=True)
 t = time.perf_counter()
 try:
     obdsmc.delay_margin(ctl, max_delay=148)
@@ -325,19 +333,20 @@ except KeyboardInterrupt:
 
 @pytest.mark.skipif(os.name != "posix", reason="SIGINT")
 def test_delay_margin_is_interruptible():
+    # The same scan twice: the first, whole, measures its length T on this machine; the second is interrupted a
+    # quarter of the way in and must stop well before its end (by 3/4 of T), not run to completion and raise then.
     proc = subprocess.Popen([sys.executable, "-c", DELAY_MARGIN_CHILD], stdout=subprocess.PIPE, text=True,
                             env=dict(os.environ, PYTHONPATH=os.pathsep.join(p for p in sys.path if p)))
-    assert proc.stdout.readline().strip() == "start"
-    time.sleep(0.8)
-    sent = time.perf_counter()
+    tag, full = proc.stdout.readline().split()
+    assert tag == "full"
+    time.sleep(float(full) / 4)
     proc.send_signal(signal.SIGINT)
     line = proc.stdout.readline().split()
-    waited = time.perf_counter() - sent
-    proc.wait(timeout=30)
+    proc.wait(timeout=60)
     proc.stdout.close()
     if line[0] == "finished":
-        pytest.skip(f"the scan finished in {line[1]} s, before the interrupt (a fast machine)")
-    assert line[0] == "interrupted" and waited < 1.5, (line, waited)
+        pytest.skip(f"the scan finished in {line[1]} s, before the interrupt")
+    assert line[0] == "interrupted" and float(line[1]) < 0.75 * float(full), (line, full)
 
 
 # ----------------------------------------------------------------------------------------------------------------
