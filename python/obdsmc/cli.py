@@ -310,18 +310,25 @@ def _model(spec: Any, table: str) -> Model:
         if key not in spec:
             raise ConfigError(_where(table, key), "missing key: give A, B, C and Ts, or Ac, Bc, Cc and Ts, or "
                                                   "builtin = \"flexible_beam\" / \"reduced_beam\"")
-    A = _matrix(spec["A"], "A", table)
+    A, B, C, Ts, name = _system(spec, table, "A", "B", "C")
+    with _at(_where(table)):
+        return Model(A, B, C, Ts, name=name or f"{table} from config")
+
+
+def _system(spec: dict[str, Any], table: str, a: str, b: str, c: str) -> tuple[Any, Any, Any, float, str]:
+    """The matrices under the keys ``a`` (square), ``b``, ``c`` (one entry per state), ``Ts`` and ``name`` of a
+    ``[model]`` / ``[plant]`` table, each checked and named by its key."""
+    A = _matrix(spec[a], a, table)
     n = A.shape[0]
     if A.shape != (n, n):
-        raise ConfigError(_where(table, "A"), f"must be square, got {A.shape[0]} x {A.shape[1]}")
-    B = _vector(spec["B"], "B", table, n, f" (one per row of A, n = {n})")
-    C = _vector(spec["C"], "C", table, n, f" (one per column of A, n = {n})")
+        raise ConfigError(_where(table, a), f"must be square, got {A.shape[0]} x {A.shape[1]}")
+    B = _vector(spec[b], b, table, n, f" (one per row of {a}, n = {n})")
+    C = _vector(spec[c], c, table, n, f" (one per column of {a}, n = {n})")
     Ts = _number(spec, "Ts", table, minimum=0, strict=True)
     name = spec.get("name", "")
     if not isinstance(name, str):
         raise ConfigError(_where(table, "name"), f"must be a string, got {_type_name(name)}")
-    with _at(_where(table)):
-        return Model(A, B, C, Ts, name=name or f"{table} from config")
+    return A, B, C, Ts, name
 
 
 def _continuous_model(spec: dict[str, Any], table: str) -> Model:
@@ -338,16 +345,7 @@ def _continuous_model(spec: dict[str, Any], table: str) -> Model:
         if key not in spec:
             raise ConfigError(_where(table, key), "missing key: a continuous model is Ac, Bc, Cc and Ts (the "
                                                   "sampling period of its zero-order hold)")
-    Ac = _matrix(spec["Ac"], "Ac", table)
-    n = Ac.shape[0]
-    if Ac.shape != (n, n):
-        raise ConfigError(_where(table, "Ac"), f"must be square, got {Ac.shape[0]} x {Ac.shape[1]}")
-    Bc = _vector(spec["Bc"], "Bc", table, n, f" (one per row of Ac, n = {n})")
-    C = _vector(spec[out_key], out_key, table, n, f" (one per column of Ac, n = {n})")
-    Ts = _number(spec, "Ts", table, minimum=0, strict=True)
-    name = spec.get("name", "")
-    if not isinstance(name, str):
-        raise ConfigError(_where(table, "name"), f"must be a string, got {_type_name(name)}")
+    Ac, Bc, C, Ts, name = _system(spec, table, "Ac", "Bc", out_key)
     with _at(_where(table, "Ac"), Bc=_where(table, "Bc"), Ts=_where(table, "Ts")):
         A, B = c2d(Ac, Bc, Ts)
     with _at(_where(table)):
