@@ -5,6 +5,8 @@
   rows of its continuous matrices; :func:`flexible_beam_continuous` is the reading whose zero-order-hold
   discretisation reproduces the printed ``Phi`` and ``Gamma`` (see ``shared/seed/READING-NOTES.md``).
 - The double-integrator design model of Section 4.3.
+- Beyond the thesis, a published multi-input plant: Johansson's quadruple-tank process (two pumps, four tanks,
+  two level sensors), :func:`quadruple_tank_continuous`.
 
 The thesis prints the damping entry of the beam's ``A[3, 3]`` as ``+2 zeta w_rp``, which puts the resonant pair
 slightly outside the unit circle (|lambda| ~ 1.0015 at 50 Hz sampling); a physically damped beam has
@@ -27,8 +29,10 @@ __all__ = [
     "BEAM_PARAMETERS",
     "PRINTED_GAMMA",
     "PRINTED_PHI",
+    "QUADRUPLE_TANK",
     "flexible_beam",
     "flexible_beam_continuous",
+    "quadruple_tank_continuous",
     "reduced_beam",
     "reduced_beam_matrices",
 ]
@@ -188,3 +192,74 @@ def reduced_beam(Ts: float = 0.02) -> Model:
         raise ParameterError("Ts: the reduced model of Section 4.3 is printed for Ts = 0.02 only")
     A, B, C = reduced_beam_matrices()
     return Model(A, B, C, Ts, name="double integrator (Section 4.3)")
+
+
+#: Johansson's quadruple-tank process (K. H. Johansson, "The quadruple-tank process: a multivariable laboratory
+#: process with an adjustable zero", IEEE Trans. Control Systems Technology 8(3), 2000, 456–465, Tables I–II):
+#: tank cross-sections ``A_i`` and outlet holes ``a_i`` (cm²), sensor gain ``kc`` (V/cm), ``g`` (cm/s²), and the two
+#: operating points: levels ``h`` (cm), pump voltages ``v`` (V), pump gains ``k`` (cm³/(V s)) and valve splits
+#: ``gamma``. At ``"minimum-phase"`` (the paper's P−) the zero is in the left half plane, at ``"non-minimum-phase"``
+#: (P+) in the right.
+QUADRUPLE_TANK = {
+    "A": (28.0, 32.0, 28.0, 32.0),
+    "a": (0.071, 0.057, 0.071, 0.057),
+    "kc": 0.50,
+    "g": 981.0,
+    "minimum-phase": {"h": (12.4, 12.7, 1.8, 1.4), "v": (3.00, 3.00), "k": (3.33, 3.35), "gamma": (0.70, 0.60)},
+    "non-minimum-phase": {"h": (12.6, 13.0, 4.8, 4.9), "v": (3.15, 3.15), "k": (3.14, 3.29), "gamma": (0.43, 0.34)},
+}
+
+
+def quadruple_tank_continuous(
+    operating_point: Literal["minimum-phase", "non-minimum-phase"] = "minimum-phase",
+) -> tuple[F64, F64, F64]:
+    """Johansson's quadruple-tank process linearised at an operating point: ``(Ac, Bc, C)``, 4 states, 2 inputs,
+    2 outputs.
+
+    State ``x_i = h_i - h_i⁰`` (cm), inputs ``u_j = v_j - v_j⁰`` (V), outputs the two lower tanks' level sensors
+    ``y = kc [x_1, x_2]`` (V). With the time constants ``T_i = (A_i / a_i) sqrt(2 h_i⁰ / g)``::
+
+        dx/dt = [-1/T1   0      A3/(A1 T3)  0         ]     [g1 k1/A1        0           ]
+                [ 0     -1/T2   0           A4/(A2 T4)] x + [ 0              g2 k2/A2    ] u
+                [ 0      0     -1/T3        0         ]     [ 0             (1-g2) k2/A3 ]
+                [ 0      0      0          -1/T4      ]     [(1-g1) k1/A4    0           ]
+
+    (Johansson 2000, eqs. (2)–(3); the time constants come out as 62.7, 90.3, 23.9, 30.0 s at P− and 63.2, 91.4,
+    39.0, 56.1 s at P+, which the paper prints cut to whole seconds: 62, 90, 23, 30 and 63, 91, 39, 56.) Tanks 1, 2 are the lower tanks, 3 drains into 1 and 4 into 2; pump 1 feeds tanks 1
+    and 4, pump 2 tanks 2 and 3.
+
+    Parameters
+    ----------
+    operating_point : {"minimum-phase", "non-minimum-phase"}, optional
+        The paper's P− (default) or P+, see :data:`QUADRUPLE_TANK`.
+
+    Returns
+    -------
+    (Ac, Bc, C) : ndarray
+        Shapes (4, 4), (4, 2), (2, 4).
+
+    Raises
+    ------
+    ParameterError
+        Another operating point.
+    """
+    if not isinstance(operating_point, str) or operating_point not in ("minimum-phase", "non-minimum-phase"):
+        raise ParameterError(f"operating_point: must be 'minimum-phase' or 'non-minimum-phase', got {operating_point!r}")
+    p = QUADRUPLE_TANK
+    op: Any = p[operating_point]
+    area = np.array(p["A"])
+    hole = np.array(p["a"])
+    T = area / hole * np.sqrt(2.0 * np.array(op["h"]) / p["g"])
+    g1, g2 = op["gamma"]
+    k1, k2 = op["k"]
+    Ac = np.diag(-1.0 / T)
+    Ac[0, 2] = area[2] / (area[0] * T[2])
+    Ac[1, 3] = area[3] / (area[1] * T[3])
+    Bc = np.array([
+        [g1 * k1 / area[0], 0.0],
+        [0.0, g2 * k2 / area[1]],
+        [0.0, (1.0 - g2) * k2 / area[2]],
+        [(1.0 - g1) * k1 / area[3], 0.0],
+    ])
+    C = np.array([[p["kc"], 0.0, 0.0, 0.0], [0.0, p["kc"], 0.0, 0.0]])
+    return Ac, Bc, C
