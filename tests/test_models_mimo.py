@@ -13,9 +13,10 @@ from obdsmc import ParameterError, models
 def test_time_constants_are_the_papers(point, printed_T):
     Ac, Bc, C = models.quadruple_tank_continuous(point)
     assert Ac.shape == (4, 4) and Bc.shape == (4, 2) and C.shape == (2, 4)
-    # The paper prints the time constants cut to whole seconds (62.7 s prints as 62, 23.9 s as 23).
+    # The paper prints the time constants in whole seconds, not always rounded to nearest (62.7 s and 23.9 s
+    # print as 62 and 23, 29.99 s as 30): each within a second of the printed value.
     T = -1.0 / np.diag(Ac)
-    np.testing.assert_array_equal(np.floor(T), printed_T)
+    assert np.all(np.abs(T - printed_T) < 1.0), T
 
 
 def _zeros(Ac, Bc, C):

@@ -225,7 +225,7 @@ def quadruple_tank_continuous(
                 [ 0      0      0          -1/T4      ]     [(1-g1) k1/A4    0           ]
 
     (Johansson 2000, eqs. (2)–(3); the time constants come out as 62.7, 90.3, 23.9, 30.0 s at P− and 63.2, 91.4,
-    39.0, 56.1 s at P+, which the paper prints cut to whole seconds: 62, 90, 23, 30 and 63, 91, 39, 56.) Tanks 1, 2 are the lower tanks, 3 drains into 1 and 4 into 2; pump 1 feeds tanks 1
+    39.0, 56.1 s at P+; the paper prints them in whole seconds: 62, 90, 23, 30 and 63, 91, 39, 56.) Tanks 1, 2 are the lower tanks, 3 drains into 1 and 4 into 2; pump 1 feeds tanks 1
     and 4, pump 2 tanks 2 and 3.
 
     Parameters
