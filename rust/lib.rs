@@ -26,8 +26,10 @@ mod testutil;
 #[cfg(feature = "python")]
 mod python;
 
-pub use analysis::loop_matrix::{loop_matrix, Layout, LoopMatrix};
-pub use analysis::stability::{delay_margin, delay_rhos, stability, DelayKind, Part, Stability};
+pub use analysis::loop_matrix::{loop_matrix, loop_matrix_for, Layout, LoopMatrix};
+pub use analysis::stability::{
+    delay_margin, delay_rhos, delay_rhos_for, stability, stability_for, DelayKind, Part, Stability,
+};
 pub use design::acker::acker;
 pub use design::batch::{lqsmc_batch, place_g_batch};
 pub use design::c2d::c2d;
@@ -44,4 +46,4 @@ pub use sim::scenario::{Exogenous, Prepared, Scenario};
 pub use sim::step::{Loop, Sample, State};
 pub use sim::sweep::{Plan, Values};
 pub use sim::trajectory::{simulate, Trajectory};
-pub use system::{Design, Options, Plant};
+pub use system::{Delays, Design, Options, Plant};

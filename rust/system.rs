@@ -87,13 +87,20 @@ impl From<&Design> for Plant {
     }
 }
 
-/// Loop options.
+/// Loop options. The three delay placements and the predictor are described, with their equations, in
+/// [`crate::sim::step`].
 #[derive(Clone, Copy, Debug)]
 pub struct Options {
-    /// Observer-input delay `d` in samples.
+    /// Late observer data: `u` and `y` reach the observer `d` samples late (the plant applies `u(k)`).
     pub observer_delay: usize,
-    /// Plant-input delay `d_in` in samples.
+    /// Unseen plant-input delay `d_in`: the plant applies `u(k - d_in)`, the observer is fed the computed input.
     pub input_delay: usize,
+    /// Seen plant-input (computational) delay `d_c`: the plant applies `u(k - d_c)` and the observer is fed
+    /// that applied input.
+    pub computation_delay: usize,
+    /// Predicting observer: the law sees the late estimate of `x(k - d)` propagated `d = observer_delay`
+    /// samples with the inputs the observer has been fed since (Smith-predictor-like).
+    pub predictor: bool,
     /// Actuator limit `|u| ≤ u_max`, if any.
     pub u_max: Option<f64>,
     /// A simulation whose plant or observer state exceeds this (∞-norm), or becomes non-finite, has diverged.
@@ -105,6 +112,8 @@ impl Default for Options {
         Options {
             observer_delay: 0,
             input_delay: 0,
+            computation_delay: 0,
+            predictor: false,
             u_max: None,
             divergence_bound: 1e6,
         }
@@ -116,8 +125,44 @@ impl Options {
     pub fn validate(&self) -> Result<()> {
         validate::delay("observer_delay", self.observer_delay)?;
         validate::delay("input_delay", self.input_delay)?;
+        validate::delay("computation_delay", self.computation_delay)?;
         validate::actuator_limit(self.u_max)?;
         validate::divergence_bound(self.divergence_bound)?;
         Ok(())
+    }
+
+    /// Where the delays sit, for the loop analysis.
+    pub fn delays(&self) -> Delays {
+        Delays {
+            observer: self.observer_delay,
+            input: self.input_delay,
+            computation: self.computation_delay,
+            predictor: self.predictor,
+        }
+    }
+}
+
+/// The loop's delays and the predictor (the fields of [`Options`] of the same meaning), as the loop analysis
+/// ([`crate::analysis::loop_matrix`]) takes them.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct Delays {
+    /// [`Options::observer_delay`].
+    pub observer: usize,
+    /// [`Options::input_delay`].
+    pub input: usize,
+    /// [`Options::computation_delay`].
+    pub computation: usize,
+    /// [`Options::predictor`].
+    pub predictor: bool,
+}
+
+impl Delays {
+    /// Only an observer delay and an unseen input delay (the two delays of obdsmc ≤ 0.3).
+    pub fn new(observer: usize, input: usize) -> Self {
+        Delays {
+            observer,
+            input,
+            ..Delays::default()
+        }
     }
 }

@@ -9,7 +9,7 @@ import obdsmc
 from obdsmc import _scenario
 
 KEYS = {"A", "B", "C", "H", "G", "K", "phi", "plant_A", "plant_B", "plant_C", "xd", "ts", "x0", "xh0",
-        "observer_delay", "input_delay", "u_max", "divergence_bound", "disturbance", "disturbance_std", "noise",
+        "observer_delay", "input_delay", "computation_delay", "predictor", "u_max", "divergence_bound", "disturbance", "disturbance_std", "noise",
         "noise_std", "seed"}
 
 
@@ -33,8 +33,9 @@ def test_the_builder_makes_the_contracts_keys_and_types():
         assert arr.shape == shape, key
     for key in ("K", "phi", "ts", "u_max", "divergence_bound", "noise_std"):
         assert type(s[key]) is float, key
-    for key in ("observer_delay", "input_delay", "seed"):
+    for key in ("observer_delay", "input_delay", "computation_delay", "seed"):
         assert type(s[key]) is int, key
+    assert s["predictor"] is False
     assert s["noise"] is None and s["disturbance_std"] is None and s["seed"] == 2**64 - 1
 
 

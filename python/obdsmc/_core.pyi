@@ -75,6 +75,8 @@ class Scenario(TypedDict, total=False):
     xh0: F64 | None  # (n,), zeros
     observer_delay: int | None  # 0
     input_delay: int | None  # 0
+    computation_delay: int | None  # 0
+    predictor: bool | None  # False
     u_max: float | None
     divergence_bound: float | None  # 1e6
     disturbance: F64 | None  # (N,) samples

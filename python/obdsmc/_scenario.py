@@ -18,7 +18,7 @@ import numpy as np
 
 from obdsmc import _core
 from obdsmc import _validate as v
-from obdsmc._core import ShapeError
+from obdsmc._core import ParameterError, ShapeError
 from obdsmc.system import Model, true_plant
 
 if TYPE_CHECKING:
@@ -27,7 +27,7 @@ if TYPE_CHECKING:
 
 def build(model: Model, *, H: Any, G: Any, K: Any, phi: Any, xd: Any = None, require_xd: bool = True,
           plant: Any = None, plant_order: int | None = None, observer_delay: Any = 0,
-          input_delay: Any = 0, x0: Any = None, xh0: Any = None, disturbance: Any = None, noise: Any = None,
+          input_delay: Any = 0, computation_delay: Any = 0, predictor: Any = False, x0: Any = None, xh0: Any = None, disturbance: Any = None, noise: Any = None,
           u_max: Any = None, seed: Any = 0, divergence_bound: Any = 1e6) -> Scenario:
     """The scenario of one run on the design ``(model, G, H, K, phi)``.
 
@@ -37,6 +37,11 @@ def build(model: Model, *, H: Any, G: Any, K: Any, phi: Any, xd: Any = None, req
     search). ``disturbance`` and
     ``noise`` are samples (one per sample of ``xd``) or a standard deviation. ``plant_order`` is the order the
     initial plant state ``x0`` must have when it is not ``plant``'s (a sweep over plants of another order).
+
+    The three delays (see :func:`obdsmc.simulate`): ``observer_delay`` (late observer data), ``input_delay`` (an
+    unseen plant-input delay: the observer is fed the computed input), ``computation_delay`` (a seen plant-input
+    delay: the observer is fed the applied input); ``predictor`` makes the law see the observer's estimate
+    propagated over ``observer_delay``.
     """
     p = true_plant(model, plant)
     if xd is not None or require_xd:
@@ -51,7 +56,10 @@ def build(model: Model, *, H: Any, G: Any, K: Any, phi: Any, xd: Any = None, req
         if xd.shape[0] < 2:
             raise ShapeError(f"xd: needs at least 2 rows (N + 1 rows for N samples), got {xd.shape[0]}")
     steps = None if xd is None else xd.shape[0] - 1
-    delays = v.delay(observer_delay, "observer_delay"), v.delay(input_delay, "input_delay")
+    delays = (v.delay(observer_delay, "observer_delay"), v.delay(input_delay, "input_delay"),
+              v.delay(computation_delay, "computation_delay"))
+    if not isinstance(predictor, (bool, np.bool_)):
+        raise ParameterError(f"predictor: must be True or False, got {predictor!r}")
     order = p.n if plant_order is None else plant_order
     x0 = None if x0 is None else v.vector(x0, "x0", order)
     xh0 = None if xh0 is None else v.vector(xh0, "xh0", model.n)
@@ -65,7 +73,8 @@ def build(model: Model, *, H: Any, G: Any, K: Any, phi: Any, xd: Any = None, req
         "xd": xd,
         "ts": model.Ts,
         "x0": x0, "xh0": xh0,
-        "observer_delay": delays[0], "input_delay": delays[1],
+        "observer_delay": delays[0], "input_delay": delays[1], "computation_delay": delays[2],
+        "predictor": bool(predictor),
         "u_max": None if u_max is None else v.scalar(u_max, "u_max"),
         "divergence_bound": v.scalar(divergence_bound, "divergence_bound"),
         "disturbance": w, "disturbance_std": w_std,

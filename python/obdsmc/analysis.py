@@ -50,13 +50,14 @@ MAX_ROUNDS = 100
 
 
 def _loop(controller: Controller, plant: ModelLike | None, observer_delay: int = 0,
-          input_delay: int = 0) -> Scenario:
+          input_delay: int = 0, computation_delay: int = 0, predictor: bool = False) -> Scenario:
     """The scenario of the boundary-layer loop of ``controller`` (no reference: the loop is in regulation).
 
     The delays' limit for a loop matrix (2000 samples) is the core's check, which names the delay.
     """
     return _scenario.from_controller(require_controller(controller), require_xd=False, plant=plant,
-                                     observer_delay=observer_delay, input_delay=input_delay)
+                                     observer_delay=observer_delay, input_delay=input_delay,
+                                     computation_delay=computation_delay, predictor=predictor)
 
 
 @dataclass(frozen=True)
@@ -66,26 +67,35 @@ class LoopMatrix:
     Attributes
     ----------
     matrix : ndarray, shape (n_p + n + Du + d, n_p + n + Du + d)
+        ``Du = d_c + max(d, d_in)``.
     layout : dict of str to slice
         ``"plant"`` (``x(k)``), ``"estimate"`` (``xh(k)``), ``"u_line"`` (``u(k-1) ... u(k-Du)``),
         ``"y_line"`` (``y(k-1) ... y(k-d)``).
-    observer_delay, input_delay : int
+    observer_delay, input_delay, computation_delay : int
+    predictor : bool
     """
 
     matrix: F64
     layout: dict[str, slice]
     observer_delay: int
     input_delay: int
+    computation_delay: int = 0
+    predictor: bool = False
 
     def __repr__(self) -> str:
         size = self.matrix.shape[0]
-        return (f"LoopMatrix({size}x{size}, observer_delay={self.observer_delay}, input_delay={self.input_delay}; "
-                + ", ".join(f"{k} {s.start}:{s.stop}" for k, s in self.layout.items()) + ")")
+        extra = (f", computation_delay={self.computation_delay}" if self.computation_delay else "") + (
+            ", predictor" if self.predictor else "")
+        return (f"LoopMatrix({size}x{size}, observer_delay={self.observer_delay}, input_delay={self.input_delay}"
+                f"{extra}; " + ", ".join(f"{k} {s.start}:{s.stop}" for k, s in self.layout.items()) + ")")
 
 
 def loop_matrix(controller: Controller, *, plant: ModelLike | None = None, observer_delay: int = 0,
-                input_delay: int = 0) -> LoopMatrix:
+                input_delay: int = 0, computation_delay: int = 0, predictor: bool = False) -> LoopMatrix:
     """The closed loop inside the boundary layer, in regulation, as one matrix (see the module docstring).
+
+    The delays and the predictor are those of :func:`obdsmc.simulate`; ``u(k) = L xp(k)`` with ``xp`` the
+    predicting observer's estimate when ``predictor`` is set (``rust/analysis/loop_matrix.rs`` has the blocks).
 
     Parameters
     ----------
@@ -95,7 +105,11 @@ def loop_matrix(controller: Controller, *, plant: ModelLike | None = None, obser
     observer_delay : int, optional
         Samples of delay at the observer input (``d``).
     input_delay : int, optional
-        Samples of delay at the plant input (``d_in``).
+        Samples of unseen delay at the plant input (``d_in``).
+    computation_delay : int, optional
+        Samples of seen (computational) delay at the plant input (``d_c``).
+    predictor : bool, optional
+        The predicting observer.
 
     Returns
     -------
@@ -118,12 +132,13 @@ def loop_matrix(controller: Controller, *, plant: ModelLike | None = None, obser
     >>> lm.matrix.shape, lm.layout["u_line"]
     ((6, 6), slice(4, 5, None))
     """
-    scenario = _loop(controller, plant, observer_delay, input_delay)
+    scenario = _loop(controller, plant, observer_delay, input_delay, computation_delay, predictor)
     mat, layout = _core.loop_matrix(scenario)
     names = ("plant", "estimate", "u_line", "y_line")
-    # build() has set both delays to validated integers.
+    # build() has set the delays to validated integers.
     return LoopMatrix(mat, {k: slice(a, b) for k, (a, b) in zip(names, layout)},
-                      scenario["observer_delay"], scenario["input_delay"])  # type: ignore[arg-type]
+                      scenario["observer_delay"], scenario["input_delay"],  # type: ignore[arg-type]
+                      scenario["computation_delay"], scenario["predictor"])  # type: ignore[arg-type]
 
 
 @dataclass(frozen=True)
@@ -160,15 +175,16 @@ class Stability:
 
 
 def stability(controller: Controller, *, plant: ModelLike | None = None, observer_delay: int = 0,
-              input_delay: int = 0) -> Stability:
+              input_delay: int = 0, computation_delay: int = 0, predictor: bool = False) -> Stability:
     """Eigenvalues and spectral radius of :func:`loop_matrix`, and which part of the loop dominates.
 
     Parameters
     ----------
     controller : Controller
     plant : Model, optional
-    observer_delay : int, optional
-    input_delay : int, optional
+    observer_delay, input_delay, computation_delay : int, optional
+        As for :func:`loop_matrix`.
+    predictor : bool, optional
 
     Returns
     -------
@@ -189,7 +205,7 @@ def stability(controller: Controller, *, plant: ModelLike | None = None, observe
     >>> round(s.rho, 4), s.dominant_part          # eig(A_eq) = 0.9144, 0.75; |observer| = 0.896
     (0.9144, 'A_eq')
     """
-    scenario = _loop(controller, plant, observer_delay, input_delay)
+    scenario = _loop(controller, plant, observer_delay, input_delay, computation_delay, predictor)
     ev, rho, dom, part, dist = _core.loop_stability(scenario)
     return Stability(ev, rho, rho < 1.0, complex(*dom), part, dist)
 
@@ -208,8 +224,8 @@ def _scan_pieces(scenario: Scenario, kind: str, max_delay: int, other: int) -> l
     n, n_p = scenario["A"].shape[0], _scenario.plant_order(scenario)
     pieces, start, work = [], 0, 0.0
     for j in range(max_delay + 1):
-        od, idl = (j, other) if kind == "observer" else (other, j)
-        work += 10.0 * (n_p + n + max(od, idl) + od) ** 3 / 1e9
+        od, idl, dc = {"observer": (j, other, 0), "input": (other, j, 0), "computation": (other, 0, j)}[kind]
+        work += 10.0 * (n_p + n + dc + max(od, idl) + od) ** 3 / 1e9
         if work >= SCAN_PIECE_SECONDS or j == max_delay:
             pieces.append((start, j + 1))
             start, work = j + 1, 0.0
@@ -223,7 +239,7 @@ class DelayMargin:
     Attributes
     ----------
     kind : str
-        ``"observer"`` or ``"input"``.
+        ``"observer"``, ``"input"`` or ``"computation"``.
     margin : int or None
         The largest ``j`` with the loop stable for every delay ``0 ... j``; ``None`` if unstable without delay.
     rho : ndarray, shape (max_delay + 1,)
@@ -241,22 +257,26 @@ class DelayMargin:
 
 
 def delay_margin(controller: Controller, *, plant: ModelLike | None = None,
-                 kind: Literal["observer", "input"] = "observer", max_delay: int = 20,
-                 other_delay: int = 0) -> DelayMargin:
+                 kind: Literal["observer", "input", "computation"] = "observer", max_delay: int = 20,
+                 other_delay: int = 0, predictor: bool = False) -> DelayMargin:
     """The largest delay, in samples, for which the boundary-layer loop stays stable.
 
     Parameters
     ----------
     controller : Controller
     plant : Model, optional
-    kind : {"observer", "input"}, optional
-        Which delay to vary.
+    kind : {"observer", "input", "computation"}, optional
+        Which delay to vary: late observer data, an unseen plant-input delay, or a seen (computational)
+        plant-input delay (see :func:`obdsmc.simulate`).
     max_delay : int, optional
         The largest delay examined (default 20). Every loop of the scan must have an order
         ``n_p + n + max(d, d_in) + d`` of at most :data:`MAX_EIGEN_ORDER` (300): one eigenvalue problem per delay,
         the whole scan about ``N⁴/8`` flops (a few seconds at the limit), run in pieces that Ctrl-C interrupts.
     other_delay : int, optional
-        The other delay, held fixed (default 0).
+        The other delay, held fixed (default 0): the input delay when ``kind="observer"``, else the observer
+        delay.
+    predictor : bool, optional
+        The predicting observer (the law sees the estimate propagated over the observer delay).
 
     Returns
     -------
@@ -277,14 +297,14 @@ def delay_margin(controller: Controller, *, plant: ModelLike | None = None,
     >>> obdsmc.delay_margin(manual, max_delay=3).margin     # unstable with one sample of observer delay
     0
     """
-    if kind not in ("observer", "input"):
-        raise ParameterError(f"kind: must be 'observer' or 'input', got {kind!r}")
+    if kind not in ("observer", "input", "computation"):
+        raise ParameterError(f"kind: must be 'observer', 'input' or 'computation', got {kind!r}")
     max_delay = v.delay(max_delay, "max_delay")
     other = v.delay(other_delay, "other_delay")
     # The core refuses a max_delay or other_delay beyond the loop's limits up front, naming it (its check covers
     # the whole scan, whatever the piece asked for). The scan runs in pieces of about SCAN_PIECE_SECONDS, with
     # the GIL released, so Ctrl-C stops it between two pieces.
-    scenario = _loop(controller, plant, *((0, other) if kind == "observer" else (other, 0)))
+    scenario = _loop(controller, plant, *((0, other) if kind == "observer" else (other, 0)), predictor=predictor)
     rhos = np.concatenate([_core.delay_rhos(scenario, kind, max_delay, start, stop)
                            for start, stop in _scan_pieces(scenario, kind, max_delay, other)])
     unstable = np.flatnonzero(~(rhos < 1.0))
@@ -343,7 +363,7 @@ def _range(x: Any, name: str, lo: float = -np.inf, hi: float = np.inf) -> tuple[
 
 def _robust(family: str, model: Model, H: npt.ArrayLike, plant: ModelLike | None, observer_delay: int,
             input_delay: int, phi: float, xd: npt.ArrayLike | None, bounds: list[tuple[float, float]], samples: int,
-            rounds: int, seed: int) -> RobustDesign:
+            rounds: int, seed: int, computation_delay: int = 0, predictor: bool = False) -> RobustDesign:
     H = v.vector(v.column(H, "H"), "H", model.n)
     for name, val, top in (("samples", samples, MAX_SAMPLES), ("rounds", rounds, MAX_ROUNDS)):
         if not (v.whole(val) and 1 <= val <= top):
@@ -356,7 +376,8 @@ def _robust(family: str, model: Model, H: npt.ArrayLike, plant: ModelLike | None
     # The search replaces the surface and K = phi (1 - gamma) of every candidate: G and K are placeholders. The
     # core checks phi > 0 and the delays' limit, naming them.
     scenario = _scenario.build(model, H=H, G=np.ones(model.n), K=0.0, phi=phi, xd=xd, require_xd=False,
-                               plant=plant, observer_delay=observer_delay, input_delay=input_delay)
+                               plant=plant, observer_delay=observer_delay, input_delay=input_delay,
+                               computation_delay=computation_delay, predictor=predictor)
     params, rho, cost, best, G = _core.robust_search(scenario, family, bounds, int(samples),
                                                         int(rounds), search_seed)
     gamma = float(params[best, -1])
@@ -371,7 +392,8 @@ def _robust(family: str, model: Model, H: npt.ArrayLike, plant: ModelLike | None
 def robust_lqsmc(model: ModelLike, H: npt.ArrayLike, *, plant: ModelLike | None = None, observer_delay: int = 0,
                  input_delay: int = 0, phi: float = 1.0, xd: npt.ArrayLike | None = None,
                  q_range: tuple[float, float] = (1e-2, 1e5), gamma_range: tuple[float, float] = (0.0, 0.95),
-                 samples: int = 1000, rounds: int = 4, seed: int = 0) -> RobustDesign:
+                 samples: int = 1000, rounds: int = 4, seed: int = 0, computation_delay: int = 0,
+                 predictor: bool = False) -> RobustDesign:
     """Search the LQ weights and ``gamma`` for the ``lqsmc`` surface that minimises ``rho`` of the delayed loop.
 
     The parameters are ``log10 Q_ii`` (every diagonal entry, in ``q_range``) and ``gamma = 1 - K/phi`` (in
@@ -405,6 +427,10 @@ def robust_lqsmc(model: ModelLike, H: npt.ArrayLike, *, plant: ModelLike | None 
         Rounds.
     seed : int, optional
         Seed of the search (the result is a deterministic function of it).
+    computation_delay : int, optional
+        The seen (computational) plant-input delay the design must tolerate.
+    predictor : bool, optional
+        Whether the loop has the predicting observer.
 
     Returns
     -------
@@ -435,13 +461,15 @@ def robust_lqsmc(model: ModelLike, H: npt.ArrayLike, *, plant: ModelLike | None 
         raise ParameterError(f"q_range: the weights must be positive, got ({lo}, {hi})")
     # gamma <= 1 keeps K = phi (1 - gamma) >= 0.
     bounds = [(np.log10(lo), np.log10(hi))] * model.n + [_range(gamma_range, "gamma_range", -1.0, 1.0)]
-    return _robust("lqsmc", model, H, plant, observer_delay, input_delay, phi, xd, bounds, samples, rounds, seed)
+    return _robust("lqsmc", model, H, plant, observer_delay, input_delay, phi, xd, bounds, samples, rounds, seed,
+                   computation_delay, predictor)
 
 
 def robust_place_g(model: ModelLike, H: npt.ArrayLike, *, plant: ModelLike | None = None, observer_delay: int = 0,
                    input_delay: int = 0, phi: float = 1.0, xd: npt.ArrayLike | None = None,
                    pole_range: tuple[float, float] = (-0.95, 0.95), gamma_range: tuple[float, float] = (0.0, 0.95),
-                   samples: int = 1000, rounds: int = 4, seed: int = 0) -> RobustDesign:
+                   samples: int = 1000, rounds: int = 4, seed: int = 0, computation_delay: int = 0,
+                   predictor: bool = False) -> RobustDesign:
     """Search real ``place_g`` poles and ``gamma`` for the surface that minimises ``rho`` of the delayed loop.
 
     As :func:`robust_lqsmc`, with the ``n-1`` eigenvalues of ``A_s`` (real, in ``pole_range``) as parameters.
@@ -458,6 +486,8 @@ def robust_place_g(model: ModelLike, H: npt.ArrayLike, *, plant: ModelLike | Non
         Range of every pole.
     gamma_range : (float, float), optional
     samples, rounds, seed : int, optional
+    computation_delay : int, optional
+    predictor : bool, optional
 
     Returns
     -------
@@ -479,4 +509,5 @@ def robust_place_g(model: ModelLike, H: npt.ArrayLike, *, plant: ModelLike | Non
     """
     model = require_model(model)
     bounds = [_range(pole_range, "pole_range")] * (model.n - 1) + [_range(gamma_range, "gamma_range", -1.0, 1.0)]
-    return _robust("place_g", model, H, plant, observer_delay, input_delay, phi, xd, bounds, samples, rounds, seed)
+    return _robust("place_g", model, H, plant, observer_delay, input_delay, phi, xd, bounds, samples, rounds, seed,
+                   computation_delay, predictor)

@@ -379,15 +379,33 @@ def require_controller(x: Any, name: str = "controller") -> Controller:
 
 
 def simulate(controller: Controller, xd: npt.ArrayLike, *, plant: ModelLike | None = None, observer_delay: int = 0,
-             input_delay: int = 0, x0: npt.ArrayLike | None = None, xh0: npt.ArrayLike | None = None,
+             input_delay: int = 0, computation_delay: int = 0, predictor: bool = False,
+             x0: npt.ArrayLike | None = None, xh0: npt.ArrayLike | None = None,
              disturbance: npt.ArrayLike | float | None = None, noise: npt.ArrayLike | float | None = None,
              u_max: float | None = None, seed: int = 0, divergence_bound: float = 1e6) -> Trajectory:
     """Run the OBDSMC loop for ``N = len(xd) - 1`` samples.
 
     At each sample: measurement ``y = Cp x + v``; the observer (3.2) fed with ``u`` and ``y`` delayed by
     ``observer_delay`` extra samples; the sliding variable and the law (3.3) with ``sat`` (3.6); the true plant
-    ``x(k+1) = Ap x + Bp (u(k - input_delay) + w)``. Values before ``k = 0`` are zero. The Rust core runs the loop
-    with the GIL released.
+    ``x(k+1) = Ap x + Bp (u(k - computation_delay - input_delay) + w)``. Values before ``k = 0`` are zero. The Rust
+    core runs the loop with the GIL released.
+
+    The three delays, by where they sit (``d``, ``d_in``, ``d_c``; they combine):
+
+    =============================  ==========================  ==================================================
+    keyword                        the plant applies           the observer (3.2) is fed
+    =============================  ==========================  ==================================================
+    ``observer_delay=d``           ``u(k)``                    ``u(k-1-d)``, ``y(k-1-d)`` (late observer data)
+    ``input_delay=d_in``           ``u(k - d_in)``             the computed ``u(k-1)`` (an unseen input delay)
+    ``computation_delay=d_c``      ``u(k - d_c)``              the applied ``u(k-1-d_c)`` (a seen, computational
+                                                               delay: the estimation error still obeys
+                                                               ``e(k) = (A - HC) e(k-1)`` on an exact model)
+    =============================  ==========================  ==================================================
+
+    With ``predictor=True`` (the predicting observer) the law sees, instead of the observer's estimate
+    ``xh(k)`` of ``x(k - d)``, ``xp(k) = A^d xh(k) + sum_{j<d} A^(d-1-j) B u_c(k-d+j)``: the late estimate
+    propagated ``d = observer_delay`` samples with the inputs the observer has been fed since (a
+    Smith-predictor-like correction; ``u_c(k) = u(k - d_c)``). ``Trajectory.xh`` is the observer's state.
 
     Parameters
     ----------
@@ -399,7 +417,11 @@ def simulate(controller: Controller, xd: npt.ArrayLike, *, plant: ModelLike | No
     observer_delay : int, optional
         Extra samples of delay at the observer input (the thesis's "one sample" is 1).
     input_delay : int, optional
-        Samples of delay at the plant input.
+        Samples of unseen delay at the plant input (the observer is fed the computed input).
+    computation_delay : int, optional
+        Samples of seen (computational) delay at the plant input (the observer is fed the applied input).
+    predictor : bool, optional
+        The predicting observer (see above); without ``observer_delay`` it changes nothing.
     x0 : array_like, shape (n_p,), optional
         Initial plant state (default zero).
     xh0 : array_like, shape (n,), optional
@@ -444,7 +466,8 @@ def simulate(controller: Controller, xd: npt.ArrayLike, *, plant: ModelLike | No
         v.allocation(8 * xd.shape[0] * (xd.shape[1] + p.n + m.n + 3), "xd",
                      f"the trajectory of {xd.shape[0] - 1:,} samples")
     scenario = _scenario.from_controller(
-        controller, xd=xd, plant=p, observer_delay=observer_delay, input_delay=input_delay, x0=x0, xh0=xh0,
+        controller, xd=xd, plant=p, observer_delay=observer_delay, input_delay=input_delay,
+        computation_delay=computation_delay, predictor=predictor, x0=x0, xh0=xh0,
         disturbance=disturbance, noise=noise, u_max=u_max, seed=seed, divergence_bound=divergence_bound)
     rows = cast(F64, scenario["xd"]).shape[0]  # build() sets xd: require_xd
     # The trajectory's arrays: x, xh, u, s, y, one row per sample.

@@ -46,7 +46,7 @@ METRICS = tuple(_core.METRICS)
 _FLAGS = ("diverged", "diverged_at")
 
 #: The grid keys, in the order they are documented.
-KEYS = ("G", "Q", "poles", "K", "phi", "observer_delay", "input_delay", "plant", "input_gain", "disturbance",
+KEYS = ("G", "Q", "poles", "K", "phi", "observer_delay", "input_delay", "computation_delay", "plant", "input_gain", "disturbance",
         "noise", "seed")
 
 _FAILED = -2
@@ -250,7 +250,7 @@ def _axis(key: str, x: Any, ctl: Controller, on_error: str, scenario: Any) -> _A
     if key in ("K", "phi"):
         arr = _gain_axis(x, key)
         return _Axis(key, arr, arr, arr.shape[0])
-    if key in ("observer_delay", "input_delay"):
+    if key in ("observer_delay", "input_delay", "computation_delay"):
         arr = _int_axis(x, key, v.delay)
         return _Axis(key, arr.astype(np.int64), arr, arr.shape[0])
     if key == "seed":
@@ -430,7 +430,9 @@ class SweepResult:
         return simulate_one(
             ctl, scenario["xd"], plant=plant,
             observer_delay=int(pt.get("observer_delay", scenario["observer_delay"])),
-            input_delay=int(pt.get("input_delay", scenario["input_delay"])), x0=scenario["x0"], xh0=scenario["xh0"],
+            input_delay=int(pt.get("input_delay", scenario["input_delay"])),
+            computation_delay=int(pt.get("computation_delay", scenario["computation_delay"])),
+            predictor=bool(scenario["predictor"]), x0=scenario["x0"], xh0=scenario["xh0"],
             disturbance=signal("disturbance"), noise=signal("noise"), u_max=scenario["u_max"],
             seed=int(pt.get("seed", scenario["seed"])), divergence_bound=scenario["divergence_bound"])
 
@@ -586,7 +588,8 @@ def _csv_cells(arr: np.ndarray) -> list[str]:
 
 def sweep(controller: Controller, xd: npt.ArrayLike, *, grid: dict[str, Any],
           zip: bool | Sequence[str] | Sequence[Sequence[str]] | None = None, plant: ModelLike | None = None,
-          observer_delay: int = 0, input_delay: int = 0, x0: npt.ArrayLike | None = None,
+          observer_delay: int = 0, input_delay: int = 0, computation_delay: int = 0, predictor: bool = False,
+          x0: npt.ArrayLike | None = None,
           xh0: npt.ArrayLike | None = None, disturbance: npt.ArrayLike | float | None = None,
           noise: npt.ArrayLike | float | None = None, u_max: float | None = None, seed: int = 0,
           divergence_bound: float = 1e6, metrics: str | Sequence[str] | None = None, threads: int | None = None,
@@ -602,8 +605,9 @@ def sweep(controller: Controller, xd: npt.ArrayLike, *, grid: dict[str, Any],
     ``"Q"``                   LQ weights ``(M, n, n)`` or their diagonals ``(M, n)``; surfaces by :func:`lqsmc`
     ``"poles"``               desired eigenvalues of ``A_s``, ``(M, n-1)``; surfaces by :func:`place_g`
     ``"K"``, ``"phi"``        sliding gains and boundary layers
-    ``"observer_delay"``,     delays in samples
-    ``"input_delay"``
+    ``"observer_delay"``,     delays in samples: late observer data, an unseen and a seen (computational)
+    ``"input_delay"``,        plant-input delay (see :func:`simulate`)
+    ``"computation_delay"``
     ``"plant"``               true plants, a sequence of :class:`Model` of one order
     ``"input_gain"``          factors multiplying the plant's input vector ``B``
     ``"disturbance"``,        levels: a factor of the ``disturbance=`` / ``noise=`` samples if those are given,
@@ -627,8 +631,10 @@ def sweep(controller: Controller, xd: npt.ArrayLike, *, grid: dict[str, Any],
         ``True`` zips every key; ``[("K", "phi")]`` zips those keys and leaves the others Cartesian.
     plant : Model, optional
         The true plant when ``"plant"`` is not a key (default the design model).
-    observer_delay, input_delay : int, optional
+    observer_delay, input_delay, computation_delay : int, optional
         Delays when they are not keys.
+    predictor : bool, optional
+        The predicting observer (as for :func:`simulate`), for every point.
     x0, xh0 : array_like, optional
         Initial plant state and estimate (default zero).
     disturbance, noise : float or array_like, shape (N,), optional
@@ -689,7 +695,8 @@ def sweep(controller: Controller, xd: npt.ArrayLike, *, grid: dict[str, Any],
     plants = _plants(grid["plant"], controller.model) if "plant" in grid else None
     scenario = _scenario.from_controller(
         controller, xd=xd, plant=base_plant, plant_order=None if plants is None else plants[0].n,
-        observer_delay=observer_delay, input_delay=input_delay, x0=x0, xh0=xh0, disturbance=disturbance, noise=noise,
+        observer_delay=observer_delay, input_delay=input_delay, computation_delay=computation_delay,
+        predictor=predictor, x0=x0, xh0=xh0, disturbance=disturbance, noise=noise,
         u_max=u_max, seed=seed, divergence_bound=divergence_bound)
     _reference.check_reference(controller.model, cast(F64, scenario["xd"]))  # build() sets xd: require_xd
     if metrics is None:

@@ -7,19 +7,22 @@
 //! u(k) = L x̂(k),    L = G (γ I − A) / (G B).
 //! ```
 //!
-//! With an observer-input delay of `d` samples and a plant-input delay of `d_in`, the loop of
-//! [`crate::sim::step`] is then `ζ(k+1) = M ζ(k)` for the augmented state
+//! With the delays of [`crate::sim::step`] — late observer data `d`, an unseen plant-input delay `d_in`, a seen
+//! (computational) plant-input delay `d_c` — the loop of [`crate::sim::step`] is then `ζ(k+1) = M ζ(k)` for the
+//! augmented state
 //!
 //! ```text
-//! ζ(k) = [x(k); x̂(k); u(k−1), …, u(k−D_u); y(k−1), …, y(k−d)],    D_u = max(d, d_in),
+//! ζ(k) = [x(k); x̂(k); u(k−1), …, u(k−D_u); y(k−1), …, y(k−d)],    D_u = d_c + max(d, d_in),
 //! ```
 //!
 //! (plant state, estimate after the observer update, then the delay lines, newest first), where
 //!
-//! - `x(k+1) = A_p x(k) + B_p u(k - d_in)` with `u(k) = L x̂(k)` when `d_in = 0`;
-//! - `x̂(k+1) = (A - HC) x̂(k) + B u(k - d) + H y(k - d)`, `y(k) = C_p x(k)`, so for `d = 0` this is
-//!   `(A - HC + B L) x̂(k) + H C_p x(k)`;
-//! - the delay lines shift, taking in `u(k) = L x̂(k)` and `y(k) = C_p x(k)`.
+//! - `u(k) = L x̂_p(k)`, with `x̂_p = x̂` or, with the predictor,
+//!   `x̂_p(k) = A^d x̂(k) + Σ_{j=0}^{d-1} A^{d-1-j} B u(k-d-d_c+j)`;
+//! - `x(k+1) = A_p x(k) + B_p u(k - d_c - d_in)`;
+//! - `x̂(k+1) = (A - HC) x̂(k) + B u(k - d - d_c) + H y(k - d)`, `y(k) = C_p x(k)`, so for `d = d_c = 0` this
+//!   is `(A - HC + B L) x̂(k) + H C_p x(k)`;
+//! - the delay lines shift, taking in `u(k)` and `y(k) = C_p x(k)`.
 //!
 //! The order is `n_p + n + D_u + d`. Its spectral radius decides local stability exactly: a small-signal run
 //! inside the layer grows like `ρ(M)^k`. Without delay and with the plant equal to the model, the coordinates
@@ -31,6 +34,7 @@ use nalgebra::{DMatrix, DVector};
 
 use crate::error::{Error, Result};
 use crate::sim::step::{Design, Plant};
+use crate::system::Delays;
 
 /// The largest delay [`loop_matrix`] accepts (the matrix grows with it).
 pub const MAX_LOOP_DELAY: usize = 2_000;
@@ -64,14 +68,28 @@ pub fn layer_gain(d: &Design) -> Result<DVector<f64>> {
     Ok((&d.g * gamma - d.a.tr_mul(&d.g)) / gb)
 }
 
-/// Builds `M` for the design, the true plant and the two delays (module docs).
+/// Builds `M` for the design, the true plant, an observer delay and an unseen input delay (module docs):
+/// [`loop_matrix_for`] with only those two.
 ///
 /// # Errors
-/// Shapes and finiteness naming the matrix; [`Error::Parameter`] for `φ ≤ 0` or `K < 0`; [`Error::Surface`].
+/// Those of [`loop_matrix_for`].
 pub fn loop_matrix(d: &Design, p: &Plant, observer_delay: usize, input_delay: usize) -> Result<LoopMatrix> {
+    loop_matrix_for(d, p, &Delays::new(observer_delay, input_delay))
+}
+
+/// Builds `M` for the design, the true plant and the delays (module docs).
+///
+/// # Errors
+/// Shapes and finiteness naming the matrix; [`Error::Parameter`] for `φ ≤ 0`, `K < 0` or a delay over
+/// [`MAX_LOOP_DELAY`]; [`Error::Surface`].
+pub fn loop_matrix_for(d: &Design, p: &Plant, delays: &Delays) -> Result<LoopMatrix> {
     let n = d.validate()?;
     let np = p.validate()?;
-    for (arg, dl) in [("observer_delay", observer_delay), ("input_delay", input_delay)] {
+    for (arg, dl) in [
+        ("observer_delay", delays.observer),
+        ("input_delay", delays.input),
+        ("computation_delay", delays.computation),
+    ] {
         if dl > MAX_LOOP_DELAY {
             return Err(Error::parameter(
                 arg,
@@ -80,35 +98,49 @@ pub fn loop_matrix(d: &Design, p: &Plant, observer_delay: usize, input_delay: us
         }
     }
     let l = layer_gain(d)?;
-    let (dd, di) = (observer_delay, input_delay);
-    let du = dd.max(di);
+    let (dd, di, dc) = (delays.observer, delays.input, delays.computation);
+    let du = dc + dd.max(di);
     let (ix, ie, iu, iy) = (0, np, np + n, np + n + du);
     let dim = np + n + du + dd;
     let mut m = DMatrix::zeros(dim, dim);
-    // plant: x' = Ap x + Bp u(k - d_in)
-    m.view_mut((ix, ix), (np, np)).copy_from(&p.a);
-    if di == 0 {
-        m.view_mut((ix, ie), (np, n)).copy_from(&(&p.b * l.transpose()));
+    // the row of u(k) = L x̂_p(k) over ζ(k)
+    let mut r = DVector::zeros(dim);
+    if delays.predictor && dd > 0 {
+        // L A^{d-1-j} B on u(k - d - d_c + j), j = d-1 down to 0, and L A^d on x̂
+        let mut la = l.clone();
+        for j in (0..dd).rev() {
+            r[iu + dd + dc - j - 1] = la.dot(&d.b);
+            la = d.a.tr_mul(&la);
+        }
+        r.rows_mut(ie, n).copy_from(&la);
     } else {
-        m.view_mut((ix, iu + di - 1), (np, 1)).copy_from(&p.b);
+        r.rows_mut(ie, n).copy_from(&l);
     }
-    // estimate: x̂' = (A - HC) x̂ + B u(k - d) + H y(k - d)
+    // plant: x' = Ap x + Bp u(k - d_c - d_in)
+    m.view_mut((ix, ix), (np, np)).copy_from(&p.a);
+    if dc + di == 0 {
+        let mut blk = m.rows_mut(ix, np);
+        blk += &p.b * r.transpose();
+    } else {
+        m.view_mut((ix, iu + dc + di - 1), (np, 1)).copy_from(&p.b);
+    }
+    // estimate: x̂' = (A - HC) x̂ + B u(k - d - d_c) + H y(k - d)
     let f = &d.a - &d.h * d.c.transpose();
     m.view_mut((ie, ie), (n, n)).copy_from(&f);
+    if dd + dc == 0 {
+        let mut blk = m.rows_mut(ie, n);
+        blk += &d.b * r.transpose();
+    } else {
+        m.view_mut((ie, iu + dd + dc - 1), (n, 1)).copy_from(&d.b);
+    }
     if dd == 0 {
-        let extra = &d.b * l.transpose();
-        let mut blk = m.view_mut((ie, ie), (n, n));
-        blk += extra;
         m.view_mut((ie, ix), (n, np)).copy_from(&(&d.h * p.c.transpose()));
     } else {
-        m.view_mut((ie, iu + dd - 1), (n, 1)).copy_from(&d.b);
         m.view_mut((ie, iy + dd - 1), (n, 1)).copy_from(&d.h);
     }
-    // control line: u(k) = L x̂(k) enters, the rest shifts
+    // control line: u(k) enters, the rest shifts
     if du > 0 {
-        for j in 0..n {
-            m[(iu, ie + j)] = l[j];
-        }
+        m.row_mut(iu).copy_from(&r.transpose());
         for i in 1..du {
             m[(iu + i, iu + i - 1)] = 1.0;
         }
@@ -189,7 +221,19 @@ mod tests {
     #[test]
     fn small_signal_simulation_follows_the_matrix_exactly() {
         let mut seed = 3u64;
-        for &(n, np, od, id) in &[(2, 2, 0, 0), (3, 3, 1, 0), (3, 3, 0, 2), (2, 4, 2, 1), (3, 5, 3, 3)] {
+        for &(n, np, od, id, cd, pred) in &[
+            (2, 2, 0, 0, 0, false),
+            (3, 3, 1, 0, 0, false),
+            (3, 3, 0, 2, 0, false),
+            (2, 4, 2, 1, 0, false),
+            (3, 5, 3, 3, 0, false),
+            (3, 3, 0, 0, 2, false),
+            (3, 3, 2, 0, 0, true),
+            (2, 4, 2, 1, 3, true),
+            (3, 3, 1, 2, 2, true),
+            (4, 4, 0, 0, 1, true),
+            (3, 5, 4, 0, 1, true),
+        ] {
             // A wide layer (same γ = 0.75): the linear regime holds however the loop grows.
             let d = Design {
                 k: 0.25e9,
@@ -209,7 +253,14 @@ mod tests {
                     c: DVector::from_fn(np, |_, _| rnd(&mut seed)),
                 }
             };
-            let lm = loop_matrix(&d, &p, od, id).unwrap();
+            let dl = Delays {
+                observer: od,
+                input: id,
+                computation: cd,
+                predictor: pred,
+            };
+            let lm = loop_matrix_for(&d, &p, &dl).unwrap();
+            assert_eq!(lm.m.nrows(), np + n + cd + od.max(id) + od);
             // Tiny initial state: |s| stays far inside the layer φ = 1.
             let x0 = DVector::from_fn(np, |_, _| 1e-6 * rnd(&mut seed));
             let xh0 = DVector::from_fn(n, |_, _| 1e-6 * rnd(&mut seed));
@@ -217,6 +268,8 @@ mod tests {
             let opts = Options {
                 observer_delay: od,
                 input_delay: id,
+                computation_delay: cd,
+                predictor: pred,
                 u_max: None,
                 divergence_bound: 1e300,
             };
@@ -244,7 +297,7 @@ mod tests {
                 }
                 z = &lm.m * z;
             }
-            assert!(worst < 1e-12, "n={n} np={np} d={od} din={id}: {worst:e}");
+            assert!(worst < 1e-12, "n={n} np={np} {dl:?}: {worst:e}");
         }
     }
 }

@@ -13,13 +13,14 @@
 
 use nalgebra::{Complex, DMatrix, DVector};
 
-use crate::analysis::loop_matrix::{loop_matrix, MAX_LOOP_DELAY};
+use crate::analysis::loop_matrix::{loop_matrix_for, MAX_LOOP_DELAY};
 use crate::design::canonical::CanonicalForm;
 use crate::design::{riccati, surface};
 use crate::eig;
 use crate::error::{Error, Result};
 use crate::rng::Gaussian;
 use crate::sim::step::{Design, Loop, Options, Plant};
+use crate::system::Delays;
 
 /// The most candidates one search evaluates (`samples × rounds`).
 pub const MAX_CANDIDATES: usize = 1_000_000;
@@ -43,10 +44,14 @@ pub struct Problem<'a> {
     pub design: Design,
     /// The true plant.
     pub plant: Plant,
-    /// Delays.
+    /// Late observer data (samples).
     pub observer_delay: usize,
-    /// Plant-input delay.
+    /// Unseen plant-input delay.
     pub input_delay: usize,
+    /// Seen plant-input (computational) delay.
+    pub computation_delay: usize,
+    /// Whether the law sees the predicting observer's estimate.
+    pub predictor: bool,
     /// Desired states for the tracking cost (`N + 1` rows of `n`, row-major), if any.
     pub xd: Option<&'a [f64]>,
     /// Box for each parameter: `(lo, hi)`; the last one is `γ`.
@@ -66,6 +71,18 @@ pub struct Candidate {
     pub cost: f64,
     /// The surface `G`, empty when the design failed.
     pub g: Vec<f64>,
+}
+
+impl Problem<'_> {
+    /// The loop's delays.
+    pub fn delays(&self) -> Delays {
+        Delays {
+            observer: self.observer_delay,
+            input: self.input_delay,
+            computation: self.computation_delay,
+            predictor: self.predictor,
+        }
+    }
 }
 
 /// The stream of the search's generator (the loop's signals use 1 and 2).
@@ -91,14 +108,16 @@ fn surface_of(p: &Problem<'_>, cf: &CanonicalForm, theta: &[f64]) -> Result<DVec
 }
 
 /// ISE of `y - C x_d` over a simulated run, or infinity if it diverges.
-fn tracking_cost(d: &Design, p: &Plant, od: usize, id: usize, xd: &[f64]) -> f64 {
+fn tracking_cost(d: &Design, p: &Plant, dl: &Delays, xd: &[f64]) -> f64 {
     let n = d.a.nrows();
     let Ok(lp) = Loop::new(
         d,
         p,
         Options {
-            observer_delay: od,
-            input_delay: id,
+            observer_delay: dl.observer,
+            input_delay: dl.input,
+            computation_delay: dl.computation,
+            predictor: dl.predictor,
             ..Options::default()
         },
     ) else {
@@ -138,13 +157,13 @@ pub fn evaluate(p: &Problem<'_>, cf: &CanonicalForm, theta: &[f64]) -> Candidate
         k: p.design.phi * (1.0 - gamma),
         ..p.design.clone()
     };
-    let rho =
-        match loop_matrix(&d, &p.plant, p.observer_delay, p.input_delay).and_then(|lm| eig::spectral_radius(&lm.m)) {
-            Ok(r) if r.is_finite() => r,
-            _ => return fail,
-        };
+    let dl = p.delays();
+    let rho = match loop_matrix_for(&d, &p.plant, &dl).and_then(|lm| eig::spectral_radius(&lm.m)) {
+        Ok(r) if r.is_finite() => r,
+        _ => return fail,
+    };
     let cost = match p.xd {
-        Some(xd) => tracking_cost(&d, &p.plant, p.observer_delay, p.input_delay, xd),
+        Some(xd) => tracking_cost(&d, &p.plant, &dl, xd),
         None => f64::INFINITY,
     };
     Candidate {
@@ -215,7 +234,11 @@ pub fn search(p: &Problem<'_>, samples: usize, rounds: usize, seed: u64) -> Resu
             ),
         ));
     }
-    for (arg, dl) in [("observer_delay", p.observer_delay), ("input_delay", p.input_delay)] {
+    for (arg, dl) in [
+        ("observer_delay", p.observer_delay),
+        ("input_delay", p.input_delay),
+        ("computation_delay", p.computation_delay),
+    ] {
         if dl > MAX_LOOP_DELAY {
             return Err(Error::parameter(
                 arg,
@@ -224,7 +247,7 @@ pub fn search(p: &Problem<'_>, samples: usize, rounds: usize, seed: u64) -> Resu
         }
     }
     // Every candidate's ρ is one eigenvalue problem of the loop's order: bounded as for `stability`.
-    crate::analysis::stability::check_loop_order(n, p.plant.a.nrows(), p.observer_delay, p.input_delay)?;
+    crate::analysis::stability::check_loop_order(n, p.plant.a.nrows(), &p.delays())?;
     p.plant.validate()?;
     p.design.validate()?;
     if let Some(xd) = p.xd {

@@ -3,11 +3,12 @@
 
 use nalgebra::Complex;
 
-use crate::analysis::loop_matrix::{loop_matrix, MAX_LOOP_DELAY};
+use crate::analysis::loop_matrix::{loop_matrix_for, MAX_LOOP_DELAY};
 use crate::design::equivalent::equivalent_matrix;
 use crate::eig;
 use crate::error::{Error, Result};
 use crate::sim::step::{Design, Plant};
+use crate::system::Delays;
 
 /// Which part of the loop a mode belongs to.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -59,17 +60,24 @@ pub const NOMINAL_TOL: f64 = 1e-6;
 /// samples on the 4-state beam). [`loop_matrix`] alone builds matrices up to [`MAX_LOOP_DELAY`] samples.
 pub const MAX_EIGEN_ORDER: usize = 300;
 
-/// The order `n_p + n + max(d, d_in) + d` of the loop matrix.
+/// The order `n_p + n + max(d, d_in) + d` of the loop matrix without a computational delay.
 pub fn loop_order(n: usize, np: usize, observer_delay: usize, input_delay: usize) -> usize {
+    loop_order_for(n, np, &Delays::new(observer_delay, input_delay))
+}
+
+/// The order `n_p + n + d_c + max(d, d_in) + d` of the loop matrix.
+pub fn loop_order_for(n: usize, np: usize, dl: &Delays) -> usize {
     np.saturating_add(n)
-        .saturating_add(observer_delay.max(input_delay))
-        .saturating_add(observer_delay)
+        .saturating_add(dl.computation)
+        .saturating_add(dl.observer.max(dl.input))
+        .saturating_add(dl.observer)
 }
 
 /// Refuses, naming `arg`, a loop whose order exceeds [`MAX_EIGEN_ORDER`]; `largest` is the largest value of
 /// `arg` that would be accepted, for the message.
-fn eigen_order(arg: &str, n: usize, np: usize, od: usize, id: usize, largest: Option<usize>) -> Result<()> {
-    let order = loop_order(n, np, od, id);
+fn eigen_order(arg: &str, n: usize, np: usize, dl: &Delays, largest: Option<usize>) -> Result<()> {
+    let (od, id) = (dl.observer, dl.input);
+    let order = loop_order_for(n, np, dl);
     if order <= MAX_EIGEN_ORDER {
         return Ok(());
     }
@@ -80,44 +88,36 @@ fn eigen_order(arg: &str, n: usize, np: usize, od: usize, id: usize, largest: Op
     Err(Error::parameter(
         arg,
         format!(
-            "with observer_delay = {od} and input_delay = {id} the loop matrix has order {order} \
-             (n_p + n + max(d, d_in) + d); its eigenvalues are computed up to order {MAX_EIGEN_ORDER} (their cost \
-             grows like the cube of the order){most}"
+            "with observer_delay = {od}, input_delay = {id} and computation_delay = {} the loop matrix has order \
+             {order} (n_p + n + d_c + max(d, d_in) + d); its eigenvalues are computed up to order {MAX_EIGEN_ORDER} (their cost \
+             grows like the cube of the order){most}",
+            dl.computation
         ),
     ))
 }
 
-/// The largest delay `j` of the kind `vary` (the other held at `other`) whose loop order is within
+/// The largest delay `j` of the kind `vary` (the others as in `base`) whose loop order is within
 /// [`MAX_EIGEN_ORDER`], if any.
-fn largest_delay(n: usize, np: usize, vary: DelayKind, other: usize) -> Option<usize> {
-    let order = |j: usize| match vary {
-        DelayKind::Observer => loop_order(n, np, j, other),
-        DelayKind::Input => loop_order(n, np, other, j),
-    };
+fn largest_delay(n: usize, np: usize, vary: DelayKind, base: &Delays) -> Option<usize> {
     (0..=MAX_EIGEN_ORDER)
-        .take_while(|&j| order(j) <= MAX_EIGEN_ORDER)
+        .take_while(|&j| loop_order_for(n, np, &vary.set(base, j)) <= MAX_EIGEN_ORDER)
         .last()
 }
 
-/// Refuses delays whose loop (design order `n`, plant order `np`) exceeds [`MAX_EIGEN_ORDER`], naming the larger
-/// delay and its largest accepted value. Delays beyond [`MAX_LOOP_DELAY`] are left to [`loop_matrix`]'s message.
-pub(crate) fn check_loop_order(n: usize, np: usize, observer_delay: usize, input_delay: usize) -> Result<()> {
-    if observer_delay > MAX_LOOP_DELAY || input_delay > MAX_LOOP_DELAY {
+/// Refuses delays whose loop (design order `n`, plant order `np`) exceeds [`MAX_EIGEN_ORDER`], naming the largest
+/// delay and its largest accepted value. Delays beyond [`MAX_LOOP_DELAY`] are left to the loop matrix's message.
+pub(crate) fn check_loop_order(n: usize, np: usize, dl: &Delays) -> Result<()> {
+    if dl.observer.max(dl.input).max(dl.computation) > MAX_LOOP_DELAY {
         return Ok(());
     }
-    let (arg, vary, other) = if observer_delay >= input_delay {
-        ("observer_delay", DelayKind::Observer, input_delay)
+    let (arg, vary) = if dl.observer >= dl.input && dl.observer >= dl.computation {
+        ("observer_delay", DelayKind::Observer)
+    } else if dl.input >= dl.computation {
+        ("input_delay", DelayKind::Input)
     } else {
-        ("input_delay", DelayKind::Input, observer_delay)
+        ("computation_delay", DelayKind::Computation)
     };
-    eigen_order(
-        arg,
-        n,
-        np,
-        observer_delay,
-        input_delay,
-        largest_delay(n, np, vary, other),
-    )
+    eigen_order(arg, n, np, dl, largest_delay(n, np, vary, dl))
 }
 
 /// Eigenvalues, ρ and the dominant part of the loop with the given delays.
@@ -126,8 +126,16 @@ pub(crate) fn check_loop_order(n: usize, np: usize, observer_delay: usize, input
 /// Those of [`loop_matrix`], and [`Error::Parameter`] for a loop of order above [`MAX_EIGEN_ORDER`], naming the
 /// larger delay.
 pub fn stability(d: &Design, p: &Plant, observer_delay: usize, input_delay: usize) -> Result<Stability> {
-    check_loop_order(d.a.nrows(), p.a.nrows(), observer_delay, input_delay)?;
-    let lm = loop_matrix(d, p, observer_delay, input_delay)?;
+    stability_for(d, p, &Delays::new(observer_delay, input_delay))
+}
+
+/// [`stability`] with every delay and the predictor.
+///
+/// # Errors
+/// As [`stability`].
+pub fn stability_for(d: &Design, p: &Plant, delays: &Delays) -> Result<Stability> {
+    check_loop_order(d.a.nrows(), p.a.nrows(), delays)?;
+    let lm = loop_matrix_for(d, p, delays)?;
     let mut ev = eig::eigenvalues(&lm.m)?;
     ev.sort_by(|a, b| {
         b.norm()
@@ -163,22 +171,50 @@ pub fn stability(d: &Design, p: &Plant, observer_delay: usize, input_delay: usiz
 pub enum DelayKind {
     /// Observer-input delay `d`.
     Observer,
-    /// Plant-input delay `d_in`.
+    /// Unseen plant-input delay `d_in`.
     Input,
+    /// Seen plant-input (computational) delay `d_c`.
+    Computation,
 }
 
-/// `ρ(M)` for the varied delay `0, 1, …, max_delay` (the other held at `other`).
+impl DelayKind {
+    /// `base` with this delay set to `j`.
+    pub fn set(self, base: &Delays, j: usize) -> Delays {
+        let mut dl = *base;
+        match self {
+            DelayKind::Observer => dl.observer = j,
+            DelayKind::Input => dl.input = j,
+            DelayKind::Computation => dl.computation = j,
+        }
+        dl
+    }
+
+    /// `Delays` with this delay `j` and `other` as the other delay of obdsmc ≤ 0.3's scans: the input delay for
+    /// [`DelayKind::Observer`], the observer delay for the two others.
+    fn pair(self, j: usize, other: usize) -> Delays {
+        match self {
+            DelayKind::Observer => Delays::new(j, other),
+            DelayKind::Input => Delays::new(other, j),
+            DelayKind::Computation => Delays {
+                observer: other,
+                computation: j,
+                ..Delays::default()
+            },
+        }
+    }
+}
+
+/// `ρ(M)` for the varied delay `0, 1, …, max_delay` (the other held at `other`: the input delay when the
+/// observer delay varies, else the observer delay).
 pub fn delay_rhos(d: &Design, p: &Plant, kind: DelayKind, max_delay: usize, other: usize) -> Result<Vec<f64>> {
     delay_rhos_in(d, p, kind, max_delay, other, 0..max_delay.saturating_add(1))
 }
 
 /// `ρ(M)` for the varied delays of `range` (within `0..=max_delay`), the other held at `other`: one piece of
-/// [`delay_rhos`], so that a caller can scan a long range in pieces (and stop between them). `max_delay` and
-/// `other` are checked whole, whatever the piece, so a scan that cannot finish is refused before it starts.
+/// [`delay_rhos`], so that a caller can scan a long range in pieces (and stop between them).
 ///
 /// # Errors
-/// [`Error::Parameter`] naming `max_delay` or `other_delay` when a loop of the scan exceeds [`MAX_LOOP_DELAY`]
-/// or [`MAX_EIGEN_ORDER`], or `range` when it leaves `0..=max_delay`; those of [`loop_matrix`].
+/// As [`delay_rhos_for`].
 pub fn delay_rhos_in(
     d: &Design,
     p: &Plant,
@@ -187,27 +223,52 @@ pub fn delay_rhos_in(
     other: usize,
     range: std::ops::Range<usize>,
 ) -> Result<Vec<f64>> {
-    if max_delay > MAX_LOOP_DELAY {
-        return Err(Error::parameter(
-            "max_delay",
-            format!("must be at most {MAX_LOOP_DELAY} samples, got {max_delay}"),
-        ));
-    }
     if other > MAX_LOOP_DELAY {
         return Err(Error::parameter(
             "other_delay",
             format!("must be at most {MAX_LOOP_DELAY} samples, got {other}"),
         ));
     }
+    delay_rhos_for(d, p, kind, max_delay, &kind.pair(0, other), range)
+}
+
+/// `ρ(M)` for the delay of the kind `kind` set to each of `range` (within `0..=max_delay`), the other delays and
+/// the predictor as in `base`. `max_delay` and `base` are checked whole, whatever the piece, so a scan that
+/// cannot finish is refused before it starts.
+///
+/// # Errors
+/// [`Error::Parameter`] naming `max_delay` or `other_delay` when a loop of the scan exceeds [`MAX_LOOP_DELAY`]
+/// or [`MAX_EIGEN_ORDER`], or `range` when it leaves `0..=max_delay`; those of [`loop_matrix_for`].
+pub fn delay_rhos_for(
+    d: &Design,
+    p: &Plant,
+    kind: DelayKind,
+    max_delay: usize,
+    base: &Delays,
+    range: std::ops::Range<usize>,
+) -> Result<Vec<f64>> {
+    if max_delay > MAX_LOOP_DELAY {
+        return Err(Error::parameter(
+            "max_delay",
+            format!("must be at most {MAX_LOOP_DELAY} samples, got {max_delay}"),
+        ));
+    }
+    let base0 = kind.set(base, 0);
+    if base0.observer.max(base0.input).max(base0.computation) > MAX_LOOP_DELAY {
+        return Err(Error::parameter(
+            "other_delay",
+            format!("must be at most {MAX_LOOP_DELAY} samples"),
+        ));
+    }
     let (n, np) = (d.a.nrows(), p.a.nrows());
-    let delays = |j: usize| match kind {
-        DelayKind::Observer => (j, other),
-        DelayKind::Input => (other, j),
-    };
-    let (od0, id0) = delays(0);
-    eigen_order("other_delay", n, np, od0, id0, None)?;
-    let (od, id) = delays(max_delay);
-    eigen_order("max_delay", n, np, od, id, largest_delay(n, np, kind, other))?;
+    eigen_order("other_delay", n, np, &base0, None)?;
+    eigen_order(
+        "max_delay",
+        n,
+        np,
+        &kind.set(base, max_delay),
+        largest_delay(n, np, kind, base),
+    )?;
     if range.start > range.end || range.end > max_delay.saturating_add(1) {
         return Err(Error::parameter(
             "range",
@@ -215,10 +276,7 @@ pub fn delay_rhos_in(
         ));
     }
     range
-        .map(|j| {
-            let (od, id) = delays(j);
-            eig::spectral_radius(&loop_matrix(d, p, od, id)?.m)
-        })
+        .map(|j| eig::spectral_radius(&loop_matrix_for(d, p, &kind.set(base, j))?.m))
         .collect()
 }
 

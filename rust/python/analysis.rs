@@ -12,7 +12,7 @@ use super::errors::{run, ParameterError};
 #[pyfunction]
 pub(super) fn loop_matrix<'py>(py: Python<'py>, scenario: Scenario) -> PyResult<(F64s2<'py>, Vec<(usize, usize)>)> {
     let (d, p, o) = (&scenario.design, &scenario.plant, &scenario.options);
-    let lm = run(|| crate::loop_matrix(d, p, o.observer_delay, o.input_delay))?;
+    let lm = run(|| crate::analysis::loop_matrix::loop_matrix_for(d, p, &o.delays()))?;
     let l = &lm.layout;
     let layout = vec![
         (l.plant.start, l.plant.end),
@@ -30,7 +30,7 @@ type StabilityOut<'py> = (C128s1<'py>, f64, (f64, f64), &'static str, f64);
 #[pyfunction]
 pub(super) fn loop_stability<'py>(py: Python<'py>, scenario: Scenario) -> PyResult<StabilityOut<'py>> {
     let (d, p, o) = (&scenario.design, &scenario.plant, &scenario.options);
-    let s = run(|| crate::stability(d, p, o.observer_delay, o.input_delay))?;
+    let s = run(|| crate::analysis::stability::stability_for(d, p, &o.delays()))?;
     Ok((
         out_cvec(py, &s.eigenvalues),
         s.rho,
@@ -40,8 +40,8 @@ pub(super) fn loop_stability<'py>(py: Python<'py>, scenario: Scenario) -> PyResu
     ))
 }
 
-/// ρ of the loop for the varied delay 0..=max_delay (`kind` "observer" or "input"), the other delay held at the
-/// scenario's; with `start`, `stop`, only the delays `start..stop` of that scan (the whole scan is checked
+/// ρ of the loop for the varied delay 0..=max_delay (`kind` "observer", "input" or "computation"), the other
+/// delays and the predictor held at the scenario's; with `start`, `stop`, only the delays `start..stop` of that scan (the whole scan is checked
 /// against the limits first), so that Python can scan in pieces and see Ctrl-C between them.
 #[pyfunction]
 #[pyo3(signature = (scenario, kind, max_delay, start = None, stop = None))]
@@ -54,18 +54,20 @@ pub(super) fn delay_rhos<'py>(
     stop: Option<usize>,
 ) -> PyResult<F64s1<'py>> {
     let o = &scenario.options;
-    let (kind, other) = match kind {
-        "observer" => (crate::DelayKind::Observer, o.input_delay),
-        "input" => (crate::DelayKind::Input, o.observer_delay),
+    let kind = match kind {
+        "observer" => crate::DelayKind::Observer,
+        "input" => crate::DelayKind::Input,
+        "computation" => crate::DelayKind::Computation,
         other => {
             return Err(ParameterError::new_err(format!(
-                "kind: must be 'observer' or 'input', got {other:?}"
+                "kind: must be 'observer', 'input' or 'computation', got {other:?}"
             )))
         }
     };
+    let base = o.delays();
     let (d, p) = (&scenario.design, &scenario.plant);
     let range = start.unwrap_or(0)..stop.unwrap_or(max_delay.saturating_add(1));
-    let r = py.detach(|| run(|| crate::analysis::stability::delay_rhos_in(d, p, kind, max_delay, other, range)))?;
+    let r = py.detach(|| run(|| crate::analysis::stability::delay_rhos_for(d, p, kind, max_delay, &base, range)))?;
     Ok(PyArray1::from_vec(py, r))
 }
 
@@ -103,6 +105,8 @@ pub(super) fn robust_search<'py>(
                 plant: sc.plant.clone(),
                 observer_delay: sc.options.observer_delay,
                 input_delay: sc.options.input_delay,
+                computation_delay: sc.options.computation_delay,
+                predictor: sc.options.predictor,
                 xd,
                 bounds,
                 family,

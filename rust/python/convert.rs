@@ -52,7 +52,7 @@ pub(super) fn out_cvec<'py>(py: Python<'py>, v: &[Complex64]) -> C128s1<'py> {
 }
 
 /// The keys a scenario may hold, in the contract's order.
-const KEYS: [&str; 23] = [
+const KEYS: [&str; 25] = [
     "A",
     "B",
     "C",
@@ -69,6 +69,8 @@ const KEYS: [&str; 23] = [
     "xh0",
     "observer_delay",
     "input_delay",
+    "computation_delay",
+    "predictor",
     "u_max",
     "divergence_bound",
     "disturbance",
@@ -202,6 +204,20 @@ impl<'py> Keys<'_, 'py> {
         }
     }
 
+    fn flag(&self, key: &str) -> PyResult<Option<bool>> {
+        let Some(v) = self.get(key)? else {
+            return Ok(None);
+        };
+        if !v.is_instance_of::<PyBool>() {
+            return Err(PyTypeError::new_err(format!(
+                "{}: must be a bool, got {}",
+                name(key),
+                type_name(&v)
+            )));
+        }
+        Ok(Some(v.extract::<bool>()?))
+    }
+
     fn delay(&self, key: &str, default: usize) -> PyResult<usize> {
         // usize is 64 bits wide on every platform the wheels are built for; the core bounds delays far lower.
         Ok(self
@@ -277,6 +293,8 @@ impl<'a, 'py> FromPyObject<'a, 'py> for Scenario {
         let options = crate::Options {
             observer_delay: d.delay("observer_delay", default.observer_delay)?,
             input_delay: d.delay("input_delay", default.input_delay)?,
+            computation_delay: d.delay("computation_delay", default.computation_delay)?,
+            predictor: d.flag("predictor")?.unwrap_or(default.predictor),
             u_max: d.float("u_max")?,
             divergence_bound: d.float("divergence_bound")?.unwrap_or(default.divergence_bound),
         };

@@ -38,6 +38,7 @@ fn axis_values(key: &str, v: &Bound<'_, PyAny>) -> PyResult<crate::Values> {
         "phi" => crate::Values::Phi(f1(v)?),
         "observer_delay" => crate::Values::ObserverDelay(u1(v)?),
         "input_delay" => crate::Values::InputDelay(u1(v)?),
+        "computation_delay" => crate::Values::ComputationDelay(u1(v)?),
         "input_gain" => crate::Values::InputGain(f1(v)?),
         "disturbance" => crate::Values::Disturbance(f1(v)?),
         "noise" => crate::Values::Noise(f1(v)?),

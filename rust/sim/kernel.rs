@@ -94,6 +94,9 @@ pub(crate) struct Common<'a> {
     pub np: usize,
     /// `A - H C` (`n x n`).
     pub f: &'a [f64],
+    /// `A` (`n x n`) and whether the law sees the prediction over the observer delay.
+    pub a: &'a [f64],
+    pub predictor: bool,
     pub b: &'a [f64],
     pub h: &'a [f64],
     /// `N + 1` rows of `n`.
@@ -111,7 +114,8 @@ pub(crate) struct Common<'a> {
     pub plant: Option<(&'a [f64], &'a [f64], &'a [f64])>,
 }
 
-/// The per-point parameters of one batch. All points have the delays `observer_delay`, `input_delay`.
+/// The per-point parameters of one batch. All points have the delays `observer_delay`, `input_delay`,
+/// `computation_delay`.
 #[derive(Clone, Debug)]
 pub(crate) struct Batch {
     pub g: Vec<Row>,
@@ -132,6 +136,7 @@ pub(crate) struct Batch {
     pub seed: [u64; LANES],
     pub observer_delay: usize,
     pub input_delay: usize,
+    pub computation_delay: usize,
 }
 
 impl Batch {
@@ -152,6 +157,7 @@ impl Batch {
             seed: [0; LANES],
             observer_delay: 0,
             input_delay: 0,
+            computation_delay: 0,
         }
     }
 }
@@ -207,7 +213,7 @@ fn kernel<V: Lanes, O: Order>(o: O, c: &Common, bt: &Batch, out: &mut [f64], div
     let w = V::W;
     let (n, np) = (o.n(), o.np());
     // One scratch buffer for the coefficients and the delay lines of every group of the batch.
-    let len = 2 * n + np * np + 2 * np + 2 * (bt.observer_delay + 1) + bt.input_delay + 1;
+    let len = 2 * n + np * np + 2 * np + 2 * (bt.observer_delay + 1) + bt.input_delay + bt.computation_delay + 1;
     let mut scratch = vec![V::splat(0.0); len];
     for first in (0..LANES).step_by(w) {
         let (o_grp, d_grp) = (&mut out[first * m..(first + w) * m], &mut div[first..first + w]);
@@ -290,6 +296,9 @@ fn group<V: Lanes, O: Order, const CHECKED: bool>(
     }
     let coefs = Coefs {
         f: c.f,
+        a: c.a,
+        predict: if c.predictor { bt.observer_delay } else { 0 },
+        input_delay: bt.input_delay,
         b: c.b,
         h: c.h,
         g,

@@ -2,17 +2,46 @@
 //! for one simulation ([`Loop::step`], [`crate::simulate`]) and for many side by side (the sweep kernel,
 //! [`crate::sim::kernel`]), so that the two cannot disagree.
 //!
+//! # Where a delay sits
+//!
+//! Three delays, each of its own name (they combine; each is `0` by default):
+//!
+//! | option | name | the plant applies | the observer is fed |
+//! |---|---|---|---|
+//! | `observer_delay = d` | late observer data | `u(k)` | `u(k-1-d)`, `y(k-1-d)` |
+//! | `input_delay = d_in` | unseen plant-input delay | `u(k - d_in)` | the computed `u(k-1)`, `y(k-1)` |
+//! | `computation_delay = d_c` | seen plant-input (computational) delay | `u(k - d_c)` | the applied `u(k-1-d_c)`, `y(k-1)` |
+//!
+//! Under a computational delay alone the estimation error obeys `e(k) = (A - H C) e(k-1)` on an exact model
+//! (the observer is fed what the plant received); under an unseen input delay it does not. Combined, the
+//! applied input is `u_c(k) = u(k - d_c)`, the observer is fed `u_c(k-1-d)`, and the plant applies
+//! `u_c(k - d_in) = u(k - d_c - d_in)`.
+//!
+//! **Predicting observer** (`predictor = true`): with late observer data the observer's state `x̂(k)` estimates
+//! `x(k - d)`; the law then sees, instead of `x̂(k)`, the prediction
+//!
+//! ```text
+//! x̂_p(k) = A^d x̂(k) + Σ_{j=0}^{d-1} A^{d-1-j} B u_c(k-d+j),
+//! ```
+//!
+//! computed as `z ← A z + B u_c(k-d+j)`, `j = 0 … d-1`, from `z = x̂(k)`, with the inputs the observer has been
+//! fed since (already computed; zero before `k = 0`): a Smith-predictor-like correction. On an exact model with
+//! only late observer data it recovers `x̂_p(k) = x(k)` once the observer has converged. The recorded `x̂` stays
+//! the observer's state.
+//!
+//! # The step
+//!
 //! At sample `k`, in this order:
 //!
 //! 1. measurement `y(k) = C_p x(k) + v(k)`;
-//! 2. observer (3.2), for `k ≥ 1`: `x̂(k) = (A - H C) x̂(k-1) + B u_o + H y_o` with, for an observer-input delay of
-//!    `d` samples, `u_o = u(k-1-d)`, `y_o = y(k-1-d)` (zero before `k = 0`); `x̂(0) = x̂₀`;
-//! 3. sliding variable `s(k) = G (x_d(k) - x̂(k))` and the law (3.3)
-//!    `u(k) = (G B)⁻¹ [G((I - A) x̂(k) + Δx_d(k)) + K sat(s(k)/φ)]`, `Δx_d(k) = x_d(k+1) - x_d(k)`, `sat` of (3.6);
-//!    with an actuator limit, `u(k)` is clipped to `[-u_max, u_max]` (the clipped value is what the plant and the
-//!    observer receive);
-//! 4. true plant `x(k+1) = A_p x(k) + B_p (u_a(k) + w(k))`, `u_a(k) = u(k - d_in)` for a plant-input delay of
-//!    `d_in` samples (zero before `k = 0`).
+//! 2. observer (3.2), for `k ≥ 1`: `x̂(k) = (A - H C) x̂(k-1) + B u_o + H y_o` with `u_o = u_c(k-1-d)`,
+//!    `y_o = y(k-1-d)` (zero before `k = 0`); `x̂(0) = x̂₀`; then, with the predictor, `x̂_p(k)` (else
+//!    `x̂_p(k) = x̂(k)`);
+//! 3. sliding variable `s(k) = G (x_d(k) - x̂_p(k))` and the law (3.3)
+//!    `u(k) = (G B)⁻¹ [G((I - A) x̂_p(k) + Δx_d(k)) + K sat(s(k)/φ)]`, `Δx_d(k) = x_d(k+1) - x_d(k)`, `sat` of
+//!    (3.6); with an actuator limit, `u(k)` is clipped to `[-u_max, u_max]` (the clipped value is what the plant
+//!    and the observer receive);
+//! 4. true plant `x(k+1) = A_p x(k) + B_p (u(k - d_c - d_in) + w(k))` (zero before `k = 0`).
 //!
 //! The design model `(A, B, C)` of the observer and the law may differ from the plant `(A_p, B_p, C_p)`, in
 //! order too. Nothing is allocated per step: the state holds its buffers and the delay lines are rings.
@@ -29,7 +58,8 @@
 //! * `s = G x_d(k) - dot(G, x̂)` with `G x_d(k)` carried from the previous sample;
 //! * `u = fma(K, sat(s · (1/φ)), dot(G(I - A), x̂) + (G x_d(k+1) - G x_d(k))) · (1/(G B))`, with
 //!   `sat(z) = min(max(z, -1), 1)` (x86 `maxpd`/`minpd` rules) and, with a limit, `min(max(u, -u_max), u_max)`;
-//! * plant row `i`: `fma(b_{p,i}, u_a + w, dot(A_{p,i}, x))` (`u_a` alone without a disturbance).
+//! * plant row `i`: `fma(b_{p,i}, u_a + w, dot(A_{p,i}, x))` (`u_a` alone without a disturbance);
+//! * prediction row `i`: `fma(b_i, u_c, dot(A_i, z))`.
 //!
 //! The reciprocals `1/φ` and `1/(G B)` are computed once per design; multiplying by them instead of dividing
 //! keeps the divider off the loop's critical path. This order differs from the obdsmc 0.1 step (no FMA, two
@@ -163,6 +193,12 @@ impl Order for Dynamic {
 pub(crate) struct Coefs<'a, V> {
     /// `A - H C` (`n x n`), shared by the lanes (a scalar broadcast at its use can serve several vectors).
     pub f: &'a [f64],
+    /// `A` (`n x n`), for the predictor.
+    pub a: &'a [f64],
+    /// Samples the predictor propagates (`observer_delay` with the predictor, else 0).
+    pub predict: usize,
+    /// The unseen input delay `d_in`: `u_c(k)` sits `d_in` entries past the oldest of the input line.
+    pub input_delay: usize,
     pub b: &'a [f64],
     pub h: &'a [f64],
     pub g: &'a [V],
@@ -241,8 +277,8 @@ fn advance<V: Lanes, O: Order, E: Entries<V>>(o: O, a: E, b: E, x: &mut [V], dri
     x.copy_from_slice(t.as_ref());
 }
 
-/// The delay lines of a group of lanes: `u_obs`, `y_obs` hold the last `d + 1` values `u(k-1) … u(k-1-d)`
-/// (`head` is the oldest), `u_in` the last `d_in + 1` controls.
+/// The delay lines of a group of lanes: `u_obs`, `y_obs` hold the last `d + 1` values `u_c(k-1) … u_c(k-1-d)`
+/// and `y(k-1) … y(k-1-d)` (`head` is the oldest), `u_in` the last `d_in + d_c + 1` controls.
 pub(crate) struct Rings<'a, V> {
     pub u_obs: &'a mut [V],
     pub y_obs: &'a mut [V],
@@ -342,28 +378,60 @@ pub(crate) fn step<V: Lanes, O: Order>(
         }
         xh.copy_from_slice(t.as_ref());
     }
+    // the predictor: x̂_p(k) from x̂(k) and u_c(k-d) … u_c(k-1), the entries after the oldest
+    let mut xp;
+    let est: &[V] = if c.predict > 0 {
+        let (a, len) = (&c.a[..n * n], rings.u_obs.len());
+        xp = o.sn::<V>();
+        let zp = xp.as_mut();
+        zp.copy_from_slice(xh);
+        let mut t = o.sn::<V>();
+        for j in 1..=c.predict {
+            let mut idx = rings.obs_head + j;
+            if idx >= len {
+                idx -= len;
+            }
+            let uc = rings.u_obs[idx];
+            for (i, ti) in t.as_mut().iter_mut().enumerate() {
+                let mut acc = V::splat(a[i * n]).mul(zp[0]);
+                for l in 1..n {
+                    acc = V::splat(a[i * n + l]).fma(zp[l], acc);
+                }
+                *ti = V::splat(b[i]).fma(uc, acc);
+            }
+            zp.copy_from_slice(t.as_ref());
+        }
+        zp
+    } else {
+        xh
+    };
     // 3. sliding variable and law (3.3)
     let gxd1 = dot_shared(g, xd1);
-    let s = gxd.sub(dot_lanes(g, xh));
+    let s = gxd.sub(dot_lanes(g, est));
     let z = s.mul(c.inv_phi).max(V::splat(-1.0)).min(V::splat(1.0));
-    let mut u = c.k.fma(z, dot_lanes(gm, xh).add(gxd1.sub(*gxd))).mul(c.inv_gb);
+    let mut u = c.k.fma(z, dot_lanes(gm, est).add(gxd1.sub(*gxd))).mul(c.inv_gb);
     if let Some(m) = c.u_max {
         u = u.max(V::splat(-m)).min(V::splat(m));
     }
     *gxd = gxd1;
-    // delay lines: replace the oldest observer entries by u(k), y(k)
-    rings.u_obs[rings.obs_head] = u;
-    rings.y_obs[rings.obs_head] = y;
-    rings.obs_head += 1;
-    if rings.obs_head == rings.u_obs.len() {
-        rings.obs_head = 0;
-    }
+    // delay lines: u(k) into the input line; the entry just past the newest is the oldest, u(k - d_c - d_in),
+    // and `d_in` entries further sits the applied u_c(k) = u(k - d_c)
     rings.u_in[rings.in_head] = u;
     rings.in_head += 1;
     if rings.in_head == rings.u_in.len() {
         rings.in_head = 0;
     }
-    // the entry just past the newest is the oldest: u(k - d_in)
+    let mut applied = rings.in_head + c.input_delay;
+    if applied >= rings.u_in.len() {
+        applied -= rings.u_in.len();
+    }
+    // replace the oldest observer entries by u_c(k), y(k)
+    rings.u_obs[rings.obs_head] = rings.u_in[applied];
+    rings.y_obs[rings.obs_head] = y;
+    rings.obs_head += 1;
+    if rings.obs_head == rings.u_obs.len() {
+        rings.obs_head = 0;
+    }
     let mut drive = rings.u_in[rings.in_head];
     if c.disturbed {
         drive = drive.add(w);
@@ -401,6 +469,7 @@ pub struct Loop {
     n: usize,
     plant_order: usize,
     f: Vec<f64>,
+    a: Vec<f64>,
     b: Vec<f64>,
     h: Vec<f64>,
     g: Vec<f64>,
@@ -464,6 +533,7 @@ impl Loop {
             n,
             plant_order,
             f: observer_matrix(&d.a, &d.h, &d.c),
+            a: row_major(&d.a),
             b: b.to_vec(),
             h: d.h.as_slice().to_vec(),
             g: g.to_vec(),
@@ -496,6 +566,13 @@ impl Loop {
     pub(crate) fn coefs(&self, disturbed: bool, noisy: bool) -> Coefs<'_, f64> {
         Coefs {
             f: &self.f,
+            a: &self.a,
+            predict: if self.opts.predictor {
+                self.opts.observer_delay
+            } else {
+                0
+            },
+            input_delay: self.opts.input_delay,
             b: &self.b,
             h: &self.h,
             g: &self.g,
@@ -533,7 +610,7 @@ impl Loop {
             gxd: f64::NAN,
             u_obs: vec![0.0; self.opts.observer_delay + 1],
             y_obs: vec![0.0; self.opts.observer_delay + 1],
-            u_in: vec![0.0; self.opts.input_delay + 1],
+            u_in: vec![0.0; self.opts.input_delay + self.opts.computation_delay + 1],
             obs_head: 0,
             in_head: 0,
         }

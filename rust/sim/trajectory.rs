@@ -145,27 +145,32 @@ mod tests {
         let gb = d.g.dot(&d.b);
         for k in 0..steps {
             let y = p.c.dot(&x) + v[k];
+            // u(i), 0 before the start
+            let past = |us: &Vec<f64>, i: isize| if i >= 0 { us[i as usize] } else { 0.0 };
+            let (od, dc) = (o.observer_delay as isize, o.computation_delay as isize);
             if k >= 1 {
-                let j = k as isize - 1 - o.observer_delay as isize;
-                let (uo, yo) = if j >= 0 {
-                    (us[j as usize], ys[j as usize])
-                } else {
-                    (0.0, 0.0)
-                };
+                let j = k as isize - 1 - od;
+                let (uo, yo) = (past(&us, j - dc), if j >= 0 { ys[j as usize] } else { 0.0 });
                 xh = &f * &xh + &d.b * uo + &d.h * yo;
+            }
+            // the predictor: x̂ propagated over the observer delay with u_c(k-d) … u_c(k-1)
+            let mut est = xh.clone();
+            if o.predictor {
+                for j in (k as isize - od)..(k as isize) {
+                    est = &d.a * &est + &d.b * past(&us, j - dc);
+                }
             }
             let xdk = DVector::from_column_slice(&xd[k * n..(k + 1) * n]);
             let xdk1 = DVector::from_column_slice(&xd[(k + 1) * n..(k + 2) * n]);
-            let s = d.g.dot(&(&xdk - &xh));
-            let inner = (DMatrix::identity(n, n) - &d.a) * &xh + (&xdk1 - &xdk);
+            let s = d.g.dot(&(&xdk - &est));
+            let inner = (DMatrix::identity(n, n) - &d.a) * &est + (&xdk1 - &xdk);
             let mut u = (d.g.dot(&inner) + d.k * sat(s / d.phi)) / gb;
             if let Some(m) = o.u_max {
                 u = u.clamp(-m, m);
             }
             us.push(u);
             ys.push(y);
-            let j = k as isize - o.input_delay as isize;
-            let ua = if j >= 0 { us[j as usize] } else { 0.0 };
+            let ua = past(&us, k as isize - o.input_delay as isize - dc);
             x = &p.a * &x + &p.b * (ua + w[k]);
         }
         us
@@ -174,12 +179,17 @@ mod tests {
     #[test]
     fn rings_match_the_equations_with_histories() {
         let mut seed = 5u64;
-        for &(n, np, od, id, umax) in &[
-            (2, 2, 0, 0, None),
-            (3, 3, 1, 0, None),
-            (3, 5, 2, 3, None),
-            (4, 4, 0, 2, Some(0.3)),
-            (1, 3, 3, 1, None),
+        for &(n, np, od, id, cd, pred, umax) in &[
+            (2, 2, 0, 0, 0, false, None),
+            (3, 3, 1, 0, 0, false, None),
+            (3, 5, 2, 3, 0, false, None),
+            (4, 4, 0, 2, 0, false, Some(0.3)),
+            (1, 3, 3, 1, 0, false, None),
+            (3, 3, 0, 0, 2, false, None),
+            (3, 5, 2, 1, 3, false, Some(0.3)),
+            (3, 3, 2, 0, 0, true, None),
+            (2, 4, 3, 2, 1, true, Some(0.3)),
+            (4, 4, 1, 0, 4, true, None),
         ] {
             let a = DMatrix::from_fn(n, n, |_, _| 0.5 * rnd(&mut seed) / n as f64);
             let d = Design {
@@ -199,6 +209,8 @@ mod tests {
             let o = Options {
                 observer_delay: od,
                 input_delay: id,
+                computation_delay: cd,
+                predictor: pred,
                 u_max: umax,
                 divergence_bound: 1e300,
             };
@@ -223,7 +235,10 @@ mod tests {
             let want = direct(&d, &p, &o, &xd, &w, &v, &x0, &xh0);
             let err = tr.u.iter().zip(&want).fold(0.0f64, |m, (a, b)| m.max((a - b).abs()));
             let scale = want.iter().fold(1.0f64, |m, b| m.max(b.abs()));
-            assert!(err <= 1e-12 * scale, "n={n} np={np} d={od} din={id}: {err:e}");
+            assert!(
+                err <= 1e-12 * scale,
+                "n={n} np={np} d={od} din={id} dc={cd} pred={pred}: {err:e}"
+            );
         }
     }
 

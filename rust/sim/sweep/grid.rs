@@ -16,8 +16,10 @@ pub enum Values {
     Phi(Vec<f64>),
     /// Observer-input delays in samples.
     ObserverDelay(Vec<usize>),
-    /// Plant-input delays in samples.
+    /// Unseen plant-input delays in samples.
     InputDelay(Vec<usize>),
+    /// Seen plant-input (computational) delays in samples.
+    ComputationDelay(Vec<usize>),
     /// True plants, all of one order.
     Plant(Vec<Plant>),
     /// Factors multiplying the plant's input vector `B_p`.
@@ -35,7 +37,7 @@ impl Values {
         match self {
             Values::G { n, rows } => rows.len() / (*n).max(1),
             Values::K(v) | Values::Phi(v) | Values::InputGain(v) | Values::Disturbance(v) | Values::Noise(v) => v.len(),
-            Values::ObserverDelay(v) | Values::InputDelay(v) => v.len(),
+            Values::ObserverDelay(v) | Values::InputDelay(v) | Values::ComputationDelay(v) => v.len(),
             Values::Plant(v) => v.len(),
             Values::Seed(v) => v.len(),
         }
@@ -48,6 +50,7 @@ impl Values {
             Values::Phi(_) => "phi",
             Values::ObserverDelay(_) => "observer_delay",
             Values::InputDelay(_) => "input_delay",
+            Values::ComputationDelay(_) => "computation_delay",
             Values::Plant(_) => "plant",
             Values::InputGain(_) => "input_gain",
             Values::Disturbance(_) => "disturbance",
@@ -70,6 +73,7 @@ pub(super) struct Point {
     pub phi: f64,
     pub od: usize,
     pub id: usize,
+    pub cd: usize,
     pub plant: usize,
     pub gain: f64,
     pub w: f64,
@@ -166,6 +170,7 @@ impl Grid {
                     Values::Phi(v) => pt.phi = v[i],
                     Values::ObserverDelay(v) => pt.od = v[i],
                     Values::InputDelay(v) => pt.id = v[i],
+                    Values::ComputationDelay(v) => pt.cd = v[i],
                     Values::Plant(_) => pt.plant = i,
                     Values::InputGain(v) => pt.gain = v[i],
                     Values::Disturbance(v) => pt.w = v[i],
@@ -203,7 +208,7 @@ impl Values {
                     validate::boundary_layer(&axis_name("phi", i), p)?;
                 }
             }
-            Values::ObserverDelay(ds) | Values::InputDelay(ds) => {
+            Values::ObserverDelay(ds) | Values::InputDelay(ds) | Values::ComputationDelay(ds) => {
                 for (i, &dl) in ds.iter().enumerate() {
                     validate::delay(&axis_name(key, i), dl)?;
                 }

@@ -124,6 +124,7 @@ mod tests {
             options: Options {
                 observer_delay: pt.od,
                 input_delay: pt.id,
+                computation_delay: pt.cd,
                 ..base.options
             },
             disturbance: signal(&plan.w, plan.w_white, pt.w),
@@ -211,6 +212,27 @@ mod tests {
                 settled > 0,
                 "n={n}: every point diverged; the test would not check the metrics"
             );
+        }
+    }
+
+    #[test]
+    fn computation_delays_and_the_predictor_equal_simulate_bit_for_bit() {
+        let mut seed = 23u64;
+        for &(n, np, predictor) in &[(4, 4, false), (4, 4, true), (2, 4, true), (3, 5, true)] {
+            let mut base = random_base(&mut seed, n, np, 70);
+            base.options.predictor = predictor;
+            base.options.u_max = Some(2.0);
+            let gs: Vec<DVector<f64>> = (0..5).map(|_| &base.design.g * (1.0 + 0.3 * rnd(&mut seed))).collect();
+            let groups = vec![
+                vec![surfaces(&gs)],
+                vec![Values::ComputationDelay(vec![0, 3, 1])],
+                vec![Values::ObserverDelay(vec![0, 2, 4])],
+                vec![Values::InputDelay(vec![0, 1])],
+            ];
+            let plan = Plan::new(&base, groups, all()).unwrap();
+            assert_eq!(plan.shape(), &[5, 3, 3, 2]);
+            let settled = check_against_simulate(&plan, &base);
+            assert!(settled > 0, "n={n} predictor={predictor}: every point diverged");
         }
     }
 

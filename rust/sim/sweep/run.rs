@@ -46,6 +46,8 @@ impl Plan {
             n: self.n,
             np: self.np,
             f: &self.f,
+            a: &self.a,
+            predictor: self.predictor,
             b: &self.b,
             h: &self.h,
             xd: &self.xd,
@@ -87,23 +89,24 @@ impl Plan {
                 order.push(i);
             }
         }
-        order.sort_by_key(|&i| (pts[i].od, pts[i].id));
+        order.sort_by_key(|&i| (pts[i].od, pts[i].id, pts[i].cd));
         let common = self.common();
         let mut bt = Batch::new(self.n, self.np);
         let mut bout = vec![0.0; LANES * m];
         let mut bdiv = [0i64; LANES];
         let mut rest = &order[..];
         while !rest.is_empty() {
-            let (od, id) = (pts[rest[0]].od, pts[rest[0]].id);
+            let (od, id, cd) = (pts[rest[0]].od, pts[rest[0]].id, pts[rest[0]].cd);
             let same = rest
                 .iter()
                 .take(LANES)
-                .take_while(|&&i| (pts[i].od, pts[i].id) == (od, id))
+                .take_while(|&&i| (pts[i].od, pts[i].id, pts[i].cd) == (od, id, cd))
                 .count();
             let (lanes, tail) = rest.split_at(same);
             rest = tail;
             bt.observer_delay = od;
             bt.input_delay = id;
+            bt.computation_delay = cd;
             for l in 0..LANES {
                 // Unused lanes repeat the first point; their results are dropped.
                 self.fill_lane(&mut bt, l, &pts[lanes[if l < lanes.len() { l } else { 0 }]]);
