@@ -57,7 +57,7 @@ pub const NOMINAL_TOL: f64 = 1e-6;
 /// `N = n_p + n + max(d, d_in) + d`: about 0.1 s at `N = 300` and 40 s at `N = 2000` on one core, and
 /// [`delay_rhos`] computes one per delay, about `N⁴/8` in all. One call of [`stability`] is not interruptible, so
 /// the order is bounded where a call still returns in a fraction of a second (observer delays up to about 145
-/// samples on the 4-state beam). [`loop_matrix`] alone builds matrices up to [`MAX_LOOP_DELAY`] samples.
+/// samples on the 4-state beam). [`crate::loop_matrix`] alone builds matrices up to [`MAX_LOOP_DELAY`] samples.
 pub const MAX_EIGEN_ORDER: usize = 300;
 
 /// The order `n_p + n + max(d, d_in) + d` of the loop matrix without a computational delay.
@@ -123,7 +123,7 @@ pub(crate) fn check_loop_order(n: usize, np: usize, dl: &Delays) -> Result<()> {
 /// Eigenvalues, ρ and the dominant part of the loop with the given delays.
 ///
 /// # Errors
-/// Those of [`loop_matrix`], and [`Error::Parameter`] for a loop of order above [`MAX_EIGEN_ORDER`], naming the
+/// Those of [`crate::loop_matrix`], and [`Error::Parameter`] for a loop of order above [`MAX_EIGEN_ORDER`], naming the
 /// larger delay.
 pub fn stability(d: &Design, p: &Plant, observer_delay: usize, input_delay: usize) -> Result<Stability> {
     stability_for(d, p, &Delays::new(observer_delay, input_delay))
