@@ -49,7 +49,7 @@ def _rho_rows(designs: list[tuple[str, ctl.Controller, Model]]) -> list[Any]:  #
     for name, c, plant in designs:
         for kind in ("observer", "input"):
             dm = an.delay_margin(c, plant=plant, kind=kind, max_delay=max(DELAYS) + 7)
-            dom = an.stability(c, plant=plant, **{f"{kind}_delay": 1})
+            dom = an.stability(c, plant=plant, observer_delay=int(kind == "observer"), input_delay=int(kind == "input"))
             rows.append(dict(design=name, kind=kind, rho=[float(dm.rho[j]) for j in DELAYS], margin=dm.margin,
                              dominant_at_1=dom.dominant_part))
     return rows
