@@ -13,6 +13,7 @@ from obdsmc import design as _design
 from obdsmc import models
 from obdsmc import reference as _reference
 from obdsmc import sweeps as _sweeps
+from obdsmc import delay as _delay  # delay-aware design (issue 11)
 from obdsmc import _core
 from obdsmc._core import __version__
 from obdsmc.analysis import *  # noqa: F403  (the names in obdsmc.analysis.__all__)
@@ -20,6 +21,7 @@ from obdsmc.control import *  # noqa: F403  (the names in obdsmc.control.__all__
 from obdsmc.design import *  # noqa: F403  (the names in obdsmc.design.__all__)
 from obdsmc.reference import *  # noqa: F403  (the names in obdsmc.reference.__all__)
 from obdsmc.sweeps import *  # noqa: F403  (the names in obdsmc.sweeps.__all__)
+from obdsmc.delay import *  # noqa: F403  (the names in obdsmc.delay.__all__)
 
 # The exception classes, from the extension's one table (rust/python/errors.rs).
 _ERRORS = [name for name, _parent, _doc in _core.ERRORS]
@@ -43,5 +45,5 @@ if _TYPE_CHECKING:
     )
 
 __all__ = (sorted(_ERRORS + _design.__all__ + _control.__all__ + _analysis.__all__ + _sweeps.__all__
-                 + _reference.__all__)
+                 + _reference.__all__ + _delay.__all__)
            + ["__version__", "models"])

@@ -35,6 +35,7 @@ from obdsmc import design as d
 from obdsmc import models, plots
 from obdsmc.reproduce_analysis import reproduce_analysis
 from obdsmc.reproduce_sweep import reproduce_sweep
+from obdsmc.reproduce_delay import reproduce_delay
 
 if TYPE_CHECKING:
     from matplotlib.figure import Figure
@@ -707,6 +708,8 @@ def reproduce(out: str | Path = "obdsmc-results", *, echo: Callable[[str], objec
     written += reproduce_analysis(out, echo=echo)
     echo("")
     written += reproduce_sweep(out, echo=echo)
+    echo("")
+    written += reproduce_delay(out, echo=echo)  # delay placements, compensation, observer, assumptions (issue 11)
     echo("")
     for p in written:
         echo(f"wrote {p}")

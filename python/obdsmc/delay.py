@@ -1,0 +1,303 @@
+"""Designs that compensate a known delay, and the observer as a design variable.
+
+A plant-input delay of ``d`` samples (``input_delay`` or ``computation_delay`` of :func:`obdsmc.simulate`) is a
+part of the plant the thesis's designs do not see. Put it into the design model instead: the delay line is ``d``
+more states,
+
+.. code-block:: text
+
+    x_a(k) = [x(k); u(k-d); u(k-d+1); ...; u(k-1)]
+    x_a(k+1) = A_a x_a(k) + B_a u(k),     y(k) = C_a x_a(k),
+
+    A_a = [[A, B, 0, ..., 0],     B_a = [0; 0; ...; 0; 1],     C_a = [C, 0, ..., 0],
+           [0, 0, 1, ..., 0],
+           ...
+           [0, 0, 0, ..., 1],
+           [0, 0, 0, ..., 0]]
+
+(:func:`with_input_delay`). The augmented model *is* the delayed plant: a surface and an observer designed on it
+(:func:`place_g`, :func:`lqsmc`, :func:`observer_gain` on ``(A_a, B_a, C_a)``; :func:`input_delay_design`) run
+against the true plant of order ``n`` with ``input_delay = d`` (the loop allows a plant of another order; the
+observer is then fed the computed input, which is the augmented model's input), and the loop analysis
+(:func:`obdsmc.stability` with ``plant=`` the unaugmented model and ``input_delay=d``) is exact for it. The
+desired states of the augmented model are those of the undelayed model ``d`` samples late, with the desired
+inputs in the delay line (:func:`delayed_xd`): no causal loop can make the output follow the desired output
+earlier than ``d`` samples after the input that moves it.
+
+A late observer input (``observer_delay``) is compensated by the predicting observer, ``predictor=True`` of
+:func:`obdsmc.simulate` and the loop analysis.
+
+:func:`xd_lq` is the Xd-generator of :func:`obdsmc.xd_lqr` with any state weight, for instance one that also
+damps a flexible mode.
+"""
+
+from __future__ import annotations
+
+from typing import Any, cast
+
+import numpy as np
+import numpy.typing as npt
+
+from obdsmc import _validate as v
+from obdsmc import design as d
+from obdsmc._core import ParameterError, ShapeError
+from obdsmc._typing import F64
+from obdsmc.control import Controller
+from obdsmc.reference import _settling_time
+from obdsmc.system import Model, require_model
+
+__all__ = ["delayed_xd", "input_delay_design", "with_input_delay", "xd_lq"]
+
+
+def with_input_delay(model: Any, delay: int) -> Model:
+    """The model with a plant-input delay of ``delay`` samples as ``delay`` more states (module docstring).
+
+    Parameters
+    ----------
+    model : Model
+        The undelayed model, order ``n``.
+    delay : int
+        Samples of delay ``d >= 0`` (``0`` returns the model itself).
+
+    Returns
+    -------
+    Model
+        Order ``n + d``: ``x_a = [x; u(k-d); ...; u(k-1)]``, the input is the computed ``u(k)``.
+
+    Raises
+    ------
+    ParameterError
+        A negative or non-integer delay.
+
+    Examples
+    --------
+    >>> import numpy as np, obdsmc
+    >>> m = obdsmc.Model([[1.0, 0.1], [0.0, 1.0]], [0.0, 0.1], [1.0, 0.0], 0.1)
+    >>> ma = obdsmc.with_input_delay(m, 2)
+    >>> ma.n, ma.B.tolist(), ma.A[:2, 2].tolist()
+    (4, [0.0, 0.0, 0.0, 1.0], [0.0, 0.1])
+    """
+    m = require_model(model)
+    dl = v.delay(delay, "delay")
+    if dl == 0:
+        return m
+    n = m.n
+    A = np.zeros((n + dl, n + dl))
+    A[:n, :n] = m.A
+    A[:n, n] = m.B
+    for i in range(dl - 1):
+        A[n + i, n + i + 1] = 1.0
+    B = np.zeros(n + dl)
+    B[-1] = 1.0
+    C = np.concatenate([m.C, np.zeros(dl)])
+    name = f"{m.name} with a {dl}-sample input delay" if m.name else f"{dl}-sample input delay"
+    return Model(A, B, C, m.Ts, name=name)
+
+
+def delayed_xd(model: Any, xd: npt.ArrayLike, delay: int) -> F64:
+    """Desired states of :func:`with_input_delay` ``(model, delay)`` from desired states of ``model``.
+
+    Row ``k`` is ``[xd(k - d); u_d(k - d); ...; u_d(k - 1)]`` (zero before ``k = 0``), with ``u_d`` the input
+    that drives ``model`` along ``xd``: ``xd(k+1) = A xd(k) + B u_d(k)``. So the augmented model's desired
+    output is ``model``'s, ``d`` samples late, and the trajectory starts from zero as the loop does.
+
+    Parameters
+    ----------
+    model : Model
+        The undelayed model.
+    xd : array_like, shape (N + 1, n)
+        A trajectory of ``model`` (as :func:`obdsmc.xd_lqr` makes).
+    delay : int
+
+    Returns
+    -------
+    ndarray, shape (N + 1, n + d)
+
+    Raises
+    ------
+    ShapeError
+        ``xd`` not ``(N + 1, n)`` with ``N >= 1``.
+    ParameterError
+        A bad delay.
+
+    Examples
+    --------
+    >>> import numpy as np, obdsmc
+    >>> m = obdsmc.models.flexible_beam()
+    >>> xd = obdsmc.xd_lqr(m, 100)
+    >>> xa = obdsmc.delayed_xd(m, xd, 3)
+    >>> xa.shape, bool(np.array_equal(xa[3:, :4], xd[:-3]))
+    ((101, 7), True)
+    >>> bool(obdsmc.reference_residual(obdsmc.with_input_delay(m, 3), xa).max() < 1e-12)
+    True
+    """
+    m = require_model(model)
+    dl = v.delay(delay, "delay")
+    x = v.matrix(xd, "xd")
+    if x.shape[1] != m.n or x.shape[0] < 2:
+        raise ShapeError(f"xd: must have N + 1 >= 2 rows of {m.n} (the model's order), got shape {x.shape}")
+    ud = (x[1:] - x[:-1] @ m.A.T) @ m.B / float(m.B @ m.B)  # exact for a trajectory of the model
+    steps = x.shape[0] - 1
+    out = np.zeros((steps + 1, m.n + dl))
+    if dl < steps + 1:
+        out[dl:, :m.n] = x[:steps + 1 - dl]
+    for i in range(dl):
+        # column n + i holds u_d(k - d + i) for k - d + i in 0 .. N - 1
+        first = dl - i
+        if first <= steps:
+            out[first:, m.n + i] = ud[:steps + 1 - first]
+    return cast(F64, out)
+
+
+def input_delay_design(model: Any, delay: int, *, observer_poles: npt.ArrayLike, K: float, phi: float = 1.0,
+                       Q: npt.ArrayLike | None = None, poles: npt.ArrayLike | None = None,
+                       delay_weight: float = 1.0, delay_poles: float = 0.0) -> Controller:
+    """A controller for ``model`` behind a known plant-input delay: surface and observer designed on
+    :func:`with_input_delay` ``(model, delay)``.
+
+    Give exactly one of ``Q`` (an :func:`lqsmc` weight for ``model``'s states, extended by ``delay_weight`` on
+    each delay-line state: ``Q_a = blkdiag(Q, delay_weight I_d)``; ``lqsmc`` needs the last state weighted) or
+    ``poles`` (the ``n - 1`` eigenvalues of ``A_s`` for :func:`place_g`, extended by ``d`` eigenvalues at
+    ``delay_poles``). The observer has ``observer_poles`` (``n`` of them, for ``model``'s states) and ``d`` more
+    at ``delay_poles``.
+
+    Parameters
+    ----------
+    model : Model
+    delay : int
+    observer_poles : array_like, shape (n,)
+    K, phi : float
+        The sliding law's gain and boundary layer.
+    Q : array_like, shape (n, n) or (n,), optional
+        A weight matrix or its diagonal.
+    poles : array_like, shape (n - 1,), optional
+    delay_weight : float, optional
+        The weight of each delay-line state in ``Q_a`` (default 1).
+    delay_poles : float, optional
+        Where the ``d`` added surface and observer eigenvalues go (default 0, deadbeat).
+
+    Returns
+    -------
+    Controller
+        On the augmented model (order ``n + d``); simulate it with ``plant=model, input_delay=delay`` and
+        :func:`delayed_xd` desired states.
+
+    Raises
+    ------
+    ParameterError
+        Both or neither of ``Q`` and ``poles``; a bad delay or weight; the errors of the design functions.
+
+    Examples
+    --------
+    The thesis's weights on the beam hold a 5-sample input delay once the design sees it:
+
+    >>> import numpy as np, obdsmc
+    >>> m = obdsmc.models.flexible_beam()
+    >>> obs = [0.744 + 0.667j, 0.744 - 0.667j, 0.985 + 0.015j, 0.985 - 0.015j]
+    >>> ctl = obdsmc.input_delay_design(m, 5, Q=[7000.0, 250, 1, 1], observer_poles=obs, K=0.25)
+    >>> ctl.model.n, obdsmc.stability(ctl, plant=m, input_delay=5).stable
+    (9, True)
+    """
+    m = require_model(model)
+    dl = v.delay(delay, "delay")
+    ma = with_input_delay(m, dl)
+    w = v.scalar(delay_weight, "delay_weight")
+    if not w > 0:
+        raise ParameterError(f"delay_weight: must be positive, got {w}")
+    at = v.scalar(delay_poles, "delay_poles")
+    if (Q is None) == (poles is None):
+        raise ParameterError("Q, poles: give exactly one of them (an lqsmc weight or place_g eigenvalues)")
+    if Q is not None:
+        q = np.asarray(Q, dtype=float)
+        q = np.diag(q) if q.ndim == 1 else q
+        if q.shape != (m.n, m.n):
+            raise ShapeError(f"Q: must be ({m.n}, {m.n}) or its diagonal ({m.n},), got shape {np.shape(Q)}")
+        qa = np.zeros((ma.n, ma.n))
+        qa[:m.n, :m.n] = q
+        qa[m.n:, m.n:] = w * np.eye(dl)
+        G = d.lqsmc(ma.A, ma.B, qa)
+    else:
+        p = np.atleast_1d(np.asarray(poles, dtype=complex))
+        G = d.place_g(ma.A, ma.B, np.concatenate([p, np.full(dl, at)]))
+    op = np.atleast_1d(np.asarray(observer_poles, dtype=complex))
+    H = d.observer_gain(ma.A, ma.C, np.concatenate([op, np.full(dl, at)]))
+    return Controller(ma, G, H, K, phi)
+
+
+def xd_lq(model: Any, steps: int, Q: npt.ArrayLike, *, settling_time: float = 1.0, reference: float = 1.0) -> F64:
+    """Desired states from an LQ Xd-generator with the state weight ``rho C'C + Q``: :func:`obdsmc.xd_lqr`
+    (whose weight is ``rho C'C + 1e-9 rho I``) with ``Q`` added, ``rho`` found again so that the desired output
+    settles to 2 % in ``settling_time``.
+
+    A ``Q`` on the states of a flexible mode damps it in the desired trajectory too (the output weight alone
+    leaves the mode ringing: on the beam of Section 4.1, ``xd_lqr``'s modal states oscillate with an amplitude
+    of about 20 for seconds; with ``Q = diag(0, 0, 1, 1)`` they decay within a fraction of a second).
+
+    Parameters
+    ----------
+    model : Model
+    steps : int
+        ``N``; the result has ``N + 1`` rows.
+    Q : array_like, shape (n, n)
+        Symmetric positive semidefinite.
+    settling_time : float, optional
+    reference : float, optional
+        Step amplitude.
+
+    Returns
+    -------
+    ndarray, shape (steps + 1, n)
+
+    Raises
+    ------
+    ParameterError
+        A settling time no output weight in ``[1e-8, 1e14]`` reaches with this ``Q``; bad arguments.
+    ShapeError
+        ``Q`` of the wrong shape.
+
+    Examples
+    --------
+    >>> import numpy as np, obdsmc
+    >>> m = obdsmc.models.flexible_beam()
+    >>> xd = obdsmc.xd_lq(m, 500, np.diag([0.0, 0, 1, 1]))
+    >>> y = xd @ m.C
+    >>> round(float(y[-1]), 6), bool(np.abs(xd[250:, 2:]).max() < 0.01 * np.abs(obdsmc.xd_lqr(m, 500)[250:, 2:]).max())
+    (1.0, True)
+    """
+    m = require_model(model)
+    if not (v.whole(steps) and steps >= 1):
+        raise ParameterError(f"steps: must be a positive integer, got {steps!r}")
+    q = v.matrix(Q, "Q")
+    if q.shape != (m.n, m.n):
+        raise ShapeError(f"Q: must be ({m.n}, {m.n}), got shape {q.shape}")
+    ts = v.scalar(settling_time, "settling_time")
+    if not ts > 0:
+        raise ParameterError(f"settling_time: must be positive, got {ts}")
+    r = v.scalar(reference, "reference")
+    horizon = max(int(steps), int(np.ceil(4 * ts / m.Ts)) + 10)
+
+    def run(rho: float, n_steps: int) -> F64:
+        K, _, _ = d.dlqr(m.A, m.B, rho * np.outer(m.C, m.C) + 1e-9 * rho * np.eye(m.n) + q, 1.0)
+        acl = m.A - np.outer(m.B, K[0])
+        nr = r / float(m.C @ np.linalg.solve(np.eye(m.n) - acl, m.B))
+        x = np.zeros((n_steps + 1, m.n))
+        for k in range(n_steps):
+            x[k + 1] = acl @ x[k] + m.B * nr
+        return cast(F64, x)
+
+    def settle(log_rho: float) -> float:
+        return _settling_time(run(10.0**log_rho, horizon) @ m.C / r, m.Ts)
+
+    lo, hi = -8.0, 14.0
+    if not settle(hi) <= ts <= settle(lo):
+        raise ParameterError(f"settling_time: {ts} s is not reached by any output weight in [1e-8, 1e14] with this Q "
+                             f"(settling times from {settle(hi):.3g} s to {settle(lo):.3g} s)")
+    for _ in range(60):
+        mid = 0.5 * (lo + hi)
+        if settle(mid) > ts:
+            lo = mid
+        else:
+            hi = mid
+        if hi - lo < 1e-6:
+            break
+    return run(10.0**hi, int(steps))

@@ -1,0 +1,202 @@
+"""Designs that see a known delay (``obdsmc.delay``) and the delay part of ``obdsmc reproduce``.
+
+Checked three ways: the thesis's beam (Chapter 4 designs fail at one or two samples of plant-input delay, the
+same weights on the augmented model hold 1 ... 10), independent constructions (the transfer function of the
+augmented model is z^-d times the model's, computed with NumPy; the loop against the 4-state plant with
+``input_delay = d`` is the loop against the augmented model itself), and properties on random systems.
+"""
+
+from __future__ import annotations
+
+import csv
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+import obdsmc
+from obdsmc import models
+
+BEAM_OBSERVER_POLES = [0.744 + 0.667j, 0.744 - 0.667j, 0.985 + 0.015j, 0.985 - 0.015j]
+
+
+def tf(A, B, C, z):
+    return C @ np.linalg.solve(z * np.eye(A.shape[0]) - A, B)
+
+
+@settings(max_examples=40, deadline=None)
+@given(n=st.integers(1, 5), dl=st.integers(0, 6), seed=st.integers(0, 2**32 - 1))
+def test_the_augmented_model_is_z_to_the_minus_d_times_the_model(n, dl, seed):
+    rng = np.random.default_rng(seed)
+    m = obdsmc.Model(rng.standard_normal((n, n)) / np.sqrt(n), rng.standard_normal(n), rng.standard_normal(n), 0.1)
+    ma = obdsmc.with_input_delay(m, dl)
+    assert ma.n == n + dl and ma.Ts == m.Ts
+    for z in (1.7 + 0.3j, -2.1 + 1j, 3.0):
+        np.testing.assert_allclose(tf(ma.A, ma.B, ma.C, z), z ** (-dl) * tf(m.A, m.B, m.C, z), rtol=1e-9)
+    # and in the time domain: the augmented model's output is the model's, driven by u(k - d)
+    u = rng.standard_normal(30)
+    x, xa, y, ya = np.zeros(n), np.zeros(n + dl), [], []
+    for k in range(30):
+        y.append(m.C @ x)
+        ya.append(ma.C @ xa)
+        x = m.A @ x + m.B * (u[k - dl] if k >= dl else 0.0)
+        xa = ma.A @ xa + ma.B * u[k]
+    np.testing.assert_allclose(ya, y, atol=1e-9 * max(1.0, np.abs(y).max()))
+
+
+def test_delayed_xd_is_a_trajectory_of_the_augmented_model():
+    m = models.flexible_beam()
+    xd = obdsmc.xd_lqr(m, 120)
+    ud = (xd[1:] - xd[:-1] @ m.A.T) @ m.B / (m.B @ m.B)
+    for dl in (0, 1, 4):
+        xa = obdsmc.delayed_xd(m, xd, dl)
+        ma = obdsmc.with_input_delay(m, dl)
+        assert obdsmc.reference_residual(ma, xa).max() < 1e-12
+        np.testing.assert_array_equal(xa[dl:, :4], xd[:len(xd) - dl])
+        assert np.all(xa[:dl, :4] == 0) and np.all(xa[0] == 0)
+        for i in range(dl):  # the delay line holds u_d(k - d + i)
+            np.testing.assert_allclose(xa[dl - i + 5:, 4 + i], ud[5:len(xd) - (dl - i)], atol=1e-12)
+
+
+def _thesis(m, H):
+    return {
+        "manual": (obdsmc.Controller(m, obdsmc.place_g(m.A, m.B, [0.5, 0.6, 0.7]), H, 0.3, 1.0),
+                   dict(poles=[0.5, 0.6, 0.7], K=0.3)),
+        "lq_identity": (obdsmc.Controller(m, obdsmc.lqsmc(m.A, m.B, np.eye(4)), H, 0.25, 1.0),
+                        dict(Q=np.eye(4), K=0.25)),
+        "lq_diag": (obdsmc.Controller(m, obdsmc.lqsmc(m.A, m.B, np.diag([7000.0, 250, 1, 1])), H, 0.25, 1.0),
+                    dict(Q=[7000.0, 250, 1, 1], K=0.25)),
+    }
+
+
+@pytest.mark.parametrize("key", ["manual", "lq_identity", "lq_diag"])
+def test_on_the_beam_the_compensated_designs_hold_every_delay_where_the_thesis_designs_fail(key):
+    m = models.flexible_beam()
+    H = obdsmc.observer_gain(m.A, m.C, BEAM_OBSERVER_POLES)
+    thesis, kw = _thesis(m, H)[key]
+    # the thesis's design fails at one or two samples of plant-input delay, seen or unseen
+    first = min(dl for dl in (1, 2) if not (obdsmc.stability(thesis, input_delay=dl).stable
+                                             and obdsmc.stability(thesis, computation_delay=dl).stable))
+    assert first <= 2
+    xd = obdsmc.xd_lqr(m, 500)
+    for dl in range(1, 11):
+        c = obdsmc.input_delay_design(m, dl, observer_poles=BEAM_OBSERVER_POLES, **kw)
+        s = obdsmc.stability(c, plant=m, input_delay=dl)
+        assert s.rho < 1
+        xa = obdsmc.delayed_xd(m, xd, dl)
+        exact = obdsmc.simulate(c, xa, plant=m, input_delay=dl)
+        assert np.abs(exact.y - exact.y_desired).max() < 1e-6  # the delayed desired output, to round-off
+        tr = obdsmc.simulate(c, xa, plant=m, input_delay=dl, x0=[0.05, 0, 0, 0])
+        assert not tr.diverged  # bounded with 5 cm the observer does not know (slowly: the observer is slow)
+
+
+def test_the_true_delayed_plant_is_the_augmented_model():
+    """The compensated controller against the 4-state beam with ``input_delay = d`` runs the same loop as against
+    its own augmented design model: same signals (to rounding) and the same loop spectrum."""
+    m = models.flexible_beam()
+    xd = obdsmc.xd_lqr(m, 300)
+    for dl, kw in ((1, dict(Q=[7000.0, 250, 1, 1], K=0.25)), (4, dict(poles=[0.5, 0.6, 0.7], K=0.3))):
+        c = obdsmc.input_delay_design(m, dl, observer_poles=BEAM_OBSERVER_POLES, **kw)
+        xa = obdsmc.delayed_xd(m, xd, dl)
+        x0 = np.array([0.05, 0.01, 0, 0])
+        t1 = obdsmc.simulate(c, xa, plant=m, input_delay=dl, x0=x0)
+        t2 = obdsmc.simulate(c, xa, x0=np.concatenate([x0, np.zeros(dl)]))
+        np.testing.assert_allclose(t1.u, t2.u, rtol=0, atol=1e-8 * np.abs(t2.u).max())
+        np.testing.assert_allclose(t1.y, t2.y, rtol=0, atol=1e-8 * np.abs(t2.y).max())
+        e1 = obdsmc.stability(c, plant=m, input_delay=dl).eigenvalues
+        e2 = obdsmc.stability(c).eigenvalues
+        # the deadbeat poles at 0 form Jordan blocks, computed only to about eps^(1/block); compare the others
+        e1 = e1[np.abs(e1) > 0.05]
+        e2 = e2[np.abs(e2) > 0.05]
+        assert len(e1) == len(e2)
+        assert all(np.min(np.abs(e2 - z)) < 1e-6 for z in e1)
+
+
+def test_the_augmented_surface_places_the_given_poles():
+    m = models.flexible_beam()
+    c = obdsmc.input_delay_design(m, 3, poles=[0.5, 0.6, 0.7], observer_poles=BEAM_OBSERVER_POLES, K=0.3,
+                                  delay_poles=0.2)
+    # a triple eigenvalue is computed only to about eps^(1/3): compare characteristic polynomials
+    np.testing.assert_allclose(np.poly(c.equivalent_matrix()), np.poly([0.2, 0.2, 0.2, 0.5, 0.6, 0.7, 0.7]),
+                               atol=1e-9)
+    F = c.model.A - np.outer(c.H, c.model.C)
+    np.testing.assert_allclose(np.poly(F), np.real(np.poly(BEAM_OBSERVER_POLES + [0.2, 0.2, 0.2])), atol=1e-9)
+
+
+def test_random_systems_the_compensated_loop_matches_the_augmented_one():
+    rng = np.random.default_rng(44)
+    for n in (2, 3, 4):
+        for dl in (1, 3):
+            m = obdsmc.Model(0.9 * rng.standard_normal((n, n)) / np.sqrt(n), rng.standard_normal(n),
+                             rng.standard_normal(n), 0.1)
+            c = obdsmc.input_delay_design(m, dl, Q=np.ones(n), observer_poles=np.linspace(0.1, 0.5, n), K=0.2)
+            r1 = obdsmc.stability(c, plant=m, input_delay=dl).rho
+            r2 = obdsmc.stability(c).rho
+            assert r1 == pytest.approx(r2, rel=1e-7)
+            # the compensated loop has the nominal spectrum: A_eq and the observer (Theorem 1 on the augmented model)
+            want = max(np.abs(np.linalg.eigvals(c.equivalent_matrix())).max(),
+                       np.abs(c.observer_eigenvalues()).max())
+            assert r1 == pytest.approx(want, rel=1e-6)
+
+
+def test_input_delay_design_argument_errors():
+    m = models.flexible_beam()
+    with pytest.raises(obdsmc.ParameterError, match="Q, poles"):
+        obdsmc.input_delay_design(m, 1, observer_poles=BEAM_OBSERVER_POLES, K=0.25)
+    with pytest.raises(obdsmc.ParameterError, match="Q, poles"):
+        obdsmc.input_delay_design(m, 1, Q=np.eye(4), poles=[0.5, 0.6, 0.7], observer_poles=BEAM_OBSERVER_POLES,
+                                  K=0.25)
+    with pytest.raises(obdsmc.ShapeError, match="Q"):
+        obdsmc.input_delay_design(m, 1, Q=np.eye(3), observer_poles=BEAM_OBSERVER_POLES, K=0.25)
+    with pytest.raises(obdsmc.ParameterError, match="delay"):
+        obdsmc.with_input_delay(m, -1)
+    with pytest.raises(obdsmc.ParameterError, match="delay_weight"):
+        obdsmc.input_delay_design(m, 1, Q=np.eye(4), observer_poles=BEAM_OBSERVER_POLES, K=0.25, delay_weight=0)
+    with pytest.raises(obdsmc.ShapeError, match="xd"):
+        obdsmc.delayed_xd(m, np.zeros((5, 3)), 1)
+
+
+def test_xd_lq_without_a_weight_is_xd_lqr_and_with_one_damps_the_mode():
+    m = models.flexible_beam()
+    base = obdsmc.xd_lqr(m, 400)
+    np.testing.assert_allclose(obdsmc.xd_lq(m, 400, np.zeros((4, 4))), base, atol=1e-9 * np.abs(base).max())
+    damped = obdsmc.xd_lq(m, 400, np.diag([0.0, 0, 1, 1]))
+    y = damped @ m.C
+    settled = (np.flatnonzero(np.abs(y - 1) > 0.02)[-1] + 1) * m.Ts
+    assert settled == pytest.approx(1.0, abs=0.021)
+    assert np.abs(damped[200:, 2:]).max() < 1e-3 * np.abs(base[200:, 2:]).max()
+    assert obdsmc.reference_residual(m, damped).max() < 1e-12
+    with pytest.raises(obdsmc.ShapeError, match="Q"):
+        obdsmc.xd_lq(m, 10, np.eye(3))
+
+
+def test_reproduce_delay_writes_its_tables(tmp_path):
+    from obdsmc.reproduce_delay import reproduce_delay
+
+    (tmp_path / "results.md").write_text("# results\n", encoding="utf-8")
+    written = reproduce_delay(tmp_path, echo=lambda s: None)
+    names = {p.name for p in written}
+    assert names == {"delay.md", "delay.csv", "fig_delay_design.png", "fig_observer_cost.png"}
+    text = (tmp_path / "delay.md").read_text(encoding="utf-8")
+    for opt in ("observer_delay", "input_delay", "computation_delay"):
+        assert f"`{opt}`" in text
+    res = (tmp_path / "results.md").read_text(encoding="utf-8")
+    assert res.startswith("# results\n")
+    for heading in ("An initial estimation error", "Which manual poles", "two readings of the printed Φ[1,3]",
+                    "The Xd-generator and the flexible mode"):
+        assert heading in res
+    with (tmp_path / "delay.csv").open(encoding="utf-8", newline="") as f:
+        rows = list(csv.DictReader(f))
+    # sampled rows are what the analysis computes now
+    m = models.flexible_beam()
+    H = obdsmc.observer_gain(m.A, m.C, BEAM_OBSERVER_POLES)
+    thesis = _thesis(m, H)
+    checked = 0
+    for r in rows:
+        if r["study"] == "placement":
+            c = thesis[r["design"]][0]
+            want = obdsmc.stability(c, **{r["placement"]: int(r["delay"])}).rho
+            assert float(r["rho"]) == pytest.approx(want, rel=1e-9)
+            checked += 1
+    assert checked == 18
