@@ -200,3 +200,47 @@ def test_reproduce_delay_writes_its_tables(tmp_path):
             assert float(r["rho"]) == pytest.approx(want, rel=1e-9)
             checked += 1
     assert checked == 18
+
+
+def test_robust_with_observers_is_the_best_of_its_searches():
+    m = models.flexible_beam()
+    sets = [BEAM_OBSERVER_POLES, [0.9, 0.92, 0.94, 0.96], [0.5, 0.6, 0.7, 0.8]]
+    kw = dict(input_delay=2, samples=100, rounds=2, seed=4)
+    best, i, every = obdsmc.robust_with_observers(m, sets, search=kw)
+    alone = [obdsmc.robust_lqsmc(m, obdsmc.observer_gain(m.A, m.C, p), **kw).rho for p in sets]
+    assert [r.rho for r in every] == alone
+    assert best.rho == min(alone) and i == alone.index(min(alone))
+    np.testing.assert_allclose(np.sort_complex(best.controller.observer_eigenvalues()),
+                               np.sort_complex(np.array(sets[i], dtype=complex)), atol=1e-6)
+    with pytest.raises(obdsmc.ParameterError, match="family"):
+        obdsmc.robust_with_observers(m, sets, family="kalman")
+    with pytest.raises(obdsmc.ParameterError, match="observer_poles"):
+        obdsmc.robust_with_observers(m, [])
+
+
+def _nonzero_spectrum(s):
+    ev = s.eigenvalues
+    return ev[np.abs(ev) > 1e-3]  # zero eigenvalues form Jordan blocks, computed to about eps^(1/block)
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_on_an_exact_model_late_observer_data_and_a_seen_input_delay_share_the_spectrum(seed):
+    """The delay.md sentence: both loops have eig(A - HC) plus the estimate's own loop with u(k - d), whatever H."""
+    rng = np.random.default_rng(seed)
+    n, dl = 2 + seed % 3, 1 + seed % 3
+    m = obdsmc.Model(0.9 * rng.standard_normal((n, n)) / np.sqrt(n), rng.standard_normal(n),
+                     rng.standard_normal(n), 0.1)
+    G = obdsmc.lqsmc(m.A, m.B, np.eye(n))
+    spectra = []
+    for poles in (np.linspace(0.1, 0.5, n), np.linspace(-0.6, 0.2, n)):
+        c = obdsmc.Controller(m, G, obdsmc.observer_gain(m.A, m.C, poles), 0.3, 1.0)
+        late = _nonzero_spectrum(obdsmc.stability(c, observer_delay=dl))
+        seen = _nonzero_spectrum(obdsmc.stability(c, computation_delay=dl))
+        assert len(late) == len(seen)
+        assert all(np.min(np.abs(seen - z)) < 1e-6 for z in late)
+        F = np.linalg.eigvals(m.A - np.outer(c.H, m.C))
+        assert all(np.min(np.abs(late - z)) < 1e-6 for z in F[np.abs(F) > 1e-3])
+        spectra.append(np.array([z for z in late if np.min(np.abs(F - z)) > 1e-6]))
+    # the part outside eig(A - HC) does not depend on the observer
+    a, b = spectra
+    assert len(a) == len(b) and all(np.min(np.abs(b - z)) < 1e-6 for z in a)

@@ -27,13 +27,16 @@ earlier than ``d`` samples after the input that moves it.
 A late observer input (``observer_delay``) is compensated by the predicting observer, ``predictor=True`` of
 :func:`obdsmc.simulate` and the loop analysis.
 
+:func:`robust_with_observers` makes the observer a design variable of the robust search: the surface search of
+:func:`obdsmc.robust_lqsmc` / :func:`obdsmc.robust_place_g` for each of several observers, the best kept.
+
 :func:`xd_lq` is the Xd-generator of :func:`obdsmc.xd_lqr` with any state weight, for instance one that also
 damps a flexible mode.
 """
 
 from __future__ import annotations
 
-from typing import Any, cast
+from typing import Any, Callable, cast
 
 import numpy as np
 import numpy.typing as npt
@@ -42,11 +45,12 @@ from obdsmc import _validate as v
 from obdsmc import design as d
 from obdsmc._core import ParameterError, ShapeError
 from obdsmc._typing import F64
+from obdsmc import analysis as an
 from obdsmc.control import Controller
 from obdsmc.reference import _settling_time
 from obdsmc.system import Model, require_model
 
-__all__ = ["delayed_xd", "input_delay_design", "with_input_delay", "xd_lq"]
+__all__ = ["delayed_xd", "input_delay_design", "robust_with_observers", "with_input_delay", "xd_lq"]
 
 
 def with_input_delay(model: Any, delay: int) -> Model:
@@ -301,3 +305,57 @@ def xd_lq(model: Any, steps: int, Q: npt.ArrayLike, *, settling_time: float = 1.
         if hi - lo < 1e-6:
             break
     return run(10.0**hi, int(steps))
+
+
+def robust_with_observers(model: Any, observer_poles: Any, *, family: str = "lqsmc",
+                          search: dict[str, Any] | None = None) -> tuple[an.RobustDesign, int, list[an.RobustDesign]]:
+    """The joint search over observers and surfaces: :func:`obdsmc.robust_lqsmc` (or ``robust_place_g``) with
+    each observer of ``observer_poles`` (gains by :func:`observer_gain`), the smallest ``rho`` kept (ties: the
+    first).
+
+    Parameters
+    ----------
+    model : Model
+    observer_poles : sequence of array_like, each shape (n,)
+        The candidate observers' eigenvalues.
+    family : {"lqsmc", "place_g"}, optional
+    search : dict, optional
+        The keywords of the surface search (delays, ``plant``, ``phi``, ``xd``, ranges, ``samples``,
+        ``rounds``, ``seed``); every observer is searched with the same ones.
+
+    Returns
+    -------
+    best : RobustDesign
+    index : int
+        Which observer it has.
+    all : list of RobustDesign
+        One per observer, in order.
+
+    Raises
+    ------
+    ParameterError
+        An unknown family, no observer; the errors of the searches and of :func:`observer_gain`.
+
+    Examples
+    --------
+    >>> import obdsmc
+    >>> m = obdsmc.models.flexible_beam()
+    >>> sets = [[0.744 + 0.667j, 0.744 - 0.667j, 0.985 + 0.015j, 0.985 - 0.015j], [0.9, 0.92, 0.94, 0.96]]
+    >>> kw = dict(observer_delay=2, samples=200, rounds=2, seed=1)
+    >>> best, i, every = obdsmc.robust_with_observers(m, sets, search=kw)
+    >>> i, best.stable, best.rho <= min(r.rho for r in every)
+    (1, True, True)
+    """
+    m = require_model(model)
+    fns: dict[str, Callable[..., an.RobustDesign]] = {"lqsmc": an.robust_lqsmc, "place_g": an.robust_place_g}
+    fn = fns.get(family) if isinstance(family, str) else None
+    if fn is None:
+        raise ParameterError(f"family: must be 'lqsmc' or 'place_g', got {family!r}")
+    sets = list(observer_poles)
+    if not sets:
+        raise ParameterError("observer_poles: give at least one set of observer eigenvalues")
+    if search is not None and not isinstance(search, dict):
+        raise ParameterError(f"search: must be a dict of keyword arguments, got {type(search).__name__}")
+    results = [fn(m, d.observer_gain(m.A, m.C, p), **(search or {})) for p in sets]
+    best = min(range(len(results)), key=lambda i: (results[i].rho, i))
+    return results[best], best, results

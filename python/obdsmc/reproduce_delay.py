@@ -23,7 +23,7 @@ from obdsmc import control as ctl
 from obdsmc import design as d
 from obdsmc import models
 from obdsmc import plots
-from obdsmc.delay import delayed_xd, input_delay_design, xd_lq
+from obdsmc.delay import delayed_xd, input_delay_design, robust_with_observers, xd_lq
 from obdsmc.system import Model
 
 if TYPE_CHECKING:
@@ -278,9 +278,9 @@ def observer_study(m: Model, xd: np.ndarray, csv_rows: list[list[Any]]) -> tuple
           "Every observer pole moved to the modulus r at its angle (the first row is the 4.2.1 observer, "
           "|λ| = 0.9992, 0.9851). For each design: ρ without delay, the delay margins of the three placements "
           f"(scanned to 10), and the ISE of a {STEPS}-sample run with {X0_ERROR * 100:g} cm of unknown initial "
-          "position, without delay. Then a joint search: for each observer, the `robust_lqsmc` search (300 samples "
-          "× 3 rounds, seed 1) for the surface of smallest ρ with 3 samples of late observer data and with 3 "
-          "samples of unseen input delay.", "",
+          "position, without delay. Then the joint search `robust_with_observers`: for each observer of the table "
+          "and two real sets, the `robust_lqsmc` surface search (300 samples × 3 rounds, seed 1) for the smallest "
+          "ρ under each delay.", "",
           "| observer | design | ρ (no delay) | margin late / unseen / seen | ISE, 5 cm error |",
           "|---|---|---:|---|---:|"]
     data: dict[str, Any] = {"radii": [], "ise": {}, "rho": {}}
@@ -299,18 +299,23 @@ def observer_study(m: Model, xd: np.ndarray, csv_rows: list[list[Any]]) -> tuple
             data["rho"].setdefault(ds.key, []).append(rho)
             md.append(f"| {label} | {ds.label} | {rho:.4f} | {margins} | {_g(ise)} |")
             csv_rows.append(["observer", ds.key, "", "", label, f"{rho:.10g}", ise, ""])
-    md += ["", "| observer | best ρ, 3 samples late observer data | best ρ, 3 samples unseen input delay |",
-           "|---|---:|---:|"]
-    joint = []
-    for radius in OBSERVER_RADII:
-        H = d.observer_gain(m.A, m.C, _observer_poles(radius))
-        r_obs = an.robust_lqsmc(m, H, observer_delay=3, samples=300, rounds=3, seed=1)
-        r_in = an.robust_lqsmc(m, H, input_delay=3, samples=300, rounds=3, seed=1)
-        label = "thesis" if radius is None else f"r = {radius:g}"
-        joint.append((label, r_obs.rho, r_in.rho))
-        md.append(f"| {label} | {r_obs.rho:.4f} | {r_in.rho:.4f} |")
-        csv_rows.append(["joint_search", "robust_lqsmc", "observer_delay", 3, label, f"{r_obs.rho:.10g}", "", ""])
-        csv_rows.append(["joint_search", "robust_lqsmc", "input_delay", 3, label, f"{r_in.rho:.10g}", "", ""])
+    joint_sets = [(("thesis" if r is None else f"r = {r:g}"), _observer_poles(r)) for r in OBSERVER_RADII]
+    joint_sets += [("real [0.9, 0.92, 0.94, 0.96]", [0.9, 0.92, 0.94, 0.96]),
+                   ("real [0.5, 0.6, 0.7, 0.8]", [0.5, 0.6, 0.7, 0.8])]
+    cases = [("observer_delay", 2), ("observer_delay", 3), ("input_delay", 3), ("computation_delay", 3)]
+    names = {opt: name for opt, name, _ in PLACEMENTS}
+    md += ["", "| observer | " + " | ".join(f"best ρ, {dl} samples {names[opt]}" for opt, dl in cases) + " |",
+           "|---|" + "---:|" * len(cases)]
+    best_rho = np.zeros((len(joint_sets), len(cases)))
+    for j, (opt, dl) in enumerate(cases):
+        _, _, every = robust_with_observers(m, [p for _, p in joint_sets],
+                                            search=dict(samples=300, rounds=3, seed=1, **_at(opt, dl)))
+        best_rho[:, j] = [r.rho for r in every]
+    for i, (label, _) in enumerate(joint_sets):
+        md.append(f"| {label} | " + " | ".join(f"{x:.4f}" for x in best_rho[i]) + " |")
+        for j, (opt, dl) in enumerate(cases):
+            csv_rows.append(["joint_search", "robust_lqsmc", opt, dl, label, f"{best_rho[i, j]:.10g}", "", ""])
+    joint = [(label, best_rho[i]) for i, (label, _) in enumerate(joint_sets)]
     md.append("")
     th = {ds.key: (data["rho"][ds.key][0], data["ise"][ds.key][0]) for ds in _designs(m)}
     best_i = {ds.key: int(np.argmin(data["ise"][ds.key])) for ds in _designs(m)}
@@ -325,12 +330,16 @@ def observer_study(m: Model, xd: np.ndarray, csv_rows: list[list[Any]]) -> tuple
         md.append(f"- {ds.label}: with the thesis's observer ρ = {th[ds.key][0]:.4f} (the observer's slow pair), "
                   f"down to {rho_best:.4f} with a faster one; the 5 cm run's ISE is {_g(th[ds.key][1])} with the "
                   f"thesis's observer and {ise_text}.")
-    stable_obs = [lab for lab, r, _ in joint if r < 1]
-    stable_in = [lab for lab, _, r in joint if r < 1]
-    md.append(f"- The joint search finds a stable loop with 3 samples of late observer data for: "
-              f"{', '.join(stable_obs) if stable_obs else 'no observer of the table'}; with 3 samples of unseen "
-              f"input delay for: {', '.join(stable_in) if stable_in else 'no observer of the table'} (the thesis's "
-              f"observer: best ρ = {joint[0][1]:.4f} and {joint[0][2]:.4f}).")
+    for j, (opt, dl) in enumerate(cases):
+        col = best_rho[:, j]
+        stable = [lab for lab, row in joint if row[j] < 1]
+        spread = float(col.max() - col.min())
+        md.append(f"- {dl} samples of {names[opt]}: the joint search (observer × surface) finds a stable loop "
+                  f"for {'; '.join(stable) if stable else 'no observer of the table'}; best ρ {col.min():.4f} "
+                  f"(thesis's observer: {col[0]:.4f})"
+                  + (f"; it does not depend on the observer (spread {spread:.1e}): on this exact model the loop's "
+                     "spectrum is eig(A − HC) and that of the estimate's own delayed loop, which H does not enter; "
+                     "a better observer cannot help there, the predictor or a design that sees the delay can (above)." if spread < 1e-6 else "."))
     data["joint"] = joint
     return md, data
 
