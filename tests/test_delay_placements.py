@@ -327,3 +327,44 @@ def test_bad_predictor_is_named():
 def test_delay_margin_bad_kind_lists_the_three():
     with pytest.raises(obdsmc.ParameterError, match="'computation'"):
         obdsmc.delay_margin(BEAM["manual"], kind="plant")  # type: ignore[arg-type]
+
+
+CONFIG = """
+[model]
+builtin = "flexible_beam"
+[design]
+poles = [0.5, 0.6, 0.7]
+K = 0.3
+phi = 1.0
+[observer]
+poles = ["0.744+0.667j", "0.744-0.667j", "0.985+0.015j", "0.985-0.015j"]
+[simulation]
+steps = 60
+observer_delay = 2
+computation_delay = 1
+predictor = PRED
+[grid]
+computation_delay = [0, 1, 2]
+"""
+
+
+def test_the_command_line_passes_the_placements_and_the_predictor(tmp_path):
+    import csv
+
+    from obdsmc.cli import ConfigError, load_config, main
+
+    cfg = tmp_path / "c.toml"
+    cfg.write_text(CONFIG.replace("PRED", "true"), encoding="utf-8")
+    built = load_config(cfg)
+    assert built["sim"]["computation_delay"] == 1 and built["sim"]["predictor"] is True
+    assert main(["sweep", str(cfg), "--out", str(tmp_path)]) == 0
+    with (tmp_path / "c-sweep.csv").open(encoding="utf-8", newline="") as f:
+        rows = list(csv.DictReader(f))
+    assert [r["computation_delay"] for r in rows] == ["0", "1", "2"]
+    sim = {k: v for k, v in built["sim"].items() if k != "computation_delay"}
+    for r in rows:
+        tr = obdsmc.simulate(built["controller"], built["xd"], computation_delay=int(r["computation_delay"]), **sim)
+        assert float(r["ise"]) == obdsmc.metrics(tr, "ise")["ise"]
+    cfg.write_text(CONFIG.replace("PRED", "1"), encoding="utf-8")
+    with pytest.raises(ConfigError, match="predictor"):
+        load_config(cfg)

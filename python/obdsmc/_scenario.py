@@ -27,7 +27,8 @@ if TYPE_CHECKING:
 
 def build(model: Model, *, H: Any, G: Any, K: Any, phi: Any, xd: Any = None, require_xd: bool = True,
           plant: Any = None, plant_order: int | None = None, observer_delay: Any = 0,
-          input_delay: Any = 0, computation_delay: Any = 0, predictor: Any = False, x0: Any = None, xh0: Any = None, disturbance: Any = None, noise: Any = None,
+          input_delay: Any = 0, computation_delay: Any = 0, predictor: Any = False, x0: Any = None,
+          xh0: Any = None, disturbance: Any = None, noise: Any = None,
           u_max: Any = None, seed: Any = 0, divergence_bound: Any = 1e6) -> Scenario:
     """The scenario of one run on the design ``(model, G, H, K, phi)``.
 

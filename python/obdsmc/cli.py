@@ -60,7 +60,9 @@ or a continuous model, discretised at Ts with a zero-order hold (obdsmc.c2d), in
 
     steps = 250             # samples (required)
     observer_delay = 1      # samples of delay at the observer input (default 0)
-    input_delay = 0         # samples of delay at the plant input (default 0)
+    input_delay = 0         # samples of unseen delay at the plant input: the observer gets the computed u (default 0)
+    computation_delay = 0   # samples of seen delay at the plant input: the observer gets the applied u (default 0)
+    predictor = false       # the law sees the estimate propagated over observer_delay (default false)
     settling_time = 1.0     # Xd-generator: 2 % settling time of the desired output, s (default 1)
     rho = 100.0             # ... or its LQ output weight directly (instead of settling_time)
     reference = 1.0         # step amplitude (default 1)
@@ -81,7 +83,7 @@ or a continuous model, discretised at Ts with a zero-order hold (obdsmc.c2d), in
     K = [0.1, 0.25, 0.5]                # sliding gains
     phi = [0.5, 1.0, 2.0]               # boundary layers
     Q_diag = [[1, 1, 1, 1], [7000, 250, 1, 1]]   # lqsmc weights (diagonals); or Q = [[[...]]], poles = [[...]], G
-    observer_delay = [0, 1, 2]          # also input_delay
+    observer_delay = [0, 1, 2]          # also input_delay, computation_delay
     input_gain = [0.8, 1.0, 1.2]        # factors of the plant's B
     disturbance = [0.0, 0.1]            # white-noise standard deviations (then leave [simulation] disturbance out)
     noise = [0.0, 0.01]                 # likewise for the measurement noise
@@ -152,8 +154,17 @@ _BUILTINS = {
 _DESIGN_SURFACES = ("poles", "Q", "Q_diag", "G")
 _DESIGN_KEYS = set(_DESIGN_SURFACES) | {"K", "phi"}
 _OBSERVER_KEYS = {"poles", "H"}
-_SIM_KEYS = {"steps", "observer_delay", "input_delay", "settling_time", "rho", "reference", "x0", "xh0", "u_max",
+_SIM_KEYS = {"steps", "observer_delay", "input_delay", "computation_delay", "predictor",
+             "settling_time", "rho", "reference", "x0", "xh0", "u_max",
              "disturbance", "noise", "seed", "divergence_bound"}
+
+
+def _flag(table: dict[str, Any], key: str, where: str) -> bool:
+    """A boolean key of a table (``false`` when absent)."""
+    v = table.get(key, False)
+    if not isinstance(v, bool):
+        raise ConfigError(_where(where, key), f"must be true or false, got {_type_name(v)}")
+    return v
 
 
 def _where(table: str, key: str | None = None) -> str:
@@ -443,6 +454,8 @@ def load_config(path: str | os.PathLike[str]) -> dict[str, Any]:
         "plant": plant,
         "observer_delay": _number(sim, "observer_delay", "simulation", default=0, integer=True, minimum=0),
         "input_delay": _number(sim, "input_delay", "simulation", default=0, integer=True, minimum=0),
+        "computation_delay": _number(sim, "computation_delay", "simulation", default=0, integer=True, minimum=0),
+        "predictor": _flag(sim, "predictor", "simulation"),
         "u_max": _number(sim, "u_max", "simulation", minimum=0, strict=True),
         "disturbance": _number(sim, "disturbance", "simulation", minimum=0),
         "noise": _number(sim, "noise", "simulation", minimum=0),
@@ -459,7 +472,8 @@ def load_config(path: str | os.PathLike[str]) -> dict[str, Any]:
     return {"model": model, "plant": plant, "controller": controller, "xd": xd, "sim": kw, "grid": grid}
 
 
-_GRID_KEYS = {"G", "Q", "Q_diag", "poles", "K", "phi", "observer_delay", "input_delay", "input_gain", "disturbance",
+_GRID_KEYS = {"G", "Q", "Q_diag", "poles", "K", "phi", "observer_delay", "input_delay", "computation_delay",
+              "input_gain", "disturbance",
               "noise", "seed", "zip", "metrics"}
 
 
@@ -548,7 +562,8 @@ def run_sweep_config(config: str | os.PathLike[str], out: str | os.PathLike[str]
 
 #: Arguments of obdsmc.simulate / obdsmc.sweep that come from keys of [simulation]: a library error naming one is
 #: reported on its key.
-_SIM_ARGUMENTS = {k: _where("simulation", k) for k in ("observer_delay", "input_delay", "x0", "xh0", "u_max",
+_SIM_ARGUMENTS = {k: _where("simulation", k) for k in ("observer_delay", "input_delay", "computation_delay",
+                                                       "predictor", "x0", "xh0", "u_max",
                                                        "disturbance", "noise", "seed", "divergence_bound")}
 
 
