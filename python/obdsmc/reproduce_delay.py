@@ -174,11 +174,12 @@ def compensation_study(m: Model, H: np.ndarray, xd: np.ndarray, csv_rows: list[l
           "states are the thesis's xd d samples late (`obdsmc.delayed_xd`): no causal loop can do better. "
           f"Runs of {STEPS} samples start with {X0_ERROR * 100:g} cm of position error the observer does not know "
           "(x0 = [0.05, 0, 0, 0], x̂0 = 0). ISE is Σ (y − r_d)² with r_d(k) = C xd(k − d) for every design (the "
-          "delayed desired output); effort is Σ u².", "",
+          "delayed desired output); effort is Σ u². A run is bounded when its states stay below the divergence "
+          "bound (1e6): bounded is not the same as small (see the ISE).", "",
           "| d | design | uncompensated ρ (unseen / seen) | runs (unseen / seen) | compensated ρ | compensated run | "
           "ISE unseen / seen / compensated | effort unseen / seen / compensated |",
           "|---:|---|---|---|---:|---|---|---|"]
-    fails: dict[str, int | None] = {}
+    fails: dict[str, int | None] = {}  # "<design> unseen" / "<design> seen": the first unstable d
     for ds in _designs(m):
         c = ctl.Controller(m, ds.G, H, ds.K, 1.0)
         rows_rho: list[tuple[float, float, float]] = []
@@ -205,15 +206,18 @@ def compensation_study(m: Model, H: np.ndarray, xd: np.ndarray, csv_rows: list[l
                              tc.diverged])
         data["rho"][ds.key] = np.array(rows_rho)
         data["ise"][ds.key] = np.array(rows_ise)
-        first = [dl for dl, r in zip(DELAYS, rows_rho) if not max(r[0], r[1]) < 1]
-        fails[ds.key] = first[0] if first else None
+        for j, reading in ((0, "unseen"), (1, "seen")):
+            bad = [dl for dl, r in zip(DELAYS, rows_rho) if not r[j] < 1]
+            fails[f"{ds.key} {reading}"] = bad[0] if bad else None
     md.append("")
     for ds in _designs(m):
         rr, ii = data["rho"][ds.key], data["ise"][ds.key]
         comp_ok = bool(np.all(rr[:, 2] < 1) and np.all(np.isfinite(ii[:, 2])))
-        fd = fails[ds.key]
-        unc = (f"the loop is unstable (ρ ≥ 1) under one of the two readings from d = {fd}" if fd is not None
-               else "stable for every d here")
+        def first(reading: str) -> str:
+            fd = fails[f"{ds.key} {reading}"]
+            return f"unstable (ρ ≥ 1) from d = {fd}" if fd is not None else "stable for every d here"
+
+        unc = f"with the delay unseen {first('unseen')}, seen {first('seen')}"
         md.append(f"- {ds.label}: uncompensated, {unc}; compensated, "
                   + (f"ρ < 1 (largest {rr[:, 2].max():.4f}) and the run bounded for every d = 1 … {DELAYS[-1]}"
                      if comp_ok else "not stable for every d")
