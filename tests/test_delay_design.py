@@ -244,3 +244,18 @@ def test_on_an_exact_model_late_observer_data_and_a_seen_input_delay_share_the_s
     # the part outside eig(A - HC) does not depend on the observer
     a, b = spectra
     assert len(a) == len(b) and all(np.min(np.abs(b - z)) < 1e-6 for z in a)
+
+
+def test_both_readings_of_the_printed_phi13():
+    ocr = models.flexible_beam(printed=True)
+    four = models.flexible_beam(printed=True, reading="four-decimals")
+    assert ocr.A[1, 3] == 0.00005 and four.A[1, 3] == 0.0005
+    diff = four.A - ocr.A
+    diff[1, 3] = 0
+    assert not diff.any()
+    # the four-decimal reading is the exact entry rounded like the others
+    assert round(models.flexible_beam().A[1, 3], 4) == 0.0005
+    with pytest.raises(obdsmc.ParameterError, match="reading"):
+        models.flexible_beam(reading="four-decimals")
+    with pytest.raises(obdsmc.ParameterError, match="reading"):
+        models.flexible_beam(printed=True, reading="five")

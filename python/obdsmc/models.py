@@ -126,7 +126,7 @@ def reduced_beam_matrices() -> tuple[F64, F64, F64]:
 
 
 def flexible_beam(Ts: float = 0.02, *, damping: Literal["printed", "physical"] = "printed", printed: bool = False,
-                  **parameters: float) -> Model:
+                  reading: Literal["ocr", "four-decimals"] = "ocr", **parameters: float) -> Model:
     """The Section 4.1 beam as a discrete :class:`~obdsmc.Model`.
 
     Parameters
@@ -138,6 +138,10 @@ def flexible_beam(Ts: float = 0.02, *, damping: Literal["printed", "physical"] =
     printed : bool, optional
         Return the thesis's printed ``Phi`` and ``Gamma`` exactly instead of the zero-order hold of the continuous
         model (only at ``Ts = 0.02`` with the printed damping sign).
+    reading : {"ocr", "four-decimals"}, optional
+        With ``printed=True``, the reading of ``Phi[1, 3]``: ``"ocr"`` (default) as the text has it, 0.00005 (the
+        only entry with five decimals), or ``"four-decimals"``, 0.0005 (the exact 0.00046 rounded to four
+        decimals like every other entry: the OCR probably inserted a zero).
     **parameters
         ``f_rp``, ``f_rz``, ``zeta``, ``a`` of :func:`flexible_beam_continuous`.
 
@@ -157,10 +161,19 @@ def flexible_beam(Ts: float = 0.02, *, damping: Literal["printed", "physical"] =
                              "f_rp, f_rz, zeta, a")
     if not isinstance(printed, (bool, np.bool_)):
         raise ParameterError(f"printed: must be True or False, got {printed!r}")
+    if not isinstance(reading, str) or reading not in ("ocr", "four-decimals"):
+        raise ParameterError(f"reading: must be 'ocr' or 'four-decimals', got {reading!r}")
+    if reading != "ocr" and not printed:
+        raise ParameterError("reading: applies to the printed matrices only (printed=True)")
     Ac, Bc, C = flexible_beam_continuous(damping=damping, **parameters)
     if printed:
         if Ts != 0.02 or damping != "printed" or parameters:
             raise ParameterError("printed: the printed matrices exist only for Ts = 0.02 with the thesis's parameters")
+        if reading == "four-decimals":
+            phi = PRINTED_PHI.copy()
+            phi[1, 3] = 0.0005
+            return Model(phi, PRINTED_GAMMA, C, 0.02, name="flexible beam (printed Φ, Φ[1,3] = 0.0005, Γ)", Ac=Ac,
+                         Bc=Bc)
         return Model(PRINTED_PHI, PRINTED_GAMMA, C, 0.02, name="flexible beam (printed Φ, Γ)", Ac=Ac, Bc=Bc)
     A, B = c2d(Ac, Bc, Ts)
     return Model(A, B, C, Ts, name=f"flexible beam ({damping} damping)", Ac=Ac, Bc=Bc)

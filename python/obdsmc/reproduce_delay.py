@@ -430,16 +430,13 @@ def printed_phi_table(csv_rows: list[list[Any]], steps: int = 5000) -> list[str]
 
     case = rp.section_4_3_case(steps)
     c = case.controller
-    phi_a = models.PRINTED_PHI.copy()
-    phi_b = models.PRINTED_PHI.copy()
-    phi_b[1, 3] = 0.0005
-    Ac, Bc, C = models.flexible_beam_continuous()
-    plants = [("printed, Φ[1,3] = 0.00005 (as OCR'd)", Model(phi_a, models.PRINTED_GAMMA, C, 0.02)),
-              ("printed, Φ[1,3] = 0.0005 (four decimals)", Model(phi_b, models.PRINTED_GAMMA, C, 0.02)),
+    plants = [("printed, Φ[1,3] = 0.00005 (as OCR'd)", models.flexible_beam(printed=True)),
+              ("printed, Φ[1,3] = 0.0005 (four decimals)", models.flexible_beam(printed=True, reading="four-decimals")),
               ("exact c2d (Φ[1,3] = 0.00046)", models.flexible_beam())]
     md = ["### The two readings of the printed Φ[1,3]", "",
           "Φ[1,3] is printed 0.00005, the only entry with five decimals; with four decimals like every other entry "
-          "the exact 0.00046 prints as 0.0005, so the OCR probably inserted a zero. The Section 4.3 "
+          "the exact 0.00046 prints as 0.0005, so the OCR probably inserted a zero (`flexible_beam(printed=True, "
+          "reading=\"four-decimals\")`). The Section 4.3 "
           f"residual-vibration study on both readings and on the exact matrices ({steps} samples; envelope = max "
           "abs(e) over one second; modulus = abs(λ) of the loop eigenvalue nearest 5.8 Hz inside the boundary "
           "layer):", "",
