@@ -343,7 +343,8 @@ def observer_study(m: Model, xd: np.ndarray, csv_rows: list[list[Any]]) -> tuple
                   f"(thesis's observer: {col[0]:.4f})"
                   + (f"; it does not depend on the observer (spread {spread:.1e}): on this exact model the loop's "
                      "spectrum is eig(A − HC) and that of the estimate's own delayed loop, which H does not enter; "
-                     "a better observer cannot help there, the predictor or a design that sees the delay can (above)." if spread < 1e-6 else "."))
+                     "a better observer cannot help there, the predictor or a design that sees the delay can (above)."
+                     if spread < 1e-6 else "."))
     data["joint"] = joint
     return md, data
 
@@ -431,7 +432,8 @@ def printed_phi_table(csv_rows: list[list[Any]], steps: int = 5000) -> list[str]
     case = rp.section_4_3_case(steps)
     c = case.controller
     plants = [("printed, Φ[1,3] = 0.00005 (as OCR'd)", models.flexible_beam(printed=True)),
-              ("printed, Φ[1,3] = 0.0005 (four decimals)", models.flexible_beam(printed=True, reading="four-decimals")),
+              ("printed, Φ[1,3] = 0.0005 (four decimals)",
+               models.flexible_beam(printed=True, reading="four-decimals")),
               ("exact c2d (Φ[1,3] = 0.00046)", models.flexible_beam())]
     md = ["### The two readings of the printed Φ[1,3]", "",
           "Φ[1,3] is printed 0.00005, the only entry with five decimals; with four decimals like every other entry "
@@ -440,7 +442,8 @@ def printed_phi_table(csv_rows: list[list[Any]], steps: int = 5000) -> list[str]
           f"residual-vibration study on both readings and on the exact matrices ({steps} samples; envelope = max "
           "abs(e) over one second; modulus = abs(λ) of the loop eigenvalue nearest 5.8 Hz inside the boundary "
           "layer):", "",
-          "| plant | delay | envelope 5th s | envelope last s | run | resonant modulus |", "|---|---:|---:|---:|---|---:|"]
+          "| plant | delay | envelope 5th s | envelope last s | run | resonant modulus |",
+          "|---|---:|---:|---:|---|---:|"]
     res: dict[tuple[str, int], tuple[float, bool]] = {}
     per = int(round(1 / c.model.Ts))
     for label, p in plants:
@@ -480,7 +483,8 @@ def damped_xd_table(m: Model, H: np.ndarray, csv_rows: list[list[Any]]) -> list[
           f"{np.abs(damped[:, 2:]).max():.3g}, {np.abs(damped[STEPS // 2:, 2:]).max():.2g} after "
           f"{STEPS // 2 * m.Ts:g} s. ISE of the three designs, one sample of each placement, zero initial states, "
           f"{STEPS} samples, with each generator:", "",
-          "| placement | generator | manual | Q = I | diag(7000, 250, 1, 1) | ranking |", "|---|---|---:|---:|---:|---|"]
+          "| placement | generator | manual | Q = I | diag(7000, 250, 1, 1) | ranking |",
+          "|---|---|---:|---:|---:|---|"]
     moved = []
     for opt, name, _ in PLACEMENTS:
         ranks = []
