@@ -259,3 +259,25 @@ def test_both_readings_of_the_printed_phi13():
         models.flexible_beam(reading="four-decimals")
     with pytest.raises(obdsmc.ParameterError, match="reading"):
         models.flexible_beam(printed=True, reading="five")
+
+
+def test_observer_sweep_stacks_one_sweep_per_observer():
+    m = models.flexible_beam()
+    sets = [BEAM_OBSERVER_POLES, [0.9, 0.92, 0.94, 0.96]]
+    ctl = obdsmc.Controller(m, obdsmc.lqsmc(m.A, m.B, np.eye(4)), obdsmc.observer_gain(m.A, m.C, sets[0]), 0.25,
+                            1.0)
+    xd = obdsmc.xd_lqr(m, 150)
+    opts = dict(x0=[0.05, 0, 0, 0], computation_delay=1, metrics=["ise", "max_abs_u"])
+    res = obdsmc.observer_sweep(ctl, xd, sets, grid={"K": [0.1, 0.25, 0.4]}, options=opts)
+    assert res.dims == ("observer", "K") and res.metrics["ise"].shape == (2, 3)
+    for i, p in enumerate(sets):
+        H = obdsmc.observer_gain(m.A, m.C, p)
+        np.testing.assert_array_equal(res.gains[i], H)
+        for j, K in enumerate([0.1, 0.25, 0.4]):
+            tr = obdsmc.simulate(obdsmc.Controller(m, ctl.G, H, K, 1.0), xd, x0=[0.05, 0, 0, 0], computation_delay=1)
+            assert res.metrics["ise"][i, j] == obdsmc.metrics(tr, "ise")["ise"]
+            assert res.diverged[i, j] == tr.diverged
+    with pytest.raises(obdsmc.ParameterError, match="observer_poles"):
+        obdsmc.observer_sweep(ctl, xd, [], grid={})
+    with pytest.raises(obdsmc.ParameterError, match="options"):
+        obdsmc.observer_sweep(ctl, xd, sets, grid={}, options=[1])

@@ -27,7 +27,8 @@ earlier than ``d`` samples after the input that moves it.
 A late observer input (``observer_delay``) is compensated by the predicting observer, ``predictor=True`` of
 :func:`obdsmc.simulate` and the loop analysis.
 
-:func:`robust_with_observers` makes the observer a design variable of the robust search: the surface search of
+:func:`observer_sweep` runs :func:`obdsmc.sweep` once per observer (an outer axis of observers, each with its own
+``A - HC``) and stacks the metrics. :func:`robust_with_observers` makes the observer a design variable of the robust search: the surface search of
 :func:`obdsmc.robust_lqsmc` / :func:`obdsmc.robust_place_g` for each of several observers, the best kept.
 
 :func:`xd_lq` is the Xd-generator of :func:`obdsmc.xd_lqr` with any state weight, for instance one that also
@@ -36,6 +37,7 @@ damps a flexible mode.
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from typing import Any, Callable, cast
 
 import numpy as np
@@ -46,11 +48,13 @@ from obdsmc import design as d
 from obdsmc._core import ParameterError, ShapeError
 from obdsmc._typing import F64
 from obdsmc import analysis as an
+from obdsmc import sweeps as sw
 from obdsmc.control import Controller
 from obdsmc.reference import _settling_time
 from obdsmc.system import Model, require_model
 
-__all__ = ["delayed_xd", "input_delay_design", "robust_with_observers", "with_input_delay", "xd_lq"]
+__all__ = ["ObserverSweep", "delayed_xd", "input_delay_design", "observer_sweep", "robust_with_observers",
+           "with_input_delay", "xd_lq"]
 
 
 def with_input_delay(model: Any, delay: int) -> Model:
@@ -359,3 +363,82 @@ def robust_with_observers(model: Any, observer_poles: Any, *, family: str = "lqs
     results = [fn(m, d.observer_gain(m.A, m.C, p), **(search or {})) for p in sets]
     best = min(range(len(results)), key=lambda i: (results[i].rho, i))
     return results[best], best, results
+
+
+@dataclass(frozen=True)
+class ObserverSweep:
+    """The result of :func:`observer_sweep`.
+
+    Attributes
+    ----------
+    observer_poles : list of ndarray
+        The observers, in order (the outer axis).
+    gains : ndarray, shape (M, n)
+        Their gains ``H``.
+    results : list of SweepResult
+        One sweep per observer.
+    metrics : dict of str to ndarray
+        Each metric stacked, shape ``(M, *shape)`` (``shape`` that of each sweep).
+    diverged : ndarray of bool, shape (M, *shape)
+    dims : tuple of str
+        ``("observer", *dims)``.
+    """
+
+    observer_poles: list[np.ndarray]
+    gains: np.ndarray
+    results: list[sw.SweepResult]
+    metrics: dict[str, np.ndarray]
+    diverged: np.ndarray
+    dims: tuple[str, ...]
+
+
+def observer_sweep(controller: Controller, xd: npt.ArrayLike, observer_poles: Any, *, grid: dict[str, Any],
+                   options: dict[str, Any] | None = None) -> ObserverSweep:
+    """:func:`obdsmc.sweep` with the observer as an outer grid axis: the same grid and options for each observer
+    of ``observer_poles`` (the controller's gain replaced by :func:`observer_gain` at those eigenvalues).
+
+    Parameters
+    ----------
+    controller : Controller
+        The design (its ``H`` is replaced by each observer's).
+    xd : array_like, shape (N + 1, n)
+    observer_poles : sequence of array_like, each shape (n,)
+    grid : dict
+        The grid of :func:`obdsmc.sweep`.
+    options : dict, optional
+        Its other keywords (delays, ``predictor``, ``x0``, ``metrics``, ...).
+
+    Returns
+    -------
+    ObserverSweep
+
+    Raises
+    ------
+    ParameterError
+        No observer, ``options`` not a dict; the errors of :func:`observer_gain` and :func:`obdsmc.sweep`.
+
+    Examples
+    --------
+    >>> import numpy as np, obdsmc
+    >>> m = obdsmc.models.flexible_beam()
+    >>> thesis = [0.744 + 0.667j, 0.744 - 0.667j, 0.985 + 0.015j, 0.985 - 0.015j]
+    >>> ctl = obdsmc.Controller(m, obdsmc.lqsmc(m.A, m.B, np.eye(4)), obdsmc.observer_gain(m.A, m.C, thesis), 0.25, 1.0)
+    >>> res = obdsmc.observer_sweep(ctl, obdsmc.xd_lqr(m, 200), [thesis, [0.9, 0.92, 0.94, 0.96]],
+    ...                             grid={"K": [0.1, 0.25]}, options={"x0": [0.05, 0, 0, 0], "metrics": ["ise"]})
+    >>> res.dims, res.metrics["ise"].shape
+    (('observer', 'K'), (2, 2))
+    """
+    if not isinstance(controller, Controller):
+        raise ParameterError(f"controller: must be an obdsmc.Controller, got {type(controller).__name__}")
+    if options is not None and not isinstance(options, dict):
+        raise ParameterError(f"options: must be a dict of keyword arguments, got {type(options).__name__}")
+    sets = [np.atleast_1d(np.asarray(p, dtype=complex)) for p in observer_poles]
+    if not sets:
+        raise ParameterError("observer_poles: give at least one set of observer eigenvalues")
+    m = controller.model
+    gains = np.array([d.observer_gain(m.A, m.C, p) for p in sets])
+    results = [sw.sweep(Controller(m, controller.G, h, controller.K, controller.phi), xd, grid=grid,
+                        **(options or {})) for h in gains]
+    metrics = {k: np.stack([r.metrics[k] for r in results]) for k in results[0].metrics}
+    return ObserverSweep(sets, gains, results, metrics, np.stack([r.diverged for r in results]),
+                         ("observer", *results[0].dims))
