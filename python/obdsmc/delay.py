@@ -378,10 +378,11 @@ class ObserverSweep:
     results : list of SweepResult
         One sweep per observer.
     metrics : dict of str to ndarray
-        Each metric stacked, shape ``(M, *shape)`` (``shape`` that of each sweep).
-    diverged : ndarray of bool, shape (M, *shape)
+        Each metric stacked, of shape ``(M,) + shape`` (``shape`` that of each sweep).
+    diverged : ndarray of bool
+        Of shape ``(M,) + shape``.
     dims : tuple of str
-        ``("observer", *dims)``.
+        ``("observer",)`` followed by the sweeps' dims.
     """
 
     observer_poles: list[np.ndarray]
