@@ -499,7 +499,8 @@ def damped_xd_table(m: Model, H: np.ndarray, csv_rows: list[list[Any]]) -> list[
         if ranks[0] != ranks[1]:
             moved.append(name)
     md += ["", "- The ranking moves under: " + (", ".join(moved) if moved else "no placement")
-           + ". Every other table of `results.md`, `analysis.md` and `delay.md` uses the thesis's `xd_lqr`."]
+           + ". Every other table of `results.md`, `analysis.md`, `sweep.md` and `delay.md` uses the thesis's `xd_lqr` "
+           "(the compensated designs of `delay.md` it d samples late, `delayed_xd`)."]
     return md
 
 
