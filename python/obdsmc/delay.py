@@ -50,7 +50,6 @@ from obdsmc._typing import F64
 from obdsmc import analysis as an
 from obdsmc import sweeps as sw
 from obdsmc.control import Controller
-from obdsmc.reference import _settling_time
 from obdsmc.system import Model, require_model
 
 __all__ = ["ObserverSweep", "delayed_xd", "input_delay_design", "observer_sweep", "robust_with_observers",
@@ -294,7 +293,9 @@ def xd_lq(model: Any, steps: int, Q: npt.ArrayLike, *, settling_time: float = 1.
         return cast(F64, x)
 
     def settle(log_rho: float) -> float:
-        return _settling_time(run(10.0**log_rho, horizon) @ m.C / r, m.Ts)
+        y = run(10.0**log_rho, horizon) @ m.C / r
+        outside = np.flatnonzero(np.abs(y - 1.0) > 0.02)  # the 2 % band around the final value 1
+        return 0.0 if outside.size == 0 else float((outside[-1] + 1) * m.Ts)
 
     lo, hi = -8.0, 14.0
     if not settle(hi) <= ts <= settle(lo):

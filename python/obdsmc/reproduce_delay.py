@@ -32,6 +32,7 @@ if TYPE_CHECKING:
 __all__ = ["reproduce_delay"]
 
 BEAM_OBSERVER_POLES = [0.744 + 0.667j, 0.744 - 0.667j, 0.985 + 0.015j, 0.985 - 0.015j]
+REDUCED_OBSERVER_POLES = [0.506 + 0.739j, 0.506 - 0.739j]
 #: Samples of the delay study's runs (10 s).
 STEPS = 500
 #: The initial position error the observer does not know (m): ``x0 = [X0_ERROR, 0, 0, 0]``, ``xh0 = 0``.
@@ -49,7 +50,8 @@ KINDS = {"observer_delay": "observer", "input_delay": "input", "computation_dela
 MISMATCH_DELAYS = (1, 2, 3, 5, 10)
 #: Manual pole sets compared with the LQ designs.
 MANUAL_POLES = ((0.5, 0.6, 0.7), (0.3, 0.4, 0.5), (0.7, 0.75, 0.8), (0.8, 0.85, 0.9), (0.9, 0.95, 0.98))
-#: Observer pole radii: every thesis pole moved to this modulus (same angle); the first is the thesis's observer.
+#: Observer pole radii: every thesis pole of larger modulus moved to this one (same angle); the first is the
+#: thesis's observer.
 OBSERVER_RADII = (None, 0.99, 0.97, 0.95, 0.9, 0.8)
 
 
@@ -273,13 +275,14 @@ def compensation_study(m: Model, H: np.ndarray, xd: np.ndarray, csv_rows: list[l
 def _observer_poles(radius: float | None) -> list[complex]:
     if radius is None:
         return list(BEAM_OBSERVER_POLES)
-    return [radius * z / abs(z) for z in BEAM_OBSERVER_POLES]
+    return [min(radius, abs(z)) * z / abs(z) for z in BEAM_OBSERVER_POLES]
 
 
 def observer_study(m: Model, xd: np.ndarray, csv_rows: list[list[Any]]) -> tuple[list[str], dict[str, Any]]:
     x0 = np.array([X0_ERROR, 0, 0, 0])
     md = ["## The observer as a design variable", "",
-          "Every observer pole moved to the modulus r at its angle (the first row is the 4.2.1 observer, "
+          "Every observer pole of modulus above r moved to modulus r at its angle (the first row is the 4.2.1 "
+          "observer, "
           "|λ| = 0.9992, 0.9851). For each design: ρ without delay, the delay margins of the three placements "
           f"(scanned to 10), and the ISE of a {STEPS}-sample run with {X0_ERROR * 100:g} cm of unknown initial "
           "position, without delay. Then the joint search `robust_with_observers`: for each observer of the table "
@@ -426,11 +429,18 @@ def manual_poles_table(m: Model, H: np.ndarray, csv_rows: list[list[Any]]) -> li
     return md
 
 
-def printed_phi_table(csv_rows: list[list[Any]], steps: int = 5000) -> list[str]:
-    from obdsmc import reproduce as rp  # the Section 4.3 case (imported here: reproduce imports this module)
+def _resonant(M: np.ndarray, ts: float, f_hz: float) -> complex:
+    """The eigenvalue of ``M`` (upper half plane) nearest in frequency to ``f_hz``."""
+    ev = np.linalg.eigvals(M)
+    ev = ev[ev.imag > 0]
+    return complex(ev[np.argmin(np.abs(np.angle(ev) / (2 * np.pi * ts) - f_hz))])
 
-    case = rp.section_4_3_case(steps)
-    c = case.controller
+
+def printed_phi_table(csv_rows: list[list[Any]], steps: int = 5000) -> list[str]:
+    red = models.reduced_beam()  # the Section 4.3 design, as obdsmc.reproduce.section_4_3_case builds it
+    c = ctl.Controller(red, d.lqsmc(red.A, red.B, np.diag([5.0, 100])),
+                       d.observer_gain(red.A, red.C, REDUCED_OBSERVER_POLES), 0.25, 1.0)
+    xd = ctl.xd_lqr(red, steps)
     plants = [("printed, Φ[1,3] = 0.00005 (as OCR'd)", models.flexible_beam(printed=True)),
               ("printed, Φ[1,3] = 0.0005 (four decimals)",
                models.flexible_beam(printed=True, reading="four-decimals")),
@@ -448,12 +458,12 @@ def printed_phi_table(csv_rows: list[list[Any]], steps: int = 5000) -> list[str]
     per = int(round(1 / c.model.Ts))
     for label, p in plants:
         for dl in (0, 1):
-            tr = ctl.simulate(c, case.xd, plant=p, observer_delay=dl)
+            tr = ctl.simulate(c, xd, plant=p, observer_delay=dl)
             e = np.abs(tr.y - tr.y_desired)
             nwin = len(e) // per
             env = [float(e[j * per:(j + 1) * per].max()) for j in range(nwin)]
-            mod = abs(rp._resonant(an.loop_matrix(c, plant=p, observer_delay=dl).matrix, c.model.Ts,
-                                   models.BEAM_PARAMETERS["f_rp"]))
+            mod = abs(_resonant(an.loop_matrix(c, plant=p, observer_delay=dl).matrix, c.model.Ts,
+                                models.BEAM_PARAMETERS["f_rp"]))
             res[(label, dl)] = (env[-1], tr.diverged)
             md.append(f"| {label} | {dl} | {env[4]:.3g} | {env[-1]:.3g} | {_status(tr)} | {mod:.5f} |")
             csv_rows.append(["printed_phi", label, "observer_delay", dl, "", f"{mod:.10g}", env[-1], tr.diverged])
