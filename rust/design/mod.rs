@@ -8,3 +8,8 @@ pub mod equivalent;
 pub mod observer;
 pub mod riccati;
 pub mod surface;
+
+// Chapter 5's research directions (issue 12; single input).
+pub mod eq_penalty;
+pub mod freq_shaped;
+pub mod ltr;
