@@ -12,6 +12,7 @@
 //! `METRICS`), so that Python need not copy them.
 
 mod analysis;
+mod chapter5; // Chapter 5's research directions (issue 12)
 mod convert;
 mod design;
 mod errors;
@@ -25,6 +26,7 @@ use pyo3::types::PyTuple;
 #[pymodule]
 fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     errors::register(m)?;
+    chapter5::register(m)?; // Chapter 5's research directions (issue 12)
     m.add_function(wrap_pyfunction!(design::ctrb, m)?)?;
     m.add_function(wrap_pyfunction!(design::canonical_form, m)?)?;
     m.add_function(wrap_pyfunction!(design::acker, m)?)?;
