@@ -8,6 +8,7 @@ The numerical work is done by the Rust core in :mod:`obdsmc._core`.
 from typing import TYPE_CHECKING as _TYPE_CHECKING
 
 from obdsmc import analysis as _analysis
+from obdsmc import chapter5 as _chapter5  # Chapter 5's research directions (issue 12)
 from obdsmc import control as _control
 from obdsmc import design as _design
 from obdsmc import models
@@ -16,6 +17,7 @@ from obdsmc import sweeps as _sweeps
 from obdsmc import _core
 from obdsmc._core import __version__
 from obdsmc.analysis import *  # noqa: F403  (the names in obdsmc.analysis.__all__)
+from obdsmc.chapter5 import *  # noqa: F403  (the names in obdsmc.chapter5.__all__)
 from obdsmc.control import *  # noqa: F403  (the names in obdsmc.control.__all__)
 from obdsmc.design import *  # noqa: F403  (the names in obdsmc.design.__all__)
 from obdsmc.reference import *  # noqa: F403  (the names in obdsmc.reference.__all__)
@@ -43,5 +45,5 @@ if _TYPE_CHECKING:
     )
 
 __all__ = (sorted(_ERRORS + _design.__all__ + _control.__all__ + _analysis.__all__ + _sweeps.__all__
-                 + _reference.__all__)
+                 + _reference.__all__ + _chapter5.__all__)
            + ["__version__", "models"])
