@@ -1,0 +1,339 @@
+"""Chapter 5's three directions, each checked against a computation that does not use the routine: scipy's
+Lyapunov and Riccati solvers, a long simulation, python-control's frequency responses, finite differences, a
+plain Python loop with an explicit weighting filter; properties on random systems (hypothesis)."""
+
+import control
+import numpy as np
+import pytest
+import scipy.linalg as sla
+import scipy.signal as ss
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+import obdsmc
+from obdsmc import models
+
+
+# --------------------------------------------------------------------------------------------------------------
+# 1. The LQR surface with a penalty on the equivalent control
+
+
+def cost_scipy(A, B, Q, R, G, X0=None):
+    """``J`` from scipy's discrete Lyapunov solver in the original coordinates (``inf`` if not sliding-stable)."""
+    n = len(B)
+    G = np.asarray(G) / (G @ B)
+    As = A - np.outer(B, G @ A)
+    if np.max(np.abs(np.linalg.eigvals(As))) >= 1:
+        return np.inf
+    a = A.T @ G
+    P = sla.solve_discrete_lyapunov(As.T, Q + R * np.outer(a, a))
+    Pi = np.eye(n) - np.outer(B, G)
+    X0 = np.eye(n) if X0 is None else X0
+    return float(np.trace(P @ Pi @ X0 @ Pi.T))
+
+
+def cost_simulated(A, B, Q, R, G, steps=20000):
+    """``J`` by simulating the sliding motion ``x(k+1) = A x + B u_eq`` from ``(I - B G/(GB)) e_i``, summed."""
+    n = len(B)
+    gb = G @ B
+    total = 0.0
+    for i in range(n):
+        x = np.eye(n)[i] - B * G[i] / gb
+        for _ in range(steps):
+            u = -(G @ (A @ x)) / gb
+            total += x @ Q @ x + R * u * u
+            x = A @ x + B * u
+    return total
+
+
+def basis_orthogonal_to(B):
+    """An orthonormal basis of the complement of ``B`` (the directions that change a normalised surface)."""
+    return np.linalg.svd(B[None, :])[2][1:].T
+
+
+def test_lqr_surface_at_r_zero_is_lqsmc(thesis_pair):
+    A, B = thesis_pair
+    Q = np.diag([1.0, 10, 100])
+    s = obdsmc.lqr_surface(A, B, Q, 0.0)
+    np.testing.assert_allclose(s.G, obdsmc.lqsmc(A, B, Q), rtol=1e-8, atol=1e-10)
+    np.testing.assert_allclose(s.G.round(4), [2.3035, 0.6859, -0.8917])  # the thesis's Section 3.5.2 numbers
+    # and the limit R -> 0 is continuous:
+    np.testing.assert_allclose(obdsmc.lqr_surface(A, B, Q, 1e-9).G, s.G, rtol=1e-6)
+
+
+@pytest.mark.parametrize("R", [1e-4, 1e-2, 1.0])
+def test_lqr_surface_cost_matches_scipy_and_a_long_simulation(R):
+    m = models.reduced_beam()
+    Q = np.diag([5.0, 100])
+    s = obdsmc.lqr_surface(m.A, m.B, Q, R)
+    assert s.cost == pytest.approx(cost_scipy(m.A, m.B, Q, R, s.G), rel=1e-9)
+    assert s.lqsmc_cost == pytest.approx(cost_scipy(m.A, m.B, Q, R, s.lqsmc_G), rel=1e-9)
+    assert s.cost == pytest.approx(cost_simulated(m.A, m.B, Q, R, s.G), rel=1e-6)
+    assert s.cost < s.lqsmc_cost
+
+
+def test_lqr_surface_is_stationary_by_finite_differences_on_the_beam():
+    """The stated tolerance: the central-difference gradient of scipy's ``J`` along the directions that change the
+    surface, scaled by ``|G| / J``, is below 1e-5 at the result (the core reports below 1e-6)."""
+    beam = models.flexible_beam()
+    A, B = beam.A, beam.B
+    Q = np.diag([7000.0, 250, 1, 1])
+    for R in (1.0, 100.0):
+        s = obdsmc.lqr_surface(A, B, Q, R)
+        assert s.stationarity < 1e-6
+        N = basis_orthogonal_to(B)
+        h = 1e-5 * np.linalg.norm(s.G)
+        fd = np.array([(cost_scipy(A, B, Q, R, s.G + h * d) - cost_scipy(A, B, Q, R, s.G - h * d)) / (2 * h)
+                       for d in N.T])
+        assert np.linalg.norm(fd) * np.linalg.norm(s.G) / s.cost < 1e-5, fd
+        # the core's own gradient agrees with the finite differences where the cost is not flat:
+        g = obdsmc.sliding_cost(A, B, Q, R, s.G + 0.01 * N[:, 0] * np.linalg.norm(s.G))
+        fd0 = np.array([(cost_scipy(A, B, Q, R, g.G + h * d) - cost_scipy(A, B, Q, R, g.G - h * d)) / (2 * h)
+                        for d in N.T])
+        np.testing.assert_allclose(N.T @ g.gradient, fd0, rtol=1e-4, atol=1e-6 * np.abs(fd0).max())
+
+
+def test_sliding_cost_gradient_matches_finite_differences(thesis_pair):
+    A, B = thesis_pair
+    Q = np.diag([1.0, 10, 100])
+    X0 = np.diag([1.0, 2.0, 0.5])
+    G = obdsmc.lqsmc(A, B, Q) + np.array([0.01, -0.02, 0.005])
+    c = obdsmc.sliding_cost(A, B, Q, 3.0, G, X0=X0)
+    assert c.cost == pytest.approx(cost_scipy(A, B, Q, 3.0, G, X0), rel=1e-10)
+    N = basis_orthogonal_to(B)
+    h = 1e-6
+    fd = np.array([(cost_scipy(A, B, Q, 3.0, c.G + h * d, X0) - cost_scipy(A, B, Q, 3.0, c.G - h * d, X0)) / (2 * h)
+                   for d in N.T])
+    np.testing.assert_allclose(N.T @ c.gradient, fd, rtol=1e-6, atol=1e-6 * np.abs(fd).max())
+    assert abs(c.gradient @ B) < 1e-12 * np.linalg.norm(c.gradient)  # projected onto the complement of B
+
+
+@st.composite
+def systems(draw):
+    n = draw(st.integers(2, 4))
+    seed = draw(st.integers(0, 2**32 - 1))
+    rng = np.random.default_rng(seed)
+    A = rng.uniform(-1, 1, (n, n)) * 1.2 / np.sqrt(n)
+    B = rng.uniform(-1, 1, n)
+    Q = np.diag(rng.uniform(0.5, 2.0, n))
+    R = float(rng.uniform(0.05, 5.0))
+    return A, B, Q, R, rng
+
+
+@settings(max_examples=40, deadline=None, derandomize=True, suppress_health_check=[HealthCheck.too_slow])
+@given(systems())
+def test_no_nearby_stabilising_surface_costs_less(case):
+    A, B, Q, R, rng = case
+    try:
+        if obdsmc.canonical_form(A, B).cond > 1e4:
+            return
+    except obdsmc.ObdsmcError:
+        return
+    s = obdsmc.lqr_surface(A, B, Q, R, starts=4)
+    assert s.stationarity < 1e-6
+    J = cost_scipy(A, B, Q, R, s.G)
+    assert s.cost == pytest.approx(J, rel=1e-8)
+    assert J <= cost_scipy(A, B, Q, R, s.lqsmc_G) * (1 + 1e-12)
+    N = basis_orthogonal_to(B)
+    for scale in (1e-4, 1e-3, 1e-2, 1e-1):
+        for _ in range(5):
+            d = N @ rng.standard_normal(len(B) - 1)
+            J2 = cost_scipy(A, B, Q, R, s.G + scale * np.linalg.norm(s.G) * d / np.linalg.norm(d))
+            if np.isfinite(J2) and scale <= 1e-2:
+                assert J2 >= J * (1 - 1e-10)
+    # The full-state LQR is a lower bound for every input sequence, u_eq included, from x(k_s) = Pi x0.
+    P = sla.solve_discrete_are(A, B[:, None], Q, np.array([[R]]))
+    Pi = np.eye(len(B)) - np.outer(B, s.G / (s.G @ B))
+    assert J >= np.trace(P @ Pi @ Pi.T) * (1 - 1e-9)
+
+
+def test_lqr_surface_bad_input_is_named(thesis_pair):
+    A, B = thesis_pair
+    Q = np.eye(3)
+    with pytest.raises(obdsmc.ParameterError, match="^R:"):
+        obdsmc.lqr_surface(A, B, Q, -1.0)
+    with pytest.raises(obdsmc.ParameterError, match="^R:"):
+        obdsmc.lqr_surface(A, B, Q, np.nan)
+    with pytest.raises(obdsmc.ParameterError, match="^starts:"):
+        obdsmc.lqr_surface(A, B, Q, 1.0, starts=0)
+    with pytest.raises(obdsmc.WeightError, match="^X0:"):
+        obdsmc.lqr_surface(A, B, Q, 1.0, X0=np.outer(B, B))
+    with pytest.raises(obdsmc.WeightError, match="^X0:"):
+        obdsmc.lqr_surface(A, B, Q, 1.0, X0=-np.eye(3))
+    with pytest.raises(obdsmc.WeightError, match="^Q:"):
+        obdsmc.lqr_surface(A, B, -np.eye(3), 1.0)
+    with pytest.raises(obdsmc.ShapeError, match="^G:"):
+        obdsmc.sliding_cost(A, B, Q, 1.0, [1.0, 2.0])
+    with pytest.raises(obdsmc.SurfaceError):
+        obdsmc.sliding_cost(A, B, Q, 1.0, [2.0, -1.0, 0.0])
+    with pytest.raises(obdsmc.ParameterError, match="^A:"):
+        obdsmc.sliding_cost(np.eye(1), [1.0], np.eye(1), 1.0, [1.0])
+    unstable = obdsmc.sliding_cost(A, B, Q, 1.0, obdsmc.place_g(A, B, [1.5, 0.2]))
+    assert unstable.cost == np.inf and unstable.radius > 1
+
+
+# --------------------------------------------------------------------------------------------------------------
+# 2. LQG/LTR
+
+
+def kalman_scipy(A, C, Qn, Rn):
+    P = sla.solve_discrete_are(A.T, C[:, None], Qn, np.array([[Rn]]))
+    return A @ P @ C / (C @ P @ C + Rn)
+
+
+def test_ltr_observer_is_the_kalman_gain_with_fictitious_input_noise():
+    m = models.flexible_beam()
+    for q in (0.0, 10.0, 1e3):
+        H = obdsmc.ltr_observer(m.A, m.B, m.C, q, Q0=1e-4 * np.eye(4), Rn=2.0)
+        np.testing.assert_allclose(H, kalman_scipy(m.A, m.C, 1e-4 * np.eye(4) + q * q * np.outer(m.B, m.B), 2.0),
+                                   rtol=1e-7)
+    np.testing.assert_allclose(obdsmc.ltr_observer(m.A, m.B, m.C, 1.0),
+                               kalman_scipy(m.A, m.C, np.eye(4) + np.outer(m.B, m.B), 1.0), rtol=1e-7)
+
+
+def test_loop_transfer_matches_python_control():
+    m = models.reduced_beam()
+    G = obdsmc.lqsmc(m.A, m.B, np.diag([5.0, 100]))
+    H = obdsmc.ltr_observer(m.A, m.B, m.C, 100.0, Q0=1e-6 * np.eye(2))
+    ctl = obdsmc.Controller(m, G, H, 0.25, 1.0)
+    w = np.geomspace(1e-2, np.pi, 50)
+    lt = obdsmc.loop_transfer(ctl, w)
+    L = G @ (ctl.gamma * np.eye(2) - m.A) / (G @ m.B)  # u = L xh inside the layer
+    plant = control.ss(m.A, m.B[:, None], m.C[None, :], 0, m.Ts)
+    ctrl = control.ss(m.A - np.outer(H, m.C) + np.outer(m.B, L), H[:, None], L[None, :], 0, m.Ts)
+    sf = control.ss(m.A, m.B[:, None], L[None, :], 0, m.Ts)
+    z = np.exp(1j * w)
+    lo = -np.array([ctrl(zz) * plant(zz) for zz in z]).reshape(-1)
+    ls = -np.array([sf(zz) for zz in z]).reshape(-1)
+    np.testing.assert_allclose(lt.observer, lo, rtol=1e-8)
+    np.testing.assert_allclose(lt.state_feedback, ls, rtol=1e-8)
+    gap = np.abs(lo - ls) / np.abs(1 + ls)
+    assert lt.gap == pytest.approx(gap.max(), rel=1e-9)
+    assert lt.gap_omega == w[np.argmax(gap)]
+
+
+def test_recovery_improves_then_stops_short_with_a_prediction_estimator():
+    m = models.reduced_beam()
+    ctl = lambda H: obdsmc.Controller(m, obdsmc.lqsmc(m.A, m.B, np.diag([5.0, 100])), H, 0.25, 1.0)  # noqa: E731
+    gaps = [obdsmc.loop_transfer(ctl(obdsmc.ltr_observer(m.A, m.B, m.C, q, Q0=1e-6 * np.eye(2)))).gap
+            for q in (0.0, 1e2, 1e4, 1e8)]
+    assert gaps[0] > gaps[1] > gaps[2] and gaps[2] < 0.5 * gaps[0]
+    assert gaps[3] > gaps[2] > 0.3  # the ZOH zero at z = -1 stops the recovery
+
+
+def test_ltr_bad_input_is_named():
+    m = models.reduced_beam()
+    with pytest.raises(obdsmc.ParameterError, match="^q:"):
+        obdsmc.ltr_observer(m.A, m.B, m.C, -1.0)
+    with pytest.raises(obdsmc.ParameterError, match="^Rn:"):
+        obdsmc.ltr_observer(m.A, m.B, m.C, 1.0, Rn=0.0)
+    with pytest.raises(obdsmc.WeightError, match="^Q0:"):
+        obdsmc.ltr_observer(m.A, m.B, m.C, 1.0, Q0=-np.eye(2))
+    ctl = obdsmc.Controller(m, obdsmc.lqsmc(m.A, m.B, np.eye(2)), [1.0, 1.0], 0.25, 1.0)
+    with pytest.raises(obdsmc.ParameterError, match="^omega:"):
+        obdsmc.loop_transfer(ctl, [0.0, 1.0])
+    with pytest.raises(obdsmc.ParameterError, match="^controller:"):
+        obdsmc.loop_transfer("not a controller")  # type: ignore[arg-type]
+
+
+# --------------------------------------------------------------------------------------------------------------
+# 3. Frequency-shaped surfaces
+
+
+def test_resonant_filter_is_the_zoh_band_pass():
+    W = obdsmc.resonant_filter(5.8, 0.1, 0.02)
+    w0 = 2 * np.pi * 5.8
+    num, den = [2 * 0.1 * w0, 0.0], [1.0, 2 * 0.1 * w0, w0**2]
+    bd, ad, _ = ss.cont2discrete((num, den), 0.02, method="zoh")
+    omega = np.linspace(0.05, 3.0, 40)
+    _, h = ss.freqz(bd.ravel(), ad, worN=omega)
+    np.testing.assert_allclose(W.response(omega), h, rtol=1e-8)
+
+
+def test_augmented_design_is_lqsmc_on_the_block_model():
+    m = models.reduced_beam()
+    W = obdsmc.resonant_filter(5.8, 0.2, m.Ts)
+    Q = np.diag([5.0, 100])
+    fs = obdsmc.frequency_shaped_lqsmc(m, m.C, W, Q, 50.0)
+    Aa = np.block([[m.A, np.zeros((2, 2))], [np.outer(W.B, m.C), W.A]])
+    Ba = np.concatenate([m.B, np.zeros(2)])
+    r = np.concatenate([W.D * m.C, W.C])
+    Qa = np.block([[Q, np.zeros((2, 2))], [np.zeros((2, 4))]]) + 50.0 * np.outer(r, r)
+    np.testing.assert_array_equal(fs.A, Aa)
+    np.testing.assert_array_equal(fs.B, Ba)
+    np.testing.assert_allclose(fs.Q, Qa, rtol=1e-14)
+    np.testing.assert_allclose(fs.G, obdsmc.lqsmc(Aa, Ba, Qa), rtol=1e-12)
+    # The LQ-optimal sliding motion of the augmented model: Theorem 1's spectrum, inside the unit circle.
+    r = obdsmc.design_report(fs.A, fs.B, fs.G, 0.75)
+    assert r.theorem1_holds and r.condition2
+
+
+def reference_loop(m, G, H, K, phi, W, Cz, xd, plant, steps):
+    """The frequency-shaped controller written out: observer (3.2) on the unaugmented model, the weighting filter
+    driven by the estimate and by the desired states, the law (3.3) on the augmented model."""
+    n, nf = m.n, W.n
+    Aa = np.block([[m.A, np.zeros((n, nf))], [np.outer(W.B, Cz), W.A]])
+    Ba = np.concatenate([m.B, np.zeros(nf)])
+    x = np.zeros(plant.n)
+    xh, xf, xdf = np.zeros(n), np.zeros(nf), np.zeros(nf)
+    xdf_next = np.zeros(nf)
+    us, ys = [], []
+    u_prev = y_prev = 0.0
+    for k in range(steps):
+        y = plant.C @ x
+        if k > 0:
+            xf = W.A @ xf + W.B * (Cz @ xh)  # uses xh(k-1)
+            xh = (m.A - np.outer(H, m.C)) @ xh + m.B * u_prev + H * y_prev
+            xdf = xdf_next
+        xdf_next = W.A @ xdf + W.B * (Cz @ xd[k])
+        xa_h = np.concatenate([xh, xf])
+        xa_d, xa_d_next = np.concatenate([xd[k], xdf]), np.concatenate([xd[k + 1], xdf_next])
+        s = G @ (xa_d - xa_h)
+        u = (G @ ((np.eye(n + nf) - Aa) @ xa_h + xa_d_next - xa_d) + K * np.clip(s / phi, -1, 1)) / (G @ Ba)
+        x = plant.A @ x + plant.B * u
+        us.append(u)
+        ys.append(y)
+        u_prev, y_prev = u, y
+    return np.array(us), np.array(ys)
+
+
+def test_frequency_shaped_controller_runs_exactly_through_simulate():
+    m = models.reduced_beam()
+    H = obdsmc.observer_gain(m.A, m.C, [0.506 + 0.739j, 0.506 - 0.739j])
+    W = obdsmc.resonant_filter(5.8, 0.2, m.Ts)
+    fs = obdsmc.frequency_shaped_lqsmc(m, m.C, W, np.diag([5.0, 100]), 30.0)
+    steps = 400
+    xd = obdsmc.xd_lqr(m, steps)
+    plant = models.flexible_beam(printed=True)
+    tr = obdsmc.simulate(fs.controller(H, 0.25, 1.0), fs.desired_states(xd), plant=plant)
+    u, y = reference_loop(m, fs.G, H, 0.25, 1.0, W, m.C, xd, plant, len(tr.u))
+    np.testing.assert_allclose(tr.u, u, rtol=1e-9, atol=1e-9 * np.abs(u).max())
+    np.testing.assert_allclose(tr.y, y, rtol=1e-9, atol=1e-9 * np.abs(y).max())
+    # The augmented estimate's filter part is the filter driven by the estimate.
+    xf = np.zeros(2)
+    for k in range(1, 50):
+        xf = W.A @ xf + W.B * (m.C @ tr.xh[k - 1, :2])
+        np.testing.assert_allclose(tr.xh[k, 2:], xf, rtol=1e-9, atol=1e-12)
+
+
+def test_frequency_shaped_bad_input_is_named():
+    m = models.reduced_beam()
+    W = obdsmc.resonant_filter(5.8, 0.2, m.Ts)
+    Q = np.eye(2)
+    with pytest.raises(obdsmc.ParameterError, match="^weight:"):
+        obdsmc.frequency_shaped_lqsmc(m, m.C, W, Q, -1.0)
+    with pytest.raises(obdsmc.ParameterError, match="^filter A:"):
+        obdsmc.frequency_shaped_lqsmc(m, m.C, obdsmc.WeightingFilter(2 * W.A, W.B, W.C), Q, 1.0)
+    with pytest.raises(obdsmc.ShapeError, match="^Cz:"):
+        obdsmc.frequency_shaped_lqsmc(m, [1.0, 0.0, 0.0], W, Q, 1.0)
+    with pytest.raises(obdsmc.ParameterError, match="^weighting:"):
+        obdsmc.frequency_shaped_lqsmc(m, m.C, "band-pass", Q, 1.0)  # type: ignore[arg-type]
+    with pytest.raises(obdsmc.ParameterError, match="^f_hz:"):
+        obdsmc.resonant_filter(30.0, 0.1, 0.02)
+    with pytest.raises(obdsmc.ParameterError, match="^zeta:"):
+        obdsmc.resonant_filter(5.8, 0.0, 0.02)
+    with pytest.raises(obdsmc.ShapeError, match="^filter B:"):
+        obdsmc.WeightingFilter(W.A, [1.0, 2.0, 3.0], W.C)
+    fs = obdsmc.frequency_shaped_lqsmc(m, m.C, W, Q, 1.0)
+    with pytest.raises(obdsmc.ShapeError, match="^xd:"):
+        fs.desired_states(np.zeros((5, 4)))
