@@ -337,3 +337,71 @@ def test_frequency_shaped_bad_input_is_named():
     fs = obdsmc.frequency_shaped_lqsmc(m, m.C, W, Q, 1.0)
     with pytest.raises(obdsmc.ShapeError, match="^xd:"):
         fs.desired_states(np.zeros((5, 4)))
+
+
+# --------------------------------------------------------------------------------------------------------------
+# The comparison on the beam (obdsmc reproduce's chapter5.md)
+
+
+@pytest.fixture(scope="module")
+def chapter5(tmp_path_factory):
+    from obdsmc.reproduce_chapter5 import reproduce_chapter5
+
+    out = tmp_path_factory.mktemp("ch5")
+    lines: list[str] = []
+    written = reproduce_chapter5(out, echo=lines.append)
+    import csv
+
+    with (out / "chapter5.csv").open(encoding="utf-8", newline="") as f:
+        rows = list(csv.DictReader(f))
+    return out, written, rows, "\n".join(lines)
+
+
+def _value(rows, direction, design, metric, plant=None, delay=None):
+    hits = [r for r in rows if r["direction"] == direction and r["design"] == design and r["metric"] == metric
+            and (plant is None or r["plant"] == plant) and (delay is None or r["observer_delay"] == str(delay))]
+    assert len(hits) == 1, (direction, design, metric, hits)
+    return float(hits[0]["value"])
+
+
+def test_chapter5_files_are_written(chapter5):
+    out, written, rows, printed = chapter5
+    names = {p.name for p in written}
+    assert names == {"chapter5.md", "chapter5.csv", "fig_ch5_lqr_surface.png", "fig_ch5_ltr.png",
+                     "fig_ch5_frequency_shaped.png"}
+    for p in written:
+        assert p.stat().st_size > 0
+        if p.suffix == ".png":
+            assert p.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    md = (out / "chapter5.md").read_text(encoding="utf-8")
+    assert md.count("**Does it help?**") == 2 and md.count("**Recovery.**") == 2
+    assert md.strip() == printed.strip()
+
+
+def test_chapter5_numbers_are_what_the_public_api_gives(chapter5):
+    """Sampled rows of chapter5.csv recomputed from the public functions."""
+    _, _, rows, _ = chapter5
+    from obdsmc.reproduce_chapter5 import BEAM_OBSERVER_POLES, REDUCED_OBSERVER_POLES
+
+    beam = models.flexible_beam()
+    H = obdsmc.observer_gain(beam.A, beam.C, BEAM_OBSERVER_POLES)
+    s = obdsmc.lqr_surface(beam.A, beam.B, np.diag([7000.0, 250, 1, 1]), 10.0)
+    assert _value(rows, "lqr_surface", "R=10", "cost") == pytest.approx(s.cost, rel=1e-9)
+    x0 = np.array([0.1, 0, 0, 0])
+    reg = obdsmc.simulate(obdsmc.Controller(beam, s.G, H, 0.25, 1.0), np.zeros((251, 4)), x0=x0, xh0=x0)
+    assert _value(rows, "lqr_surface", "R=10", "reg_max_u") == pytest.approx(np.abs(reg.u).max(), rel=1e-9)
+    red = models.reduced_beam()
+    c = obdsmc.Controller(red, obdsmc.lqsmc(red.A, red.B, np.diag([5.0, 100])),
+                          obdsmc.observer_gain(red.A, red.C, REDUCED_OBSERVER_POLES), 0.25, 1.0)
+    printed = models.flexible_beam(printed=True)
+    setting = "double-integrator design (Section 4.3) on the printed beam"
+    rho = _value(rows, "ltr", "thesis (pole placement)", "rho0", plant=setting)
+    assert rho == pytest.approx(obdsmc.stability(c, plant=printed).rho, rel=1e-9)
+    assert rho > 1  # the thesis's 4.3 loop is locally unstable on the printed beam (results.md)
+    H3 = obdsmc.ltr_observer(red.A, red.B, red.C, 1e3, Q0=1e-6 * np.eye(2))
+    c3 = obdsmc.Controller(red, c.G, H3, 0.25, 1.0)
+    assert _value(rows, "ltr", "LTR q = 1000", "rho0", plant=setting) == pytest.approx(
+        obdsmc.stability(c3, plant=printed).rho, rel=1e-9)
+    assert _value(rows, "ltr", "LTR q = 1000", "gap", plant=setting) == pytest.approx(obdsmc.loop_transfer(c3).gap)
+    base = _value(rows, "frequency_shaped", "thesis lqsmc(diag(5, 100))", "rho", plant="printed Φ, Γ", delay=1)
+    assert base == pytest.approx(obdsmc.stability(c, plant=printed, observer_delay=1).rho, rel=1e-9)

@@ -14,7 +14,8 @@ Writes, to the output folder (see :data:`FILES`):
 - ``fig_4_1.png`` (the beam's frequency response), ``fig_4_3.png`` … ``fig_4_7.png`` (the thesis's figures), and
   ``fig_lq_identity_delay.png``, ``fig_residual_vibration.png``.
 - then the beyond-the-thesis analysis of :mod:`obdsmc.reproduce_analysis` (``analysis.md``, ``analysis.csv`` and
-  its figures).
+  its figures), and Chapter 5's research programme of :mod:`obdsmc.reproduce_chapter5` (``chapter5.md``,
+  ``chapter5.csv`` and its figures).
 
 Choices the thesis leaves open: the horizon of its figures is not printed; the runs here last 5 s
 (:data:`HORIZON` samples), the residual-vibration study 100 s (:data:`VIBRATION_HORIZON`). The Xd-generator is
@@ -34,6 +35,7 @@ from obdsmc import analysis, control
 from obdsmc import design as d
 from obdsmc import models, plots
 from obdsmc.reproduce_analysis import reproduce_analysis
+from obdsmc.reproduce_chapter5 import reproduce_chapter5
 from obdsmc.reproduce_sweep import reproduce_sweep
 
 if TYPE_CHECKING:
@@ -707,6 +709,8 @@ def reproduce(out: str | Path = "obdsmc-results", *, echo: Callable[[str], objec
     written += reproduce_analysis(out, echo=echo)
     echo("")
     written += reproduce_sweep(out, echo=echo)
+    echo("")
+    written += reproduce_chapter5(out, echo=echo)  # Chapter 5's research programme (issue 12)
     echo("")
     for p in written:
         echo(f"wrote {p}")
