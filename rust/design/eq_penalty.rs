@@ -388,7 +388,9 @@ pub fn lqr_surface(
     }
     let mut state = seed ^ 0x9e37_79b9_7f4a_7c15;
     let mut rnd = move || {
-        state = state.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+        state = state
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
         ((state >> 11) as f64 / (1u64 << 53) as f64) * 2.0 - 1.0
     };
     let scale = pb.basis.tr_mul(&g_lq).norm().max(1e-300);
@@ -507,7 +509,11 @@ mod tests {
             tp[i] += h;
             tm[i] -= h;
             let fd = (pb.eval_theta(&g_lq, &tp).unwrap().0 - pb.eval_theta(&g_lq, &tm).unwrap().0) / (2.0 * h);
-            assert!((fd - gr[i]).abs() <= 1e-6 * gr.norm(), "{i}: fd {fd} analytic {}", gr[i]);
+            assert!(
+                (fd - gr[i]).abs() <= 1e-6 * gr.norm(),
+                "{i}: fd {fd} analytic {}",
+                gr[i]
+            );
         }
     }
 
@@ -548,15 +554,27 @@ mod tests {
             let q = DMatrix::from_diagonal(&DVector::from_fn(n, |_, _| 0.5 + rnd(&mut seed).abs()));
             let r = 0.1 + rnd(&mut seed).abs();
             let res = lqr_surface(&a, &b, &q, r, None, 4, case as u64).unwrap();
-            assert!(res.stationarity < 1e-7, "case {case}: stationarity {:e}", res.stationarity);
+            assert!(
+                res.stationarity < 1e-7,
+                "case {case}: stationarity {:e}",
+                res.stationarity
+            );
             assert!(res.cost <= res.lqsmc_cost * (1.0 + 1e-12));
             let canon = canonical_cost(&a, &b, &q, r, &res.g);
-            assert!((canon - res.cost).abs() <= 1e-9 * cf.cond * res.cost, "case {case}: {canon} vs {}", res.cost);
+            assert!(
+                (canon - res.cost).abs() <= 1e-9 * cf.cond * res.cost,
+                "case {case}: {canon} vs {}",
+                res.cost
+            );
             let pb = Problem::new(&a, &b, &q, r, &DMatrix::identity(n, n)).unwrap();
             for _ in 0..20 {
                 let d = DVector::from_fn(n - 1, |_, _| rnd(&mut seed) * 1e-3 * res.g.norm());
                 if let Some((j, _)) = pb.eval_theta(&res.g, &d) {
-                    assert!(j >= res.cost * (1.0 - 1e-12), "case {case}: a nearby surface costs {j} < {}", res.cost);
+                    assert!(
+                        j >= res.cost * (1.0 - 1e-12),
+                        "case {case}: a nearby surface costs {j} < {}",
+                        res.cost
+                    );
                 }
             }
             // Lower bound: no input sequence, u_eq included, costs less than the full-state LQR from x(k_s).
@@ -569,7 +587,11 @@ mod tests {
             .unwrap();
             let pi = DMatrix::identity(n, n) - &b * res.g.transpose();
             let bound = (&lqr.p * &pi * pi.transpose()).trace();
-            assert!(res.cost >= bound * (1.0 - 1e-9), "case {case}: {} < bound {bound}", res.cost);
+            assert!(
+                res.cost >= bound * (1.0 - 1e-9),
+                "case {case}: {} < bound {bound}",
+                res.cost
+            );
             tested += 1;
         }
         assert!(tested >= 20, "only {tested} cases");
@@ -579,9 +601,18 @@ mod tests {
     fn bad_inputs_are_named() {
         let (a, b) = thesis();
         let q = DMatrix::identity(3, 3);
-        assert!(lqr_surface(&a, &b, &q, -1.0, None, 4, 0).unwrap_err().to_string().starts_with("R:"));
-        assert!(lqr_surface(&a, &b, &q, f64::NAN, None, 4, 0).unwrap_err().to_string().starts_with("R:"));
-        assert!(lqr_surface(&a, &b, &q, 1.0, None, 0, 0).unwrap_err().to_string().starts_with("starts:"));
+        assert!(lqr_surface(&a, &b, &q, -1.0, None, 4, 0)
+            .unwrap_err()
+            .to_string()
+            .starts_with("R:"));
+        assert!(lqr_surface(&a, &b, &q, f64::NAN, None, 4, 0)
+            .unwrap_err()
+            .to_string()
+            .starts_with("R:"));
+        assert!(lqr_surface(&a, &b, &q, 1.0, None, 0, 0)
+            .unwrap_err()
+            .to_string()
+            .starts_with("starts:"));
         let x0 = &b * b.transpose();
         let e = lqr_surface(&a, &b, &q, 1.0, Some(&x0), 2, 0).unwrap_err();
         assert!(e.to_string().starts_with("X0:"), "{e}");

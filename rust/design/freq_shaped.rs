@@ -80,12 +80,18 @@ impl WeightingFilter {
 /// [`Error::Parameter`] naming `f_hz` (not in `(0, 1/(2 Ts))`), `zeta` (not in `(0, 1]`) or `Ts`.
 pub fn resonant_filter(f_hz: f64, zeta: f64, ts: f64) -> Result<WeightingFilter> {
     if !(ts.is_finite() && ts > 0.0) {
-        return Err(Error::parameter("Ts", format!("must be a positive finite number, got {ts}")));
+        return Err(Error::parameter(
+            "Ts",
+            format!("must be a positive finite number, got {ts}"),
+        ));
     }
     if !(f_hz > 0.0 && f_hz < 0.5 / ts) {
         return Err(Error::parameter(
             "f_hz",
-            format!("must lie between 0 and the Nyquist frequency {} Hz, got {f_hz}", 0.5 / ts),
+            format!(
+                "must lie between 0 and the Nyquist frequency {} Hz, got {f_hz}",
+                0.5 / ts
+            ),
         ));
     }
     if !(zeta > 0.0 && zeta <= 1.0) {
@@ -233,8 +239,14 @@ mod tests {
 
     #[test]
     fn bad_inputs_are_named() {
-        assert!(resonant_filter(30.0, 0.1, 0.02).unwrap_err().to_string().starts_with("f_hz:"));
-        assert!(resonant_filter(5.8, 0.0, 0.02).unwrap_err().to_string().starts_with("zeta:"));
+        assert!(resonant_filter(30.0, 0.1, 0.02)
+            .unwrap_err()
+            .to_string()
+            .starts_with("f_hz:"));
+        assert!(resonant_filter(5.8, 0.0, 0.02)
+            .unwrap_err()
+            .to_string()
+            .starts_with("zeta:"));
         let (a, b, c) = reduced();
         let f = resonant_filter(5.8, 0.1, 0.02).unwrap();
         let q = DMatrix::identity(2, 2);
@@ -244,6 +256,9 @@ mod tests {
         bad.a *= 2.0;
         let e = augment(&a, &b, &c, &bad).unwrap_err();
         assert!(e.to_string().starts_with("filter A:"), "{e}");
-        assert!(augment(&a, &b, &DVector::zeros(3), &f).unwrap_err().to_string().starts_with("Cz:"));
+        assert!(augment(&a, &b, &DVector::zeros(3), &f)
+            .unwrap_err()
+            .to_string()
+            .starts_with("Cz:"));
     }
 }

@@ -89,7 +89,12 @@ pub fn ltr_observer(
         None => DMatrix::identity(n, n),
     };
     let qn = q0 + b * b.transpose() * (q * q);
-    let h = kalman_gain(a, &DMatrix::from_row_slice(1, n, c.as_slice()), &qn, &DMatrix::from_element(1, 1, rn))?;
+    let h = kalman_gain(
+        a,
+        &DMatrix::from_row_slice(1, n, c.as_slice()),
+        &qn,
+        &DMatrix::from_element(1, 1, rn),
+    )?;
     let h = h.column(0).into_owned();
     validate::finite_output("the observer gain H", h.iter())?;
     Ok(h)
@@ -126,10 +131,7 @@ pub fn loop_transfer(
     if omega.is_empty() {
         return Err(Error::parameter("omega", "at least one frequency is needed"));
     }
-    if let Some(w) = omega
-        .iter()
-        .find(|w| !(**w > 0.0 && **w <= std::f64::consts::PI))
-    {
+    if let Some(w) = omega.iter().find(|w| !(**w > 0.0 && **w <= std::f64::consts::PI)) {
         return Err(Error::parameter(
             "omega",
             format!("frequencies must lie in (0, π] rad/sample, got {w}"),
@@ -196,7 +198,9 @@ mod tests {
     }
 
     fn grid() -> Vec<f64> {
-        (0..200).map(|i| 1e-3 * (std::f64::consts::PI / 1e-3).powf(i as f64 / 199.0)).collect()
+        (0..200)
+            .map(|i| 1e-3 * (std::f64::consts::PI / 1e-3).powf(i as f64 / 199.0))
+            .collect()
     }
 
     #[test]
@@ -206,7 +210,12 @@ mod tests {
         // — checked here through the poles: 1 + L_obs(z) vanishes nowhere on the unit circle for a stable design,
         // and at one frequency against a direct evaluation of the 2n-state loop.
         let (a, b, c) = reduced();
-        let g = lqsmc(&a, &b, &DMatrix::from_diagonal(&DVector::from_column_slice(&[5.0, 100.0]))).unwrap();
+        let g = lqsmc(
+            &a,
+            &b,
+            &DMatrix::from_diagonal(&DVector::from_column_slice(&[5.0, 100.0])),
+        )
+        .unwrap();
         let h = ltr_observer(&a, &b, &c, 10.0, None, 1.0).unwrap();
         let w = 0.3;
         let lt = loop_transfer(&a, &b, &c, &g, &h, 0.75, &[w]).unwrap();
@@ -216,9 +225,15 @@ mod tests {
         let ak = &a - &h * c.transpose() + &b * l.transpose();
         let z = Complex::new(w.cos(), w.sin());
         let cm = |m: &DMatrix<f64>| m.map(|v| Complex::new(v, 0.0));
-        let xk = (DMatrix::identity(2, 2) * z - cm(&ak)).lu().solve(&cm(&DMatrix::from_column_slice(2, 1, h.as_slice()))).unwrap();
+        let xk = (DMatrix::identity(2, 2) * z - cm(&ak))
+            .lu()
+            .solve(&cm(&DMatrix::from_column_slice(2, 1, h.as_slice())))
+            .unwrap();
         let kz: Complex<f64> = (0..2).map(|i| xk[(i, 0)] * l[i]).sum();
-        let xp = (DMatrix::identity(2, 2) * z - cm(&a)).lu().solve(&cm(&DMatrix::from_column_slice(2, 1, b.as_slice()))).unwrap();
+        let xp = (DMatrix::identity(2, 2) * z - cm(&a))
+            .lu()
+            .solve(&cm(&DMatrix::from_column_slice(2, 1, b.as_slice())))
+            .unwrap();
         let pz: Complex<f64> = (0..2).map(|i| xp[(i, 0)] * c[i]).sum();
         assert!((lt.observer[0] + kz * pz).norm() < 1e-10 * (kz * pz).norm());
     }
@@ -229,7 +244,12 @@ mod tests {
         // the recovery stops short (Maciejowski 1985). The gap falls from 1.14 (q = 0) to 0.45 (q = 1e4) and then
         // rises to its limit 0.50.
         let (a, b, c) = reduced();
-        let g = lqsmc(&a, &b, &DMatrix::from_diagonal(&DVector::from_column_slice(&[5.0, 100.0]))).unwrap();
+        let g = lqsmc(
+            &a,
+            &b,
+            &DMatrix::from_diagonal(&DVector::from_column_slice(&[5.0, 100.0])),
+        )
+        .unwrap();
         let gaps: Vec<f64> = [0.0, 1e2, 1e4, 1e8]
             .iter()
             .map(|&q| {
@@ -245,11 +265,23 @@ mod tests {
     #[test]
     fn bad_inputs_are_named() {
         let (a, b, c) = reduced();
-        assert!(ltr_observer(&a, &b, &c, -1.0, None, 1.0).unwrap_err().to_string().starts_with("q:"));
-        assert!(ltr_observer(&a, &b, &c, 1.0, None, 0.0).unwrap_err().to_string().starts_with("Rn:"));
+        assert!(ltr_observer(&a, &b, &c, -1.0, None, 1.0)
+            .unwrap_err()
+            .to_string()
+            .starts_with("q:"));
+        assert!(ltr_observer(&a, &b, &c, 1.0, None, 0.0)
+            .unwrap_err()
+            .to_string()
+            .starts_with("Rn:"));
         let g = DVector::from_column_slice(&[1.0, 1.0]);
         let h = DVector::from_column_slice(&[1.0, 1.0]);
-        assert!(loop_transfer(&a, &b, &c, &g, &h, 0.75, &[4.0]).unwrap_err().to_string().starts_with("omega:"));
-        assert!(loop_transfer(&a, &b, &c, &g, &h, 0.75, &[]).unwrap_err().to_string().starts_with("omega:"));
+        assert!(loop_transfer(&a, &b, &c, &g, &h, 0.75, &[4.0])
+            .unwrap_err()
+            .to_string()
+            .starts_with("omega:"));
+        assert!(loop_transfer(&a, &b, &c, &g, &h, 0.75, &[])
+            .unwrap_err()
+            .to_string()
+            .starts_with("omega:"));
     }
 }

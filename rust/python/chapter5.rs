@@ -128,7 +128,12 @@ pub(super) fn frequency_shaped_lqsmc<'py>(
         d: fd,
     };
     let fs = run(|| crate::frequency_shaped_lqsmc(&mat(&a), &vec1(&b), &vec1(&cz), &filter, &mat(&q), weight))?;
-    Ok((out_vec(py, &fs.g), out_mat(py, &fs.a), out_vec(py, &fs.b), out_mat(py, &fs.q)))
+    Ok((
+        out_vec(py, &fs.g),
+        out_mat(py, &fs.a),
+        out_vec(py, &fs.b),
+        out_mat(py, &fs.q),
+    ))
 }
 
 /// Registers this module's functions.
