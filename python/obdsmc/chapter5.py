@@ -48,7 +48,8 @@ def _x0(X0: npt.ArrayLike | None) -> F64 | None:
 def _starts(x: object) -> int:
     if not v.whole(x) or not 1 <= int(x) <= 64:  # type: ignore[call-overload]
         raise ParameterError(f"starts: must be a whole number between 1 and 64, got {x!r}")
-    return int(x)  # type: ignore[call-overload]
+    n: int = int(x)  # type: ignore[call-overload]
+    return n
 
 
 @dataclass(frozen=True)

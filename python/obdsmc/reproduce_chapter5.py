@@ -352,7 +352,7 @@ def _shaped_md(runs: list[ShapedRun]) -> list[str]:
                  f"{base[(b.plant, b.observer_delay)].rho:.5f} → {b.rho:.5f}"
                  + (", and that loop still diverges. " if b.diverged_at is not None else ". "))
     div_base = sum(r.diverged_at is not None for r in base.values())
-    div_shaped = {}
+    div_shaped: dict[str, int] = {}
     for r in shaped:
         div_shaped[r.design] = div_shaped.get(r.design, 0) + (r.diverged_at is not None)
     text += (f"Runs that diverge within 100 s: {div_base} of 6 for the thesis design, "
@@ -375,9 +375,9 @@ def _figures(out: Path, lqr: list[LqrRow], ltr: list[LtrRow], shaped: list[Shape
     fig = plots.figure(figsize=(11, 4), layout="constrained")
     ax = fig.subplots(1, 2)
     t = np.arange(STEPS) * 0.02
-    for r in lqr:
-        if r.R in (0.0, 10.0, 1000.0):
-            ax[0].plot(t, r.reg_u, label=f"R = {r.R:g}" + (" (lqsmc)" if r.R == 0 else ""))
+    for lr in lqr:
+        if lr.R in (0.0, 10.0, 1000.0):
+            ax[0].plot(t, lr.reg_u, label=f"R = {lr.R:g}" + (" (lqsmc)" if lr.R == 0 else ""))
     ax[0].set_xlabel("t (s)")
     ax[0].set_ylabel("u")
     ax[0].set_title("Regulation from a displaced tip: control")
@@ -398,9 +398,9 @@ def _figures(out: Path, lqr: list[LqrRow], ltr: list[LtrRow], shaped: list[Shape
         sub = [r for r in ltr if r.setting == setting]
         lt0 = sub[0].lt
         ax[i].loglog(lt0.omega, np.abs(1 + lt0.state_feedback), "k--", lw=2, label="state feedback")
-        for r in sub:
-            if r.q is None or r.q in (0.0, 1e3, 1e5):
-                ax[i].loglog(r.lt.omega, np.abs(1 + r.lt.observer), label=r.observer)
+        for tr in sub:
+            if tr.q is None or tr.q in (0.0, 1e3, 1e5):
+                ax[i].loglog(tr.lt.omega, np.abs(1 + tr.lt.observer), label=tr.observer)
         ax[i].set_xlabel("ω (rad/sample)")
         ax[i].set_ylabel("abs(1 + L) at the plant input")
         ax[i].set_title(setting.split(" (")[0] if i == 0 else "double-integrator design (4.3)", fontsize=9)
@@ -411,11 +411,10 @@ def _figures(out: Path, lqr: list[LqrRow], ltr: list[LtrRow], shaped: list[Shape
     fig = plots.figure(figsize=(11, 4), layout="constrained")
     ax = fig.subplots(1, 2)
     for col, delay in enumerate((0, 1)):
-        for r in shaped:
-            if r.plant.startswith("printed") and r.observer_delay == delay and (
-                    r.design.startswith("thesis") or "weight 100" in r.design and "0.2" in r.design
-                    or "weight 10," in r.design):
-                ax[col].semilogy(np.arange(len(r.envelope)), r.envelope, label=r.design)
+        for sr in shaped:
+            if sr.plant.startswith("printed") and sr.observer_delay == delay and (
+                    sr.design.startswith("thesis") or "weight 100" in sr.design and "0.2" in sr.design):
+                ax[col].semilogy(np.arange(len(sr.envelope)), sr.envelope, label=sr.design)
         ax[col].set_xlabel("t (s)")
         ax[col].set_ylabel("max abs(e) per second")
         ax[col].set_title(f"printed beam, observer delay {delay}")
@@ -436,9 +435,9 @@ def _write_csv(path: Path, lqr: list[LqrRow], ltr: list[LtrRow], shaped: list[Sh
                       "rho_delay1", "margin_observer", "margin_input"):
                 w.writerow(["lqr_surface", f"R={r.R:g}", "beam", 1 if k.startswith("step") else "", k,
                             f"{getattr(r, k):.10g}"])
-        for r in ltr:
+        for tr in ltr:
             for k in ("gap", "obs_radius", "rho0", "rho1", "margin_observer", "margin_input", "noise_ise"):
-                w.writerow(["ltr", r.observer, r.setting, "", k, f"{getattr(r, k):.10g}"])
+                w.writerow(["ltr", tr.observer, tr.setting, "", k, f"{getattr(tr, k):.10g}"])
         for s in shaped:
             for k in ("residual", "rho", "effort", "max_u"):
                 w.writerow(["frequency_shaped", s.design, s.plant, s.observer_delay, k, f"{getattr(s, k):.10g}"])
