@@ -4,9 +4,10 @@
 //! gain designed with fictitious process noise entering with the input,
 //!
 //! ```text
-//! Q_n(q) = Q₀ + q² B Bᵀ,   R_n,     H(q) = [`kalman_gain`](crate::design::observer::kalman_gain)(A, C, Q_n(q), R_n),
+//! Q_n(q) = Q₀ + q² B Bᵀ,   R_n,     H(q) = kalman_gain(A, C, Q_n(q), R_n),
 //! ```
 //!
+//! ([`kalman_gain`]),
 //! in the one-step *prediction* form of the observer (3.2) the loop uses. As `q → ∞` the observer-based loop
 //! transfer approaches the state-feedback one in continuous time for minimum-phase plants; in discrete time with
 //! a prediction estimator the recovery is only approximate (Maciejowski, IEE Proc. D 132, 1985): the limit is
@@ -204,11 +205,9 @@ mod tests {
     }
 
     #[test]
-    fn observer_loop_equals_the_closed_loop_matrix_return_difference() {
-        // det(I + L_obs) relation: the closed loop of the observer-based controller has the characteristic
-        // polynomial det(zI − A_eq) det(zI − A + HC) (separation); 1 + L_obs = that / (det(zI − A) det(zI − A + HC − B L))
-        // — checked here through the poles: 1 + L_obs(z) vanishes nowhere on the unit circle for a stable design,
-        // and at one frequency against a direct evaluation of the 2n-state loop.
+    fn observer_loop_equals_the_series_connection_of_controller_and_plant() {
+        // L_obs = −K(z) P(z) with K the controller written as one system, x̂' = (A − HC + BL) x̂ + H y, u = L x̂,
+        // evaluated directly (the routine uses the two resolvents instead).
         let (a, b, c) = reduced();
         let g = lqsmc(
             &a,
