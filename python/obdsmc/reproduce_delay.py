@@ -491,26 +491,32 @@ def damped_xd_table(m: Model, H: np.ndarray, csv_rows: list[list[Any]]) -> list[
           f"{np.abs(base[STEPS // 2:, 2:]).max():.3g} after {STEPS // 2 * m.Ts:g} s). `xd_lq(beam, N, "
           "diag(0, 0, 1, 1))` also weights the modal states (same 1 s settling): modal states up to "
           f"{np.abs(damped[:, 2:]).max():.3g}, {np.abs(damped[STEPS // 2:, 2:]).max():.2g} after "
-          f"{STEPS // 2 * m.Ts:g} s. ISE of the three designs, one sample of each placement, zero initial states, "
-          f"{STEPS} samples, with each generator:", "",
-          "| placement | generator | manual | Q = I | diag(7000, 250, 1, 1) | ranking |",
-          "|---|---|---:|---:|---:|---|"]
-    moved = []
+          f"{STEPS // 2 * m.Ts:g} s). ISE of the three designs with 1 and 2 samples of each placement, from zero "
+          f"initial states and with {X0_ERROR * 100:g} cm of unknown initial position, {STEPS} samples, with each "
+          "generator:", "",
+          "| placement | d | initial error | generator | manual | Q = I | diag(7000, 250, 1, 1) | ranking |",
+          "|---|---:|---|---|---:|---:|---:|---|"]
+    moved, cases = [], 0
     for opt, name, _ in PLACEMENTS:
-        ranks = []
-        for gname, xd in (("xd_lqr (thesis)", base), ("xd_lq, modal states weighted", damped)):
-            vals = {ds.key: _ise(ctl.simulate(ctl.Controller(m, ds.G, H, ds.K, 1.0), xd, **_at(opt, 1)))
-                    for ds in _designs(m)}
-            rk = _rank(vals)
-            ranks.append(rk)
-            md.append(f"| {name} | {gname} | {_g(vals['manual'])} | {_g(vals['lq_identity'])} | "
-                      f"{_g(vals['lq_diag'])} | {rk} |")
-            csv_rows.append(["xd_generator", gname, opt, 1, rk, "", " ".join(repr(v) for v in vals.values()), ""])
-        if ranks[0] != ranks[1]:
-            moved.append(name)
-    md += ["", "- The ranking moves under: " + (", ".join(moved) if moved else "no placement")
-           + ". Every other table of `results.md`, `analysis.md`, `sweep.md` and `delay.md` uses the thesis's `xd_lqr` "
-           "(the compensated designs of `delay.md` it d samples late, `delayed_xd`)."]
+        for dl in (1, 2):
+            for x0, x0_text in ((None, "none"), ([X0_ERROR, 0.0, 0.0, 0.0], f"{X0_ERROR * 100:g} cm")):
+                ranks = []
+                for gname, xd in (("xd_lqr (thesis)", base), ("xd_lq, modal states weighted", damped)):
+                    vals = {ds.key: _ise(ctl.simulate(ctl.Controller(m, ds.G, H, ds.K, 1.0), xd, x0=x0,
+                                                      **_at(opt, dl))) for ds in _designs(m)}
+                    rk = _rank(vals)
+                    ranks.append(rk)
+                    md.append(f"| {name} | {dl} | {x0_text} | {gname} | {_g(vals['manual'])} | "
+                              f"{_g(vals['lq_identity'])} | {_g(vals['lq_diag'])} | {rk} |")
+                    csv_rows.append(["xd_generator", gname, opt, dl, f"{x0_text}: {rk}", "",
+                                     " ".join(repr(v) for v in vals.values()), ""])
+                cases += 1
+                if ranks[0] != ranks[1]:
+                    moved.append(f"{dl} sample(s) of {name}, initial error {x0_text}")
+    md += ["", f"- The ranking moves in {len(moved)} of the {cases} cases"
+           + (": " + "; ".join(moved) if moved else "")
+           + ". Every other table of `results.md`, `analysis.md`, `sweep.md` and `delay.md` uses the thesis's "
+           "`xd_lqr` (the compensated designs of `delay.md` it d samples late, `delayed_xd`)."]
     return md
 
 
