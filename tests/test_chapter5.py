@@ -168,6 +168,8 @@ def test_lqr_surface_bad_input_is_named(thesis_pair):
         obdsmc.sliding_cost(A, B, Q, 1.0, [2.0, -1.0, 0.0])
     with pytest.raises(obdsmc.ParameterError, match="^A:"):
         obdsmc.sliding_cost(np.eye(1), [1.0], np.eye(1), 1.0, [1.0])
+    first_order = obdsmc.lqr_surface(np.array([[0.5]]), [2.0], np.eye(1), 1.0)
+    assert first_order.cost == 0.0 and first_order.G @ [2.0] == pytest.approx(1.0)
     unstable = obdsmc.sliding_cost(A, B, Q, 1.0, obdsmc.place_g(A, B, [1.5, 0.2]))
     assert unstable.cost == np.inf and unstable.radius > 1
 

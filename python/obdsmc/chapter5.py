@@ -178,7 +178,8 @@ def lqr_surface(A: npt.ArrayLike, B: npt.ArrayLike, Q: npt.ArrayLike, R: float, 
     exact gradient) with a line search that rejects any step whose sliding motion is not stable, from
     ``starts`` starts — ``lqsmc(A, B, Q)``, a continuation in ``R`` from ``1e-6 R``, and seeded random stabilising
     perturbations — keeping the lowest cost. ``R = 0`` returns ``lqsmc``'s surface (the least cost of the reduced
-    LQ problem); the cost is not convex in ``G``, so a larger ``starts`` searches more local minima.
+    LQ problem); the cost is not convex in ``G``, so a larger ``starts`` searches more local minima. For ``n = 1``
+    the sliding motion is ``x = 0``: the result is ``lqsmc``'s surface with ``J = 0``.
 
     Parameters
     ----------

@@ -330,7 +330,8 @@ pub fn sliding_cost(
 /// The surface minimising `J = E Σ (xᵀ Q x + R u_eq²)` over the sliding motion (module docs), single input.
 ///
 /// `starts` (1 to [`MAX_STARTS`]): the lqsmc surface, then the continuation in `R`, then `starts − 2` random
-/// stabilising perturbations drawn from `seed`.
+/// stabilising perturbations drawn from `seed`. For `n = 1` the sliding motion is `x = 0`: the result is the
+/// lqsmc surface with `J = 0`.
 ///
 /// # Errors
 /// Those of [`sliding_cost`] and of [`surface::lqsmc`] (the start); [`Error::Parameter`] naming `starts`.
