@@ -307,6 +307,14 @@ def shaped_runs() -> list[ShapedRun]:
         fs = c5.frequency_shaped_lqsmc(red, red.C, c5.resonant_filter(5.8, zeta, red.Ts), Q, w)
         designs.append((f"5.8 Hz band-pass ζ = {zeta:g}, weight {w:g}", fs.controller(H, 0.25, 1.0),
                         fs.desired_states(xd)))
+    # Two other shapes, for completeness: the band-pass on the velocity, and a 1 Hz low-pass on the output.
+    fs = c5.frequency_shaped_lqsmc(red, [1.0, 0.0], c5.resonant_filter(5.8, 0.2, red.Ts), Q, 10.0)
+    designs.append(("5.8 Hz band-pass on the velocity, ζ = 0.2, weight 10", fs.controller(H, 0.25, 1.0),
+                    fs.desired_states(xd)))
+    a = float(np.exp(-2 * np.pi * 1.0 * red.Ts))
+    fs = c5.frequency_shaped_lqsmc(red, red.C, c5.WeightingFilter(np.array([[a]]), np.array([1 - a]),
+                                                                  np.array([1.0])), Q, 100.0)
+    designs.append(("1 Hz low-pass on the output, weight 100", fs.controller(H, 0.25, 1.0), fs.desired_states(xd)))
     per = int(round(1.0 / red.Ts))
     runs = []
     for name, c, x in designs:
@@ -325,7 +333,8 @@ def _shaped_md(runs: list[ShapedRun]) -> list[str]:
     md = ["## 3. Frequency-shaped sliding surfaces", "",
           "`frequency_shaped_lqsmc(model, Cz, W, Q, w)`: `lqsmc` on the double-integrator model of Section 4.3 "
           "augmented with a weighting filter `W` driven by the output `z = C x`, cost `Σ xᵀQx + w z_f²`, "
-          "`Q = diag(5, 100)`; `W` the zero-order-hold 5.8 Hz band-pass `2ζω s/(s² + 2ζω s + ω²)`. The controller "
+          "`Q = diag(5, 100)`; `W` the zero-order-hold 5.8 Hz band-pass `2ζω s/(s² + 2ζω s + ω²)` (and, for "
+          "completeness, the band-pass on the velocity, `z = [1, 0] x`, and a first-order 1 Hz low-pass). The controller "
           "carries the filter states (the augmented observer with `H_a = [H; 0]` is the filter driven by the "
           "estimate, exactly) and runs against the 4-state beam. 100 s unit step; residual vibration = max abs(e) "
           "over the last 10 s (∞ if the run diverged); ρ of the boundary-layer loop; effort `Σu² Ts`.", "",
@@ -355,14 +364,15 @@ def _shaped_md(runs: list[ShapedRun]) -> list[str]:
     div_shaped: dict[str, int] = {}
     for r in shaped:
         div_shaped[r.design] = div_shaped.get(r.design, 0) + (r.diverged_at is not None)
-    text += (f"Runs that diverge within 100 s: {div_base} of 6 for the thesis design, "
+    text += (f"Runs that diverge within 100 s: {div_base} of 6 for the thesis design; "
              + ", ".join(f"{v} for {k}" for k, v in div_shaped.items()) + ". "
-             "**Where, and at what cost:** a small weight changes nothing measurable; larger weights make the "
-             "surface react to the 5.8 Hz content of the estimated tracking error, which the double-integrator "
-             "model cannot predict, and raise ρ, the residual vibration and the control effort. The cost is two "
-             "extra controller states (a design model of order 4), as the thesis warns. The residual vibration of "
-             "the Section 4.3 design comes from the resonant eigenvalue of the mismatched loop (`results.md`); "
-             "weighting the design model's states in the sliding cost does not move it.")
+             "**Where, and at what cost:** a small weight on the output's 5.8 Hz content changes little; larger "
+             "weights make the surface react to the 5.8 Hz content of the estimated tracking "
+             "error, which the double-integrator model cannot predict, and raise ρ, the residual vibration and the "
+             "control effort; the other two shapes do no better (table). The cost is one or two extra controller "
+             "states (a design model of order 3 or 4), as the thesis warns. The residual vibration of the Section "
+             "4.3 design comes from the resonant eigenvalue of the mismatched loop (`results.md`); weighting the "
+             f"design model's states in the sliding cost moves ρ by at most {max(gains):.2g} towards stability.")
     md += ["", text, ""]
     return md
 
