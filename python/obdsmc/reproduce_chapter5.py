@@ -9,8 +9,8 @@ design and run) and the figures ``fig_ch5_lqr_surface.png``, ``fig_ch5_ltr.png``
 2. :func:`obdsmc.ltr_observer` against the thesis's observers, as ``q`` grows: on the 4-state design of Section
    4.2.4 and on the double-integrator design of Section 4.3 (which runs against the beam).
 3. :func:`obdsmc.frequency_shaped_lqsmc` with a 5.8 Hz resonant weighting on the Section 4.3 double-integrator
-   design, against its ``lqsmc(diag(5, 100))``: residual vibration over 100 s on the printed, exact and physically
-   damped beams, with and without the delay.
+   design (and, beside it, the band-pass on the velocity and a 1 Hz low-pass), against its ``lqsmc(diag(5, 100))``:
+   residual vibration over 100 s on the printed, exact and physically damped beams, with and without the delay.
 
 All designs single input, single output. Horizons: 5 s (250 samples) for the steps, 100 s for the vibration study.
 """
