@@ -42,6 +42,12 @@ pub enum Error {
     Surface { detail: String },
     /// A numerical routine failed to converge (for example the Schur iteration behind an eigenvalue solve).
     Numerical { detail: String },
+    // --- mimo-design: the regular-form designs name the failing direction (a Python NotControllableError /
+    // NotObservableError like the two variants above, whose test names are static).
+    /// (A, B) is not controllable: the test, its measure and the unreachable mode with its left eigenvector.
+    Uncontrollable { detail: String },
+    /// (A, C) is not observable: the test, its measure and the unseen mode with its eigenvector.
+    Unobservable { detail: String },
 }
 
 impl Error {
@@ -115,6 +121,8 @@ impl fmt::Display for Error {
             Error::Riccati { detail } => write!(f, "Riccati equation: {detail}"),
             Error::Surface { detail } => write!(f, "sliding surface G: {detail}"),
             Error::Numerical { detail } => write!(f, "numerical failure: {detail}"),
+            Error::Uncontrollable { detail } => write!(f, "(A, B) is not controllable: {detail}"),
+            Error::Unobservable { detail } => write!(f, "(A, C) is not observable: {detail}"),
         }
     }
 }

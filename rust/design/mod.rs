@@ -8,3 +8,7 @@ pub mod equivalent;
 pub mod observer;
 pub mod riccati;
 pub mod surface;
+// mimo-design: the orthogonal regular form, robust placement, and the designs for m ≥ 1 on them.
+pub mod multi;
+pub mod place;
+pub mod regular;

@@ -357,7 +357,7 @@ where
 }
 
 /// Smith's doubling for the Stein equation `X = Fᵀ X F + M` with `ρ(F) < 1`.
-fn stein<D>(f: &OMatrix<f64, D, D>, m: &OMatrix<f64, D, D>) -> Option<OMatrix<f64, D, D>>
+pub(crate) fn stein<D>(f: &OMatrix<f64, D, D>, m: &OMatrix<f64, D, D>) -> Option<OMatrix<f64, D, D>>
 where
     D: Dim,
     DefaultAllocator: Allocator<D, D>,

@@ -15,7 +15,8 @@ use crate::error::Error;
 
 /// `Base(Python parent) "doc";` then one `Class <- Error::Variant "doc";` row per variant of [`Error`].
 macro_rules! exceptions {
-    ($base:ident($root:ty) $base_doc:literal; $($name:ident <- $variant:ident $doc:literal;)*) => {
+    ($base:ident($root:ty) $base_doc:literal; $($name:ident <- $variant:ident $doc:literal;)*
+     also: $($also:ident <- $also_variant:ident;)*) => {
         pyo3::create_exception!(obdsmc, $base, $root, $base_doc);
         $(pyo3::create_exception!(obdsmc, $name, $base, $doc);)*
 
@@ -26,6 +27,7 @@ macro_rules! exceptions {
                 let msg = e.to_string();
                 match e {
                     $(Error::$variant { .. } => $name::new_err(msg),)*
+                    $(Error::$also_variant { .. } => $also::new_err(msg),)*
                 }
             }
         }
@@ -59,6 +61,11 @@ exceptions! {
     RiccatiError <- Riccati "The Riccati equation has no stabilising solution.";
     SurfaceError <- Surface "The sliding surface is unusable (G B = 0).";
     NumericalError <- Numerical "A numerical routine failed to converge or overflowed.";
+    // Further variants raised as one of the classes above (no class of their own).
+    also:
+    // mimo-design: the regular-form tests that name the failing direction.
+    NotControllableError <- Uncontrollable;
+    NotObservableError <- Unobservable;
 }
 
 /// Runs a core call, mapping its error and catching any panic.
