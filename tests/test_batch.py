@@ -1,5 +1,6 @@
 """Batched designs: every row equals the single design, bit for bit; failed rows are reported, not hidden."""
 
+import warnings
 import numpy as np
 import pytest
 
@@ -107,7 +108,11 @@ def test_one_weight_matrix_is_not_read_as_diagonals():
     with pytest.raises(obdsmc.ShapeError, match=r"^Qs: must be a stack .* got one 3x3 matrix; pass Qs=\[Q\]"):
         obdsmc.lqsmc_batch(A3, B3, Q)
     np.testing.assert_array_equal(obdsmc.lqsmc_batch(A3, B3, [Q])[0], obdsmc.lqsmc(A3, B3, Q))
-    rows = obdsmc.lqsmc_batch(A3, B3, diagonals=Q, on_error="nan")  # three diagonal weights
+    with warnings.catch_warnings():
+        # Row 1, diag(0, 10, 0), leaves the sliding mode at -1 unseen by the cost (no stabilising solution in
+        # exact arithmetic): the routes disagree, and the regular route warns (AccuracyWarning), rightly.
+        warnings.simplefilter("ignore", obdsmc.AccuracyWarning)
+        rows = obdsmc.lqsmc_batch(A3, B3, diagonals=Q, on_error="nan")  # three diagonal weights
     np.testing.assert_array_equal(rows[2], obdsmc.lqsmc(A3, B3, np.diag(Q[2])))
     with pytest.raises(obdsmc.ShapeError, match=r"^Qs, diagonals: give exactly one of them.*not both"):
         obdsmc.lqsmc_batch(A3, B3, [Q], diagonals=[[1.0, 1, 1]])

@@ -35,9 +35,12 @@ def test_b_length_mismatch():
         obdsmc.lqsmc(A3, [1.0, 2.0], np.eye(3))
 
 
-def test_b_with_two_columns_is_not_single_input():
-    with raises(obdsmc.ShapeError, r"^B: must be a vector of shape \(n,\) or \(n, 1\).*\(3, 2\)"):
-        obdsmc.place_g(A3, np.ones((3, 2)), [0.1, 0.2])
+def test_b_with_two_dependent_columns_names_its_rank():
+    # Two columns are two inputs (issue 10); dependent ones are refused with the rank of B.
+    with raises(obdsmc.ParameterError, r"^B: has rank 1 < 2"):
+        obdsmc.place_g(A3, np.ones((3, 2)), [0.1])
+    with raises(obdsmc.ParameterError, r"^method: 'canonical' .* single-input route"):
+        obdsmc.place_g(A3, np.eye(3)[:, :2], [0.1], method="canonical")
 
 
 def test_g_bad_shape():

@@ -42,7 +42,10 @@ C2DMethod = Literal["zoh", "foh", "tustin", "bilinear", "impulse"]
 OnError = Literal["raise", "nan"]
 
 __all__ = [
+    "AccuracyWarning",
     "BatchDesignError",
+    "RegularForm",
+    "regular_form",
     "CanonicalForm",
     "DesignReport",
     "acker",
@@ -82,6 +85,157 @@ def _takes_system(
         return cast("_TakesSystem[_P, _R]", wrapper)
 
     return decorate
+
+
+# --- mimo-design: the orthogonal regular form and the routes of the surface designs ------------------------------
+
+#: The routes of :func:`place_g`, :func:`lqsmc` and their batches.
+DesignMethod = Literal["auto", "regular", "canonical"]
+_METHODS = ("auto", "regular", "canonical")
+#: Estimated relative error above which a design warns (:class:`AccuracyWarning`): fewer than about 6 digits.
+ACCURACY_LIMIT = 1e-6
+#: Relative agreement of the two routes within which ``method="auto"`` keeps the canonical route's bits.
+AGREEMENT_TOL = 1e-8
+
+
+class AccuracyWarning(UserWarning):
+    """A design keeps fewer than about 6 correct digits: its estimated relative error (in the message) exceeds
+    ``1e-6``. The estimate comes from the conditioning of the problem itself (see :func:`place_g`,
+    :func:`lqsmc`), not of the coordinates it was computed in."""
+
+
+def _warn_accuracy(est: float, what: str) -> None:
+    if not est <= ACCURACY_LIMIT:
+        import warnings
+
+        warnings.warn(f"{what}: the design keeps fewer than about 6 digits (estimated relative error {est:.1e}, from "
+                      "the conditioning of the problem); check the result, or rescale the states and inputs",
+                      AccuracyWarning, stacklevel=3)
+
+
+def _input_matrix(B: Any, name: str = "B") -> tuple[np.ndarray, int]:
+    """``B`` as a 2-D ``(n, m)`` array and its number of columns (a 1-D array is one input)."""
+    b = v.array(B, name)
+    if b.ndim == 1:
+        b = b.reshape(-1, 1)
+    b = v.matrix(b, name)
+    return b, int(b.shape[1])
+
+
+def _method(method: Any, m: int) -> str:
+    if method not in _METHODS:
+        raise ParameterError(f"method: must be one of {', '.join(map(repr, _METHODS))}, got {method!r}")
+    if method == "canonical" and m > 1:
+        raise ParameterError(f"method: 'canonical' (the controller-canonical form of Section 3.5.1) is a single-input "
+                             f"route and B has m = {m} inputs; use method='regular' (or 'auto')")
+    return str(method)
+
+
+def _auto(canonical: Callable[[], F64], regular: Callable[[], tuple[F64, float]], what: str) -> F64:
+    """``method="auto"`` for one input: the canonical route's result where the orthogonal route confirms it to
+    :data:`AGREEMENT_TOL`, else the orthogonal route's (warned about when its estimate exceeds
+    :data:`ACCURACY_LIMIT`); a failure of the canonical route stands unless the orthogonal route is accurate."""
+    try:
+        gc: F64 | None = canonical()
+        err: ObdsmcError | None = None
+    except ObdsmcError as e:
+        gc, err = None, e
+    try:
+        gr, est = regular()
+    except ObdsmcError:
+        if err is not None:
+            raise err from None
+        assert gc is not None
+        return gc
+    g = gr[0]
+    if gc is not None:
+        if _agree(gc, g):
+            return gc
+        _warn_accuracy(est, what)
+        return g
+    assert err is not None
+    if not est <= ACCURACY_LIMIT:
+        raise err
+    return g
+
+
+def _agree(gc: np.ndarray, g: np.ndarray) -> bool:
+    """Whether two surfaces agree to :data:`AGREEMENT_TOL` in the max norm (relative; no overflow for any scale)."""
+    top = float(np.max(np.abs(g))) if g.size else 0.0
+    if not (top > 0 and np.isfinite(top)):
+        return bool(np.array_equal(gc, g))
+    return bool(np.max(np.abs(gc / top - g / top)) <= AGREEMENT_TOL)
+
+
+@dataclass(frozen=True)
+class RegularForm:
+    """The orthogonal regular form ``z = T_r x`` (Utkin & Young 1978; Edwards & Spurgeon 1998, ch. 4).
+
+    Attributes
+    ----------
+    T : ndarray, shape (n, n)
+        Orthogonal, with ``T B = [0; B2]``: the rows of ``Q'`` of the Householder QR ``B = Q [R; 0]``, its first
+        ``m`` rows moved to the end.
+    A : ndarray, shape (n, n)
+        ``T A T'``, partitioned ``[[A11, A12], [A21, A22]]`` after ``n - m`` rows and columns.
+    B2 : ndarray, shape (m, m)
+        Upper triangular and nonsingular.
+    A11, A12 : ndarray
+        The blocks that govern the sliding motion ``z1(k+1) = (A11 - A12 M) z1(k)``.
+    cond_B : float
+        ``sigma_max(B) / sigma_min(B)``.
+    pbh : float
+        The controllability measure ``min over eig(A11) of sigma_min([A11 - lambda I, A12]) / ||A||_F``.
+    """
+
+    T: F64
+    A: F64
+    B2: F64
+    A11: F64
+    A12: F64
+    cond_B: float
+    pbh: float
+
+
+@_takes_system("B")
+def regular_form(A: npt.ArrayLike, B: npt.ArrayLike) -> RegularForm:
+    """The orthogonal regular form of ``(A, B)`` with ``m >= 1`` inputs.
+
+    ``T B = [0; B2]`` with ``T`` orthogonal (Householder QR of ``B``); a surface ``G = S T``, ``S = [S1 S2]``
+    slides with ``z2 = -M z1``, ``M = S2^-1 S1``, and ``z1(k+1) = (A11 - A12 M) z1(k)``; ``G B = S2 B2 = I``
+    gives ``G = B2^-1 [M I] T``.
+
+    Parameters
+    ----------
+    A : array_like, shape (n, n)
+    B : array_like, shape (n,) or (n, m), 1 <= m <= n
+
+    Returns
+    -------
+    RegularForm
+
+    Raises
+    ------
+    ParameterError
+        ``B`` has dependent columns (the message gives its rank).
+    NotControllableError
+        ``(A, B)`` is uncontrollable: the message names the unreachable eigenvalue and its left eigenvector.
+    ShapeError, NonFiniteError
+        Bad shapes or entries.
+
+    Examples
+    --------
+    >>> import numpy as np, obdsmc
+    >>> A = np.array([[1.0, 2, 3], [4, 5, 6], [9, 8, 7]]); B = np.array([[1.0, 0], [2, 1], [3, 0]])
+    >>> f = obdsmc.regular_form(A, B)
+    >>> bool(np.allclose(f.T @ B, np.vstack([np.zeros((1, 2)), f.B2])) and np.allclose(f.T @ f.T.T, np.eye(3)))
+    True
+    """
+    a = v.matrix(A, "A")
+    b, m = _input_matrix(B)
+    t, az, b2, cond_b, pbh = _core.regular_form(a, b)
+    k = a.shape[0] - m
+    return RegularForm(T=t, A=az, B2=b2, A11=az[:k, :k], A12=az[:k, k:], cond_B=cond_b, pbh=pbh)
 
 
 @_takes_system("B", discrete=False)
@@ -399,33 +553,63 @@ def dlqr(A: npt.ArrayLike, B: npt.ArrayLike, Q: npt.ArrayLike, R: npt.ArrayLike)
 
 
 @_takes_system("B")
-def place_g(A: npt.ArrayLike, B: npt.ArrayLike, poles: npt.ArrayLike) -> F64:
-    """Sliding surface by eigenvalue assignment (Section 3.5.1, appendix ``place_g.m``).
+def place_g(A: npt.ArrayLike, B: npt.ArrayLike, poles: npt.ArrayLike, *, method: DesignMethod = "auto") -> F64:
+    """Sliding surface by eigenvalue assignment (Section 3.5.1, appendix ``place_g.m``), for ``m >= 1`` inputs.
 
-    In controller-canonical coordinates ``x = T w``, ``F = acker(A11, A12, poles)`` places the eigenvalues of
-    ``A11 - A12 F`` and ``G = [F | 1] T^-1`` (normalised so that ``G T = [F | 1]``). By Theorem 1,
-    ``eig(A_eq) = poles + [gamma]`` with ``gamma = 1 - K/phi``.
+    **Regular route** (``method="regular"``, see :func:`regular_form`): with ``T B = [0; B2]``, ``T``
+    orthogonal, the sliding motion is ``z1(k+1) = (A11 - A12 M) z1(k)``; ``M`` places its ``n - m``
+    eigenvalues and ``G = B2^-1 [M I] T`` (so ``G B = I_m``). One input: ``M = acker(A11, A12, poles)`` (the
+    gain is unique); several: a robust placement (Kautsky-Nichols-Van Dooren method 0, as
+    :func:`scipy.signal.place_poles`) that uses the freedom left to make the eigenvectors of ``A11 - A12 M``
+    well conditioned, conjugate pairs keeping conjugate eigenvectors.
+
+    **Canonical route** (``method="canonical"``, one input only, today's bits): in controller-canonical
+    coordinates ``x = T w``, ``F = acker(A11, A12, poles)`` and ``G = [F | 1] T^-1``; ``G B = 1`` too, so for one
+    input both routes give the same surface up to rounding. ``T`` has condition numbers up to ``1e12`` on
+    ordinary plants, and the digits it loses are the canonical route's alone.
+
+    **method="auto"** (default): several inputs, the regular route; one input, the canonical route's result
+    where the regular route confirms it to ``1e-8`` relative (the single-input numbers stay bit for bit), else
+    the regular route's. Every regular-route result carries an estimate of its relative error,
+    ``eps kappa2(X) (||A11|| + ||A12|| ||M||) / nu`` (``X`` the unit eigenvectors of the sliding motion), and
+    warns with :class:`AccuracyWarning` above ``1e-6``.
+
+    By Theorem 1 (for ``m >= 1`` see :func:`design_report`), ``eig(A_eq) = poles + [gamma_1 ... gamma_m]``
+    with ``gamma_i = 1 - K_i/phi_i``.
 
     Parameters
     ----------
     A : array_like, shape (n, n)
-    B : array_like, shape (n,) or (n, 1)
-    poles : array_like, shape (n-1,)
-        Desired eigenvalues of ``A_s`` other than its zero (the ``n-1`` assignable eigenvalues of ``A_eq``).
+    B : array_like, shape (n,) or (n, m)
+        A 1-D array (or one column) is one input.
+    poles : array_like, shape (n-m,)
+        Desired eigenvalues of the sliding motion (``A_s`` on ``ker G``); complex ones in conjugate pairs, a
+        pole repeated at most ``rank(A12)`` times when ``m > 1``.
+    method : {"auto", "regular", "canonical"}, optional
+        The route (above).
 
     Returns
     -------
-    G : ndarray, shape (n,)
-        The hyperplane row vector, ``s = G (xd - xh)``.
+    G : ndarray, shape (n,) for one input, (m, n) for m > 1
+        The hyperplane, ``s = G (xd - xh)``, ``G B = I_m``.
 
     Raises
     ------
     PoleError
-        Not ``n-1`` poles, or a complex pole without its conjugate.
+        Not ``n-m`` poles, a complex pole without its conjugate, or a pole repeated more than ``rank(A12)``
+        times.
     NotControllableError
-        ``(A, B)`` uncontrollable or numerically near it.
+        ``(A, B)`` uncontrollable (the message names the unreachable eigenvalue and its left eigenvector) or, on
+        the canonical route, numerically near it.
+    ParameterError
+        ``B`` with dependent columns (its rank is named), or a bad ``method``.
     ShapeError, NonFiniteError
         Bad shapes or entries.
+
+    Warns
+    -----
+    AccuracyWarning
+        The design's estimated relative error exceeds ``1e-6``.
 
     Examples
     --------
@@ -439,38 +623,69 @@ def place_g(A: npt.ArrayLike, B: npt.ArrayLike, poles: npt.ArrayLike) -> F64:
     >>> np.sort(np.linalg.eigvals(obdsmc.equivalent_matrix(A, B, G, 1 - 0.25 / 1))).round(4)
     array([0.1 , 0.75, 0.8 ])
     """
-    return _core.place_g(v.matrix(A, "A"), v.column(B, "B"), v.poles(poles))
+    a = v.matrix(A, "A")
+    b, m = _input_matrix(B)
+    how = _method(method, m)
+    p = v.poles(poles)
+    if m == 1 and how == "canonical":
+        return _core.place_g(a, v.column(B, "B"), p)
+    if m == 1 and how == "auto":
+        return _auto(lambda: _core.place_g(a, v.column(B, "B"), p), lambda: _core.place_g_regular(a, b, p), "place_g")
+    g, est = _core.place_g_regular(a, b, p)
+    _warn_accuracy(est, "place_g")
+    return g[0] if m == 1 else g
 
 
 @_takes_system("B")
-def lqsmc(A: npt.ArrayLike, B: npt.ArrayLike, Q: npt.ArrayLike) -> F64:
-    """LQ-optimal sliding surface (Section 3.5.2, appendix ``lqsmc.m``).
+def lqsmc(A: npt.ArrayLike, B: npt.ArrayLike, Q: npt.ArrayLike, *, method: DesignMethod = "auto") -> F64:
+    """LQ-optimal sliding surface (Section 3.5.2, appendix ``lqsmc.m``), for ``m >= 1`` inputs.
 
-    Minimises ``J = sum_(k >= k_s) xt' Q xt`` over the sliding motion. With ``T'QT`` partitioned like the
-    canonical form, ``Qhat = Q11 - Q12 Q22^-1 Q21``, ``Ahat = A11 - A12 Q22^-1 Q21``,
-    ``Klq = dlqr(Ahat, A12, Qhat, Q22)``, ``F = Klq + Q22^-1 Q21`` and ``G = [F | 1] T^-1``.
+    Minimises ``J = sum_(k >= k_s) xt' Q xt`` over the sliding motion, ``Q`` in the original coordinates.
+
+    **Regular route** (``method="regular"``): with ``T`` of :func:`regular_form`, ``T Q T'`` partitioned after
+    ``n - m`` rows, ``Q22`` (``m x m``) positive definite, ``Qhat = Q11 - Q12 Q22^-1 Q21``,
+    ``Ahat = A11 - A12 Q22^-1 Q21`` (the cross term removed), ``K = dlqr(Ahat, A12, Qhat, Q22)``,
+    ``M = K + Q22^-1 Q21`` and ``G = B2^-1 [M I] T``. The estimated relative error is
+    ``eps (kappa2(B) + ||W|| (1 + ||P|| ||A12||^2 / ||Q22||))``, ``W = Acl' W Acl + I`` for the optimal sliding
+    motion ``Acl = A11 - A12 M`` and ``P`` the reduced Riccati solution; above ``1e-6`` it warns
+    (:class:`AccuracyWarning`).
+
+    **Canonical route** (``method="canonical"``, one input, today's bits): the same formulas on ``T'QT`` of the
+    controller-canonical form, ``F = Klq + Q22^-1 Q21``, ``G = [F | 1] T^-1``. The optimal sliding motion is
+    unique and both routes normalise ``G B = 1``, so they give the same surface up to rounding.
+
+    **method="auto"** (default): as :func:`place_g`.
 
     Parameters
     ----------
     A : array_like, shape (n, n)
-    B : array_like, shape (n,) or (n, 1)
+    B : array_like, shape (n,) or (n, m)
     Q : array_like, shape (n, n)
-        Symmetric positive semidefinite weight on the tracking error, with ``(T'QT)[n-1, n-1] > 0``.
+        Symmetric positive semidefinite weight on the tracking error, whose corner ``Q22`` in the route's
+        coordinates is positive definite.
+    method : {"auto", "regular", "canonical"}, optional
 
     Returns
     -------
-    G : ndarray, shape (n,)
+    G : ndarray, shape (n,) for one input, (m, n) for m > 1
 
     Raises
     ------
     WeightError
-        ``Q`` not symmetric positive semidefinite, or its transformed corner ``Q22 <= 0``.
+        ``Q`` not symmetric positive semidefinite, or its transformed corner ``Q22`` not positive (definite).
     NotControllableError
-        ``(A, B)`` uncontrollable or numerically near it.
+        ``(A, B)`` uncontrollable (the unreachable mode named) or, on the canonical route, numerically near it.
     RiccatiError
         The reduced LQ problem has no stabilising solution.
+    ParameterError
+        ``B`` with dependent columns, or a bad ``method``.
     ShapeError, NonFiniteError
         Bad shapes or entries.
+
+    Warns
+    -----
+    AccuracyWarning
+        The design's estimated relative error exceeds ``1e-6``.
 
     Examples
     --------
@@ -484,18 +699,31 @@ def lqsmc(A: npt.ArrayLike, B: npt.ArrayLike, Q: npt.ArrayLike) -> F64:
     >>> np.sort(np.linalg.eigvals(obdsmc.equivalent_matrix(A, B, G, 0.75)).real).round(4)
     array([-0.3846,  0.2081,  0.75  ])
     """
-    return _core.lqsmc(v.matrix(A, "A"), v.column(B, "B"), v.matrix(Q, "Q"))
+    a = v.matrix(A, "A")
+    b, m = _input_matrix(B)
+    how = _method(method, m)
+    q = v.matrix(Q, "Q")
+    if m == 1 and how == "canonical":
+        return _core.lqsmc(a, v.column(B, "B"), q)
+    if m == 1 and how == "auto":
+        return _auto(lambda: _core.lqsmc(a, v.column(B, "B"), q), lambda: _core.lqsmc_regular(a, b, q), "lqsmc")
+    g, est = _core.lqsmc_regular(a, b, q)
+    _warn_accuracy(est, "lqsmc")
+    return g[0] if m == 1 else g
 
 
 @_takes_system("B")
 def sliding_matrix(A: npt.ArrayLike, B: npt.ArrayLike, G: npt.ArrayLike) -> F64:
     """``A_s = (I - B G / (G B)) A``, equation (3.11): the tracking-error matrix during sliding (``s = 0``).
 
+    For ``m > 1`` inputs, ``A_s = A - B (G B)^-1 G A`` (``m`` eigenvalues at zero; the other ``n - m`` are the
+    sliding motion on ``ker G``).
+
     Parameters
     ----------
     A : array_like, shape (n, n)
-    B : array_like, shape (n,) or (n, 1)
-    G : array_like, shape (n,) or (1, n)
+    B : array_like, shape (n,) or (n, m)
+    G : array_like, shape (n,) or (m, n)
 
     Returns
     -------
@@ -515,6 +743,9 @@ def sliding_matrix(A: npt.ArrayLike, B: npt.ArrayLike, G: npt.ArrayLike) -> F64:
     >>> bool(abs(np.linalg.det(As)) < 1e-12)   # Theorem 1, part 1
     True
     """
+    b, m = _input_matrix(B)
+    if m > 1:
+        return _core.sliding_matrix_m(v.matrix(A, "A"), b, v.matrix(G, "G"))
     return _core.sliding_matrix(v.matrix(A, "A"), v.column(B, "B"), v.row(G, "G"))
 
 
@@ -522,13 +753,17 @@ def sliding_matrix(A: npt.ArrayLike, B: npt.ArrayLike, G: npt.ArrayLike) -> F64:
 def equivalent_matrix(A: npt.ArrayLike, B: npt.ArrayLike, G: npt.ArrayLike, gamma: float) -> F64:
     """``A_eq = A - B G / (G B) (A - gamma I)``, equation (3.12): the tracking-error matrix in the boundary layer.
 
+    For ``m > 1`` inputs, ``A_eq = A - B (G B)^-1 (G A - Gamma G)`` with ``Gamma = diag(gamma_i)``,
+    ``gamma_i = 1 - K_i/phi_i``: the law channel by channel inside the boundary layer.
+
     Parameters
     ----------
     A : array_like, shape (n, n)
-    B : array_like, shape (n,) or (n, 1)
-    G : array_like, shape (n,) or (1, n)
-    gamma : float
-        ``1 - K/phi`` (the eigenvalue of Theorem 1; not the disturbance bound of (3.4)).
+    B : array_like, shape (n,) or (n, m)
+    G : array_like, shape (n,) or (m, n)
+    gamma : float or array_like, shape (m,)
+        ``1 - K/phi`` (the eigenvalue of Theorem 1; not the disturbance bound of (3.4)); for ``m > 1`` a scalar
+        is broadcast to every channel.
 
     Returns
     -------
@@ -550,31 +785,47 @@ def equivalent_matrix(A: npt.ArrayLike, B: npt.ArrayLike, G: npt.ArrayLike, gamm
     >>> bool(np.any(np.isclose(np.linalg.eigvals(Aeq), 0.5)))   # Theorem 1, part 2
     True
     """
+    b, m = _input_matrix(B)
+    if m > 1:
+        return _core.equivalent_matrix_m(v.matrix(A, "A"), b, v.matrix(G, "G"), _gammas(gamma, m))
     g = v.scalar(gamma, "gamma")
     return _core.equivalent_matrix(v.matrix(A, "A"), v.column(B, "B"), v.row(G, "G"), g)
+
+
+def _gammas(gamma: Any, m: int, name: str = "gamma") -> np.ndarray:
+    """``gamma`` as ``m`` floats: a scalar is broadcast, else it must have length ``m``."""
+    g = np.atleast_1d(v.array(gamma, name)).astype(float)
+    if g.ndim != 1 or g.size not in (1, m):
+        raise ShapeError(f"{name}: must be a scalar or have one entry per input (m = {m}), got shape {np.shape(gamma)}")
+    return np.ascontiguousarray(np.broadcast_to(g, (m,)))
 
 
 @_takes_system("C")
 def observer_gain(A: npt.ArrayLike, C: npt.ArrayLike, poles: npt.ArrayLike) -> F64:
     """Observer gain by pole placement on the dual system: ``eig(A - H C) = poles``.
 
-    ``H' = acker(A', C', poles)``; the gain of the prediction observer (3.2).
+    ``H' = acker(A', C', poles)`` for one output; for ``p > 1`` outputs the robust placement of
+    :func:`place_g` on the dual pair ``(A', C')`` (``H' = K`` with ``eig(A' - C' K) = poles``, well-conditioned
+    eigenvectors). The gain of the prediction observer (3.2).
 
     Parameters
     ----------
     A : array_like, shape (n, n)
-    C : array_like, shape (n,) or (1, n)
+    C : array_like, shape (n,) or (p, n)
     poles : array_like, shape (n,)
         Desired observer eigenvalues; complex ones in conjugate pairs.
 
     Returns
     -------
-    H : ndarray, shape (n,)
+    H : ndarray, shape (n,) for one output, (n, p) for p > 1
 
     Raises
     ------
     PoleError
-        Not ``n`` poles, or a complex pole without its conjugate.
+        Not ``n`` poles, a complex pole without its conjugate, or (``p > 1``) a pole repeated more than
+        ``rank(C)`` times.
+    ParameterError
+        ``C`` with dependent rows.
     NotObservableError
         ``(A, C)`` unobservable or numerically near it.
     ShapeError, NonFiniteError
@@ -590,6 +841,11 @@ def observer_gain(A: npt.ArrayLike, C: npt.ArrayLike, poles: npt.ArrayLike) -> F
     >>> np.sort_complex(np.linalg.eigvals(A - np.outer(H, C))).round(3)
     array([0.506-0.739j, 0.506+0.739j])
     """
+    c = v.array(C, "C")
+    if c.ndim == 2 and c.shape[0] > 1:
+        h, est = _core.observer_gain_m(v.matrix(A, "A"), v.matrix(c, "C"), v.poles(poles))
+        _warn_accuracy(est, "observer_gain")
+        return h
     return _core.observer_gain(v.matrix(A, "A"), v.row(C, "C"), v.poles(poles))
 
 
@@ -606,15 +862,15 @@ def kalman_gain(A: npt.ArrayLike, C: npt.ArrayLike, Qn: npt.ArrayLike, Rn: npt.A
     Parameters
     ----------
     A : array_like, shape (n, n)
-    C : array_like, shape (n,) or (1, n)
+    C : array_like, shape (n,) or (p, n)
     Qn : array_like, shape (n, n)
         Process-noise covariance, symmetric positive semidefinite.
-    Rn : float or array_like, shape (1, 1)
-        Measurement-noise variance, positive.
+    Rn : float or array_like, shape (p, p)
+        Measurement-noise covariance, symmetric positive definite.
 
     Returns
     -------
-    H : ndarray, shape (n,)
+    H : ndarray, shape (n,) for one output, (n, p) for p > 1
 
     Raises
     ------
@@ -633,6 +889,9 @@ def kalman_gain(A: npt.ArrayLike, C: npt.ArrayLike, Qn: npt.ArrayLike, Rn: npt.A
     >>> bool(np.max(np.abs(np.linalg.eigvals(A - np.outer(H, C)))) < 1)
     True
     """
+    cc = v.array(C, "C")
+    if cc.ndim == 2 and cc.shape[0] > 1:
+        return _core.kalman_gain(v.matrix(A, "A"), v.matrix(cc, "C"), v.matrix(Qn, "Qn"), v.weight(Rn, "Rn"))
     c = v.row(C, "C").reshape(1, -1)
     h = _core.kalman_gain(v.matrix(A, "A"), c, v.matrix(Qn, "Qn"), v.weight(Rn, "Rn"))
     return h[:, 0]
@@ -818,6 +1077,12 @@ def _c2d_system(sys: Any, Ts: Any, method: str, extra: Any) -> Model:
                  **system_names(sys))
 
 
+def _fmt_gamma(gamma: Any, spec: str) -> str:
+    if np.ndim(gamma) == 0:
+        return format(float(gamma), spec)
+    return "[" + ", ".join(format(float(x), spec) for x in np.asarray(gamma)) + "]"
+
+
 @dataclass(frozen=True)
 class DesignReport:
     """Theorem 1 and Conditions 1-2 for a surface ``G`` and ``gamma = 1 - K/phi``.
@@ -855,11 +1120,11 @@ class DesignReport:
         Condition 2: ``rho(A_eq) < 1``.
     """
 
-    gamma: float
+    gamma: Any  # float; for m > 1 inputs an ndarray of m
     eig_As: C128
     eig_Aeq: C128
     predicted_eig_Aeq: C128
-    As_zero_eigenvalue: complex
+    As_zero_eigenvalue: Any  # complex; for m > 1 an ndarray of the m eigenvalues
     theorem1_error: float
     theorem1_holds: bool
     eigenvalue_error: float
@@ -871,7 +1136,7 @@ class DesignReport:
     condition2_radius: float
 
     def __repr__(self) -> str:
-        return (f"DesignReport(gamma={self.gamma:.4g}; Theorem 1 {'holds' if self.theorem1_holds else 'FAILS'}; "
+        return (f"DesignReport(gamma={_fmt_gamma(self.gamma, '.4g')}; Theorem 1 {'holds' if self.theorem1_holds else 'FAILS'}; "
                 f"Condition 1 {'met' if self.condition1 else 'not met'} ({self.condition1_radius:.4f}); "
                 f"Condition 2 {'met' if self.condition2 else 'not met'} ({self.condition2_radius:.4f}))")
 
@@ -881,7 +1146,7 @@ class DesignReport:
 
         return "\n".join(
             [
-                f"gamma = 1 - K/phi       {self.gamma:.4f}",
+                f"gamma = 1 - K/phi       {_fmt_gamma(self.gamma, '.4f')}",
                 f"eig(A_s)                {fmt(self.eig_As)}",
                 f"eig(A_eq)               {fmt(self.eig_Aeq)}",
                 f"Theorem 1               {'holds' if self.theorem1_holds else 'FAILS'} "
@@ -893,9 +1158,18 @@ class DesignReport:
 
 
 @_takes_system("B")
-def design_report(A: npt.ArrayLike, B: npt.ArrayLike, G: npt.ArrayLike, gamma: float | None = None, *,
-                  K: float | None = None, phi: float | None = None) -> DesignReport:
+def design_report(A: npt.ArrayLike, B: npt.ArrayLike, G: npt.ArrayLike, gamma: Any = None, *,
+                  K: Any = None, phi: Any = None) -> DesignReport:
     """Check Theorem 1 and Conditions 1-2 for a sliding surface.
+
+    **m > 1 inputs** (``B`` of shape ``(n, m)``, ``G`` of shape ``(m, n)``; ``gamma``, ``K``, ``phi`` scalars,
+    broadcast, or length ``m``): with ``Gamma = diag(gamma_i)``, ``A_eq = A - B (G B)^-1 (G A - Gamma G)`` and
+    ``A_s = A - B (G B)^-1 G A``. Since ``G A_eq = Gamma G`` and ``ker G`` is invariant under both,
+    ``det(lambda I - A_eq) = prod(lambda - gamma_i) det(lambda I - A_s) / lambda^m`` (Theorem 1 generalised,
+    checked on the coefficients as for one input). Condition 1: the ``n - m`` eigenvalues of
+    ``A - B (G B)^-1 G (A - I)`` other than its ``m`` eigenvalues at 1 lie inside the unit circle; Condition 2:
+    ``rho(A_eq) < 1`` (which adds ``0 < K_i < 2 phi_i`` for every channel). ``gamma`` and ``As_zero_eigenvalue``
+    are then arrays of length ``m``.
 
     Give either ``gamma`` or both ``K`` and ``phi`` (then ``gamma = 1 - K/phi``).
 
@@ -932,6 +1206,9 @@ def design_report(A: npt.ArrayLike, B: npt.ArrayLike, G: npt.ArrayLike, gamma: f
     >>> r.theorem1_holds, r.condition2
     (True, True)
     """
+    b2, m = _input_matrix(B)
+    if m > 1:
+        return _design_report_m(A, b2, G, gamma, K, phi, m)
     if gamma is None:
         if K is None or phi is None:
             raise ParameterError("gamma: give either gamma or both K and phi")
@@ -954,6 +1231,37 @@ def design_report(A: npt.ArrayLike, B: npt.ArrayLike, G: npt.ArrayLike, gamma: f
         eigenvalue_error=d["eigenvalue_error"],
         As_det=d["As_det"],
         hypotheses_hold=bool(d["Aeq_nonsingular"] and d["Aeq_distinct"] >= n - 1),
+        condition1=d["condition1"],
+        condition1_radius=d["condition1_radius"],
+        condition2=d["condition2"],
+        condition2_radius=d["condition2_radius"],
+    )
+
+
+def _design_report_m(A: Any, b: np.ndarray, G: Any, gamma: Any, K: Any, phi: Any, m: int) -> DesignReport:
+    if gamma is None:
+        if K is None or phi is None:
+            raise ParameterError("gamma: give either gamma or both K and phi")
+        ks, ps = _gammas(K, m, "K"), _gammas(phi, m, "phi")
+        gam = np.array([v.gains(k, p)[2] for k, p in zip(ks, ps)])
+    else:
+        if K is not None or phi is not None:
+            raise ParameterError("gamma: give either gamma or K and phi, not both")
+        gam = _gammas(gamma, m)
+    a = v.matrix(A, "A")
+    d = _core.design_report_m(a, b, v.matrix(G, "G"), gam)
+    n = a.shape[0]
+    return DesignReport(
+        gamma=d["gamma"],
+        eig_As=d["eig_As"],
+        eig_Aeq=d["eig_Aeq"],
+        predicted_eig_Aeq=d["predicted_eig_Aeq"],
+        As_zero_eigenvalue=d["As_zero_eigenvalues"],
+        theorem1_error=d["theorem1_error"],
+        theorem1_holds=d["theorem1_holds"],
+        eigenvalue_error=d["eigenvalue_error"],
+        As_det=d["As_det"],
+        hypotheses_hold=bool(d["Aeq_nonsingular"] and d["Aeq_distinct"] >= n - m),
         condition1=d["condition1"],
         condition1_radius=d["condition1_radius"],
         condition2=d["condition2"],
@@ -993,7 +1301,8 @@ def batch_result(G: F64, reasons: list[str], on_error: str) -> F64:
 
 @_takes_system("B")
 def lqsmc_batch(A: npt.ArrayLike, B: npt.ArrayLike, Qs: npt.ArrayLike | None = None, *,
-                diagonals: npt.ArrayLike | None = None, on_error: OnError = "raise") -> F64:
+                diagonals: npt.ArrayLike | None = None, on_error: OnError = "raise",
+                method: DesignMethod = "auto") -> F64:
     """:func:`lqsmc` for many weights on one plant, in parallel in Rust (the GIL is released).
 
     The canonical form of ``(A, B)`` is computed once; each row then solves only its reduced LQ problem. The
@@ -1011,6 +1320,9 @@ def lqsmc_batch(A: npt.ArrayLike, B: npt.ArrayLike, Qs: npt.ArrayLike | None = N
         Full weight matrices, one per design. One matrix ``Q`` is passed as ``[Q]``.
     diagonals : array_like, shape (M, n), keyword-only, optional
         The diagonals of diagonal weights, one per design (row ``i`` means ``Q = np.diag(diagonals[i])``).
+    method : {"auto", "regular", "canonical"}, optional
+        The route, as :func:`lqsmc` (``"auto"`` chooses row by row; for ``m > 1`` the regular form is computed
+        once and shared).
     on_error : {"raise", "nan"}, optional
         What a failed row does. ``"raise"`` (default): raise :class:`BatchDesignError` naming the first failed
         row, with every row's result (NaN where failed) and every reason attached. ``"nan"``: return the
@@ -1018,7 +1330,7 @@ def lqsmc_batch(A: npt.ArrayLike, B: npt.ArrayLike, Qs: npt.ArrayLike | None = N
 
     Returns
     -------
-    G : ndarray, shape (M, n)
+    G : ndarray, shape (M, n) for one input, (M, m, n) for m > 1
 
     Raises
     ------
@@ -1046,11 +1358,11 @@ def lqsmc_batch(A: npt.ArrayLike, B: npt.ArrayLike, Qs: npt.ArrayLike | None = N
                          "diagonals=(M, n) diagonals of diagonal weights"
                          + (", not both" if Qs is not None else ""))
     if Qs is not None:
-        return batch_result(*_lqsmc_full_rows(A, B, Qs), on_error)
-    return batch_result(*_lqsmc_diagonal_rows(A, B, diagonals), on_error)
+        return batch_result(*_lqsmc_full_rows(A, B, Qs, method=method), on_error)
+    return batch_result(*_lqsmc_diagonal_rows(A, B, diagonals, method=method), on_error)
 
 
-def _lqsmc_full_rows(A: Any, B: Any, Qs: Any, name: str = "Qs") -> tuple[F64, list[str]]:
+def _lqsmc_full_rows(A: Any, B: Any, Qs: Any, name: str = "Qs", method: str = "auto") -> tuple[F64, list[str]]:
     """``(G, reasons)`` of :func:`lqsmc_batch` for a stack ``(M, n, n)`` of full weights."""
     a = v.matrix(A, "A")
     q = v.array(Qs, name)
@@ -1063,10 +1375,11 @@ def _lqsmc_full_rows(A: Any, B: Any, Qs: Any, name: str = "Qs") -> tuple[F64, li
         raise ShapeError(f"{name}: must be a stack of shape (M, {n}, {n}) of full weight matrices, got shape "
                          f"{np.shape(Qs)}" + ("; for rows that are diagonals pass diagonals=..." if q.ndim == 2
                                               else ""))
-    return _core.lqsmc_batch(a, v.column(B, "B"), np.ascontiguousarray(q))
+    return _batch_rows(a, B, np.ascontiguousarray(q), method, _core.lqsmc_batch, _core.lqsmc_batch_regular)
 
 
-def _lqsmc_diagonal_rows(A: Any, B: Any, diagonals: Any, name: str = "diagonals") -> tuple[F64, list[str]]:
+def _lqsmc_diagonal_rows(A: Any, B: Any, diagonals: Any, name: str = "diagonals",
+                         method: str = "auto") -> tuple[F64, list[str]]:
     """``(G, reasons)`` of :func:`lqsmc_batch` for rows ``(M, n)`` of diagonals."""
     a = v.matrix(A, "A")
     d = v.array(diagonals, name)
@@ -1075,7 +1388,48 @@ def _lqsmc_diagonal_rows(A: Any, B: Any, diagonals: Any, name: str = "diagonals"
         raise ShapeError(f"{name}: must have shape (M, {n}), one diagonal per design, got shape "
                          f"{np.shape(diagonals)}" + ("; full weight matrices go in Qs" if d.ndim == 3 else ""))
     q = d[:, :, None] * np.eye(n)[None, :, :]
-    return _core.lqsmc_batch(a, v.column(B, "B"), np.ascontiguousarray(q))
+    return _batch_rows(a, B, np.ascontiguousarray(q), method, _core.lqsmc_batch, _core.lqsmc_batch_regular)
+
+
+def _batch_rows(a: np.ndarray, B: Any, data: np.ndarray, method: str, canonical: Any,
+                regular: Any) -> tuple[F64, list[str]]:
+    """``(G, reasons)`` of a batch by ``method`` (as :func:`place_g`): ``G`` is ``(M, n)`` for one input,
+    ``(M, m, n)`` for several; ``"auto"`` chooses row by row as :func:`place_g` does for one design."""
+    b, m = _input_matrix(B)
+    how = _method(method, m)
+    if m == 1 and how == "canonical":
+        return cast("tuple[F64, list[str]]", canonical(a, v.column(B, "B"), data))
+    if m > 1 or how == "regular":
+        g3, est, reasons = regular(a, b, data)
+        for i, e in enumerate(est):
+            if not reasons[i] and not e <= ACCURACY_LIMIT:
+                _warn_accuracy(float(e), f"row {i}")
+        return (g3[:, 0, :] if m == 1 else g3), reasons
+    try:
+        gc, rc = canonical(a, v.column(B, "B"), data)
+    except ObdsmcError as e:
+        gc, rc, shared = None, None, e
+    try:
+        g3, est, rr = regular(a, b, data)
+    except ObdsmcError:
+        if gc is None:
+            raise shared from None
+        return gc, rc
+    gr = g3[:, 0, :]
+    if gc is None:
+        if not all(r or e <= ACCURACY_LIMIT for r, e in zip(rr, est)):
+            raise shared
+        return gr, rr
+    out = gc.copy()
+    reasons = list(rc)
+    for i in range(len(reasons)):
+        if rc[i]:
+            if not rr[i] and est[i] <= ACCURACY_LIMIT:
+                out[i], reasons[i] = gr[i], ""
+        elif not rr[i] and not _agree(gc[i], gr[i]):
+            _warn_accuracy(float(est[i]), f"row {i}")
+            out[i] = gr[i]
+    return out, reasons
 
 
 def lqsmc_rows(A: Any, B: Any, Qs: Any, name: str = "Qs") -> tuple[F64, list[str]]:
@@ -1089,21 +1443,24 @@ def lqsmc_rows(A: Any, B: Any, Qs: Any, name: str = "Qs") -> tuple[F64, list[str
 
 
 @_takes_system("B")
-def place_g_batch(A: npt.ArrayLike, B: npt.ArrayLike, poles: npt.ArrayLike, *, on_error: OnError = "raise") -> F64:
+def place_g_batch(A: npt.ArrayLike, B: npt.ArrayLike, poles: npt.ArrayLike, *, on_error: OnError = "raise",
+                  method: DesignMethod = "auto") -> F64:
     """:func:`place_g` for many pole sets on one plant, in parallel in Rust (the GIL is released).
 
     Parameters
     ----------
     A : array_like, shape (n, n)
     B : array_like, shape (n,) or (n, 1)
-    poles : array_like, shape (M, n-1)
-        One set of desired eigenvalues of ``A_s`` per row; complex ones in conjugate pairs.
+    poles : array_like, shape (M, n-m)
+        One set of desired eigenvalues of the sliding motion per row; complex ones in conjugate pairs.
     on_error : {"raise", "nan"}, optional
         As :func:`lqsmc_batch`.
+    method : {"auto", "regular", "canonical"}, optional
+        The route, as :func:`place_g`.
 
     Returns
     -------
-    G : ndarray, shape (M, n)
+    G : ndarray, shape (M, n) for one input, (M, m, n) for m > 1
 
     Raises
     ------
@@ -1121,13 +1478,14 @@ def place_g_batch(A: npt.ArrayLike, B: npt.ArrayLike, poles: npt.ArrayLike, *, o
     >>> obdsmc.place_g_batch(A, B, [[0.1, 0.8], [0.2 + 0.3j, 0.2 - 0.3j]]).shape
     (2, 3)
     """
-    return batch_result(*place_g_rows(A, B, poles), on_error)
+    return batch_result(*place_g_rows(A, B, poles, method=method), on_error)
 
 
-def place_g_rows(A: Any, B: Any, poles: Any, name: str = "poles") -> tuple[F64, list[str]]:
+def place_g_rows(A: Any, B: Any, poles: Any, name: str = "poles", method: str = "auto") -> tuple[F64, list[str]]:
     """``(G, reasons)`` of :func:`place_g_batch`, the poles named ``name`` in errors (sweeps use it too)."""
     p = np.asarray(v.unmasked(poles, name))
     if p.ndim != 2 or p.dtype.kind not in "biufc":
         raise ShapeError(f"{name}: must be a 2-D array of numbers (one row of n-1 poles per design), got shape "
                          f"{p.shape}")
-    return _core.place_g_batch(v.matrix(A, "A"), v.column(B, "B"), np.ascontiguousarray(p, dtype=complex))
+    return _batch_rows(v.matrix(A, "A"), B, np.ascontiguousarray(p, dtype=complex), method, _core.place_g_batch,
+                       _core.place_g_batch_regular)

@@ -98,6 +98,7 @@ pub fn place_g_on(form: &RegularForm, poles: &[Complex<f64>]) -> Result<Surface>
     let (mg, sens) = if m == 1 {
         let k = acker_unchecked(&a11, &a12.column(0).into_owned(), &coeffs)?;
         let mg = DMatrix::from_row_slice(1, n - 1, k.as_slice());
+        validate::finite_output("the sliding gain M", mg.iter())?;
         let sens = eigen_sensitivity(&a11, &a12, &mg, poles);
         (mg, sens)
     } else {
@@ -106,10 +107,15 @@ pub fn place_g_on(form: &RegularForm, poles: &[Complex<f64>]) -> Result<Surface>
     };
     validate::finite_output("the sliding gain M", mg.iter())?;
     let g = form.surface_from_m(&mg)?;
+    // The surface itself, rounded to double, perturbs the closed loop by about eps ‖B‖ ‖G‖ ‖A‖: that
+    // amplified by the same eigenvector condition, relative to the size of the sliding motion's data.
+    let size = a11.norm() + a12.norm() * mg.norm();
+    let rep = form.b2.norm() * g.norm() * form.az.norm();
+    let est = (sens * (1.0 + rep / size.max(f64::MIN_POSITIVE))).min(1.0);
     Ok(Surface {
         g,
         m_gain: mg,
-        error_estimate: sens + f64::EPSILON * form.cond_b,
+        error_estimate: est + f64::EPSILON * form.cond_b,
     })
 }
 
@@ -117,6 +123,9 @@ pub fn place_g_on(form: &RegularForm, poles: &[Complex<f64>]) -> Result<Surface>
 /// (a repeated pole, whose eigenvectors are dependent, counts as `eps^(1/k)` for multiplicity `k`).
 fn eigen_sensitivity(a11: &DMatrix<f64>, a12: &DMatrix<f64>, mg: &DMatrix<f64>, poles: &[Complex<f64>]) -> f64 {
     let acl = a11 - a12 * mg;
+    if !acl.iter().all(|v| v.is_finite()) {
+        return 1.0;
+    }
     let k = acl.nrows();
     let nu = acl
         .norm()
@@ -170,6 +179,7 @@ pub fn lqsmc_on(form: &RegularForm, q: &DMatrix<f64>) -> Result<Surface> {
     // The surface does not depend on the scale of Q: work with Q / 2^e of unit size (exact).
     let q = riccati::ldexp(q, -riccati::exponent(q.amax()).unwrap_or(0));
     let qz = form.to_z(&q);
+    validate::finite_output("the transformed weight T_r Q T_rᵀ", qz.iter())?;
     let q22 = qz.view((k, k), (m, m)).into_owned();
     let q22_min = nalgebra::SymmetricEigen::new(q22.clone()).eigenvalues.min();
     if !(q22_min > Q22_TOL * qz.norm()) {
@@ -260,7 +270,9 @@ pub fn surface_gb(g: &DMatrix<f64>, b: &DMatrix<f64>) -> Result<DMatrix<f64>> {
         riccati::exponent(b.amax()).unwrap_or(0),
     );
     let (gs, bs) = (riccati::ldexp(g, -eg), riccati::ldexp(b, -ebb));
-    let sv = (&gs * &bs).singular_values();
+    let gbs = &gs * &bs;
+    validate::finite_output("G B", gbs.iter())?;
+    let sv = gbs.singular_values();
     let smin = sv.min();
     if !(smin > validate::SURFACE_TOL * gs.norm() * bs.norm()) {
         return Err(Error::Surface {

@@ -135,6 +135,8 @@ fn cond2(x: &DMatrix<C>) -> f64 {
 pub fn robust_place(a: &DMatrix<f64>, b: &DMatrix<f64>, poles: &[C], bname: &str) -> Result<Placement> {
     let n = a.nrows();
     let m = b.ncols();
+    crate::validate::finite_output("the matrix A of the placement", a.iter())?;
+    crate::validate::finite_output("the matrix B of the placement", b.iter())?;
     if n == 0 {
         return Ok(Placement {
             k: DMatrix::zeros(m, 0),
@@ -217,7 +219,8 @@ pub fn robust_place(a: &DMatrix<f64>, b: &DMatrix<f64>, poles: &[C], bname: &str
                 let xh = x.adjoint();
                 let mut e = DVector::<C>::zeros(n);
                 e[j] = c(1.0);
-                if let Some(y) = xh.lu().solve(&e) {
+                let y = xh.lu().solve(&e).filter(|y| y.iter().all(|z| z.re.is_finite() && z.im.is_finite()));
+                if let Some(y) = y {
                     let kj = &bases[j];
                     let new = if z.im == 0.0 {
                         // Real eigenvector: maximise |yᴴ x| over real unit x in S_λ.
@@ -262,6 +265,7 @@ pub fn robust_place(a: &DMatrix<f64>, b: &DMatrix<f64>, poles: &[C], bname: &str
             break;
         }
     }
+    crate::validate::finite_output("the eigenvector matrix X", x.iter().flat_map(|z| [&z.re, &z.im]))?;
     let cond_x = cond2(&x);
     if !(cond_x < 1.0 / f64::EPSILON) {
         return Err(Error::Numerical {

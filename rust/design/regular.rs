@@ -124,6 +124,7 @@ impl RegularForm {
         };
         // Scale B by a power of two (exact): the transform depends only on the range of B.
         let bs = riccati::ldexp(b, -eb);
+        validate::finite_output("B scaled to unit size", bs.iter())?;
         let sv = bs.clone().singular_values();
         let (smax, smin) = (sv.max(), sv.min());
         let tol = RANK_TOL * n.max(m) as f64 * smax;
@@ -223,6 +224,7 @@ impl RegularForm {
             let ea = riccati::exponent(anorm).unwrap_or(0);
             let (a11s, a12s) = (riccati::ldexp(&a11, -ea), riccati::ldexp(&a12, -ea));
             let scale = anorm * riccati::pow2(-ea);
+            validate::finite_output("the regular form's A₁₁", a11s.iter().chain(a12s.iter()))?;
             for lam in eig::eigenvalues(&a11s)? {
                 let mat = DMatrix::<Complex<f64>>::from_fn(k, n, |i, j| {
                     if j < k {

@@ -230,3 +230,161 @@ pub(super) fn place_g_batch<'py>(
     let rows = py.detach(|| pool.install(|| run(|| crate::place_g_batch(&a, &b, &rows_p))))?;
     Ok(batch_out(py, n, rows))
 }
+
+// --- mimo-design: the designs on the orthogonal regular form, m ≥ 1 inputs and p ≥ 1 outputs -----------------
+
+/// Returns `(T_r, T_r A T_rᵀ, B₂, κ₂(B), PBH measure)` of the regular form.
+#[pyfunction]
+pub(super) fn regular_form<'py>(
+    py: Python<'py>,
+    a: PyReadonlyArray2<'py, f64>,
+    b: PyReadonlyArray2<'py, f64>,
+) -> PyResult<(F64s2<'py>, F64s2<'py>, F64s2<'py>, f64, f64)> {
+    let f = run(|| crate::design::regular::RegularForm::new(&mat(&a), &mat(&b)))?;
+    Ok((out_mat(py, &f.tr), out_mat(py, &f.az), out_mat(py, &f.b2), f.cond_b, f.pbh))
+}
+
+/// `place_g` on the regular form: `(G (m x n), estimated relative error)`.
+#[pyfunction]
+pub(super) fn place_g_regular<'py>(
+    py: Python<'py>,
+    a: PyReadonlyArray2<'py, f64>,
+    b: PyReadonlyArray2<'py, f64>,
+    poles: PyReadonlyArray1<'py, Complex64>,
+) -> PyResult<(F64s2<'py>, f64)> {
+    let s = run(|| crate::design::multi::place_g(&mat(&a), &mat(&b), &cvec(&poles)))?;
+    Ok((out_mat(py, &s.g), s.error_estimate))
+}
+
+/// `lqsmc` on the regular form: `(G (m x n), estimated relative error)`.
+#[pyfunction]
+pub(super) fn lqsmc_regular<'py>(
+    py: Python<'py>,
+    a: PyReadonlyArray2<'py, f64>,
+    b: PyReadonlyArray2<'py, f64>,
+    q: PyReadonlyArray2<'py, f64>,
+) -> PyResult<(F64s2<'py>, f64)> {
+    let s = run(|| crate::design::multi::lqsmc(&mat(&a), &mat(&b), &mat(&q)))?;
+    Ok((out_mat(py, &s.g), s.error_estimate))
+}
+
+type Batch3<'py> = (Bound<'py, numpy::PyArray3<f64>>, F64s1<'py>, Vec<String>);
+
+fn batch_out_regular<'py>(py: Python<'py>, n: usize, m: usize, rows: crate::design::multi::Rows) -> Batch3<'py> {
+    let g = numpy::ndarray::Array3::from_shape_fn((rows.len(), m, n), |(i, r, c)| match &rows[i] {
+        Ok(s) => s.g[(r, c)],
+        Err(_) => f64::NAN,
+    });
+    let est: Vec<f64> = rows
+        .iter()
+        .map(|r| r.as_ref().map(|s| s.error_estimate).unwrap_or(f64::NAN))
+        .collect();
+    let reasons = rows
+        .iter()
+        .map(|r| r.as_ref().err().map(|e| e.to_string()).unwrap_or_default())
+        .collect();
+    (g.into_pyarray(py), PyArray1::from_vec(py, est), reasons)
+}
+
+/// `lqsmc_regular` for each `Qs[i]`: `(G (M x m x n), estimates (M,), reasons)`. Releases the GIL.
+#[pyfunction]
+pub(super) fn lqsmc_batch_regular<'py>(
+    py: Python<'py>,
+    a: PyReadonlyArray2<'py, f64>,
+    b: PyReadonlyArray2<'py, f64>,
+    qs: PyReadonlyArray3<'py, f64>,
+) -> PyResult<Batch3<'py>> {
+    let (a, b) = (mat(&a), mat(&b));
+    let view = qs.as_array();
+    let (k, r, c) = view.dim();
+    let qs: Vec<DMatrix<f64>> = (0..k).map(|i| DMatrix::from_fn(r, c, |j, l| view[[i, j, l]])).collect();
+    let (n, m) = (a.nrows(), b.ncols());
+    let pool = fresh_pool(None)?;
+    let rows = py.detach(|| pool.install(|| run(|| crate::design::multi::lqsmc_batch(&a, &b, &qs))))?;
+    Ok(batch_out_regular(py, n, m, rows))
+}
+
+/// `place_g_regular` for each row of `poles` (`M x (n-m)`): `(G (M x m x n), estimates, reasons)`.
+#[pyfunction]
+pub(super) fn place_g_batch_regular<'py>(
+    py: Python<'py>,
+    a: PyReadonlyArray2<'py, f64>,
+    b: PyReadonlyArray2<'py, f64>,
+    poles: PyReadonlyArray2<'py, Complex64>,
+) -> PyResult<Batch3<'py>> {
+    let (a, b) = (mat(&a), mat(&b));
+    let view = poles.as_array();
+    let rows_p: Vec<Vec<Complex64>> = view.rows().into_iter().map(|r| r.iter().cloned().collect()).collect();
+    let (n, m) = (a.nrows(), b.ncols());
+    let pool = fresh_pool(None)?;
+    let rows = py.detach(|| pool.install(|| run(|| crate::design::multi::place_g_batch(&a, &b, &rows_p))))?;
+    Ok(batch_out_regular(py, n, m, rows))
+}
+
+/// `A_s = A - B (G B)⁻¹ G A` for `B` (`n x m`), `G` (`m x n`).
+#[pyfunction]
+pub(super) fn sliding_matrix_m<'py>(
+    py: Python<'py>,
+    a: PyReadonlyArray2<'py, f64>,
+    b: PyReadonlyArray2<'py, f64>,
+    g: PyReadonlyArray2<'py, f64>,
+) -> PyResult<F64s2<'py>> {
+    let m = run(|| crate::design::multi::sliding_matrix(&mat(&a), &mat(&b), &mat(&g)))?;
+    Ok(out_mat(py, &m))
+}
+
+/// `A_eq = A - B (G B)⁻¹ (G A - Γ G)`.
+#[pyfunction]
+pub(super) fn equivalent_matrix_m<'py>(
+    py: Python<'py>,
+    a: PyReadonlyArray2<'py, f64>,
+    b: PyReadonlyArray2<'py, f64>,
+    g: PyReadonlyArray2<'py, f64>,
+    gammas: PyReadonlyArray1<'py, f64>,
+) -> PyResult<F64s2<'py>> {
+    let gam = gammas.as_array().to_vec();
+    let m = run(|| crate::design::multi::equivalent_matrix(&mat(&a), &mat(&b), &mat(&g), &gam))?;
+    Ok(out_mat(py, &m))
+}
+
+/// The design report for `m ≥ 1`, as a dict.
+#[pyfunction]
+pub(super) fn design_report_m<'py>(
+    py: Python<'py>,
+    a: PyReadonlyArray2<'py, f64>,
+    b: PyReadonlyArray2<'py, f64>,
+    g: PyReadonlyArray2<'py, f64>,
+    gammas: PyReadonlyArray1<'py, f64>,
+) -> PyResult<Bound<'py, PyDict>> {
+    let gam = gammas.as_array().to_vec();
+    let r = run(|| crate::design::multi::design_report(&mat(&a), &mat(&b), &mat(&g), &gam))?;
+    let d = PyDict::new(py);
+    d.set_item("gamma", PyArray1::from_vec(py, r.gammas.clone()))?;
+    d.set_item("eig_As", out_cvec(py, &r.eig_as))?;
+    d.set_item("eig_Aeq", out_cvec(py, &r.eig_aeq))?;
+    d.set_item("predicted_eig_Aeq", out_cvec(py, &r.predicted_eig_aeq))?;
+    d.set_item("As_zero_eigenvalues", out_cvec(py, &r.as_zero_eigenvalues))?;
+    d.set_item("theorem1_error", r.theorem1_error)?;
+    d.set_item("eigenvalue_error", r.eigenvalue_error)?;
+    d.set_item("As_det", r.as_det)?;
+    d.set_item("theorem1_holds", r.theorem1_holds)?;
+    d.set_item("Aeq_nonsingular", r.aeq_nonsingular)?;
+    d.set_item("Aeq_distinct", r.aeq_distinct)?;
+    d.set_item("condition1_radius", r.condition1_radius)?;
+    d.set_item("condition1", r.condition1)?;
+    d.set_item("condition2_radius", r.condition2_radius)?;
+    d.set_item("condition2", r.condition2)?;
+    Ok(d)
+}
+
+/// Observer gain for `C` (`p x n`) by robust placement on the dual: `(H (n x p), estimated relative error)`.
+#[pyfunction]
+pub(super) fn observer_gain_m<'py>(
+    py: Python<'py>,
+    a: PyReadonlyArray2<'py, f64>,
+    c: PyReadonlyArray2<'py, f64>,
+    poles: PyReadonlyArray1<'py, Complex64>,
+) -> PyResult<(F64s2<'py>, f64)> {
+    let (h, est) = run(|| crate::design::multi::observer_gain(&mat(&a), &mat(&c), &cvec(&poles)))?;
+    Ok((out_mat(py, &h), est))
+}

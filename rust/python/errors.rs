@@ -16,7 +16,7 @@ use crate::error::Error;
 /// `Base(Python parent) "doc";` then one `Class <- Error::Variant "doc";` row per variant of [`Error`].
 macro_rules! exceptions {
     ($base:ident($root:ty) $base_doc:literal; $($name:ident <- $variant:ident $doc:literal;)*
-     also: $($also:ident <- $also_variant:ident;)*) => {
+     | also: $($also:ident <- $also_variant:ident;)*) => {
         pyo3::create_exception!(obdsmc, $base, $root, $base_doc);
         $(pyo3::create_exception!(obdsmc, $name, $base, $doc);)*
 
@@ -62,7 +62,7 @@ exceptions! {
     SurfaceError <- Surface "The sliding surface is unusable (G B = 0).";
     NumericalError <- Numerical "A numerical routine failed to converge or overflowed.";
     // Further variants raised as one of the classes above (no class of their own).
-    also:
+    | also:
     // mimo-design: the regular-form tests that name the failing direction.
     NotControllableError <- Uncontrollable;
     NotObservableError <- Unobservable;

@@ -40,6 +40,16 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(design::c2d_py, m)?)?;
     m.add_function(wrap_pyfunction!(design::lqsmc_batch, m)?)?;
     m.add_function(wrap_pyfunction!(design::place_g_batch, m)?)?;
+    // mimo-design: the regular-form designs (m ≥ 1 inputs, p ≥ 1 outputs).
+    m.add_function(wrap_pyfunction!(design::regular_form, m)?)?;
+    m.add_function(wrap_pyfunction!(design::place_g_regular, m)?)?;
+    m.add_function(wrap_pyfunction!(design::lqsmc_regular, m)?)?;
+    m.add_function(wrap_pyfunction!(design::lqsmc_batch_regular, m)?)?;
+    m.add_function(wrap_pyfunction!(design::place_g_batch_regular, m)?)?;
+    m.add_function(wrap_pyfunction!(design::sliding_matrix_m, m)?)?;
+    m.add_function(wrap_pyfunction!(design::equivalent_matrix_m, m)?)?;
+    m.add_function(wrap_pyfunction!(design::design_report_m, m)?)?;
+    m.add_function(wrap_pyfunction!(design::observer_gain_m, m)?)?;
     m.add_function(wrap_pyfunction!(sim::simulate, m)?)?;
     m.add_function(wrap_pyfunction!(sim::trajectory_metrics, m)?)?;
     m.add_function(wrap_pyfunction!(sim::simd_level, m)?)?;
