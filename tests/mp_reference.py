@@ -106,7 +106,11 @@ def sliding_poles(A: np.ndarray, B: np.ndarray, G: np.ndarray) -> list[complex]:
         Az = T * _m(A) * T.T
         S = _m(G) * T.T
         M = mp.inverse(S[0:m, k:n]) * S[0:m, 0:k]
+        if k == 0:
+            return []
         E = mp.eig(Az[0:k, 0:k] - Az[0:k, k:n] * M, left=False, right=False)
+        while isinstance(E, (tuple, list)) and len(E) and isinstance(E[0], (tuple, list)):
+            E = E[0]
         return [complex(z) for z in E]
 
 

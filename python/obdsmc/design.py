@@ -94,8 +94,12 @@ DesignMethod = Literal["auto", "regular", "canonical"]
 _METHODS = ("auto", "regular", "canonical")
 #: Estimated relative error above which a design warns (:class:`AccuracyWarning`): fewer than about 6 digits.
 ACCURACY_LIMIT = 1e-6
-#: Relative agreement of the two routes within which ``method="auto"`` keeps the canonical route's bits.
+#: Relative agreement of the two routes within which ``method="auto"`` keeps the canonical route's bits
+#: (:func:`place_g`).
 AGREEMENT_TOL = 1e-8
+#: The same for :func:`lqsmc`, where the regular route measured at least as accurate on every case that both
+#: routes solved (benches/accuracy.py): the canonical bits are kept only where they agree to 4 ulp-ish.
+LQSMC_AGREEMENT_TOL = 1e-15
 
 
 class AccuracyWarning(UserWarning):
@@ -131,7 +135,8 @@ def _method(method: Any, m: int) -> str:
     return str(method)
 
 
-def _auto(canonical: Callable[[], F64], regular: Callable[[], tuple[F64, float]], what: str) -> F64:
+def _auto(canonical: Callable[[], F64], regular: Callable[[], tuple[F64, float]], what: str,
+          tol: float = 0.0) -> F64:
     """``method="auto"`` for one input: the canonical route's result where the orthogonal route confirms it to
     :data:`AGREEMENT_TOL`, else the orthogonal route's (warned about when its estimate exceeds
     :data:`ACCURACY_LIMIT`); a failure of the canonical route stands unless the orthogonal route is accurate."""
@@ -149,7 +154,7 @@ def _auto(canonical: Callable[[], F64], regular: Callable[[], tuple[F64, float]]
         return gc
     g = gr[0]
     if gc is not None:
-        if _agree(gc, g):
+        if _agree(gc, g, tol or AGREEMENT_TOL):
             return gc
         _warn_accuracy(est, what)
         return g
@@ -159,12 +164,12 @@ def _auto(canonical: Callable[[], F64], regular: Callable[[], tuple[F64, float]]
     return g
 
 
-def _agree(gc: np.ndarray, g: np.ndarray) -> bool:
-    """Whether two surfaces agree to :data:`AGREEMENT_TOL` in the max norm (relative; no overflow for any scale)."""
+def _agree(gc: np.ndarray, g: np.ndarray, tol: float = AGREEMENT_TOL) -> bool:
+    """Whether two surfaces agree to ``tol`` in the max norm (relative; no overflow for any scale)."""
     top = float(np.max(np.abs(g))) if g.size else 0.0
     if not (top > 0 and np.isfinite(top)):
         return bool(np.array_equal(gc, g))
-    return bool(np.max(np.abs(gc / top - g / top)) <= AGREEMENT_TOL)
+    return bool(np.max(np.abs(gc / top - g / top)) <= tol)
 
 
 @dataclass(frozen=True)
@@ -706,7 +711,8 @@ def lqsmc(A: npt.ArrayLike, B: npt.ArrayLike, Q: npt.ArrayLike, *, method: Desig
     if m == 1 and how == "canonical":
         return _core.lqsmc(a, v.column(B, "B"), q)
     if m == 1 and how == "auto":
-        return _auto(lambda: _core.lqsmc(a, v.column(B, "B"), q), lambda: _core.lqsmc_regular(a, b, q), "lqsmc")
+        return _auto(lambda: _core.lqsmc(a, v.column(B, "B"), q), lambda: _core.lqsmc_regular(a, b, q), "lqsmc",
+                     LQSMC_AGREEMENT_TOL)
     g, est = _core.lqsmc_regular(a, b, q)
     _warn_accuracy(est, "lqsmc")
     return g[0] if m == 1 else g
@@ -1375,7 +1381,8 @@ def _lqsmc_full_rows(A: Any, B: Any, Qs: Any, name: str = "Qs", method: str = "a
         raise ShapeError(f"{name}: must be a stack of shape (M, {n}, {n}) of full weight matrices, got shape "
                          f"{np.shape(Qs)}" + ("; for rows that are diagonals pass diagonals=..." if q.ndim == 2
                                               else ""))
-    return _batch_rows(a, B, np.ascontiguousarray(q), method, _core.lqsmc_batch, _core.lqsmc_batch_regular)
+    return _batch_rows(a, B, np.ascontiguousarray(q), method, _core.lqsmc_batch, _core.lqsmc_batch_regular,
+                       LQSMC_AGREEMENT_TOL)
 
 
 def _lqsmc_diagonal_rows(A: Any, B: Any, diagonals: Any, name: str = "diagonals",
@@ -1388,11 +1395,12 @@ def _lqsmc_diagonal_rows(A: Any, B: Any, diagonals: Any, name: str = "diagonals"
         raise ShapeError(f"{name}: must have shape (M, {n}), one diagonal per design, got shape "
                          f"{np.shape(diagonals)}" + ("; full weight matrices go in Qs" if d.ndim == 3 else ""))
     q = d[:, :, None] * np.eye(n)[None, :, :]
-    return _batch_rows(a, B, np.ascontiguousarray(q), method, _core.lqsmc_batch, _core.lqsmc_batch_regular)
+    return _batch_rows(a, B, np.ascontiguousarray(q), method, _core.lqsmc_batch, _core.lqsmc_batch_regular,
+                       LQSMC_AGREEMENT_TOL)
 
 
 def _batch_rows(a: np.ndarray, B: Any, data: np.ndarray, method: str, canonical: Any,
-                regular: Any) -> tuple[F64, list[str]]:
+                regular: Any, tol: float = AGREEMENT_TOL) -> tuple[F64, list[str]]:
     """``(G, reasons)`` of a batch by ``method`` (as :func:`place_g`): ``G`` is ``(M, n)`` for one input,
     ``(M, m, n)`` for several; ``"auto"`` chooses row by row as :func:`place_g` does for one design."""
     b, m = _input_matrix(B)
@@ -1426,7 +1434,7 @@ def _batch_rows(a: np.ndarray, B: Any, data: np.ndarray, method: str, canonical:
         if rc[i]:
             if not rr[i] and est[i] <= ACCURACY_LIMIT:
                 out[i], reasons[i] = gr[i], ""
-        elif not rr[i] and not _agree(gc[i], gr[i]):
+        elif not rr[i] and not _agree(gc[i], gr[i], tol):
             _warn_accuracy(float(est[i]), f"row {i}")
             out[i] = gr[i]
     return out, reasons

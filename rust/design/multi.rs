@@ -13,10 +13,12 @@
 //!   unique and both routes normalise `G B = 1`).
 //!
 //! Each design also returns an estimate of its relative error, from the conditioning of the problem (not of
-//! the coordinates): for `place_g` the eigenvalue sensitivity `eps κ₂(X) (‖A₁₁‖ + ‖A₁₂‖‖M‖) / ν` of the placed
-//! sliding motion (`X` its unit eigenvectors); for `lqsmc` `eps (κ₂(B) + ‖W‖₂ (1 + ‖P‖ ‖A₁₂‖² / ‖Q₂₂‖))`, `W`
-//! the solution of `W = A_clᵀ W A_cl + I` for the optimal sliding motion `A_cl` (the amplification of a
-//! perturbation of the reduced Riccati equation into its solution) and `P` that solution.
+//! the coordinates): for `place_g` the eigenvalue sensitivity `eps κ₂(X) (‖A₁₁‖ + ‖A₁₂‖‖M‖ + ‖B‖‖G‖‖A‖) / ν`
+//! of the placed sliding motion (`X` its unit eigenvectors, the last term the rounding of `G` itself); for
+//! `lqsmc` `eps (κ₂(B) + ‖W‖ (‖Q̂‖ + ‖Â‖² ‖P‖) / ‖P‖ + 1/μ)`, `W` the solution of `W = A_clᵀ W A_cl + I` for the
+//! optimal sliding motion `A_cl` (the amplification of a perturbation of the reduced Riccati equation into its
+//! solution, as in Sun's condition number), `P` that solution and `μ` the PBH measure of the regular form (a
+//! nearly uncontrollable pair is sensitive to perturbations of `A` of size `eps ‖A‖`).
 //!
 //! **Theorem 1 for m ≥ 1.** With `Γ = diag(γᵢ)`, `γᵢ = 1 - Kᵢ/φᵢ`, inside the boundary layer the law gives
 //!
@@ -95,7 +97,11 @@ pub fn place_g_on(form: &RegularForm, poles: &[Complex<f64>]) -> Result<Surface>
         });
     }
     let (a11, a12) = (form.a11(), form.a12());
-    let (mg, sens) = if m == 1 {
+    let repeated = poles
+        .iter()
+        .enumerate()
+        .any(|(i, z)| poles[..i].iter().any(|w| (w - z).norm() <= 1e-9 * z.norm().max(1.0)));
+    let (mg, sens) = if m == 1 && repeated {
         let k = acker_unchecked(&a11, &a12.column(0).into_owned(), &coeffs)?;
         let mg = DMatrix::from_row_slice(1, n - 1, k.as_slice());
         validate::finite_output("the sliding gain M", mg.iter())?;
@@ -134,7 +140,12 @@ fn eigen_sensitivity(a11: &DMatrix<f64>, a12: &DMatrix<f64>, mg: &DMatrix<f64>, 
     let size = (a11.norm() + a12.norm() * mg.norm()) / nu;
     let mult = poles
         .iter()
-        .map(|z| poles.iter().filter(|w| (*w - z).norm() <= 1e-9 * z.norm().max(1.0)).count())
+        .map(|z| {
+            poles
+                .iter()
+                .filter(|w| (*w - z).norm() <= 1e-9 * z.norm().max(1.0))
+                .count()
+        })
         .max()
         .unwrap_or(1);
     if mult > 1 {
@@ -152,7 +163,11 @@ fn eigen_sensitivity(a11: &DMatrix<f64>, a12: &DMatrix<f64>, mg: &DMatrix<f64>, 
         x.set_column(j, &col);
     }
     let sv = x.singular_values();
-    let cond = if sv.min() > 0.0 { sv.max() / sv.min() } else { f64::INFINITY };
+    let cond = if sv.min() > 0.0 {
+        sv.max() / sv.min()
+    } else {
+        f64::INFINITY
+    };
     (f64::EPSILON * cond * size).min(1.0)
 }
 
@@ -202,7 +217,10 @@ pub fn lqsmc_on(form: &RegularForm, q: &DMatrix<f64>) -> Result<Surface> {
     let q11 = qz.view((0, 0), (k, k)).into_owned();
     let q12 = qz.view((0, k), (k, m)).into_owned();
     let chol = nalgebra::Cholesky::new(q22.clone()).ok_or_else(|| {
-        Error::weight("Q", "the corner Q22 of T_r Q T_rᵀ is not positive definite in floating point")
+        Error::weight(
+            "Q",
+            "the corner Q22 of T_r Q T_rᵀ is not positive definite in floating point",
+        )
     })?;
     let q22_inv_q21 = chol.solve(&q12.transpose()); // m x k
     let qhat = &q11 - &q12 * &q22_inv_q21;
@@ -215,8 +233,10 @@ pub fn lqsmc_on(form: &RegularForm, q: &DMatrix<f64>) -> Result<Surface> {
     let g = form.surface_from_m(&mg)?;
     let acl = &a11 - &a12 * &mg;
     let w = riccati::stein(&acl, &DMatrix::identity(k, k)).map_or(f64::INFINITY, |w| w.norm());
-    let amp = 1.0 + sol.p.norm() * a12.norm_squared() / q22.norm();
-    let error_estimate = (f64::EPSILON * (form.cond_b + w * amp)).min(1.0);
+    let amp = (qhat.norm() + ahat.norm_squared() * sol.p.norm()) / sol.p.norm().max(f64::MIN_POSITIVE);
+    // A perturbation of A of size eps ‖A‖ moves A₁₂ by as much; relative to the distance to uncontrollability
+    // (the PBH measure) that is the sensitivity of a nearly uncontrollable problem.
+    let error_estimate = (f64::EPSILON * (form.cond_b + w * amp + 1.0 / form.pbh)).min(1.0);
     Ok(Surface {
         g,
         m_gain: mg,
@@ -299,7 +319,10 @@ fn gammas_checked(gammas: &[f64], m: usize) -> Result<Vec<f64>> {
         }
     };
     if let Some(i) = g.iter().position(|v| !v.is_finite()) {
-        return Err(Error::parameter("gamma", format!("entry {i} must be finite, got {}", g[i])));
+        return Err(Error::parameter(
+            "gamma",
+            format!("entry {i} must be finite, got {}", g[i]),
+        ));
     }
     Ok(g)
 }
@@ -514,8 +537,9 @@ mod tests {
             for m in 1..n {
                 let a = DMatrix::from_fn(n, n, |_, _| rnd(&mut seed));
                 let b = DMatrix::from_fn(n, m, |_, _| rnd(&mut seed));
-                let mut poles: Vec<Complex<f64>> =
-                    (0..n - m).map(|i| Complex::new(-0.7 + 1.4 * i as f64 / n as f64, 0.0)).collect();
+                let mut poles: Vec<Complex<f64>> = (0..n - m)
+                    .map(|i| Complex::new(-0.7 + 1.4 * i as f64 / n as f64, 0.0))
+                    .collect();
                 if n - m >= 2 {
                     poles[0] = Complex::new(0.2, 0.3);
                     poles[1] = Complex::new(0.2, -0.3);
@@ -528,7 +552,11 @@ mod tests {
                 let mut want = poles.clone();
                 want.extend(gam.iter().map(|v| Complex::new(*v, 0.0)));
                 eig::sort(&mut want);
-                assert!(eig::match_distance(&r.eig_aeq, &want) < 1e-7, "n={n} m={m}: {:?}", r.eig_aeq);
+                assert!(
+                    eig::match_distance(&r.eig_aeq, &want) < 1e-7,
+                    "n={n} m={m}: {:?}",
+                    r.eig_aeq
+                );
                 let q = DMatrix::from_diagonal(&DVector::from_fn(n, |i, _| 1.0 + i as f64));
                 let s = lqsmc(&a, &b, &q).unwrap();
                 assert!((&s.g * &b - DMatrix::identity(m, m)).norm() < 1e-12);
@@ -571,11 +599,17 @@ mod tests {
         let mut seed = 29u64;
         let a = DMatrix::from_fn(4, 4, |_, _| rnd(&mut seed));
         let b = DMatrix::from_fn(4, 2, |_, _| rnd(&mut seed));
-        let qs = vec![DMatrix::identity(4, 4), DMatrix::from_diagonal(&DVector::from_column_slice(&[1.0, -1.0, 1.0, 1.0]))];
+        let qs = vec![
+            DMatrix::identity(4, 4),
+            DMatrix::from_diagonal(&DVector::from_column_slice(&[1.0, -1.0, 1.0, 1.0])),
+        ];
         let rows = lqsmc_batch(&a, &b, &qs).unwrap();
         assert_eq!(rows[0].as_ref().unwrap().g, lqsmc(&a, &b, &qs[0]).unwrap().g);
         assert!(matches!(rows[1], Err(Error::Weight { .. })));
-        let p = vec![vec![Complex::new(0.1, 0.0), Complex::new(0.2, 0.0)], vec![Complex::new(0.1, 0.0)]];
+        let p = vec![
+            vec![Complex::new(0.1, 0.0), Complex::new(0.2, 0.0)],
+            vec![Complex::new(0.1, 0.0)],
+        ];
         let rows = place_g_batch(&a, &b, &p).unwrap();
         assert_eq!(rows[0].as_ref().unwrap().g, place_g(&a, &b, &p[0]).unwrap().g);
         assert!(matches!(rows[1], Err(Error::Poles { .. })));

@@ -156,7 +156,10 @@ pub fn robust_place(a: &DMatrix<f64>, b: &DMatrix<f64>, poles: &[C], bname: &str
     let svd = SVD::new(bp, true, true);
     let (u, vt, sv) = (svd.u.expect("u"), svd.v_t.expect("v_t"), svd.singular_values);
     let smax = sv.max();
-    let r = sv.iter().filter(|s| **s > f64::EPSILON * n.max(m) as f64 * smax).count();
+    let r = sv
+        .iter()
+        .filter(|s| **s > f64::EPSILON * n.max(m) as f64 * smax)
+        .count();
     if r == 0 {
         return Err(Error::Numerical {
             detail: format!("pole placement: {bname} is zero"),
@@ -170,14 +173,22 @@ pub fn robust_place(a: &DMatrix<f64>, b: &DMatrix<f64>, poles: &[C], bname: &str
             .iter()
             .filter(|(w, _)| (w - z).norm() <= 4.0 * f64::EPSILON * z.norm().max(1.0))
             .count();
-        if same > r && poles_o[..i].iter().all(|(w, _)| (w - z).norm() > 4.0 * f64::EPSILON * z.norm().max(1.0)) {
+        if same > r
+            && poles_o[..i]
+                .iter()
+                .all(|(w, _)| (w - z).norm() > 4.0 * f64::EPSILON * z.norm().max(1.0))
+        {
             return Err(Error::poles(
                 "poles",
                 format!(
                     "the pole {} is repeated {same} times, more than rank({bname}) = {r}: with {r} independent \
                      input directions a pole can have at most {r} independent eigenvectors (a Jordan block is not \
                      placed robustly); move the repeated poles apart",
-                    if z.im == 0.0 { format!("{}", z.re) } else { format!("{z}") }
+                    if z.im == 0.0 {
+                        format!("{}", z.re)
+                    } else {
+                        format!("{z}")
+                    }
                 ),
             ));
         }
@@ -219,7 +230,10 @@ pub fn robust_place(a: &DMatrix<f64>, b: &DMatrix<f64>, poles: &[C], bname: &str
                 let xh = x.adjoint();
                 let mut e = DVector::<C>::zeros(n);
                 e[j] = c(1.0);
-                let y = xh.lu().solve(&e).filter(|y| y.iter().all(|z| z.re.is_finite() && z.im.is_finite()));
+                let y = xh
+                    .lu()
+                    .solve(&e)
+                    .filter(|y| y.iter().all(|z| z.re.is_finite() && z.im.is_finite()));
                 if let Some(y) = y {
                     let kj = &bases[j];
                     let new = if z.im == 0.0 {
@@ -356,7 +370,10 @@ mod tests {
         let a = DMatrix::from_row_slice(3, 3, &[0.0, 1.0, 0.0, 0.0, 0.0, 1.0, 0.5, 0.2, 0.1]);
         let b = DMatrix::from_row_slice(3, 2, &[0.0, 0.0, 1.0, 0.0, 0.0, 1.0]);
         let e = robust_place(&a, &b, &[c(0.3), c(0.3), c(0.3)], "A₁₂").unwrap_err();
-        assert!(e.to_string().contains("repeated 3 times, more than rank(A₁₂) = 2"), "{e}");
+        assert!(
+            e.to_string().contains("repeated 3 times, more than rank(A₁₂) = 2"),
+            "{e}"
+        );
         check(&a, &b, &[c(0.3), c(0.3), c(0.1)]);
     }
 }

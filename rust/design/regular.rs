@@ -348,7 +348,10 @@ mod tests {
         let s = e.to_string();
         assert!(matches!(e, Error::Uncontrollable { .. }), "{s}");
         assert!(s.contains("λ = 0.700000"), "{s}");
-        assert!(s.contains("[0.0000, 0.0000, 1.0000]") || s.contains("[-0.0000, -0.0000, 1.0000]"), "{s}");
+        assert!(
+            s.contains("[0.0000, 0.0000, 1.0000]") || s.contains("[-0.0000, -0.0000, 1.0000]"),
+            "{s}"
+        );
     }
 
     #[test]
@@ -356,7 +359,10 @@ mod tests {
         let a = DMatrix::from_row_slice(2, 2, &[0.5, 0.0, 0.0, 0.9]);
         let b = DMatrix::from_column_slice(2, 1, &[1.0, 0.0]);
         let s = RegularForm::new(&a, &b).unwrap_err().to_string();
-        assert!(s.starts_with("(A, B) is not controllable: the staircase measure"), "{s}");
+        assert!(
+            s.starts_with("(A, B) is not controllable: the staircase measure"),
+            "{s}"
+        );
         assert!(s.contains("λ = 0.900000"), "{s}");
     }
 

@@ -241,7 +241,13 @@ pub(super) fn regular_form<'py>(
     b: PyReadonlyArray2<'py, f64>,
 ) -> PyResult<(F64s2<'py>, F64s2<'py>, F64s2<'py>, f64, f64)> {
     let f = run(|| crate::design::regular::RegularForm::new(&mat(&a), &mat(&b)))?;
-    Ok((out_mat(py, &f.tr), out_mat(py, &f.az), out_mat(py, &f.b2), f.cond_b, f.pbh))
+    Ok((
+        out_mat(py, &f.tr),
+        out_mat(py, &f.az),
+        out_mat(py, &f.b2),
+        f.cond_b,
+        f.pbh,
+    ))
 }
 
 /// `place_g` on the regular form: `(G (m x n), estimated relative error)`.
