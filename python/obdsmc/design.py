@@ -152,7 +152,7 @@ def _auto(canonical: Callable[[], F64], regular: Callable[[], tuple[F64, float]]
             raise err from None
         assert gc is not None
         return gc
-    g = gr[0]
+    g: F64 = gr[0]
     if gc is not None:
         if _agree(gc, g, tol or AGREEMENT_TOL):
             return gc
