@@ -156,25 +156,36 @@ def main() -> None:
             continue
         print(f"{r['case']:36s} {r['design']:8s} {fmt(r.get('cond')):>8s} {fmt(r.get('kT')):>8s} "
               f"{fmt(r.get('canonical')):>20s} {fmt(r['regular']):>20s}")
-    # Summary: the worst error per decade of the problem's condition.
-    print("\nworst relative error by the problem's condition (cond = estimate / eps), single and multi input")
-    print(f"{'design':8s} {'cond':>12s} {'cases':>6s} {'canonical (m=1)':>16s} {'regular':>10s} {'raised c/r':>10s}")
+    # Summary: the worst error per decade of the problem's condition, one input (both routes) and two.
+    print("\nworst relative error by the problem's condition (cond = the regular route's estimate / eps)")
+    print(f"{'design':8s} {'m':>2s} {'cond':>12s} {'cases':>6s} {'canonical':>10s} {'regular':>10s} "
+          f"{'reg 10x better':>14s} {'can 10x better':>14s} {'err/est max':>11s} {'raised c/r':>10s}")
     for design in ("lqsmc", "place_g"):
-        sel = [r for r in rows if r.get("design") == design]
-        for lo in range(0, 18, 3):
-            bucket = [r for r in sel if isinstance(r.get("cond"), float) and 10**lo <= max(r["cond"], 1) < 10 ** (lo + 3)]
-            if not bucket:
-                continue
-            can = [r["canonical"] for r in bucket if isinstance(r.get("canonical"), float)]
-            reg = [r["regular"] for r in bucket if isinstance(r.get("regular"), float)]
-            raised_c = sum(isinstance(r.get("canonical"), str) for r in bucket)
-            raised_r = sum(isinstance(r.get("regular"), str) for r in bucket)
-            print(f"{design:8s} {f'1e{lo}-1e{lo + 3}':>12s} {len(bucket):6d} {fmt(max(can) if can else None):>16s} "
-                  f"{fmt(max(reg) if reg else None):>10s} {f'{raised_c}/{raised_r}':>10s}")
-        raised = [r for r in sel if isinstance(r.get("regular"), str)]
-        if raised:
-            print(f"{design:8s} regular route raised on {len(raised)}: " + ", ".join(sorted({r['regular'] for r in raised})))
-
+        for m in (1, 2):
+            sel = [r for r in rows if r.get("design") == design and r.get("m") == m]
+            for lo in range(0, 18, 3):
+                bucket = [r for r in sel if isinstance(r.get("cond"), float)
+                          and 10**lo <= max(r["cond"], 1) < 10 ** (lo + 3)]
+                if not bucket:
+                    continue
+                can = [r["canonical"] for r in bucket if isinstance(r.get("canonical"), float)]
+                reg = [r["regular"] for r in bucket if isinstance(r.get("regular"), float)]
+                both = [(r["canonical"], r["regular"]) for r in bucket
+                        if isinstance(r.get("canonical"), float) and isinstance(r.get("regular"), float)]
+                rb = sum(c > 10 * max(g, 1e-16) for c, g in both)
+                cb = sum(g > 10 * max(c, 1e-16) for c, g in both)
+                ratio = max((r["regular"] / (r["cond"] * EPS) for r in bucket if isinstance(r.get("regular"), float)),
+                            default=float("nan"))
+                raised_c = sum(isinstance(r.get("canonical"), str) for r in bucket)
+                raised_r = sum(isinstance(r.get("regular"), str) for r in bucket)
+                print(f"{design:8s} {m:2d} {f'1e{lo}-1e{lo + 3}':>12s} {len(bucket):6d} "
+                      f"{fmt(max(can) if can else None):>10s} {fmt(max(reg) if reg else None):>10s} "
+                      f"{(f'{rb}' if m == 1 else '-'):>14s} {(f'{cb}' if m == 1 else '-'):>14s} {fmt(ratio):>11s} "
+                      f"{(f'{raised_c}/{raised_r}' if m == 1 else f'-/{raised_r}'):>10s}")
+            raised = [r for r in sel if isinstance(r.get("regular"), str)]
+            if raised:
+                print(f"{design:8s} {m:2d} regular route raised on {len(raised)} (no cond): "
+                      + ", ".join(sorted({r["regular"] for r in raised})))
 
 if __name__ == "__main__":
     main()

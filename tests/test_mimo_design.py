@@ -370,3 +370,12 @@ def test_regular_form_identities():
     np.testing.assert_allclose(f.T @ B, np.vstack([np.zeros((3, 2)), f.B2]), atol=1e-14)
     np.testing.assert_allclose(f.A, f.T @ A @ f.T.T, atol=1e-14)
     assert f.A11.shape == (3, 3) and f.A12.shape == (3, 2) and f.pbh > 0
+
+
+def test_single_input_repeated_poles_use_ackermann_on_the_regular_form():
+    # A repeated pole has one eigenvector with one input (a Jordan block): the regular route uses Ackermann's
+    # formula on (A11, a12) there, the same surface as the canonical route's.
+    gr = obdsmc.place_g(A3, B3, [0.3, 0.3], method="regular")
+    np.testing.assert_allclose(gr, obdsmc.place_g(A3, B3, [0.3, 0.3], method="canonical"), rtol=1e-10)
+    np.testing.assert_allclose(np.poly(obdsmc.equivalent_matrix(A3, B3, gr, 0.5)), np.poly([0.3, 0.3, 0.5]),
+                               atol=1e-10)
