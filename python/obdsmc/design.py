@@ -97,8 +97,9 @@ ACCURACY_LIMIT = 1e-6
 #: Relative agreement of the two routes within which ``method="auto"`` keeps the canonical route's bits
 #: (:func:`place_g`).
 AGREEMENT_TOL = 1e-8
-#: The same for :func:`lqsmc`, where the regular route measured at least as accurate on every case that both
-#: routes solved (benches/accuracy.py): the canonical bits are kept only where they agree to 4 ulp-ish.
+#: The same for :func:`lqsmc`: in effect the regular route always (benches/accuracy.py: on 86 single-input
+#: cases it was 10x more accurate than the canonical route on 61 and 10x less on 4, all 4 within its own
+#: estimate); the canonical route only where the regular one raises.
 LQSMC_AGREEMENT_TOL = 1e-15
 
 
@@ -659,7 +660,8 @@ def lqsmc(A: npt.ArrayLike, B: npt.ArrayLike, Q: npt.ArrayLike, *, method: Desig
     controller-canonical form, ``F = Klq + Q22^-1 Q21``, ``G = [F | 1] T^-1``. The optimal sliding motion is
     unique and both routes normalise ``G B = 1``, so they give the same surface up to rounding.
 
-    **method="auto"** (default): as :func:`place_g`.
+    **method="auto"** (default): several inputs, the regular route; one input, the regular route too (measured
+    more accurate on most cases, benches/accuracy.py), the canonical route where the regular one raises.
 
     Parameters
     ----------
