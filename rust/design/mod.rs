@@ -13,3 +13,7 @@ pub mod surface;
 pub mod eq_penalty;
 pub mod freq_shaped;
 pub mod ltr;
+// The orthogonal regular form, robust placement, and the designs for m ≥ 1 on them.
+pub mod multi;
+pub mod place;
+pub mod regular;
