@@ -39,7 +39,6 @@ use nalgebra::{DMatrix, DVector, SymmetricEigen};
 
 use crate::design::canonical::validate_pair;
 use crate::design::riccati;
-use crate::design::surface;
 use crate::eig;
 use crate::error::{Error, Result};
 use crate::validate;
@@ -334,7 +333,7 @@ pub fn sliding_cost(
 /// lqsmc surface with `J = 0`.
 ///
 /// # Errors
-/// Those of [`sliding_cost`] and of [`surface::lqsmc`] (the start); [`Error::Parameter`] naming `starts`.
+/// Those of [`sliding_cost`] and of [`crate::design::multi::lqsmc_auto`] (the start); [`Error::Parameter`] naming `starts`.
 pub fn lqr_surface(
     a: &DMatrix<f64>,
     b: &DVector<f64>,
@@ -351,7 +350,8 @@ pub fn lqr_surface(
         ));
     }
     let (n, q, r, x0) = check(a, b, q, r, x0)?;
-    let lq = surface::lqsmc(a, b, &q)?;
+    // The start: the surface of the public `lqsmc` (its single-input rule, `multi::lqsmc_auto`).
+    let lq = crate::design::multi::lqsmc_auto(a, b, &q)?;
     if n < 2 {
         return Ok(LqrSurface {
             g: lq.clone(),
@@ -439,6 +439,7 @@ pub fn lqr_surface(
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::design::surface;
     use crate::design::canonical::CanonicalForm;
     use crate::testutil::{rnd, thesis};
 

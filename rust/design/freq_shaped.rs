@@ -34,7 +34,6 @@ use nalgebra::{DMatrix, DVector};
 
 use crate::design::c2d::c2d;
 use crate::design::riccati;
-use crate::design::surface;
 use crate::error::{Error, Result};
 use crate::validate;
 
@@ -148,7 +147,7 @@ pub struct FrequencyShaped {
 /// `lqsmc` on the augmented model with the frequency-shaped weight (module docs).
 ///
 /// # Errors
-/// Those of [`augment`] and [`surface::lqsmc`]; [`Error::Weight`] for `Q` not PSD; [`Error::Parameter`] for a
+/// Those of [`augment`] and [`crate::design::multi::lqsmc_auto`]; [`Error::Weight`] for `Q` not PSD; [`Error::Parameter`] for a
 /// weight `w` that is negative or not finite.
 pub fn frequency_shaped_lqsmc(
     a: &DMatrix<f64>,
@@ -175,13 +174,15 @@ pub fn frequency_shaped_lqsmc(
     let mut blk = qa.view_mut((0, 0), (n, n));
     blk += &q;
     let qa = (&qa + qa.transpose()) * 0.5;
-    let g = surface::lqsmc(&aa, &ba, &qa)?;
+    // The surface of the public `lqsmc` (its single-input rule, `multi::lqsmc_auto`).
+    let g = crate::design::multi::lqsmc_auto(&aa, &ba, &qa)?;
     Ok(FrequencyShaped { g, a: aa, b: ba, q: qa })
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::design::surface;
     use nalgebra::Complex;
 
     fn reduced() -> (DMatrix<f64>, DVector<f64>, DVector<f64>) {

@@ -187,6 +187,49 @@ pub fn lqsmc(a: &DMatrix<f64>, b: &DMatrix<f64>, q: &DMatrix<f64>) -> Result<Sur
     lqsmc_on(&form, &q)
 }
 
+/// Relative agreement within which [`lqsmc_auto`] keeps the canonical route's bits (Python's
+/// `design.LQSMC_AGREEMENT_TOL`).
+pub const LQSMC_AGREEMENT_TOL: f64 = 1e-15;
+/// Estimated relative error beyond which a design is refused where the other route failed (Python's
+/// `design.ACCURACY_LIMIT`).
+pub const ACCURACY_LIMIT: f64 = 1e-6;
+
+/// Single-input `lqsmc` by the rule of Python's `lqsmc(method="auto")`, for the core's own callers (the
+/// Chapter 5 designs): the canonical route's surface where the regular route confirms it to
+/// [`LQSMC_AGREEMENT_TOL`] (max norm, relative to the regular surface's largest entry), otherwise the regular
+/// route's; where one route fails the other's result stands (the regular one only within [`ACCURACY_LIMIT`]).
+///
+/// # Errors
+/// Those of [`crate::design::surface::lqsmc`] when both routes fail or the regular result is too inaccurate.
+pub fn lqsmc_auto(a: &DMatrix<f64>, b: &nalgebra::DVector<f64>, q: &DMatrix<f64>) -> Result<nalgebra::DVector<f64>> {
+    let canonical = crate::design::surface::lqsmc(a, b, q);
+    let bm = DMatrix::from_column_slice(b.len(), 1, b.as_slice());
+    let regular = match lqsmc(a, &bm, q) {
+        Ok(s) => s,
+        // The regular route failed: the canonical route's surface, or its error.
+        Err(_) => return canonical,
+    };
+    let gr = nalgebra::DVector::from_iterator(regular.g.ncols(), regular.g.row(0).iter().copied());
+    match canonical {
+        Ok(gc) => {
+            let top = gr.amax();
+            let agree = if top > 0.0 && top.is_finite() {
+                gc.iter().zip(gr.iter()).all(|(c, r)| (c / top - r / top).abs() <= LQSMC_AGREEMENT_TOL)
+            } else {
+                gc == gr
+            };
+            Ok(if agree { gc } else { gr })
+        }
+        Err(e) => {
+            if regular.error_estimate <= ACCURACY_LIMIT {
+                Ok(gr)
+            } else {
+                Err(e)
+            }
+        }
+    }
+}
+
 /// [`lqsmc`] on a computed regular form and a validated, symmetric `Q`.
 pub fn lqsmc_on(form: &RegularForm, q: &DMatrix<f64>) -> Result<Surface> {
     let (n, m) = (form.n(), form.m);
