@@ -281,3 +281,78 @@ def test_observer_sweep_stacks_one_sweep_per_observer():
         obdsmc.observer_sweep(ctl, xd, [], grid={})
     with pytest.raises(obdsmc.ParameterError, match="options"):
         obdsmc.observer_sweep(ctl, xd, sets, grid={}, options=[1])
+
+
+# ------------------------------------------------------------------------------------------------------------
+# Review additions: limits, argument names, and the Φ[1,3] verdict
+# ------------------------------------------------------------------------------------------------------------
+
+
+def test_the_augmented_delay_is_bounded_and_named():
+    """Regression (fixed): ``with_input_delay(m, 100000)`` (a delay ``v.delay`` accepts) tried to allocate a dense
+    100004 x 100004 matrix (74.5 GiB) and ``input_delay_design(m, 3000, ...)`` ran for many minutes; both are
+    refused at once, naming ``delay``. The limit itself (2000) is accepted."""
+    m = models.flexible_beam()
+    assert obdsmc.with_input_delay(m, 2000).n == 2004
+    for bad in (2001, 100_000):
+        with pytest.raises(obdsmc.ParameterError, match="^delay: .*2000"):
+            obdsmc.with_input_delay(m, bad)
+        with pytest.raises(obdsmc.ParameterError, match="^delay: .*2000"):
+            obdsmc.delayed_xd(m, obdsmc.xd_lqr(m, 10), bad)
+        with pytest.raises(obdsmc.ParameterError, match="^delay: .*2000"):
+            obdsmc.input_delay_design(m, bad, Q=np.eye(4), observer_poles=BEAM_OBSERVER_POLES, K=0.25)
+
+
+def test_input_delay_design_counts_the_models_poles():
+    """Regression (fixed): three observer poles for the 4-state beam were reported as "poles: observer_gain needs
+    n = 6 poles ..., got 5" (the augmented count, and the wrong argument)."""
+    m = models.flexible_beam()
+    with pytest.raises(obdsmc.PoleError, match="^observer_poles: .*n = 4.*got 3"):
+        obdsmc.input_delay_design(m, 2, Q=np.eye(4), observer_poles=BEAM_OBSERVER_POLES[:3], K=0.25)
+    with pytest.raises(obdsmc.PoleError, match="^poles: .*n - 1 = 3.*got 2"):
+        obdsmc.input_delay_design(m, 2, poles=[0.5, 0.6], observer_poles=BEAM_OBSERVER_POLES, K=0.25)
+    with pytest.raises(obdsmc.ShapeError, match="^Q"):
+        obdsmc.input_delay_design(m, 2, Q="diag", observer_poles=BEAM_OBSERVER_POLES, K=0.25)
+    with pytest.raises(obdsmc.ShapeError, match="^observer_poles"):
+        obdsmc.input_delay_design(m, 2, Q=np.eye(4), observer_poles="fast", K=0.25)
+
+
+def test_delayed_xd_refuses_non_finite_desired_states():
+    m = models.flexible_beam()
+    xd = obdsmc.xd_lqr(m, 20)
+    xd[7, 2] = np.nan
+    with pytest.raises(obdsmc.NonFiniteError, match=r"^xd: entry \(7, 2\)"):
+        obdsmc.delayed_xd(m, xd, 2)
+
+
+def test_observer_searches_name_bad_observer_sets_and_clashing_keywords():
+    m = models.flexible_beam()
+    for bad in (5, "0.9", None):
+        with pytest.raises(obdsmc.ParameterError, match="^observer_poles"):
+            obdsmc.robust_with_observers(m, bad)
+    with pytest.raises(obdsmc.ParameterError, match="^search: H"):
+        obdsmc.robust_with_observers(m, [BEAM_OBSERVER_POLES], search={"H": np.ones(4), "samples": 1})
+    ctl = obdsmc.Controller(m, obdsmc.lqsmc(m.A, m.B, np.eye(4)), obdsmc.observer_gain(m.A, m.C, BEAM_OBSERVER_POLES),
+                            0.25, 1.0)
+    with pytest.raises(obdsmc.ParameterError, match="^observer_poles"):
+        obdsmc.observer_sweep(ctl, obdsmc.xd_lqr(m, 20), 5, grid={})
+
+
+def test_the_vibration_verdict_reads_the_trend_not_the_divergence_flag():
+    """Regression (fixed): results.md said of the no-delay Φ[1,3] runs "with 0.00005 the vibration ends at an
+    envelope of 0.155, with 0.0005 it diverges ...; the conclusion depends on the reading", while the same
+    vibration grows ×1.044 per second with 0.00005 (results.md's Section 4.3.4 table): it grows on both readings.
+    The verdict classes each run by its envelope's trend."""
+    from types import SimpleNamespace
+
+    from obdsmc.reproduce_delay import _vibration_class
+
+    ok = SimpleNamespace(diverged=False, diverged_at=None)
+    t = np.arange(100.0)
+    assert _vibration_class(list(0.004 * 1.044 ** t), ok)[0] == "grows"
+    assert _vibration_class(list(0.07 * 0.7 ** t), ok)[0] == "decays"
+    assert _vibration_class(list(np.r_[0.07 * 0.5 ** t[:50], np.full(50, 2.66e-15)]), ok)[0] == "decays"
+    assert _vibration_class(list(0.0012 * (1 + 0.001 * np.sin(t))), ok)[0] == "settles"
+    gone = SimpleNamespace(diverged=True, diverged_at=3134)
+    cls, words = _vibration_class([0.01, 0.1, 1.0], gone)
+    assert cls == "grows" and "3134" in words

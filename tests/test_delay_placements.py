@@ -368,3 +368,103 @@ def test_the_command_line_passes_the_placements_and_the_predictor(tmp_path):
     cfg.write_text(CONFIG.replace("PRED", "1"), encoding="utf-8")
     with pytest.raises(ConfigError, match="predictor"):
         load_config(cfg)
+
+
+# ------------------------------------------------------------------------------------------------------------
+# Review additions: the limits of the third placement, and the predictor where it has nothing to do
+# ------------------------------------------------------------------------------------------------------------
+
+
+def test_computation_delay_limits_are_named():
+    """The same limits as the two older delays, each naming ``computation_delay``: MAX_DELAY for a run and a sweep
+    axis, 2000 samples for a loop matrix and the robust search, the eigenvalue order (300) for ``stability``
+    with the largest delay that fits; and the loop matrix at its limit is built."""
+    from obdsmc import _core
+
+    ctl = BEAM["manual"]
+    m = ctl.model
+    xd = obdsmc.xd_lqr(m, 20)
+    top = _core.MAX_DELAY
+    with pytest.raises(obdsmc.ParameterError, match=f"^computation_delay: .*{top}"):
+        obdsmc.simulate(ctl, xd, computation_delay=top + 1)
+    with pytest.raises(obdsmc.ParameterError, match=r"computation_delay'\]\[1\]"):
+        obdsmc.sweep(ctl, xd, grid={"computation_delay": [0, top + 1]})
+    for fn in (obdsmc.loop_matrix, obdsmc.stability):
+        with pytest.raises(obdsmc.ParameterError, match="^computation_delay: .*2000"):
+            fn(ctl, computation_delay=2001)
+    with pytest.raises(obdsmc.ParameterError, match="^computation_delay"):
+        obdsmc.robust_lqsmc(m, ctl.H, computation_delay=2001, samples=1, rounds=1)
+    # 4 + 4 + d_c + max(1, 0) + 1 <= 300: at most 290 samples with one sample of late observer data
+    with pytest.raises(obdsmc.ParameterError, match="^computation_delay: .*at most 290 samples"):
+        obdsmc.stability(ctl, computation_delay=291, observer_delay=1)
+    assert obdsmc.stability(ctl, computation_delay=290, observer_delay=1).eigenvalues.size == 300
+    assert obdsmc.loop_matrix(ctl, computation_delay=2000).matrix.shape == (2008, 2008)
+    with pytest.raises(obdsmc.ParameterError, match="^max_delay"):
+        obdsmc.delay_margin(ctl, kind="computation", max_delay=2001)
+
+
+def test_a_run_at_max_delay_never_applies_an_input():
+    """d = MAX_DELAY (longer than the run): the plant never receives a control, so it evolves freely from x0 while
+    the law computes u; seen or unseen, the plant's states are the free response."""
+    from obdsmc import _core
+
+    ctl = BEAM["lq_diag"]
+    m = ctl.model
+    xd = obdsmc.xd_lqr(m, 40)
+    x0 = np.array([0.05, 0, 0, 0])
+    free = np.array([np.linalg.matrix_power(m.A, k) @ x0 for k in range(40)])
+    for kw in (dict(computation_delay=_core.MAX_DELAY), dict(computation_delay=_core.MAX_DELAY // 2,
+                                                              input_delay=_core.MAX_DELAY // 2)):
+        tr = obdsmc.simulate(ctl, xd, x0=x0, **kw)
+        np.testing.assert_allclose(tr.x, free, atol=1e-15)
+        assert np.abs(tr.u).max() > 0
+        if "input_delay" not in kw:  # seen: the observer is fed the applied input, zero
+            _, XH, _ = numpy_loop(ctl, xd, None, 0, 0, _core.MAX_DELAY, False, x0, np.zeros(4))
+            np.testing.assert_allclose(tr.xh, XH, atol=1e-12)
+
+
+@pytest.mark.parametrize("dc, din", [(2, 0), (0, 2), (1, 1)])
+def test_the_predictor_without_late_observer_data_changes_nothing(dc, din):
+    """``predictor=True`` propagates over ``observer_delay`` only: with a plant-input delay alone it is the plain
+    loop, in the run and in the loop matrix (it does not compensate a plant-input delay)."""
+    ctl = BEAM["lq_identity"]
+    xd = obdsmc.xd_lqr(ctl.model, 100)
+    kw = dict(computation_delay=dc, input_delay=din)
+    a = obdsmc.simulate(ctl, xd, x0=[0.05, 0, 0, 0], **kw)
+    b = obdsmc.simulate(ctl, xd, x0=[0.05, 0, 0, 0], predictor=True, **kw)
+    np.testing.assert_array_equal(a.u, b.u)
+    np.testing.assert_array_equal(obdsmc.loop_matrix(ctl, **kw).matrix,
+                                  obdsmc.loop_matrix(ctl, predictor=True, **kw).matrix)
+
+
+def _open_loop_gain(ctl, p, d, din, dc, pred, z):
+    """T(z): from u to L xp around the loop, from transfer functions (no state layout): the plant sees
+    z^-(d_c + d_in) u, the observer z^-(d + d_c) u and z^-d y, the predictor adds sum_i A^(i-1) B z^-(i + d_c) u."""
+    m = ctl.model
+    n = m.n
+    F = m.A - np.outer(ctl.H, m.C)
+    X = np.linalg.solve(z * np.eye(p.n) - p.A, p.B) * z ** -(dc + din)
+    Xh = np.linalg.solve(z * np.eye(n) - F, m.B * z ** -(d + dc) + ctl.H * z ** -d * (p.C @ X))
+    if pred:
+        Xh = np.linalg.matrix_power(m.A, d) @ Xh + sum(
+            (np.linalg.matrix_power(m.A, i - 1) @ m.B * z ** -(i + dc) for i in range(1, d + 1)), np.zeros(n))
+    return layer_gain(ctl) @ Xh
+
+
+@pytest.mark.parametrize("n, n_p, d, din, dc, pred", CASES)
+def test_loop_matrix_has_the_return_difference_of_the_loop(n, n_p, d, din, dc, pred):
+    """Independently of the state layout: the loop is a single-input loop around u, so
+    det(zI - M) = det(zI - Ap) det(zI - A + HC) z^(Du + d) (1 - T(z)) for every z."""
+    rng = np.random.default_rng([11, n, n_p, d, din, dc, pred])
+    ctl = random_controller(rng, n)
+    p = ctl.model if n == n_p else obdsmc.Model(rng.standard_normal((n_p, n_p)) / n_p, rng.standard_normal(n_p),
+                                                rng.standard_normal(n_p), 0.1)
+    M = obdsmc.loop_matrix(ctl, plant=None if n == n_p else p, observer_delay=d, input_delay=din,
+                           computation_delay=dc, predictor=pred).matrix
+    F = ctl.model.A - np.outer(ctl.H, ctl.model.C)
+    lines = dc + max(d, din) + d
+    for z in (1.3 + 0.4j, -1.1 + 0.9j, 0.2 - 1.4j):
+        lhs = np.linalg.det(z * np.eye(M.shape[0]) - M)
+        rhs = (np.linalg.det(z * np.eye(p.n) - p.A) * np.linalg.det(z * np.eye(n) - F) * z ** lines
+               * (1 - _open_loop_gain(ctl, p, d, din, dc, pred, z)))
+        assert abs(lhs - rhs) <= 1e-9 * abs(rhs)

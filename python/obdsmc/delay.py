@@ -45,7 +45,7 @@ import numpy.typing as npt
 
 from obdsmc import _validate as v
 from obdsmc import design as d
-from obdsmc._core import ParameterError, ShapeError
+from obdsmc._core import NonFiniteError, ParameterError, PoleError, ShapeError
 from obdsmc._typing import F64
 from obdsmc import analysis as an
 from obdsmc import sweeps as sw
@@ -54,6 +54,19 @@ from obdsmc.system import Model, require_model
 
 __all__ = ["ObserverSweep", "delayed_xd", "input_delay_design", "observer_sweep", "robust_with_observers",
            "with_input_delay", "xd_lq"]
+
+#: The largest delay :func:`with_input_delay`, :func:`delayed_xd` and :func:`input_delay_design` accept: the loop
+#: matrix's limit (``obdsmc.loop_matrix`` builds loops up to 2000 samples of delay). The augmented model is dense,
+#: of order ``n + d``, and a design on it costs about ``(n + d)^3`` (a few seconds at ``d = 400``).
+MAX_AUGMENTED_DELAY = 2000
+
+
+def _augmented_delay(x: Any, name: str = "delay") -> int:
+    dl = v.delay(x, name)
+    if dl > MAX_AUGMENTED_DELAY:
+        raise ParameterError(f"{name}: the augmented model holds at most {MAX_AUGMENTED_DELAY} samples of delay "
+                             f"(order n + d, dense), got {dl}")
+    return dl
 
 
 def with_input_delay(model: Any, delay: int) -> Model:
@@ -64,7 +77,7 @@ def with_input_delay(model: Any, delay: int) -> Model:
     model : Model
         The undelayed model, order ``n``.
     delay : int
-        Samples of delay ``d >= 0`` (``0`` returns the model itself).
+        Samples of delay ``0 <= d <= 2000`` (``0`` returns the model itself).
 
     Returns
     -------
@@ -74,7 +87,7 @@ def with_input_delay(model: Any, delay: int) -> Model:
     Raises
     ------
     ParameterError
-        A negative or non-integer delay.
+        A negative or non-integer delay, or one over 2000 samples.
 
     Examples
     --------
@@ -85,7 +98,7 @@ def with_input_delay(model: Any, delay: int) -> Model:
     (4, [0.0, 0.0, 0.0, 1.0], [0.0, 0.1])
     """
     m = require_model(model)
-    dl = v.delay(delay, "delay")
+    dl = _augmented_delay(delay)
     if dl == 0:
         return m
     n = m.n
@@ -124,6 +137,8 @@ def delayed_xd(model: Any, xd: npt.ArrayLike, delay: int) -> F64:
     ------
     ShapeError
         ``xd`` not ``(N + 1, n)`` with ``N >= 1``.
+    NonFiniteError
+        A NaN or infinite entry of ``xd``.
     ParameterError
         A bad delay.
 
@@ -139,10 +154,13 @@ def delayed_xd(model: Any, xd: npt.ArrayLike, delay: int) -> F64:
     True
     """
     m = require_model(model)
-    dl = v.delay(delay, "delay")
+    dl = _augmented_delay(delay)
     x = v.matrix(xd, "xd")
     if x.shape[1] != m.n or x.shape[0] < 2:
         raise ShapeError(f"xd: must have N + 1 >= 2 rows of {m.n} (the model's order), got shape {x.shape}")
+    if not np.all(np.isfinite(x)):
+        i, j = np.argwhere(~np.isfinite(x))[0]
+        raise NonFiniteError(f"xd: entry ({i}, {j}) is {x[i, j]}; all entries must be finite")
     ud = (x[1:] - x[:-1] @ m.A.T) @ m.B / float(m.B @ m.B)  # exact for a trajectory of the model
     steps = x.shape[0] - 1
     out = np.zeros((steps + 1, m.n + dl))
@@ -187,12 +205,19 @@ def input_delay_design(model: Any, delay: int, *, observer_poles: npt.ArrayLike,
     -------
     Controller
         On the augmented model (order ``n + d``); simulate it with ``plant=model, input_delay=delay`` and
-        :func:`delayed_xd` desired states.
+        :func:`delayed_xd` desired states. Not with ``computation_delay=delay``: that placement feeds the observer
+        the applied ``u(k - d)``, while the augmented model's input is the computed ``u(k)`` (its observer then
+        sees the delay twice, and the loop is a different one).
 
     Raises
     ------
     ParameterError
-        Both or neither of ``Q`` and ``poles``; a bad delay or weight; the errors of the design functions.
+        Both or neither of ``Q`` and ``poles``; a bad delay (over 2000 samples included) or weight; the errors of
+        the design functions.
+    ShapeError
+        ``Q`` of the wrong shape.
+    PoleError
+        ``poles`` or ``observer_poles`` of the wrong length (for ``model``, not for the augmented model).
 
     Examples
     --------
@@ -206,7 +231,11 @@ def input_delay_design(model: Any, delay: int, *, observer_poles: npt.ArrayLike,
     (9, True)
     """
     m = require_model(model)
-    dl = v.delay(delay, "delay")
+    dl = _augmented_delay(delay)
+    op = v.poles(observer_poles, "observer_poles")
+    if op.shape != (m.n,):
+        raise PoleError(f"observer_poles: must be the model's n = {m.n} observer eigenvalues (the d = {dl} "
+                         f"delay-line ones go to delay_poles), got {op.shape[0]}")
     ma = with_input_delay(m, dl)
     w = v.scalar(delay_weight, "delay_weight")
     if not w > 0:
@@ -215,7 +244,7 @@ def input_delay_design(model: Any, delay: int, *, observer_poles: npt.ArrayLike,
     if (Q is None) == (poles is None):
         raise ParameterError("Q, poles: give exactly one of them (an lqsmc weight or place_g eigenvalues)")
     if Q is not None:
-        q = np.asarray(Q, dtype=float)
+        q = v.array(Q, "Q")
         q = np.diag(q) if q.ndim == 1 else q
         if q.shape != (m.n, m.n):
             raise ShapeError(f"Q: must be ({m.n}, {m.n}) or its diagonal ({m.n},), got shape {np.shape(Q)}")
@@ -224,9 +253,11 @@ def input_delay_design(model: Any, delay: int, *, observer_poles: npt.ArrayLike,
         qa[m.n:, m.n:] = w * np.eye(dl)
         G = d.lqsmc(ma.A, ma.B, qa)
     else:
-        p = np.atleast_1d(np.asarray(poles, dtype=complex))
+        p = v.poles(poles, "poles")
+        if p.shape != (m.n - 1,):
+            raise PoleError(f"poles: must be the model's n - 1 = {m.n - 1} eigenvalues of A_s (the d = {dl} "
+                             f"delay-line ones go to delay_poles), got {p.shape[0]}")
         G = d.place_g(ma.A, ma.B, np.concatenate([p, np.full(dl, at)]))
-    op = np.atleast_1d(np.asarray(observer_poles, dtype=complex))
     H = d.observer_gain(ma.A, ma.C, np.concatenate([op, np.full(dl, at)]))
     return Controller(ma, G, H, K, phi)
 
@@ -312,6 +343,17 @@ def xd_lq(model: Any, steps: int, Q: npt.ArrayLike, *, settling_time: float = 1.
     return run(10.0**hi, int(steps))
 
 
+def _pole_sets(x: Any) -> list[Any]:
+    """The candidate observers: a non-empty sequence of eigenvalue sets."""
+    if isinstance(x, (str, bytes)) or not hasattr(x, "__iter__"):
+        raise ParameterError(f"observer_poles: must be a sequence of sets of observer eigenvalues, got "
+                             f"{type(x).__name__}")
+    sets = list(x)
+    if not sets:
+        raise ParameterError("observer_poles: give at least one set of observer eigenvalues")
+    return sets
+
+
 def robust_with_observers(model: Any, observer_poles: Any, *, family: str = "lqsmc",
                           search: dict[str, Any] | None = None) -> tuple[an.RobustDesign, int, list[an.RobustDesign]]:
     """The joint search over observers and surfaces: :func:`obdsmc.robust_lqsmc` (or ``robust_place_g``) with
@@ -339,7 +381,8 @@ def robust_with_observers(model: Any, observer_poles: Any, *, family: str = "lqs
     Raises
     ------
     ParameterError
-        An unknown family, no observer; the errors of the searches and of :func:`observer_gain`.
+        An unknown family, no observer, ``search`` holding ``model`` or ``H``; the errors of the searches and of
+        :func:`observer_gain`.
 
     Examples
     --------
@@ -356,11 +399,13 @@ def robust_with_observers(model: Any, observer_poles: Any, *, family: str = "lqs
     fn = fns.get(family) if isinstance(family, str) else None
     if fn is None:
         raise ParameterError(f"family: must be 'lqsmc' or 'place_g', got {family!r}")
-    sets = list(observer_poles)
-    if not sets:
-        raise ParameterError("observer_poles: give at least one set of observer eigenvalues")
+    sets = _pole_sets(observer_poles)
     if search is not None and not isinstance(search, dict):
         raise ParameterError(f"search: must be a dict of keyword arguments, got {type(search).__name__}")
+    clash = sorted({"model", "H"} & set(search or {}))
+    if clash:
+        raise ParameterError(f"search: {', '.join(clash)} cannot be given (each search has the model and the "
+                             "gain of one observer of observer_poles)")
     results = [fn(m, d.observer_gain(m.A, m.C, p), **(search or {})) for p in sets]
     best = min(range(len(results)), key=lambda i: (results[i].rho, i))
     return results[best], best, results
@@ -434,9 +479,7 @@ def observer_sweep(controller: Controller, xd: npt.ArrayLike, observer_poles: An
         raise ParameterError(f"controller: must be an obdsmc.Controller, got {type(controller).__name__}")
     if options is not None and not isinstance(options, dict):
         raise ParameterError(f"options: must be a dict of keyword arguments, got {type(options).__name__}")
-    sets = [np.atleast_1d(np.asarray(p, dtype=complex)) for p in observer_poles]
-    if not sets:
-        raise ParameterError("observer_poles: give at least one set of observer eigenvalues")
+    sets = [v.poles(p, f"observer_poles[{i}]") for i, p in enumerate(_pole_sets(observer_poles))]
     m = controller.model
     gains = np.array([d.observer_gain(m.A, m.C, p) for p in sets])
     results = [sw.sweep(Controller(m, controller.G, h, controller.K, controller.phi), xd, grid=grid,

@@ -181,7 +181,7 @@ def compensation_study(m: Model, H: np.ndarray, xd: np.ndarray, csv_rows: list[l
           "| d | design | uncompensated ρ (unseen / seen) | runs (unseen / seen) | compensated ρ | compensated run | "
           "ISE unseen / seen / compensated | effort unseen / seen / compensated |",
           "|---:|---|---|---|---:|---|---|---|"]
-    fails: dict[str, int | None] = {}  # "<design> unseen" / "<design> seen": the first unstable d
+    fails: dict[str, list[int]] = {}  # "<design> unseen" / "<design> seen": the unstable d
     for ds in _designs(m):
         c = ctl.Controller(m, ds.G, H, ds.K, 1.0)
         rows_rho: list[tuple[float, float, float]] = []
@@ -209,15 +209,19 @@ def compensation_study(m: Model, H: np.ndarray, xd: np.ndarray, csv_rows: list[l
         data["rho"][ds.key] = np.array(rows_rho)
         data["ise"][ds.key] = np.array(rows_ise)
         for j, reading in ((0, "unseen"), (1, "seen")):
-            bad = [dl for dl, r in zip(DELAYS, rows_rho) if not r[j] < 1]
-            fails[f"{ds.key} {reading}"] = bad[0] if bad else None
+            fails[f"{ds.key} {reading}"] = [dl for dl, r in zip(DELAYS, rows_rho) if not r[j] < 1]
     md.append("")
     for ds in _designs(m):
         rr, ii = data["rho"][ds.key], data["ise"][ds.key]
         comp_ok = bool(np.all(rr[:, 2] < 1) and np.all(np.isfinite(ii[:, 2])))
         def first(reading: str) -> str:
-            fd = fails[f"{ds.key} {reading}"]
-            return f"unstable (ρ ≥ 1) from d = {fd}" if fd is not None else "stable for every d here"
+            bad = fails[f"{ds.key} {reading}"]
+            if not bad:
+                return "stable for every d here"
+            again = [dl for dl in DELAYS if dl > bad[0] and dl not in bad]
+            if again:
+                return f"unstable (ρ ≥ 1) from d = {bad[0]}, but stable again at d = {', '.join(map(str, again))}"
+            return f"unstable (ρ ≥ 1) for every d = {bad[0]} … {DELAYS[-1]}"
 
         unc = f"with the delay unseen {first('unseen')}, seen {first('seen')}"
         md.append(f"- {ds.label}: uncompensated, {unc}; compensated, "
@@ -334,7 +338,8 @@ def observer_study(m: Model, xd: np.ndarray, csv_rows: list[list[Any]]) -> tuple
         else:
             ise_text = (f"the smallest in the table is {_g(data['ise'][ds.key][i])} (r = {OBSERVER_RADII[i]:g}), "
                         f"{th[ds.key][1] / data['ise'][ds.key][i]:.3g} times less")
-        md.append(f"- {ds.label}: with the thesis's observer ρ = {th[ds.key][0]:.4f} (the observer's slow pair), "
+        slow_pair = " (the observer's slow pair)" if abs(th[ds.key][0] - abs(BEAM_OBSERVER_POLES[0])) < 1e-6 else ""
+        md.append(f"- {ds.label}: with the thesis's observer ρ = {th[ds.key][0]:.4f}{slow_pair}, "
                   f"down to {rho_best:.4f} with a faster one; the 5 cm run's ISE is {_g(th[ds.key][1])} with the "
                   f"thesis's observer and {ise_text}.")
     for j, (opt, dl) in enumerate(cases):
@@ -436,6 +441,24 @@ def _resonant(M: np.ndarray, ts: float, f_hz: float) -> complex:
     return complex(ev[np.argmin(np.abs(np.angle(ev) / (2 * np.pi * ts) - f_hz))])
 
 
+def _vibration_class(env: list[float], tr: ctl.Trajectory) -> tuple[str, str]:
+    """What the residual vibration does over the run: ``(class, words)``, the class one of ``"grows"``,
+    ``"decays"``, ``"settles"``. The trend is the per-second factor of a log-linear fit of the envelope over the
+    last quarter of the run (as ``results.md``'s Section 4.3.4 table); an envelope at round-off has decayed."""
+    if tr.diverged:
+        return "grows", f"grows until the run diverges (step {tr.diverged_at})"
+    if env[-1] < 1e-12 * max(env):
+        return "decays", f"decays to round-off (envelope {env[-1]:.3g} in the last second)"
+    q = np.array(env[3 * len(env) // 4:])
+    q = q[q > 0]
+    g = float(np.exp(np.polyfit(np.arange(q.size), np.log(q), 1)[0]))
+    if g > 1.01:
+        return "grows", f"grows (×{g:.4g} per second at the end; envelope {env[-1]:.3g} in the last second)"
+    if g < 0.99:
+        return "decays", f"decays (×{g:.4g} per second at the end; envelope {env[-1]:.3g} in the last second)"
+    return "settles", f"settles at an envelope of {env[-1]:.3g} (×{g:.4g} per second at the end)"
+
+
 def printed_phi_table(csv_rows: list[list[Any]], steps: int = 5000) -> list[str]:
     red = models.reduced_beam()  # the Section 4.3 design, as obdsmc.reproduce.section_4_3_case builds it
     c = ctl.Controller(red, d.lqsmc(red.A, red.B, np.diag([5.0, 100])),
@@ -454,7 +477,7 @@ def printed_phi_table(csv_rows: list[list[Any]], steps: int = 5000) -> list[str]
           "layer):", "",
           "| plant | delay | envelope 5th s | envelope last s | run | resonant modulus |",
           "|---|---:|---:|---:|---|---:|"]
-    res: dict[tuple[str, int], tuple[float, bool]] = {}
+    res: dict[tuple[str, int], tuple[str, str]] = {}
     per = int(round(1 / c.model.Ts))
     for label, p in plants:
         for dl in (0, 1):
@@ -464,21 +487,22 @@ def printed_phi_table(csv_rows: list[list[Any]], steps: int = 5000) -> list[str]
             env = [float(e[j * per:(j + 1) * per].max()) for j in range(nwin)]
             mod = abs(_resonant(an.loop_matrix(c, plant=p, observer_delay=dl).matrix, c.model.Ts,
                                 models.BEAM_PARAMETERS["f_rp"]))
-            res[(label, dl)] = (env[-1], tr.diverged)
+            res[(label, dl)] = _vibration_class(env, tr)
             md.append(f"| {label} | {dl} | {env[4]:.3g} | {env[-1]:.3g} | {_status(tr)} | {mod:.5f} |")
             csv_rows.append(["printed_phi", label, "observer_delay", dl, "", f"{mod:.10g}", env[-1], tr.diverged])
     md.append("")
     for dl in (0, 1):
         a, b, x = (res[(lab, dl)] for lab, _ in plants)
-
-        def word(r: tuple[float, bool]) -> str:
-            return "diverges" if r[1] else (f"ends at an envelope of {r[0]:.3g}")
-
-        same = (a[1] == b[1]) and (a[1] or (a[0] > 1e-6) == (b[0] > 1e-6))
+        if a[0] == b[0]:
+            verdict = (f"the conclusion (the vibration {a[0]}) does not depend on the reading"
+                       + (", and the exact matrices agree" if x[0] == a[0] else
+                          f" (on the exact matrices it {x[0]} instead)")
+                       + ("; only how soon the run leaves the divergence bound differs" if "diverges" in a[1] + b[1]
+                          and a[1] != b[1] else ""))
+        else:
+            verdict = "the conclusion depends on the reading"
         md.append(f"- {'No delay' if dl == 0 else 'One sample of late observer data'}: with 0.00005 the vibration "
-                  f"{word(a)}, with 0.0005 it {word(b)}, on the exact matrices it {word(x)}; "
-                  + ("the conclusion does not depend on the reading." if same else
-                     "the conclusion depends on the reading."))
+                  f"{a[1]}, with 0.0005 it {b[1]}, on the exact matrices it {x[1]}; {verdict}.")
     return md
 
 
@@ -491,7 +515,7 @@ def damped_xd_table(m: Model, H: np.ndarray, csv_rows: list[list[Any]]) -> list[
           f"{np.abs(base[STEPS // 2:, 2:]).max():.3g} after {STEPS // 2 * m.Ts:g} s). `xd_lq(beam, N, "
           "diag(0, 0, 1, 1))` also weights the modal states (same 1 s settling): modal states up to "
           f"{np.abs(damped[:, 2:]).max():.3g}, {np.abs(damped[STEPS // 2:, 2:]).max():.2g} after "
-          f"{STEPS // 2 * m.Ts:g} s). ISE of the three designs with 1 and 2 samples of each placement, from zero "
+          f"{STEPS // 2 * m.Ts:g} s. ISE of the three designs with 1 and 2 samples of each placement, from zero "
           f"initial states and with {X0_ERROR * 100:g} cm of unknown initial position, {STEPS} samples, with each "
           "generator:", "",
           "| placement | d | initial error | generator | manual | Q = I | diag(7000, 250, 1, 1) | ranking |",
