@@ -258,11 +258,11 @@ def quadruple_tank_continuous(
     """
     if not isinstance(operating_point, str) or operating_point not in ("minimum-phase", "non-minimum-phase"):
         raise ParameterError(f"operating_point: must be 'minimum-phase' or 'non-minimum-phase', got {operating_point!r}")
-    p = QUADRUPLE_TANK
+    p: Any = QUADRUPLE_TANK
     op: Any = p[operating_point]
-    area = np.array(p["A"])
-    hole = np.array(p["a"])
-    T = area / hole * np.sqrt(2.0 * np.array(op["h"]) / p["g"])
+    area = np.array(p["A"], dtype=float)
+    hole = np.array(p["a"], dtype=float)
+    T = area / hole * np.sqrt(2.0 * np.array(op["h"], dtype=float) / float(p["g"]))
     g1, g2 = op["gamma"]
     k1, k2 = op["k"]
     Ac = np.diag(-1.0 / T)
