@@ -439,8 +439,8 @@ pub fn lqr_surface(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::design::surface;
     use crate::design::canonical::CanonicalForm;
+    use crate::design::surface;
     use crate::testutil::{rnd, thesis};
 
     fn reduced_beam() -> (DMatrix<f64>, DVector<f64>) {

@@ -214,7 +214,9 @@ pub fn lqsmc_auto(a: &DMatrix<f64>, b: &nalgebra::DVector<f64>, q: &DMatrix<f64>
         Ok(gc) => {
             let top = gr.amax();
             let agree = if top > 0.0 && top.is_finite() {
-                gc.iter().zip(gr.iter()).all(|(c, r)| (c / top - r / top).abs() <= LQSMC_AGREEMENT_TOL)
+                gc.iter()
+                    .zip(gr.iter())
+                    .all(|(c, r)| (c / top - r / top).abs() <= LQSMC_AGREEMENT_TOL)
             } else {
                 gc == gr
             };
