@@ -101,9 +101,21 @@ pub fn ltr_observer(
     Ok(h)
 }
 
+/// `ω` for a message: plain where that is short, in exponent form otherwise (`1e-300`, not 300 digits).
+fn fmt_omega(w: f64) -> String {
+    if w == 0.0 || (1e-3..1e4).contains(&w.abs()) || !w.is_finite() {
+        format!("{w}")
+    } else {
+        format!("{w:e}")
+    }
+}
+
 fn solve(m: DMatrix<Complex<f64>>, rhs: DMatrix<Complex<f64>>, what: &str, w: f64) -> Result<DMatrix<Complex<f64>>> {
     m.lu().solve(&rhs).ok_or_else(|| Error::Numerical {
-        detail: format!("{what} is singular at ω = {w} rad/sample (a pole on the unit circle); omit that frequency"),
+        detail: format!(
+            "{what} is singular at ω = {} rad/sample (a pole on the unit circle); omit that frequency",
+            fmt_omega(w)
+        ),
     })
 }
 
@@ -135,7 +147,7 @@ pub fn loop_transfer(
     if let Some(w) = omega.iter().find(|w| !(**w > 0.0 && **w <= std::f64::consts::PI)) {
         return Err(Error::parameter(
             "omega",
-            format!("frequencies must lie in (0, π] rad/sample, got {w}"),
+            format!("frequencies must lie in (0, π] rad/sample, got {}", fmt_omega(*w)),
         ));
     }
     let gb = validate::surface_gb(g.as_slice(), b.as_slice())?;
@@ -166,7 +178,7 @@ pub fn loop_transfer(
         let rel = (l_obs - l_sf).norm() / (Complex::new(1.0, 0.0) + l_sf).norm();
         if !rel.is_finite() {
             return Err(Error::Numerical {
-                detail: format!("the loop transfer is not finite at ω = {w} rad/sample"),
+                detail: format!("the loop transfer is not finite at ω = {} rad/sample", fmt_omega(w)),
             });
         }
         if rel > gap {
@@ -282,5 +294,10 @@ mod tests {
             .unwrap_err()
             .to_string()
             .starts_with("omega:"));
+        // ω so small that z = 1 exactly hits the double integrator's pole: a short message, not 300 digits.
+        let e = loop_transfer(&a, &b, &c, &g, &h, 0.75, &[1e-300])
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("ω = 1e-300 rad/sample"), "{e}");
     }
 }
