@@ -223,6 +223,24 @@ def test_recovery_improves_then_stops_short_with_a_prediction_estimator():
     assert gaps[3] > gaps[2] > 0.3  # the ZOH zero at z = -1 stops the recovery
 
 
+def test_default_grid_finds_the_narrow_peak_of_the_gap():
+    """On the 4-state beam the gap peaks near the 5.8 Hz mode in a band narrower than a 400-point grid's spacing:
+    the default grid must find the supremum a 400 000-point grid finds (a coarse grid missed 15 % of it)."""
+    beam = models.flexible_beam()
+    G = obdsmc.lqsmc(beam.A, beam.B, np.diag([7000.0, 250, 1, 1]))
+    for q in (1e4, 1e5):
+        c = obdsmc.Controller(beam, G, obdsmc.ltr_observer(beam.A, beam.B, beam.C, q), 0.25, 1.0)
+        fine = obdsmc.loop_transfer(c, np.linspace(1e-3, np.pi, 400_001))
+        coarse = obdsmc.loop_transfer(c, np.geomspace(1e-3, np.pi, 400))
+        lt = obdsmc.loop_transfer(c)
+        assert lt.gap >= fine.gap * (1 - 1e-6) and lt.gap > 1.02 * coarse.gap
+        assert np.all(np.diff(lt.omega) > 0) and lt.omega[0] > 0 and lt.omega[-1] == np.pi
+        # the arrays are the transfers at the grid returned
+        again = obdsmc.loop_transfer(c, lt.omega)
+        np.testing.assert_array_equal(again.observer, lt.observer)
+        assert again.gap == lt.gap
+
+
 def test_ltr_bad_input_is_named():
     m = models.reduced_beam()
     with pytest.raises(obdsmc.ParameterError, match="^q:"):
@@ -339,6 +357,12 @@ def test_frequency_shaped_bad_input_is_named():
     fs = obdsmc.frequency_shaped_lqsmc(m, m.C, W, Q, 1.0)
     with pytest.raises(obdsmc.ShapeError, match="^xd:"):
         fs.desired_states(np.zeros((5, 4)))
+    with pytest.raises(obdsmc.NonFiniteError, match="^xd:"):
+        fs.desired_states(np.full((5, 2), np.nan))
+    with pytest.raises(obdsmc.NonFiniteError, match="^filter A:"):
+        obdsmc.WeightingFilter(np.array([[np.nan]]), [1.0], [1.0])
+    with pytest.raises(obdsmc.NonFiniteError, match="^omega:"):
+        W.response([np.nan])
 
 
 # --------------------------------------------------------------------------------------------------------------
@@ -407,3 +431,29 @@ def test_chapter5_numbers_are_what_the_public_api_gives(chapter5):
     assert _value(rows, "ltr", "LTR q = 1000", "gap", plant=setting) == pytest.approx(obdsmc.loop_transfer(c3).gap)
     base = _value(rows, "frequency_shaped", "thesis lqsmc(diag(5, 100))", "rho", plant="printed Φ, Γ", delay=1)
     assert base == pytest.approx(obdsmc.stability(c, plant=printed, observer_delay=1).rho, rel=1e-9)
+
+
+def test_chapter5_verdicts_follow_the_numbers(chapter5):
+    """The LQR paragraph says for which R each metric is below or above lqsmc's: the CSV's numbers, not a fixed
+    sentence; the LTR noise sensitivity is the noisy-minus-clean deviation, recomputed here for one row."""
+    out, _, rows, _ = chapter5
+    from obdsmc.reproduce_chapter5 import LQR_R, NOISE, NOISE_SEEDS, REDUCED_OBSERVER_POLES
+
+    md = (out / "chapter5.md").read_text(encoding="utf-8")
+    for metric in ("reg_max_u", "reg_chattering", "step_max_u", "step_chattering", "reg_ise", "step_ise"):
+        base = _value(rows, "lqr_surface", "R=0", metric)
+        vals = {R: _value(rows, "lqr_surface", f"R={R:g}", metric) for R in LQR_R[1:]}
+        higher = [f"{R:g}" for R, x in vals.items() if x > base]
+        if higher:
+            assert f"higher for R = {', '.join(higher)}" in md, metric
+    red = models.reduced_beam()
+    printed = models.flexible_beam(printed=True)
+    c = obdsmc.Controller(red, obdsmc.lqsmc(red.A, red.B, np.diag([5.0, 100])),
+                          obdsmc.observer_gain(red.A, red.C, REDUCED_OBSERVER_POLES), 0.25, 1.0)
+    xd = obdsmc.xd_lqr(red, 250)
+    clean = obdsmc.simulate(c, xd, plant=printed)
+    dev = np.mean([np.sum((obdsmc.simulate(c, xd, plant=printed, noise=NOISE, seed=s).x @ printed.C
+                           - clean.x @ printed.C) ** 2) for s in NOISE_SEEDS])
+    setting = "double-integrator design (Section 4.3) on the printed beam"
+    assert _value(rows, "ltr", "thesis (pole placement)", "noise_part", plant=setting) == pytest.approx(dev, rel=1e-9)
+    assert dev > 0

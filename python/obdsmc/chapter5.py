@@ -21,7 +21,7 @@ import numpy.typing as npt
 
 from obdsmc import _core
 from obdsmc import _validate as v
-from obdsmc._core import ParameterError, ShapeError
+from obdsmc._core import NonFiniteError, ParameterError, ShapeError
 from obdsmc._typing import C128, F64
 from obdsmc.control import Controller
 from obdsmc.system import Model, ModelLike, require_model
@@ -39,6 +39,15 @@ __all__ = [
     "resonant_filter",
     "sliding_cost",
 ]
+
+
+def _finite(x: F64, name: str) -> F64:
+    """``x`` if every entry is finite, else the package's NonFiniteError naming the first bad entry."""
+    bad = np.flatnonzero(~np.isfinite(x))
+    if bad.size:
+        idx = np.unravel_index(int(bad[0]), x.shape)
+        raise NonFiniteError(f"{name}: entry {tuple(int(i) for i in idx)} is {x[idx]}; all entries must be finite")
+    return x
 
 
 def _x0(X0: npt.ArrayLike | None) -> F64 | None:
@@ -316,7 +325,9 @@ def loop_transfer(controller: Controller, omega: npt.ArrayLike | None = None) ->
     ----------
     controller : Controller
     omega : array_like, optional
-        Frequencies in rad/sample, in ``(0, pi]`` (default 400 log-spaced from ``1e-3`` to ``pi``).
+        Frequencies in rad/sample, in ``(0, pi]``. Default: 400 log-spaced from ``1e-3`` to ``pi`` and 2000
+        evenly spaced, refined (three rounds) around the five largest local maxima of the gap, so that a narrow
+        resonant peak of the gap is not missed.
 
     Returns
     -------
@@ -341,11 +352,34 @@ def loop_transfer(controller: Controller, omega: npt.ArrayLike | None = None) ->
     """
     if not isinstance(controller, Controller):
         raise ParameterError(f"controller: must be an obdsmc.Controller, got {type(controller).__name__}")
-    w = np.geomspace(1e-3, np.pi, 400) if omega is None else v.array(omega, "omega").reshape(-1)
     m = controller.model
-    lo, ls, gap, gw = _core.loop_transfer(m.A, m.B, m.C, controller.G, controller.H, controller.gamma,
-                                          np.ascontiguousarray(w))
-    return LoopTransfer(w, lo, ls, float(gap), float(gw))
+
+    def run(w: F64) -> tuple[C128, C128, float, float]:
+        lo, ls, gap, gw = _core.loop_transfer(m.A, m.B, m.C, controller.G, controller.H, controller.gamma,
+                                              np.ascontiguousarray(w))
+        return lo, ls, float(gap), float(gw)
+
+    if omega is not None:
+        w = v.array(omega, "omega").reshape(-1)
+        return LoopTransfer(w, *run(w))
+    # The gap of a lightly damped loop peaks in a band narrower than a coarse grid's spacing (on the beam, near
+    # its 5.8 Hz mode, a 400-point grid misses 15 % of the peak): a log grid, an even one, and a refinement
+    # around the largest local maxima of the gap.
+    w = np.union1d(np.geomspace(1e-3, np.pi, _GRID_LOG), np.linspace(np.pi / _GRID_LIN, np.pi, _GRID_LIN))
+    for _ in range(_REFINE_ROUNDS):
+        lo, ls, _, _ = run(w)
+        rel = np.abs(lo - ls) / np.abs(1 + ls)
+        peaks = [i for i in range(len(w))
+                 if rel[i] >= rel[max(i - 1, 0)] and rel[i] >= rel[min(i + 1, len(w) - 1)]]
+        peaks = sorted(peaks, key=lambda i: -rel[i])[:_REFINE_PEAKS]
+        extra = [np.linspace(w[max(i - 1, 0)], w[min(i + 1, len(w) - 1)], _REFINE_POINTS) for i in peaks]
+        w = np.union1d(w, np.concatenate(extra))
+    return LoopTransfer(w, *run(w))
+
+
+#: The default frequency grid of :func:`loop_transfer`: log-spaced points from 1e-3 to pi, evenly spaced points
+#: in (0, pi], then rounds of refinement (points, around how many of the largest local maxima of the gap).
+_GRID_LOG, _GRID_LIN, _REFINE_ROUNDS, _REFINE_POINTS, _REFINE_PEAKS = 400, 2000, 3, 41, 5
 
 
 @dataclass(frozen=True)
@@ -374,6 +408,7 @@ class WeightingFilter:
         a = v.matrix(self.A, "filter A")
         if a.shape[0] != a.shape[1] or a.shape[0] == 0:
             raise ShapeError(f"filter A: must be square and non-empty, got shape {a.shape}")
+        _finite(a, "filter A")
         nf = a.shape[0]
         object.__setattr__(self, "A", a)
         object.__setattr__(self, "B", v.vector(v.column(self.B, "filter B"), "filter B", nf))
@@ -387,7 +422,7 @@ class WeightingFilter:
 
     def response(self, omega: npt.ArrayLike) -> C128:
         """``W(e^{j omega}) = Cf (zI - Af)^-1 Bf + Df`` at frequencies ``omega`` (rad/sample)."""
-        w = v.array(omega, "omega").reshape(-1)
+        w = _finite(v.array(omega, "omega").reshape(-1), "omega")
         eye = np.eye(self.n)
         return np.array([self.C @ np.linalg.solve(np.exp(1j * x) * eye - self.A, self.B) + self.D for x in w])
 
@@ -492,7 +527,7 @@ class FrequencyShapedDesign:
         -------
         ndarray, shape (N + 1, n + nf)
         """
-        x = v.matrix(xd, "xd")
+        x = _finite(v.matrix(xd, "xd"), "xd")
         if x.shape[1] != self.model.n:
             raise ShapeError(f"xd: must have {self.model.n} columns (the design model's order), got {x.shape}")
         f = self.weighting
