@@ -136,6 +136,14 @@ def _lqr_md(rows: list[LqrRow]) -> list[str]:
         return (f"{format(getattr(base, key), fmt)} for lqsmc, {format(getattr(lo, key), fmt)} (R = {lo.R:g}) to "
                 f"{format(getattr(hi, key), fmt)} (R = {hi.R:g}) over R > 0")
 
+    def versus(key: str) -> str:
+        """Where the metric is below / above lqsmc's, over R > 0 (read from the rows, not assumed)."""
+        lower = [f"{r.R:g}" for r in rest if getattr(r, key) < getattr(base, key)]
+        higher = [f"{r.R:g}" for r in rest if getattr(r, key) > getattr(base, key)]
+        parts = ([f"lower than lqsmc's for R = {', '.join(lower)}"] if lower else []) + (
+            [f"higher for R = {', '.join(higher)}"] if higher else [])
+        return "; ".join(parts) if parts else "the same as lqsmc's for every R"
+
     rhos = sorted({round(r.rho_delay1, 5) for r in rows})
     slow = [max(abs(z) for z in r.eig_aeq) for r in rows]
     monotonic = all(x <= y for x, y in zip(slow, slow[1:]))
@@ -144,22 +152,41 @@ def _lqr_md(rows: list[LqrRow]) -> list[str]:
     beam = models.flexible_beam()
     h = d.observer_gain(beam.A, beam.C, BEAM_OBSERVER_POLES)
     obs = float(np.abs(np.linalg.eigvals(beam.A - np.outer(h, beam.C))).max())
-    md += ["", "**Does it help?** "
-           f"It lowers the control the sliding motion needs: the regulation's peak control is {span('reg_max_u', '.3f')}, "
-           f"its chattering {span('reg_chattering', '.2f')}; in the delayed step the peak control is "
-           f"{span('step_max_u', '.3f')} and the chattering {span('step_chattering', '.2f')}. "
-           f"**At what cost:** the sliding motion slows (the largest modulus of eig(A_eq) goes from {slow[0]:.4f} "
-           f"(lqsmc) to {slow[-1]:.4f} at R = {rows[-1].R:g}{', growing with R' if monotonic else ''}): the "
-           "regulation's ISE is "
-           f"{span('reg_ise', '.4g')}; the delayed step's ISE {span('step_ise', '.4g')}"
-           f"{'' if step_monotonic else ' (not monotonic in R)'}. "
-           f"**Where it does not help:** robustness to delay. ρ with one sample of observer delay is "
-           f"{', '.join(f'{x:.5f}' for x in rhos)} for every R — the modulus of the thesis observer's "
-           f"0.744 ± 0.667i eigenvalues ({obs:.5f}), which no surface moves — and the margins are the same for "
-           f"every R (observer {', '.join(_fmt_margin(x) for x in sorted({r.margin_observer for r in rows}))}, input "
-           f"{', '.join(_fmt_margin(x) for x in sorted({r.margin_input for r in rows}))}). Each design is stationary to "
-           f"the stationarity shown (‖∇_G J‖‖G‖/J ≤ {max(r.design.stationarity for r in rows):.1e}), and each has "
-           "J below lqsmc's for R > 0 (R = 0 reproduces lqsmc)."]
+    effort = ["reg_max_u", "reg_chattering", "step_max_u", "step_chattering"]
+    all_lower = [k for k in effort if all(getattr(r, k) < getattr(base, k) for r in rest)]
+    if len(all_lower) == len(effort):
+        verdict = "It lowers the control for every R > 0: "
+    elif all_lower:
+        verdict = "It lowers the control in the delayed step for every R > 0, not in the regulation for every R: " if (
+            set(all_lower) >= {"step_max_u", "step_chattering"}) else "It lowers the control only in part: "
+    else:
+        verdict = "It does not lower the control for every R > 0: "
+    same_rho = len(rhos) == 1
+    same_margins = len({r.margin_observer for r in rows}) == 1 and len({r.margin_input for r in rows}) == 1
+    below = all(r.design.cost < r.design.lqsmc_cost for r in rest)
+    md += ["", "**Does it help?** " + verdict +
+           f"the regulation's peak control is {span('reg_max_u', '.3f')} ({versus('reg_max_u')}), its chattering "
+           f"{span('reg_chattering', '.2f')} ({versus('reg_chattering')}); in the delayed step the peak control is "
+           f"{span('step_max_u', '.3f')} ({versus('step_max_u')}) and the chattering "
+           f"{span('step_chattering', '.2f')} ({versus('step_chattering')}). "
+           f"**At what cost:** the sliding motion {'slows' if slow[-1] > slow[0] else 'does not slow'} (the largest "
+           f"modulus of eig(A_eq) goes from {slow[0]:.4f} (lqsmc) to {slow[-1]:.4f} at R = {rows[-1].R:g}"
+           f"{', growing with R' if monotonic else ''}); the regulation's ISE is {span('reg_ise', '.4g')} "
+           f"({versus('reg_ise')}); the delayed step's ISE {span('step_ise', '.4g')} ({versus('step_ise')})"
+           f"{'' if step_monotonic else ', not monotonic in R'}. "
+           + ((f"**Where it does not help:** robustness to delay. ρ with one sample of observer delay is "
+               f"{rhos[0]:.5f} for every R"
+               + (f" — the modulus of the thesis observer's 0.744 ± 0.667i eigenvalues ({obs:.5f}), which no "
+                  "surface moves, so ρ cannot tell the surfaces apart —" if abs(rhos[0] - obs) < 1e-5 else "")
+               + " and ") if same_rho else
+              f"ρ with one sample of observer delay ranges over {', '.join(f'{x:.5f}' for x in rhos)}; ")
+           + (f"the margins are the same for every R (observer "
+              f"{_fmt_margin(rows[0].margin_observer)}, input {_fmt_margin(rows[0].margin_input)}). " if same_margins
+              else "the margins change with R (table). ")
+           + f"Each design is stationary to the stationarity shown (‖∇_G J‖‖G‖/J ≤ "
+           f"{max(r.design.stationarity for r in rows):.1e})"
+           + (", and each has J below lqsmc's for R > 0 (R = 0 reproduces lqsmc)." if below else
+              "; not every R > 0 lowers J below lqsmc's (table).")]
     return md
 
 
@@ -179,6 +206,9 @@ class LtrRow:
     margin_observer: int
     margin_input: int
     noise_ise: float
+    clean_ise: float
+    #: The noise sensitivity: the mean over the seeds of sum (y_noisy - y_clean)^2 of the true outputs.
+    noise_part: float
     lt: c5.LoopTransfer
 
 
@@ -204,10 +234,15 @@ def ltr_rows() -> tuple[list[LtrRow], dict[str, np.ndarray]]:
         for name, q, H in observers:
             c = ctl.Controller(m, G, H, 0.25, 1.0)
             lt = c5.loop_transfer(c)
-            ises = [_true_ise(ctl.simulate(c, xd, plant=plant, noise=NOISE, seed=s)) for s in NOISE_SEEDS]
+            noisy = [ctl.simulate(c, xd, plant=plant, noise=NOISE, seed=s) for s in NOISE_SEEDS]
+            ises = [_true_ise(tr) for tr in noisy]
+            ref = ctl.simulate(c, xd, plant=plant)
+            clean = _true_ise(ref)
+            dev = [float(np.sum((tr.x @ plant.C - ref.x @ plant.C) ** 2)) for tr in noisy]
             rows.append(LtrRow(label, name, q, lt.gap, float(np.abs(np.linalg.eigvals(m.A - np.outer(H, m.C))).max()),
                                an.stability(c, plant=plant).rho, an.stability(c, plant=plant, observer_delay=1).rho,
-                               _margin(c, plant, "observer"), _margin(c, plant, "input"), float(np.mean(ises)), lt))
+                               _margin(c, plant, "observer"), _margin(c, plant, "input"), float(np.mean(ises)), clean,
+                               float(np.mean(dev)), lt))
     return rows, zeros
 
 
@@ -222,9 +257,11 @@ def _ltr_md(rows: list[LtrRow], zeros: dict[str, np.ndarray]) -> list[str]:
           "`ltr_observer(A, B, C, q)`: the Kalman gain (prediction form) with process noise `Q₀ + q² B Bᵀ`, `Rn = 1` "
           "(`Q₀ = I` on the 4-state model, `10⁻⁶ I` on the double integrator, whose states are of very different "
           "scale). Gap: `max_ω |L_obs − L_sf| / |1 + L_sf|` at the plant input, over 400 frequencies from 10⁻³ to π "
-          "rad/sample, on the design model. ρ: the boundary-layer loop against the plant shown (exact local "
-          f"stability). Noise: ISE of the true output error of a unit step with measurement noise of σ = {NOISE:g}, "
-          f"mean over seeds {', '.join(map(str, NOISE_SEEDS))}, 5 s. Margins scanned up to {MARGIN_SCAN} samples.", ""]
+          "rad/sample refined around the peaks (`loop_transfer`'s default grid), on the design model. ρ: the boundary-layer loop against the plant shown (exact local "
+          f"stability). ISE of the true output error of a unit step, 5 s, without noise and with measurement noise of "
+          f"σ = {NOISE:g} (mean over seeds {', '.join(map(str, NOISE_SEEDS))}), and the noise sensitivity: the mean "
+          "of Σ (y_noisy − y_clean)² of the true outputs, what the noise moves them (the noise-free ISE of a "
+          f"mismatched design is its tracking error, which the noisy ISE includes). Margins scanned up to {MARGIN_SCAN} samples.", ""]
     for setting in dict.fromkeys(r.setting for r in rows):
         sub = [r for r in rows if r.setting == setting]
         z = zeros[setting]
@@ -233,16 +270,17 @@ def _ltr_md(rows: list[LtrRow], zeros: dict[str, np.ndarray]) -> list[str]:
                    f"{x.real:.5f}{x.imag:+.5f}i (|z| = {abs(x):.5f})" if abs(x.imag) > 1e-9 else
                    f"{x.real:.5f} (|z| = {abs(x):.5f})" for x in z if x.imag >= -1e-9) + ".", "",
                "| observer | gap | at ω (rad/sample) | max abs eig(A − HC) | ρ, no delay | ρ, 1-sample observer delay | "
-               "observer-delay margin | input-delay margin | ISE with noise |",
-               "|---|---:|---:|---:|---:|---:|---:|---:|---:|"]
+               "observer-delay margin | input-delay margin | ISE without noise | ISE with noise | noise sensitivity |",
+               "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|"]
         for r in sub:
             md.append(f"| {r.observer} | {r.gap:.3f} | {r.lt.gap_omega:.3f} | {r.obs_radius:.4f} | {r.rho0:.5f} | "
-                      f"{r.rho1:.5f} | {_fmt_margin(r.margin_observer)} | {_fmt_margin(r.margin_input)} | {r.noise_ise:.4g} |")
+                      f"{r.rho1:.5f} | {_fmt_margin(r.margin_observer)} | {_fmt_margin(r.margin_input)} | {r.clean_ise:.4g} | "
+                      f"{r.noise_ise:.4g} | {r.noise_part:.3g} |")
         thesis = sub[0]
         ltr = sub[1:]
         best_gap = min(ltr, key=lambda r: r.gap)
         stable = [r for r in ltr if r.rho0 < 1]
-        best_noise = min(ltr, key=lambda r: r.noise_ise)
+        best_noise = min(ltr, key=lambda r: r.noise_part)
         outside = [x for x in z if abs(x) > 1]
         if best_gap is ltr[0]:
             text = (f"**Recovery.** The gap is {ltr[0].gap:.3f} at q = 0 and never smaller; it is "
@@ -253,13 +291,14 @@ def _ltr_md(rows: list[LtrRow], zeros: dict[str, np.ndarray]) -> list[str]:
         if outside:
             text += ("the recovery fails, as it must: the design model has zeros outside the unit circle (" +
                      ", ".join(f"|z| = {abs(x):.5f}" for x in outside if x.imag >= -1e-9) +
-                     "), and the Kalman poles tend to them as q grows. ")
+                     "), and as q grows Kalman poles tend to their mirror images 1/z̄ inside it. ")
         else:
             text += ("with a prediction estimator the recovery stops short of zero (the observer poles tend to the "
                      "plant's zeros, here the zero-order-hold zero near −1). ")
         text += (f"**On the loop.** The thesis's observer gives ρ = {thesis.rho0:.5f} without delay, "
                  f"{thesis.rho1:.5f} with one sample, margins {_fmt_margin(thesis.margin_observer)} (observer) and "
-                 f"{_fmt_margin(thesis.margin_input)} (input), noise ISE {thesis.noise_ise:.4g}. ")
+                 f"{_fmt_margin(thesis.margin_input)} (input), ISE {thesis.clean_ise:.4g} without noise, "
+                 f"{thesis.noise_ise:.4g} with it, noise sensitivity {thesis.noise_part:.3g}. ")
         if stable:
             rs = ", ".join(f"q = {r.q:g}" for r in stable)
             text += (f"The loop is locally stable without delay for {rs}; the best margins among the LTR observers "
@@ -268,11 +307,19 @@ def _ltr_md(rows: list[LtrRow], zeros: dict[str, np.ndarray]) -> list[str]:
                      "(input). ")
         else:
             text += "No LTR observer makes the loop locally stable without delay. "
-        text += (f"The lowest noise ISE, {best_noise.noise_ise:.4g} (thesis observer {thesis.noise_ise:.4g}), is at "
-                 f"q = {best_noise.q:g}; at the largest q it is {ltr[-1].noise_ise:.4g}.")
-        if best_noise is ltr[0] and best_noise.noise_ise < thesis.noise_ise:
-            text += (" What beats the thesis's observer here is the Kalman design itself (q = 0); recovery, larger q, "
-                     "only makes the noise sensitivity worse.")
+        text += (f"The lowest noise sensitivity, {best_noise.noise_part:.3g} (thesis observer "
+                 f"{thesis.noise_part:.3g}), is at q = {best_noise.q:g}; at the largest q it is "
+                 f"{ltr[-1].noise_part:.3g}.")
+        rising = all(x.noise_part <= y.noise_part for x, y in zip(ltr, ltr[1:]))
+        if best_noise is ltr[0] and best_noise.noise_part < thesis.noise_part:
+            if best_noise.clean_ise <= thesis.clean_ise * 1.05 + 1e-12:
+                text += " What beats the thesis's observer here is the Kalman design itself (q = 0); "
+            else:
+                text += (f" That is the Kalman design itself (q = 0), but its noise-free ISE, "
+                         f"{best_noise.clean_ise:.4g}, is {best_noise.clean_ise / thesis.clean_ise:.3g} times the "
+                         "thesis observer's; ")
+            text += "recovery, larger q, " + ("only makes the noise sensitivity worse." if rising else
+                                              "does not improve on it.")
         md += ["", text, ""]
     return md
 
@@ -351,7 +398,8 @@ def _shaped_md(runs: list[ShapedRun]) -> list[str]:
     stabilised = [r for r in shaped if r.rho < 1 <= base[(r.plant, r.observer_delay)].rho]
     lower_res = [r for r in shaped if r.residual < 0.5 * base[(r.plant, r.observer_delay)].residual]
     gains = [base[(r.plant, r.observer_delay)].rho - r.rho for r in shaped]
-    text = (f"**Does it help?** No. Of {len(shaped)} shaped runs, {len(better)} lower ρ below the thesis design's on "
+    verdict = "No." if not stabilised and not lower_res else "In places (below)."
+    text = (f"**Does it help?** {verdict} Of {len(shaped)} shaped runs, {len(better)} lower ρ below the thesis design's on "
             f"the same plant and delay (by at most {max(gains):.2g}), {len(worse_rho)} raise it (by up to "
             f"{-min(gains):.2g}), {len(stabilised)} turn a locally unstable loop into a stable one, and "
             f"{len(lower_res)} halve the residual vibration. ")
@@ -446,7 +494,8 @@ def _write_csv(path: Path, lqr: list[LqrRow], ltr: list[LtrRow], shaped: list[Sh
                 w.writerow(["lqr_surface", f"R={r.R:g}", "beam", 1 if k.startswith("step") else "", k,
                             f"{getattr(r, k):.10g}"])
         for tr in ltr:
-            for k in ("gap", "obs_radius", "rho0", "rho1", "margin_observer", "margin_input", "noise_ise"):
+            for k in ("gap", "obs_radius", "rho0", "rho1", "margin_observer", "margin_input", "noise_ise", "clean_ise",
+                      "noise_part"):
                 w.writerow(["ltr", tr.observer, tr.setting, "", k, f"{getattr(tr, k):.10g}"])
         for s in shaped:
             for k in ("residual", "rho", "effort", "max_u"):
