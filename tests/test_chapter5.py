@@ -220,7 +220,17 @@ def test_recovery_improves_then_stops_short_with_a_prediction_estimator():
     gaps = [obdsmc.loop_transfer(ctl(obdsmc.ltr_observer(m.A, m.B, m.C, q, Q0=1e-6 * np.eye(2)))).gap
             for q in (0.0, 1e2, 1e4, 1e8)]
     assert gaps[0] > gaps[1] > gaps[2] and gaps[2] < 0.5 * gaps[0]
-    assert gaps[3] > gaps[2] > 0.3  # the ZOH zero at z = -1 stops the recovery
+    assert gaps[3] > gaps[2] > 0.3  # the prediction estimator stops the recovery short
+    # ... and not the zero-order-hold zero at z = -1: with the zero at +1/3 or -1/3 (C = [1, 50], [1, 200]) the
+    # limit is the same.
+    G = obdsmc.lqsmc(m.A, m.B, np.diag([5.0, 100]))
+    limits = []
+    for C in ([1.0, 50.0], [1.0, 200.0], m.C):
+        mc = obdsmc.Model(m.A, m.B, np.asarray(C), m.Ts)
+        H = obdsmc.ltr_observer(mc.A, mc.B, mc.C, 1e8, Q0=1e-6 * np.eye(2))
+        limits.append(obdsmc.loop_transfer(obdsmc.Controller(mc, G, H, 0.25, 1.0)).gap)
+    np.testing.assert_allclose(limits, limits[0], rtol=1e-2)
+    assert limits[0] > 0.3
 
 
 def test_default_grid_finds_the_narrow_peak_of_the_gap():

@@ -293,8 +293,9 @@ def _ltr_md(rows: list[LtrRow], zeros: dict[str, np.ndarray]) -> list[str]:
                      ", ".join(f"|z| = {abs(x):.5f}" for x in outside if x.imag >= -1e-9) +
                      "), and as q grows Kalman poles tend to their mirror images 1/z̄ inside it. ")
         else:
-            text += ("with a prediction estimator the recovery stops short of zero (the observer poles tend to the "
-                     "plant's zeros, here the zero-order-hold zero near −1). ")
+            text += ("with a prediction estimator the recovery stops short of zero (Maciejowski 1985): the estimate "
+                     "x̂(k) uses y only up to k − 1, a limit that does not depend on where the zeros are (tests: the "
+                     "same limit with a zero at ±1/3 instead of −1). ")
         text += (f"**On the loop.** The thesis's observer gives ρ = {thesis.rho0:.5f} without delay, "
                  f"{thesis.rho1:.5f} with one sample, margins {_fmt_margin(thesis.margin_observer)} (observer) and "
                  f"{_fmt_margin(thesis.margin_input)} (input), ISE {thesis.clean_ise:.4g} without noise, "

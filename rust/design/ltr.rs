@@ -251,9 +251,10 @@ mod tests {
 
     #[test]
     fn gap_shrinks_as_q_grows_but_not_to_zero_with_a_prediction_estimator() {
-        // The double integrator's zero-order-hold zero is at z = −1: as q grows one observer pole goes there and
-        // the recovery stops short (Maciejowski 1985). The gap falls from 1.14 (q = 0) to 0.45 (q = 1e4) and then
-        // rises to its limit 0.50.
+        // With a prediction estimator the recovery stops short (Maciejowski 1985), wherever the zero is (one
+        // observer pole goes to the zero-order-hold zero at z = −1 here; a plant with its zero at ±1/3 has the same
+        // limit, tests/test_chapter5.py). The gap falls from 1.14 (q = 0) to 0.45 (q = 1e4) and then rises to its
+        // limit 0.50.
         let (a, b, c) = reduced();
         let g = lqsmc(
             &a,
