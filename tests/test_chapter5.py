@@ -467,3 +467,22 @@ def test_chapter5_verdicts_follow_the_numbers(chapter5):
     setting = "double-integrator design (Section 4.3) on the printed beam"
     assert _value(rows, "ltr", "thesis (pole placement)", "noise_part", plant=setting) == pytest.approx(dev, rel=1e-9)
     assert dev > 0
+
+
+def test_lqr_surface_warns_when_it_stops_short_of_a_stationary_point():
+    # The reduced beam at very large R: the optimum nears the stability boundary and Newton stops short
+    # (stationarity ~1e-3 at R = 1e10, measured); the result says so instead of passing for a minimum.
+    m = models.reduced_beam()
+    with pytest.warns(obdsmc.AccuracyWarning, match="stationarity"):
+        s = obdsmc.lqr_surface(m.A, m.B, np.diag([5.0, 100]), 1e10)
+    assert s.stationarity > obdsmc.chapter5.STATIONARITY_LIMIT
+
+
+def test_ltr_observer_refuses_noise_ratios_beyond_its_limit():
+    m = models.reduced_beam()
+    q_max = 1e8 / np.linalg.norm(m.B)
+    H = obdsmc.ltr_observer(m.A, m.B, m.C, 0.5 * q_max, Q0=1e-6 * np.eye(2))
+    assert max(abs(np.linalg.eigvals(m.A - np.outer(H, m.C)))) < 1
+    for q in (2 * q_max, 1e12, 1e50):
+        with pytest.raises(obdsmc.ParameterError, match="^q: .*noise ratio"):
+            obdsmc.ltr_observer(m.A, m.B, m.C, q, Q0=1e-6 * np.eye(2))

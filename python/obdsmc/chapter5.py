@@ -14,6 +14,7 @@ All three are single input and single output (``m = p = 1``), which is what the 
 
 from __future__ import annotations
 
+import warnings
 from dataclasses import dataclass
 
 import numpy as np
@@ -24,6 +25,7 @@ from obdsmc import _validate as v
 from obdsmc._core import NonFiniteError, ParameterError, ShapeError
 from obdsmc._typing import C128, F64
 from obdsmc.control import Controller
+from obdsmc.design import AccuracyWarning
 from obdsmc.system import Model, ModelLike, require_model
 
 __all__ = [
@@ -177,6 +179,10 @@ class LqrSurface:
     iterations: int
 
 
+#: Stationarity above which :func:`lqr_surface` warns (:class:`~obdsmc.AccuracyWarning`).
+STATIONARITY_LIMIT = 1e-6
+
+
 def lqr_surface(A: npt.ArrayLike, B: npt.ArrayLike, Q: npt.ArrayLike, R: float, *, X0: npt.ArrayLike | None = None,
                 starts: int = 6, seed: int = 0) -> LqrSurface:
     """The sliding surface that minimises ``J = E sum (x' Q x + R u_eq^2)`` over the sliding motion.
@@ -209,6 +215,12 @@ def lqr_surface(A: npt.ArrayLike, B: npt.ArrayLike, Q: npt.ArrayLike, R: float, 
     -------
     LqrSurface
 
+    Warns
+    -----
+    AccuracyWarning
+        When the best start stops with ``stationarity`` above :data:`STATIONARITY_LIMIT` (``1e-6``): the result
+        may not be a local minimum (seen for very large ``R``, where the optimum nears the stability boundary).
+
     Raises
     ------
     WeightError, ParameterError, ShapeError, NonFiniteError, SurfaceError
@@ -230,6 +242,11 @@ def lqr_surface(A: npt.ArrayLike, B: npt.ArrayLike, Q: npt.ArrayLike, R: float, 
     out = _core.lqr_surface(v.matrix(A, "A"), v.column(B, "B"), v.matrix(Q, "Q"), v.scalar(R, "R"), _x0(X0),
                             _starts(starts), v.seed(seed))
     g, cost, grad, stat, g_lq, cost_lq, costs, its = out
+    if not float(stat) <= STATIONARITY_LIMIT:
+        warnings.warn(f"lqr_surface: the best start stopped at stationarity |dJ/dG| |G| / J = {float(stat):.2e} > "
+                      f"{STATIONARITY_LIMIT:g} after {int(its)} Newton iterations: G may not be a local minimum "
+                      "(this happens for very large R, where the optimum nears the stability boundary)",
+                      AccuracyWarning, stacklevel=2)
     return LqrSurface(g, float(cost), grad, float(stat), g_lq, float(cost_lq), costs, int(its))
 
 
@@ -248,7 +265,8 @@ def ltr_observer(A: npt.ArrayLike, B: npt.ArrayLike, C: npt.ArrayLike, q: float,
     B : array_like, shape (n,) or (n, 1)
     C : array_like, shape (n,) or (1, n)
     q : float
-        Recovery parameter, ``0 <= q <= 1e100``.
+        Recovery parameter, ``q >= 0`` with ``q^2 ||B||^2 / Rn <= 1e16`` (beyond, the steady-state Kalman equation
+        is too close to its noise-free limit to be solved reliably: a ``ParameterError`` says so).
     Q0 : array_like, shape (n, n), optional
         The nominal process-noise covariance (default ``I``), symmetric positive semidefinite.
     Rn : float, optional

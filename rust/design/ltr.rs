@@ -33,8 +33,10 @@ use crate::design::observer::kalman_gain;
 use crate::error::{Error, Result};
 use crate::validate;
 
-/// Largest recovery parameter accepted (`q²` must stay far from overflow in `Q₀ + q² B Bᵀ`).
-pub const MAX_Q: f64 = 1e100;
+/// Largest noise ratio `q² ‖B‖² / Rn` accepted: beyond it the steady-state Kalman equation is too close to its
+/// singular (noise-free measurement) limit for the Riccati solver to resolve reliably (measured: the double
+/// integrator with `Q₀ = 10⁻⁶ I` failed between ratios of about 10²⁴ and 10¹⁰⁰, and sometimes succeeded).
+pub const MAX_NOISE_RATIO: f64 = 1e16;
 
 /// The loop transfers at the plant input over frequency, and their largest relative gap.
 #[derive(Clone, Debug)]
@@ -54,7 +56,8 @@ pub struct LoopTransfer {
 /// The LTR observer gain `H(q)` (module docs); `q0` defaults to `I`, `rn > 0` is the measurement variance.
 ///
 /// # Errors
-/// Shapes and finiteness; [`Error::Parameter`] for `q` not finite and `≥ 0` (up to [`MAX_Q`]) or `rn ≤ 0`;
+/// Shapes and finiteness; [`Error::Parameter`] for `q` not finite and `≥ 0`, for `q² ‖B‖² / Rn` above
+/// [`MAX_NOISE_RATIO`], or `rn ≤ 0`;
 /// [`Error::Weight`] for `Q0` not symmetric PSD; [`Error::Riccati`] when `(A, C)` is not detectable.
 pub fn ltr_observer(
     a: &DMatrix<f64>,
@@ -67,16 +70,29 @@ pub fn ltr_observer(
     let n = validate::square("A", a)?;
     validate::vec_len("B", b, n, "the order of A")?;
     validate::vec_len("C", c, n, "the order of A")?;
-    if !(q.is_finite() && (0.0..=MAX_Q).contains(&q)) {
+    if !(q.is_finite() && q >= 0.0) {
         return Err(Error::parameter(
             "q",
-            format!("the recovery parameter must be a finite number in [0, {MAX_Q:e}], got {q}"),
+            format!("the recovery parameter must be a finite number >= 0, got {q}"),
         ));
     }
     if !(rn.is_finite() && rn > 0.0) {
         return Err(Error::parameter(
             "Rn",
             format!("the measurement noise variance must be a positive finite number, got {rn}"),
+        ));
+    }
+    // q² ‖B‖² / Rn, computed as a product of ratios so that it cannot overflow for any finite q.
+    let ratio = (q / rn.sqrt() * b.norm()).powi(2);
+    if !(ratio <= MAX_NOISE_RATIO) {
+        return Err(Error::parameter(
+            "q",
+            format!(
+                "q = {q:e} makes the fictitious noise ratio q² ‖B‖² / Rn = {ratio:.3e}, above {MAX_NOISE_RATIO:e}: the \
+                 steady-state Kalman equation is then too close to its noise-free limit to be solved reliably; use \
+                 q <= {:.3e}",
+                MAX_NOISE_RATIO.sqrt() * rn.sqrt() / b.norm()
+            ),
         ));
     }
     let q0 = match q0 {
@@ -272,6 +288,24 @@ mod tests {
         assert!(gaps[0] > gaps[1] && gaps[1] > gaps[2], "{gaps:?}");
         assert!(gaps[2] < 0.5 * gaps[0], "{gaps:?}");
         assert!(gaps[3] > gaps[2] && gaps[3] > 0.3, "{gaps:?}");
+    }
+
+    #[test]
+    fn noise_ratio_limit_solves_at_the_bound_and_refuses_beyond() {
+        // At q² ‖B‖² / Rn = MAX_NOISE_RATIO the Kalman equation is still solved (a stable A − HC); beyond it the
+        // request is refused naming q, where the solver used to fail or succeed by chance.
+        let (a, b, c) = reduced();
+        let q0 = DMatrix::identity(2, 2) * 1e-6;
+        let at_bound = MAX_NOISE_RATIO.sqrt() / b.norm() * (1.0 - 1e-12);
+        let h = ltr_observer(&a, &b, &c, at_bound, Some(&q0), 1.0).unwrap();
+        let f = &a - &h * c.transpose();
+        let rho = f.complex_eigenvalues().iter().map(|z| z.norm()).fold(0.0, f64::max);
+        assert!(rho < 1.0, "{rho}");
+        let e = ltr_observer(&a, &b, &c, at_bound * 1.01, Some(&q0), 1.0).unwrap_err().to_string();
+        assert!(e.starts_with("q:") && e.contains("noise ratio"), "{e}");
+        for q in [1e12, 1e50, 1e300, f64::MAX] {
+            assert!(ltr_observer(&a, &b, &c, q, Some(&q0), 1.0).unwrap_err().to_string().starts_with("q:"));
+        }
     }
 
     #[test]
