@@ -1,6 +1,6 @@
 //! Throughput of the sweep kernel, without Python: `cargo bench --bench sweep` (add `-- --quick` for a short
 //! run, `-- --threads N` to fix the thread count,
-//! `-- --n N` for one model order, `-- --only-auto` to time the dispatched path alone, `-- --only-avx2` the AVX2 path alone).
+//! `-- --n N` for one model order, `-- --inputs 2` for the two-input, two-output variant (see `workload`), `-- --only-auto` to time the dispatched path alone, `-- --only-avx2` the AVX2 path alone).
 //!
 //! The standard workload of the README, built in Rust: the Section 4.1 beam (printed-sign damping, zero-order
 //! hold at `Ts = 0.02`), the observer of Section 4.2.1 (eigenvalues `0.744 ± 0.667i`, `0.985 ± 0.015i`), surfaces
@@ -52,7 +52,7 @@ fn model(n: usize) -> (DMatrix<f64>, DVector<f64>, DVector<f64>) {
     (a, DVector::from_element(n, 1.0), DVector::from_element(n, 1.0))
 }
 
-fn workload(n: usize, sims: usize) -> Plan {
+fn workload(n: usize, sims: usize, inputs: usize) -> Plan {
     let (a, b, c) = model(n);
     let poles: Vec<Complex<f64>> = match n {
         4 => vec![
@@ -91,9 +91,37 @@ fn workload(n: usize, sims: usize) -> Plan {
         xd.extend(x.iter());
         x = &acl * &x + &b * (1.0 / dc);
     }
+    let mut design = Design::siso(a, &b, &c, &h, &g0, 0.25, 1.0);
+    if inputs == 2 {
+        // Two inputs and two outputs (`--inputs 2`): a second actuator on the last state and a second sensor on
+        // it, the observer's second column zero (A - H C as before) and a second sliding row e_nᵀ, so that
+        // G B = [[g b, g e_n], [b_n, 1]] is well conditioned.
+        let mut b2 = DMatrix::zeros(n, 2);
+        b2.set_column(0, &b);
+        b2[(n - 1, 1)] = 1.0;
+        let mut c2 = DMatrix::zeros(2, n);
+        c2.set_row(0, &c.transpose());
+        c2[(1, n - 1)] = 1.0;
+        let mut h2 = DMatrix::zeros(n, 2);
+        h2.set_column(0, &h);
+        let mut g2 = DMatrix::zeros(2, n);
+        g2.set_row(0, &g0.transpose());
+        g2[(1, n - 1)] = 1.0;
+        design = Design {
+            b: b2,
+            c: c2,
+            h: h2,
+            g: g2,
+            k: vec![0.25; 2],
+            phi: vec![1.0; 2],
+            ..design
+        };
+    }
+    let m = inputs;
+    let gr: Vec<f64> = (0..m * n).map(|ij| design.g[(ij / n, ij % n)]).collect();
     let mut seed = 20261212u64;
-    let rows: Vec<f64> = (0..sims * n)
-        .map(|i| g0[i % n] * (1.0 + 0.01 * normal(&mut seed)))
+    let rows: Vec<f64> = (0..sims * m * n)
+        .map(|i| gr[i % (m * n)] * (1.0 + 0.01 * normal(&mut seed)))
         .collect();
     let base = Scenario {
         ts: 0.02,
@@ -102,18 +130,10 @@ fn workload(n: usize, sims: usize) -> Plan {
             observer_delay: 1,
             ..Options::default()
         },
-        ..Scenario::new(Design {
-            a,
-            b,
-            c,
-            h,
-            g: g0,
-            k: 0.25,
-            phi: 1.0,
-        })
+        ..Scenario::new(design)
     };
     let metrics = MetricSet::new(&[Metric::Ise, Metric::MaxAbsU]).expect("metrics");
-    Plan::new(&base, vec![vec![Values::G { n, rows }]], metrics).expect("plan")
+    Plan::new(&base, vec![vec![Values::G { m, n, rows }]], metrics).expect("plan")
 }
 
 /// CPU time of this process so far (every thread, finished ones too), in seconds: `utime + stime` of
@@ -160,23 +180,31 @@ fn main() {
         Some(n) => vec![n.parse().expect("--n N")],
         None => vec![2, 4, 8, 12],
     };
+    let inputs: usize = args
+        .iter()
+        .position(|a| a == "--inputs")
+        .and_then(|i| args.get(i + 1))
+        .map_or(1, |t| t.parse::<usize>().expect("--inputs 1|2"));
     let all = std::thread::available_parallelism().map_or(1, |n| n.get());
     // `--only-auto`: time the dispatched path alone (for profilers and `perf stat`).
     let only_auto = args.iter().any(|a| a == "--only-auto");
     let only_avx2 = args.iter().any(|a| a == "--only-avx2");
     if !bench_mode {
-        let plan = workload(4, 100);
-        let (_, a, da) = throughput(&plan, Isa::Auto, 1);
-        let (_, b, db) = throughput(&plan, Isa::Baseline, 1);
-        assert!(a.iter().zip(&b).all(|(x, y)| x.to_bits() == y.to_bits()) && da == db);
-        assert!(da.iter().all(|&d| d == -1), "the standard workload should not diverge");
+        for m in [1, 2] {
+            let plan = workload(4, 100, m);
+            let (_, a, da) = throughput(&plan, Isa::Auto, 1);
+            let (_, b, db) = throughput(&plan, Isa::Baseline, 1);
+            assert!(a.iter().zip(&b).all(|(x, y)| x.to_bits() == y.to_bits()) && da == db);
+            assert!(da.iter().all(|&d| d == -1), "the standard workload should not diverge (m = {m})");
+        }
         println!("sweep bench: check only (run `cargo bench --bench sweep` to time)");
         return;
     }
     let sims = if quick { 20_000 } else { 200_000 };
     let repeats = if quick { 2 } else { 5 };
     println!(
-        "sweep kernel: {} simulations x 250 samples, best of {repeats}; vector unit {}, {} lanes; {} cores",
+        "sweep kernel: {} simulations x 250 samples, {inputs} input(s), best of {repeats}; vector unit {}, {} lanes; \
+         {} cores",
         sims,
         obdsmc::simd_level(),
         obdsmc::LANES,
@@ -187,7 +215,7 @@ fn main() {
         None => vec![1, all],
     };
     for &n in &orders {
-        let plan = workload(n, sims);
+        let plan = workload(n, sims, inputs);
         for &t in &thread_counts {
             let pool = rayon::ThreadPoolBuilder::new().num_threads(t).build().expect("pool");
             let isa = if only_avx2 { Isa::Avx2 } else { Isa::Auto };

@@ -1,5 +1,10 @@
 //! The domain types every part of the loop shares: the design (Chapter 3's output), the true plant, and the
 //! loop's options. They are plain data; [`crate::Scenario`] validates them together.
+//!
+//! A plant has `m ≥ 1` inputs and `p ≥ 1` outputs: `B` is `n x m`, `C` is `p x n` (strictly proper: there is no
+//! `D`). The surface `G` is `m x n` (one sliding variable per input), the observer gain `H` is `n x p`, and the
+//! sliding gain `K` and the boundary layer `φ` have one value per input. With `m = p = 1` these are today's
+//! single-input vectors held as one-column (or one-row) matrices.
 
 use nalgebra::{DMatrix, DVector};
 
@@ -11,18 +16,18 @@ use crate::validate;
 pub struct Design {
     /// Model state matrix `A` (`n x n`).
     pub a: DMatrix<f64>,
-    /// Model input vector `B` (`n`).
-    pub b: DVector<f64>,
-    /// Model output row `C` (`n`).
-    pub c: DVector<f64>,
-    /// Observer gain `H` (`n`).
-    pub h: DVector<f64>,
-    /// Sliding surface `G` (`n`).
-    pub g: DVector<f64>,
-    /// Sliding gain `K ≥ 0`.
-    pub k: f64,
-    /// Boundary-layer thickness `φ > 0`.
-    pub phi: f64,
+    /// Model input matrix `B` (`n x m`).
+    pub b: DMatrix<f64>,
+    /// Model output matrix `C` (`p x n`).
+    pub c: DMatrix<f64>,
+    /// Observer gain `H` (`n x p`).
+    pub h: DMatrix<f64>,
+    /// Sliding surface `G` (`m x n`).
+    pub g: DMatrix<f64>,
+    /// Sliding gains `K_i ≥ 0`, one per input.
+    pub k: Vec<f64>,
+    /// Boundary-layer thicknesses `φ_i > 0`, one per input.
+    pub phi: Vec<f64>,
 }
 
 impl Default for Design {
@@ -31,47 +36,108 @@ impl Default for Design {
     fn default() -> Self {
         Design {
             a: DMatrix::zeros(0, 0),
-            b: DVector::zeros(0),
-            c: DVector::zeros(0),
-            h: DVector::zeros(0),
-            g: DVector::zeros(0),
-            k: 0.0,
-            phi: 1.0,
+            b: DMatrix::zeros(0, 1),
+            c: DMatrix::zeros(1, 0),
+            h: DMatrix::zeros(0, 1),
+            g: DMatrix::zeros(1, 0),
+            k: vec![0.0],
+            phi: vec![1.0],
         }
     }
 }
 
+/// A column vector as an `n x 1` matrix.
+pub fn column(v: &DVector<f64>) -> DMatrix<f64> {
+    DMatrix::from_column_slice(v.len(), 1, v.as_slice())
+}
+
+/// A vector as a `1 x n` row.
+pub fn row(v: &DVector<f64>) -> DMatrix<f64> {
+    DMatrix::from_row_slice(1, v.len(), v.as_slice())
+}
+
 impl Design {
-    /// Checks shapes and finiteness (naming the matrix), `φ > 0` and `K ≥ 0`; returns the order `n`.
+    /// The single-input, single-output design of today's vectors `B`, `C`, `H`, `G` and scalars `K`, `φ`.
+    pub fn siso(
+        a: DMatrix<f64>,
+        b: &DVector<f64>,
+        c: &DVector<f64>,
+        h: &DVector<f64>,
+        g: &DVector<f64>,
+        k: f64,
+        phi: f64,
+    ) -> Self {
+        Design {
+            a,
+            b: column(b),
+            c: row(c),
+            h: column(h),
+            g: row(g),
+            k: vec![k],
+            phi: vec![phi],
+        }
+    }
+
+    /// The number of inputs `m` (columns of `B`).
+    pub fn inputs(&self) -> usize {
+        self.b.ncols()
+    }
+
+    /// The number of outputs `p` (rows of `C`).
+    pub fn outputs(&self) -> usize {
+        self.c.nrows()
+    }
+
+    /// Checks shapes and finiteness (naming the matrix), `φ_i > 0`, `K_i ≥ 0` and `γ_i = 1 - K_i/φ_i` finite;
+    /// returns the order `n`.
     pub fn validate(&self) -> Result<usize> {
         let n = validate::square("A", &self.a)?;
-        for (arg, v) in [("B", &self.b), ("C", &self.c), ("H", &self.h), ("G", &self.g)] {
-            validate::vec_len(arg, v, n, "the order of A")?;
+        let (m, p) = validate::model_io(&self.b, &self.c, n, "")?;
+        validate::exact("H", &self.h, n, p, "n x p: the order of A by the outputs of C")?;
+        validate::exact("G", &self.g, m, n, "m x n: the inputs of B by the order of A")?;
+        validate::per_input("K", &self.k, m)?;
+        validate::per_input("phi", &self.phi, m)?;
+        for (i, (&k, &phi)) in self.k.iter().zip(&self.phi).enumerate() {
+            validate::boundary_layer(&validate::channel("phi", i, m), phi)?;
+            validate::sliding_gain(&validate::channel("K", i, m), k)?;
+            validate::gamma(k, phi)?;
         }
-        validate::boundary_layer("phi", self.phi)?;
-        validate::sliding_gain("K", self.k)?;
-        validate::gamma(self.k, self.phi)?;
         Ok(n)
     }
 }
 
-/// The true plant `(A_p, B_p, C_p)` (order `n_p`).
+/// The true plant `(A_p, B_p, C_p)` (order `n_p`, the design's `m` inputs and `p` outputs).
 #[derive(Clone, Debug)]
 pub struct Plant {
     /// `A_p` (`n_p x n_p`).
     pub a: DMatrix<f64>,
-    /// `B_p` (`n_p`).
-    pub b: DVector<f64>,
-    /// `C_p` (`n_p`).
-    pub c: DVector<f64>,
+    /// `B_p` (`n_p x m`).
+    pub b: DMatrix<f64>,
+    /// `C_p` (`p x n_p`).
+    pub c: DMatrix<f64>,
 }
 
 impl Plant {
+    /// The single-input, single-output plant of vectors `B_p`, `C_p`.
+    pub fn siso(a: DMatrix<f64>, b: &DVector<f64>, c: &DVector<f64>) -> Self {
+        Plant {
+            a,
+            b: column(b),
+            c: row(c),
+        }
+    }
+
     /// Checks shapes and finiteness (naming the plant's matrix); returns the order `n_p`.
     pub fn validate(&self) -> Result<usize> {
         let order = validate::square("plant A", &self.a)?;
-        validate::vec_len("plant B", &self.b, order, "the order of the plant's A")?;
-        validate::vec_len("plant C", &self.c, order, "the order of the plant's A")?;
+        validate::model_io(&self.b, &self.c, order, "plant ")?;
+        Ok(order)
+    }
+
+    /// Checks that the plant has the design's `m` inputs and `p` outputs.
+    pub fn validate_for(&self, d: &Design) -> Result<usize> {
+        let order = self.validate()?;
+        validate::same_io(self, d)?;
         Ok(order)
     }
 }
@@ -88,14 +154,14 @@ impl From<&Design> for Plant {
 }
 
 /// Loop options.
-#[derive(Clone, Copy, Debug)]
+#[derive(Clone, Debug)]
 pub struct Options {
     /// Observer-input delay `d` in samples.
     pub observer_delay: usize,
     /// Plant-input delay `d_in` in samples.
     pub input_delay: usize,
-    /// Actuator limit `|u| ≤ u_max`, if any.
-    pub u_max: Option<f64>,
+    /// Actuator limits `|u_i| ≤ u_max,i`, one per input, if any.
+    pub u_max: Option<Vec<f64>>,
     /// A simulation whose plant or observer state exceeds this (∞-norm), or becomes non-finite, has diverged.
     pub divergence_bound: f64,
 }
@@ -112,12 +178,21 @@ impl Default for Options {
 }
 
 impl Options {
-    /// Checks the delays against [`validate::MAX_DELAY`], `u_max > 0` and a positive divergence bound.
+    /// Checks the delays against [`validate::MAX_DELAY`], `u_max,i > 0` and a positive divergence bound.
     pub fn validate(&self) -> Result<()> {
         validate::delay("observer_delay", self.observer_delay)?;
         validate::delay("input_delay", self.input_delay)?;
-        validate::actuator_limit(self.u_max)?;
+        validate::actuator_limits(self.u_max.as_deref())?;
         validate::divergence_bound(self.divergence_bound)?;
+        Ok(())
+    }
+
+    /// [`Options::validate`], and `u_max` of one value per input of a design with `m` inputs.
+    pub fn validate_for(&self, m: usize) -> Result<()> {
+        self.validate()?;
+        if let Some(u) = &self.u_max {
+            validate::per_input("u_max", u, m)?;
+        }
         Ok(())
     }
 }

@@ -248,6 +248,157 @@ pub fn surface_gb(g: &[f64], b: &[f64]) -> Result<f64> {
     Ok(gb)
 }
 
+/// `G B` (`m x m`) of a surface `G` (`m x n`) and an input matrix `B` (`n x m`), and its inverse, refused when
+/// `G B` is singular or ill-conditioned to working precision or not finite.
+///
+/// One input: [`surface_gb`] of the row and the column, and `1/(G B)`. Several: entry `(i, j)` is
+/// `dot(G_i, B_j)` summed left to right; the test is `σ_min(G B) > tol ‖G‖_F ‖B‖_F` (for one input the scalar
+/// test), which also bounds the condition number of `G B`; the message gives `σ_min`, the ratio and
+/// `cond(G B)`. Returns `(G B, (G B)⁻¹)`, row-major.
+pub fn surface_gb_matrix(g: &DMatrix<f64>, b: &DMatrix<f64>) -> Result<(Vec<f64>, Vec<f64>)> {
+    let m = b.ncols();
+    let n = b.nrows();
+    if m == 1 {
+        let gr: Vec<f64> = g.row(0).iter().cloned().collect();
+        let gb = surface_gb(&gr, b.as_slice())?;
+        return Ok((vec![gb], vec![1.0 / gb]));
+    }
+    finite("G", g)?;
+    let mut gb = vec![0.0; m * m];
+    let (mut gr, mut bc) = (vec![0.0; n], vec![0.0; n]);
+    for i in 0..m {
+        for (j, gj) in gr.iter_mut().enumerate() {
+            *gj = g[(i, j)];
+        }
+        for k in 0..m {
+            bc.copy_from_slice(b.column(k).as_slice());
+            gb[i * m + k] = crate::sim::step::dot(&gr, &bc);
+        }
+    }
+    if let Some(v) = gb.iter().find(|v| !v.is_finite()) {
+        return Err(Error::Numerical {
+            detail: format!(
+                "G B overflows ({v}): the surface and the model's B are badly scaled; rescale the states or the input"
+            ),
+        });
+    }
+    let gbm = DMatrix::from_row_slice(m, m, &gb);
+    // Scaled by the norms of G and B so that the test neither overflows nor calls a small surface "zero".
+    let (ng, nb) = (g.norm(), b.norm());
+    let sv = (&gbm / ng.max(f64::MIN_POSITIVE) / nb.max(f64::MIN_POSITIVE)).singular_values();
+    let (smin, smax) = (sv.min(), sv.max());
+    if !(smin > SURFACE_TOL) {
+        return Err(Error::Surface {
+            detail: format!(
+                "G B ({m}x{m}) is singular to working precision: its smallest singular value is {:.6e} \
+                 (σ_min(G B) / (‖G‖ ‖B‖) = {smin:.3e} <= {SURFACE_TOL:.0e}, cond(G B) = {:.3e}); the control law \
+                 (3.3) multiplies by (G B)⁻¹",
+                smin * ng * nb,
+                smax / smin
+            ),
+        });
+    }
+    let inv = gbm.clone().try_inverse().ok_or_else(|| Error::Surface {
+        detail: format!("G B ({m}x{m}) cannot be inverted (cond(G B) = {:.3e})", smax / smin),
+    })?;
+    let inv_rm: Vec<f64> = (0..m * m).map(|ij| inv[(ij / m, ij % m)]).collect();
+    finite_output("(G B)⁻¹", inv_rm.iter())?;
+    Ok((gb, inv_rm))
+}
+
+/// The inputs `m` of `B` (`n x m`) and outputs `p` of `C` (`p x n`) of a model of order `n`, checked (shapes,
+/// finiteness); `prefix` is `""` for the design model or `"plant "`. A model is strictly proper: it has no `D`.
+pub fn model_io(b: &DMatrix<f64>, c: &DMatrix<f64>, n: usize, prefix: &str) -> Result<(usize, usize)> {
+    let (bn, cn) = (format!("{prefix}B"), format!("{prefix}C"));
+    if b.nrows() != n || b.ncols() == 0 {
+        return Err(Error::shape(
+            &bn,
+            format!(
+                "must be n x m with n = {n} (the order of {prefix}A) and m >= 1 inputs, got {}x{}",
+                b.nrows(),
+                b.ncols()
+            ),
+        ));
+    }
+    if c.ncols() != n || c.nrows() == 0 {
+        return Err(Error::shape(
+            &cn,
+            format!(
+                "must be p x n with n = {n} (the order of {prefix}A) and p >= 1 outputs, got {}x{} (a model is \
+                 strictly proper: there is no D)",
+                c.nrows(),
+                c.ncols()
+            ),
+        ));
+    }
+    finite(&bn, b)?;
+    finite(&cn, c)?;
+    Ok((b.ncols(), c.nrows()))
+}
+
+/// The plant's inputs and outputs match the design's.
+pub fn same_io(p: &crate::system::Plant, d: &crate::system::Design) -> Result<()> {
+    if p.b.ncols() != d.b.ncols() {
+        return Err(Error::shape(
+            "plant B",
+            format!(
+                "has {} inputs (columns); the design model's B has {}",
+                p.b.ncols(),
+                d.b.ncols()
+            ),
+        ));
+    }
+    if p.c.nrows() != d.c.nrows() {
+        return Err(Error::shape(
+            "plant C",
+            format!(
+                "has {} outputs (rows); the design model's C has {}",
+                p.c.nrows(),
+                d.c.nrows()
+            ),
+        ));
+    }
+    Ok(())
+}
+
+/// The name of channel `i` of a per-input parameter: `arg` itself for one input, `arg[i]` for several.
+pub fn channel(arg: &str, i: usize, m: usize) -> String {
+    if m == 1 {
+        arg.to_string()
+    } else {
+        format!("{arg}[{i}]")
+    }
+}
+
+/// A per-input parameter (`K`, `phi`, `u_max`): one value per input.
+pub fn per_input(arg: &str, v: &[f64], m: usize) -> Result<()> {
+    if v.len() != m {
+        return Err(Error::shape(
+            arg,
+            format!(
+                "must have one value per input (m = {m}, the columns of B), or be a scalar, got {}",
+                v.len()
+            ),
+        ));
+    }
+    Ok(())
+}
+
+/// Actuator limits `u_max,i > 0` (∞ means none on that channel).
+pub fn actuator_limits(u_max: Option<&[f64]>) -> Result<()> {
+    if let Some(u) = u_max {
+        for (i, &m) in u.iter().enumerate() {
+            if !(m > 0.0) {
+                return Err(Error::parameter(
+                    &channel("u_max", i, u.len()),
+                    format!("the actuator limit must be positive, got {m}"),
+                ));
+            }
+        }
+    }
+    Ok(())
+}
+
 /// `γ = 1 - K/φ` (Theorem 1's eigenvalue), refused when `K/φ` overflows (bad scaling, named `K`).
 pub fn gamma(k: f64, phi: f64) -> Result<f64> {
     let gamma = 1.0 - k / phi;
@@ -338,6 +489,32 @@ pub fn samples(arg: &str, a: &[f64], steps: usize) -> Result<()> {
             arg: arg.to_string(),
             row: i,
             col: 0,
+            value: a[i],
+        });
+    }
+    Ok(())
+}
+
+/// A signal of `channels` values a sample, given sample by sample (row-major): `steps x channels` finite
+/// values. One channel: [`samples`].
+pub fn channel_samples(arg: &str, a: &[f64], steps: usize, channels: usize) -> Result<()> {
+    if channels == 1 {
+        return samples(arg, a, steps);
+    }
+    if a.len() != steps * channels {
+        return Err(Error::shape(
+            arg,
+            format!(
+                "must have one row of {channels} values (one per channel) per sample ({steps}), got {} values",
+                a.len()
+            ),
+        ));
+    }
+    if let Some(i) = a.iter().position(|v| !v.is_finite()) {
+        return Err(Error::NonFinite {
+            arg: arg.to_string(),
+            row: i / channels,
+            col: i % channels,
             value: a[i],
         });
     }

@@ -1,10 +1,11 @@
 //! The closed loop inside the boundary layer as one linear map.
 //!
-//! In regulation (`x_d = 0`) and inside the boundary layer (`|s| ≤ φ`, so `sat(s/φ) = s/φ`), the law (3.3)
-//! is linear in the estimate: with `γ = 1 - K/φ`,
+//! In regulation (`x_d = 0`) and inside the boundary layer (`|s_i| ≤ φ_i` on every channel, so
+//! `sat(s_i/φ_i) = s_i/φ_i`), the law (3.3) is linear in the estimate: with `γ_i = 1 - K_i/φ_i` and
+//! `Γ = diag(γ_i)`,
 //!
 //! ```text
-//! u(k) = L x̂(k),    L = G (γ I − A) / (G B).
+//! u(k) = L x̂(k),    L = (G B)⁻¹ (Γ G − G A)     (one input: L = G (γ I − A) / (G B)).
 //! ```
 //!
 //! With an observer-input delay of `d` samples and a plant-input delay of `d_in`, the loop of
@@ -14,14 +15,15 @@
 //! ζ(k) = [x(k); x̂(k); u(k−1), …, u(k−D_u); y(k−1), …, y(k−d)],    D_u = max(d, d_in),
 //! ```
 //!
-//! (plant state, estimate after the observer update, then the delay lines, newest first), where
+//! (plant state, estimate after the observer update, then the delay lines, newest first; each `u` slot holds
+//! the `m` inputs, each `y` slot the `p` outputs), where
 //!
 //! - `x(k+1) = A_p x(k) + B_p u(k - d_in)` with `u(k) = L x̂(k)` when `d_in = 0`;
 //! - `x̂(k+1) = (A - HC) x̂(k) + B u(k - d) + H y(k - d)`, `y(k) = C_p x(k)`, so for `d = 0` this is
 //!   `(A - HC + B L) x̂(k) + H C_p x(k)`;
 //! - the delay lines shift, taking in `u(k) = L x̂(k)` and `y(k) = C_p x(k)`.
 //!
-//! The order is `n_p + n + D_u + d`. Its spectral radius decides local stability exactly: a small-signal run
+//! The order is `n_p + n + m D_u + p d`. Its spectral radius decides local stability exactly: a small-signal run
 //! inside the layer grows like `ρ(M)^k`. Without delay and with the plant equal to the model, the coordinates
 //! `(x - x̂, x̂)` make `M` block triangular, and `eig(M) = eig(A_eq) ∪ eig(A - HC)` (Theorem 1's `A_eq`
 //! and the observer (3.7)), which [`crate::design::equivalent`] and the thesis's Conditions describe; with delay
@@ -42,9 +44,9 @@ pub struct Layout {
     pub plant: std::ops::Range<usize>,
     /// Estimate `x̂(k)`.
     pub estimate: std::ops::Range<usize>,
-    /// Control delay line `u(k-1), …, u(k-D_u)`.
+    /// Control delay line `u(k-1), …, u(k-D_u)` (`m` entries a slot).
     pub u_line: std::ops::Range<usize>,
-    /// Measurement delay line `y(k-1), …, y(k-d)`.
+    /// Measurement delay line `y(k-1), …, y(k-d)` (`p` entries a slot).
     pub y_line: std::ops::Range<usize>,
 }
 
@@ -57,11 +59,24 @@ pub struct LoopMatrix {
     pub layout: Layout,
 }
 
-/// The linear law inside the layer: `L = G (γ I - A) / (G B)`, as a vector.
-pub fn layer_gain(d: &Design) -> Result<DVector<f64>> {
-    let gb = crate::validate::surface_gb(d.g.as_slice(), d.b.as_slice())?;
-    let gamma = crate::validate::gamma(d.k, d.phi)?;
-    Ok((&d.g * gamma - d.a.tr_mul(&d.g)) / gb)
+/// The linear law inside the layer: `L = (G B)⁻¹ (Γ G - G A)` (`m x n`); for one input `G (γ I - A) / (G B)`,
+/// computed as before.
+pub fn layer_gain(d: &Design) -> Result<DMatrix<f64>> {
+    let m = d.inputs();
+    if m == 1 {
+        let g = DVector::from_iterator(d.g.ncols(), d.g.row(0).iter().cloned());
+        let gb = crate::validate::surface_gb(g.as_slice(), d.b.as_slice())?;
+        let gamma = crate::validate::gamma(d.k[0], d.phi[0])?;
+        let l = (&g * gamma - d.a.tr_mul(&g)) / gb;
+        return Ok(DMatrix::from_row_slice(1, l.len(), l.as_slice()));
+    }
+    let (_, inv) = crate::validate::surface_gb_matrix(&d.g, &d.b)?;
+    let inv = DMatrix::from_row_slice(m, m, &inv);
+    let mut gam = DMatrix::zeros(m, m);
+    for i in 0..m {
+        gam[(i, i)] = crate::validate::gamma(d.k[i], d.phi[i])?;
+    }
+    Ok(inv * (gam * &d.g - &d.g * &d.a))
 }
 
 /// Builds `M` for the design, the true plant and the two delays (module docs).
@@ -70,7 +85,8 @@ pub fn layer_gain(d: &Design) -> Result<DVector<f64>> {
 /// Shapes and finiteness naming the matrix; [`Error::Parameter`] for `φ ≤ 0` or `K < 0`; [`Error::Surface`].
 pub fn loop_matrix(d: &Design, p: &Plant, observer_delay: usize, input_delay: usize) -> Result<LoopMatrix> {
     let n = d.validate()?;
-    let np = p.validate()?;
+    let np = p.validate_for(d)?;
+    let (mi, po) = (d.inputs(), d.outputs());
     for (arg, dl) in [("observer_delay", observer_delay), ("input_delay", input_delay)] {
         if dl > MAX_LOOP_DELAY {
             return Err(Error::parameter(
@@ -82,44 +98,40 @@ pub fn loop_matrix(d: &Design, p: &Plant, observer_delay: usize, input_delay: us
     let l = layer_gain(d)?;
     let (dd, di) = (observer_delay, input_delay);
     let du = dd.max(di);
-    let (ix, ie, iu, iy) = (0, np, np + n, np + n + du);
-    let dim = np + n + du + dd;
+    let (ix, ie, iu, iy) = (0, np, np + n, np + n + du * mi);
+    let dim = np + n + du * mi + dd * po;
     let mut m = DMatrix::zeros(dim, dim);
     // plant: x' = Ap x + Bp u(k - d_in)
     m.view_mut((ix, ix), (np, np)).copy_from(&p.a);
     if di == 0 {
-        m.view_mut((ix, ie), (np, n)).copy_from(&(&p.b * l.transpose()));
+        m.view_mut((ix, ie), (np, n)).copy_from(&(&p.b * &l));
     } else {
-        m.view_mut((ix, iu + di - 1), (np, 1)).copy_from(&p.b);
+        m.view_mut((ix, iu + (di - 1) * mi), (np, mi)).copy_from(&p.b);
     }
     // estimate: x̂' = (A - HC) x̂ + B u(k - d) + H y(k - d)
-    let f = &d.a - &d.h * d.c.transpose();
+    let f = &d.a - &d.h * &d.c;
     m.view_mut((ie, ie), (n, n)).copy_from(&f);
     if dd == 0 {
-        let extra = &d.b * l.transpose();
+        let extra = &d.b * &l;
         let mut blk = m.view_mut((ie, ie), (n, n));
         blk += extra;
-        m.view_mut((ie, ix), (n, np)).copy_from(&(&d.h * p.c.transpose()));
+        m.view_mut((ie, ix), (n, np)).copy_from(&(&d.h * &p.c));
     } else {
-        m.view_mut((ie, iu + dd - 1), (n, 1)).copy_from(&d.b);
-        m.view_mut((ie, iy + dd - 1), (n, 1)).copy_from(&d.h);
+        m.view_mut((ie, iu + (dd - 1) * mi), (n, mi)).copy_from(&d.b);
+        m.view_mut((ie, iy + (dd - 1) * po), (n, po)).copy_from(&d.h);
     }
     // control line: u(k) = L x̂(k) enters, the rest shifts
     if du > 0 {
-        for j in 0..n {
-            m[(iu, ie + j)] = l[j];
-        }
-        for i in 1..du {
-            m[(iu + i, iu + i - 1)] = 1.0;
+        m.view_mut((iu, ie), (mi, n)).copy_from(&l);
+        for i in mi..du * mi {
+            m[(iu + i, iu + i - mi)] = 1.0;
         }
     }
     // measurement line: y(k) = Cp x(k) enters, the rest shifts
     if dd > 0 {
-        for j in 0..np {
-            m[(iy, ix + j)] = p.c[j];
-        }
-        for i in 1..dd {
-            m[(iy + i, iy + i - 1)] = 1.0;
+        m.view_mut((iy, ix), (po, np)).copy_from(&p.c);
+        for i in po..dd * po {
+            m[(iy + i, iy + i - po)] = 1.0;
         }
     }
     Ok(LoopMatrix {
@@ -156,14 +168,23 @@ mod tests {
             .map(|i| nalgebra::Complex::new(0.2 - 0.1 * i as f64, 0.0))
             .collect();
         let h = crate::observer_gain(&a, &c, &opoles).unwrap();
+        Design::siso(a, &b, &c, &h, &g, 0.25, 1.0)
+    }
+
+    /// A random design with `m` inputs and `p` outputs: a hand-made surface `G = Bᵀ + 0.3 R` and a small
+    /// random observer gain (the small-signal test needs linearity, not stability).
+    fn random_mimo(n: usize, m: usize, q: usize, seed: &mut u64) -> Design {
+        let a = DMatrix::from_fn(n, n, |_, _| rnd(seed) / n as f64);
+        let b = DMatrix::from_fn(n, m, |_, _| rnd(seed));
+        let g = b.transpose() + DMatrix::from_fn(m, n, |_, _| 0.3 * rnd(seed));
         Design {
+            c: DMatrix::from_fn(q, n, |_, _| rnd(seed)),
+            h: DMatrix::from_fn(n, q, |_, _| 0.2 * rnd(seed)),
             a,
             b,
-            c,
-            h,
             g,
-            k: 0.25,
-            phi: 1.0,
+            k: (0..m).map(|i| 0.25e9 * (1.0 + 0.2 * i as f64)).collect(),
+            phi: vec![1e9; m],
         }
     }
 
@@ -172,16 +193,16 @@ mod tests {
         let mut seed = 11u64;
         for n in 2..=5 {
             let d = random_design(n, &mut seed);
-            let p = Plant {
-                a: d.a.clone(),
-                b: d.b.clone(),
-                c: d.c.clone(),
-            };
+            let p = Plant::from(&d);
             let lm = loop_matrix(&d, &p, 0, 0).unwrap();
             assert_eq!(lm.m.nrows(), 2 * n);
             let got = eig::eigenvalues(&lm.m).unwrap();
-            let mut want = eig::eigenvalues(&equivalent_matrix(&d.a, &d.b, &d.g, 0.75).unwrap()).unwrap();
-            want.extend(eig::eigenvalues(&(&d.a - &d.h * d.c.transpose())).unwrap());
+            let (b, g) = (
+                DVector::from_column_slice(d.b.as_slice()),
+                DVector::from_iterator(n, d.g.row(0).iter().cloned()),
+            );
+            let mut want = eig::eigenvalues(&equivalent_matrix(&d.a, &b, &g, 0.75).unwrap()).unwrap();
+            want.extend(eig::eigenvalues(&(&d.a - &d.h * &d.c)).unwrap());
             assert!(eig::match_distance(&got, &want) < 1e-6, "n={n}: {got:?} vs {want:?}");
         }
     }
@@ -189,12 +210,26 @@ mod tests {
     #[test]
     fn small_signal_simulation_follows_the_matrix_exactly() {
         let mut seed = 3u64;
-        for &(n, np, od, id) in &[(2, 2, 0, 0), (3, 3, 1, 0), (3, 3, 0, 2), (2, 4, 2, 1), (3, 5, 3, 3)] {
-            // A wide layer (same γ = 0.75): the linear regime holds however the loop grows.
-            let d = Design {
-                k: 0.25e9,
-                phi: 1e9,
-                ..random_design(n, &mut seed)
+        for &(n, np, m, q, od, id) in &[
+            (2, 2, 1, 1, 0, 0),
+            (3, 3, 1, 1, 1, 0),
+            (3, 3, 1, 1, 0, 2),
+            (2, 4, 1, 1, 2, 1),
+            (3, 5, 1, 1, 3, 3),
+            (4, 4, 2, 2, 0, 0),
+            (4, 4, 2, 2, 1, 2),
+            (3, 5, 2, 3, 2, 1),
+            (5, 5, 3, 1, 0, 3),
+        ] {
+            // A wide layer (γ = 0.75 on the first channel): the linear regime holds however the loop grows.
+            let d = if m == 1 && q == 1 {
+                Design {
+                    k: vec![0.25e9],
+                    phi: vec![1e9],
+                    ..random_design(n, &mut seed)
+                }
+            } else {
+                random_mimo(n, m, q, &mut seed)
             };
             let p = if np == n {
                 Plant {
@@ -205,8 +240,8 @@ mod tests {
             } else {
                 Plant {
                     a: DMatrix::from_fn(np, np, |_, _| rnd(&mut seed) / np as f64),
-                    b: DVector::from_fn(np, |_, _| rnd(&mut seed)),
-                    c: DVector::from_fn(np, |_, _| rnd(&mut seed)),
+                    b: DMatrix::from_fn(np, m, |_, _| rnd(&mut seed)),
+                    c: DMatrix::from_fn(q, np, |_, _| rnd(&mut seed)),
                 }
             };
             let lm = loop_matrix(&d, &p, od, id).unwrap();
@@ -229,7 +264,7 @@ mod tests {
                 ..Scenario::new(d.clone())
             };
             let tr = simulate(&sc).unwrap();
-            assert!(tr.s.iter().all(|s| s.abs() < d.phi));
+            assert!(tr.s.iter().all(|s| s.abs() < d.phi[0]));
             let mut z = DVector::zeros(lm.m.nrows());
             z.rows_mut(0, np).copy_from(&x0);
             z.rows_mut(np, n).copy_from(&xh0);

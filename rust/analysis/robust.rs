@@ -108,15 +108,18 @@ fn tracking_cost(d: &Design, p: &Plant, od: usize, id: usize, xd: &[f64]) -> f64
         return f64::INFINITY;
     };
     let steps = xd.len() / n - 1;
+    let (w, v) = (vec![0.0; d.inputs()], vec![0.0; d.outputs()]);
     let mut ise = 0.0;
     for k in 0..steps {
         let xk = &xd[k * n..(k + 1) * n];
-        let smp = lp.step(&mut st, xk, &xd[(k + 1) * n..(k + 2) * n], 0.0, 0.0);
+        let smp = lp.step(&mut st, xk, &xd[(k + 1) * n..(k + 2) * n], &w, &v);
         if !smp.ok {
             return f64::INFINITY;
         }
-        let yd: f64 = d.c.iter().zip(xk).map(|(c, x)| c * x).sum();
-        ise += (smp.y - yd).powi(2);
+        for (l, yl) in smp.y.iter().enumerate() {
+            let yd: f64 = d.c.row(l).iter().zip(xk).map(|(c, x)| c * x).sum();
+            ise += (yl - yd).powi(2);
+        }
     }
     ise
 }
@@ -134,8 +137,8 @@ pub fn evaluate(p: &Problem<'_>, cf: &CanonicalForm, theta: &[f64]) -> Candidate
         return fail;
     };
     let d = Design {
-        g: g.clone(),
-        k: p.design.phi * (1.0 - gamma),
+        g: crate::system::row(&g),
+        k: vec![p.design.phi[0] * (1.0 - gamma)],
         ..p.design.clone()
     };
     let rho =
@@ -224,13 +227,25 @@ pub fn search(p: &Problem<'_>, samples: usize, rounds: usize, seed: u64) -> Resu
         }
     }
     // Every candidate's ρ is one eigenvalue problem of the loop's order: bounded as for `stability`.
-    crate::analysis::stability::check_loop_order(n, p.plant.a.nrows(), p.observer_delay, p.input_delay)?;
     p.plant.validate()?;
     p.design.validate()?;
+    if p.design.inputs() != 1 {
+        return Err(Error::shape(
+            "B",
+            format!(
+                "the robust search designs single-input surfaces (lqsmc, place_g on the canonical form); B has {} \
+                 inputs",
+                p.design.inputs()
+            ),
+        ));
+    }
+    p.plant.validate_for(&p.design)?;
+    let dims = crate::analysis::stability::Dims::of(&p.design, &p.plant);
+    crate::analysis::stability::check_loop_order(dims, p.observer_delay, p.input_delay)?;
     if let Some(xd) = p.xd {
         crate::validate::desired_states(xd, n)?;
     }
-    let cf = CanonicalForm::new(&p.design.a, &p.design.b)?;
+    let cf = CanonicalForm::new(&p.design.a, &DVector::from_column_slice(p.design.b.as_slice()))?;
     let mut rng = Gaussian::new(seed, SEARCH_STREAM);
     let mut all: Vec<Candidate> = Vec::with_capacity(samples * rounds);
     let mut mean: Vec<f64> = p.bounds.iter().map(|(lo, hi)| 0.5 * (lo + hi)).collect();

@@ -59,17 +59,39 @@ pub const NOMINAL_TOL: f64 = 1e-6;
 /// samples on the 4-state beam). [`loop_matrix`] alone builds matrices up to [`MAX_LOOP_DELAY`] samples.
 pub const MAX_EIGEN_ORDER: usize = 300;
 
-/// The order `n_p + n + max(d, d_in) + d` of the loop matrix.
-pub fn loop_order(n: usize, np: usize, observer_delay: usize, input_delay: usize) -> usize {
-    np.saturating_add(n)
-        .saturating_add(observer_delay.max(input_delay))
-        .saturating_add(observer_delay)
+/// The sizes the loop matrix's order depends on: model and plant orders, inputs `m` and outputs `p`.
+#[derive(Clone, Copy, Debug)]
+pub struct Dims {
+    pub n: usize,
+    pub np: usize,
+    pub m: usize,
+    pub p: usize,
+}
+
+impl Dims {
+    /// The sizes of a design and a plant.
+    pub fn of(d: &Design, p: &Plant) -> Self {
+        Dims {
+            n: d.a.nrows(),
+            np: p.a.nrows(),
+            m: d.b.ncols(),
+            p: d.c.nrows(),
+        }
+    }
+}
+
+/// The order `n_p + n + m max(d, d_in) + p d` of the loop matrix.
+pub fn loop_order(dm: Dims, observer_delay: usize, input_delay: usize) -> usize {
+    dm.np
+        .saturating_add(dm.n)
+        .saturating_add(observer_delay.max(input_delay).saturating_mul(dm.m))
+        .saturating_add(observer_delay.saturating_mul(dm.p))
 }
 
 /// Refuses, naming `arg`, a loop whose order exceeds [`MAX_EIGEN_ORDER`]; `largest` is the largest value of
 /// `arg` that would be accepted, for the message.
-fn eigen_order(arg: &str, n: usize, np: usize, od: usize, id: usize, largest: Option<usize>) -> Result<()> {
-    let order = loop_order(n, np, od, id);
+fn eigen_order(arg: &str, dm: Dims, od: usize, id: usize, largest: Option<usize>) -> Result<()> {
+    let order = loop_order(dm, od, id);
     if order <= MAX_EIGEN_ORDER {
         return Ok(());
     }
@@ -81,7 +103,7 @@ fn eigen_order(arg: &str, n: usize, np: usize, od: usize, id: usize, largest: Op
         arg,
         format!(
             "with observer_delay = {od} and input_delay = {id} the loop matrix has order {order} \
-             (n_p + n + max(d, d_in) + d); its eigenvalues are computed up to order {MAX_EIGEN_ORDER} (their cost \
+             (n_p + n + m max(d, d_in) + p d); its eigenvalues are computed up to order {MAX_EIGEN_ORDER} (their cost \
              grows like the cube of the order){most}"
         ),
     ))
@@ -89,10 +111,10 @@ fn eigen_order(arg: &str, n: usize, np: usize, od: usize, id: usize, largest: Op
 
 /// The largest delay `j` of the kind `vary` (the other held at `other`) whose loop order is within
 /// [`MAX_EIGEN_ORDER`], if any.
-fn largest_delay(n: usize, np: usize, vary: DelayKind, other: usize) -> Option<usize> {
+fn largest_delay(dm: Dims, vary: DelayKind, other: usize) -> Option<usize> {
     let order = |j: usize| match vary {
-        DelayKind::Observer => loop_order(n, np, j, other),
-        DelayKind::Input => loop_order(n, np, other, j),
+        DelayKind::Observer => loop_order(dm, j, other),
+        DelayKind::Input => loop_order(dm, other, j),
     };
     (0..=MAX_EIGEN_ORDER)
         .take_while(|&j| order(j) <= MAX_EIGEN_ORDER)
@@ -101,7 +123,7 @@ fn largest_delay(n: usize, np: usize, vary: DelayKind, other: usize) -> Option<u
 
 /// Refuses delays whose loop (design order `n`, plant order `np`) exceeds [`MAX_EIGEN_ORDER`], naming the larger
 /// delay and its largest accepted value. Delays beyond [`MAX_LOOP_DELAY`] are left to [`loop_matrix`]'s message.
-pub(crate) fn check_loop_order(n: usize, np: usize, observer_delay: usize, input_delay: usize) -> Result<()> {
+pub(crate) fn check_loop_order(dm: Dims, observer_delay: usize, input_delay: usize) -> Result<()> {
     if observer_delay > MAX_LOOP_DELAY || input_delay > MAX_LOOP_DELAY {
         return Ok(());
     }
@@ -110,14 +132,20 @@ pub(crate) fn check_loop_order(n: usize, np: usize, observer_delay: usize, input
     } else {
         ("input_delay", DelayKind::Input, observer_delay)
     };
-    eigen_order(
-        arg,
-        n,
-        np,
-        observer_delay,
-        input_delay,
-        largest_delay(n, np, vary, other),
-    )
+    eigen_order(arg, dm, observer_delay, input_delay, largest_delay(dm, vary, other))
+}
+
+/// `A_eq` of the design: (3.12) for one input (`equivalent_matrix`, as before), and
+/// `A - B (G B)⁻¹ (G A - Γ G)` for several, `Γ = diag(1 - K_i/φ_i)`.
+pub(crate) fn layer_matrix(d: &Design) -> Result<nalgebra::DMatrix<f64>> {
+    if d.inputs() == 1 {
+        let g = nalgebra::DVector::from_iterator(d.g.ncols(), d.g.row(0).iter().cloned());
+        let b = nalgebra::DVector::from_column_slice(d.b.as_slice());
+        let gamma = 1.0 - d.k[0] / d.phi[0];
+        return equivalent_matrix(&d.a, &b, &g, gamma);
+    }
+    // A + B L with the layer's gain L = (G B)⁻¹ (Γ G - G A).
+    Ok(&d.a + &d.b * crate::analysis::loop_matrix::layer_gain(d)?)
 }
 
 /// Eigenvalues, ρ and the dominant part of the loop with the given delays.
@@ -126,7 +154,7 @@ pub(crate) fn check_loop_order(n: usize, np: usize, observer_delay: usize, input
 /// Those of [`loop_matrix`], and [`Error::Parameter`] for a loop of order above [`MAX_EIGEN_ORDER`], naming the
 /// larger delay.
 pub fn stability(d: &Design, p: &Plant, observer_delay: usize, input_delay: usize) -> Result<Stability> {
-    check_loop_order(d.a.nrows(), p.a.nrows(), observer_delay, input_delay)?;
+    check_loop_order(Dims::of(d, p), observer_delay, input_delay)?;
     let lm = loop_matrix(d, p, observer_delay, input_delay)?;
     let mut ev = eig::eigenvalues(&lm.m)?;
     ev.sort_by(|a, b| {
@@ -136,9 +164,8 @@ pub fn stability(d: &Design, p: &Plant, observer_delay: usize, input_delay: usiz
             .then(a.im.total_cmp(&b.im))
     });
     let dominant = ev[0];
-    let gamma = 1.0 - d.k / d.phi;
-    let aeq = eig::eigenvalues(&equivalent_matrix(&d.a, &d.b, &d.g, gamma)?)?;
-    let obs = eig::eigenvalues(&(&d.a - &d.h * d.c.transpose()))?;
+    let aeq = eig::eigenvalues(&layer_matrix(d)?)?;
+    let obs = eig::eigenvalues(&(&d.a - &d.h * &d.c))?;
     let nearest = |set: &[Complex<f64>]| set.iter().map(|z| (z - dominant).norm()).fold(f64::INFINITY, f64::min);
     let (da, dobs) = (nearest(&aeq), nearest(&obs));
     let tol = NOMINAL_TOL * dominant.norm().max(1.0);
@@ -199,15 +226,15 @@ pub fn delay_rhos_in(
             format!("must be at most {MAX_LOOP_DELAY} samples, got {other}"),
         ));
     }
-    let (n, np) = (d.a.nrows(), p.a.nrows());
+    let dm = Dims::of(d, p);
     let delays = |j: usize| match kind {
         DelayKind::Observer => (j, other),
         DelayKind::Input => (other, j),
     };
     let (od0, id0) = delays(0);
-    eigen_order("other_delay", n, np, od0, id0, None)?;
+    eigen_order("other_delay", dm, od0, id0, None)?;
     let (od, id) = delays(max_delay);
-    eigen_order("max_delay", n, np, od, id, largest_delay(n, np, kind, other))?;
+    eigen_order("max_delay", dm, od, id, largest_delay(dm, kind, other))?;
     if range.start > range.end || range.end > max_delay.saturating_add(1) {
         return Err(Error::parameter(
             "range",
@@ -242,20 +269,17 @@ mod tests {
     }
 
     fn scalar_loop() -> (Design, Plant) {
-        let d = Design {
-            a: DMatrix::from_element(1, 1, 0.5),
-            b: DVector::from_element(1, 1.0),
-            c: DVector::from_element(1, 1.0),
-            h: DVector::from_element(1, 0.2),
-            g: DVector::from_element(1, 1.0),
-            k: 0.6,
-            phi: 1.0,
-        };
-        let p = Plant {
-            a: d.a.clone(),
-            b: d.b.clone(),
-            c: d.c.clone(),
-        };
+        let one = DVector::from_element(1, 1.0);
+        let d = Design::siso(
+            DMatrix::from_element(1, 1, 0.5),
+            &one,
+            &one,
+            &DVector::from_element(1, 0.2),
+            &one,
+            0.6,
+            1.0,
+        );
+        let p = Plant::from(&d);
         (d, p)
     }
 
@@ -290,29 +314,57 @@ mod tests {
     #[test]
     fn nominal_loop_is_labelled_by_its_parts() {
         // Scalar plant: A_eq = γ, observer eigenvalue a - h c.
-        let d = Design {
-            a: DMatrix::from_element(1, 1, 0.9),
-            b: DVector::from_element(1, 1.0),
-            c: DVector::from_element(1, 1.0),
-            h: DVector::from_element(1, 0.1), // observer pole 0.8
-            g: DVector::from_element(1, 1.0),
-            k: 0.5,
-            phi: 1.0, // γ = 0.5
-        };
-        let p = Plant {
-            a: d.a.clone(),
-            b: d.b.clone(),
-            c: d.c.clone(),
-        };
+        let one = DVector::from_element(1, 1.0);
+        // observer pole 0.8, γ = 0.5
+        let d = Design::siso(
+            DMatrix::from_element(1, 1, 0.9),
+            &one,
+            &one,
+            &DVector::from_element(1, 0.1),
+            &one,
+            0.5,
+            1.0,
+        );
+        let p = Plant::from(&d);
         let s = stability(&d, &p, 0, 0).unwrap();
         assert!((s.rho - 0.8).abs() < 1e-12);
         assert_eq!(s.dominant_part, Part::Observer);
         let slow_obs = Design {
-            h: DVector::from_element(1, 0.6),
+            h: DMatrix::from_element(1, 1, 0.6),
             ..d.clone()
         }; // observer pole 0.3
         assert_eq!(stability(&slow_obs, &p, 0, 0).unwrap().dominant_part, Part::Aeq);
         let delayed = stability(&d, &p, 3, 0).unwrap();
         assert_eq!(delayed.eigenvalues.len(), 2 + 3 + 3);
+    }
+
+    #[test]
+    fn several_inputs_label_the_layer_modes_and_count_the_lines() {
+        // Two decoupled scalar channels: A = diag(0.9, 0.7), B = C = I, G = I, H = diag(0.1, 0.5).
+        // A_eq = Γ = diag(1 - K_i/φ_i) = diag(0.5, 0.25); observer poles 0.8, 0.2.
+        let i2 = DMatrix::identity(2, 2);
+        let d = Design {
+            a: DMatrix::from_diagonal(&DVector::from_column_slice(&[0.9, 0.7])),
+            b: i2.clone(),
+            c: i2.clone(),
+            h: DMatrix::from_diagonal(&DVector::from_column_slice(&[0.1, 0.5])),
+            g: i2.clone(),
+            k: vec![0.5, 1.5],
+            phi: vec![1.0, 2.0],
+        };
+        let p = Plant::from(&d);
+        let s = stability(&d, &p, 0, 0).unwrap();
+        assert!((s.rho - 0.8).abs() < 1e-12, "{}", s.rho);
+        assert_eq!(s.dominant_part, Part::Observer);
+        let mut ev: Vec<f64> = s.eigenvalues.iter().map(|z| z.re).collect();
+        ev.sort_by(f64::total_cmp);
+        for (got, want) in ev.iter().zip([0.2, 0.25, 0.5, 0.8]) {
+            assert!((got - want).abs() < 1e-12, "{ev:?}");
+        }
+        // Delay lines of m = 2 and p = 2 values a slot.
+        let delayed = stability(&d, &p, 3, 1).unwrap();
+        assert_eq!(delayed.eigenvalues.len(), 4 + 2 * 3 + 2 * 3);
+        let e = stability(&d, &p, 80, 0).unwrap_err().to_string();
+        assert!(e.starts_with("observer_delay: ") && e.contains("at most 74 samples"), "{e}");
     }
 }

@@ -92,17 +92,24 @@ pub(crate) enum Exo<'a> {
 pub(crate) struct Common<'a> {
     pub n: usize,
     pub np: usize,
+    /// Inputs `m` and outputs `p`.
+    pub m: usize,
+    pub p: usize,
     /// `A - H C` (`n x n`).
     pub f: &'a [f64],
+    /// `B` (`n x m`).
     pub b: &'a [f64],
+    /// `H` (`n x p`).
     pub h: &'a [f64],
     /// `N + 1` rows of `n`.
     pub xd: &'a [f64],
     pub reference: &'a Reference,
     pub x0: &'a [f64],
     pub xh0: &'a [f64],
-    pub u_max: Option<f64>,
+    /// `u_max,i` (`m`).
+    pub u_max: Option<&'a [f64]>,
     pub bound: f64,
+    /// `m` values a sample (disturbance), `p` (noise).
     pub w: Exo<'a>,
     pub v: Exo<'a>,
     pub metrics: &'a MetricSet,
@@ -114,16 +121,17 @@ pub(crate) struct Common<'a> {
 /// The per-point parameters of one batch. All points have the delays `observer_delay`, `input_delay`.
 #[derive(Clone, Debug)]
 pub(crate) struct Batch {
+    /// `G` (`m x n`).
     pub g: Vec<Row>,
-    /// `G (I - A)`.
+    /// `G (I - A)` (`m x n`).
     pub gm: Vec<Row>,
-    /// `1 / (G B)`.
-    pub inv_gb: Row,
-    pub k: Row,
-    pub phi: Row,
-    /// `1 / φ`.
-    pub inv_phi: Row,
-    /// `A_p`, row-major `np x np`.
+    /// `(G B)⁻¹` (`m x m`).
+    pub inv_gb: Vec<Row>,
+    /// `K_i`, `φ_i`, `1 / φ_i` (`m` each).
+    pub k: Vec<Row>,
+    pub phi: Vec<Row>,
+    pub inv_phi: Vec<Row>,
+    /// `A_p`, row-major `np x np`; `B_p` (`np x m`), `C_p` (`p x np`).
     pub ap: Vec<Row>,
     pub bp: Vec<Row>,
     pub cp: Vec<Row>,
@@ -135,18 +143,18 @@ pub(crate) struct Batch {
 }
 
 impl Batch {
-    pub(crate) fn new(n: usize, np: usize) -> Self {
+    pub(crate) fn new(n: usize, np: usize, m: usize, p: usize) -> Self {
         let z = [0.0; LANES];
         Batch {
-            g: vec![z; n],
-            gm: vec![z; n],
-            inv_gb: z,
-            k: z,
-            phi: z,
-            inv_phi: z,
+            g: vec![z; m * n],
+            gm: vec![z; m * n],
+            inv_gb: vec![z; m * m],
+            k: vec![z; m],
+            phi: vec![z; m],
+            inv_phi: vec![z; m],
             ap: vec![z; np * np],
-            bp: vec![z; np],
-            cp: vec![z; np],
+            bp: vec![z; np * m],
+            cp: vec![z; p * np],
             w_level: z,
             v_level: z,
             seed: [0; LANES],
@@ -160,14 +168,26 @@ impl Batch {
 /// order), the sample at which it diverged (or -1) to `div[l]`.
 pub(crate) fn run_batch(isa: Isa, c: &Common, bt: &Batch, out: &mut [f64], div: &mut [i64]) {
     macro_rules! orders {
-        ($(($n:literal, $np:literal)),*) => {
-            match (c.n, c.np) {
-                $(($n, $np) => dispatch(isa, Fixed::<$n, $np>, c, bt, out, div),)*
-                (n, np) => dispatch(isa, Dynamic { n, np }, c, bt, out, div),
+        ($(($n:literal, $np:literal, $m:literal, $p:literal)),*) => {
+            match (c.n, c.np, c.m, c.p) {
+                $(($n, $np, $m, $p) => dispatch(isa, Fixed::<$n, $np, $m, $p>, c, bt, out, div),)*
+                (n, np, m, p) => dispatch(isa, Dynamic { n, np, m, p }, c, bt, out, div),
             }
         };
     }
-    orders!((1, 1), (2, 2), (3, 3), (4, 4), (5, 5), (6, 6), (7, 7), (8, 8), (2, 4))
+    orders!(
+        (1, 1, 1, 1),
+        (2, 2, 1, 1),
+        (3, 3, 1, 1),
+        (4, 4, 1, 1),
+        (5, 5, 1, 1),
+        (6, 6, 1, 1),
+        (7, 7, 1, 1),
+        (8, 8, 1, 1),
+        (2, 4, 1, 1),
+        (4, 4, 2, 1),
+        (4, 4, 2, 2)
+    )
 }
 
 fn dispatch<O: Order>(isa: Isa, o: O, c: &Common, bt: &Batch, out: &mut [f64], div: &mut [i64]) {
@@ -200,17 +220,40 @@ unsafe fn kernel_avx2<O: Order>(o: O, c: &Common, bt: &Batch, out: &mut [f64], d
     kernel::<X2<F64x4>, O>(o, c, bt, out, div);
 }
 
+/// The sizes of the parts of a group's scratch buffer, in order.
+fn scratch_parts(o: impl Order, bt: &Batch) -> [usize; 17] {
+    let (n, np, m, p) = (o.n(), o.np(), o.m(), o.p());
+    [
+        m * n,                         // g
+        m * n,                         // gm
+        m * m,                         // inv_gb
+        m,                             // k
+        m,                             // inv_phi
+        m,                             // phi
+        np * np,                       // ap
+        np * m,                        // bp
+        p * np,                        // cp
+        (bt.observer_delay + 1) * m,   // u_obs
+        (bt.observer_delay + 1) * p,   // y_obs
+        (bt.input_delay + 1) * m,      // u_in
+        m,                             // gxd
+        m + p,                         // w, v
+        BLOCK * p,                     // y of a block
+        BLOCK * m,                     // u
+        BLOCK * m,                     // s
+    ]
+}
+
 /// The batch as groups of `V::W` lanes.
 #[inline(always)]
 fn kernel<V: Lanes, O: Order>(o: O, c: &Common, bt: &Batch, out: &mut [f64], div: &mut [i64]) {
-    let m = c.metrics.len();
+    let nm = c.metrics.len();
     let w = V::W;
-    let (n, np) = (o.n(), o.np());
-    // One scratch buffer for the coefficients and the delay lines of every group of the batch.
-    let len = 2 * n + np * np + 2 * np + 2 * (bt.observer_delay + 1) + bt.input_delay + 1;
+    // One scratch buffer for the coefficients, the delay lines and the block's signals of every group.
+    let len: usize = scratch_parts(o, bt).iter().sum();
     let mut scratch = vec![V::splat(0.0); len];
     for first in (0..LANES).step_by(w) {
-        let (o_grp, d_grp) = (&mut out[first * m..(first + w) * m], &mut div[first..first + w]);
+        let (o_grp, d_grp) = (&mut out[first * nm..(first + w) * nm], &mut div[first..first + w]);
         let tripped = group::<V, O, false>(o, c, bt, first, &mut scratch, o_grp, d_grp);
         if tripped {
             group::<V, O, true>(o, c, bt, first, &mut scratch, o_grp, d_grp);
@@ -226,17 +269,25 @@ fn load<V: Lanes>(dst: &mut [V], rows: &[Row], first: usize) {
     }
 }
 
-/// An exogenous signal's value at sample `k`.
+/// An exogenous signal's values at sample `k` into `out` (one per channel; white noise: a draw per lane and
+/// channel, channel 0 first).
 #[inline(always)]
-fn exo<V: Lanes>(sig: Exo, k: usize, level: V, gens: &mut [Gaussian], draws: &mut [f64; MAX_W]) -> V {
+fn exo<V: Lanes>(sig: Exo, k: usize, level: V, gens: &mut [Gaussian], draws: &mut [f64; MAX_W], out: &mut [V]) {
+    let ch = out.len();
     match sig {
-        Exo::Zero => V::splat(0.0),
-        Exo::Array(a) => level.mul(V::splat(a[k])),
-        Exo::White => {
-            for (d, gen) in draws.iter_mut().zip(gens.iter_mut()) {
-                *d = gen.next();
+        Exo::Zero => {}
+        Exo::Array(a) => {
+            for (j, o) in out.iter_mut().enumerate() {
+                *o = level.mul(V::splat(a[k * ch + j]));
             }
-            level.mul(V::load(&draws[..]))
+        }
+        Exo::White => {
+            for o in out.iter_mut() {
+                for (d, gen) in draws.iter_mut().zip(gens.iter_mut()) {
+                    *d = gen.next();
+                }
+                *o = level.mul(V::load(&draws[..]));
+            }
         }
     }
 }
@@ -260,7 +311,7 @@ fn group<V: Lanes, O: Order, const CHECKED: bool>(
     out: &mut [f64],
     div: &mut [i64],
 ) -> bool {
-    let (n, np) = (o.n(), o.np());
+    let (n, np, m, p) = (o.n(), o.np(), o.m(), o.p());
     let w = V::W;
     let rf = c.reference;
     let set = c.metrics;
@@ -270,23 +321,31 @@ fn group<V: Lanes, O: Order, const CHECKED: bool>(
     // The initial state beyond the bound: every lane diverged at sample 0, as `simulate` reports it.
     if c.x0.iter().chain(c.xh0).any(|v| !(v.abs() <= c.bound)) {
         div.fill(0);
-        Acc::<V>::new(rf).finish(set, rf, u32::MAX, out);
+        Acc::<V>::new(rf, m).finish(set, rf, u32::MAX, out);
         return false;
     }
     // The coefficients as lane vectors: shared ones splatted, per-lane ones loaded.
-    let (g, rest) = scratch.split_at_mut(n);
-    let (gm, rest) = rest.split_at_mut(n);
-    let (ap, rest) = rest.split_at_mut(np * np);
-    let (bp, rest) = rest.split_at_mut(np);
-    let (cp, rest) = rest.split_at_mut(np);
-    let (u_obs, rest) = rest.split_at_mut(bt.observer_delay + 1);
-    let (y_obs, u_in) = rest.split_at_mut(bt.observer_delay + 1);
-    load(g, &bt.g[..n], first);
-    load(gm, &bt.gm[..n], first);
+    let parts = scratch_parts(o, bt);
+    let mut rest = &mut scratch[..];
+    let mut take = |i: usize| {
+        let (a, b) = std::mem::take(&mut rest).split_at_mut(parts[i]);
+        rest = b;
+        a
+    };
+    let (g, gm, inv_gb, kk, inv_phi, phi) = (take(0), take(1), take(2), take(3), take(4), take(5));
+    let (ap, bp, cp) = (take(6), take(7), take(8));
+    let (u_obs, y_obs, u_in) = (take(9), take(10), take(11));
+    let (gxd, wv, buf_y, buf_u, buf_s) = (take(12), take(13), take(14), take(15), take(16));
+    load(g, &bt.g[..m * n], first);
+    load(gm, &bt.gm[..m * n], first);
+    load(inv_gb, &bt.inv_gb[..m * m], first);
+    load(kk, &bt.k[..m], first);
+    load(inv_phi, &bt.inv_phi[..m], first);
+    load(phi, &bt.phi[..m], first);
     if c.plant.is_none() {
         load(ap, &bt.ap[..np * np], first);
-        load(bp, &bt.bp[..np], first);
-        load(cp, &bt.cp[..np], first);
+        load(bp, &bt.bp[..np * m], first);
+        load(cp, &bt.cp[..p * np], first);
     }
     let coefs = Coefs {
         f: c.f,
@@ -294,9 +353,9 @@ fn group<V: Lanes, O: Order, const CHECKED: bool>(
         h: c.h,
         g,
         gm,
-        inv_gb: lanes(&bt.inv_gb, first),
-        k: lanes(&bt.k, first),
-        inv_phi: lanes(&bt.inv_phi, first),
+        inv_gb,
+        k: kk,
+        inv_phi,
         plant: match c.plant {
             Some((a, b, c)) => PlantCoefs::Shared { a, b, c },
             None => PlantCoefs::Lanes { a: ap, b: bp, c: cp },
@@ -305,9 +364,9 @@ fn group<V: Lanes, O: Order, const CHECKED: bool>(
         disturbed: !matches!(c.w, Exo::Zero),
         noisy: !matches!(c.v, Exo::Zero),
     };
-    let phi = lanes::<V>(&bt.phi, first);
+    let phi = &*phi;
     let zero = V::splat(0.0);
-    let mut rings = Rings::new(u_obs, y_obs, u_in);
+    let mut rings = Rings::new(u_obs, y_obs, u_in, m);
     let (mut x, mut xh) = (o.snp::<V>(), o.sn::<V>());
     for (xi, &v) in x.as_mut().iter_mut().zip(c.x0) {
         *xi = V::splat(v);
@@ -319,14 +378,14 @@ fn group<V: Lanes, O: Order, const CHECKED: bool>(
     let mut gen_w: [Gaussian; MAX_W] = std::array::from_fn(|l| Gaussian::new(seed(l), DISTURBANCE_STREAM));
     let mut gen_v: [Gaussian; MAX_W] = std::array::from_fn(|l| Gaussian::new(seed(l), NOISE_STREAM));
     let (w_level, v_level) = (lanes::<V>(&bt.w_level, first), lanes::<V>(&bt.v_level, first));
-    let mut gxd = g_xd(coefs.g, &c.xd[..n]);
-    let mut acc = Acc::<V>::new(rf);
+    g_xd(coefs.g, &c.xd[..n], gxd);
+    let mut acc = Acc::<V>::new(rf, m);
     let all = if w == 32 { u32::MAX } else { (1u32 << w) - 1 };
     let (mut alive, mut sum) = (all, zero);
     let limit = V::splat((1.0 - 1e-6) * (bound_ok * bound_ok).min(f64::MAX));
     let mut draws = [0.0; MAX_W];
-    // y, u, s of the last samples, handed to the metrics a block at a time.
-    let (mut buf_y, mut buf_u, mut buf_s) = ([zero; BLOCK], [zero; BLOCK], [zero; BLOCK]);
+    wv.fill(zero);
+    let (wk, vk) = wv.split_at_mut(m);
     // Blocks of samples: the inner loop carries only the state (the accumulators are not touched in it, so the
     // register allocator keeps the state, not them, in registers), then the block's metrics.
     let mut k0 = 0;
@@ -334,13 +393,17 @@ fn group<V: Lanes, O: Order, const CHECKED: bool>(
         let len = BLOCK.min(steps - k0);
         for j in 0..len {
             let k = k0 + j;
-            let wk = exo(c.w, k, w_level, &mut gen_w[..w], &mut draws);
-            let vk = exo(c.v, k, v_level, &mut gen_v[..w], &mut draws);
+            exo(c.w, k, w_level, &mut gen_w[..w], &mut draws, wk);
+            exo(c.v, k, v_level, &mut gen_v[..w], &mut draws, vk);
             let xd1 = &c.xd[(k + 1) * n..(k + 2) * n];
-            let s = step(o, &coefs, x.as_mut(), xh.as_mut(), &mut gxd, &mut rings, k, xd1, wk, vk);
-            (buf_y[j], buf_u[j], buf_s[j]) = (s.y, s.u, s.s);
+            let (yj, uj, sj) = (
+                &mut buf_y[j * p..(j + 1) * p],
+                &mut buf_u[j * m..(j + 1) * m],
+                &mut buf_s[j * m..(j + 1) * m],
+            );
+            step(o, &coefs, x.as_mut(), xh.as_mut(), gxd, &mut rings, k, xd1, wk, vk, yj, uj, sj);
             if CHECKED {
-                let ok = V::bits(ok_mask(&x.as_ref()[..np], &xh.as_ref()[..n], &s, bound_ok));
+                let ok = V::bits(ok_mask(&x.as_ref()[..np], &xh.as_ref()[..n], yj, uj, bound_ok));
                 let newly = alive & !ok;
                 if newly != 0 {
                     for l in 0..w {
@@ -353,18 +416,32 @@ fn group<V: Lanes, O: Order, const CHECKED: bool>(
             } else {
                 // Two short chains per sample and one addition carried from sample to sample.
                 let (xs, xhs) = (&x.as_ref()[..np], &xh.as_ref()[..n]);
-                let mut p = s.y.fma(s.y, s.u.mul(s.u));
+                let mut q = uj[0].mul(uj[0]);
+                for i in 1..m {
+                    q = uj[i].fma(uj[i], q);
+                }
+                for l in 0..p {
+                    q = yj[l].fma(yj[l], q);
+                }
                 for i in 0..np {
-                    p = xs[i].fma(xs[i], p);
+                    q = xs[i].fma(xs[i], q);
                 }
-                let mut q = xhs[0].mul(xhs[0]);
+                let mut r = xhs[0].mul(xhs[0]);
                 for i in 1..n {
-                    q = xhs[i].fma(xhs[i], q);
+                    r = xhs[i].fma(xhs[i], r);
                 }
-                sum = sum.add(p.add(q));
+                sum = sum.add(q.add(r));
             }
         }
-        acc.push(set, k0, &rf.r[k0..], &buf_y[..len], &buf_u[..len], &buf_s[..len], phi);
+        acc.push(
+            set,
+            k0,
+            &rf.r[k0 * p..],
+            &buf_y[..len * p],
+            &buf_u[..len * m],
+            &buf_s[..len * m],
+            phi,
+        );
         k0 += len;
         if CHECKED && alive == 0 {
             break;

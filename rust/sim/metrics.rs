@@ -22,6 +22,14 @@
 //! regulation problem there is no scale to measure them against, and asking for them is an error. A diverged
 //! simulation reports every metric as ∞.
 //!
+//! **Several inputs and outputs.** With `p` outputs and `m` inputs, `e(k)`, `y(k)`, `r(k)` have `p` entries and
+//! `u(k)`, `s(k)` `m`: the sums (`ise`, `iae`, `effort`, `chattering`) add over the channels as well as over the
+//! samples; the maxima (`max_abs_e`, `final_abs_e`, `max_abs_u`) take the largest over the channels; each output
+//! has its own step `Δ_l`, final value and 2 % band, and `settling_time` and `overshoot` (the largest fraction
+//! over the outputs) consider the outputs with a step (`Δ_l ≠ 0`; at least one is needed); `reaching_step` and
+//! `in_layer` count a sample as inside the layer when every channel is (`|s_i| ≤ φ_i` for all `i`). For
+//! `m = p = 1` these are the definitions above, with the same operations.
+//!
 //! The accumulator works on several simulations side by side, lane by lane with the same operations, so one lane
 //! of the batched kernel and [`trajectory_metrics`] of a recorded run give the same bits.
 
@@ -160,47 +168,68 @@ impl MetricSet {
     }
 }
 
-/// What the metrics need to know of the reference: `r(k) = C x_d(k)` for `k = 0, …, N`, and `Ts`.
+/// What the metrics need to know of the reference: `r(k) = C x_d(k)` for `k = 0, …, N` (`p` values each,
+/// row-major), and `Ts`.
 #[derive(Clone, Debug)]
 pub struct Reference {
-    /// `r(k)`, `N + 1` values.
+    /// `r(k)`, `N + 1` rows of `outputs` values.
     pub r: Vec<f64>,
     /// Sampling period (for `settling_time`).
     pub ts: f64,
+    /// Number of outputs `p`.
+    pub outputs: usize,
 }
 
 impl Reference {
-    /// `r(k) = C x_d(k)` from the row-major `x_d` (`N + 1` rows of `n`), summed left to right.
-    pub fn new(c: &[f64], xd: &[f64], ts: f64) -> Self {
-        let n = c.len();
-        let r = xd.chunks_exact(n).map(|row| crate::sim::step::dot(c, row)).collect();
-        Reference { r, ts }
+    /// `r(k) = C x_d(k)` from the row-major `x_d` (`N + 1` rows of `n`) and `C` (`p x n`, row-major `c`), each
+    /// entry summed left to right.
+    pub fn new(c: &[f64], outputs: usize, xd: &[f64], ts: f64) -> Self {
+        let n = c.len() / outputs;
+        let r = xd
+            .chunks_exact(n)
+            .flat_map(|row| c.chunks_exact(n).map(move |cl| crate::sim::step::dot(cl, row)))
+            .collect();
+        Reference { r, ts, outputs }
+    }
+
+    /// The single-output reference of the values `r(k)`.
+    pub fn single(r: Vec<f64>, ts: f64) -> Self {
+        Reference { r, ts, outputs: 1 }
     }
 
     /// Number of samples `N`.
     pub fn steps(&self) -> usize {
-        self.r.len() - 1
+        self.r.len() / self.outputs - 1
     }
 
-    fn final_value(&self) -> f64 {
-        self.r[self.r.len() - 1]
+    fn final_value(&self, l: usize) -> f64 {
+        self.r[self.r.len() - self.outputs + l]
     }
 
-    fn step_size(&self) -> f64 {
-        self.final_value() - self.r[0]
+    fn step_size(&self, l: usize) -> f64 {
+        self.final_value(l) - self.r[l]
+    }
+
+    fn any_step(&self) -> bool {
+        (0..self.outputs).any(|l| self.step_size(l) != 0.0)
     }
 
     /// Checks that the metrics can be computed for this reference.
     ///
     /// # Errors
-    /// [`Error::Parameter`] for `settling_time` or `overshoot` of a reference without a step, or a non-positive
-    /// `Ts` with `settling_time`.
+    /// [`Error::Parameter`] for `settling_time` or `overshoot` of a reference without a step (in any output), or
+    /// a non-positive `Ts` with `settling_time`.
     pub fn check(&self, set: &MetricSet) -> Result<()> {
         for m in [Metric::SettlingTime, Metric::Overshoot] {
-            if set.has(m) && !(self.step_size() != 0.0) {
+            if set.has(m) && !self.any_step() {
+                let what = if self.outputs == 1 {
+                    "C xd(N) equals C xd(0)".to_string()
+                } else {
+                    format!("C xd(N) equals C xd(0) in each of the {} outputs", self.outputs)
+                };
                 return Err(Error::parameter(
                     "metrics",
-                    format!("{} needs a reference with a step: C xd(N) equals C xd(0)", m.name()),
+                    format!("{} needs a reference with a step: {what}", m.name()),
                 ));
             }
         }
@@ -217,118 +246,155 @@ impl Reference {
 /// Running metrics of [`Lanes::W`] simulations side by side (one with `f64`), with the same operations on
 /// every lane type, so one lane of a sweep's vector and [`trajectory_metrics`] of a recorded run give the same
 /// bits. Sums of squares are fused (`fma(e, e, Σ)`); maxima use [`Lanes::max`].
-#[derive(Clone, Copy)]
+#[derive(Clone)]
 pub(crate) struct Acc<V> {
     ise: V,
     iae: V,
     max_e: V,
     final_e: V,
     last_out: V,
-    over: V,
+    /// Per output.
+    over: Vec<V>,
     max_u: V,
     effort: V,
     chatter: V,
-    u_prev: V,
+    /// Per input.
+    u_prev: Vec<V>,
     reach: V,
     in_layer: V,
-    rf: f64,
-    sigma: f64,
-    step_band: f64,
+    /// Per output: `r_f`, `σ`, the band, and whether it has a step.
+    rf: Vec<f64>,
+    sigma: Vec<f64>,
+    step_band: Vec<f64>,
+    stepping: Vec<bool>,
+    p: usize,
+    m: usize,
     steps: usize,
 }
 
 impl<V: Lanes> Acc<V> {
     #[inline(always)]
-    pub(crate) fn new(rf: &Reference) -> Self {
+    pub(crate) fn new(rf: &Reference, m: usize) -> Self {
         let z = V::splat(0.0);
-        let delta = rf.step_size();
+        let p = rf.outputs;
+        let delta: Vec<f64> = (0..p).map(|l| rf.step_size(l)).collect();
         Acc {
             ise: z,
             iae: z,
             max_e: z,
             final_e: z,
             last_out: V::splat(-1.0),
-            over: z,
+            over: vec![z; p],
             max_u: z,
             effort: z,
             chatter: z,
-            u_prev: z,
+            u_prev: vec![z; m],
             reach: V::splat(f64::INFINITY),
             in_layer: z,
-            rf: rf.final_value(),
-            sigma: if delta < 0.0 { -1.0 } else { 1.0 },
-            step_band: 0.02 * delta.abs(),
+            rf: (0..p).map(|l| rf.final_value(l)).collect(),
+            sigma: delta.iter().map(|d| if *d < 0.0 { -1.0 } else { 1.0 }).collect(),
+            step_band: delta.iter().map(|d| 0.02 * d.abs()).collect(),
+            // One output: as before, whatever its step (the reference check refuses a missing one).
+            stepping: delta.iter().map(|d| p == 1 || *d != 0.0).collect(),
+            p,
+            m,
             steps: rf.steps(),
         }
     }
 
-    /// Adds the samples `k0, k0 + 1, …` (as many as `y` holds; `r[j] = r(k0 + j)`) of every lane, one metric at
-    /// a time: the step loop only stores `y`, `u`, `s`, and the branches on the metric set are taken once per
-    /// block, not once per sample.
+    /// Adds the samples `k0, k0 + 1, …` (as many as `u` holds rows; `r[j p + l] = r_l(k0 + j)`) of every lane,
+    /// one metric at a time: the step loop only stores `y`, `u`, `s` (`p`, `m`, `m` values a sample), and the
+    /// branches on the metric set are taken once per block, not once per sample. `phi` holds `φ_i` per input.
     #[inline(always)]
     #[allow(clippy::too_many_arguments)]
-    pub(crate) fn push(&mut self, set: &MetricSet, k0: usize, r: &[f64], y: &[V], u: &[V], s: &[V], phi: V) {
-        let len = y.len();
-        let (r, u, s) = (&r[..len], &u[..len], &s[..len]);
-        let e = |j: usize| y[j].sub(V::splat(r[j]));
+    pub(crate) fn push(&mut self, set: &MetricSet, k0: usize, r: &[f64], y: &[V], u: &[V], s: &[V], phi: &[V]) {
+        let (p, m) = (self.p, self.m);
+        let len = u.len() / m;
+        let (r, y, u, s) = (&r[..len * p], &y[..len * p], &u[..len * m], &s[..len * m]);
+        let e = |i: usize| y[i].sub(V::splat(r[i]));
         if set.has(Metric::Ise) {
-            for j in 0..len {
-                let ej = e(j);
-                self.ise = ej.fma(ej, self.ise);
+            for i in 0..len * p {
+                let ei = e(i);
+                self.ise = ei.fma(ei, self.ise);
             }
         }
         if set.has(Metric::Iae) {
-            for j in 0..len {
-                self.iae = self.iae.add(e(j).abs());
+            for i in 0..len * p {
+                self.iae = self.iae.add(e(i).abs());
             }
         }
         if set.has(Metric::MaxAbsE) {
-            for j in 0..len {
-                self.max_e = e(j).abs().max(self.max_e);
+            for i in 0..len * p {
+                self.max_e = e(i).abs().max(self.max_e);
             }
         }
         if set.has(Metric::FinalAbsE) && k0 + len == self.steps {
-            self.final_e = e(len - 1).abs();
+            let last = (len - 1) * p;
+            self.final_e = e(last).abs();
+            for l in 1..p {
+                self.final_e = e(last + l).abs().max(self.final_e);
+            }
         }
         if set.has(Metric::SettlingTime) {
             for j in 0..len {
-                let out = y[j].sub(V::splat(self.rf)).abs().gt(V::splat(self.step_band));
-                self.last_out = V::select(out, V::splat((k0 + j) as f64), self.last_out);
+                for l in 0..p {
+                    if !self.stepping[l] {
+                        continue;
+                    }
+                    let out = y[j * p + l]
+                        .sub(V::splat(self.rf[l]))
+                        .abs()
+                        .gt(V::splat(self.step_band[l]));
+                    self.last_out = V::select(out, V::splat((k0 + j) as f64), self.last_out);
+                }
             }
         }
         if set.has(Metric::Overshoot) {
-            for j in 0..len {
-                self.over = V::splat(self.sigma).mul(y[j].sub(V::splat(self.rf))).max(self.over);
+            for l in 0..p {
+                let (sigma, rfl) = (V::splat(self.sigma[l]), V::splat(self.rf[l]));
+                let mut over = self.over[l];
+                for j in 0..len {
+                    over = sigma.mul(y[j * p + l].sub(rfl)).max(over);
+                }
+                self.over[l] = over;
             }
         }
         if set.has(Metric::MaxAbsU) {
-            for j in 0..len {
-                self.max_u = u[j].abs().max(self.max_u);
+            for i in 0..len * m {
+                self.max_u = u[i].abs().max(self.max_u);
             }
         }
         if set.has(Metric::Effort) {
-            for j in 0..len {
-                self.effort = u[j].fma(u[j], self.effort);
+            for i in 0..len * m {
+                self.effort = u[i].fma(u[i], self.effort);
             }
         }
         if set.has(Metric::Chattering) {
             for j in 0..len {
-                if k0 + j >= 1 {
-                    self.chatter = self.chatter.add(u[j].sub(self.u_prev).abs());
+                for c in 0..m {
+                    let ui = u[j * m + c];
+                    if k0 + j >= 1 {
+                        self.chatter = self.chatter.add(ui.sub(self.u_prev[c]).abs());
+                    }
+                    self.u_prev[c] = ui;
                 }
-                self.u_prev = u[j];
             }
         }
-        if set.has(Metric::ReachingStep) {
+        if set.has(Metric::ReachingStep) || set.has(Metric::InLayer) {
+            let reaching = set.has(Metric::ReachingStep);
+            let layer = set.has(Metric::InLayer);
             for j in 0..len {
-                let first = V::and(s[j].abs().le(phi), self.reach.gt(V::splat(f64::MAX)));
-                self.reach = V::select(first, V::splat((k0 + j) as f64), self.reach);
-            }
-        }
-        if set.has(Metric::InLayer) {
-            for j in 0..len {
-                let inside = s[j].abs().le(phi);
-                self.in_layer = self.in_layer.add(V::select(inside, V::splat(1.0), V::splat(0.0)));
+                let mut inside = s[j * m].abs().le(phi[0]);
+                for c in 1..m {
+                    inside = V::and(inside, s[j * m + c].abs().le(phi[c]));
+                }
+                if reaching {
+                    let first = V::and(inside, self.reach.gt(V::splat(f64::MAX)));
+                    self.reach = V::select(first, V::splat((k0 + j) as f64), self.reach);
+                }
+                if layer {
+                    self.in_layer = self.in_layer.add(V::select(inside, V::splat(1.0), V::splat(0.0)));
+                }
             }
         }
     }
@@ -348,18 +414,18 @@ impl<V: Lanes> Acc<V> {
             lanes(self.max_e),
             lanes(self.final_e),
             lanes(self.last_out),
-            lanes(self.over),
             lanes(self.max_u),
             lanes(self.effort),
             lanes(self.chatter),
             lanes(self.reach),
             lanes(self.in_layer),
         ];
-        let [ise, iae, max_e, final_e, last_out, over, max_u, effort, chatter, reach, in_layer] = fields;
+        let over: Vec<_> = self.over.iter().map(|v| lanes(*v)).collect();
+        let [ise, iae, max_e, final_e, last_out, max_u, effort, chatter, reach, in_layer] = fields;
         let steps = rf.steps();
-        let m = set.len();
+        let nm = set.len();
         for l in 0..w {
-            let lane_out = &mut out[l * m..(l + 1) * m];
+            let lane_out = &mut out[l * nm..(l + 1) * nm];
             for (o, metric) in lane_out.iter_mut().zip(set.list()) {
                 *o = if diverged >> l & 1 == 1 {
                     f64::INFINITY
@@ -376,7 +442,16 @@ impl<V: Lanes> Acc<V> {
                                 (last_out[l] + 1.0) * rf.ts
                             }
                         }
-                        Metric::Overshoot => over[l] / rf.step_size().abs(),
+                        Metric::Overshoot if self.p == 1 => over[0][l] / rf.step_size(0).abs(),
+                        Metric::Overshoot => {
+                            let mut worst = f64::NEG_INFINITY;
+                            for (c, ov) in over.iter().enumerate() {
+                                if self.stepping[c] {
+                                    worst = worst.max(ov[l] / rf.step_size(c).abs());
+                                }
+                            }
+                            worst
+                        }
                         Metric::MaxAbsU => max_u[l],
                         Metric::Effort => effort[l],
                         Metric::Chattering => chatter[l],
@@ -389,8 +464,9 @@ impl<V: Lanes> Acc<V> {
     }
 }
 
-/// The metrics of a recorded run (`y`, `u`, `s` of its `len` samples) against `rf`, in the set's order: the
-/// same numbers, bit for bit, as a sweep computes for the same simulation.
+/// The metrics of a recorded run (`y`, `u`, `s` of its `len` samples: `len x p`, `len x m`, `len x m`
+/// row-major, `m = phi.len()`) against `rf`, in the set's order: the same numbers, bit for bit, as a sweep
+/// computes for the same simulation.
 ///
 /// # Errors
 /// [`Error::Shape`] if the signals differ in length or are longer than the reference; those of
@@ -401,24 +477,31 @@ pub fn trajectory_metrics(
     y: &[f64],
     u: &[f64],
     s: &[f64],
-    phi: f64,
+    phi: &[f64],
     diverged: bool,
 ) -> Result<Vec<f64>> {
     rf.check(set)?;
     let steps = rf.steps();
-    if y.len() != u.len() || s.len() != u.len() {
+    let (m, p) = (phi.len().max(1), rf.outputs);
+    if y.len() / p != u.len() / m || s.len() != u.len() || y.len() % p != 0 || u.len() % m != 0 {
         return Err(Error::shape(
             "trajectory",
-            format!("y, u and s differ in length ({}, {}, {})", y.len(), u.len(), s.len()),
+            format!(
+                "y, u and s differ in length ({}, {}, {} values for {p} outputs and {m} inputs)",
+                y.len(),
+                u.len(),
+                s.len()
+            ),
         ));
     }
-    if (!diverged && u.len() != steps) || u.len() > steps {
+    let len = u.len() / m;
+    if (!diverged && len != steps) || len > steps {
         return Err(Error::shape(
             "trajectory",
-            format!("has {} samples; the reference has {steps}", u.len()),
+            format!("has {len} samples; the reference has {steps}"),
         ));
     }
-    let mut acc = Acc::<f64>::new(rf);
+    let mut acc = Acc::<f64>::new(rf, m);
     acc.push(set, 0, &rf.r, y, u, s, phi);
     let mut out = vec![0.0; set.len()];
     acc.finish(set, rf, diverged as u32, &mut out);
@@ -436,17 +519,14 @@ mod tests {
     #[test]
     fn definitions_on_a_hand_made_run() {
         // r = 0, 0.5, 1, 1 (N = 3); y = 0, 0.8, 1.1; u = 1, -1, 0.5; s = 3, 0.5, -0.2; phi = 1.
-        let rf = Reference {
-            r: vec![0.0, 0.5, 1.0, 1.0],
-            ts: 0.1,
-        };
+        let rf = Reference::single(vec![0.0, 0.5, 1.0, 1.0], 0.1);
         let m = trajectory_metrics(
             &all(),
             &rf,
             &[0.0, 0.8, 1.1],
             &[1.0, -1.0, 0.5],
             &[3.0, 0.5, -0.2],
-            1.0,
+            &[1.0],
             false,
         )
         .unwrap();
@@ -472,19 +552,16 @@ mod tests {
             );
         }
         // Settled from sample 2 on when y(2) is inside the band.
-        let m = trajectory_metrics(&all(), &rf, &[0.0, 0.8, 1.01], &[0.0; 3], &[0.0; 3], 1.0, false).unwrap();
+        let m = trajectory_metrics(&all(), &rf, &[0.0, 0.8, 1.01], &[0.0; 3], &[0.0; 3], &[1.0], false).unwrap();
         assert!((m[4] - 0.2).abs() < 1e-15, "{}", m[4]);
     }
 
     #[test]
     fn settling_and_overshoot_need_a_step() {
-        let rf = Reference {
-            r: vec![0.0; 5],
-            ts: 1.0,
-        };
+        let rf = Reference::single(vec![0.0; 5], 1.0);
         for m in [Metric::SettlingTime, Metric::Overshoot] {
             let set = MetricSet::new(&[m]).unwrap();
-            let e = trajectory_metrics(&set, &rf, &[0.0; 4], &[0.0; 4], &[0.0; 4], 1.0, false).unwrap_err();
+            let e = trajectory_metrics(&set, &rf, &[0.0; 4], &[0.0; 4], &[0.0; 4], &[1.0], false).unwrap_err();
             assert!(
                 e.to_string()
                     .starts_with(&format!("metrics: {} needs a reference with a step", m.name())),
@@ -495,11 +572,8 @@ mod tests {
 
     #[test]
     fn diverged_runs_report_infinity_and_names_are_checked() {
-        let rf = Reference {
-            r: vec![0.0, 1.0, 1.0],
-            ts: 1.0,
-        };
-        let m = trajectory_metrics(&all(), &rf, &[0.0], &[1.0], &[0.0], 1.0, true).unwrap();
+        let rf = Reference::single(vec![0.0, 1.0, 1.0], 1.0);
+        let m = trajectory_metrics(&all(), &rf, &[0.0], &[1.0], &[0.0], &[1.0], true).unwrap();
         assert!(m.iter().all(|v| *v == f64::INFINITY));
         assert!(Metric::from_name("ise").is_ok());
         let e = Metric::from_name("ISE").unwrap_err().to_string();

@@ -3,7 +3,7 @@
 //! A scenario holds the design (model, observer gain, surface, sliding law), the true plant, the loop options
 //! (delays, actuator limit, divergence bound), the desired states, the initial states, the exogenous signals and
 //! their seed. [`Scenario::prepare`] validates all of it once — every check lives in [`crate::validate`] — and
-//! returns a [`Prepared`] run whose fixed quantities (`A - H C`, `G (I - A)`, `1/(G B)`, row-major plant) are
+//! returns a [`Prepared`] run whose fixed quantities (`A - H C`, `G (I - A)`, `(G B)⁻¹`, row-major plant) are
 //! computed. Sweeps ([`crate::Plan::new`]) validate the same scenario with the grid's axes standing in for the
 //! values they vary.
 //!
@@ -30,11 +30,12 @@ pub enum Exogenous {
 }
 
 impl Exogenous {
-    /// Checks the samples (one finite value per sample) or the level (non-negative, finite), naming `arg`.
-    pub fn check(&self, arg: &str, steps: usize) -> Result<()> {
+    /// Checks the samples (`channels` finite values per sample, row-major) or the level (non-negative,
+    /// finite), naming `arg`.
+    pub fn check(&self, arg: &str, steps: usize, channels: usize) -> Result<()> {
         match self {
             Exogenous::None => Ok(()),
-            Exogenous::Samples(a) => validate::samples(arg, a, steps),
+            Exogenous::Samples(a) => validate::channel_samples(arg, a, steps, channels),
             Exogenous::White(std) => validate::level(arg, *std).map(|_| ()),
         }
     }
@@ -57,9 +58,9 @@ pub struct Scenario {
     pub x0: Option<Vec<f64>>,
     /// Initial estimate (zeros if `None`).
     pub xh0: Option<Vec<f64>>,
-    /// Input disturbance `w`.
+    /// Input disturbance `w` (`m` values a sample, row-major).
     pub disturbance: Exogenous,
-    /// Measurement noise `v`.
+    /// Measurement noise `v` (`p` values a sample, row-major).
     pub noise: Exogenous,
     /// Seed of the generated noise.
     pub seed: u64,
@@ -113,11 +114,11 @@ impl Scenario {
     /// Everything [`Loop::new`] refuses (shapes, finiteness, `φ`, `K`, `G B`, delays, limits), a missing or bad
     /// `xd`, initial states of the wrong order, bad signal samples or levels — each naming its argument.
     pub fn prepare(&self) -> Result<Prepared<'_>> {
-        let lp = Loop::new(&self.design, &self.plant, self.options)?;
+        let lp = Loop::new(&self.design, &self.plant, self.options.clone())?;
         let (xd, steps) = self.desired_states()?;
         let (x0, xh0) = self.initial_states(lp.plant_order())?;
-        self.disturbance.check("disturbance", steps)?;
-        self.noise.check("noise", steps)?;
+        self.disturbance.check("disturbance", steps, lp.inputs())?;
+        self.noise.check("noise", steps, lp.outputs())?;
         Ok(Prepared {
             scenario: self,
             lp,

@@ -1,21 +1,21 @@
 //! One sample of the OBDSMC loop, (3.2)–(3.6), with delay lines, a true plant and disturbances — written once,
 //! for one simulation ([`Loop::step`], [`crate::simulate`]) and for many side by side (the sweep kernel,
-//! [`crate::sim::kernel`]), so that the two cannot disagree.
+//! [`crate::sim::kernel`]), so that the two cannot disagree. The plant has `m ≥ 1` inputs and `p ≥ 1` outputs.
 //!
 //! At sample `k`, in this order:
 //!
-//! 1. measurement `y(k) = C_p x(k) + v(k)`;
+//! 1. measurement `y(k) = C_p x(k) + v(k)` (`p` values);
 //! 2. observer (3.2), for `k ≥ 1`: `x̂(k) = (A - H C) x̂(k-1) + B u_o + H y_o` with, for an observer-input delay of
 //!    `d` samples, `u_o = u(k-1-d)`, `y_o = y(k-1-d)` (zero before `k = 0`); `x̂(0) = x̂₀`;
-//! 3. sliding variable `s(k) = G (x_d(k) - x̂(k))` and the law (3.3)
-//!    `u(k) = (G B)⁻¹ [G((I - A) x̂(k) + Δx_d(k)) + K sat(s(k)/φ)]`, `Δx_d(k) = x_d(k+1) - x_d(k)`, `sat` of (3.6);
-//!    with an actuator limit, `u(k)` is clipped to `[-u_max, u_max]` (the clipped value is what the plant and the
-//!    observer receive);
+//! 3. sliding variables `s(k) = G (x_d(k) - x̂(k))` (`m` values) and the law (3.3)
+//!    `u(k) = (G B)⁻¹ [G((I - A) x̂(k) + Δx_d(k)) + K sat(s(k)/φ)]`, `Δx_d(k) = x_d(k+1) - x_d(k)`, with `sat` of
+//!    (3.6) channel by channel (`K sat(s/φ)` is the vector of `K_i sat(s_i/φ_i)`); with actuator limits, `u_i(k)` is
+//!    clipped to `[-u_max,i, u_max,i]` (the clipped value is what the plant and the observer receive);
 //! 4. true plant `x(k+1) = A_p x(k) + B_p (u_a(k) + w(k))`, `u_a(k) = u(k - d_in)` for a plant-input delay of
 //!    `d_in` samples (zero before `k = 0`).
 //!
 //! The design model `(A, B, C)` of the observer and the law may differ from the plant `(A_p, B_p, C_p)`, in
-//! order too. Nothing is allocated per step: the state holds its buffers and the delay lines are rings.
+//! order too (not in `m` or `p`). The delay lines are rings of `m`- and `p`-vectors.
 //!
 //! # The arithmetic, fixed
 //!
@@ -23,17 +23,22 @@
 //! IEEE operations in the same order, so a sweep point and its `simulate` run agree bit for bit. With
 //! `fma(a, b, c) = a·b + c` rounded once and `dot(a, x) = fma(a_{n-1}, x_{n-1}, … fma(a_1, x_1, a_0 x_0))`:
 //!
-//! * `y = dot(C_p, x)`, then `y + v` when the scenario has measurement noise;
-//! * observer row `i`: `fma(F_{i,n-1}, x̂_{n-1}, … fma(F_{i,0}, x̂_0, fma(h_i, y_o, b_i u_o)))` with `F = A - H C`
-//!   (the delayed inputs first: they are known before `x̂(k-1)` is);
-//! * `s = G x_d(k) - dot(G, x̂)` with `G x_d(k)` carried from the previous sample;
-//! * `u = fma(K, sat(s · (1/φ)), dot(G(I - A), x̂) + (G x_d(k+1) - G x_d(k))) · (1/(G B))`, with
-//!   `sat(z) = min(max(z, -1), 1)` (x86 `maxpd`/`minpd` rules) and, with a limit, `min(max(u, -u_max), u_max)`;
-//! * plant row `i`: `fma(b_{p,i}, u_a + w, dot(A_{p,i}, x))` (`u_a` alone without a disturbance).
+//! * `y_l = dot(C_{p,l}, x)`, then `y_l + v_l` when the scenario has measurement noise;
+//! * observer row `i`: starting from `b_{i,0} u_{o,0}`, `fma(b_{i,j}, u_{o,j}, ·)` for `j = 1 … m-1`, then
+//!   `fma(h_{i,l}, y_{o,l}, ·)` for `l = 0 … p-1`, then `fma(F_{i,j}, x̂_j, ·)` for `j = 0 … n-1`, with
+//!   `F = A - H C` (the delayed inputs first: they are known before `x̂(k-1)` is); for `m = p = 1` this is
+//!   `fma(F_{i,n-1}, x̂_{n-1}, … fma(F_{i,0}, x̂_0, fma(h_i, y_o, b_i u_o)))`;
+//! * `s_i = G_i x_d(k) - dot(G_i, x̂)` with `G x_d(k)` carried from the previous sample;
+//! * `v_i = fma(K_i, sat(s_i · (1/φ_i)), dot((G(I - A))_i, x̂) + (G_i x_d(k+1) - G_i x_d(k)))`, with
+//!   `sat(z) = min(max(z, -1), 1)` (x86 `maxpd`/`minpd` rules); then `u_i = dot(((G B)⁻¹)_i, v)` (for one input
+//!   `(1/(G B)) · v`) and, with a limit, `min(max(u_i, -u_max,i), u_max,i)`;
+//! * plant row `i`: `dot(A_{p,i}, x)`, then `fma(b_{p,i,j}, u_{a,j} + w_j, ·)` for `j = 0 … m-1` (`u_a` alone
+//!   without a disturbance).
 //!
-//! The reciprocals `1/φ` and `1/(G B)` are computed once per design; multiplying by them instead of dividing
-//! keeps the divider off the loop's critical path. This order differs from the obdsmc 0.1 step (no FMA, two
-//! divisions) by a few units in the last place per sample; the tests bound the difference on their cases.
+//! `(G B)⁻¹` (an `m x m` matrix, `1/(G B)` for one input) and the reciprocals `1/φ_i` are computed once per
+//! design; multiplying by them instead of solving or dividing keeps the divider off the loop's critical path.
+//! This order differs from the obdsmc 0.1 step (no FMA, two divisions) by a few units in the last place per
+//! sample; the tests bound the difference on their cases.
 
 // Row loops index a coefficient array and the state by the same index (`for j in 0..n`), written out so that
 // every product keeps its place in the fixed order of the module docs.
@@ -64,15 +69,23 @@ pub(crate) fn dot(a: &[f64], b: &[f64]) -> f64 {
     acc
 }
 
-/// `A - H C`, row-major.
-pub(crate) fn observer_matrix(a: &DMatrix<f64>, h: &DVector<f64>, c: &DVector<f64>) -> Vec<f64> {
+/// `A - H C`, row-major: entry `(i, j)` is `a_ij - Σ_l h_il c_lj` (summed left to right from `l = 0`).
+pub(crate) fn observer_matrix(a: &DMatrix<f64>, h: &DMatrix<f64>, c: &DMatrix<f64>) -> Vec<f64> {
     let n = a.nrows();
+    let p = c.nrows();
     (0..n * n)
-        .map(|ij| a[(ij / n, ij % n)] - h[ij / n] * c[ij % n])
+        .map(|ij| {
+            let (i, j) = (ij / n, ij % n);
+            let mut hc = h[(i, 0)] * c[(0, j)];
+            for l in 1..p {
+                hc += h[(i, l)] * c[(l, j)];
+            }
+            a[(i, j)] - hc
+        })
         .collect()
 }
 
-/// The row `G (I - A)` into `out`: entry `j` is `g_j - Σ_i g_i a_ij` (summed left to right).
+/// The row `g (I - A)` into `out`: entry `j` is `g_j - Σ_i g_i a_ij` (summed left to right).
 pub(crate) fn law_row_into(a: &DMatrix<f64>, g: &[f64], out: &mut [f64]) {
     for (j, o) in out.iter_mut().enumerate() {
         let mut acc = g[0] * a[(0, j)];
@@ -80,6 +93,14 @@ pub(crate) fn law_row_into(a: &DMatrix<f64>, g: &[f64], out: &mut [f64]) {
             acc += gi * a[(i, j)];
         }
         *o = g[j] - acc;
+    }
+}
+
+/// `G (I - A)` of a surface `G` (`m x n`, row-major `g`) into `out` (row-major), row by row.
+pub(crate) fn law_rows_into(a: &DMatrix<f64>, g: &[f64], out: &mut [f64]) {
+    let n = a.nrows();
+    for (gi, oi) in g.chunks_exact(n).zip(out.chunks_exact_mut(n)) {
+        law_row_into(a, gi, oi);
     }
 }
 
@@ -92,26 +113,33 @@ pub(crate) fn row_major(a: &DMatrix<f64>) -> Vec<f64> {
 // ---------------------------------------------------------------------------------------------------------------
 // The one step
 
-/// A model and plant order, known at compile time ([`Fixed`]) or not ([`Dynamic`]): with [`Fixed`] every loop
-/// over a row is unrolled and the temporaries are local arrays (registers).
+/// A model and plant order and the numbers of inputs and outputs, known at compile time ([`Fixed`]) or not
+/// ([`Dynamic`]): with [`Fixed`] every loop over a row is unrolled and the temporaries are local arrays
+/// (registers).
 pub(crate) trait Order: Copy {
     /// `n` values.
     type Sn<V: Lanes>: AsRef<[V]> + AsMut<[V]>;
     /// `n_p` values.
     type Snp<V: Lanes>: AsRef<[V]> + AsMut<[V]>;
+    /// `m` values.
+    type Sm<V: Lanes>: AsRef<[V]> + AsMut<[V]>;
     fn n(self) -> usize;
     fn np(self) -> usize;
+    fn m(self) -> usize;
+    fn p(self) -> usize;
     fn sn<V: Lanes>(self) -> Self::Sn<V>;
     fn snp<V: Lanes>(self) -> Self::Snp<V>;
+    fn sm<V: Lanes>(self) -> Self::Sm<V>;
 }
 
-/// Orders `N` (model) and `NP` (plant) fixed at compile time.
+/// Orders `N` (model) and `NP` (plant), `M` inputs and `P` outputs fixed at compile time.
 #[derive(Clone, Copy)]
-pub(crate) struct Fixed<const N: usize, const NP: usize>;
+pub(crate) struct Fixed<const N: usize, const NP: usize, const M: usize = 1, const P: usize = 1>;
 
-impl<const N: usize, const NP: usize> Order for Fixed<N, NP> {
+impl<const N: usize, const NP: usize, const M: usize, const P: usize> Order for Fixed<N, NP, M, P> {
     type Sn<V: Lanes> = [V; N];
     type Snp<V: Lanes> = [V; NP];
+    type Sm<V: Lanes> = [V; M];
     #[inline(always)]
     fn n(self) -> usize {
         N
@@ -121,6 +149,14 @@ impl<const N: usize, const NP: usize> Order for Fixed<N, NP> {
         NP
     }
     #[inline(always)]
+    fn m(self) -> usize {
+        M
+    }
+    #[inline(always)]
+    fn p(self) -> usize {
+        P
+    }
+    #[inline(always)]
     fn sn<V: Lanes>(self) -> [V; N] {
         [V::splat(0.0); N]
     }
@@ -128,18 +164,25 @@ impl<const N: usize, const NP: usize> Order for Fixed<N, NP> {
     fn snp<V: Lanes>(self) -> [V; NP] {
         [V::splat(0.0); NP]
     }
+    #[inline(always)]
+    fn sm<V: Lanes>(self) -> [V; M] {
+        [V::splat(0.0); M]
+    }
 }
 
-/// Orders known at run time.
+/// Orders and channel counts known at run time.
 #[derive(Clone, Copy)]
 pub(crate) struct Dynamic {
     pub n: usize,
     pub np: usize,
+    pub m: usize,
+    pub p: usize,
 }
 
 impl Order for Dynamic {
     type Sn<V: Lanes> = Vec<V>;
     type Snp<V: Lanes> = Vec<V>;
+    type Sm<V: Lanes> = Vec<V>;
     #[inline(always)]
     fn n(self) -> usize {
         self.n
@@ -149,12 +192,24 @@ impl Order for Dynamic {
         self.np
     }
     #[inline(always)]
+    fn m(self) -> usize {
+        self.m
+    }
+    #[inline(always)]
+    fn p(self) -> usize {
+        self.p
+    }
+    #[inline(always)]
     fn sn<V: Lanes>(self) -> Vec<V> {
         vec![V::splat(0.0); self.n]
     }
     #[inline(always)]
     fn snp<V: Lanes>(self) -> Vec<V> {
         vec![V::splat(0.0); self.np]
+    }
+    #[inline(always)]
+    fn sm<V: Lanes>(self) -> Vec<V> {
+        vec![V::splat(0.0); self.m]
     }
 }
 
@@ -163,26 +218,31 @@ impl Order for Dynamic {
 pub(crate) struct Coefs<'a, V> {
     /// `A - H C` (`n x n`), shared by the lanes (a scalar broadcast at its use can serve several vectors).
     pub f: &'a [f64],
+    /// `B` (`n x m`).
     pub b: &'a [f64],
+    /// `H` (`n x p`).
     pub h: &'a [f64],
+    /// `G` (`m x n`).
     pub g: &'a [V],
-    /// `G (I - A)`.
+    /// `G (I - A)` (`m x n`).
     pub gm: &'a [V],
-    /// `1 / (G B)`.
-    pub inv_gb: V,
-    pub k: V,
-    /// `1 / φ`.
-    pub inv_phi: V,
+    /// `(G B)⁻¹` (`m x m`; `1 / (G B)` for one input).
+    pub inv_gb: &'a [V],
+    /// `K_i` (`m`).
+    pub k: &'a [V],
+    /// `1 / φ_i` (`m`).
+    pub inv_phi: &'a [V],
     /// The true plant.
     pub plant: PlantCoefs<'a, V>,
-    pub u_max: Option<f64>,
+    /// `u_max,i` (`m`), if limited.
+    pub u_max: Option<&'a [f64]>,
     /// Whether `w` and `v` are added (a scenario without them skips the additions).
     pub disturbed: bool,
     pub noisy: bool,
 }
 
-/// The true plant `(A_p, B_p, C_p)` (row-major): the same for every lane (broadcast at its use, one load for
-/// several vectors) or one per lane.
+/// The true plant `(A_p, B_p, C_p)` (row-major; `B_p` is `n_p x m`, `C_p` is `p x n_p`): the same for every lane
+/// (broadcast at its use, one load for several vectors) or one per lane.
 #[derive(Clone, Copy)]
 pub(crate) enum PlantCoefs<'a, V> {
     Shared { a: &'a [f64], b: &'a [f64], c: &'a [f64] },
@@ -216,63 +276,68 @@ impl<V: Lanes> Entries<V> for PerLane<'_, V> {
     }
 }
 
-/// `dot(C_p, x)`.
+/// `y_l = dot(C_{p,l}, x)` for the `y.len()` outputs.
 #[inline(always)]
-fn output<V: Lanes, E: Entries<V>>(c: E, x: &[V]) -> V {
-    let mut acc = c.at(0).mul(x[0]);
-    for j in 1..x.len() {
-        acc = c.at(j).fma(x[j], acc);
+fn output<V: Lanes, E: Entries<V>>(c: E, x: &[V], y: &mut [V]) {
+    let np = x.len();
+    for (l, yl) in y.iter_mut().enumerate() {
+        let mut acc = c.at(l * np).mul(x[0]);
+        for j in 1..np {
+            acc = c.at(l * np + j).fma(x[j], acc);
+        }
+        *yl = acc;
     }
-    acc
 }
 
-/// `x ← A_p x + B_p drive`, row `i` as `fma(b_i, drive, dot(A_{p,i}, x))`.
+/// `x ← A_p x + B_p drive`, row `i` as `dot(A_{p,i}, x)` then `fma(b_{i,j}, drive_j, ·)`.
 #[inline(always)]
-fn advance<V: Lanes, O: Order, E: Entries<V>>(o: O, a: E, b: E, x: &mut [V], drive: V) {
+fn advance<V: Lanes, O: Order, E: Entries<V>>(o: O, a: E, b: E, x: &mut [V], drive: &[V]) {
     let np = x.len();
+    let m = o.m();
     let mut t = o.snp::<V>();
     for (i, ti) in t.as_mut().iter_mut().enumerate() {
         let mut acc = a.at(i * np).mul(x[0]);
         for j in 1..np {
             acc = a.at(i * np + j).fma(x[j], acc);
         }
-        *ti = b.at(i).fma(drive, acc);
+        for j in 0..m {
+            acc = b.at(i * m + j).fma(drive[j], acc);
+        }
+        *ti = acc;
     }
     x.copy_from_slice(t.as_ref());
 }
 
-/// The delay lines of a group of lanes: `u_obs`, `y_obs` hold the last `d + 1` values `u(k-1) … u(k-1-d)`
-/// (`head` is the oldest), `u_in` the last `d_in + 1` controls.
+/// The delay lines of a group of lanes: `u_obs`, `y_obs` hold the last `d + 1` vectors `u(k-1) … u(k-1-d)`
+/// (`m` and `p` values a slot; `obs_head` is the oldest slot), `u_in` the last `d_in + 1` controls.
 pub(crate) struct Rings<'a, V> {
     pub u_obs: &'a mut [V],
     pub y_obs: &'a mut [V],
     pub u_in: &'a mut [V],
     pub obs_head: usize,
     pub in_head: usize,
+    /// Slots of the observer lines (`d + 1`) and of the plant-input line (`d_in + 1`).
+    pub obs_slots: usize,
+    pub in_slots: usize,
 }
 
 impl<'a, V: Lanes> Rings<'a, V> {
-    /// Zeroed lines (the loop's inputs before `k = 0`).
-    pub(crate) fn new(u_obs: &'a mut [V], y_obs: &'a mut [V], u_in: &'a mut [V]) -> Self {
+    /// Zeroed lines (the loop's inputs before `k = 0`) of `m` inputs.
+    pub(crate) fn new(u_obs: &'a mut [V], y_obs: &'a mut [V], u_in: &'a mut [V], m: usize) -> Self {
         for r in [&mut *u_obs, &mut *y_obs, &mut *u_in] {
             r.fill(V::splat(0.0));
         }
+        let (obs_slots, in_slots) = (u_obs.len() / m, u_in.len() / m);
         Rings {
             u_obs,
             y_obs,
             u_in,
             obs_head: 0,
             in_head: 0,
+            obs_slots,
+            in_slots,
         }
     }
-}
-
-/// What one step produced, per lane.
-#[derive(Clone, Copy)]
-pub(crate) struct Out<V> {
-    pub y: V,
-    pub u: V,
-    pub s: V,
 }
 
 /// `dot(a, x)` of the module docs, one lane vector per entry.
@@ -295,15 +360,19 @@ fn dot_shared<V: Lanes>(a: &[V], x: &[f64]) -> V {
     acc
 }
 
-/// `G x_d` of a desired state, as the step carries it from sample to sample.
+/// `G x_d` of a desired state (`m` values into `out`), as the step carries it from sample to sample.
 #[inline(always)]
-pub(crate) fn g_xd<V: Lanes>(g: &[V], xd: &[f64]) -> V {
-    dot_shared(g, xd)
+pub(crate) fn g_xd<V: Lanes>(g: &[V], xd: &[f64], out: &mut [V]) {
+    let n = xd.len();
+    for (i, o) in out.iter_mut().enumerate() {
+        *o = dot_shared(&g[i * n..(i + 1) * n], xd);
+    }
 }
 
 /// Sample `k` of the loop (module docs) on every lane: `x` is `x(k)` on entry and `x(k+1)` on return, `xh`
-/// `x̂(k-1)` on entry and `x̂(k)` on return, `gxd` holds `G x_d(k)` on entry and `G x_d(k+1)` on return; `xd1` is
-/// `x_d(k+1)`, `w` and `v` the disturbance and the measurement noise at `k`.
+/// `x̂(k-1)` on entry and `x̂(k)` on return, `gxd` holds `G x_d(k)` on entry and `G x_d(k+1)` on return (`m`
+/// values); `xd1` is `x_d(k+1)`, `w` (`m`) and `v` (`p`) the disturbance and the measurement noise at `k`. The
+/// step writes `y(k)` (`p`), `u(k)` (`m`) and `s(k)` (`m`).
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
 pub(crate) fn step<V: Lanes, O: Order>(
@@ -311,30 +380,44 @@ pub(crate) fn step<V: Lanes, O: Order>(
     c: &Coefs<'_, V>,
     x: &mut [V],
     xh: &mut [V],
-    gxd: &mut V,
+    gxd: &mut [V],
     rings: &mut Rings<'_, V>,
     k: usize,
     xd1: &[f64],
-    w: V,
-    v: V,
-) -> Out<V> {
-    let (n, np) = (o.n(), o.np());
+    w: &[V],
+    v: &[V],
+    y: &mut [V],
+    u: &mut [V],
+    s: &mut [V],
+) {
+    let (n, np, m, p) = (o.n(), o.np(), o.m(), o.p());
     let (x, xh) = (&mut x[..np], &mut xh[..n]);
-    let (f, b, h, g, gm) = (&c.f[..n * n], &c.b[..n], &c.h[..n], &c.g[..n], &c.gm[..n]);
+    let (y, u, s, gxd) = (&mut y[..p], &mut u[..m], &mut s[..m], &mut gxd[..m]);
+    let (f, b, h, g, gm) = (&c.f[..n * n], &c.b[..n * m], &c.h[..n * p], &c.g[..m * n], &c.gm[..m * n]);
+    let (inv_gb, kk, inv_phi) = (&c.inv_gb[..m * m], &c.k[..m], &c.inv_phi[..m]);
     // 1. measurement
-    let mut y = match c.plant {
-        PlantCoefs::Shared { c: cp, .. } => output(Shared(&cp[..np]), x),
-        PlantCoefs::Lanes { c: cp, .. } => output(PerLane(&cp[..np]), x),
-    };
+    match c.plant {
+        PlantCoefs::Shared { c: cp, .. } => output(Shared(&cp[..p * np]), x, y),
+        PlantCoefs::Lanes { c: cp, .. } => output(PerLane(&cp[..p * np]), x, y),
+    }
     if c.noisy {
-        y = y.add(v);
+        for l in 0..p {
+            y[l] = y[l].add(v[l]);
+        }
     }
     // 2. observer (3.2) for k ≥ 1, from the oldest entries of the observer delay line
     if k >= 1 {
-        let (u_o, y_o) = (rings.u_obs[rings.obs_head], rings.y_obs[rings.obs_head]);
+        let (hu, hy) = (rings.obs_head * m, rings.obs_head * p);
+        let (u_o, y_o) = (&rings.u_obs[hu..hu + m], &rings.y_obs[hy..hy + p]);
         let mut t = o.sn::<V>();
         for (i, ti) in t.as_mut().iter_mut().enumerate() {
-            let mut acc = V::splat(h[i]).fma(y_o, V::splat(b[i]).mul(u_o));
+            let mut acc = V::splat(b[i * m]).mul(u_o[0]);
+            for j in 1..m {
+                acc = V::splat(b[i * m + j]).fma(u_o[j], acc);
+            }
+            for l in 0..p {
+                acc = V::splat(h[i * p + l]).fma(y_o[l], acc);
+            }
             for j in 0..n {
                 acc = V::splat(f[i * n + j]).fma(xh[j], acc);
             }
@@ -342,47 +425,83 @@ pub(crate) fn step<V: Lanes, O: Order>(
         }
         xh.copy_from_slice(t.as_ref());
     }
-    // 3. sliding variable and law (3.3)
-    let gxd1 = dot_shared(g, xd1);
-    let s = gxd.sub(dot_lanes(g, xh));
-    let z = s.mul(c.inv_phi).max(V::splat(-1.0)).min(V::splat(1.0));
-    let mut u = c.k.fma(z, dot_lanes(gm, xh).add(gxd1.sub(*gxd))).mul(c.inv_gb);
-    if let Some(m) = c.u_max {
-        u = u.max(V::splat(-m)).min(V::splat(m));
+    // 3. sliding variables and law (3.3), channel by channel, then (G B)⁻¹
+    let mut pre = o.sm::<V>();
+    for i in 0..m {
+        let (gi, gmi) = (&g[i * n..(i + 1) * n], &gm[i * n..(i + 1) * n]);
+        let gxd1 = dot_shared(gi, xd1);
+        let si = gxd[i].sub(dot_lanes(gi, xh));
+        let z = si.mul(inv_phi[i]).max(V::splat(-1.0)).min(V::splat(1.0));
+        pre.as_mut()[i] = kk[i].fma(z, dot_lanes(gmi, xh).add(gxd1.sub(gxd[i])));
+        s[i] = si;
+        gxd[i] = gxd1;
     }
-    *gxd = gxd1;
+    let pre = pre.as_ref();
+    for i in 0..m {
+        let mut ui = inv_gb[i * m].mul(pre[0]);
+        for j in 1..m {
+            ui = inv_gb[i * m + j].fma(pre[j], ui);
+        }
+        if let Some(lim) = c.u_max {
+            ui = ui.max(V::splat(-lim[i])).min(V::splat(lim[i]));
+        }
+        u[i] = ui;
+    }
     // delay lines: replace the oldest observer entries by u(k), y(k)
-    rings.u_obs[rings.obs_head] = u;
-    rings.y_obs[rings.obs_head] = y;
+    let (hu, hy) = (rings.obs_head * m, rings.obs_head * p);
+    rings.u_obs[hu..hu + m].copy_from_slice(u);
+    rings.y_obs[hy..hy + p].copy_from_slice(y);
     rings.obs_head += 1;
-    if rings.obs_head == rings.u_obs.len() {
+    if rings.obs_head == rings.obs_slots {
         rings.obs_head = 0;
     }
-    rings.u_in[rings.in_head] = u;
+    let hi = rings.in_head * m;
+    rings.u_in[hi..hi + m].copy_from_slice(u);
     rings.in_head += 1;
-    if rings.in_head == rings.u_in.len() {
+    if rings.in_head == rings.in_slots {
         rings.in_head = 0;
     }
-    // the entry just past the newest is the oldest: u(k - d_in)
-    let mut drive = rings.u_in[rings.in_head];
+    // the slot just past the newest is the oldest: u(k - d_in)
+    let hi = rings.in_head * m;
+    let mut drive = o.sm::<V>();
+    drive.as_mut().copy_from_slice(&rings.u_in[hi..hi + m]);
     if c.disturbed {
-        drive = drive.add(w);
+        for (dj, wj) in drive.as_mut().iter_mut().zip(w) {
+            *dj = dj.add(*wj);
+        }
     }
     // 4. plant
     match c.plant {
-        PlantCoefs::Shared { a, b, .. } => advance(o, Shared(&a[..np * np]), Shared(&b[..np]), x, drive),
-        PlantCoefs::Lanes { a, b, .. } => advance(o, PerLane(&a[..np * np]), PerLane(&b[..np]), x, drive),
+        PlantCoefs::Shared { a, b, .. } => advance(
+            o,
+            Shared(&a[..np * np]),
+            Shared(&b[..np * m]),
+            x,
+            drive.as_ref(),
+        ),
+        PlantCoefs::Lanes { a, b, .. } => advance(
+            o,
+            PerLane(&a[..np * np]),
+            PerLane(&b[..np * m]),
+            x,
+            drive.as_ref(),
+        ),
     }
-    Out { y, u, s }
 }
 
 /// The divergence test of one step on every lane, exactly: `y` and `u` finite and every entry of `x(k+1)` and
 /// `x̂(k)` finite and within `bound` (`bound_ok = min(bound, f64::MAX)`, so ∞ is refused even with an infinite
 /// bound).
 #[inline(always)]
-pub(crate) fn ok_mask<V: Lanes>(x: &[V], xh: &[V], out: &Out<V>, bound_ok: f64) -> V::Mask {
+pub(crate) fn ok_mask<V: Lanes>(x: &[V], xh: &[V], y: &[V], u: &[V], bound_ok: f64) -> V::Mask {
     let (bound, max) = (V::splat(bound_ok), V::splat(f64::MAX));
-    let mut ok = V::and(out.y.abs().le(max), out.u.abs().le(max));
+    let mut ok = V::and(y[0].abs().le(max), u[0].abs().le(max));
+    for v in &y[1..] {
+        ok = V::and(ok, v.abs().le(max));
+    }
+    for v in &u[1..] {
+        ok = V::and(ok, v.abs().le(max));
+    }
     for v in x {
         ok = V::and(ok, v.abs().le(bound));
     }
@@ -400,14 +519,17 @@ pub(crate) fn ok_mask<V: Lanes>(x: &[V], xh: &[V], out: &Out<V>, bound_ok: f64) 
 pub struct Loop {
     n: usize,
     plant_order: usize,
+    m: usize,
+    p: usize,
     f: Vec<f64>,
     b: Vec<f64>,
     h: Vec<f64>,
     g: Vec<f64>,
     gm: Vec<f64>,
-    gb: f64,
-    k: f64,
-    phi: f64,
+    inv_gb: Vec<f64>,
+    k: Vec<f64>,
+    inv_phi: Vec<f64>,
+    phi: Vec<f64>,
     ap: Vec<f64>,
     bp: Vec<f64>,
     cp: Vec<f64>,
@@ -424,7 +546,7 @@ pub struct State {
     /// Observer state `x̂(k-1)` before the step, `x̂(k)` after the observer update.
     pub xh: DVector<f64>,
     // `G x_d(k)`, carried from step to step (NaN before the first).
-    gxd: f64,
+    gxd: Vec<f64>,
     u_obs: Vec<f64>,
     y_obs: Vec<f64>,
     u_in: Vec<f64>,
@@ -433,47 +555,52 @@ pub struct State {
 }
 
 /// What one step produced.
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Debug, PartialEq)]
 pub struct Sample {
-    /// Measurement `y(k)`.
-    pub y: f64,
-    /// Control `u(k)` (after the actuator limit).
-    pub u: f64,
-    /// Sliding variable `s(k)`.
-    pub s: f64,
+    /// Measurement `y(k)` (`p` values).
+    pub y: Vec<f64>,
+    /// Control `u(k)` (after the actuator limit; `m` values).
+    pub u: Vec<f64>,
+    /// Sliding variables `s(k)` (`m` values).
+    pub s: Vec<f64>,
     /// `false` once the state has left the divergence bound or become non-finite (`x(k+1)` or `x̂(k)`), or the
     /// measurement or the control is not finite.
     pub ok: bool,
 }
 
 impl Loop {
-    /// Validates the design, plant and options and precomputes `A - HC`, `G (I - A)` and `G B`.
+    /// Validates the design, plant and options and precomputes `A - HC`, `G (I - A)`, `(G B)⁻¹` and `1/φ_i`.
     ///
     /// # Errors
-    /// Shapes and finiteness naming the matrix; [`crate::Error::Parameter`] for `φ ≤ 0`, `K < 0`, `u_max ≤ 0`,
-    /// a non-positive divergence bound or a delay over [`MAX_DELAY`]; [`crate::Error::Surface`] for `G B = 0`.
+    /// Shapes and finiteness naming the matrix (a plant with other `m` or `p` than the design named);
+    /// [`crate::Error::Parameter`] for `φ_i ≤ 0`, `K_i < 0`, `u_max,i ≤ 0`, a non-positive divergence bound or a
+    /// delay over [`MAX_DELAY`]; [`crate::Error::Surface`] for a singular or ill-conditioned `G B`.
     pub fn new(d: &Design, p: &Plant, opts: Options) -> Result<Self> {
         let n = d.validate()?;
-        let plant_order = p.validate()?;
-        opts.validate()?;
-        let (g, b) = (d.g.as_slice(), d.b.as_slice());
-        let gb = validate::surface_gb(g, b)?;
-        let mut gm = vec![0.0; n];
-        law_row_into(&d.a, g, &mut gm);
+        let plant_order = p.validate_for(d)?;
+        let (m, np_out) = (d.inputs(), d.outputs());
+        opts.validate_for(m)?;
+        let (_, inv_gb) = validate::surface_gb_matrix(&d.g, &d.b)?;
+        let g = row_major(&d.g);
+        let mut gm = vec![0.0; m * n];
+        law_rows_into(&d.a, &g, &mut gm);
         Ok(Loop {
             n,
             plant_order,
+            m,
+            p: np_out,
             f: observer_matrix(&d.a, &d.h, &d.c),
-            b: b.to_vec(),
-            h: d.h.as_slice().to_vec(),
-            g: g.to_vec(),
+            b: row_major(&d.b),
+            h: row_major(&d.h),
+            g,
             gm,
-            gb,
-            k: d.k,
-            phi: d.phi,
+            inv_gb,
+            k: d.k.clone(),
+            inv_phi: d.phi.iter().map(|phi| 1.0 / phi).collect(),
+            phi: d.phi.clone(),
             ap: row_major(&p.a),
-            bp: p.b.as_slice().to_vec(),
-            cp: p.c.as_slice().to_vec(),
+            bp: row_major(&p.b),
+            cp: row_major(&p.c),
             opts,
         })
     }
@@ -488,6 +615,21 @@ impl Loop {
         self.plant_order
     }
 
+    /// Number of inputs `m`.
+    pub fn inputs(&self) -> usize {
+        self.m
+    }
+
+    /// Number of outputs `p`.
+    pub fn outputs(&self) -> usize {
+        self.p
+    }
+
+    /// The boundary layers `φ_i`.
+    pub fn phi(&self) -> &[f64] {
+        &self.phi
+    }
+
     /// The options.
     pub fn options(&self) -> &Options {
         &self.opts
@@ -500,15 +642,15 @@ impl Loop {
             h: &self.h,
             g: &self.g,
             gm: &self.gm,
-            inv_gb: 1.0 / self.gb,
-            k: self.k,
-            inv_phi: 1.0 / self.phi,
+            inv_gb: &self.inv_gb,
+            k: &self.k,
+            inv_phi: &self.inv_phi,
             plant: PlantCoefs::Shared {
                 a: &self.ap,
                 b: &self.bp,
                 c: &self.cp,
             },
-            u_max: self.opts.u_max,
+            u_max: self.opts.u_max.as_deref(),
             disturbed,
             noisy,
         }
@@ -530,38 +672,45 @@ impl Loop {
             k: 0,
             x: DVector::from_column_slice(x0),
             xh: DVector::from_column_slice(xh0),
-            gxd: f64::NAN,
-            u_obs: vec![0.0; self.opts.observer_delay + 1],
-            y_obs: vec![0.0; self.opts.observer_delay + 1],
-            u_in: vec![0.0; self.opts.input_delay + 1],
+            gxd: vec![f64::NAN; self.m],
+            u_obs: vec![0.0; (self.opts.observer_delay + 1) * self.m],
+            y_obs: vec![0.0; (self.opts.observer_delay + 1) * self.p],
+            u_in: vec![0.0; (self.opts.input_delay + 1) * self.m],
             obs_head: 0,
             in_head: 0,
         }
     }
 
-    /// One sample `k = st.k`, advancing `st` to `k + 1`. `xd_k` and `xd_k1` are `x_d(k)` and `x_d(k+1)`; `w` and
-    /// `v` the disturbance and measurement noise at `k` (always added; [`crate::simulate`] skips the additions
-    /// of a scenario without them, as sweeps do).
+    /// One sample `k = st.k`, advancing `st` to `k + 1`. `xd_k` and `xd_k1` are `x_d(k)` and `x_d(k+1)`; `w`
+    /// (`m` values) and `v` (`p` values) the disturbance and measurement noise at `k` (always added;
+    /// [`crate::simulate`] skips the additions of a scenario without them, as sweeps do).
     #[inline]
-    pub fn step(&self, st: &mut State, xd_k: &[f64], xd_k1: &[f64], w: f64, v: f64) -> Sample {
-        self.step_with(st, xd_k, xd_k1, w, v, true, true)
+    pub fn step(&self, st: &mut State, xd_k: &[f64], xd_k1: &[f64], w: &[f64], v: &[f64]) -> Sample {
+        let (mut y, mut u, mut s) = (vec![0.0; self.p], vec![0.0; self.m], vec![0.0; self.m]);
+        let ok = self.step_into(st, xd_k, xd_k1, w, v, true, true, &mut y, &mut u, &mut s);
+        Sample { y, u, s, ok }
     }
 
+    /// [`Loop::step`] writing `y(k)`, `u(k)`, `s(k)` into the given slices; returns whether the step stayed
+    /// within the divergence bound.
     #[allow(clippy::too_many_arguments)]
     #[inline]
-    pub(crate) fn step_with(
+    pub(crate) fn step_into(
         &self,
         st: &mut State,
         xd_k: &[f64],
         xd_k1: &[f64],
-        w: f64,
-        v: f64,
+        w: &[f64],
+        v: &[f64],
         disturbed: bool,
         noisy: bool,
-    ) -> Sample {
+        y: &mut [f64],
+        u: &mut [f64],
+        s: &mut [f64],
+    ) -> bool {
         let c = self.coefs(disturbed, noisy);
         if st.k == 0 {
-            st.gxd = g_xd(c.g, xd_k);
+            g_xd(c.g, xd_k, &mut st.gxd);
         }
         let mut rings = Rings {
             u_obs: &mut st.u_obs,
@@ -569,12 +718,16 @@ impl Loop {
             u_in: &mut st.u_in,
             obs_head: st.obs_head,
             in_head: st.in_head,
+            obs_slots: self.opts.observer_delay + 1,
+            in_slots: self.opts.input_delay + 1,
         };
         let o = Dynamic {
             n: self.n,
             np: self.plant_order,
+            m: self.m,
+            p: self.p,
         };
-        let out = step(
+        step(
             o,
             &c,
             st.x.as_mut_slice(),
@@ -585,18 +738,15 @@ impl Loop {
             xd_k1,
             w,
             v,
+            y,
+            u,
+            s,
         );
         let (oh, ih) = (rings.obs_head, rings.in_head);
         st.obs_head = oh;
         st.in_head = ih;
         st.k += 1;
         let bound_ok = self.opts.divergence_bound.min(f64::MAX);
-        let ok = ok_mask(st.x.as_slice(), st.xh.as_slice(), &out, bound_ok);
-        Sample {
-            y: out.y,
-            u: out.u,
-            s: out.s,
-            ok,
-        }
+        ok_mask(st.x.as_slice(), st.xh.as_slice(), y, u, bound_ok)
     }
 }

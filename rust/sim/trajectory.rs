@@ -4,19 +4,25 @@ use crate::error::Result;
 use crate::sim::noise::{Gaussian, DISTURBANCE_STREAM, NOISE_STREAM};
 use crate::sim::scenario::{Exogenous, Prepared, Scenario};
 
-/// Draws an [`Exogenous`] signal sample by sample (its own stream of the scenario's seed).
+/// Draws an [`Exogenous`] signal sample by sample (its own stream of the scenario's seed), `ch` channels a
+/// sample (white noise: channel 0 first, one draw per channel).
 struct Draw<'a> {
     signal: &'a Exogenous,
     gen: Gaussian,
+    ch: usize,
 }
 
 impl Draw<'_> {
     #[inline]
-    fn value(&mut self, k: usize) -> f64 {
+    fn values(&mut self, k: usize, out: &mut [f64]) {
         match self.signal {
-            Exogenous::None => 0.0,
-            Exogenous::Samples(a) => a[k],
-            Exogenous::White(std) => *std * self.gen.next(),
+            Exogenous::None => {}
+            Exogenous::Samples(a) => out.copy_from_slice(&a[k * self.ch..(k + 1) * self.ch]),
+            Exogenous::White(std) => {
+                for o in out.iter_mut() {
+                    *o = *std * self.gen.next();
+                }
+            }
         }
     }
 }
@@ -26,15 +32,19 @@ impl Draw<'_> {
 pub struct Trajectory {
     /// Samples recorded: `N`, or `diverged_at` when the run diverged.
     pub len: usize,
+    /// Number of inputs `m` (the width of `u` and `s`).
+    pub inputs: usize,
+    /// Number of outputs `p` (the width of `y`).
+    pub outputs: usize,
     /// Plant states `x(k)` (`len x n_p`).
     pub x: Vec<f64>,
     /// Observer states `x̂(k)` (`len x n`).
     pub xh: Vec<f64>,
-    /// Controls `u(k)`.
+    /// Controls `u(k)` (`len x m`).
     pub u: Vec<f64>,
-    /// Sliding variable `s(k)`.
+    /// Sliding variables `s(k)` (`len x m`).
     pub s: Vec<f64>,
-    /// Measurements `y(k)`.
+    /// Measurements `y(k)` (`len x p`).
     pub y: Vec<f64>,
     /// The first sample whose step took the plant or observer state beyond the divergence bound (or to a
     /// non-finite value); the recorded samples are those before it.
@@ -72,46 +82,67 @@ impl Prepared<'_> {
     fn simulate_any(&self) -> Trajectory {
         let (lp, sc, xd) = (&self.lp, self.scenario, self.xd);
         let (n, np, steps) = (lp.n(), lp.plant_order(), self.steps);
+        let (m, p) = (lp.inputs(), lp.outputs());
         let mut w = Draw {
             signal: &sc.disturbance,
             gen: Gaussian::new(sc.seed, DISTURBANCE_STREAM),
+            ch: m,
         };
         let mut v = Draw {
             signal: &sc.noise,
             gen: Gaussian::new(sc.seed, NOISE_STREAM),
+            ch: p,
         };
         let (disturbed, noisy) = (sc.disturbance != Exogenous::None, sc.noise != Exogenous::None);
         let mut st = lp.fresh_state(&self.x0, &self.xh0);
         let mut tr = Trajectory {
             len: 0,
+            inputs: m,
+            outputs: p,
             x: Vec::with_capacity(steps * np),
             xh: Vec::with_capacity(steps * n),
-            u: Vec::with_capacity(steps),
-            s: Vec::with_capacity(steps),
-            y: Vec::with_capacity(steps),
+            u: vec![0.0; steps * m],
+            s: vec![0.0; steps * m],
+            y: vec![0.0; steps * p],
             diverged_at: None,
         };
         let bound = lp.options().divergence_bound;
         if st.x.iter().chain(st.xh.iter()).any(|v| !(v.abs() <= bound)) {
             tr.diverged_at = Some(0);
+            tr.u.clear();
+            tr.s.clear();
+            tr.y.clear();
             return tr;
         }
+        let (mut wk, mut vk) = (vec![0.0; m], vec![0.0; p]);
         for k in 0..steps {
             tr.x.extend(st.x.iter().cloned()); // x(k), before the step moves it to x(k+1)
-            let (wk, vk) = (w.value(k), v.value(k));
+            w.values(k, &mut wk);
+            v.values(k, &mut vk);
             let (xd_k, xd_k1) = (&xd[k * n..(k + 1) * n], &xd[(k + 1) * n..(k + 2) * n]);
-            let smp = lp.step_with(&mut st, xd_k, xd_k1, wk, vk, disturbed, noisy);
-            if !smp.ok {
+            let ok = lp.step_into(
+                &mut st,
+                xd_k,
+                xd_k1,
+                &wk,
+                &vk,
+                disturbed,
+                noisy,
+                &mut tr.y[k * p..(k + 1) * p],
+                &mut tr.u[k * m..(k + 1) * m],
+                &mut tr.s[k * m..(k + 1) * m],
+            );
+            if !ok {
                 tr.x.truncate(k * np);
                 tr.diverged_at = Some(k);
                 break;
             }
             tr.xh.extend(st.xh.iter().cloned());
-            tr.u.push(smp.u);
-            tr.s.push(smp.s);
-            tr.y.push(smp.y);
             tr.len += 1;
         }
+        tr.u.truncate(tr.len * m);
+        tr.s.truncate(tr.len * m);
+        tr.y.truncate(tr.len * p);
         tr
     }
 }
@@ -124,7 +155,8 @@ mod tests {
 
     use crate::testutil::rnd;
 
-    /// The loop written from the equations with full histories instead of rings.
+    /// The loop written from the equations with full histories instead of rings (m inputs, p outputs, a solve
+    /// with G B per step): the controls, row-major.
     #[allow(clippy::too_many_arguments)]
     fn direct(
         d: &Design,
@@ -137,79 +169,88 @@ mod tests {
         xh0: &[f64],
     ) -> Vec<f64> {
         let n = d.a.nrows();
+        let (m, q) = (d.b.ncols(), d.c.nrows());
         let steps = xd.len() / n - 1;
-        let f = &d.a - &d.h * d.c.transpose();
+        let f = &d.a - &d.h * &d.c;
         let mut x = DVector::from_column_slice(x0);
         let mut xh = DVector::from_column_slice(xh0);
-        let (mut us, mut ys) = (vec![], vec![]);
-        let gb = d.g.dot(&d.b);
+        let (mut us, mut ys): (Vec<DVector<f64>>, Vec<DVector<f64>>) = (vec![], vec![]);
+        let gb = (&d.g * &d.b).lu();
         for k in 0..steps {
-            let y = p.c.dot(&x) + v[k];
+            let y = &p.c * &x + DVector::from_column_slice(&v[k * q..(k + 1) * q]);
             if k >= 1 {
                 let j = k as isize - 1 - o.observer_delay as isize;
                 let (uo, yo) = if j >= 0 {
-                    (us[j as usize], ys[j as usize])
+                    (us[j as usize].clone(), ys[j as usize].clone())
                 } else {
-                    (0.0, 0.0)
+                    (DVector::zeros(m), DVector::zeros(q))
                 };
                 xh = &f * &xh + &d.b * uo + &d.h * yo;
             }
             let xdk = DVector::from_column_slice(&xd[k * n..(k + 1) * n]);
             let xdk1 = DVector::from_column_slice(&xd[(k + 1) * n..(k + 2) * n]);
-            let s = d.g.dot(&(&xdk - &xh));
+            let s = &d.g * (&xdk - &xh);
             let inner = (DMatrix::identity(n, n) - &d.a) * &xh + (&xdk1 - &xdk);
-            let mut u = (d.g.dot(&inner) + d.k * sat(s / d.phi)) / gb;
-            if let Some(m) = o.u_max {
-                u = u.clamp(-m, m);
+            let rhs = &d.g * inner + DVector::from_fn(m, |i, _| d.k[i] * sat(s[i] / d.phi[i]));
+            let mut u = gb.solve(&rhs).unwrap();
+            if let Some(lim) = &o.u_max {
+                for i in 0..m {
+                    u[i] = u[i].clamp(-lim[i], lim[i]);
+                }
             }
             us.push(u);
             ys.push(y);
             let j = k as isize - o.input_delay as isize;
-            let ua = if j >= 0 { us[j as usize] } else { 0.0 };
-            x = &p.a * &x + &p.b * (ua + w[k]);
+            let ua = if j >= 0 { us[j as usize].clone() } else { DVector::zeros(m) };
+            x = &p.a * &x + &p.b * (ua + DVector::from_column_slice(&w[k * m..(k + 1) * m]));
         }
-        us
+        us.iter().flat_map(|u| u.iter().cloned().collect::<Vec<_>>()).collect()
     }
 
     #[test]
     fn rings_match_the_equations_with_histories() {
         let mut seed = 5u64;
-        for &(n, np, od, id, umax) in &[
-            (2, 2, 0, 0, None),
-            (3, 3, 1, 0, None),
-            (3, 5, 2, 3, None),
-            (4, 4, 0, 2, Some(0.3)),
-            (1, 3, 3, 1, None),
+        for &(n, np, m, q, od, id, umax) in &[
+            (2, 2, 1, 1, 0, 0, None),
+            (3, 3, 1, 1, 1, 0, None),
+            (3, 5, 1, 1, 2, 3, None),
+            (4, 4, 1, 1, 0, 2, Some(0.3)),
+            (1, 3, 1, 1, 3, 1, None),
+            (4, 4, 2, 2, 1, 1, None),
+            (3, 4, 2, 3, 2, 0, Some(0.4)),
+            (5, 5, 3, 2, 0, 2, None),
         ] {
             let a = DMatrix::from_fn(n, n, |_, _| 0.5 * rnd(&mut seed) / n as f64);
+            let b = DMatrix::from_fn(n, m, |_, _| rnd(&mut seed));
+            let g = DMatrix::from_fn(m, n, |_, _| rnd(&mut seed)) + b.transpose() * 2.0;
             let d = Design {
                 a: a.clone(),
-                b: DVector::from_fn(n, |_, _| rnd(&mut seed)),
-                c: DVector::from_fn(n, |_, _| rnd(&mut seed)),
-                h: DVector::from_fn(n, |_, _| 0.3 * rnd(&mut seed)),
-                g: DVector::from_fn(n, |_, _| 1.0 + rnd(&mut seed).abs()),
-                k: 0.25,
-                phi: 0.5,
+                b,
+                c: DMatrix::from_fn(q, n, |_, _| rnd(&mut seed)),
+                h: DMatrix::from_fn(n, q, |_, _| 0.3 * rnd(&mut seed)),
+                g,
+                k: (0..m).map(|i| 0.25 + 0.1 * i as f64).collect(),
+                phi: (0..m).map(|i| 0.5 + 0.2 * i as f64).collect(),
             };
             let p = Plant {
                 a: DMatrix::from_fn(np, np, |_, _| 0.4 * rnd(&mut seed)),
-                b: DVector::from_fn(np, |_, _| rnd(&mut seed)),
-                c: DVector::from_fn(np, |_, _| rnd(&mut seed)),
+                b: DMatrix::from_fn(np, m, |_, _| rnd(&mut seed)),
+                c: DMatrix::from_fn(q, np, |_, _| rnd(&mut seed)),
             };
             let o = Options {
                 observer_delay: od,
                 input_delay: id,
-                u_max: umax,
+                u_max: umax.map(|u| vec![u; m]),
                 divergence_bound: 1e300,
             };
             let steps = 60;
             let xd: Vec<f64> = (0..(steps + 1) * n).map(|_| rnd(&mut seed)).collect();
-            let w: Vec<f64> = (0..steps).map(|_| 0.1 * rnd(&mut seed)).collect();
-            let v: Vec<f64> = (0..steps).map(|_| 0.1 * rnd(&mut seed)).collect();
+            let w: Vec<f64> = (0..steps * m).map(|_| 0.1 * rnd(&mut seed)).collect();
+            let v: Vec<f64> = (0..steps * q).map(|_| 0.1 * rnd(&mut seed)).collect();
             let x0: Vec<f64> = (0..np).map(|_| rnd(&mut seed)).collect();
             let xh0: Vec<f64> = (0..n).map(|_| rnd(&mut seed)).collect();
             let sc = Scenario {
-                options: o,
+                options: o.clone(),
                 xd: Some(xd.clone()),
                 x0: Some(x0.clone()),
                 xh0: Some(xh0.clone()),
@@ -220,30 +261,28 @@ mod tests {
             };
             let tr = simulate(&sc).unwrap();
             assert_eq!(tr.diverged_at, None, "n={n} np={np}");
+            assert_eq!((tr.u.len(), tr.y.len(), tr.s.len()), (steps * m, steps * q, steps * m));
             let want = direct(&d, &p, &o, &xd, &w, &v, &x0, &xh0);
-            let err = tr.u.iter().zip(&want).fold(0.0f64, |m, (a, b)| m.max((a - b).abs()));
-            let scale = want.iter().fold(1.0f64, |m, b| m.max(b.abs()));
-            assert!(err <= 1e-12 * scale, "n={n} np={np} d={od} din={id}: {err:e}");
+            let err = tr.u.iter().zip(&want).fold(0.0f64, |e, (a, b)| e.max((a - b).abs()));
+            let scale = want.iter().fold(1.0f64, |e, b| e.max(b.abs()));
+            assert!(err <= 1e-12 * scale, "n={n} np={np} m={m} p={q} d={od} din={id}: {err:e}");
         }
     }
 
     #[test]
     fn divergence_is_flagged_with_the_step() {
         // An unstable plant with no feedback worth the name: the state runs away.
-        let d = Design {
-            a: DMatrix::from_element(1, 1, 1.0),
-            b: DVector::from_element(1, 1.0),
-            c: DVector::from_element(1, 1.0),
-            h: DVector::from_element(1, 0.0),
-            g: DVector::from_element(1, 1.0),
-            k: 0.0,
-            phi: 1.0,
-        };
-        let p = Plant {
-            a: DMatrix::from_element(1, 1, 3.0),
-            b: DVector::from_element(1, 1.0),
-            c: DVector::from_element(1, 1.0),
-        };
+        let one = DVector::from_element(1, 1.0);
+        let d = Design::siso(
+            DMatrix::from_element(1, 1, 1.0),
+            &one,
+            &one,
+            &DVector::from_element(1, 0.0),
+            &one,
+            0.0,
+            1.0,
+        );
+        let p = Plant::siso(DMatrix::from_element(1, 1, 3.0), &one, &one);
         let sc = Scenario {
             plant: p,
             options: Options {
@@ -263,15 +302,16 @@ mod tests {
 
     #[test]
     fn bad_signals_are_named() {
-        let d = Design {
-            a: DMatrix::from_element(1, 1, 0.5),
-            b: DVector::from_element(1, 1.0),
-            c: DVector::from_element(1, 1.0),
-            h: DVector::from_element(1, 0.1),
-            g: DVector::from_element(1, 1.0),
-            k: 0.1,
-            phi: 1.0,
-        };
+        let one = DVector::from_element(1, 1.0);
+        let d = Design::siso(
+            DMatrix::from_element(1, 1, 0.5),
+            &one,
+            &one,
+            &DVector::from_element(1, 0.1),
+            &one,
+            0.1,
+            1.0,
+        );
         let p = Plant {
             a: d.a.clone(),
             b: d.b.clone(),
@@ -306,7 +346,10 @@ mod tests {
         assert!(e.to_string().starts_with("xd:"), "{e}");
         let e = simulate(&Scenario { xd: None, ..base }).unwrap_err();
         assert!(e.to_string().starts_with("xd:"), "{e}");
-        let bad = Design { phi: 0.0, ..d.clone() };
+        let bad = Design {
+            phi: vec![0.0],
+            ..d.clone()
+        };
         assert!(crate::Loop::new(&bad, &p, Options::default())
             .unwrap_err()
             .to_string()

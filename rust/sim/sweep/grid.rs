@@ -8,12 +8,17 @@ use crate::validate;
 /// The values of one axis.
 #[derive(Clone, Debug)]
 pub enum Values {
-    /// Surfaces `G`: `rows` holds them one after the other, `n` values each (row-major `M x n`).
-    G { n: usize, rows: Vec<f64> },
-    /// Sliding gains `K ≥ 0`.
+    /// Surfaces `G`: `rows` holds them one after the other, `m x n` values each (row-major `M x m x n`; for one
+    /// input `M x n`).
+    G { m: usize, n: usize, rows: Vec<f64> },
+    /// Sliding gains `K ≥ 0`, one value per point (every input's `K_i`).
     K(Vec<f64>),
-    /// Boundary layers `φ > 0`.
+    /// Sliding gains per input: `m` values per point (row-major `M x m`).
+    KPerInput { m: usize, rows: Vec<f64> },
+    /// Boundary layers `φ > 0`, one value per point (every input's `φ_i`).
     Phi(Vec<f64>),
+    /// Boundary layers per input: `m` values per point (row-major `M x m`).
+    PhiPerInput { m: usize, rows: Vec<f64> },
     /// Observer-input delays in samples.
     ObserverDelay(Vec<usize>),
     /// Plant-input delays in samples.
@@ -33,7 +38,8 @@ pub enum Values {
 impl Values {
     pub(super) fn len(&self) -> usize {
         match self {
-            Values::G { n, rows } => rows.len() / (*n).max(1),
+            Values::G { m, n, rows } => rows.len() / (m * n).max(1),
+            Values::KPerInput { m, rows } | Values::PhiPerInput { m, rows } => rows.len() / (*m).max(1),
             Values::K(v) | Values::Phi(v) | Values::InputGain(v) | Values::Disturbance(v) | Values::Noise(v) => v.len(),
             Values::ObserverDelay(v) | Values::InputDelay(v) => v.len(),
             Values::Plant(v) => v.len(),
@@ -44,8 +50,8 @@ impl Values {
     pub(super) fn key(&self) -> &'static str {
         match self {
             Values::G { .. } => "G",
-            Values::K(_) => "K",
-            Values::Phi(_) => "phi",
+            Values::K(_) | Values::KPerInput { .. } => "K",
+            Values::Phi(_) | Values::PhiPerInput { .. } => "phi",
             Values::ObserverDelay(_) => "observer_delay",
             Values::InputDelay(_) => "input_delay",
             Values::Plant(_) => "plant",
@@ -66,8 +72,8 @@ pub(super) fn axis_name(key: &str, i: usize) -> String {
 #[derive(Clone, Copy, Debug)]
 pub(super) struct Point {
     pub g: usize,
-    pub k: f64,
-    pub phi: f64,
+    pub k: Sel,
+    pub phi: Sel,
     pub od: usize,
     pub id: usize,
     pub plant: usize,
@@ -75,6 +81,15 @@ pub(super) struct Point {
     pub w: f64,
     pub v: f64,
     pub seed: u64,
+}
+
+/// Where a point's per-input parameter comes from: the base scenario, one value for every input, or row `i` of
+/// a per-input axis.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub(super) enum Sel {
+    Base,
+    Value(f64),
+    Row(usize),
 }
 
 /// Validated axes in groups: their lengths, the number of points and the keys present.
@@ -90,6 +105,7 @@ impl Grid {
     /// Checks the groups (none empty, zipped axes of one length, no key twice, at most `2⁶²` points) and every
     /// axis's values ([`Values::check`]) for a design model of order `n` and the base scenario `sc`.
     pub(super) fn new(groups: Vec<Vec<Values>>, n: usize, sc: &Scenario) -> Result<Self> {
+        let m = sc.design.inputs();
         let mut keys: Vec<&'static str> = Vec::new();
         let mut shape = Vec::with_capacity(groups.len());
         let mut len: usize = 1;
@@ -117,7 +133,7 @@ impl Grid {
                 if l == 0 {
                     return Err(Error::shape(&format!("grid[{key:?}]"), "has no values"));
                 }
-                ax.check(n, sc)?;
+                ax.check(n, m, sc)?;
             }
             shape.push(l);
             len = len
@@ -162,8 +178,10 @@ impl Grid {
             for ax in grp {
                 match ax {
                     Values::G { .. } => pt.g = i,
-                    Values::K(v) => pt.k = v[i],
-                    Values::Phi(v) => pt.phi = v[i],
+                    Values::K(v) => pt.k = Sel::Value(v[i]),
+                    Values::KPerInput { .. } => pt.k = Sel::Row(i),
+                    Values::Phi(v) => pt.phi = Sel::Value(v[i]),
+                    Values::PhiPerInput { .. } => pt.phi = Sel::Row(i),
                     Values::ObserverDelay(v) => pt.od = v[i],
                     Values::InputDelay(v) => pt.id = v[i],
                     Values::Plant(_) => pt.plant = i,
@@ -179,18 +197,43 @@ impl Grid {
 }
 
 impl Values {
-    /// The values' domains: surfaces of `n` entries, `K ≥ 0`, `φ > 0`, delays within the limit, plants of one
-    /// order, finite input gains, noise levels (and a level axis not beside a white-noise keyword of `sc`).
-    fn check(&self, n: usize, sc: &Scenario) -> Result<()> {
+    /// The values' domains: surfaces of `m x n` entries, `K ≥ 0`, `φ > 0` (one or `m` per point), delays within
+    /// the limit, plants of one order with the design's inputs and outputs, finite input gains, noise levels (and a
+    /// level axis not beside a white-noise keyword of `sc`).
+    fn check(&self, n: usize, m: usize, sc: &Scenario) -> Result<()> {
         let key = self.key();
         let ax = self;
         match ax {
-            Values::G { n: gn, rows } => {
+            Values::G { m: gm, n: gn, rows } => {
                 if *gn != n || rows.len() % n != 0 {
                     return Err(Error::shape(
                         "grid[\"G\"]",
                         format!("surfaces must have {n} entries (the model order), got rows of {gn}"),
                     ));
+                }
+                if *gm != m || rows.len() % (m * n) != 0 {
+                    return Err(Error::shape(
+                        "grid[\"G\"]",
+                        format!(
+                            "surfaces must be {m} x {n} (the inputs of B by the model order), got {gm} x {gn}"
+                        ),
+                    ));
+                }
+            }
+            Values::KPerInput { m: km, rows } | Values::PhiPerInput { m: km, rows } => {
+                if *km != m || rows.len() % m != 0 {
+                    return Err(Error::shape(
+                        &format!("grid[{key:?}]"),
+                        format!("must have one value per input (m = {m}) for each point, got rows of {km}"),
+                    ));
+                }
+                for (i, &x) in rows.iter().enumerate() {
+                    let name = format!("grid[{key:?}][{}][{}]", i / m, i % m);
+                    if key == "K" {
+                        validate::sliding_gain(&name, x)?;
+                    } else {
+                        validate::boundary_layer(&name, x)?;
+                    }
                 }
             }
             Values::K(ks) => {
@@ -211,7 +254,9 @@ impl Values {
             Values::Plant(ps) => {
                 let np0 = ps[0].a.nrows();
                 for (i, p) in ps.iter().enumerate() {
-                    let np = p.validate().map_err(|e| e.within(&axis_name("plant", i)))?;
+                    let np = p
+                        .validate_for(&sc.design)
+                        .map_err(|e| e.within(&axis_name("plant", i)))?;
                     if np != np0 {
                         return Err(Error::shape(
                             &axis_name("plant", i),

@@ -49,8 +49,17 @@ mod tests {
 
     fn surfaces(gs: &[DVector<f64>]) -> Values {
         Values::G {
+            m: 1,
             n: gs[0].len(),
             rows: gs.iter().flat_map(|g| g.iter().cloned()).collect(),
+        }
+    }
+
+    fn surfaces_mimo(gs: &[DMatrix<f64>]) -> Values {
+        Values::G {
+            m: gs[0].nrows(),
+            n: gs[0].ncols(),
+            rows: gs.iter().flat_map(crate::sim::step::row_major).collect(),
         }
     }
 
@@ -60,6 +69,10 @@ mod tests {
         let c = DVector::from_fn(n, |_, _| rnd(seed));
         let g = DVector::from_fn(n, |_, _| rnd(seed));
         let g = if g.dot(&b) < 0.0 { -g } else { g };
+        let h = DVector::from_fn(n, |_, _| 0.2 * rnd(seed));
+        let pa = DMatrix::from_fn(np, np, |_, _| 0.6 * rnd(seed) / np as f64);
+        let pb = DVector::from_fn(np, |_, _| rnd(seed));
+        let pc = DVector::from_fn(np, |_, _| rnd(seed));
         let xd: Vec<f64> = (0..=steps)
             .flat_map(|k| {
                 let ramp = (k as f64 / 10.0).min(1.0);
@@ -67,20 +80,8 @@ mod tests {
             })
             .collect();
         Scenario {
-            design: Design {
-                a,
-                b,
-                c,
-                h: DVector::from_fn(n, |_, _| 0.2 * rnd(seed)),
-                g,
-                k: 0.25,
-                phi: 0.5,
-            },
-            plant: Plant {
-                a: DMatrix::from_fn(np, np, |_, _| 0.6 * rnd(seed) / np as f64),
-                b: DVector::from_fn(np, |_, _| rnd(seed)),
-                c: DVector::from_fn(np, |_, _| rnd(seed)),
-            },
+            design: Design::siso(a, &b, &c, &h, &g, 0.25, 0.5),
+            plant: Plant::siso(pa, &pb, &pc),
             ts: 0.02,
             xd: Some(xd),
             x0: Some((0..np).map(|_| 0.1 * rnd(seed)).collect()),
@@ -98,11 +99,15 @@ mod tests {
     /// Point `p` of the plan run through `simulate` and `trajectory_metrics`.
     fn reference_point(plan: &Plan, base: &Scenario, p: usize) -> (Vec<f64>, i64) {
         let pt = plan.point(p);
-        if plan.surfaces.gb[pt.g].is_nan() {
+        if plan.surfaces.failed(pt.g) {
             return (vec![f64::NAN; plan.metrics.len()], FAILED);
         }
         let pl = &plan.plants[pt.plant];
-        let np = pl.b.len();
+        let (n, m, q) = (plan.n, plan.m, plan.p);
+        let np = plan.np;
+        let (mut k, mut phi) = (vec![0.0; m], vec![0.0; m]);
+        plan.k_of(&pt, &mut k);
+        plan.phi_of(&pt, &mut phi);
         let steps = plan.reference.steps();
         let signal = |a: &Option<Vec<f64>>, white: bool, level: f64| match a {
             Some(a) => Exogenous::Samples(a.iter().map(|v| level * v).collect()),
@@ -111,20 +116,20 @@ mod tests {
         };
         let sc = Scenario {
             design: Design {
-                g: DVector::from_column_slice(plan.surfaces.g(pt.g)),
-                k: pt.k,
-                phi: pt.phi,
+                g: DMatrix::from_row_slice(m, n, plan.surfaces.g(pt.g)),
+                k,
+                phi: phi.clone(),
                 ..base.design.clone()
             },
             plant: Plant {
                 a: DMatrix::from_row_slice(np, np, &pl.a),
-                b: DVector::from_iterator(np, pl.b.iter().map(|b| pt.gain * b)),
-                c: DVector::from_column_slice(&pl.c),
+                b: DMatrix::from_row_slice(np, m, &pl.b.iter().map(|b| pt.gain * b).collect::<Vec<_>>()),
+                c: DMatrix::from_row_slice(q, np, &pl.c),
             },
             options: Options {
                 observer_delay: pt.od,
                 input_delay: pt.id,
-                ..base.options
+                ..base.options.clone()
             },
             disturbance: signal(&plan.w, plan.w_white, pt.w),
             noise: signal(&plan.v, plan.v_white, pt.v),
@@ -132,14 +137,14 @@ mod tests {
             ..base.clone()
         };
         let tr = simulate(&sc).unwrap();
-        assert_eq!(tr.u.len(), tr.diverged_at.unwrap_or(steps));
+        assert_eq!(tr.u.len(), m * tr.diverged_at.unwrap_or(steps));
         let m = trajectory_metrics(
             &plan.metrics,
             &plan.reference,
             &tr.y,
             &tr.u,
             &tr.s,
-            pt.phi,
+            &phi,
             tr.diverged_at.is_some(),
         )
         .unwrap();
@@ -188,8 +193,9 @@ mod tests {
         // Fixed orders (2, 4) and run-time ones, plant order equal to or different from the model's.
         for &(n, np) in &[(2, 2), (4, 4), (3, 3), (2, 4), (5, 3), (1, 1)] {
             let base = random_base(&mut seed, n, np, 60);
+            let g0 = DVector::from_iterator(n, base.design.g.row(0).iter().cloned());
             let gs: Vec<DVector<f64>> = (0..37)
-                .map(|i| &base.design.g * (1.0 + 0.3 * rnd(&mut seed)) + DVector::from_fn(n, |_, _| 0.02 * i as f64))
+                .map(|i| &g0 * (1.0 + 0.3 * rnd(&mut seed)) + DVector::from_fn(n, |_, _| 0.02 * i as f64))
                 .collect();
             let plants: Vec<Plant> = (0..2)
                 .map(|_| Plant {
@@ -214,18 +220,126 @@ mod tests {
         }
     }
 
+    /// A random base with `m` inputs and `q` outputs: a hand-made surface `G = Bᵀ + 0.3 R`, a small observer gain.
+    fn random_mimo_base(seed: &mut u64, n: usize, np: usize, m: usize, q: usize, steps: usize) -> Scenario {
+        let a = DMatrix::from_fn(n, n, |_, _| 0.6 * rnd(seed) / n as f64);
+        let b = DMatrix::from_fn(n, m, |_, _| rnd(seed));
+        let g = b.transpose() + DMatrix::from_fn(m, n, |_, _| 0.3 * rnd(seed));
+        let xd: Vec<f64> = (0..=steps)
+            .flat_map(|k| {
+                let ramp = (k as f64 / 10.0).min(1.0);
+                (0..n).map(move |i| ramp * (1.0 + 0.1 * i as f64)).collect::<Vec<_>>()
+            })
+            .collect();
+        let design = Design {
+            c: DMatrix::from_fn(q, n, |_, _| rnd(seed)),
+            h: DMatrix::from_fn(n, q, |_, _| 0.2 * rnd(seed)),
+            a,
+            b,
+            g,
+            k: (0..m).map(|i| 0.2 + 0.05 * i as f64).collect(),
+            phi: (0..m).map(|i| 0.5 + 0.25 * i as f64).collect(),
+        };
+        let plant = Plant {
+            a: DMatrix::from_fn(np, np, |_, _| 0.6 * rnd(seed) / np as f64),
+            b: DMatrix::from_fn(np, m, |_, _| rnd(seed)),
+            c: DMatrix::from_fn(q, np, |_, _| rnd(seed)),
+        };
+        Scenario {
+            plant,
+            ts: 0.02,
+            xd: Some(xd),
+            x0: Some((0..np).map(|_| 0.1 * rnd(seed)).collect()),
+            xh0: Some(vec![0.0; n]),
+            options: Options {
+                observer_delay: 1,
+                ..Options::default()
+            },
+            seed: 3,
+            ..Scenario::new(design)
+        }
+    }
+
+    #[test]
+    fn several_inputs_and_outputs_equal_simulate_bit_for_bit() {
+        let mut seed = 23u64;
+        // The specialised (4, 4, 2, 1), (4, 4, 2, 2) and run-time orders.
+        for &(n, np, m, q) in &[(4, 4, 2, 2), (4, 4, 2, 1), (3, 3, 2, 2), (5, 4, 3, 2), (4, 4, 1, 2)] {
+            let mut base = random_mimo_base(&mut seed, n, np, m, q, 70);
+            base.disturbance = Exogenous::Samples((0..70 * m).map(|i| 0.2 * (i as f64 * 0.37).sin()).collect());
+            base.options.u_max = Some((0..m).map(|i| 2.0 + i as f64).collect());
+            let gs: Vec<DMatrix<f64>> = (0..13)
+                .map(|i| &base.design.g * (1.0 + 0.2 * rnd(&mut seed)) + DMatrix::from_element(m, n, 0.01 * i as f64))
+                .collect();
+            let krows: Vec<f64> = (0..3 * m).map(|i| 0.1 * (i % 4) as f64).collect();
+            let plants: Vec<Plant> = (0..2)
+                .map(|_| Plant {
+                    a: DMatrix::from_fn(np, np, |_, _| 0.6 * rnd(&mut seed) / np as f64),
+                    ..base.plant.clone()
+                })
+                .collect();
+            let groups = vec![
+                vec![surfaces_mimo(&gs)],
+                vec![
+                    Values::ObserverDelay(vec![0, 2, 1]),
+                    Values::KPerInput { m, rows: krows },
+                ],
+                vec![Values::Phi(vec![0.3, 1.0])],
+                vec![Values::Plant(plants)],
+                vec![Values::InputDelay(vec![0, 1])],
+                vec![Values::Noise(vec![0.0, 0.05])],
+            ];
+            let plan = Plan::new(&base, groups, all()).unwrap();
+            assert_eq!(plan.shape(), &[13, 3, 2, 2, 2, 2]);
+            let settled = check_against_simulate(&plan, &base);
+            assert!(settled > 0, "n={n} m={m} p={q}: every point diverged");
+        }
+    }
+
+    #[test]
+    fn several_inputs_bad_grids_are_named() {
+        let mut seed = 2u64;
+        let base = random_mimo_base(&mut seed, 4, 4, 2, 2, 10);
+        let err = |groups: Vec<Vec<Values>>| Plan::new(&base, groups, all()).unwrap_err().to_string();
+        let e = err(vec![vec![Values::G {
+            m: 1,
+            n: 4,
+            rows: vec![1.0; 8],
+        }]]);
+        assert!(e.starts_with("grid[\"G\"]: surfaces must be 2 x 4"), "{e}");
+        let e = err(vec![vec![Values::KPerInput {
+            m: 2,
+            rows: vec![0.1, -0.2],
+        }]]);
+        assert!(e.starts_with("grid[\"K\"][0][1]: the sliding gain must be non-negative"), "{e}");
+        let e = err(vec![vec![Values::PhiPerInput { m: 3, rows: vec![1.0; 3] }]]);
+        assert!(e.starts_with("grid[\"phi\"]: must have one value per input (m = 2)"), "{e}");
+        // A singular G B fails its points alone, with the measured value.
+        let mut g = base.design.g.clone();
+        let r0 = g.row(0).clone_owned();
+        g.set_row(1, &(r0 * 2.0));
+        let plan = Plan::new(&base, vec![vec![surfaces_mimo(&[base.design.g.clone(), g])]], all()).unwrap();
+        let f = plan.failures();
+        assert_eq!(f.len(), 1);
+        assert!(f[0].1.contains("singular to working precision"), "{}", f[0].1);
+        let plant1 = Plant {
+            b: DMatrix::zeros(4, 1),
+            ..base.plant.clone()
+        };
+        let e = err(vec![vec![Values::Plant(vec![plant1])]]);
+        assert!(e.starts_with("grid[\"plant\"][0] plant B: has 1 inputs"), "{e}");
+    }
+
     #[test]
     fn noise_disturbance_limits_and_divergence_match_simulate() {
         let mut seed = 3u64;
         let mut base = random_base(&mut seed, 4, 4, 80);
         // The plant is the design model and the surface an LQ one, so that the nominal points settle.
-        base.design.g =
-            crate::design::surface::lqsmc(&base.design.a, &base.design.b, &DMatrix::identity(4, 4)).unwrap();
-        base.plant = Plant {
-            a: base.design.a.clone(),
-            b: base.design.b.clone(),
-            c: base.design.c.clone(),
-        };
+        let b0 = DVector::from_column_slice(base.design.b.as_slice());
+        base.design.g = crate::system::row(
+            &crate::design::surface::lqsmc(&base.design.a, &b0, &DMatrix::identity(4, 4)).unwrap(),
+        );
+        base.plant = Plant::from(&base.design);
         base.options.divergence_bound = 50.0;
         base.disturbance = Exogenous::Samples((0..80).map(|k| (k as f64 * 0.3).sin()).collect());
         let phis = vec![0.1, 1.0, 1e-3];
@@ -248,7 +362,7 @@ mod tests {
         assert!(check_against_simulate(&plan, &base) > 0);
         // White disturbance from the keyword, with a noise axis, and an actuator limit.
         base.disturbance = Exogenous::White(0.05);
-        base.options.u_max = Some(0.8);
+        base.options.u_max = Some(vec![0.8]);
         let plan = Plan::new(
             &base,
             vec![vec![Values::Noise(vec![0.0, 0.2])], vec![Values::Seed(vec![5, 6, 7])]],
@@ -262,9 +376,8 @@ mod tests {
     fn results_do_not_depend_on_threads_or_ranges() {
         let mut seed = 5u64;
         let base = random_base(&mut seed, 4, 4, 50);
-        let gs: Vec<DVector<f64>> = (0..701)
-            .map(|_| &base.design.g * (1.0 + 0.05 * rnd(&mut seed)))
-            .collect();
+        let g0 = DVector::from_iterator(4, base.design.g.row(0).iter().cloned());
+        let gs: Vec<DVector<f64>> = (0..701).map(|_| &g0 * (1.0 + 0.05 * rnd(&mut seed))).collect();
         let groups = vec![vec![surfaces(&gs)], vec![Values::ObserverDelay(vec![1, 0, 1])]];
         let plan = Plan::new(&base, groups, MetricSet::new(&[Metric::Ise, Metric::MaxAbsU]).unwrap()).unwrap();
         let pool = |t| rayon::ThreadPoolBuilder::new().num_threads(t).build().unwrap();
@@ -301,14 +414,10 @@ mod tests {
         let mut seed = 9u64;
         let base = random_base(&mut seed, 3, 3, 30);
         let b = base.design.b.clone();
+        let g0 = DVector::from_iterator(3, base.design.g.row(0).iter().cloned());
         // A row orthogonal to B and a NaN row among good ones.
         let orth = DVector::from_column_slice(&[b[1], -b[0], 0.0]);
-        let gs = vec![
-            base.design.g.clone(),
-            orth,
-            DVector::from_element(3, f64::NAN),
-            base.design.g.clone() * 2.0,
-        ];
+        let gs = vec![g0.clone(), orth, DVector::from_element(3, f64::NAN), g0 * 2.0];
         let plan = Plan::new(&base, vec![vec![surfaces(&gs)], vec![Values::K(vec![0.1, 0.2])]], all()).unwrap();
         let fails = plan.failures();
         assert_eq!(fails.iter().map(|f| f.0).collect::<Vec<_>>(), vec![1, 2]);
@@ -353,11 +462,7 @@ mod tests {
         );
         let e = err(vec![vec![Values::K(vec![])]]);
         assert!(e.starts_with("grid[\"K\"]: has no values"), "{e}");
-        let p3 = Plant {
-            a: DMatrix::zeros(3, 3),
-            b: DVector::zeros(3),
-            c: DVector::zeros(3),
-        };
+        let p3 = Plant::siso(DMatrix::zeros(3, 3), &DVector::zeros(3), &DVector::zeros(3));
         let e = err(vec![vec![Values::Plant(vec![base.plant.clone(), p3])]]);
         assert!(e.starts_with("grid[\"plant\"][1]: has order 3"), "{e}");
         // 2^21 values on each of three axes: 2^63 points, more than the 2^62 allowed.

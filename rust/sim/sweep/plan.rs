@@ -2,22 +2,25 @@
 
 use rayon::prelude::*;
 
-use super::grid::{Grid, Point, Values};
+use super::grid::{Grid, Point, Sel, Values};
 use crate::error::{Error, Result};
 use crate::sim::metrics::{MetricSet, Reference};
 use crate::sim::scenario::{Exogenous, Scenario};
-use crate::sim::step::{law_row_into, observer_matrix, row_major, Design, Plant};
+use nalgebra::DMatrix;
+
+use crate::sim::step::{law_rows_into, observer_matrix, row_major, Design, Plant};
 use crate::validate;
 
-/// The surfaces with what the law needs of them (`G`, `G (I - A)`, `G B`), or why one cannot be used. Flat
-/// arrays, `n` values per surface (a million surfaces cost no allocation each); an unusable surface has a NaN
-/// `G B` and its reason in the sparse list `failures`.
+/// The surfaces with what the law needs of them (`G`, `G (I - A)`, `(G B)⁻¹`), or why one cannot be used. Flat
+/// arrays, `m n` values per surface (`m x n` row-major; a million surfaces cost no allocation each) and `m m` for
+/// `(G B)⁻¹`; an unusable surface has a NaN `(G B)⁻¹` and its reason in the sparse list `failures`.
 #[derive(Clone, Debug, Default)]
 pub(super) struct Surfaces {
     pub n: usize,
+    pub m: usize,
     pub g: Vec<f64>,
     pub gm: Vec<f64>,
-    pub gb: Vec<f64>,
+    pub inv_gb: Vec<f64>,
     pub failures: Vec<(usize, String)>,
 }
 
@@ -25,56 +28,74 @@ impl Surfaces {
     /// The surfaces `rows` (taken over: the grid's copy is the plan's).
     fn new(d: &Design, rows: Vec<f64>) -> Self {
         let n = d.a.nrows();
-        let m = rows.len() / n;
+        let m = d.b.ncols();
+        let count = rows.len() / (m * n);
         let mut gm = vec![f64::NAN; rows.len()];
+        let mut inv_gb = vec![f64::NAN; count * m * m];
         // In parallel: a million surfaces are a noticeable part of a short sweep otherwise.
-        let checked: Vec<std::result::Result<f64, String>> = rows
-            .par_chunks(n)
-            .zip(gm.par_chunks_mut(n))
-            .map(|(g, gm)| {
+        let checked: Vec<std::result::Result<(), String>> = rows
+            .par_chunks(m * n)
+            .zip(gm.par_chunks_mut(m * n))
+            .zip(inv_gb.par_chunks_mut(m * m))
+            .map(|((g, gm), inv)| {
                 if !g.iter().all(|v| v.is_finite()) {
                     return Err("the surface has non-finite entries (its design failed)".to_string());
                 }
-                let gb = match validate::surface_gb(g, d.b.as_slice()) {
-                    Ok(gb) => gb,
+                let got = if m == 1 {
+                    validate::surface_gb(g, d.b.as_slice()).map(|gb| inv[0] = 1.0 / gb)
+                } else {
+                    validate::surface_gb_matrix(&DMatrix::from_row_slice(m, n, g), &d.b)
+                        .map(|(_, i)| inv.copy_from_slice(&i))
+                };
+                match got {
+                    Ok(()) => {}
                     Err(Error::Surface { detail }) => return Err(detail),
                     Err(e) => return Err(e.to_string()),
-                };
-                law_row_into(&d.a, g, gm);
-                Ok(gb)
+                }
+                law_rows_into(&d.a, g, gm);
+                Ok(())
             })
             .collect();
-        debug_assert_eq!(checked.len(), m);
+        debug_assert_eq!(checked.len(), count);
         let mut failures = Vec::new();
-        let gb = checked
-            .into_iter()
-            .enumerate()
-            .map(|(i, r)| {
-                r.unwrap_or_else(|why| {
-                    failures.push((i, why));
-                    f64::NAN
-                })
-            })
-            .collect();
+        for (i, r) in checked.into_iter().enumerate() {
+            if let Err(why) = r {
+                inv_gb[i * m * m..(i + 1) * m * m].fill(f64::NAN);
+                failures.push((i, why));
+            }
+        }
         Surfaces {
             n,
+            m,
             g: rows,
             gm,
-            gb,
+            inv_gb,
             failures,
         }
     }
 
     pub(super) fn len(&self) -> usize {
-        self.gb.len()
+        self.inv_gb.len() / (self.m * self.m)
+    }
+
+    /// Whether surface `i` cannot be used.
+    pub(super) fn failed(&self, i: usize) -> bool {
+        self.inv_gb[i * self.m * self.m].is_nan()
     }
 
     pub(super) fn g(&self, i: usize) -> &[f64] {
-        &self.g[i * self.n..(i + 1) * self.n]
+        let w = self.m * self.n;
+        &self.g[i * w..(i + 1) * w]
     }
 
     pub(super) fn gm(&self, i: usize) -> &[f64] {
-        &self.gm[i * self.n..(i + 1) * self.n]
+        let w = self.m * self.n;
+        &self.gm[i * w..(i + 1) * w]
+    }
+
+    pub(super) fn inv_gb(&self, i: usize) -> &[f64] {
+        let w = self.m * self.m;
+        &self.inv_gb[i * w..(i + 1) * w]
     }
 }
 
@@ -91,6 +112,11 @@ pub(super) struct PlantRows {
 pub struct Plan {
     pub(super) n: usize,
     pub(super) np: usize,
+    pub(super) m: usize,
+    pub(super) p: usize,
+    /// The base scenario's `K`, `φ` (one per input).
+    pub(super) k: Vec<f64>,
+    pub(super) phi: Vec<f64>,
     pub(super) grid: Grid,
     pub(super) base: Point,
     pub(super) surfaces: Surfaces,
@@ -102,7 +128,7 @@ pub struct Plan {
     pub(super) reference: Reference,
     pub(super) x0: Vec<f64>,
     pub(super) xh0: Vec<f64>,
-    pub(super) u_max: Option<f64>,
+    pub(super) u_max: Option<Vec<f64>>,
     pub(super) bound: f64,
     pub(super) w: Option<Vec<f64>>,
     pub(super) w_white: bool,
@@ -127,15 +153,16 @@ impl Plan {
     pub fn new(sc: &Scenario, groups: Vec<Vec<Values>>, metrics: MetricSet) -> Result<Self> {
         let d = &sc.design;
         let n = d.validate()?;
-        sc.plant.validate()?;
+        sc.plant.validate_for(d)?;
+        let (m, p) = (d.inputs(), d.outputs());
         let (xd, steps) = sc.desired_states()?;
-        sc.options.validate()?;
-        let reference = Reference::new(d.c.as_slice(), xd, sc.ts);
+        sc.options.validate_for(m)?;
+        let reference = Reference::new(&row_major(&d.c), p, xd, sc.ts);
         reference.check(&metrics)?;
         let mut grid = Grid::new(groups, n, sc)?;
         let surfaces = match grid.take_surfaces() {
             Some(rows) => Surfaces::new(d, rows),
-            None => Surfaces::new(d, d.g.as_slice().to_vec()),
+            None => Surfaces::new(d, row_major(&d.g)),
         };
         let plants: Vec<PlantRows> = match grid.axis("plant") {
             Some(Values::Plant(ps)) => ps.iter().map(Self::plant_rows).collect(),
@@ -146,11 +173,11 @@ impl Plan {
                 return Err(Error::Surface { detail: why.clone() });
             }
         }
-        let np = plants[0].b.len();
+        let np = plants[0].a.len().isqrt();
         // x0 takes its order from the plant axis, if there is one.
         let (x0, xh0) = sc.initial_states(np)?;
-        let (w, w_white, w_level) = Self::signal("disturbance", &sc.disturbance, steps)?;
-        let (v, v_white, v_level) = Self::signal("noise", &sc.noise, steps)?;
+        let (w, w_white, w_level) = Self::signal("disturbance", &sc.disturbance, steps, m)?;
+        let (v, v_white, v_level) = Self::signal("noise", &sc.noise, steps, p)?;
         let has = |k: &str| grid.has(k);
         // With a level axis and no base signal, the level is the standard deviation of white noise.
         let w_white = w_white || (has("disturbance") && w.is_none());
@@ -158,10 +185,14 @@ impl Plan {
         Ok(Plan {
             n,
             np,
+            m,
+            p,
+            k: d.k.clone(),
+            phi: d.phi.clone(),
             base: Point {
                 g: 0,
-                k: d.k,
-                phi: d.phi,
+                k: Sel::Base,
+                phi: Sel::Base,
                 od: sc.options.observer_delay,
                 id: sc.options.input_delay,
                 plant: 0,
@@ -173,13 +204,13 @@ impl Plan {
             surfaces,
             plants,
             f: observer_matrix(&d.a, &d.h, &d.c),
-            b: d.b.as_slice().to_vec(),
-            h: d.h.as_slice().to_vec(),
+            b: row_major(&d.b),
+            h: row_major(&d.h),
             xd: xd.to_vec(),
             reference,
             x0,
             xh0,
-            u_max: sc.options.u_max,
+            u_max: sc.options.u_max.clone(),
             bound: sc.options.divergence_bound,
             w,
             w_white,
@@ -194,17 +225,17 @@ impl Plan {
     fn plant_rows(p: &Plant) -> PlantRows {
         PlantRows {
             a: row_major(&p.a),
-            b: p.b.as_slice().to_vec(),
-            c: p.c.as_slice().to_vec(),
+            b: row_major(&p.b),
+            c: row_major(&p.c),
         }
     }
 
     /// `(samples, white, level)` of a base signal.
-    fn signal(arg: &str, s: &Exogenous, steps: usize) -> Result<(Option<Vec<f64>>, bool, f64)> {
+    fn signal(arg: &str, s: &Exogenous, steps: usize, ch: usize) -> Result<(Option<Vec<f64>>, bool, f64)> {
         Ok(match s {
             Exogenous::None => (None, false, 0.0),
             Exogenous::Samples(a) => {
-                validate::samples(arg, a, steps)?;
+                validate::channel_samples(arg, a, steps, ch)?;
                 (Some(a.clone()), false, 1.0)
             }
             Exogenous::White(std) => {
@@ -237,6 +268,35 @@ impl Plan {
     /// The surfaces that cannot be used, as `(row of the G axis, reason)`.
     pub fn failures(&self) -> Vec<(usize, String)> {
         self.surfaces.failures.clone()
+    }
+
+    /// The sliding gains `K_i` of point `pt` into `out` (`m` values).
+    pub(super) fn k_of(&self, pt: &Point, out: &mut [f64]) {
+        self.sel(pt.k, &self.k, "K", out)
+    }
+
+    /// The boundary layers `φ_i` of point `pt` into `out` (`m` values).
+    pub(super) fn phi_of(&self, pt: &Point, out: &mut [f64]) {
+        self.sel(pt.phi, &self.phi, "phi", out)
+    }
+
+    fn sel(&self, s: Sel, base: &[f64], key: &str, out: &mut [f64]) {
+        match s {
+            Sel::Base => out.copy_from_slice(base),
+            Sel::Value(x) => out.fill(x),
+            Sel::Row(i) => match self.grid.axis(key) {
+                Some(Values::KPerInput { rows, .. } | Values::PhiPerInput { rows, .. }) => {
+                    let m = self.m;
+                    out.copy_from_slice(&rows[i * m..(i + 1) * m])
+                }
+                _ => unreachable!("a row of an axis that is not there"),
+            },
+        }
+    }
+
+    /// Number of inputs `m` and outputs `p`.
+    pub fn io(&self) -> (usize, usize) {
+        (self.m, self.p)
     }
 
     /// Point `p`'s parameters.

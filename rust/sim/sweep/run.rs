@@ -45,6 +45,8 @@ impl Plan {
         Common {
             n: self.n,
             np: self.np,
+            m: self.m,
+            p: self.p,
             f: &self.f,
             b: &self.b,
             h: &self.h,
@@ -52,7 +54,7 @@ impl Plan {
             reference: &self.reference,
             x0: &self.x0,
             xh0: &self.xh0,
-            u_max: self.u_max,
+            u_max: self.u_max.as_deref(),
             bound: self.bound,
             w: match (&self.w, self.w_white) {
                 (Some(a), _) => Exo::Array(a),
@@ -80,7 +82,7 @@ impl Plan {
         let pts: Vec<Point> = (0..div.len()).map(|i| self.point(first + i)).collect();
         let mut order: Vec<usize> = Vec::with_capacity(pts.len());
         for (i, p) in pts.iter().enumerate() {
-            if self.surfaces.gb[p.g].is_nan() {
+            if self.surfaces.failed(p.g) {
                 div[i] = FAILED;
                 out[i * m..(i + 1) * m].fill(f64::NAN);
             } else {
@@ -89,7 +91,8 @@ impl Plan {
         }
         order.sort_by_key(|&i| (pts[i].od, pts[i].id));
         let common = self.common();
-        let mut bt = Batch::new(self.n, self.np);
+        let mut bt = Batch::new(self.n, self.np, self.m, self.p);
+        let mut ch = vec![0.0; self.m];
         let mut bout = vec![0.0; LANES * m];
         let mut bdiv = [0i64; LANES];
         let mut rest = &order[..];
@@ -106,7 +109,7 @@ impl Plan {
             bt.input_delay = id;
             for l in 0..LANES {
                 // Unused lanes repeat the first point; their results are dropped.
-                self.fill_lane(&mut bt, l, &pts[lanes[if l < lanes.len() { l } else { 0 }]]);
+                self.fill_lane(&mut bt, l, &pts[lanes[if l < lanes.len() { l } else { 0 }]], &mut ch);
             }
             run_batch(isa, &common, &bt, &mut bout, &mut bdiv);
             for (l, &i) in lanes.iter().enumerate() {
@@ -116,23 +119,33 @@ impl Plan {
         }
     }
 
-    fn fill_lane(&self, bt: &mut Batch, l: usize, p: &Point) {
-        let (g, gm) = (self.surfaces.g(p.g), self.surfaces.gm(p.g));
-        for i in 0..self.n {
+    fn fill_lane(&self, bt: &mut Batch, l: usize, p: &Point, ch: &mut [f64]) {
+        let (g, gm, inv) = (self.surfaces.g(p.g), self.surfaces.gm(p.g), self.surfaces.inv_gb(p.g));
+        for i in 0..self.m * self.n {
             bt.g[i][l] = g[i];
             bt.gm[i][l] = gm[i];
         }
-        bt.inv_gb[l] = 1.0 / self.surfaces.gb[p.g];
-        bt.k[l] = p.k;
-        bt.phi[l] = p.phi;
-        bt.inv_phi[l] = 1.0 / p.phi;
+        for (dst, &src) in bt.inv_gb.iter_mut().zip(inv) {
+            dst[l] = src;
+        }
+        self.k_of(p, ch);
+        for (dst, &src) in bt.k.iter_mut().zip(ch.iter()) {
+            dst[l] = src;
+        }
+        self.phi_of(p, ch);
+        for i in 0..self.m {
+            bt.phi[i][l] = ch[i];
+            bt.inv_phi[i][l] = 1.0 / ch[i];
+        }
         let pl = &self.plants[p.plant];
         for (dst, &src) in bt.ap.iter_mut().zip(&pl.a) {
             dst[l] = src;
         }
-        for i in 0..self.np {
-            bt.bp[i][l] = p.gain * pl.b[i];
-            bt.cp[i][l] = pl.c[i];
+        for (dst, &src) in bt.bp.iter_mut().zip(&pl.b) {
+            dst[l] = p.gain * src;
+        }
+        for (dst, &src) in bt.cp.iter_mut().zip(&pl.c) {
+            dst[l] = src;
         }
         bt.w_level[l] = p.w;
         bt.v_level[l] = p.v;
