@@ -97,6 +97,9 @@ pub(crate) struct Common<'a> {
     pub p: usize,
     /// `A - H C` (`n x n`).
     pub f: &'a [f64],
+    /// `A` (`n x n`) and whether the law sees the prediction over the observer delay.
+    pub a: &'a [f64],
+    pub predictor: bool,
     /// `B` (`n x m`).
     pub b: &'a [f64],
     /// `H` (`n x p`).
@@ -118,7 +121,8 @@ pub(crate) struct Common<'a> {
     pub plant: Option<(&'a [f64], &'a [f64], &'a [f64])>,
 }
 
-/// The per-point parameters of one batch. All points have the delays `observer_delay`, `input_delay`.
+/// The per-point parameters of one batch. All points have the delays `observer_delay`, `input_delay`,
+/// `computation_delay`.
 #[derive(Clone, Debug)]
 pub(crate) struct Batch {
     /// `G` (`m x n`).
@@ -140,6 +144,7 @@ pub(crate) struct Batch {
     pub seed: [u64; LANES],
     pub observer_delay: usize,
     pub input_delay: usize,
+    pub computation_delay: usize,
 }
 
 impl Batch {
@@ -160,6 +165,7 @@ impl Batch {
             seed: [0; LANES],
             observer_delay: 0,
             input_delay: 0,
+            computation_delay: 0,
         }
     }
 }
@@ -235,7 +241,7 @@ fn scratch_parts(o: impl Order, bt: &Batch) -> [usize; 17] {
         p * np,                        // cp
         (bt.observer_delay + 1) * m,   // u_obs
         (bt.observer_delay + 1) * p,   // y_obs
-        (bt.input_delay + 1) * m,      // u_in
+        (bt.input_delay + bt.computation_delay + 1) * m, // u_in
         m,                             // gxd
         m + p,                         // w, v
         BLOCK * p,                     // y of a block
@@ -349,6 +355,9 @@ fn group<V: Lanes, O: Order, const CHECKED: bool>(
     }
     let coefs = Coefs {
         f: c.f,
+        a: c.a,
+        predict: if c.predictor { bt.observer_delay } else { 0 },
+        input_delay: bt.input_delay,
         b: c.b,
         h: c.h,
         g,

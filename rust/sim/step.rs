@@ -2,17 +2,47 @@
 //! for one simulation ([`Loop::step`], [`crate::simulate`]) and for many side by side (the sweep kernel,
 //! [`crate::sim::kernel`]), so that the two cannot disagree. The plant has `m ≥ 1` inputs and `p ≥ 1` outputs.
 //!
+//! # Where a delay sits
+//!
+//! Three delays, each of its own name (they combine; each is `0` by default):
+//!
+//! | option | name | the plant applies | the observer is fed |
+//! |---|---|---|---|
+//! | `observer_delay = d` | late observer data | `u(k)` | `u(k-1-d)`, `y(k-1-d)` |
+//! | `input_delay = d_in` | unseen plant-input delay | `u(k - d_in)` | the computed `u(k-1)`, `y(k-1)` |
+//! | `computation_delay = d_c` | seen plant-input (computational) delay | `u(k - d_c)` | the applied `u(k-1-d_c)`, `y(k-1)` |
+//!
+//! Under a computational delay alone the estimation error obeys `e(k) = (A - H C) e(k-1)` on an exact model
+//! (the observer is fed what the plant received); under an unseen input delay it does not. Combined, the
+//! applied input is `u_c(k) = u(k - d_c)`, the observer is fed `u_c(k-1-d)`, and the plant applies
+//! `u_c(k - d_in) = u(k - d_c - d_in)`. With `m` inputs every line holds `m`-vectors (`p`-vectors for `y`).
+//!
+//! **Predicting observer** (`predictor = true`): with late observer data the observer's state `x̂(k)` estimates
+//! `x(k - d)`; the law then sees, instead of `x̂(k)`, the prediction
+//!
+//! ```text
+//! x̂_p(k) = A^d x̂(k) + Σ_{j=0}^{d-1} A^{d-1-j} B u_c(k-d+j),
+//! ```
+//!
+//! computed as `z ← A z + B u_c(k-d+j)`, `j = 0 … d-1`, from `z = x̂(k)`, with the inputs the observer has been
+//! fed since (already computed; zero before `k = 0`): a Smith-predictor-like correction. On an exact model with
+//! only late observer data it recovers `x̂_p(k) = x(k)` once the observer has converged. The recorded `x̂` stays
+//! the observer's state.
+//!
+//! # The step
+//!
 //! At sample `k`, in this order:
 //!
 //! 1. measurement `y(k) = C_p x(k) + v(k)` (`p` values);
-//! 2. observer (3.2), for `k ≥ 1`: `x̂(k) = (A - H C) x̂(k-1) + B u_o + H y_o` with, for an observer-input delay of
-//!    `d` samples, `u_o = u(k-1-d)`, `y_o = y(k-1-d)` (zero before `k = 0`); `x̂(0) = x̂₀`;
-//! 3. sliding variables `s(k) = G (x_d(k) - x̂(k))` (`m` values) and the law (3.3)
-//!    `u(k) = (G B)⁻¹ [G((I - A) x̂(k) + Δx_d(k)) + K sat(s(k)/φ)]`, `Δx_d(k) = x_d(k+1) - x_d(k)`, with `sat` of
-//!    (3.6) channel by channel (`K sat(s/φ)` is the vector of `K_i sat(s_i/φ_i)`); with actuator limits, `u_i(k)` is
-//!    clipped to `[-u_max,i, u_max,i]` (the clipped value is what the plant and the observer receive);
-//! 4. true plant `x(k+1) = A_p x(k) + B_p (u_a(k) + w(k))`, `u_a(k) = u(k - d_in)` for a plant-input delay of
-//!    `d_in` samples (zero before `k = 0`).
+//! 2. observer (3.2), for `k ≥ 1`: `x̂(k) = (A - H C) x̂(k-1) + B u_o + H y_o` with `u_o = u_c(k-1-d)`,
+//!    `y_o = y(k-1-d)` (zero before `k = 0`); `x̂(0) = x̂₀`; then, with the predictor, `x̂_p(k)` (else
+//!    `x̂_p(k) = x̂(k)`);
+//! 3. sliding variables `s(k) = G (x_d(k) - x̂_p(k))` (`m` values) and the law (3.3)
+//!    `u(k) = (G B)⁻¹ [G((I - A) x̂_p(k) + Δx_d(k)) + K sat(s(k)/φ)]`, `Δx_d(k) = x_d(k+1) - x_d(k)`, with `sat`
+//!    of (3.6) channel by channel (`K sat(s/φ)` is the vector of `K_i sat(s_i/φ_i)`); with actuator limits,
+//!    `u_i(k)` is clipped to `[-u_max,i, u_max,i]` (the clipped value is what the plant and the observer
+//!    receive);
+//! 4. true plant `x(k+1) = A_p x(k) + B_p (u(k - d_c - d_in) + w(k))` (zero before `k = 0`).
 //!
 //! The design model `(A, B, C)` of the observer and the law may differ from the plant `(A_p, B_p, C_p)`, in
 //! order too (not in `m` or `p`). The delay lines are rings of `m`- and `p`-vectors.
@@ -33,7 +63,8 @@
 //!   `sat(z) = min(max(z, -1), 1)` (x86 `maxpd`/`minpd` rules); then `u_i = dot(((G B)⁻¹)_i, v)` (for one input
 //!   `(1/(G B)) · v`) and, with a limit, `min(max(u_i, -u_max,i), u_max,i)`;
 //! * plant row `i`: `dot(A_{p,i}, x)`, then `fma(b_{p,i,j}, u_{a,j} + w_j, ·)` for `j = 0 … m-1` (`u_a` alone
-//!   without a disturbance).
+//!   without a disturbance);
+//! * prediction row `i`: `dot(A_i, z)`, then `fma(b_{i,j}, u_{c,j}, ·)` for `j = 0 … m-1`.
 //!
 //! `(G B)⁻¹` (an `m x m` matrix, `1/(G B)` for one input) and the reciprocals `1/φ_i` are computed once per
 //! design; multiplying by them instead of solving or dividing keeps the divider off the loop's critical path.
@@ -218,6 +249,12 @@ impl Order for Dynamic {
 pub(crate) struct Coefs<'a, V> {
     /// `A - H C` (`n x n`), shared by the lanes (a scalar broadcast at its use can serve several vectors).
     pub f: &'a [f64],
+    /// `A` (`n x n`), for the predictor.
+    pub a: &'a [f64],
+    /// Samples the predictor propagates (`observer_delay` with the predictor, else 0).
+    pub predict: usize,
+    /// The unseen input delay `d_in`: `u_c(k)` sits `d_in` slots past the oldest of the input line.
+    pub input_delay: usize,
     /// `B` (`n x m`).
     pub b: &'a [f64],
     /// `H` (`n x p`).
@@ -308,15 +345,16 @@ fn advance<V: Lanes, O: Order, E: Entries<V>>(o: O, a: E, b: E, x: &mut [V], dri
     x.copy_from_slice(t.as_ref());
 }
 
-/// The delay lines of a group of lanes: `u_obs`, `y_obs` hold the last `d + 1` vectors `u(k-1) … u(k-1-d)`
-/// (`m` and `p` values a slot; `obs_head` is the oldest slot), `u_in` the last `d_in + 1` controls.
+/// The delay lines of a group of lanes: `u_obs`, `y_obs` hold the last `d + 1` vectors `u_c(k-1) … u_c(k-1-d)`
+/// and `y(k-1) … y(k-1-d)` (`m` and `p` values a slot; `obs_head` is the oldest slot), `u_in` the last
+/// `d_in + d_c + 1` controls.
 pub(crate) struct Rings<'a, V> {
     pub u_obs: &'a mut [V],
     pub y_obs: &'a mut [V],
     pub u_in: &'a mut [V],
     pub obs_head: usize,
     pub in_head: usize,
-    /// Slots of the observer lines (`d + 1`) and of the plant-input line (`d_in + 1`).
+    /// Slots of the observer lines (`d + 1`) and of the plant-input line (`d_in + d_c + 1`).
     pub obs_slots: usize,
     pub in_slots: usize,
 }
@@ -425,14 +463,44 @@ pub(crate) fn step<V: Lanes, O: Order>(
         }
         xh.copy_from_slice(t.as_ref());
     }
+    // the predictor: x̂_p(k) from x̂(k) and u_c(k-d) … u_c(k-1), the slots after the oldest
+    let mut xp;
+    let est: &[V] = if c.predict > 0 {
+        let a = &c.a[..n * n];
+        xp = o.sn::<V>();
+        let zp = xp.as_mut();
+        zp.copy_from_slice(xh);
+        let mut t = o.sn::<V>();
+        for j in 1..=c.predict {
+            let mut idx = rings.obs_head + j;
+            if idx >= rings.obs_slots {
+                idx -= rings.obs_slots;
+            }
+            let uc = &rings.u_obs[idx * m..(idx + 1) * m];
+            for (i, ti) in t.as_mut().iter_mut().enumerate() {
+                let mut acc = V::splat(a[i * n]).mul(zp[0]);
+                for l in 1..n {
+                    acc = V::splat(a[i * n + l]).fma(zp[l], acc);
+                }
+                for jj in 0..m {
+                    acc = V::splat(b[i * m + jj]).fma(uc[jj], acc);
+                }
+                *ti = acc;
+            }
+            zp.copy_from_slice(t.as_ref());
+        }
+        zp
+    } else {
+        xh
+    };
     // 3. sliding variables and law (3.3), channel by channel, then (G B)⁻¹
     let mut pre = o.sm::<V>();
     for i in 0..m {
         let (gi, gmi) = (&g[i * n..(i + 1) * n], &gm[i * n..(i + 1) * n]);
         let gxd1 = dot_shared(gi, xd1);
-        let si = gxd[i].sub(dot_lanes(gi, xh));
+        let si = gxd[i].sub(dot_lanes(gi, est));
         let z = si.mul(inv_phi[i]).max(V::splat(-1.0)).min(V::splat(1.0));
-        pre.as_mut()[i] = kk[i].fma(z, dot_lanes(gmi, xh).add(gxd1.sub(gxd[i])));
+        pre.as_mut()[i] = kk[i].fma(z, dot_lanes(gmi, est).add(gxd1.sub(gxd[i])));
         s[i] = si;
         gxd[i] = gxd1;
     }
@@ -447,21 +515,28 @@ pub(crate) fn step<V: Lanes, O: Order>(
         }
         u[i] = ui;
     }
-    // delay lines: replace the oldest observer entries by u(k), y(k)
-    let (hu, hy) = (rings.obs_head * m, rings.obs_head * p);
-    rings.u_obs[hu..hu + m].copy_from_slice(u);
-    rings.y_obs[hy..hy + p].copy_from_slice(y);
-    rings.obs_head += 1;
-    if rings.obs_head == rings.obs_slots {
-        rings.obs_head = 0;
-    }
+    // delay lines: u(k) into the input line; the slot just past the newest is the oldest, u(k - d_c - d_in),
+    // and `d_in` slots further sits the applied u_c(k) = u(k - d_c)
     let hi = rings.in_head * m;
     rings.u_in[hi..hi + m].copy_from_slice(u);
     rings.in_head += 1;
     if rings.in_head == rings.in_slots {
         rings.in_head = 0;
     }
-    // the slot just past the newest is the oldest: u(k - d_in)
+    let mut applied = rings.in_head + c.input_delay;
+    if applied >= rings.in_slots {
+        applied -= rings.in_slots;
+    }
+    // replace the oldest observer entries by u_c(k), y(k)
+    let (hu, hy) = (rings.obs_head * m, rings.obs_head * p);
+    for j in 0..m {
+        rings.u_obs[hu + j] = rings.u_in[applied * m + j];
+    }
+    rings.y_obs[hy..hy + p].copy_from_slice(y);
+    rings.obs_head += 1;
+    if rings.obs_head == rings.obs_slots {
+        rings.obs_head = 0;
+    }
     let hi = rings.in_head * m;
     let mut drive = o.sm::<V>();
     drive.as_mut().copy_from_slice(&rings.u_in[hi..hi + m]);
@@ -522,6 +597,7 @@ pub struct Loop {
     m: usize,
     p: usize,
     f: Vec<f64>,
+    a: Vec<f64>,
     b: Vec<f64>,
     h: Vec<f64>,
     g: Vec<f64>,
@@ -590,6 +666,7 @@ impl Loop {
             m,
             p: np_out,
             f: observer_matrix(&d.a, &d.h, &d.c),
+            a: row_major(&d.a),
             b: row_major(&d.b),
             h: row_major(&d.h),
             g,
@@ -638,6 +715,13 @@ impl Loop {
     pub(crate) fn coefs(&self, disturbed: bool, noisy: bool) -> Coefs<'_, f64> {
         Coefs {
             f: &self.f,
+            a: &self.a,
+            predict: if self.opts.predictor {
+                self.opts.observer_delay
+            } else {
+                0
+            },
+            input_delay: self.opts.input_delay,
             b: &self.b,
             h: &self.h,
             g: &self.g,
@@ -675,7 +759,7 @@ impl Loop {
             gxd: vec![f64::NAN; self.m],
             u_obs: vec![0.0; (self.opts.observer_delay + 1) * self.m],
             y_obs: vec![0.0; (self.opts.observer_delay + 1) * self.p],
-            u_in: vec![0.0; (self.opts.input_delay + 1) * self.m],
+            u_in: vec![0.0; (self.opts.input_delay + self.opts.computation_delay + 1) * self.m],
             obs_head: 0,
             in_head: 0,
         }
@@ -719,7 +803,7 @@ impl Loop {
             obs_head: st.obs_head,
             in_head: st.in_head,
             obs_slots: self.opts.observer_delay + 1,
-            in_slots: self.opts.input_delay + 1,
+            in_slots: self.opts.input_delay + self.opts.computation_delay + 1,
         };
         let o = Dynamic {
             n: self.n,

@@ -176,21 +176,33 @@ mod tests {
         let mut xh = DVector::from_column_slice(xh0);
         let (mut us, mut ys): (Vec<DVector<f64>>, Vec<DVector<f64>>) = (vec![], vec![]);
         let gb = (&d.g * &d.b).lu();
+        // u(i), 0 before the start
+        let past = |us: &Vec<DVector<f64>>, i: isize| {
+            if i >= 0 {
+                us[i as usize].clone()
+            } else {
+                DVector::zeros(m)
+            }
+        };
+        let (od, dc) = (o.observer_delay as isize, o.computation_delay as isize);
         for k in 0..steps {
             let y = &p.c * &x + DVector::from_column_slice(&v[k * q..(k + 1) * q]);
             if k >= 1 {
-                let j = k as isize - 1 - o.observer_delay as isize;
-                let (uo, yo) = if j >= 0 {
-                    (us[j as usize].clone(), ys[j as usize].clone())
-                } else {
-                    (DVector::zeros(m), DVector::zeros(q))
-                };
-                xh = &f * &xh + &d.b * uo + &d.h * yo;
+                let j = k as isize - 1 - od;
+                let yo = if j >= 0 { ys[j as usize].clone() } else { DVector::zeros(q) };
+                xh = &f * &xh + &d.b * past(&us, j - dc) + &d.h * yo;
+            }
+            // the predictor: x̂ propagated over the observer delay with u_c(k-d) … u_c(k-1)
+            let mut est = xh.clone();
+            if o.predictor {
+                for j in (k as isize - od)..(k as isize) {
+                    est = &d.a * &est + &d.b * past(&us, j - dc);
+                }
             }
             let xdk = DVector::from_column_slice(&xd[k * n..(k + 1) * n]);
             let xdk1 = DVector::from_column_slice(&xd[(k + 1) * n..(k + 2) * n]);
-            let s = &d.g * (&xdk - &xh);
-            let inner = (DMatrix::identity(n, n) - &d.a) * &xh + (&xdk1 - &xdk);
+            let s = &d.g * (&xdk - &est);
+            let inner = (DMatrix::identity(n, n) - &d.a) * &est + (&xdk1 - &xdk);
             let rhs = &d.g * inner + DVector::from_fn(m, |i, _| d.k[i] * sat(s[i] / d.phi[i]));
             let mut u = gb.solve(&rhs).unwrap();
             if let Some(lim) = &o.u_max {
@@ -200,8 +212,7 @@ mod tests {
             }
             us.push(u);
             ys.push(y);
-            let j = k as isize - o.input_delay as isize;
-            let ua = if j >= 0 { us[j as usize].clone() } else { DVector::zeros(m) };
+            let ua = past(&us, k as isize - o.input_delay as isize - dc);
             x = &p.a * &x + &p.b * (ua + DVector::from_column_slice(&w[k * m..(k + 1) * m]));
         }
         us.iter().flat_map(|u| u.iter().cloned().collect::<Vec<_>>()).collect()
@@ -210,15 +221,22 @@ mod tests {
     #[test]
     fn rings_match_the_equations_with_histories() {
         let mut seed = 5u64;
-        for &(n, np, m, q, od, id, umax) in &[
-            (2, 2, 1, 1, 0, 0, None),
-            (3, 3, 1, 1, 1, 0, None),
-            (3, 5, 1, 1, 2, 3, None),
-            (4, 4, 1, 1, 0, 2, Some(0.3)),
-            (1, 3, 1, 1, 3, 1, None),
-            (4, 4, 2, 2, 1, 1, None),
-            (3, 4, 2, 3, 2, 0, Some(0.4)),
-            (5, 5, 3, 2, 0, 2, None),
+        for &(n, np, m, q, od, id, cd, pred, umax) in &[
+            (2, 2, 1, 1, 0, 0, 0, false, None),
+            (3, 3, 1, 1, 1, 0, 0, false, None),
+            (3, 5, 1, 1, 2, 3, 0, false, None),
+            (4, 4, 1, 1, 0, 2, 0, false, Some(0.3)),
+            (1, 3, 1, 1, 3, 1, 0, false, None),
+            (3, 3, 1, 1, 0, 0, 2, false, None),
+            (3, 5, 1, 1, 2, 1, 3, false, Some(0.3)),
+            (3, 3, 1, 1, 2, 0, 0, true, None),
+            (2, 4, 1, 1, 3, 2, 1, true, Some(0.3)),
+            (4, 4, 1, 1, 1, 0, 4, true, None),
+            (4, 4, 2, 2, 1, 1, 0, false, None),
+            (3, 4, 2, 3, 2, 0, 0, false, Some(0.4)),
+            (5, 5, 3, 2, 0, 2, 0, false, None),
+            (4, 4, 2, 2, 2, 1, 1, true, Some(0.5)),
+            (3, 5, 2, 1, 0, 1, 2, false, None),
         ] {
             let a = DMatrix::from_fn(n, n, |_, _| 0.5 * rnd(&mut seed) / n as f64);
             let b = DMatrix::from_fn(n, m, |_, _| rnd(&mut seed));
@@ -240,6 +258,8 @@ mod tests {
             let o = Options {
                 observer_delay: od,
                 input_delay: id,
+                computation_delay: cd,
+                predictor: pred,
                 u_max: umax.map(|u| vec![u; m]),
                 divergence_bound: 1e300,
             };
@@ -265,7 +285,10 @@ mod tests {
             let want = direct(&d, &p, &o, &xd, &w, &v, &x0, &xh0);
             let err = tr.u.iter().zip(&want).fold(0.0f64, |e, (a, b)| e.max((a - b).abs()));
             let scale = want.iter().fold(1.0f64, |e, b| e.max(b.abs()));
-            assert!(err <= 1e-12 * scale, "n={n} np={np} m={m} p={q} d={od} din={id}: {err:e}");
+            assert!(
+                err <= 1e-12 * scale,
+                "n={n} np={np} m={m} p={q} d={od} din={id} dc={cd} pred={pred}: {err:e}"
+            );
         }
     }
 

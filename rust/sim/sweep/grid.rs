@@ -21,8 +21,10 @@ pub enum Values {
     PhiPerInput { m: usize, rows: Vec<f64> },
     /// Observer-input delays in samples.
     ObserverDelay(Vec<usize>),
-    /// Plant-input delays in samples.
+    /// Unseen plant-input delays in samples.
     InputDelay(Vec<usize>),
+    /// Seen plant-input (computational) delays in samples.
+    ComputationDelay(Vec<usize>),
     /// True plants, all of one order.
     Plant(Vec<Plant>),
     /// Factors multiplying the plant's input vector `B_p`.
@@ -41,7 +43,7 @@ impl Values {
             Values::G { m, n, rows } => rows.len() / (m * n).max(1),
             Values::KPerInput { m, rows } | Values::PhiPerInput { m, rows } => rows.len() / (*m).max(1),
             Values::K(v) | Values::Phi(v) | Values::InputGain(v) | Values::Disturbance(v) | Values::Noise(v) => v.len(),
-            Values::ObserverDelay(v) | Values::InputDelay(v) => v.len(),
+            Values::ObserverDelay(v) | Values::InputDelay(v) | Values::ComputationDelay(v) => v.len(),
             Values::Plant(v) => v.len(),
             Values::Seed(v) => v.len(),
         }
@@ -54,6 +56,7 @@ impl Values {
             Values::Phi(_) | Values::PhiPerInput { .. } => "phi",
             Values::ObserverDelay(_) => "observer_delay",
             Values::InputDelay(_) => "input_delay",
+            Values::ComputationDelay(_) => "computation_delay",
             Values::Plant(_) => "plant",
             Values::InputGain(_) => "input_gain",
             Values::Disturbance(_) => "disturbance",
@@ -76,6 +79,7 @@ pub(super) struct Point {
     pub phi: Sel,
     pub od: usize,
     pub id: usize,
+    pub cd: usize,
     pub plant: usize,
     pub gain: f64,
     pub w: f64,
@@ -184,6 +188,7 @@ impl Grid {
                     Values::PhiPerInput { .. } => pt.phi = Sel::Row(i),
                     Values::ObserverDelay(v) => pt.od = v[i],
                     Values::InputDelay(v) => pt.id = v[i],
+                    Values::ComputationDelay(v) => pt.cd = v[i],
                     Values::Plant(_) => pt.plant = i,
                     Values::InputGain(v) => pt.gain = v[i],
                     Values::Disturbance(v) => pt.w = v[i],
@@ -246,7 +251,7 @@ impl Values {
                     validate::boundary_layer(&axis_name("phi", i), p)?;
                 }
             }
-            Values::ObserverDelay(ds) | Values::InputDelay(ds) => {
+            Values::ObserverDelay(ds) | Values::InputDelay(ds) | Values::ComputationDelay(ds) => {
                 for (i, &dl) in ds.iter().enumerate() {
                     validate::delay(&axis_name(key, i), dl)?;
                 }

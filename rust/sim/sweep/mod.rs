@@ -129,6 +129,7 @@ mod tests {
             options: Options {
                 observer_delay: pt.od,
                 input_delay: pt.id,
+                computation_delay: pt.cd,
                 ..base.options.clone()
             },
             disturbance: signal(&plan.w, plan.w_white, pt.w),
@@ -220,6 +221,28 @@ mod tests {
         }
     }
 
+    #[test]
+    fn computation_delays_and_the_predictor_equal_simulate_bit_for_bit() {
+        let mut seed = 23u64;
+        for &(n, np, predictor) in &[(4, 4, false), (4, 4, true), (2, 4, true), (3, 5, true)] {
+            let mut base = random_base(&mut seed, n, np, 70);
+            base.options.predictor = predictor;
+            base.options.u_max = Some(vec![2.0]);
+            let g0 = DVector::from_iterator(n, base.design.g.row(0).iter().cloned());
+            let gs: Vec<DVector<f64>> = (0..5).map(|_| &g0 * (1.0 + 0.3 * rnd(&mut seed))).collect();
+            let groups = vec![
+                vec![surfaces(&gs)],
+                vec![Values::ComputationDelay(vec![0, 3, 1])],
+                vec![Values::ObserverDelay(vec![0, 2, 4])],
+                vec![Values::InputDelay(vec![0, 1])],
+            ];
+            let plan = Plan::new(&base, groups, all()).unwrap();
+            assert_eq!(plan.shape(), &[5, 3, 3, 2]);
+            let settled = check_against_simulate(&plan, &base);
+            assert!(settled > 0, "n={n} predictor={predictor}: every point diverged");
+        }
+    }
+
     /// A random base with `m` inputs and `q` outputs: a hand-made surface `G = Bᵀ + 0.3 R`, a small observer gain.
     fn random_mimo_base(seed: &mut u64, n: usize, np: usize, m: usize, q: usize, steps: usize) -> Scenario {
         let a = DMatrix::from_fn(n, n, |_, _| 0.6 * rnd(seed) / n as f64);
@@ -266,6 +289,7 @@ mod tests {
         // The specialised (4, 4, 2, 1), (4, 4, 2, 2) and run-time orders.
         for &(n, np, m, q) in &[(4, 4, 2, 2), (4, 4, 2, 1), (3, 3, 2, 2), (5, 4, 3, 2), (4, 4, 1, 2)] {
             let mut base = random_mimo_base(&mut seed, n, np, m, q, 70);
+            base.options.predictor = m == 2;
             base.disturbance = Exogenous::Samples((0..70 * m).map(|i| 0.2 * (i as f64 * 0.37).sin()).collect());
             base.options.u_max = Some((0..m).map(|i| 2.0 + i as f64).collect());
             let gs: Vec<DMatrix<f64>> = (0..13)
@@ -288,9 +312,10 @@ mod tests {
                 vec![Values::Plant(plants)],
                 vec![Values::InputDelay(vec![0, 1])],
                 vec![Values::Noise(vec![0.0, 0.05])],
+                vec![Values::ComputationDelay(vec![0, 2])],
             ];
             let plan = Plan::new(&base, groups, all()).unwrap();
-            assert_eq!(plan.shape(), &[13, 3, 2, 2, 2, 2]);
+            assert_eq!(plan.shape(), &[13, 3, 2, 2, 2, 2, 2]);
             let settled = check_against_simulate(&plan, &base);
             assert!(settled > 0, "n={n} m={m} p={q}: every point diverged");
         }
