@@ -30,7 +30,8 @@ def test_missing_keys_and_none_take_the_defaults():
     ({"foo": 1}, obdsmc.ParameterError, "scenario: unknown key 'foo'"),
     ({"A": None}, obdsmc.ParameterError, "scenario: missing key 'A'"),
     ({"xd": None}, obdsmc.ParameterError, "xd: the desired states are needed"),
-    ({"B": B[:, None]}, obdsmc.ShapeError, r"scenario\['B'\]: must be a 1-D array, got shape \(2, 1\)"),
+    # B may be 1-D (one input) or 2-D (n x m); a 3-D B is refused with its rank
+    ({"B": B[:, None, None]}, obdsmc.ShapeError, r"scenario\['B'\]: must be a 2-D array, got shape \(2, 1, 1\)"),
     ({"xd": np.zeros(3)}, obdsmc.ShapeError, r"scenario\['xd'\]: must be a 2-D array"),
     ({"B": np.array([1, 2])}, TypeError, r"scenario\['B'\]: must be a float64 array, got dtype int64"),
     ({"H": [0.5, 1.0]}, TypeError, r"scenario\['H'\]: must be a float64 NumPy array, got list"),

@@ -149,11 +149,16 @@ def test_a_model_without_a_sampling_period_points_to_c2d(beam):
         obdsmc.Model(beam.Ac, beam.Bc, beam.C, 0)
 
 
-def test_feedthrough_and_mimo_are_refused():
+def test_feedthrough_is_refused_and_mimo_is_kept():
     with pytest.raises(obdsmc.ParameterError, match=r"feedthrough D = \[\[0\.5\]\].*strictly proper"):
         obdsmc.Model(control.ss([[0.5]], [[1.0]], [[1.0]], [[0.5]], 0.1))
-    with pytest.raises(obdsmc.ShapeError, match="2 inputs and 1 outputs.*single-input single-output"):
-        obdsmc.Model(control.ss(np.eye(2) * 0.5, np.eye(2), [[1.0, 0]], 0, 0.1))
+    # several inputs and outputs: B (n, m) and C (p, n), as the system has them
+    mimo = obdsmc.Model(control.ss(np.eye(2) * 0.5, np.eye(2), [[1.0, 0]], 0, 0.1))
+    assert (mimo.m, mimo.p) == (2, 1) and mimo.B.shape == (2, 2) and mimo.C.shape == (2,)
+    back = mimo.to_statespace()
+    assert back.ninputs == 2 and back.noutputs == 1
+    with pytest.raises(obdsmc.ParameterError, match="feedthrough"):
+        obdsmc.Model(control.ss(np.eye(2) * 0.5, np.eye(2), [[1.0, 0]], [[0.0, 0.1]], 0.1))
     with pytest.raises(obdsmc.ParameterError, match="feedthrough"):
         obdsmc.lqsmc(control.ss([[0.5]], [[1.0]], [[1.0]], [[0.5]], 0.1), [[1.0]])
 

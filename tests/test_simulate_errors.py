@@ -388,9 +388,10 @@ def test_xd_lqr_bad_options(kw, arg, match):
     (np.ones(2), [1, 1], [1, 1], obdsmc.ShapeError, r"^A: must be a 2-D array"),
     (np.eye(2), [1, 1, 1], [1, 1], obdsmc.ShapeError, r"^B: must be a vector of length 2, got shape \(3,\)"),
     (np.eye(2), [1, 1], [1], obdsmc.ShapeError, r"^C: must be a vector of length 2, got shape \(1,\)"),
-    (np.eye(2), np.ones((2, 2)), [1, 1], obdsmc.ShapeError, r"^B: must be a vector of shape \(n,\) or \(n, 1\)"),
-    (np.eye(2), [1, 1], np.ones((2, 2)), obdsmc.ShapeError, r"^C: must be a vector of shape \(n,\) or \(1, n\)"),
-    (np.eye(2), np.ones((1, 2)), [1, 1], obdsmc.ShapeError, r"^B: must be a vector of shape \(n,\) or \(n, 1\)"),
+    # (2, 2) B and C are two inputs and two outputs; shapes that fit no (n, m) / (p, n) are refused
+    (np.eye(2), np.ones((3, 2)), [1, 1], obdsmc.ShapeError, r"^B: must have shape \(n, m\) with n = 2"),
+    (np.eye(2), [1, 1], np.ones((2, 3)), obdsmc.ShapeError, r"^C: must have shape \(p, n\) with n = 2 .*no D"),
+    (np.eye(2), np.ones((1, 2)), [1, 1], obdsmc.ShapeError, r"^B: must have shape \(n, m\) with n = 2"),
     ([[1, 2], [3]], [1, 1], [1, 1], obdsmc.ShapeError, r"^A: cannot be read as an array"),
     ([[1.0, np.nan], [0, 1]], [1, 1], [1, 1], obdsmc.NonFiniteError, r"(?i)^A: entry \(0, 1\) is nan"),
     (np.eye(2), [1, np.inf], [1, 1], obdsmc.NonFiniteError, r"(?i)^B: entry \(1, 0\) is inf"),

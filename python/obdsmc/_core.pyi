@@ -60,15 +60,15 @@ class Scenario(TypedDict, total=False):
     a ``ParameterError``."""
 
     A: Required[F64]  # (n, n) design model
-    B: Required[F64]  # (n,)
-    C: Required[F64]  # (n,)
-    H: Required[F64]  # (n,) observer gain
-    G: Required[F64]  # (n,) surface (robust_search: a placeholder)
-    K: Required[float]
-    phi: Required[float]
+    B: Required[F64]  # (n,) one input, or (n, m)
+    C: Required[F64]  # (n,) one output, or (p, n)
+    H: Required[F64]  # (n,) or (n, p) observer gain
+    G: Required[F64]  # (n,) or (m, n) surface (robust_search: a placeholder)
+    K: Required[float | F64]  # a number (every input) or (m,)
+    phi: Required[float | F64]  # likewise
     plant_A: F64 | None  # (np, np); the true plant defaults to the design model
-    plant_B: F64 | None  # (np,)
-    plant_C: F64 | None  # (np,)
+    plant_B: F64 | None  # (np,) or (np, m)
+    plant_C: F64 | None  # (np,) or (p, np)
     xd: F64 | None  # (N + 1, n); required by simulate, SweepPlan and trajectory_metrics
     ts: float | None  # 1.0
     x0: F64 | None  # (np,), zeros
@@ -77,11 +77,11 @@ class Scenario(TypedDict, total=False):
     input_delay: int | None  # 0
     computation_delay: int | None  # 0
     predictor: bool | None  # False
-    u_max: float | None
+    u_max: float | F64 | None  # a number (every input) or (m,)
     divergence_bound: float | None  # 1e6
-    disturbance: F64 | None  # (N,) samples
+    disturbance: F64 | None  # (N,) samples, (N, m) for several inputs
     disturbance_std: float | None  # white noise (exclusive with the samples)
-    noise: F64 | None  # (N,) samples
+    noise: F64 | None  # (N,) samples, (N, p) for several outputs
     noise_std: float | None
     seed: int | None  # [0, 2**64), 0
 
@@ -111,6 +111,8 @@ def trajectory_metrics(
     metrics: list[str], scenario: Scenario, y: F64, u: F64, s: F64, diverged: bool,
 ) -> list[float]: ...
 def simd_level() -> tuple[str, int]: ...
+# mimo-loop: (G B, (G B)^-1) as the loop checks them
+def loop_surface(b: F64, g: F64) -> tuple[F64, F64]: ...
 
 class SweepPlan:
     """A validated sweep; ``run`` simulates a range of its points with the GIL released."""

@@ -32,10 +32,13 @@ def build(model: Model, *, H: Any, G: Any, K: Any, phi: Any, xd: Any = None, req
     """The scenario of one run on the design ``(model, G, H, K, phi)``.
 
     ``model`` is a :class:`~obdsmc.Model` (the caller names a wrong type as its own argument); ``H``, ``G`` are
-    length-``n`` vectors and ``K``, ``phi`` numbers, as a ``Controller`` holds them. ``xd`` may be ``None`` only
+    length-``n`` vectors and ``K``, ``phi`` numbers for one input and output, as a ``Controller`` holds them; for
+    ``m`` inputs and ``p`` outputs ``G`` is ``(m, n)``, ``H`` is ``(n, p)`` and ``K``, ``phi``, ``u_max`` are
+    numbers or length-``m`` vectors. ``xd`` may be ``None`` only
     with ``require_xd=False``, where the entry point does not need a reference (the loop matrix, the robust
     search). ``disturbance`` and
-    ``noise`` are samples (one per sample of ``xd``) or a standard deviation. ``plant_order`` is the order the
+    ``noise`` are samples (one per sample of ``xd``: ``(N, m)`` and ``(N, p)`` for several channels) or a standard
+    deviation. ``plant_order`` is the order the
     initial plant state ``x0`` must have when it is not ``plant``'s (a sweep over plants of another order).
 
     The three delays (see :func:`obdsmc.simulate`): ``observer_delay`` (late observer data), ``input_delay`` (an
@@ -63,19 +66,19 @@ def build(model: Model, *, H: Any, G: Any, K: Any, phi: Any, xd: Any = None, req
     order = p.n if plant_order is None else plant_order
     x0 = None if x0 is None else v.vector(x0, "x0", order)
     xh0 = None if xh0 is None else v.vector(xh0, "xh0", model.n)
-    w, w_std = v.signal(disturbance, "disturbance", steps)
-    nz, nz_std = v.signal(noise, "noise", steps)
+    w, w_std = v.signal(disturbance, "disturbance", steps, model.m)
+    nz, nz_std = v.signal(noise, "noise", steps, model.p)
     return {
         "A": model.A, "B": model.B, "C": model.C,
         "H": np.ascontiguousarray(H, dtype=np.float64), "G": np.ascontiguousarray(G, dtype=np.float64),
-        "K": v.scalar(K, "K"), "phi": v.scalar(phi, "phi"),
+        "K": v.per_input(K, "K", model.m), "phi": v.per_input(phi, "phi", model.m),
         "plant_A": p.A, "plant_B": p.B, "plant_C": p.C,
         "xd": xd,
         "ts": model.Ts,
         "x0": x0, "xh0": xh0,
         "observer_delay": delays[0], "input_delay": delays[1], "computation_delay": delays[2],
         "predictor": bool(predictor),
-        "u_max": None if u_max is None else v.scalar(u_max, "u_max"),
+        "u_max": None if u_max is None else v.per_input(u_max, "u_max", model.m),
         "divergence_bound": v.scalar(divergence_bound, "divergence_bound"),
         "disturbance": w, "disturbance_std": w_std,
         "noise": nz, "noise_std": nz_std,

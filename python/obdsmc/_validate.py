@@ -174,8 +174,10 @@ def delay(x: Any, name: str) -> int:
     return int(x)
 
 
-def signal(x: Any, name: str, steps: int | None) -> tuple[np.ndarray | None, float | None]:
-    """An exogenous signal: ``None``, a number (a white-noise standard deviation) or one value per sample.
+def signal(x: Any, name: str, steps: int | None,
+           channels: int = 1) -> tuple[np.ndarray | None, float | None]:
+    """An exogenous signal: ``None``, a number (a white-noise standard deviation, every channel) or one value per
+    sample: shape ``(N,)`` for one channel, ``(N, channels)`` for several.
 
     Returns ``(samples, std)``, at most one of them not ``None``.
     """
@@ -187,9 +189,29 @@ def signal(x: Any, name: str, steps: int | None) -> tuple[np.ndarray | None, flo
             raise ParameterError(f"{name}: a noise level must be non-negative, got {std}")
         return None, std
     arr = np.ascontiguousarray(array(x, name))
+    if channels > 1:
+        if arr.ndim != 2 or arr.shape != (steps, channels):
+            raise ShapeError(f"{name}: must have one row of {channels} values (one per channel) per sample, shape "
+                             f"({steps}, {channels}), got shape {arr.shape}")
+        return arr, None
     if arr.ndim != 1 or arr.shape[0] != steps:
         raise ShapeError(f"{name}: must have one value per sample ({steps}), got shape {arr.shape}")
     return arr, None
+
+
+def per_input(x: Any, name: str, m: int) -> float | np.ndarray:
+    """A per-input parameter (``K``, ``phi``, ``u_max``): a number (every input) or a vector of ``m`` values;
+    one value is returned as a float (``m = 1`` as before)."""
+    if np.ndim(x) == 0 or (m == 1 and np.size(x) == 1):
+        return scalar(x, name)
+    arr = array(x, name)
+    if arr.ndim != 1 or arr.shape[0] != m:
+        raise ShapeError(f"{name}: must be a number or have one value per input (m = {m}), got shape "
+                         f"{np.shape(x)}")
+    if not np.all(np.isfinite(arr)):
+        i = int(np.flatnonzero(~np.isfinite(arr))[0])
+        raise ParameterError(f"{name}[{i}]: must be finite, got {arr[i]}")
+    return np.ascontiguousarray(arr)
 
 
 

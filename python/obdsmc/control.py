@@ -18,12 +18,12 @@ from obdsmc import _core, _scenario
 from obdsmc import reference as _reference
 from obdsmc import _validate as v
 from obdsmc import design as d
-from obdsmc._core import ParameterError
+from obdsmc._core import ParameterError, ShapeError
 from obdsmc._validate import MAX_DELAY  # noqa: F401  (obdsmc.control.MAX_DELAY, as before)
 from obdsmc.reference import MAX_SETTLING_HORIZON  # noqa: F401  (obdsmc.control.MAX_SETTLING_HORIZON)
 from obdsmc.plots import plot_trajectory
 from obdsmc._typing import C128, F64
-from obdsmc.system import Model, ModelLike, require_model, true_plant
+from obdsmc.system import Model, ModelLike, io_matrix, require_model, true_plant
 
 if TYPE_CHECKING:
     import os
@@ -42,19 +42,20 @@ class Controller:
     model : Model
         The design model (used by the observer and the law); a discrete python-control ``StateSpace`` or
         scipy.signal system is converted (see :meth:`Model.from_statespace`).
-    G : array_like, shape (n,)
-        Sliding surface, ``s = G (xd - xh)``.
-    H : array_like, shape (n,)
-        Observer gain of (3.2).
-    K : float
-        Sliding gain of (3.3), ``K >= 0``.
-    phi : float
-        Boundary-layer thickness of (3.6), ``phi > 0``.
+    G : array_like, shape (n,) or (m, n)
+        Sliding surface, ``s = G (xd - xh)``; ``(m, n)`` for a model of ``m > 1`` inputs (``G B`` must be
+        nonsingular).
+    H : array_like, shape (n,) or (n, p)
+        Observer gain of (3.2); ``(n, p)`` for a model of ``p > 1`` outputs.
+    K : float or array_like, shape (m,)
+        Sliding gain of (3.3), ``K >= 0``: one number for every input, or one per input.
+    phi : float or array_like, shape (m,)
+        Boundary-layer thickness of (3.6), ``phi > 0``, likewise.
 
     Attributes
     ----------
-    gamma : float
-        ``1 - K/phi``, the eigenvalue Theorem 1 adds to ``A_eq``.
+    gamma : float or ndarray, shape (m,)
+        ``1 - K/phi``, the eigenvalue Theorem 1 adds to ``A_eq`` (one per input for ``m > 1``).
 
     Raises
     ------
@@ -63,7 +64,7 @@ class Controller:
     ParameterError
         ``phi <= 0`` or ``K < 0``.
     SurfaceError
-        ``G B = 0``.
+        ``G B = 0`` (singular or ill-conditioned for ``m > 1``, with its smallest singular value).
     """
 
     model: Model  # a discrete python-control / scipy.signal system is converted to its Model
@@ -76,6 +77,9 @@ class Controller:
     def __post_init__(self) -> None:
         m = require_model(self.model)
         object.__setattr__(self, "model", m)  # a python-control / scipy.signal system becomes its Model
+        if m.m > 1 or m.p > 1:
+            self._init_mimo(m)
+            return
         object.__setattr__(self, "G", v.vector(v.row(self.G, "G"), "G", m.n))
         object.__setattr__(self, "H", v.vector(v.column(self.H, "H"), "H", m.n))
         # K >= 0, phi > 0 with a finite reciprocal, gamma finite: the one check of every entry point (the core's).
@@ -86,6 +90,26 @@ class Controller:
         object.__setattr__(self, "K", k)
         object.__setattr__(self, "phi", phi)
         object.__setattr__(self, "gamma", gamma)
+
+    def _init_mimo(self, m: Model) -> None:
+        """The checks of a design with ``m`` inputs and ``p`` outputs: shapes, per-input gains, ``G B``."""
+        G = io_matrix(self.G, "G", m.n, column=False)
+        if G.reshape(-1, m.n).shape[0] != m.m:
+            raise ShapeError(f"G: must have shape (m, n) = ({m.m}, {m.n}) (one row per input), got {np.shape(self.G)}")
+        H = io_matrix(self.H, "H", m.n, column=True)
+        if H.reshape(m.n, -1).shape[1] != m.p:
+            raise ShapeError(f"H: must have shape (n, p) = ({m.n}, {m.p}) (one column per output), got "
+                             f"{np.shape(self.H)}")
+        k = np.broadcast_to(np.asarray(v.per_input(self.K, "K", m.m), dtype=float), (m.m,)).copy()
+        phi = np.broadcast_to(np.asarray(v.per_input(self.phi, "phi", m.m), dtype=float), (m.m,)).copy()
+        gamma = np.empty(m.m)
+        for i in range(m.m):
+            k[i], phi[i], gamma[i] = v.gains(k[i], phi[i], f"K[{i}]", f"phi[{i}]")
+        # G B nonsingular and well conditioned: the core's check (SurfaceError naming sigma_min and cond).
+        _core.loop_surface(m.B2, G.reshape(m.m, m.n))
+        for name, val in (("G", G), ("H", H), ("K", k if m.m > 1 else float(k[0])),
+                          ("phi", phi if m.m > 1 else float(phi[0])), ("gamma", gamma if m.m > 1 else float(gamma[0]))):
+            object.__setattr__(self, name, val)
 
     def equivalent_matrix(self) -> F64:
         """``A_eq`` (3.12) of this design."""
@@ -219,12 +243,12 @@ class Trajectory:
         Observer estimate ``xh(k)``.
     xd : ndarray, shape (len, n)
         Desired state.
-    u : ndarray, shape (len,)
-        Control (after the actuator limit, if any).
-    s : ndarray, shape (len,)
-        Sliding variable.
-    y : ndarray, shape (len,)
-        Measurement (with noise).
+    u : ndarray, shape (len,) or (len, m)
+        Control (after the actuator limit, if any); ``(len, m)`` for ``m > 1`` inputs.
+    s : ndarray, shape (len,) or (len, m)
+        Sliding variable(s).
+    y : ndarray, shape (len,) or (len, p)
+        Measurement (with noise); ``(len, p)`` for ``p > 1`` outputs.
     diverged : bool
         The state left the divergence bound (or became non-finite).
     diverged_at : int or None
@@ -251,13 +275,13 @@ class Trajectory:
 
     @property
     def y_desired(self) -> F64:
-        """The desired output ``C xd(k)`` of the design model."""
-        return self.xd @ self.controller.model.C
+        """The desired output ``C xd(k)`` of the design model (``(len, p)`` for ``p > 1`` outputs)."""
+        return cast(F64, self.xd @ self.controller.model.C.T)
 
     @property
     def y_estimate(self) -> F64:
         """The output estimate ``C xh(k)``."""
-        return self.xh @ self.controller.model.C
+        return cast(F64, self.xh @ self.controller.model.C.T)
 
     def plot(self, title: str | None = None, *, fig: Figure | None = None) -> Figure:
         """Desired and actual states, output, control input and sliding variable (the counterpart of the
@@ -382,7 +406,8 @@ def simulate(controller: Controller, xd: npt.ArrayLike, *, plant: ModelLike | No
              input_delay: int = 0, computation_delay: int = 0, predictor: bool = False,
              x0: npt.ArrayLike | None = None, xh0: npt.ArrayLike | None = None,
              disturbance: npt.ArrayLike | float | None = None, noise: npt.ArrayLike | float | None = None,
-             u_max: float | None = None, seed: int = 0, divergence_bound: float = 1e6) -> Trajectory:
+             u_max: float | npt.ArrayLike | None = None, seed: int = 0,
+             divergence_bound: float = 1e6) -> Trajectory:
     """Run the OBDSMC loop for ``N = len(xd) - 1`` samples.
 
     At each sample: measurement ``y = Cp x + v``; the observer (3.2) fed with ``u`` and ``y`` delayed by
@@ -426,12 +451,13 @@ def simulate(controller: Controller, xd: npt.ArrayLike, *, plant: ModelLike | No
         Initial plant state (default zero).
     xh0 : array_like, shape (n,), optional
         Initial estimate (default zero).
-    disturbance : float or array_like, shape (N,), optional
-        Input disturbance ``w``: given samples, or a standard deviation for white Gaussian noise from ``seed``.
-    noise : float or array_like, shape (N,), optional
-        Measurement noise ``v``, likewise.
-    u_max : float, optional
-        Actuator limit ``|u| <= u_max``.
+    disturbance : float or array_like, shape (N,) or (N, m), optional
+        Input disturbance ``w``: given samples (``(N, m)`` for ``m > 1`` inputs), or a standard deviation for
+        white Gaussian noise from ``seed`` (every input, drawn input by input).
+    noise : float or array_like, shape (N,) or (N, p), optional
+        Measurement noise ``v``, likewise (``(N, p)`` for ``p > 1`` outputs).
+    u_max : float or array_like, shape (m,), optional
+        Actuator limits ``|u_i| <= u_max_i`` (one number for every input, or one per input).
     seed : int, optional
         Seed of the generated noise (the disturbance and the measurement noise use separate streams).
     divergence_bound : float, optional

@@ -85,7 +85,11 @@ def reference_residual(model: ModelLike, xd: npt.ArrayLike) -> F64:
 def _residual(m: Model, x: np.ndarray) -> F64:
     step = x[1:] - x[:-1] @ m.A.T
     b = m.B
-    off = step - np.outer(step @ b, b / (b @ b))
+    if b.ndim == 2:  # m > 1 inputs: the part of each step outside the range of B (orthogonal projection)
+        q, _ = np.linalg.qr(b)
+        off = step - (step @ q) @ q.T
+    else:
+        off = step - np.outer(step @ b, b / (b @ b))
     err = np.sqrt(np.einsum("ij,ij->i", off, off))
     norms = np.sqrt(np.einsum("ij,ij->i", x, x))
     scale = norms[1:] + np.linalg.norm(m.A) * norms[:-1]

@@ -38,7 +38,7 @@ if TYPE_CHECKING:
 #: The index of one point of a sweep: a tuple of one integer per axis (or a flat integer).
 Index = Union[int, np.integer[Any], tuple[Union[int, np.integer[Any]], ...]]
 
-__all__ = ["METRICS", "SweepResult", "metrics", "sweep"]
+__all__ = ["METRICS", "OUTPUT_METRICS", "SweepResult", "channel_metrics", "metrics", "sweep"]
 
 #: Every metric a sweep can compute (see :func:`metrics` for the definitions), as the core names them.
 METRICS = tuple(_core.METRICS)
@@ -90,6 +90,12 @@ def metrics(trajectory: Trajectory, names: str | Sequence[str] | None = None) ->
     ``settling_time`` and ``overshoot`` need a reference with a step (``r_f != r(0)``). A diverged run reports
     every metric as ``inf``.
 
+    With ``m > 1`` inputs or ``p > 1`` outputs the sums (``ise``, ``iae``, ``effort``, ``chattering``) add over
+    the channels too; the maxima (``max_abs_e``, ``final_abs_e``, ``max_abs_u``) take the largest channel; each
+    output has its own step and 2 % band, and ``settling_time`` (the last sample any output with a step is outside
+    its band) and ``overshoot`` (the largest over those outputs) need at least one output with a step; a sample is
+    in the layer when every ``|s_i| <= phi_i``. One channel at a time: :func:`channel_metrics`.
+
     Parameters
     ----------
     trajectory : Trajectory
@@ -128,13 +134,87 @@ def metrics(trajectory: Trajectory, names: str | Sequence[str] | None = None) ->
     return dict(zip(wanted, vals))
 
 
+#: The metrics of the output error (one value per output in :func:`channel_metrics`); the others are of the
+#: control and the sliding variable (one value per input).
+OUTPUT_METRICS = ("ise", "iae", "max_abs_e", "final_abs_e", "settling_time", "overshoot")
+
+
+def channel_metrics(trajectory: Trajectory, names: str | Sequence[str] | None = None) -> dict[str, F64]:
+    """The metrics of a simulated run channel by channel: each output's error metrics and each input's control
+    and sliding-variable metrics, with the definitions of :func:`metrics` for one channel.
+
+    For a single-input, single-output run every array has one entry, equal to :func:`metrics`'s value.
+
+    Parameters
+    ----------
+    trajectory : Trajectory
+        From :func:`obdsmc.simulate`.
+    names : str or sequence of str, optional
+        The metrics wanted (default: all of :data:`METRICS`).
+
+    Returns
+    -------
+    dict of str to ndarray
+        ``ise``, ``iae``, ``max_abs_e``, ``final_abs_e``, ``settling_time``, ``overshoot``: shape ``(p,)``, entry
+        ``l`` for output ``l`` (``settling_time`` and ``overshoot`` are NaN for an output without a step);
+        ``max_abs_u``, ``effort``, ``chattering``, ``reaching_step``, ``in_layer``: shape ``(m,)``, entry ``i`` for
+        input ``i`` (``|s_i| <= phi_i``).
+
+    Raises
+    ------
+    ParameterError
+        An unknown metric.
+
+    Examples
+    --------
+    Two decoupled first-order plants, ``G = B = C = I``:
+
+    >>> import numpy as np, obdsmc
+    >>> m = obdsmc.Model(np.diag([0.9, 0.8]), np.eye(2), np.eye(2), 0.1)
+    >>> ctl = obdsmc.Controller(m, np.eye(2), np.diag([0.5, 0.4]), [0.1, 0.2], 1.0)
+    >>> tr = obdsmc.simulate(ctl, np.outer(np.minimum(np.arange(51) / 10, 1), [1.0, -2.0]))
+    >>> tr.u.shape, tr.y.shape
+    ((50, 2), (50, 2))
+    >>> e = obdsmc.channel_metrics(tr, ["effort"])["effort"]
+    >>> e.round(4).tolist(), bool(np.isclose(e.sum(), obdsmc.metrics(tr, ["effort"])["effort"]))
+    ([0.6185, 7.976], True)
+    """
+    if not isinstance(trajectory, Trajectory):
+        raise ParameterError(f"trajectory: must be an obdsmc.Trajectory, got {type(trajectory).__name__}")
+    tr = trajectory
+    ctl = tr.controller
+    mdl = ctl.model
+    wanted = list(METRICS) if names is None else _metric_names(names)
+    scenario = _scenario.from_controller(ctl, xd=tr.xd_full)
+    y, u, s = (np.asarray(a).reshape(len(tr.t), -1) for a in (tr.y, tr.u, tr.s))
+    k, phi = (np.broadcast_to(np.asarray(x, dtype=float), (mdl.m,)) for x in (scenario["K"], scenario["phi"]))
+    out: dict[str, F64] = {}
+    for name in wanted:
+        count = mdl.p if name in OUTPUT_METRICS else mdl.m
+        vals = np.empty(count)
+        for j in range(count):
+            lo, li = (j, 0) if name in OUTPUT_METRICS else (0, j)
+            # One output and one input: the core's single-channel metrics of y_lo, u_li, s_li.
+            one = cast("Scenario", dict(scenario, C=np.ascontiguousarray(mdl.C2[lo]), B=np.ascontiguousarray(mdl.B2[:, li]),
+                                        K=float(k[li]), phi=float(phi[li])))
+            yj, uj, sj = (np.ascontiguousarray(a[:, c]) for a, c in ((y, lo), (u, li), (s, li)))
+            if name in ("settling_time", "overshoot") and not _has_step(one):
+                vals[j] = np.nan
+                continue
+            vals[j] = _core.trajectory_metrics([name], one, yj, uj, sj, tr.diverged)[0]
+        out[name] = vals
+    return out
+
+
 def _has_step(scenario: Scenario) -> bool:
     """``C xd(N) != C xd(0)``, as the core decides it: the core is asked for the overshoot of a one-sample run
     from ``xd(0)`` to ``xd(N)``, which it refuses exactly when the reference has no step."""
-    zero = np.zeros(1)
+    m = 1 if np.ndim(scenario["B"]) == 1 else int(np.shape(scenario["B"])[1])
+    p = 1 if np.ndim(scenario["C"]) == 1 else int(np.shape(scenario["C"])[0])
+    zu, zy = np.zeros((1, m) if m > 1 else 1), np.zeros((1, p) if p > 1 else 1)
     ends = cast("Scenario", dict(scenario, xd=np.ascontiguousarray(scenario["xd"][[0, -1]])))  # type: ignore[index]
     try:
-        _core.trajectory_metrics(["overshoot"], ends, zero, zero, zero, False)
+        _core.trajectory_metrics(["overshoot"], ends, zy, zu, zu, False)
     except ParameterError:
         return False
     return True
@@ -236,6 +316,26 @@ def _axis(key: str, x: Any, ctl: Controller, on_error: str, scenario: Any) -> _A
     """The axis of grid key ``key`` with values ``x``, checked (and its surfaces designed, for ``Q`` and
     ``poles``)."""
     m = ctl.model
+    if key == "G" and m.m > 1:
+        arr = v.array(x, "grid['G']")
+        if arr.ndim != 3 or arr.shape[1:] != (m.m, m.n):
+            raise ShapeError(f"grid['G']: must have shape (M, {m.m}, {m.n}), one (m, n) surface per value for a model "
+                             f"of {m.m} inputs, got shape {arr.shape}")
+        arr = np.ascontiguousarray(arr)
+        if not np.all(np.isfinite(arr)):
+            i, j, k = np.argwhere(~np.isfinite(arr))[0]
+            raise NonFiniteError(f"grid['G']: entry ({i}, {j}, {k}) is {arr[i, j, k]}; all entries must be finite")
+        return _Axis("G", arr, arr, arr.shape[0])
+    if key in ("Q", "poles") and m.m > 1:
+        raise ParameterError(f"grid[{key!r}]: the surfaces of a {key!r} axis are designed for one input; the model has "
+                             f"{m.m} inputs: give the surfaces as grid['G'] of shape (M, {m.m}, {m.n})")
+    if key in ("K", "phi") and m.m > 1 and np.ndim(v.unmasked(x, f"grid[{key!r}]")) == 2:
+        arr = v.array(x, f"grid[{key!r}]")
+        if arr.shape[1] != m.m:
+            raise ShapeError(f"grid[{key!r}]: must have shape (M,) or (M, {m.m}) (one value per input), got shape "
+                             f"{arr.shape}")
+        flat = _gain_axis(arr.reshape(-1), key)  # the core names a bad value grid[key][i][j]
+        return _Axis(key, arr, np.ascontiguousarray(flat.reshape(arr.shape)), arr.shape[0])
     if key == "G":
         arr = _vector_axis(x, "G", m.n)
         if not np.all(np.isfinite(arr)):
@@ -415,7 +515,12 @@ class SweepResult:
         pt = self.point(idx)
         ctl, scenario = spec["controller"], spec["scenario"]
         G = pt.get("G", ctl.G)
-        ctl = Controller(ctl.model, G, ctl.H, float(pt.get("K", ctl.K)), float(pt.get("phi", ctl.phi)))
+
+        def gain(key: str, base: Any) -> Any:
+            val = pt.get(key, base)
+            return float(val) if np.ndim(val) == 0 else np.asarray(val, dtype=float)
+
+        ctl = Controller(ctl.model, G, ctl.H, gain("K", ctl.K), gain("phi", ctl.phi))
         plant = pt.get("plant", spec["plant"])
         if "input_gain" in pt:
             plant = Model(plant.A, pt["input_gain"] * plant.B, plant.C, plant.Ts, name=plant.name)
@@ -601,10 +706,11 @@ def sweep(controller: Controller, xd: npt.ArrayLike, *, grid: dict[str, Any],
     changed by the point's grid values; only its metrics (see :func:`metrics`) are kept. The grid keys:
 
     ========================  ======================================================================================
-    ``"G"``                   surfaces, shape ``(M, n)``
+    ``"G"``                   surfaces, shape ``(M, n)``; ``(M, m, n)`` for a model of ``m > 1`` inputs
     ``"Q"``                   LQ weights ``(M, n, n)`` or their diagonals ``(M, n)``; surfaces by :func:`lqsmc`
     ``"poles"``               desired eigenvalues of ``A_s``, ``(M, n-1)``; surfaces by :func:`place_g`
-    ``"K"``, ``"phi"``        sliding gains and boundary layers
+                              (``Q`` and ``poles``: one input; for ``m > 1`` give ``G``)
+    ``"K"``, ``"phi"``        sliding gains and boundary layers, ``(M,)`` (every input) or ``(M, m)`` (per input)
     ``"observer_delay"``,     delays in samples: late observer data, an unseen and a seen (computational)
     ``"input_delay"``,        plant-input delay (see :func:`simulate`)
     ``"computation_delay"``

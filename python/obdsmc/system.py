@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import re
 from collections.abc import Sequence
-from typing import TYPE_CHECKING, Any, Optional, Protocol, Union
+from typing import TYPE_CHECKING, Any, Optional, Protocol, Union, cast
 
 import numpy as np
 import numpy.typing as npt
@@ -45,13 +45,16 @@ class StateSpaceLike(Protocol):
 
 
 class Model:
-    """A discrete single-input/single-output plant ``x(k+1) = A x(k) + B u(k)``, ``y(k) = C x(k)``.
+    """A discrete plant ``x(k+1) = A x(k) + B u(k)``, ``y(k) = C x(k)`` with ``m >= 1`` inputs and ``p >= 1``
+    outputs, strictly proper (there is no ``D``: the loop (3.3) measures ``y = C x``).
 
     Parameters
     ----------
     A : array_like, shape (n, n)
-    B : array_like, shape (n,) or (n, 1)
-    C : array_like, shape (n,) or (1, n)
+    B : array_like, shape (n,), (n, 1) or (n, m)
+        A 1-D ``B`` (or one column) is one input.
+    C : array_like, shape (n,), (1, n) or (p, n)
+        A 1-D ``C`` (or one row) is one output.
     Ts : float
         Sampling period in seconds, positive.
     name : str, optional
@@ -60,10 +63,13 @@ class Model:
     Attributes
     ----------
     A, B, C : ndarray
-        ``B`` and ``C`` 1-D.
+        ``B`` and ``C`` 1-D for one input and one output (as before); ``B`` is ``(n, m)`` for ``m > 1`` inputs and
+        ``C`` is ``(p, n)`` for ``p > 1`` outputs.
     Ts : float
     n : int
         The order.
+    m, p : int
+        The numbers of inputs and outputs.
     Ac, Bc : ndarray or None
         The continuous-time matrices the model was discretised from, when known.
 
@@ -78,6 +84,8 @@ class Model:
     C: F64
     Ts: float
     n: int
+    m: int
+    p: int
     name: str
     Ac: Optional[F64]
     Bc: Optional[F64]
@@ -117,10 +125,16 @@ class Model:
             i, j = np.argwhere(~np.isfinite(a))[0]
             raise NonFiniteError(f"A: entry ({i}, {j}) is {a[i, j]}; all entries must be finite")
         self.A = a
-        self.B = v.vector(v.column(B, "B"), "B", n)
-        self.C = v.vector(v.row(C, "C"), "C", n)
+        self.B = io_matrix(B, "B", n, column=True)
+        self.C = io_matrix(C, "C", n, column=False)
+        self.m = 1 if self.B.ndim == 1 else int(self.B.shape[1])
+        self.p = 1 if self.C.ndim == 1 else int(self.C.shape[0])
         if not np.any(self.B):
             raise ShapeError("B: is zero; the input reaches no state")
+        if self.B.ndim == 2:
+            zero = np.flatnonzero(~np.any(self.B, axis=0))
+            if zero.size:
+                raise ShapeError(f"B: column {int(zero[0])} is zero; input {int(zero[0])} reaches no state")
         ts = v.scalar(Ts, "Ts")
         if ts == 0:
             raise ParameterError("Ts: the sampling period must be positive, got 0.0 (Ts = 0 is continuous time; "
@@ -134,7 +148,7 @@ class Model:
         self.n = n
         self.name = name
         self.Ac = None if Ac is None else _continuous_matrix(Ac, n)
-        self.Bc = None if Bc is None else v.vector(v.column(Bc, "Bc"), "Bc", n)
+        self.Bc = None if Bc is None else io_matrix(Bc, "Bc", n, column=True)
         self.state_names = _labels(state_names, "state_names", n)
         self.state_units = _labels(state_units, "state_units", n)
         self.input_name = _label(input_name, "input_name")
@@ -218,13 +232,13 @@ class Model:
         labels: dict[str, Any] = {}
         if self.state_names is not None:
             labels["states"] = list(self.state_names)
-        if self.input_name is not None:
+        if self.input_name is not None and self.m == 1:
             labels["inputs"] = [self.input_name]
-        if self.output_name is not None:
+        if self.output_name is not None and self.p == 1:
             labels["outputs"] = [self.output_name]
         if self.name:
             labels["name"] = self.name.replace(".", "_")  # python-control reserves "." in names
-        return control.ss(self.A, self.B.reshape(-1, 1), self.C.reshape(1, -1), np.zeros((1, 1)), self.Ts,
+        return control.ss(self.A, self.B2, self.C2, np.zeros((self.p, self.m)), self.Ts,
                           **labels)
 
     def to_scipy(self) -> Any:  # a scipy.signal.StateSpace (SciPy ships no type information)
@@ -236,17 +250,46 @@ class Model:
         """
         from scipy import signal
 
-        return signal.StateSpace(self.A, self.B.reshape(-1, 1), self.C.reshape(1, -1), np.zeros((1, 1)),
+        return signal.StateSpace(self.A, self.B2, self.C2, np.zeros((self.p, self.m)),
                                  dt=self.Ts)
 
     def __repr__(self) -> str:
-        return f"Model({self.name or 'unnamed'}, n={self.n}, Ts={self.Ts})"
+        io = "" if self.m == self.p == 1 else f", m={self.m}, p={self.p}"
+        return f"Model({self.name or 'unnamed'}, n={self.n}{io}, Ts={self.Ts})"
+
+    @property
+    def B2(self) -> F64:
+        """``B`` as an ``(n, m)`` matrix, whatever the number of inputs."""
+        return cast("F64", self.B.reshape(self.n, -1))
+
+    @property
+    def C2(self) -> F64:
+        """``C`` as a ``(p, n)`` matrix, whatever the number of outputs."""
+        return cast("F64", self.C.reshape(-1, self.n))
 
 
 
 #: What the functions that take a plant accept: a :class:`Model`, or a discrete python-control / scipy.signal
 #: system (converted by ``Model(sys)``).
 ModelLike = Union[Model, StateSpaceLike]
+
+
+def io_matrix(x: Any, name: str, n: int, *, column: bool) -> F64:
+    """``B`` (``column``: shape ``(n,)``, ``(n, 1)`` or ``(n, m)``) or ``C`` (``(n,)``, ``(1, n)`` or ``(p, n)``) of a
+    model of order ``n``, finite and C-contiguous: 1-D for one input (output), else 2-D."""
+    arr = v.array(x, name)
+    if arr.ndim == 1 or (arr.ndim == 2 and (arr.shape[1] == 1 if column else arr.shape[0] == 1)):
+        return v.vector(arr.reshape(-1), name, n)
+    if arr.ndim != 2:
+        raise ShapeError(f"{name}: must be 1-D or 2-D, got shape {arr.shape}")
+    want = "(n, m) with n" if column else "(p, n) with n"
+    if (arr.shape[0] if column else arr.shape[1]) != n:
+        raise ShapeError(f"{name}: must have shape {want} = {n} (the order of A), got {arr.shape}"
+                         + ("" if column else "; a model is strictly proper (no D): y = C x"))
+    if not np.all(np.isfinite(arr)):
+        i, j = np.argwhere(~np.isfinite(arr))[0]
+        raise NonFiniteError(f"{name}: entry ({i}, {j}) is {arr[i, j]}; all entries must be finite")
+    return np.ascontiguousarray(arr)
 
 
 def _continuous_matrix(Ac: Any, n: int) -> np.ndarray:
@@ -337,9 +380,10 @@ def _from_system(sys: Any, Ts: Any) -> tuple[F64, F64, F64, Any, dict[str, Any]]
         raise ParameterError(f"Ts: {Ts} differs from the system's sampling period dt = {dt}")
     else:
         Ts = dt
-    if B.shape[1] != 1 or C.shape[0] != 1:
-        raise ShapeError(f"sys: has {B.shape[1]} inputs and {C.shape[0]} outputs; an obdsmc.Model is "
-                         "single-input single-output")
+    if B.shape[1] == 1:
+        B = B[:, 0]
+    if C.shape[0] == 1:
+        C = C[0]
     if np.any(D != 0):
         raise ParameterError(f"sys: its feedthrough D = {D.tolist()} is not zero; obdsmc's loop (3.3) measures "
                              "y = C x, so only strictly proper plants (D = 0) are accepted")
@@ -363,7 +407,7 @@ def system_names(sys: Any) -> dict[str, Any]:
         out["state_names"] = states
     for key in ("input", "output"):
         labels = list(getattr(sys, f"{key}_labels", None) or [])
-        if labels and not _DEFAULT_LABEL.fullmatch(labels[0]):
+        if len(labels) == 1 and not _DEFAULT_LABEL.fullmatch(labels[0]):
             out[f"{key}_name"] = labels[0]
     return out
 

@@ -99,7 +99,9 @@ pub(super) fn robust_search<'py>(
     let (all, best) = py.detach(|| {
         run(|| {
             // The one check of φ every entry point uses (positive, finite, with a finite reciprocal).
-            crate::validate::boundary_layer("phi", sc.design.phi)?;
+            for (i, &phi) in sc.design.phi.iter().enumerate() {
+                crate::validate::boundary_layer(&crate::validate::channel("phi", i, sc.design.phi.len()), phi)?;
+            }
             let prob = Problem {
                 design: sc.design.clone(),
                 plant: sc.plant.clone(),

@@ -218,6 +218,37 @@ impl<'py> Keys<'_, 'py> {
         Ok(Some(v.extract::<bool>()?))
     }
 
+    /// The rank of the array at `key` (0 when it is not an array).
+    fn ndim(&self, key: &str) -> PyResult<usize> {
+        Ok(match self.get(key)? {
+            Some(v) => v.cast::<PyUntypedArray>().map(|a| a.ndim()).unwrap_or(0),
+            None => 0,
+        })
+    }
+
+    /// A matrix given as a 2-D array, or a 1-D array meaning one input or output: a column (`n x 1`, for `B`,
+    /// `H`) with `column`, else a row (`1 x n`, for `C`, `G`).
+    fn io_matrix(&self, key: &str, column: bool) -> PyResult<Option<DMatrix<f64>>> {
+        if self.ndim(key)? == 1 {
+            return Ok(self.vector(key)?.map(|v| {
+                if column {
+                    DMatrix::from_column_slice(v.len(), 1, v.as_slice())
+                } else {
+                    DMatrix::from_row_slice(1, v.len(), v.as_slice())
+                }
+            }));
+        }
+        self.matrix(key)
+    }
+
+    /// A per-input parameter: a float (the same for every one of the `m` inputs) or a 1-D array.
+    fn per_input(&self, key: &str, m: usize) -> PyResult<Option<Vec<f64>>> {
+        if self.ndim(key)? >= 1 {
+            return Ok(self.array::<numpy::Ix1>(key)?.map(|a| a.as_array().to_vec()));
+        }
+        Ok(self.float(key)?.map(|x| vec![x; m]))
+    }
+
     fn delay(&self, key: &str, default: usize) -> PyResult<usize> {
         // usize is 64 bits wide on every platform the wheels are built for; the core bounds delays far lower.
         Ok(self
@@ -227,14 +258,19 @@ impl<'py> Keys<'_, 'py> {
 
     /// Given samples (`key`) or a white-noise level (`std_key`), which exclude each other.
     fn exogenous(&self, key: &str, std_key: &str) -> PyResult<crate::Exogenous> {
-        let samples = self.array::<numpy::Ix1>(key)?;
+        // One channel: a 1-D array; several: (N, channels), row-major.
+        let samples: Option<Vec<f64>> = if self.ndim(key)? == 2 {
+            self.array::<numpy::Ix2>(key)?.map(|a| a.as_array().iter().cloned().collect())
+        } else {
+            self.array::<numpy::Ix1>(key)?.map(|a| a.as_array().to_vec())
+        };
         Ok(match (samples, self.float(std_key)?) {
             (Some(_), Some(_)) => {
                 return Err(ParameterError::new_err(format!(
                     "scenario: '{key}' (samples) and '{std_key}' (white noise) exclude each other"
                 )))
             }
-            (Some(a), None) => crate::Exogenous::Samples(a.as_array().iter().cloned().collect()),
+            (Some(a), None) => crate::Exogenous::Samples(a),
             (None, Some(std)) => crate::Exogenous::White(std),
             (None, None) => crate::Exogenous::None,
         })
@@ -260,19 +296,21 @@ impl<'a, 'py> FromPyObject<'a, 'py> for Scenario {
             }
         }
         let d = Keys(&dict);
+        let b = req(d.io_matrix("B", true)?, "B")?;
+        let m = b.ncols();
         let design = crate::Design {
             a: req(d.matrix("A")?, "A")?,
-            b: req(d.vector("B")?, "B")?,
-            c: req(d.vector("C")?, "C")?,
-            h: req(d.vector("H")?, "H")?,
-            g: req(d.vector("G")?, "G")?,
-            k: req(d.float("K")?, "K")?,
-            phi: req(d.float("phi")?, "phi")?,
+            b,
+            c: req(d.io_matrix("C", false)?, "C")?,
+            h: req(d.io_matrix("H", true)?, "H")?,
+            g: req(d.io_matrix("G", false)?, "G")?,
+            k: req(d.per_input("K", m)?, "K")?,
+            phi: req(d.per_input("phi", m)?, "phi")?,
         };
         let plant = crate::Plant {
             a: d.matrix("plant_A")?.unwrap_or_else(|| design.a.clone()),
-            b: d.vector("plant_B")?.unwrap_or_else(|| design.b.clone()),
-            c: d.vector("plant_C")?.unwrap_or_else(|| design.c.clone()),
+            b: d.io_matrix("plant_B", true)?.unwrap_or_else(|| design.b.clone()),
+            c: d.io_matrix("plant_C", false)?.unwrap_or_else(|| design.c.clone()),
         };
         let n = design.a.nrows();
         let xd = match d.array::<numpy::Ix2>("xd")? {
@@ -295,7 +333,7 @@ impl<'a, 'py> FromPyObject<'a, 'py> for Scenario {
             input_delay: d.delay("input_delay", default.input_delay)?,
             computation_delay: d.delay("computation_delay", default.computation_delay)?,
             predictor: d.flag("predictor")?.unwrap_or(default.predictor),
-            u_max: d.float("u_max")?,
+            u_max: d.per_input("u_max", m)?,
             divergence_bound: d.float("divergence_bound")?.unwrap_or(default.divergence_bound),
         };
         Ok(Scenario(crate::Scenario {

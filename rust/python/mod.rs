@@ -43,6 +43,8 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(sim::simulate, m)?)?;
     m.add_function(wrap_pyfunction!(sim::trajectory_metrics, m)?)?;
     m.add_function(wrap_pyfunction!(sim::simd_level, m)?)?;
+    // mimo-loop: the loop's G B check for m inputs
+    m.add_function(wrap_pyfunction!(sim::loop_surface, m)?)?;
     m.add_class::<sweep::SweepPlan>()?;
     m.add_function(wrap_pyfunction!(analysis::loop_matrix, m)?)?;
     m.add_function(wrap_pyfunction!(analysis::loop_stability, m)?)?;

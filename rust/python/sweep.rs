@@ -1,8 +1,10 @@
 //! Sweeps: a validated [`crate::Plan`] built once from a scenario and the grid, then asked for ranges of points
 //! (which lets the Python side chunk the work for Ctrl-C, progress and executors without changing a bit).
 
-use nalgebra::{DMatrix, DVector};
-use numpy::{PyReadonlyArray1, PyReadonlyArray2, PyReadonlyArray3, PyReadwriteArray1, PyReadwriteArray2};
+use nalgebra::DMatrix;
+use numpy::{
+    PyReadonlyArray1, PyReadonlyArray2, PyReadonlyArray3, PyReadonlyArrayDyn, PyReadwriteArray1, PyReadwriteArray2,
+};
 use pyo3::prelude::*;
 
 use super::convert::Scenario;
@@ -26,16 +28,41 @@ fn axis_values(key: &str, v: &Bound<'_, PyAny>) -> PyResult<crate::Values> {
             .collect())
     };
     Ok(match key {
-        "G" => {
-            let g = v.extract::<PyReadonlyArray2<'_, f64>>()?;
-            let view = g.as_array();
-            crate::Values::G {
-                n: view.ncols(),
-                rows: view.iter().cloned().collect(),
+        "G" => match v.extract::<PyReadonlyArray3<'_, f64>>() {
+            // (M, m, n): surfaces of several inputs
+            Ok(g) => {
+                let view = g.as_array();
+                let (_, m, n) = view.dim();
+                crate::Values::G {
+                    m,
+                    n,
+                    rows: view.iter().cloned().collect(),
+                }
             }
-        }
-        "K" => crate::Values::K(f1(v)?),
-        "phi" => crate::Values::Phi(f1(v)?),
+            Err(_) => {
+                let g = v.extract::<PyReadonlyArray2<'_, f64>>()?;
+                let view = g.as_array();
+                crate::Values::G {
+                    m: 1,
+                    n: view.ncols(),
+                    rows: view.iter().cloned().collect(),
+                }
+            }
+        },
+        "K" | "phi" => match v.extract::<PyReadonlyArray2<'_, f64>>() {
+            // (M, m): one value per input and point
+            Ok(a) => {
+                let view = a.as_array();
+                let (m, rows) = (view.ncols(), view.iter().cloned().collect());
+                if key == "K" {
+                    crate::Values::KPerInput { m, rows }
+                } else {
+                    crate::Values::PhiPerInput { m, rows }
+                }
+            }
+            Err(_) if key == "K" => crate::Values::K(f1(v)?),
+            Err(_) => crate::Values::Phi(f1(v)?),
+        },
         "observer_delay" => crate::Values::ObserverDelay(u1(v)?),
         "input_delay" => crate::Values::InputDelay(u1(v)?),
         "computation_delay" => crate::Values::ComputationDelay(u1(v)?),
@@ -44,19 +71,30 @@ fn axis_values(key: &str, v: &Bound<'_, PyAny>) -> PyResult<crate::Values> {
         "noise" => crate::Values::Noise(f1(v)?),
         "seed" => crate::Values::Seed(v.extract::<PyReadonlyArray1<'_, u64>>()?.as_array().to_vec()),
         "plant" => {
+            // (A (M, np, np), B (M, np) or (M, np, m), C (M, np) or (M, p, np))
             let (a, b, c) = v.extract::<(
                 PyReadonlyArray3<'_, f64>,
-                PyReadonlyArray2<'_, f64>,
-                PyReadonlyArray2<'_, f64>,
+                PyReadonlyArrayDyn<'_, f64>,
+                PyReadonlyArrayDyn<'_, f64>,
             )>()?;
             let (a, b, c) = (a.as_array(), b.as_array(), c.as_array());
-            let (m, np, _) = a.dim();
+            let (count, np, _) = a.dim();
+            let (bs, cs) = (b.shape().to_vec(), c.shape().to_vec());
+            if bs.first() != Some(&count) || cs.first() != Some(&count) || bs.len() > 3 || cs.len() > 3 {
+                return Err(ShapeError::new_err(format!(
+                    "grid['plant']: A, B and C must hold one matrix per plant (A {:?}, B {bs:?}, C {cs:?})",
+                    a.shape()
+                )));
+            }
+            let (bw, bm) = (bs.get(1).copied().unwrap_or(0), bs.get(2).copied().unwrap_or(1));
+            let (cp, cw) = if cs.len() == 3 { (cs[1], cs[2]) } else { (1, cs.get(1).copied().unwrap_or(0)) };
+            let (bf, cf): (Vec<f64>, Vec<f64>) = (b.iter().cloned().collect(), c.iter().cloned().collect());
             crate::Values::Plant(
-                (0..m)
+                (0..count)
                     .map(|i| crate::Plant {
                         a: DMatrix::from_fn(np, np, |j, k| a[[i, j, k]]),
-                        b: DVector::from_iterator(b.ncols(), b.row(i).iter().cloned()),
-                        c: DVector::from_iterator(c.ncols(), c.row(i).iter().cloned()),
+                        b: DMatrix::from_row_slice(bw, bm, &bf[i * bw * bm..(i + 1) * bw * bm]),
+                        c: DMatrix::from_row_slice(cp, cw, &cf[i * cp * cw..(i + 1) * cp * cw]),
                     })
                     .collect(),
             )

@@ -8,3 +8,8 @@ pub mod scenario;
 pub mod step;
 pub mod sweep;
 pub mod trajectory;
+
+/// A matrix as a row-major vector (for the bindings).
+pub fn step_row_major(a: &nalgebra::DMatrix<f64>) -> Vec<f64> {
+    step::row_major(a)
+}
