@@ -22,10 +22,10 @@ import numpy.typing as npt
 
 from obdsmc import _core, _scenario
 from obdsmc import _validate as v
-from obdsmc._core import ParameterError
+from obdsmc._core import ParameterError, ShapeError
 from obdsmc.control import Controller, require_controller
 from obdsmc._typing import C128, F64
-from obdsmc.system import Model, ModelLike, require_model
+from obdsmc.system import Model, ModelLike, io_matrix, require_model
 
 if TYPE_CHECKING:
     from obdsmc._core import Scenario
@@ -66,11 +66,11 @@ class LoopMatrix:
 
     Attributes
     ----------
-    matrix : ndarray, shape (n_p + n + Du + d, n_p + n + Du + d)
-        ``Du = d_c + max(d, d_in)``.
+    matrix : ndarray, shape (n_p + n + m Du + p d, n_p + n + m Du + p d)
+        ``Du = d_c + max(d, d_in)``; ``m`` inputs, ``p`` outputs (1 and 1 for a single-input plant).
     layout : dict of str to slice
-        ``"plant"`` (``x(k)``), ``"estimate"`` (``xh(k)``), ``"u_line"`` (``u(k-1) ... u(k-Du)``),
-        ``"y_line"`` (``y(k-1) ... y(k-d)``).
+        ``"plant"`` (``x(k)``), ``"estimate"`` (``xh(k)``), ``"u_line"`` (``u(k-1) ... u(k-Du)``, ``m`` entries
+        each), ``"y_line"`` (``y(k-1) ... y(k-d)``, ``p`` entries each).
     observer_delay, input_delay, computation_delay : int
     predictor : bool
     """
@@ -364,7 +364,12 @@ def _range(x: Any, name: str, lo: float = -np.inf, hi: float = np.inf) -> tuple[
 def _robust(family: str, model: Model, H: npt.ArrayLike, plant: ModelLike | None, observer_delay: int,
             input_delay: int, phi: float, xd: npt.ArrayLike | None, bounds: list[tuple[float, float]], samples: int,
             rounds: int, seed: int, computation_delay: int = 0, predictor: bool = False) -> RobustDesign:
-    H = v.vector(v.column(H, "H"), "H", model.n)
+    if model.m > 1:
+        raise ParameterError(f"model: the robust search designs single-input surfaces (lqsmc, place_g on the "
+                             f"canonical form); the model has {model.m} inputs")
+    H = io_matrix(H, "H", model.n, column=True)
+    if H.reshape(model.n, -1).shape[1] != model.p:
+        raise ShapeError(f"H: must have shape (n, p) = ({model.n}, {model.p}), got {np.shape(H)}")
     for name, val, top in (("samples", samples, MAX_SAMPLES), ("rounds", rounds, MAX_ROUNDS)):
         if not (v.whole(val) and 1 <= val <= top):
             raise ParameterError(f"{name}: must be an integer from 1 to {top}, got {val!r}")

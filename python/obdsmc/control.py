@@ -80,6 +80,10 @@ class Controller:
         if m.m > 1 or m.p > 1:
             self._init_mimo(m)
             return
+        for name in ("K", "phi"):  # one input: a length-1 sequence is its number
+            val = getattr(self, name)
+            if not np.isscalar(val) and np.size(val) == 1 and np.ndim(val) == 1:
+                object.__setattr__(self, name, np.asarray(val).reshape(()).item())
         object.__setattr__(self, "G", v.vector(v.row(self.G, "G"), "G", m.n))
         object.__setattr__(self, "H", v.vector(v.column(self.H, "H"), "H", m.n))
         # K >= 0, phi > 0 with a finite reciprocal, gamma finite: the one check of every entry point (the core's).
