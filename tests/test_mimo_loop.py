@@ -302,3 +302,56 @@ def test_channel_metrics_add_up_to_the_totals():
     np.testing.assert_allclose(per["ise"], (e ** 2).sum(axis=0), rtol=1e-12)
     s_in = np.all(np.abs(tr.s) <= np.array([0.5, 0.8]), axis=1)
     assert total["in_layer"] == pytest.approx(s_in.mean())
+
+
+TWO_INPUT_TOML = """
+[model]
+A = [[0.9, 0.1, 0.0], [0.0, 0.8, 0.1], [0.0, 0.0, 0.7]]
+B = [[1.0, 0.0], [0.0, 0.0], [0.0, 1.0]]
+C = [[1.0, 0.0, 0.0], [0.0, 0.0, 1.0]]
+Ts = 0.1
+[design]
+G = [[1.0, 0.5, 0.0], [0.0, 0.2, 1.0]]
+K = [0.1, 0.2]
+phi = 1.0
+[observer]
+H = [[0.5, 0.0], [0.1, 0.1], [0.0, 0.4]]
+[simulation]
+steps = 60
+x0 = [1.0, -1.0, 0.5]
+u_max = [2.0, 3.0]
+observer_delay = 1
+[grid]
+K = [[0.1, 0.2], [0.3, 0.0]]
+observer_delay = [0, 1, 2]
+"""
+
+
+def test_cli_takes_matrix_b_c_g_k_phi(tmp_path):
+    import csv
+
+    from obdsmc import cli
+
+    cfg = tmp_path / "two.toml"
+    cfg.write_text(TWO_INPUT_TOML, encoding="utf-8")
+    lines: list[str] = []
+    paths = cli.run_config(cfg, tmp_path / "out", echo=lines.append)
+    assert [p.name for p in paths] == ["two.csv"]
+    built = cli.load_config(cfg)
+    ctl = built["controller"]
+    assert (ctl.model.m, ctl.model.p) == (2, 2) and ctl.G.shape == (2, 3) and ctl.H.shape == (3, 2)
+    tr = obdsmc.simulate(ctl, built["xd"], **built["sim"])
+    with paths[0].open(encoding="utf-8") as f:
+        rows = list(csv.reader(f))
+    assert rows[0][:6] == ["k", "t", "y1", "y2", "y_desired1", "y_desired2"] and "u2" in rows[0] and "s2" in rows[0]
+    u2 = [float(r[rows[0].index("u2")]) for r in rows[1:]]
+    np.testing.assert_allclose(u2, tr.u[:, 1], rtol=1e-11, atol=1e-300)
+    assert any(line.startswith("G              [1, 0.5, 0]; [0, 0.2, 1]") for line in lines)
+    sweep_paths = cli.run_sweep_config(cfg, tmp_path / "out", echo=lines.append)
+    with sweep_paths[0].open(encoding="utf-8") as f:
+        rows = list(csv.reader(f))
+    assert len(rows) == 1 + 6 and rows[1][0] == "0.1 0.2"
+    bad = tmp_path / "bad.toml"
+    bad.write_text(TWO_INPUT_TOML.replace("K = [0.1, 0.2]\n", "K = [0.1, 0.2, 0.3]\n", 1), encoding="utf-8")
+    with pytest.raises(cli.ConfigError, match=r"K.*must have 2 entries \(one per input, m = 2\)"):
+        cli.load_config(bad)

@@ -388,7 +388,7 @@ def _robust(family: str, model: Model, H: npt.ArrayLike, plant: ModelLike | None
     gamma = float(params[best, -1])
     if not np.isfinite(rho[best]):
         raise _core.NumericalError("no candidate design in the searched box could be computed")
-    phi = scenario["phi"]
+    phi = float(scenario["phi"])  # one input: build() gives a float
     ctl = Controller(model, G, H, phi * (1.0 - gamma), phi)
     return RobustDesign(ctl, float(rho[best]), bool(rho[best] < 1.0), float(cost[best]), params[best].copy(),
                         params, rho, cost)

@@ -92,6 +92,28 @@ or a continuous model, discretised at Ts with a zero-order hold (obdsmc.c2d), in
 The CSV has the columns ``k, t, y, y_desired, y_estimate, e, u, s``, then the plant state ``x1..``, the estimate
 ``xh1..`` and the desired state ``xd1..``; ``e = y - C xd``. An example config ships with the package as
 ``obdsmc/examples/beam.toml``.
+
+Several inputs and outputs: ``B`` is then an array of n rows of m entries and ``C`` an array of p rows of n
+(``[model]``, ``[plant]``); ``G`` an array of m rows of n, ``H`` of n rows of p; ``K``, ``phi`` and ``u_max`` a
+number (every input) or an array of m numbers; in ``[grid]``, ``G`` a list of m x n surfaces and ``K`` / ``phi``
+lists of numbers or of m-entry rows. The run is then a regulation from ``x0`` (``x_d = 0``: settling_time, rho and
+reference belong to the single-input step reference), the CSV has one column per output (``y1, y2, ...``,
+``y_desired1, ...``, ``e1, ...``) and per input (``u1, ...``, ``s1, ...``), and no figure is drawn::
+
+    [model]
+    A = [[0.9, 0.1, 0.0], [0.0, 0.8, 0.1], [0.0, 0.0, 0.7]]
+    B = [[1.0, 0.0], [0.0, 0.0], [0.0, 1.0]]     # n x m
+    C = [[1.0, 0.0, 0.0], [0.0, 0.0, 1.0]]       # p x n
+    Ts = 0.1
+    [design]
+    G = [[1.0, 0.5, 0.0], [0.0, 0.2, 1.0]]       # m x n
+    K = [0.1, 0.2]
+    phi = 1.0
+    [observer]
+    H = [[0.5, 0.0], [0.1, 0.1], [0.0, 0.4]]     # n x p
+    [simulation]
+    steps = 100
+    x0 = [1.0, -1.0, 0.5]
 """
 
 from __future__ import annotations
@@ -235,6 +257,19 @@ def _matrix(x: Any, key: str, table: str, shape: tuple[int, int] | None = None, 
     return m
 
 
+def _per_input(spec: dict[str, Any], key: str, m: int, *, minimum: float, strict: bool, table: str = "design",
+               required: bool = True) -> Any:
+    """A per-input value (``K``, ``phi``, ``u_max``): a number (every input) or an array of ``m`` numbers."""
+    if m > 1 and isinstance(spec.get(key), list):  # one input: a number, as before
+        vals = _vector(spec[key], key, table, m, f" (one per input, m = {m})")
+        bad = np.flatnonzero(vals <= minimum if strict else vals < minimum)
+        if bad.size:
+            raise ConfigError(_where(table, key), f"entry {int(bad[0])} must be {'>' if strict else '>='} {minimum}, "
+                                                  f"got {vals[bad[0]]!r}")
+        return vals
+    return _number(spec, key, table, required=required, minimum=minimum, strict=strict)
+
+
 def _poles(x: Any, key: str, table: str, n: int, what: str = "") -> list[complex]:
     if not isinstance(x, list):
         raise ConfigError(_where(table, key), f"must be an array of poles, got {_type_name(x)} ({x!r})")
@@ -322,8 +357,21 @@ def _system(spec: dict[str, Any], table: str, a: str, b: str, c: str) -> tuple[A
     n = A.shape[0]
     if A.shape != (n, n):
         raise ConfigError(_where(table, a), f"must be square, got {A.shape[0]} x {A.shape[1]}")
-    B = _vector(spec[b], b, table, n, f" (one per row of {a}, n = {n})")
-    C = _vector(spec[c], c, table, n, f" (one per column of {a}, n = {n})")
+    # One input (output): a vector; several: B an array of n rows of m, C an array of p rows of n.
+    if isinstance(spec[b], list) and spec[b] and all(isinstance(r, list) for r in spec[b]):
+        B = _matrix(spec[b], b, table)
+        if B.shape[0] != n:
+            raise ConfigError(_where(table, b), f"must have n = {n} rows (one per row of {a}), one column per input, "
+                                                f"got {B.shape[0]} x {B.shape[1]}")
+    else:
+        B = _vector(spec[b], b, table, n, f" (one per row of {a}, n = {n})")
+    if isinstance(spec[c], list) and spec[c] and all(isinstance(r, list) for r in spec[c]):
+        C = _matrix(spec[c], c, table)
+        if C.shape[1] != n:
+            raise ConfigError(_where(table, c), f"must have n = {n} columns (one per column of {a}), one row per "
+                                                f"output, got {C.shape[0]} x {C.shape[1]}")
+    else:
+        C = _vector(spec[c], c, table, n, f" (one per column of {a}, n = {n})")
     Ts = _number(spec, "Ts", table, minimum=0, strict=True)
     name = spec.get("name", "")
     if not isinstance(name, str):
@@ -400,8 +448,8 @@ def load_config(path: str | os.PathLike[str]) -> dict[str, Any]:
         raise ConfigError(_where("design"), "missing key: give one of poles (place_g), Q or Q_diag (lqsmc), G")
     if len(given) > 1:
         raise ConfigError(_where("design", given[1]), f"give only one of poles, Q, Q_diag, G (found {given})")
-    K = _number(des, "K", "design", required=True, minimum=0)
-    phi = _number(des, "phi", "design", required=True, minimum=0, strict=True)
+    K = _per_input(des, "K", model.m, minimum=0, strict=False)
+    phi = _per_input(des, "phi", model.m, minimum=0, strict=True)
     key = given[0]
     with _at(_where("design", key)):
         if key == "poles":
@@ -411,6 +459,8 @@ def load_config(path: str | os.PathLike[str]) -> dict[str, Any]:
             G = lqsmc(model.A, model.B, _matrix(des[key], key, "design", (n, n), per))
         elif key == "Q_diag":
             G = lqsmc(model.A, model.B, np.diag(_vector(des[key], key, "design", n, per)))
+        elif model.m > 1:
+            G = _matrix(des[key], key, "design", (model.m, n), f" (one row per input, one column per state)")
         else:
             G = _vector(des[key], key, "design", n, per)
 
@@ -423,6 +473,8 @@ def load_config(path: str | os.PathLike[str]) -> dict[str, Any]:
     with _at(_where("observer", given[0])):
         if given[0] == "poles":
             H = observer_gain(model.A, model.C, _poles(obs["poles"], "poles", "observer", n, per))
+        elif model.p > 1:
+            H = _matrix(obs["H"], "H", "observer", (n, model.p), " (one row per state, one column per output)")
         else:
             H = _vector(obs["H"], "H", "observer", n, per)
     with _at(_where("design")):
@@ -436,14 +488,24 @@ def load_config(path: str | os.PathLike[str]) -> dict[str, Any]:
     rho = _number(sim, "rho", "simulation", minimum=0, strict=True)
     settling = _number(sim, "settling_time", "simulation", default=1.0, minimum=0, strict=True)
     reference = _number(sim, "reference", "simulation", default=1.0)
-    with _at(_where("simulation", "rho" if rho is not None else "settling_time"), steps=_where("simulation", "steps"),
-             reference=_where("simulation", "reference")):
-        xd = xd_lqr(model, steps, settling_time=settling, rho=rho, reference=reference)
+    if model.m > 1:
+        # Several inputs: regulation from x0 (x_d = 0, a trajectory of every model); the step reference of
+        # xd_lqr is single-input.
+        for k in ("rho", "settling_time", "reference"):
+            if k in sim:
+                raise ConfigError(_where("simulation", k), f"applies to the single-input step reference; the model has "
+                                                           f"{model.m} inputs and the run is a regulation from x0 "
+                                                           "(x_d = 0)")
+        xd = np.zeros((int(steps) + 1, n))
+    else:
+        with _at(_where("simulation", "rho" if rho is not None else "settling_time"),
+                 steps=_where("simulation", "steps"), reference=_where("simulation", "reference")):
+            xd = xd_lqr(model, steps, settling_time=settling, rho=rho, reference=reference)
     kw = {
         "plant": plant,
         "observer_delay": _number(sim, "observer_delay", "simulation", default=0, integer=True, minimum=0),
         "input_delay": _number(sim, "input_delay", "simulation", default=0, integer=True, minimum=0),
-        "u_max": _number(sim, "u_max", "simulation", minimum=0, strict=True),
+        "u_max": _per_input(sim, "u_max", model.m, minimum=0, strict=True, table="simulation", required=False),
         "disturbance": _number(sim, "disturbance", "simulation", minimum=0),
         "noise": _number(sim, "noise", "simulation", minimum=0),
         "seed": _number(sim, "seed", "simulation", default=0, integer=True, minimum=0, maximum=2**64 - 1),
@@ -578,7 +640,11 @@ def _output_paths(out: str | os.PathLike[str], names: list[str]) -> list[Path]:
 
 def _write_trajectory_csv(tr: Trajectory, path: Path) -> None:
     m = tr.controller.model
-    head = ["k", "t", "y", "y_desired", "y_estimate", "e", "u", "s"]
+    if m.m == m.p == 1:
+        head = ["k", "t", "y", "y_desired", "y_estimate", "e", "u", "s"]
+    else:  # one column per output (y1 ..) and per input (u1 .., s1 ..)
+        outs = [f"{name}{j + 1}" for name in ("y", "y_desired", "y_estimate", "e") for j in range(m.p)]
+        head = ["k", "t"] + outs + [f"{name}{i + 1}" for name in ("u", "s") for i in range(m.m)]
     head += [f"x{i + 1}" for i in range(tr.plant.n)] + [f"xh{i + 1}" for i in range(m.n)]
     head += [f"xd{i + 1}" for i in range(m.n)]
     cols = [np.arange(len(tr.t)), tr.t, tr.y, tr.y_desired, tr.y_estimate, tr.y - tr.y_desired, tr.u, tr.s]
@@ -596,13 +662,17 @@ def run_config(config: str | os.PathLike[str], out: str | os.PathLike[str], *,
     config = Path(config)
     built = load_config(config)
     ctl, model = built["controller"], built["model"]
-    csv_path, png_path = _output_paths(out, [f"{config.stem}.csv", f"{config.stem}.png"])
+    siso = model.m == model.p == 1  # the figure (obdsmc.plots) draws one input and one output
+    names = [f"{config.stem}.csv"] + ([f"{config.stem}.png"] if siso else [])
+    paths = _output_paths(out, names)
+    csv_path = paths[0]
     with _at("[simulation]", **_SIM_ARGUMENTS):
         tr = simulate(ctl, built["xd"], **built["sim"])
     _write_trajectory_csv(tr, csv_path)
-    title = f"{config.name}: {model.name}" + ("" if tr.plant is model else f" → plant: {tr.plant.name}")
-    fig = tr.plot(title=title)
-    fig.savefig(png_path, dpi=110)
+    if siso:
+        title = f"{config.name}: {model.name}" + ("" if tr.plant is model else f" → plant: {tr.plant.name}")
+        fig = tr.plot(title=title)
+        fig.savefig(paths[1], dpi=110)
 
     def fmt(z: Any) -> str:
         return ", ".join(f"{c.real:.4f}" if abs(c.imag) < 5e-9 else f"{c.real:.4f}{c.imag:+.4f}i"
@@ -614,7 +684,8 @@ def run_config(config: str | os.PathLike[str], out: str | os.PathLike[str], *,
     echo(f"design model   {model.name} (n = {model.n}, Ts = {model.Ts} s)")
     if tr.plant is not model:
         echo(f"plant          {tr.plant.name} (n = {tr.plant.n})")
-    echo(f"G              [{', '.join(f'{g:.6g}' for g in ctl.G)}]")
+    rows = np.atleast_2d(ctl.G)
+    echo("G              " + "; ".join(f"[{', '.join(f'{g:.6g}' for g in r)}]" for r in rows))
     echo(f"eig(A_eq)      {fmt(np.linalg.eigvals(ctl.equivalent_matrix()))}")
     echo(f"eig(A - HC)    {fmt(ctl.observer_eigenvalues())}")
     echo(f"run            {status}; {len(tr.t)} samples")
@@ -622,9 +693,11 @@ def run_config(config: str | os.PathLike[str], out: str | os.PathLike[str], *,
     # A run that diverges at sample 0 records no sample: its maxima are undefined, not an error.
     echo(f"max |e|        {np.max(np.abs(e)):.6g}" if e.size else "max |e|        none (no sample recorded)")
     echo(f"max |u|        {np.max(np.abs(tr.u)):.6g}" if tr.u.size else "max |u|        none (no sample recorded)")
-    echo(f"wrote {csv_path}")
-    echo(f"wrote {png_path}")
-    return [csv_path, png_path]
+    for path in paths:
+        echo(f"wrote {path}")
+    if not siso:
+        echo(f"no figure: the model has {model.m} inputs and {model.p} outputs (the figure draws one of each)")
+    return paths
 
 
 def _positive_int(text: str) -> int:

@@ -82,7 +82,8 @@ class Controller:
             return
         for name in ("K", "phi"):  # one input: a length-1 sequence is its number
             val = getattr(self, name)
-            if not np.isscalar(val) and np.size(val) == 1 and np.ndim(val) == 1:
+            if (not np.isscalar(val) and not isinstance(val, np.ma.MaskedArray) and np.size(val) == 1
+                    and np.ndim(val) == 1):
                 object.__setattr__(self, name, np.asarray(val).reshape(()).item())
         object.__setattr__(self, "G", v.vector(v.row(self.G, "G"), "G", m.n))
         object.__setattr__(self, "H", v.vector(v.column(self.H, "H"), "H", m.n))
@@ -116,8 +117,13 @@ class Controller:
             object.__setattr__(self, name, val)
 
     def equivalent_matrix(self) -> F64:
-        """``A_eq`` (3.12) of this design."""
-        return d.equivalent_matrix(self.model.A, self.model.B, self.G, self.gamma)
+        """``A_eq`` (3.12) of this design; for ``m > 1`` inputs ``A - B (G B)^-1 (G A - Gamma G)``,
+        ``Gamma = diag(gamma_i)``."""
+        m = self.model
+        if m.m == 1:
+            return d.equivalent_matrix(m.A, m.B, self.G, self.gamma)
+        _, inv = _core.loop_surface(m.B2, self.G)
+        return m.A - m.B2 @ (inv @ (self.G @ m.A - np.diag(self.gamma) @ self.G))
 
     def report(self) -> d.DesignReport:
         """Theorem 1 and Conditions 1-2 for this design (see :func:`obdsmc.design_report`)."""
@@ -126,7 +132,7 @@ class Controller:
     def observer_eigenvalues(self) -> C128:
         """``eig(A - H C)``, sorted."""
         m = self.model
-        return cast(C128, np.sort_complex(np.linalg.eigvals(m.A - np.outer(self.H, m.C))))
+        return cast(C128, np.sort_complex(np.linalg.eigvals(m.A - self.H.reshape(m.n, -1) @ m.C2)))
 
 
 def sliding_gains(disturbance_bound: float, Ts: float, epsilon: float) -> tuple[float, float]:
@@ -280,12 +286,12 @@ class Trajectory:
     @property
     def y_desired(self) -> F64:
         """The desired output ``C xd(k)`` of the design model (``(len, p)`` for ``p > 1`` outputs)."""
-        return cast(F64, self.xd @ self.controller.model.C.T)
+        return self.xd @ self.controller.model.C.T
 
     @property
     def y_estimate(self) -> F64:
         """The output estimate ``C xh(k)``."""
-        return cast(F64, self.xh @ self.controller.model.C.T)
+        return self.xh @ self.controller.model.C.T
 
     def plot(self, title: str | None = None, *, fig: Figure | None = None) -> Figure:
         """Desired and actual states, output, control input and sliding variable (the counterpart of the
