@@ -195,7 +195,10 @@ fn main() {
             let (_, a, da) = throughput(&plan, Isa::Auto, 1);
             let (_, b, db) = throughput(&plan, Isa::Baseline, 1);
             assert!(a.iter().zip(&b).all(|(x, y)| x.to_bits() == y.to_bits()) && da == db);
-            assert!(da.iter().all(|&d| d == -1), "the standard workload should not diverge (m = {m})");
+            assert!(
+                da.iter().all(|&d| d == -1),
+                "the standard workload should not diverge (m = {m})"
+            );
         }
         println!("sweep bench: check only (run `cargo bench --bench sweep` to time)");
         return;

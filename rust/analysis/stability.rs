@@ -90,7 +90,11 @@ pub fn loop_order(dm: Dims, observer_delay: usize, input_delay: usize) -> usize 
 pub fn loop_order_for(dm: Dims, dl: &Delays) -> usize {
     dm.np
         .saturating_add(dm.n)
-        .saturating_add(dl.computation.saturating_add(dl.observer.max(dl.input)).saturating_mul(dm.m))
+        .saturating_add(
+            dl.computation
+                .saturating_add(dl.observer.max(dl.input))
+                .saturating_mul(dm.m),
+        )
         .saturating_add(dl.observer.saturating_mul(dm.p))
 }
 
@@ -428,6 +432,9 @@ mod tests {
         let delayed = stability(&d, &p, 3, 1).unwrap();
         assert_eq!(delayed.eigenvalues.len(), 4 + 2 * 3 + 2 * 3);
         let e = stability(&d, &p, 80, 0).unwrap_err().to_string();
-        assert!(e.starts_with("observer_delay: ") && e.contains("at most 74 samples"), "{e}");
+        assert!(
+            e.starts_with("observer_delay: ") && e.contains("at most 74 samples"),
+            "{e}"
+        );
     }
 }

@@ -260,7 +260,8 @@ impl<'py> Keys<'_, 'py> {
     fn exogenous(&self, key: &str, std_key: &str) -> PyResult<crate::Exogenous> {
         // One channel: a 1-D array; several: (N, channels), row-major.
         let samples: Option<Vec<f64>> = if self.ndim(key)? == 2 {
-            self.array::<numpy::Ix2>(key)?.map(|a| a.as_array().iter().cloned().collect())
+            self.array::<numpy::Ix2>(key)?
+                .map(|a| a.as_array().iter().cloned().collect())
         } else {
             self.array::<numpy::Ix1>(key)?.map(|a| a.as_array().to_vec())
         };

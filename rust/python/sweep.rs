@@ -87,7 +87,11 @@ fn axis_values(key: &str, v: &Bound<'_, PyAny>) -> PyResult<crate::Values> {
                 )));
             }
             let (bw, bm) = (bs.get(1).copied().unwrap_or(0), bs.get(2).copied().unwrap_or(1));
-            let (cp, cw) = if cs.len() == 3 { (cs[1], cs[2]) } else { (1, cs.get(1).copied().unwrap_or(0)) };
+            let (cp, cw) = if cs.len() == 3 {
+                (cs[1], cs[2])
+            } else {
+                (1, cs.get(1).copied().unwrap_or(0))
+            };
             let (bf, cf): (Vec<f64>, Vec<f64>) = (b.iter().cloned().collect(), c.iter().cloned().collect());
             crate::Values::Plant(
                 (0..count)

@@ -230,23 +230,23 @@ unsafe fn kernel_avx2<O: Order>(o: O, c: &Common, bt: &Batch, out: &mut [f64], d
 fn scratch_parts(o: impl Order, bt: &Batch) -> [usize; 17] {
     let (n, np, m, p) = (o.n(), o.np(), o.m(), o.p());
     [
-        m * n,                         // g
-        m * n,                         // gm
-        m * m,                         // inv_gb
-        m,                             // k
-        m,                             // inv_phi
-        m,                             // phi
-        np * np,                       // ap
-        np * m,                        // bp
-        p * np,                        // cp
-        (bt.observer_delay + 1) * m,   // u_obs
-        (bt.observer_delay + 1) * p,   // y_obs
+        m * n,                                           // g
+        m * n,                                           // gm
+        m * m,                                           // inv_gb
+        m,                                               // k
+        m,                                               // inv_phi
+        m,                                               // phi
+        np * np,                                         // ap
+        np * m,                                          // bp
+        p * np,                                          // cp
+        (bt.observer_delay + 1) * m,                     // u_obs
+        (bt.observer_delay + 1) * p,                     // y_obs
         (bt.input_delay + bt.computation_delay + 1) * m, // u_in
-        m,                             // gxd
-        m + p,                         // w, v
-        BLOCK * p,                     // y of a block
-        BLOCK * m,                     // u
-        BLOCK * m,                     // s
+        m,                                               // gxd
+        m + p,                                           // w, v
+        BLOCK * p,                                       // y of a block
+        BLOCK * m,                                       // u
+        BLOCK * m,                                       // s
     ]
 }
 
@@ -410,7 +410,21 @@ fn group<V: Lanes, O: Order, const CHECKED: bool>(
                 &mut buf_u[j * m..(j + 1) * m],
                 &mut buf_s[j * m..(j + 1) * m],
             );
-            step(o, &coefs, x.as_mut(), xh.as_mut(), gxd, &mut rings, k, xd1, wk, vk, yj, uj, sj);
+            step(
+                o,
+                &coefs,
+                x.as_mut(),
+                xh.as_mut(),
+                gxd,
+                &mut rings,
+                k,
+                xd1,
+                wk,
+                vk,
+                yj,
+                uj,
+                sj,
+            );
             if CHECKED {
                 let ok = V::bits(ok_mask(&x.as_ref()[..np], &xh.as_ref()[..n], yj, uj, bound_ok));
                 let newly = alive & !ok;

@@ -483,7 +483,7 @@ pub fn trajectory_metrics(
     rf.check(set)?;
     let steps = rf.steps();
     let (m, p) = (phi.len().max(1), rf.outputs);
-    if y.len() / p != u.len() / m || s.len() != u.len() || y.len() % p != 0 || u.len() % m != 0 {
+    if y.len() / p != u.len() / m || s.len() != u.len() || !y.len().is_multiple_of(p) || !u.len().is_multiple_of(m) {
         return Err(Error::shape(
             "trajectory",
             format!(

@@ -431,7 +431,13 @@ pub(crate) fn step<V: Lanes, O: Order>(
     let (n, np, m, p) = (o.n(), o.np(), o.m(), o.p());
     let (x, xh) = (&mut x[..np], &mut xh[..n]);
     let (y, u, s, gxd) = (&mut y[..p], &mut u[..m], &mut s[..m], &mut gxd[..m]);
-    let (f, b, h, g, gm) = (&c.f[..n * n], &c.b[..n * m], &c.h[..n * p], &c.g[..m * n], &c.gm[..m * n]);
+    let (f, b, h, g, gm) = (
+        &c.f[..n * n],
+        &c.b[..n * m],
+        &c.h[..n * p],
+        &c.g[..m * n],
+        &c.gm[..m * n],
+    );
     let (inv_gb, kk, inv_phi) = (&c.inv_gb[..m * m], &c.k[..m], &c.inv_phi[..m]);
     // 1. measurement
     match c.plant {
@@ -547,20 +553,8 @@ pub(crate) fn step<V: Lanes, O: Order>(
     }
     // 4. plant
     match c.plant {
-        PlantCoefs::Shared { a, b, .. } => advance(
-            o,
-            Shared(&a[..np * np]),
-            Shared(&b[..np * m]),
-            x,
-            drive.as_ref(),
-        ),
-        PlantCoefs::Lanes { a, b, .. } => advance(
-            o,
-            PerLane(&a[..np * np]),
-            PerLane(&b[..np * m]),
-            x,
-            drive.as_ref(),
-        ),
+        PlantCoefs::Shared { a, b, .. } => advance(o, Shared(&a[..np * np]), Shared(&b[..np * m]), x, drive.as_ref()),
+        PlantCoefs::Lanes { a, b, .. } => advance(o, PerLane(&a[..np * np]), PerLane(&b[..np * m]), x, drive.as_ref()),
     }
 }
 

@@ -189,7 +189,11 @@ mod tests {
             let y = &p.c * &x + DVector::from_column_slice(&v[k * q..(k + 1) * q]);
             if k >= 1 {
                 let j = k as isize - 1 - od;
-                let yo = if j >= 0 { ys[j as usize].clone() } else { DVector::zeros(q) };
+                let yo = if j >= 0 {
+                    ys[j as usize].clone()
+                } else {
+                    DVector::zeros(q)
+                };
                 xh = &f * &xh + &d.b * past(&us, j - dc) + &d.h * yo;
             }
             // the predictor: x̂ propagated over the observer delay with u_c(k-d) … u_c(k-1)

@@ -219,9 +219,7 @@ impl Values {
                 if *gm != m || rows.len() % (m * n) != 0 {
                     return Err(Error::shape(
                         "grid[\"G\"]",
-                        format!(
-                            "surfaces must be {m} x {n} (the inputs of B by the model order), got {gm} x {gn}"
-                        ),
+                        format!("surfaces must be {m} x {n} (the inputs of B by the model order), got {gm} x {gn}"),
                     ));
                 }
             }

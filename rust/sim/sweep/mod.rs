@@ -336,9 +336,18 @@ mod tests {
             m: 2,
             rows: vec![0.1, -0.2],
         }]]);
-        assert!(e.starts_with("grid[\"K\"][0][1]: the sliding gain must be non-negative"), "{e}");
-        let e = err(vec![vec![Values::PhiPerInput { m: 3, rows: vec![1.0; 3] }]]);
-        assert!(e.starts_with("grid[\"phi\"]: must have one value per input (m = 2)"), "{e}");
+        assert!(
+            e.starts_with("grid[\"K\"][0][1]: the sliding gain must be non-negative"),
+            "{e}"
+        );
+        let e = err(vec![vec![Values::PhiPerInput {
+            m: 3,
+            rows: vec![1.0; 3],
+        }]]);
+        assert!(
+            e.starts_with("grid[\"phi\"]: must have one value per input (m = 2)"),
+            "{e}"
+        );
         // A singular G B fails its points alone, with the measured value.
         let mut g = base.design.g.clone();
         let r0 = g.row(0).clone_owned();
@@ -361,9 +370,8 @@ mod tests {
         let mut base = random_base(&mut seed, 4, 4, 80);
         // The plant is the design model and the surface an LQ one, so that the nominal points settle.
         let b0 = DVector::from_column_slice(base.design.b.as_slice());
-        base.design.g = crate::system::row(
-            &crate::design::surface::lqsmc(&base.design.a, &b0, &DMatrix::identity(4, 4)).unwrap(),
-        );
+        base.design.g =
+            crate::system::row(&crate::design::surface::lqsmc(&base.design.a, &b0, &DMatrix::identity(4, 4)).unwrap());
         base.plant = Plant::from(&base.design);
         base.options.divergence_bound = 50.0;
         base.disturbance = Exogenous::Samples((0..80).map(|k| (k as f64 * 0.3).sin()).collect());

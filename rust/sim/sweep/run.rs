@@ -136,9 +136,9 @@ impl Plan {
             dst[l] = src;
         }
         self.phi_of(p, ch);
-        for i in 0..self.m {
-            bt.phi[i][l] = ch[i];
-            bt.inv_phi[i][l] = 1.0 / ch[i];
+        for ((phi, inv), &c) in bt.phi.iter_mut().zip(bt.inv_phi.iter_mut()).zip(ch.iter()) {
+            phi[l] = c;
+            inv[l] = 1.0 / c;
         }
         let pl = &self.plants[p.plant];
         for (dst, &src) in bt.ap.iter_mut().zip(&pl.a) {
