@@ -348,6 +348,14 @@ fn group<V: Lanes, O: Order, const CHECKED: bool>(
     load(kk, &bt.k[..m], first);
     load(inv_phi, &bt.inv_phi[..m], first);
     load(phi, &bt.phi[..m], first);
+    // The per-input gains (and, for one input, 1/(G B)) as local arrays: with fixed orders they stay in
+    // registers for the whole run instead of being loaded at every sample.
+    let (mut k_loc, mut iphi_loc, mut igb_loc) = (o.sm::<V>(), o.sm::<V>(), o.sm::<V>());
+    k_loc.as_mut().copy_from_slice(kk);
+    iphi_loc.as_mut().copy_from_slice(inv_phi);
+    if m == 1 {
+        igb_loc.as_mut().copy_from_slice(inv_gb);
+    }
     if c.plant.is_none() {
         load(ap, &bt.ap[..np * np], first);
         load(bp, &bt.bp[..np * m], first);
@@ -362,9 +370,9 @@ fn group<V: Lanes, O: Order, const CHECKED: bool>(
         h: c.h,
         g,
         gm,
-        inv_gb,
-        k: kk,
-        inv_phi,
+        inv_gb: if m == 1 { igb_loc.as_ref() } else { &*inv_gb },
+        k: k_loc.as_ref(),
+        inv_phi: iphi_loc.as_ref(),
         plant: match c.plant {
             Some((a, b, c)) => PlantCoefs::Shared { a, b, c },
             None => PlantCoefs::Lanes { a: ap, b: bp, c: cp },
@@ -387,7 +395,9 @@ fn group<V: Lanes, O: Order, const CHECKED: bool>(
     let mut gen_w: [Gaussian; MAX_W] = std::array::from_fn(|l| Gaussian::new(seed(l), DISTURBANCE_STREAM));
     let mut gen_v: [Gaussian; MAX_W] = std::array::from_fn(|l| Gaussian::new(seed(l), NOISE_STREAM));
     let (w_level, v_level) = (lanes::<V>(&bt.w_level, first), lanes::<V>(&bt.v_level, first));
-    g_xd(coefs.g, &c.xd[..n], gxd);
+    let _ = gxd;
+    let mut gxd = o.sm::<V>();
+    g_xd(coefs.g, &c.xd[..n], gxd.as_mut());
     let mut acc = Acc::<V>::new(rf, m);
     let all = if w == 32 { u32::MAX } else { (1u32 << w) - 1 };
     let (mut alive, mut sum) = (all, zero);
@@ -415,7 +425,7 @@ fn group<V: Lanes, O: Order, const CHECKED: bool>(
                 &coefs,
                 x.as_mut(),
                 xh.as_mut(),
-                gxd,
+                gxd.as_mut(),
                 &mut rings,
                 k,
                 xd1,

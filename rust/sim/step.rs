@@ -45,7 +45,8 @@
 //! 4. true plant `x(k+1) = A_p x(k) + B_p (u(k - d_c - d_in) + w(k))` (zero before `k = 0`).
 //!
 //! The design model `(A, B, C)` of the observer and the law may differ from the plant `(A_p, B_p, C_p)`, in
-//! order too (not in `m` or `p`). The delay lines are rings of `m`- and `p`-vectors.
+//! order too (not in `m` or `p`). The delay lines are rings of `m`- and `p`-vectors; nothing is allocated per
+//! step (run-time sizes up to 16 use stack buffers).
 //!
 //! # The arithmetic, fixed
 //!
@@ -201,6 +202,48 @@ impl<const N: usize, const NP: usize, const M: usize, const P: usize> Order for 
     }
 }
 
+/// Values of a run-time count: on the stack up to [`INLINE`] of them (no allocation per step), on the heap
+/// beyond.
+#[derive(Clone)]
+pub(crate) enum Buf<V> {
+    Inline([V; INLINE], usize),
+    Heap(Vec<V>),
+}
+
+/// The most values a [`Buf`] holds on the stack.
+pub(crate) const INLINE: usize = 16;
+
+impl<V: Lanes> Buf<V> {
+    #[inline(always)]
+    fn zeros(len: usize) -> Self {
+        if len <= INLINE {
+            Buf::Inline([V::splat(0.0); INLINE], len)
+        } else {
+            Buf::Heap(vec![V::splat(0.0); len])
+        }
+    }
+}
+
+impl<V> AsRef<[V]> for Buf<V> {
+    #[inline(always)]
+    fn as_ref(&self) -> &[V] {
+        match self {
+            Buf::Inline(a, len) => &a[..*len],
+            Buf::Heap(v) => v,
+        }
+    }
+}
+
+impl<V> AsMut<[V]> for Buf<V> {
+    #[inline(always)]
+    fn as_mut(&mut self) -> &mut [V] {
+        match self {
+            Buf::Inline(a, len) => &mut a[..*len],
+            Buf::Heap(v) => v,
+        }
+    }
+}
+
 /// Orders and channel counts known at run time.
 #[derive(Clone, Copy)]
 pub(crate) struct Dynamic {
@@ -211,9 +254,9 @@ pub(crate) struct Dynamic {
 }
 
 impl Order for Dynamic {
-    type Sn<V: Lanes> = Vec<V>;
-    type Snp<V: Lanes> = Vec<V>;
-    type Sm<V: Lanes> = Vec<V>;
+    type Sn<V: Lanes> = Buf<V>;
+    type Snp<V: Lanes> = Buf<V>;
+    type Sm<V: Lanes> = Buf<V>;
     #[inline(always)]
     fn n(self) -> usize {
         self.n
@@ -231,16 +274,16 @@ impl Order for Dynamic {
         self.p
     }
     #[inline(always)]
-    fn sn<V: Lanes>(self) -> Vec<V> {
-        vec![V::splat(0.0); self.n]
+    fn sn<V: Lanes>(self) -> Buf<V> {
+        Buf::zeros(self.n)
     }
     #[inline(always)]
-    fn snp<V: Lanes>(self) -> Vec<V> {
-        vec![V::splat(0.0); self.np]
+    fn snp<V: Lanes>(self) -> Buf<V> {
+        Buf::zeros(self.np)
     }
     #[inline(always)]
-    fn sm<V: Lanes>(self) -> Vec<V> {
-        vec![V::splat(0.0); self.m]
+    fn sm<V: Lanes>(self) -> Buf<V> {
+        Buf::zeros(self.m)
     }
 }
 
@@ -511,7 +554,10 @@ pub(crate) fn step<V: Lanes, O: Order>(
         gxd[i] = gxd1;
     }
     let pre = pre.as_ref();
-    for i in 0..m {
+    // u(k) in registers (a local array), then to the output and the input line: the plant's drive reads it
+    // back through one store, not two
+    let mut ul = o.sm::<V>();
+    for (i, uo) in ul.as_mut().iter_mut().enumerate() {
         let mut ui = inv_gb[i * m].mul(pre[0]);
         for j in 1..m {
             ui = inv_gb[i * m + j].fma(pre[j], ui);
@@ -519,12 +565,13 @@ pub(crate) fn step<V: Lanes, O: Order>(
         if let Some(lim) = c.u_max {
             ui = ui.max(V::splat(-lim[i])).min(V::splat(lim[i]));
         }
-        u[i] = ui;
+        *uo = ui;
     }
+    u.copy_from_slice(ul.as_ref());
     // delay lines: u(k) into the input line; the slot just past the newest is the oldest, u(k - d_c - d_in),
     // and `d_in` slots further sits the applied u_c(k) = u(k - d_c)
     let hi = rings.in_head * m;
-    rings.u_in[hi..hi + m].copy_from_slice(u);
+    rings.u_in[hi..hi + m].copy_from_slice(ul.as_ref());
     rings.in_head += 1;
     if rings.in_head == rings.in_slots {
         rings.in_head = 0;
