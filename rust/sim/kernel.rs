@@ -255,18 +255,14 @@ fn scratch_parts(o: impl Order, bt: &Batch) -> [usize; 17] {
 fn kernel<V: Lanes, O: Order>(o: O, c: &Common, bt: &Batch, out: &mut [f64], div: &mut [i64]) {
     let nm = c.metrics.len();
     let w = V::W;
-    // Scratch for the coefficients and the delay lines of every group, and a buffer of its own for the block's
-    // signals (a separate allocation: the compiler then knows that the step's stores into it leave the
-    // coefficients alone, and keeps those in registers).
-    let parts = scratch_parts(o, bt);
-    let len: usize = parts[..14].iter().sum();
+    // One scratch buffer for the coefficients, the delay lines and the block's signals of every group.
+    let len: usize = scratch_parts(o, bt).iter().sum();
     let mut scratch = vec![V::splat(0.0); len];
-    let mut signals = vec![V::splat(0.0); parts[14..].iter().sum::<usize>()];
     for first in (0..LANES).step_by(w) {
         let (o_grp, d_grp) = (&mut out[first * nm..(first + w) * nm], &mut div[first..first + w]);
-        let tripped = group::<V, O, false>(o, c, bt, first, &mut scratch, &mut signals, o_grp, d_grp);
+        let tripped = group::<V, O, false>(o, c, bt, first, &mut scratch, o_grp, d_grp);
         if tripped {
-            group::<V, O, true>(o, c, bt, first, &mut scratch, &mut signals, o_grp, d_grp);
+            group::<V, O, true>(o, c, bt, first, &mut scratch, o_grp, d_grp);
         }
     }
 }
@@ -312,14 +308,12 @@ fn lanes<V: Lanes>(r: &Row, first: usize) -> V {
 /// `simulate`; without, the deferred test of the module docs, returning whether the group must be run again
 /// checked (its outputs are then not written).
 #[inline(always)]
-#[allow(clippy::too_many_arguments)]
 fn group<V: Lanes, O: Order, const CHECKED: bool>(
     o: O,
     c: &Common,
     bt: &Batch,
     first: usize,
     scratch: &mut [V],
-    signals: &mut [V],
     out: &mut [f64],
     div: &mut [i64],
 ) -> bool {
@@ -347,9 +341,7 @@ fn group<V: Lanes, O: Order, const CHECKED: bool>(
     let (g, gm, inv_gb, kk, inv_phi, phi) = (take(0), take(1), take(2), take(3), take(4), take(5));
     let (ap, bp, cp) = (take(6), take(7), take(8));
     let (u_obs, y_obs, u_in) = (take(9), take(10), take(11));
-    let (gxd, wv) = (take(12), take(13));
-    let (buf_y, rest_s) = signals.split_at_mut(parts[14]);
-    let (buf_u, buf_s) = rest_s.split_at_mut(parts[15]);
+    let (gxd, wv, buf_y, buf_u, buf_s) = (take(12), take(13), take(14), take(15), take(16));
     load(g, &bt.g[..m * n], first);
     load(gm, &bt.gm[..m * n], first);
     load(inv_gb, &bt.inv_gb[..m * m], first);
