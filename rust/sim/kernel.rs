@@ -38,8 +38,7 @@ use crate::sim::step::{g_xd, ok_mask, step, Coefs, Dynamic, Fixed, Order, PlantC
 /// Points per batch of the sweep plans: a multiple of every vector width.
 pub const LANES: usize = 32;
 
-/// Samples per block of the metrics (see [`Acc::push`]).
-const BLOCK: usize = 32;
+use crate::sim::step::BLOCK;
 
 /// The widest lane type's width.
 const MAX_W: usize = 16;
@@ -227,7 +226,7 @@ unsafe fn kernel_avx2<O: Order>(o: O, c: &Common, bt: &Batch, out: &mut [f64], d
 }
 
 /// The sizes of the parts of a group's scratch buffer, in order.
-fn scratch_parts(o: impl Order, bt: &Batch) -> [usize; 17] {
+fn scratch_parts(o: impl Order, bt: &Batch) -> [usize; 14] {
     let (n, np, m, p) = (o.n(), o.np(), o.m(), o.p());
     [
         m * n,                                           // g
@@ -244,9 +243,6 @@ fn scratch_parts(o: impl Order, bt: &Batch) -> [usize; 17] {
         (bt.input_delay + bt.computation_delay + 1) * m, // u_in
         m,                                               // gxd
         m + p,                                           // w, v
-        BLOCK * p,                                       // y of a block
-        BLOCK * m,                                       // u
-        BLOCK * m,                                       // s
     ]
 }
 
@@ -341,7 +337,10 @@ fn group<V: Lanes, O: Order, const CHECKED: bool>(
     let (g, gm, inv_gb, kk, inv_phi, phi) = (take(0), take(1), take(2), take(3), take(4), take(5));
     let (ap, bp, cp) = (take(6), take(7), take(8));
     let (u_obs, y_obs, u_in) = (take(9), take(10), take(11));
-    let (gxd, wv, buf_y, buf_u, buf_s) = (take(12), take(13), take(14), take(15), take(16));
+    let (gxd, wv) = (take(12), take(13));
+    // y, u, s of a block, on the stack for fixed orders.
+    let (mut by, mut bu, mut bs) = (o.bp::<V>(), o.bm::<V>(), o.bm::<V>());
+    let (buf_y, buf_u, buf_s) = (by.as_mut(), bu.as_mut(), bs.as_mut());
     load(g, &bt.g[..m * n], first);
     load(gm, &bt.gm[..m * n], first);
     load(inv_gb, &bt.inv_gb[..m * m], first);

@@ -155,6 +155,11 @@ pub(crate) trait Order: Copy {
     type Snp<V: Lanes>: AsRef<[V]> + AsMut<[V]>;
     /// `m` values.
     type Sm<V: Lanes>: AsRef<[V]> + AsMut<[V]>;
+    /// A block of [`BLOCK`] samples of `m` values, and of `p` values.
+    type Bm<V: Lanes>: AsRef<[V]> + AsMut<[V]>;
+    type Bp<V: Lanes>: AsRef<[V]> + AsMut<[V]>;
+    fn bm<V: Lanes>(self) -> Self::Bm<V>;
+    fn bp<V: Lanes>(self) -> Self::Bp<V>;
     fn n(self) -> usize;
     fn np(self) -> usize;
     fn m(self) -> usize;
@@ -162,6 +167,27 @@ pub(crate) trait Order: Copy {
     fn sn<V: Lanes>(self) -> Self::Sn<V>;
     fn snp<V: Lanes>(self) -> Self::Snp<V>;
     fn sm<V: Lanes>(self) -> Self::Sm<V>;
+}
+
+/// Samples per block of the sweep kernel's metrics.
+pub(crate) const BLOCK: usize = 32;
+
+/// A block of [`BLOCK`] samples of `C` values each, on the stack, seen as one flat slice.
+#[derive(Clone, Copy)]
+pub(crate) struct Blk<V, const C: usize>([[V; C]; BLOCK]);
+
+impl<V, const C: usize> AsRef<[V]> for Blk<V, C> {
+    #[inline(always)]
+    fn as_ref(&self) -> &[V] {
+        self.0.as_flattened()
+    }
+}
+
+impl<V, const C: usize> AsMut<[V]> for Blk<V, C> {
+    #[inline(always)]
+    fn as_mut(&mut self) -> &mut [V] {
+        self.0.as_flattened_mut()
+    }
 }
 
 /// Orders `N` (model) and `NP` (plant), `M` inputs and `P` outputs fixed at compile time.
@@ -172,6 +198,16 @@ impl<const N: usize, const NP: usize, const M: usize, const P: usize> Order for 
     type Sn<V: Lanes> = [V; N];
     type Snp<V: Lanes> = [V; NP];
     type Sm<V: Lanes> = [V; M];
+    type Bm<V: Lanes> = Blk<V, M>;
+    type Bp<V: Lanes> = Blk<V, P>;
+    #[inline(always)]
+    fn bm<V: Lanes>(self) -> Blk<V, M> {
+        Blk([[V::splat(0.0); M]; BLOCK])
+    }
+    #[inline(always)]
+    fn bp<V: Lanes>(self) -> Blk<V, P> {
+        Blk([[V::splat(0.0); P]; BLOCK])
+    }
     #[inline(always)]
     fn n(self) -> usize {
         N
@@ -257,6 +293,16 @@ impl Order for Dynamic {
     type Sn<V: Lanes> = Buf<V>;
     type Snp<V: Lanes> = Buf<V>;
     type Sm<V: Lanes> = Buf<V>;
+    type Bm<V: Lanes> = Vec<V>;
+    type Bp<V: Lanes> = Vec<V>;
+    #[inline(always)]
+    fn bm<V: Lanes>(self) -> Vec<V> {
+        vec![V::splat(0.0); BLOCK * self.m]
+    }
+    #[inline(always)]
+    fn bp<V: Lanes>(self) -> Vec<V> {
+        vec![V::splat(0.0); BLOCK * self.p]
+    }
     #[inline(always)]
     fn n(self) -> usize {
         self.n
