@@ -42,7 +42,8 @@ def test_every_parameter_is_documented(func):
 def test_all_is_complete():
     # The package's submodules (attributes of obdsmc once imported) other than models are not part of __all__.
     modules = {"design", "control", "analysis", "sweeps", "reproduce", "reproduce_analysis", "reproduce_sweep", "cli",
-               "plots", "system", "reference", "delay", "reproduce_delay", "chapter5", "reproduce_chapter5"}
+               "plots", "system", "reference", "delay", "reproduce_delay", "chapter5", "reproduce_chapter5",
+               "reproduce_mimo"}
     exported = {n for n in dir(obdsmc) if not n.startswith("_")} - modules
     assert exported <= set(obdsmc.__all__) | {"annotations"}
 

@@ -14,8 +14,10 @@ Writes, to the output folder (see :data:`FILES`):
 - ``fig_4_1.png`` (the beam's frequency response), ``fig_4_3.png`` … ``fig_4_7.png`` (the thesis's figures), and
   ``fig_lq_identity_delay.png``, ``fig_residual_vibration.png``.
 - then the beyond-the-thesis analysis of :mod:`obdsmc.reproduce_analysis` (``analysis.md``, ``analysis.csv`` and
-  its figures), and Chapter 5's research programme of :mod:`obdsmc.reproduce_chapter5` (``chapter5.md``,
-  ``chapter5.csv`` and its figures).
+  its figures), the delay study of :mod:`obdsmc.reproduce_delay` (``delay.md``, ``delay.csv``, its figures, and
+  the section "What the Chapter 4 results assume" at the end of ``results.md``), Chapter 5's research programme
+  of :mod:`obdsmc.reproduce_chapter5` (``chapter5.md``, ``chapter5.csv`` and its figures), and the multi-input
+  example of :mod:`obdsmc.reproduce_mimo` (``mimo.md``, ``mimo.csv``, ``fig_mimo_steps.png``).
 
 Choices the thesis leaves open: the horizon of its figures is not printed; the runs here last 5 s
 (:data:`HORIZON` samples), the residual-vibration study 100 s (:data:`VIBRATION_HORIZON`). The Xd-generator is
@@ -38,6 +40,7 @@ from obdsmc.reproduce_analysis import reproduce_analysis
 from obdsmc.reproduce_chapter5 import reproduce_chapter5
 from obdsmc.reproduce_sweep import reproduce_sweep
 from obdsmc.reproduce_delay import reproduce_delay
+from obdsmc.reproduce_mimo import reproduce_mimo
 
 if TYPE_CHECKING:
     from matplotlib.figure import Figure
@@ -713,6 +716,7 @@ def reproduce(out: str | Path = "obdsmc-results", *, echo: Callable[[str], objec
     echo("")
     written += reproduce_delay(out, echo=echo)  # delay placements, compensation, observer, assumptions (issue 11)
     written += reproduce_chapter5(out, echo=echo)  # Chapter 5's research programme (issue 12)
+    written += reproduce_mimo(out, echo=echo)  # several inputs and outputs: the quadruple tank (issue 10)
     echo("")
     for p in written:
         echo(f"wrote {p}")
