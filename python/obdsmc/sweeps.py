@@ -303,6 +303,14 @@ def _plants(x: Any, model: Model) -> list[Model]:
     return plants
 
 
+def _component_columns(cols: dict[str, tuple[np.ndarray, np.ndarray | None]], name: str, arr: np.ndarray,
+                       rows: np.ndarray) -> None:
+    """One column per component of the values ``arr`` (``(M, ...)``) of a vector-valued key: ``G[j]`` for
+    ``(M, n)``, ``G[i,j]`` for the ``(M, m, n)`` surfaces of several inputs."""
+    for idx in np.ndindex(*arr.shape[1:]):
+        cols[f"{name}[{','.join(map(str, idx))}]"] = (np.ascontiguousarray(arr[(slice(None), *idx)]), rows)
+
+
 @dataclass(frozen=True)
 class _Axis:
     key: str
@@ -326,9 +334,6 @@ def _axis(key: str, x: Any, ctl: Controller, on_error: str, scenario: Any) -> _A
             i, j, k = np.argwhere(~np.isfinite(arr))[0]
             raise NonFiniteError(f"grid['G']: entry ({i}, {j}, {k}) is {arr[i, j, k]}; all entries must be finite")
         return _Axis("G", arr, arr, arr.shape[0])
-    if key in ("Q", "poles") and m.m > 1:
-        raise ParameterError(f"grid[{key!r}]: the surfaces of a {key!r} axis are designed for one input; the model has "
-                             f"{m.m} inputs: give the surfaces as grid['G'] of shape (M, {m.m}, {m.n})")
     if key in ("K", "phi") and m.m > 1 and np.ndim(v.unmasked(x, f"grid[{key!r}]")) == 2:
         arr = v.array(x, f"grid[{key!r}]")
         if arr.shape[1] != m.m:
@@ -595,12 +600,11 @@ class SweepResult:
                         for i, j in pairs:
                             cols[f"Q[{i},{j}]"] = (np.ascontiguousarray(arr[:, i, j]), rows)
                     else:
-                        for j in range(arr.shape[1]):
-                            cols[f"{k}[{j}]"] = (np.ascontiguousarray(arr[:, j]), rows)
+                        _component_columns(cols, k, arr, rows)
                     if k != "G":
-                        surfaces = cast(F64, self.surfaces)  # designed for Q and poles
-                        for j in range(surfaces.shape[1]):
-                            cols[f"G[{j}]"] = (np.ascontiguousarray(surfaces[:, j]), rows)
+                        _component_columns(cols, "G", cast(F64, self.surfaces), rows)  # designed for Q and poles
+                elif np.ndim(vals) > 1 and k in ("K", "phi"):  # one value per input: K[i]
+                    _component_columns(cols, k, np.asarray(vals), rows)
                 else:
                     cols[k] = (np.asarray(vals), rows)
         for name, arr in self.metrics.items():
@@ -708,8 +712,8 @@ def sweep(controller: Controller, xd: npt.ArrayLike, *, grid: dict[str, Any],
     ========================  ======================================================================================
     ``"G"``                   surfaces, shape ``(M, n)``; ``(M, m, n)`` for a model of ``m > 1`` inputs
     ``"Q"``                   LQ weights ``(M, n, n)`` or their diagonals ``(M, n)``; surfaces by :func:`lqsmc`
-    ``"poles"``               desired eigenvalues of ``A_s``, ``(M, n-1)``; surfaces by :func:`place_g`
-                              (``Q`` and ``poles``: one input; for ``m > 1`` give ``G``)
+    ``"poles"``               desired eigenvalues of the sliding motion, ``(M, n-m)``; surfaces by :func:`place_g`
+                              (for ``m > 1`` inputs both designed on the regular form, ``(m, n)`` surfaces)
     ``"K"``, ``"phi"``        sliding gains and boundary layers, ``(M,)`` (every input) or ``(M, m)`` (per input)
     ``"observer_delay"``,     delays in samples: late observer data, an unseen and a seen (computational)
     ``"input_delay"``,        plant-input delay (see :func:`simulate`)
