@@ -327,7 +327,7 @@ class RobustDesign:
     cost : float
         Its tracking cost (ISE of the output error on ``xd``; ``inf`` without ``xd``).
     params : ndarray
-        Its parameters: ``log10`` of the diagonal of ``Q`` (or the ``n-1`` poles) and then ``gamma``.
+        Its parameters: ``log10`` of the diagonal of ``Q`` (or the ``n-m`` poles) and then ``gamma``.
     candidates_params, candidates_rho, candidates_cost : ndarray
         Every candidate evaluated (``rho = inf`` where the design failed): the evidence.
     """
@@ -364,9 +364,6 @@ def _range(x: Any, name: str, lo: float = -np.inf, hi: float = np.inf) -> tuple[
 def _robust(family: str, model: Model, H: npt.ArrayLike, plant: ModelLike | None, observer_delay: int,
             input_delay: int, phi: float, xd: npt.ArrayLike | None, bounds: list[tuple[float, float]], samples: int,
             rounds: int, seed: int, computation_delay: int = 0, predictor: bool = False) -> RobustDesign:
-    if model.m > 1:
-        raise ParameterError(f"model: the robust search designs single-input surfaces (lqsmc, place_g on the "
-                             f"canonical form); the model has {model.m} inputs")
     H = io_matrix(H, "H", model.n, column=True)
     if H.reshape(model.n, -1).shape[1] != model.p:
         raise ShapeError(f"H: must have shape (n, p) = ({model.n}, {model.p}), got {np.shape(H)}")
@@ -380,7 +377,8 @@ def _robust(family: str, model: Model, H: npt.ArrayLike, plant: ModelLike | None
     phi = v.boundary_layer(phi)  # the check every entry point of phi uses (the core's, word for word)
     # The search replaces the surface and K = phi (1 - gamma) of every candidate: G and K are placeholders. The
     # core checks phi > 0 and the delays' limit, naming them.
-    scenario = _scenario.build(model, H=H, G=np.ones(model.n), K=0.0, phi=phi, xd=xd, require_xd=False,
+    G0 = np.ones(model.n) if model.m == 1 else np.linalg.pinv(model.B2)  # a placeholder with G B = I
+    scenario = _scenario.build(model, H=H, G=G0, K=0.0, phi=phi, xd=xd, require_xd=False,
                                plant=plant, observer_delay=observer_delay, input_delay=input_delay,
                                computation_delay=computation_delay, predictor=predictor)
     params, rho, cost, best, G = _core.robust_search(scenario, family, bounds, int(samples),
@@ -388,8 +386,8 @@ def _robust(family: str, model: Model, H: npt.ArrayLike, plant: ModelLike | None
     gamma = float(params[best, -1])
     if not np.isfinite(rho[best]):
         raise _core.NumericalError("no candidate design in the searched box could be computed")
-    phi = float(scenario["phi"])  # one input: build() gives a float
-    ctl = Controller(model, G, H, phi * (1.0 - gamma), phi)
+    G = G if model.m == 1 else G.reshape(model.m, model.n)
+    ctl = Controller(model, G, H, phi * (1.0 - gamma), phi)  # one phi (and K) for every channel
     return RobustDesign(ctl, float(rho[best]), bool(rho[best] < 1.0), float(cost[best]), params[best].copy(),
                         params, rho, cost)
 
@@ -402,7 +400,8 @@ def robust_lqsmc(model: ModelLike, H: npt.ArrayLike, *, plant: ModelLike | None 
     """Search the LQ weights and ``gamma`` for the ``lqsmc`` surface that minimises ``rho`` of the delayed loop.
 
     The parameters are ``log10 Q_ii`` (every diagonal entry, in ``q_range``) and ``gamma = 1 - K/phi`` (in
-    ``gamma_range``). The objective is the exact spectral radius of :func:`loop_matrix`; candidates within
+    ``gamma_range``; for a model of ``m > 1`` inputs one ``gamma`` for every channel, ``K_i = phi_i (1 - gamma)``,
+    and the surfaces ``(m, n)`` designed on the orthogonal regular form). The objective is the exact spectral radius of :func:`loop_matrix`; candidates within
     1e-4 of the smallest are ranked by the tracking cost (ISE of ``y - C xd`` in a simulation of the delayed loop)
     when ``xd`` is given. A seeded cross-entropy search: ``samples`` uniform draws, then ``rounds - 1`` rounds
     drawn around the best tenth so far. Runs in Rust with the GIL released (tens of thousands of candidates a
@@ -412,14 +411,14 @@ def robust_lqsmc(model: ModelLike, H: npt.ArrayLike, *, plant: ModelLike | None 
     ----------
     model : Model
         The design model.
-    H : array_like, shape (n,)
+    H : array_like, shape (n,) or (n, p)
         The observer gain (kept fixed).
     plant : Model, optional
         The true plant (default: the model).
     observer_delay, input_delay : int, optional
         The delays the design must tolerate.
     phi : float, optional
-        Boundary-layer thickness (``K = phi (1 - gamma)``).
+        Boundary-layer thickness (``K = phi (1 - gamma)``; every channel's, for ``m > 1`` inputs).
     xd : array_like, shape (N + 1, n), optional
         Desired states for the tracking-cost tie-break.
     q_range : (float, float), optional
@@ -477,7 +476,8 @@ def robust_place_g(model: ModelLike, H: npt.ArrayLike, *, plant: ModelLike | Non
                    predictor: bool = False) -> RobustDesign:
     """Search real ``place_g`` poles and ``gamma`` for the surface that minimises ``rho`` of the delayed loop.
 
-    As :func:`robust_lqsmc`, with the ``n-1`` eigenvalues of ``A_s`` (real, in ``pole_range``) as parameters.
+    As :func:`robust_lqsmc`, with the ``n-m`` eigenvalues of the sliding motion (real, in ``pole_range``) as
+    parameters.
 
     Parameters
     ----------
@@ -513,6 +513,7 @@ def robust_place_g(model: ModelLike, H: npt.ArrayLike, *, plant: ModelLike | Non
     False
     """
     model = require_model(model)
-    bounds = [_range(pole_range, "pole_range")] * (model.n - 1) + [_range(gamma_range, "gamma_range", -1.0, 1.0)]
+    bounds = ([_range(pole_range, "pole_range")] * (model.n - model.m)
+              + [_range(gamma_range, "gamma_range", -1.0, 1.0)])
     return _robust("place_g", model, H, plant, observer_delay, input_delay, phi, xd, bounds, samples, rounds, seed,
                    computation_delay, predictor)

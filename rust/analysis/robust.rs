@@ -9,13 +9,16 @@
 //! The search is a seeded cross-entropy method on a box: a first round of uniform samples, then rounds drawn
 //! from a Gaussian (per coordinate, clipped to the box) fitted to the best tenth of everything seen so far.
 //! The parameters are, for `lqsmc`, `log₁₀` of the diagonal of `Q` and `γ = 1 - K/φ`; for `place_g`, the
-//! `n-1` real eigenvalues of `A_s` and `γ`.
+//! `n-m` real eigenvalues of the sliding motion and `γ`. With one input the surfaces come from the model's
+//! controller-canonical form (today's bits); with `m > 1` inputs from its orthogonal regular form
+//! ([`crate::design::multi`]), one `γ` for every channel (`K_i = φ_i (1 - γ)`).
 
 use nalgebra::{Complex, DMatrix, DVector};
 
 use crate::analysis::loop_matrix::{loop_matrix_for, MAX_LOOP_DELAY};
 use crate::design::canonical::CanonicalForm;
-use crate::design::{riccati, surface};
+use crate::design::regular::RegularForm;
+use crate::design::{multi, riccati, surface};
 use crate::eig;
 use crate::error::{Error, Result};
 use crate::rng::Gaussian;
@@ -33,7 +36,7 @@ pub const RHO_TIE: f64 = 1e-4;
 pub enum Family {
     /// `lqsmc` with a diagonal `Q`: parameters `log₁₀ Q_ii` and `γ`.
     Lqsmc,
-    /// `place_g` with real poles: parameters the `n-1` poles and `γ`.
+    /// `place_g` with real poles: parameters the `n-m` poles and `γ`.
     PlaceG,
 }
 
@@ -88,19 +91,50 @@ impl Problem<'_> {
 /// The stream of the search's generator (the loop's signals use 1 and 2).
 const SEARCH_STREAM: u64 = 7;
 
-/// The candidate's surface, from the model's canonical form `cf` (computed once per search): the same
-/// arithmetic, and bits, as `lqsmc` / `place_g` on the model.
-fn surface_of(p: &Problem<'_>, cf: &CanonicalForm, theta: &[f64]) -> Result<DVector<f64>> {
-    let n = p.design.a.nrows();
-    let g = match p.family {
-        Family::Lqsmc => {
+/// The coordinates the candidates are designed in, computed once per search: the controller-canonical form for
+/// one input (the same arithmetic, and bits, as `lqsmc` / `place_g` on the model), the orthogonal regular form
+/// for several.
+pub enum Form {
+    Canonical(CanonicalForm),
+    Regular(RegularForm),
+}
+
+impl Form {
+    /// The form of the problem's design model.
+    ///
+    /// # Errors
+    /// Those of [`CanonicalForm::new`] or [`RegularForm::new`] (an uncontrollable pair).
+    pub fn of(p: &Problem<'_>) -> Result<Form> {
+        let (a, b) = (&p.design.a, &p.design.b);
+        Ok(if b.ncols() == 1 {
+            Form::Canonical(CanonicalForm::new(a, &DVector::from_column_slice(b.as_slice()))?)
+        } else {
+            Form::Regular(RegularForm::new(a, b)?)
+        })
+    }
+}
+
+/// The candidate's surface (`m x n`).
+fn surface_of(p: &Problem<'_>, form: &Form, theta: &[f64]) -> Result<DMatrix<f64>> {
+    let (n, m) = (p.design.a.nrows(), p.design.b.ncols());
+    let g = match (p.family, form) {
+        (Family::Lqsmc, _) => {
             let q = DMatrix::from_diagonal(&DVector::from_iterator(n, theta[..n].iter().map(|l| 10f64.powf(*l))));
             let q = riccati::weight("Q", &q, n, "the order of A", riccati::Definiteness::Semidefinite)?;
-            surface::lqsmc_canonical(cf, &q)?
+            match form {
+                Form::Canonical(cf) => crate::system::row(&surface::lqsmc_canonical(cf, &q)?),
+                Form::Regular(rf) => multi::lqsmc_on(rf, &q)?.g,
+            }
         }
-        Family::PlaceG => {
-            let poles: Vec<Complex<f64>> = theta[..n - 1].iter().map(|r| Complex::new(*r, 0.0)).collect();
-            surface::place_g_canonical(cf, &crate::poly::from_roots("poles", &poles)?)?
+        (Family::PlaceG, _) => {
+            let poles: Vec<Complex<f64>> = theta[..n - m].iter().map(|r| Complex::new(*r, 0.0)).collect();
+            match form {
+                Form::Canonical(cf) => crate::system::row(&surface::place_g_canonical(
+                    cf,
+                    &crate::poly::from_roots("poles", &poles)?,
+                )?),
+                Form::Regular(rf) => multi::place_g_on(rf, &poles)?.g,
+            }
         }
     };
     crate::validate::finite_output("the surface G", g.iter())?;
@@ -144,7 +178,7 @@ fn tracking_cost(d: &Design, p: &Plant, dl: &Delays, xd: &[f64]) -> f64 {
 }
 
 /// Evaluates one parameter vector.
-pub fn evaluate(p: &Problem<'_>, cf: &CanonicalForm, theta: &[f64]) -> Candidate {
+pub fn evaluate(p: &Problem<'_>, form: &Form, theta: &[f64]) -> Candidate {
     let gamma = theta[theta.len() - 1];
     let fail = Candidate {
         params: theta.to_vec(),
@@ -152,12 +186,12 @@ pub fn evaluate(p: &Problem<'_>, cf: &CanonicalForm, theta: &[f64]) -> Candidate
         cost: f64::INFINITY,
         g: Vec::new(),
     };
-    let Ok(g) = surface_of(p, cf, theta) else {
+    let Ok(g) = surface_of(p, form, theta) else {
         return fail;
     };
     let d = Design {
-        g: crate::system::row(&g),
-        k: vec![p.design.phi[0] * (1.0 - gamma)],
+        k: p.design.phi.iter().map(|phi| phi * (1.0 - gamma)).collect(),
+        g,
         ..p.design.clone()
     };
     let dl = p.delays();
@@ -169,11 +203,15 @@ pub fn evaluate(p: &Problem<'_>, cf: &CanonicalForm, theta: &[f64]) -> Candidate
         Some(xd) => tracking_cost(&d, &p.plant, &dl, xd),
         None => f64::INFINITY,
     };
+    // Row-major (`m x n`).
+    let g = (0..d.g.nrows())
+        .flat_map(|i| d.g.row(i).iter().copied().collect::<Vec<_>>())
+        .collect();
     Candidate {
         params: theta.to_vec(),
         rho,
         cost,
-        g: g.iter().cloned().collect(),
+        g,
     }
 }
 
@@ -207,9 +245,16 @@ fn ranked(all: &[Candidate]) -> Vec<usize> {
 /// Bad bounds, sizes, or `xd`; the search itself never fails (failed designs count as `ρ = ∞`).
 pub fn search(p: &Problem<'_>, samples: usize, rounds: usize, seed: u64) -> Result<(Vec<Candidate>, usize)> {
     let n = p.design.a.nrows();
+    let m = p.design.b.ncols();
+    if m == 0 || m >= n {
+        return Err(Error::shape(
+            "B",
+            format!("the robust search needs 1 <= m < n inputs for n = {n} states, got m = {m}"),
+        ));
+    }
     let dim = match p.family {
         Family::Lqsmc => n + 1,
-        Family::PlaceG => n,
+        Family::PlaceG => n - m + 1,
     };
     if p.bounds.len() != dim {
         return Err(Error::shape(
@@ -252,23 +297,13 @@ pub fn search(p: &Problem<'_>, samples: usize, rounds: usize, seed: u64) -> Resu
     // Every candidate's ρ is one eigenvalue problem of the loop's order: bounded as for `stability`.
     p.plant.validate()?;
     p.design.validate()?;
-    if p.design.inputs() != 1 {
-        return Err(Error::shape(
-            "B",
-            format!(
-                "the robust search designs single-input surfaces (lqsmc, place_g on the canonical form); B has {} \
-                 inputs",
-                p.design.inputs()
-            ),
-        ));
-    }
     p.plant.validate_for(&p.design)?;
     let dims = crate::analysis::stability::Dims::of(&p.design, &p.plant);
     crate::analysis::stability::check_loop_order(dims, &p.delays())?;
     if let Some(xd) = p.xd {
         crate::validate::desired_states(xd, n)?;
     }
-    let cf = CanonicalForm::new(&p.design.a, &DVector::from_column_slice(p.design.b.as_slice()))?;
+    let form = Form::of(p)?;
     let mut rng = Gaussian::new(seed, SEARCH_STREAM);
     let mut all: Vec<Candidate> = Vec::with_capacity(samples * rounds);
     let mut mean: Vec<f64> = p.bounds.iter().map(|(lo, hi)| 0.5 * (lo + hi)).collect();
@@ -285,7 +320,7 @@ pub fn search(p: &Problem<'_>, samples: usize, rounds: usize, seed: u64) -> Resu
                     }
                 })
                 .collect();
-            all.push(evaluate(p, &cf, &theta));
+            all.push(evaluate(p, &form, &theta));
         }
         // Refit to the elite of everything so far.
         let idx = ranked(&all);
