@@ -301,10 +301,15 @@ mod tests {
         let f = &a - &h * c.transpose();
         let rho = f.complex_eigenvalues().iter().map(|z| z.norm()).fold(0.0, f64::max);
         assert!(rho < 1.0, "{rho}");
-        let e = ltr_observer(&a, &b, &c, at_bound * 1.01, Some(&q0), 1.0).unwrap_err().to_string();
+        let e = ltr_observer(&a, &b, &c, at_bound * 1.01, Some(&q0), 1.0)
+            .unwrap_err()
+            .to_string();
         assert!(e.starts_with("q:") && e.contains("noise ratio"), "{e}");
         for q in [1e12, 1e50, 1e300, f64::MAX] {
-            assert!(ltr_observer(&a, &b, &c, q, Some(&q0), 1.0).unwrap_err().to_string().starts_with("q:"));
+            assert!(ltr_observer(&a, &b, &c, q, Some(&q0), 1.0)
+                .unwrap_err()
+                .to_string()
+                .starts_with("q:"));
         }
     }
 
