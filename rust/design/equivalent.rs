@@ -121,6 +121,48 @@ fn remove_nearest(ev: &[Complex<f64>], target: Complex<f64>) -> (Vec<Complex<f64
     (rest, removed)
 }
 
+/// The Theorem 1 measure on characteristic polynomials (lowest coefficient first):
+/// `max_j |c_eq[j] - pred[j]| / (binom(n, j) ν^(n-j))`. Shared by the single- and multi-input reports.
+pub(crate) fn theorem1_gap(c_eq: &[f64], pred: &[f64], n: usize, nu: f64) -> f64 {
+    c_eq.iter().zip(pred).enumerate().fold(0.0f64, |m, (j, (x, y))| {
+        m.max((x - y).abs() / (binomial(n, j) * nu.powi((n - j) as i32)))
+    })
+}
+
+/// What a report reads off `A_eq` and off the Condition 1 matrix, for one input or many.
+pub(crate) struct AeqChecks {
+    pub(crate) aeq_nonsingular: bool,
+    pub(crate) aeq_distinct: usize,
+    pub(crate) condition1_radius: f64,
+    pub(crate) condition2_radius: f64,
+}
+
+/// `σ_min(A_eq) > 1e-10 σ_max(A_eq)`, the distinct eigenvalues of `A_eq` (clustered within
+/// `max(1e-6, eps^(1/n))·max(1, ‖A_eq‖_F)`), the radius of `eig_c1` without the eigenvalue 1 (given by `c1_rest`,
+/// what is left of `eig(A_eq(γ = 1))` once its eigenvalues at 1 are removed), and `ρ(A_eq)`.
+pub(crate) fn aeq_checks(a_eq: &DMatrix<f64>, eig_aeq: &[Complex<f64>], c1_rest: &[Complex<f64>]) -> AeqChecks {
+    let n = a_eq.nrows();
+    let sv = a_eq.clone().singular_values();
+    let (smin, smax) = sv
+        .iter()
+        .fold((f64::INFINITY, 0.0f64), |(lo, hi), s| (lo.min(*s), hi.max(*s)));
+    let cluster = 1e-6f64.max(f64::EPSILON.powf(1.0 / n as f64)) * a_eq.norm().max(1.0);
+    let condition1_radius = c1_rest.iter().map(|z| z.norm()).fold(0.0, f64::max);
+    let condition2_radius = eig_aeq.iter().map(|z| z.norm()).fold(0.0, f64::max);
+    let mut distinct: Vec<Complex<f64>> = Vec::new();
+    for z in eig_aeq {
+        if distinct.iter().all(|w| (z - w).norm() > cluster) {
+            distinct.push(*z);
+        }
+    }
+    AeqChecks {
+        aeq_nonsingular: smin > 1e-10 * smax,
+        aeq_distinct: distinct.len(),
+        condition1_radius,
+        condition2_radius,
+    }
+}
+
 /// Builds the [`DesignReport`] for `(A, B, G, γ)`.
 pub fn design_report(a: &DMatrix<f64>, b: &DVector<f64>, g: &DVector<f64>, gamma: f64) -> Result<DesignReport> {
     let a_s = sliding_matrix(a, b, g)?;
@@ -133,7 +175,6 @@ pub fn design_report(a: &DMatrix<f64>, b: &DVector<f64>, g: &DVector<f64>, gamma
     predicted.push(Complex::new(gamma, 0.0));
     eig::sort(&mut predicted);
     let n = a.nrows();
-    let scale = a_eq.norm().max(1.0);
     let eigenvalue_error = eig::match_distance(&eig_aeq, &predicted);
     // Characteristic polynomials: det(λI - A_s) = λ ḡ(λ) + c₀ with c₀ = ±det(A_s) ≈ 0.
     let c_s = poly::charpoly(&a_s);
@@ -144,30 +185,16 @@ pub fn design_report(a: &DMatrix<f64>, b: &DVector<f64>, g: &DVector<f64>, gamma
     // it scales like binom(n, j) ν^(n-j) with ν the size of the matrix; compared in those units the check reads
     // the same for A and for 1e5·A (as if made on the matrices divided by ν).
     let nu = a_eq.norm().max(a_s.norm()).max(gamma.abs()).max(1.0);
-    let theorem1_error = c_eq.iter().zip(&pred).enumerate().fold(0.0f64, |m, (j, (x, y))| {
-        m.max((x - y).abs() / (binomial(n, j) * nu.powi((n - j) as i32)))
-    });
+    let theorem1_error = theorem1_gap(&c_eq, &pred, n, nu);
     // A_eq and A_s carry the rounding of the projector B G / (G B), amplified by ‖B‖‖G‖/|G B|.
     let kappa = (b.norm() * g.norm() / g.dot(b).abs()).max(1.0);
     let as_det = c_s[0].abs() / a_s.norm().max(1.0).powi(n as i32);
-    let sv = a_eq.clone().singular_values();
-    let (smin, smax) = sv
-        .iter()
-        .fold((f64::INFINITY, 0.0f64), |(lo, hi), s| (lo.min(*s), hi.max(*s)));
-    let cluster = 1e-6f64.max(f64::EPSILON.powf(1.0 / n as f64)) * scale;
     let (c1_rest, _) = remove_nearest(&eig_c1, Complex::new(1.0, 0.0));
-    let condition1_radius = c1_rest.iter().map(|z| z.norm()).fold(0.0, f64::max);
-    let condition2_radius = eig_aeq.iter().map(|z| z.norm()).fold(0.0, f64::max);
-    let mut distinct: Vec<Complex<f64>> = Vec::new();
-    for z in &eig_aeq {
-        if distinct.iter().all(|w| (z - w).norm() > cluster) {
-            distinct.push(*z);
-        }
-    }
+    let checks = aeq_checks(&a_eq, &eig_aeq, &c1_rest);
     Ok(DesignReport {
         gamma,
-        aeq_nonsingular: smin > 1e-10 * smax,
-        aeq_distinct: distinct.len(),
+        aeq_nonsingular: checks.aeq_nonsingular,
+        aeq_distinct: checks.aeq_distinct,
         eig_as,
         eig_aeq,
         predicted_eig_aeq: predicted,
@@ -176,10 +203,10 @@ pub fn design_report(a: &DMatrix<f64>, b: &DVector<f64>, g: &DVector<f64>, gamma
         theorem1_error,
         theorem1_holds: theorem1_error <= THEOREM1_TOL * n as f64 * kappa,
         as_det,
-        condition1_radius,
-        condition1: condition1_radius < 1.0,
-        condition2_radius,
-        condition2: condition2_radius < 1.0,
+        condition1_radius: checks.condition1_radius,
+        condition1: checks.condition1_radius < 1.0,
+        condition2_radius: checks.condition2_radius,
+        condition2: checks.condition2_radius < 1.0,
     })
 }
 

@@ -37,6 +37,7 @@ use nalgebra::{Complex, DMatrix, LU};
 use rayon::prelude::*;
 
 use crate::design::acker::acker_unchecked;
+use crate::design::equivalent;
 use crate::design::place::robust_place;
 use crate::design::regular::{Pair, RegularForm};
 use crate::design::riccati::{self, Definiteness};
@@ -450,10 +451,6 @@ fn remove_nearest_k(ev: &[Complex<f64>], target: Complex<f64>, k: usize) -> (Vec
     (rest, removed)
 }
 
-fn binomial(n: usize, j: usize) -> f64 {
-    (0..j.min(n - j)).fold(1.0, |acc, i| acc * (n - i) as f64 / (i + 1) as f64)
-}
-
 /// Builds the [`DesignReport`] for `(A, B, G, Γ)`.
 pub fn design_report(a: &DMatrix<f64>, b: &DMatrix<f64>, g: &DMatrix<f64>, gammas: &[f64]) -> Result<DesignReport> {
     let (n, m) = crate::design::regular::validate_inputs(a, b)?;
@@ -479,44 +476,30 @@ pub fn design_report(a: &DMatrix<f64>, b: &DMatrix<f64>, g: &DMatrix<f64>, gamma
         .max(a_s.norm())
         .max(gam.iter().fold(0.0f64, |x, v| x.max(v.abs())))
         .max(1.0);
-    let theorem1_error = c_eq.iter().zip(&pred).enumerate().fold(0.0f64, |acc, (j, (x, y))| {
-        acc.max((x - y).abs() / (binomial(n, j) * nu.powi((n - j) as i32)))
-    });
+    let theorem1_error = equivalent::theorem1_gap(&c_eq, &pred, n, nu);
     let gb = surface_gb(g, b)?;
     let gb_inv_norm = gb_solve(&gb, &DMatrix::identity(m, m))?.norm();
     let kappa = (b.norm() * g.norm() * gb_inv_norm).max(1.0);
     let sn = a_s.norm().max(1.0);
     let as_det = (0..m).fold(0.0f64, |acc, j| acc.max(c_s[j].abs() / sn.powi((n - j) as i32)));
-    let sv = a_eq.clone().singular_values();
-    let (smin, smax) = sv
-        .iter()
-        .fold((f64::INFINITY, 0.0f64), |(lo, hi), s| (lo.min(*s), hi.max(*s)));
-    let cluster = 1e-6f64.max(f64::EPSILON.powf(1.0 / n as f64)) * a_eq.norm().max(1.0);
     let (c1_rest, _) = remove_nearest_k(&eig_c1, Complex::new(1.0, 0.0), m);
-    let condition1_radius = c1_rest.iter().map(|z| z.norm()).fold(0.0, f64::max);
-    let condition2_radius = eig_aeq.iter().map(|z| z.norm()).fold(0.0, f64::max);
-    let mut distinct: Vec<Complex<f64>> = Vec::new();
-    for z in &eig_aeq {
-        if distinct.iter().all(|w| (z - w).norm() > cluster) {
-            distinct.push(*z);
-        }
-    }
+    let checks = equivalent::aeq_checks(&a_eq, &eig_aeq, &c1_rest);
     Ok(DesignReport {
         gammas: gam,
-        aeq_nonsingular: smin > 1e-10 * smax,
-        aeq_distinct: distinct.len(),
+        aeq_nonsingular: checks.aeq_nonsingular,
+        aeq_distinct: checks.aeq_distinct,
         eig_as,
         eig_aeq,
         predicted_eig_aeq: predicted,
         as_zero_eigenvalues: zeros,
         eigenvalue_error,
         theorem1_error,
-        theorem1_holds: theorem1_error <= crate::design::equivalent::THEOREM1_TOL * n as f64 * kappa,
+        theorem1_holds: theorem1_error <= equivalent::THEOREM1_TOL * n as f64 * kappa,
         as_det,
-        condition1_radius,
-        condition1: condition1_radius < 1.0,
-        condition2_radius,
-        condition2: condition2_radius < 1.0,
+        condition1_radius: checks.condition1_radius,
+        condition1: checks.condition1_radius < 1.0,
+        condition2_radius: checks.condition2_radius,
+        condition2: checks.condition2_radius < 1.0,
     })
 }
 
@@ -527,14 +510,7 @@ pub fn design_report(a: &DMatrix<f64>, b: &DMatrix<f64>, g: &DMatrix<f64>, gamma
 /// Shapes and finiteness; [`Error::Poles`]; [`Error::Parameter`] naming `C` for dependent rows;
 /// [`Error::Unobservable`] naming the unseen mode and its eigenvector.
 pub fn observer_gain(a: &DMatrix<f64>, c: &DMatrix<f64>, poles: &[Complex<f64>]) -> Result<(DMatrix<f64>, f64)> {
-    let n = validate::square("A", a)?;
-    if c.ncols() != n || c.nrows() == 0 {
-        return Err(Error::shape(
-            "C",
-            format!("must have {n} columns to match A, got {}x{}", c.nrows(), c.ncols()),
-        ));
-    }
-    validate::finite("C", c)?;
+    let n = crate::design::observer::output_pair(a, c)?;
     if poles.len() != n {
         return Err(Error::poles(
             "poles",

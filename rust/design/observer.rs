@@ -49,12 +49,8 @@ pub fn observer_gain(a: &DMatrix<f64>, c: &DVector<f64>, poles: &[Complex<f64>])
     Ok(h)
 }
 
-/// Steady-state Kalman gain in prediction form, `H = A P Cᵀ (C P Cᵀ + R_n)⁻¹` (`n x p`).
-///
-/// # Errors
-/// Shapes and finiteness; [`Error::Weight`] naming `Qn` (not symmetric PSD) or `Rn` (not symmetric PD);
-/// [`Error::Riccati`] when the filter Riccati equation has no stabilising solution.
-pub fn kalman_gain(a: &DMatrix<f64>, c: &DMatrix<f64>, qn: &DMatrix<f64>, rn: &DMatrix<f64>) -> Result<DMatrix<f64>> {
+/// Checks `A` (square, finite) and an output matrix `C` (`p x n`, `p ≥ 1`, finite); returns `n`.
+pub(crate) fn output_pair(a: &DMatrix<f64>, c: &DMatrix<f64>) -> Result<usize> {
     let n = validate::square("A", a)?;
     if c.ncols() != n || c.nrows() == 0 {
         return Err(Error::shape(
@@ -63,6 +59,16 @@ pub fn kalman_gain(a: &DMatrix<f64>, c: &DMatrix<f64>, qn: &DMatrix<f64>, rn: &D
         ));
     }
     validate::finite("C", c)?;
+    Ok(n)
+}
+
+/// Steady-state Kalman gain in prediction form, `H = A P Cᵀ (C P Cᵀ + R_n)⁻¹` (`n x p`).
+///
+/// # Errors
+/// Shapes and finiteness; [`Error::Weight`] naming `Qn` (not symmetric PSD) or `Rn` (not symmetric PD);
+/// [`Error::Riccati`] when the filter Riccati equation has no stabilising solution.
+pub fn kalman_gain(a: &DMatrix<f64>, c: &DMatrix<f64>, qn: &DMatrix<f64>, rn: &DMatrix<f64>) -> Result<DMatrix<f64>> {
+    let n = output_pair(a, c)?;
     let p_out = c.nrows();
     let qn = riccati::weight("Qn", qn, n, "the order of A", riccati::Definiteness::Semidefinite)?;
     let rn = riccati::weight(
