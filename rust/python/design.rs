@@ -13,6 +13,54 @@ use super::convert::{cvec, mat, out_cvec, out_mat, out_vec, vec1, C128s1, F64s1,
 use super::errors::run;
 use super::pool::fresh_pool;
 
+/// The dict of a design report (one input or many: the two structs share every field but `γ` and the zero
+/// eigenvalue(s) of `A_s`, given as `(key, value)` pairs), keys in the order `_core.pyi` documents.
+macro_rules! report_dict {
+    ($py:expr, $r:expr, ($gk:expr, $gv:expr), ($zk:expr, $zv:expr)) => {{
+        let (py, r) = ($py, &$r);
+        let d = PyDict::new(py);
+        d.set_item($gk, $gv)?;
+        d.set_item("eig_As", out_cvec(py, &r.eig_as))?;
+        d.set_item("eig_Aeq", out_cvec(py, &r.eig_aeq))?;
+        d.set_item("predicted_eig_Aeq", out_cvec(py, &r.predicted_eig_aeq))?;
+        d.set_item($zk, $zv)?;
+        d.set_item("theorem1_error", r.theorem1_error)?;
+        d.set_item("eigenvalue_error", r.eigenvalue_error)?;
+        d.set_item("As_det", r.as_det)?;
+        d.set_item("theorem1_holds", r.theorem1_holds)?;
+        d.set_item("Aeq_nonsingular", r.aeq_nonsingular)?;
+        d.set_item("Aeq_distinct", r.aeq_distinct)?;
+        d.set_item("condition1_radius", r.condition1_radius)?;
+        d.set_item("condition1", r.condition1)?;
+        d.set_item("condition2_radius", r.condition2_radius)?;
+        d.set_item("condition2", r.condition2)?;
+        Ok(d)
+    }};
+}
+
+/// The matrices `X[i]` of an `M x r x c` array.
+fn stack3(x: &PyReadonlyArray3<'_, f64>) -> Vec<DMatrix<f64>> {
+    let view = x.as_array();
+    let (k, r, c) = view.dim();
+    (0..k).map(|i| DMatrix::from_fn(r, c, |j, l| view[[i, j, l]])).collect()
+}
+
+/// The rows of an `M x k` complex array.
+fn rows_c(x: &PyReadonlyArray2<'_, Complex64>) -> Vec<Vec<Complex64>> {
+    x.as_array()
+        .rows()
+        .into_iter()
+        .map(|r| r.iter().cloned().collect())
+        .collect()
+}
+
+/// The reason of each failed row (empty where it succeeded).
+fn reasons<T, E: std::fmt::Display>(rows: &[std::result::Result<T, E>]) -> Vec<String> {
+    rows.iter()
+        .map(|r| r.as_ref().err().map(|e| e.to_string()).unwrap_or_default())
+        .collect()
+}
+
 #[pyfunction]
 pub(super) fn ctrb<'py>(
     py: Python<'py>,
@@ -129,23 +177,12 @@ pub(super) fn design_report<'py>(
     gamma: f64,
 ) -> PyResult<Bound<'py, PyDict>> {
     let r = run(|| crate::design_report(&mat(&a), &vec1(&b), &vec1(&g), gamma))?;
-    let d = PyDict::new(py);
-    d.set_item("gamma", r.gamma)?;
-    d.set_item("eig_As", out_cvec(py, &r.eig_as))?;
-    d.set_item("eig_Aeq", out_cvec(py, &r.eig_aeq))?;
-    d.set_item("predicted_eig_Aeq", out_cvec(py, &r.predicted_eig_aeq))?;
-    d.set_item("As_zero_eigenvalue", (r.as_zero_eigenvalue.re, r.as_zero_eigenvalue.im))?;
-    d.set_item("theorem1_error", r.theorem1_error)?;
-    d.set_item("eigenvalue_error", r.eigenvalue_error)?;
-    d.set_item("As_det", r.as_det)?;
-    d.set_item("theorem1_holds", r.theorem1_holds)?;
-    d.set_item("Aeq_nonsingular", r.aeq_nonsingular)?;
-    d.set_item("Aeq_distinct", r.aeq_distinct)?;
-    d.set_item("condition1_radius", r.condition1_radius)?;
-    d.set_item("condition1", r.condition1)?;
-    d.set_item("condition2_radius", r.condition2_radius)?;
-    d.set_item("condition2", r.condition2)?;
-    Ok(d)
+    report_dict!(
+        py,
+        r,
+        ("gamma", r.gamma),
+        ("As_zero_eigenvalue", (r.as_zero_eigenvalue.re, r.as_zero_eigenvalue.im))
+    )
 }
 
 #[pyfunction]
@@ -188,10 +225,7 @@ fn batch_out<'py>(py: Python<'py>, n: usize, rows: crate::design::batch::Rows) -
         Ok(v) => v[j],
         Err(_) => f64::NAN,
     });
-    let reasons = rows
-        .iter()
-        .map(|r| r.as_ref().err().map(|e| e.to_string()).unwrap_or_default())
-        .collect();
+    let reasons = reasons(&rows);
     (g.into_pyarray(py), reasons)
 }
 
@@ -205,9 +239,7 @@ pub(super) fn lqsmc_batch<'py>(
     qs: PyReadonlyArray3<'py, f64>,
 ) -> PyResult<(F64s2<'py>, Vec<String>)> {
     let (a, b) = (mat(&a), vec1(&b));
-    let view = qs.as_array();
-    let (m, r, c) = view.dim();
-    let qs: Vec<DMatrix<f64>> = (0..m).map(|i| DMatrix::from_fn(r, c, |j, k| view[[i, j, k]])).collect();
+    let qs = stack3(&qs);
     let n = a.nrows();
     let pool = fresh_pool(None)?;
     let rows = py.detach(|| pool.install(|| run(|| crate::lqsmc_batch(&a, &b, &qs))))?;
@@ -223,8 +255,7 @@ pub(super) fn place_g_batch<'py>(
     poles: PyReadonlyArray2<'py, Complex64>,
 ) -> PyResult<(F64s2<'py>, Vec<String>)> {
     let (a, b) = (mat(&a), vec1(&b));
-    let view = poles.as_array();
-    let rows_p: Vec<Vec<Complex64>> = view.rows().into_iter().map(|r| r.iter().cloned().collect()).collect();
+    let rows_p = rows_c(&poles);
     let n = a.nrows();
     let pool = fresh_pool(None)?;
     let rows = py.detach(|| pool.install(|| run(|| crate::place_g_batch(&a, &b, &rows_p))))?;
@@ -285,11 +316,7 @@ fn batch_out_regular<'py>(py: Python<'py>, n: usize, m: usize, rows: crate::desi
         .iter()
         .map(|r| r.as_ref().map(|s| s.error_estimate).unwrap_or(f64::NAN))
         .collect();
-    let reasons = rows
-        .iter()
-        .map(|r| r.as_ref().err().map(|e| e.to_string()).unwrap_or_default())
-        .collect();
-    (g.into_pyarray(py), PyArray1::from_vec(py, est), reasons)
+    (g.into_pyarray(py), PyArray1::from_vec(py, est), reasons(&rows))
 }
 
 /// `lqsmc_regular` for each `Qs[i]`: `(G (M x m x n), estimates (M,), reasons)`. Releases the GIL.
@@ -301,9 +328,7 @@ pub(super) fn lqsmc_batch_regular<'py>(
     qs: PyReadonlyArray3<'py, f64>,
 ) -> PyResult<Batch3<'py>> {
     let (a, b) = (mat(&a), mat(&b));
-    let view = qs.as_array();
-    let (k, r, c) = view.dim();
-    let qs: Vec<DMatrix<f64>> = (0..k).map(|i| DMatrix::from_fn(r, c, |j, l| view[[i, j, l]])).collect();
+    let qs = stack3(&qs);
     let (n, m) = (a.nrows(), b.ncols());
     let pool = fresh_pool(None)?;
     let rows = py.detach(|| pool.install(|| run(|| crate::design::multi::lqsmc_batch(&a, &b, &qs))))?;
@@ -319,8 +344,7 @@ pub(super) fn place_g_batch_regular<'py>(
     poles: PyReadonlyArray2<'py, Complex64>,
 ) -> PyResult<Batch3<'py>> {
     let (a, b) = (mat(&a), mat(&b));
-    let view = poles.as_array();
-    let rows_p: Vec<Vec<Complex64>> = view.rows().into_iter().map(|r| r.iter().cloned().collect()).collect();
+    let rows_p = rows_c(&poles);
     let (n, m) = (a.nrows(), b.ncols());
     let pool = fresh_pool(None)?;
     let rows = py.detach(|| pool.install(|| run(|| crate::design::multi::place_g_batch(&a, &b, &rows_p))))?;
@@ -364,23 +388,12 @@ pub(super) fn design_report_m<'py>(
 ) -> PyResult<Bound<'py, PyDict>> {
     let gam = gammas.as_array().to_vec();
     let r = run(|| crate::design::multi::design_report(&mat(&a), &mat(&b), &mat(&g), &gam))?;
-    let d = PyDict::new(py);
-    d.set_item("gamma", PyArray1::from_vec(py, r.gammas.clone()))?;
-    d.set_item("eig_As", out_cvec(py, &r.eig_as))?;
-    d.set_item("eig_Aeq", out_cvec(py, &r.eig_aeq))?;
-    d.set_item("predicted_eig_Aeq", out_cvec(py, &r.predicted_eig_aeq))?;
-    d.set_item("As_zero_eigenvalues", out_cvec(py, &r.as_zero_eigenvalues))?;
-    d.set_item("theorem1_error", r.theorem1_error)?;
-    d.set_item("eigenvalue_error", r.eigenvalue_error)?;
-    d.set_item("As_det", r.as_det)?;
-    d.set_item("theorem1_holds", r.theorem1_holds)?;
-    d.set_item("Aeq_nonsingular", r.aeq_nonsingular)?;
-    d.set_item("Aeq_distinct", r.aeq_distinct)?;
-    d.set_item("condition1_radius", r.condition1_radius)?;
-    d.set_item("condition1", r.condition1)?;
-    d.set_item("condition2_radius", r.condition2_radius)?;
-    d.set_item("condition2", r.condition2)?;
-    Ok(d)
+    report_dict!(
+        py,
+        r,
+        ("gamma", PyArray1::from_vec(py, r.gammas.clone())),
+        ("As_zero_eigenvalues", out_cvec(py, &r.as_zero_eigenvalues))
+    )
 }
 
 /// Observer gain for `C` (`p x n`) by robust placement on the dual: `(H (n x p), estimated relative error)`.
