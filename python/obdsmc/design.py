@@ -1227,18 +1227,23 @@ def design_report(A: npt.ArrayLike, B: npt.ArrayLike, G: npt.ArrayLike, gamma: A
         g = v.scalar(gamma, "gamma")
     a = v.matrix(A, "A")
     d = _core.design_report(a, v.column(B, "B"), v.row(G, "G"), g)
-    n = a.shape[0]
+    return _report(d, complex(*d["As_zero_eigenvalue"]), a.shape[0] - 1)
+
+
+def _report(d: dict[str, Any], zero: Any, distinct_needed: int) -> DesignReport:
+    """The :class:`DesignReport` of a core report dict (one input or many), given its zero eigenvalue(s) of
+    ``A_s`` and the number of distinct eigenvalues of ``A_eq`` the hypotheses ask for."""
     return DesignReport(
         gamma=d["gamma"],
         eig_As=d["eig_As"],
         eig_Aeq=d["eig_Aeq"],
         predicted_eig_Aeq=d["predicted_eig_Aeq"],
-        As_zero_eigenvalue=complex(*d["As_zero_eigenvalue"]),
+        As_zero_eigenvalue=zero,
         theorem1_error=d["theorem1_error"],
         theorem1_holds=d["theorem1_holds"],
         eigenvalue_error=d["eigenvalue_error"],
         As_det=d["As_det"],
-        hypotheses_hold=bool(d["Aeq_nonsingular"] and d["Aeq_distinct"] >= n - 1),
+        hypotheses_hold=bool(d["Aeq_nonsingular"] and d["Aeq_distinct"] >= distinct_needed),
         condition1=d["condition1"],
         condition1_radius=d["condition1_radius"],
         condition2=d["condition2"],
@@ -1258,23 +1263,7 @@ def _design_report_m(A: Any, b: np.ndarray, G: Any, gamma: Any, K: Any, phi: Any
         gam = _gammas(gamma, m)
     a = v.matrix(A, "A")
     d = _core.design_report_m(a, b, v.matrix(G, "G"), gam)
-    n = a.shape[0]
-    return DesignReport(
-        gamma=d["gamma"],
-        eig_As=d["eig_As"],
-        eig_Aeq=d["eig_Aeq"],
-        predicted_eig_Aeq=d["predicted_eig_Aeq"],
-        As_zero_eigenvalue=d["As_zero_eigenvalues"],
-        theorem1_error=d["theorem1_error"],
-        theorem1_holds=d["theorem1_holds"],
-        eigenvalue_error=d["eigenvalue_error"],
-        As_det=d["As_det"],
-        hypotheses_hold=bool(d["Aeq_nonsingular"] and d["Aeq_distinct"] >= n - m),
-        condition1=d["condition1"],
-        condition1_radius=d["condition1_radius"],
-        condition2=d["condition2"],
-        condition2_radius=d["condition2_radius"],
-    )
+    return _report(d, d["As_zero_eigenvalues"], a.shape[0] - m)
 
 
 class BatchDesignError(ObdsmcError):
