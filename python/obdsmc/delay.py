@@ -50,6 +50,7 @@ from obdsmc._typing import F64
 from obdsmc import analysis as an
 from obdsmc import sweeps as sw
 from obdsmc.control import Controller
+from obdsmc.reference import bisect_settling
 from obdsmc.system import Model, require_model
 
 __all__ = ["ObserverSweep", "delayed_xd", "input_delay_design", "observer_sweep", "robust_with_observers",
@@ -332,15 +333,7 @@ def xd_lq(model: Any, steps: int, Q: npt.ArrayLike, *, settling_time: float = 1.
     if not settle(hi) <= ts <= settle(lo):
         raise ParameterError(f"settling_time: {ts} s is not reached by any output weight in [1e-8, 1e14] with this Q "
                              f"(settling times from {settle(hi):.3g} s to {settle(lo):.3g} s)")
-    for _ in range(60):
-        mid = 0.5 * (lo + hi)
-        if settle(mid) > ts:
-            lo = mid
-        else:
-            hi = mid
-        if hi - lo < 1e-6:
-            break
-    return run(10.0**hi, int(steps))
+    return run(10.0**bisect_settling(settle, ts, lo, hi), int(steps))
 
 
 def _pole_sets(x: Any) -> list[Any]:

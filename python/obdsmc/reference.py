@@ -12,7 +12,7 @@ recorded signals; :func:`reference_residual` measures how far a given ``x_d`` is
 from __future__ import annotations
 
 import warnings
-from typing import Any, Literal, cast
+from typing import Any, Callable, Literal, cast
 
 import numpy as np
 import numpy.typing as npt
@@ -206,6 +206,30 @@ def settling_weight(model: ModelLike, settling_time: float, steps: int) -> float
         raise ParameterError(f"settling_time: {ts} s is not reached by any output weight rho in [1e-8, 1e14] on "
                              f"this model (settling times from {t_hi:.3g} s to {t_lo:.3g} s over a "
                              f"{horizon * m.Ts:.3g} s horizon)")
+    return cast(float, 10.0**bisect_settling(settle, ts, lo, hi))
+
+
+def bisect_settling(settle: Callable[[float], float], ts: float, lo: float, hi: float) -> float:
+    """The ``log10`` of the output weight at which ``settle`` reaches ``ts``, by bisection.
+
+    Shared by :func:`settling_weight`'s search and :mod:`obdsmc.delay`'s; the callers check first that
+    ``settle(hi) <= ts <= settle(lo)``.
+
+    Parameters
+    ----------
+    settle : callable
+        Settling time as a function of ``log10`` of the weight, falling in it.
+    ts : float
+        The settling time sought.
+    lo, hi : float
+        The bracket.
+
+    Returns
+    -------
+    float
+        The upper end of the final bracket (width ``1e-6``, at most 60 halvings): its settling time is at most
+        ``ts``.
+    """
     for _ in range(60):
         mid = 0.5 * (lo + hi)
         if settle(mid) > ts:
@@ -214,7 +238,7 @@ def settling_weight(model: ModelLike, settling_time: float, steps: int) -> float
             hi = mid
         if hi - lo < 1e-6:
             break
-    return cast(float, 10.0**hi)
+    return hi
 
 
 def xd_from_reference(model: ModelLike, r: npt.ArrayLike, *, method: Literal["preview", "causal"] = "preview",
