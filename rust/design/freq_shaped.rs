@@ -182,16 +182,9 @@ pub fn frequency_shaped_lqsmc(
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::design::ltr::tests::reduced;
     use crate::design::surface;
     use nalgebra::Complex;
-
-    fn reduced() -> (DMatrix<f64>, DVector<f64>, DVector<f64>) {
-        (
-            DMatrix::from_row_slice(2, 2, &[1.0, 0.0, 0.02, 1.0]),
-            DVector::from_column_slice(&[0.02, 0.0002]),
-            DVector::from_column_slice(&[0.0, 1.12133]),
-        )
-    }
 
     #[test]
     fn resonant_filter_peaks_near_its_frequency_with_unit_gain() {

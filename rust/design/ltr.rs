@@ -214,16 +214,27 @@ pub fn loop_transfer(
 }
 
 #[cfg(test)]
-mod tests {
+pub(crate) mod tests {
     use super::*;
     use crate::design::surface::lqsmc;
 
-    fn reduced() -> (DMatrix<f64>, DVector<f64>, DVector<f64>) {
+    /// The thesis' reduced two-state model `(A, B, C)`, shared with the frequency-shaped tests.
+    pub(crate) fn reduced() -> (DMatrix<f64>, DVector<f64>, DVector<f64>) {
         (
             DMatrix::from_row_slice(2, 2, &[1.0, 0.0, 0.02, 1.0]),
             DVector::from_column_slice(&[0.02, 0.0002]),
             DVector::from_column_slice(&[0.0, 1.12133]),
         )
+    }
+
+    /// The `lqsmc` surface of [`reduced`] with `Q = diag(5, 100)`.
+    fn reduced_lqsmc(a: &DMatrix<f64>, b: &DVector<f64>) -> DVector<f64> {
+        lqsmc(
+            a,
+            b,
+            &DMatrix::from_diagonal(&DVector::from_column_slice(&[5.0, 100.0])),
+        )
+        .unwrap()
     }
 
     fn grid() -> Vec<f64> {
@@ -237,12 +248,7 @@ mod tests {
         // L_obs = −K(z) P(z) with K the controller written as one system, x̂' = (A − HC + BL) x̂ + H y, u = L x̂,
         // evaluated directly (the routine uses the two resolvents instead).
         let (a, b, c) = reduced();
-        let g = lqsmc(
-            &a,
-            &b,
-            &DMatrix::from_diagonal(&DVector::from_column_slice(&[5.0, 100.0])),
-        )
-        .unwrap();
+        let g = reduced_lqsmc(&a, &b);
         let h = ltr_observer(&a, &b, &c, 10.0, None, 1.0).unwrap();
         let w = 0.3;
         let lt = loop_transfer(&a, &b, &c, &g, &h, 0.75, &[w]).unwrap();
@@ -272,12 +278,7 @@ mod tests {
         // limit, tests/test_chapter5.py). The gap falls from 1.14 (q = 0) to 0.45 (q = 1e4) and then rises to its
         // limit 0.50.
         let (a, b, c) = reduced();
-        let g = lqsmc(
-            &a,
-            &b,
-            &DMatrix::from_diagonal(&DVector::from_column_slice(&[5.0, 100.0])),
-        )
-        .unwrap();
+        let g = reduced_lqsmc(&a, &b);
         let gaps: Vec<f64> = [0.0, 1e2, 1e4, 1e8]
             .iter()
             .map(|&q| {
