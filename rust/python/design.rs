@@ -54,6 +54,12 @@ fn rows_c(x: &PyReadonlyArray2<'_, Complex64>) -> Vec<Vec<Complex64>> {
         .collect()
 }
 
+/// Runs a batch with the GIL released, on a fresh pool of the default size.
+fn pooled<T: Send>(py: Python<'_>, f: impl FnOnce() -> crate::Result<T> + Send) -> PyResult<T> {
+    let pool = fresh_pool(None)?;
+    py.detach(|| pool.install(|| run(f)))
+}
+
 /// The reason of each failed row (empty where it succeeded).
 fn reasons<T, E: std::fmt::Display>(rows: &[std::result::Result<T, E>]) -> Vec<String> {
     rows.iter()
@@ -241,8 +247,7 @@ pub(super) fn lqsmc_batch<'py>(
     let (a, b) = (mat(&a), vec1(&b));
     let qs = stack3(&qs);
     let n = a.nrows();
-    let pool = fresh_pool(None)?;
-    let rows = py.detach(|| pool.install(|| run(|| crate::lqsmc_batch(&a, &b, &qs))))?;
+    let rows = pooled(py, || crate::lqsmc_batch(&a, &b, &qs))?;
     Ok(batch_out(py, n, rows))
 }
 
@@ -257,8 +262,7 @@ pub(super) fn place_g_batch<'py>(
     let (a, b) = (mat(&a), vec1(&b));
     let rows_p = rows_c(&poles);
     let n = a.nrows();
-    let pool = fresh_pool(None)?;
-    let rows = py.detach(|| pool.install(|| run(|| crate::place_g_batch(&a, &b, &rows_p))))?;
+    let rows = pooled(py, || crate::place_g_batch(&a, &b, &rows_p))?;
     Ok(batch_out(py, n, rows))
 }
 
@@ -330,8 +334,7 @@ pub(super) fn lqsmc_batch_regular<'py>(
     let (a, b) = (mat(&a), mat(&b));
     let qs = stack3(&qs);
     let (n, m) = (a.nrows(), b.ncols());
-    let pool = fresh_pool(None)?;
-    let rows = py.detach(|| pool.install(|| run(|| crate::design::multi::lqsmc_batch(&a, &b, &qs))))?;
+    let rows = pooled(py, || crate::design::multi::lqsmc_batch(&a, &b, &qs))?;
     Ok(batch_out_regular(py, n, m, rows))
 }
 
@@ -346,8 +349,7 @@ pub(super) fn place_g_batch_regular<'py>(
     let (a, b) = (mat(&a), mat(&b));
     let rows_p = rows_c(&poles);
     let (n, m) = (a.nrows(), b.ncols());
-    let pool = fresh_pool(None)?;
-    let rows = py.detach(|| pool.install(|| run(|| crate::design::multi::place_g_batch(&a, &b, &rows_p))))?;
+    let rows = pooled(py, || crate::design::multi::place_g_batch(&a, &b, &rows_p))?;
     Ok(batch_out_regular(py, n, m, rows))
 }
 
