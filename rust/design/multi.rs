@@ -511,15 +511,7 @@ pub fn design_report(a: &DMatrix<f64>, b: &DMatrix<f64>, g: &DMatrix<f64>, gamma
 /// [`Error::Unobservable`] naming the unseen mode and its eigenvector.
 pub fn observer_gain(a: &DMatrix<f64>, c: &DMatrix<f64>, poles: &[Complex<f64>]) -> Result<(DMatrix<f64>, f64)> {
     let n = crate::design::observer::output_pair(a, c)?;
-    if poles.len() != n {
-        return Err(Error::poles(
-            "poles",
-            format!(
-                "observer_gain needs n = {n} poles (the eigenvalues of A - HC), got {}",
-                poles.len()
-            ),
-        ));
-    }
+    crate::design::observer::pole_count(poles, n)?;
     poly::from_roots("poles", poles)?;
     let (at, ct) = (a.transpose(), c.transpose());
     RegularForm::with_pair(&at, &ct, Pair::Observer)?;

@@ -32,6 +32,17 @@ use crate::validate;
 pub fn observer_gain(a: &DMatrix<f64>, c: &DVector<f64>, poles: &[Complex<f64>]) -> Result<DVector<f64>> {
     let n = validate::square("A", a)?;
     validate::vec_len("C", c, n, "the order of A")?;
+    pole_count(poles, n)?;
+    let coeffs = poly::from_roots("poles", poles)?;
+    let at = a.transpose();
+    require_controllable(&at, c, true)?;
+    let h = acker_unchecked(&at, c, &coeffs)?;
+    validate::finite_output("the observer gain H", h.iter())?;
+    Ok(h)
+}
+
+/// `observer_gain` needs `n` poles, one input or many.
+pub(crate) fn pole_count(poles: &[Complex<f64>], n: usize) -> Result<()> {
     if poles.len() != n {
         return Err(Error::poles(
             "poles",
@@ -41,12 +52,7 @@ pub fn observer_gain(a: &DMatrix<f64>, c: &DVector<f64>, poles: &[Complex<f64>])
             ),
         ));
     }
-    let coeffs = poly::from_roots("poles", poles)?;
-    let at = a.transpose();
-    require_controllable(&at, c, true)?;
-    let h = acker_unchecked(&at, c, &coeffs)?;
-    validate::finite_output("the observer gain H", h.iter())?;
-    Ok(h)
+    Ok(())
 }
 
 /// Checks `A` (square, finite) and an output matrix `C` (`p x n`, `p ≥ 1`, finite); returns `n`.
