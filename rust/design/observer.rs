@@ -32,6 +32,17 @@ use crate::validate;
 pub fn observer_gain(a: &DMatrix<f64>, c: &DVector<f64>, poles: &[Complex<f64>]) -> Result<DVector<f64>> {
     let n = validate::square("A", a)?;
     validate::vec_len("C", c, n, "the order of A")?;
+    pole_count(poles, n)?;
+    let coeffs = poly::from_roots("poles", poles)?;
+    let at = a.transpose();
+    require_controllable(&at, c, true)?;
+    let h = acker_unchecked(&at, c, &coeffs)?;
+    validate::finite_output("the observer gain H", h.iter())?;
+    Ok(h)
+}
+
+/// `observer_gain` needs `n` poles, one input or many.
+pub(crate) fn pole_count(poles: &[Complex<f64>], n: usize) -> Result<()> {
     if poles.len() != n {
         return Err(Error::poles(
             "poles",
@@ -41,20 +52,11 @@ pub fn observer_gain(a: &DMatrix<f64>, c: &DVector<f64>, poles: &[Complex<f64>])
             ),
         ));
     }
-    let coeffs = poly::from_roots("poles", poles)?;
-    let at = a.transpose();
-    require_controllable(&at, c, true)?;
-    let h = acker_unchecked(&at, c, &coeffs)?;
-    validate::finite_output("the observer gain H", h.iter())?;
-    Ok(h)
+    Ok(())
 }
 
-/// Steady-state Kalman gain in prediction form, `H = A P Cᵀ (C P Cᵀ + R_n)⁻¹` (`n x p`).
-///
-/// # Errors
-/// Shapes and finiteness; [`Error::Weight`] naming `Qn` (not symmetric PSD) or `Rn` (not symmetric PD);
-/// [`Error::Riccati`] when the filter Riccati equation has no stabilising solution.
-pub fn kalman_gain(a: &DMatrix<f64>, c: &DMatrix<f64>, qn: &DMatrix<f64>, rn: &DMatrix<f64>) -> Result<DMatrix<f64>> {
+/// Checks `A` (square, finite) and an output matrix `C` (`p x n`, `p ≥ 1`, finite); returns `n`.
+pub(crate) fn output_pair(a: &DMatrix<f64>, c: &DMatrix<f64>) -> Result<usize> {
     let n = validate::square("A", a)?;
     if c.ncols() != n || c.nrows() == 0 {
         return Err(Error::shape(
@@ -63,6 +65,16 @@ pub fn kalman_gain(a: &DMatrix<f64>, c: &DMatrix<f64>, qn: &DMatrix<f64>, rn: &D
         ));
     }
     validate::finite("C", c)?;
+    Ok(n)
+}
+
+/// Steady-state Kalman gain in prediction form, `H = A P Cᵀ (C P Cᵀ + R_n)⁻¹` (`n x p`).
+///
+/// # Errors
+/// Shapes and finiteness; [`Error::Weight`] naming `Qn` (not symmetric PSD) or `Rn` (not symmetric PD);
+/// [`Error::Riccati`] when the filter Riccati equation has no stabilising solution.
+pub fn kalman_gain(a: &DMatrix<f64>, c: &DMatrix<f64>, qn: &DMatrix<f64>, rn: &DMatrix<f64>) -> Result<DMatrix<f64>> {
+    let n = output_pair(a, c)?;
     let p_out = c.nrows();
     let qn = riccati::weight("Qn", qn, n, "the order of A", riccati::Definiteness::Semidefinite)?;
     let rn = riccati::weight(
