@@ -318,8 +318,10 @@ def main(argv=None):
         ours = getattr(obdsmc, routine)(A, B, arg)
         core = getattr(_core, routine)(A, B, core_arg)
         peer = (peer_place_g if routine == "place_g" else peer_lqsmc)(A, B, arg)
-        if not np.array_equal(ours, core):
-            failed.append(f"{routine} {label}: obdsmc.{routine} and obdsmc._core.{routine} differ")
+        # The entry point is the canonical route; the public default (method="auto") may take the regular one.
+        canonical = getattr(obdsmc, routine)(A, B, arg, method="canonical")
+        if not np.array_equal(canonical, core):
+            failed.append(f"{routine} {label}: obdsmc.{routine}(method='canonical') and obdsmc._core.{routine} differ")
         d = relerr(ours, peer)
         row = {"routine": routine, "case": label, "G_obdsmc": ours.tolist(), "G_peer": peer.tolist(), "rel_diff": d}
         line = f"  {routine:8s} {label:32s} {d:15.2e}"
@@ -375,7 +377,8 @@ def main(argv=None):
             f"{'yes' if ob <= TARGET_US else 'NO':>8s} {co:7.2f} {ob - co:7.2f}"
         )
     print(
-        "\n  obdsmc  = obdsmc.<routine>(A, B, poles-list / Q): public API, validation in Python + one _core call"
+        "\n  obdsmc  = obdsmc.<routine>(A, B, poles-list / Q): public API with its default method='auto' (for one"
+        "\n            input both routes, canonical and regular, are computed and compared), validation in Python"
         "\n  peer    = NumPy/python-control transcription of the appendix routine"
         "\n  _core   = obdsmc._core.<routine> on float64 arrays / complex128 poles: PyO3 conversion + Rust"
         "\n  py-side = obdsmc - _core: the Python wrapper's share"

@@ -276,9 +276,9 @@ def test_bad_multi_input_arguments_are_named():
     one_input = obdsmc.Model(A, B[:, 0], C, mdl.Ts)
     with pytest.raises(obdsmc.ShapeError, match=r"plant B: has 1 inputs \(columns\); the design model's B has 2"):
         obdsmc.simulate(ctl, xd, plant=one_input)
-    with pytest.raises(obdsmc.ParameterError, match=r"^grid\['Q'\]: the surfaces of a 'Q' axis are designed for one "
-                                                    r"input"):
-        obdsmc.sweep(ctl, xd, grid={"Q": [np.eye(4)]})
+    # Q axes design (m, n) surfaces now (tests/test_mimo_sweep_axes.py); a weight of the wrong order is named.
+    with pytest.raises(obdsmc.ObdsmcError, match=r"grid\['Q'\]"):
+        obdsmc.sweep(ctl, xd, grid={"Q": [np.eye(3)]})
     with pytest.raises(obdsmc.ShapeError, match=r"^grid\['G'\]: must have shape \(M, 2, 4\)"):
         obdsmc.sweep(ctl, xd, grid={"G": G})
     with pytest.raises(obdsmc.ShapeError, match=r"^C: must have shape \(p, n\) with n = 4 .*strictly proper"):

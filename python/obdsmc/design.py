@@ -97,10 +97,10 @@ ACCURACY_LIMIT = 1e-6
 #: Relative agreement of the two routes within which ``method="auto"`` keeps the canonical route's bits
 #: (:func:`place_g`).
 AGREEMENT_TOL = 1e-8
-#: The same for :func:`lqsmc`: in effect the regular route always (benches/accuracy.py: on 86 single-input
-#: cases it was 10x more accurate than the canonical route on 61 and 10x less on 4, all 4 within its own
-#: estimate); the canonical route only where the regular one raises.
-LQSMC_AGREEMENT_TOL = 1e-15
+#: :func:`lqsmc` with ``method="auto"`` takes the regular route (benches/accuracy.py: on 86 single-input cases it
+#: was 10x more accurate than the canonical route on 61 and 10x less on 4, all 4 within its own estimate), and
+#: the canonical route only where the regular one raises. (The rule lives in the core, ``multi::lqsmc_auto`` /
+#: ``multi::place_g_auto``, so that a design is one call.)
 
 
 class AccuracyWarning(UserWarning):
@@ -134,35 +134,6 @@ def _method(method: Any, m: int) -> str:
         raise ParameterError(f"method: 'canonical' (the controller-canonical form of Section 3.5.1) is a single-input "
                              f"route and B has m = {m} inputs; use method='regular' (or 'auto')")
     return str(method)
-
-
-def _auto(canonical: Callable[[], F64], regular: Callable[[], tuple[F64, float]], what: str,
-          tol: float = 0.0) -> F64:
-    """``method="auto"`` for one input: the canonical route's result where the orthogonal route confirms it to
-    :data:`AGREEMENT_TOL`, else the orthogonal route's (warned about when its estimate exceeds
-    :data:`ACCURACY_LIMIT`); a failure of the canonical route stands unless the orthogonal route is accurate."""
-    try:
-        gc: F64 | None = canonical()
-        err: ObdsmcError | None = None
-    except ObdsmcError as e:
-        gc, err = None, e
-    try:
-        gr, est = regular()
-    except ObdsmcError:
-        if err is not None:
-            raise err from None
-        assert gc is not None
-        return gc
-    g: F64 = gr[0]
-    if gc is not None:
-        if _agree(gc, g, tol or AGREEMENT_TOL):
-            return gc
-        _warn_accuracy(est, what)
-        return g
-    assert err is not None
-    if not est <= ACCURACY_LIMIT:
-        raise err
-    return g
 
 
 def _agree(gc: np.ndarray, g: np.ndarray, tol: float = AGREEMENT_TOL) -> bool:
@@ -636,7 +607,9 @@ def place_g(A: npt.ArrayLike, B: npt.ArrayLike, poles: npt.ArrayLike, *, method:
     if m == 1 and how == "canonical":
         return _core.place_g(a, v.column(B, "B"), p)
     if m == 1 and how == "auto":
-        return _auto(lambda: _core.place_g(a, v.column(B, "B"), p), lambda: _core.place_g_regular(a, b, p), "place_g")
+        g1, est1 = _core.place_g_auto(a, v.column(B, "B"), p)  # the auto rule in the core (one call)
+        _warn_accuracy(est1, "place_g")
+        return g1
     g, est = _core.place_g_regular(a, b, p)
     _warn_accuracy(est, "place_g")
     return g[0] if m == 1 else g
@@ -713,8 +686,9 @@ def lqsmc(A: npt.ArrayLike, B: npt.ArrayLike, Q: npt.ArrayLike, *, method: Desig
     if m == 1 and how == "canonical":
         return _core.lqsmc(a, v.column(B, "B"), q)
     if m == 1 and how == "auto":
-        return _auto(lambda: _core.lqsmc(a, v.column(B, "B"), q), lambda: _core.lqsmc_regular(a, b, q), "lqsmc",
-                     LQSMC_AGREEMENT_TOL)
+        g1, est1 = _core.lqsmc_auto(a, v.column(B, "B"), q)  # the auto rule in the core (one call)
+        _warn_accuracy(est1, "lqsmc")
+        return g1
     g, est = _core.lqsmc_regular(a, b, q)
     _warn_accuracy(est, "lqsmc")
     return g[0] if m == 1 else g
@@ -1373,7 +1347,7 @@ def _lqsmc_full_rows(A: Any, B: Any, Qs: Any, name: str = "Qs", method: str = "a
                          f"{np.shape(Qs)}" + ("; for rows that are diagonals pass diagonals=..." if q.ndim == 2
                                               else ""))
     return _batch_rows(a, B, np.ascontiguousarray(q), method, _core.lqsmc_batch, _core.lqsmc_batch_regular,
-                       LQSMC_AGREEMENT_TOL)
+                       regular_first=True)
 
 
 def _lqsmc_diagonal_rows(A: Any, B: Any, diagonals: Any, name: str = "diagonals",
@@ -1387,23 +1361,39 @@ def _lqsmc_diagonal_rows(A: Any, B: Any, diagonals: Any, name: str = "diagonals"
                          f"{np.shape(diagonals)}" + ("; full weight matrices go in Qs" if d.ndim == 3 else ""))
     q = d[:, :, None] * np.eye(n)[None, :, :]
     return _batch_rows(a, B, np.ascontiguousarray(q), method, _core.lqsmc_batch, _core.lqsmc_batch_regular,
-                       LQSMC_AGREEMENT_TOL)
+                       regular_first=True)
 
 
 def _batch_rows(a: np.ndarray, B: Any, data: np.ndarray, method: str, canonical: Any,
-                regular: Any, tol: float = AGREEMENT_TOL) -> tuple[F64, list[str]]:
+                regular: Any, tol: float = AGREEMENT_TOL, regular_first: bool = False) -> tuple[F64, list[str]]:
     """``(G, reasons)`` of a batch by ``method`` (as :func:`place_g`): ``G`` is ``(M, n)`` for one input,
-    ``(M, m, n)`` for several; ``"auto"`` chooses row by row as :func:`place_g` does for one design."""
+    ``(M, m, n)`` for several; ``"auto"`` chooses row by row as the single design does — ``regular_first``
+    (:func:`lqsmc`): the regular route, the canonical one for the rows where it failed; otherwise
+    (:func:`place_g`): the canonical row where the regular one confirms it to ``tol``."""
     b, m = _input_matrix(B)
     how = _method(method, m)
     if m == 1 and how == "canonical":
         return cast("tuple[F64, list[str]]", canonical(a, v.column(B, "B"), data))
-    if m > 1 or how == "regular":
-        g3, est, reasons = regular(a, b, data)
-        for i, e in enumerate(est):
-            if not reasons[i] and not e <= ACCURACY_LIMIT:
-                _warn_accuracy(float(e), f"row {i}")
-        return (g3[:, 0, :] if m == 1 else g3), reasons
+    if m > 1 or how == "regular" or regular_first:
+        try:
+            g3, est, reasons = regular(a, b, data)
+        except ObdsmcError:
+            if m > 1 or how == "regular":
+                raise
+            return cast("tuple[F64, list[str]]", canonical(a, v.column(B, "B"), data))
+        bad = [i for i, r in enumerate(reasons) if not r and not est[i] <= ACCURACY_LIMIT]
+        for i in bad:
+            _warn_accuracy(float(est[i]), f"row {i}")
+        if m > 1 or how == "regular":
+            return (g3[:, 0, :] if m == 1 else g3), reasons
+        out = g3[:, 0, :].copy()
+        failed = [i for i, r in enumerate(reasons) if r]
+        if failed:  # the canonical route for the rows the regular one could not design
+            gc, rc = canonical(a, v.column(B, "B"), np.ascontiguousarray(data[failed]))
+            for j, i in enumerate(failed):
+                if not rc[j]:
+                    out[i], reasons[i] = gc[j], ""
+        return out, reasons
     try:
         gc, rc = canonical(a, v.column(B, "B"), data)
     except ObdsmcError as e:
@@ -1421,13 +1411,20 @@ def _batch_rows(a: np.ndarray, B: Any, data: np.ndarray, method: str, canonical:
         return gr, rr
     out = gc.copy()
     reasons = list(rc)
-    for i in range(len(reasons)):
-        if rc[i]:
-            if not rr[i] and est[i] <= ACCURACY_LIMIT:
-                out[i], reasons[i] = gr[i], ""
-        elif not rr[i] and not _agree(gc[i], gr[i], tol):
-            _warn_accuracy(float(est[i]), f"row {i}")
-            out[i] = gr[i]
+    # The rule of _agree for every row at once: max |gc/top - gr/top| <= tol, top = max |gr| of the row.
+    top = np.max(np.abs(gr), axis=1) if gr.size else np.zeros(len(reasons))
+    ok_top = (top > 0) & np.isfinite(top)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        diff = np.max(np.abs(gc / np.where(ok_top, top, 1.0)[:, None] - gr / np.where(ok_top, top, 1.0)[:, None]),
+                      axis=1) if gr.size else np.zeros(len(reasons))
+    agree = np.where(ok_top, diff <= tol, np.all(gc == gr, axis=1) if gr.size else True)
+    for r in [k for k, why in enumerate(rc) if why]:
+        if not rr[r] and est[r] <= ACCURACY_LIMIT:
+            out[r], reasons[r] = gr[r], ""
+    for r in np.flatnonzero(~agree).tolist():
+        if not rc[r] and not rr[r]:
+            _warn_accuracy(float(est[r]), f"row {r}")
+            out[r] = gr[r]
     return out, reasons
 
 

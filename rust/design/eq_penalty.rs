@@ -351,7 +351,7 @@ pub fn lqr_surface(
     }
     let (n, q, r, x0) = check(a, b, q, r, x0)?;
     // The start: the surface of the public `lqsmc` (its single-input rule, `multi::lqsmc_auto`).
-    let lq = crate::design::multi::lqsmc_auto(a, b, &q)?;
+    let lq = crate::design::multi::lqsmc_auto(a, b, &q)?.0;
     if n < 2 {
         return Ok(LqrSurface {
             g: lq.clone(),

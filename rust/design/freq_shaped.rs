@@ -175,7 +175,7 @@ pub fn frequency_shaped_lqsmc(
     blk += &q;
     let qa = (&qa + qa.transpose()) * 0.5;
     // The surface of the public `lqsmc` (its single-input rule, `multi::lqsmc_auto`).
-    let g = crate::design::multi::lqsmc_auto(&aa, &ba, &qa)?;
+    let g = crate::design::multi::lqsmc_auto(&aa, &ba, &qa)?.0;
     Ok(FrequencyShaped { g, a: aa, b: ba, q: qa })
 }
 

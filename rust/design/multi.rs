@@ -188,49 +188,77 @@ pub fn lqsmc(a: &DMatrix<f64>, b: &DMatrix<f64>, q: &DMatrix<f64>) -> Result<Sur
     lqsmc_on(&form, &q)
 }
 
-/// Relative agreement within which [`lqsmc_auto`] keeps the canonical route's bits (Python's
-/// `design.LQSMC_AGREEMENT_TOL`).
-pub const LQSMC_AGREEMENT_TOL: f64 = 1e-15;
-/// Estimated relative error beyond which a design is refused where the other route failed (Python's
-/// `design.ACCURACY_LIMIT`).
+/// Relative agreement within which [`place_g_auto`] keeps the canonical route's bits (Python's
+/// `design.AGREEMENT_TOL`).
+pub const AGREEMENT_TOL: f64 = 1e-8;
+/// Estimated relative error above which a design warns (Python's `design.ACCURACY_LIMIT`, `AccuracyWarning`),
+/// and beyond which the regular route's surface is refused where the canonical route failed.
 pub const ACCURACY_LIMIT: f64 = 1e-6;
 
-/// Single-input `lqsmc` by the rule of Python's `lqsmc(method="auto")`, for the core's own callers (the
-/// Chapter 5 designs): the canonical route's surface where the regular route confirms it to
-/// [`LQSMC_AGREEMENT_TOL`] (max norm, relative to the regular surface's largest entry), otherwise the regular
-/// route's; where one route fails the other's result stands (the regular one only within [`ACCURACY_LIMIT`]).
-///
-/// # Errors
-/// Those of [`crate::design::surface::lqsmc`] when both routes fail or the regular result is too inaccurate.
-pub fn lqsmc_auto(a: &DMatrix<f64>, b: &nalgebra::DVector<f64>, q: &DMatrix<f64>) -> Result<nalgebra::DVector<f64>> {
-    let canonical = crate::design::surface::lqsmc(a, b, q);
-    let bm = DMatrix::from_column_slice(b.len(), 1, b.as_slice());
-    let regular = match lqsmc(a, &bm, q) {
+/// The single-input `method="auto"` rule, given both routes' outcomes: the canonical surface where the regular
+/// one confirms it to `tol` (max norm, relative to the regular surface's largest entry), otherwise the regular
+/// surface; where one route fails the other's result stands (the regular one only within [`ACCURACY_LIMIT`]).
+/// Returns the surface and the estimated relative error to warn about (zero for the canonical surface).
+fn auto_route(
+    canonical: Result<nalgebra::DVector<f64>>,
+    regular: Result<Surface>,
+    tol: f64,
+) -> Result<(nalgebra::DVector<f64>, f64)> {
+    let regular = match regular {
         Ok(s) => s,
         // The regular route failed: the canonical route's surface, or its error.
-        Err(_) => return canonical,
+        Err(_) => return canonical.map(|g| (g, 0.0)),
     };
     let gr = nalgebra::DVector::from_iterator(regular.g.ncols(), regular.g.row(0).iter().copied());
+    let est = regular.error_estimate;
     match canonical {
         Ok(gc) => {
             let top = gr.amax();
             let agree = if top > 0.0 && top.is_finite() {
-                gc.iter()
-                    .zip(gr.iter())
-                    .all(|(c, r)| (c / top - r / top).abs() <= LQSMC_AGREEMENT_TOL)
+                gc.iter().zip(gr.iter()).all(|(c, r)| (c / top - r / top).abs() <= tol)
             } else {
                 gc == gr
             };
-            Ok(if agree { gc } else { gr })
+            Ok(if agree { (gc, 0.0) } else { (gr, est) })
         }
-        Err(e) => {
-            if regular.error_estimate <= ACCURACY_LIMIT {
-                Ok(gr)
-            } else {
-                Err(e)
-            }
-        }
+        Err(_) if est <= ACCURACY_LIMIT => Ok((gr, est)),
+        Err(e) => Err(e),
     }
+}
+
+/// Single-input `lqsmc(method="auto")`: the regular route (measured at least as accurate on all but 4 of 86
+/// cases, each within its own estimate, benches/accuracy.py), the canonical route's surface or error where the
+/// regular route fails. Returns the surface and the estimate to warn about (zero for the canonical surface).
+///
+/// # Errors
+/// Those of [`crate::design::surface::lqsmc`] when both routes fail.
+pub fn lqsmc_auto(
+    a: &DMatrix<f64>,
+    b: &nalgebra::DVector<f64>,
+    q: &DMatrix<f64>,
+) -> Result<(nalgebra::DVector<f64>, f64)> {
+    let bm = DMatrix::from_column_slice(b.len(), 1, b.as_slice());
+    match lqsmc(a, &bm, q) {
+        Ok(s) => Ok((
+            nalgebra::DVector::from_iterator(s.g.ncols(), s.g.row(0).iter().copied()),
+            s.error_estimate,
+        )),
+        Err(_) => crate::design::surface::lqsmc(a, b, q).map(|g| (g, 0.0)),
+    }
+}
+
+/// Single-input `place_g(method="auto")`: both routes, then [`auto_route`] with [`AGREEMENT_TOL`].
+///
+/// # Errors
+/// Those of [`crate::design::surface::place_g`] when both routes fail or the regular result is too inaccurate.
+pub fn place_g_auto(
+    a: &DMatrix<f64>,
+    b: &nalgebra::DVector<f64>,
+    poles: &[Complex<f64>],
+) -> Result<(nalgebra::DVector<f64>, f64)> {
+    let canonical = crate::design::surface::place_g(a, b, poles);
+    let bm = DMatrix::from_column_slice(b.len(), 1, b.as_slice());
+    auto_route(canonical, place_g(a, &bm, poles), AGREEMENT_TOL)
 }
 
 /// [`lqsmc`] on a computed regular form and a validated, symmetric `Q`.

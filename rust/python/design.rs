@@ -151,6 +151,30 @@ pub(super) fn lqsmc<'py>(
     Ok(out_vec(py, &g))
 }
 
+/// Single-input `place_g(method="auto")` in one call: `(G, estimate to warn about)` (`multi::place_g_auto`).
+#[pyfunction]
+pub(super) fn place_g_auto<'py>(
+    py: Python<'py>,
+    a: PyReadonlyArray2<'py, f64>,
+    b: PyReadonlyArray1<'py, f64>,
+    poles: PyReadonlyArray1<'py, Complex64>,
+) -> PyResult<(F64s1<'py>, f64)> {
+    let (g, est) = run(|| crate::design::multi::place_g_auto(&mat(&a), &vec1(&b), &cvec(&poles)))?;
+    Ok((out_vec(py, &g), est))
+}
+
+/// Single-input `lqsmc(method="auto")` in one call: `(G, estimate to warn about)` (`multi::lqsmc_auto`).
+#[pyfunction]
+pub(super) fn lqsmc_auto<'py>(
+    py: Python<'py>,
+    a: PyReadonlyArray2<'py, f64>,
+    b: PyReadonlyArray1<'py, f64>,
+    q: PyReadonlyArray2<'py, f64>,
+) -> PyResult<(F64s1<'py>, f64)> {
+    let (g, est) = run(|| crate::design::multi::lqsmc_auto(&mat(&a), &vec1(&b), &mat(&q)))?;
+    Ok((out_vec(py, &g), est))
+}
+
 #[pyfunction]
 pub(super) fn sliding_matrix<'py>(
     py: Python<'py>,

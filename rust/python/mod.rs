@@ -34,6 +34,8 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(design::dlqr, m)?)?;
     m.add_function(wrap_pyfunction!(design::place_g, m)?)?;
     m.add_function(wrap_pyfunction!(design::lqsmc, m)?)?;
+    m.add_function(wrap_pyfunction!(design::lqsmc_auto, m)?)?;
+    m.add_function(wrap_pyfunction!(design::place_g_auto, m)?)?;
     m.add_function(wrap_pyfunction!(design::sliding_matrix, m)?)?;
     m.add_function(wrap_pyfunction!(design::equivalent_matrix, m)?)?;
     m.add_function(wrap_pyfunction!(design::design_report, m)?)?;
