@@ -118,6 +118,17 @@ def _warn_accuracy(est: float, what: str) -> None:
                       AccuracyWarning, stacklevel=3)
 
 
+def _warn_rows(rows: list[int], est: Any) -> None:
+    """One :class:`AccuracyWarning` for the rows of a batch whose estimate exceeds the limit (not one per row)."""
+    if rows:
+        worst = max(rows, key=lambda r: float(est[r]))
+        import warnings
+
+        warnings.warn(f"{len(rows)} row(s) of the batch keep fewer than about 6 digits (the worst, row {worst}: "
+                      f"estimated relative error {float(est[worst]):.1e}, from the conditioning of the problem); "
+                      f"rows {rows[:10]}{' …' if len(rows) > 10 else ''}", AccuracyWarning, stacklevel=4)
+
+
 def _input_matrix(B: Any, name: str = "B") -> tuple[np.ndarray, int]:
     """``B`` as a 2-D ``(n, m)`` array and its number of columns (a 1-D array is one input)."""
     b = v.array(B, name)
@@ -125,6 +136,17 @@ def _input_matrix(B: Any, name: str = "B") -> tuple[np.ndarray, int]:
         b = b.reshape(-1, 1)
     b = v.matrix(b, name)
     return b, int(b.shape[1])
+
+
+def _inputs(B: Any, name: str = "B") -> tuple[np.ndarray, int, np.ndarray | None]:
+    """``B`` as ``(n, m)``, ``m``, and for one input its column ``(n,)`` too (validated once: the single-input
+    designs are a few microseconds, so their wrapper must be cheap)."""
+    b = v.array(B, name)
+    if b.ndim == 1 or (b.ndim == 2 and b.shape[1] == 1):
+        col = b.reshape(-1)
+        return col.reshape(-1, 1), 1, col
+    b = v.matrix(b, name)
+    return b, int(b.shape[1]), None
 
 
 def _method(method: Any, m: int) -> str:
@@ -601,13 +623,13 @@ def place_g(A: npt.ArrayLike, B: npt.ArrayLike, poles: npt.ArrayLike, *, method:
     array([0.1 , 0.75, 0.8 ])
     """
     a = v.matrix(A, "A")
-    b, m = _input_matrix(B)
+    b, m, col = _inputs(B)
     how = _method(method, m)
     p = v.poles(poles)
-    if m == 1 and how == "canonical":
-        return _core.place_g(a, v.column(B, "B"), p)
-    if m == 1 and how == "auto":
-        g1, est1 = _core.place_g_auto(a, v.column(B, "B"), p)  # the auto rule in the core (one call)
+    if col is not None and how == "canonical":
+        return _core.place_g(a, col, p)
+    if col is not None and how == "auto":
+        g1, est1 = _core.place_g_auto(a, col, p)  # the auto rule in the core (one call)
         _warn_accuracy(est1, "place_g")
         return g1
     g, est = _core.place_g_regular(a, b, p)
@@ -680,13 +702,13 @@ def lqsmc(A: npt.ArrayLike, B: npt.ArrayLike, Q: npt.ArrayLike, *, method: Desig
     array([-0.3846,  0.2081,  0.75  ])
     """
     a = v.matrix(A, "A")
-    b, m = _input_matrix(B)
+    b, m, col = _inputs(B)
     how = _method(method, m)
     q = v.matrix(Q, "Q")
-    if m == 1 and how == "canonical":
-        return _core.lqsmc(a, v.column(B, "B"), q)
-    if m == 1 and how == "auto":
-        g1, est1 = _core.lqsmc_auto(a, v.column(B, "B"), q)  # the auto rule in the core (one call)
+    if col is not None and how == "canonical":
+        return _core.lqsmc(a, col, q)
+    if col is not None and how == "auto":
+        g1, est1 = _core.lqsmc_auto(a, col, q)  # the auto rule in the core (one call)
         _warn_accuracy(est1, "lqsmc")
         return g1
     g, est = _core.lqsmc_regular(a, b, q)
@@ -1381,9 +1403,7 @@ def _batch_rows(a: np.ndarray, B: Any, data: np.ndarray, method: str, canonical:
             if m > 1 or how == "regular":
                 raise
             return cast("tuple[F64, list[str]]", canonical(a, v.column(B, "B"), data))
-        bad = [i for i, r in enumerate(reasons) if not r and not est[i] <= ACCURACY_LIMIT]
-        for i in bad:
-            _warn_accuracy(float(est[i]), f"row {i}")
+        _warn_rows([i for i, r in enumerate(reasons) if not r and not est[i] <= ACCURACY_LIMIT], est)
         if m > 1 or how == "regular":
             return (g3[:, 0, :] if m == 1 else g3), reasons
         out = g3[:, 0, :].copy()
@@ -1421,10 +1441,10 @@ def _batch_rows(a: np.ndarray, B: Any, data: np.ndarray, method: str, canonical:
     for r in [k for k, why in enumerate(rc) if why]:
         if not rr[r] and est[r] <= ACCURACY_LIMIT:
             out[r], reasons[r] = gr[r], ""
-    for r in np.flatnonzero(~agree).tolist():
-        if not rc[r] and not rr[r]:
-            _warn_accuracy(float(est[r]), f"row {r}")
-            out[r] = gr[r]
+    taken = [r for r in np.flatnonzero(~agree).tolist() if not rc[r] and not rr[r]]
+    for r in taken:
+        out[r] = gr[r]
+    _warn_rows([r for r in taken if not est[r] <= ACCURACY_LIMIT], est)
     return out, reasons
 
 
