@@ -5,9 +5,9 @@ the location of observer and equivalent matrix eigenvalues inside the unit circl
 (``|s| <= phi``) and in regulation, the whole loop — true plant, observer, delay lines, sliding law — is linear:
 ``zeta(k+1) = M zeta(k)`` with
 
-    zeta(k) = [x(k); xh(k); u(k-1) ... u(k-Du); y(k-1) ... y(k-d)],   Du = max(d, d_in),
+    zeta(k) = [x(k); xh(k); u(k-1) ... u(k-Du); y(k-1) ... y(k-d)],   Du = d_c + max(d, d_in),
 
-and ``u(k) = L xh(k)``, ``L = G (gamma I - A) / (G B)``. The spectral radius ``rho(M)`` decides local stability
+and ``u(k) = L xh(k)``, ``L = (G B)^-1 (Gamma G - G A)`` (for one input ``G (gamma I - A) / (G B)``). The spectral radius ``rho(M)`` decides local stability
 exactly (``rust/analysis/loop_matrix.rs`` has the blocks). Without delay or mismatch,
 ``eig(M) = eig(A_eq) ∪ eig(A - HC)``: Conditions 1-2 plus a stable observer are then exact; with delay they are not.
 """
@@ -270,8 +270,8 @@ def delay_margin(controller: Controller, *, plant: ModelLike | None = None,
         plant-input delay (see :func:`obdsmc.simulate`).
     max_delay : int, optional
         The largest delay examined (default 20). Every loop of the scan must have an order
-        ``n_p + n + max(d, d_in) + d`` of at most :data:`MAX_EIGEN_ORDER` (300): one eigenvalue problem per delay,
-        the whole scan about ``N⁴/8`` flops (a few seconds at the limit), run in pieces that Ctrl-C interrupts.
+        ``n_p + n + m (d_c + max(d, d_in)) + p d`` of at most :data:`MAX_EIGEN_ORDER` (300): one eigenvalue problem
+        per delay, the whole scan about ``N⁴/8`` flops (a few seconds at the limit), run in pieces that Ctrl-C interrupts.
     other_delay : int, optional
         The other delay, held fixed (default 0): the input delay when ``kind="observer"``, else the observer
         delay.

@@ -54,7 +54,7 @@ pub const NOMINAL_TOL: f64 = 1e-6;
 /// The largest loop order whose eigenvalues [`stability`], [`delay_rhos`] and the robust search compute.
 ///
 /// The loop matrix is dense and its eigenvalues (a Schur form) cost `O(N³)` for order
-/// `N = n_p + n + max(d, d_in) + d`: about 0.1 s at `N = 300` and 40 s at `N = 2000` on one core, and
+/// `N = n_p + n + m (d_c + max(d, d_in)) + p d`: about 0.1 s at `N = 300` and 40 s at `N = 2000` on one core, and
 /// [`delay_rhos`] computes one per delay, about `N⁴/8` in all. One call of [`stability`] is not interruptible, so
 /// the order is bounded where a call still returns in a fraction of a second (observer delays up to about 145
 /// samples on the 4-state beam). [`crate::loop_matrix`] alone builds matrices up to [`MAX_LOOP_DELAY`] samples.
