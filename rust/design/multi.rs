@@ -247,7 +247,7 @@ pub fn lqsmc_auto(
     }
 }
 
-/// Single-input `place_g(method="auto")`: both routes, then [`auto_route`] with [`AGREEMENT_TOL`].
+/// Single-input `place_g(method="auto")`: both routes, then the rule of `auto_route` with [`AGREEMENT_TOL`].
 ///
 /// # Errors
 /// Those of [`crate::design::surface::place_g`] when both routes fail or the regular result is too inaccurate.
