@@ -109,13 +109,13 @@ class AccuracyWarning(UserWarning):
     :func:`lqsmc`), not of the coordinates it was computed in."""
 
 
-def _warn_accuracy(est: float, what: str) -> None:
+def _warn_accuracy(est: float, what: str, stacklevel: int = 3) -> None:
     if not est <= ACCURACY_LIMIT:
         import warnings
 
         warnings.warn(f"{what}: the design keeps fewer than about 6 digits (estimated relative error {est:.1e}, from "
                       "the conditioning of the problem); check the result, or rescale the states and inputs",
-                      AccuracyWarning, stacklevel=3)
+                      AccuracyWarning, stacklevel=stacklevel)
 
 
 def _warn_rows(rows: list[int], est: Any) -> None:
@@ -147,6 +147,27 @@ def _inputs(B: Any, name: str = "B") -> tuple[np.ndarray, int, np.ndarray | None
         return col.reshape(-1, 1), 1, col
     b = v.matrix(b, name)
     return b, int(b.shape[1]), None
+
+
+def _surface(what: str, A: Any, B: Any, method: Any, spec: Callable[[], Any], canonical: Any, auto: Any,
+             regular: Any) -> F64:
+    """One surface design by ``method``: ``canonical(a, b, spec)`` (one input), ``auto`` (one input: the rule in the
+    core, one call, returning the estimate to warn about) or ``regular(a, B, spec)`` (``(m, n)``, estimate). ``spec``
+    converts the design's own argument (poles or ``Q``) after ``A``, ``B`` and ``method``, so errors come in that
+    order."""
+    a = v.matrix(A, "A")
+    b, m, col = _inputs(B)
+    how = _method(method, m)
+    x = spec()
+    if col is not None and how == "canonical":
+        return cast(F64, canonical(a, col, x))
+    if col is not None and how == "auto":
+        g1, est1 = auto(a, col, x)
+        _warn_accuracy(est1, what, 4)  # past _surface and the design function
+        return cast(F64, g1)
+    g, est = regular(a, b, x)
+    _warn_accuracy(est, what, 4)
+    return cast(F64, g[0] if m == 1 else g)
 
 
 def _method(method: Any, m: int) -> str:
@@ -622,19 +643,8 @@ def place_g(A: npt.ArrayLike, B: npt.ArrayLike, poles: npt.ArrayLike, *, method:
     >>> np.sort(np.linalg.eigvals(obdsmc.equivalent_matrix(A, B, G, 1 - 0.25 / 1))).round(4)
     array([0.1 , 0.75, 0.8 ])
     """
-    a = v.matrix(A, "A")
-    b, m, col = _inputs(B)
-    how = _method(method, m)
-    p = v.poles(poles)
-    if col is not None and how == "canonical":
-        return _core.place_g(a, col, p)
-    if col is not None and how == "auto":
-        g1, est1 = _core.place_g_auto(a, col, p)  # the auto rule in the core (one call)
-        _warn_accuracy(est1, "place_g")
-        return g1
-    g, est = _core.place_g_regular(a, b, p)
-    _warn_accuracy(est, "place_g")
-    return g[0] if m == 1 else g
+    return _surface("place_g", A, B, method, lambda: v.poles(poles), _core.place_g, _core.place_g_auto,
+                    _core.place_g_regular)
 
 
 @_takes_system("B")
@@ -701,19 +711,8 @@ def lqsmc(A: npt.ArrayLike, B: npt.ArrayLike, Q: npt.ArrayLike, *, method: Desig
     >>> np.sort(np.linalg.eigvals(obdsmc.equivalent_matrix(A, B, G, 0.75)).real).round(4)
     array([-0.3846,  0.2081,  0.75  ])
     """
-    a = v.matrix(A, "A")
-    b, m, col = _inputs(B)
-    how = _method(method, m)
-    q = v.matrix(Q, "Q")
-    if col is not None and how == "canonical":
-        return _core.lqsmc(a, col, q)
-    if col is not None and how == "auto":
-        g1, est1 = _core.lqsmc_auto(a, col, q)  # the auto rule in the core (one call)
-        _warn_accuracy(est1, "lqsmc")
-        return g1
-    g, est = _core.lqsmc_regular(a, b, q)
-    _warn_accuracy(est, "lqsmc")
-    return g[0] if m == 1 else g
+    return _surface("lqsmc", A, B, method, lambda: v.matrix(Q, "Q"), _core.lqsmc, _core.lqsmc_auto,
+                    _core.lqsmc_regular)
 
 
 @_takes_system("B")
