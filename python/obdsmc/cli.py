@@ -361,6 +361,17 @@ def _model(spec: Any, table: str) -> Model:
         return Model(A, B, C, Ts, name=name or f"{table} from config")
 
 
+def _io_matrix(x: Any, key: str, table: str, n: int, axis: int, matrix_shape: str, vector_what: str) -> np.ndarray:
+    """``B`` or ``C`` of a model table: an array of rows (several inputs / outputs) whose dimension ``axis`` must be
+    ``n``, or a vector of ``n`` numbers (one input / output)."""
+    if isinstance(x, list) and x and all(isinstance(r, list) for r in x):
+        M = _matrix(x, key, table)
+        if M.shape[axis] != n:
+            raise ConfigError(_where(table, key), f"must have {matrix_shape}, got {M.shape[0]} x {M.shape[1]}")
+        return M
+    return _vector(x, key, table, n, vector_what)
+
+
 def _system(spec: dict[str, Any], table: str, a: str, b: str, c: str) -> tuple[Any, Any, Any, float, str]:
     """The matrices under the keys ``a`` (square), ``b``, ``c`` (one entry per state), ``Ts`` and ``name`` of a
     ``[model]`` / ``[plant]`` table, each checked and named by its key."""
@@ -369,20 +380,10 @@ def _system(spec: dict[str, Any], table: str, a: str, b: str, c: str) -> tuple[A
     if A.shape != (n, n):
         raise ConfigError(_where(table, a), f"must be square, got {A.shape[0]} x {A.shape[1]}")
     # One input (output): a vector; several: B an array of n rows of m, C an array of p rows of n.
-    if isinstance(spec[b], list) and spec[b] and all(isinstance(r, list) for r in spec[b]):
-        B = _matrix(spec[b], b, table)
-        if B.shape[0] != n:
-            raise ConfigError(_where(table, b), f"must have n = {n} rows (one per row of {a}), one column per input, "
-                                                f"got {B.shape[0]} x {B.shape[1]}")
-    else:
-        B = _vector(spec[b], b, table, n, f" (one per row of {a}, n = {n})")
-    if isinstance(spec[c], list) and spec[c] and all(isinstance(r, list) for r in spec[c]):
-        C = _matrix(spec[c], c, table)
-        if C.shape[1] != n:
-            raise ConfigError(_where(table, c), f"must have n = {n} columns (one per column of {a}), one row per "
-                                                f"output, got {C.shape[0]} x {C.shape[1]}")
-    else:
-        C = _vector(spec[c], c, table, n, f" (one per column of {a}, n = {n})")
+    B = _io_matrix(spec[b], b, table, n, 0, f"n = {n} rows (one per row of {a}), one column per input",
+                   f" (one per row of {a}, n = {n})")
+    C = _io_matrix(spec[c], c, table, n, 1, f"n = {n} columns (one per column of {a}), one row per output",
+                   f" (one per column of {a}, n = {n})")
     Ts = _number(spec, "Ts", table, minimum=0, strict=True)
     name = spec.get("name", "")
     if not isinstance(name, str):
