@@ -661,6 +661,20 @@ def test_delay_margin_other_delay_beyond_the_loop_limit_is_named_as_other_delay(
                   other_delay=2001)
 
 
+@pytest.mark.parametrize("max_delay", [147, 500, 3000, 200_000, 10**30])
+def test_delay_margin_quotes_the_limit_it_enforces(max_delay):
+    """Regression (fixed): a max_delay over the loop-order limit was refused quoting the loop matrix's 2000 samples
+    or the 100000 samples of a delay argument, far from the 146 samples the scan accepts on the beam."""
+    m = obdsmc.models.flexible_beam()
+    H = obdsmc.observer_gain(m.A, m.C, [0.744 + 0.667j, 0.744 - 0.667j, 0.985 + 0.015j, 0.985 - 0.015j])
+    ctl = obdsmc.Controller(m, obdsmc.lqsmc(m.A, m.B, np.eye(4)), H, 0.25, 1.0)
+    with pytest.raises(obdsmc.ParameterError, match=r"^max_delay: .*at most 146 samples here$"):
+        obdsmc.delay_margin(ctl, max_delay=max_delay)
+    assert obdsmc.delay_margin(ctl, max_delay=146).rho.shape == (147,)
+    with pytest.raises(obdsmc.ParameterError, match=r"^other_delay: with observer_delay = 3000, .*order 6008 .*up to order 300"):
+        obdsmc.delay_margin(ctl, max_delay=1, other_delay=3000, kind="input")
+
+
 DELAY_MARGIN_CHILD = """
 import numpy as np, obdsmc
 m = obdsmc.models.reduced_beam()

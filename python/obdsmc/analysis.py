@@ -14,6 +14,8 @@ exactly (``rust/analysis/loop_matrix.rs`` has the blocks). Without delay or mism
 
 from __future__ import annotations
 
+import sys
+
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any, Literal
 
@@ -299,12 +301,16 @@ def delay_margin(controller: Controller, *, plant: ModelLike | None = None,
     """
     if kind not in ("observer", "input", "computation"):
         raise ParameterError(f"kind: must be 'observer', 'input' or 'computation', got {kind!r}")
-    max_delay = v.delay(max_delay, "max_delay")
+    if not v.whole(max_delay) or max_delay < 0:
+        raise ParameterError(f"max_delay: must be a non-negative whole number of samples, got {max_delay!r}")
     other = v.delay(other_delay, "other_delay")
-    # The core refuses a max_delay or other_delay beyond the loop's limits up front, naming it (its check covers
-    # the whole scan, whatever the piece asked for). The scan runs in pieces of about SCAN_PIECE_SECONDS, with
-    # the GIL released, so Ctrl-C stops it between two pieces.
     scenario = _loop(controller, plant, *((0, other) if kind == "observer" else (other, 0)), predictor=predictor)
+    # The core refuses a max_delay or other_delay beyond the scan's limit up front, naming it and the largest
+    # value it accepts for this loop (an empty range checks without computing; a value beyond the core's integers
+    # is checked as the largest of them). The scan then runs in pieces of about SCAN_PIECE_SECONDS, with the GIL
+    # released, so Ctrl-C stops it between two pieces.
+    _core.delay_rhos(scenario, kind, min(int(max_delay), sys.maxsize), 0, 0)
+    max_delay = int(max_delay)
     rhos = np.concatenate([_core.delay_rhos(scenario, kind, max_delay, start, stop)
                            for start, stop in _scan_pieces(scenario, kind, max_delay, other)])
     unstable = np.flatnonzero(~(rhos < 1.0))

@@ -260,12 +260,6 @@ pub fn delay_rhos_in(
     other: usize,
     range: std::ops::Range<usize>,
 ) -> Result<Vec<f64>> {
-    if other > MAX_LOOP_DELAY {
-        return Err(Error::parameter(
-            "other_delay",
-            format!("must be at most {MAX_LOOP_DELAY} samples, got {other}"),
-        ));
-    }
     delay_rhos_for(d, p, kind, max_delay, &kind.pair(0, other), range)
 }
 
@@ -274,8 +268,8 @@ pub fn delay_rhos_in(
 /// cannot finish is refused before it starts.
 ///
 /// # Errors
-/// [`Error::Parameter`] naming `max_delay` or `other_delay` when a loop of the scan exceeds [`MAX_LOOP_DELAY`]
-/// or [`MAX_EIGEN_ORDER`], or `range` when it leaves `0..=max_delay`; those of [`loop_matrix_for`].
+/// [`Error::Parameter`] naming `max_delay` or `other_delay` when a loop of the scan exceeds [`MAX_EIGEN_ORDER`]
+/// (the message gives the largest `max_delay` accepted), or `range` when it leaves `0..=max_delay`; those of [`loop_matrix_for`].
 pub fn delay_rhos_for(
     d: &Design,
     p: &Plant,
@@ -284,19 +278,10 @@ pub fn delay_rhos_for(
     base: &Delays,
     range: std::ops::Range<usize>,
 ) -> Result<Vec<f64>> {
-    if max_delay > MAX_LOOP_DELAY {
-        return Err(Error::parameter(
-            "max_delay",
-            format!("must be at most {MAX_LOOP_DELAY} samples, got {max_delay}"),
-        ));
-    }
+    // The order limit is the one that binds (an order of at most MAX_EIGEN_ORDER holds every delay below
+    // MAX_LOOP_DELAY), so it is checked first and its message quotes the largest delay accepted here.
+    const _: () = assert!(MAX_EIGEN_ORDER <= MAX_LOOP_DELAY);
     let base0 = kind.set(base, 0);
-    if base0.observer.max(base0.input).max(base0.computation) > MAX_LOOP_DELAY {
-        return Err(Error::parameter(
-            "other_delay",
-            format!("must be at most {MAX_LOOP_DELAY} samples"),
-        ));
-    }
     let dm = Dims::of(d, p);
     eigen_order("other_delay", dm, &base0, None)?;
     eigen_order(
