@@ -184,28 +184,35 @@ def sliding_gains(disturbance_bound: float, Ts: float, epsilon: float) -> tuple[
     return K, phi
 
 
-def xd_lqr(model: ModelLike, steps: int, *, settling_time: float = 1.0, rho: float | None = None,
-           reference: float = 1.0) -> F64:
-    """Desired states from the Xd-generator of Sections 4.2.2 and 4.3.2.
+def xd_lqr(model: ModelLike, steps: int, settling_time: float = 1.0, *, r: npt.ArrayLike | None = None,
+           rho: float | None = None, reference: npt.ArrayLike | None = None) -> F64:
+    """Desired states from the Xd-generator of Sections 4.2.2 and 4.3.2: a step to the output levels ``r``.
 
-    The design model under discrete LQ state feedback ``u = -K x + N r`` driven by a step ``r``: the thesis says
-    only that the desired output settles "in about 1 s". The weight is ``Q = rho C'C`` (plus ``1e-9 rho I`` so
-    that every state is weighted), ``R = 1``, and ``N`` makes the steady-state output equal ``r``. By default
-    ``rho`` is found (bisection on ``log rho``) so that the 2 % settling time of the desired output is
-    ``settling_time``.
+    The design model under discrete LQ state feedback ``u = -K x + N r`` driven by a step ``r`` (``p`` levels,
+    one per output): the thesis says only that the desired output settles "in about 1 s". The weight is
+    ``Q = rho C'C`` (plus ``1e-9 rho I`` so that every state is weighted), ``R = I_m``; ``N`` (``m x p``) is the
+    least-squares right inverse of the DC gain ``D = C (I - A + B K)^-1 B`` (``p x m``; ``1 / D`` for one input
+    and one output), so the steady-state output is ``r``: the trajectory runs from zero to the equilibrium
+    ``x* = A x* + B u*``, ``C x* = r``. It is a trajectory of the model: ``x_d(k+1) - A x_d(k) = B u_d(k)``. By
+    default ``rho`` is found (bisection on ``log rho``) so that the 2 % settling time of the desired output is
+    ``settling_time``: every output within ``0.02 max_i |r_i|`` of its level from then on (see
+    :func:`obdsmc.settling_weight`).
 
     Parameters
     ----------
     model : Model
-        The design model.
+        The design model, ``m >= 1`` inputs and ``p >= 1`` outputs.
     steps : int
         Number of samples ``N``; the result has ``N + 1`` rows (``xd(N)`` is needed for ``Delta xd(N-1)``).
     settling_time : float, optional
         Requested 2 % settling time in seconds (default 1.0); ignored when ``rho`` is given.
+    r : float or array_like, shape (p,), optional
+        The output levels of the step (default ``ones(p)``: for one output the thesis's unit step); a number for
+        ``p = 1``. A step in one output with the others held at zero is, for ``p = 2``, ``r=[1, 0]``.
     rho : float, optional
         The LQ output weight, to bypass the search.
-    reference : float, optional
-        Step amplitude (default 1).
+    reference : float or array_like, shape (p,), optional
+        The same as ``r`` (give one of them).
 
     Returns
     -------
@@ -214,7 +221,11 @@ def xd_lqr(model: ModelLike, steps: int, *, settling_time: float = 1.0, rho: flo
     Raises
     ------
     ParameterError
-        ``steps < 1``, a non-positive ``settling_time`` or ``rho``, or a settling time no weight reaches.
+        ``steps < 1``, a non-positive ``settling_time`` or ``rho``, or a settling time no weight reaches; both
+        ``r`` and ``reference``; levels the plant cannot hold: no equilibrium has ``C x* = r`` (``p > m``, or
+        ``[[A - I, B], [C, 0]]`` short of rank ``n + p``), the message naming the outputs and the constraint.
+    ShapeError, NonFiniteError
+        ``r`` not of shape ``(p,)``, or not finite.
 
     Examples
     --------
@@ -225,18 +236,30 @@ def xd_lqr(model: ModelLike, steps: int, *, settling_time: float = 1.0, rho: flo
     >>> settled = int(np.flatnonzero(np.abs(y - 1) > 0.02)[-1] + 1)   # first sample after which |y - 1| <= 2 %
     >>> xd.shape, settled * m.Ts
     ((251, 4), 1.0)
+
+    Two inputs and two outputs, a step in the first output with the second held:
+
+    >>> m2 = obdsmc.Model([[0.9, 0.1, 0.0], [0.0, 0.8, 0.1], [0.0, 0.0, 0.7]], [[1.0, 0.0], [0.0, 0.0], [0.0, 1.0]],
+    ...                   [[1.0, 0.0, 0.0], [0.0, 0.0, 1.0]], 0.01)
+    >>> xd = obdsmc.xd_lqr(m2, 400, 0.2, r=[1.0, 0.0])
+    >>> np.round(xd[-1] @ m2.C.T, 6).tolist(), bool(obdsmc.reference_residual(m2, xd).max() < 1e-14)
+    ([1.0, 0.0], True)
     """
     model = require_model(model)
     if isinstance(steps, bool) or not isinstance(steps, (int, np.integer)) or steps < 1:
         raise ParameterError(f"steps: must be a positive integer, got {steps!r}")
     v.allocation(8 * (int(steps) + 1) * model.n, "steps", f"{int(steps) + 1:,} x {model.n} desired states")
-    r = v.scalar(reference, "reference")
+    if r is not None and reference is not None:
+        raise ParameterError("r, reference: give one of them (the output levels of the step)")
+    name = "reference" if reference is not None else "r"
+    levels = _reference.step_levels(model, reference if reference is not None else r, name)
     if rho is not None:
         rho = v.scalar(rho, "rho")
         if rho <= 0:
             raise ParameterError(f"rho: must be positive, got {rho}")
-        return _reference.lq_step(model, int(steps), rho, r)
-    return _reference.lq_step(model, int(steps), _reference.settling_weight(model, settling_time, int(steps)), r)
+        return _reference.lq_step(model, int(steps), rho, levels)
+    weight = _reference._settling_weight(model, settling_time, int(steps), _reference._direction(levels))
+    return _reference.lq_step(model, int(steps), weight, levels)
 
 
 @dataclass(frozen=True)

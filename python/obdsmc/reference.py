@@ -124,11 +124,40 @@ def _message(model: Model, xd: np.ndarray) -> str:
             "cannot follow C x_d there. Build x_d with obdsmc.xd_from_reference(model, r) or obdsmc.xd_lqr")
 
 
-def _lq_gain(m: Model, rho: float) -> F64:
-    """The Xd-generator's state feedback of :func:`obdsmc.xd_lqr`: ``Q = rho C'C + 1e-9 rho I``, ``R = 1``."""
-    Q = rho * np.outer(m.C, m.C) + 1e-9 * rho * np.eye(m.n)
-    K, _, _ = d.dlqr(m.A, m.B, Q, 1.0)
-    return cast(F64, K[0])
+def _lq_gain(m: Model, rho: float, q: np.ndarray | None = None) -> F64:
+    """The Xd-generator's state feedback of :func:`obdsmc.xd_lqr`, shape ``(m, n)``: ``Q = rho C'C + 1e-9 rho I``
+    (plus ``q``, :func:`obdsmc.xd_lq`), ``R = I``."""
+    C = m.C2
+    Q = rho * (C.T @ C) + 1e-9 * rho * np.eye(m.n)
+    if q is not None:
+        Q = Q + q
+    K, _, _ = d.dlqr(m.A, m.B2, Q, np.eye(m.m))
+    return K
+
+
+class _Generator:
+    """The design model under the state feedback ``u = -K x + N r``: ``A_cl = A - B K`` and the DC gain
+    ``D = C (I - A_cl)^-1 B`` (``p x m``) whose right inverse ``N`` makes the steady-state output ``r``."""
+
+    def __init__(self, m: Model, K: F64) -> None:
+        self.B = m.B2
+        self.Acl = m.A - self.B @ K
+        self.dc = m.C2 @ np.linalg.solve(np.eye(m.n) - self.Acl, self.B)
+        # The least-squares right inverse: exact for every r that an equilibrium holds (check_levels).
+        self._N = None if self.dc.shape == (1, 1) else np.linalg.pinv(self.dc)
+
+    def feed(self, r: np.ndarray) -> F64:
+        """``B N r`` for output levels ``r`` of shape ``(p,)``."""
+        v = r / self.dc[0, 0] if self._N is None else self._N @ r
+        return cast(F64, self.B @ v)
+
+    def run(self, steps: int, r: np.ndarray, x: np.ndarray | None = None) -> F64:
+        """``x(k+1) = A_cl x(k) + B N r`` from ``x(0) = 0`` (or the first row of ``x``), ``steps + 1`` rows."""
+        out = np.zeros((steps + 1, self.Acl.shape[0])) if x is None else x
+        bv = self.feed(r)
+        for k in range(steps):
+            out[k + 1] = self.Acl @ out[k] + bv
+        return cast(F64, out)
 
 
 #: The longest horizon, in samples, of the settling-time search of :func:`settling_weight` and
@@ -137,31 +166,80 @@ def _lq_gain(m: Model, rho: float) -> F64:
 MAX_SETTLING_HORIZON = 20_000
 
 
-def lq_step(m: Model, steps: int, rho: float, reference: float) -> F64:
-    """The Xd-generator of Section 4.2.2 (the model under LQR with output weight ``rho``) for a step of
-    ``reference``: ``steps + 1`` rows, from zero. :func:`obdsmc.xd_lqr` is this with the weight of
-    :func:`settling_weight`."""
-    K = _lq_gain(m, rho)
-    Acl = m.A - np.outer(m.B, K)
-    dc = m.C @ np.linalg.solve(np.eye(m.n) - Acl, m.B)
-    Nr = reference / dc
-    x = np.zeros((steps + 1, m.n))
-    for k in range(steps):
-        x[k + 1] = Acl @ x[k] + m.B * Nr
-    return x
+def lq_step(m: Model, steps: int, rho: float, reference: np.ndarray) -> F64:
+    """The Xd-generator of Section 4.2.2 (the model under LQR with output weight ``rho``) for a step to the output
+    levels ``reference`` (shape ``(p,)``, checked by :func:`check_levels`): ``steps + 1`` rows, from zero.
+    :func:`obdsmc.xd_lqr` is this with the weight of :func:`settling_weight`."""
+    return _Generator(m, _lq_gain(m, rho)).run(steps, reference)
 
 
-def _settling_time(y: np.ndarray, Ts: float, final: float = 1.0, band: float = 0.02) -> float:
-    """2 % settling time of a step response towards ``final`` (the time after which it stays in the band)."""
-    outside = np.flatnonzero(np.abs(y - final) > band * abs(final))
+def _settling_time(y: np.ndarray, Ts: float, final: np.ndarray, band: float = 0.02) -> float:
+    """2 % settling time of a step response ``y`` (``(N,)`` or ``(N, p)``) towards ``final`` (``(p,)``): the time
+    after which every output stays within ``band * max|final|`` of its final value."""
+    err = np.abs(y.reshape(y.shape[0], -1) - final).max(axis=1)
+    outside = np.flatnonzero(err > band * np.abs(final).max())
     return 0.0 if outside.size == 0 else (outside[-1] + 1) * Ts
 
 
-def settling_weight(model: ModelLike, settling_time: float, steps: int) -> float:
-    """The output weight ``rho`` of the Xd-generator whose unit step settles to 2 % in ``settling_time``: the
-    bisection on ``log10 rho`` that :func:`obdsmc.xd_lqr` makes for ``steps`` samples, over the horizon
-    ``max(min(steps, MAX_SETTLING_HORIZON), 4 settling_time / Ts + 10)`` (four settling times, to see the final
-    value; the run's own length up to the limit).
+def _direction(r: np.ndarray) -> np.ndarray:
+    """The step whose settling is timed: ``r / max|r|`` (``ones(p)`` for ``r = 0``)."""
+    top = np.abs(r).max()
+    return np.ones_like(r) if top == 0 else r / top
+
+
+def check_levels(model: Model, r: np.ndarray, name: str = "r") -> bool:
+    """Refuse output levels the plant cannot hold: each row of ``r`` (``(p,)`` or ``(N + 1, p)``) must be the
+    output ``C x*`` of an equilibrium ``x* = A x* + B u*``.
+
+    The equilibria are the null space of ``M = [[A - I, B], [C, 0]]`` acting on ``[x*; u*]`` with right-hand side
+    ``[0; r]``; a solution exists exactly when ``w_y' r = 0`` for every left null vector ``[w_x; w_y]`` of ``M``.
+    When ``M`` has full row rank ``n + p`` (which needs ``p <= m``) every level is held; otherwise the output
+    parts ``w_y`` are the constraints, and a row of ``r`` violating one by more than ``1e-9`` of ``max ||r(k)||``
+    is refused (a ``ParameterError`` naming the outputs involved and the constraint). Returns whether every
+    level can be held (``M`` of full row rank).
+    """
+    n, p, mi = model.n, model.p, model.m
+    M = np.block([[model.A - np.eye(n), model.B2], [model.C2, np.zeros((p, mi))]])
+    U, sv, _ = np.linalg.svd(M)
+    rank = int(np.sum(sv > max(M.shape) * np.finfo(float).eps * sv[0])) if sv[0] > 0 else 0
+    if rank == n + p:
+        return True
+    Uy, sy, _ = np.linalg.svd(U[n:, rank:], full_matrices=False)
+    basis = Uy[:, sy > 1e-8]  # (p, c): orthonormal constraint directions on the output levels
+    if basis.shape[1] == 0:
+        return True
+    rows = r.reshape(-1, p)
+    scale = float(np.sqrt(np.einsum("ij,ij->i", rows, rows)).max())
+    viol = np.sqrt(np.einsum("ij,ij->i", rows @ basis, rows @ basis))
+    bad = np.flatnonzero(viol > 1e-9 * scale)
+    if not bad.size:
+        return False
+    c = basis[:, int(np.argmax(np.abs(rows[bad[0]] @ basis)))]
+    c = c / c[np.argmax(np.abs(c))]
+    involved = np.flatnonzero(np.abs(c) > 1e-8)
+    law = " + ".join(("" if c[i] == 1 else "-" if c[i] == -1 else f"{c[i]:.3g} ") + f"y{i}"
+                     for i in involved).replace("+ -", "- ")
+    why = (f"p = {p} outputs but only m = {mi} input{'s' if mi > 1 else ''}: at most {mi} output "
+           f"level{'s' if mi > 1 else ''} can be set independently"
+           if p > mi else f"[[A - I, B], [C, 0]] has rank {rank} < n + p = {n + p}: the inputs cannot set these "
+           "outputs independently at steady state (a transmission zero at z = 1 or an uncontrollable mode at 1)")
+    where = "" if r.ndim == 1 else f" at row {int(bad[0])} ({bad.size} of {rows.shape[0]} rows)"
+    plural = "s" if involved.size > 1 else ""
+    raise ParameterError(
+        f"{name}: the plant cannot hold output{plural} {', '.join(str(i) for i in involved)} (zero-based) at these "
+        f"levels{where}: every equilibrium x* = A x* + B u* has {law} = 0, where r has "
+        f"{law} = {float(rows[bad[0]] @ c):.3g}; {why}")
+
+
+def settling_weight(model: ModelLike, settling_time: float, steps: int, *, r: npt.ArrayLike | None = None) -> float:
+    """The output weight ``rho`` of the Xd-generator whose step to the output levels ``r`` settles to 2 % in
+    ``settling_time``: the bisection on ``log10 rho`` that :func:`obdsmc.xd_lqr` makes for ``steps`` samples, over
+    the horizon ``max(min(steps, MAX_SETTLING_HORIZON), 4 settling_time / Ts + 10)`` (four settling times, to see
+    the final value; the run's own length up to the limit).
+
+    With ``p`` outputs the step settles when every output stays within 2 % of ``max_i |r_i|`` of its level
+    ``r_i`` (for ``p = 1``, the usual band ``|y - r| <= 0.02 |r|``). Only the direction of ``r`` matters: the
+    search runs the step to ``r / max_i |r_i|`` (to ``ones(p)`` when ``r = 0``).
 
     Parameters
     ----------
@@ -171,6 +249,8 @@ def settling_weight(model: ModelLike, settling_time: float, steps: int) -> float
         Seconds, positive.
     steps : int
         The number of samples of the trajectory it is for.
+    r : float or array_like, shape (p,), optional
+        The output levels of the step (default ``ones(p)``, the unit step); a number for ``p = 1``.
 
     Returns
     -------
@@ -180,7 +260,9 @@ def settling_weight(model: ModelLike, settling_time: float, steps: int) -> float
     ------
     ParameterError
         A settling time no weight in ``[1e-8, 1e14]`` reaches, or one whose four settling times exceed
-        :data:`MAX_SETTLING_HORIZON` samples.
+        :data:`MAX_SETTLING_HORIZON` samples; levels ``r`` the plant cannot hold (see :func:`obdsmc.xd_lqr`).
+    ShapeError, NonFiniteError
+        ``r`` not of shape ``(p,)``, or not finite.
 
     Examples
     --------
@@ -190,6 +272,34 @@ def settling_weight(model: ModelLike, settling_time: float, steps: int) -> float
     900
     """
     m = require_model(model)
+    levels = step_levels(m, r)
+    return _settling_weight(m, settling_time, steps, _direction(levels))
+
+
+def step_levels(m: Model, r: Any, name: str = "r") -> np.ndarray:
+    """Output levels of a step, shape ``(p,)``: ``ones(p)`` for ``None``, a number for ``p = 1``, finite, held by
+    an equilibrium (:func:`check_levels`)."""
+    if r is None:
+        try:
+            check_levels(m, np.ones(m.p), name)
+        except ParameterError as exc:
+            raise ParameterError(f"{exc} ({name} defaults to ones({m.p}); give levels the plant can hold)") from None
+        return np.ones(m.p)
+    lv = v.array(r, name)
+    if lv.ndim == 0 and m.p == 1:
+        lv = lv.reshape(1)
+    if lv.shape != (m.p,):
+        one = " (or a number)" if m.p == 1 else ""
+        raise ShapeError(f"{name}: must be the {m.p} output level{'s' if m.p > 1 else ''} of the step, shape "
+                         f"({m.p},){one}, got shape {np.shape(r)}")
+    if not np.all(np.isfinite(lv)):
+        i = int(np.flatnonzero(~np.isfinite(lv))[0])
+        raise NonFiniteError(f"{name}: entry {i} is {lv[i]}; all entries must be finite")
+    check_levels(m, lv, name)
+    return np.ascontiguousarray(lv)
+
+
+def _settling_weight(m: Model, settling_time: float, steps: int, direction: np.ndarray) -> float:
     ts = v.scalar(settling_time, "settling_time")
     if ts <= 0:
         raise ParameterError(f"settling_time: must be positive, got {ts}")
@@ -202,7 +312,7 @@ def settling_weight(model: ModelLike, settling_time: float, steps: int) -> float
     horizon = max(min(int(steps), MAX_SETTLING_HORIZON), needed)
 
     def settle(log_rho: float) -> float:
-        return _settling_time(lq_step(m, horizon, 10.0**log_rho, 1.0) @ m.C, m.Ts)
+        return _settling_time(lq_step(m, horizon, 10.0**log_rho, direction) @ m.C.T, m.Ts, direction)
 
     lo, hi = -8.0, 14.0
     t_lo, t_hi = settle(lo), settle(hi)
@@ -314,47 +424,68 @@ def xd_from_reference(model: ModelLike, r: npt.ArrayLike, *, method: Literal["pr
     """
     m = require_model(model)
     ref = v.array(r, "r")
-    if ref.ndim != 1 or ref.shape[0] < 2:
-        raise ShapeError(f"r: must be a 1-D reference of N + 1 >= 2 values, got shape {ref.shape}")
-    if not np.all(np.isfinite(ref)):
-        i = int(np.flatnonzero(~np.isfinite(ref))[0])
-        raise NonFiniteError(f"r: entry {i} is {ref[i]}; all entries must be finite")
+    if m.p == 1:
+        wrong = "a 1-D reference of N + 1 >= 2 values (or of shape (N + 1, 1))"
+    else:
+        wrong = f"the reference of the model's {m.p} outputs, shape (N + 1, {m.p}) with N + 1 >= 2 (one column per output)"
+    if ref.ndim == 1 and m.p == 1:
+        rows = ref.reshape(-1, 1)
+    elif ref.ndim == 2 and ref.shape[1] == m.p:
+        rows = ref
+    else:
+        rows = np.zeros((0, m.p))
+    if rows.shape[0] < 2:
+        raise ShapeError(f"r: must be {wrong}, got shape {ref.shape}")
+    if not np.all(np.isfinite(rows)):
+        i, j = (int(t) for t in np.argwhere(~np.isfinite(rows))[0])
+        where = f"{i}" if ref.ndim == 1 else f"({i}, {j})"
+        raise NonFiniteError(f"r: entry {where} is {rows[i, j]}; all entries must be finite")
     if method not in ("preview", "causal"):
         raise ParameterError(f"method: must be 'preview' or 'causal', got {method!r}")
+    every = check_levels(m, rows if ref.ndim == 2 else ref, "r")
     if rho is None:
-        weight = settling_weight(m, settling_time, ref.shape[0] - 1)
+        # The step timed: ones(p) (xd_lqr's default), or the largest level of r when not every level is held.
+        big = rows[int(np.argmax(np.einsum("ij,ij->i", rows, rows)))]
+        weight = _settling_weight(m, settling_time, rows.shape[0] - 1, np.ones(m.p) if every else _direction(big))
     else:
         weight = v.scalar(rho, "rho")
         if weight <= 0:
             raise ParameterError(f"rho: must be positive, got {weight}")
-    x = np.zeros((ref.shape[0], m.n))
+    x = np.zeros((rows.shape[0], m.n))
     if x0 is not None:
         x[0] = v.vector(x0, "x0", m.n)
-    A, B, C = m.A, m.B, m.C
     if method == "causal":
-        K = _lq_gain(m, weight)
-        Acl = A - np.outer(B, K)
-        dc = C @ np.linalg.solve(np.eye(m.n) - Acl, B)
-        for k in range(ref.shape[0] - 1):
-            x[k + 1] = Acl @ x[k] + B * (ref[k] / dc)
+        gen = _Generator(m, _lq_gain(m, weight))
+        for k in range(rows.shape[0] - 1):
+            x[k + 1] = gen.Acl @ x[k] + gen.feed(rows[k])
         return x
-    # The preview tracker: backward recursion for the gains, then the model run forward.
+    return _preview(m, weight, rows, x)
+
+
+def _preview(m: Model, weight: float, ref: np.ndarray, x: np.ndarray) -> F64:
+    """The finite-horizon LQ tracker of :func:`xd_from_reference`: the backward recursion for the gains, then the
+    model run forward from ``x[0]``; ``ref`` is ``(N + 1, p)``."""
+    A, B, C = m.A, m.B2, m.C2
     N = ref.shape[0] - 1
-    Q = weight * np.outer(C, C)
+    Q = weight * (C.T @ C)
+    WC = weight * C.T  # rho C', (n, p)
     P = Q.copy()
-    vv = weight * C * ref[N]
-    gains = np.empty((N, m.n))
-    feed = np.empty(N)
+    vv = WC @ ref[N]
+    gains = np.empty((N, m.m, m.n))
+    feed = np.empty((N, m.m))
     for k in range(N - 1, -1, -1):
         PB = P @ B
-        s = 1.0 + B @ PB
-        Kk = (PB @ A) / s
-        gains[k] = Kk
-        feed[k] = (B @ vv) / s
-        Acl = A - np.outer(B, Kk)
+        S = np.eye(m.m) + B.T @ PB
+        if m.m == 1:
+            gains[k] = (PB.T @ A) / S[0, 0]
+            feed[k] = (B.T @ vv) / S[0, 0]
+        else:
+            sol = np.linalg.solve(S, np.column_stack([PB.T @ A, B.T @ vv]))
+            gains[k], feed[k] = sol[:, :m.n], sol[:, m.n]
+        Acl = A - B @ gains[k]
         P = Q + A.T @ P @ Acl
         P = 0.5 * (P + P.T)
-        vv = Acl.T @ vv + weight * C * ref[k]
+        vv = Acl.T @ vv + WC @ ref[k]
     for k in range(N):
-        x[k + 1] = A @ x[k] + B * (feed[k] - gains[k] @ x[k])
-    return x
+        x[k + 1] = A @ x[k] + B @ (feed[k] - gains[k] @ x[k])
+    return cast(F64, x)
