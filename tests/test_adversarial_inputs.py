@@ -370,14 +370,15 @@ def keyword_calls(m, H, ctl):
                                                                       epsilon=2.5), **kw}),
                           ["disturbance_bound", "Ts", "epsilon"]),
         "xd_lqr": (lambda **kw: obdsmc.xd_lqr(**{**dict(model=m, steps=20), **kw}),
-                   ["model", "steps", "settling_time", "rho", "reference"]),
+                   ["model", "steps", "settling_time", "rho", "reference", "r"]),
     }
 
 
 #: The bad-looking values that are valid for their keyword (a negative gain, a name, a step of -1, ...).
 ACCEPTED = {("Model", "name", "'abc'"), ("Model", "Ac", "None"), ("Model", "Bc", "None"),
             ("flexible_beam", "printed", "True"), ("flexible_beam", "a", "-1.0"),
-            ("flexible_beam_continuous", "a", "-1.0"), ("xd_lqr", "rho", "None"), ("xd_lqr", "reference", "-1.0")}
+            ("flexible_beam_continuous", "a", "-1.0"), ("xd_lqr", "rho", "None"), ("xd_lqr", "reference", "-1.0"),
+            ("xd_lqr", "reference", "None"), ("xd_lqr", "r", "None"), ("xd_lqr", "r", "-1.0")}
 
 
 def test_every_keyword_is_named_in_its_error(red):

@@ -1,7 +1,8 @@
 """Chapter 4 of the thesis: the designed controller and the closed loop it runs.
 
-``Model`` is a discrete single-input/single-output plant; ``Controller`` bundles what the thesis designs — the
-surface ``G`` (Section 3.5), the observer gain ``H`` (3.2), the sliding gain ``K`` and boundary layer ``phi`` (3.3);
+``Model`` is a discrete plant of order ``n`` with ``m >= 1`` inputs and ``p >= 1`` outputs; ``Controller`` bundles
+what the thesis designs — the surface ``G`` (Section 3.5, ``(m, n)``), the observer gain ``H`` (3.2, ``(n, p)``),
+the sliding gain ``K`` and boundary layer ``phi`` (3.3, one per input; 1-D and numbers for one input or output);
 ``simulate`` runs the loop of Section 4.2.5 sample by sample in the Rust core (see ``rust/sim/step.rs`` for the
 exact order of operations) against a true plant that may differ from the design model.
 """
@@ -18,12 +19,12 @@ from obdsmc import _core, _scenario
 from obdsmc import reference as _reference
 from obdsmc import _validate as v
 from obdsmc import design as d
-from obdsmc._core import ParameterError, ShapeError
+from obdsmc._core import NonFiniteError, ParameterError, ShapeError
 from obdsmc._validate import MAX_DELAY  # noqa: F401  (obdsmc.control.MAX_DELAY, as before)
 from obdsmc.reference import MAX_SETTLING_HORIZON  # noqa: F401  (obdsmc.control.MAX_SETTLING_HORIZON)
 from obdsmc.plots import plot_trajectory
 from obdsmc._typing import C128, F64
-from obdsmc.system import Model, ModelLike, io_matrix, require_model, true_plant
+from obdsmc.system import Model, ModelLike, require_model, true_plant
 
 if TYPE_CHECKING:
     import os
@@ -60,11 +61,24 @@ class Controller:
     Raises
     ------
     ShapeError, NonFiniteError
-        ``G`` or ``H`` of the wrong length or with non-finite entries.
+        ``G`` not ``(m, n)`` or ``H`` not ``(n, p)`` (vectors of length ``n`` for one input or output), ``K`` or
+        ``phi`` neither a number nor ``m`` values, non-finite entries.
     ParameterError
-        ``phi <= 0`` or ``K < 0``.
+        ``phi <= 0`` or ``K < 0`` (an entry of a per-input vector named ``K[i]``, ``phi[i]``).
     SurfaceError
         ``G B = 0`` (singular or ill-conditioned for ``m > 1``, with its smallest singular value).
+
+    Examples
+    --------
+    >>> import numpy as np, obdsmc
+    >>> m = obdsmc.Model(np.diag([0.9, 0.8, 0.7]), np.eye(3)[:, :2], np.eye(3)[[0, 2]], 0.1)
+    >>> ctl = obdsmc.Controller(m, np.eye(3)[:2], 0.5 * np.eye(3)[:, [0, 2]], 0.25, [1.0, 0.5])
+    >>> ctl.G.shape, ctl.H.shape, ctl.gamma.tolist()
+    ((2, 3), (3, 2), [0.75, 0.5])
+    >>> obdsmc.Controller(m, np.eye(3)[:2], 0.5 * np.eye(3)[[0, 2]], 0.25, 1.0)
+    Traceback (most recent call last):
+    ...
+    obdsmc.ShapeError: H: must have shape (n, p) = (3, 2) (one column per output), got (2, 3); H.T has that shape
     """
 
     model: Model  # a discrete python-control / scipy.signal system is converted to its Model
@@ -77,43 +91,25 @@ class Controller:
     def __post_init__(self) -> None:
         m = require_model(self.model)
         object.__setattr__(self, "model", m)  # a python-control / scipy.signal system becomes its Model
-        if m.m > 1 or m.p > 1:
-            self._init_mimo(m)
-            return
-        for name in ("K", "phi"):  # one input: a length-1 sequence is its number
-            val = getattr(self, name)
-            if (not np.isscalar(val) and not isinstance(val, np.ma.MaskedArray) and np.size(val) == 1
-                    and np.ndim(val) == 1):
-                object.__setattr__(self, name, np.asarray(val).reshape(()).item())
-        object.__setattr__(self, "G", v.vector(v.row(self.G, "G"), "G", m.n))
-        object.__setattr__(self, "H", v.vector(v.column(self.H, "H"), "H", m.n))
-        # K >= 0, phi > 0 with a finite reciprocal, gamma finite: the one check of every entry point (the core's).
-        k, phi, gamma = v.gains(self.K, self.phi)
-        v.surface_scale(self.G, m.B)
-        # G B != 0 is the core's check (SurfaceError "sliding surface G: G B = ... is zero to working precision").
-        _core.sliding_matrix(m.A, m.B, self.G)
-        object.__setattr__(self, "K", k)
-        object.__setattr__(self, "phi", phi)
-        object.__setattr__(self, "gamma", gamma)
-
-    def _init_mimo(self, m: Model) -> None:
-        """The checks of a design with ``m`` inputs and ``p`` outputs: shapes, per-input gains, ``G B``."""
-        G = io_matrix(self.G, "G", m.n, column=False)
-        if G.reshape(-1, m.n).shape[0] != m.m:
-            raise ShapeError(f"G: must have shape (m, n) = ({m.m}, {m.n}) (one row per input), got {np.shape(self.G)}")
-        H = io_matrix(self.H, "H", m.n, column=True)
-        if H.reshape(m.n, -1).shape[1] != m.p:
-            raise ShapeError(f"H: must have shape (n, p) = ({m.n}, {m.p}) (one column per output), got "
-                             f"{np.shape(self.H)}")
-        k = np.broadcast_to(np.asarray(v.per_input(self.K, "K", m.m), dtype=float), (m.m,)).copy()
-        phi = np.broadcast_to(np.asarray(v.per_input(self.phi, "phi", m.m), dtype=float), (m.m,)).copy()
-        gamma = np.empty(m.m)
+        G = _gain_matrix(self.G, "G", m.n, m.m, rows=True)
+        H = _gain_matrix(self.H, "H", m.n, m.p, rows=False)
+        # K >= 0, phi > 0 with a finite reciprocal, gamma finite: the one check of every entry point (the core's),
+        # input by input; a number stands for every input and is named as given.
+        ks, k_names = _per_input(self.K, "K", m.m)
+        phis, phi_names = _per_input(self.phi, "phi", m.m)
+        k, phi, gamma = np.empty(m.m), np.empty(m.m), np.empty(m.m)
         for i in range(m.m):
-            k[i], phi[i], gamma[i] = v.gains(k[i], phi[i], f"K[{i}]", f"phi[{i}]")
-        # G B nonsingular and well conditioned: the core's check (SurfaceError naming sigma_min and cond).
-        _core.loop_surface(m.B2, G.reshape(m.m, m.n))
-        for name, val in (("G", G), ("H", H), ("K", k if m.m > 1 else float(k[0])),
-                          ("phi", phi if m.m > 1 else float(phi[0])), ("gamma", gamma if m.m > 1 else float(gamma[0]))):
+            k[i], phi[i], gamma[i] = v.gains(ks[i], phis[i], k_names[i], phi_names[i])
+        if m.m == 1:
+            v.surface_scale(G, m.B)
+            # G B != 0: the core's check (SurfaceError "sliding surface G: G B = ... is zero to working precision").
+            _core.sliding_matrix(m.A, m.B, G)
+        else:
+            # G B nonsingular and well conditioned: the core's check (SurfaceError naming sigma_min and cond).
+            _core.loop_surface(m.B2, G)
+        one = m.m == 1  # one input: K, phi and gamma are numbers
+        for name, val in (("G", G), ("H", H), ("K", float(k[0]) if one else k), ("phi", float(phi[0]) if one else phi),
+                          ("gamma", float(gamma[0]) if one else gamma)):
             object.__setattr__(self, name, val)
 
     def equivalent_matrix(self) -> F64:
@@ -133,6 +129,38 @@ class Controller:
         """``eig(A - H C)``, sorted."""
         m = self.model
         return cast(C128, np.sort_complex(np.linalg.eigvals(m.A - self.H.reshape(m.n, -1) @ m.C2)))
+
+
+def _gain_matrix(x: Any, name: str, n: int, k: int, *, rows: bool) -> F64:
+    """``G`` (``rows``: ``(m, n)``, one row per input) or ``H`` (``(n, p)``, one column per output), finite and
+    C-contiguous; with one input (output) a vector of length ``n``, given as ``(n,)``, ``(1, n)`` or ``(n, 1)``."""
+    arr = v.array(x, name)
+    if k == 1 and (arr.ndim == 1 or (arr.ndim == 2 and arr.shape[0 if rows else 1] == 1)):
+        return v.vector(arr.reshape(-1), name, n)
+    want = (k, n) if rows else (n, k)
+    if arr.shape != want:
+        what, per = ("(m, n)", "one row per input") if rows else ("(n, p)", "one column per output")
+        one = f"; a vector of length {n} for one {'input' if rows else 'output'}" if k == 1 else ""
+        flip = f"; {name}.T has that shape" if arr.ndim == 2 and arr.shape[::-1] == want else ""
+        raise ShapeError(f"{name}: must have shape {what} = {want} ({per}{one}), got {arr.shape}{flip}")
+    if not np.all(np.isfinite(arr)):
+        i, j = np.argwhere(~np.isfinite(arr))[0]
+        raise NonFiniteError(f"{name}: entry ({i}, {j}) is {arr[i, j]}; all entries must be finite")
+    return np.ascontiguousarray(arr)
+
+
+def _per_input(x: Any, name: str, m: int) -> tuple[list[Any], list[str]]:
+    """A per-input gain (``K``, ``phi``) as ``m`` values, unchecked (``_validate.gains`` checks each), and the
+    name of each in messages: a number (or, for one input, a single value in a sequence) is every input's and
+    keeps its name; a vector of ``m`` values names entry ``i`` as ``name[i]``."""
+    if np.ndim(x) == 0 and not isinstance(x, np.ma.MaskedArray):
+        return [x] * m, [name] * m
+    arr = v.array(x, name)
+    if arr.ndim == 0 or (m == 1 and arr.shape == (1,)):
+        return [arr.reshape(()).item()] * m, [name] * m
+    if arr.shape != (m,):
+        raise ShapeError(f"{name}: must be a number or have one value per input (m = {m}), got shape {np.shape(x)}")
+    return list(arr), [f"{name}[{i}]" for i in range(m)]
 
 
 def sliding_gains(disturbance_bound: float, Ts: float, epsilon: float) -> tuple[float, float]:

@@ -9,13 +9,15 @@ more states,
     x_a(k) = [x(k); u(k-d); u(k-d+1); ...; u(k-1)]
     x_a(k+1) = A_a x_a(k) + B_a u(k),     y(k) = C_a x_a(k),
 
-    A_a = [[A, B, 0, ..., 0],     B_a = [0; 0; ...; 0; 1],     C_a = [C, 0, ..., 0],
-           [0, 0, 1, ..., 0],
+    A_a = [[A, B, 0, ..., 0],     B_a = [0; 0; ...; 0; I],     C_a = [C, 0, ..., 0],
+           [0, 0, I, ..., 0],
            ...
-           [0, 0, 0, ..., 1],
+           [0, 0, 0, ..., I],
            [0, 0, 0, ..., 0]]
 
-(:func:`with_input_delay`). The augmented model *is* the delayed plant: a surface and an observer designed on it
+(:func:`with_input_delay`). With ``m`` inputs each delayed input ``u(k-j)`` is a block of ``m`` states and ``I``
+is ``I_m``: the augmented model has order ``n + m d``, ``B_a`` is ``(n + m d, m)``, ``C_a`` is ``(p, n + m d)``
+(1-D for one input or output, as the model's own ``B`` and ``C``); desired states are ``(N + 1, n + m d)``. The augmented model *is* the delayed plant: a surface and an observer designed on it
 (:func:`place_g`, :func:`lqsmc`, :func:`observer_gain` on ``(A_a, B_a, C_a)``; :func:`input_delay_design`) run
 against the true plant of order ``n`` with ``input_delay = d`` (the loop allows a plant of another order; the
 observer is then fed the computed input, which is the augmented model's input), and the loop analysis
@@ -37,6 +39,7 @@ damps a flexible mode.
 
 from __future__ import annotations
 
+import inspect
 from dataclasses import dataclass
 from typing import Any, Callable, cast
 
@@ -45,12 +48,12 @@ import numpy.typing as npt
 
 from obdsmc import _validate as v
 from obdsmc import design as d
-from obdsmc._core import NonFiniteError, ParameterError, PoleError, ShapeError
+from obdsmc._core import NonFiniteError, ParameterError, PoleError, ShapeError, WeightError
 from obdsmc._typing import F64
 from obdsmc import analysis as an
 from obdsmc import sweeps as sw
 from obdsmc.control import Controller
-from obdsmc.reference import bisect_settling
+from obdsmc.reference import _Generator, _direction, _lq_gain, _settling_time, bisect_settling, step_levels
 from obdsmc.system import Model, require_model
 
 __all__ = ["ObserverSweep", "delayed_xd", "input_delay_design", "observer_sweep", "robust_with_observers",
@@ -76,14 +79,16 @@ def with_input_delay(model: Any, delay: int) -> Model:
     Parameters
     ----------
     model : Model
-        The undelayed model, order ``n``.
+        The undelayed model, order ``n``, ``m >= 1`` inputs, ``p >= 1`` outputs.
     delay : int
         Samples of delay ``0 <= d <= 2000`` (``0`` returns the model itself).
 
     Returns
     -------
     Model
-        Order ``n + d``: ``x_a = [x; u(k-d); ...; u(k-1)]``, the input is the computed ``u(k)``.
+        Order ``n + m d``, the same ``m`` inputs and ``p`` outputs: ``x_a = [x; u(k-d); ...; u(k-1)]`` (each
+        ``u(k-j)`` a block of ``m`` states), the input is the computed ``u(k)``; ``B_a`` is ``(n + m d, m)``
+        (1-D for ``m = 1``), ``C_a = [C, 0]`` is ``(p, n + m d)`` (1-D for ``p = 1``).
 
     Raises
     ------
@@ -97,42 +102,50 @@ def with_input_delay(model: Any, delay: int) -> Model:
     >>> ma = obdsmc.with_input_delay(m, 2)
     >>> ma.n, ma.B.tolist(), ma.A[:2, 2].tolist()
     (4, [0.0, 0.0, 0.0, 1.0], [0.0, 0.1])
+    >>> m2 = obdsmc.Model([[1.0, 0.1], [0.0, 1.0]], [[0.0, 1.0], [0.1, 0.0]], [1.0, 0.0], 0.1)
+    >>> ma2 = obdsmc.with_input_delay(m2, 2)
+    >>> ma2.n, ma2.m, ma2.B[-2:].tolist(), ma2.A[:2, 2:4].tolist()
+    (6, 2, [[1.0, 0.0], [0.0, 1.0]], [[0.0, 1.0], [0.1, 0.0]])
     """
     m = require_model(model)
     dl = _augmented_delay(delay)
     if dl == 0:
         return m
-    n = m.n
-    A = np.zeros((n + dl, n + dl))
+    n, mi = m.n, m.m
+    na = n + mi * dl
+    A = np.zeros((na, na))
     A[:n, :n] = m.A
-    A[:n, n] = m.B
-    for i in range(dl - 1):
-        A[n + i, n + i + 1] = 1.0
-    B = np.zeros(n + dl)
-    B[-1] = 1.0
-    C = np.concatenate([m.C, np.zeros(dl)])
+    A[:n, n:n + mi] = m.B2
+    for i in range(dl - 1):  # the shift register: block i takes block i + 1
+        A[n + i * mi:n + (i + 1) * mi, n + (i + 1) * mi:n + (i + 2) * mi] = np.eye(mi)
+    B = np.zeros((na, mi))
+    B[na - mi:] = np.eye(mi)
+    C = np.zeros((m.p, na))
+    C[:, :n] = m.C2
     name = f"{m.name} with a {dl}-sample input delay" if m.name else f"{dl}-sample input delay"
-    return Model(A, B, C, m.Ts, name=name)
+    # One input or output: the 1-D B or C of the model's own convention.
+    return Model(A, B if mi > 1 else B[:, 0], C if m.p > 1 else C[0], m.Ts, name=name)
 
 
 def delayed_xd(model: Any, xd: npt.ArrayLike, delay: int) -> F64:
     """Desired states of :func:`with_input_delay` ``(model, delay)`` from desired states of ``model``.
 
     Row ``k`` is ``[xd(k - d); u_d(k - d); ...; u_d(k - 1)]`` (zero before ``k = 0``), with ``u_d`` the input
-    that drives ``model`` along ``xd``: ``xd(k+1) = A xd(k) + B u_d(k)``. So the augmented model's desired
-    output is ``model``'s, ``d`` samples late, and the trajectory starts from zero as the loop does.
+    (``m`` values) that drives ``model`` along ``xd``: ``xd(k+1) = A xd(k) + B u_d(k)``, ``u_d(k)`` the
+    least-squares solution (``B' step / (B' B)`` for one input). So the augmented model's desired output is
+    ``model``'s, ``d`` samples late, and the trajectory starts from zero as the loop does.
 
     Parameters
     ----------
     model : Model
-        The undelayed model.
+        The undelayed model, order ``n``, ``m >= 1`` inputs.
     xd : array_like, shape (N + 1, n)
         A trajectory of ``model`` (as :func:`obdsmc.xd_lqr` makes).
     delay : int
 
     Returns
     -------
-    ndarray, shape (N + 1, n + d)
+    ndarray, shape (N + 1, n + m d)
 
     Raises
     ------
@@ -162,50 +175,59 @@ def delayed_xd(model: Any, xd: npt.ArrayLike, delay: int) -> F64:
     if not np.all(np.isfinite(x)):
         i, j = np.argwhere(~np.isfinite(x))[0]
         raise NonFiniteError(f"xd: entry ({i}, {j}) is {x[i, j]}; all entries must be finite")
-    ud = (x[1:] - x[:-1] @ m.A.T) @ m.B / float(m.B @ m.B)  # exact for a trajectory of the model
-    steps = x.shape[0] - 1
-    out = np.zeros((steps + 1, m.n + dl))
+    step = x[1:] - x[:-1] @ m.A.T
+    # u_d(k), (N, m): the least-squares solution of B u_d(k) = step (exact for a trajectory of the model).
+    if m.m == 1:
+        ud = (step @ m.B / float(m.B @ m.B)).reshape(-1, 1)
+    else:
+        ud = np.linalg.lstsq(m.B2, step.T, rcond=None)[0].T
+    steps, mi = x.shape[0] - 1, m.m
+    out = np.zeros((steps + 1, m.n + mi * dl))
     if dl < steps + 1:
         out[dl:, :m.n] = x[:steps + 1 - dl]
     for i in range(dl):
-        # column n + i holds u_d(k - d + i) for k - d + i in 0 .. N - 1
+        # columns n + i m .. n + (i + 1) m hold u_d(k - d + i) for k - d + i in 0 .. N - 1
         first = dl - i
         if first <= steps:
-            out[first:, m.n + i] = ud[:steps + 1 - first]
+            out[first:, m.n + i * mi:m.n + (i + 1) * mi] = ud[:steps + 1 - first]
     return cast(F64, out)
 
 
-def input_delay_design(model: Any, delay: int, *, observer_poles: npt.ArrayLike, K: float, phi: float = 1.0,
+def input_delay_design(model: Any, delay: int, *, observer_poles: npt.ArrayLike, K: float | npt.ArrayLike,
+                       phi: float | npt.ArrayLike = 1.0,
                        Q: npt.ArrayLike | None = None, poles: npt.ArrayLike | None = None,
                        delay_weight: float = 1.0, delay_poles: float = 0.0) -> Controller:
     """A controller for ``model`` behind a known plant-input delay: surface and observer designed on
     :func:`with_input_delay` ``(model, delay)``.
 
     Give exactly one of ``Q`` (an :func:`lqsmc` weight for ``model``'s states, extended by ``delay_weight`` on
-    each delay-line state: ``Q_a = blkdiag(Q, delay_weight I_d)``; ``lqsmc`` needs the last state weighted) or
-    ``poles`` (the ``n - 1`` eigenvalues of ``A_s`` for :func:`place_g`, extended by ``d`` eigenvalues at
-    ``delay_poles``). The observer has ``observer_poles`` (``n`` of them, for ``model``'s states) and ``d`` more
+    each delay-line state: ``Q_a = blkdiag(Q, delay_weight I_(m d))``; ``lqsmc`` needs the last ``m`` states
+    weighted, which the delay line's are) or ``poles`` (the ``n - m`` eigenvalues of the sliding motion for
+    :func:`place_g` on ``model``, extended by ``m d`` eigenvalues at ``delay_poles``: ``n + m d - m`` on the
+    augmented model). The observer has ``observer_poles`` (``n`` of them, for ``model``'s states) and ``m d`` more
     at ``delay_poles``.
 
     Parameters
     ----------
     model : Model
+        Order ``n``, ``m >= 1`` inputs, ``p >= 1`` outputs.
     delay : int
     observer_poles : array_like, shape (n,)
-    K, phi : float
-        The sliding law's gain and boundary layer.
+    K, phi : float or array_like, shape (m,)
+        The sliding law's gain and boundary layer (one number for every input, or one per input).
     Q : array_like, shape (n, n) or (n,), optional
         A weight matrix or its diagonal.
-    poles : array_like, shape (n - 1,), optional
+    poles : array_like, shape (n - m,), optional
     delay_weight : float, optional
         The weight of each delay-line state in ``Q_a`` (default 1).
     delay_poles : float, optional
-        Where the ``d`` added surface and observer eigenvalues go (default 0, deadbeat).
+        Where the ``m d`` added surface and observer eigenvalues go (default 0, deadbeat).
 
     Returns
     -------
     Controller
-        On the augmented model (order ``n + d``); simulate it with ``plant=model, input_delay=delay`` and
+        On the augmented model (order ``n + m d``; ``G`` is ``(m, n + m d)``, ``H`` is ``(n + m d, p)``, 1-D for
+        one input or output); simulate it with ``plant=model, input_delay=delay`` and
         :func:`delayed_xd` desired states. Not with ``computation_delay=delay``: that placement feeds the observer
         the applied ``u(k - d)``, while the augmented model's input is the computed ``u(k)`` (its observer then
         sees the delay twice, and the loop is a different one).
@@ -234,8 +256,10 @@ def input_delay_design(model: Any, delay: int, *, observer_poles: npt.ArrayLike,
     m = require_model(model)
     dl = _augmented_delay(delay)
     op = v.poles(observer_poles, "observer_poles")
+    extra = m.m * dl  # the delay-line states
+    line = f"the m d = {extra}" if m.m > 1 else f"the d = {dl}"
     if op.shape != (m.n,):
-        raise PoleError(f"observer_poles: must be the model's n = {m.n} observer eigenvalues (the d = {dl} "
+        raise PoleError(f"observer_poles: must be the model's n = {m.n} observer eigenvalues ({line} "
                          f"delay-line ones go to delay_poles), got {op.shape[0]}")
     ma = with_input_delay(m, dl)
     w = v.scalar(delay_weight, "delay_weight")
@@ -251,37 +275,44 @@ def input_delay_design(model: Any, delay: int, *, observer_poles: npt.ArrayLike,
             raise ShapeError(f"Q: must be ({m.n}, {m.n}) or its diagonal ({m.n},), got shape {np.shape(Q)}")
         qa = np.zeros((ma.n, ma.n))
         qa[:m.n, :m.n] = q
-        qa[m.n:, m.n:] = w * np.eye(dl)
+        qa[m.n:, m.n:] = w * np.eye(extra)
         G = d.lqsmc(ma.A, ma.B, qa)
     else:
         p = v.poles(poles, "poles")
-        if p.shape != (m.n - 1,):
-            raise PoleError(f"poles: must be the model's n - 1 = {m.n - 1} eigenvalues of A_s (the d = {dl} "
-                             f"delay-line ones go to delay_poles), got {p.shape[0]}")
-        G = d.place_g(ma.A, ma.B, np.concatenate([p, np.full(dl, at)]))
-    H = d.observer_gain(ma.A, ma.C, np.concatenate([op, np.full(dl, at)]))
-    return Controller(ma, G, H, K, phi)
+        if p.shape != (m.n - m.m,):
+            raise PoleError(f"poles: must be the model's n - {m.m} = {m.n - m.m} eigenvalues of the sliding motion "
+                             f"({line} delay-line ones go to delay_poles), got {p.shape[0]}")
+        G = d.place_g(ma.A, ma.B, np.concatenate([p, np.full(extra, at)]))
+    H = d.observer_gain(ma.A, ma.C, np.concatenate([op, np.full(extra, at)]))
+    return Controller(ma, G, H, cast(float, K), cast(float, phi))  # or one per input: Controller reads both
 
 
-def xd_lq(model: Any, steps: int, Q: npt.ArrayLike, *, settling_time: float = 1.0, reference: float = 1.0) -> F64:
+def xd_lq(model: Any, steps: int, Q: npt.ArrayLike, *, settling_time: float = 1.0,
+          r: npt.ArrayLike | None = None, reference: npt.ArrayLike | None = None) -> F64:
     """Desired states from an LQ Xd-generator with the state weight ``rho C'C + Q``: :func:`obdsmc.xd_lqr`
     (whose weight is ``rho C'C + 1e-9 rho I``) with ``Q`` added, ``rho`` found again so that the desired output
     settles to 2 % in ``settling_time``.
 
     A ``Q`` on the states of a flexible mode damps it in the desired trajectory too (the output weight alone
     leaves the mode ringing: on the beam of Section 4.1, ``xd_lqr``'s modal states oscillate with an amplitude
-    of about 20 for seconds; with ``Q = diag(0, 0, 1, 1)`` they decay within a fraction of a second).
+    of about 20 for seconds; with ``Q = diag(0, 0, 1, 1)`` they decay within a fraction of a second). As in
+    :func:`obdsmc.xd_lqr`, ``R = I_m``, the step goes to the output levels ``r`` (``p`` of them) through the
+    least-squares right inverse of the closed loop's DC gain, and the step settles when every output stays within
+    ``0.02 max_i |r_i|`` of its level.
 
     Parameters
     ----------
     model : Model
+        Order ``n``, ``m >= 1`` inputs, ``p >= 1`` outputs.
     steps : int
         ``N``; the result has ``N + 1`` rows.
     Q : array_like, shape (n, n)
         Symmetric positive semidefinite.
     settling_time : float, optional
-    reference : float, optional
-        Step amplitude.
+    r : float or array_like, shape (p,), optional
+        The output levels of the step (default ``ones(p)``); a number for ``p = 1``.
+    reference : float or array_like, shape (p,), optional
+        The same as ``r`` (give one of them).
 
     Returns
     -------
@@ -290,9 +321,12 @@ def xd_lq(model: Any, steps: int, Q: npt.ArrayLike, *, settling_time: float = 1.
     Raises
     ------
     ParameterError
-        A settling time no output weight in ``[1e-8, 1e14]`` reaches with this ``Q``; bad arguments.
+        A settling time no output weight in ``[1e-8, 1e14]`` reaches with this ``Q``; bad arguments; levels the
+        plant cannot hold (as :func:`obdsmc.xd_lqr`).
     ShapeError
-        ``Q`` of the wrong shape.
+        ``Q`` of the wrong shape, ``r`` not of shape ``(p,)``.
+    WeightError
+        ``Q`` not symmetric, or not positive semidefinite (its most negative eigenvalue and eigenvector named).
 
     Examples
     --------
@@ -309,31 +343,47 @@ def xd_lq(model: Any, steps: int, Q: npt.ArrayLike, *, settling_time: float = 1.
     q = v.matrix(Q, "Q")
     if q.shape != (m.n, m.n):
         raise ShapeError(f"Q: must be ({m.n}, {m.n}), got shape {q.shape}")
+    _semidefinite(q)
     ts = v.scalar(settling_time, "settling_time")
     if not ts > 0:
         raise ParameterError(f"settling_time: must be positive, got {ts}")
-    r = v.scalar(reference, "reference")
+    if r is not None and reference is not None:
+        raise ParameterError("r, reference: give one of them (the output levels of the step)")
+    name = "reference" if reference is not None else "r"
+    levels = step_levels(m, reference if reference is not None else r, name)
+    direction = _direction(levels)
     horizon = max(int(steps), int(np.ceil(4 * ts / m.Ts)) + 10)
 
-    def run(rho: float, n_steps: int) -> F64:
-        K, _, _ = d.dlqr(m.A, m.B, rho * np.outer(m.C, m.C) + 1e-9 * rho * np.eye(m.n) + q, 1.0)
-        acl = m.A - np.outer(m.B, K[0])
-        nr = r / float(m.C @ np.linalg.solve(np.eye(m.n) - acl, m.B))
-        x = np.zeros((n_steps + 1, m.n))
-        for k in range(n_steps):
-            x[k + 1] = acl @ x[k] + m.B * nr
-        return cast(F64, x)
+    def run(rho: float, n_steps: int, lv: np.ndarray) -> F64:
+        return _Generator(m, _lq_gain(m, rho, q)).run(n_steps, lv)
 
     def settle(log_rho: float) -> float:
-        y = run(10.0**log_rho, horizon) @ m.C / r
-        outside = np.flatnonzero(np.abs(y - 1.0) > 0.02)  # the 2 % band around the final value 1
-        return 0.0 if outside.size == 0 else float((outside[-1] + 1) * m.Ts)
+        return float(_settling_time(run(10.0**log_rho, horizon, direction) @ m.C.T, m.Ts, direction))
 
     lo, hi = -8.0, 14.0
     if not settle(hi) <= ts <= settle(lo):
         raise ParameterError(f"settling_time: {ts} s is not reached by any output weight in [1e-8, 1e14] with this Q "
                              f"(settling times from {settle(hi):.3g} s to {settle(lo):.3g} s)")
-    return run(10.0**bisect_settling(settle, ts, lo, hi), int(steps))
+    return run(10.0**bisect_settling(settle, ts, lo, hi), int(steps), levels)
+
+
+def _semidefinite(q: np.ndarray) -> None:
+    """Refuse a state weight ``Q`` that is not symmetric positive semidefinite, naming the defect."""
+    if not np.all(np.isfinite(q)):
+        i, j = (int(t) for t in np.argwhere(~np.isfinite(q))[0])
+        raise NonFiniteError(f"Q: entry ({i}, {j}) is {q[i, j]}; all entries must be finite")
+    scale = float(np.linalg.norm(q))
+    asym = float(np.linalg.norm(q - q.T))
+    if asym > 1e-10 * scale:
+        i, j = (int(t) for t in np.unravel_index(np.argmax(np.abs(q - q.T)), q.shape))
+        raise WeightError(f"Q: must be symmetric (a state weight), but Q[{i}, {j}] = {q[i, j]:.6g} and Q[{j}, {i}] = "
+                          f"{q[j, i]:.6g} (||Q - Q'||_F / ||Q||_F = {asym / scale:.3g})")
+    w, vecs = np.linalg.eigh(0.5 * (q + q.T))
+    if w[0] < -1e-12 * max(scale, np.finfo(float).tiny):
+        vec = np.array2string(vecs[:, 0], precision=3, suppress_small=True)
+        raise WeightError(f"Q: must be positive semidefinite (it is added to the Xd-generator's weight "
+                          f"rho C'C + 1e-9 rho I), but its smallest eigenvalue is {w[0]:.6g} (eigenvector {vec}): "
+                          "an indefinite state weight gives no LQ regulator to find the settling time with")
 
 
 def _pole_sets(x: Any) -> list[Any]:
@@ -412,8 +462,8 @@ class ObserverSweep:
     ----------
     observer_poles : list of ndarray
         The observers, in order (the outer axis).
-    gains : ndarray, shape (M, n)
-        Their gains ``H``.
+    gains : ndarray, shape (M, n) or (M, n, p)
+        Their gains ``H`` (``(M, n, p)`` for a model of ``p > 1`` outputs).
     results : list of SweepResult
         One sweep per observer.
     metrics : dict of str to ndarray
@@ -432,6 +482,23 @@ class ObserverSweep:
     dims: tuple[str, ...]
 
 
+def _sweep_options(options: dict[str, Any]) -> None:
+    """Refuse the keys of ``options`` that :func:`observer_sweep` sets itself or :func:`obdsmc.sweep` does not take."""
+    own = {"grid": "the grid is observer_sweep's own grid= argument",
+           "controller": "the controller is observer_sweep's first argument",
+           "xd": "the desired states are observer_sweep's xd argument"}
+    for key in options:
+        if key in own:
+            raise ParameterError(f"options: {key!r} cannot be given here ({own[key]}; options holds the other "
+                                 "keywords of obdsmc.sweep)")
+    params = inspect.signature(sw.sweep).parameters
+    unknown = sorted(str(k) for k in options if k not in params)
+    if unknown:
+        known = ", ".join(k for k in params if k not in own)
+        raise ParameterError(f"options: {', '.join(map(repr, unknown))} {'is' if len(unknown) == 1 else 'are'} not "
+                             f"a keyword of obdsmc.sweep (its keywords: {known})")
+
+
 def observer_sweep(controller: Controller, xd: npt.ArrayLike, observer_poles: Any, *, grid: dict[str, Any],
                    options: dict[str, Any] | None = None) -> ObserverSweep:
     """:func:`obdsmc.sweep` with the observer as an outer grid axis: the same grid and options for each observer
@@ -443,10 +510,11 @@ def observer_sweep(controller: Controller, xd: npt.ArrayLike, observer_poles: An
         The design (its ``H`` is replaced by each observer's).
     xd : array_like, shape (N + 1, n)
     observer_poles : sequence of array_like, each shape (n,)
+        The eigenvalues of ``A - H C`` of each observer (``H`` of shape ``(n, p)``, 1-D for ``p = 1``).
     grid : dict
         The grid of :func:`obdsmc.sweep`.
     options : dict, optional
-        Its other keywords (delays, ``predictor``, ``x0``, ``metrics``, ...).
+        Its other keywords (delays, ``predictor``, ``x0``, ``metrics``, ...): not ``grid`` (the argument above).
 
     Returns
     -------
@@ -455,7 +523,9 @@ def observer_sweep(controller: Controller, xd: npt.ArrayLike, observer_poles: An
     Raises
     ------
     ParameterError
-        No observer, ``options`` not a dict; the errors of :func:`observer_gain` and :func:`obdsmc.sweep`.
+        No observer, ``options`` not a dict, ``options`` holding ``grid``, ``controller`` or ``xd`` (given as
+        arguments) or a key that is not a keyword of :func:`obdsmc.sweep`; the errors of :func:`observer_gain`
+        and :func:`obdsmc.sweep`.
 
     Examples
     --------
@@ -472,6 +542,7 @@ def observer_sweep(controller: Controller, xd: npt.ArrayLike, observer_poles: An
         raise ParameterError(f"controller: must be an obdsmc.Controller, got {type(controller).__name__}")
     if options is not None and not isinstance(options, dict):
         raise ParameterError(f"options: must be a dict of keyword arguments, got {type(options).__name__}")
+    _sweep_options(options or {})
     sets = [v.poles(p, f"observer_poles[{i}]") for i, p in enumerate(_pole_sets(observer_poles))]
     m = controller.model
     gains = np.array([d.observer_gain(m.A, m.C, p) for p in sets])

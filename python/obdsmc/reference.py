@@ -38,7 +38,11 @@ class ObdsmcWarning(UserWarning):
 
 
 class ReferenceWarning(ObdsmcWarning):
-    """The desired states ``x_d`` are not a trajectory of the design model (see :func:`reference_residual`)."""
+    """The desired states ``x_d`` (``(N + 1, n)``) are not a trajectory of the design model: some
+    ``x_d(k+1) - A x_d(k)`` leaves the range of ``B`` (``(n, m)``) by more than :data:`REFERENCE_TOL` of its scale
+    (see :func:`reference_residual`). Desired states that are trajectories, for any ``m, p >= 1``: from
+    :func:`xd_from_reference` (an output reference of shape ``(N + 1, p)``, 1-D for ``p = 1``) or
+    :func:`obdsmc.xd_lqr` (a step to ``p`` output levels)."""
 
 
 def reference_residual(model: ModelLike, xd: npt.ArrayLike) -> F64:
@@ -46,8 +50,9 @@ def reference_residual(model: ModelLike, xd: npt.ArrayLike) -> F64:
 
     ``rho_k = ||P (x_d(k+1) - A x_d(k))|| / (||x_d(k+1)|| + ||A||_F ||x_d(k)||)``  (0 where the scale is 0),
 
-    ``P = I - B B' / (B' B)`` the projection onto the complement of the range of ``B``: ``rho_k = 0`` exactly when
-    some input ``u_d(k)`` takes ``x_d(k)`` to ``x_d(k+1)``.
+    ``P`` the orthogonal projection onto the complement of the range of ``B`` (``(n, m)``; ``I - B B' / (B' B)``
+    for one input): ``rho_k = 0`` exactly when some input ``u_d(k)`` (``m`` values) takes ``x_d(k)`` to
+    ``x_d(k+1)``.
 
     Parameters
     ----------
@@ -119,9 +124,12 @@ def _message(model: Model, xd: np.ndarray) -> str:
     if not bad.size:
         return ""
     k = int(bad[0])
+    rows = "(N + 1,)" if model.p == 1 else f"(N + 1, {model.p})"
     return (f"xd: is not a trajectory of the design model: x_d({k + 1}) - A x_d({k}) leaves the range of B by "
             f"{rho[k]:.3g} of its scale (tolerance {REFERENCE_TOL:g}; {bad.size} of {rho.size} steps); the output "
-            "cannot follow C x_d there. Build x_d with obdsmc.xd_from_reference(model, r) or obdsmc.xd_lqr")
+            f"cannot follow C x_d there. Build x_d with obdsmc.xd_from_reference(model, r) for an output reference r "
+            f"of shape {rows}, or obdsmc.xd_lqr(model, N, r=levels) for a step to output levels of shape "
+            f"({model.p},)")
 
 
 def _lq_gain(m: Model, rho: float, q: np.ndarray | None = None) -> F64:
@@ -285,9 +293,10 @@ def step_levels(m: Model, r: Any, name: str = "r") -> np.ndarray:
         except ParameterError as exc:
             raise ParameterError(f"{exc} ({name} defaults to ones({m.p}); give levels the plant can hold)") from None
         return np.ones(m.p)
-    lv = v.array(r, name)
-    if lv.ndim == 0 and m.p == 1:
-        lv = lv.reshape(1)
+    if np.ndim(r) == 0 and m.p == 1:  # one output: a number, checked as every scalar argument is
+        lv = np.array([v.scalar(r, name)])
+    else:
+        lv = v.array(r, name)
     if lv.shape != (m.p,):
         one = " (or a number)" if m.p == 1 else ""
         raise ShapeError(f"{name}: must be the {m.p} output level{'s' if m.p > 1 else ''} of the step, shape "
@@ -374,21 +383,27 @@ def xd_from_reference(model: ModelLike, r: npt.ArrayLike, *, method: Literal["pr
       a unit-slope ramp to 0.0033; with ``100 rho``, to 0.0044 and 0.0012 (the beam's lightly damped zeros keep a
       floor of about 0.003); on the reduced model of Section 4.3, ``100 rho`` gives 0.0009 and 5e-5.
     - ``"causal"``: the Xd-generator of :func:`xd_lqr` fed with ``r(k)``: ``u_d(k) = -K x_d(k) + N r(k)``, the
-      stationary LQ gain and ``N`` for unit DC gain. For a step it is :func:`xd_lqr` exactly; for other references
-      the output lags ``r`` by the closed loop's dynamics (a ramp by a constant offset, a sinusoid by the closed
-      loop's gain and phase at its frequency: on the beam, with the default weight, 0.25 for the unit ramp and
+      stationary LQ gain and ``N`` the least-squares right inverse of the DC gain (``p x m``; ``1 / D`` for one
+      input and one output). For a step it is :func:`xd_lqr` exactly; for other references the output lags
+      ``r`` by the closed loop's dynamics (a ramp by a constant offset, a sinusoid by the closed loop's gain and phase at its frequency: on the beam, with the default weight, 0.25 for the unit ramp and
       0.79 for the 0.5 Hz sinusoid).
 
-    Both use the weight ``rho`` on the output (``R = 1``); by default the one :func:`xd_lqr` finds for
-    ``settling_time`` (the step response of the causal generator settles to 2 % in that time), so the two
-    generators have the bandwidth of the thesis's. A larger ``rho`` tracks more closely with a livelier ``u_d``.
+    Both use the weight ``rho`` on the outputs (``Q = rho C'C``, ``R = I_m``); by default the one :func:`xd_lqr`
+    finds for ``settling_time`` (the step response to ``ones(p)`` of the causal generator settles to 2 % in that
+    time; when not every output level can be held, the step to the largest row of ``r``), so the two generators
+    have the bandwidth of the thesis's. A larger ``rho`` tracks more closely with a livelier ``u_d``.
+
+    With ``m`` inputs the preview recursion reads ``S_k = I_m + B' P_(k+1) B``, ``K_k = S_k^-1 B' P_(k+1) A``,
+    ``u_d(k) = -K_k x_d(k) + S_k^-1 B' v_(k+1)``; with ``p`` outputs the cost is
+    ``sum_k rho ||C x_d(k) - r(k)||^2 + ||u_d(k)||^2``.
 
     Parameters
     ----------
     model : Model
         The design model (a python-control or scipy.signal system is converted).
-    r : array_like, shape (N + 1,)
-        The output reference at samples ``k = 0 .. N`` (one value per row of the result).
+    r : array_like, shape (N + 1, p) or (N + 1,)
+        The output reference at samples ``k = 0 .. N`` (one row per row of the result, one column per output;
+        1-D for ``p = 1``). Every row must be a level the plant can hold (see the module docstring).
     method : {"preview", "causal"}, optional
         The generator (see above).
     settling_time : float, optional
@@ -405,9 +420,12 @@ def xd_from_reference(model: ModelLike, r: npt.ArrayLike, *, method: Literal["pr
     Raises
     ------
     ParameterError
-        A bad method, a non-positive ``rho`` or ``settling_time``, or a settling time no weight reaches.
+        A bad method, a non-positive ``rho`` or ``settling_time``, or a settling time no weight reaches; a
+        reference no equilibrium holds (``p > m``, or ``[[A - I, B], [C, 0]]`` short of rank ``n + p``, and a row
+        of ``r`` off the levels it can hold), the message naming the outputs and the constraint.
     ShapeError, NonFiniteError
-        ``r`` not 1-D with at least 2 values, non-finite entries, ``x0`` of the wrong length.
+        ``r`` not of shape ``(N + 1, p)`` (or 1-D for ``p = 1``) with ``N + 1 >= 2``, non-finite entries, ``x0``
+        of the wrong length.
 
     Examples
     --------
@@ -421,6 +439,17 @@ def xd_from_reference(model: ModelLike, r: npt.ArrayLike, *, method: Literal["pr
     >>> step = obdsmc.xd_from_reference(m, np.ones(251), method="causal")
     >>> bool(np.array_equal(step, obdsmc.xd_lqr(m, 250)))
     True
+
+    Two outputs, a sinusoid in the first and the second held at 0.5:
+
+    >>> m2 = obdsmc.Model([[0.9, 0.1, 0.0], [0.0, 0.8, 0.1], [0.0, 0.0, 0.7]], [[1.0, 0.0], [0.0, 0.0], [0.0, 1.0]],
+    ...                   [[1.0, 0.0, 0.0], [0.0, 0.0, 1.0]], 0.01)
+    >>> t = np.arange(301) * m2.Ts
+    >>> r = np.column_stack([np.sin(2 * np.pi * t), np.full(301, 0.5)])
+    >>> xd = obdsmc.xd_from_reference(m2, r, rho=1e4)
+    >>> e = np.abs(xd @ m2.C.T - r)[20:-20].max()
+    >>> xd.shape, bool(e < 0.05), bool(obdsmc.reference_residual(m2, xd).max() < 1e-14)
+    ((301, 3), True, True)
     """
     m = require_model(model)
     ref = v.array(r, "r")
