@@ -326,6 +326,64 @@ def test_controller_accepts_row_and_column_vectors():
     assert ctl.G.shape == (2,) and ctl.H.shape == (2,) and ctl.gamma == 1.0
 
 
+def _two_by_two(m=2, p=2):
+    """A 4-state model with m inputs and p outputs, a surface with G B = I and an observer placed by scipy."""
+    from scipy import signal
+    rng = np.random.default_rng(9)
+    A = 0.5 * np.eye(4) + 0.1 * rng.standard_normal((4, 4))
+    B = rng.standard_normal((4, m))
+    C = rng.standard_normal((p, 4))
+    G = np.linalg.pinv(B)
+    H = signal.place_poles(A.T, C.T, [0.1, 0.2, 0.3, 0.4]).gain_matrix.T
+    mdl = obdsmc.Model(A, B if m > 1 else B[:, 0], C if p > 1 else C[0], 0.1)
+    return mdl, G if m > 1 else G[0], H if p > 1 else H[:, 0]
+
+
+@pytest.mark.parametrize("m,p", [(1, 2), (2, 1), (2, 2), (3, 2)])
+def test_controller_names_the_shapes_of_g_and_h_for_m_and_p(m, p):
+    mdl, G, H = _two_by_two(m, p)
+    ctl = obdsmc.Controller(mdl, G, H, 0.25, 1.0)
+    assert np.shape(ctl.G) == ((m, 4) if m > 1 else (4,)) and np.shape(ctl.H) == ((4, p) if p > 1 else (4,))
+    if p > 1:
+        with raises(obdsmc.ShapeError, rf"^H: must have shape \(n, p\) = \(4, {p}\) \(one column per output\), got "
+                    rf"\({p}, 4\); H.T has that shape"):
+            obdsmc.Controller(mdl, G, H.T, 0.25, 1.0)
+        with raises(obdsmc.ShapeError, rf"^H: must have shape \(n, p\) = \(4, {p}\) .*got \(4,\)"):
+            obdsmc.Controller(mdl, G, H[:, 0], 0.25, 1.0)
+    else:
+        with raises(obdsmc.ShapeError, r"^H: must have shape \(n, p\) = \(4, 1\) \(one column per output; a vector "
+                    r"of length 4 for one output\), got \(4, 2\)"):
+            obdsmc.Controller(mdl, G, np.column_stack([H, H]), 0.25, 1.0)
+    if m > 1:
+        with raises(obdsmc.ShapeError, rf"^G: must have shape \(m, n\) = \({m}, 4\) \(one row per input\), got "
+                    rf"\(4, {m}\); G.T has that shape"):
+            obdsmc.Controller(mdl, G.T, H, 0.25, 1.0)
+    else:
+        with raises(obdsmc.ShapeError, r"^G: must have shape \(m, n\) = \(1, 4\) \(one row per input; a vector of "
+                    r"length 4 for one input\), got \(2, 4\)"):
+            obdsmc.Controller(mdl, np.vstack([G, G]), H, 0.25, 1.0)
+
+
+def test_controller_per_input_gains_are_named_as_given():
+    mdl, G, H = _two_by_two(2, 2)
+    with raises(obdsmc.ParameterError, r"^K: the sliding gain must be non-negative"):  # one number: every input's
+        obdsmc.Controller(mdl, G, H, -1.0, 1.0)
+    with raises(obdsmc.ParameterError, r"^K\[1\]: the sliding gain must be non-negative and finite, got NaN"):
+        obdsmc.Controller(mdl, G, H, [0.1, np.nan], 1.0)
+    with raises(obdsmc.ParameterError, r"^phi: the boundary-layer thickness must be positive"):
+        obdsmc.Controller(mdl, G, H, 0.1, 0.0)
+    with raises(obdsmc.ShapeError, r"^phi: must be a number or have one value per input \(m = 2\), got shape \(2, 1\)"):
+        obdsmc.Controller(mdl, G, H, 0.1, [[1.0], [1.0]])
+    ctl = obdsmc.Controller(mdl, G, H, 0.25, [1.0, 0.5])
+    np.testing.assert_array_equal(ctl.K, [0.25, 0.25])
+    np.testing.assert_array_equal(ctl.gamma, [0.75, 0.5])
+    one, g1, h1 = _two_by_two(1, 2)
+    c1 = obdsmc.Controller(one, g1, h1, [0.25], np.array([1.0]))
+    assert c1.K == 0.25 and c1.phi == 1.0 and isinstance(c1.gamma, float)
+    with raises(obdsmc.ShapeError, r"^K: must be a number or have one value per input \(m = 1\), got shape \(2,\)"):
+        obdsmc.Controller(one, g1, h1, [0.25, 0.5], 1.0)
+
+
 # --- sliding_gains ---------------------------------------------------------------------------------------------
 
 @pytest.mark.parametrize("args,arg,match", [

@@ -196,7 +196,7 @@ def delayed_xd(model: Any, xd: npt.ArrayLike, delay: int) -> F64:
 def input_delay_design(model: Any, delay: int, *, observer_poles: npt.ArrayLike, K: float | npt.ArrayLike,
                        phi: float | npt.ArrayLike = 1.0,
                        Q: npt.ArrayLike | None = None, poles: npt.ArrayLike | None = None,
-                       delay_weight: float = 1.0, delay_poles: float = 0.0) -> Controller:
+                       delay_weight: float = 1.0, delay_poles: float | npt.ArrayLike = 0.0) -> Controller:
     """A controller for ``model`` behind a known plant-input delay: surface and observer designed on
     :func:`with_input_delay` ``(model, delay)``.
 
@@ -220,8 +220,11 @@ def input_delay_design(model: Any, delay: int, *, observer_poles: npt.ArrayLike,
     poles : array_like, shape (n - m,), optional
     delay_weight : float, optional
         The weight of each delay-line state in ``Q_a`` (default 1).
-    delay_poles : float, optional
-        Where the ``m d`` added surface and observer eigenvalues go (default 0, deadbeat).
+    delay_poles : float or array_like, shape (m d,), optional
+        Where the ``m d`` added surface and observer eigenvalues go (default 0, deadbeat): one number for all, or
+        ``m d`` values. With ``m > 1`` inputs :func:`place_g` places an eigenvalue at most ``m`` times, and with
+        ``p > 1`` outputs :func:`observer_gain` at most ``p`` times (a robust placement has no Jordan block), so
+        one number for ``m d`` eigenvalues is refused there when it repeats too often: give ``m d`` values.
 
     Returns
     -------
@@ -235,8 +238,9 @@ def input_delay_design(model: Any, delay: int, *, observer_poles: npt.ArrayLike,
     Raises
     ------
     ParameterError
-        Both or neither of ``Q`` and ``poles``; a bad delay (over 2000 samples included) or weight; the errors of
-        the design functions.
+        Both or neither of ``Q`` and ``poles``; a bad delay (over 2000 samples included) or weight; more inputs
+        than outputs (``m > p``: the delay line is then not observable); one number ``delay_poles`` repeated more
+        often than the placement allows; the errors of the design functions.
     ShapeError
         ``Q`` of the wrong shape.
     PoleError
@@ -257,6 +261,12 @@ def input_delay_design(model: Any, delay: int, *, observer_poles: npt.ArrayLike,
     dl = _augmented_delay(delay)
     op = v.poles(observer_poles, "observer_poles")
     extra = m.m * dl  # the delay-line states
+    if dl > 0 and m.m > m.p:
+        raise ParameterError(
+            f"model: with m = {m.m} inputs and p = {m.p} output{'s' if m.p > 1 else ''} the delay line of the augmented "
+            f"model is not observable (some [x; u] != 0 has A x + B u = 0 and C x = 0, an input that no output "
+            f"shows: an eigenvalue 0 of the augmented model no observer gain moves), so no observer of it places "
+            f"its n + m d = {m.n + extra} eigenvalues")
     line = f"the m d = {extra}" if m.m > 1 else f"the d = {dl}"
     if op.shape != (m.n,):
         raise PoleError(f"observer_poles: must be the model's n = {m.n} observer eigenvalues ({line} "
@@ -265,9 +275,25 @@ def input_delay_design(model: Any, delay: int, *, observer_poles: npt.ArrayLike,
     w = v.scalar(delay_weight, "delay_weight")
     if not w > 0:
         raise ParameterError(f"delay_weight: must be positive, got {w}")
-    at = v.scalar(delay_poles, "delay_poles")
     if (Q is None) == (poles is None):
         raise ParameterError("Q, poles: give exactly one of them (an lqsmc weight or place_g eigenvalues)")
+    one = np.ndim(delay_poles) == 0
+
+    def repeats(what: str, k: int) -> None:
+        """A robust placement (``k > 1`` inputs or outputs) places an eigenvalue at most ``k`` times."""
+        if one and k > 1 and extra > k:
+            raise ParameterError(
+                f"delay_poles: one number for the m d = {extra} delay-line eigenvalues repeats it {extra} times, "
+                f"but with {k} {'inputs' if what == 'place_g' else 'outputs'} {what} places an eigenvalue at most "
+                f"{k} times (no Jordan block); give {extra} values, for instance distinct ones near {at[0].real:g}")
+
+    if one:
+        at = np.full(extra, v.scalar(delay_poles, "delay_poles"))
+    else:
+        at = v.poles(delay_poles, "delay_poles")
+        if at.shape != (extra,):
+            raise PoleError(f"delay_poles: must be one number or the m d = {extra} delay-line eigenvalues, got "
+                            f"shape {at.shape}")
     if Q is not None:
         q = v.array(Q, "Q")
         q = np.diag(q) if q.ndim == 1 else q
@@ -282,8 +308,10 @@ def input_delay_design(model: Any, delay: int, *, observer_poles: npt.ArrayLike,
         if p.shape != (m.n - m.m,):
             raise PoleError(f"poles: must be the model's n - {m.m} = {m.n - m.m} eigenvalues of the sliding motion "
                              f"({line} delay-line ones go to delay_poles), got {p.shape[0]}")
-        G = d.place_g(ma.A, ma.B, np.concatenate([p, np.full(extra, at)]))
-    H = d.observer_gain(ma.A, ma.C, np.concatenate([op, np.full(extra, at)]))
+        repeats("place_g", m.m)
+        G = d.place_g(ma.A, ma.B, np.concatenate([p, at]))
+    repeats("observer_gain", m.p)
+    H = d.observer_gain(ma.A, ma.C, np.concatenate([op, at]))
     return Controller(ma, G, H, cast(float, K), cast(float, phi))  # or one per input: Controller reads both
 
 

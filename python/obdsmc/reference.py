@@ -231,7 +231,7 @@ def check_levels(model: Model, r: np.ndarray, name: str = "r") -> bool:
            f"level{'s' if mi > 1 else ''} can be set independently"
            if p > mi else f"[[A - I, B], [C, 0]] has rank {rank} < n + p = {n + p}: the inputs cannot set these "
            "outputs independently at steady state (a transmission zero at z = 1 or an uncontrollable mode at 1)")
-    where = "" if r.ndim == 1 else f" at row {int(bad[0])} ({bad.size} of {rows.shape[0]} rows)"
+    where = "" if r.ndim == 1 else f" at sample {int(bad[0])} ({bad.size} of {rows.shape[0]} samples)"
     plural = "s" if involved.size > 1 else ""
     raise ParameterError(
         f"{name}: the plant cannot hold output{plural} {', '.join(str(i) for i in involved)} (zero-based) at these "
@@ -471,7 +471,7 @@ def xd_from_reference(model: ModelLike, r: npt.ArrayLike, *, method: Literal["pr
         raise NonFiniteError(f"r: entry {where} is {rows[i, j]}; all entries must be finite")
     if method not in ("preview", "causal"):
         raise ParameterError(f"method: must be 'preview' or 'causal', got {method!r}")
-    every = check_levels(m, rows if ref.ndim == 2 else ref, "r")
+    every = check_levels(m, rows, "r")
     if rho is None:
         # The step timed: ones(p) (xd_lqr's default), or the largest level of r when not every level is held.
         big = rows[int(np.argmax(np.einsum("ij,ij->i", rows, rows)))]
