@@ -286,7 +286,7 @@ def xd_lqr(model: ModelLike, steps: int, settling_time: float = 1.0, *, r: npt.A
         if rho <= 0:
             raise ParameterError(f"rho: must be positive, got {rho}")
         return _reference.lq_step(model, int(steps), rho, levels)
-    weight = _reference._settling_weight(model, settling_time, int(steps), _reference._direction(levels))
+    weight = _reference.settling_weight(model, settling_time, int(steps), r=levels)
     return _reference.lq_step(model, int(steps), weight, levels)
 
 

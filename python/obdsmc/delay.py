@@ -53,7 +53,8 @@ from obdsmc._typing import F64
 from obdsmc import analysis as an
 from obdsmc import sweeps as sw
 from obdsmc.control import Controller
-from obdsmc.reference import _Generator, _direction, _lq_gain, _settling_time, bisect_settling, step_levels
+from obdsmc.reference import (LQGenerator, bisect_settling, lq_gain, step_direction, step_levels,
+                              step_settling_time)
 from obdsmc.system import Model, require_model
 
 __all__ = ["ObserverSweep", "delayed_xd", "input_delay_design", "observer_sweep", "robust_with_observers",
@@ -379,14 +380,14 @@ def xd_lq(model: Any, steps: int, Q: npt.ArrayLike, *, settling_time: float = 1.
         raise ParameterError("r, reference: give one of them (the output levels of the step)")
     name = "reference" if reference is not None else "r"
     levels = step_levels(m, reference if reference is not None else r, name)
-    direction = _direction(levels)
+    direction = step_direction(levels)
     horizon = max(int(steps), int(np.ceil(4 * ts / m.Ts)) + 10)
 
     def run(rho: float, n_steps: int, lv: np.ndarray) -> F64:
-        return _Generator(m, _lq_gain(m, rho, q)).run(n_steps, lv)
+        return LQGenerator(m, lq_gain(m, rho, q)).run(n_steps, lv)
 
     def settle(log_rho: float) -> float:
-        return float(_settling_time(run(10.0**log_rho, horizon, direction) @ m.C.T, m.Ts, direction))
+        return float(step_settling_time(run(10.0**log_rho, horizon, direction) @ m.C.T, m.Ts, direction))
 
     lo, hi = -8.0, 14.0
     if not settle(hi) <= ts <= settle(lo):

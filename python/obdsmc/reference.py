@@ -7,6 +7,17 @@ variable may stay small while the output error does not. :func:`xd_lqr` (Section
 trajectories for steps; :func:`xd_from_reference` makes them for any output reference ``r(k)`` — ramps, sinusoids,
 recorded signals; :func:`reference_residual` measures how far a given ``x_d`` is from being one, and
 :func:`obdsmc.simulate` and :func:`obdsmc.sweep` warn (:class:`ReferenceWarning`) when it is beyond round-off.
+
+Shapes, for a model of order ``n`` with ``m >= 1`` inputs and ``p >= 1`` outputs: ``x_d`` is ``(N + 1, n)``;
+``B`` is ``(n, m)`` and ``C`` is ``(p, n)`` (1-D for one input or output); an output reference ``r`` is
+``(N + 1, p)`` (1-D ``(N + 1,)`` for ``p = 1``); the levels of a step are ``(p,)`` (a number for ``p = 1``).
+
+An output level can be reached only where an equilibrium holds it, ``x* = A x* + B u*`` with ``C x* = r``, that is
+where ``[[A - I, B], [C, 0]] [x*; u*] = [0; r]`` has a solution: for every ``r`` when that matrix has full row rank
+``n + p`` (which needs ``p <= m``), otherwise only for the ``r`` on which the output parts ``w_y`` of its left null
+vectors ``[w_x; w_y]`` vanish, ``w_y' r = 0``. The generators refuse other levels with a ``ParameterError`` that
+names the outputs involved and the constraint an equilibrium imposes on them (``p > m``, a transmission zero at
+``z = 1``, an uncontrollable mode at 1).
 """
 
 from __future__ import annotations
@@ -132,7 +143,7 @@ def _message(model: Model, xd: np.ndarray) -> str:
             f"({model.p},)")
 
 
-def _lq_gain(m: Model, rho: float, q: np.ndarray | None = None) -> F64:
+def lq_gain(m: Model, rho: float, q: np.ndarray | None = None) -> F64:
     """The Xd-generator's state feedback of :func:`obdsmc.xd_lqr`, shape ``(m, n)``: ``Q = rho C'C + 1e-9 rho I``
     (plus ``q``, :func:`obdsmc.xd_lq`), ``R = I``."""
     C = m.C2
@@ -143,7 +154,7 @@ def _lq_gain(m: Model, rho: float, q: np.ndarray | None = None) -> F64:
     return K
 
 
-class _Generator:
+class LQGenerator:
     """The design model under the state feedback ``u = -K x + N r``: ``A_cl = A - B K`` and the DC gain
     ``D = C (I - A_cl)^-1 B`` (``p x m``) whose right inverse ``N`` makes the steady-state output ``r``."""
 
@@ -176,12 +187,12 @@ MAX_SETTLING_HORIZON = 20_000
 
 def lq_step(m: Model, steps: int, rho: float, reference: np.ndarray) -> F64:
     """The Xd-generator of Section 4.2.2 (the model under LQR with output weight ``rho``) for a step to the output
-    levels ``reference`` (shape ``(p,)``, checked by :func:`check_levels`): ``steps + 1`` rows, from zero.
+    levels ``reference`` (shape ``(p,)``, checked by ``check_levels``): ``steps + 1`` rows, from zero.
     :func:`obdsmc.xd_lqr` is this with the weight of :func:`settling_weight`."""
-    return _Generator(m, _lq_gain(m, rho)).run(steps, reference)
+    return LQGenerator(m, lq_gain(m, rho)).run(steps, reference)
 
 
-def _settling_time(y: np.ndarray, Ts: float, final: np.ndarray, band: float = 0.02) -> float:
+def step_settling_time(y: np.ndarray, Ts: float, final: np.ndarray, band: float = 0.02) -> float:
     """2 % settling time of a step response ``y`` (``(N,)`` or ``(N, p)``) towards ``final`` (``(p,)``): the time
     after which every output stays within ``band * max|final|`` of its final value."""
     err = np.abs(y.reshape(y.shape[0], -1) - final).max(axis=1)
@@ -189,7 +200,7 @@ def _settling_time(y: np.ndarray, Ts: float, final: np.ndarray, band: float = 0.
     return 0.0 if outside.size == 0 else (outside[-1] + 1) * Ts
 
 
-def _direction(r: np.ndarray) -> np.ndarray:
+def step_direction(r: np.ndarray) -> np.ndarray:
     """The step whose settling is timed: ``r / max|r|`` (``ones(p)`` for ``r = 0``)."""
     top = np.abs(r).max()
     return np.ones_like(r) if top == 0 else r / top
@@ -281,12 +292,12 @@ def settling_weight(model: ModelLike, settling_time: float, steps: int, *, r: np
     """
     m = require_model(model)
     levels = step_levels(m, r)
-    return _settling_weight(m, settling_time, steps, _direction(levels))
+    return _settling_weight(m, settling_time, steps, step_direction(levels))
 
 
 def step_levels(m: Model, r: Any, name: str = "r") -> np.ndarray:
     """Output levels of a step, shape ``(p,)``: ``ones(p)`` for ``None``, a number for ``p = 1``, finite, held by
-    an equilibrium (:func:`check_levels`)."""
+    an equilibrium (``check_levels``)."""
     if r is None:
         try:
             check_levels(m, np.ones(m.p), name)
@@ -321,7 +332,7 @@ def _settling_weight(m: Model, settling_time: float, steps: int, direction: np.n
     horizon = max(min(int(steps), MAX_SETTLING_HORIZON), needed)
 
     def settle(log_rho: float) -> float:
-        return _settling_time(lq_step(m, horizon, 10.0**log_rho, direction) @ m.C.T, m.Ts, direction)
+        return step_settling_time(lq_step(m, horizon, 10.0**log_rho, direction) @ m.C.T, m.Ts, direction)
 
     lo, hi = -8.0, 14.0
     t_lo, t_hi = settle(lo), settle(hi)
@@ -475,7 +486,7 @@ def xd_from_reference(model: ModelLike, r: npt.ArrayLike, *, method: Literal["pr
     if rho is None:
         # The step timed: ones(p) (xd_lqr's default), or the largest level of r when not every level is held.
         big = rows[int(np.argmax(np.einsum("ij,ij->i", rows, rows)))]
-        weight = _settling_weight(m, settling_time, rows.shape[0] - 1, np.ones(m.p) if every else _direction(big))
+        weight = _settling_weight(m, settling_time, rows.shape[0] - 1, np.ones(m.p) if every else step_direction(big))
     else:
         weight = v.scalar(rho, "rho")
         if weight <= 0:
@@ -484,7 +495,7 @@ def xd_from_reference(model: ModelLike, r: npt.ArrayLike, *, method: Literal["pr
     if x0 is not None:
         x[0] = v.vector(x0, "x0", m.n)
     if method == "causal":
-        gen = _Generator(m, _lq_gain(m, weight))
+        gen = LQGenerator(m, lq_gain(m, weight))
         for k in range(rows.shape[0] - 1):
             x[k + 1] = gen.Acl @ x[k] + gen.feed(rows[k])
         return x
