@@ -25,6 +25,18 @@ numpydoc_class_members_toctree = False
 numpydoc_xref_param_type = False
 
 exclude_patterns = ["_build", "_ext"]
-html_theme = "alabaster"
+templates_path: list[str] = []
+html_static_path = ["_static"]
+html_css_files = ["obdsmc.css"]
+# The PyData theme, as NumPy, SciPy and pandas use it: navigation bar over the sections, a page table of contents.
+html_theme = "pydata_sphinx_theme"
 html_title = f"obdsmc {release}"
-html_theme_options = {"description": "Observer-based discrete sliding mode control", "page_width": "1100px"}
+html_theme_options = {
+    "navbar_align": "left",
+    "show_toc_level": 2,
+    "navigation_with_keys": False,
+    "secondary_sidebar_items": ["page-toc"],
+    "footer_start": ["copyright"],
+    "footer_end": ["sphinx-version"],
+}
+html_sidebars = {"index": [], "install": [], "tutorial": [], "reading": [], "gallery": []}

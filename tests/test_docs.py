@@ -86,3 +86,79 @@ def test_core_stubs_match_the_extension():
                    and not inspect.ismodule(getattr(_core, n))}
     assert stub_consts == core_consts | {"__version__"}
     assert (Path(obdsmc.__file__).parent / "py.typed").exists()
+
+
+# The README is the front door: the two commands byte for byte (.ci/run greps for the second), examples that run
+# and print what it shows, links that resolve, and no history (that is CHANGELOG.md's) or benchmark logs
+# (benches/README.md's).
+from pathlib import Path  # noqa: E402
+
+ROOT = Path(__file__).resolve().parents[1]
+README = ROOT / "README.md"
+_in_tree = pytest.mark.skipif(not (ROOT / "docs").is_dir(), reason="not a source tree (an sdist)")
+
+
+def _readme() -> str:
+    return README.read_text(encoding="utf-8")
+
+
+@_in_tree
+def test_readme_shows_the_two_commands():
+    text = _readme()
+    assert "```bash\npython3 -m pip install . && obdsmc reproduce --out obdsmc-results\n```" in text
+    assert ('```bash\npython3 -m pip install ".[test]" && cargo test --release --locked && python3 -m pytest\n```'
+            in text)
+
+
+@_in_tree
+def test_readme_examples_print_what_it_shows(capsys):
+    """Each ```python block followed by 'prints' and a ```text block runs (in a fresh namespace) and prints
+    exactly that text; one example has one channel, another several."""
+    text = _readme()
+    examples = re.findall(r"```python\n(.*?)```\n\nprints\n\n```text\n(.*?)```", text, re.S)
+    assert len(examples) >= 2
+    assert any("channel_metrics" in code and "(2, 4)" in code for code, _ in examples)
+    for code, shown in examples:
+        exec(compile(code, "README.md", "exec"), {"__name__": "__readme__"})
+        assert capsys.readouterr().out == shown
+
+
+@_in_tree
+def test_readme_links_resolve():
+    for target in re.findall(r"\]\(([^)#]+)(?:#[^)]*)?\)", _readme()):
+        if not target.startswith(("http://", "https://")):
+            assert (ROOT / target).exists(), target
+
+
+@_in_tree
+def test_readme_is_a_front_door():
+    text = _readme()
+    assert len(text.splitlines()) <= 200
+    for section in ("## The two commands", "## Documentation", "## Architecture", "## Benchmarks and history"):
+        assert section in text
+    assert "benches/README.md" in text and "CHANGELOG.md" in text
+    # Measurements live in benches/README.md, the user guide in docs/.
+    assert "sample-steps/s" not in text and "µs" not in text
+
+
+@_in_tree
+def test_no_traces_of_how_the_work_was_organised():
+    """README, the docs and the benchmarks' README speak of the project only; its history is CHANGELOG.md's."""
+    files = [README, ROOT / "benches" / "README.md", *sorted((ROOT / "docs").glob("**/*.rst")),
+             *sorted((ROOT / "docs").glob("**/*.py"))]
+    pattern = re.compile(r"issue [0-9]|\bissues?\b|session|\bbranch\b|today's|as before|obdsmc ≤ 0\.3|helper",
+                         re.I)
+    hits = [f"{f.relative_to(ROOT)}:{i}: {line.strip()}" for f in files
+            for i, line in enumerate(f.read_text(encoding="utf-8").splitlines(), 1) if pattern.search(line)]
+    assert hits == []
+
+
+@_in_tree
+def test_changelog_and_benchmarks_exist():
+    changelog = (ROOT / "CHANGELOG.md").read_text(encoding="utf-8")
+    assert changelog.startswith("# Changelog") and "## 0.1.0" in changelog
+    benches = (ROOT / "benches" / "README.md").read_text(encoding="utf-8")
+    # Each benchmark section says how to rerun it and when it was measured.
+    for section in re.split(r"\n## ", benches)[2:]:
+        assert "```sh" in section, section.splitlines()[0]
+        assert re.search(r"2026-\d\d-\d\d", section), section.splitlines()[0]

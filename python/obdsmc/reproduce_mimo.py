@@ -191,7 +191,7 @@ def _figure(path: Path, m: Model, traj: dict[tuple[str, int, str], Any]) -> None
             ax.grid(alpha=0.3)
     for ax in axes[1]:
         ax.set_xlabel("t (s)")
-    axes[0, 0].legend(fontsize=7)
+    axes[0, 1].legend(fontsize=7, loc="upper right")  # the panel whose upper right holds no data
     fig.suptitle("OBDSMC on the quadruple-tank process (Johansson 2000, P−)")
     fig.tight_layout()
     fig.savefig(path, dpi=110)
