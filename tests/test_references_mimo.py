@@ -221,10 +221,13 @@ def test_a_plant_with_zero_dc_gain_cannot_hold_a_level():
 
 def preview_lstsq(A, B, C, rho, R, x0):
     """The preview tracker as one least-squares problem over the inputs: minimise
-    ``sum_k rho ||C x(k) - r(k)||^2 + sum_(k<N) ||u(k)||^2`` with ``x = Phi x0 + Gamma u`` stacked."""
+    ``sum_k rho ||C x(k) - r(k)||^2 + sum_(k<N) ||u(k) - u*(k)||^2`` with ``x = Phi x0 + Gamma u`` stacked, ``u*(k)``
+    the least-norm equilibrium input of the level ``r(k)`` (from SciPy's minimum-norm least squares)."""
     n, m = B.shape
     p = C.shape[0]
     N = len(R) - 1
+    M = np.block([[A - np.eye(n), B], [C, np.zeros((p, m))]])
+    ubar = np.array([linalg.lstsq(M, np.concatenate([np.zeros(n), R[k]]))[0][n:] for k in range(N)])
     Phi = np.vstack([np.linalg.matrix_power(A, k) for k in range(N + 1)])
     Gam = np.zeros(((N + 1) * n, N * m))
     for k in range(1, N + 1):
@@ -232,7 +235,7 @@ def preview_lstsq(A, B, C, rho, R, x0):
             Gam[k * n:(k + 1) * n, j * m:(j + 1) * m] = np.linalg.matrix_power(A, k - 1 - j) @ B
     Cb = np.kron(np.eye(N + 1), C)
     lhs = np.vstack([np.sqrt(rho) * Cb @ Gam, np.eye(N * m)])
-    rhs = np.concatenate([np.sqrt(rho) * (R.reshape(-1) - Cb @ Phi @ x0), np.zeros(N * m)])
+    rhs = np.concatenate([np.sqrt(rho) * (R.reshape(-1) - Cb @ Phi @ x0), ubar.reshape(-1)])
     u = np.linalg.lstsq(lhs, rhs, rcond=None)[0]
     return (Phi @ x0 + Gam @ u).reshape(N + 1, n)
 
@@ -470,3 +473,18 @@ def test_the_quadruple_tank_step_is_xd_lqr_with_the_output_weight_alone():
         r[j] = rm.STEP
         a, b = rm.step_xd(m, j), obdsmc.xd_lqr(m, rm.STEPS, r=r, rho=1.0)
         np.testing.assert_allclose(b, a, rtol=0, atol=1e-8 * np.abs(a).max())
+
+
+@pytest.mark.parametrize("rho", [0.16, 1.0, 100.0])
+def test_preview_reaches_a_held_level_whatever_the_weight(rho):
+    """Regression (fixed): the preview tracker penalised the input itself, so on a plant that needs an input to
+    hold its output (DC gain 0.34 here) a small weight such as settling_weight's left the output at 2 % of a held
+    unit level; it penalises the departure from the holding input now."""
+    rng = np.random.default_rng(1011)
+    A = rng.standard_normal((5, 5))
+    A *= 1.02 / max(abs(np.linalg.eigvals(A)))
+    B, C = rng.standard_normal(5), rng.standard_normal(5)
+    mdl = obdsmc.Model(A, B, C, 0.05)
+    r = np.minimum(np.arange(401) / 50.0, 1.0)
+    y = obdsmc.xd_from_reference(mdl, r, rho=rho) @ C
+    assert abs(y[300] - 1.0) < 1e-3 and abs(y[200] - 1.0) < 1e-3

@@ -385,10 +385,13 @@ def xd_from_reference(model: ModelLike, r: npt.ArrayLike, *, method: Literal["pr
 
     - ``"preview"`` (default): the finite-horizon LQ tracker with the whole reference known in advance
       (noncausal, as a desired trajectory may be): ``u_d`` minimises
-      ``sum_k rho (C x_d(k) - r(k))**2 + sum_k u_d(k)**2`` over ``k = 0 .. N``, solved by the backward Riccati
-      recursion ``P_k = rho C'C + A' P_(k+1) (A - B K_k)`` with the feed-forward ``v_k = (A - B K_k)' v_(k+1) +
-      rho C' r(k)``, ``u_d(k) = -K_k x_d(k) + (1 + B' P_(k+1) B)^-1 B' v_(k+1)``. It anticipates the reference
-      and does not invert zeros (a non-minimum-phase model is tracked with a bounded error, not an unbounded
+      ``sum_k rho (C x_d(k) - r(k))**2 + sum_k (u_d(k) - u*(k))**2`` over ``k = 0 .. N``, where ``u*(k)`` is the
+      input that holds the level ``r(k)`` (the least-norm equilibrium ``x* = A x* + B u*``, ``C x* = r(k)``; zero
+      for a plant that holds its output without input, as the beam), so that a held level is reached whatever
+      the weight; solved by the backward Riccati recursion ``P_k = rho C'C + A' P_(k+1) (A - B K_k)`` with the
+      feed-forward ``v_k = (A - B K_k)' (v_(k+1) - P_(k+1) B u*(k)) + rho C' r(k)``,
+      ``u_d(k) = u*(k) - K_k x_d(k) + (1 + B' P_(k+1) B)^-1 B' (v_(k+1) - P_(k+1) B u*(k))``. It anticipates the
+      reference and does not invert zeros (a non-minimum-phase model is tracked with a bounded error, not an unbounded
       input). Its error falls as ``rho`` grows: on the beam of Section 4.1 with the default weight (``rho`` = 900
       for 250-500 samples), away from the first and last second, a unit 0.5 Hz sinusoid is followed to 0.07 and
       a unit-slope ramp to 0.0033; with ``100 rho``, to 0.0044 and 0.0012 (the beam's lightly damped zeros keep a
@@ -405,8 +408,8 @@ def xd_from_reference(model: ModelLike, r: npt.ArrayLike, *, method: Literal["pr
     have the bandwidth of the thesis's. A larger ``rho`` tracks more closely with a livelier ``u_d``.
 
     With ``m`` inputs the preview recursion reads ``S_k = I_m + B' P_(k+1) B``, ``K_k = S_k^-1 B' P_(k+1) A``,
-    ``u_d(k) = -K_k x_d(k) + S_k^-1 B' v_(k+1)``; with ``p`` outputs the cost is
-    ``sum_k rho ||C x_d(k) - r(k)||^2 + ||u_d(k)||^2``.
+    ``u_d(k) = u*(k) - K_k x_d(k) + S_k^-1 B' (v_(k+1) - P_(k+1) B u*(k))``; with ``p`` outputs the cost is
+    ``sum_k rho ||C x_d(k) - r(k)||^2 + ||u_d(k) - u*(k)||^2``.
 
     Parameters
     ----------
@@ -502,11 +505,25 @@ def xd_from_reference(model: ModelLike, r: npt.ArrayLike, *, method: Literal["pr
     return _preview(m, weight, rows, x)
 
 
+def equilibrium_inputs(model: Model, r: np.ndarray) -> np.ndarray:
+    """The inputs ``u*`` that hold each row of ``r`` (``(N + 1, p)``): the least-norm solutions ``[x*; u*]`` of
+    ``[[A - I, B], [C, 0]] [x*; u*] = [0; r(k)]``, shape ``(N + 1, m)``. Zero where the plant holds its outputs
+    without input (an integrator, as the beam's rigid-body mode); the rows are levels :func:`check_levels`
+    accepted."""
+    n, p, mi = model.n, model.p, model.m
+    M = np.block([[model.A - np.eye(n), model.B2], [model.C2, np.zeros((p, mi))]])
+    rhs = np.vstack([np.zeros((n, r.shape[0])), r.T])
+    return cast(np.ndarray, np.linalg.lstsq(M, rhs, rcond=None)[0][n:].T)
+
+
 def _preview(m: Model, weight: float, ref: np.ndarray, x: np.ndarray) -> F64:
     """The finite-horizon LQ tracker of :func:`xd_from_reference`: the backward recursion for the gains, then the
-    model run forward from ``x[0]``; ``ref`` is ``(N + 1, p)``."""
+    model run forward from ``x[0]``; ``ref`` is ``(N + 1, p)``. The input is penalised as its departure
+    ``w = u - u*(k)`` from the input that holds ``r(k)``: the model reads ``x(k+1) = A x + B w + B u*(k)``, an
+    affine term the feed-forward recursion carries (``v_k = (A - B K_k)' (v_(k+1) - P_(k+1) B u*(k)) + rho C' r(k)``)."""
     A, B, C = m.A, m.B2, m.C2
     N = ref.shape[0] - 1
+    ubar = equilibrium_inputs(m, ref)
     Q = weight * (C.T @ C)
     WC = weight * C.T  # rho C', (n, p)
     P = Q.copy()
@@ -516,16 +533,17 @@ def _preview(m: Model, weight: float, ref: np.ndarray, x: np.ndarray) -> F64:
     for k in range(N - 1, -1, -1):
         PB = P @ B
         S = np.eye(m.m) + B.T @ PB
+        shifted = vv - PB @ ubar[k]
         if m.m == 1:
             gains[k] = (PB.T @ A) / S[0, 0]
-            feed[k] = (B.T @ vv) / S[0, 0]
+            feed[k] = (B.T @ shifted) / S[0, 0]
         else:
-            sol = np.linalg.solve(S, np.column_stack([PB.T @ A, B.T @ vv]))
+            sol = np.linalg.solve(S, np.column_stack([PB.T @ A, B.T @ shifted]))
             gains[k], feed[k] = sol[:, :m.n], sol[:, m.n]
         Acl = A - B @ gains[k]
         P = Q + A.T @ P @ Acl
         P = 0.5 * (P + P.T)
-        vv = Acl.T @ vv + WC @ ref[k]
+        vv = Acl.T @ shifted + WC @ ref[k]
     for k in range(N):
-        x[k + 1] = A @ x[k] + B @ (feed[k] - gains[k] @ x[k])
+        x[k + 1] = A @ x[k] + B @ (ubar[k] + feed[k] - gains[k] @ x[k])
     return cast(F64, x)
