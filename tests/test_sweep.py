@@ -245,13 +245,27 @@ def test_process_pool_matches_local(reduced):
         assert same(remote[k], local[k]), k
 
 
+def _local_cluster(distributed):
+    """A local Dask cluster of two worker processes. Starting one on a loaded two-core machine can outlast the
+    default timeouts ("Cluster closed without starting up"): the connect and worker-startup timeouts are raised to
+    two minutes, and a start that fails all the same is tried once more before the test fails."""
+    import dask
+
+    options = dict(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None, silence_logs=50,
+                   death_timeout=120)
+    with dask.config.set({"distributed.comm.timeouts.connect": "120s", "distributed.comm.timeouts.tcp": "120s"}):
+        try:
+            return distributed.LocalCluster(**options)
+        except (RuntimeError, TimeoutError, OSError):
+            return distributed.LocalCluster(**options)  # the one retry
+
+
 def test_dask_local_cluster_matches_local(reduced):
     distributed = pytest.importorskip("distributed")
     ctl, xd = reduced
     grid = {"K": np.linspace(0.0, 0.5, 5), "observer_delay": [0, 1], "noise": [0.0, 0.01]}
     local = obdsmc.sweep(ctl, xd, grid=grid, metrics=["ise", "max_abs_u"])
-    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None,
-                                  silence_logs=50) as cluster, distributed.Client(cluster) as client:
+    with _local_cluster(distributed) as cluster, distributed.Client(cluster) as client:
         remote = obdsmc.sweep(ctl, xd, grid=grid, metrics=["ise", "max_abs_u"], executor=client.get_executor(),
                               chunk_size=3)
     for k in local.metrics:
