@@ -9,11 +9,9 @@
 (The command line is in ``test_adversarial_cli.py``.)
 """
 
-import os
-import signal
-import subprocess
+import _thread
 import sys
-import time
+import threading
 import tracemalloc
 
 import numpy as np
@@ -314,39 +312,31 @@ def test_limits_name_the_argument_over_them(red):
     assert obdsmc.stability(ctl, observer_delay=148).eigenvalues.shape == (300,)
 
 
-DELAY_MARGIN_CHILD = """
-import time, obdsmc, numpy as np
-m = obdsmc.models.reduced_beam()
-H = obdsmc.observer_gain(m.A, m.C, [0.506 + 0.739j, 0.506 - 0.739j])
-ctl = obdsmc.Controller(m, obdsmc.lqsmc(m.A, m.B, np.diag([5.0, 100])), H, 0.25, 1.0)
-t = time.perf_counter()
-obdsmc.delay_margin(ctl, max_delay=148)
-print("full", time.perf_counter() - t, flush=True)
-t = time.perf_counter()
-try:
-    obdsmc.delay_margin(ctl, max_delay=148)
-    print("finished", time.perf_counter() - t, flush=True)
-except KeyboardInterrupt:
-    print("interrupted", time.perf_counter() - t, flush=True)
-"""
+def test_delay_margin_is_interruptible(red, monkeypatch):
+    """Ctrl-C stops a delay-margin scan between two of its pieces, long before its end (counted in pieces of the
+    scan, not timed): the interrupt is sent once the first piece has returned, so it arrives while the scan is
+    under way, and at most the piece in flight then finishes."""
+    m, H, ctl, _ = red
+    scenario = _scenario.from_controller(ctl, require_xd=False)
+    total = len(obdsmc.analysis._scan_pieces(scenario, "observer", 148, 0))
+    assert total > 4
+    pieces, senders = [], []
+    real = _core.delay_rhos
 
+    def counted(scenario, kind, max_delay, start=None, stop=None):
+        out = real(scenario, kind, max_delay, start, stop)
+        if start is not None and stop is not None and stop > start:
+            pieces.append((start, stop))
+            if len(pieces) == 1:
+                senders.append(threading.Thread(target=_thread.interrupt_main))
+                senders[0].start()
+        return out
 
-@pytest.mark.skipif(os.name != "posix", reason="SIGINT")
-def test_delay_margin_is_interruptible():
-    # The same scan twice: the first, whole, measures its length T on this machine; the second is interrupted a
-    # quarter of the way in and must stop well before its end (by 3/4 of T), not run to completion and raise then.
-    proc = subprocess.Popen([sys.executable, "-c", DELAY_MARGIN_CHILD], stdout=subprocess.PIPE, text=True,
-                            env=dict(os.environ, PYTHONPATH=os.pathsep.join(p for p in sys.path if p)))
-    tag, full = proc.stdout.readline().split()
-    assert tag == "full"
-    time.sleep(float(full) / 4)
-    proc.send_signal(signal.SIGINT)
-    line = proc.stdout.readline().split()
-    proc.wait(timeout=60)
-    proc.stdout.close()
-    if line[0] == "finished":
-        pytest.skip(f"the scan finished in {line[1]} s, before the interrupt")
-    assert line[0] == "interrupted" and float(line[1]) < 0.75 * float(full), (line, full)
+    monkeypatch.setattr(_core, "delay_rhos", counted)
+    with pytest.raises(KeyboardInterrupt):
+        obdsmc.delay_margin(ctl, max_delay=148)
+    senders[0].join()
+    assert len(pieces) <= 2 < total, (pieces, total)
 
 
 # ----------------------------------------------------------------------------------------------------------------

@@ -276,18 +276,26 @@ def test_ctrl_c_stops_a_long_sweep(beam, monkeypatch):
     """An interrupt stops the sweep between two calls into the core, long before the end (measured by the work
     done, not by the clock)."""
     ctl, xd = beam
-    # 10^7 simulations, tens of seconds of work; the interrupt comes after 0.3 s.
+    # 10^7 simulations, tens of seconds of work; the interrupt is sent once the first call into the core has
+    # returned, so it arrives while the sweep is under way, whatever the speed of the machine.
     Gs = ctl.G * (1 + 0.01 * np.random.default_rng(3).standard_normal((10_000, 4)))
-    done = []
+    done, senders = [], []
     update = obdsmc._executor.Progress.update
-    monkeypatch.setattr(obdsmc._executor.Progress, "update",
-                        lambda self, n, final=False: (done.append(n), update(self, n, final))[1])
-    timer = threading.Timer(0.3, _thread.interrupt_main)
-    timer.start()
+
+    def counted(self, n, final=False):
+        done.append(n)
+        if len(done) == 1:
+            senders.append(threading.Thread(target=_thread.interrupt_main))
+            senders[0].start()
+        return update(self, n, final)
+
+    monkeypatch.setattr(obdsmc._executor.Progress, "update", counted)
     with pytest.raises(KeyboardInterrupt):
         obdsmc.sweep(ctl, xd, grid={"G": Gs, "K": np.linspace(0.1, 0.5, 1000)}, metrics="ise")
-    timer.join()
-    assert done and max(done) < 10**7 // 4, f"the sweep went on to {max(done)} of 10^7 points"
+    senders[0].join()
+    # At most the call in flight when the interrupt arrived finished after it; the sweep stopped long before
+    # its end.
+    assert len(done) <= 2 and max(done) < 10**7, f"{len(done)} calls after the interrupt, {max(done)} points"
 
 
 def test_progress_bar(reduced, capsys):
