@@ -10,7 +10,6 @@
 """
 
 import _thread
-import sys
 import threading
 import tracemalloc
 
