@@ -12,6 +12,18 @@ similarity with entries 10^U(-3, 3)) and nearly uncontrollable ones (B within 10
 left eigenvector); the 8-mass spring chain at 10 ms (unit masses and springs, force on the first mass, ``Q = I``,
 ``place_g`` at the poles of the LQ sliding motion); the thesis beam (``models.flexible_beam()``, Ts = 0.02)
 with diagonal weights 10^U(-1, 3). ``-`` marks a route that raised (the error class is counted).
+
+    PYTHONPATH=python python3 benches/accuracy.py --collection [--seeds 1 2 3 4] [--per 24] [--per-mimo 2]
+
+The seeded collection (tests/mp_reference.py ``collection``): for every seed, order 2-8 and kind (``plain``,
+``graded``: ``D^-1 A D`` with ``D`` over four decades, ``near-uncontrollable``), ``--per`` single-input systems
+(4 x 7 x 3 x 24 = 2016 by default) and ``--per-mimo`` systems with m = 2 and 3; each design (``place_g`` at
+its poles, ``lqsmc`` at its weight) by each route (``method="regular"``, ``"canonical"`` for one input,
+``"auto"``), against 50-digit references. Printed per design, number of inputs and kind: the systems, how many
+each route keeps below 1e-8, how many it raised on; where the default (``auto``) is more than 10x worse than the
+better route while that route is below 1e-8; where ``regular`` is more than 10x worse than ``canonical`` below
+1e-8; where both routes keep fewer than 6 digits and whether the ``AccuracyWarning`` fired; where a route keeps
+fewer than 6 digits without the warning (silent).
 """
 
 from __future__ import annotations
@@ -122,11 +134,126 @@ def fmt(x: object) -> str:
     return f"{x:.1e}"
 
 
+def _count(rows: list[dict], pred: object) -> int:
+    return sum(1 for r in rows if pred(r))  # type: ignore[operator]
+
+
+def collection_report(rows: list[dict]) -> list[str]:
+    """The counts of the collection, one line per design, number of inputs and kind (and their totals)."""
+    out = []
+    head = (f"{'design':8s} {'m':>3s} {'kind':20s} {'sys':>5s} {'noref':>5s} | {'<1e-8 reg/can/auto':>19s} | "
+            f"{'raised r/c/a':>12s} | {'auto>10x':>8s} {'reg>10x can':>11s} {'can>10x reg':>11s} | "
+            f"{'both<6dig':>9s} {'warned':>6s} | {'silent r/a':>10s}")
+    out.append(head)
+    out.append("-" * len(head))
+    groups = [("m=1", lambda r: r["m"] == 1), ("m=2,3", lambda r: r["m"] > 1)]
+    for design in ("place_g", "lqsmc"):
+        for gname, gsel in groups:
+            for kind in (*R.KINDS, "all"):
+                sel = [r for r in rows if r["design"] == design and gsel(r) and (kind == "all" or r["kind"] == kind)]
+                if not sel:
+                    continue
+                have = [r for r in sel if r["ref"] is not None]
+                single = gname == "m=1"
+
+                def good(route: str) -> int:
+                    return _count(have, lambda r: (r["err"].get(route) is not None and r["err"][route] < 1e-8))
+
+                def raised(route: str) -> int:
+                    return _count(sel, lambda r: r["raised"].get(route) is not None)
+
+                def best(r: dict) -> str:
+                    e = {k: v for k, v in r["err"].items() if k != "auto" and v is not None}
+                    return min(e, key=e.get) if e else "regular"
+
+                auto_worse = _count(have, lambda r: R.worse(r, "auto", best(r)))
+                both = [r for r in have if all((r["err"].get(k) is None or r["err"][k] > R.SIX_DIGITS)
+                                               for k in (("regular", "canonical") if single else ("regular",)))
+                        and any(r["err"].get(k) is not None for k in ("regular", "canonical"))]
+                warned = _count(both, lambda r: r["warned"].get("auto"))
+                if single:
+                    goods = f"{good('regular')}/{good('canonical')}/{good('auto')}"
+                    rais = f"{raised('regular')}/{raised('canonical')}/{raised('auto')}"
+                    rc = str(_count(have, lambda r: R.worse(r, "regular", "canonical")))
+                    cr = str(_count(have, lambda r: R.worse(r, "canonical", "regular")))
+                else:
+                    goods = f"{good('regular')}/-/{good('auto')}"
+                    rais = f"{raised('regular')}/-/{raised('auto')}"
+                    rc = cr = "-"
+                sil = f"{_count(have, lambda r: R.silent(r, 'regular'))}/{_count(have, lambda r: R.silent(r, 'auto'))}"
+                out.append(f"{design:8s} {gname:>3s} {kind:20s} {len(sel):5d} {len(sel) - len(have):5d} | "
+                           f"{goods:>19s} | {rais:>12s} | {auto_worse:8d} {rc:>11s} {cr:>11s} | {len(both):9d} "
+                           f"{warned:6d} | {sil:>10s}")
+    return out
+
+
+def worst_cases(rows: list[dict], k: int = 12) -> list[str]:
+    """The single-input systems where the default route is furthest behind the better route."""
+    out = []
+    cand = []
+    for r in rows:
+        e = {a: b for a, b in r["err"].items() if b is not None}
+        if "auto" in e and len(e) > 1:
+            better = min(v for a, v in e.items() if a != "auto")
+            if better < 1e-8 and e["auto"] > 10 * max(better, 1e-16):
+                cand.append((e["auto"] / max(better, 1e-16), r))
+    for ratio, r in sorted(cand, key=lambda t: -t[0])[:k]:
+        errs = " ".join(f"{a}={fmt(v)}" for a, v in r["err"].items())
+        out.append(f"  {r['design']:8s} seed={r['seed']} n={r['n']} m={r['m']} {r['kind']:20s} j={r['j']:<3d} "
+                   f"{errs}  warned(auto)={r['warned'].get('auto')}  x{ratio:.1e}")
+    return out
+
+
+def run_collection(args: argparse.Namespace) -> None:
+    import pickle
+    import time
+
+    cases = R.collection(args.seeds, args.per, inputs=(1,))
+    if args.per_mimo:
+        cases += R.collection(args.seeds, args.per_mimo, inputs=(2, 3))
+    refs: dict = {}
+    if args.refs and os.path.exists(args.refs):
+        with open(args.refs, "rb") as f:
+            refs = pickle.load(f)
+    t0 = time.perf_counter()
+    rows: list[dict] = []
+    for i, c in enumerate(cases):
+        rows += R.measure(c, refs=refs)
+        if args.progress and (i + 1) % 200 == 0:
+            print(f"  {i + 1}/{len(cases)} systems, {time.perf_counter() - t0:.0f} s", file=sys.stderr)
+    if args.refs:
+        with open(args.refs, "wb") as f:
+            pickle.dump(refs, f)
+    single = sum(1 for c in cases if c["m"] == 1)
+    print(f"collection: {len(cases)} systems ({single} with m = 1, {len(cases) - single} with m = 2, 3), seeds "
+          f"{args.seeds}, {time.perf_counter() - t0:.0f} s")
+    print("errors: place_g the largest relative pole error of the sliding motion, lqsmc ||G - G_ref|| / ||G_ref||, "
+          "both against 50-digit references")
+    print("\n".join(collection_report(rows)))
+    print("\nthe default route furthest behind the better one (m = 1):")
+    print("\n".join(worst_cases(rows)) or "  none")
+    if args.json:
+        import json
+
+        with open(args.json, "w") as f:
+            json.dump(rows, f, default=float)
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seed", type=int, default=1)
     ap.add_argument("--per-order", type=int, default=3, help="random cases per order, kind and m")
+    ap.add_argument("--collection", action="store_true", help="the seeded collection's counts instead of the table")
+    ap.add_argument("--seeds", type=int, nargs="+", default=[1, 2, 3, 4], help="collection seeds")
+    ap.add_argument("--per", type=int, default=24, help="collection: single-input systems per seed, order, kind")
+    ap.add_argument("--per-mimo", type=int, default=2, help="collection: systems per seed, order, kind, m = 2, 3")
+    ap.add_argument("--refs", default="", help="collection: a pickle file caching the lqsmc references")
+    ap.add_argument("--json", default="", help="collection: write every row to this JSON file")
+    ap.add_argument("--progress", action="store_true")
     args = ap.parse_args()
+    if args.collection:
+        run_collection(args)
+        return
     rng = np.random.default_rng(args.seed)
     warnings.simplefilter("ignore", obdsmc.AccuracyWarning)
     rows: list[dict] = []

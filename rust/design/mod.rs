@@ -1,6 +1,7 @@
 //! Chapter 3: the design of the sliding hyperplane and of the observer.
 
 pub mod acker;
+pub mod balance;
 pub mod batch;
 pub mod c2d;
 pub mod canonical;

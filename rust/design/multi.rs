@@ -13,8 +13,9 @@
 //!   unique and both routes normalise `G B = 1`).
 //!
 //! Each design also returns an estimate of its relative error, from the conditioning of the problem (not of
-//! the coordinates): for `place_g` the eigenvalue sensitivity `eps κ₂(X) (‖A₁₁‖ + ‖A₁₂‖‖M‖ + ‖B‖‖G‖‖A‖) / ν`
-//! of the placed sliding motion (`X` its unit eigenvectors, the last term the rounding of `G` itself); for
+//! the coordinates): for `place_g` the eigenvalue sensitivity `eps κ₂(X) (‖A₁₁‖ + ‖A₁₂‖‖M‖ + ρ) / ν`
+//! of the placed sliding motion (`X` its unit eigenvectors, `ρ` the rounding of `G` itself,
+//! [`RegularForm::surface_rounding`]; poles whose `eps ρ` exceeds the size of the sliding matrix are refused); for
 //! `lqsmc` `eps (κ₂(B) + ‖W‖ (‖Q̂‖ + ‖Â‖² ‖P‖) / ‖P‖ + 1/μ)`, `W` the solution of `W = A_clᵀ W A_cl + I` for the
 //! optimal sliding motion `A_cl` (the amplification of a perturbation of the reduced Riccati equation into its
 //! solution, as in Sun's condition number), `P` that solution and `μ` the PBH measure of the regular form (a
@@ -114,11 +115,13 @@ pub fn place_g_on(form: &RegularForm, poles: &[Complex<f64>]) -> Result<Surface>
     };
     validate::finite_output("the sliding gain M", mg.iter())?;
     let g = form.surface_from_m(&mg)?;
-    // The surface itself, rounded to double, perturbs the closed loop by about eps ‖B‖ ‖G‖ ‖A‖: that
+    // The surface itself, rounded to double, moves the sliding matrix by eps times `surface_rounding`: that
     // amplified by the same eigenvector condition, relative to the size of the sliding motion's data.
     let size = a11.norm() + a12.norm() * mg.norm();
-    let rep = form.b2.norm() * g.norm() * form.az.norm();
-    let est = (sens * (1.0 + rep / size.max(f64::MIN_POSITIVE))).min(1.0);
+    let rep = form.surface_rounding(&mg);
+    let rounding = rep / size.max(f64::MIN_POSITIVE);
+    form.require_reachable(poles, &mg, f64::EPSILON * rounding)?;
+    let est = (sens * (1.0 + rounding)).min(1.0);
     Ok(Surface {
         g,
         m_gain: mg,

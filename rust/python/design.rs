@@ -299,7 +299,7 @@ pub(super) fn regular_form<'py>(
     a: PyReadonlyArray2<'py, f64>,
     b: PyReadonlyArray2<'py, f64>,
 ) -> PyResult<(F64s2<'py>, F64s2<'py>, F64s2<'py>, f64, f64)> {
-    let f = run(|| crate::design::regular::RegularForm::new(&mat(&a), &mat(&b)))?;
+    let f = run(|| crate::design::regular::RegularForm::orthogonal(&mat(&a), &mat(&b)))?;
     Ok((
         out_mat(py, &f.tr),
         out_mat(py, &f.az),
