@@ -142,8 +142,8 @@ def collection_report(rows: list[dict]) -> list[str]:
     """The counts of the collection, one line per design, number of inputs and kind (and their totals)."""
     out = []
     head = (f"{'design':8s} {'m':>3s} {'kind':20s} {'sys':>5s} {'noref':>5s} | {'<1e-8 reg/can/auto':>19s} | "
-            f"{'raised r/c/a':>12s} | {'auto>10x':>8s} {'reg>10x can':>11s} {'can>10x reg':>11s} | "
-            f"{'both<6dig':>9s} {'warned':>6s} | {'silent r/a':>10s}")
+            f"{'raised r/c/a':>12s} | {'auto>10x':>8s} {'(>1e-8)':>7s} {'reg>10x can':>11s} {'(>1e-8)':>7s} "
+            f"{'can>10x reg':>11s} | {'both<6dig':>9s} {'warned':>6s} | {'silent r/a':>10s}")
     out.append(head)
     out.append("-" * len(head))
     groups = [("m=1", lambda r: r["m"] == 1), ("m=2,3", lambda r: r["m"] > 1)]
@@ -167,6 +167,7 @@ def collection_report(rows: list[dict]) -> list[str]:
                     return min(e, key=e.get) if e else "regular"
 
                 auto_worse = _count(have, lambda r: R.worse(r, "auto", best(r)))
+                auto_off = _count(have, lambda r: R.worse(r, "auto", best(r)) and not (r["err"]["auto"] or 0) <= 1e-8)
                 both = [r for r in have if all((r["err"].get(k) is None or r["err"][k] > R.SIX_DIGITS)
                                                for k in (("regular", "canonical") if single else ("regular",)))
                         and any(r["err"].get(k) is not None for k in ("regular", "canonical"))]
@@ -175,14 +176,17 @@ def collection_report(rows: list[dict]) -> list[str]:
                     goods = f"{good('regular')}/{good('canonical')}/{good('auto')}"
                     rais = f"{raised('regular')}/{raised('canonical')}/{raised('auto')}"
                     rc = str(_count(have, lambda r: R.worse(r, "regular", "canonical")))
+                    rc_off = str(_count(have, lambda r: R.worse(r, "regular", "canonical")
+                                        and not (r["err"]["regular"] or 0) <= 1e-8))
                     cr = str(_count(have, lambda r: R.worse(r, "canonical", "regular")))
                 else:
                     goods = f"{good('regular')}/-/{good('auto')}"
                     rais = f"{raised('regular')}/-/{raised('auto')}"
-                    rc = cr = "-"
+                    rc = cr = rc_off = "-"
                 sil = f"{_count(have, lambda r: R.silent(r, 'regular'))}/{_count(have, lambda r: R.silent(r, 'auto'))}"
                 out.append(f"{design:8s} {gname:>3s} {kind:20s} {len(sel):5d} {len(sel) - len(have):5d} | "
-                           f"{goods:>19s} | {rais:>12s} | {auto_worse:8d} {rc:>11s} {cr:>11s} | {len(both):9d} "
+                           f"{goods:>19s} | {rais:>12s} | {auto_worse:8d} {auto_off:7d} {rc:>11s} {rc_off:>7s} "
+                           f"{cr:>11s} | {len(both):9d} "
                            f"{warned:6d} | {sil:>10s}")
     return out
 
@@ -250,7 +254,17 @@ def main() -> None:
     ap.add_argument("--refs", default="", help="collection: a pickle file caching the lqsmc references")
     ap.add_argument("--json", default="", help="collection: write every row to this JSON file")
     ap.add_argument("--progress", action="store_true")
+    ap.add_argument("--report", default="", help="collection: print the counts of rows saved with --json")
     args = ap.parse_args()
+    if args.report:
+        import json
+
+        with open(args.report) as f:
+            saved = json.load(f)
+        print("\n".join(collection_report(saved)))
+        print("\nthe default route furthest behind the better one (m = 1):")
+        print("\n".join(worst_cases(saved)) or "  none")
+        return
     if args.collection:
         run_collection(args)
         return
