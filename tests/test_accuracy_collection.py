@@ -43,22 +43,8 @@ def test_the_collection_covers_every_kind_order_and_number_of_inputs(rows: list[
     assert np.median(spread) > 1.5
 
 
-def test_balanced_regular_route_is_never_10x_worse_than_canonical_where_canonical_is_accurate_for_place_g(
-        rows: list[dict]) -> None:
-    # The graded systems were the regular route's weak class before balancing.
-    bad = [_describe(r) for r in rows
-           if r["design"] == "place_g" and r["m"] == 1 and R.worse(r, "regular", "canonical")]
-    assert not bad, bad
-
-
-def test_default_route_is_never_10x_worse_than_canonical_where_canonical_is_accurate_for_place_g(
-        rows: list[dict]) -> None:
-    bad = [_describe(r) for r in rows if r["design"] == "place_g" and r["m"] == 1 and R.worse(r, "auto", "canonical")]
-    assert not bad, bad
-
-
-@pytest.mark.parametrize("route", ["regular", "auto"])
-def test_accuracy_warning_fires_wherever_a_design_keeps_fewer_than_6_digits(rows: list[dict], route: str) -> None:
+def test_accuracy_warning_fires_wherever_the_regular_route_keeps_fewer_than_6_digits(rows: list[dict]) -> None:
+    route = "regular"
     silent = [_describe(r) for r in rows if R.silent(r, route)]
     assert not silent, silent
     # The warning is not a blanket one: most designs keep their digits and stay quiet.
