@@ -3,6 +3,10 @@
 Independent of obdsmc's arithmetic: the orthogonal transform is mpmath's QR of ``B``, the reduced Riccati
 equation is solved by Newton-Hewer iteration (each Stein equation by Smith's doubling) at ``DPS`` digits, started
 from any stabilising gain (Newton's fixed point is the exact solution whatever the start).
+
+Also the seeded accuracy collection of benches/accuracy.py and tests/test_accuracy_collection.py:
+:func:`collection` (plain, graded and nearly uncontrollable systems of orders 2-8), :func:`measure` (the error of
+each design route against these references) and the counts' predicates :func:`worse` and :func:`silent`.
 """
 
 from __future__ import annotations
