@@ -1,18 +1,23 @@
 """Chapter 5 of the thesis, its research programme: three directions, each a design routine of the Rust core.
 
 1. :func:`lqr_surface` — an LQR sliding surface that also penalises the equivalent control
-   (``J = E sum (x' Q x + R u_eq^2)`` over the sliding motion), with :func:`sliding_cost` its cost and gradient;
+   (``J = E sum (x' Q x + u_eq' R u_eq)`` over the sliding motion), with :func:`sliding_cost` its cost and
+   gradient;
 2. :func:`ltr_observer` — an LQG/LTR observer (Doyle–Stein fictitious noise ``Q0 + q^2 B B'``), with
    :func:`loop_transfer` measuring the recovery at the plant input;
-3. :func:`frequency_shaped_lqsmc` — a frequency-shaped surface: ``lqsmc`` on the design model augmented with a
-   weighting filter (:class:`WeightingFilter`, :func:`resonant_filter`), run through the ordinary loop by
+3. :func:`frequency_shaped_lqsmc` — a frequency-shaped surface: ``lqsmc`` on the design model augmented with
+   weighting filters, one per weighted signal (:class:`WeightingFilter`, :func:`resonant_filter`), run through
+   the ordinary loop by
    :meth:`FrequencyShapedDesign.controller` and :meth:`FrequencyShapedDesign.desired_states`.
 
 All three take ``m >= 1`` inputs and ``p >= 1`` outputs: ``B`` of shape ``(n,)`` or ``(n, m)``, ``C`` of shape
 ``(n,)`` or ``(p, n)``, surfaces ``G`` of shape ``(n,)`` or ``(m, n)``, observer gains ``H`` of shape ``(n,)`` or
 ``(n, p)``; one channel gives and gets 1-D arrays, several give and get 2-D ones. Surfaces for ``m > 1`` start
-from the regular-form design of :func:`obdsmc.lqsmc`. ``obdsmc reproduce`` compares them on the thesis's
-single-input beam (``chapter5.md``, :mod:`obdsmc.reproduce_chapter5`).
+from the regular-form design of :func:`obdsmc.lqsmc`. What does not generalise is refused with an
+:class:`~obdsmc.ObdsmcError` that says why: ``m = n`` inputs in :func:`sliding_cost` (no free surface parameter),
+``B`` with dependent columns, and more than ``m`` weighted signals whose filters share a pole in
+:func:`frequency_shaped_lqsmc` (the augmented model is then not controllable). ``obdsmc reproduce`` compares the
+three on the thesis's single-input beam (``chapter5.md``, :mod:`obdsmc.reproduce_chapter5`).
 """
 
 from __future__ import annotations
@@ -691,12 +696,13 @@ class FrequencyShapedDesign:
         x = _finite(v.matrix(xd, "xd"), "xd")
         if x.shape[1] != self.model.n:
             raise ShapeError(f"xd: must have {self.model.n} columns (the design model's order), got {x.shape}")
-        z = x @ self.Cz.reshape(-1, self.model.n).T
+        cz = self.Cz.reshape(-1, self.model.n)
         parts = []
         for i, f in enumerate(self.filters):
+            z = x @ cz[i]
             xf = np.zeros((x.shape[0], f.n))
             for k in range(x.shape[0] - 1):
-                xf[k + 1] = f.A @ xf[k] + f.B * z[k, i]
+                xf[k + 1] = f.A @ xf[k] + f.B * z[k]
             parts.append(xf)
         return np.hstack([x, *parts])
 
@@ -741,7 +747,7 @@ def frequency_shaped_lqsmc(model: ModelLike, Cz: npt.ArrayLike,
     Cz : array_like, shape (n,) or (k, n)
         The weighted signals.
     weighting : WeightingFilter or sequence of WeightingFilter
-        Stable: one for every signal, or ``k``, one per signal.
+        Stable: one for every signal (``k <= m``), or ``k``, one per signal (no pole shared by more than ``m``).
     Q : array_like, shape (n, n)
         Weight on the state, symmetric positive semidefinite.
     weight : float or array_like, shape (k,)
@@ -755,7 +761,10 @@ def frequency_shaped_lqsmc(model: ModelLike, Cz: npt.ArrayLike,
     Raises
     ------
     ParameterError
-        An unstable filter, a negative weight, a ``weighting`` that is not filters.
+        An unstable filter, a negative weight, a ``weighting`` that is not filters; filters of more than ``m``
+        signals that share a pole (one filter for ``k > m`` signals, say): a pole shared by ``r`` filter blocks is
+        an eigenvalue of ``A_a`` with ``r`` independent eigenvectors, which fewer than ``r`` inputs cannot
+        control, so give those signals filters with different poles.
     ShapeError
         ``Cz`` not ``(k, n)``; a number of filters or weights other than 1 or ``k``.
     WeightError, NotControllableError, RiccatiError, NonFiniteError
