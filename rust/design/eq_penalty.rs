@@ -373,6 +373,9 @@ fn check_x0(x0: Option<&DMatrix<f64>>, n: usize) -> Result<DMatrix<f64>> {
     }
 }
 
+/// `(n, m, Q, R, X₀)`, checked.
+type Checked = (usize, usize, DMatrix<f64>, Weight, DMatrix<f64>);
+
 /// Shared checks: `(n, m, Q, R, X₀)`.
 fn check(
     a: &DMatrix<f64>,
@@ -380,7 +383,7 @@ fn check(
     q: &DMatrix<f64>,
     r: &DMatrix<f64>,
     x0: Option<&DMatrix<f64>>,
-) -> Result<(usize, usize, DMatrix<f64>, Weight, DMatrix<f64>)> {
+) -> Result<Checked> {
     let (n, m) = crate::design::regular::validate_inputs(a, b)?;
     let q = riccati::weight("Q", q, n, "the order of A", riccati::Definiteness::Semidefinite)?;
     let r = check_r(r, m)?;

@@ -122,7 +122,7 @@ pub fn resonant_filter(f_hz: f64, zeta: f64, ts: f64) -> Result<WeightingFilter>
 }
 
 /// The filters for `k` signals: one for each, or a single one for all.
-fn filters_for<'f>(filters: &'f [WeightingFilter], k: usize) -> Result<Vec<&'f WeightingFilter>> {
+fn filters_for(filters: &[WeightingFilter], k: usize) -> Result<Vec<&WeightingFilter>> {
     match filters.len() {
         1 => Ok(vec![&filters[0]; k]),
         l if l == k => Ok(filters.iter().collect()),
