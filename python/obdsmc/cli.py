@@ -17,7 +17,9 @@
 Config format
 -------------
 Five tables; ``[plant]`` is optional, every other table is required. Numbers may be integers or floats;
-complex poles are strings such as ``"0.744+0.667j"`` (or ``"0.744+0.667i"``).
+complex poles are strings such as ``"0.744+0.667j"`` (or ``"0.744+0.667i"``). The model has ``n`` states, ``m``
+inputs and ``p`` outputs; one input or one output is the case ``m = 1`` or ``p = 1`` of the same keys, written
+with a number or a flat array where several channels take a row per channel.
 
 [model]  the design model (observer, surface and Xd-generator use it). Either a built-in model::
 
@@ -25,36 +27,38 @@ complex poles are strings such as ``"0.744+0.667j"`` (or ``"0.744+0.667i"``).
                                 # printed (true: the thesis's printed Phi, Gamma), f_rp, f_rz, zeta, a
     builtin = "reduced_beam"    # Section 4.3 double integrator; no options
 
-or your own matrices (single input, single output)::
+or your own matrices::
 
     A = [[1.0, 0.02], [0.0, 1.0]]   # n x n
-    B = [0.0002, 0.02]              # n entries
-    C = [1.0, 0.0]                  # n entries
+    B = [0.0002, 0.02]              # n entries (one input); m inputs: n rows of m, [[b11, b12], [b21, b22]]
+    C = [1.0, 0.0]                  # n entries (one output); p outputs: p rows of n, [[1.0, 0.0], [0.0, 1.0]]
     Ts = 0.02                       # sampling period, s
     name = "cart"                   # optional label
 
 or a continuous model, discretised at Ts with a zero-order hold (obdsmc.c2d), instead of A, B, C::
 
     Ac = [[0.0, 1.0], [0.0, 0.0]]   # n x n, dx/dt = Ac x + Bc u
-    Bc = [0.0, 1.0]                 # n entries
-    Cc = [1.0, 0.0]                 # n entries, y = Cc x (C is the same under a zero-order hold)
+    Bc = [0.0, 1.0]                 # as B: n entries, or n rows of m
+    Cc = [1.0, 0.0]                 # as C: n entries, or p rows of n (y = Cc x; C is the same under a zero-order hold)
     Ts = 0.02
 
 ``model = "flexible_beam"`` (a string instead of a table) is short for ``[model] builtin = "flexible_beam"``.
 
 [design]  the sliding surface and the law (3.3); exactly one of poles, Q, Q_diag, G::
 
-    poles = [0.5, 0.6, 0.7]     # place_g: the n - 1 eigenvalues of A_s besides its zero
+    poles = [0.5, 0.6, 0.7]     # place_g: the n - m eigenvalues of the sliding motion (n - 1 for one input)
     Q = [[...]]                 # lqsmc with this n x n weight
-    Q_diag = [7000, 250, 1, 1]  # lqsmc with diag(Q_diag)
-    G = [...]                   # a surface of your own, n entries
-    K = 0.25                    # sliding gain, >= 0 (required)
-    phi = 1.0                   # boundary-layer thickness, > 0 (required)
+    Q_diag = [7000, 250, 1, 1]  # lqsmc with diag(Q_diag), n entries
+    G = [...]                   # a surface of your own: n entries (one input), or m rows of n
+    K = 0.25                    # sliding gain, >= 0 (required): a number (every input) or m numbers [0.2, 0.3]
+    phi = 1.0                   # boundary-layer thickness, > 0 (required): a number or m numbers
 
-[observer]  the prediction observer (3.2); exactly one of::
+[observer]  the prediction observer (3.2); exactly one of poles, H, or Qn with Rn::
 
     poles = ["0.744+0.667j", "0.744-0.667j", "0.985+0.015j", "0.985-0.015j"]   # eig(A - H C), n entries
-    H = [...]                                                                   # the gain itself, n entries
+    H = [...]       # the gain itself: n entries (one output), or n rows of p
+    Qn = 1e-4       # the steady-state Kalman gain (obdsmc.kalman_gain) of the process-noise covariance Qn,
+    Rn = 1e-2       # a number (Qn I) or n x n, and the measurement-noise covariance Rn, a number (Rn I) or p x p
 
 [simulation]::
 
@@ -63,26 +67,31 @@ or a continuous model, discretised at Ts with a zero-order hold (obdsmc.c2d), in
     input_delay = 0         # samples of unseen delay at the plant input: the observer gets the computed u (default 0)
     computation_delay = 0   # samples of seen delay at the plant input: the observer gets the applied u (default 0)
     predictor = false       # the law sees the estimate propagated over observer_delay (default false)
-    settling_time = 1.0     # Xd-generator: 2 % settling time of the desired output, s (default 1)
+    reference = 1.0         # the step of the Xd-generator (obdsmc.xd_lqr): its output level, a number (every
+                            # output) or p levels such as [1.0, 0.0] (a step in output 1, output 2 held); default
+                            # 1; reference = 0 is a regulation from x0 (x_d = 0)
+    settling_time = 1.0     # Xd-generator: 2 % settling time of the desired outputs, s (default 1)
     rho = 100.0             # ... or its LQ output weight directly (instead of settling_time)
-    reference = 1.0         # step amplitude (default 1)
     x0 = [...]              # initial plant state (default 0), one entry per plant state
     xh0 = [...]             # initial estimate (default 0), n entries
-    u_max = 50.0            # actuator limit (default none)
+    u_max = 50.0            # actuator limit (default none): a number (every input) or m numbers
     disturbance = 0.0       # standard deviation of a white input disturbance (default none)
     noise = 0.0             # standard deviation of white measurement noise (default none)
     seed = 0                # seed of disturbance and noise
     divergence_bound = 1e6  # a state beyond this ends the run as diverged
 
-[plant]  optional: the true plant, if it is not the design model; the keys of [model]; it may have another order.
-    Its Ts must equal the model's.
+[plant]  optional: the true plant, if it is not the design model; the keys of [model]; it may have another order
+    (the same m inputs and p outputs). Its Ts must equal the model's.
 
 [grid]  optional, for ``obdsmc sweep`` (``obdsmc simulate`` runs the config's own design and ignores it). Each key
-    is a list of values; the keys combine as a Cartesian product in file order::
+    is a non-empty array of values, one per point of its axis; the keys combine as a Cartesian product in file
+    order::
 
-    K = [0.1, 0.25, 0.5]                # sliding gains
-    phi = [0.5, 1.0, 2.0]               # boundary layers
-    Q_diag = [[1, 1, 1, 1], [7000, 250, 1, 1]]   # lqsmc weights (diagonals); or Q = [[[...]]], poles = [[...]], G
+    K = [0.1, 0.25, 0.5]                # sliding gains: numbers (every input) or, for m > 1, rows of m numbers
+    phi = [0.5, 1.0, 2.0]               # boundary layers: likewise, e.g. phi = [[1.0, 2.0], [0.5, 0.5]]
+    Q_diag = [[1, 1, 1, 1], [7000, 250, 1, 1]]   # lqsmc weights: diagonals of n entries
+    # or one of: Q = [[[...]]] (n x n weights), poles = [[...]] (n - m eigenvalues each),
+    #            G = [[...]] (surfaces: n entries each for one input, m rows of n each for m inputs)
     observer_delay = [0, 1, 2]          # also input_delay, computation_delay
     input_gain = [0.8, 1.0, 1.2]        # factors of the plant's B
     disturbance = [0.0, 0.1]            # white-noise standard deviations (then leave [simulation] disturbance out)
@@ -92,15 +101,10 @@ or a continuous model, discretised at Ts with a zero-order hold (obdsmc.c2d), in
     metrics = ["ise", "max_abs_u"]      # optional: default every metric of obdsmc.METRICS
 
 The CSV has the columns ``k, t, y, y_desired, y_estimate, e, u, s``, then the plant state ``x1..``, the estimate
-``xh1..`` and the desired state ``xd1..``; ``e = y - C xd``. An example config ships with the package as
-``obdsmc/examples/beam.toml``.
-
-Several inputs and outputs: ``B`` is then an array of n rows of m entries and ``C`` an array of p rows of n
-(``[model]``, ``[plant]``); ``G`` an array of m rows of n, ``H`` of n rows of p; ``K``, ``phi`` and ``u_max`` a
-number (every input) or an array of m numbers; in ``[grid]``, ``G`` a list of m x n surfaces and ``K`` / ``phi``
-lists of numbers or of m-entry rows. The run is then a regulation from ``x0`` (``x_d = 0``: settling_time, rho and
-reference belong to the single-input step reference), the CSV has one column per output (``y1, y2, ...``,
-``y_desired1, ...``, ``e1, ...``) and per input (``u1, ...``, ``s1, ...``), and no figure is drawn::
+``xh1..`` and the desired state ``xd1..``; ``e = y - C xd``. With several outputs there is one column per output
+(``y1, y2, ..., y_desired1, ..., y_estimate1, ..., e1, ...``), with several inputs one per input (``u1, ...,
+s1, ...``); the figure is drawn for one input and one output. An example config ships with the package as
+``obdsmc/examples/beam.toml``, one of two inputs and two outputs as ``obdsmc/examples/two_channels.toml``::
 
     [model]
     A = [[0.9, 0.1, 0.0], [0.0, 0.8, 0.1], [0.0, 0.0, 0.7]]
@@ -108,14 +112,15 @@ reference belong to the single-input step reference), the CSV has one column per
     C = [[1.0, 0.0, 0.0], [0.0, 0.0, 1.0]]       # p x n
     Ts = 0.1
     [design]
-    G = [[1.0, 0.5, 0.0], [0.0, 0.2, 1.0]]       # m x n
-    K = [0.1, 0.2]
+    poles = [0.5]                                # n - m = 1
+    K = [0.1, 0.2]                               # one per input
     phi = 1.0
     [observer]
-    H = [[0.5, 0.0], [0.1, 0.1], [0.0, 0.4]]     # n x p
+    Qn = 1e-3                                    # Kalman: Qn I (3 x 3)
+    Rn = [[1e-2, 0.0], [0.0, 2e-2]]              # p x p
     [simulation]
     steps = 100
-    x0 = [1.0, -1.0, 0.5]
+    reference = [1.0, 0.0]                       # one level per output
 """
 
 from __future__ import annotations
@@ -138,8 +143,8 @@ except ModuleNotFoundError:  # Python < 3.11
 
 import numpy as np
 
-from obdsmc import (Controller, Model, ObdsmcError, c2d, lqsmc, models, observer_gain, place_g, simulate, sweep,
-                    xd_lqr)
+from obdsmc import (Controller, Model, ObdsmcError, c2d, kalman_gain, lqsmc, models, observer_gain, place_g,
+                    simulate, sweep, xd_lqr)
 from obdsmc.control import Trajectory
 from obdsmc.reproduce import reproduce
 
@@ -175,7 +180,7 @@ _BUILTINS = {
 }
 _DESIGN_SURFACES = ("poles", "Q", "Q_diag", "G")
 _DESIGN_KEYS = set(_DESIGN_SURFACES) | {"K", "phi"}
-_OBSERVER_KEYS = {"poles", "H"}
+_OBSERVER_KEYS = {"poles", "H", "Qn", "Rn"}
 _SIM_KEYS = {"steps", "observer_delay", "input_delay", "computation_delay", "predictor",
              "settling_time", "rho", "reference", "x0", "xh0", "u_max",
              "disturbance", "noise", "seed", "divergence_bound"}
@@ -237,6 +242,10 @@ def _number(tbl: dict[str, Any], key: str, table: str, *, required: bool = False
     return x
 
 
+def _entries(n: int) -> str:
+    return f"{n} entr{'y' if n == 1 else 'ies'}"
+
+
 def _vector(x: Any, key: str, table: str, n: int | None = None, what: str = "") -> np.ndarray:
     if not isinstance(x, list):
         raise ConfigError(_where(table, key), f"must be an array of numbers, got {_type_name(x)} ({x!r})")
@@ -244,7 +253,7 @@ def _vector(x: Any, key: str, table: str, n: int | None = None, what: str = "") 
         if isinstance(v, bool) or not isinstance(v, (int, float)):
             raise ConfigError(_where(table, key), f"entry {i} must be a number, got {_type_name(v)} ({v!r})")
     if n is not None and len(x) != n:
-        raise ConfigError(_where(table, key), f"must have {n} entries{what}, got {len(x)}")
+        raise ConfigError(_where(table, key), f"must have {_entries(n)}{what}, got {len(x)}")
     if not len(x):
         raise ConfigError(_where(table, key), "must not be empty")
     return np.array(x, dtype=float)
@@ -268,17 +277,30 @@ def _matrix(x: Any, key: str, table: str, shape: tuple[int, int] | None = None, 
     return m
 
 
-def _per_input(spec: dict[str, Any], key: str, m: int, *, minimum: float, strict: bool, table: str = "design",
-               required: bool = True) -> Any:
-    """A per-input value (``K``, ``phi``, ``u_max``): a number (every input) or an array of ``m`` numbers."""
-    if m > 1 and isinstance(spec.get(key), list):  # one input: a number, as before
-        vals = _vector(spec[key], key, table, m, f" (one per input, m = {m})")
-        bad = np.flatnonzero(vals <= minimum if strict else vals < minimum)
+def _per_channel(spec: dict[str, Any], key: str, m: int, *, minimum: float | None, strict: bool,
+               table: str = "design", required: bool = True, default: Any = None, channel: str = "input") -> Any:
+    """A per-channel value (``K``, ``phi``, ``u_max`` per input; ``reference`` per output): a number (every
+    channel) or, for ``m > 1`` channels, an array of ``m`` numbers."""
+    if m > 1 and isinstance(spec.get(key), list):  # one channel: a number
+        vals = _vector(spec[key], key, table, m, f" (one per {channel}, {'m' if channel == 'input' else 'p'} = {m})")
+        if minimum is not None:
+            bad = np.flatnonzero(vals <= minimum if strict else vals < minimum)
+            if bad.size:
+                raise ConfigError(_where(table, key), f"entry {int(bad[0])} must be {'>' if strict else '>='} "
+                                                      f"{minimum}, got {vals[bad[0]]!r}")
+        bad = np.flatnonzero(~np.isfinite(vals))
         if bad.size:
-            raise ConfigError(_where(table, key), f"entry {int(bad[0])} must be {'>' if strict else '>='} {minimum}, "
-                                                  f"got {vals[bad[0]]!r}")
+            raise ConfigError(_where(table, key), f"entry {int(bad[0])} must be finite, got {vals[bad[0]]!r}")
         return vals
-    return _number(spec, key, table, required=required, minimum=minimum, strict=strict)
+    return _number(spec, key, table, required=required, default=default, minimum=minimum, strict=strict)
+
+
+def _sliding_poles(x: Any, key: str, table: str, model: Model) -> list[complex]:
+    """The ``n - m`` eigenvalues of the sliding motion (``[design] poles``, a row of ``[grid] poles``)."""
+    n, m = model.n, model.m
+    what = (f" (n - 1 for the {n}-state design model)" if m == 1 else
+            f" (n - m = {n} - {m} for the {n}-state design model of {m} inputs)")
+    return _poles(x, key, table, n - m, what)
 
 
 def _poles(x: Any, key: str, table: str, n: int, what: str = "") -> list[complex]:
@@ -304,7 +326,7 @@ def _poles(x: Any, key: str, table: str, n: int, what: str = "") -> list[complex
             raise ConfigError(_where(table, key), f"entry {i} must be a number or a string like \"0.5+0.2j\", got "
                                                   f"{_type_name(v)}")
     if len(out) != n:
-        raise ConfigError(_where(table, key), f"must have {n} entries{what}, got {len(out)}")
+        raise ConfigError(_where(table, key), f"must have {_entries(n)}{what}, got {len(out)}")
     return out
 
 
@@ -316,11 +338,11 @@ def _at(key: str, **arguments: str) -> Iterator[None]:
         yield
     except ObdsmcError as exc:
         msg = str(exc)
-        for name, where in arguments.items():
-            if msg.startswith(name + ": "):
-                key = where
-                break
         name = key.split()[-1]
+        for arg, where in arguments.items():
+            if msg.startswith(arg + ": "):
+                key, name = where, arg
+                break
         if msg.startswith(name + ": "):  # the library names the argument too: say it once
             msg = msg[len(name) + 2:]
         raise ConfigError(key, msg) from None
@@ -412,6 +434,42 @@ def _continuous_model(spec: dict[str, Any], table: str) -> Model:
         return Model(A, B, C, Ts, name=name or f"{table} from config", Ac=Ac, Bc=Bc)
 
 
+def _observer(obs: dict[str, Any], model: Model) -> np.ndarray:
+    """The observer gain ``H`` of an ``[observer]`` table: placed poles, the gain itself, or the steady-state
+    Kalman gain of the covariances ``Qn`` (n x n, or a number: ``Qn I``) and ``Rn`` (p x p, or a number)."""
+    n, p = model.n, model.p
+    given = [k for k in ("poles", "H", "Qn") if k in obs]
+    if "Rn" in obs and "Qn" not in obs:
+        raise ConfigError(_where("observer", "Rn"), "the Kalman observer needs Qn (the process-noise covariance) "
+                                                    "with Rn")
+    if len(given) != 1:
+        raise ConfigError(_where("observer", given[1] if given else None),
+                          "give exactly one of poles, H, Qn with Rn (Kalman)" + ("" if given else " (missing key)"))
+    per = f" (one per state of the {n}-state design model)"
+    with _at(_where("observer", given[0]), Qn=_where("observer", "Qn"), Rn=_where("observer", "Rn")):
+        if given[0] == "poles":
+            return observer_gain(model.A, model.C, _poles(obs["poles"], "poles", "observer", n, per))
+        if given[0] == "H":
+            if p > 1:
+                return _matrix(obs["H"], "H", "observer", (n, p), " (one row per state, one column per output)")
+            return _vector(obs["H"], "H", "observer", n, per)
+        if "Rn" not in obs:
+            raise ConfigError(_where("observer", "Rn"), "missing key: the Kalman observer needs Rn (the "
+                                                        "measurement-noise covariance) with Qn")
+        Qn = _covariance(obs, "Qn", n, f" (n x n for the {n}-state design model)", strict=False)
+        Rn = _covariance(obs, "Rn", p, f" (p x p for the design model's {p} output{'s' if p > 1 else ''})",
+                         strict=True)
+        return kalman_gain(model.A, model.C, Qn, Rn)
+
+
+def _covariance(obs: dict[str, Any], key: str, dim: int, what: str, *, strict: bool) -> np.ndarray:
+    """A covariance of the Kalman observer: a ``dim x dim`` array, or a number ``q`` for ``q I``."""
+    if isinstance(obs[key], list):
+        return _matrix(obs[key], key, "observer", (dim, dim), what)
+    q = _number(obs, key, "observer", minimum=0, strict=strict)
+    return np.asarray(q * np.eye(dim))
+
+
 def load_config(path: str | os.PathLike[str]) -> dict[str, Any]:
     """Read and check a ``simulate`` config; returns the built objects.
 
@@ -460,13 +518,12 @@ def load_config(path: str | os.PathLike[str]) -> dict[str, Any]:
         raise ConfigError(_where("design"), "missing key: give one of poles (place_g), Q or Q_diag (lqsmc), G")
     if len(given) > 1:
         raise ConfigError(_where("design", given[1]), f"give only one of poles, Q, Q_diag, G (found {given})")
-    K = _per_input(des, "K", model.m, minimum=0, strict=False)
-    phi = _per_input(des, "phi", model.m, minimum=0, strict=True)
+    K = _per_channel(des, "K", model.m, minimum=0, strict=False)
+    phi = _per_channel(des, "phi", model.m, minimum=0, strict=True)
     key = given[0]
     with _at(_where("design", key)):
         if key == "poles":
-            G = place_g(model.A, model.B, _poles(des[key], key, "design", n - 1,
-                                                 f" (n - 1 for the {n}-state design model)"))
+            G = place_g(model.A, model.B, _sliding_poles(des[key], key, "design", model))
         elif key == "Q":
             G = lqsmc(model.A, model.B, _matrix(des[key], key, "design", (n, n), per))
         elif key == "Q_diag":
@@ -478,17 +535,7 @@ def load_config(path: str | os.PathLike[str]) -> dict[str, Any]:
 
     obs = cfg["observer"]
     _check_keys(obs, _OBSERVER_KEYS, "observer")
-    given = [k for k in ("poles", "H") if k in obs]
-    if len(given) != 1:
-        raise ConfigError(_where("observer", given[1] if given else None),
-                          "give exactly one of poles, H" + ("" if given else " (missing key)"))
-    with _at(_where("observer", given[0])):
-        if given[0] == "poles":
-            H = observer_gain(model.A, model.C, _poles(obs["poles"], "poles", "observer", n, per))
-        elif model.p > 1:
-            H = _matrix(obs["H"], "H", "observer", (n, model.p), " (one row per state, one column per output)")
-        else:
-            H = _vector(obs["H"], "H", "observer", n, per)
+    H = _observer(obs, model)
     with _at(_where("design")):
         controller = Controller(model, G, H, K, phi)
 
@@ -499,27 +546,31 @@ def load_config(path: str | os.PathLike[str]) -> dict[str, Any]:
         raise ConfigError(_where("simulation", "rho"), "give settling_time or rho, not both")
     rho = _number(sim, "rho", "simulation", minimum=0, strict=True)
     settling = _number(sim, "settling_time", "simulation", default=1.0, minimum=0, strict=True)
-    reference = _number(sim, "reference", "simulation", default=1.0)
-    if model.m > 1:
-        # Several inputs: regulation from x0 (x_d = 0, a trajectory of every model); the step reference of
-        # xd_lqr is single-input.
-        for k in ("rho", "settling_time", "reference"):
-            if k in sim:
-                raise ConfigError(_where("simulation", k), f"applies to the single-input step reference; the model has "
-                                                           f"{model.m} inputs and the run is a regulation from x0 "
-                                                           "(x_d = 0)")
-        xd = np.zeros((int(steps) + 1, n))
-    else:
+    # The step of the Xd-generator: one level per output (a number: every output at that level; 0 for a
+    # regulation from x0).
+    reference = _per_channel(sim, "reference", model.p, minimum=None, strict=False, table="simulation",
+                           required=False, channel="output")
+    levels = (None if reference is None else np.full(model.p, float(reference)) if np.ndim(reference) == 0
+              else reference)
+    # A zero step (a regulation from x0) is x_d = 0 whatever the weight: there is no settling time to search for.
+    if levels is not None and not np.any(levels) and rho is None:
+        rho = 1.0
+    try:
         with _at(_where("simulation", "rho" if rho is not None else "settling_time"),
-                 steps=_where("simulation", "steps"), reference=_where("simulation", "reference")):
-            xd = xd_lqr(model, steps, settling_time=settling, rho=rho, reference=reference)
+                 steps=_where("simulation", "steps"), r=_where("simulation", "reference")):
+            xd = xd_lqr(model, steps, settling, rho=rho, r=levels)
+    except ConfigError as exc:
+        if levels is not None or exc.key != _where("simulation", "reference"):
+            raise
+        raise ConfigError(exc.key, f"the default step, 1 for every output: {exc.problem}; or reference = 0 for a "
+                                   "regulation from x0") from None
     kw = {
         "plant": plant,
         "observer_delay": _number(sim, "observer_delay", "simulation", default=0, integer=True, minimum=0),
         "input_delay": _number(sim, "input_delay", "simulation", default=0, integer=True, minimum=0),
         "computation_delay": _number(sim, "computation_delay", "simulation", default=0, integer=True, minimum=0),
         "predictor": _flag(sim, "predictor", "simulation"),
-        "u_max": _per_input(sim, "u_max", model.m, minimum=0, strict=True, table="simulation", required=False),
+        "u_max": _per_channel(sim, "u_max", model.m, minimum=0, strict=True, table="simulation", required=False),
         "disturbance": _number(sim, "disturbance", "simulation", minimum=0),
         "noise": _number(sim, "noise", "simulation", minimum=0),
         "seed": _number(sim, "seed", "simulation", default=0, integer=True, minimum=0, maximum=2**64 - 1),
@@ -540,9 +591,57 @@ _GRID_KEYS = {"G", "Q", "Q_diag", "poles", "K", "phi", "observer_delay", "input_
               "noise", "seed", "zip", "metrics"}
 
 
-def _grid_values(grid: dict[str, Any], n: int) -> tuple[dict[str, Any], dict[str, Any]]:
-    """The ``grid`` and the ``zip``/``metrics`` options of :func:`obdsmc.sweep` from a ``[grid]`` table."""
+#: [grid] keys whose values are numbers, one per point (K and phi may also be rows of one number per input).
+_GRID_NUMBERS = ("K", "phi", "observer_delay", "input_delay", "computation_delay", "input_gain", "disturbance",
+                 "noise", "seed")
+
+
+def _grid_entries(val: list[Any], key: str, check: Callable[[Any], Any], start: int = 0) -> list[Any]:
+    """``check`` applied to every value of the ``[grid]`` array ``key``; a problem is named by its value's index
+    (``start`` for the first of ``val``)."""
+    out = []
+    for i, x in enumerate(val, start):
+        try:
+            out.append(check(x))
+        except ConfigError as exc:
+            raise ConfigError(_where("grid", key), f"value {i}: {exc.problem}") from None
+    return out
+
+
+def _grid_numbers(val: list[Any], key: str, m: int) -> list[Any]:
+    """The values of a numeric ``[grid]`` key: numbers, or for ``K`` and ``phi`` of a model with ``m > 1`` inputs
+    every value a number (every input) or every value a row of ``m`` numbers (one per input)."""
+    rows = key in ("K", "phi") and m > 1 and isinstance(val[0], list)
+    if rows:
+        kind = f"an array of m = {m} numbers (one per input), as value 0"
+    elif key in ("K", "phi") and m > 1:
+        kind = "a number (every input), as value 0"
+    elif key in ("K", "phi"):
+        kind = "a number (the model has one input)"
+    else:
+        kind = "a number"
+    for i, x in enumerate(val):
+        if rows and isinstance(x, list):
+            _grid_entries(val[i:i + 1], key, lambda r: _vector(r, key, "grid", m, f" (one per input, m = {m})"),
+                          start=i)
+        elif rows or isinstance(x, bool) or not isinstance(x, (int, float)):
+            if not i:
+                kind = kind.replace(", as value 0", "") if m == 1 or key not in ("K", "phi") else (
+                    f"a number (every input) or an array of m = {m} numbers (one per input)")
+            raise ConfigError(_where("grid", key), f"value {i} must be {kind}, got {_type_name(x)} ({_short(x)})")
+    return val
+
+
+def _grid_values(grid: dict[str, Any], model: Model) -> tuple[dict[str, Any], dict[str, Any]]:
+    """The ``grid`` and the ``zip``/``metrics`` options of :func:`obdsmc.sweep` from a ``[grid]`` table, every
+    value checked for its type and shape (its range is checked by the sweep)."""
     _check_keys(grid, _GRID_KEYS, "grid")
+    n, m = model.n, model.m
+    per = f" (one per state of the {n}-state design model)"
+    surfaces = [k for k in grid if k in ("G", "Q", "Q_diag", "poles")]
+    if len(surfaces) > 1:
+        raise ConfigError(_where("grid", surfaces[1]), f"give only one of G, Q, Q_diag, poles (found {surfaces}): "
+                                                       "each sweeps the surface")
     values: dict[str, Any] = {}
     opts: dict[str, Any] = {}
     for key, val in grid.items():
@@ -553,13 +652,18 @@ def _grid_values(grid: dict[str, Any], n: int) -> tuple[dict[str, Any], dict[str
             got = "an empty array" if isinstance(val, list) else _type_name(val)
             raise ConfigError(_where("grid", key), f"must be a non-empty array of values, got {got}")
         if key == "poles":
-            values[key] = [_poles(row, key, "grid", n - 1, f" (n - 1 for the {n}-state design model)")
-                           for row in val]
+            values[key] = _grid_entries(val, key, lambda x: _sliding_poles(x, key, "grid", model))
         elif key == "Q_diag":
-            values["Q"] = [_vector(row, key, "grid", n, f" (one per state of the {n}-state design model)")
-                           for row in val]
+            values["Q"] = _grid_entries(val, key, lambda x: _vector(x, key, "grid", n, per))
+        elif key == "Q":
+            values[key] = _grid_entries(val, key, lambda x: _matrix(x, key, "grid", (n, n), per))
+        elif key == "G" and m > 1:
+            values[key] = _grid_entries(val, key, lambda x: _matrix(x, key, "grid", (m, n), " (one row per input, "
+                                                                                       "one column per state)"))
+        elif key == "G":
+            values[key] = _grid_entries(val, key, lambda x: _vector(x, key, "grid", n, per))
         else:
-            values[key] = val
+            values[key] = _grid_numbers(val, key, m)
     if not values:
         raise ConfigError(_where("grid"), "has no key to sweep (zip and metrics are options of the other keys)")
     return values, opts
@@ -580,7 +684,7 @@ def run_sweep_config(config: str | os.PathLike[str], out: str | os.PathLike[str]
     if not built["grid"]:
         raise ConfigError(_where("grid"), "missing table: obdsmc sweep needs a [grid] of values to sweep")
     ctl = built["controller"]
-    grid, opts = _grid_values(built["grid"], ctl.model.n)
+    grid, opts = _grid_values(built["grid"], ctl.model)
     sim = dict(built["sim"])
     for key in ("disturbance", "noise"):
         if key in grid and sim.get(key) is not None:
