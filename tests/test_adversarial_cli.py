@@ -63,6 +63,43 @@ def test_every_key_with_every_wrong_value(tmp_path, capsys, table, key, value):
     assert_one_line_error(code, err)
 
 
+# The same corpus on a config of two inputs and two outputs: per-input K and u_max, a per-output reference, the
+# Kalman observer, per-input rows in the grid.
+GOOD_TWO = {
+    "model": {"A": "[[0.9, 0.1, 0.0], [0.0, 0.8, 0.1], [0.0, 0.0, 0.7]]", "B": "[[1.0, 0.0], [0.0, 0.0], [0.0, 1.0]]",
+              "C": "[[1.0, 0.0, 0.0], [0.0, 0.0, 1.0]]", "Ts": "0.1"},
+    "design": {"poles": "[0.5]", "K": "[0.05, 0.1]", "phi": "1.0"},
+    "observer": {"Qn": "1e-3", "Rn": "[[1e-4, 0.0], [0.0, 4e-4]]"},
+    "simulation": {"steps": "40", "reference": "[1.0, 0.0]", "rho": "10.0", "u_max": "[2.0, 2.0]",
+                   "x0": "[0.1, 0.0, 0.0]"},
+    "grid": {"K": "[[0.02, 0.05], [0.1, 0.2]]", "phi": "[1.0, 2.0]", "poles": "[[0.5], [0.8]]", "metrics": '["ise"]'},
+}
+WRONG_NESTING = ["[[0.1, 0.2], [0.3]]", "[0.1, [0.2]]", "[[[0.1]]]", "[[], []]", "[[1.0, 0.0], [0.0, 1.0]]"]
+CASES_TWO = [(t, k, val) for t, kv in GOOD_TWO.items() for k in kv for val in WRONG_VALUES + WRONG_NESTING]
+
+
+@pytest.mark.parametrize("table, key, value", CASES_TWO, ids=[f"{t}.{k}={v}" for t, k, v in CASES_TWO])
+def test_every_key_of_a_two_channel_config_with_every_wrong_value(tmp_path, capsys, table, key, value):
+    cfg = {t: dict(kv) for t, kv in GOOD_TWO.items()}
+    cfg[table][key] = value
+    path = tmp_path / "c.toml"
+    path.write_text(toml(cfg), encoding="utf-8")
+    command = "sweep" if table == "grid" else "simulate"
+    code, err = run(capsys, [command, str(path), "--out", str(tmp_path / "out")])
+    if code == 0:  # valid somewhere: [1.0, 2.0] as a grid axis, -1 as a reference
+        return
+    assert_one_line_error(code, err)
+    assert "unexpected error" not in err and f"[{table}]" in err, err
+
+
+def test_the_two_channel_config_runs(tmp_path, capsys):
+    path = tmp_path / "c.toml"
+    path.write_text(toml(GOOD_TWO), encoding="utf-8")
+    for command in ("simulate", "sweep"):
+        code, err = run(capsys, [command, str(path), "--out", str(tmp_path / "out")])
+        assert code == 0, err
+
+
 BAD_FILES = {
     "binary": b"\x00\x01\x02\xff\xfe\x89PNG\r\n\x1a\n",
     "latin-1": "[model]\nname = \"caf\xe9\"\n".encode("latin-1"),
