@@ -41,7 +41,7 @@ pub use design::surface::{lqsmc, place_g};
 pub use error::{Error, Result};
 pub use nalgebra::Complex;
 pub use sim::kernel::{simd_level, Isa, LANES};
-pub use sim::metrics::{trajectory_metrics, Metric, MetricSet, Reference};
+pub use sim::metrics::{trajectory_metrics, Metric, MetricSet, Reference, STEP_THRESHOLD};
 pub use sim::scenario::{Exogenous, Prepared, Scenario};
 pub use sim::step::{Loop, Sample, State};
 pub use sim::sweep::{Plan, Values};

@@ -54,6 +54,7 @@ ERRORS: tuple[tuple[str, str, str], ...]
 MAX_DELAY: int  # the longest delay line of a simulation or sweep, in samples
 SURFACE_TOL: float  # a surface with |G B| / (||G|| ||B||) at or below this is unusable
 METRICS: tuple[str, ...]  # the metric names, in the core's order
+STEP_THRESHOLD: float  # an output steps when |C xd(N) - C xd(0)| exceeds this fraction of the largest output step
 
 class Scenario(TypedDict, total=False):
     """One run (the scenario contract of issue 9). A missing key or ``None`` takes the default; unknown keys are
@@ -122,6 +123,7 @@ def observer_gain_m(a: F64, c: F64, poles: C128) -> tuple[F64, float]: ...
 def trajectory_metrics(
     metrics: list[str], scenario: Scenario, y: F64, u: F64, s: F64, diverged: bool,
 ) -> list[float]: ...
+def reference_steps(scenario: Scenario) -> list[bool]: ...
 def simd_level() -> tuple[str, int]: ...
 # Chapter 5's research directions (issue 12; rust/python/chapter5.rs).
 def lqr_surface(

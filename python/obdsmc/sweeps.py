@@ -38,7 +38,8 @@ if TYPE_CHECKING:
 #: The index of one point of a sweep: a tuple of one integer per axis (or a flat integer).
 Index = Union[int, np.integer[Any], tuple[Union[int, np.integer[Any]], ...]]
 
-__all__ = ["METRICS", "OUTPUT_METRICS", "SweepResult", "channel_metrics", "metrics", "sweep"]
+__all__ = ["METRICS", "OUTPUT_METRICS", "STEP_THRESHOLD", "SweepResult", "channel_metrics", "metrics",
+           "stepping_outputs", "sweep"]
 
 #: Every metric a sweep can compute (see :func:`metrics` for the definitions), as the core names them.
 METRICS = tuple(_core.METRICS)
@@ -91,10 +92,17 @@ def metrics(trajectory: Trajectory, names: str | Sequence[str] | None = None) ->
     every metric as ``inf``.
 
     With ``m > 1`` inputs or ``p > 1`` outputs the sums (``ise``, ``iae``, ``effort``, ``chattering``) add over
-    the channels too; the maxima (``max_abs_e``, ``final_abs_e``, ``max_abs_u``) take the largest channel; each
-    output has its own step and 2 % band, and ``settling_time`` (the last sample any output with a step is outside
-    its band) and ``overshoot`` (the largest over those outputs) need at least one output with a step; a sample is
-    in the layer when every ``|s_i| <= phi_i``. One channel at a time: :func:`channel_metrics`.
+    the channels too; the maxima (``max_abs_e``, ``final_abs_e``, ``max_abs_u``) take the largest channel; a
+    sample is in the layer when every ``|s_i| <= phi_i``. Each output ``l`` has its own step
+    ``Delta_l = |r_l(N) - r_l(0)|``, final value and 2 % band; ``settling_time`` (the last sample any stepping
+    output is outside its band) and ``overshoot`` (the largest fraction over the stepping outputs) consider the
+    outputs whose reference steps, ``Delta_l > STEP_THRESHOLD * max_j Delta_j`` (:data:`STEP_THRESHOLD` = 0.02,
+    the settling band: a change smaller than the band the largest step settles into is no step of its own), and
+    need at least one output with a step. An output held at zero while another steps keeps a small drift of its
+    desired trajectory (``1e-5`` of the step for a settled LQ reference); read as a step it would turn any
+    deviation into an overshoot of hundreds and keep the run unsettled to its end. The rule leaves one output's
+    definitions (any ``Delta > 0`` steps) and their bits unchanged. One channel at a time:
+    :func:`channel_metrics`.
 
     Parameters
     ----------
@@ -138,12 +146,53 @@ def metrics(trajectory: Trajectory, names: str | Sequence[str] | None = None) ->
 #: control and the sliding variable (one value per input).
 OUTPUT_METRICS = ("ise", "iae", "max_abs_e", "final_abs_e", "settling_time", "overshoot")
 
+#: An output's reference steps when ``|C_l xd(N) - C_l xd(0)|`` exceeds this fraction of the largest output step
+#: (the core's, ``rust/sim/metrics.rs``); ``settling_time`` and ``overshoot`` consider those outputs only.
+STEP_THRESHOLD = float(_core.STEP_THRESHOLD)
+
+
+def stepping_outputs(trajectory: Trajectory) -> npt.NDArray[np.bool_]:
+    """Which outputs of a run have a reference step that ``settling_time`` and ``overshoot`` measure.
+
+    Output ``l`` steps when ``|r_l(N) - r_l(0)| > STEP_THRESHOLD * max_j |r_j(N) - r_j(0)|``, ``r = C xd`` the
+    design model's desired output (``r(N)`` from ``xd_full``), as the core decides it for :func:`metrics`,
+    :func:`channel_metrics` and :func:`sweep`; a single output steps when ``r(N) != r(0)``.
+
+    Parameters
+    ----------
+    trajectory : Trajectory
+
+    Returns
+    -------
+    ndarray of bool, shape (p,)
+
+    Raises
+    ------
+    ParameterError
+        ``trajectory`` is not a :class:`Trajectory`.
+
+    Examples
+    --------
+    >>> import numpy as np, obdsmc
+    >>> m = obdsmc.Model(np.diag([0.9, 0.8]), np.eye(2), np.eye(2), 0.1)
+    >>> ctl = obdsmc.Controller(m, np.eye(2), np.diag([0.5, 0.4]), [0.1, 0.2], 1.0)
+    >>> ramp = np.minimum(np.arange(51) / 10, 1)
+    >>> obdsmc.stepping_outputs(obdsmc.simulate(ctl, np.outer(ramp, [1.0, 1e-5]))).tolist()
+    [True, False]
+    """
+    if not isinstance(trajectory, Trajectory):
+        raise ParameterError(f"trajectory: must be an obdsmc.Trajectory, got {type(trajectory).__name__}")
+    return np.array(_core.reference_steps(_scenario.from_controller(trajectory.controller, xd=trajectory.xd_full)),
+                    dtype=bool)
+
 
 def channel_metrics(trajectory: Trajectory, names: str | Sequence[str] | None = None) -> dict[str, F64]:
     """The metrics of a simulated run channel by channel: each output's error metrics and each input's control
     and sliding-variable metrics, with the definitions of :func:`metrics` for one channel.
 
-    For a single-input, single-output run every array has one entry, equal to :func:`metrics`'s value.
+    For a single-input, single-output run every array has one entry, equal to :func:`metrics`'s value. Each
+    stepping output's ``settling_time`` and ``overshoot`` are those of that output alone (against its own step
+    and band); :func:`metrics` reports the last settling time and the largest overshoot of these.
 
     Parameters
     ----------
@@ -156,7 +205,9 @@ def channel_metrics(trajectory: Trajectory, names: str | Sequence[str] | None = 
     -------
     dict of str to ndarray
         ``ise``, ``iae``, ``max_abs_e``, ``final_abs_e``, ``settling_time``, ``overshoot``: shape ``(p,)``, entry
-        ``l`` for output ``l`` (``settling_time`` and ``overshoot`` are NaN for an output without a step);
+        ``l`` for output ``l`` (``settling_time`` and ``overshoot`` are NaN for an output whose reference does
+        not step, see :func:`stepping_outputs`: there is no step to settle to or to overshoot, and
+        :func:`metrics` leaves the output out of both);
         ``max_abs_u``, ``effort``, ``chattering``, ``reaching_step``, ``in_layer``: shape ``(m,)``, entry ``i`` for
         input ``i`` (``|s_i| <= phi_i``).
 
@@ -186,6 +237,7 @@ def channel_metrics(trajectory: Trajectory, names: str | Sequence[str] | None = 
     mdl = ctl.model
     wanted = list(METRICS) if names is None else _metric_names(names)
     scenario = _scenario.from_controller(ctl, xd=tr.xd_full)
+    steps = _core.reference_steps(scenario)  # the outputs metrics() measures settling and overshoot on
     y, u, s = (np.asarray(a).reshape(len(tr.t), -1) for a in (tr.y, tr.u, tr.s))
     k, phi = (np.broadcast_to(np.asarray(x, dtype=float), (mdl.m,)) for x in (scenario["K"], scenario["phi"]))
     out: dict[str, F64] = {}
@@ -198,7 +250,7 @@ def channel_metrics(trajectory: Trajectory, names: str | Sequence[str] | None = 
             one = cast("Scenario", dict(scenario, C=np.ascontiguousarray(mdl.C2[lo]), B=np.ascontiguousarray(mdl.B2[:, li]),
                                         K=float(k[li]), phi=float(phi[li])))
             yj, uj, sj = (np.ascontiguousarray(a[:, c]) for a, c in ((y, lo), (u, li), (s, li)))
-            if name in ("settling_time", "overshoot") and not _has_step(one):
+            if name in ("settling_time", "overshoot") and not steps[lo]:
                 vals[j] = np.nan
                 continue
             vals[j] = _core.trajectory_metrics([name], one, yj, uj, sj, tr.diverged)[0]
@@ -207,17 +259,8 @@ def channel_metrics(trajectory: Trajectory, names: str | Sequence[str] | None = 
 
 
 def _has_step(scenario: Scenario) -> bool:
-    """``C xd(N) != C xd(0)``, as the core decides it: the core is asked for the overshoot of a one-sample run
-    from ``xd(0)`` to ``xd(N)``, which it refuses exactly when the reference has no step."""
-    m = 1 if np.ndim(scenario["B"]) == 1 else int(np.shape(scenario["B"])[1])
-    p = 1 if np.ndim(scenario["C"]) == 1 else int(np.shape(scenario["C"])[0])
-    zu, zy = np.zeros((1, m) if m > 1 else 1), np.zeros((1, p) if p > 1 else 1)
-    ends = cast("Scenario", dict(scenario, xd=np.ascontiguousarray(scenario["xd"][[0, -1]])))  # type: ignore[index]
-    try:
-        _core.trajectory_metrics(["overshoot"], ends, zy, zu, zu, False)
-    except ParameterError:
-        return False
-    return True
+    """``C xd(N) != C xd(0)`` in some output, as the core decides it (the largest step is a step)."""
+    return any(_core.reference_steps(scenario))
 
 
 def _default_metrics(scenario: Scenario) -> list[str]:

@@ -56,6 +56,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(design::observer_gain_m, m)?)?;
     m.add_function(wrap_pyfunction!(sim::simulate, m)?)?;
     m.add_function(wrap_pyfunction!(sim::trajectory_metrics, m)?)?;
+    m.add_function(wrap_pyfunction!(sim::reference_steps, m)?)?;
     m.add_function(wrap_pyfunction!(sim::simd_level, m)?)?;
     // mimo-loop: the loop's G B check for m inputs
     m.add_function(wrap_pyfunction!(sim::loop_surface, m)?)?;
@@ -66,6 +67,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(analysis::robust_search, m)?)?;
     m.add("MAX_DELAY", crate::validate::MAX_DELAY)?;
     m.add("SURFACE_TOL", crate::validate::SURFACE_TOL)?;
+    m.add("STEP_THRESHOLD", crate::STEP_THRESHOLD)?;
     let metrics = crate::Metric::ALL.iter().map(|m| m.name());
     m.add("METRICS", PyTuple::new(m.py(), metrics)?)?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;

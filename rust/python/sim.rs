@@ -70,6 +70,18 @@ pub(super) fn trajectory_metrics(
     })
 }
 
+/// Per output of `scenario`'s design model, whether its reference `C x_d` steps (see
+/// `rust/sim/metrics.rs`, `Reference::stepping`): the outputs `settling_time` and `overshoot` consider.
+#[pyfunction]
+pub(super) fn reference_steps(scenario: Scenario) -> PyResult<Vec<bool>> {
+    let c = crate::sim::step_row_major(&scenario.design.c);
+    let p = scenario.design.c.nrows();
+    run(|| {
+        let (xd, _) = scenario.desired_states()?;
+        Ok(crate::Reference::new(&c, p, xd, scenario.ts).stepping())
+    })
+}
+
 /// The vector unit the sweep kernel uses on this CPU, and the lanes per batch.
 #[pyfunction]
 pub(super) fn simd_level() -> (&'static str, usize) {

@@ -25,10 +25,16 @@
 //! **Several inputs and outputs.** With `p` outputs and `m` inputs, `e(k)`, `y(k)`, `r(k)` have `p` entries and
 //! `u(k)`, `s(k)` `m`: the sums (`ise`, `iae`, `effort`, `chattering`) add over the channels as well as over the
 //! samples; the maxima (`max_abs_e`, `final_abs_e`, `max_abs_u`) take the largest over the channels; each output
-//! has its own step `Δ_l`, final value and 2 % band, and `settling_time` and `overshoot` (the largest fraction
-//! over the outputs) consider the outputs with a step (`Δ_l ≠ 0`; at least one is needed); `reaching_step` and
-//! `in_layer` count a sample as inside the layer when every channel is (`|s_i| ≤ φ_i` for all `i`). For
-//! `m = p = 1` these are the definitions above, with the same operations.
+//! has its own step `Δ_l = |r_l(N) - r_l(0)|`, final value and 2 % band, and `settling_time` and `overshoot`
+//! (the largest fraction over the outputs) consider the outputs whose reference steps: `Δ_l >`
+//! [`STEP_THRESHOLD`]` · max_j Δ_j` (at least one output must have `Δ_l > 0`). An output held at its value while
+//! another steps keeps a residual drift of its desired trajectory (coupling through the plant: `Δ_l` of 10⁻⁵ to
+//! 10⁻³ of the largest step for an LQ-generated `x_d` that has not quite settled); read as a step, that drift
+//! would make the overshoot a large multiple of a near-zero step and keep the run "unsettled" to its end. Such an
+//! output has no step to settle to or overshoot: it is left out (see [`Reference::stepping`]). `reaching_step`
+//! and `in_layer` count a sample as inside the layer when every channel is (`|s_i| ≤ φ_i` for all `i`). For
+//! `m = p = 1` these are the definitions above, with the same operations (a single output with `Δ > 0` always
+//! steps).
 //!
 //! The accumulator works on several simulations side by side, lane by lane with the same operations, so one lane
 //! of the batched kernel and [`trajectory_metrics`] of a recorded run give the same bits.
@@ -38,6 +44,11 @@
 
 use crate::error::{Error, Result};
 use crate::sim::lanes::Lanes;
+
+/// The fraction of the largest output step below which an output's reference is held rather than stepped:
+/// output `l` steps when `|r_l(N) - r_l(0)| > STEP_THRESHOLD · max_j |r_j(N) - r_j(0)|`. It is the 2 % of the
+/// settling band: a change smaller than the band the largest step settles into is not a step of its own.
+pub const STEP_THRESHOLD: f64 = 0.02;
 
 /// A metric of [`trajectory_metrics`] and of sweeps.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
@@ -214,6 +225,18 @@ impl Reference {
         (0..self.outputs).any(|l| self.step_size(l) != 0.0)
     }
 
+    /// Per output, whether its reference steps: `|Δ_l| > STEP_THRESHOLD · max_j |Δ_j|`, `Δ_l = r_l(N) - r_l(0)`
+    /// (see [`STEP_THRESHOLD`]). `settling_time` and `overshoot` consider these outputs only. One output steps
+    /// when `Δ ≠ 0`; no output steps when every `Δ_l = 0`.
+    pub fn stepping(&self) -> Vec<bool> {
+        let delta: Vec<f64> = (0..self.outputs).map(|l| self.step_size(l).abs()).collect();
+        let largest = delta.iter().copied().fold(0.0, f64::max);
+        delta
+            .iter()
+            .map(|d| *d > 0.0 && *d > STEP_THRESHOLD * largest)
+            .collect()
+    }
+
     /// Checks that the metrics can be computed for this reference.
     ///
     /// # Errors
@@ -294,8 +317,9 @@ impl<V: Lanes> Acc<V> {
             rf: (0..p).map(|l| rf.final_value(l)).collect(),
             sigma: delta.iter().map(|d| if *d < 0.0 { -1.0 } else { 1.0 }).collect(),
             step_band: delta.iter().map(|d| 0.02 * d.abs()).collect(),
-            // One output: as before, whatever its step (the reference check refuses a missing one).
-            stepping: delta.iter().map(|d| p == 1 || *d != 0.0).collect(),
+            // One output: whatever its step (the reference check refuses a missing one); several: those whose
+            // step is above STEP_THRESHOLD of the largest.
+            stepping: if p == 1 { vec![true] } else { rf.stepping() },
             p,
             m,
             steps: rf.steps(),
@@ -568,6 +592,52 @@ mod tests {
                 "{e}"
             );
         }
+    }
+
+    #[test]
+    fn a_held_output_with_a_small_drift_has_no_step() {
+        // Two outputs, N = 3: r_0 steps 0 -> 1; r_1 is held at 0 but drifts to 1e-5 (0.001 % of the largest
+        // step), r(k) row-major.
+        let r = vec![0.0, 0.0, 0.5, 0.0, 1.0, 0.0, 1.0, 1e-5];
+        let rf = Reference { r, ts: 0.1, outputs: 2 };
+        assert_eq!(rf.stepping(), vec![true, false]);
+        // y_0 = 0, 0.9, 1.01 (overshoot 0.01, settled from sample 2 on), y_1 = 0, 0.3, 0: the held output is
+        // outside a 2 % band of its drift at every sample and 0.3 above it, which a step of 1e-5 would read
+        // as a 30 000-fold overshoot and a run that never settles.
+        let y = [0.0, 0.0, 0.9, 0.3, 1.01, 0.0];
+        let set = MetricSet::new(&[Metric::SettlingTime, Metric::Overshoot]).unwrap();
+        let got = trajectory_metrics(&set, &rf, &y, &[0.0; 6], &[0.0; 6], &[1.0, 1.0], false).unwrap();
+        assert!((got[0] - 0.2).abs() < 1e-15 && (got[1] - 0.01).abs() < 1e-15, "{got:?}");
+        // Above the threshold (3 % of the largest step) the second output steps and counts.
+        let rf = Reference {
+            r: vec![0.0, 0.0, 0.5, 0.0, 1.0, 0.0, 1.0, 0.03],
+            ts: 0.1,
+            outputs: 2,
+        };
+        assert_eq!(rf.stepping(), vec![true, true]);
+        let got = trajectory_metrics(&set, &rf, &y, &[0.0; 6], &[0.0; 6], &[1.0, 1.0], false).unwrap();
+        assert!(
+            got[0] == f64::INFINITY && (got[1] - 0.27 / 0.03).abs() < 1e-12,
+            "{got:?}"
+        );
+        // The threshold is relative: the same drift beside a step of 1e-6 is a step.
+        let rf = Reference {
+            r: vec![0.0, 0.0, 1e-6, 1e-5],
+            ts: 0.1,
+            outputs: 2,
+        };
+        assert_eq!(rf.stepping(), vec![true, true]);
+        // No step at all: nothing steps, and the check refuses settling_time.
+        let rf = Reference {
+            r: vec![1.0, 2.0, 1.0, 2.0],
+            ts: 0.1,
+            outputs: 2,
+        };
+        assert_eq!(rf.stepping(), vec![false, false]);
+        assert!(rf.check(&set).is_err());
+        // One output: any nonzero step.
+        assert_eq!(Reference::single(vec![0.0, 1e-300], 0.1).stepping(), vec![true]);
+        assert_eq!(Reference::single(vec![2.0, 2.0], 0.1).stepping(), vec![false]);
     }
 
     #[test]
