@@ -130,3 +130,56 @@ def test_plots_draw_into_given_axes(run):
     ax = right.add_subplot()
     assert obdsmc.plots.plot_beam_frequency_response(ax=ax) is right
     assert ax.get_xlabel() == "frequency (Hz)"
+
+
+# ---------------------------------------------------------------------------------------------------------------
+# Several inputs and outputs: one column (and one panel) per channel
+
+CHANNELS = [(m, p) for m in (1, 2, 3) for p in (1, 2, 3)]
+
+
+# ---------------------------------------------------------------------------------------------------------------
+# Names of a model's channels
+
+
+@pytest.mark.parametrize("m, p", CHANNELS)
+def test_python_control_names_survive_the_round_trip(m, p):
+    control = pytest.importorskip("control")
+    rng = np.random.default_rng(m * 10 + p)
+    A = np.diag(rng.uniform(0.2, 0.9, 3))
+    inputs, outputs = [f"in{i}" for i in range(m)], [f"out{j}" for j in range(p)]
+    sys = control.ss(A, rng.standard_normal((3, m)), rng.standard_normal((p, 3)), np.zeros((p, m)), 0.1,
+                     inputs=inputs, outputs=outputs, states=["a", "b", "c"], name="plant")
+    mdl = obdsmc.Model.from_statespace(sys)
+    assert (mdl.m, mdl.p) == (m, p)
+    assert mdl.input_names == tuple(inputs) and mdl.output_names == tuple(outputs)
+    assert mdl.state_names == ("a", "b", "c") and mdl.name == "plant"
+    assert mdl.input_name == (inputs[0] if m == 1 else None) and mdl.output_name == (outputs[0] if p == 1 else None)
+    back = mdl.to_statespace()
+    assert list(back.input_labels) == inputs and list(back.output_labels) == outputs
+    np.testing.assert_array_equal(back.B, sys.B)
+    # python-control's default labels are no names.
+    plain = obdsmc.Model(control.ss(A, np.ones((3, m)), np.ones((p, 3)), np.zeros((p, m)), 0.1))
+    assert plain.input_names is None and plain.output_names is None and plain.state_names is None
+    # A continuous system discretised by obdsmc.c2d keeps them too.
+    cont = control.ss(-np.eye(3), np.ones((3, m)), np.ones((p, 3)), np.zeros((p, m)), inputs=inputs, outputs=outputs)
+    d = obdsmc.c2d(cont, 0.1)
+    assert d.input_names == tuple(inputs) and d.output_names == tuple(outputs)
+
+
+def test_channel_names_are_checked():
+    A, B, C = np.diag([0.5, 0.6]), np.eye(2), np.eye(2)
+    with pytest.raises(obdsmc.ShapeError, match=r"^input_names: must be 2 strings, one per input"):
+        obdsmc.Model(A, B, C, 0.1, input_names=["a"])
+    with pytest.raises(obdsmc.ShapeError, match=r"^output_names: must be 2 strings, one per output"):
+        obdsmc.Model(A, B, C, 0.1, output_names=["a", 3])
+    with pytest.raises(obdsmc.ParameterError, match=r"^output_names: 'a' is given twice"):
+        obdsmc.Model(A, B, C, 0.1, output_names=["a", "a"])
+    with pytest.raises(obdsmc.ParameterError, match=r"^state_names: 'x' is given twice"):
+        obdsmc.Model(A, B, C, 0.1, state_names=["x", "x"])
+    with pytest.raises(obdsmc.ParameterError, match=r"^input_name: 'u' differs from input_names"):
+        obdsmc.Model(A, [1.0, 0], C, 0.1, input_names=["v"], input_name="u")
+    one = obdsmc.Model(A, [1.0, 0], [0, 1.0], 0.1, input_names=["v"], output_name="w")
+    assert (one.input_name, one.input_names, one.output_name, one.output_names) == ("v", ("v",), "w", ("w",))
+    vec = obdsmc.Model(A, B, C, 0.1, input_name="pumps")  # several inputs: a name of the whole vector
+    assert vec.input_name == "pumps" and vec.input_names is None

@@ -571,7 +571,11 @@ class SweepResult:
         ctl = Controller(ctl.model, G, ctl.H, gain("K", ctl.K), gain("phi", ctl.phi))
         plant = pt.get("plant", spec["plant"])
         if "input_gain" in pt:
-            plant = Model(plant.A, pt["input_gain"] * plant.B, plant.C, plant.Ts, name=plant.name)
+            plant = Model(plant.A, pt["input_gain"] * plant.B, plant.C, plant.Ts, name=plant.name,
+                          state_names=plant.state_names, state_units=plant.state_units,
+                          input_names=plant.input_names, output_names=plant.output_names,
+                          input_name=plant.input_name, output_name=plant.output_name,
+                          input_unit=plant.input_unit, output_unit=plant.output_unit)
 
         def signal(key: str) -> Any:
             base = scenario[key] if scenario[key] is not None else scenario[f"{key}_std"]

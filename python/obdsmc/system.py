@@ -1,4 +1,4 @@
-"""The bottom layer: a discrete single-input/single-output system, and its coercion.
+"""The bottom layer: a discrete system of ``m >= 1`` inputs and ``p >= 1`` outputs, and its coercion.
 
 ``Model`` is the plant the thesis designs on (Chapter 3) and simulates (Chapter 4); every other module of the
 package takes one, so this module imports nothing of the package but :mod:`obdsmc._core` and
@@ -59,6 +59,20 @@ class Model:
         Sampling period in seconds, positive.
     name : str, optional
         A label for tables and plots.
+    state_names : sequence of str, optional
+        One name per state (``n`` distinct strings), for the columns ``x[name]`` of the exported tables and the
+        plots' titles.
+    input_names, output_names : sequence of str, optional
+        One name per input (``m`` distinct strings) and per output (``p``): the columns ``u[name]``, ``y[name]``
+        of :meth:`Trajectory.to_pandas <obdsmc.Trajectory.to_pandas>` and the labels of the plots and of
+        :meth:`to_statespace`. A python-control system's labels are kept (see :meth:`from_statespace`).
+    input_name, output_name : str, optional
+        For one input (output): its name, the same as ``input_names=[name]`` (either may be given; both must
+        agree). For several: a name of the whole input (output) vector, for the plots' titles.
+    state_units : sequence of str, optional
+        One unit per state.
+    input_unit, output_unit : str, optional
+        The unit of every input (output).
 
     Attributes
     ----------
@@ -72,11 +86,23 @@ class Model:
         The numbers of inputs and outputs.
     Ac, Bc : ndarray or None
         The continuous-time matrices the model was discretised from, when known.
+    state_names, input_names, output_names : tuple of str or None
+        ``None`` when not given; for one input (output) ``input_names == (input_name,)``.
+    input_name, output_name : str or None
 
     Raises
     ------
     ShapeError, NonFiniteError, ParameterError
-        Bad shapes, entries or sampling period.
+        Bad shapes, entries or sampling period; names that are not ``n`` (``m``, ``p``) distinct strings, or an
+        ``input_name`` that contradicts ``input_names``.
+
+    Examples
+    --------
+    >>> import numpy as np, obdsmc
+    >>> m = obdsmc.Model(np.diag([0.9, 0.8]), np.eye(2), np.eye(2), 0.1, input_names=["pump1", "pump2"],
+    ...                  output_names=["level1", "level2"])
+    >>> m.m, m.p, m.input_names, m.output_name
+    (2, 2, ('pump1', 'pump2'), None)
     """
 
     A: F64
@@ -91,6 +117,8 @@ class Model:
     Bc: Optional[F64]
     state_names: Optional[tuple[str, ...]]
     state_units: Optional[tuple[str, ...]]
+    input_names: Optional[tuple[str, ...]]
+    output_names: Optional[tuple[str, ...]]
     input_name: Optional[str]
     output_name: Optional[str]
     input_unit: Optional[str]
@@ -101,7 +129,8 @@ class Model:
                  Ac: npt.ArrayLike | None = None, Bc: npt.ArrayLike | None = None,
                  state_names: str | Sequence[str] | None = None, input_name: str | None = None,
                  output_name: str | None = None, state_units: str | Sequence[str] | None = None,
-                 input_unit: str | None = None, output_unit: str | None = None) -> None:
+                 input_unit: str | None = None, output_unit: str | None = None,
+                 input_names: Sequence[str] | None = None, output_names: Sequence[str] | None = None) -> None:
         if is_system(A):
             if B is not None or C is not None:
                 raise ParameterError("B: give either a system (python-control or scipy.signal) or the matrices A, "
@@ -109,8 +138,10 @@ class Model:
             A, B, C, Ts, meta = _from_system(A, Ts)
             name = name or meta["name"]
             state_names = meta["state_names"] if state_names is None else state_names
-            input_name = meta["input_name"] if input_name is None else input_name
-            output_name = meta["output_name"] if output_name is None else output_name
+            if input_names is None and input_name is None:
+                input_names = meta["input_names"]
+            if output_names is None and output_name is None:
+                output_names = meta["output_names"]
         if B is None or C is None:
             raise ParameterError(f"{'B' if B is None else 'C'}: missing; a Model is A, B, C and Ts, or a "
                                  "python-control / scipy.signal discrete state-space system")
@@ -149,10 +180,10 @@ class Model:
         self.name = name
         self.Ac = None if Ac is None else _continuous_matrix(Ac, n)
         self.Bc = None if Bc is None else io_matrix(Bc, "Bc", n, column=True)
-        self.state_names = _labels(state_names, "state_names", n)
+        self.state_names = _labels(state_names, "state_names", n, "state", distinct=True)
         self.state_units = _labels(state_units, "state_units", n)
-        self.input_name = _label(input_name, "input_name")
-        self.output_name = _label(output_name, "output_name")
+        self.input_names, self.input_name = _channel_names(input_names, input_name, "input", self.m)
+        self.output_names, self.output_name = _channel_names(output_names, output_name, "output", self.p)
         self.input_unit = _label(input_unit, "input_unit")
         self.output_unit = _label(output_unit, "output_unit")
 
@@ -162,10 +193,12 @@ class Model:
 
         Accepted: a python-control ``StateSpace`` (or another python-control LTI system, realised with
         ``control.ss``) with a sampling period ``dt > 0``, and a :mod:`scipy.signal` discrete system (``dlti``:
-        ``StateSpace``, ``TransferFunction`` or ``ZerosPolesGain`` with ``dt``). The system must have one input,
-        one output and no feedthrough (``D = 0``: the loop (3.3) assumes ``y = C x``). Its state, input and
-        output names (python-control's labels, when they are not the defaults ``x[i]``, ``u[0]``, ``y[0]``) and
-        its name are kept. ``Model(sys)`` is the same.
+        ``StateSpace``, ``TransferFunction`` or ``ZerosPolesGain`` with ``dt``). The system may have any number
+        ``m >= 1`` of inputs and ``p >= 1`` of outputs (a single one gives 1-D ``B`` and ``C``), and no
+        feedthrough (``D = 0``: the loop (3.3) assumes ``y = C x``). Its name and its state, input and output
+        names are kept (python-control's labels, as ``state_names``, ``input_names``, ``output_names``; labels
+        that are all python-control's defaults ``x[i]``, ``u[i]``, ``y[i]`` are no names and give ``None``).
+        ``Model(sys)`` is the same.
 
         Parameters
         ----------
@@ -187,7 +220,8 @@ class Model:
             A continuous-time system (``dt = 0``: discretise it first with :func:`obdsmc.c2d`), a nonzero ``D``,
             no sampling period, or an object that is not a system.
         ShapeError
-            More than one input or output.
+            A system without inputs or outputs, or an input that reaches no state (a zero column of ``B``);
+            repeated labels.
 
         Examples
         --------
@@ -196,6 +230,11 @@ class Model:
         >>> m = obdsmc.Model.from_statespace(sys)
         >>> m.n, m.Ts
         (2, 0.1)
+        >>> tank = control.ss([[0.9, 0], [0, 0.8]], [[1, 0], [0.2, 1]], [[1, 0], [0, 1]], 0, 1.0,
+        ...                   inputs=["pump1", "pump2"], outputs=["level1", "level2"])
+        >>> m = obdsmc.Model.from_statespace(tank)
+        >>> m.m, m.p, m.input_names, m.output_names
+        (2, 2, ('pump1', 'pump2'), ('level1', 'level2'))
         """
         if not is_system(sys):
             raise ParameterError(f"sys: must be a python-control or scipy.signal state-space system, got "
@@ -204,7 +243,7 @@ class Model:
 
     def to_statespace(self) -> Any:  # a control.StateSpace (python-control is optional and untyped)
         """This model as a discrete python-control ``StateSpace`` (``D = 0``, ``dt = Ts``), with its state,
-        input and output names as labels and its name.
+        input and output names (``state_names``, ``input_names``, ``output_names``) as labels and its name.
 
         python-control is imported only here: it is an optional dependency of obdsmc.
 
@@ -232,10 +271,10 @@ class Model:
         labels: dict[str, Any] = {}
         if self.state_names is not None:
             labels["states"] = list(self.state_names)
-        if self.input_name is not None and self.m == 1:
-            labels["inputs"] = [self.input_name]
-        if self.output_name is not None and self.p == 1:
-            labels["outputs"] = [self.output_name]
+        if self.input_names is not None:
+            labels["inputs"] = list(self.input_names)
+        if self.output_names is not None:
+            labels["outputs"] = list(self.output_names)
         if self.name:
             labels["name"] = self.name.replace(".", "_")  # python-control reserves "." in names
         return control.ss(self.A, self.B2, self.C2, np.zeros((self.p, self.m)), self.Ts,
@@ -370,7 +409,8 @@ def system_arrays(sys: Any, what: str = "sys") -> tuple[F64, F64, F64, F64, floa
 
 
 def _from_system(sys: Any, Ts: Any) -> tuple[F64, F64, F64, Any, dict[str, Any]]:
-    """``(A, B, C, Ts, meta)`` of a discrete SISO system without feedthrough, for :class:`Model`."""
+    """``(A, B, C, Ts, meta)`` of a discrete system without feedthrough, for :class:`Model` (1-D ``B`` and ``C``
+    for one input and one output)."""
     A, B, C, D, dt = system_arrays(sys)
     require_discrete(dt, "sys")
     if dt is None:
@@ -387,15 +427,15 @@ def _from_system(sys: Any, Ts: Any) -> tuple[F64, F64, F64, Any, dict[str, Any]]
     if np.any(D != 0):
         raise ParameterError(f"sys: its feedthrough D = {D.tolist()} is not zero; obdsmc's loop (3.3) measures "
                              "y = C x, so only strictly proper plants (D = 0) are accepted")
-    meta: dict[str, Any] = {"name": "", "state_names": None, "input_name": None, "output_name": None}
+    meta: dict[str, Any] = {"name": "", "state_names": None, "input_names": None, "output_names": None}
     meta.update(system_names(sys))
     return A, B, C, Ts, meta
 
 
 def system_names(sys: Any) -> dict[str, Any]:
     """The names a python-control system carries, as :class:`Model` keywords (``name``, ``state_names``,
-    ``input_name``, ``output_name``); python-control's defaults (``sys[3]``, ``x[0]``, ``u[0]``, ``y[0]``) and
-    scipy.signal systems (which have none) give nothing."""
+    ``input_names``, ``output_names``, each list whole); labels that are all python-control's defaults
+    (``sys[3]``, ``x[i]``, ``u[i]``, ``y[i]``) and scipy.signal systems (which have none) give nothing."""
     out: dict[str, Any] = {}
     if _library(sys) != "control":
         return out
@@ -407,8 +447,8 @@ def system_names(sys: Any) -> dict[str, Any]:
         out["state_names"] = states
     for key in ("input", "output"):
         labels = list(getattr(sys, f"{key}_labels", None) or [])
-        if len(labels) == 1 and not _DEFAULT_LABEL.fullmatch(labels[0]):
-            out[f"{key}_name"] = labels[0]
+        if labels and not all(_DEFAULT_LABEL.fullmatch(x) for x in labels):
+            out[f"{key}_names"] = labels
     return out
 
 
@@ -435,14 +475,35 @@ def design_pair(x: Any, which: str, what: str, *, discrete: bool = True) -> tupl
     return A, (B if which == "B" else C)
 
 
-def _labels(x: Any, name: str, n: int) -> tuple[str, ...] | None:
-    """``None``, or a tuple of ``n`` strings."""
+def _labels(x: Any, name: str, n: int, what: str = "state", *, distinct: bool = False) -> tuple[str, ...] | None:
+    """``None``, or a tuple of ``n`` strings (one per ``what``), different from each other when ``distinct``
+    (they name the columns of the exported tables)."""
     if x is None:
         return None
-    items = [x] if isinstance(x, str) else list(x)
+    try:
+        items = [x] if isinstance(x, str) else list(x)
+    except TypeError:
+        raise ShapeError(f"{name}: must be {n} strings, one per {what}, got {x!r}") from None
     if len(items) != n or not all(isinstance(t, str) for t in items):
-        raise ShapeError(f"{name}: must be {n} strings, one per state, got {x!r}")
+        raise ShapeError(f"{name}: must be {n} strings, one per {what}, got {x!r}")
+    if distinct and len(set(items)) != n:
+        twice = next(t for t in items if items.count(t) > 1)
+        raise ParameterError(f"{name}: {twice!r} is given twice; the names must differ (they name table columns)")
     return tuple(items)
+
+
+def _channel_names(names: Any, one: Any, what: str, count: int) -> tuple[tuple[str, ...] | None, str | None]:
+    """``(input_names, input_name)`` (or the outputs') of a model with ``count`` of them: for one, each is the
+    other (both given: they must agree); for several, ``one`` names the whole vector."""
+    labels = _labels(names, f"{what}_names", count, what, distinct=True)
+    single = _label(one, f"{what}_name")
+    if count == 1:
+        if labels is not None and single is not None and labels[0] != single:
+            raise ParameterError(f"{what}_name: {single!r} differs from {what}_names = {list(labels)!r}; give one")
+        if labels is None and single is not None:
+            labels = (single,)
+        return labels, single if single is not None else (None if labels is None else labels[0])
+    return labels, single
 
 
 def _label(x: Any, name: str) -> str | None:
