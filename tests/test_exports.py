@@ -138,6 +138,171 @@ def test_plots_draw_into_given_axes(run):
 CHANNELS = [(m, p) for m in (1, 2, 3) for p in (1, 2, 3)]
 
 
+def mimo_run(m, p, *, named=False, names=None, n=4, steps=40, seed=0):
+    """A run of a random (n, m, p) model with a hand-made surface ``G = B' + 0.3 R`` and an observer placed with
+    scipy; ``xd`` a trajectory of the model (``xd(k+1) = A xd(k) + B ud(k)``), from a start the plant does not
+    share, so that every signal moves."""
+    from scipy import signal
+
+    rng = np.random.default_rng(100 * m + 10 * p + seed)
+    A = rng.standard_normal((n, n))
+    A *= 0.9 / max(abs(np.linalg.eigvals(A)))
+    B = rng.standard_normal((n, m))
+    C = rng.standard_normal((p, n))
+    G = B.T + 0.3 * rng.standard_normal((m, n))
+    H = signal.place_poles(A.T, C.T, np.linspace(0.1, 0.5, n)).gain_matrix.T
+    if names is None and named:
+        names = dict(input_names=[f"pump{i + 1}" for i in range(m)], output_names=[f"level{j + 1}" for j in range(p)])
+    model = obdsmc.Model(A, B if m > 1 else B[:, 0], C if p > 1 else C[0], 0.1, name=f"random {m}x{p}",
+                         **(names or {}))
+    ctl = obdsmc.Controller(model, G if m > 1 else G[0], H if p > 1 else H[:, 0], 0.3, 1.0)
+    xd = np.zeros((steps + 1, n))
+    ud = np.sin(0.2 * np.arange(steps)[:, None] + np.arange(m)[None, :])
+    for k in range(steps):
+        xd[k + 1] = A @ xd[k] + B @ ud[k]
+    return obdsmc.simulate(ctl, xd, x0=rng.standard_normal(n), noise=0.01, seed=seed)
+
+
+def expected_columns(m, p, n=4, *, input_names=None, output_names=None):
+    """The column names of the documented scheme, spelled out."""
+    def channel(key, count, names):
+        if count == 1:
+            return [key]
+        return [f"{key}[{names[i] if names else i}]" for i in range(count)]
+
+    cols = ["t"]
+    for key in ("y", "y_desired", "y_estimate", "e"):
+        cols += channel(key, p, output_names)
+    cols += channel("u", m, input_names) + channel("s", m, None)
+    for prefix in ("x", "xh", "xd"):
+        cols += [f"{prefix}{i + 1}" for i in range(n)]
+    return cols
+
+
+def signal_arrays(tr):
+    """The arrays a table must hold, computed here: (len, p) outputs, (len, m) inputs."""
+    mdl = tr.controller.model
+    rows = len(tr.t)
+    y = np.asarray(tr.y).reshape(rows, -1)
+    yd = tr.xd @ mdl.C2.T
+    yh = tr.xh @ mdl.C2.T
+    return {"y": y, "y_desired": yd, "y_estimate": yh, "e": y - yd, "u": np.asarray(tr.u).reshape(rows, -1),
+            "s": np.asarray(tr.s).reshape(rows, -1)}
+
+
+def table_blocks(tr, table_columns):
+    """Each signal's block of columns of a table (the documented order), keyed as signal_arrays."""
+    mdl = tr.controller.model
+    widths = {"y": mdl.p, "y_desired": mdl.p, "y_estimate": mdl.p, "e": mdl.p, "u": mdl.m, "s": mdl.m}
+    out, at = {}, 1
+    for key, w in widths.items():
+        out[key] = list(table_columns[at:at + w])
+        at += w
+    return out
+
+
+@pytest.mark.parametrize("m, p", CHANNELS)
+@pytest.mark.parametrize("named", [False, True])
+def test_to_pandas_has_a_column_per_channel(m, p, named):
+    tr = mimo_run(m, p, named=named)
+    df = tr.to_pandas()
+    mdl = tr.controller.model
+    assert list(df.columns) == expected_columns(m, p, input_names=mdl.input_names, output_names=mdl.output_names)
+    assert len(df) == len(tr.t) and df.index.name == "k"
+    if named and p > 1:
+        assert "y[level2]" in df and "e[level1]" in df
+    if named and m > 1:
+        assert "u[pump2]" in df and "s[1]" in df  # a sliding variable is a row of G: numbered
+    want = signal_arrays(tr)
+    for key, cols in table_blocks(tr, df.columns).items():
+        np.testing.assert_array_equal(df[cols].to_numpy(), want[key], err_msg=key)
+    np.testing.assert_array_equal(df.filter(regex=r"^x\d").to_numpy(), tr.x)
+    np.testing.assert_array_equal(df.filter(regex=r"^xd\d").to_numpy(), tr.xd)
+    assert df.attrs["units"]["t"] == "s"
+
+
+@pytest.mark.parametrize("m, p", CHANNELS)
+def test_to_csv_round_trips_with_pandas_and_the_csv_module(m, p, tmp_path):
+    import csv
+    import io
+
+    tr = mimo_run(m, p, named=(m + p) % 2 == 0)
+    path = tmp_path / "run.csv"
+    tr.to_csv(path)
+    text = path.read_text(encoding="utf-8")
+    # The csv module: as many names as values on every line, each value the double it was.
+    rows = list(csv.reader(io.StringIO(text)))
+    header, body = rows[0], rows[1:]
+    assert header == ["k", *tr.to_pandas().columns] and len(body) == len(tr.t)
+    assert all(len(r) == len(header) for r in body)
+    values = np.array([[float(x) for x in r] for r in body])
+    np.testing.assert_array_equal(values[:, 0], np.arange(len(tr.t)))
+    want = signal_arrays(tr)
+    for key, cols in table_blocks(tr, header[1:]).items():
+        idx = [header.index(c) for c in cols]
+        np.testing.assert_array_equal(values[:, idx], want[key], err_msg=key)
+    # pandas reads the same table back, exactly.
+    back = pd.read_csv(path, index_col="k")
+    df = tr.to_pandas()
+    assert list(back.columns) == list(df.columns)
+    np.testing.assert_array_equal(back.to_numpy(), df.to_numpy())
+    # A text buffer and the returned text are the file's content.
+    buf = io.StringIO()
+    assert tr.to_csv(buf) is None and buf.getvalue() == text
+    assert tr.to_csv() == text
+
+
+def test_to_csv_quotes_names_with_commas_and_quotes(tmp_path):
+    import csv
+
+    names = dict(input_names=["pump,1", 'pump "2"'], output_names=["a,b", "c\nd", "e"])
+    tr = mimo_run(2, 3, names=names)
+    path = tmp_path / "quoted.csv"
+    tr.to_csv(path)
+    with open(path, newline="", encoding="utf-8") as f:
+        rows = list(csv.reader(f))
+    assert rows[0][2:5] == ["y[a,b]", "y[c\nd]", "y[e]"] and "u[pump,1]" in rows[0] and 'u[pump "2"]' in rows[0]
+    assert {len(r) for r in rows} == {len(rows[0])}
+    back = pd.read_csv(path, index_col="k")
+    assert list(back.columns) == list(tr.to_pandas().columns)
+    np.testing.assert_array_equal(back["u[pump,1]"].to_numpy(), tr.u[:, 0])
+
+
+def test_one_channel_files_keep_their_header(run, tmp_path):
+    """A single-input, single-output run's file is what it was: the header names and the number format."""
+    path = tmp_path / "siso.csv"
+    run.to_csv(path)
+    lines = path.read_text(encoding="utf-8").split("\n")
+    assert lines[0] == ("k,t,y,y_desired,y_estimate,e,u,s,x[speed],x[angle],xh[speed],xh[angle],xd[speed],"
+                        "xd[angle]")
+    assert lines[1].split(",")[0] == "0" and lines[2].split(",")[1] == "%.17g" % run.t[1]
+    assert lines[-1] == "" and len(lines) == len(run.t) + 2
+
+
+@pytest.mark.parametrize("m, p", [(1, 1), (2, 3), (3, 2)])
+def test_to_xarray_has_channel_dimensions(m, p):
+    xr = pytest.importorskip("xarray")
+    tr = mimo_run(m, p, named=True)
+    ds = tr.to_xarray()
+    assert isinstance(ds, xr.Dataset)
+    want = signal_arrays(tr)
+    for key in ("y", "y_desired", "y_estimate", "e"):
+        assert ds[key].dims == (("t",) if p == 1 else ("t", "output")), key
+        np.testing.assert_array_equal(np.asarray(ds[key].values).reshape(len(tr.t), -1), want[key])
+    assert ds["u"].dims == (("t",) if m == 1 else ("t", "input")) and ds["s"].dims == (("t",) if m == 1 else
+                                                                                         ("t", "sliding"))
+    if p > 1:
+        assert list(ds["output"].values) == [f"level{j + 1}" for j in range(p)]
+        np.testing.assert_array_equal(ds["y"].sel(output="level2").values, tr.y[:, 1])
+    if m > 1:
+        assert list(ds["input"].values) == [f"pump{i + 1}" for i in range(m)]
+        np.testing.assert_array_equal(ds["u"].sel(input=f"pump{m}").values, tr.u[:, m - 1])
+        np.testing.assert_array_equal(ds["s"].sel(sliding=m - 1).values, tr.s[:, m - 1])
+    unnamed = mimo_run(m, p).to_xarray()
+    if p > 1:
+        assert list(unnamed["output"].values) == list(range(p))
+
+
 # ---------------------------------------------------------------------------------------------------------------
 # Names of a model's channels
 
@@ -183,3 +348,11 @@ def test_channel_names_are_checked():
     assert (one.input_name, one.input_names, one.output_name, one.output_names) == ("v", ("v",), "w", ("w",))
     vec = obdsmc.Model(A, B, C, 0.1, input_name="pumps")  # several inputs: a name of the whole vector
     assert vec.input_name == "pumps" and vec.input_names is None
+
+
+def test_sweep_replay_keeps_the_plant_names():
+    tr = mimo_run(2, 2, named=True)
+    ctl = tr.controller
+    res = obdsmc.sweep(ctl, tr.xd_full, grid={"input_gain": [1.0, 1.1]}, metrics=["ise"])
+    again = res.simulate(1)
+    assert again.plant.input_names == ("pump1", "pump2") and "u[pump1]" in again.to_pandas()

@@ -8,8 +8,10 @@ exact order of operations) against a true plant that may differ from the design 
 
 from __future__ import annotations
 
+import csv
+import io
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING, Any, Callable, cast
+from typing import IO, TYPE_CHECKING, Any, Callable, cast
 
 import numpy as np
 import numpy.typing as npt
@@ -308,13 +310,34 @@ class Trajectory:
                 f"max |e| {np.max(np.abs(self.y - self.y_desired), initial=0.0):.3g}, "
                 f"max |u| {np.max(np.abs(self.u), initial=0.0):.3g})")
 
+    def _channels(self) -> tuple[list[str], list[str], list[str]]:
+        """The column suffixes of the outputs, the inputs and the sliding variables: ``[""]`` for one channel (the
+        column is ``y``), else ``"[name]"`` from the model's ``output_names`` / ``input_names`` or ``"[i]"``."""
+        m = self.controller.model
+
+        def suffixes(count: int, names: tuple[str, ...] | None) -> list[str]:
+            if count == 1:
+                return [""]
+            return [f"[{names[i] if names is not None else i}]" for i in range(count)]
+
+        return suffixes(m.p, m.output_names), suffixes(m.m, m.input_names), suffixes(m.m, None)
+
     def _columns(self) -> tuple[dict[str, F64], dict[str, str]]:
         """The columns of :meth:`to_pandas` and :meth:`to_csv`, and the unit of each (``""`` when unknown)."""
         m, p = self.controller.model, self.plant
-        cols = {"t": self.t, "y": self.y, "y_desired": self.y_desired, "y_estimate": self.y_estimate,
-                "e": self.y - self.y_desired, "u": self.u, "s": self.s}
-        units = {"t": "s", "y": m.output_unit, "y_desired": m.output_unit, "y_estimate": m.output_unit,
-                 "e": m.output_unit, "u": m.input_unit, "s": None}
+        outs, ins, slides = self._channels()
+        rows = len(self.t)
+        cols: dict[str, F64] = {"t": self.t}
+        units: dict[str, str | None] = {"t": "s"}
+        signals = (("y", self.y, outs, m.output_unit), ("y_desired", self.y_desired, outs, m.output_unit),
+                   ("y_estimate", self.y_estimate, outs, m.output_unit),
+                   ("e", self.y - self.y_desired, outs, m.output_unit), ("u", self.u, ins, m.input_unit),
+                   ("s", self.s, slides, None))
+        for key, arr, suffixes, unit in signals:
+            arr = np.asarray(arr).reshape(rows, len(suffixes))
+            for j, suffix in enumerate(suffixes):
+                cols[key + suffix] = arr[:, j]
+                units[key + suffix] = unit
 
         def labels(model: Model, prefix: str) -> list[str]:
             if model.state_names is None:
@@ -328,12 +351,21 @@ class Trajectory:
         return cols, {k: u or "" for k, u in units.items()}
 
     def to_pandas(self) -> Any:  # a pandas.DataFrame (pandas is optional and ships no type information)
-        """The run as a ``pandas.DataFrame``, one row per sample ``k = 0 .. N-1`` (the index, named ``k``).
+        """The run as a ``pandas.DataFrame``, one row per sample ``k = 0 .. N-1`` (the index, named ``k``), one
+        column per channel.
 
-        Columns: ``t`` (s), ``y``, ``y_desired`` (``C xd``), ``y_estimate`` (``C xh``), ``e`` (``y - C xd``),
-        ``u``, ``s``, then the plant state ``x1 .. x_np``, the estimate ``xh1 ..`` and the desired state
-        ``xd1 ..`` — named ``x[name]``, ``xh[name]``, ``xd[name]`` when the model has ``state_names``. The units
-        the models carry are in ``df.attrs["units"]``.
+        Columns: ``t`` (s); the outputs ``y``, the desired outputs ``y_desired`` (``C xd``), the output estimates
+        ``y_estimate`` (``C xh``) and the output errors ``e`` (``y - C xd``); the controls ``u`` and the sliding
+        variables ``s``; then the plant state ``x1 .. x_np``, the estimate ``xh1 ..`` and the desired state
+        ``xd1 ..`` — named ``x[name]``, ``xh[name]``, ``xd[name]`` when the model has ``state_names``.
+
+        One output (input) is one column named as above. With ``p > 1`` outputs each output signal has a column
+        per output, ``y[name]``, ``y_desired[name]``, ``y_estimate[name]``, ``e[name]`` after the design model's
+        ``output_names`` (``y[0] .. y[p-1]``, counted from 0 as the arrays' columns, without them); with ``m > 1``
+        inputs, ``u[name]`` after its ``input_names`` (``u[0] ..``) and ``s[0] .. s[m-1]`` (a sliding variable
+        is a row of ``G``, not an input, so it is numbered). The state columns keep the thesis's numbering from 1
+        (``x1``). The units the models carry are in ``df.attrs["units"]`` (``output_unit`` for every output
+        column, ``input_unit`` for every input).
 
         The rows are the samples at which the loop measured and acted: ``x(k), y(k), u(k)`` for ``k < N``.
         The state ``x(N)`` the last control leads to is not held (python-control's ``forced_response`` returns
@@ -343,11 +375,21 @@ class Trajectory:
         Returns
         -------
         pandas.DataFrame
+            ``len`` rows and ``1 + 4 p + 2 m + n_p + 2 n`` columns.
 
         Raises
         ------
         ImportError
             pandas is not installed.
+
+        Examples
+        --------
+        >>> import numpy as np, obdsmc
+        >>> m = obdsmc.Model(np.diag([0.9, 0.8]), np.eye(2), np.eye(2), 0.1, input_names=["pump1", "pump2"])
+        >>> ctl = obdsmc.Controller(m, np.eye(2), np.diag([0.5, 0.4]), [0.1, 0.2], 1.0)
+        >>> df = obdsmc.simulate(ctl, np.outer(np.minimum(np.arange(51) / 10, 1), [1.0, -2.0])).to_pandas()
+        >>> list(df.columns[:3]), list(df.columns[9:13])
+        (['t', 'y[0]', 'y[1]'], ['u[pump1]', 'u[pump2]', 's[0]', 's[1]'])
         """
         pd = v.optional("pandas", "to_pandas")
         cols, units = self._columns()
@@ -356,9 +398,13 @@ class Trajectory:
         return df
 
     def to_xarray(self) -> Any:  # an xarray.Dataset (xarray is optional)
-        """The run as an ``xarray.Dataset`` on the dimension ``t`` (seconds, with ``k`` beside it): ``y``,
-        ``y_desired``, ``y_estimate``, ``e``, ``u``, ``s`` on ``t``; ``x`` on ``(t, plant_state)``, ``xh`` and
-        ``xd`` on ``(t, state)``, the states named by the models' ``state_names`` (or ``x1 ..``); units in each
+        """The run as an ``xarray.Dataset`` on the dimension ``t`` (seconds, with ``k`` beside it).
+
+        ``y``, ``y_desired``, ``y_estimate``, ``e`` are on ``t`` for one output and on ``(t, output)`` for
+        ``p > 1``; ``u`` on ``t`` or ``(t, input)``; ``s`` on ``t`` or ``(t, sliding)``. The coordinates
+        ``output`` and ``input`` are the design model's ``output_names`` / ``input_names`` (else ``0 .. p-1``,
+        ``0 .. m-1``), ``sliding`` is ``0 .. m-1``. ``x`` is on ``(t, plant_state)``, ``xh`` and ``xd`` on
+        ``(t, state)``, the states named by the models' ``state_names`` (or ``x1 ..``). Units are in each
         variable's ``attrs["units"]`` when the model has them. The samples are those of :meth:`to_pandas`.
 
         Returns
@@ -374,35 +420,75 @@ class Trajectory:
         m, p = self.controller.model, self.plant
         names: Callable[[Model], list[str]] = lambda model: list(model.state_names or [f"x{i + 1}" for i in range(model.n)])  # noqa: E731
         out_units = {"units": m.output_unit} if m.output_unit else {}
-        data: dict[str, tuple[Any, ...]] = {key: ("t", getattr(self, key), out_units)
+        out_dims = "t" if m.p == 1 else ("t", "output")
+        in_dims = "t" if m.m == 1 else ("t", "input")
+        data: dict[str, tuple[Any, ...]] = {key: (out_dims, getattr(self, key), out_units)
                                             for key in ("y", "y_desired", "y_estimate")}
-        data["e"] = ("t", self.y - self.y_desired, out_units)
-        data["u"] = ("t", self.u, {"units": m.input_unit} if m.input_unit else {})
-        data["s"] = ("t", self.s)
+        data["e"] = (out_dims, self.y - self.y_desired, out_units)
+        data["u"] = (in_dims, self.u, {"units": m.input_unit} if m.input_unit else {})
+        data["s"] = ("t" if m.m == 1 else ("t", "sliding"), self.s)
         data["x"] = (("t", "plant_state"), self.x, {"units": list(p.state_units)} if p.state_units else {})
         for key in ("xh", "xd"):
             data[key] = (("t", "state"), getattr(self, key), {"units": list(m.state_units)} if m.state_units else {})
-        coords = {"t": ("t", self.t, {"units": "s"}), "k": ("t", np.arange(len(self.t))),
-                  "state": names(m), "plant_state": names(p)}
+        coords: dict[str, Any] = {"t": ("t", self.t, {"units": "s"}), "k": ("t", np.arange(len(self.t))),
+                                  "state": names(m), "plant_state": names(p)}
+        if m.p > 1:
+            coords["output"] = list(m.output_names) if m.output_names is not None else np.arange(m.p)
+        if m.m > 1:
+            coords["input"] = list(m.input_names) if m.input_names is not None else np.arange(m.m)
+            coords["sliding"] = np.arange(m.m)
         return xr.Dataset(data, coords=coords, attrs={"model": m.name, "plant": p.name, "Ts": m.Ts,
                                                        "diverged_at": -1 if self.diverged_at is None
                                                        else self.diverged_at})
 
-    def to_csv(self, path: str | os.PathLike[str]) -> None:
-        """Write :meth:`to_pandas`'s table to ``path`` as CSV without pandas: a header ``k, t, y, ...`` and one
-        line per sample, floats to 17 significant digits (they read back to the same doubles).
+    def to_csv(self, path: str | os.PathLike[str] | IO[str] | None = None) -> str | None:
+        """Write :meth:`to_pandas`'s table as CSV, without pandas: a header ``k, t, y, ...`` (the columns of
+        :meth:`to_pandas`, one per channel) and one line per sample, floats to 17 significant digits (they read
+        back to the same doubles; ``nan``, ``inf``).
+
+        The header is written by the :mod:`csv` module: a name with a comma, a quote or a line break (a model's
+        channel or state name) is quoted, so that ``pandas.read_csv`` and ``csv.reader`` read one name per
+        column.
 
         Parameters
         ----------
-        path : str or os.PathLike
-            The file to write.
+        path : str, os.PathLike or text file object, optional
+            The file to write (created or truncated), or an open text stream (``io.StringIO``, a file opened
+            with ``newline=""``) to write to. ``None`` returns the text instead, as pandas does.
+
+        Returns
+        -------
+        str or None
+            The CSV text when ``path`` is ``None``.
+
+        Examples
+        --------
+        >>> import csv, io, numpy as np, obdsmc
+        >>> m = obdsmc.Model(np.diag([0.9, 0.8]), np.eye(2), np.eye(2), 0.1, output_names=["a,1", "b"])
+        >>> ctl = obdsmc.Controller(m, np.eye(2), np.diag([0.5, 0.4]), [0.1, 0.2], 1.0)
+        >>> tr = obdsmc.simulate(ctl, np.outer(np.minimum(np.arange(51) / 10, 1), [1.0, -2.0]))
+        >>> rows = list(csv.reader(io.StringIO(tr.to_csv())))
+        >>> rows[0][:4], len(rows) - 1, {len(r) for r in rows}
+        (['k', 't', 'y[a,1]', 'y[b]'], 50, {20})
         """
+        if path is None:
+            buf = io.StringIO()
+            self._write_csv(buf)
+            return buf.getvalue()
+        if hasattr(path, "write"):
+            self._write_csv(cast("IO[str]", path))
+            return None
+        with open(path, "w", encoding="utf-8", newline="") as f:
+            self._write_csv(f)
+        return None
+
+    def _write_csv(self, f: IO[str]) -> None:
         cols, _units = self._columns()
         data = np.column_stack(list(cols.values())) if len(self.t) else np.zeros((0, len(cols)))
-        with open(path, "w", encoding="utf-8", newline="") as f:
-            f.write(",".join(["k", *cols]) + "\n")
-            np.savetxt(f, np.column_stack([np.arange(len(self.t)), data]), delimiter=",",
-                       fmt=["%d"] + ["%.17g"] * data.shape[1])
+        csv.writer(f, lineterminator="\n").writerow(["k", *cols])
+        # Numbers never need quoting: the body is formatted whole.
+        np.savetxt(f, np.column_stack([np.arange(len(self.t)), data]), delimiter=",",
+                   fmt=["%d"] + ["%.17g"] * data.shape[1])
 
 
 def require_controller(x: Any, name: str = "controller") -> Controller:
