@@ -303,6 +303,43 @@ def test_to_xarray_has_channel_dimensions(m, p):
         assert list(unnamed["output"].values) == list(range(p))
 
 
+@pytest.mark.parametrize("m, p", CHANNELS)
+def test_plot_has_a_panel_per_channel_and_a_legend_off_the_data(m, p):
+    pytest.importorskip("matplotlib")
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+
+    tr = mimo_run(m, p, named=True)
+    fig = tr.plot()
+    n = tr.controller.model.n
+    single = m == p == 1
+    assert len(fig.axes) == n + (4 if single else 2 * p + 2 * m)
+    titles = [ax.get_title() for ax in fig.axes]
+    outputs, errors = titles[n:n + (1 if single else p)], titles[n + (1 if single else p):n + (2 if single else 2 * p)]
+    if not single:
+        assert outputs == [f"output y[level{j + 1}]" for j in range(p)]
+        assert all(t.startswith(f"output error y[level{j + 1}]") for j, t in enumerate(errors))
+        assert titles[n + 2 * p:n + 2 * p + m] == [f"control input u[pump{i + 1}]" for i in range(m)]
+        assert all(t.startswith(f"sliding variable $s_{i}$") for i, t in enumerate(titles[n + 2 * p + m:]))
+    # Each panel draws its own channel.
+    want = signal_arrays(tr)
+    out_axes = fig.axes[n:n + (1 if single else p)]
+    for j, ax in enumerate(out_axes):
+        plant_line = next(line for line in ax.get_lines() if line.get_label().startswith("plant"))
+        np.testing.assert_array_equal(plant_line.get_ydata(), want["y"][:, j])
+    u_axes = fig.axes[-2 * m:-m] if not single else [fig.axes[-2]]
+    for i, ax in enumerate(u_axes):
+        np.testing.assert_array_equal(ax.get_lines()[0].get_ydata(), want["u"][:, i])
+    # No legend on a panel; one for the figure, which overlaps no panel once drawn.
+    assert all(ax.get_legend() is None for ax in fig.axes) and len(fig.legends) == 1
+    FigureCanvasAgg(fig).draw()
+    renderer = fig.canvas.get_renderer()
+    box = fig.legends[0].get_window_extent(renderer)
+    for ax in fig.axes:
+        assert not box.overlaps(ax.get_window_extent(renderer)), ax.get_title()
+    labels = [t.get_text() for t in fig.legends[0].get_texts()]
+    assert any(lab.startswith("desired") for lab in labels) and any(lab.startswith("plant") for lab in labels)
+
+
 # ---------------------------------------------------------------------------------------------------------------
 # Names of a model's channels
 

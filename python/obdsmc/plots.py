@@ -1,8 +1,8 @@
 """Figures of the thesis's Chapter 4, drawn with matplotlib.
 
 - :func:`plot_trajectory` — the layout of Figures 4.3–4.7: every desired state beside the actual (or, for a
-  plant of another order than the design model, the estimated) state, the output, the control input and the
-  sliding variable with its boundary layer.
+  plant of another order than the design model, the estimated) state, and a panel per channel for the outputs,
+  the output errors, the control inputs and the sliding variables with their boundary layers.
 - :func:`plot_beam_frequency_response` — Figure 4.1, the magnitude of the continuous beam of Section 4.1.
 
 The functions build a :class:`matplotlib.figure.Figure` directly, without :mod:`matplotlib.pyplot`: nothing
@@ -24,7 +24,8 @@ if TYPE_CHECKING:
     from matplotlib.axes import Axes
     from matplotlib.figure import Figure
 
-__all__ = ["beam_frequency_response", "plot_beam_frequency_response", "plot_trajectory", "state_names"]
+__all__ = ["beam_frequency_response", "channel_labels", "plot_beam_frequency_response", "plot_trajectory",
+           "state_names"]
 
 # State names of the built-in models, keyed by the start of Model.name (see obdsmc.models).
 _STATE_NAMES = {
@@ -32,9 +33,10 @@ _STATE_NAMES = {
     "double integrator": ["x1: velocity", "x2: position"],
 }
 
-_DESIRED: dict[str, Any] = dict(color="black", lw=1.6, ls="--", label="desired $x_d$")
-_ACTUAL: dict[str, Any] = dict(color="tab:blue", lw=1.2, label="plant $x$")
-_ESTIMATE: dict[str, Any] = dict(color="tab:orange", lw=1.0, alpha=0.9, label=r"estimate $\hat{x}$")
+# One style, one meaning, in the state and the output panels (the figure has one legend).
+_DESIRED: dict[str, Any] = dict(color="black", lw=1.6, ls="--", label="desired ($x_d$, $C x_d$)")
+_ACTUAL: dict[str, Any] = dict(color="tab:blue", lw=1.2, label="plant ($x$, $y$)")
+_ESTIMATE: dict[str, Any] = dict(color="tab:orange", lw=1.0, alpha=0.9, label=r"estimate ($\hat{x}$, $C\hat{x}$)")
 
 
 def figure(**kw: Any) -> Figure:
@@ -95,15 +97,66 @@ def _unit(text: str, unit: str | None) -> str:
     return f"{text} ({unit})" if unit else text
 
 
+def channel_labels(model: Any, kind: Literal["input", "output"]) -> list[str]:
+    """The label of each input (``kind="input"``) or output of ``model``, as the exported tables name them:
+    ``u[name]`` / ``y[name]`` from its ``input_names`` / ``output_names``, else ``u[i]`` / ``y[i]`` (from 0).
+
+    Parameters
+    ----------
+    model : Model
+    kind : {"input", "output"}
+
+    Returns
+    -------
+    list of str
+        ``m`` (``p``) labels.
+
+    Examples
+    --------
+    >>> import numpy as np, obdsmc
+    >>> m = obdsmc.Model(np.eye(2) / 2, np.eye(2), np.eye(2), 0.1, input_names=["pump1", "pump2"])
+    >>> obdsmc.plots.channel_labels(m, "input"), obdsmc.plots.channel_labels(m, "output")
+    (['u[pump1]', 'u[pump2]'], ['y[0]', 'y[1]'])
+    """
+    count = model.m if kind == "input" else model.p
+    names = getattr(model, f"{kind}_names", None)
+    letter = "u" if kind == "input" else "y"
+    return [f"{letter}[{names[i] if names is not None else i}]" for i in range(count)]
+
+
+def _columns(x: Any, count: int) -> F64:
+    """A signal of one row per sample as ``(len, count)`` (a one-channel signal is 1-D)."""
+    return cast(F64, np.asarray(x, dtype=float).reshape(-1, count))
+
+
+def _legend(fig: Any, axes: list[Axes]) -> None:
+    """One legend for the figure, below the panels: every labelled line once (the same style means the same thing
+    in every panel), so that no legend sits on the data. With the constrained layout (a new figure's) the legend
+    gets its own space."""
+    handles, labels = [], []
+    for ax in axes:
+        for h, lab in zip(*ax.get_legend_handles_labels()):
+            if lab not in labels:
+                handles.append(h)
+                labels.append(lab)
+    if handles:
+        fig.legend(handles, labels, loc="outside lower center", ncol=min(len(labels), 5), fontsize=8, frameon=False)
+
+
 # tr is an obdsmc.Trajectory, not named in the annotation: plots is a layer below control, which imports it.
 def plot_trajectory(tr: Any, title: str | None = None, *, fig: Figure | None = None) -> Figure:
-    """Figures 4.3–4.7 for one simulated run.
+    """Figures 4.3–4.7 for one simulated run, with a panel per channel for ``m`` inputs and ``p`` outputs.
 
     Top rows: one panel per state of the design model with the desired state ``xd`` (dashed), the estimate
-    ``xh`` and, when the plant has the design model's order, the plant state ``x``. Bottom row: the plant
-    output ``y`` with the desired output ``C xd`` and the output estimate ``C xh``; the output error
-    ``e = y - C xd``; the control input ``u``; the sliding variable ``s`` with the boundary layer ``±phi``. A
-    diverged run is marked by a red dotted line at the sample that left the divergence bound, and by the title.
+    ``xh`` and, when the plant has the design model's order, the plant state ``x``. Then, for one input and one
+    output, one row: the plant output ``y`` with the desired output ``C xd`` and the output estimate ``C xh``; the
+    output error ``e = y - C xd``; the control input ``u``; the sliding variable ``s`` with the boundary layer
+    ``±phi``. For ``m > 1`` inputs or ``p > 1`` outputs, four rows: the ``p`` outputs, the ``p`` output errors,
+    the ``m`` control inputs and the ``m`` sliding variables ``s_i`` with their layers ``±phi_i``, one panel
+    each, titled by the channel's name (the model's ``output_names``, ``input_names``) or index as in
+    :meth:`Trajectory.to_pandas <obdsmc.Trajectory.to_pandas>`. One legend, below the panels, explains the line
+    styles (the same in every panel), so that none covers the data. A diverged run is marked by a red dotted
+    line at the sample that left the divergence bound, and by the title.
 
     Parameters
     ----------
@@ -113,26 +166,44 @@ def plot_trajectory(tr: Any, title: str | None = None, *, fig: Figure | None = N
         Figure title (default: the design model and plant names).
     fig : matplotlib.figure.Figure or SubFigure, optional
         Draw into this (empty) figure or subfigure, for instance one of ``Figure.subfigures`` beside other
-        plots; by default a new figure. The model's units, when it has them, label the panels.
+        plots; by default a new figure (constrained layout). The model's units, when it has them, label the
+        panels.
 
     Returns
     -------
     matplotlib.figure.Figure
-        ``fig`` when given.
+        ``fig`` when given. Its axes are the state panels, then the outputs, errors, inputs and sliding
+        variables (each channel in order): ``n + 4`` panels for one input and one output, ``n + 2 p + 2 m``
+        otherwise.
+
+    Examples
+    --------
+    >>> import numpy as np, obdsmc
+    >>> m = obdsmc.Model(np.diag([0.9, 0.8]), np.eye(2), np.eye(2), 0.1, output_names=["left", "right"])
+    >>> ctl = obdsmc.Controller(m, np.eye(2), np.diag([0.5, 0.4]), [0.1, 0.2], 1.0)
+    >>> tr = obdsmc.simulate(ctl, np.outer(np.minimum(np.arange(51) / 10, 1), [1.0, -2.0]))
+    >>> fig = obdsmc.plots.plot_trajectory(tr)
+    >>> len(fig.axes), fig.axes[2].get_title(), fig.axes[-1].get_title()
+    (10, 'output y[left]', 'sliding variable $s_1$, layer ±φ = ±1')
     """
     m = tr.controller.model
-    n = m.n
+    n, n_in, n_out = m.n, m.m, m.p
+    single = n_in == 1 and n_out == 1
     same_order = tr.plant.n == n
     names = state_names(m)
     ncol_states = min(n, 4)
     nrow_states = -(-n // ncol_states)
+    width = max(n_in, n_out, 1)
     if fig is None:
-        fig = figure(figsize=(max(13.0, 3.2 * ncol_states), 2.9 * (nrow_states + 1)), layout="constrained")
+        ncols = max(ncol_states, 4 if single else width)
+        fig = figure(figsize=(max(13.0, 3.2 * ncols), 2.9 * (nrow_states + (1 if single else 4)) + 0.4),
+                     layout="constrained")
     units = getattr(m, "state_units", None) or [None] * n
-    outer = fig.add_gridspec(2, 1, height_ratios=[nrow_states, 1])
+    out_unit, in_unit = getattr(m, "output_unit", None), getattr(m, "input_unit", None)
+    outer = fig.add_gridspec(2, 1, height_ratios=[nrow_states, 1 if single else 4])
     top = outer[0].subgridspec(nrow_states, ncol_states)
-    low = outer[1].subgridspec(1, 4)
     t = tr.t
+    drawn: list[Axes] = []
     for i in range(n):
         r, c = divmod(i, ncol_states)
         ax = fig.add_subplot(top[r, c])
@@ -141,60 +212,78 @@ def plot_trajectory(tr: Any, title: str | None = None, *, fig: Figure | None = N
             ax.plot(t, tr.x[:, i], **_ACTUAL)
         ax.plot(t, tr.xh[:, i], **({**_ESTIMATE, "ls": ":"} if same_order else _ESTIMATE))
         ax.set_title(_unit(names[i], units[i]), fontsize=10)
-        ax.set_xlabel("t (s)")
-        ax.grid(alpha=0.3)
-        _mark_divergence(ax, tr)
+        _finish(ax, tr)
         _symlog_if_diverged(ax, tr, np.concatenate([tr.x[:, i] if same_order else tr.xh[:, i], tr.xh[:, i]]),
                             float(np.max(np.abs(tr.xd_full[:, i]), initial=0.0)) or _early_scale(tr.xh[:, i]))
-        if i == 0:
-            ax.legend(fontsize=8, loc="best")
-    ax = fig.add_subplot(low[0])
-    ax.plot(t, tr.y_desired, color="black", lw=1.6, ls="--", label="desired $C x_d$")
-    ax.plot(t, tr.y, color="tab:blue", lw=1.2, label="plant output $y$")
-    ax.plot(t, tr.y_estimate, color="tab:orange", lw=1.0, ls=":", label=r"estimate $C\hat{x}$")
-    ax.set_title(_unit(getattr(m, "output_name", None) or "output", getattr(m, "output_unit", None)), fontsize=10)
-    ax.set_xlabel("t (s)")
-    ax.legend(fontsize=8, loc="best")
-    ax.grid(alpha=0.3)
-    _mark_divergence(ax, tr)
-    r_full = tr.xd_full @ m.C
-    step = abs(float(r_full[-1] - r_full[0])) if len(r_full) else 0.0
-    _symlog_if_diverged(ax, tr, tr.y, float(np.max(np.abs(r_full), initial=0.0)) or _early_scale(tr.y))
-    ax = fig.add_subplot(low[1])
-    e = tr.y - tr.y_desired
-    ax.plot(t, e, color="tab:red", lw=1.0)
-    e_title = _unit("output error $e = y - C x_d$", getattr(m, "output_unit", None))
-    e_max = float(np.max(np.abs(e), initial=0.0))
-    if not tr.diverged and np.isfinite(e_max) and e_max <= 1e-9 * max(step, float(np.max(np.abs(r_full), initial=0.0)), 1e-300):
-        # Round-off: tick labels carry their own exponents (a "1e-15" offset above the axis collides with the title).
-        from matplotlib.ticker import FuncFormatter
+        drawn.append(ax)
+    if single:
+        low = outer[1].subgridspec(1, 4)
+        slots = {"y": [low[0]], "e": [low[1]], "u": [low[2]], "s": [low[3]]}
+    else:
+        # One grid for the four rows, lcm(m, p) columns wide: a row of c panels gives each lcm/c columns, so that
+        # the layout engine spaces the panels of every row alike.
+        span = int(np.lcm(n_in, n_out))
+        low = outer[1].subgridspec(4, span)
+        slots = {key: [low[row, j * (span // count):(j + 1) * (span // count)] for j in range(count)]
+                 for row, (key, count) in enumerate((("y", n_out), ("e", n_out), ("u", n_in), ("s", n_in)))}
+    y, yd, yh = (_columns(a, n_out) for a in (tr.y, tr.y_desired, tr.y_estimate))
+    r_full = _columns(tr.xd_full @ m.C2.T, n_out)
+    out_labels, in_labels = channel_labels(m, "output"), channel_labels(m, "input")
+    for l, spec in enumerate(slots["y"]):
+        ax = fig.add_subplot(spec)
+        ax.plot(t, yd[:, l], **_DESIRED)
+        ax.plot(t, y[:, l], **_ACTUAL)
+        ax.plot(t, yh[:, l], **{**_ESTIMATE, "ls": ":"})
+        name = (getattr(m, "output_name", None) or "output") if single else f"output {out_labels[l]}"
+        ax.set_title(_unit(name, out_unit), fontsize=10)
+        _finish(ax, tr)
+        _symlog_if_diverged(ax, tr, y[:, l], float(np.max(np.abs(r_full[:, l]), initial=0.0)) or _early_scale(y[:, l]))
+        drawn.append(ax)
+    e = y - yd
+    for l, spec in enumerate(slots["e"]):
+        ax = fig.add_subplot(spec)
+        ax.plot(t, e[:, l], color="tab:red", lw=1.0)
+        step = abs(float(r_full[-1, l] - r_full[0, l])) if len(r_full) else 0.0
+        scale = float(np.max(np.abs(r_full[:, l]), initial=0.0))
+        e_title = _unit("output error $e = y - C x_d$" if single else f"output error {out_labels[l]} - $C x_d$",
+                        out_unit)
+        e_max = float(np.max(np.abs(e[:, l]), initial=0.0))
+        if not tr.diverged and np.isfinite(e_max) and e_max <= 1e-9 * max(step, scale, 1e-300):
+            # Round-off: tick labels carry their own exponents (a "1e-15" offset above the axis collides with the
+            # title).
+            from matplotlib.ticker import FuncFormatter
 
-        ax.yaxis.set_major_formatter(FuncFormatter(lambda val, _pos: "0" if val == 0 else f"{val:.0e}"))
-        e_title += ": round-off"
-    ax.set_title(e_title, fontsize=10)
-    ax.set_xlabel("t (s)")
-    ax.grid(alpha=0.3)
-    _mark_divergence(ax, tr)
-    _symlog_if_diverged(ax, tr, e, 0.02 * step or _early_scale(e))
-    ax = fig.add_subplot(low[2])
-    ax.plot(t, tr.u, color="tab:green", lw=1.0)
-    ax.set_title(_unit(f"control input {getattr(m, 'input_name', None) or 'u'}", getattr(m, "input_unit", None)),
-                 fontsize=10)
-    ax.set_xlabel("t (s)")
-    ax.grid(alpha=0.3)
-    _mark_divergence(ax, tr)
-    _symlog_if_diverged(ax, tr, tr.u, _early_scale(tr.u))
-    ax = fig.add_subplot(low[3])
-    phi = tr.controller.phi
-    ax.plot(t, tr.s, color="tab:purple", lw=1.0, label="s")
-    ax.axhspan(-phi, phi, color="tab:purple", alpha=0.12, label=f"boundary layer ±φ = ±{phi:g}")
-    ax.set_title(r"sliding variable $s = G(x_d - \hat{x})$", fontsize=10)
-    ax.set_xlabel("t (s)")
-    ax.legend(fontsize=8, loc="best")
-    ax.grid(alpha=0.3)
-    _mark_divergence(ax, tr)
-    # Linear within the boundary layer, where the law (3.3) is linear: the layer stays visible.
-    _symlog_if_diverged(ax, tr, tr.s, phi)
+            ax.yaxis.set_major_formatter(FuncFormatter(lambda val, _pos: "0" if val == 0 else f"{val:.0e}"))
+            e_title += ": round-off"
+        ax.set_title(e_title, fontsize=10)
+        _finish(ax, tr)
+        _symlog_if_diverged(ax, tr, e[:, l], 0.02 * step or _early_scale(e[:, l]))
+        drawn.append(ax)
+    u, s = _columns(tr.u, n_in), _columns(tr.s, n_in)
+    for i, spec in enumerate(slots["u"]):
+        ax = fig.add_subplot(spec)
+        ax.plot(t, u[:, i], color="tab:green", lw=1.0)
+        name = (getattr(m, "input_name", None) or "u") if single else in_labels[i]
+        ax.set_title(_unit(f"control input {name}", in_unit), fontsize=10)
+        _finish(ax, tr)
+        _symlog_if_diverged(ax, tr, u[:, i], _early_scale(u[:, i]))
+        drawn.append(ax)
+    phis = np.broadcast_to(np.asarray(tr.controller.phi, dtype=float), (n_in,))
+    for i, spec in enumerate(slots["s"]):
+        ax = fig.add_subplot(spec)
+        phi = float(phis[i])
+        ax.plot(t, s[:, i], color="tab:purple", lw=1.0)
+        ax.axhspan(-phi, phi, color="tab:purple", alpha=0.12,
+                   label=f"boundary layer ±φ = ±{phi:g}" if single else "boundary layer $|s_i| \\leq φ_i$")
+        ax.set_title(r"sliding variable $s = G(x_d - \hat{x})$" if single
+                     else f"sliding variable $s_{i}$, layer ±φ = ±{phi:g}", fontsize=10)
+        _finish(ax, tr)
+        # Linear within the boundary layer, where the law (3.3) is linear: the layer stays visible.
+        _symlog_if_diverged(ax, tr, s[:, i], phi)
+        drawn.append(ax)
+    # The output panels first: their estimate is dotted beside the plant's output, as in the state panels when the
+    # plant has the model's order.
+    _legend(fig, drawn[n:] + drawn[:n])
     if title is None:
         title = m.name or "design model"
         if tr.plant is not m:
@@ -205,6 +294,13 @@ def plot_trajectory(tr: Any, title: str | None = None, *, fig: Figure | None = N
         status += f"; plant of order {tr.plant.n}, design model of order {n}: states compared with the estimate"
     fig.suptitle(f"{title}\n{status}", fontsize=11, color="red" if tr.diverged else "black")
     return fig
+
+
+def _finish(ax: Axes, tr: Any) -> None:
+    """The time axis, the grid and the divergence mark of a panel."""
+    ax.set_xlabel("t (s)")
+    ax.grid(alpha=0.3)
+    _mark_divergence(ax, tr)
 
 
 def beam_frequency_response(f_hz: npt.ArrayLike, *, damping: Literal["printed", "physical"] = "printed") -> F64:
