@@ -393,3 +393,70 @@ def test_sweep_replay_keeps_the_plant_names():
     res = obdsmc.sweep(ctl, tr.xd_full, grid={"input_gain": [1.0, 1.1]}, metrics=["ise"])
     again = res.simulate(1)
     assert again.plant.input_names == ("pump1", "pump2") and "u[pump1]" in again.to_pandas()
+
+
+# ---------------------------------------------------------------------------------------------------------------
+# Sweep tables with component columns
+
+
+def _read_back_equal(res, text):
+    """The CSV text read by the csv module and by pandas is ``res.to_pandas()``: same names, same values."""
+    import csv
+    import io
+
+    df = res.to_pandas()
+    rows = list(csv.reader(io.StringIO(text)))
+    assert rows[0] == list(df.columns)
+    assert all(len(r) == len(rows[0]) for r in rows[1:]) and len(rows) == len(df) + 1
+    back = pd.read_csv(io.StringIO(text))
+    assert list(back.columns) == list(df.columns)
+    for c in df.columns:
+        if df[c].dtype == bool:
+            assert back[c].tolist() == df[c].astype(int).tolist(), c
+        elif df[c].dtype.kind == "f":
+            np.testing.assert_array_equal(back[c].to_numpy(), df[c].to_numpy(), err_msg=c)
+            np.testing.assert_array_equal([float(r[rows[0].index(c)]) for r in rows[1:]], df[c].to_numpy())
+        elif df[c].dtype.kind == "c":
+            assert [complex(x) for x in back[c]] == df[c].tolist(), c
+        else:
+            assert back[c].tolist() == df[c].tolist(), c
+
+
+def test_sweep_csv_quotes_component_columns_of_one_input(named, tmp_path):
+    xd = obdsmc.xd_lqr(named.model, 40)
+    res = obdsmc.sweep(named, xd, grid={"Q": [[[5.0, 1], [1, 100]], [[2.0, 0.5], [0.5, 50]]], "K": [0.1, 0.3]},
+                       metrics=["ise", "max_abs_u"])
+    path = tmp_path / "full_q.csv"
+    res.to_csv(path)
+    text = path.read_text(encoding="utf-8")
+    assert text.split("\n")[0].startswith('Q,"Q[0,0]","Q[0,1]","Q[1,0]","Q[1,1]",G[0],G[1],K,')
+    _read_back_equal(res, text)
+    assert res.to_csv() == text
+
+
+@pytest.mark.parametrize("m", [2, 3])
+def test_sweep_csv_of_several_inputs_round_trips(m):
+    import io
+
+    tr = mimo_run(m, 2)
+    ctl = tr.controller
+    Gs = np.stack([ctl.G, 1.1 * ctl.G])
+    phis = np.ones((3, m)) * np.array([[1.0], [1.5], [2.0]])
+    res = obdsmc.sweep(ctl, tr.xd_full, grid={"G": Gs, "phi": phis}, metrics=["ise", "effort"])
+    df = res.to_pandas()
+    assert f"G[{m - 1},3]" in df and f"phi[{m - 1}]" in df
+    buf = io.StringIO()
+    res.to_csv(buf)
+    _read_back_equal(res, buf.getvalue())
+
+
+@pytest.mark.parametrize("key", ["phi", "K"])
+def test_per_input_axis_errors_name_row_and_input(key):
+    tr = mimo_run(2, 2)
+    bad = np.ones((3, 2))
+    bad[2, 1] = -1.0
+    with pytest.raises(obdsmc.ParameterError, match=rf"^grid\['{key}'\]\[2\]\[1\]: "):
+        obdsmc.sweep(tr.controller, tr.xd_full, grid={key: bad}, metrics=["ise"])
+    bad[2, 1] = np.nan
+    with pytest.raises(obdsmc.ParameterError, match=rf"^grid\['{key}'\]\[2\]\[1\]: "):
+        obdsmc.sweep(tr.controller, tr.xd_full, grid={key: bad}, metrics=["ise"])

@@ -10,12 +10,14 @@ chunk size or the executor.
 
 from __future__ import annotations
 
+import csv
 import functools
+import io
 import os
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Any, Callable, Literal, Union, cast
+from typing import IO, TYPE_CHECKING, Any, Callable, Literal, Union, cast
 
 import numpy as np
 import numpy.typing as npt
@@ -294,19 +296,21 @@ def _scalar_axis(x: Any, key: str, *, nonneg: bool = False, positive: bool = Fal
     return np.ascontiguousarray(arr)
 
 
-def _gain_axis(x: Any, key: str) -> np.ndarray:
-    """The ``"K"`` or ``"phi"`` axis, each value refused by the check every entry point uses (the core's words),
-    naming ``grid['K'][i]``."""
+def _gain_axis(x: Any, key: str, ndim: int = 1) -> np.ndarray:
+    """The ``"K"`` or ``"phi"`` axis (``ndim=2``: one row of ``m`` values per point), each value refused by the
+    check every entry point uses (the core's words), naming ``grid['K'][i]`` (``grid['K'][i][j]``: row ``i``,
+    input ``j``)."""
     if np.asarray(v.unmasked(x, f"grid[{key!r}]")).dtype == bool:
         raise ParameterError(f"grid[{key!r}]: must hold numbers, got booleans")
     arr = v.array(x, f"grid[{key!r}]")
-    if arr.ndim != 1:
+    if arr.ndim != ndim:
         raise ShapeError(f"grid[{key!r}]: must be a 1-D sequence of values, got shape {arr.shape}")
     with np.errstate(divide="ignore", over="ignore", invalid="ignore"):
         ok = (np.isfinite(arr) & (arr >= 0)) if key == "K" else ((arr > 0) & np.isfinite(arr) & np.isfinite(1 / arr))
     if not np.all(ok):
-        i = int(np.flatnonzero(~ok)[0])
-        (v.sliding_gain if key == "K" else v.boundary_layer)(float(arr[i]), f"grid[{key!r}][{i}]")
+        idx = tuple(int(i) for i in np.argwhere(~ok)[0])
+        where = "".join(f"[{i}]" for i in idx)
+        (v.sliding_gain if key == "K" else v.boundary_layer)(float(arr[idx]), f"grid[{key!r}]{where}")
     return np.ascontiguousarray(arr)
 
 
@@ -382,8 +386,8 @@ def _axis(key: str, x: Any, ctl: Controller, on_error: str, scenario: Any) -> _A
         if arr.shape[1] != m.m:
             raise ShapeError(f"grid[{key!r}]: must have shape (M,) or (M, {m.m}) (one value per input), got shape "
                              f"{arr.shape}")
-        flat = _gain_axis(arr.reshape(-1), key)  # the core names a bad value grid[key][i][j]
-        return _Axis(key, arr, np.ascontiguousarray(flat.reshape(arr.shape)), arr.shape[0])
+        per_input = _gain_axis(arr, key, ndim=2)  # a bad value named grid[key][i][j]: row i, input j
+        return _Axis(key, arr, per_input, arr.shape[0])
     if key == "G":
         arr = _vector_axis(x, "G", m.n)
         if not np.all(np.isfinite(arr)):
@@ -683,28 +687,48 @@ class SweepResult:
         pd = v.optional("pandas", "to_pandas")
         return pd.DataFrame(self._value_columns())
 
-    def to_csv(self, path: str | os.PathLike[str]) -> None:
-        """Write :meth:`to_pandas`'s table to ``path`` as CSV, without pandas: a header, then one line per point.
+    def to_csv(self, path: str | os.PathLike[str] | IO[str] | None = None) -> str | None:
+        """Write :meth:`to_pandas`'s table as CSV, without pandas: a header, then one line per point.
 
+        The header is written by the :mod:`csv` module, so that the component columns ``G[0,1]``, ``Q[0,1]``,
+        ``K[0]`` are quoted (``"G[0,1]"``) and ``pandas.read_csv`` and ``csv.reader`` read one name per column.
         Floats are written as Python's ``repr`` (the shortest text that reads back to the same double, ``inf``
-        and ``nan`` included), booleans as 0/1, plant names quoted. The columns are formatted whole (no
-        per-point Python work; a grid key's values are formatted once): about 0.2 s per 10⁵ points of a three-key grid
-        with two metrics, where the loop over :meth:`point` took 1.2 s.
+        and ``nan`` included), complex poles as ``(re+imj)``, booleans as 0/1, plant names quoted when they hold
+        a comma, a quote or a line break (as the :mod:`csv` module quotes). The columns are formatted whole (no
+        per-point Python work; a grid key's values are formatted once): about 0.2 s per 10⁵ points of a
+        three-key grid with two metrics, where the loop over :meth:`point` took 1.2 s.
 
         Parameters
         ----------
-        path : str or os.PathLike
-            The file to write.
+        path : str, os.PathLike or text file object, optional
+            The file to write (created or truncated), or an open text stream to write to; ``None`` returns the
+            text instead, as pandas does.
+
+        Returns
+        -------
+        str or None
+            The CSV text when ``path`` is ``None``.
         """
+        if path is None:
+            buf = io.StringIO()
+            self._write_csv(buf)
+            return buf.getvalue()
+        if hasattr(path, "write"):
+            self._write_csv(cast("IO[str]", path))
+            return None
+        with open(path, "w", encoding="utf-8", newline="") as f:
+            self._write_csv(f)
+        return None
+
+    def _write_csv(self, f: IO[str]) -> None:
         cols = self._column_parts()
         # A grid key's values are formatted once per row of its axis, then repeated.
         text = [_csv_cells(base) if rows is None else np.array(_csv_cells(base), dtype=object)[rows].tolist()
                 for base, rows in cols.values()]
-        with open(path, "w", encoding="utf-8", newline="") as f:
-            f.write(",".join(cols) + "\n")
-            if len(self):
-                f.write("\n".join(map(",".join, zip(*text))))
-                f.write("\n")
+        csv.writer(f, lineterminator="\n").writerow(cols)
+        if len(self):
+            f.write("\n".join(map(",".join, zip(*text))))
+            f.write("\n")
 
     def to_xarray(self) -> Any:  # an xarray.Dataset (xarray is optional)
         """An ``xarray.Dataset``: one variable per metric on the grid's dimensions, with the keys as coordinates
@@ -732,14 +756,14 @@ class SweepResult:
 
 def _csv_cells(arr: np.ndarray) -> list[str]:
     """The CSV text of every value of a column: ``repr`` of floats and complex numbers, integers, booleans as
-    0/1, strings quoted when they hold a comma, quote or newline."""
+    0/1, strings quoted when they hold a comma, quote or line break (as the csv module quotes them)."""
     if arr.dtype.kind == "b":
         return cast("list[str]", np.where(arr, "1", "0").tolist())
     if arr.dtype.kind in "iu":
         return list(map(str, arr.tolist()))
     if arr.dtype.kind in "fc":
         return list(map(repr, arr.tolist()))
-    return ['"' + str(x).replace('"', '""') + '"' if any(c in str(x) for c in ',"\n') else str(x) for x in arr]
+    return ['"' + str(x).replace('"', '""') + '"' if any(c in str(x) for c in ',"\n\r') else str(x) for x in arr]
 
 
 def sweep(controller: Controller, xd: npt.ArrayLike, *, grid: dict[str, Any],
