@@ -1,5 +1,7 @@
 """Results out: trajectories and sweeps to pandas, xarray and CSV; short reprs; plots into given axes."""
 
+import re
+
 import numpy as np
 import pytest
 
@@ -460,3 +462,30 @@ def test_per_input_axis_errors_name_row_and_input(key):
     bad[2, 1] = np.nan
     with pytest.raises(obdsmc.ParameterError, match=rf"^grid\['{key}'\]\[2\]\[1\]: "):
         obdsmc.sweep(tr.controller, tr.xd_full, grid={key: bad}, metrics=["ise"])
+
+
+@pytest.mark.parametrize("m, p", [(1, 1), (2, 2), (3, 2), (2, 3)])
+def test_reprs_of_designs_with_several_inputs(m, p):
+    tr = mimo_run(m, p, n=5)
+    mdl, H = tr.controller.model, tr.controller.H
+    lq = obdsmc.robust_lqsmc(mdl, H, samples=30, rounds=1, seed=1)
+    pg = obdsmc.robust_place_g(mdl, H, samples=30, rounds=1, seed=1)
+    for obj in (lq, pg, obdsmc.stability(lq.controller), obdsmc.loop_matrix(lq.controller, observer_delay=1), tr):
+        text = repr(obj)
+        assert text == str(obj) and len(text) < 300 and "\n" not in text, text
+        assert text.startswith(type(obj).__name__ + "(")
+    for r in (lq, pg):
+        c = r.controller
+        text = repr(r)
+        assert f"rho={r.rho:.6g}" in text and "30 candidates" in text
+        # The gains read back from the text: one number, or one per input.
+        for key in ("K", "phi"):
+            found = re.search(rf"\b{key}=(\[[^\]]*\]|[^,;]+)", text).group(1)
+            values = [float(x) for x in found.strip("[]").split()]
+            assert len(values) == m and np.allclose(values, np.ravel(getattr(c, key)), rtol=1e-3, atol=0), text
+        g = re.search(r"\bG=(\[.*?\]+),", text).group(1)
+        if c.G.size <= 12:  # larger surfaces are summarised ("...")
+            numbers = [float(x) for x in re.findall(r"[-+]?\d+\.?\d*(?:e[-+]?\d+)?", g)]
+            assert np.allclose(numbers, np.ravel(c.G), rtol=1e-3, atol=1e-4), text
+        else:
+            assert "..." in g

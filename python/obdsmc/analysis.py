@@ -344,8 +344,17 @@ class RobustDesign:
     def __repr__(self) -> str:
         c = self.controller
         return (f"RobustDesign(rho={self.rho:.6g}, {'stable' if self.stable else 'not stable'}, cost={self.cost:.4g}; "
-                f"G={np.array2string(c.G, precision=4, threshold=12)}, K={c.K:.4g}, phi={c.phi:.4g}; "
+                f"G={_one_line(c.G)}, K={_one_line(c.K)}, phi={_one_line(c.phi)}; "
                 f"{len(self.candidates_rho)} candidates)")
+
+
+def _one_line(x: Any) -> str:
+    """A number (``.4g``) or an array of any shape (4 significant digits, summarised beyond 12 entries) on one
+    line, for the reprs: ``G`` is ``(m, n)`` and ``K``, ``phi`` are ``(m,)`` for ``m > 1`` inputs."""
+    if np.ndim(x) == 0:
+        return f"{float(x):.4g}"
+    text = np.array2string(np.asarray(x), precision=4, threshold=12, edgeitems=2, max_line_width=10**6)
+    return " ".join(text.split())
 
 
 def _range(x: Any, name: str, lo: float = -np.inf, hi: float = np.inf) -> tuple[float, float]:
