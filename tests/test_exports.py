@@ -1,5 +1,7 @@
 """Results out: trajectories and sweeps to pandas, xarray and CSV; short reprs; plots into given axes."""
 
+import re
+
 import numpy as np
 import pytest
 
@@ -130,3 +132,360 @@ def test_plots_draw_into_given_axes(run):
     ax = right.add_subplot()
     assert obdsmc.plots.plot_beam_frequency_response(ax=ax) is right
     assert ax.get_xlabel() == "frequency (Hz)"
+
+
+# ---------------------------------------------------------------------------------------------------------------
+# Several inputs and outputs: one column (and one panel) per channel
+
+CHANNELS = [(m, p) for m in (1, 2, 3) for p in (1, 2, 3)]
+
+
+def mimo_run(m, p, *, named=False, names=None, n=4, steps=40, seed=0):
+    """A run of a random (n, m, p) model with a hand-made surface ``G = B' + 0.3 R`` and an observer placed with
+    scipy; ``xd`` a trajectory of the model (``xd(k+1) = A xd(k) + B ud(k)``), from a start the plant does not
+    share, so that every signal moves."""
+    from scipy import signal
+
+    rng = np.random.default_rng(100 * m + 10 * p + seed)
+    A = rng.standard_normal((n, n))
+    A *= 0.9 / max(abs(np.linalg.eigvals(A)))
+    B = rng.standard_normal((n, m))
+    C = rng.standard_normal((p, n))
+    G = B.T + 0.3 * rng.standard_normal((m, n))
+    H = signal.place_poles(A.T, C.T, np.linspace(0.1, 0.5, n)).gain_matrix.T
+    if names is None and named:
+        names = dict(input_names=[f"pump{i + 1}" for i in range(m)], output_names=[f"level{j + 1}" for j in range(p)])
+    model = obdsmc.Model(A, B if m > 1 else B[:, 0], C if p > 1 else C[0], 0.1, name=f"random {m}x{p}",
+                         **(names or {}))
+    ctl = obdsmc.Controller(model, G if m > 1 else G[0], H if p > 1 else H[:, 0], 0.3, 1.0)
+    xd = np.zeros((steps + 1, n))
+    ud = np.sin(0.2 * np.arange(steps)[:, None] + np.arange(m)[None, :])
+    for k in range(steps):
+        xd[k + 1] = A @ xd[k] + B @ ud[k]
+    return obdsmc.simulate(ctl, xd, x0=rng.standard_normal(n), noise=0.01, seed=seed)
+
+
+def expected_columns(m, p, n=4, *, input_names=None, output_names=None):
+    """The column names of the documented scheme, spelled out."""
+    def channel(key, count, names):
+        if count == 1:
+            return [key]
+        return [f"{key}[{names[i] if names else i}]" for i in range(count)]
+
+    cols = ["t"]
+    for key in ("y", "y_desired", "y_estimate", "e"):
+        cols += channel(key, p, output_names)
+    cols += channel("u", m, input_names) + channel("s", m, None)
+    for prefix in ("x", "xh", "xd"):
+        cols += [f"{prefix}{i + 1}" for i in range(n)]
+    return cols
+
+
+def signal_arrays(tr):
+    """The arrays a table must hold, computed here: (len, p) outputs, (len, m) inputs."""
+    mdl = tr.controller.model
+    rows = len(tr.t)
+    y = np.asarray(tr.y).reshape(rows, -1)
+    yd = tr.xd @ mdl.C2.T
+    yh = tr.xh @ mdl.C2.T
+    return {"y": y, "y_desired": yd, "y_estimate": yh, "e": y - yd, "u": np.asarray(tr.u).reshape(rows, -1),
+            "s": np.asarray(tr.s).reshape(rows, -1)}
+
+
+def table_blocks(tr, table_columns):
+    """Each signal's block of columns of a table (the documented order), keyed as signal_arrays."""
+    mdl = tr.controller.model
+    widths = {"y": mdl.p, "y_desired": mdl.p, "y_estimate": mdl.p, "e": mdl.p, "u": mdl.m, "s": mdl.m}
+    out, at = {}, 1
+    for key, w in widths.items():
+        out[key] = list(table_columns[at:at + w])
+        at += w
+    return out
+
+
+@pytest.mark.parametrize("m, p", CHANNELS)
+@pytest.mark.parametrize("named", [False, True])
+def test_to_pandas_has_a_column_per_channel(m, p, named):
+    tr = mimo_run(m, p, named=named)
+    df = tr.to_pandas()
+    mdl = tr.controller.model
+    assert list(df.columns) == expected_columns(m, p, input_names=mdl.input_names, output_names=mdl.output_names)
+    assert len(df) == len(tr.t) and df.index.name == "k"
+    if named and p > 1:
+        assert "y[level2]" in df and "e[level1]" in df
+    if named and m > 1:
+        assert "u[pump2]" in df and "s[1]" in df  # a sliding variable is a row of G: numbered
+    want = signal_arrays(tr)
+    for key, cols in table_blocks(tr, df.columns).items():
+        np.testing.assert_array_equal(df[cols].to_numpy(), want[key], err_msg=key)
+    np.testing.assert_array_equal(df.filter(regex=r"^x\d").to_numpy(), tr.x)
+    np.testing.assert_array_equal(df.filter(regex=r"^xd\d").to_numpy(), tr.xd)
+    assert df.attrs["units"]["t"] == "s"
+
+
+@pytest.mark.parametrize("m, p", CHANNELS)
+def test_to_csv_round_trips_with_pandas_and_the_csv_module(m, p, tmp_path):
+    import csv
+    import io
+
+    tr = mimo_run(m, p, named=(m + p) % 2 == 0)
+    path = tmp_path / "run.csv"
+    tr.to_csv(path)
+    text = path.read_text(encoding="utf-8")
+    # The csv module: as many names as values on every line, each value the double it was.
+    rows = list(csv.reader(io.StringIO(text)))
+    header, body = rows[0], rows[1:]
+    assert header == ["k", *tr.to_pandas().columns] and len(body) == len(tr.t)
+    assert all(len(r) == len(header) for r in body)
+    values = np.array([[float(x) for x in r] for r in body])
+    np.testing.assert_array_equal(values[:, 0], np.arange(len(tr.t)))
+    want = signal_arrays(tr)
+    for key, cols in table_blocks(tr, header[1:]).items():
+        idx = [header.index(c) for c in cols]
+        np.testing.assert_array_equal(values[:, idx], want[key], err_msg=key)
+    # pandas reads the same table back, exactly.
+    back = pd.read_csv(path, index_col="k")
+    df = tr.to_pandas()
+    assert list(back.columns) == list(df.columns)
+    np.testing.assert_array_equal(back.to_numpy(), df.to_numpy())
+    # A text buffer and the returned text are the file's content.
+    buf = io.StringIO()
+    assert tr.to_csv(buf) is None and buf.getvalue() == text
+    assert tr.to_csv() == text
+
+
+def test_to_csv_quotes_names_with_commas_and_quotes(tmp_path):
+    import csv
+
+    names = dict(input_names=["pump,1", 'pump "2"'], output_names=["a,b", "c\nd", "e"])
+    tr = mimo_run(2, 3, names=names)
+    path = tmp_path / "quoted.csv"
+    tr.to_csv(path)
+    with open(path, newline="", encoding="utf-8") as f:
+        rows = list(csv.reader(f))
+    assert rows[0][2:5] == ["y[a,b]", "y[c\nd]", "y[e]"] and "u[pump,1]" in rows[0] and 'u[pump "2"]' in rows[0]
+    assert {len(r) for r in rows} == {len(rows[0])}
+    back = pd.read_csv(path, index_col="k")
+    assert list(back.columns) == list(tr.to_pandas().columns)
+    np.testing.assert_array_equal(back["u[pump,1]"].to_numpy(), tr.u[:, 0])
+
+
+def test_one_channel_files_keep_their_header(run, tmp_path):
+    """A single-input, single-output run's file is what it was: the header names and the number format."""
+    path = tmp_path / "siso.csv"
+    run.to_csv(path)
+    lines = path.read_text(encoding="utf-8").split("\n")
+    assert lines[0] == ("k,t,y,y_desired,y_estimate,e,u,s,x[speed],x[angle],xh[speed],xh[angle],xd[speed],"
+                        "xd[angle]")
+    assert lines[1].split(",")[0] == "0" and lines[2].split(",")[1] == "%.17g" % run.t[1]
+    assert lines[-1] == "" and len(lines) == len(run.t) + 2
+
+
+@pytest.mark.parametrize("m, p", [(1, 1), (2, 3), (3, 2)])
+def test_to_xarray_has_channel_dimensions(m, p):
+    xr = pytest.importorskip("xarray")
+    tr = mimo_run(m, p, named=True)
+    ds = tr.to_xarray()
+    assert isinstance(ds, xr.Dataset)
+    want = signal_arrays(tr)
+    for key in ("y", "y_desired", "y_estimate", "e"):
+        assert ds[key].dims == (("t",) if p == 1 else ("t", "output")), key
+        np.testing.assert_array_equal(np.asarray(ds[key].values).reshape(len(tr.t), -1), want[key])
+    assert ds["u"].dims == (("t",) if m == 1 else ("t", "input")) and ds["s"].dims == (("t",) if m == 1 else
+                                                                                         ("t", "sliding"))
+    if p > 1:
+        assert list(ds["output"].values) == [f"level{j + 1}" for j in range(p)]
+        np.testing.assert_array_equal(ds["y"].sel(output="level2").values, tr.y[:, 1])
+    if m > 1:
+        assert list(ds["input"].values) == [f"pump{i + 1}" for i in range(m)]
+        np.testing.assert_array_equal(ds["u"].sel(input=f"pump{m}").values, tr.u[:, m - 1])
+        np.testing.assert_array_equal(ds["s"].sel(sliding=m - 1).values, tr.s[:, m - 1])
+    unnamed = mimo_run(m, p).to_xarray()
+    if p > 1:
+        assert list(unnamed["output"].values) == list(range(p))
+
+
+@pytest.mark.parametrize("m, p", CHANNELS)
+def test_plot_has_a_panel_per_channel_and_a_legend_off_the_data(m, p):
+    pytest.importorskip("matplotlib")
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+
+    tr = mimo_run(m, p, named=True)
+    fig = tr.plot()
+    n = tr.controller.model.n
+    single = m == p == 1
+    assert len(fig.axes) == n + (4 if single else 2 * p + 2 * m)
+    titles = [ax.get_title() for ax in fig.axes]
+    outputs, errors = titles[n:n + (1 if single else p)], titles[n + (1 if single else p):n + (2 if single else 2 * p)]
+    if not single:
+        assert outputs == [f"output y[level{j + 1}]" for j in range(p)]
+        assert all(t.startswith(f"output error y[level{j + 1}]") for j, t in enumerate(errors))
+        assert titles[n + 2 * p:n + 2 * p + m] == [f"control input u[pump{i + 1}]" for i in range(m)]
+        assert all(t.startswith(f"sliding variable $s_{i}$") for i, t in enumerate(titles[n + 2 * p + m:]))
+    # Each panel draws its own channel.
+    want = signal_arrays(tr)
+    out_axes = fig.axes[n:n + (1 if single else p)]
+    for j, ax in enumerate(out_axes):
+        plant_line = next(line for line in ax.get_lines() if line.get_label().startswith("plant"))
+        np.testing.assert_array_equal(plant_line.get_ydata(), want["y"][:, j])
+    u_axes = fig.axes[-2 * m:-m] if not single else [fig.axes[-2]]
+    for i, ax in enumerate(u_axes):
+        np.testing.assert_array_equal(ax.get_lines()[0].get_ydata(), want["u"][:, i])
+    # No legend on a panel; one for the figure, which overlaps no panel once drawn.
+    assert all(ax.get_legend() is None for ax in fig.axes) and len(fig.legends) == 1
+    FigureCanvasAgg(fig).draw()
+    renderer = fig.canvas.get_renderer()
+    box = fig.legends[0].get_window_extent(renderer)
+    for ax in fig.axes:
+        assert not box.overlaps(ax.get_window_extent(renderer)), ax.get_title()
+    labels = [t.get_text() for t in fig.legends[0].get_texts()]
+    assert any(lab.startswith("desired") for lab in labels) and any(lab.startswith("plant") for lab in labels)
+
+
+# ---------------------------------------------------------------------------------------------------------------
+# Names of a model's channels
+
+
+@pytest.mark.parametrize("m, p", CHANNELS)
+def test_python_control_names_survive_the_round_trip(m, p):
+    control = pytest.importorskip("control")
+    rng = np.random.default_rng(m * 10 + p)
+    A = np.diag(rng.uniform(0.2, 0.9, 3))
+    inputs, outputs = [f"in{i}" for i in range(m)], [f"out{j}" for j in range(p)]
+    sys = control.ss(A, rng.standard_normal((3, m)), rng.standard_normal((p, 3)), np.zeros((p, m)), 0.1,
+                     inputs=inputs, outputs=outputs, states=["a", "b", "c"], name="plant")
+    mdl = obdsmc.Model.from_statespace(sys)
+    assert (mdl.m, mdl.p) == (m, p)
+    assert mdl.input_names == tuple(inputs) and mdl.output_names == tuple(outputs)
+    assert mdl.state_names == ("a", "b", "c") and mdl.name == "plant"
+    assert mdl.input_name == (inputs[0] if m == 1 else None) and mdl.output_name == (outputs[0] if p == 1 else None)
+    back = mdl.to_statespace()
+    assert list(back.input_labels) == inputs and list(back.output_labels) == outputs
+    np.testing.assert_array_equal(back.B, sys.B)
+    # python-control's default labels are no names.
+    plain = obdsmc.Model(control.ss(A, np.ones((3, m)), np.ones((p, 3)), np.zeros((p, m)), 0.1))
+    assert plain.input_names is None and plain.output_names is None and plain.state_names is None
+    # A continuous system discretised by obdsmc.c2d keeps them too.
+    cont = control.ss(-np.eye(3), np.ones((3, m)), np.ones((p, 3)), np.zeros((p, m)), inputs=inputs, outputs=outputs)
+    d = obdsmc.c2d(cont, 0.1)
+    assert d.input_names == tuple(inputs) and d.output_names == tuple(outputs)
+
+
+def test_channel_names_are_checked():
+    A, B, C = np.diag([0.5, 0.6]), np.eye(2), np.eye(2)
+    with pytest.raises(obdsmc.ShapeError, match=r"^input_names: must be 2 strings, one per input"):
+        obdsmc.Model(A, B, C, 0.1, input_names=["a"])
+    with pytest.raises(obdsmc.ShapeError, match=r"^output_names: must be 2 strings, one per output"):
+        obdsmc.Model(A, B, C, 0.1, output_names=["a", 3])
+    with pytest.raises(obdsmc.ParameterError, match=r"^output_names: 'a' is given twice"):
+        obdsmc.Model(A, B, C, 0.1, output_names=["a", "a"])
+    with pytest.raises(obdsmc.ParameterError, match=r"^state_names: 'x' is given twice"):
+        obdsmc.Model(A, B, C, 0.1, state_names=["x", "x"])
+    with pytest.raises(obdsmc.ParameterError, match=r"^input_name: 'u' differs from input_names"):
+        obdsmc.Model(A, [1.0, 0], C, 0.1, input_names=["v"], input_name="u")
+    one = obdsmc.Model(A, [1.0, 0], [0, 1.0], 0.1, input_names=["v"], output_name="w")
+    assert (one.input_name, one.input_names, one.output_name, one.output_names) == ("v", ("v",), "w", ("w",))
+    vec = obdsmc.Model(A, B, C, 0.1, input_name="pumps")  # several inputs: a name of the whole vector
+    assert vec.input_name == "pumps" and vec.input_names is None
+
+
+def test_sweep_replay_keeps_the_plant_names():
+    tr = mimo_run(2, 2, named=True)
+    ctl = tr.controller
+    res = obdsmc.sweep(ctl, tr.xd_full, grid={"input_gain": [1.0, 1.1]}, metrics=["ise"])
+    again = res.simulate(1)
+    assert again.plant.input_names == ("pump1", "pump2") and "u[pump1]" in again.to_pandas()
+
+
+# ---------------------------------------------------------------------------------------------------------------
+# Sweep tables with component columns
+
+
+def _read_back_equal(res, text):
+    """The CSV text read by the csv module and by pandas is ``res.to_pandas()``: same names, same values."""
+    import csv
+    import io
+
+    df = res.to_pandas()
+    rows = list(csv.reader(io.StringIO(text)))
+    assert rows[0] == list(df.columns)
+    assert all(len(r) == len(rows[0]) for r in rows[1:]) and len(rows) == len(df) + 1
+    back = pd.read_csv(io.StringIO(text))
+    assert list(back.columns) == list(df.columns)
+    for c in df.columns:
+        if df[c].dtype == bool:
+            assert back[c].tolist() == df[c].astype(int).tolist(), c
+        elif df[c].dtype.kind == "f":
+            np.testing.assert_array_equal(back[c].to_numpy(), df[c].to_numpy(), err_msg=c)
+            np.testing.assert_array_equal([float(r[rows[0].index(c)]) for r in rows[1:]], df[c].to_numpy())
+        elif df[c].dtype.kind == "c":
+            assert [complex(x) for x in back[c]] == df[c].tolist(), c
+        else:
+            assert back[c].tolist() == df[c].tolist(), c
+
+
+def test_sweep_csv_quotes_component_columns_of_one_input(named, tmp_path):
+    xd = obdsmc.xd_lqr(named.model, 40)
+    res = obdsmc.sweep(named, xd, grid={"Q": [[[5.0, 1], [1, 100]], [[2.0, 0.5], [0.5, 50]]], "K": [0.1, 0.3]},
+                       metrics=["ise", "max_abs_u"])
+    path = tmp_path / "full_q.csv"
+    res.to_csv(path)
+    text = path.read_text(encoding="utf-8")
+    assert text.split("\n")[0].startswith('Q,"Q[0,0]","Q[0,1]","Q[1,0]","Q[1,1]",G[0],G[1],K,')
+    _read_back_equal(res, text)
+    assert res.to_csv() == text
+
+
+@pytest.mark.parametrize("m", [2, 3])
+def test_sweep_csv_of_several_inputs_round_trips(m):
+    import io
+
+    tr = mimo_run(m, 2)
+    ctl = tr.controller
+    Gs = np.stack([ctl.G, 1.1 * ctl.G])
+    phis = np.ones((3, m)) * np.array([[1.0], [1.5], [2.0]])
+    res = obdsmc.sweep(ctl, tr.xd_full, grid={"G": Gs, "phi": phis}, metrics=["ise", "effort"])
+    df = res.to_pandas()
+    assert f"G[{m - 1},3]" in df and f"phi[{m - 1}]" in df
+    buf = io.StringIO()
+    res.to_csv(buf)
+    _read_back_equal(res, buf.getvalue())
+
+
+@pytest.mark.parametrize("key", ["phi", "K"])
+def test_per_input_axis_errors_name_row_and_input(key):
+    tr = mimo_run(2, 2)
+    bad = np.ones((3, 2))
+    bad[2, 1] = -1.0
+    with pytest.raises(obdsmc.ParameterError, match=rf"^grid\['{key}'\]\[2\]\[1\]: "):
+        obdsmc.sweep(tr.controller, tr.xd_full, grid={key: bad}, metrics=["ise"])
+    bad[2, 1] = np.nan
+    with pytest.raises(obdsmc.ParameterError, match=rf"^grid\['{key}'\]\[2\]\[1\]: "):
+        obdsmc.sweep(tr.controller, tr.xd_full, grid={key: bad}, metrics=["ise"])
+
+
+@pytest.mark.parametrize("m, p", [(1, 1), (2, 2), (3, 2), (2, 3)])
+def test_reprs_of_designs_with_several_inputs(m, p):
+    tr = mimo_run(m, p, n=5)
+    mdl, H = tr.controller.model, tr.controller.H
+    lq = obdsmc.robust_lqsmc(mdl, H, samples=30, rounds=1, seed=1)
+    pg = obdsmc.robust_place_g(mdl, H, samples=30, rounds=1, seed=1)
+    for obj in (lq, pg, obdsmc.stability(lq.controller), obdsmc.loop_matrix(lq.controller, observer_delay=1), tr):
+        text = repr(obj)
+        assert text == str(obj) and len(text) < 300 and "\n" not in text, text
+        assert text.startswith(type(obj).__name__ + "(")
+    for r in (lq, pg):
+        c = r.controller
+        text = repr(r)
+        assert f"rho={r.rho:.6g}" in text and "30 candidates" in text
+        # The gains read back from the text: one number, or one per input.
+        for key in ("K", "phi"):
+            found = re.search(rf"\b{key}=(\[[^\]]*\]|[^,;]+)", text).group(1)
+            values = [float(x) for x in found.strip("[]").split()]
+            assert len(values) == m and np.allclose(values, np.ravel(getattr(c, key)), rtol=1e-3, atol=0), text
+        g = re.search(r"\bG=(\[.*?\]+),", text).group(1)
+        if c.G.size <= 12:  # larger surfaces are summarised ("...")
+            numbers = [float(x) for x in re.findall(r"[-+]?\d+\.?\d*(?:e[-+]?\d+)?", g)]
+            assert np.allclose(numbers, np.ravel(c.G), rtol=1e-3, atol=1e-4), text
+        else:
+            assert "..." in g
