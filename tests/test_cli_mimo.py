@@ -17,6 +17,7 @@ import obdsmc
 from obdsmc.cli import CONFIG_FORMAT, ConfigError, load_config, main
 
 N = 4
+PNG = b"\x89PNG\r\n\x1a\n"
 CHANNELS = list(itertools.product([1, 2, 3], [1, 2, 3]))
 
 
@@ -100,28 +101,27 @@ def _read_csv(path):
 
 
 def _columns(name, k):
-    """The CSV columns of a quantity with k channels: ``name`` for one, ``name1 .. namek`` for several."""
-    return [name] if k == 1 else [f"{name}{j + 1}" for j in range(k)]
+    """The CSV columns of a signal with k channels: ``name`` for one, ``name[0] .. name[k-1]`` for several."""
+    return [name] if k == 1 else [f"{name}[{j}]" for j in range(k)]
 
 
 def _check_csv_is_the_run(cols, tr, m, p):
+    """The CSV read back is the trajectory ``tr`` to the last bit, a column per channel."""
     model = tr.controller.model
-    names = ["k", "t"]
-    if m == p == 1:
-        names += ["y", "y_desired", "y_estimate", "e", "u", "s"]
-    else:
-        names += [f"{q}{j + 1}" for q in ("y", "y_desired", "y_estimate", "e") for j in range(p)]
-        names += [f"{q}{i + 1}" for q in ("u", "s") for i in range(m)]
-    names += [f"{q}{i + 1}" for q in ("x", "xh", "xd") for i in range(model.n)]
+    signals = [("y", tr.y, p), ("y_desired", tr.y_desired, p), ("y_estimate", tr.y_estimate, p),
+               ("e", tr.y - tr.y_desired, p), ("u", tr.u, m), ("s", tr.s, m)]
+    states = [("x", tr.x, tr.plant.n), ("xh", tr.xh, model.n), ("xd", tr.xd, model.n)]
+    names = ["k", "t"] + [c for name, _, k in signals for c in _columns(name, k)]
+    names += [f"{name}{i + 1}" for name, _, k in states for i in range(k)]
     assert list(cols) == names
-    two = lambda a: np.asarray(a).reshape(len(tr.t), -1)  # noqa: E731
     np.testing.assert_array_equal(cols["k"], np.arange(len(tr.t)))
-    for name, value, width in [("y", tr.y, p), ("y_desired", tr.y_desired, p), ("y_estimate", tr.y_estimate, p),
-                               ("e", tr.y - tr.y_desired, p), ("u", tr.u, m), ("s", tr.s, m),
-                               ("x", tr.x, model.n), ("xh", tr.xh, model.n), ("xd", tr.xd, model.n)]:
-        heads = [name] if m == p == 1 and name not in ("x", "xh", "xd") else [f"{name}{j + 1}" for j in range(width)]
-        got = np.column_stack([cols[h] for h in heads])
-        np.testing.assert_allclose(got, two(value), rtol=1e-11, atol=1e-13, err_msg=name)
+    np.testing.assert_array_equal(cols["t"], tr.t)
+    for name, value, k in signals:
+        got = np.column_stack([cols[c] for c in _columns(name, k)])
+        np.testing.assert_array_equal(got, np.asarray(value).reshape(len(tr.t), k), err_msg=name)
+    for name, value, k in states:
+        np.testing.assert_array_equal(np.column_stack([cols[f"{name}{i + 1}"] for i in range(k)]), value,
+                                      err_msg=name)
 
 
 @pytest.mark.parametrize("m, p", CHANNELS, ids=[f"m{m}p{p}" for m, p in CHANNELS])
@@ -135,6 +135,7 @@ def test_simulate_m_inputs_p_outputs_is_the_api_run(tmp_path, capsys, m, p):
     assert main(["simulate", str(cfg), "--out", str(tmp_path / "o")]) == 0
     assert "bounded" in capsys.readouterr().out
     _check_csv_is_the_run(_read_csv(tmp_path / "o" / "c.csv"), tr, m, p)
+    assert (tmp_path / "o" / "c.png").read_bytes()[:8] == PNG
     if p <= m:  # a step: the desired outputs reach the levels
         np.testing.assert_allclose(xd[-1] @ ctl.model.C.T, _levels(m, p) if p > 1 else 1.0, atol=1e-6)
 
@@ -147,6 +148,8 @@ def test_simulate_as_a_subprocess(tmp_path):
                          capture_output=True, text=True, timeout=120, cwd=tmp_path, env=env)
     assert run.returncode == 0, run.stderr
     _check_csv_is_the_run(_read_csv(tmp_path / "o" / "c.csv"), _api_run(m, p)[2], m, p)
+    assert (tmp_path / "o" / "c.png").read_bytes()[:8] == PNG
+    assert f"wrote {tmp_path / 'o' / 'c.png'}" in run.stdout
 
 
 # ---------------------------------------------------------------------------------------------------------------
@@ -417,6 +420,7 @@ def test_two_channel_example_is_the_api_run(tmp_path, capsys):
     assert main(["simulate", str(TWO), "--out", str(tmp_path)]) == 0
     assert "bounded" in capsys.readouterr().out
     _check_csv_is_the_run(_read_csv(tmp_path / "two_channels.csv"), tr, 2, 2)
+    assert (tmp_path / "two_channels.png").read_bytes()[:8] == PNG
     np.testing.assert_allclose(xd[-1] @ model.C.T, [1.0, 0.0], atol=1e-6)
     assert main(["sweep", str(TWO), "--out", str(tmp_path)]) == 0
     assert "swept          6 points (K x3, poles x2)" in capsys.readouterr().out

@@ -5,9 +5,9 @@
     nothing but errors (on stderr).
 
 ``obdsmc simulate CONFIG [--out DIR]``
-    Design an OBDSMC loop for a plant of your own, described in a TOML file, simulate it and write
-    ``DIR/<config name>.csv`` (one row per sample) and ``DIR/<config name>.png`` (the figure of
-    :func:`obdsmc.plots.plot_trajectory`). A bad config is reported with the key at fault and exit code 2.
+    Design an OBDSMC loop for a plant of your own (``m >= 1`` inputs, ``p >= 1`` outputs), described in a TOML
+    file, simulate it and write ``DIR/<config name>.csv`` (one row per sample, a column per channel) and
+    ``DIR/<config name>.png`` (the figure of :func:`obdsmc.plots.plot_trajectory`). A bad config is reported with the key at fault and exit code 2.
 
 ``obdsmc sweep CONFIG [--out DIR] [--threads N] [--progress]``
     The same config with a ``[grid]`` table: every combination of the grid's values around the config's design
@@ -100,10 +100,12 @@ or a continuous model, discretised at Ts with a zero-order hold (obdsmc.c2d), in
     zip = [["K", "phi"]]                # optional: keys that vary together (or zip = true for all)
     metrics = ["ise", "max_abs_u"]      # optional: default every metric of obdsmc.METRICS
 
-The CSV has the columns ``k, t, y, y_desired, y_estimate, e, u, s``, then the plant state ``x1..``, the estimate
-``xh1..`` and the desired state ``xd1..``; ``e = y - C xd``. With several outputs there is one column per output
-(``y1, y2, ..., y_desired1, ..., y_estimate1, ..., e1, ...``), with several inputs one per input (``u1, ...,
-s1, ...``); the figure is drawn for one input and one output. An example config ships with the package as
+The CSV (:meth:`obdsmc.Trajectory.to_csv`) has the columns ``k, t, y, y_desired, y_estimate, e, u, s``, then the
+plant state ``x1..``, the estimate ``xh1..`` and the desired state ``xd1..``; ``e = y - C xd``. With several
+outputs each output signal has one column per output, counted from 0 as the arrays' columns (``y[0], y[1], ...,
+y_desired[0], ..., y_estimate[0], ..., e[0], ...``), with several inputs ``u[0], ...`` and ``s[0], ...``. The
+figure (:func:`obdsmc.plots.plot_trajectory`) has a panel per state and per channel. An example config ships with
+the package as
 ``obdsmc/examples/beam.toml``, one of two inputs and two outputs as ``obdsmc/examples/two_channels.toml``::
 
     [model]
@@ -145,7 +147,6 @@ import numpy as np
 
 from obdsmc import (Controller, Model, ObdsmcError, c2d, kalman_gain, lqsmc, models, observer_gain, place_g,
                     simulate, sweep, xd_lqr)
-from obdsmc.control import Trajectory
 from obdsmc.reproduce import reproduce
 
 __all__ = ["ConfigError", "load_config", "main", "run_config", "run_sweep_config"]
@@ -758,41 +759,18 @@ def _output_paths(out: str | os.PathLike[str], names: list[str]) -> list[Path]:
     return paths
 
 
-def _write_trajectory_csv(tr: Trajectory, path: Path) -> None:
-    m = tr.controller.model
-    if m.m == m.p == 1:
-        head = ["k", "t", "y", "y_desired", "y_estimate", "e", "u", "s"]
-    else:  # one column per output (y1 ..) and per input (u1 .., s1 ..)
-        outs = [f"{name}{j + 1}" for name in ("y", "y_desired", "y_estimate", "e") for j in range(m.p)]
-        head = ["k", "t"] + outs + [f"{name}{i + 1}" for name in ("u", "s") for i in range(m.m)]
-    head += [f"x{i + 1}" for i in range(tr.plant.n)] + [f"xh{i + 1}" for i in range(m.n)]
-    head += [f"xd{i + 1}" for i in range(m.n)]
-    cols = [np.arange(len(tr.t)), tr.t, tr.y, tr.y_desired, tr.y_estimate, tr.y - tr.y_desired, tr.u, tr.s]
-    data = np.column_stack(cols + [tr.x, tr.xh, tr.xd])
-    with path.open("w", newline="", encoding="utf-8") as f:
-        w = csv.writer(f)
-        w.writerow(head)
-        for row in data:
-            w.writerow([int(row[0])] + [f"{v:.12g}" for v in row[1:]])
-
-
 def run_config(config: str | os.PathLike[str], out: str | os.PathLike[str], *,
                echo: Callable[[str], object] = print) -> list[Path]:
     """``obdsmc simulate``: load ``config``, simulate, write ``<stem>.csv`` and ``<stem>.png`` into ``out``."""
     config = Path(config)
     built = load_config(config)
     ctl, model = built["controller"], built["model"]
-    siso = model.m == model.p == 1  # the figure (obdsmc.plots) draws one input and one output
-    names = [f"{config.stem}.csv"] + ([f"{config.stem}.png"] if siso else [])
-    paths = _output_paths(out, names)
-    csv_path = paths[0]
+    paths = _output_paths(out, [f"{config.stem}.csv", f"{config.stem}.png"])
     with _at("[simulation]", **_SIM_ARGUMENTS):
         tr = simulate(ctl, built["xd"], **built["sim"])
-    _write_trajectory_csv(tr, csv_path)
-    if siso:
-        title = f"{config.name}: {model.name}" + ("" if tr.plant is model else f" → plant: {tr.plant.name}")
-        fig = tr.plot(title=title)
-        fig.savefig(paths[1], dpi=110)
+    tr.to_csv(paths[0])
+    title = f"{config.name}: {model.name}" + ("" if tr.plant is model else f" → plant: {tr.plant.name}")
+    tr.plot(title=title).savefig(paths[1], dpi=110)
 
     def fmt(z: Any) -> str:
         return ", ".join(f"{c.real:.4f}" if abs(c.imag) < 5e-9 else f"{c.real:.4f}{c.imag:+.4f}i"
@@ -815,8 +793,6 @@ def run_config(config: str | os.PathLike[str], out: str | os.PathLike[str], *,
     echo(f"max |u|        {np.max(np.abs(tr.u)):.6g}" if tr.u.size else "max |u|        none (no sample recorded)")
     for path in paths:
         echo(f"wrote {path}")
-    if not siso:
-        echo(f"no figure: the model has {model.m} inputs and {model.p} outputs (the figure draws one of each)")
     return paths
 
 
