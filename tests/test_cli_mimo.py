@@ -425,8 +425,11 @@ def test_two_channel_example_is_the_api_run(tmp_path, capsys):
     assert main(["sweep", str(TWO), "--out", str(tmp_path)]) == 0
     assert "swept          6 points (K x3, poles x2)" in capsys.readouterr().out
     res = obdsmc.sweep(ctl, xd, grid={"K": [[0.02, 0.05], [0.05, 0.1], [0.1, 0.2]], "poles": [[0.5], [0.8]]},
-                       plant=plant, noise=0.002, seed=1, u_max=np.array([2.0, 2.0]), metrics=["ise", "iae"])
+                       plant=plant, noise=0.002, seed=1, u_max=np.array([2.0, 2.0]),
+                       metrics=["ise", "iae", "settling_time"])
     with (tmp_path / "two_channels-sweep.csv").open(encoding="utf-8", newline="") as f:
         rows = list(csv.DictReader(f))
     assert [float(r["ise"]) for r in rows] == res["ise"].ravel().tolist()
     assert [float(r["iae"]) for r in rows] == res["iae"].ravel().tolist()
+    assert [float(r["settling_time"]) for r in rows] == res["settling_time"].ravel().tolist()
+    assert np.all(np.isfinite(res["settling_time"]))  # output 1 steps and settles; output 2, held, is not timed

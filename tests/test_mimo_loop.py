@@ -336,15 +336,16 @@ def test_cli_takes_matrix_b_c_g_k_phi(tmp_path):
     cfg.write_text(TWO_INPUT_TOML, encoding="utf-8")
     lines: list[str] = []
     paths = cli.run_config(cfg, tmp_path / "out", echo=lines.append)
-    assert [p.name for p in paths] == ["two.csv"]
+    assert [p.name for p in paths] == ["two.csv", "two.png"]
     built = cli.load_config(cfg)
     ctl = built["controller"]
     assert (ctl.model.m, ctl.model.p) == (2, 2) and ctl.G.shape == (2, 3) and ctl.H.shape == (3, 2)
     tr = obdsmc.simulate(ctl, built["xd"], **built["sim"])
     with paths[0].open(encoding="utf-8") as f:
         rows = list(csv.reader(f))
-    assert rows[0][:6] == ["k", "t", "y1", "y2", "y_desired1", "y_desired2"] and "u2" in rows[0] and "s2" in rows[0]
-    u2 = [float(r[rows[0].index("u2")]) for r in rows[1:]]
+    assert rows[0][:6] == ["k", "t", "y[0]", "y[1]", "y_desired[0]", "y_desired[1]"] and "u[1]" in rows[0]
+    assert "s[1]" in rows[0]
+    u2 = [float(r[rows[0].index("u[1]")]) for r in rows[1:]]
     np.testing.assert_allclose(u2, tr.u[:, 1], rtol=1e-11, atol=1e-300)
     assert any(line.startswith("G              [1, 0.5, 0]; [0, 0.2, 1]") for line in lines)
     sweep_paths = cli.run_sweep_config(cfg, tmp_path / "out", echo=lines.append)
