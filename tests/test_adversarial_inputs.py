@@ -147,7 +147,7 @@ def loop_calls(m, H, ctl, xd):
         ("robust xd", lambda: obdsmc.robust_lqsmc(m, H, xd=mk(xd), samples=5, rounds=1), "xd"),
         ("robust phi", lambda: obdsmc.robust_lqsmc(m, H, phi=np.ma.masked, samples=5, rounds=1), "phi"),
         ("sliding_gains", lambda: obdsmc.sliding_gains(np.ma.masked, 0.02, 1.0), "disturbance_bound"),
-        ("xd_lqr reference", lambda: obdsmc.xd_lqr(m, 10, reference=np.ma.masked), "reference"),
+        ("xd_lqr r", lambda: obdsmc.xd_lqr(m, 10, r=np.ma.masked), "r"),
     ]
 
 
@@ -359,15 +359,15 @@ def keyword_calls(m, H, ctl):
                                                                       epsilon=2.5), **kw}),
                           ["disturbance_bound", "Ts", "epsilon"]),
         "xd_lqr": (lambda **kw: obdsmc.xd_lqr(**{**dict(model=m, steps=20), **kw}),
-                   ["model", "steps", "settling_time", "rho", "reference", "r"]),
+                   ["model", "steps", "settling_time", "rho", "r"]),
     }
 
 
 #: The bad-looking values that are valid for their keyword (a negative gain, a name, a step of -1, ...).
 ACCEPTED = {("Model", "name", "'abc'"), ("Model", "Ac", "None"), ("Model", "Bc", "None"),
             ("flexible_beam", "printed", "True"), ("flexible_beam", "a", "-1.0"),
-            ("flexible_beam_continuous", "a", "-1.0"), ("xd_lqr", "rho", "None"), ("xd_lqr", "reference", "-1.0"),
-            ("xd_lqr", "reference", "None"), ("xd_lqr", "r", "None"), ("xd_lqr", "r", "-1.0")}
+            ("flexible_beam_continuous", "a", "-1.0"), ("xd_lqr", "rho", "None"),
+            ("xd_lqr", "r", "None"), ("xd_lqr", "r", "-1.0")}
 
 
 def test_every_keyword_is_named_in_its_error(red):

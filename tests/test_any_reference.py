@@ -30,7 +30,7 @@ def test_causal_generator_of_a_step_is_xd_lqr(beam):
         assert np.array_equal(obdsmc.xd_from_reference(beam, np.ones(steps + 1), method="causal"),
                               obdsmc.xd_lqr(beam, steps))
     assert np.array_equal(obdsmc.xd_from_reference(beam, 2.5 * np.ones(101), method="causal", rho=40.0),
-                          obdsmc.xd_lqr(beam, 100, rho=40.0, reference=2.5))
+                          obdsmc.xd_lqr(beam, 100, rho=40.0, r=2.5))
 
 
 @pytest.mark.parametrize("method", ["preview", "causal"])

@@ -292,7 +292,7 @@ def test_reference_levels_per_output(tmp_path):
 def test_one_output_reference_is_the_thesis_step(tmp_path):
     built = load_config(_write(tmp_path, _config(2, 1, {("simulation", "reference"): 2.0})))
     model = built["model"]
-    np.testing.assert_array_equal(built["xd"], obdsmc.xd_lqr(model, 60, rho=10.0, reference=2.0))
+    np.testing.assert_array_equal(built["xd"], obdsmc.xd_lqr(model, 60, rho=10.0, r=2.0))
 
 
 @pytest.mark.parametrize("m, p, ref, problem", [

@@ -136,15 +136,15 @@ def test_xd_lqr_default_is_ones_and_a_number_is_the_one_output_step():
     mdl, A, B, C = system(3, 2, 2)
     np.testing.assert_array_equal(obdsmc.xd_lqr(mdl, 50, rho=2.0), obdsmc.xd_lqr(mdl, 50, rho=2.0, r=[1.0, 1.0]))
     np.testing.assert_array_equal(obdsmc.xd_lqr(mdl, 50, rho=2.0, r=[1.0, 0.0]),
-                                  obdsmc.xd_lqr(mdl, 50, rho=2.0, reference=np.array([1.0, 0.0])))
+                                  obdsmc.xd_lqr(mdl, 50, rho=2.0, r=np.array([1.0, 0.0])))
     beam = obdsmc.models.flexible_beam()
     one = obdsmc.xd_lqr(beam, 100, r=-2.5, rho=7.0)
     assert np.array_equal(one, obdsmc.xd_lqr(beam, 100, r=[-2.5], rho=7.0))
-    assert np.array_equal(one, obdsmc.xd_lqr(beam, 100, reference=-2.5, rho=7.0))
+    assert np.array_equal(one, obdsmc.xd_lqr(beam, 100, r=np.float64(-2.5), rho=7.0))
     assert np.array_equal(obdsmc.xd_lqr(beam, 100), obdsmc.xd_lqr(beam, 100, 1.0, r=1.0))
 
 
-def test_xd_lqr_shapes_and_both_level_keywords_are_refused():
+def test_xd_lqr_shapes_are_refused_and_the_levels_have_one_name():
     mdl, *_ = system(3, 2, 2)
     with pytest.raises(obdsmc.ShapeError, match=r"^r: must be the 2 output levels of the step, shape \(2,\)"):
         obdsmc.xd_lqr(mdl, 10, rho=1.0, r=1.0)
@@ -152,8 +152,8 @@ def test_xd_lqr_shapes_and_both_level_keywords_are_refused():
         obdsmc.xd_lqr(mdl, 10, rho=1.0, r=[1.0, 0.0, 0.0])
     with pytest.raises(obdsmc.NonFiniteError, match=r"^r: entry 1 is nan"):
         obdsmc.xd_lqr(mdl, 10, rho=1.0, r=[1.0, np.nan])
-    with pytest.raises(obdsmc.ParameterError, match=r"^r, reference: give one of them"):
-        obdsmc.xd_lqr(mdl, 10, r=[1.0, 0.0], reference=[1.0, 0.0])
+    with pytest.raises(TypeError, match="reference"):
+        obdsmc.xd_lqr(mdl, 10, reference=[1.0, 0.0])
 
 
 # --- levels the plant cannot hold ------------------------------------------------------------------------------

@@ -568,7 +568,7 @@ def test_xd_lqr_shape_steady_state_and_settling_time(model_name, ts_req):
 def test_xd_lqr_reference_and_rho():
     m = models.flexible_beam()
     base = obdsmc.xd_lqr(m, 100, rho=10.0)
-    np.testing.assert_allclose(obdsmc.xd_lqr(m, 100, rho=10.0, reference=-2.5), -2.5 * base, rtol=1e-12,
+    np.testing.assert_allclose(obdsmc.xd_lqr(m, 100, rho=10.0, r=-2.5), -2.5 * base, rtol=1e-12,
                                atol=1e-14)
     assert (obdsmc.xd_lqr(m, 400, rho=10.0) @ m.C)[-1] == pytest.approx(1.0, abs=1e-3)
     # A heavier output weight settles faster.
@@ -576,7 +576,7 @@ def test_xd_lqr_reference_and_rho():
     fast = settling(obdsmc.xd_lqr(m, 400, rho=1e4) @ m.C, m.Ts, 1.0)
     assert fast < slow
     # The reference scales the searched trajectory too, and steps = 1 gives two rows.
-    np.testing.assert_allclose(obdsmc.xd_lqr(m, 50, reference=3.0), 3 * obdsmc.xd_lqr(m, 50), rtol=1e-12,
+    np.testing.assert_allclose(obdsmc.xd_lqr(m, 50, r=3.0), 3 * obdsmc.xd_lqr(m, 50), rtol=1e-12,
                                atol=1e-14)
     assert obdsmc.xd_lqr(m, 1).shape == (2, 4)
     assert obdsmc.xd_lqr(m, np.int64(3)).shape == (4, 4)

@@ -430,8 +430,8 @@ def test_xd_lqr_model():
     (dict(rho=0.0), "rho", "must be positive"),
     (dict(rho=-1.0), "rho", "must be positive"),
     (dict(rho=np.inf), "rho", "must be finite"),
-    (dict(reference=np.nan), "reference", "must be finite"),
-    (dict(reference="1"), "reference", "must be a real number"),
+    (dict(r=np.nan), "r", "must be finite"),
+    (dict(r="1"), "r", "must be a real number"),
 ])
 def test_xd_lqr_bad_options(kw, arg, match):
     with raises(obdsmc.ParameterError, rf"^{arg}: {match}"):

@@ -215,7 +215,7 @@ def sliding_gains(disturbance_bound: float, Ts: float, epsilon: float) -> tuple[
 
 
 def xd_lqr(model: ModelLike, steps: int, settling_time: float = 1.0, *, r: npt.ArrayLike | None = None,
-           rho: float | None = None, reference: npt.ArrayLike | None = None) -> F64:
+           rho: float | None = None) -> F64:
     """Desired states from the Xd-generator of Sections 4.2.2 and 4.3.2: a step to the output levels ``r``.
 
     The design model under discrete LQ state feedback ``u = -K x + N r`` driven by a step ``r`` (``p`` levels,
@@ -241,8 +241,6 @@ def xd_lqr(model: ModelLike, steps: int, settling_time: float = 1.0, *, r: npt.A
         ``p = 1``. A step in one output with the others held at zero is, for ``p = 2``, ``r=[1, 0]``.
     rho : float, optional
         The LQ output weight, to bypass the search.
-    reference : float or array_like, shape (p,), optional
-        The same as ``r`` (give one of them).
 
     Returns
     -------
@@ -251,8 +249,8 @@ def xd_lqr(model: ModelLike, steps: int, settling_time: float = 1.0, *, r: npt.A
     Raises
     ------
     ParameterError
-        ``steps < 1``, a non-positive ``settling_time`` or ``rho``, or a settling time no weight reaches; both
-        ``r`` and ``reference``; levels the plant cannot hold: no equilibrium has ``C x* = r`` (``p > m``, or
+        ``steps < 1``, a non-positive ``settling_time`` or ``rho``, or a settling time no weight reaches; levels
+        the plant cannot hold: no equilibrium has ``C x* = r`` (``p > m``, or
         ``[[A - I, B], [C, 0]]`` short of rank ``n + p``), the message naming the outputs and the constraint.
     ShapeError, NonFiniteError
         ``r`` not of shape ``(p,)``, or not finite.
@@ -279,10 +277,7 @@ def xd_lqr(model: ModelLike, steps: int, settling_time: float = 1.0, *, r: npt.A
     if isinstance(steps, bool) or not isinstance(steps, (int, np.integer)) or steps < 1:
         raise ParameterError(f"steps: must be a positive integer, got {steps!r}")
     v.allocation(8 * (int(steps) + 1) * model.n, "steps", f"{int(steps) + 1:,} x {model.n} desired states")
-    if r is not None and reference is not None:
-        raise ParameterError("r, reference: give one of them (the output levels of the step)")
-    name = "reference" if reference is not None else "r"
-    levels = _reference.step_levels(model, reference if reference is not None else r, name)
+    levels = _reference.step_levels(model, r, "r")
     if rho is not None:
         rho = v.scalar(rho, "rho")
         if rho <= 0:

@@ -317,7 +317,7 @@ def input_delay_design(model: Any, delay: int, *, observer_poles: npt.ArrayLike,
 
 
 def xd_lq(model: Any, steps: int, Q: npt.ArrayLike, *, settling_time: float = 1.0,
-          r: npt.ArrayLike | None = None, reference: npt.ArrayLike | None = None) -> F64:
+          r: npt.ArrayLike | None = None) -> F64:
     """Desired states from an LQ Xd-generator with the state weight ``rho C'C + Q``: :func:`obdsmc.xd_lqr`
     (whose weight is ``rho C'C + 1e-9 rho I``) with ``Q`` added, ``rho`` found again so that the desired output
     settles to 2 % in ``settling_time``.
@@ -340,8 +340,6 @@ def xd_lq(model: Any, steps: int, Q: npt.ArrayLike, *, settling_time: float = 1.
     settling_time : float, optional
     r : float or array_like, shape (p,), optional
         The output levels of the step (default ``ones(p)``); a number for ``p = 1``.
-    reference : float or array_like, shape (p,), optional
-        The same as ``r`` (give one of them).
 
     Returns
     -------
@@ -376,10 +374,7 @@ def xd_lq(model: Any, steps: int, Q: npt.ArrayLike, *, settling_time: float = 1.
     ts = v.scalar(settling_time, "settling_time")
     if not ts > 0:
         raise ParameterError(f"settling_time: must be positive, got {ts}")
-    if r is not None and reference is not None:
-        raise ParameterError("r, reference: give one of them (the output levels of the step)")
-    name = "reference" if reference is not None else "r"
-    levels = step_levels(m, reference if reference is not None else r, name)
+    levels = step_levels(m, r, "r")
     direction = step_direction(levels)
     horizon = max(int(steps), int(np.ceil(4 * ts / m.Ts)) + 10)
 
