@@ -80,7 +80,7 @@ def run_case(name: str, A: np.ndarray, B: np.ndarray, Q: np.ndarray, poles: np.n
         return [{"case": name, "skip": f"no reference ({type(e).__name__})"}]
     row: dict = {"case": name, "design": "lqsmc", "n": n, "m": m}
     try:
-        g, est = _core.lqsmc_regular(A, B, Q)
+        g, est = _core.lqsmc(A, B, Q, "regular")
         row["regular"], row["cond"] = rel(g, ref), est / EPS
     except obdsmc.ObdsmcError as e:
         row["regular"], row["cond"] = type(e).__name__, np.nan
@@ -99,7 +99,7 @@ def run_case(name: str, A: np.ndarray, B: np.ndarray, Q: np.ndarray, poles: np.n
         poles = np.array(R.sliding_poles(A, B, ref))
     prow: dict = {"case": name, "design": "place_g", "n": n, "m": m}
     try:
-        g, est = _core.place_g_regular(A, B, poles.astype(complex))
+        g, est = _core.place_g(A, B, poles.astype(complex), "regular")
         prow["regular"], prow["cond"] = R.pole_error(R.sliding_poles(A, B, g), poles), est / EPS
     except obdsmc.ObdsmcError as e:
         prow["regular"], prow["cond"] = type(e).__name__, np.nan

@@ -92,6 +92,7 @@ def peer_lqsmc(A, B, Q):
     A11 = Aw[: n - 1, : n - 1]
     A12 = Aw[: n - 1, n - 1 :]
     Qw = T.T @ Q @ T
+    Qw = (Qw + Qw.T) / 2  # symmetric to the last bit: python-control's dlqr refuses an asymmetric Q
     Q11 = Qw[: n - 1, : n - 1]
     Q12 = Qw[: n - 1, n - 1 :]
     Q21 = Q12.T
@@ -316,9 +317,11 @@ def main(argv=None):
     print(head)
     for routine, label, A, B, arg, core_arg in cases():
         ours = getattr(obdsmc, routine)(A, B, arg)
-        core = getattr(_core, routine)(A, B, core_arg)
+        B2 = np.asarray(B, float).reshape(-1, 1)
+        core = getattr(_core, routine)(A, B2, core_arg, "canonical")[0][0]
         peer = (peer_place_g if routine == "place_g" else peer_lqsmc)(A, B, arg)
-        # The entry point is the canonical route; the public default (method="auto") may take the regular one.
+        # The entry point is timed on the default route (method="auto", which may take the regular route); its
+        # canonical route must give the public canonical route's bits.
         canonical = getattr(obdsmc, routine)(A, B, arg, method="canonical")
         if not np.array_equal(canonical, core):
             failed.append(f"{routine} {label}: obdsmc.{routine}(method='canonical') and obdsmc._core.{routine} differ")
@@ -354,10 +357,11 @@ def main(argv=None):
     results = []
     for row, routine, A, B, arg, core_arg in rows:
         pub, core_fn = getattr(obdsmc, routine), getattr(_core, routine)
+        B2 = np.asarray(B, float).reshape(-1, 1)
         peer_fn = peer_place_g if routine == "place_g" else peer_lqsmc
         fns = {
             "obdsmc": lambda: pub(A, B, arg),
-            "core": lambda: core_fn(A, B, core_arg),
+            "core": lambda: core_fn(A, B2, core_arg, "auto"),
             "peer": lambda: peer_fn(A, B, arg),
         }
         t = {

@@ -20,8 +20,9 @@ use std::hint::black_box;
 use std::time::{Duration, Instant};
 
 use nalgebra::{Complex, DMatrix, DVector};
+use obdsmc::design::surface::column;
 use obdsmc::design::surface::{lqsmc_canonical, place_g_canonical};
-use obdsmc::CanonicalForm;
+use obdsmc::{CanonicalForm, Route};
 
 mod common;
 use common::beam_continuous;
@@ -29,7 +30,7 @@ use common::beam_continuous;
 /// Relative agreement required with the independent transcription (as in `bench_design.py`).
 const RTOL: f64 = 5e-8;
 /// The latency target of one design call, in ns.
-const TARGET_NS: f64 = 10_000.0;
+const TARGET_NS: f64 = 5_000.0;
 
 struct Config {
     warmup: Duration,
@@ -179,12 +180,14 @@ fn main() {
     let (ac, bc) = beam_continuous();
     let (phi, gam) = obdsmc::c2d(&ac, &bc, 0.02).expect("c2d of the beam");
     let gamma = DVector::from_column_slice(gam.as_slice());
+    let gm = column(&gamma);
     let beam_poles = real_poles(&[0.5, 0.6, 0.7]);
     let q_eye = DMatrix::<f64>::identity(4, 4);
     let q_diag = DMatrix::from_diagonal(&DVector::from_column_slice(&[7000.0, 250.0, 1.0, 1.0]));
     let r1 = DMatrix::from_element(1, 1, 1.0);
     let a3 = DMatrix::from_row_slice(3, 3, &[1.0, 2.0, 3.0, 4.0, 5.0, 6.0, 9.0, 8.0, 7.0]);
     let b3 = DVector::from_column_slice(&[1.0, 2.0, 3.0]);
+    let b3m = column(&b3);
     let p3 = real_poles(&[0.1, 0.8]);
     let q3 = DMatrix::from_diagonal(&DVector::from_column_slice(&[1.0, 10.0, 100.0]));
 
@@ -192,7 +195,7 @@ fn main() {
     // G from the NumPy/python-control transcription of place_g.m / lqsmc.m (bench_design.py's peer).
     check(
         "place_g beam",
-        &obdsmc::place_g(&phi, &gamma, &beam_poles).unwrap(),
+        &obdsmc::place_g(&phi, &gm, &beam_poles, Route::Auto).unwrap().row(),
         &[
             245.647559841128,
             31.140909979204523,
@@ -202,7 +205,7 @@ fn main() {
     );
     check(
         "lqsmc beam Q=I",
-        &obdsmc::lqsmc(&phi, &gamma, &q_eye).unwrap(),
+        &obdsmc::lqsmc(&phi, &gm, &q_eye, Route::Auto).unwrap().row(),
         &[
             0.8889670897569886,
             1.5621530606348557,
@@ -212,7 +215,7 @@ fn main() {
     );
     check(
         "lqsmc beam Q=diag",
-        &obdsmc::lqsmc(&phi, &gamma, &q_diag).unwrap(),
+        &obdsmc::lqsmc(&phi, &gm, &q_diag, Route::Auto).unwrap().row(),
         &[
             62.062237143839866,
             16.12129343922524,
@@ -222,12 +225,12 @@ fn main() {
     );
     check(
         "place_g 3x3",
-        &obdsmc::place_g(&a3, &b3, &p3).unwrap(),
+        &obdsmc::place_g(&a3, &b3m, &p3, Route::Auto).unwrap().row(),
         &[3.42, 0.995, -1.47],
     );
     check(
         "lqsmc 3x3",
-        &obdsmc::lqsmc(&a3, &b3, &q3).unwrap(),
+        &obdsmc::lqsmc(&a3, &b3m, &q3, Route::Auto).unwrap().row(),
         &[2.3034584064832764, 0.6858554073856385, -0.8917230737515178],
     );
     let cf_beam = CanonicalForm::new(&phi, &gamma).unwrap();
@@ -235,7 +238,10 @@ fn main() {
     assert!(
         rel(
             &place_g_canonical(&cf_beam, &c_beam).unwrap(),
-            obdsmc::place_g(&phi, &gamma, &beam_poles).unwrap().as_slice()
+            obdsmc::place_g(&phi, &gm, &beam_poles, Route::Canonical)
+                .unwrap()
+                .g
+                .as_slice()
         ) < 1e-14,
         "place_g_canonical with the desired coefficients must reproduce place_g"
     );
@@ -282,24 +288,61 @@ fn main() {
     );
     println!(
         "{:<46} {:>10} {:>10} {:>12} {:>9} {:>7}",
-        "benchmark", "median ns", "min ns", "calls/s", "calls/bt", "<=10us"
+        "benchmark", "median ns", "min ns", "calls/s", "calls/bt", "<=5us"
     );
     println!("{}", "-".repeat(46 + 11 * 2 + 13 + 10 + 8));
 
-    report(&cfg, "place_g   beam n=4, poles [0.5,0.6,0.7]", true, || {
-        obdsmc::place_g(black_box(&phi), black_box(&gamma), black_box(&beam_poles))
+    for (route, tag) in [
+        (Route::Auto, ""),
+        (Route::Canonical, " canonical"),
+        (Route::Regular, " regular"),
+    ] {
+        let target = route == Route::Auto;
+        report(
+            &cfg,
+            &format!("place_g{tag} beam n=4, poles [0.5,0.6,0.7]"),
+            target,
+            || obdsmc::place_g(black_box(&phi), black_box(&gm), black_box(&beam_poles), route),
+        );
+        report(&cfg, &format!("place_g{tag} 3x3, poles [0.1,0.8]"), target, || {
+            obdsmc::place_g(black_box(&a3), black_box(&b3m), black_box(&p3), route)
+        });
+        report(&cfg, &format!("lqsmc{tag} beam n=4, Q=I"), target, || {
+            obdsmc::lqsmc(black_box(&phi), black_box(&gm), black_box(&q_eye), route)
+        });
+        report(
+            &cfg,
+            &format!("lqsmc{tag} beam n=4, Q=diag(7000,250,1,1)"),
+            target,
+            || obdsmc::lqsmc(black_box(&phi), black_box(&gm), black_box(&q_diag), route),
+        );
+        report(&cfg, &format!("lqsmc{tag} 3x3, Q=diag(1,10,100)"), target, || {
+            obdsmc::lqsmc(black_box(&a3), black_box(&b3m), black_box(&q3), route)
+        });
+    }
+    // Batches on the beam (one thread: rayon's pool of one; per-row cost, rows/s = 1e9 / ns).
+    let one = rayon::ThreadPoolBuilder::new().num_threads(1).build().expect("pool");
+    let qs: Vec<DMatrix<f64>> = (0..256)
+        .map(|i| {
+            DMatrix::from_diagonal(&DVector::from_fn(4, |j, _| {
+                10f64.powf(((i * 7 + j * 13) % 60) as f64 / 10.0 - 2.0)
+            }))
+        })
+        .collect();
+    let ps: Vec<Vec<nalgebra::Complex<f64>>> = (0..256)
+        .map(|i| {
+            (0..3)
+                .map(|j| nalgebra::Complex::new(-0.9 + 1.8 * (((i * 5 + j * 11) % 97) as f64) / 97.0, 0.0))
+                .collect()
+        })
+        .collect();
+    report(&cfg, "lqsmc_batch beam, 256 rows, 1 thread (per row)", false, || {
+        one.install(|| obdsmc::lqsmc_batch(black_box(&phi), black_box(&gm), black_box(&qs), Route::Auto))
+            .map(|r| r.len())
     });
-    report(&cfg, "place_g   3x3, poles [0.1,0.8]", true, || {
-        obdsmc::place_g(black_box(&a3), black_box(&b3), black_box(&p3))
-    });
-    report(&cfg, "lqsmc     beam n=4, Q=I", true, || {
-        obdsmc::lqsmc(black_box(&phi), black_box(&gamma), black_box(&q_eye))
-    });
-    report(&cfg, "lqsmc     beam n=4, Q=diag(7000,250,1,1)", true, || {
-        obdsmc::lqsmc(black_box(&phi), black_box(&gamma), black_box(&q_diag))
-    });
-    report(&cfg, "lqsmc     3x3, Q=diag(1,10,100)", true, || {
-        obdsmc::lqsmc(black_box(&a3), black_box(&b3), black_box(&q3))
+    report(&cfg, "place_g_batch beam, 256 rows, 1 thread (per row)", false, || {
+        one.install(|| obdsmc::place_g_batch(black_box(&phi), black_box(&gm), black_box(&ps), Route::Auto))
+            .map(|r| r.len())
     });
     report(&cfg, "CanonicalForm::new   beam n=4", false, || {
         CanonicalForm::new(black_box(&phi), black_box(&gamma))

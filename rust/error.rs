@@ -22,18 +22,13 @@ pub enum Error {
     Parameter { arg: String, detail: String },
     /// A list of desired poles is wrong: its length, or a complex pole without its conjugate.
     Poles { arg: String, detail: String },
-    /// The pair (A, B) is not controllable, or numerically too close to it for the computation to be trusted.
-    NotControllable {
-        test: &'static str,
-        measure: f64,
-        tolerance: f64,
-    },
-    /// The pair (A, C) is not observable, or numerically too close to it.
-    NotObservable {
-        test: &'static str,
-        measure: f64,
-        tolerance: f64,
-    },
+    /// The pair (A, B) is not controllable, or numerically too close to it for the computation to be trusted:
+    /// the test, its measure and tolerance, and where the test names one, the unreachable mode with its left
+    /// eigenvector.
+    NotControllable { detail: String },
+    /// The pair (A, C) is not observable, or numerically too close to it: the test, its measure and tolerance, and
+    /// where the test names one, the unseen mode with its eigenvector.
+    NotObservable { detail: String },
     /// A weighting matrix is unusable: not symmetric, not positive (semi)definite, or a partition is not positive.
     Weight { arg: String, detail: String },
     /// The discrete algebraic Riccati equation has no stabilising solution, or the solver could not find it.
@@ -42,12 +37,6 @@ pub enum Error {
     Surface { detail: String },
     /// A numerical routine failed to converge (for example the Schur iteration behind an eigenvalue solve).
     Numerical { detail: String },
-    // --- mimo-design: the regular-form designs name the failing direction (a Python NotControllableError /
-    // NotObservableError like the two variants above, whose test names are static).
-    /// (A, B) is not controllable: the test, its measure and the unreachable mode with its left eigenvector.
-    Uncontrollable { detail: String },
-    /// (A, C) is not observable: the test, its measure and the unseen mode with its eigenvector.
-    Unobservable { detail: String },
 }
 
 impl Error {
@@ -84,6 +73,16 @@ impl Error {
             other => other,
         }
     }
+    /// [`Error::NotControllable`] (or, for the dual pair of an observer, [`Error::NotObservable`]) for a test
+    /// whose measure failed its tolerance: `"{test} = {measure} fails the tolerance {tolerance}"`.
+    pub(crate) fn failed_test(observer: bool, test: &str, measure: f64, tolerance: f64) -> Self {
+        let detail = format!("{test} = {measure:.3e} fails the tolerance {tolerance:.3e}");
+        if observer {
+            Error::NotObservable { detail }
+        } else {
+            Error::NotControllable { detail }
+        }
+    }
     pub(crate) fn weight(arg: &str, detail: impl Into<String>) -> Self {
         Error::Weight {
             arg: arg.to_string(),
@@ -101,28 +100,12 @@ impl fmt::Display for Error {
             }
             Error::Parameter { arg, detail } => write!(f, "{arg}: {detail}"),
             Error::Poles { arg, detail } => write!(f, "{arg}: {detail}"),
-            Error::NotControllable {
-                test,
-                measure,
-                tolerance,
-            } => write!(
-                f,
-                "(A, B) is not controllable: {test} = {measure:.3e} fails the tolerance {tolerance:.3e}"
-            ),
-            Error::NotObservable {
-                test,
-                measure,
-                tolerance,
-            } => write!(
-                f,
-                "(A, C) is not observable: {test} = {measure:.3e} fails the tolerance {tolerance:.3e}"
-            ),
+            Error::NotControllable { detail } => write!(f, "(A, B) is not controllable: {detail}"),
+            Error::NotObservable { detail } => write!(f, "(A, C) is not observable: {detail}"),
             Error::Weight { arg, detail } => write!(f, "{arg}: {detail}"),
             Error::Riccati { detail } => write!(f, "Riccati equation: {detail}"),
             Error::Surface { detail } => write!(f, "sliding surface G: {detail}"),
             Error::Numerical { detail } => write!(f, "numerical failure: {detail}"),
-            Error::Uncontrollable { detail } => write!(f, "(A, B) is not controllable: {detail}"),
-            Error::Unobservable { detail } => write!(f, "(A, C) is not observable: {detail}"),
         }
     }
 }

@@ -4,8 +4,9 @@
 //! without an interpreter. The layout follows the thesis *Hyperplane design in observer-based discrete sliding
 //! mode control*: [`design`] is its Chapter 3, [`sim`] its Chapter 4. The PyO3 bindings live in `python/` behind the `python` feature.
 //!
-//! Conventions: single-input vectors `B`, `C`, `G`, `H` are `DVector`s; a row vector such as `G` is stored as a
-//! column and means `G = gᵀ`. State feedback is `u = -K x` (closed loop `A - B K`).
+//! Conventions: `B` is `n x m`, `C` is `p x n`, a surface `G` is `m x n` and an observer gain `H` is `n x p`, for
+//! every `m, p ≥ 1` (one channel is the case `m = 1` or `p = 1` of the same functions). State feedback is
+//! `u = -K x` (closed loop `A - B K`).
 
 // `!(x < tol)` is deliberate throughout: it is true for NaN, so a NaN measure fails a check instead of passing.
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
@@ -31,13 +32,12 @@ pub use analysis::stability::{
     delay_margin, delay_rhos, delay_rhos_for, stability, stability_for, DelayKind, Part, Stability,
 };
 pub use design::acker::acker;
-pub use design::batch::{lqsmc_batch, place_g_batch};
 pub use design::c2d::c2d;
 pub use design::canonical::{ctrb, CanonicalForm};
 pub use design::equivalent::{design_report, equivalent_matrix, sliding_matrix, DesignReport};
 pub use design::observer::{kalman_gain, observer_gain};
 pub use design::riccati::{dare, dlqr, DareSolution, Lqr};
-pub use design::surface::{lqsmc, place_g};
+pub use design::surface::{lqsmc, lqsmc_batch, place_g, place_g_batch, Route, Surface};
 pub use error::{Error, Result};
 pub use nalgebra::Complex;
 pub use sim::kernel::{simd_level, Isa, LANES};

@@ -1,5 +1,7 @@
 """Every bad input gets an obdsmc exception (a ValueError) whose message names the argument and the defect."""
 
+import warnings
+
 import numpy as np
 import pytest
 import scipy.linalg
@@ -286,7 +288,7 @@ def test_core_rejects_mismatched_shapes_without_panicking():
     with raises(obdsmc.ShapeError, r"^B: must have 3 rows to match A"):
         _core.ctrb(A3, np.ones((2, 1)))
     with raises(obdsmc.ShapeError, r"^G: must have length 3"):
-        _core.sliding_matrix(A3, B3, np.ones(2))
+        _core.sliding_matrix(A3, B3[:, None], np.ones((1, 2)))
     with raises(obdsmc.ShapeError, r"^C: must have 3 columns"):
         _core.kalman_gain(A3, np.ones((1, 2)), np.eye(3), np.eye(1))
 
@@ -317,7 +319,11 @@ def test_random_garbage_only_raises_obdsmc_errors(seed):
     ]
     for call in calls:
         try:
-            out = call()
+            # A design that comes back but keeps fewer than 6 digits says so with an AccuracyWarning (garbage
+            # scales such as poles 1e45 over a 1e-120 plant do): a warning, not an exception of another kind.
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore", obdsmc.AccuracyWarning)
+                out = call()
         except obdsmc.ObdsmcError:
             continue
         # A result that comes back must be finite: never a silent NaN.

@@ -251,7 +251,7 @@ def test_regular_route_error_follows_its_estimate(kind, m):
         except Exception:
             continue
         try:
-            g, est = obdsmc._core.lqsmc_regular(A, B, Q)
+            g, est = obdsmc._core.lqsmc(A, B, Q, "regular")
         except obdsmc.RiccatiError:
             # A known limit: on some nearly uncontrollable pairs the reduced Riccati equation in the regular
             # coordinates defeats the solver (it refuses, never returns a wrong P). method="auto" then keeps the
@@ -379,3 +379,104 @@ def test_single_input_repeated_poles_use_ackermann_on_the_regular_form():
     np.testing.assert_allclose(gr, obdsmc.place_g(A3, B3, [0.3, 0.3], method="canonical"), rtol=1e-10)
     np.testing.assert_allclose(np.poly(obdsmc.equivalent_matrix(A3, B3, gr, 0.5)), np.poly([0.3, 0.3, 0.5]),
                                atol=1e-10)
+
+
+# --- one design path: the route as a strategy ----------------------------------------------------------------
+
+def test_canonical_route_is_refused_for_several_inputs():
+    rng = np.random.default_rng(21)
+    A, B = random_pair(rng, 4, 2)
+    for call in (lambda: obdsmc.place_g(A, B, [0.1, 0.2], method="canonical"),
+                 lambda: obdsmc.lqsmc(A, B, np.eye(4), method="canonical"),
+                 lambda: obdsmc.lqsmc_batch(A, B, diagonals=np.ones((2, 4)), method="canonical"),
+                 lambda: obdsmc.place_g_batch(A, B, [[0.1, 0.2]], method="canonical")):
+        with pytest.raises(obdsmc.ParameterError, match=r"^method: 'canonical' .* single-input route and B has "
+                                                        r"m = 2 inputs; use 'regular'"):
+            call()
+    with pytest.raises(obdsmc.ParameterError, match=r"^method: must be one of 'auto', 'regular', 'canonical'"):
+        obdsmc.place_g(A, B, [0.1, 0.2], method=3)
+
+
+def graded_pair(rng, n, decades=4.0):
+    """A random single-input pair with graded state scales ``D^-1 A D``, ``D`` over ``decades`` decades."""
+    A, B = random_pair(rng, n, 1)
+    d = 10.0 ** np.linspace(-decades / 2, decades / 2, n)
+    return A * d[None, :] / d[:, None], B / d[:, None]
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_auto_rows_of_a_batch_equal_the_single_auto_design_bit_for_bit(seed):
+    # Weights over six decades on graded single-input plants: rows take different routes (the canonical one
+    # where its estimate is small, the regular one where it is smaller), each as the single call does.
+    rng = np.random.default_rng(300 + seed)
+    A, B = graded_pair(rng, int(rng.integers(3, 8)))
+    n = A.shape[0]
+    diags = 10.0 ** rng.uniform(-2, 4, (24, n))
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", obdsmc.AccuracyWarning)
+        G = obdsmc.lqsmc_batch(A, B, diagonals=diags, on_error="nan")
+        for i in range(len(diags)):
+            if np.all(np.isfinite(G[i])):
+                np.testing.assert_array_equal(G[i], obdsmc.lqsmc(A, B, np.diag(diags[i])))
+        P = np.sort(rng.uniform(-0.9, 0.9, (24, n - 1)), axis=1).astype(complex)
+        Gp = obdsmc.place_g_batch(A, B, P, on_error="nan")
+        for i in range(len(P)):
+            if np.all(np.isfinite(Gp[i])):
+                np.testing.assert_array_equal(Gp[i], obdsmc.place_g(A, B, P[i]))
+        # and the auto surface is one of the two routes' surfaces, bit for bit
+        for i in range(0, len(diags), 6):
+            ga = obdsmc.lqsmc(A, B, np.diag(diags[i]))
+            routes = []
+            for method in ("canonical", "regular"):
+                try:
+                    routes.append(obdsmc.lqsmc(A, B, np.diag(diags[i]), method=method))
+                except obdsmc.ObdsmcError:
+                    pass
+            assert any(np.array_equal(ga, g) for g in routes)
+
+
+def test_auto_is_never_much_worse_than_the_better_route_on_graded_plants():
+    # Against 50-digit references: where the better route keeps 8 digits, the default keeps them to within 10x.
+    rng = np.random.default_rng(11)
+    for _ in range(8):
+        A, B = graded_pair(rng, int(rng.integers(3, 8)))
+        Q = np.diag(10.0 ** rng.uniform(-1, 3, A.shape[0]))
+        ref = R.lqsmc(A, B, Q, R.reduced_start(A, B, Q))[0]
+        err = {}
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", obdsmc.AccuracyWarning)
+            for method in ("auto", "canonical", "regular"):
+                try:
+                    err[method] = np.linalg.norm(obdsmc.lqsmc(A, B, Q, method=method) - ref) / np.linalg.norm(ref)
+                except obdsmc.ObdsmcError:
+                    err[method] = np.inf
+        best = min(err["canonical"], err["regular"])
+        if best < 1e-8:
+            assert err["auto"] <= max(10 * best, 1e-8), err
+
+
+def test_observer_messages_name_c_and_its_outputs():
+    A = np.diag([0.5, 0.6, 0.7]) + np.diag([1.0, 1.0], 1)
+    C = np.array([[1.0, 0, 0], [0, 0, 1]])
+    with pytest.raises(obdsmc.PoleError, match=r"repeated 3 times, more than the p = 2 outputs \(rows of C\)") as e:
+        obdsmc.observer_gain(A, C, [0.3, 0.3, 0.3])
+    assert "input" not in str(e.value)
+    with pytest.raises(obdsmc.ShapeError, match=r"^C: has p = 4 rows \(outputs\), more than the n = 3 states"):
+        obdsmc.observer_gain(A, np.eye(4, 3), [0.1, 0.2, 0.3])
+    # A tiny but valid C: no warning (the gain is exact up to its power-of-two scale), no "nan".
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        for scale in (1e-200, 1.0, 1e200):
+            H = obdsmc.observer_gain(A, C * scale, [0.1, 0.2, 0.3])
+            ev = np.sort(np.linalg.eigvals(A - H @ (C * scale)).real)
+            np.testing.assert_allclose(ev, [0.1, 0.2, 0.3], atol=1e-9)
+
+
+def test_kalman_gain_takes_a_scalar_rn_for_several_outputs():
+    A = np.array([[1.0, 0.1, 0], [0, 1, 0.1], [0, 0, 0.9]])
+    C = np.array([[1.0, 0, 0], [0, 0, 1]])
+    H = obdsmc.kalman_gain(A, C, np.eye(3), 0.5)
+    np.testing.assert_array_equal(H, obdsmc.kalman_gain(A, C, np.eye(3), 0.5 * np.eye(2)))
+    assert H.shape == (3, 2)
+    with pytest.raises(obdsmc.ShapeError, match=r"^Rn: must be 2x2 \(the number of outputs, rows of C\)"):
+        obdsmc.kalman_gain(A, C, np.eye(3), np.eye(3))

@@ -91,7 +91,7 @@ class Controller:
         k, phi, gamma = v.gains(self.K, self.phi)
         v.surface_scale(self.G, m.B)
         # G B != 0 is the core's check (SurfaceError "sliding surface G: G B = ... is zero to working precision").
-        _core.sliding_matrix(m.A, m.B, self.G)
+        _core.sliding_matrix(m.A, m.B.reshape(-1, 1), self.G.reshape(1, -1))
         object.__setattr__(self, "K", k)
         object.__setattr__(self, "phi", phi)
         object.__setattr__(self, "gamma", gamma)

@@ -89,18 +89,10 @@ def _takes_system(
 
 # --- mimo-design: the orthogonal regular form and the routes of the surface designs ------------------------------
 
-#: The routes of :func:`place_g`, :func:`lqsmc` and their batches.
+#: The routes of :func:`place_g`, :func:`lqsmc` and their batches (the core's ``Route``).
 DesignMethod = Literal["auto", "regular", "canonical"]
-_METHODS = ("auto", "regular", "canonical")
 #: Estimated relative error above which a design warns (:class:`AccuracyWarning`): fewer than about 6 digits.
-ACCURACY_LIMIT = 1e-6
-#: Relative agreement of the two routes within which ``method="auto"`` keeps the canonical route's bits
-#: (:func:`place_g`).
-AGREEMENT_TOL = 1e-8
-#: :func:`lqsmc` with ``method="auto"`` takes the regular route (benches/accuracy.py: on 86 single-input cases it
-#: was 10x more accurate than the canonical route on 61 and 10x less on 4, all 4 within its own estimate), and
-#: the canonical route only where the regular one raises. (The rule lives in the core, ``multi::lqsmc_auto`` /
-#: ``multi::place_g_auto``, so that a design is one call.)
+ACCURACY_LIMIT: float = _core.ACCURACY_LIMIT
 
 
 class AccuracyWarning(UserWarning):
@@ -138,53 +130,24 @@ def _input_matrix(B: Any, name: str = "B") -> tuple[np.ndarray, int]:
     return b, int(b.shape[1])
 
 
-def _inputs(B: Any, name: str = "B") -> tuple[np.ndarray, int, np.ndarray | None]:
-    """``B`` as ``(n, m)``, ``m``, and for one input its column ``(n,)`` too (validated once: the single-input
-    designs are a few microseconds, so their wrapper must be cheap)."""
-    b = v.array(B, name)
-    if b.ndim == 1 or (b.ndim == 2 and b.shape[1] == 1):
-        col = b.reshape(-1)
-        return col.reshape(-1, 1), 1, col
-    b = v.matrix(b, name)
-    return b, int(b.shape[1]), None
+def _method(method: Any) -> str:
+    """``method`` as the string the core reads (which names the routes and refuses the others)."""
+    if not isinstance(method, str):
+        raise ParameterError(f"method: must be one of 'auto', 'regular', 'canonical', got {method!r}")
+    return method
 
 
-def _surface(what: str, A: Any, B: Any, method: Any, spec: Callable[[], Any], canonical: Any, auto: Any,
-             regular: Any) -> F64:
-    """One surface design by ``method``: ``canonical(a, b, spec)`` (one input), ``auto`` (one input: the rule in the
-    core, one call, returning the estimate to warn about) or ``regular(a, B, spec)`` (``(m, n)``, estimate). ``spec``
-    converts the design's own argument (poles or ``Q``) after ``A``, ``B`` and ``method``, so errors come in that
-    order."""
+def _surface(what: str, A: Any, B: Any, method: Any, spec: Callable[[], Any], design: Any) -> F64:
+    """One surface design ``design(a, B, spec, method) -> (G (m, n), estimate)`` by the core's one path: ``G`` for
+    ``m = 1`` as a 1-D array, an :class:`AccuracyWarning` when the estimate exceeds :data:`ACCURACY_LIMIT`.
+    ``spec`` converts the design's own argument (poles or ``Q``) after ``A``, ``B`` and ``method``, so errors come
+    in that order."""
     a = v.matrix(A, "A")
-    b, m, col = _inputs(B)
-    how = _method(method, m)
-    x = spec()
-    if col is not None and how == "canonical":
-        return cast(F64, canonical(a, col, x))
-    if col is not None and how == "auto":
-        g1, est1 = auto(a, col, x)
-        _warn_accuracy(est1, what, 4)  # past _surface and the design function
-        return cast(F64, g1)
-    g, est = regular(a, b, x)
-    _warn_accuracy(est, what, 4)
+    b, m = _input_matrix(B)
+    how = _method(method)
+    g, est = design(a, b, spec(), how)
+    _warn_accuracy(est, what, 4)  # past _surface and the design function
     return cast(F64, g[0] if m == 1 else g)
-
-
-def _method(method: Any, m: int) -> str:
-    if method not in _METHODS:
-        raise ParameterError(f"method: must be one of {', '.join(map(repr, _METHODS))}, got {method!r}")
-    if method == "canonical" and m > 1:
-        raise ParameterError(f"method: 'canonical' (the controller-canonical form of Section 3.5.1) is a single-input "
-                             f"route and B has m = {m} inputs; use method='regular' (or 'auto')")
-    return str(method)
-
-
-def _agree(gc: np.ndarray, g: np.ndarray, tol: float = AGREEMENT_TOL) -> bool:
-    """Whether two surfaces agree to ``tol`` in the max norm (relative; no overflow for any scale)."""
-    top = float(np.max(np.abs(g))) if g.size else 0.0
-    if not (top > 0 and np.isfinite(top)):
-        return bool(np.array_equal(gc, g))
-    return bool(np.max(np.abs(gc / top - g / top)) <= tol)
 
 
 @dataclass(frozen=True)
@@ -588,11 +551,15 @@ def place_g(A: npt.ArrayLike, B: npt.ArrayLike, poles: npt.ArrayLike, *, method:
     input both routes give the same surface up to rounding. ``T`` has condition numbers up to ``1e12`` on
     ordinary plants, and the digits it loses are the canonical route's alone.
 
-    **method="auto"** (default): several inputs, the regular route; one input, the canonical route's result
-    where the regular route confirms it to ``1e-8`` relative (the single-input numbers stay bit for bit), else
-    the regular route's. Every regular-route result carries an estimate of its relative error,
-    ``eps kappa2(X) (||A11|| + ||A12|| ||M||) / nu`` (``X`` the unit eigenvectors of the sliding motion), and
-    warns with :class:`AccuracyWarning` above ``1e-6``.
+    **method="auto"** (default): several inputs, the regular route; one input, the route with the smaller
+    estimated error. Each route estimates the relative error of the poles it places: the regular route
+    ``eps kappa2(X) (||A11|| + ||A12|| ||M|| + ||B2|| ||G|| ||A||) / nu`` (``X`` the unit eigenvectors of the
+    sliding motion), the canonical route the perturbation ``eps kappa1(T) ||[F 1]||_1 (1 + |F_j|)`` of the
+    coefficients of the companion polynomial carried through the sensitivity of its roots, ``(sum_j |dF_j|
+    |lambda|^j / prod |lambda - mu|)^(1/k)`` for a root of multiplicity ``k``. The canonical route is tried first and kept when its estimate is at most ``1e-9`` (the thesis's numbers
+    then stay bit for bit); otherwise the regular route is computed too and the smaller estimate wins. The
+    chosen surface's ``G B`` is checked against ``I``; above ``1e-6`` estimated relative error it warns with
+    :class:`AccuracyWarning`.
 
     By Theorem 1 (for ``m >= 1`` see :func:`design_report`), ``eig(A_eq) = poles + [gamma_1 ... gamma_m]``
     with ``gamma_i = 1 - K_i/phi_i``.
@@ -643,8 +610,7 @@ def place_g(A: npt.ArrayLike, B: npt.ArrayLike, poles: npt.ArrayLike, *, method:
     >>> np.sort(np.linalg.eigvals(obdsmc.equivalent_matrix(A, B, G, 1 - 0.25 / 1))).round(4)
     array([0.1 , 0.75, 0.8 ])
     """
-    return _surface("place_g", A, B, method, lambda: v.poles(poles), _core.place_g, _core.place_g_auto,
-                    _core.place_g_regular)
+    return _surface("place_g", A, B, method, lambda: v.poles(poles), _core.place_g)
 
 
 @_takes_system("B")
@@ -665,8 +631,10 @@ def lqsmc(A: npt.ArrayLike, B: npt.ArrayLike, Q: npt.ArrayLike, *, method: Desig
     controller-canonical form, ``F = Klq + Q22^-1 Q21``, ``G = [F | 1] T^-1``. The optimal sliding motion is
     unique and both routes normalise ``G B = 1``, so they give the same surface up to rounding.
 
-    **method="auto"** (default): several inputs, the regular route; one input, the regular route too (measured
-    more accurate on most cases, benches/accuracy.py), the canonical route where the regular one raises.
+    **method="auto"** (default): several inputs, the regular route; one input, the route with the smaller
+    estimated error, the canonical route kept without computing the other when its estimate is at most ``1e-9``
+    (as :func:`place_g`). The canonical route's estimate is ``eps (kappa1(T) sqrt(1 + ||W||) + 1/mu)`` with ``W`` as
+    above for its reduced problem and ``mu`` the staircase measure.
 
     Parameters
     ----------
@@ -711,8 +679,7 @@ def lqsmc(A: npt.ArrayLike, B: npt.ArrayLike, Q: npt.ArrayLike, *, method: Desig
     >>> np.sort(np.linalg.eigvals(obdsmc.equivalent_matrix(A, B, G, 0.75)).real).round(4)
     array([-0.3846,  0.2081,  0.75  ])
     """
-    return _surface("lqsmc", A, B, method, lambda: v.matrix(Q, "Q"), _core.lqsmc, _core.lqsmc_auto,
-                    _core.lqsmc_regular)
+    return _surface("lqsmc", A, B, method, lambda: v.matrix(Q, "Q"), _core.lqsmc)
 
 
 @_takes_system("B")
@@ -746,10 +713,8 @@ def sliding_matrix(A: npt.ArrayLike, B: npt.ArrayLike, G: npt.ArrayLike) -> F64:
     >>> bool(abs(np.linalg.det(As)) < 1e-12)   # Theorem 1, part 1
     True
     """
-    b, m = _input_matrix(B)
-    if m > 1:
-        return _core.sliding_matrix_m(v.matrix(A, "A"), b, v.matrix(G, "G"))
-    return _core.sliding_matrix(v.matrix(A, "A"), v.column(B, "B"), v.row(G, "G"))
+    b, _m = _input_matrix(B)
+    return _core.sliding_matrix(v.matrix(A, "A"), b, _surface_matrix(G))
 
 
 @_takes_system("B")
@@ -789,14 +754,19 @@ def equivalent_matrix(A: npt.ArrayLike, B: npt.ArrayLike, G: npt.ArrayLike, gamm
     True
     """
     b, m = _input_matrix(B)
-    if m > 1:
-        return _core.equivalent_matrix_m(v.matrix(A, "A"), b, v.matrix(G, "G"), _gammas(gamma, m))
-    g = v.scalar(gamma, "gamma")
-    return _core.equivalent_matrix(v.matrix(A, "A"), v.column(B, "B"), v.row(G, "G"), g)
+    return _core.equivalent_matrix(v.matrix(A, "A"), b, _surface_matrix(G), _gammas(gamma, m))
+
+
+def _surface_matrix(G: Any) -> np.ndarray:
+    """``G`` as a 2-D ``(m, n)`` array (a 1-D array is the one row of a single-input surface)."""
+    g = v.array(G, "G")
+    return v.matrix(g.reshape(1, -1) if g.ndim == 1 else g, "G")
 
 
 def _gammas(gamma: Any, m: int, name: str = "gamma") -> np.ndarray:
-    """``gamma`` as ``m`` floats: a scalar is broadcast, else it must have length ``m``."""
+    """``gamma`` as ``m`` floats: a scalar is broadcast, else it must have length ``m`` (one input: a scalar)."""
+    if m == 1:
+        return np.array([v.scalar(gamma, name)])
     g = np.atleast_1d(v.array(gamma, name)).astype(float)
     if g.ndim != 1 or g.size not in (1, m):
         raise ShapeError(f"{name}: must be a scalar or have one entry per input (m = {m}), got shape {np.shape(gamma)}")
@@ -845,11 +815,10 @@ def observer_gain(A: npt.ArrayLike, C: npt.ArrayLike, poles: npt.ArrayLike) -> F
     array([0.506-0.739j, 0.506+0.739j])
     """
     c = v.array(C, "C")
-    if c.ndim == 2 and c.shape[0] > 1:
-        h, est = _core.observer_gain_m(v.matrix(A, "A"), v.matrix(c, "C"), v.poles(poles))
-        _warn_accuracy(est, "observer_gain")
-        return h
-    return _core.observer_gain(v.matrix(A, "A"), v.row(C, "C"), v.poles(poles))
+    c = v.matrix(c.reshape(1, -1) if c.ndim == 1 else c, "C")
+    h, est = _core.observer_gain(v.matrix(A, "A"), c, v.poles(poles))
+    _warn_accuracy(est, "observer_gain")
+    return h[:, 0] if c.shape[0] == 1 else h
 
 
 @_takes_system("C")
@@ -869,7 +838,8 @@ def kalman_gain(A: npt.ArrayLike, C: npt.ArrayLike, Qn: npt.ArrayLike, Rn: npt.A
     Qn : array_like, shape (n, n)
         Process-noise covariance, symmetric positive semidefinite.
     Rn : float or array_like, shape (p, p)
-        Measurement-noise covariance, symmetric positive definite.
+        Measurement-noise covariance, symmetric positive definite; a scalar (or a ``(1, 1)`` array) ``r`` means
+        ``r * I`` for any number ``p`` of outputs (the same variance on every output).
 
     Returns
     -------
@@ -878,7 +848,8 @@ def kalman_gain(A: npt.ArrayLike, C: npt.ArrayLike, Qn: npt.ArrayLike, Rn: npt.A
     Raises
     ------
     WeightError
-        ``Qn`` not symmetric positive semidefinite or ``Rn`` not positive.
+        ``Qn`` not symmetric positive semidefinite, or ``Rn`` not symmetric positive definite (or not a scalar or
+        ``(p, p)``).
     RiccatiError
         No stabilising solution (``(A, C)`` not detectable, or a unit-circle mode that ``Qn`` does not excite).
     ShapeError, NonFiniteError
@@ -892,12 +863,10 @@ def kalman_gain(A: npt.ArrayLike, C: npt.ArrayLike, Qn: npt.ArrayLike, Rn: npt.A
     >>> bool(np.max(np.abs(np.linalg.eigvals(A - np.outer(H, C)))) < 1)
     True
     """
-    cc = v.array(C, "C")
-    if cc.ndim == 2 and cc.shape[0] > 1:
-        return _core.kalman_gain(v.matrix(A, "A"), v.matrix(cc, "C"), v.matrix(Qn, "Qn"), v.weight(Rn, "Rn"))
-    c = v.row(C, "C").reshape(1, -1)
+    c = v.array(C, "C")
+    c = v.matrix(c.reshape(1, -1) if c.ndim == 1 else c, "C")
     h = _core.kalman_gain(v.matrix(A, "A"), c, v.matrix(Qn, "Qn"), v.weight(Rn, "Rn"))
-    return h[:, 0]
+    return h[:, 0] if c.shape[0] == 1 else h
 
 
 #: The discretisation methods of :func:`c2d` (``"bilinear"`` is ``"tustin"``).
@@ -1209,20 +1178,25 @@ def design_report(A: npt.ArrayLike, B: npt.ArrayLike, G: npt.ArrayLike, gamma: A
     >>> r.theorem1_holds, r.condition2
     (True, True)
     """
-    b2, m = _input_matrix(B)
-    if m > 1:
-        return _design_report_m(A, b2, G, gamma, K, phi, m)
+    b, m = _input_matrix(B)
     if gamma is None:
         if K is None or phi is None:
             raise ParameterError("gamma: give either gamma or both K and phi")
-        g = v.gains(K, phi)[2]
+        if m == 1:
+            gam = np.array([v.gains(K, phi)[2]])
+        else:
+            ks, ps = _gammas(K, m, "K"), _gammas(phi, m, "phi")
+            gam = np.array([v.gains(k, p)[2] for k, p in zip(ks, ps)])
     else:
         if K is not None or phi is not None:
             raise ParameterError("gamma: give either gamma or K and phi, not both")
-        g = v.scalar(gamma, "gamma")
+        gam = _gammas(gamma, m)
     a = v.matrix(A, "A")
-    d = _core.design_report(a, v.column(B, "B"), v.row(G, "G"), g)
-    return _report(d, complex(*d["As_zero_eigenvalue"]), a.shape[0] - 1)
+    d = _core.design_report(a, b, _surface_matrix(G), gam)
+    if m == 1:
+        d["gamma"] = float(d["gamma"][0])
+        return _report(d, complex(d["As_zero_eigenvalues"][0]), a.shape[0] - 1)
+    return _report(d, d["As_zero_eigenvalues"], a.shape[0] - m)
 
 
 def _report(d: dict[str, Any], zero: Any, distinct_needed: int) -> DesignReport:
@@ -1244,21 +1218,6 @@ def _report(d: dict[str, Any], zero: Any, distinct_needed: int) -> DesignReport:
         condition2=d["condition2"],
         condition2_radius=d["condition2_radius"],
     )
-
-
-def _design_report_m(A: Any, b: np.ndarray, G: Any, gamma: Any, K: Any, phi: Any, m: int) -> DesignReport:
-    if gamma is None:
-        if K is None or phi is None:
-            raise ParameterError("gamma: give either gamma or both K and phi")
-        ks, ps = _gammas(K, m, "K"), _gammas(phi, m, "phi")
-        gam = np.array([v.gains(k, p)[2] for k, p in zip(ks, ps)])
-    else:
-        if K is not None or phi is not None:
-            raise ParameterError("gamma: give either gamma or K and phi, not both")
-        gam = _gammas(gamma, m)
-    a = v.matrix(A, "A")
-    d = _core.design_report_m(a, b, v.matrix(G, "G"), gam)
-    return _report(d, d["As_zero_eigenvalues"], a.shape[0] - m)
 
 
 class BatchDesignError(ObdsmcError):
@@ -1297,8 +1256,9 @@ def lqsmc_batch(A: npt.ArrayLike, B: npt.ArrayLike, Qs: npt.ArrayLike | None = N
                 method: DesignMethod = "auto") -> F64:
     """:func:`lqsmc` for many weights on one plant, in parallel in Rust (the GIL is released).
 
-    The canonical form of ``(A, B)`` is computed once; each row then solves only its reduced LQ problem. The
-    rows are independent, and the result does not depend on the number of threads.
+    The forms of ``(A, B)`` are computed once; each row then solves only its reduced LQ problem, by the rule of
+    :func:`lqsmc` (``method="auto"`` chooses row by row, each row bit for bit the single design). The rows are
+    independent, and the result does not depend on the number of threads.
 
     The weights are given in exactly one of two forms, by argument and never guessed from the shape (an
     ``(n, n)`` array could be one weight matrix or ``n`` diagonals): ``Qs``, a stack of full matrices, or
@@ -1367,8 +1327,7 @@ def _lqsmc_full_rows(A: Any, B: Any, Qs: Any, name: str = "Qs", method: str = "a
         raise ShapeError(f"{name}: must be a stack of shape (M, {n}, {n}) of full weight matrices, got shape "
                          f"{np.shape(Qs)}" + ("; for rows that are diagonals pass diagonals=..." if q.ndim == 2
                                               else ""))
-    return _batch_rows(a, B, np.ascontiguousarray(q), method, _core.lqsmc_batch, _core.lqsmc_batch_regular,
-                       regular_first=True)
+    return _batch_rows(a, B, np.ascontiguousarray(q), method, _core.lqsmc_batch)
 
 
 def _lqsmc_diagonal_rows(A: Any, B: Any, diagonals: Any, name: str = "diagonals",
@@ -1381,70 +1340,17 @@ def _lqsmc_diagonal_rows(A: Any, B: Any, diagonals: Any, name: str = "diagonals"
         raise ShapeError(f"{name}: must have shape (M, {n}), one diagonal per design, got shape "
                          f"{np.shape(diagonals)}" + ("; full weight matrices go in Qs" if d.ndim == 3 else ""))
     q = d[:, :, None] * np.eye(n)[None, :, :]
-    return _batch_rows(a, B, np.ascontiguousarray(q), method, _core.lqsmc_batch, _core.lqsmc_batch_regular,
-                       regular_first=True)
+    return _batch_rows(a, B, np.ascontiguousarray(q), method, _core.lqsmc_batch)
 
 
-def _batch_rows(a: np.ndarray, B: Any, data: np.ndarray, method: str, canonical: Any,
-                regular: Any, tol: float = AGREEMENT_TOL, regular_first: bool = False) -> tuple[F64, list[str]]:
-    """``(G, reasons)`` of a batch by ``method`` (as :func:`place_g`): ``G`` is ``(M, n)`` for one input,
-    ``(M, m, n)`` for several; ``"auto"`` chooses row by row as the single design does — ``regular_first``
-    (:func:`lqsmc`): the regular route, the canonical one for the rows where it failed; otherwise
-    (:func:`place_g`): the canonical row where the regular one confirms it to ``tol``."""
+def _batch_rows(a: np.ndarray, B: Any, data: np.ndarray, method: Any, design: Any) -> tuple[F64, list[str]]:
+    """``(G, reasons)`` of a batch ``design(a, B, data, method) -> (G (M, m, n), estimates, reasons)``, each row
+    by the rule of the single design (in the core): ``G`` is ``(M, n)`` for one input, ``(M, m, n)`` for several;
+    one :class:`AccuracyWarning` for the rows whose estimate exceeds :data:`ACCURACY_LIMIT`."""
     b, m = _input_matrix(B)
-    how = _method(method, m)
-    if m == 1 and how == "canonical":
-        return cast("tuple[F64, list[str]]", canonical(a, v.column(B, "B"), data))
-    if m > 1 or how == "regular" or regular_first:
-        try:
-            g3, est, reasons = regular(a, b, data)
-        except ObdsmcError:
-            if m > 1 or how == "regular":
-                raise
-            return cast("tuple[F64, list[str]]", canonical(a, v.column(B, "B"), data))
-        _warn_rows([i for i, r in enumerate(reasons) if not r and not est[i] <= ACCURACY_LIMIT], est)
-        if m > 1 or how == "regular":
-            return (g3[:, 0, :] if m == 1 else g3), reasons
-        out = g3[:, 0, :].copy()
-        failed = [i for i, r in enumerate(reasons) if r]
-        if failed:  # the canonical route for the rows the regular one could not design
-            gc, rc = canonical(a, v.column(B, "B"), np.ascontiguousarray(data[failed]))
-            for j, i in enumerate(failed):
-                if not rc[j]:
-                    out[i], reasons[i] = gc[j], ""
-        return out, reasons
-    try:
-        gc, rc = canonical(a, v.column(B, "B"), data)
-    except ObdsmcError as e:
-        gc, rc, shared = None, None, e
-    try:
-        g3, est, rr = regular(a, b, data)
-    except ObdsmcError:
-        if gc is None:
-            raise shared from None
-        return gc, rc
-    gr = g3[:, 0, :]
-    if gc is None:
-        if not all(r or e <= ACCURACY_LIMIT for r, e in zip(rr, est)):
-            raise shared
-        return gr, rr
-    out = gc.copy()
-    reasons = list(rc)
-    # The rule of _agree for every row at once: max |gc/top - gr/top| <= tol, top = max |gr| of the row.
-    top = np.max(np.abs(gr), axis=1) if gr.size else np.zeros(len(reasons))
-    ok_top = (top > 0) & np.isfinite(top)
-    with np.errstate(invalid="ignore", divide="ignore"):
-        diff = np.max(np.abs(gc / np.where(ok_top, top, 1.0)[:, None] - gr / np.where(ok_top, top, 1.0)[:, None]),
-                      axis=1) if gr.size else np.zeros(len(reasons))
-    agree = np.where(ok_top, diff <= tol, np.all(gc == gr, axis=1) if gr.size else True)
-    for r in [k for k, why in enumerate(rc) if why]:
-        if not rr[r] and est[r] <= ACCURACY_LIMIT:
-            out[r], reasons[r] = gr[r], ""
-    taken = [r for r in np.flatnonzero(~agree).tolist() if not rc[r] and not rr[r]]
-    for r in taken:
-        out[r] = gr[r]
-    _warn_rows([r for r in taken if not est[r] <= ACCURACY_LIMIT], est)
-    return out, reasons
+    g3, est, reasons = design(a, b, data, _method(method))
+    _warn_rows([i for i, r in enumerate(reasons) if not r and not est[i] <= ACCURACY_LIMIT], est)
+    return (g3[:, 0, :] if m == 1 else g3), reasons
 
 
 def lqsmc_rows(A: Any, B: Any, Qs: Any, name: str = "Qs") -> tuple[F64, list[str]]:
@@ -1502,5 +1408,4 @@ def place_g_rows(A: Any, B: Any, poles: Any, name: str = "poles", method: str = 
     if p.ndim != 2 or p.dtype.kind not in "biufc":
         raise ShapeError(f"{name}: must be a 2-D array of numbers (one row of n-1 poles per design), got shape "
                          f"{p.shape}")
-    return _batch_rows(v.matrix(A, "A"), B, np.ascontiguousarray(p, dtype=complex), method, _core.place_g_batch,
-                       _core.place_g_batch_regular)
+    return _batch_rows(v.matrix(A, "A"), B, np.ascontiguousarray(p, dtype=complex), method, _core.place_g_batch)

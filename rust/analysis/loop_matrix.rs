@@ -198,11 +198,22 @@ mod tests {
         let poles: Vec<_> = (0..n - 1)
             .map(|i| nalgebra::Complex::new(0.1 * i as f64, 0.0))
             .collect();
-        let g = crate::place_g(&a, &b, &poles).unwrap();
+        let g = crate::place_g(
+            &a,
+            &crate::design::surface::column(&b),
+            &poles,
+            crate::design::surface::Route::Canonical,
+        )
+        .unwrap()
+        .row();
         let opoles: Vec<_> = (0..n)
             .map(|i| nalgebra::Complex::new(0.2 - 0.1 * i as f64, 0.0))
             .collect();
-        let h = crate::observer_gain(&a, &c, &opoles).unwrap();
+        let h = crate::observer_gain(&a, &crate::system::row(&c), &opoles)
+            .unwrap()
+            .0
+            .column(0)
+            .into_owned();
         Design::siso(a, &b, &c, &h, &g, 0.25, 1.0)
     }
 
@@ -236,7 +247,16 @@ mod tests {
                 DVector::from_column_slice(d.b.as_slice()),
                 DVector::from_iterator(n, d.g.row(0).iter().cloned()),
             );
-            let mut want = eig::eigenvalues(&equivalent_matrix(&d.a, &b, &g, 0.75).unwrap()).unwrap();
+            let mut want = eig::eigenvalues(
+                &equivalent_matrix(
+                    &d.a,
+                    &crate::design::surface::column(&b),
+                    &crate::system::row(&g),
+                    &[0.75],
+                )
+                .unwrap(),
+            )
+            .unwrap();
             want.extend(eig::eigenvalues(&(&d.a - &d.h * &d.c)).unwrap());
             assert!(eig::match_distance(&got, &want) < 1e-6, "n={n}: {got:?} vs {want:?}");
         }

@@ -11,14 +11,14 @@
 //! The parameters are, for `lqsmc`, `log₁₀` of the diagonal of `Q` and `γ = 1 - K/φ`; for `place_g`, the
 //! `n-m` real eigenvalues of the sliding motion and `γ`. With one input the surfaces come from the model's
 //! controller-canonical form (today's bits); with `m > 1` inputs from its orthogonal regular form
-//! ([`crate::design::multi`]), one `γ` for every channel (`K_i = φ_i (1 - γ)`).
+//! ([`crate::design::surface`]), one `γ` for every channel (`K_i = φ_i (1 - γ)`).
 
 use nalgebra::{Complex, DMatrix, DVector};
 
 use crate::analysis::loop_matrix::{loop_matrix_for, MAX_LOOP_DELAY};
 use crate::design::canonical::CanonicalForm;
 use crate::design::regular::RegularForm;
-use crate::design::{multi, riccati, surface};
+use crate::design::{riccati, surface};
 use crate::eig;
 use crate::error::{Error, Result};
 use crate::rng::Gaussian;
@@ -123,7 +123,7 @@ fn surface_of(p: &Problem<'_>, form: &Form, theta: &[f64]) -> Result<DMatrix<f64
             let q = riccati::weight("Q", &q, n, "the order of A", riccati::Definiteness::Semidefinite)?;
             match form {
                 Form::Canonical(cf) => crate::system::row(&surface::lqsmc_canonical(cf, &q)?),
-                Form::Regular(rf) => multi::lqsmc_on(rf, &q)?.g,
+                Form::Regular(rf) => surface::lqsmc_on(rf, &q)?.g,
             }
         }
         (Family::PlaceG, _) => {
@@ -133,7 +133,7 @@ fn surface_of(p: &Problem<'_>, form: &Form, theta: &[f64]) -> Result<DMatrix<f64
                     cf,
                     &crate::poly::from_roots("poles", &poles)?,
                 )?),
-                Form::Regular(rf) => multi::place_g_on(rf, &poles)?.g,
+                Form::Regular(rf) => surface::place_g_on(rf, &poles)?.g,
             }
         }
     };

@@ -149,10 +149,8 @@ pub(crate) fn check_loop_order(dm: Dims, dl: &Delays) -> Result<()> {
 /// `A - B (G B)⁻¹ (G A - Γ G)` for several, `Γ = diag(1 - K_i/φ_i)`.
 pub(crate) fn layer_matrix(d: &Design) -> Result<nalgebra::DMatrix<f64>> {
     if d.inputs() == 1 {
-        let g = nalgebra::DVector::from_iterator(d.g.ncols(), d.g.row(0).iter().cloned());
-        let b = nalgebra::DVector::from_column_slice(d.b.as_slice());
         let gamma = 1.0 - d.k[0] / d.phi[0];
-        return equivalent_matrix(&d.a, &b, &g, gamma);
+        return equivalent_matrix(&d.a, &d.b, &d.g, &[gamma]);
     }
     // A + B L with the layer's gain L = (G B)⁻¹ (Γ G - G A).
     Ok(&d.a + &d.b * crate::analysis::loop_matrix::layer_gain(d)?)

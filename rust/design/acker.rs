@@ -12,7 +12,7 @@
 
 use nalgebra::{Complex, DMatrix, DVector, LU};
 
-use crate::design::canonical::{self, validate_pair};
+use crate::design::canonical;
 use crate::error::{Error, Result};
 use crate::poly;
 use crate::validate;
@@ -23,7 +23,8 @@ use crate::validate;
 /// Shapes and finiteness of `A` and `B`; [`Error::Poles`] for a wrong count or a lonely complex pole;
 /// [`Error::NotControllable`] when `(A, b)` fails the staircase test.
 pub fn acker(a: &DMatrix<f64>, b: &DVector<f64>, poles: &[Complex<f64>]) -> Result<DVector<f64>> {
-    let n = validate_pair(a, b)?;
+    let n = validate::square("A", a)?;
+    validate::vec_len("B", b, n, "the order of A")?;
     if poles.len() != n {
         return Err(Error::poles(
             "poles",
@@ -51,11 +52,12 @@ pub(crate) fn acker_unchecked(a: &DMatrix<f64>, b: &DVector<f64>, c: &[f64]) -> 
     }
     let mut en = DVector::zeros(n);
     en[n - 1] = 1.0;
-    let v = LU::new(cx.transpose()).solve(&en).ok_or(Error::NotControllable {
-        test: "the LU factorisation of the controllability matrix (exactly singular)",
-        measure: 0.0,
-        tolerance: 0.0,
-    })?;
+    let v = LU::new(cx.transpose())
+        .solve(&en)
+        .ok_or_else(|| Error::NotControllable {
+            detail: "the controllability matrix is exactly singular (its LU factorisation has a zero pivot)"
+                .to_string(),
+        })?;
     // k = Σ_{i=0}^{n} c_i vᵀ Aⁱ with c_n = 1, by Horner on row vectors: k = ((vᵀ A + c_{n-1} vᵀ) A + …) + c₀ vᵀ.
     let vt = v.transpose();
     let mut k = vt.clone();

@@ -120,41 +120,17 @@ pub struct CanonicalForm {
     lu_t: LU<f64, nalgebra::Dyn, nalgebra::Dyn>,
 }
 
-/// Validates a single-input pair and returns its order.
-pub fn validate_pair(a: &DMatrix<f64>, b: &DVector<f64>) -> Result<usize> {
-    let n = validate::square("A", a)?;
-    validate::vec_len("B", b, n, "the order of A")?;
-    Ok(n)
-}
-
 /// Runs the staircase test; `observer` selects the wording for the dual pair `(Aᵀ, Cᵀ)`.
 pub fn require_controllable(a: &DMatrix<f64>, b: &DVector<f64>, observer: bool) -> Result<(f64, DMatrix<f64>)> {
     let (mu, h) = staircase(a, b);
     if !(mu > STAIRCASE_TOL) {
-        let test = if b.amax() == 0.0 {
-            if observer {
-                "‖C‖ (C is zero)"
-            } else {
-                "‖B‖ (B is zero)"
-            }
-        } else if observer {
-            "the staircase measure min|h_{i+1,i}|/‖A‖_F of (Aᵀ, Cᵀ)"
-        } else {
-            "the staircase measure min|h_{i+1,i}|/‖A‖_F"
+        let test = match (b.amax() == 0.0, observer) {
+            (true, true) => "‖C‖ (C is zero)",
+            (true, false) => "‖B‖ (B is zero)",
+            (false, true) => "the staircase measure min|h_{i+1,i}|/‖A‖_F of (Aᵀ, Cᵀ)",
+            (false, false) => "the staircase measure min|h_{i+1,i}|/‖A‖_F",
         };
-        return Err(if observer {
-            Error::NotObservable {
-                test,
-                measure: mu,
-                tolerance: STAIRCASE_TOL,
-            }
-        } else {
-            Error::NotControllable {
-                test,
-                measure: mu,
-                tolerance: STAIRCASE_TOL,
-            }
-        });
+        return Err(Error::failed_test(observer, test, mu, STAIRCASE_TOL));
     }
     Ok((mu, h))
 }
@@ -166,7 +142,8 @@ impl CanonicalForm {
     /// Shape and finiteness errors naming `A` or `B`; [`Error::NotControllable`] when the staircase test or
     /// the condition of `T` fails.
     pub fn new(a: &DMatrix<f64>, b: &DVector<f64>) -> Result<Self> {
-        let n = validate_pair(a, b)?;
+        let n = validate::square("A", a)?;
+        validate::vec_len("B", b, n, "the order of A")?;
         let (mu, h) = require_controllable(a, b, false)?;
         let coeffs = poly::charpoly_hessenberg(&h);
         let mut t = DMatrix::zeros(n, n);
@@ -194,11 +171,12 @@ impl CanonicalForm {
                     ),
                 });
             }
-            return Err(Error::NotControllable {
-                test: "the condition number κ₁(T) of the canonical transform",
-                measure: cond,
-                tolerance: COND_T_TOL,
-            });
+            return Err(Error::failed_test(
+                false,
+                "the condition number κ₁(T) of the canonical transform",
+                cond,
+                COND_T_TOL,
+            ));
         }
         let mut aw = DMatrix::zeros(n, n);
         for i in 0..n - 1 {
@@ -297,9 +275,18 @@ mod tests {
         let a = DMatrix::from_row_slice(2, 2, &[0.5, 0.0, 0.0, 0.9]);
         let b = DVector::from_column_slice(&[1.0, 0.0]);
         match CanonicalForm::new(&a, &b).unwrap_err() {
-            Error::NotControllable { test, measure, .. } => {
-                assert!(test.contains("staircase"));
-                assert!(measure < 1e-15);
+            Error::NotControllable { detail } => {
+                assert!(detail.starts_with("the staircase measure"), "{detail}");
+                let measure: f64 = detail
+                    .split(" = ")
+                    .nth(1)
+                    .unwrap()
+                    .split(' ')
+                    .next()
+                    .unwrap()
+                    .parse()
+                    .unwrap();
+                assert!(measure < 1e-15, "{detail}");
             }
             e => panic!("{e}"),
         }

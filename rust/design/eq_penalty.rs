@@ -37,7 +37,6 @@
 
 use nalgebra::{DMatrix, DVector, SymmetricEigen};
 
-use crate::design::canonical::validate_pair;
 use crate::design::riccati;
 use crate::eig;
 use crate::error::{Error, Result};
@@ -270,7 +269,7 @@ fn check(
     r: f64,
     x0: Option<&DMatrix<f64>>,
 ) -> Result<(usize, DMatrix<f64>, f64, DMatrix<f64>)> {
-    let n = validate_pair(a, b)?;
+    let n = crate::design::regular::validate_inputs(a, &crate::design::surface::column(b))?.0;
     validate::finite("A", a)?;
     validate::finite_vec("B", b)?;
     let q = riccati::weight("Q", q, n, "the order of A", riccati::Definiteness::Semidefinite)?;
@@ -333,7 +332,7 @@ pub fn sliding_cost(
 /// lqsmc surface with `J = 0`.
 ///
 /// # Errors
-/// Those of [`sliding_cost`] and of [`crate::design::multi::lqsmc_auto`] (the start); [`Error::Parameter`] naming `starts`.
+/// Those of [`sliding_cost`] and of [`crate::design::surface::lqsmc`] (the start); [`Error::Parameter`] naming `starts`.
 pub fn lqr_surface(
     a: &DMatrix<f64>,
     b: &DVector<f64>,
@@ -350,8 +349,22 @@ pub fn lqr_surface(
         ));
     }
     let (n, q, r, x0) = check(a, b, q, r, x0)?;
-    // The start: the surface of the public `lqsmc` (its single-input rule, `multi::lqsmc_auto`).
-    let lq = crate::design::multi::lqsmc_auto(a, b, &q)?.0;
+    // The start: the lqsmc surface of the regular route, the canonical route's where it fails (the rule the search was built on).
+    let lq = crate::design::surface::lqsmc(
+        a,
+        &crate::design::surface::column(b),
+        &q,
+        crate::design::surface::Route::Regular,
+    )
+    .or_else(|_| {
+        crate::design::surface::lqsmc(
+            a,
+            &crate::design::surface::column(b),
+            &q,
+            crate::design::surface::Route::Canonical,
+        )
+    })?
+    .row();
     if n < 2 {
         return Ok(LqrSurface {
             g: lq.clone(),
@@ -500,7 +513,9 @@ mod tests {
         let (a, b) = thesis();
         let q = DMatrix::from_diagonal(&DVector::from_column_slice(&[1.0, 10.0, 100.0]));
         let pb = Problem::new(&a, &b, &q, 3.0, &DMatrix::identity(3, 3)).unwrap();
-        let g_lq = surface::lqsmc(&a, &b, &q).unwrap();
+        let g_lq = surface::lqsmc(&a, &surface::column(&b), &q, surface::Route::Canonical)
+            .unwrap()
+            .row();
         let th = DVector::from_column_slice(&[0.01, -0.02]);
         let (j, gr) = pb.eval_theta(&g_lq, &th).unwrap();
         let canon = canonical_cost(&a, &b, &q, 3.0, &(&g_lq + &pb.basis * &th));

@@ -118,7 +118,7 @@ pub fn augment(
     cz: &DVector<f64>,
     filter: &WeightingFilter,
 ) -> Result<(DMatrix<f64>, DVector<f64>)> {
-    let n = crate::design::canonical::validate_pair(a, b)?;
+    let n = crate::design::regular::validate_inputs(a, &crate::design::surface::column(b))?.0;
     validate::vec_len("Cz", cz, n, "the order of A")?;
     validate::finite_vec("Cz", cz)?;
     let nf = filter.validate()?;
@@ -147,7 +147,7 @@ pub struct FrequencyShaped {
 /// `lqsmc` on the augmented model with the frequency-shaped weight (module docs).
 ///
 /// # Errors
-/// Those of [`augment`] and [`crate::design::multi::lqsmc_auto`]; [`Error::Weight`] for `Q` not PSD; [`Error::Parameter`] for a
+/// Those of [`augment`] and [`crate::design::surface::lqsmc`]; [`Error::Weight`] for `Q` not PSD; [`Error::Parameter`] for a
 /// weight `w` that is negative or not finite.
 pub fn frequency_shaped_lqsmc(
     a: &DMatrix<f64>,
@@ -174,8 +174,22 @@ pub fn frequency_shaped_lqsmc(
     let mut blk = qa.view_mut((0, 0), (n, n));
     blk += &q;
     let qa = (&qa + qa.transpose()) * 0.5;
-    // The surface of the public `lqsmc` (its single-input rule, `multi::lqsmc_auto`).
-    let g = crate::design::multi::lqsmc_auto(&aa, &ba, &qa)?.0;
+    // The lqsmc surface of the regular route, the canonical route's where it fails (the rule this design was built on).
+    let g = crate::design::surface::lqsmc(
+        &aa,
+        &crate::design::surface::column(&ba),
+        &qa,
+        crate::design::surface::Route::Regular,
+    )
+    .or_else(|_| {
+        crate::design::surface::lqsmc(
+            &aa,
+            &crate::design::surface::column(&ba),
+            &qa,
+            crate::design::surface::Route::Canonical,
+        )
+    })?
+    .row();
     Ok(FrequencyShaped { g, a: aa, b: ba, q: qa })
 }
 
@@ -209,7 +223,9 @@ mod tests {
         let q = DMatrix::from_diagonal(&DVector::from_column_slice(&[5.0, 100.0]));
         let f = resonant_filter(5.8, 0.1, 0.02).unwrap();
         let fs = frequency_shaped_lqsmc(&a, &b, &c, &f, &q, 0.0).unwrap();
-        let g = surface::lqsmc(&a, &b, &q).unwrap();
+        let g = surface::lqsmc(&a, &surface::column(&b), &q, surface::Route::Canonical)
+            .unwrap()
+            .row();
         let eig_as = |a: &DMatrix<f64>, b: &DVector<f64>, g: &DVector<f64>| {
             crate::eig::eigenvalues(&(a - b * (a.tr_mul(g).transpose() / g.dot(b)))).unwrap()
         };

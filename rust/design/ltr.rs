@@ -231,10 +231,12 @@ pub(crate) mod tests {
     fn reduced_lqsmc(a: &DMatrix<f64>, b: &DVector<f64>) -> DVector<f64> {
         lqsmc(
             a,
-            b,
+            &crate::design::surface::column(b),
             &DMatrix::from_diagonal(&DVector::from_column_slice(&[5.0, 100.0])),
+            crate::design::surface::Route::Canonical,
         )
         .unwrap()
+        .row()
     }
 
     fn grid() -> Vec<f64> {

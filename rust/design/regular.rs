@@ -107,7 +107,7 @@ impl RegularForm {
     ///
     /// # Errors
     /// Shapes and finiteness naming `A` or `B`; [`Error::Parameter`] naming `B` with its rank when its columns
-    /// are dependent; [`Error::Uncontrollable`] naming the unreachable mode and its left eigenvector.
+    /// are dependent; [`Error::NotControllable`] naming the unreachable mode and its left eigenvector.
     pub fn new(a: &DMatrix<f64>, b: &DMatrix<f64>) -> Result<Self> {
         Self::with_pair(a, b, Pair::Control)
     }
@@ -296,8 +296,8 @@ impl RegularForm {
 
 fn uncontrollable(pair: Pair, detail: String) -> Error {
     match pair {
-        Pair::Control => Error::Uncontrollable { detail },
-        Pair::Observer => Error::Unobservable { detail },
+        Pair::Control => Error::NotControllable { detail },
+        Pair::Observer => Error::NotObservable { detail },
     }
 }
 
@@ -346,7 +346,7 @@ mod tests {
         let b = DMatrix::from_row_slice(3, 2, &[1.0, 0.0, 0.0, 1.0, 0.0, 0.0]);
         let e = RegularForm::new(&a, &b).unwrap_err();
         let s = e.to_string();
-        assert!(matches!(e, Error::Uncontrollable { .. }), "{s}");
+        assert!(matches!(e, Error::NotControllable { .. }), "{s}");
         assert!(s.contains("λ = 0.700000"), "{s}");
         assert!(
             s.contains("[0.0000, 0.0000, 1.0000]") || s.contains("[-0.0000, -0.0000, 1.0000]"),

@@ -4,7 +4,6 @@
 //! it and run on a pool of their own (see [`super::pool`]).
 
 use nalgebra::DMatrix;
-use numpy::ndarray::Array2;
 use numpy::{Complex64, IntoPyArray, PyArray1, PyReadonlyArray1, PyReadonlyArray2, PyReadonlyArray3};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
@@ -12,31 +11,7 @@ use pyo3::types::PyDict;
 use super::convert::{cvec, mat, out_cvec, out_mat, out_vec, vec1, C128s1, F64s1, F64s2};
 use super::errors::run;
 use super::pool::fresh_pool;
-
-/// The dict of a design report (one input or many: the two structs share every field but `γ` and the zero
-/// eigenvalue(s) of `A_s`, given as `(key, value)` pairs), keys in the order `_core.pyi` documents.
-macro_rules! report_dict {
-    ($py:expr, $r:expr, ($gk:expr, $gv:expr), ($zk:expr, $zv:expr)) => {{
-        let (py, r) = ($py, &$r);
-        let d = PyDict::new(py);
-        d.set_item($gk, $gv)?;
-        d.set_item("eig_As", out_cvec(py, &r.eig_as))?;
-        d.set_item("eig_Aeq", out_cvec(py, &r.eig_aeq))?;
-        d.set_item("predicted_eig_Aeq", out_cvec(py, &r.predicted_eig_aeq))?;
-        d.set_item($zk, $zv)?;
-        d.set_item("theorem1_error", r.theorem1_error)?;
-        d.set_item("eigenvalue_error", r.eigenvalue_error)?;
-        d.set_item("As_det", r.as_det)?;
-        d.set_item("theorem1_holds", r.theorem1_holds)?;
-        d.set_item("Aeq_nonsingular", r.aeq_nonsingular)?;
-        d.set_item("Aeq_distinct", r.aeq_distinct)?;
-        d.set_item("condition1_radius", r.condition1_radius)?;
-        d.set_item("condition1", r.condition1)?;
-        d.set_item("condition2_radius", r.condition2_radius)?;
-        d.set_item("condition2", r.condition2)?;
-        Ok(d)
-    }};
-}
+use crate::Route;
 
 /// The matrices `X[i]` of an `M x r x c` array.
 fn stack3(x: &PyReadonlyArray3<'_, f64>) -> Vec<DMatrix<f64>> {
@@ -129,60 +104,41 @@ pub(super) fn dlqr<'py>(
     Ok((out_mat(py, &l.k), out_mat(py, &l.p), out_cvec(py, &l.poles)))
 }
 
+/// `(G (m x n), estimated relative error)` of one surface design by `method`.
+type Designed<'py> = (F64s2<'py>, f64);
+
 #[pyfunction]
 pub(super) fn place_g<'py>(
     py: Python<'py>,
     a: PyReadonlyArray2<'py, f64>,
-    b: PyReadonlyArray1<'py, f64>,
+    b: PyReadonlyArray2<'py, f64>,
     poles: PyReadonlyArray1<'py, Complex64>,
-) -> PyResult<F64s1<'py>> {
-    let g = run(|| crate::place_g(&mat(&a), &vec1(&b), &cvec(&poles)))?;
-    Ok(out_vec(py, &g))
+    method: &str,
+) -> PyResult<Designed<'py>> {
+    let s = run(|| crate::place_g(&mat(&a), &mat(&b), &cvec(&poles), Route::parse("method", method)?))?;
+    Ok((out_mat(py, &s.g), s.error_estimate))
 }
 
 #[pyfunction]
 pub(super) fn lqsmc<'py>(
     py: Python<'py>,
     a: PyReadonlyArray2<'py, f64>,
-    b: PyReadonlyArray1<'py, f64>,
+    b: PyReadonlyArray2<'py, f64>,
     q: PyReadonlyArray2<'py, f64>,
-) -> PyResult<F64s1<'py>> {
-    let g = run(|| crate::lqsmc(&mat(&a), &vec1(&b), &mat(&q)))?;
-    Ok(out_vec(py, &g))
-}
-
-/// Single-input `place_g(method="auto")` in one call: `(G, estimate to warn about)` (`multi::place_g_auto`).
-#[pyfunction]
-pub(super) fn place_g_auto<'py>(
-    py: Python<'py>,
-    a: PyReadonlyArray2<'py, f64>,
-    b: PyReadonlyArray1<'py, f64>,
-    poles: PyReadonlyArray1<'py, Complex64>,
-) -> PyResult<(F64s1<'py>, f64)> {
-    let (g, est) = run(|| crate::design::multi::place_g_auto(&mat(&a), &vec1(&b), &cvec(&poles)))?;
-    Ok((out_vec(py, &g), est))
-}
-
-/// Single-input `lqsmc(method="auto")` in one call: `(G, estimate to warn about)` (`multi::lqsmc_auto`).
-#[pyfunction]
-pub(super) fn lqsmc_auto<'py>(
-    py: Python<'py>,
-    a: PyReadonlyArray2<'py, f64>,
-    b: PyReadonlyArray1<'py, f64>,
-    q: PyReadonlyArray2<'py, f64>,
-) -> PyResult<(F64s1<'py>, f64)> {
-    let (g, est) = run(|| crate::design::multi::lqsmc_auto(&mat(&a), &vec1(&b), &mat(&q)))?;
-    Ok((out_vec(py, &g), est))
+    method: &str,
+) -> PyResult<Designed<'py>> {
+    let s = run(|| crate::lqsmc(&mat(&a), &mat(&b), &mat(&q), Route::parse("method", method)?))?;
+    Ok((out_mat(py, &s.g), s.error_estimate))
 }
 
 #[pyfunction]
 pub(super) fn sliding_matrix<'py>(
     py: Python<'py>,
     a: PyReadonlyArray2<'py, f64>,
-    b: PyReadonlyArray1<'py, f64>,
-    g: PyReadonlyArray1<'py, f64>,
+    b: PyReadonlyArray2<'py, f64>,
+    g: PyReadonlyArray2<'py, f64>,
 ) -> PyResult<F64s2<'py>> {
-    let m = run(|| crate::sliding_matrix(&mat(&a), &vec1(&b), &vec1(&g)))?;
+    let m = run(|| crate::sliding_matrix(&mat(&a), &mat(&b), &mat(&g)))?;
     Ok(out_mat(py, &m))
 }
 
@@ -190,40 +146,56 @@ pub(super) fn sliding_matrix<'py>(
 pub(super) fn equivalent_matrix<'py>(
     py: Python<'py>,
     a: PyReadonlyArray2<'py, f64>,
-    b: PyReadonlyArray1<'py, f64>,
-    g: PyReadonlyArray1<'py, f64>,
-    gamma: f64,
+    b: PyReadonlyArray2<'py, f64>,
+    g: PyReadonlyArray2<'py, f64>,
+    gammas: PyReadonlyArray1<'py, f64>,
 ) -> PyResult<F64s2<'py>> {
-    let m = run(|| crate::equivalent_matrix(&mat(&a), &vec1(&b), &vec1(&g), gamma))?;
+    let gam = gammas.as_array().to_vec();
+    let m = run(|| crate::equivalent_matrix(&mat(&a), &mat(&b), &mat(&g), &gam))?;
     Ok(out_mat(py, &m))
 }
 
+/// The design report as a dict, keys in the order `_core.pyi` documents (`gamma` and `As_zero_eigenvalues` of
+/// length `m`).
 #[pyfunction]
 pub(super) fn design_report<'py>(
     py: Python<'py>,
     a: PyReadonlyArray2<'py, f64>,
-    b: PyReadonlyArray1<'py, f64>,
-    g: PyReadonlyArray1<'py, f64>,
-    gamma: f64,
+    b: PyReadonlyArray2<'py, f64>,
+    g: PyReadonlyArray2<'py, f64>,
+    gammas: PyReadonlyArray1<'py, f64>,
 ) -> PyResult<Bound<'py, PyDict>> {
-    let r = run(|| crate::design_report(&mat(&a), &vec1(&b), &vec1(&g), gamma))?;
-    report_dict!(
-        py,
-        r,
-        ("gamma", r.gamma),
-        ("As_zero_eigenvalue", (r.as_zero_eigenvalue.re, r.as_zero_eigenvalue.im))
-    )
+    let gam = gammas.as_array().to_vec();
+    let r = run(|| crate::design_report(&mat(&a), &mat(&b), &mat(&g), &gam))?;
+    let d = PyDict::new(py);
+    d.set_item("gamma", PyArray1::from_vec(py, r.gammas.clone()))?;
+    d.set_item("eig_As", out_cvec(py, &r.eig_as))?;
+    d.set_item("eig_Aeq", out_cvec(py, &r.eig_aeq))?;
+    d.set_item("predicted_eig_Aeq", out_cvec(py, &r.predicted_eig_aeq))?;
+    d.set_item("As_zero_eigenvalues", out_cvec(py, &r.as_zero_eigenvalues))?;
+    d.set_item("theorem1_error", r.theorem1_error)?;
+    d.set_item("eigenvalue_error", r.eigenvalue_error)?;
+    d.set_item("As_det", r.as_det)?;
+    d.set_item("theorem1_holds", r.theorem1_holds)?;
+    d.set_item("Aeq_nonsingular", r.aeq_nonsingular)?;
+    d.set_item("Aeq_distinct", r.aeq_distinct)?;
+    d.set_item("condition1_radius", r.condition1_radius)?;
+    d.set_item("condition1", r.condition1)?;
+    d.set_item("condition2_radius", r.condition2_radius)?;
+    d.set_item("condition2", r.condition2)?;
+    Ok(d)
 }
 
+/// Observer gain for `C` (`p x n`): `(H (n x p), estimated relative error)`.
 #[pyfunction]
 pub(super) fn observer_gain<'py>(
     py: Python<'py>,
     a: PyReadonlyArray2<'py, f64>,
-    c: PyReadonlyArray1<'py, f64>,
+    c: PyReadonlyArray2<'py, f64>,
     poles: PyReadonlyArray1<'py, Complex64>,
-) -> PyResult<F64s1<'py>> {
-    let h = run(|| crate::observer_gain(&mat(&a), &vec1(&c), &cvec(&poles)))?;
-    Ok(out_vec(py, &h))
+) -> PyResult<(F64s2<'py>, f64)> {
+    let (h, est) = run(|| crate::observer_gain(&mat(&a), &mat(&c), &cvec(&poles)))?;
+    Ok((out_mat(py, &h), est))
 }
 
 #[pyfunction]
@@ -250,47 +222,55 @@ pub(super) fn c2d_py<'py>(
     Ok((out_mat(py, &a), out_mat(py, &b)))
 }
 
-fn batch_out<'py>(py: Python<'py>, n: usize, rows: crate::design::batch::Rows) -> (F64s2<'py>, Vec<String>) {
-    let g = Array2::from_shape_fn((rows.len(), n), |(i, j)| match &rows[i] {
-        Ok(v) => v[j],
+type Batch<'py> = (Bound<'py, numpy::PyArray3<f64>>, F64s1<'py>, Vec<String>);
+
+/// `(G (M x m x n), estimates (M,), reasons)`: NaN rows (and estimates) and a reason where a row failed.
+fn batch_out<'py>(py: Python<'py>, n: usize, m: usize, rows: crate::design::surface::Rows) -> Batch<'py> {
+    let g = numpy::ndarray::Array3::from_shape_fn((rows.len(), m, n), |(i, r, c)| match &rows[i] {
+        Ok(s) => s.g[(r, c)],
         Err(_) => f64::NAN,
     });
-    let reasons = reasons(&rows);
-    (g.into_pyarray(py), reasons)
+    let est: Vec<f64> = rows
+        .iter()
+        .map(|r| r.as_ref().map(|s| s.error_estimate).unwrap_or(f64::NAN))
+        .collect();
+    (g.into_pyarray(py), PyArray1::from_vec(py, est), reasons(&rows))
 }
 
-/// `lqsmc` for each `Qs[i]` (an `M x n x n` array): `(G (M x n), reasons)` with NaN rows and a reason where a
-/// row failed. Releases the GIL.
+/// `lqsmc` by `method` for each `Qs[i]` (an `M x n x n` array), each row by the rule of the single call.
+/// Releases the GIL.
 #[pyfunction]
 pub(super) fn lqsmc_batch<'py>(
     py: Python<'py>,
     a: PyReadonlyArray2<'py, f64>,
-    b: PyReadonlyArray1<'py, f64>,
+    b: PyReadonlyArray2<'py, f64>,
     qs: PyReadonlyArray3<'py, f64>,
-) -> PyResult<(F64s2<'py>, Vec<String>)> {
-    let (a, b) = (mat(&a), vec1(&b));
+    method: &str,
+) -> PyResult<Batch<'py>> {
+    let (a, b) = (mat(&a), mat(&b));
     let qs = stack3(&qs);
-    let n = a.nrows();
-    let rows = pooled(py, || crate::lqsmc_batch(&a, &b, &qs))?;
-    Ok(batch_out(py, n, rows))
+    let (n, m) = (a.nrows(), b.ncols());
+    let route = run(|| Route::parse("method", method))?;
+    let rows = pooled(py, || crate::lqsmc_batch(&a, &b, &qs, route))?;
+    Ok(batch_out(py, n, m, rows))
 }
 
-/// `place_g` for each row of `poles` (`M x (n-1)` complex): `(G (M x n), reasons)`. Releases the GIL.
+/// `place_g` by `method` for each row of `poles` (`M x (n-m)` complex). Releases the GIL.
 #[pyfunction]
 pub(super) fn place_g_batch<'py>(
     py: Python<'py>,
     a: PyReadonlyArray2<'py, f64>,
-    b: PyReadonlyArray1<'py, f64>,
+    b: PyReadonlyArray2<'py, f64>,
     poles: PyReadonlyArray2<'py, Complex64>,
-) -> PyResult<(F64s2<'py>, Vec<String>)> {
-    let (a, b) = (mat(&a), vec1(&b));
+    method: &str,
+) -> PyResult<Batch<'py>> {
+    let (a, b) = (mat(&a), mat(&b));
     let rows_p = rows_c(&poles);
-    let n = a.nrows();
-    let rows = pooled(py, || crate::place_g_batch(&a, &b, &rows_p))?;
-    Ok(batch_out(py, n, rows))
+    let (n, m) = (a.nrows(), b.ncols());
+    let route = run(|| Route::parse("method", method))?;
+    let rows = pooled(py, || crate::place_g_batch(&a, &b, &rows_p, route))?;
+    Ok(batch_out(py, n, m, rows))
 }
-
-// --- mimo-design: the designs on the orthogonal regular form, m ≥ 1 inputs and p ≥ 1 outputs -----------------
 
 /// Returns `(T_r, T_r A T_rᵀ, B₂, κ₂(B), PBH measure)` of the regular form.
 #[pyfunction]
@@ -307,129 +287,4 @@ pub(super) fn regular_form<'py>(
         f.cond_b,
         f.pbh,
     ))
-}
-
-/// `place_g` on the regular form: `(G (m x n), estimated relative error)`.
-#[pyfunction]
-pub(super) fn place_g_regular<'py>(
-    py: Python<'py>,
-    a: PyReadonlyArray2<'py, f64>,
-    b: PyReadonlyArray2<'py, f64>,
-    poles: PyReadonlyArray1<'py, Complex64>,
-) -> PyResult<(F64s2<'py>, f64)> {
-    let s = run(|| crate::design::multi::place_g(&mat(&a), &mat(&b), &cvec(&poles)))?;
-    Ok((out_mat(py, &s.g), s.error_estimate))
-}
-
-/// `lqsmc` on the regular form: `(G (m x n), estimated relative error)`.
-#[pyfunction]
-pub(super) fn lqsmc_regular<'py>(
-    py: Python<'py>,
-    a: PyReadonlyArray2<'py, f64>,
-    b: PyReadonlyArray2<'py, f64>,
-    q: PyReadonlyArray2<'py, f64>,
-) -> PyResult<(F64s2<'py>, f64)> {
-    let s = run(|| crate::design::multi::lqsmc(&mat(&a), &mat(&b), &mat(&q)))?;
-    Ok((out_mat(py, &s.g), s.error_estimate))
-}
-
-type Batch3<'py> = (Bound<'py, numpy::PyArray3<f64>>, F64s1<'py>, Vec<String>);
-
-fn batch_out_regular<'py>(py: Python<'py>, n: usize, m: usize, rows: crate::design::multi::Rows) -> Batch3<'py> {
-    let g = numpy::ndarray::Array3::from_shape_fn((rows.len(), m, n), |(i, r, c)| match &rows[i] {
-        Ok(s) => s.g[(r, c)],
-        Err(_) => f64::NAN,
-    });
-    let est: Vec<f64> = rows
-        .iter()
-        .map(|r| r.as_ref().map(|s| s.error_estimate).unwrap_or(f64::NAN))
-        .collect();
-    (g.into_pyarray(py), PyArray1::from_vec(py, est), reasons(&rows))
-}
-
-/// `lqsmc_regular` for each `Qs[i]`: `(G (M x m x n), estimates (M,), reasons)`. Releases the GIL.
-#[pyfunction]
-pub(super) fn lqsmc_batch_regular<'py>(
-    py: Python<'py>,
-    a: PyReadonlyArray2<'py, f64>,
-    b: PyReadonlyArray2<'py, f64>,
-    qs: PyReadonlyArray3<'py, f64>,
-) -> PyResult<Batch3<'py>> {
-    let (a, b) = (mat(&a), mat(&b));
-    let qs = stack3(&qs);
-    let (n, m) = (a.nrows(), b.ncols());
-    let rows = pooled(py, || crate::design::multi::lqsmc_batch(&a, &b, &qs))?;
-    Ok(batch_out_regular(py, n, m, rows))
-}
-
-/// `place_g_regular` for each row of `poles` (`M x (n-m)`): `(G (M x m x n), estimates, reasons)`.
-#[pyfunction]
-pub(super) fn place_g_batch_regular<'py>(
-    py: Python<'py>,
-    a: PyReadonlyArray2<'py, f64>,
-    b: PyReadonlyArray2<'py, f64>,
-    poles: PyReadonlyArray2<'py, Complex64>,
-) -> PyResult<Batch3<'py>> {
-    let (a, b) = (mat(&a), mat(&b));
-    let rows_p = rows_c(&poles);
-    let (n, m) = (a.nrows(), b.ncols());
-    let rows = pooled(py, || crate::design::multi::place_g_batch(&a, &b, &rows_p))?;
-    Ok(batch_out_regular(py, n, m, rows))
-}
-
-/// `A_s = A - B (G B)⁻¹ G A` for `B` (`n x m`), `G` (`m x n`).
-#[pyfunction]
-pub(super) fn sliding_matrix_m<'py>(
-    py: Python<'py>,
-    a: PyReadonlyArray2<'py, f64>,
-    b: PyReadonlyArray2<'py, f64>,
-    g: PyReadonlyArray2<'py, f64>,
-) -> PyResult<F64s2<'py>> {
-    let m = run(|| crate::design::multi::sliding_matrix(&mat(&a), &mat(&b), &mat(&g)))?;
-    Ok(out_mat(py, &m))
-}
-
-/// `A_eq = A - B (G B)⁻¹ (G A - Γ G)`.
-#[pyfunction]
-pub(super) fn equivalent_matrix_m<'py>(
-    py: Python<'py>,
-    a: PyReadonlyArray2<'py, f64>,
-    b: PyReadonlyArray2<'py, f64>,
-    g: PyReadonlyArray2<'py, f64>,
-    gammas: PyReadonlyArray1<'py, f64>,
-) -> PyResult<F64s2<'py>> {
-    let gam = gammas.as_array().to_vec();
-    let m = run(|| crate::design::multi::equivalent_matrix(&mat(&a), &mat(&b), &mat(&g), &gam))?;
-    Ok(out_mat(py, &m))
-}
-
-/// The design report for `m ≥ 1`, as a dict.
-#[pyfunction]
-pub(super) fn design_report_m<'py>(
-    py: Python<'py>,
-    a: PyReadonlyArray2<'py, f64>,
-    b: PyReadonlyArray2<'py, f64>,
-    g: PyReadonlyArray2<'py, f64>,
-    gammas: PyReadonlyArray1<'py, f64>,
-) -> PyResult<Bound<'py, PyDict>> {
-    let gam = gammas.as_array().to_vec();
-    let r = run(|| crate::design::multi::design_report(&mat(&a), &mat(&b), &mat(&g), &gam))?;
-    report_dict!(
-        py,
-        r,
-        ("gamma", PyArray1::from_vec(py, r.gammas.clone())),
-        ("As_zero_eigenvalues", out_cvec(py, &r.as_zero_eigenvalues))
-    )
-}
-
-/// Observer gain for `C` (`p x n`) by robust placement on the dual: `(H (n x p), estimated relative error)`.
-#[pyfunction]
-pub(super) fn observer_gain_m<'py>(
-    py: Python<'py>,
-    a: PyReadonlyArray2<'py, f64>,
-    c: PyReadonlyArray2<'py, f64>,
-    poles: PyReadonlyArray1<'py, Complex64>,
-) -> PyResult<(F64s2<'py>, f64)> {
-    let (h, est) = run(|| crate::design::multi::observer_gain(&mat(&a), &mat(&c), &cvec(&poles)))?;
-    Ok((out_mat(py, &h), est))
 }

@@ -61,11 +61,8 @@ exceptions! {
     RiccatiError <- Riccati "The Riccati equation has no stabilising solution.";
     SurfaceError <- Surface "The sliding surface is unusable (G B = 0).";
     NumericalError <- Numerical "A numerical routine failed to converge or overflowed.";
-    // Further variants raised as one of the classes above (no class of their own).
+    // Further variants raised as one of the classes above (no class of their own): none.
     | also:
-    // mimo-design: the regular-form tests that name the failing direction.
-    NotControllableError <- Uncontrollable;
-    NotObservableError <- Unobservable;
 }
 
 /// Runs a core call, mapping its error and catching any panic.

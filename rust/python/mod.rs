@@ -9,7 +9,7 @@
 //! back and maps errors. The Python package coerces user input (1-D or 2-D vectors, scalar weights, complex poles,
 //! `Model` and `Controller` objects) first, so these take float64 arrays of fixed rank. This module only
 //! registers: the functions, the class, the exceptions and the core's limits (`MAX_DELAY`, `SURFACE_TOL`,
-//! `METRICS`), so that Python need not copy them.
+//! `ACCURACY_LIMIT`, `METRICS`), so that Python need not copy them.
 
 mod analysis;
 mod chapter5; // Chapter 5's research directions (issue 12)
@@ -34,8 +34,6 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(design::dlqr, m)?)?;
     m.add_function(wrap_pyfunction!(design::place_g, m)?)?;
     m.add_function(wrap_pyfunction!(design::lqsmc, m)?)?;
-    m.add_function(wrap_pyfunction!(design::lqsmc_auto, m)?)?;
-    m.add_function(wrap_pyfunction!(design::place_g_auto, m)?)?;
     m.add_function(wrap_pyfunction!(design::sliding_matrix, m)?)?;
     m.add_function(wrap_pyfunction!(design::equivalent_matrix, m)?)?;
     m.add_function(wrap_pyfunction!(design::design_report, m)?)?;
@@ -44,16 +42,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(design::c2d_py, m)?)?;
     m.add_function(wrap_pyfunction!(design::lqsmc_batch, m)?)?;
     m.add_function(wrap_pyfunction!(design::place_g_batch, m)?)?;
-    // mimo-design: the regular-form designs (m ≥ 1 inputs, p ≥ 1 outputs).
     m.add_function(wrap_pyfunction!(design::regular_form, m)?)?;
-    m.add_function(wrap_pyfunction!(design::place_g_regular, m)?)?;
-    m.add_function(wrap_pyfunction!(design::lqsmc_regular, m)?)?;
-    m.add_function(wrap_pyfunction!(design::lqsmc_batch_regular, m)?)?;
-    m.add_function(wrap_pyfunction!(design::place_g_batch_regular, m)?)?;
-    m.add_function(wrap_pyfunction!(design::sliding_matrix_m, m)?)?;
-    m.add_function(wrap_pyfunction!(design::equivalent_matrix_m, m)?)?;
-    m.add_function(wrap_pyfunction!(design::design_report_m, m)?)?;
-    m.add_function(wrap_pyfunction!(design::observer_gain_m, m)?)?;
     m.add_function(wrap_pyfunction!(sim::simulate, m)?)?;
     m.add_function(wrap_pyfunction!(sim::trajectory_metrics, m)?)?;
     m.add_function(wrap_pyfunction!(sim::simd_level, m)?)?;
@@ -66,6 +55,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(analysis::robust_search, m)?)?;
     m.add("MAX_DELAY", crate::validate::MAX_DELAY)?;
     m.add("SURFACE_TOL", crate::validate::SURFACE_TOL)?;
+    m.add("ACCURACY_LIMIT", crate::design::surface::ACCURACY_LIMIT)?;
     let metrics = crate::Metric::ALL.iter().map(|m| m.name());
     m.add("METRICS", PyTuple::new(m.py(), metrics)?)?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;

@@ -370,8 +370,16 @@ mod tests {
         let mut base = random_base(&mut seed, 4, 4, 80);
         // The plant is the design model and the surface an LQ one, so that the nominal points settle.
         let b0 = DVector::from_column_slice(base.design.b.as_slice());
-        base.design.g =
-            crate::system::row(&crate::design::surface::lqsmc(&base.design.a, &b0, &DMatrix::identity(4, 4)).unwrap());
+        base.design.g = crate::system::row(
+            &crate::design::surface::lqsmc(
+                &base.design.a,
+                &crate::design::surface::column(&b0),
+                &DMatrix::identity(4, 4),
+                crate::design::surface::Route::Canonical,
+            )
+            .unwrap()
+            .row(),
+        );
         base.plant = Plant::from(&base.design);
         base.options.divergence_bound = 50.0;
         base.disturbance = Exogenous::Samples((0..80).map(|k| (k as f64 * 0.3).sin()).collect());
