@@ -105,7 +105,7 @@ class Controller:
         if m.m == 1:
             v.surface_scale(G, m.B)
             # G B != 0: the core's check (SurfaceError "sliding surface G: G B = ... is zero to working precision").
-            _core.sliding_matrix(m.A, m.B, G)
+            _core.sliding_matrix(m.A, m.B.reshape(-1, 1), G.reshape(1, -1))
         else:
             # G B nonsingular and well conditioned: the core's check (SurfaceError naming sigma_min and cond).
             _core.loop_surface(m.B2, G)

@@ -410,14 +410,9 @@ fn normalised(gt: &DMatrix<f64>, gb: &DMatrix<f64>) -> Option<DMatrix<f64>> {
 }
 
 /// The one call of this file into the surface designs: the surface of the public `lqsmc` (`m x n`) — its
-/// single-input rule (`multi::lqsmc_auto`), the regular-form design for `m > 1`.
+/// default route (`Route::Auto`) for every `m`.
 fn lqsmc_surface(a: &DMatrix<f64>, b: &DMatrix<f64>, q: &DMatrix<f64>) -> Result<DMatrix<f64>> {
-    if b.ncols() == 1 {
-        let g = crate::design::multi::lqsmc_auto(a, &b.column(0).into_owned(), q)?.0;
-        Ok(DMatrix::from_row_slice(1, g.len(), g.as_slice()))
-    } else {
-        Ok(crate::design::multi::lqsmc(a, b, q)?.g)
-    }
+    Ok(crate::design::surface::lqsmc(a, b, q, crate::design::surface::Route::Auto)?.g)
 }
 
 /// The cost `J` of the surface `G` (`m x n`) and its gradient (module docs).
@@ -483,8 +478,8 @@ pub fn sliding_cost(
 /// lqsmc surface with `J = 0`.
 ///
 /// # Errors
-/// Those of [`sliding_cost`] and of the `lqsmc` start ([`crate::design::multi::lqsmc_auto`] for one input,
-/// [`crate::design::multi::lqsmc`] for several); [`Error::Parameter`] naming `starts`.
+/// Those of [`sliding_cost`] and of the `lqsmc` start ([`crate::design::surface::lqsmc`] on its default route);
+/// [`Error::Parameter`] naming `starts`.
 pub fn lqr_surface(
     a: &DMatrix<f64>,
     b: &DMatrix<f64>,

@@ -224,22 +224,17 @@ fn shared_poles(filters: &[&WeightingFilter], m: usize) -> Result<()> {
 }
 
 /// The one call of this file into the surface designs: the surface of the public `lqsmc` (`m x n`) — its
-/// single-input rule (`multi::lqsmc_auto`), the regular-form design for `m > 1`.
+/// default route (`Route::Auto`) for every `m`.
 fn lqsmc_surface(a: &DMatrix<f64>, b: &DMatrix<f64>, q: &DMatrix<f64>) -> Result<DMatrix<f64>> {
-    if b.ncols() == 1 {
-        let g = crate::design::multi::lqsmc_auto(a, &b.column(0).into_owned(), q)?.0;
-        Ok(DMatrix::from_row_slice(1, g.len(), g.as_slice()))
-    } else {
-        Ok(crate::design::multi::lqsmc(a, b, q)?.g)
-    }
+    Ok(crate::design::surface::lqsmc(a, b, q, crate::design::surface::Route::Auto)?.g)
 }
 
 /// `lqsmc` on the augmented model with the frequency-shaped weight (module docs); `weights` is one number for
 /// every signal or one per row of `C_z`.
 ///
 /// # Errors
-/// Those of [`augment`] and of `lqsmc` on the augmented model ([`crate::design::multi::lqsmc_auto`] for one
-/// input, [`crate::design::multi::lqsmc`] for several); [`Error::Parameter`] naming `weighting` when more than
+/// Those of [`augment`] and of `lqsmc` on the augmented model ([`crate::design::surface::lqsmc`] on its
+/// default route); [`Error::Parameter`] naming `weighting` when more than
 /// `m` signals have filters sharing a pole (the augmented model is then not controllable); [`Error::Weight`] for
 /// `Q` not PSD;
 /// [`Error::Parameter`] for a weight that is negative or not finite; [`Error::Shape`] naming `weight` for a

@@ -341,7 +341,7 @@ pub(crate) mod tests {
 
     /// The regular-form `lqsmc` surface (`m x n`): the tests' one call into the surface designs.
     pub(crate) fn lqsmc_g(a: &DMatrix<f64>, b: &DMatrix<f64>, q: &DMatrix<f64>) -> Result<DMatrix<f64>> {
-        crate::design::multi::lqsmc(a, b, q).map(|s| s.g)
+        crate::design::surface::lqsmc(a, b, q, crate::design::surface::Route::Regular).map(|s| s.g)
     }
 
     /// The `lqsmc` surface of [`reduced`] with `Q = diag(5, 100)` (`1 x 2`).
