@@ -489,3 +489,13 @@ def test_reprs_of_designs_with_several_inputs(m, p):
             assert np.allclose(numbers, np.ravel(c.G), rtol=1e-3, atol=1e-4), text
         else:
             assert "..." in g
+
+
+def test_keywords_override_a_systems_labels():
+    control = pytest.importorskip("control")
+    one = control.ss([[0.5]], [[1.0]], [[1.0]], 0, 0.1, inputs=["torque"], outputs=["tip"])
+    m = obdsmc.Model(one, input_name="voltage")
+    assert (m.input_name, m.input_names, m.output_names) == ("voltage", ("voltage",), ("tip",))
+    two = control.ss(np.diag([0.5, 0.6]), np.eye(2), np.eye(2), 0, 0.1, inputs=["a", "b"], outputs=["c", "d"])
+    m = obdsmc.Model(two, input_name="pumps", output_names=["e", "f"])
+    assert (m.input_name, m.input_names, m.output_names) == ("pumps", ("a", "b"), ("e", "f"))

@@ -138,9 +138,10 @@ class Model:
             A, B, C, Ts, meta = _from_system(A, Ts)
             name = name or meta["name"]
             state_names = meta["state_names"] if state_names is None else state_names
-            if input_names is None and input_name is None:
+            # The system's labels, unless the keywords name the channels (a single name overrides one label).
+            if input_names is None and not (input_name is not None and len(meta["input_names"] or ()) == 1):
                 input_names = meta["input_names"]
-            if output_names is None and output_name is None:
+            if output_names is None and not (output_name is not None and len(meta["output_names"] or ()) == 1):
                 output_names = meta["output_names"]
         if B is None or C is None:
             raise ParameterError(f"{'B' if B is None else 'C'}: missing; a Model is A, B, C and Ts, or a "
