@@ -499,3 +499,16 @@ def test_keywords_override_a_systems_labels():
     two = control.ss(np.diag([0.5, 0.6]), np.eye(2), np.eye(2), 0, 0.1, inputs=["a", "b"], outputs=["c", "d"])
     m = obdsmc.Model(two, input_name="pumps", output_names=["e", "f"])
     assert (m.input_name, m.input_names, m.output_names) == ("pumps", ("a", "b"), ("e", "f"))
+
+
+def test_a_system_without_outputs_or_inputs_is_refused():
+    control = pytest.importorskip("control")
+    with pytest.raises(obdsmc.ShapeError, match=r"^C: has shape \(0, 2\), no rows; a model has at least one output"):
+        obdsmc.Model.from_statespace(control.ss(0.5 * np.eye(2), np.eye(2), np.zeros((0, 2)), np.zeros((0, 2)), 0.1))
+    with pytest.raises(obdsmc.ShapeError, match=r"^B: has shape \(2, 0\), no columns; a model has at least one input"):
+        obdsmc.Model(0.5 * np.eye(2), np.zeros((2, 0)), np.eye(2), 0.1)
+    with pytest.raises(obdsmc.ShapeError, match=r"^C: has shape \(0, 2\), no rows"):
+        obdsmc.Model(0.5 * np.eye(2), np.eye(2), np.zeros((0, 2)), 0.1)
+    m = obdsmc.Model(0.5 * np.eye(2), np.eye(2), np.eye(2), 0.1)
+    with pytest.raises(obdsmc.ShapeError, match=r"^G: has shape \(0, 2\), no rows$"):
+        obdsmc.Controller(m, np.zeros((0, 2)), np.eye(2), 0.1, 1.0)

@@ -219,10 +219,10 @@ class Model:
         ------
         ParameterError
             A continuous-time system (``dt = 0``: discretise it first with :func:`obdsmc.c2d`), a nonzero ``D``,
-            no sampling period, or an object that is not a system.
+            no sampling period, or an object that is not a system; a label given to two states, inputs or
+            outputs.
         ShapeError
-            A system without inputs or outputs, or an input that reaches no state (a zero column of ``B``);
-            repeated labels.
+            A system without inputs or outputs, or an input that reaches no state (a zero column of ``B``).
 
         Examples
         --------
@@ -322,6 +322,10 @@ def io_matrix(x: Any, name: str, n: int, *, column: bool) -> F64:
         return v.vector(arr.reshape(-1), name, n)
     if arr.ndim != 2:
         raise ShapeError(f"{name}: must be 1-D or 2-D, got shape {arr.shape}")
+    if (arr.shape[1] if column else arr.shape[0]) == 0:
+        why = {"B": "; a model has at least one input", "Bc": "; a model has at least one input",
+               "C": "; a model has at least one output"}.get(name, "")
+        raise ShapeError(f"{name}: has shape {arr.shape}, no {'columns' if column else 'rows'}{why}")
     want = "(n, m) with n" if column else "(p, n) with n"
     if (arr.shape[0] if column else arr.shape[1]) != n:
         raise ShapeError(f"{name}: must have shape {want} = {n} (the order of A), got {arr.shape}"
