@@ -471,6 +471,9 @@ pub fn sliding_cost(
     })
 }
 
+/// Relative difference of two starts' costs below which [`lqr_surface`] counts them as equal (rounding).
+const COST_TIE: f64 = 1e-12;
+
 /// The surface (`m x n`) minimising `J = E Σ (xᵀ Q x + u_eqᵀ R u_eq)` over the sliding motion (module docs).
 ///
 /// `starts` (1 to [`MAX_STARTS`]): the lqsmc surface, then the continuation in `R`, then `starts − 2` random
@@ -559,10 +562,16 @@ pub fn lqr_surface(
         .iter()
         .map(|r| r.as_ref().map_or(f64::INFINITY, |x| x.1))
         .collect();
+    // The lowest cost wins; costs within COST_TIE of each other are equal to rounding (the cost comes from a
+    // Stein solution), and of those the first start in order wins (lqsmc, the continuation, the random starts),
+    // so that a rounding-level "improvement" found by a stalled search does not displace a converged one.
     let (g, _, iterations) = results
         .into_iter()
         .flatten()
-        .min_by(|x, y| x.1.total_cmp(&y.1))
+        .fold(None, |best: Option<(DMatrix<f64>, f64, usize)>, x| match best {
+            Some(b) if !(x.1 < b.1 - COST_TIE * b.1.abs()) => Some(b),
+            _ => Some(x),
+        })
         .ok_or_else(|| Error::Numerical {
             detail: "no start of the surface search stayed stable".to_string(),
         })?;
