@@ -2,7 +2,7 @@
 them with the same set run by another build of obdsmc.
 
 The step of obdsmc 0.1 computed every dot product unfused and divided by ``phi`` and ``G B``; since the
-lane-generic step (issue 9) it uses fused multiply-adds and multiplies by ``1/phi`` and ``1/(G B)`` (see
+lane-generic step it uses fused multiply-adds and multiplies by ``1/phi`` and ``1/(G B)`` (see
 ``rust/sim/step.rs``). The two orders agree to a few units in the last place per sample; this script measures what
 that becomes over whole runs of the thesis's loops:
 

@@ -94,7 +94,7 @@ fn workload(n: usize, sims: usize, inputs: usize) -> Plan {
     let mut design = Design::siso(a, &b, &c, &h, &g0, 0.25, 1.0);
     if inputs == 2 {
         // Two inputs and two outputs (`--inputs 2`): a second actuator on the last state and a second sensor on
-        // it, the observer's second column zero (A - H C as before) and a second sliding row e_nᵀ, so that
+        // it, the observer's second column zero (A - H C that of one output) and a second sliding row e_nᵀ, so that
         // G B = [[g b, g e_n], [b_n, 1]] is well conditioned.
         let mut b2 = DMatrix::zeros(n, 2);
         b2.set_column(0, &b);

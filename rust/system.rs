@@ -3,7 +3,7 @@
 //!
 //! A plant has `m ≥ 1` inputs and `p ≥ 1` outputs: `B` is `n x m`, `C` is `p x n` (strictly proper: there is no
 //! `D`). The surface `G` is `m x n` (one sliding variable per input), the observer gain `H` is `n x p`, and the
-//! sliding gain `K` and the boundary layer `φ` have one value per input. With `m = p = 1` these are today's
+//! sliding gain `K` and the boundary layer `φ` have one value per input. With `m = p = 1` these are the
 //! single-input vectors held as one-column (or one-row) matrices.
 
 use nalgebra::{DMatrix, DVector};
@@ -57,7 +57,7 @@ pub fn row(v: &DVector<f64>) -> DMatrix<f64> {
 }
 
 impl Design {
-    /// The single-input, single-output design of today's vectors `B`, `C`, `H`, `G` and scalars `K`, `φ`.
+    /// The single-input, single-output design from the vectors `B`, `C`, `H`, `G` and scalars `K`, `φ`.
     pub fn siso(
         a: DMatrix<f64>,
         b: &DVector<f64>,
@@ -234,7 +234,7 @@ pub struct Delays {
 }
 
 impl Delays {
-    /// Only an observer delay and an unseen input delay (the two delays of obdsmc ≤ 0.3).
+    /// Only an observer delay and an unseen input delay (no computational delay).
     pub fn new(observer: usize, input: usize) -> Self {
         Delays {
             observer,

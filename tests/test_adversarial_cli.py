@@ -1,4 +1,4 @@
-"""The command line never shows a traceback (issue 14): every bad input is one line on stderr and exit code 2,
+"""The command line never shows a traceback: every bad input is one line on stderr and exit code 2,
 and output paths are checked before the run starts.
 
 A corpus of bad inputs — unreadable, binary and invalid TOML files, every key of a small config with values of

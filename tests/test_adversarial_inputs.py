@@ -1,4 +1,4 @@
-"""Every promise held under attack (issue 14), for the classes of failure outside the design numerics:
+"""Every promise held under attack, for the classes of failure outside the design numerics:
 
 1. masked arrays: refused naming the argument (or taken when nothing is masked), never read as data;
 2. one domain check of ``K`` and ``phi`` for every entry point, in the core's words;

@@ -1,4 +1,4 @@
-"""Adversarial numerics (issue 14): eigenvalues on repeated and defective spectra, the Riccati solver's domain
+"""Adversarial numerics: eigenvalues on repeated and defective spectra, the Riccati solver's domain
 against high-precision (mpmath) and published (SLICOT DAREX, as scipy's test suite ports it) references, scale
 invariance of the designs, and clear messages for badly scaled data.
 

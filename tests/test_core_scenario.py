@@ -1,4 +1,4 @@
-"""The scenario dict of ``_core`` (issue 9's contract): defaults, and what its conversion refuses, naming the key."""
+"""The scenario dict of ``_core`` (its contract in ``_core.pyi``): defaults, and what its conversion refuses, naming the key."""
 
 import numpy as np
 import pytest

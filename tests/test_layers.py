@@ -15,9 +15,6 @@ import obdsmc
 PACKAGE = Path(obdsmc.__file__).parent
 MODULES = sorted(p.stem for p in PACKAGE.glob("*.py") if p.stem not in ("__init__", "__main__"))
 
-# The adapter to today's positional _core (removed when _core takes the scenario dict, issue 9).
-TEMPORARY: set = set()
-
 
 def _tree(name):
     return ast.parse((PACKAGE / f"{name}.py").read_text(encoding="utf-8"))
@@ -111,12 +108,12 @@ def test_no_module_uses_another_modules_private_names():
             elif isinstance(node, ast.ImportFrom) and node.module and node.module.startswith("obdsmc."):
                 mod = node.module.split(".")[1]
                 for a in node.names:
-                    if a.name.startswith("_") and mod != "_core" and (mod, a.name) not in TEMPORARY:
+                    if a.name.startswith("_") and mod != "_core":
                         bad.append(f"{name}: from obdsmc.{mod} import {a.name}")
         for node in ast.walk(tree):
             if (isinstance(node, ast.Attribute) and isinstance(node.value, ast.Name) and node.value.id in aliases
                     and node.attr.startswith("_") and not node.attr.startswith("__")):
                 mod = aliases[node.value.id]
-                if mod != name and (mod, node.attr) not in TEMPORARY:
+                if mod != name:
                     bad.append(f"{name}: {node.value.id}.{node.attr} (line {node.lineno})")
     assert not bad, "; ".join(bad)

@@ -1,4 +1,4 @@
-"""The loop with m inputs and p outputs (issue 10, loop half): simulate against an independent NumPy loop, sweeps
+"""The loop with m inputs and p outputs: simulate against an independent NumPy loop, sweeps
 bit for bit against simulate, the loop matrix against one built in NumPy and ρ against long runs, and the errors.
 
 The designs are hand-made: a surface ``G = Bᵀ + 0.3 R`` (so that ``G B`` is well conditioned) and an observer gain

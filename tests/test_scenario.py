@@ -1,4 +1,4 @@
-"""The scenario dict of issue 9: one builder (``obdsmc._scenario``) makes exactly the contract's keys and types,
+"""The scenario dict: one builder (``obdsmc._scenario``) makes exactly the contract's keys and types,
 and every loop entry point runs from it."""
 
 from __future__ import annotations

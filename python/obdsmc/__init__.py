@@ -8,13 +8,13 @@ The numerical work is done by the Rust core in :mod:`obdsmc._core`.
 from typing import TYPE_CHECKING as _TYPE_CHECKING
 
 from obdsmc import analysis as _analysis
-from obdsmc import chapter5 as _chapter5  # Chapter 5's research directions (issue 12)
+from obdsmc import chapter5 as _chapter5  # Chapter 5's research directions
 from obdsmc import control as _control
 from obdsmc import design as _design
 from obdsmc import models
 from obdsmc import reference as _reference
 from obdsmc import sweeps as _sweeps
-from obdsmc import delay as _delay  # delay-aware design (issue 11)
+from obdsmc import delay as _delay  # delay-aware design
 from obdsmc import _core
 from obdsmc._core import __version__
 from obdsmc.analysis import *  # noqa: F403  (the names in obdsmc.analysis.__all__)

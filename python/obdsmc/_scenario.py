@@ -2,7 +2,7 @@
 
 :func:`simulate <obdsmc.simulate>`, :func:`sweep <obdsmc.sweep>` and the loop analysis (``loop_matrix``,
 ``stability``, ``delay_margin``, the robust search) all describe their run with :func:`build`. The keys, their
-types and defaults are those of the scenario contract of issue 9: float64 C-contiguous arrays, Python floats and
+types and defaults are those of the scenario contract (:class:`obdsmc._core.Scenario`): float64 C-contiguous arrays, Python floats and
 ints, ``None`` for a default. Python checks only types and ranks here (and converts 1-D/2-D vectors, scalars and
 ``Model`` objects); the core validates the values (shapes against each other, finiteness, ``phi > 0``,
 ``K >= 0``, ``G B != 0``, delay limits, ``u_max > 0``, ...) and names the argument.

@@ -22,7 +22,7 @@ from obdsmc._core import NonFiniteError, ObdsmcError, ParameterError, ShapeError
 _F64 = np.dtype(np.float64)
 
 
-#: The longest delay accepted, in samples (the Rust core's limit). Today's extension does not export it.
+#: The longest delay accepted, in samples (the Rust core's limit).
 MAX_DELAY = _core.MAX_DELAY
 
 
@@ -201,7 +201,7 @@ def signal(x: Any, name: str, steps: int | None,
 
 def per_input(x: Any, name: str, m: int) -> float | np.ndarray:
     """A per-input parameter (``K``, ``phi``, ``u_max``): a number (every input) or a vector of ``m`` values;
-    one value is returned as a float (``m = 1`` as before)."""
+    one value is returned as a float (``m = 1``)."""
     if np.ndim(x) == 0 or (m == 1 and np.size(x) == 1):
         return scalar(x, name)
     arr = array(x, name)

@@ -22,7 +22,7 @@ from obdsmc import reference as _reference
 from obdsmc import _validate as v
 from obdsmc import design as d
 from obdsmc._core import NonFiniteError, ParameterError, ShapeError
-from obdsmc._validate import MAX_DELAY  # noqa: F401  (obdsmc.control.MAX_DELAY, as before)
+from obdsmc._validate import MAX_DELAY  # noqa: F401  (obdsmc.control.MAX_DELAY)
 from obdsmc.reference import MAX_SETTLING_HORIZON  # noqa: F401  (obdsmc.control.MAX_SETTLING_HORIZON)
 from obdsmc.plots import plot_trajectory
 from obdsmc._typing import C128, F64

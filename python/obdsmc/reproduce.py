@@ -714,9 +714,9 @@ def reproduce(out: str | Path = "obdsmc-results", *, echo: Callable[[str], objec
     echo("")
     written += reproduce_sweep(out, echo=echo)
     echo("")
-    written += reproduce_delay(out, echo=echo)  # delay placements, compensation, observer, assumptions (issue 11)
-    written += reproduce_chapter5(out, echo=echo)  # Chapter 5's research programme (issue 12)
-    written += reproduce_mimo(out, echo=echo)  # several inputs and outputs: the quadruple tank (issue 10)
+    written += reproduce_delay(out, echo=echo)  # delay placements, compensation, observer, assumptions
+    written += reproduce_chapter5(out, echo=echo)  # Chapter 5's research programme
+    written += reproduce_mimo(out, echo=echo)  # several inputs and outputs: the quadruple tank
     echo("")
     for p in written:
         echo(f"wrote {p}")

@@ -77,7 +77,7 @@ class Model:
     Attributes
     ----------
     A, B, C : ndarray
-        ``B`` and ``C`` 1-D for one input and one output (as before); ``B`` is ``(n, m)`` for ``m > 1`` inputs and
+        ``B`` and ``C`` 1-D for one input and one output; ``B`` is ``(n, m)`` for ``m > 1`` inputs and
         ``C`` is ``(p, n)`` for ``p > 1`` outputs.
     Ts : float
     n : int

@@ -64,7 +64,7 @@ pub struct LoopMatrix {
 }
 
 /// The linear law inside the layer: `L = (G B)⁻¹ (Γ G - G A)` (`m x n`); for one input `G (γ I - A) / (G B)`,
-/// computed as before.
+/// computed in that form.
 pub fn layer_gain(d: &Design) -> Result<DMatrix<f64>> {
     let m = d.inputs();
     if m == 1 {

@@ -10,7 +10,7 @@
 //! from a Gaussian (per coordinate, clipped to the box) fitted to the best tenth of everything seen so far.
 //! The parameters are, for `lqsmc`, `log₁₀` of the diagonal of `Q` and `γ = 1 - K/φ`; for `place_g`, the
 //! `n-m` real eigenvalues of the sliding motion and `γ`. With one input the surfaces come from the model's
-//! controller-canonical form (today's bits); with `m > 1` inputs from its orthogonal regular form
+//! controller-canonical form (the appendix routines' bits); with `m > 1` inputs from its orthogonal regular form
 //! ([`crate::design::surface`]), one `γ` for every channel (`K_i = φ_i (1 - γ)`).
 
 use nalgebra::{Complex, DMatrix, DVector};

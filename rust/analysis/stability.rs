@@ -145,7 +145,7 @@ pub(crate) fn check_loop_order(dm: Dims, dl: &Delays) -> Result<()> {
     eigen_order(arg, dm, dl, largest_delay(dm, vary, dl))
 }
 
-/// `A_eq` of the design: (3.12) for one input (`equivalent_matrix`, as before), and
+/// `A_eq` of the design: (3.12) for one input (computed as `equivalent_matrix` does), and
 /// `A - B (G B)⁻¹ (G A - Γ G)` for several, `Γ = diag(1 - K_i/φ_i)`.
 pub(crate) fn layer_matrix(d: &Design) -> Result<nalgebra::DMatrix<f64>> {
     if d.inputs() == 1 {
@@ -224,7 +224,7 @@ impl DelayKind {
         dl
     }
 
-    /// `Delays` with this delay `j` and `other` as the other delay of obdsmc ≤ 0.3's scans: the input delay for
+    /// `Delays` with this delay `j` and `other` as the other delay of a two-delay scan: the input delay for
     /// [`DelayKind::Observer`], the observer delay for the two others.
     fn pair(self, j: usize, other: usize) -> Delays {
         match self {

@@ -621,7 +621,7 @@ where
 /// The equation is first scaled exactly: `B ← B/2^b` and `R ← R/4^b` leave `P` unchanged and divide `K` by
 /// `2^b`; then `Q ← Q/2^s`, `R ← R/2^s` divide `P` by `2^s`. With `2^b ≈ ‖B‖` and `2^s ≈ max(‖Q‖, ‖R‖/4^b)` the
 /// scaled problem has unit-sized data, so `c·Q`, `c·R`, `c·B` give the same answer (exactly, for powers of two)
-/// from `c = 1e-300` to `1e300`, and problems the scaling does not change are computed as before, bit for bit.
+/// from `c = 1e-300` to `1e300`, and problems the scaling does not change are computed unscaled, bit for bit.
 pub(crate) fn dare_generic<D, M>(
     a: &OMatrix<f64, D, D>,
     b: &OMatrix<f64, D, M>,

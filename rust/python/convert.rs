@@ -1,5 +1,5 @@
 //! Conversions across the boundary: NumPy arrays to nalgebra and back, and [`Scenario`], one run described by
-//! one Python `dict` (the contract of issue 9, `/work/contract.md`).
+//! one Python `dict` (its keys and types: `Scenario` in `python/obdsmc/_core.pyi`).
 //!
 //! The scenario's conversion checks only what Python types can get wrong: unknown keys (`ParameterError`, so that
 //! a typo is not ignored), missing required keys (`ParameterError`), the rank (`ShapeError`) and the type or dtype

@@ -27,7 +27,7 @@ pub(super) fn simulate<'py>(py: Python<'py>, scenario: Scenario) -> PyResult<Bou
     let d = PyDict::new(py);
     d.set_item("x", rows(tr.x, np)?)?;
     d.set_item("xh", rows(tr.xh, n)?)?;
-    // One input (output): 1-D arrays, as before; several: (N, m) and (N, p).
+    // One input (output): 1-D arrays; several: (N, m) and (N, p).
     let signal = |v: Vec<f64>, cols: usize| -> PyResult<Bound<'py, PyAny>> {
         if cols == 1 {
             Ok(PyArray1::from_vec(py, v).into_any())

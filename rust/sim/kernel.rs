@@ -61,7 +61,7 @@ pub enum Isa {
 pub fn simd_level() -> &'static str {
     #[cfg(target_arch = "x86_64")]
     {
-        if std::is_x86_feature_detected!("avx512f") {
+        if has_avx512f_fma() {
             return "avx512f";
         }
         if has_avx2_fma() {
@@ -69,6 +69,11 @@ pub fn simd_level() -> &'static str {
         }
     }
     "baseline"
+}
+
+#[cfg(target_arch = "x86_64")]
+fn has_avx512f_fma() -> bool {
+    std::is_x86_feature_detected!("avx512f") && std::is_x86_feature_detected!("fma")
 }
 
 #[cfg(target_arch = "x86_64")]
@@ -198,8 +203,8 @@ pub(crate) fn run_batch(isa: Isa, c: &Common, bt: &Batch, out: &mut [f64], div: 
 fn dispatch<O: Order>(isa: Isa, o: O, c: &Common, bt: &Batch, out: &mut [f64], div: &mut [i64]) {
     #[cfg(target_arch = "x86_64")]
     {
-        if isa == Isa::Auto && std::is_x86_feature_detected!("avx512f") {
-            // SAFETY: the CPU has AVX-512F, the only feature the function enables.
+        if isa == Isa::Auto && has_avx512f_fma() {
+            // SAFETY: the CPU has AVX-512F and FMA, the features the function enables.
             unsafe { kernel_avx512(o, c, bt, out, div) };
             return;
         }
