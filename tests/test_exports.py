@@ -510,5 +510,7 @@ def test_a_system_without_outputs_or_inputs_is_refused():
     with pytest.raises(obdsmc.ShapeError, match=r"^C: has shape \(0, 2\), no rows"):
         obdsmc.Model(0.5 * np.eye(2), np.eye(2), np.zeros((0, 2)), 0.1)
     m = obdsmc.Model(0.5 * np.eye(2), np.eye(2), np.eye(2), 0.1)
-    with pytest.raises(obdsmc.ShapeError, match=r"^G: has shape \(0, 2\), no rows$"):
+    with pytest.raises(obdsmc.ShapeError, match=r"^G: must have shape \(m, n\) = \(2, 2\) \(one row per input\), got \(0, 2\)$"):
         obdsmc.Controller(m, np.zeros((0, 2)), np.eye(2), 0.1, 1.0)
+    with pytest.raises(obdsmc.ShapeError, match=r"^H: must have shape \(n, p\) = \(2, 2\) \(one column per output\), got \(2, 0\)$"):
+        obdsmc.Controller(m, np.eye(2), np.zeros((2, 0)), 0.1, 1.0)
