@@ -57,7 +57,7 @@ except ImportError:
 #: several 1e-9 (the peer is about 5e-9 from the 60-digit value), so the bound is a little above 1e-8.
 RTOL = 5e-8
 #: The latency target for one obdsmc call (µs).
-TARGET_US = 10.0
+TARGET_US = 5.0
 TS = 0.02
 
 
@@ -99,6 +99,7 @@ def peer_lqsmc(A, B, Q):
     Q22 = Qw[n - 1 :, n - 1 :]
     iQ22 = np.linalg.inv(Q22)
     Qhat = Q11 - Q12 @ iQ22 @ Q21
+    Qhat = (Qhat + Qhat.T) / 2  # and so must the reduced weight be
     Ahat = A11 - A12 @ iQ22 @ Q21
     gain, _, _ = control.dlqr(Ahat, A12, Qhat, Q22)
     F = gain + iQ22 @ Q21
@@ -382,9 +383,10 @@ def main(argv=None):
         )
     print(
         "\n  obdsmc  = obdsmc.<routine>(A, B, poles-list / Q): public API with its default method='auto' (for one"
-        "\n            input both routes, canonical and regular, are computed and compared), validation in Python"
+        "\n            input the canonical route, and the regular one too where the canonical estimate exceeds 1e-9),"
+        "\n            validation in Python"
         "\n  peer    = NumPy/python-control transcription of the appendix routine"
-        "\n  _core   = obdsmc._core.<routine> on float64 arrays / complex128 poles: PyO3 conversion + Rust"
+        "\n  _core   = obdsmc._core.<routine>(A, B (n, 1), ..., 'auto') on float64 / complex128 arrays: PyO3 + Rust"
         "\n  py-side = obdsmc - _core: the Python wrapper's share"
     )
     info["loadavg_end"] = os.getloadavg()
