@@ -5,6 +5,7 @@
 //! controller-[`canonical`] form of the appendix routines.
 
 pub mod acker;
+pub mod balance;
 pub mod c2d;
 pub mod canonical;
 pub mod equivalent;

@@ -27,8 +27,9 @@
 //! **Error estimates** (relative, of the quantity the design fixes: the sliding poles for `place_g`, the
 //! surface for `lqsmc`), from the conditioning of the problem and of the coordinates it is solved in:
 //!
-//! - regular `place_g`: `eps κ₂(X) (‖A₁₁‖ + ‖A₁₂‖‖M‖ + ‖B₂‖‖G‖‖A_z‖) / ν + eps κ₂(B)`, `X` the unit
-//!   eigenvectors of the sliding motion;
+//! - regular `place_g`: `eps κ₂(X) (‖A₁₁‖ + ‖A₁₂‖‖M‖ + ρ) / ν + eps κ₂(B)`, `X` the unit eigenvectors of the
+//!   sliding motion, `ρ` the rounding of `G` itself ([`RegularForm::surface_rounding`]; poles whose `eps ρ`
+//!   exceeds the size of the sliding matrix are refused);
 //! - regular `lqsmc`: `eps (κ₂(B) + ‖W‖ (‖Q̂‖ + ‖Â‖²‖P‖) / ‖P‖ + 1/μ)`, `W = A_clᵀ W A_cl + I` for the optimal
 //!   sliding motion `A_cl`, `P` the reduced Riccati solution, `μ` the PBH measure of the regular form;
 //! - canonical `place_g`: the canonical sliding motion is the companion matrix of `p(λ) = ∏(λ - λᵢ)`, whose
@@ -415,11 +416,13 @@ pub fn place_g_on(form: &RegularForm, poles: &[Complex<f64>]) -> Result<Surface>
     };
     validate::finite_output("the sliding gain M", mg.iter())?;
     let g = form.surface_from_m(&mg)?;
-    // The surface itself, rounded to double, perturbs the closed loop by about eps ‖B‖ ‖G‖ ‖A‖: that
+    // The surface itself, rounded to double, moves the sliding matrix by eps times `surface_rounding`: that
     // amplified by the same eigenvector condition, relative to the size of the sliding motion's data.
     let size = a11.norm() + a12.norm() * mg.norm();
-    let rep = form.b2.norm() * g.norm() * form.az.norm();
-    let est = (sens * (1.0 + rep / size.max(f64::MIN_POSITIVE))).min(1.0);
+    let rep = form.surface_rounding(&mg);
+    let rounding = rep / size.max(f64::MIN_POSITIVE);
+    form.require_reachable(poles, &mg, f64::EPSILON * rounding)?;
+    let est = (sens * (1.0 + rounding)).min(1.0);
     Ok(Surface {
         g,
         error_estimate: est + f64::EPSILON * form.cond_b,
