@@ -467,7 +467,6 @@ fn uncontrollable(pair: Pair, detail: String) -> Error {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::design::surface::Route;
 
     fn rnd_mat(seed: &mut u64, r: usize, c: usize) -> DMatrix<f64> {
         DMatrix::from_fn(r, c, |_, _| crate::testutil::rnd(seed))
@@ -647,7 +646,8 @@ mod tests {
                 let poles: Vec<Complex<f64>> = (0..n - m)
                     .map(|i| Complex::new(-0.5 + i as f64 / (n - m) as f64, 0.0))
                     .collect();
-                let e = crate::design::surface::place_g(&a, &b, &poles, Route::Regular).unwrap_err();
+                let e = crate::design::surface::place_g(&a, &b, &poles, crate::design::surface::Route::Regular)
+                    .unwrap_err();
                 assert_unreachable_refused(&e, n, m);
                 if n - m == 1 {
                     assert!(matches!(e, Error::Poles { .. }), "{e}");
@@ -657,7 +657,13 @@ mod tests {
         // A of size 1e-10: reachable, with an estimate that says how many digits are left.
         let a = rnd_mat(&mut seed, 2, 2).map(|v| v * 1e-10);
         let b = rnd_mat(&mut seed, 2, 1);
-        let s = crate::design::surface::place_g(&a, &b, &[Complex::new(0.5, 0.0)], Route::Regular).unwrap();
+        let s = crate::design::surface::place_g(
+            &a,
+            &b,
+            &[Complex::new(0.5, 0.0)],
+            crate::design::surface::Route::Regular,
+        )
+        .unwrap();
         let gb_err = ((&s.g * &b)[(0, 0)] - 1.0).abs();
         assert!(
             s.error_estimate > 1e-9 && gb_err <= 1e3 * s.error_estimate,
@@ -667,7 +673,13 @@ mod tests {
         // Poles of the size of A's eigenvalues are reachable and kept.
         let a = rnd_mat(&mut seed, 2, 2).map(|v| v * 1e-20);
         let b = rnd_mat(&mut seed, 2, 1);
-        let s = crate::design::surface::place_g(&a, &b, &[Complex::new(1e-21, 0.0)], Route::Regular).unwrap();
+        let s = crate::design::surface::place_g(
+            &a,
+            &b,
+            &[Complex::new(1e-21, 0.0)],
+            crate::design::surface::Route::Regular,
+        )
+        .unwrap();
         assert!(((&s.g * &b)[(0, 0)] - 1.0).abs() < 1e-12);
         assert!(s.error_estimate < 1e-10, "{:e}", s.error_estimate);
     }
@@ -681,7 +693,7 @@ mod tests {
             let f = RegularForm::new(&a, &b).unwrap();
             assert!(f.az.iter().chain(f.b2.iter()).all(|v| v.is_finite()));
             let q = DMatrix::<f64>::identity(n, n);
-            let s = crate::design::surface::lqsmc(&a, &b, &q, Route::Regular).unwrap();
+            let s = crate::design::surface::lqsmc(&a, &b, &q, crate::design::surface::Route::Regular).unwrap();
             assert!(
                 (&s.g * &b - DMatrix::<f64>::identity(m, m)).norm() < 1e-12,
                 "n={n} m={m}"
@@ -689,7 +701,13 @@ mod tests {
             assert!(s.g.iter().all(|v| v.is_finite()));
             if n - m == 1 {
                 // One pole of the size of A is placed.
-                let s = crate::design::surface::place_g(&a, &b, &[Complex::new(-1e-151, 0.0)], Route::Regular).unwrap();
+                let s = crate::design::surface::place_g(
+                    &a,
+                    &b,
+                    &[Complex::new(-1e-151, 0.0)],
+                    crate::design::surface::Route::Regular,
+                )
+                .unwrap();
                 assert!(
                     (&s.g * &b - DMatrix::<f64>::identity(m, m)).norm() < 1e-9,
                     "n={n} m={m}"
@@ -697,7 +715,8 @@ mod tests {
             }
             // Poles of size 0.5 are refused as unreachable.
             let poles: Vec<Complex<f64>> = (0..n - m).map(|i| Complex::new(0.5 - 0.1 * i as f64, 0.0)).collect();
-            let e = crate::design::surface::place_g(&a, &b, &poles, Route::Regular).unwrap_err();
+            let e =
+                crate::design::surface::place_g(&a, &b, &poles, crate::design::surface::Route::Regular).unwrap_err();
             assert_unreachable_refused(&e, n, m);
         }
     }

@@ -28,8 +28,8 @@
 //! surface for `lqsmc`), from the conditioning of the problem and of the coordinates it is solved in:
 //!
 //! - regular `place_g`: `eps κ₂(X) (‖A₁₁‖ + ‖A₁₂‖‖M‖ + ρ) / ν + eps κ₂(B)`, `X` the unit eigenvectors of the
-//!   sliding motion, `ρ` the rounding of `G` itself ([`RegularForm::surface_rounding`]); poles whose `eps ρ`
-//!   exceeds the size of the sliding matrix are refused;
+//!   sliding motion, `ρ` the rounding of `G` itself ([`RegularForm::surface_rounding`]; poles whose `eps ρ`
+//!   exceeds the size of the sliding matrix are refused);
 //! - regular `lqsmc`: `eps (κ₂(B) + ‖W‖ (‖Q̂‖ + ‖Â‖²‖P‖) / ‖P‖ + 1/μ)`, `W = A_clᵀ W A_cl + I` for the optimal
 //!   sliding motion `A_cl`, `P` the reduced Riccati solution, `μ` the PBH measure of the regular form;
 //! - canonical `place_g`: the canonical sliding motion is the companion matrix of `p(λ) = ∏(λ - λᵢ)`, whose
