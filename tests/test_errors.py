@@ -38,7 +38,7 @@ def test_b_length_mismatch():
 
 
 def test_b_with_two_dependent_columns_names_its_rank():
-    # Two columns are two inputs (issue 10); dependent ones are refused with the rank of B.
+    # Two columns are two inputs; dependent ones are refused with the rank of B.
     with raises(obdsmc.ParameterError, r"^B: has rank 1 < 2"):
         obdsmc.place_g(A3, np.ones((3, 2)), [0.1])
     with raises(obdsmc.ParameterError, r"^method: 'canonical' .* single-input route"):
@@ -198,7 +198,7 @@ def test_q_round_off_asymmetry_is_symmetrised(thesis_pair):
 def test_q_not_positive_semidefinite():
     with raises(obdsmc.WeightError, r"^Q: must be positive semidefinite, but its smallest eigenvalue is -1"):
         obdsmc.lqsmc(A3, B3, np.diag([1.0, -1.0, 1.0]))
-    # dare's domain is symmetric Q, indefinite included (issue 14: python-control's indefinite cases were
+    # dare's domain is symmetric Q, indefinite included (python-control's indefinite cases were
     # refused); this one has a stabilising solution, scipy's to 1e-12, and an asymmetric Q is still refused.
     P = obdsmc.dare(A3, B3, np.diag([1.0, -1.0, 1.0]), 1.0)
     K, _, poles = obdsmc.dlqr(A3, B3, np.diag([1.0, -1.0, 1.0]), 1.0)

@@ -1,4 +1,4 @@
-"""Issue 10, the design half: surfaces on the orthogonal regular form for m >= 1 inputs, observers for p >= 1.
+"""The design for several inputs: surfaces on the orthogonal regular form for m >= 1 inputs, observers for p >= 1.
 
 Checked three ways: against independent NumPy/SciPy implementations (scipy.signal.place_poles and
 scipy.linalg.solve_discrete_are on the reduced problem), against 50-digit mpmath references
@@ -54,7 +54,7 @@ def chain(N=8, Ts=0.01):
     return obdsmc.c2d(Ac, Bc, Ts)
 
 
-# --- one input: the regular route is today's surface --------------------------------------------------------
+# --- one input: the regular route's surface ---------------------------------------------------------------
 
 def test_single_input_routes_agree_and_auto_keeps_the_canonical_bits():
     for design, arg in ((obdsmc.place_g, [0.1, 0.8]), (obdsmc.lqsmc, np.diag([1.0, 10, 100]))):

@@ -58,7 +58,7 @@ METRICS: tuple[str, ...]  # the metric names, in the core's order
 STEP_THRESHOLD: float  # an output steps when |C xd(N) - C xd(0)| exceeds this fraction of the largest output step
 
 class Scenario(TypedDict, total=False):
-    """One run (the scenario contract of issue 9). A missing key or ``None`` takes the default; unknown keys are
+    """One run (the scenario contract). A missing key or ``None`` takes the default; unknown keys are
     a ``ParameterError``."""
 
     A: Required[F64]  # (n, n) design model

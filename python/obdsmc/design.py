@@ -87,7 +87,7 @@ def _takes_system(
     return decorate
 
 
-# --- mimo-design: the orthogonal regular form and the routes of the surface designs ------------------------------
+# --- the orthogonal regular form and the routes of the surface designs ------------------------------------------
 
 #: The routes of :func:`place_g`, :func:`lqsmc` and their batches (the core's ``Route``).
 DesignMethod = Literal["auto", "regular", "canonical"]
@@ -546,7 +546,7 @@ def place_g(A: npt.ArrayLike, B: npt.ArrayLike, poles: npt.ArrayLike, *, method:
     :func:`scipy.signal.place_poles`) that uses the freedom left to make the eigenvectors of ``A11 - A12 M``
     well conditioned, conjugate pairs keeping conjugate eigenvectors.
 
-    **Canonical route** (``method="canonical"``, one input only, today's bits): in controller-canonical
+    **Canonical route** (``method="canonical"``, one input only, the appendix routines' bits): in controller-canonical
     coordinates ``x = T w``, ``F = acker(A11, A12, poles)`` and ``G = [F | 1] T^-1``; ``G B = 1`` too, so for one
     input both routes give the same surface up to rounding. ``T`` has condition numbers up to ``1e12`` on
     ordinary plants, and the digits it loses are the canonical route's alone.
@@ -627,7 +627,7 @@ def lqsmc(A: npt.ArrayLike, B: npt.ArrayLike, Q: npt.ArrayLike, *, method: Desig
     motion ``Acl = A11 - A12 M`` and ``P`` the reduced Riccati solution; above ``1e-6`` it warns
     (:class:`AccuracyWarning`).
 
-    **Canonical route** (``method="canonical"``, one input, today's bits): the same formulas on ``T'QT`` of the
+    **Canonical route** (``method="canonical"``, one input, the appendix routines' bits): the same formulas on ``T'QT`` of the
     controller-canonical form, ``F = Klq + Q22^-1 Q21``, ``G = [F | 1] T^-1``. The optimal sliding motion is
     unique and both routes normalise ``G B = 1``, so they give the same surface up to rounding.
 

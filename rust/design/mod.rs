@@ -15,7 +15,7 @@ pub mod regular;
 pub mod riccati;
 pub mod surface;
 
-// Chapter 5's research directions (issue 12; single input).
+// Chapter 5's research directions.
 pub mod eq_penalty;
 pub mod freq_shaped;
 pub mod ltr;

@@ -12,7 +12,7 @@
 //! `ACCURACY_LIMIT`, `METRICS`), so that Python need not copy them.
 
 mod analysis;
-mod chapter5; // Chapter 5's research directions (issue 12)
+mod chapter5; // Chapter 5's research directions
 mod convert;
 mod design;
 mod errors;
@@ -26,7 +26,7 @@ use pyo3::types::PyTuple;
 #[pymodule]
 fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     errors::register(m)?;
-    chapter5::register(m)?; // Chapter 5's research directions (issue 12)
+    chapter5::register(m)?; // Chapter 5's research directions
     m.add_function(wrap_pyfunction!(design::ctrb, m)?)?;
     m.add_function(wrap_pyfunction!(design::canonical_form, m)?)?;
     m.add_function(wrap_pyfunction!(design::acker, m)?)?;
@@ -47,7 +47,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(sim::trajectory_metrics, m)?)?;
     m.add_function(wrap_pyfunction!(sim::reference_steps, m)?)?;
     m.add_function(wrap_pyfunction!(sim::simd_level, m)?)?;
-    // mimo-loop: the loop's G B check for m inputs
+    // The loop's G B check for m inputs
     m.add_function(wrap_pyfunction!(sim::loop_surface, m)?)?;
     m.add_class::<sweep::SweepPlan>()?;
     m.add_function(wrap_pyfunction!(analysis::loop_matrix, m)?)?;
