@@ -65,11 +65,17 @@ fn workload(n: usize, sims: usize, inputs: usize) -> Plan {
             .map(|i| Complex::new(0.5 + 0.3 * i as f64 / n as f64, 0.0))
             .collect(),
     };
-    let h = obdsmc::observer_gain(&a, &c, &poles).expect("observer");
+    let c_row = DMatrix::from_row_slice(1, n, c.as_slice());
+    let (h, _) = obdsmc::observer_gain(&a, &c_row, &poles).expect("observer");
+    let h = DVector::from_column_slice(h.as_slice());
     // lqsmc on the beam; G = Bᵀ on the rotation models (their canonical forms are too ill-conditioned for the
     // reduced Riccati equation at n = 12, and G = Bᵀ keeps Conditions 1-2).
     let g0 = if n == 4 {
-        obdsmc::lqsmc(&a, &b, &DMatrix::identity(n, n)).expect("lqsmc")
+        // The canonical route: the surface the workload has always used, bit for bit.
+        let b_col = DMatrix::from_column_slice(n, 1, b.as_slice());
+        obdsmc::lqsmc(&a, &b_col, &DMatrix::identity(n, n), obdsmc::Route::Canonical)
+            .expect("lqsmc")
+            .row()
     } else {
         b.clone()
     };

@@ -56,18 +56,18 @@ def chain(N=8, Ts=0.01):
 
 # --- one input: the regular route's surface ---------------------------------------------------------------
 
-def test_single_input_routes_agree_and_auto_keeps_the_canonical_bits():
+def test_single_input_routes_agree_and_auto_keeps_the_regular_bits_it_trusts():
     for design, arg in ((obdsmc.place_g, [0.1, 0.8]), (obdsmc.lqsmc, np.diag([1.0, 10, 100]))):
         gc = design(A3, B3, arg, method="canonical")
         gr = design(A3, B3, arg, method="regular")
         assert gr.shape == (3,)
         np.testing.assert_allclose(gr, gc, rtol=1e-12)
-        auto = design(A3, B3, arg)
-        if design is obdsmc.place_g:
-            np.testing.assert_array_equal(auto, gc)  # auto: the canonical bits where the regular route confirms them
-        else:
-            # lqsmc: the regular route (at least as accurate on every measured case) unless the bits agree.
-            assert np.array_equal(auto, gr) or np.array_equal(auto, gc)
+        # auto: the regular route first, kept where its own estimate is at most 1e-9 (as on this pair).
+        np.testing.assert_array_equal(design(A3, B3, arg), gr)
+    # The regular bits are the closer to the thesis's exact surface of Section 3.5.1, G = [3.42, 0.995, -1.47].
+    exact = np.array([3.42, 0.995, -1.47])
+    gc, gr = (obdsmc.place_g(A3, B3, [0.1, 0.8], method=m) for m in ("canonical", "regular"))
+    assert np.max(np.abs(gr - exact)) <= np.max(np.abs(gc - exact))
 
 
 def test_beam_with_spread_weights_is_accurate_on_the_regular_route():

@@ -556,8 +556,10 @@ def place_g(A: npt.ArrayLike, B: npt.ArrayLike, poles: npt.ArrayLike, *, method:
     ``eps kappa2(X) (||A11|| + ||A12|| ||M|| + ||B2|| ||G|| ||A||) / nu`` (``X`` the unit eigenvectors of the
     sliding motion), the canonical route the perturbation ``eps kappa1(T) ||[F 1]||_1 (1 + |F_j|)`` of the
     coefficients of the companion polynomial carried through the sensitivity of its roots, ``(sum_j |dF_j|
-    |lambda|^j / prod |lambda - mu|)^(1/k)`` for a root of multiplicity ``k``. The canonical route is tried first and kept when its estimate is at most ``1e-9`` (the thesis's numbers
-    then stay bit for bit); otherwise the regular route is computed too and the smaller estimate wins. The
+    |lambda|^j / prod |lambda - mu|)^(1/k)`` for a root of multiplicity ``k``. The regular route is tried first and kept
+    when its estimate is at most ``1e-9`` (on a seeded collection of 2016 pairs against 50-digit references it was
+    10x more accurate than the canonical route on 578 and 10x less on 114); otherwise the canonical route is
+    computed too and the smaller estimate wins. The
     chosen surface's ``G B`` is checked against ``I``; above ``1e-6`` estimated relative error it warns with
     :class:`AccuracyWarning`.
 
@@ -632,8 +634,8 @@ def lqsmc(A: npt.ArrayLike, B: npt.ArrayLike, Q: npt.ArrayLike, *, method: Desig
     unique and both routes normalise ``G B = 1``, so they give the same surface up to rounding.
 
     **method="auto"** (default): several inputs, the regular route; one input, the route with the smaller
-    estimated error, the canonical route kept without computing the other when its estimate is at most ``1e-9``
-    (as :func:`place_g`). The canonical route's estimate is ``eps (kappa1(T) sqrt(1 + ||W||) + 1/mu)`` with ``W`` as
+    estimated error, the regular route kept without computing the other when its estimate is at most ``1e-9``
+    (as :func:`place_g`; on the collection it was 10x more accurate on 1143 pairs and 10x less on 190). The canonical route's estimate is ``eps (kappa1(T) sqrt(1 + ||W||) + 1/mu)`` with ``W`` as
     above for its reduced problem and ``mu`` the staircase measure.
 
     Parameters

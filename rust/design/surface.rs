@@ -19,10 +19,12 @@
 //! routes' own error estimates, row by row in a batch:
 //!
 //! 1. `m > 1`: the regular route (the only one).
-//! 2. `m = 1`: the canonical route first; its surface stands when its estimate is at most [`CANONICAL_ACCEPT`].
-//!    Otherwise the regular route too, and the surface with the smaller estimate (the canonical one on a tie).
-//!    A route that fails leaves the other's result (the regular one only within [`ACCURACY_LIMIT`]); otherwise
-//!    the canonical route's error.
+//! 2. `m = 1`: the regular route first (the more accurate one on most pairs of a seeded collection of 2016
+//!    against 50-digit references, `benches/accuracy.py --collection`: 10x worse than the canonical route on
+//!    114 `place_g` and 190 `lqsmc` designs, 10x better on 578 and 1143); its surface stands when its estimate
+//!    is at most [`REGULAR_ACCEPT`]. Otherwise the canonical route too, and the surface with the smaller
+//!    estimate (the regular one on a tie). A route that fails leaves the other's result (the regular one only
+//!    within [`ACCURACY_LIMIT`]); otherwise the canonical route's error.
 //!
 //! **Error estimates** (relative, of the quantity the design fixes: the sliding poles for `place_g`, the
 //! surface for `lqsmc`), from the conditioning of the problem and of the coordinates it is solved in:
@@ -108,9 +110,9 @@ impl Route {
 
 /// Estimated relative error above which a design warns (Python's `AccuracyWarning`): fewer than about 6 digits.
 pub const ACCURACY_LIMIT: f64 = 1e-6;
-/// Estimated relative error at or below which [`Route::Auto`] keeps the canonical route's surface without
-/// computing the regular route (one input).
-pub const CANONICAL_ACCEPT: f64 = 1e-9;
+/// Estimated relative error at or below which [`Route::Auto`] keeps the regular route's surface without
+/// computing the canonical route (one input).
+pub const REGULAR_ACCEPT: f64 = 1e-9;
 /// Relative size `Q₂₂ / ‖Q‖` (the smallest eigenvalue of the corner `Q₂₂` in the route's coordinates, `Q`
 /// scaled to unit size) at or below which `lqsmc` refuses the weight.
 pub const Q22_TOL: f64 = 1e-12;
@@ -250,19 +252,19 @@ impl<'a> Plan<'a> {
             Route::Regular => regular(self.regular().as_ref().map_err(Clone::clone)?)?,
             Route::Canonical => canonical(self.canonical()?)?,
             Route::Auto => {
-                let c = self.canonical().and_then(canonical);
-                if let Ok(s) = &c {
-                    if s.error_estimate <= CANONICAL_ACCEPT {
-                        return c;
+                let r = self.regular().as_ref().map_err(Clone::clone).and_then(regular);
+                if let Ok(s) = &r {
+                    if s.error_estimate <= REGULAR_ACCEPT {
+                        return r;
                     }
                 }
-                let r = self.regular().as_ref().map_err(Clone::clone).and_then(regular);
+                let c = self.canonical().and_then(canonical);
                 match (c, r) {
                     (Ok(c), Ok(r)) => {
-                        if r.error_estimate < c.error_estimate {
-                            r
-                        } else {
+                        if c.error_estimate < r.error_estimate {
                             c
+                        } else {
+                            r
                         }
                     }
                     (Ok(c), Err(_)) => c,
@@ -850,10 +852,10 @@ mod tests {
                     continue;
                 };
                 let auto = lqsmc(&a, &bm, &q, Route::Auto).unwrap();
-                if c.error_estimate <= CANONICAL_ACCEPT {
-                    assert_eq!(auto.g, c.g);
+                if r.error_estimate <= REGULAR_ACCEPT {
+                    assert_eq!(auto.g, r.g);
                 } else {
-                    let best = if r.error_estimate < c.error_estimate { &r } else { &c };
+                    let best = if c.error_estimate < r.error_estimate { &c } else { &r };
                     assert_eq!(auto.g, best.g, "n = {n} graded = {graded}");
                     assert_eq!(auto.route, best.route);
                 }
