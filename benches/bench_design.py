@@ -383,7 +383,7 @@ def main(argv=None):
         )
     print(
         "\n  obdsmc  = obdsmc.<routine>(A, B, poles-list / Q): public API with its default method='auto' (for one"
-        "\n            input the canonical route, and the regular one too where the canonical estimate exceeds 1e-9),"
+        "\n            input the regular route, and the canonical one too where the regular estimate exceeds 1e-9),"
         "\n            validation in Python"
         "\n  peer    = NumPy/python-control transcription of the appendix routine"
         "\n  _core   = obdsmc._core.<routine>(A, B (n, 1), ..., 'auto') on float64 / complex128 arrays: PyO3 + Rust"
