@@ -8,17 +8,21 @@ import pytest
 
 import obdsmc
 import obdsmc.analysis
+import obdsmc.chapter5
 import obdsmc.control
+import obdsmc.delay
 import obdsmc.design
 import obdsmc.models
+import obdsmc.plots
 import obdsmc.reference
+import obdsmc.sweeps
 import obdsmc.system
 
 PUBLIC_FUNCTIONS = [getattr(obdsmc, n) for n in obdsmc.__all__ if inspect.isfunction(getattr(obdsmc, n))]
 
 
 @pytest.mark.parametrize("module", [obdsmc.design, obdsmc.models, obdsmc.control, obdsmc.analysis, obdsmc.reference,
-                                    obdsmc.system])
+                                    obdsmc.system, obdsmc.sweeps, obdsmc.delay, obdsmc.chapter5, obdsmc.plots])
 def test_docstring_examples_run(module):
     result = doctest.testmod(module, optionflags=doctest.NORMALIZE_WHITESPACE)
     assert result.failed == 0

@@ -10,7 +10,6 @@ exact order of operations) against a true plant that may differ from the design 
 from __future__ import annotations
 
 import csv
-import io
 from dataclasses import dataclass, field
 from typing import IO, TYPE_CHECKING, Any, Callable, cast
 
@@ -25,6 +24,7 @@ from obdsmc._core import NonFiniteError, ParameterError, ShapeError
 from obdsmc._validate import MAX_DELAY  # noqa: F401  (obdsmc.control.MAX_DELAY)
 from obdsmc.reference import MAX_SETTLING_HORIZON  # noqa: F401  (obdsmc.control.MAX_SETTLING_HORIZON)
 from obdsmc.plots import plot_trajectory
+from obdsmc._output import write_text
 from obdsmc._typing import C128, F64
 from obdsmc.system import Model, ModelLike, require_model, true_plant
 
@@ -517,16 +517,7 @@ class Trajectory:
         >>> rows[0][:4], len(rows) - 1, {len(r) for r in rows}
         (['k', 't', 'y[a,1]', 'y[b]'], 50, {20})
         """
-        if path is None:
-            buf = io.StringIO()
-            self._write_csv(buf)
-            return buf.getvalue()
-        if hasattr(path, "write"):
-            self._write_csv(cast("IO[str]", path))
-            return None
-        with open(path, "w", encoding="utf-8", newline="") as f:
-            self._write_csv(f)
-        return None
+        return write_text(path, self._write_csv)
 
     def _write_csv(self, f: IO[str]) -> None:
         cols, _units = self._columns()

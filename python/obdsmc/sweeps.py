@@ -12,7 +12,6 @@ from __future__ import annotations
 
 import csv
 import functools
-import io
 import os
 import time
 from collections.abc import Sequence
@@ -29,6 +28,7 @@ from obdsmc import design as d
 from obdsmc._core import NonFiniteError, ParameterError, ShapeError, SurfaceError
 from obdsmc.control import Controller, Trajectory, require_controller
 from obdsmc.control import simulate as simulate_one
+from obdsmc._output import write_text
 from obdsmc._typing import F64
 from obdsmc.system import Model, ModelLike, require_model, true_plant
 
@@ -131,8 +131,8 @@ def metrics(trajectory: Trajectory, names: str | Sequence[str] | None = None) ->
     ...                         obdsmc.observer_gain(m.A, m.C, [0.506 + 0.739j, 0.506 - 0.739j]), 0.25, 1.0)
     >>> tr = obdsmc.simulate(ctl, obdsmc.xd_lqr(m, 100))
     >>> r = obdsmc.metrics(tr, ["ise", "settling_time"])
-    >>> bool(r["ise"] < 1e-18), round(r["settling_time"], 2)
-    (True, 1.0)
+    >>> bool(r["ise"] < 1e-18), round(r["settling_time"], 2)   # the 2 % band around r_f = C xd(N) = 0.99994
+    (True, 1.02)
     """
     if not isinstance(trajectory, Trajectory):
         raise ParameterError(f"trajectory: must be an obdsmc.Trajectory, got {type(trajectory).__name__}")
@@ -709,16 +709,7 @@ class SweepResult:
         str or None
             The CSV text when ``path`` is ``None``.
         """
-        if path is None:
-            buf = io.StringIO()
-            self._write_csv(buf)
-            return buf.getvalue()
-        if hasattr(path, "write"):
-            self._write_csv(cast("IO[str]", path))
-            return None
-        with open(path, "w", encoding="utf-8", newline="") as f:
-            self._write_csv(f)
-        return None
+        return write_text(path, self._write_csv)
 
     def _write_csv(self, f: IO[str]) -> None:
         cols = self._column_parts()
