@@ -22,6 +22,7 @@ use nalgebra::allocator::Allocator;
 use nalgebra::{Complex, DMatrix, DefaultAllocator, Dim, Hessenberg, OMatrix};
 
 use crate::error::{Error, Result};
+use crate::numeric::pow2;
 
 /// Eigenvalues of `m`, sorted by real part, then imaginary part (the order of `numpy.sort_complex`).
 ///
@@ -58,11 +59,6 @@ pub fn eigenvalues(m: &DMatrix<f64>) -> Result<Vec<Complex<f64>>> {
     }
     sort(&mut ev);
     Ok(ev)
-}
-
-/// `2^e` for an exponent in the normal range of `f64` (clamped to it).
-fn pow2(e: i32) -> f64 {
-    f64::from_bits(((e.clamp(-1022, 1023) + 1023) as u64) << 52)
 }
 
 /// Diagonal balancing `A ← D⁻¹ A D` with `D` a diagonal of powers of two (LAPACK `dgebal`, job `'S'`, in its

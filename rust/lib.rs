@@ -15,6 +15,7 @@ pub mod analysis;
 pub mod design;
 pub mod eig;
 pub mod error;
+mod numeric;
 pub mod poly;
 pub mod rng;
 pub mod sim;

@@ -210,7 +210,7 @@ pub fn surface_gb(g: &[f64], b: &[f64]) -> Result<f64> {
             value: g[i],
         });
     }
-    let gb = crate::sim::step::dot(g, b);
+    let gb = crate::numeric::dot(g, b);
     if !gb.is_finite() {
         return Err(Error::Numerical {
             detail: format!(
@@ -272,7 +272,7 @@ pub fn surface_gb_matrix(g: &DMatrix<f64>, b: &DMatrix<f64>) -> Result<(Vec<f64>
         }
         for k in 0..m {
             bc.copy_from_slice(b.column(k).as_slice());
-            gb[i * m + k] = crate::sim::step::dot(&gr, &bc);
+            gb[i * m + k] = crate::numeric::dot(&gr, &bc);
         }
     }
     if let Some(v) = gb.iter().find(|v| !v.is_finite()) {

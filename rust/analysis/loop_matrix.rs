@@ -35,8 +35,8 @@
 use nalgebra::{DMatrix, DVector};
 
 use crate::error::{Error, Result};
-use crate::sim::step::{Design, Plant};
 use crate::system::Delays;
+use crate::system::{Design, Plant};
 
 /// The largest delay [`loop_matrix`] accepts (the matrix grows with it).
 pub const MAX_LOOP_DELAY: usize = 2_000;

@@ -22,8 +22,9 @@ use crate::design::{riccati, surface};
 use crate::eig;
 use crate::error::{Error, Result};
 use crate::rng::Gaussian;
-use crate::sim::step::{Design, Loop, Options, Plant};
+use crate::sim::step::Loop;
 use crate::system::Delays;
+use crate::system::{Design, Options, Plant};
 
 /// The most candidates one search evaluates (`samples × rounds`).
 pub const MAX_CANDIDATES: usize = 1_000_000;

@@ -7,8 +7,8 @@ use crate::analysis::loop_matrix::{loop_matrix_for, MAX_LOOP_DELAY};
 use crate::design::equivalent::equivalent_matrix;
 use crate::eig;
 use crate::error::{Error, Result};
-use crate::sim::step::{Design, Plant};
 use crate::system::Delays;
+use crate::system::{Design, Plant};
 
 /// Which part of the loop a mode belongs to.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]

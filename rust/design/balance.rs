@@ -30,6 +30,8 @@
 
 use nalgebra::{DMatrix, DVector};
 
+use crate::numeric::{exponent, pow2, times_pow2};
+
 /// A change of a state's factor must lower its `c + r` below `FACTOR` times its previous value.
 pub const FACTOR: f64 = 0.95;
 /// `TB01ID`'s `MAXRED`: a zero column (row) counts as `‖[A B]‖₁ / MAXRED`.
@@ -65,16 +67,6 @@ impl Balanced {
     }
 }
 
-/// `2^e` for `|e| ≤ 1023`.
-pub fn pow2(e: i32) -> f64 {
-    f64::from_bits(((e.clamp(-1022, 1023) + 1023) as u64) << 52)
-}
-
-/// `x · 2^e` in two steps (exact whenever the result is normal: the intermediate lies between `x` and it).
-pub fn times_pow2(x: f64, e: i32) -> f64 {
-    x * pow2(e / 2) * pow2(e - e / 2)
-}
-
 /// The binary exponent of a normal `x ≠ 0` (`2^e ≤ |x| < 2^(e+1)`), `None` for zero or subnormal `x`.
 fn normal_exponent(x: f64) -> Option<i32> {
     let biased = ((x.to_bits() >> 52) & 0x7ff) as i32;
@@ -87,10 +79,7 @@ fn normal_exponent(x: f64) -> Option<i32> {
 
 /// `log₂ Σ |xᵢ|` without over- or underflow (relative to the largest term), `None` when all are zero.
 fn log2_sum(xs: impl Iterator<Item = f64> + Clone) -> Option<f64> {
-    let e = xs
-        .clone()
-        .filter_map(|x| crate::design::riccati::exponent(x.abs()))
-        .max()?;
+    let e = xs.clone().filter_map(|x| exponent(x.abs())).max()?;
     let s: f64 = xs.map(|x| times_pow2(x.abs(), -e)).sum();
     Some(e as f64 + s.log2())
 }

@@ -27,8 +27,8 @@
 
 use nalgebra::{DMatrix, DVector, Hessenberg, LU};
 
-use crate::design::riccati;
 use crate::error::{Error, Result};
+use crate::numeric;
 use crate::poly;
 use crate::validate;
 
@@ -57,7 +57,7 @@ pub fn ctrb(a: &DMatrix<f64>, b: &DMatrix<f64>) -> Result<DMatrix<f64>> {
 /// when `b ≠ 0`. Also returns the Hessenberg matrix `H` (similar to `A`).
 pub fn staircase(a: &DMatrix<f64>, b: &DVector<f64>) -> (f64, DMatrix<f64>) {
     let n = a.nrows();
-    let (Some(eb), ea) = (riccati::exponent(b.amax()), riccati::exponent(a.amax())) else {
+    let (Some(eb), ea) = (numeric::exponent(b.amax()), numeric::exponent(a.amax())) else {
         return (0.0, a.clone());
     };
     if n == 1 {
@@ -68,7 +68,7 @@ pub fn staircase(a: &DMatrix<f64>, b: &DVector<f64>) -> (f64, DMatrix<f64>) {
     };
     // The measure does not depend on the scales of A and b: compute it on A / 2^ea and b / 2^eb, of unit size
     // (exact), so that 1e-300·b is not taken for zero nor 1e300·A overflow; H is scaled back exactly.
-    let (a, b) = (&riccati::ldexp(a, -ea), &riccati::ldexp(b, -eb));
+    let (a, b) = (&numeric::ldexp(a, -ea), &numeric::ldexp(b, -eb));
     let bn = b.norm();
     let anorm = a.norm();
     // Householder reflector P = I - 2 v vᵀ / vᵀv with P b = ∓‖b‖ e₁.
@@ -87,7 +87,7 @@ pub fn staircase(a: &DMatrix<f64>, b: &DVector<f64>) -> (f64, DMatrix<f64>) {
     for i in 0..n - 1 {
         min_sub = min_sub.min(h[(i + 1, i)].abs());
     }
-    (min_sub / anorm, riccati::ldexp(&h, ea))
+    (min_sub / anorm, numeric::ldexp(&h, ea))
 }
 
 /// Condition number in the 1-norm from a matrix and the LU factors of its transpose.

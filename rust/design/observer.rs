@@ -34,6 +34,7 @@ use crate::design::place::robust_place;
 use crate::design::regular::{Pair, RegularForm};
 use crate::design::riccati;
 use crate::error::{Error, Result};
+use crate::numeric;
 use crate::poly;
 use crate::validate;
 
@@ -53,8 +54,8 @@ pub fn observer_gain(a: &DMatrix<f64>, c: &DMatrix<f64>, poles: &[Complex<f64>])
     let coeffs = poly::from_roots("poles", poles)?;
     let at = a.transpose();
     // C / 2^e of unit size: eig(A - H C) = eig(A - (2^e H)(C / 2^e)), so H = 2^-e H' exactly.
-    let e = riccati::exponent(c.amax()).unwrap_or(0);
-    let cs = riccati::ldexp(c, -e);
+    let e = numeric::exponent(c.amax()).unwrap_or(0);
+    let cs = numeric::ldexp(c, -e);
     validate::finite_output("C scaled to unit size", cs.iter())?;
     let ct = cs.transpose();
     let (ht, est) = if p == 1 {
@@ -82,7 +83,7 @@ pub fn observer_gain(a: &DMatrix<f64>, c: &DMatrix<f64>, poles: &[Complex<f64>])
         let pl = robust_place(&at, &ct, poles, "C")?;
         (pl.k, pl.error_estimate)
     };
-    let h = riccati::ldexp(&ht.transpose(), -e);
+    let h = numeric::ldexp(&ht.transpose(), -e);
     validate::finite_output("the observer gain H", h.iter())?;
     Ok((h, est.min(1.0)))
 }
@@ -120,11 +121,11 @@ fn coefficient_error(f: &DMatrix<f64>, g: &DMatrix<f64>, k: &DMatrix<f64>, poles
     if !top.is_finite() {
         return 1.0;
     }
-    let e = riccati::exponent(top).unwrap_or(0);
-    let (f, k) = (riccati::ldexp(f, -e), riccati::ldexp(k, -e));
+    let e = numeric::exponent(top).unwrap_or(0);
+    let (f, k) = (numeric::ldexp(f, -e), numeric::ldexp(k, -e));
     let nu = f
         .norm()
-        .max(poles.iter().map(|z| z.norm() * riccati::pow2(-e)).fold(0.0, f64::max))
+        .max(poles.iter().map(|z| z.norm() * numeric::pow2(-e)).fold(0.0, f64::max))
         .max(f64::MIN_POSITIVE);
     f64::EPSILON * (f.norm() + g.norm() * k.norm()) / nu
 }

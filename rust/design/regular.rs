@@ -46,9 +46,9 @@ use nalgebra::{Complex, DMatrix, DVector, QR, SVD};
 
 use crate::design::balance::{self, Balanced};
 use crate::design::canonical;
-use crate::design::riccati;
 use crate::eig;
 use crate::error::{Error, Result};
+use crate::numeric;
 use crate::validate;
 
 /// Relative PBH measure `σ_min([A₁₁ - λI, A₁₂]) / ‖A‖_F` below which a mode counts as unreachable.
@@ -165,14 +165,14 @@ impl RegularForm {
     fn of_balanced(a: &DMatrix<f64>, b: &DMatrix<f64>, bal: &Balanced, pair: Pair) -> Result<Self> {
         let (n, m) = validate_inputs(a, b)?;
         let bname = if pair == Pair::Control { "B" } else { "C" };
-        let Some(eb) = riccati::exponent(b.amax()) else {
+        let Some(eb) = numeric::exponent(b.amax()) else {
             return Err(uncontrollable(
                 pair,
                 format!("‖{bname}‖ ({bname} is zero) = 0.000e0 fails the tolerance {PBH_TOL:.3e}"),
             ));
         };
         // Scale B by a power of two (exact): the transform depends only on the range of B.
-        let bs = riccati::ldexp(b, -eb);
+        let bs = numeric::ldexp(b, -eb);
         validate::finite_output("B scaled to unit size", bs.iter())?;
         let sv = bs.clone().singular_values();
         let (smax, smin) = (sv.max(), sv.min());
@@ -194,8 +194,8 @@ impl RegularForm {
             ));
         }
         // The transform: a QR of the balanced B̃, scaled by a power of two to unit size (exact).
-        let ebt = riccati::exponent(bal.b.amax()).unwrap_or(eb);
-        let bs = riccati::ldexp(&bal.b, -ebt);
+        let ebt = numeric::exponent(bal.b.amax()).unwrap_or(eb);
+        let bs = numeric::ldexp(&bal.b, -ebt);
         validate::finite_output("D⁻¹ B scaled to unit size", bs.iter())?;
         let sv2 = bs.clone().singular_values();
         let cond_b2 = sv2.max() / sv2.min();
@@ -209,7 +209,7 @@ impl RegularForm {
         }
         let r = &qt * &bs;
         // R is upper triangular: its entries below the diagonal are rounding, set to zero.
-        let b2 = riccati::ldexp(&r.view((0, 0), (m, m)).into_owned(), ebt).upper_triangle();
+        let b2 = numeric::ldexp(&r.view((0, 0), (m, m)).into_owned(), ebt).upper_triangle();
         let az = &tr * &bal.a * tr.transpose();
         let az = DMatrix::from_fn(n, n, |i, j| az[(i, j)]);
         validate::finite_output("the regular form T_r A T_rᵀ", az.iter())?;
@@ -265,16 +265,16 @@ impl RegularForm {
     /// `Q` of unit size, `T_r Q T_rᵀ`).
     pub fn to_z(&self, q: &DMatrix<f64>) -> DMatrix<f64> {
         let qd = if self.is_balanced() {
-            let e: Vec<i32> = self.scale.iter().map(|d| riccati::exponent(*d).unwrap_or(0)).collect();
+            let e: Vec<i32> = self.scale.iter().map(|d| numeric::exponent(*d).unwrap_or(0)).collect();
             let top = q
                 .iter()
                 .enumerate()
                 .filter(|(_, v)| **v != 0.0)
-                .map(|(k, v)| riccati::exponent(v.abs()).unwrap_or(0) + e[k % q.nrows()] + e[k / q.nrows()])
+                .map(|(k, v)| numeric::exponent(v.abs()).unwrap_or(0) + e[k % q.nrows()] + e[k / q.nrows()])
                 .max()
                 .unwrap_or(0);
             DMatrix::from_fn(q.nrows(), q.ncols(), |i, j| {
-                balance::times_pow2(q[(i, j)], e[i] + e[j] - top)
+                numeric::times_pow2(q[(i, j)], e[i] + e[j] - top)
             })
         } else {
             q.clone()
@@ -295,10 +295,10 @@ impl RegularForm {
         // G = G̃ D⁻¹ (powers of two: exact unless an entry leaves the range of f64).
         let mut g = g;
         for (j, d) in self.scale.iter().enumerate() {
-            let e = riccati::exponent(*d).unwrap_or(0);
+            let e = numeric::exponent(*d).unwrap_or(0);
             g.column_mut(j)
                 .iter_mut()
-                .for_each(|v| *v = balance::times_pow2(*v, -e));
+                .for_each(|v| *v = numeric::times_pow2(*v, -e));
         }
         validate::finite_output("the surface G", g.iter())?;
         Ok(g)
@@ -379,9 +379,9 @@ impl RegularForm {
         let anorm = ab.norm();
         let mut worst = (f64::INFINITY, Complex::new(0.0, 0.0), DVector::<Complex<f64>>::zeros(k));
         if anorm > 0.0 {
-            let ea = riccati::exponent(anorm).unwrap_or(0);
-            let (a11s, a12s) = (riccati::ldexp(&a11, -ea), riccati::ldexp(&a12, -ea));
-            let scale = anorm * riccati::pow2(-ea);
+            let ea = numeric::exponent(anorm).unwrap_or(0);
+            let (a11s, a12s) = (numeric::ldexp(&a11, -ea), numeric::ldexp(&a12, -ea));
+            let scale = anorm * numeric::pow2(-ea);
             validate::finite_output("the regular form's A₁₁", a11s.iter().chain(a12s.iter()))?;
             for lam in eig::eigenvalues(&a11s)? {
                 let mat = DMatrix::<Complex<f64>>::from_fn(k, n, |i, j| {
@@ -395,7 +395,7 @@ impl RegularForm {
                 let s = svd.singular_values[k - 1] / scale;
                 if s < worst.0 {
                     let u = svd.u.as_ref().map(|u| u.column(k - 1).into_owned()).unwrap_or_default();
-                    worst = (s, lam * riccati::pow2(ea), u);
+                    worst = (s, lam * numeric::pow2(ea), u);
                 }
             }
         } else {

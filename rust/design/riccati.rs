@@ -33,6 +33,7 @@ use nalgebra::{Cholesky, Complex, Const, DMatrix, DefaultAllocator, Dim, DimMin,
 
 use crate::eig;
 use crate::error::{Error, Result};
+use crate::numeric::{exponent, ldexp, pow2};
 use crate::validate;
 
 /// Relative residual `‖R(P)‖_F / max(‖P‖_F, ‖Q‖_F)` above which a solution is rejected.
@@ -92,33 +93,6 @@ pub(crate) enum Definiteness {
     /// Positive definite: its Cholesky factorisation exists in floating point (condition numbers up to about
     /// `1/eps` pass; the solver never inverts it where that would lose the accuracy).
     Positive,
-}
-
-/// `2^e` for an exponent in the normal range of `f64` (clamped to it).
-pub(crate) fn pow2(e: i32) -> f64 {
-    f64::from_bits(((e.clamp(-1022, 1023) + 1023) as u64) << 52)
-}
-
-/// The exponent `e` with `2^e <= x < 2^(e+1)` for a finite `x > 0`; `None` for zero.
-pub(crate) fn exponent(x: f64) -> Option<i32> {
-    let biased = ((x.to_bits() >> 52) & 0x7ff) as i32;
-    if !(x > 0.0) {
-        None
-    } else if biased == 0 {
-        Some(x.log2().floor() as i32) // subnormal
-    } else {
-        Some(biased - 1023)
-    }
-}
-
-/// `m · 2^e`, exact unless the result leaves the range of `f64` (in two steps for `|e| > 1022`).
-pub(crate) fn ldexp<R: Dim, C: Dim>(m: &OMatrix<f64, R, C>, e: i32) -> OMatrix<f64, R, C>
-where
-    DefaultAllocator: Allocator<R, C>,
-{
-    let (e1, e2) = (e / 2, e - e / 2);
-    let (f1, f2) = (pow2(e1), pow2(e2));
-    m.map(|v| v * f1 * f2)
 }
 
 /// A symmetric weight of order `n`, checked for `kind`, returned symmetrised.

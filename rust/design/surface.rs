@@ -66,6 +66,7 @@ use crate::design::place::robust_place;
 use crate::design::regular::{validate_inputs, RegularForm};
 use crate::design::riccati::{self, Definiteness};
 use crate::error::{Error, Result};
+use crate::numeric;
 use crate::poly;
 use crate::validate;
 
@@ -490,7 +491,7 @@ pub fn lqsmc_on(form: &RegularForm, q: &DMatrix<f64>) -> Result<Surface> {
     let (n, m) = (form.n(), form.m);
     let k = n - m;
     // The surface does not depend on the scale of Q: work with Q / 2^e of unit size (exact).
-    let q = riccati::ldexp(q, -riccati::exponent(q.amax()).unwrap_or(0));
+    let q = numeric::ldexp(q, -numeric::exponent(q.amax()).unwrap_or(0));
     let qz = form.to_z(&q);
     validate::finite_output("the transformed weight T_r Q T_rᵀ", qz.iter())?;
     let q22 = qz.view((k, k), (m, m)).into_owned();
@@ -682,7 +683,7 @@ where
     let n = t.nrows();
     // The surface does not depend on the scale of Q: work with Q / 2^e of unit size (exact), so that neither
     // 1e-170·Q nor 1e170·Q under- or overflows in T'QT and its norms.
-    let q = riccati::ldexp(q, -riccati::exponent(q.amax()).unwrap_or(0));
+    let q = numeric::ldexp(q, -numeric::exponent(q.amax()).unwrap_or(0));
     let qw = t.tr_mul(&(&q * t));
     let qw = (&qw + qw.transpose()) * 0.5;
     let q22 = qw[(n - 1, n - 1)];

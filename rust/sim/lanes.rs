@@ -14,6 +14,10 @@
 //! The vector types are only ever used inside functions compiled with the matching target features (see
 //! [`crate::sim::kernel`]); their methods are `#[inline(always)]` so that the intrinsics inline there.
 
+/// The most lanes any [`Lanes`] type holds (a pair of AVX-512 vectors): buffers that take the lanes of one
+/// value out of a vector are sized by it.
+pub(crate) const WIDEST: usize = 16;
+
 /// `W` values of `f64` and the operations the loop needs.
 pub(crate) trait Lanes: Copy {
     /// Number of lanes.

@@ -198,7 +198,7 @@ impl Reference {
         let n = c.len() / outputs;
         let r = xd
             .chunks_exact(n)
-            .flat_map(|row| c.chunks_exact(n).map(move |cl| crate::sim::step::dot(cl, row)))
+            .flat_map(|row| c.chunks_exact(n).map(move |cl| crate::numeric::dot(cl, row)))
             .collect();
         Reference { r, ts, outputs }
     }
@@ -428,7 +428,7 @@ impl<V: Lanes> Acc<V> {
     pub(crate) fn finish(&self, set: &MetricSet, rf: &Reference, diverged: u32, out: &mut [f64]) {
         let w = V::W;
         let lanes = |v: V| {
-            let mut a = [0.0; crate::sim::kernel::LANES];
+            let mut a = [0.0; crate::sim::lanes::WIDEST];
             v.store(&mut a[..w]);
             a
         };

@@ -80,25 +80,13 @@ use nalgebra::{DMatrix, DVector};
 
 use crate::error::Result;
 use crate::sim::lanes::Lanes;
-pub use crate::system::{Design, Options, Plant};
+use crate::system::{Design, Options, Plant};
 use crate::validate;
-pub use crate::validate::MAX_DELAY;
 
 /// `sat(z)` of (3.6), the plain clamp (the reference implementations of the tests use it).
 #[inline]
 pub fn sat(z: f64) -> f64 {
     z.clamp(-1.0, 1.0)
-}
-
-/// `Σ aᵢ bᵢ` summed left to right from `a₀ b₀`, unfused: the reference `r(k) = C x_d(k)` and `G B`.
-#[inline(always)]
-pub(crate) fn dot(a: &[f64], b: &[f64]) -> f64 {
-    debug_assert_eq!(a.len(), b.len());
-    let mut acc = a[0] * b[0];
-    for i in 1..a.len() {
-        acc += a[i] * b[i];
-    }
-    acc
 }
 
 /// `A - H C`, row-major: entry `(i, j)` is `a_ij - Σ_l h_il c_lj` (summed left to right from `l = 0`).

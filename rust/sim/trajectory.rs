@@ -150,7 +150,8 @@ impl Prepared<'_> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::sim::step::{sat, Design, Options, Plant};
+    use crate::sim::step::sat;
+    use crate::system::{Design, Options, Plant};
     use nalgebra::{DMatrix, DVector};
 
     use crate::testutil::rnd;

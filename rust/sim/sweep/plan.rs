@@ -8,7 +8,8 @@ use crate::sim::metrics::{MetricSet, Reference};
 use crate::sim::scenario::{Exogenous, Scenario};
 use nalgebra::DMatrix;
 
-use crate::sim::step::{law_rows_into, observer_matrix, row_major, Design, Plant};
+use crate::sim::step::{law_rows_into, observer_matrix, row_major};
+use crate::system::{Design, Plant};
 use crate::validate;
 
 /// The surfaces with what the law needs of them (`G`, `G (I - A)`, `(G B)⁻¹`), or why one cannot be used. Flat
