@@ -67,7 +67,8 @@ mod tests {
         assert_eq!(exponent(f64::MIN_POSITIVE / 4.0), Some(-1024));
         assert_eq!(times_pow2(3.0, -1072), f64::from_bits(12)); // 3 · 2^-1072, subnormal and exact
         let m = DMatrix::from_row_slice(2, 2, &[1.0, -3.0, 0.5, 7.0]);
-        assert_eq!(ldexp(&ldexp(&m, 1500), -1500), m);
+        assert_eq!(ldexp(&ldexp(&m, -1060), 1060), m); // beyond one power of two, through subnormals
+        assert_eq!(ldexp(&m, 1000)[(1, 1)], 7.0 * 2f64.powi(1000));
     }
 
     #[test]
