@@ -137,7 +137,7 @@ impl Plant {
     /// Checks that the plant has the design's `m` inputs and `p` outputs.
     pub fn validate_for(&self, d: &Design) -> Result<usize> {
         let order = self.validate()?;
-        validate::same_io(self, d)?;
+        validate::same_io(&self.b, &self.c, &d.b, &d.c)?;
         Ok(order)
     }
 }

@@ -336,25 +336,25 @@ pub fn model_io(b: &DMatrix<f64>, c: &DMatrix<f64>, n: usize, prefix: &str) -> R
     Ok((b.ncols(), c.nrows()))
 }
 
-/// The plant's inputs and outputs match the design's.
-pub fn same_io(p: &crate::system::Plant, d: &crate::system::Design) -> Result<()> {
-    if p.b.ncols() != d.b.ncols() {
+/// A plant's input and output matrices `(b, c)` have the design model's `m` inputs and `p` outputs (`(db, dc)`).
+pub fn same_io(b: &DMatrix<f64>, c: &DMatrix<f64>, db: &DMatrix<f64>, dc: &DMatrix<f64>) -> Result<()> {
+    if b.ncols() != db.ncols() {
         return Err(Error::shape(
             "plant B",
             format!(
                 "has {} inputs (columns); the design model's B has {}",
-                p.b.ncols(),
-                d.b.ncols()
+                b.ncols(),
+                db.ncols()
             ),
         ));
     }
-    if p.c.nrows() != d.c.nrows() {
+    if c.nrows() != dc.nrows() {
         return Err(Error::shape(
             "plant C",
             format!(
                 "has {} outputs (rows); the design model's C has {}",
-                p.c.nrows(),
-                d.c.nrows()
+                c.nrows(),
+                dc.nrows()
             ),
         ));
     }
