@@ -11,7 +11,10 @@ from obdsmc import analysis as _analysis
 from obdsmc import chapter5 as _chapter5  # Chapter 5's research directions
 from obdsmc import control as _control
 from obdsmc import design as _design
+from obdsmc import forms as _forms
+from obdsmc import lti as _lti
 from obdsmc import models
+from obdsmc import observers as _observers
 from obdsmc import reference as _reference
 from obdsmc import sweeps as _sweeps
 from obdsmc import delay as _delay  # delay-aware design
@@ -21,6 +24,9 @@ from obdsmc.analysis import *  # noqa: F403  (the names in obdsmc.analysis.__all
 from obdsmc.chapter5 import *  # noqa: F403  (the names in obdsmc.chapter5.__all__)
 from obdsmc.control import *  # noqa: F403  (the names in obdsmc.control.__all__)
 from obdsmc.design import *  # noqa: F403  (the names in obdsmc.design.__all__)
+from obdsmc.forms import *  # noqa: F403  (the names in obdsmc.forms.__all__)
+from obdsmc.lti import *  # noqa: F403  (the names in obdsmc.lti.__all__)
+from obdsmc.observers import *  # noqa: F403  (the names in obdsmc.observers.__all__)
 from obdsmc.reference import *  # noqa: F403  (the names in obdsmc.reference.__all__)
 from obdsmc.sweeps import *  # noqa: F403  (the names in obdsmc.sweeps.__all__)
 from obdsmc.delay import *  # noqa: F403  (the names in obdsmc.delay.__all__)
@@ -46,6 +52,7 @@ if _TYPE_CHECKING:
         WeightError as WeightError,
     )
 
-__all__ = (sorted(_ERRORS + _design.__all__ + _control.__all__ + _analysis.__all__ + _sweeps.__all__
+__all__ = (sorted(_ERRORS + _lti.__all__ + _forms.__all__ + _design.__all__ + _observers.__all__
+                 + _control.__all__ + _analysis.__all__ + _sweeps.__all__
                  + _reference.__all__ + _delay.__all__ + _chapter5.__all__)
            + ["__version__", "models"])

@@ -100,6 +100,20 @@ def row(x: Any, name: str) -> np.ndarray:
     raise ShapeError(f"{name}: must be a vector of shape (n,) or (1, n), got shape {arr.shape}")
 
 
+def columns(x: Any, name: str) -> np.ndarray:
+    """An input matrix (``B``) of ``m >= 1`` columns: shape ``(n,)`` (one input) or ``(n, m)``; returns
+    ``(n, m)``."""
+    arr = array(x, name)
+    return matrix(arr.reshape(-1, 1) if arr.ndim == 1 else arr, name)
+
+
+def rows(x: Any, name: str) -> np.ndarray:
+    """An output matrix or surface (``C``, ``G``) of ``p >= 1`` rows: shape ``(n,)`` (one row) or ``(p, n)``;
+    returns ``(p, n)``."""
+    arr = array(x, name)
+    return matrix(arr.reshape(1, -1) if arr.ndim == 1 else arr, name)
+
+
 def weight(x: Any, name: str) -> np.ndarray:
     """A weight or covariance: a number (taken as 1x1) or a 2-D array."""
     arr = array(x, name)

@@ -56,6 +56,7 @@ from obdsmc.control import Controller
 from obdsmc.reference import (LQGenerator, bisect_settling, lq_gain, step_direction, step_levels,
                               step_settling_time)
 from obdsmc.system import Model, require_model
+from obdsmc.observers import observer_gain
 
 __all__ = ["ObserverSweep", "delayed_xd", "input_delay_design", "observer_sweep", "robust_with_observers",
            "with_input_delay", "xd_lq"]
@@ -312,7 +313,7 @@ def input_delay_design(model: Any, delay: int, *, observer_poles: npt.ArrayLike,
         repeats("place_g", m.m)
         G = d.place_g(ma.A, ma.B, np.concatenate([p, at]))
     repeats("observer_gain", m.p)
-    H = d.observer_gain(ma.A, ma.C, np.concatenate([op, at]))
+    H = observer_gain(ma.A, ma.C, np.concatenate([op, at]))
     return Controller(ma, G, H, cast(float, K), cast(float, phi))  # or one per input: Controller reads both
 
 
@@ -473,7 +474,7 @@ def robust_with_observers(model: Any, observer_poles: Any, *, family: str = "lqs
     if clash:
         raise ParameterError(f"search: {', '.join(clash)} cannot be given (each search has the model and the "
                              "gain of one observer of observer_poles)")
-    results = [fn(m, d.observer_gain(m.A, m.C, p), **(search or {})) for p in sets]
+    results = [fn(m, observer_gain(m.A, m.C, p), **(search or {})) for p in sets]
     best = min(range(len(results)), key=lambda i: (results[i].rho, i))
     return results[best], best, results
 
@@ -569,7 +570,7 @@ def observer_sweep(controller: Controller, xd: npt.ArrayLike, observer_poles: An
     _sweep_options(options or {})
     sets = [v.poles(p, f"observer_poles[{i}]") for i, p in enumerate(_pole_sets(observer_poles))]
     m = controller.model
-    gains = np.array([d.observer_gain(m.A, m.C, p) for p in sets])
+    gains = np.array([observer_gain(m.A, m.C, p) for p in sets])
     results = [sw.sweep(Controller(m, controller.G, h, controller.K, controller.phi), xd, grid=grid,
                         **(options or {})) for h in gains]
     metrics = {k: np.stack([r.metrics[k] for r in results]) for k in results[0].metrics}

@@ -1,16 +1,18 @@
-"""Chapter 3 of the thesis: sliding-hyperplane and observer design.
+"""Chapter 3 of the thesis: the sliding hyperplane ``G``, its equivalent matrices and Theorem 1.
 
-Every function validates its input (see :mod:`obdsmc._validate`), makes one call into the Rust core
-(:mod:`obdsmc._core`) and returns float64 NumPy arrays. Sign conventions follow MATLAB: state feedback is
-``u = -K x`` with closed loop ``A - B K``; the observer (3.2) is ``xh(k) = (A - H C) xh(k-1) + B u(k-1) + H y(k-1)``;
-the sliding variable is ``s = G (xd - xh)``.
+``place_g`` (Section 3.5.1) and ``lqsmc`` (Section 3.5.2) design ``G`` for ``m >= 1`` inputs, each by the
+regular or the canonical route (:mod:`obdsmc.forms`); ``sliding_matrix`` and ``equivalent_matrix`` are ``A_s``
+(3.11) and ``A_eq`` (3.12); ``design_report`` checks Theorem 1 and Conditions 1-2; ``place_g_batch`` and
+``lqsmc_batch`` run many designs on one plant. Every function validates its input (see
+:mod:`obdsmc._validate`), makes one call into the Rust core (:mod:`obdsmc._core`) and returns float64 NumPy
+arrays. The sliding variable is ``s = G (xd - xh)``; ``f(A, B, ...)`` also takes ``f(sys, ...)``.
 """
 
 from __future__ import annotations
 
-import functools
+import warnings
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Any, Callable, Literal, TypeVar, cast, overload
+from typing import Any, Callable, Literal, cast
 
 import numpy as np
 import numpy.typing as npt
@@ -19,78 +21,27 @@ from obdsmc import _core
 from obdsmc import _validate as v
 from obdsmc._core import ObdsmcError, ParameterError, ShapeError
 from obdsmc._typing import C128, F64
-from obdsmc.system import Model, StateSpaceLike, design_pair, is_system, system_arrays, system_names
+from obdsmc.system import takes_system
 
-if TYPE_CHECKING:
-    from typing import Concatenate, ParamSpec, Protocol
-
-    _P = ParamSpec("_P")
-    _R = TypeVar("_R", covariant=True)
-
-    class _TakesSystem(Protocol[_P, _R]):
-        """A design function ``f(A, B, ...)`` that also takes ``f(sys, ...)`` (see :func:`_takes_system`)."""
-
-        @overload
-        def __call__(self, A: npt.ArrayLike, B: npt.ArrayLike, /, *args: _P.args, **kwargs: _P.kwargs) -> _R: ...
-
-        @overload
-        def __call__(self, sys: Model | StateSpaceLike, /, *args: _P.args, **kwargs: _P.kwargs) -> _R: ...
-
-#: The discretisation methods :func:`c2d` takes.
-C2DMethod = Literal["zoh", "foh", "tustin", "bilinear", "impulse"]
+#: The routes of :func:`place_g`, :func:`lqsmc` and their batches (the core's ``Route``).
+DesignMethod = Literal["auto", "regular", "canonical"]
 #: What a batched design does with a row that fails.
 OnError = Literal["raise", "nan"]
 
 __all__ = [
     "AccuracyWarning",
     "BatchDesignError",
-    "RegularForm",
-    "regular_form",
-    "CanonicalForm",
     "DesignReport",
-    "acker",
-    "c2d",
-    "canonical_form",
-    "ctrb",
-    "dare",
     "design_report",
-    "dlqr",
     "equivalent_matrix",
-    "kalman_gain",
     "lqsmc",
-    "obsv",
     "lqsmc_batch",
-    "observer_gain",
     "place_g",
     "place_g_batch",
     "sliding_matrix",
 ]
 
 
-def _takes_system(
-    which: str, *, discrete: bool = True
-) -> Callable[[Callable[Concatenate[Any, Any, _P], _R]], _TakesSystem[_P, _R]]:
-    """Lets a function of ``(A, B, ...)`` (``which="B"``) or ``(A, C, ...)`` (``which="C"``) take a system in
-    place of its first two arguments: an :class:`~obdsmc.Model`, a python-control ``StateSpace`` or a
-    :mod:`scipy.signal` system, ``f(sys, ...)`` being ``f(sys.A, sys.B, ...)``. A continuous-time system is refused
-    with a pointer to :func:`c2d` when the design is a discrete one (``discrete``)."""
-
-    def decorate(fn: Callable[Concatenate[Any, Any, _P], _R]) -> _TakesSystem[_P, _R]:
-        @functools.wraps(fn)
-        def wrapper(*args: Any, **kwargs: Any) -> Any:
-            if args and (isinstance(args[0], Model) or is_system(args[0])):
-                args = design_pair(args[0], which, "sys", discrete=discrete) + args[1:]
-            return fn(*args, **kwargs)
-
-        return cast("_TakesSystem[_P, _R]", wrapper)
-
-    return decorate
-
-
-# --- the orthogonal regular form and the routes of the surface designs ------------------------------------------
-
-#: The routes of :func:`place_g`, :func:`lqsmc` and their batches (the core's ``Route``).
-DesignMethod = Literal["auto", "regular", "canonical"]
 #: Estimated relative error above which a design warns (:class:`AccuracyWarning`): fewer than about 6 digits.
 ACCURACY_LIMIT: float = _core.ACCURACY_LIMIT
 
@@ -101,10 +52,10 @@ class AccuracyWarning(UserWarning):
     :func:`lqsmc`), not of the coordinates it was computed in."""
 
 
-def _warn_accuracy(est: float, what: str, stacklevel: int = 3) -> None:
+def warn_accuracy(est: float, what: str, stacklevel: int = 3) -> None:
+    """An :class:`AccuracyWarning` when the estimated relative error ``est`` of the design ``what`` exceeds
+    :data:`ACCURACY_LIMIT` (``stacklevel`` counted from this function)."""
     if not est <= ACCURACY_LIMIT:
-        import warnings
-
         warnings.warn(f"{what}: the design keeps fewer than about 6 digits (estimated relative error {est:.1e}, from "
                       "the conditioning of the problem); check the result, or rescale the states and inputs",
                       AccuracyWarning, stacklevel=stacklevel)
@@ -114,20 +65,9 @@ def _warn_rows(rows: list[int], est: Any) -> None:
     """One :class:`AccuracyWarning` for the rows of a batch whose estimate exceeds the limit (not one per row)."""
     if rows:
         worst = max(rows, key=lambda r: float(est[r]))
-        import warnings
-
         warnings.warn(f"{len(rows)} row(s) of the batch keep fewer than about 6 digits (the worst, row {worst}: "
                       f"estimated relative error {float(est[worst]):.1e}, from the conditioning of the problem); "
                       f"rows {rows[:10]}{' …' if len(rows) > 10 else ''}", AccuracyWarning, stacklevel=4)
-
-
-def _input_matrix(B: Any, name: str = "B") -> tuple[np.ndarray, int]:
-    """``B`` as a 2-D ``(n, m)`` array and its number of columns (a 1-D array is one input)."""
-    b = v.array(B, name)
-    if b.ndim == 1:
-        b = b.reshape(-1, 1)
-    b = v.matrix(b, name)
-    return b, int(b.shape[1])
 
 
 def _method(method: Any) -> str:
@@ -143,399 +83,15 @@ def _surface(what: str, A: Any, B: Any, method: Any, spec: Callable[[], Any], de
     ``spec`` converts the design's own argument (poles or ``Q``) after ``A``, ``B`` and ``method``, so errors come
     in that order."""
     a = v.matrix(A, "A")
-    b, m = _input_matrix(B)
+    b = v.columns(B, "B")
+    m = b.shape[1]
     how = _method(method)
     g, est = design(a, b, spec(), how)
-    _warn_accuracy(est, what, 4)  # past _surface and the design function
+    warn_accuracy(est, what, 4)  # past _surface and the design function
     return cast(F64, g[0] if m == 1 else g)
 
 
-@dataclass(frozen=True)
-class RegularForm:
-    """The orthogonal regular form ``z = T_r x`` (Utkin & Young 1978; Edwards & Spurgeon 1998, ch. 4).
-
-    Attributes
-    ----------
-    T : ndarray, shape (n, n)
-        Orthogonal, with ``T B = [0; B2]``: the rows of ``Q'`` of the Householder QR ``B = Q [R; 0]``, its first
-        ``m`` rows moved to the end.
-    A : ndarray, shape (n, n)
-        ``T A T'``, partitioned ``[[A11, A12], [A21, A22]]`` after ``n - m`` rows and columns.
-    B2 : ndarray, shape (m, m)
-        Upper triangular and nonsingular.
-    A11, A12 : ndarray
-        The blocks that govern the sliding motion ``z1(k+1) = (A11 - A12 M) z1(k)``.
-    cond_B : float
-        ``sigma_max(B) / sigma_min(B)``.
-    pbh : float
-        The controllability measure ``min over eig(A11) of sigma_min([A11 - lambda I, A12]) / ||A||_F``.
-    """
-
-    T: F64
-    A: F64
-    B2: F64
-    A11: F64
-    A12: F64
-    cond_B: float
-    pbh: float
-
-
-@_takes_system("B")
-def regular_form(A: npt.ArrayLike, B: npt.ArrayLike) -> RegularForm:
-    """The orthogonal regular form of ``(A, B)`` with ``m >= 1`` inputs.
-
-    ``T B = [0; B2]`` with ``T`` orthogonal (Householder QR of ``B``); a surface ``G = S T``, ``S = [S1 S2]``
-    slides with ``z2 = -M z1``, ``M = S2^-1 S1``, and ``z1(k+1) = (A11 - A12 M) z1(k)``; ``G B = S2 B2 = I``
-    gives ``G = B2^-1 [M I] T``.
-
-    Parameters
-    ----------
-    A : array_like, shape (n, n)
-    B : array_like, shape (n,) or (n, m), 1 <= m <= n
-
-    Returns
-    -------
-    RegularForm
-
-    Raises
-    ------
-    ParameterError
-        ``B`` has dependent columns (the message gives its rank).
-    NotControllableError
-        ``(A, B)`` is uncontrollable: the message names the unreachable eigenvalue and its left eigenvector.
-    ShapeError, NonFiniteError
-        Bad shapes or entries.
-
-    Examples
-    --------
-    >>> import numpy as np, obdsmc
-    >>> A = np.array([[1.0, 2, 3], [4, 5, 6], [9, 8, 7]]); B = np.array([[1.0, 0], [2, 1], [3, 0]])
-    >>> f = obdsmc.regular_form(A, B)
-    >>> bool(np.allclose(f.T @ B, np.vstack([np.zeros((1, 2)), f.B2])) and np.allclose(f.T @ f.T.T, np.eye(3)))
-    True
-    """
-    a = v.matrix(A, "A")
-    b, m = _input_matrix(B)
-    t, az, b2, cond_b, pbh = _core.regular_form(a, b)
-    k = a.shape[0] - m
-    return RegularForm(T=t, A=az, B2=b2, A11=az[:k, :k], A12=az[:k, k:], cond_B=cond_b, pbh=pbh)
-
-
-@_takes_system("B", discrete=False)
-def ctrb(A: npt.ArrayLike, B: npt.ArrayLike) -> F64:
-    """Controllability matrix ``[B, AB, ..., A^(n-1) B]``.
-
-    ``ctrb(sys)`` takes the ``A`` and ``B`` of a :class:`Model`, python-control or scipy.signal system (continuous
-    or discrete).
-
-    Parameters
-    ----------
-    A : array_like, shape (n, n)
-        State matrix.
-    B : array_like, shape (n,) or (n, m)
-        Input matrix; a 1-D array is one input.
-
-    Returns
-    -------
-    ndarray, shape (n, n*m)
-
-    Raises
-    ------
-    ShapeError
-        ``A`` not square or empty, ``B`` with a number of rows other than ``n``.
-    NonFiniteError
-        NaN or infinity in ``A`` or ``B``.
-
-    Examples
-    --------
-    >>> import numpy as np, obdsmc
-    >>> obdsmc.ctrb([[1.0, 1.0], [0.0, 1.0]], [0.0, 1.0])
-    array([[0., 1.],
-           [1., 1.]])
-    """
-    a = v.matrix(A, "A")
-    b = v.array(B, "B")
-    if b.ndim == 1:
-        b = b.reshape(-1, 1)
-    return _core.ctrb(a, v.matrix(b, "B"))
-
-
-@_takes_system("C", discrete=False)
-def obsv(A: npt.ArrayLike, C: npt.ArrayLike) -> F64:
-    """Observability matrix ``[C; C A; ...; C A^(n-1)]``, the dual of :func:`ctrb`.
-
-    ``obsv(sys)`` takes the ``A`` and ``C`` of a :class:`Model`, python-control or scipy.signal system.
-
-    Parameters
-    ----------
-    A : array_like, shape (n, n)
-        State matrix.
-    C : array_like, shape (n,) or (p, n)
-        Output matrix; a 1-D array is one output.
-
-    Returns
-    -------
-    ndarray, shape (n*p, n)
-        Block row ``i`` is ``C A^i``.
-
-    Raises
-    ------
-    ShapeError
-        ``A`` not square or empty, ``C`` with a number of columns other than ``n``.
-    NonFiniteError
-        NaN or infinity in ``A`` or ``C``.
-
-    Examples
-    --------
-    >>> import numpy as np, obdsmc
-    >>> obdsmc.obsv([[1.0, 1.0], [0.0, 1.0]], [1.0, 0.0])
-    array([[1., 0.],
-           [1., 1.]])
-    """
-    a = v.matrix(A, "A")
-    c = v.array(C, "C")
-    if c.ndim == 1:
-        c = c.reshape(1, -1)
-    c = v.matrix(c, "C")
-    if a.ndim == 2 and c.shape[1] != a.shape[0]:
-        raise ShapeError(f"C: must have {a.shape[0]} columns (one per state), got shape {c.shape}")
-    # (A^T)^i C^T = (C A^i)^T: the transposed controllability matrix of the dual pair (A^T, C^T).
-    return np.ascontiguousarray(_core.ctrb(np.ascontiguousarray(a.T), np.ascontiguousarray(c.T)).T)
-
-
-@dataclass(frozen=True)
-class CanonicalForm:
-    """The controller-canonical form of Section 3.5.1: ``x = T w``.
-
-    Attributes
-    ----------
-    T : ndarray, shape (n, n)
-        The transform, with ``T^-1 B = e_n`` and ``T^-1 A T = A`` (the companion form below).
-    A : ndarray, shape (n, n)
-        ``T^-1 A T``: ones on the superdiagonal, last row ``-[a_0, ..., a_(n-1)]``.
-    B : ndarray, shape (n,)
-        ``T^-1 B = e_n``.
-    A11, A12, A21, A22 : ndarray
-        The partition of ``A`` after its first ``n-1`` rows and columns (``A12`` and ``A21`` as 1-D arrays,
-        ``A22`` a float).
-    coefficients : ndarray, shape (n+1,)
-        The characteristic polynomial of the original ``A`` in MATLAB's ``poly`` order ``[1, a_(n-1), ..., a_0]``.
-    cond : float
-        1-norm condition number of ``T``: about how many digits computations in these coordinates lose.
-    staircase : float
-        ``min |h_(i+1,i)| / ||A||_F`` of the controller-Hessenberg form, the distance-to-uncontrollability
-        measure the controllability test uses.
-    """
-
-    T: F64
-    A: F64
-    B: F64
-    A11: F64
-    A12: F64
-    A21: F64
-    A22: float
-    coefficients: F64
-    cond: float
-    staircase: float
-
-    def __repr__(self) -> str:
-        return (f"CanonicalForm(n={self.T.shape[0]}, cond(T)={self.cond:.3g}, staircase={self.staircase:.3g}, "
-                f"coefficients={np.array2string(self.coefficients, precision=4, threshold=12)})")
-
-
-@_takes_system("B")
-def canonical_form(A: npt.ArrayLike, B: npt.ArrayLike) -> CanonicalForm:
-    """Controller-canonical transform of a single-input pair (Section 3.5.1).
-
-    ``T`` equals ``ctrb(A, B) @ inv(ctrb(Aw, Bw))`` of the appendix routines; it is built column by column from
-    ``A T = T Aw``, ``T e_n = B`` (``t_n = B``, ``t_(j-1) = A t_j + a_(j-1) B``), so no inverse is formed.
-
-    Parameters
-    ----------
-    A : array_like, shape (n, n)
-    B : array_like, shape (n,) or (n, 1)
-
-    Returns
-    -------
-    CanonicalForm
-
-    Raises
-    ------
-    ShapeError, NonFiniteError
-        Bad shapes or entries.
-    NotControllableError
-        The staircase test fails (the pair is uncontrollable to working precision), or ``cond(T) > 1e12``
-        (numerically near-uncontrollable); the message names the test and the measured value.
-
-    Examples
-    --------
-    >>> import numpy as np, obdsmc
-    >>> A = np.array([[1.0, 2, 3], [4, 5, 6], [9, 8, 7]]); B = np.array([1.0, 2, 3])
-    >>> cf = obdsmc.canonical_form(A, B)
-    >>> bool(np.allclose(np.linalg.solve(cf.T, A @ cf.T), cf.A) and np.allclose(np.linalg.solve(cf.T, B), [0, 0, 1]))
-    True
-    """
-    a = v.matrix(A, "A")
-    b = v.column(B, "B")
-    t, aw, c, cond, stair = _core.canonical_form(a, b)
-    n = a.shape[0]
-    return CanonicalForm(
-        T=t,
-        A=aw,
-        B=np.eye(n)[:, n - 1],
-        A11=aw[: n - 1, : n - 1],
-        A12=aw[: n - 1, n - 1],
-        A21=aw[n - 1, : n - 1],
-        A22=float(aw[n - 1, n - 1]),
-        coefficients=np.concatenate(([1.0], c[::-1])),
-        cond=cond,
-        staircase=stair,
-    )
-
-
-@_takes_system("B")
-def acker(A: npt.ArrayLike, B: npt.ArrayLike, poles: npt.ArrayLike) -> F64:
-    """Pole placement by Ackermann's formula (single input).
-
-    Returns the gain ``k`` with ``eig(A - B k) = poles``: ``k = e_n^T ctrb(A, B)^-1 p(A)``, ``p`` the desired
-    characteristic polynomial.
-
-    Parameters
-    ----------
-    A : array_like, shape (n, n)
-    B : array_like, shape (n,) or (n, 1)
-    poles : array_like, shape (n,)
-        Desired closed-loop eigenvalues; complex ones in conjugate pairs.
-
-    Returns
-    -------
-    ndarray, shape (n,)
-        The gain ``k`` (a row vector), ``u = -k x``.
-
-    Raises
-    ------
-    PoleError
-        Not ``n`` poles, or a complex pole without its conjugate.
-    NotControllableError
-        ``(A, B)`` fails the controllability test.
-    ShapeError, NonFiniteError
-        Bad shapes or entries.
-
-    Examples
-    --------
-    >>> import numpy as np, obdsmc
-    >>> k = obdsmc.acker([[0.0, 1.0], [0.0, 0.0]], [0.0, 1.0], [-1, -1])
-    >>> k
-    array([1., 2.])
-    """
-    return _core.acker(v.matrix(A, "A"), v.column(B, "B"), v.poles(poles))
-
-
-@_takes_system("B")
-def dare(A: npt.ArrayLike, B: npt.ArrayLike, Q: npt.ArrayLike, R: npt.ArrayLike) -> F64:
-    """Stabilising solution of the discrete algebraic Riccati equation.
-
-    ``P = A' P A - A' P B (R + B' P B)^-1 B' P A + Q``, with every eigenvalue of ``A - B K`` inside the unit
-    circle for ``K = (R + B' P B)^-1 B' P A``. Solved by the structure-preserving doubling algorithm (Chu et al.
-    2004) after an exact power-of-two scaling of ``B``, ``Q`` and ``R``; where doubling does not certify its
-    result, by Newton-Hewer iteration from the gain of the auxiliary problem ``(A, B, I, I)``.
-
-    **Domain.** Every problem with ``R`` symmetric positive definite (its Cholesky factorisation exists in
-    floating point: condition numbers up to about 1e17 pass), ``Q`` symmetric (indefinite allowed), and a
-    stabilising solution ``P`` for which ``R + B' P B`` is invertible. The result is accepted only if its
-    relative residual ``||res||_F / max(||P||_F, ||Q||_F)`` is below 1e-8 and the closed loop is stable with a
-    margin, ``rho(A - B K) < 1 - 100 * residual``; otherwise, and when no stabilising solution exists, it
-    raises, naming the unreachable unstable mode of ``(A, B)``, the unit-circle mode that ``Q`` does not see,
-    or the overflow of badly scaled data.
-
-    Parameters
-    ----------
-    A : array_like, shape (n, n)
-    B : array_like, shape (n,) or (n, m)
-    Q : array_like, shape (n, n)
-        Symmetric, possibly indefinite (asymmetry up to 1e-10 relative is symmetrised).
-    R : float or array_like, shape (m, m)
-        Symmetric positive definite.
-
-    Returns
-    -------
-    P : ndarray, shape (n, n)
-
-    Raises
-    ------
-    WeightError
-        ``Q`` not symmetric, ``R`` not symmetric positive definite.
-    RiccatiError
-        No stabilising solution (``(A, B)`` not stabilisable, or a mode on the unit circle that the cost does not
-        see, as an unobservable mode of ``(Q, A)`` for ``Q >= 0``).
-    NumericalError
-        The data are too badly scaled for the solution or its iteration to fit in floating point.
-    ShapeError, NonFiniteError
-        Bad shapes or entries.
-
-    Examples
-    --------
-    >>> import numpy as np, obdsmc
-    >>> A = np.array([[1.0, 0.1], [0.0, 1.0]]); B = np.array([[0.005], [0.1]]); Q = np.eye(2); R = 1.0
-    >>> P = obdsmc.dare(A, B, Q, R)
-    >>> res = A.T @ P @ A - P - A.T @ P @ B @ np.linalg.solve(R + B.T @ P @ B, B.T @ P @ A) + Q
-    >>> bool(np.linalg.norm(res) < 1e-10 * np.linalg.norm(P))
-    True
-    """
-    a, b, q, r = _lq_args(A, B, Q, R)
-    p, _residual, _iterations = _core.dare(a, b, q, r)
-    return p
-
-
-def _lq_args(A: Any, B: Any, Q: Any, R: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    a = v.matrix(A, "A")
-    b = v.array(B, "B")
-    if b.ndim == 1:
-        b = b.reshape(-1, 1)
-    return a, v.matrix(b, "B"), v.matrix(Q, "Q"), v.weight(R, "R")
-
-
-@_takes_system("B")
-def dlqr(A: npt.ArrayLike, B: npt.ArrayLike, Q: npt.ArrayLike, R: npt.ArrayLike) -> tuple[F64, F64, C128]:
-    """Discrete linear-quadratic regulator (MATLAB's ``dlqr``).
-
-    Minimises ``sum x' Q x + u' R u`` subject to ``x(k+1) = A x(k) + B u(k)`` with ``u = -K x``.
-
-    Parameters
-    ----------
-    A : array_like, shape (n, n)
-    B : array_like, shape (n,) or (n, m)
-    Q : array_like, shape (n, n)
-        Symmetric (positive semidefinite for the usual LQ cost; indefinite is allowed, see :func:`dare`).
-    R : float or array_like, shape (m, m)
-        Symmetric positive definite.
-
-    Returns
-    -------
-    K : ndarray, shape (m, n)
-        ``K = (R + B' P B)^-1 B' P A``.
-    P : ndarray, shape (n, n)
-        The stabilising Riccati solution (see :func:`dare`).
-    poles : ndarray of complex, shape (n,)
-        ``eig(A - B K)``, sorted by real then imaginary part.
-
-    Raises
-    ------
-    WeightError, RiccatiError, NumericalError, ShapeError, NonFiniteError
-        As :func:`dare`.
-
-    Examples
-    --------
-    >>> import numpy as np, obdsmc
-    >>> K, P, poles = obdsmc.dlqr([[1.0, 0.1], [0.0, 1.0]], [0.005, 0.1], np.eye(2), 1.0)
-    >>> bool(np.all(np.abs(poles) < 1))
-    True
-    """
-    a, b, q, r = _lq_args(A, B, Q, R)
-    return _core.dlqr(a, b, q, r)
-
-
-@_takes_system("B")
+@takes_system("B")
 def place_g(A: npt.ArrayLike, B: npt.ArrayLike, poles: npt.ArrayLike, *, method: DesignMethod = "auto") -> F64:
     """Sliding surface by eigenvalue assignment (Section 3.5.1, appendix ``place_g.m``), for ``m >= 1`` inputs.
 
@@ -615,7 +171,7 @@ def place_g(A: npt.ArrayLike, B: npt.ArrayLike, poles: npt.ArrayLike, *, method:
     return _surface("place_g", A, B, method, lambda: v.poles(poles), _core.place_g)
 
 
-@_takes_system("B")
+@takes_system("B")
 def lqsmc(A: npt.ArrayLike, B: npt.ArrayLike, Q: npt.ArrayLike, *, method: DesignMethod = "auto") -> F64:
     """LQ-optimal sliding surface (Section 3.5.2, appendix ``lqsmc.m``), for ``m >= 1`` inputs.
 
@@ -684,7 +240,7 @@ def lqsmc(A: npt.ArrayLike, B: npt.ArrayLike, Q: npt.ArrayLike, *, method: Desig
     return _surface("lqsmc", A, B, method, lambda: v.matrix(Q, "Q"), _core.lqsmc)
 
 
-@_takes_system("B")
+@takes_system("B")
 def sliding_matrix(A: npt.ArrayLike, B: npt.ArrayLike, G: npt.ArrayLike) -> F64:
     """``A_s = (I - B G / (G B)) A``, equation (3.11): the tracking-error matrix during sliding (``s = 0``).
 
@@ -715,11 +271,10 @@ def sliding_matrix(A: npt.ArrayLike, B: npt.ArrayLike, G: npt.ArrayLike) -> F64:
     >>> bool(abs(np.linalg.det(As)) < 1e-12)   # Theorem 1, part 1
     True
     """
-    b, _m = _input_matrix(B)
-    return _core.sliding_matrix(v.matrix(A, "A"), b, _surface_matrix(G))
+    return _core.sliding_matrix(v.matrix(A, "A"), v.columns(B, "B"), v.rows(G, "G"))
 
 
-@_takes_system("B")
+@takes_system("B")
 def equivalent_matrix(A: npt.ArrayLike, B: npt.ArrayLike, G: npt.ArrayLike, gamma: float) -> F64:
     """``A_eq = A - B G / (G B) (A - gamma I)``, equation (3.12): the tracking-error matrix in the boundary layer.
 
@@ -755,14 +310,8 @@ def equivalent_matrix(A: npt.ArrayLike, B: npt.ArrayLike, G: npt.ArrayLike, gamm
     >>> bool(np.any(np.isclose(np.linalg.eigvals(Aeq), 0.5)))   # Theorem 1, part 2
     True
     """
-    b, m = _input_matrix(B)
-    return _core.equivalent_matrix(v.matrix(A, "A"), b, _surface_matrix(G), _gammas(gamma, m))
-
-
-def _surface_matrix(G: Any) -> np.ndarray:
-    """``G`` as a 2-D ``(m, n)`` array (a 1-D array is the one row of a single-input surface)."""
-    g = v.array(G, "G")
-    return v.matrix(g.reshape(1, -1) if g.ndim == 1 else g, "G")
+    b = v.columns(B, "B")
+    return _core.equivalent_matrix(v.matrix(A, "A"), b, v.rows(G, "G"), _gammas(gamma, b.shape[1]))
 
 
 def _gammas(gamma: Any, m: int, name: str = "gamma") -> np.ndarray:
@@ -773,282 +322,6 @@ def _gammas(gamma: Any, m: int, name: str = "gamma") -> np.ndarray:
     if g.ndim != 1 or g.size not in (1, m):
         raise ShapeError(f"{name}: must be a scalar or have one entry per input (m = {m}), got shape {np.shape(gamma)}")
     return np.ascontiguousarray(np.broadcast_to(g, (m,)))
-
-
-@_takes_system("C")
-def observer_gain(A: npt.ArrayLike, C: npt.ArrayLike, poles: npt.ArrayLike) -> F64:
-    """Observer gain by pole placement on the dual system: ``eig(A - H C) = poles``.
-
-    ``H' = acker(A', C', poles)`` for one output; for ``p > 1`` outputs the robust placement of
-    :func:`place_g` on the dual pair ``(A', C')`` (``H' = K`` with ``eig(A' - C' K) = poles``, well-conditioned
-    eigenvectors). The gain of the prediction observer (3.2).
-
-    Parameters
-    ----------
-    A : array_like, shape (n, n)
-    C : array_like, shape (n,) or (p, n)
-    poles : array_like, shape (n,)
-        Desired observer eigenvalues; complex ones in conjugate pairs.
-
-    Returns
-    -------
-    H : ndarray, shape (n,) for one output, (n, p) for p > 1
-
-    Raises
-    ------
-    PoleError
-        Not ``n`` poles, a complex pole without its conjugate, or (``p > 1``) a pole repeated more than
-        ``rank(C)`` times.
-    ParameterError
-        ``C`` with dependent rows.
-    NotObservableError
-        ``(A, C)`` unobservable or numerically near it.
-    ShapeError, NonFiniteError
-        Bad shapes or entries.
-
-    Examples
-    --------
-    The reduced beam model of Section 4.3.1:
-
-    >>> import numpy as np, obdsmc
-    >>> A = np.array([[1.0, 0], [0.02, 1]]); C = np.array([0.0, 1.12133])
-    >>> H = obdsmc.observer_gain(A, C, [0.506 + 0.739j, 0.506 - 0.739j])
-    >>> np.sort_complex(np.linalg.eigvals(A - np.outer(H, C))).round(3)
-    array([0.506-0.739j, 0.506+0.739j])
-    """
-    c = v.array(C, "C")
-    c = v.matrix(c.reshape(1, -1) if c.ndim == 1 else c, "C")
-    h, est = _core.observer_gain(v.matrix(A, "A"), c, v.poles(poles))
-    _warn_accuracy(est, "observer_gain")
-    return h[:, 0] if c.shape[0] == 1 else h
-
-
-@_takes_system("C")
-def kalman_gain(A: npt.ArrayLike, C: npt.ArrayLike, Qn: npt.ArrayLike, Rn: npt.ArrayLike) -> F64:
-    """Steady-state Kalman gain in the prediction form of the observer (3.2).
-
-    For ``x(k+1) = A x(k) + B u(k) + w(k)``, ``y(k) = C x(k) + v(k)``, ``cov w = Qn``, ``cov v = Rn``:
-    ``H = A P C' (C P C' + Rn)^-1`` with ``P`` the stabilising solution of
-    ``P = A P A' - A P C' (C P C' + Rn)^-1 C P A' + Qn``. MATLAB's ``dlqe`` returns the filter
-    (measurement-update) gain ``M = P C' (C P C' + Rn)^-1``, so ``H = A M``; python-control's ``dlqe`` returns
-    this prediction gain itself.
-
-    Parameters
-    ----------
-    A : array_like, shape (n, n)
-    C : array_like, shape (n,) or (p, n)
-    Qn : array_like, shape (n, n)
-        Process-noise covariance, symmetric positive semidefinite.
-    Rn : float or array_like, shape (p, p)
-        Measurement-noise covariance, symmetric positive definite; a scalar (or a ``(1, 1)`` array) ``r`` means
-        ``r * I`` for any number ``p`` of outputs (the same variance on every output).
-
-    Returns
-    -------
-    H : ndarray, shape (n,) for one output, (n, p) for p > 1
-
-    Raises
-    ------
-    WeightError
-        ``Qn`` not symmetric positive semidefinite, or ``Rn`` not symmetric positive definite (or not a scalar or
-        ``(p, p)``).
-    RiccatiError
-        No stabilising solution (``(A, C)`` not detectable, or a unit-circle mode that ``Qn`` does not excite).
-    ShapeError, NonFiniteError
-        Bad shapes or entries.
-
-    Examples
-    --------
-    >>> import numpy as np, obdsmc
-    >>> A = np.array([[1.0, 0.1], [0.0, 1.0]]); C = np.array([1.0, 0.0])
-    >>> H = obdsmc.kalman_gain(A, C, np.eye(2), 0.5)
-    >>> bool(np.max(np.abs(np.linalg.eigvals(A - np.outer(H, C)))) < 1)
-    True
-    """
-    c = v.array(C, "C")
-    c = v.matrix(c.reshape(1, -1) if c.ndim == 1 else c, "C")
-    h = _core.kalman_gain(v.matrix(A, "A"), c, v.matrix(Qn, "Qn"), v.weight(Rn, "Rn"))
-    return h[:, 0] if c.shape[0] == 1 else h
-
-
-#: The discretisation methods of :func:`c2d` (``"bilinear"`` is ``"tustin"``).
-C2D_METHODS = ("zoh", "foh", "tustin", "bilinear", "impulse")
-
-
-@overload
-def c2d(Ac: npt.ArrayLike, Bc: npt.ArrayLike, Ts: float, *, method: C2DMethod = ...) -> tuple[F64, F64]: ...
-@overload
-def c2d(Ac: tuple[npt.ArrayLike, npt.ArrayLike], Bc: float, Ts: None = ..., *,
-        method: C2DMethod = ...) -> tuple[F64, F64]: ...
-@overload
-def c2d(Ac: tuple[npt.ArrayLike, npt.ArrayLike, npt.ArrayLike, npt.ArrayLike], Bc: float, Ts: None = ..., *,
-        method: C2DMethod = ...) -> tuple[F64, F64, F64, F64]: ...
-@overload
-def c2d(Ac: StateSpaceLike, Bc: float, Ts: None = ..., *, method: C2DMethod = ...) -> Model: ...
-def c2d(Ac: Any, Bc: Any = None, Ts: Any = None, *, method: C2DMethod = "zoh") -> Any:
-    """Discretise ``dx/dt = Ac x + Bc u`` (``y = Cc x + Dc u``) at sampling period ``Ts``.
-
-    Called as ``c2d(Ac, Bc, Ts)`` (returns ``(A, B)``), ``c2d((Ac, Bc), Ts)`` (the same), ``c2d((Ac, Bc, Cc, Dc),
-    Ts)`` (returns ``(A, B, C, D)``) or ``c2d(sys, Ts)`` with a continuous python-control ``StateSpace`` or
-    scipy.signal ``lti`` system (returns a :class:`Model`, which keeps ``Ac``, ``Bc`` and the system's names).
-    Each method agrees with :func:`scipy.signal.cont2discrete` (the tests compare):
-
-    - ``"zoh"`` (zero-order hold, the thesis's Section 4.1): ``expm([[Ac, Bc], [0, 0]] Ts) = [[A, B], [0, I]]``
-      (Van Loan 1978), computed by the Rust core (scaling and squaring); ``C = Cc``, ``D = Dc``.
-    - ``"foh"`` (first-order hold, triangle): from ``expm([[Ac Ts, Bc Ts, 0], [0, 0, I], [0, 0, 0]])``
-      ``= [[Φ, Γ1, Γ2], ...]``: ``A = Φ``, ``B = Γ1 - Γ2 + Φ Γ2``, ``C = Cc``, ``D = Dc + Cc Γ2``.
-    - ``"tustin"`` / ``"bilinear"``: ``A = (I - Ac Ts/2)^-1 (I + Ac Ts/2)``, ``B = (I - Ac Ts/2)^-1 Bc Ts``,
-      ``C = Cc (I - Ac Ts/2)^-1``, ``D = Dc + C B / 2``.
-    - ``"impulse"`` (impulse invariance, strictly proper systems only): ``A = expm(Ac Ts)``, ``B = A Bc Ts``,
-      ``C = Cc``, ``D = Cc Bc Ts``.
-
-    ``"foh"``, ``"tustin"`` and ``"impulse"`` are computed in Python with :func:`scipy.linalg.expm` and
-    :func:`scipy.linalg.solve`, by the formulas of :func:`scipy.signal.cont2discrete`. They change the output
-    equation and give a feedthrough ``D != 0`` even for a strictly proper plant, so the form ``c2d(Ac, Bc, Ts)``
-    returns only their ``(A, B)``, and ``c2d(sys, Ts)`` (a :class:`Model`, strictly proper) accepts them only
-    when the discrete ``D`` is zero; ``c2d((Ac, Bc, Cc, Dc), Ts, method=...)`` gives every matrix.
-
-    Parameters
-    ----------
-    Ac : array_like, shape (n, n), or tuple, or system
-        The continuous state matrix; or the tuple ``(Ac, Bc)`` / ``(Ac, Bc, Cc, Dc)``; or a continuous
-        python-control / scipy.signal system.
-    Bc : array_like, shape (n,) or (n, m), optional
-        The input matrix, when ``Ac`` is a matrix.
-    Ts : float
-        Sampling period in seconds, positive. (``c2d(sys, Ts)``: the second positional argument.)
-    method : {"zoh", "foh", "tustin", "bilinear", "impulse"}, optional
-        The discretisation (default ``"zoh"``).
-
-    Returns
-    -------
-    (A, B) or (A, B, C, D) or Model
-        ``B`` (and ``C``, ``D``) with the layout they were given in (a 1-D ``Bc`` gives a 1-D ``B``).
-
-    Raises
-    ------
-    ParameterError
-        ``Ts`` not positive and finite, an unknown method, a discrete system, ``"impulse"`` with ``Dc != 0``, or a
-        system whose discretisation has a feedthrough.
-    NumericalError
-        The exponential overflows.
-    ShapeError, NonFiniteError
-        Bad shapes or entries.
-
-    Examples
-    --------
-    >>> import numpy as np, obdsmc
-    >>> A, B = obdsmc.c2d([[0.0, 1.0], [0.0, 0.0]], [0.0, 1.0], 0.1)
-    >>> bool(np.allclose(A, [[1, 0.1], [0, 1]]) and np.allclose(B, [0.005, 0.1]))
-    True
-    >>> A, B, C, D = obdsmc.c2d(([[0.0, 1.0], [0.0, 0.0]], [[0.0], [1.0]], [[1.0, 0.0]], [[0.0]]), 0.1,
-    ...                         method="tustin")
-    >>> round(float(D[0, 0]), 12)         # the bilinear transform has a feedthrough: C B / 2
-    0.0025
-    """
-    if method not in C2D_METHODS:
-        raise ParameterError(f"method: must be one of {', '.join(map(repr, C2D_METHODS))}, got {method!r}")
-    if is_system(Ac) or isinstance(Ac, Model):
-        return _c2d_system(Ac, Bc if Ts is None else Ts, method, extra=None if Ts is None else Bc)
-    if isinstance(Ac, tuple):
-        if Ts is not None or len(Ac) not in (2, 4):
-            raise ParameterError("Ac: give c2d(Ac, Bc, Ts), c2d((Ac, Bc), Ts) or c2d((Ac, Bc, Cc, Dc), Ts)")
-        if len(Ac) == 2:
-            return c2d(Ac[0], Ac[1], Bc, method=method)
-        return _c2d_matrices(*Ac, Bc, method)  # type: ignore[call-arg]  # len(Ac) == 4 here
-    if Bc is None or Ts is None:
-        raise ParameterError(f"{'Bc' if Bc is None else 'Ts'}: missing; call c2d(Ac, Bc, Ts), "
-                             "c2d((Ac, Bc, Cc, Dc), Ts) or c2d(sys, Ts)")
-    A, B, _C, _D = _c2d_matrices(Ac, Bc, None, None, Ts, method)
-    return A, B
-
-
-def _c2d_matrices(Ac: Any, Bc: Any, Cc: Any, Dc: Any, Ts: Any, method: str) -> tuple[Any, Any, Any, Any]:
-    """``(A, B, C, D)`` of :func:`c2d` (``C``, ``D`` are ``None`` when ``Cc`` is)."""
-    ac = v.matrix(Ac, "Ac")
-    bc = v.array(Bc, "Bc")
-    one_d = bc.ndim == 1
-    b2 = v.matrix(bc.reshape(-1, 1) if one_d else bc, "Bc")
-    ts = v.scalar(Ts, "Ts")
-    with_output = Cc is not None
-    if with_output:
-        cc = v.array(Cc, "Cc")
-        c_one_d = cc.ndim == 1
-        c2 = v.matrix(cc.reshape(1, -1) if c_one_d else cc, "Cc")
-        dc = v.array(0.0 if Dc is None else Dc, "Dc")
-        d2 = np.full((c2.shape[0], b2.shape[1]), float(dc)) if dc.ndim == 0 else v.matrix(dc, "Dc")
-        if c2.shape[1] != ac.shape[0] or d2.shape != (c2.shape[0], b2.shape[1]):
-            raise ShapeError(f"Cc, Dc: must have shapes (p, {ac.shape[0]}) and (p, {b2.shape[1]}), got {c2.shape} "
-                             f"and {d2.shape}")
-    if method == "zoh":
-        a, b = _core.c2d(ac, b2, ts)
-        c, d = (c2, d2) if with_output else (None, None)
-    else:
-        if ts <= 0:
-            raise ParameterError(f"Ts: the sampling period must be positive, got {ts}")
-        if ac.shape[0] != ac.shape[1] or b2.shape[0] != ac.shape[0]:
-            raise ShapeError(f"Ac, Bc: must have shapes (n, n) and (n, m), got {ac.shape} and {b2.shape}")
-        for name, x in (("Ac", ac), ("Bc", b2)):
-            if not np.all(np.isfinite(x)):
-                raise _core.NonFiniteError(f"{name}: has a non-finite entry; all entries must be finite")
-        cz = c2 if with_output else np.zeros((1, ac.shape[0]))
-        dz = d2 if with_output else np.zeros((1, b2.shape[1]))
-        a, b, c, d = _c2d_scipy_formulas(ac, b2, cz, dz, ts, method)
-        if not all(np.all(np.isfinite(x)) for x in (a, b, c, d)):
-            raise _core.NumericalError(f"c2d: the {method} discretisation at Ts = {ts} overflows")
-        if not with_output:
-            c, d = None, None
-    b = b[:, 0] if one_d else b
-    if with_output and c_one_d:
-        c = c[0]  # type: ignore[index]  # with_output: c is an array
-    return a, b, c, d
-
-
-def _c2d_scipy_formulas(a: np.ndarray, b: np.ndarray, c: np.ndarray, d: np.ndarray, dt: float,
-                        method: str) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """The ``"foh"``, ``"tustin"`` and ``"impulse"`` formulas of :func:`scipy.signal.cont2discrete`."""
-    from scipy import linalg
-
-    n, m = b.shape
-    if method in ("tustin", "bilinear"):
-        ima = np.eye(n) - 0.5 * dt * a
-        ad = linalg.solve(ima, np.eye(n) + 0.5 * dt * a)
-        bd = linalg.solve(ima, dt * b)
-        cd = linalg.solve(ima.transpose(), c.transpose()).transpose()
-        return ad, bd, cd, d + 0.5 * (c @ bd)
-    if method == "foh":
-        em_upper = linalg.block_diag(np.block([a, b]) * dt, np.eye(m))
-        em = np.block([[em_upper], [np.zeros((m, n + 2 * m))]])
-        ms = linalg.expm(em)
-        ms11, ms12, ms13 = ms[:n, :n], ms[:n, n:n + m], ms[:n, n + m:]
-        return ms11, ms12 - ms13 + ms11 @ ms13, c, d + c @ ms13
-    # impulse
-    if np.any(d != 0):
-        raise ParameterError("Dc: the impulse-invariant discretisation needs a strictly proper system (Dc = 0)")
-    ad = linalg.expm(a * dt)
-    return ad, ad @ b * dt, c, c @ b * dt
-
-
-def _c2d_system(sys: Any, Ts: Any, method: str, extra: Any) -> Model:
-    """:func:`c2d` of a continuous python-control / scipy.signal system: its discrete :class:`Model`."""
-    if extra is not None:
-        raise ParameterError("Ts: give c2d(sys, Ts), without Bc")
-    if isinstance(sys, Model):
-        raise ParameterError("sys: is an obdsmc.Model, already discrete (sampled at Ts = "
-                             f"{sys.Ts}); c2d discretises continuous systems")
-    Ac, Bc, Cc, Dc, dt = system_arrays(sys)
-    if dt != 0:
-        raise ParameterError(f"sys: is already discrete (dt = {dt}); c2d discretises continuous systems")
-    if Ts is None:
-        raise ParameterError("Ts: missing; call c2d(sys, Ts)")
-    A, B, C, D = _c2d_matrices(Ac, Bc, Cc, Dc, Ts, method)
-    if np.any(D != 0):
-        raise ParameterError(f"method: {method!r} gives this system a feedthrough D = {np.asarray(D).tolist()}; an "
-                             "obdsmc.Model is strictly proper (y = C x): use method='zoh' for a strictly proper "
-                             "plant, or c2d((Ac, Bc, Cc, Dc), Ts, method=...) for the matrices")
-    # The model keeps the continuous matrices and the system's names, as Model(sys) does for a discrete one.
-    return Model(A, B, C, v.scalar(Ts, "Ts"), Ac=Ac, Bc=Bc[:, 0] if Bc.shape[1] == 1 else Bc,
-                 **system_names(sys))
 
 
 def _fmt_gamma(gamma: Any, spec: str) -> str:
@@ -1131,7 +404,7 @@ class DesignReport:
         )
 
 
-@_takes_system("B")
+@takes_system("B")
 def design_report(A: npt.ArrayLike, B: npt.ArrayLike, G: npt.ArrayLike, gamma: Any = None, *,
                   K: Any = None, phi: Any = None) -> DesignReport:
     """Check Theorem 1 and Conditions 1-2 for a sliding surface.
@@ -1180,7 +453,8 @@ def design_report(A: npt.ArrayLike, B: npt.ArrayLike, G: npt.ArrayLike, gamma: A
     >>> r.theorem1_holds, r.condition2
     (True, True)
     """
-    b, m = _input_matrix(B)
+    b = v.columns(B, "B")
+    m = b.shape[1]
     if gamma is None:
         if K is None or phi is None:
             raise ParameterError("gamma: give either gamma or both K and phi")
@@ -1194,7 +468,7 @@ def design_report(A: npt.ArrayLike, B: npt.ArrayLike, G: npt.ArrayLike, gamma: A
             raise ParameterError("gamma: give either gamma or K and phi, not both")
         gam = _gammas(gamma, m)
     a = v.matrix(A, "A")
-    d = _core.design_report(a, b, _surface_matrix(G), gam)
+    d = _core.design_report(a, b, v.rows(G, "G"), gam)
     if m == 1:
         d["gamma"] = float(d["gamma"][0])
         return _report(d, complex(d["As_zero_eigenvalues"][0]), a.shape[0] - 1)
@@ -1252,7 +526,7 @@ def batch_result(G: F64, reasons: list[str], on_error: str) -> F64:
     return G
 
 
-@_takes_system("B")
+@takes_system("B")
 def lqsmc_batch(A: npt.ArrayLike, B: npt.ArrayLike, Qs: npt.ArrayLike | None = None, *,
                 diagonals: npt.ArrayLike | None = None, on_error: OnError = "raise",
                 method: DesignMethod = "auto") -> F64:
@@ -1349,7 +623,8 @@ def _batch_rows(a: np.ndarray, B: Any, data: np.ndarray, method: Any, design: An
     """``(G, reasons)`` of a batch ``design(a, B, data, method) -> (G (M, m, n), estimates, reasons)``, each row
     by the rule of the single design (in the core): ``G`` is ``(M, n)`` for one input, ``(M, m, n)`` for several;
     one :class:`AccuracyWarning` for the rows whose estimate exceeds :data:`ACCURACY_LIMIT`."""
-    b, m = _input_matrix(B)
+    b = v.columns(B, "B")
+    m = b.shape[1]
     g3, est, reasons = design(a, b, data, _method(method))
     _warn_rows([i for i, r in enumerate(reasons) if not r and not est[i] <= ACCURACY_LIMIT], est)
     return (g3[:, 0, :] if m == 1 else g3), reasons
@@ -1365,7 +640,7 @@ def lqsmc_rows(A: Any, B: Any, Qs: Any, name: str = "Qs") -> tuple[F64, list[str
     return _lqsmc_full_rows(A, B, q, name)
 
 
-@_takes_system("B")
+@takes_system("B")
 def place_g_batch(A: npt.ArrayLike, B: npt.ArrayLike, poles: npt.ArrayLike, *, on_error: OnError = "raise",
                   method: DesignMethod = "auto") -> F64:
     """:func:`place_g` for many pole sets on one plant, in parallel in Rust (the GIL is released).

@@ -22,7 +22,7 @@ import numpy as np
 from obdsmc import _validate as v
 from obdsmc._core import ParameterError
 from obdsmc._typing import F64
-from obdsmc.design import c2d
+from obdsmc.lti import c2d
 from obdsmc.system import Model
 
 __all__ = [

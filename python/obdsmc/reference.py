@@ -29,10 +29,10 @@ import numpy as np
 import numpy.typing as npt
 
 from obdsmc import _validate as v
-from obdsmc import design as d
 from obdsmc._core import NonFiniteError, ParameterError, ShapeError
 from obdsmc._typing import F64
 from obdsmc.system import Model, ModelLike, require_model
+from obdsmc.lti import dlqr
 
 __all__ = ["REFERENCE_TOL", "ObdsmcWarning", "ReferenceWarning", "reference_residual", "settling_weight",
            "xd_from_reference"]
@@ -150,7 +150,7 @@ def lq_gain(m: Model, rho: float, q: np.ndarray | None = None) -> F64:
     Q = rho * (C.T @ C) + 1e-9 * rho * np.eye(m.n)
     if q is not None:
         Q = Q + q
-    K, _, _ = d.dlqr(m.A, m.B2, Q, np.eye(m.m))
+    K, _, _ = dlqr(m.A, m.B2, Q, np.eye(m.m))
     return K
 
 

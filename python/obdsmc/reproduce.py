@@ -41,6 +41,8 @@ from obdsmc.reproduce_chapter5 import reproduce_chapter5
 from obdsmc.reproduce_sweep import reproduce_sweep
 from obdsmc.reproduce_delay import reproduce_delay
 from obdsmc.reproduce_mimo import reproduce_mimo
+from obdsmc.observers import observer_gain
+from obdsmc.lti import c2d
 
 if TYPE_CHECKING:
     from matplotlib.figure import Figure
@@ -92,7 +94,7 @@ def _fmt_eig(z: Any) -> str:
 def beam_matrices() -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The Section 4.1 beam discretised by :func:`obdsmc.c2d` (printed damping sign)."""
     Ac, Bc, C = models.flexible_beam_continuous()
-    A, B = d.c2d(Ac, Bc, models.BEAM_PARAMETERS["Ts"])
+    A, B = c2d(Ac, Bc, models.BEAM_PARAMETERS["Ts"])
     return A, B, C
 
 
@@ -132,7 +134,7 @@ def observer_rows() -> list[tuple[str, str, np.ndarray, np.ndarray, str]]:
         ("4.2.1", "beam observer", Phi, C, BEAM_OBSERVER_POLES),
         ("4.3.1", "reduced-model observer", P2, C2, REDUCED_OBSERVER_POLES),
     ]:
-        H = d.observer_gain(A, Cm, poles)
+        H = observer_gain(A, Cm, poles)
         out.append((section, name, H, np.linalg.eigvals(A - np.outer(H, Cm)), _fmt_eig(poles)))
     return out
 
@@ -250,7 +252,7 @@ class Run:
 def section_4_2_cases(steps: int = HORIZON) -> list[Case]:
     """Section 4.2: the three designs on the c2d beam (printed damping sign), observer of 4.2.1, Xd of 4.2.2."""
     m = models.flexible_beam()
-    H = d.observer_gain(m.A, m.C, BEAM_OBSERVER_POLES)
+    H = observer_gain(m.A, m.C, BEAM_OBSERVER_POLES)
     xd = control.xd_lqr(m, steps)
     designs = [
         ("4.2.3", "manual", "manual: place_g([0.5, 0.6, 0.7]), K = 0.3, φ = 1",
@@ -266,7 +268,7 @@ def section_4_3_case(steps: int = HORIZON) -> Case:
     """Section 4.3: the double-integrator design (observer 4.3.1, Xd 4.3.2, surface 4.3.3)."""
     m = models.reduced_beam()
     ctl = control.Controller(m, d.lqsmc(m.A, m.B, np.diag([5.0, 100])),
-                             d.observer_gain(m.A, m.C, REDUCED_OBSERVER_POLES), 0.25, 1.0)
+                             observer_gain(m.A, m.C, REDUCED_OBSERVER_POLES), 0.25, 1.0)
     return Case("4.3.3", "reduced", "reduced model: lqsmc(Q = diag(5, 100)), K = 0.25, φ = 1", ctl,
                 control.xd_lqr(m, steps))
 

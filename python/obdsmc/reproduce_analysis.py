@@ -20,6 +20,7 @@ from obdsmc import control as ctl
 from obdsmc import design as d
 from obdsmc import models
 from obdsmc.system import Model
+from obdsmc.observers import observer_gain
 
 BEAM_OBSERVER_POLES = [0.744 + 0.667j, 0.744 - 0.667j, 0.985 + 0.015j, 0.985 - 0.015j]
 REDUCED_OBSERVER_POLES = [0.506 + 0.739j, 0.506 - 0.739j]
@@ -29,7 +30,7 @@ DELAYS = (0, 1, 2, 3)
 def chapter4_designs() -> tuple[list[tuple[str, ctl.Controller, Model]], Model, np.ndarray]:
     """``(name, controller, plant)`` for each Chapter 4 design (beam plants as in Sections 4.2 and 4.3)."""
     beam = models.flexible_beam()
-    H = d.observer_gain(beam.A, beam.C, BEAM_OBSERVER_POLES)
+    H = observer_gain(beam.A, beam.C, BEAM_OBSERVER_POLES)
     out = [
         ("manual place_g(0.5, 0.6, 0.7), K = 0.3", ctl.Controller(beam, d.place_g(beam.A, beam.B, [0.5, 0.6, 0.7]), H, 0.3, 1.0), beam),
         ("lqsmc Q = I, K = 0.25", ctl.Controller(beam, d.lqsmc(beam.A, beam.B, np.eye(4)), H, 0.25, 1.0), beam),
@@ -38,7 +39,7 @@ def chapter4_designs() -> tuple[list[tuple[str, ctl.Controller, Model]], Model, 
     ]
     red = models.reduced_beam()
     red_ctl = ctl.Controller(red, d.lqsmc(red.A, red.B, np.diag([5.0, 100])),
-                             d.observer_gain(red.A, red.C, REDUCED_OBSERVER_POLES), 0.25, 1.0)
+                             observer_gain(red.A, red.C, REDUCED_OBSERVER_POLES), 0.25, 1.0)
     for plant in (beam, models.flexible_beam(printed=True), models.flexible_beam(damping="physical")):
         out.append((f"reduced lqsmc diag(5, 100) on {plant.name}", red_ctl, plant))
     return out, beam, H

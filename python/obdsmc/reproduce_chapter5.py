@@ -30,6 +30,7 @@ from obdsmc import control as ctl
 from obdsmc import design as d
 from obdsmc import models, plots
 from obdsmc.system import Model
+from obdsmc.observers import observer_gain
 
 __all__ = ["LQR_R", "LTR_Q", "reproduce_chapter5"]
 
@@ -91,7 +92,7 @@ class LqrRow:
 
 def lqr_rows() -> tuple[list[LqrRow], Model]:
     beam = models.flexible_beam()
-    H = d.observer_gain(beam.A, beam.C, BEAM_OBSERVER_POLES)
+    H = observer_gain(beam.A, beam.C, BEAM_OBSERVER_POLES)
     Q = np.diag([7000.0, 250, 1, 1])
     xd = ctl.xd_lqr(beam, STEPS)
     x0 = np.array([0.1, 0.0, 0.0, 0.0])
@@ -150,7 +151,7 @@ def _lqr_md(rows: list[LqrRow]) -> list[str]:
     ise = [r.step_ise for r in rows]
     step_monotonic = all(x <= y for x, y in zip(ise, ise[1:])) or all(x >= y for x, y in zip(ise, ise[1:]))
     beam = models.flexible_beam()
-    h = d.observer_gain(beam.A, beam.C, BEAM_OBSERVER_POLES)
+    h = observer_gain(beam.A, beam.C, BEAM_OBSERVER_POLES)
     obs = float(np.abs(np.linalg.eigvals(beam.A - np.outer(h, beam.C))).max())
     effort = ["reg_max_u", "reg_chattering", "step_max_u", "step_chattering"]
     all_lower = [k for k in effort if all(getattr(r, k) < getattr(base, k) for r in rest)]
@@ -220,10 +221,10 @@ def ltr_rows() -> tuple[list[LtrRow], dict[str, np.ndarray]]:
     printed = models.flexible_beam(printed=True)
     settings: list[tuple[str, Model, np.ndarray, np.ndarray, Model, Any, np.ndarray]] = [
         ("4-state design (Section 4.2.4, lqsmc diag(7000, 250, 1, 1)) on the beam", beam,
-         d.lqsmc(beam.A, beam.B, np.diag([7000.0, 250, 1, 1])), d.observer_gain(beam.A, beam.C, BEAM_OBSERVER_POLES),
+         d.lqsmc(beam.A, beam.B, np.diag([7000.0, 250, 1, 1])), observer_gain(beam.A, beam.C, BEAM_OBSERVER_POLES),
          beam, np.eye(4), ctl.xd_lqr(beam, STEPS)),
         ("double-integrator design (Section 4.3) on the printed beam", red,
-         d.lqsmc(red.A, red.B, np.diag([5.0, 100])), d.observer_gain(red.A, red.C, REDUCED_OBSERVER_POLES),
+         d.lqsmc(red.A, red.B, np.diag([5.0, 100])), observer_gain(red.A, red.C, REDUCED_OBSERVER_POLES),
          printed, 1e-6 * np.eye(2), ctl.xd_lqr(red, STEPS)),
     ]
     for label, m, G, H0, plant, Q0, xd in settings:
@@ -344,7 +345,7 @@ class ShapedRun:
 
 def shaped_runs() -> list[ShapedRun]:
     red = models.reduced_beam()
-    H = d.observer_gain(red.A, red.C, REDUCED_OBSERVER_POLES)
+    H = observer_gain(red.A, red.C, REDUCED_OBSERVER_POLES)
     Q = np.diag([5.0, 100])
     xd = ctl.xd_lqr(red, VIBRATION_STEPS)
     plants = [("printed Φ, Γ", models.flexible_beam(printed=True)), ("exact c2d", models.flexible_beam()),

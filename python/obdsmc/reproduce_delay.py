@@ -25,6 +25,7 @@ from obdsmc import models
 from obdsmc import plots
 from obdsmc.delay import delayed_xd, input_delay_design, robust_with_observers, xd_lq
 from obdsmc.system import Model
+from obdsmc.observers import observer_gain
 
 if TYPE_CHECKING:
     from matplotlib.figure import Figure
@@ -67,7 +68,7 @@ class Design:
 
 def _beam() -> tuple[Model, np.ndarray]:
     m = models.flexible_beam()
-    return m, d.observer_gain(m.A, m.C, BEAM_OBSERVER_POLES)
+    return m, observer_gain(m.A, m.C, BEAM_OBSERVER_POLES)
 
 
 def _designs(m: Model) -> list[Design]:
@@ -297,7 +298,7 @@ def observer_study(m: Model, xd: np.ndarray, csv_rows: list[list[Any]]) -> tuple
     data: dict[str, Any] = {"radii": [], "ise": {}, "rho": {}}
     for radius in OBSERVER_RADII:
         poles = _observer_poles(radius)
-        H = d.observer_gain(m.A, m.C, poles)
+        H = observer_gain(m.A, m.C, poles)
         label = "thesis (0.9992, 0.9851)" if radius is None else f"r = {radius:g}"
         rr = 0.9992 if radius is None else radius
         data["radii"].append(rr)
@@ -462,7 +463,7 @@ def _vibration_class(env: list[float], tr: ctl.Trajectory) -> tuple[str, str]:
 def printed_phi_table(csv_rows: list[list[Any]], steps: int = 5000) -> list[str]:
     red = models.reduced_beam()  # the Section 4.3 design, as obdsmc.reproduce.section_4_3_case builds it
     c = ctl.Controller(red, d.lqsmc(red.A, red.B, np.diag([5.0, 100])),
-                       d.observer_gain(red.A, red.C, REDUCED_OBSERVER_POLES), 0.25, 1.0)
+                       observer_gain(red.A, red.C, REDUCED_OBSERVER_POLES), 0.25, 1.0)
     xd = ctl.xd_lqr(red, steps)
     plants = [("printed, Φ[1,3] = 0.00005 (as OCR'd)", models.flexible_beam(printed=True)),
               ("printed, Φ[1,3] = 0.0005 (four decimals)",

@@ -27,6 +27,8 @@ from obdsmc import control as ctl
 from obdsmc import design as d
 from obdsmc import models
 from obdsmc.system import Model
+from obdsmc.observers import observer_gain
+from obdsmc.lti import c2d, dlqr
 
 __all__ = ["reproduce_mimo", "quadruple_tank_designs", "step_xd"]
 
@@ -59,9 +61,9 @@ RUNS: tuple[tuple[str, dict[str, int]], ...] = (("none", {}), ("1 sample, observ
 def quadruple_tank_designs() -> tuple[Model, dict[str, ctl.Controller]]:
     """The discretised quadruple tank and the two OBDSMC controllers of the example: ``(model, {name: ctl})``."""
     Ac, Bc, C = models.quadruple_tank_continuous("minimum-phase")
-    A, B = d.c2d(Ac, Bc, TS)
+    A, B = c2d(Ac, Bc, TS)
     m = Model(A, B, C, TS, name="quadruple tank (Johansson 2000, P−)")
-    H = d.observer_gain(m.A, m.C, list(OBSERVER_POLES))
+    H = observer_gain(m.A, m.C, list(OBSERVER_POLES))
     designs = {
         f"place_g({SLIDING_POLES[0]:.4f}, {SLIDING_POLES[1]:.4f})": d.place_g(m.A, m.B, list(SLIDING_POLES)),
         "lqsmc(diag(1, 1, 0.01, 0.01))": d.lqsmc(m.A, m.B, LQ_WEIGHT),
@@ -81,7 +83,7 @@ def step_xd(model: Model, output: int, steps: int = STEPS, size: float = STEP) -
     M = np.block([[A - np.eye(n), B], [C, np.zeros((C.shape[0], B.shape[1]))]])
     sol = np.linalg.solve(M, np.concatenate([np.zeros(n), r]))
     xs, us = sol[:n], sol[n:]
-    Kd, _, _ = d.dlqr(A, B, C.T @ C, np.eye(B.shape[1]))
+    Kd, _, _ = dlqr(A, B, C.T @ C, np.eye(B.shape[1]))
     xd = np.zeros((steps + 1, n))
     for k in range(steps):
         xd[k + 1] = A @ xd[k] + B @ (us - Kd @ (xd[k] - xs))

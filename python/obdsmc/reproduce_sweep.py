@@ -23,6 +23,7 @@ from obdsmc import models
 from obdsmc.reproduce_analysis import BEAM_OBSERVER_POLES
 from obdsmc.sweeps import SweepResult, sweep
 from obdsmc.system import Model
+from obdsmc.observers import observer_gain
 
 DELAYS = (0, 1, 2)
 N_GRID = 61
@@ -32,7 +33,7 @@ METRICS = ["ise", "max_abs_e", "max_abs_u", "settling_time", "chattering"]
 def beam_sweep(n_grid: int = N_GRID, steps: int = 250) -> tuple[np.ndarray, SweepResult]:
     """``(q, result)``: the sweep over ``Q = diag(q0, q1, 1, 1)``, ``q`` the grid of each weight."""
     beam = models.flexible_beam()
-    H = d.observer_gain(beam.A, beam.C, BEAM_OBSERVER_POLES)
+    H = observer_gain(beam.A, beam.C, BEAM_OBSERVER_POLES)
     base = ctl.Controller(beam, d.lqsmc(beam.A, beam.B, np.eye(4)), H, 0.25, 1.0)
     q = np.logspace(-2, 5, n_grid)
     q1, q0 = np.meshgrid(q, q, indexing="ij")  # row: q1, column: q0
@@ -58,7 +59,7 @@ def reproduce_sweep(out: Path, *, echo: Callable[[str], object] = print) -> list
     q, res = beam_sweep()
     n = len(q)
     beam = models.flexible_beam()
-    H = d.observer_gain(beam.A, beam.C, BEAM_OBSERVER_POLES)
+    H = observer_gain(beam.A, beam.C, BEAM_OBSERVER_POLES)
     thesis = _thesis_points(beam, H, ctl.xd_lqr(beam, 250))
     written = []
     path = out / "sweep.csv"

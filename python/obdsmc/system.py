@@ -9,7 +9,8 @@ from __future__ import annotations
 
 import re
 from collections.abc import Sequence
-from typing import TYPE_CHECKING, Any, Optional, Protocol, Union, cast
+import functools
+from typing import TYPE_CHECKING, Any, Callable, Optional, Protocol, TypeVar, Union, cast, overload
 
 import numpy as np
 import numpy.typing as npt
@@ -18,7 +19,21 @@ from obdsmc import _validate as v
 from obdsmc._core import NonFiniteError, ParameterError, ShapeError
 
 if TYPE_CHECKING:
+    from typing import Concatenate, ParamSpec
+
     from obdsmc._core import F64  # the alias of obdsmc._typing (this bottom layer imports no other module)
+
+    _P = ParamSpec("_P")
+    _R = TypeVar("_R", covariant=True)
+
+    class _TakesSystem(Protocol[_P, _R]):
+        """A design function ``f(A, B, ...)`` that also takes ``f(sys, ...)`` (see :func:`takes_system`)."""
+
+        @overload
+        def __call__(self, A: npt.ArrayLike, B: npt.ArrayLike, /, *args: _P.args, **kwargs: _P.kwargs) -> _R: ...
+
+        @overload
+        def __call__(self, sys: Model | StateSpaceLike, /, *args: _P.args, **kwargs: _P.kwargs) -> _R: ...
 
 __all__ = ["Model"]
 
@@ -515,3 +530,23 @@ def _label(x: Any, name: str) -> str | None:
     if x is not None and not isinstance(x, str):
         raise ParameterError(f"{name}: must be a string, got {x!r}")
     return x
+
+
+def takes_system(
+    which: str, *, discrete: bool = True
+) -> Callable[[Callable[Concatenate[Any, Any, _P], _R]], _TakesSystem[_P, _R]]:
+    """Lets a function of ``(A, B, ...)`` (``which="B"``) or ``(A, C, ...)`` (``which="C"``) take a system in
+    place of its first two arguments: an :class:`~obdsmc.Model`, a python-control ``StateSpace`` or a
+    :mod:`scipy.signal` system, ``f(sys, ...)`` being ``f(sys.A, sys.B, ...)``. A continuous-time system is refused
+    with a pointer to :func:`obdsmc.c2d` when the design is a discrete one (``discrete``)."""
+
+    def decorate(fn: Callable[Concatenate[Any, Any, _P], _R]) -> _TakesSystem[_P, _R]:
+        @functools.wraps(fn)
+        def wrapper(*args: Any, **kwargs: Any) -> Any:
+            if args and (isinstance(args[0], Model) or is_system(args[0])):
+                args = design_pair(args[0], which, "sys", discrete=discrete) + args[1:]
+            return fn(*args, **kwargs)
+
+        return cast("_TakesSystem[_P, _R]", wrapper)
+
+    return decorate
