@@ -17,14 +17,14 @@ import obdsmc.lti
 import obdsmc.models
 import obdsmc.observers
 import obdsmc.plots
-import obdsmc.reference
+import obdsmc.references
 import obdsmc.sweeps
 import obdsmc.system
 
 PUBLIC_FUNCTIONS = [getattr(obdsmc, n) for n in obdsmc.__all__ if inspect.isfunction(getattr(obdsmc, n))]
 
 
-@pytest.mark.parametrize("module", [obdsmc.lti, obdsmc.forms, obdsmc.design, obdsmc.observers, obdsmc.models, obdsmc.control, obdsmc.analysis, obdsmc.reference,
+@pytest.mark.parametrize("module", [obdsmc.lti, obdsmc.forms, obdsmc.design, obdsmc.observers, obdsmc.models, obdsmc.control, obdsmc.analysis, obdsmc.references,
                                     obdsmc.system, obdsmc.sweeps, obdsmc.delay, obdsmc.chapter5, obdsmc.plots])
 def test_docstring_examples_run(module):
     result = doctest.testmod(module, optionflags=doctest.NORMALIZE_WHITESPACE)
@@ -50,7 +50,7 @@ def test_all_is_complete():
     # The package's submodules (attributes of obdsmc once imported) other than models are not part of __all__.
     modules = {"design", "control", "analysis", "sweeps", "reproduce", "reproduce_analysis", "reproduce_sweep", "cli",
                "plots", "system", "reference", "delay", "reproduce_delay", "chapter5", "reproduce_chapter5",
-               "reproduce_mimo", "lti", "forms", "observers"}
+               "reproduce_mimo", "lti", "forms", "observers", "references"}
     exported = {n for n in dir(obdsmc) if not n.startswith("_")} - modules
     assert exported <= set(obdsmc.__all__) | {"annotations"}
 

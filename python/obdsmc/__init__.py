@@ -15,7 +15,7 @@ from obdsmc import forms as _forms
 from obdsmc import lti as _lti
 from obdsmc import models
 from obdsmc import observers as _observers
-from obdsmc import reference as _reference
+from obdsmc import references as _references
 from obdsmc import sweeps as _sweeps
 from obdsmc import delay as _delay  # delay-aware design
 from obdsmc import _core
@@ -27,7 +27,7 @@ from obdsmc.design import *  # noqa: F403  (the names in obdsmc.design.__all__)
 from obdsmc.forms import *  # noqa: F403  (the names in obdsmc.forms.__all__)
 from obdsmc.lti import *  # noqa: F403  (the names in obdsmc.lti.__all__)
 from obdsmc.observers import *  # noqa: F403  (the names in obdsmc.observers.__all__)
-from obdsmc.reference import *  # noqa: F403  (the names in obdsmc.reference.__all__)
+from obdsmc.references import *  # noqa: F403  (the names in obdsmc.references.__all__)
 from obdsmc.sweeps import *  # noqa: F403  (the names in obdsmc.sweeps.__all__)
 from obdsmc.delay import *  # noqa: F403  (the names in obdsmc.delay.__all__)
 
@@ -54,5 +54,5 @@ if _TYPE_CHECKING:
 
 __all__ = (sorted(_ERRORS + _lti.__all__ + _forms.__all__ + _design.__all__ + _observers.__all__
                  + _control.__all__ + _analysis.__all__ + _sweeps.__all__
-                 + _reference.__all__ + _delay.__all__ + _chapter5.__all__)
+                 + _references.__all__ + _delay.__all__ + _chapter5.__all__)
            + ["__version__", "models"])

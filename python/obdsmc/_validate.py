@@ -188,6 +188,23 @@ def delay(x: Any, name: str) -> int:
     return int(x)
 
 
+#: The largest delay :func:`obdsmc.with_input_delay`, :func:`obdsmc.delayed_xd` and :func:`obdsmc.input_delay_design` accept: the loop
+#: matrix's limit (:func:`obdsmc.loop_matrix` builds loops up to 2000 samples of delay). The augmented model is dense,
+#: of order ``n + d``, and a design on it costs about ``(n + d)^3`` (a few seconds at ``d = 400``).
+MAX_AUGMENTED_DELAY = 2000
+
+
+
+def augmented_delay(x: Any, name: str = "delay") -> int:
+    """A delay the augmented model of :func:`obdsmc.with_input_delay` can hold: at most :data:`MAX_AUGMENTED_DELAY`."""
+    dl = delay(x, name)
+    if dl > MAX_AUGMENTED_DELAY:
+        raise ParameterError(f"{name}: the augmented model holds at most {MAX_AUGMENTED_DELAY} samples of delay "
+                             f"(order n + d, dense), got {dl}")
+    return dl
+
+
+
 def signal(x: Any, name: str, steps: int | None,
            channels: int = 1) -> tuple[np.ndarray | None, float | None]:
     """An exogenous signal: ``None``, a number (a white-noise standard deviation, every channel) or one value per

@@ -17,12 +17,11 @@ import numpy as np
 import numpy.typing as npt
 
 from obdsmc import _core, _scenario
-from obdsmc import reference as _reference
+from obdsmc import references as _references
 from obdsmc import _validate as v
 from obdsmc import design as d
 from obdsmc._core import NonFiniteError, ParameterError, ShapeError
 from obdsmc._validate import MAX_DELAY  # noqa: F401  (obdsmc.control.MAX_DELAY)
-from obdsmc.reference import MAX_SETTLING_HORIZON  # noqa: F401  (obdsmc.control.MAX_SETTLING_HORIZON)
 from obdsmc.plots import plot_trajectory
 from obdsmc._output import write_text
 from obdsmc._typing import C128, F64
@@ -33,7 +32,7 @@ if TYPE_CHECKING:
 
     from matplotlib.figure import Figure
 
-__all__ = ["Controller", "Model", "Trajectory", "simulate", "sliding_gains", "xd_lqr"]
+__all__ = ["Controller", "Model", "Trajectory", "simulate", "sliding_gains"]
 
 
 @dataclass(frozen=True)
@@ -212,79 +211,6 @@ def sliding_gains(disturbance_bound: float, Ts: float, epsilon: float) -> tuple[
         raise ParameterError(f"epsilon: K = {K} and phi = {phi} are not usable (the product Ts * epsilon or the sum "
                              f"underflowed or overflowed): {exc}") from None
     return K, phi
-
-
-def xd_lqr(model: ModelLike, steps: int, settling_time: float = 1.0, *, r: npt.ArrayLike | None = None,
-           rho: float | None = None) -> F64:
-    """Desired states from the Xd-generator of Sections 4.2.2 and 4.3.2: a step to the output levels ``r``.
-
-    The design model under discrete LQ state feedback ``u = -K x + N r`` driven by a step ``r`` (``p`` levels,
-    one per output): the thesis says only that the desired output settles "in about 1 s". The weight is
-    ``Q = rho C'C`` (plus ``1e-9 rho I`` so that every state is weighted), ``R = I_m``; ``N`` (``m x p``) is the
-    least-squares right inverse of the DC gain ``D = C (I - A + B K)^-1 B`` (``p x m``; ``1 / D`` for one input
-    and one output), so the steady-state output is ``r``: the trajectory runs from zero to the equilibrium
-    ``x* = A x* + B u*``, ``C x* = r``. It is a trajectory of the model: ``x_d(k+1) - A x_d(k) = B u_d(k)``. By
-    default ``rho`` is found (bisection on ``log rho``) so that the 2 % settling time of the desired output is
-    ``settling_time``: every output within ``0.02 max_i |r_i|`` of its level from then on (see
-    :func:`obdsmc.settling_weight`).
-
-    Parameters
-    ----------
-    model : Model
-        The design model, ``m >= 1`` inputs and ``p >= 1`` outputs.
-    steps : int
-        Number of samples ``N``; the result has ``N + 1`` rows (``xd(N)`` is needed for ``Delta xd(N-1)``).
-    settling_time : float, optional
-        Requested 2 % settling time in seconds (default 1.0); ignored when ``rho`` is given.
-    r : float or array_like, shape (p,), optional
-        The output levels of the step (default ``ones(p)``: for one output the thesis's unit step); a number for
-        ``p = 1``. A step in one output with the others held at zero is, for ``p = 2``, ``r=[1, 0]``.
-    rho : float, optional
-        The LQ output weight, to bypass the search.
-
-    Returns
-    -------
-    ndarray, shape (steps + 1, n)
-
-    Raises
-    ------
-    ParameterError
-        ``steps < 1``, a non-positive ``settling_time`` or ``rho``, or a settling time no weight reaches; levels
-        the plant cannot hold: no equilibrium has ``C x* = r`` (``p > m``, or
-        ``[[A - I, B], [C, 0]]`` short of rank ``n + p``), the message naming the outputs and the constraint.
-    ShapeError, NonFiniteError
-        ``r`` not of shape ``(p,)``, or not finite.
-
-    Examples
-    --------
-    >>> import numpy as np, obdsmc
-    >>> m = obdsmc.models.flexible_beam()
-    >>> xd = obdsmc.xd_lqr(m, 250)
-    >>> y = xd @ m.C
-    >>> settled = int(np.flatnonzero(np.abs(y - 1) > 0.02)[-1] + 1)   # first sample after which |y - 1| <= 2 %
-    >>> xd.shape, settled * m.Ts
-    ((251, 4), 1.0)
-
-    Two inputs and two outputs, a step in the first output with the second held:
-
-    >>> m2 = obdsmc.Model([[0.9, 0.1, 0.0], [0.0, 0.8, 0.1], [0.0, 0.0, 0.7]], [[1.0, 0.0], [0.0, 0.0], [0.0, 1.0]],
-    ...                   [[1.0, 0.0, 0.0], [0.0, 0.0, 1.0]], 0.01)
-    >>> xd = obdsmc.xd_lqr(m2, 400, 0.2, r=[1.0, 0.0])
-    >>> np.round(xd[-1] @ m2.C.T, 6).tolist(), bool(obdsmc.reference_residual(m2, xd).max() < 1e-14)
-    ([1.0, 0.0], True)
-    """
-    model = require_model(model)
-    if isinstance(steps, bool) or not isinstance(steps, (int, np.integer)) or steps < 1:
-        raise ParameterError(f"steps: must be a positive integer, got {steps!r}")
-    v.allocation(8 * (int(steps) + 1) * model.n, "steps", f"{int(steps) + 1:,} x {model.n} desired states")
-    levels = _reference.step_levels(model, r, "r")
-    if rho is not None:
-        rho = v.scalar(rho, "rho")
-        if rho <= 0:
-            raise ParameterError(f"rho: must be positive, got {rho}")
-        return _reference.lq_step(model, int(steps), rho, levels)
-    weight = _reference.settling_weight(model, settling_time, int(steps), r=levels)
-    return _reference.lq_step(model, int(steps), weight, levels)
 
 
 @dataclass(frozen=True)
@@ -631,7 +557,7 @@ def simulate(controller: Controller, xd: npt.ArrayLike, *, plant: ModelLike | No
     rows = cast(F64, scenario["xd"]).shape[0]  # build() sets xd: require_xd
     # The trajectory's arrays: x, xh, u, s, y, one row per sample.
     v.allocation(8 * rows * (p.n + m.n + 3), "xd", f"the trajectory of {rows - 1:,} samples")
-    _reference.check_reference(m, cast(F64, scenario["xd"]))
+    _references.check_reference(m, cast(F64, scenario["xd"]))
     out = _core.simulate(scenario)
     xd = cast(F64, scenario["xd"])
     length = out["u"].shape[0]

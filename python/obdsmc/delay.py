@@ -23,7 +23,7 @@ against the true plant of order ``n`` with ``input_delay = d`` (the loop allows 
 observer is then fed the computed input, which is the augmented model's input), and the loop analysis
 (:func:`obdsmc.stability` with ``plant=`` the unaugmented model and ``input_delay=d``) is exact for it. The
 desired states of the augmented model are those of the undelayed model ``d`` samples late, with the desired
-inputs in the delay line (:func:`delayed_xd`): no causal loop can make the output follow the desired output
+inputs in the delay line (:func:`obdsmc.delayed_xd`): no causal loop can make the output follow the desired output
 earlier than ``d`` samples after the input that moves it.
 
 A late observer input (``observer_delay``) is compensated by the predicting observer, ``predictor=True`` of
@@ -33,8 +33,8 @@ A late observer input (``observer_delay``) is compensated by the predicting obse
 ``A - HC``) and stacks the metrics. :func:`robust_with_observers` makes the observer a design variable of the robust search: the surface search of
 :func:`obdsmc.robust_lqsmc` / :func:`obdsmc.robust_place_g` for each of several observers, the best kept.
 
-:func:`xd_lq` is the Xd-generator of :func:`obdsmc.xd_lqr` with any state weight, for instance one that also
-damps a flexible mode.
+The desired states for the augmented model, :func:`obdsmc.delayed_xd`, and the generator with any state weight,
+:func:`obdsmc.xd_lq`, are in :mod:`obdsmc.references` with every other builder of ``x_d``.
 """
 
 from __future__ import annotations
@@ -48,32 +48,14 @@ import numpy.typing as npt
 
 from obdsmc import _validate as v
 from obdsmc import design as d
-from obdsmc._core import NonFiniteError, ParameterError, PoleError, ShapeError, WeightError
-from obdsmc._typing import F64
+from obdsmc._core import ParameterError, PoleError, ShapeError
 from obdsmc import analysis as an
 from obdsmc import sweeps as sw
 from obdsmc.control import Controller
-from obdsmc.reference import (LQGenerator, bisect_settling, lq_gain, step_direction, step_levels,
-                              step_settling_time)
 from obdsmc.system import Model, require_model
 from obdsmc.observers import observer_gain
 
-__all__ = ["ObserverSweep", "delayed_xd", "input_delay_design", "observer_sweep", "robust_with_observers",
-           "with_input_delay", "xd_lq"]
-
-#: The largest delay :func:`with_input_delay`, :func:`delayed_xd` and :func:`input_delay_design` accept: the loop
-#: matrix's limit (``obdsmc.loop_matrix`` builds loops up to 2000 samples of delay). The augmented model is dense,
-#: of order ``n + d``, and a design on it costs about ``(n + d)^3`` (a few seconds at ``d = 400``).
-MAX_AUGMENTED_DELAY = 2000
-
-
-def _augmented_delay(x: Any, name: str = "delay") -> int:
-    dl = v.delay(x, name)
-    if dl > MAX_AUGMENTED_DELAY:
-        raise ParameterError(f"{name}: the augmented model holds at most {MAX_AUGMENTED_DELAY} samples of delay "
-                             f"(order n + d, dense), got {dl}")
-    return dl
-
+__all__ = ["ObserverSweep", "input_delay_design", "observer_sweep", "robust_with_observers", "with_input_delay"]
 
 def with_input_delay(model: Any, delay: int) -> Model:
     """The model with a plant-input delay of ``delay`` samples as ``delay`` more states (module docstring).
@@ -110,7 +92,7 @@ def with_input_delay(model: Any, delay: int) -> Model:
     (6, 2, [[1.0, 0.0], [0.0, 1.0]], [[0.0, 1.0], [0.1, 0.0]])
     """
     m = require_model(model)
-    dl = _augmented_delay(delay)
+    dl = v.augmented_delay(delay)
     if dl == 0:
         return m
     n, mi = m.n, m.m
@@ -127,72 +109,6 @@ def with_input_delay(model: Any, delay: int) -> Model:
     name = f"{m.name} with a {dl}-sample input delay" if m.name else f"{dl}-sample input delay"
     # One input or output: the 1-D B or C of the model's own convention.
     return Model(A, B if mi > 1 else B[:, 0], C if m.p > 1 else C[0], m.Ts, name=name)
-
-
-def delayed_xd(model: Any, xd: npt.ArrayLike, delay: int) -> F64:
-    """Desired states of :func:`with_input_delay` ``(model, delay)`` from desired states of ``model``.
-
-    Row ``k`` is ``[xd(k - d); u_d(k - d); ...; u_d(k - 1)]`` (zero before ``k = 0``), with ``u_d`` the input
-    (``m`` values) that drives ``model`` along ``xd``: ``xd(k+1) = A xd(k) + B u_d(k)``, ``u_d(k)`` the
-    least-squares solution (``B' step / (B' B)`` for one input). So the augmented model's desired output is
-    ``model``'s, ``d`` samples late, and the trajectory starts from zero as the loop does.
-
-    Parameters
-    ----------
-    model : Model
-        The undelayed model, order ``n``, ``m >= 1`` inputs.
-    xd : array_like, shape (N + 1, n)
-        A trajectory of ``model`` (as :func:`obdsmc.xd_lqr` makes).
-    delay : int
-
-    Returns
-    -------
-    ndarray, shape (N + 1, n + m d)
-
-    Raises
-    ------
-    ShapeError
-        ``xd`` not ``(N + 1, n)`` with ``N >= 1``.
-    NonFiniteError
-        A NaN or infinite entry of ``xd``.
-    ParameterError
-        A bad delay.
-
-    Examples
-    --------
-    >>> import numpy as np, obdsmc
-    >>> m = obdsmc.models.flexible_beam()
-    >>> xd = obdsmc.xd_lqr(m, 100)
-    >>> xa = obdsmc.delayed_xd(m, xd, 3)
-    >>> xa.shape, bool(np.array_equal(xa[3:, :4], xd[:-3]))
-    ((101, 7), True)
-    >>> bool(obdsmc.reference_residual(obdsmc.with_input_delay(m, 3), xa).max() < 1e-12)
-    True
-    """
-    m = require_model(model)
-    dl = _augmented_delay(delay)
-    x = v.matrix(xd, "xd")
-    if x.shape[1] != m.n or x.shape[0] < 2:
-        raise ShapeError(f"xd: must have N + 1 >= 2 rows of {m.n} (the model's order), got shape {x.shape}")
-    if not np.all(np.isfinite(x)):
-        i, j = np.argwhere(~np.isfinite(x))[0]
-        raise NonFiniteError(f"xd: entry ({i}, {j}) is {x[i, j]}; all entries must be finite")
-    step = x[1:] - x[:-1] @ m.A.T
-    # u_d(k), (N, m): the least-squares solution of B u_d(k) = step (exact for a trajectory of the model).
-    if m.m == 1:
-        ud = (step @ m.B / float(m.B @ m.B)).reshape(-1, 1)
-    else:
-        ud = np.linalg.lstsq(m.B2, step.T, rcond=None)[0].T
-    steps, mi = x.shape[0] - 1, m.m
-    out = np.zeros((steps + 1, m.n + mi * dl))
-    if dl < steps + 1:
-        out[dl:, :m.n] = x[:steps + 1 - dl]
-    for i in range(dl):
-        # columns n + i m .. n + (i + 1) m hold u_d(k - d + i) for k - d + i in 0 .. N - 1
-        first = dl - i
-        if first <= steps:
-            out[first:, m.n + i * mi:m.n + (i + 1) * mi] = ud[:steps + 1 - first]
-    return cast(F64, out)
 
 
 def input_delay_design(model: Any, delay: int, *, observer_poles: npt.ArrayLike, K: float | npt.ArrayLike,
@@ -233,7 +149,7 @@ def input_delay_design(model: Any, delay: int, *, observer_poles: npt.ArrayLike,
     Controller
         On the augmented model (order ``n + m d``; ``G`` is ``(m, n + m d)``, ``H`` is ``(n + m d, p)``, 1-D for
         one input or output); simulate it with ``plant=model, input_delay=delay`` and
-        :func:`delayed_xd` desired states. Not with ``computation_delay=delay``: that placement feeds the observer
+        :func:`obdsmc.delayed_xd` desired states. Not with ``computation_delay=delay``: that placement feeds the observer
         the applied ``u(k - d)``, while the augmented model's input is the computed ``u(k)`` (its observer then
         sees the delay twice, and the loop is a different one).
 
@@ -260,7 +176,7 @@ def input_delay_design(model: Any, delay: int, *, observer_poles: npt.ArrayLike,
     (9, True)
     """
     m = require_model(model)
-    dl = _augmented_delay(delay)
+    dl = v.augmented_delay(delay)
     op = v.poles(observer_poles, "observer_poles")
     extra = m.m * dl  # the delay-line states
     if dl > 0 and m.m > m.p:
@@ -315,100 +231,6 @@ def input_delay_design(model: Any, delay: int, *, observer_poles: npt.ArrayLike,
     repeats("observer_gain", m.p)
     H = observer_gain(ma.A, ma.C, np.concatenate([op, at]))
     return Controller(ma, G, H, cast(float, K), cast(float, phi))  # or one per input: Controller reads both
-
-
-def xd_lq(model: Any, steps: int, Q: npt.ArrayLike, *, settling_time: float = 1.0,
-          r: npt.ArrayLike | None = None) -> F64:
-    """Desired states from an LQ Xd-generator with the state weight ``rho C'C + Q``: :func:`obdsmc.xd_lqr`
-    (whose weight is ``rho C'C + 1e-9 rho I``) with ``Q`` added, ``rho`` found again so that the desired output
-    settles to 2 % in ``settling_time``.
-
-    A ``Q`` on the states of a flexible mode damps it in the desired trajectory too (the output weight alone
-    leaves the mode ringing: on the beam of Section 4.1, ``xd_lqr``'s modal states oscillate with an amplitude
-    of about 20 for seconds; with ``Q = diag(0, 0, 1, 1)`` they decay within a fraction of a second). As in
-    :func:`obdsmc.xd_lqr`, ``R = I_m``, the step goes to the output levels ``r`` (``p`` of them) through the
-    least-squares right inverse of the closed loop's DC gain, and the step settles when every output stays within
-    ``0.02 max_i |r_i|`` of its level.
-
-    Parameters
-    ----------
-    model : Model
-        Order ``n``, ``m >= 1`` inputs, ``p >= 1`` outputs.
-    steps : int
-        ``N``; the result has ``N + 1`` rows.
-    Q : array_like, shape (n, n)
-        Symmetric positive semidefinite.
-    settling_time : float, optional
-    r : float or array_like, shape (p,), optional
-        The output levels of the step (default ``ones(p)``); a number for ``p = 1``.
-
-    Returns
-    -------
-    ndarray, shape (steps + 1, n)
-
-    Raises
-    ------
-    ParameterError
-        A settling time no output weight in ``[1e-8, 1e14]`` reaches with this ``Q``; bad arguments; levels the
-        plant cannot hold (as :func:`obdsmc.xd_lqr`).
-    ShapeError
-        ``Q`` of the wrong shape, ``r`` not of shape ``(p,)``.
-    WeightError
-        ``Q`` not symmetric, or not positive semidefinite (its most negative eigenvalue and eigenvector named).
-
-    Examples
-    --------
-    >>> import numpy as np, obdsmc
-    >>> m = obdsmc.models.flexible_beam()
-    >>> xd = obdsmc.xd_lq(m, 500, np.diag([0.0, 0, 1, 1]))
-    >>> y = xd @ m.C
-    >>> round(float(y[-1]), 6), bool(np.abs(xd[250:, 2:]).max() < 0.01 * np.abs(obdsmc.xd_lqr(m, 500)[250:, 2:]).max())
-    (1.0, True)
-    """
-    m = require_model(model)
-    if not (v.whole(steps) and steps >= 1):
-        raise ParameterError(f"steps: must be a positive integer, got {steps!r}")
-    q = v.matrix(Q, "Q")
-    if q.shape != (m.n, m.n):
-        raise ShapeError(f"Q: must be ({m.n}, {m.n}), got shape {q.shape}")
-    _semidefinite(q)
-    ts = v.scalar(settling_time, "settling_time")
-    if not ts > 0:
-        raise ParameterError(f"settling_time: must be positive, got {ts}")
-    levels = step_levels(m, r, "r")
-    direction = step_direction(levels)
-    horizon = max(int(steps), int(np.ceil(4 * ts / m.Ts)) + 10)
-
-    def run(rho: float, n_steps: int, lv: np.ndarray) -> F64:
-        return LQGenerator(m, lq_gain(m, rho, q)).run(n_steps, lv)
-
-    def settle(log_rho: float) -> float:
-        return float(step_settling_time(run(10.0**log_rho, horizon, direction) @ m.C.T, m.Ts, direction))
-
-    lo, hi = -8.0, 14.0
-    if not settle(hi) <= ts <= settle(lo):
-        raise ParameterError(f"settling_time: {ts} s is not reached by any output weight in [1e-8, 1e14] with this Q "
-                             f"(settling times from {settle(hi):.3g} s to {settle(lo):.3g} s)")
-    return run(10.0**bisect_settling(settle, ts, lo, hi), int(steps), levels)
-
-
-def _semidefinite(q: np.ndarray) -> None:
-    """Refuse a state weight ``Q`` that is not symmetric positive semidefinite, naming the defect."""
-    if not np.all(np.isfinite(q)):
-        i, j = (int(t) for t in np.argwhere(~np.isfinite(q))[0])
-        raise NonFiniteError(f"Q: entry ({i}, {j}) is {q[i, j]}; all entries must be finite")
-    scale = float(np.linalg.norm(q))
-    asym = float(np.linalg.norm(q - q.T))
-    if asym > 1e-10 * scale:
-        i, j = (int(t) for t in np.unravel_index(np.argmax(np.abs(q - q.T)), q.shape))
-        raise WeightError(f"Q: must be symmetric (a state weight), but Q[{i}, {j}] = {q[i, j]:.6g} and Q[{j}, {i}] = "
-                          f"{q[j, i]:.6g} (||Q - Q'||_F / ||Q||_F = {asym / scale:.3g})")
-    w, vecs = np.linalg.eigh(0.5 * (q + q.T))
-    if w[0] < -1e-12 * max(scale, np.finfo(float).tiny):
-        vec = np.array2string(vecs[:, 0], precision=3, suppress_small=True)
-        raise WeightError(f"Q: must be positive semidefinite (it is added to the Xd-generator's weight "
-                          f"rho C'C + 1e-9 rho I), but its smallest eigenvalue is {w[0]:.6g} (eigenvector {vec}): "
-                          "an indefinite state weight gives no LQ regulator to find the settling time with")
 
 
 def _pole_sets(x: Any) -> list[Any]:

@@ -43,6 +43,7 @@ from obdsmc.reproduce_delay import reproduce_delay
 from obdsmc.reproduce_mimo import reproduce_mimo
 from obdsmc.observers import observer_gain
 from obdsmc.lti import c2d
+from obdsmc.references import xd_lqr
 
 if TYPE_CHECKING:
     from matplotlib.figure import Figure
@@ -253,7 +254,7 @@ def section_4_2_cases(steps: int = HORIZON) -> list[Case]:
     """Section 4.2: the three designs on the c2d beam (printed damping sign), observer of 4.2.1, Xd of 4.2.2."""
     m = models.flexible_beam()
     H = observer_gain(m.A, m.C, BEAM_OBSERVER_POLES)
-    xd = control.xd_lqr(m, steps)
+    xd = xd_lqr(m, steps)
     designs = [
         ("4.2.3", "manual", "manual: place_g([0.5, 0.6, 0.7]), K = 0.3, φ = 1",
          d.place_g(m.A, m.B, [0.5, 0.6, 0.7]), 0.3),
@@ -270,7 +271,7 @@ def section_4_3_case(steps: int = HORIZON) -> Case:
     ctl = control.Controller(m, d.lqsmc(m.A, m.B, np.diag([5.0, 100])),
                              observer_gain(m.A, m.C, REDUCED_OBSERVER_POLES), 0.25, 1.0)
     return Case("4.3.3", "reduced", "reduced model: lqsmc(Q = diag(5, 100)), K = 0.25, φ = 1", ctl,
-                control.xd_lqr(m, steps))
+                xd_lqr(m, steps))
 
 
 def section_4_3_plants() -> list[tuple[str, control.Model]]:

@@ -21,6 +21,7 @@ from obdsmc import design as d
 from obdsmc import models
 from obdsmc.system import Model
 from obdsmc.observers import observer_gain
+from obdsmc.references import xd_lqr
 
 BEAM_OBSERVER_POLES = [0.744 + 0.667j, 0.744 - 0.667j, 0.985 + 0.015j, 0.985 - 0.015j]
 REDUCED_OBSERVER_POLES = [0.506 + 0.739j, 0.506 - 0.739j]
@@ -110,7 +111,7 @@ def reproduce_analysis(out: Path, *, echo: Callable[[str], object] = print) -> l
     out.mkdir(parents=True, exist_ok=True)
     designs, beam, H = chapter4_designs()
     rows = _rho_rows(designs)
-    xd = ctl.xd_lqr(beam, 250)
+    xd = xd_lqr(beam, 250)
     robust = {}
     for delay in (2, 3):
         robust[("lqsmc", delay)] = an.robust_lqsmc(beam, H, observer_delay=delay, xd=xd, samples=600, rounds=4, seed=1)

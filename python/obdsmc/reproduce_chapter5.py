@@ -31,6 +31,7 @@ from obdsmc import design as d
 from obdsmc import models, plots
 from obdsmc.system import Model
 from obdsmc.observers import observer_gain
+from obdsmc.references import xd_lqr
 
 __all__ = ["LQR_R", "LTR_Q", "reproduce_chapter5"]
 
@@ -94,7 +95,7 @@ def lqr_rows() -> tuple[list[LqrRow], Model]:
     beam = models.flexible_beam()
     H = observer_gain(beam.A, beam.C, BEAM_OBSERVER_POLES)
     Q = np.diag([7000.0, 250, 1, 1])
-    xd = ctl.xd_lqr(beam, STEPS)
+    xd = xd_lqr(beam, STEPS)
     x0 = np.array([0.1, 0.0, 0.0, 0.0])
     rows = []
     for R in LQR_R:
@@ -222,10 +223,10 @@ def ltr_rows() -> tuple[list[LtrRow], dict[str, np.ndarray]]:
     settings: list[tuple[str, Model, np.ndarray, np.ndarray, Model, Any, np.ndarray]] = [
         ("4-state design (Section 4.2.4, lqsmc diag(7000, 250, 1, 1)) on the beam", beam,
          d.lqsmc(beam.A, beam.B, np.diag([7000.0, 250, 1, 1])), observer_gain(beam.A, beam.C, BEAM_OBSERVER_POLES),
-         beam, np.eye(4), ctl.xd_lqr(beam, STEPS)),
+         beam, np.eye(4), xd_lqr(beam, STEPS)),
         ("double-integrator design (Section 4.3) on the printed beam", red,
          d.lqsmc(red.A, red.B, np.diag([5.0, 100])), observer_gain(red.A, red.C, REDUCED_OBSERVER_POLES),
-         printed, 1e-6 * np.eye(2), ctl.xd_lqr(red, STEPS)),
+         printed, 1e-6 * np.eye(2), xd_lqr(red, STEPS)),
     ]
     for label, m, G, H0, plant, Q0, xd in settings:
         z = np.roots(_zeros_poly(m))
@@ -347,7 +348,7 @@ def shaped_runs() -> list[ShapedRun]:
     red = models.reduced_beam()
     H = observer_gain(red.A, red.C, REDUCED_OBSERVER_POLES)
     Q = np.diag([5.0, 100])
-    xd = ctl.xd_lqr(red, VIBRATION_STEPS)
+    xd = xd_lqr(red, VIBRATION_STEPS)
     plants = [("printed Φ, Γ", models.flexible_beam(printed=True)), ("exact c2d", models.flexible_beam()),
               ("physical damping", models.flexible_beam(damping="physical"))]
     designs: list[tuple[str, ctl.Controller, np.ndarray]] = [

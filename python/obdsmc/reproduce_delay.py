@@ -23,9 +23,10 @@ from obdsmc import control as ctl
 from obdsmc import design as d
 from obdsmc import models
 from obdsmc import plots
-from obdsmc.delay import delayed_xd, input_delay_design, robust_with_observers, xd_lq
+from obdsmc.delay import input_delay_design, robust_with_observers
 from obdsmc.system import Model
 from obdsmc.observers import observer_gain
+from obdsmc.references import delayed_xd, xd_lq, xd_lqr
 
 if TYPE_CHECKING:
     from matplotlib.figure import Figure
@@ -464,7 +465,7 @@ def printed_phi_table(csv_rows: list[list[Any]], steps: int = 5000) -> list[str]
     red = models.reduced_beam()  # the Section 4.3 design, as obdsmc.reproduce.section_4_3_case builds it
     c = ctl.Controller(red, d.lqsmc(red.A, red.B, np.diag([5.0, 100])),
                        observer_gain(red.A, red.C, REDUCED_OBSERVER_POLES), 0.25, 1.0)
-    xd = ctl.xd_lqr(red, steps)
+    xd = xd_lqr(red, steps)
     plants = [("printed, Φ[1,3] = 0.00005 (as OCR'd)", models.flexible_beam(printed=True)),
               ("printed, Φ[1,3] = 0.0005 (four decimals)",
                models.flexible_beam(printed=True, reading="four-decimals")),
@@ -508,7 +509,7 @@ def printed_phi_table(csv_rows: list[list[Any]], steps: int = 5000) -> list[str]
 
 
 def damped_xd_table(m: Model, H: np.ndarray, csv_rows: list[list[Any]]) -> list[str]:
-    base = ctl.xd_lqr(m, STEPS)
+    base = xd_lqr(m, STEPS)
     damped = xd_lq(m, STEPS, np.diag([0.0, 0, 1, 1]))
     md = ["### The Xd-generator and the flexible mode", "",
           "The thesis's Xd-generator (`xd_lqr`) weights only the output, so the desired trajectory keeps the "
@@ -597,7 +598,7 @@ def reproduce_delay(out: Path, *, echo: Callable[[str], object] = print) -> list
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     m, H = _beam()
-    xd = ctl.xd_lqr(m, STEPS)
+    xd = xd_lqr(m, STEPS)
     csv_rows: list[list[Any]] = []
     md = ["# Delay: where it sits, designs that see it, and the observer (beyond the thesis)", "",
           __doc__.split("\n\n")[1].replace("\n", " ") if __doc__ else "", ""]

@@ -24,6 +24,7 @@ from obdsmc.reproduce_analysis import BEAM_OBSERVER_POLES
 from obdsmc.sweeps import SweepResult, sweep
 from obdsmc.system import Model
 from obdsmc.observers import observer_gain
+from obdsmc.references import xd_lqr
 
 DELAYS = (0, 1, 2)
 N_GRID = 61
@@ -38,7 +39,7 @@ def beam_sweep(n_grid: int = N_GRID, steps: int = 250) -> tuple[np.ndarray, Swee
     q = np.logspace(-2, 5, n_grid)
     q1, q0 = np.meshgrid(q, q, indexing="ij")  # row: q1, column: q0
     diagonals = np.column_stack([q0.ravel(), q1.ravel(), np.ones(q0.size), np.ones(q0.size)])
-    res = sweep(base, ctl.xd_lqr(beam, steps), grid={"Q": diagonals, "observer_delay": list(DELAYS)},
+    res = sweep(base, xd_lqr(beam, steps), grid={"Q": diagonals, "observer_delay": list(DELAYS)},
                 metrics=METRICS)
     return q, res
 
@@ -60,7 +61,7 @@ def reproduce_sweep(out: Path, *, echo: Callable[[str], object] = print) -> list
     n = len(q)
     beam = models.flexible_beam()
     H = observer_gain(beam.A, beam.C, BEAM_OBSERVER_POLES)
-    thesis = _thesis_points(beam, H, ctl.xd_lqr(beam, 250))
+    thesis = _thesis_points(beam, H, xd_lqr(beam, 250))
     written = []
     path = out / "sweep.csv"
     with path.open("w", newline="", encoding="utf-8") as f:

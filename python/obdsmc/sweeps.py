@@ -22,7 +22,7 @@ import numpy as np
 import numpy.typing as npt
 
 from obdsmc import _core, _executor, _scenario
-from obdsmc import reference as _reference
+from obdsmc import references as _references
 from obdsmc import _validate as v
 from obdsmc import design as d
 from obdsmc._core import NonFiniteError, ParameterError, ShapeError, SurfaceError
@@ -870,7 +870,7 @@ def sweep(controller: Controller, xd: npt.ArrayLike, *, grid: dict[str, Any],
         observer_delay=observer_delay, input_delay=input_delay, computation_delay=computation_delay,
         predictor=predictor, x0=x0, xh0=xh0, disturbance=disturbance, noise=noise,
         u_max=u_max, seed=seed, divergence_bound=divergence_bound)
-    _reference.check_reference(controller.model, cast(F64, scenario["xd"]))  # build() sets xd: require_xd
+    _references.check_reference(controller.model, cast(F64, scenario["xd"]))  # build() sets xd: require_xd
     if metrics is None:
         names = _default_metrics(scenario)
     axes, groups = _grid(grid, zip, controller, on_error, scenario)

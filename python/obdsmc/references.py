@@ -1,11 +1,13 @@
-"""Desired-state trajectories for any output reference, and the check that a trajectory is one of the model.
+"""Every builder of desired states ``x_d``, and the check that a trajectory is one of the model.
 
 The loop (3.3) drives ``s = G (x_d - xh)`` to zero. That makes the output follow ``C x_d`` only when ``x_d`` is a
 trajectory of the design model, ``x_d(k+1) = A x_d(k) + B u_d(k)`` for some input ``u_d``: otherwise the part of
 ``x_d(k+1) - A x_d(k)`` outside the range of ``B`` is a tracking error no input can remove, and the sliding
 variable may stay small while the output error does not. :func:`xd_lqr` (Sections 4.2.2 and 4.3.2) makes such
 trajectories for steps; :func:`xd_from_reference` makes them for any output reference ``r(k)`` — ramps, sinusoids,
-recorded signals; :func:`reference_residual` measures how far a given ``x_d`` is from being one, and
+recorded signals; :func:`xd_lq` is the generator of :func:`xd_lqr` with any state weight (one that also damps a
+flexible mode, say); :func:`delayed_xd` gives the desired states of the input-delay model of
+:func:`obdsmc.with_input_delay`; :func:`reference_residual` measures how far a given ``x_d`` is from being one, and
 :func:`obdsmc.simulate` and :func:`obdsmc.sweep` warn (:class:`ReferenceWarning`) when it is beyond round-off.
 
 Shapes, for a model of order ``n`` with ``m >= 1`` inputs and ``p >= 1`` outputs: ``x_d`` is ``(N + 1, n)``;
@@ -29,13 +31,13 @@ import numpy as np
 import numpy.typing as npt
 
 from obdsmc import _validate as v
-from obdsmc._core import NonFiniteError, ParameterError, ShapeError
+from obdsmc._core import NonFiniteError, ParameterError, ShapeError, WeightError
 from obdsmc._typing import F64
 from obdsmc.system import Model, ModelLike, require_model
 from obdsmc.lti import dlqr
 
-__all__ = ["REFERENCE_TOL", "ObdsmcWarning", "ReferenceWarning", "reference_residual", "settling_weight",
-           "xd_from_reference"]
+__all__ = ["REFERENCE_TOL", "ObdsmcWarning", "ReferenceWarning", "delayed_xd", "reference_residual",
+           "settling_weight", "xd_from_reference", "xd_lq", "xd_lqr"]
 
 #: Relative tolerance of the reference check: ``x_d`` is a trajectory of the model when, at every step,
 #: ``||P (x_d(k+1) - A x_d(k))|| <= REFERENCE_TOL (||x_d(k+1)|| + ||A||_F ||x_d(k)||)``, ``P`` the orthogonal
@@ -547,3 +549,236 @@ def _preview(m: Model, weight: float, ref: np.ndarray, x: np.ndarray) -> F64:
     for k in range(N):
         x[k + 1] = A @ x[k] + B @ (ubar[k] + feed[k] - gains[k] @ x[k])
     return cast(F64, x)
+
+
+def xd_lqr(model: ModelLike, steps: int, settling_time: float = 1.0, *, r: npt.ArrayLike | None = None,
+           rho: float | None = None) -> F64:
+    """Desired states from the Xd-generator of Sections 4.2.2 and 4.3.2: a step to the output levels ``r``.
+
+    The design model under discrete LQ state feedback ``u = -K x + N r`` driven by a step ``r`` (``p`` levels,
+    one per output): the thesis says only that the desired output settles "in about 1 s". The weight is
+    ``Q = rho C'C`` (plus ``1e-9 rho I`` so that every state is weighted), ``R = I_m``; ``N`` (``m x p``) is the
+    least-squares right inverse of the DC gain ``D = C (I - A + B K)^-1 B`` (``p x m``; ``1 / D`` for one input
+    and one output), so the steady-state output is ``r``: the trajectory runs from zero to the equilibrium
+    ``x* = A x* + B u*``, ``C x* = r``. It is a trajectory of the model: ``x_d(k+1) - A x_d(k) = B u_d(k)``. By
+    default ``rho`` is found (bisection on ``log rho``) so that the 2 % settling time of the desired output is
+    ``settling_time``: every output within ``0.02 max_i |r_i|`` of its level from then on (see
+    :func:`obdsmc.settling_weight`).
+
+    Parameters
+    ----------
+    model : Model
+        The design model, ``m >= 1`` inputs and ``p >= 1`` outputs.
+    steps : int
+        Number of samples ``N``; the result has ``N + 1`` rows (``xd(N)`` is needed for ``Delta xd(N-1)``).
+    settling_time : float, optional
+        Requested 2 % settling time in seconds (default 1.0); ignored when ``rho`` is given.
+    r : float or array_like, shape (p,), optional
+        The output levels of the step (default ``ones(p)``: for one output the thesis's unit step); a number for
+        ``p = 1``. A step in one output with the others held at zero is, for ``p = 2``, ``r=[1, 0]``.
+    rho : float, optional
+        The LQ output weight, to bypass the search.
+
+    Returns
+    -------
+    ndarray, shape (steps + 1, n)
+
+    Raises
+    ------
+    ParameterError
+        ``steps < 1``, a non-positive ``settling_time`` or ``rho``, or a settling time no weight reaches; levels
+        the plant cannot hold: no equilibrium has ``C x* = r`` (``p > m``, or
+        ``[[A - I, B], [C, 0]]`` short of rank ``n + p``), the message naming the outputs and the constraint.
+    ShapeError, NonFiniteError
+        ``r`` not of shape ``(p,)``, or not finite.
+
+    Examples
+    --------
+    >>> import numpy as np, obdsmc
+    >>> m = obdsmc.models.flexible_beam()
+    >>> xd = obdsmc.xd_lqr(m, 250)
+    >>> y = xd @ m.C
+    >>> settled = int(np.flatnonzero(np.abs(y - 1) > 0.02)[-1] + 1)   # first sample after which |y - 1| <= 2 %
+    >>> xd.shape, settled * m.Ts
+    ((251, 4), 1.0)
+
+    Two inputs and two outputs, a step in the first output with the second held:
+
+    >>> m2 = obdsmc.Model([[0.9, 0.1, 0.0], [0.0, 0.8, 0.1], [0.0, 0.0, 0.7]], [[1.0, 0.0], [0.0, 0.0], [0.0, 1.0]],
+    ...                   [[1.0, 0.0, 0.0], [0.0, 0.0, 1.0]], 0.01)
+    >>> xd = obdsmc.xd_lqr(m2, 400, 0.2, r=[1.0, 0.0])
+    >>> np.round(xd[-1] @ m2.C.T, 6).tolist(), bool(obdsmc.reference_residual(m2, xd).max() < 1e-14)
+    ([1.0, 0.0], True)
+    """
+    model = require_model(model)
+    if isinstance(steps, bool) or not isinstance(steps, (int, np.integer)) or steps < 1:
+        raise ParameterError(f"steps: must be a positive integer, got {steps!r}")
+    v.allocation(8 * (int(steps) + 1) * model.n, "steps", f"{int(steps) + 1:,} x {model.n} desired states")
+    levels = step_levels(model, r, "r")
+    if rho is not None:
+        rho = v.scalar(rho, "rho")
+        if rho <= 0:
+            raise ParameterError(f"rho: must be positive, got {rho}")
+        return lq_step(model, int(steps), rho, levels)
+    weight = settling_weight(model, settling_time, int(steps), r=levels)
+    return lq_step(model, int(steps), weight, levels)
+
+
+def xd_lq(model: Any, steps: int, Q: npt.ArrayLike, *, settling_time: float = 1.0,
+          r: npt.ArrayLike | None = None) -> F64:
+    """Desired states from an LQ Xd-generator with the state weight ``rho C'C + Q``: :func:`obdsmc.xd_lqr`
+    (whose weight is ``rho C'C + 1e-9 rho I``) with ``Q`` added, ``rho`` found again so that the desired output
+    settles to 2 % in ``settling_time``.
+
+    A ``Q`` on the states of a flexible mode damps it in the desired trajectory too (the output weight alone
+    leaves the mode ringing: on the beam of Section 4.1, ``xd_lqr``'s modal states oscillate with an amplitude
+    of about 20 for seconds; with ``Q = diag(0, 0, 1, 1)`` they decay within a fraction of a second). As in
+    :func:`obdsmc.xd_lqr`, ``R = I_m``, the step goes to the output levels ``r`` (``p`` of them) through the
+    least-squares right inverse of the closed loop's DC gain, and the step settles when every output stays within
+    ``0.02 max_i |r_i|`` of its level.
+
+    Parameters
+    ----------
+    model : Model
+        Order ``n``, ``m >= 1`` inputs, ``p >= 1`` outputs.
+    steps : int
+        ``N``; the result has ``N + 1`` rows.
+    Q : array_like, shape (n, n)
+        Symmetric positive semidefinite.
+    settling_time : float, optional
+    r : float or array_like, shape (p,), optional
+        The output levels of the step (default ``ones(p)``); a number for ``p = 1``.
+
+    Returns
+    -------
+    ndarray, shape (steps + 1, n)
+
+    Raises
+    ------
+    ParameterError
+        A settling time no output weight in ``[1e-8, 1e14]`` reaches with this ``Q``; bad arguments; levels the
+        plant cannot hold (as :func:`obdsmc.xd_lqr`).
+    ShapeError
+        ``Q`` of the wrong shape, ``r`` not of shape ``(p,)``.
+    WeightError
+        ``Q`` not symmetric, or not positive semidefinite (its most negative eigenvalue and eigenvector named).
+
+    Examples
+    --------
+    >>> import numpy as np, obdsmc
+    >>> m = obdsmc.models.flexible_beam()
+    >>> xd = obdsmc.xd_lq(m, 500, np.diag([0.0, 0, 1, 1]))
+    >>> y = xd @ m.C
+    >>> round(float(y[-1]), 6), bool(np.abs(xd[250:, 2:]).max() < 0.01 * np.abs(obdsmc.xd_lqr(m, 500)[250:, 2:]).max())
+    (1.0, True)
+    """
+    m = require_model(model)
+    if not (v.whole(steps) and steps >= 1):
+        raise ParameterError(f"steps: must be a positive integer, got {steps!r}")
+    q = v.matrix(Q, "Q")
+    if q.shape != (m.n, m.n):
+        raise ShapeError(f"Q: must be ({m.n}, {m.n}), got shape {q.shape}")
+    _semidefinite(q)
+    ts = v.scalar(settling_time, "settling_time")
+    if not ts > 0:
+        raise ParameterError(f"settling_time: must be positive, got {ts}")
+    levels = step_levels(m, r, "r")
+    direction = step_direction(levels)
+    horizon = max(int(steps), int(np.ceil(4 * ts / m.Ts)) + 10)
+
+    def run(rho: float, n_steps: int, lv: np.ndarray) -> F64:
+        return LQGenerator(m, lq_gain(m, rho, q)).run(n_steps, lv)
+
+    def settle(log_rho: float) -> float:
+        return float(step_settling_time(run(10.0**log_rho, horizon, direction) @ m.C.T, m.Ts, direction))
+
+    lo, hi = -8.0, 14.0
+    if not settle(hi) <= ts <= settle(lo):
+        raise ParameterError(f"settling_time: {ts} s is not reached by any output weight in [1e-8, 1e14] with this Q "
+                             f"(settling times from {settle(hi):.3g} s to {settle(lo):.3g} s)")
+    return run(10.0**bisect_settling(settle, ts, lo, hi), int(steps), levels)
+
+
+def _semidefinite(q: np.ndarray) -> None:
+    """Refuse a state weight ``Q`` that is not symmetric positive semidefinite, naming the defect."""
+    if not np.all(np.isfinite(q)):
+        i, j = (int(t) for t in np.argwhere(~np.isfinite(q))[0])
+        raise NonFiniteError(f"Q: entry ({i}, {j}) is {q[i, j]}; all entries must be finite")
+    scale = float(np.linalg.norm(q))
+    asym = float(np.linalg.norm(q - q.T))
+    if asym > 1e-10 * scale:
+        i, j = (int(t) for t in np.unravel_index(np.argmax(np.abs(q - q.T)), q.shape))
+        raise WeightError(f"Q: must be symmetric (a state weight), but Q[{i}, {j}] = {q[i, j]:.6g} and Q[{j}, {i}] = "
+                          f"{q[j, i]:.6g} (||Q - Q'||_F / ||Q||_F = {asym / scale:.3g})")
+    w, vecs = np.linalg.eigh(0.5 * (q + q.T))
+    if w[0] < -1e-12 * max(scale, np.finfo(float).tiny):
+        vec = np.array2string(vecs[:, 0], precision=3, suppress_small=True)
+        raise WeightError(f"Q: must be positive semidefinite (it is added to the Xd-generator's weight "
+                          f"rho C'C + 1e-9 rho I), but its smallest eigenvalue is {w[0]:.6g} (eigenvector {vec}): "
+                          "an indefinite state weight gives no LQ regulator to find the settling time with")
+
+
+def delayed_xd(model: Any, xd: npt.ArrayLike, delay: int) -> F64:
+    """Desired states of :func:`with_input_delay` ``(model, delay)`` from desired states of ``model``.
+
+    Row ``k`` is ``[xd(k - d); u_d(k - d); ...; u_d(k - 1)]`` (zero before ``k = 0``), with ``u_d`` the input
+    (``m`` values) that drives ``model`` along ``xd``: ``xd(k+1) = A xd(k) + B u_d(k)``, ``u_d(k)`` the
+    least-squares solution (``B' step / (B' B)`` for one input). So the augmented model's desired output is
+    ``model``'s, ``d`` samples late, and the trajectory starts from zero as the loop does.
+
+    Parameters
+    ----------
+    model : Model
+        The undelayed model, order ``n``, ``m >= 1`` inputs.
+    xd : array_like, shape (N + 1, n)
+        A trajectory of ``model`` (as :func:`obdsmc.xd_lqr` makes).
+    delay : int
+
+    Returns
+    -------
+    ndarray, shape (N + 1, n + m d)
+
+    Raises
+    ------
+    ShapeError
+        ``xd`` not ``(N + 1, n)`` with ``N >= 1``.
+    NonFiniteError
+        A NaN or infinite entry of ``xd``.
+    ParameterError
+        A bad delay.
+
+    Examples
+    --------
+    >>> import numpy as np, obdsmc
+    >>> m = obdsmc.models.flexible_beam()
+    >>> xd = obdsmc.xd_lqr(m, 100)
+    >>> xa = obdsmc.delayed_xd(m, xd, 3)
+    >>> xa.shape, bool(np.array_equal(xa[3:, :4], xd[:-3]))
+    ((101, 7), True)
+    >>> bool(obdsmc.reference_residual(obdsmc.with_input_delay(m, 3), xa).max() < 1e-12)
+    True
+    """
+    m = require_model(model)
+    dl = v.augmented_delay(delay)
+    x = v.matrix(xd, "xd")
+    if x.shape[1] != m.n or x.shape[0] < 2:
+        raise ShapeError(f"xd: must have N + 1 >= 2 rows of {m.n} (the model's order), got shape {x.shape}")
+    if not np.all(np.isfinite(x)):
+        i, j = np.argwhere(~np.isfinite(x))[0]
+        raise NonFiniteError(f"xd: entry ({i}, {j}) is {x[i, j]}; all entries must be finite")
+    step = x[1:] - x[:-1] @ m.A.T
+    # u_d(k), (N, m): the least-squares solution of B u_d(k) = step (exact for a trajectory of the model).
+    if m.m == 1:
+        ud = (step @ m.B / float(m.B @ m.B)).reshape(-1, 1)
+    else:
+        ud = np.linalg.lstsq(m.B2, step.T, rcond=None)[0].T
+    steps, mi = x.shape[0] - 1, m.m
+    out = np.zeros((steps + 1, m.n + mi * dl))
+    if dl < steps + 1:
+        out[dl:, :m.n] = x[:steps + 1 - dl]
+    for i in range(dl):
+        # columns n + i m .. n + (i + 1) m hold u_d(k - d + i) for k - d + i in 0 .. N - 1
+        first = dl - i
+        if first <= steps:
+            out[first:, m.n + i * mi:m.n + (i + 1) * mi] = ud[:steps + 1 - first]
+    return cast(F64, out)
