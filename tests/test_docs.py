@@ -20,12 +20,13 @@ import obdsmc.plots
 import obdsmc.references
 import obdsmc.sweeps
 import obdsmc.system
+import obdsmc.trajectory_metrics
 
 PUBLIC_FUNCTIONS = [getattr(obdsmc, n) for n in obdsmc.__all__ if inspect.isfunction(getattr(obdsmc, n))]
 
 
 @pytest.mark.parametrize("module", [obdsmc.lti, obdsmc.forms, obdsmc.design, obdsmc.observers, obdsmc.models, obdsmc.control, obdsmc.analysis, obdsmc.references,
-                                    obdsmc.system, obdsmc.sweeps, obdsmc.delay, obdsmc.chapter5, obdsmc.plots])
+                                    obdsmc.system, obdsmc.sweeps, obdsmc.trajectory_metrics, obdsmc.delay, obdsmc.chapter5, obdsmc.plots])
 def test_docstring_examples_run(module):
     result = doctest.testmod(module, optionflags=doctest.NORMALIZE_WHITESPACE)
     assert result.failed == 0
@@ -50,7 +51,8 @@ def test_all_is_complete():
     # The package's submodules (attributes of obdsmc once imported) other than models are not part of __all__.
     modules = {"design", "control", "analysis", "sweeps", "reproduce", "reproduce_analysis", "reproduce_sweep", "cli",
                "plots", "system", "reference", "delay", "reproduce_delay", "chapter5", "reproduce_chapter5",
-               "reproduce_mimo", "lti", "forms", "observers", "references"}
+               "reproduce_mimo", "lti", "forms", "observers", "references",
+               "trajectory_metrics"}
     exported = {n for n in dir(obdsmc) if not n.startswith("_")} - modules
     assert exported <= set(obdsmc.__all__) | {"annotations"}
 

@@ -17,6 +17,7 @@ from obdsmc import models
 from obdsmc import observers as _observers
 from obdsmc import references as _references
 from obdsmc import sweeps as _sweeps
+from obdsmc import trajectory_metrics as _trajectory_metrics
 from obdsmc import delay as _delay  # delay-aware design
 from obdsmc import _core
 from obdsmc._core import __version__
@@ -29,6 +30,7 @@ from obdsmc.lti import *  # noqa: F403  (the names in obdsmc.lti.__all__)
 from obdsmc.observers import *  # noqa: F403  (the names in obdsmc.observers.__all__)
 from obdsmc.references import *  # noqa: F403  (the names in obdsmc.references.__all__)
 from obdsmc.sweeps import *  # noqa: F403  (the names in obdsmc.sweeps.__all__)
+from obdsmc.trajectory_metrics import *  # noqa: F403  (the names in obdsmc.trajectory_metrics.__all__)
 from obdsmc.delay import *  # noqa: F403  (the names in obdsmc.delay.__all__)
 
 # The exception classes, from the extension's one table (rust/python/errors.rs).
@@ -53,6 +55,6 @@ if _TYPE_CHECKING:
     )
 
 __all__ = (sorted(_ERRORS + _lti.__all__ + _forms.__all__ + _design.__all__ + _observers.__all__
-                 + _control.__all__ + _analysis.__all__ + _sweeps.__all__
+                 + _control.__all__ + _analysis.__all__ + _sweeps.__all__ + _trajectory_metrics.__all__
                  + _references.__all__ + _delay.__all__ + _chapter5.__all__)
            + ["__version__", "models"])

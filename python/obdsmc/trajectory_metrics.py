@@ -1,0 +1,250 @@
+"""The metrics of a run: the output error, the control and the sliding variable, summed or maximised.
+
+:func:`metrics` gives a run's numbers exactly as :func:`obdsmc.sweep` computes them for the same point (the core
+computes both, ``rust/sim/metrics.rs``); :func:`channel_metrics` gives them one output or one input at a time;
+:func:`stepping_outputs` says which outputs' references step, the ones ``settling_time`` and ``overshoot``
+measure. Shapes, for ``m >= 1`` inputs and ``p >= 1`` outputs: a metric of :func:`metrics` is a float; of
+:func:`channel_metrics` an array of ``p`` (:data:`OUTPUT_METRICS`) or ``m`` values.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import TYPE_CHECKING, Any, cast
+
+import numpy as np
+import numpy.typing as npt
+
+from obdsmc import _core, _scenario
+from obdsmc._core import ParameterError
+from obdsmc._typing import F64
+from obdsmc.control import Trajectory
+
+if TYPE_CHECKING:
+    from obdsmc._core import Scenario
+
+__all__ = ["METRICS", "OUTPUT_METRICS", "STEP_THRESHOLD", "channel_metrics", "metrics", "stepping_outputs"]
+
+
+#: Every metric a sweep can compute (see :func:`metrics` for the definitions), as the core names them.
+METRICS = tuple(_core.METRICS)
+
+
+_FLAGS = ("diverged", "diverged_at")
+
+
+def metric_names(names: Any) -> list[str]:
+    """The computed metrics among ``names`` (one name or a list or tuple), in their order; an unknown or repeated
+    name is refused, naming it (the flags ``diverged`` and ``diverged_at`` are known and not computed)."""
+    if isinstance(names, str):
+        names = [names]
+    if not isinstance(names, (list, tuple, np.ndarray)):
+        # A set or a dict would make the column order depend on hashing.
+        raise ParameterError(f"metrics: must be a metric name or a list or tuple of names, got "
+                             f"{type(names).__name__}")
+    names = list(names)
+    out = []
+    for m in names:
+        if not isinstance(m, str) or m not in METRICS + _FLAGS:
+            raise ParameterError(f"metrics: unknown metric {m!r}; known: {', '.join(METRICS + _FLAGS)}")
+        if m in out:
+            raise ParameterError(f"metrics: {m!r} is listed twice")
+        out.append(m)
+    computed = [m for m in out if m in METRICS]
+    return computed
+
+
+def metrics(trajectory: Trajectory, names: str | Sequence[str] | None = None) -> dict[str, float]:
+    """The metrics of a simulated run, exactly as a sweep computes them for the same point.
+
+    With ``e(k) = y(k) - C xd(k)`` (``y`` the measurement, noise included; ``C`` the design model's), over the
+    samples ``k = 0 .. N-1``:
+
+    - ``ise`` = sum of ``e(k)**2``; ``iae`` = sum of ``|e(k)|``; ``max_abs_e``; ``final_abs_e`` = ``|e(N-1)|``;
+    - ``settling_time``: ``(k_s + 1) Ts`` with ``k_s`` the last sample where ``|y(k) - r_f| > 0.02 |r_f - r(0)|``,
+      ``r(k) = C xd(k)``, ``r_f = C xd(N)``; 0 if always inside, ``inf`` if still outside at the last sample;
+    - ``overshoot`` = ``max(0, max sign(r_f - r(0)) (y(k) - r_f)) / |r_f - r(0)|`` (a fraction of the step);
+    - ``max_abs_u``; ``effort`` = sum of ``u(k)**2``; ``chattering`` = sum over ``k >= 1`` of ``|u(k) - u(k-1)|``;
+    - ``reaching_step``: the first ``k`` with ``|s(k)| <= phi`` (``inf`` if none); ``in_layer``: the fraction of
+      samples with ``|s(k)| <= phi``.
+
+    ``settling_time`` and ``overshoot`` need a reference with a step (``r_f != r(0)``). A diverged run reports
+    every metric as ``inf``.
+
+    With ``m > 1`` inputs or ``p > 1`` outputs the sums (``ise``, ``iae``, ``effort``, ``chattering``) add over
+    the channels too; the maxima (``max_abs_e``, ``final_abs_e``, ``max_abs_u``) take the largest channel; a
+    sample is in the layer when every ``|s_i| <= phi_i``. Each output ``l`` has its own step
+    ``Delta_l = |r_l(N) - r_l(0)|``, final value and 2 % band; ``settling_time`` (the last sample any stepping
+    output is outside its band) and ``overshoot`` (the largest fraction over the stepping outputs) consider the
+    outputs whose reference steps, ``Delta_l > STEP_THRESHOLD * max_j Delta_j`` (:data:`STEP_THRESHOLD` = 0.02,
+    the settling band: a change smaller than the band the largest step settles into is no step of its own), and
+    need at least one output with a step. An output held at zero while another steps keeps a small drift of its
+    desired trajectory (``1e-5`` of the step for a settled LQ reference); read as a step it would turn any
+    deviation into an overshoot of hundreds and keep the run unsettled to its end. The rule leaves one output's
+    definitions (any ``Delta > 0`` steps) and their bits unchanged. One channel at a time:
+    :func:`channel_metrics`.
+
+    Parameters
+    ----------
+    trajectory : Trajectory
+        From :func:`obdsmc.simulate`.
+    names : str or sequence of str, optional
+        The metrics wanted. Default: all of :data:`METRICS`, less ``settling_time`` and ``overshoot`` when the
+        reference has no step (as :func:`sweep` does).
+
+    Returns
+    -------
+    dict of str to float
+
+    Raises
+    ------
+    ParameterError
+        An unknown metric, or ``settling_time`` / ``overshoot`` of a reference without a step.
+
+    Examples
+    --------
+    >>> import numpy as np, obdsmc
+    >>> m = obdsmc.models.reduced_beam()
+    >>> ctl = obdsmc.Controller(m, obdsmc.lqsmc(m.A, m.B, np.diag([5.0, 100])),
+    ...                         obdsmc.observer_gain(m.A, m.C, [0.506 + 0.739j, 0.506 - 0.739j]), 0.25, 1.0)
+    >>> tr = obdsmc.simulate(ctl, obdsmc.xd_lqr(m, 100))
+    >>> r = obdsmc.metrics(tr, ["ise", "settling_time"])
+    >>> bool(r["ise"] < 1e-18), round(r["settling_time"], 2)   # the 2 % band around r_f = C xd(N) = 0.99994
+    (True, 1.02)
+    """
+    if not isinstance(trajectory, Trajectory):
+        raise ParameterError(f"trajectory: must be an obdsmc.Trajectory, got {type(trajectory).__name__}")
+    tr = trajectory
+    ctl = tr.controller
+    scenario = _scenario.from_controller(ctl, xd=tr.xd_full)
+    wanted = default_metrics(scenario) if names is None else metric_names(names)
+    vals = _core.trajectory_metrics(wanted, scenario, tr.y, tr.u, tr.s, tr.diverged)
+    return dict(zip(wanted, vals))
+
+
+#: The metrics of the output error (one value per output in :func:`channel_metrics`); the others are of the
+#: control and the sliding variable (one value per input).
+OUTPUT_METRICS = ("ise", "iae", "max_abs_e", "final_abs_e", "settling_time", "overshoot")
+
+
+#: An output's reference steps when ``|C_l xd(N) - C_l xd(0)|`` exceeds this fraction of the largest output step
+#: (the core's, ``rust/sim/metrics.rs``); ``settling_time`` and ``overshoot`` consider those outputs only.
+STEP_THRESHOLD = float(_core.STEP_THRESHOLD)
+
+
+def stepping_outputs(trajectory: Trajectory) -> npt.NDArray[np.bool_]:
+    """Which outputs of a run have a reference step that ``settling_time`` and ``overshoot`` measure.
+
+    Output ``l`` steps when ``|r_l(N) - r_l(0)| > STEP_THRESHOLD * max_j |r_j(N) - r_j(0)|``, ``r = C xd`` the
+    design model's desired output (``r(N)`` from ``xd_full``), as the core decides it for :func:`metrics`,
+    :func:`channel_metrics` and :func:`sweep`; a single output steps when ``r(N) != r(0)``.
+
+    Parameters
+    ----------
+    trajectory : Trajectory
+
+    Returns
+    -------
+    ndarray of bool, shape (p,)
+
+    Raises
+    ------
+    ParameterError
+        ``trajectory`` is not a :class:`Trajectory`.
+
+    Examples
+    --------
+    >>> import numpy as np, obdsmc
+    >>> m = obdsmc.Model(np.diag([0.9, 0.8]), np.eye(2), np.eye(2), 0.1)
+    >>> ctl = obdsmc.Controller(m, np.eye(2), np.diag([0.5, 0.4]), [0.1, 0.2], 1.0)
+    >>> ramp = np.minimum(np.arange(51) / 10, 1)
+    >>> obdsmc.stepping_outputs(obdsmc.simulate(ctl, np.outer(ramp, [1.0, 1e-5]))).tolist()
+    [True, False]
+    """
+    if not isinstance(trajectory, Trajectory):
+        raise ParameterError(f"trajectory: must be an obdsmc.Trajectory, got {type(trajectory).__name__}")
+    return np.array(_core.reference_steps(_scenario.from_controller(trajectory.controller, xd=trajectory.xd_full)),
+                    dtype=bool)
+
+
+def channel_metrics(trajectory: Trajectory, names: str | Sequence[str] | None = None) -> dict[str, F64]:
+    """The metrics of a simulated run channel by channel: each output's error metrics and each input's control
+    and sliding-variable metrics, with the definitions of :func:`metrics` for one channel.
+
+    For a single-input, single-output run every array has one entry, equal to :func:`metrics`'s value. Each
+    stepping output's ``settling_time`` and ``overshoot`` are those of that output alone (against its own step
+    and band); :func:`metrics` reports the last settling time and the largest overshoot of these.
+
+    Parameters
+    ----------
+    trajectory : Trajectory
+        From :func:`obdsmc.simulate`.
+    names : str or sequence of str, optional
+        The metrics wanted (default: all of :data:`METRICS`).
+
+    Returns
+    -------
+    dict of str to ndarray
+        ``ise``, ``iae``, ``max_abs_e``, ``final_abs_e``, ``settling_time``, ``overshoot``: shape ``(p,)``, entry
+        ``l`` for output ``l`` (``settling_time`` and ``overshoot`` are NaN for an output whose reference does
+        not step, see :func:`stepping_outputs`: there is no step to settle to or to overshoot, and
+        :func:`metrics` leaves the output out of both);
+        ``max_abs_u``, ``effort``, ``chattering``, ``reaching_step``, ``in_layer``: shape ``(m,)``, entry ``i`` for
+        input ``i`` (``|s_i| <= phi_i``).
+
+    Raises
+    ------
+    ParameterError
+        An unknown metric.
+
+    Examples
+    --------
+    Two decoupled first-order plants, ``G = B = C = I``:
+
+    >>> import numpy as np, obdsmc
+    >>> m = obdsmc.Model(np.diag([0.9, 0.8]), np.eye(2), np.eye(2), 0.1)
+    >>> ctl = obdsmc.Controller(m, np.eye(2), np.diag([0.5, 0.4]), [0.1, 0.2], 1.0)
+    >>> tr = obdsmc.simulate(ctl, np.outer(np.minimum(np.arange(51) / 10, 1), [1.0, -2.0]))
+    >>> tr.u.shape, tr.y.shape
+    ((50, 2), (50, 2))
+    >>> e = obdsmc.channel_metrics(tr, ["effort"])["effort"]
+    >>> e.round(4).tolist(), bool(np.isclose(e.sum(), obdsmc.metrics(tr, ["effort"])["effort"]))
+    ([0.6185, 7.976], True)
+    """
+    if not isinstance(trajectory, Trajectory):
+        raise ParameterError(f"trajectory: must be an obdsmc.Trajectory, got {type(trajectory).__name__}")
+    tr = trajectory
+    ctl = tr.controller
+    mdl = ctl.model
+    wanted = list(METRICS) if names is None else metric_names(names)
+    scenario = _scenario.from_controller(ctl, xd=tr.xd_full)
+    steps = _core.reference_steps(scenario)  # the outputs metrics() measures settling and overshoot on
+    y, u, s = (np.asarray(a).reshape(len(tr.t), -1) for a in (tr.y, tr.u, tr.s))
+    k, phi = (np.broadcast_to(np.asarray(x, dtype=float), (mdl.m,)) for x in (scenario["K"], scenario["phi"]))
+    out: dict[str, F64] = {}
+    for name in wanted:
+        count = mdl.p if name in OUTPUT_METRICS else mdl.m
+        vals = np.empty(count)
+        for j in range(count):
+            lo, li = (j, 0) if name in OUTPUT_METRICS else (0, j)
+            # One output and one input: the core's single-channel metrics of y_lo, u_li, s_li.
+            one = cast("Scenario", dict(scenario, C=np.ascontiguousarray(mdl.C2[lo]), B=np.ascontiguousarray(mdl.B2[:, li]),
+                                        K=float(k[li]), phi=float(phi[li])))
+            yj, uj, sj = (np.ascontiguousarray(a[:, c]) for a, c in ((y, lo), (u, li), (s, li)))
+            if name in ("settling_time", "overshoot") and not steps[lo]:
+                vals[j] = np.nan
+                continue
+            vals[j] = _core.trajectory_metrics([name], one, yj, uj, sj, tr.diverged)[0]
+        out[name] = vals
+    return out
+
+
+def _has_step(scenario: Scenario) -> bool:
+    """``C xd(N) != C xd(0)`` in some output, as the core decides it (the largest step is a step)."""
+    return any(_core.reference_steps(scenario))
+
+
+def default_metrics(scenario: Scenario) -> list[str]:
+    """Every metric, less the two that need a step when the reference has none."""
+    step = _has_step(scenario)
+    return [m for m in METRICS if step or m not in ("settling_time", "overshoot")]
