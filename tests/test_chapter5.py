@@ -381,7 +381,7 @@ def test_frequency_shaped_bad_input_is_named():
 
 @pytest.fixture(scope="module")
 def chapter5(tmp_path_factory):
-    from obdsmc.reproduce_chapter5 import reproduce_chapter5
+    from obdsmc.reproduce.chapter5 import reproduce_chapter5
 
     out = tmp_path_factory.mktemp("ch5")
     lines: list[str] = []
@@ -417,7 +417,7 @@ def test_chapter5_files_are_written(chapter5):
 def test_chapter5_numbers_are_what_the_public_api_gives(chapter5):
     """Sampled rows of chapter5.csv recomputed from the public functions."""
     _, _, rows, _ = chapter5
-    from obdsmc.reproduce_chapter5 import BEAM_OBSERVER_POLES, REDUCED_OBSERVER_POLES
+    from obdsmc.reproduce.beam import BEAM_OBSERVER_POLES, REDUCED_OBSERVER_POLES
 
     beam = models.flexible_beam()
     H = obdsmc.observer_gain(beam.A, beam.C, BEAM_OBSERVER_POLES)
@@ -447,7 +447,7 @@ def test_chapter5_verdicts_follow_the_numbers(chapter5):
     """The LQR paragraph says for which R each metric is below or above lqsmc's: the CSV's numbers, not a fixed
     sentence; the LTR noise sensitivity is the noisy-minus-clean deviation, recomputed here for one row."""
     out, _, rows, _ = chapter5
-    from obdsmc.reproduce_chapter5 import LQR_R, NOISE, NOISE_SEEDS, REDUCED_OBSERVER_POLES
+    from obdsmc.reproduce.chapter5 import LQR_R, NOISE, NOISE_SEEDS, REDUCED_OBSERVER_POLES
 
     md = (out / "chapter5.md").read_text(encoding="utf-8")
     for metric in ("reg_max_u", "reg_chattering", "step_max_u", "step_chattering", "reg_ise", "step_ise"):

@@ -172,7 +172,7 @@ def test_xd_lq_without_a_weight_is_xd_lqr_and_with_one_damps_the_mode():
 
 
 def test_reproduce_delay_writes_its_tables(tmp_path):
-    from obdsmc.reproduce_delay import reproduce_delay
+    from obdsmc.reproduce.delay import reproduce_delay
 
     (tmp_path / "results.md").write_text("# results\n", encoding="utf-8")
     written = reproduce_delay(tmp_path, echo=lambda s: None)
@@ -345,7 +345,7 @@ def test_the_vibration_verdict_reads_the_trend_not_the_divergence_flag():
     The verdict classes each run by its envelope's trend."""
     from types import SimpleNamespace
 
-    from obdsmc.reproduce_delay import _vibration_class
+    from obdsmc.reproduce.delay import _vibration_class
 
     ok = SimpleNamespace(diverged=False, diverged_at=None)
     t = np.arange(100.0)

@@ -13,28 +13,55 @@ from pathlib import Path
 import obdsmc
 
 PACKAGE = Path(obdsmc.__file__).parent
-MODULES = sorted(p.stem for p in PACKAGE.glob("*.py") if p.stem not in ("__init__", "__main__"))
+#: The package's subpackages: each is a module (its ``__init__``) and holds modules ``sub.name``.
+SUBPACKAGES = ("reproduce",)
+MODULES = sorted([p.stem for p in PACKAGE.glob("*.py") if p.stem not in ("__init__", "__main__")]
+                 + list(SUBPACKAGES)
+                 + [f"{sub}.{p.stem}" for sub in SUBPACKAGES for p in (PACKAGE / sub).glob("*.py")
+                    if p.stem != "__init__"])
+
+
+def _path(name):
+    if name in SUBPACKAGES:
+        return PACKAGE / name / "__init__.py"
+    return PACKAGE / (name.replace(".", "/") + ".py")
 
 
 def _tree(name):
-    return ast.parse((PACKAGE / f"{name}.py").read_text(encoding="utf-8"))
+    return ast.parse(_path(name).read_text(encoding="utf-8"))
+
+
+def _module(dotted):
+    """The package module a dotted path below ``obdsmc`` names: the longest prefix that is one
+    (``reproduce.mimo``, ``design``; ``sweeps.sweep`` is ``sweeps``)."""
+    parts = dotted.split(".")
+    for k in range(len(parts), 0, -1):
+        if ".".join(parts[:k]) in MODULES + ["_core"]:
+            return ".".join(parts[:k])
+    return parts[0]
 
 
 def _imported_modules(node):
-    """The package modules an ``import`` / ``from ... import`` statement brings in."""
+    """The package modules an ``import`` / ``from ... import`` statement brings in (the most specific: a module of
+    a subpackage depends on its siblings it names, not on the subpackage's ``__init__``)."""
     out = set()
     if isinstance(node, ast.Import):
         for alias in node.names:
             parts = alias.name.split(".")
             if parts[0] == "obdsmc" and len(parts) > 1:
-                out.add(parts[1])
+                out.add(_module(".".join(parts[1:])))
     elif isinstance(node, ast.ImportFrom) and node.module is not None:
         parts = node.module.split(".")
         if node.level == 0 and parts[0] == "obdsmc":
-            if len(parts) > 1:
-                out.add(parts[1])
-            else:  # from obdsmc import design, sweep: a module, or a name of the package's __init__
-                out.update(a.name if a.name in MODULES + ["_core"] else "__init__" for a in node.names)
+            base = ".".join(parts[1:])
+            for a in node.names:
+                # from obdsmc import design / from obdsmc.reproduce import mimo: a module, else a name of the
+                # package's __init__ (or of the module named)
+                sub = f"{base}.{a.name}" if base else a.name
+                if sub in MODULES + ["_core"]:
+                    out.add(sub)
+                else:
+                    out.add(_module(base) if base else "__init__")
         elif node.level == 1:
             out.add(parts[0])
     return out - {"_core"}
@@ -101,15 +128,14 @@ def test_no_module_uses_another_modules_private_names():
         tree = _tree(name)
         aliases = {}
         for node in ast.walk(tree):
-            if isinstance(node, ast.ImportFrom) and node.level == 0 and node.module == "obdsmc":
+            if isinstance(node, ast.ImportFrom) and node.level == 0 and node.module and node.module.split(".")[0] == "obdsmc":
+                base = ".".join(node.module.split(".")[1:])
                 for a in node.names:
-                    if a.name in MODULES:
-                        aliases[a.asname or a.name] = a.name
-            elif isinstance(node, ast.ImportFrom) and node.module and node.module.startswith("obdsmc."):
-                mod = node.module.split(".")[1]
-                for a in node.names:
-                    if a.name.startswith("_") and mod != "_core":
-                        bad.append(f"{name}: from obdsmc.{mod} import {a.name}")
+                    sub = f"{base}.{a.name}" if base else a.name
+                    if sub in MODULES:
+                        aliases[a.asname or a.name] = sub
+                    elif base and a.name.startswith("_") and _module(base) != "_core":
+                        bad.append(f"{name}: from obdsmc.{base} import {a.name}")
         for node in ast.walk(tree):
             if (isinstance(node, ast.Attribute) and isinstance(node.value, ast.Name) and node.value.id in aliases
                     and node.attr.startswith("_") and not node.attr.startswith("__")):

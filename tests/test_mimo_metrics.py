@@ -8,7 +8,7 @@ import pytest
 from scipy import signal
 
 import obdsmc
-from obdsmc import reproduce_mimo as rm
+from obdsmc.reproduce import mimo as rm
 
 # The desired states below are test signals built from the outputs they should give, not trajectories of the model.
 pytestmark = pytest.mark.filterwarnings("ignore::obdsmc.ReferenceWarning")

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 import obdsmc
-from obdsmc import reproduce_mimo as rm
+from obdsmc.reproduce import mimo as rm
 
 
 @pytest.fixture(scope="module")

@@ -466,7 +466,7 @@ def test_observer_sweep_with_two_inputs_and_outputs():
 
 def test_the_quadruple_tank_step_is_xd_lqr_with_the_output_weight_alone():
     """reproduce_mimo's step (Q = C'C, R = I) and xd_lqr at rho = 1 (Q = C'C + 1e-9 I) differ by the 1e-9 weight."""
-    from obdsmc import reproduce_mimo as rm
+    from obdsmc.reproduce import mimo as rm
     m, _ = rm.quadruple_tank_designs()
     for j in range(2):
         r = np.zeros(2)

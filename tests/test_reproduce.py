@@ -9,7 +9,7 @@ import pytest
 
 import obdsmc
 from obdsmc import models, plots
-from obdsmc import reproduce as rep
+from obdsmc.reproduce import thesis as rep
 from obdsmc.cli import main
 
 
@@ -62,8 +62,8 @@ def test_every_promised_file_is_written_and_non_empty(reproduced):
 
 def test_sweep_csv_points_equal_simulate(reproduced):
     """Every one of the 61 x 61 x 3 rows is there, and sampled rows are exactly what simulate + metrics give."""
-    from obdsmc.reproduce_analysis import BEAM_OBSERVER_POLES
-    from obdsmc.reproduce_sweep import METRICS
+    from obdsmc.reproduce.beam import BEAM_OBSERVER_POLES
+    from obdsmc.reproduce.sweep import METRICS
 
     out, _, _ = reproduced
     with (out / "sweep.csv").open(encoding="utf-8", newline="") as f:

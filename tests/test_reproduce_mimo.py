@@ -11,7 +11,7 @@ import scipy.signal
 
 import obdsmc
 from obdsmc import models
-from obdsmc import reproduce_mimo as rm
+from obdsmc.reproduce import mimo as rm
 
 
 @pytest.fixture(scope="module")

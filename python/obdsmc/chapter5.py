@@ -17,7 +17,7 @@ from the regular-form design of :func:`obdsmc.lqsmc`. What does not generalise i
 :class:`~obdsmc.ObdsmcError` that says why: ``m = n`` inputs in :func:`sliding_cost` (no free surface parameter),
 ``B`` with dependent columns, and more than ``m`` weighted signals whose filters share a pole in
 :func:`frequency_shaped_lqsmc` (the augmented model is then not controllable). ``obdsmc reproduce`` compares the
-three on the thesis's single-input beam (``chapter5.md``, :mod:`obdsmc.reproduce_chapter5`).
+three on the thesis's single-input beam (``chapter5.md``, :mod:`obdsmc.reproduce.chapter5`).
 """
 
 from __future__ import annotations

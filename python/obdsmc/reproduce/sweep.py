@@ -19,11 +19,9 @@ import numpy as np
 
 from obdsmc import control as ctl
 from obdsmc import design as d
-from obdsmc import models
-from obdsmc.reproduce_analysis import BEAM_OBSERVER_POLES
+from obdsmc.reproduce.beam import beam_with_observer
 from obdsmc.sweeps import SweepResult, sweep
 from obdsmc.system import Model
-from obdsmc.observers import observer_gain
 from obdsmc.references import xd_lqr
 
 DELAYS = (0, 1, 2)
@@ -33,8 +31,7 @@ METRICS = ["ise", "max_abs_e", "max_abs_u", "settling_time", "chattering"]
 
 def beam_sweep(n_grid: int = N_GRID, steps: int = 250) -> tuple[np.ndarray, SweepResult]:
     """``(q, result)``: the sweep over ``Q = diag(q0, q1, 1, 1)``, ``q`` the grid of each weight."""
-    beam = models.flexible_beam()
-    H = observer_gain(beam.A, beam.C, BEAM_OBSERVER_POLES)
+    beam, H = beam_with_observer()
     base = ctl.Controller(beam, d.lqsmc(beam.A, beam.B, np.eye(4)), H, 0.25, 1.0)
     q = np.logspace(-2, 5, n_grid)
     q1, q0 = np.meshgrid(q, q, indexing="ij")  # row: q1, column: q0
@@ -59,8 +56,7 @@ def reproduce_sweep(out: Path, *, echo: Callable[[str], object] = print) -> list
     out.mkdir(parents=True, exist_ok=True)
     q, res = beam_sweep()
     n = len(q)
-    beam = models.flexible_beam()
-    H = observer_gain(beam.A, beam.C, BEAM_OBSERVER_POLES)
+    beam, H = beam_with_observer()
     thesis = _thesis_points(beam, H, xd_lqr(beam, 250))
     written = []
     path = out / "sweep.csv"

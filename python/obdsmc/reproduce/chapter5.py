@@ -32,11 +32,10 @@ from obdsmc import models, plots
 from obdsmc.system import Model
 from obdsmc.observers import observer_gain
 from obdsmc.references import xd_lqr
+from obdsmc.reproduce.beam import REDUCED_OBSERVER_POLES, beam_with_observer, section_4_3_controller
 
 __all__ = ["LQR_R", "LTR_Q", "reproduce_chapter5"]
 
-BEAM_OBSERVER_POLES = [0.744 + 0.667j, 0.744 - 0.667j, 0.985 + 0.015j, 0.985 - 0.015j]
-REDUCED_OBSERVER_POLES = [0.506 + 0.739j, 0.506 - 0.739j]
 #: The weights on the equivalent control tried in direction 1.
 LQR_R = (0.0, 0.01, 0.1, 1.0, 10.0, 100.0, 1000.0)
 #: The LTR recovery parameters tried in direction 2.
@@ -92,8 +91,7 @@ class LqrRow:
 
 
 def lqr_rows() -> tuple[list[LqrRow], Model]:
-    beam = models.flexible_beam()
-    H = observer_gain(beam.A, beam.C, BEAM_OBSERVER_POLES)
+    beam, H = beam_with_observer()
     Q = np.diag([7000.0, 250, 1, 1])
     xd = xd_lqr(beam, STEPS)
     x0 = np.array([0.1, 0.0, 0.0, 0.0])
@@ -151,8 +149,7 @@ def _lqr_md(rows: list[LqrRow]) -> list[str]:
     monotonic = all(x <= y for x, y in zip(slow, slow[1:]))
     ise = [r.step_ise for r in rows]
     step_monotonic = all(x <= y for x, y in zip(ise, ise[1:])) or all(x >= y for x, y in zip(ise, ise[1:]))
-    beam = models.flexible_beam()
-    h = observer_gain(beam.A, beam.C, BEAM_OBSERVER_POLES)
+    beam, h = beam_with_observer()
     obs = float(np.abs(np.linalg.eigvals(beam.A - np.outer(h, beam.C))).max())
     effort = ["reg_max_u", "reg_chattering", "step_max_u", "step_chattering"]
     all_lower = [k for k in effort if all(getattr(r, k) < getattr(base, k) for r in rest)]
@@ -217,15 +214,14 @@ class LtrRow:
 def ltr_rows() -> tuple[list[LtrRow], dict[str, np.ndarray]]:
     rows = []
     zeros = {}
-    beam = models.flexible_beam()
-    red = models.reduced_beam()
+    beam, H = beam_with_observer()
+    reduced = section_4_3_controller()
+    red = reduced.model
     printed = models.flexible_beam(printed=True)
     settings: list[tuple[str, Model, np.ndarray, np.ndarray, Model, Any, np.ndarray]] = [
         ("4-state design (Section 4.2.4, lqsmc diag(7000, 250, 1, 1)) on the beam", beam,
-         d.lqsmc(beam.A, beam.B, np.diag([7000.0, 250, 1, 1])), observer_gain(beam.A, beam.C, BEAM_OBSERVER_POLES),
-         beam, np.eye(4), xd_lqr(beam, STEPS)),
-        ("double-integrator design (Section 4.3) on the printed beam", red,
-         d.lqsmc(red.A, red.B, np.diag([5.0, 100])), observer_gain(red.A, red.C, REDUCED_OBSERVER_POLES),
+         d.lqsmc(beam.A, beam.B, np.diag([7000.0, 250, 1, 1])), H, beam, np.eye(4), xd_lqr(beam, STEPS)),
+        ("double-integrator design (Section 4.3) on the printed beam", red, reduced.G, reduced.H,
          printed, 1e-6 * np.eye(2), xd_lqr(red, STEPS)),
     ]
     for label, m, G, H0, plant, Q0, xd in settings:
@@ -514,7 +510,7 @@ def reproduce_chapter5(out: Path, *, echo: Callable[[str], object] = print) -> l
     shaped = shaped_runs()
     md = ["# Chapter 5's research programme, tried on the beam", "",
           "Three directions the thesis proposes (single input, single output). Every number and verdict below is "
-          "computed by `obdsmc reproduce` (module `obdsmc.reproduce_chapter5`).", ""]
+          "computed by `obdsmc reproduce` (module `obdsmc.reproduce.chapter5`).", ""]
     md += _lqr_md(lqr) + _ltr_md(ltr, zeros) + _shaped_md(shaped)
     p = out / "chapter5.md"
     p.write_text("\n".join(md) + "\n", encoding="utf-8")

@@ -3,7 +3,7 @@ variable, and the assumptions the Chapter 4 conclusions rest on (beyond the thes
 
 Writes ``delay.md``, ``delay.csv`` and ``fig_delay_design.png``, ``fig_observer_cost.png`` to the output folder,
 and appends a section "What the Chapter 4 results assume" to ``results.md``. Every sentence is generated from the
-numbers of its table. The setup is the thesis's Chapter 4 one (:mod:`obdsmc.reproduce`): the c2d beam with the
+numbers of its table. The setup is the thesis's Chapter 4 one (:mod:`obdsmc.reproduce.thesis`): the c2d beam with the
 printed damping sign as design model and plant, the 4.2.1 observer (poles 0.744 ± 0.667i, 0.985 ± 0.015i), the
 three Section 4.2 surfaces (K = 0.3 or 0.25, φ = 1) and the ``xd_lqr`` step (1 s settling), unless a table says
 otherwise.
@@ -12,7 +12,6 @@ otherwise.
 from __future__ import annotations
 
 import csv
-from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, Callable
 
@@ -27,14 +26,14 @@ from obdsmc.delay import input_delay_design, robust_with_observers
 from obdsmc.system import Model
 from obdsmc.observers import observer_gain
 from obdsmc.references import delayed_xd, xd_lq, xd_lqr
+from obdsmc.reproduce.beam import (BEAM_OBSERVER_POLES, BeamDesign, beam_with_observer, resonant, section_4_2_designs,
+                                   section_4_3_controller)
 
 if TYPE_CHECKING:
     from matplotlib.figure import Figure
 
 __all__ = ["reproduce_delay"]
 
-BEAM_OBSERVER_POLES = [0.744 + 0.667j, 0.744 - 0.667j, 0.985 + 0.015j, 0.985 - 0.015j]
-REDUCED_OBSERVER_POLES = [0.506 + 0.739j, 0.506 - 0.739j]
 #: Samples of the delay study's runs (10 s).
 STEPS = 500
 #: The initial position error the observer does not know (m): ``x0 = [X0_ERROR, 0, 0, 0]``, ``xh0 = 0``.
@@ -55,31 +54,6 @@ MANUAL_POLES = ((0.5, 0.6, 0.7), (0.3, 0.4, 0.5), (0.7, 0.75, 0.8), (0.8, 0.85, 
 #: Observer pole radii: every thesis pole of larger modulus moved to this one (same angle); the first is the
 #: thesis's observer.
 OBSERVER_RADII = (None, 0.99, 0.97, 0.95, 0.9, 0.8)
-
-
-@dataclass(frozen=True)
-class Design:
-    key: str
-    label: str
-    G: np.ndarray
-    K: float
-    Q: tuple[float, ...] | None
-    poles: tuple[float, ...] | None
-
-
-def _beam() -> tuple[Model, np.ndarray]:
-    m = models.flexible_beam()
-    return m, observer_gain(m.A, m.C, BEAM_OBSERVER_POLES)
-
-
-def _designs(m: Model) -> list[Design]:
-    return [
-        Design("manual", "manual place_g([0.5, 0.6, 0.7])", d.place_g(m.A, m.B, [0.5, 0.6, 0.7]), 0.3, None,
-               (0.5, 0.6, 0.7)),
-        Design("lq_identity", "LQ Q = I", d.lqsmc(m.A, m.B, np.eye(4)), 0.25, (1.0, 1, 1, 1), None),
-        Design("lq_diag", "LQ Q = diag(7000, 250, 1, 1)", d.lqsmc(m.A, m.B, np.diag([7000.0, 250, 1, 1])), 0.25,
-               (7000.0, 250, 1, 1), None),
-    ]
 
 
 def _at(option: str, delay: int) -> dict[str, Any]:
@@ -119,7 +93,7 @@ def placements_table(m: Model, H: np.ndarray, xd: np.ndarray, csv_rows: list[lis
     md += ["", f"The three Section 4.2 designs under each placement, d = 1 and 2 samples ({len(xd) - 1} samples, "
            "zero initial states, thesis xd): ρ of the loop (`obdsmc.stability`) and the simulated run.", "",
            "| design | placement | d | ρ | run | ISE |", "|---|---|---:|---:|---|---:|"]
-    for ds in _designs(m):
+    for ds in section_4_2_designs(m):
         c = ctl.Controller(m, ds.G, H, ds.K, 1.0)
         for opt, name, _ in PLACEMENTS:
             for dl in (1, 2):
@@ -129,7 +103,7 @@ def placements_table(m: Model, H: np.ndarray, xd: np.ndarray, csv_rows: list[lis
                 csv_rows.append(["placement", ds.key, opt, dl, "", f"{r:.10g}", _ise(tr), tr.diverged])
 
     rho = {(ds.key, opt): an.stability(ctl.Controller(m, ds.G, H, ds.K, 1.0), **_at(opt, 1)).rho
-           for ds in _designs(m) for opt, _, _ in PLACEMENTS}
+           for ds in section_4_2_designs(m) for opt, _, _ in PLACEMENTS}
 
     def spectrum(c: ctl.Controller, **kw: Any) -> np.ndarray:
         ev = an.stability(c, **kw).eigenvalues
@@ -139,7 +113,7 @@ def placements_table(m: Model, H: np.ndarray, xd: np.ndarray, csv_rows: list[lis
         return len(a) == len(b) and all(np.min(np.abs(b - z)) < 1e-6 * max(1.0, abs(z)) for z in a)
 
     same = all(same_spectrum(spectrum(c, observer_delay=dl), spectrum(c, computation_delay=dl))
-               for c in (ctl.Controller(m, ds.G, H, ds.K, 1.0) for ds in _designs(m)) for dl in (1, 2))
+               for c in (ctl.Controller(m, ds.G, H, ds.K, 1.0) for ds in section_4_2_designs(m)) for dl in (1, 2))
     md += ["", "- On this exact model, late observer data and a seen input delay of the same d give the same loop "
            "spectrum for every design and d of the table" if same else
            "- Late observer data and a seen input delay of the same d give different loop spectra here"]
@@ -160,7 +134,7 @@ def placements_table(m: Model, H: np.ndarray, xd: np.ndarray, csv_rows: list[lis
 # 2. Compensating a known plant-input delay
 # --------------------------------------------------------------------------------------------------------------
 
-def _compensated(m: Model, ds: Design, dl: int) -> ctl.Controller:
+def _compensated(m: Model, ds: BeamDesign, dl: int) -> ctl.Controller:
     if ds.Q is not None:
         return input_delay_design(m, dl, Q=list(ds.Q), observer_poles=BEAM_OBSERVER_POLES, K=ds.K)
     return input_delay_design(m, dl, poles=list(ds.poles or ()), observer_poles=BEAM_OBSERVER_POLES, K=ds.K)
@@ -184,7 +158,7 @@ def compensation_study(m: Model, H: np.ndarray, xd: np.ndarray, csv_rows: list[l
           "ISE unseen / seen / compensated | effort unseen / seen / compensated |",
           "|---:|---|---|---|---:|---|---|---|"]
     fails: dict[str, list[int]] = {}  # "<design> unseen" / "<design> seen": the unstable d
-    for ds in _designs(m):
+    for ds in section_4_2_designs(m):
         c = ctl.Controller(m, ds.G, H, ds.K, 1.0)
         rows_rho: list[tuple[float, float, float]] = []
         rows_ise: list[tuple[float, float, float]] = []
@@ -213,7 +187,7 @@ def compensation_study(m: Model, H: np.ndarray, xd: np.ndarray, csv_rows: list[l
         for j, reading in ((0, "unseen"), (1, "seen")):
             fails[f"{ds.key} {reading}"] = [dl for dl, r in zip(DELAYS, rows_rho) if not r[j] < 1]
     md.append("")
-    for ds in _designs(m):
+    for ds in section_4_2_designs(m):
         rr, ii = data["rho"][ds.key], data["ise"][ds.key]
         comp_ok = bool(np.all(rr[:, 2] < 1) and np.all(np.isfinite(ii[:, 2])))
         def first(reading: str) -> str:
@@ -243,7 +217,7 @@ def compensation_study(m: Model, H: np.ndarray, xd: np.ndarray, csv_rows: list[l
            "| design | d | true d − 1 | true d | true d + 1 |", "|---|---:|---:|---:|---:|"]
     worst: dict[str, float] = {}
     mism: dict[str, tuple[int, int]] = {}
-    for ds in _designs(m):
+    for ds in section_4_2_designs(m):
         lo_ok = hi_ok = 0
         for dl in MISMATCH_DELAYS:
             cc = _compensated(m, ds, dl)
@@ -256,7 +230,7 @@ def compensation_study(m: Model, H: np.ndarray, xd: np.ndarray, csv_rows: list[l
                              " ".join(f"{x:.10g}" for x in vals), "", ""])
         mism[ds.key] = (lo_ok, hi_ok)
     md.append("")
-    for ds in _designs(m):
+    for ds in section_4_2_designs(m):
         lo_ok, hi_ok = mism[ds.key]
         md.append(f"- {ds.label}: a true delay one sample shorter than designed keeps ρ < 1 for {lo_ok} of the "
                   f"{len(MISMATCH_DELAYS)} designed delays, one sample longer for {hi_ok}; the largest ρ off by one "
@@ -267,7 +241,7 @@ def compensation_study(m: Model, H: np.ndarray, xd: np.ndarray, csv_rows: list[l
            "without and with `predictor=True` (the late estimate propagated d samples with the inputs already "
            "computed):", "", "| design | margin | margin with the predictor | ρ at d = 5 with the predictor |",
            "|---|---:|---:|---:|"]
-    for ds in _designs(m):
+    for ds in section_4_2_designs(m):
         c = ctl.Controller(m, ds.G, H, ds.K, 1.0)
         md.append(f"| {ds.label} | {_margin(c, 'observer')} | {_margin(c, 'observer', predictor=True)} | "
                   f"{an.stability(c, observer_delay=5, predictor=True).rho:.4f} |")
@@ -303,7 +277,7 @@ def observer_study(m: Model, xd: np.ndarray, csv_rows: list[list[Any]]) -> tuple
         label = "thesis (0.9992, 0.9851)" if radius is None else f"r = {radius:g}"
         rr = 0.9992 if radius is None else radius
         data["radii"].append(rr)
-        for ds in _designs(m):
+        for ds in section_4_2_designs(m):
             c = ctl.Controller(m, ds.G, H, ds.K, 1.0)
             rho = an.stability(c).rho
             margins = " / ".join(_margin(c, k) for k in ("observer", "input", "computation"))
@@ -330,9 +304,9 @@ def observer_study(m: Model, xd: np.ndarray, csv_rows: list[list[Any]]) -> tuple
             csv_rows.append(["joint_search", "robust_lqsmc", opt, dl, label, f"{best_rho[i, j]:.10g}", "", ""])
     joint = [(label, best_rho[i]) for i, (label, _) in enumerate(joint_sets)]
     md.append("")
-    th = {ds.key: (data["rho"][ds.key][0], data["ise"][ds.key][0]) for ds in _designs(m)}
-    best_i = {ds.key: int(np.argmin(data["ise"][ds.key])) for ds in _designs(m)}
-    for ds in _designs(m):
+    th = {ds.key: (data["rho"][ds.key][0], data["ise"][ds.key][0]) for ds in section_4_2_designs(m)}
+    best_i = {ds.key: int(np.argmin(data["ise"][ds.key])) for ds in section_4_2_designs(m)}
+    for ds in section_4_2_designs(m):
         i = best_i[ds.key]
         rho_best = float(np.min(data["rho"][ds.key]))
         if i == 0:
@@ -381,7 +355,7 @@ def initial_error_table(m: Model, H: np.ndarray, xd: np.ndarray, csv_rows: list[
           "| design | ISE no delay | ISE one sample late observer data | ISE one sample unseen input delay | "
           "ISE one sample seen input delay |", "|---|---:|---:|---:|---:|"]
     ises: dict[str, dict[str, float]] = {}
-    for ds in _designs(m):
+    for ds in section_4_2_designs(m):
         c = ctl.Controller(m, ds.G, H, ds.K, 1.0)
         row = {"none": _ise(ctl.simulate(c, xd, x0=x0))}
         for opt, _, _ in PLACEMENTS:
@@ -390,7 +364,7 @@ def initial_error_table(m: Model, H: np.ndarray, xd: np.ndarray, csv_rows: list[
         md.append(f"| {ds.label} | {_g(row['none'])} | {_g(row['observer_delay'])} | {_g(row['input_delay'])} | "
                   f"{_g(row['computation_delay'])} |")
         csv_rows.append(["initial_error", ds.key, "", "", "", "", row["none"], ""])
-    zero = {ds.key: _ise(ctl.simulate(ctl.Controller(m, ds.G, H, ds.K, 1.0), xd)) for ds in _designs(m)}
+    zero = {ds.key: _ise(ctl.simulate(ctl.Controller(m, ds.G, H, ds.K, 1.0), xd)) for ds in section_4_2_designs(m)}
     md += ["", f"- Without the error the no-delay ISE of every design is at most {max(zero.values()):.2g} "
            "(round-off); with it the designs rank (smallest ISE first) "
            + _rank({k: v["none"] for k, v in ises.items()}) + " without delay, and "
@@ -409,7 +383,7 @@ def manual_poles_table(m: Model, H: np.ndarray, csv_rows: list[list[Any]]) -> li
     rows: list[tuple[str, ctl.Controller]] = []
     for p in MANUAL_POLES:
         rows.append((f"manual {list(p)}", ctl.Controller(m, d.place_g(m.A, m.B, list(p)), H, 0.3, 1.0)))
-    for ds in _designs(m)[1:]:
+    for ds in section_4_2_designs(m)[1:]:
         rows.append((ds.label, ctl.Controller(m, ds.G, H, ds.K, 1.0)))
     for label, c in rows:
         rhos = [an.stability(c, **_at(opt, 1)).rho for opt, _, _ in PLACEMENTS]
@@ -421,7 +395,7 @@ def manual_poles_table(m: Model, H: np.ndarray, csv_rows: list[list[Any]]) -> li
     def num(s: str) -> int:
         return -1 if s == "none" else int(s.replace("≥ ", ""))
 
-    lq_late = min(num(margins[ds.label][0]) for ds in _designs(m)[1:])
+    lq_late = min(num(margins[ds.label][0]) for ds in section_4_2_designs(m)[1:])
     holding = [lab for lab in margins if lab.startswith("manual") and num(margins[lab][0]) >= max(lq_late, 1)]
     unseen_any = [lab for lab in margins if num(margins[lab][1]) >= 1]
     md += ["", f"- The thesis's manual set [0.5, 0.6, 0.7] has late-observer-data margin "
@@ -434,13 +408,6 @@ def manual_poles_table(m: Model, H: np.ndarray, csv_rows: list[list[Any]]) -> li
            + (f"only {', '.join(unseen_any)} hold(s) one sample." if unseen_any else
               "no design of the table holds one sample.")]
     return md
-
-
-def _resonant(M: np.ndarray, ts: float, f_hz: float) -> complex:
-    """The eigenvalue of ``M`` (upper half plane) nearest in frequency to ``f_hz``."""
-    ev = np.linalg.eigvals(M)
-    ev = ev[ev.imag > 0]
-    return complex(ev[np.argmin(np.abs(np.angle(ev) / (2 * np.pi * ts) - f_hz))])
 
 
 def _vibration_class(env: list[float], tr: ctl.Trajectory) -> tuple[str, str]:
@@ -462,10 +429,8 @@ def _vibration_class(env: list[float], tr: ctl.Trajectory) -> tuple[str, str]:
 
 
 def printed_phi_table(csv_rows: list[list[Any]], steps: int = 5000) -> list[str]:
-    red = models.reduced_beam()  # the Section 4.3 design, as obdsmc.reproduce.section_4_3_case builds it
-    c = ctl.Controller(red, d.lqsmc(red.A, red.B, np.diag([5.0, 100])),
-                       observer_gain(red.A, red.C, REDUCED_OBSERVER_POLES), 0.25, 1.0)
-    xd = xd_lqr(red, steps)
+    c = section_4_3_controller()
+    xd = xd_lqr(c.model, steps)
     plants = [("printed, Φ[1,3] = 0.00005 (as OCR'd)", models.flexible_beam(printed=True)),
               ("printed, Φ[1,3] = 0.0005 (four decimals)",
                models.flexible_beam(printed=True, reading="four-decimals")),
@@ -487,7 +452,7 @@ def printed_phi_table(csv_rows: list[list[Any]], steps: int = 5000) -> list[str]
             e = np.abs(tr.y - tr.y_desired)
             nwin = len(e) // per
             env = [float(e[j * per:(j + 1) * per].max()) for j in range(nwin)]
-            mod = abs(_resonant(an.loop_matrix(c, plant=p, observer_delay=dl).matrix, c.model.Ts,
+            mod = abs(resonant(an.loop_matrix(c, plant=p, observer_delay=dl).matrix, c.model.Ts,
                                 models.BEAM_PARAMETERS["f_rp"]))
             res[(label, dl)] = _vibration_class(env, tr)
             md.append(f"| {label} | {dl} | {env[4]:.3g} | {env[-1]:.3g} | {_status(tr)} | {mod:.5f} |")
@@ -529,7 +494,7 @@ def damped_xd_table(m: Model, H: np.ndarray, csv_rows: list[list[Any]]) -> list[
                 ranks = []
                 for gname, xd in (("xd_lqr (thesis)", base), ("xd_lq, modal states weighted", damped)):
                     vals = {ds.key: _ise(ctl.simulate(ctl.Controller(m, ds.G, H, ds.K, 1.0), xd, x0=x0,
-                                                      **_at(opt, dl))) for ds in _designs(m)}
+                                                      **_at(opt, dl))) for ds in section_4_2_designs(m)}
                     rk = _rank(vals)
                     ranks.append(rk)
                     md.append(f"| {name} | {dl} | {x0_text} | {gname} | {_g(vals['manual'])} | "
@@ -597,7 +562,7 @@ def reproduce_delay(out: Path, *, echo: Callable[[str], object] = print) -> list
     ``results.md``, which :func:`obdsmc.reproduce.reproduce` lists)."""
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
-    m, H = _beam()
+    m, H = beam_with_observer()
     xd = xd_lqr(m, STEPS)
     csv_rows: list[list[Any]] = []
     md = ["# Delay: where it sits, designs that see it, and the observer (beyond the thesis)", "",
@@ -612,12 +577,12 @@ def reproduce_delay(out: Path, *, echo: Callable[[str], object] = print) -> list
     p.write_text("\n".join(md) + "\n", encoding="utf-8")
     written.append(p)
     assumptions = ["", "## What the Chapter 4 results assume", "",
-                   "Generated by `obdsmc.reproduce_delay` from the numbers below; `delay.md` has the delay study."]
+                   "Generated by `obdsmc.reproduce.delay` from the numbers below; `delay.md` has the delay study."]
     assumptions += [""] + initial_error_table(m, H, xd, csv_rows)
     assumptions += [""] + manual_poles_table(m, H, csv_rows)
     assumptions += [""] + printed_phi_table(csv_rows)
     assumptions += [""] + damped_xd_table(m, H, csv_rows)
-    p = out / "results.md"  # already listed by obdsmc.reproduce, which wrote it
+    p = out / "results.md"  # already listed by obdsmc.reproduce.thesis, which wrote it
     with p.open("a", encoding="utf-8") as f:
         f.write("\n".join(assumptions) + "\n")
     p = out / "delay.csv"

@@ -20,27 +20,19 @@ from obdsmc import control as ctl
 from obdsmc import design as d
 from obdsmc import models
 from obdsmc.system import Model
-from obdsmc.observers import observer_gain
 from obdsmc.references import xd_lqr
+from obdsmc.reproduce.beam import beam_with_observer, section_4_2_designs, section_4_3_controller
 
-BEAM_OBSERVER_POLES = [0.744 + 0.667j, 0.744 - 0.667j, 0.985 + 0.015j, 0.985 - 0.015j]
-REDUCED_OBSERVER_POLES = [0.506 + 0.739j, 0.506 - 0.739j]
 DELAYS = (0, 1, 2, 3)
 
 
 def chapter4_designs() -> tuple[list[tuple[str, ctl.Controller, Model]], Model, np.ndarray]:
     """``(name, controller, plant)`` for each Chapter 4 design (beam plants as in Sections 4.2 and 4.3)."""
-    beam = models.flexible_beam()
-    H = observer_gain(beam.A, beam.C, BEAM_OBSERVER_POLES)
-    out = [
-        ("manual place_g(0.5, 0.6, 0.7), K = 0.3", ctl.Controller(beam, d.place_g(beam.A, beam.B, [0.5, 0.6, 0.7]), H, 0.3, 1.0), beam),
-        ("lqsmc Q = I, K = 0.25", ctl.Controller(beam, d.lqsmc(beam.A, beam.B, np.eye(4)), H, 0.25, 1.0), beam),
-        ("lqsmc Q = diag(7000, 250, 1, 1), K = 0.25",
-         ctl.Controller(beam, d.lqsmc(beam.A, beam.B, np.diag([7000.0, 250, 1, 1])), H, 0.25, 1.0), beam),
-    ]
-    red = models.reduced_beam()
-    red_ctl = ctl.Controller(red, d.lqsmc(red.A, red.B, np.diag([5.0, 100])),
-                             observer_gain(red.A, red.C, REDUCED_OBSERVER_POLES), 0.25, 1.0)
+    beam, H = beam_with_observer()
+    names = {"manual": "manual place_g(0.5, 0.6, 0.7), K = 0.3", "lq_identity": "lqsmc Q = I, K = 0.25",
+             "lq_diag": "lqsmc Q = diag(7000, 250, 1, 1), K = 0.25"}
+    out = [(names[ds.key], ctl.Controller(beam, ds.G, H, ds.K, 1.0), beam) for ds in section_4_2_designs(beam)]
+    red_ctl = section_4_3_controller()
     for plant in (beam, models.flexible_beam(printed=True), models.flexible_beam(damping="physical")):
         out.append((f"reduced lqsmc diag(5, 100) on {plant.name}", red_ctl, plant))
     return out, beam, H

@@ -1,4 +1,4 @@
-"""``obdsmc reproduce``: the thesis's design numbers, simulations and figures, recomputed.
+"""The thesis part of ``obdsmc reproduce``: its design numbers, simulations and figures, recomputed.
 
 Writes, to the output folder (see :data:`FILES`):
 
@@ -13,11 +13,6 @@ Writes, to the output folder (see :data:`FILES`):
 - ``residual_vibration.csv`` — the per-second envelope of ``e`` for the Section 4.3 loop over 100 s.
 - ``fig_4_1.png`` (the beam's frequency response), ``fig_4_3.png`` … ``fig_4_7.png`` (the thesis's figures), and
   ``fig_lq_identity_delay.png``, ``fig_residual_vibration.png``.
-- then the beyond-the-thesis analysis of :mod:`obdsmc.reproduce_analysis` (``analysis.md``, ``analysis.csv`` and
-  its figures), the delay study of :mod:`obdsmc.reproduce_delay` (``delay.md``, ``delay.csv``, its figures, and
-  the section "What the Chapter 4 results assume" at the end of ``results.md``), Chapter 5's research programme
-  of :mod:`obdsmc.reproduce_chapter5` (``chapter5.md``, ``chapter5.csv`` and its figures), and the multi-input
-  example of :mod:`obdsmc.reproduce_mimo` (``mimo.md``, ``mimo.csv``, ``fig_mimo_steps.png``).
 
 Choices the thesis leaves open: the horizon of its figures is not printed; the runs here last 5 s
 (:data:`HORIZON` samples), the residual-vibration study 100 s (:data:`VIBRATION_HORIZON`). The Xd-generator is
@@ -36,14 +31,11 @@ import numpy as np
 from obdsmc import analysis, control
 from obdsmc import design as d
 from obdsmc import models, plots
-from obdsmc.reproduce_analysis import reproduce_analysis
-from obdsmc.reproduce_chapter5 import reproduce_chapter5
-from obdsmc.reproduce_sweep import reproduce_sweep
-from obdsmc.reproduce_delay import reproduce_delay
-from obdsmc.reproduce_mimo import reproduce_mimo
 from obdsmc.observers import observer_gain
 from obdsmc.lti import c2d
 from obdsmc.references import xd_lqr
+from obdsmc.reproduce.beam import (BEAM_OBSERVER_POLES, REDUCED_OBSERVER_POLES, beam_with_observer, resonant,
+                                   section_4_2_designs, section_4_3_controller)
 
 if TYPE_CHECKING:
     from matplotlib.figure import Figure
@@ -55,7 +47,7 @@ __all__ = [
     "Run",
     "VibrationRow",
     "design_rows",
-    "reproduce",
+    "reproduce_thesis",
     "residual_vibration",
     "section_4_2_cases",
     "section_4_3_case",
@@ -65,8 +57,6 @@ __all__ = [
 
 THESIS_A = np.array([[1.0, 2, 3], [4, 5, 6], [9, 8, 7]])
 THESIS_B = np.array([1.0, 2, 3])
-BEAM_OBSERVER_POLES = [0.744 + 0.667j, 0.744 - 0.667j, 0.985 + 0.015j, 0.985 - 0.015j]
-REDUCED_OBSERVER_POLES = [0.506 + 0.739j, 0.506 - 0.739j]
 
 
 @dataclass(frozen=True)
@@ -200,7 +190,7 @@ HORIZON = 250
 VIBRATION_HORIZON = 5000
 #: An envelope below this fraction of its peak is round-off.
 ROUNDOFF = 1e-12
-#: Files :func:`reproduce` writes.
+#: Files :func:`reproduce_thesis` writes.
 FILES = (
     "designs.md",
     "designs.csv",
@@ -252,26 +242,20 @@ class Run:
 
 def section_4_2_cases(steps: int = HORIZON) -> list[Case]:
     """Section 4.2: the three designs on the c2d beam (printed damping sign), observer of 4.2.1, Xd of 4.2.2."""
-    m = models.flexible_beam()
-    H = observer_gain(m.A, m.C, BEAM_OBSERVER_POLES)
+    m, H = beam_with_observer()
     xd = xd_lqr(m, steps)
-    designs = [
-        ("4.2.3", "manual", "manual: place_g([0.5, 0.6, 0.7]), K = 0.3, φ = 1",
-         d.place_g(m.A, m.B, [0.5, 0.6, 0.7]), 0.3),
-        ("4.2.4", "lq_identity", "LQ: lqsmc(Q = I), K = 0.25, φ = 1", d.lqsmc(m.A, m.B, np.eye(4)), 0.25),
-        ("4.2.4", "lq_diag", "LQ: lqsmc(Q = diag(7000, 250, 1, 1)), K = 0.25, φ = 1",
-         d.lqsmc(m.A, m.B, np.diag([7000.0, 250, 1, 1])), 0.25),
-    ]
-    return [Case(sec, key, name, control.Controller(m, G, H, K, 1.0), xd) for sec, key, name, G, K in designs]
+    cases = {"manual": ("4.2.3", "manual: place_g([0.5, 0.6, 0.7]), K = 0.3, φ = 1"),
+             "lq_identity": ("4.2.4", "LQ: lqsmc(Q = I), K = 0.25, φ = 1"),
+             "lq_diag": ("4.2.4", "LQ: lqsmc(Q = diag(7000, 250, 1, 1)), K = 0.25, φ = 1")}
+    return [Case(cases[ds.key][0], ds.key, cases[ds.key][1], control.Controller(m, ds.G, H, ds.K, 1.0), xd)
+            for ds in section_4_2_designs(m)]
 
 
 def section_4_3_case(steps: int = HORIZON) -> Case:
     """Section 4.3: the double-integrator design (observer 4.3.1, Xd 4.3.2, surface 4.3.3)."""
-    m = models.reduced_beam()
-    ctl = control.Controller(m, d.lqsmc(m.A, m.B, np.diag([5.0, 100])),
-                             observer_gain(m.A, m.C, REDUCED_OBSERVER_POLES), 0.25, 1.0)
+    ctl = section_4_3_controller()
     return Case("4.3.3", "reduced", "reduced model: lqsmc(Q = diag(5, 100)), K = 0.25, φ = 1", ctl,
-                xd_lqr(m, steps))
+                xd_lqr(ctl.model, steps))
 
 
 def section_4_3_plants() -> list[tuple[str, control.Model]]:
@@ -303,13 +287,6 @@ def _loop(controller: control.Controller, plant: control.Model, observer_delay: 
 
 def _radius(M: np.ndarray) -> float:
     return float(np.max(np.abs(np.linalg.eigvals(M))))
-
-
-def _resonant(M: np.ndarray, Ts: float, f_hz: float) -> complex:
-    """The eigenvalue of ``M`` (upper half plane) nearest in frequency to ``f_hz``."""
-    ev = np.linalg.eigvals(M)
-    ev = ev[ev.imag > 0]
-    return complex(ev[np.argmin(np.abs(np.angle(ev) / (2 * np.pi * Ts) - f_hz))])
 
 
 def _sat_describing_function(amplitude: float, phi: float) -> float:
@@ -430,7 +407,7 @@ def _modulus_curve(controller: control.Controller, plant: control.Model, delay: 
     gammas = np.linspace(controller.gamma, 1.0, points)
     f_rp = models.BEAM_PARAMETERS["f_rp"]
     ts = controller.model.Ts
-    moduli = np.array([abs(_resonant(_loop(controller, plant, delay, g), ts, f_rp)) for g in gammas])
+    moduli = np.array([abs(resonant(_loop(controller, plant, delay, g), ts, f_rp)) for g in gammas])
     crossings = []
     k_phi = 1.0 - controller.gamma  # K / phi
     for i in np.flatnonzero(np.diff(np.sign(moduli - 1.0)) != 0):
@@ -678,10 +655,9 @@ def _save(fig: Figure, path: Path) -> Path:
     return path
 
 
-def reproduce(out: str | Path = "obdsmc-results", *, echo: Callable[[str], object] = print) -> list[Path]:
-    """Write the design tables, the Chapter 4 results and figures to ``out``; return the files written."""
-    out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
+def reproduce_thesis(out: Path, *, echo: Callable[[str], object] = print) -> list[Path]:
+    """Write the design tables, the Chapter 4 results and figures (:data:`FILES`) to ``out``, echo the tables;
+    return the files written."""
     written, designs_md = _write_designs(out)
     runs = simulation_runs()
     vib = residual_vibration()
@@ -713,14 +689,4 @@ def reproduce(out: str | Path = "obdsmc-results", *, echo: Callable[[str], objec
     written.append(_save(_vibration_figure(), out / "fig_residual_vibration.png"))
     echo("\n".join(designs_md + [""] + md))
     echo("")
-    written += reproduce_analysis(out, echo=echo)
-    echo("")
-    written += reproduce_sweep(out, echo=echo)
-    echo("")
-    written += reproduce_delay(out, echo=echo)  # delay placements, compensation, observer, assumptions
-    written += reproduce_chapter5(out, echo=echo)  # Chapter 5's research programme
-    written += reproduce_mimo(out, echo=echo)  # several inputs and outputs: the quadruple tank
-    echo("")
-    for p in written:
-        echo(f"wrote {p}")
     return written
