@@ -52,7 +52,7 @@ def test_all_is_complete():
     modules = {"design", "control", "analysis", "sweeps", "reproduce", "reproduce_analysis", "reproduce_sweep", "cli",
                "plots", "system", "reference", "delay", "reproduce_delay", "chapter5", "reproduce_chapter5",
                "reproduce_mimo", "lti", "forms", "observers", "references",
-               "trajectory_metrics"}
+               "trajectory_metrics", "config"}
     exported = {n for n in dir(obdsmc) if not n.startswith("_")} - modules
     assert exported <= set(obdsmc.__all__) | {"annotations"}
 

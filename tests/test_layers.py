@@ -107,6 +107,16 @@ def test_system_is_the_bottom_layer():
     assert "control" not in graph["models"] and "control" not in graph["plots"]
 
 
+def test_the_studies_and_the_command_line_are_the_top_layer():
+    """No module of the library imports the ``reproduce`` studies or the command line (``cli``, ``config``);
+    the studies import no command."""
+    graph = _graph()
+    top = {m for m in graph if m.split(".")[0] in ("reproduce", "cli", "config", "__main__")}
+    below = {m: deps & top for m, deps in graph.items() if m not in top and m != "__init__"}
+    assert not any(below.values()), below
+    assert not any(d in ("cli", "config") for m in top if m.startswith("reproduce") for d in graph[m])
+
+
 def test_no_function_imports_another_module_of_the_package():
     """Imports of the package's own modules sit at the top of each module (third-party ones, such as matplotlib,
     may be imported where they are used, to keep them optional)."""
