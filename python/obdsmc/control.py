@@ -17,14 +17,14 @@ import numpy as np
 import numpy.typing as npt
 
 from obdsmc import _core, _scenario
-from obdsmc import references as _references
 from obdsmc import _validate as v
 from obdsmc import design as d
+from obdsmc import references as _references
 from obdsmc._core import NonFiniteError, ParameterError, ShapeError
-from obdsmc._validate import MAX_DELAY  # noqa: F401  (obdsmc.control.MAX_DELAY)
-from obdsmc.plots import plot_trajectory
 from obdsmc._output import write_text
 from obdsmc._typing import C128, F64
+from obdsmc._validate import MAX_DELAY  # noqa: F401  (obdsmc.control.MAX_DELAY)
+from obdsmc.plots import plot_trajectory
 from obdsmc.system import Model, ModelLike, require_model, true_plant
 
 if TYPE_CHECKING:

@@ -47,13 +47,13 @@ import numpy as np
 import numpy.typing as npt
 
 from obdsmc import _validate as v
-from obdsmc import design as d
-from obdsmc._core import ParameterError, PoleError, ShapeError
 from obdsmc import analysis as an
+from obdsmc import design as d
 from obdsmc import sweeps as sw
+from obdsmc._core import ParameterError, PoleError, ShapeError
 from obdsmc.control import Controller
-from obdsmc.system import Model, require_model
 from obdsmc.observers import observer_gain
+from obdsmc.system import Model, require_model
 
 __all__ = ["ObserverSweep", "input_delay_design", "observer_sweep", "robust_with_observers", "with_input_delay"]
 

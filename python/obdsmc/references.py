@@ -33,8 +33,8 @@ import numpy.typing as npt
 from obdsmc import _validate as v
 from obdsmc._core import NonFiniteError, ParameterError, ShapeError, WeightError
 from obdsmc._typing import F64
-from obdsmc.system import Model, ModelLike, require_model
 from obdsmc.lti import dlqr
+from obdsmc.system import Model, ModelLike, require_model
 
 __all__ = ["REFERENCE_TOL", "ObdsmcWarning", "ReferenceWarning", "delayed_xd", "reference_residual",
            "settling_weight", "xd_from_reference", "xd_lq", "xd_lqr"]

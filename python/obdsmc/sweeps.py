@@ -22,14 +22,14 @@ import numpy as np
 import numpy.typing as npt
 
 from obdsmc import _core, _executor, _scenario
-from obdsmc import references as _references
 from obdsmc import _validate as v
 from obdsmc import design as d
+from obdsmc import references as _references
 from obdsmc._core import NonFiniteError, ParameterError, ShapeError, SurfaceError
-from obdsmc.control import Controller, Trajectory, require_controller
-from obdsmc.control import simulate as simulate_one
 from obdsmc._output import write_text
 from obdsmc._typing import F64
+from obdsmc.control import Controller, Trajectory, require_controller
+from obdsmc.control import simulate as simulate_one
 from obdsmc.system import Model, ModelLike, require_model, true_plant
 from obdsmc.trajectory_metrics import METRICS, default_metrics, metric_names
 

@@ -9,7 +9,6 @@ Every number in the text is computed here.
 
 from __future__ import annotations
 
-import csv
 from pathlib import Path
 from typing import Any, Callable
 
@@ -19,9 +18,10 @@ from obdsmc import analysis as an
 from obdsmc import control as ctl
 from obdsmc import design as d
 from obdsmc import models
-from obdsmc.system import Model
+from obdsmc._output import write_csv, write_lines
 from obdsmc.references import xd_lqr
 from obdsmc.reproduce.beam import beam_with_observer, section_4_2_designs, section_4_3_controller
+from obdsmc.system import Model
 
 DELAYS = (0, 1, 2, 3)
 
@@ -130,16 +130,11 @@ def reproduce_analysis(out: Path, *, echo: Callable[[str], object] = print) -> l
     for (fam, delay), r in robust.items():
         md.append(f"| {fam} | {delay} | {r.rho:.4f} | {'yes' if r.stable else 'no stable design found in the searched box'} | "
                   f"{r.cost:.3g} | {', '.join(f'{p:.2f}' for p in r.params)} |")
-    path = out / "analysis.csv"
-    with path.open("w", newline="", encoding="utf-8") as f:
-        w = csv.writer(f)
-        w.writerow(["design", "delay_kind", *[f"rho_{j}" for j in DELAYS], "margin", "dominant_at_1"])
-        for r in rows:
-            w.writerow([r["design"], r["kind"], *[f"{x:.10g}" for x in r["rho"]],
-                        "" if r["margin"] is None else r["margin"], r["dominant_at_1"]])
-        for (fam, delay), r in robust.items():
-            w.writerow([f"robust {fam} at observer delay {delay}", "observer", "", "", "", "", "", ""])
-    written.append(path)
+    table = [[r["design"], r["kind"], *[f"{x:.10g}" for x in r["rho"]], "" if r["margin"] is None else r["margin"],
+              r["dominant_at_1"]] for r in rows]
+    table += [[f"robust {fam} at observer delay {delay}", "observer", "", "", "", "", "", ""] for fam, delay in robust]
+    written.append(write_csv(out / "analysis.csv",
+                             ["design", "delay_kind", *[f"rho_{j}" for j in DELAYS], "margin", "dominant_at_1"], table))
     # The robust design at two samples, where the thesis's designs fail.
     r2 = robust[("lqsmc", 2)]
     tr = ctl.simulate(r2.controller, xd, observer_delay=2)
@@ -168,8 +163,6 @@ def reproduce_analysis(out: Path, *, echo: Callable[[str], object] = print) -> l
         frac = float(np.mean(rho < 1.0))
         md.append(f"Heat map, {delay}-sample delay: ρ from {rho.min():.4f} to {rho.max():.4f}; "
                   f"{100 * frac:.0f} % of the (q₀, q₁) grid is stable.")
-    path = out / "analysis.md"
-    path.write_text("\n".join(md) + "\n", encoding="utf-8")
-    written.append(path)
+    written.append(write_lines(out / "analysis.md", md))
     echo("\n".join(md))
     return written

@@ -17,9 +17,9 @@ All designs single input, single output. Horizons: 5 s (250 samples) for the ste
 
 from __future__ import annotations
 
-import csv
 from dataclasses import dataclass
 from pathlib import Path
+from collections.abc import Iterator
 from typing import Any, Callable
 
 import numpy as np
@@ -29,10 +29,11 @@ from obdsmc import chapter5 as c5
 from obdsmc import control as ctl
 from obdsmc import design as d
 from obdsmc import models, plots
-from obdsmc.system import Model
+from obdsmc._output import write_csv, write_lines
 from obdsmc.observers import observer_gain
 from obdsmc.references import xd_lqr
 from obdsmc.reproduce.beam import REDUCED_OBSERVER_POLES, beam_with_observer, section_4_3_controller
+from obdsmc.system import Model
 
 __all__ = ["LQR_R", "LTR_Q", "reproduce_chapter5"]
 
@@ -48,6 +49,8 @@ VIBRATION_STEPS = 5000
 #: Frequency-shaped designs tried: (damping of the 5.8 Hz band-pass, weight on the filtered output).
 SHAPED = ((0.05, 10.0), (0.05, 100.0), (0.05, 1000.0), (0.2, 10.0), (0.2, 100.0), (0.2, 1000.0))
 MARGIN_SCAN = 10
+#: The columns of ``chapter5.csv``.
+CSV_COLUMNS = ("direction", "design", "plant", "observer_delay", "metric", "value")
 
 
 def _margin(c: ctl.Controller, plant: Model | None, kind: str) -> int:
@@ -481,24 +484,21 @@ def _figures(out: Path, lqr: list[LqrRow], ltr: list[LtrRow], shaped: list[Shape
     return paths
 
 
-def _write_csv(path: Path, lqr: list[LqrRow], ltr: list[LtrRow], shaped: list[ShapedRun]) -> None:
-    with path.open("w", newline="", encoding="utf-8") as f:
-        w = csv.writer(f)
-        w.writerow(["direction", "design", "plant", "observer_delay", "metric", "value"])
-        for r in lqr:
-            for k in ("cost", "stationarity"):
-                w.writerow(["lqr_surface", f"R={r.R:g}", "beam", "", k, f"{getattr(r.design, k):.10g}"])
-            for k in ("step_max_u", "step_chattering", "step_ise", "reg_max_u", "reg_chattering", "reg_ise",
-                      "rho_delay1", "margin_observer", "margin_input"):
-                w.writerow(["lqr_surface", f"R={r.R:g}", "beam", 1 if k.startswith("step") else "", k,
-                            f"{getattr(r, k):.10g}"])
-        for tr in ltr:
-            for k in ("gap", "obs_radius", "rho0", "rho1", "margin_observer", "margin_input", "noise_ise", "clean_ise",
-                      "noise_part"):
-                w.writerow(["ltr", tr.observer, tr.setting, "", k, f"{getattr(tr, k):.10g}"])
-        for s in shaped:
-            for k in ("residual", "rho", "effort", "max_u"):
-                w.writerow(["frequency_shaped", s.design, s.plant, s.observer_delay, k, f"{getattr(s, k):.10g}"])
+def _csv_rows(lqr: list[LqrRow], ltr: list[LtrRow], shaped: list[ShapedRun]) -> Iterator[list[Any]]:
+    """The rows of ``chapter5.csv`` (columns :data:`CSV_COLUMNS`)."""
+    for r in lqr:
+        for k in ("cost", "stationarity"):
+            yield ["lqr_surface", f"R={r.R:g}", "beam", "", k, f"{getattr(r.design, k):.10g}"]
+        for k in ("step_max_u", "step_chattering", "step_ise", "reg_max_u", "reg_chattering", "reg_ise",
+                  "rho_delay1", "margin_observer", "margin_input"):
+            yield ["lqr_surface", f"R={r.R:g}", "beam", 1 if k.startswith("step") else "", k, f"{getattr(r, k):.10g}"]
+    for tr in ltr:
+        for k in ("gap", "obs_radius", "rho0", "rho1", "margin_observer", "margin_input", "noise_ise", "clean_ise",
+                  "noise_part"):
+            yield ["ltr", tr.observer, tr.setting, "", k, f"{getattr(tr, k):.10g}"]
+    for s in shaped:
+        for k in ("residual", "rho", "effort", "max_u"):
+            yield ["frequency_shaped", s.design, s.plant, s.observer_delay, k, f"{getattr(s, k):.10g}"]
 
 
 def reproduce_chapter5(out: Path, *, echo: Callable[[str], object] = print) -> list[Path]:
@@ -512,12 +512,8 @@ def reproduce_chapter5(out: Path, *, echo: Callable[[str], object] = print) -> l
           "Three directions the thesis proposes (single input, single output). Every number and verdict below is "
           "computed by `obdsmc reproduce` (module `obdsmc.reproduce.chapter5`).", ""]
     md += _lqr_md(lqr) + _ltr_md(ltr, zeros) + _shaped_md(shaped)
-    p = out / "chapter5.md"
-    p.write_text("\n".join(md) + "\n", encoding="utf-8")
-    written = [p]
-    p = out / "chapter5.csv"
-    _write_csv(p, lqr, ltr, shaped)
-    written.append(p)
+    written = [write_lines(out / "chapter5.md", md),
+               write_csv(out / "chapter5.csv", CSV_COLUMNS, _csv_rows(lqr, ltr, shaped))]
     written += _figures(out, lqr, ltr, shaped)
     echo("\n".join(md))
     return written

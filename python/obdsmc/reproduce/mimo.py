@@ -16,7 +16,6 @@ generated from its table.
 
 from __future__ import annotations
 
-import csv
 from pathlib import Path
 from typing import Any, Callable
 
@@ -26,9 +25,10 @@ from obdsmc import analysis as an
 from obdsmc import control as ctl
 from obdsmc import design as d
 from obdsmc import models
-from obdsmc.system import Model
-from obdsmc.observers import observer_gain
+from obdsmc._output import write_csv, write_lines
 from obdsmc.lti import c2d, dlqr
+from obdsmc.observers import observer_gain
+from obdsmc.system import Model
 
 __all__ = ["reproduce_mimo", "quadruple_tank_designs", "step_xd"]
 
@@ -260,16 +260,9 @@ def reproduce_mimo(out: Path, *, echo: Callable[[str], object] = print) -> list[
                   f"largest entry of G is {np.max(np.abs(controllers[n_].G)):.3g}), and the run spends {outside} "
                   f"samples outside the boundary layer, where the switching term moves s by at most K = {K:g} a "
                   "sample.")
-    paths = []
-    p = out / "mimo.md"
-    p.write_text("\n".join(md) + "\n", encoding="utf-8")
-    paths.append(p)
-    p = out / "mimo.csv"
-    with p.open("w", newline="", encoding="utf-8") as f:
-        w = csv.writer(f)
-        w.writerow(["table", "design", "case", "delay", "value", "max_abs_e", "max_abs_u", "diverged"])
-        w.writerows(rows)
-    paths.append(p)
+    paths = [write_lines(out / "mimo.md", md),
+             write_csv(out / "mimo.csv", ["table", "design", "case", "delay", "value", "max_abs_e", "max_abs_u",
+                                          "diverged"], rows)]
     p = out / "fig_mimo_steps.png"
     _figure(p, m, traj)
     paths.append(p)

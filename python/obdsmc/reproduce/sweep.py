@@ -11,7 +11,6 @@ tracked over the horizon.
 
 from __future__ import annotations
 
-import csv
 from pathlib import Path
 from typing import Callable
 
@@ -19,10 +18,11 @@ import numpy as np
 
 from obdsmc import control as ctl
 from obdsmc import design as d
+from obdsmc._output import write_csv, write_lines
+from obdsmc.references import xd_lqr
 from obdsmc.reproduce.beam import beam_with_observer
 from obdsmc.sweeps import SweepResult, sweep
 from obdsmc.system import Model
-from obdsmc.references import xd_lqr
 
 DELAYS = (0, 1, 2)
 N_GRID = 61
@@ -58,16 +58,10 @@ def reproduce_sweep(out: Path, *, echo: Callable[[str], object] = print) -> list
     n = len(q)
     beam, H = beam_with_observer()
     thesis = _thesis_points(beam, H, xd_lqr(beam, 250))
-    written = []
-    path = out / "sweep.csv"
-    with path.open("w", newline="", encoding="utf-8") as f:
-        w = csv.writer(f)
-        w.writerow(["q0", "q1", "observer_delay", *METRICS, "diverged_at"])
-        for i in range(n * n):
-            for j, delay in enumerate(DELAYS):
-                w.writerow([repr(float(res.coords["Q"][i, 0])), repr(float(res.coords["Q"][i, 1])), delay,
-                            *[repr(float(res[m][i, j])) for m in METRICS], int(res.diverged_at[i, j])])
-    written.append(path)
+    rows = ([repr(float(res.coords["Q"][i, 0])), repr(float(res.coords["Q"][i, 1])), delay,
+             *[repr(float(res[m][i, j])) for m in METRICS], int(res.diverged_at[i, j])]
+            for i in range(n * n) for j, delay in enumerate(DELAYS))
+    written = [write_csv(out / "sweep.csv", ["q0", "q1", "observer_delay", *METRICS, "diverged_at"], rows)]
     md = ["# The Section 4.2.4 weights, swept (beyond the thesis)", "",
           f"`Q = diag(q0, q1, 1, 1)` on a {n} x {n} logarithmic grid (10^-2 .. 10^5), `lqsmc` surfaces, K = 0.25, "
           f"φ = 1, the 4.2.1 observer, the `xd_lqr` step, 250 samples; {len(res):,} simulations in one "
@@ -100,9 +94,7 @@ def reproduce_sweep(out: Path, *, echo: Callable[[str], object] = print) -> list
     path = out / "fig_sweep_ise.png"
     _figure(path, q, res, n)
     written.append(path)
-    path = out / "sweep.md"
-    path.write_text("\n".join(md) + "\n", encoding="utf-8")
-    written.append(path)
+    written.append(write_lines(out / "sweep.md", md))
     echo("\n".join(md))
     return written
 

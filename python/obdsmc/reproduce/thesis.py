@@ -21,7 +21,6 @@ Choices the thesis leaves open: the horizon of its figures is not printed; the r
 
 from __future__ import annotations
 
-import csv
 from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, Callable
@@ -31,8 +30,9 @@ import numpy as np
 from obdsmc import analysis, control
 from obdsmc import design as d
 from obdsmc import models, plots
-from obdsmc.observers import observer_gain
+from obdsmc._output import write_csv, write_lines
 from obdsmc.lti import c2d
+from obdsmc.observers import observer_gain
 from obdsmc.references import xd_lqr
 from obdsmc.reproduce.beam import (BEAM_OBSERVER_POLES, REDUCED_OBSERVER_POLES, beam_with_observer, resonant,
                                    section_4_2_designs, section_4_3_controller)
@@ -166,17 +166,11 @@ def _write_designs(out: Path) -> tuple[list[Path], list[str]]:
         md.append(f"| {name} | {got:.6f} | {printed:.5f} | {got - printed:+.1e} |")  # type: ignore[operator]
     md += ["", "Φ[1,3] is printed 0.00005 where the zero-order hold gives 0.00046 (a transcription slip); every "
            "other entry agrees within 1e-4 (the printed digits look truncated)."]
-    p = out / "designs.md"
-    p.write_text("\n".join(md) + "\n", encoding="utf-8")
-    written.append(p)
-    p = out / "designs.csv"
-    with p.open("w", newline="", encoding="utf-8") as f:
-        w = csv.writer(f)
-        w.writerow(["section", "design", "G", "eig_Aeq", "theorem1_holds", "printed"])
-        for r in rows:
-            w.writerow([r.section, r.design, " ".join(f"{v:.10g}" for v in r.G),
-                        " ".join(f"{z:.10g}" for z in np.sort_complex(r.eig_Aeq)), r.theorem1_holds, r.printed])
-    written.append(p)
+    written.append(write_lines(out / "designs.md", md))
+    written.append(write_csv(out / "designs.csv", ["section", "design", "G", "eig_Aeq", "theorem1_holds", "printed"],
+                             ([r.section, r.design, " ".join(f"{v:.10g}" for v in r.G),
+                               " ".join(f"{z:.10g}" for z in np.sort_complex(r.eig_Aeq)), r.theorem1_holds, r.printed]
+                              for r in rows)))
     return written, md
 
 
@@ -593,33 +587,27 @@ def _results_md(runs: list[Run], vib: list[VibrationRow]) -> list[str]:
     return md
 
 
-def _write_results_csv(path: Path, runs: list[Run]) -> None:
-    with path.open("w", newline="", encoding="utf-8") as f:
-        w = csv.writer(f)
-        w.writerow(RESULT_COLUMNS)
-        for r in runs:
-            ctl = r.case.controller
-            w.writerow([r.case.section, r.case.design, r.plant_label, r.observer_delay,
-                        f"{(len(r.case.xd) - 1) * ctl.model.Ts:g}", _csv_complex(_eig_aeq(ctl)),
-                        _csv_complex(ctl.observer_eigenvalues()), f"{r.loop_radius:.10g}", f"{r.ise:.10g}",
-                        f"{r.max_e:.10g}", f"{r.max_u:.10g}", r.status,
-                        "" if r.trajectory.diverged_at is None else r.trajectory.diverged_at])
+def _write_results_csv(path: Path, runs: list[Run]) -> Path:
+    return write_csv(path, RESULT_COLUMNS, (
+        [r.case.section, r.case.design, r.plant_label, r.observer_delay,
+         f"{(len(r.case.xd) - 1) * r.case.controller.model.Ts:g}", _csv_complex(_eig_aeq(r.case.controller)),
+         _csv_complex(r.case.controller.observer_eigenvalues()), f"{r.loop_radius:.10g}", f"{r.ise:.10g}",
+         f"{r.max_e:.10g}", f"{r.max_u:.10g}", r.status, "" if r.trajectory.diverged_at is None else r.trajectory.diverged_at]
+        for r in runs))
 
 
-def _write_vibration_csv(path: Path, vib: list[VibrationRow]) -> None:
-    with path.open("w", newline="", encoding="utf-8") as f:
-        w = csv.writer(f)
-        nwin = max(len(v.envelope) for v in vib)
-        w.writerow(["plant", "observer_delay", "diverged_at", "growth_per_s", "s_amplitude_last_s",
-                    "saturated_fraction_last_s", "modulus_layer", "modulus_saturated", "limit_cycles_s_amplitude",
-                    "thresholds_s_amplitude"] + [f"envelope_s{j}" for j in range(nwin)])
-        for v in vib:
-            w.writerow([v.plant_label, v.observer_delay, "" if v.diverged_at is None else v.diverged_at,
-                        f"{v.growth_per_s:.8g}", f"{v.s_amplitude:.6g}", f"{v.saturated_fraction:.4g}",
-                        f"{v.moduli[0]:.8g}", f"{v.moduli[-1]:.8g}",
-                        " ".join(f"{x.amplitude:.4g}" for x in v.crossings if x.stable),
-                        " ".join(f"{x.amplitude:.4g}" for x in v.crossings if not x.stable)]
-                       + [f"{x:.6g}" for x in v.envelope] + [""] * (nwin - len(v.envelope)))
+def _write_vibration_csv(path: Path, vib: list[VibrationRow]) -> Path:
+    nwin = max(len(v.envelope) for v in vib)
+    header = (["plant", "observer_delay", "diverged_at", "growth_per_s", "s_amplitude_last_s", "saturated_fraction_last_s",
+               "modulus_layer", "modulus_saturated", "limit_cycles_s_amplitude", "thresholds_s_amplitude"]
+              + [f"envelope_s{j}" for j in range(nwin)])
+    return write_csv(path, header, (
+        [v.plant_label, v.observer_delay, "" if v.diverged_at is None else v.diverged_at, f"{v.growth_per_s:.8g}",
+         f"{v.s_amplitude:.6g}", f"{v.saturated_fraction:.4g}", f"{v.moduli[0]:.8g}", f"{v.moduli[-1]:.8g}",
+         " ".join(f"{x.amplitude:.4g}" for x in v.crossings if x.stable),
+         " ".join(f"{x.amplitude:.4g}" for x in v.crossings if not x.stable)]
+        + [f"{x:.6g}" for x in v.envelope] + [""] * (nwin - len(v.envelope))
+        for v in vib))
 
 
 def _vibration_figure(steps: int = VIBRATION_HORIZON) -> Figure:
@@ -662,15 +650,9 @@ def reproduce_thesis(out: Path, *, echo: Callable[[str], object] = print) -> lis
     runs = simulation_runs()
     vib = residual_vibration()
     md = _results_md(runs, vib)
-    p = out / "results.md"
-    p.write_text("\n".join(md) + "\n", encoding="utf-8")
-    written.append(p)
-    p = out / "results.csv"
-    _write_results_csv(p, runs)
-    written.append(p)
-    p = out / "residual_vibration.csv"
-    _write_vibration_csv(p, vib)
-    written.append(p)
+    written.append(write_lines(out / "results.md", md))
+    written.append(_write_results_csv(out / "results.csv", runs))
+    written.append(_write_vibration_csv(out / "residual_vibration.csv", vib))
     written.append(_save(plots.plot_beam_frequency_response(), out / "fig_4_1.png"))
     by = {(r.case.key, r.plant_label, r.observer_delay): r for r in runs}
     beam42 = runs[0].plant_label
