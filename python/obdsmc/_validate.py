@@ -140,17 +140,33 @@ def poles(x: Any, name: str = "poles") -> np.ndarray:
     return arr.astype(np.complex128, copy=False)
 
 
-def scalar(x: Any, name: str) -> float:
-    """A finite real number."""
+def real(x: Any, name: str) -> float:
+    """A real number (a Python or NumPy number, or an array of one entry; not a bool), finite or not."""
     x = unmasked(x, name)
     if isinstance(x, np.ndarray) and x.size == 1:
         x = x.reshape(()).item()
     if isinstance(x, bool) or not isinstance(x, numbers.Real):
         raise ParameterError(f"{name}: must be a real number, got {x!r}")
-    v = float(x)
+    return float(x)
+
+
+def scalar(x: Any, name: str) -> float:
+    """A finite real number."""
+    v = real(x, name)
     if not np.isfinite(v):
         raise ParameterError(f"{name}: must be finite, got {v}")
     return v
+
+
+def finite(arr: np.ndarray, name: str) -> np.ndarray:
+    """``arr`` when every entry is finite; else a ``NonFiniteError`` naming the first bad entry by its index
+    (``entry 3`` of a vector, ``entry (1, 2)`` of a matrix) and value."""
+    bad = np.flatnonzero(~np.isfinite(arr))
+    if bad.size:
+        idx = tuple(int(i) for i in np.unravel_index(int(bad[0]), arr.shape))
+        where = str(idx[0]) if len(idx) == 1 else "(" + ", ".join(map(str, idx)) + ")"
+        raise NonFiniteError(f"{name}: entry {where} is {arr[idx]}; all entries must be finite")
+    return arr
 
 
 def vector(x: Any, name: str, n: int) -> np.ndarray:
@@ -160,9 +176,7 @@ def vector(x: Any, name: str, n: int) -> np.ndarray:
         arr = arr.reshape(-1)
     if arr.ndim != 1 or arr.shape[0] != n:
         raise ShapeError(f"{name}: must be a vector of length {n}, got shape {np.shape(x)}")
-    if not np.all(np.isfinite(arr)):
-        i = int(np.flatnonzero(~np.isfinite(arr))[0])
-        raise NonFiniteError(f"{name}: entry ({i}, 0) is {arr[i]}; all entries must be finite")
+    finite(arr.reshape(-1, 1), name)  # named as the column it is
     return np.ascontiguousarray(arr)
 
 
@@ -188,21 +202,21 @@ def delay(x: Any, name: str) -> int:
     return int(x)
 
 
-#: The largest delay :func:`obdsmc.with_input_delay`, :func:`obdsmc.delayed_xd` and :func:`obdsmc.input_delay_design` accept: the loop
-#: matrix's limit (:func:`obdsmc.loop_matrix` builds loops up to 2000 samples of delay). The augmented model is dense,
-#: of order ``n + d``, and a design on it costs about ``(n + d)^3`` (a few seconds at ``d = 400``).
+#: The largest delay :func:`obdsmc.with_input_delay`, :func:`obdsmc.delayed_xd` and :func:`obdsmc.input_delay_design`
+#: accept: the loop matrix's limit (:func:`obdsmc.loop_matrix` builds loops up to 2000 samples of delay). The
+#: augmented model is dense, of order ``n + d``, and a design on it costs about ``(n + d)^3`` (a few seconds at
+#: ``d = 400``).
 MAX_AUGMENTED_DELAY = 2000
 
 
-
 def augmented_delay(x: Any, name: str = "delay") -> int:
-    """A delay the augmented model of :func:`obdsmc.with_input_delay` can hold: at most :data:`MAX_AUGMENTED_DELAY`."""
+    """A delay the augmented model of :func:`obdsmc.with_input_delay` can hold: at most
+    :data:`MAX_AUGMENTED_DELAY` samples."""
     dl = delay(x, name)
     if dl > MAX_AUGMENTED_DELAY:
         raise ParameterError(f"{name}: the augmented model holds at most {MAX_AUGMENTED_DELAY} samples of delay "
                              f"(order n + d, dense), got {dl}")
     return dl
-
 
 
 def signal(x: Any, name: str, steps: int | None,
@@ -266,12 +280,7 @@ def _core_exp(x: float) -> str:
 
 def sliding_gain(x: Any, name: str = "K") -> float:
     """A sliding gain ``K >= 0``, finite: the check of the core's ``validate::sliding_gain``, word for word."""
-    x = unmasked(x, name)
-    if isinstance(x, np.ndarray) and x.size == 1:
-        x = x.reshape(()).item()
-    if isinstance(x, bool) or not isinstance(x, numbers.Real):
-        raise ParameterError(f"{name}: must be a real number, got {x!r}")
-    k = float(x)
+    k = real(x, name)
     if not (np.isfinite(k) and k >= 0.0):
         raise ParameterError(f"{name}: the sliding gain must be non-negative and finite, got {_core_float(k)}")
     return k
@@ -280,12 +289,7 @@ def sliding_gain(x: Any, name: str = "K") -> float:
 def boundary_layer(x: Any, name: str = "phi") -> float:
     """A boundary-layer thickness ``phi > 0``, finite, whose reciprocal is finite (the law multiplies by
     ``1/phi``): the check of the core's ``validate::boundary_layer``, word for word."""
-    x = unmasked(x, name)
-    if isinstance(x, np.ndarray) and x.size == 1:
-        x = x.reshape(()).item()
-    if isinstance(x, bool) or not isinstance(x, numbers.Real):
-        raise ParameterError(f"{name}: must be a real number, got {x!r}")
-    phi = float(x)
+    phi = real(x, name)
     if not (np.isfinite(phi) and phi > 0.0):
         raise ParameterError(f"{name}: the boundary-layer thickness must be positive, got {_core_float(phi)}")
     with np.errstate(over="ignore", divide="ignore"):

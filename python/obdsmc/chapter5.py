@@ -32,7 +32,7 @@ import numpy.typing as npt
 
 from obdsmc import _core
 from obdsmc import _validate as v
-from obdsmc._core import NonFiniteError, ParameterError, ShapeError
+from obdsmc._core import ParameterError, ShapeError
 from obdsmc._typing import C128, F64
 from obdsmc.control import Controller
 from obdsmc.design import AccuracyWarning
@@ -51,15 +51,6 @@ __all__ = [
     "resonant_filter",
     "sliding_cost",
 ]
-
-
-def _finite(x: F64, name: str) -> F64:
-    """``x`` if every entry is finite, else the package's NonFiniteError naming the first bad entry."""
-    bad = np.flatnonzero(~np.isfinite(x))
-    if bad.size:
-        idx = np.unravel_index(int(bad[0]), x.shape)
-        raise NonFiniteError(f"{name}: entry {tuple(int(i) for i in idx)} is {x[idx]}; all entries must be finite")
-    return x
 
 
 def _x0(X0: npt.ArrayLike | None) -> F64 | None:
@@ -554,7 +545,7 @@ class WeightingFilter:
         a = v.matrix(self.A, "filter A")
         if a.shape[0] != a.shape[1] or a.shape[0] == 0:
             raise ShapeError(f"filter A: must be square and non-empty, got shape {a.shape}")
-        _finite(a, "filter A")
+        v.finite(a, "filter A")
         nf = a.shape[0]
         object.__setattr__(self, "A", a)
         object.__setattr__(self, "B", v.vector(v.column(self.B, "filter B"), "filter B", nf))
@@ -568,7 +559,7 @@ class WeightingFilter:
 
     def response(self, omega: npt.ArrayLike) -> C128:
         """``W(e^{j omega}) = Cf (zI - Af)^-1 Bf + Df`` at frequencies ``omega`` (rad/sample)."""
-        w = _finite(v.array(omega, "omega").reshape(-1), "omega")
+        w = v.finite(v.array(omega, "omega").reshape(-1), "omega")
         eye = np.eye(self.n)
         return np.array([self.C @ np.linalg.solve(np.exp(1j * x) * eye - self.A, self.B) + self.D for x in w])
 
@@ -693,7 +684,7 @@ class FrequencyShapedDesign:
         -------
         ndarray, shape (N + 1, n + nf)
         """
-        x = _finite(v.matrix(xd, "xd"), "xd")
+        x = v.finite(v.matrix(xd, "xd"), "xd")
         if x.shape[1] != self.model.n:
             raise ShapeError(f"xd: must have {self.model.n} columns (the design model's order), got {x.shape}")
         cz = self.Cz.reshape(-1, self.model.n)

@@ -20,7 +20,7 @@ from obdsmc import _core, _scenario
 from obdsmc import _validate as v
 from obdsmc import design as d
 from obdsmc import references as _references
-from obdsmc._core import NonFiniteError, ParameterError, ShapeError
+from obdsmc._core import ParameterError, ShapeError
 from obdsmc._output import write_text
 from obdsmc._typing import C128, F64
 from obdsmc._validate import MAX_DELAY  # noqa: F401  (obdsmc.control.MAX_DELAY)
@@ -144,10 +144,7 @@ def _gain_matrix(x: Any, name: str, n: int, k: int, *, rows: bool) -> F64:
         one = f"; a vector of length {n} for one {'input' if rows else 'output'}" if k == 1 else ""
         flip = f"; {name}.T has that shape" if arr.ndim == 2 and arr.shape[::-1] == want else ""
         raise ShapeError(f"{name}: must have shape {what} = {want} ({per}{one}), got {arr.shape}{flip}")
-    if not np.all(np.isfinite(arr)):
-        i, j = np.argwhere(~np.isfinite(arr))[0]
-        raise NonFiniteError(f"{name}: entry ({i}, {j}) is {arr[i, j]}; all entries must be finite")
-    return np.ascontiguousarray(arr)
+    return np.ascontiguousarray(v.finite(arr, name))
 
 
 def _per_input(x: Any, name: str, m: int) -> tuple[list[Any], list[str]]:

@@ -353,9 +353,8 @@ def _c2d_matrices(Ac: Any, Bc: Any, Cc: Any, Dc: Any, Ts: Any, method: str) -> t
             raise ParameterError(f"Ts: the sampling period must be positive, got {ts}")
         if ac.shape[0] != ac.shape[1] or b2.shape[0] != ac.shape[0]:
             raise ShapeError(f"Ac, Bc: must have shapes (n, n) and (n, m), got {ac.shape} and {b2.shape}")
-        for name, x in (("Ac", ac), ("Bc", b2)):
-            if not np.all(np.isfinite(x)):
-                raise _core.NonFiniteError(f"{name}: has a non-finite entry; all entries must be finite")
+        v.finite(ac, "Ac")
+        v.finite(b2, "Bc")
         cz = c2 if with_output else np.zeros((1, ac.shape[0]))
         dz = d2 if with_output else np.zeros((1, b2.shape[1]))
         a, b, c, d = _c2d_scipy_formulas(ac, b2, cz, dz, ts, method)

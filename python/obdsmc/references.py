@@ -31,7 +31,7 @@ import numpy as np
 import numpy.typing as npt
 
 from obdsmc import _validate as v
-from obdsmc._core import NonFiniteError, ParameterError, ShapeError, WeightError
+from obdsmc._core import ParameterError, ShapeError, WeightError
 from obdsmc._typing import F64
 from obdsmc.lti import dlqr
 from obdsmc.system import Model, ModelLike, require_model
@@ -314,9 +314,7 @@ def step_levels(m: Model, r: Any, name: str = "r") -> np.ndarray:
         one = " (or a number)" if m.p == 1 else ""
         raise ShapeError(f"{name}: must be the {m.p} output level{'s' if m.p > 1 else ''} of the step, shape "
                          f"({m.p},){one}, got shape {np.shape(r)}")
-    if not np.all(np.isfinite(lv)):
-        i = int(np.flatnonzero(~np.isfinite(lv))[0])
-        raise NonFiniteError(f"{name}: entry {i} is {lv[i]}; all entries must be finite")
+    v.finite(lv, name)
     check_levels(m, lv, name)
     return np.ascontiguousarray(lv)
 
@@ -481,10 +479,7 @@ def xd_from_reference(model: ModelLike, r: npt.ArrayLike, *, method: Literal["pr
         rows = np.zeros((0, m.p))
     if rows.shape[0] < 2:
         raise ShapeError(f"r: must be {wrong}, got shape {ref.shape}")
-    if not np.all(np.isfinite(rows)):
-        i, j = (int(t) for t in np.argwhere(~np.isfinite(rows))[0])
-        where = f"{i}" if ref.ndim == 1 else f"({i}, {j})"
-        raise NonFiniteError(f"r: entry {where} is {rows[i, j]}; all entries must be finite")
+    v.finite(ref, "r")  # rows is ref (a 1-D ref as a column): its entries, named as given
     if method not in ("preview", "causal"):
         raise ParameterError(f"method: must be 'preview' or 'causal', got {method!r}")
     every = check_levels(m, rows, "r")
@@ -701,9 +696,7 @@ def xd_lq(model: Any, steps: int, Q: npt.ArrayLike, *, settling_time: float = 1.
 
 def _semidefinite(q: np.ndarray) -> None:
     """Refuse a state weight ``Q`` that is not symmetric positive semidefinite, naming the defect."""
-    if not np.all(np.isfinite(q)):
-        i, j = (int(t) for t in np.argwhere(~np.isfinite(q))[0])
-        raise NonFiniteError(f"Q: entry ({i}, {j}) is {q[i, j]}; all entries must be finite")
+    v.finite(q, "Q")
     scale = float(np.linalg.norm(q))
     asym = float(np.linalg.norm(q - q.T))
     if asym > 1e-10 * scale:
@@ -763,9 +756,7 @@ def delayed_xd(model: Any, xd: npt.ArrayLike, delay: int) -> F64:
     x = v.matrix(xd, "xd")
     if x.shape[1] != m.n or x.shape[0] < 2:
         raise ShapeError(f"xd: must have N + 1 >= 2 rows of {m.n} (the model's order), got shape {x.shape}")
-    if not np.all(np.isfinite(x)):
-        i, j = np.argwhere(~np.isfinite(x))[0]
-        raise NonFiniteError(f"xd: entry ({i}, {j}) is {x[i, j]}; all entries must be finite")
+    v.finite(x, "xd")
     step = x[1:] - x[:-1] @ m.A.T
     # u_d(k), (N, m): the least-squares solution of B u_d(k) = step (exact for a trajectory of the model).
     if m.m == 1:

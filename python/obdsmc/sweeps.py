@@ -25,7 +25,7 @@ from obdsmc import _core, _executor, _scenario
 from obdsmc import _validate as v
 from obdsmc import design as d
 from obdsmc import references as _references
-from obdsmc._core import NonFiniteError, ParameterError, ShapeError, SurfaceError
+from obdsmc._core import ParameterError, ShapeError, SurfaceError
 from obdsmc._output import write_text
 from obdsmc._typing import F64
 from obdsmc.control import Controller, Trajectory, require_controller
@@ -158,9 +158,7 @@ def _axis(key: str, x: Any, ctl: Controller, on_error: str, scenario: Any) -> _A
             raise ShapeError(f"grid['G']: must have shape (M, {m.m}, {m.n}), one (m, n) surface per value for a model "
                              f"of {m.m} inputs, got shape {arr.shape}")
         arr = np.ascontiguousarray(arr)
-        if not np.all(np.isfinite(arr)):
-            i, j, k = np.argwhere(~np.isfinite(arr))[0]
-            raise NonFiniteError(f"grid['G']: entry ({i}, {j}, {k}) is {arr[i, j, k]}; all entries must be finite")
+        v.finite(arr, "grid['G']")
         return _Axis("G", arr, arr, arr.shape[0])
     if key in ("K", "phi") and m.m > 1 and np.ndim(v.unmasked(x, f"grid[{key!r}]")) == 2:
         arr = v.array(x, f"grid[{key!r}]")
@@ -171,9 +169,7 @@ def _axis(key: str, x: Any, ctl: Controller, on_error: str, scenario: Any) -> _A
         return _Axis(key, arr, per_input, arr.shape[0])
     if key == "G":
         arr = _vector_axis(x, "G", m.n)
-        if not np.all(np.isfinite(arr)):
-            i, j = np.argwhere(~np.isfinite(arr))[0]
-            raise NonFiniteError(f"grid['G']: entry ({i}, {j}) is {arr[i, j]}; all entries must be finite")
+        v.finite(arr, "grid['G']")
         return _Axis("G", arr, arr, arr.shape[0])
     if key in ("Q", "poles"):
         rows = d.lqsmc_rows if key == "Q" else d.place_g_rows

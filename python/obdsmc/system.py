@@ -16,7 +16,7 @@ import numpy as np
 import numpy.typing as npt
 
 from obdsmc import _validate as v
-from obdsmc._core import NonFiniteError, ParameterError, ShapeError
+from obdsmc._core import ParameterError, ShapeError
 
 if TYPE_CHECKING:
     from typing import Concatenate, ParamSpec
@@ -168,9 +168,7 @@ class Model:
         if a.shape[0] != a.shape[1] or a.size == 0:
             raise ShapeError(f"A: must be square and non-empty, got shape {a.shape}")
         n = a.shape[0]
-        if not np.all(np.isfinite(a)):
-            i, j = np.argwhere(~np.isfinite(a))[0]
-            raise NonFiniteError(f"A: entry ({i}, {j}) is {a[i, j]}; all entries must be finite")
+        v.finite(a, "A")
         self.A = a
         self.B = io_matrix(B, "B", n, column=True)
         self.C = io_matrix(C, "C", n, column=False)
@@ -345,10 +343,7 @@ def io_matrix(x: Any, name: str, n: int, *, column: bool) -> F64:
     if (arr.shape[0] if column else arr.shape[1]) != n:
         raise ShapeError(f"{name}: must have shape {want} = {n} (the order of A), got {arr.shape}"
                          + ("" if column else "; a model is strictly proper (no D): y = C x"))
-    if not np.all(np.isfinite(arr)):
-        i, j = np.argwhere(~np.isfinite(arr))[0]
-        raise NonFiniteError(f"{name}: entry ({i}, {j}) is {arr[i, j]}; all entries must be finite")
-    return np.ascontiguousarray(arr)
+    return np.ascontiguousarray(v.finite(arr, name))
 
 
 def _continuous_matrix(Ac: Any, n: int) -> np.ndarray:
@@ -356,9 +351,7 @@ def _continuous_matrix(Ac: Any, n: int) -> np.ndarray:
     a = np.ascontiguousarray(v.matrix(Ac, "Ac"))
     if a.shape != (n, n):
         raise ShapeError(f"Ac: must be {n} x {n} like A, got shape {a.shape}")
-    if not np.all(np.isfinite(a)):
-        i, j = np.argwhere(~np.isfinite(a))[0]
-        raise NonFiniteError(f"Ac: entry ({i}, {j}) is {a[i, j]}; all entries must be finite")
+    v.finite(a, "Ac")
     return a
 
 
