@@ -7,31 +7,32 @@ The numerical work is done by the Rust core in :mod:`obdsmc._core`.
 
 from typing import TYPE_CHECKING as _TYPE_CHECKING
 
-from obdsmc import analysis as _analysis
-from obdsmc import chapter5 as _chapter5  # Chapter 5's research directions
-from obdsmc import control as _control
-from obdsmc import design as _design
-from obdsmc import forms as _forms
-from obdsmc import lti as _lti
-from obdsmc import models
-from obdsmc import observers as _observers
-from obdsmc import references as _references
-from obdsmc import sweeps as _sweeps
-from obdsmc import trajectory_metrics as _trajectory_metrics
-from obdsmc import delay as _delay  # delay-aware design
+# Every public name is imported from here; each lives in the module named for what it holds.
 from obdsmc import _core
+from obdsmc import lti as _lti  # ctrb, obsv, acker, dare, dlqr, c2d
+from obdsmc import forms as _forms  # regular_form, canonical_form
+from obdsmc import design as _design  # place_g, lqsmc, sliding_matrix, equivalent_matrix, design_report, batches
+from obdsmc import observers as _observers  # observer_gain, kalman_gain
+from obdsmc import references as _references  # xd_lqr, xd_from_reference, xd_lq, delayed_xd, reference_residual
+from obdsmc import control as _control  # Model, Controller, simulate, Trajectory, sliding_gains
+from obdsmc import trajectory_metrics as _trajectory_metrics  # metrics, channel_metrics, stepping_outputs
+from obdsmc import sweeps as _sweeps  # sweep, SweepResult
+from obdsmc import analysis as _analysis  # loop_matrix, stability, delay_margin, robust_lqsmc, robust_place_g
+from obdsmc import delay as _delay  # with_input_delay, input_delay_design, robust_with_observers, observer_sweep
+from obdsmc import chapter5 as _chapter5  # lqr_surface, ltr_observer, loop_transfer, frequency_shaped_lqsmc
+from obdsmc import models  # the thesis's plants and the quadruple tank
 from obdsmc._core import __version__
-from obdsmc.analysis import *  # noqa: F403  (the names in obdsmc.analysis.__all__)
-from obdsmc.chapter5 import *  # noqa: F403  (the names in obdsmc.chapter5.__all__)
-from obdsmc.control import *  # noqa: F403  (the names in obdsmc.control.__all__)
-from obdsmc.design import *  # noqa: F403  (the names in obdsmc.design.__all__)
-from obdsmc.forms import *  # noqa: F403  (the names in obdsmc.forms.__all__)
-from obdsmc.lti import *  # noqa: F403  (the names in obdsmc.lti.__all__)
-from obdsmc.observers import *  # noqa: F403  (the names in obdsmc.observers.__all__)
-from obdsmc.references import *  # noqa: F403  (the names in obdsmc.references.__all__)
-from obdsmc.sweeps import *  # noqa: F403  (the names in obdsmc.sweeps.__all__)
-from obdsmc.trajectory_metrics import *  # noqa: F403  (the names in obdsmc.trajectory_metrics.__all__)
-from obdsmc.delay import *  # noqa: F403  (the names in obdsmc.delay.__all__)
+from obdsmc.lti import *  # noqa: F403
+from obdsmc.forms import *  # noqa: F403
+from obdsmc.design import *  # noqa: F403
+from obdsmc.observers import *  # noqa: F403
+from obdsmc.references import *  # noqa: F403
+from obdsmc.control import *  # noqa: F403
+from obdsmc.trajectory_metrics import *  # noqa: F403
+from obdsmc.sweeps import *  # noqa: F403
+from obdsmc.analysis import *  # noqa: F403
+from obdsmc.delay import *  # noqa: F403
+from obdsmc.chapter5 import *  # noqa: F403
 
 # The exception classes, from the extension's one table (rust/python/errors.rs).
 _ERRORS = [name for name, _parent, _doc in _core.ERRORS]
@@ -54,7 +55,7 @@ if _TYPE_CHECKING:
         WeightError as WeightError,
     )
 
-__all__ = (sorted(_ERRORS + _lti.__all__ + _forms.__all__ + _design.__all__ + _observers.__all__
-                 + _control.__all__ + _analysis.__all__ + _sweeps.__all__ + _trajectory_metrics.__all__
-                 + _references.__all__ + _delay.__all__ + _chapter5.__all__)
+__all__ = (sorted(_ERRORS + _lti.__all__ + _forms.__all__ + _design.__all__ + _observers.__all__ + _references.__all__
+                 + _control.__all__ + _trajectory_metrics.__all__ + _sweeps.__all__ + _analysis.__all__
+                 + _delay.__all__ + _chapter5.__all__)
            + ["__version__", "models"])
