@@ -25,8 +25,9 @@ import obdsmc.trajectory_metrics
 PUBLIC_FUNCTIONS = [getattr(obdsmc, n) for n in obdsmc.__all__ if inspect.isfunction(getattr(obdsmc, n))]
 
 
-@pytest.mark.parametrize("module", [obdsmc.lti, obdsmc.forms, obdsmc.design, obdsmc.observers, obdsmc.models, obdsmc.control, obdsmc.analysis, obdsmc.references,
-                                    obdsmc.system, obdsmc.sweeps, obdsmc.trajectory_metrics, obdsmc.delay, obdsmc.chapter5, obdsmc.plots])
+@pytest.mark.parametrize("module", [obdsmc.lti, obdsmc.forms, obdsmc.design, obdsmc.observers, obdsmc.models,
+                                    obdsmc.control, obdsmc.analysis, obdsmc.references, obdsmc.system, obdsmc.sweeps,
+                                    obdsmc.trajectory_metrics, obdsmc.delay, obdsmc.chapter5, obdsmc.plots])
 def test_docstring_examples_run(module):
     result = doctest.testmod(module, optionflags=doctest.NORMALIZE_WHITESPACE)
     assert result.failed == 0

@@ -138,7 +138,8 @@ def test_no_module_uses_another_modules_private_names():
         tree = _tree(name)
         aliases = {}
         for node in ast.walk(tree):
-            if isinstance(node, ast.ImportFrom) and node.level == 0 and node.module and node.module.split(".")[0] == "obdsmc":
+            if (isinstance(node, ast.ImportFrom) and node.level == 0 and node.module
+                    and node.module.split(".")[0] == "obdsmc"):
                 base = ".".join(node.module.split(".")[1:])
                 for a in node.names:
                     sub = f"{base}.{a.name}" if base else a.name

@@ -239,7 +239,8 @@ def _number(tbl: dict[str, Any], key: str, table: str, *, required: bool = False
         try:  # TOML integers are unbounded here; a number must fit a float
             x = float(x)
         except OverflowError:
-            raise ConfigError(config_key(table, key), f"must be a number within the float range, got {_short(x)}") from None
+            raise ConfigError(config_key(table, key),
+                              f"must be a number within the float range, got {_short(x)}") from None
     if isinstance(x, float) and not np.isfinite(x):
         raise ConfigError(config_key(table, key), f"must be finite, got {x!r}")
     if maximum is not None and x > maximum:
@@ -453,7 +454,8 @@ def _observer(obs: dict[str, Any], model: Model) -> np.ndarray:
         raise ConfigError(config_key("observer", given[1] if given else None),
                           "give exactly one of poles, H, Qn with Rn (Kalman)" + ("" if given else " (missing key)"))
     per = f" (one per state of the {n}-state design model)"
-    with reported_at(config_key("observer", given[0]), Qn=config_key("observer", "Qn"), Rn=config_key("observer", "Rn")):
+    with reported_at(config_key("observer", given[0]), Qn=config_key("observer", "Qn"),
+                     Rn=config_key("observer", "Rn")):
         if given[0] == "poles":
             return observer_gain(model.A, model.C, _poles(obs["poles"], "poles", "observer", n, per))
         if given[0] == "H":

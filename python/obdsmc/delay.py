@@ -148,9 +148,9 @@ def input_delay_design(model: Any, delay: int, *, observer_poles: npt.ArrayLike,
     -------
     Controller
         On the augmented model (order ``n + m d``; ``G`` is ``(m, n + m d)``, ``H`` is ``(n + m d, p)``, 1-D for
-        one input or output); simulate it with ``plant=model, input_delay=delay`` and
-        :func:`obdsmc.delayed_xd` desired states. Not with ``computation_delay=delay``: that placement feeds the observer
-        the applied ``u(k - d)``, while the augmented model's input is the computed ``u(k)`` (its observer then
+        one input or output); simulate it with ``plant=model, input_delay=delay`` and :func:`obdsmc.delayed_xd`
+        desired states. Not with ``computation_delay=delay``: that placement feeds the observer the applied
+        ``u(k - d)``, while the augmented model's input is the computed ``u(k)`` (its observer then
         sees the delay twice, and the loop is a different one).
 
     Raises

@@ -592,14 +592,16 @@ def _write_results_csv(path: Path, runs: list[Run]) -> Path:
         [r.case.section, r.case.design, r.plant_label, r.observer_delay,
          f"{(len(r.case.xd) - 1) * r.case.controller.model.Ts:g}", _csv_complex(_eig_aeq(r.case.controller)),
          _csv_complex(r.case.controller.observer_eigenvalues()), f"{r.loop_radius:.10g}", f"{r.ise:.10g}",
-         f"{r.max_e:.10g}", f"{r.max_u:.10g}", r.status, "" if r.trajectory.diverged_at is None else r.trajectory.diverged_at]
+         f"{r.max_e:.10g}", f"{r.max_u:.10g}", r.status,
+         "" if r.trajectory.diverged_at is None else r.trajectory.diverged_at]
         for r in runs))
 
 
 def _write_vibration_csv(path: Path, vib: list[VibrationRow]) -> Path:
     nwin = max(len(v.envelope) for v in vib)
-    header = (["plant", "observer_delay", "diverged_at", "growth_per_s", "s_amplitude_last_s", "saturated_fraction_last_s",
-               "modulus_layer", "modulus_saturated", "limit_cycles_s_amplitude", "thresholds_s_amplitude"]
+    header = (["plant", "observer_delay", "diverged_at", "growth_per_s", "s_amplitude_last_s",
+               "saturated_fraction_last_s", "modulus_layer", "modulus_saturated", "limit_cycles_s_amplitude",
+               "thresholds_s_amplitude"]
               + [f"envelope_s{j}" for j in range(nwin)])
     return write_csv(path, header, (
         [v.plant_label, v.observer_delay, "" if v.diverged_at is None else v.diverged_at, f"{v.growth_per_s:.8g}",
