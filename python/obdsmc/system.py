@@ -9,16 +9,31 @@ from __future__ import annotations
 
 import re
 from collections.abc import Sequence
-from typing import TYPE_CHECKING, Any, Optional, Protocol, Union, cast
+import functools
+from typing import TYPE_CHECKING, Any, Callable, Optional, Protocol, TypeVar, Union, cast, overload
 
 import numpy as np
 import numpy.typing as npt
 
 from obdsmc import _validate as v
-from obdsmc._core import NonFiniteError, ParameterError, ShapeError
+from obdsmc._core import ParameterError, ShapeError
 
 if TYPE_CHECKING:
+    from typing import Concatenate, ParamSpec
+
     from obdsmc._core import F64  # the alias of obdsmc._typing (this bottom layer imports no other module)
+
+    _P = ParamSpec("_P")
+    _R = TypeVar("_R", covariant=True)
+
+    class _TakesSystem(Protocol[_P, _R]):
+        """A design function ``f(A, B, ...)`` that also takes ``f(sys, ...)`` (see :func:`takes_system`)."""
+
+        @overload
+        def __call__(self, A: npt.ArrayLike, B: npt.ArrayLike, /, *args: _P.args, **kwargs: _P.kwargs) -> _R: ...
+
+        @overload
+        def __call__(self, sys: Model | StateSpaceLike, /, *args: _P.args, **kwargs: _P.kwargs) -> _R: ...
 
 __all__ = ["Model"]
 
@@ -153,9 +168,7 @@ class Model:
         if a.shape[0] != a.shape[1] or a.size == 0:
             raise ShapeError(f"A: must be square and non-empty, got shape {a.shape}")
         n = a.shape[0]
-        if not np.all(np.isfinite(a)):
-            i, j = np.argwhere(~np.isfinite(a))[0]
-            raise NonFiniteError(f"A: entry ({i}, {j}) is {a[i, j]}; all entries must be finite")
+        v.finite(a, "A")
         self.A = a
         self.B = io_matrix(B, "B", n, column=True)
         self.C = io_matrix(C, "C", n, column=False)
@@ -330,10 +343,7 @@ def io_matrix(x: Any, name: str, n: int, *, column: bool) -> F64:
     if (arr.shape[0] if column else arr.shape[1]) != n:
         raise ShapeError(f"{name}: must have shape {want} = {n} (the order of A), got {arr.shape}"
                          + ("" if column else "; a model is strictly proper (no D): y = C x"))
-    if not np.all(np.isfinite(arr)):
-        i, j = np.argwhere(~np.isfinite(arr))[0]
-        raise NonFiniteError(f"{name}: entry ({i}, {j}) is {arr[i, j]}; all entries must be finite")
-    return np.ascontiguousarray(arr)
+    return np.ascontiguousarray(v.finite(arr, name))
 
 
 def _continuous_matrix(Ac: Any, n: int) -> np.ndarray:
@@ -341,9 +351,7 @@ def _continuous_matrix(Ac: Any, n: int) -> np.ndarray:
     a = np.ascontiguousarray(v.matrix(Ac, "Ac"))
     if a.shape != (n, n):
         raise ShapeError(f"Ac: must be {n} x {n} like A, got shape {a.shape}")
-    if not np.all(np.isfinite(a)):
-        i, j = np.argwhere(~np.isfinite(a))[0]
-        raise NonFiniteError(f"Ac: entry ({i}, {j}) is {a[i, j]}; all entries must be finite")
+    v.finite(a, "Ac")
     return a
 
 
@@ -515,3 +523,23 @@ def _label(x: Any, name: str) -> str | None:
     if x is not None and not isinstance(x, str):
         raise ParameterError(f"{name}: must be a string, got {x!r}")
     return x
+
+
+def takes_system(
+    which: str, *, discrete: bool = True
+) -> Callable[[Callable[Concatenate[Any, Any, _P], _R]], _TakesSystem[_P, _R]]:
+    """Lets a function of ``(A, B, ...)`` (``which="B"``) or ``(A, C, ...)`` (``which="C"``) take a system in
+    place of its first two arguments: an :class:`~obdsmc.Model`, a python-control ``StateSpace`` or a
+    :mod:`scipy.signal` system, ``f(sys, ...)`` being ``f(sys.A, sys.B, ...)``. A continuous-time system is refused
+    with a pointer to :func:`obdsmc.c2d` when the design is a discrete one (``discrete``)."""
+
+    def decorate(fn: Callable[Concatenate[Any, Any, _P], _R]) -> _TakesSystem[_P, _R]:
+        @functools.wraps(fn)
+        def wrapper(*args: Any, **kwargs: Any) -> Any:
+            if args and (isinstance(args[0], Model) or is_system(args[0])):
+                args = design_pair(args[0], which, "sys", discrete=discrete) + args[1:]
+            return fn(*args, **kwargs)
+
+        return cast("_TakesSystem[_P, _R]", wrapper)
+
+    return decorate

@@ -11,7 +11,6 @@ tracked over the horizon.
 
 from __future__ import annotations
 
-import csv
 from pathlib import Path
 from typing import Callable
 
@@ -19,8 +18,9 @@ import numpy as np
 
 from obdsmc import control as ctl
 from obdsmc import design as d
-from obdsmc import models
-from obdsmc.reproduce_analysis import BEAM_OBSERVER_POLES
+from obdsmc._output import write_csv, write_lines
+from obdsmc.references import xd_lqr
+from obdsmc.reproduce.beam import beam_with_observer
 from obdsmc.sweeps import SweepResult, sweep
 from obdsmc.system import Model
 
@@ -31,13 +31,12 @@ METRICS = ["ise", "max_abs_e", "max_abs_u", "settling_time", "chattering"]
 
 def beam_sweep(n_grid: int = N_GRID, steps: int = 250) -> tuple[np.ndarray, SweepResult]:
     """``(q, result)``: the sweep over ``Q = diag(q0, q1, 1, 1)``, ``q`` the grid of each weight."""
-    beam = models.flexible_beam()
-    H = d.observer_gain(beam.A, beam.C, BEAM_OBSERVER_POLES)
+    beam, H = beam_with_observer()
     base = ctl.Controller(beam, d.lqsmc(beam.A, beam.B, np.eye(4)), H, 0.25, 1.0)
     q = np.logspace(-2, 5, n_grid)
     q1, q0 = np.meshgrid(q, q, indexing="ij")  # row: q1, column: q0
     diagonals = np.column_stack([q0.ravel(), q1.ravel(), np.ones(q0.size), np.ones(q0.size)])
-    res = sweep(base, ctl.xd_lqr(beam, steps), grid={"Q": diagonals, "observer_delay": list(DELAYS)},
+    res = sweep(base, xd_lqr(beam, steps), grid={"Q": diagonals, "observer_delay": list(DELAYS)},
                 metrics=METRICS)
     return q, res
 
@@ -57,19 +56,12 @@ def reproduce_sweep(out: Path, *, echo: Callable[[str], object] = print) -> list
     out.mkdir(parents=True, exist_ok=True)
     q, res = beam_sweep()
     n = len(q)
-    beam = models.flexible_beam()
-    H = d.observer_gain(beam.A, beam.C, BEAM_OBSERVER_POLES)
-    thesis = _thesis_points(beam, H, ctl.xd_lqr(beam, 250))
-    written = []
-    path = out / "sweep.csv"
-    with path.open("w", newline="", encoding="utf-8") as f:
-        w = csv.writer(f)
-        w.writerow(["q0", "q1", "observer_delay", *METRICS, "diverged_at"])
-        for i in range(n * n):
-            for j, delay in enumerate(DELAYS):
-                w.writerow([repr(float(res.coords["Q"][i, 0])), repr(float(res.coords["Q"][i, 1])), delay,
-                            *[repr(float(res[m][i, j])) for m in METRICS], int(res.diverged_at[i, j])])
-    written.append(path)
+    beam, H = beam_with_observer()
+    thesis = _thesis_points(beam, H, xd_lqr(beam, 250))
+    rows = ([repr(float(res.coords["Q"][i, 0])), repr(float(res.coords["Q"][i, 1])), delay,
+             *[repr(float(res[m][i, j])) for m in METRICS], int(res.diverged_at[i, j])]
+            for i in range(n * n) for j, delay in enumerate(DELAYS))
+    written = [write_csv(out / "sweep.csv", ["q0", "q1", "observer_delay", *METRICS, "diverged_at"], rows)]
     md = ["# The Section 4.2.4 weights, swept (beyond the thesis)", "",
           f"`Q = diag(q0, q1, 1, 1)` on a {n} x {n} logarithmic grid (10^-2 .. 10^5), `lqsmc` surfaces, K = 0.25, "
           f"φ = 1, the 4.2.1 observer, the `xd_lqr` step, 250 samples; {len(res):,} simulations in one "
@@ -102,9 +94,7 @@ def reproduce_sweep(out: Path, *, echo: Callable[[str], object] = print) -> list
     path = out / "fig_sweep_ise.png"
     _figure(path, q, res, n)
     written.append(path)
-    path = out / "sweep.md"
-    path.write_text("\n".join(md) + "\n", encoding="utf-8")
-    written.append(path)
+    written.append(write_lines(out / "sweep.md", md))
     echo("\n".join(md))
     return written
 

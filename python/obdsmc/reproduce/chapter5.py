@@ -17,9 +17,9 @@ All designs single input, single output. Horizons: 5 s (250 samples) for the ste
 
 from __future__ import annotations
 
-import csv
 from dataclasses import dataclass
 from pathlib import Path
+from collections.abc import Iterator
 from typing import Any, Callable
 
 import numpy as np
@@ -29,12 +29,14 @@ from obdsmc import chapter5 as c5
 from obdsmc import control as ctl
 from obdsmc import design as d
 from obdsmc import models, plots
+from obdsmc._output import write_csv, write_lines
+from obdsmc.observers import observer_gain
+from obdsmc.references import xd_lqr
+from obdsmc.reproduce.beam import REDUCED_OBSERVER_POLES, beam_with_observer, section_4_3_controller
 from obdsmc.system import Model
 
 __all__ = ["LQR_R", "LTR_Q", "reproduce_chapter5"]
 
-BEAM_OBSERVER_POLES = [0.744 + 0.667j, 0.744 - 0.667j, 0.985 + 0.015j, 0.985 - 0.015j]
-REDUCED_OBSERVER_POLES = [0.506 + 0.739j, 0.506 - 0.739j]
 #: The weights on the equivalent control tried in direction 1.
 LQR_R = (0.0, 0.01, 0.1, 1.0, 10.0, 100.0, 1000.0)
 #: The LTR recovery parameters tried in direction 2.
@@ -47,6 +49,8 @@ VIBRATION_STEPS = 5000
 #: Frequency-shaped designs tried: (damping of the 5.8 Hz band-pass, weight on the filtered output).
 SHAPED = ((0.05, 10.0), (0.05, 100.0), (0.05, 1000.0), (0.2, 10.0), (0.2, 100.0), (0.2, 1000.0))
 MARGIN_SCAN = 10
+#: The columns of ``chapter5.csv``.
+CSV_COLUMNS = ("direction", "design", "plant", "observer_delay", "metric", "value")
 
 
 def _margin(c: ctl.Controller, plant: Model | None, kind: str) -> int:
@@ -90,10 +94,9 @@ class LqrRow:
 
 
 def lqr_rows() -> tuple[list[LqrRow], Model]:
-    beam = models.flexible_beam()
-    H = d.observer_gain(beam.A, beam.C, BEAM_OBSERVER_POLES)
+    beam, H = beam_with_observer()
     Q = np.diag([7000.0, 250, 1, 1])
-    xd = ctl.xd_lqr(beam, STEPS)
+    xd = xd_lqr(beam, STEPS)
     x0 = np.array([0.1, 0.0, 0.0, 0.0])
     rows = []
     for R in LQR_R:
@@ -149,8 +152,7 @@ def _lqr_md(rows: list[LqrRow]) -> list[str]:
     monotonic = all(x <= y for x, y in zip(slow, slow[1:]))
     ise = [r.step_ise for r in rows]
     step_monotonic = all(x <= y for x, y in zip(ise, ise[1:])) or all(x >= y for x, y in zip(ise, ise[1:]))
-    beam = models.flexible_beam()
-    h = d.observer_gain(beam.A, beam.C, BEAM_OBSERVER_POLES)
+    beam, h = beam_with_observer()
     obs = float(np.abs(np.linalg.eigvals(beam.A - np.outer(h, beam.C))).max())
     effort = ["reg_max_u", "reg_chattering", "step_max_u", "step_chattering"]
     all_lower = [k for k in effort if all(getattr(r, k) < getattr(base, k) for r in rest)]
@@ -215,16 +217,15 @@ class LtrRow:
 def ltr_rows() -> tuple[list[LtrRow], dict[str, np.ndarray]]:
     rows = []
     zeros = {}
-    beam = models.flexible_beam()
-    red = models.reduced_beam()
+    beam, H = beam_with_observer()
+    reduced = section_4_3_controller()
+    red = reduced.model
     printed = models.flexible_beam(printed=True)
     settings: list[tuple[str, Model, np.ndarray, np.ndarray, Model, Any, np.ndarray]] = [
         ("4-state design (Section 4.2.4, lqsmc diag(7000, 250, 1, 1)) on the beam", beam,
-         d.lqsmc(beam.A, beam.B, np.diag([7000.0, 250, 1, 1])), d.observer_gain(beam.A, beam.C, BEAM_OBSERVER_POLES),
-         beam, np.eye(4), ctl.xd_lqr(beam, STEPS)),
-        ("double-integrator design (Section 4.3) on the printed beam", red,
-         d.lqsmc(red.A, red.B, np.diag([5.0, 100])), d.observer_gain(red.A, red.C, REDUCED_OBSERVER_POLES),
-         printed, 1e-6 * np.eye(2), ctl.xd_lqr(red, STEPS)),
+         d.lqsmc(beam.A, beam.B, np.diag([7000.0, 250, 1, 1])), H, beam, np.eye(4), xd_lqr(beam, STEPS)),
+        ("double-integrator design (Section 4.3) on the printed beam", red, reduced.G, reduced.H,
+         printed, 1e-6 * np.eye(2), xd_lqr(red, STEPS)),
     ]
     for label, m, G, H0, plant, Q0, xd in settings:
         z = np.roots(_zeros_poly(m))
@@ -344,9 +345,9 @@ class ShapedRun:
 
 def shaped_runs() -> list[ShapedRun]:
     red = models.reduced_beam()
-    H = d.observer_gain(red.A, red.C, REDUCED_OBSERVER_POLES)
+    H = observer_gain(red.A, red.C, REDUCED_OBSERVER_POLES)
     Q = np.diag([5.0, 100])
-    xd = ctl.xd_lqr(red, VIBRATION_STEPS)
+    xd = xd_lqr(red, VIBRATION_STEPS)
     plants = [("printed Φ, Γ", models.flexible_beam(printed=True)), ("exact c2d", models.flexible_beam()),
               ("physical damping", models.flexible_beam(damping="physical"))]
     designs: list[tuple[str, ctl.Controller, np.ndarray]] = [
@@ -483,24 +484,21 @@ def _figures(out: Path, lqr: list[LqrRow], ltr: list[LtrRow], shaped: list[Shape
     return paths
 
 
-def _write_csv(path: Path, lqr: list[LqrRow], ltr: list[LtrRow], shaped: list[ShapedRun]) -> None:
-    with path.open("w", newline="", encoding="utf-8") as f:
-        w = csv.writer(f)
-        w.writerow(["direction", "design", "plant", "observer_delay", "metric", "value"])
-        for r in lqr:
-            for k in ("cost", "stationarity"):
-                w.writerow(["lqr_surface", f"R={r.R:g}", "beam", "", k, f"{getattr(r.design, k):.10g}"])
-            for k in ("step_max_u", "step_chattering", "step_ise", "reg_max_u", "reg_chattering", "reg_ise",
-                      "rho_delay1", "margin_observer", "margin_input"):
-                w.writerow(["lqr_surface", f"R={r.R:g}", "beam", 1 if k.startswith("step") else "", k,
-                            f"{getattr(r, k):.10g}"])
-        for tr in ltr:
-            for k in ("gap", "obs_radius", "rho0", "rho1", "margin_observer", "margin_input", "noise_ise", "clean_ise",
-                      "noise_part"):
-                w.writerow(["ltr", tr.observer, tr.setting, "", k, f"{getattr(tr, k):.10g}"])
-        for s in shaped:
-            for k in ("residual", "rho", "effort", "max_u"):
-                w.writerow(["frequency_shaped", s.design, s.plant, s.observer_delay, k, f"{getattr(s, k):.10g}"])
+def _csv_rows(lqr: list[LqrRow], ltr: list[LtrRow], shaped: list[ShapedRun]) -> Iterator[list[Any]]:
+    """The rows of ``chapter5.csv`` (columns :data:`CSV_COLUMNS`)."""
+    for r in lqr:
+        for k in ("cost", "stationarity"):
+            yield ["lqr_surface", f"R={r.R:g}", "beam", "", k, f"{getattr(r.design, k):.10g}"]
+        for k in ("step_max_u", "step_chattering", "step_ise", "reg_max_u", "reg_chattering", "reg_ise",
+                  "rho_delay1", "margin_observer", "margin_input"):
+            yield ["lqr_surface", f"R={r.R:g}", "beam", 1 if k.startswith("step") else "", k, f"{getattr(r, k):.10g}"]
+    for tr in ltr:
+        for k in ("gap", "obs_radius", "rho0", "rho1", "margin_observer", "margin_input", "noise_ise", "clean_ise",
+                  "noise_part"):
+            yield ["ltr", tr.observer, tr.setting, "", k, f"{getattr(tr, k):.10g}"]
+    for s in shaped:
+        for k in ("residual", "rho", "effort", "max_u"):
+            yield ["frequency_shaped", s.design, s.plant, s.observer_delay, k, f"{getattr(s, k):.10g}"]
 
 
 def reproduce_chapter5(out: Path, *, echo: Callable[[str], object] = print) -> list[Path]:
@@ -512,14 +510,10 @@ def reproduce_chapter5(out: Path, *, echo: Callable[[str], object] = print) -> l
     shaped = shaped_runs()
     md = ["# Chapter 5's research programme, tried on the beam", "",
           "Three directions the thesis proposes (single input, single output). Every number and verdict below is "
-          "computed by `obdsmc reproduce` (module `obdsmc.reproduce_chapter5`).", ""]
+          "computed by `obdsmc reproduce` (module `obdsmc.reproduce.chapter5`).", ""]
     md += _lqr_md(lqr) + _ltr_md(ltr, zeros) + _shaped_md(shaped)
-    p = out / "chapter5.md"
-    p.write_text("\n".join(md) + "\n", encoding="utf-8")
-    written = [p]
-    p = out / "chapter5.csv"
-    _write_csv(p, lqr, ltr, shaped)
-    written.append(p)
+    written = [write_lines(out / "chapter5.md", md),
+               write_csv(out / "chapter5.csv", CSV_COLUMNS, _csv_rows(lqr, ltr, shaped))]
     written += _figures(out, lqr, ltr, shaped)
     echo("\n".join(md))
     return written

@@ -1,4 +1,4 @@
-"""``obdsmc reproduce``: the thesis's design numbers, simulations and figures, recomputed.
+"""The thesis part of ``obdsmc reproduce``: its design numbers, simulations and figures, recomputed.
 
 Writes, to the output folder (see :data:`FILES`):
 
@@ -13,11 +13,6 @@ Writes, to the output folder (see :data:`FILES`):
 - ``residual_vibration.csv`` — the per-second envelope of ``e`` for the Section 4.3 loop over 100 s.
 - ``fig_4_1.png`` (the beam's frequency response), ``fig_4_3.png`` … ``fig_4_7.png`` (the thesis's figures), and
   ``fig_lq_identity_delay.png``, ``fig_residual_vibration.png``.
-- then the beyond-the-thesis analysis of :mod:`obdsmc.reproduce_analysis` (``analysis.md``, ``analysis.csv`` and
-  its figures), the delay study of :mod:`obdsmc.reproduce_delay` (``delay.md``, ``delay.csv``, its figures, and
-  the section "What the Chapter 4 results assume" at the end of ``results.md``), Chapter 5's research programme
-  of :mod:`obdsmc.reproduce_chapter5` (``chapter5.md``, ``chapter5.csv`` and its figures), and the multi-input
-  example of :mod:`obdsmc.reproduce_mimo` (``mimo.md``, ``mimo.csv``, ``fig_mimo_steps.png``).
 
 Choices the thesis leaves open: the horizon of its figures is not printed; the runs here last 5 s
 (:data:`HORIZON` samples), the residual-vibration study 100 s (:data:`VIBRATION_HORIZON`). The Xd-generator is
@@ -26,7 +21,6 @@ Choices the thesis leaves open: the horizon of its figures is not printed; the r
 
 from __future__ import annotations
 
-import csv
 from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, Callable
@@ -36,11 +30,12 @@ import numpy as np
 from obdsmc import analysis, control
 from obdsmc import design as d
 from obdsmc import models, plots
-from obdsmc.reproduce_analysis import reproduce_analysis
-from obdsmc.reproduce_chapter5 import reproduce_chapter5
-from obdsmc.reproduce_sweep import reproduce_sweep
-from obdsmc.reproduce_delay import reproduce_delay
-from obdsmc.reproduce_mimo import reproduce_mimo
+from obdsmc._output import write_csv, write_lines
+from obdsmc.lti import c2d
+from obdsmc.observers import observer_gain
+from obdsmc.references import xd_lqr
+from obdsmc.reproduce.beam import (BEAM_OBSERVER_POLES, REDUCED_OBSERVER_POLES, beam_with_observer, resonant,
+                                   section_4_2_designs, section_4_3_controller)
 
 if TYPE_CHECKING:
     from matplotlib.figure import Figure
@@ -52,7 +47,7 @@ __all__ = [
     "Run",
     "VibrationRow",
     "design_rows",
-    "reproduce",
+    "reproduce_thesis",
     "residual_vibration",
     "section_4_2_cases",
     "section_4_3_case",
@@ -62,8 +57,6 @@ __all__ = [
 
 THESIS_A = np.array([[1.0, 2, 3], [4, 5, 6], [9, 8, 7]])
 THESIS_B = np.array([1.0, 2, 3])
-BEAM_OBSERVER_POLES = [0.744 + 0.667j, 0.744 - 0.667j, 0.985 + 0.015j, 0.985 - 0.015j]
-REDUCED_OBSERVER_POLES = [0.506 + 0.739j, 0.506 - 0.739j]
 
 
 @dataclass(frozen=True)
@@ -92,7 +85,7 @@ def _fmt_eig(z: Any) -> str:
 def beam_matrices() -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The Section 4.1 beam discretised by :func:`obdsmc.c2d` (printed damping sign)."""
     Ac, Bc, C = models.flexible_beam_continuous()
-    A, B = d.c2d(Ac, Bc, models.BEAM_PARAMETERS["Ts"])
+    A, B = c2d(Ac, Bc, models.BEAM_PARAMETERS["Ts"])
     return A, B, C
 
 
@@ -132,7 +125,7 @@ def observer_rows() -> list[tuple[str, str, np.ndarray, np.ndarray, str]]:
         ("4.2.1", "beam observer", Phi, C, BEAM_OBSERVER_POLES),
         ("4.3.1", "reduced-model observer", P2, C2, REDUCED_OBSERVER_POLES),
     ]:
-        H = d.observer_gain(A, Cm, poles)
+        H = observer_gain(A, Cm, poles)
         out.append((section, name, H, np.linalg.eigvals(A - np.outer(H, Cm)), _fmt_eig(poles)))
     return out
 
@@ -173,17 +166,11 @@ def _write_designs(out: Path) -> tuple[list[Path], list[str]]:
         md.append(f"| {name} | {got:.6f} | {printed:.5f} | {got - printed:+.1e} |")  # type: ignore[operator]
     md += ["", "Φ[1,3] is printed 0.00005 where the zero-order hold gives 0.00046 (a transcription slip); every "
            "other entry agrees within 1e-4 (the printed digits look truncated)."]
-    p = out / "designs.md"
-    p.write_text("\n".join(md) + "\n", encoding="utf-8")
-    written.append(p)
-    p = out / "designs.csv"
-    with p.open("w", newline="", encoding="utf-8") as f:
-        w = csv.writer(f)
-        w.writerow(["section", "design", "G", "eig_Aeq", "theorem1_holds", "printed"])
-        for r in rows:
-            w.writerow([r.section, r.design, " ".join(f"{v:.10g}" for v in r.G),
-                        " ".join(f"{z:.10g}" for z in np.sort_complex(r.eig_Aeq)), r.theorem1_holds, r.printed])
-    written.append(p)
+    written.append(write_lines(out / "designs.md", md))
+    written.append(write_csv(out / "designs.csv", ["section", "design", "G", "eig_Aeq", "theorem1_holds", "printed"],
+                             ([r.section, r.design, " ".join(f"{v:.10g}" for v in r.G),
+                               " ".join(f"{z:.10g}" for z in np.sort_complex(r.eig_Aeq)), r.theorem1_holds, r.printed]
+                              for r in rows)))
     return written, md
 
 
@@ -197,7 +184,7 @@ HORIZON = 250
 VIBRATION_HORIZON = 5000
 #: An envelope below this fraction of its peak is round-off.
 ROUNDOFF = 1e-12
-#: Files :func:`reproduce` writes.
+#: Files :func:`reproduce_thesis` writes.
 FILES = (
     "designs.md",
     "designs.csv",
@@ -249,26 +236,20 @@ class Run:
 
 def section_4_2_cases(steps: int = HORIZON) -> list[Case]:
     """Section 4.2: the three designs on the c2d beam (printed damping sign), observer of 4.2.1, Xd of 4.2.2."""
-    m = models.flexible_beam()
-    H = d.observer_gain(m.A, m.C, BEAM_OBSERVER_POLES)
-    xd = control.xd_lqr(m, steps)
-    designs = [
-        ("4.2.3", "manual", "manual: place_g([0.5, 0.6, 0.7]), K = 0.3, φ = 1",
-         d.place_g(m.A, m.B, [0.5, 0.6, 0.7]), 0.3),
-        ("4.2.4", "lq_identity", "LQ: lqsmc(Q = I), K = 0.25, φ = 1", d.lqsmc(m.A, m.B, np.eye(4)), 0.25),
-        ("4.2.4", "lq_diag", "LQ: lqsmc(Q = diag(7000, 250, 1, 1)), K = 0.25, φ = 1",
-         d.lqsmc(m.A, m.B, np.diag([7000.0, 250, 1, 1])), 0.25),
-    ]
-    return [Case(sec, key, name, control.Controller(m, G, H, K, 1.0), xd) for sec, key, name, G, K in designs]
+    m, H = beam_with_observer()
+    xd = xd_lqr(m, steps)
+    cases = {"manual": ("4.2.3", "manual: place_g([0.5, 0.6, 0.7]), K = 0.3, φ = 1"),
+             "lq_identity": ("4.2.4", "LQ: lqsmc(Q = I), K = 0.25, φ = 1"),
+             "lq_diag": ("4.2.4", "LQ: lqsmc(Q = diag(7000, 250, 1, 1)), K = 0.25, φ = 1")}
+    return [Case(cases[ds.key][0], ds.key, cases[ds.key][1], control.Controller(m, ds.G, H, ds.K, 1.0), xd)
+            for ds in section_4_2_designs(m)]
 
 
 def section_4_3_case(steps: int = HORIZON) -> Case:
     """Section 4.3: the double-integrator design (observer 4.3.1, Xd 4.3.2, surface 4.3.3)."""
-    m = models.reduced_beam()
-    ctl = control.Controller(m, d.lqsmc(m.A, m.B, np.diag([5.0, 100])),
-                             d.observer_gain(m.A, m.C, REDUCED_OBSERVER_POLES), 0.25, 1.0)
+    ctl = section_4_3_controller()
     return Case("4.3.3", "reduced", "reduced model: lqsmc(Q = diag(5, 100)), K = 0.25, φ = 1", ctl,
-                control.xd_lqr(m, steps))
+                xd_lqr(ctl.model, steps))
 
 
 def section_4_3_plants() -> list[tuple[str, control.Model]]:
@@ -300,13 +281,6 @@ def _loop(controller: control.Controller, plant: control.Model, observer_delay: 
 
 def _radius(M: np.ndarray) -> float:
     return float(np.max(np.abs(np.linalg.eigvals(M))))
-
-
-def _resonant(M: np.ndarray, Ts: float, f_hz: float) -> complex:
-    """The eigenvalue of ``M`` (upper half plane) nearest in frequency to ``f_hz``."""
-    ev = np.linalg.eigvals(M)
-    ev = ev[ev.imag > 0]
-    return complex(ev[np.argmin(np.abs(np.angle(ev) / (2 * np.pi * Ts) - f_hz))])
 
 
 def _sat_describing_function(amplitude: float, phi: float) -> float:
@@ -427,7 +401,7 @@ def _modulus_curve(controller: control.Controller, plant: control.Model, delay: 
     gammas = np.linspace(controller.gamma, 1.0, points)
     f_rp = models.BEAM_PARAMETERS["f_rp"]
     ts = controller.model.Ts
-    moduli = np.array([abs(_resonant(_loop(controller, plant, delay, g), ts, f_rp)) for g in gammas])
+    moduli = np.array([abs(resonant(_loop(controller, plant, delay, g), ts, f_rp)) for g in gammas])
     crossings = []
     k_phi = 1.0 - controller.gamma  # K / phi
     for i in np.flatnonzero(np.diff(np.sign(moduli - 1.0)) != 0):
@@ -613,33 +587,29 @@ def _results_md(runs: list[Run], vib: list[VibrationRow]) -> list[str]:
     return md
 
 
-def _write_results_csv(path: Path, runs: list[Run]) -> None:
-    with path.open("w", newline="", encoding="utf-8") as f:
-        w = csv.writer(f)
-        w.writerow(RESULT_COLUMNS)
-        for r in runs:
-            ctl = r.case.controller
-            w.writerow([r.case.section, r.case.design, r.plant_label, r.observer_delay,
-                        f"{(len(r.case.xd) - 1) * ctl.model.Ts:g}", _csv_complex(_eig_aeq(ctl)),
-                        _csv_complex(ctl.observer_eigenvalues()), f"{r.loop_radius:.10g}", f"{r.ise:.10g}",
-                        f"{r.max_e:.10g}", f"{r.max_u:.10g}", r.status,
-                        "" if r.trajectory.diverged_at is None else r.trajectory.diverged_at])
+def _write_results_csv(path: Path, runs: list[Run]) -> Path:
+    return write_csv(path, RESULT_COLUMNS, (
+        [r.case.section, r.case.design, r.plant_label, r.observer_delay,
+         f"{(len(r.case.xd) - 1) * r.case.controller.model.Ts:g}", _csv_complex(_eig_aeq(r.case.controller)),
+         _csv_complex(r.case.controller.observer_eigenvalues()), f"{r.loop_radius:.10g}", f"{r.ise:.10g}",
+         f"{r.max_e:.10g}", f"{r.max_u:.10g}", r.status,
+         "" if r.trajectory.diverged_at is None else r.trajectory.diverged_at]
+        for r in runs))
 
 
-def _write_vibration_csv(path: Path, vib: list[VibrationRow]) -> None:
-    with path.open("w", newline="", encoding="utf-8") as f:
-        w = csv.writer(f)
-        nwin = max(len(v.envelope) for v in vib)
-        w.writerow(["plant", "observer_delay", "diverged_at", "growth_per_s", "s_amplitude_last_s",
-                    "saturated_fraction_last_s", "modulus_layer", "modulus_saturated", "limit_cycles_s_amplitude",
-                    "thresholds_s_amplitude"] + [f"envelope_s{j}" for j in range(nwin)])
-        for v in vib:
-            w.writerow([v.plant_label, v.observer_delay, "" if v.diverged_at is None else v.diverged_at,
-                        f"{v.growth_per_s:.8g}", f"{v.s_amplitude:.6g}", f"{v.saturated_fraction:.4g}",
-                        f"{v.moduli[0]:.8g}", f"{v.moduli[-1]:.8g}",
-                        " ".join(f"{x.amplitude:.4g}" for x in v.crossings if x.stable),
-                        " ".join(f"{x.amplitude:.4g}" for x in v.crossings if not x.stable)]
-                       + [f"{x:.6g}" for x in v.envelope] + [""] * (nwin - len(v.envelope)))
+def _write_vibration_csv(path: Path, vib: list[VibrationRow]) -> Path:
+    nwin = max(len(v.envelope) for v in vib)
+    header = (["plant", "observer_delay", "diverged_at", "growth_per_s", "s_amplitude_last_s",
+               "saturated_fraction_last_s", "modulus_layer", "modulus_saturated", "limit_cycles_s_amplitude",
+               "thresholds_s_amplitude"]
+              + [f"envelope_s{j}" for j in range(nwin)])
+    return write_csv(path, header, (
+        [v.plant_label, v.observer_delay, "" if v.diverged_at is None else v.diverged_at, f"{v.growth_per_s:.8g}",
+         f"{v.s_amplitude:.6g}", f"{v.saturated_fraction:.4g}", f"{v.moduli[0]:.8g}", f"{v.moduli[-1]:.8g}",
+         " ".join(f"{x.amplitude:.4g}" for x in v.crossings if x.stable),
+         " ".join(f"{x.amplitude:.4g}" for x in v.crossings if not x.stable)]
+        + [f"{x:.6g}" for x in v.envelope] + [""] * (nwin - len(v.envelope))
+        for v in vib))
 
 
 def _vibration_figure(steps: int = VIBRATION_HORIZON) -> Figure:
@@ -675,23 +645,16 @@ def _save(fig: Figure, path: Path) -> Path:
     return path
 
 
-def reproduce(out: str | Path = "obdsmc-results", *, echo: Callable[[str], object] = print) -> list[Path]:
-    """Write the design tables, the Chapter 4 results and figures to ``out``; return the files written."""
-    out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
+def reproduce_thesis(out: Path, *, echo: Callable[[str], object] = print) -> list[Path]:
+    """Write the design tables, the Chapter 4 results and figures (:data:`FILES`) to ``out``, echo the tables;
+    return the files written."""
     written, designs_md = _write_designs(out)
     runs = simulation_runs()
     vib = residual_vibration()
     md = _results_md(runs, vib)
-    p = out / "results.md"
-    p.write_text("\n".join(md) + "\n", encoding="utf-8")
-    written.append(p)
-    p = out / "results.csv"
-    _write_results_csv(p, runs)
-    written.append(p)
-    p = out / "residual_vibration.csv"
-    _write_vibration_csv(p, vib)
-    written.append(p)
+    written.append(write_lines(out / "results.md", md))
+    written.append(_write_results_csv(out / "results.csv", runs))
+    written.append(_write_vibration_csv(out / "residual_vibration.csv", vib))
     written.append(_save(plots.plot_beam_frequency_response(), out / "fig_4_1.png"))
     by = {(r.case.key, r.plant_label, r.observer_delay): r for r in runs}
     beam42 = runs[0].plant_label
@@ -710,14 +673,4 @@ def reproduce(out: str | Path = "obdsmc-results", *, echo: Callable[[str], objec
     written.append(_save(_vibration_figure(), out / "fig_residual_vibration.png"))
     echo("\n".join(designs_md + [""] + md))
     echo("")
-    written += reproduce_analysis(out, echo=echo)
-    echo("")
-    written += reproduce_sweep(out, echo=echo)
-    echo("")
-    written += reproduce_delay(out, echo=echo)  # delay placements, compensation, observer, assumptions
-    written += reproduce_chapter5(out, echo=echo)  # Chapter 5's research programme
-    written += reproduce_mimo(out, echo=echo)  # several inputs and outputs: the quadruple tank
-    echo("")
-    for p in written:
-        echo(f"wrote {p}")
     return written

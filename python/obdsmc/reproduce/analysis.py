@@ -9,7 +9,6 @@ Every number in the text is computed here.
 
 from __future__ import annotations
 
-import csv
 from pathlib import Path
 from typing import Any, Callable
 
@@ -19,26 +18,21 @@ from obdsmc import analysis as an
 from obdsmc import control as ctl
 from obdsmc import design as d
 from obdsmc import models
+from obdsmc._output import write_csv, write_lines
+from obdsmc.references import xd_lqr
+from obdsmc.reproduce.beam import beam_with_observer, section_4_2_designs, section_4_3_controller
 from obdsmc.system import Model
 
-BEAM_OBSERVER_POLES = [0.744 + 0.667j, 0.744 - 0.667j, 0.985 + 0.015j, 0.985 - 0.015j]
-REDUCED_OBSERVER_POLES = [0.506 + 0.739j, 0.506 - 0.739j]
 DELAYS = (0, 1, 2, 3)
 
 
 def chapter4_designs() -> tuple[list[tuple[str, ctl.Controller, Model]], Model, np.ndarray]:
     """``(name, controller, plant)`` for each Chapter 4 design (beam plants as in Sections 4.2 and 4.3)."""
-    beam = models.flexible_beam()
-    H = d.observer_gain(beam.A, beam.C, BEAM_OBSERVER_POLES)
-    out = [
-        ("manual place_g(0.5, 0.6, 0.7), K = 0.3", ctl.Controller(beam, d.place_g(beam.A, beam.B, [0.5, 0.6, 0.7]), H, 0.3, 1.0), beam),
-        ("lqsmc Q = I, K = 0.25", ctl.Controller(beam, d.lqsmc(beam.A, beam.B, np.eye(4)), H, 0.25, 1.0), beam),
-        ("lqsmc Q = diag(7000, 250, 1, 1), K = 0.25",
-         ctl.Controller(beam, d.lqsmc(beam.A, beam.B, np.diag([7000.0, 250, 1, 1])), H, 0.25, 1.0), beam),
-    ]
-    red = models.reduced_beam()
-    red_ctl = ctl.Controller(red, d.lqsmc(red.A, red.B, np.diag([5.0, 100])),
-                             d.observer_gain(red.A, red.C, REDUCED_OBSERVER_POLES), 0.25, 1.0)
+    beam, H = beam_with_observer()
+    names = {"manual": "manual place_g(0.5, 0.6, 0.7), K = 0.3", "lq_identity": "lqsmc Q = I, K = 0.25",
+             "lq_diag": "lqsmc Q = diag(7000, 250, 1, 1), K = 0.25"}
+    out = [(names[ds.key], ctl.Controller(beam, ds.G, H, ds.K, 1.0), beam) for ds in section_4_2_designs(beam)]
+    red_ctl = section_4_3_controller()
     for plant in (beam, models.flexible_beam(printed=True), models.flexible_beam(damping="physical")):
         out.append((f"reduced lqsmc diag(5, 100) on {plant.name}", red_ctl, plant))
     return out, beam, H
@@ -109,7 +103,7 @@ def reproduce_analysis(out: Path, *, echo: Callable[[str], object] = print) -> l
     out.mkdir(parents=True, exist_ok=True)
     designs, beam, H = chapter4_designs()
     rows = _rho_rows(designs)
-    xd = ctl.xd_lqr(beam, 250)
+    xd = xd_lqr(beam, 250)
     robust = {}
     for delay in (2, 3):
         robust[("lqsmc", delay)] = an.robust_lqsmc(beam, H, observer_delay=delay, xd=xd, samples=600, rounds=4, seed=1)
@@ -136,16 +130,11 @@ def reproduce_analysis(out: Path, *, echo: Callable[[str], object] = print) -> l
     for (fam, delay), r in robust.items():
         md.append(f"| {fam} | {delay} | {r.rho:.4f} | {'yes' if r.stable else 'no stable design found in the searched box'} | "
                   f"{r.cost:.3g} | {', '.join(f'{p:.2f}' for p in r.params)} |")
-    path = out / "analysis.csv"
-    with path.open("w", newline="", encoding="utf-8") as f:
-        w = csv.writer(f)
-        w.writerow(["design", "delay_kind", *[f"rho_{j}" for j in DELAYS], "margin", "dominant_at_1"])
-        for r in rows:
-            w.writerow([r["design"], r["kind"], *[f"{x:.10g}" for x in r["rho"]],
-                        "" if r["margin"] is None else r["margin"], r["dominant_at_1"]])
-        for (fam, delay), r in robust.items():
-            w.writerow([f"robust {fam} at observer delay {delay}", "observer", "", "", "", "", "", ""])
-    written.append(path)
+    table = [[r["design"], r["kind"], *[f"{x:.10g}" for x in r["rho"]], "" if r["margin"] is None else r["margin"],
+              r["dominant_at_1"]] for r in rows]
+    table += [[f"robust {fam} at observer delay {delay}", "observer", "", "", "", "", "", ""] for fam, delay in robust]
+    written.append(write_csv(out / "analysis.csv",
+                             ["design", "delay_kind", *[f"rho_{j}" for j in DELAYS], "margin", "dominant_at_1"], table))
     # The robust design at two samples, where the thesis's designs fail.
     r2 = robust[("lqsmc", 2)]
     tr = ctl.simulate(r2.controller, xd, observer_delay=2)
@@ -174,8 +163,6 @@ def reproduce_analysis(out: Path, *, echo: Callable[[str], object] = print) -> l
         frac = float(np.mean(rho < 1.0))
         md.append(f"Heat map, {delay}-sample delay: ρ from {rho.min():.4f} to {rho.max():.4f}; "
                   f"{100 * frac:.0f} % of the (q₀, q₁) grid is stable.")
-    path = out / "analysis.md"
-    path.write_text("\n".join(md) + "\n", encoding="utf-8")
-    written.append(path)
+    written.append(write_lines(out / "analysis.md", md))
     echo("\n".join(md))
     return written

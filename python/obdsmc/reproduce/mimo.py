@@ -16,7 +16,6 @@ generated from its table.
 
 from __future__ import annotations
 
-import csv
 from pathlib import Path
 from typing import Any, Callable
 
@@ -26,6 +25,9 @@ from obdsmc import analysis as an
 from obdsmc import control as ctl
 from obdsmc import design as d
 from obdsmc import models
+from obdsmc._output import write_csv, write_lines
+from obdsmc.lti import c2d, dlqr
+from obdsmc.observers import observer_gain
 from obdsmc.system import Model
 
 __all__ = ["reproduce_mimo", "quadruple_tank_designs", "step_xd"]
@@ -59,9 +61,9 @@ RUNS: tuple[tuple[str, dict[str, int]], ...] = (("none", {}), ("1 sample, observ
 def quadruple_tank_designs() -> tuple[Model, dict[str, ctl.Controller]]:
     """The discretised quadruple tank and the two OBDSMC controllers of the example: ``(model, {name: ctl})``."""
     Ac, Bc, C = models.quadruple_tank_continuous("minimum-phase")
-    A, B = d.c2d(Ac, Bc, TS)
+    A, B = c2d(Ac, Bc, TS)
     m = Model(A, B, C, TS, name="quadruple tank (Johansson 2000, P−)")
-    H = d.observer_gain(m.A, m.C, list(OBSERVER_POLES))
+    H = observer_gain(m.A, m.C, list(OBSERVER_POLES))
     designs = {
         f"place_g({SLIDING_POLES[0]:.4f}, {SLIDING_POLES[1]:.4f})": d.place_g(m.A, m.B, list(SLIDING_POLES)),
         "lqsmc(diag(1, 1, 0.01, 0.01))": d.lqsmc(m.A, m.B, LQ_WEIGHT),
@@ -81,7 +83,7 @@ def step_xd(model: Model, output: int, steps: int = STEPS, size: float = STEP) -
     M = np.block([[A - np.eye(n), B], [C, np.zeros((C.shape[0], B.shape[1]))]])
     sol = np.linalg.solve(M, np.concatenate([np.zeros(n), r]))
     xs, us = sol[:n], sol[n:]
-    Kd, _, _ = d.dlqr(A, B, C.T @ C, np.eye(B.shape[1]))
+    Kd, _, _ = dlqr(A, B, C.T @ C, np.eye(B.shape[1]))
     xd = np.zeros((steps + 1, n))
     for k in range(steps):
         xd[k + 1] = A @ xd[k] + B @ (us - Kd @ (xd[k] - xs))
@@ -258,16 +260,9 @@ def reproduce_mimo(out: Path, *, echo: Callable[[str], object] = print) -> list[
                   f"largest entry of G is {np.max(np.abs(controllers[n_].G)):.3g}), and the run spends {outside} "
                   f"samples outside the boundary layer, where the switching term moves s by at most K = {K:g} a "
                   "sample.")
-    paths = []
-    p = out / "mimo.md"
-    p.write_text("\n".join(md) + "\n", encoding="utf-8")
-    paths.append(p)
-    p = out / "mimo.csv"
-    with p.open("w", newline="", encoding="utf-8") as f:
-        w = csv.writer(f)
-        w.writerow(["table", "design", "case", "delay", "value", "max_abs_e", "max_abs_u", "diverged"])
-        w.writerows(rows)
-    paths.append(p)
+    paths = [write_lines(out / "mimo.md", md),
+             write_csv(out / "mimo.csv", ["table", "design", "case", "delay", "value", "max_abs_e", "max_abs_u",
+                                          "diverged"], rows)]
     p = out / "fig_mimo_steps.png"
     _figure(p, m, traj)
     paths.append(p)
