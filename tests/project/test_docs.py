@@ -97,7 +97,7 @@ def test_core_stubs_match_the_extension():
 # (benches/README.md's).
 from pathlib import Path  # noqa: E402
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 README = ROOT / "README.md"
 _in_tree = pytest.mark.skipif(not (ROOT / "docs").is_dir(), reason="not a source tree (an sdist)")
 
