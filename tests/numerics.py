@@ -1,9 +1,12 @@
-"""Plain-NumPy helpers shared by the reference and property suites (deliberately independent of obdsmc)."""
+"""Plain-NumPy helpers shared by the test suites (deliberately independent of obdsmc): tolerances and condition
+estimates, eigenvalue matching, seeded random systems with hand-made designs, and the loop written from its
+equations."""
 
 from __future__ import annotations
 
 import numpy as np
 import scipy.linalg as sla
+from scipy import signal
 from scipy.optimize import linear_sum_assignment
 
 
@@ -64,3 +67,107 @@ def min_separation(p) -> float:
     """The smallest distance between two of the eigenvalues ``p`` (infinite for fewer than two)."""
     k = len(p)
     return float(np.min(np.abs(p[:, None] - p[None, :]) + 9 * np.eye(k))) if k >= 2 else np.inf
+
+
+# --- seeded random systems -------------------------------------------------------------------------------------
+
+
+def scaled_system(rng, n, m, p, radius):
+    """A random ``(A, B, C)`` of ``n`` states, ``m`` inputs and ``p`` outputs (``B`` is ``(n, m)``, ``C`` is
+    ``(p, n)``), ``A`` scaled to the spectral radius ``radius``; drawn in the order ``A, B, C``."""
+    A = rng.standard_normal((n, n))
+    A *= radius / max(abs(np.linalg.eigvals(A)))
+    B = rng.standard_normal((n, m))
+    C = rng.standard_normal((p, n))
+    return A, B, C
+
+
+def user_shapes(B, C):
+    """``B`` and ``C`` as users write them: a single input's ``B`` and a single output's ``C`` are 1-D."""
+    return (B[:, 0] if B.shape[1] == 1 else B), (C[0] if C.shape[0] == 1 else C)
+
+
+def random_loop(rng, n, m, p, *, radius=0.9):
+    """A random stable-ish ``(n, m, p)`` system (:func:`scaled_system`), a hand-made surface ``G = B' + 0.3 R``
+    (so that ``G B`` is well conditioned) and an observer gain placed on the dual with
+    ``scipy.signal.place_poles`` (``A - H C`` has the eigenvalues ``linspace(0.1, 0.5, n)``): ``A, B, C, G, H``."""
+    A, B, C = scaled_system(rng, n, m, p, radius)
+    G = B.T + 0.3 * rng.standard_normal((m, n))
+    poles = np.linspace(0.1, 0.5, n)
+    H = signal.place_poles(A.T, C.T, poles).gain_matrix.T
+    return A, B, C, G, H
+
+
+# --- the loop from its equations ------------------------------------------------------------------------------
+
+
+def numpy_loop(A, B, C, G, H, K, phi, xd, Ap, Bp, Cp, *, d=0, din=0, dc=0, predictor=False, x0=None, xh0=None,
+               w=None, v=None, u_max=None):
+    """The loop of rust/sim/step.rs written from its equations with whole histories, and (G B) solved each step:
+    controls (N, m), measurements (N, p), sliding variables (N, m), plant and observer states."""
+    n, m = B.shape
+    p = C.shape[0]
+    N = xd.shape[0] - 1
+    x = np.zeros(Ap.shape[0]) if x0 is None else np.array(x0, float)
+    xh = np.zeros(n) if xh0 is None else np.array(xh0, float)
+    F = A - H @ C
+    GB = G @ B
+    us, ys, ss, xs, xhs = [], [], [], [], []
+
+    def u_at(i):
+        return us[i] if i >= 0 else np.zeros(m)
+
+    for k in range(N):
+        xs.append(x.copy())
+        y = Cp @ x + (0 if v is None else v[k])
+        if k >= 1:
+            j = k - 1 - d
+            yo = ys[j] if j >= 0 else np.zeros(p)
+            xh = F @ xh + B @ u_at(j - dc) + H @ yo
+        est = xh.copy()
+        if predictor:
+            for j in range(k - d, k):
+                est = A @ est + B @ u_at(j - dc)
+        s = G @ (xd[k] - est)
+        rhs = G @ ((np.eye(n) - A) @ est + xd[k + 1] - xd[k]) + K * np.clip(s / phi, -1, 1)
+        u = np.linalg.solve(GB, rhs)
+        if u_max is not None:
+            u = np.clip(u, -u_max, u_max)
+        us.append(u)
+        ys.append(y)
+        ss.append(s)
+        xhs.append(xh.copy())
+        x = Ap @ x + Bp @ (u_at(k - din - dc) + (0 if w is None else w[k]))
+    return np.array(us), np.array(ys), np.array(ss), np.array(xs), np.array(xhs)
+
+
+def numpy_loop_matrix(A, B, C, G, H, K, phi, Ap, Bp, Cp, d, din):
+    """The boundary-layer loop matrix from the equations (no computational delay, no predictor):
+    ζ = [x; xh; u(k-1) … u(k-Du); y(k-1) … y(k-d)]."""
+    n, m = B.shape
+    p, n_p = C.shape[0], Ap.shape[0]
+    L = np.linalg.solve(G @ B, np.diag(1 - K / phi) @ G - G @ A)
+    du = max(d, din)
+    dim = n_p + n + m * du + p * d
+    M = np.zeros((dim, dim))
+    ix, ie, iu, iy = 0, n_p, n_p + n, n_p + n + m * du
+    M[ix:ie, ix:ie] = Ap
+    if din == 0:
+        M[ix:ie, ie:iu] = Bp @ L
+    else:
+        M[ix:ie, iu + (din - 1) * m:iu + din * m] = Bp
+    M[ie:iu, ie:iu] = A - H @ C
+    if d == 0:
+        M[ie:iu, ie:iu] += B @ L
+        M[ie:iu, ix:ie] = H @ Cp
+    else:
+        M[ie:iu, iu + (d - 1) * m:iu + d * m] = B
+        M[ie:iu, iy + (d - 1) * p:iy + d * p] = H
+    if du:
+        M[iu:iu + m, ie:iu] = L
+        M[iu + m:iy, iu:iy - m] = np.eye(m * (du - 1))
+    if d:
+        M[iy:iy + p, ix:ie] = Cp
+        M[iy + p:, iy:dim - p] = np.eye(p * (d - 1))
+    return M
+

@@ -26,14 +26,6 @@ C3 = np.array([1.0, 0, 0])
 G3 = obdsmc.place_g(A3, B3, [0.1, 0.8])
 
 
-@pytest.fixture(scope="module")
-def red():
-    m = models.reduced_beam()
-    H = obdsmc.observer_gain(m.A, m.C, [0.506 + 0.739j, 0.506 - 0.739j])
-    ctl = obdsmc.Controller(m, obdsmc.lqsmc(m.A, m.B, np.diag([5.0, 100])), H, 0.25, 1.0)
-    return m, H, ctl, obdsmc.xd_lqr(m, 40)
-
-
 def raises_naming(exc, name, fn, *a, **kw):
     with pytest.raises(exc) as info:
         fn(*a, **kw)
@@ -151,8 +143,8 @@ def loop_calls(m, H, ctl, xd):
     ]
 
 
-def test_masked_inputs_of_the_loop_are_refused_naming_the_argument(red):
-    for label, call, name in loop_calls(*red):
+def test_masked_inputs_of_the_loop_are_refused_naming_the_argument(reduced_parts):
+    for label, call, name in loop_calls(*reduced_parts):
         with pytest.raises(obdsmc.ObdsmcError) as info:
             call()
         assert name in str(info.value) and "masked" in str(info.value), (label, str(info.value))
@@ -176,8 +168,8 @@ def core_message(ctl, **values):
 
 
 @pytest.mark.parametrize("K", BAD_K)
-def test_every_entry_point_refuses_a_bad_K_with_the_core_words(red, K):
-    m, H, ctl, xd = red
+def test_every_entry_point_refuses_a_bad_K_with_the_core_words(reduced_parts, K):
+    m, H, ctl, xd = reduced_parts
     want = core_message(ctl, K=float(K))
     assert want.startswith("K: ")
     assert raises_naming(obdsmc.ParameterError, "K", obdsmc.Controller, m, ctl.G, H, K, 1.0) == want
@@ -187,8 +179,8 @@ def test_every_entry_point_refuses_a_bad_K_with_the_core_words(red, K):
 
 
 @pytest.mark.parametrize("phi", BAD_PHI)
-def test_every_entry_point_refuses_a_bad_phi_with_the_core_words(red, phi):
-    m, H, ctl, xd = red
+def test_every_entry_point_refuses_a_bad_phi_with_the_core_words(reduced_parts, phi):
+    m, H, ctl, xd = reduced_parts
     want = core_message(ctl, phi=float(phi))
     assert want.startswith("phi: ")
     assert raises_naming(obdsmc.ParameterError, "phi", obdsmc.Controller, m, ctl.G, H, 0.25, phi) == want
@@ -210,8 +202,8 @@ def test_design_report_refuses_a_negative_K():
         obdsmc.design_report(A3, B3, G3, K=-1.0, phi=1.0)
 
 
-def test_gamma_must_be_finite(red):
-    m, H, ctl, _ = red
+def test_gamma_must_be_finite(reduced_parts):
+    m, H, ctl, _ = reduced_parts
     raises_naming(obdsmc.ParameterError, "K", obdsmc.Controller, m, ctl.G, H, 1e308, 1e-300)
     raises_naming(obdsmc.ParameterError, "epsilon", obdsmc.sliding_gains, 1e308, 1.0, 1e308)
     raises_naming(obdsmc.ParameterError, "epsilon", obdsmc.sliding_gains, 0.0, 1e-200, 1e-200)
@@ -219,8 +211,8 @@ def test_gamma_must_be_finite(red):
     assert obdsmc.Controller(m, ctl.G, H, K, phi).gamma == pytest.approx(1 - 0.3 / 0.25)
 
 
-def test_overflowing_surface_is_bad_scaling_not_zero(red):
-    m, H, ctl, _ = red
+def test_overflowing_surface_is_bad_scaling_not_zero(reduced_parts):
+    m, H, ctl, _ = reduced_parts
     msg = raises_naming(obdsmc.NumericalError, "G", obdsmc.Controller, m, ctl.G * 1e300, H, 0.25, 1.0)
     assert "overflow" in msg and "zero" not in msg
 
@@ -231,8 +223,8 @@ def test_overflowing_surface_is_bad_scaling_not_zero(red):
 
 
 @pytest.mark.parametrize("shape", [(40, 4), (80, 1), (20, 3), (41, 2, 1), (2,), (1, 2)])
-def test_xd_of_another_shape_is_refused_everywhere(red, shape):
-    m, H, ctl, _ = red
+def test_xd_of_another_shape_is_refused_everywhere(reduced_parts, shape):
+    m, H, ctl, _ = reduced_parts
     xd = np.ones(shape)
     for call in (lambda: obdsmc.simulate(ctl, xd), lambda: obdsmc.sweep(ctl, xd, grid={"K": [0.1]}),
                  lambda: obdsmc.robust_lqsmc(m, H, xd=xd, samples=5, rounds=1)):
@@ -241,16 +233,16 @@ def test_xd_of_another_shape_is_refused_everywhere(red, shape):
 
 
 @pytest.mark.parametrize("shape", [(40, 4), (80, 1), (20, 3)])
-def test_the_core_refuses_an_xd_of_another_width_for_the_robust_search(red, shape):
-    m, H, _, _ = red
+def test_the_core_refuses_an_xd_of_another_width_for_the_robust_search(reduced_parts, shape):
+    m, H, _, _ = reduced_parts
     sc = _scenario.build(m, H=H, G=np.ones(2), K=0.0, phi=1.0, require_xd=False)
     sc["xd"] = np.ones(shape)
     with pytest.raises(obdsmc.ShapeError, match=rf"^xd: .*\(2\), got shape \({shape[0]}, {shape[1]}\)"):
         _core.robust_search(sc, "lqsmc", [(0.0, 1.0)] * 3, 5, 1, 0)
 
 
-def test_vectors_of_other_lengths_are_refused(red):
-    m, H, ctl, xd = red
+def test_vectors_of_other_lengths_are_refused(reduced_parts):
+    m, H, ctl, xd = reduced_parts
     for kw, name in [(dict(x0=np.ones(4)), "x0"), (dict(xh0=np.ones((2, 2))), "xh0"),
                      (dict(disturbance=np.ones(80)), "disturbance"), (dict(noise=np.ones((40, 1))), "noise")]:
         raises_naming(obdsmc.ShapeError, name, obdsmc.simulate, ctl, xd, **kw)
@@ -282,8 +274,8 @@ def quick(fn, *a, **kw):
     pytest.fail("accepted")
 
 
-def test_huge_sweeps_and_references_are_refused_with_their_size(red):
-    m, H, ctl, xd = red
+def test_huge_sweeps_and_references_are_refused_with_their_size(reduced_parts):
+    m, H, ctl, xd = reduced_parts
     msg = quick(obdsmc.sweep, ctl, xd, grid={"K": np.linspace(0, 1, 10**6), "phi": np.linspace(1, 2, 10**6)})
     assert msg.startswith("grid: 1,000,000,000,000 points") and "GiB" in msg
     msg = quick(obdsmc.xd_lqr, m, 10**12)
@@ -293,8 +285,8 @@ def test_huge_sweeps_and_references_are_refused_with_their_size(red):
     assert msg.startswith("xd:") and "GiB" in msg
 
 
-def test_limits_name_the_argument_over_them(red):
-    m, H, ctl, _ = red
+def test_limits_name_the_argument_over_them(reduced_parts):
+    m, H, ctl, _ = reduced_parts
     xd = obdsmc.xd_lqr(m, 25_000)  # steps beyond the settling search's horizon: fine
     assert xd.shape == (25_001, 2)
     np.testing.assert_array_equal(obdsmc.xd_lqr(m, 300), xd[:301])  # the same weight: the same trajectory
@@ -311,11 +303,11 @@ def test_limits_name_the_argument_over_them(red):
     assert obdsmc.stability(ctl, observer_delay=148).eigenvalues.shape == (300,)
 
 
-def test_delay_margin_is_interruptible(red, monkeypatch):
+def test_delay_margin_is_interruptible(reduced_parts, monkeypatch):
     """Ctrl-C stops a delay-margin scan between two of its pieces, long before its end (counted in pieces of the
     scan, not timed): the interrupt is sent once the first piece has returned, so it arrives while the scan is
     under way, and at most the piece in flight then finishes."""
-    m, H, ctl, _ = red
+    m, H, ctl, _ = reduced_parts
     scenario = _scenario.from_controller(ctl, require_xd=False)
     total = len(obdsmc.analysis._scan_pieces(scenario, "observer", 148, 0))
     assert total > 4
@@ -370,8 +362,8 @@ ACCEPTED = {("Model", "name", "'abc'"), ("Model", "Ac", "None"), ("Model", "Bc",
             ("xd_lqr", "r", "None"), ("xd_lqr", "r", "-1.0")}
 
 
-def test_every_keyword_is_named_in_its_error(red):
-    m, H, ctl, _ = red
+def test_every_keyword_is_named_in_its_error(reduced_parts):
+    m, H, ctl, _ = reduced_parts
     accepted = set()
     for fname, (fn, keywords) in keyword_calls(m, H, ctl).items():
         for key in keywords:

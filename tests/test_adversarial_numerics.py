@@ -14,14 +14,14 @@ from hypothesis import strategies as st
 import obdsmc
 
 EPS = np.finfo(float).eps
-SETTINGS = settings(max_examples=40, deadline=None, derandomize=True, database=None,
+ADVERSARIAL_SETTINGS = settings(max_examples=40, deadline=None, derandomize=True, database=None,
                     suppress_health_check=[HealthCheck.too_slow])
 A3 = np.array([[1.0, 2, 3], [4, 5, 6], [9, 8, 7]])
 B3 = np.array([1.0, 2, 3])
 Q3 = np.diag([1.0, 10, 100])
 
 
-def match_distance(a, b):
+def greedy_match_distance(a, b):
     """Largest distance under a greedy nearest pairing of two spectra."""
     a, b = list(np.asarray(a, complex)), list(np.asarray(b, complex))
     worst = 0.0
@@ -71,7 +71,7 @@ def structured(draw):
     return S @ J @ np.linalg.inv(S) * 0.95 / max(1.0, 1.01 * max(abs(np.linalg.eigvals(J)))), largest
 
 
-@SETTINGS
+@ADVERSARIAL_SETTINGS
 @given(structured())
 def test_eigenvalues_of_repeated_and_defective_spectra_match_numpy(case):
     M, k = case
@@ -79,7 +79,7 @@ def test_eigenvalues_of_repeated_and_defective_spectra_match_numpy(case):
     ref = np.linalg.eigvals(M)
     # A Jordan block of order k scatters computed eigenvalues by about (eps ||M||)^(1/k), in numpy too.
     tol = 50 * (EPS * max(1.0, np.linalg.norm(M))) ** (1.0 / k) * max(1.0, np.linalg.norm(M))
-    assert match_distance(got, ref) < tol
+    assert greedy_match_distance(got, ref) < tol
     assert abs(np.sum(got) - np.trace(M)) < 1e-12 * max(1.0, np.linalg.norm(M))
 
 
@@ -92,7 +92,7 @@ def test_eigenvalues_of_zero_scaled_identity_nilpotent_and_companion_matrices(n)
     companion = shift.copy()
     companion[0, -1] = 0.9 ** n  # lambda^n = 0.9^n: n roots on the circle of radius 0.9
     got = eigenvalues(companion)
-    assert match_distance(got, np.linalg.eigvals(companion)) < 1e-12
+    assert greedy_match_distance(got, np.linalg.eigvals(companion)) < 1e-12
     np.testing.assert_allclose(np.abs(got), 0.9, rtol=1e-13)
 
 
@@ -100,7 +100,7 @@ def test_regression_dlqr_with_seven_fixed_modes():
     """``dlqr(0.5 I8, ones(8), I8, 1)`` failed: "Schur iteration ... did not converge"."""
     K, P, poles = obdsmc.dlqr(0.5 * np.eye(8), np.ones(8), np.eye(8), 1.0)
     ref = np.linalg.eigvals(0.5 * np.eye(8) - np.ones((8, 1)) @ K)
-    assert match_distance(poles, ref) < 1e-12
+    assert greedy_match_distance(poles, ref) < 1e-12
     assert np.sum(np.abs(poles - 0.5) < 1e-12) == 7
 
 
@@ -193,7 +193,7 @@ def known_solution(draw):
     return A, B, (Q + Q.T) / 2, R, P, K
 
 
-@SETTINGS
+@ADVERSARIAL_SETTINGS
 @given(known_solution())
 def test_dare_recovers_a_known_stabilising_solution(case):
     A, B, Q, R, P, K = case
@@ -205,7 +205,7 @@ def test_dare_recovers_a_known_stabilising_solution(case):
     assert err < 1e-9 / (1 - rho ** 2) * np.linalg.cond(R + B.T @ P @ B) ** 0.5
 
 
-@SETTINGS
+@ADVERSARIAL_SETTINGS
 @given(st.integers(0, 2**32 - 1), st.integers(2, 6), st.integers(2, 3), st.sampled_from([1e-14, 1e-15, 1e-16, 1e-17]))
 def test_multi_input_cheap_control_matches_scipy(seed, n, m, r):
     rng = np.random.default_rng(seed)
@@ -311,7 +311,7 @@ def test_problems_without_a_stabilising_solution_are_refused_clearly(A, B, Q, wh
 SCALES = st.floats(-300, 300).map(lambda e: 10.0 ** e)
 
 
-@SETTINGS
+@ADVERSARIAL_SETTINGS
 @given(SCALES)
 def test_lqsmc_surface_does_not_depend_on_the_scale_of_q(c):
     """``c = 1e-170`` moved the surface by 3e-3."""
@@ -319,7 +319,7 @@ def test_lqsmc_surface_does_not_depend_on_the_scale_of_q(c):
     np.testing.assert_allclose(obdsmc.lqsmc(A3, B3, c * Q3), obdsmc.lqsmc(A3, B3, Q3), rtol=1e-12)
 
 
-@SETTINGS
+@ADVERSARIAL_SETTINGS
 @given(SCALES)
 def test_place_g_scales_with_b(c):
     """``1e-300 B`` was refused as "B is zero": G(A, cB) = G(A, B) / c."""
@@ -362,7 +362,7 @@ def test_overflowing_solution_is_reported_as_scaling():
     assert "stabilisable" not in str(e.value).replace("no unreachable", "")
 
 
-@SETTINGS
+@ADVERSARIAL_SETTINGS
 @given(st.integers(2, 7), st.integers(0, 2**32 - 1), st.floats(-8, 8).map(lambda e: 10.0 ** e))
 def test_theorem1_check_holds_at_every_scale_of_a(n, seed, c):
     """Theorem 1 "FAILS" was reported for a well-posed system with ||A|| about 7e4."""
@@ -373,7 +373,7 @@ def test_theorem1_check_holds_at_every_scale_of_a(n, seed, c):
     assert obdsmc.design_report(A, B, G, 0.5).theorem1_holds
 
 
-@SETTINGS
+@ADVERSARIAL_SETTINGS
 @given(st.integers(1, 30), st.integers(0, 2**32 - 1))
 def test_lqsmc_batch_full_matrices_and_diagonals_agree(M, seed):
     d = 10 ** np.random.default_rng(seed).uniform(-2, 4, size=(M, 3))

@@ -29,7 +29,7 @@ def squeeze(x, rows):
 # 1. The equivalent-control penalty
 
 
-def cost_scipy(A, B, Q, R, G, X0=None):
+def cost_scipy_for_m_inputs(A, B, Q, R, G, X0=None):
     """``J`` from scipy's discrete Lyapunov solver (``inf`` if the sliding motion is not stable); ``G`` (m, n)."""
     n, m = B.shape
     G = np.atleast_2d(G)
@@ -66,7 +66,7 @@ def test_sliding_cost_and_gradient_match_scipy_and_central_differences(m, seed):
     G = obdsmc.lqsmc(A, B[:, 0] if m == 1 else B, Q).reshape(m, n) + 0.01 * rng.standard_normal((m, n))
     c = obdsmc.sliding_cost(A, B, Q, R, squeeze(G, m), X0=X0)
     assert np.shape(c.G) == np.shape(squeeze(G, m)) == np.shape(c.gradient)
-    J = cost_scipy(A, B, Q, R, G, X0)
+    J = cost_scipy_for_m_inputs(A, B, Q, R, G, X0)
     assert np.isfinite(J)
     assert c.cost == pytest.approx(J, rel=1e-9)
     Gn = np.reshape(c.G, (m, n))
@@ -79,7 +79,7 @@ def test_sliding_cost_and_gradient_match_scipy_and_central_differences(m, seed):
         for j in range(n - m):
             D = np.zeros((m, n))
             D[i] = N[:, j]
-            fd = (cost_scipy(A, B, Q, R, Gn + h * D, X0) - cost_scipy(A, B, Q, R, Gn - h * D, X0)) / (2 * h)
+            fd = (cost_scipy_for_m_inputs(A, B, Q, R, Gn + h * D, X0) - cost_scipy_for_m_inputs(A, B, Q, R, Gn - h * D, X0)) / (2 * h)
             assert np.sum(grad * D) == pytest.approx(fd, rel=1e-5, abs=1e-7 * np.abs(grad).max())
 
 
@@ -109,16 +109,16 @@ def test_lqr_surface_is_a_local_minimum_above_the_lqr_bound(m, seed):
     assert s.G.shape == s.gradient.shape == s.lqsmc_G.shape == (m, n)
     assert s.stationarity < 1e-6
     np.testing.assert_allclose(s.G @ B, np.eye(m), atol=1e-10)
-    J = cost_scipy(A, B, Q, R, s.G)
+    J = cost_scipy_for_m_inputs(A, B, Q, R, s.G)
     assert s.cost == pytest.approx(J, rel=1e-8)
-    assert s.lqsmc_cost == pytest.approx(cost_scipy(A, B, Q, R, s.lqsmc_G), rel=1e-8)
+    assert s.lqsmc_cost == pytest.approx(cost_scipy_for_m_inputs(A, B, Q, R, s.lqsmc_G), rel=1e-8)
     assert J <= s.lqsmc_cost * (1 + 1e-12)
     np.testing.assert_allclose(s.lqsmc_G, obdsmc.lqsmc(A, B, Q), rtol=1e-12, atol=1e-12)
     N = complement(B)
     for scale in (1e-4, 1e-3, 1e-2):
         for _ in range(5):
             D = rng.standard_normal((m, n - m)) @ N.T
-            J2 = cost_scipy(A, B, Q, R, s.G + scale * np.linalg.norm(s.G) * D / np.linalg.norm(D))
+            J2 = cost_scipy_for_m_inputs(A, B, Q, R, s.G + scale * np.linalg.norm(s.G) * D / np.linalg.norm(D))
             assert J2 >= J * (1 - 1e-10)
     # The full-state LQR (scipy) bounds every input sequence from x(k_s) = Pi x0, u_eq included.
     Rm = np.eye(m) * R if np.ndim(R) == 0 else R
@@ -175,14 +175,14 @@ def test_equivalent_control_penalty_bad_input_is_named():
 # 2. LTR
 
 
-def kalman_scipy(A, C, Qn, Rn):
+def kalman_scipy_for_p_outputs(A, C, Qn, Rn):
     P = sla.solve_discrete_are(A.T, C.T, Qn, Rn)
     return A @ P @ C.T @ np.linalg.inv(C @ P @ C.T + Rn)
 
 
 @pytest.mark.parametrize("m", [1, 2, 3])
 @pytest.mark.parametrize("p", [1, 2, 3])
-def test_ltr_observer_is_the_kalman_gain_with_fictitious_input_noise(m, p):
+def test_ltr_observer_is_the_kalman_gain_with_fictitious_input_noise_for_m_inputs_and_p_outputs(m, p):
     rng = np.random.default_rng(10 * m + p)
     n = max(m, p) + 2
     A, B, C = random_system(rng, n, m, p)
@@ -191,7 +191,7 @@ def test_ltr_observer_is_the_kalman_gain_with_fictitious_input_noise(m, p):
         for Rn in (0.5, random_weight(rng, p)):
             H = obdsmc.ltr_observer(A, squeeze(B.T, m).T, squeeze(C, p), q, Q0=Q0, Rn=Rn)
             Rm = np.eye(p) * Rn if np.ndim(Rn) == 0 else Rn
-            want = kalman_scipy(A, C, Q0 + q * q * B @ B.T, Rm)
+            want = kalman_scipy_for_p_outputs(A, C, Q0 + q * q * B @ B.T, Rm)
             assert H.shape == ((n,) if p == 1 else (n, p))
             np.testing.assert_allclose(H.reshape(n, p), want, rtol=1e-7, atol=1e-9 * np.abs(want).max())
 

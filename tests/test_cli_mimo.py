@@ -15,6 +15,7 @@ import pytest
 
 import obdsmc
 from obdsmc.cli import CONFIG_FORMAT, ConfigError, load_config, main
+from numerics import scaled_system, user_shapes
 
 N = 4
 PNG = b"\x89PNG\r\n\x1a\n"
@@ -44,11 +45,8 @@ def _system(m, p):
     """A random 4-state model of m inputs and p outputs (seeded by m, p), written as the config writes it: B a
     flat array for one input, C a flat array for one output."""
     rng = np.random.default_rng(100 + 10 * m + p)
-    A = rng.standard_normal((N, N))
-    A *= 0.95 / max(abs(np.linalg.eigvals(A)))
-    B = rng.standard_normal((N, m))
-    C = rng.standard_normal((p, N))
-    return A, (B[:, 0] if m == 1 else B), (C[0] if p == 1 else C)
+    A, B, C = scaled_system(rng, N, m, p, 0.95)
+    return (A, *user_shapes(B, C))
 
 
 def _levels(m, p):
@@ -73,7 +71,7 @@ def _config(m, p, changes=None):
     return cfg
 
 
-def _write(tmp_path, cfg, name="c.toml"):
+def _write_config(tmp_path, cfg, name="c.toml"):
     path = tmp_path / name
     path.write_text(_toml(cfg) if isinstance(cfg, dict) else cfg, encoding="utf-8")
     return path
@@ -91,7 +89,7 @@ def _api_run(m, p):
     return ctl, xd, obdsmc.simulate(ctl, xd, x0=[0.2, -0.1, 0.0, 0.1])
 
 
-def _read_csv(path):
+def _read_columns(path):
     with path.open(encoding="utf-8", newline="") as f:
         rows = list(csv.reader(f))
     head, body = rows[0], rows[1:]
@@ -126,7 +124,7 @@ def _check_csv_is_the_run(cols, tr, m, p):
 
 @pytest.mark.parametrize("m, p", CHANNELS, ids=[f"m{m}p{p}" for m, p in CHANNELS])
 def test_simulate_m_inputs_p_outputs_is_the_api_run(tmp_path, capsys, m, p):
-    cfg = _write(tmp_path, _config(m, p))
+    cfg = _write_config(tmp_path, _config(m, p))
     ctl, xd, tr = _api_run(m, p)
     built = load_config(cfg)
     np.testing.assert_array_equal(built["controller"].G, ctl.G)
@@ -134,7 +132,7 @@ def test_simulate_m_inputs_p_outputs_is_the_api_run(tmp_path, capsys, m, p):
     np.testing.assert_array_equal(built["xd"], xd)
     assert main(["simulate", str(cfg), "--out", str(tmp_path / "o")]) == 0
     assert "bounded" in capsys.readouterr().out
-    _check_csv_is_the_run(_read_csv(tmp_path / "o" / "c.csv"), tr, m, p)
+    _check_csv_is_the_run(_read_columns(tmp_path / "o" / "c.csv"), tr, m, p)
     assert (tmp_path / "o" / "c.png").read_bytes()[:8] == PNG
     if p <= m:  # a step: the desired outputs reach the levels
         np.testing.assert_allclose(xd[-1] @ ctl.model.C.T, _levels(m, p) if p > 1 else 1.0, atol=1e-6)
@@ -142,12 +140,12 @@ def test_simulate_m_inputs_p_outputs_is_the_api_run(tmp_path, capsys, m, p):
 
 def test_simulate_as_a_subprocess(tmp_path):
     m, p = 2, 3
-    cfg = _write(tmp_path, _config(m, p))
+    cfg = _write_config(tmp_path, _config(m, p))
     env = dict(os.environ, PYTHONPATH=os.pathsep.join(x for x in sys.path if x))
     run = subprocess.run([sys.executable, "-m", "obdsmc", "simulate", str(cfg), "--out", str(tmp_path / "o")],
                          capture_output=True, text=True, timeout=120, cwd=tmp_path, env=env)
     assert run.returncode == 0, run.stderr
-    _check_csv_is_the_run(_read_csv(tmp_path / "o" / "c.csv"), _api_run(m, p)[2], m, p)
+    _check_csv_is_the_run(_read_columns(tmp_path / "o" / "c.csv"), _api_run(m, p)[2], m, p)
     assert (tmp_path / "o" / "c.png").read_bytes()[:8] == PNG
     assert f"wrote {tmp_path / 'o' / 'c.png'}" in run.stdout
 
@@ -159,7 +157,7 @@ def test_simulate_as_a_subprocess(tmp_path):
 @pytest.mark.parametrize("m", [1, 2, 3])
 def test_design_poles_count_is_n_minus_m(tmp_path, capsys, m):
     for count in (N - m - 1, N - m + 1):
-        cfg = _write(tmp_path, _config(m, 1, {("design", "poles"): [0.3, 0.4, 0.5, 0.6][:count]}))
+        cfg = _write_config(tmp_path, _config(m, 1, {("design", "poles"): [0.3, 0.4, 0.5, 0.6][:count]}))
         with pytest.raises(ConfigError) as info:
             load_config(cfg)
         assert info.value.key == "[design] poles"
@@ -169,7 +167,7 @@ def test_design_poles_count_is_n_minus_m(tmp_path, capsys, m):
         assert main(["simulate", str(cfg), "--out", str(tmp_path / "o")]) == 2
         err = capsys.readouterr().err
         assert err.count("must have") == 1 and "place_g" not in err
-    built = load_config(_write(tmp_path, _config(m, 1)))
+    built = load_config(_write_config(tmp_path, _config(m, 1)))
     eig = np.linalg.eigvals(built["controller"].equivalent_matrix())
     gammas = 1 - np.array([0.1, 0.2, 0.3][:m] if m > 1 else [0.2])
     np.testing.assert_allclose(np.sort(eig.real), np.sort(np.r_[[0.3, 0.4, 0.5][:N - m], gammas]), atol=1e-9)
@@ -179,7 +177,7 @@ def test_design_poles_count_is_n_minus_m(tmp_path, capsys, m):
 def test_sweep_poles_and_per_input_gains_is_the_api_sweep(tmp_path, capsys, m):
     poles = [[0.3, 0.4, 0.5][:N - m], [0.6, 0.5, 0.2][:N - m]]
     K = [[0.05, 0.1, 0.15][:m], [0.2, 0.1, 0.3][:m]] if m > 1 else [0.05, 0.2]
-    cfg = _write(tmp_path, _config(m, 2, {("grid", "poles"): poles, ("grid", "K"): K, ("grid", "metrics"):
+    cfg = _write_config(tmp_path, _config(m, 2, {("grid", "poles"): poles, ("grid", "K"): K, ("grid", "metrics"):
                                             '["ise", "max_abs_u"]'}))
     assert main(["sweep", str(cfg), "--out", str(tmp_path)]) == 0
     assert "swept          4 points (poles x2, K x2)" in capsys.readouterr().out
@@ -215,7 +213,7 @@ def test_kalman_observer_numbers_and_matrices(tmp_path, p):
                                    (Qn, 0.5, Qn, 0.5 * np.eye(p)),
                                    (0.2, Rn, 0.2 * np.eye(N), Rn),
                                    (Qn, Rn, Qn, Rn)]:
-        cfg = _write(tmp_path, _config(2, p, {("observer", "Qn"): qn, ("observer", "Rn"): rn}))
+        cfg = _write_config(tmp_path, _config(2, p, {("observer", "Qn"): qn, ("observer", "Rn"): rn}))
         H = load_config(cfg)["controller"].H
         np.testing.assert_array_equal(H, obdsmc.kalman_gain(A, C, want_q, want_r))
         # the steady-state Kalman gain, checked against the Riccati equation it solves
@@ -257,7 +255,7 @@ def _dare_predictor(A, C, Qn, Rn, iterations=20000):
 def test_bad_kalman_observer_names_the_key(tmp_path, capsys, observer, key, problem):
     cfg = _config(2, 2)
     cfg["observer"] = observer
-    path = _write(tmp_path, cfg)
+    path = _write_config(tmp_path, cfg)
     with pytest.raises(ConfigError) as info:
         load_config(path)
     assert info.value.key == key and problem in info.value.problem, str(info.value)
@@ -275,22 +273,22 @@ def test_reference_levels_per_output(tmp_path):
     A, B, C = _system(m, p)
     model = obdsmc.Model(A, B, C, 0.05)
     for ref, r in [([1.0, 0.0], [1.0, 0.0]), ([0.0, -2.0], [0.0, -2.0]), (0.5, [0.5, 0.5]), (None, [1.0, 1.0])]:
-        built = load_config(_write(tmp_path, _config(m, p, {("simulation", "reference"): ref})))
+        built = load_config(_write_config(tmp_path, _config(m, p, {("simulation", "reference"): ref})))
         xd = obdsmc.xd_lqr(model, 60, rho=10.0, r=r)
         np.testing.assert_array_equal(built["xd"], xd)
         np.testing.assert_allclose(xd[-1] @ model.C.T, r, atol=1e-6)
     # settling_time searches the weight for the step in the direction of the levels, for every m
-    built = load_config(_write(tmp_path, _config(m, p, {("simulation", "rho"): None,
+    built = load_config(_write_config(tmp_path, _config(m, p, {("simulation", "rho"): None,
                                                          ("simulation", "settling_time"): 1.5,
                                                          ("simulation", "steps"): 100})))
     np.testing.assert_array_equal(built["xd"], obdsmc.xd_lqr(model, 100, 1.5, r=[1.0, -0.5]))
     # a regulation: x_d = 0
-    built = load_config(_write(tmp_path, _config(3, 2, {("simulation", "reference"): 0})))
+    built = load_config(_write_config(tmp_path, _config(3, 2, {("simulation", "reference"): 0})))
     assert built["xd"].shape == (61, N) and not built["xd"].any()
 
 
 def test_one_output_reference_is_the_thesis_step(tmp_path):
-    built = load_config(_write(tmp_path, _config(2, 1, {("simulation", "reference"): 2.0})))
+    built = load_config(_write_config(tmp_path, _config(2, 1, {("simulation", "reference"): 2.0})))
     model = built["model"]
     np.testing.assert_array_equal(built["xd"], obdsmc.xd_lqr(model, 60, rho=10.0, r=2.0))
 
@@ -306,7 +304,7 @@ def test_one_output_reference_is_the_thesis_step(tmp_path):
 ])
 def test_bad_reference_names_the_key(tmp_path, capsys, m, p, ref, problem):
     cfg = _config(m, p, {("simulation", "reference"): ref})  # None: the key left out
-    path = _write(tmp_path, cfg)
+    path = _write_config(tmp_path, cfg)
     with pytest.raises(ConfigError) as info:
         load_config(path)
     assert info.value.key == "[simulation] reference" and problem in info.value.problem, str(info.value)
@@ -354,7 +352,7 @@ RAGGED = [
 
 @pytest.mark.parametrize("m, key, value, problem", RAGGED, ids=[f"m{r[0]}-{r[1]}-{i}" for i, r in enumerate(RAGGED)])
 def test_wrongly_nested_grid_values_name_the_key(tmp_path, capsys, m, key, value, problem):
-    path = _write(tmp_path, _config(m, 1, {("grid", key): value}))
+    path = _write_config(tmp_path, _config(m, 1, {("grid", key): value}))
     assert main(["sweep", str(path), "--out", str(tmp_path / "o")]) == 2
     err = capsys.readouterr().err
     assert f"obdsmc sweep: {path}: [grid] {key}: {problem}" in err, err
@@ -362,7 +360,7 @@ def test_wrongly_nested_grid_values_name_the_key(tmp_path, capsys, m, key, value
 
 
 def test_two_surface_keys_in_the_grid_are_refused(tmp_path, capsys):
-    path = _write(tmp_path, _config(1, 1, {("grid", "Q_diag"): [[1.0] * N], ("grid", "Q"): [np.eye(N)]}))
+    path = _write_config(tmp_path, _config(1, 1, {("grid", "Q_diag"): [[1.0] * N], ("grid", "Q"): [np.eye(N)]}))
     assert main(["sweep", str(path), "--out", str(tmp_path / "o")]) == 2
     assert "[grid] Q: give only one of G, Q, Q_diag, poles" in capsys.readouterr().err
 
@@ -391,7 +389,7 @@ def test_every_array_key_with_every_wrong_nesting(tmp_path, capsys, m, p):
         if table == "plant":
             cfg["plant"] = dict(cfg["model"])
         cfg[table][key] = value
-        path = _write(tmp_path, cfg)
+        path = _write_config(tmp_path, cfg)
         code = main(["simulate", str(path), "--out", str(tmp_path / "o")])
         err = capsys.readouterr().err
         assert "unexpected" not in err and "Traceback" not in err, (table, key, value, err)
@@ -419,7 +417,7 @@ def test_two_channel_example_is_the_api_run(tmp_path, capsys):
     tr = obdsmc.simulate(ctl, xd, plant=plant, noise=0.002, seed=1, u_max=np.array([2.0, 2.0]))
     assert main(["simulate", str(TWO), "--out", str(tmp_path)]) == 0
     assert "bounded" in capsys.readouterr().out
-    _check_csv_is_the_run(_read_csv(tmp_path / "two_channels.csv"), tr, 2, 2)
+    _check_csv_is_the_run(_read_columns(tmp_path / "two_channels.csv"), tr, 2, 2)
     assert (tmp_path / "two_channels.png").read_bytes()[:8] == PNG
     np.testing.assert_allclose(xd[-1] @ model.C.T, [1.0, 0.0], atol=1e-6)
     assert main(["sweep", str(TWO), "--out", str(tmp_path)]) == 0

@@ -10,66 +10,14 @@ import pytest
 from scipy import signal
 
 import obdsmc
+from numerics import numpy_loop, numpy_loop_matrix, random_loop, user_shapes
 
 # The desired states below are arbitrary test signals, not trajectories of the model.
 pytestmark = pytest.mark.filterwarnings("ignore::obdsmc.ReferenceWarning")
 
 
-def random_system(rng, n, m, p, *, radius=0.9):
-    """A random stable-ish (n, m, p) model, a hand-made surface and an observer gain placed on the dual."""
-    A = rng.standard_normal((n, n))
-    A *= radius / max(abs(np.linalg.eigvals(A)))
-    B = rng.standard_normal((n, m))
-    C = rng.standard_normal((p, n))
-    G = B.T + 0.3 * rng.standard_normal((m, n))
-    poles = np.linspace(0.1, 0.5, n)
-    H = signal.place_poles(A.T, C.T, poles).gain_matrix.T  # A - H C has the eigenvalues `poles`
-    return A, B, C, G, H
 
 
-def model(A, B, C, Ts=0.05):
-    m, p = B.shape[1], C.shape[0]
-    return obdsmc.Model(A, B if m > 1 else B[:, 0], C if p > 1 else C[0], Ts)
-
-
-def numpy_loop(A, B, C, G, H, K, phi, xd, Ap, Bp, Cp, *, d=0, din=0, dc=0, predictor=False, x0=None, xh0=None,
-               w=None, v=None, u_max=None):
-    """The loop of rust/sim/step.rs written from its equations with whole histories, and (G B) solved each step:
-    controls (N, m), measurements (N, p), sliding variables (N, m), plant and observer states."""
-    n, m = B.shape
-    p = C.shape[0]
-    N = xd.shape[0] - 1
-    x = np.zeros(Ap.shape[0]) if x0 is None else np.array(x0, float)
-    xh = np.zeros(n) if xh0 is None else np.array(xh0, float)
-    F = A - H @ C
-    GB = G @ B
-    us, ys, ss, xs, xhs = [], [], [], [], []
-
-    def u_at(i):
-        return us[i] if i >= 0 else np.zeros(m)
-
-    for k in range(N):
-        xs.append(x.copy())
-        y = Cp @ x + (0 if v is None else v[k])
-        if k >= 1:
-            j = k - 1 - d
-            yo = ys[j] if j >= 0 else np.zeros(p)
-            xh = F @ xh + B @ u_at(j - dc) + H @ yo
-        est = xh.copy()
-        if predictor:
-            for j in range(k - d, k):
-                est = A @ est + B @ u_at(j - dc)
-        s = G @ (xd[k] - est)
-        rhs = G @ ((np.eye(n) - A) @ est + xd[k + 1] - xd[k]) + K * np.clip(s / phi, -1, 1)
-        u = np.linalg.solve(GB, rhs)
-        if u_max is not None:
-            u = np.clip(u, -u_max, u_max)
-        us.append(u)
-        ys.append(y)
-        ss.append(s)
-        xhs.append(xh.copy())
-        x = Ap @ x + Bp @ (u_at(k - din - dc) + (0 if w is None else w[k]))
-    return np.array(us), np.array(ys), np.array(ss), np.array(xs), np.array(xhs)
 
 
 def close(a, b, rel=1e-12):
@@ -92,8 +40,8 @@ CASES = [  # n, n_p, m, p, d, d_in, d_c, predictor, limited
 @pytest.mark.parametrize("n, n_p, m, p, d, din, dc, predictor, limited", CASES)
 def test_simulate_matches_an_independent_numpy_loop(n, n_p, m, p, d, din, dc, predictor, limited):
     rng = np.random.default_rng(1000 * n + 100 * m + 10 * p + d + din + dc)
-    A, B, C, G, H = random_system(rng, n, m, p)
-    mdl = model(A, B, C)
+    A, B, C, G, H = random_loop(rng, n, m, p)
+    mdl = obdsmc.Model(A, *user_shapes(B, C), 0.05)
     # A true plant of another order (n_p > n) or a perturbed one (n_p = n).
     if n_p == n:
         Ap, Bp, Cp = A * 1.02, B * 0.97, C.copy()
@@ -101,7 +49,7 @@ def test_simulate_matches_an_independent_numpy_loop(n, n_p, m, p, d, din, dc, pr
         Ap = rng.standard_normal((n_p, n_p))
         Ap *= 0.8 / max(abs(np.linalg.eigvals(Ap)))
         Bp, Cp = rng.standard_normal((n_p, m)), rng.standard_normal((p, n_p))
-    plant = model(Ap, Bp, Cp)
+    plant = obdsmc.Model(Ap, *user_shapes(Bp, Cp), 0.05)
     K = 0.05 + 0.1 * rng.random(m)
     phi = 0.5 + rng.random(m)
     N = 120
@@ -136,7 +84,7 @@ def test_simulate_matches_an_independent_numpy_loop(n, n_p, m, p, d, din, dc, pr
 def test_one_input_and_output_keep_their_shapes_and_numbers():
     """m = p = 1 given as (n, 1) / (1, n) matrices is the single-input model: 1-D arrays, the same bits."""
     rng = np.random.default_rng(5)
-    A, B, C, G, H = random_system(rng, 3, 1, 1)
+    A, B, C, G, H = random_loop(rng, 3, 1, 1)
     xd = np.outer(np.minimum(np.arange(61) / 10, 1), [1.0, 0.5, -0.2])
     one = obdsmc.Controller(obdsmc.Model(A, B[:, 0], C[0], 0.1), G[0], H[:, 0], 0.2, 0.7)
     two = obdsmc.Controller(obdsmc.Model(A, B, C, 0.1), G, H, [0.2], np.array([0.7]))
@@ -149,8 +97,8 @@ def test_one_input_and_output_keep_their_shapes_and_numbers():
 def test_sweep_points_equal_simulate_bit_for_bit():
     rng = np.random.default_rng(11)
     n, m, p = 4, 2, 2
-    A, B, C, G, H = random_system(rng, n, m, p)
-    mdl = model(A, B, C)
+    A, B, C, G, H = random_loop(rng, n, m, p)
+    mdl = obdsmc.Model(A, *user_shapes(B, C), 0.05)
     ctl = obdsmc.Controller(mdl, G, H, [0.1, 0.2], [0.6, 0.9])
     xd = np.outer(np.minimum(np.arange(81) / 15, 1), rng.standard_normal(n))
     Gs = G[None] * (1 + 0.2 * rng.standard_normal((5, 1, 1)))
@@ -177,42 +125,13 @@ def test_sweep_points_equal_simulate_bit_for_bit():
     assert "singular" in next(iter(res.reasons.values()))
 
 
-def numpy_loop_matrix(A, B, C, G, H, K, phi, Ap, Bp, Cp, d, din):
-    """The boundary-layer loop matrix from the equations (no computational delay, no predictor):
-    ζ = [x; xh; u(k-1) … u(k-Du); y(k-1) … y(k-d)]."""
-    n, m = B.shape
-    p, n_p = C.shape[0], Ap.shape[0]
-    L = np.linalg.solve(G @ B, np.diag(1 - K / phi) @ G - G @ A)
-    du = max(d, din)
-    dim = n_p + n + m * du + p * d
-    M = np.zeros((dim, dim))
-    ix, ie, iu, iy = 0, n_p, n_p + n, n_p + n + m * du
-    M[ix:ie, ix:ie] = Ap
-    if din == 0:
-        M[ix:ie, ie:iu] = Bp @ L
-    else:
-        M[ix:ie, iu + (din - 1) * m:iu + din * m] = Bp
-    M[ie:iu, ie:iu] = A - H @ C
-    if d == 0:
-        M[ie:iu, ie:iu] += B @ L
-        M[ie:iu, ix:ie] = H @ Cp
-    else:
-        M[ie:iu, iu + (d - 1) * m:iu + d * m] = B
-        M[ie:iu, iy + (d - 1) * p:iy + d * p] = H
-    if du:
-        M[iu:iu + m, ie:iu] = L
-        M[iu + m:iy, iu:iy - m] = np.eye(m * (du - 1))
-    if d:
-        M[iy:iy + p, ix:ie] = Cp
-        M[iy + p:, iy:dim - p] = np.eye(p * (d - 1))
-    return M
 
 
 @pytest.mark.parametrize("n, m, p, d, din", [(4, 2, 2, 0, 0), (4, 2, 2, 2, 1), (3, 2, 3, 1, 3), (5, 3, 1, 2, 0)])
 def test_loop_matrix_matches_numpy_and_rho_matches_a_long_run(n, m, p, d, din):
     rng = np.random.default_rng(7 + n + 10 * d + din)
-    A, B, C, G, H = random_system(rng, n, m, p)
-    mdl = model(A, B, C)
+    A, B, C, G, H = random_loop(rng, n, m, p)
+    mdl = obdsmc.Model(A, *user_shapes(B, C), 0.05)
     K, phi = 0.3 + 0.2 * rng.random(m), 1e12 * np.ones(m)  # a wide layer: the run stays linear
     K = K * phi
     ctl = obdsmc.Controller(mdl, G, H if p > 1 else H[:, 0], K, phi)
@@ -251,8 +170,8 @@ def test_delay_margin_of_a_two_input_loop():
 
 def test_bad_multi_input_arguments_are_named():
     rng = np.random.default_rng(2)
-    A, B, C, G, H = random_system(rng, 4, 2, 2)
-    mdl = model(A, B, C)
+    A, B, C, G, H = random_loop(rng, 4, 2, 2)
+    mdl = obdsmc.Model(A, *user_shapes(B, C), 0.05)
     with pytest.raises(obdsmc.ShapeError, match=r"^G: must have shape \(m, n\) = \(2, 4\)"):
         obdsmc.Controller(mdl, G[:1], H, 0.1, 1.0)
     with pytest.raises(obdsmc.ShapeError, match=r"^H: must have shape \(n, p\) = \(4, 2\)"):
@@ -287,8 +206,8 @@ def test_bad_multi_input_arguments_are_named():
 
 def test_channel_metrics_add_up_to_the_totals():
     rng = np.random.default_rng(4)
-    A, B, C, G, H = random_system(rng, 4, 2, 3)
-    ctl = obdsmc.Controller(model(A, B, C), G, H, [0.1, 0.2], [0.5, 0.8])
+    A, B, C, G, H = random_loop(rng, 4, 2, 3)
+    ctl = obdsmc.Controller(obdsmc.Model(A, *user_shapes(B, C), 0.05), G, H, [0.1, 0.2], [0.5, 0.8])
     xd = np.outer(np.minimum(np.arange(101) / 20, 1), rng.standard_normal(4))
     tr = obdsmc.simulate(ctl, xd, noise=0.01, seed=1)
     total = obdsmc.metrics(tr, ["ise", "iae", "effort", "max_abs_u", "max_abs_e", "in_layer"])

@@ -5,10 +5,10 @@ for bit against simulate + metrics."""
 
 import numpy as np
 import pytest
-from scipy import signal
 
 import obdsmc
 from obdsmc import reproduce_mimo as rm
+from numerics import random_loop, user_shapes
 
 # The desired states below are test signals built from the outputs they should give, not trajectories of the model.
 pytestmark = pytest.mark.filterwarnings("ignore::obdsmc.ReferenceWarning")
@@ -38,13 +38,8 @@ def case(m, p, steps_to, *, seed=0, N=60):
     for attempt in range(50):
         rng = np.random.default_rng(1000 * attempt + seed + 10 * m + p)
         n = 4
-        A = rng.standard_normal((n, n))
-        A *= 0.9 / max(abs(np.linalg.eigvals(A)))
-        B = rng.standard_normal((n, m))
-        C = rng.standard_normal((p, n))
-        G = B.T + 0.3 * rng.standard_normal((m, n))
-        H = signal.place_poles(A.T, C.T, np.linspace(0.1, 0.5, n)).gain_matrix.T
-        model = obdsmc.Model(A, B if m > 1 else B[:, 0], C if p > 1 else C[0], 0.05)
+        A, B, C, G, H = random_loop(rng, n, m, p)
+        model = obdsmc.Model(A, *user_shapes(B, C), 0.05)
         ctl = obdsmc.Controller(model, G if m > 1 else G[0], H if p > 1 else H[:, 0], 0.3, 1.0)
         if obdsmc.stability(ctl).rho < 0.97:
             break

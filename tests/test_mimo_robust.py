@@ -10,13 +10,13 @@ from obdsmc import reproduce_mimo as rm
 
 
 @pytest.fixture(scope="module")
-def tank():
+def tank_model_and_observer():
     m, ctls = rm.quadruple_tank_designs()
     return m, np.asarray(list(ctls.values())[1].H)
 
 
-def test_robust_lqsmc_best_is_the_public_design_of_its_parameters(tank):
-    m, H = tank
+def test_robust_lqsmc_best_is_the_public_design_of_its_parameters(tank_model_and_observer):
+    m, H = tank_model_and_observer
     r = obdsmc.robust_lqsmc(m, H, input_delay=3, samples=60, rounds=2, seed=3, phi=2.0)
     assert r.params.shape == (m.n + 1,) and r.candidates_params.shape == (120, m.n + 1)
     G = obdsmc.lqsmc(m.A, m.B, np.diag(10.0 ** r.params[: m.n]), method="regular")
@@ -28,8 +28,8 @@ def test_robust_lqsmc_best_is_the_public_design_of_its_parameters(tank):
     assert r.rho == pytest.approx(np.min(r.candidates_rho), abs=1e-4)  # best within the tie band of the smallest
 
 
-def test_robust_place_g_searches_n_minus_m_poles(tank):
-    m, H = tank
+def test_robust_place_g_searches_n_minus_m_poles(tank_model_and_observer):
+    m, H = tank_model_and_observer
     r = obdsmc.robust_place_g(m, H, observer_delay=2, samples=40, rounds=2, seed=0, pole_range=(0.5, 0.99))
     assert r.params.shape == (m.n - m.m + 1,)
     G = np.asarray(r.controller.G)

@@ -10,7 +10,7 @@ from obdsmc import reproduce_mimo as rm
 
 
 @pytest.fixture(scope="module")
-def tank():
+def tank_case():
     m, ctls = rm.quadruple_tank_designs()
     return m, list(ctls.values())[1], rm.step_xd(m, 0, steps=80)
 
@@ -18,8 +18,8 @@ def tank():
 X0 = [0.0, 0.0, 1.0, 1.0]
 
 
-def test_q_axis_points_equal_simulate_of_lqsmc(tank):
-    m, c, xd = tank
+def test_q_axis_points_equal_simulate_of_lqsmc(tank_case):
+    m, c, xd = tank_case
     Qs = np.array([[1, 1, 0.01, 0.01], [10, 1, 0.1, 0.1], [1, 10, 1, 1.0]])
     res = obdsmc.sweep(c, xd, grid={"Q": Qs, "computation_delay": [0, 1]}, x0=X0, metrics=["ise", "max_abs_u"])
     assert res.shape == (3, 2) and res.surfaces.shape == (3, 2, 4)
@@ -32,8 +32,8 @@ def test_q_axis_points_equal_simulate_of_lqsmc(tank):
             assert mt["ise"] == res["ise"][i, j] and mt["max_abs_u"] == res["max_abs_u"][i, j]
 
 
-def test_poles_axis_points_equal_simulate_of_place_g(tank):
-    m, c, xd = tank
+def test_poles_axis_points_equal_simulate_of_place_g(tank_case):
+    m, c, xd = tank_case
     P = np.array([[0.9, 0.95], [0.8, 0.85], [0.5 + 0.1j, 0.5 - 0.1j]])
     res = obdsmc.sweep(c, xd, grid={"poles": P}, x0=X0, metrics=["ise"])
     for i, p in enumerate(P):
@@ -45,16 +45,16 @@ def test_poles_axis_points_equal_simulate_of_place_g(tank):
     np.testing.assert_array_equal(df["G[1,2]"].to_numpy(), res.surfaces[:, 1, 2])
 
 
-def test_per_input_gain_axis_has_one_column_per_input(tank):
-    m, c, xd = tank
+def test_per_input_gain_axis_has_one_column_per_input(tank_case):
+    m, c, xd = tank_case
     K = np.array([[0.25, 0.25], [0.1, 0.4]])
     res = obdsmc.sweep(c, xd, grid={"K": K}, x0=X0, metrics=["ise"])
     df = res.to_pandas()
     np.testing.assert_array_equal(df["K[1]"].to_numpy(), K[:, 1])
 
 
-def test_a_failed_row_fails_alone(tank):
-    m, c, xd = tank
+def test_a_failed_row_fails_alone(tank_case):
+    m, c, xd = tank_case
     bad = np.array([[1, 1, 0.01, 0.01], [1, 1, -1, 0.01]])
     with pytest.raises(obdsmc.BatchDesignError, match="row 1"):
         obdsmc.sweep(c, xd, grid={"Q": bad}, metrics=["ise"])
@@ -63,7 +63,7 @@ def test_a_failed_row_fails_alone(tank):
     assert "positive semidefinite" in r.reasons[1]
 
 
-def test_wrong_pole_count_names_the_axis(tank):
-    m, c, xd = tank
+def test_wrong_pole_count_names_the_axis(tank_case):
+    m, c, xd = tank_case
     with pytest.raises(obdsmc.ObdsmcError, match="poles"):
         obdsmc.sweep(c, xd, grid={"poles": [[0.9, 0.95, 0.97]]}, metrics=["ise"])

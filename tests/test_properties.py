@@ -27,15 +27,15 @@ from numerics import (conjugate_poles, dare_condition, eig_condition, match_dist
 EPS = np.finfo(float).eps
 CTRB_COND_MAX = 1e6
 
-SETTINGS = settings(
+PROPERTY_SETTINGS = settings(
     max_examples=60,
     deadline=None,
     derandomize=True,
     database=None,
     suppress_health_check=[HealthCheck.too_slow],
 )
-ORDERS = st.integers(min_value=2, max_value=8)
-SEEDS = st.integers(min_value=0, max_value=2**63 - 1)
+DRAWN_ORDERS = st.integers(min_value=2, max_value=8)
+DRAWN_SEEDS = st.integers(min_value=0, max_value=2**63 - 1)
 
 
 # ----------------------------------------------------------------------------------------------------------
@@ -104,7 +104,7 @@ def residual_tolerance(A, Q, P, kappa) -> float:
     return 1e-12 * scale * max(1.0, kappa / 1e4)
 
 
-def lqsmc_condition(A, B, Q) -> float:
+def assumed_lqsmc_condition(A, B, Q) -> float:
     """``cond(T)`` plus the DARE condition of the reduced LQ problem of lqsmc (computed with SciPy); assumes it
     is at most 1e8."""
     n = A.shape[0]
@@ -133,8 +133,8 @@ def antisymmetric(rng, n):
 # eigenvalue assignment
 
 
-@SETTINGS
-@given(n=ORDERS, seed=SEEDS)
+@PROPERTY_SETTINGS
+@given(n=DRAWN_ORDERS, seed=DRAWN_SEEDS)
 def test_acker_places_the_closed_loop_eigenvalues_where_asked(n, seed):
     A, B, rng = draw_system(n, seed)
     poles = draw_poles(rng, n)
@@ -145,8 +145,8 @@ def test_acker_places_the_closed_loop_eigenvalues_where_asked(n, seed):
     assert match_distance(np.linalg.eigvals(M), poles) <= tol
 
 
-@SETTINGS
-@given(n=ORDERS, seed=SEEDS)
+@PROPERTY_SETTINGS
+@given(n=DRAWN_ORDERS, seed=DRAWN_SEEDS)
 def test_observer_gain_places_the_observer_eigenvalues_where_asked(n, seed):
     At, C, rng = draw_system(n, seed)  # (A', C') controllable <=> (A, C) observable
     A = At.T
@@ -158,8 +158,8 @@ def test_observer_gain_places_the_observer_eigenvalues_where_asked(n, seed):
     assert match_distance(np.linalg.eigvals(M), poles) <= tol
 
 
-@SETTINGS
-@given(n=ORDERS, seed=SEEDS, gamma=st.floats(-0.99, 0.99))
+@PROPERTY_SETTINGS
+@given(n=DRAWN_ORDERS, seed=DRAWN_SEEDS, gamma=st.floats(-0.99, 0.99))
 def test_place_g_assigns_eig_Aeq_to_the_poles_and_gamma(n, seed, gamma):
     A, B, rng = draw_system(n, seed)
     poles = draw_poles(rng, n - 1)
@@ -182,8 +182,8 @@ def test_place_g_assigns_eig_Aeq_to_the_poles_and_gamma(n, seed, gamma):
 # Riccati equations
 
 
-@SETTINGS
-@given(n=ORDERS, seed=SEEDS, m=st.integers(1, 2), definite=st.booleans())
+@PROPERTY_SETTINGS
+@given(n=DRAWN_ORDERS, seed=DRAWN_SEEDS, m=st.integers(1, 2), definite=st.booleans())
 def test_dare_solution_has_zero_residual_and_stabilises(n, seed, m, definite):
     A, B, rng = draw_system(n, seed, m=m)
     Q = draw_psd(rng, n, definite)
@@ -202,8 +202,8 @@ def test_dare_solution_has_zero_residual_and_stabilises(n, seed, m, definite):
     assert np.max(np.abs(np.linalg.eigvals(A - Bm @ K))) < 1
 
 
-@SETTINGS
-@given(n=ORDERS, seed=SEEDS, m=st.integers(1, 2))
+@PROPERTY_SETTINGS
+@given(n=DRAWN_ORDERS, seed=DRAWN_SEEDS, m=st.integers(1, 2))
 def test_dlqr_gain_poles_and_riccati_solution_are_consistent(n, seed, m):
     A, B, rng = draw_system(n, seed, m=m)
     Q = draw_psd(rng, n)
@@ -223,8 +223,8 @@ def test_dlqr_gain_poles_and_riccati_solution_are_consistent(n, seed, m):
     assert np.linalg.norm(riccati_residual(A, B, Q, R, P)) <= residual_tolerance(A, Q, P, kappa)
 
 
-@SETTINGS
-@given(n=ORDERS, seed=SEEDS)
+@PROPERTY_SETTINGS
+@given(n=DRAWN_ORDERS, seed=DRAWN_SEEDS)
 def test_kalman_gain_solves_the_filter_riccati_equation_and_stabilises(n, seed):
     At, C, rng = draw_system(n, seed)
     A = At.T
@@ -242,8 +242,8 @@ def test_kalman_gain_solves_the_filter_riccati_equation_and_stabilises(n, seed):
 # Theorem 1
 
 
-@SETTINGS
-@given(n=ORDERS, seed=SEEDS, gamma=st.floats(-1.5, 1.5))
+@PROPERTY_SETTINGS
+@given(n=DRAWN_ORDERS, seed=DRAWN_SEEDS, gamma=st.floats(-1.5, 1.5))
 def test_theorem1_holds_for_random_surfaces(n, seed, gamma):
     A, B, rng = draw_system(n, seed)
     G = rng.standard_normal(n)
@@ -294,8 +294,8 @@ def test_theorem1_holds_for_random_surfaces(n, seed, gamma):
         assert r.condition1 == (rho_1 < 1)
 
 
-@SETTINGS
-@given(n=ORDERS, seed=SEEDS, K=st.floats(0.01, 2.0), phi=st.floats(0.1, 10.0))
+@PROPERTY_SETTINGS
+@given(n=DRAWN_ORDERS, seed=DRAWN_SEEDS, K=st.floats(0.01, 2.0), phi=st.floats(0.1, 10.0))
 def test_design_report_with_k_and_phi_equals_report_with_gamma(n, seed, K, phi):
     A, B, rng = draw_system(n, seed)
     G = rng.standard_normal(n)
@@ -312,8 +312,8 @@ def test_design_report_with_k_and_phi_equals_report_with_gamma(n, seed, K, phi):
 # the canonical transform
 
 
-@SETTINGS
-@given(n=ORDERS, seed=SEEDS)
+@PROPERTY_SETTINGS
+@given(n=DRAWN_ORDERS, seed=DRAWN_SEEDS)
 def test_canonical_transform_defining_identities(n, seed):
     A, B, _ = draw_system(n, seed)
     cf = obdsmc.canonical_form(A, B)
@@ -338,8 +338,8 @@ def test_canonical_transform_defining_identities(n, seed):
     assert 0 < cf.staircase <= 1
 
 
-@SETTINGS
-@given(n=ORDERS, seed=SEEDS)
+@PROPERTY_SETTINGS
+@given(n=DRAWN_ORDERS, seed=DRAWN_SEEDS)
 def test_canonical_form_is_invariant_under_state_similarity(n, seed):
     A, B, rng = draw_system(n, seed)
     U, _ = np.linalg.qr(rng.standard_normal((n, n)))
@@ -357,12 +357,12 @@ def test_canonical_form_is_invariant_under_state_similarity(n, seed):
 # the sliding surfaces
 
 
-@SETTINGS
-@given(n=ORDERS, seed=SEEDS)
+@PROPERTY_SETTINGS
+@given(n=DRAWN_ORDERS, seed=DRAWN_SEEDS)
 def test_lqsmc_surface_is_normalised_and_its_sliding_motion_is_stable(n, seed):
     A, B, rng = draw_system(n, seed)
     Q = draw_psd(rng, n)
-    lqsmc_condition(A, B, Q)
+    assumed_lqsmc_condition(A, B, Q)
     G = obdsmc.lqsmc(A, B, Q)
     cf = obdsmc.canonical_form(A, B)
     GT = G @ cf.T
@@ -387,8 +387,8 @@ def _sliding_cost(cf, Q, F):
     return sla.solve_discrete_lyapunov(M.T, N)
 
 
-@SETTINGS
-@given(n=ORDERS, seed=SEEDS)
+@PROPERTY_SETTINGS
+@given(n=DRAWN_ORDERS, seed=DRAWN_SEEDS)
 def test_lqsmc_minimises_the_sliding_cost(n, seed):
     """Among surfaces ``G T = [F | 1]``, lqsmc's ``F`` gives the smallest sliding cost.
 
@@ -400,7 +400,7 @@ def test_lqsmc_minimises_the_sliding_cost(n, seed):
     """
     A, B, rng = draw_system(n, seed)
     Q = draw_psd(rng, n)
-    kappa = lqsmc_condition(A, B, Q)
+    kappa = assumed_lqsmc_condition(A, B, Q)
     G = obdsmc.lqsmc(A, B, Q)
     cf = obdsmc.canonical_form(A, B)
     F = (G @ cf.T)[: n - 1]
@@ -423,8 +423,8 @@ def test_lqsmc_minimises_the_sliding_cost(n, seed):
     assert tried >= 1
 
 
-@SETTINGS
-@given(n=ORDERS, seed=SEEDS, log_c=st.floats(-3, 3), negative=st.booleans())
+@PROPERTY_SETTINGS
+@given(n=DRAWN_ORDERS, seed=DRAWN_SEEDS, log_c=st.floats(-3, 3), negative=st.booleans())
 def test_place_g_scales_inversely_with_b(n, seed, log_c, negative):
     A, B, rng = draw_system(n, seed)
     poles = draw_poles(rng, n - 1)
@@ -434,20 +434,20 @@ def test_place_g_scales_inversely_with_b(n, seed, log_c, negative):
     assert rel_err(obdsmc.place_g(A, c * B, poles), G / c) <= rtol_for(kc)
 
 
-@SETTINGS
-@given(n=ORDERS, seed=SEEDS, log_c=st.floats(-3, 3))
+@PROPERTY_SETTINGS
+@given(n=DRAWN_ORDERS, seed=DRAWN_SEEDS, log_c=st.floats(-3, 3))
 def test_lqsmc_is_invariant_to_scaling_q_and_scales_inversely_with_b(n, seed, log_c):
     A, B, rng = draw_system(n, seed)
     Q = draw_psd(rng, n)
     c = 10.0**log_c
-    kappa = lqsmc_condition(A, B, Q)
+    kappa = assumed_lqsmc_condition(A, B, Q)
     G = obdsmc.lqsmc(A, B, Q)
     assert rel_err(obdsmc.lqsmc(A, B, c * Q), G) <= rtol_for(kappa)
     assert rel_err(obdsmc.lqsmc(A, c * B, Q), G / c) <= rtol_for(kappa)
 
 
-@SETTINGS
-@given(n=ORDERS, seed=SEEDS)
+@PROPERTY_SETTINGS
+@given(n=DRAWN_ORDERS, seed=DRAWN_SEEDS)
 def test_surfaces_transform_covariantly_under_state_similarity(n, seed):
     """With ``x = S z``: the same sliding motion, so ``G_z = G_x S`` (and ``Q_z = S' Q S``)."""
     A, B, rng = draw_system(n, seed)
@@ -461,7 +461,7 @@ def test_surfaces_transform_covariantly_under_state_similarity(n, seed):
     kS = np.linalg.cond(S)
     kc = np.linalg.cond(ctrb_np(A, B))
     assert rel_err(obdsmc.place_g(A2, B2, poles), obdsmc.place_g(A, B, poles) @ S) <= rtol_for(kc * kS)
-    kappa = lqsmc_condition(A, B, Q)
+    kappa = assumed_lqsmc_condition(A, B, Q)
     assert rel_err(obdsmc.lqsmc(A2, B2, S.T @ Q @ S), obdsmc.lqsmc(A, B, Q) @ S) <= rtol_for(kappa * kS)
 
 
@@ -469,8 +469,8 @@ def test_surfaces_transform_covariantly_under_state_similarity(n, seed):
 # symmetric round-off in weights
 
 
-@SETTINGS
-@given(n=ORDERS, seed=SEEDS)
+@PROPERTY_SETTINGS
+@given(n=DRAWN_ORDERS, seed=DRAWN_SEEDS)
 def test_round_off_asymmetry_in_weights_is_accepted_and_harmless(n, seed):
     A, B, rng = draw_system(n, seed)
     Q = draw_psd(rng, n)
@@ -478,7 +478,7 @@ def test_round_off_asymmetry_in_weights_is_accepted_and_harmless(n, seed):
     assert not np.array_equal(Qa, Qa.T)
     R = 0.7
     kappa = draw_dare_condition(A, B, Q, R)
-    kappa_lq = lqsmc_condition(A, B, Q)
+    kappa_lq = assumed_lqsmc_condition(A, B, Q)
     P = obdsmc.dare(A, B, Q, R)
     assert rel_err(obdsmc.dare(A, B, Qa, R), P) <= rtol_for(kappa)
     K, _, _ = obdsmc.dlqr(A, B, Q, R)
@@ -496,8 +496,8 @@ def test_round_off_asymmetry_in_weights_is_accepted_and_harmless(n, seed):
     assert rel_err(obdsmc.dare(A, B2, Qa, R2a), P2) <= rtol_for(kappa2)
 
 
-@SETTINGS
-@given(n=ORDERS, seed=SEEDS)
+@PROPERTY_SETTINGS
+@given(n=DRAWN_ORDERS, seed=DRAWN_SEEDS)
 def test_genuinely_asymmetric_weights_are_rejected(n, seed):
     A, B, rng = draw_system(n, seed)
     Q = draw_psd(rng, n)

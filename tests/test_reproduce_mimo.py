@@ -15,12 +15,12 @@ from obdsmc import reproduce_mimo as rm
 
 
 @pytest.fixture(scope="module")
-def example():
+def tank_designs():
     return rm.quadruple_tank_designs()
 
 
-def test_model_is_the_zero_order_hold_of_the_paper_plant(example):
-    m, _ = example
+def test_model_is_the_zero_order_hold_of_the_paper_plant(tank_designs):
+    m, _ = tank_designs
     Ac, Bc, C = models.quadruple_tank_continuous()
     A, B, *_ = scipy.signal.cont2discrete((Ac, Bc, C, np.zeros((2, 2))), rm.TS, method="zoh")
     np.testing.assert_allclose(m.A, A, rtol=1e-12, atol=1e-15)
@@ -28,8 +28,8 @@ def test_model_is_the_zero_order_hold_of_the_paper_plant(example):
     assert (m.n, m.m, m.p) == (4, 2, 2)
 
 
-def test_designs_place_what_they_promise(example):
-    m, ctls = example
+def test_designs_place_what_they_promise(tank_designs):
+    m, ctls = tank_designs
     for c in ctls.values():
         G = np.asarray(c.G)
         assert G.shape == (2, 4)
@@ -47,9 +47,9 @@ def test_designs_place_what_they_promise(example):
     np.testing.assert_allclose(np.sort(np.real(ev[2:])), np.sort(rm.SLIDING_POLES), atol=1e-9)
 
 
-def test_lqsmc_surface_is_optimal_against_nearby_surfaces(example):
+def test_lqsmc_surface_is_optimal_against_nearby_surfaces(tank_designs):
     """No nearby surface with G B = I has a lower sliding-mode cost tr(P) (P from a Lyapunov equation on ker G)."""
-    m, ctls = example
+    m, ctls = tank_designs
     G = np.asarray(ctls[list(ctls)[1]].G)
     B = m.B2
     N = scipy.linalg.null_space(B.T)  # basis of the sliding states: x = N z (orthogonal to range B)
@@ -93,8 +93,8 @@ def numpy_loop(A, B, C, G, H, K, phi, xd, x0, d=0, d_in=0, d_c=0):
 
 
 @pytest.mark.parametrize("kw", [{}, {"d": 1}, {"d_in": 1}, {"d_c": 1}])
-def test_runs_match_a_numpy_loop(example, kw):
-    m, ctls = example
+def test_runs_match_a_numpy_loop(tank_designs, kw):
+    m, ctls = tank_designs
     xd = rm.step_xd(m, 0, steps=150)
     x0 = [0.0, 0.0, rm.X0_UPPER, rm.X0_UPPER]
     names = {"d": "observer_delay", "d_in": "input_delay", "d_c": "computation_delay"}
@@ -104,8 +104,8 @@ def test_runs_match_a_numpy_loop(example, kw):
         np.testing.assert_allclose(t.y, y, rtol=1e-9, atol=1e-10)
 
 
-def test_step_xd_is_a_model_trajectory_to_the_step(example):
-    m, _ = example
+def test_step_xd_is_a_model_trajectory_to_the_step(tank_designs):
+    m, _ = tank_designs
     for j in range(2):
         xd = rm.step_xd(m, j)
         # x_d(k+1) - A x_d(k) in range(B): its component orthogonal to range(B) is round-off.
@@ -120,8 +120,8 @@ def test_step_xd_is_a_model_trajectory_to_the_step(example):
         assert np.max(np.abs(m.C2 @ xd[-1] - target)) < 1e-2 * np.max(np.abs(m.C2 @ xd[len(xd) // 4] - target))
 
 
-def test_mimo_files_recompute_from_the_public_api(example, tmp_path):
-    m, ctls = example
+def test_mimo_files_recompute_from_the_public_api(tank_designs, tmp_path):
+    m, ctls = tank_designs
     paths = rm.reproduce_mimo(tmp_path, echo=lambda s: None)
     assert [p.name for p in paths] == ["mimo.md", "mimo.csv", "fig_mimo_steps.png"]
     with (tmp_path / "mimo.csv").open(encoding="utf-8", newline="") as f:

@@ -27,8 +27,8 @@ def test_section_3_5_2_lqsmc_example(thesis_pair):
     np.testing.assert_array_equal(ev.real.round(4), [-0.3846, 0.2081, 0.75])
 
 
-def test_section_4_1_c2d_reproduces_printed_phi_and_gamma(beam):
-    Phi, Gam, _ = beam
+def test_section_4_1_c2d_reproduces_printed_phi_and_gamma(beam_matrices):
+    Phi, Gam, _ = beam_matrices
     diff = Phi - models.PRINTED_PHI
     # The transcription slip: printed 0.00005, exact 0.00046.
     assert Phi[1, 3] == pytest.approx(0.00046, abs=5e-6)
@@ -49,8 +49,8 @@ def test_section_4_1_printed_damping_sign_is_slightly_unstable():
 
 
 @pytest.mark.parametrize("which", ["c2d", "printed"])
-def test_section_4_2_4_beam_q_identity_eigenvalues(beam, which):
-    Phi, Gam = (beam[0], beam[1]) if which == "c2d" else (models.PRINTED_PHI, models.PRINTED_GAMMA)
+def test_section_4_2_4_beam_q_identity_eigenvalues(beam_matrices, which):
+    Phi, Gam = (beam_matrices[0], beam_matrices[1]) if which == "c2d" else (models.PRINTED_PHI, models.PRINTED_GAMMA)
     G = obdsmc.lqsmc(Phi, Gam, np.eye(4))
     ev = eig_aeq(Phi, Gam, G, 0.25, 1.0)
     # Printed: 0.448, 0.983 ± 0.0098i, 0.75
@@ -62,8 +62,8 @@ def test_section_4_2_4_beam_q_identity_eigenvalues(beam, which):
     assert round(cplx[0].imag, 4) == 0.0098
 
 
-def test_section_4_2_3_manual_design(beam):
-    Phi, Gam, _ = beam
+def test_section_4_2_3_manual_design(beam_matrices):
+    Phi, Gam, _ = beam_matrices
     G = obdsmc.place_g(Phi, Gam, [0.5, 0.6, 0.7])
     ev = eig_aeq(Phi, Gam, G, 0.3, 1.0)
     # gamma = 0.7 coincides with a designed pole: a double eigenvalue, computed to ~sqrt(eps).
@@ -79,8 +79,8 @@ def test_section_4_3_3_reduced_model_eigenvalue():
     np.testing.assert_array_equal(np.sort(ev.real).round(4), [0.75, 0.9144])
 
 
-def test_section_4_2_1_and_4_3_1_observer_eigenvalues(beam):
-    Phi, _, C = beam
+def test_section_4_2_1_and_4_3_1_observer_eigenvalues(beam_matrices):
+    Phi, _, C = beam_matrices
     poles = [0.744 + 0.667j, 0.744 - 0.667j, 0.985 + 0.015j, 0.985 - 0.015j]
     H = obdsmc.observer_gain(Phi, C, poles)
     np.testing.assert_allclose(np.sort_complex(np.linalg.eigvals(Phi - np.outer(H, C))), np.sort_complex(poles),

@@ -24,8 +24,7 @@ import scipy.linalg as sla
 import obdsmc
 from numerics import match_distance
 from obdsmc import models
-
-BEAM_OBSERVER_POLES = [0.744 + 0.667j, 0.744 - 0.667j, 0.985 + 0.015j, 0.985 - 0.015j]
+from thesis_designs import BEAM_OBSERVER_POLES, section_4_2_designs, section_4_3_design
 
 
 # ----------------------------------------------------------------------------------------------------------------
@@ -96,29 +95,6 @@ def perturbed(model, rng, size=0.05):
                         model.C * (1 + size * rng.standard_normal(model.n)), model.Ts)
 
 
-def beam_designs():
-    """Section 4.2: the c2d beam (printed damping), the observer of 4.2.1 and the three surfaces."""
-    m = models.flexible_beam()
-    H = obdsmc.observer_gain(m.A, m.C, BEAM_OBSERVER_POLES)
-    return {
-        "manual": obdsmc.Controller(m, obdsmc.place_g(m.A, m.B, [0.5, 0.6, 0.7]), H, 0.3, 1.0),
-        "lq_identity": obdsmc.Controller(m, obdsmc.lqsmc(m.A, m.B, np.eye(4)), H, 0.25, 1.0),
-        "lq_diag": obdsmc.Controller(m, obdsmc.lqsmc(m.A, m.B, np.diag([7000.0, 250, 1, 1])), H, 0.25, 1.0),
-    }
-
-
-def reduced_design():
-    """Section 4.3: the double-integrator design model with lqsmc(diag(5, 100))."""
-    m = models.reduced_beam()
-    H = obdsmc.observer_gain(m.A, m.C, [0.506 + 0.739j, 0.506 - 0.739j])
-    return obdsmc.Controller(m, obdsmc.lqsmc(m.A, m.B, np.diag([5.0, 100])), H, 0.25, 1.0)
-
-
-@pytest.fixture(scope="module")
-def beam():
-    return beam_designs()
-
-
 # ----------------------------------------------------------------------------------------------------------------
 # 1. The loop matrix, rebuilt independently
 # ----------------------------------------------------------------------------------------------------------------
@@ -158,9 +134,9 @@ def test_loop_matrix_matches_the_recursion_on_unit_vectors(n, n_p, plant_kind, d
     assert (lm.observer_delay, lm.input_delay) == (d, din)
 
 
-def test_loop_matrix_of_the_beam_designs(beam):
+def test_loop_matrix_of_the_beam_designs(beam_designs):
     """The thesis's designs, with their real conditioning (L has entries of order 1e2)."""
-    for ctl in beam.values():
+    for ctl in beam_designs.values():
         for d in range(4):
             for din in range(3):
                 lm = obdsmc.loop_matrix(ctl, observer_delay=d, input_delay=din)
@@ -250,15 +226,15 @@ def test_theorem1_labels_the_dominant_part(n, which, gamma_sign):
     assert s.nominal_distance < 1e-8
 
 
-def test_theorem1_for_the_thesis_designs(beam):
-    cases = [*beam.values(), reduced_design()]
+def test_theorem1_for_the_thesis_designs(beam_designs):
+    cases = [*beam_designs.values(), section_4_3_design()]
     for ctl in cases:
         s = obdsmc.stability(ctl)
         # The manual design has the double eigenvalue gamma = 0.7 = a placed pole, computed only to about
         # sqrt(eps) * ||M|| (it splits into 0.7 ± 2e-6 i here and 0.7 ± 3e-8 in A_eq).
         assert match_distance(s.eigenvalues, nominal_spectrum(ctl)) < 1e-5
         assert s.nominal_distance < 1e-6
-    for ctl in beam.values():
+    for ctl in beam_designs.values():
         s = obdsmc.stability(ctl)
         # The observer pair 0.744 ± 0.667i (|.| = 0.99921) is slower than every A_eq eigenvalue.
         assert s.dominant_part == "observer"
@@ -269,11 +245,11 @@ def test_theorem1_for_the_thesis_designs(beam):
         cases[-1].equivalent_matrix()))), rel=1e-9)
 
 
-def test_delay_or_mismatch_moves_the_dominant_mode(beam):
-    s = obdsmc.stability(beam["manual"], observer_delay=1)
+def test_delay_or_mismatch_moves_the_dominant_mode(beam_designs):
+    s = obdsmc.stability(beam_designs["manual"], observer_delay=1)
     assert s.dominant_part == "delay/mismatch"
     assert s.nominal_distance > 1e-2
-    check_stability_fields(s, obdsmc.loop_matrix(beam["manual"], observer_delay=1).matrix)
+    check_stability_fields(s, obdsmc.loop_matrix(beam_designs["manual"], observer_delay=1).matrix)
     # A plant unlike the model, no delay: still classified by distance to the nominal spectrum.
     rng = np.random.default_rng(3)
     ctl = random_controller(rng, 3, gamma=0.5)
@@ -334,11 +310,11 @@ def growth_rate(tr):
 
 
 def _growth_cases():
-    beam = beam_designs()
+    beam = section_4_2_designs()
     cases = [(f"beam {name} d={d}", ctl, None, d, 0) for name, ctl in beam.items() for d in range(4)]
     cases.append(("beam lq_diag d_in=1", beam["lq_diag"], None, 0, 1))
     cases.append(("beam manual, physical plant d=1", beam["manual"], models.flexible_beam(damping="physical"), 1, 0))
-    cases.append(("reduced on the beam d=1", reduced_design(), models.flexible_beam(), 1, 0))
+    cases.append(("reduced on the beam d=1", section_4_3_design(), models.flexible_beam(), 1, 0))
     rng = np.random.default_rng(2024)
     for i, (n, d, din, gamma) in enumerate([(2, 0, 0, 0.6), (3, 1, 0, 0.75), (3, 2, 1, 0.5), (4, 0, 2, 0.8),
                                             (2, 0, 0, -1.2), (3, 3, 3, 0.9), (4, 1, 1, 0.2)]):
@@ -405,10 +381,10 @@ def test_simulated_state_is_M_power_k_times_zeta0(name, ctl, plant, d, din):
 # ----------------------------------------------------------------------------------------------------------------
 
 
-def test_manual_design_meets_the_conditions_but_one_sample_destabilises_it(beam):
+def test_manual_design_meets_the_conditions_but_one_sample_destabilises_it(beam_designs):
     """Section 4.2.3 / Chapter 5: Conditions 1-2 and a stable observer hold, yet one sample of observer delay
     makes the loop unstable — the conditions are not sufficient with delay."""
-    ctl = beam["manual"]
+    ctl = beam_designs["manual"]
     rep = ctl.report()
     assert rep.condition1 and rep.condition2
     assert np.max(np.abs(ctl.observer_eigenvalues())) < 1
@@ -420,16 +396,16 @@ def test_manual_design_meets_the_conditions_but_one_sample_destabilises_it(beam)
 
 
 @pytest.mark.parametrize("name", ["lq_identity", "lq_diag"])
-def test_lq_designs_tolerate_one_sample_but_not_two(beam, name):
+def test_lq_designs_tolerate_one_sample_but_not_two(beam_designs, name):
     """Section 4.2.4: the LQ surfaces survive the one-sample delay the manual design does not; two samples are
     too many for either (the analysis's sharper statement)."""
-    ctl = beam[name]
+    ctl = beam_designs[name]
     assert ctl.report().condition2
     assert obdsmc.stability(ctl, observer_delay=1).stable
     assert not obdsmc.stability(ctl, observer_delay=2).stable
     dm = obdsmc.delay_margin(ctl, max_delay=3)
     assert dm.margin == 1
-    assert dm.margin > obdsmc.delay_margin(beam["manual"], max_delay=3).margin
+    assert dm.margin > obdsmc.delay_margin(beam_designs["manual"], max_delay=3).margin
 
 
 def margin_of(rhos):
@@ -444,9 +420,9 @@ def margin_of(rhos):
 
 @pytest.mark.parametrize("kind", ["observer", "input"])
 @pytest.mark.parametrize("other", [0, 2])
-def test_delay_margin_is_consistent_with_its_rho_array(beam, kind, other):
+def test_delay_margin_is_consistent_with_its_rho_array(beam_designs, kind, other):
     rng = np.random.default_rng([31, other, len(kind)])
-    ctls = [*beam.values(), reduced_design(), random_controller(rng, 3, gamma=0.8),
+    ctls = [*beam_designs.values(), section_4_3_design(), random_controller(rng, 3, gamma=0.8),
             random_controller(rng, 2, gamma=-1.2)]
     margins = set()
     for ctl in ctls:
@@ -461,8 +437,8 @@ def test_delay_margin_is_consistent_with_its_rho_array(beam, kind, other):
     assert None in margins and len(margins) >= 2  # the cases exercise both outcomes
 
 
-def test_delay_margin_edges(beam):
-    ctl = beam["lq_diag"]
+def test_delay_margin_edges(beam_designs):
+    ctl = beam_designs["lq_diag"]
     dm = obdsmc.delay_margin(ctl, max_delay=0)
     assert dm.rho.shape == (1,) and dm.margin == 0
     # Stable for every delay examined: the margin is max_delay itself. A scalar loop with small gains
@@ -533,16 +509,16 @@ def test_robust_result_is_its_best_candidate_and_reproducible(beam_model_and_H, 
     assert r.stable is s.stable is True
     # At least as good as the thesis's LQ design at one sample of delay (both are held at the observer's
     # 0.744 ± 0.667i, which no surface moves).
-    thesis = obdsmc.stability(beam_designs()["lq_diag"], observer_delay=1).rho
+    thesis = obdsmc.stability(section_4_2_designs()["lq_diag"], observer_delay=1).rho
     assert r.rho <= thesis + 1e-10
 
 
-def test_robust_search_stabilises_two_samples_where_the_thesis_designs_fail(beam_model_and_H, beam):
+def test_robust_search_stabilises_two_samples_where_the_thesis_designs_fail(beam_model_and_H, beam_designs):
     m, H = beam_model_and_H
     r = obdsmc.robust_lqsmc(m, H, observer_delay=2, samples=SAMPLES, rounds=ROUNDS, seed=0)
     assert r.stable
     assert r.rho == pytest.approx(obdsmc.stability(r.controller, observer_delay=2).rho, rel=1e-12)
-    for ctl in beam.values():
+    for ctl in beam_designs.values():
         assert r.rho < obdsmc.stability(ctl, observer_delay=2).rho
 
 
@@ -561,7 +537,7 @@ def test_robust_place_g(beam_model_and_H):
     assert r.controller.K == pytest.approx(1.0 - r.params[-1], rel=1e-14, abs=1e-15)
     assert r.rho == pytest.approx(obdsmc.stability(r.controller, observer_delay=1).rho, rel=1e-12)
     # Better than the thesis's manual place_g design, which one sample destabilises.
-    assert r.stable and r.rho < obdsmc.stability(beam_designs()["manual"], observer_delay=1).rho
+    assert r.stable and r.rho < obdsmc.stability(section_4_2_designs()["manual"], observer_delay=1).rho
 
 
 def test_robust_search_with_xd_breaks_ties_by_tracking_cost(beam_model_and_H):
@@ -587,17 +563,12 @@ def test_robust_search_against_a_mismatched_plant(beam_model_and_H):
     s = obdsmc.stability(r.controller, plant=plant, observer_delay=1)
     assert r.rho == pytest.approx(s.rho, rel=1e-12)
     assert r.rho == np.min(r.candidates_rho)
-    assert r.rho <= obdsmc.stability(reduced_design(), plant=plant, observer_delay=1).rho + 1e-12
+    assert r.rho <= obdsmc.stability(section_4_3_design(), plant=plant, observer_delay=1).rho + 1e-12
 
 
 # ----------------------------------------------------------------------------------------------------------------
 # 6. Bad inputs
 # ----------------------------------------------------------------------------------------------------------------
-
-
-@pytest.fixture(scope="module")
-def ctl():
-    return beam_designs()["lq_identity"]
 
 
 def raises_naming(exc, arg, fn, *a, **kw):
@@ -614,16 +585,16 @@ ANALYSES = [obdsmc.loop_matrix, obdsmc.stability]
 @pytest.mark.parametrize("fn", ANALYSES, ids=lambda f: f.__name__)
 @pytest.mark.parametrize("arg", ["observer_delay", "input_delay"])
 @pytest.mark.parametrize("bad", [-1, 1.0, 1.5, "1", True, None, np.float64(2.0), 2001, 10**6, 2**70])
-def test_bad_delays_are_refused_naming_the_argument(ctl, fn, arg, bad):
-    raises_naming(obdsmc.ParameterError, arg, fn, ctl, **{arg: bad})
+def test_bad_delays_are_refused_naming_the_argument(beam_lq_identity, fn, arg, bad):
+    raises_naming(obdsmc.ParameterError, arg, fn, beam_lq_identity, **{arg: bad})
 
 
 @pytest.mark.parametrize("fn", ANALYSES + [obdsmc.delay_margin], ids=lambda f: f.__name__)
-def test_controller_and_plant_types(ctl, fn):
+def test_controller_and_plant_types(beam_lq_identity, fn):
     raises_naming(obdsmc.ParameterError, "controller", fn, "not a controller")
-    raises_naming(obdsmc.ParameterError, "controller", fn, ctl.model)
-    raises_naming(obdsmc.ParameterError, "plant", fn, ctl, plant=np.eye(4))
-    raises_naming(obdsmc.ParameterError, "plant", fn, ctl, plant=(ctl.model.A, ctl.model.B, ctl.model.C))
+    raises_naming(obdsmc.ParameterError, "controller", fn, beam_lq_identity.model)
+    raises_naming(obdsmc.ParameterError, "plant", fn, beam_lq_identity, plant=np.eye(4))
+    raises_naming(obdsmc.ParameterError, "plant", fn, beam_lq_identity, plant=(beam_lq_identity.model.A, beam_lq_identity.model.B, beam_lq_identity.model.C))
 
 
 def _broken_plant(model, attr, value):
@@ -640,24 +611,24 @@ def _broken_plant(model, attr, value):
     ("A", np.ones((4, 3)), obdsmc.ShapeError, "plant A"),
     ("A", np.full((4, 4), np.nan), obdsmc.NonFiniteError, "plant A"),
 ])
-def test_incompatible_plant_matrices(ctl, fn, attr, value, exc, name):
-    raises_naming(exc, name, fn, ctl, plant=_broken_plant(ctl.model, attr, value))
+def test_incompatible_plant_matrices(beam_lq_identity, fn, attr, value, exc, name):
+    raises_naming(exc, name, fn, beam_lq_identity, plant=_broken_plant(beam_lq_identity.model, attr, value))
 
 
-def test_delay_margin_bad_kind_and_delays(ctl):
+def test_delay_margin_bad_kind_and_delays(beam_lq_identity):
     for kind in ("plant", "Observer", "", None, ["observer"]):
-        raises_naming(obdsmc.ParameterError, "kind", obdsmc.delay_margin, ctl, kind=kind)
+        raises_naming(obdsmc.ParameterError, "kind", obdsmc.delay_margin, beam_lq_identity, kind=kind)
     for bad in (-1, 1.5, "3", True):
-        raises_naming(obdsmc.ParameterError, "max_delay", obdsmc.delay_margin, ctl, max_delay=bad)
-        raises_naming(obdsmc.ParameterError, "other_delay", obdsmc.delay_margin, ctl, other_delay=bad)
-    raises_naming(obdsmc.ParameterError, "max_delay", obdsmc.delay_margin, ctl, max_delay=10**6)
+        raises_naming(obdsmc.ParameterError, "max_delay", obdsmc.delay_margin, beam_lq_identity, max_delay=bad)
+        raises_naming(obdsmc.ParameterError, "other_delay", obdsmc.delay_margin, beam_lq_identity, other_delay=bad)
+    raises_naming(obdsmc.ParameterError, "max_delay", obdsmc.delay_margin, beam_lq_identity, max_delay=10**6)
 
 
 @pytest.mark.parametrize("kind", ["observer", "input"])
-def test_delay_margin_other_delay_beyond_the_loop_limit_is_named_as_other_delay(ctl, kind):
+def test_delay_margin_other_delay_beyond_the_loop_limit_is_named_as_other_delay(beam_lq_identity, kind):
     """Regression (fixed): the loop matrix's 2000-sample limit is reported as ``input_delay`` / ``observer_delay``, which the
     caller of delay_margin never passed; the argument is ``other_delay``."""
-    raises_naming(obdsmc.ParameterError, "other_delay", obdsmc.delay_margin, ctl, kind=kind, max_delay=0,
+    raises_naming(obdsmc.ParameterError, "other_delay", obdsmc.delay_margin, beam_lq_identity, kind=kind, max_delay=0,
                   other_delay=2001)
 
 
@@ -836,12 +807,12 @@ def test_robust_incompatible_plant_is_a_shape_error(beam_model_and_H, attr, valu
 
 
 @pytest.mark.parametrize("fn", ANALYSES + [obdsmc.delay_margin], ids=lambda f: f.__name__)
-def test_plant_sampled_at_another_rate_is_refused_as_in_simulate(ctl, fn):
+def test_plant_sampled_at_another_rate_is_refused_as_in_simulate(beam_lq_identity, fn):
     """Regression (consistency): simulate refuses a plant whose sampling period differs from the design model's
     ("plant: its sampling period ... differs"); the analysis silently builds a loop of two discrete systems at
     different rates, which describes no sampled loop."""
-    m = ctl.model
+    m = beam_lq_identity.model
     other = obdsmc.Model(m.A, m.B, m.C, 2 * m.Ts)
     xd = np.zeros((3, m.n))
-    raises_naming(obdsmc.ParameterError, "plant", obdsmc.simulate, ctl, xd, plant=other)
-    raises_naming(obdsmc.ParameterError, "plant", fn, ctl, plant=other)
+    raises_naming(obdsmc.ParameterError, "plant", obdsmc.simulate, beam_lq_identity, xd, plant=other)
+    raises_naming(obdsmc.ParameterError, "plant", fn, beam_lq_identity, plant=other)

@@ -10,29 +10,24 @@ A3 = np.array([[1.0, 2, 3], [4, 5, 6], [9, 8, 7]])
 B3 = np.array([1.0, 2, 3])
 
 
-@pytest.fixture(scope="module")
-def beam():
-    return obdsmc.models.flexible_beam()
-
-
-def test_lqsmc_batch_rows_equal_single_calls(beam):
+def test_lqsmc_batch_rows_equal_single_calls(beam_model):
     rng = np.random.default_rng(1)
     diag = 10 ** rng.uniform(-2, 4, size=(50, 4))
-    G = obdsmc.lqsmc_batch(beam.A, beam.B, diagonals=diag)
-    full = obdsmc.lqsmc_batch(beam.A, beam.B, diag[:, :, None] * np.eye(4))
+    G = obdsmc.lqsmc_batch(beam_model.A, beam_model.B, diagonals=diag)
+    full = obdsmc.lqsmc_batch(beam_model.A, beam_model.B, diag[:, :, None] * np.eye(4))
     np.testing.assert_array_equal(G, full)
     for i in (0, 17, 49):
-        np.testing.assert_array_equal(G[i], obdsmc.lqsmc(beam.A, beam.B, np.diag(diag[i])))
+        np.testing.assert_array_equal(G[i], obdsmc.lqsmc(beam_model.A, beam_model.B, np.diag(diag[i])))
 
 
-def test_place_g_batch_rows_equal_single_calls(beam):
+def test_place_g_batch_rows_equal_single_calls(beam_model):
     rng = np.random.default_rng(2)
     P = rng.uniform(-0.9, 0.9, size=(40, 3)).astype(complex)
     P[::4, 0] = 0.3 + 0.2j
     P[::4, 1] = 0.3 - 0.2j
-    G = obdsmc.place_g_batch(beam.A, beam.B, P)
+    G = obdsmc.place_g_batch(beam_model.A, beam_model.B, P)
     for i in (0, 4, 39):
-        np.testing.assert_array_equal(G[i], obdsmc.place_g(beam.A, beam.B, P[i]))
+        np.testing.assert_array_equal(G[i], obdsmc.place_g(beam_model.A, beam_model.B, P[i]))
 
 
 def test_failed_rows_are_named_and_spoil_nothing_else():

@@ -6,22 +6,16 @@ import numpy as np
 import pytest
 
 import obdsmc
+from thesis_designs import BEAM_OBSERVER_POLES
 
 control = pytest.importorskip("control")
 signal = pytest.importorskip("scipy.signal")
 
-BEAM_OBSERVER = [0.744 + 0.667j, 0.744 - 0.667j, 0.985 + 0.015j, 0.985 - 0.015j]
-
 
 @pytest.fixture
-def beam():
-    return obdsmc.models.flexible_beam()
-
-
-@pytest.fixture
-def beam_ss(beam):
+def beam_ss(beam_model):
     """The beam as a python-control user has it: continuous, named, discretised by control.c2d."""
-    sysc = control.ss(beam.Ac, beam.Bc.reshape(-1, 1), beam.C.reshape(1, -1), 0, name="beam",
+    sysc = control.ss(beam_model.Ac, beam_model.Bc.reshape(-1, 1), beam_model.C.reshape(1, -1), 0, name="beam",
                       states=["position", "velocity", "mode1", "mode2"], inputs=["torque"], outputs=["tip"])
     return control.c2d(sysc, 0.02)
 
@@ -30,11 +24,11 @@ def beam_ss(beam):
 # Systems in
 
 
-def test_model_of_a_python_control_statespace(beam, beam_ss):
+def test_model_of_a_python_control_statespace(beam_model, beam_ss):
     m = obdsmc.Model(beam_ss)
     assert m.Ts == 0.02 and m.n == 4
-    np.testing.assert_allclose(m.A, beam.A, rtol=0, atol=1e-12)
-    np.testing.assert_allclose(m.B, beam.B, rtol=0, atol=1e-14)
+    np.testing.assert_allclose(m.A, beam_model.A, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(m.B, beam_model.B, rtol=0, atol=1e-14)
     assert m.state_names == ("position", "velocity", "mode1", "mode2")
     assert (m.input_name, m.output_name) == ("torque", "tip")
     assert m.name.startswith("beam")
@@ -54,29 +48,29 @@ def test_model_of_scipy_discrete_systems():
     assert tf.n == 1 and tf.Ts == 0.05 and np.allclose(np.linalg.eigvals(tf.A), 0.5)
 
 
-def test_round_trips(beam):
-    named = obdsmc.Model(beam.A, beam.B, beam.C, beam.Ts, name="beam", state_names=["a", "b", "c", "d"],
+def test_round_trips(beam_model):
+    named = obdsmc.Model(beam_model.A, beam_model.B, beam_model.C, beam_model.Ts, name="beam", state_names=["a", "b", "c", "d"],
                          input_name="u_in", output_name="y_out")
     ss = named.to_statespace()
     assert isinstance(ss, control.StateSpace) and ss.dt == 0.02
     assert ss.state_labels == ["a", "b", "c", "d"] and ss.input_labels == ["u_in"] and ss.output_labels == ["y_out"]
     back = obdsmc.Model(ss)
-    assert np.array_equal(back.A, beam.A) and np.array_equal(back.B, beam.B) and np.array_equal(back.C, beam.C)
+    assert np.array_equal(back.A, beam_model.A) and np.array_equal(back.B, beam_model.B) and np.array_equal(back.C, beam_model.C)
     assert back.state_names == named.state_names and back.name == "beam"
-    sc = beam.to_scipy()
-    assert sc.dt == 0.02 and np.array_equal(obdsmc.Model(sc).A, beam.A)
+    sc = beam_model.to_scipy()
+    assert sc.dt == 0.02 and np.array_equal(obdsmc.Model(sc).A, beam_model.A)
 
 
-def test_to_statespace_without_python_control(beam, monkeypatch):
+def test_to_statespace_without_python_control(beam_model, monkeypatch):
     monkeypatch.setitem(sys.modules, "control", None)
     with pytest.raises(ImportError, match="needs python-control"):
-        beam.to_statespace()
+        beam_model.to_statespace()
 
 
-def test_controller_and_simulate_take_a_system(beam, beam_ss):
+def test_controller_and_simulate_take_a_system(beam_model, beam_ss):
     m = obdsmc.Model(beam_ss)
     G = obdsmc.lqsmc(beam_ss, np.eye(4))
-    H = obdsmc.observer_gain(beam_ss, BEAM_OBSERVER)
+    H = obdsmc.observer_gain(beam_ss, BEAM_OBSERVER_POLES)
     ctl = obdsmc.Controller(beam_ss, G, H, 0.25, 1.0)
     assert isinstance(ctl.model, obdsmc.Model) and ctl.model.state_names == m.state_names
     ref = obdsmc.Controller(m, G, H, 0.25, 1.0)
@@ -97,7 +91,7 @@ def test_controller_and_simulate_take_a_system(beam, beam_ss):
     ("design_report", ([1.0, 2, 3, 4], 0.5)), ("lqsmc_batch", ([np.eye(4), np.diag([5.0, 1, 1, 1])],)),
     ("place_g_batch", ([[0.5, 0.6, 0.7]],)),
 ])
-def test_design_functions_take_a_system_for_A_B(beam, beam_ss, name, args):
+def test_design_functions_take_a_system_for_A_B(beam_model, beam_ss, name, args):
     f = getattr(obdsmc, name)
     sysm = obdsmc.Model(beam_ss)
     expected = f(sysm.A, sysm.B, *args)
@@ -112,7 +106,7 @@ def test_design_functions_take_a_system_for_A_B(beam, beam_ss, name, args):
             assert repr(got) == repr(expected)
 
 
-@pytest.mark.parametrize("name, args", [("observer_gain", (BEAM_OBSERVER,)), ("kalman_gain", (np.eye(4), 0.1)),
+@pytest.mark.parametrize("name, args", [("observer_gain", (BEAM_OBSERVER_POLES,)), ("kalman_gain", (np.eye(4), 0.1)),
                                         ("obsv", ())])
 def test_observer_functions_take_a_system_for_A_C(beam_ss, name, args):
     f = getattr(obdsmc, name)
@@ -131,22 +125,22 @@ def test_obsv_is_the_dual_of_ctrb():
         obdsmc.obsv(A, np.ones(3))
 
 
-def test_a_continuous_system_is_refused_by_discrete_designs(beam):
-    sysc = control.ss(beam.Ac, beam.Bc.reshape(-1, 1), beam.C.reshape(1, -1), 0)
+def test_a_continuous_system_is_refused_by_discrete_designs(beam_model):
+    sysc = control.ss(beam_model.Ac, beam_model.Bc.reshape(-1, 1), beam_model.C.reshape(1, -1), 0)
     for call in (lambda: obdsmc.lqsmc(sysc, np.eye(4)), lambda: obdsmc.place_g(sysc, [0.5, 0.6, 0.7]),
                  lambda: obdsmc.Model(sysc), lambda: obdsmc.Controller(sysc, np.ones(4), np.ones(4), 0.25, 1.0),
-                 lambda: obdsmc.lqsmc(signal.lti(beam.Ac, beam.Bc.reshape(-1, 1), beam.C.reshape(1, -1), 0),
+                 lambda: obdsmc.lqsmc(signal.lti(beam_model.Ac, beam_model.Bc.reshape(-1, 1), beam_model.C.reshape(1, -1), 0),
                                       np.eye(4))):
         with pytest.raises(obdsmc.ParameterError, match=r"continuous-time system \(dt = 0\).*obdsmc\.c2d"):
             call()
     assert obdsmc.ctrb(sysc).shape == (4, 4)  # controllability does not depend on the time base
 
 
-def test_a_model_without_a_sampling_period_points_to_c2d(beam):
+def test_a_model_without_a_sampling_period_points_to_c2d(beam_model):
     with pytest.raises(obdsmc.ParameterError, match=r"^Ts: missing.*obdsmc\.c2d"):
-        obdsmc.Model(beam.Ac, beam.Bc, beam.C)
+        obdsmc.Model(beam_model.Ac, beam_model.Bc, beam_model.C)
     with pytest.raises(obdsmc.ParameterError, match=r"^Ts: the sampling period must be positive.*c2d"):
-        obdsmc.Model(beam.Ac, beam.Bc, beam.C, 0)
+        obdsmc.Model(beam_model.Ac, beam_model.Bc, beam_model.C, 0)
 
 
 def test_feedthrough_is_refused_and_mimo_is_kept():
@@ -204,19 +198,19 @@ def test_c2d_agrees_with_cont2discrete(method, seed):
     assert all(np.array_equal(x, y) for x, y in zip(obdsmc.c2d((Ac, Bc), 0.05, method=method), (A, B)))
 
 
-def test_c2d_keeps_the_old_call(beam):
-    A, B = obdsmc.c2d(beam.Ac, beam.Bc, 0.02)
-    assert np.array_equal(A, beam.A) and np.array_equal(B, beam.B)
+def test_c2d_keeps_the_old_call(beam_model):
+    A, B = obdsmc.c2d(beam_model.Ac, beam_model.Bc, 0.02)
+    assert np.array_equal(A, beam_model.A) and np.array_equal(B, beam_model.B)
 
 
-def test_c2d_of_a_continuous_system_is_a_model(beam):
-    sysc = control.ss(beam.Ac, beam.Bc.reshape(-1, 1), beam.C.reshape(1, -1), 0, name="beam",
+def test_c2d_of_a_continuous_system_is_a_model(beam_model):
+    sysc = control.ss(beam_model.Ac, beam_model.Bc.reshape(-1, 1), beam_model.C.reshape(1, -1), 0, name="beam",
                       states=["p", "v", "m1", "m2"])
     m = obdsmc.c2d(sysc, 0.02)
     assert isinstance(m, obdsmc.Model) and m.Ts == 0.02 and m.name == "beam" and m.state_names == ("p", "v", "m1", "m2")
-    assert np.array_equal(m.A, beam.A) and np.array_equal(m.B, beam.B) and np.array_equal(m.Ac, beam.Ac)
-    assert np.array_equal(obdsmc.c2d(signal.lti(beam.Ac, beam.Bc.reshape(-1, 1), beam.C.reshape(1, -1), 0), 0.02).A,
-                          beam.A)
+    assert np.array_equal(m.A, beam_model.A) and np.array_equal(m.B, beam_model.B) and np.array_equal(m.Ac, beam_model.Ac)
+    assert np.array_equal(obdsmc.c2d(signal.lti(beam_model.Ac, beam_model.Bc.reshape(-1, 1), beam_model.C.reshape(1, -1), 0), 0.02).A,
+                          beam_model.A)
     with pytest.raises(obdsmc.ParameterError, match="'tustin' gives this system a feedthrough"):
         obdsmc.c2d(sysc, 0.02, method="tustin")
     with pytest.raises(obdsmc.ParameterError, match="already discrete"):
@@ -225,15 +219,15 @@ def test_c2d_of_a_continuous_system_is_a_model(beam):
         obdsmc.c2d(m, 0.02)
 
 
-def test_c2d_bad_arguments(beam):
+def test_c2d_bad_arguments(beam_model):
     with pytest.raises(obdsmc.ParameterError, match="^method: must be one of"):
-        obdsmc.c2d(beam.Ac, beam.Bc, 0.02, method="euler")
+        obdsmc.c2d(beam_model.Ac, beam_model.Bc, 0.02, method="euler")
     with pytest.raises(obdsmc.ParameterError, match="^Ts: the sampling period must be positive"):
-        obdsmc.c2d(beam.Ac, beam.Bc, -0.02, method="foh")
+        obdsmc.c2d(beam_model.Ac, beam_model.Bc, -0.02, method="foh")
     with pytest.raises(obdsmc.ParameterError, match="^Ts: missing"):
-        obdsmc.c2d(beam.Ac, beam.Bc)
+        obdsmc.c2d(beam_model.Ac, beam_model.Bc)
     with pytest.raises(obdsmc.ParameterError, match="^Dc: the impulse-invariant"):
-        obdsmc.c2d((beam.Ac, beam.Bc, beam.C, 1.0), 0.02, method="impulse")
+        obdsmc.c2d((beam_model.Ac, beam_model.Bc, beam_model.C, 1.0), 0.02, method="impulse")
 
 
 def test_a_python_control_users_script_runs_without_raw_arrays():

@@ -6,66 +6,66 @@ import numpy as np
 import pytest
 
 import obdsmc
+from numerics import random_loop, user_shapes
+from thesis_designs import BEAM_OBSERVER_POLES, REDUCED_OBSERVER_POLES
 
 pd = pytest.importorskip("pandas")
-BEAM_OBSERVER = [0.744 + 0.667j, 0.744 - 0.667j, 0.985 + 0.015j, 0.985 - 0.015j]
-REDUCED_OBSERVER = [0.506 + 0.739j, 0.506 - 0.739j]
 
 
 @pytest.fixture(scope="module")
-def named():
+def servo():
     """The reduced beam with names and units, as a user would give them."""
     m = obdsmc.models.reduced_beam()
     m = obdsmc.Model(m.A, m.B, m.C, m.Ts, name="servo", state_names=["speed", "angle"], state_units=["rad/s", "rad"],
                      input_name="voltage", input_unit="V", output_name="angle", output_unit="rad")
-    return obdsmc.Controller(m, obdsmc.lqsmc(m, np.diag([5.0, 100])), obdsmc.observer_gain(m, REDUCED_OBSERVER),
+    return obdsmc.Controller(m, obdsmc.lqsmc(m, np.diag([5.0, 100])), obdsmc.observer_gain(m, REDUCED_OBSERVER_POLES),
                              0.25, 1.0)
 
 
 @pytest.fixture(scope="module")
-def run(named):
-    return obdsmc.simulate(named, obdsmc.xd_lqr(named.model, 100), observer_delay=1, noise=0.01, seed=3)
+def servo_run(servo):
+    return obdsmc.simulate(servo, obdsmc.xd_lqr(servo.model, 100), observer_delay=1, noise=0.01, seed=3)
 
 
-def test_trajectory_to_pandas(run):
-    df = run.to_pandas()
+def test_trajectory_to_pandas(servo_run):
+    df = servo_run.to_pandas()
     assert len(df) == 100 and df.index.name == "k" and list(df.index) == list(range(100))
     assert list(df.columns) == ["t", "y", "y_desired", "y_estimate", "e", "u", "s", "x[speed]", "x[angle]",
                                 "xh[speed]", "xh[angle]", "xd[speed]", "xd[angle]"]
-    assert np.array_equal(df["u"], run.u) and np.array_equal(df["x[angle]"], run.x[:, 1])
-    assert np.array_equal(df["e"], run.y - run.y_desired) and np.array_equal(df["xd[speed]"], run.xd[:, 0])
+    assert np.array_equal(df["u"], servo_run.u) and np.array_equal(df["x[angle]"], servo_run.x[:, 1])
+    assert np.array_equal(df["e"], servo_run.y - servo_run.y_desired) and np.array_equal(df["xd[speed]"], servo_run.xd[:, 0])
     assert df.attrs["units"]["u"] == "V" and df.attrs["units"]["x[speed]"] == "rad/s" and df.attrs["units"]["t"] == "s"
 
 
 def test_trajectory_without_names_uses_numbered_columns():
     m = obdsmc.models.reduced_beam()
-    ctl = obdsmc.Controller(m, obdsmc.lqsmc(m, np.diag([5.0, 100])), obdsmc.observer_gain(m, REDUCED_OBSERVER),
+    ctl = obdsmc.Controller(m, obdsmc.lqsmc(m, np.diag([5.0, 100])), obdsmc.observer_gain(m, REDUCED_OBSERVER_POLES),
                             0.25, 1.0)
     df = obdsmc.simulate(ctl, obdsmc.xd_lqr(m, 20)).to_pandas()
     assert list(df.columns)[7:] == ["x1", "x2", "xh1", "xh2", "xd1", "xd2"]
 
 
-def test_trajectory_to_csv_reads_back_exactly(run, tmp_path):
+def test_trajectory_to_csv_reads_back_exactly(servo_run, tmp_path):
     path = tmp_path / "run.csv"
-    run.to_csv(path)
+    servo_run.to_csv(path)
     back = pd.read_csv(path, index_col="k")
-    df = run.to_pandas()
+    df = servo_run.to_pandas()
     assert list(back.columns) == list(df.columns)
     assert np.array_equal(back.to_numpy(), df.to_numpy())
 
 
-def test_trajectory_to_xarray(run):
+def test_trajectory_to_xarray(servo_run):
     xr = pytest.importorskip("xarray")
-    ds = run.to_xarray()
+    ds = servo_run.to_xarray()
     assert isinstance(ds, xr.Dataset) and ds["x"].dims == ("t", "plant_state") and ds["xh"].dims == ("t", "state")
     assert list(ds["state"].values) == ["speed", "angle"] and ds["u"].attrs["units"] == "V"
-    assert np.array_equal(ds["t"].values, run.t) and np.array_equal(ds["k"].values, np.arange(100))
-    assert np.array_equal(ds["xd"].sel(state="angle").values, run.xd[:, 1]) and ds.attrs["diverged_at"] == -1
+    assert np.array_equal(ds["t"].values, servo_run.t) and np.array_equal(ds["k"].values, np.arange(100))
+    assert np.array_equal(ds["xd"].sel(state="angle").values, servo_run.xd[:, 1]) and ds.attrs["diverged_at"] == -1
 
 
-def test_sweep_to_pandas_puts_the_values_in_columns(named):
-    xd = obdsmc.xd_lqr(named.model, 60)
-    res = obdsmc.sweep(named, xd, grid={"Q": [[5.0, 100], [1, 2]], "K": [0.1, 0.3], "observer_delay": [0, 1]},
+def test_sweep_to_pandas_puts_the_values_in_columns(servo):
+    xd = obdsmc.xd_lqr(servo.model, 60)
+    res = obdsmc.sweep(servo, xd, grid={"Q": [[5.0, 100], [1, 2]], "K": [0.1, 0.3], "observer_delay": [0, 1]},
                        metrics=["ise"])
     df = res.to_pandas()
     assert list(df.columns) == ["Q", "Q[0,0]", "Q[1,1]", "G[0]", "G[1]", "K", "observer_delay", "ise", "diverged",
@@ -76,19 +76,19 @@ def test_sweep_to_pandas_puts_the_values_in_columns(named):
         pt = res.point(i)
         assert row["K"] == pt["K"] and row["observer_delay"] == pt["observer_delay"]
         assert [row["Q[0,0]"], row["Q[1,1]"]] == list(pt["Q"]) and [row["G[0]"], row["G[1]"]] == list(pt["G"])
-    full = obdsmc.sweep(named, xd, grid={"Q": [[[5.0, 1], [1, 100]]]}, metrics=["ise"]).to_pandas()
+    full = obdsmc.sweep(servo, xd, grid={"Q": [[[5.0, 1], [1, 100]]]}, metrics=["ise"]).to_pandas()
     assert [c for c in full.columns if c.startswith("Q[")] == ["Q[0,0]", "Q[0,1]", "Q[1,0]", "Q[1,1]"]
-    poles = obdsmc.sweep(named, xd, grid={"poles": [[0.5], [0.7]]}, metrics=["ise"]).to_pandas()
+    poles = obdsmc.sweep(servo, xd, grid={"poles": [[0.5], [0.7]]}, metrics=["ise"]).to_pandas()
     assert poles["poles[0]"].tolist() == [0.5 + 0j, 0.7 + 0j] and "G[1]" in poles
-    other = obdsmc.Model(named.model.A, 1.1 * named.model.B, named.model.C, named.model.Ts, name="heavier")
-    plants = obdsmc.sweep(named, xd, grid={"plant": [named.model, other]}, metrics=["ise"]).to_pandas()
+    other = obdsmc.Model(servo.model.A, 1.1 * servo.model.B, servo.model.C, servo.model.Ts, name="heavier")
+    plants = obdsmc.sweep(servo, xd, grid={"plant": [servo.model, other]}, metrics=["ise"]).to_pandas()
     assert plants["plant_name"].tolist() == ["servo", "heavier"] and plants["plant"].tolist() == [0, 1]
 
 
-def test_sweep_to_csv_is_to_pandas(named, tmp_path):
-    xd = obdsmc.xd_lqr(named.model, 60)
-    other = obdsmc.Model(named.model.A, 1.1 * named.model.B, named.model.C, named.model.Ts, name="a, quoted \"one\"")
-    res = obdsmc.sweep(named, xd, grid={"G": [[47.9, 214.0], [1.0, 2.0]], "plant": [named.model, other],
+def test_sweep_to_csv_is_to_pandas(servo, tmp_path):
+    xd = obdsmc.xd_lqr(servo.model, 60)
+    other = obdsmc.Model(servo.model.A, 1.1 * servo.model.B, servo.model.C, servo.model.Ts, name="a, quoted \"one\"")
+    res = obdsmc.sweep(servo, xd, grid={"G": [[47.9, 214.0], [1.0, 2.0]], "plant": [servo.model, other],
                                         "phi": [0.5, 1.0], "seed": [1, 2]},
                        metrics=["ise", "settling_time"], noise=0.01)
     path = tmp_path / "sweep.csv"
@@ -105,14 +105,14 @@ def test_sweep_to_csv_is_to_pandas(named, tmp_path):
             assert back[c].tolist() == df[c].tolist(), c
 
 
-def test_reprs_are_short(named, run):
+def test_reprs_are_short(servo, servo_run):
     m = obdsmc.models.flexible_beam()
-    H = obdsmc.observer_gain(m, BEAM_OBSERVER)
+    H = obdsmc.observer_gain(m, BEAM_OBSERVER_POLES)
     robust = obdsmc.robust_lqsmc(m, H, observer_delay=1, samples=200, rounds=2, seed=1)
     ctl = robust.controller
-    objects = [robust, run, obdsmc.stability(ctl, observer_delay=1), obdsmc.delay_margin(ctl),
+    objects = [robust, servo_run, obdsmc.stability(ctl, observer_delay=1), obdsmc.delay_margin(ctl),
                obdsmc.loop_matrix(ctl, observer_delay=3), obdsmc.canonical_form(m), ctl.report(),
-               obdsmc.sweep(named, obdsmc.xd_lqr(named.model, 20), grid={"K": np.linspace(0, 1, 500)}, metrics="ise")]
+               obdsmc.sweep(servo, obdsmc.xd_lqr(servo.model, 20), grid={"K": np.linspace(0, 1, 500)}, metrics="ise")]
     for obj in objects:
         text = repr(obj)
         assert len(text) < 300 and "\n" not in text, text
@@ -120,13 +120,13 @@ def test_reprs_are_short(named, run):
     assert "400 candidates" in repr(robust) and "stable" in repr(robust)
 
 
-def test_plots_draw_into_given_axes(run):
+def test_plots_draw_into_given_axes(servo_run):
     pytest.importorskip("matplotlib")
     from matplotlib.figure import Figure
 
     fig = Figure()
     left, right = fig.subfigures(1, 2)
-    assert run.plot(fig=left) is left
+    assert servo_run.plot(fig=left) is left
     assert any("(rad/s)" in ax.get_title() for ax in left.axes)
     assert any(ax.get_title() == "control input voltage (V)" for ax in left.axes)
     ax = right.add_subplot()
@@ -144,19 +144,11 @@ def mimo_run(m, p, *, named=False, names=None, n=4, steps=40, seed=0):
     """A run of a random (n, m, p) model with a hand-made surface ``G = B' + 0.3 R`` and an observer placed with
     scipy; ``xd`` a trajectory of the model (``xd(k+1) = A xd(k) + B ud(k)``), from a start the plant does not
     share, so that every signal moves."""
-    from scipy import signal
-
     rng = np.random.default_rng(100 * m + 10 * p + seed)
-    A = rng.standard_normal((n, n))
-    A *= 0.9 / max(abs(np.linalg.eigvals(A)))
-    B = rng.standard_normal((n, m))
-    C = rng.standard_normal((p, n))
-    G = B.T + 0.3 * rng.standard_normal((m, n))
-    H = signal.place_poles(A.T, C.T, np.linspace(0.1, 0.5, n)).gain_matrix.T
+    A, B, C, G, H = random_loop(rng, n, m, p)
     if names is None and named:
         names = dict(input_names=[f"pump{i + 1}" for i in range(m)], output_names=[f"level{j + 1}" for j in range(p)])
-    model = obdsmc.Model(A, B if m > 1 else B[:, 0], C if p > 1 else C[0], 0.1, name=f"random {m}x{p}",
-                         **(names or {}))
+    model = obdsmc.Model(A, *user_shapes(B, C), 0.1, name=f"random {m}x{p}", **(names or {}))
     ctl = obdsmc.Controller(model, G if m > 1 else G[0], H if p > 1 else H[:, 0], 0.3, 1.0)
     xd = np.zeros((steps + 1, n))
     ud = np.sin(0.2 * np.arange(steps)[:, None] + np.arange(m)[None, :])
@@ -270,15 +262,15 @@ def test_to_csv_quotes_names_with_commas_and_quotes(tmp_path):
     np.testing.assert_array_equal(back["u[pump,1]"].to_numpy(), tr.u[:, 0])
 
 
-def test_one_channel_files_keep_their_header(run, tmp_path):
+def test_one_channel_files_keep_their_header(servo_run, tmp_path):
     """A single-input, single-output run's file is what it was: the header names and the number format."""
     path = tmp_path / "siso.csv"
-    run.to_csv(path)
+    servo_run.to_csv(path)
     lines = path.read_text(encoding="utf-8").split("\n")
     assert lines[0] == ("k,t,y,y_desired,y_estimate,e,u,s,x[speed],x[angle],xh[speed],xh[angle],xd[speed],"
                         "xd[angle]")
-    assert lines[1].split(",")[0] == "0" and lines[2].split(",")[1] == "%.17g" % run.t[1]
-    assert lines[-1] == "" and len(lines) == len(run.t) + 2
+    assert lines[1].split(",")[0] == "0" and lines[2].split(",")[1] == "%.17g" % servo_run.t[1]
+    assert lines[-1] == "" and len(lines) == len(servo_run.t) + 2
 
 
 @pytest.mark.parametrize("m, p", [(1, 1), (2, 3), (3, 2)])
@@ -424,9 +416,9 @@ def _read_back_equal(res, text):
             assert back[c].tolist() == df[c].tolist(), c
 
 
-def test_sweep_csv_quotes_component_columns_of_one_input(named, tmp_path):
-    xd = obdsmc.xd_lqr(named.model, 40)
-    res = obdsmc.sweep(named, xd, grid={"Q": [[[5.0, 1], [1, 100]], [[2.0, 0.5], [0.5, 50]]], "K": [0.1, 0.3]},
+def test_sweep_csv_quotes_component_columns_of_one_input(servo, tmp_path):
+    xd = obdsmc.xd_lqr(servo.model, 40)
+    res = obdsmc.sweep(servo, xd, grid={"Q": [[[5.0, 1], [1, 100]], [[2.0, 0.5], [0.5, 50]]], "K": [0.1, 0.3]},
                        metrics=["ise", "max_abs_u"])
     path = tmp_path / "full_q.csv"
     res.to_csv(path)

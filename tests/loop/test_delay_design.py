@@ -17,8 +17,7 @@ from hypothesis import strategies as st
 
 import obdsmc
 from obdsmc import models
-
-BEAM_OBSERVER_POLES = [0.744 + 0.667j, 0.744 - 0.667j, 0.985 + 0.015j, 0.985 - 0.015j]
+from thesis_designs import BEAM_OBSERVER_POLES
 
 
 def tf(A, B, C, z):

@@ -18,8 +18,7 @@ import pytest
 
 import obdsmc
 from obdsmc import models
-
-BEAM_OBSERVER_POLES = [0.744 + 0.667j, 0.744 - 0.667j, 0.985 + 0.015j, 0.985 - 0.015j]
+from thesis_designs import BEAM_OBSERVER_POLES, section_4_2_designs
 
 
 def sat(z):
@@ -79,16 +78,6 @@ def random_controller(rng, n, gamma=0.6):
     return obdsmc.Controller(m, G, H, 1.0 - gamma, 1.0)
 
 
-def beam_designs():
-    m = models.flexible_beam()
-    H = obdsmc.observer_gain(m.A, m.C, BEAM_OBSERVER_POLES)
-    return {
-        "manual": obdsmc.Controller(m, obdsmc.place_g(m.A, m.B, [0.5, 0.6, 0.7]), H, 0.3, 1.0),
-        "lq_identity": obdsmc.Controller(m, obdsmc.lqsmc(m.A, m.B, np.eye(4)), H, 0.25, 1.0),
-        "lq_diag": obdsmc.Controller(m, obdsmc.lqsmc(m.A, m.B, np.diag([7000.0, 250, 1, 1])), H, 0.25, 1.0),
-    }
-
-
 CASES = [  # n, n_p, d, d_in, d_c, predictor
     (3, 3, 0, 0, 2, False), (3, 3, 2, 0, 0, True), (2, 4, 1, 2, 3, False), (3, 5, 3, 1, 2, True),
     (4, 4, 0, 0, 1, True), (2, 2, 4, 0, 0, True), (1, 2, 2, 1, 1, True), (3, 3, 1, 3, 0, False),
@@ -132,7 +121,7 @@ def test_under_a_computational_delay_the_estimation_error_follows_the_observer_a
     """The thesis's sentence "correctly estimating": on an exact model with only a seen input delay,
     ``e(k) = x(k) - xh(k)`` obeys ``e(k) = (A - HC) e(k - 1)`` exactly (here to rounding); with the same delay
     unseen it does not."""
-    ctl = beam_designs()["lq_diag"]
+    ctl = section_4_2_designs()["lq_diag"]
     m = ctl.model
     F = m.A - np.outer(ctl.H, m.C)
     xd = obdsmc.xd_lqr(m, 400)
@@ -216,7 +205,7 @@ def test_loop_matrix_is_the_recursion(n, n_p, d, din, dc, pred):
     assert (lm.computation_delay, lm.predictor) == (dc, pred)
 
 
-BEAM = beam_designs()
+BEAM = section_4_2_designs()
 GROWTH = [(name, dc, False) for name in BEAM for dc in (1, 2)] + [(name, 0, True) for name in BEAM]
 
 

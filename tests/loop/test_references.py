@@ -11,6 +11,7 @@ import pytest
 from scipy import linalg, signal
 
 import obdsmc
+from numerics import scaled_system, user_shapes
 
 MP = [(m, p) for m in (1, 2, 3) for p in (1, 2, 3)]
 HELD = [(m, p) for m, p in MP if p <= m]
@@ -22,15 +23,12 @@ def system(seed, m, p, n=None, *, radius=0.97, Ts=0.05):
     rng = np.random.default_rng(seed)
     n = n or max(m, p) + 2
     while True:
-        A = rng.standard_normal((n, n))
-        A *= radius / max(abs(np.linalg.eigvals(A)))
-        B = rng.standard_normal((n, m))
-        C = rng.standard_normal((p, n))
+        A, B, C = scaled_system(rng, n, m, p, radius)
         ctrb = np.hstack([np.linalg.matrix_power(A, k) @ B for k in range(n)])
         obsv = np.vstack([C @ np.linalg.matrix_power(A, k) for k in range(n)])
         if np.linalg.matrix_rank(ctrb) == n and np.linalg.matrix_rank(obsv) == n:
             break
-    return obdsmc.Model(A, B if m > 1 else B[:, 0], C if p > 1 else C[0], Ts), A, B, C
+    return obdsmc.Model(A, *user_shapes(B, C), Ts), A, B, C
 
 
 def lq_gain(A, B, C, rho, q=None):

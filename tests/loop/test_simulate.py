@@ -20,10 +20,9 @@ import pytest
 
 import obdsmc
 from obdsmc import models
+from thesis_designs import BEAM_OBSERVER_POLES, REDUCED_OBSERVER_POLES
 
 RTOL = 1e-12
-OBSERVER_POLES_4 = [0.744 + 0.667j, 0.744 - 0.667j, 0.985 + 0.015j, 0.985 - 0.015j]
-OBSERVER_POLES_2 = [0.506 + 0.739j, 0.506 - 0.739j]
 
 
 # --- the reference loop --------------------------------------------------------------------------------------
@@ -118,37 +117,13 @@ def check_against_reference(ctl, xd, **kw):
 # --- fixtures --------------------------------------------------------------------------------------------------
 
 @pytest.fixture(scope="module")
-def beam():
-    return models.flexible_beam()
+def beam_h(beam_model):
+    return obdsmc.observer_gain(beam_model.A, beam_model.C, BEAM_OBSERVER_POLES)
 
 
 @pytest.fixture(scope="module")
-def beam_h(beam):
-    return obdsmc.observer_gain(beam.A, beam.C, OBSERVER_POLES_4)
-
-
-@pytest.fixture(scope="module")
-def beam_xd(beam):
-    return obdsmc.xd_lqr(beam, 250)
-
-
-@pytest.fixture(scope="module")
-def designs(beam, beam_h):
-    """The three Section 4.2 designs (manual, LQ Q = I, LQ Q = diag(7000, 250, 1, 1)), phi = 1."""
-    A, B = beam.A, beam.B
-    return {
-        "manual": obdsmc.Controller(beam, obdsmc.place_g(A, B, [0.5, 0.6, 0.7]), beam_h, 0.3, 1.0),
-        "lq_identity": obdsmc.Controller(beam, obdsmc.lqsmc(A, B, np.eye(4)), beam_h, 0.25, 1.0),
-        "lq_diag": obdsmc.Controller(beam, obdsmc.lqsmc(A, B, np.diag([7000.0, 250, 1, 1])), beam_h, 0.25, 1.0),
-    }
-
-
-@pytest.fixture(scope="module")
-def reduced():
-    m2 = models.reduced_beam()
-    G = obdsmc.lqsmc(m2.A, m2.B, np.diag([5.0, 100.0]))
-    H = obdsmc.observer_gain(m2.A, m2.C, OBSERVER_POLES_2)
-    return obdsmc.Controller(m2, G, H, 0.25, 1.0), obdsmc.xd_lqr(m2, 250)
+def beam_xd(beam_model):
+    return obdsmc.xd_lqr(beam_model, 250)
 
 
 def random_design(rng, n, rho=0.95):
@@ -173,14 +148,14 @@ def random_plant(rng, n, rho=0.9):
 
 @pytest.mark.parametrize("name", ["manual", "lq_identity", "lq_diag"])
 @pytest.mark.parametrize("od,idl", [(0, 0), (1, 0), (2, 0), (0, 1), (0, 3), (1, 2), (2, 3)])
-def test_beam_matches_reference_with_delays(designs, beam_xd, name, od, idl):
-    tr, _ = check_against_reference(designs[name], beam_xd, observer_delay=od, input_delay=idl)
+def test_beam_matches_reference_with_delays(beam_designs, beam_xd, name, od, idl):
+    tr, _ = check_against_reference(beam_designs[name], beam_xd, observer_delay=od, input_delay=idl)
     if od == idl == 0:
         assert not tr.diverged
 
 
-def test_reduced_design_against_the_beam_matches_reference(reduced):
-    ctl, xd = reduced
+def test_reduced_design_against_the_beam_matches_reference(reduced_tracking_case):
+    ctl, xd = reduced_tracking_case
     for plant in (models.flexible_beam(), models.flexible_beam(printed=True),
                   models.flexible_beam(damping="physical")):
         for od, idl in [(0, 0), (1, 0), (0, 2), (2, 1)]:
@@ -225,7 +200,7 @@ def test_random_three_state_design_against_five_state_plant():
         assert tr.x.shape[1] == 5 and tr.xh.shape[1] == 3
 
 
-def test_disturbance_noise_and_initial_states_match_reference(designs, beam_xd):
+def test_disturbance_noise_and_initial_states_match_reference(beam_designs, beam_xd):
     rng = np.random.default_rng(3)
     N = beam_xd.shape[0] - 1
     w = 0.05 * rng.standard_normal(N)
@@ -235,59 +210,59 @@ def test_disturbance_noise_and_initial_states_match_reference(designs, beam_xd):
     # two float64 implementations part at the 1e-11 level, a conditioning effect and no defect.
     x0 = 1e-3 * np.array([1.0, -2.0, 0.5, 3.0])
     xh0 = 1e-3 * np.array([-0.5, 1.0, 0.0, 2.0])
-    for name in designs:
+    for name in beam_designs:
         for od in (0, 1):
-            tr, _ = check_against_reference(designs[name], beam_xd, observer_delay=od, x0=x0, xh0=xh0,
+            tr, _ = check_against_reference(beam_designs[name], beam_xd, observer_delay=od, x0=x0, xh0=xh0,
                                             disturbance=w, noise=v)
             np.testing.assert_array_equal(tr.x[0], x0)
             np.testing.assert_array_equal(tr.xh[0], xh0)
     # Lists and strided views are read the same as contiguous arrays.
     w2 = np.repeat(w, 2)[::2]
     assert not w2.flags.c_contiguous
-    a = obdsmc.simulate(designs["lq_diag"], beam_xd, disturbance=w2, noise=list(v))
-    b = obdsmc.simulate(designs["lq_diag"], beam_xd, disturbance=w, noise=v)
+    a = obdsmc.simulate(beam_designs["lq_diag"], beam_xd, disturbance=w2, noise=list(v))
+    b = obdsmc.simulate(beam_designs["lq_diag"], beam_xd, disturbance=w, noise=v)
     np.testing.assert_array_equal(a.x, b.x)
     # A Fortran-ordered xd is read by rows like any other.
-    c = obdsmc.simulate(designs["lq_diag"], np.asfortranarray(beam_xd), disturbance=w, noise=v)
+    c = obdsmc.simulate(beam_designs["lq_diag"], np.asfortranarray(beam_xd), disturbance=w, noise=v)
     np.testing.assert_array_equal(c.x, b.x)
 
 
-def test_actuator_limit_is_active_and_matches_reference(designs, beam_xd):
-    free = obdsmc.simulate(designs["lq_diag"], beam_xd)
+def test_actuator_limit_is_active_and_matches_reference(beam_designs, beam_xd):
+    free = obdsmc.simulate(beam_designs["lq_diag"], beam_xd)
     u_max = 10.0
     assert np.max(np.abs(free.u)) > 2 * u_max  # the unconstrained law asks for more than the limit
     for od, idl in [(0, 0), (1, 0), (0, 1), (2, 2)]:
-        tr, _ = check_against_reference(designs["lq_diag"], beam_xd, observer_delay=od, input_delay=idl,
+        tr, _ = check_against_reference(beam_designs["lq_diag"], beam_xd, observer_delay=od, input_delay=idl,
                                         u_max=u_max, divergence_bound=1e200)
         assert np.max(np.abs(tr.u)) <= u_max
         assert np.sum(np.abs(tr.u) == u_max) >= 3, "the limit should be active"
     # The clipped input is what the plant receives: with no delays and no disturbance, x(k+1) - A x(k) = B u(k).
-    tr = obdsmc.simulate(designs["lq_diag"], beam_xd, u_max=u_max)
-    m = designs["lq_diag"].model
+    tr = obdsmc.simulate(beam_designs["lq_diag"], beam_xd, u_max=u_max)
+    m = beam_designs["lq_diag"].model
     resid = tr.x[1:] - tr.x[:-1] @ m.A.T - np.outer(tr.u[:-1], m.B)
     assert np.max(np.abs(resid)) <= 1e-12 * max(1.0, np.max(np.abs(tr.x)))
 
 
-def test_zero_gain_is_allowed_and_matches_reference(designs, beam_xd, beam, beam_h):
-    ctl = obdsmc.Controller(beam, designs["lq_diag"].G, beam_h, 0.0, 1.0)
+def test_zero_gain_is_allowed_and_matches_reference(beam_designs, beam_xd, beam_model, beam_h):
+    ctl = obdsmc.Controller(beam_model, beam_designs["lq_diag"].G, beam_h, 0.0, 1.0)
     assert ctl.gamma == 1.0
     check_against_reference(ctl, beam_xd, x0=[0.01, 0, 0, 0], observer_delay=1)
 
 
 # --- the thesis's claims, Section 4.2 ------------------------------------------------------------------------
 
-def test_designed_eigenvalues_are_inside_the_unit_circle(designs):
-    for ctl in designs.values():
+def test_designed_eigenvalues_are_inside_the_unit_circle(beam_designs):
+    for ctl in beam_designs.values():
         np.testing.assert_allclose(np.sort_complex(ctl.observer_eigenvalues()),
-                                   np.sort_complex(np.array(OBSERVER_POLES_4)), atol=1e-9)
+                                   np.sort_complex(np.array(BEAM_OBSERVER_POLES)), atol=1e-9)
         assert np.max(np.abs(np.linalg.eigvals(ctl.equivalent_matrix()))) < 1
-    ev = np.sort(np.linalg.eigvals(designs["manual"].equivalent_matrix()).real)
+    ev = np.sort(np.linalg.eigvals(beam_designs["manual"].equivalent_matrix()).real)
     np.testing.assert_allclose(ev, [0.5, 0.6, 0.7, 0.7], atol=1e-6)
 
 
 @pytest.mark.parametrize("name", ["manual", "lq_identity", "lq_diag"])
-def test_section_4_2_5a_without_delay_every_design_tracks_exactly(designs, beam_xd, name):
-    tr = obdsmc.simulate(designs[name], beam_xd)
+def test_section_4_2_5a_without_delay_every_design_tracks_exactly(beam_designs, beam_xd, name):
+    tr = obdsmc.simulate(beam_designs[name], beam_xd)
     assert not tr.diverged and tr.x.shape == (250, 4)
     assert np.max(np.abs(tr.y - tr.y_desired)) < 1e-10
     assert np.max(np.abs(tr.x - tr.xd)) < 1e-10 * np.max(np.abs(tr.xd))
@@ -297,8 +272,8 @@ def test_section_4_2_5a_without_delay_every_design_tracks_exactly(designs, beam_
     assert tr.y_desired[-1] == pytest.approx(1.0, abs=1e-3)
 
 
-def test_section_4_2_5b_with_observer_delay_manual_diverges_lq_stays_bounded(designs, beam_xd):
-    runs = {name: obdsmc.simulate(ctl, beam_xd, observer_delay=1) for name, ctl in designs.items()}
+def test_section_4_2_5b_with_observer_delay_manual_diverges_lq_stays_bounded(beam_designs, beam_xd):
+    runs = {name: obdsmc.simulate(ctl, beam_xd, observer_delay=1) for name, ctl in beam_designs.items()}
     xd_scale = np.max(np.abs(beam_xd))
     manual = runs["manual"]
     assert manual.diverged or np.max(np.abs(manual.x)) > 100 * xd_scale
@@ -318,8 +293,8 @@ def test_section_4_2_5b_with_observer_delay_manual_diverges_lq_stays_bounded(des
 
 @pytest.mark.parametrize("beam_kind", ["c2d", "printed", "c2d-physical"])
 @pytest.mark.parametrize("delay", [0, 1])
-def test_section_4_3_reduced_design_tracks_at_low_frequency(reduced, beam_kind, delay):
-    ctl, xd = reduced
+def test_section_4_3_reduced_design_tracks_at_low_frequency(reduced_tracking_case, beam_kind, delay):
+    ctl, xd = reduced_tracking_case
     plant = {"c2d": lambda: models.flexible_beam(), "printed": lambda: models.flexible_beam(printed=True),
              "c2d-physical": lambda: models.flexible_beam(damping="physical")}[beam_kind]()
     tr = obdsmc.simulate(ctl, xd, plant=plant, observer_delay=delay)
@@ -330,16 +305,16 @@ def test_section_4_3_reduced_design_tracks_at_low_frequency(reduced, beam_kind, 
     assert np.max(np.abs(e)) < 0.3  # no large excursion on the way
 
 
-def test_section_4_3_reduced_design_has_the_printed_eigenvalues(reduced):
-    ctl, _ = reduced
+def test_section_4_3_reduced_design_has_the_printed_eigenvalues(reduced_tracking_case):
+    ctl, _ = reduced_tracking_case
     np.testing.assert_allclose(np.sort(np.linalg.eigvals(ctl.equivalent_matrix()).real), [0.75, 0.9144],
                                atol=5e-5)
     np.testing.assert_allclose(np.sort_complex(ctl.observer_eigenvalues()),
-                               np.sort_complex(np.array(OBSERVER_POLES_2)), atol=1e-9)
+                               np.sort_complex(np.array(REDUCED_OBSERVER_POLES)), atol=1e-9)
 
 
-def test_reduced_design_on_its_own_model_tracks_exactly(reduced):
-    ctl, xd = reduced
+def test_reduced_design_on_its_own_model_tracks_exactly(reduced_tracking_case):
+    ctl, xd = reduced_tracking_case
     tr = obdsmc.simulate(ctl, xd)
     assert np.max(np.abs(tr.y - tr.y_desired)) < 1e-10
 
@@ -347,8 +322,8 @@ def test_reduced_design_on_its_own_model_tracks_exactly(reduced):
 # --- equation (3.9) ---------------------------------------------------------------------------------------
 
 @pytest.mark.parametrize("name", ["manual", "lq_identity", "lq_diag"])
-def test_sliding_variable_obeys_3_9_with_zero_estimation_error(designs, beam_xd, name):
-    ctl = designs[name]
+def test_sliding_variable_obeys_3_9_with_zero_estimation_error(beam_designs, beam_xd, name):
+    ctl = beam_designs[name]
     G = ctl.G
     # Start off the surface: x0 = xh0 with G (xd(0) - xh0) = -3 phi, outside the boundary layer.
     x0 = -3.0 * ctl.phi * G / (G @ G)
@@ -368,10 +343,10 @@ def test_sliding_variable_obeys_3_9_with_zero_estimation_error(designs, beam_xd,
 # --- equation (3.7) -------------------------------------------------------------------------------------------
 
 @pytest.mark.parametrize("u_max", [None, 5.0])
-def test_estimation_error_obeys_3_7_whatever_the_control(designs, beam_xd, u_max):
+def test_estimation_error_obeys_3_7_whatever_the_control(beam_designs, beam_xd, u_max):
     """With a perfect model, no delay and no noise, z(k+1) = (A - H C) z(k) independently of the control, also when
     the actuator limit clips it (the observer receives the clipped u, as the plant does)."""
-    ctl = designs["lq_diag"]
+    ctl = beam_designs["lq_diag"]
     m = ctl.model
     x0 = np.array([0.01, -0.02, 0.005, 0.03])
     tr = obdsmc.simulate(ctl, beam_xd, x0=x0, u_max=u_max)
@@ -383,9 +358,9 @@ def test_estimation_error_obeys_3_7_whatever_the_control(designs, beam_xd, u_max
     np.testing.assert_array_equal(z[0], x0)
 
 
-def test_explicit_plant_equal_to_the_model_is_the_default(designs, beam_xd, beam):
-    a = obdsmc.simulate(designs["lq_identity"], beam_xd, observer_delay=1, input_delay=1)
-    b = obdsmc.simulate(designs["lq_identity"], beam_xd, observer_delay=1, input_delay=1, plant=beam)
+def test_explicit_plant_equal_to_the_model_is_the_default(beam_designs, beam_xd, beam_model):
+    a = obdsmc.simulate(beam_designs["lq_identity"], beam_xd, observer_delay=1, input_delay=1)
+    b = obdsmc.simulate(beam_designs["lq_identity"], beam_xd, observer_delay=1, input_delay=1, plant=beam_model)
     for key in SIGNALS:
         np.testing.assert_array_equal(getattr(a, key), getattr(b, key))
 
@@ -426,13 +401,13 @@ def test_observer_state_beyond_the_bound_is_flagged():
     assert tr.x.shape == (0, 1) and tr.xh.shape == (0, 1) and tr.u.shape == (0,) and tr.t.shape == (0,)
 
 
-def test_manual_design_with_delay_divergence_matches_reference(designs, beam_xd):
-    tr, ref = check_against_reference(designs["manual"], beam_xd, observer_delay=1)
+def test_manual_design_with_delay_divergence_matches_reference(beam_designs, beam_xd):
+    tr, ref = check_against_reference(beam_designs["manual"], beam_xd, observer_delay=1)
     assert tr.diverged and ref["diverged_at"] == tr.diverged_at
     assert np.all(np.isfinite(tr.x)) and np.all(np.abs(tr.x) <= 1e6) and np.all(np.abs(tr.xh) <= 1e6)
     # A looser bound lets it run further, a tighter one stops it earlier.
-    loose = obdsmc.simulate(designs["manual"], beam_xd, observer_delay=1, divergence_bound=1e9)
-    tight = obdsmc.simulate(designs["manual"], beam_xd, observer_delay=1, divergence_bound=1e3)
+    loose = obdsmc.simulate(beam_designs["manual"], beam_xd, observer_delay=1, divergence_bound=1e9)
+    tight = obdsmc.simulate(beam_designs["manual"], beam_xd, observer_delay=1, divergence_bound=1e3)
     assert tight.diverged_at < tr.diverged_at
     assert loose.diverged_at is None or loose.diverged_at > tr.diverged_at
     np.testing.assert_array_equal(tight.x, tr.x[: tight.diverged_at])
@@ -582,23 +557,23 @@ def test_xd_lqr_reference_and_rho():
     assert obdsmc.xd_lqr(m, np.int64(3)).shape == (4, 4)
 
 
-def test_trajectory_time_and_properties(designs, beam_xd):
+def test_trajectory_time_and_properties(beam_designs, beam_xd):
     rng = np.random.default_rng(0)
     N = beam_xd.shape[0] - 1
-    tr = obdsmc.simulate(designs["lq_identity"], beam_xd, observer_delay=1, xh0=[0.1, 0, 0, 0],
+    tr = obdsmc.simulate(beam_designs["lq_identity"], beam_xd, observer_delay=1, xh0=[0.1, 0, 0, 0],
                          noise=1e-3 * rng.standard_normal(N))
-    m = designs["lq_identity"].model
+    m = beam_designs["lq_identity"].model
     np.testing.assert_allclose(tr.t, np.arange(N) * m.Ts, rtol=1e-15, atol=0)
     assert tr.t.shape == tr.u.shape == tr.s.shape == tr.y.shape == (N,)
     np.testing.assert_allclose(tr.y_desired, beam_xd[:N] @ m.C, rtol=1e-15, atol=1e-15)
     np.testing.assert_allclose(tr.y_estimate, tr.xh @ m.C, rtol=1e-15, atol=1e-15)
-    np.testing.assert_allclose(tr.s, (tr.xd - tr.xh) @ designs["lq_identity"].G, rtol=1e-12, atol=1e-12)
-    assert tr.controller is designs["lq_identity"] and tr.plant is m
+    np.testing.assert_allclose(tr.s, (tr.xd - tr.xh) @ beam_designs["lq_identity"].G, rtol=1e-12, atol=1e-12)
+    assert tr.controller is beam_designs["lq_identity"] and tr.plant is m
     assert tr.diverged is False and tr.diverged_at is None
 
 
-def test_trajectory_properties_use_the_design_model_with_a_mismatched_plant(reduced):
-    ctl, xd = reduced
+def test_trajectory_properties_use_the_design_model_with_a_mismatched_plant(reduced_tracking_case):
+    ctl, xd = reduced_tracking_case
     plant = models.flexible_beam()
     tr = obdsmc.simulate(ctl, xd, plant=plant)
     assert tr.plant is plant

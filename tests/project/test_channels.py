@@ -22,7 +22,7 @@ import pytest  # noqa: E402
 from scipy import linalg, signal  # noqa: E402
 
 import obdsmc  # noqa: E402
-from test_mimo_loop import numpy_loop  # noqa: E402
+from numerics import numpy_loop, scaled_system  # noqa: E402
 
 N = 5
 CHANNELS = [(m, p) for m in (1, 2, 3) for p in (1, 2, 3)]
@@ -35,10 +35,7 @@ class Plant:
     def __init__(self, m: int, p: int):
         rng = np.random.default_rng(1000 + 10 * m + p)
         self.m, self.p, self.n = m, p, N
-        A = rng.standard_normal((N, N))
-        self.A = A * (1.02 / max(abs(np.linalg.eigvals(A))))  # slightly unstable: the loop must act
-        self.B2 = rng.standard_normal((N, m))
-        self.C2 = rng.standard_normal((p, N))
+        self.A, self.B2, self.C2 = scaled_system(rng, N, m, p, 1.02)  # slightly unstable: the loop must act
         self.B = self.B2[:, 0] if m == 1 else self.B2
         self.C = self.C2[0] if p == 1 else self.C2
         self.model = obdsmc.Model(self.A, self.B, self.C, 0.05)

@@ -11,23 +11,6 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 import obdsmc
-from obdsmc.reproduce import BEAM_OBSERVER_POLES, REDUCED_OBSERVER_POLES
-
-
-@pytest.fixture(scope="module")
-def reduced():
-    m = obdsmc.models.reduced_beam()
-    H = obdsmc.observer_gain(m.A, m.C, REDUCED_OBSERVER_POLES)
-    ctl = obdsmc.Controller(m, obdsmc.lqsmc(m.A, m.B, np.diag([5.0, 100])), H, 0.25, 1.0)
-    return ctl, obdsmc.xd_lqr(m, 120)
-
-
-@pytest.fixture(scope="module")
-def beam():
-    m = obdsmc.models.flexible_beam()
-    H = obdsmc.observer_gain(m.A, m.C, BEAM_OBSERVER_POLES)
-    ctl = obdsmc.Controller(m, obdsmc.lqsmc(m.A, m.B, np.eye(4)), H, 0.25, 1.0)
-    return ctl, obdsmc.xd_lqr(m, 150)
 
 
 def same(a, b):
@@ -54,8 +37,8 @@ def all_indices(res):
     return [tuple(int(i) for i in ix) for ix in np.ndindex(*res.shape)]
 
 
-def test_every_point_equals_simulate_bit_for_bit(beam):
-    ctl, xd = beam
+def test_every_point_equals_simulate_bit_for_bit(beam_sweep_case):
+    ctl, xd = beam_sweep_case
     rng = np.random.default_rng(1)
     Gs = ctl.G * (1 + 0.02 * rng.standard_normal((5, 4)))
     other = obdsmc.models.flexible_beam(damping="physical")
@@ -67,8 +50,8 @@ def test_every_point_equals_simulate_bit_for_bit(beam):
     check_points(res, all_indices(res))
 
 
-def test_noise_disturbance_gain_seed_and_input_delay(reduced):
-    ctl, xd = reduced
+def test_noise_disturbance_gain_seed_and_input_delay(reduced_sweep_case):
+    ctl, xd = reduced_sweep_case
     steps = xd.shape[0] - 1
     shape = np.sin(0.1 * np.arange(steps))
     res = obdsmc.sweep(ctl, xd, grid={"disturbance": [0.0, 0.3], "noise": [0.0, 0.01], "seed": [0, 5],
@@ -81,22 +64,22 @@ def test_noise_disturbance_gain_seed_and_input_delay(reduced):
     assert not same(res["ise"][1, 0], res["ise"][1, 1]), "different seeds give different noise"
 
 
-def test_q_and_poles_are_designed_in_rust(beam, reduced):
-    ctl, xd = beam
+def test_q_and_poles_are_designed_in_rust(beam_sweep_case, reduced_sweep_case):
+    ctl, xd = beam_sweep_case
     Qs = np.array([[1.0, 1, 1, 1], [7000, 250, 1, 1]])
     res = obdsmc.sweep(ctl, xd, grid={"Q": Qs, "observer_delay": [0, 1]}, metrics=["ise", "max_abs_u"])
     assert same(res.surfaces, obdsmc.lqsmc_batch(ctl.model.A, ctl.model.B, diagonals=Qs))
     assert same(res.surfaces[1], obdsmc.lqsmc(ctl.model.A, ctl.model.B, np.diag(Qs[1])))
     check_points(res, all_indices(res))
-    ctl2, xd2 = reduced
+    ctl2, xd2 = reduced_sweep_case
     res = obdsmc.sweep(ctl2, xd2, grid={"poles": [[0.5], [0.9], [0.99]]}, metrics="ise")
     assert same(res.surfaces[1], obdsmc.place_g(ctl2.model.A, ctl2.model.B, [0.9]))
     assert res.point(2)["G"].shape == (2,)
     check_points(res, all_indices(res))
 
 
-def test_threads_and_chunks_do_not_change_a_bit(beam):
-    ctl, xd = beam
+def test_threads_and_chunks_do_not_change_a_bit(beam_sweep_case):
+    ctl, xd = beam_sweep_case
     Gs = ctl.G * (1 + 0.01 * np.random.default_rng(2).standard_normal((301, 4)))
     grid = {"G": Gs, "observer_delay": [1, 0]}
     ref = obdsmc.sweep(ctl, xd, grid=grid, threads=1)
@@ -107,8 +90,8 @@ def test_threads_and_chunks_do_not_change_a_bit(beam):
         assert same(got.diverged_at, ref.diverged_at)
 
 
-def test_zip_and_dims(reduced):
-    ctl, xd = reduced
+def test_zip_and_dims(reduced_sweep_case):
+    ctl, xd = reduced_sweep_case
     res = obdsmc.sweep(ctl, xd, grid={"K": [0.1, 0.2, 0.3], "observer_delay": [0, 1], "phi": [1.0, 2.0, 3.0]},
                        zip=[("K", "phi")], metrics="ise")
     assert res.shape == (3, 2) and res.dims == ("K+phi", "observer_delay")
@@ -122,8 +105,8 @@ def test_zip_and_dims(reduced):
         obdsmc.sweep(ctl, xd, grid={"K": [0.1, 0.2, 0.3], "phi": [1.0, 2.0]}, zip=True)
 
 
-def test_metric_definitions_against_numpy(beam):
-    ctl, xd = beam
+def test_metric_definitions_against_numpy(beam_sweep_case):
+    ctl, xd = beam_sweep_case
     res = obdsmc.sweep(ctl, xd, grid={"observer_delay": [0, 1]})
     for i in range(2):
         tr = res.simulate(i)
@@ -147,8 +130,8 @@ def test_metric_definitions_against_numpy(beam):
     assert 0.9 < res["settling_time"][0] < 1.5
 
 
-def test_divergence_is_a_result(reduced):
-    ctl, xd = reduced
+def test_divergence_is_a_result(reduced_sweep_case):
+    ctl, xd = reduced_sweep_case
     res = obdsmc.sweep(ctl, xd, grid={"input_gain": [1.0, -1.0]}, divergence_bound=100.0)
     assert res.diverged.tolist() == [False, True] and res.diverged_at[0] == -1 and res.diverged_at[1] > 0
     assert all(np.isinf(res[k][1]) for k in res.metrics)
@@ -156,8 +139,8 @@ def test_divergence_is_a_result(reduced):
     check_points(res, [(0,), (1,)])
 
 
-def test_failed_designs_are_flagged_or_raised(reduced):
-    ctl, xd = reduced
+def test_failed_designs_are_flagged_or_raised(reduced_sweep_case):
+    ctl, xd = reduced_sweep_case
     Qs = [[5.0, 100.0], [-1.0, 1.0], [1.0, 1.0]]  # row 1 is not a weight
     with pytest.raises(obdsmc.BatchDesignError, match=r"^row 1 of 3 failed"):
         obdsmc.sweep(ctl, xd, grid={"Q": Qs})
@@ -201,23 +184,23 @@ def test_failed_designs_are_flagged_or_raised(reduced):
         ({"grid": {}, "executor": 3}, obdsmc.ParameterError, r"^executor: must be a concurrent.futures.Executor"),
     ],
 )
-def test_bad_arguments_are_named(reduced, kwargs, exc, match):
-    ctl, xd = reduced
+def test_bad_arguments_are_named(reduced_sweep_case, kwargs, exc, match):
+    ctl, xd = reduced_sweep_case
     with pytest.raises(exc, match=match):
         obdsmc.sweep(ctl, xd, **kwargs)
 
 
 @pytest.mark.parametrize("metric", ["overshoot", "settling_time"])
-def test_step_metrics_need_a_step(reduced, metric):
-    ctl, _ = reduced
+def test_step_metrics_need_a_step(reduced_sweep_case, metric):
+    ctl, _ = reduced_sweep_case
     with pytest.raises(obdsmc.ParameterError, match=rf"^metrics: {metric} needs a reference with a step"):
         obdsmc.sweep(ctl, np.zeros((20, 2)), grid={}, x0=[0.0, 0.1], metrics=metric)
     res = obdsmc.sweep(ctl, np.zeros((200, 2)), grid={}, x0=[0.0, 0.1], metrics=["ise", "max_abs_e"])
     assert 0 < float(res["ise"]) < 1
 
 
-def test_result_views(reduced):
-    ctl, xd = reduced
+def test_result_views(reduced_sweep_case):
+    ctl, xd = reduced_sweep_case
     res = obdsmc.sweep(ctl, xd, grid={"Q": [[5.0, 100], [1, 1]], "K": [0.1, 0.2, 0.3]}, metrics=["ise", "iae"])
     assert "6 points" in repr(res) and len(res) == 6
     with pytest.raises(KeyError, match="'effort' is not a metric of this sweep"):
@@ -235,8 +218,8 @@ def test_result_views(reduced):
     assert same(ds["ise"].values, res["ise"]) and ds["Q_value"].shape == (2, 2)
 
 
-def test_process_pool_matches_local(reduced):
-    ctl, xd = reduced
+def test_process_pool_matches_local(reduced_sweep_case):
+    ctl, xd = reduced_sweep_case
     grid = {"K": np.linspace(0.0, 0.5, 7), "observer_delay": [0, 1, 2], "seed": [0, 1]}
     local = obdsmc.sweep(ctl, xd, grid=grid, noise=None, disturbance=None)
     with cf.ProcessPoolExecutor(2) as ex:
@@ -260,9 +243,9 @@ def _local_cluster(distributed):
             return distributed.LocalCluster(**options)  # the one retry
 
 
-def test_dask_local_cluster_matches_local(reduced):
+def test_dask_local_cluster_matches_local(reduced_sweep_case):
     distributed = pytest.importorskip("distributed")
-    ctl, xd = reduced
+    ctl, xd = reduced_sweep_case
     grid = {"K": np.linspace(0.0, 0.5, 5), "observer_delay": [0, 1], "noise": [0.0, 0.01]}
     local = obdsmc.sweep(ctl, xd, grid=grid, metrics=["ise", "max_abs_u"])
     with _local_cluster(distributed) as cluster, distributed.Client(cluster) as client:
@@ -272,10 +255,10 @@ def test_dask_local_cluster_matches_local(reduced):
         assert same(remote[k], local[k]), k
 
 
-def test_ctrl_c_stops_a_long_sweep(beam, monkeypatch):
+def test_ctrl_c_stops_a_long_sweep(beam_sweep_case, monkeypatch):
     """An interrupt stops the sweep between two calls into the core, long before the end (measured by the work
     done, not by the clock)."""
-    ctl, xd = beam
+    ctl, xd = beam_sweep_case
     # 10^7 simulations, tens of seconds of work; the interrupt is sent once the first call into the core has
     # returned, so it arrives while the sweep is under way, whatever the speed of the machine.
     Gs = ctl.G * (1 + 0.01 * np.random.default_rng(3).standard_normal((10_000, 4)))
@@ -298,8 +281,8 @@ def test_ctrl_c_stops_a_long_sweep(beam, monkeypatch):
     assert len(done) <= 2 and max(done) < 10**7, f"{len(done)} calls after the interrupt, {max(done)} points"
 
 
-def test_progress_bar(reduced, capsys):
-    ctl, xd = reduced
+def test_progress_bar(reduced_sweep_case, capsys):
+    ctl, xd = reduced_sweep_case
     obdsmc.sweep(ctl, xd, grid={"K": [0.1, 0.2]}, progress=True, metrics="ise")
     err = capsys.readouterr().err
     assert "sweep [" in err and "sims/s" in err and "100.0%" in err and "done in" in err
@@ -308,19 +291,19 @@ def test_progress_bar(reduced, capsys):
 @settings(max_examples=30, deadline=None)
 @given(k=st.floats(0.0, 2.0), phi=st.floats(0.05, 5.0), od=st.integers(0, 4), gain=st.floats(0.5, 1.5),
        seed=st.integers(0, 2**64 - 1), level=st.floats(0.0, 0.2))
-def test_random_points_equal_simulate(reduced, k, phi, od, gain, seed, level):
-    ctl, xd = reduced
+def test_random_points_equal_simulate(reduced_sweep_case, k, phi, od, gain, seed, level):
+    ctl, xd = reduced_sweep_case
     res = obdsmc.sweep(ctl, xd, grid={"K": [k], "phi": [phi], "observer_delay": [od], "input_gain": [gain],
                                       "seed": [seed], "noise": [level]})
     check_points(res, [(0, 0, 0, 0, 0, 0)])
 
 
-def test_fork_started_process_pool_with_parallel_work(beam):
+def test_fork_started_process_pool_with_parallel_work(beam_sweep_case):
     """Regression: a forked worker inherited rayon's global pool without its threads and waited forever once a
     task had more than one piece or the grid several surfaces; each plan now has a pool of its own."""
     import multiprocessing as mp
 
-    ctl, xd = beam
+    ctl, xd = beam_sweep_case
     obdsmc.lqsmc_batch(ctl.model.A, ctl.model.B, diagonals=[[1.0, 1, 1, 1]] * 64)  # start the global pool in the parent
     grid = {"G": ctl.G * (1 + 0.01 * np.random.default_rng(4).standard_normal((700, 4))), "K": [0.1, 0.25]}
     local = obdsmc.sweep(ctl, xd, grid=grid, metrics="ise")
@@ -331,15 +314,15 @@ def test_fork_started_process_pool_with_parallel_work(beam):
     assert same(remote["ise"], local["ise"]) and same(inside["ise"], local["ise"])
 
 
-def test_seeds_up_to_2_64_in_a_list(reduced):
-    ctl, xd = reduced
+def test_seeds_up_to_2_64_in_a_list(reduced_sweep_case):
+    ctl, xd = reduced_sweep_case
     res = obdsmc.sweep(ctl, xd, grid={"seed": [1, 2**64 - 1], "noise": [0.01]}, metrics="ise")
     assert res.coords["seed"].tolist() == [1, 2**64 - 1]
     check_points(res, [(0, 0), (1, 0)])
 
 
-def test_a_non_finite_measurement_is_divergence(reduced):
-    ctl, xd = reduced
+def test_a_non_finite_measurement_is_divergence(reduced_sweep_case):
+    ctl, xd = reduced_sweep_case
     p = obdsmc.Model(2 * np.eye(2), ctl.model.B, [1e300, -1e300], ctl.model.Ts)
     res = obdsmc.sweep(ctl, xd[:61], grid={"K": [0.25]}, plant=p, x0=[1.0, 1.0], observer_delay=3,
                        divergence_bound=1.7e308, metrics=["ise", "settling_time"])
@@ -362,20 +345,20 @@ def test_a_non_finite_measurement_is_divergence(reduced):
         ({"grid": {"seed": [[1, 2]]}}, obdsmc.ShapeError, r"^grid\['seed'\]: must be a 1-D sequence"),
     ],
 )
-def test_more_bad_arguments_are_named(reduced, kwargs, exc, match):
-    ctl, xd = reduced
+def test_more_bad_arguments_are_named(reduced_sweep_case, kwargs, exc, match):
+    ctl, xd = reduced_sweep_case
     with pytest.raises(exc, match=match):
         obdsmc.sweep(ctl, xd, **kwargs)
 
 
-def test_zip_given_as_one_group(reduced):
-    ctl, xd = reduced
+def test_zip_given_as_one_group(reduced_sweep_case):
+    ctl, xd = reduced_sweep_case
     res = obdsmc.sweep(ctl, xd, grid={"K": [0.1, 0.2], "phi": [1.0, 2.0]}, zip=("K", "phi"), metrics="ise")
     assert res.shape == (2,) and res.dims == ("K+phi",)
 
 
-def test_indices_and_failed_points(reduced):
-    ctl, xd = reduced
+def test_indices_and_failed_points(reduced_sweep_case):
+    ctl, xd = reduced_sweep_case
     res = obdsmc.sweep(ctl, xd, grid={"Q": [[5.0, 100.0], [-1.0, 1.0]], "K": [0.1, 0.2, 0.3]}, on_error="nan",
                        metrics="ise")
     with pytest.raises(obdsmc.ParameterError, match=r"^index: a flat index must be in \[0, 6\), got 6"):
