@@ -13,6 +13,7 @@ import pytest
 
 import obdsmc
 from obdsmc import models
+
 from thesis_designs import section_4_2_designs, section_4_3_design
 
 

@@ -4,7 +4,7 @@ Independent of obdsmc's arithmetic: the orthogonal transform is mpmath's QR of `
 equation is solved by Newton-Hewer iteration (each Stein equation by Smith's doubling) at ``DPS`` digits, started
 from any stabilising gain (Newton's fixed point is the exact solution whatever the start).
 
-Also the seeded accuracy collection of benches/accuracy.py and tests/test_accuracy_collection.py:
+Also the seeded accuracy collection of benches/accuracy.py and tests/design/test_accuracy_collection.py:
 :func:`collection` (plain, graded and nearly uncontrollable systems of orders 2-8), :func:`measure` (the error of
 each design route against these references) and the counts' predicates :func:`worse` and :func:`silent`.
 """
@@ -132,7 +132,7 @@ def pole_error(placed: list[complex], poles: np.ndarray) -> float:
     return worst
 
 
-# --- A seeded accuracy collection: systems, references and the error of each design route -----------------------
+# --- A seeded accuracy collection: systems, references and the error of each design route ---------------------------
 
 #: The kinds of system in the collection.
 KINDS = ("plain", "graded", "near-uncontrollable")

@@ -69,7 +69,7 @@ def min_separation(p) -> float:
     return float(np.min(np.abs(p[:, None] - p[None, :]) + 9 * np.eye(k))) if k >= 2 else np.inf
 
 
-# --- seeded random systems -------------------------------------------------------------------------------------
+# --- seeded random systems ------------------------------------------------------------------------------------------
 
 
 def scaled_system(rng, n, m, p, radius):
@@ -98,7 +98,7 @@ def random_loop(rng, n, m, p, *, radius=0.9):
     return A, B, C, G, H
 
 
-# --- the loop from its equations ------------------------------------------------------------------------------
+# --- the loop from its equations ------------------------------------------------------------------------------------
 
 
 def numpy_loop(A, B, C, G, H, K, phi, xd, Ap, Bp, Cp, *, d=0, din=0, dc=0, predictor=False, x0=None, xh0=None,

@@ -4,7 +4,7 @@
 ``.. obdsmc-run::`` executes its Python code in one namespace per document (blocks run in order, as a reader runs
 them), shows the code and what it printed, and with ``:figure: NAME`` saves the matplotlib figure the block left in
 the variable ``fig`` as ``NAME.png``. An exception is a build error, so a tutorial that stops working fails the
-build (``-W``) as well as ``tests/test_docs_site.py``, which runs the same blocks without Sphinx.
+build (``-W``) as well as ``tests/project/test_docs_site.py``, which runs the same blocks without Sphinx.
 
 ``.. reproduce-figure:: fig_4_3.png`` shows a figure of ``obdsmc reproduce --out <build>/reproduce``, run once per
 build when the first such directive is read.

@@ -15,8 +15,9 @@ import warnings
 import numpy as np
 import pytest
 
-import mp_reference as R
 import obdsmc
+
+import mp_reference as R
 
 #: The subset: seed 11, every order 2-8 and kind with one input; orders 4 and 7 with two and three.
 CASES = R.collection([11], 1, inputs=(1,)) + R.collection([11], 1, orders=range(4, 8, 3), inputs=(2, 3))
@@ -61,7 +62,7 @@ def test_regular_route_keeps_g_b_equal_to_identity_on_the_collection() -> None:
         np.testing.assert_allclose(g @ c["B"], np.eye(c["m"]), atol=1e-9)
 
 
-# --- requests that cannot be met in double precision ----------------------------------------------------------
+# --- requests that cannot be met in double precision ----------------------------------------------------------------
 
 
 @pytest.mark.parametrize("n, m", [(2, 1), (3, 2), (4, 3), (3, 1), (5, 2)])

@@ -1,11 +1,25 @@
-"""The quadruple-tank process (Johansson 2000), checked against the numbers the paper prints."""
+"""The plants of ``obdsmc.models``: the reduced beam of Section 4.3.3 and the quadruple-tank process (Johansson
+2000), checked against the numbers they print."""
 
 import numpy as np
 import pytest
 import scipy.linalg
 import scipy.signal
 
-from obdsmc import ParameterError, models
+import obdsmc
+from obdsmc import models, ParameterError
+
+from independent import eig_aeq
+
+
+def _zeros(Ac, Bc, C):
+    """Invariant zeros of (Ac, Bc, C, 0): the finite generalised eigenvalues of the Rosenbrock pencil."""
+    n, m = Bc.shape
+    p = C.shape[0]
+    M = np.block([[Ac, Bc], [C, np.zeros((p, m))]])
+    N = np.block([[np.eye(n), np.zeros((n, m))], [np.zeros((p, n)), np.zeros((p, m))]])
+    z = scipy.linalg.eigvals(M, N)
+    return np.sort(z[np.isfinite(z)].real)
 
 
 @pytest.mark.parametrize(("point", "printed_T"), [("minimum-phase", (62, 90, 23, 30)),
@@ -17,16 +31,6 @@ def test_time_constants_are_the_papers(point, printed_T):
     # print as 62 and 23, 29.99 s as 30): each within a second of the printed value.
     T = -1.0 / np.diag(Ac)
     assert np.all(np.abs(T - printed_T) < 1.0), T
-
-
-def _zeros(Ac, Bc, C):
-    """Invariant zeros of (Ac, Bc, C, 0): the finite generalised eigenvalues of the Rosenbrock pencil."""
-    n, m = Bc.shape
-    p = C.shape[0]
-    M = np.block([[Ac, Bc], [C, np.zeros((p, m))]])
-    N = np.block([[np.eye(n), np.zeros((n, m))], [np.zeros((p, n)), np.zeros((p, m))]])
-    z = scipy.linalg.eigvals(M, N)
-    return np.sort(z[np.isfinite(z)].real)
 
 
 def test_zero_moves_into_the_right_half_plane_at_p_plus():
@@ -60,3 +64,12 @@ def test_steady_state_gain_matches_the_formula():
 def test_bad_operating_point():
     with pytest.raises(ParameterError, match="operating_point"):
         models.quadruple_tank_continuous("P-")  # type: ignore[arg-type]
+
+
+# --- the numbers the thesis prints ----------------------------------------------------------------------------------
+
+def test_section_4_3_3_reduced_model_eigenvalue():
+    P2, G2, _ = models.reduced_beam_matrices()
+    G = obdsmc.lqsmc(P2, G2, np.diag([5.0, 100.0]))
+    ev = eig_aeq(P2, G2, G, 0.25, 1.0)
+    np.testing.assert_array_equal(np.sort(ev.real).round(4), [0.75, 0.9144])

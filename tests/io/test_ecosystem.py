@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 import obdsmc
+
 from thesis_designs import BEAM_OBSERVER_POLES
 
 control = pytest.importorskip("control")
@@ -49,13 +50,14 @@ def test_model_of_scipy_discrete_systems():
 
 
 def test_round_trips(beam_model):
-    named = obdsmc.Model(beam_model.A, beam_model.B, beam_model.C, beam_model.Ts, name="beam", state_names=["a", "b", "c", "d"],
-                         input_name="u_in", output_name="y_out")
+    named = obdsmc.Model(beam_model.A, beam_model.B, beam_model.C, beam_model.Ts, name="beam",
+                         state_names=["a", "b", "c", "d"], input_name="u_in", output_name="y_out")
     ss = named.to_statespace()
     assert isinstance(ss, control.StateSpace) and ss.dt == 0.02
     assert ss.state_labels == ["a", "b", "c", "d"] and ss.input_labels == ["u_in"] and ss.output_labels == ["y_out"]
     back = obdsmc.Model(ss)
-    assert np.array_equal(back.A, beam_model.A) and np.array_equal(back.B, beam_model.B) and np.array_equal(back.C, beam_model.C)
+    assert np.array_equal(back.A, beam_model.A) and np.array_equal(back.B, beam_model.B)
+    assert np.array_equal(back.C, beam_model.C)
     assert back.state_names == named.state_names and back.name == "beam"
     sc = beam_model.to_scipy()
     assert sc.dt == 0.02 and np.array_equal(obdsmc.Model(sc).A, beam_model.A)
@@ -129,8 +131,8 @@ def test_a_continuous_system_is_refused_by_discrete_designs(beam_model):
     sysc = control.ss(beam_model.Ac, beam_model.Bc.reshape(-1, 1), beam_model.C.reshape(1, -1), 0)
     for call in (lambda: obdsmc.lqsmc(sysc, np.eye(4)), lambda: obdsmc.place_g(sysc, [0.5, 0.6, 0.7]),
                  lambda: obdsmc.Model(sysc), lambda: obdsmc.Controller(sysc, np.ones(4), np.ones(4), 0.25, 1.0),
-                 lambda: obdsmc.lqsmc(signal.lti(beam_model.Ac, beam_model.Bc.reshape(-1, 1), beam_model.C.reshape(1, -1), 0),
-                                      np.eye(4))):
+                 lambda: obdsmc.lqsmc(signal.lti(beam_model.Ac, beam_model.Bc.reshape(-1, 1),
+                                                 beam_model.C.reshape(1, -1), 0), np.eye(4))):
         with pytest.raises(obdsmc.ParameterError, match=r"continuous-time system \(dt = 0\).*obdsmc\.c2d"):
             call()
     assert obdsmc.ctrb(sysc).shape == (4, 4)  # controllability does not depend on the time base
@@ -208,9 +210,10 @@ def test_c2d_of_a_continuous_system_is_a_model(beam_model):
                       states=["p", "v", "m1", "m2"])
     m = obdsmc.c2d(sysc, 0.02)
     assert isinstance(m, obdsmc.Model) and m.Ts == 0.02 and m.name == "beam" and m.state_names == ("p", "v", "m1", "m2")
-    assert np.array_equal(m.A, beam_model.A) and np.array_equal(m.B, beam_model.B) and np.array_equal(m.Ac, beam_model.Ac)
-    assert np.array_equal(obdsmc.c2d(signal.lti(beam_model.Ac, beam_model.Bc.reshape(-1, 1), beam_model.C.reshape(1, -1), 0), 0.02).A,
-                          beam_model.A)
+    assert np.array_equal(m.A, beam_model.A) and np.array_equal(m.B, beam_model.B)
+    assert np.array_equal(m.Ac, beam_model.Ac)
+    lti = signal.lti(beam_model.Ac, beam_model.Bc.reshape(-1, 1), beam_model.C.reshape(1, -1), 0)
+    assert np.array_equal(obdsmc.c2d(lti, 0.02).A, beam_model.A)
     with pytest.raises(obdsmc.ParameterError, match="'tustin' gives this system a feedthrough"):
         obdsmc.c2d(sysc, 0.02, method="tustin")
     with pytest.raises(obdsmc.ParameterError, match="already discrete"):

@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 import obdsmc
+
 from numerics import random_loop, user_shapes
 from thesis_designs import BEAM_OBSERVER_POLES, REDUCED_OBSERVER_POLES
 
@@ -33,7 +34,8 @@ def test_trajectory_to_pandas(servo_run):
     assert list(df.columns) == ["t", "y", "y_desired", "y_estimate", "e", "u", "s", "x[speed]", "x[angle]",
                                 "xh[speed]", "xh[angle]", "xd[speed]", "xd[angle]"]
     assert np.array_equal(df["u"], servo_run.u) and np.array_equal(df["x[angle]"], servo_run.x[:, 1])
-    assert np.array_equal(df["e"], servo_run.y - servo_run.y_desired) and np.array_equal(df["xd[speed]"], servo_run.xd[:, 0])
+    assert np.array_equal(df["e"], servo_run.y - servo_run.y_desired)
+    assert np.array_equal(df["xd[speed]"], servo_run.xd[:, 0])
     assert df.attrs["units"]["u"] == "V" and df.attrs["units"]["x[speed]"] == "rad/s" and df.attrs["units"]["t"] == "s"
 
 

@@ -17,6 +17,7 @@ from hypothesis import strategies as st
 
 import obdsmc
 from obdsmc import models
+
 from thesis_designs import BEAM_OBSERVER_POLES
 
 

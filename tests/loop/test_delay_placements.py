@@ -17,8 +17,8 @@ import numpy as np
 import pytest
 
 import obdsmc
-from obdsmc import models
-from thesis_designs import BEAM_OBSERVER_POLES, section_4_2_designs
+
+from thesis_designs import section_4_2_designs
 
 
 def sat(z):

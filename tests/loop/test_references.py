@@ -1,8 +1,8 @@
-"""Desired states for m inputs and p outputs: ``xd_lqr``, ``xd_from_reference``, ``xd_lq`` and the delay-augmented
-model against NumPy / SciPy transcriptions written from the equations (a DARE from scipy, the preview tracker as
-one stacked least-squares problem, the equilibrium from the null space of ``[[A - I, B], [C, 0]]``), and the levels
-a plant cannot hold refused by name.
-"""
+"""Desired states: ``xd_lqr``, ``xd_from_reference`` (any output reference, causal or preview), ``xd_lq`` and the
+delay-augmented model, against NumPy / SciPy transcriptions written from the equations (a DARE from scipy, the
+preview tracker as one stacked least-squares problem, the equilibrium from the null space of
+``[[A - I, B], [C, 0]]``); the levels a plant cannot hold refused by name; and the loop's check that ``x_d`` is a
+trajectory of the design model."""
 
 import warnings
 
@@ -11,8 +11,12 @@ import pytest
 from scipy import linalg, signal
 
 import obdsmc
+
 from numerics import scaled_system, user_shapes
 
+
+T = np.arange(501) * 0.02
+SINE = np.sin(2 * np.pi * 0.5 * T)
 MP = [(m, p) for m in (1, 2, 3) for p in (1, 2, 3)]
 HELD = [(m, p) for m, p in MP if p <= m]
 UNHELD = [(m, p) for m, p in MP if p > m]
@@ -89,7 +93,140 @@ def holdable_levels(A, B, C, rng):
     return C @ np.linalg.solve(np.eye(A.shape[0]) - A, B @ u)
 
 
-# --- xd_lqr ----------------------------------------------------------------------------------------------------
+def left_constraints(A, B, C):
+    """The output parts of the left null space of ``[[A - I, B], [C, 0]]`` (scipy), as an orthonormal basis."""
+    n, m = B.shape
+    M = np.block([[A - np.eye(n), B], [C, np.zeros((C.shape[0], m))]])
+    W = linalg.null_space(M.T)[n:]
+    return linalg.orth(W) if W.size else W
+
+
+def preview_lstsq(A, B, C, rho, R, x0):
+    """The preview tracker as one least-squares problem over the inputs: minimise
+    ``sum_k rho ||C x(k) - r(k)||^2 + sum_(k<N) ||u(k) - u*(k)||^2`` with ``x = Phi x0 + Gamma u`` stacked, ``u*(k)``
+    the least-norm equilibrium input of the level ``r(k)`` (from SciPy's minimum-norm least squares)."""
+    n, m = B.shape
+    p = C.shape[0]
+    N = len(R) - 1
+    M = np.block([[A - np.eye(n), B], [C, np.zeros((p, m))]])
+    ubar = np.array([linalg.lstsq(M, np.concatenate([np.zeros(n), R[k]]))[0][n:] for k in range(N)])
+    Phi = np.vstack([np.linalg.matrix_power(A, k) for k in range(N + 1)])
+    Gam = np.zeros(((N + 1) * n, N * m))
+    for k in range(1, N + 1):
+        for j in range(k):
+            Gam[k * n:(k + 1) * n, j * m:(j + 1) * m] = np.linalg.matrix_power(A, k - 1 - j) @ B
+    Cb = np.kron(np.eye(N + 1), C)
+    lhs = np.vstack([np.sqrt(rho) * Cb @ Gam, np.eye(N * m)])
+    rhs = np.concatenate([np.sqrt(rho) * (R.reshape(-1) - Cb @ Phi @ x0), ubar.reshape(-1)])
+    u = np.linalg.lstsq(lhs, rhs, rcond=None)[0]
+    return (Phi @ x0 + Gam @ u).reshape(N + 1, n)
+
+
+# --- any output reference on the beam -------------------------------------------------------------------------------
+
+def test_causal_generator_of_a_step_is_xd_lqr(beam_model):
+    for steps in (50, 250, 500):
+        assert np.array_equal(obdsmc.xd_from_reference(beam_model, np.ones(steps + 1), method="causal"),
+                              obdsmc.xd_lqr(beam_model, steps))
+    assert np.array_equal(obdsmc.xd_from_reference(beam_model, 2.5 * np.ones(101), method="causal", rho=40.0),
+                          obdsmc.xd_lqr(beam_model, 100, rho=40.0, r=2.5))
+
+
+@pytest.mark.parametrize("method", ["preview", "causal"])
+@pytest.mark.parametrize("r", [SINE, T, np.ones(501), np.random.default_rng(0).standard_normal(501).cumsum() * 0.01],
+                         ids=["sine", "ramp", "step", "recorded"])
+def test_generated_trajectories_are_trajectories_of_the_model(beam_model, method, r):
+    xd = obdsmc.xd_from_reference(beam_model, r, method=method)
+    assert xd.shape == (501, 4) and np.array_equal(xd[0], np.zeros(4))
+    assert obdsmc.reference_residual(beam_model, xd).max() < 1e-14
+
+
+@pytest.mark.parametrize("model, rho_factor, bounds", [
+    # The errors the docstring states (max |C x_d - r| away from the first and last second).
+    ("beam", 1, {"sine": 0.08, "ramp": 0.004}),
+    ("beam", 100, {"sine": 0.005, "ramp": 0.0015}),
+    ("reduced", 100, {"sine": 0.001, "ramp": 6e-5}),
+])
+def test_preview_tracking_error(model, rho_factor, bounds):
+    m = obdsmc.models.flexible_beam() if model == "beam" else obdsmc.models.reduced_beam()
+    rho = rho_factor * obdsmc.settling_weight(m, 1.0, 500)
+    for name, r in (("sine", SINE), ("ramp", T)):
+        e = obdsmc.xd_from_reference(m, r, rho=rho) @ m.C - r
+        assert np.max(np.abs(e[50:-50])) < bounds[name], name
+
+
+def test_causal_lags_more_than_preview(beam_model):
+    for r in (SINE, T):
+        ep = obdsmc.xd_from_reference(beam_model, r) @ beam_model.C - r
+        ec = obdsmc.xd_from_reference(beam_model, r, method="causal") @ beam_model.C - r
+        assert np.max(np.abs(ec[50:-50])) > 5 * np.max(np.abs(ep[50:-50]))
+
+
+def test_a_generated_sinusoid_is_tracked_by_the_loop(beam_model, beam_lq_diag):
+    xd = obdsmc.xd_from_reference(beam_model, SINE)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        tr = obdsmc.simulate(beam_lq_diag, xd)
+    assert not tr.diverged and np.max(np.abs(tr.y - tr.y_desired)) < 1e-9
+
+
+def test_an_inconsistent_reference_warns_in_simulate_and_sweep(beam_model, beam_lq_diag):
+    xd = np.outer(SINE, [1.0, 0, 0, 0])  # the position alone: not a trajectory of the beam
+    with pytest.warns(obdsmc.ReferenceWarning, match=r"^xd: is not a trajectory of the design model: x_d\(1\) - A "
+                                                      r"x_d\(0\) leaves the range of B by 1 of its scale \(tolerance 1e-09") as rec:
+        obdsmc.simulate(beam_lq_diag, xd)
+    assert rec[0].filename == __file__  # points at the caller
+    assert issubclass(obdsmc.ReferenceWarning, obdsmc.ObdsmcWarning) and issubclass(obdsmc.ObdsmcWarning, UserWarning)
+    with pytest.warns(obdsmc.ReferenceWarning) as rec:
+        obdsmc.sweep(beam_lq_diag, xd, grid={"K": [0.2, 0.3]}, metrics=["ise"])
+    assert rec[0].filename == __file__
+    with pytest.warns(obdsmc.ReferenceWarning):  # a repeated call warns again
+        obdsmc.simulate(beam_lq_diag, xd)
+
+
+def test_the_tolerance_is_beyond_round_off_and_below_a_printout(beam_model, beam_lq_diag):
+    xd = obdsmc.xd_lqr(beam_model, 250)
+    assert obdsmc.reference_residual(beam_model, xd).max() < 1e-15
+    printed = np.array([[float(f"{x:.12g}") for x in row] for row in xd])  # a CSV of 12 digits
+    assert obdsmc.reference_residual(beam_model, printed).max() < obdsmc.REFERENCE_TOL
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        obdsmc.simulate(beam_lq_diag, printed)
+        obdsmc.simulate(beam_lq_diag, np.zeros((20, 4)))  # regulation
+    off = xd.copy()
+    off[100, 2] += 1e-6
+    assert obdsmc.reference_residual(beam_model, off)[[99, 100]].min() > obdsmc.REFERENCE_TOL
+    with pytest.warns(obdsmc.ReferenceWarning, match=r"x_d\(100\) - A x_d\(99\).*2 of 250 steps"):
+        obdsmc.simulate(beam_lq_diag, off)
+
+
+def test_a_reference_of_another_model_warns(beam_model):
+    printed = obdsmc.models.flexible_beam(printed=True)
+    assert obdsmc.reference_residual(printed, obdsmc.xd_lqr(beam_model, 100)).max() > 1e-6
+
+
+def test_bad_arguments(beam_model):
+    with pytest.raises(obdsmc.ShapeError, match=r"^r: must be a 1-D reference"):
+        obdsmc.xd_from_reference(beam_model, np.ones((3, 2)))
+    with pytest.raises(obdsmc.ShapeError, match=r"^r: must be a 1-D reference"):
+        obdsmc.xd_from_reference(beam_model, [1.0])
+    with pytest.raises(obdsmc.NonFiniteError, match=r"^r: entry 2 is nan"):
+        obdsmc.xd_from_reference(beam_model, [0, 1, np.nan])
+    with pytest.raises(obdsmc.ParameterError, match=r"^method: must be 'preview' or 'causal'"):
+        obdsmc.xd_from_reference(beam_model, SINE, method="inverse")
+    with pytest.raises(obdsmc.ParameterError, match=r"^rho: must be positive"):
+        obdsmc.xd_from_reference(beam_model, SINE, rho=0)
+    with pytest.raises(obdsmc.ParameterError, match=r"^settling_time: must be positive"):
+        obdsmc.xd_from_reference(beam_model, SINE, settling_time=-1)
+    with pytest.raises(obdsmc.ShapeError, match=r"^x0: must be a vector of length 4"):
+        obdsmc.xd_from_reference(beam_model, SINE, x0=[1.0])
+    with pytest.raises(obdsmc.ShapeError, match=r"^xd: must have shape \(N \+ 1, 4\)"):
+        obdsmc.reference_residual(beam_model, np.ones((1, 4)))
+    x = obdsmc.xd_from_reference(beam_model, SINE, x0=[0.1, 0, 0, 0])
+    assert np.array_equal(x[0], [0.1, 0, 0, 0]) and obdsmc.reference_residual(beam_model, x).max() < 1e-14
+
+
+# --- several inputs and outputs -------------------------------------------------------------------------------------
 
 @pytest.mark.parametrize("m,p", HELD)
 @pytest.mark.parametrize("seed", [0, 1])
@@ -154,16 +291,6 @@ def test_xd_lqr_shapes_are_refused_and_the_levels_have_one_name():
         obdsmc.xd_lqr(mdl, 10, reference=[1.0, 0.0])
 
 
-# --- levels the plant cannot hold ------------------------------------------------------------------------------
-
-def left_constraints(A, B, C):
-    """The output parts of the left null space of ``[[A - I, B], [C, 0]]`` (scipy), as an orthonormal basis."""
-    n, m = B.shape
-    M = np.block([[A - np.eye(n), B], [C, np.zeros((C.shape[0], m))]])
-    W = linalg.null_space(M.T)[n:]
-    return linalg.orth(W) if W.size else W
-
-
 @pytest.mark.parametrize("m,p", UNHELD)
 def test_more_outputs_than_inputs_hold_only_the_equilibrium_levels(m, p):
     mdl, A, B, C = system(11, m, p)
@@ -213,29 +340,6 @@ def test_a_plant_with_zero_dc_gain_cannot_hold_a_level():
         obdsmc.xd_lqr(mdl, 20, rho=1.0)
     with pytest.raises(obdsmc.ParameterError, match=r"^r: the plant cannot hold output 0 .*at sample 1 \(2 of 3 samples\)"):
         obdsmc.xd_from_reference(mdl, [0.0, 1.0, 1.0], rho=1.0)
-
-
-# --- xd_from_reference -----------------------------------------------------------------------------------------
-
-def preview_lstsq(A, B, C, rho, R, x0):
-    """The preview tracker as one least-squares problem over the inputs: minimise
-    ``sum_k rho ||C x(k) - r(k)||^2 + sum_(k<N) ||u(k) - u*(k)||^2`` with ``x = Phi x0 + Gamma u`` stacked, ``u*(k)``
-    the least-norm equilibrium input of the level ``r(k)`` (from SciPy's minimum-norm least squares)."""
-    n, m = B.shape
-    p = C.shape[0]
-    N = len(R) - 1
-    M = np.block([[A - np.eye(n), B], [C, np.zeros((p, m))]])
-    ubar = np.array([linalg.lstsq(M, np.concatenate([np.zeros(n), R[k]]))[0][n:] for k in range(N)])
-    Phi = np.vstack([np.linalg.matrix_power(A, k) for k in range(N + 1)])
-    Gam = np.zeros(((N + 1) * n, N * m))
-    for k in range(1, N + 1):
-        for j in range(k):
-            Gam[k * n:(k + 1) * n, j * m:(j + 1) * m] = np.linalg.matrix_power(A, k - 1 - j) @ B
-    Cb = np.kron(np.eye(N + 1), C)
-    lhs = np.vstack([np.sqrt(rho) * Cb @ Gam, np.eye(N * m)])
-    rhs = np.concatenate([np.sqrt(rho) * (R.reshape(-1) - Cb @ Phi @ x0), ubar.reshape(-1)])
-    u = np.linalg.lstsq(lhs, rhs, rcond=None)[0]
-    return (Phi @ x0 + Gam @ u).reshape(N + 1, n)
 
 
 @pytest.mark.parametrize("m,p", HELD)
@@ -314,8 +418,6 @@ def test_the_reference_warning_points_at_builders_for_p_outputs():
         obdsmc.simulate(ctl, obdsmc.xd_lqr(mdl, 100, rho=1.0, r=[1.0, 0.0]))
 
 
-# --- xd_lq -----------------------------------------------------------------------------------------------------
-
 @pytest.mark.parametrize("m,p", HELD)
 def test_xd_lq_is_the_generator_with_the_added_weight(m, p):
     mdl, A, B, C = system(7, m, p)
@@ -343,8 +445,6 @@ def test_xd_lq_names_a_weight_that_is_not_positive_semidefinite():
     with pytest.raises(obdsmc.ParameterError, match=r"^r: the plant cannot hold"):
         obdsmc.xd_lq(mdl, 10, np.eye(mdl.n))
 
-
-# --- the delay-augmented model ---------------------------------------------------------------------------------
 
 @pytest.mark.parametrize("m,p", MP)
 @pytest.mark.parametrize("dl", [1, 3])

@@ -20,12 +20,13 @@ import pytest
 
 import obdsmc
 from obdsmc import models
+
+from numerics import numpy_loop, random_loop, user_shapes
 from thesis_designs import BEAM_OBSERVER_POLES, REDUCED_OBSERVER_POLES
+
 
 RTOL = 1e-12
 
-
-# --- the reference loop --------------------------------------------------------------------------------------
 
 def reference(ctl, xd, *, plant=None, observer_delay=0, input_delay=0, x0=None, xh0=None, w=None, v=None,
               u_max=None, divergence_bound=1e6):
@@ -114,8 +115,6 @@ def check_against_reference(ctl, xd, **kw):
     return tr, ref
 
 
-# --- fixtures --------------------------------------------------------------------------------------------------
-
 @pytest.fixture(scope="module")
 def beam_h(beam_model):
     return obdsmc.observer_gain(beam_model.A, beam_model.C, BEAM_OBSERVER_POLES)
@@ -144,7 +143,50 @@ def random_plant(rng, n, rho=0.9):
     return obdsmc.Model(A, rng.standard_normal(n), rng.standard_normal(n), 0.01)
 
 
-# --- agreement with the reference loop --------------------------------------------------------------------
+def scalar_runaway(plant_a=3.0):
+    """Model x+ = x + u with K = 0, H = 0, G = 1 and xd = 0: u = 0, so the plant x+ = a x runs away from x0."""
+    m = obdsmc.Model([[1.0]], [1.0], [1.0], 0.1)
+    ctl = obdsmc.Controller(m, [1.0], [0.0], 0.0, 1.0)
+    plant = obdsmc.Model([[plant_a]], [1.0], [1.0], 0.1)
+    return ctl, plant
+
+
+def noise_probe():
+    """A stable 2-state loop with B_p[0] = 1, from which w(k) and v(k) can be read back off the trajectory."""
+    A = np.array([[0.5, 0.1], [0.0, 0.3]])
+    m = obdsmc.Model(A, [1.0, 0.5], [1.0, 0.2], 0.01)
+    ctl = obdsmc.Controller(m, [1.0, 1.0], obdsmc.observer_gain(A, m.C, [0.2, 0.1]), 0.1, 1.0)
+    return ctl
+
+
+def recovered_signals(tr):
+    p = tr.plant
+    v = tr.y - tr.x @ p.C
+    w = (tr.x[1:, 0] - tr.x[:-1] @ p.A[0]) / p.B[0] - tr.u[:-1]
+    return w, v
+
+
+def settling(y, ts, final):
+    outside = np.flatnonzero(np.abs(y - final) > 0.02 * abs(final))
+    return 0.0 if outside.size == 0 else (outside[-1] + 1) * ts
+
+
+def close(a, b, rel=1e-12):
+    scale = max(1.0, float(np.max(np.abs(b))))
+    assert np.max(np.abs(a - b)) <= rel * scale, np.max(np.abs(a - b)) / scale
+
+
+CASES = [  # n, n_p, m, p, d, d_in, d_c, predictor, limited
+    (4, 4, 2, 2, 0, 0, 0, False, False),
+    (4, 4, 2, 1, 1, 0, 0, False, True),
+    (3, 3, 2, 3, 0, 1, 0, False, False),
+    (5, 6, 3, 2, 2, 1, 0, False, True),
+    (4, 4, 2, 2, 0, 0, 2, False, False),
+    (4, 5, 2, 2, 2, 1, 1, True, True),
+    (6, 6, 3, 3, 3, 0, 0, True, False),
+    (4, 4, 1, 2, 1, 1, 0, False, False),
+]
+
 
 @pytest.mark.parametrize("name", ["manual", "lq_identity", "lq_diag"])
 @pytest.mark.parametrize("od,idl", [(0, 0), (1, 0), (2, 0), (0, 1), (0, 3), (1, 2), (2, 3)])
@@ -184,6 +226,7 @@ def test_random_systems_match_reference(seed):
         x0=rng.standard_normal(n_p), xh0=rng.standard_normal(n), disturbance=0.1 * rng.standard_normal(N),
         noise=0.05 * rng.standard_normal(N), u_max=(None, 0.5)[seed % 2], divergence_bound=1e200)
     assert not tr.diverged and tr.u.shape == (N,)
+
 
 # The loop's arithmetic is checked on arbitrary desired-state signals (random walks, ramps in every state), on
 # purpose not trajectories of the model: the reference check's warning is expected and not the subject here.
@@ -249,8 +292,6 @@ def test_zero_gain_is_allowed_and_matches_reference(beam_designs, beam_xd, beam_
     check_against_reference(ctl, beam_xd, x0=[0.01, 0, 0, 0], observer_delay=1)
 
 
-# --- the thesis's claims, Section 4.2 ------------------------------------------------------------------------
-
 def test_designed_eigenvalues_are_inside_the_unit_circle(beam_designs):
     for ctl in beam_designs.values():
         np.testing.assert_allclose(np.sort_complex(ctl.observer_eigenvalues()),
@@ -289,8 +330,6 @@ def test_section_4_2_5b_with_observer_delay_manual_diverges_lq_stays_bounded(bea
     assert ise["lq_diag"] * 20 < ise["lq_identity"]
 
 
-# --- Section 4.3: the reduced design against the 4-state beam ----------------------------------------------
-
 @pytest.mark.parametrize("beam_kind", ["c2d", "printed", "c2d-physical"])
 @pytest.mark.parametrize("delay", [0, 1])
 def test_section_4_3_reduced_design_tracks_at_low_frequency(reduced_tracking_case, beam_kind, delay):
@@ -319,8 +358,6 @@ def test_reduced_design_on_its_own_model_tracks_exactly(reduced_tracking_case):
     assert np.max(np.abs(tr.y - tr.y_desired)) < 1e-10
 
 
-# --- equation (3.9) ---------------------------------------------------------------------------------------
-
 @pytest.mark.parametrize("name", ["manual", "lq_identity", "lq_diag"])
 def test_sliding_variable_obeys_3_9_with_zero_estimation_error(beam_designs, beam_xd, name):
     ctl = beam_designs[name]
@@ -339,8 +376,6 @@ def test_sliding_variable_obeys_3_9_with_zero_estimation_error(beam_designs, bea
     k = np.flatnonzero(inside & (np.abs(s[:-1]) > 1e-3))
     np.testing.assert_allclose(s[k + 1] / s[k], ctl.gamma, rtol=1e-8)
 
-
-# --- equation (3.7) -------------------------------------------------------------------------------------------
 
 @pytest.mark.parametrize("u_max", [None, 5.0])
 def test_estimation_error_obeys_3_7_whatever_the_control(beam_designs, beam_xd, u_max):
@@ -363,16 +398,6 @@ def test_explicit_plant_equal_to_the_model_is_the_default(beam_designs, beam_xd,
     b = obdsmc.simulate(beam_designs["lq_identity"], beam_xd, observer_delay=1, input_delay=1, plant=beam_model)
     for key in SIGNALS:
         np.testing.assert_array_equal(getattr(a, key), getattr(b, key))
-
-
-# --- divergence -------------------------------------------------------------------------------------------
-
-def scalar_runaway(plant_a=3.0):
-    """Model x+ = x + u with K = 0, H = 0, G = 1 and xd = 0: u = 0, so the plant x+ = a x runs away from x0."""
-    m = obdsmc.Model([[1.0]], [1.0], [1.0], 0.1)
-    ctl = obdsmc.Controller(m, [1.0], [0.0], 0.0, 1.0)
-    plant = obdsmc.Model([[plant_a]], [1.0], [1.0], 0.1)
-    return ctl, plant
 
 
 def test_divergence_is_flagged_with_truncated_finite_arrays():
@@ -413,23 +438,6 @@ def test_manual_design_with_delay_divergence_matches_reference(beam_designs, bea
     np.testing.assert_array_equal(tight.x, tr.x[: tight.diverged_at])
 
 
-# --- generated noise ----------------------------------------------------------------------------------------
-
-def noise_probe():
-    """A stable 2-state loop with B_p[0] = 1, from which w(k) and v(k) can be read back off the trajectory."""
-    A = np.array([[0.5, 0.1], [0.0, 0.3]])
-    m = obdsmc.Model(A, [1.0, 0.5], [1.0, 0.2], 0.01)
-    ctl = obdsmc.Controller(m, [1.0, 1.0], obdsmc.observer_gain(A, m.C, [0.2, 0.1]), 0.1, 1.0)
-    return ctl
-
-
-def recovered_signals(tr):
-    p = tr.plant
-    v = tr.y - tr.x @ p.C
-    w = (tr.x[1:, 0] - tr.x[:-1] @ p.A[0]) / p.B[0] - tr.u[:-1]
-    return w, v
-
-
 def test_generated_noise_is_reproducible_and_seeded():
     ctl = noise_probe()
     xd = np.zeros((2001, 2))
@@ -447,6 +455,7 @@ def test_generated_noise_is_reproducible_and_seeded():
     assert np.all(np.isfinite(e.x)) and not e.diverged
     # The seed does not matter without generated noise.
     np.testing.assert_array_equal(obdsmc.simulate(ctl, xd, seed=1).x, obdsmc.simulate(ctl, xd, seed=2).x)
+
 
 # The loop's arithmetic is checked on arbitrary desired-state signals (random walks, ramps in every state), on
 # purpose not trajectories of the model: the reference check's warning is expected and not the subject here.
@@ -501,8 +510,6 @@ def test_generated_noise_scales_with_its_level():
     np.testing.assert_allclose(v3, 3.0 * v1, rtol=1e-12, atol=1e-12)
 
 
-# --- sliding_gains, xd_lqr, Trajectory and Controller properties ----------------------------------------------
-
 @pytest.mark.parametrize("bound,ts,eps", [(0.2, 0.02, 2.5), (0.0, 0.1, 1.0), (3.0, 0.001, 100.0)])
 def test_sliding_gains_formula(bound, ts, eps):
     K, phi = obdsmc.sliding_gains(bound, ts, eps)
@@ -512,11 +519,6 @@ def test_sliding_gains_formula(bound, ts, eps):
     assert K > phi > 0  # hence gamma = 1 - K/phi = -Ts eps / phi lies in [-1, 0)
     ctl = obdsmc.Controller(models.reduced_beam(), [1.0, 1.0], [0.1, 0.1], K, phi)
     assert ctl.gamma == pytest.approx(1 - K / phi)
-
-
-def settling(y, ts, final):
-    outside = np.flatnonzero(np.abs(y - final) > 0.02 * abs(final))
-    return 0.0 if outside.size == 0 else (outside[-1] + 1) * ts
 
 
 @pytest.mark.parametrize("model_name", ["beam", "reduced", "physical"])
@@ -590,3 +592,64 @@ def test_controller_gamma(K, phi):
     assert isinstance(ctl.K, float) and isinstance(ctl.phi, float)
     # Theorem 1: gamma is an eigenvalue of A_eq.
     assert np.min(np.abs(np.linalg.eigvals(ctl.equivalent_matrix()) - ctl.gamma)) < 1e-9
+
+
+# --- several inputs and outputs -------------------------------------------------------------------------------------
+
+@pytest.mark.filterwarnings('ignore::obdsmc.ReferenceWarning')
+@pytest.mark.parametrize("n, n_p, m, p, d, din, dc, predictor, limited", CASES)
+def test_simulate_matches_an_independent_numpy_loop(n, n_p, m, p, d, din, dc, predictor, limited):
+    rng = np.random.default_rng(1000 * n + 100 * m + 10 * p + d + din + dc)
+    A, B, C, G, H = random_loop(rng, n, m, p)
+    mdl = obdsmc.Model(A, *user_shapes(B, C), 0.05)
+    # A true plant of another order (n_p > n) or a perturbed one (n_p = n).
+    if n_p == n:
+        Ap, Bp, Cp = A * 1.02, B * 0.97, C.copy()
+    else:
+        Ap = rng.standard_normal((n_p, n_p))
+        Ap *= 0.8 / max(abs(np.linalg.eigvals(Ap)))
+        Bp, Cp = rng.standard_normal((n_p, m)), rng.standard_normal((p, n_p))
+    plant = obdsmc.Model(Ap, *user_shapes(Bp, Cp), 0.05)
+    K = 0.05 + 0.1 * rng.random(m)
+    phi = 0.5 + rng.random(m)
+    N = 120
+    xd = np.outer(np.minimum(np.arange(N + 1) / 20, 1), rng.standard_normal(n))
+    w = 0.05 * rng.standard_normal((N, m))
+    v = 0.01 * rng.standard_normal((N, p))
+    x0, xh0 = 0.1 * rng.standard_normal(n_p), 0.05 * rng.standard_normal(n)
+    u_max = 0.5 + rng.random(m) if limited else None
+    ctl = obdsmc.Controller(mdl, G if m > 1 else G[0], H if p > 1 else H[:, 0], K if m > 1 else K[0],
+                            phi if m > 1 else phi[0])
+    tr = obdsmc.simulate(ctl, xd, plant=plant, observer_delay=d, input_delay=din, computation_delay=dc,
+                         predictor=predictor, x0=x0, xh0=xh0, disturbance=w if m > 1 else w[:, 0],
+                         noise=v if p > 1 else v[:, 0], u_max=u_max, divergence_bound=1e4)
+    # Some random loops (with unseen input delays) diverge: the recorded samples before it are compared.
+    L = len(tr.t)
+    assert L >= 25, f"diverged at {tr.diverged_at}: too few samples to compare"
+    us, ys, ss, xs, xhs = (a[:L] for a in numpy_loop(A, B, C, G, H, K, phi, xd, Ap, Bp, Cp, d=d, din=din, dc=dc,
+                                                      predictor=predictor, x0=x0, xh0=xh0, w=w, v=v,
+                                                      u_max=u_max))
+    assert tr.u.shape == ((L, m) if m > 1 else (L,)) and tr.s.shape == tr.u.shape
+    assert tr.y.shape == ((L, p) if p > 1 else (L,))
+    close(tr.u.reshape(L, m), us)
+    close(tr.y.reshape(L, p), ys)
+    close(tr.s.reshape(L, m), ss)
+    close(tr.x, xs)
+    close(tr.xh, xhs)
+    if limited:
+        assert np.all(np.abs(tr.u.reshape(L, m)) <= u_max)
+        assert np.any(np.abs(tr.u.reshape(L, m)) == u_max), "the limit should act somewhere"
+
+
+@pytest.mark.filterwarnings('ignore::obdsmc.ReferenceWarning')
+def test_one_input_and_output_keep_their_shapes_and_numbers():
+    """m = p = 1 given as (n, 1) / (1, n) matrices is the single-input model: 1-D arrays, the same bits."""
+    rng = np.random.default_rng(5)
+    A, B, C, G, H = random_loop(rng, 3, 1, 1)
+    xd = np.outer(np.minimum(np.arange(61) / 10, 1), [1.0, 0.5, -0.2])
+    one = obdsmc.Controller(obdsmc.Model(A, B[:, 0], C[0], 0.1), G[0], H[:, 0], 0.2, 0.7)
+    two = obdsmc.Controller(obdsmc.Model(A, B, C, 0.1), G, H, [0.2], np.array([0.7]))
+    a, b = obdsmc.simulate(one, xd, observer_delay=1), obdsmc.simulate(two, xd, observer_delay=1)
+    assert a.u.shape == b.u.shape == (60,) and a.y.shape == (60,)
+    assert a.u.tobytes() == b.u.tobytes() and a.y.tobytes() == b.y.tobytes()
+    assert obdsmc.Model(A, B, C, 0.1).B.shape == (3,)

@@ -110,7 +110,7 @@ def numpy_lqsmc(A, B, Q):
     return np.linalg.solve(B2r, np.hstack([M, np.eye(m)]) @ T)
 
 
-# --- the cases: one per public function ------------------------------------------------------------------------
+# --- the cases: one per public function -----------------------------------------------------------------------------
 
 
 def case_ctrb(s):

@@ -1,5 +1,7 @@
 """Parameter-grid sweeps: every point equals simulate + metrics bit for bit, whatever the threads, chunks or
-executor; grids, zips, failures, errors, interruption and the progress bar."""
+executor; grids, zips, failures, errors, interruption and the progress bar; for several inputs and outputs, the
+axes that design their surfaces (``Q``, ``poles``: each point the simulate run of the public ``lqsmc`` /
+``place_g`` design for it, a failed row failing alone, one column per surface entry)."""
 
 import _thread
 import concurrent.futures as cf
@@ -7,10 +9,12 @@ import threading
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
-from hypothesis import strategies as st
+from hypothesis import given, settings, strategies as st
 
 import obdsmc
+from obdsmc import reproduce_mimo as rm
+
+from numerics import random_loop, user_shapes
 
 
 def same(a, b):
@@ -35,6 +39,30 @@ def check_points(res, indices):
 
 def all_indices(res):
     return [tuple(int(i) for i in ix) for ix in np.ndindex(*res.shape)]
+
+
+def _local_cluster(distributed):
+    """A local Dask cluster of two worker processes. Starting one on a loaded two-core machine can outlast the
+    default timeouts ("Cluster closed without starting up"): the connect and worker-startup timeouts are raised to
+    two minutes, and a start that fails all the same is tried once more before the test fails."""
+    import dask
+
+    options = dict(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None, silence_logs=50,
+                   death_timeout=120)
+    with dask.config.set({"distributed.comm.timeouts.connect": "120s", "distributed.comm.timeouts.tcp": "120s"}):
+        try:
+            return distributed.LocalCluster(**options)
+        except (RuntimeError, TimeoutError, OSError):
+            return distributed.LocalCluster(**options)  # the one retry
+
+
+@pytest.fixture(scope="module")
+def tank_case():
+    m, ctls = rm.quadruple_tank_designs()
+    return m, list(ctls.values())[1], rm.step_xd(m, 0, steps=80)
+
+
+X0 = [0.0, 0.0, 1.0, 1.0]
 
 
 def test_every_point_equals_simulate_bit_for_bit(beam_sweep_case):
@@ -228,21 +256,6 @@ def test_process_pool_matches_local(reduced_sweep_case):
         assert same(remote[k], local[k]), k
 
 
-def _local_cluster(distributed):
-    """A local Dask cluster of two worker processes. Starting one on a loaded two-core machine can outlast the
-    default timeouts ("Cluster closed without starting up"): the connect and worker-startup timeouts are raised to
-    two minutes, and a start that fails all the same is tried once more before the test fails."""
-    import dask
-
-    options = dict(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None, silence_logs=50,
-                   death_timeout=120)
-    with dask.config.set({"distributed.comm.timeouts.connect": "120s", "distributed.comm.timeouts.tcp": "120s"}):
-        try:
-            return distributed.LocalCluster(**options)
-        except (RuntimeError, TimeoutError, OSError):
-            return distributed.LocalCluster(**options)  # the one retry
-
-
 def test_dask_local_cluster_matches_local(reduced_sweep_case):
     distributed = pytest.importorskip("distributed")
     ctl, xd = reduced_sweep_case
@@ -372,3 +385,88 @@ def test_module_and_function_names():
     import obdsmc.sweeps
 
     assert obdsmc.sweep is obdsmc.sweeps.sweep and obdsmc.SweepResult is obdsmc.sweeps.SweepResult
+
+
+# --- several inputs and outputs -------------------------------------------------------------------------------------
+
+@pytest.mark.filterwarnings('ignore::obdsmc.ReferenceWarning')
+def test_sweep_points_equal_simulate_bit_for_bit():
+    rng = np.random.default_rng(11)
+    n, m, p = 4, 2, 2
+    A, B, C, G, H = random_loop(rng, n, m, p)
+    mdl = obdsmc.Model(A, *user_shapes(B, C), 0.05)
+    ctl = obdsmc.Controller(mdl, G, H, [0.1, 0.2], [0.6, 0.9])
+    xd = np.outer(np.minimum(np.arange(81) / 15, 1), rng.standard_normal(n))
+    Gs = G[None] * (1 + 0.2 * rng.standard_normal((5, 1, 1)))
+    Gs[2, 1] = 2 * Gs[2, 0]  # a singular G B: its points fail alone
+    other = obdsmc.Model(A * 1.03, B, C, mdl.Ts)
+    grid = {"G": Gs, "K": np.array([[0.1, 0.3], [0.0, 0.2], [0.2, 0.2]]), "phi": [0.5, 1.5],
+            "observer_delay": [0, 1], "computation_delay": [0, 2], "plant": [mdl, other],
+            "noise": [0.0, 0.02], "input_gain": [1.0, 0.9]}
+    res = obdsmc.sweep(ctl, xd, grid=grid, zip=[("observer_delay", "computation_delay"), ("noise", "input_gain")],
+                       disturbance=0.01 * rng.standard_normal((80, m)), u_max=[1.5, 2.5], seed=3, on_error="nan")
+    assert res.failed.any() and not res.failed.all()
+    names = list(res.metrics)
+    checked = 0
+    for idx in np.ndindex(*res.shape):
+        if res.failed[idx]:
+            continue
+        tr = res.simulate(idx)
+        want = obdsmc.metrics(tr, names)
+        for name in names:
+            got = res.metrics[name][idx]
+            assert np.float64(got).tobytes() == np.float64(want[name]).tobytes(), (idx, name, got, want[name])
+        checked += 1
+    assert checked > 100
+    assert "singular" in next(iter(res.reasons.values()))
+
+
+def test_q_axis_points_equal_simulate_of_lqsmc(tank_case):
+    m, c, xd = tank_case
+    Qs = np.array([[1, 1, 0.01, 0.01], [10, 1, 0.1, 0.1], [1, 10, 1, 1.0]])
+    res = obdsmc.sweep(c, xd, grid={"Q": Qs, "computation_delay": [0, 1]}, x0=X0, metrics=["ise", "max_abs_u"])
+    assert res.shape == (3, 2) and res.surfaces.shape == (3, 2, 4)
+    for i, q in enumerate(Qs):
+        G = obdsmc.lqsmc(m.A, m.B, np.diag(q))
+        np.testing.assert_array_equal(res.surfaces[i], G)
+        for j, dl in enumerate([0, 1]):
+            t = obdsmc.simulate(obdsmc.Controller(m, G, c.H, c.K, c.phi), xd, x0=X0, computation_delay=dl)
+            mt = obdsmc.metrics(t, ["ise", "max_abs_u"])
+            assert mt["ise"] == res["ise"][i, j] and mt["max_abs_u"] == res["max_abs_u"][i, j]
+
+
+def test_poles_axis_points_equal_simulate_of_place_g(tank_case):
+    m, c, xd = tank_case
+    P = np.array([[0.9, 0.95], [0.8, 0.85], [0.5 + 0.1j, 0.5 - 0.1j]])
+    res = obdsmc.sweep(c, xd, grid={"poles": P}, x0=X0, metrics=["ise"])
+    for i, p in enumerate(P):
+        G = obdsmc.place_g(m.A, m.B, p)
+        t = obdsmc.simulate(obdsmc.Controller(m, G, c.H, c.K, c.phi), xd, x0=X0)
+        assert obdsmc.metrics(t, ["ise"])["ise"] == res["ise"][i]
+    df = res.to_pandas()
+    assert [f"G[{i},{j}]" for i in range(2) for j in range(4)] == [k for k in df.columns if k.startswith("G[")]
+    np.testing.assert_array_equal(df["G[1,2]"].to_numpy(), res.surfaces[:, 1, 2])
+
+
+def test_per_input_gain_axis_has_one_column_per_input(tank_case):
+    m, c, xd = tank_case
+    K = np.array([[0.25, 0.25], [0.1, 0.4]])
+    res = obdsmc.sweep(c, xd, grid={"K": K}, x0=X0, metrics=["ise"])
+    df = res.to_pandas()
+    np.testing.assert_array_equal(df["K[1]"].to_numpy(), K[:, 1])
+
+
+def test_a_failed_row_fails_alone(tank_case):
+    m, c, xd = tank_case
+    bad = np.array([[1, 1, 0.01, 0.01], [1, 1, -1, 0.01]])
+    with pytest.raises(obdsmc.BatchDesignError, match="row 1"):
+        obdsmc.sweep(c, xd, grid={"Q": bad}, metrics=["ise"])
+    r = obdsmc.sweep(c, xd, grid={"Q": bad}, metrics=["ise"], on_error="nan")
+    assert list(r.failed) == [False, True] and np.isnan(r["ise"][1]) and np.isfinite(r["ise"][0])
+    assert "positive semidefinite" in r.reasons[1]
+
+
+def test_wrong_pole_count_names_the_axis(tank_case):
+    m, c, xd = tank_case
+    with pytest.raises(obdsmc.ObdsmcError, match="poles"):
+        obdsmc.sweep(c, xd, grid={"poles": [[0.9, 0.95, 0.97]]}, metrics=["ise"])

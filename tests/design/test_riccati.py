@@ -1,24 +1,55 @@
-"""Adversarial numerics: eigenvalues on repeated and defective spectra, the Riccati solver's domain
-against high-precision (mpmath) and published (SLICOT DAREX, as scipy's test suite ports it) references, scale
-invariance of the designs, and clear messages for badly scaled data.
+"""The discrete algebraic Riccati equation: ``dare`` and ``dlqr`` against SciPy and python-control, by their
+residual on random systems, against 40-digit mpmath and the SLICOT DAREX collection, and on badly scaled data."""
 
-References (mpmath, scipy) are used here only, never by the package."""
+from __future__ import annotations
 
+import control
 import mpmath
 import numpy as np
 import pytest
 import scipy.linalg
-from hypothesis import HealthCheck, assume, given, settings
-from hypothesis import strategies as st
+import scipy.linalg as sla
+from hypothesis import assume, given, strategies as st
 
 import obdsmc
 
-EPS = np.finfo(float).eps
-ADVERSARIAL_SETTINGS = settings(max_examples=40, deadline=None, derandomize=True, database=None,
-                    suppress_health_check=[HealthCheck.too_slow])
-A3 = np.array([[1.0, 2, 3], [4, 5, 6], [9, 8, 7]])
-B3 = np.array([1.0, 2, 3])
-Q3 = np.diag([1.0, 10, 100])
+from independent import (ADVERSARIAL_SETTINGS, assert_rel_close, draw_dare_condition, draw_psd, draw_system,
+                         DRAWN_ORDERS, DRAWN_SEEDS, EPS, ORDERS, PROPERTY_SETTINGS, random_psd, random_system,
+                         rel_err, SEEDS, spectrum_tolerance, THESIS_A, THESIS_B)
+from numerics import dare_condition, eig_condition, match_distance, rtol_for
+
+
+def _dare_case(n, seed, m, rank=None):
+    """A random DARE with its condition estimate at most 1e6 (redrawn deterministically otherwise)."""
+    for salt in range(50):
+        A, B, rng = random_system(n, seed, m=m, salt=salt)
+        Q = random_psd(rng, n, rank)
+        if m == 1:
+            R = float(rng.uniform(0.1, 10.0))
+        else:
+            W = rng.standard_normal((m, m))
+            R = W @ W.T + 0.5 * np.eye(m)
+        P = sla.solve_discrete_are(A, np.reshape(B, (n, m)), Q, np.atleast_2d(R))
+        kappa = dare_condition(A, B, Q, R, P)
+        if kappa <= 1e6:
+            return A, B, Q, R, P, kappa
+    raise AssertionError("no well-conditioned DARE")  # pragma: no cover
+
+
+def riccati_residual(A, B, Q, R, P):
+    n = A.shape[0]
+    B = np.reshape(B, (n, -1))
+    R = np.atleast_2d(R)
+    return A.T @ P @ A - P - A.T @ P @ B @ np.linalg.solve(R + B.T @ P @ B, B.T @ P @ A) + Q
+
+
+def residual_tolerance(A, Q, P, kappa) -> float:
+    """Allowance for ``||Riccati residual||``: round-off in the terms of the equation (``~ ||Q|| + ||A||^2 ||P||``),
+    more for ill-conditioned problems. Measured on 6000 random draws: at most 0.22 of this (SciPy: 0.32)."""
+    scale = np.linalg.norm(Q) + np.linalg.norm(A, 2) ** 2 * np.linalg.norm(P)
+    return 1e-12 * scale * max(1.0, kappa / 1e4)
+
+
 
 
 def greedy_match_distance(a, b):
@@ -36,10 +67,7 @@ def residual(A, B, Q, R, P):
     return A.T @ P @ A - P + Q - A.T @ P @ B @ np.linalg.solve(R + B.T @ P @ B, B.T @ P @ A)
 
 
-# ---------------------------------------------------------------------------------------------------------------
 # Eigenvalues: repeated, defective, zero and companion spectra, orders 1..12, against numpy (LAPACK dgeev)
-
-
 def eigenvalues(M):
     """The core's eigenvalues of a matrix with spectral radius < 1: with Q = 0 the stabilising Riccati solution
     is P = 0 exactly, so ``dlqr``'s poles are ``eig(M)``."""
@@ -71,43 +99,7 @@ def structured(draw):
     return S @ J @ np.linalg.inv(S) * 0.95 / max(1.0, 1.01 * max(abs(np.linalg.eigvals(J)))), largest
 
 
-@ADVERSARIAL_SETTINGS
-@given(structured())
-def test_eigenvalues_of_repeated_and_defective_spectra_match_numpy(case):
-    M, k = case
-    got = eigenvalues(M)
-    ref = np.linalg.eigvals(M)
-    # A Jordan block of order k scatters computed eigenvalues by about (eps ||M||)^(1/k), in numpy too.
-    tol = 50 * (EPS * max(1.0, np.linalg.norm(M))) ** (1.0 / k) * max(1.0, np.linalg.norm(M))
-    assert greedy_match_distance(got, ref) < tol
-    assert abs(np.sum(got) - np.trace(M)) < 1e-12 * max(1.0, np.linalg.norm(M))
-
-
-@pytest.mark.parametrize("n", range(1, 13))
-def test_eigenvalues_of_zero_scaled_identity_nilpotent_and_companion_matrices(n):
-    np.testing.assert_array_equal(eigenvalues(np.zeros((n, n))), np.zeros(n))
-    np.testing.assert_array_equal(eigenvalues(0.5 * np.eye(n)), np.full(n, 0.5))
-    shift = np.eye(n, k=-1)
-    assert np.all(np.abs(eigenvalues(shift)) < 1e-12)
-    companion = shift.copy()
-    companion[0, -1] = 0.9 ** n  # lambda^n = 0.9^n: n roots on the circle of radius 0.9
-    got = eigenvalues(companion)
-    assert greedy_match_distance(got, np.linalg.eigvals(companion)) < 1e-12
-    np.testing.assert_allclose(np.abs(got), 0.9, rtol=1e-13)
-
-
-def test_regression_dlqr_with_seven_fixed_modes():
-    """``dlqr(0.5 I8, ones(8), I8, 1)`` failed: "Schur iteration ... did not converge"."""
-    K, P, poles = obdsmc.dlqr(0.5 * np.eye(8), np.ones(8), np.eye(8), 1.0)
-    ref = np.linalg.eigvals(0.5 * np.eye(8) - np.ones((8, 1)) @ K)
-    assert greedy_match_distance(poles, ref) < 1e-12
-    assert np.sum(np.abs(poles - 0.5) < 1e-12) == 7
-
-
-# ---------------------------------------------------------------------------------------------------------------
 # The Riccati solver against mpmath: Newton's method in 40 digits from the returned P, vectorised Stein solves.
-
-
 def mp_dare(A, B, Q, R, P0, digits=40, steps=8):
     """The stabilising solution to ``digits`` digits, refined by Newton's method from ``P0`` (which must be in
     its basin: the closed loop of every iterate is checked stable)."""
@@ -148,35 +140,12 @@ MP_CASES = {
         [[0.3, 1, -0.2], [0, 0.9, 0.5], [0.4, -0.6, 1.1]], [[1, 0], [0.5, 1], [-0.3, 0.2]], np.eye(3),
         1e-16 * np.eye(2), 1e-10),
     "barely unstable scalar, Q = 0": ([[1 + 1e-8]], [[1]], [[0]], [[1]], 1e-7),
-    "thesis lqsmc-sized, Q = I": (A3 / 10, B3.reshape(3, 1), np.eye(3), [[1.0]], 1e-13),
+    "thesis lqsmc-sized, Q = I": (THESIS_A / 10, THESIS_B.reshape(3, 1), np.eye(3), [[1.0]], 1e-13),
 }
 
 
-@pytest.mark.parametrize("name", list(MP_CASES))
-def test_dare_against_mpmath(name):
-    A, B, Q, R, tol = (np.asarray(x, float) if not isinstance(x, float) else x for x in MP_CASES[name])
-    P = obdsmc.dare(A, B, Q, R)
-    ref = mp_dare(A, B, Q, R, P)
-    err = np.linalg.norm(P - ref) / np.linalg.norm(ref)
-    assert err < tol, f"{name}: relative error {err:.2e}"
-    K, _, poles = obdsmc.dlqr(A, B, Q, R)
-    assert np.all(np.abs(poles) < 1)
-
-
-def test_barely_unstable_scalar_is_the_closed_form():
-    """``A = 1 + 1e-8``, ``Q = 0`` was refused as "an unobservable mode on the unit circle"; P = a^2 - 1."""
-    for delta in [1e-4, 1e-8, 1e-11]:
-        a = 1 + delta
-        P = obdsmc.dare([[a]], [[1.0]], [[0.0]], 1.0)
-        exact = mpmath.mpf(a) ** 2 - 1
-        assert abs(P[0, 0] - float(exact)) < 1e-14 * float(exact) / delta
-
-
-# ---------------------------------------------------------------------------------------------------------------
 # The Riccati solver on problems with a known stabilising solution: Q built from a chosen P (indefinite Q
 # included), R across 1e-12..1e4, multi-input.
-
-
 @st.composite
 def known_solution(draw):
     n = draw(st.integers(1, 6))
@@ -193,34 +162,8 @@ def known_solution(draw):
     return A, B, (Q + Q.T) / 2, R, P, K
 
 
-@ADVERSARIAL_SETTINGS
-@given(known_solution())
-def test_dare_recovers_a_known_stabilising_solution(case):
-    A, B, Q, R, P, K = case
-    rho = max(abs(np.linalg.eigvals(A - B @ K)))
-    assume(rho < 0.999)  # P is the stabilising solution only if its loop is stable
-    got = obdsmc.dare(A, B, Q, R)
-    # Forward error bound: the conditioning of the Stein operator, 1 / (1 - rho^2), times the residual.
-    err = np.linalg.norm(got - P) / np.linalg.norm(P)
-    assert err < 1e-9 / (1 - rho ** 2) * np.linalg.cond(R + B.T @ P @ B) ** 0.5
-
-
-@ADVERSARIAL_SETTINGS
-@given(st.integers(0, 2**32 - 1), st.integers(2, 6), st.integers(2, 3), st.sampled_from([1e-14, 1e-15, 1e-16, 1e-17]))
-def test_multi_input_cheap_control_matches_scipy(seed, n, m, r):
-    rng = np.random.default_rng(seed)
-    A, B = rng.standard_normal((n, n)), rng.standard_normal((n, m))
-    Q, R = np.eye(n), r * np.eye(m)
-    P = obdsmc.dare(A, B, Q, R)
-    K, _, poles = obdsmc.dlqr(A, B, Q, R)
-    assert np.all(np.abs(poles) < 1)
-    assert np.linalg.norm(residual(A, B, Q, R, P)) < 1e-8 * np.linalg.norm(P)
-
-
-# ---------------------------------------------------------------------------------------------------------------
 # SLICOT DAREX (Benner, Laub & Mehrmann 1995), the real cases of scipy's TestSolveDiscreteAre with its
 # per-case tolerances on the residual. Cases 0-2 are complex (the core is real) and not ported.
-
 DAREX = {
     3: ([[0.63399379, 0.54906824, 0.76253406], [0.5404729, 0.53745766, 0.08731853],
          [0.27524045, 0.84922129, 0.4681622]], [[0.96861695], [0.05532739], [0.78934047]], np.eye(3), np.eye(1),
@@ -271,6 +214,215 @@ DAREX = {
 }
 
 
+# --- against independent implementations (NumPy, SciPy, python-control, the appendix transcribed) -------------------
+
+@pytest.mark.parametrize("m", [1, 2])
+@pytest.mark.parametrize("seed", SEEDS)
+@pytest.mark.parametrize("n", ORDERS)
+def test_dare_matches_scipy_solve_discrete_are(n, seed, m):
+    A, B, Q, R, P_ref, kappa = _dare_case(n, seed, m)
+    P = obdsmc.dare(A, B, Q, R)
+    assert_rel_close(P, P_ref, kappa, f"dare (m={m}) vs scipy")
+
+
+@pytest.mark.parametrize("seed", SEEDS)
+@pytest.mark.parametrize("n", [3, 5, 8])
+def test_dare_with_rank_deficient_q_matches_scipy(n, seed):
+    # Q = L L' of rank 1: detectability of (Q, A) holds generically, so the stabilising solution exists.
+    A, B, Q, R, P_ref, kappa = _dare_case(n, seed, 1, rank=1)
+    assert_rel_close(obdsmc.dare(A, B, Q, R), P_ref, kappa, "dare, rank-1 Q")
+
+
+@pytest.mark.parametrize("m", [1, 2])
+@pytest.mark.parametrize("seed", SEEDS)
+@pytest.mark.parametrize("n", ORDERS)
+def test_dlqr_matches_python_control(n, seed, m):
+    A, B, Q, R, _, kappa = _dare_case(n, seed, m)
+    K, P, poles = obdsmc.dlqr(A, B, Q, R)
+    K_ref, P_ref, E_ref = control.dlqr(A, np.reshape(B, (n, m)), Q, np.atleast_2d(R))
+    assert K.shape == (m, n)
+    assert_rel_close(K, K_ref, kappa, "dlqr K")
+    assert_rel_close(P, P_ref, kappa, "dlqr P")
+    # poles: sorted by real, then imaginary part, and equal (as a set) to python-control's.
+    assert poles.shape == (n,)
+    np.testing.assert_array_equal(poles, np.sort_complex(poles))
+    Acl = A - np.reshape(B, (n, m)) @ K_ref
+    tol = rtol_for(kappa * eig_condition(Acl)) * max(1.0, np.linalg.norm(Acl, 2))
+    assert match_distance(poles, E_ref) <= tol
+    assert np.max(np.abs(poles)) < 1
+
+
+# regression guards for the discrepancies this suite found
+@pytest.mark.parametrize("R", [1.0, 1e-2, 1e-4, 1e-6, 1e-8, 1e-10])
+@pytest.mark.parametrize("seed", [0, 1, 2])
+@pytest.mark.parametrize("n", [2, 4, 6, 8])
+def test_dare_cheap_control_matches_scipy(n, seed, R):
+    """Small ``R`` (cheap control; the same as a large ``B``) leaves the DARE well conditioned.
+
+    Builds before the Newton refinement step lost accuracy like ``eps ||Q|| / R`` (about 1e-9 relative at
+    ``R = 1e-6``, a RiccatiError by ``R = 1e-10``).
+    """
+    A, B, _ = random_system(n, seed)
+    Q = np.eye(n)
+    P_ref = sla.solve_discrete_are(A, B.reshape(-1, 1), Q, np.array([[R]]))
+    kappa = dare_condition(A, B, Q, R, P_ref)
+    assert kappa < 1e5  # a well-conditioned problem whatever R is
+    assert_rel_close(obdsmc.dare(A, B, Q, R), P_ref, kappa, f"dare with R = {R:g}")
+
+
+@pytest.mark.parametrize("n, seed, R", [(8, 1, 1e-12), (7, 0, 1e-14), (8, 8, 1e-14), (7, 0, 1e-16)])
+def test_dare_extreme_cheap_control_matches_scipy(n, seed, R):
+    """Extreme cheap control: the doubling result can be too far off for Newton refinement to start from
+    (builds before the deadbeat-started Newton fallback raised RiccatiError with residual ~0.2 here, where
+    SciPy reaches ~1e-13)."""
+    A, B, _ = random_system(n, seed)
+    Q = np.eye(n)
+    P_ref = sla.solve_discrete_are(A, B.reshape(-1, 1), Q, np.array([[R]]))
+    kappa = dare_condition(A, B, Q, R, P_ref)
+    assert kappa < 1e5
+    assert_rel_close(obdsmc.dare(A, B, Q, R), P_ref, kappa, f"dare with R = {R:g}")
+
+
+def test_dare_with_large_input_matrix_matches_scipy():
+    # dare(A, s B, Q, R) == dare(A, B, Q, R / s^2): a plant whose input enters in large units.
+    A, B, _ = random_system(4, 0)
+    Q = np.eye(4)
+    P_ref = sla.solve_discrete_are(A, 1e5 * B.reshape(-1, 1), Q, np.array([[1.0]]))
+    assert_rel_close(obdsmc.dare(A, 1e5 * B, Q, 1.0), P_ref, dare_condition(A, 1e5 * B, Q, 1.0, P_ref))
+
+
+# --- properties on random systems -----------------------------------------------------------------------------------
+
+@pytest.mark.property
+@PROPERTY_SETTINGS
+@given(n=DRAWN_ORDERS, seed=DRAWN_SEEDS, m=st.integers(1, 2), definite=st.booleans())
+def test_dare_solution_has_zero_residual_and_stabilises(n, seed, m, definite):
+    A, B, rng = draw_system(n, seed, m=m)
+    Q = draw_psd(rng, n, definite)
+    if m == 1:
+        R = float(rng.uniform(0.1, 10))
+    else:
+        W = rng.standard_normal((m, m))
+        R = W @ W.T + 0.5 * np.eye(m)
+    kappa = draw_dare_condition(A, B, Q, R)
+    P = obdsmc.dare(A, B, Q, R)
+    assert np.linalg.norm(riccati_residual(A, B, Q, R, P)) <= residual_tolerance(A, Q, P, kappa)
+    assert np.linalg.norm(P - P.T) <= 1e-13 * np.linalg.norm(P)
+    assert np.min(np.linalg.eigvalsh((P + P.T) / 2)) >= -1e-12 * np.linalg.norm(P)
+    Bm = np.reshape(B, (n, m))
+    K = np.linalg.solve(np.atleast_2d(R) + Bm.T @ P @ Bm, Bm.T @ P @ A)
+    assert np.max(np.abs(np.linalg.eigvals(A - Bm @ K))) < 1
+
+
+@pytest.mark.property
+@PROPERTY_SETTINGS
+@given(n=DRAWN_ORDERS, seed=DRAWN_SEEDS, m=st.integers(1, 2))
+def test_dlqr_gain_poles_and_riccati_solution_are_consistent(n, seed, m):
+    A, B, rng = draw_system(n, seed, m=m)
+    Q = draw_psd(rng, n)
+    R = float(rng.uniform(0.1, 10)) if m == 1 else np.diag(rng.uniform(0.1, 10, m))
+    kappa = draw_dare_condition(A, B, Q, R)
+    K, P, poles = obdsmc.dlqr(A, B, Q, R)
+    Bm = np.reshape(B, (n, m))
+    Rm = np.atleast_2d(R)
+    assert K.shape == (m, n) and P.shape == (n, n) and poles.shape == (n,)
+    np.testing.assert_array_equal(P, obdsmc.dare(A, B, Q, R))
+    K_formula = np.linalg.solve(Rm + Bm.T @ P @ Bm, Bm.T @ P @ A)
+    assert rel_err(K, K_formula) <= 1e-12 * np.linalg.cond(Rm + Bm.T @ P @ Bm)
+    Acl = A - Bm @ K
+    assert match_distance(poles, np.linalg.eigvals(Acl)) <= spectrum_tolerance(Acl, EPS)
+    np.testing.assert_array_equal(poles, np.sort_complex(poles))
+    assert np.max(np.abs(poles)) < 1
+    assert np.linalg.norm(riccati_residual(A, B, Q, R, P)) <= residual_tolerance(A, Q, P, kappa)
+
+
+# --- adversarial numerics -------------------------------------------------------------------------------------------
+
+@pytest.mark.adversarial
+@ADVERSARIAL_SETTINGS
+@given(structured())
+def test_eigenvalues_of_repeated_and_defective_spectra_match_numpy(case):
+    M, k = case
+    got = eigenvalues(M)
+    ref = np.linalg.eigvals(M)
+    # A Jordan block of order k scatters computed eigenvalues by about (eps ||M||)^(1/k), in numpy too.
+    tol = 50 * (EPS * max(1.0, np.linalg.norm(M))) ** (1.0 / k) * max(1.0, np.linalg.norm(M))
+    assert greedy_match_distance(got, ref) < tol
+    assert abs(np.sum(got) - np.trace(M)) < 1e-12 * max(1.0, np.linalg.norm(M))
+
+
+@pytest.mark.adversarial
+@pytest.mark.parametrize("n", range(1, 13))
+def test_eigenvalues_of_zero_scaled_identity_nilpotent_and_companion_matrices(n):
+    np.testing.assert_array_equal(eigenvalues(np.zeros((n, n))), np.zeros(n))
+    np.testing.assert_array_equal(eigenvalues(0.5 * np.eye(n)), np.full(n, 0.5))
+    shift = np.eye(n, k=-1)
+    assert np.all(np.abs(eigenvalues(shift)) < 1e-12)
+    companion = shift.copy()
+    companion[0, -1] = 0.9 ** n  # lambda^n = 0.9^n: n roots on the circle of radius 0.9
+    got = eigenvalues(companion)
+    assert greedy_match_distance(got, np.linalg.eigvals(companion)) < 1e-12
+    np.testing.assert_allclose(np.abs(got), 0.9, rtol=1e-13)
+
+
+@pytest.mark.adversarial
+def test_regression_dlqr_with_seven_fixed_modes():
+    """``dlqr(0.5 I8, ones(8), I8, 1)`` failed: "Schur iteration ... did not converge"."""
+    K, P, poles = obdsmc.dlqr(0.5 * np.eye(8), np.ones(8), np.eye(8), 1.0)
+    ref = np.linalg.eigvals(0.5 * np.eye(8) - np.ones((8, 1)) @ K)
+    assert greedy_match_distance(poles, ref) < 1e-12
+    assert np.sum(np.abs(poles - 0.5) < 1e-12) == 7
+
+
+@pytest.mark.adversarial
+@pytest.mark.parametrize("name", list(MP_CASES))
+def test_dare_against_mpmath(name):
+    A, B, Q, R, tol = (np.asarray(x, float) if not isinstance(x, float) else x for x in MP_CASES[name])
+    P = obdsmc.dare(A, B, Q, R)
+    ref = mp_dare(A, B, Q, R, P)
+    err = np.linalg.norm(P - ref) / np.linalg.norm(ref)
+    assert err < tol, f"{name}: relative error {err:.2e}"
+    K, _, poles = obdsmc.dlqr(A, B, Q, R)
+    assert np.all(np.abs(poles) < 1)
+
+
+@pytest.mark.adversarial
+def test_barely_unstable_scalar_is_the_closed_form():
+    """``A = 1 + 1e-8``, ``Q = 0`` was refused as "an unobservable mode on the unit circle"; P = a^2 - 1."""
+    for delta in [1e-4, 1e-8, 1e-11]:
+        a = 1 + delta
+        P = obdsmc.dare([[a]], [[1.0]], [[0.0]], 1.0)
+        exact = mpmath.mpf(a) ** 2 - 1
+        assert abs(P[0, 0] - float(exact)) < 1e-14 * float(exact) / delta
+
+
+@pytest.mark.adversarial
+@ADVERSARIAL_SETTINGS
+@given(known_solution())
+def test_dare_recovers_a_known_stabilising_solution(case):
+    A, B, Q, R, P, K = case
+    rho = max(abs(np.linalg.eigvals(A - B @ K)))
+    assume(rho < 0.999)  # P is the stabilising solution only if its loop is stable
+    got = obdsmc.dare(A, B, Q, R)
+    # Forward error bound: the conditioning of the Stein operator, 1 / (1 - rho^2), times the residual.
+    err = np.linalg.norm(got - P) / np.linalg.norm(P)
+    assert err < 1e-9 / (1 - rho ** 2) * np.linalg.cond(R + B.T @ P @ B) ** 0.5
+
+
+@pytest.mark.adversarial
+@ADVERSARIAL_SETTINGS
+@given(st.integers(0, 2**32 - 1), st.integers(2, 6), st.integers(2, 3), st.sampled_from([1e-14, 1e-15, 1e-16, 1e-17]))
+def test_multi_input_cheap_control_matches_scipy(seed, n, m, r):
+    rng = np.random.default_rng(seed)
+    A, B = rng.standard_normal((n, n)), rng.standard_normal((n, m))
+    Q, R = np.eye(n), r * np.eye(m)
+    P = obdsmc.dare(A, B, Q, R)
+    K, _, poles = obdsmc.dlqr(A, B, Q, R)
+    assert np.all(np.abs(poles) < 1)
+    assert np.linalg.norm(residual(A, B, Q, R, P)) < 1e-8 * np.linalg.norm(P)
+
+
+@pytest.mark.adversarial
 @pytest.mark.parametrize("case", list(DAREX))
 def test_darex_collection(case):
     A, B, Q, R, atol = DAREX[case]
@@ -284,6 +436,7 @@ def test_darex_collection(case):
     assert np.linalg.norm(P - ref) <= max(1e-6, 1e3 * atol) * max(1.0, np.linalg.norm(ref))
 
 
+@pytest.mark.adversarial
 @pytest.mark.parametrize("case, A, B, Q, R", [
     # DAREX #3 and #4 have a singular R (R = 0, and R = [[9, 3], [3, 1]]): outside the solver's domain, which
     # needs R positive definite (the doubling works with R^-1; scipy's extended pencil does not).
@@ -295,6 +448,7 @@ def test_darex_cases_with_singular_r_are_refused_naming_r(case, A, B, Q, R):
         obdsmc.dare(A, B, Q, R)
 
 
+@pytest.mark.adversarial
 @pytest.mark.parametrize("A, B, Q, what", [
     ([[0.5, 0], [0, 2]], [[1], [0]], np.eye(2), r"not stabilisable, the mode λ = 2\.0+e0"),
     ([[0, -1], [1, 0]], [[0], [1]], np.zeros((2, 2)), r"unit circle is not seen by Q"),
@@ -305,80 +459,23 @@ def test_problems_without_a_stabilising_solution_are_refused_clearly(A, B, Q, wh
         obdsmc.dare(A, B, Q, 1.0)
 
 
-# ---------------------------------------------------------------------------------------------------------------
-# Scale invariance and clear messages for badly scaled data
-
-SCALES = st.floats(-300, 300).map(lambda e: 10.0 ** e)
-
-
-@ADVERSARIAL_SETTINGS
-@given(SCALES)
-def test_lqsmc_surface_does_not_depend_on_the_scale_of_q(c):
-    """``c = 1e-170`` moved the surface by 3e-3."""
-    assume(np.isfinite(100 * c))
-    np.testing.assert_allclose(obdsmc.lqsmc(A3, B3, c * Q3), obdsmc.lqsmc(A3, B3, Q3), rtol=1e-12)
-
-
-@ADVERSARIAL_SETTINGS
-@given(SCALES)
-def test_place_g_scales_with_b(c):
-    """``1e-300 B`` was refused as "B is zero": G(A, cB) = G(A, B) / c."""
-    poles = [0.1, 0.8]
-    np.testing.assert_allclose(obdsmc.place_g(A3, c * B3, poles) * c, obdsmc.place_g(A3, B3, poles), rtol=1e-12)
-
-
-@pytest.mark.parametrize("c", [1e150, 1e200, 1e300])
-def test_huge_a_is_bad_scaling_not_lost_controllability(c):
-    """``1e300 A`` was "not controllable: staircase measure = NaN"."""
-    for design in (lambda: obdsmc.place_g(c * A3, B3, [0.1, 0.8]), lambda: obdsmc.lqsmc(c * A3, B3, Q3)):
-        try:
-            G = design()
-        except obdsmc.NotControllableError as e:
-            pytest.fail(f"a controllable pair reported as uncontrollable: {e}")
-        except obdsmc.ObdsmcError as e:
-            assert "nan" not in str(e).lower() and ("scal" in str(e) or "overflow" in str(e)), str(e)
-        else:
-            assert np.all(np.isfinite(G))
-    with pytest.raises(obdsmc.NumericalError, match=r"controllable \(staircase measure 3\.6.*badly scaled"):
-        obdsmc.canonical_form(1e150 * np.diag([0.5, 2.0]), [1.0, 1.0])
-
-
+@pytest.mark.adversarial
 @pytest.mark.parametrize("c", [1e-300, 1e300])
 def test_huge_and_tiny_weights_are_not_misread(c):
     """``1e300 Q`` was "Q must be positive semidefinite, but its smallest eigenvalue is 1e300"."""
-    np.testing.assert_allclose(obdsmc.lqsmc(A3, B3, c * np.eye(3)), obdsmc.lqsmc(A3, B3, np.eye(3)), rtol=1e-12)
+    np.testing.assert_allclose(obdsmc.lqsmc(THESIS_A, THESIS_B, c * np.eye(3)),
+                               obdsmc.lqsmc(THESIS_A, THESIS_B, np.eye(3)), rtol=1e-12)
     A, B = np.array([[1.0, 0.1], [0.0, 1.0]]), np.array([[0.005], [0.1]])
     np.testing.assert_allclose(obdsmc.dare(A, B, c * np.eye(2), c) / c, obdsmc.dare(A, B, np.eye(2), 1.0),
                                rtol=1e-12)
     with pytest.raises(obdsmc.WeightError, match=r"smallest eigenvalue is -%.6e" % c):
-        obdsmc.lqsmc(A3, B3, c * np.diag([1.0, -1.0, 1.0]))
+        obdsmc.lqsmc(THESIS_A, THESIS_B, c * np.diag([1.0, -1.0, 1.0]))
 
 
+@pytest.mark.adversarial
 def test_overflowing_solution_is_reported_as_scaling():
     """A controllable pair whose Riccati solution does not fit in a double is an overflow, not "(A, B) is not
     stabilisable"."""
     with pytest.raises(obdsmc.NumericalError, match="badly scaled") as e:
         obdsmc.dare([[0.5e200, 1e200], [0, 2e200]], [[0], [1]], np.eye(2), 1.0)
     assert "stabilisable" not in str(e.value).replace("no unreachable", "")
-
-
-@ADVERSARIAL_SETTINGS
-@given(st.integers(2, 7), st.integers(0, 2**32 - 1), st.floats(-8, 8).map(lambda e: 10.0 ** e))
-def test_theorem1_check_holds_at_every_scale_of_a(n, seed, c):
-    """Theorem 1 "FAILS" was reported for a well-posed system with ||A|| about 7e4."""
-    rng = np.random.default_rng(seed)
-    A, B = c * rng.standard_normal((n, n)), rng.standard_normal(n)
-    G = rng.standard_normal(n)
-    assume(abs(G @ B) > 1e-3 * np.linalg.norm(G) * np.linalg.norm(B))
-    assert obdsmc.design_report(A, B, G, 0.5).theorem1_holds
-
-
-@ADVERSARIAL_SETTINGS
-@given(st.integers(1, 30), st.integers(0, 2**32 - 1))
-def test_lqsmc_batch_full_matrices_and_diagonals_agree(M, seed):
-    d = 10 ** np.random.default_rng(seed).uniform(-2, 4, size=(M, 3))
-    full = obdsmc.lqsmc_batch(A3, B3, d[:, :, None] * np.eye(3))
-    np.testing.assert_array_equal(full, obdsmc.lqsmc_batch(A3, B3, diagonals=d))
-    if M == 3:
-        with pytest.raises(obdsmc.ShapeError, match="pass Qs=\\[Q\\]"):
-            obdsmc.lqsmc_batch(A3, B3, d)

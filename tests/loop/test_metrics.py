@@ -1,17 +1,16 @@
 """Settling time and overshoot of a run with several outputs when some outputs' references step and others are
 held: the rule of rust/sim/metrics.rs (an output steps when ``|r_l(N) - r_l(0)|`` exceeds ``STEP_THRESHOLD`` of the
-largest output step) against a NumPy transcription, the held channels NaN in ``channel_metrics``, and sweeps bit
-for bit against simulate + metrics."""
+largest output step) against a NumPy transcription, the held channels NaN in ``channel_metrics`` (whose channels
+add up to the totals), and sweeps bit for bit against simulate + metrics."""
 
 import numpy as np
 import pytest
 
 import obdsmc
 from obdsmc import reproduce_mimo as rm
+
 from numerics import random_loop, user_shapes
 
-# The desired states below are test signals built from the outputs they should give, not trajectories of the model.
-pytestmark = pytest.mark.filterwarnings("ignore::obdsmc.ReferenceWarning")
 
 CHANNELS = [(m, p) for m in (1, 2, 3) for p in (1, 2, 3)]
 
@@ -48,6 +47,7 @@ def case(m, p, steps_to, *, seed=0, N=60):
     return ctl, np.outer(ramp, target), rng.standard_normal(n)
 
 
+@pytest.mark.filterwarnings('ignore::obdsmc.ReferenceWarning')
 @pytest.mark.parametrize("m, p", CHANNELS)
 def test_held_outputs_are_left_out_of_settling_and_overshoot(m, p):
     steps_to = [1.0, 7.6e-6, -2.0][:p] if p != 2 else [7.6e-6, -1.5]
@@ -72,6 +72,7 @@ def test_held_outputs_are_left_out_of_settling_and_overshoot(m, p):
     assert got["overshoot"] == pytest.approx(np.max(per["overshoot"][stepping]), rel=1e-12)
 
 
+@pytest.mark.filterwarnings('ignore::obdsmc.ReferenceWarning')
 @pytest.mark.parametrize("second, steps", [(0.019, False), (0.021, True), (-0.03, True), (0.0, False)])
 def test_the_threshold_is_two_percent_of_the_largest_step(second, steps):
     ctl, xd, x0 = case(2, 2, [1.0, second])
@@ -83,6 +84,7 @@ def test_the_threshold_is_two_percent_of_the_largest_step(second, steps):
     assert got["settling_time"] == settling and got["overshoot"] == pytest.approx(over, rel=1e-12, abs=0)
 
 
+@pytest.mark.filterwarnings('ignore::obdsmc.ReferenceWarning')
 def test_quadruple_tank_step_in_one_sensor():
     """A step in sensor 1 with sensor 2 held: sensor 2's desired output ends 4e-5 V from where it started. Read
     as a step, that drift gave an overshoot of 625 and a run that never settled; it is no step."""
@@ -109,6 +111,7 @@ def test_quadruple_tank_step_in_one_sensor():
     assert res.argmin("overshoot") == (int(np.argmin(res["overshoot"])),)
 
 
+@pytest.mark.filterwarnings('ignore::obdsmc.ReferenceWarning')
 @pytest.mark.parametrize("m, p", [(2, 2), (3, 2), (1, 3), (2, 3)])
 def test_sweeps_with_held_outputs_equal_simulate_and_metrics(m, p):
     steps_to = [1.0, 3e-5, -0.5][:p]
@@ -120,6 +123,7 @@ def test_sweeps_with_held_outputs_equal_simulate_and_metrics(m, p):
         assert got == {k: res[k][idx] for k in got}, idx
 
 
+@pytest.mark.filterwarnings('ignore::obdsmc.ReferenceWarning')
 def test_one_output_keeps_any_nonzero_step():
     """One output: a step of any size is a step (the threshold is relative to the largest step, itself)."""
     ctl, xd, x0 = case(1, 1, [1e-7])
@@ -132,6 +136,7 @@ def test_one_output_keeps_any_nonzero_step():
         obdsmc.metrics(obdsmc.simulate(ctl, np.zeros_like(xd)), ["overshoot"])
 
 
+@pytest.mark.filterwarnings('ignore::obdsmc.ReferenceWarning')
 @pytest.mark.parametrize("m, p", [(1, 2), (2, 2), (3, 2), (1, 3), (2, 3), (3, 3)])
 def test_settling_of_recorded_outputs_that_settle(m, p):
     """Measured outputs made by hand (``dataclasses.replace`` of a run): each stepping output rings down into
@@ -156,3 +161,23 @@ def test_settling_of_recorded_outputs_that_settle(m, p):
     per = obdsmc.channel_metrics(hand, ["settling_time", "overshoot"])
     assert np.isnan(per["settling_time"][1]) and np.isnan(per["overshoot"][1])
     assert got["settling_time"] == np.nanmax(per["settling_time"])
+
+
+@pytest.mark.filterwarnings('ignore::obdsmc.ReferenceWarning')
+def test_channel_metrics_add_up_to_the_totals():
+    rng = np.random.default_rng(4)
+    A, B, C, G, H = random_loop(rng, 4, 2, 3)
+    ctl = obdsmc.Controller(obdsmc.Model(A, *user_shapes(B, C), 0.05), G, H, [0.1, 0.2], [0.5, 0.8])
+    xd = np.outer(np.minimum(np.arange(101) / 20, 1), rng.standard_normal(4))
+    tr = obdsmc.simulate(ctl, xd, noise=0.01, seed=1)
+    total = obdsmc.metrics(tr, ["ise", "iae", "effort", "max_abs_u", "max_abs_e", "in_layer"])
+    per = obdsmc.channel_metrics(tr, ["ise", "iae", "effort", "max_abs_u", "max_abs_e"])
+    assert per["ise"].shape == (3,) and per["effort"].shape == (2,)
+    for name in ("ise", "iae", "effort"):
+        assert per[name].sum() == pytest.approx(total[name], rel=1e-12)
+    for name in ("max_abs_u", "max_abs_e"):
+        assert per[name].max() == total[name]
+    e = tr.y - tr.y_desired
+    np.testing.assert_allclose(per["ise"], (e ** 2).sum(axis=0), rtol=1e-12)
+    s_in = np.all(np.abs(tr.s) <= np.array([0.5, 0.8]), axis=1)
+    assert total["in_layer"] == pytest.approx(s_in.mean())
