@@ -66,7 +66,7 @@ def run_sweep_config(config: str | os.PathLike[str], out: str | os.PathLike[str]
         res = sweep(ctl, built["xd"], grid=grid, zip=opts.get("zip"), metrics=opts.get("metrics"), threads=threads,
                     progress=progress, **sim)
     # This writer, not SweepResult.to_csv: its format (one column per grid key, a vector value as its entries
-    # joined by spaces, no "diverged" column) is the CLI's, pinned by tests/test_cli.py; to_csv writes the row of a
+    # joined by spaces, no "diverged" column) is the CLI's, pinned by tests/io/test_cli.py; to_csv writes the row of a
     # vector axis and one column per component (Q[i,i], G[j]) instead.
     # Column by column: a key's cell depends only on the point's index along its axis, so each axis value is
     # formatted once and the column is gathered by index (the same text as formatting every point).

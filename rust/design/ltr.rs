@@ -486,7 +486,7 @@ pub(crate) mod tests {
     fn gap_shrinks_as_q_grows_but_not_to_zero_with_a_prediction_estimator() {
         // With a prediction estimator the recovery stops short (Maciejowski 1985), wherever the zero is (one
         // observer pole goes to the zero-order-hold zero at z = −1 here; a plant with its zero at ±1/3 has the same
-        // limit, tests/test_chapter5.py). The gap falls from 1.14 (q = 0) to 0.45 (q = 1e4) and then rises to its
+        // limit, tests/analysis/test_chapter5.py). The gap falls from 1.14 (q = 0) to 0.45 (q = 1e4) and then rises to its
         // limit 0.50.
         let (a, b, c) = reduced();
         let g = reduced_lqsmc(&a, &b);
