@@ -39,8 +39,8 @@ _ERRORS = [name for name, _parent, _doc in _core.ERRORS]
 globals().update({name: getattr(_core, name) for name in _ERRORS})
 
 if _TYPE_CHECKING:
-    # What the line above creates, spelled out for type checkers (tests/project/test_docs.py checks that the stub's classes
-    # are _core.ERRORS's; tests/project/test_typing.py that these names are the same list).
+    # What the line above creates, spelled out for type checkers (tests/project/test_docs.py checks that the
+    # stub's classes are _core.ERRORS's; tests/project/test_typing.py that these names are the same list).
     from obdsmc._core import (
         NonFiniteError as NonFiniteError,
         NotControllableError as NotControllableError,
