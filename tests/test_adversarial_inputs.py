@@ -302,9 +302,9 @@ def test_limits_name_the_argument_over_them(red):
     assert quick(obdsmc.stability, ctl, observer_delay=1000).startswith("observer_delay:")
     assert quick(obdsmc.stability, ctl, input_delay=1000).startswith("input_delay:")
     assert quick(obdsmc.stability, ctl, observer_delay=2, input_delay=500).startswith("input_delay:")
-    assert quick(obdsmc.delay_margin, ctl, max_delay=2000).startswith("max_delay:")
-    assert quick(obdsmc.delay_margin, ctl, max_delay=300, kind="input", other_delay=10).startswith("max_delay:")
-    assert quick(obdsmc.delay_margin, ctl, max_delay=0, other_delay=300).startswith("other_delay:")
+    assert quick(obdsmc.delay_margin, ctl, max_delay=2000, rho=True).startswith("max_delay:")
+    assert quick(obdsmc.delay_margin, ctl, max_delay=300, kind="input", other_delay=10, rho=True).startswith("max_delay:")
+    assert quick(obdsmc.delay_margin, ctl, max_delay=0, other_delay=300, rho=True).startswith("other_delay:")
     assert quick(obdsmc.robust_lqsmc, m, ctl.H, observer_delay=300, samples=5, rounds=1).startswith(
         "observer_delay:")
     # Just within the limit: order 2 + 2 + 2 * 148 = 300.

@@ -658,7 +658,7 @@ def test_delay_margin_other_delay_beyond_the_loop_limit_is_named_as_other_delay(
     """Regression (fixed): the loop matrix's 2000-sample limit is reported as ``input_delay`` / ``observer_delay``, which the
     caller of delay_margin never passed; the argument is ``other_delay``."""
     raises_naming(obdsmc.ParameterError, "other_delay", obdsmc.delay_margin, ctl, kind=kind, max_delay=0,
-                  other_delay=2001)
+                  other_delay=2001, rho=True)
 
 
 @pytest.mark.parametrize("max_delay", [147, 500, 3000, 200_000, 10**30])
@@ -669,10 +669,10 @@ def test_delay_margin_quotes_the_limit_it_enforces(max_delay):
     H = obdsmc.observer_gain(m.A, m.C, [0.744 + 0.667j, 0.744 - 0.667j, 0.985 + 0.015j, 0.985 - 0.015j])
     ctl = obdsmc.Controller(m, obdsmc.lqsmc(m.A, m.B, np.eye(4)), H, 0.25, 1.0)
     with pytest.raises(obdsmc.ParameterError, match=r"^max_delay: .*at most 146 samples here$"):
-        obdsmc.delay_margin(ctl, max_delay=max_delay)
+        obdsmc.delay_margin(ctl, max_delay=max_delay, rho=True)
     assert obdsmc.delay_margin(ctl, max_delay=146).rho.shape == (147,)
     with pytest.raises(obdsmc.ParameterError, match=r"^other_delay: with observer_delay = 3000, .*order 6008 .*up to order 300"):
-        obdsmc.delay_margin(ctl, max_delay=1, other_delay=3000, kind="input")
+        obdsmc.delay_margin(ctl, max_delay=1, other_delay=3000, kind="input", rho=True)
 
 
 DELAY_MARGIN_CHILD = """

@@ -400,7 +400,7 @@ def test_computation_delay_limits_are_named():
     assert obdsmc.stability(ctl, computation_delay=290, observer_delay=1).eigenvalues.size == 300
     assert obdsmc.loop_matrix(ctl, computation_delay=2000).matrix.shape == (2008, 2008)
     with pytest.raises(obdsmc.ParameterError, match="^max_delay"):
-        obdsmc.delay_margin(ctl, kind="computation", max_delay=2001)
+        obdsmc.delay_margin(ctl, kind="computation", max_delay=2001, rho=True)
 
 
 def test_a_run_at_max_delay_never_applies_an_input():

@@ -243,25 +243,92 @@ class DelayMargin:
     kind : str
         ``"observer"``, ``"input"`` or ``"computation"``.
     margin : int or None
-        The largest ``j`` with the loop stable for every delay ``0 ... j``; ``None`` if unstable without delay.
-    rho : ndarray, shape (max_delay + 1,)
-        ``rho(M)`` for each delay ``0 ... max_delay``.
+        The largest ``j <= max_delay`` with the loop stable for every delay ``0 ... j``; ``None`` if unstable
+        without delay. ``max_delay`` itself when no delay examined is unstable (see ``unbounded``).
+    rho : ndarray, shape (max_delay + 1,), or None
+        ``rho(M)`` for each delay ``0 ... max_delay`` (``method="scan"``); ``None`` when the margin came from the
+        frequency response (``method="frequency"``), which computes ``rho`` only at the delays it confirms.
+    method : str
+        ``"scan"`` (the eigenvalues of the loop matrix at every delay) or ``"frequency"`` (the gain crossings of
+        the delay-free loop, confirmed by exact root counts; see :func:`delay_margin`).
+    first_unstable : int or None
+        The first unstable delay within ``0 ... max_delay`` (``margin + 1``, or ``0``); ``None`` if none is.
+    unbounded : bool or None
+        ``method="frequency"``: whether the loop is stable for every delay however large (stable without it, and
+        no eigenvalue of the loop transfer reaches the unit circle at any frequency: the margin is infinite).
+        ``None`` for the scan, which examines ``0 ... max_delay`` only.
+    crossings : ndarray, shape (k, 2), or None
+        ``method="frequency"``: the gain crossings ``(omega_c, theta_c)`` on ``0 < omega_c < pi`` (rad/sample) —
+        an eigenvalue ``exp(j theta_c)`` of the loop transfer on the unit circle; a root of the loop lies on the
+        unit circle at the real delays ``(theta_c + 2 pi k) / omega_c``.
+    checks : tuple of (int, int, float or None)
+        ``method="frequency"``: the exact confirmations ``(delay, roots on or outside the unit circle, rho(M))``,
+        ``rho`` where the loop matrix's order is within :data:`MAX_EIGEN_ORDER` (its eigenvalues give the count),
+        else ``None`` (the count is the argument principle's).
     """
 
     kind: str
     margin: int | None
-    rho: F64
+    rho: F64 | None
+    method: str = "scan"
+    first_unstable: int | None = None
+    unbounded: bool | None = None
+    crossings: F64 | None = None
+    checks: tuple[tuple[int, int, float | None], ...] = ()
 
     def __repr__(self) -> str:
-        margin = "unstable without delay" if self.margin is None else f"margin {self.margin}"
-        return (f"DelayMargin({self.kind} delay: {margin}; rho for 0 .. {len(self.rho) - 1} = "
-                f"{np.array2string(self.rho, precision=4, threshold=8)})")
+        if self.margin is None:
+            margin = "unstable without delay"
+        elif self.unbounded:
+            margin = "stable for every delay"
+        else:
+            margin = f"margin {self.margin}"
+        if self.rho is not None:
+            return (f"DelayMargin({self.kind} delay: {margin}; rho for 0 .. {len(self.rho) - 1} = "
+                    f"{np.array2string(self.rho, precision=4, threshold=8)})")
+        crossings = 0 if self.crossings is None else len(self.crossings)
+        confirmed = ", ".join(str(c[0]) for c in self.checks[:4])
+        return (f"DelayMargin({self.kind} delay: {margin}; frequency response, {crossings} gain crossings; "
+                f"confirmed exactly at {confirmed})")
 
 
 def delay_margin(controller: Controller, *, plant: ModelLike | None = None,
                  kind: Literal["observer", "input", "computation"] = "observer", max_delay: int = 20,
-                 other_delay: int = 0, predictor: bool = False) -> DelayMargin:
+                 other_delay: int = 0, predictor: bool = False, rho: bool | None = None) -> DelayMargin:
     """The largest delay, in samples, for which the boundary-layer loop stays stable.
+
+    Two methods give the same margin; ``rho`` chooses.
+
+    **The exact scan** (``method="scan"``) computes ``rho(M)`` of :func:`loop_matrix` for every delay
+    ``0 ... max_delay``: one eigenvalue problem per delay, ``O(max_delay^4)`` in all, bounded by the loop order
+    :data:`MAX_EIGEN_ORDER`.
+
+    **The frequency response** (``method="frequency"``) reads the critical delays off the delay-free loop.
+    Eliminating the delay lines, the loop's characteristic function is ``det(I - z^-δ L0(z))`` times a factor
+    free of the varied delay ``δ``, with the ``m x m`` loop transfer (``F = A - HC``, ``P(z) = C_p (zI - A_p)^-1
+    B_p``, ``u = L xh``, the other delays ``d``, ``d_in``, ``d_c`` held)
+
+    - observer delay (both observer inputs late): ``L0 = z^-d_c L (zI - F)^-1 (B + H P z^-d_in)``;
+    - computational delay (the control output late): ``L0 = L (zI - F)^-1 (B z^-d + H P z^-(d + d_in))``;
+    - unseen input delay (the plant input late): ``L0 = z^-d_c (I - L (zI - F)^-1 B z^-(d + d_c))^-1 L (zI - F)^-1
+      H z^-d P``.
+
+    A root crosses the unit circle only where an eigenvalue of ``L0(e^{jω})`` lies on it: at the gain crossings
+    ``(ω_c, θ_c)``, which do not depend on ``δ`` (for one channel, ``|L0(e^{jω_c})| = 1``). By the argument
+    principle the number of unstable roots at every integer delay is
+    ``Z(δ) = Z(0) - Σ_c σ_c floor((θ_c - ω_c δ) / 2π) + J δ`` (``σ_c = ±1`` as ``|λ|`` falls or rises through 1,
+    ``J`` the eigenvalues outside the unit circle at the first frequency, the crossings' mirror images on
+    ``(π, 2π)`` included), so the first ``δ`` with ``Z(δ) > 0`` is the first unstable delay, whatever its size.
+    It is then **confirmed exactly** at that delay and both neighbours (or at ``max_delay`` when none is
+    unstable), and at ``0``: by the loop matrix's eigenvalues where its order is within :data:`MAX_EIGEN_ORDER`,
+    else by the argument principle on ``det T(e^{jω})``, the ``(n_p + n)``-square characteristic matrix with the
+    delays as powers of ``z`` (no lifted matrix). A disagreement raises :class:`~obdsmc.NumericalError`. A loop
+    whose loop transfer keeps every eigenvalue inside the unit circle at every frequency (a gain below 1) is
+    stable for every delay if it is stable without (``unbounded``). Cost: a frequency grid of ``2^14`` points
+    and three root counts of ``O(δ)`` each (a few tenths of a second at ``10^4`` samples on the beam).
+    Assumptions: crossings closer together than the grid (finer near the poles of ``L0`` near the unit circle)
+    are not resolved, and no root lies exactly on the unit circle at a confirmed delay. The predicting observer
+    makes ``L0`` depend on the delay through ``A^δ``: it is covered by the scan only.
 
     Parameters
     ----------
@@ -271,24 +338,32 @@ def delay_margin(controller: Controller, *, plant: ModelLike | None = None,
         Which delay to vary: late observer data, an unseen plant-input delay, or a seen (computational)
         plant-input delay (see :func:`obdsmc.simulate`).
     max_delay : int, optional
-        The largest delay examined (default 20). Every loop of the scan must have an order
-        ``n_p + n + m (d_c + max(d, d_in)) + p d`` of at most :data:`MAX_EIGEN_ORDER` (300): one eigenvalue problem
-        per delay, the whole scan about ``N⁴/8`` flops (a few seconds at the limit), run in pieces that Ctrl-C interrupts.
+        The largest delay examined (default 20), at most ``100000``. The scan needs every loop of it within the
+        order ``n_p + n + m (d_c + max(d, d_in)) + p d <= MAX_EIGEN_ORDER`` (300; about ``N^4/8`` flops in all,
+        run in pieces that Ctrl-C interrupts).
     other_delay : int, optional
         The other delay, held fixed (default 0): the input delay when ``kind="observer"``, else the observer
         delay.
     predictor : bool, optional
-        The predicting observer (the law sees the estimate propagated over the observer delay).
+        The predicting observer (the law sees the estimate propagated over the observer delay); scan only.
+    rho : bool or None, optional
+        ``True``: the exact scan, ``rho`` for every delay (refused beyond its order limit). ``False``: the
+        frequency response. ``None`` (default): the scan where its order limit allows it, else the frequency
+        response.
 
     Returns
     -------
     DelayMargin
+        ``rho`` is the array of the scan, or ``None`` for the frequency response.
 
     Raises
     ------
     ParameterError
-        A bad ``kind`` or delay, or a scan whose largest loop is over the order limit (naming ``max_delay``, or
-        ``other_delay`` when that alone is).
+        A bad ``kind``, ``rho`` or delay, ``max_delay`` over 100000; with the scan (``rho=True``, or the
+        predictor) a scan whose largest loop is over the order limit (naming ``max_delay``, or ``other_delay``
+        when that alone is); ``predictor`` with ``rho=False``.
+    NumericalError
+        An exact confirmation that disagrees with the frequency response, or a root on the unit circle there.
 
     Examples
     --------
@@ -298,24 +373,63 @@ def delay_margin(controller: Controller, *, plant: ModelLike | None = None,
     >>> manual = obdsmc.Controller(m, obdsmc.place_g(m.A, m.B, [0.5, 0.6, 0.7]), H, 0.3, 1.0)
     >>> obdsmc.delay_margin(manual, max_delay=3).margin     # unstable with one sample of observer delay
     0
+    >>> fast = obdsmc.delay_margin(manual, max_delay=3, rho=False)    # the same from the frequency response
+    >>> fast.margin, fast.method, fast.rho is None
+    (0, 'frequency', True)
+    >>> dm = obdsmc.delay_margin(manual, kind="input", max_delay=10_000)    # beyond the scan's reach
+    >>> dm.method, dm.margin == obdsmc.delay_margin(manual, kind="input", max_delay=30, rho=True).margin
+    ('frequency', True)
     """
     if kind not in ("observer", "input", "computation"):
         raise ParameterError(f"kind: must be 'observer', 'input' or 'computation', got {kind!r}")
     if not v.whole(max_delay) or max_delay < 0:
         raise ParameterError(f"max_delay: must be a non-negative whole number of samples, got {max_delay!r}")
+    if rho is not None and not isinstance(rho, (bool, np.bool_)):
+        raise ParameterError(f"rho: must be True, False or None, got {rho!r}")
     other = v.delay(other_delay, "other_delay")
     scenario = _loop(controller, plant, *((0, other) if kind == "observer" else (other, 0)), predictor=predictor)
+    top = min(int(max_delay), sys.maxsize)
+    if rho is None:
+        rho = bool(predictor) or _scan_fits(scenario, kind, top, other)
+    if rho:
+        return _exact_scan(scenario, kind, top, other)
+    if bool(predictor):
+        raise ParameterError("predictor: the frequency-response margin (rho=False) covers the loop without the "
+                             "predicting observer, whose loop transfer depends on the delay through A^d; use the "
+                             "exact scan (rho=True)")
+    if top > MAX_MARGIN_DELAY:
+        raise ParameterError(f"max_delay: must be at most {MAX_MARGIN_DELAY} samples, got {max_delay}")
+    margin, first, unbounded, crossings, _cut, checks = _core.delay_margin_frequency(scenario, kind, top)
+    return DelayMargin(kind, margin, None, "frequency", first, unbounded, crossings[:, :2].copy(), tuple(checks))
+
+
+#: The largest ``max_delay`` of :func:`delay_margin` (the delays' limit everywhere).
+MAX_MARGIN_DELAY = 100_000
+
+
+def _scan_fits(scenario: Scenario, kind: str, max_delay: int, other: int) -> bool:
+    """Whether every loop of the exact scan ``0 ... max_delay`` is within :data:`MAX_EIGEN_ORDER`."""
+    n, n_p = scenario["A"].shape[0], _scenario.plant_order(scenario)
+    m = 1 if np.ndim(scenario["B"]) == 1 else int(np.shape(scenario["B"])[1])
+    p = 1 if np.ndim(scenario["C"]) == 1 else int(np.shape(scenario["C"])[0])
+    od, idl, dc = {"observer": (max_delay, other, 0), "input": (other, max_delay, 0),
+                   "computation": (other, 0, max_delay)}[kind]
+    return bool(n_p + n + m * (dc + max(od, idl)) + p * od <= MAX_EIGEN_ORDER)
+
+
+def _exact_scan(scenario: Scenario, kind: str, max_delay: int, other: int) -> DelayMargin:
+    """The margin from ``rho(M)`` at every delay ``0 ... max_delay``."""
     # The core refuses a max_delay or other_delay beyond the scan's limit up front, naming it and the largest
     # value it accepts for this loop (an empty range checks without computing; a value beyond the core's integers
     # is checked as the largest of them). The scan then runs in pieces of about SCAN_PIECE_SECONDS, with the GIL
     # released, so Ctrl-C stops it between two pieces.
-    _core.delay_rhos(scenario, kind, min(int(max_delay), sys.maxsize), 0, 0)
-    max_delay = int(max_delay)
+    _core.delay_rhos(scenario, kind, max_delay, 0, 0)
     rhos = np.concatenate([_core.delay_rhos(scenario, kind, max_delay, start, stop)
                            for start, stop in _scan_pieces(scenario, kind, max_delay, other)])
     unstable = np.flatnonzero(~(rhos < 1.0))
     first = int(unstable[0]) if unstable.size else len(rhos)
-    return DelayMargin(kind, first - 1 if first > 0 else None, rhos)
+    return DelayMargin(kind, first - 1 if first > 0 else None, rhos, "scan",
+                       first if unstable.size else None)
 
 
 @dataclass(frozen=True)

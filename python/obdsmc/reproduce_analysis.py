@@ -48,7 +48,8 @@ def _rho_rows(designs: list[tuple[str, ctl.Controller, Model]]) -> list[Any]:  #
     rows = []
     for name, c, plant in designs:
         for kind in ("observer", "input"):
-            dm = an.delay_margin(c, plant=plant, kind=kind, max_delay=max(DELAYS) + 7)
+            dm = an.delay_margin(c, plant=plant, kind=kind, max_delay=max(DELAYS) + 7, rho=True)
+            assert dm.rho is not None  # the exact scan's rho for every delay
             dom = an.stability(c, plant=plant, observer_delay=int(kind == "observer"), input_delay=int(kind == "input"))
             rows.append(dict(design=name, kind=kind, rho=[float(dm.rho[j]) for j in DELAYS], margin=dm.margin,
                              dominant_at_1=dom.dominant_part))

@@ -40,6 +40,56 @@ pub(super) fn loop_stability<'py>(py: Python<'py>, scenario: Scenario) -> PyResu
     ))
 }
 
+/// The delay `kind` names: "observer", "input" or "computation".
+fn delay_kind(kind: &str) -> PyResult<crate::DelayKind> {
+    Ok(match kind {
+        "observer" => crate::DelayKind::Observer,
+        "input" => crate::DelayKind::Input,
+        "computation" => crate::DelayKind::Computation,
+        other => {
+            return Err(ParameterError::new_err(format!(
+                "kind: must be 'observer', 'input' or 'computation', got {other:?}"
+            )))
+        }
+    })
+}
+
+/// `(margin, first unstable delay, unbounded, crossings (k x 3: ω, θ, rising), J, checks (delay, unstable
+/// roots, ρ or None))`.
+type MarginOut<'py> = (
+    Option<usize>,
+    Option<usize>,
+    bool,
+    F64s2<'py>,
+    usize,
+    Vec<(usize, usize, Option<f64>)>,
+);
+
+/// The delay margin of the varied delay `kind` over 0..=max_delay from the frequency response of the delay-free
+/// loop, confirmed by exact root counts (`analysis::margin`); the other delays are the scenario's. Releases the
+/// GIL.
+#[pyfunction]
+pub(super) fn delay_margin_frequency<'py>(
+    py: Python<'py>,
+    scenario: Scenario,
+    kind: &str,
+    max_delay: usize,
+) -> PyResult<MarginOut<'py>> {
+    let kind = delay_kind(kind)?;
+    let base = scenario.options.delays();
+    let (d, p) = (&scenario.design, &scenario.plant);
+    let r = py.detach(|| run(|| crate::analysis::margin::frequency_margin(d, p, kind, max_delay, &base)))?;
+    let list = &r.crossings.list;
+    let cross = Array2::from_shape_fn((list.len(), 3), |(i, j)| match j {
+        0 => list[i].omega,
+        1 => list[i].theta,
+        _ => f64::from(u8::from(list[i].rising)),
+    })
+    .into_pyarray(py);
+    let checks = r.checks.iter().map(|c| (c.delay, c.unstable_roots, c.rho)).collect();
+    Ok((r.margin, r.first_unstable, r.unbounded, cross, r.crossings.cut, checks))
+}
+
 /// ρ of the loop for the varied delay 0..=max_delay (`kind` "observer", "input" or "computation"), the other
 /// delays and the predictor held at the scenario's; with `start`, `stop`, only the delays `start..stop` of that scan (the whole scan is checked
 /// against the limits first), so that Python can scan in pieces and see Ctrl-C between them.
@@ -54,16 +104,7 @@ pub(super) fn delay_rhos<'py>(
     stop: Option<usize>,
 ) -> PyResult<F64s1<'py>> {
     let o = &scenario.options;
-    let kind = match kind {
-        "observer" => crate::DelayKind::Observer,
-        "input" => crate::DelayKind::Input,
-        "computation" => crate::DelayKind::Computation,
-        other => {
-            return Err(ParameterError::new_err(format!(
-                "kind: must be 'observer', 'input' or 'computation', got {other:?}"
-            )))
-        }
-    };
+    let kind = delay_kind(kind)?;
     let base = o.delays();
     let (d, p) = (&scenario.design, &scenario.plant);
     let range = start.unwrap_or(0)..stop.unwrap_or(max_delay.saturating_add(1));

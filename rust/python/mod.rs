@@ -53,6 +53,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(analysis::loop_matrix, m)?)?;
     m.add_function(wrap_pyfunction!(analysis::loop_stability, m)?)?;
     m.add_function(wrap_pyfunction!(analysis::delay_rhos, m)?)?;
+    m.add_function(wrap_pyfunction!(analysis::delay_margin_frequency, m)?)?;
     m.add_function(wrap_pyfunction!(analysis::robust_search, m)?)?;
     m.add("MAX_DELAY", crate::validate::MAX_DELAY)?;
     m.add("SURFACE_TOL", crate::validate::SURFACE_TOL)?;
