@@ -658,3 +658,122 @@ pub fn frequency_margin(
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::analysis::stability::delay_rhos_for;
+    use crate::testutil::rnd;
+
+    /// A random design with `m` inputs and `p` outputs (`G = Bᵀ + 0.3 R`, a small observer gain, `γ_i` spread
+    /// over `(-0.5, 0.9)`) and a plant perturbed from it.
+    fn random_loop(n: usize, m: usize, q: usize, seed: &mut u64) -> (Design, Plant) {
+        let a = DMatrix::from_fn(n, n, |_, _| rnd(seed) / n as f64);
+        let b = DMatrix::from_fn(n, m, |_, _| rnd(seed));
+        let g = b.transpose() + DMatrix::from_fn(m, n, |_, _| 0.3 * rnd(seed));
+        let d = Design {
+            c: DMatrix::from_fn(q, n, |_, _| rnd(seed)),
+            h: DMatrix::from_fn(n, q, |_, _| 0.2 * rnd(seed)),
+            a,
+            b,
+            g,
+            k: (0..m).map(|_| 0.8 - 0.7 * rnd(seed)).collect(),
+            phi: vec![1.0; m],
+        };
+        let p = Plant {
+            a: d.a.map(|v| v * (1.0 + 0.05 * rnd(seed))),
+            b: d.b.clone(),
+            c: d.c.clone(),
+        };
+        (d, p)
+    }
+
+    fn scan_counts(d: &Design, p: &Plant, kind: DelayKind, base: &Delays, top: usize) -> Vec<usize> {
+        (0..=top)
+            .map(|j| {
+                let ev = eig::eigenvalues(&loop_matrix_for(d, p, &kind.set(base, j)).unwrap().m).unwrap();
+                ev.iter().filter(|z| !(z.norm() < 1.0)).count()
+            })
+            .collect()
+    }
+
+    #[test]
+    fn predicted_counts_are_the_eigenvalue_counts_at_every_delay() {
+        let mut seed = 7u64;
+        let mut seen_change = false;
+        for &(n, m, q) in &[(2, 1, 1), (3, 1, 1), (3, 2, 1), (3, 1, 2), (4, 2, 2), (4, 3, 2)] {
+            for kind in [DelayKind::Observer, DelayKind::Input, DelayKind::Computation] {
+                let (d, p) = random_loop(n, m, q, &mut seed);
+                let base = kind.set(&Delays::new(1, 1), 0);
+                let counts = scan_counts(&d, &p, kind, &base, 12);
+                let cr = crossings(&d, &p, kind, &base).unwrap();
+                for (j, &want) in counts.iter().enumerate() {
+                    let got = counts[0] as i64 + cr.change(j);
+                    assert_eq!(got, want as i64, "n={n} m={m} p={q} {kind:?} delay {j}: {cr:?}");
+                    // the structured count, whatever the order
+                    assert_eq!(unstable_count(&d, &p, &kind.set(&base, j)).unwrap(), want);
+                }
+                seen_change |= counts.iter().any(|&c| c != counts[0]);
+            }
+        }
+        assert!(
+            seen_change,
+            "no loop changed its count over the delays: the test is vacuous"
+        );
+    }
+
+    #[test]
+    fn the_margin_is_the_stable_prefix_of_the_scan() {
+        let mut seed = 19u64;
+        for &(n, m, q) in &[(2, 1, 1), (3, 2, 2), (4, 1, 3)] {
+            for kind in [DelayKind::Observer, DelayKind::Input, DelayKind::Computation] {
+                let (d, p) = random_loop(n, m, q, &mut seed);
+                let rhos = delay_rhos_for(&d, &p, kind, 20, &Delays::default(), 0..21).unwrap();
+                let fm = frequency_margin(&d, &p, kind, 20, &Delays::default()).unwrap();
+                assert_eq!(fm.margin, crate::analysis::stability::delay_margin(&rhos), "{kind:?}");
+            }
+        }
+    }
+
+    #[test]
+    fn a_constant_gain_above_one_adds_an_unstable_root_per_sample() {
+        // Scalar loop with L₀ of modulus above 1 everywhere: Z(δ) = δ (z^δ = λ has δ roots outside).
+        let one = nalgebra::DVector::from_element(1, 1.0);
+        // a = 0, observer pole 0 (h = 0, c = 1): L₀ = L (z)⁻¹ (B + H P) = L/z; γ = -3, G = 1, B = 1 → L = γ - a = -3
+        let d = Design::siso(
+            DMatrix::from_element(1, 1, 0.0),
+            &one,
+            &one,
+            &nalgebra::DVector::from_element(1, 0.0),
+            &one,
+            4.0,
+            1.0,
+        );
+        let p = Plant::from(&d);
+        let cr = crossings(&d, &p, DelayKind::Observer, &Delays::default()).unwrap();
+        assert!(cr.list.is_empty() && cr.cut == 1, "{cr:?}");
+        for j in 0..6 {
+            assert_eq!(cr.change(j), j as i64);
+        }
+        let fm = frequency_margin(&d, &p, DelayKind::Observer, 10, &Delays::default()).unwrap();
+        assert_eq!(fm.margin, None); // |γ| = 3: unstable without delay already
+    }
+
+    #[test]
+    fn the_predictor_and_delays_over_the_limit_are_refused_by_name() {
+        let mut seed = 3u64;
+        let (d, p) = random_loop(2, 1, 1, &mut seed);
+        let pred = Delays {
+            predictor: true,
+            ..Delays::default()
+        };
+        let e = frequency_margin(&d, &p, DelayKind::Observer, 5, &pred)
+            .unwrap_err()
+            .to_string();
+        assert!(e.starts_with("predictor: "), "{e}");
+        let e = frequency_margin(&d, &p, DelayKind::Observer, MAX_MARGIN_DELAY + 1, &Delays::default())
+            .unwrap_err()
+            .to_string();
+        assert!(e.starts_with("max_delay: "), "{e}");
+    }
+}
