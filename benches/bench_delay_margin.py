@@ -5,7 +5,9 @@ three surfaces of Sections 4.2.3-4.2.4 (the manual ``place_g`` poles, ``lqsmc`` 
 ``Q = diag(7000, 250, 1, 1)``), and the beam sampled at 1 ms with the LQ surface (a margin of hundreds of samples,
 beyond the exact scan), each for the three delay placements. ``delay_margin(..., max_delay=10_000)`` uses the
 frequency response of the delay-free loop and confirms its answer by exact root counts at the first unstable
-delay and its neighbours. The exact scan (``rho=True``) is timed at its largest ``max_delay`` on the beam (146
+delay and its neighbours (or at 10 000 when no delay is unstable). Two first-order loops at 1 kHz that are not the
+beam show the cost of confirmations at thousands of samples: a margin of 4707 samples, and a loop gain below one
+(stable for every delay, confirmed at 10 000). The exact scan (``rho=True``) is timed at its largest ``max_delay`` on the beam (146
 samples, loop order 300) as the reference, and every margin below that is checked to agree with it first.
 
     python3 benches/bench_delay_margin.py [--quick]
@@ -40,6 +42,11 @@ def designs():
     Hf = obdsmc.observer_gain(fast.A, fast.C, np.exp(np.log(np.array(OBSERVER)) / 20))
     out["lq_diag at 1 ms"] = obdsmc.Controller(fast, obdsmc.lqsmc(fast.A, fast.B, np.diag([7000.0, 250, 1, 1])),
                                                 Hf, 0.01, 1.0)
+    # Not the beam: a first-order loop at 1 kHz whose margin is in the thousands (4707 samples), and one whose loop
+    # gain stays below one (stable for every delay): the exact confirmations at thousands of samples.
+    slow = obdsmc.Model([[0.9999]], [0.001], [1.0], 0.001)
+    out["first order, slow"] = obdsmc.Controller(slow, [1.0], [0.9999 - 0.999], 1 - 0.9995, 1.0)
+    out["first order, gain below 1"] = obdsmc.Controller(slow, [1.0], [0.9999 - 0.9995], 1 - 0.9998, 1.0)
     return out
 
 
