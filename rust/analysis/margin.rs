@@ -38,8 +38,9 @@
 //!
 //! `θ_c ∈ [0, 2π)`, `ω_c ∈ [ω₀, ω₀ + 2π)`, `σ_c = +1` where `|λ|` falls through 1 as `ω` grows and `−1` where it
 //! rises, and `J` the number of eigenvalues of `L₀(e^{jω₀})` outside the unit circle at the cut `ω₀`. The
-//! unwrapped phases along the arcs cancel from the difference, so neither eigenvalue branches nor phases are
-//! tracked: only the crossings, found on a frequency grid of `(0, π)` (their mirror images `2π − ω_c`,
+//! unwrapped phases along the arcs cancel from the difference, so neither eigenvalues nor phases are followed
+//! from one frequency to the next: only the crossings count, found on a frequency grid of `(0, π)` (their
+//! mirror images `2π − ω_c`,
 //! `−θ_c`, `−σ_c` follow from the real coefficients). A root lies on the circle at the real delay
 //! `τ = (θ_c + 2πk)/ω_c`; the integer delays in between change `Z` only through the floors. `Z(0)` is counted
 //! exactly; the first `δ` with `Z(δ) > 0` is the first unstable delay. A loop whose `|λ_i(ω)| < 1` at every
