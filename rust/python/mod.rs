@@ -16,6 +16,7 @@ mod chapter5; // Chapter 5's research directions
 mod convert;
 mod design;
 mod errors;
+mod export; // the controller for a target
 mod pool;
 mod sim;
 mod sweep;
@@ -50,6 +51,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     // The loop's G B check for m inputs
     m.add_function(wrap_pyfunction!(sim::loop_surface, m)?)?;
     m.add_class::<sweep::SweepPlan>()?;
+    export::register(m)?;
     m.add_function(wrap_pyfunction!(analysis::loop_matrix, m)?)?;
     m.add_function(wrap_pyfunction!(analysis::loop_stability, m)?)?;
     m.add_function(wrap_pyfunction!(analysis::delay_rhos, m)?)?;

@@ -1,5 +1,6 @@
 //! Chapter 4: the closed loop, sample by sample, one simulation at a time or millions side by side.
 
+pub mod controller;
 pub mod kernel;
 pub(crate) mod lanes;
 pub mod metrics;

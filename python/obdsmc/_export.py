@@ -1,0 +1,874 @@
+"""From design to target: the controller as self-contained C99 code, its check against ``simulate``, and the
+controller run one sample at a time from Python.
+
+The loop's step (``rust/sim/step.rs``) fixes its arithmetic: every dot product is summed left to right with fused
+multiply-adds, ``dot(a, x) = fma(a[n-1], x[n-1], ... fma(a[1], x[1], a[0] * x[0]))``; the observer row starts
+from the delayed inputs, then the delayed outputs, then ``A - H C`` times the estimate; ``sat`` is
+``min(max(z, -1), 1)`` with the comparisons of x86 ``maxsd``/``minsd``. :func:`export_c` transcribes that order
+into C with the coefficients the core prepares (``A - H C``, ``G (I - A)``, ``(G B)^-1``, ``1 / phi``) printed as
+round-trip literals, so that compiled under IEEE double arithmetic without contraction the C step computes the bits
+``simulate`` computes. :class:`Runtime` is the core's own step on one lane, fed measured outputs.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import os
+import re
+import shutil
+import subprocess
+import tempfile
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Union, cast
+
+import numpy as np
+import numpy.typing as npt
+
+from obdsmc import _core, _scenario
+from obdsmc import _validate as v
+from obdsmc._core import ParameterError, ShapeError
+from obdsmc._typing import F64
+from obdsmc.system import true_plant
+
+__all__ = ["ExportCheck", "Runtime", "export_c", "verify_export"]
+
+#: The flags :func:`verify_export` compiles with: C99, no contraction of ``a * b + c`` into an FMA the loop does not
+#: have, every warning an error.
+CFLAGS = ("-std=c99", "-O2", "-ffp-contract=off", "-Wall", "-Wextra", "-pedantic", "-Werror")
+
+_SCALARS = {"double": ("double", "fma", ""), "float": ("float", "fmaf", "f")}
+
+PathLike = Union[str, "os.PathLike[str]"]
+
+
+def _controller_scenario(controller: Any, *, observer_delay: Any, computation_delay: Any, predictor: Any,
+                         u_max: Any, xh0: Any) -> _core.Scenario:
+    """The scenario of the controller alone (no reference needed), checked as ``simulate`` checks it."""
+    from obdsmc.control import require_controller
+
+    ctl = require_controller(controller)
+    return _scenario.from_controller(ctl, require_xd=False, observer_delay=observer_delay,
+                                     computation_delay=computation_delay, predictor=predictor, u_max=u_max,
+                                     xh0=xh0)
+
+
+def _literal(x: float, scalar: str) -> str:
+    """``x`` as a C literal that reads back to the same value: the shortest round-trip decimal (Python's ``repr``
+    for double, NumPy's float32 formatting for float, with the ``f`` suffix)."""
+    if scalar == "double":
+        text = repr(float(x))
+    else:
+        text = str(np.float32(x)) + "f"
+    if not re.fullmatch(r"-?[0-9.]+(e[-+]?[0-9]+)?f?", text):
+        raise ParameterError(f"a coefficient ({x!r}) has no finite C literal in {scalar}")
+    return text
+
+
+def _array(name: str, values: Any, scalar: str, real: str) -> str:
+    flat = np.asarray(values, dtype=np.float64).reshape(-1)
+    body = ",\n    ".join(", ".join(_literal(x, scalar) for x in flat[i:i + 4]) for i in range(0, len(flat), 4))
+    return f"static const {real} {name}[{len(flat)}] = {{\n    {body}\n}};\n"
+
+
+def _dot(out: str, coef: str, row: str, vec: str, length: str, fma: str, indent: str, *, acc: bool = False) -> str:
+    """C lines for ``out = dot(coef[row ...], vec)`` in the loop's order (``acc``: continue into ``out``)."""
+    if acc:
+        return (f"{indent}for (j = 0; j < {length}; ++j) {{\n"
+                f"{indent}    {out} = {fma}({coef}[{row} + j], {vec}[j], {out});\n{indent}}}\n")
+    return (f"{indent}{out} = {coef}[{row}] * {vec}[0];\n"
+            f"{indent}for (j = 1; j < {length}; ++j) {{\n"
+            f"{indent}    {out} = {fma}({coef}[{row} + j], {vec}[j], {out});\n{indent}}}\n")
+
+
+def export_c(controller: Any, path: PathLike, *, name: str = "obdsmc_ctl", scalar: str = "double",
+             observer_delay: int = 0, computation_delay: int = 0, predictor: bool = False,
+             u_max: float | npt.ArrayLike | None = None, xh0: npt.ArrayLike | None = None) -> tuple[Path, Path]:
+    """Write the controller as a self-contained C99 header and source, ``NAME.h`` and ``NAME.c`` in ``path``.
+
+    The code computes one sample of exactly the loop :func:`obdsmc.simulate` runs, without the plant: from the
+    measurement ``y(k)`` and the desired states ``x_d(k)``, ``x_d(k+1)``,
+
+    * the observer (3.2) in prediction form, for ``k >= 1``:
+      ``xh(k) = (A - H C) xh(k-1) + B u_c(k-1-d) + H y(k-1-d)`` (``d = observer_delay``, zero before ``k = 0``,
+      ``u_c(k) = u(k - d_c)`` the applied input under the computational delay ``d_c = computation_delay``);
+    * with ``predictor=True``, ``xp(k) = A^d xh(k) + sum_j A^(d-1-j) B u_c(k-d+j)``, else ``xp(k) = xh(k)``;
+    * ``s(k) = G (x_d(k) - xp(k))`` and the law (3.3)
+      ``u(k) = (G B)^-1 [G ((I - A) xp(k) + x_d(k+1) - x_d(k)) + K sat(s(k) / phi)]``, ``sat`` of (3.6) input by
+      input, then ``|u_i| <= u_max_i``.
+
+    The API, with ``NAME`` the given name (``NAME_REAL`` is ``double`` or ``float``)::
+
+        #define NAME_N ..., NAME_M ..., NAME_P ...      /* order, inputs, outputs */
+        typedef struct { ... } NAME_state;              /* estimate, delay lines; no heap */
+        void NAME_init(NAME_state *st);                 /* k = 0, xh(0) = xh0 */
+        void NAME_step(NAME_state *st, const NAME_real y[NAME_P], const NAME_real xd_k[NAME_N],
+                       const NAME_real xd_k1[NAME_N], NAME_real u[NAME_M]);
+        void NAME_applied(const NAME_state *st, NAME_real u[NAME_M]);  /* u_c(k) = u(k - d_c) */
+
+    ``NAME_step`` writes ``u(k)`` (after the limits; the computational delay is the target's: the observer
+    accounts for it) and leaves ``s(k)`` in ``st->s``. As in ``simulate``, ``xd_k`` is read at the first sample
+    only; afterwards ``G x_d(k)`` is carried from the previous sample's ``xd_k1``. An unseen plant-input delay
+    (``input_delay`` of ``simulate``) belongs to the plant and has no part in the controller.
+
+    Every coefficient is a literal that reads back to the double the Rust core prepared (``A - H C``,
+    ``G (I - A)``, ``(G B)^-1``, ``1 / phi``, ``A``, ``B``, ``H``, ``G``, ``K``, ``u_max``; rounded to float for
+    ``scalar="float"``), and the arithmetic is the loop's own order with ``fma`` where the core fuses. With
+    ``scalar="double"``, compiled for IEEE double arithmetic without contraction or fast math
+    (``-std=c99 -ffp-contract=off``, never ``-ffast-math``; the source refuses to compile under
+    ``__FAST_MATH__`` or an excess-precision ``FLT_EVAL_METHOD``), the step is bit-identical to ``simulate``
+    (:func:`verify_export` checks it). It needs ``<math.h>`` for ``fma`` (``fmaf``) only.
+
+    Parameters
+    ----------
+    controller : Controller
+        The design, ``m >= 1`` inputs and ``p >= 1`` outputs.
+    path : str or os.PathLike
+        The directory to write to (created if missing).
+    name : str, optional
+        The C prefix and file name: an identifier (letters, digits, ``_``, not starting with a digit).
+    scalar : {"double", "float"}, optional
+        The arithmetic of the generated code.
+    observer_delay, computation_delay : int, optional
+        Late observer data ``d`` and the computational (seen) plant-input delay ``d_c``, as in ``simulate``.
+    predictor : bool, optional
+        The predicting observer, as in ``simulate``.
+    u_max : float or array_like, shape (m,), optional
+        Actuator limits, one number for every input or one per input.
+    xh0 : array_like, shape (n,), optional
+        The initial estimate ``NAME_init`` sets (default zero).
+
+    Returns
+    -------
+    header, source : pathlib.Path
+        The files written.
+
+    Raises
+    ------
+    ParameterError
+        ``controller`` not a :class:`~obdsmc.Controller`, ``name`` not a C identifier, an unknown ``scalar``, bad
+        delays or limits (as ``simulate`` names them).
+    ShapeError, NonFiniteError
+        ``u_max`` or ``xh0`` of the wrong length or not finite.
+
+    Examples
+    --------
+    >>> import tempfile, numpy as np, obdsmc
+    >>> m = obdsmc.models.reduced_beam()
+    >>> ctl = obdsmc.Controller(m, obdsmc.lqsmc(m, np.diag([5.0, 100])),
+    ...                         obdsmc.observer_gain(m, [0.506 + 0.739j, 0.506 - 0.739j]), 0.25, 1.0)
+    >>> out = tempfile.mkdtemp()
+    >>> h, c = obdsmc.export_c(ctl, out, name="beam", observer_delay=1, u_max=2.0)
+    >>> h.name, c.name
+    ('beam.h', 'beam.c')
+    >>> "#define BEAM_N 2" in h.read_text() and "void beam_step(beam_state *st" in h.read_text()
+    True
+    """
+    if not isinstance(name, str) or not re.fullmatch(r"[A-Za-z_][A-Za-z0-9_]*", name):
+        raise ParameterError(f"name: must be a C identifier (letters, digits and _, not starting with a digit), "
+                             f"got {name!r}")
+    if scalar not in _SCALARS:
+        raise ParameterError(f"scalar: must be one of {sorted(_SCALARS)}, got {scalar!r}")
+    sc = _controller_scenario(controller, observer_delay=observer_delay, computation_delay=computation_delay,
+                              predictor=predictor, u_max=u_max, xh0=xh0)
+    coef = _core.controller_coefficients(sc)
+    ctl = controller
+    n = int(coef["n"])
+    x0 = np.zeros(n) if sc["xh0"] is None else sc["xh0"]
+    header, source = _render(coef, ctl, name, scalar, x0)
+    out = Path(path)
+    out.mkdir(parents=True, exist_ok=True)
+    h, c = out / f"{name}.h", out / f"{name}.c"
+    h.write_text(header, encoding="utf-8")
+    c.write_text(source, encoding="utf-8")
+    return h, c
+
+
+def _render(coef: dict[str, Any], ctl: Any, name: str, scalar: str, xh0: F64) -> tuple[str, str]:
+    """The header and the source (see :func:`export_c`)."""
+    real, fma, suffix = _SCALARS[scalar]
+    P = name.upper()
+    n, m, p = int(coef["n"]), int(coef["m"]), int(coef["p"])
+    d, dc, predict = int(coef["observer_delay"]), int(coef["computation_delay"]), int(coef["predict"])
+    limited = coef["u_max"] is not None
+    model = ctl.model
+    __version__ = _core.__version__
+
+    def lit(x: float) -> str:
+        return _literal(x, scalar)
+
+    about = (f" * Generated by obdsmc {__version__} from the design of the model {model.name or '(unnamed)'}\n"
+             f" * (Ts = {model.Ts!r} s): n = {n} states, m = {m} input(s), p = {p} output(s); observer delay d = {d},\n"
+             f" * computational delay d_c = {dc}, predictor {'on' if predict else 'off'}, actuator limits "
+             f"{'on' if limited else 'off'}.\n")
+    header = f"""/*
+ * {name}.h: the observer-based discrete sliding mode controller, one sample at a time.
+ *
+{about} *
+ * Arithmetic: {real}. Compile as C99 with IEEE arithmetic and no contraction of a*b+c into fused operations
+ * (gcc/clang: -std=c99 -ffp-contract=off; never -ffast-math); link with the math library for {fma}.
+{' * With double, every sample is bit-identical to obdsmc.simulate.' if scalar == 'double'
+ else ' * With float, the step follows the loop in single precision (obdsmc.verify_export measures it).'}
+ *
+ * xd_k is read at the first sample only: afterwards G x_d(k) is carried from the previous xd_k1.
+ */
+#ifndef {P}_H
+#define {P}_H
+
+#define {P}_N {n}  /* model order */
+#define {P}_M {m}  /* inputs */
+#define {P}_P {p}  /* outputs */
+#define {P}_OBSERVER_DELAY {d}
+#define {P}_COMPUTATION_DELAY {dc}
+#define {P}_PREDICT {predict}  /* samples the predictor propagates */
+#define {P}_OBS_SLOTS {d + 1}
+#define {P}_IN_SLOTS {dc + 1}
+
+typedef {real} {name}_real;
+
+typedef struct {{
+    int started;                                   /* 0 before the first sample */
+    unsigned int obs_head;                         /* oldest slot of the observer lines */
+    unsigned int in_head;                          /* next slot of the input line */
+    {name}_real xh[{P}_N];                        /* the observer's estimate xh(k) */
+    {name}_real gxd[{P}_M];                       /* G x_d(k+1), carried to the next sample */
+    {name}_real s[{P}_M];                         /* the sliding variables s(k) of the last sample */
+    {name}_real u_obs[{P}_OBS_SLOTS * {P}_M];     /* u_c(k-1) ... u_c(k-1-d) */
+    {name}_real y_obs[{P}_OBS_SLOTS * {P}_P];     /* y(k-1) ... y(k-1-d) */
+    {name}_real u_in[{P}_IN_SLOTS * {P}_M];       /* u(k) ... u(k-d_c) */
+}} {name}_state;
+
+/* k = 0: the initial estimate, empty delay lines. */
+void {name}_init({name}_state *st);
+
+/* Sample k: the control u(k) (after the limits) from the measurement y(k) and the desired states x_d(k),
+ * x_d(k+1); s(k) is left in st->s. */
+void {name}_step({name}_state *st, const {name}_real y[{P}_P], const {name}_real xd_k[{P}_N],
+{' ' * (len(name) + 10)}const {name}_real xd_k1[{P}_N], {name}_real u[{P}_M]);
+
+/* After a step: the applied input u_c(k) = u(k - d_c) (u(k) itself without a computational delay). */
+void {name}_applied(const {name}_state *st, {name}_real u[{P}_M]);
+
+#endif /* {P}_H */
+"""
+    arrays = [("F", coef["F"], "A - H C"), ("B", coef["B"], "B"), ("H", coef["H"], "H"), ("G", coef["G"], "G"),
+              ("GM", coef["GM"], "G (I - A)"), ("INV_GB", coef["inv_GB"], "(G B)^-1"), ("K", coef["K"], "K"),
+              ("INV_PHI", coef["inv_phi"], "1 / phi"), ("XH0", xh0, "the initial estimate")]
+    if predict:
+        arrays.insert(1, ("A", coef["A"], "A (the predictor)"))
+    if limited:
+        arrays.append(("U_MAX", coef["u_max"], "the actuator limits"))
+    tables = "\n".join(f"/* {what} */\n" + _array(key, val, scalar, real) for key, val, what in arrays)
+    eval_ok = "FLT_EVAL_METHOD != 0" if scalar == "float" else "FLT_EVAL_METHOD != 0 && FLT_EVAL_METHOD != 1"
+    one, lo = lit(1.0), lit(-1.0)
+    obs = (f"    if (st->started) {{\n"
+           f"        /* the observer (3.2): delayed inputs, delayed outputs, then (A - H C) xh(k-1) */\n"
+           f"        const {real} *uo = &st->u_obs[st->obs_head * {P}_M];\n"
+           f"        const {real} *yo = &st->y_obs[st->obs_head * {P}_P];\n"
+           f"        for (i = 0; i < {P}_N; ++i) {{\n"
+           + _dot("acc", "B", f"i * {P}_M", "uo", f"{P}_M", fma, "            ")
+           + _dot("acc", "H", f"i * {P}_P", "yo", f"{P}_P", fma, "            ", acc=True)
+           + _dot("acc", "F", f"i * {P}_N", "st->xh", f"{P}_N", fma, "            ", acc=True)
+           + f"            t[i] = acc;\n        }}\n"
+           f"        for (i = 0; i < {P}_N; ++i) {{\n            st->xh[i] = t[i];\n        }}\n    }}\n")
+    if predict:
+        pred = (f"    /* the predictor: xh(k) propagated {P}_PREDICT samples with u_c(k-d) ... u_c(k-1) */\n"
+                f"    for (i = 0; i < {P}_N; ++i) {{\n        z[i] = st->xh[i];\n    }}\n"
+                f"    for (q = 1; q <= {P}_PREDICT; ++q) {{\n"
+                f"        unsigned int idx = st->obs_head + q;\n"
+                f"        const {real} *uc;\n"
+                f"        if (idx >= {P}_OBS_SLOTS) {{\n            idx -= {P}_OBS_SLOTS;\n        }}\n"
+                f"        uc = &st->u_obs[idx * {P}_M];\n"
+                f"        for (i = 0; i < {P}_N; ++i) {{\n"
+                + _dot("acc", "A", f"i * {P}_N", "z", f"{P}_N", fma, "            ")
+                + _dot("acc", "B", f"i * {P}_M", "uc", f"{P}_M", fma, "            ", acc=True)
+                + f"            t[i] = acc;\n        }}\n"
+                f"        for (i = 0; i < {P}_N; ++i) {{\n            z[i] = t[i];\n        }}\n    }}\n"
+                f"    est = z;\n")
+        est_decl = f"    {real} z[{P}_N];\n    unsigned int q;\n    const {real} *est;\n"
+    else:
+        pred = "    est = st->xh;\n"
+        est_decl = f"    const {real} *est;\n"
+    limit = (f"        ui = ui > -U_MAX[i] ? ui : -U_MAX[i];\n        ui = ui < U_MAX[i] ? ui : U_MAX[i];\n"
+             if limited else "")
+    source = f"""/*
+ * {name}.c: one sample of the observer-based discrete sliding mode loop (see {name}.h).
+ *
+{about} *
+ * The order of every operation is the loop's (obdsmc rust/sim/step.rs): dot products summed left to right,
+ * dot(a, x) = {fma}(a[n-1], x[n-1], ... {fma}(a[1], x[1], a[0] * x[0])); sat(z) = min(max(z, -1), 1) written
+ * as comparisons; (G B)^-1 and 1/phi multiplied, never divided by.
+ */
+#if defined(__clang__)
+#pragma STDC FP_CONTRACT OFF
+#endif
+#include <float.h>
+#include <math.h>
+
+#include "{name}.h"
+
+#if defined(__FAST_MATH__)
+#error "{name}.c assumes IEEE arithmetic: do not compile it with -ffast-math"
+#endif
+#if !defined(FLT_EVAL_METHOD) || ({eval_ok})
+#error "{name}.c assumes {real} operations evaluated in {real} (FLT_EVAL_METHOD)"
+#endif
+
+{tables}
+void {name}_init({name}_state *st)
+{{
+    unsigned int i;
+    st->started = 0;
+    st->obs_head = 0;
+    st->in_head = 0;
+    for (i = 0; i < {P}_N; ++i) {{
+        st->xh[i] = XH0[i];
+    }}
+    for (i = 0; i < {P}_M; ++i) {{
+        st->gxd[i] = {lit(0.0)};
+        st->s[i] = {lit(0.0)};
+    }}
+    for (i = 0; i < {P}_OBS_SLOTS * {P}_M; ++i) {{
+        st->u_obs[i] = {lit(0.0)};
+    }}
+    for (i = 0; i < {P}_OBS_SLOTS * {P}_P; ++i) {{
+        st->y_obs[i] = {lit(0.0)};
+    }}
+    for (i = 0; i < {P}_IN_SLOTS * {P}_M; ++i) {{
+        st->u_in[i] = {lit(0.0)};
+    }}
+}}
+
+void {name}_step({name}_state *st, const {real} y[{P}_P], const {real} xd_k[{P}_N],
+{' ' * (len(name) + 10)}const {real} xd_k1[{P}_N], {real} u[{P}_M])
+{{
+    {real} t[{P}_N];
+    {real} pre[{P}_M];
+    {real} acc;
+    unsigned int i, j, oh;
+{est_decl}    if (!st->started) {{
+        /* G x_d(0); afterwards carried from the previous sample */
+        for (i = 0; i < {P}_M; ++i) {{
+{_dot("acc", "G", f"i * {P}_N", "xd_k", f"{P}_N", fma, "            ")}            st->gxd[i] = acc;
+        }}
+    }}
+{obs}{pred}    /* the sliding variables and the law (3.3), input by input */
+    for (i = 0; i < {P}_M; ++i) {{
+        {real} gxd1, gx, gm, si, zi;
+{_dot("gxd1", "G", f"i * {P}_N", "xd_k1", f"{P}_N", fma, "        ")}{_dot("gx", "G", f"i * {P}_N", "est", f"{P}_N", fma, "        ")}        si = st->gxd[i] - gx;
+        zi = si * INV_PHI[i];
+        zi = zi > {lo} ? zi : {lo};
+        zi = zi < {one} ? zi : {one};
+{_dot("gm", "GM", f"i * {P}_N", "est", f"{P}_N", fma, "        ")}        pre[i] = {fma}(K[i], zi, gm + (gxd1 - st->gxd[i]));
+        st->s[i] = si;
+        st->gxd[i] = gxd1;
+    }}
+    /* u(k) = (G B)^-1 pre, then the limits; into the input line */
+    for (i = 0; i < {P}_M; ++i) {{
+        {real} ui;
+{_dot("ui", "INV_GB", f"i * {P}_M", "pre", f"{P}_M", fma, "        ")}{limit}        u[i] = ui;
+        st->u_in[st->in_head * {P}_M + i] = ui;
+    }}
+    st->in_head = st->in_head + 1 == {P}_IN_SLOTS ? 0 : st->in_head + 1;
+    /* the oldest observer slot takes u_c(k) = u(k - d_c) (the oldest of the input line) and y(k) */
+    oh = st->obs_head;
+    for (j = 0; j < {P}_M; ++j) {{
+        st->u_obs[oh * {P}_M + j] = st->u_in[st->in_head * {P}_M + j];
+    }}
+    for (j = 0; j < {P}_P; ++j) {{
+        st->y_obs[oh * {P}_P + j] = y[j];
+    }}
+    st->obs_head = oh + 1 == {P}_OBS_SLOTS ? 0 : oh + 1;
+    st->started = 1;
+}}
+
+void {name}_applied(const {name}_state *st, {real} u[{P}_M])
+{{
+    unsigned int i;
+    for (i = 0; i < {P}_M; ++i) {{
+        u[i] = st->u_in[st->in_head * {P}_M + i];
+    }}
+}}
+"""
+    return header, source
+
+
+# ---------------------------------------------------------------------------------------------------------------
+# Verification
+
+
+@dataclass(frozen=True)
+class ExportCheck:
+    """What :func:`verify_export` found: the compiled controller against ``simulate``, sample by sample.
+
+    Attributes
+    ----------
+    samples : int
+        Samples compared (those ``simulate`` recorded).
+    scalar : str
+        ``"double"`` or ``"float"``, read from the header.
+    closed_loop : bool
+        Whether the compiled controller drove the plant (else it was fed the trajectory's measurements).
+    identical : bool
+        Every ``u(k)`` and ``s(k)`` of the compiled step has the bits of the trajectory's (``-0.0`` is not
+        ``0.0``).
+    first_mismatch : int or None
+        The first sample where a bit differs.
+    max_abs_error : float
+        ``max_k,i |u_C,i(k) - u_i(k)|``.
+    max_rel_error : float
+        ``max_abs_error / max_k,i |u_i(k)|`` (the absolute error where ``u`` is zero throughout).
+    max_ulps : int
+        The largest distance in units in the last place of double between the two ``u``.
+    command : tuple of str
+        The compiler command that built the code.
+    """
+
+    samples: int
+    scalar: str
+    closed_loop: bool
+    identical: bool
+    first_mismatch: int | None
+    max_abs_error: float
+    max_rel_error: float
+    max_ulps: int
+    command: tuple[str, ...]
+
+
+def _header_sizes(header: Path, name: str) -> tuple[dict[str, int], str]:
+    text = header.read_text(encoding="utf-8")
+    P = name.upper()
+    sizes = {}
+    for key in ("N", "M", "P"):
+        found = re.search(rf"^#define {P}_{key} (\d+)", text, re.M)
+        if not found:
+            raise ParameterError(f"path: {header} does not define {P}_{key}; is it a header written by export_c "
+                                 f"with name={name!r}?")
+        sizes[key] = int(found.group(1))
+    real = re.search(rf"^typedef (double|float) {name}_real;", text, re.M)
+    if not real:
+        raise ParameterError(f"path: {header} does not define {name}_real")
+    return sizes, real.group(1)
+
+
+def _driver(name: str) -> str:
+    """C functions running the exported step over a whole sequence (each called once through ctypes): fed given
+    measurements (open loop), or closing the loop on a plant in double precision whose arithmetic is the loop's
+    (``rust/sim/step.rs``: ``y = dot(C_p, x) + v``, ``x <- dot(A_p, x)`` then ``fma(B_p, u(k - d_c - d_in) + w)``)."""
+    P = name.upper()
+    return f"""#include <math.h>
+#include <string.h>
+#include "{name}.h"
+
+long {name}_run_sequence(long steps, const {name}_real *y, const {name}_real *xd, {name}_real *u,
+                         {name}_real *s);
+long {name}_run_closed(long steps, long np, long lag, const double *ap, const double *bp, const double *cp,
+                       const double *w, const double *v, const double *xd, double *x, double *t,
+                       double *ring, double *u, double *s, double *yo);
+
+long {name}_run_sequence(long steps, const {name}_real *y, const {name}_real *xd, {name}_real *u,
+                         {name}_real *s)
+{{
+    {name}_state st;
+    long k;
+    {name}_init(&st);
+    for (k = 0; k < steps; ++k) {{
+        {name}_step(&st, y + k * {P}_P, xd + k * {P}_N, xd + (k + 1) * {P}_N, u + k * {P}_M);
+        memcpy(s + k * {P}_M, st.s, sizeof st.s);
+    }}
+    return steps;
+}}
+
+long {name}_run_closed(long steps, long np, long lag, const double *ap, const double *bp, const double *cp,
+                       const double *w, const double *v, const double *xd, double *x, double *t,
+                       double *ring, double *u, double *s, double *yo)
+{{
+    {name}_state st;
+    {name}_real yr[{P}_P], xk[{P}_N], xk1[{P}_N], ur[{P}_M];
+    double drive[{P}_M];
+    long k, i, j, head = 0;
+    {name}_init(&st);
+    for (k = 0; k < steps; ++k) {{
+        for (i = 0; i < {P}_P; ++i) {{
+            double acc = cp[i * np] * x[0];
+            for (j = 1; j < np; ++j) {{
+                acc = fma(cp[i * np + j], x[j], acc);
+            }}
+            if (v) {{
+                acc = acc + v[k * {P}_P + i];
+            }}
+            yo[k * {P}_P + i] = acc;
+            yr[i] = ({name}_real)acc;
+        }}
+        for (i = 0; i < {P}_N; ++i) {{
+            xk[i] = ({name}_real)xd[k * {P}_N + i];
+            xk1[i] = ({name}_real)xd[(k + 1) * {P}_N + i];
+        }}
+        {name}_step(&st, yr, xk, xk1, ur);
+        for (i = 0; i < {P}_M; ++i) {{
+            u[k * {P}_M + i] = (double)ur[i];
+            s[k * {P}_M + i] = (double)st.s[i];
+            ring[head * {P}_M + i] = (double)ur[i];
+        }}
+        head = head + 1 == lag + 1 ? 0 : head + 1;
+        for (i = 0; i < {P}_M; ++i) {{
+            drive[i] = ring[head * {P}_M + i];
+            if (w) {{
+                drive[i] = drive[i] + w[k * {P}_M + i];
+            }}
+        }}
+        for (i = 0; i < np; ++i) {{
+            double acc = ap[i * np] * x[0];
+            for (j = 1; j < np; ++j) {{
+                acc = fma(ap[i * np + j], x[j], acc);
+            }}
+            for (j = 0; j < {P}_M; ++j) {{
+                acc = fma(bp[i * {P}_M + j], drive[j], acc);
+            }}
+            t[i] = acc;
+        }}
+        memcpy(x, t, (size_t)np * sizeof *x);
+    }}
+    return steps;
+}}
+"""
+
+
+def _compiler(compiler: str | None) -> str:
+    if compiler is not None:
+        if not isinstance(compiler, str) or shutil.which(compiler) is None:
+            raise ParameterError(f"compiler: {compiler!r} is not an executable on PATH")
+        return compiler
+    found = shutil.which("cc")
+    if found is None:
+        raise ParameterError("compiler: no C compiler found (no 'cc' on PATH); install one or pass compiler=")
+    return found
+
+
+def _ulps(a: F64, b: F64) -> int:
+    """The largest distance between ``a`` and ``b`` in units in the last place of double."""
+    if a.size == 0:
+        return 0
+
+    def ordered(x: F64) -> npt.NDArray[np.int64]:
+        i = x.view(np.int64)
+        return np.where(i < 0, np.int64(-(2**63)) - i, i)
+
+    diff = np.abs(ordered(a).reshape(-1).astype(object) - ordered(b).reshape(-1).astype(object))
+    return int(diff.max())
+
+
+def verify_export(controller: Any, path: PathLike, xd: npt.ArrayLike, *, name: str = "obdsmc_ctl",
+                  plant: Any = None, observer_delay: int = 0, input_delay: int = 0, computation_delay: int = 0,
+                  predictor: bool = False, u_max: float | npt.ArrayLike | None = None,
+                  x0: npt.ArrayLike | None = None, xh0: npt.ArrayLike | None = None,
+                  disturbance: npt.ArrayLike | float | None = None, noise: npt.ArrayLike | float | None = None,
+                  seed: int = 0, divergence_bound: float = 1e6, closed_loop: bool = False,
+                  compiler: str | None = None) -> ExportCheck:
+    """Compile the code :func:`export_c` wrote and compare it with :func:`obdsmc.simulate`, sample by sample.
+
+    ``simulate`` runs the loop with the given options; the compiled controller is fed that trajectory's
+    measurements ``y(k)`` and desired states and must produce its controls ``u(k)`` and sliding variables
+    ``s(k)``. The files ``NAME.h`` and ``NAME.c`` in ``path`` are compiled as they are (edited or not) with the
+    system C compiler and the flags ``-std=c99 -O2 -ffp-contract=off -Wall -Wextra -pedantic -Werror``, together
+    with a small driver that runs the whole sequence, into a shared library loaded with :mod:`ctypes`. For code
+    exported with ``scalar="double"`` and the same options, :attr:`ExportCheck.identical` is expected; for
+    ``"float"`` the errors measure single precision.
+
+    Parameters
+    ----------
+    controller : Controller
+        The design the code was exported from.
+    path : str or os.PathLike
+        The directory holding ``NAME.h`` and ``NAME.c``.
+    xd : array_like, shape (N + 1, n)
+        Desired states (for instance from :func:`obdsmc.xd_lqr`).
+    name : str, optional
+        The name given to :func:`export_c`.
+    plant, observer_delay, input_delay, computation_delay, predictor, u_max, x0, xh0, disturbance, noise, seed, divergence_bound : optional
+        As in :func:`obdsmc.simulate`; the delays of the controller, ``predictor``, ``u_max`` and ``xh0`` must be
+        those the code was exported with (``input_delay``, the plant's, may be anything).
+    closed_loop : bool, optional
+        ``False`` (default): the compiled controller is fed the trajectory's measurements. ``True``: it closes
+        the loop on the true plant, simulated in double precision in C with the loop's arithmetic, so that its
+        own controls drive the plant (the measure of single precision that matters: fed recorded measurements
+        instead, a controller whose own dynamics are unstable — the observer with the law — amplifies any
+        rounding). Noise and disturbance levels are then drawn as samples with NumPy from ``seed`` and given
+        to ``simulate`` as such.
+    compiler : str, optional
+        The C compiler (default ``cc`` on ``PATH``).
+
+    Returns
+    -------
+    ExportCheck
+
+    Raises
+    ------
+    ParameterError
+        No C compiler, files missing or not written by ``export_c`` under ``name``, sizes that are not the
+        controller's, or a compilation that fails (the compiler's message attached).
+    ShapeError, NonFiniteError
+        As :func:`obdsmc.simulate` raises them.
+
+    Examples
+    --------
+    >>> import shutil, tempfile, numpy as np, obdsmc
+    >>> m = obdsmc.models.reduced_beam()
+    >>> ctl = obdsmc.Controller(m, obdsmc.lqsmc(m, np.diag([5.0, 100])),
+    ...                         obdsmc.observer_gain(m, [0.506 + 0.739j, 0.506 - 0.739j]), 0.25, 1.0)
+    >>> out = tempfile.mkdtemp()
+    >>> _ = obdsmc.export_c(ctl, out, observer_delay=1, u_max=2.0)
+    >>> check = obdsmc.verify_export(ctl, out, obdsmc.xd_lqr(m, 500), observer_delay=1, u_max=2.0,
+    ...                              noise=0.01) if shutil.which("cc") else None
+    >>> check is None or (check.identical, check.samples, check.max_abs_error) == (True, 500, 0.0)
+    True
+    """
+    from obdsmc.control import require_controller, simulate
+
+    ctl = require_controller(controller)
+    if not isinstance(name, str) or not re.fullmatch(r"[A-Za-z_][A-Za-z0-9_]*", name):
+        raise ParameterError(f"name: must be a C identifier, got {name!r}")
+    folder = Path(path)
+    header, source = folder / f"{name}.h", folder / f"{name}.c"
+    for f in (header, source):
+        if not f.is_file():
+            raise ParameterError(f"path: {f} not found (export_c(controller, path, name={name!r}) writes it)")
+    sizes, real = _header_sizes(header, name)
+    want = {"N": ctl.model.n, "M": ctl.model.m, "P": ctl.model.p}
+    if sizes != want:
+        raise ParameterError(f"path: the code in {folder} has n, m, p = {sizes['N']}, {sizes['M']}, {sizes['P']}; "
+                             f"the controller has {want['N']}, {want['M']}, {want['P']}")
+    cc = _compiler(compiler)
+    if not isinstance(closed_loop, (bool, np.bool_)):
+        raise ParameterError(f"closed_loop: must be True or False, got {closed_loop!r}")
+    true = true_plant(ctl.model, plant)
+    xd_arr = v.matrix(xd, "xd")
+    samples = xd_arr.shape[0] - 1
+    if closed_loop:
+        # The signals as samples, so that the plant in C sees the very values simulate does.
+        rng = np.random.default_rng(seed)
+        disturbance, noise = (
+            None if sig is None else
+            (float(cast(float, sig)) * rng.standard_normal((samples, ch)) if np.ndim(sig) == 0 else
+             np.asarray(sig, dtype=np.float64).reshape(samples, ch)).reshape((samples, ch) if ch > 1 else samples)
+            for sig, ch in ((disturbance, ctl.model.m), (noise, ctl.model.p)))
+    tr = simulate(ctl, xd_arr, plant=true, observer_delay=observer_delay, input_delay=input_delay,
+                  computation_delay=computation_delay, predictor=predictor, u_max=u_max, x0=x0, xh0=xh0,
+                  disturbance=disturbance, noise=noise, seed=seed, divergence_bound=divergence_bound)
+    steps = len(tr.t)
+    n, m, p = want["N"], want["M"], want["P"]
+    dtype = np.float64 if real == "double" else np.float32
+    ptr = ctypes.POINTER(ctypes.c_double if real == "double" else ctypes.c_float)
+    dptr = ctypes.POINTER(ctypes.c_double)
+
+    def c_array(a: Any, kind: Any = np.float64) -> Any:
+        return np.ascontiguousarray(a, dtype=kind)
+
+    with tempfile.TemporaryDirectory(prefix="obdsmc-verify-") as tmp:
+        driver = Path(tmp) / "driver.c"
+        driver.write_text(_driver(name), encoding="utf-8")
+        lib = Path(tmp) / f"lib{name}.so"
+        command = (cc, *CFLAGS, "-shared", "-fPIC", f"-I{folder}", "-o", str(lib), str(source), str(driver), "-lm")
+        done = subprocess.run(command, capture_output=True, text=True)
+        if done.returncode != 0:
+            raise ParameterError(f"path: {source} does not compile with {' '.join(command[:len(CFLAGS) + 1])}:\n"
+                                 f"{done.stderr.strip()}")
+        so = ctypes.CDLL(str(lib))
+        if closed_loop:
+            run = getattr(so, f"{name}_run_closed")
+            run.argtypes = [ctypes.c_long, ctypes.c_long, ctypes.c_long] + [dptr] * 12
+            run.restype = ctypes.c_long
+            npl = true.n
+            x = c_array(np.zeros(npl) if x0 is None else v.vector(x0, "x0", npl))
+            t = np.zeros(npl)
+            ring = np.zeros((int(computation_delay) + int(input_delay) + 1) * m)
+            u, s, yo = np.zeros((steps, m)), np.zeros((steps, m)), np.zeros((steps, p))
+            sig = [None if a is None else c_array(np.asarray(a).reshape(samples, -1)) for a in (disturbance, noise)]
+            keep = [c_array(true.A), c_array(true.B2), c_array(true.C2), c_array(tr.xd_full)]
+            args = [*keep[:3], *sig, keep[3], x, t, ring, u, s, yo]
+            run(steps, npl, int(computation_delay) + int(input_delay),
+                *[None if a is None else a.ctypes.data_as(dptr) for a in args])
+        else:
+            run = getattr(so, f"{name}_run_sequence")
+            run.argtypes = [ctypes.c_long, ptr, ptr, ptr, ptr]
+            run.restype = ctypes.c_long
+            y = c_array(tr.y.reshape(steps, p), dtype)
+            xs = c_array(tr.xd_full[:steps + 1], dtype)
+            u, s = np.zeros((steps, m), dtype=dtype), np.zeros((steps, m), dtype=dtype)
+            run(steps, y.ctypes.data_as(ptr), xs.ctypes.data_as(ptr), u.ctypes.data_as(ptr), s.ctypes.data_as(ptr))
+        del so
+    want_u = tr.u.reshape(steps, m)
+    want_s = tr.s.reshape(steps, m)
+    got_u, got_s = c_array(u), c_array(s)
+    same = np.all(got_u.view(np.int64) == want_u.view(np.int64), axis=1) & np.all(
+        got_s.view(np.int64) == want_s.view(np.int64), axis=1)
+    bad = np.flatnonzero(~same)
+    err = float(np.max(np.abs(got_u - want_u))) if steps else 0.0
+    scale = float(np.max(np.abs(want_u))) if steps else 0.0
+    return ExportCheck(samples=steps, scalar=real, closed_loop=bool(closed_loop), identical=bool(bad.size == 0),
+                       first_mismatch=None if bad.size == 0 else int(bad[0]), max_abs_error=err,
+                       max_rel_error=err / scale if scale > 0 else err,
+                       max_ulps=_ulps(got_u, c_array(want_u)), command=tuple(command))
+
+
+# ---------------------------------------------------------------------------------------------------------------
+# The controller in Python, sample by sample
+
+
+class Runtime:
+    """The controller run one sample at a time from live measurements, bit-identical to :func:`obdsmc.simulate`.
+
+    ``u = rt.step(y, xd_k, xd_k1)`` computes sample ``k`` of the loop ``simulate`` runs (observer (3.2), predictor,
+    sliding variables, law (3.3) with ``sat`` (3.6) and the limits) from the measurement ``y(k)``. It is the Rust
+    core's own step on one lane, whose plant is replaced by the measurement: fed the ``y`` of a trajectory, it
+    returns that trajectory's ``u`` bit for bit. A pure-Python transcription could not promise that without a
+    correctly rounded ``fma`` (NumPy has none; ``math.fma`` arrived in Python 3.13).
+
+    Parameters
+    ----------
+    controller : Controller
+        The design, ``m >= 1`` inputs and ``p >= 1`` outputs.
+    observer_delay, computation_delay : int, optional
+        Late observer data and the computational (seen) plant-input delay, as in ``simulate``. An unseen
+        plant-input delay belongs to the plant: the controller is the same whatever it is.
+    predictor : bool, optional
+        The predicting observer.
+    u_max : float or array_like, shape (m,), optional
+        Actuator limits.
+    xh0 : array_like, shape (n,), optional
+        The initial estimate (default zero).
+
+    Attributes
+    ----------
+    k : int
+        The index of the next sample.
+    xh : ndarray, shape (n,)
+        The observer's estimate ``xh(k)`` after sample ``k`` (``xh0`` before the first).
+    s : float or ndarray, shape (m,)
+        The sliding variables of the last sample (``nan`` before the first).
+
+    Raises
+    ------
+    ParameterError
+        ``controller`` not a :class:`~obdsmc.Controller`; bad delays or limits.
+    ShapeError, NonFiniteError
+        ``u_max`` or ``xh0`` of the wrong length or not finite.
+
+    Examples
+    --------
+    >>> import numpy as np, obdsmc
+    >>> m = obdsmc.models.reduced_beam()
+    >>> ctl = obdsmc.Controller(m, obdsmc.lqsmc(m, np.diag([5.0, 100])),
+    ...                         obdsmc.observer_gain(m, [0.506 + 0.739j, 0.506 - 0.739j]), 0.25, 1.0)
+    >>> xd = obdsmc.xd_lqr(m, 200)
+    >>> tr = obdsmc.simulate(ctl, xd, observer_delay=1, noise=0.01, u_max=2.0)
+    >>> rt = obdsmc.Runtime(ctl, observer_delay=1, u_max=2.0)
+    >>> u = np.array([rt.step(tr.y[k], xd[k], xd[k + 1]) for k in range(200)])
+    >>> bool(np.array_equal(u, tr.u)), rt.k
+    (True, 200)
+    """
+
+    def __init__(self, controller: Any, *, observer_delay: int = 0, computation_delay: int = 0,
+                 predictor: bool = False, u_max: float | npt.ArrayLike | None = None,
+                 xh0: npt.ArrayLike | None = None) -> None:
+        sc = _controller_scenario(controller, observer_delay=observer_delay, computation_delay=computation_delay,
+                                  predictor=predictor, u_max=u_max, xh0=xh0)
+        model = controller.model
+        self._n, self._m, self._p = model.n, model.m, model.p
+        self._rt = _core.ControllerRuntime(sc)
+        self._s: F64 = np.full(self._m, np.nan)
+
+    def _vec(self, x: Any, name: str, n: int) -> F64:
+        arr = v.array(x, name)
+        if arr.ndim == 0 and n == 1:
+            arr = arr.reshape(1)
+        if arr.shape != (n,):
+            raise ShapeError(f"{name}: must have {n} value(s) (a number for one), got shape {np.shape(x)}")
+        return np.ascontiguousarray(arr, dtype=np.float64)
+
+    def step(self, y: npt.ArrayLike, xd_k: npt.ArrayLike, xd_k1: npt.ArrayLike) -> float | F64:
+        """Sample ``k``: the control ``u(k)`` from ``y(k)`` and the desired states ``x_d(k)``, ``x_d(k+1)``.
+
+        Parameters
+        ----------
+        y : float or array_like, shape (p,)
+            The measurement ``y(k)``.
+        xd_k, xd_k1 : array_like, shape (n,)
+            ``x_d(k)`` and ``x_d(k+1)``; after the first sample ``xd_k`` must be the previous call's ``xd_k1``
+            (the loop carries ``G x_d(k)`` from it).
+
+        Returns
+        -------
+        float or ndarray, shape (m,)
+            ``u(k)`` after the limits: a number for one input.
+
+        Raises
+        ------
+        ShapeError, NonFiniteError
+            An argument of the wrong length or not finite.
+        ParameterError
+            ``xd_k`` that is not the previous sample's ``xd_k1``. Nothing changes on error.
+        """
+        u, s = self._rt.step(self._vec(y, "y", self._p), self._vec(xd_k, "xd_k", self._n),
+                             self._vec(xd_k1, "xd_k1", self._n))
+        self._s = s
+        return float(u[0]) if self._m == 1 else u
+
+    def reset(self) -> None:
+        """Back to ``k = 0`` with the initial estimate and empty delay lines."""
+        self._rt.reset()
+        self._s = np.full(self._m, np.nan)
+
+    @property
+    def k(self) -> int:
+        return self._rt.k
+
+    @property
+    def xh(self) -> F64:
+        return self._rt.xh
+
+    @property
+    def s(self) -> float | F64:
+        return float(self._s[0]) if self._m == 1 else self._s.copy()
+
+
+# ---------------------------------------------------------------------------------------------------------------
+# From a config file
+
+
+def export_from_config(config: PathLike, out: PathLike, *, scalar: str = "double", verify: bool = True,
+                       echo: Any = print) -> list[Path]:
+    """``obdsmc export CONFIG --out DIR``: the controller of a ``simulate`` config as C code, checked.
+
+    Loads ``config`` as ``obdsmc simulate`` does (the design model, surface, observer, sliding law and the
+    ``[simulation]`` options), writes ``<stem>.h`` and ``<stem>.c`` into ``out`` with the controller's options
+    (``observer_delay``, ``computation_delay``, ``predictor``, ``u_max``, ``xh0``; the C name is the file's stem
+    made an identifier), and, with ``verify`` and a C compiler on ``PATH``, compiles them and compares them with
+    the config's simulation sample by sample, printing the result through ``echo``.
+
+    Returns the paths written. Raises the config's ``ConfigError`` for a bad file, and ``ParameterError`` when
+    the verification finds a difference in double precision.
+    """
+    from obdsmc.cli import load_config
+
+    built = load_config(config)
+    ctl, sim = built["controller"], dict(built["sim"])
+    name = re.sub(r"\W", "_", Path(config).stem) or "obdsmc_ctl"
+    if name[0].isdigit():
+        name = "_" + name
+    opts = {k: sim[k] for k in ("observer_delay", "computation_delay", "predictor", "u_max", "xh0") if k in sim}
+    paths = list(export_c(ctl, out, name=name, scalar=scalar, **opts))
+    for p in paths:
+        echo(f"wrote {p}")
+    if verify:
+        if shutil.which("cc") is None:
+            echo("no C compiler (cc) on PATH: not verified")
+        else:
+            check = verify_export(ctl, out, built["xd"], name=name, **sim)
+            echo(f"verified       {check.samples} samples against simulate: "
+                 + ("bit-identical" if check.identical else
+                    f"worst |du| = {check.max_abs_error:.3g} (relative {check.max_rel_error:.3g})"))
+            if scalar == "double" and not check.identical:
+                raise ParameterError(f"out: the exported code differs from simulate at sample "
+                                     f"{check.first_mismatch} (compiler {check.command[0]})")
+    return paths
