@@ -844,10 +844,42 @@ def export_from_config(config: PathLike, out: PathLike, *, scalar: str = "double
     ``[simulation]`` options), writes ``<stem>.h`` and ``<stem>.c`` into ``out`` with the controller's options
     (``observer_delay``, ``computation_delay``, ``predictor``, ``u_max``, ``xh0``; the C name is the file's stem
     made an identifier), and, with ``verify`` and a C compiler on ``PATH``, compiles them and compares them with
-    the config's simulation sample by sample, printing the result through ``echo``.
+    the config's simulation sample by sample (:func:`verify_export`), printing the result through ``echo``.
 
-    Returns the paths written. Raises the config's ``ConfigError`` for a bad file, and ``ParameterError`` when
-    the verification finds a difference in double precision.
+    Parameters
+    ----------
+    config : str or os.PathLike
+        A ``simulate`` config (TOML; see ``obdsmc simulate --help``).
+    out : str or os.PathLike
+        The directory to write to (created if missing).
+    scalar : {"double", "float"}, optional
+        The arithmetic of the generated code.
+    verify : bool, optional
+        Compile and compare (skipped, and said so, without a C compiler).
+    echo : callable, optional
+        Receives each line of the report (default ``print``).
+
+    Returns
+    -------
+    list of pathlib.Path
+        The header and the source.
+
+    Raises
+    ------
+    ConfigError
+        A bad config (the message names the key); nothing is written.
+    ParameterError
+        Code in double precision that differs from ``simulate`` (the sample and the compiler named).
+
+    Examples
+    --------
+    >>> import tempfile
+    >>> from importlib.resources import files
+    >>> from obdsmc._export import export_from_config
+    >>> paths = export_from_config(str(files("obdsmc") / "examples" / "beam.toml"), tempfile.mkdtemp(),
+    ...                            verify=False, echo=lambda line: None)
+    >>> [p.name for p in paths]
+    ['beam.h', 'beam.c']
     """
     from obdsmc.cli import load_config
 

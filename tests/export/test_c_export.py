@@ -15,6 +15,8 @@ import shutil
 
 import numpy as np
 import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
 
 import obdsmc
 from obdsmc import _export, reproduce
@@ -285,3 +287,81 @@ def test_runtime_and_the_c_code_agree(tmp_path):
 def test_the_module_examples_run():
     result = doctest.testmod(_export, optionflags=doctest.NORMALIZE_WHITESPACE)
     assert result.failed == 0 and result.attempted >= 10
+
+
+@pytest.mark.parametrize("config", ["beam.toml", "two_channels.toml"])
+def test_export_from_a_config_writes_and_checks_the_code(config, tmp_path):
+    """The function behind ``obdsmc export CONFIG --out DIR``: the example configs' controllers, checked."""
+    from importlib.resources import files
+
+    path = files("obdsmc") / "examples" / config
+    lines = []
+    paths = _export.export_from_config(str(path), tmp_path, echo=lines.append)
+    stem = config.removesuffix(".toml")
+    assert [p.name for p in paths] == [f"{stem}.h", f"{stem}.c"]
+    assert lines[:2] == [f"wrote {p}" for p in paths]
+    if CC is None:
+        assert lines[2] == "no C compiler (cc) on PATH: not verified"
+    else:
+        assert re.fullmatch(r"verified +\d+ samples against simulate: bit-identical", lines[2]), lines
+
+
+def test_export_from_a_bad_config_names_the_key(tmp_path):
+    from obdsmc.cli import ConfigError
+
+    bad = tmp_path / "bad.toml"
+    bad.write_text("[model]\nbuiltin = 'flexible_beam'\n[design]\nK = 0.25\nphi = 1.0\n[observer]\n"
+                   "poles = [0.5, 0.5, 0.5, 0.5]\n[simulation]\nsteps = 10\n")
+    with pytest.raises(ConfigError, match=r"\[design\].*missing key"):
+        _export.export_from_config(bad, tmp_path / "out")
+    assert not (tmp_path / "out").exists()
+
+
+# ---------------------------------------------------------------------------------------------------------------
+# Random systems
+
+
+def _random_controller(seed, n, m, p):
+    """A random stable model of ``n`` states, ``m`` inputs, ``p`` outputs with a surface of nonsingular ``G B``
+    and a random observer gain (the controller need not be a good one: the identity holds for any)."""
+    rng = np.random.default_rng(seed)
+    A = 0.9 * np.eye(n) + 0.1 * rng.standard_normal((n, n)) / np.sqrt(n)
+    B = rng.standard_normal((n, m))
+    C = rng.standard_normal((p, n))
+    G = rng.standard_normal((m, n)) + 2 * B.T
+    H = 0.2 * rng.standard_normal((n, p))
+    model = obdsmc.Model(A, B if m > 1 else B[:, 0], C if p > 1 else C[0], 0.01)
+    return obdsmc.Controller(model, G if m > 1 else G[0], H if p > 1 else H[:, 0], list(rng.uniform(0.05, 0.4, m)),
+                             list(rng.uniform(0.3, 2.0, m)))
+
+
+_systems = st.tuples(st.integers(0, 2**32 - 1), st.integers(1, 6), st.integers(1, 3), st.integers(1, 3),
+                     st.integers(0, 3), st.integers(0, 2), st.integers(0, 2), st.booleans(), st.booleans())
+
+
+@needs_cc
+@settings(max_examples=12, deadline=None, derandomize=True, database=None,
+          suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(system=_systems)
+def test_random_systems_are_bit_identical_in_c_and_in_runtime(system, tmp_path_factory):
+    seed, n, m, p, d, d_in, d_c, predictor, limited = system
+    m = min(m, n)
+    ctl = _random_controller(seed, n, m, p)
+    rng = np.random.default_rng(seed + 1)
+    steps = 400
+    # A trajectory of the model (x_d(k+1) = A x_d(k) + B u_d(k)), driven by a random input.
+    xd = np.zeros((steps + 1, n))
+    ud = 0.2 * rng.standard_normal((steps, m))
+    for k in range(steps):
+        xd[k + 1] = ctl.model.A @ xd[k] + ctl.model.B2 @ ud[k]
+    opts = dict(observer_delay=d, computation_delay=d_c, predictor=predictor, u_max=0.5 if limited else None)
+    out = tmp_path_factory.mktemp("random")
+    obdsmc.export_c(ctl, out, **opts)
+    noise = 0.01 * rng.standard_normal((steps, p)) if p > 1 else 0.01 * rng.standard_normal(steps)
+    x0 = rng.standard_normal(n)
+    check = obdsmc.verify_export(ctl, out, xd, input_delay=d_in, noise=noise, x0=x0, divergence_bound=1e100, **opts)
+    assert check.identical, (system, check)
+    tr = obdsmc.simulate(ctl, xd, input_delay=d_in, noise=noise, x0=x0, divergence_bound=1e100, **opts)
+    rt = obdsmc.Runtime(ctl, **opts)
+    u = np.array([rt.step(tr.y[k], xd[k], xd[k + 1]) for k in range(len(tr.t))])
+    assert np.array_equal(u.reshape(tr.u.shape).view(np.int64), tr.u.view(np.int64)), system
