@@ -25,13 +25,13 @@ from typing import Any, Union, cast
 import numpy as np
 import numpy.typing as npt
 
-from obdsmc import _core, _scenario
+from obdsmc import _core, _fixed, _scenario
 from obdsmc import _validate as v
 from obdsmc._core import ParameterError, ShapeError
 from obdsmc._typing import F64
 from obdsmc.system import true_plant
 
-__all__ = ["ExportCheck", "Runtime", "export_c", "verify_export"]
+__all__ = ["ExportCheck", "FixedPointCheck", "Runtime", "export_c", "fixed_point_check", "verify_export"]
 
 #: The flags :func:`verify_export` compiles with: C99, no contraction of ``a * b + c`` into an FMA the loop does not
 #: have, every warning an error.
@@ -83,7 +83,8 @@ def _dot(out: str, coef: str, row: str, vec: str, length: str, fma: str, indent:
 
 def export_c(controller: Any, path: PathLike, *, name: str = "obdsmc_ctl", scalar: str = "double",
              observer_delay: int = 0, computation_delay: int = 0, predictor: bool = False,
-             u_max: float | npt.ArrayLike | None = None, xh0: npt.ArrayLike | None = None) -> tuple[Path, Path]:
+             u_max: float | npt.ArrayLike | None = None, xh0: npt.ArrayLike | None = None,
+             ranges: Any = None, margin: float = 4.0) -> tuple[Path, Path]:
     """Write the controller as a self-contained C99 header and source, ``NAME.h`` and ``NAME.c`` in ``path``.
 
     The code computes one sample of exactly the loop :func:`obdsmc.simulate` runs, without the plant: from the
@@ -127,8 +128,11 @@ def export_c(controller: Any, path: PathLike, *, name: str = "obdsmc_ctl", scala
         The directory to write to (created if missing).
     name : str, optional
         The C prefix and file name: an identifier (letters, digits, ``_``, not starting with a digit).
-    scalar : {"double", "float"}, optional
-        The arithmetic of the generated code.
+    scalar : {"double", "float", "q31", "q15"}, optional
+        The arithmetic of the generated code: IEEE double or single, or fixed point of 32 or 16 bits
+        (``int32_t``/``int16_t`` signals with 64-bit saturating accumulation; the scaling and the headroom of
+        every signal entry in the header's comment and as ``NAME_Y_FRAC_i``, ``NAME_XD_FRAC_i``,
+        ``NAME_U_FRAC_i`` macros; see :func:`fixed_point_check` for the arithmetic and its error).
     observer_delay, computation_delay : int, optional
         Late observer data ``d`` and the computational (seen) plant-input delay ``d_c``, as in ``simulate``.
     predictor : bool, optional
@@ -137,6 +141,12 @@ def export_c(controller: Any, path: PathLike, *, name: str = "obdsmc_ctl", scala
         Actuator limits, one number for every input or one per input.
     xh0 : array_like, shape (n,), optional
         The initial estimate ``NAME_init`` sets (default zero).
+    ranges : Trajectory, optional
+        For fixed point (``scalar="q31"`` or ``"q15"``, required there): a run of the loop under the same
+        options, whose signal ranges set the scaling of every signal entry (see :func:`fixed_point_check`).
+    margin : float, optional
+        Fixed point: the headroom, the largest representable value of each signal entry over the largest on
+        ``ranges`` (default 4, two bits).
 
     Returns
     -------
@@ -167,21 +177,37 @@ def export_c(controller: Any, path: PathLike, *, name: str = "obdsmc_ctl", scala
     if not isinstance(name, str) or not re.fullmatch(r"[A-Za-z_][A-Za-z0-9_]*", name):
         raise ParameterError(f"name: must be a C identifier (letters, digits and _, not starting with a digit), "
                              f"got {name!r}")
-    if scalar not in _SCALARS:
-        raise ParameterError(f"scalar: must be one of {sorted(_SCALARS)}, got {scalar!r}")
+    if scalar not in _SCALARS and scalar not in _fixed.WORDS:
+        raise ParameterError(f"scalar: must be one of {sorted(_SCALARS) + sorted(_fixed.WORDS)}, got {scalar!r}")
     sc = _controller_scenario(controller, observer_delay=observer_delay, computation_delay=computation_delay,
                               predictor=predictor, u_max=u_max, xh0=xh0)
     coef = _core.controller_coefficients(sc)
     ctl = controller
     n = int(coef["n"])
     x0 = np.zeros(n) if sc["xh0"] is None else sc["xh0"]
-    header, source = _render(coef, ctl, name, scalar, x0)
+    if scalar in _fixed.WORDS:
+        plan = _fixed_plan(ctl, coef, ranges, scalar, margin, x0)
+        header, source = _fixed.render(plan, name, _about(coef, ctl))
+    else:
+        header, source = _render(coef, ctl, name, scalar, x0)
     out = Path(path)
     out.mkdir(parents=True, exist_ok=True)
     h, c = out / f"{name}.h", out / f"{name}.c"
     h.write_text(header, encoding="utf-8")
     c.write_text(source, encoding="utf-8")
     return h, c
+
+
+def _about(coef: dict[str, Any], ctl: Any) -> str:
+    """The header comment's lines on the design and the options."""
+    n, m, p = int(coef["n"]), int(coef["m"]), int(coef["p"])
+    d, dc, predict = int(coef["observer_delay"]), int(coef["computation_delay"]), int(coef["predict"])
+    model = ctl.model
+    return (f" * Generated by obdsmc {_core.__version__} from the design of the model "
+            f"{model.name or '(unnamed)'}\n"
+            f" * (Ts = {model.Ts!r} s): n = {n} states, m = {m} input(s), p = {p} output(s); observer delay d = {d},\n"
+            f" * computational delay d_c = {dc}, predictor {'on' if predict else 'off'}, actuator limits "
+            f"{'on' if coef['u_max'] is not None else 'off'}.\n")
 
 
 def _render(coef: dict[str, Any], ctl: Any, name: str, scalar: str, xh0: F64) -> tuple[str, str]:
@@ -191,16 +217,11 @@ def _render(coef: dict[str, Any], ctl: Any, name: str, scalar: str, xh0: F64) ->
     n, m, p = int(coef["n"]), int(coef["m"]), int(coef["p"])
     d, dc, predict = int(coef["observer_delay"]), int(coef["computation_delay"]), int(coef["predict"])
     limited = coef["u_max"] is not None
-    model = ctl.model
-    __version__ = _core.__version__
 
     def lit(x: float) -> str:
         return _literal(x, scalar)
 
-    about = (f" * Generated by obdsmc {__version__} from the design of the model {model.name or '(unnamed)'}\n"
-             f" * (Ts = {model.Ts!r} s): n = {n} states, m = {m} input(s), p = {p} output(s); observer delay d = {d},\n"
-             f" * computational delay d_c = {dc}, predictor {'on' if predict else 'off'}, actuator limits "
-             f"{'on' if limited else 'off'}.\n")
+    about = _about(coef, ctl)
     header = f"""/*
  * {name}.h: the observer-based discrete sliding mode controller, one sample at a time.
  *
@@ -445,7 +466,7 @@ def _header_sizes(header: Path, name: str) -> tuple[dict[str, int], str]:
             raise ParameterError(f"path: {header} does not define {P}_{key}; is it a header written by export_c "
                                  f"with name={name!r}?")
         sizes[key] = int(found.group(1))
-    real = re.search(rf"^typedef (double|float) {name}_real;", text, re.M)
+    real = re.search(rf"^typedef (double|float|int32_t|int16_t) {name}_real;", text, re.M)
     if not real:
         raise ParameterError(f"path: {header} does not define {name}_real")
     return sizes, real.group(1)
@@ -532,6 +553,17 @@ long {name}_run_closed(long steps, long np, long lag, const double *ap, const do
     return steps;
 }}
 """
+
+
+def _build(cc: str, folder: Path, name: str, source: Path, driver: Path, tmp: Path) -> tuple[Any, tuple[str, ...]]:
+    """Compile the exported source with the driver into a shared library and load it."""
+    lib = tmp / f"lib{name}.so"
+    command = (cc, *CFLAGS, "-shared", "-fPIC", f"-I{folder}", "-o", str(lib), str(source), str(driver), "-lm")
+    done = subprocess.run(command, capture_output=True, text=True)
+    if done.returncode != 0:
+        raise ParameterError(f"path: {source} does not compile with {' '.join(command[:len(CFLAGS) + 1])}:\n"
+                             f"{done.stderr.strip()}")
+    return ctypes.CDLL(str(lib)), command
 
 
 def _compiler(compiler: str | None) -> str:
@@ -634,6 +666,9 @@ def verify_export(controller: Any, path: PathLike, xd: npt.ArrayLike, *, name: s
         if not f.is_file():
             raise ParameterError(f"path: {f} not found (export_c(controller, path, name={name!r}) writes it)")
     sizes, real = _header_sizes(header, name)
+    if real.startswith("int"):
+        raise ParameterError(f"path: the code in {folder} is fixed point ({real}); "
+                             f"fixed_point_check(controller, xd, path=...) checks it")
     want = {"N": ctl.model.n, "M": ctl.model.m, "P": ctl.model.p}
     if sizes != want:
         raise ParameterError(f"path: the code in {folder} has n, m, p = {sizes['N']}, {sizes['M']}, {sizes['P']}; "
@@ -667,13 +702,7 @@ def verify_export(controller: Any, path: PathLike, xd: npt.ArrayLike, *, name: s
     with tempfile.TemporaryDirectory(prefix="obdsmc-verify-") as tmp:
         driver = Path(tmp) / "driver.c"
         driver.write_text(_driver(name), encoding="utf-8")
-        lib = Path(tmp) / f"lib{name}.so"
-        command = (cc, *CFLAGS, "-shared", "-fPIC", f"-I{folder}", "-o", str(lib), str(source), str(driver), "-lm")
-        done = subprocess.run(command, capture_output=True, text=True)
-        if done.returncode != 0:
-            raise ParameterError(f"path: {source} does not compile with {' '.join(command[:len(CFLAGS) + 1])}:\n"
-                                 f"{done.stderr.strip()}")
-        so = ctypes.CDLL(str(lib))
+        so, command = _build(cc, folder, name, source, driver, Path(tmp))
         if closed_loop:
             run = getattr(so, f"{name}_run_closed")
             run.argtypes = [ctypes.c_long, ctypes.c_long, ctypes.c_long] + [dptr] * 12
@@ -904,3 +933,200 @@ def export_from_config(config: PathLike, out: PathLike, *, scalar: str = "double
                 raise ParameterError(f"out: the exported code differs from simulate at sample "
                                      f"{check.first_mismatch} (compiler {check.command[0]})")
     return paths
+
+
+# ---------------------------------------------------------------------------------------------------------------
+# Fixed point
+
+
+def _fixed_plan(ctl: Any, coef: dict[str, Any], ranges: Any, scalar: str, margin: Any, xh0: F64) -> _fixed.Plan:
+    from obdsmc.control import Trajectory
+
+    if not isinstance(ranges, Trajectory):
+        raise ParameterError(f"ranges: fixed point (scalar={scalar!r}) needs a Trajectory of the loop under the same "
+                             f"options, whose signal ranges set the scaling; got {type(ranges).__name__}")
+    if ranges.controller.model.n != ctl.model.n or ranges.u.reshape(len(ranges.t), -1).shape[1] != ctl.model.m:
+        raise ParameterError("ranges: the trajectory is not of this controller's model (other n or m)")
+    if len(ranges.t) == 0:
+        raise ParameterError("ranges: the trajectory has no sample")
+    margin = v.scalar(margin, "margin")
+    if not margin >= 1:
+        raise ParameterError(f"margin: the headroom must be at least 1, got {margin}")
+    return _fixed.make_plan(coef, ranges, _fixed.WORDS[scalar], margin, xh0)
+
+
+@dataclass(frozen=True)
+class FixedPointCheck:
+    """What :func:`fixed_point_check` found: the fixed-point controller closing the loop, against ``simulate``.
+
+    Attributes
+    ----------
+    samples : int
+        Samples compared.
+    scalar : str
+        ``"q31"`` or ``"q15"``.
+    max_abs_error, max_rel_error : float
+        ``max |u_fixed - u|`` and that over ``max |u|`` (``u`` of ``simulate`` in double).
+    overflows : int
+        Saturations of an accumulator or a result on the run (the limits and ``sat`` of the law excluded): 0 is
+        overflow-free.
+    min_headroom : float
+        The smallest headroom of a signal entry on the run that set the scaling (at least ``margin``).
+    c_identical : bool or None
+        With ``path``: whether the compiled code produced every integer ``u(k)`` of the Python model.
+    """
+
+    samples: int
+    scalar: str
+    max_abs_error: float
+    max_rel_error: float
+    overflows: int
+    min_headroom: float
+    c_identical: bool | None
+
+
+def fixed_point_check(controller: Any, xd: npt.ArrayLike, *, scalar: str = "q31", margin: float = 4.0,
+                      path: PathLike | None = None, name: str = "obdsmc_ctl", plant: Any = None,
+                      observer_delay: int = 0, input_delay: int = 0, computation_delay: int = 0,
+                      predictor: bool = False, u_max: float | npt.ArrayLike | None = None,
+                      x0: npt.ArrayLike | None = None, xh0: npt.ArrayLike | None = None,
+                      disturbance: npt.ArrayLike | float | None = None, noise: npt.ArrayLike | float | None = None,
+                      seed: int = 0, compiler: str | None = None) -> FixedPointCheck:
+    """The controller in fixed point closing the loop, against :func:`obdsmc.simulate` in double.
+
+    ``simulate`` runs the loop (noise and disturbance levels drawn as samples with NumPy from ``seed``); its
+    ranges set the scaling as :func:`export_c` sets it with ``ranges=`` that trajectory. Then the fixed-point
+    step — in Python integers, the arithmetic the generated C performs: every signal entry ``V 2^-f`` in a word of
+    32 or 16 bits, ``f`` the most fractional bits that leave ``margin`` of headroom over the entry's range;
+    coefficients with their own ``f``; dot products ``sum_j C_j X_j`` accumulated in 64 bits with 22 (q31) or
+    8 (q15) guard bits, each product and the sum rounded half up and every result saturated; ``sat(s/phi)`` in
+    ``f = W - 2`` — drives the same plant (in NumPy double precision, measurements rounded to their formats) and
+    its controls are compared with those of ``simulate``. With ``path``, the C code that ``export_c(...,
+    scalar=scalar, ranges=trajectory)`` wrote there is compiled and fed the model's measurements; it must produce
+    the model's integers exactly.
+
+    Parameters
+    ----------
+    controller : Controller
+        The design, ``m >= 1`` inputs and ``p >= 1`` outputs.
+    xd : array_like, shape (N + 1, n)
+        Desired states.
+    scalar : {"q31", "q15"}, optional
+        The word.
+    margin : float, optional
+        The headroom over the ranges of the run (default 4).
+    path : str or os.PathLike, optional
+        A directory holding fixed-point code to compile and compare (written for the same run).
+    name : str, optional
+        The C name given to :func:`export_c`.
+    plant, observer_delay, input_delay, computation_delay, predictor, u_max, x0, xh0, disturbance, noise, seed : optional
+        As in :func:`obdsmc.simulate`.
+    compiler : str, optional
+        The C compiler for ``path`` (default ``cc`` on ``PATH``).
+
+    Returns
+    -------
+    FixedPointCheck
+
+    Raises
+    ------
+    ParameterError
+        An unknown ``scalar``, ``margin < 1``, bad options (as ``simulate`` names them); with ``path``, no
+        compiler or code that does not compile.
+    ShapeError, NonFiniteError
+        As :func:`obdsmc.simulate` raises them.
+
+    Examples
+    --------
+    >>> import numpy as np, obdsmc
+    >>> m = obdsmc.models.reduced_beam()
+    >>> ctl = obdsmc.Controller(m, obdsmc.lqsmc(m, np.diag([5.0, 100])),
+    ...                         obdsmc.observer_gain(m, [0.506 + 0.739j, 0.506 - 0.739j]), 0.25, 1.0)
+    >>> check = obdsmc.fixed_point_check(ctl, obdsmc.xd_lqr(m, 500), scalar="q31", observer_delay=1, u_max=2.0)
+    >>> check.overflows, check.min_headroom >= 4, check.max_rel_error < 1e-6
+    (0, True, True)
+    """
+    from obdsmc.control import require_controller, simulate
+
+    ctl = require_controller(controller)
+    if scalar not in _fixed.WORDS:
+        raise ParameterError(f"scalar: must be one of {sorted(_fixed.WORDS)}, got {scalar!r}")
+    sc = _controller_scenario(ctl, observer_delay=observer_delay, computation_delay=computation_delay,
+                              predictor=predictor, u_max=u_max, xh0=xh0)
+    coef = _core.controller_coefficients(sc)
+    n, m, p = ctl.model.n, ctl.model.m, ctl.model.p
+    true = true_plant(ctl.model, plant)
+    xd_arr = v.matrix(xd, "xd")
+    samples = xd_arr.shape[0] - 1
+    rng = np.random.default_rng(seed)
+    disturbance, noise = (
+        None if sig is None else
+        (float(cast(float, sig)) * rng.standard_normal((samples, ch)) if np.ndim(sig) == 0 else
+         np.asarray(sig, dtype=np.float64).reshape(samples, ch)).reshape((samples, ch) if ch > 1 else samples)
+        for sig, ch in ((disturbance, m), (noise, p)))
+    tr = simulate(ctl, xd_arr, plant=true, observer_delay=observer_delay, input_delay=input_delay,
+                  computation_delay=computation_delay, predictor=predictor, u_max=u_max, x0=x0, xh0=xh0,
+                  disturbance=disturbance, noise=noise, seed=seed)
+    x_0 = np.zeros(n) if sc["xh0"] is None else sc["xh0"]
+    plan = _fixed_plan(ctl, coef, tr, scalar, margin, x_0)
+    model = _fixed.Model(plan)
+    steps = len(tr.t)
+    lag = int(computation_delay) + int(input_delay)
+    x = np.zeros(true.n) if x0 is None else v.vector(x0, "x0", true.n)
+    ring = np.zeros((lag + 1, m))
+    w = None if disturbance is None else np.asarray(disturbance).reshape(samples, m)
+    nz = None if noise is None else np.asarray(noise).reshape(samples, p)
+    fu = np.array([2.0 ** -f for f in plan.frac["u"]])
+    xq = [_fixed.quantize(row, plan.frac["xd"], plan.word) for row in tr.xd_full[:steps + 1]]
+    u, ys, us = np.zeros((steps, m)), [], []
+    for k in range(steps):
+        y = true.C2 @ x + (0 if nz is None else nz[k])
+        yq = _fixed.quantize(y, plan.frac["y"], plan.word)
+        uq = model.step(yq, xq[k], xq[k + 1])
+        ys.append(yq)
+        us.append(uq)
+        u[k] = np.array(uq) * fu
+        ring[k % (lag + 1)] = u[k]
+        drive = ring[(k + 1) % (lag + 1)] + (0 if w is None else w[k])
+        x = true.A @ x + true.B2 @ drive
+    want = tr.u.reshape(steps, m)
+    err = float(np.max(np.abs(u - want))) if steps else 0.0
+    scale = float(np.max(np.abs(want))) if steps else 0.0
+    head = min(min(h) for h in plan.headroom().values())
+    c_identical = None
+    if path is not None:
+        c_identical = _fixed_c_matches(ctl, Path(path), name, plan, ys, xq, us, _compiler(compiler))
+    return FixedPointCheck(samples=steps, scalar=scalar, max_abs_error=err,
+                           max_rel_error=err / scale if scale > 0 else err, overflows=model.overflows,
+                           min_headroom=float(head), c_identical=c_identical)
+
+
+def _fixed_c_matches(ctl: Any, folder: Path, name: str, plan: _fixed.Plan, ys: list[list[int]],
+                     xq: list[list[int]], us: list[list[int]], cc: str) -> bool:
+    """Whether the fixed-point code in ``folder``, fed the measurements ``ys``, computes the integers ``us``."""
+    header, source = folder / f"{name}.h", folder / f"{name}.c"
+    for f in (header, source):
+        if not f.is_file():
+            raise ParameterError(f"path: {f} not found (export_c(controller, path, name={name!r}) writes it)")
+    sizes, real = _header_sizes(header, name)
+    if real != f"int{plan.word}_t" or sizes != {"N": plan.n, "M": plan.m, "P": plan.p}:
+        raise ParameterError(f"path: the code in {folder} is not the q{plan.word - 1} controller of this design "
+                             f"({real}, n, m, p = {sizes['N']}, {sizes['M']}, {sizes['P']})")
+    steps = len(us)
+    kind = np.int32 if plan.word == 32 else np.int16
+    ctype = ctypes.c_int32 if plan.word == 32 else ctypes.c_int16
+    ptr = ctypes.POINTER(ctype)
+    y = np.ascontiguousarray(np.array(ys, dtype=kind).reshape(steps, plan.p))
+    xs = np.ascontiguousarray(np.array(xq, dtype=kind).reshape(steps + 1, plan.n))
+    u = np.zeros((steps, plan.m), dtype=kind)
+    s = np.zeros((steps, plan.m), dtype=kind)
+    with tempfile.TemporaryDirectory(prefix="obdsmc-verify-") as tmp:
+        driver = Path(tmp) / "driver.c"
+        driver.write_text(_driver(name), encoding="utf-8")
+        so, _ = _build(cc, folder, name, source, driver, Path(tmp))
+        run = getattr(so, f"{name}_run_sequence")
+        run.argtypes = [ctypes.c_long, ptr, ptr, ptr, ptr]
+        run.restype = ctypes.c_long
+        run(steps, y.ctypes.data_as(ptr), xs.ctypes.data_as(ptr), u.ctypes.data_as(ptr), s.ctypes.data_as(ptr))
+        del so
+    return bool(np.array_equal(u, np.array(us, dtype=kind).reshape(steps, plan.m)))

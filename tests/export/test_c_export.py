@@ -365,3 +365,79 @@ def test_random_systems_are_bit_identical_in_c_and_in_runtime(system, tmp_path_f
     rt = obdsmc.Runtime(ctl, **opts)
     u = np.array([rt.step(tr.y[k], xd[k], xd[k + 1]) for k in range(len(tr.t))])
     assert np.array_equal(u.reshape(tr.u.shape).view(np.int64), tr.u.view(np.int64)), system
+
+
+# ---------------------------------------------------------------------------------------------------------------
+# Fixed point
+
+
+def _fixed_case(ctl, plant, u_max, scalar, tmp_path, steps=500, **extra):
+    """Export in fixed point scaled on a run, then check it closing the loop (and the C, with a compiler)."""
+    xd = obdsmc.xd_lqr(ctl.model, steps, 0.5 if ctl.model.m > 1 else 1.0)
+    opts = {"observer_delay": 1, "u_max": u_max, **extra}
+    rng = np.random.default_rng(1)
+    p = ctl.model.p
+    noise = 0.002 * rng.standard_normal((steps, p)) if p > 1 else 0.002 * rng.standard_normal(steps)
+    tr = obdsmc.simulate(ctl, xd, plant=plant, noise=noise, **opts)
+    ctl_opts = _controller_options(opts)
+    obdsmc.export_c(ctl, tmp_path, scalar=scalar, ranges=tr, **ctl_opts)
+    return obdsmc.fixed_point_check(ctl, xd, scalar=scalar, path=tmp_path if CC else None, plant=plant,
+                                    noise=noise, **opts)
+
+
+@pytest.mark.parametrize("scalar, bound", [("q31", 1e-5), ("q15", 0.3)])
+@pytest.mark.parametrize("case", _beam_cases() + [("three inputs", _three_input(), None, [0.15, 0.3, 0.2])],
+                         ids=lambda c: c[0] if isinstance(c, tuple) else c)
+def test_fixed_point_is_overflow_free_with_its_margin_and_the_c_is_its_model(case, scalar, bound, tmp_path):
+    label, ctl, plant, u_max = case
+    check = _fixed_case(ctl, plant, u_max, scalar, tmp_path)
+    assert check.overflows == 0 and check.min_headroom >= 4.0, label
+    assert 0 < check.max_rel_error < bound, (label, check.max_rel_error)
+    assert check.c_identical is (True if CC else None)
+
+
+def test_fixed_point_with_the_predictor_and_a_computational_delay(tmp_path):
+    ctl = _three_input()
+    check = _fixed_case(ctl, None, [0.15, 0.3, 0.2], "q31", tmp_path, steps=800, observer_delay=2, predictor=True,
+                        computation_delay=1)
+    assert check.overflows == 0 and check.max_rel_error < 1e-5 and check.c_identical is (True if CC else None)
+
+
+def test_fixed_point_arithmetic_matches_exact_rationals():
+    """The model's shifts and saturations against fractions.Fraction: rounding half up, saturation at 64 bits."""
+    from fractions import Fraction
+
+    from obdsmc import _fixed
+
+    rng = np.random.default_rng(3)
+    for _ in range(2000):
+        a = int(rng.integers(-(2**62), 2**62)) * int(rng.choice([1, 2]))
+        s = int(rng.integers(-70, 70))
+        exact = Fraction(a) / Fraction(2) ** s
+        want = int((exact + Fraction(1, 2)).__floor__())
+        want = max(_fixed.I64_MIN, min(_fixed.I64_MAX, want))
+        got = _fixed.qshr(a, s)
+        if s > 0 and a > _fixed.I64_MAX - (1 << (s - 1)):  # the rounding increment itself saturates
+            want = _fixed.I64_MAX >> s
+        assert got == want, (a, s)
+    for c in (0.3, -1.7e-5, 123.25, -0.999999, 2.0**-40):
+        for word in (16, 32):
+            q, f = _fixed.coefficient(c, word)
+            assert abs(q) <= 2 ** (word - 1) - 1 and abs(q) >= 2 ** (word - 2)
+            assert abs(q * 2.0**-f - c) <= 2.0 ** -(f + 1) * 1.0000001
+
+
+def test_fixed_point_export_needs_its_ranges(tmp_path):
+    ctl = reproduce.section_4_3_case(10).controller
+    with pytest.raises(obdsmc.ParameterError, match="ranges: fixed point .* needs a Trajectory"):
+        obdsmc.export_c(ctl, tmp_path, scalar="q31")
+    tr = obdsmc.simulate(ctl, obdsmc.xd_lqr(ctl.model, 50))
+    with pytest.raises(obdsmc.ParameterError, match="margin: the headroom must be at least 1"):
+        obdsmc.export_c(ctl, tmp_path, scalar="q15", ranges=tr, margin=0.5)
+    h, _ = obdsmc.export_c(ctl, tmp_path, scalar="q15", ranges=tr)
+    text = h.read_text()
+    assert "typedef int16_t obdsmc_ctl_real;" in text and "headroom" in text and "#define OBDSMC_CTL_U_FRAC_0" in text
+    with pytest.raises(obdsmc.ParameterError, match="is fixed point .*fixed_point_check"):
+        obdsmc.verify_export(ctl, tmp_path, obdsmc.xd_lqr(ctl.model, 50))
+    with pytest.raises(obdsmc.ParameterError, match="scalar: must be one of"):
+        obdsmc.fixed_point_check(ctl, obdsmc.xd_lqr(ctl.model, 50), scalar="q7")
