@@ -881,8 +881,9 @@ def export_from_config(config: PathLike, out: PathLike, *, scalar: str = "double
         A ``simulate`` config (TOML; see ``obdsmc simulate --help``).
     out : str or os.PathLike
         The directory to write to (created if missing).
-    scalar : {"double", "float"}, optional
-        The arithmetic of the generated code.
+    scalar : {"double", "float", "q31", "q15"}, optional
+        The arithmetic of the generated code (fixed point scaled on the config's run and checked with
+        :func:`fixed_point_check`).
     verify : bool, optional
         Compile and compare (skipped, and said so, without a C compiler).
     echo : callable, optional
@@ -918,11 +919,26 @@ def export_from_config(config: PathLike, out: PathLike, *, scalar: str = "double
     if name[0].isdigit():
         name = "_" + name
     opts = {k: sim[k] for k in ("observer_delay", "computation_delay", "predictor", "u_max", "xh0") if k in sim}
-    paths = list(export_c(ctl, out, name=name, scalar=scalar, **opts))
+    fixed = scalar in _fixed.WORDS
+    ranges = None
+    if fixed:
+        from obdsmc.control import simulate
+
+        ranges = simulate(ctl, built["xd"], **sim)  # the config's run sets the scaling
+    paths = list(export_c(ctl, out, name=name, scalar=scalar, ranges=ranges, **opts))
     for p in paths:
         echo(f"wrote {p}")
     if verify:
-        if shutil.which("cc") is None:
+        if fixed:
+            sim.pop("divergence_bound", None)
+            cc = shutil.which("cc")
+            fx = fixed_point_check(ctl, built["xd"], scalar=scalar, path=out if cc else None, name=name, **sim)
+            echo(f"fixed point    {scalar}: worst relative error of u {fx.max_rel_error:.3g} in closed loop, "
+                 f"{fx.overflows} overflow(s), smallest headroom {fx.min_headroom:.3g}; C = model: "
+                 + ("not compiled (no cc on PATH)" if fx.c_identical is None else str(fx.c_identical)))
+            if fx.c_identical is False:
+                raise ParameterError("out: the exported fixed-point code differs from its model")
+        elif shutil.which("cc") is None:
             echo("no C compiler (cc) on PATH: not verified")
         else:
             check = verify_export(ctl, out, built["xd"], name=name, **sim)

@@ -306,6 +306,18 @@ def test_export_from_a_config_writes_and_checks_the_code(config, tmp_path):
         assert re.fullmatch(r"verified +\d+ samples against simulate: bit-identical", lines[2]), lines
 
 
+def test_export_from_a_config_in_fixed_point(tmp_path):
+    from importlib.resources import files
+
+    lines = []
+    paths = _export.export_from_config(str(files("obdsmc") / "examples" / "beam.toml"), tmp_path, scalar="q31",
+                                       echo=lines.append)
+    assert "typedef int32_t beam_real;" in paths[0].read_text()
+    assert re.fullmatch(r"fixed point    q31: worst relative error of u \S+ in closed loop, 0 overflow\(s\), "
+                        r"smallest headroom \S+; C = model: " + ("True" if CC else r"not compiled \(no cc on PATH\)"),
+                        lines[2]), lines
+
+
 def test_export_from_a_bad_config_names_the_key(tmp_path):
     from obdsmc.cli import ConfigError
 
