@@ -597,6 +597,45 @@ def case_Trajectory(s):
     plt.close(fig)
 
 
+# The controller for a target: checked against the independent loop above (through Runtime) and, with a C
+# compiler, compiled and compared bit for bit with simulate.
+@pytest.mark.filterwarnings("ignore::obdsmc.ReferenceWarning")
+def case_export_c(s):
+    import shutil
+    import tempfile
+
+    with tempfile.TemporaryDirectory() as d:
+        h, _ = obdsmc.export_c(s.ctl, d, observer_delay=1)
+        assert f"#define OBDSMC_CTL_M {s.m}" in h.read_text() and f"#define OBDSMC_CTL_P {s.p}" in h.read_text()
+        tr = obdsmc.simulate(s.ctl, s.xd, x0=s.x0, observer_delay=1)
+        rt = obdsmc.Runtime(s.ctl, observer_delay=1)
+        L = len(tr.t)
+        u = np.array([rt.step(tr.y[k], s.xd[k], s.xd[k + 1]) for k in range(L)]).reshape(L, s.m)
+        close(u, _loop(s, d=1)[0][:L], 1e-11)
+        if shutil.which("cc"):
+            assert obdsmc.verify_export(s.ctl, d, s.xd, x0=s.x0, observer_delay=1).identical
+
+
+@pytest.mark.filterwarnings("ignore::obdsmc.ReferenceWarning")
+def case_verify_export(s):
+    import shutil
+    import tempfile
+
+    with tempfile.TemporaryDirectory() as d:
+        obdsmc.export_c(s.ctl, d, computation_delay=1)
+        if shutil.which("cc"):
+            check = obdsmc.verify_export(s.ctl, d, s.xd, x0=s.x0, computation_delay=1, closed_loop=True)
+            assert check.identical and check.samples == len(obdsmc.simulate(s.ctl, s.xd, x0=s.x0,
+                                                                             computation_delay=1).t)
+        refuses(lambda: obdsmc.verify_export(s.ctl, d, s.xd, compiler="no-such-cc"), "compiler")
+
+
+@pytest.mark.filterwarnings("ignore::obdsmc.ReferenceWarning")
+def case_fixed_point_check(s):
+    check = obdsmc.fixed_point_check(s.ctl, s.xd, scalar="q31", x0=s.x0)
+    assert check.overflows == 0 and check.min_headroom >= 4 and check.max_rel_error < 1e-4, check
+
+
 CASES = {name[len("case_"):]: fn for name, fn in globals().items() if name.startswith("case_")}
 
 # Public callables with no channels to vary (their arguments are scalars), or not functions of a plant.

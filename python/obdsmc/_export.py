@@ -708,7 +708,8 @@ def verify_export(controller: Any, path: PathLike, xd: npt.ArrayLike, *, name: s
             run.argtypes = [ctypes.c_long, ctypes.c_long, ctypes.c_long] + [dptr] * 12
             run.restype = ctypes.c_long
             npl = true.n
-            x = c_array(np.zeros(npl) if x0 is None else v.vector(x0, "x0", npl))
+            # A copy: the driver advances the plant state in place.
+            x = np.array(np.zeros(npl) if x0 is None else v.vector(x0, "x0", npl), dtype=np.float64, order="C")
             t = np.zeros(npl)
             ring = np.zeros((int(computation_delay) + int(input_delay) + 1) * m)
             u, s, yo = np.zeros((steps, m)), np.zeros((steps, m)), np.zeros((steps, p))

@@ -104,9 +104,11 @@ def test_the_compiled_controller_closing_the_loop_is_bit_identical(which, placem
         ctl, plant, u_max = case[1], case[2], case[3]
     else:
         ctl, plant, u_max = _three_input(), None, [0.15, 0.3, 0.2]
+    x0 = np.full((plant or ctl.model).n, 0.05)
     check, _ = _check(ctl, tmp_path, plant=plant, closed_loop=True, u_max=u_max, noise=0.002, disturbance=0.05,
-                      seed=4, x0=np.full((plant or ctl.model).n, 0.05), **PLACEMENTS[placement])
+                      seed=4, x0=x0, **PLACEMENTS[placement])
     assert check.closed_loop and check.samples == STEPS and check.identical, check
+    assert np.array_equal(x0, np.full_like(x0, 0.05))  # the caller's initial state is left alone
 
 
 @needs_cc
