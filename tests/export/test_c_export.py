@@ -19,7 +19,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 import obdsmc
-from obdsmc import _export, reproduce
+from obdsmc import _export, _export_cli, reproduce
 
 CC = shutil.which("cc")
 needs_cc = pytest.mark.skipif(CC is None, reason="no C compiler ('cc') on PATH: the generated C cannot be built")
@@ -286,9 +286,10 @@ def test_runtime_and_the_c_code_agree(tmp_path):
     assert all(np.array_equal(rt.step(tr.y[k], xd[k], xd[k + 1]), tr.u[k]) for k in range(300))
 
 
-def test_the_module_examples_run():
-    result = doctest.testmod(_export, optionflags=doctest.NORMALIZE_WHITESPACE)
-    assert result.failed == 0 and result.attempted >= 10
+@pytest.mark.parametrize("module", [_export, _export_cli], ids=lambda m: m.__name__)
+def test_the_module_examples_run(module):
+    result = doctest.testmod(module, optionflags=doctest.NORMALIZE_WHITESPACE)
+    assert result.failed == 0 and result.attempted >= 3
 
 
 @pytest.mark.parametrize("config", ["beam.toml", "two_channels.toml"])
@@ -298,7 +299,7 @@ def test_export_from_a_config_writes_and_checks_the_code(config, tmp_path):
 
     path = files("obdsmc") / "examples" / config
     lines = []
-    paths = _export.export_from_config(str(path), tmp_path, echo=lines.append)
+    paths = _export_cli.export_from_config(str(path), tmp_path, echo=lines.append)
     stem = config.removesuffix(".toml")
     assert [p.name for p in paths] == [f"{stem}.h", f"{stem}.c"]
     assert lines[:2] == [f"wrote {p}" for p in paths]
@@ -312,7 +313,7 @@ def test_export_from_a_config_in_fixed_point(tmp_path):
     from importlib.resources import files
 
     lines = []
-    paths = _export.export_from_config(str(files("obdsmc") / "examples" / "beam.toml"), tmp_path, scalar="q31",
+    paths = _export_cli.export_from_config(str(files("obdsmc") / "examples" / "beam.toml"), tmp_path, scalar="q31",
                                        echo=lines.append)
     assert "typedef int32_t beam_real;" in paths[0].read_text()
     assert re.fullmatch(r"fixed point    q31: worst relative error of u \S+ in closed loop, 0 overflow\(s\), "
@@ -327,7 +328,7 @@ def test_export_from_a_bad_config_names_the_key(tmp_path):
     bad.write_text("[model]\nbuiltin = 'flexible_beam'\n[design]\nK = 0.25\nphi = 1.0\n[observer]\n"
                    "poles = [0.5, 0.5, 0.5, 0.5]\n[simulation]\nsteps = 10\n")
     with pytest.raises(ConfigError, match=r"\[design\].*missing key"):
-        _export.export_from_config(bad, tmp_path / "out")
+        _export_cli.export_from_config(bad, tmp_path / "out")
     assert not (tmp_path / "out").exists()
 
 
