@@ -20,6 +20,7 @@ from obdsmc import sweeps as _sweeps  # sweep, SweepResult
 from obdsmc import analysis as _analysis  # loop_matrix, stability, delay_margin, robust_lqsmc, robust_place_g
 from obdsmc import delay as _delay  # with_input_delay, input_delay_design, robust_with_observers, observer_sweep
 from obdsmc import chapter5 as _chapter5  # lqr_surface, ltr_observer, loop_transfer, frequency_shaped_lqsmc
+from obdsmc import export as _export  # export_c, verify_export, ExportCheck, Runtime, fixed_point_check
 from obdsmc import models  # the thesis's plants and the quadruple tank
 from obdsmc._core import __version__
 from obdsmc.lti import *  # noqa: F403
@@ -33,6 +34,7 @@ from obdsmc.sweeps import *  # noqa: F403
 from obdsmc.analysis import *  # noqa: F403
 from obdsmc.delay import *  # noqa: F403
 from obdsmc.chapter5 import *  # noqa: F403
+from obdsmc.export import *  # noqa: F403
 
 # The exception classes, from the extension's one table (rust/python/errors.rs).
 _ERRORS = [name for name, _parent, _doc in _core.ERRORS]
@@ -57,5 +59,5 @@ if _TYPE_CHECKING:
 
 __all__ = (sorted(_ERRORS + _lti.__all__ + _forms.__all__ + _design.__all__ + _observers.__all__ + _references.__all__
                  + _control.__all__ + _trajectory_metrics.__all__ + _sweeps.__all__ + _analysis.__all__
-                 + _delay.__all__ + _chapter5.__all__)
+                 + _delay.__all__ + _chapter5.__all__ + _export.__all__)
            + ["__version__", "models"])

@@ -22,6 +22,8 @@ from __future__ import annotations
 import argparse
 import csv
 import os
+import re
+import shutil
 import sys
 import tempfile
 from pathlib import Path
@@ -29,13 +31,15 @@ from typing import Any, Callable
 
 import numpy as np
 
-from obdsmc._core import ObdsmcError
+from obdsmc import _fixed
+from obdsmc._core import ObdsmcError, ParameterError
 from obdsmc.config import CONFIG_FORMAT, SIM_ARGUMENTS, ConfigError, config_key, grid_values, load_config, reported_at
 from obdsmc.control import simulate
+from obdsmc.export import PathLike, export_c, fixed_point_check, verify_export
 from obdsmc.reproduce import reproduce
 from obdsmc.sweeps import sweep
 
-__all__ = ["ConfigError", "load_config", "main", "run_config", "run_sweep_config"]
+__all__ = ["ConfigError", "load_config", "main", "run_config", "run_export_config", "run_sweep_config"]
 
 EXIT_CONFIG = 2
 
@@ -178,6 +182,88 @@ def _example_path() -> str:
         return "obdsmc/examples/beam.toml"
 
 
+def run_export_config(config: PathLike, out: PathLike, *, scalar: str = "double", verify: bool = True,
+                       echo: Any = print) -> list[Path]:
+    """``obdsmc export CONFIG --out DIR``: the controller of a ``simulate`` config as C code, checked.
+
+    Loads ``config`` as ``obdsmc simulate`` does (the design model, surface, observer, sliding law and the
+    ``[simulation]`` options), writes ``<stem>.h`` and ``<stem>.c`` into ``out`` with the controller's options
+    (``observer_delay``, ``computation_delay``, ``predictor``, ``u_max``, ``xh0``; the C name is the file's stem
+    made an identifier), and, with ``verify`` and a C compiler on ``PATH``, compiles them and compares them with
+    the config's simulation sample by sample (:func:`verify_export`), printing the result through ``echo``.
+
+    Parameters
+    ----------
+    config : str or os.PathLike
+        A ``simulate`` config (TOML; see ``obdsmc simulate --help``).
+    out : str or os.PathLike
+        The directory to write to (created if missing).
+    scalar : {"double", "float", "q31", "q15"}, optional
+        The arithmetic of the generated code (fixed point scaled on the config's run and checked with
+        :func:`fixed_point_check`).
+    verify : bool, optional
+        Compile and compare (skipped, and said so, without a C compiler).
+    echo : callable, optional
+        Receives each line of the report (default ``print``).
+
+    Returns
+    -------
+    list of pathlib.Path
+        The header and the source.
+
+    Raises
+    ------
+    ConfigError
+        A bad config (the message names the key); nothing is written.
+    ParameterError
+        Code in double precision that differs from ``simulate`` (the sample and the compiler named).
+
+    Examples
+    --------
+    >>> import tempfile
+    >>> from importlib.resources import files
+    >>> from obdsmc.cli import run_export_config
+    >>> paths = run_export_config(str(files("obdsmc") / "examples" / "beam.toml"), tempfile.mkdtemp(),
+    ...                           verify=False, echo=lambda line: None)
+    >>> [p.name for p in paths]
+    ['beam.h', 'beam.c']
+    """
+    built = load_config(config)
+    ctl, sim = built["controller"], dict(built["sim"])
+    name = re.sub(r"\W", "_", Path(config).stem) or "obdsmc_ctl"
+    if name[0].isdigit():
+        name = "_" + name
+    opts = {k: sim[k] for k in ("observer_delay", "computation_delay", "predictor", "u_max", "xh0") if k in sim}
+    fixed = scalar in _fixed.WORDS
+    ranges = None
+    if fixed:
+        ranges = simulate(ctl, built["xd"], **sim)  # the config's run sets the scaling
+    paths = list(export_c(ctl, out, name=name, scalar=scalar, ranges=ranges, **opts))
+    for p in paths:
+        echo(f"wrote {p}")
+    if verify:
+        if fixed:
+            sim.pop("divergence_bound", None)
+            cc = shutil.which("cc")
+            fx = fixed_point_check(ctl, built["xd"], scalar=scalar, path=out if cc else None, name=name, **sim)
+            echo(f"fixed point    {scalar}: worst relative error of u {fx.max_rel_error:.3g} in closed loop, "
+                 f"{fx.overflows} overflow(s), smallest headroom {fx.min_headroom:.3g}; C = model: "
+                 + ("not compiled (no cc on PATH)" if fx.c_identical is None else str(fx.c_identical)))
+            if fx.c_identical is False:
+                raise ParameterError("out: the exported fixed-point code differs from its model")
+        elif shutil.which("cc") is None:
+            echo("no C compiler (cc) on PATH: not verified")
+        else:
+            check = verify_export(ctl, out, built["xd"], name=name, **sim)
+            echo(f"verified       {check.samples} samples against simulate: "
+                 + ("bit-identical" if check.identical else
+                    f"worst |du| = {check.max_abs_error:.3g} (relative {check.max_rel_error:.3g})"))
+            if scalar == "double" and not check.identical:
+                raise ParameterError(f"out: the exported code differs from simulate at sample "
+                                     f"{check.first_mismatch} (compiler {check.command[0]})")
+    return paths
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="obdsmc", description="Observer-based discrete sliding mode control.")
     sub = parser.add_subparsers(dest="command", required=True)
@@ -205,6 +291,19 @@ def main(argv: list[str] | None = None) -> int:
     swp.add_argument("--out", default="obdsmc-sweep", metavar="DIR", help="output folder (default: ./obdsmc-sweep)")
     swp.add_argument("--threads", type=_positive_int, default=None, metavar="N", help="threads (default: all cores)")
     swp.add_argument("--progress", action="store_true", help="show a progress bar on stderr")
+    exp = sub.add_parser(
+        "export", help="write a config's controller as C99 code and check it against simulate",
+        description="Write the controller of a simulate config as DIR/<config name>.h and .c (obdsmc.export_c) "
+                    "and, with a C compiler on PATH, compile them and compare them with the config's simulation "
+                    "sample by sample (obdsmc.verify_export). A bad config exits with code 2 and a message naming "
+                    "the key.",
+        epilog=CONFIG_FORMAT.replace("``", "").replace("::", ":"),
+        formatter_class=argparse.RawDescriptionHelpFormatter)
+    exp.add_argument("config", help="the TOML config (the format of obdsmc simulate)")
+    exp.add_argument("--out", default="obdsmc-export", metavar="DIR", help="output folder (default: ./obdsmc-export)")
+    exp.add_argument("--scalar", choices=("double", "float", "q31", "q15"), default="double",
+                     help="the arithmetic of the generated code (default: double, bit-identical to simulate)")
+    exp.add_argument("--no-verify", action="store_true", help="write the code without compiling and comparing it")
     args = parser.parse_args(argv)
     if args.command == "reproduce":
         where = f"obdsmc reproduce: --out {args.out}"
@@ -213,6 +312,10 @@ def main(argv: list[str] | None = None) -> int:
     elif args.command == "simulate":
         where = f"obdsmc simulate: {args.config}"
         work = lambda: run_config(args.config, args.out)  # noqa: E731
+    elif args.command == "export":
+        where = f"obdsmc export: {args.config}"
+        work = lambda: run_export_config(args.config, args.out, scalar=args.scalar,  # noqa: E731
+                                         verify=not args.no_verify, echo=print)
     else:
         where = f"obdsmc sweep: {args.config}"
         work = lambda: run_sweep_config(args.config, args.out, threads=args.threads, progress=args.progress)  # noqa: E731
