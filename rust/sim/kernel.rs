@@ -33,6 +33,7 @@ use crate::sim::lanes::{F64x4, F64x8};
 use crate::sim::lanes::{Lanes, X2};
 use crate::sim::metrics::{Acc, MetricSet, Reference};
 use crate::sim::noise::{Gaussian, DISTURBANCE_STREAM, NOISE_STREAM};
+use crate::sim::predictor::Running;
 use crate::sim::step::{g_xd, ok_mask, step, Coefs, Dynamic, Fixed, Order, PlantCoefs, Rings};
 
 /// Points per batch of the sweep plans: a multiple of every vector width.
@@ -231,7 +232,7 @@ unsafe fn kernel_avx2<O: Order>(o: O, c: &Common, bt: &Batch, out: &mut [f64], d
 }
 
 /// The sizes of the parts of a group's scratch buffer, in order.
-fn scratch_parts(o: impl Order, bt: &Batch) -> [usize; 14] {
+fn scratch_parts(o: impl Order, bt: &Batch) -> [usize; 15] {
     let (n, np, m, p) = (o.n(), o.np(), o.m(), o.p());
     [
         m * n,                                           // g
@@ -248,6 +249,7 @@ fn scratch_parts(o: impl Order, bt: &Batch) -> [usize; 14] {
         (bt.input_delay + bt.computation_delay + 1) * m, // u_in
         m,                                               // gxd
         m + p,                                           // w, v
+        n,                                               // the predictor's running sum
     ]
 }
 
@@ -259,11 +261,18 @@ fn kernel<V: Lanes, O: Order>(o: O, c: &Common, bt: &Batch, out: &mut [f64], div
     // One scratch buffer for the coefficients, the delay lines and the block's signals of every group.
     let len: usize = scratch_parts(o, bt).iter().sum();
     let mut scratch = vec![V::splat(0.0); len];
+    // The predictor's A^d and A^d B for this batch's delay, as simulate computes them.
+    let running = if c.predictor {
+        Running::new(c.a, c.b, c.n, c.m, bt.observer_delay)
+    } else {
+        None
+    };
+    let running = running.as_ref().map(|r| (&r.ad[..], &r.adb[..]));
     for first in (0..LANES).step_by(w) {
         let (o_grp, d_grp) = (&mut out[first * nm..(first + w) * nm], &mut div[first..first + w]);
-        let tripped = group::<V, O, false>(o, c, bt, first, &mut scratch, o_grp, d_grp);
+        let tripped = group::<V, O, false>(o, c, bt, running, first, &mut scratch, o_grp, d_grp);
         if tripped {
-            group::<V, O, true>(o, c, bt, first, &mut scratch, o_grp, d_grp);
+            group::<V, O, true>(o, c, bt, running, first, &mut scratch, o_grp, d_grp);
         }
     }
 }
@@ -309,10 +318,12 @@ fn lanes<V: Lanes>(r: &Row, first: usize) -> V {
 /// `simulate`; without, the deferred test of the module docs, returning whether the group must be run again
 /// checked (its outputs are then not written).
 #[inline(always)]
+#[allow(clippy::too_many_arguments)]
 fn group<V: Lanes, O: Order, const CHECKED: bool>(
     o: O,
     c: &Common,
     bt: &Batch,
+    running: Option<(&[f64], &[f64])>,
     first: usize,
     scratch: &mut [V],
     out: &mut [f64],
@@ -342,7 +353,7 @@ fn group<V: Lanes, O: Order, const CHECKED: bool>(
     let (g, gm, inv_gb, kk, inv_phi, phi) = (take(0), take(1), take(2), take(3), take(4), take(5));
     let (ap, bp, cp) = (take(6), take(7), take(8));
     let (u_obs, y_obs, u_in) = (take(9), take(10), take(11));
-    let (gxd, wv) = (take(12), take(13));
+    let (gxd, wv, sum) = (take(12), take(13), take(14));
     // y, u, s of a block, on the stack for fixed orders.
     let (mut by, mut bu, mut bs) = (o.bp::<V>(), o.bm::<V>(), o.bm::<V>());
     let (buf_y, buf_u, buf_s) = (by.as_mut(), bu.as_mut(), bs.as_mut());
@@ -369,6 +380,7 @@ fn group<V: Lanes, O: Order, const CHECKED: bool>(
         f: c.f,
         a: c.a,
         predict: if c.predictor { bt.observer_delay } else { 0 },
+        running,
         input_delay: bt.input_delay,
         b: c.b,
         h: c.h,
@@ -387,7 +399,7 @@ fn group<V: Lanes, O: Order, const CHECKED: bool>(
     };
     let phi = &*phi;
     let zero = V::splat(0.0);
-    let mut rings = Rings::new(u_obs, y_obs, u_in, m);
+    let mut rings = Rings::new(sum, u_obs, y_obs, u_in, m);
     let (mut x, mut xh) = (o.snp::<V>(), o.sn::<V>());
     for (xi, &v) in x.as_mut().iter_mut().zip(c.x0) {
         *xi = V::splat(v);

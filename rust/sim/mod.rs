@@ -4,6 +4,7 @@ pub mod kernel;
 pub(crate) mod lanes;
 pub mod metrics;
 pub mod noise;
+pub mod predictor;
 pub mod scenario;
 pub mod step;
 pub mod sweep;

@@ -25,7 +25,10 @@
 //! ```
 //!
 //! computed as `z ← A z + B u_c(k-d+j)`, `j = 0 … d-1`, from `z = x̂(k)`, with the inputs the observer has been
-//! fed since (already computed; zero before `k = 0`): a Smith-predictor-like correction. On an exact model with
+//! fed since (already computed; zero before `k = 0`): a Smith-predictor-like correction. From
+//! `d =` [`crate::sim::predictor::RUNNING_FROM`] on (and while `‖A^d‖_∞` stays within
+//! [`crate::sim::predictor::MAX_GROWTH`]) the sum is kept running instead, `O(n²)` a sample whatever `d` is, and
+//! re-anchored every `d` samples ([`crate::sim::predictor`]). On an exact model with
 //! only late observer data it recovers `x̂_p(k) = x(k)` once the observer has converged. The recorded `x̂` stays
 //! the observer's state.
 //!
@@ -65,7 +68,10 @@
 //!   `(1/(G B)) · v`) and, with a limit, `min(max(u_i, -u_max,i), u_max,i)`;
 //! * plant row `i`: `dot(A_{p,i}, x)`, then `fma(b_{p,i,j}, u_{a,j} + w_j, ·)` for `j = 0 … m-1` (`u_a` alone
 //!   without a disturbance);
-//! * prediction row `i`: `dot(A_i, z)`, then `fma(b_{i,j}, u_{c,j}, ·)` for `j = 0 … m-1`.
+//! * prediction row `i`: `dot(A_i, z)`, then `fma(b_{i,j}, u_{c,j}, ·)` for `j = 0 … m-1`; with the running
+//!   sum, `x̂_{p,i} = dot((A^d)_i, x̂) + S_i`, the anchor `S_i = dot(B_i, u_c(k-d))` followed by the prediction
+//!   rows from `z = S`, and the update row `i` `dot(A_i, S)`, then `fma(b_{i,j}, u_{c,j}(k), ·)`, then
+//!   `fma(-(A^d B)_{i,j}, u_{c,j}(k-d), ·)` for `j = 0 … m-1`.
 //!
 //! `(G B)⁻¹` (an `m x m` matrix, `1/(G B)` for one input) and the reciprocals `1/φ_i` are computed once per
 //! design; multiplying by them instead of solving or dividing keeps the divider off the loop's critical path.
@@ -80,6 +86,7 @@ use nalgebra::{DMatrix, DVector};
 
 use crate::error::Result;
 use crate::sim::lanes::Lanes;
+use crate::sim::predictor::Running;
 use crate::system::{Design, Options, Plant};
 use crate::validate;
 
@@ -330,6 +337,9 @@ pub(crate) struct Coefs<'a, V> {
     pub a: &'a [f64],
     /// Samples the predictor propagates (`observer_delay` with the predictor, else 0).
     pub predict: usize,
+    /// `A^d` and `A^d B` (row-major) where the predictor keeps its sum running ([`crate::sim::predictor`]);
+    /// `None`: the direct sum.
+    pub running: Option<(&'a [f64], &'a [f64])>,
     /// The unseen input delay `d_in`: `u_c(k)` sits `d_in` slots past the oldest of the input line.
     pub input_delay: usize,
     /// `B` (`n x m`).
@@ -426,6 +436,8 @@ fn advance<V: Lanes, O: Order, E: Entries<V>>(o: O, a: E, b: E, x: &mut [V], dri
 /// and `y(k-1) … y(k-1-d)` (`m` and `p` values a slot; `obs_head` is the oldest slot), `u_in` the last
 /// `d_in + d_c + 1` controls.
 pub(crate) struct Rings<'a, V> {
+    /// The predictor's running sum `S(k)` (`n` values; unused without it).
+    pub sum: &'a mut [V],
     pub u_obs: &'a mut [V],
     pub y_obs: &'a mut [V],
     pub u_in: &'a mut [V],
@@ -438,12 +450,13 @@ pub(crate) struct Rings<'a, V> {
 
 impl<'a, V: Lanes> Rings<'a, V> {
     /// Zeroed lines (the loop's inputs before `k = 0`) of `m` inputs.
-    pub(crate) fn new(u_obs: &'a mut [V], y_obs: &'a mut [V], u_in: &'a mut [V], m: usize) -> Self {
-        for r in [&mut *u_obs, &mut *y_obs, &mut *u_in] {
+    pub(crate) fn new(sum: &'a mut [V], u_obs: &'a mut [V], y_obs: &'a mut [V], u_in: &'a mut [V], m: usize) -> Self {
+        for r in [&mut *sum, &mut *u_obs, &mut *y_obs, &mut *u_in] {
             r.fill(V::splat(0.0));
         }
         let (obs_slots, in_slots) = (u_obs.len() / m, u_in.len() / m);
         Rings {
+            sum,
             u_obs,
             y_obs,
             u_in,
@@ -452,6 +465,27 @@ impl<'a, V: Lanes> Rings<'a, V> {
             obs_slots,
             in_slots,
         }
+    }
+}
+
+impl<V> Rings<'_, V> {
+    /// The observer slot `j` places after the oldest (`u_c(k-1-d+j)` before this sample's entry replaces the
+    /// oldest).
+    #[inline(always)]
+    fn slot(&self, j: usize) -> usize {
+        let idx = self.obs_head + j;
+        if idx >= self.obs_slots {
+            idx - self.obs_slots
+        } else {
+            idx
+        }
+    }
+
+    /// The `m` inputs of observer slot `j` past the oldest.
+    #[inline(always)]
+    fn obs_slot(&self, j: usize, m: usize) -> &[V] {
+        let at = self.slot(j) * m;
+        &self.u_obs[at..at + m]
     }
 }
 
@@ -552,25 +586,64 @@ pub(crate) fn step<V: Lanes, O: Order>(
         let a = &c.a[..n * n];
         xp = o.sn::<V>();
         let zp = xp.as_mut();
-        zp.copy_from_slice(xh);
         let mut t = o.sn::<V>();
-        for j in 1..=c.predict {
-            let mut idx = rings.obs_head + j;
-            if idx >= rings.obs_slots {
-                idx -= rings.obs_slots;
-            }
-            let uc = &rings.u_obs[idx * m..(idx + 1) * m];
-            for (i, ti) in t.as_mut().iter_mut().enumerate() {
-                let mut acc = V::splat(a[i * n]).mul(zp[0]);
-                for l in 1..n {
-                    acc = V::splat(a[i * n + l]).fma(zp[l], acc);
+        match c.running {
+            None => {
+                zp.copy_from_slice(xh);
+                for j in 1..=c.predict {
+                    let uc = rings.obs_slot(j, m);
+                    for (i, ti) in t.as_mut().iter_mut().enumerate() {
+                        let mut acc = V::splat(a[i * n]).mul(zp[0]);
+                        for l in 1..n {
+                            acc = V::splat(a[i * n + l]).fma(zp[l], acc);
+                        }
+                        for jj in 0..m {
+                            acc = V::splat(b[i * m + jj]).fma(uc[jj], acc);
+                        }
+                        *ti = acc;
+                    }
+                    zp.copy_from_slice(t.as_ref());
                 }
-                for jj in 0..m {
-                    acc = V::splat(b[i * m + jj]).fma(uc[jj], acc);
-                }
-                *ti = acc;
             }
-            zp.copy_from_slice(t.as_ref());
+            Some((ad, _)) => {
+                // the anchor: S(k) = Σ A^{d-1-j} B u_c(k-d+j) directly, from z = B u_c(k-d)
+                if k % c.predict == 0 {
+                    let at = rings.slot(1) * m;
+                    let (sum, uc) = (&mut rings.sum[..n], &rings.u_obs[at..at + m]);
+                    for (i, si) in sum.iter_mut().enumerate() {
+                        let mut acc = V::splat(b[i * m]).mul(uc[0]);
+                        for jj in 1..m {
+                            acc = V::splat(b[i * m + jj]).fma(uc[jj], acc);
+                        }
+                        *si = acc;
+                    }
+                    for j in 2..=c.predict {
+                        let at = rings.slot(j) * m;
+                        let uc = &rings.u_obs[at..at + m];
+                        let sum = &rings.sum[..n];
+                        for (i, ti) in t.as_mut().iter_mut().enumerate() {
+                            let mut acc = V::splat(a[i * n]).mul(sum[0]);
+                            for l in 1..n {
+                                acc = V::splat(a[i * n + l]).fma(sum[l], acc);
+                            }
+                            for jj in 0..m {
+                                acc = V::splat(b[i * m + jj]).fma(uc[jj], acc);
+                            }
+                            *ti = acc;
+                        }
+                        rings.sum[..n].copy_from_slice(t.as_ref());
+                    }
+                }
+                // x̂_p(k) = A^d x̂(k) + S(k)
+                let (ad, sum) = (&ad[..n * n], &rings.sum[..n]);
+                for (i, zi) in zp.iter_mut().enumerate() {
+                    let mut acc = V::splat(ad[i * n]).mul(xh[0]);
+                    for l in 1..n {
+                        acc = V::splat(ad[i * n + l]).fma(xh[l], acc);
+                    }
+                    *zi = acc.add(sum[i]);
+                }
+            }
         }
         zp
     } else {
@@ -618,6 +691,30 @@ pub(crate) fn step<V: Lanes, O: Order>(
     let (hu, hy) = (rings.obs_head * m, rings.obs_head * p);
     for j in 0..m {
         rings.u_obs[hu + j] = rings.u_in[applied * m + j];
+    }
+    // the running sum, S(k+1) = A S(k) + B u_c(k) - (A^d B) u_c(k-d), unless k + 1 is an anchor
+    if let Some((_, adb)) = c.running {
+        if (k + 1) % c.predict != 0 {
+            let (a, adb) = (&c.a[..n * n], &adb[..n * m]);
+            let old = rings.slot(1) * m;
+            let (uc, uo) = (&rings.u_obs[hu..hu + m], &rings.u_obs[old..old + m]);
+            let sum = &rings.sum[..n];
+            let mut t = o.sn::<V>();
+            for (i, ti) in t.as_mut().iter_mut().enumerate() {
+                let mut acc = V::splat(a[i * n]).mul(sum[0]);
+                for l in 1..n {
+                    acc = V::splat(a[i * n + l]).fma(sum[l], acc);
+                }
+                for jj in 0..m {
+                    acc = V::splat(b[i * m + jj]).fma(uc[jj], acc);
+                }
+                for jj in 0..m {
+                    acc = V::splat(-adb[i * m + jj]).fma(uo[jj], acc);
+                }
+                *ti = acc;
+            }
+            rings.sum[..n].copy_from_slice(t.as_ref());
+        }
     }
     rings.y_obs[hy..hy + p].copy_from_slice(y);
     rings.obs_head += 1;
@@ -684,6 +781,7 @@ pub struct Loop {
     ap: Vec<f64>,
     bp: Vec<f64>,
     cp: Vec<f64>,
+    running: Option<Running>,
     opts: Options,
 }
 
@@ -698,6 +796,8 @@ pub struct State {
     pub xh: DVector<f64>,
     // `G x_d(k)`, carried from step to step (NaN before the first).
     gxd: Vec<f64>,
+    // the predictor's running sum (`n` values)
+    sum: Vec<f64>,
     u_obs: Vec<f64>,
     y_obs: Vec<f64>,
     u_in: Vec<f64>,
@@ -735,14 +835,20 @@ impl Loop {
         let g = row_major(&d.g);
         let mut gm = vec![0.0; m * n];
         law_rows_into(&d.a, &g, &mut gm);
+        let (a, b) = (row_major(&d.a), row_major(&d.b));
+        let running = if opts.predictor {
+            Running::new(&a, &b, n, m, opts.observer_delay)
+        } else {
+            None
+        };
         Ok(Loop {
             n,
             plant_order,
             m,
             p: np_out,
             f: observer_matrix(&d.a, &d.h, &d.c),
-            a: row_major(&d.a),
-            b: row_major(&d.b),
+            a,
+            b,
             h: row_major(&d.h),
             g,
             gm,
@@ -753,6 +859,7 @@ impl Loop {
             ap: row_major(&p.a),
             bp: row_major(&p.b),
             cp: row_major(&p.c),
+            running,
             opts,
         })
     }
@@ -787,6 +894,17 @@ impl Loop {
         &self.opts
     }
 
+    /// Whether the predictor keeps its sum running ([`crate::sim::predictor`]).
+    pub fn has_running(&self) -> bool {
+        self.running.is_some()
+    }
+
+    /// The direct sum from now on (the reference of the predictor's tests).
+    #[cfg(test)]
+    pub(crate) fn drop_running(&mut self) {
+        self.running = None;
+    }
+
     pub(crate) fn coefs(&self, disturbed: bool, noisy: bool) -> Coefs<'_, f64> {
         Coefs {
             f: &self.f,
@@ -796,6 +914,7 @@ impl Loop {
             } else {
                 0
             },
+            running: self.running.as_ref().map(|r| (&r.ad[..], &r.adb[..])),
             input_delay: self.opts.input_delay,
             b: &self.b,
             h: &self.h,
@@ -832,6 +951,7 @@ impl Loop {
             x: DVector::from_column_slice(x0),
             xh: DVector::from_column_slice(xh0),
             gxd: vec![f64::NAN; self.m],
+            sum: vec![0.0; self.n],
             u_obs: vec![0.0; (self.opts.observer_delay + 1) * self.m],
             y_obs: vec![0.0; (self.opts.observer_delay + 1) * self.p],
             u_in: vec![0.0; (self.opts.input_delay + self.opts.computation_delay + 1) * self.m],
@@ -872,6 +992,7 @@ impl Loop {
             g_xd(c.g, xd_k, &mut st.gxd);
         }
         let mut rings = Rings {
+            sum: &mut st.sum,
             u_obs: &mut st.u_obs,
             y_obs: &mut st.y_obs,
             u_in: &mut st.u_in,

@@ -243,6 +243,26 @@ mod tests {
         }
     }
 
+    #[test]
+    fn the_running_predictor_equals_simulate_bit_for_bit() {
+        let mut seed = 29u64;
+        for &(n, np) in &[(4, 4), (3, 5)] {
+            let mut base = random_base(&mut seed, n, np, 150);
+            base.options.predictor = true;
+            base.options.u_max = Some(vec![2.0]);
+            let g0 = DVector::from_iterator(n, base.design.g.row(0).iter().cloned());
+            let gs: Vec<DVector<f64>> = (0..3).map(|_| &g0 * (1.0 + 0.3 * rnd(&mut seed))).collect();
+            let groups = vec![
+                vec![surfaces(&gs)],
+                vec![Values::ObserverDelay(vec![4, 5, 17, 40])],
+                vec![Values::InputDelay(vec![0, 2])],
+            ];
+            let plan = Plan::new(&base, groups, all()).unwrap();
+            let settled = check_against_simulate(&plan, &base);
+            assert!(settled > 0, "n={n}: every point diverged");
+        }
+    }
+
     /// A random base with `m` inputs and `q` outputs: a hand-made surface `G = Bᵀ + 0.3 R`, a small observer gain.
     fn random_mimo_base(seed: &mut u64, n: usize, np: usize, m: usize, q: usize, steps: usize) -> Scenario {
         let a = DMatrix::from_fn(n, n, |_, _| 0.6 * rnd(seed) / n as f64);
