@@ -32,7 +32,7 @@
 use crate::sim::lanes::{F64x4, F64x8};
 use crate::sim::lanes::{Lanes, X2};
 use crate::sim::metrics::{Acc, MetricSet, Reference};
-use crate::sim::noise::{Gaussian, DISTURBANCE_STREAM, NOISE_STREAM};
+use crate::sim::noise::{key, Normal, DISTURBANCE_STREAM, NOISE_STREAM};
 use crate::sim::predictor::Running;
 use crate::sim::step::{g_xd, ok_mask, step, Coefs, Dynamic, Fixed, Order, PlantCoefs, Rings};
 
@@ -288,7 +288,7 @@ fn load<V: Lanes>(dst: &mut [V], rows: &[Row], first: usize) {
 /// An exogenous signal's values at sample `k` into `out` (one per channel; white noise: a draw per lane and
 /// channel, channel 0 first).
 #[inline(always)]
-fn exo<V: Lanes>(sig: Exo, k: usize, level: V, gens: &mut [Gaussian], draws: &mut [f64; MAX_W], out: &mut [V]) {
+fn exo<V: Lanes>(sig: Exo, k: usize, level: V, gen: &mut Normal<V>, out: &mut [V]) {
     let ch = out.len();
     match sig {
         Exo::Zero => {}
@@ -299,10 +299,7 @@ fn exo<V: Lanes>(sig: Exo, k: usize, level: V, gens: &mut [Gaussian], draws: &mu
         }
         Exo::White => {
             for o in out.iter_mut() {
-                for (d, gen) in draws.iter_mut().zip(gens.iter_mut()) {
-                    *d = gen.next();
-                }
-                *o = level.mul(V::load(&draws[..]));
+                *o = level.mul(gen.next());
             }
         }
     }
@@ -407,9 +404,8 @@ fn group<V: Lanes, O: Order, const CHECKED: bool>(
     for (xi, &v) in xh.as_mut().iter_mut().zip(c.xh0) {
         *xi = V::splat(v);
     }
-    let seed = |l: usize| bt.seed[first + l.min(w - 1)];
-    let mut gen_w: [Gaussian; MAX_W] = std::array::from_fn(|l| Gaussian::new(seed(l), DISTURBANCE_STREAM));
-    let mut gen_v: [Gaussian; MAX_W] = std::array::from_fn(|l| Gaussian::new(seed(l), NOISE_STREAM));
+    let keys = |stream: u64| -> [u64; MAX_W] { std::array::from_fn(|l| key(bt.seed[first + l.min(w - 1)], stream)) };
+    let (mut gen_w, mut gen_v) = (Normal::<V>::new(&keys(DISTURBANCE_STREAM)), Normal::<V>::new(&keys(NOISE_STREAM)));
     let (w_level, v_level) = (lanes::<V>(&bt.w_level, first), lanes::<V>(&bt.v_level, first));
     let _ = gxd;
     let mut gxd = o.sm::<V>();
@@ -418,7 +414,6 @@ fn group<V: Lanes, O: Order, const CHECKED: bool>(
     let all = if w == 32 { u32::MAX } else { (1u32 << w) - 1 };
     let (mut alive, mut sum) = (all, zero);
     let limit = V::splat((1.0 - 1e-6) * (bound_ok * bound_ok).min(f64::MAX));
-    let mut draws = [0.0; MAX_W];
     wv.fill(zero);
     let (wk, vk) = wv.split_at_mut(m);
     // Blocks of samples: the inner loop carries only the state (the accumulators are not touched in it, so the
@@ -428,8 +423,8 @@ fn group<V: Lanes, O: Order, const CHECKED: bool>(
         let len = BLOCK.min(steps - k0);
         for j in 0..len {
             let k = k0 + j;
-            exo(c.w, k, w_level, &mut gen_w[..w], &mut draws, wk);
-            exo(c.v, k, v_level, &mut gen_v[..w], &mut draws, vk);
+            exo(c.w, k, w_level, &mut gen_w, wk);
+            exo(c.v, k, v_level, &mut gen_v, vk);
             let xd1 = &c.xd[(k + 1) * n..(k + 2) * n];
             let (yj, uj, sj) = (
                 &mut buf_y[j * p..(j + 1) * p],

@@ -11,6 +11,11 @@
 //!   `max(a, b) = if a > b { a } else { b }` and `min(a, b) = if a < b { a } else { b }` (so a NaN first operand
 //!   gives the second), written out the same way for the scalar type.
 //!
+//! * [`Lanes::div`] and [`Lanes::sqrt`] are correctly rounded (IEEE 754), and the `u_*` operations on `u64`
+//!   lanes are exact integer arithmetic modulo `2⁶⁴` (the 64-bit multiply is built from 32-bit ones where the
+//!   vector unit lacks it), so the counter-based generator of [`crate::sim::noise`] gives the same bits on
+//!   every width.
+//!
 //! The vector types are only ever used inside functions compiled with the matching target features (see
 //! [`crate::sim::kernel`]); their methods are `#[inline(always)]` so that the intrinsics inline there.
 
@@ -48,6 +53,29 @@ pub(crate) trait Lanes: Copy {
     fn select(m: Self::Mask, a: Self, b: Self) -> Self;
     /// Bit `l` set where lane `l` of `m` is true.
     fn bits(m: Self::Mask) -> u32;
+    /// `self / o`, correctly rounded.
+    fn div(self, o: Self) -> Self;
+    /// `√self`, correctly rounded.
+    fn sqrt(self) -> Self;
+
+    /// `W` values of `u64` (the counter-based generator of [`crate::sim::noise`]); every operation is the
+    /// exact integer one, modulo `2⁶⁴`.
+    type U: Copy;
+    fn u_splat(v: u64) -> Self::U;
+    /// The first `W` values of `s`.
+    fn u_load(s: &[u64]) -> Self::U;
+    fn u_add(a: Self::U, b: Self::U) -> Self::U;
+    fn u_xor(a: Self::U, b: Self::U) -> Self::U;
+    fn u_or(a: Self::U, b: Self::U) -> Self::U;
+    fn u_and(a: Self::U, b: Self::U) -> Self::U;
+    /// `a >> s` (logical), `s < 64`.
+    fn u_shr(a: Self::U, s: u32) -> Self::U;
+    /// The low 64 bits of `a · c` (`wrapping_mul`).
+    fn u_mul(a: Self::U, c: u64) -> Self::U;
+    /// The `f64` of these bits, lane by lane (a reinterpretation, no conversion).
+    fn from_bits(u: Self::U) -> Self;
+    /// The bits of `self`, lane by lane.
+    fn to_bits(self) -> Self::U;
 }
 
 impl Lanes for f64 {
@@ -124,6 +152,55 @@ impl Lanes for f64 {
     #[inline(always)]
     fn bits(m: bool) -> u32 {
         m as u32
+    }
+    #[inline(always)]
+    fn div(self, o: Self) -> Self {
+        self / o
+    }
+    #[inline(always)]
+    fn sqrt(self) -> Self {
+        f64::sqrt(self)
+    }
+    type U = u64;
+    #[inline(always)]
+    fn u_splat(v: u64) -> u64 {
+        v
+    }
+    #[inline(always)]
+    fn u_load(s: &[u64]) -> u64 {
+        s[0]
+    }
+    #[inline(always)]
+    fn u_add(a: u64, b: u64) -> u64 {
+        a.wrapping_add(b)
+    }
+    #[inline(always)]
+    fn u_xor(a: u64, b: u64) -> u64 {
+        a ^ b
+    }
+    #[inline(always)]
+    fn u_or(a: u64, b: u64) -> u64 {
+        a | b
+    }
+    #[inline(always)]
+    fn u_and(a: u64, b: u64) -> u64 {
+        a & b
+    }
+    #[inline(always)]
+    fn u_shr(a: u64, s: u32) -> u64 {
+        a >> s
+    }
+    #[inline(always)]
+    fn u_mul(a: u64, c: u64) -> u64 {
+        a.wrapping_mul(c)
+    }
+    #[inline(always)]
+    fn from_bits(u: u64) -> f64 {
+        f64::from_bits(u)
+    }
+    #[inline(always)]
+    fn to_bits(self) -> u64 {
+        f64::to_bits(self)
     }
 }
 
@@ -208,6 +285,62 @@ mod x86 {
         fn bits(m: __m256d) -> u32 {
             unsafe { _mm256_movemask_pd(m) as u32 }
         }
+        #[inline(always)]
+        fn div(self, o: Self) -> Self {
+            unsafe { F64x4(_mm256_div_pd(self.0, o.0)) }
+        }
+        #[inline(always)]
+        fn sqrt(self) -> Self {
+            unsafe { F64x4(_mm256_sqrt_pd(self.0)) }
+        }
+        type U = __m256i;
+        #[inline(always)]
+        fn u_splat(v: u64) -> __m256i {
+            unsafe { _mm256_set1_epi64x(v as i64) }
+        }
+        #[inline(always)]
+        fn u_load(s: &[u64]) -> __m256i {
+            assert!(s.len() >= 4);
+            unsafe { _mm256_loadu_si256(s.as_ptr() as *const __m256i) }
+        }
+        #[inline(always)]
+        fn u_add(a: __m256i, b: __m256i) -> __m256i {
+            unsafe { _mm256_add_epi64(a, b) }
+        }
+        #[inline(always)]
+        fn u_xor(a: __m256i, b: __m256i) -> __m256i {
+            unsafe { _mm256_xor_si256(a, b) }
+        }
+        #[inline(always)]
+        fn u_or(a: __m256i, b: __m256i) -> __m256i {
+            unsafe { _mm256_or_si256(a, b) }
+        }
+        #[inline(always)]
+        fn u_and(a: __m256i, b: __m256i) -> __m256i {
+            unsafe { _mm256_and_si256(a, b) }
+        }
+        #[inline(always)]
+        fn u_shr(a: __m256i, s: u32) -> __m256i {
+            unsafe { _mm256_srl_epi64(a, _mm_cvtsi32_si128(s as i32)) }
+        }
+        #[inline(always)]
+        fn u_mul(a: __m256i, c: u64) -> __m256i {
+            // (a_lo c_lo) + ((a_hi c_lo + a_lo c_hi) << 32), modulo 2⁶⁴: AVX2 has no 64-bit multiply
+            unsafe {
+                let (clo, chi) = (_mm256_set1_epi64x((c & 0xFFFF_FFFF) as i64), _mm256_set1_epi64x((c >> 32) as i64));
+                let lo = _mm256_mul_epu32(a, clo);
+                let cross = _mm256_add_epi64(_mm256_mul_epu32(_mm256_srli_epi64::<32>(a), clo), _mm256_mul_epu32(a, chi));
+                _mm256_add_epi64(lo, _mm256_slli_epi64::<32>(cross))
+            }
+        }
+        #[inline(always)]
+        fn from_bits(u: __m256i) -> Self {
+            unsafe { F64x4(_mm256_castsi256_pd(u)) }
+        }
+        #[inline(always)]
+        fn to_bits(self) -> __m256i {
+            unsafe { _mm256_castpd_si256(self.0) }
+        }
     }
 
     /// Eight lanes in an AVX-512 register.
@@ -280,6 +413,62 @@ mod x86 {
         fn bits(m: __mmask8) -> u32 {
             m as u32
         }
+        #[inline(always)]
+        fn div(self, o: Self) -> Self {
+            unsafe { F64x8(_mm512_div_pd(self.0, o.0)) }
+        }
+        #[inline(always)]
+        fn sqrt(self) -> Self {
+            unsafe { F64x8(_mm512_sqrt_pd(self.0)) }
+        }
+        type U = __m512i;
+        #[inline(always)]
+        fn u_splat(v: u64) -> __m512i {
+            unsafe { _mm512_set1_epi64(v as i64) }
+        }
+        #[inline(always)]
+        fn u_load(s: &[u64]) -> __m512i {
+            assert!(s.len() >= 8);
+            unsafe { _mm512_loadu_si512(s.as_ptr() as *const _) }
+        }
+        #[inline(always)]
+        fn u_add(a: __m512i, b: __m512i) -> __m512i {
+            unsafe { _mm512_add_epi64(a, b) }
+        }
+        #[inline(always)]
+        fn u_xor(a: __m512i, b: __m512i) -> __m512i {
+            unsafe { _mm512_xor_si512(a, b) }
+        }
+        #[inline(always)]
+        fn u_or(a: __m512i, b: __m512i) -> __m512i {
+            unsafe { _mm512_or_si512(a, b) }
+        }
+        #[inline(always)]
+        fn u_and(a: __m512i, b: __m512i) -> __m512i {
+            unsafe { _mm512_and_si512(a, b) }
+        }
+        #[inline(always)]
+        fn u_shr(a: __m512i, s: u32) -> __m512i {
+            unsafe { _mm512_srl_epi64(a, _mm_cvtsi32_si128(s as i32)) }
+        }
+        #[inline(always)]
+        fn u_mul(a: __m512i, c: u64) -> __m512i {
+            // as for F64x4: AVX-512F has no 64-bit multiply (that is AVX-512DQ)
+            unsafe {
+                let (clo, chi) = (_mm512_set1_epi64((c & 0xFFFF_FFFF) as i64), _mm512_set1_epi64((c >> 32) as i64));
+                let lo = _mm512_mul_epu32(a, clo);
+                let cross = _mm512_add_epi64(_mm512_mul_epu32(_mm512_srli_epi64::<32>(a), clo), _mm512_mul_epu32(a, chi));
+                _mm512_add_epi64(lo, _mm512_slli_epi64::<32>(cross))
+            }
+        }
+        #[inline(always)]
+        fn from_bits(u: __m512i) -> Self {
+            unsafe { F64x8(_mm512_castsi512_pd(u)) }
+        }
+        #[inline(always)]
+        fn to_bits(self) -> __m512i {
+            unsafe { _mm512_castpd_si512(self.0) }
+        }
     }
 }
 
@@ -351,5 +540,54 @@ impl<V: Lanes> Lanes for X2<V> {
     #[inline(always)]
     fn bits(m: Self::Mask) -> u32 {
         V::bits(m.0) | V::bits(m.1) << V::W
+    }
+    #[inline(always)]
+    fn div(self, o: Self) -> Self {
+        X2(self.0.div(o.0), self.1.div(o.1))
+    }
+    #[inline(always)]
+    fn sqrt(self) -> Self {
+        X2(self.0.sqrt(), self.1.sqrt())
+    }
+    type U = (V::U, V::U);
+    #[inline(always)]
+    fn u_splat(v: u64) -> Self::U {
+        (V::u_splat(v), V::u_splat(v))
+    }
+    #[inline(always)]
+    fn u_load(s: &[u64]) -> Self::U {
+        (V::u_load(s), V::u_load(&s[V::W..]))
+    }
+    #[inline(always)]
+    fn u_add(a: Self::U, b: Self::U) -> Self::U {
+        (V::u_add(a.0, b.0), V::u_add(a.1, b.1))
+    }
+    #[inline(always)]
+    fn u_xor(a: Self::U, b: Self::U) -> Self::U {
+        (V::u_xor(a.0, b.0), V::u_xor(a.1, b.1))
+    }
+    #[inline(always)]
+    fn u_or(a: Self::U, b: Self::U) -> Self::U {
+        (V::u_or(a.0, b.0), V::u_or(a.1, b.1))
+    }
+    #[inline(always)]
+    fn u_and(a: Self::U, b: Self::U) -> Self::U {
+        (V::u_and(a.0, b.0), V::u_and(a.1, b.1))
+    }
+    #[inline(always)]
+    fn u_shr(a: Self::U, s: u32) -> Self::U {
+        (V::u_shr(a.0, s), V::u_shr(a.1, s))
+    }
+    #[inline(always)]
+    fn u_mul(a: Self::U, c: u64) -> Self::U {
+        (V::u_mul(a.0, c), V::u_mul(a.1, c))
+    }
+    #[inline(always)]
+    fn from_bits(u: Self::U) -> Self {
+        X2(V::from_bits(u.0), V::from_bits(u.1))
+    }
+    #[inline(always)]
+    fn to_bits(self) -> Self::U {
+        (self.0.to_bits(), self.1.to_bits())
     }
 }

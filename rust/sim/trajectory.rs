@@ -1,14 +1,14 @@
 //! One simulation with every signal recorded, for plots and inspection.
 
 use crate::error::Result;
-use crate::sim::noise::{Gaussian, DISTURBANCE_STREAM, NOISE_STREAM};
+use crate::sim::noise::{key, Normal, DISTURBANCE_STREAM, NOISE_STREAM};
 use crate::sim::scenario::{Exogenous, Prepared, Scenario};
 
 /// Draws an [`Exogenous`] signal sample by sample (its own stream of the scenario's seed), `ch` channels a
 /// sample (white noise: channel 0 first, one draw per channel).
 struct Draw<'a> {
     signal: &'a Exogenous,
-    gen: Gaussian,
+    gen: Normal<f64>,
     ch: usize,
 }
 
@@ -85,12 +85,12 @@ impl Prepared<'_> {
         let (m, p) = (lp.inputs(), lp.outputs());
         let mut w = Draw {
             signal: &sc.disturbance,
-            gen: Gaussian::new(sc.seed, DISTURBANCE_STREAM),
+            gen: Normal::new(&[key(sc.seed, DISTURBANCE_STREAM)]),
             ch: m,
         };
         let mut v = Draw {
             signal: &sc.noise,
-            gen: Gaussian::new(sc.seed, NOISE_STREAM),
+            gen: Normal::new(&[key(sc.seed, NOISE_STREAM)]),
             ch: p,
         };
         let (disturbed, noisy) = (sc.disturbance != Exogenous::None, sc.noise != Exogenous::None);
