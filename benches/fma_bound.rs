@@ -114,13 +114,19 @@ fn main() {
             // SAFETY: the features were detected.
             let f = rate(repeat, iters, |i| unsafe { x86::fma256(i, m, c) });
             let a = rate(repeat, iters, |i| unsafe { x86::add256(i, c) });
-            println!("avx2    (4 lanes): {f:.3} vector FMA/ns ({:.2} GFLOP/s), {a:.3} vector add/ns", f * 8.0);
+            println!(
+                "avx2    (4 lanes): {f:.3} vector FMA/ns ({:.2} GFLOP/s), {a:.3} vector add/ns",
+                f * 8.0
+            );
         }
         if is_x86_feature_detected!("avx512f") && is_x86_feature_detected!("fma") {
             // SAFETY: the features were detected.
             let f = rate(repeat, iters, |i| unsafe { x86::fma512(i, m, c) });
             let a = rate(repeat, iters, |i| unsafe { x86::add512(i, c) });
-            println!("avx512f (8 lanes): {f:.3} vector FMA/ns ({:.2} GFLOP/s), {a:.3} vector add/ns", f * 16.0);
+            println!(
+                "avx512f (8 lanes): {f:.3} vector FMA/ns ({:.2} GFLOP/s), {a:.3} vector add/ns",
+                f * 16.0
+            );
         }
     }
     #[cfg(not(target_arch = "x86_64"))]

@@ -50,7 +50,7 @@ pub(crate) type Row = [f64; LANES];
 /// Which code path runs the kernel.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Isa {
-    /// The widest vector unit the CPU has (AVX-512, AVX2 with FMA, or the baseline).
+    /// The widest vector unit the CPU has (AVX-512F with DQ, AVX2 with FMA, or the baseline).
     Auto,
     /// AVX2 with FMA even where AVX-512 exists (falls back to the baseline without AVX2), for checking paths.
     Avx2,
@@ -74,7 +74,10 @@ pub fn simd_level() -> &'static str {
 
 #[cfg(target_arch = "x86_64")]
 fn has_avx512f_fma() -> bool {
-    std::is_x86_feature_detected!("avx512f") && std::is_x86_feature_detected!("fma")
+    // AVX-512DQ for the 64-bit multiply of the noise generator (every AVX-512 CPU but Xeon Phi has it)
+    std::is_x86_feature_detected!("avx512f")
+        && std::is_x86_feature_detected!("avx512dq")
+        && std::is_x86_feature_detected!("fma")
 }
 
 #[cfg(target_arch = "x86_64")]
@@ -205,7 +208,7 @@ fn dispatch<O: Order>(isa: Isa, o: O, c: &Common, bt: &Batch, out: &mut [f64], d
     #[cfg(target_arch = "x86_64")]
     {
         if isa == Isa::Auto && has_avx512f_fma() {
-            // SAFETY: the CPU has AVX-512F and FMA, the features the function enables.
+            // SAFETY: the CPU has AVX-512F, AVX-512DQ and FMA, the features the function enables.
             unsafe { kernel_avx512(o, c, bt, out, div) };
             return;
         }
@@ -220,7 +223,7 @@ fn dispatch<O: Order>(isa: Isa, o: O, c: &Common, bt: &Batch, out: &mut [f64], d
 }
 
 #[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx512f,fma")]
+#[target_feature(enable = "avx512f,avx512dq,fma")]
 unsafe fn kernel_avx512<O: Order>(o: O, c: &Common, bt: &Batch, out: &mut [f64], div: &mut [i64]) {
     kernel::<X2<F64x8>, O>(o, c, bt, out, div);
 }
@@ -405,7 +408,10 @@ fn group<V: Lanes, O: Order, const CHECKED: bool>(
         *xi = V::splat(v);
     }
     let keys = |stream: u64| -> [u64; MAX_W] { std::array::from_fn(|l| key(bt.seed[first + l.min(w - 1)], stream)) };
-    let (mut gen_w, mut gen_v) = (Normal::<V>::new(&keys(DISTURBANCE_STREAM)), Normal::<V>::new(&keys(NOISE_STREAM)));
+    let (mut gen_w, mut gen_v) = (
+        Normal::<V>::new(&keys(DISTURBANCE_STREAM)),
+        Normal::<V>::new(&keys(NOISE_STREAM)),
+    );
     let (w_level, v_level) = (lanes::<V>(&bt.w_level, first), lanes::<V>(&bt.v_level, first));
     let _ = gxd;
     let mut gxd = o.sm::<V>();

@@ -1,5 +1,5 @@
 //! The arithmetic of the loop on `W` simulations at once: one lane (`f64`, for [`crate::simulate`]) or a SIMD
-//! vector of 4 (AVX2 + FMA) or 8 (AVX-512) lanes (for sweeps).
+//! vector of 4 (AVX2 + FMA) or 8 (AVX-512F + DQ) lanes (for sweeps).
 //!
 //! The step of [`crate::sim::step`] is written once, generic over [`Lanes`]; every implementation computes each
 //! operation exactly as IEEE 754 defines it for one `f64`, lane by lane, so one lane of a vector and the scalar
@@ -210,7 +210,8 @@ pub(crate) use x86::{F64x4, F64x8};
 #[cfg(target_arch = "x86_64")]
 mod x86 {
     // SAFETY (every `unsafe` block of this module): the intrinsics need AVX2 + FMA (F64x4) or AVX-512F (F64x8);
-    // these types are only constructed inside functions compiled with those target features, which are only
+    // these types are only constructed inside functions compiled with those target features (F64x8: AVX-512F
+    // and AVX-512DQ), which are only
     // called after `is_x86_feature_detected!` confirmed them (crate::sim::kernel). Loads and stores check the
     // slice length first.
     use super::Lanes;
@@ -327,9 +328,15 @@ mod x86 {
         fn u_mul(a: __m256i, c: u64) -> __m256i {
             // (a_lo c_lo) + ((a_hi c_lo + a_lo c_hi) << 32), modulo 2⁶⁴: AVX2 has no 64-bit multiply
             unsafe {
-                let (clo, chi) = (_mm256_set1_epi64x((c & 0xFFFF_FFFF) as i64), _mm256_set1_epi64x((c >> 32) as i64));
+                let (clo, chi) = (
+                    _mm256_set1_epi64x((c & 0xFFFF_FFFF) as i64),
+                    _mm256_set1_epi64x((c >> 32) as i64),
+                );
                 let lo = _mm256_mul_epu32(a, clo);
-                let cross = _mm256_add_epi64(_mm256_mul_epu32(_mm256_srli_epi64::<32>(a), clo), _mm256_mul_epu32(a, chi));
+                let cross = _mm256_add_epi64(
+                    _mm256_mul_epu32(_mm256_srli_epi64::<32>(a), clo),
+                    _mm256_mul_epu32(a, chi),
+                );
                 _mm256_add_epi64(lo, _mm256_slli_epi64::<32>(cross))
             }
         }
@@ -453,13 +460,8 @@ mod x86 {
         }
         #[inline(always)]
         fn u_mul(a: __m512i, c: u64) -> __m512i {
-            // as for F64x4: AVX-512F has no 64-bit multiply (that is AVX-512DQ)
-            unsafe {
-                let (clo, chi) = (_mm512_set1_epi64((c & 0xFFFF_FFFF) as i64), _mm512_set1_epi64((c >> 32) as i64));
-                let lo = _mm512_mul_epu32(a, clo);
-                let cross = _mm512_add_epi64(_mm512_mul_epu32(_mm512_srli_epi64::<32>(a), clo), _mm512_mul_epu32(a, chi));
-                _mm512_add_epi64(lo, _mm512_slli_epi64::<32>(cross))
-            }
+            // vpmullq (AVX-512DQ, which the AVX-512 kernel requires)
+            unsafe { _mm512_mullo_epi64(a, _mm512_set1_epi64(c as i64)) }
         }
         #[inline(always)]
         fn from_bits(u: __m512i) -> Self {

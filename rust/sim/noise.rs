@@ -292,7 +292,13 @@ mod tests {
                     let mut got = [0.0; 16];
                     g.next().store(&mut got);
                     for l in 0..V::W {
-                        assert_eq!(got[l].to_bits(), want[first + l][i].to_bits(), "W={} lane {} draw {i}", V::W, first + l);
+                        assert_eq!(
+                            got[l].to_bits(),
+                            want[first + l][i].to_bits(),
+                            "W={} lane {} draw {i}",
+                            V::W,
+                            first + l
+                        );
                     }
                 }
             }
@@ -302,7 +308,7 @@ mod tests {
             run::<F64x4>(keys, want);
             run::<X2<F64x4>>(keys, want);
         }
-        #[target_feature(enable = "avx512f,fma")]
+        #[target_feature(enable = "avx512f,avx512dq,fma")]
         unsafe fn avx512(keys: &[u64], want: &[Vec<f64>]) {
             run::<F64x8>(keys, want);
             run::<X2<F64x8>>(keys, want);
@@ -311,7 +317,10 @@ mod tests {
             // SAFETY: the features were detected.
             unsafe { avx2(&keys, &want) };
         }
-        if std::is_x86_feature_detected!("avx512f") && std::is_x86_feature_detected!("fma") {
+        if std::is_x86_feature_detected!("avx512f")
+            && std::is_x86_feature_detected!("avx512dq")
+            && std::is_x86_feature_detected!("fma")
+        {
             // SAFETY: the features were detected.
             unsafe { avx512(&keys, &want) };
         }
