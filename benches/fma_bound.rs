@@ -2,7 +2,7 @@
 //!
 //! Times long runs of independent fused multiply-adds (and, separately, additions) on 256-bit (AVX2, 4 lanes)
 //! and 512-bit (AVX-512F, 8 lanes) registers — 12 independent accumulator chains, so that latency is hidden and
-//! the issue rate is what is measured — and reports vector instructions per nanosecond, per core (one thread).
+//! the throughput is what is measured — and reports vector instructions per nanosecond of wall time and of CPU time, one thread.
 //! The sweep kernel's compute bound is then `(vector FMA/ns) · W / (floating-point vector instructions of one
 //! sample-step per lane)`; `benches/README.md` counts the step's operations and sets the two side by side.
 //!
@@ -91,16 +91,32 @@ mod x86 {
     }
 }
 
-/// Best of `repeat` runs: vector instructions per nanosecond.
-fn rate(repeat: usize, iters: u64, f: impl Fn(u64) -> f64) -> f64 {
-    let mut best = f64::INFINITY;
+/// CPU time of this process, in seconds (`utime + stime` of `/proc/self/stat`, ticks of 1/100 s), as in
+/// `benches/sweep.rs`; `None` elsewhere.
+fn cpu_seconds() -> Option<f64> {
+    let stat = std::fs::read_to_string("/proc/self/stat").ok()?;
+    let rest = &stat[stat.rfind(')')? + 2..];
+    let fields: Vec<&str> = rest.split_whitespace().collect();
+    let ticks = fields.get(11)?.parse::<u64>().ok()? + fields.get(12)?.parse::<u64>().ok()?;
+    Some(ticks as f64 / 100.0)
+}
+
+/// Vector instructions per nanosecond: best of `repeat` runs of wall time, and per CPU-nanosecond (of the same
+/// run; other load on a shared machine disturbs it less).
+fn rate(repeat: usize, iters: u64, f: impl Fn(u64) -> f64) -> (f64, f64) {
+    let (mut best, mut best_cpu) = (f64::INFINITY, f64::NAN);
     for _ in 0..repeat {
-        let t = Instant::now();
+        let (t, c) = (Instant::now(), cpu_seconds());
         let s = black_box(f(black_box(iters)));
         assert!(s.is_finite());
-        best = best.min(t.elapsed().as_secs_f64());
+        let (dt, dc) = (t.elapsed().as_secs_f64(), cpu_seconds().zip(c).map(|(b, a)| b - a));
+        if dt < best {
+            best = dt;
+            best_cpu = dc.unwrap_or(f64::NAN);
+        }
     }
-    (12 * iters) as f64 / (best * 1e9)
+    let ops = (12 * iters) as f64;
+    (ops / (best * 1e9), ops / (best_cpu * 1e9))
 }
 
 fn main() {
@@ -112,21 +128,15 @@ fn main() {
         let (m, c) = (0.999_999_9, 1e-3);
         if is_x86_feature_detected!("avx2") && is_x86_feature_detected!("fma") {
             // SAFETY: the features were detected.
-            let f = rate(repeat, iters, |i| unsafe { x86::fma256(i, m, c) });
-            let a = rate(repeat, iters, |i| unsafe { x86::add256(i, c) });
-            println!(
-                "avx2    (4 lanes): {f:.3} vector FMA/ns ({:.2} GFLOP/s), {a:.3} vector add/ns",
-                f * 8.0
-            );
+            let (f, fc) = rate(repeat, iters, |i| unsafe { x86::fma256(i, m, c) });
+            let (a, ac) = rate(repeat, iters, |i| unsafe { x86::add256(i, c) });
+            println!("avx2    (4 lanes): {f:.3} vector FMA/ns ({fc:.3} per CPU-ns), {a:.3} vector add/ns ({ac:.3} per CPU-ns)");
         }
         if is_x86_feature_detected!("avx512f") && is_x86_feature_detected!("fma") {
             // SAFETY: the features were detected.
-            let f = rate(repeat, iters, |i| unsafe { x86::fma512(i, m, c) });
-            let a = rate(repeat, iters, |i| unsafe { x86::add512(i, c) });
-            println!(
-                "avx512f (8 lanes): {f:.3} vector FMA/ns ({:.2} GFLOP/s), {a:.3} vector add/ns",
-                f * 16.0
-            );
+            let (f, fc) = rate(repeat, iters, |i| unsafe { x86::fma512(i, m, c) });
+            let (a, ac) = rate(repeat, iters, |i| unsafe { x86::add512(i, c) });
+            println!("avx512f (8 lanes): {f:.3} vector FMA/ns ({fc:.3} per CPU-ns), {a:.3} vector add/ns ({ac:.3} per CPU-ns)");
         }
     }
     #[cfg(not(target_arch = "x86_64"))]

@@ -1,8 +1,9 @@
-//! The project's one pseudo-random generator: SplitMix64 (Steele, Lea & Flood, *Fast splittable pseudorandom
+//! The robust search's pseudo-random generator: SplitMix64 (Steele, Lea & Flood, *Fast splittable pseudorandom
 //! number generators*, OOPSLA 2014) for uniform variates and the Box–Muller transform for standard normal pairs.
-//! Small and fixed, so that a seed means the same sequence on every platform and in every release. The loop's
-//! signals ([`crate::sim::noise`]) and the robust search ([`crate::analysis::robust`]) each draw their own
-//! streams `(seed, stream)` from it.
+//! Small and fixed, so that a seed means the same sequence on every platform and in every release. The robust
+//! search ([`crate::analysis::robust`]) draws its stream `(seed, stream)` from it; the loop's signals use the
+//! counter form of the same SplitMix64 with a Box–Muller transform of lane operations ([`crate::sim::noise`]),
+//! which gives the same bits on every vector width.
 
 /// A SplitMix64 stream turned into standard normal variates.
 #[derive(Clone, Debug)]

@@ -14,7 +14,7 @@
 //! and `v = 1.b₂ - 1 ∈ [0, 1)`, and returns `r cos(2πv)`, then `r sin(2πv)`, with `r = √(-2 ln a)`. `ln` and
 //! `sin`/`cos` are polynomials built from additions, multiplications, fused multiply-adds, one division, a
 //! square root, comparisons and selections — all correctly rounded IEEE operations or exact bit manipulations
-//! ([`crate::sim::lanes`]), so one lane of a vector and the scalar `f64` give the same bits:
+//! (the lane operations of the loop), so one lane of a vector and the scalar `f64` give the same bits:
 //!
 //! * `ln a = e ln 2 + 2 atanh(s)`, `a = 2^e μ` with `μ ∈ [√½, √2)`, `s = (μ - 1) / (μ + 1)`, and
 //!   `2 atanh(s) = 2s (1 + s²/3 + … + s²⁰/21)` (`|s| ≤ 0.1716`, truncation below `2⁻⁵⁶`);

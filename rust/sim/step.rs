@@ -825,7 +825,7 @@ impl Loop {
     /// # Errors
     /// Shapes and finiteness naming the matrix (a plant with other `m` or `p` than the design named);
     /// [`crate::Error::Parameter`] for `φ_i ≤ 0`, `K_i < 0`, `u_max,i ≤ 0`, a non-positive divergence bound or a
-    /// delay over [`MAX_DELAY`]; [`crate::Error::Surface`] for a singular or ill-conditioned `G B`.
+    /// delay over [`crate::validate::MAX_DELAY`]; [`crate::Error::Surface`] for a singular or ill-conditioned `G B`.
     pub fn new(d: &Design, p: &Plant, opts: Options) -> Result<Self> {
         let n = d.validate()?;
         let plant_order = p.validate_for(d)?;
