@@ -32,7 +32,8 @@
 use crate::sim::lanes::{F64x4, F64x8};
 use crate::sim::lanes::{Lanes, X2};
 use crate::sim::metrics::{Acc, MetricSet, Reference};
-use crate::sim::noise::{Gaussian, DISTURBANCE_STREAM, NOISE_STREAM};
+use crate::sim::noise::{key, Normal, DISTURBANCE_STREAM, NOISE_STREAM};
+use crate::sim::predictor::Running;
 use crate::sim::step::{g_xd, ok_mask, step, Coefs, Dynamic, Fixed, Order, PlantCoefs, Rings};
 
 /// Points per batch of the sweep plans: a multiple of every vector width.
@@ -49,7 +50,7 @@ pub(crate) type Row = [f64; LANES];
 /// Which code path runs the kernel.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Isa {
-    /// The widest vector unit the CPU has (AVX-512, AVX2 with FMA, or the baseline).
+    /// The widest vector unit the CPU has (AVX-512F with DQ, AVX2 with FMA, or the baseline).
     Auto,
     /// AVX2 with FMA even where AVX-512 exists (falls back to the baseline without AVX2), for checking paths.
     Avx2,
@@ -73,7 +74,10 @@ pub fn simd_level() -> &'static str {
 
 #[cfg(target_arch = "x86_64")]
 fn has_avx512f_fma() -> bool {
-    std::is_x86_feature_detected!("avx512f") && std::is_x86_feature_detected!("fma")
+    // AVX-512DQ for the 64-bit multiply of the noise generator (every AVX-512 CPU but Xeon Phi has it)
+    std::is_x86_feature_detected!("avx512f")
+        && std::is_x86_feature_detected!("avx512dq")
+        && std::is_x86_feature_detected!("fma")
 }
 
 #[cfg(target_arch = "x86_64")]
@@ -204,7 +208,7 @@ fn dispatch<O: Order>(isa: Isa, o: O, c: &Common, bt: &Batch, out: &mut [f64], d
     #[cfg(target_arch = "x86_64")]
     {
         if isa == Isa::Auto && has_avx512f_fma() {
-            // SAFETY: the CPU has AVX-512F and FMA, the features the function enables.
+            // SAFETY: the CPU has AVX-512F, AVX-512DQ and FMA, the features the function enables.
             unsafe { kernel_avx512(o, c, bt, out, div) };
             return;
         }
@@ -219,7 +223,7 @@ fn dispatch<O: Order>(isa: Isa, o: O, c: &Common, bt: &Batch, out: &mut [f64], d
 }
 
 #[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx512f,fma")]
+#[target_feature(enable = "avx512f,avx512dq,fma")]
 unsafe fn kernel_avx512<O: Order>(o: O, c: &Common, bt: &Batch, out: &mut [f64], div: &mut [i64]) {
     kernel::<X2<F64x8>, O>(o, c, bt, out, div);
 }
@@ -231,7 +235,7 @@ unsafe fn kernel_avx2<O: Order>(o: O, c: &Common, bt: &Batch, out: &mut [f64], d
 }
 
 /// The sizes of the parts of a group's scratch buffer, in order.
-fn scratch_parts(o: impl Order, bt: &Batch) -> [usize; 14] {
+fn scratch_parts(o: impl Order, bt: &Batch) -> [usize; 15] {
     let (n, np, m, p) = (o.n(), o.np(), o.m(), o.p());
     [
         m * n,                                           // g
@@ -248,6 +252,7 @@ fn scratch_parts(o: impl Order, bt: &Batch) -> [usize; 14] {
         (bt.input_delay + bt.computation_delay + 1) * m, // u_in
         m,                                               // gxd
         m + p,                                           // w, v
+        n,                                               // the predictor's running sum
     ]
 }
 
@@ -259,11 +264,18 @@ fn kernel<V: Lanes, O: Order>(o: O, c: &Common, bt: &Batch, out: &mut [f64], div
     // One scratch buffer for the coefficients, the delay lines and the block's signals of every group.
     let len: usize = scratch_parts(o, bt).iter().sum();
     let mut scratch = vec![V::splat(0.0); len];
+    // The predictor's A^d and A^d B for this batch's delay, as simulate computes them.
+    let running = if c.predictor {
+        Running::new(c.a, c.b, c.n, c.m, bt.observer_delay)
+    } else {
+        None
+    };
+    let running = running.as_ref().map(|r| (&r.ad[..], &r.adb[..]));
     for first in (0..LANES).step_by(w) {
         let (o_grp, d_grp) = (&mut out[first * nm..(first + w) * nm], &mut div[first..first + w]);
-        let tripped = group::<V, O, false>(o, c, bt, first, &mut scratch, o_grp, d_grp);
+        let tripped = group::<V, O, false>(o, c, bt, running, first, &mut scratch, o_grp, d_grp);
         if tripped {
-            group::<V, O, true>(o, c, bt, first, &mut scratch, o_grp, d_grp);
+            group::<V, O, true>(o, c, bt, running, first, &mut scratch, o_grp, d_grp);
         }
     }
 }
@@ -279,7 +291,7 @@ fn load<V: Lanes>(dst: &mut [V], rows: &[Row], first: usize) {
 /// An exogenous signal's values at sample `k` into `out` (one per channel; white noise: a draw per lane and
 /// channel, channel 0 first).
 #[inline(always)]
-fn exo<V: Lanes>(sig: Exo, k: usize, level: V, gens: &mut [Gaussian], draws: &mut [f64; MAX_W], out: &mut [V]) {
+fn exo<V: Lanes>(sig: Exo, k: usize, level: V, gen: &mut Normal<V>, out: &mut [V]) {
     let ch = out.len();
     match sig {
         Exo::Zero => {}
@@ -290,10 +302,7 @@ fn exo<V: Lanes>(sig: Exo, k: usize, level: V, gens: &mut [Gaussian], draws: &mu
         }
         Exo::White => {
             for o in out.iter_mut() {
-                for (d, gen) in draws.iter_mut().zip(gens.iter_mut()) {
-                    *d = gen.next();
-                }
-                *o = level.mul(V::load(&draws[..]));
+                *o = level.mul(gen.next());
             }
         }
     }
@@ -309,10 +318,12 @@ fn lanes<V: Lanes>(r: &Row, first: usize) -> V {
 /// `simulate`; without, the deferred test of the module docs, returning whether the group must be run again
 /// checked (its outputs are then not written).
 #[inline(always)]
+#[allow(clippy::too_many_arguments)]
 fn group<V: Lanes, O: Order, const CHECKED: bool>(
     o: O,
     c: &Common,
     bt: &Batch,
+    running: Option<(&[f64], &[f64])>,
     first: usize,
     scratch: &mut [V],
     out: &mut [f64],
@@ -342,7 +353,7 @@ fn group<V: Lanes, O: Order, const CHECKED: bool>(
     let (g, gm, inv_gb, kk, inv_phi, phi) = (take(0), take(1), take(2), take(3), take(4), take(5));
     let (ap, bp, cp) = (take(6), take(7), take(8));
     let (u_obs, y_obs, u_in) = (take(9), take(10), take(11));
-    let (gxd, wv) = (take(12), take(13));
+    let (gxd, wv, sum) = (take(12), take(13), take(14));
     // y, u, s of a block, on the stack for fixed orders.
     let (mut by, mut bu, mut bs) = (o.bp::<V>(), o.bm::<V>(), o.bm::<V>());
     let (buf_y, buf_u, buf_s) = (by.as_mut(), bu.as_mut(), bs.as_mut());
@@ -369,6 +380,7 @@ fn group<V: Lanes, O: Order, const CHECKED: bool>(
         f: c.f,
         a: c.a,
         predict: if c.predictor { bt.observer_delay } else { 0 },
+        running,
         input_delay: bt.input_delay,
         b: c.b,
         h: c.h,
@@ -387,7 +399,7 @@ fn group<V: Lanes, O: Order, const CHECKED: bool>(
     };
     let phi = &*phi;
     let zero = V::splat(0.0);
-    let mut rings = Rings::new(u_obs, y_obs, u_in, m);
+    let mut rings = Rings::new(sum, u_obs, y_obs, u_in, m);
     let (mut x, mut xh) = (o.snp::<V>(), o.sn::<V>());
     for (xi, &v) in x.as_mut().iter_mut().zip(c.x0) {
         *xi = V::splat(v);
@@ -395,9 +407,11 @@ fn group<V: Lanes, O: Order, const CHECKED: bool>(
     for (xi, &v) in xh.as_mut().iter_mut().zip(c.xh0) {
         *xi = V::splat(v);
     }
-    let seed = |l: usize| bt.seed[first + l.min(w - 1)];
-    let mut gen_w: [Gaussian; MAX_W] = std::array::from_fn(|l| Gaussian::new(seed(l), DISTURBANCE_STREAM));
-    let mut gen_v: [Gaussian; MAX_W] = std::array::from_fn(|l| Gaussian::new(seed(l), NOISE_STREAM));
+    let keys = |stream: u64| -> [u64; MAX_W] { std::array::from_fn(|l| key(bt.seed[first + l.min(w - 1)], stream)) };
+    let (mut gen_w, mut gen_v) = (
+        Normal::<V>::new(&keys(DISTURBANCE_STREAM)),
+        Normal::<V>::new(&keys(NOISE_STREAM)),
+    );
     let (w_level, v_level) = (lanes::<V>(&bt.w_level, first), lanes::<V>(&bt.v_level, first));
     let _ = gxd;
     let mut gxd = o.sm::<V>();
@@ -406,7 +420,6 @@ fn group<V: Lanes, O: Order, const CHECKED: bool>(
     let all = if w == 32 { u32::MAX } else { (1u32 << w) - 1 };
     let (mut alive, mut sum) = (all, zero);
     let limit = V::splat((1.0 - 1e-6) * (bound_ok * bound_ok).min(f64::MAX));
-    let mut draws = [0.0; MAX_W];
     wv.fill(zero);
     let (wk, vk) = wv.split_at_mut(m);
     // Blocks of samples: the inner loop carries only the state (the accumulators are not touched in it, so the
@@ -416,8 +429,8 @@ fn group<V: Lanes, O: Order, const CHECKED: bool>(
         let len = BLOCK.min(steps - k0);
         for j in 0..len {
             let k = k0 + j;
-            exo(c.w, k, w_level, &mut gen_w[..w], &mut draws, wk);
-            exo(c.v, k, v_level, &mut gen_v[..w], &mut draws, vk);
+            exo(c.w, k, w_level, &mut gen_w, wk);
+            exo(c.v, k, v_level, &mut gen_v, vk);
             let xd1 = &c.xd[(k + 1) * n..(k + 2) * n];
             let (yj, uj, sj) = (
                 &mut buf_y[j * p..(j + 1) * p],
