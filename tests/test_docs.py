@@ -47,7 +47,7 @@ def test_all_is_complete():
     # The package's submodules (attributes of obdsmc once imported) other than models are not part of __all__.
     modules = {"design", "control", "analysis", "sweeps", "reproduce", "reproduce_analysis", "reproduce_sweep", "cli",
                "plots", "system", "reference", "delay", "reproduce_delay", "chapter5", "reproduce_chapter5",
-               "reproduce_mimo"}
+               "reproduce_mimo", "certify"}
     exported = {n for n in dir(obdsmc) if not n.startswith("_")} - modules
     assert exported <= set(obdsmc.__all__) | {"annotations"}
 

@@ -15,6 +15,7 @@ from obdsmc import models
 from obdsmc import reference as _reference
 from obdsmc import sweeps as _sweeps
 from obdsmc import delay as _delay  # delay-aware design
+from obdsmc import certify  # certificates beyond local stability (obdsmc.certify.report)
 from obdsmc import _core
 from obdsmc._core import __version__
 from obdsmc.analysis import *  # noqa: F403  (the names in obdsmc.analysis.__all__)
@@ -24,6 +25,7 @@ from obdsmc.design import *  # noqa: F403  (the names in obdsmc.design.__all__)
 from obdsmc.reference import *  # noqa: F403  (the names in obdsmc.reference.__all__)
 from obdsmc.sweeps import *  # noqa: F403  (the names in obdsmc.sweeps.__all__)
 from obdsmc.delay import *  # noqa: F403  (the names in obdsmc.delay.__all__)
+from obdsmc.certify import *  # noqa: F403  (the names in obdsmc.certify.__all__)
 
 # The exception classes, from the extension's one table (rust/python/errors.rs).
 _ERRORS = [name for name, _parent, _doc in _core.ERRORS]
@@ -47,5 +49,5 @@ if _TYPE_CHECKING:
     )
 
 __all__ = (sorted(_ERRORS + _design.__all__ + _control.__all__ + _analysis.__all__ + _sweeps.__all__
-                 + _reference.__all__ + _delay.__all__ + _chapter5.__all__)
+                 + _reference.__all__ + _delay.__all__ + _chapter5.__all__ + certify.__all__)
            + ["__version__", "models"])

@@ -12,6 +12,7 @@
 //! `ACCURACY_LIMIT`, `METRICS`), so that Python need not copy them.
 
 mod analysis;
+mod certify; // certificates beyond local stability
 mod chapter5; // Chapter 5's research directions
 mod convert;
 mod design;
@@ -27,6 +28,7 @@ use pyo3::types::PyTuple;
 fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     errors::register(m)?;
     chapter5::register(m)?; // Chapter 5's research directions
+    certify::register(m)?; // certificates beyond local stability
     m.add_function(wrap_pyfunction!(design::ctrb, m)?)?;
     m.add_function(wrap_pyfunction!(design::canonical_form, m)?)?;
     m.add_function(wrap_pyfunction!(design::acker, m)?)?;
