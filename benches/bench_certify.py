@@ -5,7 +5,8 @@ This is a benchmark, not a test: run it as a script (``python benches/bench_cert
 it. It needs the extra ``obdsmc[certify]`` (cvxpy, clarabel).
 
 Cases: the Section 4.1 flexible beam (n = 4) with the full-model ``lqsmc`` design (Q = diag(7000, 250, 1, 1),
-K = 0.25, phi = 1) and the Section 4.2 observer, with ``d`` samples of observer delay: the lifted loop has order
+K = 0.25, phi = 1) and the Section 4.2 observer, with ``d`` samples of observer delay and the predicting observer
+(which keeps this loop stable for every ``d``; without it the loop is unstable from ``d = 2``): the lifted loop has order
 ``N = n_p + n + (m + p) d = 8 + 2 d``; ``d = 0, 2, 8, 14`` give ``N = 8, 12, 24, 36``. For each, the time of
 :func:`obdsmc.band` (disturbance 1e-3), of :func:`obdsmc.region_of_attraction` (``u_max = 5``, the position and
 its estimate as directions) and whether the certificate was verified, with its LMI order ``2 N + 2 m``.
@@ -49,13 +50,14 @@ def main() -> None:
     ctl = beam_controller()
     print(f"# {platform.processor() or platform.machine()}, Python {platform.python_version()}, "
           f"obdsmc {obdsmc.__version__}")
-    print(f"{'d':>3} {'N':>4} {'LMI':>4} {'band [s]':>9} {'roa [s]':>9} {'solver [s]':>10} certified  radius (m)")
+    print(f"{'d':>3} {'N':>4} {'LMI':>4} {'band [s]':>9} {'roa [s]':>9} {'solver [s]':>10} certified  radii")
     dirs = np.zeros((2, 8))
     dirs[0, 3] = 1.0  # tip position, estimate zero
     dirs[1, 7] = 1.0  # its estimate alone
     for d in args.delays:
-        tb, b = best(lambda: obdsmc.band(ctl, 1e-3, observer_delay=d), args.repeat)
-        tr, c = best(lambda: obdsmc.region_of_attraction(ctl, u_max=5.0, observer_delay=d, directions=dirs),
+        tb, b = best(lambda: obdsmc.band(ctl, 1e-3, observer_delay=d, predictor=True), args.repeat)
+        tr, c = best(lambda: obdsmc.region_of_attraction(ctl, u_max=5.0, observer_delay=d, predictor=True,
+                                                             directions=dirs),
                      args.repeat)
         n = 8 + 2 * d
         rad = ", ".join(f"{r:.3g}" for r in c.radii) if c.certified else c.reason

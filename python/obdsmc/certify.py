@@ -896,3 +896,167 @@ def invariant_set(controller: Controller, w_max: float | npt.ArrayLike = 0.0, *,
                         dirs, math.nan, solver, last, total, lay)
     return Certificate(best.kind, True, best.reason, best.P, best.W, best.layout, best.directions, best.radii,
                        best.s_peak, best.x_peak, best.margins, best.lam, best.solver, best.status, total)
+
+
+# ---------------------------------------------------------------------------------------------------------------
+# 3. What the thesis's designs can claim
+
+
+def _trajectory_states(tr: Any, lf: _Lifted, m: int, p: int, od: int, du: int) -> F64:
+    """``zeta(k)`` of a simulated trajectory, one row per sample: the plant state and the estimate as recorded,
+    the delay lines from the recorded ``u`` and ``y`` (zero before ``k = 0``)."""
+    k = len(tr.t)
+    u, y = tr.u.reshape(k, m), tr.y.reshape(k, p)
+    z = np.zeros((k, lf.order))
+    z[:, lf.layout["plant"]] = tr.x
+    z[:, lf.layout["estimate"]] = tr.xh
+    for j in range(1, min(du, k - 1) + 1):
+        st = lf.layout["u_line"].start + (j - 1) * m
+        z[j:, st:st + m] = u[:-j]
+    for j in range(1, min(od, k - 1) + 1):
+        st = lf.layout["y_line"].start + (j - 1) * p
+        z[j:, st:st + p] = y[:-j]
+    return z
+
+
+def _designs() -> list[tuple[str, Controller, Any]]:
+    """The beam designs of Chapter 4 (full model: manual, Q = I, Q = diag; the reduced design on the full beam)
+    and the two-input quadruple tank, each with its true plant."""
+    from obdsmc import design as d
+    from obdsmc import models
+    from obdsmc.system import Model
+
+    beam = models.flexible_beam()
+    H = d.observer_gain(beam.A, beam.C, [0.744 + 0.667j, 0.744 - 0.667j, 0.985 + 0.015j, 0.985 - 0.015j])
+    red = models.reduced_beam()
+    red_ctl = Controller(red, d.lqsmc(red.A, red.B, np.diag([5.0, 100])),
+                         d.observer_gain(red.A, red.C, [0.506 + 0.739j, 0.506 - 0.739j]), 0.25, 1.0)
+    Ac, Bc, C = models.quadruple_tank_continuous("minimum-phase")
+    A, B = d.c2d(Ac, Bc, 1.0)
+    tank = Model(A, B, C, 1.0, name="quadruple tank")
+    Ht = d.observer_gain(tank.A, tank.C, [float(np.exp(-1.0 / tau)) for tau in (2.0, 3.0, 4.0, 5.0)])
+    return [
+        ("full, manual place_g(0.5, 0.6, 0.7), K = 0.3",
+         Controller(beam, d.place_g(beam.A, beam.B, [0.5, 0.6, 0.7]), H, 0.3, 1.0), beam),
+        ("full, lqsmc Q = I, K = 0.25", Controller(beam, d.lqsmc(beam.A, beam.B, np.eye(4)), H, 0.25, 1.0), beam),
+        ("full, lqsmc Q = diag(7000, 250, 1, 1), K = 0.25",
+         Controller(beam, d.lqsmc(beam.A, beam.B, np.diag([7000.0, 250, 1, 1])), H, 0.25, 1.0), beam),
+        ("reduced lqsmc diag(5, 100) on the full beam", red_ctl, beam),
+        ("quadruple tank, lqsmc diag(1, 1, 0.01, 0.01) (m = p = 2)",
+         Controller(tank, d.lqsmc(tank.A, tank.B, np.diag([1.0, 1.0, 0.01, 0.01])), Ht, 0.25, 1.0), tank),
+    ]
+
+
+def report(w_max: float = 0.01, u_max: float = 5.0, *, delays: tuple[int, ...] = (0, 1),
+           designs: list[tuple[str, Controller, Any]] | None = None, steps: int = 4000) -> str:
+    """The certificates of the thesis's designs as a markdown table (``certify.md``).
+
+    For each design, true plant and observer delay: ``rho`` inside the layer, the band under ``|w| <= w_max``
+    (:func:`band`), the largest disturbance bound keeping it inside the layer, the peak ``|u|``, the certified
+    initial output displacement (:func:`region_of_attraction` with ``u_max`` along the plant state of unit first
+    output and least norm, ``xh0 = 0``) and beside it the largest displacement along the same direction whose
+    simulated trajectory is shown to converge: it enters the certified ellipsoid within ``steps`` samples (from
+    there the certificate proves convergence), found by bisection. Their ratio measures the certificate's
+    conservatism.
+
+    Parameters
+    ----------
+    w_max : float, optional
+        Bound of the input disturbance, every input (the units of ``u``).
+    u_max : float, optional
+        Actuator limit, every input.
+    delays : tuple of int, optional
+        Observer delays tabulated.
+    designs : list of (str, Controller, Model), optional
+        ``(name, controller, true plant)`` (default: the beam designs of Chapter 4 — full model manual, Q = I,
+        Q = diag, the reduced design on the full beam — and the two-input quadruple tank).
+    steps : int, optional
+        Samples simulated per trial.
+
+    Returns
+    -------
+    str
+        Markdown.
+
+    Raises
+    ------
+    ImportError
+        Without the extra ``obdsmc[certify]``.
+    ParameterError
+        Bad bounds or delays.
+
+    Examples
+    --------
+    >>> import numpy as np, obdsmc
+    >>> m = obdsmc.models.reduced_beam()
+    >>> ctl = obdsmc.Controller(m, obdsmc.lqsmc(m.A, m.B, np.diag([5.0, 100])),
+    ...                         obdsmc.observer_gain(m.A, m.C, [0.506 + 0.739j, 0.506 - 0.739j]), 0.25, 1.0)
+    >>> md = obdsmc.certify.report(designs=[("reduced", ctl, m)], delays=(0,), steps=500)
+    >>> md.splitlines()[0]
+    '# Certificates of the designs'
+    """
+    from obdsmc.control import simulate
+
+    wbar = v.scalar(w_max, "w_max")
+    umax = v.scalar(u_max, "u_max")
+    if wbar <= 0 or umax <= 0:
+        raise ParameterError(f"w_max, u_max: must be positive, got {wbar}, {umax}")
+    if not v.whole(steps) or steps < 10:
+        raise ParameterError(f"steps: must be a whole number >= 10, got {steps!r}")
+    rows = _designs() if designs is None else designs
+    md = ["# Certificates of the designs", "",
+          f"Input disturbance `|w| <= {wbar:g}`, actuator limit `u_max = {umax:g}`, regulation (`xd = 0`). "
+          "*band*: the exact worst `|s|` inside the layer (`obdsmc.band`, relative tolerance 1e-9) against `phi`; "
+          "*largest w*: the largest bound keeping the band inside the layer; *certified*: the initial output "
+          "displacement (least-norm plant state, `xh0 = 0`) inside the verified region of attraction "
+          "(`obdsmc.region_of_attraction`); *simulated*: the largest displacement along the same direction whose "
+          f"simulated run enters that ellipsoid within {steps} samples (bisection); their ratio is the "
+          "certificate's conservatism.", "",
+          "| design | observer delay | ρ | band / φ | largest w | peak \\|u\\| | certified | simulated | ratio | "
+          "solver s |",
+          "|---|---|---|---|---|---|---|---|---|---|"]
+    for name, ctl, plant in rows:
+        mdl = ctl.model
+        cp_ = np.atleast_2d(plant.C)
+        x_dir = np.linalg.pinv(cp_)[:, 0]
+        for od in delays:
+            b = band(ctl, wbar, plant=plant, observer_delay=od)
+            if not b.stable:
+                md.append(f"| {name} | {od} | {b.rho:.5f} | unstable | – | – | – | – | – | – |")
+                continue
+            dirs = np.concatenate([x_dir, np.zeros(mdl.n)])[None, :]
+            cert = region_of_attraction(ctl, directions=dirs, u_max=umax, plant=plant, observer_delay=od)
+            band_txt = f"{np.max(b.band / b.phi):.4g}"
+            largest = f"{b.scale * wbar:.4g}"
+            peak = f"{np.max(b.u_peak):.4g}"
+            if not cert.certified:
+                md.append(f"| {name} | {od} | {b.rho:.5f} | {band_txt} | {largest} | {peak} | none ({cert.reason}) "
+                          f"| – | – | {cert.solve_time:.2f} |")
+                continue
+            lf = _lifted(_loop(ctl, plant, od, 0, 0, False))
+            m, p = mdl.m, mdl.p
+
+            def enters(r: float) -> bool:
+                tr = simulate(ctl, np.zeros((steps + 1, mdl.n)), plant=plant, observer_delay=od, x0=r * x_dir,
+                              u_max=umax, divergence_bound=1e12)
+                if tr.diverged:
+                    return False
+                z = _trajectory_states(tr, lf, m, p, od, od)
+                return bool(np.min(np.einsum("ij,jk,ik->i", z, cert.P, z)) <= 1.0)
+
+            rc = float(cert.radii[0])
+            lo, hi = rc, 2 * rc
+            while enters(hi) and hi < 1e6 * rc:
+                lo, hi = hi, 2 * hi
+            if hi >= 1e6 * rc:
+                sim_txt, ratio = f"> {lo:.4g}", f"> {lo / rc:.3g}"
+            else:
+                for _ in range(30):
+                    mid = math.sqrt(lo * hi)
+                    lo, hi = (mid, hi) if enters(mid) else (lo, mid)
+                    if hi / lo < 1.001:
+                        break
+                sim_txt, ratio = f"{lo:.4g}", f"{lo / rc:.3g}"
+            md.append(f"| {name} | {od} | {b.rho:.5f} | {band_txt} | {largest} | {peak} | {rc:.4g} | {sim_txt} | "
+                      f"{ratio} | {cert.solve_time:.2f} |")
+    return "\n".join(md) + "\n"

@@ -349,3 +349,30 @@ def test_a_missing_extra_names_it(monkeypatch):
     monkeypatch.setitem(sys.modules, "cvxpy", None)
     with pytest.raises(ImportError, match=r"obdsmc\[certify\]"):
         obdsmc.region_of_attraction(beam_controller(), u_max=5.0)
+
+
+# ---------------------------------------------------------------------------------------------------------------
+# 3. The table of the designs
+
+
+def test_report_tabulates_band_certificate_and_simulated_radius():
+    _needs_lmi()
+    ctl = beam_controller()
+    md = certify.report(designs=[("reduced", ctl, ctl.model)], delays=(0, 1), steps=800)
+    rows = [r for r in md.splitlines() if r.startswith("| reduced")]
+    assert len(rows) == 2
+    for od, row in enumerate(rows):
+        cells = [c.strip() for c in row.strip("|").split("|")]
+        b = obdsmc.band(ctl, 0.01, observer_delay=od)
+        assert float(cells[3]) == pytest.approx(b.band[0] / b.phi[0], rel=1e-3)
+        certified, simulated = float(cells[6]), float(cells[7])
+        assert 0 < certified <= simulated  # the certificate is conservative, never beyond what converges
+        cert = obdsmc.region_of_attraction(ctl, u_max=5.0, observer_delay=od,
+                                           directions=[[0.0, 1 / 1.12133, 0.0, 0.0]])
+        assert certified == pytest.approx(cert.radii[0], rel=1e-3)
+
+
+def test_report_refuses_bad_arguments():
+    for kwargs, match in ((dict(w_max=0.0), "w_max"), (dict(u_max=-1.0), "u_max"), (dict(steps=2), "steps")):
+        with pytest.raises(obdsmc.ParameterError, match=match):
+            certify.report(designs=[], **kwargs)
