@@ -98,6 +98,31 @@ def test_band_is_attained_by_the_worst_case_disturbance(m, p, od, di, dc, pred):
             assert abs(got) >= peaks[j] * (1 - 1e-8), (output, j, got, peaks[j])
 
 
+@pytest.mark.parametrize("m, p, od", [(1, 1, 1), (2, 2, 0), (3, 2, 2)])
+def test_band_holds_for_a_mismatched_plant_of_another_order(m, p, od):
+    ctl = stable_controller(3, m, p, 40 + m + p, observer_delay=od)
+    # unmodelled dynamics: the model, 2 % off, and two weakly coupled extra states
+    n, n_p = 3, 5
+    mdl = ctl.model
+    rng = np.random.default_rng(3)
+    Ap = np.zeros((n_p, n_p))
+    Ap[:n, :n] = 1.02 * mdl.A
+    Ap[n:, n:] = np.array([[0.3, 0.2], [-0.2, 0.3]])
+    Ap[:n, n:] = 0.05 * rng.standard_normal((n, 2))
+    Bp = np.vstack([mdl.B2, 0.1 * rng.standard_normal((2, m))])
+    Cp = np.hstack([mdl.C2, 0.1 * rng.standard_normal((p, 2))])
+    plant = obdsmc.Model(Ap, Bp if m > 1 else Bp[:, 0], Cp if p > 1 else Cp[0], 0.1)
+    assert obdsmc.stability(ctl, plant=plant, observer_delay=od).rho < 0.99
+    unit = obdsmc.band(ctl, 1.0, v_max=0.3, plant=plant, observer_delay=od)
+    b = obdsmc.band(ctl, 0.5 * unit.scale, v_max=0.15 * unit.scale, plant=plant, observer_delay=od)
+    assert b.inside and b.x_peak.shape == (n_p,)
+    w, nz = b.worst_case(b.steps + 20, "s", m - 1)
+    tr = obdsmc.simulate(ctl, np.zeros((b.steps + 22, 3)), plant=plant, observer_delay=od, disturbance=w,
+                         noise=nz)
+    got = tr.s.reshape(len(tr.t), -1)[b.steps + 20, m - 1]
+    assert b.band[m - 1] * (1 - 1e-8) <= abs(got) <= b.band[m - 1] * (1 + 1e-10)
+
+
 def test_a_delay_adds_the_GAB_term_that_the_scalar_bound_misses():
     ctl = beam_controller()
     w = 0.01
