@@ -597,6 +597,39 @@ def case_Trajectory(s):
     plt.close(fig)
 
 
+def case_band(s):
+    unit = obdsmc.band(s.ctl, 1.0, v_max=0.1)
+    assert unit.stable and unit.band.shape == (s.m,) and unit.x_peak.shape == (N,) and unit.u_peak.shape == (s.m,)
+    assert unit.gains.shape == (2 * s.m + N, s.m + s.p)
+    b = obdsmc.band(s.ctl, 0.5 * unit.scale, v_max=0.05 * unit.scale)  # inside the layer: the linear loop holds
+    assert b.inside
+    steps = b.steps + 5
+    w, v = b.worst_case(steps, "s", s.m - 1)
+    tr = obdsmc.simulate(s.ctl, np.zeros((steps + 2, N)), disturbance=w, noise=v, divergence_bound=1e300)
+    got = abs(mat(tr.s.T, s.m)[s.m - 1, steps])
+    assert b.band_lower[-1] * (1 - 1e-9) <= got <= b.band[-1] * (1 + 1e-10)
+
+
+def case_region_of_attraction(s):
+    pytest.importorskip("cvxpy", reason="the LMI certificates need the extra obdsmc[certify]")
+    cert = obdsmc.region_of_attraction(s.ctl, u_max=10.0)
+    assert cert.certified, cert.reason
+    assert cert.radii.shape == (N,) and cert.s_peak.shape == (s.m,)
+    x0 = 0.999 * cert.radii[0] * np.eye(N)[0]
+    assert cert.contains(x0)
+    tr = obdsmc.simulate(s.ctl, np.zeros((600, N)), x0=x0, u_max=10.0)
+    assert not tr.diverged and np.max(np.abs(tr.x[-1])) < 1e-3 * np.max(np.abs(x0))
+
+
+def case_invariant_set(s):
+    pytest.importorskip("cvxpy", reason="the LMI certificates need the extra obdsmc[certify]")
+    rho = obdsmc.stability(s.ctl).rho
+    cert = obdsmc.invariant_set(s.ctl, 1e-3, v_max=1e-4, u_max=10.0, lams=[(1 + rho ** 2) / 2])
+    assert cert.certified, cert.reason
+    b = obdsmc.band(s.ctl, 1e-3, v_max=1e-4)
+    assert np.all(cert.s_peak >= b.band_lower * (1 - 1e-9))
+
+
 CASES = {name[len("case_"):]: fn for name, fn in globals().items() if name.startswith("case_")}
 
 # Public callables with no channels to vary (their arguments are scalars), or not functions of a plant.

@@ -545,7 +545,7 @@ def _directions(directions: Any, np_: int, n: int) -> F64:
     return np.ascontiguousarray(arr, dtype=np.float64)
 
 
-def _precondition(sat: _Sat) -> F64:
+def _precondition(sat: _Sat, size: float = 1.0) -> F64:
     """A coordinate change ``zeta = T zeta~`` in which the linear loop's Lyapunov ellipsoid, sized to fit the
     boundary layer and the actuator limit, is the unit ball (``W~ ~ I`` at the solution)."""
     import scipy.linalg
@@ -562,8 +562,7 @@ def _precondition(sat: _Sat) -> F64:
         W0 = np.eye(M.shape[0])
     W0 = 0.5 * (W0 + W0.T)
     rows = sat.Cz if sat.Cu is None else np.vstack([sat.Cz, sat.Cu])
-    size = float(np.max(np.einsum("ij,jk,ik->i", rows, W0, rows)))
-    W0 /= max(size, 1e-300)
+    W0 *= size / max(float(np.max(np.einsum("ij,jk,ik->i", rows, W0, rows))), 1e-300)
     return np.asarray(np.linalg.cholesky(W0), dtype=np.float64)
 
 
@@ -599,11 +598,13 @@ def _verify(sat: _Sat, W: F64, Z1: F64, Z2: F64 | None, s1: F64, s2: F64 | None,
 
 
 def _solve(sat: _Sat, dirs_z: F64 | None, lam: float, Ew: F64 | None, Dw: F64 | None, solver: str,
-           eps: float, delta: float) -> tuple[str, float, tuple[F64, F64, F64 | None, F64, F64 | None] | None]:
-    """One LMI solve in the preconditioned coordinates; returns the status, the time and the matrices mapped back
-    to the lifted state's coordinates (``None`` when the solver returned none)."""
+           eps: float, delta: float, size: float = 1.0
+           ) -> tuple[str, float, tuple[F64, F64, F64 | None, F64, F64 | None] | None]:
+    """One LMI solve in the preconditioned coordinates (the linear loop's Lyapunov ellipsoid, reaching ``size``
+    times the layer's squared extent, made the unit ball); returns the status, the time and the matrices mapped
+    back to the lifted state's coordinates (``None`` when the solver returned none)."""
     cp = _cvxpy()
-    T = _precondition(sat)
+    T = _precondition(sat, size)
     Ti = np.linalg.inv(T)
     st = _Sat(Ti @ sat.M @ T, Ti @ sat.Bu, sat.N, sat.Cz @ T, None if sat.Cu is None else sat.Cu @ T, sat.lifted)
     dim, m = st.M.shape[0], st.N.shape[0]
@@ -723,11 +724,13 @@ def region_of_attraction(controller: Controller, *, directions: npt.ArrayLike | 
     trajectory from the ellipsoid stays in it and converges to the origin. The radius along the directions
     ``d_l`` is maximised: minimise ``mu`` with ``[[mu, d_l^T], [d_l, W]] >= 0``.
 
-    The problem is solved with cvxpy and Clarabel in coordinates where the linear loop's Lyapunov ellipsoid
-    (sized to the layer and the limit) is the unit ball, asking for a strict decrease relative to the variables
-    (``L + 1e-5 blkdiag(W, S_1, S_2, W) <= 0``) and a slack of ``1e-6`` in every sector region. The solver's status is not trusted: the matrices mapped back to the lifted state are checked
-    in float64 (the row-scaled LMI's largest eigenvalue below ``-64 dim eps``, ``W`` positive definite, each
-    region's Schur complement at least ``5e-7``), and a certificate that fails is refused.
+    The problem is solved with cvxpy and Clarabel in coordinates where the linear loop's Lyapunov ellipsoid (sized
+    to the layer and the limit) is the unit ball, asking for a strict decrease relative to the variables (``L + 1e-5
+    blkdiag(W, S_1, S_2, W) <= 0``) and a slack of ``1e-6`` in every sector region (if the solver fails or its
+    matrices are refused, again with the unit ball 100 times larger, then smaller). The solver's status is not
+    trusted: the matrices mapped back to the lifted state are checked in float64 (the row-scaled LMI's largest
+    eigenvalue below ``-64 dim eps``, ``W`` positive definite, each region's Schur complement at least ``5e-7``),
+    and a certificate that fails is refused.
 
     Parameters
     ----------
@@ -782,11 +785,21 @@ def region_of_attraction(controller: Controller, *, directions: npt.ArrayLike | 
                         "around the origin is contractive", dirs, 1.0, solver, "not solved", 0.0, lay)
     z0 = np.array([sat.lifted.zeta0(d[:lay["plant"].stop], d[lay["plant"].stop:]) for d in dirs])
     delta = _SECTOR
-    status, t, out = _solve(sat, z0, 1.0, None, None, solver, _STRICT, delta)
-    if out is None:
-        return _refused(kind, f"the LMI has no solution the solver could find (status {status})", dirs, 1.0,
-                        solver, status, t, lay)
-    return _certificate(kind, sat, dirs, out, 1.0, None, None, delta, solver, status, t)
+    # The preconditioner sizes the unit ball to the layer; the optimum may be far larger (without an actuator
+    # limit the ellipsoid reaches far beyond the layer): if the solver fails or its matrices are refused, the
+    # solve is repeated with the ball 100 times larger, then 100 times smaller.
+    total, reason = 0.0, ""
+    for size in (1.0, 1e2, 1e-2):
+        status, t, out = _solve(sat, z0, 1.0, None, None, solver, _STRICT, delta, size)
+        total += t
+        if out is None:
+            reason = f"the LMI has no solution the solver could find (status {status})"
+            continue
+        cert = _certificate(kind, sat, dirs, out, 1.0, None, None, delta, solver, status, total)
+        if cert.certified:
+            return cert
+        reason = cert.reason
+    return _refused(kind, reason, dirs, 1.0, solver, status, total, lay)
 
 
 def invariant_set(controller: Controller, w_max: float | npt.ArrayLike = 0.0, *,
@@ -798,7 +811,7 @@ def invariant_set(controller: Controller, w_max: float | npt.ArrayLike = 0.0, *,
 
     With the dead zones of :func:`region_of_attraction` and the disturbances ``w = [w; v]`` of the module
     docstring, ``|w_i| <= wbar_i`` implies ``w^T D w <= 1`` for ``D = diag(1 / (q wbar_i^2))`` (``q`` channels
-    with a nonzero bound). If for a ``lam`` in ``(0, 1)``
+    with a nonzero bound; the LMI takes ``w`` in units of its bounds, ``D = I/q``). If for a ``lam`` in ``(0, 1)``
 
     .. math::
         V(\zeta^+) - \lambda V(\zeta) - (1 - \lambda) w^T D w - 2 \psi_1^T T_1 (\psi_1 - G_1\zeta)
@@ -825,7 +838,7 @@ def invariant_set(controller: Controller, w_max: float | npt.ArrayLike = 0.0, *,
     predictor : bool, optional
         As for :func:`region_of_attraction`.
     lams : array_like, optional
-        The decrease rates tried, in ``(rho(M)^2, 1)`` (default: seven between ``rho^2`` and 1).
+        The decrease rates tried, in ``(rho(M)^2, 1)`` (default: four between ``rho^2`` and 1).
     solver : str, optional
 
     Returns
@@ -862,9 +875,14 @@ def invariant_set(controller: Controller, w_max: float | npt.ArrayLike = 0.0, *,
     if not np.any(keep):
         raise ParameterError("w_max, v_max: at least one bound must be positive (without a disturbance the origin "
                              "is invariant)")
-    Ew = np.ascontiguousarray(E[:, keep])
+    # the disturbances in units of their bounds: |w~_i| <= 1, w~^T (I/q) w~ <= 1
+    Ew = np.ascontiguousarray(E[:, keep] * bounds[keep][None, :])
     q = int(np.sum(keep))
-    Dw = np.diag(1.0 / (q * bounds[keep] ** 2))
+    Dw = np.eye(q) / q
+    # the linear loop's worst |s|/phi sizes the preconditioner (the invariant ellipsoid is about that small)
+    lin = band(ctl, w, v_max=nz, plant=plant, observer_delay=observer_delay, input_delay=input_delay,
+               computation_delay=computation_delay, predictor=predictor)
+    size = float(np.clip(np.max(lin.band / lin.phi) ** 2, 1e-12, 1.0)) if lin.stable else 1.0
     lay = lf.layout
     dirs = _directions(None, lay["plant"].stop - lay["plant"].start, lay["estimate"].stop - lay["estimate"].start)
     kind = "invariant set"
@@ -872,7 +890,7 @@ def invariant_set(controller: Controller, w_max: float | npt.ArrayLike = 0.0, *,
         return _refused(kind, f"the loop is not stable inside the boundary layer (rho = {rho:.6g})", dirs, math.nan,
                         solver, "not solved", 0.0, lay)
     if lams is None:
-        lam_list = [rho ** 2 + (1 - rho ** 2) * f for f in (0.1, 0.3, 0.5, 0.7, 0.85, 0.95, 0.99)]
+        lam_list = [rho ** 2 + (1 - rho ** 2) * f for f in (0.2, 0.5, 0.8, 0.95)]
     else:
         lam_arr = np.atleast_1d(v.array(lams, "lams")).astype(float)
         if lam_arr.ndim != 1 or lam_arr.size == 0 or not np.all((lam_arr > 0) & (lam_arr < 1)):
@@ -882,17 +900,19 @@ def invariant_set(controller: Controller, w_max: float | npt.ArrayLike = 0.0, *,
     total, last = 0.0, "not solved"
     delta = _SECTOR
     for lam in lam_list:
-        status, t, out = _solve(sat, None, lam, Ew, Dw, solver, _STRICT, delta)
+        status, t, out = _solve(sat, None, lam, Ew, Dw, solver, _STRICT, delta, size)
         total += t
-        last = status
+        last = f"status {status}"
         if out is None:
             continue
         c = _certificate(kind, sat, dirs, out, lam, Ew, Dw, delta, solver, status, t)
+        if not c.certified:
+            last = c.reason
         if c.certified and (best is None or np.max(c.s_peak / np.atleast_1d(ctl.phi)) <
                             np.max(best.s_peak / np.atleast_1d(ctl.phi))):
             best = c
     if best is None:
-        return _refused(kind, f"no invariant ellipsoid found for any decrease rate tried (last status {last})",
+        return _refused(kind, f"no invariant ellipsoid found for any decrease rate tried (the last: {last})",
                         dirs, math.nan, solver, last, total, lay)
     return Certificate(best.kind, True, best.reason, best.P, best.W, best.layout, best.directions, best.radii,
                        best.s_peak, best.x_peak, best.margins, best.lam, best.solver, best.status, total)
