@@ -6,12 +6,19 @@ it. It needs the extra ``obdsmc[certify]`` (cvxpy, clarabel).
 
 Cases: the Section 4.1 flexible beam (n = 4) with the full-model ``lqsmc`` design (Q = diag(7000, 250, 1, 1),
 K = 0.25, phi = 1) and the Section 4.2 observer, with ``d`` samples of observer delay and the predicting observer
-(which keeps this loop stable for every ``d``; without it the loop is unstable from ``d = 2``): the lifted loop has order
-``N = n_p + n + (m + p) d = 8 + 2 d``; ``d = 0, 2, 8, 14`` give ``N = 8, 12, 24, 36``. For each, the time of
+(which keeps this loop stable for every ``d``; without it the loop is unstable from ``d = 2``): the lifted loop has
+order ``N = n_p + n + (m + p) d = 8 + 2 d``; ``d = 0, 2, 8, 14`` give ``N = 8, 12, 24, 36``. For each, the time of
 :func:`obdsmc.band` (disturbance 1e-3), of :func:`obdsmc.region_of_attraction` (``u_max = 5``, the position and
 its estimate as directions) and whether the certificate was verified, with its LMI order ``2 N + 2 m``.
 
-Timing: the wall time of one call (the solver dominates; ``--repeat`` calls, the minimum reported).
+Timing: the wall time of one call (the solver dominates; ``--repeat`` calls, the minimum reported). The first
+call includes importing cvxpy (a few seconds).
+
+Measured (2026-12-25, AMD EPYC, 2 cores shared with other jobs at a load average of about 11, so several times
+slower than on an idle machine): solver 5.5 s at N = 8, 7.7 s at N = 12, 127 s at N = 24, 1183 s at N = 36 — far
+from the 17-37 s a prototype took at N = 36; Clarabel needs about 60 interior-point iterations on these
+lightly damped loops (rho = 0.9992). A formulation that exploits the shift structure of the delay lines is not
+tried here.
 """
 
 from __future__ import annotations

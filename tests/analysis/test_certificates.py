@@ -293,7 +293,8 @@ def test_the_certificate_passes_an_mpmath_check():
     sc = certify._loop(ctl, None, 1, 0, 0, False)
     lf = certify._lifted(sc)
     sat = certify._saturated(ctl, sc, lf, np.array([5.0]))
-    status, _, out = certify._solve(sat, np.eye(lf.order)[:2], 1.0, None, None, "CLARABEL", certify._STRICT, certify._SECTOR)
+    status, _, out = certify._solve(sat, np.eye(lf.order)[:2], 1.0, None, None, "CLARABEL", certify._STRICT,
+                                    certify._SECTOR)
     W, Z1, Z2, s1, s2 = out
     W = 0.5 * (W + W.T)
     ok, reason, margins = certify._verify(sat, W, Z1, Z2, s1, s2, 1.0, None, None, 1e-6)
