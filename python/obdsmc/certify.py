@@ -41,12 +41,13 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 import numpy.typing as npt
 
-from obdsmc import _core, _scenario
+from obdsmc import _core, _scenario, models
+from obdsmc import design as _design
 from obdsmc import _validate as v
 from obdsmc._core import ParameterError, ShapeError
 from obdsmc._typing import F64
-from obdsmc.control import Controller, require_controller
-from obdsmc.system import ModelLike
+from obdsmc.control import Controller, require_controller, simulate
+from obdsmc.system import Model, ModelLike
 
 if TYPE_CHECKING:
     from obdsmc._core import Scenario
@@ -942,10 +943,7 @@ def _trajectory_states(tr: Any, lf: _Lifted, m: int, p: int, od: int, du: int) -
 def _designs() -> list[tuple[str, Controller, Any]]:
     """The beam designs of Chapter 4 (full model: manual, Q = I, Q = diag; the reduced design on the full beam)
     and the two-input quadruple tank, each with its true plant."""
-    from obdsmc import design as d
-    from obdsmc import models
-    from obdsmc.system import Model
-
+    d = _design
     beam = models.flexible_beam()
     H = d.observer_gain(beam.A, beam.C, [0.744 + 0.667j, 0.744 - 0.667j, 0.985 + 0.015j, 0.985 - 0.015j])
     red = models.reduced_beam()
@@ -1015,8 +1013,6 @@ def report(w_max: float = 0.01, u_max: float = 5.0, *, delays: tuple[int, ...] =
     >>> md.splitlines()[0]
     '# Certificates of the designs'
     """
-    from obdsmc.control import simulate
-
     wbar = v.scalar(w_max, "w_max")
     umax = v.scalar(u_max, "u_max")
     if wbar <= 0 or umax <= 0:
