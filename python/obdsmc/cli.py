@@ -270,6 +270,9 @@ def main(argv: list[str] | None = None) -> int:
     rep = sub.add_parser("reproduce", help="recompute the thesis's designs, simulations and figures into a folder")
     rep.add_argument("--out", default="obdsmc-results", metavar="DIR", help="output folder (default: ./obdsmc-results)")
     rep.add_argument("--quiet", action="store_true", help="print nothing but errors (on stderr)")
+    rep.add_argument("--certify", action="store_true",
+                     help="also certify the designs (certify.md: bands, regions of attraction; needs the extra "
+                          "obdsmc[certify], minutes of LMI solves)")
     simp = sub.add_parser(
         "simulate", help="design and simulate a loop described by a TOML config",
         description="Design an OBDSMC loop from a TOML config, simulate it, and write DIR/<config name>.csv "
@@ -308,7 +311,8 @@ def main(argv: list[str] | None = None) -> int:
     if args.command == "reproduce":
         where = f"obdsmc reproduce: --out {args.out}"
         echo = _silent if args.quiet else print
-        work: Callable[[], object] = lambda: (_output_paths(args.out, []), reproduce(args.out, echo=echo))  # noqa: E731
+        work: Callable[[], object] = lambda: (  # noqa: E731
+            _output_paths(args.out, []), reproduce(args.out, echo=echo, certify=args.certify))
     elif args.command == "simulate":
         where = f"obdsmc simulate: {args.config}"
         work = lambda: run_config(args.config, args.out)  # noqa: E731

@@ -525,7 +525,8 @@ def test_reproduce_quiet_prints_nothing(tmp_path, capsys, monkeypatch):
     itself prints only through ``echo``; reproduce/test_reproduce.py runs the real one.)"""
     import obdsmc.cli as cli
 
-    def fake_reproduce(out, *, echo=print):
+    def fake_reproduce(out, *, echo=print, certify=False):
+        assert certify is False  # the certificates only when asked for
         (tmp_path / "res").mkdir(exist_ok=True)
         echo("| design | G |")
         echo(f"wrote {out}/designs.md")
@@ -1010,3 +1011,18 @@ def test_end_to_end_no_traceback(tmp_path):
                              cwd=tmp_path, env=env)
         assert out.returncode == 2, out.stderr
         assert "Traceback" not in out.stderr and len(out.stderr.strip().splitlines()) == 1, out.stderr
+
+
+def test_reproduce_certify_asks_for_the_certificates(tmp_path, monkeypatch):
+    """``obdsmc reproduce --certify`` runs the studies with the certificates (``certify.md``)."""
+    import obdsmc.cli as cli
+
+    seen = {}
+
+    def fake_reproduce(out, *, echo=print, certify=False):
+        seen["certify"] = certify
+        return []
+
+    monkeypatch.setattr(cli, "reproduce", fake_reproduce)
+    assert cli.main(["reproduce", "--out", str(tmp_path / "res"), "--certify", "--quiet"]) == 0
+    assert seen == {"certify": True}

@@ -22,6 +22,7 @@ from typing import Callable
 
 from obdsmc.reproduce.analysis import reproduce_analysis
 from obdsmc.reproduce.beam import BEAM_OBSERVER_POLES, REDUCED_OBSERVER_POLES
+from obdsmc.reproduce.certify import reproduce_certify
 from obdsmc.reproduce.chapter5 import reproduce_chapter5
 from obdsmc.reproduce.delay import reproduce_delay
 from obdsmc.reproduce.mimo import reproduce_mimo
@@ -31,9 +32,11 @@ from obdsmc.reproduce.thesis import reproduce_thesis
 __all__ = ["BEAM_OBSERVER_POLES", "REDUCED_OBSERVER_POLES", "reproduce"]
 
 
-def reproduce(out: str | Path = "obdsmc-results", *, echo: Callable[[str], object] = print) -> list[Path]:
+def reproduce(out: str | Path = "obdsmc-results", *, echo: Callable[[str], object] = print,
+              certify: bool = False) -> list[Path]:
     """Run every study into the folder ``out`` (created if need be), echo their tables and the files written;
-    return the files written."""
+    return the files written. With ``certify`` also the certificates of the designs (``certify.md``; it needs the
+    extra ``obdsmc[certify]`` and its LMI solves take minutes)."""
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     written = reproduce_thesis(out, echo=echo)
@@ -44,6 +47,9 @@ def reproduce(out: str | Path = "obdsmc-results", *, echo: Callable[[str], objec
     written += reproduce_delay(out, echo=echo)  # after the thesis part: it appends to results.md
     written += reproduce_chapter5(out, echo=echo)
     written += reproduce_mimo(out, echo=echo)
+    if certify:
+        echo("")
+        written += reproduce_certify(out, echo=echo)
     echo("")
     for p in written:
         echo(f"wrote {p}")
