@@ -15,6 +15,8 @@
 //! of the surface routines split `place_g` / `lqsmc` into the transform and the rest.
 //!
 //! Run without `--bench` (as `cargo test --benches` does) it only checks the results and times one short batch.
+//! With `--calls N` it calls each selected benchmark `N` times without timing, for an instruction count:
+//! `valgrind --tool=callgrind --toggle-collect='*report*' target/release/deps/design-* --calls 1000 WORD`.
 
 use std::hint::black_box;
 use std::time::{Duration, Instant};
@@ -37,6 +39,9 @@ struct Config {
     batch: Duration,
     batches: usize,
     filter: Option<String>,
+    /// `--calls N`: call each selected benchmark exactly `N` times, untimed (for an instruction count under
+    /// `valgrind --tool=callgrind`, which is steady on a shared machine where the clock is not).
+    calls: Option<u64>,
 }
 
 struct Stat {
@@ -77,11 +82,20 @@ fn run<T>(cfg: &Config, mut f: impl FnMut() -> T) -> Stat {
     }
 }
 
+#[inline(never)]
 fn report<T>(cfg: &Config, name: &str, target: bool, f: impl FnMut() -> T) {
     if let Some(w) = &cfg.filter {
         if !name.contains(w.as_str()) {
             return;
         }
+    }
+    if let Some(n) = cfg.calls {
+        let mut f = f;
+        for _ in 0..n {
+            black_box(f());
+        }
+        println!("{name:<46} {n} calls");
+        return;
     }
     let s = run(cfg, f);
     let verdict = if !target {
@@ -152,13 +166,23 @@ fn main() {
     let args: Vec<String> = std::env::args().skip(1).collect();
     let bench_mode = args.iter().any(|a| a == "--bench");
     let quick = args.iter().any(|a| a == "--quick");
-    let filter = args.iter().find(|a| !a.starts_with("--")).cloned();
+    let calls = args.iter().position(|a| a == "--calls").map(|i| {
+        args.get(i + 1)
+            .and_then(|v| v.parse().ok())
+            .expect("--calls N: a count")
+    });
+    let filter = args
+        .iter()
+        .enumerate()
+        .find(|(i, a)| !a.starts_with("--") && (*i == 0 || args[i - 1] != "--calls"))
+        .map(|(_, a)| a.clone());
     let cfg = if !bench_mode {
         Config {
             warmup: Duration::from_millis(1),
             batch: Duration::from_micros(200),
             batches: 1,
             filter,
+            calls,
         }
     } else if quick {
         Config {
@@ -166,6 +190,7 @@ fn main() {
             batch: Duration::from_millis(2),
             batches: 5,
             filter,
+            calls,
         }
     } else {
         Config {
@@ -173,6 +198,7 @@ fn main() {
             batch: Duration::from_millis(5),
             batches: 25,
             filter,
+            calls,
         }
     };
 

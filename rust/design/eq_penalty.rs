@@ -50,6 +50,7 @@ use nalgebra::{DMatrix, DVector, SymmetricEigen};
 use crate::design::riccati;
 use crate::eig;
 use crate::error::{Error, Result};
+use crate::numeric::stein;
 use crate::validate;
 
 /// Newton iterations at most per start.
@@ -93,24 +94,6 @@ pub struct LqrSurface {
     pub start_costs: Vec<f64>,
     /// Newton iterations of the winning start.
     pub iterations: usize,
-}
-
-/// Smith's doubling for `X = Fᵀ X F + M`, `ρ(F) < 1`; `None` if it does not converge or overflows.
-pub(crate) fn stein(f: &DMatrix<f64>, m: &DMatrix<f64>) -> Option<DMatrix<f64>> {
-    let (mut fk, mut x) = (f.clone(), m.clone());
-    for _ in 0..100 {
-        let x_next = &x + fk.tr_mul(&x) * &fk;
-        let diff = (&x_next - &x).norm();
-        x = x_next;
-        fk = &fk * &fk;
-        if !x.iter().all(|v| v.is_finite()) || !fk.iter().all(|v| v.is_finite()) {
-            return None;
-        }
-        if diff <= 1e-16 * x.norm() || fk.norm() < 1e-300 {
-            return Some((&x + x.transpose()) * 0.5);
-        }
-    }
-    None
 }
 
 /// Relative size of a column of `B`, after the earlier columns are reflected out, below which `B` is called

@@ -218,9 +218,12 @@ pub fn robust_place(a: &DMatrix<f64>, b: &DMatrix<f64>, poles: &[C], bname: &str
         }
     }
     let absdet = |x: &DMatrix<C>| x.clone().lu().determinant().norm();
-    let mut det = absdet(&x);
+    // With one input direction (r = 1) every S_λ is a line: X is fixed up to the phases of its columns, which
+    // leave κ₂(X) unchanged, so there is nothing to sweep.
+    let max_sweeps = if r == 1 { 0 } else { MAX_SWEEPS };
+    let mut det = if r == 1 { 0.0 } else { absdet(&x) };
     let mut sweeps = 0;
-    for _ in 0..MAX_SWEEPS {
+    for _ in 0..max_sweeps {
         sweeps += 1;
         let mut j = 0;
         while j < n {

@@ -174,7 +174,12 @@ impl RegularForm {
         // Scale B by a power of two (exact): the transform depends only on the range of B.
         let bs = numeric::ldexp(b, -eb);
         validate::finite_output("B scaled to unit size", bs.iter())?;
-        let sv = bs.clone().singular_values();
+        // One column has a single singular value, its length (κ₂ = 1 exactly, and it is nonzero: B ≠ 0).
+        let sv = if m == 1 {
+            DVector::from_element(1, bs.norm())
+        } else {
+            bs.clone().singular_values()
+        };
         let (smax, smin) = (sv.max(), sv.min());
         let tol = RANK_TOL * n.max(m) as f64 * smax;
         if !(smin > tol) {
@@ -197,8 +202,12 @@ impl RegularForm {
         let ebt = numeric::exponent(bal.b.amax()).unwrap_or(eb);
         let bs = numeric::ldexp(&bal.b, -ebt);
         validate::finite_output("D⁻¹ B scaled to unit size", bs.iter())?;
-        let sv2 = bs.clone().singular_values();
-        let cond_b2 = sv2.max() / sv2.min();
+        let cond_b2 = if m == 1 {
+            1.0
+        } else {
+            let sv2 = bs.clone().singular_values();
+            sv2.max() / sv2.min()
+        };
         let qr = QR::new(bs.clone());
         let mut qt = DMatrix::<f64>::identity(n, n);
         qr.q_tr_mul(&mut qt);
@@ -383,20 +392,44 @@ impl RegularForm {
             let (a11s, a12s) = (numeric::ldexp(&a11, -ea), numeric::ldexp(&a12, -ea));
             let scale = anorm * numeric::pow2(-ea);
             validate::finite_output("the regular form's A₁₁", a11s.iter().chain(a12s.iter()))?;
-            for lam in eig::eigenvalues(&a11s)? {
-                let mat = DMatrix::<Complex<f64>>::from_fn(k, n, |i, j| {
+            let pencil = |lam: Complex<f64>| {
+                DMatrix::<Complex<f64>>::from_fn(k, n, |i, j| {
                     if j < k {
                         Complex::new(a11s[(i, j)], 0.0) - if i == j { lam } else { Complex::new(0.0, 0.0) }
                     } else {
                         Complex::new(a12s[(i, j - k)], 0.0)
                     }
-                });
-                let svd = SVD::new(mat, true, false);
-                let s = svd.singular_values[k - 1] / scale;
-                if s < worst.0 {
-                    let u = svd.u.as_ref().map(|u| u.column(k - 1).into_owned()).unwrap_or_default();
-                    worst = (s, lam * numeric::pow2(ea), u);
+                })
+            };
+            let ev = eig::eigenvalues(&a11s)?;
+            let mut lowest: Option<Complex<f64>> = None;
+            for (idx, &lam) in ev.iter().enumerate() {
+                // [A₁₁ − λ̄I, A₁₂] is the conjugate of [A₁₁ − λI, A₁₂], with the same singular values: each
+                // conjugate pair is measured once. The singular vectors are formed only for the failing mode.
+                if lam.im != 0.0 && ev[..idx].contains(&lam.conj()) {
+                    continue;
                 }
+                let s = if lam.im == 0.0 {
+                    let real = DMatrix::<f64>::from_fn(k, n, |r, c| {
+                        if c < k {
+                            a11s[(r, c)] - if r == c { lam.re } else { 0.0 }
+                        } else {
+                            a12s[(r, c - k)]
+                        }
+                    });
+                    real.singular_values()[k - 1] / scale
+                } else {
+                    pencil(lam).singular_values()[k - 1] / scale
+                };
+                if s < worst.0 {
+                    worst.0 = s;
+                    lowest = Some(lam);
+                }
+            }
+            if let Some(lam) = lowest.filter(|_| worst.0 <= PBH_TOL) {
+                let svd = SVD::new(pencil(lam), true, false);
+                let u = svd.u.as_ref().map(|u| u.column(k - 1).into_owned()).unwrap_or_default();
+                worst = (worst.0, lam * numeric::pow2(ea), u);
             }
         } else {
             worst = (0.0, Complex::new(0.0, 0.0), {

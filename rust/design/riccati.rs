@@ -33,7 +33,7 @@ use nalgebra::{Cholesky, Complex, Const, DMatrix, DefaultAllocator, Dim, DimMin,
 
 use crate::eig;
 use crate::error::{Error, Result};
-use crate::numeric::{exponent, ldexp, pow2};
+use crate::numeric::{exponent, ldexp, pow2, stein};
 use crate::validate;
 
 /// Relative residual `‖R(P)‖_F / max(‖P‖_F, ‖Q‖_F)` above which a solution is rejected.
@@ -325,28 +325,6 @@ where
         // whose A_k does not vanish is kept iterating; if it never does, it is not the stabilising P.
         if settled >= 1 && decay < 1e-6 {
             return Some((hk, it, decay));
-        }
-    }
-    None
-}
-
-/// Smith's doubling for the Stein equation `X = Fᵀ X F + M` with `ρ(F) < 1`.
-pub(crate) fn stein<D>(f: &OMatrix<f64, D, D>, m: &OMatrix<f64, D, D>) -> Option<OMatrix<f64, D, D>>
-where
-    D: Dim,
-    DefaultAllocator: Allocator<D, D>,
-{
-    let (mut fk, mut x) = (f.clone(), m.clone());
-    for _ in 0..MAX_DOUBLING {
-        let x_next = &x + fk.tr_mul(&x) * &fk;
-        let diff = (&x_next - &x).norm();
-        x = x_next;
-        fk = &fk * &fk;
-        if !all_finite(&x) {
-            return None;
-        }
-        if diff <= 1e-15 * x.norm().max(f64::MIN_POSITIVE) || fk.norm() == 0.0 {
-            return Some((&x + x.transpose()) * 0.5);
         }
     }
     None

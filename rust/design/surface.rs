@@ -159,16 +159,16 @@ pub fn inputs(a: &DMatrix<f64>, b: &DMatrix<f64>) -> Result<(usize, usize)> {
 
 /// What the routes of one plant share: the forms they need, computed once (per call or per batch).
 ///
-/// The canonical form is computed when the route may use it; the regular form on [`Route::Regular`] (and for
-/// `m > 1`) at once, on [`Route::Auto`] only when a row first needs it. Both are deterministic, so a row's
-/// arithmetic is the same whether it is designed alone or in a batch, on any thread.
+/// The form of the route at once ([`Route::Auto`]: the regular form, which every row tries first); the canonical
+/// form on [`Route::Auto`] only when a row first needs it (or the regular form is refused). Both are
+/// deterministic, so a row's arithmetic is the same whether it is designed alone or in a batch, on any thread.
 pub struct Plan<'a> {
     a: &'a DMatrix<f64>,
     b: &'a DMatrix<f64>,
     n: usize,
     m: usize,
     route: Route,
-    canonical: Option<Result<CanonicalForm>>,
+    canonical: OnceLock<Result<CanonicalForm>>,
     regular: OnceLock<Result<RegularForm>>,
 }
 
@@ -194,13 +194,13 @@ impl<'a> Plan<'a> {
             (Route::Auto, m) if m > 1 => Route::Regular,
             (r, _) => r,
         };
-        let mut plan = Plan {
+        let plan = Plan {
             a,
             b,
             n,
             m,
             route,
-            canonical: None,
+            canonical: OnceLock::new(),
             regular: OnceLock::new(),
         };
         match route {
@@ -208,17 +208,18 @@ impl<'a> Plan<'a> {
                 plan.regular.set(Ok(RegularForm::new(a, b)?)).ok();
             }
             Route::Canonical => {
-                plan.canonical = Some(Ok(CanonicalForm::new(a, &b.column(0).into_owned())?));
+                plan.canonical
+                    .set(Ok(CanonicalForm::new(a, &b.column(0).into_owned())?))
+                    .ok();
             }
             Route::Auto => {
-                let cf = CanonicalForm::new(a, &b.column(0).into_owned());
-                if let Err(e) = &cf {
-                    // The canonical form is refused: the regular route must carry every row.
-                    if plan.regular().is_err() {
+                if plan.regular().is_err() {
+                    // The regular form is refused: the canonical route must carry every row (its error when
+                    // both refuse the pair).
+                    if let Err(e) = plan.canonical_form() {
                         return Err(e.clone());
                     }
                 }
-                plan.canonical = Some(cf);
             }
         }
         Ok(plan)
@@ -233,14 +234,18 @@ impl<'a> Plan<'a> {
         self.regular.get_or_init(|| RegularForm::new(self.a, self.b))
     }
 
+    fn canonical_form(&self) -> &Result<CanonicalForm> {
+        self.canonical
+            .get_or_init(|| CanonicalForm::new(self.a, &self.b.column(0).into_owned()))
+    }
+
     fn canonical(&self) -> Result<&CanonicalForm> {
-        match &self.canonical {
-            Some(Ok(cf)) => Ok(cf),
-            Some(Err(e)) => Err(e.clone()),
-            None => Err(Error::Numerical {
-                detail: "the canonical form was not computed for this route".to_string(),
-            }),
+        if self.m > 1 {
+            return Err(Error::Numerical {
+                detail: "the canonical form is a single-input form".to_string(),
+            });
         }
+        self.canonical_form().as_ref().map_err(Clone::clone)
     }
 
     /// The `route`'s rule of the module docs, given the two routes' row designs.
@@ -295,7 +300,7 @@ impl<'a> Plan<'a> {
         let coeffs = poly::from_roots("poles", poles)?;
         let s = self.choose(
             |cf| place_g_canonical_estimated(cf, &coeffs, poles),
-            |rf| place_g_on(rf, poles),
+            |rf| place_g_with(rf, poles, &coeffs),
         )?;
         self.checked(s)
     }
@@ -396,9 +401,14 @@ pub fn place_g_batch(a: &DMatrix<f64>, b: &DMatrix<f64>, poles: &[Vec<Complex<f6
 /// # Errors
 /// [`Error::Poles`] for a pole repeated more than `rank A₁₂` times; [`Error::Numerical`].
 pub fn place_g_on(form: &RegularForm, poles: &[Complex<f64>]) -> Result<Surface> {
-    let (n, m) = (form.n(), form.m);
-    check_pole_count(n, m, poles.len())?;
+    check_pole_count(form.n(), form.m, poles.len())?;
     let coeffs = poly::from_roots("poles", poles)?;
+    place_g_with(form, poles, &coeffs)
+}
+
+/// [`place_g_on`] given the coefficients of `∏(λ - λᵢ)` ([`poly::from_roots`], which checked the poles).
+fn place_g_with(form: &RegularForm, poles: &[Complex<f64>], coeffs: &[f64]) -> Result<Surface> {
+    let (n, m) = (form.n(), form.m);
     if n == m {
         return Ok(Surface {
             g: form.surface_from_m(&DMatrix::zeros(m, 0))?,
@@ -408,7 +418,7 @@ pub fn place_g_on(form: &RegularForm, poles: &[Complex<f64>]) -> Result<Surface>
     }
     let (a11, a12) = (form.a11(), form.a12());
     let (mg, sens) = if m == 1 && multiplicity(poles) > 1 {
-        let k = acker_unchecked(&a11, &a12.column(0).into_owned(), &coeffs)?;
+        let k = acker_unchecked(&a11, &a12.column(0).into_owned(), coeffs)?;
         let mg = DMatrix::from_row_slice(1, n - 1, k.as_slice());
         validate::finite_output("the sliding gain M", mg.iter())?;
         let sens = eigen_sensitivity(&a11, &a12, &mg, poles);
@@ -557,7 +567,7 @@ where
     DefaultAllocator: Allocator<D, D>,
 {
     let (r, c) = acl.shape_generic();
-    let w = riccati::stein(acl, &OMatrix::<f64, D, D>::identity_generic(r, c)).map_or(f64::INFINITY, |w| w.norm());
+    let w = numeric::stein(acl, &OMatrix::<f64, D, D>::identity_generic(r, c)).map_or(f64::INFINITY, |w| w.norm());
     w * (qhat.norm() + ahat.norm_squared() * p.norm()) / p.norm().max(f64::MIN_POSITIVE)
 }
 
@@ -713,7 +723,7 @@ where
     let f = sol.k + q21_over;
     let acl = &a11 - &a12 * &f;
     let (r, c) = acl.shape_generic();
-    let w = riccati::stein(&acl, &OMatrix::<f64, M, M>::identity_generic(r, c)).map_or(f64::INFINITY, |w| w.norm());
+    let w = numeric::stein(&acl, &OMatrix::<f64, M, M>::identity_generic(r, c)).map_or(f64::INFINITY, |w| w.norm());
     Ok((cf.surface_from_f(f.as_slice())?, w))
 }
 
