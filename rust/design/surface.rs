@@ -22,9 +22,12 @@
 //! 2. `m = 1`: the regular route first (the more accurate one on most pairs of a seeded collection of 2016
 //!    against 50-digit references, `benches/accuracy.py --collection`: 10x worse than the canonical route on
 //!    114 `place_g` and 190 `lqsmc` designs, 10x better on 578 and 1143); its surface stands when its estimate
-//!    is at most [`REGULAR_ACCEPT`]. Otherwise the canonical route too, and the surface with the smaller
-//!    estimate (the regular one on a tie). A route that fails leaves the other's result (the regular one only
-//!    within [`ACCURACY_LIMIT`]); otherwise the canonical route's error.
+//!    is at most [`REGULAR_ACCEPT`]. Otherwise the canonical route too, and of the two surfaces: for
+//!    `place_g` the one whose sliding motion, computed a posteriori in the original coordinates, is nearer the
+//!    poles asked (the estimates are bounds, and on that collection they pointed to the worse route more often
+//!    than the residual), unless only one route's estimate is within [`ACCURACY_LIMIT`]; for `lqsmc` the one with the smaller estimate (the regular one on a tie). A route
+//!    that fails leaves the other's result (the regular one only within [`ACCURACY_LIMIT`]); otherwise the
+//!    canonical route's error.
 //!
 //! **Error estimates** (relative, of the quantity the design fixes: the sliding poles for `place_g`, the
 //! surface for `lqsmc`), from the conditioning of the problem and of the coordinates it is solved in:
@@ -249,10 +252,15 @@ impl<'a> Plan<'a> {
     }
 
     /// The `route`'s rule of the module docs, given the two routes' row designs.
+    ///
+    /// `residual`, when given, measures a surface a posteriori (`place_g`: the pole error of its sliding motion in
+    /// the original coordinates); where both routes designed one, the smaller residual wins instead of the
+    /// smaller estimate, unless only one of the two estimates is within [`ACCURACY_LIMIT`] (that one wins).
     fn choose(
         &self,
         canonical: impl FnOnce(&CanonicalForm) -> Result<Surface>,
         regular: impl FnOnce(&RegularForm) -> Result<Surface>,
+        residual: Option<&dyn Fn(&Surface) -> f64>,
     ) -> Result<Surface> {
         let s = match self.route {
             Route::Regular => regular(self.regular().as_ref().map_err(Clone::clone)?)?,
@@ -267,7 +275,16 @@ impl<'a> Plan<'a> {
                 let c = self.canonical().and_then(canonical);
                 match (c, r) {
                     (Ok(c), Ok(r)) => {
-                        if c.error_estimate < r.error_estimate {
+                        // A surface whose estimate promises about 6 digits is not traded for one whose estimate
+                        // does not (that would turn a quiet design into a warning).
+                        let (quiet_c, quiet_r) =
+                            (c.error_estimate <= ACCURACY_LIMIT, r.error_estimate <= ACCURACY_LIMIT);
+                        let canonical_wins = match residual.map(|f| (f(&c), f(&r))) {
+                            _ if quiet_c != quiet_r => quiet_c,
+                            Some((rc, rr)) if rc.is_finite() && rr.is_finite() => rc < rr,
+                            _ => c.error_estimate < r.error_estimate,
+                        };
+                        if canonical_wins {
                             c
                         } else {
                             r
@@ -298,9 +315,11 @@ impl<'a> Plan<'a> {
     pub fn place_g(&self, poles: &[Complex<f64>]) -> Result<Surface> {
         check_pole_count(self.n, self.m, poles.len())?;
         let coeffs = poly::from_roots("poles", poles)?;
+        let residual = |s: &Surface| sliding_pole_residual(self.a, self.b, &s.g, poles);
         let s = self.choose(
             |cf| place_g_canonical_estimated(cf, &coeffs, poles),
             |rf| place_g_with(rf, poles, &coeffs),
+            Some(&residual),
         )?;
         self.checked(s)
     }
@@ -313,7 +332,7 @@ impl<'a> Plan<'a> {
     /// solution.
     pub fn lqsmc(&self, q: &DMatrix<f64>) -> Result<Surface> {
         let q = riccati::weight("Q", q, self.n, "the order of A", Definiteness::Semidefinite)?;
-        let s = self.choose(|cf| lqsmc_canonical_estimated(cf, &q), |rf| lqsmc_on(rf, &q))?;
+        let s = self.choose(|cf| lqsmc_canonical_estimated(cf, &q), |rf| lqsmc_on(rf, &q), None)?;
         self.checked(s)
     }
 
@@ -440,6 +459,35 @@ fn place_g_with(form: &RegularForm, poles: &[Complex<f64>], coeffs: &[f64]) -> R
         g,
         error_estimate: est + f64::EPSILON * form.cond_b,
         route: Route::Regular,
+    })
+}
+
+/// The a-posteriori pole error of a surface: the largest relative distance `|z - λ| / max(1, |λ|)` from each
+/// requested pole `λ` to its nearest unused eigenvalue `z` of `A_s = A - B (G B)⁻¹ G A` (the sliding motion
+/// and `m` zeros), computed in double precision in the original coordinates (infinite when `G B` is singular
+/// or the eigenvalues fail). It carries the rounding of the eigenvalue computation too, so it decides between
+/// two surfaces of one problem, not the accuracy of either alone.
+fn sliding_pole_residual(a: &DMatrix<f64>, b: &DMatrix<f64>, g: &DMatrix<f64>, poles: &[Complex<f64>]) -> f64 {
+    let Some(x) = (g * b).lu().solve(&(g * a)) else {
+        return f64::INFINITY;
+    };
+    let a_s = a - b * x;
+    let Ok(mut ev) = crate::eig::eigenvalues(&a_s) else {
+        return f64::INFINITY;
+    };
+    let mut want = poles.to_vec();
+    crate::eig::sort(&mut want);
+    want.iter().fold(0.0f64, |worst, &p| {
+        let Some((i, d)) = ev
+            .iter()
+            .map(|z| (z - p).norm())
+            .enumerate()
+            .min_by(|x, y| x.1.total_cmp(&y.1))
+        else {
+            return f64::INFINITY;
+        };
+        ev.swap_remove(i);
+        worst.max(d / p.norm().max(1.0))
     })
 }
 
@@ -872,6 +920,66 @@ mod tests {
                 }
             }
         }
+    }
+
+    #[test]
+    fn auto_place_g_takes_the_surface_whose_sliding_poles_are_nearer() {
+        // Where the regular estimate exceeds REGULAR_ACCEPT, Auto's place_g surface is one of the two routes',
+        // bit for bit: the one with the smaller a-posteriori pole error (the regular one on a tie).
+        let mut seed = 43u64;
+        let mut both = 0;
+        for n in 2..=7 {
+            for graded in [false, true] {
+                let mut a = DMatrix::from_fn(n, n, |_, _| rnd(&mut seed) / (n as f64).sqrt());
+                let mut b = DVector::from_fn(n, |_, _| rnd(&mut seed));
+                if graded {
+                    let d: Vec<f64> = (0..n).map(|i| 10f64.powf(4.0 * i as f64 / (n - 1) as f64)).collect();
+                    a = DMatrix::from_fn(n, n, |i, j| a[(i, j)] * d[j] / d[i]);
+                    b = DVector::from_fn(n, |i, _| b[i] / d[i]);
+                }
+                let poles: Vec<Complex<f64>> = (0..n - 1)
+                    .map(|i| Complex::new(-0.6 + 1.3 * i as f64 / n as f64, 0.0))
+                    .collect();
+                let bm = column(&b);
+                let (Ok(c), Ok(r)) = (
+                    place_g(&a, &bm, &poles, Route::Canonical),
+                    place_g(&a, &bm, &poles, Route::Regular),
+                ) else {
+                    continue;
+                };
+                let auto = place_g(&a, &bm, &poles, Route::Auto).unwrap();
+                if r.error_estimate <= REGULAR_ACCEPT {
+                    assert_eq!(auto.g, r.g);
+                    continue;
+                }
+                both += 1;
+                let (rc, rr) = (
+                    sliding_pole_residual(&a, &bm, &c.g, &poles),
+                    sliding_pole_residual(&a, &bm, &r.g, &poles),
+                );
+                let (qc, qr) = (c.error_estimate <= ACCURACY_LIMIT, r.error_estimate <= ACCURACY_LIMIT);
+                let best = if (qc != qr && qc) || (qc == qr && rc < rr) {
+                    &c
+                } else {
+                    &r
+                };
+                assert_eq!(auto.g, best.g, "n = {n} graded = {graded}: residuals {rc:e} {rr:e}");
+                assert_eq!(auto.route, best.route);
+            }
+        }
+        assert!(both > 0, "no pair exercised the choice");
+    }
+
+    #[test]
+    fn sliding_pole_residual_is_the_pole_error_of_the_surface() {
+        let (a, b) = thesis();
+        let poles = [Complex::new(0.1, 0.0), Complex::new(0.8, 0.0)];
+        let s = place_g(&a, &column(&b), &poles, Route::Canonical).unwrap();
+        let r0 = sliding_pole_residual(&a, &column(&b), &s.g, &poles);
+        assert!(r0 < 1e-11, "{r0:e}"); // the rounding of the eigenvalues of A_s (‖A_s‖ ≈ 17, non-normal)
+        let moved = [Complex::new(0.1, 0.0), Complex::new(0.9, 0.0)];
+        let r = sliding_pole_residual(&a, &column(&b), &s.g, &moved);
+        assert!((r - 0.1).abs() < 1e-12, "{r}");
     }
 
     #[test]
