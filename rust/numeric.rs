@@ -6,7 +6,7 @@
 //! without depending on each other.
 
 use nalgebra::allocator::Allocator;
-use nalgebra::{ArrayStorage, Const, DefaultAllocator, Dim, OMatrix, SMatrix};
+use nalgebra::{DefaultAllocator, Dim, OMatrix};
 
 /// `Σ aᵢ bᵢ` summed left to right from `a₀ b₀`, unfused: the reference `r(k) = C x_d(k)` and `G B`.
 #[inline(always)]
@@ -60,9 +60,11 @@ pub(crate) const STEIN_MAX_DOUBLING: usize = 80;
 ///
 /// The doubling converges quadratically: the correction `F_kᵀ X_k F_k` of step `k` sums the `2^k` terms of
 /// the series after the first `2^k`, so once it is `δ ‖X‖` the next is about `δ² ‖X‖`, and the truncation
-/// left behind is far below the rounding of `X` itself (`n eps ‖X‖` per step). `1e-15` (about `4.5 eps`) is
-/// the loosest tolerance whose next correction is below `eps` for every `δ` it accepts; a tighter one (below
-/// `eps / 2`, where the rounded sum stops changing) only adds a doubling that changes nothing but the last bits.
+/// left behind is far below the rounding of `X` itself (`n eps ‖X‖` per step). `1e-15` (about `4.5 eps`) sits
+/// just above `eps / 2`, where the rounded sum stops changing: it asks for no correction that rounding cannot
+/// make, and any looser value would leave a truncation of `δ² ≈ 1e-30` just as well but gains no doubling in
+/// practice. (The equivalent-control penalty's former copy stopped at `1e-16`; on the beam's `lqr_surface`
+/// the results are the same to the bit.)
 pub(crate) const STEIN_TOL: f64 = 1e-15;
 
 /// Whether every entry is finite (no early exit, so that the check compiles to straight-line code for the
@@ -80,38 +82,10 @@ where
 /// [`STEIN_TOL`]; `None` when it has not converged within [`STEIN_MAX_DOUBLING`] doublings (`ρ(F) ≥ 1`, or so
 /// close to 1 that the series does not settle) or an entry overflows.
 ///
-/// Heap matrices of order 1 to 8 are solved on fixed-size copies (the same steps without allocating).
+/// (Heap matrices are solved on the heap: a fixed-size copy of the small orders rounds differently, and the
+/// search of `lqr_surface` near the stability boundary, `R = 1000` on the beam, stalled at a stationarity of
+/// 1e-5 instead of 4e-10 on such a change.)
 pub(crate) fn stein<D: Dim>(f: &OMatrix<f64, D, D>, m: &OMatrix<f64, D, D>) -> Option<OMatrix<f64, D, D>>
-where
-    DefaultAllocator: Allocator<D, D>,
-{
-    macro_rules! fixed {
-        ($($n:literal),*) => {
-            match f.nrows() {
-                $($n => {
-                    let fix = |x: &OMatrix<f64, D, D>| {
-                        let mut cols = [[0.0; $n]; $n];
-                        for (k, v) in x.iter().enumerate() {
-                            cols[k / $n][k % $n] = *v;
-                        }
-                        SMatrix::<f64, $n, $n>::from_array_storage(ArrayStorage(cols))
-                    };
-                    let x = stein_kernel::<Const<$n>>(&fix(f), &fix(m))?;
-                    let (rows, cols) = f.shape_generic();
-                    return Some(OMatrix::from_iterator_generic(rows, cols, x.iter().cloned()));
-                })*
-                _ => {}
-            }
-        };
-    }
-    if D::try_to_usize().is_none() {
-        fixed!(1, 2, 3, 4, 5, 6, 7, 8);
-    }
-    stein_kernel(f, m)
-}
-
-/// The doubling steps of [`stein`].
-fn stein_kernel<D: Dim>(f: &OMatrix<f64, D, D>, m: &OMatrix<f64, D, D>) -> Option<OMatrix<f64, D, D>>
 where
     DefaultAllocator: Allocator<D, D>,
 {
@@ -160,7 +134,7 @@ mod tests {
 
     #[test]
     fn stein_matches_a_kronecker_product_solve_on_seeded_random_cases() {
-        // Orders 1 to 10 (either side of the fixed-size boundary at 8), spectral radii from 0.1 to 0.999,
+        // Orders 1 to 10, spectral radii from 0.1 to 0.999,
         // definite and indefinite right-hand sides, and non-normal F (a large upper triangle).
         let mut seed = 20261225u64;
         for n in 1..=10usize {
@@ -202,7 +176,7 @@ mod tests {
             &nalgebra::Matrix2::identity(),
         )
         .unwrap();
-        assert_eq!(fixed.as_slice(), x.as_slice(), "fixed-size and heap paths agree");
+        assert_eq!(fixed.as_slice(), x.as_slice(), "fixed-size and heap matrices agree");
     }
 
     #[test]
