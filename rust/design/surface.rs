@@ -605,18 +605,29 @@ pub fn lqsmc_on(form: &RegularForm, q: &DMatrix<f64>) -> Result<Surface> {
 
 /// `‖W‖ (‖Q̂‖ + ‖Â‖² ‖P‖) / ‖P‖` with `W = A_clᵀ W A_cl + I` (Smith's doubling): how much a relative perturbation
 /// of the reduced Riccati equation's data is amplified in its solution (infinite when `W` does not converge).
-fn riccati_amplification<D: Dim>(
-    acl: &OMatrix<f64, D, D>,
-    qhat: &OMatrix<f64, D, D>,
-    ahat: &OMatrix<f64, D, D>,
-    p: &OMatrix<f64, D, D>,
-) -> f64
-where
-    DefaultAllocator: Allocator<D, D>,
-{
-    let (r, c) = acl.shape_generic();
-    let w = numeric::stein(acl, &OMatrix::<f64, D, D>::identity_generic(r, c)).map_or(f64::INFINITY, |w| w.norm());
-    w * (qhat.norm() + ahat.norm_squared() * p.norm()) / p.norm().max(f64::MIN_POSITIVE)
+fn riccati_amplification(acl: &DMatrix<f64>, qhat: &DMatrix<f64>, ahat: &DMatrix<f64>, p: &DMatrix<f64>) -> f64 {
+    lyapunov_norm(acl) * (qhat.norm() + ahat.norm_squared() * p.norm()) / p.norm().max(f64::MIN_POSITIVE)
+}
+
+/// `‖W‖_F` for `W = Fᵀ W F + I` ([`numeric::stein`]; infinite when it does not converge). Only a norm for an
+/// estimate, so orders 1 to 8 are solved on fixed-size copies (no allocation per doubling; the rounding of a
+/// different summation order does not matter here).
+fn lyapunov_norm(f: &DMatrix<f64>) -> f64 {
+    macro_rules! fixed {
+        ($($n:literal),*) => {
+            match f.nrows() {
+                $($n => {
+                    let fs = SMatrix::<f64, $n, $n>::from_iterator(f.iter().cloned());
+                    return numeric::stein(&fs, &SMatrix::<f64, $n, $n>::identity())
+                        .map_or(f64::INFINITY, |w| w.norm());
+                })*
+                _ => {}
+            }
+        };
+    }
+    fixed!(1, 2, 3, 4, 5, 6, 7, 8);
+    let n = f.nrows();
+    numeric::stein(f, &DMatrix::identity(n, n)).map_or(f64::INFINITY, |w| w.norm())
 }
 
 // --- the canonical route ----------------------------------------------------------------------------------------
