@@ -22,9 +22,12 @@
 //! 2. `m = 1`: the regular route first (the more accurate one on most pairs of a seeded collection of 2016
 //!    against 50-digit references, `benches/accuracy.py --collection`: 10x worse than the canonical route on
 //!    114 `place_g` and 190 `lqsmc` designs, 10x better on 578 and 1143); its surface stands when its estimate
-//!    is at most [`REGULAR_ACCEPT`]. Otherwise the canonical route too, and the surface with the smaller
-//!    estimate (the regular one on a tie). A route that fails leaves the other's result (the regular one only
-//!    within [`ACCURACY_LIMIT`]); otherwise the canonical route's error.
+//!    is at most [`REGULAR_ACCEPT`]. Otherwise the canonical route too, and of the two surfaces: for
+//!    `place_g` the one whose sliding motion, computed a posteriori in the original coordinates, is nearer the
+//!    poles asked (the estimates are bounds, and on that collection they pointed to the worse route more often
+//!    than the residual), unless only one route's estimate is within [`ACCURACY_LIMIT`]; for `lqsmc` the one with the smaller estimate (the regular one on a tie). A route
+//!    that fails leaves the other's result (the regular one only within [`ACCURACY_LIMIT`]); otherwise the
+//!    canonical route's error.
 //!
 //! **Error estimates** (relative, of the quantity the design fixes: the sliding poles for `place_g`, the
 //! surface for `lqsmc`), from the conditioning of the problem and of the coordinates it is solved in:
@@ -159,16 +162,16 @@ pub fn inputs(a: &DMatrix<f64>, b: &DMatrix<f64>) -> Result<(usize, usize)> {
 
 /// What the routes of one plant share: the forms they need, computed once (per call or per batch).
 ///
-/// The canonical form is computed when the route may use it; the regular form on [`Route::Regular`] (and for
-/// `m > 1`) at once, on [`Route::Auto`] only when a row first needs it. Both are deterministic, so a row's
-/// arithmetic is the same whether it is designed alone or in a batch, on any thread.
+/// The form of the route at once ([`Route::Auto`]: the regular form, which every row tries first); the canonical
+/// form on [`Route::Auto`] only when a row first needs it (or the regular form is refused). Both are
+/// deterministic, so a row's arithmetic is the same whether it is designed alone or in a batch, on any thread.
 pub struct Plan<'a> {
     a: &'a DMatrix<f64>,
     b: &'a DMatrix<f64>,
     n: usize,
     m: usize,
     route: Route,
-    canonical: Option<Result<CanonicalForm>>,
+    canonical: OnceLock<Result<CanonicalForm>>,
     regular: OnceLock<Result<RegularForm>>,
 }
 
@@ -194,13 +197,13 @@ impl<'a> Plan<'a> {
             (Route::Auto, m) if m > 1 => Route::Regular,
             (r, _) => r,
         };
-        let mut plan = Plan {
+        let plan = Plan {
             a,
             b,
             n,
             m,
             route,
-            canonical: None,
+            canonical: OnceLock::new(),
             regular: OnceLock::new(),
         };
         match route {
@@ -208,17 +211,18 @@ impl<'a> Plan<'a> {
                 plan.regular.set(Ok(RegularForm::new(a, b)?)).ok();
             }
             Route::Canonical => {
-                plan.canonical = Some(Ok(CanonicalForm::new(a, &b.column(0).into_owned())?));
+                plan.canonical
+                    .set(Ok(CanonicalForm::new(a, &b.column(0).into_owned())?))
+                    .ok();
             }
             Route::Auto => {
-                let cf = CanonicalForm::new(a, &b.column(0).into_owned());
-                if let Err(e) = &cf {
-                    // The canonical form is refused: the regular route must carry every row.
-                    if plan.regular().is_err() {
+                if plan.regular().is_err() {
+                    // The regular form is refused: the canonical route must carry every row (its error when
+                    // both refuse the pair).
+                    if let Err(e) = plan.canonical_form() {
                         return Err(e.clone());
                     }
                 }
-                plan.canonical = Some(cf);
             }
         }
         Ok(plan)
@@ -233,21 +237,30 @@ impl<'a> Plan<'a> {
         self.regular.get_or_init(|| RegularForm::new(self.a, self.b))
     }
 
+    fn canonical_form(&self) -> &Result<CanonicalForm> {
+        self.canonical
+            .get_or_init(|| CanonicalForm::new(self.a, &self.b.column(0).into_owned()))
+    }
+
     fn canonical(&self) -> Result<&CanonicalForm> {
-        match &self.canonical {
-            Some(Ok(cf)) => Ok(cf),
-            Some(Err(e)) => Err(e.clone()),
-            None => Err(Error::Numerical {
-                detail: "the canonical form was not computed for this route".to_string(),
-            }),
+        if self.m > 1 {
+            return Err(Error::Numerical {
+                detail: "the canonical form is a single-input form".to_string(),
+            });
         }
+        self.canonical_form().as_ref().map_err(Clone::clone)
     }
 
     /// The `route`'s rule of the module docs, given the two routes' row designs.
+    ///
+    /// `residual`, when given, measures a surface a posteriori (`place_g`: the pole error of its sliding motion in
+    /// the original coordinates); where both routes designed one, the smaller residual wins instead of the
+    /// smaller estimate, unless only one of the two estimates is within [`ACCURACY_LIMIT`] (that one wins).
     fn choose(
         &self,
         canonical: impl FnOnce(&CanonicalForm) -> Result<Surface>,
         regular: impl FnOnce(&RegularForm) -> Result<Surface>,
+        residual: Option<&dyn Fn(&Surface) -> f64>,
     ) -> Result<Surface> {
         let s = match self.route {
             Route::Regular => regular(self.regular().as_ref().map_err(Clone::clone)?)?,
@@ -262,7 +275,16 @@ impl<'a> Plan<'a> {
                 let c = self.canonical().and_then(canonical);
                 match (c, r) {
                     (Ok(c), Ok(r)) => {
-                        if c.error_estimate < r.error_estimate {
+                        // A surface whose estimate promises about 6 digits is not traded for one whose estimate
+                        // does not (that would turn a quiet design into a warning).
+                        let (quiet_c, quiet_r) =
+                            (c.error_estimate <= ACCURACY_LIMIT, r.error_estimate <= ACCURACY_LIMIT);
+                        let canonical_wins = match residual.map(|f| (f(&c), f(&r))) {
+                            _ if quiet_c != quiet_r => quiet_c,
+                            Some((rc, rr)) if rc.is_finite() && rr.is_finite() => rc < rr,
+                            _ => c.error_estimate < r.error_estimate,
+                        };
+                        if canonical_wins {
                             c
                         } else {
                             r
@@ -293,9 +315,11 @@ impl<'a> Plan<'a> {
     pub fn place_g(&self, poles: &[Complex<f64>]) -> Result<Surface> {
         check_pole_count(self.n, self.m, poles.len())?;
         let coeffs = poly::from_roots("poles", poles)?;
+        let residual = |s: &Surface| sliding_pole_residual(self.a, self.b, &s.g, poles);
         let s = self.choose(
             |cf| place_g_canonical_estimated(cf, &coeffs, poles),
-            |rf| place_g_on(rf, poles),
+            |rf| place_g_with(rf, poles, &coeffs),
+            Some(&residual),
         )?;
         self.checked(s)
     }
@@ -308,7 +332,7 @@ impl<'a> Plan<'a> {
     /// solution.
     pub fn lqsmc(&self, q: &DMatrix<f64>) -> Result<Surface> {
         let q = riccati::weight("Q", q, self.n, "the order of A", Definiteness::Semidefinite)?;
-        let s = self.choose(|cf| lqsmc_canonical_estimated(cf, &q), |rf| lqsmc_on(rf, &q))?;
+        let s = self.choose(|cf| lqsmc_canonical_estimated(cf, &q), |rf| lqsmc_on(rf, &q), None)?;
         self.checked(s)
     }
 
@@ -396,9 +420,14 @@ pub fn place_g_batch(a: &DMatrix<f64>, b: &DMatrix<f64>, poles: &[Vec<Complex<f6
 /// # Errors
 /// [`Error::Poles`] for a pole repeated more than `rank A₁₂` times; [`Error::Numerical`].
 pub fn place_g_on(form: &RegularForm, poles: &[Complex<f64>]) -> Result<Surface> {
-    let (n, m) = (form.n(), form.m);
-    check_pole_count(n, m, poles.len())?;
+    check_pole_count(form.n(), form.m, poles.len())?;
     let coeffs = poly::from_roots("poles", poles)?;
+    place_g_with(form, poles, &coeffs)
+}
+
+/// [`place_g_on`] given the coefficients of `∏(λ - λᵢ)` ([`poly::from_roots`], which checked the poles).
+fn place_g_with(form: &RegularForm, poles: &[Complex<f64>], coeffs: &[f64]) -> Result<Surface> {
+    let (n, m) = (form.n(), form.m);
     if n == m {
         return Ok(Surface {
             g: form.surface_from_m(&DMatrix::zeros(m, 0))?,
@@ -408,7 +437,7 @@ pub fn place_g_on(form: &RegularForm, poles: &[Complex<f64>]) -> Result<Surface>
     }
     let (a11, a12) = (form.a11(), form.a12());
     let (mg, sens) = if m == 1 && multiplicity(poles) > 1 {
-        let k = acker_unchecked(&a11, &a12.column(0).into_owned(), &coeffs)?;
+        let k = acker_unchecked(&a11, &a12.column(0).into_owned(), coeffs)?;
         let mg = DMatrix::from_row_slice(1, n - 1, k.as_slice());
         validate::finite_output("the sliding gain M", mg.iter())?;
         let sens = eigen_sensitivity(&a11, &a12, &mg, poles);
@@ -430,6 +459,35 @@ pub fn place_g_on(form: &RegularForm, poles: &[Complex<f64>]) -> Result<Surface>
         g,
         error_estimate: est + f64::EPSILON * form.cond_b,
         route: Route::Regular,
+    })
+}
+
+/// The a-posteriori pole error of a surface: the largest relative distance `|z - λ| / max(1, |λ|)` from each
+/// requested pole `λ` to its nearest unused eigenvalue `z` of `A_s = A - B (G B)⁻¹ G A` (the sliding motion
+/// and `m` zeros), computed in double precision in the original coordinates (infinite when `G B` is singular
+/// or the eigenvalues fail). It carries the rounding of the eigenvalue computation too, so it decides between
+/// two surfaces of one problem, not the accuracy of either alone.
+fn sliding_pole_residual(a: &DMatrix<f64>, b: &DMatrix<f64>, g: &DMatrix<f64>, poles: &[Complex<f64>]) -> f64 {
+    let Some(x) = (g * b).lu().solve(&(g * a)) else {
+        return f64::INFINITY;
+    };
+    let a_s = a - b * x;
+    let Ok(mut ev) = crate::eig::eigenvalues(&a_s) else {
+        return f64::INFINITY;
+    };
+    let mut want = poles.to_vec();
+    crate::eig::sort(&mut want);
+    want.iter().fold(0.0f64, |worst, &p| {
+        let Some((i, d)) = ev
+            .iter()
+            .map(|z| (z - p).norm())
+            .enumerate()
+            .min_by(|x, y| x.1.total_cmp(&y.1))
+        else {
+            return f64::INFINITY;
+        };
+        ev.swap_remove(i);
+        worst.max(d / p.norm().max(1.0))
     })
 }
 
@@ -547,18 +605,29 @@ pub fn lqsmc_on(form: &RegularForm, q: &DMatrix<f64>) -> Result<Surface> {
 
 /// `‖W‖ (‖Q̂‖ + ‖Â‖² ‖P‖) / ‖P‖` with `W = A_clᵀ W A_cl + I` (Smith's doubling): how much a relative perturbation
 /// of the reduced Riccati equation's data is amplified in its solution (infinite when `W` does not converge).
-fn riccati_amplification<D: Dim>(
-    acl: &OMatrix<f64, D, D>,
-    qhat: &OMatrix<f64, D, D>,
-    ahat: &OMatrix<f64, D, D>,
-    p: &OMatrix<f64, D, D>,
-) -> f64
-where
-    DefaultAllocator: Allocator<D, D>,
-{
-    let (r, c) = acl.shape_generic();
-    let w = riccati::stein(acl, &OMatrix::<f64, D, D>::identity_generic(r, c)).map_or(f64::INFINITY, |w| w.norm());
-    w * (qhat.norm() + ahat.norm_squared() * p.norm()) / p.norm().max(f64::MIN_POSITIVE)
+fn riccati_amplification(acl: &DMatrix<f64>, qhat: &DMatrix<f64>, ahat: &DMatrix<f64>, p: &DMatrix<f64>) -> f64 {
+    lyapunov_norm(acl) * (qhat.norm() + ahat.norm_squared() * p.norm()) / p.norm().max(f64::MIN_POSITIVE)
+}
+
+/// `‖W‖_F` for `W = Fᵀ W F + I` ([`numeric::stein`]; infinite when it does not converge). Only a norm for an
+/// estimate, so orders 1 to 8 are solved on fixed-size copies (no allocation per doubling; the rounding of a
+/// different summation order does not matter here).
+fn lyapunov_norm(f: &DMatrix<f64>) -> f64 {
+    macro_rules! fixed {
+        ($($n:literal),*) => {
+            match f.nrows() {
+                $($n => {
+                    let fs = SMatrix::<f64, $n, $n>::from_iterator(f.iter().cloned());
+                    return numeric::stein(&fs, &SMatrix::<f64, $n, $n>::identity())
+                        .map_or(f64::INFINITY, |w| w.norm());
+                })*
+                _ => {}
+            }
+        };
+    }
+    fixed!(1, 2, 3, 4, 5, 6, 7, 8);
+    let n = f.nrows();
+    numeric::stein(f, &DMatrix::identity(n, n)).map_or(f64::INFINITY, |w| w.norm())
 }
 
 // --- the canonical route ----------------------------------------------------------------------------------------
@@ -713,7 +782,7 @@ where
     let f = sol.k + q21_over;
     let acl = &a11 - &a12 * &f;
     let (r, c) = acl.shape_generic();
-    let w = riccati::stein(&acl, &OMatrix::<f64, M, M>::identity_generic(r, c)).map_or(f64::INFINITY, |w| w.norm());
+    let w = numeric::stein(&acl, &OMatrix::<f64, M, M>::identity_generic(r, c)).map_or(f64::INFINITY, |w| w.norm());
     Ok((cf.surface_from_f(f.as_slice())?, w))
 }
 
@@ -862,6 +931,66 @@ mod tests {
                 }
             }
         }
+    }
+
+    #[test]
+    fn auto_place_g_takes_the_surface_whose_sliding_poles_are_nearer() {
+        // Where the regular estimate exceeds REGULAR_ACCEPT, Auto's place_g surface is one of the two routes',
+        // bit for bit: the one with the smaller a-posteriori pole error (the regular one on a tie).
+        let mut seed = 43u64;
+        let mut both = 0;
+        for n in 2..=7 {
+            for graded in [false, true] {
+                let mut a = DMatrix::from_fn(n, n, |_, _| rnd(&mut seed) / (n as f64).sqrt());
+                let mut b = DVector::from_fn(n, |_, _| rnd(&mut seed));
+                if graded {
+                    let d: Vec<f64> = (0..n).map(|i| 10f64.powf(4.0 * i as f64 / (n - 1) as f64)).collect();
+                    a = DMatrix::from_fn(n, n, |i, j| a[(i, j)] * d[j] / d[i]);
+                    b = DVector::from_fn(n, |i, _| b[i] / d[i]);
+                }
+                let poles: Vec<Complex<f64>> = (0..n - 1)
+                    .map(|i| Complex::new(-0.6 + 1.3 * i as f64 / n as f64, 0.0))
+                    .collect();
+                let bm = column(&b);
+                let (Ok(c), Ok(r)) = (
+                    place_g(&a, &bm, &poles, Route::Canonical),
+                    place_g(&a, &bm, &poles, Route::Regular),
+                ) else {
+                    continue;
+                };
+                let auto = place_g(&a, &bm, &poles, Route::Auto).unwrap();
+                if r.error_estimate <= REGULAR_ACCEPT {
+                    assert_eq!(auto.g, r.g);
+                    continue;
+                }
+                both += 1;
+                let (rc, rr) = (
+                    sliding_pole_residual(&a, &bm, &c.g, &poles),
+                    sliding_pole_residual(&a, &bm, &r.g, &poles),
+                );
+                let (qc, qr) = (c.error_estimate <= ACCURACY_LIMIT, r.error_estimate <= ACCURACY_LIMIT);
+                let best = if (qc != qr && qc) || (qc == qr && rc < rr) {
+                    &c
+                } else {
+                    &r
+                };
+                assert_eq!(auto.g, best.g, "n = {n} graded = {graded}: residuals {rc:e} {rr:e}");
+                assert_eq!(auto.route, best.route);
+            }
+        }
+        assert!(both > 0, "no pair exercised the choice");
+    }
+
+    #[test]
+    fn sliding_pole_residual_is_the_pole_error_of_the_surface() {
+        let (a, b) = thesis();
+        let poles = [Complex::new(0.1, 0.0), Complex::new(0.8, 0.0)];
+        let s = place_g(&a, &column(&b), &poles, Route::Canonical).unwrap();
+        let r0 = sliding_pole_residual(&a, &column(&b), &s.g, &poles);
+        assert!(r0 < 1e-11, "{r0:e}"); // the rounding of the eigenvalues of A_s (‖A_s‖ ≈ 17, non-normal)
+        let moved = [Complex::new(0.1, 0.0), Complex::new(0.9, 0.0)];
+        let r = sliding_pole_residual(&a, &column(&b), &s.g, &moved);
+        assert!((r - 0.1).abs() < 1e-12, "{r}");
     }
 
     #[test]
