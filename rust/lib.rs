@@ -47,7 +47,7 @@ pub use sim::scenario::{Exogenous, Prepared, Scenario};
 pub use sim::step::{Loop, Sample, State};
 pub use sim::sweep::{Plan, Values};
 pub use sim::trajectory::{simulate, Trajectory};
-pub use system::{Delays, Design, Options, Plant};
+pub use system::{Delays, Design, Law, Options, Plant};
 // Chapter 5's research directions.
 pub use design::eq_penalty::{lqr_surface, sliding_cost, LqrSurface, SlidingCost};
 pub use design::freq_shaped::{augment, frequency_shaped_lqsmc, resonant_filter, FrequencyShaped, WeightingFilter};

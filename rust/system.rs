@@ -153,6 +153,42 @@ impl From<&Design> for Plant {
     }
 }
 
+/// The switching law that computes `u(k)` from the sliding variables `s(k) = G (x_d(k) - x̂(k))` (equations in
+/// [`crate::sim::step`]).
+#[derive(Clone, Debug, Default, PartialEq)]
+pub enum Law {
+    /// The thesis's law (3.3): equivalent control and `K_i sat(s_i/φ_i)` with the boundary layer (3.6), so that
+    /// `s_i(k+1) = s_i(k) - K_i sat(s_i(k)/φ_i)` on an exact model.
+    #[default]
+    BoundaryLayer,
+    /// Gao, Wang & Homaifa's reaching law (IEEE Trans. Ind. Electron. 42(2), 1995),
+    /// `s_i(k+1) = (1 - q_i T) s_i(k) - ε_i T sgn(s_i(k))` on an exact model, per input.
+    Reaching {
+        /// `q_i T`, one per input, `0 < q_i T < 1`.
+        qt: Vec<f64>,
+        /// `ε_i T`, one per input, `ε_i T > 0`.
+        et: Vec<f64>,
+    },
+}
+
+impl Law {
+    /// The law's name in the bindings (`"boundary_layer"`, `"gao"`).
+    pub fn name(&self) -> &'static str {
+        match self {
+            Law::BoundaryLayer => "boundary_layer",
+            Law::Reaching { .. } => "gao",
+        }
+    }
+
+    /// `(q_i T, ε_i T)` of the reaching law, `None` for the boundary-layer law.
+    pub fn reaching(&self) -> Option<(&[f64], &[f64])> {
+        match self {
+            Law::BoundaryLayer => None,
+            Law::Reaching { qt, et } => Some((qt, et)),
+        }
+    }
+}
+
 /// Loop options. The three delay placements and the predictor are described, with their equations, in
 /// [`crate::sim::step`].
 #[derive(Clone, Debug)]
@@ -171,6 +207,8 @@ pub struct Options {
     pub u_max: Option<Vec<f64>>,
     /// A simulation whose plant or observer state exceeds this (∞-norm), or becomes non-finite, has diverged.
     pub divergence_bound: f64,
+    /// The switching law ([`Law::BoundaryLayer`], the thesis's (3.3), by default).
+    pub law: Law,
 }
 
 impl Default for Options {
@@ -182,6 +220,7 @@ impl Default for Options {
             predictor: false,
             u_max: None,
             divergence_bound: 1e6,
+            law: Law::BoundaryLayer,
         }
     }
 }
@@ -197,11 +236,15 @@ impl Options {
         Ok(())
     }
 
-    /// [`Options::validate`], and `u_max` of one value per input of a design with `m` inputs.
+    /// [`Options::validate`], and `u_max` and the law's parameters of one value per input of a design with `m`
+    /// inputs ([`validate::reaching_law`]).
     pub fn validate_for(&self, m: usize) -> Result<()> {
         self.validate()?;
         if let Some(u) = &self.u_max {
             validate::per_input("u_max", u, m)?;
+        }
+        if let Law::Reaching { qt, et } = &self.law {
+            validate::reaching_law(qt, et, m)?;
         }
         Ok(())
     }

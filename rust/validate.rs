@@ -384,6 +384,28 @@ pub fn per_input(arg: &str, v: &[f64], m: usize) -> Result<()> {
     Ok(())
 }
 
+/// The parameters of Gao's reaching law, `q_i T ∈ (0, 1)` and `ε_i T > 0` (finite), one per input, named `q`
+/// and `epsilon` (`q[i]`, `epsilon[i]` for several inputs).
+pub fn reaching_law(qt: &[f64], et: &[f64], m: usize) -> Result<()> {
+    per_input("q", qt, m)?;
+    per_input("epsilon", et, m)?;
+    for (i, (&q, &e)) in qt.iter().zip(et).enumerate() {
+        if !(q > 0.0 && q < 1.0) {
+            return Err(Error::parameter(
+                &channel("q", i, m),
+                format!("the reaching law needs 0 < q Ts < 1, got q Ts = {q}"),
+            ));
+        }
+        if !(e.is_finite() && e > 0.0) {
+            return Err(Error::parameter(
+                &channel("epsilon", i, m),
+                format!("the reaching law needs a finite epsilon Ts > 0, got epsilon Ts = {e}"),
+            ));
+        }
+    }
+    Ok(())
+}
+
 /// Actuator limits `u_max,i > 0` (∞ means none on that channel).
 pub fn actuator_limits(u_max: Option<&[f64]>) -> Result<()> {
     if let Some(u) = u_max {
@@ -626,5 +648,30 @@ mod tests {
         assert_eq!(gamma(0.25, 1.0).unwrap(), 0.75);
         let e = gamma(1e308, 1e-300).unwrap_err().to_string();
         assert!(e.starts_with("K: K / phi"), "{e}");
+    }
+
+    #[test]
+    fn reaching_law_parameters_are_checked_by_channel() {
+        assert!(reaching_law(&[0.5], &[0.1], 1).is_ok());
+        assert!(reaching_law(&[1e-300, 0.999], &[1e-300, 1e300], 2).is_ok());
+        for (q, e, want) in [
+            (1.0, 0.1, "q: the reaching law needs 0 < q Ts < 1, got q Ts = 1"),
+            (0.0, 0.1, "q: "),
+            (f64::NAN, 0.1, "q: "),
+            (
+                0.5,
+                0.0,
+                "epsilon: the reaching law needs a finite epsilon Ts > 0, got epsilon Ts = 0",
+            ),
+            (0.5, f64::INFINITY, "epsilon: "),
+            (0.5, f64::NAN, "epsilon: "),
+        ] {
+            let msg = reaching_law(&[q], &[e], 1).unwrap_err().to_string();
+            assert!(msg.starts_with(want), "{msg}");
+        }
+        let msg = reaching_law(&[0.5, 2.0], &[0.1, 0.1], 2).unwrap_err().to_string();
+        assert!(msg.starts_with("q[1]: "), "{msg}");
+        let msg = reaching_law(&[0.5], &[0.1, 0.1], 2).unwrap_err().to_string();
+        assert!(msg.starts_with("q: must have one value per input"), "{msg}");
     }
 }

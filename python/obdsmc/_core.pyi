@@ -86,6 +86,9 @@ class Scenario(TypedDict, total=False):
     noise: F64 | None  # (N,) samples, (N, p) for several outputs
     noise_std: float | None
     seed: int | None  # [0, 2**64), 0
+    law: str | None  # "boundary_layer" (default) or "gao"
+    q_ts: float | F64 | None  # law "gao": q Ts per input, 0 < q Ts < 1
+    epsilon_ts: float | F64 | None  # law "gao": epsilon Ts per input, > 0
 
 def ctrb(a: F64, b: F64) -> F64: ...
 def canonical_form(a: F64, b: F64) -> tuple[F64, F64, F64, float, float]: ...

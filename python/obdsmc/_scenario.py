@@ -29,7 +29,8 @@ def build(model: Model, *, H: Any, G: Any, K: Any, phi: Any, xd: Any = None, req
           plant: Any = None, plant_order: int | None = None, observer_delay: Any = 0,
           input_delay: Any = 0, computation_delay: Any = 0, predictor: Any = False, x0: Any = None,
           xh0: Any = None, disturbance: Any = None, noise: Any = None,
-          u_max: Any = None, seed: Any = 0, divergence_bound: Any = 1e6) -> Scenario:
+          u_max: Any = None, seed: Any = 0, divergence_bound: Any = 1e6, law: str = "boundary_layer",
+          q_ts: Any = None, epsilon_ts: Any = None) -> Scenario:
     """The scenario of one run on the design ``(model, G, H, K, phi)``.
 
     ``model`` is a :class:`~obdsmc.Model` (the caller names a wrong type as its own argument); ``H``, ``G`` are
@@ -45,7 +46,8 @@ def build(model: Model, *, H: Any, G: Any, K: Any, phi: Any, xd: Any = None, req
     The three delays (see :func:`obdsmc.simulate`): ``observer_delay`` (late observer data), ``input_delay`` (an
     unseen plant-input delay: the observer is fed the computed input), ``computation_delay`` (a seen plant-input
     delay: the observer is fed the applied input); ``predictor`` makes the law see the observer's estimate
-    propagated over ``observer_delay``.
+    propagated over ``observer_delay``. ``law`` is the switching law (``"boundary_layer"`` or ``"gao"``, whose
+    ``q_ts`` and ``epsilon_ts`` are the products ``q Ts`` and ``epsilon Ts``, numbers or length-``m`` vectors).
     """
     p = true_plant(model, plant)
     if xd is not None or require_xd:
@@ -84,13 +86,25 @@ def build(model: Model, *, H: Any, G: Any, K: Any, phi: Any, xd: Any = None, req
         "disturbance": w, "disturbance_std": w_std,
         "noise": nz, "noise_std": nz_std,
         "seed": v.seed(seed),
+        "law": law,
+        "q_ts": None if q_ts is None else v.per_input(q_ts, "q", model.m),
+        "epsilon_ts": None if epsilon_ts is None else v.per_input(epsilon_ts, "epsilon", model.m),
     }
 
 
 def from_controller(controller: Any, **options: Any) -> Scenario:  # a Controller (control imports this module)
     """:func:`build` for the design a ``Controller`` holds (the caller has checked its type)."""
     c = controller
-    return build(c.model, H=c.H, G=c.G, K=c.K, phi=c.phi, **options)
+    law = {} if c.law == "boundary_layer" else {"law": c.law, "q_ts": c.q * c.model.Ts,
+                                                   "epsilon_ts": c.epsilon * c.model.Ts}
+    return build(c.model, H=c.H, G=c.G, K=c.K, phi=c.phi, **law, **options)
+
+
+def require_boundary_layer(controller: Any, what: str) -> None:
+    """Refuses a controller whose law is not the boundary-layer law (3.3), for ``what`` that only models it."""
+    if controller.law != "boundary_layer":
+        raise ParameterError(f"controller: {what} models the boundary-layer law (3.3) only; this controller runs "
+                             f"law={controller.law!r}")
 
 
 def plant_order(scenario: Scenario) -> int:

@@ -68,6 +68,7 @@ _SECTOR = 1e-6
 
 def _loop(controller: Controller, plant: ModelLike | None, observer_delay: int, input_delay: int,
           computation_delay: int, predictor: bool) -> Scenario:
+    _scenario.require_boundary_layer(require_controller(controller), "the loop analysis")
     return _scenario.from_controller(require_controller(controller), require_xd=False, plant=plant,
                                      observer_delay=observer_delay, input_delay=input_delay,
                                      computation_delay=computation_delay, predictor=predictor)

@@ -53,6 +53,16 @@ class Controller:
         Sliding gain of (3.3), ``K >= 0``: one number for every input, or one per input.
     phi : float or array_like, shape (m,)
         Boundary-layer thickness of (3.6), ``phi > 0``, likewise.
+    law : {"boundary_layer", "gao"}, optional
+        The switching law (equations in :doc:`/guide/laws`). ``"boundary_layer"`` (the default) is the thesis's
+        (3.3) with ``K`` and ``phi``: ``s(k+1) = s(k) - K sat(s(k)/phi)`` on an exact model. ``"gao"`` is Gao,
+        Wang & Homaifa's reaching law (1995), ``s(k+1) = (1 - q Ts) s(k) - epsilon Ts sgn(s(k))`` per input, with
+        ``q`` and ``epsilon``; ``K`` and ``phi`` are still checked and held but the law does not use them.
+    q : float or array_like, shape (m,), optional
+        The reaching law's rate ``q`` (1/s), ``0 < q Ts < 1``: one number or one per input; only with
+        ``law="gao"``.
+    epsilon : float or array_like, shape (m,), optional
+        The reaching law's switching gain ``epsilon`` (units of ``s`` per second), ``epsilon Ts > 0``, likewise.
 
     Attributes
     ----------
@@ -65,7 +75,10 @@ class Controller:
         ``G`` not ``(m, n)`` or ``H`` not ``(n, p)`` (vectors of length ``n`` for one input or output), ``K`` or
         ``phi`` neither a number nor ``m`` values, non-finite entries.
     ParameterError
-        ``phi <= 0`` or ``K < 0`` (an entry of a per-input vector named ``K[i]``, ``phi[i]``).
+        ``phi <= 0`` or ``K < 0`` (an entry of a per-input vector named ``K[i]``, ``phi[i]``); an unknown
+        ``law``; with ``law="gao"`` a missing ``q`` or ``epsilon``, ``q Ts`` outside ``(0, 1)`` or
+        ``epsilon Ts <= 0`` (named ``q``, ``epsilon``, ``q[i]``, ...); ``q`` or ``epsilon`` given to the
+        boundary-layer law.
     SurfaceError
         ``G B = 0`` (singular or ill-conditioned for ``m > 1``, with its smallest singular value).
 
@@ -80,6 +93,14 @@ class Controller:
     Traceback (most recent call last):
     ...
     obdsmc.ShapeError: H: must have shape (n, p) = (3, 2) (one column per output), got (2, 3); H.T has that shape
+    >>> gao = obdsmc.Controller(m, np.eye(3)[:2], 0.5 * np.eye(3)[:, [0, 2]], 0.25, 1.0, law="gao", q=[2.0, 4.0],
+    ...                         epsilon=0.5)
+    >>> gao.q.tolist(), gao.epsilon.tolist()
+    ([2.0, 4.0], [0.5, 0.5])
+    >>> obdsmc.Controller(m, np.eye(3)[:2], 0.5 * np.eye(3)[:, [0, 2]], 0.25, 1.0, law="gao", q=20.0, epsilon=0.5)
+    Traceback (most recent call last):
+    ...
+    obdsmc.ParameterError: q: the reaching law needs 0 < q Ts < 1, got q Ts = 2.0
     """
 
     model: Model  # a discrete python-control / scipy.signal system is converted to its Model
@@ -87,6 +108,9 @@ class Controller:
     H: F64
     K: float
     phi: float
+    law: str = "boundary_layer"
+    q: Any = None
+    epsilon: Any = None
     gamma: float = field(init=False)
 
     def __post_init__(self) -> None:
@@ -109,6 +133,8 @@ class Controller:
             # G B nonsingular and well conditioned: the core's check (SurfaceError naming sigma_min and cond).
             _core.loop_surface(m.B2, G)
         one = m.m == 1  # one input: K, phi and gamma are numbers
+        for name, arr in zip(("q", "epsilon"), _law_parameters(self.law, self.q, self.epsilon, m)):
+            object.__setattr__(self, name, None if arr is None else float(arr[0]) if one else arr)
         for name, val in (("G", G), ("H", H), ("K", float(k[0]) if one else k), ("phi", float(phi[0]) if one else phi),
                           ("gamma", float(gamma[0]) if one else gamma)):
             object.__setattr__(self, name, val)
@@ -159,6 +185,36 @@ def _per_input(x: Any, name: str, m: int) -> tuple[list[Any], list[str]]:
     if arr.shape != (m,):
         raise ShapeError(f"{name}: must be a number or have one value per input (m = {m}), got shape {np.shape(x)}")
     return list(arr), [f"{name}[{i}]" for i in range(m)]
+
+
+#: The switching laws a :class:`Controller` runs.
+LAWS = ("boundary_layer", "gao")
+
+
+def _law_parameters(law: Any, q: Any, epsilon: Any, m: Model) -> tuple[F64 | None, F64 | None]:
+    """The reaching law's ``q`` and ``epsilon`` as ``m`` values each, checked as the core checks ``q Ts`` and
+    ``epsilon Ts`` (``validate::reaching_law``); ``(None, None)`` for the boundary-layer law."""
+    if not isinstance(law, str) or law not in LAWS:
+        raise ParameterError(f"law: must be one of {', '.join(map(repr, LAWS))}, got {law!r}")
+    if law == "boundary_layer":
+        for name, val in (("q", q), ("epsilon", epsilon)):
+            if val is not None:
+                raise ParameterError(f"{name}: is a parameter of the reaching law (law='gao'), not of the "
+                                     "boundary-layer law")
+        return None, None
+    out = []
+    for name, val in (("q", q), ("epsilon", epsilon)):
+        if val is None:
+            raise ParameterError(f"{name}: law='gao' needs it (one number, or one per input)")
+        vals, names = _per_input(val, name, m.m)
+        arr = np.array([v.scalar(x, nm) for x, nm in zip(vals, names)])
+        out.append(arr)
+        for x, nm in zip(arr * m.Ts, names):
+            if name == "q" and not 0.0 < x < 1.0:
+                raise ParameterError(f"{nm}: the reaching law needs 0 < q Ts < 1, got q Ts = {x}")
+            if name == "epsilon" and not (np.isfinite(x) and x > 0.0):
+                raise ParameterError(f"{nm}: the reaching law needs a finite epsilon Ts > 0, got epsilon Ts = {x}")
+    return out[0], out[1]
 
 
 def sliding_gains(disturbance_bound: float, Ts: float, epsilon: float) -> tuple[float, float]:

@@ -326,6 +326,7 @@ mod tests {
                 predictor: pred,
                 u_max: None,
                 divergence_bound: 1e300,
+                ..Options::default()
             };
             let sc = Scenario {
                 plant: p.clone(),

@@ -52,7 +52,7 @@ pub(super) fn out_cvec<'py>(py: Python<'py>, v: &[Complex64]) -> C128s1<'py> {
 }
 
 /// The keys a scenario may hold, in the contract's order.
-const KEYS: [&str; 25] = [
+const KEYS: [&str; 28] = [
     "A",
     "B",
     "C",
@@ -78,6 +78,9 @@ const KEYS: [&str; 25] = [
     "noise",
     "noise_std",
     "seed",
+    "law",
+    "q_ts",
+    "epsilon_ts",
 ];
 
 /// One run, converted from its Python dict into the core's [`crate::Scenario`]. A missing key, or a value of
@@ -256,6 +259,35 @@ impl<'py> Keys<'_, 'py> {
             .map_or(default, |d| usize::try_from(d).unwrap_or(usize::MAX)))
     }
 
+    /// The switching law: `"boundary_layer"` (or `None`, the default) or `"gao"` with its per-input `q_ts`
+    /// (`q_i T`) and `epsilon_ts` (`ε_i T`), which only it takes.
+    fn law(&self, m: usize) -> PyResult<crate::Law> {
+        let law =
+            match self.get("law")? {
+                None => None,
+                Some(v) => Some(v.extract::<String>().map_err(|_| {
+                    PyTypeError::new_err(format!("{}: must be a str, got {}", name("law"), type_name(&v)))
+                })?),
+            };
+        let (q, e) = (self.per_input("q_ts", m)?, self.per_input("epsilon_ts", m)?);
+        match law.as_deref() {
+            None | Some("boundary_layer") => match (&q, &e) {
+                (None, None) => Ok(crate::Law::BoundaryLayer),
+                _ => Err(ParameterError::new_err(format!(
+                    "scenario: '{}' belongs to the law 'gao', not to the boundary-layer law",
+                    if q.is_some() { "q_ts" } else { "epsilon_ts" }
+                ))),
+            },
+            Some("gao") => Ok(crate::Law::Reaching {
+                qt: req(q, "q_ts")?,
+                et: req(e, "epsilon_ts")?,
+            }),
+            Some(other) => Err(ParameterError::new_err(format!(
+                "law: must be 'boundary_layer' or 'gao', got {other:?}"
+            ))),
+        }
+    }
+
     /// Given samples (`key`) or a white-noise level (`std_key`), which exclude each other.
     fn exogenous(&self, key: &str, std_key: &str) -> PyResult<crate::Exogenous> {
         // One channel: a 1-D array; several: (N, channels), row-major.
@@ -336,6 +368,7 @@ impl<'a, 'py> FromPyObject<'a, 'py> for Scenario {
             predictor: d.flag("predictor")?.unwrap_or(default.predictor),
             u_max: d.per_input("u_max", m)?,
             divergence_bound: d.float("divergence_bound")?.unwrap_or(default.divergence_bound),
+            law: d.law(m)?,
         };
         Ok(Scenario(crate::Scenario {
             design,

@@ -21,7 +21,7 @@
 
 use crate::error::{Error, Result};
 use crate::sim::step::{Loop, State};
-use crate::system::{Design, Options, Plant};
+use crate::system::{Design, Law, Options, Plant};
 use nalgebra::{DMatrix, DVector};
 
 /// The controller's options: the loop's, without what belongs to the plant (`input_delay`) or to a simulation
@@ -76,6 +76,15 @@ impl Coefficients {
     /// Everything [`Loop::new`] refuses: shapes, finiteness, `φ_i ≤ 0`, `K_i < 0`, `u_max,i ≤ 0`, delays over
     /// [`crate::validate::MAX_DELAY`], a singular or ill-conditioned `G B`.
     pub fn new(design: &Design, options: &Options) -> Result<Self> {
+        if options.law != Law::BoundaryLayer {
+            return Err(Error::parameter(
+                "law",
+                format!(
+                    "the exported controller implements the boundary-layer law (3.3) only, got '{}'",
+                    options.law.name()
+                ),
+            ));
+        }
         let lp = Loop::new(design, &Plant::from(design), controller_options(options))?;
         let c = lp.coefs(false, false);
         let o = lp.options();
@@ -224,6 +233,24 @@ mod tests {
     }
 
     #[test]
+    fn coefficients_refuse_a_law_the_generated_code_does_not_implement() {
+        let d = design(3, 2, 1, &mut 5u64);
+        let o = Options {
+            law: Law::Reaching {
+                qt: vec![0.5, 0.5],
+                et: vec![0.1, 0.1],
+            },
+            ..Options::default()
+        };
+        let e = Coefficients::new(&d, &o).unwrap_err().to_string();
+        assert!(
+            e.starts_with("law: the exported controller implements the boundary-layer law"),
+            "{e}"
+        );
+        assert!(Coefficients::new(&d, &Options::default()).is_ok());
+    }
+
+    #[test]
     fn runtime_fed_the_measurements_of_a_run_reproduces_its_controls_bit_for_bit() {
         let mut seed = 11u64;
         for &(n, np, m, p, od, id, cd, pred, umax) in &[
@@ -246,6 +273,7 @@ mod tests {
                 predictor: pred,
                 u_max: umax.map(|u| vec![u; m]),
                 divergence_bound: 1e300,
+                ..Options::default()
             };
             let steps = 80;
             let xd: Vec<f64> = (0..(steps + 1) * n).map(|_| rnd(&mut seed)).collect();

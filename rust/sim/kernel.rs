@@ -119,6 +119,8 @@ pub(crate) struct Common<'a> {
     pub xh0: &'a [f64],
     /// `u_max,i` (`m`).
     pub u_max: Option<&'a [f64]>,
+    /// Gao's reaching law `(q_i T, ε_i T)` (`m` each), or `None` for the boundary-layer law (3.3).
+    pub reaching: Option<(&'a [f64], &'a [f64])>,
     pub bound: f64,
     /// `m` values a sample (disturbance), `p` (noise).
     pub w: Exo<'a>,
@@ -394,6 +396,7 @@ fn group<V: Lanes, O: Order, const CHECKED: bool>(
             None => PlantCoefs::Lanes { a: ap, b: bp, c: cp },
         },
         u_max: c.u_max,
+        reaching: c.reaching,
         disturbed: !matches!(c.w, Exo::Zero),
         noisy: !matches!(c.v, Exo::Zero),
     };

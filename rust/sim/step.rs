@@ -44,7 +44,10 @@
 //!    `u(k) = (G B)⁻¹ [G((I - A) x̂_p(k) + Δx_d(k)) + K sat(s(k)/φ)]`, `Δx_d(k) = x_d(k+1) - x_d(k)`, with `sat`
 //!    of (3.6) channel by channel (`K sat(s/φ)` is the vector of `K_i sat(s_i/φ_i)`); with actuator limits,
 //!    `u_i(k)` is clipped to `[-u_max,i, u_max,i]` (the clipped value is what the plant and the observer
-//!    receive);
+//!    receive); with Gao's reaching law ([`crate::Law::Reaching`]) the law is instead
+//!    `u(k) = (G B)⁻¹ [G((I - A) x̂_p(k) + Δx_d(k)) + (qT) s(k) + (εT) sgn(s(k))]`, channel by channel with
+//!    `q_i T`, `ε_i T`, so that `s(k+1) = (1 - qT) s(k) - εT sgn(s(k))` on an exact model (Gao, Wang & Homaifa,
+//!    IEEE Trans. Ind. Electron. 42(2), 1995); the same limits follow;
 //! 4. true plant `x(k+1) = A_p x(k) + B_p (u(k - d_c - d_in) + w(k))` (zero before `k = 0`).
 //!
 //! The design model `(A, B, C)` of the observer and the law may differ from the plant `(A_p, B_p, C_p)`, in
@@ -65,7 +68,9 @@
 //! * `s_i = G_i x_d(k) - dot(G_i, x̂)` with `G x_d(k)` carried from the previous sample;
 //! * `v_i = fma(K_i, sat(s_i · (1/φ_i)), dot((G(I - A))_i, x̂) + (G_i x_d(k+1) - G_i x_d(k)))`, with
 //!   `sat(z) = min(max(z, -1), 1)` (x86 `maxpd`/`minpd` rules); then `u_i = dot(((G B)⁻¹)_i, v)` (for one input
-//!   `(1/(G B)) · v`) and, with a limit, `min(max(u_i, -u_max,i), u_max,i)`;
+//!   `(1/(G B)) · v`) and, with a limit, `min(max(u_i, -u_max,i), u_max,i)`; with the reaching law
+//!   `v_i = fma(ε_i T, sgn(s_i), fma(q_i T, s_i, dot((G(I - A))_i, x̂) + (G_i x_d(k+1) - G_i x_d(k))))` with
+//!   `sgn(s) = select(s > 0, 1, select(0 > s, -1, 0))` (0 for `s = ±0` and for a NaN);
 //! * plant row `i`: `dot(A_{p,i}, x)`, then `fma(b_{p,i,j}, u_{a,j} + w_j, ·)` for `j = 0 … m-1` (`u_a` alone
 //!   without a disturbance);
 //! * prediction row `i`: `dot(A_i, z)`, then `fma(b_{i,j}, u_{c,j}, ·)` for `j = 0 … m-1`; with the running
@@ -360,6 +365,8 @@ pub(crate) struct Coefs<'a, V> {
     pub plant: PlantCoefs<'a, V>,
     /// `u_max,i` (`m`), if limited.
     pub u_max: Option<&'a [f64]>,
+    /// Gao's reaching law `(q_i T, ε_i T)` (`m` each, shared by the lanes); `None`: the boundary-layer law (3.3).
+    pub reaching: Option<(&'a [f64], &'a [f64])>,
     /// Whether `w` and `v` are added (a scenario without them skips the additions).
     pub disturbed: bool,
     pub noisy: bool,
@@ -655,8 +662,19 @@ pub(crate) fn step<V: Lanes, O: Order>(
         let (gi, gmi) = (&g[i * n..(i + 1) * n], &gm[i * n..(i + 1) * n]);
         let gxd1 = dot_shared(gi, xd1);
         let si = gxd[i].sub(dot_lanes(gi, est));
-        let z = si.mul(inv_phi[i]).max(V::splat(-1.0)).min(V::splat(1.0));
-        pre.as_mut()[i] = kk[i].fma(z, dot_lanes(gmi, est).add(gxd1.sub(gxd[i])));
+        let eq = dot_lanes(gmi, est).add(gxd1.sub(gxd[i]));
+        pre.as_mut()[i] = match c.reaching {
+            None => {
+                let z = si.mul(inv_phi[i]).max(V::splat(-1.0)).min(V::splat(1.0));
+                kk[i].fma(z, eq)
+            }
+            Some((qt, et)) => {
+                // sgn(s_i): +1, -1, or 0 (also for a NaN, which the q T s_i term carries on)
+                let (zero, one) = (V::splat(0.0), V::splat(1.0));
+                let sg = V::select(si.gt(zero), one, V::select(zero.gt(si), V::splat(-1.0), zero));
+                V::splat(et[i]).fma(sg, V::splat(qt[i]).fma(si, eq))
+            }
+        };
         s[i] = si;
         gxd[i] = gxd1;
     }
@@ -929,6 +947,7 @@ impl Loop {
                 c: &self.cp,
             },
             u_max: self.opts.u_max.as_deref(),
+            reaching: self.opts.law.reaching(),
             disturbed,
             noisy,
         }

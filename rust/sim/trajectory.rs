@@ -267,6 +267,7 @@ mod tests {
                 predictor: pred,
                 u_max: umax.map(|u| vec![u; m]),
                 divergence_bound: 1e300,
+                ..Options::default()
             };
             let steps = 60;
             let xd: Vec<f64> = (0..(steps + 1) * n).map(|_| rnd(&mut seed)).collect();

@@ -13,7 +13,7 @@ from obdsmc import _core, _scenario
 
 KEYS = {"A", "B", "C", "H", "G", "K", "phi", "plant_A", "plant_B", "plant_C", "xd", "ts", "x0", "xh0",
         "observer_delay", "input_delay", "computation_delay", "predictor", "u_max", "divergence_bound", "disturbance", "disturbance_std", "noise",
-        "noise_std", "seed"}
+        "noise_std", "seed", "law", "q_ts", "epsilon_ts"}
 
 
 def _controller():
@@ -49,6 +49,7 @@ def test_the_builder_makes_the_contracts_keys_and_types():
         assert type(s[key]) is int, key
     assert s["predictor"] is False
     assert s["noise"] is None and s["disturbance_std"] is None and s["seed"] == 2**64 - 1
+    assert s["law"] == "boundary_layer" and s["q_ts"] is None and s["epsilon_ts"] is None
 
 
 def test_defaults_are_none_or_the_contracts():

@@ -133,6 +133,7 @@ pub struct Plan {
     pub(super) x0: Vec<f64>,
     pub(super) xh0: Vec<f64>,
     pub(super) u_max: Option<Vec<f64>>,
+    pub(super) law: crate::Law,
     pub(super) bound: f64,
     pub(super) w: Option<Vec<f64>>,
     pub(super) w_white: bool,
@@ -183,6 +184,11 @@ impl Plan {
         let (w, w_white, w_level) = Self::signal("disturbance", &sc.disturbance, steps, m)?;
         let (v, v_white, v_level) = Self::signal("noise", &sc.noise, steps, p)?;
         let has = |k: &str| grid.has(k);
+        if let (crate::Law::Reaching { .. }, Some(axis)) = (&sc.options.law, ["K", "phi"].into_iter().find(|k| has(k)))
+        {
+            let why = "is a parameter of the boundary-layer law, and the scenario's law is 'gao'";
+            return Err(Error::parameter(&format!("grid[\"{axis}\"]"), why));
+        }
         // With a level axis and no base signal, the level is the standard deviation of white noise.
         let w_white = w_white || (has("disturbance") && w.is_none());
         let v_white = v_white || (has("noise") && v.is_none());
@@ -218,6 +224,7 @@ impl Plan {
             x0,
             xh0,
             u_max: sc.options.u_max.clone(),
+            law: sc.options.law.clone(),
             bound: sc.options.divergence_bound,
             w,
             w_white,
