@@ -30,7 +30,7 @@ from typing import cast
 import numpy as np
 import numpy.typing as npt
 
-from obdsmc import _core
+from obdsmc import _core, _scenario
 from obdsmc import _validate as v
 from obdsmc._core import ParameterError, ShapeError
 from obdsmc._typing import C128, F64
@@ -482,6 +482,7 @@ def loop_transfer(controller: Controller, omega: npt.ArrayLike | None = None) ->
     """
     if not isinstance(controller, Controller):
         raise ParameterError(f"controller: must be an obdsmc.Controller, got {type(controller).__name__}")
+    _scenario.require_boundary_layer(controller, "loop_transfer")
     md = controller.model
     nm = md.m
     b, c = np.ascontiguousarray(md.B2), np.ascontiguousarray(md.C2)

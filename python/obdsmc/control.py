@@ -67,7 +67,8 @@ class Controller:
     Attributes
     ----------
     gamma : float or ndarray, shape (m,)
-        ``1 - K/phi``, the eigenvalue Theorem 1 adds to ``A_eq`` (one per input for ``m > 1``).
+        ``1 - K/phi``, the eigenvalue Theorem 1 adds to ``A_eq`` (one per input for ``m > 1``); a property of
+        the boundary-layer law (held, unused, with ``law="gao"``).
 
     Raises
     ------
@@ -141,7 +142,9 @@ class Controller:
 
     def equivalent_matrix(self) -> F64:
         """``A_eq`` (3.12) of this design; for ``m > 1`` inputs ``A - B (G B)^-1 (G A - Gamma G)``,
-        ``Gamma = diag(gamma_i)``."""
+        ``Gamma = diag(gamma_i)``. The boundary-layer law only (``law="gao"`` is refused: its switching term
+        does not vanish inside its band)."""
+        _scenario.require_boundary_layer(self, "equivalent_matrix")
         m = self.model
         if m.m == 1:
             return d.equivalent_matrix(m.A, m.B, self.G, self.gamma)
@@ -149,7 +152,9 @@ class Controller:
         return m.A - m.B2 @ (inv @ (self.G @ m.A - np.diag(self.gamma) @ self.G))
 
     def report(self) -> d.DesignReport:
-        """Theorem 1 and Conditions 1-2 for this design (see :func:`obdsmc.design_report`)."""
+        """Theorem 1 and Conditions 1-2 for this design (see :func:`obdsmc.design_report`); the boundary-layer
+        law only, as :meth:`equivalent_matrix`."""
+        _scenario.require_boundary_layer(self, "report")
         return d.design_report(self.model.A, self.model.B, self.G, self.gamma)
 
     def observer_eigenvalues(self) -> C128:

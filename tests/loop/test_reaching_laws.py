@@ -279,3 +279,18 @@ def test_the_default_law_is_the_boundary_layer_and_holds_no_reaching_parameters(
     explicit = obdsmc.Controller(model, G, H, 0.25, 1.0, law="boundary_layer")
     np.testing.assert_array_equal(obdsmc.simulate(ctl, xd, x0=x0).u, obdsmc.simulate(explicit, xd, x0=x0).u)
     assert "q_ts" not in {k for k, val in _scenario.from_controller(ctl, xd=xd).items() if val is not None}
+
+
+def test_the_boundary_layer_analyses_of_a_controller_refuse_the_reaching_law():
+    """``A_eq``, Theorem 1's report and the loop transfer describe the boundary-layer law (3.3): a controller
+    running ``law="gao"`` is refused by name instead of being analysed as if it ran (3.3)."""
+    m = obdsmc.models.reduced_beam()
+    G = obdsmc.lqsmc(m.A, m.B, np.diag([5.0, 100]))
+    H = obdsmc.observer_gain(m.A, m.C, [0.506 + 0.739j, 0.506 - 0.739j])
+    gao = obdsmc.Controller(m, G, H, 0.25, 1.0, law="gao", q=0.2 / m.Ts, epsilon=0.01 / m.Ts)
+    for call, what in ((gao.equivalent_matrix, "equivalent_matrix"), (gao.report, "report"),
+                       (lambda: obdsmc.loop_transfer(gao, [0.1, 1.0]), "loop_transfer")):
+        with pytest.raises(obdsmc.ParameterError, match=f"controller: {what} models the boundary-layer law"):
+            call()
+    plain = obdsmc.Controller(m, G, H, 0.25, 1.0)
+    assert plain.report().theorem1_holds and plain.equivalent_matrix().shape == (2, 2)
