@@ -42,7 +42,7 @@ pub use design::surface::{lqsmc, lqsmc_batch, place_g, place_g_batch, Route, Sur
 pub use error::{Error, Result};
 pub use nalgebra::Complex;
 pub use sim::kernel::{simd_level, Isa, LANES};
-pub use sim::metrics::{trajectory_metrics, Metric, MetricSet, Reference, STEP_THRESHOLD};
+pub use sim::metrics::{trajectory_metrics, Column, Metric, MetricSet, Reference, STEP_THRESHOLD};
 pub use sim::scenario::{Exogenous, Prepared, Scenario};
 pub use sim::step::{Loop, Sample, State};
 pub use sim::sweep::{Plan, Values};

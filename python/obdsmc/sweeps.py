@@ -31,7 +31,7 @@ from obdsmc._typing import F64
 from obdsmc.control import Controller, Trajectory, require_controller
 from obdsmc.control import simulate as simulate_one
 from obdsmc.system import Model, ModelLike, require_model, true_plant
-from obdsmc.trajectory_metrics import METRICS, default_metrics, metric_names
+from obdsmc.trajectory_metrics import METRICS, OUTPUT_METRICS, default_metrics, metric_names
 
 if TYPE_CHECKING:
     import os
@@ -246,6 +246,9 @@ class SweepResult:
 
     ``result["ise"]`` is that metric's array, of shape :attr:`shape` (one axis per group of grid keys: each key,
     or each zipped group, in grid order). ``result["diverged"]`` and ``result["diverged_at"]`` are always there.
+    A metric of one channel (``sweep(..., per_channel=True)``) is a column of its own, ``result["ise[level1]"]``,
+    in :meth:`to_pandas`, :meth:`to_csv` (its name quoted when it holds a comma or a quote), :meth:`argmin` and
+    :meth:`to_xarray` like any metric.
 
     Attributes
     ----------
@@ -540,7 +543,8 @@ def sweep(controller: Controller, xd: npt.ArrayLike, *, grid: dict[str, Any],
           x0: npt.ArrayLike | None = None,
           xh0: npt.ArrayLike | None = None, disturbance: npt.ArrayLike | float | None = None,
           noise: npt.ArrayLike | float | None = None, u_max: float | None = None, seed: int = 0,
-          divergence_bound: float = 1e6, metrics: str | Sequence[str] | None = None, threads: int | None = None,
+          divergence_bound: float = 1e6, metrics: str | Sequence[str] | None = None, per_channel: bool = False,
+          threads: int | None = None,
           executor: Any = None, chunk_size: int | None = None, progress: bool = False,
           on_error: Literal["raise", "nan"] = "raise") -> SweepResult:
     """Simulate every point of a parameter grid and return its metrics.
@@ -596,7 +600,19 @@ def sweep(controller: Controller, xd: npt.ArrayLike, *, grid: dict[str, Any],
         A point whose state exceeds this is flagged ``diverged`` and reports ``inf`` metrics.
     metrics : str or sequence of str, optional
         Which metrics to compute; fewer is faster. Default: all of :data:`METRICS`, less ``settling_time`` and
-        ``overshoot`` when the reference has no step (``C xd(N) == C xd(0)``).
+        ``overshoot`` when the reference has no step (``C xd(N) == C xd(0)``). A name may also ask for one
+        channel, as the column is named (see ``per_channel``): ``"ise[level1]"``.
+    per_channel : bool, optional
+        Also compute every metric asked for channel by channel, each right after the metric itself: for the
+        metrics of the output error (:data:`OUTPUT_METRICS <obdsmc.trajectory_metrics.OUTPUT_METRICS>`) one
+        column per output, ``ise[name]`` after the design model's ``output_names`` (``ise[0] .. ise[p-1]``
+        without them); for ``max_abs_u``, ``effort`` and ``chattering`` one per input, after its
+        ``input_names``; for ``reaching_step`` and ``in_layer`` one per sliding variable ``s_i`` against
+        ``phi_i``, numbered (``in_layer[0]``: a sliding variable is a row of ``G``, not an input, as
+        :meth:`Trajectory.to_pandas` numbers ``s[0]``). One channel too (``ise[0]``, equal to ``ise``). Each value
+        is :func:`channel_metrics`'s for the point, bit for bit: NaN for ``settling_time`` and ``overshoot`` of
+        an output whose reference does not step (:func:`stepping_outputs`), ``inf`` where the point diverged.
+        Without it (the default) the sweep does no per-channel work.
     threads : int, optional
         Threads to use (default: all cores; at most :data:`MAX_THREADS`). Results do not depend on it.
     executor : concurrent.futures.Executor, optional
@@ -636,10 +652,23 @@ def sweep(controller: Controller, xd: npt.ArrayLike, *, grid: dict[str, Any],
     ((2, 3), ('Q', 'observer_delay'), (2, 3))
     >>> float(res["ise"][0, 0]) == obdsmc.metrics(res.simulate((0, 0)), "ise")["ise"]
     True
+
+    Two inputs and two outputs, each channel's effort:
+
+    >>> mm = obdsmc.Model(np.diag([0.9, 0.8]), np.eye(2), np.eye(2), 0.1, input_names=["pump1", "pump2"])
+    >>> c2 = obdsmc.Controller(mm, np.eye(2), np.diag([0.5, 0.4]), [0.1, 0.2], 1.0)
+    >>> r2 = obdsmc.sweep(c2, np.outer(np.minimum(np.arange(51) / 10, 1), [1.0, -2.0]), grid={"K": [0.1, 0.2]},
+    ...                   metrics=["effort"], per_channel=True)
+    >>> list(r2.metrics)
+    ['effort', 'effort[pump1]', 'effort[pump2]']
+    >>> bool(r2["effort[pump2]"][0] == obdsmc.channel_metrics(r2.simulate(0), "effort")["effort"][1])
+    True
     """
     t_start = time.perf_counter()
     require_controller(controller)
     names = _check_run(grid, metrics, threads, executor, chunk_size, progress, on_error)
+    if not isinstance(per_channel, bool):
+        raise ParameterError(f"per_channel: must be True or False, got {per_channel!r}")
     base_plant = true_plant(controller.model, plant)
     plants = _plants(grid["plant"], controller.model) if "plant" in grid else None
     scenario = _scenario.from_controller(
@@ -650,9 +679,10 @@ def sweep(controller: Controller, xd: npt.ArrayLike, *, grid: dict[str, Any],
     _references.check_reference(controller.model, cast(F64, scenario["xd"]))  # build() sets xd: require_xd
     if metrics is None:
         names = default_metrics(scenario)
+    names, core_names = _metric_columns(controller.model, names, per_channel)
     axes, groups = _grid(grid, zip, controller, on_error, scenario)
     _check_memory(axes, groups, names)
-    plan, make_plan, failures = _plan(scenario, names, axes, groups, threads, on_error)
+    plan, make_plan, failures = _plan(scenario, core_names, axes, groups, threads, on_error)
     out, div = _run(plan, make_plan, executor, chunk_size, progress, steps=cast(F64, scenario["xd"]).shape[0] - 1)
     return _result(controller, base_plant, scenario, names, axes, groups, plan, failures, out, div, t_start)
 
@@ -664,7 +694,7 @@ def _check_run(grid: Any, metrics: Any, threads: Any, executor: Any, chunk_size:
         raise ParameterError(f"grid: must be a dict of parameter name to values, got {type(grid).__name__}")
     if on_error not in ("raise", "nan"):
         raise ParameterError(f"on_error: must be 'raise' or 'nan', got {on_error!r}")
-    names = metric_names(METRICS if metrics is None else metrics)
+    names = _requested(METRICS if metrics is None else metrics)
     if not names:
         raise ParameterError("metrics: at least one metric besides the divergence flags is needed")
     for k in grid:
@@ -683,6 +713,66 @@ def _check_run(grid: Any, metrics: Any, threads: Any, executor: Any, chunk_size:
         raise ParameterError(f"chunk_size: must be a positive integer, got {chunk_size!r}")
     _executor.check_executor(executor)
     return names
+
+
+def _requested(metrics: Any) -> list[str]:
+    """The metrics asked for, in order: the names without a channel checked by :func:`metric_names` (flags
+    dropped), those with one (``"ise[...]"``) kept for :func:`_metric_columns`."""
+    if isinstance(metrics, str):
+        metrics = [metrics]
+    if not isinstance(metrics, (list, tuple, np.ndarray)):
+        return metric_names(metrics)  # refuses the type, naming it
+    metrics = list(metrics)
+    channel = [isinstance(m, str) and "[" in m for m in metrics]
+    kept = set(metric_names([m for m, c in zip(metrics, channel) if not c]))
+    return [str(m) for m, c in zip(metrics, channel) if c or m in kept]
+
+
+def _channel_labels(model: Model, metric: str) -> list[str]:
+    """The channel names of ``metric``'s columns: the outputs' (``output_names``, else ``0 .. p-1``) for the
+    output-error metrics, the inputs' (``input_names``, else ``0 .. m-1``) for ``max_abs_u``, ``effort`` and
+    ``chattering``, the sliding variables' numbers ``0 .. m-1`` for ``reaching_step`` and ``in_layer``."""
+    if metric in OUTPUT_METRICS:
+        names, count = model.output_names, model.p
+    elif metric in ("reaching_step", "in_layer"):
+        names, count = None, model.m
+    else:
+        names, count = model.input_names, model.m
+    return [str(i) if names is None else names[i] for i in range(count)]
+
+
+def _channel_kind(metric: str) -> str:
+    if metric in OUTPUT_METRICS:
+        return "outputs"
+    return "sliding variables" if metric in ("reaching_step", "in_layer") else "inputs"
+
+
+def _metric_columns(model: Model, names: list[str], per_channel: bool) -> tuple[list[str], list[str]]:
+    """The result's column names and the core's (``ise[1]``: a channel by its number) of the metrics ``names``
+    (plain or with a channel, ``"ise[level2]"``), each followed by its channels for ``per_channel``; an unknown
+    metric or channel, or a column asked for twice, is refused naming it."""
+    shown: list[str] = []
+    core: list[str] = []
+    for name in names:
+        if "[" in name:
+            base, label = name[:name.index("[")], name[name.index("[") + 1:]
+            if base not in METRICS:
+                raise ParameterError(f"metrics: unknown metric {base!r} in {name!r}; known: {', '.join(METRICS)}")
+            labels = _channel_labels(model, base)
+            if not label.endswith("]") or label[:-1] not in labels:
+                raise ParameterError(f"metrics: unknown channel in {name!r}; the {_channel_kind(base)} of "
+                                     f"{base!r} are {', '.join(repr(f'{base}[{lab}]') for lab in labels)}")
+            pairs = [(name, f"{base}[{labels.index(label[:-1])}]")]
+        else:
+            pairs = [(name, name)]
+            if per_channel:
+                pairs += [(f"{name}[{lab}]", f"{name}[{i}]") for i, lab in enumerate(_channel_labels(model, name))]
+        for shown_name, core_name in pairs:
+            if shown_name in shown:
+                raise ParameterError(f"metrics: {shown_name!r} is listed twice")
+            shown.append(shown_name)
+            core.append(core_name)
+    return shown, core
 
 
 #: Bytes per point and metric held at the peak of a sweep (the points-by-metrics array the core fills and the

@@ -60,11 +60,7 @@ pub(super) fn trajectory_metrics(
     let (y, u, s) = (flat(y), flat(u), flat(s));
     run(|| {
         let (xd, _) = scenario.desired_states()?;
-        let list = metrics
-            .iter()
-            .map(|m| crate::Metric::from_name(m))
-            .collect::<crate::Result<Vec<_>>>()?;
-        let set = crate::MetricSet::new(&list)?;
+        let set = crate::MetricSet::from_names(&metrics)?;
         let rf = crate::Reference::new(&c, p, xd, scenario.ts);
         crate::trajectory_metrics(&set, &rf, &y, &u, &s, &scenario.design.phi, diverged)
     })

@@ -130,13 +130,7 @@ impl SweepPlan {
             .iter()
             .map(|g| g.iter().map(|(k, v)| axis_values(k, v)).collect::<PyResult<Vec<_>>>())
             .collect::<PyResult<Vec<_>>>()?;
-        let list = run(|| {
-            metrics
-                .iter()
-                .map(|m| crate::Metric::from_name(m))
-                .collect::<crate::Result<Vec<_>>>()
-        })?;
-        let set = run(|| crate::MetricSet::new(&list))?;
+        let set = run(|| crate::MetricSet::from_names(&metrics))?;
         let pool = fresh_pool(threads)?;
         let plan = py.detach(|| pool.install(|| run(|| crate::Plan::new(&scenario.0, groups, set))))?;
         Ok(SweepPlan { plan, pool })
@@ -153,10 +147,10 @@ impl SweepPlan {
         self.plan.shape().to_vec()
     }
 
-    /// The metric names, in the column order of `run`'s output.
+    /// The metric names (`ise`, or `ise[1]` for one channel), in the column order of `run`'s output.
     #[getter]
-    fn metrics(&self) -> Vec<&'static str> {
-        self.plan.metrics().list().iter().map(|m| m.name()).collect()
+    fn metrics(&self) -> Vec<String> {
+        self.plan.metrics().list().iter().map(|c| c.name()).collect()
     }
 
     /// The unusable surfaces as `(row of the G axis, reason)`.

@@ -36,6 +36,15 @@
 //! `m = p = 1` these are the definitions above, with the same operations (a single output with `Δ > 0` always
 //! steps).
 //!
+//! **One channel at a time.** A metric may also be asked for one channel: `ise[l]` (output `l`, for `ise`, `iae`,
+//! `max_abs_e`, `final_abs_e`, `settling_time`, `overshoot`) or `effort[i]` (input `i`, for `max_abs_u`,
+//! `effort`, `chattering`; sliding variable `i` against `φ_i` for `reaching_step` and `in_layer`), counted from 0
+//! (a [`Column`] with a channel). Its value is the metric of the single-output (single-input) run of that
+//! channel, with the same operations in the same order: the same bits as the metric of that channel alone. An
+//! output whose reference does not step has no `settling_time[l]` or `overshoot[l]`: NaN (for `p > 1`; see
+//! [`Reference::stepping`]). The channels' accumulators exist only when a channel is asked for, and their work
+//! is one branch per block of samples otherwise.
+//!
 //! The accumulator works on several simulations side by side, lane by lane with the same operations, so one lane
 //! of the batched kernel and [`trajectory_metrics`] of a recorded run give the same bits.
 
@@ -127,13 +136,75 @@ impl Metric {
     fn bit(self) -> u32 {
         1 << (self as u32)
     }
+
+    /// Whether the metric is of the output error (one channel per output) rather than of the control and the
+    /// sliding variable (one channel per input).
+    pub fn of_outputs(self) -> bool {
+        matches!(
+            self,
+            Metric::Ise | Metric::Iae | Metric::MaxAbsE | Metric::FinalAbsE | Metric::SettlingTime | Metric::Overshoot
+        )
+    }
 }
 
-/// The metrics asked for, in the caller's order.
+/// One column of a sweep's or a run's metrics: a metric over every channel (`channel: None`, named `ise`) or of
+/// one output or input (`Some(l)`, named `ise[l]`, counted from 0).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub struct Column {
+    /// The metric.
+    pub metric: Metric,
+    /// The output (for [`Metric::of_outputs`]) or input, or `None` for every channel.
+    pub channel: Option<usize>,
+}
+
+impl Column {
+    /// The name: `ise`, or `ise[1]` for one channel.
+    pub fn name(&self) -> String {
+        match self.channel {
+            None => self.metric.name().to_string(),
+            Some(c) => format!("{}[{c}]", self.metric.name()),
+        }
+    }
+
+    /// The column called `name`: a metric name, optionally followed by `[l]`, a channel counted from 0.
+    ///
+    /// # Errors
+    /// [`Error::Parameter`] naming `metrics`: an unknown metric, or a channel that is not a number.
+    pub fn from_name(name: &str) -> Result<Column> {
+        let Some(open) = name.find('[') else {
+            return Ok(Column {
+                metric: Metric::from_name(name)?,
+                channel: None,
+            });
+        };
+        let metric = Metric::from_name(&name[..open])?;
+        let channel = name[open + 1..]
+            .strip_suffix(']')
+            .and_then(|c| c.parse::<usize>().ok())
+            .ok_or_else(|| {
+                Error::parameter(
+                    "metrics",
+                    format!(
+                        "{name:?}: a channel is a number counted from 0, as in \"{}[0]\"",
+                        metric.name()
+                    ),
+                )
+            })?;
+        Ok(Column {
+            metric,
+            channel: Some(channel),
+        })
+    }
+}
+
+/// The metrics asked for, in the caller's order: metrics over every channel and of single channels.
 #[derive(Clone, Debug)]
 pub struct MetricSet {
-    list: Vec<Metric>,
+    list: Vec<Column>,
+    /// The metrics over every channel.
     mask: u32,
+    /// The metrics asked for one channel or more.
+    channel_mask: u32,
 }
 
 impl MetricSet {
@@ -142,24 +213,75 @@ impl MetricSet {
     /// # Errors
     /// [`Error::Parameter`] for an empty list or a repeated metric.
     pub fn new(list: &[Metric]) -> Result<Self> {
+        let columns: Vec<Column> = list.iter().map(|&metric| Column { metric, channel: None }).collect();
+        Self::of_columns(&columns)
+    }
+
+    /// The set of the columns `list` (metrics over every channel and of single channels), kept in order.
+    ///
+    /// # Errors
+    /// [`Error::Parameter`] for an empty list or a repeated column.
+    pub fn of_columns(list: &[Column]) -> Result<Self> {
         if list.is_empty() {
             return Err(Error::parameter("metrics", "at least one metric is needed"));
         }
-        let mut mask = 0;
-        for m in list {
-            if mask & m.bit() != 0 {
-                return Err(Error::parameter("metrics", format!("{:?} is listed twice", m.name())));
+        let (mut mask, mut channel_mask) = (0, 0);
+        for (i, c) in list.iter().enumerate() {
+            if list[..i].contains(c) {
+                return Err(Error::parameter("metrics", format!("{:?} is listed twice", c.name())));
             }
-            mask |= m.bit();
+            match c.channel {
+                None => mask |= c.metric.bit(),
+                Some(_) => channel_mask |= c.metric.bit(),
+            }
         }
         Ok(MetricSet {
             list: list.to_vec(),
             mask,
+            channel_mask,
         })
     }
 
-    /// The metrics, in order.
-    pub fn list(&self) -> &[Metric] {
+    /// The set of the columns named `names` (see [`Column::from_name`]).
+    ///
+    /// # Errors
+    /// Those of [`Column::from_name`] and [`MetricSet::of_columns`].
+    pub fn from_names<S: AsRef<str>>(names: &[S]) -> Result<Self> {
+        let list = names
+            .iter()
+            .map(|n| Column::from_name(n.as_ref()))
+            .collect::<Result<Vec<_>>>()?;
+        Self::of_columns(&list)
+    }
+
+    /// Checks that every channel asked for exists among `outputs` outputs and `inputs` inputs.
+    ///
+    /// # Errors
+    /// [`Error::Parameter`] naming `metrics` and the column.
+    pub fn check_channels(&self, outputs: usize, inputs: usize) -> Result<()> {
+        for col in &self.list {
+            let Some(c) = col.channel else { continue };
+            let (count, what) = if col.metric.of_outputs() {
+                (outputs, "output")
+            } else {
+                (inputs, "input")
+            };
+            if c >= count {
+                return Err(Error::parameter(
+                    "metrics",
+                    format!(
+                        "{:?}: there is no {what} {c}; the {what}s are 0 .. {} ({count} of them)",
+                        col.name(),
+                        count - 1
+                    ),
+                ));
+            }
+        }
+        Ok(())
+    }
+
+    /// The columns, in order.
+    pub fn list(&self) -> &[Column] {
         &self.list
     }
 
@@ -176,6 +298,16 @@ impl MetricSet {
     #[inline(always)]
     fn has(&self, m: Metric) -> bool {
         self.mask & m.bit() != 0
+    }
+
+    #[inline(always)]
+    fn has_channel(&self, m: Metric) -> bool {
+        self.channel_mask & m.bit() != 0
+    }
+
+    /// Whether `m` is asked for, over every channel or for one.
+    fn has_any(&self, m: Metric) -> bool {
+        (self.mask | self.channel_mask) & m.bit() != 0
     }
 }
 
@@ -244,7 +376,7 @@ impl Reference {
     /// a non-positive `Ts` with `settling_time`.
     pub fn check(&self, set: &MetricSet) -> Result<()> {
         for m in [Metric::SettlingTime, Metric::Overshoot] {
-            if set.has(m) && !self.any_step() {
+            if set.has_any(m) && !self.any_step() {
                 let what = if self.outputs == 1 {
                     "C xd(N) equals C xd(0)".to_string()
                 } else {
@@ -256,7 +388,7 @@ impl Reference {
                 ));
             }
         }
-        if set.has(Metric::SettlingTime) && !(self.ts.is_finite() && self.ts > 0.0) {
+        if set.has_any(Metric::SettlingTime) && !(self.ts.is_finite() && self.ts > 0.0) {
             return Err(Error::parameter(
                 "Ts",
                 format!("settling_time needs a positive sampling period, got {}", self.ts),
@@ -293,6 +425,44 @@ pub(crate) struct Acc<V> {
     p: usize,
     m: usize,
     steps: usize,
+    /// The accumulators of single channels, made at the first block that needs them.
+    channels: Option<Box<Channels<V>>>,
+}
+
+/// The running metrics of each output (`ise` … `last_out`: `p` entries) and each input (`max_u` … `in_layer`: `m`
+/// entries), each with the operations of [`Acc`] on one channel.
+#[derive(Clone)]
+struct Channels<V> {
+    ise: Vec<V>,
+    iae: Vec<V>,
+    max_e: Vec<V>,
+    final_e: Vec<V>,
+    last_out: Vec<V>,
+    max_u: Vec<V>,
+    effort: Vec<V>,
+    chatter: Vec<V>,
+    u_prev: Vec<V>,
+    reach: Vec<V>,
+    in_layer: Vec<V>,
+}
+
+impl<V: Lanes> Channels<V> {
+    fn new(p: usize, m: usize) -> Self {
+        let z = V::splat(0.0);
+        Channels {
+            ise: vec![z; p],
+            iae: vec![z; p],
+            max_e: vec![z; p],
+            final_e: vec![z; p],
+            last_out: vec![V::splat(-1.0); p],
+            max_u: vec![z; m],
+            effort: vec![z; m],
+            chatter: vec![z; m],
+            u_prev: vec![z; m],
+            reach: vec![V::splat(f64::INFINITY); m],
+            in_layer: vec![z; m],
+        }
+    }
 }
 
 impl<V: Lanes> Acc<V> {
@@ -323,6 +493,7 @@ impl<V: Lanes> Acc<V> {
             p,
             m,
             steps: rf.steps(),
+            channels: None,
         }
     }
 
@@ -421,6 +592,105 @@ impl<V: Lanes> Acc<V> {
                 }
             }
         }
+        if set.channel_mask != 0 {
+            self.push_channels(set, k0, r, y, u, s, phi);
+        }
+    }
+
+    /// The block's samples for the metrics of single channels: for each channel the operations `push` performs
+    /// for a run of that channel alone, in the same order.
+    #[inline(never)]
+    #[allow(clippy::too_many_arguments)]
+    fn push_channels(&mut self, set: &MetricSet, k0: usize, r: &[f64], y: &[V], u: &[V], s: &[V], phi: &[V]) {
+        let (p, m) = (self.p, self.m);
+        let len = u.len() / m;
+        let steps = self.steps;
+        if set.has_channel(Metric::Overshoot) && !set.has(Metric::Overshoot) {
+            for l in 0..p {
+                let (sigma, rfl) = (V::splat(self.sigma[l]), V::splat(self.rf[l]));
+                let mut over = self.over[l];
+                for j in 0..len {
+                    over = sigma.mul(y[j * p + l].sub(rfl)).max(over);
+                }
+                self.over[l] = over;
+            }
+        }
+        let ch = self.channels.get_or_insert_with(|| Box::new(Channels::new(p, m)));
+        let e = |i: usize| y[i].sub(V::splat(r[i]));
+        for l in 0..p {
+            if set.has_channel(Metric::Ise) {
+                let mut acc = ch.ise[l];
+                for j in 0..len {
+                    let ei = e(j * p + l);
+                    acc = ei.fma(ei, acc);
+                }
+                ch.ise[l] = acc;
+            }
+            if set.has_channel(Metric::Iae) {
+                let mut acc = ch.iae[l];
+                for j in 0..len {
+                    acc = acc.add(e(j * p + l).abs());
+                }
+                ch.iae[l] = acc;
+            }
+            if set.has_channel(Metric::MaxAbsE) {
+                let mut acc = ch.max_e[l];
+                for j in 0..len {
+                    acc = e(j * p + l).abs().max(acc);
+                }
+                ch.max_e[l] = acc;
+            }
+            if set.has_channel(Metric::FinalAbsE) && k0 + len == steps {
+                ch.final_e[l] = e((len - 1) * p + l).abs();
+            }
+            if set.has_channel(Metric::SettlingTime) && self.stepping[l] {
+                let (rfl, band) = (V::splat(self.rf[l]), V::splat(self.step_band[l]));
+                let mut last = ch.last_out[l];
+                for j in 0..len {
+                    let out = y[j * p + l].sub(rfl).abs().gt(band);
+                    last = V::select(out, V::splat((k0 + j) as f64), last);
+                }
+                ch.last_out[l] = last;
+            }
+        }
+        for c in 0..m {
+            if set.has_channel(Metric::MaxAbsU) {
+                let mut acc = ch.max_u[c];
+                for j in 0..len {
+                    acc = u[j * m + c].abs().max(acc);
+                }
+                ch.max_u[c] = acc;
+            }
+            if set.has_channel(Metric::Effort) {
+                let mut acc = ch.effort[c];
+                for j in 0..len {
+                    let ui = u[j * m + c];
+                    acc = ui.fma(ui, acc);
+                }
+                ch.effort[c] = acc;
+            }
+            if set.has_channel(Metric::Chattering) {
+                let (mut acc, mut prev) = (ch.chatter[c], ch.u_prev[c]);
+                for j in 0..len {
+                    let ui = u[j * m + c];
+                    if k0 + j >= 1 {
+                        acc = acc.add(ui.sub(prev).abs());
+                    }
+                    prev = ui;
+                }
+                (ch.chatter[c], ch.u_prev[c]) = (acc, prev);
+            }
+            if set.has_channel(Metric::ReachingStep) || set.has_channel(Metric::InLayer) {
+                let (mut reach, mut layer) = (ch.reach[c], ch.in_layer[c]);
+                for j in 0..len {
+                    let inside = s[j * m + c].abs().le(phi[c]);
+                    let first = V::and(inside, reach.gt(V::splat(f64::MAX)));
+                    reach = V::select(first, V::splat((k0 + j) as f64), reach);
+                    layer = layer.add(V::select(inside, V::splat(1.0), V::splat(0.0)));
+                }
+                (ch.reach[c], ch.in_layer[c]) = (reach, layer);
+            }
+        }
     }
 
     /// The metrics of every lane after `steps` samples: lane `l` into `out[l * m .. (l + 1) * m]` (`m` metrics,
@@ -448,10 +718,47 @@ impl<V: Lanes> Acc<V> {
         let [ise, iae, max_e, final_e, last_out, max_u, effort, chatter, reach, in_layer] = fields;
         let steps = rf.steps();
         let nm = set.len();
+        let fresh;
+        let ch = match &self.channels {
+            Some(ch) => ch.as_ref(),
+            None => {
+                fresh = Channels::new(self.p, self.m);
+                &fresh
+            }
+        };
+        let settling = |last: f64| {
+            if last == (steps - 1) as f64 {
+                f64::INFINITY
+            } else {
+                (last + 1.0) * rf.ts
+            }
+        };
         for l in 0..w {
             let lane_out = &mut out[l * nm..(l + 1) * nm];
-            for (o, metric) in lane_out.iter_mut().zip(set.list()) {
-                *o = if diverged >> l & 1 == 1 {
+            for (o, col) in lane_out.iter_mut().zip(set.list()) {
+                let metric = col.metric;
+                *o = if let Some(c) = col.channel {
+                    let lane = |v: &[V]| lanes(v[c])[l];
+                    if matches!(metric, Metric::SettlingTime | Metric::Overshoot) && !self.stepping[c] {
+                        f64::NAN
+                    } else if diverged >> l & 1 == 1 {
+                        f64::INFINITY
+                    } else {
+                        match metric {
+                            Metric::Ise => lane(&ch.ise),
+                            Metric::Iae => lane(&ch.iae),
+                            Metric::MaxAbsE => lane(&ch.max_e),
+                            Metric::FinalAbsE => lane(&ch.final_e),
+                            Metric::SettlingTime => settling(lane(&ch.last_out)),
+                            Metric::Overshoot => lane(&self.over) / rf.step_size(c).abs(),
+                            Metric::MaxAbsU => lane(&ch.max_u),
+                            Metric::Effort => lane(&ch.effort),
+                            Metric::Chattering => lane(&ch.chatter),
+                            Metric::ReachingStep => lane(&ch.reach),
+                            Metric::InLayer => lane(&ch.in_layer) / steps as f64,
+                        }
+                    }
+                } else if diverged >> l & 1 == 1 {
                     f64::INFINITY
                 } else {
                     match metric {
@@ -459,13 +766,7 @@ impl<V: Lanes> Acc<V> {
                         Metric::Iae => iae[l],
                         Metric::MaxAbsE => max_e[l],
                         Metric::FinalAbsE => final_e[l],
-                        Metric::SettlingTime => {
-                            if last_out[l] == (steps - 1) as f64 {
-                                f64::INFINITY
-                            } else {
-                                (last_out[l] + 1.0) * rf.ts
-                            }
-                        }
+                        Metric::SettlingTime => settling(last_out[l]),
                         Metric::Overshoot if self.p == 1 => over[0][l] / rf.step_size(0).abs(),
                         Metric::Overshoot => {
                             let mut worst = f64::NEG_INFINITY;
@@ -507,6 +808,7 @@ pub fn trajectory_metrics(
     rf.check(set)?;
     let steps = rf.steps();
     let (m, p) = (phi.len().max(1), rf.outputs);
+    set.check_channels(p, m)?;
     if y.len() / p != u.len() / m || s.len() != u.len() || !y.len().is_multiple_of(p) || !u.len().is_multiple_of(m) {
         return Err(Error::shape(
             "trajectory",
@@ -638,6 +940,123 @@ mod tests {
         // One output: any nonzero step.
         assert_eq!(Reference::single(vec![0.0, 1e-300], 0.1).stepping(), vec![true]);
         assert_eq!(Reference::single(vec![2.0, 2.0], 0.1).stepping(), vec![false]);
+    }
+
+    /// A random run of `p` outputs and `m` inputs (`N = 40`): a reference whose output 0 steps and output 1 is
+    /// held, the others stepping, and signals around it.
+    fn random_run(p: usize, m: usize, seed: &mut u64) -> (Reference, Vec<f64>, Vec<f64>, Vec<f64>, Vec<f64>) {
+        let n = 40;
+        let r: Vec<f64> = (0..=n)
+            .flat_map(|k| {
+                (0..p).map(move |l| {
+                    if l == 1 {
+                        0.3
+                    } else {
+                        (k as f64 / 8.0).min(1.0) * (1.0 + l as f64)
+                    }
+                })
+            })
+            .collect();
+        let rf = Reference {
+            r,
+            ts: 0.05,
+            outputs: p,
+        };
+        let mut noise =
+            |scale: f64, len: usize| -> Vec<f64> { (0..len).map(|_| scale * crate::testutil::rnd(seed)).collect() };
+        let mut y = noise(0.05, n * p);
+        for (i, v) in y.iter_mut().enumerate() {
+            *v += rf.r[i];
+        }
+        let u = noise(2.0, n * m);
+        let s = noise(1.5, n * m);
+        let phi = (0..m).map(|i| 0.5 + 0.25 * i as f64).collect();
+        (rf, y, u, s, phi)
+    }
+
+    #[test]
+    fn a_channel_equals_the_run_of_that_channel_alone_bit_for_bit() {
+        let mut seed = 5u64;
+        for (p, m) in [(1, 1), (2, 1), (1, 2), (2, 3), (3, 2), (3, 3)] {
+            for diverged in [false, true] {
+                let (rf, y, u, s, phi) = random_run(p, m, &mut seed);
+                let len = if diverged { 17 } else { rf.steps() };
+                let (y, u, s) = (&y[..len * p], &u[..len * m], &s[..len * m]);
+                let cols: Vec<Column> = Metric::ALL
+                    .iter()
+                    .flat_map(|&metric| {
+                        let count = if metric.of_outputs() { p } else { m };
+                        (0..count).map(move |c| Column {
+                            metric,
+                            channel: Some(c),
+                        })
+                    })
+                    .chain(Metric::ALL.iter().map(|&metric| Column { metric, channel: None }))
+                    .collect();
+                let set = MetricSet::of_columns(&cols).unwrap();
+                let got = trajectory_metrics(&set, &rf, y, u, s, &phi, diverged).unwrap();
+                // The aggregate columns are those of the set without channels.
+                let plain = trajectory_metrics(&all(), &rf, y, u, s, &phi, diverged).unwrap();
+                assert_eq!(got[got.len() - 11..].len(), plain.len());
+                for (g, w) in got[got.len() - 11..].iter().zip(&plain) {
+                    assert_eq!(g.to_bits(), w.to_bits());
+                }
+                let stepping = rf.stepping();
+                for (col, g) in cols.iter().zip(&got) {
+                    let c = col.channel.unwrap_or(0);
+                    if col.channel.is_none() {
+                        continue;
+                    }
+                    let one = MetricSet::new(&[col.metric]).unwrap();
+                    let want = if col.metric.of_outputs() {
+                        if matches!(col.metric, Metric::SettlingTime | Metric::Overshoot) && !stepping[c] {
+                            assert!(g.is_nan(), "{} of a held output: {g}", col.name());
+                            continue;
+                        }
+                        let r1 = Reference::single(rf.r.iter().skip(c).step_by(p).copied().collect(), rf.ts);
+                        let y1: Vec<f64> = y.iter().skip(c).step_by(p).copied().collect();
+                        trajectory_metrics(&one, &r1, &y1, &u[..len], &s[..len], &phi[..1], diverged).unwrap()[0]
+                    } else {
+                        let r1 = Reference::single(rf.r.iter().step_by(p).copied().collect(), rf.ts);
+                        let pick = |a: &[f64]| a.iter().skip(c).step_by(m).copied().collect::<Vec<f64>>();
+                        trajectory_metrics(&one, &r1, &y[..len], &pick(u), &pick(s), &phi[c..=c], diverged).unwrap()[0]
+                    };
+                    assert_eq!(g.to_bits(), want.to_bits(), "p={p} m={m} {}: {g} vs {want}", col.name());
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn channel_names_and_bad_channels_are_refused_by_name() {
+        let c = Column::from_name("effort[2]").unwrap();
+        assert_eq!(
+            (c.metric, c.channel, c.name()),
+            (Metric::Effort, Some(2), "effort[2]".to_string())
+        );
+        assert_eq!(Column::from_name("ise").unwrap().channel, None);
+        let e = Column::from_name("ise[a]").unwrap_err().to_string();
+        assert!(
+            e.starts_with("metrics: \"ise[a]\": a channel is a number counted from 0"),
+            "{e}"
+        );
+        let e = Column::from_name("ISE[0]").unwrap_err().to_string();
+        assert!(e.starts_with("metrics: unknown metric \"ISE\""), "{e}");
+        let set = MetricSet::from_names(&["ise", "ise[1]", "effort[2]"]).unwrap();
+        assert!(set.check_channels(2, 3).is_ok());
+        let e = set.check_channels(2, 2).unwrap_err().to_string();
+        assert_eq!(
+            e,
+            "metrics: \"effort[2]\": there is no input 2; the inputs are 0 .. 1 (2 of them)"
+        );
+        let e = set.check_channels(1, 3).unwrap_err().to_string();
+        assert!(e.contains("there is no output 1"), "{e}");
+        assert!(MetricSet::from_names(&["ise[0]", "ise[0]"]).is_err());
+        // A channel's settling time needs a step too.
+        let rf = Reference::single(vec![0.0; 5], 1.0);
+        assert!(rf
+            .check(&MetricSet::from_names(&["settling_time[0]"]).unwrap())
+            .is_err());
     }
 
     #[test]

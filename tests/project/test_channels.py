@@ -442,6 +442,12 @@ def case_sweep(s):
     for i, k in enumerate((0.1, 0.3)):
         tr = obdsmc.simulate(obdsmc.Controller(s.model, s.G, s.H, k, PHI), s.xd, x0=s.x0)
         assert res["ise"][i] == obdsmc.metrics(tr, "ise")["ise"]
+    # Channel by channel: one column per output (per input), each channel_metrics of the point.
+    res = obdsmc.sweep(s.ctl, s.xd, grid={"K": [0.1, 0.3]}, x0=s.x0, metrics=["ise", "max_abs_u"], per_channel=True)
+    per = obdsmc.channel_metrics(res.simulate(1), ["ise", "max_abs_u"])
+    for name, count in (("ise", s.model.p), ("max_abs_u", s.model.m)):
+        cols = [c for c in res.metrics if c.startswith(name + "[")]
+        assert len(cols) == count and [res[c][1] for c in cols] == per[name].tolist()
     # A Q axis of full matrices: surface columns G[i,j] and weight columns Q[i,j] hold commas, quoted in the file.
     res = obdsmc.sweep(s.ctl, s.xd, grid={"K": [0.1, 0.3], "Q": np.array([np.eye(N), 2 * np.eye(N)])}, x0=s.x0,
                        metrics=["ise"])

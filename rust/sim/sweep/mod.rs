@@ -342,6 +342,39 @@ mod tests {
     }
 
     #[test]
+    fn metrics_of_single_channels_equal_simulate_bit_for_bit_on_every_vector_path() {
+        use crate::sim::metrics::Column;
+        let mut seed = 31u64;
+        for &(n, np, m, q) in &[(4, 4, 2, 2), (3, 3, 1, 3), (5, 4, 3, 2), (4, 4, 3, 3)] {
+            let base = random_mimo_base(&mut seed, n, np, m, q, 60);
+            // Every metric over every channel and of each channel, interleaved.
+            let cols: Vec<Column> = Metric::ALL
+                .iter()
+                .flat_map(|&metric| {
+                    let count = if metric.of_outputs() { q } else { m };
+                    std::iter::once(Column { metric, channel: None }).chain((0..count).map(move |c| Column {
+                        metric,
+                        channel: Some(c),
+                    }))
+                })
+                .collect();
+            let gs: Vec<DMatrix<f64>> = (0..11).map(|_| &base.design.g * (1.0 + 0.2 * rnd(&mut seed))).collect();
+            let groups = vec![
+                vec![surfaces_mimo(&gs)],
+                vec![Values::ObserverDelay(vec![0, 2])],
+                vec![Values::InputGain(vec![1.0, 40.0])],
+            ];
+            let plan = Plan::new(&base, groups, MetricSet::of_columns(&cols).unwrap()).unwrap();
+            let settled = check_against_simulate(&plan, &base);
+            assert!(settled > 0, "n={n} m={m} p={q}: every point diverged");
+        }
+        // A channel the model does not have is refused by name.
+        let base = random_mimo_base(&mut seed, 4, 4, 2, 2, 20);
+        let e = Plan::new(&base, vec![], MetricSet::from_names(&["effort[2]"]).unwrap()).unwrap_err();
+        assert!(e.to_string().contains("\"effort[2]\": there is no input 2"), "{e}");
+    }
+
+    #[test]
     fn several_inputs_bad_grids_are_named() {
         let mut seed = 2u64;
         let base = random_mimo_base(&mut seed, 4, 4, 2, 2, 10);

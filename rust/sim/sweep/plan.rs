@@ -153,7 +153,7 @@ impl Plan {
     /// Bad shapes and values of the base (as [`crate::Loop::new`] and [`crate::simulate`] report them); a group
     /// whose axes differ in length or are empty, a parameter on two axes, values outside their domain (named
     /// `grid["K"][3]` and so on), plants of different orders, a level axis together with a white-noise base, a
-    /// grid of more than `2⁶²` points; [`Reference::check`].
+    /// grid of more than `2⁶²` points; [`Reference::check`], [`MetricSet::check_channels`].
     pub fn new(sc: &Scenario, groups: Vec<Vec<Values>>, metrics: MetricSet) -> Result<Self> {
         let d = &sc.design;
         let n = d.validate()?;
@@ -163,6 +163,7 @@ impl Plan {
         sc.options.validate_for(m)?;
         let reference = Reference::new(&row_major(&d.c), p, xd, sc.ts);
         reference.check(&metrics)?;
+        metrics.check_channels(p, m)?;
         let mut grid = Grid::new(groups, n, sc)?;
         let surfaces = match grid.take_surfaces() {
             Some(rows) => Surfaces::new(d, rows),
