@@ -598,8 +598,9 @@ impl<V: Lanes> Acc<V> {
     }
 
     /// The block's samples for the metrics of single channels: for each channel the operations `push` performs
-    /// for a run of that channel alone, in the same order.
-    #[inline(never)]
+    /// for a run of that channel alone, in the same order. Inlined, as `push` is, so that the lane operations
+    /// are compiled for the vector instructions of the kernel that calls it.
+    #[inline(always)]
     #[allow(clippy::too_many_arguments)]
     fn push_channels(&mut self, set: &MetricSet, k0: usize, r: &[f64], y: &[V], u: &[V], s: &[V], phi: &[V]) {
         let (p, m) = (self.p, self.m);
@@ -718,12 +719,14 @@ impl<V: Lanes> Acc<V> {
         let [ise, iae, max_e, final_e, last_out, max_u, effort, chatter, reach, in_layer] = fields;
         let steps = rf.steps();
         let nm = set.len();
+        // The channels' accumulators, or fresh ones if no block ran; none when no channel is asked for.
         let fresh;
-        let ch = match &self.channels {
-            Some(ch) => ch.as_ref(),
-            None => {
+        let ch = match (&self.channels, set.channel_mask) {
+            (_, 0) => None,
+            (Some(ch), _) => Some(ch.as_ref()),
+            (None, _) => {
                 fresh = Channels::new(self.p, self.m);
-                &fresh
+                Some(&fresh)
             }
         };
         let settling = |last: f64| {
@@ -737,7 +740,7 @@ impl<V: Lanes> Acc<V> {
             let lane_out = &mut out[l * nm..(l + 1) * nm];
             for (o, col) in lane_out.iter_mut().zip(set.list()) {
                 let metric = col.metric;
-                *o = if let Some(c) = col.channel {
+                *o = if let (Some(c), Some(ch)) = (col.channel, ch) {
                     let lane = |v: &[V]| lanes(v[c])[l];
                     if matches!(metric, Metric::SettlingTime | Metric::Overshoot) && !self.stepping[c] {
                         f64::NAN
