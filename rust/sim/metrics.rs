@@ -601,6 +601,7 @@ impl<V: Lanes> Acc<V> {
     /// for a run of that channel alone, in the same order. Inlined, as `push` is, so that the lane operations
     /// are compiled for the vector instructions of the kernel that calls it.
     #[inline(always)]
+    #[cold]
     #[allow(clippy::too_many_arguments)]
     fn push_channels(&mut self, set: &MetricSet, k0: usize, r: &[f64], y: &[V], u: &[V], s: &[V], phi: &[V]) {
         let (p, m) = (self.p, self.m);
