@@ -249,7 +249,7 @@ def test_lqsmc_surface_does_not_depend_on_the_scale_of_q(c):
 # --- several inputs -------------------------------------------------------------------------------------------------
 
 def test_beam_with_spread_weights_is_accurate_on_the_regular_route():
-    """The issue's beam example: weights over 1e-1 ... 1e3 cost the canonical route digits, not the regular one."""
+    """On the beam, weights over 1e-1 ... 1e3 cost the canonical route digits, not the regular one."""
     beam = obdsmc.models.flexible_beam()
     B = np.asarray(beam.B, float).reshape(-1, 1)
     rng = np.random.default_rng(4)

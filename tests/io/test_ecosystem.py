@@ -234,8 +234,8 @@ def test_c2d_bad_arguments(beam_model):
 
 
 def test_a_python_control_users_script_runs_without_raw_arrays():
-    """The issue's 'done when': their StateSpace, c2d, a sinusoidal reference, results to pandas (the README's
-    example)."""
+    """A python-control user's whole round trip: their StateSpace, c2d, a sinusoidal reference, results to pandas
+    (the README's example)."""
     pytest.importorskip("pandas")
     servo = control.ss([[0, 1], [0, -2]], [[0], [5]], [[1, 0]], 0, states=["angle", "speed"], name="servo")
     for sysd in (control.c2d(servo, 0.01), obdsmc.c2d(servo, 0.01)):
