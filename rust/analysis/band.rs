@@ -365,6 +365,22 @@ mod tests {
     }
 
     /// A direct transcription: sum `|c M^{t-1} e|` for many terms.
+    /// A random loop of `(n, m, p, observer, input, computation delays, predictor)`, its plant the design model.
+    fn random_case(
+        (n, m, q, od, id, cd, pred): (usize, usize, usize, usize, usize, usize, bool),
+        seed: &mut u64,
+    ) -> (Design, Plant, Delays) {
+        let d = random_mimo(n, m, q, seed);
+        let p = Plant::from(&d);
+        let dl = Delays {
+            observer: od,
+            input: id,
+            computation: cd,
+            predictor: pred,
+        };
+        (d, p, dl)
+    }
+
     fn brute(lf: &Lifted, terms: usize) -> DMatrix<f64> {
         let (c, e) = lf.outputs_inputs();
         let mut acc = DMatrix::zeros(c.nrows(), e.ncols());
@@ -385,14 +401,7 @@ mod tests {
             (4, 2, 3, 3, 0, 2, true),
             (4, 3, 1, 1, 2, 0, false),
         ] {
-            let d = random_mimo(n, m, q, &mut seed);
-            let p = Plant::from(&d);
-            let dl = Delays {
-                observer: od,
-                input: id,
-                computation: cd,
-                predictor: pred,
-            };
+            let (d, p, dl) = random_case((n, m, q, od, id, cd, pred), &mut seed);
             let lf = lifted(&d, &p, &dl).unwrap();
             // u(k) enters the first slot of the control line (or, without a line, M's plant rows hold B_p C_u).
             if lf.layout.u_line.len() > 0 {
@@ -413,14 +422,7 @@ mod tests {
             (3, 2, 3, 2, 0, 1, true),
             (4, 3, 2, 1, 1, 1, false),
         ] {
-            let d = random_mimo(n, m, q, &mut seed);
-            let p = Plant::from(&d);
-            let dl = Delays {
-                observer: od,
-                input: id,
-                computation: cd,
-                predictor: pred,
-            };
+            let (d, p, dl) = random_case((n, m, q, od, id, cd, pred), &mut seed);
             let (lf, g) = band_for(&d, &p, &dl, &BandOptions::default()).unwrap();
             assert!(g.converged && g.stable() && g.rho <= g.rho_hat + 1e-12, "{g:?}");
             let want = brute(&lf, 20 * g.steps + 2000);
