@@ -487,19 +487,30 @@ void {name}_step({name}_state *st, const {it} y[{P}_P], const {it} xd_k[{P}_N],
         st->gxd[i] = gxd1[i];
         st->u_in[st->in_head * {P}_M + i] = u[i];
     }}
-    st->in_head = st->in_head + 1 == {P}_IN_SLOTS ? 0 : st->in_head + 1;
+{line_tail(name, P, it, "i")}"""
+    return header, source
+
+
+def line_tail(name: str, P: str, real: str, var: str) -> str:
+    """The C text that ends a generated ``step`` and defines ``applied``: the input line's head advanced, the oldest
+    observer slot given ``u_c(k) = u(k - d_c)`` and ``y(k)``, and ``applied`` reading ``u_c(k)`` back. ``P`` is the
+    macro prefix, ``real`` the scalar type, ``var`` the step's declared loop variable; shared by the floating-point
+    and the fixed-point exports."""
+    v = var
+    return f"""    st->in_head = st->in_head + 1 == {P}_IN_SLOTS ? 0 : st->in_head + 1;
+    /* the oldest observer slot takes u_c(k) = u(k - d_c) (the oldest of the input line) and y(k) */
     oh = st->obs_head;
-    for (i = 0; i < {P}_M; ++i) {{
-        st->u_obs[oh * {P}_M + i] = st->u_in[st->in_head * {P}_M + i];
+    for ({v} = 0; {v} < {P}_M; ++{v}) {{
+        st->u_obs[oh * {P}_M + {v}] = st->u_in[st->in_head * {P}_M + {v}];
     }}
-    for (i = 0; i < {P}_P; ++i) {{
-        st->y_obs[oh * {P}_P + i] = y[i];
+    for ({v} = 0; {v} < {P}_P; ++{v}) {{
+        st->y_obs[oh * {P}_P + {v}] = y[{v}];
     }}
     st->obs_head = oh + 1 == {P}_OBS_SLOTS ? 0 : oh + 1;
     st->started = 1;
 }}
 
-void {name}_applied(const {name}_state *st, {it} u[{P}_M])
+void {name}_applied(const {name}_state *st, {real} u[{P}_M])
 {{
     unsigned int i;
     for (i = 0; i < {P}_M; ++i) {{
@@ -507,4 +518,3 @@ void {name}_applied(const {name}_state *st, {it} u[{P}_M])
     }}
 }}
 """
-    return header, source

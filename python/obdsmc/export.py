@@ -389,27 +389,7 @@ void {name}_step({name}_state *st, const {real} y[{P}_P], const {real} xd_k[{P}_
 {_dot("ui", "INV_GB", f"i * {P}_M", "pre", f"{P}_M", fma, "        ")}{limit}        u[i] = ui;
         st->u_in[st->in_head * {P}_M + i] = ui;
     }}
-    st->in_head = st->in_head + 1 == {P}_IN_SLOTS ? 0 : st->in_head + 1;
-    /* the oldest observer slot takes u_c(k) = u(k - d_c) (the oldest of the input line) and y(k) */
-    oh = st->obs_head;
-    for (j = 0; j < {P}_M; ++j) {{
-        st->u_obs[oh * {P}_M + j] = st->u_in[st->in_head * {P}_M + j];
-    }}
-    for (j = 0; j < {P}_P; ++j) {{
-        st->y_obs[oh * {P}_P + j] = y[j];
-    }}
-    st->obs_head = oh + 1 == {P}_OBS_SLOTS ? 0 : oh + 1;
-    st->started = 1;
-}}
-
-void {name}_applied(const {name}_state *st, {real} u[{P}_M])
-{{
-    unsigned int i;
-    for (i = 0; i < {P}_M; ++i) {{
-        u[i] = st->u_in[st->in_head * {P}_M + i];
-    }}
-}}
-"""
+{_fixed.line_tail(name, P, real, "j")}"""
     return header, source
 
 
