@@ -90,7 +90,7 @@ def test_every_promised_file_is_written_and_non_empty(reproduced):
     for name in ("analysis.md", "analysis.csv", "sweep.md", "sweep.csv", "fig_sweep_ise.png", "chapter5.md", "chapter5.csv",
                  "fig_ch5_lqr_surface.png", "fig_ch5_ltr.png", "fig_ch5_frequency_shaped.png",
                  "delay.md", "delay.csv", "fig_delay_design.png", "fig_observer_cost.png",
-                 "mimo.md", "mimo.csv", "fig_mimo_steps.png"):
+                 "mimo.md", "mimo.csv", "fig_mimo_steps.png", "reaching.md", "reaching.csv", "fig_reaching.png"):
         assert (out / name).stat().st_size > 0
         assert f"wrote {out / name}" in printed
 

@@ -9,7 +9,9 @@ One module per study, each writing its files to the output folder and echoing it
 - :mod:`obdsmc.reproduce.delay` — where the delay sits, designs that see it, the observer as a design variable
   (``delay.md``, ``.csv``, and the section "What the Chapter 4 results assume" at the end of ``results.md``);
 - :mod:`obdsmc.reproduce.chapter5` — the thesis's three research directions tried on the beam (``chapter5.md``);
-- :mod:`obdsmc.reproduce.mimo` — several inputs and outputs: Johansson's quadruple tank (``mimo.md``, ``.csv``).
+- :mod:`obdsmc.reproduce.mimo` — several inputs and outputs: Johansson's quadruple tank (``mimo.md``, ``.csv``);
+- :mod:`obdsmc.reproduce.reaching` — the switching laws side by side on the beam and the quadruple tank
+  (``reaching.md``, ``.csv``, ``fig_reaching.png``).
 
 What they share — the printed observer eigenvalues and the Chapter 4 designs on the beam — is
 :mod:`obdsmc.reproduce.beam`.
@@ -26,6 +28,7 @@ from obdsmc.reproduce.certify import reproduce_certify
 from obdsmc.reproduce.chapter5 import reproduce_chapter5
 from obdsmc.reproduce.delay import reproduce_delay
 from obdsmc.reproduce.mimo import reproduce_mimo
+from obdsmc.reproduce.reaching import reproduce_reaching
 from obdsmc.reproduce.sweep import reproduce_sweep
 from obdsmc.reproduce.thesis import reproduce_thesis
 
@@ -47,6 +50,8 @@ def reproduce(out: str | Path = "obdsmc-results", *, echo: Callable[[str], objec
     written += reproduce_delay(out, echo=echo)  # after the thesis part: it appends to results.md
     written += reproduce_chapter5(out, echo=echo)
     written += reproduce_mimo(out, echo=echo)
+    echo("")
+    written += reproduce_reaching(out, echo=echo)
     if certify:
         echo("")
         written += reproduce_certify(out, echo=echo)

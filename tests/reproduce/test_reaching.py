@@ -1,0 +1,121 @@
+"""The switching-law comparison of ``obdsmc reproduce`` (``reaching.md``): its rows recomputed from the public API,
+the tuning rule as stated, each law's predicted band against a run it applies to, the verdict from the table."""
+
+import csv
+
+import numpy as np
+import pytest
+
+import obdsmc
+from obdsmc.reproduce import reaching as rr
+from obdsmc.reproduce.beam import beam_with_observer, section_4_2_designs
+
+
+@pytest.fixture(scope="module")
+def written(tmp_path_factory):
+    out = tmp_path_factory.mktemp("reaching")
+    lines: list[str] = []
+    paths = rr.reproduce_reaching(out, echo=lines.append)
+    with (out / "reaching.csv").open(encoding="utf-8", newline="") as f:
+        rows = list(csv.DictReader(f))
+    return out, paths, rows, lines
+
+
+@pytest.fixture(scope="module")
+def beam_laws():
+    m, H = beam_with_observer()
+    bd = next(b for b in section_4_2_designs(m) if b.key == rr.BEAM_DESIGN)
+    return m, rr.law_controllers(m, bd.G, H, bd.K, 1.0, rr.W_BAR)
+
+
+def test_files_and_one_row_per_plant_law_and_run(written):
+    out, paths, rows, lines = written
+    assert [p.name for p in paths] == ["reaching.md", "reaching.csv", "fig_reaching.png"]
+    assert (out / "fig_reaching.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    keys = {(r["plant"], r["law"], r["run"]) for r in rows}
+    assert len(keys) == len(rows) == 2 * len(rr.LAW_SPECS) * len(rr.SCENARIOS)
+    assert {r["law"] for r in rows} == {s.key for s in rr.LAW_SPECS}
+
+
+def _numpy_measure(t, Ts):
+    """The study's measurements written out: the last sample outside the layer, the band past it and past N/2."""
+    s = np.abs(np.asarray(t.s, float).reshape(len(t.s), -1))
+    u = np.asarray(t.u, float).reshape(len(t.u), -1)
+    phi = np.atleast_1d(t.controller.phi)
+    out = [k for k in range(len(s)) if np.any(s[k] > phi)]
+    k_r = out[-1] + 1 if out else 0
+    band = s[max(k_r, len(s) // 2):].max() if k_r < len(s) else np.inf
+    return {"band": band, "reaching_step": k_r if k_r < len(s) else np.inf,
+            "chattering": np.abs(np.diff(u, axis=0)).sum() / ((len(s) - 1) * Ts), "effort": float((u**2).sum())}
+
+
+@pytest.mark.parametrize("law", [s.key for s in rr.LAW_SPECS])
+@pytest.mark.parametrize("run", [label for label, _, _ in rr.SCENARIOS])
+def test_beam_rows_recompute_from_simulate(written, beam_laws, law, run):
+    _, _, rows, _ = written
+    m, laws = beam_laws
+    row = next(r for r in rows if r["plant"] == "flexible beam" and r["law"] == law and r["run"] == run)
+    _, delays, disturbed = next(s for s in rr.SCENARIOS if s[0] == run)
+    N = rr.STEPS_BEAM
+    w = rr.W_BAR * np.sin(2 * np.pi * rr.F_W * m.Ts * np.arange(N)) if disturbed else None
+    t = obdsmc.simulate(laws[law][1], obdsmc.xd_lqr(m, N), x0=rr.X0_BEAM, disturbance=w, **delays)
+    want = _numpy_measure(t, m.Ts)
+    for key, col in (("band", "band"), ("reaching_step", "reaching_step"), ("chattering", "chattering_per_s"),
+                     ("effort", "effort")):
+        got = float(row[col])
+        assert got == pytest.approx(want[key], rel=1e-12) or got == want[key] == np.inf, (key, got, want[key])
+
+
+def test_the_tuning_rule_as_stated(beam_laws):
+    m, laws = beam_laws
+    bl = laws["boundary_layer"][1]
+    delta = float(np.abs(bl.G @ m.B2).sum() * rr.W_BAR)
+    for key, (spec, c, kw) in laws.items():
+        assert np.array_equal(c.G, bl.G) and np.array_equal(c.H, bl.H)
+        assert np.array_equal(c.K, bl.K) and np.array_equal(c.phi, bl.phi)
+    kw = laws["gao"][2]
+    assert np.allclose(np.asarray(kw["q"]) * m.Ts, bl.K / bl.phi, rtol=1e-15)
+    assert np.allclose(np.asarray(kw["epsilon"]) * m.Ts, 2 * delta, rtol=1e-15)
+
+
+def test_gao_band_holds_on_the_exact_model(beam_laws):
+    """With the state known (``xh0 = x0``) and no disturbance, every sample after the first crossing of the surface
+    lies within the predicted ``epsilon T``."""
+    m, laws = beam_laws
+    spec, c, kw = laws["gao"]
+    x0 = np.array([0.01, 0.0, 0.0, 0.0])
+    t = obdsmc.simulate(c, np.zeros((401, 4)), x0=x0, xh0=x0)
+    s = np.asarray(t.s, float)
+    first = int(np.nonzero(np.sign(s[1:]) != np.sign(s[:-1]))[0][0]) + 1
+    pred = spec.predicted(kw, np.atleast_1d(c.K), np.atleast_1d(c.phi), np.zeros(1), m.Ts)
+    assert np.max(np.abs(s[first:])) <= pred[0] * (1 + 1e-9)
+    assert np.max(np.abs(s[first:])) > 0.3 * pred[0]  # a bound that is not loose by orders of magnitude
+
+
+def test_boundary_layer_band_holds_for_the_scalar_recursion():
+    """The predicted band of the boundary-layer law, ``delta phi / K``, bounds its own recursion
+    ``s(k+1) = s - K sat(s/phi) + delta(k)`` for disturbances within the bound, and is attained by a constant one."""
+    spec = rr.LAW_SPECS[0]
+    K, phi, delta = np.array([0.25]), np.array([1.0]), np.array([0.05])
+    pred = spec.predicted({}, K, phi, delta, 0.02)[0]
+    rng = np.random.default_rng(3)
+    for dk in (rng.uniform(-delta, delta, 3000), np.full(3000, delta[0])):
+        s, peak = 0.0, 0.0
+        for d in dk:
+            s = s - K[0] * np.clip(s / phi[0], -1, 1) + d
+            peak = max(peak, abs(s))
+        assert peak <= pred * (1 + 1e-12)
+    assert peak == pytest.approx(pred, rel=1e-9)
+
+
+def test_verdict_names_the_measured_best(written):
+    _, _, rows, lines = written
+    text = "\n".join(lines)
+    for label, _, _ in rr.SCENARIOS:
+        here = [r for r in rows if r["plant"] == "flexible beam" and r["run"] == label]
+        settled = [r for r in here if np.isfinite(float(r["band"]))]
+        if not settled:
+            continue
+        best = min(settled, key=lambda r: float(r["band"]))
+        spec = next(s for s in rr.LAW_SPECS if s.key == best["law"])
+        assert f"- beam, {label}: narrowest band: {spec.label} ({float(best['band']):.3g})" in text
