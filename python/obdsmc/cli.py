@@ -151,7 +151,10 @@ def run_config(config: str | os.PathLike[str], out: str | os.PathLike[str], *,
         echo(f"plant          {tr.plant.name} (n = {tr.plant.n})")
     rows = np.atleast_2d(ctl.G)
     echo("G              " + "; ".join(f"[{', '.join(f'{g:.6g}' for g in r)}]" for r in rows))
-    echo(f"eig(A_eq)      {fmt(np.linalg.eigvals(ctl.equivalent_matrix()))}")
+    if ctl.law == "boundary_layer":
+        echo(f"eig(A_eq)      {fmt(np.linalg.eigvals(ctl.equivalent_matrix()))}")
+    else:  # A_eq is the boundary-layer law's (3.3) closed loop inside the layer
+        echo(f"law            {ctl.law}")
     echo(f"eig(A - HC)    {fmt(ctl.observer_eigenvalues())}")
     echo(f"run            {status}; {len(tr.t)} samples")
     echo(f"ISE            {np.sum(e**2):.6g}   (e = y - C xd, ISE = sum over the samples of e^2)")

@@ -42,6 +42,9 @@ or a continuous model, discretised at Ts with a zero-order hold (obdsmc.c2d), in
     G = [...]                   # a surface of your own: n entries (one input), or m rows of n
     K = 0.25                    # sliding gain, >= 0 (required): a number (every input) or m numbers [0.2, 0.3]
     phi = 1.0                   # boundary-layer thickness, > 0 (required): a number or m numbers
+    law = "gao"                 # optional: the switching law (obdsmc.Controller's law; default "boundary_layer")
+    q = 10.0                    # ... and its parameters, by the Controller keyword's name: a number or m numbers
+    epsilon = 0.5               #     (Gao's law: q and epsilon; see the guide's page on switching laws)
 
 [observer]  the prediction observer (3.2); exactly one of poles, H, or Qn with Rn::
 
@@ -117,6 +120,7 @@ the package as
 
 from __future__ import annotations
 
+import dataclasses
 import difflib
 import os
 from collections.abc import Iterator
@@ -181,7 +185,14 @@ _BUILTINS = {
 _DESIGN_SURFACES = ("poles", "Q", "Q_diag", "G")
 
 
-_DESIGN_KEYS = set(_DESIGN_SURFACES) | {"K", "phi"}
+def _law_keys() -> tuple[str, ...]:
+    """The switching law and its parameters: the keywords of :class:`~obdsmc.Controller` after
+    ``(model, G, H, K, phi)`` (``law``, then the parameters of the laws, such as ``q`` and ``epsilon``)."""
+    return tuple(f.name for f in dataclasses.fields(Controller) if f.init
+                 and f.name not in ("model", "G", "H", "K", "phi"))
+
+
+_DESIGN_KEYS = set(_DESIGN_SURFACES) | {"K", "phi"} | set(_law_keys())
 
 
 _OBSERVER_KEYS = {"poles", "H", "Qn", "Rn"}
@@ -190,6 +201,22 @@ _OBSERVER_KEYS = {"poles", "H", "Qn", "Rn"}
 _SIM_KEYS = {"steps", "observer_delay", "input_delay", "computation_delay", "predictor",
              "settling_time", "rho", "reference", "x0", "xh0", "u_max",
              "disturbance", "noise", "seed", "divergence_bound"}
+
+
+def _law(des: dict[str, Any], m: int) -> dict[str, Any]:
+    """The ``[design]`` keys of the switching law as :class:`~obdsmc.Controller` keywords: ``law`` a string, each
+    parameter a number (every input) or, for ``m > 1`` inputs, ``m`` numbers; the controller checks the values."""
+    out: dict[str, Any] = {}
+    for key in _law_keys():
+        if key not in des:
+            continue
+        if key == "law":
+            if not isinstance(des[key], str):
+                raise ConfigError(config_key("design", key), f"must be a string, got {_type_name(des[key])}")
+            out[key] = des[key]
+        else:
+            out[key] = _per_channel(des, key, m, minimum=None, strict=False)
+    return out
 
 
 def _flag(table: dict[str, Any], key: str, where: str) -> bool:
@@ -348,7 +375,7 @@ def reported_at(key: str, **arguments: str) -> Iterator[None]:
         msg = str(exc)
         name = key.split()[-1]
         for arg, where in arguments.items():
-            if msg.startswith(arg + ": "):
+            if msg.startswith(arg + ": ") or msg.startswith(arg + "["):  # "q: ..." or "q[1]: ..." (one input)
                 key, name = where, arg
                 break
         if msg.startswith(name + ": "):  # the library names the argument too: say it once
@@ -545,8 +572,10 @@ def load_config(path: str | os.PathLike[str]) -> dict[str, Any]:
     obs = cfg["observer"]
     _check_keys(obs, _OBSERVER_KEYS, "observer")
     H = _observer(obs, model)
-    with reported_at(config_key("design")):
-        controller = Controller(model, G, H, K, phi)
+    law = _law(des, model.m)
+    names = {k: config_key("design", k) for k in _law_keys()}
+    with reported_at(config_key("design"), **names):
+        controller = Controller(model, G, H, K, phi, **law)
 
     sim = cfg["simulation"]
     _check_keys(sim, _SIM_KEYS, "simulation")

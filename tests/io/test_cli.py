@@ -1026,3 +1026,46 @@ def test_reproduce_certify_asks_for_the_certificates(tmp_path, monkeypatch):
     monkeypatch.setattr(cli, "reproduce", fake_reproduce)
     assert cli.main(["reproduce", "--out", str(tmp_path / "res"), "--certify", "--quiet"]) == 0
     assert seen == {"certify": True}
+
+
+# --- the switching law ----------------------------------------------------------------------------------------------
+
+@pytest.mark.parametrize("m, p", [(1, 1), (2, 2), (3, 1)], ids=["m1p1", "m2p2", "m3p1"])
+def test_design_law_keys_are_the_controller_keywords(tmp_path, capsys, m, p):
+    """``[design] law`` and its parameters (a number, or one per input) build the controller the API builds; the run
+    is the API's run to the last bit."""
+    q = 4.0 if m == 1 else [4.0, 6.0, 8.0][:m]
+    cfg = _write_config(tmp_path, _config(m, p, {("design", "law"): '"gao"', ("design", "q"): q,
+                                                ("design", "epsilon"): 0.5}))
+    ctl, xd, _ = _api_run(m, p)
+    want = obdsmc.Controller(ctl.model, ctl.G, ctl.H, ctl.K, ctl.phi, law="gao", q=q, epsilon=0.5)
+    built = load_config(cfg)["controller"]
+    assert built.law == "gao"
+    np.testing.assert_array_equal(built.q, want.q)
+    np.testing.assert_array_equal(built.epsilon, want.epsilon)
+    assert main(["simulate", str(cfg), "--out", str(tmp_path / "o")]) == 0
+    tr = obdsmc.simulate(want, xd, x0=[0.2, -0.1, 0.0, 0.1])
+    _check_csv_is_the_run(_read_columns(tmp_path / "o" / "c.csv"), tr, m, p)
+
+
+@pytest.mark.parametrize("changes, key, problem", [
+    ({("design", "law"): 3}, "[design] law", "must be a string, got an integer"),
+    ({("design", "law"): '"sliding"'}, "[design] law", "must be one of"),
+    ({("design", "law"): '"gao"', ("design", "q"): 4.0}, "[design] epsilon", "law='gao' needs it"),
+    ({("design", "q"): 4.0}, "[design] q", "not of the boundary-layer law"),
+    ({("design", "law"): '"gao"', ("design", "q"): 40.0, ("design", "epsilon"): 0.5}, "[design] q",
+     "0 < q Ts < 1"),
+    ({("design", "law"): '"gao"', ("design", "q"): [1.0, 2.0, 3.0], ("design", "epsilon"): 0.5}, "[design] q",
+     "must have 2 entries"),
+    ({("design", "law"): '"gao"', ("design", "q"): [4.0, 40.0], ("design", "epsilon"): 0.5}, "[design] q",
+     "q[1]: the reaching law needs 0 < q Ts < 1, got q Ts = 2.0"),
+    ({("design", "law"): '"gao"', ("design", "q"): '"fast"', ("design", "epsilon"): 0.5}, "[design] q",
+     "must be a number"),
+])
+def test_bad_law_keys_name_the_key(tmp_path, capsys, changes, key, problem):
+    cfg = _write_config(tmp_path, _config(2, 2, changes))
+    with pytest.raises(ConfigError) as err:
+        load_config(cfg)
+    assert err.value.key == key and problem in err.value.problem, str(err.value)
+    assert main(["simulate", str(cfg), "--out", str(tmp_path / "o")]) == 2
+    assert key in capsys.readouterr().err
