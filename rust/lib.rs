@@ -43,6 +43,7 @@ pub use error::{Error, Result};
 pub use nalgebra::Complex;
 pub use sim::kernel::{simd_level, Isa, LANES};
 pub use sim::metrics::{trajectory_metrics, Column, Metric, MetricSet, Reference, STEP_THRESHOLD};
+pub use sim::reaching::{reaching_metrics, HighPass, ReachingParams, REACHING_METRICS};
 pub use sim::scenario::{Exogenous, Prepared, Scenario};
 pub use sim::step::{Loop, Sample, State};
 pub use sim::sweep::{Plan, Values};

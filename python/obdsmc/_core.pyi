@@ -172,3 +172,9 @@ class ControllerRuntime:
     def k(self) -> int: ...
     @property
     def xh(self) -> F64: ...
+
+# Metrics of the reaching phase and of chattering (rust/python/reaching.rs)
+REACHING_METRICS: tuple[str, ...]
+def reaching_metrics(
+    s: F64, u: F64, width: list[float], tail: float, cutoff: float, ts: float, steps: int, diverged: bool,
+) -> list[float]: ...

@@ -3,7 +3,8 @@
 :func:`metrics` gives a run's numbers exactly as :func:`obdsmc.sweep` computes them for the same point (the core
 computes both, ``rust/sim/metrics.rs``); :func:`channel_metrics` gives them one output or one input at a time;
 :func:`stepping_outputs` says which outputs' references step, the ones ``settling_time`` and ``overshoot``
-measure. Shapes, for ``m >= 1`` inputs and ``p >= 1`` outputs: a metric of :func:`metrics` is a float; of
+measure; :func:`reaching_metrics` measures the reaching phase and the chattering of each input, for comparing
+switching laws (``rust/sim/reaching.rs``). Shapes, for ``m >= 1`` inputs and ``p >= 1`` outputs: a metric of :func:`metrics` is a float; of
 :func:`channel_metrics` an array of ``p`` (:data:`OUTPUT_METRICS`) or ``m`` values.
 """
 
@@ -23,7 +24,8 @@ from obdsmc.control import Trajectory
 if TYPE_CHECKING:
     from obdsmc._core import Scenario
 
-__all__ = ["METRICS", "OUTPUT_METRICS", "STEP_THRESHOLD", "channel_metrics", "metrics", "stepping_outputs"]
+__all__ = ["METRICS", "OUTPUT_METRICS", "REACHING_METRICS", "STEP_THRESHOLD", "channel_metrics", "metrics",
+           "reaching_metrics", "stepping_outputs"]
 
 
 #: Every metric a sweep can compute (see :func:`metrics` for the definitions), as the core names them.
@@ -237,6 +239,94 @@ def channel_metrics(trajectory: Trajectory, names: str | Sequence[str] | None = 
             vals[j] = _core.trajectory_metrics([name], one, yj, uj, sj, tr.diverged)[0]
         out[name] = vals
     return out
+
+
+#: The metrics of :func:`reaching_metrics`, in the core's order.
+REACHING_METRICS = tuple(_core.REACHING_METRICS)
+
+
+def reaching_metrics(trajectory: Trajectory, *, width: float | npt.ArrayLike | None = None, tail: float = 0.5,
+                     cutoff: float | None = None) -> dict[str, F64]:
+    """The reaching phase and the chattering of a simulated run, input by input.
+
+    Over the ``N`` samples of the run, for each input ``i`` (sliding variable ``s_i``, control ``u_i``):
+
+    - ``settled_step``: the first sample ``k_σ`` from which ``|s_i(k)| <= width_i`` for every later sample
+      (``0`` if no sample is outside; ``inf`` if the last one is): when the run has reached the band and stays;
+    - ``tail_band``: ``max |s_i(k)|`` over the last fraction ``tail`` of the run, ``k >= floor((1 - tail) N)``:
+      the band the run has settled into;
+    - ``hf_energy``: ``Ts * sum_k h_i(k)^2``, ``h_i`` the control passed through a second-order Butterworth
+      high-pass with its corner at ``cutoff`` (bilinear transform pre-warped to the corner, started in the steady
+      state of ``u_i(0)``, so a constant control has none): the energy of the chattering above ``cutoff``.
+
+    The total variation of the control, ``sum |u(k) - u(k-1)|``, is :func:`channel_metrics`'s ``chattering``
+    (per second: divide by ``(N - 1) Ts``). A diverged run reports ``inf`` for every metric. The core computes
+    them (``rust/sim/reaching.rs``, whose docstring gives the filter's coefficients).
+
+    Parameters
+    ----------
+    trajectory : Trajectory
+        From :func:`obdsmc.simulate`.
+    width : float or array_like, shape (m,), optional
+        The band ``settled_step`` measures against, one number or one per input; default the controller's
+        boundary layer ``phi``.
+    tail : float, optional
+        The fraction of the run ``tail_band`` covers, in ``(0, 1]`` (default the second half).
+    cutoff : float, optional
+        The high-pass corner in Hz, in ``(0, 1/(2 Ts))``; default ``1/(4 Ts)``, half the Nyquist frequency.
+
+    Returns
+    -------
+    dict of str to ndarray
+        ``settled_step`` (samples), ``tail_band`` (units of ``s``), ``hf_energy`` (units of ``u² s``): shape
+        ``(m,)`` each.
+
+    Raises
+    ------
+    ParameterError
+        ``width`` not positive and finite or of another length than ``m``, ``tail`` outside ``(0, 1]``,
+        ``cutoff`` outside ``(0, 1/(2 Ts))``.
+
+    Examples
+    --------
+    Gao's reaching law on the reduced beam crosses the surface at every sample once it has reached it; its
+    control chatters at the Nyquist frequency, which the high-pass keeps:
+
+    >>> import numpy as np, obdsmc
+    >>> m = obdsmc.models.reduced_beam()
+    >>> G = obdsmc.lqsmc(m.A, m.B, np.diag([5.0, 100]))
+    >>> H = obdsmc.observer_gain(m.A, m.C, [0.506 + 0.739j, 0.506 - 0.739j])
+    >>> bl = obdsmc.Controller(m, G, H, 0.25, 1.0)
+    >>> gao = obdsmc.Controller(m, G, H, 0.25, 1.0, law="gao", q=0.25 / m.Ts, epsilon=0.01 / m.Ts)
+    >>> x0 = [0.5, 0.0]
+    >>> r_bl, r_gao = (obdsmc.reaching_metrics(obdsmc.simulate(c, np.zeros((201, 2)), x0=x0, xh0=x0))
+    ...                for c in (bl, gao))
+    >>> bool(r_gao["tail_band"][0] <= 0.01), bool(r_gao["hf_energy"][0] > 100 * r_bl["hf_energy"][0])
+    (True, True)
+    """
+    if not isinstance(trajectory, Trajectory):
+        raise ParameterError(f"trajectory: must be an obdsmc.Trajectory, got {type(trajectory).__name__}")
+    tr = trajectory
+    mdl = tr.controller.model
+    try:
+        given = np.asarray(tr.controller.phi if width is None else width, dtype=float)
+    except (TypeError, ValueError):
+        raise ParameterError(f"width: must be a number or one per input, got {type(width).__name__}") from None
+    w = np.atleast_1d(given)
+    if w.ndim != 1 or w.shape[0] not in (1, mdl.m):
+        raise ParameterError(f"width: must be a number or one per input (m = {mdl.m}), got shape {given.shape}")
+    w = np.broadcast_to(w, (mdl.m,))
+    fc = 0.25 / mdl.Ts if cutoff is None else cutoff
+    for name, val in (("tail", tail), ("cutoff", fc)):
+        if isinstance(val, bool) or not isinstance(val, (int, float, np.integer, np.floating)):
+            raise ParameterError(f"{name}: must be a number, got {type(val).__name__}")
+    steps = len(tr.xd_full) - 1
+    u, s = (np.ascontiguousarray(np.asarray(a, dtype=float).reshape(len(tr.t), -1)) for a in (tr.u, tr.s))
+    if len(tr.t) == 0:  # diverged before the first sample was recorded
+        return {name: np.full(mdl.m, np.inf) for name in REACHING_METRICS}
+    vals = _core.reaching_metrics(s, u, [float(x) for x in w], float(tail), float(fc), float(mdl.Ts), steps,
+                                  bool(tr.diverged))
+    return {name: np.array(vals[j * mdl.m:(j + 1) * mdl.m]) for j, name in enumerate(REACHING_METRICS)}
 
 
 def _has_step(scenario: Scenario) -> bool:

@@ -19,6 +19,7 @@ mod design;
 mod errors;
 mod export; // the controller for a target
 mod pool;
+mod reaching; // metrics of the reaching phase and of chattering
 mod sim;
 mod sweep;
 
@@ -30,6 +31,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     errors::register(m)?;
     chapter5::register(m)?; // Chapter 5's research directions
     certify::register(m)?; // certificates beyond local stability
+    reaching::register(m)?; // metrics of the reaching phase and of chattering
     m.add_function(wrap_pyfunction!(design::ctrb, m)?)?;
     m.add_function(wrap_pyfunction!(design::canonical_form, m)?)?;
     m.add_function(wrap_pyfunction!(design::acker, m)?)?;

@@ -6,6 +6,7 @@ pub(crate) mod lanes;
 pub mod metrics;
 pub mod noise;
 pub mod predictor;
+pub mod reaching;
 pub mod scenario;
 pub mod step;
 pub mod sweep;

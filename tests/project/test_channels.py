@@ -402,6 +402,18 @@ def case_channel_metrics(s):
     assert np.all(np.isnan(got["settling_time"]))  # regulation: no output steps, nothing settles
 
 
+@pytest.mark.filterwarnings("ignore::obdsmc.ReferenceWarning")
+def case_reaching_metrics(s):
+    tr = obdsmc.simulate(s.ctl, s.xd, x0=s.x0)
+    sv = np.abs(np.asarray(tr.s).reshape(-1, s.m))
+    got = obdsmc.reaching_metrics(tr, width=0.01, tail=0.25)
+    for i in range(s.m):
+        out = np.nonzero(sv[:, i] > 0.01)[0]
+        close(got["settled_step"][i], out[-1] + 1 if len(out) else 0, 0)
+        close(got["tail_band"][i], np.max(sv[150:, i]), 0)
+    assert got["hf_energy"].shape == (s.m,) and np.all(got["hf_energy"] >= 0)
+
+
 def _step_xd(s):
     if not _holdable(s):
         return None

@@ -1,0 +1,332 @@
+//! Metrics of the reaching phase and of chattering, for comparing switching laws, accumulated sample by sample
+//! in constant memory.
+//!
+//! Over the samples `k = 0, …, N-1` of a run, per input channel `i` (the sliding variable `s_i` and the control
+//! `u_i`):
+//!
+//! | metric | definition |
+//! |---|---|
+//! | `settled_step` | the first sample `k_σ` from which `|s_i(k)| <= w_i` for every later sample (`k_σ = 0` if every sample is inside; `∞` if `|s_i(N-1)| > w_i`) |
+//! | `tail_band` | `max |s_i(k)|` over the tail `k >= k_t` of the run: the band the run has settled into |
+//! | `hf_energy` | `T Σ_k h_i(k)²`, `h_i` the control `u_i` passed through a second-order Butterworth high-pass with corner `f_c` |
+//!
+//! `w_i` is a stated width (the boundary layer `φ_i` by default in the bindings), `k_t = ⌊(1 - τ) N⌋` the first
+//! sample of the tail, a fraction `τ` of the run (one half by default). A diverged run reports every metric as
+//! `∞`.
+//!
+//! **The high-pass filter.** The bilinear transform of the analogue Butterworth prototype, pre-warped so that the
+//! corner lands at `f_c` (`0 < f_c < 1/(2T)`): with `c = tan(π f_c T)` and `ν = 1/(1 + √2 c + c²)`,
+//!
+//! ```text
+//! H(z) = ν (1 - 2 z⁻¹ + z⁻²) / (1 + a₁ z⁻¹ + a₂ z⁻²),   a₁ = 2 (c² - 1) ν,   a₂ = (1 - √2 c + c²) ν,
+//! ```
+//!
+//! run in the transposed direct form II, `h = b₀ u + z₁`, `z₁ ← b₁ u - a₁ h + z₂`, `z₂ ← b₂ u - a₂ h`
+//! (`b₀ = b₂ = ν`, `b₁ = -2ν`), with plain multiplications and additions (no fused multiply-add, so that a NumPy
+//! transcription gives the same bits). It starts in the steady state of the constant input `u_i(0)`
+//! (`z₁ = -(b₀ u(0))`, `z₂ = b₂ u(0)`, so `h(0) = 0` exactly): a control that starts away from zero is not
+//! counted as a step, and a constant control has no high-frequency energy. Its gain is `1/√2` at `f_c`, falls as
+//! `(f/f_c)²` below and tends to 1 above; a control that switches sign every sample (the Nyquist frequency
+//! `1/(2T)`) passes unattenuated.
+//!
+//! The accumulator works on several simulations side by side, lane by lane with the same operations, so that one
+//! lane of a vector and the scalar type give the same bits.
+
+use crate::error::{Error, Result};
+use crate::sim::lanes::Lanes;
+
+/// The names of the metrics of this module, in the order of [`reaching_metrics`]'s values.
+pub const REACHING_METRICS: [&str; 3] = ["settled_step", "tail_band", "hf_energy"];
+
+/// The second-order Butterworth high-pass of [`crate::sim::reaching`] (coefficients of the transposed direct
+/// form II).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct HighPass {
+    /// `b₀ = b₂ = ν`.
+    pub b0: f64,
+    /// `b₁ = -2ν`.
+    pub b1: f64,
+    /// `a₁ = 2 (c² - 1) ν`.
+    pub a1: f64,
+    /// `a₂ = (1 - √2 c + c²) ν`.
+    pub a2: f64,
+}
+
+impl HighPass {
+    /// The high-pass with corner `cutoff` (Hz) at the sampling period `ts` (s).
+    ///
+    /// # Errors
+    /// [`Error::Parameter`] naming `cutoff` unless `0 < cutoff < 1/(2 ts)` (finite), or `ts` unless it is finite
+    /// and positive.
+    pub fn butterworth(cutoff: f64, ts: f64) -> Result<Self> {
+        if !(ts.is_finite() && ts > 0.0) {
+            return Err(Error::parameter("ts", format!("must be finite and > 0, got {ts}")));
+        }
+        let nyquist = 0.5 / ts;
+        if !(cutoff.is_finite() && cutoff > 0.0 && cutoff < nyquist) {
+            return Err(Error::parameter(
+                "cutoff",
+                format!("the high-pass corner must lie in (0, 1/(2 Ts)) = (0, {nyquist}) Hz, got {cutoff}"),
+            ));
+        }
+        let c = (std::f64::consts::PI * cutoff * ts).tan();
+        let r2 = std::f64::consts::SQRT_2;
+        let nu = 1.0 / (1.0 + r2 * c + c * c);
+        Ok(HighPass {
+            b0: nu,
+            b1: -2.0 * nu,
+            a1: 2.0 * (c * c - 1.0) * nu,
+            a2: (1.0 - r2 * c + c * c) * nu,
+        })
+    }
+}
+
+/// What the metrics of this module need besides the signals.
+#[derive(Clone, Debug)]
+pub struct ReachingParams {
+    /// `w_i`, one per input: the width `settled_step` measures against.
+    pub width: Vec<f64>,
+    /// `k_t`, the first sample of the tail that `tail_band` covers.
+    pub tail_start: usize,
+    /// The high-pass of `hf_energy`.
+    pub high_pass: HighPass,
+    /// The sampling period `T` (s).
+    pub ts: f64,
+}
+
+impl ReachingParams {
+    /// The parameters for runs of `steps` samples: widths `width` (one per input), the tail a fraction `tail`
+    /// of the run, the high-pass corner `cutoff` (Hz) at the sampling period `ts`.
+    ///
+    /// # Errors
+    /// [`Error::Parameter`] naming `width` (an entry not finite or not `> 0`), `tail` (outside `(0, 1]`), `cutoff`
+    /// or `ts` (see [`HighPass::butterworth`]), or `steps` (zero).
+    pub fn new(width: &[f64], tail: f64, cutoff: f64, ts: f64, steps: usize) -> Result<Self> {
+        if width.is_empty() {
+            return Err(Error::parameter("width", "needs one entry per input, got none"));
+        }
+        if let Some((i, w)) = width.iter().enumerate().find(|(_, w)| !(w.is_finite() && **w > 0.0)) {
+            return Err(Error::parameter(
+                "width",
+                format!("entry {i} must be finite and > 0, got {w}"),
+            ));
+        }
+        if !(tail > 0.0 && tail <= 1.0) {
+            return Err(Error::parameter(
+                "tail",
+                format!("the fraction of the run the band covers must lie in (0, 1], got {tail}"),
+            ));
+        }
+        if steps == 0 {
+            return Err(Error::parameter("steps", "a run needs at least one sample"));
+        }
+        let high_pass = HighPass::butterworth(cutoff, ts)?;
+        // ⌊(1 - τ) N⌋, at most N - 1: the tail holds at least the last sample.
+        let tail_start = (((1.0 - tail) * steps as f64).floor() as usize).min(steps - 1);
+        Ok(ReachingParams {
+            width: width.to_vec(),
+            tail_start,
+            high_pass,
+            ts,
+        })
+    }
+
+    /// Number of inputs `m`.
+    pub fn inputs(&self) -> usize {
+        self.width.len()
+    }
+}
+
+/// The running state of the metrics of one run per lane, `m` channels.
+pub(crate) struct ReachingAcc<V> {
+    /// `k + 1` of the last sample with `|s_i(k)| > w_i` (0 while none), per channel.
+    last_out: Vec<V>,
+    /// `max |s_i(k)|` over the tail so far.
+    tail_max: Vec<V>,
+    /// The filter's state `z₁`, `z₂` and `Σ h²`.
+    z1: Vec<V>,
+    z2: Vec<V>,
+    energy: Vec<V>,
+    /// Samples pushed.
+    len: usize,
+}
+
+impl<V: Lanes> ReachingAcc<V> {
+    pub(crate) fn new(m: usize) -> Self {
+        let zeros = || vec![V::splat(0.0); m];
+        ReachingAcc {
+            last_out: zeros(),
+            tail_max: zeros(),
+            z1: zeros(),
+            z2: zeros(),
+            energy: zeros(),
+            len: 0,
+        }
+    }
+
+    /// Sample `k = self.len` of every lane: `s` and `u` hold one value per channel.
+    #[inline(always)]
+    pub(crate) fn push(&mut self, p: &ReachingParams, s: &[V], u: &[V]) {
+        let k = self.len;
+        let hp = p.high_pass;
+        let (b0, b1, b2, a1, a2) = (
+            V::splat(hp.b0),
+            V::splat(hp.b1),
+            V::splat(hp.b0),
+            V::splat(hp.a1),
+            V::splat(hp.a2),
+        );
+        let next = V::splat((k + 1) as f64);
+        for i in 0..p.inputs() {
+            let a = s[i].abs();
+            self.last_out[i] = V::select(a.gt(V::splat(p.width[i])), next, self.last_out[i]);
+            if k >= p.tail_start {
+                self.tail_max[i] = self.tail_max[i].max(a);
+            }
+            let x = u[i];
+            if k == 0 {
+                // the steady state of the constant input u(0): h(0) = 0 exactly
+                self.z1[i] = V::splat(0.0).sub(b0.mul(x));
+                self.z2[i] = b2.mul(x);
+            }
+            let h = b0.mul(x).add(self.z1[i]);
+            self.z1[i] = b1.mul(x).sub(a1.mul(h)).add(self.z2[i]);
+            self.z2[i] = b2.mul(x).sub(a2.mul(h));
+            self.energy[i] = self.energy[i].add(h.mul(h));
+        }
+        self.len += 1;
+    }
+
+    /// The metrics, in the order of [`REACHING_METRICS`], each `m` values per lane: `out[j * m + i]` is metric
+    /// `j` of channel `i`. A run that never left a width (`last_out = 0`) settled at 0; one still outside at
+    /// its last sample reports `∞`.
+    pub(crate) fn finish(&self, p: &ReachingParams, out: &mut [V]) {
+        let m = p.inputs();
+        let last = V::splat(self.len as f64);
+        let inf = V::splat(f64::INFINITY);
+        for i in 0..m {
+            let l = self.last_out[i];
+            // l == len: the last sample is outside (l <= len always)
+            out[i] = V::select(last.le(l), inf, l);
+            out[m + i] = self.tail_max[i];
+            out[2 * m + i] = self.energy[i].mul(V::splat(p.ts));
+        }
+    }
+}
+
+/// The metrics of [`REACHING_METRICS`] of a recorded run: `s` and `u` (`len x m` row-major each, `len` the
+/// samples recorded) under `p` (made for the run's full length), `m` values per metric (`out[j * m + i]`);
+/// every value `∞` for a diverged run.
+///
+/// # Errors
+/// [`Error::Shape`] naming `trajectory` if `s` and `u` differ in length or do not hold whole rows of `m`, or
+/// hold no sample.
+pub fn reaching_metrics(p: &ReachingParams, s: &[f64], u: &[f64], diverged: bool) -> Result<Vec<f64>> {
+    let m = p.inputs();
+    if s.len() != u.len() || !s.len().is_multiple_of(m) || s.is_empty() {
+        return Err(Error::shape(
+            "trajectory",
+            format!(
+                "s and u must hold the same whole rows of {m} values and at least one; got {} and {} values",
+                s.len(),
+                u.len()
+            ),
+        ));
+    }
+    let mut out = vec![0.0; 3 * m];
+    if diverged {
+        out.fill(f64::INFINITY);
+        return Ok(out);
+    }
+    let mut acc = ReachingAcc::<f64>::new(m);
+    for (sk, uk) in s.chunks_exact(m).zip(u.chunks_exact(m)) {
+        acc.push(p, sk, uk);
+    }
+    acc.finish(p, &mut out);
+    Ok(out)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn params(width: f64, steps: usize) -> ReachingParams {
+        ReachingParams::new(&[width], 0.5, 5.0, 0.02, steps).unwrap()
+    }
+
+    #[test]
+    fn settled_step_and_tail_band_on_a_hand_made_run() {
+        // |s| = 3, 0.5, 2, 0.2, 0.1, 0.3 against w = 1: last outside at k = 2, settled from 3; tail k >= 3.
+        let s = [3.0, -0.5, 2.0, 0.2, -0.1, 0.3];
+        let v = reaching_metrics(&params(1.0, 6), &s, &[0.0; 6], false).unwrap();
+        assert_eq!(v[0], 3.0);
+        assert_eq!(v[1], 0.3);
+        assert_eq!(v[2], 0.0); // a constant control has no high-frequency energy
+                               // Never outside: settled at 0; outside at the end: infinite.
+        assert_eq!(reaching_metrics(&params(5.0, 6), &s, &[0.0; 6], false).unwrap()[0], 0.0);
+        let mut t = s;
+        t[5] = 1.5;
+        assert_eq!(
+            reaching_metrics(&params(1.0, 6), &t, &[0.0; 6], false).unwrap()[0],
+            f64::INFINITY
+        );
+    }
+
+    #[test]
+    fn a_constant_control_has_no_energy_and_a_sign_switching_one_passes() {
+        let n = 400;
+        let p = params(1.0, n);
+        let v = reaching_metrics(&p, &vec![0.0; n], &vec![2.5; n], false).unwrap();
+        assert_eq!(v[2], 0.0);
+        // ±1 every sample (the Nyquist frequency): the gain there is exactly 1, so the energy tends to T per sample.
+        let u: Vec<f64> = (0..n).map(|k| if k % 2 == 0 { 1.0 } else { -1.0 }).collect();
+        let e = reaching_metrics(&p, &vec![0.0; n], &u, false).unwrap()[2];
+        let want = 0.02 * n as f64;
+        assert!((e - want).abs() < 0.05 * want, "{e} vs {want}");
+        // A slow sine, a tenth of the corner: attenuated by about (f/f_c)^2 = 1e-2 in amplitude.
+        let slow: Vec<f64> = (0..4000)
+            .map(|k| (2.0 * std::f64::consts::PI * 0.5 * 0.02 * k as f64).sin())
+            .collect();
+        let p = params(1.0, 4000);
+        let e = reaching_metrics(&p, &vec![0.0; 4000], &slow, false).unwrap()[2];
+        let full = 0.02 * 4000.0 / 2.0;
+        assert!(e < 1e-3 * full && e > 1e-5 * full, "{e} vs {full}");
+    }
+
+    #[test]
+    fn channels_are_independent_and_diverged_is_infinite() {
+        let p2 = ReachingParams::new(&[1.0, 0.1], 0.5, 5.0, 0.02, 4).unwrap();
+        let s = [2.0, 0.05, 0.5, 0.2, 0.4, 0.05, 0.3, 0.01];
+        let u = [1.0, 0.0, -1.0, 0.0, 1.0, 3.0, -1.0, 0.0];
+        let v = reaching_metrics(&p2, &s, &u, false).unwrap();
+        for i in 0..2 {
+            let si: Vec<f64> = s.iter().skip(i).step_by(2).copied().collect();
+            let ui: Vec<f64> = u.iter().skip(i).step_by(2).copied().collect();
+            let p1 = ReachingParams::new(&[p2.width[i]], 0.5, 5.0, 0.02, 4).unwrap();
+            let one = reaching_metrics(&p1, &si, &ui, false).unwrap();
+            for j in 0..3 {
+                assert_eq!(v[j * 2 + i].to_bits(), one[j].to_bits(), "metric {j} channel {i}");
+            }
+        }
+        assert!(reaching_metrics(&p2, &s, &u, true)
+            .unwrap()
+            .iter()
+            .all(|x| x.is_infinite()));
+    }
+
+    #[test]
+    fn bad_parameters_name_the_argument() {
+        let e = |r: Result<ReachingParams>| r.unwrap_err().to_string();
+        assert!(e(ReachingParams::new(&[1.0], 0.5, 25.0, 0.02, 10)).starts_with("cutoff: the high-pass corner"));
+        assert!(e(ReachingParams::new(&[1.0], 0.5, 0.0, 0.02, 10)).starts_with("cutoff:"));
+        assert!(e(ReachingParams::new(&[1.0, -1.0], 0.5, 5.0, 0.02, 10)).starts_with("width: entry 1"));
+        assert!(e(ReachingParams::new(&[1.0], 0.0, 5.0, 0.02, 10)).starts_with("tail:"));
+        assert!(e(ReachingParams::new(&[1.0], 0.5, 5.0, f64::NAN, 10)).starts_with("ts:"));
+        assert!(e(ReachingParams::new(&[1.0], 0.5, 5.0, 0.02, 0)).starts_with("steps:"));
+        let p = params(1.0, 4);
+        assert!(reaching_metrics(&p, &[1.0, 2.0], &[1.0], false)
+            .unwrap_err()
+            .to_string()
+            .starts_with("trajectory:"));
+    }
+}

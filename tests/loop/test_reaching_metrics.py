@@ -1,0 +1,164 @@
+"""``reaching_metrics``: the reaching phase and the chattering of a run, input by input — against a NumPy
+transcription of their definitions (bit for bit), scipy's Butterworth design and filter, properties on random
+loops, and the refusals."""
+
+import itertools
+
+import numpy as np
+import pytest
+import scipy.signal
+from hypothesis import given, settings, strategies as st
+
+import obdsmc
+from obdsmc import ParameterError
+
+from numerics import random_loop, user_shapes
+
+CHANNELS = list(itertools.product([1, 2, 3], [1, 2, 3]))
+
+
+def coefficients(fc, Ts):
+    """The filter of ``rust/sim/reaching.rs``, written out."""
+    c = np.tan(np.pi * fc * Ts)
+    nu = 1.0 / (1.0 + np.sqrt(2.0) * c + c * c)
+    return nu, -2.0 * nu, nu, 2.0 * (c * c - 1.0) * nu, (1.0 - np.sqrt(2.0) * c + c * c) * nu
+
+
+def numpy_reaching(s, u, width, tail, fc, Ts, steps):
+    """The three metrics from their definitions, with the core's operations in its order."""
+    s, u = np.asarray(s).reshape(len(s), -1), np.asarray(u).reshape(len(u), -1)
+    b0, b1, b2, a1, a2 = coefficients(fc, Ts)
+    k_t = min(int(np.floor((1.0 - tail) * steps)), steps - 1)
+    out = {"settled_step": [], "tail_band": [], "hf_energy": []}
+    for i in range(s.shape[1]):
+        outside = [k for k in range(len(s)) if abs(s[k, i]) > width[i]]
+        last = outside[-1] + 1 if outside else 0
+        out["settled_step"].append(np.inf if last == len(s) else float(last))
+        out["tail_band"].append(max([0.0] + [abs(s[k, i]) for k in range(len(s)) if k >= k_t]))
+        z1, z2, e = -(b0 * u[0, i]), b2 * u[0, i], 0.0
+        for x in u[:, i]:
+            h = b0 * x + z1
+            z1 = b1 * x - a1 * h + z2
+            z2 = b2 * x - a2 * h
+            e = e + h * h
+        out["hf_energy"].append(e * Ts)
+    return {k: np.array(v) for k, v in out.items()}
+
+
+def _loop(m, p, seed, law="boundary_layer"):
+    rng = np.random.default_rng(seed)
+    A, B, C, _, H = random_loop(rng, 4, m, p)
+    model = obdsmc.Model(A, *user_shapes(B, C), 0.05)
+    G = obdsmc.place_g(model.A, model.B, np.linspace(0.2, 0.5, 4 - m))  # a stable sliding motion
+    kw = {} if law == "boundary_layer" else {"law": "gao", "q": 4.0, "epsilon": 0.2}
+    return obdsmc.Controller(model, G, H if p > 1 else H[:, 0], 0.2, 0.5, **kw), rng
+
+
+@pytest.mark.parametrize("m, p", CHANNELS, ids=[f"m{m}p{p}" for m, p in CHANNELS])
+@pytest.mark.parametrize("law", ["boundary_layer", "gao"])
+def test_matches_the_numpy_transcription_bit_for_bit(m, p, law):
+    ctl, rng = _loop(m, p, 10 * m + p, law)
+    N = 300
+    w = 0.05 * rng.standard_normal((N, m) if m > 1 else N)
+    tr = obdsmc.simulate(ctl, np.zeros((N + 1, 4)), x0=rng.standard_normal(4), disturbance=w)
+    assert not tr.diverged
+    width = np.linspace(0.3, 0.6, m)
+    got = obdsmc.reaching_metrics(tr, width=width, tail=0.3, cutoff=3.0)
+    want = numpy_reaching(tr.s, tr.u, width, 0.3, 3.0, 0.05, N)
+    for name in obdsmc.REACHING_METRICS:
+        assert got[name].shape == (m,)
+        np.testing.assert_array_equal(got[name], want[name], err_msg=name)
+
+
+def test_defaults_are_the_layer_the_second_half_and_half_the_nyquist_frequency():
+    ctl, rng = _loop(2, 2, 5)
+    tr = obdsmc.simulate(ctl, np.zeros((201, 4)), x0=rng.standard_normal(4))
+    got = obdsmc.reaching_metrics(tr)
+    want = numpy_reaching(tr.s, tr.u, np.full(2, 0.5), 0.5, 0.25 / 0.05, 0.05, 200)
+    for name in obdsmc.REACHING_METRICS:
+        np.testing.assert_array_equal(got[name], want[name], err_msg=name)
+
+
+@pytest.mark.parametrize("fc, Ts", [(0.1, 1.0), (5.0, 0.02), (240.0, 0.001), (0.499, 1.0)])
+def test_the_filter_is_scipys_butterworth_high_pass(fc, Ts):
+    """scipy designs the same filter by another route (zeros and poles through the bilinear transform); with its
+    ``lfilter`` started in the steady state of ``u(0)`` the energy agrees to rounding."""
+    b, a = scipy.signal.butter(2, fc, btype="highpass", fs=1.0 / Ts)
+    b0, b1, b2, a1, a2 = coefficients(fc, Ts)
+    np.testing.assert_allclose(b / a[0], [b0, b1, b2], rtol=1e-10, atol=1e-13)
+    np.testing.assert_allclose(a / a[0], [1.0, a1, a2], rtol=1e-10, atol=1e-13)
+    rng = np.random.default_rng(1)
+    u = 1.0 + np.cumsum(rng.standard_normal(500)) * 0.1 + np.where(np.arange(500) % 2, 0.2, -0.2)
+    h, _ = scipy.signal.lfilter(b, a, u, zi=scipy.signal.lfilter_zi(b, a) * u[0])
+    want = Ts * np.sum(h**2)
+    got = numpy_reaching(np.zeros(500), u, [1.0], 0.5, fc, Ts, 500)["hf_energy"][0]
+    assert got == pytest.approx(want, rel=1e-8)
+
+
+@settings(max_examples=40, deadline=None)
+@given(seed=st.integers(0, 10_000), m=st.integers(1, 3), scale=st.floats(0.1, 10.0),
+       tail=st.floats(0.05, 1.0), width=st.floats(0.01, 2.0))
+def test_properties_on_random_loops(seed, m, scale, tail, width):
+    ctl, rng = _loop(m, 2, seed)
+    N = 120
+    tr = obdsmc.simulate(ctl, np.zeros((N + 1, 4)), x0=rng.standard_normal(4),
+                         disturbance=0.1 * rng.standard_normal((N, m) if m > 1 else N))
+    if tr.diverged:
+        return
+    r = obdsmc.reaching_metrics(tr, width=width, tail=tail)
+    s = np.abs(np.asarray(tr.s).reshape(N, -1))
+    k_t = min(int(np.floor((1 - tail) * N)), N - 1)
+    for i in range(m):
+        k = r["settled_step"][i]
+        assert k == np.inf or (0 <= k <= N - 1 and k == int(k))
+        if np.isfinite(k):
+            assert np.all(s[int(k):, i] <= width) and (k == 0 or s[int(k) - 1, i] > width)
+            if k <= k_t:
+                assert r["tail_band"][i] <= width
+        else:
+            assert s[-1, i] > width
+        assert r["tail_band"][i] == np.max(s[k_t:, i])
+        assert r["hf_energy"][i] >= 0
+    # The energy is quadratic in the control: a scaled run (the loop is linear inside a wide layer) scales it by
+    # the square.
+    wide = obdsmc.Controller(ctl.model, ctl.G, ctl.H, ctl.K, 1e9)
+    x0 = rng.standard_normal(4)
+    base = obdsmc.reaching_metrics(obdsmc.simulate(wide, np.zeros((N + 1, 4)), x0=x0))["hf_energy"]
+    scaled = obdsmc.reaching_metrics(obdsmc.simulate(wide, np.zeros((N + 1, 4)), x0=scale * x0))["hf_energy"]
+    np.testing.assert_allclose(scaled, scale**2 * base, rtol=1e-9, atol=1e-300)
+
+
+def test_a_constant_control_has_no_energy_and_a_diverged_run_is_infinite():
+    m = obdsmc.Model(np.array([[1.0]]), np.array([1.0]), np.array([1.0]), 0.1)
+    ctl = obdsmc.Controller(m, [1.0], [0.5], 0.0, 1.0)
+    tr = obdsmc.simulate(ctl, np.ones((51, 1)))  # s = 1 throughout: u holds the equivalent control
+    r = obdsmc.reaching_metrics(tr, width=2.0)
+    assert r["hf_energy"][0] == 0.0 and r["settled_step"][0] == 0.0
+    unstable = obdsmc.Model(np.array([[3.0]]), np.array([1.0]), np.array([1.0]), 0.1)
+    bad = obdsmc.Controller(unstable, [1.0], [0.0], 0.0, 1.0)
+    tr = obdsmc.simulate(bad, np.zeros((200, 1)), x0=[1.0], xh0=[0.0], divergence_bound=1e3)
+    assert tr.diverged
+    r = obdsmc.reaching_metrics(tr)
+    assert all(np.all(np.isinf(v)) for v in r.values())
+
+
+@pytest.mark.parametrize("kw, problem", [
+    ({"width": [1.0, 2.0, 3.0]}, "width: must be a number or one per input (m = 2)"),
+    ({"width": -1.0}, "width: entry 0 must be finite and > 0"),
+    ({"width": np.nan}, "width: entry 0 must be finite and > 0"),
+    ({"width": "wide"}, "width: must be a number or one per input"),
+    ({"tail": 0.0}, "tail: the fraction of the run the band covers must lie in (0, 1]"),
+    ({"tail": 1.5}, "tail:"),
+    ({"tail": "half"}, "tail: must be a number"),
+    ({"cutoff": 10.0}, "cutoff: the high-pass corner must lie in (0, 1/(2 Ts)) = (0, 10) Hz, got 10"),
+    ({"cutoff": -1.0}, "cutoff:"),
+    ({"cutoff": True}, "cutoff: must be a number"),
+])
+def test_bad_arguments_name_themselves(kw, problem):
+    ctl, rng = _loop(2, 1, 3)
+    tr = obdsmc.simulate(ctl, np.zeros((21, 4)))
+    with pytest.raises(ParameterError) as err:
+        obdsmc.reaching_metrics(tr, **kw)
+    assert str(err.value).startswith(problem), str(err.value)
+    with pytest.raises(ParameterError, match="trajectory: must be an obdsmc.Trajectory"):
+        obdsmc.reaching_metrics(tr.s)
