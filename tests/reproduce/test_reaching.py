@@ -38,14 +38,14 @@ def test_files_and_one_row_per_plant_law_and_run(written):
 
 
 def _numpy_measure(t, Ts):
-    """The study's measurements written out: the last sample outside the layer, the band past it and past N/2."""
+    """The study's measurements written out: the sample after the last one outside the layer, the band of the
+    second half, the total variation per second, the effort."""
     s = np.abs(np.asarray(t.s, float).reshape(len(t.s), -1))
     u = np.asarray(t.u, float).reshape(len(t.u), -1)
     phi = np.atleast_1d(t.controller.phi)
     out = [k for k in range(len(s)) if np.any(s[k] > phi)]
     k_r = out[-1] + 1 if out else 0
-    band = s[max(k_r, len(s) // 2):].max() if k_r < len(s) else np.inf
-    return {"band": band, "reaching_step": k_r if k_r < len(s) else np.inf,
+    return {"band": s[len(s) // 2:].max(), "reaching_step": k_r if k_r < len(s) else np.inf,
             "chattering": np.abs(np.diff(u, axis=0)).sum() / ((len(s) - 1) * Ts), "effort": float((u**2).sum())}
 
 
@@ -113,7 +113,7 @@ def test_verdict_names_the_measured_best(written):
     text = "\n".join(lines)
     for label, _, _ in rr.SCENARIOS:
         here = [r for r in rows if r["plant"] == "flexible beam" and r["run"] == label]
-        settled = [r for r in here if np.isfinite(float(r["band"]))]
+        settled = [r for r in here if np.isfinite(float(r["reaching_step"]))]
         if not settled:
             continue
         best = min(settled, key=lambda r: float(r["band"]))

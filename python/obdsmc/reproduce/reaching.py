@@ -14,10 +14,12 @@ know (:data:`X0_BEAM`, :data:`X0_TANK`), so that each law has a surface to reach
 disturbance ``w(k) = w̄ sin(2π f_w k T)`` (:data:`W_BAR`, :data:`F_W`). Every sentence of ``reaching.md`` is
 generated from its table.
 
-The reaching step ``k_r`` is the first sample from which every ``|s_i(k)| <= φ_i`` to the end of the run (the
-same threshold for every law; ``∞`` if the last sample is outside), the measured band ``max |s_i(k)|`` over
-``k >= max(k_r, N/2)`` (the band the run has settled into, past the observer's transient), chattering the core's
-``chattering`` (``Σ |u(k) − u(k−1)|``) per second, and the effort ``Σ u²``.
+The measurements are the core's (:func:`obdsmc.reaching_metrics`, :func:`obdsmc.metrics`), the largest over the
+inputs: the reaching step ``k_σ`` is the first sample from which every ``|s_i(k)| <= φ_i`` to the end of the run
+(the same threshold for every law; ``∞`` if the last sample is outside), the measured band ``max |s_i(k)|`` over
+the second half of the run (the band the run has settled into, past the observer's transient), chattering
+``Σ |u(k) − u(k−1)|`` per second, the energy of the control above half the Nyquist frequency (a second-order
+Butterworth high-pass), and the effort ``Σ u²``.
 The predicted band is each law's own bound on the exact model with the state known and no delay, for
 ``|δ_i(k)| <= δ_i``; for the boundary-layer law the table also gives the certified band of the whole loop
 (observer and delay included, :func:`obdsmc.band`), and its delay margin (:func:`obdsmc.delay_margin`).
@@ -66,6 +68,8 @@ SCENARIOS: tuple[tuple[str, dict[str, int], bool], ...] = (
     ("disturbance", {}, True),
     ("delay and disturbance", {"observer_delay": 1}, True),
 )
+#: The fraction of each run, at its end, over which the band is measured.
+TAIL = 0.5
 #: The tuning rule, in words (``reaching.md`` quotes it).
 TUNING = ("every law keeps the surface G, the observer H and, where it has them, the boundary-layer design's "
           "K and φ; a law with a contraction rate near the surface takes the layer's, q T = K/φ (so "
@@ -138,19 +142,18 @@ def _disturbance(steps: int, m: int, Ts: float, w_bar: float, f_w: float) -> np.
 
 
 def _measure(t: Any, Ts: float) -> dict[str, float]:
-    s = np.abs(np.asarray(t.s, dtype=float).reshape(len(t.s), -1))
+    """The run's numbers, the largest over the inputs (sums for chattering and energy): the core's
+    :func:`~obdsmc.reaching_metrics` (width ``φ``, the second half, the corner at half the Nyquist frequency) and
+    :func:`~obdsmc.metrics`."""
     if t.diverged:
         inf = float("inf")
-        return {"band": inf, "reaching_step": inf, "chattering": inf, "effort": inf, "max_abs_u": inf}
+        return {"band": inf, "reaching_step": inf, "chattering": inf, "hf_energy": inf, "effort": inf,
+                "max_abs_u": inf}
+    r = tm.reaching_metrics(t, tail=TAIL)
     core = tm.metrics(t, ["chattering", "effort", "max_abs_u"])
-    phi = np.atleast_1d(t.controller.phi).astype(float)
-    outside = np.nonzero(np.any(s > phi, axis=1))[0]
-    k_r = 0 if len(outside) == 0 else int(outside[-1]) + 1
-    reached = k_r < len(s)
-    band = float(np.max(s[max(k_r, len(s) // 2):])) if reached else float("inf")
-    return {"band": band, "reaching_step": float(k_r) if reached else float("inf"),
-            "chattering": core["chattering"] / ((len(s) - 1) * Ts), "effort": core["effort"],
-            "max_abs_u": core["max_abs_u"]}
+    return {"band": float(np.max(r["tail_band"])), "reaching_step": float(np.max(r["settled_step"])),
+            "chattering": core["chattering"] / ((len(t.t) - 1) * Ts), "hf_energy": float(np.sum(r["hf_energy"])),
+            "effort": core["effort"], "max_abs_u": core["max_abs_u"]}
 
 
 def _plant_runs(name: str, model: Model, laws: dict[str, Any], xd: np.ndarray, x0: np.ndarray, w_bar: float,
@@ -160,8 +163,8 @@ def _plant_runs(name: str, model: Model, laws: dict[str, Any], xd: np.ndarray, x
     md = [f"### {name}", "",
           f"δ = {', '.join(f'{v:.3g}' for v in delta)} (w̄ = {w_bar:g} at {f_w:g} Hz); {steps} samples of "
           f"T = {model.Ts:g} s.", "",
-          "| law | run | band max \\|s\\| (2nd half) | predicted | reaching step | chattering (1/s) | effort | "
-          "max \\|u\\| | bounded |", "|---|---|---:|---:|---:|---:|---:|---:|---|"]
+          "| law | run | band max \\|s\\| (2nd half) | predicted | reaching step | chattering (1/s) | "
+          "energy above 1/(4T) | effort | max \\|u\\| | bounded |", "|---|---|---:|---:|---:|---:|---:|---:|---:|---|"]
     traj: dict[tuple[str, str], Any] = {}
     meas: dict[tuple[str, str], dict[str, float]] = {}
     for key, (spec, c, kw) in laws.items():
@@ -174,10 +177,11 @@ def _plant_runs(name: str, model: Model, laws: dict[str, Any], xd: np.ndarray, x
             traj[(key, label)], meas[(key, label)] = t, mm
             md.append(f"| {spec.label} | {label} | {mm['band']:.3g} | {pred:.3g}"
                       f"{'' if not delays else ' (no delay)'} | {mm['reaching_step']:.4g} | {mm['chattering']:.3g} | "
+                      f"{mm['hf_energy']:.3g} | "
                       f"{mm['effort']:.4g} | {mm['max_abs_u']:.3g} | "
                       f"{'diverged at ' + str(t.diverged_at) if t.diverged else 'yes'} |")
             rows.append([name, spec.key, label, mm["band"], pred, mm["reaching_step"], mm["chattering"],
-                         mm["effort"], mm["max_abs_u"], bool(t.diverged)])
+                         mm["hf_energy"], mm["effort"], mm["max_abs_u"], bool(t.diverged)])
     return md, traj, meas
 
 
@@ -202,7 +206,7 @@ def _verdict(name: str, meas: dict[tuple[str, str], dict[str, float]], laws: dic
     for label, _, _ in SCENARIOS:
         runs = {k: meas[(k, label)] for k in laws}
         lbl = {k: laws[k][0].label for k in runs}
-        settled = {k: v for k, v in runs.items() if np.isfinite(v["band"])}
+        settled = {k: v for k, v in runs.items() if np.isfinite(v["reaching_step"])}
         bounded = {k: v for k, v in runs.items() if np.isfinite(v["effort"])}
         parts = []
         if settled:
@@ -275,7 +279,7 @@ def reproduce_reaching(out: Path, *, echo: Callable[[str], object] = print) -> l
     md += ["## What it shows", ""] + _verdict("beam", b_meas, beam_laws) + _verdict("tank", t_meas, tank_laws)
     paths = [write_lines(out / "reaching.md", md),
              write_csv(out / "reaching.csv", ["plant", "law", "run", "band", "predicted_band", "reaching_step",
-                                              "chattering_per_s", "effort", "max_abs_u", "diverged"], rows)]
+                                              "chattering_per_s", "hf_energy", "effort", "max_abs_u", "diverged"], rows)]
     p = out / "fig_reaching.png"
     _figure(p, b_traj, beam_laws)
     paths.append(p)
