@@ -6,7 +6,7 @@ n = 4, Ts = 0.02), the observer at ``BEAM_OBSERVER_POLES``, ``G0 = lqsmc(A, B, I
 one-sample observer-input delay, the true plant equal to the model, ``xd = xd_lqr(model, 250)``, zero initial
 states; per simulation ``ise = sum_k (y(k) - C xd(k))^2`` and ``max_abs_u = max_k |u(k)|``.
 
-    python3 benches/bench_sweep.py [--quick] [--threads N] [--json out.json] [--scaling]
+    python3 benches/bench_sweep.py [--quick] [--threads N] [--json out.json] [--scaling] [--simd avx2]
                                    [--numpy-variants] [--numba-variants] [--M M] [--numpy-M M] [--loop-M M]
 
 Runs, in one process:
@@ -23,6 +23,10 @@ Timing: each implementation is called once per repeat, the repeats alternate bet
 and the minimum is reported (timeit convention); the median is in the JSON file. ``--threads N`` is passed to
 ``obdsmc.sweep`` and also sets numba's thread count (default: numba's default, the CPU count); NumPy and the
 Python loop are single-threaded (apart from whatever OpenBLAS does; its thread variables are printed).
+
+``--simd avx2`` measures an AVX2-only CPU on a CPU with AVX-512: obdsmc's kernel is capped at its AVX2 path
+(``OBDSMC_SIMD=avx2``) and numba compiles for an AMD Zen 2 with its AVX2 feature set (``NUMBA_CPU_NAME``,
+``NUMBA_CPU_FEATURES``, set before numba is imported); the printout says which path each ran.
 
 This is a benchmark, not a test: the numbers depend on the machine and its load.
 """
@@ -51,7 +55,13 @@ TARGET_THROUGHPUT = 2e8
 TARGET_VS_NUMBA = 5.0
 TARGET_VS_NUMPY = 20.0
 ENV_VARS = ("OPENBLAS_NUM_THREADS", "OPENBLAS_CORETYPE", "OMP_NUM_THREADS", "MKL_NUM_THREADS",
-            "NUMBA_NUM_THREADS", "NUMBA_THREADING_LAYER", "RAYON_NUM_THREADS")
+            "NUMBA_NUM_THREADS", "NUMBA_THREADING_LAYER", "RAYON_NUM_THREADS", "OBDSMC_SIMD", "NUMBA_CPU_NAME",
+            "NUMBA_CPU_FEATURES")
+#: LLVM's target for numba under ``--simd avx2``: an AMD Zen 2 (AVX2 and FMA, no AVX-512), the features given
+#: explicitly so that none of the host's AVX-512 ones are added.
+AVX2_CPU = ("znver2", "+64bit,+adx,+aes,+avx,+avx2,+bmi,+bmi2,+cx16,+f16c,+fma,+fxsr,+lzcnt,+mmx,+movbe,+pclmul,"
+                      "+popcnt,+prfchw,+rdrnd,+rdseed,+sahf,+sha,+sse,+sse2,+sse3,+sse4.1,+sse4.2,+sse4a,+ssse3,"
+                      "+xsave,+xsavec,+xsaveopt,+xsaves")
 
 
 # ---------------------------------------------------------------------------------------------------------------
@@ -78,6 +88,7 @@ def machine_info(numba):
         "numpy": np.__version__,
         "obdsmc": getattr(obdsmc, "__version__", "?"),
         "obdsmc_has_sweep": hasattr(obdsmc, "sweep"),
+        "obdsmc_simd": f"{os.environ.get('OBDSMC_SIMD', 'auto')} (the CPU's widest: {obdsmc._core.simd_level()[0]})",
         "numba": None if numba is None else numba.__version__,
         "env": {k: os.environ.get(k) for k in ENV_VARS},
     }
@@ -417,7 +428,12 @@ def main(argv=None) -> int:
     ap.add_argument("--loop-M", type=int, default=None, help="simulations for the Python loop (200)")
     ap.add_argument("--repeat", type=int, default=None, help="repeats (5; 3 with --quick)")
     ap.add_argument("--no-numba", action="store_true", help="skip the numba peer")
+    ap.add_argument("--simd", choices=("auto", "avx2"), default="auto", help="avx2: obdsmc's AVX2 path against "
+                    "numba compiled for an AVX2-only CPU (Zen 2), on a CPU with AVX-512")
     args = ap.parse_args(argv)
+    if args.simd == "avx2":  # before numba is imported: it reads its target once
+        os.environ["OBDSMC_SIMD"] = "avx2"
+        os.environ["NUMBA_CPU_NAME"], os.environ["NUMBA_CPU_FEATURES"] = AVX2_CPU
     args.M = args.M or (100_000 if args.quick else 1_000_000)
     args.numpy_M = args.numpy_M or (20_000 if args.quick else 100_000)
     args.loop_M = args.loop_M or (50 if args.quick else 200)
@@ -438,7 +454,8 @@ def main(argv=None) -> int:
           f"({info['affinity_cpus']} usable)")
     print(f"python {info['python']}, numpy {info['numpy']}, numba {info['numba']}"
           + (f" (llvmlite {info['llvmlite']}, {info['numba_threads']} threads)" if numba is not None else "")
-          + f", obdsmc {info['obdsmc']} (sweep: {'yes' if info['obdsmc_has_sweep'] else 'no'})")
+          + f", obdsmc {info['obdsmc']} (sweep: {'yes' if info['obdsmc_has_sweep'] else 'no'}; "
+            f"kernel path {info['obdsmc_simd']})")
     print("environment: " + ", ".join(f"{k}={v}" for k, v in info["env"].items() if v is not None)
           if any(info["env"].values()) else "environment: no thread variables set")
     print(f"threads: obdsmc.sweep threads={args.threads}; numba "

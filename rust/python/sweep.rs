@@ -11,6 +11,27 @@ use super::convert::Scenario;
 use super::errors::{run, ParameterError, ShapeError};
 use super::pool::fresh_pool;
 
+/// The environment variable that caps the sweep kernel's vector path (for benchmarks and for checking one path on
+/// a CPU that has a wider one): `auto` (the default: the widest the CPU has), `avx2` (AVX2 even where AVX-512
+/// exists) or `baseline` (one lane at a time). Every path gives the same bits; only the speed changes.
+const SIMD_VAR: &str = "OBDSMC_SIMD";
+
+/// The kernel path [`SIMD_VAR`] asks for.
+fn simd_cap() -> PyResult<crate::Isa> {
+    match std::env::var(SIMD_VAR) {
+        Err(std::env::VarError::NotPresent) => Ok(crate::Isa::Auto),
+        Ok(v) => match v.trim().to_ascii_lowercase().as_str() {
+            "" | "auto" => Ok(crate::Isa::Auto),
+            "avx2" => Ok(crate::Isa::Avx2),
+            "baseline" => Ok(crate::Isa::Baseline),
+            _ => Err(ParameterError::new_err(format!(
+                "{SIMD_VAR}: must be auto, avx2 or baseline, got {v:?}"
+            ))),
+        },
+        Err(e) => Err(ParameterError::new_err(format!("{SIMD_VAR}: {e}"))),
+    }
+}
+
 /// One grid axis from Python: `(key, values)`.
 fn axis_values(key: &str, v: &Bound<'_, PyAny>) -> PyResult<crate::Values> {
     let f1 = |v: &Bound<'_, PyAny>| -> PyResult<Vec<f64>> {
@@ -176,11 +197,7 @@ impl SweepPlan {
         let div = div
             .as_slice_mut()
             .map_err(|_| ShapeError::new_err("div: must be a C-contiguous int64 array"))?;
-        let isa = if baseline {
-            crate::Isa::Baseline
-        } else {
-            crate::Isa::Auto
-        };
+        let isa = if baseline { crate::Isa::Baseline } else { simd_cap()? };
         let (plan, pool) = (&self.plan, &self.pool);
         py.detach(|| pool.install(|| run(|| plan.run(start, out, div, isa))))
     }
