@@ -43,7 +43,9 @@ pub use error::{Error, Result};
 pub use nalgebra::Complex;
 pub use sim::kernel::{simd_level, Isa, LANES};
 pub use sim::metrics::{trajectory_metrics, Column, Metric, MetricSet, Reference, STEP_THRESHOLD};
-pub use sim::reaching::{reaching_metrics, HighPass, ReachingParams, REACHING_METRICS};
+pub use sim::reaching::{
+    largest_disturbance, reaching_metrics, HighPass, LargestDisturbance, ReachingParams, Search, REACHING_METRICS,
+};
 pub use sim::scenario::{Exogenous, Prepared, Scenario};
 pub use sim::step::{Loop, Sample, State};
 pub use sim::sweep::{Plan, Values};

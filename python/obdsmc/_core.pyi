@@ -178,3 +178,6 @@ REACHING_METRICS: tuple[str, ...]
 def reaching_metrics(
     s: F64, u: F64, width: list[float], tail: float, cutoff: float, ts: float, steps: int, diverged: bool,
 ) -> list[float]: ...
+def largest_disturbance(
+    scenario: Scenario, shape: F64, width: list[float], tail: float, rtol: float, max_amplitude: float,
+) -> tuple[float, float, list[float], int, str]: ...

@@ -4,28 +4,31 @@
 computes both, ``rust/sim/metrics.rs``); :func:`channel_metrics` gives them one output or one input at a time;
 :func:`stepping_outputs` says which outputs' references step, the ones ``settling_time`` and ``overshoot``
 measure; :func:`reaching_metrics` measures the reaching phase and the chattering of each input, for comparing
-switching laws (``rust/sim/reaching.rs``). Shapes, for ``m >= 1`` inputs and ``p >= 1`` outputs: a metric of :func:`metrics` is a float; of
+switching laws, and :func:`largest_disturbance` finds the largest matched disturbance that keeps a run's band
+within a width (``rust/sim/reaching.rs``). Shapes, for ``m >= 1`` inputs and ``p >= 1`` outputs: a metric of :func:`metrics` is a float; of
 :func:`channel_metrics` an array of ``p`` (:data:`OUTPUT_METRICS`) or ``m`` values.
 """
 
 from __future__ import annotations
 
 from collections.abc import Sequence
+from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any, cast
 
 import numpy as np
 import numpy.typing as npt
 
 from obdsmc import _core, _scenario
-from obdsmc._core import ParameterError
+from obdsmc._core import ParameterError, ShapeError
 from obdsmc._typing import F64
-from obdsmc.control import Trajectory
+from obdsmc.control import Trajectory, require_controller
+from obdsmc.system import ModelLike, true_plant
 
 if TYPE_CHECKING:
     from obdsmc._core import Scenario
 
-__all__ = ["METRICS", "OUTPUT_METRICS", "REACHING_METRICS", "STEP_THRESHOLD", "channel_metrics", "metrics",
-           "reaching_metrics", "stepping_outputs"]
+__all__ = ["METRICS", "OUTPUT_METRICS", "REACHING_METRICS", "STEP_THRESHOLD", "LargestDisturbance",
+           "channel_metrics", "largest_disturbance", "metrics", "reaching_metrics", "stepping_outputs"]
 
 
 #: Every metric a sweep can compute (see :func:`metrics` for the definitions), as the core names them.
@@ -308,14 +311,7 @@ def reaching_metrics(trajectory: Trajectory, *, width: float | npt.ArrayLike | N
         raise ParameterError(f"trajectory: must be an obdsmc.Trajectory, got {type(trajectory).__name__}")
     tr = trajectory
     mdl = tr.controller.model
-    try:
-        given = np.asarray(tr.controller.phi if width is None else width, dtype=float)
-    except (TypeError, ValueError):
-        raise ParameterError(f"width: must be a number or one per input, got {type(width).__name__}") from None
-    w = np.atleast_1d(given)
-    if w.ndim != 1 or w.shape[0] not in (1, mdl.m):
-        raise ParameterError(f"width: must be a number or one per input (m = {mdl.m}), got shape {given.shape}")
-    w = np.broadcast_to(w, (mdl.m,))
+    w = _widths(tr.controller, width)
     fc = 0.25 / mdl.Ts if cutoff is None else cutoff
     for name, val in (("tail", tail), ("cutoff", fc)):
         if isinstance(val, bool) or not isinstance(val, (int, float, np.integer, np.floating)):
@@ -327,6 +323,153 @@ def reaching_metrics(trajectory: Trajectory, *, width: float | npt.ArrayLike | N
     vals = _core.reaching_metrics(s, u, [float(x) for x in w], float(tail), float(fc), float(mdl.Ts), steps,
                                   bool(tr.diverged))
     return {name: np.array(vals[j * mdl.m:(j + 1) * mdl.m]) for j, name in enumerate(REACHING_METRICS)}
+
+
+@dataclass(frozen=True)
+class LargestDisturbance:
+    """What :func:`largest_disturbance` found.
+
+    Attributes
+    ----------
+    amplitude : float
+        The largest amplitude ``a`` found with the run bounded and ``tail_band <= width`` on every input (0 when
+        ``search`` is ``"none feasible"``).
+    infeasible : float
+        The smallest amplitude found with the band outside the width or the run diverged (``inf`` when
+        ``search`` is ``"unbounded"``); the edge lies between the two.
+    band : ndarray, shape (m,)
+        :func:`reaching_metrics`'s ``tail_band`` at ``amplitude``.
+    width : ndarray, shape (m,)
+        The widths searched against.
+    runs : int
+        Simulations run.
+    search : str
+        ``"found"`` (``infeasible - amplitude <= rtol * infeasible``), ``"unbounded"`` (every amplitude up to
+        ``max_amplitude`` kept the band inside) or ``"none feasible"`` (even without the disturbance the band
+        leaves the width, or the run diverges).
+    """
+
+    amplitude: float
+    infeasible: float
+    band: F64
+    width: F64
+    runs: int
+    search: str
+
+    def __repr__(self) -> str:
+        return (f"LargestDisturbance(amplitude={self.amplitude:.6g}, {self.search}; band "
+                f"{np.array2string(self.band, precision=4)} within {np.array2string(self.width, precision=4)}; "
+                f"{self.runs} runs)")
+
+
+def largest_disturbance(controller: Any, xd: npt.ArrayLike, *, shape: npt.ArrayLike | None = None,
+                        width: float | npt.ArrayLike | None = None, tail: float = 0.5, rtol: float = 1e-6,
+                        max_amplitude: float = 1e6, plant: ModelLike | None = None, observer_delay: int = 0,
+                        input_delay: int = 0, computation_delay: int = 0, predictor: bool = False,
+                        x0: npt.ArrayLike | None = None, xh0: npt.ArrayLike | None = None,
+                        noise: npt.ArrayLike | float | None = None, u_max: float | npt.ArrayLike | None = None,
+                        seed: int = 0, divergence_bound: float = 1e6) -> LargestDisturbance:
+    """The largest matched disturbance ``w(k) = a * shape(k)`` that keeps the run's band within a width.
+
+    The run is :func:`obdsmc.simulate`'s with these keywords (any switching law, delays, a true plant, limits,
+    noise) and the input disturbance ``a * shape``; it is *inside* at amplitude ``a`` when it stays bounded and
+    :func:`reaching_metrics`'s ``tail_band`` (``max |s_i|`` over the last fraction ``tail`` of the run) is at
+    most ``width_i`` on every input. The core doubles ``a`` from 1 (or halves it) to bracket the edge, then
+    bisects until the amplitude found inside and the one found outside are within ``rtol`` of each other; each
+    trial is one simulation, with the GIL released.
+
+    A band that grows with the amplitude has one edge, and this finds it; for a loop whose band is not monotone in
+    the amplitude (a nonlinear law can lock into another cycle) it finds an edge between an amplitude inside and
+    one outside, both reported. For the boundary-layer law inside its layer the loop is linear: from rest the
+    band is proportional to ``a``, and :func:`obdsmc.band` gives the worst case over every disturbance of a bound
+    (``Band.w_largest``), of which this is the case of one shape.
+
+    Parameters
+    ----------
+    controller : Controller
+    xd : array_like, shape (N + 1, n)
+        Desired states, as for :func:`obdsmc.simulate`.
+    shape : array_like, shape (N,) or (N, m), optional
+        The disturbance's shape, one row per sample (default: ones, a constant matched disturbance on every
+        input).
+    width : float or array_like, shape (m,), optional
+        The band allowed, one number or one per input; default the controller's ``phi``.
+    tail : float, optional
+        The fraction of the run the band is measured over, in ``(0, 1]`` (default the second half).
+    rtol : float, optional
+        Relative width of the final bracket, in ``(0, 1)``.
+    max_amplitude : float, optional
+        The largest amplitude tried.
+    plant, observer_delay, input_delay, computation_delay, predictor : optional
+        As for :func:`obdsmc.simulate`.
+    x0, xh0, noise, u_max, seed, divergence_bound : optional
+        As for :func:`obdsmc.simulate`.
+
+    Returns
+    -------
+    LargestDisturbance
+
+    Raises
+    ------
+    ShapeError
+        ``shape`` not of shape ``(N,)`` or ``(N, m)``.
+    ParameterError
+        ``shape`` zero or not finite, ``width``, ``tail``, ``rtol`` or ``max_amplitude`` out of range; and what
+        :func:`obdsmc.simulate` refuses.
+
+    Examples
+    --------
+    The reduced beam's thesis design against a constant disturbance, the band held within half the layer:
+
+    >>> import numpy as np, obdsmc
+    >>> m = obdsmc.models.reduced_beam()
+    >>> ctl = obdsmc.Controller(m, obdsmc.lqsmc(m.A, m.B, np.diag([5.0, 100])),
+    ...                         obdsmc.observer_gain(m.A, m.C, [0.506 + 0.739j, 0.506 - 0.739j]), 0.25, 1.0)
+    >>> r = obdsmc.largest_disturbance(ctl, np.zeros((401, 2)), width=0.5)
+    >>> r.search, bool(r.band[0] <= 0.5), bool(r.infeasible - r.amplitude <= 1e-6 * r.infeasible)
+    ('found', True, True)
+    """
+    ctl = require_controller(controller)
+    mdl = ctl.model
+    p = true_plant(mdl, plant)
+    scenario = _scenario.from_controller(
+        ctl, xd=xd, plant=p, observer_delay=observer_delay, input_delay=input_delay,
+        computation_delay=computation_delay, predictor=predictor, x0=x0, xh0=xh0, disturbance=None, noise=noise,
+        u_max=u_max, seed=seed, divergence_bound=divergence_bound)
+    steps = cast(F64, scenario["xd"]).shape[0] - 1
+    if shape is None:
+        sh = np.ones((steps, mdl.m))
+    else:
+        try:
+            sh = np.asarray(shape, dtype=float)
+        except (TypeError, ValueError):
+            raise ParameterError(f"shape: must be an array of numbers, got {type(shape).__name__}") from None
+        want = (steps,) if mdl.m == 1 else (steps, mdl.m)
+        if sh.shape not in (want, (steps, mdl.m)):
+            raise ShapeError(f"shape: must have shape {want} (one row per sample of the run, N = {steps}), got "
+                             f"{sh.shape}")
+    w = _widths(ctl, width)
+    for name, val in (("tail", tail), ("rtol", rtol), ("max_amplitude", max_amplitude)):
+        if isinstance(val, bool) or not isinstance(val, (int, float, np.integer, np.floating)):
+            raise ParameterError(f"{name}: must be a number, got {type(val).__name__}")
+    a, hi, band, runs, search = _core.largest_disturbance(
+        scenario, np.ascontiguousarray(sh.reshape(steps, mdl.m)), [float(x) for x in w], float(tail), float(rtol),
+        float(max_amplitude))
+    return LargestDisturbance(amplitude=a, infeasible=hi, band=np.array(band), width=np.array(w), runs=runs,
+                              search=search)
+
+
+def _widths(controller: Any, width: Any) -> F64:
+    """``width`` as ``m`` values (a number for every input; default the controller's ``phi``)."""
+    m = controller.model.m
+    try:
+        given = np.asarray(controller.phi if width is None else width, dtype=float)
+    except (TypeError, ValueError):
+        raise ParameterError(f"width: must be a number or one per input, got {type(width).__name__}") from None
+    w = np.atleast_1d(given)
+    if w.ndim != 1 or w.shape[0] not in (1, m):
+        raise ParameterError(f"width: must be a number or one per input (m = {m}), got shape {given.shape}")
+    return np.array(np.broadcast_to(w, (m,)))
 
 
 def _has_step(scenario: Scenario) -> bool:

@@ -364,7 +364,6 @@ mod tests {
         }
     }
 
-    /// A direct transcription: sum `|c M^{t-1} e|` for many terms.
     /// A random loop of `(n, m, p, observer, input, computation delays, predictor)`, its plant the design model.
     fn random_case(
         (n, m, q, od, id, cd, pred): (usize, usize, usize, usize, usize, usize, bool),
@@ -381,6 +380,7 @@ mod tests {
         (d, p, dl)
     }
 
+    /// A direct transcription: sum `|c M^{t-1} e|` for many terms.
     fn brute(lf: &Lifted, terms: usize) -> DMatrix<f64> {
         let (c, e) = lf.outputs_inputs();
         let mut acc = DMatrix::zeros(c.nrows(), e.ncols());

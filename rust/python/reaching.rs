@@ -1,8 +1,10 @@
-//! The metrics of the reaching phase and of chattering of a recorded run (`rust/sim/reaching.rs`).
+//! The metrics of the reaching phase and of chattering of a recorded run, and the largest disturbance that keeps
+//! a run's band within a width (`rust/sim/reaching.rs`).
 
 use numpy::PyReadonlyArrayDyn;
 use pyo3::prelude::*;
 
+use super::convert::Scenario;
 use super::errors::run;
 
 /// `settled_step`, `tail_band`, `hf_energy` (`m` values each, in that order) of the run's `s` and `u`
@@ -28,8 +30,32 @@ pub(super) fn reaching_metrics(
     })
 }
 
+/// `(amplitude, infeasible, band, runs, search)` of `sim::reaching::largest_disturbance` for the scenario's run
+/// and the disturbance shape (`(N,)` or `(N, m)`, row-major); `search` is `"found"`, `"unbounded"` or
+/// `"none feasible"`. Releases the GIL.
+#[pyfunction]
+pub(super) fn largest_disturbance(
+    py: Python<'_>,
+    scenario: Scenario,
+    shape: PyReadonlyArrayDyn<'_, f64>,
+    width: Vec<f64>,
+    tail: f64,
+    rtol: f64,
+    max_amplitude: f64,
+) -> PyResult<(f64, f64, Vec<f64>, usize, &'static str)> {
+    let shape: Vec<f64> = shape.as_array().iter().cloned().collect();
+    let r = py.detach(|| run(|| crate::largest_disturbance(&scenario, &shape, &width, tail, rtol, max_amplitude)))?;
+    let search = match r.search {
+        crate::Search::Found => "found",
+        crate::Search::Unbounded => "unbounded",
+        crate::Search::NoneFeasible => "none feasible",
+    };
+    Ok((r.amplitude, r.infeasible, r.band, r.runs, search))
+}
+
 pub(super) fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(reaching_metrics, m)?)?;
+    m.add_function(wrap_pyfunction!(largest_disturbance, m)?)?;
     m.add(
         "REACHING_METRICS",
         pyo3::types::PyTuple::new(m.py(), crate::REACHING_METRICS)?,

@@ -34,6 +34,7 @@
 
 use crate::error::{Error, Result};
 use crate::sim::lanes::Lanes;
+use crate::sim::scenario::{Exogenous, Scenario};
 
 /// The names of the metrics of this module, in the order of [`reaching_metrics`]'s values.
 pub const REACHING_METRICS: [&str; 3] = ["settled_step", "tail_band", "hf_energy"];
@@ -246,6 +247,191 @@ pub fn reaching_metrics(p: &ReachingParams, s: &[f64], u: &[f64], diverged: bool
     Ok(out)
 }
 
+/// How [`largest_disturbance`] ended.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Search {
+    /// A feasible and an infeasible amplitude within the tolerance of each other.
+    Found,
+    /// Every amplitude up to the cap kept the band inside the width.
+    Unbounded,
+    /// Even without the disturbance the band leaves the width (or the run diverges).
+    NoneFeasible,
+}
+
+/// The result of [`largest_disturbance`].
+#[derive(Clone, Debug)]
+pub struct LargestDisturbance {
+    /// The largest amplitude `a` found with the band inside the width (0 for [`Search::NoneFeasible`]).
+    pub amplitude: f64,
+    /// The smallest amplitude found with the band outside (or diverged); `∞` for [`Search::Unbounded`].
+    pub infeasible: f64,
+    /// `tail_band` of every input at `amplitude`.
+    pub band: Vec<f64>,
+    /// Simulations run.
+    pub runs: usize,
+    /// How the search ended.
+    pub search: Search,
+}
+
+/// The largest amplitude `a` of the matched disturbance `w(k) = a · shape(k)` (`m` values a sample, row-major,
+/// one row per sample of the scenario's run) for which the run stays bounded and its `tail_band` (see
+/// [`crate::sim::reaching`]) stays within `width_i` on every input: doubling from `a = 1` (halving if 1 is
+/// already outside) to bracket the edge, then bisecting until the feasible and the infeasible amplitude are
+/// within `rtol` of each other. The scenario's own disturbance is replaced; its other signals (noise, initial
+/// states) are kept.
+///
+/// A band that grows with the amplitude has one edge, and it is found; for a loop whose band is not monotone in
+/// the amplitude (a nonlinear law can lock into another cycle), the result is an edge between a feasible and an
+/// infeasible amplitude, both reported.
+///
+/// # Errors
+/// [`Error::Parameter`] naming `shape` (of another length than the run's, not finite, or zero), `rtol` (outside
+/// `(0, 1)`), `max_amplitude` (not finite and positive), or those of [`ReachingParams::new`] and
+/// [`Scenario::prepare`].
+pub fn largest_disturbance(
+    scenario: &Scenario,
+    shape: &[f64],
+    width: &[f64],
+    tail: f64,
+    rtol: f64,
+    max_amplitude: f64,
+) -> Result<LargestDisturbance> {
+    let m = scenario.design.b.ncols();
+    let rows = scenario
+        .xd
+        .as_ref()
+        .map_or(0, |x| x.len() / scenario.design.a.nrows().max(1));
+    let steps = rows.saturating_sub(1);
+    if shape.len() != steps * m {
+        return Err(Error::parameter(
+            "shape",
+            format!(
+                "needs one row of {m} values per sample of the run ({steps} samples), got {} values",
+                shape.len()
+            ),
+        ));
+    }
+    if let Some(i) = shape.iter().position(|x| !x.is_finite()) {
+        return Err(Error::parameter("shape", format!("entry {i} is not finite")));
+    }
+    if shape.iter().all(|&x| x == 0.0) {
+        return Err(Error::parameter("shape", "is zero: no amplitude changes the run"));
+    }
+    if !(rtol > 0.0 && rtol < 1.0) {
+        return Err(Error::parameter("rtol", format!("must lie in (0, 1), got {rtol}")));
+    }
+    if !(max_amplitude.is_finite() && max_amplitude > 0.0) {
+        return Err(Error::parameter(
+            "max_amplitude",
+            format!("must be finite and > 0, got {max_amplitude}"),
+        ));
+    }
+    if width.len() != m {
+        return Err(Error::parameter(
+            "width",
+            format!("needs {m} entries (one per input), got {}", width.len()),
+        ));
+    }
+    let params = ReachingParams::new(width, tail, 0.25 / scenario.ts, scenario.ts, steps)?;
+    let mut sc = scenario.clone();
+    let mut runs = 0usize;
+    // The band of every input at amplitude `a`, `None` if the run diverged.
+    let mut band_at = |a: f64| -> Result<Option<Vec<f64>>> {
+        sc.disturbance = if a == 0.0 {
+            Exogenous::None
+        } else {
+            Exogenous::Samples(shape.iter().map(|x| a * x).collect())
+        };
+        runs += 1;
+        let tr = crate::sim::trajectory::simulate(&sc)?;
+        if tr.diverged_at.is_some() {
+            return Ok(None);
+        }
+        let v = reaching_metrics(&params, &tr.s, &tr.u, false)?;
+        Ok(Some(v[m..2 * m].to_vec()))
+    };
+    let inside = |b: &Option<Vec<f64>>| b.as_ref().is_some_and(|b| b.iter().zip(width).all(|(x, w)| x <= w));
+    let zero = band_at(0.0)?;
+    if !inside(&zero) {
+        return Ok(LargestDisturbance {
+            amplitude: 0.0,
+            infeasible: 0.0,
+            band: zero.unwrap_or_else(|| vec![f64::INFINITY; m]),
+            runs,
+            search: Search::NoneFeasible,
+        });
+    }
+    // Bracket: lo feasible, hi infeasible. Doubling from 1 while feasible (to the cap), else halving (at most
+    // 64 times: an edge below 2⁻⁶⁴ is reported as found at 0).
+    let (mut lo, mut lo_band) = (0.0, zero.unwrap_or_default());
+    let mut hi = f64::INFINITY;
+    let mut a = 1.0f64.min(max_amplitude);
+    let first = band_at(a)?;
+    if inside(&first) {
+        (lo, lo_band) = (a, first.unwrap_or_default());
+        while a < max_amplitude {
+            a = (2.0 * a).min(max_amplitude);
+            let b = band_at(a)?;
+            if inside(&b) {
+                (lo, lo_band) = (a, b.unwrap_or_default());
+            } else {
+                hi = a;
+                break;
+            }
+        }
+    } else {
+        hi = a;
+        for _ in 0..64 {
+            a *= 0.5;
+            let b = band_at(a)?;
+            if inside(&b) {
+                (lo, lo_band) = (a, b.unwrap_or_default());
+                break;
+            }
+            hi = a;
+        }
+    }
+    if lo == 0.0 {
+        // infeasible down to 2⁻⁶⁴: the edge is at zero
+        return Ok(LargestDisturbance {
+            amplitude: 0.0,
+            infeasible: hi,
+            band: lo_band,
+            runs,
+            search: Search::Found,
+        });
+    }
+    if !hi.is_finite() {
+        return Ok(LargestDisturbance {
+            amplitude: lo,
+            infeasible: f64::INFINITY,
+            band: lo_band,
+            runs,
+            search: Search::Unbounded,
+        });
+    }
+    // At most 200 halvings of the bracket (from a factor of 2, 2⁻²⁰⁰ is far below any rtol).
+    for _ in 0..200 {
+        if hi - lo <= rtol * hi {
+            break;
+        }
+        let mid = 0.5 * (lo + hi);
+        let b = band_at(mid)?;
+        if inside(&b) {
+            (lo, lo_band) = (mid, b.unwrap_or_default());
+        } else {
+            hi = mid;
+        }
+    }
+    Ok(LargestDisturbance {
+        amplitude: lo,
+        infeasible: hi,
+        band: lo_band,
+        runs,
+        search: Search::Found,
+    })
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -312,6 +498,69 @@ mod tests {
             .unwrap()
             .iter()
             .all(|x| x.is_infinite()));
+    }
+
+    /// A first-order loop `x(k+1) = 0.9 x + u + w`, `y = x`, `G = 1`, `H = 0.5`, `K = 0.2`, `φ = 1`, regulation,
+    /// `steps` samples, `m = 1`.
+    fn first_order(steps: usize) -> Scenario {
+        use nalgebra::DMatrix;
+        let d = crate::Design {
+            a: DMatrix::from_element(1, 1, 0.9),
+            b: DMatrix::from_element(1, 1, 1.0),
+            c: DMatrix::from_element(1, 1, 1.0),
+            h: DMatrix::from_element(1, 1, 0.5),
+            g: DMatrix::from_element(1, 1, 1.0),
+            k: vec![0.2],
+            phi: vec![1.0],
+        };
+        let mut sc = Scenario::new(d);
+        sc.xd = Some(vec![0.0; steps + 1]);
+        sc.ts = 0.1;
+        sc
+    }
+
+    #[test]
+    fn the_edge_of_a_linear_loop_is_the_width_over_the_unit_band() {
+        // Inside the layer, from rest, the band is linear in the amplitude: the edge is width / band(1).
+        let sc = first_order(400);
+        let shape: Vec<f64> = (0..400).map(|k| (0.3 * k as f64).sin()).collect();
+        let mut one = sc.clone();
+        // (at a small amplitude, inside the layer, where the loop is linear; the width 0.5 lies inside phi = 1, so
+        // the edge is in the linear range too)
+        one.disturbance = Exogenous::Samples(shape.iter().map(|x| 0.01 * x).collect());
+        let tr = crate::sim::trajectory::simulate(&one).unwrap();
+        let p = ReachingParams::new(&[0.5], 0.5, 2.5, 0.1, 400).unwrap();
+        let unit = reaching_metrics(&p, &tr.s, &tr.u, false).unwrap()[1] / 0.01;
+        let r = largest_disturbance(&sc, &shape, &[0.5], 0.5, 1e-9, 1e6).unwrap();
+        assert_eq!(r.search, Search::Found);
+        let want = 0.5 / unit;
+        assert!((r.amplitude - want).abs() <= 2e-9 * want, "{} vs {want}", r.amplitude);
+        assert!(r.amplitude <= r.infeasible && r.infeasible - r.amplitude <= 1e-9 * r.infeasible);
+        assert!(r.band[0] <= 0.5 && r.runs < 80, "{r:?}");
+    }
+
+    #[test]
+    fn unbounded_and_infeasible_searches_say_so() {
+        let sc = first_order(100);
+        let shape = vec![1.0; 100];
+        // A width no amplitude up to the cap reaches.
+        let r = largest_disturbance(&sc, &shape, &[1e9], 0.5, 1e-6, 8.0).unwrap();
+        assert_eq!(
+            (r.search, r.amplitude, r.infeasible),
+            (Search::Unbounded, 8.0, f64::INFINITY)
+        );
+        // An initial error that leaves the band wider than the width without any disturbance.
+        let mut off = sc.clone();
+        off.x0 = Some(vec![1e3]);
+        let r = largest_disturbance(&off, &shape, &[1e-3], 1.0, 1e-6, 8.0).unwrap();
+        assert_eq!((r.search, r.amplitude), (Search::NoneFeasible, 0.0));
+        // Bad arguments.
+        let e = |r: Result<LargestDisturbance>| r.unwrap_err().to_string();
+        assert!(e(largest_disturbance(&sc, &shape[1..], &[1.0], 0.5, 1e-6, 8.0)).starts_with("shape: needs one row"));
+        assert!(e(largest_disturbance(&sc, &vec![0.0; 100], &[1.0], 0.5, 1e-6, 8.0)).starts_with("shape: is zero"));
+        assert!(e(largest_disturbance(&sc, &shape, &[1.0], 0.5, 0.0, 8.0)).starts_with("rtol:"));
+        assert!(e(largest_disturbance(&sc, &shape, &[1.0], 0.5, 1e-6, f64::INFINITY)).starts_with("max_amplitude:"));
+        assert!(e(largest_disturbance(&sc, &shape, &[1.0, 2.0], 0.5, 1e-6, 8.0)).starts_with("width: needs 1"));
     }
 
     #[test]

@@ -12,7 +12,7 @@ from hypothesis import given, settings, strategies as st
 import obdsmc
 from obdsmc import ParameterError
 
-from numerics import random_loop, user_shapes
+from numerics import numpy_loop, random_loop, user_shapes
 
 CHANNELS = list(itertools.product([1, 2, 3], [1, 2, 3]))
 
@@ -162,3 +162,83 @@ def test_bad_arguments_name_themselves(kw, problem):
     assert str(err.value).startswith(problem), str(err.value)
     with pytest.raises(ParameterError, match="trajectory: must be an obdsmc.Trajectory"):
         obdsmc.reaching_metrics(tr.s)
+
+
+# --- largest_disturbance ----------------------------------------------------------------------------------------
+
+def _inside(ctl, xd, shape, a, width, tail, **kw):
+    """The NumPy loop at amplitude ``a``: bounded and the tail band within the width on every input."""
+    mdl = ctl.model
+    G, H = np.atleast_2d(ctl.G), np.asarray(ctl.H).reshape(mdl.n, -1)
+    K, phi = np.broadcast_to(ctl.K, (mdl.m,)), np.broadcast_to(ctl.phi, (mdl.m,))
+    w = a * np.asarray(shape).reshape(len(xd) - 1, mdl.m)
+    _, _, s, xs, _ = numpy_loop(mdl.A, mdl.B2, mdl.C2, G, H, K, phi, xd, mdl.A, mdl.B2, mdl.C2, w=w, **kw)
+    if not np.all(np.isfinite(s)) or np.max(np.abs(xs)) > 1e6:
+        return False
+    N = len(s)
+    k_t = min(int(np.floor((1 - tail) * N)), N - 1)
+    return bool(np.all(np.max(np.abs(s[k_t:]), axis=0) <= width))
+
+
+@pytest.mark.parametrize("m, p", [(1, 1), (2, 2), (3, 1), (1, 3)], ids=["m1p1", "m2p2", "m3p1", "m1p3"])
+@pytest.mark.parametrize("d", [0, 1])
+def test_largest_disturbance_brackets_the_numpy_loops_edge(m, p, d):
+    """The amplitude found is inside and the one reported outside is outside, by an independent loop; and they
+    lie within rtol of each other."""
+    # the first seeded loop that is stable with the delay
+    ctl, rng = next((c, r) for c, r in (_loop(m, p, 7 * m + p + 100 * i) for i in range(50))
+                    if obdsmc.stability(c, observer_delay=d).stable)
+    N = 200
+    xd = np.zeros((N + 1, 4))
+    shape = np.sin(0.2 * np.arange(N))[:, None] * rng.uniform(0.5, 1.5, m)
+    shape = shape[:, 0] if m == 1 else shape
+    x0 = 0.05 * rng.standard_normal(4)
+    r = obdsmc.largest_disturbance(ctl, xd, shape=shape, width=0.3, tail=0.5, rtol=1e-7, observer_delay=d, x0=x0)
+    assert r.search == "found", r
+    assert r.band.shape == r.width.shape == (m,) and np.all(r.band <= 0.3)
+    assert r.infeasible - r.amplitude <= 1e-7 * r.infeasible
+    assert _inside(ctl, xd, shape, r.amplitude, 0.3, 0.5, d=d, x0=x0)
+    assert not _inside(ctl, xd, shape, r.infeasible, 0.3, 0.5, d=d, x0=x0)
+
+
+def test_largest_disturbance_of_a_linear_loop_is_proportional_to_the_width():
+    """Inside the layer, from rest, the band is linear in the amplitude: halving the width halves the edge."""
+    ctl, _ = _loop(2, 2, 11)
+    xd = np.zeros((301, 4))
+    a1 = obdsmc.largest_disturbance(ctl, xd, width=0.2, rtol=1e-10).amplitude
+    a2 = obdsmc.largest_disturbance(ctl, xd, width=0.1, rtol=1e-10).amplitude
+    assert a2 == pytest.approx(a1 / 2, rel=1e-8)
+
+
+def test_largest_disturbance_runs_every_law():
+    ctl, _ = _loop(1, 1, 2, law="gao")
+    r = obdsmc.largest_disturbance(ctl, np.zeros((201, 4)), width=0.4)
+    assert r.search == "found" and 0 < r.amplitude < r.infeasible
+    assert "LargestDisturbance(amplitude=" in repr(r) and "found" in repr(r)
+
+
+def test_largest_disturbance_unbounded_and_none_feasible():
+    ctl, rng = _loop(1, 1, 4)
+    r = obdsmc.largest_disturbance(ctl, np.zeros((101, 4)), width=1e12, max_amplitude=64.0)
+    assert (r.search, r.amplitude, r.infeasible) == ("unbounded", 64.0, np.inf)
+    r = obdsmc.largest_disturbance(ctl, np.zeros((101, 4)), width=1e-9, x0=10 * rng.standard_normal(4), tail=1.0)
+    assert (r.search, r.amplitude) == ("none feasible", 0.0)
+
+
+@pytest.mark.parametrize("kw, exc, problem", [
+    ({"shape": np.ones(7)}, obdsmc.ShapeError, "shape: must have shape (20,)"),
+    ({"shape": np.zeros(20)}, ParameterError, "shape: is zero"),
+    ({"shape": np.full(20, np.nan)}, ParameterError, "shape: entry 0 is not finite"),
+    ({"shape": "wind"}, ParameterError, "shape: must be an array of numbers"),
+    ({"width": [1.0, 2.0]}, ParameterError, "width: must be a number or one per input (m = 1)"),
+    ({"rtol": 1.0}, ParameterError, "rtol: must lie in (0, 1)"),
+    ({"rtol": None}, ParameterError, "rtol: must be a number"),
+    ({"max_amplitude": -1.0}, ParameterError, "max_amplitude: must be finite and > 0"),
+    ({"tail": 2.0}, ParameterError, "tail:"),
+    ({"observer_delay": -1}, ParameterError, "observer_delay"),
+])
+def test_largest_disturbance_refusals_name_the_argument(kw, exc, problem):
+    ctl, _ = _loop(1, 1, 5)
+    with pytest.raises(exc) as err:
+        obdsmc.largest_disturbance(ctl, np.zeros((21, 4)), **kw)
+    assert str(err.value).startswith(problem), str(err.value)

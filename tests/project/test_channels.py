@@ -414,6 +414,13 @@ def case_reaching_metrics(s):
     assert got["hf_energy"].shape == (s.m,) and np.all(got["hf_energy"] >= 0)
 
 
+def case_largest_disturbance(s):
+    r = obdsmc.largest_disturbance(s.ctl, np.zeros((151, N)), width=0.05, rtol=1e-6)
+    assert r.search == "found" and r.band.shape == (s.m,)
+    # The loop is linear inside the layer from rest: the band at the edge is the width on some input.
+    assert np.max(r.band / 0.05) == pytest.approx(1.0, rel=1e-5)
+
+
 def _step_xd(s):
     if not _holdable(s):
         return None
