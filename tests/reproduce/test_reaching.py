@@ -33,8 +33,32 @@ def test_files_and_one_row_per_plant_law_and_run(written):
     assert [p.name for p in paths] == ["reaching.md", "reaching.csv", "fig_reaching.png"]
     assert (out / "fig_reaching.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     keys = {(r["plant"], r["law"], r["run"]) for r in rows}
-    assert len(keys) == len(rows) == 2 * len(rr.LAW_SPECS) * len(rr.SCENARIOS)
+    assert len(keys) == len(rows) == (2 * len(rr.SCENARIOS) + len(rr.TS_GRID)) * len(rr.LAW_SPECS)
     assert {r["law"] for r in rows} == {s.key for s in rr.LAW_SPECS}
+
+
+def test_band_against_the_sampling_period_recomputes(written):
+    """Each band of the T study is a simulate + reaching_metrics of the stated loop, and the slope printed is the
+    least-squares slope of their logarithms."""
+    _, _, rows, lines = written
+    text = "\n".join(lines)
+    G = np.array(rr.TS_G)
+    for spec in rr.LAW_SPECS:
+        bands = []
+        for ts in rr.TS_GRID:
+            model, A = rr._double_integrator(ts)
+            delta = np.array([abs(float(G @ A @ model.B2[:, 0]))])
+            _, c, _ = rr.law_controllers(model, G, A, rr.KAPPA * ts, rr.TS_PHI, 1.0, delta=delta)[spec.key]
+            steps = int(round(rr.TS_SECONDS / ts))
+            t = obdsmc.simulate(c, np.zeros((steps + 1, 2)), x0=rr.TS_X0, xh0=rr.TS_X0,
+                                disturbance=np.sin(np.arange(steps) * ts))
+            s = np.abs(t.s)
+            bands.append(np.max(s[steps // 2:]))
+            row = next(r for r in rows if r["law"] == spec.key and r["run"] == f"T = {ts:g}")
+            assert float(row["band"]) == bands[-1]
+        slope = np.polyfit(np.log(rr.TS_GRID), np.log(bands), 1)[0]
+        assert f"| {spec.slope} |" in next(line for line in text.splitlines() if line.startswith(f"| {spec.label} | {spec.order}"))
+        assert f"| {slope:.2f} |" in text
 
 
 def _numpy_measure(t, Ts):

@@ -85,12 +85,14 @@ class LawSpec:
     design's ``K``, ``phi`` and the per-sample disturbance bound ``delta`` (arrays of ``m``); ``predicted(kw,
     K, phi, delta, Ts)`` the band half-width per channel on the exact model with the state known and no delay.
     ``linear``: the loop is linear inside its band, so that :func:`obdsmc.delay_margin` and :func:`obdsmc.band`
-    apply."""
+    apply. ``order`` is the band as its source states it, ``slope`` the power of ``T`` it predicts under the
+    tuning rule for a smooth disturbance with the gains per second fixed (``K = κ T``)."""
 
     key: str
     label: str
     source: str
     order: str
+    slope: int
     keywords: Callable[[np.ndarray, np.ndarray, np.ndarray, float], dict[str, Any]]
     predicted: Callable[[dict[str, Any], np.ndarray, np.ndarray, np.ndarray, float], np.ndarray]
     linear: bool
@@ -109,9 +111,9 @@ def _gao_band(kw: dict[str, Any], K: np.ndarray, phi: np.ndarray, delta: np.ndar
 
 #: The laws compared, in the order of the tables.
 LAW_SPECS: tuple[LawSpec, ...] = (
-    LawSpec("boundary_layer", "boundary layer (3.3)", "the thesis, (3.3)-(3.6)", "O(δ φ/K)",
+    LawSpec("boundary_layer", "boundary layer (3.3)", "the thesis, (3.3)-(3.6)", "δ φ/K", 0,
             lambda K, phi, delta, Ts: {}, _bl_band, True),
-    LawSpec("gao", "Gao's reaching law", "Gao, Wang & Homaifa 1995", "O(T)",
+    LawSpec("gao", "Gao's reaching law", "Gao, Wang & Homaifa 1995", "ε T + δ, O(T)", 1,
             lambda K, phi, delta, Ts: {"law": "gao", "q": K / phi / Ts, "epsilon": 2 * np.maximum(delta, 1e-3 * phi) / Ts},
             _gao_band, False),
 )
@@ -123,12 +125,13 @@ def _delta(model: Model, G: np.ndarray, w_bar: float) -> np.ndarray:
     return np.asarray(np.abs(GB) @ np.full(model.m, w_bar), dtype=float)
 
 
-def law_controllers(model: Model, G: np.ndarray, H: np.ndarray, K: float, phi: float, w_bar: float,
-                    ) -> dict[str, tuple[LawSpec, ctl.Controller, dict[str, Any]]]:
+def law_controllers(model: Model, G: np.ndarray, H: np.ndarray, K: float, phi: float, w_bar: float, *,
+                    delta: np.ndarray | None = None) -> dict[str, tuple[LawSpec, ctl.Controller, dict[str, Any]]]:
     """Every law of :data:`LAW_SPECS` on the same surface and observer, tuned by :data:`TUNING`:
-    ``{key: (spec, controller, keywords)}``."""
+    ``{key: (spec, controller, keywords)}``; ``delta`` (default ``Σ_j |(G B)_ij| w̄``) is the disturbance's bound
+    on ``s`` in one sample."""
     Kv, phiv = np.full(model.m, K), np.full(model.m, phi)
-    delta = _delta(model, G, w_bar)
+    delta = _delta(model, G, w_bar) if delta is None else delta
     out = {}
     for spec in LAW_SPECS:
         kw = spec.keywords(Kv, phiv, delta, model.Ts)
@@ -227,6 +230,56 @@ def _verdict(name: str, meas: dict[tuple[str, str], dict[str, float]], laws: dic
     return out
 
 
+#: The sampling periods of the band-against-T study (s), the continuous gain ``κ`` of the layer (``K = κ T``), the
+#: surface and the run of that study.
+TS_GRID = (0.04, 0.02, 0.01, 0.005)
+KAPPA, TS_PHI, TS_G, TS_SECONDS, TS_X0 = 12.5, 1.0, (2.0, 1.0), 6.0, (0.2, 0.0)
+
+
+def _double_integrator(ts: float) -> tuple[Model, np.ndarray]:
+    """``x = (position, velocity)`` sampled at ``ts``, both measured, and the deadbeat observer gain ``H = A``
+    (``xh(k) = x(k) - B w(k-1)``: the disturbance reaches ``s`` one sample late, ``δ(k) = -G A B w(k-1)``)."""
+    A = np.array([[1.0, ts], [0.0, 1.0]])
+    return Model(A, np.array([0.5 * ts**2, ts]), np.eye(2), ts, name=f"double integrator, T = {ts:g} s"), A
+
+
+def _ts_study(rows: list[list[Any]]) -> tuple[list[str], dict[str, float]]:
+    """Each law's band against the sampling period: the double integrator with the state measured, the same
+    surface ``G`` and the smooth matched disturbance ``w(t) = sin(t)`` at every ``T``, each law tuned by the
+    rule above from ``K = κ T`` (a gain per second) and ``δ = |G A B| max |w|``; the slope of ``log band``
+    against ``log T`` by least squares."""
+    G = np.array(TS_G)
+    bands: dict[str, list[float]] = {spec.key: [] for spec in LAW_SPECS}
+    for ts in TS_GRID:
+        model, A = _double_integrator(ts)
+        laws = law_controllers(model, G, A, KAPPA * ts, TS_PHI, 1.0, delta=np.array([abs(float(G @ A @ model.B2[:, 0]))]))
+        steps = int(round(TS_SECONDS / ts))
+        w = np.sin(np.arange(steps) * ts)
+        for key, (spec, c, _) in laws.items():
+            t = ctl.simulate(c, np.zeros((steps + 1, 2)), x0=TS_X0, xh0=TS_X0, disturbance=w)
+            b = float(tm.reaching_metrics(t, tail=TAIL)["tail_band"][0]) if not t.diverged else float("inf")
+            bands[key].append(b)
+            rows.append(["double integrator", key, f"T = {ts:g}", b, "", "", "", "", "", "", bool(t.diverged)])
+    md = ["## The band against the sampling period", "",
+          f"The double integrator sampled at T = {', '.join(f'{t:g}' for t in TS_GRID)} s, both states measured and "
+          f"a deadbeat observer (H = A), the surface G = {list(TS_G)}, K = κ T with κ = {KAPPA:g}/s, φ = {TS_PHI:g}, "
+          f"the matched disturbance w(t) = sin(t), {TS_SECONDS:g} s from x(0) = x̂(0) = {list(TS_X0)}; the band is "
+          "the largest |s| over the second half of each run, the slope that of log band against log T (a band "
+          "O(T^k) has slope k).", "",
+          "| law | band | " + " | ".join(f"band, T = {t:g}" for t in TS_GRID) + " | slope | predicted slope |",
+          "|---|---|" + "---:|" * (len(TS_GRID) + 2)]
+    slopes: dict[str, float] = {}
+    for spec in LAW_SPECS:
+        per_t = np.array(bands[spec.key])
+        ok = np.isfinite(per_t) & (per_t > 0)
+        slope = (float(np.polyfit(np.log(np.array(TS_GRID)[ok]), np.log(per_t[ok]), 1)[0]) if ok.sum() >= 2
+                 else float("nan"))
+        slopes[spec.key] = slope
+        md.append(f"| {spec.label} | {spec.order} | " + " | ".join(f"{x:.3g}" for x in per_t)
+                  + f" | {slope:.2f} | {spec.slope} |")
+    return md, slopes
+
+
 def _figure(path: Path, traj: dict[tuple[str, str], Any], laws: dict[str, Any]) -> None:
     import matplotlib
 
@@ -276,7 +329,16 @@ def reproduce_reaching(out: Path, *, echo: Callable[[str], object] = print) -> l
     t_md, _, t_meas = _plant_runs("quadruple tank (two inputs)", tank, tank_laws, mimo.step_xd(tank, 0, STEPS_TANK),
                                   np.array(X0_TANK), W_BAR_TANK, F_W_TANK, rows)
     md += t_md + [""] + _linear_table("quadruple tank", tank_laws, W_BAR_TANK) + [""]
+    ts_md, slopes = _ts_study(rows)
+    md += ts_md + [""]
     md += ["## What it shows", ""] + _verdict("beam", b_meas, beam_laws) + _verdict("tank", t_meas, tank_laws)
+    near = [s.label for s in LAW_SPECS if abs(slopes[s.key] - s.slope) <= 0.15]
+    far = [f"{s.label} ({slopes[s.key]:.2f} against {s.slope})" for s in LAW_SPECS
+           if not abs(slopes[s.key] - s.slope) <= 0.15]
+    md += ["- Band against T: the measured slope is within 0.15 of the predicted power of T for "
+           + (", ".join(near) if near else "no law") + ("; not for " + ", ".join(far) if far else "") + ". With "
+           "the gains per second fixed, the boundary layer's band δ φ / K does not shrink with T (δ and K = κ T both "
+           "scale with T)."]
     paths = [write_lines(out / "reaching.md", md),
              write_csv(out / "reaching.csv", ["plant", "law", "run", "band", "predicted_band", "reaching_step",
                                               "chattering_per_s", "hf_energy", "effort", "max_abs_u", "diverged"], rows)]
