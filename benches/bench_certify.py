@@ -24,6 +24,7 @@ tried here.
 from __future__ import annotations
 
 import argparse
+import os
 import platform
 import time
 
@@ -56,7 +57,7 @@ def main() -> None:
     args = ap.parse_args()
     ctl = beam_controller()
     print(f"# {platform.processor() or platform.machine()}, Python {platform.python_version()}, "
-          f"obdsmc {obdsmc.__version__}")
+          f"obdsmc {obdsmc.__version__}, load average {os.getloadavg()[0]:.1f}")
     print(f"{'d':>3} {'N':>4} {'LMI':>4} {'band [s]':>9} {'roa [s]':>9} {'solver [s]':>10} certified  radii")
     dirs = np.zeros((2, 8))
     dirs[0, 3] = 1.0  # tip position, estimate zero
@@ -68,7 +69,9 @@ def main() -> None:
                      args.repeat)
         n = 8 + 2 * d
         rad = ", ".join(f"{r:.3g}" for r in c.radii) if c.certified else c.reason
-        print(f"{d:>3} {n:>4} {2 * n + 2:>4} {tb:>9.3f} {tr:>9.2f} {c.solve_time:>10.2f} {str(c.certified):>9}  {rad}")
+        print(f"{d:>3} {n:>4} {2 * n + 2:>4} {tb:>9.3f} {tr:>9.2f} {c.solve_time:>10.2f} {str(c.certified):>9}  {rad}",
+              flush=True)
+    print(f"# load average at the end {os.getloadavg()[0]:.1f}")
 
 
 if __name__ == "__main__":

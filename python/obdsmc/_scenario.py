@@ -107,6 +107,16 @@ def require_boundary_layer(controller: Any, what: str) -> None:
                              f"law={controller.law!r}")
 
 
+def regulation_loop(controller: Any, plant: Any, observer_delay: Any, input_delay: Any, computation_delay: Any,
+                    predictor: Any) -> Scenario:
+    """The scenario of the boundary-layer loop of a ``Controller`` in regulation (no reference), with its true
+    plant and delays: what the loop analysis and the certificates analyse (the caller has checked the type; the
+    delays' limits are the core's checks, which name the delay)."""
+    require_boundary_layer(controller, "the loop analysis")
+    return from_controller(controller, require_xd=False, plant=plant, observer_delay=observer_delay,
+                           input_delay=input_delay, computation_delay=computation_delay, predictor=predictor)
+
+
 def plant_order(scenario: Scenario) -> int:
     """The order of the scenario's true plant."""
     return int(scenario["plant_A"].shape[0])  # type: ignore[union-attr]  # build always sets it

@@ -57,10 +57,8 @@ def _loop(controller: Controller, plant: ModelLike | None, observer_delay: int =
 
     The delays' limit for a loop matrix (2000 samples) is the core's check, which names the delay.
     """
-    _scenario.require_boundary_layer(require_controller(controller), "the loop analysis")
-    return _scenario.from_controller(require_controller(controller), require_xd=False, plant=plant,
-                                     observer_delay=observer_delay, input_delay=input_delay,
-                                     computation_delay=computation_delay, predictor=predictor)
+    return _scenario.regulation_loop(require_controller(controller), plant, observer_delay, input_delay,
+                                     computation_delay, predictor)
 
 
 @dataclass(frozen=True)

@@ -54,8 +54,8 @@ if TYPE_CHECKING:
 
 __all__ = ["Band", "Certificate", "band", "invariant_set", "region_of_attraction"]
 
-#: The largest lifted order the LMI certificates accept (the LMI has order ``2 N + 2 m``; a solve at ``N = 36``
-#: takes seconds, its cost grows like ``N^6`` for a generic interior-point method).
+#: The largest lifted order the LMI certificates accept (the LMI has order ``2 N + 2 m``; its cost grows like
+#: ``N^6`` for a generic interior-point method: ``benches/bench_certify.py`` measures it).
 MAX_LMI_ORDER = 120
 
 _EXTRA = "pip install 'obdsmc[certify]'"
@@ -64,14 +64,19 @@ _EXTRA = "pip install 'obdsmc[certify]'"
 #: slack it keeps inside every sector region (``1 - a W^-1 a^T >= delta``; the verification asks for half).
 _STRICT = 1e-5
 _SECTOR = 1e-6
+#: The floor of the decrease, relative to the diagonal of an earlier solution's ``W`` (see :func:`_solve`).
+_FLOOR = 1e-10
+
+#: Clarabel's tolerances for the first solve of a region of attraction (it gives the coordinates of the second,
+#: whose tolerances follow; the verification, not the solver's status, decides either).
+_COARSE: dict[str, Any] = {"tol_gap_rel": 1e-4, "tol_gap_abs": 1e-6, "tol_feas": 1e-6}
+_FINE: dict[str, Any] = {"tol_gap_rel": 1e-6, "tol_gap_abs": 1e-8, "tol_feas": 1e-7}
 
 
 def _loop(controller: Controller, plant: ModelLike | None, observer_delay: int, input_delay: int,
           computation_delay: int, predictor: bool) -> Scenario:
-    _scenario.require_boundary_layer(require_controller(controller), "the loop analysis")
-    return _scenario.from_controller(require_controller(controller), require_xd=False, plant=plant,
-                                     observer_delay=observer_delay, input_delay=input_delay,
-                                     computation_delay=computation_delay, predictor=predictor)
+    return _scenario.regulation_loop(require_controller(controller), plant, observer_delay, input_delay,
+                                     computation_delay, predictor)
 
 
 def _bounds(x: Any, name: str, k: int, what: str) -> F64:
@@ -611,6 +616,14 @@ def _precondition(sat: _Sat, size: float = 1.0) -> F64:
     return np.asarray(np.linalg.cholesky(W0), dtype=np.float64)
 
 
+def _factor(W: F64) -> F64 | None:
+    """The Cholesky factor of the symmetric part of ``W`` (``None`` when it is not positive definite)."""
+    try:
+        return np.asarray(np.linalg.cholesky(0.5 * (W + W.T)), dtype=np.float64)
+    except np.linalg.LinAlgError:
+        return None
+
+
 def _verify(sat: _Sat, W: F64, Z1: F64, Z2: F64 | None, s1: F64, s2: F64 | None, lam: float, Ew: F64 | None,
             Dw: F64 | None, delta: float) -> tuple[bool, str, dict[str, float]]:
     """Independent float64 check of the returned matrices: the decrease LMI negative definite, ``W`` positive
@@ -642,14 +655,26 @@ def _verify(sat: _Sat, W: F64, Z1: F64, Z2: F64 | None, s1: F64, s2: F64 | None,
     return True, "verified", margins
 
 
+_Out = tuple[F64, F64, "F64 | None", F64, "F64 | None"]
+
+
 def _solve(sat: _Sat, dirs_z: F64 | None, lam: float, Ew: F64 | None, Dw: F64 | None, solver: str,
-           eps: float, delta: float, size: float = 1.0
-           ) -> tuple[str, float, tuple[F64, F64, F64 | None, F64, F64 | None] | None]:
-    """One LMI solve in the preconditioned coordinates (the linear loop's Lyapunov ellipsoid, reaching ``size``
-    times the layer's squared extent, made the unit ball); returns the status, the time and the matrices mapped
-    back to the lifted state's coordinates (``None`` when the solver returned none)."""
+           eps: float, delta: float, size: float = 1.0, *, T: F64 | None = None,
+           floor: _Out | None = None, options: dict[str, Any] | None = None
+           ) -> tuple[str, float, _Out | None]:
+    """One LMI solve in the preconditioned coordinates ``zeta = T zeta~`` (by default the linear loop's Lyapunov
+    ellipsoid, reaching ``size`` times the layer's squared extent, made the unit ball; a refining solve passes the
+    Cholesky factor of an earlier ``W``); returns the status, the time and the matrices mapped back to the lifted
+    state's coordinates (``None`` when the solver returned none).
+
+    The strictness has two terms: ``eps blkdiag(W, S1, [S2], [.], W)``, relative to the variables, and
+    ``_FLOOR blkdiag(diag(W0), diag(s1_0), [diag(s2_0)], [.], diag(W0))`` of an earlier solution ``floor`` (of
+    ``T T^T`` and ones without one), a margin the row-scaled verification sees however thin the ellipsoid."""
+    import scipy.linalg
+
     cp = _cvxpy()
-    T = _precondition(sat, size)
+    if T is None:
+        T = _precondition(sat, size)
     Ti = np.linalg.inv(T)
     st = _Sat(Ti @ sat.M @ T, Ti @ sat.Bu, sat.N, sat.Cz @ T, None if sat.Cu is None else sat.Cu @ T, sat.lifted)
     dim, m = st.M.shape[0], st.N.shape[0]
@@ -665,7 +690,16 @@ def _solve(sat: _Sat, dirs_z: F64 | None, lam: float, Ew: F64 | None, Dw: F64 | 
     scale = [W, cp.diag(s1)] + ([] if s2 is None else [cp.diag(s2)]) + ([] if Dw is None else [(1 - lam) * Dw]) \
         + [W]
     L = 0.5 * (L + L.T) + eps * _blkdiag(scale, cp)
-    cons = [L << 0, W >> 1e-9 * np.eye(dim), s1 >= 1e-9]
+    # a floor on the decrease, relative to an earlier solution's diagonal (to the unit ball when there is none):
+    # a margin the row-scaled verification sees whatever the conditioning of W, and W > 0 from the first block
+    W0, t1, t2 = (T @ T.T, np.ones(m), np.ones(m)) if floor is None else (floor[0], floor[3], floor[4])
+    dw = Ti @ np.diag(np.diag(W0)) @ Ti.T
+    dw = 0.5 * (dw + dw.T)
+    fl = [dw, np.diag(t1)] + ([] if s2 is None else [np.diag(np.ones(m) if t2 is None else t2)]) \
+        + ([] if Dw is None else [(1 - lam) * Dw]) + [dw]
+    L = L + _FLOOR * scipy.linalg.block_diag(*fl)
+    cons = [s1 >= 1e-9]
+    cons.insert(0, L << 0)
     if s2 is not None:
         cons.append(s2 >= 1e-9)
     pairs: list[tuple[F64, Any]] = [(st.Cz, Z1)] + ([] if Z2 is None or st.Cu is None else [(st.Cu, Z2)])
@@ -675,7 +709,11 @@ def _solve(sat: _Sat, dirs_z: F64 | None, lam: float, Ew: F64 | None, Dw: F64 | 
             cons.append(cp.bmat([[np.array([[1.0 - delta]]), a], [a.T, W]]) >> 0)
     if dirs_z is not None:
         mu = cp.Variable()
-        for d in (Ti @ dirs_z.T).T:
+        dt = (Ti @ dirs_z.T).T
+        # one common scale for the directions (the objective's weighting between them is kept): mu ~ 1 when the
+        # ellipsoid reaches about the unit ball along them, not ~ |d~|^2, which inflates the solver's residuals
+        dt = dt / float(np.max(np.linalg.norm(dt, axis=1)))
+        for d in dt:
             dv = d.reshape(dim, 1)
             cons.append(cp.bmat([[cp.reshape(mu, (1, 1), order="C"), dv.T], [dv, W]]) >> 0)
         objective = cp.Minimize(mu)
@@ -689,7 +727,7 @@ def _solve(sat: _Sat, dirs_z: F64 | None, lam: float, Ew: F64 | None, Dw: F64 | 
         # cvxpy warns of an inaccurate solution; the status says the same, and the verification decides
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", UserWarning)
-            prob.solve(solver=solver)
+            prob.solve(solver=solver, **((options or {}) if solver.upper() == "CLARABEL" else {}))
     except cp.error.SolverError as exc:
         return f"solver error: {exc}", time.perf_counter() - t0, None
     elapsed = time.perf_counter() - t0
@@ -769,13 +807,17 @@ def region_of_attraction(controller: Controller, *, directions: npt.ArrayLike | 
     trajectory from the ellipsoid stays in it and converges to the origin. The radius along the directions
     ``d_l`` is maximised: minimise ``mu`` with ``[[mu, d_l^T], [d_l, W]] >= 0``.
 
-    The problem is solved with cvxpy and Clarabel in coordinates where the linear loop's Lyapunov ellipsoid (sized
-    to the layer and the limit) is the unit ball, asking for a strict decrease relative to the variables (``L + 1e-5
-    blkdiag(W, S_1, S_2, W) <= 0``) and a slack of ``1e-6`` in every sector region (if the solver fails or its
-    matrices are refused, again with the unit ball 100 times larger, then smaller). The solver's status is not
-    trusted: the matrices mapped back to the lifted state are checked in float64 (the row-scaled LMI's largest
-    eigenvalue below ``-64 dim eps``, ``W`` positive definite, each region's Schur complement at least ``5e-7``),
-    and a certificate that fails is refused.
+    The problem is solved with cvxpy and Clarabel twice: first, to a loose tolerance, in coordinates where the
+    linear loop's Lyapunov ellipsoid (sized to the layer and the limit) is the unit ball, then in coordinates where
+    the first solution's ellipsoid is (the optimum is thin in the directions that do not count and large along the
+    ones that do: in its own coordinates it is the unit ball, which the solver's tolerances fit). The directions enter with one common scale (the objective is
+    about 1), the decrease is asked strictly relative to the variables (``L + 1e-5 blkdiag(W, S_1, S_2, W)``) and
+    with a floor ``1e-10`` relative to the first solution's diagonal, and every sector region keeps a slack of
+    ``1e-6`` (if the first solve fails, it is repeated with the unit ball 100 times larger, then smaller). The
+    solver's status is not trusted: the matrices mapped back to the lifted state are checked in float64 (the
+    row-scaled LMI's largest eigenvalue below ``-64 dim eps``, ``W`` positive definite, each region's Schur
+    complement at least ``5e-7``), and a certificate that fails is refused; of the two solves, the verified one
+    with the larger smallest radius is returned.
 
     Parameters
     ----------
@@ -831,19 +873,31 @@ def region_of_attraction(controller: Controller, *, directions: npt.ArrayLike | 
     z0 = np.array([sat.lifted.zeta0(d[:lay["plant"].stop], d[lay["plant"].stop:]) for d in dirs])
     delta = _SECTOR
     # The preconditioner sizes the unit ball to the layer; the optimum may be far larger (without an actuator
-    # limit the ellipsoid reaches far beyond the layer): if the solver fails or its matrices are refused, the
-    # solve is repeated with the ball 100 times larger, then 100 times smaller.
-    total, reason = 0.0, ""
+    # limit the ellipsoid reaches far beyond the layer) and far thinner in the directions that do not count. A
+    # second solve in the coordinates of the first solution's ellipsoid (its unit ball there) refines it, with a
+    # floor on the decrease relative to the first solution's diagonal. If the solver fails, the first solve is
+    # repeated with the ball 100 times larger, then 100 times smaller.
+    total, reason, status = 0.0, "", "not solved"
     for size in (1.0, 1e2, 1e-2):
-        status, t, out = _solve(sat, z0, 1.0, None, None, solver, _STRICT, delta, size)
+        status, t, out = _solve(sat, z0, 1.0, None, None, solver, _STRICT, delta, size, options=_COARSE)
         total += t
         if out is None:
             reason = f"the LMI has no solution the solver could find (status {status})"
             continue
-        cert = _certificate(kind, sat, dirs, out, 1.0, None, None, delta, solver, status, total)
-        if cert.certified:
-            return cert
-        reason = cert.reason
+        cands = [_certificate(kind, sat, dirs, out, 1.0, None, None, delta, solver, status, total)]
+        T2 = _factor(out[0])
+        if T2 is not None:
+            status2, t2, out2 = _solve(sat, z0, 1.0, None, None, solver, _STRICT, delta, T=T2,
+                                       floor=out, options=_FINE)
+            total += t2
+            if out2 is not None:
+                cands.append(_certificate(kind, sat, dirs, out2, 1.0, None, None, delta, solver, status2, total))
+        good = [c for c in cands if c.certified]
+        if good:
+            c = max(good, key=lambda c: float(np.min(c.radii)))
+            return Certificate(c.kind, True, c.reason, c.P, c.W, c.layout, c.directions, c.radii, c.s_peak,
+                               c.x_peak, c.margins, c.lam, c.solver, c.status, total)
+        reason = cands[-1].reason
     return _refused(kind, reason, dirs, 1.0, solver, status, total, lay)
 
 

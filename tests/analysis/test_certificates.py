@@ -262,6 +262,47 @@ def test_region_of_attraction_holds_on_its_boundary(name, delays, u_max):
         assert V[-1] < 1e-3 * V[0]
 
 
+@pytest.mark.parametrize("label", ["Q = I", "Q = diag"])
+def test_the_full_beam_with_one_sample_of_observer_delay_is_certified(label):
+    """The Section 4.2.4 LQ surfaces on the full beam with one sample of observer delay: a lightly damped loop
+    (rho = 0.9992) whose largest ellipsoid is thin in most directions and far beyond the layer along the tip; the
+    certificate passes the verification and trajectories from its boundary converge with V decreasing."""
+    _needs_lmi()
+    name, ctl, plant = next(r for r in reproduce_certify.certified_designs() if label in r[0])
+    x_dir = np.linalg.pinv(np.atleast_2d(plant.C))[:, 0]
+    cert = obdsmc.region_of_attraction(ctl, directions=np.concatenate([x_dir, np.zeros(4)]), u_max=5.0,
+                                       plant=plant, observer_delay=1)
+    assert cert.certified, cert.reason
+    assert cert.margins["lmi"] > cert.margins["tolerance"] and cert.margins["sector"] >= 5e-7
+    rng = np.random.default_rng(3)
+    for trial in range(4):
+        d = np.concatenate([x_dir, np.zeros(4)]) if trial == 0 else rng.standard_normal(8)
+        z0 = np.zeros(cert.P.shape[0])
+        z0[cert.layout["plant"]], z0[cert.layout["estimate"]] = d[:4], d[4:]
+        r = 1.0 / np.sqrt(z0 @ cert.P @ z0) * (1 - 1e-9)
+        tr = obdsmc.simulate(ctl, np.zeros((6000, 4)), plant=plant, x0=r * d[:4], xh0=r * d[4:], u_max=5.0,
+                             observer_delay=1, divergence_bound=1e300)
+        V = cert.values(tr)
+        assert V[0] == pytest.approx(1.0, rel=1e-6)
+        live = V > 1e-20
+        assert np.all(np.diff(V)[live[:-1]] < 0), "V must decrease strictly along the trajectory"
+        assert V[-1] < 1e-3
+
+
+def test_the_directions_scale_does_not_change_the_ellipsoid():
+    """The directions enter the solve with one common scale: scaling them scales the radii inversely and leaves
+    the ellipsoid as it is."""
+    _needs_lmi()
+    ctl = beam_controller()
+    dirs = np.array([[0.0, 1.0, 0.0, 0.0], [0.0, 0.0, 0.0, 1.0]])
+    a = obdsmc.region_of_attraction(ctl, u_max=5.0, observer_delay=1, directions=dirs)
+    b = obdsmc.region_of_attraction(ctl, u_max=5.0, observer_delay=1, directions=1e3 * dirs)
+    assert a.certified and b.certified
+    # the two solves see the same data up to rounding, which the interior-point iterations amplify
+    np.testing.assert_allclose(b.radii * 1e3, a.radii, rtol=1e-4)
+    np.testing.assert_allclose(b.P, a.P, rtol=1e-4, atol=1e-6 * np.max(np.abs(a.P)))
+
+
 def test_region_of_attraction_is_conservative_never_wrong():
     """An open-loop unstable plant with a tight actuator limit: beyond some initial error the loop diverges; the
     certified radius lies below the simulated one on every direction."""
