@@ -702,25 +702,32 @@ def _solve(sat: _Sat, dirs_z: F64 | None, lam: float, Ew: F64 | None, Dw: F64 | 
     cons.insert(0, L << 0)
     if s2 is not None:
         cons.append(s2 >= 1e-9)
+    # The sector regions (a_i W^-1 a_i^T <= 1 - delta, a_i = c_i W - z_i) and the directions (d_l^T W^-1 d_l
+    # <= mu) in one cone: [[R, [A; D^T]], [., W]] >= 0 with R free symmetric and diag(R) <= (1 - delta, mu) is
+    # R >= [A; D^T] W^-1 [A^T, D], whose diagonal is each condition: the same set as one small cone a condition,
+    # with one block of the solver's matrices instead of 2 m + q (they all share W).
     pairs: list[tuple[F64, Any]] = [(st.Cz, Z1)] + ([] if Z2 is None or st.Cu is None else [(st.Cu, Z2)])
-    for C, Z in pairs:
-        for i in range(m):
-            a = cp.reshape(C[i] @ W - Z[i], (1, dim), order="C")
-            cons.append(cp.bmat([[np.array([[1.0 - delta]]), a], [a.T, W]]) >> 0)
+    rows = [C @ W - Z for C, Z in pairs]
+    bounds: list[Any] = [np.full(sum(r.shape[0] for r in rows), 1.0 - delta)]
+    objective: Any
     if dirs_z is not None:
         mu = cp.Variable()
         dt = (Ti @ dirs_z.T).T
         # one common scale for the directions (the objective's weighting between them is kept): mu ~ 1 when the
         # ellipsoid reaches about the unit ball along them, not ~ |d~|^2, which inflates the solver's residuals
         dt = dt / float(np.max(np.linalg.norm(dt, axis=1)))
-        for d in dt:
-            dv = d.reshape(dim, 1)
-            cons.append(cp.bmat([[cp.reshape(mu, (1, 1), order="C"), dv.T], [dv, W]]) >> 0)
+        rows.append(dt)
+        bounds.append(mu * np.ones(dt.shape[0]))
         objective = cp.Minimize(mu)
     else:
         t = cp.Variable()
         cons += [st.Cz[j] @ W @ st.Cz[j] <= t for j in range(m)]
         objective = cp.Minimize(t)
+    A = cp.vstack(rows)
+    k = A.shape[0]
+    R = cp.Variable((k, k), symmetric=True)
+    cons.append(cp.bmat([[R, A], [A.T, W]]) >> 0)
+    cons.append(cp.diag(R) <= cp.hstack(bounds))
     prob = cp.Problem(objective, cons)
     t0 = time.perf_counter()
     try:
@@ -817,7 +824,10 @@ def region_of_attraction(controller: Controller, *, directions: npt.ArrayLike | 
     solver's status is not trusted: the matrices mapped back to the lifted state are checked in float64 (the
     row-scaled LMI's largest eigenvalue below ``-64 dim eps``, ``W`` positive definite, each region's Schur
     complement at least ``5e-7``), and a certificate that fails is refused; of the two solves, the verified one
-    with the larger smallest radius is returned.
+    with the larger smallest radius is returned. The ``2 m`` sector conditions and the ``q`` directions, which all
+    share ``W``, enter as one cone, ``[[R, [A; D^T]], [., W]] >= 0`` with ``R`` free and
+    ``diag(R) <= (1 - 1e-6, mu)`` (rows ``a_i = c_i W - z_i`` of ``A``): the same set, with one dense block in the
+    solver's linear systems instead of ``2 m + q``.
 
     Parameters
     ----------
