@@ -65,7 +65,7 @@ _EXTRA = "pip install 'obdsmc[certify]'"
 _STRICT = 1e-5
 _SECTOR = 1e-6
 #: The floor of the decrease, relative to the diagonal of an earlier solution's ``W`` (see :func:`_solve`).
-_FLOOR = 1e-10
+_FLOOR = 3e-10
 
 #: Clarabel's tolerances for the first solve of a region of attraction (it gives the coordinates of the second,
 #: whose tolerances follow; the verification, not the solver's status, decides either).
@@ -819,7 +819,7 @@ def region_of_attraction(controller: Controller, *, directions: npt.ArrayLike | 
     the first solution's ellipsoid is (the optimum is thin in the directions that do not count and large along the
     ones that do: in its own coordinates it is the unit ball, which the solver's tolerances fit). The directions enter with one common scale (the objective is
     about 1), the decrease is asked strictly relative to the variables (``L + 1e-5 blkdiag(W, S_1, S_2, W)``) and
-    with a floor ``1e-10`` relative to the first solution's diagonal, and every sector region keeps a slack of
+    with a floor ``3e-10`` relative to the first solution's diagonal, and every sector region keeps a slack of
     ``1e-6`` (if the first solve fails, it is repeated with the unit ball 100 times larger, then smaller). The
     solver's status is not trusted: the matrices mapped back to the lifted state are checked in float64 (the
     row-scaled LMI's largest eigenvalue below ``-64 dim eps``, ``W`` positive definite, each region's Schur
