@@ -14,11 +14,19 @@ its estimate as directions) and whether the certificate was verified, with its L
 Timing: the wall time of one call (the solver dominates; ``--repeat`` calls, the minimum reported). The first
 call includes importing cvxpy (a few seconds).
 
-Measured (2026-12-25, AMD EPYC, 2 cores shared with other jobs at a load average of about 11, so several times
-slower than on an idle machine): solver 5.5 s at N = 8, 7.7 s at N = 12, 127 s at N = 24, 1183 s at N = 36 — far
-from the 17-37 s a prototype took at N = 36; Clarabel needs about 60 interior-point iterations on these
-lightly damped loops (rho = 0.9992). A formulation that exploits the shift structure of the delay lines is not
-tried here.
+Measured (2026-12-25, AMD EPYC, 2 cores shared with other jobs), two formulations in one session, solver seconds
+at N = 8 / 12 / 24 / 36:
+
+- a single solve (in the Lyapunov ball's coordinates, one cone per sector region and per direction, a cone
+  for ``W > 0``; load average 11.7 falling to 8.9): 1.10 / 2.17 / 65.5 / 414 s, radii at N = 36 4.32, 4.19;
+- this module's (two solves, the second in the first solution's coordinates; directions at one common scale; the
+  sector regions and the directions in one cone; load average 7.9 rising to 9.8): 0.48 / 1.11 / 28.1 / 115 s,
+  radii at N = 36 9.61, 8.19.
+
+cvxpy's canonicalisation takes 0.1-0.2 s of these; the rest is Clarabel's iterations (about 20 for the loose
+first solve and 30 for the second, against 60-90 for the single solve, whose objective crept on with the
+residuals inflated by the unscaled directions), each dominated by the factorisation of the dense block of the
+decrease LMI (order ``2 N + 2 m``): about 0.55 s at N = 24 on this machine, growing like ``N^6``.
 """
 
 from __future__ import annotations

@@ -8,8 +8,9 @@ disturbance (:func:`obdsmc.band`), the largest disturbance bound that keeps it i
 peak ``|u|``, the initial output displacement certified by the region of attraction of the saturated loop
 (:func:`obdsmc.region_of_attraction`, verified independently of the solver) and beside it the largest
 displacement along the same direction whose simulated run enters the certified ellipsoid (from there the
-certificate proves convergence), found by bisection; their ratio is the certificate's conservatism. The LMI
-solves take minutes on the beam, which is why the study runs only when asked for.
+certificate proves convergence), found by bisection; their ratio is the certificate's conservatism. The study
+needs the extra ``obdsmc[certify]`` and its LMI solves and bisections take a few tens of seconds, which is why it
+runs only when asked for.
 """
 
 from __future__ import annotations
