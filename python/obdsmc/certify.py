@@ -698,8 +698,7 @@ def _solve(sat: _Sat, dirs_z: F64 | None, lam: float, Ew: F64 | None, Dw: F64 | 
     fl = [dw, np.diag(t1)] + ([] if s2 is None else [np.diag(np.ones(m) if t2 is None else t2)]) \
         + ([] if Dw is None else [(1 - lam) * Dw]) + [dw]
     L = L + _FLOOR * scipy.linalg.block_diag(*fl)
-    cons = [s1 >= 1e-9]
-    cons.insert(0, L << 0)
+    cons = [L << 0, s1 >= 1e-9]
     if s2 is not None:
         cons.append(s2 >= 1e-9)
     # The sector regions (a_i W^-1 a_i^T <= 1 - delta, a_i = c_i W - z_i) and the directions (d_l^T W^-1 d_l
@@ -817,17 +816,17 @@ def region_of_attraction(controller: Controller, *, directions: npt.ArrayLike | 
     The problem is solved with cvxpy and Clarabel twice: first, to a loose tolerance, in coordinates where the
     linear loop's Lyapunov ellipsoid (sized to the layer and the limit) is the unit ball, then in coordinates where
     the first solution's ellipsoid is (the optimum is thin in the directions that do not count and large along the
-    ones that do: in its own coordinates it is the unit ball, which the solver's tolerances fit). The directions enter with one common scale (the objective is
-    about 1), the decrease is asked strictly relative to the variables (``L + 1e-5 blkdiag(W, S_1, S_2, W)``) and
-    with a floor ``3e-10`` relative to the first solution's diagonal, and every sector region keeps a slack of
-    ``1e-6`` (if the first solve fails, it is repeated with the unit ball 100 times larger, then smaller). The
-    solver's status is not trusted: the matrices mapped back to the lifted state are checked in float64 (the
-    row-scaled LMI's largest eigenvalue below ``-64 dim eps``, ``W`` positive definite, each region's Schur
-    complement at least ``5e-7``), and a certificate that fails is refused; of the two solves, the verified one
-    with the larger smallest radius is returned. The ``2 m`` sector conditions and the ``q`` directions, which all
-    share ``W``, enter as one cone, ``[[R, [A; D^T]], [., W]] >= 0`` with ``R`` free and
-    ``diag(R) <= (1 - 1e-6, mu)`` (rows ``a_i = c_i W - z_i`` of ``A``): the same set, with one dense block in the
-    solver's linear systems instead of ``2 m + q``.
+    ones that do: in its own coordinates it is about the unit ball, which the solver's tolerances fit). The
+    directions enter with one common scale (the objective is about 1), the decrease is asked strictly relative to
+    the variables (``L + 1e-5 blkdiag(W, S_1, S_2, W)``) and with a floor ``3e-10`` relative to the first
+    solution's diagonal, and every sector region keeps a slack of ``1e-6``. The ``2 m`` sector conditions and the
+    ``q`` directions, which all share ``W``, enter as one cone, ``[[R, [A; D^T]], [., W]] >= 0`` with ``R`` free
+    and ``diag(R) <= (1 - 1e-6, mu)`` (rows ``a_i = c_i W - z_i`` of ``A``): the same set, with one dense block
+    in the solver's linear systems instead of ``2 m + q``. The solver's status is not trusted: the matrices mapped
+    back to the lifted state are checked in float64 (the row-scaled LMI's largest eigenvalue below
+    ``-64 dim eps``, ``W`` positive definite, each region's Schur complement at least ``5e-7``), and a certificate
+    that fails is refused; of the two solves, the verified one with the larger smallest radius is returned (if
+    neither is, both are repeated with the first unit ball 100 times larger, then 100 times smaller).
 
     Parameters
     ----------
@@ -885,8 +884,8 @@ def region_of_attraction(controller: Controller, *, directions: npt.ArrayLike | 
     # The preconditioner sizes the unit ball to the layer; the optimum may be far larger (without an actuator
     # limit the ellipsoid reaches far beyond the layer) and far thinner in the directions that do not count. A
     # second solve in the coordinates of the first solution's ellipsoid (its unit ball there) refines it, with a
-    # floor on the decrease relative to the first solution's diagonal. If the solver fails, the first solve is
-    # repeated with the ball 100 times larger, then 100 times smaller.
+    # floor on the decrease relative to the first solution's diagonal. If neither is verified, both are repeated
+    # with the first ball 100 times larger, then 100 times smaller.
     total, reason, status = 0.0, "", "not solved"
     for size in (1.0, 1e2, 1e-2):
         status, t, out = _solve(sat, z0, 1.0, None, None, solver, _STRICT, delta, size, options=_COARSE)
