@@ -169,22 +169,106 @@ pub enum Law {
         /// `ε_i T`, one per input, `ε_i T > 0`.
         et: Vec<f64>,
     },
+    /// Su, Drakunov & Özgüner's `O(T²)` law (IEEE Trans. Autom. Control 45(3), 2000): the equivalent control
+    /// towards `s(k+1) = 0` and a one-step estimate of the disturbance, the previous sample's deviation of `s`
+    /// from its prediction, so that `s(k+1) = δ(k) - δ(k-1)` on an exact model (`δ` the disturbance's effect on
+    /// `s`; equations in [`crate::sim::step`]).
+    DisturbanceEstimate,
+    /// Bartoszewicz's switching-free reaching law (IEEE Trans. Ind. Electron. 45(4), 1998),
+    /// `s_i(k+1) = s_{d,i}(k+1) + δ_i(k) - (d_{l,i} + d_{u,i})/2` with the reference
+    /// `s_{d,i}(k) = s_i(0) max(k* - k, 0)/k*`, so that `|s_i(k) - s_{d,i}(k)| ≤ (d_{u,i} - d_{l,i})/2` for
+    /// `k ≥ 1` when `d_{l,i} ≤ δ_i ≤ d_{u,i}`.
+    Bartoszewicz {
+        /// `d_{l,i}`, the lower bounds of the disturbance's effect on `s_i`, one per input.
+        lower: Vec<f64>,
+        /// `d_{u,i} ≥ d_{l,i}`, the upper bounds.
+        upper: Vec<f64>,
+        /// `k* ≥ 1`, the samples the reference takes to reach `0`.
+        steps: usize,
+    },
+    /// The implicit (Euler-backward) discretisation of the sign law (Acary & Brogliato 2010; Brogliato &
+    /// Polyakov 2021): `s_i(k+1) = s_i(k) - K_i sgn(s_i(k+1))` solved exactly,
+    /// `s_i(k+1) = s_i(k) - proj_[-K_i, K_i](s_i(k))`, with the controller's `K_i` as the gain of one sample.
+    Implicit,
 }
 
 impl Law {
-    /// The law's name in the bindings (`"boundary_layer"`, `"gao"`).
+    /// The law's name in the bindings (`"boundary_layer"`, `"gao"`, `"su"`, `"bartoszewicz"`, `"implicit"`).
     pub fn name(&self) -> &'static str {
         match self {
             Law::BoundaryLayer => "boundary_layer",
             Law::Reaching { .. } => "gao",
+            Law::DisturbanceEstimate => "su",
+            Law::Bartoszewicz { .. } => "bartoszewicz",
+            Law::Implicit => "implicit",
         }
     }
 
-    /// `(q_i T, ε_i T)` of the reaching law, `None` for the boundary-layer law.
+    /// `(q_i T, ε_i T)` of the reaching law, `None` for another law.
     pub fn reaching(&self) -> Option<(&[f64], &[f64])> {
         match self {
-            Law::BoundaryLayer => None,
             Law::Reaching { qt, et } => Some((qt, et)),
+            _ => None,
+        }
+    }
+
+    /// Whether the law uses `K` and `φ` as the boundary-layer law does (`K` alone for [`Law::Implicit`]).
+    pub fn uses(&self, gain: &str) -> bool {
+        match self {
+            Law::BoundaryLayer => gain == "K" || gain == "phi",
+            Law::Implicit => gain == "K",
+            _ => false,
+        }
+    }
+
+    /// The law as the step reads it.
+    pub(crate) fn coefs(&self) -> crate::sim::step::LawCoefs<'_> {
+        use crate::sim::step::LawCoefs;
+        match self {
+            Law::BoundaryLayer => LawCoefs::BoundaryLayer,
+            Law::Reaching { qt, et } => LawCoefs::Reaching { qt, et },
+            Law::DisturbanceEstimate => LawCoefs::DisturbanceEstimate,
+            Law::Bartoszewicz { lower, upper, steps } => LawCoefs::Bartoszewicz {
+                lower,
+                upper,
+                steps: *steps,
+            },
+            Law::Implicit => LawCoefs::Implicit,
+        }
+    }
+
+    /// The law's parameters for a design of `m` inputs: one value per input, finite, `d_{l,i} ≤ d_{u,i}` and
+    /// `k* ≥ 1` for [`Law::Bartoszewicz`], those of [`validate::reaching_law`] for [`Law::Reaching`].
+    pub fn validate_for(&self, m: usize) -> Result<()> {
+        match self {
+            Law::Reaching { qt, et } => validate::reaching_law(qt, et, m),
+            Law::Bartoszewicz { lower, upper, steps } => {
+                validate::per_input("d_lower", lower, m)?;
+                validate::per_input("d_upper", upper, m)?;
+                for (i, (&l, &u)) in lower.iter().zip(upper).enumerate() {
+                    let name = |s: &str| validate::channel(s, i, m);
+                    if !l.is_finite() {
+                        return Err(crate::Error::parameter(
+                            &name("d_lower"),
+                            format!("must be finite, got {l}"),
+                        ));
+                    }
+                    if !u.is_finite() || u < l {
+                        return Err(crate::Error::parameter(
+                            &name("d_upper"),
+                            format!("must be finite and at least d_lower = {l}, got {u}"),
+                        ));
+                    }
+                }
+                if *steps == 0 {
+                    return Err(crate::Error::parameter(
+                        "reaching_steps",
+                        "must be at least 1 (the samples the reference takes to reach the surface)",
+                    ));
+                }
+                Ok(())
+            }
+            _ => Ok(()),
         }
     }
 }
@@ -243,10 +327,7 @@ impl Options {
         if let Some(u) = &self.u_max {
             validate::per_input("u_max", u, m)?;
         }
-        if let Law::Reaching { qt, et } = &self.law {
-            validate::reaching_law(qt, et, m)?;
-        }
-        Ok(())
+        self.law.validate_for(m)
     }
 }
 

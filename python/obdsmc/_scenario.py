@@ -30,7 +30,8 @@ def build(model: Model, *, H: Any, G: Any, K: Any, phi: Any, xd: Any = None, req
           input_delay: Any = 0, computation_delay: Any = 0, predictor: Any = False, x0: Any = None,
           xh0: Any = None, disturbance: Any = None, noise: Any = None,
           u_max: Any = None, seed: Any = 0, divergence_bound: Any = 1e6, law: str = "boundary_layer",
-          q_ts: Any = None, epsilon_ts: Any = None) -> Scenario:
+          q_ts: Any = None, epsilon_ts: Any = None, d_lower: Any = None, d_upper: Any = None,
+          reaching_steps: Any = None) -> Scenario:
     """The scenario of one run on the design ``(model, G, H, K, phi)``.
 
     ``model`` is a :class:`~obdsmc.Model` (the caller names a wrong type as its own argument); ``H``, ``G`` are
@@ -46,8 +47,10 @@ def build(model: Model, *, H: Any, G: Any, K: Any, phi: Any, xd: Any = None, req
     The three delays (see :func:`obdsmc.simulate`): ``observer_delay`` (late observer data), ``input_delay`` (an
     unseen plant-input delay: the observer is fed the computed input), ``computation_delay`` (a seen plant-input
     delay: the observer is fed the applied input); ``predictor`` makes the law see the observer's estimate
-    propagated over ``observer_delay``. ``law`` is the switching law (``"boundary_layer"`` or ``"gao"``, whose
-    ``q_ts`` and ``epsilon_ts`` are the products ``q Ts`` and ``epsilon Ts``, numbers or length-``m`` vectors).
+    propagated over ``observer_delay``. ``law`` is the switching law (``"boundary_layer"``, ``"gao"``, whose
+    ``q_ts`` and ``epsilon_ts`` are the products ``q Ts`` and ``epsilon Ts``, numbers or length-``m`` vectors,
+    ``"su"``, ``"bartoszewicz"`` with ``d_lower``, ``d_upper`` (numbers or length-``m`` vectors) and
+    ``reaching_steps``, or ``"implicit"``).
     """
     p = true_plant(model, plant)
     if xd is not None or require_xd:
@@ -89,15 +92,43 @@ def build(model: Model, *, H: Any, G: Any, K: Any, phi: Any, xd: Any = None, req
         "law": law,
         "q_ts": None if q_ts is None else v.per_input(q_ts, "q", model.m),
         "epsilon_ts": None if epsilon_ts is None else v.per_input(epsilon_ts, "epsilon", model.m),
+        "d_lower": None if d_lower is None else v.per_input(d_lower, "d_lower", model.m),
+        "d_upper": None if d_upper is None else v.per_input(d_upper, "d_upper", model.m),
+        "reaching_steps": reaching_steps,
     }
 
 
 def from_controller(controller: Any, **options: Any) -> Scenario:  # a Controller (control imports this module)
     """:func:`build` for the design a ``Controller`` holds (the caller has checked its type)."""
     c = controller
-    law = {} if c.law == "boundary_layer" else {"law": c.law, "q_ts": c.q * c.model.Ts,
-                                                   "epsilon_ts": c.epsilon * c.model.Ts}
+    law = law_options(c)
     return build(c.model, H=c.H, G=c.G, K=c.K, phi=c.phi, **law, **options)
+
+
+def law_options(c: Any) -> dict[str, Any]:
+    """The keywords of :func:`build` for a ``Controller``'s law (none for the boundary-layer law)."""
+    if c.law == "boundary_layer":
+        return {}
+    if c.law == "gao":
+        return {"law": c.law, "q_ts": c.q * c.model.Ts, "epsilon_ts": c.epsilon * c.model.Ts}
+    if c.law == "bartoszewicz":
+        return {"law": c.law, "d_lower": c.d_lower, "d_upper": c.d_upper, "reaching_steps": c.reaching_steps}
+    return {"law": c.law}
+
+
+def as_boundary_layer(controller: Any, what: str) -> Any:
+    """The controller as the boundary-layer law (3.3) runs it, for ``what`` that only models that law: itself, or
+    for ``law="implicit"`` the same design with ``phi = K`` (``K sat(s/K) = proj_[-K, K](s)``: the two laws are
+    one map of ``s``; ``phi = 1`` on a channel with ``K = 0``, where both give the equivalent control); another
+    law is refused by name."""
+    if controller.law == "implicit":
+        import dataclasses
+
+        phi = np.where(np.asarray(controller.K) > 0.0, controller.K, 1.0)
+        return dataclasses.replace(controller, law="boundary_layer",
+                                   phi=float(phi) if np.ndim(controller.K) == 0 else phi)
+    require_boundary_layer(controller, what)
+    return controller
 
 
 def require_boundary_layer(controller: Any, what: str) -> None:

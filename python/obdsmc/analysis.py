@@ -53,12 +53,13 @@ MAX_ROUNDS = 100
 
 def _loop(controller: Controller, plant: ModelLike | None, observer_delay: int = 0,
           input_delay: int = 0, computation_delay: int = 0, predictor: bool = False) -> Scenario:
-    """The scenario of the boundary-layer loop of ``controller`` (no reference: the loop is in regulation).
+    """The scenario of the boundary-layer loop of ``controller`` (no reference: the loop is in regulation); a
+    controller running the implicit law is that loop with ``phi = K`` (``_scenario.as_boundary_layer``).
 
     The delays' limit for a loop matrix (2000 samples) is the core's check, which names the delay.
     """
-    _scenario.require_boundary_layer(require_controller(controller), "the loop analysis")
-    return _scenario.from_controller(require_controller(controller), require_xd=False, plant=plant,
+    ctl = _scenario.as_boundary_layer(require_controller(controller), "the loop analysis")
+    return _scenario.from_controller(ctl, require_xd=False, plant=plant,
                                      observer_delay=observer_delay, input_delay=input_delay,
                                      computation_delay=computation_delay, predictor=predictor)
 

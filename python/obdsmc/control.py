@@ -53,16 +53,29 @@ class Controller:
         Sliding gain of (3.3), ``K >= 0``: one number for every input, or one per input.
     phi : float or array_like, shape (m,)
         Boundary-layer thickness of (3.6), ``phi > 0``, likewise.
-    law : {"boundary_layer", "gao"}, optional
-        The switching law (equations in :doc:`/guide/laws`). ``"boundary_layer"`` (the default) is the thesis's
-        (3.3) with ``K`` and ``phi``: ``s(k+1) = s(k) - K sat(s(k)/phi)`` on an exact model. ``"gao"`` is Gao,
-        Wang & Homaifa's reaching law (1995), ``s(k+1) = (1 - q Ts) s(k) - epsilon Ts sgn(s(k))`` per input, with
-        ``q`` and ``epsilon``; ``K`` and ``phi`` are still checked and held but the law does not use them.
+    law : {"boundary_layer", "gao", "su", "bartoszewicz", "implicit"}, optional
+        The switching law (equations and sources in :doc:`/guide/laws`), per input, on an exact model:
+        ``"boundary_layer"`` (the default) is the thesis's (3.3) with ``K`` and ``phi``,
+        ``s(k+1) = s(k) - K sat(s(k)/phi)``. ``"gao"`` is Gao, Wang & Homaifa's reaching law (1995),
+        ``s(k+1) = (1 - q Ts) s(k) - epsilon Ts sgn(s(k))``, with ``q`` and ``epsilon``. ``"su"`` is Su, Drakunov
+        & Özgüner's O(T²) law (2000): towards ``s(k+1) = 0`` with the previous sample's deviation of ``s`` from
+        its prediction as the disturbance estimate, ``s(k+1) = delta(k) - delta(k-1)``. ``"bartoszewicz"`` is
+        Bartoszewicz's switching-free law (1998) with ``d_lower``, ``d_upper`` and ``reaching_steps``:
+        ``s(k+1) = s_d(k+1) + delta(k) - (d_lower + d_upper)/2`` after the reference
+        ``s_d(k) = s(0) max(k* - k, 0)/k*``. ``"implicit"`` is the implicit (Euler-backward) sign law (Acary &
+        Brogliato 2010), ``s(k+1) = s(k) - proj_[-K, K](s(k))``, with ``K``. ``K`` and ``phi`` are checked and
+        held by every law; a law that does not use them ignores them.
     q : float or array_like, shape (m,), optional
         The reaching law's rate ``q`` (1/s), ``0 < q Ts < 1``: one number or one per input; only with
         ``law="gao"``.
     epsilon : float or array_like, shape (m,), optional
         The reaching law's switching gain ``epsilon`` (units of ``s`` per second), ``epsilon Ts > 0``, likewise.
+    d_lower, d_upper : float or array_like, shape (m,), optional
+        Bartoszewicz's bounds ``d_lower <= delta_i(k) <= d_upper`` of the disturbance's effect on ``s_i`` in one
+        sample (units of ``s``, finite, ``d_lower <= d_upper``); only with ``law="bartoszewicz"``.
+    reaching_steps : int, optional
+        Bartoszewicz's ``k* >= 1``, the samples the reference ``s_d`` takes from ``s(0)`` to 0; only with
+        ``law="bartoszewicz"``.
 
     Attributes
     ----------
@@ -78,8 +91,9 @@ class Controller:
     ParameterError
         ``phi <= 0`` or ``K < 0`` (an entry of a per-input vector named ``K[i]``, ``phi[i]``); an unknown
         ``law``; with ``law="gao"`` a missing ``q`` or ``epsilon``, ``q Ts`` outside ``(0, 1)`` or
-        ``epsilon Ts <= 0`` (named ``q``, ``epsilon``, ``q[i]``, ...); ``q`` or ``epsilon`` given to the
-        boundary-layer law.
+        ``epsilon Ts <= 0`` (named ``q``, ``epsilon``, ``q[i]``, ...); with ``law="bartoszewicz"`` a missing or
+        non-finite ``d_lower``, ``d_upper`` below ``d_lower``, ``reaching_steps`` not an integer ``>= 1``; a
+        law's parameter given to another law.
     SurfaceError
         ``G B = 0`` (singular or ill-conditioned for ``m > 1``, with its smallest singular value).
 
@@ -112,6 +126,9 @@ class Controller:
     law: str = "boundary_layer"
     q: Any = None
     epsilon: Any = None
+    d_lower: Any = None
+    d_upper: Any = None
+    reaching_steps: Any = None
     gamma: float = field(init=False)
 
     def __post_init__(self) -> None:
@@ -136,6 +153,10 @@ class Controller:
         one = m.m == 1  # one input: K, phi and gamma are numbers
         for name, arr in zip(("q", "epsilon"), _law_parameters(self.law, self.q, self.epsilon, m)):
             object.__setattr__(self, name, None if arr is None else float(arr[0]) if one else arr)
+        lower, upper, steps = _bartoszewicz_parameters(self.law, self.d_lower, self.d_upper, self.reaching_steps, m)
+        for name, arr in (("d_lower", lower), ("d_upper", upper)):
+            object.__setattr__(self, name, None if arr is None else float(arr[0]) if one else arr)
+        object.__setattr__(self, "reaching_steps", steps)
         for name, val in (("G", G), ("H", H), ("K", float(k[0]) if one else k), ("phi", float(phi[0]) if one else phi),
                           ("gamma", float(gamma[0]) if one else gamma)):
             object.__setattr__(self, name, val)
@@ -193,7 +214,7 @@ def _per_input(x: Any, name: str, m: int) -> tuple[list[Any], list[str]]:
 
 
 #: The switching laws a :class:`Controller` runs.
-LAWS = ("boundary_layer", "gao")
+LAWS = ("boundary_layer", "gao", "su", "bartoszewicz", "implicit")
 
 
 def _law_parameters(law: Any, q: Any, epsilon: Any, m: Model) -> tuple[F64 | None, F64 | None]:
@@ -201,11 +222,11 @@ def _law_parameters(law: Any, q: Any, epsilon: Any, m: Model) -> tuple[F64 | Non
     ``epsilon Ts`` (``validate::reaching_law``); ``(None, None)`` for the boundary-layer law."""
     if not isinstance(law, str) or law not in LAWS:
         raise ParameterError(f"law: must be one of {', '.join(map(repr, LAWS))}, got {law!r}")
-    if law == "boundary_layer":
+    if law != "gao":
         for name, val in (("q", q), ("epsilon", epsilon)):
             if val is not None:
-                raise ParameterError(f"{name}: is a parameter of the reaching law (law='gao'), not of the "
-                                     "boundary-layer law")
+                what = "the boundary-layer law" if law == "boundary_layer" else f"law={law!r}"
+                raise ParameterError(f"{name}: is a parameter of the reaching law (law='gao'), not of {what}")
         return None, None
     out = []
     for name, val in (("q", q), ("epsilon", epsilon)):
@@ -220,6 +241,36 @@ def _law_parameters(law: Any, q: Any, epsilon: Any, m: Model) -> tuple[F64 | Non
             if name == "epsilon" and not (np.isfinite(x) and x > 0.0):
                 raise ParameterError(f"{nm}: the reaching law needs a finite epsilon Ts > 0, got epsilon Ts = {x}")
     return out[0], out[1]
+
+
+def _bartoszewicz_parameters(law: str, lower: Any, upper: Any, steps: Any,
+                             m: Model) -> tuple[F64 | None, F64 | None, int | None]:
+    """Bartoszewicz's ``d_lower``, ``d_upper`` (``m`` values each) and ``reaching_steps``, checked as the core
+    checks them (``Law::validate_for``); ``(None, None, None)`` for another law, which must not be given them."""
+    given = (("d_lower", lower), ("d_upper", upper), ("reaching_steps", steps))
+    if law != "bartoszewicz":
+        for name, val in given:
+            if val is not None:
+                raise ParameterError(f"{name}: is a parameter of Bartoszewicz's law (law='bartoszewicz'), not of "
+                                     f"law={law!r}")
+        return None, None, None
+    out = []
+    for name, val in given[:2]:
+        if val is None:
+            raise ParameterError(f"{name}: law='bartoszewicz' needs it (one number, or one per input)")
+        vals, names = _per_input(val, name, m.m)
+        out.append((np.array([v.scalar(x, nm) for x, nm in zip(vals, names)]), names))
+    (lo, lo_names), (hi, hi_names) = out
+    for i in range(m.m):
+        if not np.isfinite(lo[i]):
+            raise ParameterError(f"{lo_names[i]}: must be finite, got {lo[i]}")
+        if not (np.isfinite(hi[i]) and hi[i] >= lo[i]):
+            raise ParameterError(f"{hi_names[i]}: must be finite and at least d_lower = {lo[i]}, got {hi[i]}")
+    if steps is None:
+        raise ParameterError("reaching_steps: law='bartoszewicz' needs it (an integer >= 1)")
+    if isinstance(steps, (bool, np.bool_)) or not isinstance(steps, (int, np.integer)) or steps < 1:
+        raise ParameterError(f"reaching_steps: must be an integer >= 1, got {steps!r}")
+    return lo, hi, int(steps)
 
 
 def sliding_gains(disturbance_bound: float, Ts: float, epsilon: float) -> tuple[float, float]:

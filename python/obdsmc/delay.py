@@ -39,6 +39,7 @@ The desired states for the augmented model, :func:`obdsmc.delayed_xd`, and the g
 
 from __future__ import annotations
 
+import dataclasses
 import inspect
 from dataclasses import dataclass
 from typing import Any, Callable, cast
@@ -393,8 +394,7 @@ def observer_sweep(controller: Controller, xd: npt.ArrayLike, observer_poles: An
     sets = [v.poles(p, f"observer_poles[{i}]") for i, p in enumerate(_pole_sets(observer_poles))]
     m = controller.model
     gains = np.array([observer_gain(m.A, m.C, p) for p in sets])
-    results = [sw.sweep(Controller(m, controller.G, h, controller.K, controller.phi, controller.law, controller.q,
-                                   controller.epsilon), xd, grid=grid,
+    results = [sw.sweep(dataclasses.replace(controller, H=h), xd, grid=grid,
                         **(options or {})) for h in gains]
     metrics = {k: np.stack([r.metrics[k] for r in results]) for k in results[0].metrics}
     return ObserverSweep(sets, gains, results, metrics, np.stack([r.diverged for r in results]),

@@ -11,6 +11,7 @@ chunk size or the executor.
 from __future__ import annotations
 
 import csv
+import dataclasses
 import functools
 import os
 import time
@@ -352,7 +353,7 @@ class SweepResult:
             val = pt.get(key, base)
             return float(val) if np.ndim(val) == 0 else np.asarray(val, dtype=float)
 
-        ctl = Controller(ctl.model, G, ctl.H, gain("K", ctl.K), gain("phi", ctl.phi), ctl.law, ctl.q, ctl.epsilon)
+        ctl = dataclasses.replace(ctl, G=G, K=gain("K", ctl.K), phi=gain("phi", ctl.phi))
         plant = pt.get("plant", spec["plant"])
         if "input_gain" in pt:
             plant = Model(plant.A, pt["input_gain"] * plant.B, plant.C, plant.Ts, name=plant.name,

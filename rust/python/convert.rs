@@ -52,7 +52,7 @@ pub(super) fn out_cvec<'py>(py: Python<'py>, v: &[Complex64]) -> C128s1<'py> {
 }
 
 /// The keys a scenario may hold, in the contract's order.
-const KEYS: [&str; 28] = [
+const KEYS: [&str; 31] = [
     "A",
     "B",
     "C",
@@ -81,6 +81,9 @@ const KEYS: [&str; 28] = [
     "law",
     "q_ts",
     "epsilon_ts",
+    "d_lower",
+    "d_upper",
+    "reaching_steps",
 ];
 
 /// One run, converted from its Python dict into the core's [`crate::Scenario`]. A missing key, or a value of
@@ -259,8 +262,9 @@ impl<'py> Keys<'_, 'py> {
             .map_or(default, |d| usize::try_from(d).unwrap_or(usize::MAX)))
     }
 
-    /// The switching law: `"boundary_layer"` (or `None`, the default) or `"gao"` with its per-input `q_ts`
-    /// (`q_i T`) and `epsilon_ts` (`ε_i T`), which only it takes.
+    /// The switching law: `"boundary_layer"` (or `None`, the default), `"gao"` with its per-input `q_ts`
+    /// (`q_i T`) and `epsilon_ts` (`ε_i T`), `"su"`, `"bartoszewicz"` with its per-input `d_lower`, `d_upper`
+    /// and `reaching_steps` (`k*`), or `"implicit"`; a law's parameters are refused with another law.
     fn law(&self, m: usize) -> PyResult<crate::Law> {
         let law =
             match self.get("law")? {
@@ -270,21 +274,39 @@ impl<'py> Keys<'_, 'py> {
                 })?),
             };
         let (q, e) = (self.per_input("q_ts", m)?, self.per_input("epsilon_ts", m)?);
-        match law.as_deref() {
-            None | Some("boundary_layer") => match (&q, &e) {
-                (None, None) => Ok(crate::Law::BoundaryLayer),
-                _ => Err(ParameterError::new_err(format!(
-                    "scenario: '{}' belongs to the law 'gao', not to the boundary-layer law",
-                    if q.is_some() { "q_ts" } else { "epsilon_ts" }
-                ))),
-            },
-            Some("gao") => Ok(crate::Law::Reaching {
+        let (dl, du) = (self.per_input("d_lower", m)?, self.per_input("d_upper", m)?);
+        let steps = self.uint("reaching_steps")?;
+        let law_name = law.as_deref().unwrap_or("boundary_layer");
+        if !["boundary_layer", "gao", "su", "bartoszewicz", "implicit"].contains(&law_name) {
+            return Err(ParameterError::new_err(format!(
+                "law: must be 'boundary_layer', 'gao', 'su', 'bartoszewicz' or 'implicit', got {law_name:?}"
+            )));
+        }
+        let owners = [
+            ("q_ts", q.is_some(), "gao"),
+            ("epsilon_ts", e.is_some(), "gao"),
+            ("d_lower", dl.is_some(), "bartoszewicz"),
+            ("d_upper", du.is_some(), "bartoszewicz"),
+            ("reaching_steps", steps.is_some(), "bartoszewicz"),
+        ];
+        if let Some((key, _, owner)) = owners.iter().find(|(_, given, owner)| *given && *owner != law_name) {
+            return Err(ParameterError::new_err(format!(
+                "scenario: '{key}' belongs to the law '{owner}', not to the law '{law_name}'"
+            )));
+        }
+        match law_name {
+            "boundary_layer" => Ok(crate::Law::BoundaryLayer),
+            "gao" => Ok(crate::Law::Reaching {
                 qt: req(q, "q_ts")?,
                 et: req(e, "epsilon_ts")?,
             }),
-            Some(other) => Err(ParameterError::new_err(format!(
-                "law: must be 'boundary_layer' or 'gao', got {other:?}"
-            ))),
+            "su" => Ok(crate::Law::DisturbanceEstimate),
+            "bartoszewicz" => Ok(crate::Law::Bartoszewicz {
+                lower: req(dl, "d_lower")?,
+                upper: req(du, "d_upper")?,
+                steps: usize::try_from(req(steps, "reaching_steps")?).unwrap_or(usize::MAX),
+            }),
+            _ => Ok(crate::Law::Implicit),
         }
     }
 

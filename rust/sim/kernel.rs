@@ -34,7 +34,7 @@ use crate::sim::lanes::{Lanes, X2};
 use crate::sim::metrics::{Acc, MetricSet, Reference};
 use crate::sim::noise::{key, Normal, DISTURBANCE_STREAM, NOISE_STREAM};
 use crate::sim::predictor::Running;
-use crate::sim::step::{g_xd, ok_mask, step, Coefs, Dynamic, Fixed, Order, PlantCoefs, Rings};
+use crate::sim::step::{g_xd, ok_mask, step, Coefs, Dynamic, Fixed, LawCoefs, Order, PlantCoefs, Rings};
 
 /// Points per batch of the sweep plans: a multiple of every vector width.
 pub const LANES: usize = 32;
@@ -119,8 +119,8 @@ pub(crate) struct Common<'a> {
     pub xh0: &'a [f64],
     /// `u_max,i` (`m`).
     pub u_max: Option<&'a [f64]>,
-    /// Gao's reaching law `(q_i T, ε_i T)` (`m` each), or `None` for the boundary-layer law (3.3).
-    pub reaching: Option<(&'a [f64], &'a [f64])>,
+    /// The switching law and its parameters.
+    pub law: LawCoefs<'a>,
     pub bound: f64,
     /// `m` values a sample (disturbance), `p` (noise).
     pub w: Exo<'a>,
@@ -396,7 +396,7 @@ fn group<V: Lanes, O: Order, const CHECKED: bool>(
             None => PlantCoefs::Lanes { a: ap, b: bp, c: cp },
         },
         u_max: c.u_max,
-        reaching: c.reaching,
+        law: c.law,
         disturbed: !matches!(c.w, Exo::Zero),
         noisy: !matches!(c.v, Exo::Zero),
     };

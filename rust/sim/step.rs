@@ -47,7 +47,18 @@
 //!    receive); with Gao's reaching law ([`crate::Law::Reaching`]) the law is instead
 //!    `u(k) = (G B)⁻¹ [G((I - A) x̂_p(k) + Δx_d(k)) + (qT) s(k) + (εT) sgn(s(k))]`, channel by channel with
 //!    `q_i T`, `ε_i T`, so that `s(k+1) = (1 - qT) s(k) - εT sgn(s(k))` on an exact model (Gao, Wang & Homaifa,
-//!    IEEE Trans. Ind. Electron. 42(2), 1995); the same limits follow;
+//!    IEEE Trans. Ind. Electron. 42(2), 1995); with Su, Drakunov & Özgüner's law
+//!    ([`crate::Law::DisturbanceEstimate`], IEEE Trans. Autom. Control 45(3), 2000)
+//!    `u(k) = (G B)⁻¹ [eq(k) + s(k)] + d̂(k)` with `eq(k) = G((I - A) x̂_p(k) + Δx_d(k))`, the estimate
+//!    `d̂(k) = (G B)⁻¹ s(k) + r(k-1)` (`d̂(0) = 0`) and the memory `r(k) = u(k) - (G B)⁻¹ [eq(k) + s(k)]` of the
+//!    limited `u(k)`: `(G B) d̂(k)` is `s(k) - σ(k-1)`, the deviation of `s(k)` from its prediction
+//!    `σ(k-1) = s(k-1) + eq(k-1) - G B u(k-1)`, so that `s(k+1) = δ(k) - δ(k-1)` on an exact model (`δ(k)` the
+//!    disturbance's effect, `s(k+1) - σ(k)`); with Bartoszewicz's law ([`crate::Law::Bartoszewicz`], IEEE Trans.
+//!    Ind. Electron. 45(4), 1998) `u(k) = (G B)⁻¹ [eq(k) + s(k) - s_d(k+1) + (d_l + d_u)/2]` with
+//!    `s_d(k+1) = s(0) max(k* - k - 1, 0)/k*`; with the implicit law ([`crate::Law::Implicit`])
+//!    `u(k) = (G B)⁻¹ [eq(k) + proj_[-K, K](s(k))]`, so that `s(k+1) = s(k) - proj_[-K, K](s(k))`. The memories
+//!    (`r`, `s(0)`; `m` values) are the law's memory in the step's state, carried in [`State`] by one simulation. The same limits
+//!    follow;
 //! 4. true plant `x(k+1) = A_p x(k) + B_p (u(k - d_c - d_in) + w(k))` (zero before `k = 0`).
 //!
 //! The design model `(A, B, C)` of the observer and the law may differ from the plant `(A_p, B_p, C_p)`, in
@@ -70,7 +81,12 @@
 //!   `sat(z) = min(max(z, -1), 1)` (x86 `maxpd`/`minpd` rules); then `u_i = dot(((G B)⁻¹)_i, v)` (for one input
 //!   `(1/(G B)) · v`) and, with a limit, `min(max(u_i, -u_max,i), u_max,i)`; with the reaching law
 //!   `v_i = fma(ε_i T, sgn(s_i), fma(q_i T, s_i, dot((G(I - A))_i, x̂) + (G_i x_d(k+1) - G_i x_d(k))))` with
-//!   `sgn(s) = select(s > 0, 1, select(0 > s, -1, 0))` (0 for `s = ±0` and for a NaN);
+//!   `sgn(s) = select(s > 0, 1, select(0 > s, -1, 0))` (0 for `s = ±0` and for a NaN); with Su et al.'s law
+//!   `v_i = eq_i + s_i`, `a_i = dot(((G B)⁻¹)_i, v)`, `u_i = a_i + (dot(((G B)⁻¹)_i, s) + r_i)` (`u_i = a_i` at
+//!   `k = 0`), the limit, then `r_i = u_i - a_i`; with Bartoszewicz's
+//!   `v_i = fma(-c_k, s_i(0), eq_i + s_i) + 0.5 (d_{l,i} + d_{u,i})`, `c_k = max(k* - k - 1, 0) as f64 / k*`;
+//!   with the implicit law `v_i = min(max(s_i, 0 - K_i), K_i) + eq_i` (`eq_i` the sum
+//!   `dot((G(I - A))_i, x̂) + (G_i x_d(k+1) - G_i x_d(k))` of the boundary-layer law);
 //! * plant row `i`: `dot(A_{p,i}, x)`, then `fma(b_{p,i,j}, u_{a,j} + w_j, ·)` for `j = 0 … m-1` (`u_a` alone
 //!   without a disturbance);
 //! * prediction row `i`: `dot(A_i, z)`, then `fma(b_{i,j}, u_{c,j}, ·)` for `j = 0 … m-1`; with the running
@@ -365,11 +381,31 @@ pub(crate) struct Coefs<'a, V> {
     pub plant: PlantCoefs<'a, V>,
     /// `u_max,i` (`m`), if limited.
     pub u_max: Option<&'a [f64]>,
-    /// Gao's reaching law `(q_i T, ε_i T)` (`m` each, shared by the lanes); `None`: the boundary-layer law (3.3).
-    pub reaching: Option<(&'a [f64], &'a [f64])>,
+    /// The switching law and its parameters (shared by the lanes).
+    pub law: LawCoefs<'a>,
     /// Whether `w` and `v` are added (a scenario without them skips the additions).
     pub disturbed: bool,
     pub noisy: bool,
+}
+
+/// The switching law as the step reads it ([`crate::Law`]; the parameters are shared by the lanes, `m` values
+/// each).
+#[derive(Clone, Copy, Debug)]
+pub(crate) enum LawCoefs<'a> {
+    /// The boundary-layer law (3.3), `K_i` and `1/φ_i` from [`Coefs`].
+    BoundaryLayer,
+    /// Gao's reaching law, `(q_i T, ε_i T)`.
+    Reaching { qt: &'a [f64], et: &'a [f64] },
+    /// Su, Drakunov & Özgüner's law (its memory `r(k-1)` in [`Rings::law`]).
+    DisturbanceEstimate,
+    /// Bartoszewicz's law, `d_{l,i}`, `d_{u,i}` and `k*` (the memory `s(0)` in [`Rings::law`]).
+    Bartoszewicz {
+        lower: &'a [f64],
+        upper: &'a [f64],
+        steps: usize,
+    },
+    /// The implicit sign law with `K_i` from [`Coefs`].
+    Implicit,
 }
 
 /// The true plant `(A_p, B_p, C_p)` (row-major; `B_p` is `n_p x m`, `C_p` is `p x n_p`): the same for every lane
@@ -453,6 +489,9 @@ pub(crate) struct Rings<'a, V> {
     /// Slots of the observer lines (`d + 1`) and of the plant-input line (`d_in + d_c + 1`).
     pub obs_slots: usize,
     pub in_slots: usize,
+    /// The law's memory, `m` values: `r(k-1)` of Su et al.'s law, `s(0)` of Bartoszewicz's (unused by the
+    /// other laws).
+    pub law: Buf<V>,
 }
 
 impl<'a, V: Lanes> Rings<'a, V> {
@@ -471,6 +510,7 @@ impl<'a, V: Lanes> Rings<'a, V> {
             in_head: 0,
             obs_slots,
             in_slots,
+            law: Buf::zeros(m),
         }
     }
 }
@@ -663,17 +703,29 @@ pub(crate) fn step<V: Lanes, O: Order>(
         let gxd1 = dot_shared(gi, xd1);
         let si = gxd[i].sub(dot_lanes(gi, est));
         let eq = dot_lanes(gmi, est).add(gxd1.sub(gxd[i]));
-        pre.as_mut()[i] = match c.reaching {
-            None => {
+        pre.as_mut()[i] = match c.law {
+            LawCoefs::BoundaryLayer => {
                 let z = si.mul(inv_phi[i]).max(V::splat(-1.0)).min(V::splat(1.0));
                 kk[i].fma(z, eq)
             }
-            Some((qt, et)) => {
+            LawCoefs::Reaching { qt, et } => {
                 // sgn(s_i): +1, -1, or 0 (also for a NaN, which the q T s_i term carries on)
                 let (zero, one) = (V::splat(0.0), V::splat(1.0));
                 let sg = V::select(si.gt(zero), one, V::select(zero.gt(si), V::splat(-1.0), zero));
                 V::splat(et[i]).fma(sg, V::splat(qt[i]).fma(si, eq))
             }
+            // towards s(k+1) = 0; the estimate is added after (G B)⁻¹, below
+            LawCoefs::DisturbanceEstimate => eq.add(si),
+            LawCoefs::Bartoszewicz { lower, upper, steps } => {
+                if k == 0 {
+                    rings.law.as_mut()[i] = si;
+                }
+                // s_d(k+1) = s(0) c_k, c_k = max(k* - k - 1, 0) / k*
+                let ck = steps.saturating_sub(k + 1) as f64 / steps as f64;
+                let mid = 0.5 * (lower[i] + upper[i]);
+                V::splat(-ck).fma(rings.law.as_ref()[i], eq.add(si)).add(V::splat(mid))
+            }
+            LawCoefs::Implicit => si.max(V::splat(0.0).sub(kk[i])).min(kk[i]).add(eq),
         };
         s[i] = si;
         gxd[i] = gxd1;
@@ -682,15 +734,31 @@ pub(crate) fn step<V: Lanes, O: Order>(
     // u(k) in registers (a local array), then to the output and the input line: the plant's drive reads it
     // back through one store, not two
     let mut ul = o.sm::<V>();
-    for (i, uo) in ul.as_mut().iter_mut().enumerate() {
-        let mut ui = inv_gb[i * m].mul(pre[0]);
-        for j in 1..m {
-            ui = inv_gb[i * m + j].fma(pre[j], ui);
+    if let LawCoefs::DisturbanceEstimate = c.law {
+        // a = (G B)⁻¹ (eq + s), u = a + d̂ with d̂(k) = (G B)⁻¹ s(k) + r(k-1) (d̂(0) = 0), clipped, and the
+        // memory r(k) = u(k) - a
+        let r = rings.law.as_mut();
+        for (i, uo) in ul.as_mut().iter_mut().enumerate() {
+            let row = &inv_gb[i * m..(i + 1) * m];
+            let a = dot_lanes(row, pre);
+            let mut ui = if k >= 1 { a.add(dot_lanes(row, s).add(r[i])) } else { a };
+            if let Some(lim) = c.u_max {
+                ui = ui.max(V::splat(-lim[i])).min(V::splat(lim[i]));
+            }
+            r[i] = ui.sub(a);
+            *uo = ui;
         }
-        if let Some(lim) = c.u_max {
-            ui = ui.max(V::splat(-lim[i])).min(V::splat(lim[i]));
+    } else {
+        for (i, uo) in ul.as_mut().iter_mut().enumerate() {
+            let mut ui = inv_gb[i * m].mul(pre[0]);
+            for j in 1..m {
+                ui = inv_gb[i * m + j].fma(pre[j], ui);
+            }
+            if let Some(lim) = c.u_max {
+                ui = ui.max(V::splat(-lim[i])).min(V::splat(lim[i]));
+            }
+            *uo = ui;
         }
-        *uo = ui;
     }
     u.copy_from_slice(ul.as_ref());
     // delay lines: u(k) into the input line; the slot just past the newest is the oldest, u(k - d_c - d_in),
@@ -816,6 +884,8 @@ pub struct State {
     gxd: Vec<f64>,
     // the predictor's running sum (`n` values)
     sum: Vec<f64>,
+    // the law's memory (`m` values, [`Rings::law`])
+    law: Vec<f64>,
     u_obs: Vec<f64>,
     y_obs: Vec<f64>,
     u_in: Vec<f64>,
@@ -947,7 +1017,7 @@ impl Loop {
                 c: &self.cp,
             },
             u_max: self.opts.u_max.as_deref(),
-            reaching: self.opts.law.reaching(),
+            law: self.opts.law.coefs(),
             disturbed,
             noisy,
         }
@@ -971,6 +1041,7 @@ impl Loop {
             xh: DVector::from_column_slice(xh0),
             gxd: vec![f64::NAN; self.m],
             sum: vec![0.0; self.n],
+            law: vec![0.0; self.m],
             u_obs: vec![0.0; (self.opts.observer_delay + 1) * self.m],
             y_obs: vec![0.0; (self.opts.observer_delay + 1) * self.p],
             u_in: vec![0.0; (self.opts.input_delay + self.opts.computation_delay + 1) * self.m],
@@ -1019,6 +1090,7 @@ impl Loop {
             in_head: st.in_head,
             obs_slots: self.opts.observer_delay + 1,
             in_slots: self.opts.input_delay + self.opts.computation_delay + 1,
+            law: Buf::Heap(std::mem::take(&mut st.law)),
         };
         let o = Dynamic {
             n: self.n,
@@ -1044,6 +1116,9 @@ impl Loop {
         let (oh, ih) = (rings.obs_head, rings.in_head);
         st.obs_head = oh;
         st.in_head = ih;
+        if let Buf::Heap(law) = rings.law {
+            st.law = law;
+        }
         st.k += 1;
         let bound_ok = self.opts.divergence_bound.min(f64::MAX);
         ok_mask(st.x.as_slice(), st.xh.as_slice(), y, u, bound_ok)

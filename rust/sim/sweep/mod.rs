@@ -342,6 +342,62 @@ mod tests {
     }
 
     #[test]
+    fn every_law_equals_simulate_bit_for_bit_on_every_vector_path() {
+        let mut seed = 41u64;
+        // Fixed orders (4, 4, 1, 1), (4, 4, 2, 2) and run-time ones.
+        for &(n, np, m, q) in &[(4, 4, 1, 1), (4, 4, 2, 2), (3, 3, 3, 1), (5, 4, 2, 3)] {
+            let laws = [
+                crate::Law::Reaching {
+                    qt: vec![0.3; m],
+                    et: (0..m).map(|i| 0.01 + 0.01 * i as f64).collect(),
+                },
+                crate::Law::DisturbanceEstimate,
+                crate::Law::Bartoszewicz {
+                    lower: (0..m).map(|i| -0.01 - 0.01 * i as f64).collect(),
+                    upper: vec![0.02; m],
+                    steps: 9,
+                },
+                crate::Law::Implicit,
+            ];
+            for law in laws {
+                let mut base = random_mimo_base(&mut seed, n, np, m, q, 70);
+                base.disturbance = Exogenous::Samples((0..70 * m).map(|i| 0.2 * (i as f64 * 0.37).sin()).collect());
+                base.options.u_max = Some((0..m).map(|i| 2.0 + i as f64).collect());
+                let uses_k = law.uses("K");
+                base.options.law = law;
+                let gs: Vec<DMatrix<f64>> = (0..11)
+                    .map(|i| {
+                        &base.design.g * (1.0 + 0.2 * rnd(&mut seed)) + DMatrix::from_element(m, n, 0.01 * i as f64)
+                    })
+                    .collect();
+                let plants: Vec<Plant> = (0..2)
+                    .map(|_| Plant {
+                        a: DMatrix::from_fn(np, np, |_, _| 0.6 * rnd(&mut seed) / np as f64),
+                        ..base.plant.clone()
+                    })
+                    .collect();
+                let mut groups = vec![
+                    vec![surfaces_mimo(&gs)],
+                    vec![Values::ObserverDelay(vec![0, 2, 1])],
+                    vec![Values::Plant(plants)],
+                    vec![Values::ComputationDelay(vec![0, 1])],
+                    vec![Values::Noise(vec![0.0, 0.05])],
+                ];
+                if uses_k {
+                    groups.push(vec![Values::K(vec![0.05, 0.3])]);
+                }
+                let plan = Plan::new(&base, groups, all()).unwrap();
+                let settled = check_against_simulate(&plan, &base);
+                assert!(
+                    settled > 0,
+                    "n={n} m={m} p={q} {}: every point diverged",
+                    base.options.law.name()
+                );
+            }
+        }
+    }
+
+    #[test]
     fn metrics_of_single_channels_equal_simulate_bit_for_bit_on_every_vector_path() {
         use crate::sim::metrics::Column;
         let mut seed = 31u64;

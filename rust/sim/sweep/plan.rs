@@ -185,9 +185,12 @@ impl Plan {
         let (w, w_white, w_level) = Self::signal("disturbance", &sc.disturbance, steps, m)?;
         let (v, v_white, v_level) = Self::signal("noise", &sc.noise, steps, p)?;
         let has = |k: &str| grid.has(k);
-        if let (crate::Law::Reaching { .. }, Some(axis)) = (&sc.options.law, ["K", "phi"].into_iter().find(|k| has(k)))
-        {
-            let why = "is a parameter of the boundary-layer law, and the scenario's law is 'gao'";
+        let law = &sc.options.law;
+        if let Some(axis) = ["K", "phi"].into_iter().find(|k| has(k) && !law.uses(k)) {
+            let why = format!(
+                "is a parameter of the boundary-layer law, and the scenario's law is '{}'",
+                law.name()
+            );
             return Err(Error::parameter(&format!("grid[\"{axis}\"]"), why));
         }
         // With a level axis and no base signal, the level is the standard deviation of white noise.

@@ -57,7 +57,7 @@ impl Plan {
             x0: &self.x0,
             xh0: &self.xh0,
             u_max: self.u_max.as_deref(),
-            reaching: self.law.reaching(),
+            law: self.law.coefs(),
             bound: self.bound,
             w: match (&self.w, self.w_white) {
                 (Some(a), _) => Exo::Array(a),
