@@ -46,7 +46,10 @@ __all__ = ["SweepResult", "sweep"]
 
 #: The grid keys, in the order they are documented.
 KEYS = ("G", "Q", "poles", "K", "phi", "observer_delay", "input_delay", "computation_delay", "plant", "input_gain", "disturbance",
-        "noise", "seed")
+        "noise", "seed", "law")
+
+#: The keywords of a :class:`Controller` that belong to a law (all ``None`` for the boundary-layer law).
+_LAW_KEYWORDS = ("q", "epsilon", "d_lower", "d_upper", "reaching_steps")
 
 _FAILED = -2
 #: The most threads a sweep may ask for: 4 per core (more only costs time to start them).
@@ -193,6 +196,15 @@ def _axis(key: str, x: Any, ctl: Controller, on_error: str, scenario: Any) -> _A
     if key == "input_gain":
         arr = _scalar_axis(x, key)
         return _Axis(key, arr, arr, arr.shape[0])
+    if key == "law":
+        specs = _law_axis(x, ctl)
+        laws: list[dict[str, Any]] = []
+        for spec in specs:
+            law = _scenario.law_options(with_law(ctl, spec))
+            # every per-input value as m values: the core reads them without the model
+            laws.append({k: (np.full(m.m, val, dtype=float) if np.ndim(val) == 0 else np.asarray(val, dtype=float))
+                         if k in ("q_ts", "epsilon_ts", "d_lower", "d_upper") else val for k, val in law.items()})
+        return _Axis(key, tuple(specs), laws, len(specs))
     if key in ("disturbance", "noise"):
         if scenario[f"{key}_std"] is not None:
             raise ParameterError(f"grid[{key!r}]: the keyword {key}= already sets a white-noise level; give the level "
@@ -200,6 +212,42 @@ def _axis(key: str, x: Any, ctl: Controller, on_error: str, scenario: Any) -> _A
         arr = _scalar_axis(x, key, nonneg=True)
         return _Axis(key, arr, arr, arr.shape[0])
     raise ParameterError(f"grid: unknown key {key!r}; known: {', '.join(KEYS)}")
+
+
+def _law_axis(x: Any, ctl: Controller) -> list[dict[str, Any]]:
+    """The values of a ``"law"`` axis as ``{"law": name, **keywords}`` each, every one checked as the
+    :class:`Controller` checks its law (errors named ``grid['law'][i]``)."""
+    if isinstance(x, (str, dict)) or not isinstance(x, (list, tuple)):
+        raise ParameterError(f"grid['law']: must be a list of laws (a name, or a dict of 'law' and its keywords), "
+                             f"got {type(x).__name__}")
+    specs = []
+    for i, val in enumerate(x):
+        spec = {"law": val} if isinstance(val, str) else dict(val) if isinstance(val, dict) else None
+        if spec is None or "law" not in spec:
+            raise ParameterError(f"grid['law'][{i}]: must be a law's name or a dict with the key 'law' and the law's "
+                                 f"keywords, got {val!r}")
+        unknown = [k for k in spec if k != "law" and k not in _LAW_KEYWORDS]
+        if unknown:
+            raise ParameterError(f"grid['law'][{i}]: unknown keyword {unknown[0]!r}; a law takes "
+                                 f"{', '.join(_LAW_KEYWORDS)}")
+        try:
+            with_law(ctl, spec)
+        except (ParameterError, ShapeError) as e:
+            raise type(e)(f"grid['law'][{i}]: {e}") from None
+        specs.append(spec)
+    return specs
+
+
+def with_law(ctl: Controller, spec: dict[str, Any]) -> Controller:
+    """``ctl`` running the law ``spec`` (``{"law": name, **keywords}``), the other laws' keywords cleared."""
+    cleared: dict[str, Any] = {k: None for k in _LAW_KEYWORDS}
+    return dataclasses.replace(ctl, **{**cleared, **spec})
+
+
+def _law_label(spec: dict[str, Any]) -> str:
+    """A law of a ``"law"`` axis as a table cell: ``gao(q=10.0, epsilon=2.0)``, or the name alone."""
+    args = ", ".join(f"{k}={np.asarray(val).tolist()}" for k, val in spec.items() if k != "law")
+    return f"{spec['law']}({args})" if args else str(spec["law"])
 
 
 def _groups(grid: dict[str, Any], zip_: Any) -> list[list[str]]:
@@ -354,6 +402,8 @@ class SweepResult:
             return float(val) if np.ndim(val) == 0 else np.asarray(val, dtype=float)
 
         ctl = dataclasses.replace(ctl, G=G, K=gain("K", ctl.K), phi=gain("phi", ctl.phi))
+        if "law" in pt:
+            ctl = with_law(ctl, pt["law"])
         plant = pt.get("plant", spec["plant"])
         if "input_gain" in pt:
             plant = Model(plant.A, pt["input_gain"] * plant.B, plant.C, plant.Ts, name=plant.name,
@@ -435,6 +485,8 @@ class SweepResult:
                         _component_columns(cols, k, arr, rows)
                     if k != "G":
                         _component_columns(cols, "G", cast(F64, self.surfaces), rows)  # designed for Q and poles
+                elif k == "law":
+                    cols["law"] = (np.array([_law_label(s) for s in vals], dtype=object), rows)
                 elif np.ndim(vals) > 1 and k in ("K", "phi"):  # one value per input: K[i]
                     _component_columns(cols, k, np.asarray(vals), rows)
                 else:
@@ -567,6 +619,9 @@ def sweep(controller: Controller, xd: npt.ArrayLike, *, grid: dict[str, Any],
     ``"disturbance"``,        levels: a factor of the ``disturbance=`` / ``noise=`` samples if those are given,
     ``"noise"``               otherwise the standard deviation of white Gaussian noise
     ``"seed"``                seeds of the generated noise
+    ``"law"``                 switching laws: a name (``"boundary_layer"``, ``"su"``, ``"implicit"``) or a dict of
+                              ``"law"`` and its keywords (``{"law": "gao", "q": 10.0, "epsilon": 2.0}``), as
+                              :class:`Controller` takes them; each point runs its own instead of the controller's
     ========================  ======================================================================================
 
     Keys combine as a Cartesian product in grid order (the last fastest); ``zip`` ties keys of equal length

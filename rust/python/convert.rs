@@ -120,6 +120,15 @@ fn type_name(v: &Bound<'_, PyAny>) -> String {
         .unwrap_or_else(|_| "?".to_string())
 }
 
+/// A law from a dict of the scenario's law keys (`law`, `q_ts`, `epsilon_ts`, `d_lower`, `d_upper`,
+/// `reaching_steps`), its per-input values as arrays: a value of a sweep's `"law"` axis.
+pub(super) fn law_of(v: &Bound<'_, PyAny>) -> PyResult<crate::Law> {
+    let dict = v
+        .cast::<PyDict>()
+        .map_err(|_| PyTypeError::new_err(format!("grid['law']: each law must be a dict, got {}", type_name(v))))?;
+    Keys(dict).law(1)
+}
+
 /// The scenario dict, read key by key.
 struct Keys<'a, 'py>(&'a Bound<'py, PyDict>);
 

@@ -103,6 +103,11 @@ fn axis_values(key: &str, v: &Bound<'_, PyAny>) -> PyResult<crate::Values> {
                     .collect(),
             )
         }
+        "law" => crate::Values::Law(
+            v.try_iter()?
+                .map(|d| super::convert::law_of(&d?))
+                .collect::<PyResult<Vec<_>>>()?,
+        ),
         other => return Err(ParameterError::new_err(format!("grid: unknown key {other:?}"))),
     })
 }

@@ -35,6 +35,8 @@ pub enum Values {
     Noise(Vec<f64>),
     /// Seeds of the generated noise.
     Seed(Vec<u64>),
+    /// Switching laws with their parameters: the points of a batch share one (the plan groups them by law).
+    Law(Vec<crate::Law>),
 }
 
 impl Values {
@@ -46,6 +48,7 @@ impl Values {
             Values::ObserverDelay(v) | Values::InputDelay(v) | Values::ComputationDelay(v) => v.len(),
             Values::Plant(v) => v.len(),
             Values::Seed(v) => v.len(),
+            Values::Law(v) => v.len(),
         }
     }
 
@@ -62,6 +65,7 @@ impl Values {
             Values::Disturbance(_) => "disturbance",
             Values::Noise(_) => "noise",
             Values::Seed(_) => "seed",
+            Values::Law(_) => "law",
         }
     }
 }
@@ -85,6 +89,8 @@ pub(super) struct Point {
     pub w: f64,
     pub v: f64,
     pub seed: u64,
+    /// The law: `0` the base scenario's, `i + 1` value `i` of the law axis.
+    pub law: usize,
 }
 
 /// Where a point's per-input parameter comes from: the base scenario, one value for every input, or row `i` of
@@ -194,6 +200,7 @@ impl Grid {
                     Values::Disturbance(v) => pt.w = v[i],
                     Values::Noise(v) => pt.v = v[i],
                     Values::Seed(v) => pt.seed = v[i],
+                    Values::Law(_) => pt.law = i + 1,
                 }
             }
         }
@@ -294,6 +301,11 @@ impl Values {
                 }
             }
             Values::Seed(_) => {}
+            Values::Law(laws) => {
+                for (i, law) in laws.iter().enumerate() {
+                    law.validate_for(m).map_err(|e| e.within(&axis_name(key, i)))?;
+                }
+            }
         }
         Ok(())
     }

@@ -130,6 +130,7 @@ mod tests {
                 observer_delay: pt.od,
                 input_delay: pt.id,
                 computation_delay: pt.cd,
+                law: plan.laws[pt.law].clone(),
                 ..base.options.clone()
             },
             disturbance: signal(&plan.w, plan.w_white, pt.w),
@@ -395,6 +396,86 @@ mod tests {
                 );
             }
         }
+    }
+
+    #[test]
+    fn a_law_axis_equals_simulate_bit_for_bit_point_by_point() {
+        let mut seed = 43u64;
+        for &(n, np, m, q) in &[(4, 4, 1, 1), (4, 4, 2, 2), (3, 3, 3, 2)] {
+            let mut base = random_mimo_base(&mut seed, n, np, m, q, 60);
+            base.disturbance = Exogenous::Samples((0..60 * m).map(|i| 0.2 * (i as f64 * 0.37).sin()).collect());
+            base.options.u_max = Some((0..m).map(|i| 2.0 + i as f64).collect());
+            let laws = vec![
+                crate::Law::BoundaryLayer,
+                crate::Law::Reaching {
+                    qt: vec![0.3; m],
+                    et: vec![0.02; m],
+                },
+                crate::Law::DisturbanceEstimate,
+                crate::Law::Bartoszewicz {
+                    lower: vec![-0.01; m],
+                    upper: vec![0.03; m],
+                    steps: 5,
+                },
+                crate::Law::Implicit,
+                crate::Law::Reaching {
+                    qt: vec![0.6; m],
+                    et: vec![0.05; m],
+                },
+            ];
+            let gs: Vec<DMatrix<f64>> = (0..7)
+                .map(|i| &base.design.g * (1.0 + 0.2 * rnd(&mut seed)) + DMatrix::from_element(m, n, 0.01 * i as f64))
+                .collect();
+            // the law axis between others, so that the points of one law are not contiguous
+            let groups = vec![
+                vec![Values::ObserverDelay(vec![0, 1])],
+                vec![Values::Law(laws)],
+                vec![surfaces_mimo(&gs)],
+                vec![Values::K(vec![0.05, 0.3])],
+            ];
+            let plan = Plan::new(&base, groups, all()).unwrap();
+            assert_eq!(plan.shape(), &[2, 6, 7, 2]);
+            let settled = check_against_simulate(&plan, &base);
+            assert!(settled > 0, "n={n} m={m} p={q}: every point diverged");
+            // the laws differ: the first metric of a point under each law
+            let (out, _) = run_all(&plan, Isa::Auto);
+            let per_law: Vec<u64> = (0..6).map(|l| out[l * 14 * plan.metrics.len()].to_bits()).collect();
+            let mut distinct = per_law.clone();
+            distinct.sort_unstable();
+            distinct.dedup();
+            assert_eq!(distinct.len(), 6, "{per_law:?}");
+        }
+    }
+
+    #[test]
+    fn a_law_axis_is_checked_by_value_and_against_the_gain_axes() {
+        let mut seed = 47u64;
+        let base = random_mimo_base(&mut seed, 3, 3, 2, 1, 20);
+        let bad = vec![vec![Values::Law(vec![
+            crate::Law::DisturbanceEstimate,
+            crate::Law::Reaching {
+                qt: vec![0.3, 1.5],
+                et: vec![0.02; 2],
+            },
+        ])]];
+        let e = Plan::new(&base, bad, all()).unwrap_err().to_string();
+        assert!(e.contains("grid[\"law\"][1]") && e.contains("q[1]"), "{e}");
+        let groups = vec![
+            vec![Values::Law(vec![crate::Law::DisturbanceEstimate, crate::Law::Implicit])],
+            vec![Values::Phi(vec![0.5, 1.0])],
+        ];
+        let e = Plan::new(&base, groups, all()).unwrap_err().to_string();
+        assert!(
+            e.starts_with(
+                "grid[\"phi\"]: is a parameter of the boundary-layer law, and no law of grid[\"law\"] uses it"
+            ),
+            "{e}"
+        );
+        let groups = vec![
+            vec![Values::Law(vec![crate::Law::DisturbanceEstimate, crate::Law::Implicit])],
+            vec![Values::K(vec![0.1, 0.2])],
+        ];
+        assert!(Plan::new(&base, groups, all()).is_ok());
     }
 
     #[test]

@@ -133,7 +133,8 @@ pub struct Plan {
     pub(super) x0: Vec<f64>,
     pub(super) xh0: Vec<f64>,
     pub(super) u_max: Option<Vec<f64>>,
-    pub(super) law: crate::Law,
+    /// The base scenario's law, then the values of the law axis ([`Point::law`] indexes them).
+    pub(super) laws: Vec<crate::Law>,
     pub(super) bound: f64,
     pub(super) w: Option<Vec<f64>>,
     pub(super) w_white: bool,
@@ -185,12 +186,24 @@ impl Plan {
         let (w, w_white, w_level) = Self::signal("disturbance", &sc.disturbance, steps, m)?;
         let (v, v_white, v_level) = Self::signal("noise", &sc.noise, steps, p)?;
         let has = |k: &str| grid.has(k);
-        let law = &sc.options.law;
-        if let Some(axis) = ["K", "phi"].into_iter().find(|k| has(k) && !law.uses(k)) {
-            let why = format!(
-                "is a parameter of the boundary-layer law, and the scenario's law is '{}'",
-                law.name()
-            );
+        let mut laws = vec![sc.options.law.clone()];
+        if let Some(Values::Law(axis)) = grid.axis("law") {
+            laws.extend(axis.iter().cloned());
+        }
+        // the laws the points run: the axis's, or the scenario's
+        let run = if laws.len() > 1 { &laws[1..] } else { &laws[..] };
+        if let Some(axis) = ["K", "phi"]
+            .into_iter()
+            .find(|k| has(k) && !run.iter().any(|l| l.uses(k)))
+        {
+            let why = if has("law") {
+                "is a parameter of the boundary-layer law, and no law of grid[\"law\"] uses it".to_string()
+            } else {
+                format!(
+                    "is a parameter of the boundary-layer law, and the scenario's law is '{}'",
+                    sc.options.law.name()
+                )
+            };
             return Err(Error::parameter(&format!("grid[\"{axis}\"]"), why));
         }
         // With a level axis and no base signal, the level is the standard deviation of white noise.
@@ -215,6 +228,7 @@ impl Plan {
                 w: w_level,
                 v: v_level,
                 seed: sc.seed,
+                law: 0,
             },
             surfaces,
             plants,
@@ -228,7 +242,7 @@ impl Plan {
             x0,
             xh0,
             u_max: sc.options.u_max.clone(),
-            law: sc.options.law.clone(),
+            laws,
             bound: sc.options.divergence_bound,
             w,
             w_white,

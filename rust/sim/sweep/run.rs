@@ -57,7 +57,7 @@ impl Plan {
             x0: &self.x0,
             xh0: &self.xh0,
             u_max: self.u_max.as_deref(),
-            law: self.law.coefs(),
+            law: self.laws[0].coefs(),
             bound: self.bound,
             w: match (&self.w, self.w_white) {
                 (Some(a), _) => Exo::Array(a),
@@ -79,7 +79,8 @@ impl Plan {
         }
     }
 
-    /// One piece, serially: points sorted (stably) by their delays, then batches of [`LANES`].
+    /// One piece, serially: points sorted (stably) by their delays and law, then batches of [`LANES`] sharing
+    /// them.
     fn run_piece(&self, first: usize, out: &mut [f64], div: &mut [i64], isa: Isa) {
         let m = self.metrics.len();
         let pts: Vec<Point> = (0..div.len()).map(|i| self.point(first + i)).collect();
@@ -92,20 +93,22 @@ impl Plan {
                 order.push(i);
             }
         }
-        order.sort_by_key(|&i| (pts[i].od, pts[i].id, pts[i].cd));
-        let common = self.common();
+        let key = |p: &Point| (p.od, p.id, p.cd, p.law);
+        order.sort_by_key(|&i| key(&pts[i]));
+        let mut common = self.common();
         let mut bt = Batch::new(self.n, self.np, self.m, self.p);
         let mut ch = vec![0.0; self.m];
         let mut bout = vec![0.0; LANES * m];
         let mut bdiv = [0i64; LANES];
         let mut rest = &order[..];
         while !rest.is_empty() {
-            let (od, id, cd) = (pts[rest[0]].od, pts[rest[0]].id, pts[rest[0]].cd);
+            let (od, id, cd, law) = key(&pts[rest[0]]);
             let same = rest
                 .iter()
                 .take(LANES)
-                .take_while(|&&i| (pts[i].od, pts[i].id, pts[i].cd) == (od, id, cd))
+                .take_while(|&&i| key(&pts[i]) == (od, id, cd, law))
                 .count();
+            common.law = self.laws[law].coefs();
             let (lanes, tail) = rest.split_at(same);
             rest = tail;
             bt.observer_delay = od;
