@@ -221,22 +221,6 @@ impl Law {
         }
     }
 
-    /// The law as the step reads it.
-    pub(crate) fn coefs(&self) -> crate::sim::step::LawCoefs<'_> {
-        use crate::sim::step::LawCoefs;
-        match self {
-            Law::BoundaryLayer => LawCoefs::BoundaryLayer,
-            Law::Reaching { qt, et } => LawCoefs::Reaching { qt, et },
-            Law::DisturbanceEstimate => LawCoefs::DisturbanceEstimate,
-            Law::Bartoszewicz { lower, upper, steps } => LawCoefs::Bartoszewicz {
-                lower,
-                upper,
-                steps: *steps,
-            },
-            Law::Implicit => LawCoefs::Implicit,
-        }
-    }
-
     /// The law's parameters for a design of `m` inputs: one value per input, finite, `d_{l,i} ≤ d_{u,i}` and
     /// `k* ≥ 1` for [`Law::Bartoszewicz`], those of [`validate::reaching_law`] for [`Law::Reaching`].
     pub fn validate_for(&self, m: usize) -> Result<()> {

@@ -108,7 +108,7 @@ use nalgebra::{DMatrix, DVector};
 use crate::error::Result;
 use crate::sim::lanes::Lanes;
 use crate::sim::predictor::Running;
-use crate::system::{Design, Options, Plant};
+use crate::system::{Design, Law, Options, Plant};
 use crate::validate;
 
 /// `sat(z)` of (3.6), the plain clamp (the reference implementations of the tests use it).
@@ -406,6 +406,23 @@ pub(crate) enum LawCoefs<'a> {
     },
     /// The implicit sign law with `K_i` from [`Coefs`].
     Implicit,
+}
+
+impl<'a> LawCoefs<'a> {
+    /// The law as the step reads it.
+    pub(crate) fn of(law: &'a Law) -> Self {
+        match law {
+            Law::BoundaryLayer => LawCoefs::BoundaryLayer,
+            Law::Reaching { qt, et } => LawCoefs::Reaching { qt, et },
+            Law::DisturbanceEstimate => LawCoefs::DisturbanceEstimate,
+            Law::Bartoszewicz { lower, upper, steps } => LawCoefs::Bartoszewicz {
+                lower,
+                upper,
+                steps: *steps,
+            },
+            Law::Implicit => LawCoefs::Implicit,
+        }
+    }
 }
 
 /// The true plant `(A_p, B_p, C_p)` (row-major; `B_p` is `n_p x m`, `C_p` is `p x n_p`): the same for every lane
@@ -1017,7 +1034,7 @@ impl Loop {
                 c: &self.cp,
             },
             u_max: self.opts.u_max.as_deref(),
-            law: self.opts.law.coefs(),
+            law: LawCoefs::of(&self.opts.law),
             disturbed,
             noisy,
         }

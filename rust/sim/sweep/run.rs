@@ -7,6 +7,7 @@ use super::plan::Plan;
 use super::{FAILED, SUB_CHUNK};
 use crate::error::{Error, Result};
 use crate::sim::kernel::{run_batch, Batch, Common, Exo, Isa, LANES};
+use crate::sim::step::LawCoefs;
 
 impl Plan {
     /// Simulates points `start .. start + div.len()`: point `start + i` writes its metrics (in the order of
@@ -57,7 +58,7 @@ impl Plan {
             x0: &self.x0,
             xh0: &self.xh0,
             u_max: self.u_max.as_deref(),
-            law: self.laws[0].coefs(),
+            law: LawCoefs::of(&self.laws[0]),
             bound: self.bound,
             w: match (&self.w, self.w_white) {
                 (Some(a), _) => Exo::Array(a),
@@ -108,7 +109,7 @@ impl Plan {
                 .take(LANES)
                 .take_while(|&&i| key(&pts[i]) == (od, id, cd, law))
                 .count();
-            common.law = self.laws[law].coefs();
+            common.law = LawCoefs::of(&self.laws[law]);
             let (lanes, tail) = rest.split_at(same);
             rest = tail;
             bt.observer_delay = od;
