@@ -1,6 +1,8 @@
 //! Throughput of the sweep kernel, without Python: `cargo bench --bench sweep` (add `-- --quick` for a short
 //! run, `-- --threads N` to fix the thread count,
-//! `-- --n N` for one model order, `-- --inputs 2` for the two-input, two-output variant (see `workload`), `-- --only-auto` to time the dispatched path alone, `-- --only-avx2` the AVX2 path alone).
+//! `-- --n N` for one model order, `-- --inputs 2` for the two-input, two-output variant (see `workload`), `-- --only-auto` to time the dispatched path alone, `-- --only-avx2` the AVX2 path alone,
+//! `-- --variant metrics` for every metric instead of two, `-- --variant plant` for a plant axis of two plants, which
+//! the kernel loads per lane).
 //!
 //! The standard workload of the README, built in Rust: the Section 4.1 beam (printed-sign damping, zero-order
 //! hold at `Ts = 0.02`), the observer of Section 4.2.1 (eigenvalues `0.744 ± 0.667i`, `0.985 ± 0.015i`), surfaces
@@ -52,7 +54,19 @@ fn model(n: usize) -> (DMatrix<f64>, DVector<f64>, DVector<f64>) {
     (a, DVector::from_element(n, 1.0), DVector::from_element(n, 1.0))
 }
 
-fn workload(n: usize, sims: usize, inputs: usize) -> Plan {
+/// What a workload asks of the kernel beyond the plain sweep (`--variant`).
+#[derive(Clone, Copy, PartialEq, Eq, Debug)]
+enum Variant {
+    /// Two metrics, one shared plant.
+    Plain,
+    /// Every metric (`--variant metrics`).
+    EveryMetric,
+    /// A plant axis of two plants (`A` and `0.999 A`) over half the surfaces, so that the kernel loads the plant per
+    /// lane (`--variant plant`).
+    PlantAxis,
+}
+
+fn workload_of(n: usize, sims: usize, inputs: usize, variant: Variant) -> Plan {
     let (a, b, c) = model(n);
     let poles: Vec<Complex<f64>> = match n {
         4 => vec![
@@ -97,6 +111,11 @@ fn workload(n: usize, sims: usize, inputs: usize) -> Plan {
         xd.extend(x.iter());
         x = &acl * &x + &b * (1.0 / dc);
     }
+    let other = obdsmc::Plant {
+        a: &a * 0.999,
+        b: DMatrix::from_column_slice(n, 1, b.as_slice()),
+        c: DMatrix::from_row_slice(1, n, c.as_slice()),
+    };
     let mut design = Design::siso(a, &b, &c, &h, &g0, 0.25, 1.0);
     if inputs == 2 {
         // Two inputs and two outputs (`--inputs 2`): a second actuator on the last state and a second sensor on
@@ -126,6 +145,7 @@ fn workload(n: usize, sims: usize, inputs: usize) -> Plan {
     let m = inputs;
     let gr: Vec<f64> = (0..m * n).map(|ij| design.g[(ij / n, ij % n)]).collect();
     let mut seed = 20261212u64;
+    let sims = if variant == Variant::PlantAxis { sims / 2 } else { sims };
     let rows: Vec<f64> = (0..sims * m * n)
         .map(|i| gr[i % (m * n)] * (1.0 + 0.01 * normal(&mut seed)))
         .collect();
@@ -138,8 +158,23 @@ fn workload(n: usize, sims: usize, inputs: usize) -> Plan {
         },
         ..Scenario::new(design)
     };
-    let metrics = MetricSet::new(&[Metric::Ise, Metric::MaxAbsU]).expect("metrics");
-    Plan::new(&base, vec![vec![Values::G { m, n, rows }]], metrics).expect("plan")
+    let metrics = if variant == Variant::EveryMetric {
+        MetricSet::new(&Metric::ALL)
+    } else {
+        MetricSet::new(&[Metric::Ise, Metric::MaxAbsU])
+    }
+    .expect("metrics");
+    let mut groups = vec![vec![Values::G { m, n, rows }]];
+    if variant == Variant::PlantAxis {
+        assert_eq!(m, 1, "the plant axis variant is of one input");
+        let own = obdsmc::Plant {
+            a: base.design.a.clone(),
+            b: base.design.b.clone(),
+            c: base.design.c.clone(),
+        };
+        groups.push(vec![Values::Plant(vec![own, other])]);
+    }
+    Plan::new(&base, groups, metrics).expect("plan")
 }
 
 /// CPU time of this process so far (every thread, finished ones too), in seconds: `utime + stime` of
@@ -157,7 +192,7 @@ fn cpu_seconds() -> Option<f64> {
 /// Sample-steps per second of wall time (best of the repeats) and per CPU-second (of the same repeat).
 fn throughput(plan: &Plan, isa: Isa, repeats: usize) -> ((f64, Option<f64>), Vec<f64>, Vec<i64>) {
     let sims = plan.len();
-    let mut out = vec![0.0; sims * 2];
+    let mut out = vec![0.0; sims * plan.metrics().len()];
     let mut div = vec![0; sims];
     let (mut best, mut best_cpu) = (f64::INFINITY, f64::INFINITY);
     for _ in 0..repeats {
@@ -191,13 +226,26 @@ fn main() {
         .position(|a| a == "--inputs")
         .and_then(|i| args.get(i + 1))
         .map_or(1, |t| t.parse::<usize>().expect("--inputs 1|2"));
+    let variant = match args.iter().position(|a| a == "--variant").and_then(|i| args.get(i + 1)) {
+        None => Variant::Plain,
+        Some(v) if v == "plain" => Variant::Plain,
+        Some(v) if v == "metrics" => Variant::EveryMetric,
+        Some(v) if v == "plant" => Variant::PlantAxis,
+        Some(v) => panic!("--variant plain|metrics|plant, got {v}"),
+    };
     let all = std::thread::available_parallelism().map_or(1, |n| n.get());
     // `--only-auto`: time the dispatched path alone (for profilers and `perf stat`).
     let only_auto = args.iter().any(|a| a == "--only-auto");
     let only_avx2 = args.iter().any(|a| a == "--only-avx2");
     if !bench_mode {
-        for m in [1, 2] {
-            let plan = workload(4, 100, m);
+        for (m, variant) in [
+            (1, Variant::Plain),
+            (2, Variant::Plain),
+            (1, Variant::EveryMetric),
+            (2, Variant::EveryMetric),
+            (1, Variant::PlantAxis),
+        ] {
+            let plan = workload_of(4, 100, m, variant);
             let (_, a, da) = throughput(&plan, Isa::Auto, 1);
             let (_, b, db) = throughput(&plan, Isa::Baseline, 1);
             assert!(a.iter().zip(&b).all(|(x, y)| x.to_bits() == y.to_bits()) && da == db);
@@ -212,8 +260,8 @@ fn main() {
     let sims = if quick { 20_000 } else { 200_000 };
     let repeats = if quick { 2 } else { 5 };
     println!(
-        "sweep kernel: {} simulations x 250 samples, {inputs} input(s), best of {repeats}; vector unit {}, {} lanes; \
-         {} cores",
+        "sweep kernel: {} simulations x 250 samples, {inputs} input(s), {variant:?}, best of {repeats}; vector unit {}, \
+         {} lanes; {} cores",
         sims,
         obdsmc::simd_level(),
         obdsmc::LANES,
@@ -224,7 +272,7 @@ fn main() {
         None => vec![1, all],
     };
     for &n in &orders {
-        let plan = workload(n, sims, inputs);
+        let plan = workload_of(n, sims, inputs, variant);
         for &t in &thread_counts {
             let pool = rayon::ThreadPoolBuilder::new().num_threads(t).build().expect("pool");
             let isa = if only_avx2 { Isa::Avx2 } else { Isa::Auto };
@@ -244,7 +292,7 @@ fn main() {
             // The baseline path (one lane at a time, software FMA where the CPU has none) is slow: a tenth of the
             // points, checked against the same points of the vector run.
             let part = plan.len() / 10;
-            let mut b = vec![0.0; part * 2];
+            let mut b = vec![0.0; part * plan.metrics().len()];
             let mut db = vec![0; part];
             let t0 = Instant::now();
             pool.install(|| plan.run(0, &mut b, &mut db, Isa::Baseline))

@@ -9,15 +9,21 @@
 //!
 //! **Divergence, deferred.** Testing every state entry against the bound at every sample costs as much as a
 //! third of the step. The kernel instead accumulates, per lane, `Σ_k (‖x(k+1)‖² + ‖x̂(k)‖² + u(k)² + y(k)²)`
-//! (two short chains of fused multiply-adds per sample, one addition carried over, no branch) and tests it once, at the end: a lane whose sum is at most
-//! `T = (1 - 10⁻⁶) min(bound², f64::MAX)` has every entry within the bound and every value finite at every
+//! (two short chains of fused multiply-adds per sample, one addition carried over, no branch): a lane whose sum is
+//! at most `T = (1 - 10⁻⁶) min(bound², f64::MAX)` has every entry within the bound and every value finite at every
 //! sample (the sum of non-negative terms is at least each term, and a NaN or ∞ makes it fail), so it did not
-//! diverge. A group with any other lane is run again from the start with the exact per-sample test of
-//! `ok_mask` of [`crate::sim::step`]; the arithmetic is the same, so its results are the same bits, and
-//! `diverged_at` is exact. A group whose every lane has failed the sum stops early (tested every 32 samples).
+//! diverge. The sum is tested at the end of every block of 32 samples: a group whose every lane passes goes on
+//! unchecked; once a lane fails, the group is taken back to the start of that block (its state, `G x_d`, the noise
+//! generators, the predictor's sum and the ring slots the block overwrote, saved there) and runs it again with the
+//! exact per-sample test of `ok_mask` of [`crate::sim::step`], and the following blocks too until every lane not yet
+//! diverged passes the deferred test again. The arithmetic is the same, so its results are the same bits, and
+//! `diverged_at` is exact; a lane that diverges costs its group one block run twice, not a second run. A group
+//! whose every lane has diverged stops there.
 //!
-//! **Metrics, blocked.** The step loop stores `y`, `u`, `s` of 32 samples; the metrics (`Acc::push`) then adds them one
-//! metric at a time, so the loop carries only the state in registers and tests the metric set once a block.
+//! **Metrics, blocked.** The step loop stores `y`, `u`, `s` of 32 samples; the metrics (`Acc::push`) then reads the
+//! block in one pass per signal (the error, the distance to the final value, the control, the sliding variables),
+//! each pass compiled for the metrics asked for, so the loop carries only the state in registers and the metric
+//! set is tested once a block.
 //!
 //! **Bit for bit.** Each lane performs exactly the operations of the step of [`crate::sim::step`] and the metrics of
 //! [`crate::sim::metrics`] as `simulate` does on one `f64`; tests compare every vector path with the scalar one.
@@ -237,8 +243,9 @@ unsafe fn kernel_avx2<O: Order>(o: O, c: &Common, bt: &Batch, out: &mut [f64], d
 }
 
 /// The sizes of the parts of a group's scratch buffer, in order.
-fn scratch_parts(o: impl Order, bt: &Batch) -> [usize; 15] {
+fn scratch_parts(o: impl Order, bt: &Batch) -> [usize; 19] {
     let (n, np, m, p) = (o.n(), o.np(), o.m(), o.p());
+    let (obs, inp) = (bt.observer_delay + 1, bt.input_delay + bt.computation_delay + 1);
     [
         m * n,                                           // g
         m * n,                                           // gm
@@ -255,6 +262,10 @@ fn scratch_parts(o: impl Order, bt: &Batch) -> [usize; 15] {
         m,                                               // gxd
         m + p,                                           // w, v
         n,                                               // the predictor's running sum
+        obs.min(BLOCK) * m,                              // the checkpoint of u_obs: the slots a block writes
+        obs.min(BLOCK) * p,                              // of y_obs
+        inp.min(BLOCK) * m,                              // of u_in
+        n,                                               // of the running sum
     ]
 }
 
@@ -275,10 +286,7 @@ fn kernel<V: Lanes, O: Order>(o: O, c: &Common, bt: &Batch, out: &mut [f64], div
     let running = running.as_ref().map(|r| (&r.ad[..], &r.adb[..]));
     for first in (0..LANES).step_by(w) {
         let (o_grp, d_grp) = (&mut out[first * nm..(first + w) * nm], &mut div[first..first + w]);
-        let tripped = group::<V, O, false>(o, c, bt, running, first, &mut scratch, o_grp, d_grp);
-        if tripped {
-            group::<V, O, true>(o, c, bt, running, first, &mut scratch, o_grp, d_grp);
-        }
+        group::<V, O>(o, c, bt, running, first, &mut scratch, o_grp, d_grp);
     }
 }
 
@@ -316,12 +324,31 @@ fn lanes<V: Lanes>(r: &Row, first: usize) -> V {
     V::load(&r[first..])
 }
 
-/// Runs lanes `first .. first + W` of the batch. With `CHECKED`, the exact per-sample divergence test of
-/// `simulate`; without, the deferred test of the module docs, returning whether the group must be run again
-/// checked (its outputs are then not written).
+/// `count` slots of `width` values of a ring of `slots` slots, from slot `head` on (wrapping), into `backup`.
+#[inline(always)]
+fn save_slots<V: Lanes>(ring: &[V], width: usize, slots: usize, head: usize, count: usize, backup: &mut [V]) {
+    for i in 0..count {
+        let at = (head + i) % slots * width;
+        backup[i * width..(i + 1) * width].copy_from_slice(&ring[at..at + width]);
+    }
+}
+
+/// The slots [`save_slots`] saved, back into the ring.
+#[inline(always)]
+fn restore_slots<V: Lanes>(ring: &mut [V], width: usize, slots: usize, head: usize, count: usize, backup: &[V]) {
+    for i in 0..count {
+        let at = (head + i) % slots * width;
+        ring[at..at + width].copy_from_slice(&backup[i * width..(i + 1) * width]);
+    }
+}
+
+/// Runs lanes `first .. first + W` of the batch, block by block: a block runs with the deferred divergence test
+/// of the module docs, and if a lane still running fails it the group is taken back to the block's start (its
+/// state, delay lines and generators, saved there) and runs the block again with the exact per-sample test of
+/// `simulate`, and the following blocks too until every lane still running passes the deferred test again.
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
-fn group<V: Lanes, O: Order, const CHECKED: bool>(
+fn group<V: Lanes, O: Order>(
     o: O,
     c: &Common,
     bt: &Batch,
@@ -330,7 +357,7 @@ fn group<V: Lanes, O: Order, const CHECKED: bool>(
     scratch: &mut [V],
     out: &mut [f64],
     div: &mut [i64],
-) -> bool {
+) {
     let (n, np, m, p) = (o.n(), o.np(), o.m(), o.p());
     let w = V::W;
     let rf = c.reference;
@@ -342,7 +369,7 @@ fn group<V: Lanes, O: Order, const CHECKED: bool>(
     if c.x0.iter().chain(c.xh0).any(|v| !(v.abs() <= c.bound)) {
         div.fill(0);
         Acc::<V>::new(rf, m).finish(set, rf, u32::MAX, out);
-        return false;
+        return;
     }
     // The coefficients as lane vectors: shared ones splatted, per-lane ones loaded.
     let parts = scratch_parts(o, bt);
@@ -356,6 +383,7 @@ fn group<V: Lanes, O: Order, const CHECKED: bool>(
     let (ap, bp, cp) = (take(6), take(7), take(8));
     let (u_obs, y_obs, u_in) = (take(9), take(10), take(11));
     let (gxd, wv, sum) = (take(12), take(13), take(14));
+    let (save_uo, save_yo, save_ui, save_sum) = (take(15), take(16), take(17), take(18));
     // y, u, s of a block, on the stack for fixed orders.
     let (mut by, mut bu, mut bs) = (o.bp::<V>(), o.bm::<V>(), o.bm::<V>());
     let (buf_y, buf_u, buf_s) = (by.as_mut(), bu.as_mut(), bs.as_mut());
@@ -425,68 +453,111 @@ fn group<V: Lanes, O: Order, const CHECKED: bool>(
     let limit = V::splat((1.0 - 1e-6) * (bound_ok * bound_ok).min(f64::MAX));
     wv.fill(zero);
     let (wk, vk) = wv.split_at_mut(m);
-    // Blocks of samples: the inner loop carries only the state (the accumulators are not touched in it, so the
-    // register allocator keeps the state, not them, in registers), then the block's metrics.
+    let (obs_slots, in_slots) = (rings.obs_slots, rings.in_slots);
+    // The samples `k0 .. k0 + len`, with the exact test (`true`) or the deferred one (`false`). The inner loop
+    // carries only the state (the accumulators are not touched in it, so the register allocator keeps the
+    // state, not them, in registers); the block's metrics follow it.
+    macro_rules! block {
+        ($checked:expr, $k0:expr, $len:expr) => {
+            for j in 0..$len {
+                let k = $k0 + j;
+                exo(c.w, k, w_level, &mut gen_w, wk);
+                exo(c.v, k, v_level, &mut gen_v, vk);
+                let xd1 = &c.xd[(k + 1) * n..(k + 2) * n];
+                let (yj, uj, sj) = (
+                    &mut buf_y[j * p..(j + 1) * p],
+                    &mut buf_u[j * m..(j + 1) * m],
+                    &mut buf_s[j * m..(j + 1) * m],
+                );
+                step(
+                    o,
+                    &coefs,
+                    x.as_mut(),
+                    xh.as_mut(),
+                    gxd.as_mut(),
+                    &mut rings,
+                    k,
+                    xd1,
+                    wk,
+                    vk,
+                    yj,
+                    uj,
+                    sj,
+                );
+                if $checked {
+                    let ok = V::bits(ok_mask(&x.as_ref()[..np], &xh.as_ref()[..n], yj, uj, bound_ok));
+                    let newly = alive & !ok;
+                    if newly != 0 {
+                        for l in 0..w {
+                            if newly >> l & 1 == 1 {
+                                div[l] = k as i64;
+                            }
+                        }
+                        alive &= ok;
+                    }
+                }
+                {
+                    // Two short chains per sample and one addition carried from sample to sample.
+                    let (xs, xhs) = (&x.as_ref()[..np], &xh.as_ref()[..n]);
+                    let mut q = uj[0].mul(uj[0]);
+                    for i in 1..m {
+                        q = uj[i].fma(uj[i], q);
+                    }
+                    for l in 0..p {
+                        q = yj[l].fma(yj[l], q);
+                    }
+                    for i in 0..np {
+                        q = xs[i].fma(xs[i], q);
+                    }
+                    let mut r = xhs[0].mul(xhs[0]);
+                    for i in 1..n {
+                        r = xhs[i].fma(xhs[i], r);
+                    }
+                    sum = sum.add(q.add(r));
+                }
+            }
+        };
+    }
+    // Whether every lane still running passes the deferred test (a diverged lane's sum fails it for good).
+    let passing = |sum: V, alive: u32| (V::bits(sum.le(limit)) | (all & !alive)) == all;
+    let mut checked = false;
     let mut k0 = 0;
     while k0 < steps {
         let len = BLOCK.min(steps - k0);
-        for j in 0..len {
-            let k = k0 + j;
-            exo(c.w, k, w_level, &mut gen_w, wk);
-            exo(c.v, k, v_level, &mut gen_v, vk);
-            let xd1 = &c.xd[(k + 1) * n..(k + 2) * n];
-            let (yj, uj, sj) = (
-                &mut buf_y[j * p..(j + 1) * p],
-                &mut buf_u[j * m..(j + 1) * m],
-                &mut buf_s[j * m..(j + 1) * m],
-            );
-            step(
-                o,
-                &coefs,
-                x.as_mut(),
-                xh.as_mut(),
-                gxd.as_mut(),
-                &mut rings,
-                k,
-                xd1,
-                wk,
-                vk,
-                yj,
-                uj,
-                sj,
-            );
-            if CHECKED {
-                let ok = V::bits(ok_mask(&x.as_ref()[..np], &xh.as_ref()[..n], yj, uj, bound_ok));
-                let newly = alive & !ok;
-                if newly != 0 {
-                    for l in 0..w {
-                        if newly >> l & 1 == 1 {
-                            div[l] = k as i64;
-                        }
-                    }
-                    alive &= ok;
-                }
-            } else {
-                // Two short chains per sample and one addition carried from sample to sample.
-                let (xs, xhs) = (&x.as_ref()[..np], &xh.as_ref()[..n]);
-                let mut q = uj[0].mul(uj[0]);
-                for i in 1..m {
-                    q = uj[i].fma(uj[i], q);
-                }
-                for l in 0..p {
-                    q = yj[l].fma(yj[l], q);
-                }
-                for i in 0..np {
-                    q = xs[i].fma(xs[i], q);
-                }
-                let mut r = xhs[0].mul(xhs[0]);
-                for i in 1..n {
-                    r = xhs[i].fma(xhs[i], r);
-                }
-                sum = sum.add(q.add(r));
+        if !checked {
+            // The block's starting point: the state, `G x_d`, the generators, the predictor's sum, the ring slots
+            // the block will overwrite (at most one a sample per ring) and the deferred test's sum.
+            let (mut x_save, mut xh_save, mut gxd_save) = (o.snp::<V>(), o.sn::<V>(), o.sm::<V>());
+            x_save.as_mut().copy_from_slice(x.as_ref());
+            xh_save.as_mut().copy_from_slice(xh.as_ref());
+            gxd_save.as_mut().copy_from_slice(gxd.as_ref());
+            let saved = (gen_w, gen_v, sum);
+            let (oh, ih) = (rings.obs_head, rings.in_head);
+            let (no, ni) = (len.min(obs_slots), len.min(in_slots));
+            save_slots(rings.u_obs, m, obs_slots, oh, no, save_uo);
+            save_slots(rings.y_obs, p, obs_slots, oh, no, save_yo);
+            save_slots(rings.u_in, m, in_slots, ih, ni, save_ui);
+            save_sum.copy_from_slice(&rings.sum[..n]);
+            block!(false, k0, len);
+            if !passing(sum, alive) {
+                // A lane may have diverged in this block: back to its start, and the block's samples checked.
+                (x, xh, gxd, (gen_w, gen_v, sum)) = (x_save, xh_save, gxd_save, saved);
+                restore_slots(rings.u_obs, m, obs_slots, oh, no, save_uo);
+                restore_slots(rings.y_obs, p, obs_slots, oh, no, save_yo);
+                restore_slots(rings.u_in, m, in_slots, ih, ni, save_ui);
+                rings.sum[..n].copy_from_slice(save_sum);
+                (rings.obs_head, rings.in_head) = (oh, ih);
+                checked = true;
             }
         }
-        acc.push(
+        if checked {
+            block!(true, k0, len);
+            // Back to the deferred test once every lane still running passes it.
+            checked = !passing(sum, alive);
+        }
+        acc.push_sized(
+            p,
+            m,
             set,
             k0,
             &rf.r[k0 * p..],
@@ -496,16 +567,9 @@ fn group<V: Lanes, O: Order, const CHECKED: bool>(
             phi,
         );
         k0 += len;
-        if CHECKED && alive == 0 {
+        if alive == 0 {
             break;
         }
-        if !CHECKED && V::bits(sum.le(limit)) == 0 {
-            return true;
-        }
-    }
-    if !CHECKED && V::bits(sum.le(limit)) != all {
-        return true;
     }
     acc.finish(set, rf, all & !alive, out);
-    false
 }

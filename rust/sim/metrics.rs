@@ -497,40 +497,132 @@ impl<V: Lanes> Acc<V> {
         }
     }
 
-    /// Adds the samples `k0, k0 + 1, …` (as many as `u` holds rows; `r[j p + l] = r_l(k0 + j)`) of every lane,
-    /// one metric at a time: the step loop only stores `y`, `u`, `s` (`p`, `m`, `m` values a sample), and the
-    /// branches on the metric set are taken once per block, not once per sample. `phi` holds `φ_i` per input.
+    /// Adds the samples `k0, k0 + 1, …` (as many as `u` holds rows; `r[j p + l] = r_l(k0 + j)`) of every lane:
+    /// the step loop only stores `y`, `u`, `s` (`p`, `m`, `m` values a sample), and the block is read in four
+    /// passes, one per signal the metrics share (`e = y - r`; `y - r_f`; `u`; `s`), each computing its metrics
+    /// in one loop with the accumulators in registers, so that their chains of additions run side by side. The
+    /// branches on the metric set are taken once per block, not once per sample (each pass is compiled for the
+    /// metrics asked for). Every accumulator sees the same operations in the same order as one metric at a
+    /// time would. `phi` holds `φ_i` per input.
     #[inline(always)]
     #[allow(clippy::too_many_arguments)]
     pub(crate) fn push(&mut self, set: &MetricSet, k0: usize, r: &[f64], y: &[V], u: &[V], s: &[V], phi: &[V]) {
-        let (p, m) = (self.p, self.m);
+        self.push_sized(self.p, self.m, set, k0, r, y, u, s, phi);
+    }
+
+    /// [`Acc::push`] with `p` and `m` given (constants where the caller's are), which must be the accumulator's.
+    #[inline(always)]
+    #[allow(clippy::too_many_arguments)]
+    pub(crate) fn push_sized(
+        &mut self,
+        p: usize,
+        m: usize,
+        set: &MetricSet,
+        k0: usize,
+        r: &[f64],
+        y: &[V],
+        u: &[V],
+        s: &[V],
+        phi: &[V],
+    ) {
+        debug_assert!(p == self.p && m == self.m);
         let len = u.len() / m;
         let (r, y, u, s) = (&r[..len * p], &y[..len * p], &u[..len * m], &s[..len * m]);
-        let e = |i: usize| y[i].sub(V::splat(r[i]));
-        if set.has(Metric::Ise) {
-            for i in 0..len * p {
-                let ei = e(i);
-                self.ise = ei.fma(ei, self.ise);
-            }
+        macro_rules! pass {
+            ($f:ident, $($flag:expr),+; $($arg:expr),*) => {
+                pass!(@ $f, [], [$($flag),+]; $($arg),*)
+            };
+            (@ $f:ident, [$($done:tt),*], [$head:expr $(, $rest:expr)*]; $($arg:expr),*) => {
+                if $head {
+                    pass!(@ $f, [$($done,)* true], [$($rest),*]; $($arg),*)
+                } else {
+                    pass!(@ $f, [$($done,)* false], [$($rest),*]; $($arg),*)
+                }
+            };
+            (@ $f:ident, [$($done:tt),*], []; $($arg:expr),*) => {
+                self.$f::<$($done),*>($($arg),*)
+            };
         }
-        if set.has(Metric::Iae) {
-            for i in 0..len * p {
-                self.iae = self.iae.add(e(i).abs());
-            }
-        }
-        if set.has(Metric::MaxAbsE) {
-            for i in 0..len * p {
-                self.max_e = e(i).abs().max(self.max_e);
-            }
+        let (ise, iae, max_e) = (set.has(Metric::Ise), set.has(Metric::Iae), set.has(Metric::MaxAbsE));
+        if ise || iae || max_e {
+            pass!(pass_e, ise, iae, max_e; r, y);
         }
         if set.has(Metric::FinalAbsE) && k0 + len == self.steps {
+            let e = |i: usize| y[i].sub(V::splat(r[i]));
             let last = (len - 1) * p;
             self.final_e = e(last).abs();
             for l in 1..p {
                 self.final_e = e(last + l).abs().max(self.final_e);
             }
         }
-        if set.has(Metric::SettlingTime) {
+        let (settling, over) = (set.has(Metric::SettlingTime), set.has(Metric::Overshoot));
+        if settling || over {
+            pass!(pass_final, settling, over; p, k0, y);
+        }
+        let (max_u, effort, chatter) = (
+            set.has(Metric::MaxAbsU),
+            set.has(Metric::Effort),
+            set.has(Metric::Chattering),
+        );
+        if max_u || effort || chatter {
+            pass!(pass_u, max_u, effort, chatter; m, k0, u);
+        }
+        // Once every lane has reached the layer, `reaching_step` changes no more: its pass is skipped.
+        let reach = set.has(Metric::ReachingStep) && V::bits(self.reach.gt(V::splat(f64::MAX))) != 0;
+        let layer = set.has(Metric::InLayer);
+        if reach || layer {
+            pass!(pass_s, reach, layer; m, k0, s, phi);
+        }
+        if set.channel_mask != 0 {
+            self.push_channels(set, k0, r, y, u, s, phi);
+        }
+    }
+
+    /// `ise`, `iae`, `max_abs_e` of a block: `e = y - r` once per value, `|e|` once.
+    #[inline(always)]
+    fn pass_e<const ISE: bool, const IAE: bool, const MAX: bool>(&mut self, r: &[f64], y: &[V]) {
+        let (mut ise, mut iae, mut max_e) = (self.ise, self.iae, self.max_e);
+        for (yi, &ri) in y.iter().zip(r) {
+            let e = yi.sub(V::splat(ri));
+            if ISE {
+                ise = e.fma(e, ise);
+            }
+            let a = e.abs();
+            if IAE {
+                iae = iae.add(a);
+            }
+            if MAX {
+                max_e = a.max(max_e);
+            }
+        }
+        (self.ise, self.iae, self.max_e) = (ise, iae, max_e);
+    }
+
+    /// `settling_time` and `overshoot` of a block: `y - r_f` once per value. With `σ = 1` the product
+    /// `σ (y - r_f)` is `y - r_f` itself (a multiplication by one is exact, NaN included), and is not formed.
+    #[inline(always)]
+    fn pass_final<const SETTLING: bool, const OVER: bool>(&mut self, p: usize, k0: usize, y: &[V]) {
+        let len = y.len() / p;
+        if p == 1 {
+            let (rf, band, sigma) = (V::splat(self.rf[0]), V::splat(self.step_band[0]), self.sigma[0]);
+            let (mut last, mut over) = (self.last_out, self.over[0]);
+            let sg = V::splat(sigma);
+            for j in 0..len {
+                let d = y[j].sub(rf);
+                if SETTLING {
+                    let out = d.abs().gt(band);
+                    last = V::select(out, V::splat((k0 + j) as f64), last);
+                }
+                if OVER {
+                    over = if sigma == 1.0 { d } else { sg.mul(d) }.max(over);
+                }
+            }
+            self.last_out = last;
+            self.over[0] = over;
+            return;
+        }
+        if SETTLING {
+            let mut last = self.last_out;
             for j in 0..len {
                 for l in 0..p {
                     if !self.stepping[l] {
@@ -540,11 +632,12 @@ impl<V: Lanes> Acc<V> {
                         .sub(V::splat(self.rf[l]))
                         .abs()
                         .gt(V::splat(self.step_band[l]));
-                    self.last_out = V::select(out, V::splat((k0 + j) as f64), self.last_out);
+                    last = V::select(out, V::splat((k0 + j) as f64), last);
                 }
             }
+            self.last_out = last;
         }
-        if set.has(Metric::Overshoot) {
+        if OVER {
             for l in 0..p {
                 let (sigma, rfl) = (V::splat(self.sigma[l]), V::splat(self.rf[l]));
                 let mut over = self.over[l];
@@ -554,47 +647,84 @@ impl<V: Lanes> Acc<V> {
                 self.over[l] = over;
             }
         }
-        if set.has(Metric::MaxAbsU) {
-            for i in 0..len * m {
-                self.max_u = u[i].abs().max(self.max_u);
+    }
+
+    /// `max_abs_u`, `effort`, `chattering` of a block.
+    #[inline(always)]
+    fn pass_u<const MAX: bool, const EFFORT: bool, const CHATTER: bool>(&mut self, m: usize, k0: usize, u: &[V]) {
+        let len = u.len() / m;
+        let (mut max_u, mut effort, mut chatter) = (self.max_u, self.effort, self.chatter);
+        // The first sample has no predecessor: it only sets `u_prev`.
+        let from = if CHATTER && k0 == 0 && len > 0 {
+            for c in 0..m {
+                let ui = u[c];
+                if MAX {
+                    max_u = ui.abs().max(max_u);
+                }
+                if EFFORT {
+                    effort = ui.fma(ui, effort);
+                }
             }
-        }
-        if set.has(Metric::Effort) {
-            for i in 0..len * m {
-                self.effort = u[i].fma(u[i], self.effort);
+            1
+        } else {
+            0
+        };
+        if CHATTER && m == 1 {
+            let mut prev = if from == 1 { u[0] } else { self.u_prev[0] };
+            for &ui in &u[from..len] {
+                if MAX {
+                    max_u = ui.abs().max(max_u);
+                }
+                if EFFORT {
+                    effort = ui.fma(ui, effort);
+                }
+                chatter = chatter.add(ui.sub(prev).abs());
+                prev = ui;
             }
-        }
-        if set.has(Metric::Chattering) {
-            for j in 0..len {
+            self.u_prev[0] = prev;
+        } else {
+            if CHATTER && from == 1 {
+                self.u_prev[..m].copy_from_slice(&u[..m]);
+            }
+            for j in from..len {
                 for c in 0..m {
                     let ui = u[j * m + c];
-                    if k0 + j >= 1 {
-                        self.chatter = self.chatter.add(ui.sub(self.u_prev[c]).abs());
+                    if MAX {
+                        max_u = ui.abs().max(max_u);
                     }
-                    self.u_prev[c] = ui;
+                    if EFFORT {
+                        effort = ui.fma(ui, effort);
+                    }
+                    if CHATTER {
+                        chatter = chatter.add(ui.sub(self.u_prev[c]).abs());
+                        self.u_prev[c] = ui;
+                    }
                 }
             }
         }
-        if set.has(Metric::ReachingStep) || set.has(Metric::InLayer) {
-            let reaching = set.has(Metric::ReachingStep);
-            let layer = set.has(Metric::InLayer);
-            for j in 0..len {
-                let mut inside = s[j * m].abs().le(phi[0]);
-                for c in 1..m {
-                    inside = V::and(inside, s[j * m + c].abs().le(phi[c]));
-                }
-                if reaching {
-                    let first = V::and(inside, self.reach.gt(V::splat(f64::MAX)));
-                    self.reach = V::select(first, V::splat((k0 + j) as f64), self.reach);
-                }
-                if layer {
-                    self.in_layer = self.in_layer.add(V::select(inside, V::splat(1.0), V::splat(0.0)));
-                }
+        (self.max_u, self.effort, self.chatter) = (max_u, effort, chatter);
+    }
+
+    /// `reaching_step` and `in_layer` of a block.
+    #[inline(always)]
+    fn pass_s<const REACH: bool, const LAYER: bool>(&mut self, m: usize, k0: usize, s: &[V], phi: &[V]) {
+        let len = s.len() / m;
+        let (mut reach, mut in_layer) = (self.reach, self.in_layer);
+        let (inf, one, zero) = (V::splat(f64::MAX), V::splat(1.0), V::splat(0.0));
+        for j in 0..len {
+            let mut inside = s[j * m].abs().le(phi[0]);
+            for c in 1..m {
+                inside = V::and(inside, s[j * m + c].abs().le(phi[c]));
+            }
+            if REACH {
+                let first = V::and(inside, reach.gt(inf));
+                reach = V::select(first, V::splat((k0 + j) as f64), reach);
+            }
+            if LAYER {
+                in_layer = in_layer.add(V::select(inside, one, zero));
             }
         }
-        if set.channel_mask != 0 {
-            self.push_channels(set, k0, r, y, u, s, phi);
-        }
+        (self.reach, self.in_layer) = (reach, in_layer);
     }
 
     /// The block's samples for the metrics of single channels: for each channel the operations `push` performs

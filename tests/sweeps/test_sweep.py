@@ -167,6 +167,19 @@ def test_divergence_is_a_result(reduced_sweep_case):
     check_points(res, [(0,), (1,)])
 
 
+def test_points_diverging_late_beside_settling_ones_equal_simulate(beam_sweep_case):
+    """Lanes of one batch that diverge after several blocks of 32 samples, beside lanes that do not: with an
+    observer delay line shorter and one longer than a block, input and computational delays, the predictor and
+    white noise, every point's metrics (all of them) and diverged_at are those of simulate."""
+    ctl, xd = beam_sweep_case
+    res = obdsmc.sweep(ctl, xd, grid={"input_gain": [1.0, 0.9, -0.01, -0.03, -0.1, 1.1, -0.5, 0.95],
+                                      "observer_delay": [1, 40], "input_delay": [0, 3]},
+                       computation_delay=1, predictor=True, noise=1e-4, divergence_bound=1e3)
+    late = res.diverged_at[res.diverged]
+    assert res.diverged.any() and not res.diverged.all() and (late > 64).any() and (late < 64).any(), late
+    check_points(res, all_indices(res))
+
+
 def test_failed_designs_are_flagged_or_raised(reduced_sweep_case):
     ctl, xd = reduced_sweep_case
     Qs = [[5.0, 100.0], [-1.0, 1.0], [1.0, 1.0]]  # row 1 is not a weight
