@@ -243,7 +243,7 @@ unsafe fn kernel_avx2<O: Order>(o: O, c: &Common, bt: &Batch, out: &mut [f64], d
 }
 
 /// The sizes of the parts of a group's scratch buffer, in order.
-fn scratch_parts(o: impl Order, bt: &Batch) -> [usize; 19] {
+fn scratch_parts(o: impl Order, bt: &Batch) -> [usize; 20] {
     let (n, np, m, p) = (o.n(), o.np(), o.m(), o.p());
     let (obs, inp) = (bt.observer_delay + 1, bt.input_delay + bt.computation_delay + 1);
     [
@@ -266,6 +266,7 @@ fn scratch_parts(o: impl Order, bt: &Batch) -> [usize; 19] {
         obs.min(BLOCK) * p,                              // of y_obs
         inp.min(BLOCK) * m,                              // of u_in
         n,                                               // of the running sum
+        np + n + m + 1,                                  // of x, x̂, G x_d and the deferred test's sum
     ]
 }
 
@@ -384,6 +385,8 @@ fn group<V: Lanes, O: Order>(
     let (u_obs, y_obs, u_in) = (take(9), take(10), take(11));
     let (gxd, wv, sum) = (take(12), take(13), take(14));
     let (save_uo, save_yo, save_ui, save_sum) = (take(15), take(16), take(17), take(18));
+    // In memory, not in registers the step loop needs.
+    let save_state = take(19);
     // y, u, s of a block, on the stack for fixed orders.
     let (mut by, mut bu, mut bs) = (o.bp::<V>(), o.bm::<V>(), o.bm::<V>());
     let (buf_y, buf_u, buf_s) = (by.as_mut(), bu.as_mut(), bs.as_mut());
@@ -527,25 +530,33 @@ fn group<V: Lanes, O: Order>(
         if !checked {
             // The block's starting point: the state, `G x_d`, the generators, the predictor's sum, the ring slots
             // the block will overwrite (at most one a sample per ring) and the deferred test's sum.
-            let (mut x_save, mut xh_save, mut gxd_save) = (o.snp::<V>(), o.sn::<V>(), o.sm::<V>());
-            x_save.as_mut().copy_from_slice(x.as_ref());
-            xh_save.as_mut().copy_from_slice(xh.as_ref());
-            gxd_save.as_mut().copy_from_slice(gxd.as_ref());
-            let saved = (gen_w, gen_v, sum);
+            save_state[..np].copy_from_slice(x.as_ref());
+            save_state[np..np + n].copy_from_slice(xh.as_ref());
+            save_state[np + n..np + n + m].copy_from_slice(gxd.as_ref());
+            save_state[np + n + m] = sum;
+            let gens = (gen_w, gen_v);
             let (oh, ih) = (rings.obs_head, rings.in_head);
             let (no, ni) = (len.min(obs_slots), len.min(in_slots));
             save_slots(rings.u_obs, m, obs_slots, oh, no, save_uo);
             save_slots(rings.y_obs, p, obs_slots, oh, no, save_yo);
             save_slots(rings.u_in, m, in_slots, ih, ni, save_ui);
-            save_sum.copy_from_slice(&rings.sum[..n]);
+            if c.predictor {
+                save_sum.copy_from_slice(&rings.sum[..n]);
+            }
             block!(false, k0, len);
             if !passing(sum, alive) {
                 // A lane may have diverged in this block: back to its start, and the block's samples checked.
-                (x, xh, gxd, (gen_w, gen_v, sum)) = (x_save, xh_save, gxd_save, saved);
+                x.as_mut().copy_from_slice(&save_state[..np]);
+                xh.as_mut().copy_from_slice(&save_state[np..np + n]);
+                gxd.as_mut().copy_from_slice(&save_state[np + n..np + n + m]);
+                sum = save_state[np + n + m];
+                (gen_w, gen_v) = gens;
                 restore_slots(rings.u_obs, m, obs_slots, oh, no, save_uo);
                 restore_slots(rings.y_obs, p, obs_slots, oh, no, save_yo);
                 restore_slots(rings.u_in, m, in_slots, ih, ni, save_ui);
-                rings.sum[..n].copy_from_slice(save_sum);
+                if c.predictor {
+                    rings.sum[..n].copy_from_slice(save_sum);
+                }
                 (rings.obs_head, rings.in_head) = (oh, ih);
                 checked = true;
             }
