@@ -62,7 +62,8 @@ enum Variant {
     /// Every metric (`--variant metrics`).
     EveryMetric,
     /// A plant axis of two plants (`A` and `0.999 A`) over half the surfaces, so that the kernel loads the plant per
-    /// lane (`--variant plant`).
+    /// lane (`--variant plant`). The second plant's points diverge late in the run (near sample 194 on the beam), as
+    /// in `bench_sweep_options.py`: the lanes of a group then part ways.
     PlantAxis,
 }
 
@@ -249,10 +250,19 @@ fn main() {
             let (_, a, da) = throughput(&plan, Isa::Auto, 1);
             let (_, b, db) = throughput(&plan, Isa::Baseline, 1);
             assert!(a.iter().zip(&b).all(|(x, y)| x.to_bits() == y.to_bits()) && da == db);
-            assert!(
-                da.iter().all(|&d| d == -1),
-                "the standard workload should not diverge (m = {m})"
-            );
+            if variant == Variant::PlantAxis {
+                // The second plant (0.999 A) diverges late in the run, beside the first, which settles.
+                let late = da.iter().filter(|&&d| d > 32).count();
+                assert!(
+                    late == da.len() / 2 && da.iter().all(|&d| d == -1 || d > 32),
+                    "the plant axis: half the points should diverge after the first block"
+                );
+            } else {
+                assert!(
+                    da.iter().all(|&d| d == -1),
+                    "the standard workload should not diverge (m = {m}, {variant:?})"
+                );
+            }
         }
         println!("sweep bench: check only (run `cargo bench --bench sweep` to time)");
         return;
