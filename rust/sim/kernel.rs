@@ -434,6 +434,7 @@ fn group<V: Lanes, O: Order>(
     let phi = &*phi;
     let zero = V::splat(0.0);
     let mut rings = Rings::new(sum, u_obs, y_obs, u_in, m);
+    let mut save_law = o.sm::<V>();
     let (mut x, mut xh) = (o.snp::<V>(), o.sn::<V>());
     for (xi, &v) in x.as_mut().iter_mut().zip(c.x0) {
         *xi = V::splat(v);
@@ -543,6 +544,8 @@ fn group<V: Lanes, O: Order>(
             if c.predictor {
                 save_sum.copy_from_slice(&rings.sum[..n]);
             }
+            // the law's memory (Su et al.'s r(k-1), Bartoszewicz's s(0))
+            save_law.as_mut().copy_from_slice(rings.law.as_ref());
             block!(false, k0, len);
             if !passing(sum, alive) {
                 // A lane may have diverged in this block: back to its start, and the block's samples checked.
@@ -557,6 +560,7 @@ fn group<V: Lanes, O: Order>(
                 if c.predictor {
                     rings.sum[..n].copy_from_slice(save_sum);
                 }
+                rings.law.as_mut().copy_from_slice(save_law.as_ref());
                 (rings.obs_head, rings.in_head) = (oh, ih);
                 checked = true;
             }

@@ -94,3 +94,28 @@ def test_the_axis_must_be_a_list_and_a_gain_axis_must_serve_one_of_its_laws():
         obdsmc.sweep(ctl, xd, grid={"law": ["su", "implicit"], "phi": [0.5, 1.0]})
     res = obdsmc.sweep(ctl, xd, grid={"law": ["su", "implicit"], "K": [0.1, 0.2]})
     assert res.shape == (2, 2)
+
+
+@pytest.mark.parametrize("law", ["su", {"law": "bartoszewicz", "d_lower": -0.01, "d_upper": 0.02,
+                                        "reaching_steps": 6}])
+def test_a_law_with_memory_is_rewound_with_its_block(law):
+    """Lanes of one vector diverge at different, late samples (a plant input gain beyond what the deadbeat law
+    tolerates, the excess graded): the kernel rewinds a block in which a lane may have diverged and runs it again
+    with the exact test, and the law's memory must go back with the state. Every point is simulate's."""
+    m = obdsmc.models.reduced_beam()
+    G = obdsmc.lqsmc(m.A, m.B, np.diag([5.0, 100]))
+    H = obdsmc.observer_gain(m.A, m.C, [0.506 + 0.739j, 0.506 - 0.739j])
+    c = with_law(obdsmc.Controller(m, G, H, 0.25, 1.0), law)
+    xd = obdsmc.xd_lqr(m, 400)
+    gains = np.linspace(0.8, 2.0, 32)
+    res = obdsmc.sweep(c, xd, grid={"input_gain": gains}, metrics=["ise", "effort", "max_abs_u"])
+    at = res.diverged_at
+    late = [int(k) for k in at if k >= 0]
+    # several lanes, past the first block, at different samples, beside lanes that do not diverge
+    assert len(set(late)) >= 3 and min(late) > 32 and len(late) < len(gains), at
+    for i, g in enumerate(gains):
+        pl = obdsmc.Model(m.A, g * m.B, m.C, m.Ts)
+        tr = obdsmc.simulate(c, xd, plant=pl)
+        assert (tr.diverged_at if tr.diverged else -1) == at[i], i
+        for name, val in obdsmc.metrics(tr, list(res.metrics)).items():
+            np.testing.assert_array_equal(res[name][i], val, err_msg=f"{name} at {i}")
