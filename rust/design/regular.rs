@@ -42,7 +42,7 @@
 //! (`A` tiny beside them) need a huge `M`: then `G B = I` no longer holds to a single digit in double precision
 //! and the poles are refused ([`RegularForm::require_reachable`]).
 
-use nalgebra::{Complex, DMatrix, DVector, QR, SVD};
+use nalgebra::{Complex, DMatrix, DVector, SMatrix, QR, SVD};
 
 use crate::design::balance::{self, Balanced};
 use crate::design::canonical;
@@ -409,18 +409,20 @@ impl RegularForm {
                 if lam.im != 0.0 && ev[..idx].contains(&lam.conj()) {
                     continue;
                 }
-                let s = if lam.im == 0.0 {
-                    let real = DMatrix::<f64>::from_fn(k, n, |r, c| {
-                        if c < k {
-                            a11s[(r, c)] - if r == c { lam.re } else { 0.0 }
-                        } else {
-                            a12s[(r, c - k)]
-                        }
-                    });
-                    real.singular_values()[k - 1] / scale
-                } else {
-                    pencil(lam).singular_values()[k - 1] / scale
-                };
+                let s = pbh_smin(&a11s, &a12s, lam).unwrap_or_else(|| {
+                    if lam.im == 0.0 {
+                        let real = DMatrix::<f64>::from_fn(k, n, |r, c| {
+                            if c < k {
+                                a11s[(r, c)] - if r == c { lam.re } else { 0.0 }
+                            } else {
+                                a12s[(r, c - k)]
+                            }
+                        });
+                        real.singular_values()[k - 1]
+                    } else {
+                        pencil(lam).singular_values()[k - 1]
+                    }
+                }) / scale;
                 if s < worst.0 {
                     worst.0 = s;
                     lowest = Some(lam);
@@ -490,6 +492,43 @@ impl RegularForm {
     }
 }
 
+/// `σ_min([A₁₁ − λI, A₁₂])` of one input (`A₁₂` a column) and orders `n` up to 8, on fixed-size matrices (no
+/// allocation); `None` for other shapes, which the caller measures on the heap. The same singular values as the
+/// heap SVD up to rounding: the measure enters a tolerance test and an error estimate, not a design.
+fn pbh_smin(a11s: &DMatrix<f64>, a12s: &DMatrix<f64>, lam: Complex<f64>) -> Option<f64> {
+    macro_rules! fixed {
+        ($(($k:literal, $n:literal)),*) => {
+            match (a12s.nrows(), a12s.ncols()) {
+                $(($k, 1) => {
+                    return Some(if lam.im == 0.0 {
+                        SMatrix::<f64, $k, $n>::from_fn(|r, c| {
+                            if c < $k {
+                                a11s[(r, c)] - if r == c { lam.re } else { 0.0 }
+                            } else {
+                                a12s[(r, 0)]
+                            }
+                        })
+                        .singular_values_unordered()
+                        .min()
+                    } else {
+                        SMatrix::<Complex<f64>, $k, $n>::from_fn(|r, c| {
+                            if c < $k {
+                                Complex::new(a11s[(r, c)], 0.0) - if r == c { lam } else { Complex::new(0.0, 0.0) }
+                            } else {
+                                Complex::new(a12s[(r, 0)], 0.0)
+                            }
+                        })
+                        .singular_values_unordered()
+                        .min()
+                    });
+                })*
+                _ => None,
+            }
+        };
+    }
+    fixed!((1, 2), (2, 3), (3, 4), (4, 5), (5, 6), (6, 7), (7, 8))
+}
+
 fn uncontrollable(pair: Pair, detail: String) -> Error {
     match pair {
         Pair::Control => Error::NotControllable { detail },
@@ -537,6 +576,46 @@ mod tests {
                 assert!(RegularForm::orthogonal(&a, &b).unwrap().scale.iter().all(|d| *d == 1.0));
             }
         }
+    }
+
+    #[test]
+    fn fixed_size_pbh_measure_agrees_with_the_heap_svd() {
+        // Real and complex λ, orders 2 to 8 with one input: the fixed-size σ_min against the heap SVD's.
+        let mut seed = 23u64;
+        for n in 2..=8 {
+            let k = n - 1;
+            let a11 = rnd_mat(&mut seed, k, k);
+            let a12 = rnd_mat(&mut seed, k, 1);
+            let mut lams: Vec<Complex<f64>> = eig::eigenvalues(&a11).unwrap();
+            lams.push(Complex::new(0.3, 0.4));
+            for lam in lams {
+                let heap = DMatrix::<Complex<f64>>::from_fn(k, n, |r, c| {
+                    if c < k {
+                        Complex::new(a11[(r, c)], 0.0) - if r == c { lam } else { Complex::new(0.0, 0.0) }
+                    } else {
+                        Complex::new(a12[(r, 0)], 0.0)
+                    }
+                })
+                .singular_values()[k - 1];
+                let got = pbh_smin(&a11, &a12, lam).unwrap();
+                assert!(
+                    (got - heap).abs() <= 1e-14 * a11.norm().max(1.0),
+                    "n = {n} λ = {lam}: {got:e} {heap:e}"
+                );
+            }
+        }
+        assert!(pbh_smin(
+            &rnd_mat(&mut seed, 8, 8),
+            &rnd_mat(&mut seed, 8, 1),
+            Complex::new(0.0, 0.0)
+        )
+        .is_none());
+        assert!(pbh_smin(
+            &rnd_mat(&mut seed, 2, 2),
+            &rnd_mat(&mut seed, 2, 2),
+            Complex::new(0.0, 0.0)
+        )
+        .is_none());
     }
 
     #[test]

@@ -279,7 +279,8 @@ impl<'a> Plan<'a> {
                         // does not (that would turn a quiet design into a warning).
                         let (quiet_c, quiet_r) =
                             (c.error_estimate <= ACCURACY_LIMIT, r.error_estimate <= ACCURACY_LIMIT);
-                        let canonical_wins = match residual.map(|f| (f(&c), f(&r))) {
+                        // The residuals (two eigenproblems) only where the estimates leave the choice open.
+                        let canonical_wins = match residual.filter(|_| quiet_c == quiet_r).map(|f| (f(&c), f(&r))) {
                             _ if quiet_c != quiet_r => quiet_c,
                             Some((rc, rr)) if rc.is_finite() && rr.is_finite() => rc < rr,
                             _ => c.error_estimate < r.error_estimate,
