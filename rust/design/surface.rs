@@ -464,16 +464,27 @@ fn place_g_with(form: &RegularForm, poles: &[Complex<f64>], coeffs: &[f64]) -> R
 }
 
 /// The a-posteriori pole error of a surface: the largest relative distance `|z - λ| / max(1, |λ|)` from each
-/// requested pole `λ` to its nearest unused eigenvalue `z` of `A_s = A - B (G B)⁻¹ G A` (the sliding motion
-/// and `m` zeros), computed in double precision in the original coordinates (infinite when `G B` is singular
-/// or the eigenvalues fail). It carries the rounding of the eigenvalue computation too, so it decides between
-/// two surfaces of one problem, not the accuracy of either alone.
+/// requested pole `λ` to its nearest unused eigenvalue `z` of the sliding motion, computed in double precision
+/// from `G` itself (infinite when `G B` is singular or the eigenvalues fail). `A_s = A - B (G B)⁻¹ G A` maps
+/// into `ker G`, so its spectrum is that of `Nᵀ A_s N` (order `n - m`) and `m` zeros, `N` an orthonormal basis
+/// of `ker G` (the last `n - m` columns of the Householder `Q` of `Gᵀ`, computed from the rounded `G` of either
+/// route alike); the smaller eigenproblem leaves out the zeros, which are not poles of the design. It carries
+/// the rounding of the eigenvalue computation too, so it decides between two surfaces of one problem, not the
+/// accuracy of either alone.
 fn sliding_pole_residual(a: &DMatrix<f64>, b: &DMatrix<f64>, g: &DMatrix<f64>, poles: &[Complex<f64>]) -> f64 {
+    let (n, m) = (a.nrows(), b.ncols());
     let Some(x) = (g * b).lu().solve(&(g * a)) else {
         return f64::INFINITY;
     };
     let a_s = a - b * x;
-    let Ok(mut ev) = crate::eig::eigenvalues(&a_s) else {
+    if !g.iter().all(|v| v.is_finite()) {
+        return f64::INFINITY;
+    }
+    let mut qt = DMatrix::<f64>::identity(n, n);
+    nalgebra::QR::new(g.transpose()).q_tr_mul(&mut qt);
+    let nt = qt.rows(m, n - m); // Nᵀ
+    let y = &nt * a_s * nt.transpose();
+    let Ok(mut ev) = crate::eig::eigenvalues(&y) else {
         return f64::INFINITY;
     };
     let mut want = poles.to_vec();
