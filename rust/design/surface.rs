@@ -23,7 +23,7 @@
 //!    against 50-digit references, `benches/accuracy.py --collection`: 10x worse than the canonical route on
 //!    114 `place_g` and 190 `lqsmc` designs, 10x better on 578 and 1143); its surface stands when its estimate
 //!    is at most [`REGULAR_ACCEPT`]. Otherwise the canonical route too, and of the two surfaces: for
-//!    `place_g` the one whose sliding motion, computed a posteriori in the original coordinates, is nearer the
+//!    `place_g` the one whose sliding motion, computed a posteriori from `G` itself (on `ker G`), is nearer the
 //!    poles asked (the estimates are bounds, and on that collection they pointed to the worse route more often
 //!    than the residual), unless only one route's estimate is within [`ACCURACY_LIMIT`]; for `lqsmc` the one with the smaller estimate (the regular one on a tie). A route
 //!    that fails leaves the other's result (the regular one only within [`ACCURACY_LIMIT`]); otherwise the
@@ -253,8 +253,8 @@ impl<'a> Plan<'a> {
 
     /// The `route`'s rule of the module docs, given the two routes' row designs.
     ///
-    /// `residual`, when given, measures a surface a posteriori (`place_g`: the pole error of its sliding motion in
-    /// the original coordinates); where both routes designed one, the smaller residual wins instead of the
+    /// `residual`, when given, measures a surface a posteriori (`place_g`: the pole error of its sliding motion on
+    /// `ker G`, from `G` itself); where both routes designed one, the smaller residual wins instead of the
     /// smaller estimate, unless only one of the two estimates is within [`ACCURACY_LIMIT`] (that one wins).
     fn choose(
         &self,
