@@ -23,7 +23,7 @@
 //!    against 50-digit references, `benches/accuracy.py --collection`: 10x worse than the canonical route on
 //!    114 `place_g` and 190 `lqsmc` designs, 10x better on 578 and 1143); its surface stands when its estimate
 //!    is at most [`REGULAR_ACCEPT`]. Otherwise the canonical route too, and of the two surfaces: for
-//!    `place_g` the one whose sliding motion, computed a posteriori in the original coordinates, is nearer the
+//!    `place_g` the one whose sliding motion, computed a posteriori from `G` itself (on `ker G`), is nearer the
 //!    poles asked (the estimates are bounds, and on that collection they pointed to the worse route more often
 //!    than the residual), unless only one route's estimate is within [`ACCURACY_LIMIT`]; for `lqsmc` the one with the smaller estimate (the regular one on a tie). A route
 //!    that fails leaves the other's result (the regular one only within [`ACCURACY_LIMIT`]); otherwise the
@@ -253,8 +253,8 @@ impl<'a> Plan<'a> {
 
     /// The `route`'s rule of the module docs, given the two routes' row designs.
     ///
-    /// `residual`, when given, measures a surface a posteriori (`place_g`: the pole error of its sliding motion in
-    /// the original coordinates); where both routes designed one, the smaller residual wins instead of the
+    /// `residual`, when given, measures a surface a posteriori (`place_g`: the pole error of its sliding motion on
+    /// `ker G`, from `G` itself); where both routes designed one, the smaller residual wins instead of the
     /// smaller estimate, unless only one of the two estimates is within [`ACCURACY_LIMIT`] (that one wins).
     fn choose(
         &self,
@@ -279,7 +279,8 @@ impl<'a> Plan<'a> {
                         // does not (that would turn a quiet design into a warning).
                         let (quiet_c, quiet_r) =
                             (c.error_estimate <= ACCURACY_LIMIT, r.error_estimate <= ACCURACY_LIMIT);
-                        let canonical_wins = match residual.map(|f| (f(&c), f(&r))) {
+                        // The residuals (two eigenproblems) only where the estimates leave the choice open.
+                        let canonical_wins = match residual.filter(|_| quiet_c == quiet_r).map(|f| (f(&c), f(&r))) {
                             _ if quiet_c != quiet_r => quiet_c,
                             Some((rc, rr)) if rc.is_finite() && rr.is_finite() => rc < rr,
                             _ => c.error_estimate < r.error_estimate,
@@ -463,16 +464,27 @@ fn place_g_with(form: &RegularForm, poles: &[Complex<f64>], coeffs: &[f64]) -> R
 }
 
 /// The a-posteriori pole error of a surface: the largest relative distance `|z - λ| / max(1, |λ|)` from each
-/// requested pole `λ` to its nearest unused eigenvalue `z` of `A_s = A - B (G B)⁻¹ G A` (the sliding motion
-/// and `m` zeros), computed in double precision in the original coordinates (infinite when `G B` is singular
-/// or the eigenvalues fail). It carries the rounding of the eigenvalue computation too, so it decides between
-/// two surfaces of one problem, not the accuracy of either alone.
+/// requested pole `λ` to its nearest unused eigenvalue `z` of the sliding motion, computed in double precision
+/// from `G` itself (infinite when `G B` is singular or the eigenvalues fail). `A_s = A - B (G B)⁻¹ G A` maps
+/// into `ker G`, so its spectrum is that of `Nᵀ A_s N` (order `n - m`) and `m` zeros, `N` an orthonormal basis
+/// of `ker G` (the last `n - m` columns of the Householder `Q` of `Gᵀ`, computed from the rounded `G` of either
+/// route alike); the smaller eigenproblem leaves out the zeros, which are not poles of the design. It carries
+/// the rounding of the eigenvalue computation too, so it decides between two surfaces of one problem, not the
+/// accuracy of either alone.
 fn sliding_pole_residual(a: &DMatrix<f64>, b: &DMatrix<f64>, g: &DMatrix<f64>, poles: &[Complex<f64>]) -> f64 {
+    let (n, m) = (a.nrows(), b.ncols());
     let Some(x) = (g * b).lu().solve(&(g * a)) else {
         return f64::INFINITY;
     };
     let a_s = a - b * x;
-    let Ok(mut ev) = crate::eig::eigenvalues(&a_s) else {
+    if !g.iter().all(|v| v.is_finite()) {
+        return f64::INFINITY;
+    }
+    let mut qt = DMatrix::<f64>::identity(n, n);
+    nalgebra::QR::new(g.transpose()).q_tr_mul(&mut qt);
+    let nt = qt.rows(m, n - m); // Nᵀ
+    let y = &nt * a_s * nt.transpose();
+    let Ok(mut ev) = crate::eig::eigenvalues(&y) else {
         return f64::INFINITY;
     };
     let mut want = poles.to_vec();
