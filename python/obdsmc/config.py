@@ -42,9 +42,11 @@ or a continuous model, discretised at Ts with a zero-order hold (obdsmc.c2d), in
     G = [...]                   # a surface of your own: n entries (one input), or m rows of n
     K = 0.25                    # sliding gain, >= 0 (required): a number (every input) or m numbers [0.2, 0.3]
     phi = 1.0                   # boundary-layer thickness, > 0 (required): a number or m numbers
-    law = "gao"                 # optional: the switching law (obdsmc.Controller's law; default "boundary_layer")
+    law = "gao"                 # optional: the switching law (obdsmc.Controller's law; default "boundary_layer";
+                                # also "su", "bartoszewicz", "implicit")
     q = 10.0                    # ... and its parameters, by the Controller keyword's name: a number or m numbers
-    epsilon = 0.5               #     (Gao's law: q and epsilon; see the guide's page on switching laws)
+    epsilon = 0.5               #     (Gao: q, epsilon; Bartoszewicz: d_lower, d_upper and the integer
+                                #     reaching_steps; see the guide's page on switching laws)
 
 [observer]  the prediction observer (3.2); exactly one of poles, H, or Qn with Rn::
 
@@ -214,8 +216,13 @@ def _law(des: dict[str, Any], m: int) -> dict[str, Any]:
             if not isinstance(des[key], str):
                 raise ConfigError(config_key("design", key), f"must be a string, got {_type_name(des[key])}")
             out[key] = des[key]
-        else:
+        elif isinstance(des[key], list):  # one per input
             out[key] = _per_channel(des, key, m, minimum=None, strict=False)
+        elif isinstance(des[key], bool) or not isinstance(des[key], (int, float)):
+            raise ConfigError(config_key("design", key), f"must be a number or, for m > 1 inputs, m numbers; got "
+                                                         f"{_type_name(des[key])}")
+        else:  # as written: an integer stays one (reaching_steps)
+            out[key] = des[key]
     return out
 
 

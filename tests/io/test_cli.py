@@ -1069,3 +1069,22 @@ def test_bad_law_keys_name_the_key(tmp_path, capsys, changes, key, problem):
     assert err.value.key == key and problem in err.value.problem, str(err.value)
     assert main(["simulate", str(cfg), "--out", str(tmp_path / "o")]) == 2
     assert key in capsys.readouterr().err
+
+
+def test_design_law_with_an_integer_parameter_and_per_input_bounds(tmp_path):
+    """Bartoszewicz's law from the config: ``reaching_steps`` stays an integer, the bounds one per input."""
+    cfg = _write_config(tmp_path, _config(2, 2, {("design", "law"): '"bartoszewicz"', ("design", "d_lower"): [-0.01, -0.02],
+                                                ("design", "d_upper"): 0.02, ("design", "reaching_steps"): 6}))
+    built = load_config(cfg)["controller"]
+    ctl, xd, _ = _api_run(2, 2)
+    want = obdsmc.Controller(ctl.model, ctl.G, ctl.H, ctl.K, ctl.phi, law="bartoszewicz", d_lower=[-0.01, -0.02],
+                             d_upper=0.02, reaching_steps=6)
+    assert built.law == "bartoszewicz" and built.reaching_steps == 6
+    np.testing.assert_array_equal(built.d_lower, want.d_lower)
+    np.testing.assert_array_equal(built.d_upper, want.d_upper)
+    bad = _write_config(tmp_path, _config(2, 2, {("design", "law"): '"bartoszewicz"', ("design", "d_lower"): -0.01,
+                                                ("design", "d_upper"): 0.02, ("design", "reaching_steps"): 6.5}),
+                        name="bad.toml")
+    with pytest.raises(ConfigError) as err:
+        load_config(bad)
+    assert err.value.key == "[design] reaching_steps" and "must be an integer >= 1" in err.value.problem

@@ -64,6 +64,8 @@ def test_band_against_the_sampling_period_recomputes(written):
 def _numpy_measure(t, Ts):
     """The study's measurements written out: the sample after the last one outside the layer, the band of the
     second half, the total variation per second, the effort."""
+    if t.diverged:  # the study reports a diverged run as infinite
+        return dict.fromkeys(("band", "reaching_step", "chattering", "effort"), np.inf)
     s = np.abs(np.asarray(t.s, float).reshape(len(t.s), -1))
     u = np.asarray(t.u, float).reshape(len(t.u), -1)
     phi = np.atleast_1d(t.controller.phi)
@@ -100,6 +102,10 @@ def test_the_tuning_rule_as_stated(beam_laws):
     kw = laws["gao"][2]
     assert np.allclose(np.asarray(kw["q"]) * m.Ts, bl.K / bl.phi, rtol=1e-15)
     assert np.allclose(np.asarray(kw["epsilon"]) * m.Ts, 2 * delta, rtol=1e-15)
+    kw = laws["bartoszewicz"][2]
+    assert np.allclose(kw["d_lower"], -delta) and np.allclose(kw["d_upper"], delta)
+    assert kw["reaching_steps"] == int(np.ceil(bl.phi / bl.K))
+    assert laws["su"][2] == {"law": "su"} and laws["implicit"][2] == {"law": "implicit"}
 
 
 def test_gao_band_holds_on_the_exact_model(beam_laws):

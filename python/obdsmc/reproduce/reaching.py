@@ -72,9 +72,11 @@ SCENARIOS: tuple[tuple[str, dict[str, int], bool], ...] = (
 TAIL = 0.5
 #: The tuning rule, in words (``reaching.md`` quotes it).
 TUNING = ("every law keeps the surface G, the observer H and, where it has them, the boundary-layer design's "
-          "K and φ; a law with a contraction rate near the surface takes the layer's, q T = K/φ (so "
-          "1 − q T = γ); a law with a switching gain takes twice the disturbance's bound per sample, "
-          "ε T = 2 δ (Gao's reaching condition needs ε T > δ); δ_i = Σ_j |(G B)_ij| w̄_j.")
+          "K and φ (the implicit law takes K as its gain of one sample); a law with a contraction rate near the "
+          "surface takes the layer's, q T = K/φ (so 1 − q T = γ); a law with a switching gain takes twice the "
+          "disturbance's bound per sample, ε T = 2 δ (Gao's reaching condition needs ε T > δ); a law that uses "
+          "the disturbance's bounds takes d_l = −δ, d_u = δ and reaches in k* = ⌈φ/K⌉ samples (the layer's time "
+          "constant); Su et al.'s law has no parameter; δ_i = Σ_j |(G B)_ij| w̄_j.")
 
 
 @dataclass(frozen=True)
@@ -109,6 +111,23 @@ def _gao_band(kw: dict[str, Any], K: np.ndarray, phi: np.ndarray, delta: np.ndar
     return np.asarray(np.asarray(kw["epsilon"]) * Ts + delta, dtype=float)
 
 
+def _su_band(kw: dict[str, Any], K: np.ndarray, phi: np.ndarray, delta: np.ndarray, Ts: float) -> np.ndarray:
+    # s(k+1) = δ(k) - δ(k-1): at most 2 δ̄ for any bounded δ (and O(T²) for a smooth disturbance, through B = O(T)).
+    return np.asarray(2.0 * delta, dtype=float)
+
+
+def _bartoszewicz_band(kw: dict[str, Any], K: np.ndarray, phi: np.ndarray, delta: np.ndarray,
+                       Ts: float) -> np.ndarray:
+    # s(k+1) = s_d(k+1) + δ(k) - (d_l + d_u)/2 with d_l = -δ̄, d_u = δ̄: within δ̄ of the reference, which is zero
+    # from k* on.
+    return np.asarray(delta, dtype=float)
+
+
+def _implicit_band(kw: dict[str, Any], K: np.ndarray, phi: np.ndarray, delta: np.ndarray, Ts: float) -> np.ndarray:
+    # s(k+1) = s - proj_[-K, K](s) + δ(k): once |s| <= K, s(k+1) = δ(k).
+    return np.asarray(delta, dtype=float)
+
+
 #: The laws compared, in the order of the tables.
 LAW_SPECS: tuple[LawSpec, ...] = (
     LawSpec("boundary_layer", "boundary layer (3.3)", "the thesis, (3.3)-(3.6)", "δ φ/K", 0,
@@ -116,6 +135,14 @@ LAW_SPECS: tuple[LawSpec, ...] = (
     LawSpec("gao", "Gao's reaching law", "Gao, Wang & Homaifa 1995", "ε T + δ, O(T)", 1,
             lambda K, phi, delta, Ts: {"law": "gao", "q": K / phi / Ts, "epsilon": 2 * np.maximum(delta, 1e-3 * phi) / Ts},
             _gao_band, False),
+    LawSpec("su", "Su et al.'s O(T²) law", "Su, Drakunov & Özgüner 2000", "δ(k) − δ(k−1), O(T²)", 2,
+            lambda K, phi, delta, Ts: {"law": "su"}, _su_band, False),
+    LawSpec("bartoszewicz", "Bartoszewicz's law", "Bartoszewicz 1998", "(d_u − d_l)/2 = δ", 1,
+            lambda K, phi, delta, Ts: {"law": "bartoszewicz", "d_lower": -delta, "d_upper": delta,
+                                       "reaching_steps": int(np.ceil(np.max(phi / K)))},
+            _bartoszewicz_band, False),
+    LawSpec("implicit", "implicit sign law", "Acary & Brogliato 2010", "δ, once within ±K", 1,
+            lambda K, phi, delta, Ts: {"law": "implicit"}, _implicit_band, True),
 )
 
 
@@ -197,10 +224,13 @@ def _linear_table(name: str, laws: dict[str, Any], w_bar: float) -> list[str]:
     for key, (spec, c, _) in laws.items():
         if not spec.linear:
             continue
-        b0, b1 = cf.band(c, w_bar), cf.band(c, w_bar, observer_delay=1)
         dm = an.delay_margin(c, max_delay=50)
-        md.append(f"| {spec.label} | {np.max(b0.band):.3g} | {np.max(b1.band):.3g} | "
-                  f"{'yes' if b0.inside and b1.inside else 'no'} | {dm.margin} |")
+        if key == "boundary_layer":  # the certificates model the boundary-layer law itself
+            b0, b1 = cf.band(c, w_bar), cf.band(c, w_bar, observer_delay=1)
+            cells = f"{np.max(b0.band):.3g} | {np.max(b1.band):.3g} | {'yes' if b0.inside and b1.inside else 'no'}"
+        else:
+            cells = "— | — | —"
+        md.append(f"| {spec.label} | {cells} | {dm.margin} |")
     return md
 
 
