@@ -344,7 +344,8 @@ class LargestDisturbance:
     runs : int
         Simulations run.
     search : str
-        ``"found"`` (``infeasible - amplitude <= rtol * infeasible``), ``"unbounded"`` (every amplitude up to
+        ``"found"`` (``infeasible - amplitude <= rtol * infeasible``, or ``amplitude`` 0 when every positive
+        amplitude down to the smallest float is outside), ``"unbounded"`` (every amplitude up to
         ``max_amplitude`` kept the band inside) or ``"none feasible"`` (even without the disturbance the band
         leaves the width, or the run diverges).
     """
@@ -357,7 +358,8 @@ class LargestDisturbance:
     search: str
 
     def __repr__(self) -> str:
-        return (f"LargestDisturbance(amplitude={self.amplitude:.6g}, {self.search}; band "
+        return (f"LargestDisturbance(amplitude={self.amplitude:.6g}, infeasible={self.infeasible:.6g}, "
+                f"{self.search}; band "
                 f"{np.array2string(self.band, precision=4)} within {np.array2string(self.width, precision=4)}; "
                 f"{self.runs} runs)")
 
@@ -376,7 +378,8 @@ def largest_disturbance(controller: Any, xd: npt.ArrayLike, *, shape: npt.ArrayL
     :func:`reaching_metrics`'s ``tail_band`` (``max |s_i|`` over the last fraction ``tail`` of the run) is at
     most ``width_i`` on every input. The core doubles ``a`` from 1 (or halves it) to bracket the edge, then
     bisects until the amplitude found inside and the one found outside are within ``rtol`` of each other; each
-    trial is one simulation, with the GIL released.
+    trial is one simulation, with the GIL released. Python's signal handlers run between the simulations: Ctrl-C
+    stops a long search with ``KeyboardInterrupt``.
 
     A band that grows with the amplitude has one edge, and this finds it; for a loop whose band is not monotone in
     the amplitude (a nonlinear law can lock into another cycle) it finds an edge between an amplitude inside and

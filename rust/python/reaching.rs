@@ -32,7 +32,8 @@ pub(super) fn reaching_metrics(
 
 /// `(amplitude, infeasible, band, runs, search)` of `sim::reaching::largest_disturbance` for the scenario's run
 /// and the disturbance shape (`(N,)` or `(N, m)`, row-major); `search` is `"found"`, `"unbounded"` or
-/// `"none feasible"`. Releases the GIL.
+/// `"none feasible"`. Releases the GIL, and
+/// runs Python's signal handlers before each simulation (Ctrl-C interrupts the search).
 #[pyfunction]
 pub(super) fn largest_disturbance(
     py: Python<'_>,
@@ -44,7 +45,32 @@ pub(super) fn largest_disturbance(
     max_amplitude: f64,
 ) -> PyResult<(f64, f64, Vec<f64>, usize, &'static str)> {
     let shape: Vec<f64> = shape.as_array().iter().cloned().collect();
-    let r = py.detach(|| run(|| crate::largest_disturbance(&scenario, &shape, &width, tail, rtol, max_amplitude)))?;
+    // Before each simulation, the GIL taken back for a moment to run Python's signal handlers: Ctrl-C (or any
+    // handler that raises) ends the search with the handler's exception.
+    let mut raised: Option<PyErr> = None;
+    let mut stop = || match Python::attach(|py| py.check_signals()) {
+        Ok(()) => false,
+        Err(e) => {
+            raised = Some(e);
+            true
+        }
+    };
+    let found = py.detach(|| {
+        run(|| {
+            crate::sim::reaching::largest_disturbance_until(
+                &scenario,
+                &shape,
+                &width,
+                tail,
+                rtol,
+                max_amplitude,
+                &mut stop,
+            )
+        })
+    })?;
+    let Some(r) = found else {
+        return Err(raised.expect("the search stops only when a signal handler raised"));
+    };
     let search = match r.search {
         crate::Search::Found => "found",
         crate::Search::Unbounded => "unbounded",

@@ -250,7 +250,8 @@ pub fn reaching_metrics(p: &ReachingParams, s: &[f64], u: &[f64], diverged: bool
 /// How [`largest_disturbance`] ended.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Search {
-    /// A feasible and an infeasible amplitude within the tolerance of each other.
+    /// A feasible and an infeasible amplitude within the tolerance of each other (or the feasible one 0, when
+    /// every positive amplitude down to the smallest `f64` is infeasible).
     Found,
     /// Every amplitude up to the cap kept the band inside the width.
     Unbounded,
@@ -276,7 +277,7 @@ pub struct LargestDisturbance {
 /// The largest amplitude `a` of the matched disturbance `w(k) = a · shape(k)` (`m` values a sample, row-major,
 /// one row per sample of the scenario's run) for which the run stays bounded and its `tail_band` (see
 /// [`crate::sim::reaching`]) stays within `width_i` on every input: doubling from `a = 1` (halving if 1 is
-/// already outside) to bracket the edge, then bisecting until the feasible and the infeasible amplitude are
+/// already outside, down to the smallest positive `f64`) to bracket the edge, then bisecting until the feasible and the infeasible amplitude are
 /// within `rtol` of each other. The scenario's own disturbance is replaced; its other signals (noise, initial
 /// states) are kept.
 ///
@@ -296,6 +297,27 @@ pub fn largest_disturbance(
     rtol: f64,
     max_amplitude: f64,
 ) -> Result<LargestDisturbance> {
+    let never = &mut || false;
+    Ok(
+        largest_disturbance_until(scenario, shape, width, tail, rtol, max_amplitude, never)?
+            .expect("a search that is never stopped ends"),
+    )
+}
+
+/// [`largest_disturbance`], asking `stop` before each simulation whether to give up (a caller's interruption):
+/// `None` once `stop` has answered `true`.
+///
+/// # Errors
+/// Those of [`largest_disturbance`].
+pub fn largest_disturbance_until(
+    scenario: &Scenario,
+    shape: &[f64],
+    width: &[f64],
+    tail: f64,
+    rtol: f64,
+    max_amplitude: f64,
+    stop: &mut dyn FnMut() -> bool,
+) -> Result<Option<LargestDisturbance>> {
     let m = scenario.design.b.ncols();
     let rows = scenario
         .xd
@@ -335,43 +357,56 @@ pub fn largest_disturbance(
     let params = ReachingParams::new(width, tail, 0.25 / scenario.ts, scenario.ts, steps)?;
     let mut sc = scenario.clone();
     let mut runs = 0usize;
-    // The band of every input at amplitude `a`, `None` if the run diverged.
-    let mut band_at = |a: f64| -> Result<Option<Vec<f64>>> {
+    // The band of every input at amplitude `a`, `None` if the run diverged; `Err(None)` if stopped.
+    let mut band_at = |a: f64| -> std::result::Result<Option<Vec<f64>>, Option<Error>> {
+        if stop() {
+            return Err(None);
+        }
         sc.disturbance = if a == 0.0 {
             Exogenous::None
         } else {
             Exogenous::Samples(shape.iter().map(|x| a * x).collect())
         };
         runs += 1;
-        let tr = crate::sim::trajectory::simulate(&sc)?;
+        let tr = crate::sim::trajectory::simulate(&sc).map_err(Some)?;
         if tr.diverged_at.is_some() {
             return Ok(None);
         }
-        let v = reaching_metrics(&params, &tr.s, &tr.u, false)?;
+        let v = reaching_metrics(&params, &tr.s, &tr.u, false).map_err(Some)?;
         Ok(Some(v[m..2 * m].to_vec()))
     };
+    // `?` on a trial: an error is returned, a stop ends the search with `None`.
+    macro_rules! trial {
+        ($a:expr) => {
+            match band_at($a) {
+                Ok(b) => b,
+                Err(Some(e)) => return Err(e),
+                Err(None) => return Ok(None),
+            }
+        };
+    }
     let inside = |b: &Option<Vec<f64>>| b.as_ref().is_some_and(|b| b.iter().zip(width).all(|(x, w)| x <= w));
-    let zero = band_at(0.0)?;
+    let zero = trial!(0.0);
     if !inside(&zero) {
-        return Ok(LargestDisturbance {
+        return Ok(Some(LargestDisturbance {
             amplitude: 0.0,
             infeasible: 0.0,
             band: zero.unwrap_or_else(|| vec![f64::INFINITY; m]),
             runs,
             search: Search::NoneFeasible,
-        });
+        }));
     }
-    // Bracket: lo feasible, hi infeasible. Doubling from 1 while feasible (to the cap), else halving (at most
-    // 64 times: an edge below 2⁻⁶⁴ is reported as found at 0).
+    // Bracket: lo feasible, hi infeasible. Doubling from 1 while feasible (to the cap), else halving until
+    // feasible (an edge below the smallest positive amplitude is reported as found at 0).
     let (mut lo, mut lo_band) = (0.0, zero.unwrap_or_default());
     let mut hi = f64::INFINITY;
     let mut a = 1.0f64.min(max_amplitude);
-    let first = band_at(a)?;
+    let first = trial!(a);
     if inside(&first) {
         (lo, lo_band) = (a, first.unwrap_or_default());
         while a < max_amplitude {
             a = (2.0 * a).min(max_amplitude);
-            let b = band_at(a)?;
+            let b = trial!(a);
             if inside(&b) {
                 (lo, lo_band) = (a, b.unwrap_or_default());
             } else {
@@ -381,9 +416,14 @@ pub fn largest_disturbance(
         }
     } else {
         hi = a;
-        for _ in 0..64 {
+        // down to the smallest positive amplitude (about 1075 halvings from 1): a shape of any scale has its edge
+        // bracketed
+        loop {
             a *= 0.5;
-            let b = band_at(a)?;
+            if a == 0.0 {
+                break;
+            }
+            let b = trial!(a);
             if inside(&b) {
                 (lo, lo_band) = (a, b.unwrap_or_default());
                 break;
@@ -392,23 +432,23 @@ pub fn largest_disturbance(
         }
     }
     if lo == 0.0 {
-        // infeasible down to 2⁻⁶⁴: the edge is at zero
-        return Ok(LargestDisturbance {
+        // infeasible down to the smallest positive amplitude: the edge is at zero
+        return Ok(Some(LargestDisturbance {
             amplitude: 0.0,
             infeasible: hi,
             band: lo_band,
             runs,
             search: Search::Found,
-        });
+        }));
     }
     if !hi.is_finite() {
-        return Ok(LargestDisturbance {
+        return Ok(Some(LargestDisturbance {
             amplitude: lo,
             infeasible: f64::INFINITY,
             band: lo_band,
             runs,
             search: Search::Unbounded,
-        });
+        }));
     }
     // At most 200 halvings of the bracket (from a factor of 2, 2⁻²⁰⁰ is far below any rtol).
     for _ in 0..200 {
@@ -416,20 +456,20 @@ pub fn largest_disturbance(
             break;
         }
         let mid = 0.5 * (lo + hi);
-        let b = band_at(mid)?;
+        let b = trial!(mid);
         if inside(&b) {
             (lo, lo_band) = (mid, b.unwrap_or_default());
         } else {
             hi = mid;
         }
     }
-    Ok(LargestDisturbance {
+    Ok(Some(LargestDisturbance {
         amplitude: lo,
         infeasible: hi,
         band: lo_band,
         runs,
         search: Search::Found,
-    })
+    }))
 }
 
 #[cfg(test)]
@@ -537,6 +577,34 @@ mod tests {
         assert!((r.amplitude - want).abs() <= 2e-9 * want, "{} vs {want}", r.amplitude);
         assert!(r.amplitude <= r.infeasible && r.infeasible - r.amplitude <= 1e-9 * r.infeasible);
         assert!(r.band[0] <= 0.5 && r.runs < 80, "{r:?}");
+    }
+
+    #[test]
+    fn a_huge_shape_has_its_edge_bracketed_far_below_one() {
+        // The edge of 1e300 * shape is that of shape over 1e300: some 1000 halvings below a = 1.
+        let sc = first_order(100);
+        let unit = largest_disturbance(&sc, &vec![1.0; 100], &[0.5], 0.5, 1e-9, 1e6).unwrap();
+        let r = largest_disturbance(&sc, &vec![1e300; 100], &[0.5], 0.5, 1e-9, 1e6).unwrap();
+        assert_eq!(r.search, Search::Found);
+        assert!(
+            r.amplitude > 0.0 && r.infeasible - r.amplitude <= 1e-9 * r.infeasible,
+            "{r:?}"
+        );
+        let want = unit.amplitude / 1e300;
+        assert!((r.amplitude - want).abs() <= 1e-8 * want, "{} vs {want}", r.amplitude);
+    }
+
+    #[test]
+    fn a_stopped_search_ends_before_its_next_simulation() {
+        let sc = first_order(100);
+        let mut asked = 0;
+        let mut stop = || {
+            asked += 1;
+            asked > 3
+        };
+        let r = largest_disturbance_until(&sc, &vec![1.0; 100], &[0.5], 0.5, 1e-9, 1e6, &mut stop).unwrap();
+        assert!(r.is_none());
+        assert_eq!(asked, 4);
     }
 
     #[test]

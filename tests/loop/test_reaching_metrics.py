@@ -3,6 +3,7 @@ transcription of their definitions (bit for bit), scipy's Butterworth design and
 loops, and the refusals."""
 
 import itertools
+import os
 
 import numpy as np
 import pytest
@@ -215,6 +216,7 @@ def test_largest_disturbance_runs_every_law():
     r = obdsmc.largest_disturbance(ctl, np.zeros((201, 4)), width=0.4)
     assert r.search == "found" and 0 < r.amplitude < r.infeasible
     assert "LargestDisturbance(amplitude=" in repr(r) and "found" in repr(r)
+    assert f"infeasible={r.infeasible:.6g}" in repr(r)  # both ends of the edge
 
 
 def test_largest_disturbance_unbounded_and_none_feasible():
@@ -242,3 +244,56 @@ def test_largest_disturbance_refusals_name_the_argument(kw, exc, problem):
     with pytest.raises(exc) as err:
         obdsmc.largest_disturbance(ctl, np.zeros((21, 4)), **kw)
     assert str(err.value).startswith(problem), str(err.value)
+
+
+@pytest.mark.parametrize("scale", [1e300, 1e-300])
+def test_largest_disturbance_finds_the_edge_of_a_shape_of_any_scale(scale):
+    """The edge of ``scale * shape`` is the edge of ``shape`` over ``scale``, far below 1 or far above it: the
+    halving brackets it wherever it lies (the doubling is capped by ``max_amplitude``)."""
+    ctl, _ = _loop(1, 1, 5)
+    xd = np.zeros((201, 4))
+    one = obdsmc.largest_disturbance(ctl, xd, width=0.3, rtol=1e-9)
+    r = obdsmc.largest_disturbance(ctl, xd, shape=np.full(200, scale), width=0.3, rtol=1e-9,
+                                   max_amplitude=1e308)
+    assert r.search == "found" and 0 < r.amplitude <= r.infeasible, r
+    assert r.infeasible - r.amplitude <= 1e-9 * r.infeasible
+    assert r.amplitude * scale == pytest.approx(one.amplitude, rel=1e-8)
+    assert _inside(ctl, xd, np.full(200, scale), r.amplitude, 0.3, 0.5)
+    assert not _inside(ctl, xd, np.full(200, scale), r.infeasible, 0.3, 0.5)
+
+
+def test_largest_disturbance_is_interrupted_by_a_signal_handler():
+    """A raising SIGINT handler (Ctrl-C's) ends a long search at the next simulation, with its exception: the
+    search runs the handlers between simulations although it has released the GIL."""
+    import signal
+    import threading
+    import time
+
+    class Stop(Exception):
+        pass
+
+    def handler(signum, frame):
+        raise Stop
+
+    ctl, _ = _loop(2, 2, 11)
+    xd = np.zeros((200_001, 4))  # a long run per trial and a fine bracket: many seconds uninterrupted
+    previous = signal.signal(signal.SIGINT, handler)
+    timer = threading.Timer(0.3, lambda: os.kill(os.getpid(), signal.SIGINT))
+    sent = None
+    try:
+        timer.start()
+        t0 = time.perf_counter()
+        with pytest.raises(Stop):
+            try:
+                obdsmc.largest_disturbance(ctl, xd, width=0.2, rtol=1e-15)
+            finally:
+                sent = time.perf_counter() - t0
+    finally:
+        timer.cancel()
+        signal.signal(signal.SIGINT, previous)
+    # Stopped within a simulation or two of the signal, not at the end of the search (some sixty runs); a run
+    # through simulate (the same loop, and a Trajectory built) takes longer than one of the search's.
+    one = time.perf_counter()
+    obdsmc.simulate(ctl, xd)
+    per_run = time.perf_counter() - one
+    assert sent < 0.3 + 5 * per_run + 0.5, (sent, per_run)
