@@ -143,3 +143,24 @@ def test_verdict_names_the_measured_best(written):
         best = min(settled, key=lambda r: float(r["band"]))
         spec = next(s for s in rr.LAW_SPECS if s.key == best["law"])
         assert f"- beam, {label}: narrowest band: {spec.label} ({float(best['band']):.3g})" in text
+
+
+def test_runs_whose_band_exceeds_the_prediction_are_named(written):
+    """The predicted band is the state-known model's; a run of the whole loop (observer, delay) can exceed it, and
+    ``reaching.md`` names every run that does, and only those, with both numbers."""
+    _, _, rows, lines = written
+    text = "\n".join(lines)
+    names = {"flexible beam": "beam", "quadruple tank (two inputs)": "tank"}
+    over = [r for r in rows if r["plant"] in names and float(r["band"]) > float(r["predicted_band"])]
+    assert over  # the beam's disturbed runs: the observer does not see the disturbance
+    for plant, short in names.items():
+        here = [r for r in over if r["plant"] == plant]
+        line = next(x for x in lines if x.startswith(f"- {short}: measured band above the predicted one in "))
+        assert line.startswith(f"- {short}: measured band above the predicted one in {len(here)} of "
+                               f"{sum(r['plant'] == plant for r in rows)} runs")
+        for r in here:
+            spec = next(s for s in rr.LAW_SPECS if s.key == r["law"])
+            assert f"{spec.label}, {r['run']} ({float(r['band']):.3g} against {float(r['predicted_band']):.3g})" \
+                in line
+        assert line.count(" against ") == len(here)
+    assert "past the observer's transient" not in text

@@ -17,7 +17,8 @@ generated from its table.
 The measurements are the core's (:func:`obdsmc.reaching_metrics`, :func:`obdsmc.metrics`), the largest over the
 inputs: the reaching step ``k_σ`` is the first sample from which every ``|s_i(k)| <= φ_i`` to the end of the run
 (the same threshold for every law; ``∞`` if the last sample is outside), the measured band ``max |s_i(k)|`` over
-the second half of the run (the band the run has settled into, past the observer's transient), chattering
+the second half of the run (the band the run has settled into, with what remains there of the observer's
+transient), chattering
 ``Σ |u(k) − u(k−1)|`` per second, the energy of the control above half the Nyquist frequency (a second-order
 Butterworth high-pass), and the effort ``Σ u²``.
 The predicted band is each law's own bound on the exact model with the state known and no delay, for
@@ -204,6 +205,16 @@ def _linear_table(name: str, laws: dict[str, Any], w_bar: float) -> list[str]:
     return md
 
 
+def _over_prediction(name: str, plant: str, rows: list[list[Any]], laws: dict[str, Any]) -> list[str]:
+    """The runs of ``plant`` whose measured band exceeds the predicted one (the state-known model's), named."""
+    here = [r for r in rows if r[0] == plant]
+    over = [r for r in here if r[3] > r[4]]
+    return [f"- {name}: measured band above the predicted one in {len(over)} of {len(here)} runs"
+            + (": " + "; ".join(f"{laws[r[1]][0].label}, {r[2]} ({r[3]:.3g} against {r[4]:.3g})" for r in over)
+               if over else "")
+            + " (the prediction knows the state and has no delay; the runs estimate the state with the observer)."]
+
+
 def _verdict(name: str, meas: dict[tuple[str, str], dict[str, float]], laws: dict[str, Any]) -> list[str]:
     out = []
     for label, _, _ in SCENARIOS:
@@ -332,6 +343,8 @@ def reproduce_reaching(out: Path, *, echo: Callable[[str], object] = print) -> l
     ts_md, slopes = _ts_study(rows)
     md += ts_md + [""]
     md += ["## What it shows", ""] + _verdict("beam", b_meas, beam_laws) + _verdict("tank", t_meas, tank_laws)
+    md += (_over_prediction("beam", "flexible beam", rows, beam_laws)
+           + _over_prediction("tank", "quadruple tank (two inputs)", rows, tank_laws))
     near = [s.label for s in LAW_SPECS if abs(slopes[s.key] - s.slope) <= 0.15]
     far = [f"{s.label} ({slopes[s.key]:.2f} against {s.slope})" for s in LAW_SPECS
            if not abs(slopes[s.key] - s.slope) <= 0.15]
