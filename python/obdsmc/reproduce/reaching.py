@@ -134,7 +134,7 @@ LAW_SPECS: tuple[LawSpec, ...] = (
     LawSpec("boundary_layer", "boundary layer (3.3)", "the thesis, (3.3)-(3.6)", "δ φ/K", 0,
             lambda K, phi, delta, Ts: {}, _bl_band, True),
     LawSpec("gao", "Gao's reaching law", "Gao, Wang & Homaifa 1995", "ε T + δ, O(T)", 1,
-            lambda K, phi, delta, Ts: {"law": "gao", "q": K / phi / Ts, "epsilon": 2 * np.maximum(delta, 1e-3 * phi) / Ts},
+            lambda K, phi, delta, Ts: {"law": "gao", "q": K / phi / Ts, "epsilon": 2 * delta / Ts},
             _gao_band, False),
     LawSpec("su", "Su et al.'s O(T²) law", "Su, Drakunov & Özgüner 2000", "δ(k) − δ(k−1), O(T²)", 2,
             lambda K, phi, delta, Ts: {"law": "su"}, _su_band, False),
