@@ -98,6 +98,20 @@ def random_loop(rng, n, m, p, *, radius=0.9):
     return A, B, C, G, H
 
 
+def flat(a, k):
+    """A trajectory's signal as ``(N, k)``: a single channel's 1-D array becomes one column."""
+    return np.asarray(a).reshape(len(a), k)
+
+
+def assert_matches(tr, want, m, p):
+    """A trajectory's ``u``, ``y``, ``s`` against a transcription's ``want = (u, y, s)`` to 1e-12 of their
+    scale."""
+    for name, got, ref, k in (("u", tr.u, want[0], m), ("y", tr.y, want[1], p), ("s", tr.s, want[2], m)):
+        got = flat(got, k)
+        scale = max(1.0, float(np.max(np.abs(ref))))
+        np.testing.assert_allclose(got, ref, rtol=1e-12, atol=1e-12 * scale, err_msg=name)
+
+
 # --- the loop from its equations ------------------------------------------------------------------------------------
 
 

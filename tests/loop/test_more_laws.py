@@ -15,7 +15,7 @@ import pytest
 
 import obdsmc
 from obdsmc import _core, _scenario
-from numerics import random_loop, user_shapes
+from numerics import assert_matches, flat, random_loop, user_shapes
 
 CHANNELS = [(m, p) for m in (1, 2, 3) for p in (1, 2, 3)]
 LAWS = ("su", "bartoszewicz", "implicit")
@@ -99,17 +99,6 @@ def law_kw(law, m, rng):
         return ({"law": law, "d_lower": one(dl, m), "d_upper": one(du, m), "reaching_steps": 7},
                 {"dl": dl, "du": du, "kstar": 7})
     return {"law": law}, {}
-
-
-def flat(a, k):
-    return np.asarray(a).reshape(len(a), k)
-
-
-def assert_matches(tr, want, m, p):
-    for name, got, ref, k in (("u", tr.u, want[0], m), ("y", tr.y, want[1], p), ("s", tr.s, want[2], m)):
-        got = flat(got, k)
-        scale = max(1.0, float(np.max(np.abs(ref))))
-        np.testing.assert_allclose(got, ref, rtol=1e-12, atol=1e-12 * scale, err_msg=name)
 
 
 @pytest.mark.parametrize("m,p", CHANNELS)

@@ -11,7 +11,7 @@ import pytest
 
 import obdsmc
 from obdsmc import _core, _scenario
-from numerics import random_loop, user_shapes
+from numerics import assert_matches, flat, random_loop, user_shapes
 
 CHANNELS = [(m, p) for m in (1, 2, 3) for p in (1, 2, 3)]
 TS = 0.05
@@ -68,17 +68,6 @@ def case(m, p, seed=0, n=3, steps=60):
     q = rng.uniform(0.2, 0.8, m) / TS
     eps = rng.uniform(0.01, 0.1, m) / TS
     return rng, (A, B, C, G, H), model, xd, x0, xh0, q, eps
-
-
-def flat(a, k):
-    return np.asarray(a).reshape(len(a), k)
-
-
-def assert_matches(tr, want, m, p):
-    for name, got, ref, k in (("u", tr.u, want[0], m), ("y", tr.y, want[1], p), ("s", tr.s, want[2], m)):
-        got = flat(got, k)
-        scale = max(1.0, float(np.max(np.abs(ref))))
-        np.testing.assert_allclose(got, ref, rtol=1e-12, atol=1e-12 * scale, err_msg=name)
 
 
 @pytest.mark.parametrize("m,p", CHANNELS)
