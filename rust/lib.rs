@@ -28,9 +28,10 @@ mod testutil;
 #[cfg(feature = "python")]
 mod python;
 
-pub use analysis::loop_matrix::{loop_matrix, loop_matrix_for, Layout, LoopMatrix};
+pub use analysis::loop_matrix::{law_memory, loop_matrix, loop_matrix_for, loop_matrix_law, Layout, LoopMatrix};
 pub use analysis::stability::{
-    delay_margin, delay_rhos, delay_rhos_for, stability, stability_for, DelayKind, Part, Stability,
+    delay_margin, delay_rhos, delay_rhos_for, delay_rhos_law, stability, stability_for, stability_law, DelayKind, Part,
+    Stability,
 };
 pub use design::acker::acker;
 pub use design::c2d::c2d;

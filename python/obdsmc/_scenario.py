@@ -116,18 +116,28 @@ def law_options(c: Any) -> dict[str, Any]:
     return {"law": c.law}
 
 
-def as_boundary_layer(controller: Any, what: str) -> Any:
-    """The controller as the boundary-layer law (3.3) runs it, for ``what`` that only models that law: itself, or
-    for ``law="implicit"`` the same design with ``phi = K`` (``K sat(s/K) = proj_[-K, K](s)``: the two laws are
-    one map of ``s``; ``phi = 1`` on a channel with ``K = 0``, where both give the equivalent control); another
-    law is refused by name."""
-    if controller.law == "implicit":
-        import dataclasses
+def as_loop_law(controller: Any, what: str) -> Any:
+    """The controller as the loop analysis models it, for ``what`` (the loop matrix and its spectrum): the
+    boundary-layer law (3.3) and Su et al.'s law (``law="su"``, whose memory the core's loop matrix carries) as
+    they are; ``law="implicit"`` as the same design with ``phi = K`` (``K sat(s/K) = proj_[-K, K](s)``: the two
+    laws are one map of ``s``; ``phi = 1`` on a channel with ``K = 0``, where both give the equivalent control);
+    ``law="bartoszewicz"`` as the same design with ``K = phi`` (from ``k*`` on, its law is the equivalent control
+    with ``s`` and a constant, ``K sat(s/phi) = s`` inside the layer: the loop is that linear one, offset by the
+    constant, which does not move its spectrum). Gao's law, whose ``eps T sgn(s)`` switches at every sample, is
+    linear in no band: refused by name."""
+    import dataclasses
 
+    if controller.law == "implicit":
         phi = np.where(np.asarray(controller.K) > 0.0, controller.K, 1.0)
         return dataclasses.replace(controller, law="boundary_layer",
                                    phi=float(phi) if np.ndim(controller.K) == 0 else phi)
-    require_boundary_layer(controller, what)
+    if controller.law == "bartoszewicz":
+        return dataclasses.replace(controller, law="boundary_layer", K=controller.phi, d_lower=None,
+                                   d_upper=None, reaching_steps=None)
+    if controller.law == "gao":
+        raise ParameterError(f"controller: {what} models a loop that is linear inside a band around the surface; "
+                             "Gao's reaching law (law='gao') switches eps T sgn(s) at every sample and is linear "
+                             "in none")
     return controller
 
 
@@ -139,11 +149,13 @@ def require_boundary_layer(controller: Any, what: str) -> None:
 
 
 def regulation_loop(controller: Any, plant: Any, observer_delay: Any, input_delay: Any, computation_delay: Any,
-                    predictor: Any) -> Scenario:
-    """The scenario of the boundary-layer loop of a ``Controller`` in regulation (no reference), with its true
-    plant and delays: what the loop analysis and the certificates analyse (the caller has checked the type; the
-    delays' limits are the core's checks, which name the delay)."""
-    require_boundary_layer(controller, "the loop analysis")
+                    predictor: Any, what: str = "the loop analysis",
+                    laws: tuple[str, ...] = ("boundary_layer",)) -> Scenario:
+    """The scenario of the loop of a ``Controller`` in regulation (no reference), with its true plant and delays:
+    what the loop analysis and the certificates analyse (the caller has checked the type; the delays' limits are
+    the core's checks, which name the delay). A law outside ``laws`` is refused, naming ``what``."""
+    if controller.law not in laws:
+        require_boundary_layer(controller, what)
     return from_controller(controller, require_xd=False, plant=plant, observer_delay=observer_delay,
                            input_delay=input_delay, computation_delay=computation_delay, predictor=predictor)
 

@@ -53,26 +53,30 @@ MAX_ROUNDS = 100
 
 def _loop(controller: Controller, plant: ModelLike | None, observer_delay: int = 0,
           input_delay: int = 0, computation_delay: int = 0, predictor: bool = False) -> Scenario:
-    """The scenario of the boundary-layer loop of ``controller`` (no reference: the loop is in regulation); a
-    controller running the implicit law is that loop with ``phi = K`` (``_scenario.as_boundary_layer``).
+    """The scenario of the loop of ``controller`` inside its band (no reference: the loop is in regulation), as
+    ``_scenario.as_loop_law`` maps its law: the boundary-layer law and Su et al.'s law as they are, the implicit
+    law with ``phi = K``, Bartoszewicz's law with ``K = phi``; Gao's law refused.
 
     The delays' limit for a loop matrix (2000 samples) is the core's check, which names the delay.
     """
-    ctl = _scenario.as_boundary_layer(require_controller(controller), "the loop analysis")
-    return _scenario.regulation_loop(ctl, plant, observer_delay, input_delay, computation_delay, predictor)
+    ctl = _scenario.as_loop_law(require_controller(controller), "the loop analysis")
+    return _scenario.regulation_loop(ctl, plant, observer_delay, input_delay, computation_delay, predictor,
+                                     laws=("boundary_layer", "su"))
 
 
 @dataclass(frozen=True)
 class LoopMatrix:
-    """The augmented boundary-layer transition matrix.
+    """The augmented transition matrix of the loop inside its band.
 
     Attributes
     ----------
     matrix : ndarray, shape (n_p + n + m Du + p d, n_p + n + m Du + p d)
-        ``Du = d_c + max(d, d_in)``; ``m`` inputs, ``p`` outputs (1 and 1 for a single-input plant).
+        ``Du = d_c + max(d, d_in)``; ``m`` inputs, ``p`` outputs (1 and 1 for a single-input plant); ``m`` more
+        rows and columns for the memory of Su et al.'s law.
     layout : dict of str to slice
         ``"plant"`` (``x(k)``), ``"estimate"`` (``xh(k)``), ``"u_line"`` (``u(k-1) ... u(k-Du)``, ``m`` entries
-        each), ``"y_line"`` (``y(k-1) ... y(k-d)``, ``p`` entries each).
+        each), ``"y_line"`` (``y(k-1) ... y(k-d)``, ``p`` entries each), and with ``law="su"`` ``"law"`` (the
+        memory ``r(k-1)``, ``m`` entries: the disturbance estimate, an integrator of ``s``).
     observer_delay, input_delay, computation_delay : int
     predictor : bool
     """
@@ -95,6 +99,13 @@ class LoopMatrix:
 def loop_matrix(controller: Controller, *, plant: ModelLike | None = None, observer_delay: int = 0,
                 input_delay: int = 0, computation_delay: int = 0, predictor: bool = False) -> LoopMatrix:
     """The closed loop inside the boundary layer, in regulation, as one matrix (see the module docstring).
+
+    The switching law: the boundary-layer law (3.3) inside its layer; the implicit law as that law with
+    ``phi = K`` (the same map of ``s``); Bartoszewicz's law as that law with ``K = phi`` (its law from ``k*`` on:
+    the equivalent control with ``s``, plus a constant that offsets the loop without moving its spectrum); Su et
+    al.'s law with its memory (``u = L_ xp + r(k-1)``, ``r(k) = -(G B)^-1 G xp + r(k-1)``, linear at every ``s``
+    without actuator limits; its start ``dh(0) = 0`` is a one-sample transient). Gao's law, whose
+    ``eps T sgn(s)`` switches at every sample, is linear in no band and refused.
 
     The delays and the predictor are those of :func:`obdsmc.simulate`; ``u(k) = L xp(k)`` with ``xp`` the
     predicting observer's estimate when ``predictor`` is set (``rust/analysis/loop_matrix.rs`` has the blocks).
@@ -136,9 +147,9 @@ def loop_matrix(controller: Controller, *, plant: ModelLike | None = None, obser
     """
     scenario = _loop(controller, plant, observer_delay, input_delay, computation_delay, predictor)
     mat, layout = _core.loop_matrix(scenario)
-    names = ("plant", "estimate", "u_line", "y_line")
-    # build() has set the delays to validated integers.
-    return LoopMatrix(mat, {k: slice(a, b) for k, (a, b) in zip(names, layout)},
+    names = ("plant", "estimate", "u_line", "y_line", "law")
+    # build() has set the delays to validated integers; the law's part only where the law has a memory.
+    return LoopMatrix(mat, {k: slice(a, b) for k, (a, b) in zip(names, layout) if k != "law" or b > a},
                       scenario["observer_delay"], scenario["input_delay"],  # type: ignore[arg-type]
                       scenario["computation_delay"], scenario["predictor"])  # type: ignore[arg-type]
 
@@ -159,7 +170,8 @@ class Stability:
         The eigenvalue of largest modulus.
     dominant_part : str
         ``"A_eq"`` or ``"observer"`` when the dominant eigenvalue is (to 1e-6) one of ``eig(A_eq)`` or
-        ``eig(A - HC)``; ``"delay/mismatch"`` when the delay lines or the plant/model mismatch created or moved it.
+        ``eig(A - HC)`` (with ``law="su"``, ``A_eq`` stands for the nominal loop of the estimate and the law's
+        memory, ``[A + B L_, B; -(G B)^-1 G, I]``); ``"delay/mismatch"`` when the delay lines or the plant/model mismatch created or moved it.
     nominal_distance : float
         Distance from the dominant eigenvalue to the nearest of ``eig(A_eq) ∪ eig(A - HC)``.
     """
@@ -329,6 +341,7 @@ def delay_margin(controller: Controller, *, plant: ModelLike | None = None,
     Assumptions: crossings closer together than the grid (finer near the poles of ``L0`` near the unit circle)
     are not resolved, and no root lies exactly on the unit circle at a confirmed delay. The predicting observer
     makes ``L0`` depend on the delay through ``A^δ``: it is covered by the scan only.
+    So is Su et al.'s law (``law="su"``), whose memory puts a pole of ``L0`` at ``z = 1``.
 
     Parameters
     ----------
@@ -348,8 +361,8 @@ def delay_margin(controller: Controller, *, plant: ModelLike | None = None,
         The predicting observer (the law sees the estimate propagated over the observer delay); scan only.
     rho : bool or None, optional
         ``True``: the exact scan, ``rho`` for every delay (refused beyond its order limit). ``False``: the
-        frequency response. ``None`` (default): the scan where its order limit allows it, else the frequency
-        response.
+        frequency response. ``None`` (default): the scan where its order limit allows it (always with the
+        predictor or ``law="su"``), else the frequency response.
 
     Returns
     -------
@@ -390,7 +403,7 @@ def delay_margin(controller: Controller, *, plant: ModelLike | None = None,
     scenario = _loop(controller, plant, *((0, other) if kind == "observer" else (other, 0)), predictor=predictor)
     top = min(int(max_delay), sys.maxsize)
     if rho is None:
-        rho = bool(predictor) or _scan_fits(scenario, kind, top, other)
+        rho = bool(predictor) or scenario.get("law") == "su" or _scan_fits(scenario, kind, top, other)
     if rho:
         return _exact_scan(scenario, kind, top, other)
     if bool(predictor):
@@ -414,7 +427,8 @@ def _scan_fits(scenario: Scenario, kind: str, max_delay: int, other: int) -> boo
     p = 1 if np.ndim(scenario["C"]) == 1 else int(np.shape(scenario["C"])[0])
     od, idl, dc = {"observer": (max_delay, other, 0), "input": (other, max_delay, 0),
                    "computation": (other, 0, max_delay)}[kind]
-    return bool(n_p + n + m * (dc + max(od, idl)) + p * od <= MAX_EIGEN_ORDER)
+    memory = m if scenario.get("law") == "su" else 0
+    return bool(n_p + n + m * (dc + max(od, idl)) + p * od + memory <= MAX_EIGEN_ORDER)
 
 
 def _exact_scan(scenario: Scenario, kind: str, max_delay: int, other: int) -> DelayMargin:

@@ -26,7 +26,19 @@
 //!   is `(A - HC + B L) x̂(k) + H C_p x(k)`;
 //! - the delay lines shift, taking in `u(k)` and `y(k) = C_p x(k)`.
 //!
-//! The order is `n_p + n + m D_u + p d`. Its spectral radius decides local stability exactly: a small-signal run
+//! With Su, Drakunov & Özgüner's law ([`Law::DisturbanceEstimate`]) the law has a memory and no saturation: in
+//! regulation `s = −G x̂_p`, `eq = G (I − A) x̂_p`, so the law of [`crate::sim::step`] is
+//!
+//! ```text
+//! u(k) = L₋ x̂_p(k) + r(k−1),   r(k) = R x̂_p(k) + r(k−1),   L₋ = −(G B)⁻¹ (G + G A),   R = −(G B)⁻¹ G
+//! ```
+//!
+//! (`L₋` is `L` with `Γ = −I`; the memory `r` is the estimate `d̂` of the disturbance, an integrator of the
+//! sliding variables), linear at every `|s|` without actuator limits: the augmented state gains the block
+//! `r(k−1)` (`m` entries) after the delay lines. The estimate's start `d̂(0) = 0` is a transient of one sample
+//! and leaves `M` unchanged.
+//!
+//! The order is `n_p + n + m D_u + p d` (`+ m` with the law's memory). Its spectral radius decides local stability exactly: a small-signal run
 //! inside the layer grows like `ρ(M)^k`. Without delay and with the plant equal to the model, the coordinates
 //! `(x - x̂, x̂)` make `M` block triangular, and `eig(M) = eig(A_eq) ∪ eig(A - HC)` (Theorem 1's `A_eq`
 //! and the observer (3.7)), which [`crate::design::equivalent`] and the thesis's Conditions describe; with delay
@@ -36,7 +48,7 @@ use nalgebra::{DMatrix, DVector};
 
 use crate::error::{Error, Result};
 use crate::system::Delays;
-use crate::system::{Design, Plant};
+use crate::system::{Design, Law, Plant};
 
 /// The largest delay [`loop_matrix`] accepts (the matrix grows with it).
 pub const MAX_LOOP_DELAY: usize = 2_000;
@@ -52,6 +64,8 @@ pub struct Layout {
     pub u_line: std::ops::Range<usize>,
     /// Measurement delay line `y(k-1), …, y(k-d)` (`p` entries a slot).
     pub y_line: std::ops::Range<usize>,
+    /// The law's memory `r(k-1)` (`m` entries; empty for a law without memory).
+    pub law: std::ops::Range<usize>,
 }
 
 /// The augmented boundary-layer transition matrix and its layout.
@@ -92,12 +106,49 @@ pub fn loop_matrix(d: &Design, p: &Plant, observer_delay: usize, input_delay: us
     loop_matrix_for(d, p, &Delays::new(observer_delay, input_delay))
 }
 
-/// Builds `M` for the design, the true plant and the delays (module docs).
+/// Builds `M` for the design, the true plant and the delays (module docs), with the boundary-layer law (3.3).
 ///
 /// # Errors
 /// Shapes and finiteness naming the matrix; [`Error::Parameter`] for `φ ≤ 0`, `K < 0` or a delay over
 /// [`MAX_LOOP_DELAY`]; [`Error::Surface`].
 pub fn loop_matrix_for(d: &Design, p: &Plant, delays: &Delays) -> Result<LoopMatrix> {
+    loop_matrix_law(d, p, delays, &Law::BoundaryLayer)
+}
+
+/// The law's memory in the loop: its order (`m` for [`Law::DisturbanceEstimate`], else 0), after checking that
+/// the loop matrix models `law`.
+///
+/// # Errors
+/// [`Error::Parameter`] naming `law` for a law that is not linear in any band: Gao's reaching law (its
+/// `ε T sgn(s)` switches at every sample), Bartoszewicz's law (its reference `s_d(k)` makes the loop
+/// time-varying; after `k*` it is the boundary-layer loop with `K_i = φ_i`, which the bindings analyse) and the
+/// implicit law (the boundary-layer loop with `φ_i = K_i`, likewise).
+pub fn law_memory(law: &Law, inputs: usize) -> Result<usize> {
+    match law {
+        Law::BoundaryLayer => Ok(0),
+        Law::DisturbanceEstimate => Ok(inputs),
+        Law::Reaching { .. } => Err(Error::parameter(
+            "law",
+            "Gao's reaching law switches eps T sgn(s) at every sample: the loop is linear in no band around the \
+             surface, so it has no loop matrix",
+        )),
+        Law::Bartoszewicz { .. } | Law::Implicit => Err(Error::parameter(
+            "law",
+            format!(
+                "the loop matrix models the boundary-layer law and Su et al.'s law; the {} law is that \
+                 boundary-layer loop with another K or phi, to be mapped before",
+                law.name()
+            ),
+        )),
+    }
+}
+
+/// Builds `M` for the design, the true plant, the delays and the switching law (module docs): the
+/// boundary-layer law (3.3) or Su et al.'s law (with its memory).
+///
+/// # Errors
+/// Those of [`loop_matrix_for`]; [`law_memory`]'s for another law.
+pub fn loop_matrix_law(d: &Design, p: &Plant, delays: &Delays, law: &Law) -> Result<LoopMatrix> {
     let n = d.validate()?;
     let np = p.validate_for(d)?;
     let (mi, po) = (d.inputs(), d.outputs());
@@ -113,25 +164,50 @@ pub fn loop_matrix_for(d: &Design, p: &Plant, delays: &Delays) -> Result<LoopMat
             ));
         }
     }
-    let l = layer_gain(d)?;
+    let memory = law_memory(law, mi)?;
     let (dd, di, dc) = (delays.observer, delays.input, delays.computation);
     let du = dc + dd.max(di);
     let (ix, ie, iu, iy) = (0, np, np + n, np + n + du * mi);
-    let dim = np + n + du * mi + dd * po;
+    let il = iy + dd * po;
+    let dim = il + memory;
     let mut m = DMatrix::zeros(dim, dim);
-    // the rows of u(k) = L x̂_p(k) over ζ(k)
-    let mut r = DMatrix::zeros(mi, dim);
-    if delays.predictor && dd > 0 {
-        // L A^{d-1-j} B on u(k - d - d_c + j), j = d-1 down to 0, and L A^d on x̂
-        let mut la = l.clone();
-        for j in (0..dd).rev() {
-            let slot = dd + dc - j - 1;
-            r.view_mut((0, iu + slot * mi), (mi, mi)).copy_from(&(&la * &d.b));
-            la = &la * &d.a;
+    // the rows of `gain · x̂_p(k)` over ζ(k)
+    let over_state = |gain: &DMatrix<f64>| {
+        let mut r = DMatrix::zeros(mi, dim);
+        if delays.predictor && dd > 0 {
+            // gain A^{d-1-j} B on u(k - d - d_c + j), j = d-1 down to 0, and gain A^d on x̂
+            let mut la = gain.clone();
+            for j in (0..dd).rev() {
+                let slot = dd + dc - j - 1;
+                r.view_mut((0, iu + slot * mi), (mi, mi)).copy_from(&(&la * &d.b));
+                la = &la * &d.a;
+            }
+            r.view_mut((0, ie), (mi, n)).copy_from(&la);
+        } else {
+            r.view_mut((0, ie), (mi, n)).copy_from(gain);
         }
-        r.view_mut((0, ie), (mi, n)).copy_from(&la);
+        r
+    };
+    // the rows of u(k) over ζ(k): L x̂_p(k), or L₋ x̂_p(k) + r(k-1) with the memory
+    let mut r = if memory == 0 {
+        over_state(&layer_gain(d)?)
     } else {
-        r.view_mut((0, ie), (mi, n)).copy_from(&l);
+        over_state(&layer_gain(&Design {
+            k: vec![2.0; mi],
+            phi: vec![1.0; mi],
+            ..d.clone()
+        })?)
+    };
+    if memory > 0 {
+        // r(k) = R x̂_p(k) + r(k-1), R = -(G B)⁻¹ G
+        let (_, inv) = crate::validate::surface_gb_matrix(&d.g, &d.b)?;
+        let gain = -(DMatrix::from_row_slice(mi, mi, &inv) * &d.g);
+        let mut rows = over_state(&gain);
+        for i in 0..mi {
+            r[(i, il + i)] = 1.0;
+            rows[(i, il + i)] = 1.0;
+        }
+        m.rows_mut(il, mi).copy_from(&rows);
     }
     // plant: x' = Ap x + Bp u(k - d_c - d_in)
     m.view_mut((ix, ix), (np, np)).copy_from(&p.a);
@@ -175,7 +251,8 @@ pub fn loop_matrix_for(d: &Design, p: &Plant, delays: &Delays) -> Result<LoopMat
             plant: ix..ie,
             estimate: ie..iu,
             u_line: iu..iy,
-            y_line: iy..dim,
+            y_line: iy..il,
+            law: il..dim,
         },
     })
 }
@@ -354,5 +431,133 @@ mod tests {
             }
             assert!(worst < 1e-12, "n={n} np={np} m={m} p={q} {dl:?}: {worst:e}");
         }
+    }
+
+    /// Su et al.'s law: from `k = 1` (after the estimate's start `d̂(0) = 0`) a small-signal run follows `M` with
+    /// the law's memory exactly, every delay and the predictor; and the memory's part of the layout is `m` wide.
+    #[test]
+    fn su_law_follows_the_matrix_with_its_memory() {
+        let mut seed = 29u64;
+        for &(n, np, m, q, od, id, cd, pred) in &[
+            (3, 3, 1, 1, 0, 0, 0, false),
+            (3, 3, 1, 1, 1, 0, 0, false),
+            (2, 4, 1, 1, 2, 1, 1, false),
+            (3, 3, 1, 1, 2, 0, 1, true),
+            (4, 4, 2, 2, 0, 0, 0, false),
+            (4, 4, 2, 2, 1, 2, 0, false),
+            (3, 5, 2, 3, 2, 1, 1, true),
+            (5, 5, 3, 1, 0, 3, 2, false),
+        ] {
+            let d = if m == 1 && q == 1 {
+                random_design(n, &mut seed)
+            } else {
+                random_mimo(n, m, q, &mut seed)
+            };
+            let p = if np == n {
+                Plant {
+                    a: &d.a * 1.05,
+                    b: d.b.clone(),
+                    c: d.c.clone(),
+                }
+            } else {
+                Plant {
+                    a: DMatrix::from_fn(np, np, |_, _| rnd(&mut seed) / np as f64),
+                    b: DMatrix::from_fn(np, m, |_, _| rnd(&mut seed)),
+                    c: DMatrix::from_fn(q, np, |_, _| rnd(&mut seed)),
+                }
+            };
+            let dl = Delays {
+                observer: od,
+                input: id,
+                computation: cd,
+                predictor: pred,
+            };
+            let law = Law::DisturbanceEstimate;
+            let lm = loop_matrix_law(&d, &p, &dl, &law).unwrap();
+            let du = cd + od.max(id);
+            assert_eq!(lm.m.nrows(), np + n + m * du + q * od + m);
+            assert_eq!(lm.layout.law.len(), m);
+            let x0 = DVector::from_fn(np, |_, _| 1e-6 * rnd(&mut seed));
+            let xh0 = DVector::from_fn(n, |_, _| 1e-6 * rnd(&mut seed));
+            let steps = 30;
+            let sc = Scenario {
+                plant: p.clone(),
+                options: Options {
+                    observer_delay: od,
+                    input_delay: id,
+                    computation_delay: cd,
+                    predictor: pred,
+                    divergence_bound: 1e300,
+                    law: law.clone(),
+                    ..Options::default()
+                },
+                xd: Some(vec![0.0; (steps + 1) * n]),
+                x0: Some(x0.as_slice().to_vec()),
+                xh0: Some(xh0.as_slice().to_vec()),
+                ..Scenario::new(d.clone())
+            };
+            let tr = simulate(&sc).unwrap();
+            // ζ(1): x(1), x̂(1), u(0) newest in the control line, y(0) in the measurement line, r(0) = 0
+            let mut z = DVector::zeros(lm.m.nrows());
+            for i in 0..np {
+                z[i] = tr.x[np + i];
+            }
+            for i in 0..n {
+                z[np + i] = tr.xh[n + i];
+            }
+            if du > 0 {
+                for i in 0..m {
+                    z[lm.layout.u_line.start + i] = tr.u[i];
+                }
+            }
+            if od > 0 {
+                let y0 = &p.c * &x0;
+                for i in 0..q {
+                    z[lm.layout.y_line.start + i] = y0[i];
+                }
+            }
+            let mut worst: f64 = 0.0;
+            for k in 1..steps {
+                let scale = z.amax().max(1e-300);
+                for i in 0..np {
+                    worst = worst.max((z[i] - tr.x[k * np + i]).abs() / scale);
+                }
+                for i in 0..n {
+                    worst = worst.max((z[np + i] - tr.xh[k * n + i]).abs() / scale);
+                }
+                z = &lm.m * z;
+            }
+            assert!(worst < 1e-12, "n={n} np={np} m={m} p={q} {dl:?}: {worst:e}");
+        }
+    }
+
+    #[test]
+    fn laws_without_a_loop_matrix_are_refused_by_name() {
+        let mut seed = 5u64;
+        let d = random_design(3, &mut seed);
+        let p = Plant::from(&d);
+        for law in [
+            Law::Reaching {
+                qt: vec![0.5],
+                et: vec![0.1],
+            },
+            Law::Implicit,
+            Law::Bartoszewicz {
+                lower: vec![0.0],
+                upper: vec![0.0],
+                steps: 3,
+            },
+        ] {
+            let e = loop_matrix_law(&d, &p, &Delays::default(), &law)
+                .unwrap_err()
+                .to_string();
+            assert!(e.contains("law"), "{e}");
+        }
+        assert_eq!(
+            loop_matrix_law(&d, &p, &Delays::default(), &Law::BoundaryLayer)
+                .unwrap()
+                .m,
+            loop_matrix_for(&d, &p, &Delays::default()).unwrap().m
+        );
     }
 }

@@ -3,12 +3,12 @@
 
 use nalgebra::Complex;
 
-use crate::analysis::loop_matrix::{loop_matrix_for, MAX_LOOP_DELAY};
+use crate::analysis::loop_matrix::{law_memory, loop_matrix_law, MAX_LOOP_DELAY};
 use crate::design::equivalent::equivalent_matrix;
 use crate::eig;
 use crate::error::{Error, Result};
 use crate::system::Delays;
-use crate::system::{Design, Plant};
+use crate::system::{Design, Law, Plant};
 
 /// Which part of the loop a mode belongs to.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -60,13 +60,15 @@ pub const NOMINAL_TOL: f64 = 1e-6;
 /// samples on the 4-state beam). [`crate::loop_matrix`] alone builds matrices up to [`MAX_LOOP_DELAY`] samples.
 pub const MAX_EIGEN_ORDER: usize = 300;
 
-/// The sizes the loop matrix's order depends on: model and plant orders, inputs `m` and outputs `p`.
+/// The sizes the loop matrix's order depends on: model and plant orders, inputs `m` and outputs `p`, and the
+/// order of the law's memory ([`law_memory`]).
 #[derive(Clone, Copy, Debug)]
 pub struct Dims {
     pub n: usize,
     pub np: usize,
     pub m: usize,
     pub p: usize,
+    pub memory: usize,
 }
 
 impl Dims {
@@ -77,7 +79,19 @@ impl Dims {
             np: p.a.nrows(),
             m: d.b.ncols(),
             p: d.c.nrows(),
+            memory: 0,
         }
+    }
+
+    /// The sizes of a design and a plant under a switching law.
+    ///
+    /// # Errors
+    /// [`law_memory`]'s, for a law the loop matrix does not model.
+    pub fn of_law(d: &Design, p: &Plant, law: &Law) -> Result<Self> {
+        Ok(Dims {
+            memory: law_memory(law, d.b.ncols())?,
+            ..Dims::of(d, p)
+        })
     }
 }
 
@@ -86,10 +100,11 @@ pub fn loop_order(dm: Dims, observer_delay: usize, input_delay: usize) -> usize 
     loop_order_for(dm, &Delays::new(observer_delay, input_delay))
 }
 
-/// The order `n_p + n + m (d_c + max(d, d_in)) + p d` of the loop matrix.
+/// The order `n_p + n + m (d_c + max(d, d_in)) + p d` of the loop matrix (and the law's memory).
 pub fn loop_order_for(dm: Dims, dl: &Delays) -> usize {
     dm.np
         .saturating_add(dm.n)
+        .saturating_add(dm.memory)
         .saturating_add(
             dl.computation
                 .saturating_add(dl.observer.max(dl.input))
@@ -114,9 +129,10 @@ fn eigen_order(arg: &str, dm: Dims, dl: &Delays, largest: Option<usize>) -> Resu
         arg,
         format!(
             "with observer_delay = {od}, input_delay = {id} and computation_delay = {} the loop matrix has order \
-             {order} (n_p + n + m (d_c + max(d, d_in)) + p d); its eigenvalues are computed up to order {MAX_EIGEN_ORDER} (their cost \
+             {order} (n_p + n + m (d_c + max(d, d_in)) + p d{}); its eigenvalues are computed up to order {MAX_EIGEN_ORDER} (their cost \
              grows like the cube of the order){most}",
-            dl.computation
+            dl.computation,
+            if dm.memory > 0 { " + m for the law's memory" } else { "" }
         ),
     ))
 }
@@ -146,7 +162,29 @@ pub(crate) fn check_loop_order(dm: Dims, dl: &Delays) -> Result<()> {
 }
 
 /// `A_eq` of the design: (3.12) for one input (computed as `equivalent_matrix` does), and
-/// `A - B (G B)⁻¹ (G A - Γ G)` for several, `Γ = diag(1 - K_i/φ_i)`.
+/// `A - B (G B)⁻¹ (G A - Γ G)` for several, `Γ = diag(1 - K_i/φ_i)`; with Su et al.'s law the nominal loop of the
+/// estimate and the law's memory, `[A + B L₋, B; R, I]` ([`crate::analysis::loop_matrix`]).
+pub(crate) fn layer_matrix_law(d: &Design, law: &Law) -> Result<nalgebra::DMatrix<f64>> {
+    if law_memory(law, d.inputs())? == 0 {
+        return layer_matrix(d);
+    }
+    let (n, m) = (d.a.nrows(), d.inputs());
+    let minus = Design {
+        k: vec![2.0; m],
+        phi: vec![1.0; m],
+        ..d.clone()
+    };
+    let (_, inv) = crate::validate::surface_gb_matrix(&d.g, &d.b)?;
+    let r = -(nalgebra::DMatrix::from_row_slice(m, m, &inv) * &d.g);
+    let mut out = nalgebra::DMatrix::zeros(n + m, n + m);
+    out.view_mut((0, 0), (n, n)).copy_from(&layer_matrix(&minus)?);
+    out.view_mut((0, n), (n, m)).copy_from(&d.b);
+    out.view_mut((n, 0), (m, n)).copy_from(&r);
+    out.view_mut((n, n), (m, m)).fill_with_identity();
+    Ok(out)
+}
+
+/// `A_eq` of the design with the boundary-layer law ([`layer_matrix_law`]).
 pub(crate) fn layer_matrix(d: &Design) -> Result<nalgebra::DMatrix<f64>> {
     if d.inputs() == 1 {
         let gamma = 1.0 - d.k[0] / d.phi[0];
@@ -170,8 +208,17 @@ pub fn stability(d: &Design, p: &Plant, observer_delay: usize, input_delay: usiz
 /// # Errors
 /// As [`stability`].
 pub fn stability_for(d: &Design, p: &Plant, delays: &Delays) -> Result<Stability> {
-    check_loop_order(Dims::of(d, p), delays)?;
-    let lm = loop_matrix_for(d, p, delays)?;
+    stability_law(d, p, delays, &Law::BoundaryLayer)
+}
+
+/// [`stability_for`] under a switching law the loop matrix models ([`loop_matrix_law`]); with Su et al.'s law
+/// the nominal part [`Part::Aeq`] is the spectrum of [`layer_matrix_law`].
+///
+/// # Errors
+/// As [`stability`], and [`law_memory`]'s.
+pub fn stability_law(d: &Design, p: &Plant, delays: &Delays, law: &Law) -> Result<Stability> {
+    check_loop_order(Dims::of_law(d, p, law)?, delays)?;
+    let lm = loop_matrix_law(d, p, delays, law)?;
     let mut ev = eig::eigenvalues(&lm.m)?;
     ev.sort_by(|a, b| {
         b.norm()
@@ -180,7 +227,7 @@ pub fn stability_for(d: &Design, p: &Plant, delays: &Delays) -> Result<Stability
             .then(a.im.total_cmp(&b.im))
     });
     let dominant = ev[0];
-    let aeq = eig::eigenvalues(&layer_matrix(d)?)?;
+    let aeq = eig::eigenvalues(&layer_matrix_law(d, law)?)?;
     let obs = eig::eigenvalues(&(&d.a - &d.h * &d.c))?;
     let nearest = |set: &[Complex<f64>]| set.iter().map(|z| (z - dominant).norm()).fold(f64::INFINITY, f64::min);
     let (da, dobs) = (nearest(&aeq), nearest(&obs));
@@ -276,11 +323,27 @@ pub fn delay_rhos_for(
     base: &Delays,
     range: std::ops::Range<usize>,
 ) -> Result<Vec<f64>> {
+    delay_rhos_law(d, p, kind, max_delay, base, range, &Law::BoundaryLayer)
+}
+
+/// [`delay_rhos_for`] under a switching law the loop matrix models ([`loop_matrix_law`]).
+///
+/// # Errors
+/// As [`delay_rhos_for`], and [`law_memory`]'s.
+pub fn delay_rhos_law(
+    d: &Design,
+    p: &Plant,
+    kind: DelayKind,
+    max_delay: usize,
+    base: &Delays,
+    range: std::ops::Range<usize>,
+    law: &Law,
+) -> Result<Vec<f64>> {
     // The order limit is the one that binds (an order of at most MAX_EIGEN_ORDER holds every delay below
     // MAX_LOOP_DELAY), so it is checked first and its message quotes the largest delay accepted here.
     const _: () = assert!(MAX_EIGEN_ORDER <= MAX_LOOP_DELAY);
     let base0 = kind.set(base, 0);
-    let dm = Dims::of(d, p);
+    let dm = Dims::of_law(d, p, law)?;
     eigen_order("other_delay", dm, &base0, None)?;
     eigen_order(
         "max_delay",
@@ -295,7 +358,7 @@ pub fn delay_rhos_for(
         ));
     }
     range
-        .map(|j| eig::spectral_radius(&loop_matrix_for(d, p, &kind.set(base, j))?.m))
+        .map(|j| eig::spectral_radius(&loop_matrix_law(d, p, &kind.set(base, j), law)?.m))
         .collect()
 }
 

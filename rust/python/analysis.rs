@@ -8,17 +8,18 @@ use pyo3::prelude::*;
 use super::convert::{out_cvec, out_mat, C128s1, F64s1, F64s2, Scenario};
 use super::errors::{run, ParameterError};
 
-/// The boundary-layer loop matrix and its layout `(plant, estimate, u_line, y_line)` as `(start, stop)` pairs.
+/// The loop matrix and its layout `(plant, estimate, u_line, y_line, law)` as `(start, stop)` pairs.
 #[pyfunction]
 pub(super) fn loop_matrix<'py>(py: Python<'py>, scenario: Scenario) -> PyResult<(F64s2<'py>, Vec<(usize, usize)>)> {
     let (d, p, o) = (&scenario.design, &scenario.plant, &scenario.options);
-    let lm = run(|| crate::analysis::loop_matrix::loop_matrix_for(d, p, &o.delays()))?;
+    let lm = run(|| crate::analysis::loop_matrix::loop_matrix_law(d, p, &o.delays(), &o.law))?;
     let l = &lm.layout;
     let layout = vec![
         (l.plant.start, l.plant.end),
         (l.estimate.start, l.estimate.end),
         (l.u_line.start, l.u_line.end),
         (l.y_line.start, l.y_line.end),
+        (l.law.start, l.law.end),
     ];
     Ok((out_mat(py, &lm.m), layout))
 }
@@ -30,7 +31,7 @@ type StabilityOut<'py> = (C128s1<'py>, f64, (f64, f64), &'static str, f64);
 #[pyfunction]
 pub(super) fn loop_stability<'py>(py: Python<'py>, scenario: Scenario) -> PyResult<StabilityOut<'py>> {
     let (d, p, o) = (&scenario.design, &scenario.plant, &scenario.options);
-    let s = run(|| crate::analysis::stability::stability_for(d, p, &o.delays()))?;
+    let s = run(|| crate::analysis::stability::stability_law(d, p, &o.delays(), &o.law))?;
     Ok((
         out_cvec(py, &s.eigenvalues),
         s.rho,
@@ -76,6 +77,13 @@ pub(super) fn delay_margin_frequency<'py>(
     max_delay: usize,
 ) -> PyResult<MarginOut<'py>> {
     let kind = delay_kind(kind)?;
+    if scenario.options.law != crate::Law::BoundaryLayer {
+        return Err(ParameterError::new_err(format!(
+            "law: the frequency-response margin models the boundary-layer law's static gain inside the layer; \
+             law='{}' has a memory (its loop transfer has a pole at z = 1): use the exact scan (rho=True)",
+            scenario.options.law.name()
+        )));
+    }
     let base = scenario.options.delays();
     let (d, p) = (&scenario.design, &scenario.plant);
     let r = py.detach(|| run(|| crate::analysis::margin::frequency_margin(d, p, kind, max_delay, &base)))?;
@@ -108,7 +116,9 @@ pub(super) fn delay_rhos<'py>(
     let base = o.delays();
     let (d, p) = (&scenario.design, &scenario.plant);
     let range = start.unwrap_or(0)..stop.unwrap_or(max_delay.saturating_add(1));
-    let r = py.detach(|| run(|| crate::analysis::stability::delay_rhos_for(d, p, kind, max_delay, &base, range)))?;
+    let law = &o.law;
+    let r =
+        py.detach(|| run(|| crate::analysis::stability::delay_rhos_law(d, p, kind, max_delay, &base, range, law)))?;
     Ok(PyArray1::from_vec(py, r))
 }
 

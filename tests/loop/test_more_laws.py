@@ -331,11 +331,8 @@ def test_the_analyses_that_model_another_law_and_the_c_exporter_refuse_it(law, t
     rng, (A, B, C, G, H), model, xd, x0, xh0 = case(1, 1)
     kw, _ = law_kw(law, 1, rng)
     ctl = obdsmc.Controller(model, G[0], H[:, 0], 0.25, 1.0, **kw)
-    if law != "implicit":
-        for fn in (obdsmc.loop_matrix, obdsmc.stability):
-            with pytest.raises(obdsmc.ParameterError, match=r"^controller: the loop analysis models the "
-                                                            rf"boundary-layer law \(3\.3\) only; .*law='{law}'"):
-                fn(ctl)
+    for fn in (obdsmc.loop_matrix, obdsmc.stability):  # every one of these laws has a linear loop in its band
+        assert fn(ctl) is not None
     with pytest.raises(obdsmc.ParameterError, match=r"^law: the exported controller implements the "
                                                     rf"boundary-layer law \(3\.3\) only, got '{law}'"):
         obdsmc.export_c(ctl, tmp_path / "ctl")

@@ -255,8 +255,8 @@ def test_the_loop_analysis_and_the_c_exporter_refuse_another_law(tmp_path):
     rng, (A, B, C, G, H), model, xd, x0, xh0, q, eps = case(1, 1)
     ctl = obdsmc.Controller(model, G[0], H[:, 0], 0.25, 1.0, law="gao", q=q[0], epsilon=eps[0])
     for fn in (obdsmc.loop_matrix, obdsmc.stability):
-        with pytest.raises(obdsmc.ParameterError, match=r"^controller: the loop analysis models the "
-                                                        r"boundary-layer law \(3\.3\) only; .*law='gao'"):
+        with pytest.raises(obdsmc.ParameterError, match=r"^controller: the loop analysis models a loop that is "
+                                                        r"linear inside a band .*law='gao'"):
             fn(ctl)
     with pytest.raises(obdsmc.ParameterError, match=r"^law: the exported controller implements the "
                                                     r"boundary-layer law \(3\.3\) only, got 'gao'"):
