@@ -20,10 +20,33 @@ import numpy as np
 
 from obdsmc._typing import F64
 
+#: The switching laws the fixed-point step runs.
+LAWS = ("boundary_layer",)
+
+#: Why a law is not run in fixed point.
+REFUSED = {
+    "gao": "not yet transcribed to the fixed-point scheme",
+    "su": "not yet transcribed to the fixed-point scheme",
+    "implicit": "not yet transcribed to the fixed-point scheme",
+    "bartoszewicz": ("its reference s_d(k+1) = s(0) max(k* - k - 1, 0) / k* scales s(0) by a ratio that changes "
+                     "every sample, a division the fixed-point scheme (constant coefficients, products accumulated "
+                     "in 64 bits, and the error analysis of fixed_point_check) does not have"),
+}
+
 I64_MAX = 2**63 - 1
 I64_MIN = -(2**63)
 WORDS = {"q31": 32, "q15": 16}
 GUARD = {32: 22, 16: 8}
+
+
+def require_law(law: str, scalar: str) -> None:
+    """Refuses, naming ``scalar`` and the law, a law the fixed-point step does not run."""
+    if law not in LAWS:
+        from obdsmc._core import ParameterError
+
+        raise ParameterError(f"scalar: fixed point ({scalar!r}) runs the laws {', '.join(map(repr, LAWS))}, not "
+                             f"law={law!r}: {REFUSED.get(law, 'unknown law')}; export it with scalar='double' or "
+                             f"'float'")
 
 
 def sat64(a: int) -> int:

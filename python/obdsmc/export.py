@@ -52,6 +52,66 @@ def _controller_scenario(controller: Any, *, observer_delay: Any, computation_de
                                      xh0=xh0)
 
 
+#: Each switching law's step in the header comments and the docstring, in the project's notation
+#: (``eq(k) = G ((I - A) xp(k) + x_d(k+1) - x_d(k))``, the equivalent control's vector before ``(G B)^-1``).
+LAW_EQUATIONS = {
+    "boundary_layer": ("the boundary-layer law (3.3) with sat of (3.6), input by input",
+                       "u(k) = (G B)^-1 [eq(k) + K sat(s(k) / phi)]"),
+    "gao": ("Gao, Wang & Homaifa's reaching law (IEEE Trans. Ind. Electron. 42(2), 1995)",
+            "u(k) = (G B)^-1 [eq(k) + (q Ts) s(k) + (epsilon Ts) sgn(s(k))], sgn(0) = 0: "
+            "s(k+1) = (1 - q Ts) s(k) - epsilon Ts sgn(s(k)) on an exact model"),
+    "su": ("Su, Drakunov & Ozguner's O(T^2) law (IEEE Trans. Autom. Control 45(3), 2000)",
+           "u(k) = (G B)^-1 [eq(k) + s(k)] + dh(k), the disturbance estimate dh(k) = (G B)^-1 s(k) + r(k-1) "
+           "(dh(0) = 0) and the memory r(k) = u(k) - (G B)^-1 [eq(k) + s(k)] of the limited u(k): "
+           "s(k+1) = delta(k) - delta(k-1) on an exact model"),
+    "bartoszewicz": ("Bartoszewicz's switching-free reaching law (IEEE Trans. Ind. Electron. 45(4), 1998)",
+                     "u(k) = (G B)^-1 [eq(k) + s(k) - s_d(k+1) + (d_lower + d_upper) / 2], the reference "
+                     "s_d(k+1) = s(0) max(k* - k - 1, 0) / k* (memory: s(0) and the sample count)"),
+    "implicit": ("the implicit (Euler-backward) sign law",
+                 "u(k) = (G B)^-1 [eq(k) + proj_[-K, K](s(k))]: s(k+1) = s(k) - proj_[-K, K](s(k)) on an exact "
+                 "model"),
+}
+
+
+def _coefficients(sc: _core.Scenario) -> dict[str, Any]:
+    """The core's prepared coefficients of the scenario's controller and its law's parameters, as the loop's step
+    reads them.
+
+    ``_core.controller_coefficients`` prepares the tables of the boundary-layer law and refuses another law; the
+    tables it prepares (``A - H C``, ``G (I - A)``, ``(G B)^-1``, ``K``, ``1 / phi``, ...) do not depend on the law
+    (``Loop::new`` computes them from the design and the delays alone), so they are taken from the scenario with
+    its law set aside, after the core has checked the law's parameters as the loop runs them (the controller
+    runtime, the loop's own step on one lane, validates the full scenario). The law's parameters are the
+    scenario's values, which the core reads as they are: ``q_ts`` (``q_i Ts``), ``epsilon_ts``, ``d_lower``,
+    ``d_upper`` (``m`` values each) and ``reaching_steps``.
+    """
+    law = str(sc["law"])
+    if law == "boundary_layer":
+        coef = dict(_core.controller_coefficients(sc))
+    else:
+        _core.ControllerRuntime(sc)  # the core's checks of the full scenario, law included
+        plain = dict(sc)
+        plain.update(law="boundary_layer", q_ts=None, epsilon_ts=None, d_lower=None, d_upper=None,
+                     reaching_steps=None)
+        coef = dict(_core.controller_coefficients(cast("_core.Scenario", plain)))
+    m = int(coef["m"])
+    keys = cast("dict[str, Any]", sc)
+
+    def per_input(key: str) -> F64:
+        return np.broadcast_to(np.asarray(keys[key], dtype=np.float64), (m,)).copy()
+
+    coef["law"] = law
+    if law == "gao":
+        coef["q_ts"], coef["epsilon_ts"] = per_input("q_ts"), per_input("epsilon_ts")
+    elif law == "bartoszewicz":
+        lower, upper = per_input("d_lower"), per_input("d_upper")
+        coef["d_lower"], coef["d_upper"] = lower, upper
+        # the step's 0.5 (d_l + d_u), one IEEE sum and one exact halving, the same in NumPy
+        coef["mid"] = 0.5 * (lower + upper)
+        coef["reaching_steps"] = min(int(keys["reaching_steps"]), 2**64 - 1)
+    return coef
+
+
 def _literal(x: float, scalar: str) -> str:
     """``x`` as a C literal that reads back to the same value: the shortest round-trip decimal (Python's ``repr``
     for double, NumPy's float32 formatting for float, with the ``f`` suffix)."""
@@ -180,11 +240,12 @@ def export_c(controller: Any, path: PathLike, *, name: str = "obdsmc_ctl", scala
         raise ParameterError(f"scalar: must be one of {sorted(_SCALARS) + sorted(_fixed.WORDS)}, got {scalar!r}")
     sc = _controller_scenario(controller, observer_delay=observer_delay, computation_delay=computation_delay,
                               predictor=predictor, u_max=u_max, xh0=xh0)
-    coef = _core.controller_coefficients(sc)
+    coef = _coefficients(sc)
     ctl = controller
     n = int(coef["n"])
     x0 = np.zeros(n) if sc["xh0"] is None else sc["xh0"]
     if scalar in _fixed.WORDS:
+        _fixed.require_law(str(coef["law"]), scalar)
         plan = _fixed_plan(ctl, coef, ranges, scalar, margin, x0)
         header, source = _fixed.render(plan, name, _about(coef, ctl))
     else:
@@ -206,7 +267,33 @@ def _about(coef: dict[str, Any], ctl: Any) -> str:
             f"{model.name or '(unnamed)'}\n"
             f" * (Ts = {model.Ts!r} s): n = {n} states, m = {m} input(s), p = {p} output(s); observer delay d = {d},\n"
             f" * computational delay d_c = {dc}, predictor {'on' if predict else 'off'}, actuator limits "
-            f"{'on' if coef['u_max'] is not None else 'off'}.\n")
+            f"{'on' if coef['u_max'] is not None else 'off'}.\n"
+            + _law_lines(coef))
+
+
+def _law_lines(coef: dict[str, Any]) -> str:
+    """The header comment's lines on the switching law: its name, its equations and its parameters."""
+    law = str(coef.get("law", "boundary_layer"))
+    what, equation = LAW_EQUATIONS[law]
+    lines = [f"Switching law {law!r}: {what},"]
+    words = f"{equation}, with eq(k) = G ((I - A) xp(k) + x_d(k+1) - x_d(k)) and s(k) = G (x_d(k) - xp(k))".split()
+    line = ""
+    for w in words:
+        if len(line) + len(w) + 1 > 112:
+            lines.append(line)
+            line = "  " + w
+        else:
+            line = f"{line} {w}" if line else "  " + w
+    lines.append(line + ";")
+    fmt = np.array2string
+    if law == "gao":
+        lines.append(f"  q Ts = {fmt(coef['q_ts'], separator=', ')}, epsilon Ts = "
+                     f"{fmt(coef['epsilon_ts'], separator=', ')}")
+    elif law == "bartoszewicz":
+        lines.append(f"  d_lower = {fmt(coef['d_lower'], separator=', ')}, d_upper = "
+                     f"{fmt(coef['d_upper'], separator=', ')}, k* = {coef['reaching_steps']}")
+    lines.append("  then |u_i(k)| <= u_max_i where limited.")
+    return "".join(f" * {line}\n" for line in lines)
 
 
 def _render(coef: dict[str, Any], ctl: Any, name: str, scalar: str, xh0: F64) -> tuple[str, str]:
@@ -221,6 +308,24 @@ def _render(coef: dict[str, Any], ctl: Any, name: str, scalar: str, xh0: F64) ->
         return _literal(x, scalar)
 
     about = _about(coef, ctl)
+    law = str(coef.get("law", "boundary_layer"))
+    zero = lit(0.0)
+    kstar = f"{P}_REACHING_STEPS"
+    law_macros = (f"#define {kstar} {coef['reaching_steps']}ULL  /* k*, the samples the reference takes */\n"
+                  if law == "bartoszewicz" else "")
+    law_fields = {
+        "su": f"    {name}_real r[{P}_M];                         /* r(k-1): u(k-1) - (G B)^-1 [eq(k-1) + s(k-1)] */\n",
+        "bartoszewicz": (f"    {name}_real s0[{P}_M];                        /* s(0), the reference's start */\n"
+                         f"    unsigned long long k;                          /* the sample count, held at k* */\n"),
+    }.get(law, "")
+    law_init = {
+        "su": f"        st->r[i] = {zero};\n",
+        "bartoszewicz": f"        st->s0[i] = {zero};\n",
+    }.get(law, "")
+    if law == "bartoszewicz":
+        law_init_once = "    st->k = 0;\n"
+    else:
+        law_init_once = ""
     header = f"""/*
  * {name}.h: the observer-based discrete sliding mode controller, one sample at a time.
  *
@@ -243,7 +348,8 @@ def _render(coef: dict[str, Any], ctl: Any, name: str, scalar: str, xh0: F64) ->
 #define {P}_PREDICT {predict}  /* samples the predictor propagates */
 #define {P}_OBS_SLOTS {d + 1}
 #define {P}_IN_SLOTS {dc + 1}
-
+#define {P}_LAW "{law}"  /* the switching law */
+{law_macros}
 typedef {real} {name}_real;
 
 typedef struct {{
@@ -253,7 +359,7 @@ typedef struct {{
     {name}_real xh[{P}_N];                        /* the observer's estimate xh(k) */
     {name}_real gxd[{P}_M];                       /* G x_d(k+1), carried to the next sample */
     {name}_real s[{P}_M];                         /* the sliding variables s(k) of the last sample */
-    {name}_real u_obs[{P}_OBS_SLOTS * {P}_M];     /* u_c(k-1) ... u_c(k-1-d) */
+{law_fields}    {name}_real u_obs[{P}_OBS_SLOTS * {P}_M];     /* u_c(k-1) ... u_c(k-1-d) */
     {name}_real y_obs[{P}_OBS_SLOTS * {P}_P];     /* y(k-1) ... y(k-1-d) */
     {name}_real u_in[{P}_IN_SLOTS * {P}_M];       /* u(k) ... u(k-d_c) */
 }} {name}_state;
@@ -271,9 +377,17 @@ void {name}_applied(const {name}_state *st, {name}_real u[{P}_M]);
 
 #endif /* {P}_H */
 """
+    law = str(coef.get("law", "boundary_layer"))
     arrays = [("F", coef["F"], "A - H C"), ("B", coef["B"], "B"), ("H", coef["H"], "H"), ("G", coef["G"], "G"),
-              ("GM", coef["GM"], "G (I - A)"), ("INV_GB", coef["inv_GB"], "(G B)^-1"), ("K", coef["K"], "K"),
-              ("INV_PHI", coef["inv_phi"], "1 / phi"), ("XH0", xh0, "the initial estimate")]
+              ("GM", coef["GM"], "G (I - A)"), ("INV_GB", coef["inv_GB"], "(G B)^-1")]
+    # only the tables the law reads (an unused static table is a warning, and -Werror)
+    arrays += {"boundary_layer": [("K", coef["K"], "K"), ("INV_PHI", coef["inv_phi"], "1 / phi")],
+               "gao": [("QT", coef.get("q_ts"), "q Ts (the reaching law's rate)"),
+                       ("ET", coef.get("epsilon_ts"), "epsilon Ts (the reaching law's switching gain)")],
+               "su": [],
+               "bartoszewicz": [("MID", coef.get("mid"), "(d_lower + d_upper) / 2, as 0.5 (d_lower + d_upper)")],
+               "implicit": [("K", coef["K"], "K (the projection's bound)")]}[law]
+    arrays.append(("XH0", xh0, "the initial estimate"))
     if predict:
         arrays.insert(1, ("A", coef["A"], "A (the predictor)"))
     if limited:
@@ -311,6 +425,49 @@ void {name}_applied(const {name}_state *st, {name}_real u[{P}_M]);
         est_decl = f"    const {real} *est;\n"
     limit = (f"        ui = ui > -U_MAX[i] ? ui : -U_MAX[i];\n        ui = ui < U_MAX[i] ? ui : U_MAX[i];\n"
              if limited else "")
+    eq = "(gm + (gxd1 - st->gxd[i]))"
+    # each law's vector before (G B)^-1, in the step's order (rust/sim/step.rs, the law branch)
+    law_channel = {
+        "boundary_layer": (f"        zi = si * INV_PHI[i];\n        zi = zi > {lo} ? zi : {lo};\n"
+                           f"        zi = zi < {one} ? zi : {one};\n"
+                           f"        pre[i] = {fma}(K[i], zi, {eq[1:-1]});\n"),
+        "gao": (f"        /* sgn(s_i): +1, -1, or 0 */\n"
+                f"        sg = si > {zero} ? {one} : ({zero} > si ? {lo} : {zero});\n"
+                f"        pre[i] = {fma}(ET[i], sg, {fma}(QT[i], si, {eq}));\n"),
+        "su": f"        /* towards s(k+1) = 0; the estimate is added after (G B)^-1 */\n        pre[i] = {eq} + si;\n",
+        "bartoszewicz": (f"        if (!st->started) {{\n            st->s0[i] = si;\n        }}\n"
+                         f"        /* s_d(k+1) = s(0) c_k */\n"
+                         f"        pre[i] = {fma}(-ck, st->s0[i], {eq} + si) + MID[i];\n"),
+        "implicit": (f"        /* proj_[-K, K](s_i) */\n        zi = {zero} - K[i];\n        zi = si > zi ? si : zi;\n"
+                     f"        zi = zi < K[i] ? zi : K[i];\n        pre[i] = zi + {eq};\n"),
+    }[law]
+    law_pre = ""
+    law_post = ""
+    if law == "bartoszewicz":
+        # c_k = max(k* - k - 1, 0) / k* in double, as the core computes it
+        law_pre = (f"    /* c_k = max(k* - k - 1, 0) / k* (the count is held at k*, where c_k is 0) */\n"
+                   f"    rem = {kstar} - st->k;\n"
+                   f"    ck = ({real})((double)(rem > 0 ? rem - 1 : 0) / (double){kstar});\n")
+        law_post = f"    if (st->k < {kstar}) {{\n        ++st->k;\n    }}\n"
+    if law == "su":
+        law_u = (f"    /* a = (G B)^-1 (eq + s), u = a + dh with dh(k) = (G B)^-1 s(k) + r(k-1) (dh(0) = 0), the limits, "
+                 f"then r(k) = u(k) - a */\n"
+                 f"    for (i = 0; i < {P}_M; ++i) {{\n        {real} a, dh, ui;\n"
+                 + _dot("a", "INV_GB", f"i * {P}_M", "pre", f"{P}_M", fma, "        ")
+                 + f"        if (st->started) {{\n"
+                 + _dot("dh", "INV_GB", f"i * {P}_M", "st->s", f"{P}_M", fma, "            ")
+                 + f"            ui = a + (dh + st->r[i]);\n        }} else {{\n            ui = a;\n        }}\n"
+                 + limit
+                 + f"        st->r[i] = ui - a;\n        u[i] = ui;\n        st->u_in[st->in_head * {P}_M + i] = ui;\n"
+                   f"    }}\n")
+    else:
+        law_u = (f"    /* u(k) = (G B)^-1 pre, then the limits; into the input line */\n"
+                 f"    for (i = 0; i < {P}_M; ++i) {{\n        {real} ui;\n"
+                 + _dot("ui", "INV_GB", f"i * {P}_M", "pre", f"{P}_M", fma, "        ")
+                 + limit
+                 + f"        u[i] = ui;\n        st->u_in[st->in_head * {P}_M + i] = ui;\n    }}\n")
+    if law == "bartoszewicz":
+        est_decl += f"    unsigned long long rem;\n    {real} ck;\n"
     source = f"""/*
  * {name}.c: one sample of the observer-based discrete sliding mode loop (see {name}.h).
  *
@@ -344,10 +501,10 @@ void {name}_init({name}_state *st)
     for (i = 0; i < {P}_N; ++i) {{
         st->xh[i] = XH0[i];
     }}
-    for (i = 0; i < {P}_M; ++i) {{
+{law_init_once}    for (i = 0; i < {P}_M; ++i) {{
         st->gxd[i] = {lit(0.0)};
         st->s[i] = {lit(0.0)};
-    }}
+{law_init}    }}
     for (i = 0; i < {P}_OBS_SLOTS * {P}_M; ++i) {{
         st->u_obs[i] = {lit(0.0)};
     }}
@@ -372,24 +529,14 @@ void {name}_step({name}_state *st, const {real} y[{P}_P], const {real} xd_k[{P}_
 {_dot("acc", "G", f"i * {P}_N", "xd_k", f"{P}_N", fma, "            ")}            st->gxd[i] = acc;
         }}
     }}
-{obs}{pred}    /* the sliding variables and the law (3.3), input by input */
+{obs}{pred}{law_pre}    /* the sliding variables and the law, input by input */
     for (i = 0; i < {P}_M; ++i) {{
-        {real} gxd1, gx, gm, si, zi;
+        {real} gxd1, gx, gm, si{", zi" if law in ("boundary_layer", "implicit") else ""}{", sg" if law == "gao" else ""};
 {_dot("gxd1", "G", f"i * {P}_N", "xd_k1", f"{P}_N", fma, "        ")}{_dot("gx", "G", f"i * {P}_N", "est", f"{P}_N", fma, "        ")}        si = st->gxd[i] - gx;
-        zi = si * INV_PHI[i];
-        zi = zi > {lo} ? zi : {lo};
-        zi = zi < {one} ? zi : {one};
-{_dot("gm", "GM", f"i * {P}_N", "est", f"{P}_N", fma, "        ")}        pre[i] = {fma}(K[i], zi, gm + (gxd1 - st->gxd[i]));
-        st->s[i] = si;
+{_dot("gm", "GM", f"i * {P}_N", "est", f"{P}_N", fma, "        ")}{law_channel}        st->s[i] = si;
         st->gxd[i] = gxd1;
     }}
-    /* u(k) = (G B)^-1 pre, then the limits; into the input line */
-    for (i = 0; i < {P}_M; ++i) {{
-        {real} ui;
-{_dot("ui", "INV_GB", f"i * {P}_M", "pre", f"{P}_M", fma, "        ")}{limit}        u[i] = ui;
-        st->u_in[st->in_head * {P}_M + i] = ui;
-    }}
-{_fixed.line_tail(name, P, real, "j")}"""
+{law_u}{law_post}{_fixed.line_tail(name, P, real, "j")}"""
     return header, source
 
 
@@ -650,6 +797,10 @@ def verify_export(controller: Any, path: PathLike, xd: npt.ArrayLike, *, name: s
     if sizes != want:
         raise ParameterError(f"path: the code in {folder} has n, m, p = {sizes['N']}, {sizes['M']}, {sizes['P']}; "
                              f"the controller has {want['N']}, {want['M']}, {want['P']}")
+    law = re.search(rf'^#define {name.upper()}_LAW "(\w+)"', header.read_text(encoding="utf-8"), re.M)
+    if law is not None and law.group(1) != ctl.law:
+        raise ParameterError(f"path: the code in {folder} runs law={law.group(1)!r}; the controller runs "
+                             f"law={ctl.law!r}")
     cc = _compiler(compiler)
     if not isinstance(closed_loop, (bool, np.bool_)):
         raise ParameterError(f"closed_loop: must be True or False, got {closed_loop!r}")
@@ -953,7 +1104,8 @@ def fixed_point_check(controller: Any, xd: npt.ArrayLike, *, scalar: str = "q31"
         raise ParameterError(f"scalar: must be one of {sorted(_fixed.WORDS)}, got {scalar!r}")
     sc = _controller_scenario(ctl, observer_delay=observer_delay, computation_delay=computation_delay,
                               predictor=predictor, u_max=u_max, xh0=xh0)
-    coef = _core.controller_coefficients(sc)
+    coef = _coefficients(sc)
+    _fixed.require_law(str(coef["law"]), scalar)
     n, m, p = ctl.model.n, ctl.model.m, ctl.model.p
     true = true_plant(ctl.model, plant)
     xd_arr = v.matrix(xd, "xd")

@@ -1,0 +1,338 @@
+"""The C exporter runs every switching law: the boundary-layer law (3.3), Gao's reaching law, Su et al.'s O(T²)
+law, Bartoszewicz's law and the implicit sign law, each as rust/sim/step.rs computes it.
+
+Three ways: the compiled step against ``simulate`` bit for bit (laws × m, p × delays, predictor, limits; open and
+closed loop) and in single precision within the exporter's stated bound; the compiled step's controls against a
+NumPy transcription of each law's equations (``G B`` solved at every sample) fed the same measurements; and each
+law's documented behaviour of ``s`` on an exact model (``s(k+1) = (1 - q Ts) s(k) - epsilon Ts sgn(s(k))`` for
+Gao's, ``s(k+1) = s(k) - proj_[-K, K](s(k))`` for the implicit law, ``s(k+1) = 0`` under a constant disturbance
+for Su et al.'s, the reference ``s_d`` for Bartoszewicz's) on the numbers the compiled code computes.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import dataclasses
+import shutil
+import tempfile
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import obdsmc
+from obdsmc import export
+from numerics import random_loop, user_shapes
+
+CC = shutil.which("cc")
+needs_cc = pytest.mark.skipif(CC is None, reason="no C compiler ('cc') on PATH: the generated C cannot be built")
+TS = 0.05
+STEPS = 2000
+#: m inputs with p outputs: every m and every p of {1, 2, 3}
+CHANNELS = [(1, 1), (2, 3), (3, 2)]
+LAWS = {
+    "boundary_layer": {},
+    "gao": {"q": 0.3 / TS, "epsilon": 0.02 / TS},
+    "su": {},
+    "bartoszewicz": {"d_lower": -0.01, "d_upper": 0.02, "reaching_steps": 25},
+    "implicit": {},
+}
+#: The controller's options (the unseen input delay is the plant's, passed to the check only).
+OPTIONS = {
+    "plain": {},
+    "late data, limits": {"observer_delay": 1, "u_max": 0.4},
+    "predictor, computational and input delays, limits": {"observer_delay": 2, "predictor": True,
+                                                           "computation_delay": 1, "input_delay": 1, "u_max": 0.4},
+}
+CONTROLLER_KEYS = ("observer_delay", "computation_delay", "predictor", "u_max", "xh0")
+
+
+def controller(law, m, p, seed=0, n=4):
+    """A random stable model of ``n`` states, ``m`` inputs and ``p`` outputs, its LQ surface and an observer, under
+    ``law``."""
+    rng = np.random.default_rng(500 + 10 * m + p + seed)
+    A, B, C, _, H = random_loop(rng, n, m, p)
+    b, c = user_shapes(B, C)
+    model = obdsmc.Model(A, b, c, TS)
+    G = obdsmc.lqsmc(model, np.eye(n))
+    return obdsmc.Controller(model, G, H if p > 1 else H[:, 0], list(np.linspace(0.15, 0.3, m)) if m > 1 else 0.2,
+                             0.5, law=law, **LAWS[law])
+
+
+def reference(ctl, steps, seed=0):
+    """A desired trajectory of the model, ``x_d(k+1) = A x_d(k) + B u_d(k)``, driven by a smooth random input."""
+    rng = np.random.default_rng(seed)
+    m, n = ctl.model.m, ctl.model.n
+    ud = np.cumsum(0.05 * rng.standard_normal((steps, m)), axis=0) * np.exp(-np.arange(steps) / 400.0)[:, None]
+    xd = np.zeros((steps + 1, n))
+    for k in range(steps):
+        xd[k + 1] = ctl.model.A @ xd[k] + ctl.model.B2 @ ud[k]
+    return xd
+
+
+def signals(ctl, steps, seed=0):
+    rng = np.random.default_rng(seed + 1)
+    m, p = ctl.model.m, ctl.model.p
+    w = 0.05 * rng.standard_normal((steps, m))
+    v = 0.01 * rng.standard_normal((steps, p))
+    return (w if m > 1 else w[:, 0]), (v if p > 1 else v[:, 0])
+
+
+def export_and_check(ctl, folder, *, scalar="double", steps=STEPS, closed_loop=False, **opts):
+    xd = reference(ctl, steps)
+    w, v = signals(ctl, steps)
+    obdsmc.export_c(ctl, folder, scalar=scalar, **{k: x for k, x in opts.items() if k in CONTROLLER_KEYS})
+    check = obdsmc.verify_export(ctl, folder, xd, disturbance=w, noise=v, x0=np.full(ctl.model.n, 0.3),
+                                 closed_loop=closed_loop, divergence_bound=1e12, **opts)
+    return check, xd, w, v
+
+
+def run_compiled(folder, y, xd, m, name="obdsmc_ctl"):
+    """The compiled step of ``folder`` fed the measurements ``y`` (N, p): its ``u`` and ``s`` (N, m), in double."""
+    steps = len(y)
+    dptr = ctypes.POINTER(ctypes.c_double)
+    y = np.ascontiguousarray(y, dtype=np.float64)
+    xd = np.ascontiguousarray(xd[:steps + 1], dtype=np.float64)
+    u, s = np.zeros((steps, m)), np.zeros((steps, m))
+    with tempfile.TemporaryDirectory() as tmp:
+        driver = Path(tmp) / "driver.c"
+        driver.write_text(export._driver(name), encoding="utf-8")
+        so, _ = export._build(CC, Path(folder), name, Path(folder) / f"{name}.c", driver, Path(tmp))
+        run = getattr(so, f"{name}_run_sequence")
+        run.argtypes = [ctypes.c_long, dptr, dptr, dptr, dptr]
+        run(steps, *(a.ctypes.data_as(dptr) for a in (y, xd, u, s)))
+        del so
+    return u, s
+
+
+# ---------------------------------------------------------------------------------------------------------------
+# Bit for bit against simulate
+
+
+@needs_cc
+@pytest.mark.parametrize("options", OPTIONS, ids=list(OPTIONS))
+@pytest.mark.parametrize("m, p", CHANNELS, ids=[f"m{m}p{p}" for m, p in CHANNELS])
+@pytest.mark.parametrize("law", LAWS)
+def test_every_law_is_bit_identical_in_double(law, m, p, options, tmp_path):
+    ctl = controller(law, m, p)
+    check, *_ = export_and_check(ctl, tmp_path, **OPTIONS[options])
+    assert check.samples == STEPS and check.scalar == "double", check
+    assert check.identical and check.first_mismatch is None and check.max_ulps == 0, check
+
+
+@needs_cc
+@pytest.mark.parametrize("m, p", CHANNELS, ids=[f"m{m}p{p}" for m, p in CHANNELS])
+@pytest.mark.parametrize("law", LAWS)
+def test_every_law_closing_the_loop_is_bit_identical(law, m, p, tmp_path):
+    ctl = controller(law, m, p, seed=1)
+    check, *_ = export_and_check(ctl, tmp_path, closed_loop=True, steps=1000, observer_delay=1,
+                                 computation_delay=1, predictor=True, u_max=0.4)
+    assert check.closed_loop and check.identical, check
+
+
+@pytest.mark.parametrize("m, p", CHANNELS, ids=[f"m{m}p{p}" for m, p in CHANNELS])
+@pytest.mark.parametrize("law", [law for law in LAWS if law != "boundary_layer"])
+def test_the_checked_runs_tell_each_law_from_the_boundary_layer_law(law, m, p):
+    """Were a law exported as the boundary-layer law, the identity above would fail: on these runs every law's
+    controls differ from the boundary-layer law's with the same design, and the limits bind."""
+    ctl = controller(law, m, p)
+    plain = dataclasses.replace(ctl, law="boundary_layer", **{k: None for k in LAWS[law]})
+    xd = reference(ctl, 600)
+    w, v = signals(ctl, 600)
+    opts = {"disturbance": w, "noise": v, "x0": np.full(ctl.model.n, 0.3), "observer_delay": 1, "u_max": 0.4}
+    got, bl = obdsmc.simulate(ctl, xd, **opts), obdsmc.simulate(plain, xd, **opts)
+    assert np.max(np.abs(got.u - bl.u)) > 1e-3
+    assert np.any(np.abs(got.u) == 0.4)
+
+
+@needs_cc
+@pytest.mark.parametrize("law", [law for law in LAWS if law != "boundary_layer"])
+def test_the_source_runs_the_law_and_verify_refuses_another_laws_code(law, tmp_path):
+    ctl = controller(law, 2, 3)
+    h, c = obdsmc.export_c(ctl, tmp_path)
+    header, source = h.read_text(), c.read_text()
+    assert f'#define OBDSMC_CTL_LAW "{law}"' in header and f"Switching law {law!r}" in header
+    assert "INV_PHI" not in source  # the boundary layer's 1/phi is not read
+    assert {"gao": "sgn(s_i)", "su": "st->r[i]", "bartoszewicz": "st->s0[i]", "implicit": "proj_[-K, K]"}[law] in source
+    plain = dataclasses.replace(ctl, law="boundary_layer", **{k: None for k in LAWS[law]})
+    with pytest.raises(obdsmc.ParameterError, match=rf"path: the code in .* runs law={law!r}; the controller runs "
+                                                    r"law='boundary_layer'"):
+        obdsmc.verify_export(plain, tmp_path, reference(ctl, 20))
+
+
+def test_the_law_parameters_are_the_cores(tmp_path):
+    """The tables of Gao's and Bartoszewicz's laws hold the scenario's values as the core reads them."""
+    import re
+
+    gao = controller("gao", 3, 2)
+    _, c = obdsmc.export_c(gao, tmp_path)
+    text = c.read_text()
+
+    def table(key):
+        body = re.search(rf"static const double {key}\[\d+\] = \{{(.*?)\}};", text, re.S).group(1)
+        return np.array([float(x) for x in body.replace("\n", " ").split(",")])
+
+    assert np.array_equal(table("QT"), gao.q * TS) and np.array_equal(table("ET"), gao.epsilon * TS)
+    bz = controller("bartoszewicz", 1, 1)
+    h, c = obdsmc.export_c(bz, tmp_path)
+    text = c.read_text()
+    assert np.array_equal(table("MID"), [0.5 * (-0.01 + 0.02)])
+    assert "#define OBDSMC_CTL_REACHING_STEPS 25ULL" in h.read_text()
+
+
+# ---------------------------------------------------------------------------------------------------------------
+# Single precision
+
+
+@needs_cc
+@pytest.mark.parametrize("m, p", CHANNELS, ids=[f"m{m}p{p}" for m, p in CHANNELS])
+@pytest.mark.parametrize("law", LAWS)
+def test_every_law_in_float_follows_double_within_single_precision(law, m, p, tmp_path):
+    """The exporter's bound for single precision, in closed loop. (These random designs are not robust to late
+    data: a sample of it puts several laws into a limit cycle on the limits, where float and double part ways as
+    two runs of any such loop do; the bound is for a loop that settles, as here.)"""
+    ctl = controller(law, m, p)
+    steps = 1000
+    xd = reference(ctl, steps)
+    _, v = signals(ctl, steps)
+    obdsmc.export_c(ctl, tmp_path, scalar="float", u_max=1.0)
+    check = obdsmc.verify_export(ctl, tmp_path, xd, noise=0.2 * v, x0=np.full(ctl.model.n, 0.3), u_max=1.0,
+                                 closed_loop=True)
+    assert check.scalar == "float" and not check.identical
+    assert 1e-9 < check.max_rel_error < 1e-3, (law, m, p, check.max_rel_error)
+
+
+# ---------------------------------------------------------------------------------------------------------------
+# A NumPy transcription of each law, fed the measurements
+
+
+def transcribed_controller(ctl, y, xh, u, xd, *, d=0, dc=0, u_max=None):
+    """Every sample of the controller from its equations (no predictor), one step at a time from the recorded
+    signals (so that the controller's own dynamics, unstable for some designs, cannot amplify the rounding of a
+    long run): the observer ``xh(k) = (A - H C) xh(k-1) + B u_c(k-1-d) + H y(k-1-d)`` from the recorded
+    ``xh(k-1)``, ``eq = G ((I - A) xh + x_d(k+1) - x_d(k))``, ``s = G (x_d(k) - xh)`` and ``G B u`` solved for
+    ``eq + K sat(s / phi)`` (boundary layer), ``eq + q Ts s + epsilon Ts sgn(s)`` (Gao),
+    ``eq + s + G B dh`` with ``dh(k) = (G B)^-1 s(k) + r(k-1)``, ``r(k-1) = u(k-1) - (G B)^-1 (eq(k-1) + s(k-1))``
+    of the recorded ``u(k-1)`` (Su et al., ``dh(0) = 0``), ``eq + s - s(0) max(k* - k - 1, 0) / k* +
+    (d_lower + d_upper) / 2`` (Bartoszewicz) or ``eq + clip(s, -K, K)`` (implicit); then the limits. Returns the
+    transcribed ``xh``, ``s`` and ``u``."""
+    model = ctl.model
+    A, B, C = model.A, model.B2, model.C2
+    n, m, p = model.n, model.m, model.p
+    G = np.atleast_2d(ctl.G).reshape(m, n)
+    H = np.asarray(ctl.H).reshape(n, p)
+    K, phi = np.broadcast_to(ctl.K, (m,)), np.broadcast_to(ctl.phi, (m,))
+    GB = G @ B
+    xhs, ss, us = [], [], []
+    uc = lambda i: u[i - dc] if i - dc >= 0 else np.zeros(m)  # noqa: E731
+    s0 = r = None
+    for k in range(len(y)):
+        xk = xh[k - 1] if k >= 1 else np.zeros(n)
+        if k >= 1:
+            j = k - 1 - d
+            xk = (A - H @ C) @ xk + B @ uc(j) + H @ (y[j] if j >= 0 else np.zeros(p))
+        s = G @ (xd[k] - xk)
+        eq = G @ ((np.eye(n) - A) @ xk + xd[k + 1] - xd[k])
+        if ctl.law == "boundary_layer":
+            uk = np.linalg.solve(GB, eq + K * np.clip(s / phi, -1, 1))
+        elif ctl.law == "gao":
+            uk = np.linalg.solve(GB, eq + ctl.q * TS * s + ctl.epsilon * TS * np.sign(s))
+        elif ctl.law == "su":
+            a = np.linalg.solve(GB, eq + s)
+            uk = a + (np.linalg.solve(GB, s) + r if k >= 1 else 0)
+            r = u[k] - a  # the memory of the recorded (limited) u(k)
+        elif ctl.law == "bartoszewicz":
+            s0 = s.copy() if k == 0 else s0
+            kstar = ctl.reaching_steps
+            uk = np.linalg.solve(GB, eq + s - s0 * max(kstar - k - 1, 0) / kstar + 0.5 * (ctl.d_lower + ctl.d_upper))
+        else:
+            uk = np.linalg.solve(GB, eq + np.clip(s, -K, K))
+        if u_max is not None:
+            uk = np.clip(uk, -u_max, u_max)
+        xhs.append(xk)
+        ss.append(s)
+        us.append(uk)
+    return np.array(xhs), np.array(ss), np.array(us)
+
+
+@needs_cc
+@pytest.mark.parametrize("options", [{}, {"d": 1, "dc": 1, "u_max": 0.4}], ids=["plain", "delays, limits"])
+@pytest.mark.parametrize("m, p", CHANNELS, ids=[f"m{m}p{p}" for m, p in CHANNELS])
+@pytest.mark.parametrize("law", LAWS)
+def test_the_compiled_step_follows_a_numpy_transcription_of_its_law(law, m, p, options, tmp_path):
+    ctl = controller(law, m, p)
+    steps = 400
+    xd = reference(ctl, steps)
+    w, v = signals(ctl, steps)
+    d, dc, u_max = options.get("d", 0), options.get("dc", 0), options.get("u_max")
+    opts = {"observer_delay": d, "computation_delay": dc, "u_max": u_max}
+    tr = obdsmc.simulate(ctl, xd, disturbance=w, noise=v, x0=np.full(ctl.model.n, 0.3), **opts)
+    y = tr.y.reshape(steps, p)
+    obdsmc.export_c(ctl, tmp_path, **opts)
+    u, s = run_compiled(tmp_path, y, xd, m)
+    # the compiled code's u and s are simulate's (whose estimates the transcription starts each sample from)
+    assert np.array_equal(u.reshape(tr.u.shape), tr.u) and np.array_equal(s.reshape(tr.s.shape), tr.s)
+    xh_t, s_t, u_t = transcribed_controller(ctl, y, tr.xh, u, xd, d=d, dc=dc, u_max=u_max)
+    for got, want in ((tr.xh, xh_t), (s, s_t), (u, u_t)):
+        scale = max(1.0, float(np.max(np.abs(want))))
+        np.testing.assert_allclose(got, want, rtol=1e-11, atol=1e-12 * scale)
+
+
+# ---------------------------------------------------------------------------------------------------------------
+# Each law's documented behaviour of s, on the compiled code's numbers
+
+
+@needs_cc
+@pytest.mark.parametrize("m, p", CHANNELS, ids=[f"m{m}p{p}" for m, p in CHANNELS])
+@pytest.mark.parametrize("law", LAWS)
+def test_the_compiled_law_makes_s_do_what_the_law_says(law, m, p, tmp_path):
+    """On an exact model with an exact initial estimate (``xh(0) = x(0)``, no noise, no limits) the estimate stays
+    exact and ``s`` follows the law's own recursion (for Su et al.'s law, under a constant disturbance, ``s``
+    settles to 0); the compiled code's ``s`` (bit for bit ``simulate``'s) is checked."""
+    ctl = controller(law, m, p)
+    n, steps = ctl.model.n, 80
+    xd = reference(ctl, steps)
+    x0 = np.linspace(0.5, -0.4, n)
+    w = np.tile(np.linspace(0.02, 0.04, m), (steps, 1)) if law == "su" else None  # a constant disturbance
+    wd = None if w is None else (w if m > 1 else w[:, 0])
+    obdsmc.export_c(ctl, tmp_path, xh0=x0)
+    check = obdsmc.verify_export(ctl, tmp_path, xd, x0=x0, xh0=x0, disturbance=wd, closed_loop=True)
+    assert check.identical, check
+    s = obdsmc.simulate(ctl, xd, x0=x0, xh0=x0, disturbance=wd).s.reshape(steps, m)
+    scale = max(1.0, float(np.max(np.abs(s))))
+    tol = 1e-9 * scale
+    K = np.broadcast_to(ctl.K, (m,))
+    if law == "boundary_layer":
+        want = s[:-1] - K * np.clip(s[:-1] / ctl.phi, -1, 1)
+    elif law == "gao":
+        want = (1 - ctl.q * TS) * s[:-1] - ctl.epsilon * TS * np.sign(s[:-1])
+    elif law == "su":
+        # s(k+1) = delta(k) - delta(k-1): under a constant disturbance delta settles (the observer's error does,
+        # A - H C being stable) and s with it to 0, after a transient the disturbance causes
+        assert np.max(np.abs(s[1:10])) > 1e-3
+        s, want = s[-21:], np.zeros((20, m))
+    elif law == "bartoszewicz":
+        kstar = ctl.reaching_steps
+        ks = np.arange(1, steps)
+        want = s[0] * (np.maximum(kstar - ks, 0) / kstar)[:, None] - 0.5 * (ctl.d_lower + ctl.d_upper)
+    else:
+        want = s[:-1] - np.clip(s[:-1], -K, K)
+    np.testing.assert_allclose(s[1:], want, rtol=0, atol=tol)
+
+
+# ---------------------------------------------------------------------------------------------------------------
+# Fixed point
+
+
+@pytest.mark.parametrize("scalar", ["q31", "q15"])
+@pytest.mark.parametrize("law", ["bartoszewicz"])
+def test_fixed_point_refuses_the_laws_it_does_not_run_by_name(law, scalar, tmp_path):
+    ctl = controller(law, 2, 3)
+    xd = reference(ctl, 50)
+    tr = obdsmc.simulate(ctl, xd)
+    with pytest.raises(obdsmc.ParameterError, match=rf"scalar: fixed point \('{scalar}'\) runs the laws .*not "
+                                                    rf"law='{law}': "):
+        obdsmc.export_c(ctl, tmp_path, scalar=scalar, ranges=tr)
+    with pytest.raises(obdsmc.ParameterError, match=rf"scalar: .*law='{law}'"):
+        obdsmc.fixed_point_check(ctl, xd, scalar=scalar)
+    assert not any(tmp_path.iterdir())
