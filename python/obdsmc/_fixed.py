@@ -514,11 +514,12 @@ void {name}_step({name}_state *st, const {it} y[{P}_P], const {it} xd_k[{P}_N],
     return header, source
 
 
-def line_tail(name: str, P: str, real: str, var: str) -> str:
+def line_tail(name: str, P: str, real: str, var: str, extra: str = "") -> str:
     """The C text that ends a generated ``step`` and defines ``applied``: the input line's head advanced, the oldest
     observer slot given ``u_c(k) = u(k - d_c)`` and ``y(k)``, and ``applied`` reading ``u_c(k)`` back. ``P`` is the
-    macro prefix, ``real`` the scalar type, ``var`` the step's declared loop variable; shared by the floating-point
-    and the fixed-point exports."""
+    macro prefix, ``real`` the scalar type, ``var`` the step's declared loop variable, ``extra`` C text run once
+    the oldest slot holds ``u_c(k)`` and before the observer line's head moves on (the running sum's update);
+    shared by the floating-point and the fixed-point exports."""
     v = var
     return f"""    st->in_head = st->in_head + 1 == {P}_IN_SLOTS ? 0 : st->in_head + 1;
     /* the oldest observer slot takes u_c(k) = u(k - d_c) (the oldest of the input line) and y(k) */
@@ -526,7 +527,7 @@ def line_tail(name: str, P: str, real: str, var: str) -> str:
     for ({v} = 0; {v} < {P}_M; ++{v}) {{
         st->u_obs[oh * {P}_M + {v}] = st->u_in[st->in_head * {P}_M + {v}];
     }}
-    for ({v} = 0; {v} < {P}_P; ++{v}) {{
+{extra}    for ({v} = 0; {v} < {P}_P; ++{v}) {{
         st->y_obs[oh * {P}_P + {v}] = y[{v}];
     }}
     st->obs_head = oh + 1 == {P}_OBS_SLOTS ? 0 : oh + 1;

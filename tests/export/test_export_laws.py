@@ -181,6 +181,80 @@ def test_the_law_parameters_are_the_cores(tmp_path):
 
 
 # ---------------------------------------------------------------------------------------------------------------
+# The predictor's running sum (observer delays from 4 on)
+
+
+@needs_cc
+@pytest.mark.parametrize("d", [4, 7])
+@pytest.mark.parametrize("m, p", CHANNELS, ids=[f"m{m}p{p}" for m, p in CHANNELS])
+@pytest.mark.parametrize("law", LAWS)
+def test_the_running_predictor_is_bit_identical(law, m, p, d, tmp_path):
+    """From ``d = 4`` on the core keeps the predictor's sum running (rust/sim/predictor.rs): the code carries
+    ``A^d`` and ``-(A^d B)`` computed as the core computes them, the sum in its state, and the re-anchoring."""
+    ctl = controller(law, m, p)
+    check, *_ = export_and_check(ctl, tmp_path, steps=600, observer_delay=d, predictor=True, computation_delay=1,
+                                 u_max=0.4)
+    source = (tmp_path / "obdsmc_ctl.c").read_text()
+    assert "static const double AD[" in source and "static const double NEG_ADB[" in source
+    assert check.identical, check
+
+
+@needs_cc
+def test_the_beams_running_predictor_is_bit_identical(tmp_path):
+    from obdsmc.reproduce import thesis as reproduce
+
+    red = reproduce.section_4_3_case(10).controller
+    for d in (4, 6, 13):
+        obdsmc.export_c(red, tmp_path, observer_delay=d, predictor=True, u_max=2.0)
+        check = obdsmc.verify_export(red, tmp_path, obdsmc.xd_lqr(red.model, 2000), observer_delay=d, predictor=True,
+                                     u_max=2.0, noise=0.01)
+        assert check.identical, (d, check)
+
+
+@needs_cc
+def test_a_growing_a_to_the_d_keeps_the_direct_sum(tmp_path):
+    """Where ``||A^d||_inf`` exceeds the core's bound (1e4) the core, and so the code, sums directly."""
+    rng = np.random.default_rng(3)
+    A = np.array([[1.2, 0.1], [0.0, 1.1]])
+    model = obdsmc.Model(A, [0.0, 1.0], [1.0, 0.0], 0.01)
+    ctl = obdsmc.Controller(model, obdsmc.place_g(model, [0.5]), obdsmc.observer_gain(model, [0.2, 0.3]), 0.2, 0.5)
+    d = 60
+    assert np.abs(np.linalg.matrix_power(A, d)).sum(axis=1).max() > 1e4
+    obdsmc.export_c(ctl, tmp_path, observer_delay=d, predictor=True)
+    assert "AD[" not in (tmp_path / "obdsmc_ctl.c").read_text()
+    check = obdsmc.verify_export(ctl, tmp_path, np.zeros((201, 2)), observer_delay=d, predictor=True,
+                                 noise=0.01 * rng.standard_normal(200), divergence_bound=1e300)
+    assert check.identical, check
+
+
+def test_the_fused_multiply_add_of_the_running_sum_is_the_c_librarys():
+    """The exporter's ``fma`` (exact rationals, correctly rounded) against the C library's, bit for bit: random
+    operands over the exponent range, zeros of both signs, subnormals, cancellations, overflow."""
+    import ctypes.util
+    import math
+
+    path = ctypes.util.find_library("m")
+    if path is None:
+        pytest.skip("no C math library to compare with")
+    libm = ctypes.CDLL(path)
+    libm.fma.restype = ctypes.c_double
+    libm.fma.argtypes = [ctypes.c_double] * 3
+    rng = np.random.default_rng(11)
+    special = [0.0, -0.0, 5e-324, -5e-324, 1e-310, 1.7e308, -1.7e308]
+    cases = []
+    for _ in range(20000):
+        a, b, c = (float(rng.choice(special)) if rng.random() < 0.2 else
+                   float(rng.uniform(-1, 1) * 10.0 ** rng.integers(-300, 300)) for _ in range(3))
+        cases.append((a, b, c))
+        x, y = float(rng.uniform(-2, 2)), float(rng.uniform(-2, 2))
+        cases.append((x, y, -(x * y) * (1 + float(rng.choice([0.0, 1.1e-16, -1.1e-16])))))
+    for a, b, c in cases:
+        got, want = export._fma(a, b, c), libm.fma(a, b, c)
+        assert np.float64(got).view(np.int64) == np.float64(want).view(np.int64) or (math.isnan(got) and
+                                                                                       math.isnan(want)), (a, b, c)
+
+
+# ---------------------------------------------------------------------------------------------------------------
 # Single precision
 
 
