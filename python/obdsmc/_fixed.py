@@ -8,6 +8,14 @@ Every signal entry ``v`` is an integer ``V`` of the word (32 or 16 bits) with it
 ``d``'s format (22 for q31, 8 for q15): each product ``C_j X_j`` (exact in 64 bits) is shifted to ``f_d + G``
 fractional bits, rounding half up, and added with saturation; the sum is shifted to ``f_d``, rounded, and
 saturated to the word. The law's ``sat(s / phi)`` lives in ``f = W - 2`` (``|z| <= 1``).
+
+The switching laws, each its vector ``pre`` before ``(G B)^-1`` as one dot product with
+``eq = G (I - A) xp + (G x_d(k+1) - G x_d(k))``: the boundary-layer law ``K sat(s / phi) + eq``; Gao's
+``(q Ts) s + (epsilon Ts) sgn(s) + eq`` with ``sgn(s)`` in ``{-1, 0, 1}`` (``f = 0``); the implicit law
+``proj_[-K, K](s) + eq``, ``s`` clamped to ``K`` rounded to the format of ``s``; Su et al.'s ``s + eq``, then
+``u = (G B)^-1 pre`` at ``k = 0`` and ``u = (G B)^-1 pre + (G B)^-1 s + r(k-1)`` (one accumulator) after, the
+limits, and the memory ``r(k) = u(k) - (G B)^-1 pre`` in a format of its own (its range on the trajectory).
+Bartoszewicz's law is refused (:data:`REFUSED`).
 """
 
 from __future__ import annotations
@@ -20,14 +28,13 @@ import numpy as np
 
 from obdsmc._typing import F64
 
-#: The switching laws the fixed-point step runs.
-LAWS = ("boundary_layer",)
+#: The switching laws the fixed-point step runs: each law's vector before ``(G B)^-1`` is one dot product of
+#: constant coefficients (``K``, ``q Ts``, ``epsilon Ts``, ``1``) with signals and a clamp or a sign, and Su et
+#: al.'s estimate two more (``u`` and the memory ``r``), all within the scheme above.
+LAWS = ("boundary_layer", "gao", "su", "implicit")
 
 #: Why a law is not run in fixed point.
 REFUSED = {
-    "gao": "not yet transcribed to the fixed-point scheme",
-    "su": "not yet transcribed to the fixed-point scheme",
-    "implicit": "not yet transcribed to the fixed-point scheme",
     "bartoszewicz": ("its reference s_d(k+1) = s(0) max(k* - k - 1, 0) / k* scales s(0) by a ratio that changes "
                      "every sample, a division the fixed-point scheme (constant coefficients, products accumulated "
                      "in 64 bits, and the error analysis of fixed_point_check) does not have"),
@@ -109,6 +116,9 @@ class Plan:
     coef: dict[str, list[list[tuple[int, int]]]]
     u_max: list[int] | None
     xh0: list[int]
+    law: str = "boundary_layer"
+    #: the implicit law's bound K_i in the format of s_i
+    k_s: list[int] = field(default_factory=list)
 
     @property
     def guard(self) -> int:
@@ -144,7 +154,19 @@ def _ranges(coef: dict[str, Any], tr: Any, u_max: F64 | None) -> dict[str, F64]:
                 z = A @ z + B @ (uc[i] if i >= 0 else np.zeros(m))
             est[k] = z
     gxd = xd @ G.T
-    pre = np.clip(s * inv_phi, -1, 1) * K + est @ GM.T + (gxd[1:] - gxd[:-1])
+    eq = est @ GM.T + (gxd[1:] - gxd[:-1])
+    law = str(coef.get("law", "boundary_layer"))
+    extra: dict[str, F64] = {}
+    if law == "gao":
+        pre = eq + np.asarray(coef["q_ts"]) * s + np.asarray(coef["epsilon_ts"]) * np.sign(s)
+    elif law == "implicit":
+        pre = eq + np.clip(s, -K, K)
+    elif law == "su":
+        pre = eq + s
+        # the memory r(k) = u(k) - (G B)^-1 pre(k)
+        extra["r"] = u - pre @ np.asarray(coef["inv_GB"]).T
+    else:
+        pre = np.clip(s * inv_phi, -1, 1) * K + eq
     top = np.abs(u).max(axis=0) if N else np.zeros(m)
     if u_max is not None:
         top = np.maximum(top, u_max)
@@ -153,7 +175,7 @@ def _ranges(coef: dict[str, Any], tr: Any, u_max: F64 | None) -> dict[str, F64]:
         return np.abs(a).max(axis=0) if len(a) else np.zeros(a.shape[1])
 
     return {"xd": amax(xd), "y": amax(y), "xh": np.maximum(amax(xh), amax(est)), "gxd": amax(gxd), "s": amax(s),
-            "pre": amax(pre), "u": top}
+            "pre": amax(pre), "u": top, **{k: amax(a) for k, a in extra.items()}}
 
 
 def make_plan(coef: dict[str, Any], tr: Any, word: int, margin: float, xh0: F64) -> Plan:
@@ -167,13 +189,19 @@ def make_plan(coef: dict[str, Any], tr: Any, word: int, margin: float, xh0: F64)
                         ("INV_GB", "inv_GB"))}
     q["K"] = [[coefficient(float(c), word)] for c in coef["K"]]
     q["INV_PHI"] = [[coefficient(float(c), word)] for c in coef["inv_phi"]]
+    law = str(coef.get("law", "boundary_layer"))
+    if law == "gao":
+        q["QT"] = [[coefficient(float(c), word)] for c in coef["q_ts"]]
+        q["ET"] = [[coefficient(float(c), word)] for c in coef["epsilon_ts"]]
     top = 2 ** (word - 1) - 1
     lim = None if u_max is None else [min(top, int(math.floor(float(u) * 2.0 ** f + 0.5)))
                                       for u, f in zip(u_max, frac["u"])]
     x0 = [max(-top - 1, min(top, int(math.floor(float(v) * 2.0 ** f + 0.5)))) for v, f in zip(xh0, frac["xh"])]
+    k_s = ([min(top, int(math.floor(float(k) * 2.0 ** f + 0.5))) for k, f in zip(coef["K"], frac["s"])]
+           if law == "implicit" else [])
     return Plan(word=word, margin=margin, n=int(coef["n"]), m=int(coef["m"]), p=int(coef["p"]),
                 d=int(coef["observer_delay"]), dc=int(coef["computation_delay"]), predict=int(coef["predict"]),
-                frac=frac, ranges=ranges, coef=q, u_max=lim, xh0=x0)
+                frac=frac, ranges=ranges, coef=q, u_max=lim, xh0=x0, law=law, k_s=k_s)
 
 
 def quantize(values: F64, fracs: list[int], word: int) -> list[int]:
@@ -215,12 +243,31 @@ def _terms(plan: Plan) -> dict[str, Any]:
                  + [term((-c["G"][i][j][0], c["G"][i][j][1]), fr["xh"][j], fr["s"][i], ("x", j))
                     for j in range(n)]) for i in range(m)]
     out["z"] = [(fz, [term(c["INV_PHI"][i][0], fr["s"][i], fz, ("s", i))]) for i in range(m)]
-    out["pre"] = [(fr["pre"][i], [term(c["K"][i][0], fz, fr["pre"][i], ("z", i))]
+    # each law's own terms of its vector before (G B)^-1, then eq = G (I - A) xp + (G x_d(k+1) - G x_d(k))
+    law = plan.law
+    if law == "gao":  # q Ts s + epsilon Ts sgn(s), sgn(s) in {-1, 0, 1} with f = 0
+        own = [[term(c["QT"][i][0], fr["s"][i], fr["pre"][i], ("s", i)),
+                term(c["ET"][i][0], 0, fr["pre"][i], ("sg", i))] for i in range(m)]
+    elif law == "implicit":  # proj_[-K, K](s), in the format of s
+        own = [[term(one, fr["s"][i], fr["pre"][i], ("zc", i))] for i in range(m)]
+    elif law == "su":  # s
+        own = [[term(one, fr["s"][i], fr["pre"][i], ("s", i))] for i in range(m)]
+    else:  # K sat(s / phi)
+        own = [[term(c["K"][i][0], fz, fr["pre"][i], ("z", i))] for i in range(m)]
+    out["pre"] = [(fr["pre"][i], own[i]
                    + [term(c["GM"][i][j], fr["xh"][j], fr["pre"][i], ("x", j)) for j in range(n)]
                    + [term(one, fr["gxd"][i], fr["pre"][i], ("g1", i)), term(minus, fr["gxd"][i], fr["pre"][i],
                                                                               ("g", i))]) for i in range(m)]
     out["u"] = [(fr["u"][i], [term(c["INV_GB"][i][j], fr["pre"][j], fr["u"][i], ("pre", j)) for j in range(m)])
                 for i in range(m)]
+    if law == "su":
+        # k >= 1: u = (G B)^-1 pre + (G B)^-1 s + r(k-1) in one accumulator; then r(k) = u(k) - (G B)^-1 pre
+        out["u_su"] = [(fr["u"][i], out["u"][i][1]
+                        + [term(c["INV_GB"][i][j], fr["s"][j], fr["u"][i], ("s", j)) for j in range(m)]
+                        + [term(one, fr["r"][i], fr["u"][i], ("r", i))]) for i in range(m)]
+        out["r"] = [(fr["r"][i], [term(one, fr["u"][i], fr["r"][i], ("u", i))]
+                     + [term((-c["INV_GB"][i][j][0], c["INV_GB"][i][j][1]), fr["pre"][j], fr["r"][i], ("pre", j))
+                        for j in range(m)]) for i in range(m)]
     return out
 
 
@@ -245,6 +292,7 @@ class Model:
         self.u_obs = [[0] * pl.m for _ in range(pl.d + 1)]
         self.y_obs = [[0] * pl.p for _ in range(pl.d + 1)]
         self.u_in = [[0] * pl.m for _ in range(pl.dc + 1)]
+        self.r = [0] * pl.m
         self.obs_head = 0
         self.in_head = 0
 
@@ -281,15 +329,25 @@ class Model:
         src2: dict[str, Any] = {"x": est, "g": self.gxd, "g1": gxd1}
         s = [self._dot(fd, ts, lambda o: src2[o[0]][o[1]]) for fd, ts in T["s"]]
         src2["s"] = s
-        one = 1 << T["fz"]
-        z = [max(-one, min(one, self._dot(fd, ts, lambda o: src2[o[0]][o[1]], counted=False))) for fd, ts in T["z"]]
-        src2["z"] = z
+        if pl.law == "gao":
+            src2["sg"] = [1 if si > 0 else -1 if si < 0 else 0 for si in s]
+        elif pl.law == "implicit":
+            src2["zc"] = [max(-k, min(k, si)) for si, k in zip(s, pl.k_s)]
+        elif pl.law == "boundary_layer":
+            one = 1 << T["fz"]
+            src2["z"] = [max(-one, min(one, self._dot(fd, ts, lambda o: src2[o[0]][o[1]], counted=False)))
+                         for fd, ts in T["z"]]
         pre = [self._dot(fd, ts, lambda o: src2[o[0]][o[1]]) for fd, ts in T["pre"]]
         src2["pre"] = pre
+        src2["r"] = self.r
         limited = pl.u_max is not None
-        u = [self._dot(fd, ts, lambda o: src2[o[0]][o[1]], counted=not limited) for fd, ts in T["u"]]
+        terms_u = T["u_su"] if pl.law == "su" and self.started else T["u"]
+        u = [self._dot(fd, ts, lambda o: src2[o[0]][o[1]], counted=not limited) for fd, ts in terms_u]
         if pl.u_max is not None:
             u = [max(-lim, min(lim, ui)) for ui, lim in zip(u, pl.u_max)]
+        if pl.law == "su":
+            src2["u"] = u
+            self.r = [self._dot(fd, ts, lambda o: src2[o[0]][o[1]]) for fd, ts in T["r"]]
         self.s, self.gxd = s, gxd1
         self.u_in[self.in_head] = list(u)
         self.in_head = (self.in_head + 1) % (pl.dc + 1)
@@ -316,7 +374,9 @@ def render(plan: Plan, name: str, about: str) -> tuple[str, str]:
     lines = []
     for key, what in (("y", "y (measurement)"), ("xd", "x_d (desired state)"), ("u", "u (control)"),
                       ("xh", "xh (estimate and prediction)"), ("gxd", "G x_d"), ("s", "s (sliding variable)"),
-                      ("pre", "the law's vector before (G B)^-1")):
+                      ("pre", "the law's vector before (G B)^-1"), ("r", "r (the estimate's memory)")):
+        if key not in plan.frac:
+            continue
         for i, (f, r) in enumerate(zip(plan.frac[key], plan.ranges[key])):
             lines.append(f" *   {what:<34} [{i}]  frac {f:>3}  range {float(r):<12.6g} headroom "
                          f"{head[key][i]:.3g}")
@@ -358,7 +418,7 @@ typedef struct {{
     {name}_real xh[{P}_N];
     {name}_real gxd[{P}_M];
     {name}_real s[{P}_M];
-    {name}_real u_obs[{P}_OBS_SLOTS * {P}_M];
+{f"    {name}_real r[{P}_M];{chr(10)}" if plan.law == "su" else ""}    {name}_real u_obs[{P}_OBS_SLOTS * {P}_M];
     {name}_real y_obs[{P}_OBS_SLOTS * {P}_P];
     {name}_real u_in[{P}_IN_SLOTS * {P}_M];
 }} {name}_state;
@@ -393,19 +453,38 @@ void {name}_applied(const {name}_state *st, {name}_real u[{P}_M]);
                 f"        for (i = 0; i < {P}_N; ++i) {{\n            z[i] = est[i];\n        }}\n"
                 + "".join(dot(f"est[{i}]", T["predictor"][i], lambda o: f"{pred_src[o[0]]}[{o[1]}]", "        ")
                           for i in range(n)) + "    }\n")
-    src = {"x": "est", "g": "st->gxd", "g1": "gxd1", "s": "s", "z": "z1", "pre": "pre"}
+    src = {"x": "est", "g": "st->gxd", "g1": "gxd1", "s": "s", "z": "z1", "sg": "z1", "zc": "z1", "pre": "pre",
+           "r": "st->r", "u": "u"}
     law = "".join(dot(f"gxd1[{i}]", T["gxd"][i], lambda j: f"xd_k1[{j}]") for i in range(m))
     law += "".join(dot(f"s[{i}]", T["s"][i], lambda o: f"{src[o[0]]}[{o[1]}]") for i in range(m))
     one = 1 << T["fz"]
     for i in range(m):
-        law += dot(f"z1[{i}]", T["z"][i], lambda o: f"{src[o[0]]}[{o[1]}]")
-        law += f"    z1[{i}] = z1[{i}] > {one} ? {one} : z1[{i}] < -{one} ? -{one} : z1[{i}];\n"
+        if plan.law == "boundary_layer":  # sat(s / phi) in f = W - 2
+            law += dot(f"z1[{i}]", T["z"][i], lambda o: f"{src[o[0]]}[{o[1]}]")
+            law += f"    z1[{i}] = z1[{i}] > {one} ? {one} : z1[{i}] < -{one} ? -{one} : z1[{i}];\n"
+        elif plan.law == "gao":  # sgn(s)
+            law += f"    z1[{i}] = s[{i}] > 0 ? 1 : s[{i}] < 0 ? -1 : 0;\n"
+        elif plan.law == "implicit":  # proj_[-K, K](s), K in the format of s
+            k = plan.k_s[i]
+            law += f"    z1[{i}] = s[{i}] > {k} ? {k} : s[{i}] < -{k} ? -{k} : s[{i}];\n"
     law += "".join(dot(f"pre[{i}]", T["pre"][i], lambda o: f"{src[o[0]]}[{o[1]}]") for i in range(m))
-    for i in range(m):
-        law += dot(f"u[{i}]", T["u"][i], lambda o: f"{src[o[0]]}[{o[1]}]")
-        if plan.u_max is not None:
-            lim = plan.u_max[i]
-            law += f"    u[{i}] = u[{i}] > {lim} ? {lim} : u[{i}] < -{lim} ? -{lim} : u[{i}];\n"
+
+    def controls(key: str, indent: str) -> str:
+        text = ""
+        for i in range(m):
+            text += dot(f"u[{i}]", T[key][i], lambda o: f"{src[o[0]]}[{o[1]}]", indent)
+            if plan.u_max is not None:
+                lim = plan.u_max[i]
+                text += f"{indent}u[{i}] = u[{i}] > {lim} ? {lim} : u[{i}] < -{lim} ? -{lim} : u[{i}];\n"
+        return text
+
+    if plan.law == "su":
+        # k >= 1: u = (G B)^-1 (pre + s) + r(k-1); then the memory r(k) = u(k) - (G B)^-1 pre
+        law += (f"    if (st->started) {{\n{controls('u_su', '        ')}    }} else {{\n"
+                f"{controls('u', '        ')}    }}\n")
+        law += "".join(dot(f"st->r[{i}]", T["r"][i], lambda o: f"{src[o[0]]}[{o[1]}]") for i in range(m))
+    else:
+        law += controls("u", "    ")
     xh0 = ", ".join(str(v) for v in plan.xh0)
     source = f"""/*
  * {name}.c: one sample of the observer-based discrete sliding mode loop in fixed point (see {name}.h).
@@ -474,7 +553,7 @@ void {name}_init({name}_state *st)
     for (i = 0; i < {P}_M; ++i) {{
         st->gxd[i] = 0;
         st->s[i] = 0;
-    }}
+{"        st->r[i] = 0;" + chr(10) if plan.law == "su" else ""}    }}
     for (i = 0; i < {P}_OBS_SLOTS * {P}_M; ++i) {{
         st->u_obs[i] = 0;
     }}
@@ -490,7 +569,7 @@ void {name}_step({name}_state *st, const {it} y[{P}_P], const {it} xd_k[{P}_N],
 {' ' * (len(name) + 10)}const {it} xd_k1[{P}_N], {it} u[{P}_M])
 {{
     int64_t acc;
-    {it} est[{P}_N], gxd1[{P}_M], s[{P}_M], z1[{P}_M], pre[{P}_M];
+    {it} est[{P}_N], gxd1[{P}_M], s[{P}_M], {"" if plan.law == "su" else f"z1[{P}_M], "}pre[{P}_M];
     unsigned int i, oh;
 {f"    {it} z[{P}_N];{chr(10)}    unsigned int q;{chr(10)}" if plan.predict else ""}    if (!st->started) {{
 {gx}    }}

@@ -398,6 +398,45 @@ def test_the_compiled_law_makes_s_do_what_the_law_says(law, m, p, tmp_path):
 # Fixed point
 
 
+@pytest.mark.parametrize("scalar, bound", [("q31", 1e-5), ("q15", 0.3)])
+@pytest.mark.parametrize("m, p", CHANNELS, ids=[f"m{m}p{p}" for m, p in CHANNELS])
+@pytest.mark.parametrize("law", ["boundary_layer", "gao", "su", "implicit"])
+def test_fixed_point_runs_the_laws_of_its_scheme(law, m, p, scalar, bound, tmp_path):
+    """Gao's law (``q Ts s + epsilon Ts sgn(s)``), Su et al.'s (two more dot products, the memory ``r`` a signal
+    of its own format) and the implicit law (``s`` clamped to ``K`` in the format of ``s``) in fixed point: no
+    overflow with the margin, within the bounds of the boundary-layer law's, and the C is the model's integers."""
+    ctl = controller(law, m, p)
+    steps = 800
+    xd = reference(ctl, steps)
+    _, v = signals(ctl, steps)
+    opts = {"noise": 0.2 * v, "u_max": 1.0, "x0": np.full(ctl.model.n, 0.3)}
+    tr = obdsmc.simulate(ctl, xd, **opts)
+    h, c = obdsmc.export_c(ctl, tmp_path, scalar=scalar, ranges=tr, u_max=1.0)
+    assert f"Switching law {law!r}" in h.read_text()
+    check = obdsmc.fixed_point_check(ctl, xd, scalar=scalar, path=tmp_path if CC else None, **opts)
+    assert check.overflows == 0 and check.min_headroom >= 4.0
+    assert 0 < check.max_rel_error < bound, check
+    assert check.c_identical is (True if CC else None)
+    if law == "su":
+        assert "r (the estimate's memory)" in h.read_text() and "st->r[" in c.read_text()
+
+
+@pytest.mark.parametrize("law", ["gao", "implicit"])
+def test_fixed_point_of_the_laws_on_the_reduced_beam(law, tmp_path):
+    from obdsmc.reproduce import thesis as reproduce
+
+    base = reproduce.section_4_3_case(10).controller
+    kw = {"q": 0.3 / base.model.Ts, "epsilon": 0.01 / base.model.Ts} if law == "gao" else {}
+    ctl = dataclasses.replace(base, law=law, **kw)
+    xd = obdsmc.xd_lqr(ctl.model, 500)
+    noise = 0.002 * np.random.default_rng(1).standard_normal(500)
+    tr = obdsmc.simulate(ctl, xd, noise=noise, observer_delay=1, u_max=2.0)
+    obdsmc.export_c(ctl, tmp_path, scalar="q31", ranges=tr, observer_delay=1, u_max=2.0)
+    check = obdsmc.fixed_point_check(ctl, xd, scalar="q31", path=tmp_path if CC else None, noise=noise,
+                                     observer_delay=1, u_max=2.0)
+    assert check.overflows == 0 and 0 < check.max_rel_error < 1e-5 and check.c_identical is (True if CC else None)
+
+
 @pytest.mark.parametrize("scalar", ["q31", "q15"])
 @pytest.mark.parametrize("law", ["bartoszewicz"])
 def test_fixed_point_refuses_the_laws_it_does_not_run_by_name(law, scalar, tmp_path):
