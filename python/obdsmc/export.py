@@ -4,10 +4,12 @@ controller run one sample at a time from Python.
 The loop's step (``rust/sim/step.rs``) fixes its arithmetic: every dot product is summed left to right with fused
 multiply-adds, ``dot(a, x) = fma(a[n-1], x[n-1], ... fma(a[1], x[1], a[0] * x[0]))``; the observer row starts
 from the delayed inputs, then the delayed outputs, then ``A - H C`` times the estimate; ``sat`` is
-``min(max(z, -1), 1)`` with the comparisons of x86 ``maxsd``/``minsd``. :func:`export_c` transcribes that order
-into C with the coefficients the core prepares (``A - H C``, ``G (I - A)``, ``(G B)^-1``, ``1 / phi``) printed as
-round-trip literals, so that compiled under IEEE double arithmetic without contraction the C step computes the bits
-``simulate`` computes. :class:`Runtime` is the core's own step on one lane, fed measured outputs.
+``min(max(z, -1), 1)`` with the comparisons of x86 ``maxsd``/``minsd``; each switching law's part of it has its own
+fixed order (``LawCoefs`` there). :func:`export_c` transcribes that order, for the controller's law, into C with
+the coefficients the core prepares (``A - H C``, ``G (I - A)``, ``(G B)^-1``, ``1 / phi``, the law's parameters,
+the predictor's ``A^d``) printed as round-trip literals, so that compiled under IEEE double arithmetic without
+contraction the C step computes the bits ``simulate`` computes. :class:`Runtime` is the core's own step on one
+lane, fed measured outputs.
 """
 
 from __future__ import annotations
@@ -229,10 +231,22 @@ def export_c(controller: Any, path: PathLike, *, name: str = "obdsmc_ctl", scala
     * the observer (3.2) in prediction form, for ``k >= 1``:
       ``xh(k) = (A - H C) xh(k-1) + B u_c(k-1-d) + H y(k-1-d)`` (``d = observer_delay``, zero before ``k = 0``,
       ``u_c(k) = u(k - d_c)`` the applied input under the computational delay ``d_c = computation_delay``);
-    * with ``predictor=True``, ``xp(k) = A^d xh(k) + sum_j A^(d-1-j) B u_c(k-d+j)``, else ``xp(k) = xh(k)``;
-    * ``s(k) = G (x_d(k) - xp(k))`` and the law (3.3)
-      ``u(k) = (G B)^-1 [G ((I - A) xp(k) + x_d(k+1) - x_d(k)) + K sat(s(k) / phi)]``, ``sat`` of (3.6) input by
-      input, then ``|u_i| <= u_max_i``.
+    * with ``predictor=True``, ``xp(k) = A^d xh(k) + sum_j A^(d-1-j) B u_c(k-d+j)``, else ``xp(k) = xh(k)``
+      (from ``d = 4`` on, with ``||A^d||_inf <= 1e4``, the sum kept running and re-anchored every ``d`` samples,
+      as the core keeps it: ``A^d`` and ``A^d B`` are tables of the code);
+    * ``s(k) = G (x_d(k) - xp(k))`` and the controller's switching law (``controller.law``), with
+      ``eq(k) = G ((I - A) xp(k) + x_d(k+1) - x_d(k))`` and input by input:
+
+      - ``"boundary_layer"``, the law (3.3): ``u(k) = (G B)^-1 [eq(k) + K sat(s(k) / phi)]``, ``sat`` of (3.6);
+      - ``"gao"``: ``u(k) = (G B)^-1 [eq(k) + (q Ts) s(k) + (epsilon Ts) sgn(s(k))]`` (``sgn(0) = 0``);
+      - ``"su"``: ``u(k) = (G B)^-1 [eq(k) + s(k)] + dh(k)``, ``dh(k) = (G B)^-1 s(k) + r(k-1)`` (``dh(0) = 0``),
+        the memory ``r(k) = u(k) - (G B)^-1 [eq(k) + s(k)]`` of the limited ``u(k)``;
+      - ``"bartoszewicz"``: ``u(k) = (G B)^-1 [eq(k) + s(k) - s_d(k+1) + (d_lower + d_upper) / 2]``,
+        ``s_d(k+1) = s(0) max(k* - k - 1, 0) / k*`` (memory: ``s(0)`` and the sample count, held at ``k*``);
+      - ``"implicit"``: ``u(k) = (G B)^-1 [eq(k) + proj_[-K, K](s(k))]``;
+
+      then ``|u_i| <= u_max_i``. A law's memory lives in ``NAME_state`` (``r``; ``s0`` and ``k``), and the
+      header names the law (``NAME_LAW``) and states its equations and parameters.
 
     The API, with ``NAME`` the given name (``NAME_REAL`` is ``double`` or ``float``)::
 
@@ -268,7 +282,10 @@ def export_c(controller: Any, path: PathLike, *, name: str = "obdsmc_ctl", scala
         The arithmetic of the generated code: IEEE double or single, or fixed point of 32 or 16 bits
         (``int32_t``/``int16_t`` signals with 64-bit saturating accumulation; the scaling and the headroom of
         every signal entry in the header's comment and as ``NAME_Y_FRAC_i``, ``NAME_XD_FRAC_i``,
-        ``NAME_U_FRAC_i`` macros; see :func:`fixed_point_check` for the arithmetic and its error).
+        ``NAME_U_FRAC_i`` macros; see :func:`fixed_point_check` for the arithmetic and its error). Double and
+        float run every law; fixed point runs ``"boundary_layer"``, ``"gao"``, ``"su"`` and ``"implicit"`` and
+        refuses ``"bartoszewicz"`` (its reference's ratio changes every sample: a division outside the
+        fixed-point scheme).
     observer_delay, computation_delay : int, optional
         Late observer data ``d`` and the computational (seen) plant-input delay ``d_c``, as in ``simulate``.
     predictor : bool, optional
@@ -293,7 +310,8 @@ def export_c(controller: Any, path: PathLike, *, name: str = "obdsmc_ctl", scala
     ------
     ParameterError
         ``controller`` not a :class:`~obdsmc.Controller`, ``name`` not a C identifier, an unknown ``scalar``, bad
-        delays or limits (as ``simulate`` names them).
+        delays or limits (as ``simulate`` names them); fixed point for Bartoszewicz's law (naming ``scalar``
+        and the law).
     ShapeError, NonFiniteError
         ``u_max`` or ``xh0`` of the wrong length or not finite.
 
@@ -548,7 +566,7 @@ void {name}_applied(const {name}_state *st, {name}_real u[{P}_M]);
     limit = (f"        ui = ui > -U_MAX[i] ? ui : -U_MAX[i];\n        ui = ui < U_MAX[i] ? ui : U_MAX[i];\n"
              if limited else "")
     eq = "(gm + (gxd1 - st->gxd[i]))"
-    # each law's vector before (G B)^-1, in the step's order (rust/sim/step.rs, the law branch)
+    # each law's vector before (G B)^-1, in the step's order (rust/sim/step.rs, the match on the law)
     law_channel = {
         "boundary_layer": (f"        zi = si * INV_PHI[i];\n        zi = zi > {lo} ? zi : {lo};\n"
                            f"        zi = zi < {one} ? zi : {one};\n"
@@ -999,7 +1017,7 @@ class Runtime:
     """The controller run one sample at a time from live measurements, bit-identical to :func:`obdsmc.simulate`.
 
     ``u = rt.step(y, xd_k, xd_k1)`` computes sample ``k`` of the loop ``simulate`` runs (observer (3.2), predictor,
-    sliding variables, law (3.3) with ``sat`` (3.6) and the limits) from the measurement ``y(k)``. It is the Rust
+    sliding variables, the controller's switching law and the limits) from the measurement ``y(k)``. It is the Rust
     core's own step on one lane, whose plant is replaced by the measurement: fed the ``y`` of a trajectory, it
     returns that trajectory's ``u`` bit for bit. A pure-Python transcription could not promise that without a
     correctly rounded ``fma`` (NumPy has none; ``math.fma`` arrived in Python 3.13).
@@ -1175,7 +1193,8 @@ def fixed_point_check(controller: Any, xd: npt.ArrayLike, *, scalar: str = "q31"
     32 or 16 bits, ``f`` the most fractional bits that leave ``margin`` of headroom over the entry's range;
     coefficients with their own ``f``; dot products ``sum_j C_j X_j`` accumulated in 64 bits with 22 (q31) or
     8 (q15) guard bits, each product and the sum rounded half up and every result saturated; ``sat(s/phi)`` in
-    ``f = W - 2`` — drives the same plant (in NumPy double precision, measurements rounded to their formats) and
+    ``f = W - 2``, Gao's ``sgn(s)`` in ``f = 0``, the implicit law's ``s`` clamped to ``K`` in the format of ``s``,
+    Su et al.'s memory ``r`` a signal of its own format — drives the same plant (in NumPy double precision, measurements rounded to their formats) and
     its controls are compared with those of ``simulate``. With ``path``, the C code that ``export_c(...,
     scalar=scalar, ranges=trajectory)`` wrote there is compiled and fed the model's measurements; it must produce
     the model's integers exactly.
@@ -1206,8 +1225,9 @@ def fixed_point_check(controller: Any, xd: npt.ArrayLike, *, scalar: str = "q31"
     Raises
     ------
     ParameterError
-        An unknown ``scalar``, ``margin < 1``, bad options (as ``simulate`` names them); with ``path``, no
-        compiler or code that does not compile.
+        An unknown ``scalar``, ``margin < 1``, bad options (as ``simulate`` names them); Bartoszewicz's law
+        (naming ``scalar`` and the law: fixed point runs the boundary-layer law, Gao's, Su et al.'s and the
+        implicit law); with ``path``, no compiler or code that does not compile.
     ShapeError, NonFiniteError
         As :func:`obdsmc.simulate` raises them.
 

@@ -327,7 +327,7 @@ def test_a_sweep_over_gains_a_law_does_not_use_is_refused(law, axes):
 
 
 @pytest.mark.parametrize("law", LAWS)
-def test_the_analyses_that_model_another_law_and_the_c_exporter_refuse_it(law, tmp_path):
+def test_the_analyses_that_model_another_law_refuse_it_and_the_c_exporter_runs_it(law, tmp_path):
     rng, (A, B, C, G, H), model, xd, x0, xh0 = case(1, 1)
     kw, _ = law_kw(law, 1, rng)
     ctl = obdsmc.Controller(model, G[0], H[:, 0], 0.25, 1.0, **kw)
@@ -336,9 +336,8 @@ def test_the_analyses_that_model_another_law_and_the_c_exporter_refuse_it(law, t
             with pytest.raises(obdsmc.ParameterError, match=r"^controller: the loop analysis models the "
                                                             rf"boundary-layer law \(3\.3\) only; .*law='{law}'"):
                 fn(ctl)
-    with pytest.raises(obdsmc.ParameterError, match=r"^law: the exported controller implements the "
-                                                    rf"boundary-layer law \(3\.3\) only, got '{law}'"):
-        obdsmc.export_c(ctl, tmp_path / "ctl")
+    h, _ = obdsmc.export_c(ctl, tmp_path / "ctl")  # tests/export/test_export_laws.py checks its bits
+    assert f'#define OBDSMC_CTL_LAW "{law}"' in h.read_text()
     for call, what in ((ctl.equivalent_matrix, "equivalent_matrix"), (ctl.report, "report"),
                        (lambda: obdsmc.loop_transfer(ctl, [0.1, 1.0]), "loop_transfer")):
         with pytest.raises(obdsmc.ParameterError, match=f"controller: {what} models the boundary-layer law"):

@@ -251,16 +251,15 @@ def test_a_sweep_over_boundary_layer_parameters_of_a_gao_controller_is_refused()
             obdsmc.sweep(ctl, xd, grid={axis: [0.5, 0.8]})
 
 
-def test_the_loop_analysis_and_the_c_exporter_refuse_another_law(tmp_path):
+def test_the_loop_analysis_refuses_another_law_and_the_c_exporter_runs_it(tmp_path):
     rng, (A, B, C, G, H), model, xd, x0, xh0, q, eps = case(1, 1)
     ctl = obdsmc.Controller(model, G[0], H[:, 0], 0.25, 1.0, law="gao", q=q[0], epsilon=eps[0])
     for fn in (obdsmc.loop_matrix, obdsmc.stability):
         with pytest.raises(obdsmc.ParameterError, match=r"^controller: the loop analysis models the "
                                                         r"boundary-layer law \(3\.3\) only; .*law='gao'"):
             fn(ctl)
-    with pytest.raises(obdsmc.ParameterError, match=r"^law: the exported controller implements the "
-                                                    r"boundary-layer law \(3\.3\) only, got 'gao'"):
-        obdsmc.export_c(ctl, tmp_path / "ctl")
+    h, _ = obdsmc.export_c(ctl, tmp_path / "ctl")  # tests/export/test_export_laws.py checks its bits
+    assert '#define OBDSMC_CTL_LAW "gao"' in h.read_text()
 
 
 def test_the_default_law_is_the_boundary_layer_and_holds_no_reaching_parameters():
