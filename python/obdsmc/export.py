@@ -512,19 +512,20 @@ void {name}_applied(const {name}_state *st, {name}_real u[{P}_M]);
     running = bool(coef.get("running"))
     tail_extra = ""
     if running:
-        def slot(var: str, head: str, q: str) -> str:
-            return (f"        {var} = {head} + {q};\n"
-                    f"        if ({var} >= {P}_OBS_SLOTS) {{\n            {var} -= {P}_OBS_SLOTS;\n        }}\n")
+        def slot(var: str, head: str, q: str, ind: str = "        ") -> str:
+            return (f"{ind}{var} = {head} + {q};\n"
+                    f"{ind}if ({var} >= {P}_OBS_SLOTS) {{\n{ind}    {var} -= {P}_OBS_SLOTS;\n{ind}}}\n")
 
-        pred = (f"    /* the predictor, xp(k) = A^d xh(k) + S(k) with the running sum S(k) = sum_j A^(d-1-j) B u_c(k-d+j)\n"
-                f"     * (obdsmc rust/sim/predictor.rs), recomputed directly at every multiple of d */\n"
+        pred = (f"    /* the predictor, xp(k) = A^d xh(k) + S(k) with the running sum\n"
+                f"     * S(k) = sum_j A^(d-1-j) B u_c(k-d+j) (obdsmc rust/sim/predictor.rs), recomputed directly at\n"
+                f"     * every multiple of d */\n"
                 f"    if (st->phase == 0) {{\n        const {real} *uc;\n"
                 + slot("idx", "st->obs_head", "1")
                 + f"        uc = &st->u_obs[idx * {P}_M];\n        for (i = 0; i < {P}_N; ++i) {{\n"
                 + _dot("acc", "B", f"i * {P}_M", "uc", f"{P}_M", fma, "            ")
                 + f"            st->sum[i] = acc;\n        }}\n"
                 f"        for (q = 2; q <= {P}_PREDICT; ++q) {{\n"
-                + slot("idx", "st->obs_head", "q").replace("\n        ", "\n            ").replace("        idx", "            idx", 1)
+                + slot("idx", "st->obs_head", "q", "            ")
                 + f"            uc = &st->u_obs[idx * {P}_M];\n            for (i = 0; i < {P}_N; ++i) {{\n"
                 + _dot("acc", "A", f"i * {P}_N", "st->sum", f"{P}_N", fma, "                ")
                 + _dot("acc", "B", f"i * {P}_M", "uc", f"{P}_M", fma, "                ", acc=True)
@@ -535,8 +536,10 @@ void {name}_applied(const {name}_state *st, {name}_real u[{P}_M]);
                 + _dot("acc", "AD", f"i * {P}_N", "st->xh", f"{P}_N", fma, "        ")
                 + f"        z[i] = acc + st->sum[i];\n    }}\n    est = z;\n")
         est_decl = f"    {real} z[{P}_N];\n    unsigned int q, idx;\n    const {real} *est;\n"
-        tail_extra = (f"    /* the running sum, S(k+1) = A S(k) + B u_c(k) - (A^d B) u_c(k-d), unless k + 1 is a multiple of d */\n"
-                      f"    if (st->phase + 1 != {P}_PREDICT) {{\n        const {real} *uc = &st->u_obs[oh * {P}_M], *uo;\n"
+        tail_extra = (f"    /* the running sum, S(k+1) = A S(k) + B u_c(k) - (A^d B) u_c(k-d), unless k + 1 is a\n"
+                      f"     * multiple of d */\n"
+                      f"    if (st->phase + 1 != {P}_PREDICT) {{\n"
+                      f"        const {real} *uc = &st->u_obs[oh * {P}_M], *uo;\n"
                       + slot("idx", "oh", "1")
                       + f"        uo = &st->u_obs[idx * {P}_M];\n        for (i = 0; i < {P}_N; ++i) {{\n"
                       + _dot("acc", "A", f"i * {P}_N", "st->sum", f"{P}_N", fma, "            ")
@@ -566,6 +569,7 @@ void {name}_applied(const {name}_state *st, {name}_real u[{P}_M]);
     limit = (f"        ui = ui > -U_MAX[i] ? ui : -U_MAX[i];\n        ui = ui < U_MAX[i] ? ui : U_MAX[i];\n"
              if limited else "")
     eq = "(gm + (gxd1 - st->gxd[i]))"
+    law_locals = {"boundary_layer": ", zi", "implicit": ", zi", "gao": ", sg"}.get(law, "")
     # each law's vector before (G B)^-1, in the step's order (rust/sim/step.rs, the match on the law)
     law_channel = {
         "boundary_layer": (f"        zi = si * INV_PHI[i];\n        zi = zi > {lo} ? zi : {lo};\n"
@@ -590,8 +594,8 @@ void {name}_applied(const {name}_state *st, {name}_real u[{P}_M]);
                    f"    ck = ({real})((double)(rem > 0 ? rem - 1 : 0) / (double){kstar});\n")
         law_post = f"    if (st->k < {kstar}) {{\n        ++st->k;\n    }}\n"
     if law == "su":
-        law_u = (f"    /* a = (G B)^-1 (eq + s), u = a + dh with dh(k) = (G B)^-1 s(k) + r(k-1) (dh(0) = 0), the limits, "
-                 f"then r(k) = u(k) - a */\n"
+        law_u = (f"    /* a = (G B)^-1 (eq + s), u = a + dh with dh(k) = (G B)^-1 s(k) + r(k-1) (dh(0) = 0), the\n"
+                 f"     * limits, then r(k) = u(k) - a */\n"
                  f"    for (i = 0; i < {P}_M; ++i) {{\n        {real} a, dh, ui;\n"
                  + _dot("a", "INV_GB", f"i * {P}_M", "pre", f"{P}_M", fma, "        ")
                  + f"        if (st->started) {{\n"
@@ -671,7 +675,7 @@ void {name}_step({name}_state *st, const {real} y[{P}_P], const {real} xd_k[{P}_
     }}
 {obs}{pred}{law_pre}    /* the sliding variables and the law, input by input */
     for (i = 0; i < {P}_M; ++i) {{
-        {real} gxd1, gx, gm, si{", zi" if law in ("boundary_layer", "implicit") else ""}{", sg" if law == "gao" else ""};
+        {real} gxd1, gx, gm, si{law_locals};
 {_dot("gxd1", "G", f"i * {P}_N", "xd_k1", f"{P}_N", fma, "        ")}{_dot("gx", "G", f"i * {P}_N", "est", f"{P}_N", fma, "        ")}        si = st->gxd[i] - gx;
 {_dot("gm", "GM", f"i * {P}_N", "est", f"{P}_N", fma, "        ")}{law_channel}        st->s[i] = si;
         st->gxd[i] = gxd1;
@@ -1194,7 +1198,8 @@ def fixed_point_check(controller: Any, xd: npt.ArrayLike, *, scalar: str = "q31"
     coefficients with their own ``f``; dot products ``sum_j C_j X_j`` accumulated in 64 bits with 22 (q31) or
     8 (q15) guard bits, each product and the sum rounded half up and every result saturated; ``sat(s/phi)`` in
     ``f = W - 2``, Gao's ``sgn(s)`` in ``f = 0``, the implicit law's ``s`` clamped to ``K`` in the format of ``s``,
-    Su et al.'s memory ``r`` a signal of its own format — drives the same plant (in NumPy double precision, measurements rounded to their formats) and
+    Su et al.'s memory ``r`` a signal of its own format — drives the same plant (in NumPy double precision,
+    measurements rounded to their formats) and
     its controls are compared with those of ``simulate``. With ``path``, the C code that ``export_c(...,
     scalar=scalar, ranges=trajectory)`` wrote there is compiled and fed the model's measurements; it must produce
     the model's integers exactly.
