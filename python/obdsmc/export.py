@@ -4,21 +4,25 @@ controller run one sample at a time from Python.
 The loop's step (``rust/sim/step.rs``) fixes its arithmetic: every dot product is summed left to right with fused
 multiply-adds, ``dot(a, x) = fma(a[n-1], x[n-1], ... fma(a[1], x[1], a[0] * x[0]))``; the observer row starts
 from the delayed inputs, then the delayed outputs, then ``A - H C`` times the estimate; ``sat`` is
-``min(max(z, -1), 1)`` with the comparisons of x86 ``maxsd``/``minsd``. :func:`export_c` transcribes that order
-into C with the coefficients the core prepares (``A - H C``, ``G (I - A)``, ``(G B)^-1``, ``1 / phi``) printed as
-round-trip literals, so that compiled under IEEE double arithmetic without contraction the C step computes the bits
-``simulate`` computes. :class:`Runtime` is the core's own step on one lane, fed measured outputs.
+``min(max(z, -1), 1)`` with the comparisons of x86 ``maxsd``/``minsd``; each switching law's part of it has its own
+fixed order (``LawCoefs`` there). :func:`export_c` transcribes that order, for the controller's law, into C with
+the coefficients the core prepares (``A - H C``, ``G (I - A)``, ``(G B)^-1``, ``1 / phi``, the law's parameters,
+the predictor's ``A^d``) printed as round-trip literals, so that compiled under IEEE double arithmetic without
+contraction the C step computes the bits ``simulate`` computes. :class:`Runtime` is the core's own step on one
+lane, fed measured outputs.
 """
 
 from __future__ import annotations
 
 import ctypes
+import math
 import os
 import re
 import shutil
 import subprocess
 import tempfile
 from dataclasses import dataclass
+from fractions import Fraction
 from pathlib import Path
 from typing import Any, Union, cast
 
@@ -50,6 +54,141 @@ def _controller_scenario(controller: Any, *, observer_delay: Any, computation_de
     return _scenario.from_controller(ctl, require_xd=False, observer_delay=observer_delay,
                                      computation_delay=computation_delay, predictor=predictor, u_max=u_max,
                                      xh0=xh0)
+
+
+#: Each switching law's step in the header comments and the docstring, in the project's notation
+#: (``eq(k) = G ((I - A) xp(k) + x_d(k+1) - x_d(k))``, the equivalent control's vector before ``(G B)^-1``).
+LAW_EQUATIONS = {
+    "boundary_layer": ("the boundary-layer law (3.3) with sat of (3.6), input by input",
+                       "u(k) = (G B)^-1 [eq(k) + K sat(s(k) / phi)]"),
+    "gao": ("Gao, Wang & Homaifa's reaching law (IEEE Trans. Ind. Electron. 42(2), 1995)",
+            "u(k) = (G B)^-1 [eq(k) + (q Ts) s(k) + (epsilon Ts) sgn(s(k))], sgn(0) = 0: "
+            "s(k+1) = (1 - q Ts) s(k) - epsilon Ts sgn(s(k)) on an exact model"),
+    "su": ("Su, Drakunov & Ozguner's O(T^2) law (IEEE Trans. Autom. Control 45(3), 2000)",
+           "u(k) = (G B)^-1 [eq(k) + s(k)] + dh(k), the disturbance estimate dh(k) = (G B)^-1 s(k) + r(k-1) "
+           "(dh(0) = 0) and the memory r(k) = u(k) - (G B)^-1 [eq(k) + s(k)] of the limited u(k): "
+           "s(k+1) = delta(k) - delta(k-1) on an exact model"),
+    "bartoszewicz": ("Bartoszewicz's switching-free reaching law (IEEE Trans. Ind. Electron. 45(4), 1998)",
+                     "u(k) = (G B)^-1 [eq(k) + s(k) - s_d(k+1) + (d_lower + d_upper) / 2], the reference "
+                     "s_d(k+1) = s(0) max(k* - k - 1, 0) / k* (memory: s(0) and the sample count)"),
+    "implicit": ("the implicit (Euler-backward) sign law",
+                 "u(k) = (G B)^-1 [eq(k) + proj_[-K, K](s(k))]: s(k+1) = s(k) - proj_[-K, K](s(k)) on an exact "
+                 "model"),
+}
+
+
+def _coefficients(sc: _core.Scenario) -> dict[str, Any]:
+    """The core's prepared coefficients of the scenario's controller and its law's parameters, as the loop's step
+    reads them.
+
+    ``_core.controller_coefficients`` prepares the tables of the boundary-layer law and refuses another law; the
+    tables it prepares (``A - H C``, ``G (I - A)``, ``(G B)^-1``, ``K``, ``1 / phi``, ...) do not depend on the law
+    (``Loop::new`` computes them from the design and the delays alone), so they are taken from the scenario with
+    its law set aside, after the core has checked the law's parameters as the loop runs them (the controller
+    runtime, the loop's own step on one lane, validates the full scenario). The law's parameters are the
+    scenario's values, which the core reads as they are: ``q_ts`` (``q_i Ts``), ``epsilon_ts``, ``d_lower``,
+    ``d_upper`` (``m`` values each) and ``reaching_steps``.
+    """
+    law = str(sc["law"])
+    if law == "boundary_layer":
+        coef = dict(_core.controller_coefficients(sc))
+    else:
+        _core.ControllerRuntime(sc)  # the core's checks of the full scenario, law included
+        plain = dict(sc)
+        plain.update(law="boundary_layer", q_ts=None, epsilon_ts=None, d_lower=None, d_upper=None,
+                     reaching_steps=None)
+        coef = dict(_core.controller_coefficients(cast("_core.Scenario", plain)))
+    m = int(coef["m"])
+    keys = cast("dict[str, Any]", sc)
+
+    def per_input(key: str) -> F64:
+        return np.broadcast_to(np.asarray(keys[key], dtype=np.float64), (m,)).copy()
+
+    coef["law"] = law
+    running = _running(np.asarray(coef["A"]), np.asarray(coef["B"]), int(coef["predict"])) if coef["predict"] else None
+    coef["running"] = running is not None
+    if running is not None:
+        coef["AD"], coef["ADB"] = running
+    if law == "gao":
+        coef["q_ts"], coef["epsilon_ts"] = per_input("q_ts"), per_input("epsilon_ts")
+    elif law == "bartoszewicz":
+        lower, upper = per_input("d_lower"), per_input("d_upper")
+        coef["d_lower"], coef["d_upper"] = lower, upper
+        # the step's 0.5 (d_l + d_u), one IEEE sum and one exact halving, the same in NumPy
+        coef["mid"] = 0.5 * (lower + upper)
+        coef["reaching_steps"] = min(int(keys["reaching_steps"]), 2**64 - 1)
+    return coef
+
+
+#: From this observer delay on, with ``||A^d||_inf <= RUNNING_MAX_GROWTH``, the core's predictor keeps its sum
+#: running (``rust/sim/predictor.rs``: ``RUNNING_FROM``, ``MAX_GROWTH``).
+RUNNING_FROM = 4
+RUNNING_MAX_GROWTH = 1e4
+
+
+def _fma(a: float, b: float, c: float) -> float:
+    """``a * b + c`` rounded once, as IEEE ``fusedMultiplyAdd`` (round to nearest, even): the exact rational
+    value, correctly rounded by Python's integer division (``math.fma`` arrived in Python 3.13). An exact zero
+    takes IEEE's sign: ``-0`` only when the product is a zero of negative sign and ``c`` is ``-0``. A non-finite
+    operand gives a non-finite result, as the hardware's would (the caller refuses it)."""
+    if not (math.isfinite(a) and math.isfinite(b) and math.isfinite(c)):
+        return a * b + c
+    exact = Fraction(a) * Fraction(b) + Fraction(c)
+    if exact == 0:
+        if (a == 0 or b == 0) and c == 0:
+            negative_product = (math.copysign(1.0, a) < 0) != (math.copysign(1.0, b) < 0)
+            if negative_product and math.copysign(1.0, c) < 0:
+                return -0.0
+        return 0.0
+    try:
+        return float(exact)
+    except OverflowError:
+        return math.inf if exact > 0 else -math.inf
+
+
+def _matmul(x: list[float], y: list[float], r: int, s: int, t: int) -> list[float]:
+    """``x y`` of row-major ``r x s`` and ``s x t`` matrices as the core's predictor computes it: each entry
+    ``x[i, 0] y[0, j]``, then ``fma(x[i, l], y[l, j], .)`` for ``l = 1 ... s-1``."""
+    out = [0.0] * (r * t)
+    for i in range(r):
+        for j in range(t):
+            acc = x[i * s] * y[j]
+            for k in range(1, s):
+                acc = _fma(x[i * s + k], y[k * t + j], acc)
+            out[i * t + j] = acc
+    return out
+
+
+def _running(a: F64, b: F64, d: int) -> tuple[list[float], list[float]] | None:
+    """``A^d`` and ``A^d B`` (row-major) of the predictor's running sum, bit for bit as ``Running::new`` computes
+    them (repeated squaring, a fixed sequence of products), or ``None`` where the core runs the direct sum
+    (``d < RUNNING_FROM``, or ``||A^d||_inf`` over ``RUNNING_MAX_GROWTH`` or not finite)."""
+    if d < RUNNING_FROM:
+        return None
+    n, m = b.shape
+    av, bv = [float(x) for x in a.reshape(-1)], [float(x) for x in b.reshape(-1)]
+    result: list[float] | None = None
+    pw, e = av, d
+    while True:
+        if e & 1:
+            result = list(pw) if result is None else _matmul(result, pw, n, n, n)
+        e >>= 1
+        if e == 0:
+            break
+        pw = _matmul(pw, pw, n, n, n)
+    assert result is not None
+    growth = 0.0
+    for i in range(n):
+        row = 0.0
+        for x in result[i * n:(i + 1) * n]:
+            row += abs(x)
+        if math.isnan(row) or math.isnan(growth):
+            growth = math.nan
+        else:
+            growth = max(growth, row)
+    if not growth <= RUNNING_MAX_GROWTH:
+        return None
+    return result, _matmul(result, bv, n, n, m)
 
 
 def _literal(x: float, scalar: str) -> str:
@@ -92,10 +231,22 @@ def export_c(controller: Any, path: PathLike, *, name: str = "obdsmc_ctl", scala
     * the observer (3.2) in prediction form, for ``k >= 1``:
       ``xh(k) = (A - H C) xh(k-1) + B u_c(k-1-d) + H y(k-1-d)`` (``d = observer_delay``, zero before ``k = 0``,
       ``u_c(k) = u(k - d_c)`` the applied input under the computational delay ``d_c = computation_delay``);
-    * with ``predictor=True``, ``xp(k) = A^d xh(k) + sum_j A^(d-1-j) B u_c(k-d+j)``, else ``xp(k) = xh(k)``;
-    * ``s(k) = G (x_d(k) - xp(k))`` and the law (3.3)
-      ``u(k) = (G B)^-1 [G ((I - A) xp(k) + x_d(k+1) - x_d(k)) + K sat(s(k) / phi)]``, ``sat`` of (3.6) input by
-      input, then ``|u_i| <= u_max_i``.
+    * with ``predictor=True``, ``xp(k) = A^d xh(k) + sum_j A^(d-1-j) B u_c(k-d+j)``, else ``xp(k) = xh(k)``
+      (from ``d = 4`` on, with ``||A^d||_inf <= 1e4``, the sum kept running and re-anchored every ``d`` samples,
+      as the core keeps it: ``A^d`` and ``A^d B`` are tables of the code);
+    * ``s(k) = G (x_d(k) - xp(k))`` and the controller's switching law (``controller.law``), with
+      ``eq(k) = G ((I - A) xp(k) + x_d(k+1) - x_d(k))`` and input by input:
+
+      - ``"boundary_layer"``, the law (3.3): ``u(k) = (G B)^-1 [eq(k) + K sat(s(k) / phi)]``, ``sat`` of (3.6);
+      - ``"gao"``: ``u(k) = (G B)^-1 [eq(k) + (q Ts) s(k) + (epsilon Ts) sgn(s(k))]`` (``sgn(0) = 0``);
+      - ``"su"``: ``u(k) = (G B)^-1 [eq(k) + s(k)] + dh(k)``, ``dh(k) = (G B)^-1 s(k) + r(k-1)`` (``dh(0) = 0``),
+        the memory ``r(k) = u(k) - (G B)^-1 [eq(k) + s(k)]`` of the limited ``u(k)``;
+      - ``"bartoszewicz"``: ``u(k) = (G B)^-1 [eq(k) + s(k) - s_d(k+1) + (d_lower + d_upper) / 2]``,
+        ``s_d(k+1) = s(0) max(k* - k - 1, 0) / k*`` (memory: ``s(0)`` and the sample count, held at ``k*``);
+      - ``"implicit"``: ``u(k) = (G B)^-1 [eq(k) + proj_[-K, K](s(k))]``;
+
+      then ``|u_i| <= u_max_i``. A law's memory lives in ``NAME_state`` (``r``; ``s0`` and ``k``), and the
+      header names the law (``NAME_LAW``) and states its equations and parameters.
 
     The API, with ``NAME`` the given name (``NAME_REAL`` is ``double`` or ``float``)::
 
@@ -131,7 +282,10 @@ def export_c(controller: Any, path: PathLike, *, name: str = "obdsmc_ctl", scala
         The arithmetic of the generated code: IEEE double or single, or fixed point of 32 or 16 bits
         (``int32_t``/``int16_t`` signals with 64-bit saturating accumulation; the scaling and the headroom of
         every signal entry in the header's comment and as ``NAME_Y_FRAC_i``, ``NAME_XD_FRAC_i``,
-        ``NAME_U_FRAC_i`` macros; see :func:`fixed_point_check` for the arithmetic and its error).
+        ``NAME_U_FRAC_i`` macros; see :func:`fixed_point_check` for the arithmetic and its error). Double and
+        float run every law; fixed point runs ``"boundary_layer"``, ``"gao"``, ``"su"`` and ``"implicit"`` and
+        refuses ``"bartoszewicz"`` (its reference's ratio changes every sample: a division outside the
+        fixed-point scheme).
     observer_delay, computation_delay : int, optional
         Late observer data ``d`` and the computational (seen) plant-input delay ``d_c``, as in ``simulate``.
     predictor : bool, optional
@@ -156,7 +310,8 @@ def export_c(controller: Any, path: PathLike, *, name: str = "obdsmc_ctl", scala
     ------
     ParameterError
         ``controller`` not a :class:`~obdsmc.Controller`, ``name`` not a C identifier, an unknown ``scalar``, bad
-        delays or limits (as ``simulate`` names them).
+        delays or limits (as ``simulate`` names them); fixed point for Bartoszewicz's law (naming ``scalar``
+        and the law).
     ShapeError, NonFiniteError
         ``u_max`` or ``xh0`` of the wrong length or not finite.
 
@@ -180,11 +335,12 @@ def export_c(controller: Any, path: PathLike, *, name: str = "obdsmc_ctl", scala
         raise ParameterError(f"scalar: must be one of {sorted(_SCALARS) + sorted(_fixed.WORDS)}, got {scalar!r}")
     sc = _controller_scenario(controller, observer_delay=observer_delay, computation_delay=computation_delay,
                               predictor=predictor, u_max=u_max, xh0=xh0)
-    coef = _core.controller_coefficients(sc)
+    coef = _coefficients(sc)
     ctl = controller
     n = int(coef["n"])
     x0 = np.zeros(n) if sc["xh0"] is None else sc["xh0"]
     if scalar in _fixed.WORDS:
+        _fixed.require_law(str(coef["law"]), scalar)
         plan = _fixed_plan(ctl, coef, ranges, scalar, margin, x0)
         header, source = _fixed.render(plan, name, _about(coef, ctl))
     else:
@@ -205,8 +361,35 @@ def _about(coef: dict[str, Any], ctl: Any) -> str:
     return (f" * Generated by obdsmc {_core.__version__} from the design of the model "
             f"{model.name or '(unnamed)'}\n"
             f" * (Ts = {model.Ts!r} s): n = {n} states, m = {m} input(s), p = {p} output(s); observer delay d = {d},\n"
-            f" * computational delay d_c = {dc}, predictor {'on' if predict else 'off'}, actuator limits "
-            f"{'on' if coef['u_max'] is not None else 'off'}.\n")
+            f" * computational delay d_c = {dc}, predictor "
+            f"{('on (running sum)' if coef.get('running') else 'on') if predict else 'off'}, actuator limits "
+            f"{'on' if coef['u_max'] is not None else 'off'}.\n"
+            + _law_lines(coef))
+
+
+def _law_lines(coef: dict[str, Any]) -> str:
+    """The header comment's lines on the switching law: its name, its equations and its parameters."""
+    law = str(coef.get("law", "boundary_layer"))
+    what, equation = LAW_EQUATIONS[law]
+    lines = [f"Switching law {law!r}: {what},"]
+    words = f"{equation}, with eq(k) = G ((I - A) xp(k) + x_d(k+1) - x_d(k)) and s(k) = G (x_d(k) - xp(k))".split()
+    line = ""
+    for w in words:
+        if len(line) + len(w) + 1 > 112:
+            lines.append(line)
+            line = "  " + w
+        else:
+            line = f"{line} {w}" if line else "  " + w
+    lines.append(line + ";")
+    fmt = np.array2string
+    if law == "gao":
+        lines.append(f"  q Ts = {fmt(coef['q_ts'], separator=', ')}, epsilon Ts = "
+                     f"{fmt(coef['epsilon_ts'], separator=', ')}")
+    elif law == "bartoszewicz":
+        lines.append(f"  d_lower = {fmt(coef['d_lower'], separator=', ')}, d_upper = "
+                     f"{fmt(coef['d_upper'], separator=', ')}, k* = {coef['reaching_steps']}")
+    lines.append("  then |u_i(k)| <= u_max_i where limited.")
+    return "".join(f" * {line}\n" for line in lines)
 
 
 def _render(coef: dict[str, Any], ctl: Any, name: str, scalar: str, xh0: F64) -> tuple[str, str]:
@@ -221,6 +404,29 @@ def _render(coef: dict[str, Any], ctl: Any, name: str, scalar: str, xh0: F64) ->
         return _literal(x, scalar)
 
     about = _about(coef, ctl)
+    law = str(coef.get("law", "boundary_layer"))
+    zero = lit(0.0)
+    kstar = f"{P}_REACHING_STEPS"
+    law_macros = (f"#define {kstar} {coef['reaching_steps']}ULL  /* k*, the samples the reference takes */\n"
+                  if law == "bartoszewicz" else "")
+    law_fields = {
+        "su": f"    {name}_real r[{P}_M];                         /* r(k-1): u(k-1) - (G B)^-1 [eq(k-1) + s(k-1)] */\n",
+        "bartoszewicz": (f"    {name}_real s0[{P}_M];                        /* s(0), the reference's start */\n"
+                         f"    unsigned long long k;                          /* the sample count, held at k* */\n"),
+    }.get(law, "")
+    law_init = {
+        "su": f"        st->r[i] = {zero};\n",
+        "bartoszewicz": f"        st->s0[i] = {zero};\n",
+    }.get(law, "")
+    if law == "bartoszewicz":
+        law_init_once = "    st->k = 0;\n"
+    else:
+        law_init_once = ""
+    run_fields = run_init = ""
+    if coef.get("running"):
+        run_fields = (f"    {name}_real sum[{P}_N];                       /* the predictor's running sum S(k) */\n"
+                      f"    unsigned int phase;                            /* k mod d */\n")
+        run_init = (f"    st->phase = 0;\n    for (i = 0; i < {P}_N; ++i) {{\n        st->sum[i] = {zero};\n    }}\n")
     header = f"""/*
  * {name}.h: the observer-based discrete sliding mode controller, one sample at a time.
  *
@@ -243,7 +449,8 @@ def _render(coef: dict[str, Any], ctl: Any, name: str, scalar: str, xh0: F64) ->
 #define {P}_PREDICT {predict}  /* samples the predictor propagates */
 #define {P}_OBS_SLOTS {d + 1}
 #define {P}_IN_SLOTS {dc + 1}
-
+#define {P}_LAW "{law}"  /* the switching law */
+{law_macros}
 typedef {real} {name}_real;
 
 typedef struct {{
@@ -253,7 +460,7 @@ typedef struct {{
     {name}_real xh[{P}_N];                        /* the observer's estimate xh(k) */
     {name}_real gxd[{P}_M];                       /* G x_d(k+1), carried to the next sample */
     {name}_real s[{P}_M];                         /* the sliding variables s(k) of the last sample */
-    {name}_real u_obs[{P}_OBS_SLOTS * {P}_M];     /* u_c(k-1) ... u_c(k-1-d) */
+{law_fields}{run_fields}    {name}_real u_obs[{P}_OBS_SLOTS * {P}_M];     /* u_c(k-1) ... u_c(k-1-d) */
     {name}_real y_obs[{P}_OBS_SLOTS * {P}_P];     /* y(k-1) ... y(k-1-d) */
     {name}_real u_in[{P}_IN_SLOTS * {P}_M];       /* u(k) ... u(k-d_c) */
 }} {name}_state;
@@ -271,11 +478,22 @@ void {name}_applied(const {name}_state *st, {name}_real u[{P}_M]);
 
 #endif /* {P}_H */
 """
+    law = str(coef.get("law", "boundary_layer"))
     arrays = [("F", coef["F"], "A - H C"), ("B", coef["B"], "B"), ("H", coef["H"], "H"), ("G", coef["G"], "G"),
-              ("GM", coef["GM"], "G (I - A)"), ("INV_GB", coef["inv_GB"], "(G B)^-1"), ("K", coef["K"], "K"),
-              ("INV_PHI", coef["inv_phi"], "1 / phi"), ("XH0", xh0, "the initial estimate")]
+              ("GM", coef["GM"], "G (I - A)"), ("INV_GB", coef["inv_GB"], "(G B)^-1")]
+    # only the tables the law reads (an unused static table is a warning, and -Werror)
+    arrays += {"boundary_layer": [("K", coef["K"], "K"), ("INV_PHI", coef["inv_phi"], "1 / phi")],
+               "gao": [("QT", coef.get("q_ts"), "q Ts (the reaching law's rate)"),
+                       ("ET", coef.get("epsilon_ts"), "epsilon Ts (the reaching law's switching gain)")],
+               "su": [],
+               "bartoszewicz": [("MID", coef.get("mid"), "(d_lower + d_upper) / 2, as 0.5 (d_lower + d_upper)")],
+               "implicit": [("K", coef["K"], "K (the projection's bound)")]}[law]
+    arrays.append(("XH0", xh0, "the initial estimate"))
     if predict:
         arrays.insert(1, ("A", coef["A"], "A (the predictor)"))
+    if coef.get("running"):
+        arrays.insert(2, ("AD", coef["AD"], "A^d (the predictor's running sum)"))
+        arrays.insert(3, ("NEG_ADB", [-x for x in coef["ADB"]], "-(A^d B) (the predictor's running sum)"))
     if limited:
         arrays.append(("U_MAX", coef["u_max"], "the actuator limits"))
     tables = "\n".join(f"/* {what} */\n" + _array(key, val, scalar, real) for key, val, what in arrays)
@@ -291,7 +509,46 @@ void {name}_applied(const {name}_state *st, {name}_real u[{P}_M]);
            + _dot("acc", "F", f"i * {P}_N", "st->xh", f"{P}_N", fma, "            ", acc=True)
            + f"            t[i] = acc;\n        }}\n"
            f"        for (i = 0; i < {P}_N; ++i) {{\n            st->xh[i] = t[i];\n        }}\n    }}\n")
-    if predict:
+    running = bool(coef.get("running"))
+    tail_extra = ""
+    if running:
+        def slot(var: str, head: str, q: str, ind: str = "        ") -> str:
+            return (f"{ind}{var} = {head} + {q};\n"
+                    f"{ind}if ({var} >= {P}_OBS_SLOTS) {{\n{ind}    {var} -= {P}_OBS_SLOTS;\n{ind}}}\n")
+
+        pred = (f"    /* the predictor, xp(k) = A^d xh(k) + S(k) with the running sum\n"
+                f"     * S(k) = sum_j A^(d-1-j) B u_c(k-d+j) (obdsmc rust/sim/predictor.rs), recomputed directly at\n"
+                f"     * every multiple of d */\n"
+                f"    if (st->phase == 0) {{\n        const {real} *uc;\n"
+                + slot("idx", "st->obs_head", "1")
+                + f"        uc = &st->u_obs[idx * {P}_M];\n        for (i = 0; i < {P}_N; ++i) {{\n"
+                + _dot("acc", "B", f"i * {P}_M", "uc", f"{P}_M", fma, "            ")
+                + f"            st->sum[i] = acc;\n        }}\n"
+                f"        for (q = 2; q <= {P}_PREDICT; ++q) {{\n"
+                + slot("idx", "st->obs_head", "q", "            ")
+                + f"            uc = &st->u_obs[idx * {P}_M];\n            for (i = 0; i < {P}_N; ++i) {{\n"
+                + _dot("acc", "A", f"i * {P}_N", "st->sum", f"{P}_N", fma, "                ")
+                + _dot("acc", "B", f"i * {P}_M", "uc", f"{P}_M", fma, "                ", acc=True)
+                + f"                t[i] = acc;\n            }}\n"
+                f"            for (i = 0; i < {P}_N; ++i) {{\n                st->sum[i] = t[i];\n            }}\n"
+                f"        }}\n    }}\n"
+                f"    for (i = 0; i < {P}_N; ++i) {{\n"
+                + _dot("acc", "AD", f"i * {P}_N", "st->xh", f"{P}_N", fma, "        ")
+                + f"        z[i] = acc + st->sum[i];\n    }}\n    est = z;\n")
+        est_decl = f"    {real} z[{P}_N];\n    unsigned int q, idx;\n    const {real} *est;\n"
+        tail_extra = (f"    /* the running sum, S(k+1) = A S(k) + B u_c(k) - (A^d B) u_c(k-d), unless k + 1 is a\n"
+                      f"     * multiple of d */\n"
+                      f"    if (st->phase + 1 != {P}_PREDICT) {{\n"
+                      f"        const {real} *uc = &st->u_obs[oh * {P}_M], *uo;\n"
+                      + slot("idx", "oh", "1")
+                      + f"        uo = &st->u_obs[idx * {P}_M];\n        for (i = 0; i < {P}_N; ++i) {{\n"
+                      + _dot("acc", "A", f"i * {P}_N", "st->sum", f"{P}_N", fma, "            ")
+                      + _dot("acc", "B", f"i * {P}_M", "uc", f"{P}_M", fma, "            ", acc=True)
+                      + _dot("acc", "NEG_ADB", f"i * {P}_M", "uo", f"{P}_M", fma, "            ", acc=True)
+                      + f"            t[i] = acc;\n        }}\n"
+                      f"        for (i = 0; i < {P}_N; ++i) {{\n            st->sum[i] = t[i];\n        }}\n    }}\n"
+                      f"    st->phase = st->phase + 1 == {P}_PREDICT ? 0 : st->phase + 1;\n")
+    elif predict:
         pred = (f"    /* the predictor: xh(k) propagated {P}_PREDICT samples with u_c(k-d) ... u_c(k-1) */\n"
                 f"    for (i = 0; i < {P}_N; ++i) {{\n        z[i] = st->xh[i];\n    }}\n"
                 f"    for (q = 1; q <= {P}_PREDICT; ++q) {{\n"
@@ -311,6 +568,50 @@ void {name}_applied(const {name}_state *st, {name}_real u[{P}_M]);
         est_decl = f"    const {real} *est;\n"
     limit = (f"        ui = ui > -U_MAX[i] ? ui : -U_MAX[i];\n        ui = ui < U_MAX[i] ? ui : U_MAX[i];\n"
              if limited else "")
+    eq = "(gm + (gxd1 - st->gxd[i]))"
+    law_locals = {"boundary_layer": ", zi", "implicit": ", zi", "gao": ", sg"}.get(law, "")
+    # each law's vector before (G B)^-1, in the step's order (rust/sim/step.rs, the match on the law)
+    law_channel = {
+        "boundary_layer": (f"        zi = si * INV_PHI[i];\n        zi = zi > {lo} ? zi : {lo};\n"
+                           f"        zi = zi < {one} ? zi : {one};\n"
+                           f"        pre[i] = {fma}(K[i], zi, {eq[1:-1]});\n"),
+        "gao": (f"        /* sgn(s_i): +1, -1, or 0 */\n"
+                f"        sg = si > {zero} ? {one} : ({zero} > si ? {lo} : {zero});\n"
+                f"        pre[i] = {fma}(ET[i], sg, {fma}(QT[i], si, {eq}));\n"),
+        "su": f"        /* towards s(k+1) = 0; the estimate is added after (G B)^-1 */\n        pre[i] = {eq} + si;\n",
+        "bartoszewicz": (f"        if (!st->started) {{\n            st->s0[i] = si;\n        }}\n"
+                         f"        /* s_d(k+1) = s(0) c_k */\n"
+                         f"        pre[i] = {fma}(-ck, st->s0[i], {eq} + si) + MID[i];\n"),
+        "implicit": (f"        /* proj_[-K, K](s_i) */\n        zi = {zero} - K[i];\n        zi = si > zi ? si : zi;\n"
+                     f"        zi = zi < K[i] ? zi : K[i];\n        pre[i] = zi + {eq};\n"),
+    }[law]
+    law_pre = ""
+    law_post = ""
+    if law == "bartoszewicz":
+        # c_k = max(k* - k - 1, 0) / k* in double, as the core computes it
+        law_pre = (f"    /* c_k = max(k* - k - 1, 0) / k* (the count is held at k*, where c_k is 0) */\n"
+                   f"    rem = {kstar} - st->k;\n"
+                   f"    ck = ({real})((double)(rem > 0 ? rem - 1 : 0) / (double){kstar});\n")
+        law_post = f"    if (st->k < {kstar}) {{\n        ++st->k;\n    }}\n"
+    if law == "su":
+        law_u = (f"    /* a = (G B)^-1 (eq + s), u = a + dh with dh(k) = (G B)^-1 s(k) + r(k-1) (dh(0) = 0), the\n"
+                 f"     * limits, then r(k) = u(k) - a */\n"
+                 f"    for (i = 0; i < {P}_M; ++i) {{\n        {real} a, dh, ui;\n"
+                 + _dot("a", "INV_GB", f"i * {P}_M", "pre", f"{P}_M", fma, "        ")
+                 + f"        if (st->started) {{\n"
+                 + _dot("dh", "INV_GB", f"i * {P}_M", "st->s", f"{P}_M", fma, "            ")
+                 + f"            ui = a + (dh + st->r[i]);\n        }} else {{\n            ui = a;\n        }}\n"
+                 + limit
+                 + f"        st->r[i] = ui - a;\n        u[i] = ui;\n        st->u_in[st->in_head * {P}_M + i] = ui;\n"
+                   f"    }}\n")
+    else:
+        law_u = (f"    /* u(k) = (G B)^-1 pre, then the limits; into the input line */\n"
+                 f"    for (i = 0; i < {P}_M; ++i) {{\n        {real} ui;\n"
+                 + _dot("ui", "INV_GB", f"i * {P}_M", "pre", f"{P}_M", fma, "        ")
+                 + limit
+                 + f"        u[i] = ui;\n        st->u_in[st->in_head * {P}_M + i] = ui;\n    }}\n")
+    if law == "bartoszewicz":
+        est_decl += f"    unsigned long long rem;\n    {real} ck;\n"
     source = f"""/*
  * {name}.c: one sample of the observer-based discrete sliding mode loop (see {name}.h).
  *
@@ -344,10 +645,10 @@ void {name}_init({name}_state *st)
     for (i = 0; i < {P}_N; ++i) {{
         st->xh[i] = XH0[i];
     }}
-    for (i = 0; i < {P}_M; ++i) {{
+{law_init_once}{run_init}    for (i = 0; i < {P}_M; ++i) {{
         st->gxd[i] = {lit(0.0)};
         st->s[i] = {lit(0.0)};
-    }}
+{law_init}    }}
     for (i = 0; i < {P}_OBS_SLOTS * {P}_M; ++i) {{
         st->u_obs[i] = {lit(0.0)};
     }}
@@ -372,24 +673,14 @@ void {name}_step({name}_state *st, const {real} y[{P}_P], const {real} xd_k[{P}_
 {_dot("acc", "G", f"i * {P}_N", "xd_k", f"{P}_N", fma, "            ")}            st->gxd[i] = acc;
         }}
     }}
-{obs}{pred}    /* the sliding variables and the law (3.3), input by input */
+{obs}{pred}{law_pre}    /* the sliding variables and the law, input by input */
     for (i = 0; i < {P}_M; ++i) {{
-        {real} gxd1, gx, gm, si, zi;
+        {real} gxd1, gx, gm, si{law_locals};
 {_dot("gxd1", "G", f"i * {P}_N", "xd_k1", f"{P}_N", fma, "        ")}{_dot("gx", "G", f"i * {P}_N", "est", f"{P}_N", fma, "        ")}        si = st->gxd[i] - gx;
-        zi = si * INV_PHI[i];
-        zi = zi > {lo} ? zi : {lo};
-        zi = zi < {one} ? zi : {one};
-{_dot("gm", "GM", f"i * {P}_N", "est", f"{P}_N", fma, "        ")}        pre[i] = {fma}(K[i], zi, gm + (gxd1 - st->gxd[i]));
-        st->s[i] = si;
+{_dot("gm", "GM", f"i * {P}_N", "est", f"{P}_N", fma, "        ")}{law_channel}        st->s[i] = si;
         st->gxd[i] = gxd1;
     }}
-    /* u(k) = (G B)^-1 pre, then the limits; into the input line */
-    for (i = 0; i < {P}_M; ++i) {{
-        {real} ui;
-{_dot("ui", "INV_GB", f"i * {P}_M", "pre", f"{P}_M", fma, "        ")}{limit}        u[i] = ui;
-        st->u_in[st->in_head * {P}_M + i] = ui;
-    }}
-{_fixed.line_tail(name, P, real, "j")}"""
+{law_u}{law_post}{_fixed.line_tail(name, P, real, "j", tail_extra)}"""
     return header, source
 
 
@@ -650,6 +941,10 @@ def verify_export(controller: Any, path: PathLike, xd: npt.ArrayLike, *, name: s
     if sizes != want:
         raise ParameterError(f"path: the code in {folder} has n, m, p = {sizes['N']}, {sizes['M']}, {sizes['P']}; "
                              f"the controller has {want['N']}, {want['M']}, {want['P']}")
+    law = re.search(rf'^#define {name.upper()}_LAW "(\w+)"', header.read_text(encoding="utf-8"), re.M)
+    if law is not None and law.group(1) != ctl.law:
+        raise ParameterError(f"path: the code in {folder} runs law={law.group(1)!r}; the controller runs "
+                             f"law={ctl.law!r}")
     cc = _compiler(compiler)
     if not isinstance(closed_loop, (bool, np.bool_)):
         raise ParameterError(f"closed_loop: must be True or False, got {closed_loop!r}")
@@ -726,7 +1021,7 @@ class Runtime:
     """The controller run one sample at a time from live measurements, bit-identical to :func:`obdsmc.simulate`.
 
     ``u = rt.step(y, xd_k, xd_k1)`` computes sample ``k`` of the loop ``simulate`` runs (observer (3.2), predictor,
-    sliding variables, law (3.3) with ``sat`` (3.6) and the limits) from the measurement ``y(k)``. It is the Rust
+    sliding variables, the controller's switching law and the limits) from the measurement ``y(k)``. It is the Rust
     core's own step on one lane, whose plant is replaced by the measurement: fed the ``y`` of a trajectory, it
     returns that trajectory's ``u`` bit for bit. A pure-Python transcription could not promise that without a
     correctly rounded ``fma`` (NumPy has none; ``math.fma`` arrived in Python 3.13).
@@ -902,7 +1197,9 @@ def fixed_point_check(controller: Any, xd: npt.ArrayLike, *, scalar: str = "q31"
     32 or 16 bits, ``f`` the most fractional bits that leave ``margin`` of headroom over the entry's range;
     coefficients with their own ``f``; dot products ``sum_j C_j X_j`` accumulated in 64 bits with 22 (q31) or
     8 (q15) guard bits, each product and the sum rounded half up and every result saturated; ``sat(s/phi)`` in
-    ``f = W - 2`` — drives the same plant (in NumPy double precision, measurements rounded to their formats) and
+    ``f = W - 2``, Gao's ``sgn(s)`` in ``f = 0``, the implicit law's ``s`` clamped to ``K`` in the format of ``s``,
+    Su et al.'s memory ``r`` a signal of its own format — drives the same plant (in NumPy double precision,
+    measurements rounded to their formats) and
     its controls are compared with those of ``simulate``. With ``path``, the C code that ``export_c(...,
     scalar=scalar, ranges=trajectory)`` wrote there is compiled and fed the model's measurements; it must produce
     the model's integers exactly.
@@ -933,8 +1230,9 @@ def fixed_point_check(controller: Any, xd: npt.ArrayLike, *, scalar: str = "q31"
     Raises
     ------
     ParameterError
-        An unknown ``scalar``, ``margin < 1``, bad options (as ``simulate`` names them); with ``path``, no
-        compiler or code that does not compile.
+        An unknown ``scalar``, ``margin < 1``, bad options (as ``simulate`` names them); Bartoszewicz's law
+        (naming ``scalar`` and the law: fixed point runs the boundary-layer law, Gao's, Su et al.'s and the
+        implicit law); with ``path``, no compiler or code that does not compile.
     ShapeError, NonFiniteError
         As :func:`obdsmc.simulate` raises them.
 
@@ -953,7 +1251,8 @@ def fixed_point_check(controller: Any, xd: npt.ArrayLike, *, scalar: str = "q31"
         raise ParameterError(f"scalar: must be one of {sorted(_fixed.WORDS)}, got {scalar!r}")
     sc = _controller_scenario(ctl, observer_delay=observer_delay, computation_delay=computation_delay,
                               predictor=predictor, u_max=u_max, xh0=xh0)
-    coef = _core.controller_coefficients(sc)
+    coef = _coefficients(sc)
+    _fixed.require_law(str(coef["law"]), scalar)
     n, m, p = ctl.model.n, ctl.model.m, ctl.model.p
     true = true_plant(ctl.model, plant)
     xd_arr = v.matrix(xd, "xd")
