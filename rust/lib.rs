@@ -44,7 +44,8 @@ pub use nalgebra::Complex;
 pub use sim::kernel::{simd_level, Isa, LANES};
 pub use sim::metrics::{trajectory_metrics, Column, Metric, MetricSet, Reference, STEP_THRESHOLD};
 pub use sim::reaching::{
-    largest_disturbance, reaching_metrics, HighPass, LargestDisturbance, ReachingParams, Search, REACHING_METRICS,
+    largest_disturbance, reaching_metrics, HighPass, LargestDisturbance, ReachingOptions, ReachingParams, Search,
+    DEFAULT_TAIL, REACHING_METRICS,
 };
 pub use sim::scenario::{Exogenous, Prepared, Scenario};
 pub use sim::step::{Loop, Sample, State};

@@ -151,7 +151,8 @@ class SweepPlan:
 
     def __init__(
         self, scenario: Scenario, metrics: list[str], groups: list[list[tuple[str, object]]], threads: int | None,
-    ) -> None: ...
+        *, width: list[float] | None = None, tail: float | None = None, cutoff: float | None = None,
+    ) -> None: ...  # width (m,), tail, cutoff: the reaching metrics' parameters, None for their defaults
     def __len__(self) -> int: ...
     @property
     def shape(self) -> list[int]: ...
@@ -179,8 +180,9 @@ class ControllerRuntime:
 # Metrics of the reaching phase and of chattering (rust/python/reaching.rs)
 REACHING_METRICS: tuple[str, ...]
 def reaching_metrics(
-    s: F64, u: F64, width: list[float], tail: float, cutoff: float, ts: float, steps: int, diverged: bool,
-) -> list[float]: ...
+    s: F64, u: F64, width: list[float], tail: float | None, cutoff: float | None, ts: float, steps: int,
+    diverged: bool,
+) -> list[float]: ...  # tail, cutoff: None for the defaults (one half, 1/(4 Ts))
 def largest_disturbance(
     scenario: Scenario, shape: F64, width: list[float], tail: float, rtol: float, max_amplitude: float,
 ) -> tuple[float, float, list[float], int, str]: ...

@@ -32,7 +32,8 @@ from obdsmc._typing import F64
 from obdsmc.control import Controller, Trajectory, require_controller
 from obdsmc.control import simulate as simulate_one
 from obdsmc.system import Model, ModelLike, require_model, true_plant
-from obdsmc.trajectory_metrics import METRICS, OUTPUT_METRICS, default_metrics, metric_names
+from obdsmc.trajectory_metrics import (METRICS, OUTPUT_METRICS, SWEEP_METRICS, default_metrics, metric_names,
+                                       reaching_options)
 
 if TYPE_CHECKING:
     import os
@@ -597,6 +598,7 @@ def sweep(controller: Controller, xd: npt.ArrayLike, *, grid: dict[str, Any],
           xh0: npt.ArrayLike | None = None, disturbance: npt.ArrayLike | float | None = None,
           noise: npt.ArrayLike | float | None = None, u_max: float | None = None, seed: int = 0,
           divergence_bound: float = 1e6, metrics: str | Sequence[str] | None = None, per_channel: bool = False,
+          width: float | npt.ArrayLike | None = None, tail: float | None = None, cutoff: float | None = None,
           threads: int | None = None,
           executor: Any = None, chunk_size: int | None = None, progress: bool = False,
           on_error: Literal["raise", "nan"] = "raise") -> SweepResult:
@@ -736,9 +738,11 @@ def sweep(controller: Controller, xd: npt.ArrayLike, *, grid: dict[str, Any],
     if metrics is None:
         names = default_metrics(scenario)
     names, core_names = _metric_columns(controller.model, names, per_channel)
+    w, t, fc = reaching_options(controller, width, tail, cutoff)  # (zip is a keyword here)
+    reaching = {"width": w, "tail": t, "cutoff": fc}
     axes, groups = _grid(grid, zip, controller, on_error, scenario)
     _check_memory(axes, groups, names)
-    plan, make_plan, failures = _plan(scenario, core_names, axes, groups, threads, on_error)
+    plan, make_plan, failures = _plan(scenario, core_names, axes, groups, threads, on_error, reaching)
     out, div = _run(plan, make_plan, executor, chunk_size, progress, steps=cast(F64, scenario["xd"]).shape[0] - 1)
     return _result(controller, base_plant, scenario, names, axes, groups, plan, failures, out, div, t_start)
 
@@ -777,20 +781,26 @@ def _requested(metrics: Any) -> list[str]:
     if isinstance(metrics, str):
         metrics = [metrics]
     if not isinstance(metrics, (list, tuple, np.ndarray)):
-        return metric_names(metrics)  # refuses the type, naming it
+        return metric_names(metrics, SWEEP_METRICS)  # refuses the type, naming it
     metrics = list(metrics)
     channel = [isinstance(m, str) and "[" in m for m in metrics]
-    kept = set(metric_names([m for m, c in zip(metrics, channel) if not c]))
+    kept = set(metric_names([m for m, c in zip(metrics, channel) if not c], SWEEP_METRICS))
     return [str(m) for m, c in zip(metrics, channel) if c or m in kept]
+
+
+#: The metrics of the sliding variables (one column per ``s_i``, numbered); the others not of the output error are
+#: of the inputs (one column per ``u_i``, named after ``input_names``).
+_SLIDING_METRICS = ("reaching_step", "in_layer", "settled_step", "tail_band")
 
 
 def _channel_labels(model: Model, metric: str) -> list[str]:
     """The channel names of ``metric``'s columns: the outputs' (``output_names``, else ``0 .. p-1``) for the
-    output-error metrics, the inputs' (``input_names``, else ``0 .. m-1``) for ``max_abs_u``, ``effort`` and
-    ``chattering``, the sliding variables' numbers ``0 .. m-1`` for ``reaching_step`` and ``in_layer``."""
+    output-error metrics, the inputs' (``input_names``, else ``0 .. m-1``) for ``max_abs_u``, ``effort``,
+    ``chattering`` and ``hf_energy``, the sliding variables' numbers ``0 .. m-1`` for ``reaching_step``,
+    ``in_layer``, ``settled_step`` and ``tail_band``."""
     if metric in OUTPUT_METRICS:
         names, count = model.output_names, model.p
-    elif metric in ("reaching_step", "in_layer"):
+    elif metric in _SLIDING_METRICS:
         names, count = None, model.m
     else:
         names, count = model.input_names, model.m
@@ -800,7 +810,7 @@ def _channel_labels(model: Model, metric: str) -> list[str]:
 def _channel_kind(metric: str) -> str:
     if metric in OUTPUT_METRICS:
         return "outputs"
-    return "sliding variables" if metric in ("reaching_step", "in_layer") else "inputs"
+    return "sliding variables" if metric in _SLIDING_METRICS else "inputs"
 
 
 def _metric_columns(model: Model, names: list[str], per_channel: bool) -> tuple[list[str], list[str]]:
@@ -812,8 +822,9 @@ def _metric_columns(model: Model, names: list[str], per_channel: bool) -> tuple[
     for name in names:
         if "[" in name:
             base, label = name[:name.index("[")], name[name.index("[") + 1:]
-            if base not in METRICS:
-                raise ParameterError(f"metrics: unknown metric {base!r} in {name!r}; known: {', '.join(METRICS)}")
+            if base not in SWEEP_METRICS:
+                raise ParameterError(f"metrics: unknown metric {base!r} in {name!r}; known: "
+                                     f"{', '.join(SWEEP_METRICS)}")
             labels = _channel_labels(model, base)
             if not label.endswith("]") or label[:-1] not in labels:
                 raise ParameterError(f"metrics: unknown channel in {name!r}; the {_channel_kind(base)} of "
@@ -871,12 +882,15 @@ def _grid(grid: dict[str, Any], zip_: Any, controller: Controller, on_error: str
 
 
 def _plan(scenario: Scenario, names: list[str], axes: dict[str, _Axis], groups: list[list[str]], threads: Any,
-          on_error: str) -> tuple[_core.SweepPlan, Callable[[], _core.SweepPlan], dict[int, str]]:
-    """The core's plan of the sweep, a picklable callable that builds it again (for executor tasks), and the
-    unusable surfaces as ``{row: reason}`` (raised for ``on_error="raise"``)."""
+          on_error: str, reaching: dict[str, Any]) -> tuple[_core.SweepPlan, Callable[[], _core.SweepPlan],
+                                                            dict[int, str]]:
+    """The core's plan of the sweep (``reaching``: the reaching metrics' ``width``, ``tail`` and ``cutoff``, as
+    :func:`reaching_options <obdsmc.trajectory_metrics.reaching_options>` gives them), a picklable callable that
+    builds it again (for executor tasks), and the unusable surfaces as ``{row: reason}`` (raised for
+    ``on_error="raise"``)."""
     core_groups = [[("G" if k in ("Q", "poles") else k, axes[k].core) for k in keys] for keys in groups]
     make_plan = functools.partial(_core.SweepPlan, scenario, names, core_groups,
-                                  None if threads is None else int(threads))
+                                  None if threads is None else int(threads), **reaching)
     plan = make_plan()
     failures = dict(plan.failures)
     surf_key = _surface_key(axes)

@@ -27,20 +27,27 @@ from obdsmc.system import ModelLike, true_plant
 if TYPE_CHECKING:
     from obdsmc._core import Scenario
 
-__all__ = ["METRICS", "OUTPUT_METRICS", "REACHING_METRICS", "STEP_THRESHOLD", "LargestDisturbance",
+__all__ = ["METRICS", "OUTPUT_METRICS", "REACHING_METRICS", "STEP_THRESHOLD", "SWEEP_METRICS", "LargestDisturbance",
            "channel_metrics", "largest_disturbance", "metrics", "reaching_metrics", "stepping_outputs"]
 
 
-#: Every metric a sweep can compute (see :func:`metrics` for the definitions), as the core names them.
+#: The metrics of a run's signals (see :func:`metrics` for the definitions), as the core names them.
 METRICS = tuple(_core.METRICS)
+
+#: The metrics of :func:`reaching_metrics`, in the core's order (a sweep computes them too, with their parameters).
+REACHING_METRICS = tuple(_core.REACHING_METRICS)
+
+#: Every metric a sweep can compute: :data:`METRICS`, then :data:`REACHING_METRICS`.
+SWEEP_METRICS = METRICS + REACHING_METRICS
 
 
 _FLAGS = ("diverged", "diverged_at")
 
 
-def metric_names(names: Any) -> list[str]:
-    """The computed metrics among ``names`` (one name or a list or tuple), in their order; an unknown or repeated
-    name is refused, naming it (the flags ``diverged`` and ``diverged_at`` are known and not computed)."""
+def metric_names(names: Any, known: tuple[str, ...] = METRICS) -> list[str]:
+    """The computed metrics among ``names`` (one name or a list or tuple), in their order; a name not in
+    ``known``, or a repeated one, is refused, naming it (the flags ``diverged`` and ``diverged_at`` are known and
+    not computed)."""
     if isinstance(names, str):
         names = [names]
     if not isinstance(names, (list, tuple, np.ndarray)):
@@ -50,12 +57,15 @@ def metric_names(names: Any) -> list[str]:
     names = list(names)
     out = []
     for m in names:
-        if not isinstance(m, str) or m not in METRICS + _FLAGS:
-            raise ParameterError(f"metrics: unknown metric {m!r}; known: {', '.join(METRICS + _FLAGS)}")
+        if isinstance(m, str) and m in REACHING_METRICS and m not in known:
+            raise ParameterError(f"metrics: {m!r} is a metric of the reaching phase, with parameters of its own: "
+                                 f"reaching_metrics() computes it for a run, sweep() for a grid")
+        if not isinstance(m, str) or m not in known + _FLAGS:
+            raise ParameterError(f"metrics: unknown metric {m!r}; known: {', '.join(known + _FLAGS)}")
         if m in out:
             raise ParameterError(f"metrics: {m!r} is listed twice")
         out.append(m)
-    computed = [m for m in out if m in METRICS]
+    computed = [m for m in out if m in known]
     return computed
 
 
@@ -244,10 +254,6 @@ def channel_metrics(trajectory: Trajectory, names: str | Sequence[str] | None = 
     return out
 
 
-#: The metrics of :func:`reaching_metrics`, in the core's order.
-REACHING_METRICS = tuple(_core.REACHING_METRICS)
-
-
 def reaching_metrics(trajectory: Trajectory, *, width: float | npt.ArrayLike | None = None, tail: float = 0.5,
                      cutoff: float | None = None) -> dict[str, F64]:
     """The reaching phase and the chattering of a simulated run, input by input.
@@ -311,17 +317,13 @@ def reaching_metrics(trajectory: Trajectory, *, width: float | npt.ArrayLike | N
         raise ParameterError(f"trajectory: must be an obdsmc.Trajectory, got {type(trajectory).__name__}")
     tr = trajectory
     mdl = tr.controller.model
-    w = _widths(tr.controller, width)
-    fc = 0.25 / mdl.Ts if cutoff is None else cutoff
-    for name, val in (("tail", tail), ("cutoff", fc)):
-        if isinstance(val, bool) or not isinstance(val, (int, float, np.integer, np.floating)):
-            raise ParameterError(f"{name}: must be a number, got {type(val).__name__}")
+    given, t, fc = reaching_options(tr.controller, width, tail, cutoff)
+    w = _widths(tr.controller, None) if given is None else given
     steps = len(tr.xd_full) - 1
     u, s = (np.ascontiguousarray(np.asarray(a, dtype=float).reshape(len(tr.t), -1)) for a in (tr.u, tr.s))
     if len(tr.t) == 0:  # diverged before the first sample was recorded
         return {name: np.full(mdl.m, np.inf) for name in REACHING_METRICS}
-    vals = _core.reaching_metrics(s, u, [float(x) for x in w], float(tail), float(fc), float(mdl.Ts), steps,
-                                  bool(tr.diverged))
+    vals = _core.reaching_metrics(s, u, [float(x) for x in w], t, fc, float(mdl.Ts), steps, bool(tr.diverged))
     return {name: np.array(vals[j * mdl.m:(j + 1) * mdl.m]) for j, name in enumerate(REACHING_METRICS)}
 
 
@@ -460,6 +462,19 @@ def largest_disturbance(controller: Any, xd: npt.ArrayLike, *, shape: npt.ArrayL
         float(max_amplitude))
     return LargestDisturbance(amplitude=a, infeasible=hi, band=np.array(band), width=np.array(w), runs=runs,
                               search=search)
+
+
+def reaching_options(controller: Any, width: Any, tail: Any, cutoff: Any) -> tuple[list[float] | None, float | None,
+                                                                                  float | None]:
+    """The parameters of the reaching metrics as the core takes them, each ``None`` for its default (the core's,
+    ``ReachingOptions``: the boundary layer ``phi``, one half, ``1/(4 Ts)``): ``width`` as ``m`` floats (a
+    number for every input), ``tail`` and ``cutoff`` as floats. Only the types and the number of widths are
+    checked here; the values, by the core."""
+    for name, val in (("tail", tail), ("cutoff", cutoff)):
+        if val is not None and (isinstance(val, bool) or not isinstance(val, (int, float, np.integer, np.floating))):
+            raise ParameterError(f"{name}: must be a number, got {type(val).__name__}")
+    w = None if width is None else [float(x) for x in _widths(controller, width)]
+    return w, None if tail is None else float(tail), None if cutoff is None else float(cutoff)
 
 
 def _widths(controller: Any, width: Any) -> F64:

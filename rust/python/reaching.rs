@@ -8,16 +8,17 @@ use super::convert::Scenario;
 use super::errors::run;
 
 /// `settled_step`, `tail_band`, `hf_energy` (`m` values each, in that order) of the run's `s` and `u`
-/// (`(N,)` for one input or `(N, m)`, row-major), for a run of `steps` samples at `ts`; every value `inf` for a
-/// diverged run.
+/// (`(N,)` for one input or `(N, m)`, row-major), for a run of `steps` samples at `ts`, against `width` (one per
+/// input), over the tail `tail` and above `cutoff` (`None`: the defaults of `crate::ReachingOptions`); every
+/// value `inf` for a diverged run.
 #[pyfunction]
 #[allow(clippy::too_many_arguments)]
 pub(super) fn reaching_metrics(
     s: PyReadonlyArrayDyn<'_, f64>,
     u: PyReadonlyArrayDyn<'_, f64>,
     width: Vec<f64>,
-    tail: f64,
-    cutoff: f64,
+    tail: Option<f64>,
+    cutoff: Option<f64>,
     ts: f64,
     steps: usize,
     diverged: bool,
@@ -25,7 +26,13 @@ pub(super) fn reaching_metrics(
     let flat = |a: PyReadonlyArrayDyn<'_, f64>| a.as_array().iter().cloned().collect::<Vec<f64>>();
     let (s, u) = (flat(s), flat(u));
     run(|| {
-        let p = crate::ReachingParams::new(&width, tail, cutoff, ts, steps)?;
+        let options = crate::ReachingOptions {
+            width: None,
+            tail,
+            cutoff,
+        };
+        // the widths stand where each run's boundary layers would
+        let p = options.params(&width, ts, steps)?;
         crate::reaching_metrics(&p, &s, &u, diverged)
     })
 }

@@ -143,20 +143,28 @@ pub(super) struct SweepPlan {
 #[pymethods]
 impl SweepPlan {
     /// The plan of `scenario` (`xd` required) over `groups` (lists of zipped `(key, values)` axes), computing
-    /// `metrics`, on `threads` threads (one per CPU for `None`). Prepares the plan with the GIL released.
+    /// `metrics`, on `threads` threads (one per CPU for `None`); `width` (one per input), `tail` and `cutoff` are
+    /// the parameters of the reaching metrics (`None`: their defaults, see `crate::ReachingOptions`). Prepares the
+    /// plan with the GIL released.
     #[new]
+    #[pyo3(signature = (scenario, metrics, groups, threads, *, width=None, tail=None, cutoff=None))]
+    #[allow(clippy::too_many_arguments)]
     fn new<'py>(
         py: Python<'py>,
         scenario: Scenario,
         metrics: Vec<String>,
         groups: Vec<Vec<(String, Bound<'py, PyAny>)>>,
         threads: Option<usize>,
+        width: Option<Vec<f64>>,
+        tail: Option<f64>,
+        cutoff: Option<f64>,
     ) -> PyResult<Self> {
         let groups = groups
             .iter()
             .map(|g| g.iter().map(|(k, v)| axis_values(k, v)).collect::<PyResult<Vec<_>>>())
             .collect::<PyResult<Vec<_>>>()?;
-        let set = run(|| crate::MetricSet::from_names(&metrics))?;
+        let reaching = crate::ReachingOptions { width, tail, cutoff };
+        let set = run(|| crate::MetricSet::from_names(&metrics))?.with_reaching(reaching);
         let pool = fresh_pool(threads)?;
         let plan = py.detach(|| pool.install(|| run(|| crate::Plan::new(&scenario.0, groups, set))))?;
         Ok(SweepPlan { plan, pool })

@@ -40,6 +40,7 @@ use crate::sim::lanes::{Lanes, X2};
 use crate::sim::metrics::{Acc, MetricSet, Reference};
 use crate::sim::noise::{key, Normal, DISTURBANCE_STREAM, NOISE_STREAM};
 use crate::sim::predictor::Running;
+use crate::sim::reaching::ReachingParams;
 use crate::sim::step::{g_xd, ok_mask, step, Coefs, Dynamic, Fixed, LawCoefs, Order, PlantCoefs, Rings};
 
 /// Points per batch of the sweep plans: a multiple of every vector width.
@@ -132,6 +133,9 @@ pub(crate) struct Common<'a> {
     pub w: Exo<'a>,
     pub v: Exo<'a>,
     pub metrics: &'a MetricSet,
+    /// The parameters of the metrics of the reaching phase, when the set asks for one
+    /// ([`MetricSet::reaching_params`]).
+    pub reaching: Option<&'a ReachingParams>,
     /// The plant `(A_p, B_p, C_p)` (row-major) when every point has the same one: the kernel then broadcasts its
     /// entries instead of loading one vector per lane (the same arithmetic, fewer loads).
     pub plant: Option<(&'a [f64], &'a [f64], &'a [f64])>,
@@ -369,7 +373,7 @@ fn group<V: Lanes, O: Order>(
     // The initial state beyond the bound: every lane diverged at sample 0, as `simulate` reports it.
     if c.x0.iter().chain(c.xh0).any(|v| !(v.abs() <= c.bound)) {
         div.fill(0);
-        Acc::<V>::new(rf, m).finish(set, rf, u32::MAX, out);
+        Acc::<V>::new(rf, m, set, c.reaching).finish(set, rf, u32::MAX, out);
         return;
     }
     // The coefficients as lane vectors: shared ones splatted, per-lane ones loaded.
@@ -451,7 +455,7 @@ fn group<V: Lanes, O: Order>(
     let _ = gxd;
     let mut gxd = o.sm::<V>();
     g_xd(coefs.g, &c.xd[..n], gxd.as_mut());
-    let mut acc = Acc::<V>::new(rf, m);
+    let mut acc = Acc::<V>::new(rf, m, set, c.reaching);
     let all = if w == 32 { u32::MAX } else { (1u32 << w) - 1 };
     let (mut alive, mut sum) = (all, zero);
     let limit = V::splat((1.0 - 1e-6) * (bound_ok * bound_ok).min(f64::MAX));

@@ -53,6 +53,7 @@
 
 use crate::error::{Error, Result};
 use crate::sim::lanes::Lanes;
+use crate::sim::reaching::{Parts, ReachingAcc, ReachingOptions, ReachingParams};
 
 /// The fraction of the largest output step below which an output's reference is held rather than stepped:
 /// output `l` steps when `|r_l(N) - r_l(0)| > STEP_THRESHOLD · max_j |r_j(N) - r_j(0)|`. It is the 2 % of the
@@ -84,10 +85,16 @@ pub enum Metric {
     ReachingStep,
     /// Fraction of samples inside the boundary layer.
     InLayer,
+    /// The sample from which the sliding variable stays within a width ([`crate::sim::reaching`]).
+    SettledStep,
+    /// `max |s|` over the tail of the run ([`crate::sim::reaching`]).
+    TailBand,
+    /// The control's energy above a corner frequency ([`crate::sim::reaching`]).
+    HfEnergy,
 }
 
 impl Metric {
-    /// Every metric, in the order of the table above.
+    /// The metrics of the table above, in its order: those of [`trajectory_metrics`] by default.
     pub const ALL: [Metric; 11] = [
         Metric::Ise,
         Metric::Iae,
@@ -101,6 +108,13 @@ impl Metric {
         Metric::ReachingStep,
         Metric::InLayer,
     ];
+
+    /// The metrics of the reaching phase of [`crate::sim::reaching`], in the order of
+    /// [`crate::REACHING_METRICS`]: one value per input, with the parameters of a [`ReachingParams`] (see
+    /// [`MetricSet::with_reaching`]). Over every input, `settled_step` and `tail_band` are the largest of the
+    /// inputs' values (the sample from which every `s_i` stays within its width; the widest band) and
+    /// `hf_energy` is their sum, input 0 first.
+    pub const REACHING: [Metric; 3] = [Metric::SettledStep, Metric::TailBand, Metric::HfEnergy];
 
     /// The name used by the Python API.
     pub fn name(self) -> &'static str {
@@ -116,6 +130,9 @@ impl Metric {
             Metric::Chattering => "chattering",
             Metric::ReachingStep => "reaching_step",
             Metric::InLayer => "in_layer",
+            Metric::SettledStep => "settled_step",
+            Metric::TailBand => "tail_band",
+            Metric::HfEnergy => "hf_energy",
         }
     }
 
@@ -124,8 +141,9 @@ impl Metric {
     /// # Errors
     /// [`Error::Parameter`] naming `metrics` and listing the known names.
     pub fn from_name(name: &str) -> Result<Metric> {
-        Metric::ALL.iter().copied().find(|m| m.name() == name).ok_or_else(|| {
-            let known: Vec<&str> = Metric::ALL.iter().map(|m| m.name()).collect();
+        let every = || Metric::ALL.iter().chain(&Metric::REACHING).copied();
+        every().find(|m| m.name() == name).ok_or_else(|| {
+            let known: Vec<&str> = every().map(|m| m.name()).collect();
             Error::parameter(
                 "metrics",
                 format!("unknown metric {name:?}; known: {}", known.join(", ")),
@@ -135,6 +153,11 @@ impl Metric {
 
     fn bit(self) -> u32 {
         1 << (self as u32)
+    }
+
+    /// Whether the metric is one of [`Metric::REACHING`].
+    pub fn of_reaching(self) -> bool {
+        matches!(self, Metric::SettledStep | Metric::TailBand | Metric::HfEnergy)
     }
 
     /// Whether the metric is of the output error (one channel per output) rather than of the control and the
@@ -205,6 +228,8 @@ pub struct MetricSet {
     mask: u32,
     /// The metrics asked for one channel or more.
     channel_mask: u32,
+    /// The parameters of the metrics of [`Metric::REACHING`], as stated.
+    reaching: ReachingOptions,
 }
 
 impl MetricSet {
@@ -239,7 +264,54 @@ impl MetricSet {
             list: list.to_vec(),
             mask,
             channel_mask,
+            reaching: ReachingOptions::default(),
         })
+    }
+
+    /// The set with the parameters `options` for the metrics of [`Metric::REACHING`] (checked by
+    /// [`MetricSet::reaching_params`]).
+    pub fn with_reaching(mut self, options: ReachingOptions) -> Self {
+        self.reaching = options;
+        self
+    }
+
+    /// The parameters of the metrics of [`Metric::REACHING`] as stated ([`MetricSet::with_reaching`]).
+    pub fn reaching_options(&self) -> &ReachingOptions {
+        &self.reaching
+    }
+
+    /// The parameters of the metrics of [`Metric::REACHING`] for runs of `steps` samples at `ts` whose boundary
+    /// layers are `phi` (the default widths), or `None` when no such metric is asked for.
+    ///
+    /// # Errors
+    /// [`Error::Parameter`] naming a parameter stated for a metric that is not asked for (`width` is
+    /// `settled_step`'s, `tail` `tail_band`'s, `cutoff` `hf_energy`'s), and those of [`ReachingOptions::params`].
+    pub fn reaching_params(&self, phi: &[f64], ts: f64, steps: usize) -> Result<Option<ReachingParams>> {
+        let o = &self.reaching;
+        for (given, name, metric) in [
+            (o.width.is_some(), "width", Metric::SettledStep),
+            (o.tail.is_some(), "tail", Metric::TailBand),
+            (o.cutoff.is_some(), "cutoff", Metric::HfEnergy),
+        ] {
+            if given && !self.has_any(metric) {
+                return Err(Error::parameter(
+                    name,
+                    format!("is the parameter of {}, which is not among the metrics", metric.name()),
+                ));
+            }
+        }
+        if !Metric::REACHING.iter().any(|&m| self.has_any(m)) {
+            return Ok(None);
+        }
+        o.params(phi, ts, steps).map(Some)
+    }
+
+    /// Which parts of the metrics of [`Metric::REACHING`] are asked for.
+    fn reaching_parts(&self) -> Parts {
+        Parts {
+            band: self.has_any(Metric::SettledStep) || self.has_any(Metric::TailBand),
+            energy: self.has_any(Metric::HfEnergy),
+        }
     }
 
     /// The set of the columns named `names` (see [`Column::from_name`]).
@@ -308,6 +380,14 @@ impl MetricSet {
     /// Whether `m` is asked for, over every channel or for one.
     fn has_any(&self, m: Metric) -> bool {
         (self.mask | self.channel_mask) & m.bit() != 0
+    }
+
+    /// Whether a metric other than those of [`Metric::REACHING`] (which have their own accumulator) is asked for
+    /// one channel: the work of [`Channels`].
+    #[inline(always)]
+    fn has_channels(&self) -> bool {
+        let reaching = Metric::REACHING.iter().fold(0, |b, m| b | m.bit());
+        self.channel_mask & !reaching != 0
     }
 }
 
@@ -427,6 +507,18 @@ pub(crate) struct Acc<V> {
     steps: usize,
     /// The accumulators of single channels, made at the first block that needs them.
     channels: Option<Box<Channels<V>>>,
+    /// The metrics of [`Metric::REACHING`], when asked for.
+    reaching: Option<Box<Reaching<V>>>,
+}
+
+/// The metrics of [`Metric::REACHING`] of every lane: their accumulator and parameters, and the widths as lane
+/// vectors (`None`: each lane's own `φ_i`, the default).
+#[derive(Clone)]
+struct Reaching<V> {
+    acc: ReachingAcc<V>,
+    params: ReachingParams,
+    parts: Parts,
+    width: Option<Vec<V>>,
 }
 
 /// The running metrics of each output (`ise` … `last_out`: `p` entries) and each input (`max_u` … `in_layer`: `m`
@@ -466,8 +558,10 @@ impl<V: Lanes> Channels<V> {
 }
 
 impl<V: Lanes> Acc<V> {
+    /// The accumulator of runs against `rf` with `m` inputs, for the metrics of `set`; `reaching` (from
+    /// [`MetricSet::reaching_params`]) is needed when the set asks for a metric of [`Metric::REACHING`].
     #[inline(always)]
-    pub(crate) fn new(rf: &Reference, m: usize) -> Self {
+    pub(crate) fn new(rf: &Reference, m: usize, set: &MetricSet, reaching: Option<&ReachingParams>) -> Self {
         let z = V::splat(0.0);
         let p = rf.outputs;
         let delta: Vec<f64> = (0..p).map(|l| rf.step_size(l)).collect();
@@ -494,6 +588,18 @@ impl<V: Lanes> Acc<V> {
             m,
             steps: rf.steps(),
             channels: None,
+            reaching: reaching.map(|params| {
+                Box::new(Reaching {
+                    acc: ReachingAcc::new(m),
+                    params: params.clone(),
+                    parts: set.reaching_parts(),
+                    width: set
+                        .reaching_options()
+                        .width
+                        .as_ref()
+                        .map(|_| params.width.iter().map(|&w| V::splat(w)).collect()),
+                })
+            }),
         }
     }
 
@@ -573,8 +679,12 @@ impl<V: Lanes> Acc<V> {
         if reach || layer {
             pass!(pass_s, reach, layer; m, k0, s, phi);
         }
-        if set.channel_mask != 0 {
+        if set.has_channels() {
             self.push_channels(set, k0, r, y, u, s, phi);
+        }
+        if let Some(re) = self.reaching.as_deref_mut() {
+            let width = re.width.as_deref().unwrap_or(phi);
+            re.acc.push_block(&re.params, re.parts, width, s, u);
         }
     }
 
@@ -852,10 +962,10 @@ impl<V: Lanes> Acc<V> {
         let nm = set.len();
         // The channels' accumulators, or fresh ones if no block ran; none when no channel is asked for.
         let fresh;
-        let ch = match (&self.channels, set.channel_mask) {
-            (_, 0) => None,
-            (Some(ch), _) => Some(ch.as_ref()),
-            (None, _) => {
+        let ch = match (&self.channels, set.has_channels()) {
+            (_, false) => None,
+            (Some(ch), true) => Some(ch.as_ref()),
+            (None, true) => {
                 fresh = Channels::new(self.p, self.m);
                 Some(&fresh)
             }
@@ -867,11 +977,34 @@ impl<V: Lanes> Acc<V> {
                 (last + 1.0) * rf.ts
             }
         };
+        // The metrics of the reaching phase, `3 m` values per lane (`reach_out[j * m + i]`: metric `j` of input `i`).
+        let m = self.m;
+        let reach_out: Option<Vec<_>> = self.reaching.as_deref().map(|re| {
+            let mut v = vec![V::splat(0.0); 3 * m];
+            re.acc.finish(&re.params, &mut v);
+            v.into_iter().map(lanes).collect()
+        });
         for l in 0..w {
             let lane_out = &mut out[l * nm..(l + 1) * nm];
             for (o, col) in lane_out.iter_mut().zip(set.list()) {
                 let metric = col.metric;
-                *o = if let (Some(c), Some(ch)) = (col.channel, ch) {
+                *o = if metric.of_reaching() {
+                    let j = Metric::REACHING.iter().position(|&r| r == metric).unwrap_or(0);
+                    match (&reach_out, col.channel) {
+                        _ if diverged >> l & 1 == 1 => f64::INFINITY,
+                        (None, _) => {
+                            debug_assert!(false, "{} asked for without its parameters", metric.name());
+                            f64::NAN
+                        }
+                        (Some(r), Some(c)) => r[j * m + c][l],
+                        // the sum over the inputs of hf_energy, input 0 first
+                        (Some(r), None) if metric == Metric::HfEnergy => {
+                            (1..m).fold(r[j * m][l], |total, c| total + r[j * m + c][l])
+                        }
+                        // the largest over the inputs of settled_step and tail_band
+                        (Some(r), None) => (1..m).fold(r[j * m][l], |worst, c| r[j * m + c][l].max(worst)),
+                    }
+                } else if let (Some(c), Some(ch)) = (col.channel, ch) {
                     let lane = |v: &[V]| lanes(v[c])[l];
                     if matches!(metric, Metric::SettlingTime | Metric::Overshoot) && !self.stepping[c] {
                         f64::NAN
@@ -890,6 +1023,7 @@ impl<V: Lanes> Acc<V> {
                             Metric::Chattering => lane(&ch.chatter),
                             Metric::ReachingStep => lane(&ch.reach),
                             Metric::InLayer => lane(&ch.in_layer) / steps as f64,
+                            Metric::SettledStep | Metric::TailBand | Metric::HfEnergy => unreachable!("above"),
                         }
                     }
                 } else if diverged >> l & 1 == 1 {
@@ -916,6 +1050,7 @@ impl<V: Lanes> Acc<V> {
                         Metric::Chattering => chatter[l],
                         Metric::ReachingStep => reach[l],
                         Metric::InLayer => in_layer[l] / steps as f64,
+                        Metric::SettledStep | Metric::TailBand | Metric::HfEnergy => unreachable!("above"),
                     }
                 };
             }
@@ -961,7 +1096,8 @@ pub fn trajectory_metrics(
             format!("has {len} samples; the reference has {steps}"),
         ));
     }
-    let mut acc = Acc::<f64>::new(rf, m);
+    let reaching = set.reaching_params(phi, rf.ts, steps)?;
+    let mut acc = Acc::<f64>::new(rf, m, set, reaching.as_ref());
     acc.push(set, 0, &rf.r, y, u, s, phi);
     let mut out = vec![0.0; set.len()];
     acc.finish(set, rf, diverged as u32, &mut out);

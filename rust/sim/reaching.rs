@@ -138,7 +138,60 @@ impl ReachingParams {
     }
 }
 
+/// The defaults of the parameters of the metrics: the tail is one half of the run.
+pub const DEFAULT_TAIL: f64 = 0.5;
+
+/// The parameters of the metrics as a caller states them, each `None` for its default: the widths `w_i` (one per
+/// input; default each run's boundary layer `φ_i`), the tail's fraction `τ` (default [`DEFAULT_TAIL`]) and the
+/// high-pass corner `f_c` in Hz (default `1/(4 T)`, half the Nyquist frequency).
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct ReachingOptions {
+    /// `w_i`, one per input, or `None` for `φ_i`.
+    pub width: Option<Vec<f64>>,
+    /// `τ`, or `None` for [`DEFAULT_TAIL`].
+    pub tail: Option<f64>,
+    /// `f_c` (Hz), or `None` for `1/(4 T)`.
+    pub cutoff: Option<f64>,
+}
+
+impl ReachingOptions {
+    /// The parameters for runs of `steps` samples at the sampling period `ts` whose boundary layers are `phi`
+    /// (one per input: the default widths).
+    ///
+    /// # Errors
+    /// [`Error::Parameter`] naming `width` (not one entry per input), and those of [`ReachingParams::new`].
+    pub fn params(&self, phi: &[f64], ts: f64, steps: usize) -> Result<ReachingParams> {
+        let width = self.width.as_deref().unwrap_or(phi);
+        if width.len() != phi.len() {
+            return Err(Error::parameter(
+                "width",
+                format!("needs {} entries (one per input), got {}", phi.len(), width.len()),
+            ));
+        }
+        let cutoff = self.cutoff.unwrap_or(0.25 / ts);
+        ReachingParams::new(width, self.tail.unwrap_or(DEFAULT_TAIL), cutoff, ts, steps)
+    }
+}
+
+/// Which of the metrics an accumulator computes: those of the sliding variable, of the control, or both.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub(crate) struct Parts {
+    /// `settled_step` and `tail_band` (of `s`).
+    pub band: bool,
+    /// `hf_energy` (of `u`).
+    pub energy: bool,
+}
+
+impl Parts {
+    /// All three.
+    pub(crate) const ALL: Parts = Parts {
+        band: true,
+        energy: true,
+    };
+}
+
 /// The running state of the metrics of one run per lane, `m` channels.
+#[derive(Clone)]
 pub(crate) struct ReachingAcc<V> {
     /// `k + 1` of the last sample with `|s_i(k)| > w_i` (0 while none), per channel.
     last_out: Vec<V>,
@@ -165,37 +218,65 @@ impl<V: Lanes> ReachingAcc<V> {
         }
     }
 
-    /// Sample `k = self.len` of every lane: `s` and `u` hold one value per channel.
+    /// The samples `k0 = self.len, k0 + 1, …` of every lane (as many as `s` holds rows of `m`; `s` and `u`
+    /// row-major, one value per channel and sample), `width` holding `w_i` per channel (a lane vector: each
+    /// lane may have its own). `parts` says which metrics to accumulate: [`Parts::band`] those of `s`
+    /// (`settled_step`, `tail_band`), [`Parts::energy`] that of `u` (`hf_energy`); the others stay as they were.
+    ///
+    /// Channel by channel, each accumulator sees the operations of one sample after another in sample order:
+    /// the bits do not depend on how a run is cut into blocks.
     #[inline(always)]
-    pub(crate) fn push(&mut self, p: &ReachingParams, s: &[V], u: &[V]) {
-        let k = self.len;
-        let hp = p.high_pass;
-        let (b0, b1, b2, a1, a2) = (
-            V::splat(hp.b0),
-            V::splat(hp.b1),
-            V::splat(hp.b0),
-            V::splat(hp.a1),
-            V::splat(hp.a2),
-        );
-        let next = V::splat((k + 1) as f64);
-        for i in 0..p.inputs() {
-            let a = s[i].abs();
-            self.last_out[i] = V::select(a.gt(V::splat(p.width[i])), next, self.last_out[i]);
-            if k >= p.tail_start {
-                self.tail_max[i] = self.tail_max[i].max(a);
+    pub(crate) fn push_block(&mut self, p: &ReachingParams, parts: Parts, width: &[V], s: &[V], u: &[V]) {
+        let m = p.inputs();
+        let len = s.len() / m;
+        debug_assert_eq!(u.len(), s.len());
+        let k0 = self.len;
+        if parts.band {
+            // k >= k_t from sample `from` of the block on
+            let from = p.tail_start.saturating_sub(k0).min(len);
+            for i in 0..m {
+                let w = width[i];
+                let (mut last, mut tail) = (self.last_out[i], self.tail_max[i]);
+                for j in 0..from {
+                    let a = s[j * m + i].abs();
+                    last = V::select(a.gt(w), V::splat((k0 + j + 1) as f64), last);
+                }
+                for j in from..len {
+                    let a = s[j * m + i].abs();
+                    last = V::select(a.gt(w), V::splat((k0 + j + 1) as f64), last);
+                    tail = tail.max(a);
+                }
+                (self.last_out[i], self.tail_max[i]) = (last, tail);
             }
-            let x = u[i];
-            if k == 0 {
-                // the steady state of the constant input u(0): h(0) = 0 exactly
-                self.z1[i] = V::splat(0.0).sub(b0.mul(x));
-                self.z2[i] = b2.mul(x);
-            }
-            let h = b0.mul(x).add(self.z1[i]);
-            self.z1[i] = b1.mul(x).sub(a1.mul(h)).add(self.z2[i]);
-            self.z2[i] = b2.mul(x).sub(a2.mul(h));
-            self.energy[i] = self.energy[i].add(h.mul(h));
         }
-        self.len += 1;
+        if parts.energy && len > 0 {
+            let hp = p.high_pass;
+            let (b0, b1, b2, a1, a2) = (
+                V::splat(hp.b0),
+                V::splat(hp.b1),
+                V::splat(hp.b0),
+                V::splat(hp.a1),
+                V::splat(hp.a2),
+            );
+            for i in 0..m {
+                let (mut z1, mut z2, mut energy) = (self.z1[i], self.z2[i], self.energy[i]);
+                if k0 == 0 {
+                    // the steady state of the constant input u(0): h(0) = 0 exactly
+                    let x = u[i];
+                    z1 = V::splat(0.0).sub(b0.mul(x));
+                    z2 = b2.mul(x);
+                }
+                for j in 0..len {
+                    let x = u[j * m + i];
+                    let h = b0.mul(x).add(z1);
+                    z1 = b1.mul(x).sub(a1.mul(h)).add(z2);
+                    z2 = b2.mul(x).sub(a2.mul(h));
+                    energy = energy.add(h.mul(h));
+                }
+                (self.z1[i], self.z2[i], self.energy[i]) = (z1, z2, energy);
+            }
+        }
+        self.len += len;
     }
 
     /// The metrics, in the order of [`REACHING_METRICS`], each `m` values per lane: `out[j * m + i]` is metric
@@ -240,9 +321,7 @@ pub fn reaching_metrics(p: &ReachingParams, s: &[f64], u: &[f64], diverged: bool
         return Ok(out);
     }
     let mut acc = ReachingAcc::<f64>::new(m);
-    for (sk, uk) in s.chunks_exact(m).zip(u.chunks_exact(m)) {
-        acc.push(p, sk, uk);
-    }
+    acc.push_block(p, Parts::ALL, &p.width, s, u);
     acc.finish(p, &mut out);
     Ok(out)
 }

@@ -141,6 +141,8 @@ pub struct Plan {
     pub(super) v: Option<Vec<f64>>,
     pub(super) v_white: bool,
     pub(super) metrics: MetricSet,
+    /// The parameters of the metrics of the reaching phase, when asked for.
+    pub(super) reaching: Option<crate::ReachingParams>,
     pub(super) has_gain: bool,
 }
 
@@ -155,7 +157,8 @@ impl Plan {
     /// Bad shapes and values of the base (as [`crate::Loop::new`] and [`crate::simulate`] report them); a group
     /// whose axes differ in length or are empty, a parameter on two axes, values outside their domain (named
     /// `grid["K"][3]` and so on), plants of different orders, a level axis together with a white-noise base, a
-    /// grid of more than `2⁶²` points; [`Reference::check`], [`MetricSet::check_channels`].
+    /// grid of more than `2⁶²` points; [`Reference::check`], [`MetricSet::check_channels`],
+    /// [`MetricSet::reaching_params`].
     pub fn new(sc: &Scenario, groups: Vec<Vec<Values>>, metrics: MetricSet) -> Result<Self> {
         let d = &sc.design;
         let n = d.validate()?;
@@ -166,6 +169,8 @@ impl Plan {
         let reference = Reference::new(&row_major(&d.c), p, xd, sc.ts);
         reference.check(&metrics)?;
         metrics.check_channels(p, m)?;
+        // the default widths are each point's φ; the base's stand in for the check
+        let reaching = metrics.reaching_params(&d.phi, sc.ts, steps)?;
         let mut grid = Grid::new(groups, n, sc)?;
         let surfaces = match grid.take_surfaces() {
             Some(rows) => Surfaces::new(d, rows),
@@ -249,6 +254,7 @@ impl Plan {
             v,
             v_white,
             metrics,
+            reaching,
             has_gain: has("input_gain"),
             grid,
         })

@@ -71,6 +71,7 @@ impl Plan {
                 (None, false) => Exo::Zero,
             },
             metrics: &self.metrics,
+            reaching: self.reaching.as_ref(),
             plant: if self.plants.len() == 1 && !self.has_gain {
                 let p = &self.plants[0];
                 Some((&p.a, &p.b, &p.c))
