@@ -387,7 +387,8 @@ class SweepResult:
     def simulate(self, index: Index) -> Trajectory:
         """Runs point ``index`` again with :func:`obdsmc.simulate`, for its whole trajectory.
 
-        The trajectory's :func:`obdsmc.metrics` are the sweep's numbers for that point, bit for bit.
+        The trajectory's :func:`obdsmc.metrics` (and :func:`obdsmc.reaching_metrics`, with the sweep's ``width``,
+        ``tail`` and ``cutoff``) are the sweep's numbers for that point, bit for bit.
         """
         spec = self._spec
         idx = self._index(index)
@@ -659,18 +660,34 @@ def sweep(controller: Controller, xd: npt.ArrayLike, *, grid: dict[str, Any],
     metrics : str or sequence of str, optional
         Which metrics to compute; fewer is faster. Default: all of :data:`METRICS`, less ``settling_time`` and
         ``overshoot`` when the reference has no step (``C xd(N) == C xd(0)``). A name may also ask for one
-        channel, as the column is named (see ``per_channel``): ``"ise[level1]"``.
+        channel, as the column is named (see ``per_channel``): ``"ise[level1]"``. The reaching metrics of
+        :func:`reaching_metrics` (:data:`REACHING_METRICS`: ``settled_step``, ``tail_band``, ``hf_energy``) are
+        computed when asked for by name, with the parameters ``width``, ``tail`` and ``cutoff``; each point's
+        per-input values are :func:`reaching_metrics` of :meth:`SweepResult.simulate` with the same parameters,
+        bit for bit, and the value over every input is the largest of the inputs' for ``settled_step`` (the
+        sample from which every ``s_i`` stays within its width) and ``tail_band`` (the widest band), and their
+        sum, input 0 first, for ``hf_energy`` (as ``effort`` adds the channels).
     per_channel : bool, optional
         Also compute every metric asked for channel by channel, each right after the metric itself: for the
         metrics of the output error (:data:`OUTPUT_METRICS <obdsmc.trajectory_metrics.OUTPUT_METRICS>`) one
         column per output, ``ise[name]`` after the design model's ``output_names`` (``ise[0] .. ise[p-1]``
         without them); for ``max_abs_u``, ``effort`` and ``chattering`` one per input, after its
-        ``input_names``; for ``reaching_step`` and ``in_layer`` one per sliding variable ``s_i`` against
-        ``phi_i``, numbered (``in_layer[0]``: a sliding variable is a row of ``G``, not an input, as
-        :meth:`Trajectory.to_pandas` numbers ``s[0]``). One channel too (``ise[0]``, equal to ``ise``). Each value
-        is :func:`channel_metrics`'s for the point, bit for bit: NaN for ``settling_time`` and ``overshoot`` of
-        an output whose reference does not step (:func:`stepping_outputs`), ``inf`` where the point diverged.
-        Without it (the default) the sweep does no per-channel work.
+        ``input_names``, and for ``hf_energy``; for ``reaching_step``, ``in_layer``, ``settled_step`` and
+        ``tail_band`` one per sliding variable ``s_i``, numbered (``in_layer[0]``: a sliding variable is a row of
+        ``G``, not an input, as :meth:`Trajectory.to_pandas` numbers ``s[0]``). One channel too (``ise[0]``, equal
+        to ``ise``). Each value is :func:`channel_metrics`'s (:func:`reaching_metrics`'s) for the point, bit for
+        bit: NaN for ``settling_time`` and ``overshoot`` of an output whose reference does not step
+        (:func:`stepping_outputs`), ``inf`` where the point diverged. Without it (the default) the sweep does no
+        per-channel work.
+    width : float or array_like, shape (m,), optional
+        ``settled_step``'s band, one number or one per input; default each point's boundary layer ``phi`` (its
+        own on a ``"phi"`` axis), as :func:`reaching_metrics` takes the controller's.
+    tail : float, optional
+        The fraction of the run ``tail_band`` covers, in ``(0, 1]``; default 0.5, the second half.
+    cutoff : float, optional
+        ``hf_energy``'s high-pass corner in Hz, in ``(0, 1/(2 Ts))``; default ``1/(4 Ts)``. Each of ``width``,
+        ``tail`` and ``cutoff`` is refused when the metric it belongs to is not asked for (over every input or
+        for one).
     threads : int, optional
         Threads to use (default: all cores; at most :data:`MAX_THREADS`). Results do not depend on it.
     executor : concurrent.futures.Executor, optional
@@ -694,7 +711,8 @@ def sweep(controller: Controller, xd: npt.ArrayLike, *, grid: dict[str, Any],
     ------
     ParameterError, ShapeError, NonFiniteError
         Unknown or repeated keys, values out of their domain (named ``grid['K'][3]`` and so on), keys zipped with
-        different lengths, and the errors of :func:`simulate`.
+        different lengths, ``width``, ``tail`` or ``cutoff`` out of their domains (as :func:`reaching_metrics`
+        refuses them) or given without their metric, and the errors of :func:`simulate`.
     BatchDesignError, SurfaceError
         A surface failed and ``on_error="raise"``.
 

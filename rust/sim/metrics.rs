@@ -1298,6 +1298,64 @@ mod tests {
     }
 
     #[test]
+    fn reaching_columns_are_those_of_reaching_metrics_with_max_and_sum_over_the_inputs() {
+        use crate::sim::reaching::{reaching_metrics, ReachingOptions};
+        let names: Vec<&str> = Metric::REACHING.iter().map(|m| m.name()).collect();
+        assert_eq!(names, crate::REACHING_METRICS);
+        assert!(Metric::REACHING.iter().all(|m| m.of_reaching() && !m.of_outputs()));
+        let mut seed = 17u64;
+        for (p, m) in [(1, 1), (2, 1), (1, 2), (2, 3), (3, 3)] {
+            let (rf, y, u, s, phi) = random_run(p, m, &mut seed);
+            for options in [
+                ReachingOptions::default(),
+                ReachingOptions {
+                    width: Some((0..m).map(|i| 1.0 + 0.3 * i as f64).collect()),
+                    tail: Some(0.2),
+                    cutoff: Some(4.0),
+                },
+            ] {
+                let cols: Vec<Column> = Metric::REACHING
+                    .iter()
+                    .flat_map(|&metric| {
+                        std::iter::once(Column { metric, channel: None })
+                            .chain((0..m).map(move |c| Column { metric, channel: Some(c) }))
+                    })
+                    .collect();
+                let set = MetricSet::of_columns(&cols).unwrap().with_reaching(options.clone());
+                let got = trajectory_metrics(&set, &rf, &y, &u, &s, &phi, false).unwrap();
+                let params = options.params(&phi, rf.ts, rf.steps()).unwrap();
+                let want = reaching_metrics(&params, &s, &u, false).unwrap();
+                for j in 0..3 {
+                    let per = &want[j * m..(j + 1) * m];
+                    let total = if j == 2 {
+                        per.iter().skip(1).fold(per[0], |a, b| a + b)
+                    } else {
+                        per.iter().copied().fold(per[0], f64::max)
+                    };
+                    let at = j * (m + 1);
+                    assert_eq!(got[at].to_bits(), total.to_bits(), "p={p} m={m} {}", names[j]);
+                    for c in 0..m {
+                        assert_eq!(got[at + 1 + c].to_bits(), per[c].to_bits(), "{}[{c}]", names[j]);
+                    }
+                }
+                let diverged = trajectory_metrics(&set, &rf, &y[..3 * p], &u[..3 * m], &s[..3 * m], &phi, true).unwrap();
+                assert!(diverged.iter().all(|v| *v == f64::INFINITY));
+            }
+        }
+        // The metrics' parameters without the metrics, and the names.
+        let set = MetricSet::from_names(&["ise"]).unwrap().with_reaching(ReachingOptions {
+            cutoff: Some(1.0),
+            ..ReachingOptions::default()
+        });
+        let rf = Reference::single(vec![0.0, 1.0, 1.0], 0.1);
+        let e = trajectory_metrics(&set, &rf, &[0.0; 2], &[0.0; 2], &[0.0; 2], &[1.0], false).unwrap_err();
+        assert_eq!(e.to_string(), "cutoff: is the parameter of hf_energy, which is not among the metrics");
+        assert_eq!(Column::from_name("hf_energy[1]").unwrap().metric, Metric::HfEnergy);
+        let e = Metric::from_name("settled").unwrap_err().to_string();
+        assert!(e.ends_with("in_layer, settled_step, tail_band, hf_energy"), "{e}");
+    }
+
+    #[test]
     fn channel_names_and_bad_channels_are_refused_by_name() {
         let c = Column::from_name("effort[2]").unwrap();
         assert_eq!(

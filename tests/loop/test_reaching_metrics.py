@@ -13,37 +13,9 @@ from hypothesis import given, settings, strategies as st
 import obdsmc
 from obdsmc import ParameterError
 
-from numerics import numpy_loop, random_loop, user_shapes
+from numerics import coefficients, numpy_loop, numpy_reaching, random_loop, user_shapes
 
 CHANNELS = list(itertools.product([1, 2, 3], [1, 2, 3]))
-
-
-def coefficients(fc, Ts):
-    """The filter of ``rust/sim/reaching.rs``, written out."""
-    c = np.tan(np.pi * fc * Ts)
-    nu = 1.0 / (1.0 + np.sqrt(2.0) * c + c * c)
-    return nu, -2.0 * nu, nu, 2.0 * (c * c - 1.0) * nu, (1.0 - np.sqrt(2.0) * c + c * c) * nu
-
-
-def numpy_reaching(s, u, width, tail, fc, Ts, steps):
-    """The three metrics from their definitions, with the core's operations in its order."""
-    s, u = np.asarray(s).reshape(len(s), -1), np.asarray(u).reshape(len(u), -1)
-    b0, b1, b2, a1, a2 = coefficients(fc, Ts)
-    k_t = min(int(np.floor((1.0 - tail) * steps)), steps - 1)
-    out = {"settled_step": [], "tail_band": [], "hf_energy": []}
-    for i in range(s.shape[1]):
-        outside = [k for k in range(len(s)) if abs(s[k, i]) > width[i]]
-        last = outside[-1] + 1 if outside else 0
-        out["settled_step"].append(np.inf if last == len(s) else float(last))
-        out["tail_band"].append(max([0.0] + [abs(s[k, i]) for k in range(len(s)) if k >= k_t]))
-        z1, z2, e = -(b0 * u[0, i]), b2 * u[0, i], 0.0
-        for x in u[:, i]:
-            h = b0 * x + z1
-            z1 = b1 * x - a1 * h + z2
-            z2 = b2 * x - a2 * h
-            e = e + h * h
-        out["hf_energy"].append(e * Ts)
-    return {k: np.array(v) for k, v in out.items()}
 
 
 def _loop(m, p, seed, law="boundary_layer"):

@@ -98,9 +98,30 @@ mod tests {
 
     /// Point `p` of the plan run through `simulate` and `trajectory_metrics`.
     fn reference_point(plan: &Plan, base: &Scenario, p: usize) -> (Vec<f64>, i64) {
+        let Some((sc, phi)) = point_scenario(plan, base, p) else {
+            return (vec![f64::NAN; plan.metrics.len()], FAILED);
+        };
+        let (m, steps) = (plan.m, plan.reference.steps());
+        let tr = simulate(&sc).unwrap();
+        assert_eq!(tr.u.len(), m * tr.diverged_at.unwrap_or(steps));
+        let m = trajectory_metrics(
+            &plan.metrics,
+            &plan.reference,
+            &tr.y,
+            &tr.u,
+            &tr.s,
+            &phi,
+            tr.diverged_at.is_some(),
+        )
+        .unwrap();
+        (m, tr.diverged_at.map_or(-1, |k| k as i64))
+    }
+
+    /// The scenario of point `p` of the plan and its `φ`, or `None` if its surface failed.
+    fn point_scenario(plan: &Plan, base: &Scenario, p: usize) -> Option<(Scenario, Vec<f64>)> {
         let pt = plan.point(p);
         if plan.surfaces.failed(pt.g) {
-            return (vec![f64::NAN; plan.metrics.len()], FAILED);
+            return None;
         }
         let pl = &plan.plants[pt.plant];
         let (n, m, q) = (plan.n, plan.m, plan.p);
@@ -108,7 +129,6 @@ mod tests {
         let (mut k, mut phi) = (vec![0.0; m], vec![0.0; m]);
         plan.k_of(&pt, &mut k);
         plan.phi_of(&pt, &mut phi);
-        let steps = plan.reference.steps();
         let signal = |a: &Option<Vec<f64>>, white: bool, level: f64| match a {
             Some(a) => Exogenous::Samples(a.iter().map(|v| level * v).collect()),
             None if white => Exogenous::White(level),
@@ -138,19 +158,7 @@ mod tests {
             seed: pt.seed,
             ..base.clone()
         };
-        let tr = simulate(&sc).unwrap();
-        assert_eq!(tr.u.len(), m * tr.diverged_at.unwrap_or(steps));
-        let m = trajectory_metrics(
-            &plan.metrics,
-            &plan.reference,
-            &tr.y,
-            &tr.u,
-            &tr.s,
-            &phi,
-            tr.diverged_at.is_some(),
-        )
-        .unwrap();
-        (m, tr.diverged_at.map_or(-1, |k| k as i64))
+        Some((sc, phi))
     }
 
     fn run_all(plan: &Plan, isa: Isa) -> (Vec<f64>, Vec<i64>) {
@@ -509,6 +517,134 @@ mod tests {
         let base = random_mimo_base(&mut seed, 4, 4, 2, 2, 20);
         let e = Plan::new(&base, vec![], MetricSet::from_names(&["effort[2]"]).unwrap()).unwrap_err();
         assert!(e.to_string().contains("\"effort[2]\": there is no input 2"), "{e}");
+    }
+
+    #[test]
+    fn reaching_metrics_equal_those_of_the_recorded_run_bit_for_bit_on_every_vector_path() {
+        use crate::sim::metrics::Column;
+        use crate::sim::reaching::{reaching_metrics, ReachingOptions};
+        let mut seed = 53u64;
+        let mut diverged_and_not = 0;
+        for &(n, np, m, q) in &[(4, 4, 1, 1), (4, 4, 2, 2), (3, 3, 3, 2), (5, 4, 2, 3), (3, 3, 1, 3)] {
+            let laws = [
+                crate::Law::BoundaryLayer,
+                crate::Law::Reaching {
+                    qt: vec![0.3; m],
+                    et: vec![0.02; m],
+                },
+                crate::Law::Implicit,
+            ];
+            let stated = ReachingOptions {
+                width: Some((0..m).map(|i| 0.05 + 0.1 * i as f64).collect()),
+                tail: Some(0.3),
+                cutoff: Some(3.0),
+            };
+            for (law, options) in laws.into_iter().zip([ReachingOptions::default(), stated.clone(), stated]) {
+                let mut base = random_mimo_base(&mut seed, n, np, m, q, 90);
+                base.disturbance = Exogenous::Samples((0..90 * m).map(|i| 0.2 * (i as f64 * 0.37).sin()).collect());
+                base.options.law = law;
+                // Each reaching metric over every input and of each input, between two others.
+                let cols: Vec<Column> = std::iter::once(Column {
+                    metric: Metric::Ise,
+                    channel: None,
+                })
+                .chain(Metric::REACHING.iter().flat_map(|&metric| {
+                    std::iter::once(Column { metric, channel: None }).chain((0..m).map(move |c| Column {
+                        metric,
+                        channel: Some(c),
+                    }))
+                }))
+                .chain(std::iter::once(Column {
+                    metric: Metric::Chattering,
+                    channel: None,
+                }))
+                .collect();
+                let set = MetricSet::of_columns(&cols).unwrap().with_reaching(options.clone());
+                let gs: Vec<DMatrix<f64>> = (0..9).map(|_| &base.design.g * (1.0 + 0.2 * rnd(&mut seed))).collect();
+                let mut groups = vec![
+                    vec![surfaces_mimo(&gs)],
+                    vec![Values::ObserverDelay(vec![0, 1])],
+                    vec![Values::InputDelay(vec![0, 2])],
+                    // 40 B: some points diverge inside a block, beside lanes that do not
+                    vec![Values::InputGain(vec![1.0, 40.0])],
+                ];
+                if base.options.law.uses("phi") {
+                    // the default widths are each point's φ
+                    groups.push(vec![Values::Phi(vec![0.3, 1.0])]);
+                }
+                let plan = Plan::new(&base, groups, set).unwrap();
+                let settled = check_against_simulate(&plan, &base);
+                let (out, div) = run_all(&plan, Isa::Auto);
+                let k = plan.metrics.len();
+                diverged_and_not += usize::from(settled > 0 && div.iter().any(|&d| d > 0));
+                for p in 0..plan.len() {
+                    let (sc, phi) = point_scenario(&plan, &base, p).unwrap();
+                    let tr = simulate(&sc).unwrap();
+                    let row = &out[p * k..(p + 1) * k];
+                    if tr.diverged_at.is_some() {
+                        assert!(row[1..k - 1].iter().all(|v| *v == f64::INFINITY), "point {p}: {row:?}");
+                        continue;
+                    }
+                    // reaching_metrics of the recorded run, with the point's φ as the default widths
+                    let params = options.params(&phi, sc.ts, plan.reference.steps()).unwrap();
+                    let want = reaching_metrics(&params, &tr.s, &tr.u, false).unwrap();
+                    for j in 0..3 {
+                        let per = &want[j * m..(j + 1) * m];
+                        let total = if j == 2 {
+                            per[1..].iter().fold(per[0], |a, b| a + b)
+                        } else {
+                            per[1..].iter().fold(per[0], |a, &b| a.max(b))
+                        };
+                        let at = 1 + j * (m + 1);
+                        assert_eq!(row[at].to_bits(), total.to_bits(), "point {p} metric {j}");
+                        for c in 0..m {
+                            assert_eq!(row[at + 1 + c].to_bits(), per[c].to_bits(), "point {p} metric {j}[{c}]");
+                        }
+                    }
+                }
+            }
+        }
+        assert!(diverged_and_not > 5, "{diverged_and_not} plans had diverged and settled points");
+    }
+
+    #[test]
+    fn reaching_parameters_are_checked_once_and_must_be_used() {
+        use crate::sim::reaching::ReachingOptions;
+        let mut seed = 59u64;
+        let base = random_mimo_base(&mut seed, 4, 4, 2, 2, 20);
+        let plan = |names: &[&str], o: ReachingOptions| {
+            Plan::new(&base, vec![], MetricSet::from_names(names).unwrap().with_reaching(o))
+                .map(|_| ())
+                .unwrap_err()
+                .to_string()
+        };
+        let o = |width: Option<Vec<f64>>, tail: Option<f64>, cutoff: Option<f64>| ReachingOptions {
+            width,
+            tail,
+            cutoff,
+        };
+        let e = plan(&["settled_step"], o(Some(vec![1.0]), None, None));
+        assert_eq!(e, "width: needs 2 entries (one per input), got 1");
+        let e = plan(&["settled_step[1]"], o(Some(vec![1.0, 0.0]), None, None));
+        assert!(e.starts_with("width: entry 1 must be finite and > 0"), "{e}");
+        let e = plan(&["tail_band"], o(None, Some(1.5), None));
+        assert!(e.starts_with("tail: the fraction of the run"), "{e}");
+        // the corner must lie below the Nyquist frequency 1/(2 Ts) = 25 Hz
+        let e = plan(&["hf_energy"], o(None, None, Some(25.0)));
+        assert!(e.starts_with("cutoff: the high-pass corner must lie in (0, 1/(2 Ts))"), "{e}");
+        // a parameter of a metric not asked for
+        let e = plan(&["ise", "hf_energy"], o(None, Some(0.3), None));
+        assert_eq!(e, "tail: is the parameter of tail_band, which is not among the metrics");
+        let e = plan(&["tail_band"], o(Some(vec![1.0, 1.0]), None, None));
+        assert_eq!(e, "width: is the parameter of settled_step, which is not among the metrics");
+        let e = plan(&["ise"], o(None, None, Some(1.0)));
+        assert_eq!(e, "cutoff: is the parameter of hf_energy, which is not among the metrics");
+        // a channel out of range
+        let e = plan(&["tail_band[2]"], ReachingOptions::default());
+        assert_eq!(e, "metrics: \"tail_band[2]\": there is no input 2; the inputs are 0 .. 1 (2 of them)");
+        // without a reaching metric the plan holds no parameters
+        let p = Plan::new(&base, vec![], all()).unwrap();
+        assert!(p.reaching.is_none());
     }
 
     #[test]
