@@ -386,8 +386,9 @@ impl MetricSet {
     /// one channel: the work of [`Channels`].
     #[inline(always)]
     fn has_channels(&self) -> bool {
-        let reaching = Metric::REACHING.iter().fold(0, |b, m| b | m.bit());
-        self.channel_mask & !reaching != 0
+        const REACHING: u32 =
+            (1 << Metric::SettledStep as u32) | (1 << Metric::TailBand as u32) | (1 << Metric::HfEnergy as u32);
+        self.channel_mask & !REACHING != 0
     }
 }
 
@@ -682,6 +683,17 @@ impl<V: Lanes> Acc<V> {
         if set.has_channels() {
             self.push_channels(set, k0, r, y, u, s, phi);
         }
+        if self.reaching.is_some() {
+            self.push_reaching(s, u, phi);
+        }
+    }
+
+    /// The block's samples for the metrics of [`Metric::REACHING`]. Inlined, as `push` is, so that the lane
+    /// operations are compiled for the vector instructions of the kernel that calls it; cold, so that a sweep
+    /// without them keeps its layout.
+    #[inline(always)]
+    #[cold]
+    fn push_reaching(&mut self, s: &[V], u: &[V], phi: &[V]) {
         if let Some(re) = self.reaching.as_deref_mut() {
             let width = re.width.as_deref().unwrap_or(phi);
             re.acc.push_block(&re.params, re.parts, width, s, u);
