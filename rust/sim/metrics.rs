@@ -45,6 +45,15 @@
 //! [`Reference::stepping`]). The channels' accumulators exist only when a channel is asked for, and their work
 //! is one branch per block of samples otherwise.
 //!
+//! **The reaching phase.** The metrics of [`crate::sim::reaching`] are columns too ([`Metric::REACHING`]:
+//! `settled_step`, `tail_band`, `hf_energy`), with the parameters the set states ([`MetricSet::with_reaching`]:
+//! the widths `w_i`, by default each run's `φ_i`, the tail and the high-pass corner). They are per input: the
+//! column of one channel, `tail_band[i]`, is [`crate::sim::reaching::reaching_metrics`]'s value for input `i`
+//! (`s_i` against `w_i`; `u_i` for `hf_energy`), bit for bit; over every input, `settled_step` and `tail_band`
+//! take the largest of the inputs' values (the sample from which every `s_i` stays within its width; the widest
+//! band) and `hf_energy` their sum, input 0 first (as `effort` adds the channels). Their accumulator exists only
+//! when one of them is asked for, and their work is one branch per block of samples otherwise.
+//!
 //! The accumulator works on several simulations side by side, lane by lane with the same operations, so one lane
 //! of the batched kernel and [`trajectory_metrics`] of a recorded run give the same bits.
 

@@ -30,7 +30,9 @@
 //! `1/(2T)`) passes unattenuated.
 //!
 //! The accumulator works on several simulations side by side, lane by lane with the same operations, so that one
-//! lane of a vector and the scalar type give the same bits.
+//! lane of a vector and the scalar type give the same bits; it takes the samples block by block (the sweep
+//! kernel's blocks, after any rewind of the block, [`crate::sim::metrics`]) or a recorded run at once, with the
+//! same bits. [`ReachingOptions`] holds the parameters as a caller states them, each with its default.
 
 use crate::error::{Error, Result};
 use crate::sim::lanes::Lanes;
