@@ -172,6 +172,8 @@ def test_threads_chunks_and_an_executor_give_the_same_bits(wide_case):
 
 
 def test_a_diverged_point_gives_inf_and_its_neighbours_their_own_values():
+    """The three points share a vector: the block in which the middle one diverges is rewound and run again
+    checked, and its neighbours' accumulators see each of its samples once."""
     rng, ctl, xd, x0 = case(1, 1, seed=3)
     res = obdsmc.sweep(ctl, xd, grid={"input_gain": [1.0, 80.0, 1.0]}, x0=x0, metrics=REACHING)
     assert res.diverged.tolist() == [False, True, False] and res.diverged_at[1] > 0
