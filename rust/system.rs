@@ -190,10 +190,24 @@ pub enum Law {
     /// Polyakov 2021): `s_i(k+1) = s_i(k) - K_i sgn(s_i(k+1))` solved exactly,
     /// `s_i(k+1) = s_i(k) - proj_[-K_i, K_i](s_i(k))`, with the controller's `K_i` as the gain of one sample.
     Implicit,
+    /// Seeber & Andritsch's proper implicit discretisation of the super-twisting controller (Automatica 173,
+    /// 2025, 112027), per input on the one-step dynamics `s_i(k+1) = s_i(k) - ν_i(k) + δ_i(k)` of the loop:
+    /// the implicit Euler step of the super-twisting closed loop solved in closed form from the predicted next
+    /// value `ζ_i(k) = s_i(k) + V_i(k) + d̂_i(k-1)` (`V` the integrator in units of `s`, `d̂` the previous sample's
+    /// deviation of `s` from its prediction), so that `s(k+1) = δ(k) - δ(k-1)` on an exact model once inside the
+    /// band `|ζ_i| ≤ k_{2,i} T²`; with actuator limits the integrator is conditioned (equations in
+    /// [`crate::sim::step`]).
+    SuperTwisting {
+        /// `k_{1,i} T`, one per input, finite and `> 0`.
+        k1t: Vec<f64>,
+        /// `k_{2,i} T²`, one per input, finite and `> 0`.
+        k2t2: Vec<f64>,
+    },
 }
 
 impl Law {
-    /// The law's name in the bindings (`"boundary_layer"`, `"gao"`, `"su"`, `"bartoszewicz"`, `"implicit"`).
+    /// The law's name in the bindings (`"boundary_layer"`, `"gao"`, `"su"`, `"bartoszewicz"`, `"implicit"`,
+    /// `"super_twisting"`).
     pub fn name(&self) -> &'static str {
         match self {
             Law::BoundaryLayer => "boundary_layer",
@@ -201,6 +215,7 @@ impl Law {
             Law::DisturbanceEstimate => "su",
             Law::Bartoszewicz { .. } => "bartoszewicz",
             Law::Implicit => "implicit",
+            Law::SuperTwisting { .. } => "super_twisting",
         }
     }
 
@@ -222,10 +237,12 @@ impl Law {
     }
 
     /// The law's parameters for a design of `m` inputs: one value per input, finite, `d_{l,i} ≤ d_{u,i}` and
-    /// `k* ≥ 1` for [`Law::Bartoszewicz`], those of [`validate::reaching_law`] for [`Law::Reaching`].
+    /// `k* ≥ 1` for [`Law::Bartoszewicz`], those of [`validate::reaching_law`] for [`Law::Reaching`] and of
+    /// [`validate::super_twisting_law`] for [`Law::SuperTwisting`].
     pub fn validate_for(&self, m: usize) -> Result<()> {
         match self {
             Law::Reaching { qt, et } => validate::reaching_law(qt, et, m),
+            Law::SuperTwisting { k1t, k2t2 } => validate::super_twisting_law(k1t, k2t2, m),
             Law::Bartoszewicz { lower, upper, steps } => {
                 validate::per_input("d_lower", lower, m)?;
                 validate::per_input("d_upper", upper, m)?;

@@ -406,6 +406,28 @@ pub fn reaching_law(qt: &[f64], et: &[f64], m: usize) -> Result<()> {
     Ok(())
 }
 
+/// The super-twisting law's `k_{1,i} T` and `k_{2,i} T²`: `m` values each, finite and positive (named `k1`,
+/// `k2`, `k1[i]`, ... as the controller's gains).
+pub fn super_twisting_law(k1t: &[f64], k2t2: &[f64], m: usize) -> Result<()> {
+    per_input("k1", k1t, m)?;
+    per_input("k2", k2t2, m)?;
+    for (i, (&a, &b)) in k1t.iter().zip(k2t2).enumerate() {
+        if !(a.is_finite() && a > 0.0) {
+            return Err(Error::parameter(
+                &channel("k1", i, m),
+                format!("the super-twisting law needs a finite k1 Ts > 0, got k1 Ts = {a}"),
+            ));
+        }
+        if !(b.is_finite() && b > 0.0) {
+            return Err(Error::parameter(
+                &channel("k2", i, m),
+                format!("the super-twisting law needs a finite k2 Ts² > 0, got k2 Ts² = {b}"),
+            ));
+        }
+    }
+    Ok(())
+}
+
 /// Actuator limits `u_max,i > 0` (∞ means none on that channel).
 pub fn actuator_limits(u_max: Option<&[f64]>) -> Result<()> {
     if let Some(u) = u_max {
@@ -648,6 +670,26 @@ mod tests {
         assert_eq!(gamma(0.25, 1.0).unwrap(), 0.75);
         let e = gamma(1e308, 1e-300).unwrap_err().to_string();
         assert!(e.starts_with("K: K / phi"), "{e}");
+    }
+
+    #[test]
+    fn super_twisting_parameters_are_checked_by_channel() {
+        assert!(super_twisting_law(&[0.5], &[0.1], 1).is_ok());
+        assert!(super_twisting_law(&[1e-300, 1e300], &[1e-300, 1e300], 2).is_ok());
+        for (a, b, want) in [
+            (0.0, 0.1, "k1: the super-twisting law needs a finite k1 Ts > 0, got k1 Ts = 0"),
+            (f64::NAN, 0.1, "k1: "),
+            (f64::INFINITY, 0.1, "k1: "),
+            (0.5, -1.0, "k2: the super-twisting law needs a finite k2 Ts² > 0, got k2 Ts² = -1"),
+            (0.5, f64::NAN, "k2: "),
+        ] {
+            let msg = super_twisting_law(&[a], &[b], 1).unwrap_err().to_string();
+            assert!(msg.starts_with(want), "{msg}");
+        }
+        let msg = super_twisting_law(&[0.5, 0.5], &[0.1, 0.0], 2).unwrap_err().to_string();
+        assert!(msg.starts_with("k2[1]: "), "{msg}");
+        let msg = super_twisting_law(&[0.5], &[0.1, 0.1], 2).unwrap_err().to_string();
+        assert!(msg.starts_with("k1: "), "{msg}");
     }
 
     #[test]

@@ -86,12 +86,14 @@ class Scenario(TypedDict, total=False):
     noise: F64 | None  # (N,) samples, (N, p) for several outputs
     noise_std: float | None
     seed: int | None  # [0, 2**64), 0
-    law: str | None  # "boundary_layer" (default), "gao", "su", "bartoszewicz" or "implicit"
+    law: str | None  # "boundary_layer" (default), "gao", "su", "bartoszewicz", "implicit" or "super_twisting"
     q_ts: float | F64 | None  # law "gao": q Ts per input, 0 < q Ts < 1
     epsilon_ts: float | F64 | None  # law "gao": epsilon Ts per input, > 0
     d_lower: float | F64 | None  # law "bartoszewicz": lower bound of the disturbance's effect on s, per input
     d_upper: float | F64 | None  # law "bartoszewicz": upper bound, >= d_lower, per input
     reaching_steps: int | None  # law "bartoszewicz": k* >= 1
+    k1_ts: float | F64 | None  # law "super_twisting": k1 Ts per input, finite, > 0
+    k2_ts2: float | F64 | None  # law "super_twisting": k2 Ts² per input, finite, > 0
 
 def ctrb(a: F64, b: F64) -> F64: ...
 def canonical_form(a: F64, b: F64) -> tuple[F64, F64, F64, float, float]: ...

@@ -31,7 +31,7 @@ def build(model: Model, *, H: Any, G: Any, K: Any, phi: Any, xd: Any = None, req
           xh0: Any = None, disturbance: Any = None, noise: Any = None,
           u_max: Any = None, seed: Any = 0, divergence_bound: Any = 1e6, law: str = "boundary_layer",
           q_ts: Any = None, epsilon_ts: Any = None, d_lower: Any = None, d_upper: Any = None,
-          reaching_steps: Any = None) -> Scenario:
+          reaching_steps: Any = None, k1_ts: Any = None, k2_ts2: Any = None) -> Scenario:
     """The scenario of one run on the design ``(model, G, H, K, phi)``.
 
     ``model`` is a :class:`~obdsmc.Model` (the caller names a wrong type as its own argument); ``H``, ``G`` are
@@ -50,7 +50,8 @@ def build(model: Model, *, H: Any, G: Any, K: Any, phi: Any, xd: Any = None, req
     propagated over ``observer_delay``. ``law`` is the switching law (``"boundary_layer"``, ``"gao"``, whose
     ``q_ts`` and ``epsilon_ts`` are the products ``q Ts`` and ``epsilon Ts``, numbers or length-``m`` vectors,
     ``"su"``, ``"bartoszewicz"`` with ``d_lower``, ``d_upper`` (numbers or length-``m`` vectors) and
-    ``reaching_steps``, or ``"implicit"``).
+    ``reaching_steps``, ``"implicit"``, or ``"super_twisting"`` with ``k1_ts`` and ``k2_ts2``, the products
+    ``k1 Ts`` and ``k2 Ts²``).
     """
     p = true_plant(model, plant)
     if xd is not None or require_xd:
@@ -95,6 +96,8 @@ def build(model: Model, *, H: Any, G: Any, K: Any, phi: Any, xd: Any = None, req
         "d_lower": None if d_lower is None else v.per_input(d_lower, "d_lower", model.m),
         "d_upper": None if d_upper is None else v.per_input(d_upper, "d_upper", model.m),
         "reaching_steps": reaching_steps,
+        "k1_ts": None if k1_ts is None else v.per_input(k1_ts, "k1", model.m),
+        "k2_ts2": None if k2_ts2 is None else v.per_input(k2_ts2, "k2", model.m),
     }
 
 
@@ -113,6 +116,11 @@ def law_options(c: Any) -> dict[str, Any]:
         return {"law": c.law, "q_ts": c.q * c.model.Ts, "epsilon_ts": c.epsilon * c.model.Ts}
     if c.law == "bartoszewicz":
         return {"law": c.law, "d_lower": c.d_lower, "d_upper": c.d_upper, "reaching_steps": c.reaching_steps}
+    if c.law == "super_twisting":
+        # m values each: a sweep's law axis hands them to the core as they are
+        ts, m = c.model.Ts, c.model.m
+        return {"law": c.law, "k1_ts": np.broadcast_to(np.asarray(c.k1, float) * ts, (m,)).copy(),
+                "k2_ts2": np.broadcast_to(np.asarray(c.k2, float) * ts**2, (m,)).copy()}
     return {"law": c.law}
 
 

@@ -43,10 +43,11 @@ or a continuous model, discretised at Ts with a zero-order hold (obdsmc.c2d), in
     K = 0.25                    # sliding gain, >= 0 (required): a number (every input) or m numbers [0.2, 0.3]
     phi = 1.0                   # boundary-layer thickness, > 0 (required): a number or m numbers
     law = "gao"                 # optional: the switching law (obdsmc.Controller's law; default "boundary_layer";
-                                # also "su", "bartoszewicz", "implicit")
+                                # also "su", "bartoszewicz", "implicit", "super_twisting")
     q = 10.0                    # ... and its parameters, by the Controller keyword's name: a number or m numbers
     epsilon = 0.5               #     (Gao: q, epsilon; Bartoszewicz: d_lower, d_upper and the integer
-                                #     reaching_steps; see the guide's page on switching laws)
+                                #     reaching_steps; super-twisting: k1, k2; see the guide's page on
+                                #     switching laws)
 
 [observer]  the prediction observer (3.2); exactly one of poles, H, or Qn with Rn::
 

@@ -53,7 +53,7 @@ class Controller:
         Sliding gain of (3.3), ``K >= 0``: one number for every input, or one per input.
     phi : float or array_like, shape (m,)
         Boundary-layer thickness of (3.6), ``phi > 0``, likewise.
-    law : {"boundary_layer", "gao", "su", "bartoszewicz", "implicit"}, optional
+    law : {"boundary_layer", "gao", "su", "bartoszewicz", "implicit", "super_twisting"}, optional
         The switching law (equations and sources in :doc:`/guide/laws`), per input, on an exact model:
         ``"boundary_layer"`` (the default) is the thesis's (3.3) with ``K`` and ``phi``,
         ``s(k+1) = s(k) - K sat(s(k)/phi)``. ``"gao"`` is Gao, Wang & Homaifa's reaching law (1995),
@@ -63,8 +63,10 @@ class Controller:
         Bartoszewicz's switching-free law (1998) with ``d_lower``, ``d_upper`` and ``reaching_steps``:
         ``s(k+1) = s_d(k+1) + delta(k) - (d_lower + d_upper)/2`` after the reference
         ``s_d(k) = s(0) max(k* - k, 0)/k*``. ``"implicit"`` is the implicit (Euler-backward) sign law (Acary &
-        Brogliato 2010), ``s(k+1) = s(k) - proj_[-K, K](s(k))``, with ``K``. ``K`` and ``phi`` are checked and
-        held by every law; a law that does not use them ignores them.
+        Brogliato 2010), ``s(k+1) = s(k) - proj_[-K, K](s(k))``, with ``K``. ``"super_twisting"`` is Seeber &
+        Andritsch's proper implicit discretisation of the super-twisting controller (2025) with ``k1`` and ``k2``,
+        conditioned under ``u_max``: once inside its band, ``s(k+1) = delta(k) - delta(k-1)``. ``K`` and ``phi``
+        are checked and held by every law; a law that does not use them ignores them.
     q : float or array_like, shape (m,), optional
         The reaching law's rate ``q`` (1/s), ``0 < q Ts < 1``: one number or one per input; only with
         ``law="gao"``.
@@ -76,6 +78,10 @@ class Controller:
     reaching_steps : int, optional
         Bartoszewicz's ``k* >= 1``, the samples the reference ``s_d`` takes from ``s(0)`` to 0; only with
         ``law="bartoszewicz"``.
+    k1, k2 : float or array_like, shape (m,), optional
+        The super-twisting gains: ``k1`` (units of ``s``^½ per second) of the square-root term and ``k2`` (units of
+        ``s`` per second²) of the integrator, finite and positive, one number or one per input; the law runs on
+        ``k1 Ts`` and ``k2 Ts²``; only with ``law="super_twisting"``.
 
     Attributes
     ----------
@@ -92,8 +98,9 @@ class Controller:
         ``phi <= 0`` or ``K < 0`` (an entry of a per-input vector named ``K[i]``, ``phi[i]``); an unknown
         ``law``; with ``law="gao"`` a missing ``q`` or ``epsilon``, ``q Ts`` outside ``(0, 1)`` or
         ``epsilon Ts <= 0`` (named ``q``, ``epsilon``, ``q[i]``, ...); with ``law="bartoszewicz"`` a missing or
-        non-finite ``d_lower``, ``d_upper`` below ``d_lower``, ``reaching_steps`` not an integer ``>= 1``; a
-        law's parameter given to another law.
+        non-finite ``d_lower``, ``d_upper`` below ``d_lower``, ``reaching_steps`` not an integer ``>= 1``; with
+        ``law="super_twisting"`` a missing, non-finite or non-positive ``k1`` or ``k2`` (named ``k1``, ``k2[i]``,
+        ...); a law's parameter given to another law.
     SurfaceError
         ``G B = 0`` (singular or ill-conditioned for ``m > 1``, with its smallest singular value).
 
@@ -129,6 +136,8 @@ class Controller:
     d_lower: Any = None
     d_upper: Any = None
     reaching_steps: Any = None
+    k1: Any = None
+    k2: Any = None
     gamma: float = field(init=False)
 
     def __post_init__(self) -> None:
@@ -157,6 +166,8 @@ class Controller:
         for name, arr in (("d_lower", lower), ("d_upper", upper)):
             object.__setattr__(self, name, None if arr is None else float(arr[0]) if one else arr)
         object.__setattr__(self, "reaching_steps", steps)
+        for name, arr in zip(("k1", "k2"), _super_twisting_parameters(self.law, self.k1, self.k2, m)):
+            object.__setattr__(self, name, None if arr is None else float(arr[0]) if one else arr)
         for name, val in (("G", G), ("H", H), ("K", float(k[0]) if one else k), ("phi", float(phi[0]) if one else phi),
                           ("gamma", float(gamma[0]) if one else gamma)):
             object.__setattr__(self, name, val)
@@ -214,7 +225,7 @@ def _per_input(x: Any, name: str, m: int) -> tuple[list[Any], list[str]]:
 
 
 #: The switching laws a :class:`Controller` runs.
-LAWS = ("boundary_layer", "gao", "su", "bartoszewicz", "implicit")
+LAWS = ("boundary_layer", "gao", "su", "bartoszewicz", "implicit", "super_twisting")
 
 
 def _law_parameters(law: Any, q: Any, epsilon: Any, m: Model) -> tuple[F64 | None, F64 | None]:
@@ -271,6 +282,31 @@ def _bartoszewicz_parameters(law: str, lower: Any, upper: Any, steps: Any,
     if isinstance(steps, (bool, np.bool_)) or not isinstance(steps, (int, np.integer)) or steps < 1:
         raise ParameterError(f"reaching_steps: must be an integer >= 1, got {steps!r}")
     return lo, hi, int(steps)
+
+
+def _super_twisting_parameters(law: str, k1: Any, k2: Any, m: Model) -> tuple[F64 | None, F64 | None]:
+    """The super-twisting gains ``k1`` and ``k2`` as ``m`` values each, checked as the core checks ``k1 Ts`` and
+    ``k2 Ts²`` (``validate::super_twisting_law``); ``(None, None)`` for another law, which must not be given
+    them."""
+    if law != "super_twisting":
+        for name, val in (("k1", k1), ("k2", k2)):
+            if val is not None:
+                raise ParameterError(f"{name}: is a parameter of the super-twisting law (law='super_twisting'), not "
+                                     f"of law={law!r}")
+        return None, None
+    out = []
+    for name, val, power, unit in (("k1", k1, 1, "k1 Ts"), ("k2", k2, 2, "k2 Ts²")):
+        if val is None:
+            raise ParameterError(f"{name}: law='super_twisting' needs it (one number, or one per input)")
+        vals, names = _per_input(val, name, m.m)
+        arr = np.array([v.scalar(x, nm) for x, nm in zip(vals, names)])
+        for x, nm in zip(arr, names):
+            scaled = x * m.Ts**power
+            if not (np.isfinite(scaled) and scaled > 0.0):
+                raise ParameterError(f"{nm}: the super-twisting law needs a finite {unit} > 0, got {unit} = "
+                                     f"{scaled}")
+        out.append(arr)
+    return out[0], out[1]
 
 
 def sliding_gains(disturbance_bound: float, Ts: float, epsilon: float) -> tuple[float, float]:

@@ -52,7 +52,7 @@ pub(super) fn out_cvec<'py>(py: Python<'py>, v: &[Complex64]) -> C128s1<'py> {
 }
 
 /// The keys a scenario may hold, in the contract's order.
-const KEYS: [&str; 31] = [
+const KEYS: [&str; 33] = [
     "A",
     "B",
     "C",
@@ -84,6 +84,8 @@ const KEYS: [&str; 31] = [
     "d_lower",
     "d_upper",
     "reaching_steps",
+    "k1_ts",
+    "k2_ts2",
 ];
 
 /// One run, converted from its Python dict into the core's [`crate::Scenario`]. A missing key, or a value of
@@ -121,7 +123,7 @@ fn type_name(v: &Bound<'_, PyAny>) -> String {
 }
 
 /// A law from a dict of the scenario's law keys (`law`, `q_ts`, `epsilon_ts`, `d_lower`, `d_upper`,
-/// `reaching_steps`), its per-input values as arrays: a value of a sweep's `"law"` axis.
+/// `reaching_steps`, `k1_ts`, `k2_ts2`), its per-input values as arrays: a value of a sweep's `"law"` axis.
 pub(super) fn law_of(v: &Bound<'_, PyAny>) -> PyResult<crate::Law> {
     let dict = v
         .cast::<PyDict>()
@@ -273,7 +275,8 @@ impl<'py> Keys<'_, 'py> {
 
     /// The switching law: `"boundary_layer"` (or `None`, the default), `"gao"` with its per-input `q_ts`
     /// (`q_i T`) and `epsilon_ts` (`ε_i T`), `"su"`, `"bartoszewicz"` with its per-input `d_lower`, `d_upper`
-    /// and `reaching_steps` (`k*`), or `"implicit"`; a law's parameters are refused with another law.
+    /// and `reaching_steps` (`k*`), `"implicit"`, or `"super_twisting"` with its per-input `k1_ts` (`k_{1,i} T`)
+    /// and `k2_ts2` (`k_{2,i} T²`); a law's parameters are refused with another law.
     fn law(&self, m: usize) -> PyResult<crate::Law> {
         let law =
             match self.get("law")? {
@@ -285,10 +288,12 @@ impl<'py> Keys<'_, 'py> {
         let (q, e) = (self.per_input("q_ts", m)?, self.per_input("epsilon_ts", m)?);
         let (dl, du) = (self.per_input("d_lower", m)?, self.per_input("d_upper", m)?);
         let steps = self.uint("reaching_steps")?;
+        let (k1, k2) = (self.per_input("k1_ts", m)?, self.per_input("k2_ts2", m)?);
         let law_name = law.as_deref().unwrap_or("boundary_layer");
-        if !["boundary_layer", "gao", "su", "bartoszewicz", "implicit"].contains(&law_name) {
+        if !["boundary_layer", "gao", "su", "bartoszewicz", "implicit", "super_twisting"].contains(&law_name) {
             return Err(ParameterError::new_err(format!(
-                "law: must be 'boundary_layer', 'gao', 'su', 'bartoszewicz' or 'implicit', got {law_name:?}"
+                "law: must be 'boundary_layer', 'gao', 'su', 'bartoszewicz', 'implicit' or 'super_twisting', got \
+                 {law_name:?}"
             )));
         }
         let owners = [
@@ -297,6 +302,8 @@ impl<'py> Keys<'_, 'py> {
             ("d_lower", dl.is_some(), "bartoszewicz"),
             ("d_upper", du.is_some(), "bartoszewicz"),
             ("reaching_steps", steps.is_some(), "bartoszewicz"),
+            ("k1_ts", k1.is_some(), "super_twisting"),
+            ("k2_ts2", k2.is_some(), "super_twisting"),
         ];
         if let Some((key, _, owner)) = owners.iter().find(|(_, given, owner)| *given && *owner != law_name) {
             return Err(ParameterError::new_err(format!(
@@ -314,6 +321,10 @@ impl<'py> Keys<'_, 'py> {
                 lower: req(dl, "d_lower")?,
                 upper: req(du, "d_upper")?,
                 steps: usize::try_from(req(steps, "reaching_steps")?).unwrap_or(usize::MAX),
+            }),
+            "super_twisting" => Ok(crate::Law::SuperTwisting {
+                k1t: req(k1, "k1_ts")?,
+                k2t2: req(k2, "k2_ts2")?,
             }),
             _ => Ok(crate::Law::Implicit),
         }

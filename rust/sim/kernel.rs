@@ -40,7 +40,7 @@ use crate::sim::lanes::{Lanes, X2};
 use crate::sim::metrics::{Acc, MetricSet, Reference};
 use crate::sim::noise::{key, Normal, DISTURBANCE_STREAM, NOISE_STREAM};
 use crate::sim::predictor::Running;
-use crate::sim::step::{g_xd, ok_mask, step, Coefs, Dynamic, Fixed, LawCoefs, Order, PlantCoefs, Rings};
+use crate::sim::step::{g_xd, ok_mask, step, Buf, Coefs, Dynamic, Fixed, LawCoefs, Order, PlantCoefs, Rings};
 
 /// Points per batch of the sweep plans: a multiple of every vector width.
 pub const LANES: usize = 32;
@@ -434,7 +434,7 @@ fn group<V: Lanes, O: Order>(
     let phi = &*phi;
     let zero = V::splat(0.0);
     let mut rings = Rings::new(sum, u_obs, y_obs, u_in, m);
-    let mut save_law = o.sm::<V>();
+    let mut save_law = Buf::<V>::zeros(crate::sim::step::LAW_MEMORY * m);
     let (mut x, mut xh) = (o.snp::<V>(), o.sn::<V>());
     for (xi, &v) in x.as_mut().iter_mut().zip(c.x0) {
         *xi = V::splat(v);
@@ -544,7 +544,7 @@ fn group<V: Lanes, O: Order>(
             if c.predictor {
                 save_sum.copy_from_slice(&rings.sum[..n]);
             }
-            // the law's memory (Su et al.'s r(k-1), Bartoszewicz's s(0))
+            // the law's memory (Su et al.'s r(k-1), Bartoszewicz's s(0), the super-twisting V(k) and σ(k-1))
             save_law.as_mut().copy_from_slice(rings.law.as_ref());
             block!(false, k0, len);
             if !passing(sum, alive) {

@@ -56,9 +56,17 @@
 //!    disturbance's effect, `s(k+1) - σ(k)`); with Bartoszewicz's law ([`crate::Law::Bartoszewicz`], IEEE Trans.
 //!    Ind. Electron. 45(4), 1998) `u(k) = (G B)⁻¹ [eq(k) + s(k) - s_d(k+1) + (d_l + d_u)/2]` with
 //!    `s_d(k+1) = s(0) max(k* - k - 1, 0)/k*`; with the implicit law ([`crate::Law::Implicit`])
-//!    `u(k) = (G B)⁻¹ [eq(k) + proj_[-K, K](s(k))]`, so that `s(k+1) = s(k) - proj_[-K, K](s(k))`. The memories
-//!    (`r`, `s(0)`; `m` values) are the law's memory in the step's state, carried in [`State`] by one simulation. The same limits
-//!    follow;
+//!    `u(k) = (G B)⁻¹ [eq(k) + proj_[-K, K](s(k))]`, so that `s(k+1) = s(k) - proj_[-K, K](s(k))`; with the
+//!    super-twisting law ([`crate::Law::SuperTwisting`], Seeber & Andritsch, Automatica 173, 2025)
+//!    `u(k) = (G B)⁻¹ [eq(k) + ν(k)]`, `ν = a sgn(ζ) ρ - V(k+1)` with `a = k_1 T`, `b = k_2 T²`, the predicted next
+//!    value `ζ(k) = s(k) + V(k) + d̂(k-1)`, `d̂(k-1) = s(k) - σ(k-1)` (`d̂(-1) = 0`), the integrator
+//!    `V(k+1) = V(k) - proj_[-b, b](ζ)` and `ρ = 2c/(a + √(a² + 4c))`, `c = max(|ζ| - b, 0)` (the implicit Euler
+//!    step solved in closed form), and the prediction `σ(k) = s(k) - ν(k)`; where a limit clips a channel of a
+//!    lane, the applied `ν_a = G B u - eq` conditions the integrator,
+//!    `V(k+1) = V(k) - proj_[-b, b](ν_a + V(k))` (the step at the realizable `ζ_r` for which the law returns
+//!    `ν_a`), and `σ(k) = s(k) - ν_a`. The memories (`r`, `s(0)`, `V` and `σ`;
+//!    [`LAW_MEMORY`]` m` values) are the law's memory in the step's state, carried in [`State`] by one
+//!    simulation. The same limits follow;
 //! 4. true plant `x(k+1) = A_p x(k) + B_p (u(k - d_c - d_in) + w(k))` (zero before `k = 0`).
 //!
 //! The design model `(A, B, C)` of the observer and the law may differ from the plant `(A_p, B_p, C_p)`, in
@@ -85,6 +93,12 @@
 //!   `v_i = eq_i + s_i`, `a_i = dot(((G B)⁻¹)_i, v)`, `u_i = a_i + (dot(((G B)⁻¹)_i, s) + r_i)` (`u_i = a_i` at
 //!   `k = 0`), the limit, then `r_i = u_i - a_i`; with Bartoszewicz's
 //!   `v_i = fma(-c_k, s_i(0), eq_i + s_i) + 0.5 (d_{l,i} + d_{u,i})`, `c_k = max(k* - k - 1, 0) as f64 / k*`;
+//!   with the super-twisting law `ζ_i = (s_i + V_i) + (s_i - σ_i)` (`s_i + V_i` at `k = 0`),
+//!   `V_i ← V_i - min(max(ζ_i, 0 - b_i), b_i)`, `c_i = max(|ζ_i| - b_i, 0)`,
+//!   `ρ_i = (2 c_i) / (a_i + sqrt(a_i a_i + 4 c_i))`, `ν_i = a_i select(ζ_i > 0, ρ_i, 0 - ρ_i) - V_i`,
+//!   `v_i = eq_i + ν_i`, `σ_i = s_i - ν_i`; after the limits, where `Σ_i |u_i - clip(u_i)| > 0` on a lane,
+//!   `ν_{a,i} = dot(G_i, B u) - eq_i` (`(B u)_l = dot(B_l, u)`), `V_i = V_i(k) - min(max(ν_{a,i} + V_i(k),
+//!   0 - b_i), b_i)` and `σ_i = s_i - ν_{a,i}`;
 //!   with the implicit law `v_i = min(max(s_i, 0 - K_i), K_i) + eq_i` (`eq_i` the sum
 //!   `dot((G(I - A))_i, x̂) + (G_i x_d(k+1) - G_i x_d(k))` of the boundary-layer law);
 //! * plant row `i`: `dot(A_{p,i}, x)`, then `fma(b_{p,i,j}, u_{a,j} + w_j, ·)` for `j = 0 … m-1` (`u_a` alone
@@ -267,7 +281,7 @@ pub(crate) const INLINE: usize = 16;
 
 impl<V: Lanes> Buf<V> {
     #[inline(always)]
-    fn zeros(len: usize) -> Self {
+    pub(crate) fn zeros(len: usize) -> Self {
         if len <= INLINE {
             Buf::Inline([V::splat(0.0); INLINE], len)
         } else {
@@ -406,6 +420,9 @@ pub(crate) enum LawCoefs<'a> {
     },
     /// The implicit sign law with `K_i` from [`Coefs`].
     Implicit,
+    /// The super-twisting law, `k_{1,i} T` and `k_{2,i} T²` (the integrator `V(k)` and the prediction
+    /// `σ(k-1)` in [`Rings::law`]).
+    SuperTwisting { k1t: &'a [f64], k2t2: &'a [f64] },
 }
 
 impl<'a> LawCoefs<'a> {
@@ -421,6 +438,7 @@ impl<'a> LawCoefs<'a> {
                 steps: *steps,
             },
             Law::Implicit => LawCoefs::Implicit,
+            Law::SuperTwisting { k1t, k2t2 } => LawCoefs::SuperTwisting { k1t, k2t2 },
         }
     }
 }
@@ -506,10 +524,14 @@ pub(crate) struct Rings<'a, V> {
     /// Slots of the observer lines (`d + 1`) and of the plant-input line (`d_in + d_c + 1`).
     pub obs_slots: usize,
     pub in_slots: usize,
-    /// The law's memory, `m` values: `r(k-1)` of Su et al.'s law, `s(0)` of Bartoszewicz's (unused by the
-    /// other laws).
+    /// The law's memory, `2 m` values: `r(k-1)` of Su et al.'s law and `s(0)` of Bartoszewicz's in the first
+    /// `m`, the super-twisting law's integrator `V(k)` in the first `m` and its prediction `σ(k-1)` of `s(k)` in
+    /// the next `m` (unused by the other laws).
     pub law: Buf<V>,
 }
+
+/// Values of the law's memory per input ([`Rings::law`]).
+pub(crate) const LAW_MEMORY: usize = 2;
 
 impl<'a, V: Lanes> Rings<'a, V> {
     /// Zeroed lines (the loop's inputs before `k = 0`) of `m` inputs.
@@ -527,7 +549,7 @@ impl<'a, V: Lanes> Rings<'a, V> {
             in_head: 0,
             obs_slots,
             in_slots,
-            law: Buf::zeros(m),
+            law: Buf::zeros(LAW_MEMORY * m),
         }
     }
 }
@@ -715,6 +737,8 @@ pub(crate) fn step<V: Lanes, O: Order>(
     };
     // 3. sliding variables and law (3.3), channel by channel, then (G B)⁻¹
     let mut pre = o.sm::<V>();
+    // the super-twisting law's V(k) and eq(k), for the conditioning under a limit
+    let (mut v_old, mut eqs) = (o.sm::<V>(), o.sm::<V>());
     for i in 0..m {
         let (gi, gmi) = (&g[i * n..(i + 1) * n], &gm[i * n..(i + 1) * n]);
         let gxd1 = dot_shared(gi, xd1);
@@ -743,6 +767,27 @@ pub(crate) fn step<V: Lanes, O: Order>(
                 V::splat(-ck).fma(rings.law.as_ref()[i], eq.add(si)).add(V::splat(mid))
             }
             LawCoefs::Implicit => si.max(V::splat(0.0).sub(kk[i])).min(kk[i]).add(eq),
+            LawCoefs::SuperTwisting { k1t, k2t2 } => {
+                let zero = V::splat(0.0);
+                let mem = rings.law.as_mut();
+                let vi = mem[i];
+                // ζ(k) = s(k) + V(k) + d̂(k-1), d̂(k-1) = s(k) - σ(k-1) (d̂(-1) = 0)
+                let zeta = if k >= 1 { si.add(vi).add(si.sub(mem[m + i])) } else { si.add(vi) };
+                let (a, b) = (k1t[i], V::splat(k2t2[i]));
+                // V(k+1) = V(k) - proj_[-b, b](ζ); ρ = |ŝ|^½ from ρ² + a ρ = max(|ζ| - b, 0)
+                let v1 = vi.sub(zeta.max(zero.sub(b)).min(b));
+                let c = zeta.abs().sub(b).max(zero);
+                let rho = V::splat(2.0)
+                    .mul(c)
+                    .div(V::splat(a).add(V::splat(a * a).add(V::splat(4.0).mul(c)).sqrt()));
+                let root = V::select(zeta.gt(zero), rho, zero.sub(rho));
+                let nu = V::splat(a).mul(root).sub(v1);
+                mem[i] = v1;
+                mem[m + i] = si.sub(nu);
+                v_old.as_mut()[i] = vi;
+                eqs.as_mut()[i] = eq;
+                eq.add(nu)
+            }
         };
         s[i] = si;
         gxd[i] = gxd1;
@@ -764,6 +809,39 @@ pub(crate) fn step<V: Lanes, O: Order>(
             }
             r[i] = ui.sub(a);
             *uo = ui;
+        }
+    } else if let (LawCoefs::SuperTwisting { k2t2, .. }, Some(lim)) = (c.law, c.u_max) {
+        // the conditioned super-twisting law: where a limit clips a channel of a lane, that lane's ν is the
+        // applied ν_a = G B u - eq, the integrator steps with the realizable ζ_r for which the law returns ν_a,
+        // V(k+1) = V(k) - proj_[-b, b](ν_a + V(k)), and σ(k) = s(k) - ν_a
+        let zero = V::splat(0.0);
+        let mut clipped = zero;
+        for (i, uo) in ul.as_mut().iter_mut().enumerate() {
+            let mut ui = inv_gb[i * m].mul(pre[0]);
+            for j in 1..m {
+                ui = inv_gb[i * m + j].fma(pre[j], ui);
+            }
+            let uc = ui.max(V::splat(-lim[i])).min(V::splat(lim[i]));
+            clipped = clipped.add(ui.sub(uc).abs());
+            *uo = uc;
+        }
+        let any = clipped.gt(zero);
+        // B u (n values), then (G B u)_i = dot(G_i, B u)
+        let mut bu = o.sn::<V>();
+        for (l, bl) in bu.as_mut().iter_mut().enumerate() {
+            let mut acc = V::splat(b[l * m]).mul(ul.as_ref()[0]);
+            for j in 1..m {
+                acc = V::splat(b[l * m + j]).fma(ul.as_ref()[j], acc);
+            }
+            *bl = acc;
+        }
+        let mem = rings.law.as_mut();
+        for i in 0..m {
+            let nu_a = dot_lanes(&g[i * n..(i + 1) * n], bu.as_ref()).sub(eqs.as_ref()[i]);
+            let (b, v0) = (V::splat(k2t2[i]), v_old.as_ref()[i]);
+            let v1 = v0.sub(nu_a.add(v0).max(zero.sub(b)).min(b));
+            mem[i] = V::select(any, v1, mem[i]);
+            mem[m + i] = V::select(any, s[i].sub(nu_a), mem[m + i]);
         }
     } else {
         for (i, uo) in ul.as_mut().iter_mut().enumerate() {
@@ -901,7 +979,7 @@ pub struct State {
     gxd: Vec<f64>,
     // the predictor's running sum (`n` values)
     sum: Vec<f64>,
-    // the law's memory (`m` values, [`Rings::law`])
+    // the law's memory (`LAW_MEMORY * m` values, [`Rings::law`])
     law: Vec<f64>,
     u_obs: Vec<f64>,
     y_obs: Vec<f64>,
@@ -1058,7 +1136,7 @@ impl Loop {
             xh: DVector::from_column_slice(xh0),
             gxd: vec![f64::NAN; self.m],
             sum: vec![0.0; self.n],
-            law: vec![0.0; self.m],
+            law: vec![0.0; LAW_MEMORY * self.m],
             u_obs: vec![0.0; (self.opts.observer_delay + 1) * self.m],
             y_obs: vec![0.0; (self.opts.observer_delay + 1) * self.p],
             u_in: vec![0.0; (self.opts.input_delay + self.opts.computation_delay + 1) * self.m],

@@ -372,7 +372,7 @@ def bad(**kw):
     ({"law": "implicit", "q": 1.0}, r"^q: is a parameter of the reaching law \(law='gao'\), not of law='implicit'"),
     ({"law": "gao", "q": 1.0, "epsilon": 1.0, "d_upper": 0.1}, r"^d_upper: is a parameter of Bartoszewicz's"),
     ({"law": "euler"}, r"^law: must be one of 'boundary_layer', 'gao', 'su', 'bartoszewicz', 'implicit', "
-                       r"got 'euler'"),
+                       r"'super_twisting', got 'euler'"),
 ])
 def test_invalid_law_parameters_are_refused_by_name(kw, match):
     with pytest.raises(obdsmc.ParameterError, match=match):
@@ -400,8 +400,8 @@ def test_the_core_checks_a_scenario_of_its_own_by_name():
     for key, val, match in (("d_upper", np.array([0.1, -0.2]), r"^d_upper\[1\]: must be finite and at least"),
                             ("d_lower", np.array([np.nan, 0.0]), r"^d_lower\[0\]: must be finite"),
                             ("reaching_steps", 0, r"^reaching_steps: must be at least 1"),
-                            ("law", "sliding", r"^law: must be 'boundary_layer', 'gao', 'su', 'bartoszewicz' or "
-                                               r"'implicit', got \"sliding\"")):
+                            ("law", "sliding", r"^law: must be 'boundary_layer', 'gao', 'su', 'bartoszewicz', "
+                                               r"'implicit' or 'super_twisting', got \"sliding\"")):
         with pytest.raises(obdsmc.ParameterError, match=match):
             _core.simulate({**good, key: val})
     with pytest.raises(obdsmc.ParameterError, match=r"^scenario: 'd_lower' belongs to the law 'bartoszewicz', not "

@@ -177,7 +177,8 @@ def bad_gao(model, G, H, **kw):
     ({"law": "gao", "q": 1.0}, r"^epsilon: law='gao' needs it"),
     ({"law": "gao", "epsilon": 1.0}, r"^q: law='gao' needs it"),
     ({"law": "sliding", "q": 1.0, "epsilon": 1.0},
-     r"^law: must be one of 'boundary_layer', 'gao', 'su', 'bartoszewicz', 'implicit', got 'sliding'"),
+     r"^law: must be one of 'boundary_layer', 'gao', 'su', 'bartoszewicz', 'implicit', 'super_twisting', "
+     r"got 'sliding'"),
     ({"law": 3}, r"^law: must be one of"),
     ({"q": 1.0}, r"^q: is a parameter of the reaching law"),
     ({"epsilon": 1.0}, r"^epsilon: is a parameter of the reaching law"),
@@ -210,7 +211,8 @@ def test_the_core_checks_a_scenario_of_its_own_by_name():
     for key, val, match in (("q_ts", np.array([0.5, 1.5]), r"^q\[1\]: the reaching law needs 0 < q Ts < 1"),
                             ("epsilon_ts", np.array([0.0, 0.1]), r"^epsilon\[0\]: "),
                             ("law", "sliding",
-                             r"^law: must be 'boundary_layer', 'gao', 'su', 'bartoszewicz' or 'implicit'")):
+                             r"^law: must be 'boundary_layer', 'gao', 'su', 'bartoszewicz', 'implicit' or "
+                             r"'super_twisting'")):
         with pytest.raises(obdsmc.ParameterError, match=match):
             _core.simulate({**good, key: val})
     with pytest.raises(obdsmc.ParameterError, match="q_ts"):

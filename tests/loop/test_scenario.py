@@ -13,7 +13,8 @@ from obdsmc import _core, _scenario
 
 KEYS = {"A", "B", "C", "H", "G", "K", "phi", "plant_A", "plant_B", "plant_C", "xd", "ts", "x0", "xh0",
         "observer_delay", "input_delay", "computation_delay", "predictor", "u_max", "divergence_bound", "disturbance", "disturbance_std", "noise",
-        "noise_std", "seed", "law", "q_ts", "epsilon_ts", "d_lower", "d_upper", "reaching_steps"}
+        "noise_std", "seed", "law", "q_ts", "epsilon_ts", "d_lower", "d_upper", "reaching_steps",
+        "k1_ts", "k2_ts2"}
 
 
 def _controller():

@@ -106,6 +106,41 @@ def test_the_tuning_rule_as_stated(beam_laws):
     assert np.allclose(kw["d_lower"], -delta) and np.allclose(kw["d_upper"], delta)
     assert kw["reaching_steps"] == int(np.ceil(bl.phi / bl.K))
     assert laws["su"][2] == {"law": "su"} and laws["implicit"][2] == {"law": "implicit"}
+    kw = laws["super_twisting"][2]
+    assert np.allclose(np.asarray(kw["k2"]) * m.Ts**2, 6 * delta, rtol=1e-15)
+    assert np.allclose(np.asarray(kw["k1"]) * m.Ts, 1.5 * np.sqrt(6 * delta), rtol=1e-15)
+
+
+def test_super_twisting_band_holds_for_its_recursion():
+    """The super-twisting law's predicted band ``2 delta`` bounds its own recursion ``s(k+1) = s - nu + d(k)`` (the
+    law of docs/guide/laws.rst written out, the gains by the tuning rule) for disturbances within the bound, from
+    the second of two consecutive samples with ``|zeta| <= k2 T²`` on (the band is invariant from there), which
+    comes in finite time."""
+    spec = next(s for s in rr.LAW_SPECS if s.key == "super_twisting")
+    Ts, delta = 0.02, np.array([0.05])
+    kw = spec.keywords(np.array([0.25]), np.array([1.0]), delta, Ts)
+    a, b = float(kw["k1"][0]) * Ts, float(kw["k2"][0]) * Ts**2
+    pred = spec.predicted(kw, np.array([0.25]), np.array([1.0]), delta, Ts)[0]
+    rng = np.random.default_rng(4)
+    for dk in (rng.uniform(-delta, delta, 3000), delta[0] * np.sign(np.sin(0.7 * np.arange(3000)))):
+        s, V, P, inside, peak, was = 5.0, 0.0, 0.0, None, 0.0, False
+        for k, d in enumerate(dk):
+            zeta = s + V + (s - P if k else 0.0)
+            if inside is None and abs(zeta) <= b and was:
+                inside = k
+            was = abs(zeta) <= b
+            V = V - min(max(zeta, -b), b)
+            c = max(abs(zeta) - b, 0.0)
+            rho = 2 * c / (a + np.sqrt(a * a + 4 * c))
+            nu = a * (rho if zeta > 0 else -rho) - V
+            P = s - nu
+            s = s - nu + d
+            if inside is not None:
+                assert abs(zeta) <= b * (1 + 1e-12)
+                peak = max(peak, abs(s))
+        assert inside is not None and inside < 200
+        assert peak <= pred * (1 + 1e-12)
+    assert peak > 0.5 * pred  # the alternating disturbance comes close to the bound
 
 
 def test_gao_band_holds_on_the_exact_model(beam_laws):

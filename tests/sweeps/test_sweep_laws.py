@@ -96,9 +96,10 @@ def test_the_axis_must_be_a_list_and_a_gain_axis_must_serve_one_of_its_laws():
     assert res.shape == (2, 2)
 
 
-@pytest.mark.parametrize("law", ["su", {"law": "bartoszewicz", "d_lower": -0.01, "d_upper": 0.02,
-                                        "reaching_steps": 6}])
-def test_a_law_with_memory_is_rewound_with_its_block(law):
+@pytest.mark.parametrize("law,top", [("su", 2.0), ({"law": "bartoszewicz", "d_lower": -0.01, "d_upper": 0.02,
+                                                   "reaching_steps": 6}, 2.0),
+                                     ({"law": "super_twisting", "k1": 2.0, "k2": 5.0}, 10.0)])
+def test_a_law_with_memory_is_rewound_with_its_block(law, top):
     """Lanes of one vector diverge at different, late samples (a plant input gain beyond what the deadbeat law
     tolerates, the excess graded): the kernel rewinds a block in which a lane may have diverged and runs it again
     with the exact test, and the law's memory must go back with the state. Every point is simulate's."""
@@ -107,7 +108,7 @@ def test_a_law_with_memory_is_rewound_with_its_block(law):
     H = obdsmc.observer_gain(m.A, m.C, [0.506 + 0.739j, 0.506 - 0.739j])
     c = with_law(obdsmc.Controller(m, G, H, 0.25, 1.0), law)
     xd = obdsmc.xd_lqr(m, 400)
-    gains = np.linspace(0.8, 2.0, 32)
+    gains = np.linspace(0.8, top, 32)  # the super-twisting law tolerates gains up to about 4
     res = obdsmc.sweep(c, xd, grid={"input_gain": gains}, metrics=["ise", "effort", "max_abs_u"])
     at = res.diverged_at
     late = [int(k) for k in at if k >= 0]
@@ -119,3 +120,15 @@ def test_a_law_with_memory_is_rewound_with_its_block(law):
         assert (tr.diverged_at if tr.diverged else -1) == at[i], i
         for name, val in obdsmc.metrics(tr, list(res.metrics)).items():
             np.testing.assert_array_equal(res[name][i], val, err_msg=f"{name} at {i}")
+
+
+@pytest.mark.xfail(strict=True, reason="sweeps.py's _LAW_KEYWORDS does not list k1 and k2 yet")
+def test_a_law_axis_over_the_gains_is_simulate_bit_for_bit():
+    """A law axis over the super-twisting gains beside other laws, every point simulate's (the core's plan takes
+    such an axis: rust/sim/sweep/mod.rs tests it; the Python axis needs ``k1``, ``k2`` among the law keywords)."""
+    rng, ctl, xd, x0 = case(2, 2, seed=9)
+    laws = [{"law": "super_twisting", "k1": k1, "k2": k2} for k1 in (2.0, 6.0) for k2 in (20.0, 60.0)] + ["su"]
+    res = obdsmc.sweep(ctl, xd, grid={"law": laws}, x0=x0, disturbance=0.02, u_max=3.0)
+    for i, spec in enumerate(laws):
+        tr = obdsmc.simulate(with_law(ctl, spec), xd, x0=x0, disturbance=0.02, u_max=3.0)
+        np.testing.assert_array_equal(res.simulate((i,)).u, tr.u)

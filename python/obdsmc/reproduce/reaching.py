@@ -77,7 +77,9 @@ TUNING = ("every law keeps the surface G, the observer H and, where it has them,
           "surface takes the layer's, q T = K/φ (so 1 − q T = γ); a law with a switching gain takes twice the "
           "disturbance's bound per sample, ε T = 2 δ (Gao's reaching condition needs ε T > δ); a law that uses "
           "the disturbance's bounds takes d_l = −δ, d_u = δ and reaches in k* = ⌈φ/K⌉ samples (the layer's time "
-          "constant); Su et al.'s law has no parameter; δ_i = Σ_j |(G B)_ij| w̄_j.")
+          "constant); Su et al.'s law has no parameter; the super-twisting law takes k2 T² = 6 δ (three times the "
+          "largest change 2 δ of the disturbance's effect in one sample, which keeps its band |ζ| <= k2 T² "
+          "invariant) and k1 T = 1.5 √(k2 T²) (Levant's ratio k1 = 1.5 √k2); δ_i = Σ_j |(G B)_ij| w̄_j.")
 
 
 @dataclass(frozen=True)
@@ -129,6 +131,18 @@ def _implicit_band(kw: dict[str, Any], K: np.ndarray, phi: np.ndarray, delta: np
     return np.asarray(delta, dtype=float)
 
 
+def _super_twisting_band(kw: dict[str, Any], K: np.ndarray, phi: np.ndarray, delta: np.ndarray,
+                         Ts: float) -> np.ndarray:
+    # Inside its band (|ζ| <= k2 T², invariant for k2 T² >= 3 max |δ(k) - δ(k-1)|) s(k+1) = δ(k) - δ(k-1): at most
+    # 2 δ̄ for any bounded δ, O(T²) for a smooth disturbance (Seeber & Andritsch's |x| <= L T²).
+    return np.asarray(2.0 * delta, dtype=float)
+
+
+def _super_twisting_gains(K: np.ndarray, phi: np.ndarray, delta: np.ndarray, Ts: float) -> dict[str, Any]:
+    b = 6.0 * delta
+    return {"law": "super_twisting", "k1": 1.5 * np.sqrt(b) / Ts, "k2": b / Ts**2}
+
+
 #: The laws compared, in the order of the tables.
 LAW_SPECS: tuple[LawSpec, ...] = (
     LawSpec("boundary_layer", "boundary layer (3.3)", "the thesis, (3.3)-(3.6)", "δ φ/K", 0,
@@ -144,6 +158,8 @@ LAW_SPECS: tuple[LawSpec, ...] = (
             _bartoszewicz_band, False),
     LawSpec("implicit", "implicit sign law", "Acary & Brogliato 2010", "δ, once within ±K", 1,
             lambda K, phi, delta, Ts: {"law": "implicit"}, _implicit_band, True),
+    LawSpec("super_twisting", "implicit super-twisting", "Seeber & Andritsch 2025",
+            "δ(k) − δ(k−1) inside |ζ| <= k2 T², O(T²)", 2, _super_twisting_gains, _super_twisting_band, False),
 )
 
 

@@ -359,6 +359,10 @@ mod tests {
                     steps: 9,
                 },
                 crate::Law::Implicit,
+                crate::Law::SuperTwisting {
+                    k1t: (0..m).map(|i| 0.2 + 0.1 * i as f64).collect(),
+                    k2t2: vec![0.01; m],
+                },
             ];
             for law in laws {
                 let mut base = random_mimo_base(&mut seed, n, np, m, q, 70);
@@ -422,6 +426,15 @@ mod tests {
                     qt: vec![0.6; m],
                     et: vec![0.05; m],
                 },
+                // a grid over the super-twisting law's gains
+                crate::Law::SuperTwisting {
+                    k1t: vec![0.3; m],
+                    k2t2: vec![0.02; m],
+                },
+                crate::Law::SuperTwisting {
+                    k1t: vec![0.8; m],
+                    k2t2: vec![0.005; m],
+                },
             ];
             let gs: Vec<DMatrix<f64>> = (0..7)
                 .map(|i| &base.design.g * (1.0 + 0.2 * rnd(&mut seed)) + DMatrix::from_element(m, n, 0.01 * i as f64))
@@ -434,16 +447,16 @@ mod tests {
                 vec![Values::K(vec![0.05, 0.3])],
             ];
             let plan = Plan::new(&base, groups, all()).unwrap();
-            assert_eq!(plan.shape(), &[2, 6, 7, 2]);
+            assert_eq!(plan.shape(), &[2, 8, 7, 2]);
             let settled = check_against_simulate(&plan, &base);
             assert!(settled > 0, "n={n} m={m} p={q}: every point diverged");
             // the laws differ: the first metric of a point under each law
             let (out, _) = run_all(&plan, Isa::Auto);
-            let per_law: Vec<u64> = (0..6).map(|l| out[l * 14 * plan.metrics.len()].to_bits()).collect();
+            let per_law: Vec<u64> = (0..8).map(|l| out[l * 14 * plan.metrics.len()].to_bits()).collect();
             let mut distinct = per_law.clone();
             distinct.sort_unstable();
             distinct.dedup();
-            assert_eq!(distinct.len(), 6, "{per_law:?}");
+            assert_eq!(distinct.len(), 8, "{per_law:?}");
         }
     }
 
