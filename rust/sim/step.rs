@@ -737,8 +737,11 @@ pub(crate) fn step<V: Lanes, O: Order>(
     };
     // 3. sliding variables and law (3.3), channel by channel, then (G B)⁻¹
     let mut pre = o.sm::<V>();
-    // the super-twisting law's V(k) and eq(k), for the conditioning under a limit
-    let (mut v_old, mut eqs) = (o.sm::<V>(), o.sm::<V>());
+    // the super-twisting law's V(k) and eq(k), for the conditioning under a limit (made for that law only)
+    let mut kept = match (c.law, c.u_max) {
+        (LawCoefs::SuperTwisting { .. }, Some(_)) => Some((o.sm::<V>(), o.sm::<V>())),
+        _ => None,
+    };
     for i in 0..m {
         let (gi, gmi) = (&g[i * n..(i + 1) * n], &gm[i * n..(i + 1) * n]);
         let gxd1 = dot_shared(gi, xd1);
@@ -784,8 +787,10 @@ pub(crate) fn step<V: Lanes, O: Order>(
                 let nu = V::splat(a).mul(root).sub(v1);
                 mem[i] = v1;
                 mem[m + i] = si.sub(nu);
-                v_old.as_mut()[i] = vi;
-                eqs.as_mut()[i] = eq;
+                if let Some((v_old, eqs)) = kept.as_mut() {
+                    v_old.as_mut()[i] = vi;
+                    eqs.as_mut()[i] = eq;
+                }
                 eq.add(nu)
             }
         };
@@ -810,7 +815,7 @@ pub(crate) fn step<V: Lanes, O: Order>(
             r[i] = ui.sub(a);
             *uo = ui;
         }
-    } else if let (LawCoefs::SuperTwisting { k2t2, .. }, Some(lim)) = (c.law, c.u_max) {
+    } else if let (LawCoefs::SuperTwisting { k2t2, .. }, Some(lim), Some((v_old, eqs))) = (c.law, c.u_max, &kept) {
         // the conditioned super-twisting law: where a limit clips a channel of a lane, that lane's ν is the
         // applied ν_a = G B u - eq, the integrator steps with the realizable ζ_r for which the law returns ν_a,
         // V(k+1) = V(k) - proj_[-b, b](ν_a + V(k)), and σ(k) = s(k) - ν_a

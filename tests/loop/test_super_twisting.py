@@ -394,3 +394,21 @@ def test_the_config_file_carries_the_gains(tmp_path):
     assert ctl.law == "super_twisting"
     np.testing.assert_array_equal(ctl.k1, [2.0, 2.0])
     np.testing.assert_array_equal(ctl.k2, [5.0, 7.0])
+
+
+@pytest.mark.parametrize("k1,k2,by", [(20.0, 400.0, 40), (100.0, 10000.0, 10)])
+def test_inside_its_band_the_law_is_su_et_al_s(k1, k2, by):
+    """Inside ``|zeta| <= k2 Ts²`` the law's output is ``zeta - V(k) = s + (s - sigma(k-1))``, Su et al.'s law: on
+    the beam with a smooth disturbance the two runs' sliding variables agree to rounding once the super-twisting
+    run has reached its band (sooner for larger gains), and its band is theirs."""
+    m = obdsmc.models.reduced_beam()
+    G = obdsmc.lqsmc(m.A, m.B, np.diag([5.0, 100]))
+    H = obdsmc.observer_gain(m.A, m.C, [0.506 + 0.739j, 0.506 - 0.739j])
+    run = dict(x0=[0.5, 0.0], xh0=[0.5, 0.0], disturbance=0.05 * np.sin(np.arange(400) * m.Ts))
+    xd = np.zeros((401, 2))
+    st = obdsmc.simulate(obdsmc.Controller(m, G, H, 0.25, 1.0, law="super_twisting", k1=k1, k2=k2), xd, **run)
+    su = obdsmc.simulate(obdsmc.Controller(m, G, H, 0.25, 1.0, law="su"), xd, **run)
+    assert np.max(np.abs(st.s[:5] - su.s[:5])) > 1.0  # the reaching differs
+    # s(k+1) = delta(k) - delta(k-1) under both (delta from the estimation error alone; the state on the surface,
+    # and so u, still carries the different reaching)
+    np.testing.assert_allclose(st.s[by:], su.s[by:], rtol=0, atol=1e-12)
