@@ -677,10 +677,18 @@ mod tests {
         assert!(super_twisting_law(&[0.5], &[0.1], 1).is_ok());
         assert!(super_twisting_law(&[1e-300, 1e300], &[1e-300, 1e300], 2).is_ok());
         for (a, b, want) in [
-            (0.0, 0.1, "k1: the super-twisting law needs a finite k1 Ts > 0, got k1 Ts = 0"),
+            (
+                0.0,
+                0.1,
+                "k1: the super-twisting law needs a finite k1 Ts > 0, got k1 Ts = 0",
+            ),
             (f64::NAN, 0.1, "k1: "),
             (f64::INFINITY, 0.1, "k1: "),
-            (0.5, -1.0, "k2: the super-twisting law needs a finite k2 Ts² > 0, got k2 Ts² = -1"),
+            (
+                0.5,
+                -1.0,
+                "k2: the super-twisting law needs a finite k2 Ts² > 0, got k2 Ts² = -1",
+            ),
             (0.5, f64::NAN, "k2: "),
         ] {
             let msg = super_twisting_law(&[a], &[b], 1).unwrap_err().to_string();

@@ -290,7 +290,16 @@ impl<'py> Keys<'_, 'py> {
         let steps = self.uint("reaching_steps")?;
         let (k1, k2) = (self.per_input("k1_ts", m)?, self.per_input("k2_ts2", m)?);
         let law_name = law.as_deref().unwrap_or("boundary_layer");
-        if !["boundary_layer", "gao", "su", "bartoszewicz", "implicit", "super_twisting"].contains(&law_name) {
+        if ![
+            "boundary_layer",
+            "gao",
+            "su",
+            "bartoszewicz",
+            "implicit",
+            "super_twisting",
+        ]
+        .contains(&law_name)
+        {
             return Err(ParameterError::new_err(format!(
                 "law: must be 'boundary_layer', 'gao', 'su', 'bartoszewicz', 'implicit' or 'super_twisting', got \
                  {law_name:?}"

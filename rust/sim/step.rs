@@ -775,7 +775,11 @@ pub(crate) fn step<V: Lanes, O: Order>(
                 let mem = rings.law.as_mut();
                 let vi = mem[i];
                 // ζ(k) = s(k) + V(k) + d̂(k-1), d̂(k-1) = s(k) - σ(k-1) (d̂(-1) = 0)
-                let zeta = if k >= 1 { si.add(vi).add(si.sub(mem[m + i])) } else { si.add(vi) };
+                let zeta = if k >= 1 {
+                    si.add(vi).add(si.sub(mem[m + i]))
+                } else {
+                    si.add(vi)
+                };
                 let (a, b) = (k1t[i], V::splat(k2t2[i]));
                 // V(k+1) = V(k) - proj_[-b, b](ζ); ρ = |ŝ|^½ from ρ² + a ρ = max(|ζ| - b, 0)
                 let v1 = vi.sub(zeta.max(zero.sub(b)).min(b));
