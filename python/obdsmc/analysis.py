@@ -61,7 +61,7 @@ def _loop(controller: Controller, plant: ModelLike | None, observer_delay: int =
     """
     ctl = _scenario.as_loop_law(require_controller(controller), "the loop analysis")
     return _scenario.regulation_loop(ctl, plant, observer_delay, input_delay, computation_delay, predictor,
-                                     laws=("boundary_layer", "su"))
+                                     laws=("boundary_layer", "su", "super_twisting"))
 
 
 @dataclass(frozen=True)
@@ -75,8 +75,9 @@ class LoopMatrix:
         rows and columns for the memory of Su et al.'s law.
     layout : dict of str to slice
         ``"plant"`` (``x(k)``), ``"estimate"`` (``xh(k)``), ``"u_line"`` (``u(k-1) ... u(k-Du)``, ``m`` entries
-        each), ``"y_line"`` (``y(k-1) ... y(k-d)``, ``p`` entries each), and with ``law="su"`` ``"law"`` (the
-        memory ``r(k-1)``, ``m`` entries: the disturbance estimate, an integrator of ``s``).
+        each), ``"y_line"`` (``y(k-1) ... y(k-d)``, ``p`` entries each), and with ``law="su"`` (or
+        ``"super_twisting"``, Su et al.'s law inside its band) ``"law"`` (the memory ``r(k-1)``, ``m`` entries:
+        the disturbance estimate, an integrator of ``s``).
     observer_delay, input_delay, computation_delay : int
     predictor : bool
     """
@@ -403,7 +404,8 @@ def delay_margin(controller: Controller, *, plant: ModelLike | None = None,
     scenario = _loop(controller, plant, *((0, other) if kind == "observer" else (other, 0)), predictor=predictor)
     top = min(int(max_delay), sys.maxsize)
     if rho is None:
-        rho = bool(predictor) or scenario.get("law") == "su" or _scan_fits(scenario, kind, top, other)
+        rho = bool(predictor) or scenario.get("law") in ("su", "super_twisting") or _scan_fits(scenario, kind, top,
+                                                                                               other)
     if rho:
         return _exact_scan(scenario, kind, top, other)
     if bool(predictor):
@@ -427,7 +429,7 @@ def _scan_fits(scenario: Scenario, kind: str, max_delay: int, other: int) -> boo
     p = 1 if np.ndim(scenario["C"]) == 1 else int(np.shape(scenario["C"])[0])
     od, idl, dc = {"observer": (max_delay, other, 0), "input": (other, max_delay, 0),
                    "computation": (other, 0, max_delay)}[kind]
-    memory = m if scenario.get("law") == "su" else 0
+    memory = m if scenario.get("law") in ("su", "super_twisting") else 0
     return bool(n_p + n + m * (dc + max(od, idl)) + p * od + memory <= MAX_EIGEN_ORDER)
 
 

@@ -50,7 +50,7 @@ KEYS = ("G", "Q", "poles", "K", "phi", "observer_delay", "input_delay", "computa
         "noise", "seed", "law")
 
 #: The keywords of a :class:`Controller` that belong to a law (all ``None`` for the boundary-layer law).
-_LAW_KEYWORDS = ("q", "epsilon", "d_lower", "d_upper", "reaching_steps")
+_LAW_KEYWORDS = ("q", "epsilon", "d_lower", "d_upper", "reaching_steps", "k1", "k2")
 
 _FAILED = -2
 #: The most threads a sweep may ask for: 4 per core (more only costs time to start them).

@@ -36,7 +36,9 @@
 //! (`L₋` is `L` with `Γ = −I`; the memory `r` is the estimate `d̂` of the disturbance, an integrator of the
 //! sliding variables), linear at every `|s|` without actuator limits: the augmented state gains the block
 //! `r(k−1)` (`m` entries) after the delay lines. The estimate's start `d̂(0) = 0` is a transient of one sample
-//! and leaves `M` unchanged.
+//! and leaves `M` unchanged. The super-twisting law ([`Law::SuperTwisting`]) is this law inside its band
+//! `|ζ| ≤ k₂ T²` (`ν = s + d̂`; its integrator `V(k+1) = −(s + d̂)` there follows the loop and adds no mode), a
+//! band that holds a neighbourhood of the origin: its loop matrix is Su et al.'s.
 //!
 //! The order is `n_p + n + m D_u + p d` (`+ m` with the law's memory). Its spectral radius decides local stability exactly: a small-signal run
 //! inside the layer grows like `ρ(M)^k`. Without delay and with the plant equal to the model, the coordinates
@@ -115,7 +117,8 @@ pub fn loop_matrix_for(d: &Design, p: &Plant, delays: &Delays) -> Result<LoopMat
     loop_matrix_law(d, p, delays, &Law::BoundaryLayer)
 }
 
-/// The law's memory in the loop: its order (`m` for [`Law::DisturbanceEstimate`], else 0), after checking that
+/// The law's memory in the loop: its order (`m` for [`Law::DisturbanceEstimate`] and [`Law::SuperTwisting`], else
+/// 0), after checking that
 /// the loop matrix models `law`.
 ///
 /// # Errors
@@ -126,7 +129,9 @@ pub fn loop_matrix_for(d: &Design, p: &Plant, delays: &Delays) -> Result<LoopMat
 pub fn law_memory(law: &Law, inputs: usize) -> Result<usize> {
     match law {
         Law::BoundaryLayer => Ok(0),
-        Law::DisturbanceEstimate => Ok(inputs),
+        // the super-twisting law is Su et al.'s inside its band `|ζ| ≤ k2 T²`, which holds a neighbourhood of the
+        // origin (module docs)
+        Law::DisturbanceEstimate | Law::SuperTwisting { .. } => Ok(inputs),
         Law::Reaching { .. } => Err(Error::parameter(
             "law",
             "Gao's reaching law switches eps T sgn(s) at every sample: the loop is linear in no band around the \

@@ -1338,8 +1338,10 @@ mod tests {
                 let cols: Vec<Column> = Metric::REACHING
                     .iter()
                     .flat_map(|&metric| {
-                        std::iter::once(Column { metric, channel: None })
-                            .chain((0..m).map(move |c| Column { metric, channel: Some(c) }))
+                        std::iter::once(Column { metric, channel: None }).chain((0..m).map(move |c| Column {
+                            metric,
+                            channel: Some(c),
+                        }))
                     })
                     .collect();
                 let set = MetricSet::of_columns(&cols).unwrap().with_reaching(options.clone());
@@ -1359,7 +1361,8 @@ mod tests {
                         assert_eq!(got[at + 1 + c].to_bits(), per[c].to_bits(), "{}[{c}]", names[j]);
                     }
                 }
-                let diverged = trajectory_metrics(&set, &rf, &y[..3 * p], &u[..3 * m], &s[..3 * m], &phi, true).unwrap();
+                let diverged =
+                    trajectory_metrics(&set, &rf, &y[..3 * p], &u[..3 * m], &s[..3 * m], &phi, true).unwrap();
                 assert!(diverged.iter().all(|v| *v == f64::INFINITY));
             }
         }
@@ -1370,7 +1373,10 @@ mod tests {
         });
         let rf = Reference::single(vec![0.0, 1.0, 1.0], 0.1);
         let e = trajectory_metrics(&set, &rf, &[0.0; 2], &[0.0; 2], &[0.0; 2], &[1.0], false).unwrap_err();
-        assert_eq!(e.to_string(), "cutoff: is the parameter of hf_energy, which is not among the metrics");
+        assert_eq!(
+            e.to_string(),
+            "cutoff: is the parameter of hf_energy, which is not among the metrics"
+        );
         assert_eq!(Column::from_name("hf_energy[1]").unwrap().metric, Metric::HfEnergy);
         let e = Metric::from_name("settled").unwrap_err().to_string();
         assert!(e.ends_with("in_layer, settled_step, tail_band, hf_energy"), "{e}");

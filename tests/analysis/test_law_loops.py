@@ -1,5 +1,6 @@
-"""The loop analysis under the other switching laws: Su et al.'s law with its memory, Bartoszewicz's and the implicit
-law as boundary-layer loops, Gao's law refused.
+"""The loop analysis under the other switching laws: Su et al.'s law with its memory (and the super-twisting law,
+which is Su et al.'s inside its band), Bartoszewicz's and the implicit law as boundary-layer loops, Gao's law
+refused.
 
 Checked against a loop matrix built here column by column from a one-step recursion of the law's own equations
 (with the memory ``r``), against the theory (on an exact model without delay Su et al.'s law leaves the sliding
@@ -91,9 +92,18 @@ def test_su_on_an_exact_model_keeps_the_sliding_modes_and_adds_2m_zeros(m):
 
 
 @pytest.mark.parametrize("m,p", [(1, 1), (2, 2), (3, 1)])
-def test_a_small_signal_su_run_follows_the_matrix_from_the_second_sample(m, p):
-    """The estimate starts at ``dh(0) = 0`` (a one-sample transient): from ``k = 1`` the simulation is ``M^k``."""
+@pytest.mark.parametrize("law", ["su", "super_twisting"])
+def test_a_small_signal_run_follows_the_matrix_from_the_second_sample(m, p, law):
+    """The estimate starts at ``dh(0) = 0`` (a one-sample transient): from ``k = 1`` the simulation is ``M^k``;
+    the super-twisting law inside its band (``|zeta| <= k2 Ts^2 = 0.125`` here, the signals about 1e-6) is
+    Su et al.'s law, and its loop matrix theirs."""
     rng, (A, B, C, G, H), ctl = case(m, p, seed=3)
+    if law == "super_twisting":
+        st = obdsmc.Controller(ctl.model, ctl.G, ctl.H, 0.25, 1.0, law=law, k1=2.0, k2=50.0)
+        np.testing.assert_array_equal(obdsmc.loop_matrix(st, observer_delay=1).matrix,
+                                      obdsmc.loop_matrix(ctl, observer_delay=1).matrix)
+        assert obdsmc.stability(st, input_delay=2).rho == obdsmc.stability(ctl, input_delay=2).rho
+        ctl = st
     d = 1
     lm = obdsmc.loop_matrix(ctl, observer_delay=d)
     n, steps = A.shape[0], 25

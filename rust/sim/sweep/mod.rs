@@ -367,6 +367,10 @@ mod tests {
                     steps: 9,
                 },
                 crate::Law::Implicit,
+                crate::Law::SuperTwisting {
+                    k1t: (0..m).map(|i| 0.2 + 0.1 * i as f64).collect(),
+                    k2t2: vec![0.01; m],
+                },
             ];
             for law in laws {
                 let mut base = random_mimo_base(&mut seed, n, np, m, q, 70);
@@ -430,6 +434,15 @@ mod tests {
                     qt: vec![0.6; m],
                     et: vec![0.05; m],
                 },
+                // a grid over the super-twisting law's gains
+                crate::Law::SuperTwisting {
+                    k1t: vec![0.3; m],
+                    k2t2: vec![0.02; m],
+                },
+                crate::Law::SuperTwisting {
+                    k1t: vec![0.8; m],
+                    k2t2: vec![0.005; m],
+                },
             ];
             let gs: Vec<DMatrix<f64>> = (0..7)
                 .map(|i| &base.design.g * (1.0 + 0.2 * rnd(&mut seed)) + DMatrix::from_element(m, n, 0.01 * i as f64))
@@ -442,16 +455,16 @@ mod tests {
                 vec![Values::K(vec![0.05, 0.3])],
             ];
             let plan = Plan::new(&base, groups, all()).unwrap();
-            assert_eq!(plan.shape(), &[2, 6, 7, 2]);
+            assert_eq!(plan.shape(), &[2, 8, 7, 2]);
             let settled = check_against_simulate(&plan, &base);
             assert!(settled > 0, "n={n} m={m} p={q}: every point diverged");
             // the laws differ: the first metric of a point under each law
             let (out, _) = run_all(&plan, Isa::Auto);
-            let per_law: Vec<u64> = (0..6).map(|l| out[l * 14 * plan.metrics.len()].to_bits()).collect();
+            let per_law: Vec<u64> = (0..8).map(|l| out[l * 14 * plan.metrics.len()].to_bits()).collect();
             let mut distinct = per_law.clone();
             distinct.sort_unstable();
             distinct.dedup();
-            assert_eq!(distinct.len(), 6, "{per_law:?}");
+            assert_eq!(distinct.len(), 8, "{per_law:?}");
         }
     }
 
@@ -539,7 +552,10 @@ mod tests {
                 tail: Some(0.3),
                 cutoff: Some(3.0),
             };
-            for (law, options) in laws.into_iter().zip([ReachingOptions::default(), stated.clone(), stated]) {
+            for (law, options) in laws
+                .into_iter()
+                .zip([ReachingOptions::default(), stated.clone(), stated])
+            {
                 let mut base = random_mimo_base(&mut seed, n, np, m, q, 90);
                 base.disturbance = Exogenous::Samples((0..90 * m).map(|i| 0.2 * (i as f64 * 0.37).sin()).collect());
                 base.options.law = law;
@@ -604,7 +620,10 @@ mod tests {
                 }
             }
         }
-        assert!(diverged_and_not > 5, "{diverged_and_not} plans had diverged and settled points");
+        assert!(
+            diverged_and_not > 5,
+            "{diverged_and_not} plans had diverged and settled points"
+        );
     }
 
     #[test]
@@ -618,11 +637,8 @@ mod tests {
                 .unwrap_err()
                 .to_string()
         };
-        let o = |width: Option<Vec<f64>>, tail: Option<f64>, cutoff: Option<f64>| ReachingOptions {
-            width,
-            tail,
-            cutoff,
-        };
+        let o =
+            |width: Option<Vec<f64>>, tail: Option<f64>, cutoff: Option<f64>| ReachingOptions { width, tail, cutoff };
         let e = plan(&["settled_step"], o(Some(vec![1.0]), None, None));
         assert_eq!(e, "width: needs 2 entries (one per input), got 1");
         let e = plan(&["settled_step[1]"], o(Some(vec![1.0, 0.0]), None, None));
@@ -631,17 +647,29 @@ mod tests {
         assert!(e.starts_with("tail: the fraction of the run"), "{e}");
         // the corner must lie below the Nyquist frequency 1/(2 Ts) = 25 Hz
         let e = plan(&["hf_energy"], o(None, None, Some(25.0)));
-        assert!(e.starts_with("cutoff: the high-pass corner must lie in (0, 1/(2 Ts))"), "{e}");
+        assert!(
+            e.starts_with("cutoff: the high-pass corner must lie in (0, 1/(2 Ts))"),
+            "{e}"
+        );
         // a parameter of a metric not asked for
         let e = plan(&["ise", "hf_energy"], o(None, Some(0.3), None));
         assert_eq!(e, "tail: is the parameter of tail_band, which is not among the metrics");
         let e = plan(&["tail_band"], o(Some(vec![1.0, 1.0]), None, None));
-        assert_eq!(e, "width: is the parameter of settled_step, which is not among the metrics");
+        assert_eq!(
+            e,
+            "width: is the parameter of settled_step, which is not among the metrics"
+        );
         let e = plan(&["ise"], o(None, None, Some(1.0)));
-        assert_eq!(e, "cutoff: is the parameter of hf_energy, which is not among the metrics");
+        assert_eq!(
+            e,
+            "cutoff: is the parameter of hf_energy, which is not among the metrics"
+        );
         // a channel out of range
         let e = plan(&["tail_band[2]"], ReachingOptions::default());
-        assert_eq!(e, "metrics: \"tail_band[2]\": there is no input 2; the inputs are 0 .. 1 (2 of them)");
+        assert_eq!(
+            e,
+            "metrics: \"tail_band[2]\": there is no input 2; the inputs are 0 .. 1 (2 of them)"
+        );
         // without a reaching metric the plan holds no parameters
         let p = Plan::new(&base, vec![], all()).unwrap();
         assert!(p.reaching.is_none());
