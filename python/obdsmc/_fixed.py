@@ -15,7 +15,7 @@ The switching laws, each its vector ``pre`` before ``(G B)^-1`` as one dot produ
 ``proj_[-K, K](s) + eq``, ``s`` clamped to ``K`` rounded to the format of ``s``; Su et al.'s ``s + eq``, then
 ``u = (G B)^-1 pre`` at ``k = 0`` and ``u = (G B)^-1 pre + (G B)^-1 s + r(k-1)`` (one accumulator) after, the
 limits, and the memory ``r(k) = u(k) - (G B)^-1 pre`` in a format of its own (its range on the trajectory).
-Bartoszewicz's law is refused (:data:`REFUSED`).
+Bartoszewicz's law and the super-twisting law are refused (:data:`REFUSED`).
 """
 
 from __future__ import annotations
@@ -38,6 +38,10 @@ REFUSED = {
     "bartoszewicz": ("its reference s_d(k+1) = s(0) max(k* - k - 1, 0) / k* scales s(0) by a ratio that changes "
                      "every sample, a division the fixed-point scheme (constant coefficients, products accumulated "
                      "in 64 bits, and the error analysis of fixed_point_check) does not have"),
+    "super_twisting": ("its step rho = 2 c / (a + sqrt(a^2 + 4 c)), c = max(|zeta| - b, 0), takes a square root and "
+                       "divides by a signal every sample, operations the fixed-point scheme (constant coefficients, "
+                       "products accumulated in 64 bits, and the error analysis of fixed_point_check) does not "
+                       "have"),
 }
 
 I64_MAX = 2**63 - 1

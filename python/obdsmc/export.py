@@ -74,6 +74,14 @@ LAW_EQUATIONS = {
     "implicit": ("the implicit (Euler-backward) sign law",
                  "u(k) = (G B)^-1 [eq(k) + proj_[-K, K](s(k))]: s(k+1) = s(k) - proj_[-K, K](s(k)) on an exact "
                  "model"),
+    "super_twisting": ("Seeber & Andritsch's implicit super-twisting law (Automatica 173, 2025)",
+                       "u(k) = (G B)^-1 [eq(k) + nu(k)], nu(k) = a sgn(zeta) rho - V(k+1) with a = k1 Ts, "
+                       "b = k2 Ts^2, the predicted next value zeta(k) = s(k) + V(k) + (s(k) - sigma(k-1)) "
+                       "(zeta(0) = s(0) + V(0)), the integrator V(k+1) = V(k) - proj_[-b, b](zeta), "
+                       "rho = 2 c / (a + sqrt(a^2 + 4 c)), c = max(|zeta| - b, 0), and the prediction "
+                       "sigma(k) = s(k) - nu(k) (memory: V and sigma); where a limit clips any input, the applied "
+                       "nu_a = G B u(k) - eq(k) conditions them: V(k+1) = V(k) - proj_[-b, b](nu_a + V(k)), "
+                       "sigma(k) = s(k) - nu_a"),
 }
 
 
@@ -87,7 +95,7 @@ def _coefficients(sc: _core.Scenario) -> dict[str, Any]:
     its law set aside, after the core has checked the law's parameters as the loop runs them (the controller
     runtime, the loop's own step on one lane, validates the full scenario). The law's parameters are the
     scenario's values, which the core reads as they are: ``q_ts`` (``q_i Ts``), ``epsilon_ts``, ``d_lower``,
-    ``d_upper`` (``m`` values each) and ``reaching_steps``.
+    ``d_upper``, ``k1_ts`` (``k_1,i Ts``), ``k2_ts2`` (``k_2,i Ts^2``) (``m`` values each) and ``reaching_steps``.
     """
     law = str(sc["law"])
     if law == "boundary_layer":
@@ -96,7 +104,7 @@ def _coefficients(sc: _core.Scenario) -> dict[str, Any]:
         _core.ControllerRuntime(sc)  # the core's checks of the full scenario, law included
         plain = dict(sc)
         plain.update(law="boundary_layer", q_ts=None, epsilon_ts=None, d_lower=None, d_upper=None,
-                     reaching_steps=None)
+                     reaching_steps=None, k1_ts=None, k2_ts2=None)
         coef = dict(_core.controller_coefficients(cast("_core.Scenario", plain)))
     m = int(coef["m"])
     keys = cast("dict[str, Any]", sc)
@@ -117,6 +125,8 @@ def _coefficients(sc: _core.Scenario) -> dict[str, Any]:
         # the step's 0.5 (d_l + d_u), one IEEE sum and one exact halving, the same in NumPy
         coef["mid"] = 0.5 * (lower + upper)
         coef["reaching_steps"] = min(int(keys["reaching_steps"]), 2**64 - 1)
+    elif law == "super_twisting":
+        coef["k1_ts"], coef["k2_ts2"] = per_input("k1_ts"), per_input("k2_ts2")
     return coef
 
 
@@ -244,9 +254,15 @@ def export_c(controller: Any, path: PathLike, *, name: str = "obdsmc_ctl", scala
       - ``"bartoszewicz"``: ``u(k) = (G B)^-1 [eq(k) + s(k) - s_d(k+1) + (d_lower + d_upper) / 2]``,
         ``s_d(k+1) = s(0) max(k* - k - 1, 0) / k*`` (memory: ``s(0)`` and the sample count, held at ``k*``);
       - ``"implicit"``: ``u(k) = (G B)^-1 [eq(k) + proj_[-K, K](s(k))]``;
+      - ``"super_twisting"``: ``u(k) = (G B)^-1 [eq(k) + nu(k)]``, ``nu = a sgn(zeta) rho - V(k+1)`` with
+        ``a = k1 Ts``, ``b = k2 Ts^2``, ``zeta(k) = s(k) + V(k) + (s(k) - sigma(k-1))`` (``zeta(0) = s(0)``),
+        ``V(k+1) = V(k) - proj_[-b, b](zeta)``, ``rho = 2 c / (a + sqrt(a^2 + 4 c))``,
+        ``c = max(|zeta| - b, 0)``, ``sigma(k) = s(k) - nu(k)``; under a limit, at a sample where any input
+        clips, the applied ``nu_a = G B u(k) - eq(k)`` conditions the memories of every input:
+        ``V(k+1) = V(k) - proj_[-b, b](nu_a + V(k))``, ``sigma(k) = s(k) - nu_a``;
 
-      then ``|u_i| <= u_max_i``. A law's memory lives in ``NAME_state`` (``r``; ``s0`` and ``k``), and the
-      header names the law (``NAME_LAW``) and states its equations and parameters.
+      then ``|u_i| <= u_max_i``. A law's memory lives in ``NAME_state`` (``r``; ``s0`` and ``k``; ``V`` and
+      ``sigma``), and the header names the law (``NAME_LAW``) and states its equations and parameters.
 
     The API, with ``NAME`` the given name (``NAME_REAL`` is ``double`` or ``float``)::
 
@@ -268,7 +284,8 @@ def export_c(controller: Any, path: PathLike, *, name: str = "obdsmc_ctl", scala
     ``scalar="double"``, compiled for IEEE double arithmetic without contraction or fast math
     (``-std=c99 -ffp-contract=off``, never ``-ffast-math``; the source refuses to compile under
     ``__FAST_MATH__`` or an excess-precision ``FLT_EVAL_METHOD``), the step is bit-identical to ``simulate``
-    (:func:`verify_export` checks it). It needs ``<math.h>`` for ``fma`` (``fmaf``) only.
+    (:func:`verify_export` checks it). It needs ``<math.h>`` for ``fma`` (``fmaf``) only, and for the
+    super-twisting law ``sqrt`` and ``fabs`` (``sqrtf``, ``fabsf``), which IEEE 754 and C99 round correctly.
 
     Parameters
     ----------
@@ -285,7 +302,7 @@ def export_c(controller: Any, path: PathLike, *, name: str = "obdsmc_ctl", scala
         ``NAME_U_FRAC_i`` macros; see :func:`fixed_point_check` for the arithmetic and its error). Double and
         float run every law; fixed point runs ``"boundary_layer"``, ``"gao"``, ``"su"`` and ``"implicit"`` and
         refuses ``"bartoszewicz"`` (its reference's ratio changes every sample: a division outside the
-        fixed-point scheme).
+        fixed-point scheme) and ``"super_twisting"`` (a square root and a division by a signal every sample).
     observer_delay, computation_delay : int, optional
         Late observer data ``d`` and the computational (seen) plant-input delay ``d_c``, as in ``simulate``.
     predictor : bool, optional
@@ -310,8 +327,8 @@ def export_c(controller: Any, path: PathLike, *, name: str = "obdsmc_ctl", scala
     ------
     ParameterError
         ``controller`` not a :class:`~obdsmc.Controller`, ``name`` not a C identifier, an unknown ``scalar``, bad
-        delays or limits (as ``simulate`` names them); fixed point for Bartoszewicz's law (naming ``scalar``
-        and the law).
+        delays or limits (as ``simulate`` names them); fixed point for Bartoszewicz's law or the super-twisting
+        law (naming ``scalar`` and the law).
     ShapeError, NonFiniteError
         ``u_max`` or ``xh0`` of the wrong length or not finite.
 
@@ -388,6 +405,9 @@ def _law_lines(coef: dict[str, Any]) -> str:
     elif law == "bartoszewicz":
         lines.append(f"  d_lower = {fmt(coef['d_lower'], separator=', ')}, d_upper = "
                      f"{fmt(coef['d_upper'], separator=', ')}, k* = {coef['reaching_steps']}")
+    elif law == "super_twisting":
+        lines.append(f"  a = k1 Ts = {fmt(coef['k1_ts'], separator=', ')}, b = k2 Ts^2 = "
+                     f"{fmt(coef['k2_ts2'], separator=', ')}")
     lines.append("  then |u_i(k)| <= u_max_i where limited.")
     return "".join(f" * {line}\n" for line in lines)
 
@@ -405,6 +425,9 @@ def _render(coef: dict[str, Any], ctl: Any, name: str, scalar: str, xh0: F64) ->
 
     about = _about(coef, ctl)
     law = str(coef.get("law", "boundary_layer"))
+    math_more = f", fabs{suffix} and sqrt{suffix}" if law == "super_twisting" else ""
+    st_note = ("\n * The super-twisting law's rho = (2 c) / (a + sqrt(a a + 4 c)) is the core's one division and square"
+               "\n * root, both correctly rounded." if law == "super_twisting" else "")
     zero = lit(0.0)
     kstar = f"{P}_REACHING_STEPS"
     law_macros = (f"#define {kstar} {coef['reaching_steps']}ULL  /* k*, the samples the reference takes */\n"
@@ -413,10 +436,13 @@ def _render(coef: dict[str, Any], ctl: Any, name: str, scalar: str, xh0: F64) ->
         "su": f"    {name}_real r[{P}_M];                         /* r(k-1): u(k-1) - (G B)^-1 [eq(k-1) + s(k-1)] */\n",
         "bartoszewicz": (f"    {name}_real s0[{P}_M];                        /* s(0), the reference's start */\n"
                          f"    unsigned long long k;                          /* the sample count, held at k* */\n"),
+        "super_twisting": (f"    {name}_real V[{P}_M];                         /* the integrator V(k) */\n"
+                           f"    {name}_real sigma[{P}_M];                     /* sigma(k-1), the prediction of s(k) */\n"),
     }.get(law, "")
     law_init = {
         "su": f"        st->r[i] = {zero};\n",
         "bartoszewicz": f"        st->s0[i] = {zero};\n",
+        "super_twisting": f"        st->V[i] = {zero};\n        st->sigma[i] = {zero};\n",
     }.get(law, "")
     if law == "bartoszewicz":
         law_init_once = "    st->k = 0;\n"
@@ -432,7 +458,7 @@ def _render(coef: dict[str, Any], ctl: Any, name: str, scalar: str, xh0: F64) ->
  *
 {about} *
  * Arithmetic: {real}. Compile as C99 with IEEE arithmetic and no contraction of a*b+c into fused operations
- * (gcc/clang: -std=c99 -ffp-contract=off; never -ffast-math); link with the math library for {fma}.
+ * (gcc/clang: -std=c99 -ffp-contract=off; never -ffast-math); link with the math library for {fma}{math_more}.
 {' * With double, every sample is bit-identical to obdsmc.simulate.' if scalar == 'double'
  else ' * With float, the step follows the loop in single precision (obdsmc.verify_export measures it).'}
  *
@@ -487,7 +513,9 @@ void {name}_applied(const {name}_state *st, {name}_real u[{P}_M]);
                        ("ET", coef.get("epsilon_ts"), "epsilon Ts (the reaching law's switching gain)")],
                "su": [],
                "bartoszewicz": [("MID", coef.get("mid"), "(d_lower + d_upper) / 2, as 0.5 (d_lower + d_upper)")],
-               "implicit": [("K", coef["K"], "K (the projection's bound)")]}[law]
+               "implicit": [("K", coef["K"], "K (the projection's bound)")],
+               "super_twisting": [("K1T", coef.get("k1_ts"), "a = k1 Ts (the super-twisting law's root gain)"),
+                                  ("K2T2", coef.get("k2_ts2"), "b = k2 Ts^2 (the super-twisting law's band)")]}[law]
     arrays.append(("XH0", xh0, "the initial estimate"))
     if predict:
         arrays.insert(1, ("A", coef["A"], "A (the predictor)"))
@@ -569,7 +597,12 @@ void {name}_applied(const {name}_state *st, {name}_real u[{P}_M]);
     limit = (f"        ui = ui > -U_MAX[i] ? ui : -U_MAX[i];\n        ui = ui < U_MAX[i] ? ui : U_MAX[i];\n"
              if limited else "")
     eq = "(gm + (gxd1 - st->gxd[i]))"
-    law_locals = {"boundary_layer": ", zi", "implicit": ", zi", "gao": ", sg"}.get(law, "")
+    law_locals = {"boundary_layer": ", zi", "implicit": ", zi", "gao": ", sg",
+                  "super_twisting": ", eqi, vi, zeta, pj, v1, cz, rho, nu"}.get(law, "")
+    sqrt, fabs = f"sqrt{suffix}", f"fabs{suffix}"
+    two, four = lit(2.0), lit(4.0)
+    # the super-twisting law's V(k) and eq(k), kept for the conditioning under a limit
+    st_keep = "        vold[i] = vi;\n        eqs[i] = eqi;\n" if limited else ""
     # each law's vector before (G B)^-1, in the step's order (rust/sim/step.rs, the match on the law)
     law_channel = {
         "boundary_layer": (f"        zi = si * INV_PHI[i];\n        zi = zi > {lo} ? zi : {lo};\n"
@@ -584,6 +617,23 @@ void {name}_applied(const {name}_state *st, {name}_real u[{P}_M]);
                          f"        pre[i] = {fma}(-ck, st->s0[i], {eq} + si) + MID[i];\n"),
         "implicit": (f"        /* proj_[-K, K](s_i) */\n        zi = {zero} - K[i];\n        zi = si > zi ? si : zi;\n"
                      f"        zi = zi < K[i] ? zi : K[i];\n        pre[i] = zi + {eq};\n"),
+        "super_twisting": (
+            f"        eqi = {eq[1:-1]};\n"
+            f"        /* zeta(k) = s(k) + V(k) + dh(k-1), dh(k-1) = s(k) - sigma(k-1) (dh(-1) = 0) */\n"
+            f"        vi = st->V[i];\n"
+            f"        if (st->started) {{\n            zeta = (si + vi) + (si - st->sigma[i]);\n"
+            f"        }} else {{\n            zeta = si + vi;\n        }}\n"
+            f"        /* V(k+1) = V(k) - proj_[-b, b](zeta) */\n"
+            f"        pj = {zero} - K2T2[i];\n        pj = zeta > pj ? zeta : pj;\n"
+            f"        pj = pj < K2T2[i] ? pj : K2T2[i];\n        v1 = vi - pj;\n"
+            f"        /* rho = 2 c / (a + sqrt(a a + 4 c)), c = max(|zeta| - b, 0): rho^2 + a rho = c */\n"
+            f"        cz = {fabs}(zeta) - K2T2[i];\n        cz = cz > {zero} ? cz : {zero};\n"
+            f"        rho = ({two} * cz) / (K1T[i] + {sqrt}(K1T[i] * K1T[i] + {four} * cz));\n"
+            f"        /* nu = a sgn(zeta) rho - V(k+1), sigma(k) = s(k) - nu */\n"
+            f"        nu = K1T[i] * (zeta > {zero} ? rho : {zero} - rho) - v1;\n"
+            f"        st->V[i] = v1;\n        st->sigma[i] = si - nu;\n"
+            f"{st_keep}"
+            f"        pre[i] = eqi + nu;\n"),
     }[law]
     law_pre = ""
     law_post = ""
@@ -604,6 +654,29 @@ void {name}_applied(const {name}_state *st, {name}_real u[{P}_M]);
                  + limit
                  + f"        st->r[i] = ui - a;\n        u[i] = ui;\n        st->u_in[st->in_head * {P}_M + i] = ui;\n"
                    f"    }}\n")
+    elif law == "super_twisting" and limited:
+        law_u = (f"    /* u(k) = (G B)^-1 pre, then the limits, into the input line; clipped sums |u_i - clip(u_i)| */\n"
+                 f"    clipped = {zero};\n"
+                 f"    for (i = 0; i < {P}_M; ++i) {{\n        {real} ui, uc;\n"
+                 + _dot("ui", "INV_GB", f"i * {P}_M", "pre", f"{P}_M", fma, "        ")
+                 + f"        uc = ui > -U_MAX[i] ? ui : -U_MAX[i];\n        uc = uc < U_MAX[i] ? uc : U_MAX[i];\n"
+                   f"        clipped = clipped + {fabs}(ui - uc);\n"
+                   f"        u[i] = uc;\n        st->u_in[st->in_head * {P}_M + i] = uc;\n    }}\n"
+                   f"    if (clipped > {zero}) {{\n"
+                   f"        /* a limit clipped an input: the applied nu_a = G (B u) - eq conditions the integrator,\n"
+                   f"         * V(k+1) = V(k) - proj_[-b, b](nu_a + V(k)), and sigma(k) = s(k) - nu_a */\n"
+                   f"        const {real} *ua = &st->u_in[st->in_head * {P}_M];\n"
+                   f"        for (i = 0; i < {P}_N; ++i) {{\n"
+                 + _dot("acc", "B", f"i * {P}_M", "ua", f"{P}_M", fma, "            ")
+                 + f"            t[i] = acc;\n        }}\n"
+                   f"        for (i = 0; i < {P}_M; ++i) {{\n            {real} nua, zr, pj;\n"
+                 + _dot("nua", "G", f"i * {P}_N", "t", f"{P}_N", fma, "            ")
+                 + f"            nua = nua - eqs[i];\n"
+                   f"            zr = nua + vold[i];\n"
+                   f"            pj = {zero} - K2T2[i];\n            pj = zr > pj ? zr : pj;\n"
+                   f"            pj = pj < K2T2[i] ? pj : K2T2[i];\n"
+                   f"            st->V[i] = vold[i] - pj;\n            st->sigma[i] = st->s[i] - nua;\n"
+                   f"        }}\n    }}\n")
     else:
         law_u = (f"    /* u(k) = (G B)^-1 pre, then the limits; into the input line */\n"
                  f"    for (i = 0; i < {P}_M; ++i) {{\n        {real} ui;\n"
@@ -612,13 +685,15 @@ void {name}_applied(const {name}_state *st, {name}_real u[{P}_M]);
                  + f"        u[i] = ui;\n        st->u_in[st->in_head * {P}_M + i] = ui;\n    }}\n")
     if law == "bartoszewicz":
         est_decl += f"    unsigned long long rem;\n    {real} ck;\n"
+    if law == "super_twisting" and limited:
+        est_decl += f"    {real} vold[{P}_M], eqs[{P}_M], clipped;\n"
     source = f"""/*
  * {name}.c: one sample of the observer-based discrete sliding mode loop (see {name}.h).
  *
 {about} *
  * The order of every operation is the loop's (obdsmc rust/sim/step.rs): dot products summed left to right,
  * dot(a, x) = {fma}(a[n-1], x[n-1], ... {fma}(a[1], x[1], a[0] * x[0])); sat(z) = min(max(z, -1), 1) written
- * as comparisons; (G B)^-1 and 1/phi multiplied, never divided by.
+ * as comparisons; (G B)^-1 and 1/phi multiplied, never divided by.{st_note}
  */
 #if defined(__clang__)
 #pragma STDC FP_CONTRACT OFF
@@ -1230,9 +1305,9 @@ def fixed_point_check(controller: Any, xd: npt.ArrayLike, *, scalar: str = "q31"
     Raises
     ------
     ParameterError
-        An unknown ``scalar``, ``margin < 1``, bad options (as ``simulate`` names them); Bartoszewicz's law
-        (naming ``scalar`` and the law: fixed point runs the boundary-layer law, Gao's, Su et al.'s and the
-        implicit law); with ``path``, no compiler or code that does not compile.
+        An unknown ``scalar``, ``margin < 1``, bad options (as ``simulate`` names them); Bartoszewicz's law or the
+        super-twisting law (naming ``scalar`` and the law: fixed point runs the boundary-layer law, Gao's, Su et
+        al.'s and the implicit law); with ``path``, no compiler or code that does not compile.
     ShapeError, NonFiniteError
         As :func:`obdsmc.simulate` raises them.
 

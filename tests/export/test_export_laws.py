@@ -1,12 +1,14 @@
 """The C exporter runs every switching law: the boundary-layer law (3.3), Gao's reaching law, Su et al.'s O(T²)
-law, Bartoszewicz's law and the implicit sign law, each as rust/sim/step.rs computes it.
+law, Bartoszewicz's law, the implicit sign law and the implicit super-twisting law (its integrator conditioned
+under a limit), each as rust/sim/step.rs computes it.
 
 Three ways: the compiled step against ``simulate`` bit for bit (laws × m, p × delays, predictor, limits; open and
 closed loop) and in single precision within the exporter's stated bound; the compiled step's controls against a
 NumPy transcription of each law's equations (``G B`` solved at every sample) fed the same measurements; and each
 law's documented behaviour of ``s`` on an exact model (``s(k+1) = (1 - q Ts) s(k) - epsilon Ts sgn(s(k))`` for
 Gao's, ``s(k+1) = s(k) - proj_[-K, K](s(k))`` for the implicit law, ``s(k+1) = 0`` under a constant disturbance
-for Su et al.'s, the reference ``s_d`` for Bartoszewicz's) on the numbers the compiled code computes.
+for Su et al.'s, the reference ``s_d`` for Bartoszewicz's, ``s(k+1) = sgn(zeta) rho^2`` and the band reached in
+finite time for the super-twisting law) on the numbers the compiled code computes.
 """
 
 from __future__ import annotations
@@ -36,6 +38,7 @@ LAWS = {
     "su": {},
     "bartoszewicz": {"d_lower": -0.01, "d_upper": 0.02, "reaching_steps": 25},
     "implicit": {},
+    "super_twisting": {"k1": 0.3 / TS, "k2": 0.02 / TS**2},
 }
 #: The controller's options (the unseen input delay is the plant's, passed to the check only).
 OPTIONS = {
@@ -153,15 +156,49 @@ def test_the_source_runs_the_law_and_verify_refuses_another_laws_code(law, tmp_p
     header, source = h.read_text(), c.read_text()
     assert f'#define OBDSMC_CTL_LAW "{law}"' in header and f"Switching law {law!r}" in header
     assert "INV_PHI" not in source  # the boundary layer's 1/phi is not read
-    assert {"gao": "sgn(s_i)", "su": "st->r[i]", "bartoszewicz": "st->s0[i]", "implicit": "proj_[-K, K]"}[law] in source
+    assert {"gao": "sgn(s_i)", "su": "st->r[i]", "bartoszewicz": "st->s0[i]", "implicit": "proj_[-K, K]",
+            "super_twisting": "st->sigma[i] = si - nu"}[law] in source
     plain = dataclasses.replace(ctl, law="boundary_layer", **{k: None for k in LAWS[law]})
     with pytest.raises(obdsmc.ParameterError, match=rf"path: the code in .* runs law={law!r}; the controller runs "
                                                     r"law='boundary_layer'"):
         obdsmc.verify_export(plain, tmp_path, reference(ctl, 20))
 
 
+@needs_cc
+@pytest.mark.parametrize("m, p", CHANNELS, ids=[f"m{m}p{p}" for m, p in CHANNELS])
+def test_the_super_twisting_integrator_is_conditioned_when_any_input_clips(m, p, tmp_path):
+    """Under a limit the core conditions every input's integrator and prediction as soon as any input clips (``G B``
+    couples the inputs). The checked run clips, for several inputs some but not all at once; code that never
+    conditions, or conditions only the inputs that clip, is told apart from ``simulate``'s bits (for one input the
+    two rules are one, and that code stays identical)."""
+    ctl = controller("super_twisting", m, p)
+    opts = OPTIONS["late data, limits"]
+    check, xd, w, v = export_and_check(ctl, tmp_path, steps=600, **opts)
+    assert check.identical, check
+    tr = obdsmc.simulate(ctl, xd, disturbance=w, noise=v, x0=np.full(ctl.model.n, 0.3), **opts)
+    clip = np.abs(tr.u.reshape(600, m)) == opts["u_max"]
+    assert clip.any()
+    if m > 1:
+        assert np.any(clip.any(axis=1) & ~clip.all(axis=1))
+    source = tmp_path / "obdsmc_ctl.c"
+    text = source.read_text()
+    cond = "            st->V[i] = vold[i] - pj;\n            st->sigma[i] = st->s[i] - nua;\n"
+    assert text.count(cond) == 1 and text.count("if (clipped > 0.0) {") == 1
+    never = text.replace("if (clipped > 0.0) {", "if (clipped < 0.0) {")
+    own = text.replace(cond, "            if (ua[i] == U_MAX[i] || ua[i] == -U_MAX[i]) {\n    "
+                       + cond.replace("\n    ", "\n        ") + "            }\n")
+    for mutant, identical in ((never, False), (own, m == 1)):
+        source.write_text(mutant)
+        got = obdsmc.verify_export(ctl, tmp_path, xd, disturbance=w, noise=v, x0=np.full(ctl.model.n, 0.3),
+                                   divergence_bound=1e12, **opts)
+        assert got.identical is identical, (m, got)
+        if not identical:
+            assert got.first_mismatch >= int(np.flatnonzero(clip.any(axis=1))[0]) + 1
+
+
 def test_the_law_parameters_are_the_cores(tmp_path):
-    """The tables of Gao's and Bartoszewicz's laws hold the scenario's values as the core reads them."""
+    """The tables of Gao's, Bartoszewicz's and the super-twisting laws hold the scenario's values as the core reads
+    them."""
     import re
 
     gao = controller("gao", 3, 2)
@@ -178,6 +215,12 @@ def test_the_law_parameters_are_the_cores(tmp_path):
     text = c.read_text()
     assert np.array_equal(table("MID"), [0.5 * (-0.01 + 0.02)])
     assert "#define OBDSMC_CTL_REACHING_STEPS 25ULL" in h.read_text()
+    st = controller("super_twisting", 2, 3)
+    h, c = obdsmc.export_c(st, tmp_path)
+    text = c.read_text()
+    assert np.array_equal(table("K1T"), np.broadcast_to(st.k1 * TS, (2,)))
+    assert np.array_equal(table("K2T2"), np.broadcast_to(st.k2 * TS**2, (2,)))
+    assert "a = k1 Ts = [" in h.read_text() and "b = k2 Ts^2 = [" in h.read_text()
 
 
 # ---------------------------------------------------------------------------------------------------------------
@@ -288,8 +331,12 @@ def transcribed_controller(ctl, y, xh, u, xd, *, d=0, dc=0, u_max=None):
     ``eq + K sat(s / phi)`` (boundary layer), ``eq + q Ts s + epsilon Ts sgn(s)`` (Gao),
     ``eq + s + G B dh`` with ``dh(k) = (G B)^-1 s(k) + r(k-1)``, ``r(k-1) = u(k-1) - (G B)^-1 (eq(k-1) + s(k-1))``
     of the recorded ``u(k-1)`` (Su et al., ``dh(0) = 0``), ``eq + s - s(0) max(k* - k - 1, 0) / k* +
-    (d_lower + d_upper) / 2`` (Bartoszewicz) or ``eq + clip(s, -K, K)`` (implicit); then the limits. Returns the
-    transcribed ``xh``, ``s`` and ``u``."""
+    (d_lower + d_upper) / 2`` (Bartoszewicz), ``eq + clip(s, -K, K)`` (implicit) or ``eq + nu`` with
+    ``nu = a sgn(zeta) rho - V(k+1)``, ``zeta = s + V + (s - sigma)``, ``V(k+1) = V - clip(zeta, -b, b)`` and
+    ``rho = sqrt(a^2 / 4 + max(|zeta| - b, 0)) - a / 2`` (the quadratic's root in the textbook form, not the
+    step's), ``sigma = s - nu``, or where the unclipped ``u`` passes a limit in any input ``nu_a = G B u - eq`` of
+    the recorded ``u(k)`` in their place (super-twisting); then the limits. Returns the transcribed ``xh``, ``s``
+    and ``u``."""
     model = ctl.model
     A, B, C = model.A, model.B2, model.C2
     n, m, p = model.n, model.m, model.p
@@ -300,6 +347,7 @@ def transcribed_controller(ctl, y, xh, u, xd, *, d=0, dc=0, u_max=None):
     xhs, ss, us = [], [], []
     uc = lambda i: u[i - dc] if i - dc >= 0 else np.zeros(m)  # noqa: E731
     s0 = r = None
+    V, sigma = np.zeros(m), np.zeros(m)
     for k in range(len(y)):
         xk = xh[k - 1] if k >= 1 else np.zeros(n)
         if k >= 1:
@@ -319,6 +367,17 @@ def transcribed_controller(ctl, y, xh, u, xd, *, d=0, dc=0, u_max=None):
             s0 = s.copy() if k == 0 else s0
             kstar = ctl.reaching_steps
             uk = np.linalg.solve(GB, eq + s - s0 * max(kstar - k - 1, 0) / kstar + 0.5 * (ctl.d_lower + ctl.d_upper))
+        elif ctl.law == "super_twisting":
+            a, b = np.broadcast_to(ctl.k1 * TS, (m,)), np.broadcast_to(ctl.k2 * TS**2, (m,))
+            zeta = s + V + (s - sigma if k >= 1 else 0)
+            rho = np.sqrt(a * a / 4 + np.maximum(np.abs(zeta) - b, 0)) - a / 2
+            V1 = V - np.clip(zeta, -b, b)
+            nu = a * np.sign(zeta) * rho - V1
+            uk = np.linalg.solve(GB, eq + nu)
+            if u_max is not None and np.any(np.abs(uk) > u_max):
+                nu = GB @ u[k] - eq  # the applied nu_a of the recorded (limited) u(k)
+                V1 = V - np.clip(nu + V, -b, b)
+            V, sigma = V1, s - nu
         else:
             uk = np.linalg.solve(GB, eq + np.clip(s, -K, K))
         if u_max is not None:
@@ -389,6 +448,21 @@ def test_the_compiled_law_makes_s_do_what_the_law_says(law, m, p, tmp_path):
         kstar = ctl.reaching_steps
         ks = np.arange(1, steps)
         want = s[0] * (np.maximum(kstar - ks, 0) / kstar)[:, None] - 0.5 * (ctl.d_lower + ctl.d_upper)
+    elif law == "super_twisting":
+        # on an exact model dh(k-1) = 0, so zeta(k) = s(k) + V(k) and s(k+1) = zeta - proj_[-b, b](zeta)
+        # - a sgn(zeta) rho = sgn(zeta) rho^2 (rho^2 + a rho = max(|zeta| - b, 0)); once |zeta| <= b, s is 0 and
+        # stays there: the band is reached in finite time
+        a, b = np.broadcast_to(ctl.k1 * TS, (m,)), np.broadcast_to(ctl.k2 * TS**2, (m,))
+        V, want = np.zeros(m), []
+        for k in range(steps - 1):
+            zeta = s[k] + V
+            rho = np.sqrt(a * a / 4 + np.maximum(np.abs(zeta) - b, 0)) - a / 2
+            want.append(np.sign(zeta) * rho**2)
+            V = V - np.clip(zeta, -b, b)
+        want = np.array(want)
+        assert np.max(np.abs(s[0]) / b) > 3  # it starts outside the band
+        outside = np.flatnonzero(np.max(np.abs(s), axis=1) > tol)
+        assert 1 <= outside[-1] < steps // 2, outside  # from there on s = 0 (to rounding), within 40 samples
     else:
         want = s[:-1] - np.clip(s[:-1], -K, K)
     np.testing.assert_allclose(s[1:], want, rtol=0, atol=tol)
@@ -438,7 +512,7 @@ def test_fixed_point_of_the_laws_on_the_reduced_beam(law, tmp_path):
 
 
 @pytest.mark.parametrize("scalar", ["q31", "q15"])
-@pytest.mark.parametrize("law", ["bartoszewicz"])
+@pytest.mark.parametrize("law", ["bartoszewicz", "super_twisting"])
 def test_fixed_point_refuses_the_laws_it_does_not_run_by_name(law, scalar, tmp_path):
     ctl = controller(law, 2, 3)
     xd = reference(ctl, 50)
