@@ -68,7 +68,8 @@ def run_sweep_config(config: str | os.PathLike[str], out: str | os.PathLike[str]
     path, = _output_paths(out, [f"{config.stem}-sweep.csv"])
     with reported_at("[grid]", **SIM_ARGUMENTS):
         res = sweep(ctl, built["xd"], grid=grid, zip=opts.get("zip"), metrics=opts.get("metrics"), threads=threads,
-                    progress=progress, **sim)
+                    progress=progress, width=opts.get("width"), tail=opts.get("tail"), cutoff=opts.get("cutoff"),
+                    **sim)
     # This writer, not SweepResult.to_csv: its format (one column per grid key, a vector value as its entries
     # joined by spaces, no "diverged" column) is the CLI's, pinned by tests/io/test_cli.py; to_csv writes the row of a
     # vector axis and one column per component (Q[i,i], G[j]) instead.

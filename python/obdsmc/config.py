@@ -94,7 +94,11 @@ or a continuous model, discretised at Ts with a zero-order hold (obdsmc.c2d), in
     noise = [0.0, 0.01]                 # likewise for the measurement noise
     seed = [0, 1, 2]
     zip = [["K", "phi"]]                # optional: keys that vary together (or zip = true for all)
-    metrics = ["ise", "max_abs_u"]      # optional: default every metric of obdsmc.METRICS
+    metrics = ["ise", "max_abs_u"]      # optional: default every metric of obdsmc.METRICS; also the reaching
+                                        # metrics "settled_step", "tail_band", "hf_energy" (obdsmc.SWEEP_METRICS)
+    width = 0.05                        # optional, with those: their width (a number or one per input; default
+    tail = 0.5                          # phi), the tail's fraction and the high-pass corner in Hz
+    cutoff = 10.0                       # (obdsmc.reaching_metrics)
 
 The CSV (:meth:`obdsmc.Trajectory.to_csv`) has the columns ``k, t, y, y_desired, y_estimate, e, u, s``, then the
 plant state ``x1..``, the estimate ``xh1..`` and the desired state ``xd1..``; ``e = y - C xd``. With several
@@ -634,7 +638,10 @@ def load_config(path: str | os.PathLike[str]) -> dict[str, Any]:
 
 _GRID_KEYS = {"G", "Q", "Q_diag", "poles", "K", "phi", "observer_delay", "input_delay", "computation_delay",
               "input_gain", "disturbance",
-              "noise", "seed", "zip", "metrics"}
+              "noise", "seed", "zip", "metrics", "width", "tail", "cutoff"}
+
+#: [grid] keys that are options of obdsmc.sweep, not axes: passed through, their values checked by the sweep.
+_GRID_OPTIONS = ("zip", "metrics", "width", "tail", "cutoff")
 
 
 #: [grid] keys whose values are numbers, one per point (K and phi may also be rows of one number per input).
@@ -679,7 +686,8 @@ def _grid_numbers(val: list[Any], key: str, m: int) -> list[Any]:
 
 
 def grid_values(grid: dict[str, Any], model: Model) -> tuple[dict[str, Any], dict[str, Any]]:
-    """The ``grid`` and the ``zip``/``metrics`` options of :func:`obdsmc.sweep` from a ``[grid]`` table, every
+    """The ``grid`` and the options (``zip``, ``metrics``, ``width``, ``tail``, ``cutoff``) of :func:`obdsmc.sweep`
+    from a ``[grid]`` table, every
     value checked for its type and shape (its range is checked by the sweep)."""
     _check_keys(grid, _GRID_KEYS, "grid")
     n, m = model.n, model.m
@@ -691,7 +699,7 @@ def grid_values(grid: dict[str, Any], model: Model) -> tuple[dict[str, Any], dic
     values: dict[str, Any] = {}
     opts: dict[str, Any] = {}
     for key, val in grid.items():
-        if key in ("zip", "metrics"):
+        if key in _GRID_OPTIONS:
             opts[key] = val
             continue
         if not isinstance(val, list) or not val:
@@ -711,7 +719,8 @@ def grid_values(grid: dict[str, Any], model: Model) -> tuple[dict[str, Any], dic
         else:
             values[key] = _grid_numbers(val, key, m)
     if not values:
-        raise ConfigError(config_key("grid"), "has no key to sweep (zip and metrics are options of the other keys)")
+        raise ConfigError(config_key("grid"), "has no key to sweep (zip, metrics, width, tail and cutoff are "
+                                              "options of the other keys)")
     return values, opts
 
 

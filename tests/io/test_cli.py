@@ -514,6 +514,32 @@ def test_bad_sweep_config_names_the_key(tmp_path, capsys, grid, simulation, key,
     assert f"obdsmc sweep: {cfg}: {key}: " in err and problem in err, err
 
 
+@pytest.mark.parametrize("m", [1, 2])
+def test_sweep_reaching_metrics_and_their_options_are_the_api_sweep(tmp_path, capsys, m):
+    K = [0.05, 0.2]
+    width = "[0.02, 0.05]" if m > 1 else "0.02"
+    cfg = _write_config(tmp_path, _config(m, 2, {("grid", "K"): K, ("grid", "metrics"):
+                                            '["tail_band", "settled_step", "hf_energy"]', ("grid", "width"): width,
+                                            ("grid", "tail"): 0.25, ("grid", "cutoff"): 5.0}))
+    assert main(["sweep", str(cfg), "--out", str(tmp_path)]) == 0
+    with (tmp_path / "c-sweep.csv").open(encoding="utf-8", newline="") as f:
+        rows = list(csv.DictReader(f))
+    built = load_config(cfg)
+    res = obdsmc.sweep(built["controller"], built["xd"], grid={"K": K}, metrics=["tail_band", "settled_step",
+                                                                                "hf_energy"],
+                       width=[0.02, 0.05] if m > 1 else 0.02, tail=0.25, cutoff=5.0, **built["sim"])
+    for row, i in zip(rows, range(len(res))):
+        for name in ("tail_band", "settled_step", "hf_energy"):
+            assert float(row[name]) == res[name][i], name
+    # a reaching option's value is the sweep's to check, reported on [grid]
+    bad = _write_config(tmp_path, _config(m, 2, {("grid", "K"): K, ("grid", "metrics"): '["tail_band"]',
+                                            ("grid", "tail"): 1.5}), name="bad.toml")
+    capsys.readouterr()
+    assert main(["sweep", str(bad), "--out", str(tmp_path)]) == 2
+    err = capsys.readouterr().err
+    assert f"obdsmc sweep: {bad}: [grid]: " in err and "tail" in err, err
+
+
 def test_sweep_threads_must_be_positive(tmp_path, capsys):
     with pytest.raises(SystemExit):
         main(["sweep", str(EXAMPLE), "--threads", "0"])
