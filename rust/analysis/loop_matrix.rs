@@ -316,6 +316,54 @@ mod tests {
         }
     }
 
+    /// The true plant of a small-signal test: the design model with `A` 5 % larger, or a random plant of order
+    /// `np` when that differs from the model's.
+    fn true_plant(d: &Design, np: usize, seed: &mut u64) -> Plant {
+        let (n, m, q) = (d.a.nrows(), d.inputs(), d.outputs());
+        if np == n {
+            return Plant {
+                a: &d.a * 1.05,
+                b: d.b.clone(),
+                c: d.c.clone(),
+            };
+        }
+        Plant {
+            a: DMatrix::from_fn(np, np, |_, _| rnd(seed) / np as f64),
+            b: DMatrix::from_fn(np, m, |_, _| rnd(seed)),
+            c: DMatrix::from_fn(q, np, |_, _| rnd(seed)),
+        }
+    }
+
+    /// `steps` samples of regulation from `x0`, `xh0` with the delays and the law (no divergence test).
+    fn small_signal(
+        d: &Design,
+        p: &Plant,
+        dl: &Delays,
+        law: Law,
+        x0: &DVector<f64>,
+        xh0: &DVector<f64>,
+        steps: usize,
+    ) -> crate::sim::trajectory::Trajectory {
+        let sc = Scenario {
+            plant: p.clone(),
+            options: Options {
+                observer_delay: dl.observer,
+                input_delay: dl.input,
+                computation_delay: dl.computation,
+                predictor: dl.predictor,
+                u_max: None,
+                divergence_bound: 1e300,
+                law,
+                ..Options::default()
+            },
+            xd: Some(vec![0.0; (steps + 1) * d.a.nrows()]),
+            x0: Some(x0.as_slice().to_vec()),
+            xh0: Some(xh0.as_slice().to_vec()),
+            ..Scenario::new(d.clone())
+        };
+        simulate(&sc).unwrap()
+    }
+
     #[test]
     fn without_delay_or_mismatch_the_spectrum_separates() {
         let mut seed = 11u64;
@@ -376,19 +424,7 @@ mod tests {
             } else {
                 random_mimo(n, m, q, &mut seed)
             };
-            let p = if np == n {
-                Plant {
-                    a: &d.a * 1.05,
-                    b: d.b.clone(),
-                    c: d.c.clone(),
-                }
-            } else {
-                Plant {
-                    a: DMatrix::from_fn(np, np, |_, _| rnd(&mut seed) / np as f64),
-                    b: DMatrix::from_fn(np, m, |_, _| rnd(&mut seed)),
-                    c: DMatrix::from_fn(q, np, |_, _| rnd(&mut seed)),
-                }
-            };
+            let p = true_plant(&d, np, &mut seed);
             let dl = Delays {
                 observer: od,
                 input: id,
@@ -401,24 +437,7 @@ mod tests {
             let x0 = DVector::from_fn(np, |_, _| 1e-6 * rnd(&mut seed));
             let xh0 = DVector::from_fn(n, |_, _| 1e-6 * rnd(&mut seed));
             let steps = 40;
-            let opts = Options {
-                observer_delay: od,
-                input_delay: id,
-                computation_delay: cd,
-                predictor: pred,
-                u_max: None,
-                divergence_bound: 1e300,
-                ..Options::default()
-            };
-            let sc = Scenario {
-                plant: p.clone(),
-                options: opts,
-                xd: Some(vec![0.0; (steps + 1) * n]),
-                x0: Some(x0.as_slice().to_vec()),
-                xh0: Some(xh0.as_slice().to_vec()),
-                ..Scenario::new(d.clone())
-            };
-            let tr = simulate(&sc).unwrap();
+            let tr = small_signal(&d, &p, &dl, Law::BoundaryLayer, &x0, &xh0, steps);
             assert!(tr.s.iter().all(|s| s.abs() < d.phi[0]));
             let mut z = DVector::zeros(lm.m.nrows());
             z.rows_mut(0, np).copy_from(&x0);
@@ -458,19 +477,7 @@ mod tests {
             } else {
                 random_mimo(n, m, q, &mut seed)
             };
-            let p = if np == n {
-                Plant {
-                    a: &d.a * 1.05,
-                    b: d.b.clone(),
-                    c: d.c.clone(),
-                }
-            } else {
-                Plant {
-                    a: DMatrix::from_fn(np, np, |_, _| rnd(&mut seed) / np as f64),
-                    b: DMatrix::from_fn(np, m, |_, _| rnd(&mut seed)),
-                    c: DMatrix::from_fn(q, np, |_, _| rnd(&mut seed)),
-                }
-            };
+            let p = true_plant(&d, np, &mut seed);
             let dl = Delays {
                 observer: od,
                 input: id,
@@ -485,23 +492,7 @@ mod tests {
             let x0 = DVector::from_fn(np, |_, _| 1e-6 * rnd(&mut seed));
             let xh0 = DVector::from_fn(n, |_, _| 1e-6 * rnd(&mut seed));
             let steps = 30;
-            let sc = Scenario {
-                plant: p.clone(),
-                options: Options {
-                    observer_delay: od,
-                    input_delay: id,
-                    computation_delay: cd,
-                    predictor: pred,
-                    divergence_bound: 1e300,
-                    law: law.clone(),
-                    ..Options::default()
-                },
-                xd: Some(vec![0.0; (steps + 1) * n]),
-                x0: Some(x0.as_slice().to_vec()),
-                xh0: Some(xh0.as_slice().to_vec()),
-                ..Scenario::new(d.clone())
-            };
-            let tr = simulate(&sc).unwrap();
+            let tr = small_signal(&d, &p, &dl, law.clone(), &x0, &xh0, steps);
             // ζ(1): x(1), x̂(1), u(0) newest in the control line, y(0) in the measurement line, r(0) = 0
             let mut z = DVector::zeros(lm.m.nrows());
             for i in 0..np {

@@ -15,6 +15,7 @@ import pytest
 
 import obdsmc
 from obdsmc import _core, _scenario
+from law_cases import law_case
 from numerics import assert_matches, flat, random_loop, user_shapes
 
 CHANNELS = [(m, p) for m in (1, 2, 3) for p in (1, 2, 3)]
@@ -73,16 +74,7 @@ def transcribed_loop(A, B, C, G, H, xd, *, law, K=None, dl=None, du=None, kstar=
 
 def case(m, p, seed=0, n=3, steps=60):
     rng = np.random.default_rng(1000 + 100 * m + 10 * p + seed)
-    A, B, C, _, H = random_loop(rng, n, m, p)
-    G = np.atleast_2d(obdsmc.lqsmc(A, B, np.eye(n)))
-    b, c = user_shapes(B, C)
-    model = obdsmc.Model(A, b, c, TS)
-    xd = np.zeros((steps + 1, n))
-    xd[0] = 0.5 * rng.standard_normal(n)
-    for k in range(steps):
-        xd[k + 1] = A @ xd[k] + B @ (0.2 * rng.standard_normal(m))
-    x0, xh0 = rng.standard_normal(n), rng.standard_normal(n)
-    return rng, (A, B, C, G, H), model, xd, x0, xh0
+    return (rng, *law_case(rng, m, p, TS, n, steps))
 
 
 def one(x, m):

@@ -16,6 +16,7 @@ import pytest
 
 import obdsmc
 from obdsmc import _core, _scenario
+from law_cases import law_case
 from numerics import assert_matches, flat, random_loop, user_shapes
 
 CHANNELS = [(m, p) for m in (1, 2, 3) for p in (1, 2, 3)]
@@ -85,16 +86,7 @@ def transcribed_loop(A, B, C, G, H, xd, *, a, b, Ap=None, Bp=None, Cp=None, d=0,
 
 def case(m, p, seed=0, n=3, steps=60):
     rng = np.random.default_rng(5000 + 100 * m + 10 * p + seed)
-    A, B, C, _, H = random_loop(rng, n, m, p)
-    G = np.atleast_2d(obdsmc.lqsmc(A, B, np.eye(n)))
-    b, c = user_shapes(B, C)
-    model = obdsmc.Model(A, b, c, TS)
-    xd = np.zeros((steps + 1, n))
-    xd[0] = 0.5 * rng.standard_normal(n)
-    for k in range(steps):
-        xd[k + 1] = A @ xd[k] + B @ (0.2 * rng.standard_normal(m))
-    x0, xh0 = rng.standard_normal(n), rng.standard_normal(n)
-    return rng, (A, B, C, G, H), model, xd, x0, xh0
+    return (rng, *law_case(rng, m, p, TS, n, steps))
 
 
 def one(x, m):
@@ -264,7 +256,9 @@ def test_sweep_points_are_simulate_bit_for_bit(m, p):
     k1, k2, _, _ = gains(rng, m)
     ctl = obdsmc.Controller(model, G if m > 1 else G[0], H if p > 1 else H[:, 0], 0.25, 1.0, law="super_twisting",
                             k1=one(k1, m), k2=one(k2, m))
-    grid = {"observer_delay": [0, 1, 2], "seed": [1, 2], "law": ["super_twisting"]}
+    # a law given by name alone runs with no keywords of its own: the gains go with it
+    grid = {"observer_delay": [0, 1, 2], "seed": [1, 2], "law": [{"law": "super_twisting", "k1": one(k1, m),
+                                                                 "k2": one(k2, m)}]}
     res = obdsmc.sweep(ctl, xd, grid=grid, x0=x0, xh0=xh0, noise=0.01, disturbance=0.02, u_max=0.5)
     clipped = False
     for idx in np.ndindex(*res.shape):
@@ -288,20 +282,23 @@ def test_a_sweep_over_gains_the_law_does_not_use_is_refused(axis):
         obdsmc.sweep(ctl, xd, grid={axis: [0.5, 0.8]})
 
 
-def test_the_analyses_that_model_another_law_and_the_c_exporter_refuse_it(tmp_path):
+def test_the_loop_analysis_takes_it_as_su_and_the_boundary_layer_analyses_refuse_it(tmp_path):
     rng, (A, B, C, G, H), model, xd, x0, xh0 = case(1, 1)
     ctl = obdsmc.Controller(model, G[0], H[:, 0], 0.25, 1.0, law="super_twisting", k1=4.0, k2=40.0)
-    for fn in (obdsmc.loop_matrix, obdsmc.stability):
-        with pytest.raises(obdsmc.ParameterError, match=r"^controller: the loop analysis models the boundary-layer "
-                                                        r"law \(3\.3\) only; .*law='super_twisting'"):
-            fn(ctl)
-    with pytest.raises(obdsmc.ParameterError, match=r"^law: the exported controller implements the boundary-layer "
-                                                    r"law \(3\.3\) only, got 'super_twisting'"):
-        obdsmc.export_c(ctl, tmp_path / "ctl")
+    su = obdsmc.Controller(model, G[0], H[:, 0], 0.25, 1.0, law="su")
+    for d in (0, 1):  # inside its band the law is Su et al.'s (tests/analysis/test_law_loops.py runs both)
+        np.testing.assert_array_equal(obdsmc.loop_matrix(ctl, observer_delay=d).matrix,
+                                      obdsmc.loop_matrix(su, observer_delay=d).matrix)
+    h, _ = obdsmc.export_c(ctl, tmp_path / "ctl")  # tests/export/test_export_laws.py checks its bits
+    assert '#define OBDSMC_CTL_LAW "super_twisting"' in h.read_text()
     for call, what in ((ctl.equivalent_matrix, "equivalent_matrix"), (ctl.report, "report"),
                        (lambda: obdsmc.loop_transfer(ctl, [0.1, 1.0]), "loop_transfer")):
         with pytest.raises(obdsmc.ParameterError, match=f"controller: {what} models the boundary-layer law"):
             call()
+    pytest.importorskip("cvxpy")
+    with pytest.raises(obdsmc.ParameterError, match=r"^controller: .*boundary-layer law \(3\.3\) only; "
+                                                    r".*law='super_twisting'"):
+        obdsmc.band(ctl, 0.01)
 
 
 def bad(**kw):
