@@ -89,8 +89,9 @@ class LawSpec:
     ``keywords(K, phi, delta, Ts)`` gives the keywords beyond ``(model, G, H, K, phi)`` from the boundary-layer
     design's ``K``, ``phi`` and the per-sample disturbance bound ``delta`` (arrays of ``m``); ``predicted(kw,
     K, phi, delta, Ts)`` the band half-width per channel on the exact model with the state known and no delay.
-    ``linear``: the loop is linear inside its band, so that :func:`obdsmc.delay_margin` and :func:`obdsmc.band`
-    apply. ``order`` is the band as its source states it, ``slope`` the power of ``T`` it predicts under the
+    ``linear``: the loop is linear inside its band, so that :func:`obdsmc.delay_margin` applies (Su et al.'s law
+    with its memory, the super-twisting law as Su et al.'s, Bartoszewicz's as the boundary-layer loop with
+    ``K = phi``; :func:`obdsmc.band` models the boundary-layer law itself). ``order`` is the band as its source states it, ``slope`` the power of ``T`` it predicts under the
     tuning rule for a smooth disturbance with the gains per second fixed (``K = κ T``)."""
 
     key: str
@@ -151,15 +152,15 @@ LAW_SPECS: tuple[LawSpec, ...] = (
             lambda K, phi, delta, Ts: {"law": "gao", "q": K / phi / Ts, "epsilon": 2 * delta / Ts},
             _gao_band, False),
     LawSpec("su", "Su et al.'s O(T²) law", "Su, Drakunov & Özgüner 2000", "δ(k) − δ(k−1), O(T²)", 2,
-            lambda K, phi, delta, Ts: {"law": "su"}, _su_band, False),
+            lambda K, phi, delta, Ts: {"law": "su"}, _su_band, True),
     LawSpec("bartoszewicz", "Bartoszewicz's law", "Bartoszewicz 1998", "(d_u − d_l)/2 = δ", 1,
             lambda K, phi, delta, Ts: {"law": "bartoszewicz", "d_lower": -delta, "d_upper": delta,
                                        "reaching_steps": int(np.ceil(np.max(phi / K)))},
-            _bartoszewicz_band, False),
+            _bartoszewicz_band, True),
     LawSpec("implicit", "implicit sign law", "Acary & Brogliato 2010", "δ, once within ±K", 1,
             lambda K, phi, delta, Ts: {"law": "implicit"}, _implicit_band, True),
     LawSpec("super_twisting", "implicit super-twisting", "Seeber & Andritsch 2025",
-            "δ(k) − δ(k−1) inside |ζ| <= k2 T², O(T²)", 2, _super_twisting_gains, _super_twisting_band, False),
+            "δ(k) − δ(k−1) inside |ζ| <= k2 T², O(T²)", 2, _super_twisting_gains, _super_twisting_band, True),
 )
 
 
