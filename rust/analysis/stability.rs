@@ -212,7 +212,8 @@ pub fn stability_for(d: &Design, p: &Plant, delays: &Delays) -> Result<Stability
 }
 
 /// [`stability_for`] under a switching law the loop matrix models ([`loop_matrix_law`]); with Su et al.'s law
-/// the nominal part [`Part::Aeq`] is the spectrum of [`layer_matrix_law`].
+/// the nominal part [`Part::Aeq`] is the spectrum of the nominal loop of the estimate and the law's memory,
+/// `[A + B L₋, B; R, I]` ([`crate::analysis::loop_matrix`]).
 ///
 /// # Errors
 /// As [`stability`], and [`law_memory`]'s.
@@ -314,7 +315,8 @@ pub fn delay_rhos_in(
 ///
 /// # Errors
 /// [`Error::Parameter`] naming `max_delay` or `other_delay` when a loop of the scan exceeds [`MAX_EIGEN_ORDER`]
-/// (the message gives the largest `max_delay` accepted), or `range` when it leaves `0..=max_delay`; those of [`loop_matrix_for`].
+/// (the message gives the largest `max_delay` accepted), or `range` when it leaves `0..=max_delay`; those of
+/// [`crate::analysis::loop_matrix::loop_matrix_for`].
 pub fn delay_rhos_for(
     d: &Design,
     p: &Plant,

@@ -65,7 +65,7 @@
 //!    lane, the applied `ν_a = G B u - eq` conditions the integrator,
 //!    `V(k+1) = V(k) - proj_[-b, b](ν_a + V(k))` (the step at the realizable `ζ_r` for which the law returns
 //!    `ν_a`), and `σ(k) = s(k) - ν_a`. The memories (`r`, `s(0)`, `V` and `σ`;
-//!    [`LAW_MEMORY`]` m` values) are the law's memory in the step's state, carried in [`State`] by one
+//!    `2 m` values) are the law's memory in the step's state, carried in [`State`] by one
 //!    simulation. The same limits follow;
 //! 4. true plant `x(k+1) = A_p x(k) + B_p (u(k - d_c - d_in) + w(k))` (zero before `k = 0`).
 //!
