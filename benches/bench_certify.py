@@ -14,7 +14,7 @@ its estimate as directions) and whether the certificate was verified, with its L
 Timing: the wall time of one call (the solver dominates; ``--repeat`` calls, the minimum reported). The first
 call includes importing cvxpy (a few seconds).
 
-Measured (2026-12-25, AMD EPYC, 2 cores shared with other jobs), two formulations in one session, solver seconds
+Measured (2026-12-25, AMD EPYC, 2 cores shared with other jobs), two formulations measured one after the other, solver seconds
 at N = 8 / 12 / 24 / 36:
 
 - a single solve (in the Lyapunov ball's coordinates, one cone per sector region and per direction, a cone
