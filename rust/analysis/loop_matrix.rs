@@ -364,6 +364,29 @@ mod tests {
         simulate(&sc).unwrap()
     }
 
+    /// The largest gap between `M^j z` and the run's plant state and estimate at the samples `range` (`z` the
+    /// augmented state at the first of them), relative to the largest entry of the augmented state.
+    fn largest_gap(
+        m: &DMatrix<f64>,
+        mut z: DVector<f64>,
+        tr: &crate::sim::trajectory::Trajectory,
+        range: std::ops::Range<usize>,
+    ) -> f64 {
+        let (np, n) = (tr.x.len() / tr.len, tr.xh.len() / tr.len);
+        let mut worst: f64 = 0.0;
+        for k in range {
+            let scale = z.amax().max(1e-300);
+            for i in 0..np {
+                worst = worst.max((z[i] - tr.x[k * np + i]).abs() / scale);
+            }
+            for i in 0..n {
+                worst = worst.max((z[np + i] - tr.xh[k * n + i]).abs() / scale);
+            }
+            z = m * z;
+        }
+        worst
+    }
+
     #[test]
     fn without_delay_or_mismatch_the_spectrum_separates() {
         let mut seed = 11u64;
@@ -442,17 +465,7 @@ mod tests {
             let mut z = DVector::zeros(lm.m.nrows());
             z.rows_mut(0, np).copy_from(&x0);
             z.rows_mut(np, n).copy_from(&xh0);
-            let mut worst: f64 = 0.0;
-            for k in 0..steps {
-                let scale = z.amax().max(1e-300);
-                for i in 0..np {
-                    worst = worst.max((z[i] - tr.x[k * np + i]).abs() / scale);
-                }
-                for i in 0..n {
-                    worst = worst.max((z[np + i] - tr.xh[k * n + i]).abs() / scale);
-                }
-                z = &lm.m * z;
-            }
+            let worst = largest_gap(&lm.m, z, &tr, 0..steps);
             assert!(worst < 1e-12, "n={n} np={np} m={m} p={q} {dl:?}: {worst:e}");
         }
     }
@@ -512,17 +525,7 @@ mod tests {
                     z[lm.layout.y_line.start + i] = y0[i];
                 }
             }
-            let mut worst: f64 = 0.0;
-            for k in 1..steps {
-                let scale = z.amax().max(1e-300);
-                for i in 0..np {
-                    worst = worst.max((z[i] - tr.x[k * np + i]).abs() / scale);
-                }
-                for i in 0..n {
-                    worst = worst.max((z[np + i] - tr.xh[k * n + i]).abs() / scale);
-                }
-                z = &lm.m * z;
-            }
+            let worst = largest_gap(&lm.m, z, &tr, 1..steps);
             assert!(worst < 1e-12, "n={n} np={np} m={m} p={q} {dl:?}: {worst:e}");
         }
     }

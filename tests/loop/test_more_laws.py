@@ -15,8 +15,9 @@ import pytest
 
 import obdsmc
 from obdsmc import _core, _scenario
-from law_cases import law_case
-from numerics import assert_matches, flat, random_loop, user_shapes
+import law_cases
+from law_cases import double_integrator, effect_on_s, law_case, one
+from numerics import assert_matches, flat, user_shapes
 
 CHANNELS = [(m, p) for m in (1, 2, 3) for p in (1, 2, 3)]
 LAWS = ("su", "bartoszewicz", "implicit")
@@ -75,12 +76,6 @@ def transcribed_loop(A, B, C, G, H, xd, *, law, K=None, dl=None, du=None, kstar=
 def case(m, p, seed=0, n=3, steps=60):
     rng = np.random.default_rng(1000 + 100 * m + 10 * p + seed)
     return (rng, *law_case(rng, m, p, TS, n, steps))
-
-
-def one(x, m):
-    """A per-input value as a Controller takes it: a number for one input."""
-    x = np.asarray(x, float)
-    return float(x[0]) if m == 1 else x
 
 
 def law_kw(law, m, rng):
@@ -154,17 +149,6 @@ def test_every_law_with_delays_on_the_beam_matches_its_transcription(beam_design
     assert_matches(tr, want, 1, 1)
 
 
-def effect_on_s(A, B, C, G, H, x0, xh0, w, steps):
-    """``delta(k) = -G H C e(k)``, the disturbance's effect on ``s`` on the exact model without delays, from the
-    estimation error ``e(k+1) = (A - H C) e(k) + B w(k)``, ``e(0) = x0 - xh0`` (independent of the law)."""
-    e = np.asarray(x0, float) - xh0
-    out = []
-    for k in range(steps):
-        out.append(-G @ H @ C @ e)
-        e = (A - H @ C) @ e + B @ w[k]
-    return np.array(out)
-
-
 @pytest.mark.parametrize("m,p", CHANNELS)
 def test_su_leaves_the_change_of_the_disturbance_s_effect_in_s(m, p):
     """Exact model, a smooth disturbance: ``s(k+1) = delta(k) - delta(k-1)`` for ``k >= 1`` and
@@ -179,14 +163,6 @@ def test_su_leaves_the_change_of_the_disturbance_s_effect_in_s(m, p):
     predicted = np.vstack([delta[:1], np.diff(delta, axis=0)])  # s(1) = delta(0), s(k+1) = delta(k) - delta(k-1)
     scale = max(1.0, float(np.max(np.abs(s))))
     np.testing.assert_allclose(s[1:], predicted[:-1], rtol=0, atol=1e-11 * scale)
-
-
-def double_integrator(ts):
-    """``x = (position, velocity)`` sampled at ``ts``, both states measured, a deadbeat observer ``H = A``
-    (so ``xh(k) = x(k) - B w(k-1)`` and ``delta(k) = -G A B w(k-1)``)."""
-    A = np.array([[1.0, ts], [0.0, 1.0]])
-    B = np.array([0.5 * ts**2, ts])
-    return obdsmc.Model(A, B, np.eye(2), ts), A
 
 
 @pytest.mark.parametrize("law,order", [("su", 2), ("gao", 1)])
@@ -334,8 +310,7 @@ def test_the_analyses_that_model_another_law_refuse_it_and_the_c_exporter_runs_i
 
 
 def bad(**kw):
-    model = obdsmc.Model(np.diag([0.9, 0.8, 0.7]), np.eye(3)[:, :2], np.eye(3), TS)
-    return obdsmc.Controller(model, np.eye(3)[:2], 0.5 * np.eye(3), 0.25, 1.0, **kw)
+    return law_cases.bad(TS, **kw)
 
 
 @pytest.mark.parametrize("kw,match", [

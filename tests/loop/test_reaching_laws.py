@@ -11,7 +11,8 @@ import pytest
 
 import obdsmc
 from obdsmc import _core, _scenario
-from numerics import assert_matches, flat, random_loop, user_shapes
+from law_cases import law_case
+from numerics import assert_matches, flat, user_shapes
 
 CHANNELS = [(m, p) for m in (1, 2, 3) for p in (1, 2, 3)]
 TS = 0.05
@@ -56,15 +57,7 @@ def transcribed_loop(A, B, C, G, H, xd, *, law, K=None, phi=None, qt=None, et=No
 
 def case(m, p, seed=0, n=3, steps=60):
     rng = np.random.default_rng(100 * m + 10 * p + seed)
-    A, B, C, _, H = random_loop(rng, n, m, p)
-    G = np.atleast_2d(obdsmc.lqsmc(A, B, np.eye(n)))  # a surface with stable sliding dynamics (m x n)
-    b, c = user_shapes(B, C)
-    model = obdsmc.Model(A, b, c, TS)
-    xd = np.zeros((steps + 1, n))  # a trajectory of the design model, driven by a random input
-    xd[0] = 0.5 * rng.standard_normal(n)
-    for k in range(steps):
-        xd[k + 1] = A @ xd[k] + B @ (0.2 * rng.standard_normal(m))
-    x0, xh0 = rng.standard_normal(n), rng.standard_normal(n)
+    (A, B, C, G, H), model, xd, x0, xh0 = law_case(rng, m, p, TS, n, steps)
     q = rng.uniform(0.2, 0.8, m) / TS
     eps = rng.uniform(0.01, 0.1, m) / TS
     return rng, (A, B, C, G, H), model, xd, x0, xh0, q, eps

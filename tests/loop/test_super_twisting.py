@@ -16,8 +16,9 @@ import pytest
 
 import obdsmc
 from obdsmc import _core, _scenario
-from law_cases import law_case
-from numerics import assert_matches, flat, random_loop, user_shapes
+import law_cases
+from law_cases import double_integrator, effect_on_s, law_case, one
+from numerics import assert_matches, flat, user_shapes
 
 CHANNELS = [(m, p) for m in (1, 2, 3) for p in (1, 2, 3)]
 TS = 0.05
@@ -89,12 +90,6 @@ def case(m, p, seed=0, n=3, steps=60):
     return (rng, *law_case(rng, m, p, TS, n, steps))
 
 
-def one(x, m):
-    """A per-input value as a Controller takes it: a number for one input."""
-    x = np.asarray(x, float)
-    return float(x[0]) if m == 1 else x
-
-
 def gains(rng, m):
     """Per-input gains ``k1`` (1/s · s^½) and ``k2`` (1/s² · s) and their products ``k1 Ts``, ``k2 Ts²``."""
     k1, k2 = rng.uniform(2.0, 8.0, m), rng.uniform(20.0, 80.0, m)
@@ -150,17 +145,6 @@ def test_the_law_with_delays_on_the_beam_matches_its_transcription(beam_designs,
                             a=np.array([2.0 * m.Ts]), b=np.array([5.0 * m.Ts**2]), d=d, din=din, dc=dc,
                             x0=0.01 * np.ones(m.n), u_max=2.0)
     assert_matches(tr, want[:3], 1, 1)
-
-
-def effect_on_s(A, B, C, G, H, x0, xh0, w, steps):
-    """``delta(k) = -G H C e(k)``, the disturbance's effect on ``s`` on the exact model without delays, from the
-    estimation error ``e(k+1) = (A - H C) e(k) + B w(k)``, ``e(0) = x0 - xh0`` (independent of the law)."""
-    e = np.asarray(x0, float) - xh0
-    out = []
-    for k in range(steps):
-        out.append(-G @ H @ C @ e)
-        e = (A - H @ C) @ e + B @ w[k]
-    return np.array(out)
 
 
 @pytest.mark.parametrize("m,p", CHANNELS)
@@ -245,9 +229,8 @@ def test_the_conditioned_integrator_does_not_wind_up():
 
 
 def _double(ts):
-    A = np.array([[1.0, ts], [0.0, 1.0]])
-    B = np.array([0.5 * ts**2, ts])
-    return obdsmc.Model(A, B, np.eye(2), ts), np.array([2.0, 1.0]), A, 0.25, 1.0
+    model, A = double_integrator(ts)
+    return model, np.array([2.0, 1.0]), A, 0.25, 1.0
 
 
 @pytest.mark.parametrize("m,p", [(1, 1), (2, 2), (3, 1)])
@@ -302,8 +285,7 @@ def test_the_loop_analysis_takes_it_as_su_and_the_boundary_layer_analyses_refuse
 
 
 def bad(**kw):
-    model = obdsmc.Model(np.diag([0.9, 0.8, 0.7]), np.eye(3)[:, :2], np.eye(3), TS)
-    return obdsmc.Controller(model, np.eye(3)[:2], 0.5 * np.eye(3), 0.25, 1.0, **kw)
+    return law_cases.bad(TS, **kw)
 
 
 @pytest.mark.parametrize("kw,err,match", [
